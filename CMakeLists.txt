@@ -1,0 +1,91 @@
+cmake_minimum_required(VERSION 3.16)
+project(cannula VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+# Shared libraries by default: cannula::io then keeps yaml-cpp private, and a downstream project
+# that only uses cannula::kinematics needs Eigen alone.
+option(BUILD_SHARED_LIBS "Build shared libraries" ON)
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
+option(CANNULA_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(CANNULA_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+
+include(GNUInstallDirs)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+
+# --- cannula::kinematics: Eigen only --------------------------------------------------------
+add_library(cannula_kinematics
+  src/kinematics/robot_model.cpp
+  src/kinematics/links.cpp
+  src/kinematics/equilibrium.cpp
+  src/kinematics/shape.cpp
+  src/kinematics/forward_kinematics.cpp
+  src/kinematics/stability.cpp
+  src/kinematics/sampling.cpp
+)
+add_library(cannula::kinematics ALIAS cannula_kinematics)
+set_target_properties(cannula_kinematics PROPERTIES EXPORT_NAME kinematics OUTPUT_NAME cannula_kinematics)
+target_include_directories(cannula_kinematics PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(cannula_kinematics PUBLIC Eigen3::Eigen)
+
+# --- cannula::io: robot files (yaml-cpp) ----------------------------------------------------
+add_library(cannula_io src/io/robot_file.cpp src/io/length_unit.cpp)
+add_library(cannula::io ALIAS cannula_io)
+set_target_properties(cannula_io PROPERTIES EXPORT_NAME io OUTPUT_NAME cannula_io)
+target_include_directories(cannula_io PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(cannula_io PUBLIC cannula_kinematics PRIVATE yaml-cpp)
+
+# --- the command-line tool ------------------------------------------------------------------
+add_executable(cannula
+  src/cli/main.cpp
+  src/cli/commands.cpp
+)
+target_link_libraries(cannula PRIVATE cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
+target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
+
+# --- examples -------------------------------------------------------------------------------
+add_executable(example_fk examples/fk.cpp)
+target_link_libraries(example_fk PRIVATE cannula_io cannula_kinematics)
+
+# --- install and export ---------------------------------------------------------------------
+install(TARGETS cannula_kinematics cannula_io EXPORT cannulaTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS cannula RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/cannula DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY environments/ DESTINATION ${CMAKE_INSTALL_DATADIR}/cannula)
+install(EXPORT cannulaTargets NAMESPACE cannula:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cannula)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/cannulaConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/cannulaConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cannula)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/cannulaConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/cannulaConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/cannulaConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cannula)
+
+if(CANNULA_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(CANNULA_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

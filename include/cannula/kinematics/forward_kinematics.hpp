@@ -1,0 +1,95 @@
+#pragma once
+/// \file
+/// Forward kinematics: configuration -> links -> torsion equilibrium -> shape -> tip pose.
+///
+/// Frames: every pose is in the robot base frame (see robot_model.hpp). Backbone frames are the
+/// rotation-minimising frames of the backbone (z along the tangent; at s = 0 the base frame).
+/// The tip pose is the material frame of the innermost tube at its distal end: the backbone
+/// frame at the tip turned about its z axis by that tube's angle psi, so its x axis points where
+/// the innermost tube's precurvature points and turning that tube rolls the tool.
+///
+/// Thread safety: functions are reentrant; each thread uses its own KinematicsData with a shared
+/// const RobotModel.
+
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "cannula/kinematics/equilibrium.hpp"
+#include "cannula/kinematics/links.hpp"
+#include "cannula/kinematics/robot_model.hpp"
+#include "cannula/kinematics/shape.hpp"
+
+namespace cannula::kinematics {
+
+/// Per-thread workspace and the results of the last call (Pinocchio's Model/Data split).
+/// Construct it once per robot and thread and reuse it: calls then do not allocate, and the
+/// last equilibrium is the warm start of the next call.
+struct KinematicsData {
+  explicit KinematicsData(const RobotModel& model);
+
+  std::vector<Link> links;
+  TorsionProblem problem;
+  /// Equilibrium angles of the last successful call (rad); the warm start of the next.
+  TubeVector psi;
+  bool has_solution = false;
+  /// Curvature vector u_j of each link (1/m), in the frame at the link's start.
+  std::vector<Eigen::Vector2d> link_curvature;
+  /// Backbone frame at the start of each link, plus the tip's at the end (size links + 1).
+  std::vector<Eigen::Isometry3d> link_frames;
+
+  /// Forget the warm start: the next call starts from psi = alpha.
+  void reset() { has_solution = false; }
+};
+
+enum class FkStatus {
+  Ok,                  ///< a converged equilibrium (see FkResult::stable)
+  OutsideJointLimits,  ///< the configuration breaks a joint limit; nothing was computed
+  NotConverged,        ///< the solver spent its budget; the shape is that of the best psi
+};
+
+/// "ok", "outside_joint_limits", "not_converged".
+const char* toString(FkStatus status);
+
+struct FkResult {
+  FkStatus status = FkStatus::Ok;
+  std::string message;  ///< the limit broken or the solver's complaint; empty when Ok
+  TubeVector psi;       ///< rad, equilibrium angles (alpha for the rigid model)
+  Eigen::Isometry3d tip = Eigen::Isometry3d::Identity();  ///< see the file comment
+  double stability_margin = 1.0;  ///< see equilibrium.hpp; 1 for the rigid model
+  bool stable = true;             ///< stability_margin > 0
+  int iterations = 0;             ///< Newton iterations (0 for the rigid model)
+};
+
+/// Solves the forward kinematics at q. Warm start: data.psi when data.has_solution, else
+/// psi = alpha (which, away from snapping, is in the basin of the untwisted branch). Throws
+/// cannula::Error when q has the wrong size or a NaN/infinite entry.
+FkResult forwardKinematics(const RobotModel& model, const Configuration& q, KinematicsData& data,
+                           const SolverOptions& options = {});
+
+/// Solves only the equilibrium at q from the given start (no shape): what continuation needs.
+/// Leaves data.links and data.problem filled for q. Precondition: q within the limits.
+SolveResult solveAt(const RobotModel& model, const Configuration& q, const TubeVector& psi0,
+                    KinematicsData& data, const SolverOptions& options = {});
+
+/// Recomputes the shape (link_curvature, link_frames) and returns the tip pose for the
+/// equilibrium psi and the links currently in data. Precondition: data.links filled for q.
+Eigen::Isometry3d computeShape(const RobotModel& model, const TubeVector& psi,
+                               KinematicsData& data);
+
+/// A backbone frame at arc length s (m).
+struct BackbonePoint {
+  double s = 0.0;
+  Eigen::Isometry3d frame = Eigen::Isometry3d::Identity();
+};
+
+/// Frames along the backbone of the last computeShape/forwardKinematics call, from s = 0 to the
+/// tip, including every link boundary, with no two consecutive samples further apart than
+/// max_spacing (m). Throws cannula::Error when max_spacing is not positive or no shape has been
+/// computed.
+std::vector<BackbonePoint> sampleBackbone(const KinematicsData& data, double max_spacing);
+
+/// Arc parameters of every link of the last computed shape.
+std::vector<ArcParameters> arcParameters(const KinematicsData& data);
+
+}  // namespace cannula::kinematics

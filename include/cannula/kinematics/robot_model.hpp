@@ -1,0 +1,157 @@
+#pragma once
+/// \file
+/// The immutable description of a concentric-tube robot and its joint space.
+///
+/// Units: SI throughout (metres, radians, pascals). Curvatures are in 1/m.
+///
+/// Frames and conventions (used by every kinematics function):
+/// - The robot base frame sits where the tubes leave the actuation unit; its z axis is the
+///   insertion direction. Arc length s is measured along the backbone from this frame (s = 0).
+/// - Tubes are numbered 0..n-1 from the OUTERMOST to the innermost.
+/// - Joint space: for each tube a translation p_i and a rotation alpha_i applied at its base.
+///   p_i is the arc length of tube i's proximal end relative to the base frame, so tube i spans
+///   s in [p_i, p_i + length_i] and only the part at s >= 0 is outside the actuation unit.
+///   alpha_i is a real number (radians, not reduced mod 2 pi): with torsional windup alpha and
+///   alpha + 2 pi are different states.
+/// - A tube's precurvature lies in its own x-z plane: a tube whose material angle is psi in the
+///   (rotation-minimising) backbone frame bends its tip towards (cos psi, sin psi, 0).
+/// - The vector form q = (p_0, alpha_0, p_1, alpha_1, ...) is the order of Jacobian columns.
+///
+/// Joint limits (JointLimits::check):
+/// - -length_i <= p_i <= 0: a tube's proximal end is never pushed past the base frame, and its
+///   distal end is never pulled behind it;
+/// - telescoping order, for every inner tube i+1 inside tube i:
+///   p_{i+1} <= p_i (the inner tube's carriage is behind the outer one's) and
+///   p_{i+1} + length_{i+1} >= p_i + length_i (the inner tube never retracts into the outer one);
+/// - optional rotation limits per tube.
+///
+/// Thread safety: a RobotModel is immutable after construction and may be shared by any number
+/// of threads; per-call state lives in KinematicsData.
+
+#include <Eigen/Core>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace cannula::kinematics {
+
+/// The largest number of tubes a robot may have. Vectors over tubes use fixed maximum storage so
+/// that kinematics calls never allocate.
+inline constexpr int kMaxTubes = 8;
+
+/// A vector with one entry per tube (no heap allocation).
+using TubeVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxTubes, 1>;
+/// A square matrix over tubes (no heap allocation).
+using TubeMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, kMaxTubes>;
+/// A joint vector q = (p_0, alpha_0, p_1, alpha_1, ...), metres and radians.
+using JointVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 2 * kMaxTubes, 1>;
+
+/// How the tubes twist.
+enum class TorsionModel {
+  /// The seed model: curved parts torsionally rigid, all twist in the straight transmissions.
+  Transmission,
+  /// Torsionless: infinite torsional stiffness, psi = alpha, closed form, never snaps.
+  Rigid,
+};
+
+/// "transmission" or "rigid".
+const char* toString(TorsionModel model);
+
+/// One section of a tube: constant curvature over an arc length.
+struct Section {
+  double length = 0.0;     ///< m, > 0
+  double curvature = 0.0;  ///< 1/m; 0 for a straight section; the sign bends towards -x
+};
+
+/// A tube as described by the user, in SI units.
+struct TubeSpec {
+  std::string name;
+  double outer_diameter = 0.0;    ///< m, > 0
+  double inner_diameter = 0.0;    ///< m, 0 <= ID < OD (0 for a solid wire)
+  double youngs_modulus = 0.0;    ///< Pa, > 0
+  double shear_modulus = 0.0;     ///< Pa, > 0
+  std::vector<Section> sections;  ///< proximal to distal, at least one
+  /// Length of the straight transmission whose twist the seed model accounts for (m). When
+  /// absent it is the total length of the sections before the first curved one.
+  std::optional<double> transmission_length;
+  double rotation_min = -std::numeric_limits<double>::infinity();  ///< rad
+  double rotation_max = std::numeric_limits<double>::infinity();   ///< rad
+};
+
+/// A robot as described by the user, in SI units, tubes outermost first.
+struct RobotSpec {
+  std::string name;
+  TorsionModel torsion = TorsionModel::Transmission;
+  std::vector<TubeSpec> tubes;
+};
+
+/// A tube with its derived constants.
+struct Tube {
+  TubeSpec spec;
+  double length = 0.0;               ///< total arc length (m)
+  double bending_stiffness = 0.0;    ///< k = E I (N m^2)
+  double torsional_stiffness = 0.0;  ///< G J (N m^2)
+  double transmission_length = 0.0;  ///< L (m)
+  /// c = G J / L (N m / rad); +infinity when the robot is torsionally rigid.
+  double transmission_stiffness = 0.0;
+  /// Arc lengths of the section boundaries relative to the proximal end, size sections+1,
+  /// starting at 0 and ending at length.
+  std::vector<double> boundaries;
+};
+
+/// A configuration: translations (m) and rotations (rad) per tube.
+struct Configuration {
+  TubeVector translation;
+  TubeVector rotation;
+
+  /// q = (p_0, alpha_0, p_1, alpha_1, ...).
+  JointVector toVector() const;
+  /// Inverse of toVector(). Throws cannula::Error when q has an odd size or more than
+  /// 2 kMaxTubes entries.
+  static Configuration fromVector(const JointVector& q);
+};
+
+/// Result of a joint-limit check: which limit, if any, a configuration breaks.
+struct LimitCheck {
+  bool ok = true;
+  std::string message;  ///< empty when ok, else names the tube and the limit
+};
+
+/// The immutable robot model.
+class RobotModel {
+ public:
+  /// Validates the description and derives the constants.
+  /// Throws cannula::Error naming the tube and the quantity when: there are no tubes or more than
+  /// kMaxTubes; a value is NaN or infinite; a diameter, length or modulus is not positive;
+  /// ID >= OD; tube i+1 does not fit inside tube i (OD_{i+1} > ID_i); an inner tube is shorter
+  /// than the tube around it (the telescoping limits would be empty); a transmission length is
+  /// not positive under the transmission model; a rotation range is empty.
+  explicit RobotModel(RobotSpec spec);
+
+  const std::string& name() const { return name_; }
+  TorsionModel torsion() const { return torsion_; }
+  int tubeCount() const { return static_cast<int>(tubes_.size()); }
+  const Tube& tube(int i) const { return tubes_.at(static_cast<std::size_t>(i)); }
+  const std::vector<Tube>& tubes() const { return tubes_; }
+
+  /// The joint-limit check described in the file comment. Distances are compared with a
+  /// tolerance of 1e-12 m. Throws cannula::Error when q has the wrong size or a NaN entry.
+  LimitCheck checkLimits(const Configuration& q) const;
+
+  /// Throws cannula::Error unless both vectors have tubeCount() entries, all finite. `what` names
+  /// the argument in the message.
+  void requireConfiguration(const Configuration& q, const char* what = "configuration") const;
+
+  /// A valid configuration with every tube fully extended in turn: the translations that put the
+  /// distal ends at the given arc lengths (m), rotations zero. Throws cannula::Error when the
+  /// result would break the joint limits.
+  Configuration configurationFromExtensions(const TubeVector& distal_ends) const;
+
+ private:
+  std::string name_;
+  TorsionModel torsion_;
+  std::vector<Tube> tubes_;
+};
+
+}  // namespace cannula::kinematics

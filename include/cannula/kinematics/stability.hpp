@@ -1,0 +1,130 @@
+#pragma once
+/// \file
+/// Stability and snapping (MODEL.md section 5): closed forms for two tubes, continuation along a
+/// joint path for any number of tubes, and the energy landscape of a two-tube robot.
+
+#include <optional>
+#include <vector>
+
+#include "cannula/kinematics/forward_kinematics.hpp"
+
+namespace cannula::kinematics {
+
+/// The two-tube closed forms at given translations.
+///
+/// With W the interaction weight of the two tubes (equilibrium.hpp; for one pair of constant
+/// curvatures W = l c3 with c3 = k_1 k_2 kappa_1 kappa_2 / (k_1 + k_2) and l the length where
+/// both are curved), lambda = W (1/c_1 + 1/c_2) and the equilibria satisfy
+/// D_alpha = D_psi + lambda sin(D_psi) (D = tube 1 minus tube 2, outer minus inner).
+/// beta = -lambda / l (1/m) and the overlap below which no snap exists is 1/|beta|; when the
+/// curved overlap is made of several sections, beta is the overlap-averaged value.
+struct TwoTubeBifurcation {
+  double interaction_weight = 0.0;  ///< W (N m / rad)
+  double curved_overlap = 0.0;      ///< l: arc length where both tubes are curved (m)
+  double lambda = 0.0;              ///< dimensionless
+  /// 1/m; NaN when the tubes have no curved overlap (beta is then undefined).
+  double beta = 0.0;
+  /// m; the curved overlap below which lambda <= 1; +inf when beta is 0 or undefined.
+  double cessation_overlap = 0.0;
+  /// The relative input rotation D_alpha (rad) at which the robot, turned from D_alpha = 0,
+  /// snaps: arccos(-1/lambda) + sqrt(lambda^2 - 1). Empty when lambda <= 1 (no snap; also when
+  /// lambda < 0, i.e. the curvatures have opposite signs and the untwisted state is the top).
+  std::optional<double> snap_relative_rotation;
+  /// D_psi at the snap (rad): arccos(-1/lambda). Empty when there is no snap.
+  std::optional<double> snap_relative_angle;
+};
+
+/// Throws cannula::Error unless the robot has 2 tubes under the transmission model and q is
+/// within the joint limits (only the translations matter).
+TwoTubeBifurcation twoTubeBifurcation(const RobotModel& model, const Configuration& q);
+
+/// D_alpha* (rad) for a given lambda; empty when lambda <= 1.
+std::optional<double> snapRelativeRotation(double lambda);
+
+/// Options for following the equilibrium along a straight joint path q(t) = q0 + t (q1 - q0).
+struct PathFollowOptions {
+  SolverOptions solver;
+  /// A step is accepted only when no angle changes by more than this (rad); otherwise it is
+  /// halved. A minimum that jumps by more than this within one step of length below
+  /// `min_step` is a snap. Snaps whose jump is smaller than this are not resolved.
+  double max_psi_change = 0.02;
+  /// Smallest step in the path parameter t in [0, 1]; the resolution of snap locations.
+  double min_step = 1e-10;
+  /// Number of equally spaced samples reported (t = 0, 1/samples, ..., 1); >= 1.
+  int samples = 100;
+};
+
+/// A snap: the minimum the robot was in disappeared.
+struct SnapEvent {
+  double t = 0.0;            ///< path parameter of the last point on the old branch
+  Configuration at;          ///< configuration there
+  TubeVector psi_before;     ///< rad, on the old branch at t
+  TubeVector psi_after;      ///< rad, where the robot lands (just past t)
+  double margin_before = 0;  ///< stability margin at t (close to 0 at a fold)
+};
+
+struct PathSample {
+  double t = 0.0;
+  Configuration q;
+  TubeVector psi;
+  double stability_margin = 1.0;
+};
+
+enum class PathStatus {
+  Completed,           ///< followed to t = 1 (snaps, if any, are listed)
+  OutsideJointLimits,  ///< an end of the path breaks a limit; nothing was followed
+  NotConverged,        ///< the solver failed at some t (message says where)
+};
+
+/// "completed", "outside_joint_limits", "not_converged".
+const char* toString(PathStatus status);
+
+struct PathResult {
+  PathStatus status = PathStatus::Completed;
+  std::string message;
+  std::vector<PathSample> samples;
+  std::vector<SnapEvent> snaps;
+  TubeVector final_psi;  ///< rad, the state reached at t = 1
+  int solves = 0;        ///< equilibrium solves spent
+};
+
+/// Follows the stable minimum by continuation (the seed's adiabatic assumption) from q0, where
+/// the robot is in the minimum reached from psi0 (descent from psi0; pass nullopt for the
+/// untwisted start psi0 = alpha at q0), to q1, and reports every snap: where the followed
+/// minimum ceases to exist and where the robot lands. The joint limits form a convex set, so
+/// checking both ends checks the whole path. Throws cannula::Error on NaN or wrongly sized
+/// input or invalid options.
+PathResult followPath(const RobotModel& model, const Configuration& q0,
+                      const std::optional<TubeVector>& psi0, const Configuration& q1,
+                      const PathFollowOptions& options = {});
+
+/// The state of the robot turned from its untwisted state: follows the minimum from the same
+/// translations with all rotations zero (psi = 0 there) to q. This is what `cannula fk` does
+/// when no previous state is given.
+PathResult turnFromRest(const RobotModel& model, const Configuration& q,
+                        const PathFollowOptions& options = {});
+
+/// A local minimum of the two-tube energy found on a landscape.
+struct LandscapeMinimum {
+  Eigen::Vector2d psi;  ///< rad (refined by Newton)
+  double energy = 0.0;  ///< J, relative to the landscape's constant-free energy
+  double stability_margin = 0.0;
+};
+
+/// U on a grid over (psi_1, psi_2).
+struct EnergyLandscape {
+  std::vector<double> psi1, psi2;  ///< grid axes (rad)
+  /// energy[a * psi2.size() + b] = U(psi1[a], psi2[b]) (J, constant terms dropped)
+  std::vector<double> energy;
+  std::vector<LandscapeMinimum> minima;  ///< distinct local minima inside the window
+};
+
+/// Evaluates U on a grid x grid lattice over psi_i in [alpha_i - half_range, alpha_i +
+/// half_range]; local minima are grid points lower than their 8 neighbours, refined by Newton
+/// and kept when they stay inside the window, duplicates merged. Throws cannula::Error unless the
+/// robot has 2 tubes under the transmission model, q is within the limits, grid >= 3 and
+/// half_range > 0.
+EnergyLandscape energyLandscape(const RobotModel& model, const Configuration& q, int grid,
+                                double half_range);
+
+}  // namespace cannula::kinematics

@@ -1,0 +1,140 @@
+#include "cannula/kinematics/forward_kinematics.hpp"
+
+#include <cmath>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::kinematics {
+
+KinematicsData::KinematicsData(const RobotModel& model) {
+  const std::size_t capacity = maxLinkCount(model);
+  links.reserve(capacity);
+  link_curvature.reserve(capacity);
+  link_frames.reserve(capacity + 1);
+  psi = TubeVector::Zero(model.tubeCount());
+}
+
+const char* toString(FkStatus status) {
+  switch (status) {
+    case FkStatus::Ok:
+      return "ok";
+    case FkStatus::OutsideJointLimits:
+      return "outside_joint_limits";
+    case FkStatus::NotConverged:
+      return "not_converged";
+  }
+  return "unknown";
+}
+
+SolveResult solveAt(const RobotModel& model, const Configuration& q, const TubeVector& psi0,
+                    KinematicsData& data, const SolverOptions& options) {
+  computeLinks(model, q.translation, data.links);
+  buildTorsionProblem(model, data.links, q.rotation, data.problem);
+  if (model.torsion() == TorsionModel::Rigid) {
+    SolveResult r;
+    r.status = SolveStatus::Converged;
+    r.psi = q.rotation;
+    return r;
+  }
+  return solveEquilibrium(data.problem, psi0, options);
+}
+
+Eigen::Isometry3d computeShape(const RobotModel& model, const TubeVector& psi,
+                               KinematicsData& data) {
+  const int n = model.tubeCount();
+  TubeVector cs(n), sn(n);
+  for (int i = 0; i < n; ++i) {
+    cs[i] = std::cos(psi[i]);
+    sn[i] = std::sin(psi[i]);
+  }
+  data.link_curvature.clear();
+  data.link_frames.clear();
+  Eigen::Isometry3d frame = Eigen::Isometry3d::Identity();
+  data.link_frames.push_back(frame);
+  for (const Link& link : data.links) {
+    Eigen::Vector2d u = Eigen::Vector2d::Zero();
+    for (int i = 0; i < n; ++i) {
+      const double kappa = link.curvature[static_cast<std::size_t>(i)];
+      if (kappa == 0.0) continue;
+      const double w = model.tube(i).bending_stiffness * kappa;
+      u.x() += w * cs[i];
+      u.y() += w * sn[i];
+    }
+    u /= link.stiffness_sum;
+    data.link_curvature.push_back(u);
+    frame = frame * arcTransform(u, link.length);
+    data.link_frames.push_back(frame);
+  }
+  Eigen::Isometry3d tip = frame;
+  const double roll = psi[n - 1];
+  tip.linear() = frame.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).matrix();
+  return tip;
+}
+
+FkResult forwardKinematics(const RobotModel& model, const Configuration& q, KinematicsData& data,
+                           const SolverOptions& options) {
+  FkResult result;
+  const LimitCheck limits = model.checkLimits(q);  // throws on size or NaN
+  if (!limits.ok) {
+    result.status = FkStatus::OutsideJointLimits;
+    result.message = limits.message;
+    result.psi = q.rotation;
+    result.stable = false;
+    result.stability_margin = 0.0;
+    return result;
+  }
+  const TubeVector& start =
+      data.has_solution && data.psi.size() == q.rotation.size() ? data.psi : q.rotation;
+  const SolveResult solve = solveAt(model, q, start, data, options);
+  result.psi = solve.psi;
+  result.iterations = model.torsion() == TorsionModel::Rigid ? 0 : solve.iterations;
+  if (model.torsion() == TorsionModel::Rigid) {
+    result.stability_margin = 1.0;
+  } else {
+    result.stability_margin = stabilityMargin(data.problem, solve.psi);
+  }
+  result.stable = result.stability_margin > 0.0;
+  if (solve.status != SolveStatus::Converged) {
+    result.status = FkStatus::NotConverged;
+    result.message = "torsion equilibrium did not converge within the iteration budget";
+    data.has_solution = false;
+  } else {
+    data.psi = solve.psi;
+    data.has_solution = true;
+  }
+  result.tip = computeShape(model, solve.psi, data);
+  return result;
+}
+
+std::vector<BackbonePoint> sampleBackbone(const KinematicsData& data, double max_spacing) {
+  if (!(max_spacing > 0.0) || !std::isfinite(max_spacing))
+    throw Error("max_spacing: expected a positive finite length, got " +
+                std::to_string(max_spacing));
+  if (data.link_frames.size() != data.links.size() + 1)
+    throw Error("backbone: expected a computed shape in the kinematics data, got none");
+  std::vector<BackbonePoint> points;
+  points.push_back({0.0, data.link_frames.front()});
+  for (std::size_t j = 0; j < data.links.size(); ++j) {
+    const Link& link = data.links[j];
+    if (link.length <= 0.0) continue;
+    const int pieces = std::max(1, static_cast<int>(std::ceil(link.length / max_spacing)));
+    for (int k = 1; k <= pieces; ++k) {
+      const double ds = link.length * k / pieces;
+      const Eigen::Isometry3d frame =
+          k == pieces ? data.link_frames[j + 1]
+                      : data.link_frames[j] * arcTransform(data.link_curvature[j], ds);
+      points.push_back({link.s_begin + ds, frame});
+    }
+  }
+  return points;
+}
+
+std::vector<ArcParameters> arcParameters(const KinematicsData& data) {
+  std::vector<ArcParameters> arcs;
+  arcs.reserve(data.links.size());
+  for (std::size_t j = 0; j < data.links.size() && j < data.link_curvature.size(); ++j)
+    arcs.push_back(arcParameters(data.link_curvature[j], data.links[j].length));
+  return arcs;
+}
+
+}  // namespace cannula::kinematics

@@ -1,0 +1,245 @@
+#include "cannula/kinematics/robot_model.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::kinematics {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kLengthTolerance = 1e-12;  // m
+
+std::string tubeLabel(std::size_t i, const TubeSpec& t) {
+  std::ostringstream s;
+  s << "tube " << i << " ('" << t.name << "')";
+  return s.str();
+}
+
+void requirePositive(double value, const std::string& what) {
+  if (!std::isfinite(value) || value <= 0.0) {
+    std::ostringstream s;
+    s << what << ": expected a positive finite number, got " << value;
+    throw Error(s.str());
+  }
+}
+
+}  // namespace
+
+const char* toString(TorsionModel model) {
+  switch (model) {
+    case TorsionModel::Transmission:
+      return "transmission";
+    case TorsionModel::Rigid:
+      return "rigid";
+  }
+  return "unknown";
+}
+
+JointVector Configuration::toVector() const {
+  JointVector q(2 * translation.size());
+  for (Eigen::Index i = 0; i < translation.size(); ++i) {
+    q[2 * i] = translation[i];
+    q[2 * i + 1] = rotation[i];
+  }
+  return q;
+}
+
+Configuration Configuration::fromVector(const JointVector& q) {
+  if (q.size() % 2 != 0 || q.size() > 2 * kMaxTubes) {
+    std::ostringstream s;
+    s << "joint vector: expected an even size of at most " << 2 * kMaxTubes << ", got " << q.size();
+    throw Error(s.str());
+  }
+  Configuration c;
+  const Eigen::Index n = q.size() / 2;
+  c.translation.resize(n);
+  c.rotation.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    c.translation[i] = q[2 * i];
+    c.rotation[i] = q[2 * i + 1];
+  }
+  return c;
+}
+
+RobotModel::RobotModel(RobotSpec spec) : name_(std::move(spec.name)), torsion_(spec.torsion) {
+  if (spec.tubes.empty()) throw Error("robot tubes: expected at least one tube, got none");
+  if (spec.tubes.size() > static_cast<std::size_t>(kMaxTubes)) {
+    std::ostringstream s;
+    s << "robot tubes: expected at most " << kMaxTubes << " tubes, got " << spec.tubes.size();
+    throw Error(s.str());
+  }
+  tubes_.reserve(spec.tubes.size());
+  for (std::size_t i = 0; i < spec.tubes.size(); ++i) {
+    const TubeSpec& t = spec.tubes[i];
+    const std::string label = tubeLabel(i, t);
+    requirePositive(t.outer_diameter, label + " outer_diameter");
+    if (!std::isfinite(t.inner_diameter) || t.inner_diameter < 0.0) {
+      std::ostringstream s;
+      s << label << " inner_diameter: expected a finite number >= 0, got " << t.inner_diameter;
+      throw Error(s.str());
+    }
+    if (t.inner_diameter >= t.outer_diameter) {
+      std::ostringstream s;
+      s << label << " inner_diameter: expected less than outer_diameter (" << t.outer_diameter
+        << " m), got " << t.inner_diameter << " m";
+      throw Error(s.str());
+    }
+    requirePositive(t.youngs_modulus, label + " youngs_modulus");
+    requirePositive(t.shear_modulus, label + " shear_modulus");
+    if (t.sections.empty())
+      throw Error(label + " sections: expected at least one section, got none");
+    Tube tube;
+    tube.spec = t;
+    tube.boundaries.push_back(0.0);
+    double straight_before_curve = 0.0;
+    bool curved_seen = false;
+    for (std::size_t k = 0; k < t.sections.size(); ++k) {
+      const Section& sec = t.sections[k];
+      requirePositive(sec.length, label + " sections[" + std::to_string(k) + "].length");
+      if (!std::isfinite(sec.curvature)) {
+        std::ostringstream s;
+        s << label << " sections[" << k << "].curvature: expected a finite number, got "
+          << sec.curvature;
+        throw Error(s.str());
+      }
+      tube.length += sec.length;
+      tube.boundaries.push_back(tube.length);
+      if (sec.curvature != 0.0) curved_seen = true;
+      if (!curved_seen) straight_before_curve += sec.length;
+    }
+    if (!(t.rotation_min <= t.rotation_max) || std::isnan(t.rotation_min) ||
+        std::isnan(t.rotation_max)) {
+      std::ostringstream s;
+      s << label << " rotation limits: expected min <= max, got [" << t.rotation_min << ", "
+        << t.rotation_max << "] rad";
+      throw Error(s.str());
+    }
+    const double d4o = std::pow(t.outer_diameter, 4);
+    const double d4i = std::pow(t.inner_diameter, 4);
+    const double second_moment = kPi / 64.0 * (d4o - d4i);
+    tube.bending_stiffness = t.youngs_modulus * second_moment;
+    tube.torsional_stiffness = t.shear_modulus * 2.0 * second_moment;
+    tube.transmission_length = t.transmission_length.value_or(straight_before_curve);
+    if (torsion_ == TorsionModel::Transmission) {
+      if (t.transmission_length) {
+        requirePositive(*t.transmission_length, label + " transmission_length");
+      } else if (curved_seen && tube.transmission_length <= 0.0) {
+        throw Error(label +
+                    " transmission_length: the tube is curved from its proximal end, so the "
+                    "straight transmission has zero length; give transmission_length explicitly");
+      }
+      tube.transmission_stiffness =
+          tube.transmission_length > 0.0
+              ? tube.torsional_stiffness / tube.transmission_length
+              : std::numeric_limits<double>::infinity();  // straight tube: torsion irrelevant
+    } else {
+      tube.transmission_stiffness = std::numeric_limits<double>::infinity();
+    }
+    if (i > 0) {
+      const Tube& outer = tubes_.back();
+      if (t.outer_diameter > outer.spec.inner_diameter) {
+        std::ostringstream s;
+        s << label << " outer_diameter: expected at most the inner diameter of tube " << i - 1
+          << " ('" << outer.spec.name << "', " << outer.spec.inner_diameter << " m) so that it "
+          << "nests, got " << t.outer_diameter << " m";
+        throw Error(s.str());
+      }
+      if (tube.length < outer.length - kLengthTolerance) {
+        std::ostringstream s;
+        s << label << " length: expected at least the length of tube " << i - 1 << " ('"
+          << outer.spec.name << "', " << outer.length << " m), since an inner tube never "
+          << "retracts into its outer tube, got " << tube.length << " m";
+        throw Error(s.str());
+      }
+    }
+    tubes_.push_back(std::move(tube));
+  }
+}
+
+void RobotModel::requireConfiguration(const Configuration& q, const char* what) const {
+  const Eigen::Index n = tubeCount();
+  if (q.translation.size() != n || q.rotation.size() != n) {
+    std::ostringstream s;
+    s << what << ": expected " << n << " translations and " << n << " rotations, got "
+      << q.translation.size() << " and " << q.rotation.size();
+    throw Error(s.str());
+  }
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (!std::isfinite(q.translation[i]) || !std::isfinite(q.rotation[i])) {
+      std::ostringstream s;
+      s << what << ": expected finite values, got translation[" << i << "] = " << q.translation[i]
+        << " m, rotation[" << i << "] = " << q.rotation[i] << " rad";
+      throw Error(s.str());
+    }
+  }
+}
+
+LimitCheck RobotModel::checkLimits(const Configuration& q) const {
+  requireConfiguration(q);
+  const int n = tubeCount();
+  auto fail = [](std::ostringstream& s) { return LimitCheck{false, s.str()}; };
+  for (int i = 0; i < n; ++i) {
+    const Tube& t = tubes_[static_cast<std::size_t>(i)];
+    const double p = q.translation[i];
+    if (p > kLengthTolerance) {
+      std::ostringstream s;
+      s << "tube " << i << " ('" << t.spec.name << "') translation " << p
+        << " m: its proximal end would be pushed past the base frame (expected <= 0)";
+      return fail(s);
+    }
+    if (p < -t.length - kLengthTolerance) {
+      std::ostringstream s;
+      s << "tube " << i << " ('" << t.spec.name << "') translation " << p
+        << " m: its distal end would be behind the base frame (expected >= " << -t.length << ")";
+      return fail(s);
+    }
+    if (q.rotation[i] < t.spec.rotation_min || q.rotation[i] > t.spec.rotation_max) {
+      std::ostringstream s;
+      s << "tube " << i << " ('" << t.spec.name << "') rotation " << q.rotation[i]
+        << " rad: outside its limits [" << t.spec.rotation_min << ", " << t.spec.rotation_max
+        << "]";
+      return fail(s);
+    }
+    if (i > 0) {
+      const Tube& o = tubes_[static_cast<std::size_t>(i - 1)];
+      if (p > q.translation[i - 1] + kLengthTolerance) {
+        std::ostringstream s;
+        s << "tube " << i << " ('" << t.spec.name << "') translation " << p
+          << " m: its carriage would be in front of tube " << i - 1
+          << "'s (expected <= " << q.translation[i - 1] << ")";
+        return fail(s);
+      }
+      const double end = p + t.length;
+      const double outer_end = q.translation[i - 1] + o.length;
+      if (end < outer_end - kLengthTolerance) {
+        std::ostringstream s;
+        s << "tube " << i << " ('" << t.spec.name << "') translation " << p
+          << " m: its distal end (s = " << end << " m) would be inside tube " << i - 1
+          << " (which ends at s = " << outer_end << " m)";
+        return fail(s);
+      }
+    }
+  }
+  return {};
+}
+
+Configuration RobotModel::configurationFromExtensions(const TubeVector& distal_ends) const {
+  const int n = tubeCount();
+  if (distal_ends.size() != n) {
+    std::ostringstream s;
+    s << "distal_ends: expected " << n << " entries, got " << distal_ends.size();
+    throw Error(s.str());
+  }
+  Configuration q;
+  q.translation.resize(n);
+  q.rotation = TubeVector::Zero(n);
+  for (int i = 0; i < n; ++i) q.translation[i] = distal_ends[i] - tubes_[i].length;
+  const LimitCheck check = checkLimits(q);
+  if (!check.ok) throw Error("distal_ends: " + check.message);
+  return q;
+}
+
+}  // namespace cannula::kinematics

@@ -1,0 +1,253 @@
+#include "cannula/kinematics/stability.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::kinematics {
+
+namespace {
+
+void requireTwoTubeTransmission(const RobotModel& model, const char* what) {
+  if (model.tubeCount() != 2 || model.torsion() != TorsionModel::Transmission) {
+    std::ostringstream s;
+    s << what << ": expected a 2-tube robot with torsion: transmission, got " << model.tubeCount()
+      << " tubes with torsion: " << toString(model.torsion());
+    throw Error(s.str());
+  }
+}
+
+void requireWithinLimits(const RobotModel& model, const Configuration& q, const char* what) {
+  model.requireConfiguration(q, what);
+  const LimitCheck check = model.checkLimits(q);
+  if (!check.ok) throw Error(std::string(what) + ": " + check.message);
+}
+
+Configuration lerp(const Configuration& a, const Configuration& b, double t) {
+  Configuration q;
+  q.translation = a.translation + t * (b.translation - a.translation);
+  q.rotation = a.rotation + t * (b.rotation - a.rotation);
+  return q;
+}
+
+double maxChange(const TubeVector& a, const TubeVector& b) {
+  return a.size() ? (a - b).cwiseAbs().maxCoeff() : 0.0;
+}
+
+}  // namespace
+
+const char* toString(PathStatus status) {
+  switch (status) {
+    case PathStatus::Completed:
+      return "completed";
+    case PathStatus::OutsideJointLimits:
+      return "outside_joint_limits";
+    case PathStatus::NotConverged:
+      return "not_converged";
+  }
+  return "unknown";
+}
+
+std::optional<double> snapRelativeRotation(double lambda) {
+  if (!(lambda > 1.0)) return std::nullopt;
+  return std::acos(-1.0 / lambda) + std::sqrt(lambda * lambda - 1.0);
+}
+
+TwoTubeBifurcation twoTubeBifurcation(const RobotModel& model, const Configuration& q) {
+  requireTwoTubeTransmission(model, "bifurcation");
+  requireWithinLimits(model, q, "bifurcation configuration");
+  std::vector<Link> links;
+  computeLinks(model, q.translation, links);
+  TorsionProblem problem;
+  buildTorsionProblem(model, links, q.rotation, problem);
+  TwoTubeBifurcation b;
+  b.interaction_weight = problem.W(0, 1);
+  for (const Link& link : links)
+    if (link.curvature[0] != 0.0 && link.curvature[1] != 0.0) b.curved_overlap += link.length;
+  b.lambda = b.interaction_weight * (1.0 / problem.c[0] + 1.0 / problem.c[1]);
+  if (b.curved_overlap > 0.0) {
+    b.beta = -b.lambda / b.curved_overlap;
+    b.cessation_overlap =
+        b.beta != 0.0 ? 1.0 / std::abs(b.beta) : std::numeric_limits<double>::infinity();
+  } else {
+    b.beta = std::numeric_limits<double>::quiet_NaN();
+    b.cessation_overlap = std::numeric_limits<double>::infinity();
+  }
+  b.snap_relative_rotation = snapRelativeRotation(b.lambda);
+  if (b.snap_relative_rotation) b.snap_relative_angle = std::acos(-1.0 / b.lambda);
+  return b;
+}
+
+PathResult followPath(const RobotModel& model, const Configuration& q0,
+                      const std::optional<TubeVector>& psi0, const Configuration& q1,
+                      const PathFollowOptions& options) {
+  model.requireConfiguration(q0, "path start");
+  model.requireConfiguration(q1, "path end");
+  if (psi0 && (psi0->size() != model.tubeCount() || !psi0->allFinite()))
+    throw Error("path start psi: expected " + std::to_string(model.tubeCount()) +
+                " finite angles, got " + std::to_string(psi0->size()) + " (or a NaN)");
+  if (options.samples < 1)
+    throw Error("samples: expected at least 1, got " + std::to_string(options.samples));
+  if (!(options.max_psi_change > 0.0) || !(options.min_step > 0.0) || !(options.min_step < 1.0))
+    throw Error("path options: expected max_psi_change > 0 and 0 < min_step < 1");
+
+  PathResult result;
+  for (const auto& [q, name] : {std::pair{&q0, "start"}, std::pair{&q1, "end"}}) {
+    const LimitCheck check = model.checkLimits(*q);
+    if (!check.ok) {
+      result.status = PathStatus::OutsideJointLimits;
+      result.message = std::string("path ") + name + ": " + check.message;
+      return result;
+    }
+  }
+  KinematicsData data(model);
+  SolverOptions start_options = options.solver;
+  start_options.max_iterations = std::max(start_options.max_iterations, 1000);
+  SolveResult start = solveAt(model, q0, psi0 ? *psi0 : q0.rotation, data, start_options);
+  ++result.solves;
+  if (start.status != SolveStatus::Converged) {
+    result.status = PathStatus::NotConverged;
+    result.message = "no equilibrium found at the path start";
+    return result;
+  }
+  TubeVector psi = start.psi;
+  auto record = [&](double t, const Configuration& q) {
+    result.samples.push_back({t, q, psi, stabilityMargin(data.problem, psi)});
+  };
+  record(0.0, q0);
+
+  const double spacing = 1.0 / options.samples;
+  double t = 0.0;
+  double h = spacing;
+  int next_sample = 1;
+  while (next_sample <= options.samples) {
+    const double t_sample = next_sample == options.samples ? 1.0 : next_sample * spacing;
+    const double t_next = std::min(t + h, t_sample);
+    const double step = t_next - t;
+    const Configuration q = lerp(q0, q1, t_next);
+    const SolveResult r = solveAt(model, q, psi, data, options.solver);
+    ++result.solves;
+    const bool ok = r.status == SolveStatus::Converged &&
+                    maxChange(r.psi, psi) <= options.max_psi_change &&
+                    stabilityMargin(data.problem, r.psi) > 0.0;
+    if (ok) {
+      t = t_next;
+      psi = r.psi;
+      if (t_next == t_sample) {
+        record(t_sample, q);
+        ++next_sample;
+      }
+      h = std::min(2.0 * h, spacing);
+      continue;
+    }
+    if (step > options.min_step) {
+      h = 0.5 * step;
+      continue;
+    }
+    // The followed minimum ends between t and t_next: the robot snaps. It lands where descent
+    // from the old state leads at t_next.
+    SnapEvent snap;
+    snap.t = t;
+    snap.at = lerp(q0, q1, t);
+    snap.psi_before = psi;
+    SolverOptions land_options = options.solver;
+    land_options.max_iterations = std::max(land_options.max_iterations, 10000);
+    const SolveResult land = solveAt(model, q, psi, data, land_options);
+    ++result.solves;
+    if (land.status != SolveStatus::Converged) {
+      result.status = PathStatus::NotConverged;
+      std::ostringstream s;
+      s << "the equilibrium could not be followed past t = " << t;
+      result.message = s.str();
+      result.final_psi = psi;
+      return result;
+    }
+    snap.psi_after = land.psi;
+    {
+      KinematicsData before(model);
+      solveAt(model, snap.at, psi, before, options.solver);
+      snap.margin_before = stabilityMargin(before.problem, psi);
+    }
+    result.snaps.push_back(snap);
+    t = t_next;
+    psi = land.psi;
+    h = spacing;
+    if (t_next == t_sample) {
+      record(t_sample, q);
+      ++next_sample;
+    }
+  }
+  result.final_psi = psi;
+  return result;
+}
+
+PathResult turnFromRest(const RobotModel& model, const Configuration& q,
+                        const PathFollowOptions& options) {
+  model.requireConfiguration(q, "configuration");
+  Configuration rest = q;
+  rest.rotation.setZero();
+  return followPath(model, rest, TubeVector(TubeVector::Zero(model.tubeCount())), q, options);
+}
+
+EnergyLandscape energyLandscape(const RobotModel& model, const Configuration& q, int grid,
+                                double half_range) {
+  requireTwoTubeTransmission(model, "landscape");
+  requireWithinLimits(model, q, "landscape configuration");
+  if (grid < 3)
+    throw Error("grid: expected at least 3 points per axis, got " + std::to_string(grid));
+  if (!(half_range > 0.0) || !std::isfinite(half_range))
+    throw Error("half_range: expected a positive finite angle, got " + std::to_string(half_range));
+  std::vector<Link> links;
+  computeLinks(model, q.translation, links);
+  TorsionProblem problem;
+  buildTorsionProblem(model, links, q.rotation, problem);
+
+  EnergyLandscape out;
+  const auto g = static_cast<std::size_t>(grid);
+  for (std::size_t a = 0; a < g; ++a) {
+    const double f = -1.0 + 2.0 * static_cast<double>(a) / static_cast<double>(g - 1);
+    out.psi1.push_back(q.rotation[0] + f * half_range);
+    out.psi2.push_back(q.rotation[1] + f * half_range);
+  }
+  out.energy.resize(g * g);
+  TubeVector psi(2);
+  for (std::size_t a = 0; a < g; ++a)
+    for (std::size_t b = 0; b < g; ++b) {
+      psi << out.psi1[a], out.psi2[b];
+      out.energy[a * g + b] = energy(problem, psi);
+    }
+  for (std::size_t a = 1; a + 1 < g; ++a)
+    for (std::size_t b = 1; b + 1 < g; ++b) {
+      const double e = out.energy[a * g + b];
+      bool lowest = true;
+      for (int da = -1; da <= 1 && lowest; ++da)
+        for (int db = -1; db <= 1; ++db) {
+          if (da == 0 && db == 0) continue;
+          if (out.energy[(a + da) * g + (b + db)] <= e) {
+            lowest = false;
+            break;
+          }
+        }
+      if (!lowest) continue;
+      psi << out.psi1[a], out.psi2[b];
+      SolverOptions refine;
+      refine.max_step = 2.0 * half_range / static_cast<double>(g - 1);
+      refine.max_iterations = 1000;
+      const SolveResult r = solveEquilibrium(problem, psi, refine);
+      if (r.status != SolveStatus::Converged) continue;
+      if (std::abs(r.psi[0] - q.rotation[0]) > half_range ||
+          std::abs(r.psi[1] - q.rotation[1]) > half_range)
+        continue;
+      bool duplicate = false;
+      for (const LandscapeMinimum& m : out.minima)
+        if ((m.psi - Eigen::Vector2d(r.psi[0], r.psi[1])).cwiseAbs().maxCoeff() < 1e-6)
+          duplicate = true;
+      if (duplicate) continue;
+      out.minima.push_back({Eigen::Vector2d(r.psi[0], r.psi[1]), energy(problem, r.psi),
+                            stabilityMargin(problem, r.psi)});
+    }
+  return out;
+}
+
+}  // namespace cannula::kinematics

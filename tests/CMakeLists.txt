@@ -1,0 +1,29 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One test program per unit; each is registered test by test with ctest.
+function(cannula_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    CANNULA_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    CANNULA_CLI="$<TARGET_FILE:cannula>")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+cannula_test(test_robot_file cannula_io cannula_kinematics)
+cannula_test(test_links cannula_io cannula_kinematics)
+cannula_test(test_equilibrium cannula_io cannula_kinematics)
+cannula_test(test_shape cannula_io cannula_kinematics)
+cannula_test(test_stability cannula_io cannula_kinematics)
+cannula_test(test_extreme_cases cannula_io cannula_kinematics)
+cannula_test(test_cli cannula_io cannula_kinematics nlohmann_json::nlohmann_json)
+add_dependencies(test_cli cannula)
+
+# The installed package works for a downstream CMake project (find_package(cannula)).
+add_test(NAME install_and_find_package
+  COMMAND ${CMAKE_COMMAND}
+    -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+    -DBINARY_DIR=${PROJECT_BINARY_DIR}
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/downstream_check
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/downstream/check_install.cmake)

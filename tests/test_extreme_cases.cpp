@@ -1,0 +1,172 @@
+// The stiff and extreme cases of the kinematics core: each gives a finite, continuous answer or
+// a clear error; none hangs, none returns a saddle.
+#include "test_helpers.hpp"
+
+namespace cannula::test {
+namespace {
+
+RobotSpec scaledTorsion(RobotSpec s, double factor) {
+  for (TubeSpec& t : s.tubes) t.shear_modulus *= factor;
+  return s;
+}
+
+// Along a fine path the tip moves continuously, except across a reported snap.
+void expectContinuousPath(const RobotModel& model, const Configuration& q0,
+                          const Configuration& q1) {
+  PathFollowOptions options;
+  options.samples = 400;
+  const PathResult path = followPath(model, q0, std::nullopt, q1, options);
+  ASSERT_EQ(path.status, PathStatus::Completed) << path.message;
+  KinematicsData data(model);
+  Eigen::Vector3d previous = Eigen::Vector3d::Zero();
+  std::size_t snap = 0;
+  for (std::size_t k = 0; k < path.samples.size(); ++k) {
+    const PathSample& s = path.samples[k];
+    EXPECT_GT(s.stability_margin, 0.0);
+    EXPECT_TRUE(s.psi.allFinite());
+    data.psi = s.psi;
+    data.has_solution = true;
+    const FkResult fk = forwardKinematics(model, s.q, data);
+    ASSERT_EQ(fk.status, FkStatus::Ok);
+    EXPECT_LT((fk.psi - s.psi).cwiseAbs().maxCoeff(), 1e-8);  // the followed state is a fixed point
+    const Eigen::Vector3d tip = fk.tip.translation();
+    EXPECT_TRUE(tip.allFinite());
+    bool snapped = false;
+    while (snap < path.snaps.size() && path.snaps[snap].t < s.t) {
+      snapped = true;
+      ++snap;
+    }
+    if (k > 0 && !snapped) EXPECT_LT((tip - previous).norm(), 0.02) << "t = " << s.t;
+    previous = tip;
+  }
+}
+
+Configuration threeTubeOut() {
+  Configuration q;
+  q.translation.resize(3);
+  q.translation << -100e-3, -160e-3, -220e-3;
+  q.rotation = TubeVector::Zero(3);
+  return q;
+}
+
+TEST(Extreme, TransmissionsAMillionTimesStifferAndSofter) {
+  for (double factor : {1e6, 1e-6}) {
+    const RobotModel model(scaledTorsion(threeTubeSpec(), factor));
+    std::mt19937_64 rng(21);
+    KinematicsData data(model);
+    for (int trial = 0; trial < 200; ++trial) {
+      const Configuration q = randomConfiguration(model, rng, 5.0);
+      data.reset();
+      const FkResult fk = forwardKinematics(model, q, data);
+      ASSERT_EQ(fk.status, FkStatus::Ok) << "factor " << factor;
+      EXPECT_TRUE(fk.stable);
+      EXPECT_TRUE(fk.tip.matrix().allFinite());
+      if (factor > 1) {
+        EXPECT_LT((fk.psi - q.rotation).cwiseAbs().maxCoeff(), 1e-4);
+      }
+    }
+    Configuration end = threeTubeOut();
+    end.rotation << 0.5, -3.0, 2.0;
+    expectContinuousPath(model, threeTubeOut(), end);
+  }
+}
+
+TEST(Extreme, SoftTransmissionsAlignTheCurvedTubes) {
+  // With almost no torsional stiffness the interaction wins: the overlapping curved tubes turn
+  // into the same plane whatever the actuators do (relative angle close to 0).
+  const RobotModel model(scaledTorsion(seedPrototypeSpec(), 1e-6));
+  Configuration q = fullOverlap();
+  q.rotation << 0.0, -2.0;
+  const PathResult path = turnFromRest(model, q);
+  ASSERT_EQ(path.status, PathStatus::Completed);
+  EXPECT_LT(std::abs(path.final_psi[0] - path.final_psi[1]), 1e-4);
+}
+
+TEST(Extreme, CurvaturesFromZeroToOneOverTwoDiameters) {
+  for (double fraction : {0.0, 1e-12, 0.1, 0.5, 1.0}) {
+    RobotSpec s = threeTubeSpec();
+    for (TubeSpec& t : s.tubes) t.sections[1].curvature = fraction / (2.0 * t.outer_diameter);
+    const RobotModel model(s);
+    std::mt19937_64 rng(13);
+    KinematicsData data(model);
+    for (int trial = 0; trial < 100; ++trial) {
+      const Configuration q = randomConfiguration(model, rng);
+      data.reset();
+      const FkResult fk = forwardKinematics(model, q, data);
+      ASSERT_EQ(fk.status, FkStatus::Ok) << fraction;
+      EXPECT_GT(fk.stability_margin, 0.0);
+      EXPECT_TRUE(fk.tip.matrix().allFinite());
+      // The tip is never further from the base than the robot is long.
+      EXPECT_LE(fk.tip.translation().norm(), q.translation[2] + model.tube(2).length + 1e-12);
+    }
+    if (fraction <= 0.1) {
+      Configuration end = threeTubeOut();
+      end.rotation << 1.0, -2.0, 3.0;
+      expectContinuousPath(model, threeTubeOut(), end);
+    }
+  }
+}
+
+TEST(Extreme, RotationsOfPlusMinusAThousandRadians) {
+  const RobotModel model(seedPrototypeSpec());
+  for (double a : {1000.0, -1000.0}) {
+    Configuration q = partialOverlap();
+    q.rotation << a, 0.3 * a;
+    // Cold: the solver finds a stable minimum near alpha.
+    KinematicsData data(model);
+    const FkResult fk = forwardKinematics(model, q, data);
+    ASSERT_EQ(fk.status, FkStatus::Ok);
+    EXPECT_TRUE(fk.stable);
+    EXPECT_LT((fk.psi - q.rotation).cwiseAbs().maxCoeff(), 3.0);
+    // Followed from rest: many snaps, each a fold, finite and stable at the end.
+    const PathResult path = turnFromRest(model, q);
+    ASSERT_EQ(path.status, PathStatus::Completed);
+    EXPECT_GT(path.snaps.size(), 10u);
+    for (const SnapEvent& s : path.snaps) EXPECT_LT(s.margin_before, 1e-3);
+    EXPECT_TRUE(path.final_psi.allFinite());
+    EXPECT_LT((path.final_psi - q.rotation).cwiseAbs().maxCoeff(), 3.0);
+  }
+}
+
+TEST(Extreme, ZeroLengthLinksAndRetractionAlongAPath) {
+  // From fully retracted to fully extended: transitions cross and coincide along the way.
+  const RobotModel model(threeTubeSpec());
+  Configuration start;
+  start.translation.resize(3);
+  for (int i = 0; i < 3; ++i) start.translation[i] = -model.tube(i).length;
+  start.rotation.resize(3);
+  start.rotation << 0.0, 1.0, -1.0;
+  Configuration end;
+  end.translation = TubeVector::Zero(3);
+  end.translation << 0.0, -model.tube(1).length + model.tube(0).length,
+      -model.tube(2).length + model.tube(0).length;
+  end.rotation = start.rotation;
+  ASSERT_TRUE(model.checkLimits(start).ok);
+  ASSERT_TRUE(model.checkLimits(end).ok) << model.checkLimits(end).message;
+  expectContinuousPath(model, start, end);
+}
+
+TEST(Extreme, NanInputsAreRefusedNamingTheInput) {
+  const RobotModel model(seedPrototypeSpec());
+  Configuration q = fullOverlap();
+  q.translation[0] = std::numeric_limits<double>::quiet_NaN();
+  KinematicsData data(model);
+  try {
+    forwardKinematics(model, q, data);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("translation[0]"), std::string::npos);
+  }
+  EXPECT_THROW(followPath(model, q, std::nullopt, fullOverlap()), Error);
+  EXPECT_THROW(followPath(model, fullOverlap(), std::nullopt, q), Error);
+  Configuration inf = fullOverlap();
+  inf.rotation[1] = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(turnFromRest(model, inf), Error);
+  EXPECT_THROW(twoTubeBifurcation(model, inf), Error);
+  TubeVector bad_psi(2);
+  bad_psi << 0.0, std::nan("");
+  EXPECT_THROW(followPath(model, fullOverlap(), bad_psi, fullOverlap()), Error);
+}
+
+}  // namespace
+}  // namespace cannula::test

@@ -1,0 +1,77 @@
+#pragma once
+/// \file
+/// Reading robot descriptions (YAML). Part of the cannula::io target (yaml-cpp), kept out of
+/// cannula::kinematics so that kinematics needs Eigen alone.
+///
+/// File format (every length in `length_unit`; curvatures in 1/length_unit):
+///
+///     name: seed-prototype
+///     length_unit: mm              # m | cm | mm | um | in
+///     torsion: transmission        # transmission | rigid
+///     tubes:                       # outermost first
+///       - name: tube
+///         outer_diameter: 2.39
+///         inner_diameter: 2.01     # 0 for a solid wire
+///         youngs_modulus: 58.0e9   # Pa
+///         poisson_ratio: 0.35      # or shear_modulus (Pa); exactly one of the two
+///         transmission_length: 93.5  # optional; default: length before the first curved section
+///         rotation_limits_deg: [-720, 720]  # optional; default unbounded
+///         sections:                # proximal to distal
+///           - {length: 93.5, curvature: 0.0}
+///           - {length: 92.3, curvature: 0.0099}
+///
+/// Keys. Required: name, length_unit, torsion, tubes (1 to kinematics::kMaxTubes entries) and,
+/// per tube, name (unique), outer_diameter (> 0), inner_diameter (>= 0, < outer_diameter),
+/// youngs_modulus (> 0), exactly one of poisson_ratio (in (-1, 0.5]; then
+/// G = E / (2 (1 + nu))) and shear_modulus (> 0), and sections (at least one), each with
+/// length (> 0) and curvature (any sign; 0 for straight). Optional per tube:
+/// transmission_length (> 0; required under `torsion: transmission` when the first section is
+/// curved) and rotation_limits_deg ([min, max], finite, min <= max; omit for unbounded).
+/// Moduli are always in pascals, whatever length_unit says. Numbers must be plain YAML numbers:
+/// a quoted "2.39" is a string and is refused.
+///
+/// Units: lengths are converted to metres and curvatures to 1/m. For the decimal units
+/// (m, cm, mm, um) the conversion shifts the decimal exponent of the number as written and then
+/// rounds once, so a robot written in mm gives bit-for-bit the same RobotSpec as the same robot
+/// written in m (2.01 mm and 0.00201 m are the same double). Inches are multiplied by 0.0254.
+///
+/// Errors: every key is checked. Unknown or duplicate keys, missing keys, values of the wrong
+/// type, NaN or infinite numbers, unknown units or torsion models, and out-of-range values are
+/// refused with a cannula::Error whose message reads "<source>: <key path>: <problem>", where
+/// the key path looks like "tubes[1].sections[0].length" and the problem names the offending
+/// value, printed as written in the file (so in the file's unit). The geometric checks of
+/// kinematics::RobotModel are also made here with key paths: ID < OD, nesting
+/// (OD_{i+1} <= ID_i), each inner tube at least as long as the tube around it, and a
+/// transmission length under the transmission model. YAML syntax errors read
+/// "<source>: line L, column C: YAML syntax error: <what>".
+
+#include <string>
+
+#include "cannula/kinematics/robot_model.hpp"
+
+namespace cannula::io {
+
+/// Metres per unit for "m", "cm", "mm", "um" and "in" (case-sensitive). Throws cannula::Error
+/// whose message starts with `context` (e.g. "robots/x.yaml: length_unit") for any other string.
+double metresPerUnit(const std::string& unit, const std::string& context);
+
+/// Parses a robot description from YAML text; `source` names it in error messages. Makes every
+/// check described above, but does not construct a kinematics::RobotModel: construct one (or use
+/// loadRobot) to get the model's derived constants. Thread-safe (no shared state).
+kinematics::RobotSpec parseRobotSpec(const std::string& yaml_text,
+                                     const std::string& source = "<robot>");
+
+/// Reads and validates a robot description file (parseRobotSpec with the path as the source,
+/// then kinematics::RobotModel). Throws cannula::Error whose message starts with the path when
+/// the file cannot be opened or read, or the description is invalid; errors from the
+/// RobotModel constructor are prefixed with the path too.
+kinematics::RobotModel loadRobot(const std::string& path);
+
+/// The `length_unit` of a robot description file ("m", "cm", "mm", "um" or "in"), read without
+/// parsing or validating the rest of the description (use loadRobot for that). Lengths the
+/// command-line tool takes and prints are in this unit. Throws cannula::Error whose message
+/// starts with the path when the file cannot be read, is not YAML, has no top-level
+/// `length_unit` string, or names an unknown unit. Thread-safe (no shared state).
+std::string lengthUnitOf(const std::string& path);
+
+}  // namespace cannula::io

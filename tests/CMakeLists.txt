@@ -17,6 +17,7 @@ cannula_test(test_equilibrium cannula_io cannula_kinematics)
 cannula_test(test_shape cannula_io cannula_kinematics)
 cannula_test(test_stability cannula_io cannula_kinematics)
 cannula_test(test_extreme_cases cannula_io cannula_kinematics)
+cannula_test(test_jacobian cannula_io cannula_kinematics)
 cannula_test(test_cli cannula_io cannula_kinematics nlohmann_json::nlohmann_json)
 add_dependencies(test_cli cannula)
 

@@ -5,6 +5,7 @@
 #include "cannula/kinematics/equilibrium.hpp"
 #include "cannula/kinematics/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/jacobian.hpp"
 #include "cannula/kinematics/links.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 #include "cannula/kinematics/sampling.hpp"

@@ -41,7 +41,7 @@ void computeLinks(const RobotModel& model, const TubeVector& translation,
     const double p = translation[i];
     for (std::size_t k = 1; k < tube.boundaries.size(); ++k) {
       const double s = p + tube.boundaries[k];
-      if (s >= 0.0) push({s, i});
+      if (s > 0.0) push({s, i});
     }
   }
   Transition* first = use_heap ? heap_points.data() : points_storage.data();

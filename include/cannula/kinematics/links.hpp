@@ -26,7 +26,9 @@ struct Link {
 
 /// Fills `links` (cleared first; its capacity is reused, so steady-state calls do not allocate)
 /// with the links from s = 0 to the distal end of the innermost tube, sorted by arc length.
-/// Transition points are each tube's section boundaries and distal end that lie at s >= 0.
+/// Transition points are the base (s = 0) and each tube's section boundaries and distal end that
+/// lie at s > 0 (a boundary exactly at s = 0 is the base point itself; the derivatives of
+/// jacobian.hpp are then those for retracting that tube).
 /// Precondition: `translation` has one finite entry per tube and satisfies the joint limits
 /// (RobotModel::checkLimits); not checked here.
 void computeLinks(const RobotModel& model, const TubeVector& translation, std::vector<Link>& links);

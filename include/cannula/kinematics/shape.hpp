@@ -24,6 +24,19 @@ struct ArcParameters {
 /// Precondition: finite inputs, length >= 0.
 Eigen::Isometry3d arcTransform(const Eigen::Vector2d& u, double length);
 
+/// An arc transform with its derivatives with respect to the arc's length and curvature vector,
+/// all in the frame at the arc's start: dp.col(k) is the derivative of the end position and
+/// omega.col(k) the angular velocity (dR R^T)^vee of the end frame, for k = 0: length (per m),
+/// k = 1, 2: u_x, u_y (per 1/m). Exact and smooth at u = 0.
+struct ArcDerivatives {
+  Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();
+  Eigen::Matrix3d dp = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d omega = Eigen::Matrix3d::Zero();
+};
+
+/// arcTransform(u, length) and its derivatives. Precondition: finite inputs, length >= 0.
+ArcDerivatives arcTransformDerivatives(const Eigen::Vector2d& u, double length);
+
 /// Arc parameters from a curvature vector and a length.
 ArcParameters arcParameters(const Eigen::Vector2d& u, double length);
 

@@ -1,0 +1,63 @@
+#pragma once
+/// \file
+/// Jacobians of the tip pose and of backbone points with respect to the joints.
+///
+/// Layout: 6 x 2n, columns in the order of Configuration::toVector() (p_0, alpha_0, p_1, ...),
+/// in SI (a translation column is per metre, a rotation column per radian). Rows 0-2 are the
+/// linear velocity of the point, rows 3-5 the angular velocity of the frame:
+/// - Frame::Base: both expressed in the robot base frame (the point's velocity, not the
+///   spatial twist's linear part);
+/// - Frame::Tip: both expressed in the moving frame itself (R^T times the base-frame rows).
+///
+/// The analytic Jacobian differentiates the product of arc transforms exactly: link lengths move
+/// with the translations of the tubes whose transition points bound them, link curvatures move
+/// with psi, and psi moves with q through the equilibrium, dpsi/dq = -H^{-1} d(grad U)/dq
+/// (implicit differentiation). Every term stays smooth at zero curvature. Where transition
+/// points coincide (a zero-length link) the Jacobian is the one-sided derivative for the link
+/// order computeLinks chose; translations that cross a transition are kinks of the kinematics.
+/// At a snap (singular Hessian) dpsi/dq does not exist: the functions then report failure.
+
+#include <Eigen/Core>
+
+#include "cannula/kinematics/forward_kinematics.hpp"
+
+namespace cannula::kinematics {
+
+using Jacobian = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, 2 * kMaxTubes>;
+
+enum class Frame { Base, Tip };
+
+/// dpsi/dq (n x 2n) at the equilibrium psi stored in data (after forwardKinematics at q).
+/// Returns false when the Hessian there is not positive definite (at or past a snap).
+bool equilibriumJacobian(
+    const RobotModel& model, const KinematicsData& data,
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes>& dpsi_dq);
+
+/// Analytic Jacobian of the tip pose (the tool frame of forward_kinematics.hpp) at the state of
+/// the last successful forwardKinematics call in data. Returns false (J untouched) when that
+/// state is not a stable equilibrium. Throws cannula::Error when data holds no shape.
+bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J);
+
+/// Analytic Jacobian of the backbone frame at arc length s (m, 0 <= s <= tip arc length) at the
+/// state in data: the point at fixed arc length s from the base. Same conventions and failure
+/// cases as tipJacobian (the backbone frame has no roll about its tangent from psi). Throws
+/// cannula::Error when s is outside the backbone.
+bool backboneJacobian(const RobotModel& model, const KinematicsData& data, double s, Frame frame,
+                      Jacobian& J);
+
+/// Finite-difference steps: translations `translation_step` (m), rotations `rotation_step` (rad).
+struct FiniteDifferenceOptions {
+  double translation_step = 1e-6;
+  double rotation_step = 1e-6;
+  SolverOptions solver = {1e-14, 100, 0.5};
+};
+
+/// Central finite differences of the tip pose at q, each perturbed equilibrium warm-started from
+/// psi (the equilibrium at q, so the differences stay on its branch). Joint limits are not
+/// checked at the perturbed points (the model is defined a step beyond them). Angular columns
+/// come from the rotation log of R(q + h) R(q - h)^T. Throws cannula::Error on NaN input.
+Jacobian tipJacobianFiniteDifference(const RobotModel& model, const Configuration& q,
+                                     const TubeVector& psi, Frame frame,
+                                     const FiniteDifferenceOptions& options = {});
+
+}  // namespace cannula::kinematics

@@ -1,0 +1,203 @@
+#include "cannula/kinematics/jacobian.hpp"
+
+#include <Eigen/Cholesky>
+#include <cmath>
+#include <sstream>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::kinematics {
+
+namespace {
+
+using PsiJacobian =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes>;
+using ParamJacobian = Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 2 * kMaxTubes>;
+
+Eigen::Matrix3d hat(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return m;
+}
+
+// d(link length)/dp_i: the transition ending the link moves with its tube, the one beginning it
+// too; the base (tube -1) does not move.
+double lengthDerivative(const Link& link, int tube) {
+  return (link.end_tube == tube ? 1.0 : 0.0) - (link.begin_tube == tube ? 1.0 : 0.0);
+}
+
+void requireShape(const KinematicsData& data) {
+  if (!data.has_solution || data.link_frames.size() != data.links.size() + 1)
+    throw Error(
+        "kinematics data: expected the state of a successful forwardKinematics call, got none");
+}
+
+// Adds link j's contribution to J for the point at `point` (base frame) attached to the frame
+// at the link's end `end` (base frame). `length` is the (possibly partial) arc length used and
+// `fixed_end` says whether the arc ends at a fixed arc length (backbone point) rather than at
+// the link's end transition.
+void addLink(const RobotModel& model, const KinematicsData& data, std::size_t j, double length,
+             bool fixed_end, const Eigen::Vector3d& point, const Eigen::Vector3d& end,
+             const PsiJacobian& dpsi, Jacobian& J) {
+  const int n = model.tubeCount();
+  const Link& link = data.links[j];
+  const Eigen::Vector2d& u = data.link_curvature[j];
+  const ArcDerivatives d = arcTransformDerivatives(u, length);
+  ParamJacobian m = ParamJacobian::Zero(3, 2 * n);
+  for (int i = 0; i < n; ++i) {
+    double dl = fixed_end ? -(link.begin_tube == i ? 1.0 : 0.0) : lengthDerivative(link, i);
+    m(0, 2 * i) = dl;
+  }
+  for (int i = 0; i < n; ++i) {
+    const double kappa = link.curvature[static_cast<std::size_t>(i)];
+    if (kappa == 0.0) continue;
+    const double w = model.tube(i).bending_stiffness * kappa / link.stiffness_sum;
+    const double psi = data.psi[i];
+    // du/dpsi_i = w (-sin psi_i, cos psi_i)
+    m.row(1) += (-w * std::sin(psi)) * dpsi.row(i);
+    m.row(2) += (w * std::cos(psi)) * dpsi.row(i);
+  }
+  const Eigen::Matrix3d& rg = data.link_frames[j].linear();
+  const Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 2 * kMaxTubes> omega = rg * d.omega * m;
+  J.topRows<3>() += rg * d.dp * m - hat(point - end) * omega;
+  J.bottomRows<3>() += omega;
+}
+
+void toTipFrame(const Eigen::Matrix3d& r, Jacobian& J) {
+  J.topRows<3>() = r.transpose() * J.topRows<3>();
+  J.bottomRows<3>() = r.transpose() * J.bottomRows<3>();
+}
+
+}  // namespace
+
+bool equilibriumJacobian(const RobotModel& model, const KinematicsData& data,
+                         PsiJacobian& dpsi_dq) {
+  const int n = model.tubeCount();
+  dpsi_dq.setZero(n, 2 * n);
+  if (model.torsion() == TorsionModel::Rigid) {
+    for (int i = 0; i < n; ++i) dpsi_dq(i, 2 * i + 1) = 1.0;
+    return true;
+  }
+  const TorsionProblem& p = data.problem;
+  const TubeVector& psi = data.psi;
+  // B = d(grad U)/dq at fixed psi.
+  PsiJacobian b = PsiJacobian::Zero(n, 2 * n);
+  for (int i = 0; i < n; ++i) b(i, 2 * i + 1) = p.held(i) ? -1.0 : -p.c[i];
+  for (const Link& link : data.links) {
+    for (int tube : {link.begin_tube, link.end_tube}) {
+      if (tube < 0) continue;
+      const double dl = lengthDerivative(link, tube);
+      if (dl == 0.0 || (tube == link.end_tube && tube == link.begin_tube)) continue;
+      for (int k = 0; k < n; ++k) {
+        const double kk = model.tube(k).bending_stiffness * link.curvature[k];
+        if (kk == 0.0 || p.held(k)) continue;
+        for (int m = 0; m < n; ++m) {
+          if (m == k) continue;
+          const double km = model.tube(m).bending_stiffness * link.curvature[m];
+          if (km == 0.0) continue;
+          b(k, 2 * tube) += dl / link.stiffness_sum * kk * km * std::sin(psi[k] - psi[m]);
+        }
+      }
+    }
+  }
+  const TubeMatrix h = hessian(p, psi);
+  const Eigen::LLT<TubeMatrix> llt(h);
+  if (llt.info() != Eigen::Success) return false;
+  dpsi_dq = -llt.solve(b);
+  return true;
+}
+
+bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J) {
+  requireShape(data);
+  const int n = model.tubeCount();
+  PsiJacobian dpsi;
+  if (!equilibriumJacobian(model, data, dpsi)) return false;
+  J.setZero(6, 2 * n);
+  const Eigen::Isometry3d& tip_rm = data.link_frames.back();
+  const Eigen::Vector3d point = tip_rm.translation();
+  for (std::size_t j = 0; j < data.links.size(); ++j)
+    addLink(model, data, j, data.links[j].length, false, point,
+            data.link_frames[j + 1].translation(), dpsi, J);
+  // The tool frame rolls with the innermost tube's angle about the tangent.
+  J.bottomRows<3>() += tip_rm.linear().col(2) * dpsi.row(n - 1);
+  if (frame == Frame::Tip) {
+    const Eigen::Matrix3d r =
+        tip_rm.linear() * Eigen::AngleAxisd(data.psi[n - 1], Eigen::Vector3d::UnitZ()).matrix();
+    toTipFrame(r, J);
+  }
+  return true;
+}
+
+bool backboneJacobian(const RobotModel& model, const KinematicsData& data, double s, Frame frame,
+                      Jacobian& J) {
+  requireShape(data);
+  const double tip_s =
+      data.links.empty() ? 0.0 : data.links.back().s_begin + data.links.back().length;
+  if (!(s >= 0.0 && s <= tip_s)) {
+    std::ostringstream m;
+    m << "s: expected an arc length in [0, " << tip_s << "] m, got " << s;
+    throw Error(m.str());
+  }
+  const int n = model.tubeCount();
+  PsiJacobian dpsi;
+  if (!equilibriumJacobian(model, data, dpsi)) return false;
+  J.setZero(6, 2 * n);
+  std::size_t last = 0;
+  while (last < data.links.size() && data.links[last].s_begin + data.links[last].length < s) ++last;
+  if (data.links.empty()) return true;  // fully retracted: the only point is the fixed base
+  if (last == data.links.size()) last = data.links.size() - 1;
+  const double partial = s - data.links[last].s_begin;
+  const Eigen::Isometry3d frame_s =
+      data.link_frames[last] * arcTransform(data.link_curvature[last], partial);
+  const Eigen::Vector3d point = frame_s.translation();
+  for (std::size_t j = 0; j < last; ++j)
+    addLink(model, data, j, data.links[j].length, false, point,
+            data.link_frames[j + 1].translation(), dpsi, J);
+  addLink(model, data, last, partial, true, point, point, dpsi, J);
+  if (frame == Frame::Tip) toTipFrame(frame_s.linear(), J);
+  return true;
+}
+
+namespace {
+
+Eigen::Isometry3d poseAt(const RobotModel& model, const Configuration& q, const TubeVector& psi,
+                         const SolverOptions& solver, KinematicsData& data) {
+  const SolveResult r = solveAt(model, q, psi, data, solver);
+  if (r.status != SolveStatus::Converged)
+    throw Error("finite differences: the equilibrium did not converge at a perturbed point");
+  return computeShape(model, r.psi, data);
+}
+
+}  // namespace
+
+Jacobian tipJacobianFiniteDifference(const RobotModel& model, const Configuration& q,
+                                     const TubeVector& psi, Frame frame,
+                                     const FiniteDifferenceOptions& options) {
+  model.requireConfiguration(q, "finite-difference configuration");
+  if (psi.size() != model.tubeCount() || !psi.allFinite())
+    throw Error("finite-difference psi: expected one finite angle per tube");
+  const int n = model.tubeCount();
+  KinematicsData data(model);
+  const Eigen::Isometry3d center = poseAt(model, q, psi, options.solver, data);
+  Jacobian J(6, 2 * n);
+  for (int k = 0; k < 2 * n; ++k) {
+    const double h = k % 2 == 0 ? options.translation_step : options.rotation_step;
+    Configuration plus = q, minus = q;
+    if (k % 2 == 0) {
+      plus.translation[k / 2] += h;
+      minus.translation[k / 2] -= h;
+    } else {
+      plus.rotation[k / 2] += h;
+      minus.rotation[k / 2] -= h;
+    }
+    const Eigen::Isometry3d tp = poseAt(model, plus, psi, options.solver, data);
+    const Eigen::Isometry3d tm = poseAt(model, minus, psi, options.solver, data);
+    J.block<3, 1>(0, k) = (tp.translation() - tm.translation()) / (2 * h);
+    const Eigen::AngleAxisd rot(tp.linear() * tm.linear().transpose());
+    J.block<3, 1>(3, k) = rot.axis() * rot.angle() / (2 * h);
+  }
+  if (frame == Frame::Tip) toTipFrame(center.linear(), J);
+  return J;
+}
+
+}  // namespace cannula::kinematics

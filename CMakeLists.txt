@@ -34,6 +34,8 @@ add_library(cannula_kinematics
   src/kinematics/forward_kinematics.cpp
   src/kinematics/stability.cpp
   src/kinematics/sampling.cpp
+  src/kinematics/jacobian.cpp
+  src/kinematics/inverse_kinematics.cpp
 )
 add_library(cannula::kinematics ALIAS cannula_kinematics)
 set_target_properties(cannula_kinematics PROPERTIES EXPORT_NAME kinematics OUTPUT_NAME cannula_kinematics)

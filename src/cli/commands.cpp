@@ -1,0 +1,812 @@
+/// \file
+/// The subcommands of the `cannula` tool (see commands.hpp for units, output and exit codes).
+
+#include "commands.hpp"
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <locale>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <string_view>
+#include <system_error>
+#include <utility>
+#include <vector>
+
+#include "cannula/io/robot_file.hpp"
+#include "cannula/kinematics/error.hpp"
+#include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/stability.hpp"
+
+namespace cannula::cli {
+
+namespace {
+
+using json = nlohmann::json;
+using kinematics::Configuration;
+using kinematics::RobotModel;
+using kinematics::TubeVector;
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// Degrees to radians.
+double toRadians(double degrees) { return degrees * (kPi / 180.0); }
+/// Radians to degrees.
+double toDegrees(double radians) { return radians * (180.0 / kPi); }
+
+// --- units ------------------------------------------------------------------------------------
+
+/// The robot file's length unit and its conversion to and from metres.
+struct LengthScale {
+  std::string unit;     ///< "m", "cm", "mm", "um" or "in"
+  double metres = 1.0;  ///< metres per unit
+  /// Decimal units convert by shifting the decimal exponent of the number as written (as the
+  /// robot file loader does), so "-93.5" mm is bit-for-bit the loader's 93.5 mm.
+  bool decimal = true;
+  int exponent = 0;  ///< metres = 10^exponent when decimal
+
+  /// The scale of `unit`; `context` names the source in the error for an unknown unit.
+  static LengthScale of(const std::string& unit, const std::string& context) {
+    LengthScale s;
+    s.unit = unit;
+    s.metres = io::metresPerUnit(unit, context);  // throws for an unknown unit
+    if (unit == "m") {
+      s.exponent = 0;
+    } else if (unit == "cm") {
+      s.exponent = -2;
+    } else if (unit == "mm") {
+      s.exponent = -3;
+    } else if (unit == "um") {
+      s.exponent = -6;
+    } else {
+      s.decimal = false;
+    }
+    return s;
+  }
+
+  /// A length written as `text` (value `value`, in the unit) in metres.
+  double toMetres(const std::string& text, double value) const;
+  /// A length (m) in the unit.
+  double fromMetres(double metres_value) const { return metres_value / metres; }
+  /// A curvature (1/m) in 1/unit.
+  double curvatureFromSi(double per_metre) const { return per_metre * metres; }
+};
+
+// --- strict number parsing --------------------------------------------------------------------
+
+/// Removes leading and trailing blanks.
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+/// Parses the whole of `text` as a decimal number (locale-independent, correctly rounded; an
+/// optional leading '+'). Returns false unless all of it is a number within the range of a
+/// double; non-finite spellings ("nan", "inf") parse, the caller refuses them.
+bool parseDecimal(std::string_view text, double& value) {
+  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') {
+    text.remove_prefix(1);
+  }
+  if (text.empty()) return false;
+  const auto [end, ec] =
+      std::from_chars(text.data(), text.data() + text.size(), value, std::chars_format::general);
+  return ec == std::errc() && end == text.data() + text.size();
+}
+
+double LengthScale::toMetres(const std::string& text, double value) const {
+  if (!decimal) return value * metres;
+  if (exponent == 0) return value;
+  // Shift the decimal exponent in the text, then convert once.
+  const std::size_t e = text.find_first_of("eE");
+  long written_exponent = 0;
+  if (e != std::string::npos) {
+    std::string_view exp_text(text);
+    exp_text.remove_prefix(e + 1);
+    if (!exp_text.empty() && exp_text.front() == '+') exp_text.remove_prefix(1);
+    const auto [end, ec] =
+        std::from_chars(exp_text.data(), exp_text.data() + exp_text.size(), written_exponent);
+    if (ec != std::errc() || end != exp_text.data() + exp_text.size()) {
+      return value * metres;
+    }
+  }
+  double shifted = 0.0;
+  const std::string mantissa = text.substr(0, e);
+  if (!parseDecimal(mantissa + "e" + std::to_string(written_exponent + exponent), shifted) ||
+      !std::isfinite(shifted)) {
+    return value * metres;
+  }
+  return shifted;
+}
+
+/// A number as written on the command line.
+struct Number {
+  std::string text;  ///< trimmed, as written
+  double value = 0.0;
+};
+
+/// Parses one finite number; `what` names it in messages (e.g. "--translation" or
+/// "--translation (entry 2 of 3)"). Throws cannula::Error for anything else.
+Number parseFinite(std::string_view raw, const std::string& option, const std::string& where) {
+  Number n;
+  n.text = std::string(trim(raw));
+  if (n.text.empty()) throw Error(option + ": expected a number, got an empty entry" + where);
+  if (!parseDecimal(n.text, n.value)) {
+    throw Error(option + ": expected a number, got '" + n.text + "'" + where);
+  }
+  if (!std::isfinite(n.value)) {
+    throw Error(option + ": expected a finite number, got '" + n.text + "'" + where);
+  }
+  return n;
+}
+
+/// Parses a comma-separated list of exactly `count` finite numbers, one per `per` (e.g.
+/// "tube"). Throws cannula::Error naming `option` on a wrong count or a bad entry.
+std::vector<Number> parseList(const std::string& text, const std::string& option, int count,
+                              const char* per) {
+  std::vector<std::string_view> entries;
+  if (!trim(text).empty()) {
+    std::string_view rest(text);
+    for (;;) {
+      const std::size_t comma = rest.find(',');
+      entries.push_back(rest.substr(0, comma));
+      if (comma == std::string_view::npos) break;
+      rest.remove_prefix(comma + 1);
+    }
+  }
+  if (entries.size() != static_cast<std::size_t>(count)) {
+    std::ostringstream s;
+    s << option << ": expected " << count << " comma-separated number" << (count == 1 ? "" : "s")
+      << " (one per " << per << "), got ";
+    if (entries.empty()) {
+      s << "none";
+    } else {
+      s << entries.size();
+    }
+    throw Error(s.str());
+  }
+  std::vector<Number> numbers;
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    const std::string where =
+        count == 1 ? std::string()
+                   : " (entry " + std::to_string(i + 1) + " of " + std::to_string(count) + ")";
+    numbers.push_back(parseFinite(entries[i], option, where));
+  }
+  return numbers;
+}
+
+/// One length per tube (the robot file's unit on the command line) in metres.
+TubeVector parseLengths(const std::string& text, const std::string& option, int tubes,
+                        const LengthScale& scale) {
+  const std::vector<Number> numbers = parseList(text, option, tubes, "tube");
+  TubeVector v(tubes);
+  for (int i = 0; i < tubes; ++i) {
+    v[i] = scale.toMetres(numbers[static_cast<std::size_t>(i)].text,
+                          numbers[static_cast<std::size_t>(i)].value);
+  }
+  return v;
+}
+
+/// One angle per tube (degrees on the command line) in radians.
+TubeVector parseAngles(const std::string& text, const std::string& option, int tubes) {
+  const std::vector<Number> numbers = parseList(text, option, tubes, "tube");
+  TubeVector v(tubes);
+  for (int i = 0; i < tubes; ++i) v[i] = toRadians(numbers[static_cast<std::size_t>(i)].value);
+  return v;
+}
+
+/// A positive finite number (in whatever unit the option documents).
+Number parsePositive(const std::string& text, const std::string& option) {
+  Number n = parseFinite(text, option, "");
+  if (!(n.value > 0.0)) throw Error(option + ": expected a positive number, got '" + n.text + "'");
+  return n;
+}
+
+/// An integer in [lo, hi].
+int parseInteger(const std::string& text, const std::string& option, int lo, int hi) {
+  const std::string t(trim(text));
+  int value = 0;
+  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
+  if (t.empty() || ec != std::errc() || end != t.data() + t.size() || value < lo || value > hi) {
+    throw Error(option + ": expected an integer from " + std::to_string(lo) + " to " +
+                std::to_string(hi) + ", got '" + t + "'");
+  }
+  return value;
+}
+
+// --- the robot ----------------------------------------------------------------------------------
+
+/// A loaded robot file: the model (SI) and the unit its lengths are written in.
+struct LoadedRobot {
+  std::string path;
+  RobotModel model;
+  LengthScale scale;
+};
+
+/// Loads and validates the robot file; throws cannula::Error naming the file.
+LoadedRobot loadRobotFile(const std::string& path) {
+  RobotModel model = io::loadRobot(path);
+  const std::string unit = io::lengthUnitOf(path);
+  return LoadedRobot{path, std::move(model), LengthScale::of(unit, path + ": length_unit")};
+}
+
+/// Throws cannula::Error unless the robot has two tubes under the transmission model (what the
+/// two-tube closed forms and the landscape need).
+void requireTwoTubeTransmission(const LoadedRobot& robot, const char* command) {
+  const RobotModel& m = robot.model;
+  if (m.tubeCount() != 2 || m.torsion() != kinematics::TorsionModel::Transmission) {
+    throw Error(std::string(command) +
+                ": expected a 2-tube robot with torsion: transmission, got " + robot.path +
+                " with " + std::to_string(m.tubeCount()) +
+                " tube(s) and torsion: " + kinematics::toString(m.torsion()));
+  }
+}
+
+// --- output -------------------------------------------------------------------------------------
+
+/// A finite number, or null (JSON has no NaN or infinity).
+json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+/// A position (m) in the file's unit.
+json position(const Eigen::Vector3d& p, const LengthScale& scale) {
+  return json::array({scale.fromMetres(p.x()), scale.fromMetres(p.y()), scale.fromMetres(p.z())});
+}
+
+/// A rotation matrix, row-major nested arrays.
+json rotationMatrix(const Eigen::Matrix3d& r) {
+  json rows = json::array();
+  for (int i = 0; i < 3; ++i) rows.push_back(json::array({r(i, 0), r(i, 1), r(i, 2)}));
+  return rows;
+}
+
+/// Angles (rad) in degrees.
+json degrees(const TubeVector& radians) {
+  json a = json::array();
+  for (int i = 0; i < radians.size(); ++i) a.push_back(toDegrees(radians[i]));
+  return a;
+}
+
+/// Lengths (m) in the file's unit.
+json lengths(const TubeVector& metres, const LengthScale& scale) {
+  json a = json::array();
+  for (int i = 0; i < metres.size(); ++i) a.push_back(scale.fromMetres(metres[i]));
+  return a;
+}
+
+/// Outermost minus innermost rotation (deg; for two tubes: outer tube minus inner), the
+/// relative rotation of the two-tube closed forms. Null for a single tube.
+json relativeRotationDegrees(const TubeVector& rotation) {
+  if (rotation.size() < 2) return nullptr;
+  return toDegrees(rotation[0] - rotation[rotation.size() - 1]);
+}
+
+/// The snaps of a followed path.
+json snapsJson(const std::vector<kinematics::SnapEvent>& snaps) {
+  json a = json::array();
+  for (const kinematics::SnapEvent& s : snaps) {
+    a.push_back({{"t", s.t},
+                 {"rotation_deg", degrees(s.at.rotation)},
+                 {"relative_rotation_deg", relativeRotationDegrees(s.at.rotation)},
+                 {"psi_before_deg", degrees(s.psi_before)},
+                 {"psi_after_deg", degrees(s.psi_after)},
+                 {"margin_before", number(s.margin_before)}});
+  }
+  return a;
+}
+
+/// The fields every command's JSON starts with.
+json header(const char* command, const LoadedRobot& robot) {
+  return {{"command", command},
+          {"robot", robot.path},
+          {"robot_name", robot.model.name()},
+          {"length_unit", robot.scale.unit}};
+}
+
+/// Prints one JSON object on stdout.
+void emit(const json& j) { std::cout << j.dump(2) << '\n' << std::flush; }
+
+/// A number for text output (6 significant digits, locale-independent).
+std::string fmt(double v) {
+  std::ostringstream s;
+  s.imbue(std::locale::classic());
+  s << v;
+  return s.str();
+}
+
+/// A list for text output: "a, b, c" (values already in the printed unit).
+std::string fmtList(const json& values) {
+  std::string out;
+  for (const json& v : values) {
+    if (!out.empty()) out += ", ";
+    out += v.is_number() ? fmt(v.get<double>()) : std::string("null");
+  }
+  return out;
+}
+
+/// Reports a configuration outside the joint limits: JSON on stdout, or a line on stderr.
+int reportOutsideLimits(json j, const std::string& message, bool as_json) {
+  j["status"] = "outside_joint_limits";
+  j["message"] = message;
+  if (as_json) {
+    emit(j);
+  } else {
+    std::cerr << "cannula: outside the joint limits: " << message << '\n';
+  }
+  return kExitOutsideLimits;
+}
+
+/// Reports a solver failure: JSON on stdout, or a line on stderr.
+int reportNotConverged(json j, const std::string& message, bool as_json) {
+  j["status"] = "not_converged";
+  j["message"] = message;
+  if (as_json) {
+    emit(j);
+  } else {
+    std::cerr << "cannula: not converged: " << message << '\n';
+  }
+  return kExitNotConverged;
+}
+
+// --- fk -----------------------------------------------------------------------------------------
+
+struct FkArgs {
+  std::string robot, translation, rotation, from_rotation, from_psi, backbone_spacing;
+  bool json = false;
+  CLI::Option* from_rotation_opt = nullptr;
+  CLI::Option* from_psi_opt = nullptr;
+  CLI::Option* backbone_opt = nullptr;
+};
+
+/// `cannula fk`: the state reached by turning from rest (or from a given previous state) to the
+/// asked configuration, and its shape.
+int runFk(const FkArgs& a) {
+  const LoadedRobot robot = loadRobotFile(a.robot);
+  const RobotModel& model = robot.model;
+  const LengthScale& scale = robot.scale;
+  const int n = model.tubeCount();
+
+  Configuration q;
+  q.translation = parseLengths(a.translation, "--translation", n, scale);
+  q.rotation = parseAngles(a.rotation, "--rotation", n);
+  std::optional<Configuration> from;
+  if (a.from_rotation_opt->count() > 0) {
+    from = Configuration{q.translation, parseAngles(a.from_rotation, "--from-rotation", n)};
+  }
+  std::optional<TubeVector> from_psi;
+  if (a.from_psi_opt->count() > 0) from_psi = parseAngles(a.from_psi, "--from-psi", n);
+  std::optional<double> spacing;
+  if (a.backbone_opt->count() > 0) {
+    const Number s = parsePositive(a.backbone_spacing, "--backbone-spacing");
+    spacing = scale.toMetres(s.text, s.value);
+  }
+
+  json j = header("fk", robot);
+  j["configuration"] = {{"translation", lengths(q.translation, scale)},
+                        {"rotation_deg", degrees(q.rotation)}};
+  if (const kinematics::LimitCheck c = model.checkLimits(q); !c.ok) {
+    return reportOutsideLimits(j, c.message, a.json);
+  }
+  Configuration start = from ? *from : q;
+  if (!from) start.rotation.setZero();
+  if (const kinematics::LimitCheck c = model.checkLimits(start); !c.ok) {
+    return reportOutsideLimits(
+        j,
+        (from ? std::string("--from-rotation: ")
+              : std::string("the untwisted start (every rotation 0) from which fk turns: ")) +
+            c.message,
+        a.json);
+  }
+
+  const kinematics::PathResult path =
+      from ? kinematics::followPath(model, *from, from_psi, q) : kinematics::turnFromRest(model, q);
+  j["snapped"] = !path.snaps.empty();
+  j["snaps"] = snapsJson(path.snaps);
+  if (path.status == kinematics::PathStatus::OutsideJointLimits) {
+    return reportOutsideLimits(j, path.message, a.json);
+  }
+  if (path.status == kinematics::PathStatus::NotConverged) {
+    return reportNotConverged(j, path.message, a.json);
+  }
+
+  kinematics::KinematicsData data(model);
+  data.psi = path.final_psi;
+  data.has_solution = true;
+  const kinematics::FkResult fk = kinematics::forwardKinematics(model, q, data);
+
+  j["status"] = kinematics::toString(fk.status);
+  if (!fk.message.empty()) j["message"] = fk.message;
+  j["tip"] = {{"position", position(fk.tip.translation(), scale)},
+              {"rotation", rotationMatrix(fk.tip.linear())}};
+  j["psi_deg"] = degrees(fk.psi);
+  j["stability_margin"] = number(fk.stability_margin);
+  j["stable"] = fk.stable;
+  j["iterations"] = fk.iterations;
+
+  const std::vector<kinematics::ArcParameters> arcs = kinematics::arcParameters(data);
+  json links = json::array();
+  for (std::size_t k = 0; k < data.links.size() && k < arcs.size(); ++k) {
+    const kinematics::Link& link = data.links[k];
+    json present = json::array();
+    for (int i = 0; i < n; ++i) {
+      if (link.present & (1u << i)) present.push_back(model.tube(i).spec.name);
+    }
+    links.push_back({{"s_begin", scale.fromMetres(link.s_begin)},
+                     {"length", scale.fromMetres(link.length)},
+                     {"curvature", scale.curvatureFromSi(arcs[k].curvature)},
+                     {"bending_plane_deg", toDegrees(arcs[k].bending_plane)},
+                     {"tubes", present}});
+  }
+  j["links"] = links;
+  if (spacing) {
+    json backbone = json::array();
+    for (const kinematics::BackbonePoint& p : kinematics::sampleBackbone(data, *spacing)) {
+      backbone.push_back(
+          {{"s", scale.fromMetres(p.s)}, {"position", position(p.frame.translation(), scale)}});
+    }
+    j["backbone"] = backbone;
+  }
+
+  const int code = fk.status == kinematics::FkStatus::NotConverged ? kExitNotConverged : kExitOk;
+  if (a.json) {
+    emit(j);
+    return code;
+  }
+  std::cout << "status: " << j["status"].get<std::string>() << '\n';
+  if (!fk.message.empty()) std::cout << "message: " << fk.message << '\n';
+  std::cout << "tip position (" << scale.unit << "): " << fmtList(j["tip"]["position"]) << '\n'
+            << "psi (deg): " << fmtList(j["psi_deg"]) << '\n'
+            << "stability margin: " << fmt(fk.stability_margin)
+            << (fk.stable ? " (stable)" : " (unstable)") << '\n'
+            << "snaps on the way: " << path.snaps.size();
+  if (!path.snaps.empty()) {
+    std::cout << " (first at rotation " << fmtList(degrees(path.snaps.front().at.rotation))
+              << " deg)";
+  }
+  std::cout << '\n';
+  if (spacing) std::cout << "backbone points: " << j["backbone"].size() << '\n';
+  return code;
+}
+
+// --- sweep --------------------------------------------------------------------------------------
+
+struct SweepArgs {
+  std::string robot, translation, rotation_from, rotation_to, steps;
+  bool json = false;
+};
+
+/// `cannula sweep`: follows the minimum from the untwisted state at rotation-from to
+/// rotation-to at fixed translations and lists the snaps.
+int runSweep(const SweepArgs& a) {
+  const LoadedRobot robot = loadRobotFile(a.robot);
+  const RobotModel& model = robot.model;
+  const LengthScale& scale = robot.scale;
+  const int n = model.tubeCount();
+
+  const TubeVector translation = parseLengths(a.translation, "--translation", n, scale);
+  const Configuration q0{translation, parseAngles(a.rotation_from, "--rotation-from", n)};
+  const Configuration q1{translation, parseAngles(a.rotation_to, "--rotation-to", n)};
+  const int steps = parseInteger(a.steps, "--steps", 1, 100000);
+
+  json j = header("sweep", robot);
+  j["translation"] = lengths(translation, scale);
+  j["rotation_from_deg"] = degrees(q0.rotation);
+  j["rotation_to_deg"] = degrees(q1.rotation);
+  j["steps"] = steps;
+  if (const kinematics::LimitCheck c = model.checkLimits(q0); !c.ok) {
+    return reportOutsideLimits(j, "start (--translation, --rotation-from): " + c.message, a.json);
+  }
+  if (const kinematics::LimitCheck c = model.checkLimits(q1); !c.ok) {
+    return reportOutsideLimits(j, "end (--translation, --rotation-to): " + c.message, a.json);
+  }
+
+  kinematics::PathFollowOptions options;
+  options.samples = steps;
+  const kinematics::PathResult path = kinematics::followPath(model, q0, std::nullopt, q1, options);
+  j["snaps"] = snapsJson(path.snaps);
+  j["snap_count"] = path.snaps.size();
+
+  kinematics::KinematicsData data(model);
+  json samples = json::array();
+  for (const kinematics::PathSample& s : path.samples) {
+    kinematics::computeLinks(model, s.q.translation, data.links);
+    const Eigen::Isometry3d tip = kinematics::computeShape(model, s.psi, data);
+    samples.push_back({{"t", s.t},
+                       {"rotation_deg", degrees(s.q.rotation)},
+                       {"psi_deg", degrees(s.psi)},
+                       {"stability_margin", number(s.stability_margin)},
+                       {"tip", {{"position", position(tip.translation(), scale)}}}});
+  }
+  j["samples"] = samples;
+  if (path.status == kinematics::PathStatus::OutsideJointLimits) {
+    return reportOutsideLimits(j, path.message, a.json);
+  }
+  if (path.status == kinematics::PathStatus::NotConverged) {
+    return reportNotConverged(j, path.message, a.json);
+  }
+  j["status"] = "ok";
+  j["final_psi_deg"] = degrees(path.final_psi);
+  if (a.json) {
+    emit(j);
+    return kExitOk;
+  }
+  std::cout << "status: ok\n"
+            << "followed " << steps << " steps from rotation " << fmtList(j["rotation_from_deg"])
+            << " deg to " << fmtList(j["rotation_to_deg"]) << " deg\n"
+            << "snaps: " << path.snaps.size() << '\n';
+  for (const json& s : j["snaps"]) {
+    std::cout << "  at rotation " << fmtList(s["rotation_deg"]) << " deg";
+    if (s["relative_rotation_deg"].is_number()) {
+      std::cout << " (relative " << fmt(s["relative_rotation_deg"].get<double>()) << " deg)";
+    }
+    std::cout << ": psi " << fmtList(s["psi_before_deg"]) << " -> " << fmtList(s["psi_after_deg"])
+              << " deg\n";
+  }
+  std::cout << "final psi (deg): " << fmtList(j["final_psi_deg"]) << '\n';
+  return kExitOk;
+}
+
+// --- bifurcation --------------------------------------------------------------------------------
+
+struct BifurcationArgs {
+  std::string robot, translation;
+  bool json = false;
+};
+
+/// `cannula bifurcation`: the two-tube closed forms at the given translations.
+int runBifurcation(const BifurcationArgs& a) {
+  const LoadedRobot robot = loadRobotFile(a.robot);
+  requireTwoTubeTransmission(robot, "bifurcation");
+  const RobotModel& model = robot.model;
+  const LengthScale& scale = robot.scale;
+  Configuration q;
+  q.translation = parseLengths(a.translation, "--translation", 2, scale);
+  q.rotation = TubeVector::Zero(2);
+
+  json j = header("bifurcation", robot);
+  j["translation"] = lengths(q.translation, scale);
+  if (const kinematics::LimitCheck c = model.checkLimits(q); !c.ok) {
+    return reportOutsideLimits(j, c.message, a.json);
+  }
+  const kinematics::TwoTubeBifurcation b = kinematics::twoTubeBifurcation(model, q);
+  j["status"] = "ok";
+  j["interaction_weight"] = number(b.interaction_weight);
+  j["curved_overlap"] = number(b.curved_overlap);
+  j["lambda"] = number(b.lambda);
+  j["beta"] = number(b.beta);
+  j["cessation_overlap"] = number(b.cessation_overlap);
+  j["snap_relative_rotation_deg"] =
+      b.snap_relative_rotation ? json(toDegrees(*b.snap_relative_rotation)) : json(nullptr);
+  j["snap_relative_angle_deg"] =
+      b.snap_relative_angle ? json(toDegrees(*b.snap_relative_angle)) : json(nullptr);
+  j["units"] = {{"interaction_weight", "N m/rad"},
+                {"curved_overlap", "m"},
+                {"lambda", "1"},
+                {"beta", "1/m"},
+                {"cessation_overlap", "m"},
+                {"snap_relative_rotation_deg", "deg"},
+                {"snap_relative_angle_deg", "deg"}};
+  if (a.json) {
+    emit(j);
+    return kExitOk;
+  }
+  std::cout << "lambda: " << fmt(b.lambda) << '\n'
+            << "beta (1/m): " << fmt(b.beta) << '\n'
+            << "curved overlap: " << fmt(scale.fromMetres(b.curved_overlap)) << ' ' << scale.unit
+            << '\n'
+            << "cessation overlap: " << fmt(scale.fromMetres(b.cessation_overlap)) << ' '
+            << scale.unit << '\n'
+            << "interaction weight (N m/rad): " << fmt(b.interaction_weight) << '\n'
+            << "snap at relative rotation (outer minus inner): "
+            << (b.snap_relative_rotation ? fmt(toDegrees(*b.snap_relative_rotation)) + " deg"
+                                         : std::string("none (lambda <= 1)"))
+            << '\n';
+  return kExitOk;
+}
+
+// --- landscape ----------------------------------------------------------------------------------
+
+struct LandscapeArgs {
+  std::string robot, translation, rotation, grid, range_deg = "180", out;
+  bool json = false;
+};
+
+/// Appends the shortest round-trip decimal form of v.
+void appendNumber(std::string& line, double v) {
+  char buffer[64];
+  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v);
+  line.append(buffer, ec == std::errc() ? end : buffer);
+}
+
+/// Writes the landscape as CSV (psi1_deg,psi2_deg,energy_J; one row per grid point, psi1
+/// outer) to `path` atomically: into `path`.tmp-<pid> in the same directory, then renamed over
+/// `path`. On failure the temporary file is removed and cannula::Error names the file.
+void writeLandscapeCsv(const std::string& path, const kinematics::EnergyLandscape& landscape) {
+  const std::string tmp = path + ".tmp-" + std::to_string(static_cast<long>(::getpid()));
+  auto fail = [&](const std::string& what, int err) {
+    std::remove(tmp.c_str());
+    throw Error("--out: " + what + (err != 0 ? ": " + std::generic_category().message(err) : ""));
+  };
+  try {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) fail("cannot create '" + tmp + "'", errno);
+    f << "psi1_deg,psi2_deg,energy_J\n";
+    const std::size_t g2 = landscape.psi2.size();
+    std::string line;
+    for (std::size_t ia = 0; ia < landscape.psi1.size() && f; ++ia) {
+      for (std::size_t ib = 0; ib < g2; ++ib) {
+        line.clear();
+        appendNumber(line, toDegrees(landscape.psi1[ia]));
+        line += ',';
+        appendNumber(line, toDegrees(landscape.psi2[ib]));
+        line += ',';
+        appendNumber(line, landscape.energy[ia * g2 + ib]);
+        line += '\n';
+        f.write(line.data(), static_cast<std::streamsize>(line.size()));
+      }
+    }
+    f.close();
+    if (f.fail()) fail("cannot write '" + tmp + "'", errno);
+  } catch (const Error&) {
+    throw;
+  } catch (...) {
+    std::remove(tmp.c_str());
+    throw;
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    fail("cannot rename '" + tmp + "' to '" + path + "'", errno);
+  }
+}
+
+/// `cannula landscape`: the two-tube energy on a grid, written to CSV, and its minima.
+int runLandscape(const LandscapeArgs& a) {
+  const LoadedRobot robot = loadRobotFile(a.robot);
+  requireTwoTubeTransmission(robot, "landscape");
+  const RobotModel& model = robot.model;
+  const LengthScale& scale = robot.scale;
+  Configuration q;
+  q.translation = parseLengths(a.translation, "--translation", 2, scale);
+  q.rotation = parseAngles(a.rotation, "--rotation", 2);
+  const int grid = parseInteger(a.grid, "--grid", 3, 2001);
+  const double half_range_deg = parsePositive(a.range_deg, "--range-deg").value;
+  if (trim(a.out).empty()) throw Error("--out: expected a file name, got an empty one");
+  if (std::error_code ec; std::filesystem::is_directory(a.out, ec)) {
+    throw Error("--out: expected a file name, got the directory '" + a.out + "'");
+  }
+
+  json j = header("landscape", robot);
+  j["translation"] = lengths(q.translation, scale);
+  j["rotation_deg"] = degrees(q.rotation);
+  j["grid"] = grid;
+  j["range_deg"] = half_range_deg;
+  if (const kinematics::LimitCheck c = model.checkLimits(q); !c.ok) {
+    return reportOutsideLimits(j, c.message, a.json);
+  }
+  const kinematics::EnergyLandscape landscape =
+      kinematics::energyLandscape(model, q, grid, toRadians(half_range_deg));
+  writeLandscapeCsv(a.out, landscape);
+
+  json minima = json::array();
+  for (const kinematics::LandscapeMinimum& m : landscape.minima) {
+    minima.push_back({{"psi_deg", json::array({toDegrees(m.psi.x()), toDegrees(m.psi.y())})},
+                      {"energy_J", number(m.energy)},
+                      {"stability_margin", number(m.stability_margin)}});
+  }
+  j["status"] = "ok";
+  j["out"] = a.out;
+  j["rows"] = landscape.energy.size();
+  j["minima"] = minima;
+  j["minimum_count"] = landscape.minima.size();
+  if (a.json) {
+    emit(j);
+    return kExitOk;
+  }
+  std::cout << "wrote " << a.out << " (" << landscape.energy.size() << " rows)\n"
+            << "minima: " << landscape.minima.size() << '\n';
+  for (const json& m : minima) {
+    std::cout << "  psi " << fmtList(m["psi_deg"]) << " deg, energy "
+              << fmt(m["energy_J"].get<double>()) << " J, stability margin "
+              << fmt(m["stability_margin"].get<double>()) << '\n';
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+const char* exitCodeFooter() {
+  return "Exit codes: 0 ok, 2 invalid input or usage, 3 outside the joint limits, 4 not "
+         "converged (1: internal error).";
+}
+
+void registerCommands(CLI::App& app, Action& action) {
+  const char* kRobotHelp = "robot description file (YAML); its length_unit is the unit of lengths";
+  const char* kJsonHelp = "print one JSON object on stdout instead of text";
+
+  {
+    auto args = std::make_shared<FkArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "fk",
+        "Forward kinematics: the state reached by turning the tubes from rest (every rotation 0, "
+        "same translations) to --rotation, following the torsion minimum (and reporting snaps), "
+        "or from a previous state given with --from-rotation [--from-psi].");
+    sub->footer(exitCodeFooter());
+    sub->add_option("--robot", args->robot, kRobotHelp)->required();
+    sub->add_option("--translation", args->translation,
+                    "translations p_i, one per tube, outermost first (length unit)")
+        ->required();
+    sub->add_option("--rotation", args->rotation, "rotations alpha_i, one per tube (deg)")
+        ->required();
+    args->from_rotation_opt = sub->add_option(
+        "--from-rotation", args->from_rotation,
+        "previous rotations (deg): follow from there (same translations) instead of from rest");
+    args->from_psi_opt = sub->add_option("--from-psi", args->from_psi,
+                                         "previous equilibrium angles psi_i (deg): the state at "
+                                         "--from-rotation (default: descent from psi = alpha)");
+    args->from_psi_opt->needs(args->from_rotation_opt);
+    args->backbone_opt =
+        sub->add_option("--backbone-spacing", args->backbone_spacing,
+                        "add backbone points no further apart than this (length unit)");
+    sub->add_flag("--json", args->json, kJsonHelp);
+    sub->callback([args, &action] { action = [args] { return runFk(*args); }; });
+  }
+  {
+    auto args = std::make_shared<SweepArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "sweep",
+        "Follow the torsion minimum from the untwisted state at --rotation-from to --rotation-to "
+        "(fixed translations) and report the snaps.");
+    sub->footer(exitCodeFooter());
+    sub->add_option("--robot", args->robot, kRobotHelp)->required();
+    sub->add_option("--translation", args->translation, "translations, one per tube (length unit)")
+        ->required();
+    sub->add_option("--rotation-from", args->rotation_from, "start rotations (deg)")->required();
+    sub->add_option("--rotation-to", args->rotation_to, "end rotations (deg)")->required();
+    sub->add_option("--steps", args->steps, "number of equal steps reported (samples = steps + 1)")
+        ->required();
+    sub->add_flag("--json", args->json, kJsonHelp);
+    sub->callback([args, &action] { action = [args] { return runSweep(*args); }; });
+  }
+  {
+    auto args = std::make_shared<BifurcationArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "bifurcation",
+        "Two-tube closed forms at the given translations: lambda, beta (1/m), the snap's relative "
+        "rotation (outer minus inner, deg), curved and cessation overlap (m).");
+    sub->footer(exitCodeFooter());
+    sub->add_option("--robot", args->robot, kRobotHelp)->required();
+    sub->add_option("--translation", args->translation, "translations, one per tube (length unit)")
+        ->required();
+    sub->add_flag("--json", args->json, kJsonHelp);
+    sub->callback([args, &action] { action = [args] { return runBifurcation(*args); }; });
+  }
+  {
+    auto args = std::make_shared<LandscapeArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "landscape",
+        "Two-tube torsion energy on a grid over (psi_1, psi_2) around the rotations: writes CSV "
+        "psi1_deg,psi2_deg,energy_J (atomically) and prints the local minima.");
+    sub->footer(exitCodeFooter());
+    sub->add_option("--robot", args->robot, kRobotHelp)->required();
+    sub->add_option("--translation", args->translation, "translations, one per tube (length unit)")
+        ->required();
+    sub->add_option("--rotation", args->rotation, "rotations, one per tube (deg)")->required();
+    sub->add_option("--grid", args->grid, "grid points per axis (3 to 2001)")->required();
+    sub->add_option("--range-deg", args->range_deg,
+                    "half width of the window around each rotation (deg, default 180)");
+    sub->add_option("--out", args->out, "CSV file to write")->required();
+    sub->add_flag("--json", args->json, kJsonHelp);
+    sub->callback([args, &action] { action = [args] { return runLandscape(*args); }; });
+  }
+}
+
+}  // namespace cannula::cli

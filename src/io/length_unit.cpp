@@ -1,0 +1,61 @@
+/// \file
+/// lengthUnitOf: the `length_unit` key of a robot file, read on its own (robot_file.hpp).
+
+#include <yaml-cpp/yaml.h>
+
+#include <cerrno>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <system_error>
+
+#include "cannula/io/robot_file.hpp"
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::io {
+
+std::string lengthUnitOf(const std::string& path) {
+  std::error_code fs_error;
+  if (std::filesystem::is_directory(path, fs_error)) {
+    throw Error(path + ": cannot read the robot file: it is a directory");
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    const int err = errno;
+    throw Error(path + ": cannot open the robot file: " +
+                (err != 0 ? std::generic_category().message(err) : std::string("unknown error")));
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw Error(path + ": cannot read the robot file");
+
+  YAML::Node root;
+  try {
+    root = YAML::Load(text.str());
+  } catch (const YAML::Exception& e) {
+    std::string where;
+    if (!e.mark.is_null()) {
+      where = "line " + std::to_string(e.mark.line + 1) + ", column " +
+              std::to_string(e.mark.column + 1) + ": ";
+    }
+    throw Error(path + ": " + where + "YAML syntax error: " + e.msg);
+  }
+  if (!root.IsMap()) {
+    throw Error(path + ": length_unit: expected a top-level map with a length_unit key, got " +
+                (root.IsNull() ? std::string("an empty document") : std::string("no map")));
+  }
+  const YAML::Node unit = root["length_unit"];
+  if (!unit) throw Error(path + ": length_unit: missing required key");
+  if (!unit.IsScalar()) {
+    throw Error(path + ": length_unit: expected a unit name (m, cm, mm, um or in), got " +
+                (unit.IsSequence() ? "a sequence"
+                 : unit.IsMap()    ? "a map"
+                                   : "no value"));
+  }
+  const std::string name = unit.Scalar();
+  metresPerUnit(name, path + ": length_unit");  // throws, naming the file, for an unknown unit
+  return name;
+}
+
+}  // namespace cannula::io

@@ -1,0 +1,780 @@
+/// \file
+/// Tests of the `cannula` command-line tool: runs the built binary (CANNULA_CLI) on the shipped
+/// robot files and on small robots written here, parses its JSON and checks it against values
+/// derived independently (closed forms, MODEL.md formulas) or computed in-process by the
+/// library.
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cannula/io/robot_file.hpp"
+#include "cannula/kinematics/error.hpp"
+#include "cannula/kinematics/stability.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+constexpr double kPi = 3.14159265358979323846;
+const std::string kSeed = CANNULA_SOURCE_DIR "/environments/robots/seed_prototype.yaml";
+const std::string kThreeTube = CANNULA_SOURCE_DIR "/environments/robots/three_tube.yaml";
+
+/// The seed prototype (MODEL.md section 7, as written in seed_prototype.yaml), in mm.
+constexpr double kOd1 = 2.39, kId1 = 2.01, kOd2 = 1.60;
+constexpr double kStraight1 = 93.5, kCurved1 = 92.3, kKappa1 = 0.0099;
+constexpr double kStraight2 = 218.5, kCurved2 = 85.0, kKappa2 = 0.0138;
+constexpr double kE = 58.0e9, kNu = 0.35;
+/// "Full overlap": outer tube curved alone 10 mm, both 82.3 mm, wire alone 2.7 mm.
+const std::string kFullOverlap = "-93.5,-208.5";
+
+struct Result {
+  int code = -1;
+  std::string out, err;
+};
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string readFile(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("cannula_test_cli_" + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  /// Runs the CLI with the given arguments; stdout and stderr are captured separately.
+  Result run(const std::vector<std::string>& args) const {
+    std::string command = quote(CANNULA_CLI);
+    for (const std::string& a : args) command += " " + quote(a);
+    const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
+    command += " >" + quote(out.string()) + " 2>" + quote(err.string());
+    const int status = std::system(command.c_str());
+    Result r;
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = readFile(out);
+    r.err = readFile(err);
+    return r;
+  }
+
+  /// Runs with --json appended, expects `code` and returns the parsed stdout.
+  json runJson(std::vector<std::string> args, int code = 0) const {
+    args.push_back("--json");
+    const Result r = run(args);
+    EXPECT_EQ(r.code, code) << "stderr: " << r.err << "\nstdout: " << r.out;
+    try {
+      return json::parse(r.out);
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "stdout is not JSON (" << e.what() << "): " << r.out
+                    << "\nstderr: " << r.err;
+      return json::object();
+    }
+  }
+
+  fs::path write(const std::string& name, const std::string& text) const {
+    const fs::path p = dir_ / name;
+    std::ofstream(p, std::ios::binary) << text;
+    return p;
+  }
+
+  /// Files in the temp dir whose name contains `part`.
+  int countFilesContaining(const std::string& part) const {
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(dir_)) {
+      if (e.path().filename().string().find(part) != std::string::npos) ++n;
+    }
+    return n;
+  }
+
+  fs::path dir_;
+};
+
+/// Second moment of area of a tube (mm^4).
+double secondMoment(double od, double id) {
+  return kPi / 64.0 * (std::pow(od, 4) - std::pow(id, 4));
+}
+
+double degToRad(double d) { return d * kPi / 180.0; }
+
+/// A planar chain of circular arcs in the x-z plane (start along z, bending towards +x).
+struct Planar {
+  double x = 0.0, z = 0.0, theta = 0.0;  ///< theta: tangent angle from z towards x
+  void arc(double kappa, double length) {
+    const double a = kappa * length;
+    const double dx = kappa == 0.0 ? 0.0 : (1.0 - std::cos(a)) / kappa;  // in the local frame
+    const double dz = kappa == 0.0 ? length : std::sin(a) / kappa;
+    x += std::cos(theta) * dx + std::sin(theta) * dz;
+    z += -std::sin(theta) * dx + std::cos(theta) * dz;
+    theta += a;
+  }
+};
+
+/// Max |a_i - b_i| over a JSON array and a vector.
+double maxDiff(const json& a, const std::vector<double>& b) {
+  EXPECT_EQ(a.size(), b.size());
+  double m = 0.0;
+  for (std::size_t i = 0; i < b.size() && i < a.size(); ++i) {
+    m = std::max(m, std::abs(a[i].get<double>() - b[i]));
+  }
+  return m;
+}
+
+// --- general --------------------------------------------------------------------------------
+
+TEST_F(Cli, VersionHelpAndUsageErrors) {
+  const Result version = run({"--version"});
+  EXPECT_EQ(version.code, 0);
+  EXPECT_NE(version.out.find("cannula"), std::string::npos);
+
+  const Result help = run({"fk", "--help"});
+  EXPECT_EQ(help.code, 0);
+  EXPECT_NE(help.out.find("Exit codes: 0 ok, 2 invalid input"), std::string::npos) << help.out;
+
+  EXPECT_EQ(run({}).code, 2);  // a subcommand is required
+  EXPECT_EQ(run({"nosuchcommand"}).code, 2);
+  EXPECT_EQ(run({"fk", "--robot", kSeed, "--translation", kFullOverlap}).code, 2);  // no rotation
+  EXPECT_EQ(
+      run({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0", "--bogus"})
+          .code,
+      2);
+  // --from-psi needs --from-rotation.
+  EXPECT_EQ(run({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0",
+                 "--from-psi", "0,0"})
+                .code,
+            2);
+}
+
+TEST_F(Cli, TextOutputWithoutJson) {
+  const Result r =
+      run({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0"});
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("status: ok"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("tip position (mm)"), std::string::npos) << r.out;
+  EXPECT_FALSE(json::accept(r.out));
+}
+
+// --- fk ---------------------------------------------------------------------------------------
+
+/// A robot whose curved sections are proximal: with them inside the actuation unit only
+/// straight parts are out, so the tip is on the z axis whatever the rotations.
+constexpr const char* kStraightTipRobot = R"(name: straight-tip
+length_unit: mm
+torsion: transmission
+tubes:
+  - name: outer
+    outer_diameter: 2.39
+    inner_diameter: 2.01
+    youngs_modulus: 58.0e9
+    poisson_ratio: 0.35
+    sections:
+      - {length: 50.0, curvature: 0.0}
+      - {length: 40.0, curvature: 0.01}
+      - {length: 30.0, curvature: 0.0}
+  - name: wire
+    outer_diameter: 1.60
+    inner_diameter: 0.0
+    youngs_modulus: 58.0e9
+    poisson_ratio: 0.35
+    sections:
+      - {length: 100.0, curvature: 0.0}
+      - {length: 30.0, curvature: 0.02}
+      - {length: 40.0, curvature: 0.0}
+)";
+
+TEST_F(Cli, FkWithOnlyStraightPartsOutPutsTheTipOnTheAxis) {
+  const fs::path robot = write("straight.yaml", kStraightTipRobot);
+  // Outer tube spans [-100, 20] mm (curved part at [-50, -10]); wire [-140, 30] (curved at
+  // [-40, -10]): out of the unit are 20 mm of both straight and 10 mm of the wire's.
+  for (const std::string rotation : {"0,0", "30,-45"}) {
+    SCOPED_TRACE(rotation);
+    const json j = runJson(
+        {"fk", "--robot", robot.string(), "--translation", "-100,-140", "--rotation", rotation});
+    ASSERT_EQ(j.value("status", ""), "ok");
+    EXPECT_EQ(j["length_unit"], "mm");
+    EXPECT_LT(maxDiff(j["tip"]["position"], {0.0, 0.0, 30.0}), 1e-12);
+    // No curved overlap out: no interaction, psi = alpha, and the tip frame is the base frame
+    // rolled by the wire's angle.
+    const double a1 = rotation == "0,0" ? 0.0 : 30.0, a2 = rotation == "0,0" ? 0.0 : -45.0;
+    EXPECT_LT(maxDiff(j["psi_deg"], {a1, a2}), 1e-9);
+    const double c = std::cos(degToRad(a2)), s = std::sin(degToRad(a2));
+    const json& rot = j["tip"]["rotation"];
+    ASSERT_EQ(rot.size(), 3u);
+    EXPECT_LT(maxDiff(rot[0], {c, -s, 0.0}), 1e-12);
+    EXPECT_LT(maxDiff(rot[1], {s, c, 0.0}), 1e-12);
+    EXPECT_LT(maxDiff(rot[2], {0.0, 0.0, 1.0}), 1e-12);
+    EXPECT_NEAR(j["stability_margin"].get<double>(), 1.0, 1e-12);
+    EXPECT_TRUE(j["stable"].get<bool>());
+    EXPECT_FALSE(j["snapped"].get<bool>());
+    EXPECT_TRUE(j["snaps"].empty());
+    double total = 0.0;
+    for (const json& link : j["links"]) {
+      EXPECT_EQ(link["curvature"].get<double>(), 0.0);
+      total += link["length"].get<double>();
+    }
+    EXPECT_NEAR(total, 30.0, 1e-12);
+  }
+}
+
+TEST_F(Cli, FkOfTheWireAloneIsOneCircularArc) {
+  // Outer tube fully retracted (distal end at s = 0), the wire's 85 mm curve out from s = 0,
+  // turned by 90 deg: one arc of curvature 0.0138/mm bending towards +y.
+  const json j =
+      runJson({"fk", "--robot", kSeed, "--translation", "-185.8,-218.5", "--rotation", "0,90"});
+  ASSERT_EQ(j.value("status", ""), "ok");
+  const double a = kKappa2 * kCurved2;
+  EXPECT_LT(
+      maxDiff(j["tip"]["position"], {0.0, (1.0 - std::cos(a)) / kKappa2, std::sin(a) / kKappa2}),
+      1e-9);
+  // The tip's z axis is the arc's end tangent.
+  const json& rot = j["tip"]["rotation"];
+  EXPECT_LT(
+      maxDiff(json::array({rot[0][2], rot[1][2], rot[2][2]}), {0.0, std::sin(a), std::cos(a)}),
+      1e-12);
+  EXPECT_LT(maxDiff(j["psi_deg"], {0.0, 90.0}), 1e-9);
+  EXPECT_FALSE(j["snapped"].get<bool>());
+  bool found = false;
+  for (const json& link : j["links"]) {
+    if (link["length"].get<double>() > 1.0) {
+      found = true;
+      EXPECT_NEAR(link["curvature"].get<double>(), kKappa2, 1e-12);
+      EXPECT_NEAR(link["bending_plane_deg"].get<double>(), 90.0, 1e-9);
+      EXPECT_NEAR(link["length"].get<double>(), kCurved2, 1e-9);
+    }
+  }
+  EXPECT_TRUE(found);
+}
+
+TEST_F(Cli, FkAtFullOverlapUntwistedIsThreePlanarArcs) {
+  const json j =
+      runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0"});
+  ASSERT_EQ(j.value("status", ""), "ok");
+  // Both precurvatures in the x-z plane: each link bends with the stiffness-weighted mean of
+  // the curvatures present (E cancels).
+  const double k1 = secondMoment(kOd1, kId1), k2 = secondMoment(kOd2, 0.0);
+  Planar p;
+  p.arc(k1 * kKappa1 / (k1 + k2), 10.0);
+  p.arc((k1 * kKappa1 + k2 * kKappa2) / (k1 + k2), 82.3);
+  p.arc(kKappa2, 2.7);
+  EXPECT_LT(maxDiff(j["tip"]["position"], {p.x, 0.0, p.z}), 1e-9);
+  EXPECT_NEAR(j["stability_margin"].get<double>(), 1.0, 1e-9);
+  EXPECT_FALSE(j["snapped"].get<bool>());
+}
+
+TEST_F(Cli, FkLengthsAreInTheFileUnit) {
+  const std::string body = R"(torsion: transmission
+tubes:
+  - name: tube
+    outer_diameter: OD1
+    inner_diameter: ID1
+    youngs_modulus: 58.0e9
+    poisson_ratio: 0.35
+    sections:
+      - {length: S1, curvature: 0.0}
+      - {length: C1, curvature: K1}
+  - name: wire
+    outer_diameter: OD2
+    inner_diameter: 0.0
+    youngs_modulus: 58.0e9
+    poisson_ratio: 0.35
+    sections:
+      - {length: S2, curvature: 0.0}
+      - {length: C2, curvature: K2}
+)";
+  auto fill = [&](std::vector<std::pair<std::string, std::string>> values, const char* unit) {
+    std::string text = std::string("name: units\nlength_unit: ") + unit + "\n" + body;
+    for (const auto& [key, value] : values) {
+      const std::size_t at = text.find(key);
+      text.replace(at, key.size(), value);
+    }
+    return text;
+  };
+  const fs::path mm = write("mm.yaml", fill({{"OD1", "2.39"},
+                                             {"ID1", "2.01"},
+                                             {"S1", "93.5"},
+                                             {"C1", "92.3"},
+                                             {"K1", "0.0099"},
+                                             {"OD2", "1.60"},
+                                             {"S2", "218.5"},
+                                             {"C2", "85.0"},
+                                             {"K2", "0.0138"}},
+                                            "mm"));
+  const fs::path m = write("m.yaml", fill({{"OD1", "0.00239"},
+                                           {"ID1", "0.00201"},
+                                           {"S1", "0.0935"},
+                                           {"C1", "0.0923"},
+                                           {"K1", "9.9"},
+                                           {"OD2", "0.00160"},
+                                           {"S2", "0.2185"},
+                                           {"C2", "0.085"},
+                                           {"K2", "13.8"}},
+                                          "m"));
+  const json a = runJson(
+      {"fk", "--robot", mm.string(), "--translation", kFullOverlap, "--rotation", "0,-120"});
+  const json b = runJson(
+      {"fk", "--robot", m.string(), "--translation", "-0.0935,-0.2085", "--rotation", "0,-120"});
+  ASSERT_EQ(a.value("status", ""), "ok");
+  ASSERT_EQ(b.value("status", ""), "ok");
+  EXPECT_EQ(a["length_unit"], "mm");
+  EXPECT_EQ(b["length_unit"], "m");
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(a["tip"]["position"][i].get<double>(),
+                1000.0 * b["tip"]["position"][i].get<double>(), 1e-9);
+  }
+  ASSERT_EQ(a["links"].size(), b["links"].size());
+  for (std::size_t k = 0; k < a["links"].size(); ++k) {
+    EXPECT_NEAR(a["links"][k]["length"].get<double>(),
+                1000.0 * b["links"][k]["length"].get<double>(), 1e-9);
+    EXPECT_NEAR(a["links"][k]["curvature"].get<double>(),
+                b["links"][k]["curvature"].get<double>() / 1000.0, 1e-12);
+  }
+  // The 1.0 mm spacing is 0.001 m: the same number of backbone points.
+  const json sa = runJson({"fk", "--robot", mm.string(), "--translation", kFullOverlap,
+                           "--rotation", "0,0", "--backbone-spacing", "1.0"});
+  const json sb = runJson({"fk", "--robot", m.string(), "--translation", "-0.0935,-0.2085",
+                           "--rotation", "0,0", "--backbone-spacing", "0.001"});
+  EXPECT_EQ(sa["backbone"].size(), sb["backbone"].size());
+}
+
+TEST_F(Cli, FkBackboneRunsFromTheBaseToTheTip) {
+  const json j = runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation",
+                          "0,-90", "--backbone-spacing", "5"});
+  ASSERT_EQ(j.value("status", ""), "ok");
+  const json& bb = j["backbone"];
+  ASSERT_GE(bb.size(), 20u);  // 95 mm at <= 5 mm
+  EXPECT_EQ(bb.front()["s"].get<double>(), 0.0);
+  EXPECT_LT(maxDiff(bb.front()["position"], {0.0, 0.0, 0.0}), 1e-15);
+  EXPECT_NEAR(bb.back()["s"].get<double>(), 95.0, 1e-9);
+  std::vector<double> tip;
+  for (const json& v : j["tip"]["position"]) tip.push_back(v.get<double>());
+  EXPECT_LT(maxDiff(bb.back()["position"], tip), 1e-12);
+  for (std::size_t k = 1; k < bb.size(); ++k) {
+    const double ds = bb[k]["s"].get<double>() - bb[k - 1]["s"].get<double>();
+    EXPECT_GE(ds, 0.0);
+    EXPECT_LE(ds, 5.0 + 1e-9);
+    double chord2 = 0.0;
+    for (int i = 0; i < 3; ++i) {
+      const double d = bb[k]["position"][i].get<double>() - bb[k - 1]["position"][i].get<double>();
+      chord2 += d * d;
+    }
+    EXPECT_LE(std::sqrt(chord2), ds + 1e-9);  // a chord is never longer than its arc
+  }
+  EXPECT_TRUE(j.contains("backbone"));
+  const json plain =
+      runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,-90"});
+  EXPECT_FALSE(plain.contains("backbone"));
+}
+
+TEST_F(Cli, FkTurnsFromRestAndReportsTheSnap) {
+  const json bif = runJson({"bifurcation", "--robot", kSeed, "--translation", kFullOverlap});
+  const double snap_deg = bif["snap_relative_rotation_deg"].get<double>();  // about 259 deg
+  ASSERT_GT(snap_deg, 250.0);
+  ASSERT_LT(snap_deg, 270.0);
+
+  // Turning the wire to -250 deg stays on the untwisted branch; to -300 deg passes the snap.
+  const json before =
+      runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,-250"});
+  ASSERT_EQ(before.value("status", ""), "ok");
+  EXPECT_FALSE(before["snapped"].get<bool>());
+  EXPECT_TRUE(before["stable"].get<bool>());
+  const json after =
+      runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,-300"});
+  ASSERT_EQ(after.value("status", ""), "ok");
+  ASSERT_TRUE(after["snapped"].get<bool>());
+  ASSERT_EQ(after["snaps"].size(), 1u);
+  EXPECT_NEAR(after["snaps"][0]["relative_rotation_deg"].get<double>(), snap_deg, 0.1);
+
+  // Continuing from the state at -250 deg gives the same snap and the same final state.
+  std::ostringstream psi;
+  psi.precision(17);
+  psi << before["psi_deg"][0].get<double>() << "," << before["psi_deg"][1].get<double>();
+  const json continued =
+      runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,-300",
+               "--from-rotation", "0,-250", "--from-psi", psi.str()});
+  ASSERT_EQ(continued.value("status", ""), "ok");
+  ASSERT_EQ(continued["snaps"].size(), 1u);
+  EXPECT_NEAR(continued["snaps"][0]["relative_rotation_deg"].get<double>(), snap_deg, 0.1);
+  std::vector<double> final_psi;
+  for (const json& v : after["psi_deg"]) final_psi.push_back(v.get<double>());
+  EXPECT_LT(maxDiff(continued["psi_deg"], final_psi), 1e-6);
+
+  // Turning back from the snapped state by 10 deg does not snap again, and the unsnapped state
+  // at the same rotations is a different one: the robot remembers its path.
+  std::ostringstream psi_after;
+  psi_after.precision(17);
+  psi_after << after["psi_deg"][0].get<double>() << "," << after["psi_deg"][1].get<double>();
+  const json back = runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation",
+                             "0,-250", "--from-rotation", "0,-300", "--from-psi", psi_after.str()});
+  ASSERT_EQ(back.value("status", ""), "ok");
+  EXPECT_FALSE(back["snapped"].get<bool>());
+  const double relative_back = back["psi_deg"][0].get<double>() - back["psi_deg"][1].get<double>();
+  const double relative_before =
+      before["psi_deg"][0].get<double>() - before["psi_deg"][1].get<double>();
+  EXPECT_GT(std::abs(relative_back - relative_before), 90.0);
+}
+
+TEST_F(Cli, FkOfAThreeTubeRobot) {
+  const json j = runJson(
+      {"fk", "--robot", kThreeTube, "--translation", "-100,-170,-230", "--rotation", "0,0,0"});
+  ASSERT_EQ(j.value("status", ""), "ok");
+  EXPECT_EQ(j["psi_deg"].size(), 3u);
+  EXPECT_GT(j["tip"]["position"][2].get<double>(), 0.0);
+  EXPECT_NEAR(j["tip"]["position"][1].get<double>(), 0.0, 1e-9);  // planar when untwisted
+  const Result wrong =
+      run({"fk", "--robot", kThreeTube, "--translation", "-100,-170", "--rotation", "0,0,0"});
+  EXPECT_EQ(wrong.code, 2);
+  EXPECT_NE(
+      wrong.err.find("--translation: expected 3 comma-separated numbers (one per tube), got 2"),
+      std::string::npos)
+      << wrong.err;
+  EXPECT_EQ(run({"bifurcation", "--robot", kThreeTube, "--translation", "-100,-170,-230"}).code, 2);
+}
+
+// --- bifurcation -------------------------------------------------------------------------------
+
+TEST_F(Cli, BifurcationAgreesWithTheLibraryAndTheClosedForm) {
+  const json j = runJson({"bifurcation", "--robot", kSeed, "--translation", kFullOverlap});
+  ASSERT_EQ(j.value("status", ""), "ok");
+
+  // In-process, same robot and translations (SI).
+  const cannula::kinematics::RobotModel model = cannula::io::loadRobot(kSeed);
+  cannula::kinematics::Configuration q;
+  q.translation.resize(2);
+  q.translation << -0.0935, -0.2085;
+  q.rotation = cannula::kinematics::TubeVector::Zero(2);
+  const cannula::kinematics::TwoTubeBifurcation b =
+      cannula::kinematics::twoTubeBifurcation(model, q);
+  EXPECT_NEAR(j["lambda"].get<double>(), b.lambda, 1e-12 * b.lambda);
+  EXPECT_NEAR(j["beta"].get<double>(), b.beta, 1e-12 * std::abs(b.beta));
+  EXPECT_NEAR(j["curved_overlap"].get<double>(), b.curved_overlap, 1e-15);
+  EXPECT_NEAR(j["cessation_overlap"].get<double>(), b.cessation_overlap, 1e-15);
+  EXPECT_NEAR(j["interaction_weight"].get<double>(), b.interaction_weight, 1e-15);
+  ASSERT_TRUE(b.snap_relative_rotation.has_value());
+  EXPECT_NEAR(j["snap_relative_rotation_deg"].get<double>(), *b.snap_relative_rotation * 180 / kPi,
+              1e-9);
+
+  // MODEL.md sections 3 and 5, from the file's numbers: W = l c3, c_i = G J_i / L_i,
+  // lambda = W (1/c_1 + 1/c_2), D_alpha* = arccos(-1/lambda) + sqrt(lambda^2 - 1).
+  const double mm = 1e-3;
+  const double i1 = secondMoment(kOd1, kId1) * std::pow(mm, 4);
+  const double i2 = secondMoment(kOd2, 0.0) * std::pow(mm, 4);
+  const double k1 = kE * i1, k2 = kE * i2, g = kE / (2.0 * (1.0 + kNu));
+  const double c1 = g * 2.0 * i1 / (kStraight1 * mm), c2 = g * 2.0 * i2 / (kStraight2 * mm);
+  const double c3 = k1 * k2 * (kKappa1 / mm) * (kKappa2 / mm) / (k1 + k2);
+  const double l = 82.3 * mm;
+  const double lambda = l * c3 * (1.0 / c1 + 1.0 / c2);
+  EXPECT_NEAR(j["curved_overlap"].get<double>(), l, 1e-12);
+  EXPECT_NEAR(j["interaction_weight"].get<double>(), l * c3, 1e-9 * l * c3);
+  EXPECT_NEAR(j["lambda"].get<double>(), lambda, 1e-9 * lambda);
+  EXPECT_NEAR(j["beta"].get<double>(), -lambda / l, 1e-9 * lambda / l);
+  EXPECT_NEAR(j["cessation_overlap"].get<double>(), l / lambda, 1e-9 * l / lambda);
+  const double snap = std::acos(-1.0 / lambda) + std::sqrt(lambda * lambda - 1.0);
+  EXPECT_NEAR(j["snap_relative_rotation_deg"].get<double>(), snap * 180.0 / kPi, 1e-6);
+  EXPECT_NEAR(j["snap_relative_angle_deg"].get<double>(), std::acos(-1.0 / lambda) * 180.0 / kPi,
+              1e-6);
+}
+
+TEST_F(Cli, BifurcationBelowTheCessationOverlapHasNoSnap) {
+  // Wire curved from s = 72.3 mm: a curved overlap of 20 mm, below 1/|beta| (about 29.7 mm).
+  const json full = runJson({"bifurcation", "--robot", kSeed, "--translation", kFullOverlap});
+  const json j = runJson({"bifurcation", "--robot", kSeed, "--translation", "-93.5,-146.2"});
+  ASSERT_EQ(j.value("status", ""), "ok");
+  EXPECT_NEAR(j["curved_overlap"].get<double>(), 0.020, 1e-12);
+  // lambda is proportional to the overlap (constant curvatures).
+  EXPECT_NEAR(j["lambda"].get<double>(), full["lambda"].get<double>() * 20.0 / 82.3, 1e-9);
+  EXPECT_LT(j["lambda"].get<double>(), 1.0);
+  EXPECT_TRUE(j["snap_relative_rotation_deg"].is_null());
+  // ... and turning the wire a full turn there does not snap.
+  const json sweep =
+      runJson({"sweep", "--robot", kSeed, "--translation", "-93.5,-146.2", "--rotation-from", "0,0",
+               "--rotation-to", "0,-360", "--steps", "36"});
+  ASSERT_EQ(sweep.value("status", ""), "ok");
+  EXPECT_TRUE(sweep["snaps"].empty());
+}
+
+// --- sweep -----------------------------------------------------------------------------------
+
+TEST_F(Cli, SweepAtFullOverlapSnapsOnceWhereTheClosedFormSays) {
+  const json bif = runJson({"bifurcation", "--robot", kSeed, "--translation", kFullOverlap});
+  const int steps = 72;
+  const json j =
+      runJson({"sweep", "--robot", kSeed, "--translation", kFullOverlap, "--rotation-from", "0,0",
+               "--rotation-to", "0,-360", "--steps", std::to_string(steps)});
+  ASSERT_EQ(j.value("status", ""), "ok");
+  ASSERT_EQ(j["snaps"].size(), 1u);
+  const json& snap = j["snaps"][0];
+  EXPECT_NEAR(snap["relative_rotation_deg"].get<double>(),
+              bif["snap_relative_rotation_deg"].get<double>(), 0.1);
+  EXPECT_NEAR(snap["rotation_deg"][0].get<double>(), 0.0, 1e-9);
+  EXPECT_NEAR(snap["rotation_deg"][1].get<double>(),
+              -bif["snap_relative_rotation_deg"].get<double>(), 0.1);
+  EXPECT_NEAR(snap["t"].get<double>(), bif["snap_relative_rotation_deg"].get<double>() / 360.0,
+              0.1 / 360.0);
+  EXPECT_LT(snap["margin_before"].get<double>(), 0.05);  // a fold: the Hessian is singular
+  // At the snap the relative angle is arccos(-1/lambda) (MODEL.md section 5); it then jumps.
+  const double relative_before =
+      snap["psi_before_deg"][0].get<double>() - snap["psi_before_deg"][1].get<double>();
+  const double relative_after =
+      snap["psi_after_deg"][0].get<double>() - snap["psi_after_deg"][1].get<double>();
+  EXPECT_NEAR(relative_before, bif["snap_relative_angle_deg"].get<double>(), 1.0);
+  EXPECT_GT(std::abs(relative_after - relative_before), 90.0);
+
+  const json& samples = j["samples"];
+  ASSERT_EQ(samples.size(), static_cast<std::size_t>(steps + 1));
+  for (int k = 0; k <= steps; ++k) {
+    EXPECT_NEAR(samples[k]["t"].get<double>(), static_cast<double>(k) / steps, 1e-12);
+    EXPECT_NEAR(samples[k]["rotation_deg"][1].get<double>(), -360.0 * k / steps, 1e-9);
+    EXPECT_GT(samples[k]["stability_margin"].get<double>(), 0.0);
+    EXPECT_EQ(samples[k]["tip"]["position"].size(), 3u);
+  }
+  // The first sample is the untwisted state: the fk tip at zero rotation.
+  const json fk =
+      runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0"});
+  std::vector<double> tip;
+  for (const json& v : fk["tip"]["position"]) tip.push_back(v.get<double>());
+  EXPECT_LT(maxDiff(samples[0]["tip"]["position"], tip), 1e-9);
+}
+
+// --- landscape ----------------------------------------------------------------------------------
+
+TEST_F(Cli, LandscapeWritesTheGridAndFindsTheUntwistedMinimum) {
+  const fs::path out = dir_ / "landscape.csv";
+  std::ofstream(out) << "stale content\n";  // replaced
+  const int grid = 21;
+  const json j =
+      runJson({"landscape", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0",
+               "--grid", std::to_string(grid), "--out", out.string()});
+  ASSERT_EQ(j.value("status", ""), "ok");
+  EXPECT_EQ(countFilesContaining(".tmp-"), 0);
+
+  std::ifstream in(out);
+  std::string line;
+  ASSERT_TRUE(std::getline(in, line));
+  EXPECT_EQ(line, "psi1_deg,psi2_deg,energy_J");
+  int rows = 0;
+  double lowest = INFINITY;
+  while (std::getline(in, line)) {
+    ++rows;
+    std::istringstream s(line);
+    double a = NAN, b = NAN, e = NAN;
+    char c1 = 0, c2 = 0;
+    ASSERT_TRUE(s >> a >> c1 >> b >> c2 >> e) << line;
+    EXPECT_EQ(c1, ',');
+    EXPECT_EQ(c2, ',');
+    EXPECT_GE(a, -180.0 - 1e-9);
+    EXPECT_LE(a, 180.0 + 1e-9);
+    EXPECT_TRUE(std::isfinite(e));
+    lowest = std::min(lowest, e);
+  }
+  EXPECT_EQ(rows, grid * grid);
+
+  ASSERT_GE(j["minimum_count"].get<int>(), 1);
+  EXPECT_EQ(j["minima"].size(), j["minimum_count"].get<std::size_t>());
+  // At alpha = 0 the untwisted state psi = 0 is a minimum with U = -W (the twist terms vanish
+  // and U = -1/2 sum_{i != k} W_ik cos(0)), and no grid point is lower.
+  const json bif = runJson({"bifurcation", "--robot", kSeed, "--translation", kFullOverlap});
+  const double w = bif["interaction_weight"].get<double>();
+  bool untwisted = false;
+  for (const json& m : j["minima"]) {
+    EXPECT_GT(m["stability_margin"].get<double>(), 0.0);
+    if (std::abs(m["psi_deg"][0].get<double>()) < 1e-6 &&
+        std::abs(m["psi_deg"][1].get<double>()) < 1e-6) {
+      untwisted = true;
+      EXPECT_NEAR(m["energy_J"].get<double>(), -w, 1e-9 * w);
+    }
+  }
+  EXPECT_TRUE(untwisted);
+  EXPECT_NEAR(lowest, -w, 1e-9 * w);
+}
+
+TEST_F(Cli, LandscapeBeforeTheSnapHasTwoMinima) {
+  // At D_alpha = 250 deg (< 259 deg) both the twisted branch and the one past the snap exist.
+  const fs::path out = dir_ / "twisted.csv";
+  const json j = runJson({"landscape", "--robot", kSeed, "--translation", kFullOverlap,
+                          "--rotation", "0,-250", "--grid", "41", "--out", out.string()});
+  ASSERT_EQ(j.value("status", ""), "ok");
+  EXPECT_GE(j["minimum_count"].get<int>(), 2);
+  // One of them is the state fk reaches from rest.
+  const json fk =
+      runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,-250"});
+  std::vector<double> psi;
+  for (const json& v : fk["psi_deg"]) psi.push_back(v.get<double>());
+  bool found = false;
+  for (const json& m : j["minima"]) found = found || maxDiff(m["psi_deg"], psi) < 1e-5;
+  EXPECT_TRUE(found);
+}
+
+// --- invalid input and joint limits --------------------------------------------------------------
+
+TEST_F(Cli, BadInputExitsTwoAndNamesTheOption) {
+  struct Case {
+    std::vector<std::string> args;
+    std::string expected;
+  };
+  const std::vector<Case> cases = {
+      {{"fk", "--robot", kSeed, "--translation", "nan,-208.5", "--rotation", "0,0"},
+       "--translation"},
+      {{"fk", "--robot", kSeed, "--translation", "-93.5,-208.5,0", "--rotation", "0,0"},
+       "--translation: expected 2 comma-separated numbers (one per tube), got 3"},
+      {{"fk", "--robot", kSeed, "--translation", "-93.5,x", "--rotation", "0,0"}, "--translation"},
+      {{"fk", "--robot", kSeed, "--translation", "-93.5,", "--rotation", "0,0"}, "--translation"},
+      {{"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,inf"},
+       "--rotation"},
+      {{"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0"},
+       "--rotation: expected 2"},
+      {{"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0",
+        "--backbone-spacing", "0"},
+       "--backbone-spacing"},
+      {{"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0",
+        "--from-rotation", "0,0", "--from-psi", "1,nan"},
+       "--from-psi"},
+      {{"sweep", "--robot", kSeed, "--translation", kFullOverlap, "--rotation-from", "0,0",
+        "--rotation-to", "0,-360", "--steps", "0"},
+       "--steps"},
+      {{"sweep", "--robot", kSeed, "--translation", kFullOverlap, "--rotation-from", "0,0",
+        "--rotation-to", "0,NaN", "--steps", "10"},
+       "--rotation-to"},
+      {{"bifurcation", "--robot", kSeed, "--translation", "1e999,0"}, "--translation"},
+  };
+  for (const Case& c : cases) {
+    const Result r = run(c.args);
+    EXPECT_EQ(r.code, 2) << c.expected << "\n" << r.err;
+    EXPECT_NE(r.err.find("cannula: error: "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(c.expected), std::string::npos) << r.err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+  }
+
+  const std::string missing = (dir_ / "no_such_robot.yaml").string();
+  const Result r =
+      run({"fk", "--robot", missing, "--translation", kFullOverlap, "--rotation", "0,0", "--json"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(missing), std::string::npos) << r.err;
+}
+
+TEST_F(Cli, LandscapeWithBadInputLeavesNoFile) {
+  const fs::path out = dir_ / "bad.csv";
+  const std::vector<std::vector<std::string>> cases = {
+      {"--translation", "nan,-208.5", "--rotation", "0,0", "--grid", "11"},
+      {"--translation", "-93.5", "--rotation", "0,0", "--grid", "11"},
+      {"--translation", kFullOverlap, "--rotation", "0,0", "--grid", "2"},
+      {"--translation", kFullOverlap, "--rotation", "0,0", "--grid", "11", "--range-deg", "nan"},
+      {"--translation", kFullOverlap, "--rotation", "0,0", "--grid", "11", "--range-deg", "-5"},
+  };
+  for (const auto& extra : cases) {
+    std::vector<std::string> args = {"landscape", "--robot", kSeed, "--out", out.string()};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const Result r = run(args);
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find("cannula: error: --"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(out));
+  }
+  const std::string missing = (dir_ / "missing.yaml").string();
+  const Result r = run({"landscape", "--robot", missing, "--translation", kFullOverlap,
+                        "--rotation", "0,0", "--grid", "11", "--out", out.string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(missing), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+
+  // An unwritable destination: an error naming --out, and no temporary file left behind.
+  const fs::path nodir = dir_ / "no_such_dir" / "x.csv";
+  const Result w = run({"landscape", "--robot", kSeed, "--translation", kFullOverlap, "--rotation",
+                        "0,0", "--grid", "11", "--out", nodir.string()});
+  EXPECT_EQ(w.code, 2);
+  EXPECT_NE(w.err.find("--out"), std::string::npos) << w.err;
+  const Result d = run({"landscape", "--robot", kSeed, "--translation", kFullOverlap, "--rotation",
+                        "0,0", "--grid", "11", "--out", dir_.string()});
+  EXPECT_EQ(d.code, 2);
+  EXPECT_NE(d.err.find("--out"), std::string::npos) << d.err;
+  EXPECT_EQ(countFilesContaining(".tmp-"), 0);
+}
+
+TEST_F(Cli, OutsideTheJointLimitsExitsThree) {
+  // The wire's carriage in front of the outer tube's.
+  const std::string bad = "-93.5,-50";
+  const json j = runJson({"fk", "--robot", kSeed, "--translation", bad, "--rotation", "0,0"}, 3);
+  EXPECT_EQ(j.value("status", ""), "outside_joint_limits");
+  EXPECT_FALSE(j.value("message", "").empty());
+  EXPECT_FALSE(j.contains("tip"));
+
+  const Result text = run({"fk", "--robot", kSeed, "--translation", bad, "--rotation", "0,0"});
+  EXPECT_EQ(text.code, 3);
+  EXPECT_NE(text.err.find("outside the joint limits"), std::string::npos) << text.err;
+
+  // Rotation limits ([-1080, 1080] deg in the seed file).
+  EXPECT_EQ(
+      run({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,1100"}).code, 3);
+  EXPECT_EQ(run({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0",
+                 "--from-rotation", "0,-1100"})
+                .code,
+            3);
+  const json sweep =
+      runJson({"sweep", "--robot", kSeed, "--translation", kFullOverlap, "--rotation-from", "0,0",
+               "--rotation-to", "0,-1100", "--steps", "10"},
+              3);
+  EXPECT_EQ(sweep.value("status", ""), "outside_joint_limits");
+  const json bif = runJson({"bifurcation", "--robot", kSeed, "--translation", bad}, 3);
+  EXPECT_EQ(bif.value("status", ""), "outside_joint_limits");
+
+  const fs::path out = dir_ / "outside.csv";
+  const Result land = run({"landscape", "--robot", kSeed, "--translation", bad, "--rotation", "0,0",
+                           "--grid", "11", "--out", out.string()});
+  EXPECT_EQ(land.code, 3);
+  EXPECT_FALSE(fs::exists(out));
+}
+
+// --- io::lengthUnitOf ----------------------------------------------------------------------------
+
+TEST_F(Cli, LengthUnitOfReadsTheKeyAndNamesTheFileOnErrors) {
+  EXPECT_EQ(cannula::io::lengthUnitOf(kSeed), "mm");
+  EXPECT_EQ(cannula::io::lengthUnitOf(kThreeTube), "mm");
+  EXPECT_EQ(cannula::io::lengthUnitOf(write("in.yaml", "length_unit: in\n").string()), "in");
+
+  auto message = [](const std::string& path) {
+    try {
+      cannula::io::lengthUnitOf(path);
+    } catch (const cannula::Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string no_key = write("no_key.yaml", "name: x\n").string();
+  EXPECT_NE(message(no_key).find(no_key), std::string::npos);
+  EXPECT_NE(message(no_key).find("length_unit"), std::string::npos);
+  const std::string unknown = write("unknown.yaml", "length_unit: furlong\n").string();
+  EXPECT_NE(message(unknown).find(unknown), std::string::npos);
+  EXPECT_NE(message(unknown).find("furlong"), std::string::npos);
+  const std::string list = write("list.yaml", "length_unit: [mm]\n").string();
+  EXPECT_NE(message(list).find(list), std::string::npos);
+  const std::string broken = write("broken.yaml", "length_unit: [mm\n").string();
+  EXPECT_NE(message(broken).find(broken), std::string::npos);
+  const std::string missing = (dir_ / "missing.yaml").string();
+  EXPECT_NE(message(missing).find(missing), std::string::npos);
+}
+
+}  // namespace

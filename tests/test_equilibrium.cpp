@@ -177,7 +177,9 @@ TEST(SeedTaylor, AgreesWithNewtonForSmallStepsAndDegradesWithLargeOnes) {
     ASSERT_EQ(taylor.status, SolveStatus::Converged);
     const double err = std::abs(taylor.psi[0] - newton.psi[0]);
     EXPECT_GE(err + 1e-15, previous_error);
-    if (step_deg <= 1.0) EXPECT_LT(err, 1e-9);
+    if (step_deg <= 1.0) {
+      EXPECT_LT(err, 1e-9);
+    }
     previous_error = err;
   }
   EXPECT_GT(previous_error, 1e-8);  // the truncated series is not exact for large steps

@@ -36,7 +36,9 @@ void expectContinuousPath(const RobotModel& model, const Configuration& q0,
       snapped = true;
       ++snap;
     }
-    if (k > 0 && !snapped) EXPECT_LT((tip - previous).norm(), 0.02) << "t = " << s.t;
+    if (k > 0 && !snapped) {
+      EXPECT_LT((tip - previous).norm(), 0.02) << "t = " << s.t;
+    }
     previous = tip;
   }
 }

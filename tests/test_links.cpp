@@ -51,7 +51,9 @@ TEST(Links, TileTheBackboneOnRandomConfigurations) {
         for (int i = 0; i < n; ++i) {
           const double mid = link.s_begin + 0.5 * link.length - q.translation[i];
           const bool inside = mid >= 0.0 && mid < model.tube(i).length;
-          if (link.length > 0.0) EXPECT_EQ(((link.present >> i) & 1u) != 0, inside);
+          if (link.length > 0.0) {
+            EXPECT_EQ(((link.present >> i) & 1u) != 0, inside);
+          }
           if ((link.present >> i) & 1u) k_sum += model.tube(i).bending_stiffness;
         }
         EXPECT_DOUBLE_EQ(link.stiffness_sum, k_sum);

@@ -109,7 +109,10 @@ TEST(Shape, CurvaturesThatCancelGiveAStraightLink) {
   psi << 0.0, kPi;
   const Eigen::Isometry3d tip = computeShape(model, psi, data);
   EXPECT_TRUE(near(tip.translation(), Eigen::Vector3d(0, 0, 0.06), 1e-15));
-  EXPECT_LT(data.link_curvature.back().norm(), 1e-12);
+  // The 60 mm overlap (links of zero length may follow where the two distal ends coincide).
+  ASSERT_GE(data.links.size(), 1u);
+  EXPECT_NEAR(data.links[0].length, 0.06, 1e-15);
+  EXPECT_LT(data.link_curvature[0].norm(), 1e-12);
   EXPECT_TRUE(tip.matrix().allFinite());
 }
 

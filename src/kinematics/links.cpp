@@ -55,19 +55,31 @@ void computeLinks(const RobotModel& model, const TubeVector& translation,
     link.length = (it + 1)->s - it->s;
     link.begin_tube = it->tube;
     link.end_tube = (it + 1)->tube;
-    // Evaluate each tube's section in the middle of the link; a zero-length link takes the
-    // section that starts at its point (the distal side).
+    // Evaluate each tube's section in the middle of the link. A zero-length link is the link
+    // that opens when its end point moves past its begin point (the derivative jacobian.hpp
+    // takes): a boundary of tube i exactly at its position counts as passed when it sorts no
+    // later than the begin point (i <= begin_tube), as ahead otherwise.
     const double mid = it->s + 0.5 * link.length;
     for (int i = 0; i < n; ++i) {
       const Tube& tube = model.tube(i);
       const double local = mid - translation[i];
-      if (local < 0.0 || local >= tube.length) continue;
-      const auto upper =
-          std::upper_bound(tube.boundaries.begin() + 1, tube.boundaries.end(), local);
-      const std::size_t section = static_cast<std::size_t>(upper - tube.boundaries.begin()) - 1;
+      if (local < 0.0) continue;
+      std::size_t passed;  // section ends behind the link
+      if (link.length > 0.0) {
+        passed = static_cast<std::size_t>(
+            std::upper_bound(tube.boundaries.begin() + 1, tube.boundaries.end(), local) -
+            (tube.boundaries.begin() + 1));
+      } else {
+        passed = 0;
+        for (std::size_t k = 1; k < tube.boundaries.size(); ++k) {
+          const double b = tube.boundaries[k] + translation[i];
+          if (b < it->s || (b == it->s && i <= it->tube)) ++passed;
+        }
+      }
+      if (passed >= tube.spec.sections.size()) continue;  // beyond its distal end
       link.present |= (1u << i);
       link.stiffness_sum += tube.bending_stiffness;
-      link.curvature[static_cast<std::size_t>(i)] = tube.spec.sections[section].curvature;
+      link.curvature[static_cast<std::size_t>(i)] = tube.spec.sections[passed].curvature;
     }
     if (link.present == 0) continue;  // cannot happen within the limits; defensive
     links.push_back(link);

@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "cannula/kinematics/error.hpp"
+#include "cannula/kinematics/jacobian.hpp"
 
 namespace cannula::kinematics {
 
@@ -116,6 +117,21 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     result.samples.push_back({t, q, psi, stabilityMargin(data.problem, psi)});
   };
   record(0.0, q0);
+  // Tangent of the branch, dpsi/dt = dpsi/dq (q1 - q0); false where the Hessian is not
+  // positive definite. data must hold the problem at the point.
+  const JointVector dq = q1.toVector() - q0.toVector();
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes> dpsi_dq;
+  auto tangentAt = [&](const TubeVector& at, TubeVector& out) {
+    data.psi = at;
+    if (!equilibriumJacobian(model, data, dpsi_dq)) return false;
+    out = dpsi_dq * dq;
+    return true;
+  };
+  TubeVector tangent;
+  if (!tangentAt(psi, tangent)) tangent = TubeVector::Zero(model.tubeCount());
+  // A trial step that needs many iterations is too long: halve it instead.
+  SolverOptions trial_options = options.solver;
+  trial_options.max_iterations = std::min(trial_options.max_iterations, 25);
 
   const double spacing = 1.0 / options.samples;
   double t = 0.0;
@@ -126,14 +142,20 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     const double t_next = std::min(t + h, t_sample);
     const double step = t_next - t;
     const Configuration q = lerp(q0, q1, t_next);
-    const SolveResult r = solveAt(model, q, psi, data, options.solver);
+    // Predictor (tangent) and corrector (Newton from the prediction): a corrector that lands
+    // far from the prediction has left the branch.
+    const TubeVector predicted = psi + step * tangent;
+    const SolveResult r = solveAt(model, q, predicted, data, trial_options);
     ++result.solves;
+    TubeVector next_tangent;
     const bool ok = r.status == SolveStatus::Converged &&
+                    maxChange(r.psi, predicted) <= options.max_corrector_distance &&
                     maxChange(r.psi, psi) <= options.max_psi_change &&
-                    stabilityMargin(data.problem, r.psi) > 0.0;
+                    tangentAt(r.psi, next_tangent);
     if (ok) {
       t = t_next;
       psi = r.psi;
+      tangent = next_tangent;
       if (t_next == t_sample) {
         record(t_sample, q);
         ++next_sample;
@@ -172,6 +194,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     result.snaps.push_back(snap);
     t = t_next;
     psi = land.psi;
+    if (!tangentAt(psi, tangent)) tangent = TubeVector::Zero(model.tubeCount());
     h = spacing;
     if (t_next == t_sample) {
       record(t_sample, q);

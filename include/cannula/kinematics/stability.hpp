@@ -44,10 +44,14 @@ std::optional<double> snapRelativeRotation(double lambda);
 /// Options for following the equilibrium along a straight joint path q(t) = q0 + t (q1 - q0).
 struct PathFollowOptions {
   SolverOptions solver;
-  /// A step is accepted only when no angle changes by more than this (rad); otherwise it is
-  /// halved. A minimum that jumps by more than this within one step of length below
-  /// `min_step` is a snap. Snaps whose jump is smaller than this are not resolved.
-  double max_psi_change = 0.02;
+  /// Predictor-corrector continuation: each step predicts psi along the branch's tangent
+  /// (dpsi/dq from the equilibrium Jacobian) and corrects by Newton from there. A step is
+  /// accepted when the corrected minimum is stable, within `max_corrector_distance` (rad) of
+  /// the prediction and within `max_psi_change` (rad) of the previous point; otherwise it is
+  /// halved. A step shorter than `min_step` that still fails marks a snap (the branch ends
+  /// there). A snap whose jump is smaller than max_corrector_distance is not resolved.
+  double max_corrector_distance = 0.05;
+  double max_psi_change = 0.5;
   /// Smallest step in the path parameter t in [0, 1]; the resolution of snap locations.
   double min_step = 1e-10;
   /// Number of equally spaced samples reported (t = 0, 1/samples, ..., 1); >= 1.

@@ -18,6 +18,7 @@ cannula_test(test_shape cannula_io cannula_kinematics)
 cannula_test(test_stability cannula_io cannula_kinematics)
 cannula_test(test_extreme_cases cannula_io cannula_kinematics)
 cannula_test(test_jacobian cannula_io cannula_kinematics)
+cannula_test(test_inverse_kinematics cannula_kinematics)
 cannula_test(test_cli cannula_io cannula_kinematics nlohmann_json::nlohmann_json)
 add_dependencies(test_cli cannula)
 

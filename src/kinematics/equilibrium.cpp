@@ -136,8 +136,35 @@ double smallestEigenvalue(const TubeMatrix& m) {
     const double half = 0.5 * (m(0, 0) - m(1, 1));
     return mean - std::hypot(half, m(0, 1));
   }
+  if (n == 3) {  // closed form (Eigen's computeDirect), much cheaper than the QR iteration
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+    eig.computeDirect(Eigen::Matrix3d(m), Eigen::EigenvaluesOnly);
+    return eig.eigenvalues()[0];
+  }
   Eigen::SelfAdjointEigenSolver<TubeMatrix> eig(m, Eigen::EigenvaluesOnly);
   return eig.eigenvalues()[0];
+}
+
+// Eigen-decomposition of a symmetric matrix, eigenvalues ascending.
+void symmetricEigen(const TubeMatrix& m, TubeVector& values, TubeMatrix& vectors) {
+  if (m.rows() == 2 || m.rows() == 3) {
+    // computeDirect is exact enough here: it only shapes a descent direction.
+    if (m.rows() == 2) {
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig;
+      eig.computeDirect(Eigen::Matrix2d(m));
+      values = eig.eigenvalues();
+      vectors = eig.eigenvectors();
+    } else {
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+      eig.computeDirect(Eigen::Matrix3d(m));
+      values = eig.eigenvalues();
+      vectors = eig.eigenvectors();
+    }
+    return;
+  }
+  Eigen::SelfAdjointEigenSolver<TubeMatrix> eig(m);
+  values = eig.eigenvalues();
+  vectors = eig.eigenvectors();
 }
 
 }  // namespace
@@ -187,14 +214,15 @@ SolveResult solveEquilibrium(const TorsionProblem& problem, const TubeVector& ps
     } else {
       // Not a convex neighbourhood: mirror and floor the eigenvalues (a descent direction),
       // and at a critical point that is not a minimum take the most negative curvature.
-      Eigen::SelfAdjointEigenSolver<TubeMatrix> eig(h);
-      const TubeVector& lambda = eig.eigenvalues();
+      TubeVector lambda;
+      TubeMatrix vectors;
+      symmetricEigen(h, lambda, vectors);
       const double floor = 1e-10 * std::max(1.0, lambda.cwiseAbs().maxCoeff());
-      TubeVector coeff = eig.eigenvectors().transpose() * g;
+      TubeVector coeff = vectors.transpose() * g;
       for (int i = 0; i < n; ++i) coeff[i] /= std::max(std::abs(lambda[i]), floor);
-      d = -(eig.eigenvectors() * coeff);
+      d = -(vectors * coeff);
       if (infNorm(d) < options.tolerance) {
-        d = eig.eigenvectors().col(0) * (0.25 * options.max_step);
+        d = vectors.col(0) * (0.25 * options.max_step);
         if (g.dot(d) > 0.0) d = -d;
       }
     }

@@ -26,6 +26,38 @@ double lengthDerivative(const Link& link, int tube) {
   return (link.end_tube == tube ? 1.0 : 0.0) - (link.begin_tube == tube ? 1.0 : 0.0);
 }
 
+// Solves H X = -B for symmetric positive definite H (n x n, n <= kMaxTubes); false when H is
+// not positive definite. Fixed-size paths for 2 and 3 tubes: Eigen's dynamic triangular
+// solvers are made for large matrices.
+template <int N>
+bool solveFixed(const TubeMatrix& h, const PsiJacobian& b, PsiJacobian& x) {
+  const Eigen::Matrix<double, N, N> hf = h;
+  const Eigen::LLT<Eigen::Matrix<double, N, N>> llt(hf);
+  if (llt.info() != Eigen::Success) return false;
+  const Eigen::Matrix<double, N, Eigen::Dynamic, 0, N, 2 * kMaxTubes> bf = b;
+  x = -llt.solve(bf);
+  return true;
+}
+
+bool solvePositiveDefinite(const TubeMatrix& h, const PsiJacobian& b, PsiJacobian& x) {
+  switch (h.rows()) {
+    case 1:
+      if (!(h(0, 0) > 0.0)) return false;
+      x = -b / h(0, 0);
+      return true;
+    case 2:
+      return solveFixed<2>(h, b, x);
+    case 3:
+      return solveFixed<3>(h, b, x);
+    default: {
+      const Eigen::LLT<TubeMatrix> llt(h);
+      if (llt.info() != Eigen::Success) return false;
+      x = -llt.solve(b);
+      return true;
+    }
+  }
+}
+
 void requireShape(const KinematicsData& data) {
   if (!data.has_solution || data.link_frames.size() != data.links.size() + 1)
     throw Error(
@@ -70,18 +102,14 @@ void toTipFrame(const Eigen::Matrix3d& r, Jacobian& J) {
 
 }  // namespace
 
-bool equilibriumJacobian(const RobotModel& model, const KinematicsData& data,
-                         PsiJacobian& dpsi_dq) {
+namespace {
+
+// B = d(grad U)/dq at fixed psi (n x 2n).
+void gradientJointDerivative(const RobotModel& model, const KinematicsData& data, PsiJacobian& b) {
   const int n = model.tubeCount();
-  dpsi_dq.setZero(n, 2 * n);
-  if (model.torsion() == TorsionModel::Rigid) {
-    for (int i = 0; i < n; ++i) dpsi_dq(i, 2 * i + 1) = 1.0;
-    return true;
-  }
   const TorsionProblem& p = data.problem;
   const TubeVector& psi = data.psi;
-  // B = d(grad U)/dq at fixed psi.
-  PsiJacobian b = PsiJacobian::Zero(n, 2 * n);
+  b.setZero(n, 2 * n);
   for (int i = 0; i < n; ++i) b(i, 2 * i + 1) = p.held(i) ? -1.0 : -p.c[i];
   for (const Link& link : data.links) {
     for (int tube : {link.begin_tube, link.end_tube}) {
@@ -100,17 +128,49 @@ bool equilibriumJacobian(const RobotModel& model, const KinematicsData& data,
       }
     }
   }
-  const TubeMatrix h = hessian(p, psi);
-  const Eigen::LLT<TubeMatrix> llt(h);
-  if (llt.info() != Eigen::Success) return false;
-  dpsi_dq = -llt.solve(b);
+}
+
+}  // namespace
+
+bool equilibriumJacobian(const RobotModel& model, const KinematicsData& data,
+                         PsiJacobian& dpsi_dq) {
+  const int n = model.tubeCount();
+  if (model.torsion() == TorsionModel::Rigid) {
+    dpsi_dq.setZero(n, 2 * n);
+    for (int i = 0; i < n; ++i) dpsi_dq(i, 2 * i + 1) = 1.0;
+    return true;
+  }
+  PsiJacobian b;
+  gradientJointDerivative(model, data, b);
+  return solvePositiveDefinite(hessian(data.problem, data.psi), b, dpsi_dq);
+}
+
+bool equilibriumTangent(const RobotModel& model, const KinematicsData& data, const JointVector& dq,
+                        TubeVector& dpsi) {
+  const int n = model.tubeCount();
+  if (model.torsion() == TorsionModel::Rigid) {
+    dpsi.resize(n);
+    for (int i = 0; i < n; ++i) dpsi[i] = dq[2 * i + 1];
+    return true;
+  }
+  PsiJacobian b;
+  gradientJointDerivative(model, data, b);
+  const PsiJacobian rhs = b * dq;  // one column
+  PsiJacobian x;
+  if (!solvePositiveDefinite(hessian(data.problem, data.psi), rhs, x)) return false;
+  dpsi = x.col(0);
   return true;
 }
 
 bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J) {
+  PsiJacobian dpsi;
+  return tipJacobian(model, data, frame, J, dpsi);
+}
+
+bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J,
+                 EquilibriumJacobian& dpsi) {
   requireShape(data);
   const int n = model.tubeCount();
-  PsiJacobian dpsi;
   if (!equilibriumJacobian(model, data, dpsi)) return false;
   J.setZero(6, 2 * n);
   const Eigen::Isometry3d& tip_rm = data.link_frames.back();

@@ -46,6 +46,8 @@ const char* toString(PathStatus status) {
       return "outside_joint_limits";
     case PathStatus::NotConverged:
       return "not_converged";
+    case PathStatus::StoppedAtSnap:
+      return "stopped_at_snap";
   }
   return "unknown";
 }
@@ -120,12 +122,9 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
   // Tangent of the branch, dpsi/dt = dpsi/dq (q1 - q0); false where the Hessian is not
   // positive definite. data must hold the problem at the point.
   const JointVector dq = q1.toVector() - q0.toVector();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes> dpsi_dq;
   auto tangentAt = [&](const TubeVector& at, TubeVector& out) {
     data.psi = at;
-    if (!equilibriumJacobian(model, data, dpsi_dq)) return false;
-    out = dpsi_dq * dq;
-    return true;
+    return equilibriumTangent(model, data, dq, out);
   };
   TubeVector tangent;
   if (!tangentAt(psi, tangent)) tangent = TubeVector::Zero(model.tubeCount());
@@ -173,6 +172,12 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     snap.t = t;
     snap.at = lerp(q0, q1, t);
     snap.psi_before = psi;
+    if (options.stop_at_first_snap) {
+      result.snaps.push_back(snap);
+      result.status = PathStatus::StoppedAtSnap;
+      result.final_psi = psi;
+      return result;
+    }
     SolverOptions land_options = options.solver;
     land_options.max_iterations = std::max(land_options.max_iterations, 10000);
     const SolveResult land = solveAt(model, q, psi, data, land_options);

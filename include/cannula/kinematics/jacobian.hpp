@@ -33,10 +33,23 @@ bool equilibriumJacobian(
     const RobotModel& model, const KinematicsData& data,
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes>& dpsi_dq);
 
+/// dpsi/dq times a joint direction dq (one linear solve): the tangent of the equilibrium branch
+/// along dq. Returns false when the Hessian is not positive definite.
+bool equilibriumTangent(const RobotModel& model, const KinematicsData& data, const JointVector& dq,
+                        TubeVector& dpsi);
+
 /// Analytic Jacobian of the tip pose (the tool frame of forward_kinematics.hpp) at the state of
 /// the last successful forwardKinematics call in data. Returns false (J untouched) when that
 /// state is not a stable equilibrium. Throws cannula::Error when data holds no shape.
 bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J);
+
+/// dpsi/dq, n x 2n (rad per joint unit).
+using EquilibriumJacobian =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes>;
+
+/// tipJacobian that also returns dpsi/dq (computed on the way) in `dpsi_dq`.
+bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J,
+                 EquilibriumJacobian& dpsi_dq);
 
 /// Analytic Jacobian of the backbone frame at arc length s (m, 0 <= s <= tip arc length) at the
 /// state in data: the point at fixed arc length s from the base. Same conventions and failure

@@ -56,6 +56,9 @@ struct PathFollowOptions {
   double min_step = 1e-10;
   /// Number of equally spaced samples reported (t = 0, 1/samples, ..., 1); >= 1.
   int samples = 100;
+  /// Stop at the first snap (status StoppedAtSnap, the snap listed without psi_after): for
+  /// callers that only need to know whether a motion is snap-free.
+  bool stop_at_first_snap = false;
 };
 
 /// A snap: the minimum the robot was in disappeared.
@@ -78,6 +81,7 @@ enum class PathStatus {
   Completed,           ///< followed to t = 1 (snaps, if any, are listed)
   OutsideJointLimits,  ///< an end of the path breaks a limit; nothing was followed
   NotConverged,        ///< the solver failed at some t (message says where)
+  StoppedAtSnap,       ///< PathFollowOptions::stop_at_first_snap and a snap was found
 };
 
 /// "completed", "outside_joint_limits", "not_converged".

@@ -1,0 +1,463 @@
+#include "cannula/kinematics/inverse_kinematics.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <sstream>
+
+#include "cannula/kinematics/error.hpp"
+#include "cannula/kinematics/sampling.hpp"
+
+namespace cannula::kinematics {
+
+const char* toString(IkStatus status) {
+  switch (status) {
+    case IkStatus::Converged:
+      return "converged";
+    case IkStatus::NotConverged:
+      return "not_converged";
+    case IkStatus::InvalidInput:
+      return "invalid_input";
+  }
+  return "unknown";
+}
+
+Configuration projectToLimits(const RobotModel& model, const Configuration& q) {
+  Configuration out = q;
+  const int n = model.tubeCount();
+  for (int i = 0; i < n; ++i) {
+    const Tube& t = model.tube(i);
+    double lo = -t.length, hi = 0.0;
+    if (i > 0) {
+      const Tube& o = model.tube(i - 1);
+      lo = std::max(lo, out.translation[i - 1] + o.length - t.length);
+      hi = std::min(hi, out.translation[i - 1]);
+    }
+    out.translation[i] = std::clamp(q.translation[i], lo, hi);
+    out.rotation[i] = std::clamp(q.rotation[i], t.spec.rotation_min, t.spec.rotation_max);
+  }
+  return out;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using Vector6 = Eigen::Matrix<double, 6, 1>;
+using JointMatrix =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 2 * kMaxTubes, 2 * kMaxTubes>;
+using ResidualJacobian = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 2 * kMaxTubes>;
+
+enum class Mode { Position, Direction, Pose };
+
+struct Errors {
+  Vector6 e = Vector6::Zero();  // weighted residual target - current (rows used: see rows)
+  int rows = 3;
+  double position = 0.0, direction = 0.0, orientation = 0.0;
+  double cost() const { return 0.5 * e.head(rows).squaredNorm(); }
+};
+
+Eigen::Vector3d rotationLog(const Eigen::Matrix3d& r) {
+  const Eigen::AngleAxisd aa(r);
+  return aa.axis() * aa.angle();
+}
+
+struct Problem {
+  const RobotModel& model;
+  const IkTarget& target;
+  const IkOptions& options;
+  Mode mode;
+  Eigen::Vector3d direction;  // unit, when mode == Direction
+};
+
+Errors errorsAt(const Problem& p, const Eigen::Isometry3d& tip) {
+  Errors out;
+  const Eigen::Vector3d dp = p.target.position - tip.translation();
+  out.e.head<3>() = dp;
+  out.position = dp.norm();
+  const Eigen::Vector3d z = tip.linear().col(2);
+  if (p.mode == Mode::Direction) {
+    const Eigen::Vector3d c = z.cross(p.direction);
+    const double s = c.norm();
+    out.direction = std::atan2(s, z.dot(p.direction));
+    Eigen::Vector3d axis;
+    if (s > 1e-300) {
+      axis = c / s;
+    } else {  // parallel or anti-parallel: any axis perpendicular to z
+      axis = z.unitOrthogonal();
+    }
+    out.e.tail<3>() = p.target.orientation_weight * out.direction * axis;
+    out.rows = 6;
+  } else if (p.mode == Mode::Pose) {
+    const Eigen::Vector3d w = rotationLog(*p.target.rotation * tip.linear().transpose());
+    out.orientation = w.norm();
+    const Eigen::Vector3d zt = p.target.rotation->col(2);
+    out.direction = std::atan2(z.cross(zt).norm(), z.dot(zt));
+    out.e.tail<3>() = p.target.orientation_weight * w;
+    out.rows = 6;
+  }
+  return out;
+}
+
+bool withinTolerance(const Problem& p, const Errors& e) {
+  if (e.position > p.options.position_tolerance) return false;
+  if (p.mode == Mode::Direction) return e.direction <= p.options.orientation_tolerance;
+  if (p.mode == Mode::Pose) return e.orientation <= p.options.orientation_tolerance;
+  return true;
+}
+
+// Rows of d(current)/dq matching Errors::e.
+bool residualJacobian(const Problem& p, const Configuration& q, const KinematicsData& data,
+                      const Eigen::Isometry3d& tip, Jacobian& out, EquilibriumJacobian& dpsi) {
+  Jacobian j;
+  if (p.options.jacobian == JacobianMethod::Analytic) {
+    if (!tipJacobian(p.model, data, Frame::Base, j, dpsi)) return false;
+  } else {
+    j = tipJacobianFiniteDifference(p.model, q, data.psi, Frame::Base);
+    if (!equilibriumJacobian(p.model, data, dpsi)) return false;
+  }
+  out = j;
+  if (p.mode == Mode::Direction) {
+    const Eigen::Vector3d z = tip.linear().col(2);
+    const Eigen::Matrix3d proj = Eigen::Matrix3d::Identity() - z * z.transpose();
+    out.bottomRows<3>() = p.target.orientation_weight * proj * j.bottomRows<3>();
+  } else if (p.mode == Mode::Pose) {
+    out.bottomRows<3>() = p.target.orientation_weight * j.bottomRows<3>();
+  }
+  return true;
+}
+
+// Box coordinates of the joint space: x_{2i+1} = alpha_i, x_0 = e_0 (the outer tube's distal
+// end) and x_{2i} = e_i - e_{i-1} (how far tube i extends beyond tube i-1). In them the joint
+// limits, telescoping order included, are exactly the box lo <= x <= hi, so a step can be
+// projected by clamping and limits that bind are handled as an active set.
+struct Box {
+  JointVector lo, hi;
+  JointMatrix dq_dx;  // q = dq_dx * x + offset (constant)
+  JointVector offset;
+
+  explicit Box(const RobotModel& model) {
+    const int n = model.tubeCount();
+    lo.resize(2 * n);
+    hi.resize(2 * n);
+    dq_dx.setZero(2 * n, 2 * n);
+    offset.setZero(2 * n);
+    for (int i = 0; i < n; ++i) {
+      const Tube& t = model.tube(i);
+      lo[2 * i] = 0.0;
+      hi[2 * i] = i == 0 ? t.length : t.length - model.tube(i - 1).length;
+      lo[2 * i + 1] = t.spec.rotation_min;
+      hi[2 * i + 1] = t.spec.rotation_max;
+      for (int k = 0; k <= i; ++k) dq_dx(2 * i, 2 * k) = 1.0;  // p_i = sum_k x_2k - L_i
+      offset[2 * i] = -t.length;
+      dq_dx(2 * i + 1, 2 * i + 1) = 1.0;
+    }
+  }
+  JointVector toBox(const Configuration& q) const {
+    JointVector x = q.toVector();
+    const Eigen::Index n = x.size() / 2;
+    for (Eigen::Index i = n - 1; i >= 0; --i) {
+      const double e = q.translation[i] - offset[2 * i];
+      const double e_prev = i > 0 ? q.translation[i - 1] - offset[2 * i - 2] : 0.0;
+      x[2 * i] = e - e_prev;
+    }
+    return x.cwiseMax(lo).cwiseMin(hi);
+  }
+  Configuration fromBox(const JointVector& x) const {
+    return Configuration::fromVector(dq_dx * x + offset);
+  }
+};
+
+std::string invalid(const std::string& what, IkResult& r) {
+  r.status = IkStatus::InvalidInput;
+  r.message = what;
+  return what;
+}
+
+}  // namespace
+
+namespace {
+
+IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkTarget& target,
+                   const Configuration& seed, const std::optional<TubeVector>& seed_psi,
+                   const IkOptions& options) {
+  const Clock::time_point start = Clock::now();
+  IkResult result;
+  result.q = seed;
+  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  auto finish = [&](IkResult& r) -> IkResult {
+    r.time = elapsed();
+    return r;
+  };
+
+  // --- input checks: InvalidInput, never an exception ---
+  if (!target.position.allFinite()) {
+    invalid("target position: expected finite coordinates, got a NaN or infinity", result);
+    return finish(result);
+  }
+  Mode mode = Mode::Position;
+  Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();
+  if (target.rotation) {
+    const Eigen::Matrix3d& r = *target.rotation;
+    if (!r.allFinite() || (r * r.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
+        r.determinant() < 0.0) {
+      invalid("target rotation: expected an orthonormal right-handed matrix", result);
+      return finish(result);
+    }
+    mode = Mode::Pose;
+  } else if (target.direction) {
+    const double norm = target.direction->norm();
+    if (!target.direction->allFinite() || !(norm > 1e-12)) {
+      invalid("target direction: expected a finite non-zero vector", result);
+      return finish(result);
+    }
+    direction = *target.direction / norm;
+    mode = Mode::Direction;
+  }
+  if (!(target.orientation_weight > 0.0) || !std::isfinite(target.orientation_weight) ||
+      !(options.position_tolerance > 0.0) || !(options.orientation_tolerance > 0.0) ||
+      !(options.time_budget > 0.0) || options.max_iterations < 1 || options.max_restarts < 0 ||
+      !(options.max_translation_step > 0.0) || !(options.max_rotation_step > 0.0) ||
+      !(options.max_psi_jump > 0.0)) {
+    invalid("ik options: expected positive tolerances, weights, steps and time budget", result);
+    return finish(result);
+  }
+  try {
+    model.requireConfiguration(seed, "seed");
+  } catch (const Error& e) {
+    invalid(e.what(), result);
+    return finish(result);
+  }
+  const LimitCheck seed_check = model.checkLimits(seed);
+  if (!seed_check.ok) {
+    invalid("seed: " + seed_check.message, result);
+    return finish(result);
+  }
+  TubeVector start_psi;
+  if (seed_psi) {
+    if (seed_psi->size() != model.tubeCount() || !seed_psi->allFinite()) {
+      invalid("seed psi: expected one finite angle per tube", result);
+      return finish(result);
+    }
+    start_psi = *seed_psi;
+  } else {
+    const PathResult rest = turnFromRest(model, seed);
+    if (rest.status != PathStatus::Completed) {
+      invalid("seed: its state could not be followed from rest (" + rest.message + ")", result);
+      return finish(result);
+    }
+    start_psi = rest.final_psi;
+  }
+
+  const Problem problem{model, target, options, mode, direction};
+  const int n = model.tubeCount();
+  KinematicsData current(model), trial(model);
+  std::mt19937_64 rng(options.seed);
+
+  // The seed is always reachable: it is the first "closest" candidate.
+  current.psi = start_psi;
+  current.has_solution = true;
+  FkResult seed_fk = forwardKinematics(model, seed, current);
+  if (seed_fk.status != FkStatus::Ok) {
+    invalid("seed: no equilibrium at the seed (" + seed_fk.message + ")", result);
+    return finish(result);
+  }
+  Errors best_errors = errorsAt(problem, seed_fk.tip);
+  result.status = IkStatus::NotConverged;
+  result.q = seed;
+  result.psi = seed_fk.psi;
+  result.tip = seed_fk.tip;
+  auto record = [&](const Configuration& q, const FkResult& fk, const Errors& e, IkStatus status) {
+    best_errors = e;
+    result.status = status;
+    result.q = q;
+    result.psi = fk.psi;
+    result.tip = fk.tip;
+  };
+  // A candidate is reachable when the straight motion from the seed ends in its state.
+  auto onBranch = [&](const Configuration& q, const TubeVector& psi) {
+    if (!options.verify_branch) return true;
+    PathFollowOptions follow;
+    follow.samples = 1;
+    follow.stop_at_first_snap = true;
+    follow.min_step = 1e-7;                // enough to tell a fold from a long step
+    follow.max_corrector_distance = 0.25;  // a snap lands much further from the prediction
+    const PathResult path = followPath(model, seed, start_psi, q, follow);
+    return path.status == PathStatus::Completed && path.snaps.empty() &&
+           (path.final_psi - psi).cwiseAbs().maxCoeff() < 1e-6;
+  };
+
+  // Start points: the seed and the table's configurations whose tips lie nearest the target,
+  // nearest tip first (the seed first on ties); random configurations after them.
+  std::vector<std::size_t> nearest;
+  std::size_t seed_rank = 0;  // position of the seed among the table starts
+  if (table && !table->tips.empty() && options.table_candidates > 0) {
+    std::vector<std::pair<double, std::size_t>> d(table->tips.size());
+    for (std::size_t k = 0; k < d.size(); ++k)
+      d[k] = {(table->tips[k] - target.position).squaredNorm(), k};
+    const std::size_t count =
+        std::min(d.size(), static_cast<std::size_t>(options.table_candidates));
+    std::partial_sort(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(count), d.end());
+    const double seed_distance = (seed_fk.tip.translation() - target.position).squaredNorm();
+    for (std::size_t k = 0; k < count; ++k) {
+      nearest.push_back(d[k].second);
+      if (d[k].first < seed_distance) seed_rank = k + 1;
+    }
+  }
+  const Box box(model);
+  Jacobian jac;
+  EquilibriumJacobian dpsi_dq;
+  for (int attempt = 0; attempt <= options.max_restarts; ++attempt) {
+    if (attempt > 0 && elapsed() > options.time_budget) break;
+    Configuration q = seed;
+    const std::size_t a = static_cast<std::size_t>(attempt);
+    if (a == seed_rank) {
+      current.psi = start_psi;
+      current.has_solution = true;
+    } else {
+      ++result.restarts;
+      const std::size_t table_index = a < seed_rank ? a : a - 1;
+      if (table_index < nearest.size()) {
+        q = table->configurations[nearest[table_index]];
+      } else {
+        q = randomConfiguration(model, rng, 3.14159265358979323846);
+        q.rotation += seed.rotation;
+        q = projectToLimits(model, q);
+      }
+      current.reset();
+    }
+    FkResult fk = forwardKinematics(model, q, current, SolverOptions{});
+    if (fk.status != FkStatus::Ok || fk.stability_margin <= options.min_margin) continue;
+    JointVector x = box.toBox(q);
+    Errors err = errorsAt(problem, fk.tip);
+    double mu = 1e-3, nu = 2.0;
+    double radius = 1.0;  // trust-region factor on the step caps: halved on every refusal
+    bool converged = withinTolerance(problem, err);
+    for (int it = 0; it < options.max_iterations && !converged; ++it) {
+      if (elapsed() > options.time_budget) break;
+      ++result.iterations;
+      if (!residualJacobian(problem, q, current, fk.tip, jac, dpsi_dq)) break;
+      const ResidualJacobian jr = jac.topRows(err.rows) * box.dq_dx;
+      const JointMatrix a = jr.transpose() * jr;
+      const JointVector g = jr.transpose() * err.e.head(err.rows);
+      // Active set: a coordinate on a bound whose step would leave the box is held.
+      JointVector step;
+      std::uint32_t held = 0;
+      for (int pass = 0; pass < 3; ++pass) {
+        JointMatrix damped = a;
+        JointVector rhs = g;
+        for (int k = 0; k < 2 * n; ++k) {
+          damped(k, k) += mu * a(k, k) + 1e-18;
+          if (held & (1u << k)) {
+            damped.row(k).setZero();
+            damped.col(k).setZero();
+            damped(k, k) = 1.0;
+            rhs[k] = 0.0;
+          }
+        }
+        step = Eigen::LDLT<JointMatrix>(damped).solve(rhs);
+        std::uint32_t more = held;
+        for (int k = 0; k < 2 * n; ++k) {
+          if ((x[k] <= box.lo[k] && step[k] < 0.0) || (x[k] >= box.hi[k] && step[k] > 0.0))
+            more |= 1u << k;
+        }
+        if (more == held) break;
+        held = more;
+      }
+      if (!step.allFinite()) break;
+      double scale = 1.0;
+      for (int i = 0; i < n; ++i) {
+        scale = std::min(
+            scale, radius * options.max_translation_step / std::max(std::abs(step[2 * i]), 1e-300));
+        scale = std::min(scale, radius * options.max_rotation_step /
+                                    std::max(std::abs(step[2 * i + 1]), 1e-300));
+      }
+      const JointVector x_new = (x + scale * step).cwiseMax(box.lo).cwiseMin(box.hi);
+      const JointVector actual = x_new - x;
+      const double predicted = actual.dot(g) - 0.5 * actual.dot(a * actual);
+      const Configuration q_new = box.fromBox(x_new);
+      // First-order prediction of the equilibrium: the warm start, and the reference that a
+      // snap between iterates would leave far behind.
+      const TubeVector psi_predicted = fk.psi + dpsi_dq * (q_new.toVector() - q.toVector());
+      trial.psi = psi_predicted;
+      trial.has_solution = true;
+      const FkResult fk_new = forwardKinematics(model, q_new, trial);
+      bool accepted = false;
+      if (fk_new.status == FkStatus::Ok && fk_new.stability_margin > options.min_margin &&
+          (fk_new.psi - psi_predicted).cwiseAbs().maxCoeff() <= options.max_psi_jump &&
+          predicted > 0.0) {
+        const Errors err_new = errorsAt(problem, fk_new.tip);
+        const double rho = (err.cost() - err_new.cost()) / predicted;
+        if (rho > 0.0) {
+          accepted = true;
+          std::swap(current, trial);
+          q = q_new;
+          x = x_new;
+          fk = fk_new;
+          err = err_new;
+          mu *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3));
+          nu = 2.0;
+          radius = std::min(1.0, 2.0 * radius);
+          converged = withinTolerance(problem, err);
+        }
+      }
+      if (!accepted) {
+        mu *= nu;
+        nu *= 2.0;
+        radius *= 0.5;
+        if (mu > 1e12 || radius < 1e-12) break;  // no descent left from here: restart
+      }
+    }
+    if (converged && onBranch(q, fk.psi)) {
+      record(q, fk, err, IkStatus::Converged);
+      break;
+    }
+    if (!converged && err.cost() < best_errors.cost() && onBranch(q, fk.psi))
+      record(q, fk, err, IkStatus::NotConverged);
+  }
+  result.position_error = best_errors.position;
+  const Eigen::Vector3d z = result.tip.linear().col(2);
+  if (mode == Mode::Direction) {
+    result.direction_error = std::atan2(z.cross(direction).norm(), z.dot(direction));
+  } else if (mode == Mode::Pose) {
+    result.direction_error = best_errors.direction;
+    result.orientation_error = best_errors.orientation;
+  }
+  if (result.status == IkStatus::NotConverged && result.message.empty()) {
+    std::ostringstream s;
+    s << "no configuration within tolerance found in " << result.restarts << " restarts and "
+      << elapsed() * 1e3 << " ms; returning the closest reachable tip found";
+    result.message = s.str();
+  }
+  return finish(result);
+}
+
+}  // namespace
+
+IkResult solveIk(const RobotModel& model, const IkTarget& target, const Configuration& seed,
+                 const std::optional<TubeVector>& seed_psi, const IkOptions& options) {
+  return solveImpl(model, nullptr, target, seed, seed_psi, options);
+}
+
+IkSolver::IkSolver(const RobotModel& model, const IkOptions& options, int table_size)
+    : model_(model), options_(options) {
+  if (table_size < 0)
+    throw Error("table_size: expected a non-negative count, got " + std::to_string(table_size));
+  std::mt19937_64 rng(options.seed ^ 0x9e3779b97f4a7c15ull);
+  KinematicsData data(model);
+  for (int k = 0; k < table_size; ++k) {
+    const Configuration q = randomConfiguration(model, rng);
+    data.reset();
+    const FkResult fk = forwardKinematics(model, q, data);
+    if (fk.status != FkStatus::Ok || !fk.stable) continue;
+    table_.tips.push_back(fk.tip.translation());
+    table_.configurations.push_back(q);
+  }
+}
+
+IkResult IkSolver::solve(const IkTarget& target, const Configuration& seed,
+                         const std::optional<TubeVector>& seed_psi) const {
+  return solveImpl(model_, &table_, target, seed, seed_psi, options_);
+}
+
+}  // namespace cannula::kinematics

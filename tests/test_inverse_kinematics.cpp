@@ -1,0 +1,210 @@
+#include "cannula/kinematics/inverse_kinematics.hpp"
+#include "test_helpers.hpp"
+
+namespace cannula::test {
+namespace {
+
+Configuration home(const RobotModel& model) {
+  const int n = model.tubeCount();
+  TubeVector ends(n);
+  for (int i = 0; i < n; ++i)
+    ends[i] = i == 0 ? 0.5 * model.tube(0).length
+                     : ends[i - 1] + 0.5 * (model.tube(i).length - model.tube(i - 1).length);
+  return model.configurationFromExtensions(ends);
+}
+
+// The tip and tool frame of a configuration reached from the seed along a straight motion.
+FkResult reachedFrom(const RobotModel& model, const Configuration& seed, const TubeVector& psi,
+                     const Configuration& q) {
+  const PathResult path = followPath(model, seed, psi, q);
+  KinematicsData data(model);
+  data.psi = path.final_psi;
+  data.has_solution = true;
+  return forwardKinematics(model, q, data);
+}
+
+// Independent check of the branch guarantee: driving the robot from the seed along the straight
+// motion to the solution ends in the solution's state without a snap.
+void expectReachable(const RobotModel& model, const Configuration& seed, const TubeVector& psi,
+                     const IkResult& r) {
+  EXPECT_TRUE(model.checkLimits(r.q).ok) << model.checkLimits(r.q).message;
+  const PathResult path = followPath(model, seed, psi, r.q);
+  ASSERT_EQ(path.status, PathStatus::Completed);
+  EXPECT_TRUE(path.snaps.empty());
+  EXPECT_LT((path.final_psi - r.psi).cwiseAbs().maxCoeff(), 1e-6);
+  KinematicsData data(model);
+  data.psi = r.psi;
+  data.has_solution = true;
+  const FkResult fk = forwardKinematics(model, r.q, data);
+  EXPECT_TRUE(fk.stable);
+  EXPECT_LT((fk.tip.translation() - r.tip.translation()).norm(), 1e-9);
+}
+
+// Wall-clock budgets make results depend on the machine's load: the tests bound the work by
+// restarts instead, so they pass or fail the same way everywhere.
+IkOptions deterministic() {
+  IkOptions o;
+  o.time_budget = 10.0;
+  o.max_restarts = 200;
+  return o;
+}
+
+class IkOnRobot : public ::testing::TestWithParam<int> {
+ protected:
+  RobotModel model{GetParam() == 0 ? seedPrototypeSpec() : threeTubeSpec()};
+};
+
+TEST_P(IkOnRobot, ReachesTipsOfRandomConfigurationsOnTheSeedsBranch) {
+  const Configuration seed = home(model);
+  const TubeVector seed_psi = turnFromRest(model, seed).final_psi;
+  const IkSolver solver(model, deterministic());
+  std::mt19937_64 rng(31);
+  int converged = 0;
+  const int trials = 60;
+  for (int k = 0; k < trials; ++k) {
+    const Configuration q = randomConfiguration(model, rng);
+    IkTarget target;
+    target.position = reachedFrom(model, seed, seed_psi, q).tip.translation();
+    const IkResult r = solver.solve(target, seed, seed_psi);
+    if (r.status != IkStatus::Converged) continue;
+    ++converged;
+    EXPECT_LE(r.position_error, solver.options().position_tolerance);
+    EXPECT_NEAR((r.tip.translation() - target.position).norm(), r.position_error, 1e-15);
+    expectReachable(model, seed, seed_psi, r);
+  }
+  EXPECT_GE(converged, trials - 1);
+}
+
+TEST_P(IkOnRobot, PositionAndDirectionTargets) {
+  const Configuration seed = home(model);
+  const TubeVector seed_psi = turnFromRest(model, seed).final_psi;
+  const IkSolver solver(model, deterministic());
+  std::mt19937_64 rng(37);
+  int converged = 0;
+  for (int k = 0; k < 30; ++k) {
+    const FkResult goal = reachedFrom(model, seed, seed_psi, randomConfiguration(model, rng));
+    IkTarget target;
+    target.position = goal.tip.translation();
+    target.direction = 3.0 * goal.tip.linear().col(2);  // any length
+    const IkResult r = solver.solve(target, seed, seed_psi);
+    if (r.status != IkStatus::Converged) continue;
+    ++converged;
+    const Eigen::Vector3d z = r.tip.linear().col(2);
+    const double angle = std::acos(std::clamp(z.dot(goal.tip.linear().col(2)), -1.0, 1.0));
+    EXPECT_LE(angle, solver.options().orientation_tolerance + 1e-9);
+    EXPECT_NEAR(r.direction_error, angle, 1e-7);
+    expectReachable(model, seed, seed_psi, r);
+  }
+  EXPECT_GE(converged, 27);
+}
+
+TEST_P(IkOnRobot, FullPoseTargets) {
+  const Configuration seed = home(model);
+  const TubeVector seed_psi = turnFromRest(model, seed).final_psi;
+  const IkSolver solver(model, deterministic());
+  std::mt19937_64 rng(41);
+  int converged = 0;
+  for (int k = 0; k < 20; ++k) {
+    const FkResult goal = reachedFrom(model, seed, seed_psi, randomConfiguration(model, rng));
+    IkTarget target;
+    target.position = goal.tip.translation();
+    target.rotation = goal.tip.linear();
+    const IkResult r = solver.solve(target, seed, seed_psi);
+    if (r.status != IkStatus::Converged) continue;
+    ++converged;
+    const Eigen::AngleAxisd err(goal.tip.linear() * r.tip.linear().transpose());
+    EXPECT_LE(std::abs(err.angle()), solver.options().orientation_tolerance + 1e-9);
+    expectReachable(model, seed, seed_psi, r);
+  }
+  EXPECT_GE(converged, 18);
+}
+
+TEST_P(IkOnRobot, FiniteDifferenceJacobianConvergesToo) {
+  const Configuration seed = home(model);
+  const TubeVector seed_psi = turnFromRest(model, seed).final_psi;
+  IkOptions fd = deterministic();
+  fd.jacobian = JacobianMethod::FiniteDifference;
+  const IkSolver solver(model, fd);
+  std::mt19937_64 rng(43);
+  for (int k = 0; k < 10; ++k) {
+    IkTarget target;
+    target.position =
+        reachedFrom(model, seed, seed_psi, randomConfiguration(model, rng)).tip.translation();
+    const IkResult r = solver.solve(target, seed, seed_psi);
+    EXPECT_EQ(r.status, IkStatus::Converged);
+    EXPECT_LE(r.position_error, fd.position_tolerance);
+  }
+}
+
+TEST_P(IkOnRobot, UnreachableTargetGivesTheClosestReachableTip) {
+  const Configuration seed = home(model);
+  IkOptions options = deterministic();
+  options.max_restarts = 20;
+  const IkSolver solver(model, options);
+  IkTarget target;
+  target.position = Eigen::Vector3d(0.0, 0.0, 1.0);  // 1 m ahead: longer than the robot
+  const IkResult r = solver.solve(target, seed);
+  EXPECT_EQ(r.status, IkStatus::NotConverged);
+  EXPECT_FALSE(r.message.empty());
+  EXPECT_TRUE(model.checkLimits(r.q).ok);
+  // The closest tip is the straight, fully extended robot, on the axis.
+  const int n = model.tubeCount();
+  const double reach = r.q.translation[n - 1] + model.tube(n - 1).length;
+  EXPECT_NEAR(r.position_error, (r.tip.translation() - target.position).norm(), 1e-12);
+  EXPECT_GE(r.position_error, 1.0 - reach - 1e-9);
+  const double max_reach = model.tube(n - 1).length;
+  EXPECT_LT(r.position_error, 1.0 - 0.9 * max_reach);
+}
+
+INSTANTIATE_TEST_SUITE_P(ShippedRobots, IkOnRobot, ::testing::Values(0, 1));
+
+TEST(Ik, BadInputGivesInvalidInputNeverAnException) {
+  const RobotModel model(threeTubeSpec());
+  const Configuration seed = home(model);
+  IkTarget nan_target;
+  nan_target.position = Eigen::Vector3d(std::nan(""), 0, 0);
+  EXPECT_EQ(solveIk(model, nan_target, seed).status, IkStatus::InvalidInput);
+  IkTarget zero_dir;
+  zero_dir.position = Eigen::Vector3d(0, 0, 0.1);
+  zero_dir.direction = Eigen::Vector3d::Zero();
+  const IkResult z = solveIk(model, zero_dir, seed);
+  EXPECT_EQ(z.status, IkStatus::InvalidInput);
+  EXPECT_NE(z.message.find("direction"), std::string::npos);
+  IkTarget bad_rot;
+  bad_rot.position = Eigen::Vector3d(0, 0, 0.1);
+  bad_rot.rotation = 2.0 * Eigen::Matrix3d::Identity();
+  EXPECT_EQ(solveIk(model, bad_rot, seed).status, IkStatus::InvalidInput);
+  IkTarget fine;
+  fine.position = Eigen::Vector3d(0, 0, 0.1);
+  Configuration outside = seed;
+  outside.translation[0] = 0.01;
+  const IkResult o = solveIk(model, fine, outside);
+  EXPECT_EQ(o.status, IkStatus::InvalidInput);
+  EXPECT_NE(o.message.find("seed"), std::string::npos);
+  Configuration nan_seed = seed;
+  nan_seed.rotation[2] = std::nan("");
+  EXPECT_EQ(solveIk(model, fine, nan_seed).status, IkStatus::InvalidInput);
+  EXPECT_EQ(solveIk(model, fine, Configuration{}).status, IkStatus::InvalidInput);
+  IkOptions bad;
+  bad.position_tolerance = -1.0;
+  EXPECT_EQ(solveIk(model, fine, seed, std::nullopt, bad).status, IkStatus::InvalidInput);
+}
+
+TEST(Ik, ProjectionAlwaysLandsInsideTheLimitsAndKeepsValidConfigurations) {
+  const RobotModel model(threeTubeSpec());
+  std::mt19937_64 rng(47);
+  std::uniform_real_distribution<double> any(-0.5, 0.3);
+  for (int k = 0; k < 1000; ++k) {
+    Configuration q;
+    q.translation.resize(3);
+    q.rotation = TubeVector::Zero(3);
+    for (int i = 0; i < 3; ++i) q.translation[i] = any(rng);
+    const Configuration p = projectToLimits(model, q);
+    EXPECT_TRUE(model.checkLimits(p).ok) << model.checkLimits(p).message;
+    const Configuration valid = randomConfiguration(model, rng);
+    EXPECT_TRUE(near(projectToLimits(model, valid).translation, valid.translation, 0.0));
+  }
+}
+
+}  // namespace
+}  // namespace cannula::test

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -27,6 +28,7 @@
 #include "cannula/io/robot_file.hpp"
 #include "cannula/kinematics/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/kinematics/stability.hpp"
 
 namespace cannula::cli {
@@ -721,6 +723,385 @@ int runLandscape(const LandscapeArgs& a) {
   return kExitOk;
 }
 
+// --- ik -----------------------------------------------------------------------------------------
+
+struct IkArgs {
+  std::string robot, target, targets, direction, seed_translation, seed_rotation, tolerance,
+      direction_tolerance_deg, time_budget_ms, jacobian = "analytic", rng_seed;
+  bool json = false;
+  CLI::Option* target_opt = nullptr;
+  CLI::Option* targets_opt = nullptr;
+  CLI::Option* direction_opt = nullptr;
+  CLI::Option* seed_translation_opt = nullptr;
+  CLI::Option* seed_rotation_opt = nullptr;
+  CLI::Option* tolerance_opt = nullptr;
+  CLI::Option* direction_tolerance_opt = nullptr;
+  CLI::Option* time_budget_opt = nullptr;
+  CLI::Option* rng_seed_opt = nullptr;
+};
+
+/// An unsigned 64-bit integer (decimal digits only).
+std::uint64_t parseUnsigned64(const std::string& text, const std::string& option) {
+  const std::string t(trim(text));
+  std::uint64_t value = 0;
+  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
+  if (t.empty() || ec != std::errc() || end != t.data() + t.size()) {
+    throw Error(option + ": expected an integer from 0 to " +
+                std::to_string(std::numeric_limits<std::uint64_t>::max()) + ", got '" + t + "'");
+  }
+  return value;
+}
+
+/// Numbers as written, joined back for messages ("1,0,0").
+std::string joinTexts(const std::vector<Number>& numbers) {
+  std::string s;
+  for (const Number& n : numbers) s += (s.empty() ? "" : ",") + n.text;
+  return s;
+}
+
+/// A direction (any finite non-zero length) normalised; empty for the zero vector. Scaled by
+/// its largest entry first, so that huge entries do not overflow the norm.
+std::optional<Eigen::Vector3d> normalisedDirection(const Eigen::Vector3d& d) {
+  const double largest = d.cwiseAbs().maxCoeff();
+  if (!(largest > 0.0)) return std::nullopt;
+  const Eigen::Vector3d scaled = d / largest;
+  return Eigen::Vector3d(scaled / scaled.norm());
+}
+
+/// One IK query as the command line or a CSV row gave it: a target, or why there is none.
+struct IkQuery {
+  int row = 0;   ///< 1-based data row (batch), 0 for --target
+  int line = 0;  ///< line of the CSV file
+  std::optional<kinematics::IkTarget> target;
+  std::string error;  ///< why the row is invalid (when target is empty)
+};
+
+/// An invalid-input result with `message` (nothing was solved).
+kinematics::IkResult invalidResult(const std::string& message) {
+  kinematics::IkResult r;
+  r.status = kinematics::IkStatus::InvalidInput;
+  r.message = message;
+  return r;
+}
+
+/// The JSON of one IK result. For invalid input every computed quantity is null.
+json ikResultJson(const kinematics::IkResult& r, const std::optional<kinematics::IkTarget>& target,
+                  const LengthScale& scale) {
+  json j;
+  j["status"] = kinematics::toString(r.status);
+  j["message"] = r.message;
+  j["length_unit"] = scale.unit;
+  if (target) {
+    j["target"] = {{"position", position(target->position, scale)},
+                   {"direction", target->direction
+                                     ? json::array({target->direction->x(), target->direction->y(),
+                                                    target->direction->z()})
+                                     : json(nullptr)}};
+  } else {
+    j["target"] = nullptr;
+  }
+  const bool solved = r.status != kinematics::IkStatus::InvalidInput;
+  j["translation"] = solved ? lengths(r.q.translation, scale) : json(nullptr);
+  j["rotation_deg"] = solved ? degrees(r.q.rotation) : json(nullptr);
+  j["psi_deg"] = solved ? degrees(r.psi) : json(nullptr);
+  j["tip"] = solved ? json{{"position", position(r.tip.translation(), scale)},
+                           {"rotation", rotationMatrix(r.tip.linear())}}
+                    : json(nullptr);
+  j["position_error"] = solved ? number(scale.fromMetres(r.position_error)) : json(nullptr);
+  j["direction_error_deg"] =
+      solved && target && target->direction ? number(toDegrees(r.direction_error)) : json(nullptr);
+  j["iterations"] = r.iterations;
+  j["restarts"] = r.restarts;
+  j["time_us"] = number(r.time * 1e6);
+  return j;
+}
+
+/// The exit code of one result.
+int ikExitCode(const kinematics::IkResult& r) {
+  switch (r.status) {
+    case kinematics::IkStatus::Converged:
+      return kExitOk;
+    case kinematics::IkStatus::NotConverged:
+      return kExitNotConverged;
+    case kinematics::IkStatus::InvalidInput:
+      break;
+  }
+  return kExitUsage;
+}
+
+/// The --targets file as queries, in file order. Throws cannula::Error naming the file when it
+/// cannot be read or its header is not `x,y,z` or `x,y,z,dx,dy,dz`; a malformed data row is a
+/// query with an error, not an exception.
+std::vector<IkQuery> readTargetsCsv(const std::string& path, const LengthScale& scale) {
+  if (std::error_code ec; std::filesystem::is_directory(path, ec)) {
+    throw Error("--targets: cannot read '" + path + "': it is a directory");
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    const int err = errno;
+    throw Error("--targets: cannot open '" + path + "'" +
+                (err != 0 ? ": " + std::generic_category().message(err) : std::string()));
+  }
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) throw Error("--targets: cannot read '" + path + "'");
+  std::string text = buffer.str();
+  if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);  // a UTF-8 byte-order mark
+
+  auto split = [](std::string_view s) {
+    std::vector<std::string_view> fields;
+    for (;;) {
+      const std::size_t comma = s.find(',');
+      fields.push_back(s.substr(0, comma));
+      if (comma == std::string_view::npos) break;
+      s.remove_prefix(comma + 1);
+    }
+    return fields;
+  };
+
+  static const std::vector<std::string> kNames = {"x", "y", "z", "dx", "dy", "dz"};
+  std::vector<IkQuery> queries;
+  int columns = 0;  // 0 until the header is read
+  int line_number = 0;
+  std::string_view rest(text);
+  while (!rest.empty()) {
+    const std::size_t newline = rest.find('\n');
+    std::string_view line = rest.substr(0, newline);
+    rest.remove_prefix(newline == std::string_view::npos ? rest.size() : newline + 1);
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    line = trim(line);
+    if (line.empty() || line.front() == '#') continue;
+    const std::vector<std::string_view> fields = split(line);
+
+    if (columns == 0) {
+      bool ok = fields.size() == 3 || fields.size() == 6;
+      for (std::size_t c = 0; ok && c < fields.size(); ++c) ok = trim(fields[c]) == kNames[c];
+      if (!ok) {
+        throw Error("--targets: " + path + " line " + std::to_string(line_number) +
+                    ": expected the header 'x,y,z' or 'x,y,z,dx,dy,dz', got '" + std::string(line) +
+                    "'");
+      }
+      columns = static_cast<int>(fields.size());
+      continue;
+    }
+
+    IkQuery q;
+    q.row = static_cast<int>(queries.size()) + 1;
+    q.line = line_number;
+    const std::string where =
+        path + ": row " + std::to_string(q.row) + " (line " + std::to_string(line_number) + ")";
+    if (fields.size() != static_cast<std::size_t>(columns)) {
+      q.error = where + ": expected " + std::to_string(columns) + " columns (" +
+                (columns == 3 ? "x,y,z" : "x,y,z,dx,dy,dz") + "), got " +
+                std::to_string(fields.size());
+      queries.push_back(std::move(q));
+      continue;
+    }
+    try {
+      std::vector<Number> numbers;
+      for (int c = 0; c < columns; ++c) {
+        numbers.push_back(parseFinite(fields[static_cast<std::size_t>(c)],
+                                      where + ", column " + std::to_string(c + 1) + " (" +
+                                          kNames[static_cast<std::size_t>(c)] + ")",
+                                      ""));
+      }
+      kinematics::IkTarget target;
+      for (int k = 0; k < 3; ++k) {
+        const Number& n = numbers[static_cast<std::size_t>(k)];
+        target.position[k] = scale.toMetres(n.text, n.value);
+      }
+      if (columns == 6) {
+        const Eigen::Vector3d d(numbers[3].value, numbers[4].value, numbers[5].value);
+        target.direction = normalisedDirection(d);
+        if (!target.direction) {
+          throw Error(where + ", columns 4-6 (dx,dy,dz): expected a non-zero direction, got " +
+                      joinTexts({numbers[3], numbers[4], numbers[5]}));
+        }
+      }
+      q.target = target;
+    } catch (const Error& e) {
+      q.error = e.what();
+    }
+    queries.push_back(std::move(q));
+  }
+  if (columns == 0) {
+    throw Error("--targets: " + path +
+                ": no header line (expected 'x,y,z' or 'x,y,z,dx,dy,dz' before the rows)");
+  }
+  return queries;
+}
+
+/// Text summary of one result (without --json).
+void printIkText(const json& j, const kinematics::IkResult& r, const LengthScale& scale) {
+  std::cout << "status: " << j["status"].get<std::string>() << '\n';
+  if (!r.message.empty()) std::cout << "message: " << r.message << '\n';
+  if (r.status == kinematics::IkStatus::InvalidInput) return;
+  std::cout << "translation (" << scale.unit << "): " << fmtList(j["translation"]) << '\n'
+            << "rotation (deg): " << fmtList(j["rotation_deg"]) << '\n'
+            << "psi (deg): " << fmtList(j["psi_deg"]) << '\n'
+            << "tip position (" << scale.unit << "): " << fmtList(j["tip"]["position"]) << '\n'
+            << "position error (" << scale.unit << "): " << fmt(scale.fromMetres(r.position_error))
+            << '\n';
+  if (j["direction_error_deg"].is_number()) {
+    std::cout << "direction error (deg): " << fmt(j["direction_error_deg"].get<double>()) << '\n';
+  }
+  std::cout << "iterations: " << r.iterations << ", restarts: " << r.restarts
+            << ", time: " << fmt(r.time * 1e6) << " us\n";
+}
+
+/// `cannula ik`: joint values reaching a tip target (--target) or each row of a CSV file
+/// (--targets), from the seed along a straight joint motion without a snap.
+int runIk(const IkArgs& a) {
+  const LoadedRobot robot = loadRobotFile(a.robot);
+  const RobotModel& model = robot.model;
+  const LengthScale& scale = robot.scale;
+  const int n = model.tubeCount();
+
+  const bool single = a.target_opt->count() > 0;
+  if (single == (a.targets_opt->count() > 0)) {
+    throw Error("--target, --targets: expected exactly one of them, got " +
+                std::string(single ? "both" : "neither"));
+  }
+
+  // The queries (parse errors of --target and --direction are usage errors).
+  std::vector<IkQuery> queries;
+  if (single) {
+    IkQuery q;
+    kinematics::IkTarget target;
+    const std::vector<Number> p = parseList(a.target, "--target", 3, "coordinate");
+    for (int k = 0; k < 3; ++k) {
+      target.position[k] =
+          scale.toMetres(p[static_cast<std::size_t>(k)].text, p[static_cast<std::size_t>(k)].value);
+    }
+    if (a.direction_opt->count() > 0) {
+      const std::vector<Number> d = parseList(a.direction, "--direction", 3, "coordinate");
+      target.direction = normalisedDirection(Eigen::Vector3d(d[0].value, d[1].value, d[2].value));
+      if (!target.direction) {
+        q.error = "--direction: expected a non-zero vector, got '" + joinTexts(d) + "'";
+      }
+    }
+    if (q.error.empty()) q.target = target;
+    queries.push_back(std::move(q));
+  }
+
+  // The seed: the robot's current configuration, in the state turned from rest.
+  const bool has_seed_translation = a.seed_translation_opt->count() > 0;
+  const bool has_seed_rotation = a.seed_rotation_opt->count() > 0;
+  if (has_seed_translation != has_seed_rotation) {
+    throw Error(std::string("--seed-translation, --seed-rotation: expected both or neither, got "
+                            "only ") +
+                (has_seed_translation ? "--seed-translation" : "--seed-rotation"));
+  }
+  Configuration seed;
+  if (has_seed_translation) {
+    seed.translation = parseLengths(a.seed_translation, "--seed-translation", n, scale);
+    seed.rotation = parseAngles(a.seed_rotation, "--seed-rotation", n);
+    if (const kinematics::LimitCheck c = model.checkLimits(seed); !c.ok) {
+      throw Error("--seed-translation, --seed-rotation: the seed breaks a joint limit: " +
+                  c.message);
+    }
+  } else {
+    TubeVector ends(n);
+    for (int i = 0; i < n; ++i) {
+      ends[i] = i == 0 ? 0.5 * model.tube(0).length
+                       : ends[i - 1] + 0.5 * (model.tube(i).length - model.tube(i - 1).length);
+    }
+    seed = model.configurationFromExtensions(ends);
+  }
+  // The seed's state: turned from rest once, shared by every query.
+  const kinematics::PathResult rest = kinematics::turnFromRest(model, seed);
+  if (rest.status != kinematics::PathStatus::Completed) {
+    throw Error(
+        "--seed-translation, --seed-rotation: the seed's state cannot be followed from "
+        "rest: " +
+        rest.message);
+  }
+
+  kinematics::IkOptions options;
+  if (a.tolerance_opt->count() > 0) {
+    const Number t = parsePositive(a.tolerance, "--tolerance");
+    options.position_tolerance = scale.toMetres(t.text, t.value);
+  }
+  if (a.direction_tolerance_opt->count() > 0) {
+    options.orientation_tolerance =
+        toRadians(parsePositive(a.direction_tolerance_deg, "--direction-tolerance-deg").value);
+  }
+  if (a.time_budget_opt->count() > 0) {
+    options.time_budget = parsePositive(a.time_budget_ms, "--time-budget-ms").value / 1000.0;
+  }
+  const std::string jacobian(trim(a.jacobian));
+  if (jacobian == "analytic") {
+    options.jacobian = kinematics::JacobianMethod::Analytic;
+  } else if (jacobian == "fd") {
+    options.jacobian = kinematics::JacobianMethod::FiniteDifference;
+  } else {
+    throw Error("--jacobian: expected 'analytic' or 'fd', got '" + jacobian + "'");
+  }
+  if (a.rng_seed_opt->count() > 0) options.seed = parseUnsigned64(a.rng_seed, "--rng-seed");
+  if (!(options.position_tolerance > 0.0) || !std::isfinite(options.position_tolerance)) {
+    throw Error("--tolerance: expected a positive length, got '" + std::string(trim(a.tolerance)) +
+                "'");
+  }
+  if (!(options.orientation_tolerance > 0.0) || !std::isfinite(options.orientation_tolerance)) {
+    throw Error("--direction-tolerance-deg: expected a positive angle, got '" +
+                std::string(trim(a.direction_tolerance_deg)) + "'");
+  }
+
+  if (!single) queries = readTargetsCsv(a.targets, scale);
+
+  // One solver (its start table) for every query.
+  const kinematics::IkSolver solver(model, options);
+  auto solve = [&](const IkQuery& q) {
+    return q.target ? solver.solve(*q.target, seed, rest.final_psi) : invalidResult(q.error);
+  };
+
+  if (single) {
+    const IkQuery& q = queries.front();
+    const kinematics::IkResult r = solve(q);
+    json j = header("ik", robot);
+    j.update(ikResultJson(r, q.target, scale));
+    j["position_tolerance"] = scale.fromMetres(options.position_tolerance);
+    j["direction_tolerance_deg"] = toDegrees(options.orientation_tolerance);
+    const int code = ikExitCode(r);
+    if (a.json) {
+      emit(j);
+    } else if (r.status == kinematics::IkStatus::InvalidInput) {
+      std::cerr << "cannula: invalid input: " << r.message << '\n';
+    } else {
+      printIkText(j, r, scale);
+    }
+    return code;
+  }
+
+  int converged = 0;
+  for (const IkQuery& q : queries) {
+    const kinematics::IkResult r = solve(q);
+    if (r.status == kinematics::IkStatus::Converged) ++converged;
+    json j = ikResultJson(r, q.target, scale);
+    j["row"] = q.row;
+    if (a.json) {
+      std::cout << j.dump() << '\n' << std::flush;
+      continue;
+    }
+    std::cout << "row " << q.row << ": " << j["status"].get<std::string>();
+    if (r.status != kinematics::IkStatus::InvalidInput) {
+      std::cout << ", translation (" << scale.unit << ") " << fmtList(j["translation"])
+                << ", rotation (deg) " << fmtList(j["rotation_deg"]) << ", position error "
+                << fmt(scale.fromMetres(r.position_error)) << ' ' << scale.unit;
+      if (j["direction_error_deg"].is_number()) {
+        std::cout << ", direction error " << fmt(j["direction_error_deg"].get<double>()) << " deg";
+      }
+    }
+    if (!r.message.empty()) std::cout << ": " << r.message;
+    std::cout << '\n' << std::flush;
+  }
+  if (!a.json) {
+    std::cout << converged << " of " << queries.size() << " rows converged\n";
+  }
+  return converged == static_cast<int>(queries.size()) ? kExitOk : kExitNotConverged;
+}
+
 }  // namespace
 
 const char* exitCodeFooter() {
@@ -806,6 +1187,68 @@ void registerCommands(CLI::App& app, Action& action) {
     sub->add_option("--out", args->out, "CSV file to write")->required();
     sub->add_flag("--json", args->json, kJsonHelp);
     sub->callback([args, &action] { action = [args] { return runLandscape(*args); }; });
+  }
+  {
+    auto args = std::make_shared<IkArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "ik",
+        "Inverse kinematics: translations and rotations whose tip reaches --target (and points "
+        "along --direction), or each row of --targets, on the branch the robot reaches from the "
+        "seed along a straight joint motion without a snap. One solver (with its table of start "
+        "configurations) serves every row.");
+    sub->footer(
+        "Seed: --seed-translation and --seed-rotation (both or neither) give the robot's "
+        "current configuration, in the state turned from rest. Default: every tube extended "
+        "halfway, i.e. distal ends e_0 = length_0/2, e_i = e_{i-1} + (length_i - "
+        "length_{i-1})/2, rotations 0.\n\n"
+        "Targets file (--targets): CSV, comma-separated, a header line 'x,y,z' or "
+        "'x,y,z,dx,dy,dz' first, then one target per line: the tip position (length unit) "
+        "and optionally the tip direction (any non-zero length). Blank lines and lines "
+        "starting with '#' are ignored. A malformed row (wrong column count, not a finite "
+        "number, zero direction) does not stop the batch: its result has status "
+        "invalid_input and a message naming the row and column. With --json, one JSON "
+        "object per line, in input order, each with 'row' (1-based data row number).\n\n"
+        "Output: status (converged, not_converged, invalid_input), message, translation "
+        "(length unit), rotation_deg, psi_deg, tip {position (length unit), rotation "
+        "(3x3 row-major)}, position_error (length unit), direction_error_deg (null without a "
+        "direction target), iterations, restarts, time_us, length_unit; for invalid_input "
+        "the computed values are null. Not converged: the closest reachable tip found.\n\n"
+        "Exit codes: 0 converged (--targets: every row converged); 2 invalid input or usage, e.g. "
+        "a non-finite --target, an unreadable --targets file or a bad header (a zero --direction: "
+        "the JSON with status invalid_input is still printed); 4 not converged, the JSON still "
+        "printed (--targets: some row did not converge or was invalid; every row is printed); 1 "
+        "internal error.");
+    sub->add_option("--robot", args->robot, kRobotHelp)->required();
+    args->target_opt = sub->add_option("--target", args->target,
+                                       "tip position x,y,z in the base frame (length unit)");
+    args->targets_opt = sub->add_option("--targets", args->targets,
+                                        "CSV file of targets, one per row (see below); batch mode");
+    args->target_opt->excludes(args->targets_opt);
+    args->direction_opt =
+        sub->add_option("--direction", args->direction,
+                        "tip direction dx,dy,dz (the tool frame's z axis; any non-zero length)");
+    args->direction_opt->excludes(args->targets_opt);
+    args->seed_translation_opt =
+        sub->add_option("--seed-translation", args->seed_translation,
+                        "seed translations, one per tube (length unit; default: see below)");
+    args->seed_rotation_opt = sub->add_option("--seed-rotation", args->seed_rotation,
+                                              "seed rotations, one per tube (deg)");
+    args->tolerance_opt =
+        sub->add_option("--tolerance", args->tolerance,
+                        "position tolerance (length unit; default 1e-6 m in the file's unit)");
+    args->direction_tolerance_opt =
+        sub->add_option("--direction-tolerance-deg", args->direction_tolerance_deg,
+                        "direction tolerance (deg; default 1e-4 rad = 0.0057 deg)");
+    args->time_budget_opt =
+        sub->add_option("--time-budget-ms", args->time_budget_ms,
+                        "wall-clock budget per target, restarts included (ms; default 5)");
+    sub->add_option("--jacobian", args->jacobian,
+                    "Jacobian: analytic (default) or fd (finite differences)");
+    args->rng_seed_opt = sub->add_option("--rng-seed", args->rng_seed,
+                                         "seed of the start table and random restarts (default 1)");
+    sub->add_flag("--json", args->json,
+                  "print JSON on stdout instead of text (--targets: one object per line)");
+    sub->callback([args, &action] { action = [args] { return runIk(*args); }; });
   }
 }
 

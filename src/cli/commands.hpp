@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// The subcommands of the `cannula` command-line tool (fk, sweep, bifurcation, landscape).
+/// The subcommands of the `cannula` command-line tool (fk, sweep, bifurcation, landscape, ik).
 ///
 /// Units on the command line: lengths in the robot file's `length_unit` (io::lengthUnitOf),
 /// angles in degrees. Output: a short text summary, or with --json one JSON object on stdout.
@@ -19,7 +19,7 @@ enum ExitCode : int {
   kExitInternal = 1,       ///< an unexpected failure (a bug): not a cannula::Error
   kExitUsage = 2,          ///< invalid input or usage (cannula::Error, CLI11 parse errors)
   kExitOutsideLimits = 3,  ///< the asked configuration breaks a joint limit
-  kExitNotConverged = 4,   ///< the equilibrium solver did not converge
+  kExitNotConverged = 4,   ///< the equilibrium (or ik) solver did not converge
 };
 
 /// The --help footer listing the exit codes.

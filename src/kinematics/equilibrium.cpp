@@ -229,7 +229,9 @@ SolveResult solveEquilibrium(const TorsionProblem& problem, const TubeVector& ps
     const double norm = infNorm(d);
     if (!std::isfinite(norm)) break;
     if (norm > options.max_step) d *= options.max_step / norm;
-    if (positive_definite && norm < options.tolerance) {
+    // The tolerance cannot go below the spacing of doubles at the size of psi (large windups).
+    const double reachable = std::max(options.tolerance, 4e-16 * infNorm(result.psi));
+    if (positive_definite && norm < reachable) {
       result.psi += d;
       result.status = SolveStatus::Converged;
       return result;

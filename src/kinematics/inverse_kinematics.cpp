@@ -113,7 +113,11 @@ bool residualJacobian(const Problem& p, const Configuration& q, const Kinematics
   if (p.options.jacobian == JacobianMethod::Analytic) {
     if (!tipJacobian(p.model, data, Frame::Base, j, dpsi)) return false;
   } else {
-    j = tipJacobianFiniteDifference(p.model, q, data.psi, Frame::Base);
+    try {
+      j = tipJacobianFiniteDifference(p.model, q, data.psi, Frame::Base);
+    } catch (const Error&) {
+      return false;  // a perturbed equilibrium did not converge: treat like a singular point
+    }
     if (!equilibriumJacobian(p.model, data, dpsi)) return false;
   }
   out = j;
@@ -280,8 +284,9 @@ IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkT
     PathFollowOptions follow;
     follow.samples = 1;
     follow.stop_at_first_snap = true;
-    follow.min_step = 1e-7;                // enough to tell a fold from a long step
-    follow.max_corrector_distance = 0.25;  // a snap lands much further from the prediction
+    follow.min_step = 1e-7;               // enough to tell a fold from a long step
+    follow.max_corrector_distance = 0.3;  // a snap lands much further from the prediction
+    follow.max_psi_change = 1.5;
     const PathResult path = followPath(model, seed, start_psi, q, follow);
     return path.status == PathStatus::Completed && path.snaps.empty() &&
            (path.final_psi - psi).cwiseAbs().maxCoeff() < 1e-6;

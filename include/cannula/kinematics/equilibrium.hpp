@@ -53,8 +53,9 @@ double stabilityMargin(const TorsionProblem& problem, const TubeVector& psi);
 
 /// Options of the safeguarded Newton solver.
 struct SolverOptions {
-  /// Converged when the Newton step's largest entry is below this (rad). Near a solution the
-  /// iteration converges quadratically, so the error after the last step is far smaller.
+  /// Converged when the Newton step's largest entry is below this (rad), or below 4 ulp of the
+  /// largest |psi| when that is larger (very long windups). Near a solution the iteration
+  /// converges quadratically, so the error after the last step is far smaller.
   double tolerance = 1e-10;
   int max_iterations = 100;
   /// No iterate moves any angle by more than this (rad): keeps the descent in the basin it

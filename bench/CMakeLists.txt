@@ -1,0 +1,13 @@
+# Benchmark programs (see README.md). Google Benchmark: Debian's libbenchmark-dev.
+find_package(benchmark REQUIRED)
+
+# The programs read environments/robots/*.yaml of this source tree unless given --robots-dir.
+function(cannula_bench name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE cannula_io cannula_kinematics ${ARGN})
+  target_compile_definitions(${name} PRIVATE CANNULA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endfunction()
+
+cannula_bench(bench_fk benchmark::benchmark)
+cannula_bench(work_precision)
+cannula_bench(ik_bench)

@@ -24,6 +24,7 @@
 #include "bench_common.hpp"
 #include "cannula/kinematics/equilibrium.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/jacobian.hpp"
 #include "cannula/kinematics/links.hpp"
 
 namespace {
@@ -135,6 +136,32 @@ void benchShape(benchmark::State& state, const Case* c, Lap* lap) {
   }
 }
 
+/// The tip Jacobian (base frame) after a warm FK call on the path, analytic or by central
+/// finite differences; the FK call is not timed (PauseTiming would dominate: instead the FK
+/// state of every configuration is recorded once and restored).
+void benchJacobian(benchmark::State& state, const Case* c, bool analytic) {
+  ck::KinematicsData data(c->model);
+  for (const ck::Configuration& q : c->path) ck::forwardKinematics(c->model, q, data);
+  std::vector<ck::KinematicsData> states;
+  states.reserve(c->path.size());
+  for (const ck::Configuration& q : c->path) {
+    ck::forwardKinematics(c->model, q, data);
+    states.push_back(data);
+  }
+  std::size_t i = 0;
+  ck::Jacobian j;
+  for (auto _ : state) {
+    if (analytic) {
+      ck::tipJacobian(c->model, states[i], ck::Frame::Base, j);
+    } else {
+      j = ck::tipJacobianFiniteDifference(c->model, c->path[i], states[i].psi, ck::Frame::Base);
+    }
+    benchmark::DoNotOptimize(j.data());
+    benchmark::ClobberMemory();
+    if (++i == c->path.size()) i = 0;
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -172,6 +199,13 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark("parts/three_tube/equilibrium/cold", benchEquilibrium, lap, false);
     benchmark::RegisterBenchmark("parts/three_tube/margin", benchMargin, lap);
     benchmark::RegisterBenchmark("parts/three_tube/shape", benchShape, three, lap);
+    for (const Case& c : cases) {
+      if (c.torsion != "transmission") continue;
+      benchmark::RegisterBenchmark(("jacobian/" + c.robot + "/analytic").c_str(), benchJacobian,
+                                   &c, true);
+      benchmark::RegisterBenchmark(("jacobian/" + c.robot + "/finite_differences").c_str(),
+                                   benchJacobian, &c, false);
+    }
     benchmark::AddCustomContext("robots_dir", dir);
     benchmark::AddCustomContext("path",
                                 "closed random path, " + std::to_string(three->path.size()) +

@@ -32,7 +32,7 @@ struct Row {
   std::string robot, jacobian;
   double tolerance = 0;
   int targets = 0;
-  double success = 0, median_us = 0, p95_us = 0, median_err = 0, max_err = 0, iterations = 0;
+  double success = 0, mean_us = 0, median_us = 0, p95_us = 0, median_err = 0, max_err = 0, iterations = 0;
 };
 
 Configuration halfway(const RobotModel& model) {
@@ -74,6 +74,9 @@ Row run(const std::string& name, const RobotModel& model, const std::vector<IkTa
   row.tolerance = tolerance;
   row.targets = static_cast<int>(targets.size());
   row.success = 100.0 * ok / static_cast<double>(targets.size());
+  double total = 0.0;
+  for (double t : times) total += t;
+  row.mean_us = total / static_cast<double>(times.size()) * 1e6;
   row.median_us = quantile(times, 0.5) * 1e6;
   row.p95_us = quantile(times, 0.95) * 1e6;
   row.median_err = quantile(errors, 0.5);
@@ -137,20 +140,22 @@ int main(int argc, char** argv) {
     std::printf("IK on random reachable targets, %s, %u hardware threads, %s\n\n", date,
                 std::thread::hardware_concurrency(), cpuModel().c_str());
     std::printf(
-        "| robot | Jacobian | tolerance (m) | targets | success (%%) | median (us) | p95 (us) | "
+        "| robot | Jacobian | tolerance (m) | targets | success (%%) | mean (us) | median (us) | "
+        "p95 (us) | "
         "median error (m) | max error (m) | iterations/query |\n");
-    std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (const Row& r : rows)
-      std::printf("| %s | %s | %.0e | %d | %.2f | %.1f | %.1f | %.2e | %.2e | %.1f |\n",
+      std::printf("| %s | %s | %.0e | %d | %.2f | %.1f | %.1f | %.1f | %.2e | %.2e | %.1f |\n",
                   r.robot.c_str(), r.jacobian.c_str(), r.tolerance, r.targets, r.success,
-                  r.median_us, r.p95_us, r.median_err, r.max_err, r.iterations);
+                  r.mean_us, r.median_us, r.p95_us, r.median_err, r.max_err, r.iterations);
     if (!csv.empty()) {
       std::ofstream out(csv);
-      out << "robot,jacobian,tolerance_m,targets,success_percent,median_us,p95_us,median_error_m,"
+      out << "robot,jacobian,tolerance_m,targets,success_percent,mean_us,median_us,p95_us,"
+             "median_error_m,"
              "max_error_m,iterations_per_query\n";
       for (const Row& r : rows)
         out << '"' << r.robot << "\"," << r.jacobian << ',' << r.tolerance << ',' << r.targets
-            << ',' << r.success << ',' << r.median_us << ',' << r.p95_us << ',' << r.median_err
+            << ',' << r.success << ',' << r.mean_us << ',' << r.median_us << ',' << r.p95_us << ',' << r.median_err
             << ',' << r.max_err << ',' << r.iterations << '\n';
     }
     return 0;

@@ -32,17 +32,9 @@ struct Row {
   std::string robot, jacobian;
   double tolerance = 0;
   int targets = 0;
-  double success = 0, mean_us = 0, median_us = 0, p95_us = 0, median_err = 0, max_err = 0, iterations = 0;
+  double success = 0, mean_us = 0, median_us = 0, p95_us = 0, median_err = 0, max_err = 0,
+         iterations = 0;
 };
-
-Configuration halfway(const RobotModel& model) {
-  const int n = model.tubeCount();
-  TubeVector ends(n);
-  for (int i = 0; i < n; ++i)
-    ends[i] = i == 0 ? 0.5 * model.tube(0).length
-                     : ends[i - 1] + 0.5 * (model.tube(i).length - model.tube(i - 1).length);
-  return model.configurationFromExtensions(ends);
-}
 
 double quantile(std::vector<double> v, double q) {
   if (v.empty()) return 0.0;
@@ -107,7 +99,7 @@ int main(int argc, char** argv) {
     std::vector<Row> rows;
     for (const auto& [name, path] : robots) {
       const RobotModel model = io::loadRobot(path);
-      const Configuration seed = halfway(model);
+      const Configuration seed = model.midConfiguration();
       const TubeVector seed_psi = turnFromRest(model, seed).final_psi;
       std::mt19937_64 rng(2026);
       std::vector<IkTarget> targets;
@@ -146,8 +138,8 @@ int main(int argc, char** argv) {
     std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (const Row& r : rows)
       std::printf("| %s | %s | %.0e | %d | %.2f | %.1f | %.1f | %.1f | %.2e | %.2e | %.1f |\n",
-                  r.robot.c_str(), r.jacobian.c_str(), r.tolerance, r.targets, r.success,
-                  r.mean_us, r.median_us, r.p95_us, r.median_err, r.max_err, r.iterations);
+                  r.robot.c_str(), r.jacobian.c_str(), r.tolerance, r.targets, r.success, r.mean_us,
+                  r.median_us, r.p95_us, r.median_err, r.max_err, r.iterations);
     if (!csv.empty()) {
       std::ofstream out(csv);
       out << "robot,jacobian,tolerance_m,targets,success_percent,mean_us,median_us,p95_us,"
@@ -155,8 +147,8 @@ int main(int argc, char** argv) {
              "max_error_m,iterations_per_query\n";
       for (const Row& r : rows)
         out << '"' << r.robot << "\"," << r.jacobian << ',' << r.tolerance << ',' << r.targets
-            << ',' << r.success << ',' << r.mean_us << ',' << r.median_us << ',' << r.p95_us << ',' << r.median_err
-            << ',' << r.max_err << ',' << r.iterations << '\n';
+            << ',' << r.success << ',' << r.mean_us << ',' << r.median_us << ',' << r.p95_us << ','
+            << r.median_err << ',' << r.max_err << ',' << r.iterations << '\n';
     }
     return 0;
   } catch (const std::exception& e) {

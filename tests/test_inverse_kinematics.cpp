@@ -4,14 +4,7 @@
 namespace cannula::test {
 namespace {
 
-Configuration home(const RobotModel& model) {
-  const int n = model.tubeCount();
-  TubeVector ends(n);
-  for (int i = 0; i < n; ++i)
-    ends[i] = i == 0 ? 0.5 * model.tube(0).length
-                     : ends[i - 1] + 0.5 * (model.tube(i).length - model.tube(i - 1).length);
-  return model.configurationFromExtensions(ends);
-}
+Configuration home(const RobotModel& model) { return model.midConfiguration(); }
 
 // The tip and tool frame of a configuration reached from the seed along a straight motion.
 FkResult reachedFrom(const RobotModel& model, const Configuration& seed, const TubeVector& psi,

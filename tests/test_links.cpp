@@ -130,6 +130,17 @@ TEST(JointLimits, NanAndWrongSizesThrowNamingTheInput) {
   EXPECT_THROW(forwardKinematics(model, short_q, data), Error);
 }
 
+TEST(JointLimits, MidConfigurationIsHalfwayAlongEveryTravel) {
+  const RobotModel model(threeTubeSpec());  // lengths 160, 240, 310 mm
+  const Configuration q = model.midConfiguration();
+  EXPECT_TRUE(model.checkLimits(q).ok);
+  // Distal ends at 80, 80 + 40 and 120 + 35 mm.
+  EXPECT_NEAR(q.translation[0] + 0.160, 0.080, 1e-15);
+  EXPECT_NEAR(q.translation[1] + 0.240, 0.120, 1e-15);
+  EXPECT_NEAR(q.translation[2] + 0.310, 0.155, 1e-15);
+  EXPECT_TRUE(near(q.rotation, TubeVector::Zero(3), 0.0));
+}
+
 TEST(Configuration, VectorRoundTripUsesTheInterleavedOrder) {
   Configuration q;
   q.translation.resize(3);

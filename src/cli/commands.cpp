@@ -1002,12 +1002,7 @@ int runIk(const IkArgs& a) {
                   c.message);
     }
   } else {
-    TubeVector ends(n);
-    for (int i = 0; i < n; ++i) {
-      ends[i] = i == 0 ? 0.5 * model.tube(0).length
-                       : ends[i - 1] + 0.5 * (model.tube(i).length - model.tube(i - 1).length);
-    }
-    seed = model.configurationFromExtensions(ends);
+    seed = model.midConfiguration();
   }
   // The seed's state: turned from rest once, shared by every query.
   const kinematics::PathResult rest = kinematics::turnFromRest(model, seed);

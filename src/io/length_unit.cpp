@@ -12,27 +12,15 @@
 
 #include "cannula/io/robot_file.hpp"
 #include "cannula/kinematics/error.hpp"
+#include "file_text.hpp"
 
 namespace cannula::io {
 
 std::string lengthUnitOf(const std::string& path) {
-  std::error_code fs_error;
-  if (std::filesystem::is_directory(path, fs_error)) {
-    throw Error(path + ": cannot read the robot file: it is a directory");
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    const int err = errno;
-    throw Error(path + ": cannot open the robot file: " +
-                (err != 0 ? std::generic_category().message(err) : std::string("unknown error")));
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw Error(path + ": cannot read the robot file");
-
+  const std::string text = detail::readTextFile(path, "robot file");
   YAML::Node root;
   try {
-    root = YAML::Load(text.str());
+    root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
     std::string where;
     if (!e.mark.is_null()) {

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "cannula/kinematics/error.hpp"
+#include "file_text.hpp"
 
 namespace cannula::io {
 
@@ -439,20 +440,7 @@ kinematics::RobotSpec parseRobotSpec(const std::string& yaml_text, const std::st
 }
 
 kinematics::RobotModel loadRobot(const std::string& path) {
-  std::error_code fs_error;
-  if (std::filesystem::is_directory(path, fs_error)) {
-    throw Error(path + ": cannot read the robot file: it is a directory");
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    const int err = errno;
-    throw Error(path + ": cannot open the robot file: " +
-                (err != 0 ? std::generic_category().message(err) : std::string("unknown error")));
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw Error(path + ": cannot read the robot file");
-  kinematics::RobotSpec spec = parseRobotSpec(text.str(), path);
+  kinematics::RobotSpec spec = parseRobotSpec(detail::readTextFile(path, "robot file"), path);
   try {
     return kinematics::RobotModel(std::move(spec));
   } catch (const Error& e) {

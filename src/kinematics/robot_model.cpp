@@ -242,4 +242,13 @@ Configuration RobotModel::configurationFromExtensions(const TubeVector& distal_e
   return q;
 }
 
+Configuration RobotModel::midConfiguration() const {
+  const int n = tubeCount();
+  TubeVector ends(n);
+  for (int i = 0; i < n; ++i)
+    ends[i] = i == 0 ? 0.5 * tubes_[0].length
+                     : ends[i - 1] + 0.5 * (tubes_[i].length - tubes_[i - 1].length);
+  return configurationFromExtensions(ends);
+}
+
 }  // namespace cannula::kinematics

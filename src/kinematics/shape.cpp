@@ -45,42 +45,45 @@ ArcFunctions arcFunctions(double t) {
   return f;
 }
 
+// The transform over an arc and the pieces its derivatives reuse.
+struct ArcCore {
+  ArcFunctions f;
+  Eigen::Matrix3d w_hat, w_hat2;  // [w]x and [w]x^2 for w = length (-u_y, u_x, 0)
+  Eigen::Isometry3d transform;
+};
+
+ArcCore arcCore(const Eigen::Vector2d& u, double length) {
+  ArcCore core;
+  const double wx = -u.y() * length;
+  const double wy = u.x() * length;
+  const double t = wx * wx + wy * wy;  // theta^2
+  core.f = arcFunctions(t);
+  core.w_hat << 0.0, 0.0, wy, 0.0, 0.0, -wx, -wy, wx, 0.0;
+  core.w_hat2 << -wy * wy, wx * wy, 0.0, wx * wy, -wx * wx, 0.0, 0.0, 0.0, -t;
+  core.transform = Eigen::Isometry3d::Identity();
+  core.transform.linear() =
+      Eigen::Matrix3d::Identity() + core.f.a * core.w_hat + core.f.b * core.w_hat2;
+  // p = length (I + b [w] + c [w]^2) e3 = (b l^2 u_x, b l^2 u_y, a l)
+  const double l2 = length * length;
+  core.transform.translation() << core.f.b * l2 * u.x(), core.f.b * l2 * u.y(), core.f.a * length;
+  return core;
+}
+
 }  // namespace
 
 Eigen::Isometry3d arcTransform(const Eigen::Vector2d& u, double length) {
-  // w = length (-u_y, u_x, 0); theta^2 = |w|^2. [w]x and [w]x^2 written out (w_z = 0).
-  const double wx = -u.y() * length;
-  const double wy = u.x() * length;
-  const double t = wx * wx + wy * wy;
-  const ArcFunctions f = arcFunctions(t);
-  Eigen::Matrix3d w_hat;
-  w_hat << 0.0, 0.0, wy, 0.0, 0.0, -wx, -wy, wx, 0.0;
-  Eigen::Matrix3d w_hat2;
-  w_hat2 << -wy * wy, wx * wy, 0.0, wx * wy, -wx * wx, 0.0, 0.0, 0.0, -t;
-  Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
-  out.linear() = Eigen::Matrix3d::Identity() + f.a * w_hat + f.b * w_hat2;
-  // p = length (I + b [w] + c [w]^2) e3 = (b l^2 u_x, b l^2 u_y, a l)
-  const double l2 = length * length;
-  out.translation() << f.b * l2 * u.x(), f.b * l2 * u.y(), f.a * length;
-  return out;
+  return arcCore(u, length).transform;
 }
 
 ArcDerivatives arcTransformDerivatives(const Eigen::Vector2d& u, double length) {
   const double l = length, l2 = l * l;
-  const double wx = -u.y() * l;
-  const double wy = u.x() * l;
-  const double t = wx * wx + wy * wy;
-  const ArcFunctions f = arcFunctions(t);
-  Eigen::Matrix3d w_hat;
-  w_hat << 0.0, 0.0, wy, 0.0, 0.0, -wx, -wy, wx, 0.0;
-  Eigen::Matrix3d w_hat2;
-  w_hat2 << -wy * wy, wx * wy, 0.0, wx * wy, -wx * wx, 0.0, 0.0, 0.0, -t;
+  const ArcCore core = arcCore(u, length);
+  const ArcFunctions& f = core.f;
   ArcDerivatives d;
-  d.transform.linear() = Eigen::Matrix3d::Identity() + f.a * w_hat + f.b * w_hat2;
-  d.transform.translation() << f.b * l2 * u.x(), f.b * l2 * u.y(), f.a * l;
+  d.transform = core.transform;
   // Angular: dR R^T = [J_l(w) dw]x with the left Jacobian J_l(w) = I + b [w] + c [w]^2;
   // dw/dl = (-u_y, u_x, 0), dw/du_x = (0, l, 0), dw/du_y = (-l, 0, 0). J_l(w) w = w.
-  const Eigen::Matrix3d jl = Eigen::Matrix3d::Identity() + f.b * w_hat + f.c * w_hat2;
+  const Eigen::Matrix3d jl = Eigen::Matrix3d::Identity() + f.b * core.w_hat + f.c * core.w_hat2;
   d.omega.col(0) << -u.y(), u.x(), 0.0;
   d.omega.col(1) = jl.col(1) * l;
   d.omega.col(2) = -jl.col(0) * l;

@@ -148,6 +148,11 @@ class RobotModel {
   /// result would break the joint limits.
   Configuration configurationFromExtensions(const TubeVector& distal_ends) const;
 
+  /// The middle of the joint space: the outer tube extended half its length, every inner tube
+  /// extended half of its travel beyond the tube around it (e_0 = length_0 / 2,
+  /// e_i = e_{i-1} + (length_i - length_{i-1}) / 2), rotations zero. The default seed of IK.
+  Configuration midConfiguration() const;
+
  private:
   std::string name_;
   TorsionModel torsion_;

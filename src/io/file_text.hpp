@@ -1,0 +1,32 @@
+#pragma once
+// Reading a whole text file with errors that name it (private to cannula::io).
+
+#include <cerrno>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <system_error>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::io::detail {
+
+/// The contents of `path`; throws cannula::Error "<path>: cannot ... the <what>: <reason>".
+inline std::string readTextFile(const std::string& path, const std::string& what) {
+  std::error_code fs_error;
+  if (std::filesystem::is_directory(path, fs_error))
+    throw Error(path + ": cannot read the " + what + ": it is a directory");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    const int err = errno;
+    throw Error(path + ": cannot open the " + what + ": " +
+                (err != 0 ? std::generic_category().message(err) : std::string("unknown error")));
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw Error(path + ": cannot read the " + what);
+  return text.str();
+}
+
+}  // namespace cannula::io::detail

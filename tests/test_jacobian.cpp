@@ -116,6 +116,20 @@ TEST(Jacobian, ExtremeCases) {
   }
 }
 
+// Very long windups: rotations of +-1000 rad.
+TEST(Jacobian, RotationsOfAThousandRadians) {
+  const RobotModel model(seedPrototypeSpec());
+  for (double a : {1000.0, -1000.0}) {
+    Configuration q = partialOverlap();
+    q.translation.array() += 1e-3;  // off the kink at s = 0
+    q.rotation << a, 0.3 * a;
+    KinematicsData data(model);
+    data.psi = turnFromRest(model, q).final_psi;
+    data.has_solution = true;
+    checkAt(model, q, data, 1e-5);
+  }
+}
+
 // Curvatures that cancel exactly (kappa_j = 0): the Jacobian stays exact there.
 TEST(Jacobian, ExactWhereCurvaturesCancel) {
   TubeSpec outer = makeTube("outer", 2.0, 1.6, 50.0, 60.0, 0.01);

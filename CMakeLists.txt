@@ -53,12 +53,32 @@ target_include_directories(cannula_io PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cannula_io PUBLIC cannula_kinematics PRIVATE yaml-cpp)
 
+# --- cannula::environment: meshes (assimp), collision (FCL) ------------------------------------
+find_package(fcl REQUIRED)
+find_package(assimp REQUIRED)
+add_library(cannula_environment
+  src/environment/mesh.cpp
+  src/environment/primitives.cpp
+  src/environment/capsules.cpp
+  src/environment/collision.cpp
+  src/environment/scene.cpp
+)
+add_library(cannula::environment ALIAS cannula_environment)
+set_target_properties(cannula_environment PROPERTIES EXPORT_NAME environment
+  OUTPUT_NAME cannula_environment)
+target_include_directories(cannula_environment PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# FCL and assimp stay private: no header of theirs is in include/cannula/.
+target_link_libraries(cannula_environment PUBLIC cannula_kinematics
+  PRIVATE cannula_io fcl assimp::assimp yaml-cpp)
+
 # --- the command-line tool ------------------------------------------------------------------
 add_executable(cannula
   src/cli/main.cpp
   src/cli/commands.cpp
 )
-target_link_libraries(cannula PRIVATE cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
+target_link_libraries(cannula PRIVATE cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 
 # --- examples -------------------------------------------------------------------------------
@@ -66,7 +86,7 @@ add_executable(example_fk examples/fk.cpp)
 target_link_libraries(example_fk PRIVATE cannula_io cannula_kinematics)
 
 # --- install and export ---------------------------------------------------------------------
-install(TARGETS cannula_kinematics cannula_io EXPORT cannulaTargets
+install(TARGETS cannula_kinematics cannula_io cannula_environment EXPORT cannulaTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,81 @@
+#pragma once
+/// \file
+/// Collision and clearance between the capsule backbone and meshes (FCL behind a pimpl: no FCL
+/// header here).
+///
+/// Frames: a MeshObstacle is in the world frame; capsules are in the robot base frame; the
+/// checker takes the base pose (world <- base) per call.
+///
+/// Thread safety: a MeshObstacle is immutable and shared; each thread uses its own
+/// CollisionChecker (FCL broadphase managers hold state).
+
+#include <Eigen/Geometry>
+#include <memory>
+#include <vector>
+
+#include "cannula/environment/capsules.hpp"
+#include "cannula/environment/mesh.hpp"
+
+namespace cannula::environment {
+
+/// A mesh turned into an FCL BVHModel<OBBRSS> once.
+class MeshObstacle {
+ public:
+  /// Throws cannula::Error when the mesh fails validateMesh.
+  explicit MeshObstacle(TriangleMesh mesh, std::string name = "mesh");
+  ~MeshObstacle();
+  MeshObstacle(MeshObstacle&&) noexcept;
+  MeshObstacle& operator=(MeshObstacle&&) noexcept;
+  const TriangleMesh& mesh() const;
+  const std::string& name() const;
+  struct Impl;
+  const Impl& impl() const { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+struct CapsuleContact {
+  int capsule = -1;         ///< index into the chain
+  double arc_length = 0.0;  ///< m, where along the backbone (middle of the capsule's part)
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();  ///< world frame (m)
+};
+
+struct ClearanceResult {
+  bool in_collision = false;
+  /// Smallest distance between the capsules and the mesh (m); 0 when in collision (FCL's
+  /// penetration depth on meshes is not reliable, so none is reported).
+  double clearance = 0.0;
+  double closest_arc_length = 0.0;  ///< m, arc length on the backbone of the closest point
+  int closest_capsule = -1;
+  Eigen::Vector3d point_on_robot = Eigen::Vector3d::Zero();     ///< world frame
+  Eigen::Vector3d point_on_obstacle = Eigen::Vector3d::Zero();  ///< world frame
+  std::vector<CapsuleContact> contacts;  ///< capsules in contact (in collision only)
+};
+
+/// Per-thread checker of one capsule chain against a set of mesh obstacles.
+class CollisionChecker {
+ public:
+  explicit CollisionChecker(std::vector<const MeshObstacle*> obstacles);
+  ~CollisionChecker();
+  /// True when any capsule touches or penetrates any obstacle. Meshes are surfaces: a capsule
+  /// counts as touching when its segment comes within its radius of some triangle (exact closed
+  /// form, no GJK tolerance); a capsule wholly inside a closed mesh, touching no triangle, does
+  /// not collide. Stops at the first contact. Throws cannula::Error on a non-finite capsule or
+  /// pose, or a negative radius.
+  bool collides(const CapsuleChain& chain, const Eigen::Isometry3d& world_from_base);
+  /// Clearance, closest point and contacts. The clearance is exact to rounding against the mesh
+  /// (the mesh's own polygon error against the surface it samples is the caller's to allow for).
+  /// In collision, `contacts` holds one entry per capsule in contact, its point the obstacle's
+  /// point nearest the capsule's axis. Without obstacles or capsules: clearance +infinity,
+  /// closest_capsule -1, and no FCL query.
+  ClearanceResult clearance(const CapsuleChain& chain, const Eigen::Isometry3d& world_from_base);
+  /// Number of FCL queries made so far (to prove a scene pays only for what it declares).
+  std::size_t queries() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cannula::environment

@@ -1,0 +1,53 @@
+#pragma once
+/// \file
+/// Triangle meshes of the world (airway walls, obstacles), loaded through assimp.
+/// Part of cannula::environment. No assimp or FCL header is included here.
+///
+/// Frames and units: a TriangleMesh is in metres, in the world (mesh) frame after the load
+/// options' transform. Files declare their own length unit (e.g. "mm" for the airway data); the
+/// caller passes it as metres_per_unit.
+
+#include <Eigen/Geometry>
+#include <array>
+#include <string>
+#include <vector>
+
+namespace cannula::environment {
+
+/// An indexed triangle mesh (m). Triangles index `vertices`, counter-clockwise seen from outside
+/// for closed surfaces (the orientation is not relied on).
+struct TriangleMesh {
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<std::array<int, 3>> triangles;
+};
+
+struct MeshLoadOptions {
+  double metres_per_unit = 1e-3;  ///< the file's length unit in metres (> 0)
+  /// Applied after scaling to metres: world = transform * (metres_per_unit * file point).
+  Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();
+  /// Remove zero-area triangles instead of refusing the mesh (their count is returned).
+  bool drop_degenerate = false;
+};
+
+struct MeshInfo {
+  std::size_t triangles = 0;
+  std::size_t vertices = 0;
+  std::size_t degenerate_dropped = 0;
+  Eigen::AlignedBox3d bounds;  ///< m, world frame
+};
+
+/// Loads every mesh of a file assimp reads (STL, OBJ, PLY, OFF, ...), merged into one, with
+/// aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices (so
+/// node transforms apply and STL's unwelded vertices are welded). Throws cannula::Error naming
+/// the file when it cannot be read, holds no triangle, has a NaN or infinite coordinate, or a
+/// degenerate (zero-area) triangle while drop_degenerate is false, or when metres_per_unit is
+/// not positive.
+TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options = {},
+                      MeshInfo* info = nullptr);
+
+/// The checks of loadMesh on a mesh built in memory; `source` names it in messages. Returns the
+/// number of degenerate triangles removed (drop_degenerate) or throws.
+std::size_t validateMesh(TriangleMesh& mesh, const std::string& source,
+                         bool drop_degenerate = false);
+
+}  // namespace cannula::environment

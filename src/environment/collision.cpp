@@ -1,0 +1,527 @@
+/// \file
+/// Capsule chain against mesh obstacles with FCL (cannula::environment).
+///
+/// FCL's own capsule-triangle tests go through generic GJK (libccd): an allocation per triangle
+/// and an accuracy of about its distance tolerance (1e-6 m, a micrometre at our scale). Here
+/// FCL's BVH traversal (BVHModel<OBBRSS>, its bounding-volume culling and distance lower bounds)
+/// is kept, but the leaf test (one capsule against one triangle) is the exact closed form:
+/// the distance between the capsule's segment and the triangle, minus the radius. So clearances
+/// are exact to rounding, and collision is "segment-triangle distance <= radius".
+///
+/// Meshes are surfaces: a capsule wholly inside a closed mesh, touching no triangle, does not
+/// collide with it.
+
+#include "cannula/environment/collision.hpp"
+
+#include <fcl/broadphase/broadphase_dynamic_AABB_tree.h>
+#include <fcl/geometry/bvh/BVH_model.h>
+#include <fcl/geometry/shape/capsule.h>
+#include <fcl/narrowphase/collision_object.h>
+#include <fcl/narrowphase/collision_request.h>
+#include <fcl/narrowphase/collision_result.h>
+#include <fcl/narrowphase/detail/traversal/collision/mesh_shape_collision_traversal_node.h>
+#include <fcl/narrowphase/detail/traversal/collision_node.h>
+#include <fcl/narrowphase/detail/traversal/distance/mesh_shape_distance_traversal_node.h>
+#include <fcl/narrowphase/distance_request.h>
+#include <fcl/narrowphase/distance_result.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <type_traits>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::environment {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+/// Closest point to p on triangle abc (Ericson, Real-Time Collision Detection, 5.1.5).
+Vec3 closestPointOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0.0 && d2 <= 0.0) return a;
+  const Vec3 bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0.0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return a + (d1 / (d1 - d3)) * ab;
+  const Vec3 cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0.0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return a + (d2 / (d2 - d6)) * ac;
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) {
+    return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
+  }
+  const double denom = 1.0 / (va + vb + vc);
+  return a + ab * (vb * denom) + ac * (vc * denom);
+}
+
+/// Closest points of segments p1q1 and p2q2 (Ericson 5.1.9); returns the squared distance.
+double closestSegmentSegment(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec3& q2,
+                             Vec3& c1, Vec3& c2) {
+  const Vec3 d1 = q1 - p1, d2 = q2 - p2, r = p1 - p2;
+  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
+  double s = 0.0, t = 0.0;
+  if (a <= 0.0 && e <= 0.0) {
+    c1 = p1;
+    c2 = p2;
+    return (c1 - c2).squaredNorm();
+  }
+  if (a <= 0.0) {
+    t = std::clamp(f / e, 0.0, 1.0);
+  } else {
+    const double c = d1.dot(r);
+    if (e <= 0.0) {
+      s = std::clamp(-c / a, 0.0, 1.0);
+    } else {
+      const double b = d1.dot(d2);
+      const double denom = a * e - b * b;
+      s = denom > 0.0 ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+      t = (b * s + f) / e;
+      if (t < 0.0) {
+        t = 0.0;
+        s = std::clamp(-c / a, 0.0, 1.0);
+      } else if (t > 1.0) {
+        t = 1.0;
+        s = std::clamp((b - c) / a, 0.0, 1.0);
+      }
+    }
+  }
+  c1 = p1 + s * d1;
+  c2 = p2 + t * d2;
+  return (c1 - c2).squaredNorm();
+}
+
+/// Closest points of segment pq and triangle abc: `on_segment`, `on_triangle`; returns the
+/// squared distance (0 when the segment pierces the triangle).
+double closestSegmentTriangle(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b,
+                              const Vec3& c, Vec3& on_segment, Vec3& on_triangle) {
+  const Vec3 n = (b - a).cross(c - a);
+  const double dp = n.dot(p - a), dq = n.dot(q - a);
+  if (((dp <= 0.0 && dq >= 0.0) || (dp >= 0.0 && dq <= 0.0)) && dp != dq) {
+    const Vec3 x = p + (dp / (dp - dq)) * (q - p);
+    // Inside when x is on the inner side of every edge.
+    const bool inside = n.dot((b - a).cross(x - a)) >= 0.0 && n.dot((c - b).cross(x - b)) >= 0.0 &&
+                        n.dot((a - c).cross(x - c)) >= 0.0;
+    if (inside) {
+      on_segment = x;
+      on_triangle = x;
+      return 0.0;
+    }
+  }
+  Vec3 best_s = p, best_t = closestPointOnTriangle(p, a, b, c);
+  double best = (best_s - best_t).squaredNorm();
+  {
+    const Vec3 t = closestPointOnTriangle(q, a, b, c);
+    const double d = (q - t).squaredNorm();
+    if (d < best) best = d, best_s = q, best_t = t;
+  }
+  const Vec3* edges[3][2] = {{&a, &b}, {&b, &c}, {&c, &a}};
+  for (const auto& edge : edges) {
+    Vec3 cs, ct;
+    const double d = closestSegmentSegment(p, q, *edge[0], *edge[1], cs, ct);
+    if (d < best) best = d, best_s = cs, best_t = ct;
+  }
+  on_segment = best_s;
+  on_triangle = best_t;
+  return best;
+}
+
+/// The narrow phase FCL's mesh-shape traversal nodes call at their leaves, for capsules only:
+/// exact capsule-triangle tests (see the file comment).
+struct CapsuleTriangleSolver {
+  using S = double;
+
+  static void segment(const fcl::Capsuled& capsule, const fcl::Transform3d& tf, Vec3& p, Vec3& q) {
+    const Vec3 half = (0.5 * capsule.lz) * tf.linear().col(2);
+    p = tf.translation() - half;
+    q = tf.translation() + half;
+  }
+
+  template <typename Shape>
+  bool shapeTriangleIntersect(const Shape& s, const fcl::Transform3d& tf1, const Vec3& P1,
+                              const Vec3& P2, const Vec3& P3, const fcl::Transform3d& tf2,
+                              Vec3* contact_points = nullptr, double* penetration_depth = nullptr,
+                              Vec3* normal = nullptr) const {
+    return shapeTriangleIntersect(s, tf1, tf2 * P1, tf2 * P2, tf2 * P3, contact_points,
+                                  penetration_depth, normal);
+  }
+
+  template <typename Shape>
+  bool shapeTriangleIntersect(const Shape& s, const fcl::Transform3d& tf, const Vec3& P1,
+                              const Vec3& P2, const Vec3& P3, Vec3* contact_points = nullptr,
+                              double* penetration_depth = nullptr, Vec3* normal = nullptr) const {
+    static_assert(std::is_same_v<Shape, fcl::Capsuled>, "only capsules are tested here");
+    Vec3 p, q, on_segment, on_triangle;
+    segment(s, tf, p, q);
+    const double d2 = closestSegmentTriangle(p, q, P1, P2, P3, on_segment, on_triangle);
+    if (d2 > s.radius * s.radius) return false;
+    if (contact_points != nullptr) *contact_points = on_triangle;
+    const double d = std::sqrt(d2);
+    if (penetration_depth != nullptr) *penetration_depth = s.radius - d;
+    if (normal != nullptr) {
+      *normal = d > 0.0 ? Vec3((on_triangle - on_segment) / d)
+                        : Vec3((P2 - P1).cross(P3 - P1).normalized());
+    }
+    return true;
+  }
+
+  template <typename Shape>
+  bool shapeTriangleDistance(const Shape& s, const fcl::Transform3d& tf1, const Vec3& P1,
+                             const Vec3& P2, const Vec3& P3, const fcl::Transform3d& tf2,
+                             double* dist, Vec3* p1, Vec3* p2) const {
+    return shapeTriangleDistance(s, tf1, tf2 * P1, tf2 * P2, tf2 * P3, dist, p1, p2);
+  }
+
+  /// dist: capsule-triangle distance (negative inside); p1 on the capsule, p2 on the triangle.
+  template <typename Shape>
+  bool shapeTriangleDistance(const Shape& s, const fcl::Transform3d& tf, const Vec3& P1,
+                             const Vec3& P2, const Vec3& P3, double* dist, Vec3* p1,
+                             Vec3* p2) const {
+    static_assert(std::is_same_v<Shape, fcl::Capsuled>, "only capsules are measured here");
+    Vec3 p, q, on_segment, on_triangle;
+    segment(s, tf, p, q);
+    const double d = std::sqrt(closestSegmentTriangle(p, q, P1, P2, P3, on_segment, on_triangle));
+    if (dist != nullptr) *dist = d - s.radius;
+    if (p1 != nullptr) {
+      *p1 = d > 0.0 ? Vec3(on_segment + (s.radius / d) * (on_triangle - on_segment)) : on_segment;
+    }
+    if (p2 != nullptr) *p2 = on_triangle;
+    return true;
+  }
+};
+
+using Bvh = fcl::BVHModel<fcl::OBBRSSd>;
+using CollideNode =
+    fcl::detail::MeshShapeCollisionTraversalNodeOBBRSS<fcl::Capsuled, CapsuleTriangleSolver>;
+using DistanceNode =
+    fcl::detail::MeshShapeDistanceTraversalNodeOBBRSS<fcl::Capsuled, CapsuleTriangleSolver>;
+
+}  // namespace
+
+// --- MeshObstacle -------------------------------------------------------------------------------
+
+struct MeshObstacle::Impl {
+  TriangleMesh mesh;
+  std::string name;
+  std::shared_ptr<Bvh> model;
+  std::unique_ptr<fcl::CollisionObjectd> object;  ///< identity pose: the mesh is in world frame
+};
+
+MeshObstacle::MeshObstacle(TriangleMesh mesh, std::string name) : impl_(std::make_unique<Impl>()) {
+  validateMesh(mesh, name, false);
+  impl_->mesh = std::move(mesh);
+  impl_->name = std::move(name);
+  const TriangleMesh& m = impl_->mesh;
+  std::vector<fcl::Vector3d> vertices(m.vertices.begin(), m.vertices.end());
+  std::vector<fcl::Triangle> triangles;
+  triangles.reserve(m.triangles.size());
+  for (const auto& t : m.triangles) triangles.emplace_back(t[0], t[1], t[2]);
+  impl_->model = std::make_shared<Bvh>();
+  if (impl_->model->beginModel(static_cast<int>(triangles.size()),
+                               static_cast<int>(vertices.size())) != fcl::BVH_OK ||
+      impl_->model->addSubModel(vertices, triangles) != fcl::BVH_OK ||
+      impl_->model->endModel() != fcl::BVH_OK) {
+    throw Error(impl_->name + ": FCL could not build the bounding-volume hierarchy");
+  }
+  impl_->model->computeLocalAABB();
+  impl_->object = std::make_unique<fcl::CollisionObjectd>(impl_->model);
+  impl_->object->computeAABB();
+}
+
+MeshObstacle::~MeshObstacle() = default;
+MeshObstacle::MeshObstacle(MeshObstacle&&) noexcept = default;
+MeshObstacle& MeshObstacle::operator=(MeshObstacle&&) noexcept = default;
+const TriangleMesh& MeshObstacle::mesh() const { return impl_->mesh; }
+const std::string& MeshObstacle::name() const { return impl_->name; }
+
+// --- CollisionChecker ---------------------------------------------------------------------------
+
+namespace {
+
+/// One capsule of the chain as an FCL object (geometry and pose updated per call).
+struct CapsuleSlot {
+  std::shared_ptr<fcl::Capsuled> geometry = std::make_shared<fcl::Capsuled>(1.0, 1.0);
+  fcl::CollisionObjectd object{geometry};
+  Vec3 a = Vec3::Zero(), b = Vec3::Zero();  ///< segment in world frame
+  /// The capsule's exact bounding volume (world frame): FCL's computeBV would fit one to 36
+  /// points of an enclosing polytope (an allocation and an eigen decomposition per query, and a
+  /// looser volume, so weaker culling).
+  fcl::OBBRSSd bv;
+};
+
+/// Sets `bv` to the capsule of radius r around segment ab with frame `rotation` (its third
+/// column along b - a).
+void capsuleBoundingVolume(const Vec3& a, const Vec3& b, double r, const Eigen::Matrix3d& rotation,
+                           fcl::OBBRSSd& bv) {
+  // Columns (along the axis, across, across): a right-handed frame.
+  Eigen::Matrix3d axes;
+  axes.col(0) = rotation.col(2);
+  axes.col(1) = rotation.col(0);
+  axes.col(2) = rotation.col(1);
+  const double length = (b - a).norm();
+  bv.obb.axis = axes;
+  bv.obb.To = 0.5 * (a + b);
+  bv.obb.extent = Vec3(0.5 * length + r, r, r);
+  bv.rss.axis = axes;
+  bv.rss.To = a;  // the rectangle's minimum corner
+  bv.rss.l[0] = length;
+  bv.rss.l[1] = 0.0;
+  bv.rss.r = r;
+}
+
+/// What fcl::detail::initialize does for oriented mesh-shape nodes, with the capsule's exact
+/// bounding volume instead of computeBV's fit.
+template <typename Node, typename Request, typename Result>
+void setUpNode(Node& node, const Bvh& model, const fcl::Transform3d& model_pose,
+               const CapsuleSlot& slot, const CapsuleTriangleSolver& solver, const Request& request,
+               Result& result) {
+  node.request = request;
+  node.result = &result;
+  node.model1 = &model;
+  node.tf1 = model_pose;
+  node.model2 = slot.geometry.get();
+  node.tf2 = slot.object.getTransform();
+  node.nsolver = &solver;
+  node.model2_bv = slot.bv;
+  node.vertices = model.vertices;
+  node.tri_indices = model.tri_indices;
+}
+
+}  // namespace
+
+struct CollisionChecker::Impl {
+  std::vector<const MeshObstacle*> obstacles;
+  std::vector<std::unique_ptr<CapsuleSlot>> slots;
+  fcl::DynamicAABBTreeCollisionManagerd manager;
+  std::size_t active = 0;  ///< capsules of the current chain (slots may hold more)
+  std::size_t queries = 0;
+  std::size_t last_closest = 0;  ///< closest capsule of the last clearance (tried first)
+  std::vector<char> visited;     ///< capsules measured in this clearance call
+  CapsuleTriangleSolver solver;
+  fcl::CollisionRequestd collide_request{1, false};
+  fcl::CollisionResultd collide_result;
+  fcl::DistanceRequestd distance_request{true, false, 0.0, 0.0};
+  fcl::DistanceResultd distance_result;
+
+  /// What the broadphase callback of collides() works on.
+  struct BroadphaseData {
+    Impl* checker = nullptr;
+    const MeshObstacle* obstacle = nullptr;
+    bool hit = false;
+  };
+
+  /// Places the chain's capsules in the world frame; registers them with the broadphase when
+  /// the chain's length changed.
+  void place(const CapsuleChain& chain, const Eigen::Isometry3d& world_from_base);
+  /// Exact capsule-mesh collision through FCL's BVH traversal; the first contact's triangle
+  /// index in `triangle`.
+  bool collideOne(const CapsuleSlot& slot, const MeshObstacle& obstacle, int* triangle);
+};
+
+void CollisionChecker::Impl::place(const CapsuleChain& chain,
+                                   const Eigen::Isometry3d& world_from_base) {
+  const std::size_t n = chain.capsules.size();
+  if (!world_from_base.matrix().allFinite()) {
+    throw Error("CollisionChecker: world_from_base: expected finite entries, got a non-finite one");
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    const Capsule& c = chain.capsules[i];
+    if (!c.a.allFinite() || !c.b.allFinite() || !(c.radius >= 0.0) || !std::isfinite(c.radius)) {
+      throw Error("CollisionChecker: capsule " + std::to_string(i) +
+                  ": expected finite end points and a finite radius >= 0");
+    }
+  }
+  if (n != active || slots.size() < n) {
+    while (slots.size() < n) {
+      slots.push_back(std::make_unique<CapsuleSlot>());
+      slots.back()->object.setUserData(slots.back().get());
+    }
+    manager.clear();
+    std::vector<fcl::CollisionObjectd*> objects(n);
+    for (std::size_t i = 0; i < n; ++i) objects[i] = &slots[i]->object;
+    manager.registerObjects(objects);
+    active = n;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    const Capsule& c = chain.capsules[i];
+    CapsuleSlot& slot = *slots[i];
+    slot.a = world_from_base * c.a;
+    slot.b = world_from_base * c.b;
+    const Vec3 axis = slot.b - slot.a;
+    const double length = axis.norm();
+    fcl::Transform3d tf = fcl::Transform3d::Identity();
+    if (length > 0.0) {
+      tf.linear() =
+          Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), axis / length).toRotationMatrix();
+    }
+    tf.translation() = 0.5 * (slot.a + slot.b);
+    slot.geometry->radius = c.radius;
+    slot.geometry->lz = length;
+    slot.geometry->computeLocalAABB();
+    slot.object.setTransform(tf);
+    slot.object.computeAABB();
+    capsuleBoundingVolume(slot.a, slot.b, c.radius, tf.linear(), slot.bv);
+  }
+  if (n > 0) manager.update();
+}
+
+bool CollisionChecker::Impl::collideOne(const CapsuleSlot& slot, const MeshObstacle& obstacle,
+                                        int* triangle) {
+  ++queries;
+  collide_result.clear();
+  CollideNode node;
+  const auto& impl = obstacle.impl();
+  setUpNode(node, *impl.model, impl.object->getTransform(), slot, solver, collide_request,
+            collide_result);
+  node.cost_density = 1.0;
+  fcl::detail::collide(&node);
+  if (!collide_result.isCollision()) return false;
+  if (triangle != nullptr) {
+    const fcl::Contactd& contact = collide_result.getContact(0);
+    *triangle = contact.o1 == impl.model.get() ? contact.b1 : contact.b2;
+  }
+  return true;
+}
+
+CollisionChecker::CollisionChecker(std::vector<const MeshObstacle*> obstacles)
+    : impl_(std::make_unique<Impl>()) {
+  for (std::size_t i = 0; i < obstacles.size(); ++i) {
+    if (obstacles[i] == nullptr) {
+      throw Error("CollisionChecker: obstacle " + std::to_string(i) +
+                  ": expected a mesh, got null");
+    }
+  }
+  impl_->obstacles = std::move(obstacles);
+}
+
+CollisionChecker::~CollisionChecker() = default;
+
+std::size_t CollisionChecker::queries() const { return impl_->queries; }
+
+bool CollisionChecker::collides(const CapsuleChain& chain,
+                                const Eigen::Isometry3d& world_from_base) {
+  Impl& d = *impl_;
+  if (d.obstacles.empty() || chain.capsules.empty()) return false;
+  d.place(chain, world_from_base);
+  Impl::BroadphaseData data;
+  data.checker = impl_.get();
+  // The broadphase keeps only capsules whose AABB overlaps the obstacle's; the callback
+  // returns true to stop at the first contact.
+  const auto callback = [](fcl::CollisionObjectd* o1, fcl::CollisionObjectd* o2, void* cdata) {
+    auto* data = static_cast<Impl::BroadphaseData*>(cdata);
+    auto* slot = static_cast<CapsuleSlot*>(o1->getUserData());
+    if (slot == nullptr) slot = static_cast<CapsuleSlot*>(o2->getUserData());
+    if (slot == nullptr || data->hit) return data->hit;
+    data->hit = data->checker->collideOne(*slot, *data->obstacle, nullptr);
+    return data->hit;
+  };
+  for (const MeshObstacle* obstacle : d.obstacles) {
+    data.obstacle = obstacle;
+    // FCL's manager takes a non-const query object but only reads its AABB.
+    d.manager.collide(const_cast<fcl::CollisionObjectd*>(obstacle->impl().object.get()), &data,
+                      callback);
+    if (data.hit) return true;
+  }
+  return false;
+}
+
+ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
+                                            const Eigen::Isometry3d& world_from_base) {
+  Impl& d = *impl_;
+  ClearanceResult out;
+  out.clearance = std::numeric_limits<double>::infinity();
+  if (d.obstacles.empty() || chain.capsules.empty()) return out;
+  d.place(chain, world_from_base);
+  const std::size_t n = chain.capsules.size();
+
+  // Distances first: one result shared by every query, so each traversal is pruned by the best
+  // distance found so far (FCL compares its bounding-volume lower bounds with min_distance).
+  // A small bound early prunes most traversals near their roots, so the order matters: the
+  // previous call's closest capsule (along a motion it is likely close again), then every
+  // kStride-th capsule, then the rest outwards from the closest so far (distances vary smoothly
+  // along the chain).
+  constexpr std::size_t kStride = 6;
+  fcl::DistanceResultd& result = d.distance_result;
+  result.clear();
+  d.visited.assign(n, 0);
+  int best = -1;
+  const auto query = [&](std::size_t i) {
+    if (d.visited[i] || result.min_distance <= 0.0) return;
+    d.visited[i] = 1;
+    const CapsuleSlot& slot = *d.slots[i];
+    for (const MeshObstacle* obstacle : d.obstacles) {
+      const double before = result.min_distance;
+      ++d.queries;
+      DistanceNode node;
+      const auto& impl = obstacle->impl();
+      setUpNode(node, *impl.model, impl.object->getTransform(), slot, d.solver, d.distance_request,
+                result);
+      fcl::detail::distance(&node);
+      if (result.min_distance < before) best = static_cast<int>(i);
+      if (result.min_distance <= 0.0) return;
+    }
+  };
+  query(d.last_closest < n ? d.last_closest : 0);
+  for (std::size_t i = kStride / 2; i < n; i += kStride) query(i);
+  const std::size_t centre = best < 0 ? 0 : static_cast<std::size_t>(best);
+  for (std::size_t k = 1; k < n; ++k) {
+    if (centre + k < n) query(centre + k);
+    if (k <= centre) query(centre - k);
+  }
+  if (best < 0) return out;  // cannot happen with a non-empty mesh
+  d.last_closest = static_cast<std::size_t>(best);
+
+  if (result.min_distance <= 0.0) {
+    // In collision: every capsule touching some obstacle, at the capsule's middle arc length.
+    for (std::size_t i = 0; i < n; ++i) {
+      const CapsuleSlot& slot = *d.slots[i];
+      for (const MeshObstacle* obstacle : d.obstacles) {
+        if (!obstacle->impl().object->getAABB().overlap(slot.object.getAABB())) continue;
+        int triangle = -1;
+        if (!d.collideOne(slot, *obstacle, &triangle)) continue;
+        CapsuleContact contact;
+        contact.capsule = static_cast<int>(i);
+        contact.arc_length = 0.5 * (chain.capsules[i].s_begin + chain.capsules[i].s_end);
+        const auto& t = obstacle->mesh().triangles[triangle];
+        const auto& v = obstacle->mesh().vertices;
+        Vec3 on_segment;
+        closestSegmentTriangle(slot.a, slot.b, v[t[0]], v[t[1]], v[t[2]], on_segment,
+                               contact.point);
+        out.contacts.push_back(contact);
+        break;
+      }
+    }
+    if (!out.contacts.empty()) {
+      out.in_collision = true;
+      out.clearance = 0.0;
+      out.closest_capsule = out.contacts.front().capsule;
+      out.closest_arc_length = out.contacts.front().arc_length;
+      out.point_on_obstacle = out.contacts.front().point;
+      out.point_on_robot = out.contacts.front().point;
+      return out;
+    }
+    // Touching to rounding (distance 0, yet the squared test says apart): free, clearance 0.
+  }
+
+  const CapsuleSlot& slot = *d.slots[best];
+  // FCL may order the pair either way: the robot's point is the one of the capsule geometry.
+  const int robot = result.o1 == slot.geometry.get() ? 0 : 1;
+  out.clearance = std::max(0.0, result.min_distance);
+  out.closest_capsule = best;
+  out.point_on_robot = result.nearest_points[robot];
+  out.point_on_obstacle = result.nearest_points[1 - robot];
+  const Vec3 axis = slot.b - slot.a;
+  const double length2 = axis.squaredNorm();
+  const double t =
+      length2 > 0.0 ? std::clamp((out.point_on_robot - slot.a).dot(axis) / length2, 0.0, 1.0) : 0.5;
+  const Capsule& c = chain.capsules[best];
+  out.closest_arc_length = c.s_begin + t * (c.s_end - c.s_begin);
+  return out;
+}
+
+}  // namespace cannula::environment

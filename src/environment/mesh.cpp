@@ -1,0 +1,158 @@
+/// \file
+/// Mesh loading through assimp and the checks every mesh passes (cannula::environment).
+
+#include "cannula/environment/mesh.hpp"
+
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+
+#include <algorithm>
+#include <assimp/Importer.hpp>
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::environment {
+namespace {
+
+/// A vertex as text, for messages.
+std::string describe(const Eigen::Vector3d& v) {
+  std::ostringstream out;
+  out.precision(17);
+  out << "(" << v.x() << ", " << v.y() << ", " << v.z() << ")";
+  return out.str();
+}
+
+}  // namespace
+
+std::size_t validateMesh(TriangleMesh& mesh, const std::string& source, bool drop_degenerate) {
+  if (mesh.triangles.empty()) {
+    throw Error(source + ": expected at least one triangle, got none (" +
+                std::to_string(mesh.vertices.size()) + " vertices)");
+  }
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    if (!mesh.vertices[i].allFinite()) {
+      throw Error(source + ": vertex " + std::to_string(i) +
+                  " has a non-finite coordinate: expected finite numbers, got " +
+                  describe(mesh.vertices[i]));
+    }
+  }
+  const long long n = static_cast<long long>(mesh.vertices.size());
+  std::size_t dropped = 0;
+  std::size_t kept = 0;
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      if (tri[k] < 0 || tri[k] >= n) {
+        throw Error(source + ": triangle " + std::to_string(t) + " indexes vertex " +
+                    std::to_string(tri[k]) + ": expected an index in [0, " + std::to_string(n) +
+                    ")");
+      }
+    }
+    bool degenerate = tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2];
+    const char* why = "repeats a vertex";
+    if (!degenerate) {
+      const Eigen::Vector3d& p0 = mesh.vertices[tri[0]];
+      const Eigen::Vector3d& p1 = mesh.vertices[tri[1]];
+      const Eigen::Vector3d& p2 = mesh.vertices[tri[2]];
+      const double longest =
+          std::max({(p1 - p0).squaredNorm(), (p2 - p1).squaredNorm(), (p0 - p2).squaredNorm()});
+      const double twice_area = (p1 - p0).cross(p2 - p0).norm();
+      degenerate = twice_area == 0.0 || twice_area <= 1e-12 * longest;
+      why = "has zero area";
+    }
+    if (degenerate) {
+      if (!drop_degenerate) {
+        throw Error(source + ": triangle " + std::to_string(t) + " is degenerate (" + why +
+                    "); set drop_degenerate to remove such triangles");
+      }
+      ++dropped;
+      continue;
+    }
+    mesh.triangles[kept++] = tri;
+  }
+  mesh.triangles.resize(kept);
+  if (mesh.triangles.empty()) {
+    throw Error(source + ": expected at least one non-degenerate triangle, got none (" +
+                std::to_string(dropped) + " degenerate triangles dropped)");
+  }
+  return dropped;
+}
+
+TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options, MeshInfo* info) {
+  if (!(options.metres_per_unit > 0.0) || !std::isfinite(options.metres_per_unit)) {
+    std::ostringstream got;
+    got << options.metres_per_unit;
+    throw Error(path + ": metres_per_unit: expected a positive finite number, got " + got.str());
+  }
+  if (!options.transform.matrix().allFinite()) {
+    throw Error(path + ": transform: expected finite entries, got a non-finite one");
+  }
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) {
+    throw Error(path + ": cannot read the mesh: expected an existing regular file");
+  }
+  Assimp::Importer importer;
+  const aiScene* scene =
+      importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
+                                  aiProcess_PreTransformVertices);
+  if (scene == nullptr) {
+    throw Error(path + ": cannot read the mesh: " + importer.GetErrorString());
+  }
+
+  TriangleMesh mesh;
+  for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
+    const aiMesh* in = scene->mMeshes[m];
+    if (in == nullptr) continue;
+    const int base = static_cast<int>(mesh.vertices.size());
+    for (unsigned v = 0; v < in->mNumVertices; ++v) {
+      const aiVector3D& p = in->mVertices[v];
+      const Eigen::Vector3d file_point(p.x, p.y, p.z);
+      // Checked before the transform, which would spread a NaN to every coordinate.
+      if (!file_point.allFinite()) {
+        throw Error(path + ": vertex " + std::to_string(mesh.vertices.size()) +
+                    " has a non-finite coordinate: expected finite numbers, got " +
+                    describe(file_point) + " (file units)");
+      }
+      mesh.vertices.push_back(options.transform * (options.metres_per_unit * file_point));
+    }
+    for (unsigned f = 0; f < in->mNumFaces; ++f) {
+      const aiFace& face = in->mFaces[f];
+      if (face.mNumIndices != 3) continue;  // points and lines are not surfaces
+      mesh.triangles.push_back({base + static_cast<int>(face.mIndices[0]),
+                                base + static_cast<int>(face.mIndices[1]),
+                                base + static_cast<int>(face.mIndices[2])});
+    }
+  }
+  // Vertices only used by points or lines are dropped so the counts describe the surface.
+  {
+    std::vector<int> remap(mesh.vertices.size(), -1);
+    std::vector<Eigen::Vector3d> used;
+    used.reserve(mesh.vertices.size());
+    for (auto& tri : mesh.triangles) {
+      for (int& k : tri) {
+        if (k < 0 || k >= static_cast<int>(remap.size())) continue;  // caught by validateMesh
+        if (remap[k] < 0) {
+          remap[k] = static_cast<int>(used.size());
+          used.push_back(mesh.vertices[k]);
+        }
+        k = remap[k];
+      }
+    }
+    if (!mesh.triangles.empty()) mesh.vertices = std::move(used);
+  }
+  // Vertex and triangle indices in messages are those of the merged, welded mesh.
+  const std::size_t dropped = validateMesh(mesh, path, options.drop_degenerate);
+  if (info != nullptr) {
+    info->triangles = mesh.triangles.size();
+    info->vertices = mesh.vertices.size();
+    info->degenerate_dropped = dropped;
+    info->bounds.setEmpty();
+    for (const auto& v : mesh.vertices) info->bounds.extend(v);
+  }
+  return mesh;
+}
+
+}  // namespace cannula::environment

@@ -1,0 +1,167 @@
+#include <filesystem>
+#include <fstream>
+
+#include "cannula/environment/primitives.hpp"
+#include "cannula/environment/scene.hpp"
+#include "test_helpers.hpp"
+
+namespace cannula::test {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace cannula::environment;
+
+class SceneFiles : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir = fs::temp_directory_path() /
+          ("cannula_scene_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
+           "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+  }
+  void TearDown() override { fs::remove_all(dir); }
+
+  // ASCII STL of a mesh given in metres, written in millimetres.
+  std::string writeStl(const std::string& name, const TriangleMesh& m) {
+    const fs::path p = dir / name;
+    std::ofstream out(p);
+    out.precision(17);
+    out << "solid t\n";
+    for (const auto& t : m.triangles) {
+      out << "facet normal 0 0 0\nouter loop\n";
+      for (int k : t) {
+        const Eigen::Vector3d v = m.vertices[static_cast<std::size_t>(k)] * 1e3;
+        out << "vertex " << v.x() << ' ' << v.y() << ' ' << v.z() << '\n';
+      }
+      out << "endloop\nendfacet\n";
+    }
+    out << "endsolid t\n";
+    return p.string();
+  }
+  std::string writeScene(const std::string& body) {
+    const fs::path p = dir / "scene.yaml";
+    std::ofstream(p) << "length_unit: mm\nrobot: " << CANNULA_SOURCE_DIR
+                     << "/environments/robots/seed_prototype.yaml\n"
+                     << body;
+    return p.string();
+  }
+  void expectRefused(const std::string& body, const std::string& fragment) {
+    const std::string path = writeScene(body);
+    try {
+      Scene::load(path);
+      ADD_FAILURE() << "expected a refusal containing '" << fragment << "'";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
+
+  fs::path dir;
+};
+
+TEST_F(SceneFiles, EmptySceneBuildsNothingAndMakesNoCollisionQuery) {
+  const Scene scene = Scene::load(writeScene("base_pose: {position: [1, 2, 3]}\n"));
+  EXPECT_TRUE(scene.walls().empty());
+  EXPECT_TRUE(scene.baseInsideLumen());
+  EXPECT_TRUE(near(scene.worldFromBase().translation(), Eigen::Vector3d(1e-3, 2e-3, 3e-3), 1e-18));
+  SceneChecker checker(scene);
+  KinematicsData data(scene.robot());
+  forwardKinematics(scene.robot(), fullOverlap(), data);
+  EXPECT_TRUE(checker.valid(data));
+  const SceneCheck c = checker.check(data);
+  EXPECT_FALSE(c.contact.in_collision);
+  EXPECT_EQ(checker.queries(), 0u);
+}
+
+TEST_F(SceneFiles, LumenContainsTheBaseAndWallsAreChecked) {
+  // A capped cylinder lumen of radius 60 mm around the z axis from z = -50 mm to 150 mm.
+  TriangleMesh lumen = cylinderMesh(60e-3, 200e-3, 128, 4, true);
+  for (auto& v : lumen.vertices) v.z() -= 50e-3;
+  writeStl("lumen.stl", lumen);
+  const Scene inside = Scene::load(writeScene(
+      "environment:\n  - {type: mesh, file: lumen.stl, length_unit: mm, role: lumen}\n"));
+  EXPECT_TRUE(inside.baseInsideLumen());
+  SceneChecker checker(inside, 1e-3);
+  KinematicsData data(inside.robot());
+  forwardKinematics(inside.robot(), fullOverlap(), data);  // tip about 42 mm off the axis
+  const SceneCheck c = checker.check(data);
+  EXPECT_TRUE(c.valid());
+  // The tip is the point furthest from the axis: the clearance is the wall's distance from it
+  // (between the polygon's apothem and its radius) less the wire's radius, within the capsule
+  // error.
+  const double apothem = 60e-3 * std::cos(kPi / 128);
+  const double rho = data.link_frames.back().translation().head<2>().norm();
+  EXPECT_GE(c.contact.clearance, apothem - rho - 0.8e-3 - c.capsule_error - 1e-9);
+  EXPECT_LE(c.contact.clearance, 60e-3 - rho - 0.8e-3 + 1e-9);
+  EXPECT_NEAR(c.contact.closest_arc_length, 95e-3, 1e-3);
+  EXPECT_GT(checker.queries(), 0u);
+  // The same lumen shifted so that the base is outside it.
+  const Scene outside =
+      Scene::load(writeScene("base_pose: {position: [70, 0, 0]}\nenvironment:\n"
+                             "  - {type: mesh, file: lumen.stl, length_unit: mm, role: lumen}\n"));
+  EXPECT_FALSE(outside.baseInsideLumen());
+  SceneChecker out_checker(outside);
+  EXPECT_FALSE(out_checker.valid(data));
+}
+
+TEST_F(SceneFiles, BoxObstacleInTheWayCollides) {
+  // The seed at full overlap bends towards +x; a box around its tip.
+  const Scene scene = Scene::load(writeScene(
+      "environment:\n  - {type: box, size: [10, 10, 10], pose: {position: [42, 0, 80]}, role: "
+      "obstacle}\n"));
+  SceneChecker checker(scene);
+  KinematicsData d(scene.robot());
+  forwardKinematics(scene.robot(), fullOverlap(), d);
+  EXPECT_FALSE(checker.valid(d));
+  const SceneCheck c = checker.check(d);
+  EXPECT_TRUE(c.contact.in_collision);
+  EXPECT_FALSE(c.contact.contacts.empty());
+}
+
+TEST_F(SceneFiles, RefusalsNameTheEntry) {
+  expectRefused("environment:\n  - {type: mesh, file: nothere.stl, role: obstacle}\n",
+                "environment[0].file");
+  expectRefused("environment:\n  - {type: sphere, role: obstacle}\n", "unknown type 'sphere'");
+  expectRefused("environment:\n  - {type: box, size: [1, 1, 1], role: wall}\n",
+                "unknown role 'wall'");
+  expectRefused("environment:\n  - {type: octree, file: a.bt, role: obstacle}\n",
+                "not supported yet");
+  expectRefused("environment:\n  - {type: box, size: [1, 1], role: obstacle}\n",
+                "environment[0].size");
+  expectRefused("colour: red\n", "unknown key");
+  expectRefused("base_pose: {matrix: [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}\n",
+                "rigid transform");
+  const fs::path bad_robot = dir / "bad_robot.yaml";
+  std::ofstream(bad_robot) << "name: x\n";
+  const fs::path p = dir / "scene2.yaml";
+  std::ofstream(p) << "length_unit: mm\nrobot: bad_robot.yaml\n";
+  try {
+    Scene::load(p.string());
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("robot: the robot does not load"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(InsideClosedMesh, AgreesWithTheAnalyticCylinder) {
+  const TriangleMesh m = cylinderMesh(10e-3, 50e-3, 64, 3, true);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-15e-3, 15e-3), z(-10e-3, 60e-3);
+  const double apothem = 10e-3 * std::cos(kPi / 64);
+  int checked = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Eigen::Vector3d p(u(rng), u(rng), z(rng));
+    const double r = p.head<2>().norm();
+    const bool surely_inside = r < apothem - 1e-6 && p.z() > 1e-6 && p.z() < 50e-3 - 1e-6;
+    const bool surely_outside = r > 10e-3 + 1e-6 || p.z() < -1e-6 || p.z() > 50e-3 + 1e-6;
+    if (!surely_inside && !surely_outside) continue;
+    EXPECT_EQ(insideClosedMesh(m, p), surely_inside) << p.transpose();
+    ++checked;
+  }
+  EXPECT_GT(checked, 1500);
+}
+
+}  // namespace
+}  // namespace cannula::test

@@ -777,4 +777,51 @@ TEST_F(Cli, LengthUnitOfReadsTheKeyAndNamesTheFileOnErrors) {
   EXPECT_NE(message(missing).find(missing), std::string::npos);
 }
 
+// --- check ---------------------------------------------------------------------------------
+
+TEST_F(Cli, CheckReportsCollisionClearanceAndTheBase) {
+  const std::string robot =
+      std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml";
+  auto scene = [&](const std::string& name, const std::string& env) {
+    return write(name, "length_unit: mm\nrobot: " + robot + "\nenvironment:\n" + env).string();
+  };
+  // At full overlap, untwisted, the tip is at (42.4, 0, 80.3) mm: a box around it collides.
+  std::vector<std::string> args = {
+      "check",
+      "--scene",
+      scene("hit.yaml",
+            "  - {type: box, size: [10, 10, 10], pose: {position: [42, 0, 80]}, role: "
+            "obstacle}\n"),
+      "--translation",
+      "-93.5,-208.5",
+      "--rotation",
+      "0,0"};
+  json j = runJson(args);
+  EXPECT_EQ(j["in_collision"], true);
+  EXPECT_EQ(j["valid"], false);
+  EXPECT_FALSE(j["contacts"].empty());
+  // A wall whose face is 25 mm beyond the tip along +x: the tip is the closest point.
+  args[2] = scene("near.yaml",
+                  "  - {type: box, size: [10, 100, 100], pose: {position: [72.4, 0, 80.3]}, "
+                  "role: obstacle}\n");
+  j = runJson(args);
+  EXPECT_EQ(j["in_collision"], false);
+  ASSERT_TRUE(j["clearance"].is_number());
+  EXPECT_GT(j["clearance"].get<double>(), 0.0);
+  EXPECT_LT(j["clearance"].get<double>(), 67.4 - 42.4);
+  EXPECT_NEAR(j["closest_arc_length"].get<double>(), 95.0, 1.0);
+  // No environment: nothing to touch, clearance null (infinite), base inside (no lumen).
+  args[2] = scene("empty.yaml", "  []\n");
+  j = runJson(args);
+  EXPECT_EQ(j["in_collision"], false);
+  EXPECT_EQ(j["base_inside"], true);
+  EXPECT_TRUE(j["clearance"].is_null());
+  EXPECT_EQ(j["walls"], 0);
+  // A refused scene: exit 2, the entry named.
+  args[2] = scene("bad.yaml", "  - {type: mesh, file: missing.stl, role: lumen}\n");
+  const Result r = run(args);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("environment[0].file"), std::string::npos) << r.err;
+}
+
 }  // namespace

@@ -126,7 +126,7 @@ TEST_F(SceneFiles, RefusalsNameTheEntry) {
   expectRefused("environment:\n  - {type: box, size: [1, 1, 1], role: wall}\n",
                 "unknown role 'wall'");
   expectRefused("environment:\n  - {type: octree, file: a.bt, role: obstacle}\n",
-                "not supported yet");
+                "environment[0].file");
   expectRefused("environment:\n  - {type: box, size: [1, 1], role: obstacle}\n",
                 "environment[0].size");
   expectRefused("colour: red\n", "unknown key");

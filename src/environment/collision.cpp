@@ -10,18 +10,23 @@
 ///
 /// Meshes are surfaces: a capsule wholly inside a closed mesh, touching no triangle, does not
 /// collide with it.
+///
+/// Octrees (OctreeObstacle) use FCL's own shape-octree traversal: fcl::collide / fcl::distance
+/// between the capsule and the fcl::OcTree, after a cull by the world box of the occupied voxels.
 
 #include "cannula/environment/collision.hpp"
 
 #include <fcl/broadphase/broadphase_dynamic_AABB_tree.h>
 #include <fcl/geometry/bvh/BVH_model.h>
 #include <fcl/geometry/shape/capsule.h>
+#include <fcl/narrowphase/collision.h>
 #include <fcl/narrowphase/collision_object.h>
 #include <fcl/narrowphase/collision_request.h>
 #include <fcl/narrowphase/collision_result.h>
 #include <fcl/narrowphase/detail/traversal/collision/mesh_shape_collision_traversal_node.h>
 #include <fcl/narrowphase/detail/traversal/collision_node.h>
 #include <fcl/narrowphase/detail/traversal/distance/mesh_shape_distance_traversal_node.h>
+#include <fcl/narrowphase/distance.h>
 #include <fcl/narrowphase/distance_request.h>
 #include <fcl/narrowphase/distance_result.h>
 
@@ -31,6 +36,7 @@
 #include <type_traits>
 
 #include "cannula/kinematics/error.hpp"
+#include "octree_impl.hpp"
 
 namespace cannula::environment {
 namespace {
@@ -296,6 +302,7 @@ void setUpNode(Node& node, const Bvh& model, const fcl::Transform3d& model_pose,
 
 struct CollisionChecker::Impl {
   std::vector<const MeshObstacle*> obstacles;
+  std::vector<const OctreeObstacle*> octrees;
   std::vector<std::unique_ptr<CapsuleSlot>> slots;
   fcl::DynamicAABBTreeCollisionManagerd manager;
   std::size_t active = 0;  ///< capsules of the current chain (slots may hold more)
@@ -305,6 +312,7 @@ struct CollisionChecker::Impl {
   CapsuleTriangleSolver solver;
   fcl::CollisionRequestd collide_request{1, false};
   fcl::CollisionResultd collide_result;
+  fcl::CollisionRequestd octree_contact_request{1, true};
   fcl::DistanceRequestd distance_request{true, false, 0.0, 0.0};
   fcl::DistanceResultd distance_result;
 
@@ -321,7 +329,30 @@ struct CollisionChecker::Impl {
   /// Exact capsule-mesh collision through FCL's BVH traversal; the first contact's triangle
   /// index in `triangle`.
   bool collideOne(const CapsuleSlot& slot, const MeshObstacle& obstacle, int* triangle);
+  /// Capsule-octree collision through FCL (no query when the capsule's world AABB misses the
+  /// occupied voxels' box); FCL's contact point in `point` when given.
+  bool collideOctree(const CapsuleSlot& slot, const OctreeObstacle& octree, Vec3* point);
+  /// Whether the capsule's world AABB overlaps the octree's occupied box.
+  static bool near(const CapsuleSlot& slot, const OctreeObstacle& octree) {
+    const fcl::AABBd& box = slot.object.getAABB();
+    const Eigen::AlignedBox3d& w = octree.impl().world_box;
+    return (box.min_.array() <= w.max().array()).all() &&
+           (box.max_.array() >= w.min().array()).all();
+  }
 };
+
+bool CollisionChecker::Impl::collideOctree(const CapsuleSlot& slot, const OctreeObstacle& octree,
+                                           Vec3* point) {
+  if (!near(slot, octree)) return false;
+  ++queries;
+  collide_result.clear();
+  const fcl::CollisionRequestd& request =
+      point != nullptr ? octree_contact_request : collide_request;
+  fcl::collide(octree.impl().object.get(), &slot.object, request, collide_result);
+  if (!collide_result.isCollision()) return false;
+  if (point != nullptr) *point = collide_result.getContact(0).pos;
+  return true;
+}
 
 void CollisionChecker::Impl::place(const CapsuleChain& chain,
                                    const Eigen::Isometry3d& world_from_base) {
@@ -389,7 +420,18 @@ bool CollisionChecker::Impl::collideOne(const CapsuleSlot& slot, const MeshObsta
 }
 
 CollisionChecker::CollisionChecker(std::vector<const MeshObstacle*> obstacles)
+    : CollisionChecker(std::move(obstacles), {}) {}
+
+CollisionChecker::CollisionChecker(std::vector<const MeshObstacle*> obstacles,
+                                   std::vector<const OctreeObstacle*> octrees)
     : impl_(std::make_unique<Impl>()) {
+  for (std::size_t i = 0; i < octrees.size(); ++i) {
+    if (octrees[i] == nullptr) {
+      throw Error("CollisionChecker: octree " + std::to_string(i) +
+                  ": expected an octree, got null");
+    }
+  }
+  impl_->octrees = std::move(octrees);
   for (std::size_t i = 0; i < obstacles.size(); ++i) {
     if (obstacles[i] == nullptr) {
       throw Error("CollisionChecker: obstacle " + std::to_string(i) +
@@ -406,7 +448,7 @@ std::size_t CollisionChecker::queries() const { return impl_->queries; }
 bool CollisionChecker::collides(const CapsuleChain& chain,
                                 const Eigen::Isometry3d& world_from_base) {
   Impl& d = *impl_;
-  if (d.obstacles.empty() || chain.capsules.empty()) return false;
+  if ((d.obstacles.empty() && d.octrees.empty()) || chain.capsules.empty()) return false;
   d.place(chain, world_from_base);
   Impl::BroadphaseData data;
   data.checker = impl_.get();
@@ -427,6 +469,11 @@ bool CollisionChecker::collides(const CapsuleChain& chain,
                       callback);
     if (data.hit) return true;
   }
+  for (const OctreeObstacle* octree : d.octrees) {
+    for (std::size_t i = 0; i < d.active; ++i) {
+      if (d.collideOctree(*d.slots[i], *octree, nullptr)) return true;
+    }
+  }
   return false;
 }
 
@@ -435,7 +482,7 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
   Impl& d = *impl_;
   ClearanceResult out;
   out.clearance = std::numeric_limits<double>::infinity();
-  if (d.obstacles.empty() || chain.capsules.empty()) return out;
+  if ((d.obstacles.empty() && d.octrees.empty()) || chain.capsules.empty()) return out;
   d.place(chain, world_from_base);
   const std::size_t n = chain.capsules.size();
 
@@ -465,18 +512,40 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
       if (result.min_distance < before) best = static_cast<int>(i);
       if (result.min_distance <= 0.0) return;
     }
+    for (const OctreeObstacle* octree : d.octrees) {
+      const double before = result.min_distance;
+      ++d.queries;
+      // FCL's octree traversal prunes with result.min_distance (the best so far).
+      fcl::distance(octree->impl().object.get(), &slot.object, d.distance_request, result);
+      if (result.min_distance < before) best = static_cast<int>(i);
+      if (result.min_distance <= 0.0) return;
+    }
   };
-  query(d.last_closest < n ? d.last_closest : 0);
-  for (std::size_t i = kStride / 2; i < n; i += kStride) query(i);
-  const std::size_t centre = best < 0 ? 0 : static_cast<std::size_t>(best);
-  for (std::size_t k = 1; k < n; ++k) {
-    if (centre + k < n) query(centre + k);
-    if (k <= centre) query(centre - k);
+  // FCL's octree distance walks the tree depth first, pruned only once a close voxel is found:
+  // in collision that costs far more than its collision test, so octree contacts are tested
+  // first and, when there is one, no distance is computed.
+  bool octree_contact = false;
+  for (const OctreeObstacle* octree : d.octrees) {
+    for (std::size_t i = 0; i < n && !octree_contact; ++i) {
+      octree_contact = d.collideOctree(*d.slots[i], *octree, nullptr);
+    }
   }
-  if (best < 0) return out;  // cannot happen with a non-empty mesh
-  d.last_closest = static_cast<std::size_t>(best);
+  const auto distances = [&] {
+    query(d.last_closest < n ? d.last_closest : 0);
+    for (std::size_t i = kStride / 2; i < n; i += kStride) query(i);
+    const std::size_t centre = best < 0 ? 0 : static_cast<std::size_t>(best);
+    for (std::size_t k = 1; k < n; ++k) {
+      if (centre + k < n) query(centre + k);
+      if (k <= centre) query(centre - k);
+    }
+    if (best >= 0) d.last_closest = static_cast<std::size_t>(best);
+  };
+  if (!octree_contact) {
+    distances();
+    if (best < 0) return out;  // cannot happen with a non-empty mesh or octree
+  }
 
-  if (result.min_distance <= 0.0) {
+  if (octree_contact || result.min_distance <= 0.0) {
     // In collision: every capsule touching some obstacle, at the capsule's middle arc length.
     for (std::size_t i = 0; i < n; ++i) {
       const CapsuleSlot& slot = *d.slots[i];
@@ -495,6 +564,17 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
         out.contacts.push_back(contact);
         break;
       }
+      if (!out.contacts.empty() && out.contacts.back().capsule == static_cast<int>(i)) continue;
+      for (const OctreeObstacle* octree : d.octrees) {
+        Vec3 point;
+        if (!d.collideOctree(slot, *octree, &point)) continue;
+        CapsuleContact contact;
+        contact.capsule = static_cast<int>(i);
+        contact.arc_length = 0.5 * (chain.capsules[i].s_begin + chain.capsules[i].s_end);
+        contact.point = point;
+        out.contacts.push_back(contact);
+        break;
+      }
     }
     if (!out.contacts.empty()) {
       out.in_collision = true;
@@ -506,6 +586,11 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
       return out;
     }
     // Touching to rounding (distance 0, yet the squared test says apart): free, clearance 0.
+    if (best < 0) {
+      // The octree contact test and its contact-point variant disagreed (rounding): measure.
+      distances();
+      if (best < 0) return out;
+    }
   }
 
   const CapsuleSlot& slot = *d.slots[best];

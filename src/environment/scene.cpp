@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -185,9 +186,38 @@ Scene Scene::load(const std::string& path) {
             key);
         scene.roles_.push_back(r);
       } else if (type == "octree") {
-        c.fail(key + ".type", "octree environments are not supported yet");
+        requireKeys(c, e, key, {"type", "file", "length_unit", "resolution", "role", "transform"});
+        const std::string file = resolve(text(c, e["file"], key + ".file"));
+        if (!std::filesystem::is_regular_file(file)) c.fail(key + ".file", "no such file: " + file);
+        OctreeLoadOptions options;
+        options.metres_per_unit =
+            e["length_unit"] ? io::metresPerUnit(text(c, e["length_unit"], key + ".length_unit"),
+                                                 path + ": " + key + ".length_unit")
+                             : scene.metres_per_unit_;
+        std::string ext = std::filesystem::path(file).extension().string();
+        for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+        const bool cloud = ext == ".ply" || ext == ".xyz";
+        if (e["resolution"]) {
+          if (!cloud)
+            c.fail(key + ".resolution",
+                   "an octree file (.bt/.ot) carries its own resolution; expected none");
+          options.resolution =
+              number(c, e["resolution"], key + ".resolution") * options.metres_per_unit;
+          if (!(options.resolution > 0.0))
+            c.fail(key + ".resolution", "expected a positive voxel edge");
+        } else if (cloud) {
+          c.fail(key + ".resolution", "required for a point cloud (voxel edge, entry's unit)");
+        }
+        options.transform = pose(c, e["transform"], key + ".transform", scene.metres_per_unit_);
+        const Role r = role(c, e["role"], key + ".role");
+        if (r == Role::Lumen) c.fail(key + ".role", "an octree cannot be a lumen");
+        try {
+          scene.octrees_.push_back(OctreeObstacle::load(file, options));
+        } catch (const Error& err) {
+          c.fail(key, err.what());
+        }
       } else {
-        c.fail(key + ".type", "unknown type '" + type + "' (expected mesh or box)");
+        c.fail(key + ".type", "unknown type '" + type + "' (expected mesh, box or octree)");
       }
     }
   }
@@ -231,11 +261,19 @@ bool insideClosedMesh(const TriangleMesh& mesh, const Eigen::Vector3d& point) {
 }
 
 SceneChecker::SceneChecker(const Scene& scene, double max_capsule_length)
-    : scene_(scene), max_capsule_length_(max_capsule_length), checker_([&scene] {
-        std::vector<const MeshObstacle*> walls;
-        for (const MeshObstacle& m : scene.walls()) walls.push_back(&m);
-        return walls;
-      }()) {
+    : scene_(scene),
+      max_capsule_length_(max_capsule_length),
+      checker_(
+          [&scene] {
+            std::vector<const MeshObstacle*> walls;
+            for (const MeshObstacle& m : scene.walls()) walls.push_back(&m);
+            return walls;
+          }(),
+          [&scene] {
+            std::vector<const OctreeObstacle*> octrees;
+            for (const OctreeObstacle& o : scene.octrees()) octrees.push_back(&o);
+            return octrees;
+          }()) {
   if (!(max_capsule_length > 0.0) || !std::isfinite(max_capsule_length))
     throw Error("max_capsule_length: expected a positive length, got " +
                 std::to_string(max_capsule_length));
@@ -252,7 +290,7 @@ SceneCheck SceneChecker::check(const kinematics::KinematicsData& data) {
 
 bool SceneChecker::valid(const kinematics::KinematicsData& data) {
   if (!scene_.baseInsideLumen()) return false;
-  if (scene_.walls().empty()) return true;
+  if (scene_.walls().empty() && scene_.octrees().empty()) return true;
   const CapsuleChain chain = sweptBackbone(scene_.robot(), data, max_capsule_length_);
   return !checker_.collides(chain, scene_.worldFromBase());
 }

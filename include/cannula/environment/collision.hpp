@@ -1,13 +1,27 @@
 #pragma once
 /// \file
-/// Collision and clearance between the capsule backbone and meshes (FCL behind a pimpl: no FCL
-/// header here).
+/// Collision and clearance between the capsule backbone and meshes or occupancy octrees (FCL
+/// behind a pimpl: no FCL header here).
 ///
-/// Frames: a MeshObstacle is in the world frame; capsules are in the robot base frame; the
-/// checker takes the base pose (world <- base) per call.
+/// Frames: a MeshObstacle is in the world frame; an OctreeObstacle carries its world <- tree
+/// pose; capsules are in the robot base frame; the checker takes the base pose (world <- base)
+/// per call.
 ///
-/// Thread safety: a MeshObstacle is immutable and shared; each thread uses its own
-/// CollisionChecker (FCL broadphase managers hold state).
+/// Octrees go through FCL's own shape-octree path (fcl::OcTree<double> against fcl::Capsuled,
+/// fcl::collide and fcl::distance): FCL walks the tree from the root, culls by bounding boxes
+/// (by AABB distance against the best distance so far, for clearance) and tests each occupied
+/// leaf voxel as a box against the capsule with libccd's GJK. Collision is therefore "the
+/// capsule touches an occupied voxel cube", and the clearance is FCL's GJK box-capsule
+/// distance to the nearest occupied voxel cube, accurate to GJK's tolerance: against the
+/// analytic face and edge distances of a 1 mm voxel, tests measured errors up to 4e-7 m, always
+/// overestimates, and check 1e-6 m. Allow about 1e-6 m of extra margin against octrees. Free and
+/// unknown voxels are not obstacles. Cost (patient1's airway wall, 35k voxels of 1 mm, one
+/// core): collides() a few microseconds; clearance() tests octree contacts first (tens of
+/// microseconds in collision), but in free space FCL's depth-first octree distance takes about
+/// 0.5 ms (1 mm voxels) to 1.5 ms (0.5 mm) per capsule that improves the bound.
+///
+/// Thread safety: MeshObstacle and OctreeObstacle are immutable and shared; each thread uses its
+/// own CollisionChecker (FCL broadphase managers hold state).
 
 #include <Eigen/Geometry>
 #include <memory>
@@ -15,6 +29,7 @@
 
 #include "cannula/environment/capsules.hpp"
 #include "cannula/environment/mesh.hpp"
+#include "cannula/environment/octree.hpp"
 
 namespace cannula::environment {
 
@@ -43,8 +58,8 @@ struct CapsuleContact {
 
 struct ClearanceResult {
   bool in_collision = false;
-  /// Smallest distance between the capsules and the mesh (m); 0 when in collision (FCL's
-  /// penetration depth on meshes is not reliable, so none is reported).
+  /// Smallest distance between the capsules and the obstacles (m); 0 when in collision (FCL's
+  /// penetration depth on meshes and octrees is not reliable, so none is reported).
   double clearance = 0.0;
   double closest_arc_length = 0.0;  ///< m, arc length on the backbone of the closest point
   int closest_capsule = -1;
@@ -53,10 +68,13 @@ struct ClearanceResult {
   std::vector<CapsuleContact> contacts;  ///< capsules in contact (in collision only)
 };
 
-/// Per-thread checker of one capsule chain against a set of mesh obstacles.
+/// Per-thread checker of one capsule chain against a set of mesh and octree obstacles.
 class CollisionChecker {
  public:
+  /// Throws cannula::Error on a null obstacle. The obstacles must outlive the checker.
   explicit CollisionChecker(std::vector<const MeshObstacle*> obstacles);
+  CollisionChecker(std::vector<const MeshObstacle*> meshes,
+                   std::vector<const OctreeObstacle*> octrees);
   ~CollisionChecker();
   /// True when any capsule touches or penetrates any obstacle. Meshes are surfaces: a capsule
   /// counts as touching when its segment comes within its radius of some triangle (exact closed
@@ -67,8 +85,8 @@ class CollisionChecker {
   /// Clearance, closest point and contacts. The clearance is exact to rounding against the mesh
   /// (the mesh's own polygon error against the surface it samples is the caller's to allow for).
   /// In collision, `contacts` holds one entry per capsule in contact, its point the obstacle's
-  /// point nearest the capsule's axis. Without obstacles or capsules: clearance +infinity,
-  /// closest_capsule -1, and no FCL query.
+  /// point nearest the capsule's axis (for an octree: FCL's contact point with the voxel). Without
+  /// obstacles or capsules: clearance +infinity, closest_capsule -1, and no FCL query.
   ClearanceResult clearance(const CapsuleChain& chain, const Eigen::Isometry3d& world_from_base);
   /// Number of FCL queries made so far (to prove a scene pays only for what it declares).
   std::size_t queries() const;

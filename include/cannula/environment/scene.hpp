@@ -9,16 +9,24 @@
 ///       - {type: mesh, file: airway.stl, length_unit: mm, role: lumen}   # robot stays inside
 ///       - {type: mesh, file: nodule.stl, length_unit: mm, role: obstacle}
 ///       - {type: box, size: [10, 10, 10], pose: {position: [0, 0, 50]}, role: obstacle}
+///       - {type: octree, file: occupancy.bt, role: obstacle}             # or .ot
+///       - {type: octree, file: wall_points.ply, resolution: 0.5, length_unit: mm, role: obstacle}
 ///
 /// Frames: the world frame is the frame of the meshes; base_pose is world <- robot base (the
 /// rotation is R = Rz(yaw) Ry(pitch) Rx(roll) for rotation_rpy_deg = [roll, pitch, yaw]; a
 /// `matrix` must be a rigid transform). Mesh entries may add `transform` (same form as
 /// base_pose) applied to the mesh after scaling, and `drop_degenerate: true`.
 ///
+/// Octree entries (octree.hpp) read an OctoMap tree (.bt, .ot), scaled by the entry's
+/// `length_unit` (default the scene's), or build one from a point cloud (.ply, .xyz: each point
+/// marks its voxel occupied); `resolution` (voxel edge, in the entry's length unit) is required
+/// for point clouds and refused for tree files. `transform` (world <- file, as for meshes) may
+/// follow. An octree is always an obstacle: role lumen is refused.
+///
 /// Roles: `lumen` meshes are closed surfaces the robot must stay inside (their walls count as
 /// obstacles, and the base must lie inside one of them); `obstacle` geometry must not be touched.
-/// A scene builds only what it declares: no FCL object without obstacles or lumens.
-/// Octree entries (type: octree) are not supported yet and are refused with that message.
+/// A scene builds only what it declares: no FCL object without obstacles or lumens, no octree
+/// without an octree entry.
 ///
 /// Thread safety: a Scene is immutable after loading; each thread makes its own SceneChecker.
 
@@ -48,6 +56,8 @@ class Scene {
   /// Every mesh the robot must not touch (lumen walls and obstacles), world frame.
   const std::vector<MeshObstacle>& walls() const { return walls_; }
   const std::vector<Role>& roles() const { return roles_; }
+  /// Octree obstacles (empty when the scene declares none), each with its world <- tree pose.
+  const std::vector<OctreeObstacle>& octrees() const { return octrees_; }
   bool hasLumen() const;
   /// True when the base frame's origin lies inside a lumen mesh (ray-parity test), or when the
   /// scene declares no lumen.
@@ -60,6 +70,7 @@ class Scene {
   double metres_per_unit_ = 1.0;
   std::vector<MeshObstacle> walls_;
   std::vector<Role> roles_;
+  std::vector<OctreeObstacle> octrees_;
   bool base_inside_ = true;
 };
 
@@ -71,7 +82,7 @@ bool insideClosedMesh(const TriangleMesh& mesh, const Eigen::Vector3d& point);
 /// The result of checking one robot state against a scene.
 struct SceneCheck {
   bool base_inside = true;
-  ClearanceResult contact;     ///< clearance +inf and no FCL query when the scene has no walls
+  ClearanceResult contact;     ///< clearance +inf and no FCL query without walls or octrees
   double capsule_error = 0.0;  ///< m, the capsules' over-approximation (largest sagitta)
   bool valid() const { return base_inside && !contact.in_collision; }
 };

@@ -1,0 +1,80 @@
+#pragma once
+/// \file
+/// Occupancy obstacles: OctoMap trees read from .bt / .ot files or built from point clouds
+/// (OctoMap and FCL behind a pimpl: no header of theirs here).
+///
+/// Units and frames: OctoMap files are unitless. A tree read from a file is scaled to metres on
+/// load by `metres_per_unit` (octomap's setResolution: every voxel key keeps its place, so the
+/// scaling is about the file's origin and exact). A point cloud's points are scaled the same way
+/// and each one marks the voxel (edge `resolution`, m) that contains it occupied. The tree's
+/// frame is the file's frame in metres; `transform` is world <- file (m), applied as the pose of
+/// the FCL object (the voxels stay axis-aligned in the file frame).
+///
+/// Occupancy: a voxel is occupied when OctoMap says so (log-odds at or above the tree's
+/// occupancy threshold); free and unknown space are not obstacles.
+///
+/// Thread safety: an OctreeObstacle is immutable after construction and shared read-only.
+
+#include <Eigen/Geometry>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace cannula::environment {
+
+struct OctreeLoadOptions {
+  /// Metres per file unit (1e-3 for a file in millimetres).
+  double metres_per_unit = 1.0;
+  /// Voxel edge (m) for point clouds (required, > 0); must be 0 (unset) for .bt / .ot files,
+  /// whose resolution is in the file.
+  double resolution = 0.0;
+  /// world <- file (m, after scaling).
+  Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();
+};
+
+/// An OctoMap occupancy tree turned into an fcl::OcTree once.
+class OctreeObstacle {
+ public:
+  /// Reads `path` by its extension: .bt (octomap::OcTree::readBinary), .ot
+  /// (octomap::AbstractOcTree::read, must hold an OcTree), .ply (ascii or binary, a `vertex`
+  /// element with float or double x, y, z) or .xyz (text, one "x y z" per line; extra columns and
+  /// lines starting with '#' ignored). Throws cannula::Error naming the file: unreadable file,
+  /// unknown extension, not an OcTree, a resolution given for a tree file or missing / not
+  /// positive for a point cloud, a non-finite point or one outside the octree's range
+  /// (+-32768 voxels), no occupied voxel, metres_per_unit not positive and finite.
+  static OctreeObstacle load(const std::string& path, const OctreeLoadOptions& options = {});
+  /// Each point (file units) marks its voxel occupied (octomap updateNode(point, true), then
+  /// updateInnerOccupancy). `name` names the source in errors. Throws as load().
+  static OctreeObstacle fromPoints(const std::vector<Eigen::Vector3d>& points,
+                                   const OctreeLoadOptions& options,
+                                   const std::string& name = "points");
+
+  ~OctreeObstacle();
+  OctreeObstacle(OctreeObstacle&&) noexcept;
+  OctreeObstacle& operator=(OctreeObstacle&&) noexcept;
+
+  /// Occupied voxels of the finest resolution (a pruned leaf counts for all the voxels it
+  /// covers).
+  std::size_t occupiedVoxels() const;
+  /// Voxel edge at the finest level (m).
+  double resolution() const;
+  /// world <- tree frame (m).
+  const Eigen::Isometry3d& worldFromTree() const;
+  /// Smallest and largest corner of the occupied voxels' box (tree frame, m).
+  Eigen::Vector3d occupiedMin() const;
+  Eigen::Vector3d occupiedMax() const;
+  const std::string& name() const;
+  /// Writes the tree (in metres, tree frame; the transform is not stored) as .bt (writeBinary:
+  /// occupied / free bits only) or .ot (write: full log-odds), by extension. Throws
+  /// cannula::Error when the file cannot be written.
+  void write(const std::string& path) const;
+
+  struct Impl;
+  const Impl& impl() const { return *impl_; }
+
+ private:
+  OctreeObstacle();
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cannula::environment

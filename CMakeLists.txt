@@ -56,12 +56,15 @@ target_link_libraries(cannula_io PUBLIC cannula_kinematics PRIVATE yaml-cpp)
 # --- cannula::environment: meshes (assimp), collision (FCL) ------------------------------------
 find_package(fcl REQUIRED)
 find_package(assimp REQUIRED)
+find_package(octomap REQUIRED)
 add_library(cannula_environment
   src/environment/mesh.cpp
   src/environment/primitives.cpp
   src/environment/capsules.cpp
   src/environment/collision.cpp
   src/environment/scene.cpp
+  src/environment/octree.cpp
+  src/environment/airway_generator.cpp
 )
 add_library(cannula::environment ALIAS cannula_environment)
 set_target_properties(cannula_environment PROPERTIES EXPORT_NAME environment
@@ -71,7 +74,7 @@ target_include_directories(cannula_environment PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # FCL and assimp stay private: no header of theirs is in include/cannula/.
 target_link_libraries(cannula_environment PUBLIC cannula_kinematics
-  PRIVATE cannula_io fcl assimp::assimp yaml-cpp)
+  PRIVATE cannula_io fcl assimp::assimp yaml-cpp octomap)
 
 # --- the command-line tool ------------------------------------------------------------------
 add_executable(cannula
@@ -84,6 +87,8 @@ target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 # --- examples -------------------------------------------------------------------------------
 add_executable(example_fk examples/fk.cpp)
 target_link_libraries(example_fk PRIVATE cannula_io cannula_kinematics)
+add_executable(generate_airways examples/generate_airways.cpp)
+target_link_libraries(generate_airways PRIVATE cannula_environment)
 
 # --- install and export ---------------------------------------------------------------------
 install(TARGETS cannula_kinematics cannula_io cannula_environment EXPORT cannulaTargets

@@ -3,6 +3,7 @@
 
 #include "cannula/environment/mesh.hpp"
 
+#include <assimp/config.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
@@ -95,9 +96,15 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options, M
     throw Error(path + ": cannot read the mesh: expected an existing regular file");
   }
   Assimp::Importer importer;
+  // Only positions matter here. Removing normals, colours and texture coordinates first makes
+  // JoinIdenticalVertices weld by position alone (an STL's facet normals would otherwise keep
+  // the three copies of a shared vertex apart).
+  importer.SetPropertyInteger(AI_CONFIG_PP_RVC_FLAGS,
+                              aiComponent_NORMALS | aiComponent_TANGENTS_AND_BITANGENTS |
+                                  aiComponent_COLORS | aiComponent_TEXCOORDS);
   const aiScene* scene =
-      importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
-                                  aiProcess_PreTransformVertices);
+      importer.ReadFile(path, aiProcess_RemoveComponent | aiProcess_Triangulate |
+                                  aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices);
   if (scene == nullptr) {
     throw Error(path + ": cannot read the mesh: " + importer.GetErrorString());
   }

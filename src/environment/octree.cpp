@@ -12,6 +12,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <limits>
 #include <sstream>
 
@@ -20,6 +21,30 @@
 
 namespace cannula::environment {
 namespace {
+
+// OctoMap reports progress and errors on std::cerr. The library does not print: the stream is
+// captured while OctoMap reads or writes, and what it said goes into our error message.
+// (std::cerr is process-wide: loading octrees while another thread writes to it would capture
+// that thread's output too.)
+class CaptureCerr {
+ public:
+  CaptureCerr() : old_(std::cerr.rdbuf(buffer_.rdbuf())) {}
+  ~CaptureCerr() { std::cerr.rdbuf(old_); }
+  CaptureCerr(const CaptureCerr&) = delete;
+  CaptureCerr& operator=(const CaptureCerr&) = delete;
+  /// What OctoMap printed, on one line, or empty.
+  std::string said() const {
+    std::string t = buffer_.str();
+    for (char& c : t)
+      if (c == '\n') c = ' ';
+    while (!t.empty() && t.back() == ' ') t.pop_back();
+    return t.empty() ? t : " (OctoMap: " + t + ")";
+  }
+
+ private:
+  std::ostringstream buffer_;
+  std::streambuf* old_;
+};
 
 std::string lowerExtension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
@@ -330,11 +355,14 @@ OctreeObstacle OctreeObstacle::load(const std::string& path, const OctreeLoadOpt
   if (!in) throw Error(path + ": cannot open the octree file");
   if (ext == ".bt") {
     auto tree = std::make_shared<octomap::OcTree>(0.1);
-    if (!tree->readBinary(in)) throw Error(path + ": not a readable binary OctoMap (.bt) file");
+    const CaptureCerr capture;
+    if (!tree->readBinary(in))
+      throw Error(path + ": not a readable binary OctoMap (.bt) file" + capture.said());
     d.tree = tree;
   } else {
+    const CaptureCerr capture;
     std::unique_ptr<octomap::AbstractOcTree> tree(octomap::AbstractOcTree::read(in));
-    if (!tree) throw Error(path + ": not a readable OctoMap (.ot) file");
+    if (!tree) throw Error(path + ": not a readable OctoMap (.ot) file" + capture.said());
     auto* oc = dynamic_cast<octomap::OcTree*>(tree.get());
     if (oc == nullptr)
       throw Error(path + ": expected an OcTree, got a " + tree->getTreeType() + " tree");
@@ -362,6 +390,7 @@ void OctreeObstacle::write(const std::string& path) const {
   std::ofstream out(path, std::ios::binary);
   if (!out) throw Error(path + ": cannot write the octree file");
   bool ok = false;
+  const CaptureCerr capture;
   if (ext == ".bt") {
     ok = impl_->tree->writeBinaryConst(out);
   } else if (ext == ".ot") {
@@ -370,7 +399,7 @@ void OctreeObstacle::write(const std::string& path) const {
     throw Error(path + ": unknown octree file type '" + ext + "' (expected .bt or .ot)");
   }
   out.close();
-  if (!ok || !out) throw Error(path + ": cannot write the octree file");
+  if (!ok || !out) throw Error(path + ": cannot write the octree file" + capture.said());
 }
 
 }  // namespace cannula::environment

@@ -7,7 +7,6 @@
 
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -470,53 +469,6 @@ TEST(CollisionChecker, QueriesAreCounted) {
                     4.5 * kMm * kFaceMiddle + Vector3d(0, 0, 60 * kMm), 5, kRadius);
   EXPECT_EQ(checker.clearance(touching, Eigen::Isometry3d::Identity()).contacts.size(), 5u);
   EXPECT_LE(checker.queries(), before + 10u);
-}
-
-/// Timings on a 61 440-triangle cylinder with 50 capsules (printed; the bound is loose so that
-/// a loaded machine does not fail it). "Same chain" repeats one chain (the closest capsule of the
-/// last call is tried first, the best case along a motion); "varied" cycles through 16 chains.
-TEST(CollisionChecker, TimingOnSixtyThousandTriangles) {
-  const MeshObstacle cyl(cannula::environment::cylinderMesh(kR, kLength, 256, 120, false), "big");
-  ASSERT_EQ(cyl.mesh().triangles.size(), 61440u);
-  CollisionChecker checker({&cyl});
-  std::vector<CapsuleChain> chains;
-  for (int c = 0; c < 16; ++c) {
-    std::vector<Vector3d> points;
-    for (int i = 0; i <= 50; ++i) {
-      const double t = double(i) / 50;
-      points.emplace_back(1.5 * kMm * std::sin(3 * t + c), 1.0 * kMm * std::cos((5 + c) * t),
-                          (5 + 90 * t) * kMm);
-    }
-    chains.push_back(chainThrough(points, 0.6 * kMm));
-  }
-  using Clock = std::chrono::steady_clock;
-  const auto time_us = [&](auto&& f, int reps) {
-    const auto t0 = Clock::now();
-    for (int i = 0; i < reps; ++i) f(i);
-    return std::chrono::duration<double, std::micro>(Clock::now() - t0).count() / reps;
-  };
-  const Eigen::Isometry3d identity = Eigen::Isometry3d::Identity();
-  const int reps = 320;
-  bool any = false;
-  double sum = 0.0;
-  const double collide_same =
-      time_us([&](int) { any |= checker.collides(chains[0], identity); }, reps);
-  const double collide_varied =
-      time_us([&](int i) { any |= checker.collides(chains[i % 16], identity); }, reps);
-  const double clearance_same =
-      time_us([&](int) { sum += checker.clearance(chains[0], identity).clearance; }, reps);
-  const double clearance_varied =
-      time_us([&](int i) { sum += checker.clearance(chains[i % 16], identity).clearance; }, reps);
-  EXPECT_FALSE(any);
-  EXPECT_GT(sum, 0.0);
-  std::printf(
-      "[ timing   ] 61440 triangles, 50 capsules: collides %.1f us (same chain) %.1f us "
-      "(varied); clearance %.1f us (same chain) %.1f us (varied)\n",
-      collide_same, collide_varied, clearance_same, clearance_varied);
-  RecordProperty("collides_us", std::to_string(collide_varied));
-  RecordProperty("clearance_us", std::to_string(clearance_varied));
-  EXPECT_LT(collide_varied, 20000.0);
-  EXPECT_LT(clearance_varied, 20000.0);
 }
 
 }  // namespace

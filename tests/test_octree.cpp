@@ -1,4 +1,3 @@
-#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -376,19 +375,16 @@ TEST_F(OctreeScenes, OctreeEntryRefusals) {
 }
 
 TEST(OctreeData, RealAirwayWallLoads) {
-  const std::string path = "/work/shared/data/airways/medmpd/patient1/wall_points.ply";
+  // The real airway data lies beside the repository (never in it); skipped when absent.
+  const std::string path =
+      std::string(CANNULA_SOURCE_DIR) + "/../shared/data/airways/medmpd/patient1/wall_points.ply";
   if (!fs::exists(path)) GTEST_SKIP() << path << " is absent";
   OctreeLoadOptions o;
   o.metres_per_unit = 1e-3;
   o.resolution = 1e-3;
-  const auto t0 = std::chrono::steady_clock::now();
   const OctreeObstacle wall = OctreeObstacle::load(path, o);
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_GT(wall.occupiedVoxels(), 0u);
   EXPECT_NEAR(wall.resolution(), 1e-3, 1e-15);
-  std::cout << "patient1 wall: " << wall.occupiedVoxels() << " voxels of 1 mm, loaded in "
-            << seconds << " s\n";
   // A capsule far outside the wall's box has a positive clearance.
   CollisionChecker checker({}, {&wall});
   const Vector3d p = wall.occupiedMax() + Vector3d::Constant(10e-3);

@@ -201,8 +201,8 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark("parts/three_tube/shape", benchShape, three, lap);
     for (const Case& c : cases) {
       if (c.torsion != "transmission") continue;
-      benchmark::RegisterBenchmark(("jacobian/" + c.robot + "/analytic").c_str(), benchJacobian,
-                                   &c, true);
+      benchmark::RegisterBenchmark(("jacobian/" + c.robot + "/analytic").c_str(), benchJacobian, &c,
+                                   true);
       benchmark::RegisterBenchmark(("jacobian/" + c.robot + "/finite_differences").c_str(),
                                    benchJacobian, &c, false);
     }

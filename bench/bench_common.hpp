@@ -31,6 +31,23 @@ namespace cannula::bench {
 
 inline constexpr double kPi = 3.14159265358979323846;
 
+/// The CPU model as /proc/cpuinfo names it (for the report headers).
+inline std::string cpuModel() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+  return "unknown CPU";
+}
+
+/// The q-quantile (0..1, nearest rank) of v; NaN when v is empty.
+inline double quantile(std::vector<double> v, double q) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const auto k = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
+  return v[std::min(k, v.size() - 1)];
+}
+
 /// environments/robots of the source tree the program was built from.
 inline std::string defaultRobotsDir() {
   return std::string(CANNULA_SOURCE_DIR) + "/environments/robots";

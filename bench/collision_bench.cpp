@@ -56,6 +56,9 @@
 
 namespace {
 
+using cannula::bench::cpuModel;
+using cannula::bench::quantile;
+
 namespace fs = std::filesystem;
 using namespace cannula;
 using namespace cannula::environment;
@@ -83,21 +86,6 @@ struct Row {
   double free_clearance_median_mm = 0;  // median clearance of the collision-free samples
   int disagreements = 0;                // collides() != clearance().in_collision
 };
-
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const auto k = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
-  return v[std::min(k, v.size() - 1)];
-}
-
-std::string cpuModel() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown CPU";
-}
 
 /// Every "base_pose" of a tasks.json: 4 rows of 4 numbers, translation in mm (returned in m).
 std::vector<Eigen::Isometry3d> readBasePoses(const std::string& path) {

@@ -25,6 +25,9 @@
 
 namespace {
 
+using cannula::bench::cpuModel;
+using cannula::bench::quantile;
+
 using namespace cannula;
 using namespace cannula::kinematics;
 
@@ -35,13 +38,6 @@ struct Row {
   double success = 0, mean_us = 0, median_us = 0, p95_us = 0, median_err = 0, max_err = 0,
          iterations = 0;
 };
-
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const auto k = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
-  return v[std::min(k, v.size() - 1)];
-}
 
 Row run(const std::string& name, const RobotModel& model, const std::vector<IkTarget>& targets,
         const Configuration& seed, const TubeVector& seed_psi, JacobianMethod method,
@@ -75,14 +71,6 @@ Row run(const std::string& name, const RobotModel& model, const std::vector<IkTa
   row.max_err = quantile(errors, 1.0);
   row.iterations = static_cast<double>(iterations) / static_cast<double>(targets.size());
   return row;
-}
-
-std::string cpuModel() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown CPU";
 }
 
 }  // namespace

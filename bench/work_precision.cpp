@@ -37,6 +37,8 @@
 
 namespace {
 
+using cannula::bench::cpuModel;
+
 namespace ck = cannula::kinematics;
 
 /// A jump of the reference psi between consecutive configurations larger than this (rad) is
@@ -83,18 +85,6 @@ double timeRun(Method& method, bool shape, std::size_t m) {
   method.run(chain, shape);
   const auto t1 = std::chrono::steady_clock::now();
   return std::chrono::duration<double, std::nano>(t1 - t0).count() / static_cast<double>(m);
-}
-
-std::string cpuModel() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("model name", 0) == 0) {
-      const std::size_t colon = line.find(':');
-      return colon == std::string::npos ? line
-                                        : line.substr(line.find_first_not_of(" \t", colon + 1));
-    }
-  return "unknown";
 }
 
 double memoryGiB() {

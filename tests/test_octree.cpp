@@ -4,7 +4,10 @@
 #include <functional>
 #include <iostream>
 #include <limits>
+#include <random>
+#include <set>
 #include <sstream>
+#include <tuple>
 
 #include "cannula/environment/collision.hpp"
 #include "cannula/environment/octree.hpp"
@@ -122,6 +125,163 @@ TEST(Octree, OneVoxelAgainstACapsuleAtKnownDistances) {
     EXPECT_EQ(c.contacts[0].capsule, 0);
   }
   EXPECT_GT(checker.queries(), 0u);
+}
+
+/// Distance from point x to the box [lo, hi].
+double pointBoxDistance(const Vector3d& x, const Vector3d& lo, const Vector3d& hi) {
+  return (x - x.cwiseMax(lo).cwiseMin(hi)).norm();
+}
+
+/// Brute force: the distance between segment pq and the box [lo, hi], by dense sampling and then
+/// a golden-section refinement (the distance is convex along the segment) around the best sample.
+double sampledSegmentBoxDistance(const Vector3d& p, const Vector3d& q, const Vector3d& lo,
+                                 const Vector3d& hi, int samples) {
+  const auto f = [&](double t) { return pointBoxDistance(p + t * (q - p), lo, hi); };
+  int best = 0;
+  double best_value = f(0.0);
+  for (int k = 1; k <= samples; ++k) {
+    const double v = f(static_cast<double>(k) / samples);
+    if (v < best_value) best_value = v, best = k;
+  }
+  double a = std::max(0.0, (best - 1.0) / samples), b = std::min(1.0, (best + 1.0) / samples);
+  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+  for (int it = 0; it < 200 && b - a > 0.0; ++it) {
+    const double c = b - g * (b - a), d = a + g * (b - a);
+    if (f(c) < f(d)) {
+      b = d;
+    } else {
+      a = c;
+    }
+  }
+  return std::min({best_value, f(a), f(b), f(0.5 * (a + b))});
+}
+
+Eigen::Isometry3d somePose(std::mt19937& rng, double reach) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() =
+      Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)).normalized().toRotationMatrix();
+  pose.translation() = reach * Vector3d(u(rng), u(rng), u(rng));
+  return pose;
+}
+
+TEST(Octree, SegmentBoxDistanceMatchesDenseSampling) {
+  // One voxel at a random pose: the clearance plus the radius is the segment-box distance.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const double res = 1e-3, r = 1e-6;
+  OctreeLoadOptions o = cloudOptions(res);
+  o.transform = somePose(rng, 5e-3);
+  const OctreeObstacle octree = OctreeObstacle::fromPoints({Vector3d(0.5e-3, 0.5e-3, 0.5e-3)}, o);
+  const Vector3d lo = octree.occupiedMin(), hi = octree.occupiedMax();
+  const Eigen::Isometry3d tree_from_world = octree.worldFromTree().inverse();
+  const Vector3d centre = octree.worldFromTree() * (0.5 * (lo + hi));
+  CollisionChecker checker({}, {&octree});
+  const Eigen::Isometry3d I = Eigen::Isometry3d::Identity();
+  int measured = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    // End points within 3 mm of the voxel; some segments degenerate, some axis-aligned.
+    Vector3d a = centre + 3e-3 * Vector3d(u(rng), u(rng), u(rng));
+    Vector3d b = centre + 3e-3 * Vector3d(u(rng), u(rng), u(rng));
+    if (trial % 10 == 0) b = a;
+    if (trial % 10 == 1) b = a + octree.worldFromTree().linear() * Vector3d(0, 0, 4e-3);
+    const double exact =
+        sampledSegmentBoxDistance(tree_from_world * a, tree_from_world * b, lo, hi, 20000);
+    if (exact < 1e-5) continue;  // touching: FCL's collision test decides
+    const CapsuleChain chain = oneCapsule(a, b, r);
+    const ClearanceResult c = checker.clearance(chain, I);
+    ASSERT_FALSE(c.in_collision) << trial;
+    EXPECT_NEAR(c.clearance + r, exact, 1e-12) << trial;
+    EXPECT_EQ(c.closest_capsule, 0);
+    // The points: on the voxel, on the capsule's surface, the clearance apart.
+    const Vector3d local = tree_from_world * c.point_on_obstacle;
+    EXPECT_LT(pointBoxDistance(local, lo, hi), 1e-15) << trial;
+    EXPECT_NEAR((c.point_on_robot - c.point_on_obstacle).norm(), c.clearance, 1e-12) << trial;
+    const Vector3d ab = b - a;
+    const double t = ab.squaredNorm() > 0.0
+                         ? std::clamp((c.point_on_robot - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0)
+                         : 0.0;
+    EXPECT_NEAR((c.point_on_robot - (a + t * ab)).norm(), r, 1e-12) << trial;
+    ++measured;
+  }
+  EXPECT_GT(measured, 300);
+}
+
+TEST(Octree, ClearanceMatchesABruteForceOverTheVoxels) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::uniform_int_distribution<int> cell(-10, 9);
+  const double res = 1e-3;
+  // About 2000 distinct voxels of [-10, 10) mm^3, one point near each one's centre.
+  std::set<std::tuple<int, int, int>> keys;
+  while (keys.size() < 2000) keys.emplace(cell(rng), cell(rng), cell(rng));
+  std::vector<Vector3d> points;
+  std::vector<std::pair<Vector3d, Vector3d>> boxes;
+  for (const auto& [i, j, k] : keys) {
+    const Vector3d lo = res * Vector3d(i, j, k);
+    points.push_back(lo +
+                     res * Vector3d(0.5 + 0.3 * u(rng), 0.5 + 0.3 * u(rng), 0.5 + 0.3 * u(rng)));
+    boxes.emplace_back(lo, lo + Vector3d::Constant(res));
+  }
+  OctreeLoadOptions o = cloudOptions(res);
+  o.transform = somePose(rng, 20e-3);
+  const OctreeObstacle octree = OctreeObstacle::fromPoints(points, o);
+  ASSERT_EQ(octree.occupiedVoxels(), 2000u);
+  const Eigen::Isometry3d tree_from_world = octree.worldFromTree().inverse();
+  CollisionChecker checker({}, {&octree});
+  // The base pose: the chains are given in a base frame.
+  const Eigen::Isometry3d world_from_base = somePose(rng, 1e-3);
+  int measured = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    // A chain of 5 capsules starting 14 to 20 mm from the cloud's centre (tree frame), 3 mm steps.
+    CapsuleChain chain;
+    Vector3d x = Vector3d(u(rng), u(rng), u(rng)).normalized() * (14e-3 + 3e-3 * (u(rng) + 1));
+    double s = 0.0;
+    for (int k = 0; k < 5; ++k) {
+      const Vector3d y = x + 3e-3 * Vector3d(u(rng), u(rng), u(rng)).normalized();
+      Capsule cap;
+      cap.a = world_from_base.inverse() * (octree.worldFromTree() * x);
+      cap.b = world_from_base.inverse() * (octree.worldFromTree() * y);
+      cap.radius = 0.2e-3 + 0.1e-3 * k;
+      cap.s_begin = s;
+      cap.s_end = s += 3e-3;
+      chain.capsules.push_back(cap);
+      x = y;
+    }
+    // Brute force over every capsule and every occupied voxel.
+    double expected = std::numeric_limits<double>::infinity();
+    int expected_capsule = -1;
+    for (std::size_t k = 0; k < chain.capsules.size(); ++k) {
+      const Capsule& cap = chain.capsules[k];
+      const Vector3d p = tree_from_world * (world_from_base * cap.a);
+      const Vector3d q = tree_from_world * (world_from_base * cap.b);
+      for (const auto& [lo, hi] : boxes) {
+        // Cheap cull: the box's distance to the segment's box bounds it from below.
+        const Vector3d slo = p.cwiseMin(q), shi = p.cwiseMax(q);
+        const double cull = (lo - shi).cwiseMax(slo - hi).cwiseMax(0.0).norm();
+        if (cull - cap.radius >= expected) continue;
+        const double dist = sampledSegmentBoxDistance(p, q, lo, hi, 64) - cap.radius;
+        if (dist < expected) expected = dist, expected_capsule = static_cast<int>(k);
+      }
+    }
+    if (expected < 1e-5) continue;  // touching: FCL's collision test decides
+    const ClearanceResult c = checker.clearance(chain, world_from_base);
+    ASSERT_FALSE(c.in_collision) << trial;
+    EXPECT_NEAR(c.clearance, expected, 1e-12) << trial;
+    EXPECT_EQ(c.closest_capsule, expected_capsule) << trial;
+    EXPECT_NEAR((c.point_on_robot - c.point_on_obstacle).norm(), c.clearance, 1e-12) << trial;
+    const Capsule& cap = chain.capsules[c.closest_capsule];
+    EXPECT_GE(c.closest_arc_length, cap.s_begin);
+    EXPECT_LE(c.closest_arc_length, cap.s_end);
+    // The obstacle's point lies on an occupied voxel.
+    const Vector3d local = tree_from_world * c.point_on_obstacle;
+    double on_voxel = std::numeric_limits<double>::infinity();
+    for (const auto& [lo, hi] : boxes)
+      on_voxel = std::min(on_voxel, pointBoxDistance(local, lo, hi));
+    EXPECT_LT(on_voxel, 1e-12) << trial;
+    ++measured;
+  }
+  EXPECT_GT(measured, 10);
 }
 
 TEST(Octree, ContactsNameTheCapsuleAndTransformsApply) {

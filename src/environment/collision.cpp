@@ -11,8 +11,12 @@
 /// Meshes are surfaces: a capsule wholly inside a closed mesh, touching no triangle, does not
 /// collide with it.
 ///
-/// Octrees (OctreeObstacle) use FCL's own shape-octree traversal: fcl::collide / fcl::distance
-/// between the capsule and the fcl::OcTree, after a cull by the world box of the occupied voxels.
+/// Octrees (OctreeObstacle): collision uses FCL's own shape-octree traversal (fcl::collide between
+/// the capsule and the fcl::OcTree, after a cull by the world box of the occupied voxels). The
+/// clearance is an exact nearest-first search on the octomap tree itself: a best-first traversal
+/// keyed by the exact distance between the capsule's axis segment and each node's cube (in the
+/// tree frame), expanding occupied nodes only and stopping once the best lower bound is no
+/// better than the best voxel found so far (shared across the capsules of the chain).
 
 #include "cannula/environment/collision.hpp"
 
@@ -32,8 +36,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <type_traits>
+#include <vector>
 
 #include "cannula/kinematics/error.hpp"
 #include "octree_impl.hpp"
@@ -135,6 +141,53 @@ double closestSegmentTriangle(const Vec3& p, const Vec3& q, const Vec3& a, const
   on_segment = best_s;
   on_triangle = best_t;
   return best;
+}
+
+/// Closest points of segment pq and the axis-aligned box [lo, hi]: `on_segment`, `on_box`; returns
+/// the distance (0 when they meet). Exact to rounding: the squared distance to the box is a
+/// convex piecewise quadratic along the segment, its pieces bounded where a coordinate crosses a
+/// face plane; each piece's minimum is its clamped stationary point.
+double segmentBoxDistance(const Vec3& p, const Vec3& q, const Vec3& lo, const Vec3& hi,
+                          Vec3& on_segment, Vec3& on_box) {
+  const Vec3 d = q - p;
+  double ts[8];
+  int n = 0;
+  ts[n++] = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    if (d[i] == 0.0) continue;
+    for (const double plane : {lo[i], hi[i]}) {
+      const double t = (plane - p[i]) / d[i];
+      if (t > 0.0 && t < 1.0) ts[n++] = t;
+    }
+  }
+  ts[n++] = 1.0;
+  for (int k = 2; k < n - 1; ++k) {  // insertion sort of the crossings (at most 6)
+    for (int j = k; j > 1 && ts[j] < ts[j - 1]; --j) std::swap(ts[j], ts[j - 1]);
+  }
+  double best = std::numeric_limits<double>::infinity();
+  for (int k = 0; k + 1 < n; ++k) {
+    const double t0 = ts[k], t1 = ts[k + 1], mid = 0.5 * (t0 + t1);
+    // On this piece each coordinate stays below, inside or above its slab.
+    double num = 0.0, den = 0.0;
+    for (int i = 0; i < 3; ++i) {
+      const double x = p[i] + mid * d[i];
+      const double plane = x < lo[i] ? lo[i] : x > hi[i] ? hi[i] : x;
+      if (plane == x) continue;
+      num += d[i] * (p[i] - plane);
+      den += d[i] * d[i];
+    }
+    const double t = den > 0.0 ? std::clamp(-num / den, t0, t1) : t0;
+    const Vec3 x = p + t * d;
+    const Vec3 c = x.cwiseMax(lo).cwiseMin(hi);
+    const double d2 = (x - c).squaredNorm();
+    if (d2 < best) {
+      best = d2;
+      on_segment = x;
+      on_box = c;
+      if (d2 == 0.0) break;
+    }
+  }
+  return std::sqrt(best);
 }
 
 /// The narrow phase FCL's mesh-shape traversal nodes call at their leaves, for capsules only:
@@ -316,6 +369,23 @@ struct CollisionChecker::Impl {
   fcl::DistanceRequestd distance_request{true, false, 0.0, 0.0};
   fcl::DistanceResultd distance_result;
 
+  /// A node of the octree search: its cube's distance to the capsule's segment (a lower bound
+  /// for every voxel below it).
+  struct OctreeEntry {
+    double bound;
+    const octomap::OcTreeNode* node;
+    octomap::OcTreeKey key;
+    unsigned depth;
+    bool operator>(const OctreeEntry& other) const { return bound > other.bound; }
+  };
+  std::vector<OctreeEntry> heap;  ///< the search's priority queue (storage kept across calls)
+  /// The nearest voxel found so far: clearance (segment-voxel distance minus radius) and points
+  /// in the world frame.
+  struct OctreeBest {
+    double clearance = std::numeric_limits<double>::infinity();
+    Vec3 on_robot = Vec3::Zero(), on_obstacle = Vec3::Zero();
+  };
+
   /// What the broadphase callback of collides() works on.
   struct BroadphaseData {
     Impl* checker = nullptr;
@@ -332,6 +402,10 @@ struct CollisionChecker::Impl {
   /// Capsule-octree collision through FCL (no query when the capsule's world AABB misses the
   /// occupied voxels' box); FCL's contact point in `point` when given.
   bool collideOctree(const CapsuleSlot& slot, const OctreeObstacle& octree, Vec3* point);
+  /// Exact nearest occupied voxel of `octree` to the capsule, searched only where it would beat
+  /// `bound` (a clearance, m) and `best.clearance`; updates `best` and returns true when found.
+  bool nearestVoxel(const CapsuleSlot& slot, const OctreeObstacle& octree, double bound,
+                    OctreeBest& best);
   /// Whether the capsule's world AABB overlaps the octree's occupied box.
   static bool near(const CapsuleSlot& slot, const OctreeObstacle& octree) {
     const fcl::AABBd& box = slot.object.getAABB();
@@ -351,6 +425,81 @@ bool CollisionChecker::Impl::collideOctree(const CapsuleSlot& slot, const Octree
   fcl::collide(octree.impl().object.get(), &slot.object, request, collide_result);
   if (!collide_result.isCollision()) return false;
   if (point != nullptr) *point = collide_result.getContact(0).pos;
+  return true;
+}
+
+bool CollisionChecker::Impl::nearestVoxel(const CapsuleSlot& slot, const OctreeObstacle& octree,
+                                          double bound, OctreeBest& best) {
+  const OctreeObstacle::Impl& o = octree.impl();
+  const octomap::OcTree& tree = *o.tree;
+  const octomap::OcTreeNode* root = tree.getRoot();
+  if (root == nullptr || !tree.isNodeOccupied(root)) return false;
+  // Rigid: distances in the tree frame are world distances.
+  const Eigen::Isometry3d tree_from_world = o.world_from_tree.inverse();
+  const Vec3 p = tree_from_world * slot.a, q = tree_from_world * slot.b;
+  const double r = slot.geometry->radius;
+  double limit = std::min(bound, best.clearance);
+  Vec3 on_segment, on_box;
+  // A capsule whose bound (its distance to the occupied voxels' box) is no better is skipped.
+  if (segmentBoxDistance(p, q, o.min, o.max, on_segment, on_box) - r >= limit) return false;
+  ++queries;
+  const unsigned tree_depth = tree.getTreeDepth();
+  const auto cube = [&](const octomap::OcTreeKey& key, unsigned depth, Vec3& lo, Vec3& hi) {
+    const double half = 0.5 * tree.getNodeSize(depth);
+    const Vec3 centre(tree.keyToCoord(key[0], depth), tree.keyToCoord(key[1], depth),
+                      tree.keyToCoord(key[2], depth));
+    lo = centre.array() - half;
+    hi = centre.array() + half;
+  };
+  bool found = false;
+  Vec3 best_segment = Vec3::Zero(), best_box = Vec3::Zero();
+  // A node: a leaf is measured at once (its cube is a voxel, or a pruned block of voxels), an
+  // inner node is queued by its cube's distance.
+  const auto visit = [&](const octomap::OcTreeNode* node, const octomap::OcTreeKey& key,
+                         unsigned depth) {
+    Vec3 lo, hi;
+    cube(key, depth, lo, hi);
+    const double distance = segmentBoxDistance(p, q, lo, hi, on_segment, on_box);
+    if (distance - r >= limit) return;
+    if (!tree.nodeHasChildren(node)) {
+      limit = distance - r;
+      best_segment = on_segment;
+      best_box = on_box;
+      found = true;
+      return;
+    }
+    heap.push_back({distance, node, key, depth});
+    std::push_heap(heap.begin(), heap.end(), std::greater<>());
+  };
+  heap.clear();
+  const octomap::OcTreeKey root_key(tree_depth > 0 ? 1u << (tree_depth - 1) : 0,
+                                    tree_depth > 0 ? 1u << (tree_depth - 1) : 0,
+                                    tree_depth > 0 ? 1u << (tree_depth - 1) : 0);
+  visit(root, root_key, 0);
+  while (!heap.empty() && heap.front().bound - r < limit) {
+    std::pop_heap(heap.begin(), heap.end(), std::greater<>());
+    const OctreeEntry e = heap.back();
+    heap.pop_back();
+    const unsigned depth = e.depth + 1;
+    const octomap::key_type offset =
+        static_cast<octomap::key_type>(tree_depth > depth ? 1u << (tree_depth - depth - 1) : 0);
+    for (unsigned i = 0; i < 8; ++i) {
+      if (!tree.nodeChildExists(e.node, i)) continue;
+      const octomap::OcTreeNode* child = tree.getNodeChild(e.node, i);
+      if (!tree.isNodeOccupied(child)) continue;
+      octomap::OcTreeKey key;
+      octomap::computeChildKey(i, offset, e.key, key);
+      visit(child, key, depth);
+    }
+  }
+  if (!found) return false;
+  const double distance = (best_box - best_segment).norm();
+  const Vec3 surface = distance > 0.0
+                           ? Vec3(best_segment + (r / distance) * (best_box - best_segment))
+                           : best_segment;
+  best.clearance = limit;
+  best.on_robot = o.world_from_tree * surface;
+  best.on_obstacle = o.world_from_tree * best_box;
   return true;
 }
 
@@ -486,44 +635,51 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
   d.place(chain, world_from_base);
   const std::size_t n = chain.capsules.size();
 
-  // Distances first: one result shared by every query, so each traversal is pruned by the best
-  // distance found so far (FCL compares its bounding-volume lower bounds with min_distance).
-  // A small bound early prunes most traversals near their roots, so the order matters: the
-  // previous call's closest capsule (along a motion it is likely close again), then every
-  // kStride-th capsule, then the rest outwards from the closest so far (distances vary smoothly
-  // along the chain).
+  // Distances first: one best distance shared by every query, so each traversal is pruned by
+  // the best found so far (FCL compares its bounding-volume lower bounds with min_distance; the
+  // octree search, its cubes' distances). A small bound early prunes most traversals near their
+  // roots, so the order matters: the previous call's closest capsule (along a motion it is
+  // likely close again), then every kStride-th capsule, then the rest outwards from the closest
+  // so far (distances vary smoothly along the chain).
   constexpr std::size_t kStride = 6;
   fcl::DistanceResultd& result = d.distance_result;
   result.clear();
+  Impl::OctreeBest octree_best;
+  double best_value = std::numeric_limits<double>::infinity();
+  bool best_is_octree = false;  ///< the best is octree_best's, not result's (a mesh's)
   d.visited.assign(n, 0);
   int best = -1;
   const auto query = [&](std::size_t i) {
-    if (d.visited[i] || result.min_distance <= 0.0) return;
+    if (d.visited[i] || best_value <= 0.0) return;
     d.visited[i] = 1;
     const CapsuleSlot& slot = *d.slots[i];
     for (const MeshObstacle* obstacle : d.obstacles) {
-      const double before = result.min_distance;
+      // FCL prunes with result.min_distance: the best so far, octrees included.
+      result.min_distance = std::min(result.min_distance, best_value);
       ++d.queries;
       DistanceNode node;
       const auto& impl = obstacle->impl();
       setUpNode(node, *impl.model, impl.object->getTransform(), slot, d.solver, d.distance_request,
                 result);
       fcl::detail::distance(&node);
-      if (result.min_distance < before) best = static_cast<int>(i);
-      if (result.min_distance <= 0.0) return;
+      if (result.min_distance < best_value) {
+        best_value = result.min_distance;
+        best_is_octree = false;
+        best = static_cast<int>(i);
+      }
+      if (best_value <= 0.0) return;
     }
     for (const OctreeObstacle* octree : d.octrees) {
-      const double before = result.min_distance;
-      ++d.queries;
-      // FCL's octree traversal prunes with result.min_distance (the best so far).
-      fcl::distance(octree->impl().object.get(), &slot.object, d.distance_request, result);
-      if (result.min_distance < before) best = static_cast<int>(i);
-      if (result.min_distance <= 0.0) return;
+      if (d.nearestVoxel(slot, *octree, best_value, octree_best)) {
+        best_value = octree_best.clearance;
+        best_is_octree = true;
+        best = static_cast<int>(i);
+      }
+      if (best_value <= 0.0) return;
     }
   };
-  // FCL's octree distance walks the tree depth first, pruned only once a close voxel is found:
-  // in collision that costs far more than its collision test, so octree contacts are tested
-  // first and, when there is one, no distance is computed.
+  // Octree contacts are tested first (FCL's collision test, cheap) and, when there is one, no
+  // distance is computed.
   bool octree_contact = false;
   for (const OctreeObstacle* octree : d.octrees) {
     for (std::size_t i = 0; i < n && !octree_contact; ++i) {
@@ -545,7 +701,7 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
     if (best < 0) return out;  // cannot happen with a non-empty mesh or octree
   }
 
-  if (octree_contact || result.min_distance <= 0.0) {
+  if (octree_contact || best_value <= 0.0) {
     // In collision: every capsule touching some obstacle, at the capsule's middle arc length.
     for (std::size_t i = 0; i < n; ++i) {
       const CapsuleSlot& slot = *d.slots[i];
@@ -594,12 +750,17 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
   }
 
   const CapsuleSlot& slot = *d.slots[best];
-  // FCL may order the pair either way: the robot's point is the one of the capsule geometry.
-  const int robot = result.o1 == slot.geometry.get() ? 0 : 1;
-  out.clearance = std::max(0.0, result.min_distance);
+  out.clearance = std::max(0.0, best_value);
   out.closest_capsule = best;
-  out.point_on_robot = result.nearest_points[robot];
-  out.point_on_obstacle = result.nearest_points[1 - robot];
+  if (best_is_octree) {
+    out.point_on_robot = octree_best.on_robot;
+    out.point_on_obstacle = octree_best.on_obstacle;
+  } else {
+    // FCL may order the pair either way: the robot's point is the one of the capsule geometry.
+    const int robot = result.o1 == slot.geometry.get() ? 0 : 1;
+    out.point_on_robot = result.nearest_points[robot];
+    out.point_on_obstacle = result.nearest_points[1 - robot];
+  }
   const Vec3 axis = slot.b - slot.a;
   const double length2 = axis.squaredNorm();
   const double t =

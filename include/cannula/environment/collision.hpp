@@ -7,19 +7,19 @@
 /// pose; capsules are in the robot base frame; the checker takes the base pose (world <- base)
 /// per call.
 ///
-/// Octrees go through FCL's own shape-octree path (fcl::OcTree<double> against fcl::Capsuled,
-/// fcl::collide and fcl::distance): FCL walks the tree from the root, culls by bounding boxes
-/// (by AABB distance against the best distance so far, for clearance) and tests each occupied
-/// leaf voxel as a box against the capsule with libccd's GJK. Collision is therefore "the
-/// capsule touches an occupied voxel cube", and the clearance is FCL's GJK box-capsule
-/// distance to the nearest occupied voxel cube, accurate to GJK's tolerance: against the
-/// analytic face and edge distances of a 1 mm voxel, tests measured errors up to 4e-7 m, always
-/// overestimates, and check 1e-6 m. Allow about 1e-6 m of extra margin against octrees. Free and
-/// unknown voxels are not obstacles. Cost (patient1's airway wall, 35k voxels of 1 mm, one
-/// core): collides() a few microseconds; clearance() tests octree contacts first (tens of
-/// microseconds in collision), but in free space FCL's depth-first octree distance takes about
-/// 0.5 ms (1 mm voxels) to 1.5 ms (0.5 mm) per capsule that improves the bound.
-///
+/// Octrees: collision goes through FCL's own shape-octree path (fcl::OcTree<double> against
+/// fcl::Capsuled, fcl::collide: each occupied leaf voxel tested as a box with libccd's GJK), so
+/// collision is "the capsule touches an occupied voxel cube", to GJK's tolerance (about 1e-6 m).
+/// The clearance (free space) is an exact nearest-first search on the octomap tree: best-first
+/// over the nodes by the distance between the capsule's axis segment and the node's cube (tree
+/// frame), occupied nodes only, stopping once no node can beat the best voxel found (the bound
+/// shared across the chain's capsules). It is the exact segment-to-voxel-cube distance minus the
+/// radius, to rounding (tests: 1e-12 m against a brute force over all voxels). Free and unknown
+/// voxels are not obstacles. Cost (patient1's airway wall, 35k voxels of 1 mm, one core):
+/// collides() a few microseconds; clearance() tests octree contacts first (tens of microseconds
+/// in collision); in free space the search took 0.07 ms for a 40-capsule chain 4 mm from the
+/// wall (FCL's depth-first octree distance: 1 ms).
+
 /// Thread safety: MeshObstacle and OctreeObstacle are immutable and shared; each thread uses its
 /// own CollisionChecker (FCL broadphase managers hold state).
 

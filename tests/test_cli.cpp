@@ -20,11 +20,13 @@
 #include "cannula/io/robot_file.hpp"
 #include "cannula/kinematics/error.hpp"
 #include "cannula/kinematics/stability.hpp"
+#include "cli_runner.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
+using Result = cannula::test::CliResult;
 
 constexpr double kPi = 3.14159265358979323846;
 const std::string kSeed = CANNULA_SOURCE_DIR "/environments/robots/seed_prototype.yaml";
@@ -38,72 +40,8 @@ constexpr double kE = 58.0e9, kNu = 0.35;
 /// "Full overlap": outer tube curved alone 10 mm, both 82.3 mm, wire alone 2.7 mm.
 const std::string kFullOverlap = "-93.5,-208.5";
 
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-class Cli : public ::testing::Test {
+class Cli : public cannula::test::CliTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("cannula_test_cli_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-
-  /// Runs the CLI with the given arguments; stdout and stderr are captured separately.
-  Result run(const std::vector<std::string>& args) const {
-    std::string command = quote(CANNULA_CLI);
-    for (const std::string& a : args) command += " " + quote(a);
-    const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    command += " >" + quote(out.string()) + " 2>" + quote(err.string());
-    const int status = std::system(command.c_str());
-    Result r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = readFile(out);
-    r.err = readFile(err);
-    return r;
-  }
-
-  /// Runs with --json appended, expects `code` and returns the parsed stdout.
-  json runJson(std::vector<std::string> args, int code = 0) const {
-    args.push_back("--json");
-    const Result r = run(args);
-    EXPECT_EQ(r.code, code) << "stderr: " << r.err << "\nstdout: " << r.out;
-    try {
-      return json::parse(r.out);
-    } catch (const std::exception& e) {
-      ADD_FAILURE() << "stdout is not JSON (" << e.what() << "): " << r.out
-                    << "\nstderr: " << r.err;
-      return json::object();
-    }
-  }
-
-  fs::path write(const std::string& name, const std::string& text) const {
-    const fs::path p = dir_ / name;
-    std::ofstream(p, std::ios::binary) << text;
-    return p;
-  }
-
   /// Files in the temp dir whose name contains `part`.
   int countFilesContaining(const std::string& part) const {
     int n = 0;
@@ -112,8 +50,6 @@ class Cli : public ::testing::Test {
     }
     return n;
   }
-
-  fs::path dir_;
 };
 
 /// Second moment of area of a tube (mm^4).

@@ -23,12 +23,14 @@
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 #include "cannula/kinematics/stability.hpp"
+#include "cli_runner.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 namespace ck = cannula::kinematics;
 using json = nlohmann::json;
+using Result = cannula::test::CliResult;
 
 constexpr double kPi = 3.14159265358979323846;
 const std::string kSeed = CANNULA_SOURCE_DIR "/environments/robots/seed_prototype.yaml";
@@ -43,24 +45,6 @@ const std::vector<double> kThreeTubeHalfway = {80.0 - 160.0, 120.0 - 240.0, 155.
 /// Default tolerances: 1e-6 m (in mm) and 1e-4 rad.
 constexpr double kToleranceMm = 1e-3;
 constexpr double kDirectionToleranceRad = 1e-4;
-
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 /// Round-trip decimal text of a number.
 std::string text(double v) {
@@ -131,54 +115,8 @@ Reached reachFrom(const ck::RobotModel& model, const ck::Configuration& seed, co
   return r;
 }
 
-class CliIk : public ::testing::Test {
+class CliIk : public cannula::test::CliTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("cannula_test_cli_ik_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-
-  Result run(const std::vector<std::string>& args) const {
-    std::string command = quote(CANNULA_CLI);
-    for (const std::string& a : args) command += " " + quote(a);
-    const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    command += " >" + quote(out.string()) + " 2>" + quote(err.string());
-    const int status = std::system(command.c_str());
-    Result r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = readFile(out);
-    r.err = readFile(err);
-    return r;
-  }
-
-  /// Runs with --json appended, expects `code` and returns the parsed stdout.
-  json runJson(std::vector<std::string> args, int code) const {
-    args.push_back("--json");
-    const Result r = run(args);
-    EXPECT_EQ(r.code, code) << "stderr: " << r.err << "\nstdout: " << r.out;
-    try {
-      return json::parse(r.out);
-    } catch (const std::exception& e) {
-      ADD_FAILURE() << "stdout is not JSON (" << e.what() << "): " << r.out
-                    << "\nstderr: " << r.err;
-      return json::object();
-    }
-  }
-
-  fs::path write(const std::string& name, const std::string& contents) const {
-    const fs::path p = dir_ / name;
-    std::ofstream(p, std::ios::binary) << contents;
-    return p;
-  }
-
-  fs::path dir_;
 };
 
 /// A robot file, its default seed (mm) and configurations whose tips the tests aim at.

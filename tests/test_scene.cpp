@@ -130,6 +130,9 @@ TEST_F(SceneFiles, RefusalsNameTheEntry) {
   expectRefused("environment:\n  - {type: box, size: [1, 1], role: obstacle}\n",
                 "environment[0].size");
   expectRefused("colour: red\n", "unknown key");
+  expectRefused(
+      "environment:\n  - {type: mesh, file: scene.yaml, role: lumen, drop_degenerate: maybe}\n",
+      "environment[0].drop_degenerate");
   expectRefused("base_pose: {matrix: [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}\n",
                 "rigid transform");
   const fs::path bad_robot = dir / "bad_robot.yaml";

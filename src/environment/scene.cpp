@@ -147,6 +147,18 @@ Scene Scene::load(const std::string& path) {
     c.fail("robot", std::string("the robot does not load: ") + e.what());
   }
   scene.world_from_base_ = pose(c, root["base_pose"], "base_pose", scene.metres_per_unit_);
+  // An entry's file (relative to the scene file; it must exist) and its length unit (the
+  // scene's when the entry names none).
+  auto entryFile = [&](const YAML::Node& e, const std::string& key) {
+    const std::string file = resolve(text(c, e["file"], key + ".file"));
+    if (!std::filesystem::is_regular_file(file)) c.fail(key + ".file", "no such file: " + file);
+    return file;
+  };
+  auto entryMetresPerUnit = [&](const YAML::Node& e, const std::string& key) {
+    return e["length_unit"] ? io::metresPerUnit(text(c, e["length_unit"], key + ".length_unit"),
+                                                path + ": " + key + ".length_unit")
+                            : scene.metres_per_unit_;
+  };
   const YAML::Node env = root["environment"];
   if (env && !env.IsNull()) {
     if (!env.IsSequence()) c.fail("environment", "expected a list of entries");
@@ -158,15 +170,16 @@ Scene Scene::load(const std::string& path) {
       if (type == "mesh") {
         requireKeys(c, e, key,
                     {"type", "file", "length_unit", "role", "transform", "drop_degenerate"});
-        const std::string file = resolve(text(c, e["file"], key + ".file"));
-        if (!std::filesystem::is_regular_file(file)) c.fail(key + ".file", "no such file: " + file);
+        const std::string file = entryFile(e, key);
         MeshLoadOptions options;
-        options.metres_per_unit =
-            e["length_unit"] ? io::metresPerUnit(text(c, e["length_unit"], key + ".length_unit"),
-                                                 path + ": " + key + ".length_unit")
-                             : scene.metres_per_unit_;
+        options.metres_per_unit = entryMetresPerUnit(e, key);
         options.transform = pose(c, e["transform"], key + ".transform", scene.metres_per_unit_);
-        if (e["drop_degenerate"]) options.drop_degenerate = e["drop_degenerate"].as<bool>();
+        if (e["drop_degenerate"]) {
+          const std::string flag = text(c, e["drop_degenerate"], key + ".drop_degenerate");
+          if (flag != "true" && flag != "false")
+            c.fail(key + ".drop_degenerate", "expected true or false, got '" + flag + "'");
+          options.drop_degenerate = flag == "true";
+        }
         const Role r = role(c, e["role"], key + ".role");
         try {
           scene.walls_.emplace_back(loadMesh(file, options), key);
@@ -187,13 +200,9 @@ Scene Scene::load(const std::string& path) {
         scene.roles_.push_back(r);
       } else if (type == "octree") {
         requireKeys(c, e, key, {"type", "file", "length_unit", "resolution", "role", "transform"});
-        const std::string file = resolve(text(c, e["file"], key + ".file"));
-        if (!std::filesystem::is_regular_file(file)) c.fail(key + ".file", "no such file: " + file);
+        const std::string file = entryFile(e, key);
         OctreeLoadOptions options;
-        options.metres_per_unit =
-            e["length_unit"] ? io::metresPerUnit(text(c, e["length_unit"], key + ".length_unit"),
-                                                 path + ": " + key + ".length_unit")
-                             : scene.metres_per_unit_;
+        options.metres_per_unit = entryMetresPerUnit(e, key);
         std::string ext = std::filesystem::path(file).extension().string();
         for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
         const bool cloud = ext == ".ply" || ext == ".xyz";

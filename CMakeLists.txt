@@ -76,6 +76,29 @@ target_include_directories(cannula_environment PUBLIC
 target_link_libraries(cannula_environment PUBLIC cannula_kinematics
   PRIVATE cannula_io fcl assimp::assimp yaml-cpp octomap)
 
+# --- cannula::planning: OMPL -----------------------------------------------------------------
+# OMPL 1.5 exports variables, not a target: wrap them. Only OMPL's own include folder is used
+# (its OMPL_INCLUDE_DIRS also lists /usr/include, which must not become a -I flag).
+find_package(ompl REQUIRED)
+add_library(cannula_ompl INTERFACE)
+set_target_properties(cannula_ompl PROPERTIES EXPORT_NAME ompl)
+target_include_directories(cannula_ompl SYSTEM INTERFACE ${OMPL_INCLUDE_DIR})
+target_link_libraries(cannula_ompl INTERFACE ${OMPL_LIBRARIES})
+add_library(cannula_planning
+  planners/state_space.cpp
+  planners/validity.cpp
+  planners/ompl_setup.cpp
+  planners/planner.cpp
+)
+add_library(cannula::planning ALIAS cannula_planning)
+set_target_properties(cannula_planning PROPERTIES EXPORT_NAME planning OUTPUT_NAME cannula_planning)
+target_include_directories(cannula_planning PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# The OMPL pieces' header (ompl_setup.hpp, state_space.hpp) includes OMPL: public.
+target_link_libraries(cannula_planning PUBLIC cannula_environment cannula_kinematics cannula_ompl
+  PRIVATE cannula_io nlohmann_json::nlohmann_json)
+
 # --- the command-line tool ------------------------------------------------------------------
 add_executable(cannula
   src/cli/main.cpp
@@ -91,7 +114,8 @@ add_executable(generate_airways examples/generate_airways.cpp)
 target_link_libraries(generate_airways PRIVATE cannula_environment)
 
 # --- install and export ---------------------------------------------------------------------
-install(TARGETS cannula_kinematics cannula_io cannula_environment EXPORT cannulaTargets
+install(TARGETS cannula_kinematics cannula_io cannula_environment cannula_ompl
+  cannula_planning EXPORT cannulaTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -2,7 +2,8 @@
 # Installs the Debian (bookworm) packages cannula builds with. Idempotent; uses sudo when not root.
 set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
-          libgtest-dev libbenchmark-dev libfcl-dev libccd-dev libassimp-dev liboctomap-dev)
+          libgtest-dev libbenchmark-dev libfcl-dev libccd-dev libassimp-dev liboctomap-dev
+          libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

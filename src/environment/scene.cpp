@@ -304,4 +304,18 @@ bool SceneChecker::valid(const kinematics::KinematicsData& data) {
   return !checker_.collides(chain, scene_.worldFromBase());
 }
 
+bool SceneChecker::validWithClearance(const kinematics::KinematicsData& data, double clearance) {
+  if (!(clearance >= 0.0) || !std::isfinite(clearance))
+    throw Error("clearance: expected a non-negative length, got " + std::to_string(clearance));
+  if (!scene_.baseInsideLumen()) return false;
+  if (!hasObstacles()) return true;
+  CapsuleChain chain = sweptBackbone(scene_.robot(), data, max_capsule_length_);
+  for (Capsule& c : chain.capsules) c.radius += clearance;
+  return !checker_.collides(chain, scene_.worldFromBase());
+}
+
+bool SceneChecker::hasObstacles() const {
+  return !scene_.walls().empty() || !scene_.octrees().empty();
+}
+
 }  // namespace cannula::environment

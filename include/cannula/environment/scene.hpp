@@ -96,6 +96,12 @@ class SceneChecker {
   SceneCheck check(const kinematics::KinematicsData& data);
   /// Only whether the state is valid (cheaper: stops at the first contact).
   bool valid(const kinematics::KinematicsData& data);
+  /// Whether the state is valid with every capsule grown by `clearance` (m, >= 0): true exactly
+  /// when the base is inside and the backbone's capsules stay more than `clearance` from every
+  /// wall and obstacle. Throws cannula::Error when clearance is negative or not finite.
+  bool validWithClearance(const kinematics::KinematicsData& data, double clearance);
+  /// True when the scene has walls or octrees (without them no collision query is ever made).
+  bool hasObstacles() const;
   std::size_t queries() const { return checker_.queries(); }
 
  private:

@@ -1,0 +1,154 @@
+#pragma once
+/// \file
+/// The OMPL pieces of cannula::planning: validity checker, snap-free motion validator, tip-target
+/// goal region and planner factory (this header includes OMPL). Most users call plan()
+/// (planner.hpp) instead; these are for building OMPL set-ups of one's own (benchmarks, other
+/// planners).
+///
+/// Every piece takes its checks from validity.hpp; they share one CheckerPool, which lends each
+/// calling thread a MotionChecker of its own, so all of them are thread safe as OMPL requires.
+#include <ompl/base/MotionValidator.h>
+#include <ompl/base/Planner.h>
+#include <ompl/base/StateValidityChecker.h>
+#include <ompl/base/goals/GoalSampleableRegion.h>
+
+#include <mutex>
+#include <random>
+
+#include "cannula/kinematics/inverse_kinematics.hpp"
+#include "cannula/planning/state_space.hpp"
+#include "cannula/planning/validity.hpp"
+
+namespace cannula::planning {
+
+/// Lends MotionCheckers to threads: acquire() hands out an idle checker (making one when none is
+/// idle) and the lease gives it back. Thread safe. The scene must outlive the pool.
+class CheckerPool {
+ public:
+  CheckerPool(const environment::Scene& scene, ValidityOptions options);
+  class Lease {
+   public:
+    Lease(const CheckerPool* pool, std::unique_ptr<MotionChecker> checker);
+    Lease(Lease&&) = default;
+    ~Lease();
+    MotionChecker& operator*() const { return *checker_; }
+    MotionChecker* operator->() const { return checker_.get(); }
+
+   private:
+    const CheckerPool* pool_;
+    std::unique_ptr<MotionChecker> checker_;
+  };
+  Lease acquire() const;
+  const environment::Scene& scene() const { return scene_; }
+  const ValidityOptions& options() const { return options_; }
+  /// Collision checks made by every checker of the pool so far.
+  std::size_t collisionChecks() const;
+
+ private:
+  const environment::Scene& scene_;
+  ValidityOptions options_;
+  mutable std::mutex mutex_;
+  mutable std::vector<std::unique_ptr<MotionChecker>> idle_;
+  mutable std::vector<const MotionChecker*> all_;  ///< every checker made (owned by idle_ or a lease)
+};
+
+/// OMPL state validity: MotionChecker::checkState (canonical state, margin, clearance, base).
+/// clearance() is the backbone's clearance (m; +infinity without obstacles, 0 for an invalid
+/// state).
+class ValidityChecker : public ompl::base::StateValidityChecker {
+ public:
+  ValidityChecker(const ompl::base::SpaceInformationPtr& si, std::shared_ptr<const CheckerPool> pool);
+  bool isValid(const ompl::base::State* state) const override;
+  double clearance(const ompl::base::State* state) const override;
+
+ private:
+  const JointStateSpace* space_;
+  std::shared_ptr<const CheckerPool> pool_;
+};
+
+/// The snap-free motion validator of validity.hpp: each motion is driven from its first state's
+/// canonical state. lastValid gets the last checked valid point and its motion parameter.
+class SnapFreeMotionValidator : public ompl::base::MotionValidator {
+ public:
+  SnapFreeMotionValidator(const ompl::base::SpaceInformationPtr& si,
+                          std::shared_ptr<const CheckerPool> pool);
+  bool checkMotion(const ompl::base::State* s1, const ompl::base::State* s2) const override;
+  bool checkMotion(const ompl::base::State* s1, const ompl::base::State* s2,
+                   std::pair<ompl::base::State*, double>& lastValid) const override;
+
+ private:
+  const JointStateSpace* space_;
+  std::shared_ptr<const CheckerPool> pool_;
+  mutable std::mutex count_mutex_;  ///< guards OMPL's valid_ / invalid_ counters
+};
+
+/// A tip target in the world frame of the scene.
+struct TipTarget {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< m, world frame
+  double tolerance = 1e-3;                             ///< m, > 0
+  /// Desired tip tangent (world frame; normalised); nullopt: any direction.
+  std::optional<Eigen::Vector3d> direction;
+  double angular_tolerance = 0.1;  ///< rad, > 0; used with `direction`
+};
+
+/// Throws cannula::Error naming the field when a value is NaN, a tolerance is not positive or
+/// the direction is zero.
+void requireValid(const TipTarget& target);
+
+/// The goal region of a tip target: a state satisfies it when its canonical tip is within
+/// `tolerance` of the target point and (with a direction) its tip tangent within
+/// `angular_tolerance` of the direction. Goal states are sampled through the IK
+/// (kinematics::IkSolver from configurations drawn by the state sampler; each solution kept when
+/// it satisfies the region and is a valid state): sampleGoal() hands out the states found so far
+/// by addSamples(), in turn. Thread safe.
+class TipGoal : public ompl::base::GoalSampleableRegion {
+ public:
+  /// The solver must outlive the goal. Throws cannula::Error on an invalid target.
+  TipGoal(const ompl::base::SpaceInformationPtr& si, std::shared_ptr<const CheckerPool> pool,
+          const kinematics::IkSolver& solver, const TipTarget& target, std::uint64_t seed);
+  /// Runs IK until `count` more goal states are found, `max_attempts` IK queries are spent or
+  /// `time` (s) has passed; returns how many were found.
+  int addSamples(int count, int max_attempts, double time);
+  /// IK queries made so far.
+  int attempts() const { return attempts_; }
+
+  void sampleGoal(ompl::base::State* state) const override;
+  unsigned int maxSampleCount() const override;
+  bool couldSample() const override { return maxSampleCount() > 0; }
+  /// Position error of the canonical tip (m), plus 0.01 m per radian of direction error beyond
+  /// the tolerance; +infinity for a state without a valid equilibrium.
+  double distanceGoal(const ompl::base::State* state) const override;
+  bool isSatisfied(const ompl::base::State* state, double* distance) const override;
+  bool isSatisfied(const ompl::base::State* state) const override {
+    return isSatisfied(state, nullptr);
+  }
+  const TipTarget& target() const { return target_; }
+
+ private:
+  /// Errors of the canonical tip of `q` (m, rad); false when q has no valid equilibrium.
+  bool tipErrors(const kinematics::Configuration& q, double& position, double& angle) const;
+
+  const JointStateSpace* space_;
+  std::shared_ptr<const CheckerPool> pool_;
+  const kinematics::IkSolver& solver_;
+  TipTarget target_;
+  kinematics::IkTarget base_target_;  ///< the target in the robot base frame
+  std::mt19937_64 rng_;
+  mutable std::mutex mutex_;
+  std::vector<ompl::base::State*> samples_;
+  mutable std::size_t next_sample_ = 0;
+  int attempts_ = 0;
+
+ public:
+  ~TipGoal() override;
+};
+
+/// Planner names: "rrtconnect" (default), "rrtstar", "prmstar", "bitstar", "kpiece".
+const std::vector<std::string>& plannerNames();
+/// A new planner of that name. Throws cannula::Error listing the names when it is unknown.
+/// `range` (m in the state space's metric; 0: the planner's default) sets the extension length
+/// of the planners that have one.
+ompl::base::PlannerPtr allocatePlanner(const std::string& name,
+                                       const ompl::base::SpaceInformationPtr& si, double range = 0.0);
+
+}  // namespace cannula::planning

@@ -1,0 +1,99 @@
+#pragma once
+/// \file
+/// Snap-free motion planning through a scene: the main job of cannula (no OMPL header here).
+///
+/// plan() builds an OMPL set-up over the tube joints (state_space.hpp), with the validity and
+/// snap-free motion checks of validity.hpp, a goal (a tip target sampled through the IK, or a
+/// joint-space configuration), runs the chosen planner for the time budget, simplifies the path
+/// with OMPL's simplifier (every change re-checked by the same motion validator) and finally
+/// re-validates the whole path start to end, each motion driven from where the previous one
+/// arrived (some planners check motions in reverse, and snapping depends on direction). Only a
+/// path that passes this last check is returned; when the simplified path fails it, the path
+/// before simplification is tried.
+///
+/// Frames and units: configurations in SI (m, rad); the target in the scene's world frame (m).
+///
+/// Thread safety: plan() may run concurrently from several threads on one const Scene.
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cannula/planning/validity.hpp"
+
+namespace cannula::planning {
+
+/// What to plan: from `start` to a tip target or to a joint-space goal.
+struct PlanRequest {
+  kinematics::Configuration start;
+  /// The robot's state at `start` (rad); nullopt: its canonical state (turned from rest).
+  std::optional<kinematics::TubeVector> start_psi;
+
+  /// Tip target (world frame, m) with a tolerance (m); optional tip direction (world frame)
+  /// with an angular tolerance (rad). Used when `joint_goal` is empty.
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();
+  double tolerance = 1e-3;
+  std::optional<Eigen::Vector3d> direction;
+  double angular_tolerance = 0.1;
+  /// A joint-space goal instead of a tip target.
+  std::optional<kinematics::Configuration> joint_goal;
+
+  std::string planner = "rrtconnect";  ///< see plannerNames() (ompl_setup.hpp)
+  double time = 1.0;                   ///< s, wall clock for the whole query (goal sampling included)
+  std::uint64_t seed = 1;              ///< OMPL's and the goal sampler's random seeds
+  /// Extension length of the planners that have one, in the state space's metric (m); 0: OMPL's
+  /// default (a fifth of the space's extent).
+  double range = 0.0;
+  bool simplify = true;
+  /// Goal states to sample through the IK before planning, and the share of `time` they may use.
+  int goal_samples = 4;
+  double goal_time_fraction = 0.3;
+  ValidityOptions validity;
+};
+
+enum class PlanStatus {
+  Solved,         ///< `path` reaches the goal and passed the final validation
+  InvalidInput,   ///< bad request (message says which field); nothing was planned
+  StartInvalid,   ///< the start state fails the validity checks (message says which)
+  GoalInvalid,    ///< the joint-space goal fails the validity checks
+  Unreachable,    ///< no valid goal configuration found for the tip target in the time
+  NoPath,         ///< no path found within the time budget
+  ValidationFailed,  ///< the planner's path failed the final start-to-end validation
+};
+/// "solved", "invalid_input", "start_invalid", "goal_invalid", "unreachable", "no_path",
+/// "validation_failed".
+const char* toString(PlanStatus status);
+
+struct PlanResult {
+  PlanStatus status = PlanStatus::InvalidInput;
+  std::string message;
+  /// Path vertices from the start to the goal (joint space); empty unless Solved.
+  std::vector<kinematics::Configuration> path;
+  /// The final validation of `path`, with every checked point recorded (clearance included):
+  /// what trajectory export interpolates.
+  PathCheck check;
+  std::string planner;
+  double planning_time = 0.0;   ///< s, OMPL's solve
+  double goal_time = 0.0;       ///< s, IK goal sampling
+  double simplify_time = 0.0;   ///< s
+  double validation_time = 0.0; ///< s
+  double total_time = 0.0;      ///< s
+  int goal_states = 0;          ///< goal configurations sampled
+  double path_length = 0.0;     ///< in the state space's metric (m)
+  bool simplified = false;      ///< the returned path is the simplified one
+  std::size_t collision_checks = 0;
+};
+
+/// Progress lines for long runs ("sampling goal states", "planning with rrtconnect", ...).
+using ProgressFn = std::function<void(const std::string&)>;
+
+/// Plans as described in the file comment. Never throws for expected outcomes: an invalid
+/// request gives InvalidInput with a message naming the field.
+PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
+                const ProgressFn& progress = {});
+
+/// The robot's fully retracted configuration (every distal end at the base, rotations zero):
+/// the default start of a robot deployed from a bronchoscope.
+kinematics::Configuration retractedConfiguration(const kinematics::RobotModel& model);
+
+}  // namespace cannula::planning

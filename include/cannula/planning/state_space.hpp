@@ -1,0 +1,86 @@
+#pragma once
+/// \file
+/// The OMPL state space over the tube joints (this header includes OMPL; the kinematics and
+/// environment headers do not).
+///
+/// Coordinates: a RealVectorStateSpace of dimension 2n in the order of
+/// kinematics::Configuration::toVector(), q = (p_0, alpha_0, p_1, alpha_1, ...), metres and
+/// radians. Rotations are plain bounded reals: with torsional windup alpha and alpha + 2 pi are
+/// different states, which OMPL's SO2 space (wrapping at +-pi) cannot express.
+///
+/// Bounds: p_i in [-length_i, 0]; alpha_i in the tube's rotation limits, or in
+/// [-default_rotation_range, default_rotation_range] where the robot file gives none.
+/// satisfiesBounds() is the full joint-limit check (telescoping order included),
+/// enforceBounds() projects into it (kinematics::projectToLimits), and the default sampler only
+/// draws configurations inside the telescoping limits.
+///
+/// Distance: a weighted Euclidean norm,
+///     d(q, q')^2 = sum_i (p_i - p'_i)^2 + (w_i (alpha_i - alpha'_i))^2,
+/// in metres. w_i (m/rad), the rotation weight of tube i, is how far one radian of that tube's
+/// rotation can move a point of the backbone: the lateral offset (1 - cos(kappa l)) / kappa of the
+/// end of its curved part (curvature kappa, arc length l, summed over its curved sections'
+/// offsets), at least `min_rotation_weight` (a straight tube's rotation moves nothing, but a
+/// zero weight would make distinct states distance 0 apart). So a translation of 1 mm and a
+/// rotation that swings the tube's curved end by 1 mm count the same. It is a norm, so the
+/// metric laws hold; interpolation is linear in q (the straight joint-space motion the motion
+/// validator checks).
+///
+/// Thread safety: as OMPL state spaces: const methods may be called concurrently; the sampler
+/// is per thread (OMPL allocates one per planner thread).
+#include <ompl/base/spaces/RealVectorStateSpace.h>
+
+#include "cannula/kinematics/robot_model.hpp"
+
+namespace cannula::planning {
+
+class JointStateSpace : public ompl::base::RealVectorStateSpace {
+ public:
+  struct Options {
+    /// Rotation bound (rad) for tubes without rotation limits in the robot file.
+    double default_rotation_range = 2.0 * 3.14159265358979323846;
+    /// Smallest rotation weight (m/rad).
+    double min_rotation_weight = 1e-3;
+  };
+  /// Throws cannula::Error on non-positive options. The model must outlive the space.
+  explicit JointStateSpace(const kinematics::RobotModel& model);
+  JointStateSpace(const kinematics::RobotModel& model, const Options& options);
+
+  const kinematics::RobotModel& model() const { return model_; }
+  /// w_i (m/rad) of the file comment, one per tube.
+  const std::vector<double>& rotationWeights() const { return weights_; }
+
+  kinematics::Configuration toConfiguration(const ompl::base::State* state) const;
+  /// Throws cannula::Error when q has the wrong size.
+  void fromConfiguration(const kinematics::Configuration& q, ompl::base::State* state) const;
+
+  double distance(const ompl::base::State* a, const ompl::base::State* b) const override;
+  double getMaximumExtent() const override;
+  double getMeasure() const override;
+  bool satisfiesBounds(const ompl::base::State* state) const override;
+  void enforceBounds(ompl::base::State* state) const override;
+  ompl::base::StateSamplerPtr allocDefaultStateSampler() const override;
+
+ private:
+  const kinematics::RobotModel& model_;
+  std::vector<double> weights_;
+};
+
+/// Draws configurations inside the telescoping limits (kinematics/sampling.hpp's scheme, with
+/// OMPL's random number generator, so OMPL's seed makes runs repeatable). sampleUniformNear and
+/// sampleGaussian perturb every coordinate (uniformly within the distance, or by a Gaussian
+/// with that standard deviation, rotation coordinates scaled by 1/w_i) and project the result
+/// into the limits.
+class JointStateSampler : public ompl::base::StateSampler {
+ public:
+  explicit JointStateSampler(const JointStateSpace* space);
+  void sampleUniform(ompl::base::State* state) override;
+  void sampleUniformNear(ompl::base::State* state, const ompl::base::State* near,
+                         double distance) override;
+  void sampleGaussian(ompl::base::State* state, const ompl::base::State* mean,
+                      double stdDev) override;
+
+ private:
+  const JointStateSpace* joints_;
+};
+
+}  // namespace cannula::planning

@@ -1,0 +1,252 @@
+#include "cannula/planning/ompl_setup.hpp"
+
+#include <ompl/base/SpaceInformation.h>
+#include <ompl/geometric/planners/informedtrees/BITstar.h>
+#include <ompl/geometric/planners/kpiece/KPIECE1.h>
+#include <ompl/geometric/planners/prm/PRMstar.h>
+#include <ompl/geometric/planners/rrt/RRTConnect.h>
+#include <ompl/geometric/planners/rrt/RRTstar.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "cannula/kinematics/error.hpp"
+#include "cannula/kinematics/sampling.hpp"
+
+namespace cannula::planning {
+
+namespace ob = ompl::base;
+namespace og = ompl::geometric;
+using kinematics::Configuration;
+
+// --- CheckerPool ---------------------------------------------------------------------------
+
+CheckerPool::CheckerPool(const environment::Scene& scene, ValidityOptions options)
+    : scene_(scene), options_((requireValid(options), options)) {}
+
+CheckerPool::Lease::Lease(const CheckerPool* pool, std::unique_ptr<MotionChecker> checker)
+    : pool_(pool), checker_(std::move(checker)) {}
+
+CheckerPool::Lease::~Lease() {
+  if (!checker_) return;
+  std::lock_guard<std::mutex> lock(pool_->mutex_);
+  pool_->idle_.push_back(std::move(checker_));
+}
+
+CheckerPool::Lease CheckerPool::acquire() const {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!idle_.empty()) {
+      std::unique_ptr<MotionChecker> c = std::move(idle_.back());
+      idle_.pop_back();
+      return Lease(this, std::move(c));
+    }
+  }
+  auto made = std::make_unique<MotionChecker>(scene_, options_);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    all_.push_back(made.get());
+  }
+  return Lease(this, std::move(made));
+}
+
+std::size_t CheckerPool::collisionChecks() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::size_t n = 0;
+  for (const MotionChecker* c : all_) n += c->collisionChecks();
+  return n;
+}
+
+// --- validity and motions ------------------------------------------------------------------
+
+namespace {
+
+const JointStateSpace* jointSpace(const ob::SpaceInformationPtr& si) {
+  const auto* space = dynamic_cast<const JointStateSpace*>(si->getStateSpace().get());
+  if (space == nullptr)
+    throw Error("space information: expected a cannula::planning::JointStateSpace");
+  return space;
+}
+
+}  // namespace
+
+ValidityChecker::ValidityChecker(const ob::SpaceInformationPtr& si,
+                                 std::shared_ptr<const CheckerPool> pool)
+    : ob::StateValidityChecker(si), space_(jointSpace(si)), pool_(std::move(pool)) {
+  specs_.clearanceComputationType = ob::StateValidityCheckerSpecs::EXACT;
+}
+
+bool ValidityChecker::isValid(const ob::State* state) const {
+  if (!space_->satisfiesBounds(state)) return false;
+  return pool_->acquire()->checkState(space_->toConfiguration(state)).valid();
+}
+
+double ValidityChecker::clearance(const ob::State* state) const {
+  if (!space_->satisfiesBounds(state)) return 0.0;
+  const StateCheck c = pool_->acquire()->checkState(space_->toConfiguration(state), true);
+  return c.valid() ? c.state.clearance : 0.0;
+}
+
+SnapFreeMotionValidator::SnapFreeMotionValidator(const ob::SpaceInformationPtr& si,
+                                                 std::shared_ptr<const CheckerPool> pool)
+    : ob::MotionValidator(si), space_(jointSpace(si)), pool_(std::move(pool)) {}
+
+bool SnapFreeMotionValidator::checkMotion(const ob::State* s1, const ob::State* s2) const {
+  std::pair<ob::State*, double> unused(nullptr, 0.0);
+  return checkMotion(s1, s2, unused);
+}
+
+bool SnapFreeMotionValidator::checkMotion(const ob::State* s1, const ob::State* s2,
+                                          std::pair<ob::State*, double>& lastValid) const {
+  bool ok = false;
+  if (space_->satisfiesBounds(s1) && space_->satisfiesBounds(s2)) {
+    const Configuration q1 = space_->toConfiguration(s1);
+    const Configuration q2 = space_->toConfiguration(s2);
+    const MotionCheck m = pool_->acquire()->checkMotion(q1, std::nullopt, q2);
+    ok = m.valid();
+    lastValid.second = m.last_valid_t;
+    if (lastValid.first != nullptr) space_->fromConfiguration(m.last_valid.q, lastValid.first);
+  } else {
+    lastValid.second = 0.0;
+    if (lastValid.first != nullptr) space_->copyState(lastValid.first, s1);
+  }
+  std::lock_guard<std::mutex> lock(count_mutex_);
+  (ok ? valid_ : invalid_) += 1;
+  return ok;
+}
+
+// --- goals ---------------------------------------------------------------------------------
+
+void requireValid(const TipTarget& t) {
+  if (!t.position.allFinite()) throw Error("target position: expected finite coordinates");
+  if (!(t.tolerance > 0.0) || !std::isfinite(t.tolerance))
+    throw Error("target tolerance: expected a positive length, got " + std::to_string(t.tolerance));
+  if (t.direction) {
+    if (!t.direction->allFinite() || !(t.direction->norm() > 0.0))
+      throw Error("target direction: expected a non-zero finite vector");
+    if (!(t.angular_tolerance > 0.0) || !std::isfinite(t.angular_tolerance))
+      throw Error("target angular tolerance: expected a positive angle, got " +
+                  std::to_string(t.angular_tolerance));
+  }
+}
+
+TipGoal::TipGoal(const ob::SpaceInformationPtr& si, std::shared_ptr<const CheckerPool> pool,
+                 const kinematics::IkSolver& solver, const TipTarget& target, std::uint64_t seed)
+    : ob::GoalSampleableRegion(si),
+      space_(jointSpace(si)),
+      pool_(std::move(pool)),
+      solver_(solver),
+      target_((requireValid(target), target)),
+      rng_(seed) {
+  if (target_.direction) target_.direction->normalize();
+  threshold_ = target_.tolerance;
+  const Eigen::Isometry3d base_from_world = pool_->scene().worldFromBase().inverse();
+  base_target_.position = base_from_world * target_.position;
+  if (target_.direction) base_target_.direction = base_from_world.linear() * *target_.direction;
+}
+
+TipGoal::~TipGoal() {
+  for (ob::State* s : samples_) si_->freeState(s);
+}
+
+bool TipGoal::tipErrors(const Configuration& q, double& position, double& angle) const {
+  const StateCheck c = pool_->acquire()->canonicalState(q);
+  if (!c.valid()) return false;
+  position = (c.state.tip.translation() - target_.position).norm();
+  angle = 0.0;
+  if (target_.direction) {
+    const double cosine = std::clamp(c.state.tip.linear().col(2).dot(*target_.direction), -1.0, 1.0);
+    angle = std::acos(cosine);
+  }
+  return true;
+}
+
+double TipGoal::distanceGoal(const ob::State* state) const {
+  double position = 0.0, angle = 0.0;
+  if (!space_->satisfiesBounds(state) || !tipErrors(space_->toConfiguration(state), position, angle))
+    return std::numeric_limits<double>::infinity();
+  const double excess = target_.direction ? std::max(0.0, angle - target_.angular_tolerance) : 0.0;
+  return position + 0.01 * excess;
+}
+
+bool TipGoal::isSatisfied(const ob::State* state, double* distance) const {
+  double position = 0.0, angle = 0.0;
+  const bool ok =
+      space_->satisfiesBounds(state) && tipErrors(space_->toConfiguration(state), position, angle);
+  if (distance != nullptr) {
+    const double excess = target_.direction ? std::max(0.0, angle - target_.angular_tolerance) : 0.0;
+    *distance = ok ? position + 0.01 * excess : std::numeric_limits<double>::infinity();
+  }
+  return ok && position <= target_.tolerance &&
+         (!target_.direction || angle <= target_.angular_tolerance);
+}
+
+int TipGoal::addSamples(int count, int max_attempts, double time) {
+  using Clock = std::chrono::steady_clock;
+  const auto deadline = Clock::now() + std::chrono::duration<double>(std::max(time, 0.0));
+  const kinematics::RobotModel& model = space_->model();
+  int found = 0;
+  while (found < count && max_attempts-- > 0 && Clock::now() < deadline) {
+    ++attempts_;
+    // Seeds drawn inside the limits and the state space's rotation bounds.
+    Configuration seed = kinematics::randomConfiguration(model, rng_, M_PI);
+    const kinematics::IkResult r = solver_.solve(base_target_, seed);
+    if (r.status != kinematics::IkStatus::Converged) continue;
+    ob::State* s = si_->allocState();
+    space_->fromConfiguration(r.q, s);
+    space_->enforceBounds(s);
+    if (!isSatisfied(s) || !si_->isValid(s)) {
+      si_->freeState(s);
+      continue;
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    samples_.push_back(s);
+    ++found;
+  }
+  return found;
+}
+
+void TipGoal::sampleGoal(ob::State* state) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (samples_.empty()) throw Error("TipGoal::sampleGoal: no goal state has been found");
+  si_->copyState(state, samples_[next_sample_++ % samples_.size()]);
+}
+
+unsigned int TipGoal::maxSampleCount() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return static_cast<unsigned int>(samples_.size());
+}
+
+// --- planners ------------------------------------------------------------------------------
+
+const std::vector<std::string>& plannerNames() {
+  static const std::vector<std::string> names = {"rrtconnect", "rrtstar", "prmstar", "bitstar",
+                                                 "kpiece"};
+  return names;
+}
+
+ob::PlannerPtr allocatePlanner(const std::string& name, const ob::SpaceInformationPtr& si,
+                               double range) {
+  if (name == "rrtconnect") {
+    auto p = std::make_shared<og::RRTConnect>(si);
+    if (range > 0.0) p->setRange(range);
+    return p;
+  }
+  if (name == "rrtstar") {
+    auto p = std::make_shared<og::RRTstar>(si);
+    if (range > 0.0) p->setRange(range);
+    return p;
+  }
+  if (name == "prmstar") return std::make_shared<og::PRMstar>(si);
+  if (name == "bitstar") return std::make_shared<og::BITstar>(si);
+  if (name == "kpiece") {
+    auto p = std::make_shared<og::KPIECE1>(si);
+    if (range > 0.0) p->setRange(range);
+    return p;
+  }
+  std::string known;
+  for (const std::string& n : plannerNames()) known += (known.empty() ? "" : ", ") + n;
+  throw Error("planner: expected one of " + known + ", got \"" + name + "\"");
+}
+
+}  // namespace cannula::planning

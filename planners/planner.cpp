@@ -1,0 +1,231 @@
+#include "cannula/planning/planner.hpp"
+
+#include <ompl/base/ScopedState.h>
+#include <ompl/base/goals/GoalState.h>
+#include <ompl/base/objectives/PathLengthOptimizationObjective.h>
+#include <ompl/geometric/PathSimplifier.h>
+#include <ompl/geometric/SimpleSetup.h>
+#include <ompl/util/Console.h>
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "cannula/kinematics/error.hpp"
+#include "cannula/planning/ompl_setup.hpp"
+
+namespace cannula::planning {
+
+namespace ob = ompl::base;
+namespace og = ompl::geometric;
+using kinematics::Configuration;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+/// OMPL's console output would print from inside the library: it is silenced once.
+void silenceOmpl() {
+  static const bool done = [] {
+    ompl::msg::setLogLevel(ompl::msg::LOG_NONE);
+    return true;
+  }();
+  (void)done;
+}
+
+std::vector<Configuration> toConfigurations(const JointStateSpace& space,
+                                            const og::PathGeometric& path) {
+  std::vector<Configuration> out;
+  for (std::size_t i = 0; i < path.getStateCount(); ++i)
+    out.push_back(space.toConfiguration(path.getState(i)));
+  return out;
+}
+
+}  // namespace
+
+const char* toString(PlanStatus s) {
+  switch (s) {
+    case PlanStatus::Solved: return "solved";
+    case PlanStatus::InvalidInput: return "invalid_input";
+    case PlanStatus::StartInvalid: return "start_invalid";
+    case PlanStatus::GoalInvalid: return "goal_invalid";
+    case PlanStatus::Unreachable: return "unreachable";
+    case PlanStatus::NoPath: return "no_path";
+    case PlanStatus::ValidationFailed: return "validation_failed";
+  }
+  return "unknown";
+}
+
+Configuration retractedConfiguration(const kinematics::RobotModel& model) {
+  kinematics::TubeVector ends = kinematics::TubeVector::Zero(model.tubeCount());
+  return model.configurationFromExtensions(ends);
+}
+
+PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
+                const ProgressFn& progress) {
+  silenceOmpl();
+  const Clock::time_point t0 = Clock::now();
+  const kinematics::RobotModel& model = scene.robot();
+  PlanResult result;
+  result.planner = request.planner;
+  auto say = [&](const std::string& line) {
+    if (progress) progress(line);
+  };
+  auto fail = [&](PlanStatus status, std::string message) {
+    result.status = status;
+    result.message = std::move(message);
+    result.total_time = seconds(t0);
+    return result;
+  };
+
+  // --- the request ---
+  try {
+    model.requireConfiguration(request.start, "start");
+    if (request.start_psi && (request.start_psi->size() != model.tubeCount() ||
+                              !request.start_psi->allFinite()))
+      throw Error("start_psi: expected " + std::to_string(model.tubeCount()) + " finite angles");
+    if (request.joint_goal) model.requireConfiguration(*request.joint_goal, "joint goal");
+    if (!(request.time > 0.0) || !std::isfinite(request.time))
+      throw Error("time: expected a positive number of seconds, got " +
+                  std::to_string(request.time));
+    if (!(request.range >= 0.0) || !std::isfinite(request.range))
+      throw Error("range: expected a non-negative length, got " + std::to_string(request.range));
+    if (request.goal_samples < 1)
+      throw Error("goal_samples: expected at least 1, got " + std::to_string(request.goal_samples));
+    if (!(request.goal_time_fraction > 0.0 && request.goal_time_fraction < 1.0))
+      throw Error("goal_time_fraction: expected a number in (0, 1)");
+    requireValid(request.validity);
+    if (!request.joint_goal) {
+      TipTarget t{request.target, request.tolerance, request.direction, request.angular_tolerance};
+      requireValid(t);
+    }
+  } catch (const Error& e) {
+    return fail(PlanStatus::InvalidInput, e.what());
+  }
+
+  auto space = std::make_shared<JointStateSpace>(model);
+  og::SimpleSetup setup(space);
+  const ob::SpaceInformationPtr& si = setup.getSpaceInformation();
+  auto pool = std::make_shared<const CheckerPool>(scene, request.validity);
+  setup.setStateValidityChecker(std::make_shared<ValidityChecker>(si, pool));
+  si->setMotionValidator(std::make_shared<SnapFreeMotionValidator>(si, pool));
+  ob::PlannerPtr planner;
+  try {
+    planner = allocatePlanner(request.planner, si, request.range);
+  } catch (const Error& e) {
+    return fail(PlanStatus::InvalidInput, e.what());
+  }
+  setup.setPlanner(planner);
+  ompl::RNG::setSeed(request.seed);
+
+  // --- the start ---
+  {
+    const PathCheck start = pool->acquire()->checkPath({request.start}, request.start_psi, false);
+    if (!start.valid()) return fail(PlanStatus::StartInvalid, "start: " + start.message);
+  }
+  ob::ScopedState<> start_state(space);
+  space->fromConfiguration(request.start, start_state.get());
+  setup.setStartState(start_state);
+
+  // --- the goal ---
+  std::unique_ptr<kinematics::IkSolver> solver;
+  if (request.joint_goal) {
+    const StateCheck g = pool->acquire()->checkState(*request.joint_goal);
+    if (!g.valid())
+      return fail(PlanStatus::GoalInvalid, std::string("joint goal: ") + toString(g.status) +
+                                               (g.message.empty() ? "" : ": " + g.message));
+    ob::ScopedState<> goal_state(space);
+    space->fromConfiguration(*request.joint_goal, goal_state.get());
+    setup.setGoalState(goal_state, 1e-9);
+  } else {
+    say("sampling goal configurations through the IK");
+    const Clock::time_point g0 = Clock::now();
+    kinematics::IkOptions ik;
+    ik.position_tolerance = std::min(1e-5, 0.1 * request.tolerance);
+    ik.time_budget = 0.02;
+    ik.max_restarts = 20;
+    ik.seed = request.seed;
+    ik.min_margin = request.validity.min_margin;
+    solver = std::make_unique<kinematics::IkSolver>(model, ik, 512);
+    TipTarget target{request.target, request.tolerance, request.direction,
+                     request.angular_tolerance};
+    auto goal = std::make_shared<TipGoal>(si, pool, *solver, target, request.seed);
+    const double goal_budget = request.goal_time_fraction * request.time;
+    goal->addSamples(request.goal_samples, 50 * request.goal_samples,
+                     goal_budget - seconds(t0));
+    result.goal_states = static_cast<int>(goal->maxSampleCount());
+    result.goal_time = seconds(g0);
+    if (result.goal_states == 0) {
+      std::ostringstream s;
+      s << "no valid configuration reaches the target within " << request.tolerance * 1e3
+        << " mm (" << goal->attempts() << " IK queries in " << result.goal_time << " s)";
+      return fail(PlanStatus::Unreachable, s.str());
+    }
+    setup.setGoal(goal);
+  }
+  setup.getProblemDefinition()->setOptimizationObjective(
+      std::make_shared<ob::PathLengthOptimizationObjective>(si));
+
+  // --- plan ---
+  const double budget = request.time - seconds(t0);
+  {
+    std::ostringstream s;
+    s << "planning with " << request.planner << " (" << std::max(budget, 0.0) << " s left)";
+    say(s.str());
+  }
+  const Clock::time_point p0 = Clock::now();
+  const ob::PlannerStatus solved = budget > 0.0 ? setup.solve(budget) : ob::PlannerStatus(ob::PlannerStatus::TIMEOUT);
+  result.planning_time = seconds(p0);
+  if (solved != ob::PlannerStatus::EXACT_SOLUTION) {
+    std::ostringstream s;
+    s << "no path found in the time budget (" << request.time << " s; planner status: "
+      << solved.asString() << ")";
+    result.collision_checks = pool->collisionChecks();
+    return fail(PlanStatus::NoPath, s.str());
+  }
+  const std::vector<Configuration> raw = toConfigurations(*space, setup.getSolutionPath());
+
+  // --- simplify, then validate start to end ---
+  std::vector<Configuration> candidate = raw;
+  if (request.simplify) {
+    say("simplifying the path");
+    const Clock::time_point s0 = Clock::now();
+    og::PathGeometric path = setup.getSolutionPath();
+    og::PathSimplifier simplifier(si, setup.getGoal());
+    simplifier.simplify(path, std::max(0.1 * request.time, 0.05));
+    candidate = toConfigurations(*space, path);
+    result.simplify_time = seconds(s0);
+  }
+  say("validating the path from the start");
+  const Clock::time_point v0 = Clock::now();
+  const CheckerPool::Lease lease = pool->acquire();
+  MotionChecker& checker = *lease;
+  result.check = checker.checkPath(candidate, request.start_psi, true);
+  result.simplified = request.simplify;
+  if (!result.check.valid() && request.simplify) {
+    result.check = checker.checkPath(raw, request.start_psi, true);
+    candidate = raw;
+    result.simplified = false;
+  }
+  result.validation_time = seconds(v0);
+  result.collision_checks = pool->collisionChecks();
+  if (!result.check.valid())
+    return fail(PlanStatus::ValidationFailed, "the path failed the final validation: " +
+                                                  result.check.message);
+  result.path = candidate;
+  og::PathGeometric length_path(si);
+  for (const Configuration& q : candidate) {
+    ob::ScopedState<> s(space);
+    space->fromConfiguration(q, s.get());
+    length_path.append(s.get());
+  }
+  result.path_length = length_path.length();
+  result.status = PlanStatus::Solved;
+  result.total_time = seconds(t0);
+  return result;
+}
+
+}  // namespace cannula::planning

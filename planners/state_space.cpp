@@ -1,0 +1,181 @@
+#include "cannula/planning/state_space.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "cannula/kinematics/error.hpp"
+#include "cannula/kinematics/inverse_kinematics.hpp"
+
+namespace cannula::planning {
+
+namespace ob = ompl::base;
+using kinematics::Configuration;
+
+namespace {
+
+/// Lateral offset of the end of a tube's curved part from its straight line (m): the sum over
+/// its curved sections of (1 - cos(kappa l)) / kappa = 2 sin^2(kappa l / 2) / kappa.
+double curvedOffset(const kinematics::Tube& tube) {
+  double offset = 0.0;
+  for (const kinematics::Section& s : tube.spec.sections) {
+    const double k = std::abs(s.curvature);
+    if (k == 0.0) continue;
+    const double h = std::sin(0.5 * k * s.length);
+    offset += 2.0 * h * h / k;
+  }
+  return offset;
+}
+
+}  // namespace
+
+JointStateSpace::JointStateSpace(const kinematics::RobotModel& model)
+    : JointStateSpace(model, Options{}) {}
+
+JointStateSpace::JointStateSpace(const kinematics::RobotModel& model, const Options& options)
+    : ob::RealVectorStateSpace(2 * static_cast<unsigned>(model.tubeCount())), model_(model) {
+  if (!(options.default_rotation_range > 0.0) || !std::isfinite(options.default_rotation_range))
+    throw Error("default_rotation_range: expected a positive finite angle");
+  if (!(options.min_rotation_weight > 0.0) || !std::isfinite(options.min_rotation_weight))
+    throw Error("min_rotation_weight: expected a positive finite length per radian");
+  setName("CannulaJoints" + getName());
+  ob::RealVectorBounds bounds(getDimension());
+  for (int i = 0; i < model.tubeCount(); ++i) {
+    const kinematics::Tube& t = model.tube(i);
+    bounds.setLow(2 * i, -t.length);
+    bounds.setHigh(2 * i, 0.0);
+    bounds.setLow(2 * i + 1, std::isfinite(t.spec.rotation_min) ? t.spec.rotation_min
+                                                                : -options.default_rotation_range);
+    bounds.setHigh(2 * i + 1, std::isfinite(t.spec.rotation_max) ? t.spec.rotation_max
+                                                                 : options.default_rotation_range);
+    if (!(bounds.low[2 * i + 1] < bounds.high[2 * i + 1]))
+      throw Error("tube " + std::to_string(i) +
+                  ": expected a rotation range, got an empty one (one-sided limits must lie "
+                  "within default_rotation_range)");
+    weights_.push_back(std::max(curvedOffset(t), options.min_rotation_weight));
+    setDimensionName(2 * i, t.spec.name + ".translation");
+    setDimensionName(2 * i + 1, t.spec.name + ".rotation");
+  }
+  setBounds(bounds);
+}
+
+Configuration JointStateSpace::toConfiguration(const ob::State* state) const {
+  const double* v = state->as<StateType>()->values;
+  const int n = model_.tubeCount();
+  Configuration q;
+  q.translation.resize(n);
+  q.rotation.resize(n);
+  for (int i = 0; i < n; ++i) {
+    q.translation[i] = v[2 * i];
+    q.rotation[i] = v[2 * i + 1];
+  }
+  return q;
+}
+
+void JointStateSpace::fromConfiguration(const Configuration& q, ob::State* state) const {
+  const int n = model_.tubeCount();
+  if (q.translation.size() != n || q.rotation.size() != n)
+    throw Error("configuration: expected " + std::to_string(n) + " translations and rotations");
+  double* v = state->as<StateType>()->values;
+  for (int i = 0; i < n; ++i) {
+    v[2 * i] = q.translation[i];
+    v[2 * i + 1] = q.rotation[i];
+  }
+}
+
+double JointStateSpace::distance(const ob::State* a, const ob::State* b) const {
+  const double* x = a->as<StateType>()->values;
+  const double* y = b->as<StateType>()->values;
+  double sum = 0.0;
+  for (std::size_t i = 0; i < weights_.size(); ++i) {
+    const double dp = x[2 * i] - y[2 * i];
+    const double da = weights_[i] * (x[2 * i + 1] - y[2 * i + 1]);
+    sum += dp * dp + da * da;
+  }
+  return std::sqrt(sum);
+}
+
+double JointStateSpace::getMaximumExtent() const {
+  double sum = 0.0;
+  for (std::size_t i = 0; i < weights_.size(); ++i) {
+    const double dp = bounds_.high[2 * i] - bounds_.low[2 * i];
+    const double da = weights_[i] * (bounds_.high[2 * i + 1] - bounds_.low[2 * i + 1]);
+    sum += dp * dp + da * da;
+  }
+  return std::sqrt(sum);
+}
+
+double JointStateSpace::getMeasure() const {
+  // The weighted box (an upper bound of the telescoping polytope's measure).
+  double m = 1.0;
+  for (std::size_t i = 0; i < weights_.size(); ++i)
+    m *= (bounds_.high[2 * i] - bounds_.low[2 * i]) * weights_[i] *
+         (bounds_.high[2 * i + 1] - bounds_.low[2 * i + 1]);
+  return m;
+}
+
+bool JointStateSpace::satisfiesBounds(const ob::State* state) const {
+  if (!ob::RealVectorStateSpace::satisfiesBounds(state)) return false;
+  const double* v = state->as<StateType>()->values;
+  for (unsigned i = 0; i < getDimension(); ++i)
+    if (!std::isfinite(v[i])) return false;
+  return model_.checkLimits(toConfiguration(state)).ok;
+}
+
+void JointStateSpace::enforceBounds(ob::State* state) const {
+  ob::RealVectorStateSpace::enforceBounds(state);
+  fromConfiguration(kinematics::projectToLimits(model_, toConfiguration(state)), state);
+}
+
+ob::StateSamplerPtr JointStateSpace::allocDefaultStateSampler() const {
+  return std::make_shared<JointStateSampler>(this);
+}
+
+JointStateSampler::JointStateSampler(const JointStateSpace* space)
+    : ob::StateSampler(space), joints_(space) {}
+
+void JointStateSampler::sampleUniform(ob::State* state) {
+  // Distal ends outermost first, each uniform in what the limits leave given the previous one
+  // (kinematics/sampling.hpp's scheme), rotations uniform within the bounds.
+  const kinematics::RobotModel& model = joints_->model();
+  const ob::RealVectorBounds& b = joints_->getBounds();
+  double* v = state->as<JointStateSpace::StateType>()->values;
+  double previous_end = 0.0, previous_length = 0.0;
+  for (int i = 0; i < model.tubeCount(); ++i) {
+    const double length = model.tube(i).length;
+    const double lo = previous_end;
+    const double hi = i == 0 ? length : previous_end + (length - previous_length);
+    const double end = std::min(rng_.uniformReal(lo, hi), hi);
+    double p = std::min(0.0, end - length);
+    if (i > 0) p = std::min(p, v[2 * (i - 1)]);
+    v[2 * i] = p;
+    v[2 * i + 1] = rng_.uniformReal(b.low[2 * i + 1], b.high[2 * i + 1]);
+    previous_end = p + length;
+    previous_length = length;
+  }
+}
+
+void JointStateSampler::sampleUniformNear(ob::State* state, const ob::State* near,
+                                          double distance) {
+  const double* c = near->as<JointStateSpace::StateType>()->values;
+  double* v = state->as<JointStateSpace::StateType>()->values;
+  const std::vector<double>& w = joints_->rotationWeights();
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    v[2 * i] = rng_.uniformReal(c[2 * i] - distance, c[2 * i] + distance);
+    const double r = distance / w[i];
+    v[2 * i + 1] = rng_.uniformReal(c[2 * i + 1] - r, c[2 * i + 1] + r);
+  }
+  joints_->enforceBounds(state);
+}
+
+void JointStateSampler::sampleGaussian(ob::State* state, const ob::State* mean, double stdDev) {
+  const double* c = mean->as<JointStateSpace::StateType>()->values;
+  double* v = state->as<JointStateSpace::StateType>()->values;
+  const std::vector<double>& w = joints_->rotationWeights();
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    v[2 * i] = rng_.gaussian(c[2 * i], stdDev);
+    v[2 * i + 1] = rng_.gaussian(c[2 * i + 1], stdDev / w[i]);
+  }
+  joints_->enforceBounds(state);
+}
+
+}  // namespace cannula::planning

@@ -1,0 +1,218 @@
+// Snap-free planning (planning/planner.hpp): known free, blocked and snapping problems; every
+// returned path is re-checked independently of the planner.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/planning/ompl_setup.hpp"
+#include "cannula/planning/planner.hpp"
+#include "planning_helpers.hpp"
+#include "test_helpers.hpp"
+
+namespace cannula::test {
+namespace {
+
+using kinematics::Configuration;
+using planning::PlanRequest;
+using planning::PlanResult;
+using planning::PlanStatus;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+Configuration turned(Configuration q, double relative_deg) {
+  q.rotation[1] = q.rotation[0] - relative_deg * kDeg;
+  return q;
+}
+
+/// Follows the equilibrium along the path from the start's state turned from rest, segment by
+/// segment, with the kinematics alone (not the planner's checker): no snap anywhere, margins
+/// positive, and every vertex reached in its state turned from rest.
+::testing::AssertionResult snapFree(const kinematics::RobotModel& model,
+                                    const std::vector<Configuration>& path) {
+  if (path.empty()) return ::testing::AssertionFailure() << "empty path";
+  kinematics::PathResult rest = kinematics::turnFromRest(model, path.front());
+  if (!rest.snaps.empty()) return ::testing::AssertionFailure() << "the start snaps from rest";
+  kinematics::TubeVector psi = rest.final_psi;
+  for (std::size_t i = 0; i + 1 < path.size(); ++i) {
+    kinematics::PathFollowOptions o;
+    o.samples = 200;
+    const kinematics::PathResult r = kinematics::followPath(model, path[i], psi, path[i + 1], o);
+    if (r.status != kinematics::PathStatus::Completed || !r.snaps.empty())
+      return ::testing::AssertionFailure() << "segment " << i << " snaps or fails";
+    for (const kinematics::PathSample& s : r.samples)
+      if (!(s.stability_margin > 0.0))
+        return ::testing::AssertionFailure() << "segment " << i << " loses stability";
+    psi = r.final_psi;
+  }
+  return ::testing::AssertionSuccess();
+}
+
+using Planner = SceneFolder;
+
+TEST_F(Planner, FindsAJointGoalInAFreeSceneWithEveryPlanner) {
+  const environment::Scene s = scene("seed_prototype");
+  for (const std::string& name : planning::plannerNames()) {
+    PlanRequest r;
+    r.start = planning::retractedConfiguration(s.robot());
+    r.joint_goal = turned(fullOverlap(), 100.0);
+    r.planner = name;
+    r.time = 0.5;
+    const PlanResult p = planning::plan(s, r);
+    ASSERT_EQ(p.status, PlanStatus::Solved) << name << ": " << p.message;
+    EXPECT_EQ(p.planner, name);
+    EXPECT_LT((p.path.front().toVector() - r.start.toVector()).norm(), 1e-12);
+    EXPECT_LT((p.path.back().toVector() - r.joint_goal->toVector()).norm(), 1e-6);
+    EXPECT_TRUE(p.check.valid());
+    EXPECT_TRUE(snapFree(s.robot(), p.path)) << name;
+    EXPECT_EQ(p.collision_checks, 0u) << "a scene without obstacles makes no collision query";
+  }
+}
+
+TEST_F(Planner, AvoidsAStraightMotionThatSnaps) {
+  const environment::Scene s = scene("seed_prototype");
+  const Configuration start = fullOverlap();                            // lambda 2.8
+  const Configuration goal = turned(seedPose(60.0, 20.0, 65.0), 300.0);  // lambda 0.67
+  // The straight joint motion snaps: the relative rotation grows past the snap angle while the
+  // curved overlap is still long.
+  const kinematics::PathResult straight =
+      kinematics::followPath(s.robot(), start, std::nullopt, goal);
+  ASSERT_EQ(straight.status, kinematics::PathStatus::Completed);
+  ASSERT_FALSE(straight.snaps.empty());
+  PlanRequest r;
+  r.start = start;
+  r.joint_goal = goal;
+  r.time = 10.0;
+  const PlanResult p = planning::plan(s, r);
+  // A snapping path is never returned; this problem has a snap-free one (shorten the overlap,
+  // then turn), which the planner finds.
+  ASSERT_EQ(p.status, PlanStatus::Solved) << p.message;
+  EXPECT_GT(p.path.size(), 2u);
+  EXPECT_TRUE(snapFree(s.robot(), p.path));
+  EXPECT_GE(p.check.min_margin, r.validity.min_margin);
+}
+
+TEST_F(Planner, RefusesAGoalPastTheSnapAngle) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = fullOverlap();
+  r.joint_goal = turned(fullOverlap(), 300.0);  // only reachable through a snap
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::GoalInvalid) << p.message;
+  EXPECT_NE(p.message.find("snaps_from_rest"), std::string::npos) << p.message;
+  EXPECT_TRUE(p.path.empty());
+}
+
+TEST_F(Planner, ReachesATipTargetInTheTortuousTube) {
+  const environment::Scene s = environment::Scene::load(
+      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target = Eigen::Vector3d(0.0, 0.0, 0.022);
+  r.tolerance = 0.5e-3;
+  r.time = 5.0;
+  const PlanResult p = planning::plan(s, r);
+  ASSERT_EQ(p.status, PlanStatus::Solved) << p.message;
+  // The tip of the last vertex, recomputed: in its state turned from rest, within tolerance.
+  const kinematics::PathResult rest = kinematics::turnFromRest(s.robot(), p.path.back());
+  ASSERT_TRUE(rest.snaps.empty());
+  kinematics::KinematicsData data(s.robot());
+  data.psi = rest.final_psi;
+  data.has_solution = true;
+  const kinematics::FkResult fk = kinematics::forwardKinematics(s.robot(), p.path.back(), data);
+  const Eigen::Vector3d tip = s.worldFromBase() * fk.tip.translation();
+  EXPECT_LE((tip - r.target).norm(), r.tolerance);
+  // An independent checker re-validates the path, and it keeps its clearance.
+  planning::MotionChecker fresh(s);
+  const planning::PathCheck again = fresh.checkPath(p.path);
+  EXPECT_TRUE(again.valid()) << again.message;
+  EXPECT_GT(p.check.min_clearance, r.validity.clearance);
+  EXPECT_TRUE(snapFree(s.robot(), p.path));
+}
+
+TEST_F(Planner, ReportsBlockedStartsGoalsAndTargets) {
+  // A plate across the tortuous tube's straight entrance, 20 mm from the base.
+  const std::string airway = std::string(CANNULA_SOURCE_DIR) + "/environments/airways/";
+  const std::filesystem::path path = dir_ / "plugged.yaml";
+  {
+    std::ofstream out(path);
+    out << "length_unit: mm\nrobot: " << airway << "../robots/three_tube.yaml\n"
+        << "base_pose: {position: [0, 0, 10], rotation_rpy_deg: [0, 0, 0]}\n"
+        << "environment:\n"
+        << "  - {type: mesh, file: " << airway << "tortuous_tube.stl, length_unit: mm, role: lumen}\n"
+        << "  - {type: box, size: [30, 30, 2], pose: {position: [0, 0, 30]}, role: obstacle}\n";
+  }
+  const environment::Scene s = environment::Scene::load(path.string());
+  const kinematics::RobotModel& m = s.robot();
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(m);
+  r.time = 1.0;
+  // Beyond the plate: no valid configuration reaches it.
+  r.target = Eigen::Vector3d(0.0, 0.0, 0.045);
+  PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  // A start through the plate.
+  kinematics::TubeVector ends(3);
+  ends << 0.03, 0.035, 0.04;
+  r.start = m.configurationFromExtensions(ends);
+  r.target = Eigen::Vector3d(0.0, 0.0, 0.015);
+  p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::StartInvalid) << p.message;
+  // A joint goal through the plate.
+  r.start = planning::retractedConfiguration(m);
+  r.joint_goal = m.configurationFromExtensions(ends);
+  p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::GoalInvalid) << p.message;
+}
+
+TEST_F(Planner, RefusesInvalidRequestsWithAMessageNamingTheField) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target = Eigen::Vector3d(0, 0, 0.1);
+  auto expect = [&](PlanRequest bad, const char* field) {
+    const PlanResult p = planning::plan(s, bad);
+    EXPECT_EQ(p.status, PlanStatus::InvalidInput) << field;
+    EXPECT_NE(p.message.find(field), std::string::npos) << p.message;
+  };
+  PlanRequest b = r;
+  b.planner = "dijkstra";
+  expect(b, "planner");
+  b = r;
+  b.time = 0.0;
+  expect(b, "time");
+  b = r;
+  b.target.x() = std::nan("");
+  expect(b, "target");
+  b = r;
+  b.tolerance = -1.0;
+  expect(b, "tolerance");
+  b = r;
+  b.start.rotation[0] = std::nan("");
+  expect(b, "start");
+  b = r;
+  b.validity.clearance = -1.0;
+  expect(b, "clearance");
+}
+
+TEST_F(Planner, TheSameSeedGivesTheSamePath) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = fullOverlap();
+  r.joint_goal = turned(seedPose(60.0, 20.0, 65.0), 300.0);
+  r.time = 10.0;
+  r.seed = 42;
+  const PlanResult a = planning::plan(s, r);
+  const PlanResult b = planning::plan(s, r);
+  ASSERT_EQ(a.status, PlanStatus::Solved);
+  ASSERT_EQ(b.status, PlanStatus::Solved);
+  ASSERT_EQ(a.path.size(), b.path.size());
+  for (std::size_t i = 0; i < a.path.size(); ++i)
+    EXPECT_EQ(a.path[i].toVector(), b.path[i].toVector());
+}
+
+}  // namespace
+}  // namespace cannula::test

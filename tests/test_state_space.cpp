@@ -1,0 +1,164 @@
+// The OMPL state space over the tube joints: the laws of a metric space with interpolation
+// (OMPL's own sanity checks and ours), bounds, sampler and weights.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <ompl/base/ScopedState.h>
+
+#include "cannula/kinematics/error.hpp"
+#include "cannula/planning/state_space.hpp"
+#include "test_helpers.hpp"
+
+namespace cannula::test {
+namespace {
+
+using kinematics::Configuration;
+using kinematics::RobotModel;
+using planning::JointStateSpace;
+namespace ob = ompl::base;
+
+constexpr double kPi = 3.14159265358979323846;
+
+class StateSpaceLaws : public ::testing::TestWithParam<int> {
+ protected:
+  RobotModel model() const {
+    return RobotModel(GetParam() == 2 ? seedPrototypeSpec() : threeTubeSpec());
+  }
+};
+
+TEST_P(StateSpaceLaws, PassOmplsSanityChecks) {
+  const RobotModel m = model();
+  auto space = std::make_shared<JointStateSpace>(m);
+  space->setup();
+  EXPECT_NO_THROW(space->sanityChecks());
+}
+
+TEST_P(StateSpaceLaws, DistanceIsAMetricAndInterpolationIsLinear) {
+  const RobotModel m = model();
+  auto space = std::make_shared<JointStateSpace>(m);
+  space->setup();
+  ob::StateSamplerPtr sampler = space->allocDefaultStateSampler();
+  ob::ScopedState<> a(space), b(space), c(space), mid(space);
+  for (int k = 0; k < 500; ++k) {
+    sampler->sampleUniform(a.get());
+    sampler->sampleUniform(b.get());
+    sampler->sampleUniform(c.get());
+    const double ab = space->distance(a.get(), b.get());
+    EXPECT_EQ(space->distance(a.get(), a.get()), 0.0);
+    EXPECT_GT(ab, 0.0);
+    EXPECT_DOUBLE_EQ(ab, space->distance(b.get(), a.get()));
+    EXPECT_LE(ab, space->distance(a.get(), c.get()) + space->distance(c.get(), b.get()) + 1e-15);
+    EXPECT_LE(ab, space->getMaximumExtent() * (1 + 1e-12));
+    space->interpolate(a.get(), b.get(), 0.0, mid.get());
+    EXPECT_EQ(space->distance(mid.get(), a.get()), 0.0);
+    space->interpolate(a.get(), b.get(), 1.0, mid.get());
+    EXPECT_LE(space->distance(mid.get(), b.get()), 1e-15);  // a + (b - a) rounds
+    const double t = (k % 9 + 1) / 10.0;
+    space->interpolate(a.get(), b.get(), t, mid.get());
+    EXPECT_NEAR(space->distance(a.get(), mid.get()), t * ab, 1e-12);
+    EXPECT_NEAR(space->distance(mid.get(), b.get()), (1 - t) * ab, 1e-12);
+    // The joint limits are convex: the straight motion stays inside.
+    EXPECT_TRUE(space->satisfiesBounds(mid.get()));
+  }
+}
+
+TEST_P(StateSpaceLaws, SamplerDrawsOnlyInsideTheTelescopingLimitsAndCoversThem) {
+  const RobotModel m = model();
+  auto space = std::make_shared<JointStateSpace>(m);
+  space->setup();
+  ob::StateSamplerPtr sampler = space->allocDefaultStateSampler();
+  ob::ScopedState<> s(space), near(space);
+  const int n = m.tubeCount();
+  std::vector<double> lo(2 * n, 1e9), hi(2 * n, -1e9);
+  for (int k = 0; k < 4000; ++k) {
+    sampler->sampleUniform(s.get());
+    const Configuration q = space->toConfiguration(s.get());
+    ASSERT_TRUE(m.checkLimits(q).ok) << m.checkLimits(q).message;
+    for (int i = 0; i < 2 * n; ++i) {
+      lo[i] = std::min(lo[i], s[i]);
+      hi[i] = std::max(hi[i], s[i]);
+    }
+    sampler->sampleUniformNear(near.get(), s.get(), 0.05);
+    EXPECT_TRUE(space->satisfiesBounds(near.get()));
+    sampler->sampleGaussian(near.get(), s.get(), 0.05);
+    EXPECT_TRUE(space->satisfiesBounds(near.get()));
+  }
+  const ob::RealVectorBounds& b = space->getBounds();
+  for (int i = 0; i < 2 * n; ++i) {
+    const double span = b.high[i] - b.low[i];
+    EXPECT_LT(lo[i] - b.low[i], 0.05 * span) << "coordinate " << i;
+    EXPECT_LT(b.high[i] - hi[i], 0.05 * span) << "coordinate " << i;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Robots, StateSpaceLaws, ::testing::Values(2, 3));
+
+TEST(StateSpace, RotationsAreRealNumbersWithWindup) {
+  const RobotModel m(seedPrototypeSpec());
+  auto space = std::make_shared<JointStateSpace>(m);
+  ob::ScopedState<> a(space), b(space);
+  Configuration q = m.midConfiguration();
+  space->fromConfiguration(q, a.get());
+  q.rotation[1] += 2 * kPi;
+  space->fromConfiguration(q, b.get());
+  // alpha and alpha + 2 pi are different states (SO2 would call them equal).
+  EXPECT_NEAR(space->distance(a.get(), b.get()), 2 * kPi * space->rotationWeights()[1], 1e-12);
+  // Without rotation limits the bounds are the default range, +-2 pi.
+  EXPECT_EQ(space->getBounds().high[1], 2 * kPi);
+  EXPECT_EQ(space->getBounds().low[3], -2 * kPi);
+  // With them, the robot's limits (+-1080 degrees).
+  kinematics::RobotSpec spec = seedPrototypeSpec();
+  for (auto& t : spec.tubes) {
+    t.rotation_min = -6 * kPi;
+    t.rotation_max = 6 * kPi;
+  }
+  const RobotModel limited(spec);
+  JointStateSpace wide(limited);
+  EXPECT_EQ(wide.getBounds().high[1], 6 * kPi);
+  EXPECT_EQ(wide.getBounds().low[3], -6 * kPi);
+  EXPECT_NEAR(space->getBounds().low[0], -m.tube(0).length, 1e-15);
+  EXPECT_EQ(space->getBounds().high[2], 0.0);
+  const Configuration back = space->toConfiguration(b.get());
+  EXPECT_EQ(back.rotation[1], q.rotation[1]);
+  EXPECT_EQ(back.translation[0], q.translation[0]);
+}
+
+TEST(StateSpace, RotationWeightIsTheLateralOffsetOfTheCurvedEnd) {
+  const RobotModel m(seedPrototypeSpec());
+  JointStateSpace space(m);
+  // One curved section each: (1 - cos(kappa l)) / kappa, in metres per radian.
+  const double k0 = 9.9, l0 = 0.0923, k1 = 13.8, l1 = 0.085;
+  EXPECT_NEAR(space.rotationWeights()[0], (1 - std::cos(k0 * l0)) / k0, 1e-15);
+  EXPECT_NEAR(space.rotationWeights()[1], (1 - std::cos(k1 * l1)) / k1, 1e-15);
+}
+
+TEST(StateSpace, BoundsAreTheJointLimitsAndEnforcingProjectsIntoThem) {
+  const RobotModel m(threeTubeSpec());
+  auto space = std::make_shared<JointStateSpace>(m);
+  ob::ScopedState<> s(space);
+  Configuration q = m.midConfiguration();
+  // The middle tube's carriage ahead of the outer tube's breaks the telescoping order, though
+  // every coordinate is inside its box.
+  q.translation[1] = q.translation[0] + 1e-3;
+  space->fromConfiguration(q, s.get());
+  EXPECT_FALSE(m.checkLimits(q).ok);
+  EXPECT_FALSE(space->satisfiesBounds(s.get()));
+  space->enforceBounds(s.get());
+  EXPECT_TRUE(space->satisfiesBounds(s.get()));
+  EXPECT_TRUE(m.checkLimits(space->toConfiguration(s.get())).ok);
+  s[1] = std::nan("");
+  EXPECT_FALSE(space->satisfiesBounds(s.get()));
+}
+
+TEST(StateSpace, RefusesBadOptions) {
+  const RobotModel m(threeTubeSpec());
+  JointStateSpace::Options o;
+  o.min_rotation_weight = 0.0;
+  EXPECT_THROW(JointStateSpace(m, o), Error);
+  o = {};
+  o.default_rotation_range = std::nan("");
+  EXPECT_THROW(JointStateSpace(m, o), Error);
+}
+
+}  // namespace
+}  // namespace cannula::test

@@ -45,7 +45,7 @@ target_include_directories(cannula_kinematics PUBLIC
 target_link_libraries(cannula_kinematics PUBLIC Eigen3::Eigen)
 
 # --- cannula::io: robot files (yaml-cpp) ----------------------------------------------------
-add_library(cannula_io src/io/robot_file.cpp src/io/length_unit.cpp)
+add_library(cannula_io src/io/robot_file.cpp src/io/length_unit.cpp src/io/atomic_file.cpp)
 add_library(cannula::io ALIAS cannula_io)
 set_target_properties(cannula_io PROPERTIES EXPORT_NAME io OUTPUT_NAME cannula_io)
 target_include_directories(cannula_io PUBLIC
@@ -89,6 +89,7 @@ add_library(cannula_planning
   planners/validity.cpp
   planners/ompl_setup.cpp
   planners/planner.cpp
+  planners/trajectory.cpp
 )
 add_library(cannula::planning ALIAS cannula_planning)
 set_target_properties(cannula_planning PROPERTIES EXPORT_NAME planning OUTPUT_NAME cannula_planning)

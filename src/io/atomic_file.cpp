@@ -1,0 +1,91 @@
+/// \file
+/// Atomic file writes (see cannula/io/atomic_file.hpp).
+
+#include "cannula/io/atomic_file.hpp"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdio>
+#include <string>
+#include <system_error>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::io {
+
+namespace {
+
+std::atomic<unsigned long> counter{0};
+
+std::string reason(int err) {
+  return err != 0 ? std::generic_category().message(err) : std::string("unknown error");
+}
+
+/// The directory part of `path` ("." when there is none).
+std::string directoryOf(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  if (slash == std::string::npos) return ".";
+  if (slash == 0) return "/";
+  return path.substr(0, slash);
+}
+
+}  // namespace
+
+void writeFileAtomically(const std::string& path, const std::string& contents) {
+  if (path.empty()) throw Error("output file: expected a path, got an empty string");
+  const auto fail = [&](const std::string& what, int err) {
+    throw Error(path + ": cannot write the file: " + what + ": " + reason(err));
+  };
+  // Refuse a directory up front (rename would also refuse it, but with a less clear reason).
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+    throw Error(path + ": cannot write the file: it is a directory");
+  }
+
+  std::string tmp;
+  int fd = -1;
+  for (int attempt = 0; attempt < 100 && fd < 0; ++attempt) {
+    tmp = path + ".tmp-" + std::to_string(static_cast<long>(::getpid())) + "-" +
+          std::to_string(counter.fetch_add(1));
+    fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+    if (fd < 0 && errno != EEXIST) fail("cannot create the temporary file '" + tmp + "'", errno);
+  }
+  if (fd < 0) fail("cannot create a temporary file next to it", EEXIST);
+
+  const auto abandon = [&](const std::string& what, int err) {
+    if (fd >= 0) ::close(fd);
+    ::unlink(tmp.c_str());
+    fail(what, err);
+  };
+  const char* data = contents.data();
+  std::size_t left = contents.size();
+  while (left > 0) {
+    const ssize_t n = ::write(fd, data, left);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      abandon("cannot write the temporary file '" + tmp + "'", errno);
+    }
+    data += n;
+    left -= static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0) abandon("cannot flush the temporary file '" + tmp + "'", errno);
+  const int fd_to_close = fd;
+  fd = -1;
+  if (::close(fd_to_close) != 0) abandon("cannot close the temporary file '" + tmp + "'", errno);
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    abandon("cannot rename '" + tmp + "' over it", errno);
+  }
+  // Make the rename itself durable; a failure here leaves the new file in place and is ignored
+  // (some file systems refuse fsync on directories).
+  const int dir = ::open(directoryOf(path).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir >= 0) {
+    (void)::fsync(dir);
+    ::close(dir);
+  }
+}
+
+}  // namespace cannula::io

@@ -104,8 +104,10 @@ target_link_libraries(cannula_planning PUBLIC cannula_environment cannula_kinema
 add_executable(cannula
   src/cli/main.cpp
   src/cli/commands.cpp
+  src/cli/plan_commands.cpp
+  src/cli/cli_util.cpp
 )
-target_link_libraries(cannula PRIVATE cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
+target_link_libraries(cannula PRIVATE cannula_planning cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 
 # --- examples -------------------------------------------------------------------------------

@@ -31,6 +31,7 @@
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/kinematics/stability.hpp"
+#include "cli_util.hpp"
 
 namespace cannula::cli {
 
@@ -40,193 +41,6 @@ using json = nlohmann::json;
 using kinematics::Configuration;
 using kinematics::RobotModel;
 using kinematics::TubeVector;
-
-constexpr double kPi = 3.14159265358979323846;
-
-/// Degrees to radians.
-double toRadians(double degrees) { return degrees * (kPi / 180.0); }
-/// Radians to degrees.
-double toDegrees(double radians) { return radians * (180.0 / kPi); }
-
-// --- units ------------------------------------------------------------------------------------
-
-/// The robot file's length unit and its conversion to and from metres.
-struct LengthScale {
-  std::string unit;     ///< "m", "cm", "mm", "um" or "in"
-  double metres = 1.0;  ///< metres per unit
-  /// Decimal units convert by shifting the decimal exponent of the number as written (as the
-  /// robot file loader does), so "-93.5" mm is bit-for-bit the loader's 93.5 mm.
-  bool decimal = true;
-  int exponent = 0;  ///< metres = 10^exponent when decimal
-
-  /// The scale of `unit`; `context` names the source in the error for an unknown unit.
-  static LengthScale of(const std::string& unit, const std::string& context) {
-    LengthScale s;
-    s.unit = unit;
-    s.metres = io::metresPerUnit(unit, context);  // throws for an unknown unit
-    if (unit == "m") {
-      s.exponent = 0;
-    } else if (unit == "cm") {
-      s.exponent = -2;
-    } else if (unit == "mm") {
-      s.exponent = -3;
-    } else if (unit == "um") {
-      s.exponent = -6;
-    } else {
-      s.decimal = false;
-    }
-    return s;
-  }
-
-  /// A length written as `text` (value `value`, in the unit) in metres.
-  double toMetres(const std::string& text, double value) const;
-  /// A length (m) in the unit.
-  double fromMetres(double metres_value) const { return metres_value / metres; }
-  /// A curvature (1/m) in 1/unit.
-  double curvatureFromSi(double per_metre) const { return per_metre * metres; }
-};
-
-// --- strict number parsing --------------------------------------------------------------------
-
-/// Removes leading and trailing blanks.
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
-
-/// Parses the whole of `text` as a decimal number (locale-independent, correctly rounded; an
-/// optional leading '+'). Returns false unless all of it is a number within the range of a
-/// double; non-finite spellings ("nan", "inf") parse, the caller refuses them.
-bool parseDecimal(std::string_view text, double& value) {
-  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') {
-    text.remove_prefix(1);
-  }
-  if (text.empty()) return false;
-  const auto [end, ec] =
-      std::from_chars(text.data(), text.data() + text.size(), value, std::chars_format::general);
-  return ec == std::errc() && end == text.data() + text.size();
-}
-
-double LengthScale::toMetres(const std::string& text, double value) const {
-  if (!decimal) return value * metres;
-  if (exponent == 0) return value;
-  // Shift the decimal exponent in the text, then convert once.
-  const std::size_t e = text.find_first_of("eE");
-  long written_exponent = 0;
-  if (e != std::string::npos) {
-    std::string_view exp_text(text);
-    exp_text.remove_prefix(e + 1);
-    if (!exp_text.empty() && exp_text.front() == '+') exp_text.remove_prefix(1);
-    const auto [end, ec] =
-        std::from_chars(exp_text.data(), exp_text.data() + exp_text.size(), written_exponent);
-    if (ec != std::errc() || end != exp_text.data() + exp_text.size()) {
-      return value * metres;
-    }
-  }
-  double shifted = 0.0;
-  const std::string mantissa = text.substr(0, e);
-  if (!parseDecimal(mantissa + "e" + std::to_string(written_exponent + exponent), shifted) ||
-      !std::isfinite(shifted)) {
-    return value * metres;
-  }
-  return shifted;
-}
-
-/// A number as written on the command line.
-struct Number {
-  std::string text;  ///< trimmed, as written
-  double value = 0.0;
-};
-
-/// Parses one finite number; `what` names it in messages (e.g. "--translation" or
-/// "--translation (entry 2 of 3)"). Throws cannula::Error for anything else.
-Number parseFinite(std::string_view raw, const std::string& option, const std::string& where) {
-  Number n;
-  n.text = std::string(trim(raw));
-  if (n.text.empty()) throw Error(option + ": expected a number, got an empty entry" + where);
-  if (!parseDecimal(n.text, n.value)) {
-    throw Error(option + ": expected a number, got '" + n.text + "'" + where);
-  }
-  if (!std::isfinite(n.value)) {
-    throw Error(option + ": expected a finite number, got '" + n.text + "'" + where);
-  }
-  return n;
-}
-
-/// Parses a comma-separated list of exactly `count` finite numbers, one per `per` (e.g.
-/// "tube"). Throws cannula::Error naming `option` on a wrong count or a bad entry.
-std::vector<Number> parseList(const std::string& text, const std::string& option, int count,
-                              const char* per) {
-  std::vector<std::string_view> entries;
-  if (!trim(text).empty()) {
-    std::string_view rest(text);
-    for (;;) {
-      const std::size_t comma = rest.find(',');
-      entries.push_back(rest.substr(0, comma));
-      if (comma == std::string_view::npos) break;
-      rest.remove_prefix(comma + 1);
-    }
-  }
-  if (entries.size() != static_cast<std::size_t>(count)) {
-    std::ostringstream s;
-    s << option << ": expected " << count << " comma-separated number" << (count == 1 ? "" : "s")
-      << " (one per " << per << "), got ";
-    if (entries.empty()) {
-      s << "none";
-    } else {
-      s << entries.size();
-    }
-    throw Error(s.str());
-  }
-  std::vector<Number> numbers;
-  for (std::size_t i = 0; i < entries.size(); ++i) {
-    const std::string where =
-        count == 1 ? std::string()
-                   : " (entry " + std::to_string(i + 1) + " of " + std::to_string(count) + ")";
-    numbers.push_back(parseFinite(entries[i], option, where));
-  }
-  return numbers;
-}
-
-/// One length per tube (the robot file's unit on the command line) in metres.
-TubeVector parseLengths(const std::string& text, const std::string& option, int tubes,
-                        const LengthScale& scale) {
-  const std::vector<Number> numbers = parseList(text, option, tubes, "tube");
-  TubeVector v(tubes);
-  for (int i = 0; i < tubes; ++i) {
-    v[i] = scale.toMetres(numbers[static_cast<std::size_t>(i)].text,
-                          numbers[static_cast<std::size_t>(i)].value);
-  }
-  return v;
-}
-
-/// One angle per tube (degrees on the command line) in radians.
-TubeVector parseAngles(const std::string& text, const std::string& option, int tubes) {
-  const std::vector<Number> numbers = parseList(text, option, tubes, "tube");
-  TubeVector v(tubes);
-  for (int i = 0; i < tubes; ++i) v[i] = toRadians(numbers[static_cast<std::size_t>(i)].value);
-  return v;
-}
-
-/// A positive finite number (in whatever unit the option documents).
-Number parsePositive(const std::string& text, const std::string& option) {
-  Number n = parseFinite(text, option, "");
-  if (!(n.value > 0.0)) throw Error(option + ": expected a positive number, got '" + n.text + "'");
-  return n;
-}
-
-/// An integer in [lo, hi].
-int parseInteger(const std::string& text, const std::string& option, int lo, int hi) {
-  const std::string t(trim(text));
-  int value = 0;
-  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
-  if (t.empty() || ec != std::errc() || end != t.data() + t.size() || value < lo || value > hi) {
-    throw Error(option + ": expected an integer from " + std::to_string(lo) + " to " +
-                std::to_string(hi) + ", got '" + t + "'");
-  }
-  return value;
-}
 
 // --- the robot ----------------------------------------------------------------------------------
 
@@ -257,9 +71,6 @@ void requireTwoTubeTransmission(const LoadedRobot& robot, const char* command) {
 }
 
 // --- output -------------------------------------------------------------------------------------
-
-/// A finite number, or null (JSON has no NaN or infinity).
-json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 /// A position (m) in the file's unit.
 json position(const Eigen::Vector3d& p, const LengthScale& scale) {
@@ -314,17 +125,6 @@ json header(const char* command, const LoadedRobot& robot) {
           {"robot", robot.path},
           {"robot_name", robot.model.name()},
           {"length_unit", robot.scale.unit}};
-}
-
-/// Prints one JSON object on stdout.
-void emit(const json& j) { std::cout << j.dump(2) << '\n' << std::flush; }
-
-/// A number for text output (6 significant digits, locale-independent).
-std::string fmt(double v) {
-  std::ostringstream s;
-  s.imbue(std::locale::classic());
-  s << v;
-  return s.str();
 }
 
 /// A list for text output: "a, b, c" (values already in the printed unit).
@@ -740,18 +540,6 @@ struct IkArgs {
   CLI::Option* time_budget_opt = nullptr;
   CLI::Option* rng_seed_opt = nullptr;
 };
-
-/// An unsigned 64-bit integer (decimal digits only).
-std::uint64_t parseUnsigned64(const std::string& text, const std::string& option) {
-  const std::string t(trim(text));
-  std::uint64_t value = 0;
-  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
-  if (t.empty() || ec != std::errc() || end != t.data() + t.size()) {
-    throw Error(option + ": expected an integer from 0 to " +
-                std::to_string(std::numeric_limits<std::uint64_t>::max()) + ", got '" + t + "'");
-  }
-  return value;
-}
 
 /// Numbers as written, joined back for messages ("1,0,0").
 std::string joinTexts(const std::vector<Number>& numbers) {
@@ -1171,7 +959,8 @@ int runCheck(const CheckArgs& a) {
 
 const char* exitCodeFooter() {
   return "Exit codes: 0 ok, 2 invalid input or usage, 3 outside the joint limits, 4 not "
-         "converged (1: internal error).";
+         "converged, 5 plan: start invalid, 6 plan: target unreachable, 7 plan: no path within "
+         "the time, 8 validate: trajectory invalid (1: internal error).";
 }
 
 void registerCommands(CLI::App& app, Action& action) {

@@ -20,6 +20,11 @@ enum ExitCode : int {
   kExitUsage = 2,          ///< invalid input or usage (cannula::Error, CLI11 parse errors)
   kExitOutsideLimits = 3,  ///< the asked configuration breaks a joint limit
   kExitNotConverged = 4,   ///< the equilibrium (or ik) solver did not converge
+  // plan and validate (plan_commands.hpp):
+  kExitStartInvalid = 5,       ///< plan: the start state is not a valid state
+  kExitUnreachable = 6,        ///< plan: no valid goal configuration for the target
+  kExitNoPath = 7,             ///< plan: no valid path found within the time budget
+  kExitTrajectoryInvalid = 8,  ///< validate: the trajectory fails a check
 };
 
 /// The --help footer listing the exit codes.

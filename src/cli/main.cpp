@@ -9,6 +9,7 @@
 
 #include "cannula/kinematics/error.hpp"
 #include "commands.hpp"
+#include "plan_commands.hpp"
 
 #ifndef CANNULA_VERSION
 #define CANNULA_VERSION "unknown"
@@ -28,6 +29,7 @@ int main(int argc, char** argv) {
 
   cannula::cli::Action action;
   cannula::cli::registerCommands(app, action);
+  cannula::cli::registerPlanCommands(app, action);
 
   try {
     app.parse(argc, argv);

@@ -1,0 +1,183 @@
+/// \file
+/// Helpers shared by the `cannula` subcommands (see cli_util.hpp).
+
+#include "cli_util.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <iostream>
+#include <limits>
+#include <locale>
+#include <sstream>
+#include <system_error>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::cli {
+
+using json = nlohmann::json;
+using kinematics::TubeVector;
+
+// --- strict number parsing --------------------------------------------------------------------
+
+/// Removes leading and trailing blanks.
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+/// Parses the whole of `text` as a decimal number (locale-independent, correctly rounded; an
+/// optional leading '+'). Returns false unless all of it is a number within the range of a
+/// double; non-finite spellings ("nan", "inf") parse, the caller refuses them.
+bool parseDecimal(std::string_view text, double& value) {
+  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') {
+    text.remove_prefix(1);
+  }
+  if (text.empty()) return false;
+  const auto [end, ec] =
+      std::from_chars(text.data(), text.data() + text.size(), value, std::chars_format::general);
+  return ec == std::errc() && end == text.data() + text.size();
+}
+
+double LengthScale::toMetres(const std::string& text, double value) const {
+  if (!decimal) return value * metres;
+  if (exponent == 0) return value;
+  // Shift the decimal exponent in the text, then convert once.
+  const std::size_t e = text.find_first_of("eE");
+  long written_exponent = 0;
+  if (e != std::string::npos) {
+    std::string_view exp_text(text);
+    exp_text.remove_prefix(e + 1);
+    if (!exp_text.empty() && exp_text.front() == '+') exp_text.remove_prefix(1);
+    const auto [end, ec] =
+        std::from_chars(exp_text.data(), exp_text.data() + exp_text.size(), written_exponent);
+    if (ec != std::errc() || end != exp_text.data() + exp_text.size()) {
+      return value * metres;
+    }
+  }
+  double shifted = 0.0;
+  const std::string mantissa = text.substr(0, e);
+  if (!parseDecimal(mantissa + "e" + std::to_string(written_exponent + exponent), shifted) ||
+      !std::isfinite(shifted)) {
+    return value * metres;
+  }
+  return shifted;
+}
+
+/// Parses one finite number; `what` names it in messages (e.g. "--translation" or
+/// "--translation (entry 2 of 3)"). Throws cannula::Error for anything else.
+Number parseFinite(std::string_view raw, const std::string& option, const std::string& where) {
+  Number n;
+  n.text = std::string(trim(raw));
+  if (n.text.empty()) throw Error(option + ": expected a number, got an empty entry" + where);
+  if (!parseDecimal(n.text, n.value)) {
+    throw Error(option + ": expected a number, got '" + n.text + "'" + where);
+  }
+  if (!std::isfinite(n.value)) {
+    throw Error(option + ": expected a finite number, got '" + n.text + "'" + where);
+  }
+  return n;
+}
+
+/// Parses a comma-separated list of exactly `count` finite numbers, one per `per` (e.g.
+/// "tube"). Throws cannula::Error naming `option` on a wrong count or a bad entry.
+std::vector<Number> parseList(const std::string& text, const std::string& option, int count,
+                              const char* per) {
+  std::vector<std::string_view> entries;
+  if (!trim(text).empty()) {
+    std::string_view rest(text);
+    for (;;) {
+      const std::size_t comma = rest.find(',');
+      entries.push_back(rest.substr(0, comma));
+      if (comma == std::string_view::npos) break;
+      rest.remove_prefix(comma + 1);
+    }
+  }
+  if (entries.size() != static_cast<std::size_t>(count)) {
+    std::ostringstream s;
+    s << option << ": expected " << count << " comma-separated number" << (count == 1 ? "" : "s")
+      << " (one per " << per << "), got ";
+    if (entries.empty()) {
+      s << "none";
+    } else {
+      s << entries.size();
+    }
+    throw Error(s.str());
+  }
+  std::vector<Number> numbers;
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    const std::string where =
+        count == 1 ? std::string()
+                   : " (entry " + std::to_string(i + 1) + " of " + std::to_string(count) + ")";
+    numbers.push_back(parseFinite(entries[i], option, where));
+  }
+  return numbers;
+}
+
+/// One length per tube (the robot file's unit on the command line) in metres.
+TubeVector parseLengths(const std::string& text, const std::string& option, int tubes,
+                        const LengthScale& scale) {
+  const std::vector<Number> numbers = parseList(text, option, tubes, "tube");
+  TubeVector v(tubes);
+  for (int i = 0; i < tubes; ++i) {
+    v[i] = scale.toMetres(numbers[static_cast<std::size_t>(i)].text,
+                          numbers[static_cast<std::size_t>(i)].value);
+  }
+  return v;
+}
+
+/// One angle per tube (degrees on the command line) in radians.
+TubeVector parseAngles(const std::string& text, const std::string& option, int tubes) {
+  const std::vector<Number> numbers = parseList(text, option, tubes, "tube");
+  TubeVector v(tubes);
+  for (int i = 0; i < tubes; ++i) v[i] = toRadians(numbers[static_cast<std::size_t>(i)].value);
+  return v;
+}
+
+/// A positive finite number (in whatever unit the option documents).
+Number parsePositive(const std::string& text, const std::string& option) {
+  Number n = parseFinite(text, option, "");
+  if (!(n.value > 0.0)) throw Error(option + ": expected a positive number, got '" + n.text + "'");
+  return n;
+}
+
+/// An integer in [lo, hi].
+int parseInteger(const std::string& text, const std::string& option, int lo, int hi) {
+  const std::string t(trim(text));
+  int value = 0;
+  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
+  if (t.empty() || ec != std::errc() || end != t.data() + t.size() || value < lo || value > hi) {
+    throw Error(option + ": expected an integer from " + std::to_string(lo) + " to " +
+                std::to_string(hi) + ", got '" + t + "'");
+  }
+  return value;
+}
+
+/// A finite number, or null (JSON has no NaN or infinity).
+json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+/// Prints one JSON object on stdout.
+void emit(const json& j) { std::cout << j.dump(2) << '\n' << std::flush; }
+
+/// A number for text output (6 significant digits, locale-independent).
+std::string fmt(double v) {
+  std::ostringstream s;
+  s.imbue(std::locale::classic());
+  s << v;
+  return s.str();
+}
+
+/// An unsigned 64-bit integer (decimal digits only).
+std::uint64_t parseUnsigned64(const std::string& text, const std::string& option) {
+  const std::string t(trim(text));
+  std::uint64_t value = 0;
+  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
+  if (t.empty() || ec != std::errc() || end != t.data() + t.size()) {
+    throw Error(option + ": expected an integer from 0 to " +
+                std::to_string(std::numeric_limits<std::uint64_t>::max()) + ", got '" + t + "'");
+  }
+  return value;
+}
+
+}  // namespace cannula::cli

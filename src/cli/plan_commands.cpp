@@ -1,0 +1,375 @@
+/// \file
+/// `cannula plan` and `cannula validate` (see plan_commands.hpp).
+
+#include "plan_commands.hpp"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cannula/environment/scene.hpp"
+#include "cannula/io/atomic_file.hpp"
+#include "cannula/kinematics/error.hpp"
+#include "cannula/planning/ompl_setup.hpp"
+#include "cannula/planning/planner.hpp"
+#include "cannula/planning/trajectory.hpp"
+#include "cli_util.hpp"
+
+namespace cannula::cli {
+
+namespace {
+
+using json = nlohmann::json;
+using kinematics::Configuration;
+
+/// The speed and acceleration options shared by plan and validate (scene unit, deg, s).
+struct LimitArgs {
+  std::string speed, acceleration, rotation_speed, rotation_acceleration;
+};
+
+void addLimitOptions(CLI::App* sub, LimitArgs& a) {
+  sub->add_option("--max-speed", a.speed,
+                  "largest translation speed per tube (length unit/s; default 10 mm/s)");
+  sub->add_option("--max-acceleration", a.acceleration,
+                  "largest translation acceleration per tube (length unit/s^2; default 20 mm/s^2)");
+  sub->add_option("--max-rotation-speed", a.rotation_speed,
+                  "largest rotation speed per tube (deg/s; default 90)");
+  sub->add_option("--max-rotation-acceleration", a.rotation_acceleration,
+                  "largest rotation acceleration per tube (deg/s^2; default 180)");
+}
+
+planning::JointLimits parseLimits(const LimitArgs& a, const LengthScale& scale) {
+  planning::JointLimits l;
+  const auto length = [&](const std::string& text, const char* option, double& out) {
+    if (text.empty()) return;
+    const Number n = parsePositive(text, option);
+    out = scale.toMetres(n.text, n.value);
+  };
+  const auto angle = [&](const std::string& text, const char* option, double& out) {
+    if (!text.empty()) out = toRadians(parsePositive(text, option).value);
+  };
+  length(a.speed, "--max-speed", l.translation_speed);
+  length(a.acceleration, "--max-acceleration", l.translation_acceleration);
+  angle(a.rotation_speed, "--max-rotation-speed", l.rotation_speed);
+  angle(a.rotation_acceleration, "--max-rotation-acceleration", l.rotation_acceleration);
+  return l;
+}
+
+/// The validity options from --clearance (length unit) and --min-margin.
+planning::ValidityOptions parseValidity(const std::string& clearance, const std::string& min_margin,
+                                        const LengthScale& scale) {
+  planning::ValidityOptions v;
+  if (!clearance.empty()) {
+    const Number c = parseFinite(clearance, "--clearance", "");
+    if (c.value < 0.0) throw Error("--clearance: expected a number >= 0, got '" + c.text + "'");
+    v.clearance = scale.toMetres(c.text, c.value);
+  }
+  if (!min_margin.empty()) {
+    const Number m = parseFinite(min_margin, "--min-margin", "");
+    if (m.value < 0.0 || m.value > 1.0) {
+      throw Error("--min-margin: expected a number from 0 to 1, got '" + m.text + "'");
+    }
+    v.min_margin = m.value;
+  }
+  return v;
+}
+
+/// Throws cannula::Error unless the directory `path` would be written into exists (so that a
+/// bad output path is refused before planning, not after).
+void requireWritableDirectory(const std::string& path, const char* option) {
+  const std::size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash == 0 ? 1 : slash);
+  struct stat st {};
+  if (path.empty() || path.back() == '/') {
+    throw Error(std::string(option) + ": expected a file path, got '" + path + "'");
+  }
+  if (::stat(dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) {
+    throw Error(std::string(option) + ": expected a file in an existing directory, got '" + path +
+                "' (no directory '" + dir + "')");
+  }
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+    throw Error(std::string(option) + ": expected a file path, got the directory '" + path + "'");
+  }
+}
+
+// --- plan -------------------------------------------------------------------------------------
+
+struct PlanArgs {
+  std::string scene, target, tolerance, direction, angle_tolerance,
+      planner = "rrtconnect", time, seed, start_translation, start_rotation, clearance, min_margin,
+      out, csv;
+  LimitArgs limits;
+  bool no_simplify = false, backbone = false, json = false;
+};
+
+int planExitCode(planning::PlanStatus s) {
+  switch (s) {
+    case planning::PlanStatus::Solved:
+      return kExitOk;
+    case planning::PlanStatus::InvalidInput:
+      return kExitUsage;
+    case planning::PlanStatus::StartInvalid:
+      return kExitStartInvalid;
+    case planning::PlanStatus::GoalInvalid:
+    case planning::PlanStatus::Unreachable:
+      return kExitUnreachable;
+    case planning::PlanStatus::NoPath:
+    case planning::PlanStatus::ValidationFailed:
+      return kExitNoPath;
+  }
+  return kExitInternal;
+}
+
+int runPlan(const PlanArgs& a) {
+  const environment::Scene scene = environment::Scene::load(a.scene);
+  const kinematics::RobotModel& model = scene.robot();
+  const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
+  const int n = model.tubeCount();
+
+  planning::PlanRequest request;
+  request.start = planning::retractedConfiguration(model);
+  if (!a.start_translation.empty()) {
+    request.start.translation = parseLengths(a.start_translation, "--start-translation", n, scale);
+  }
+  if (!a.start_rotation.empty()) {
+    request.start.rotation = parseAngles(a.start_rotation, "--start-rotation", n);
+  }
+  {
+    const std::vector<Number> t = parseList(a.target, "--target", 3, "coordinate");
+    for (int i = 0; i < 3; ++i) {
+      request.target[i] =
+          scale.toMetres(t[static_cast<std::size_t>(i)].text, t[static_cast<std::size_t>(i)].value);
+    }
+  }
+  if (!a.tolerance.empty()) {
+    const Number t = parsePositive(a.tolerance, "--tolerance");
+    request.tolerance = scale.toMetres(t.text, t.value);
+  }
+  if (!a.direction.empty()) {
+    const std::vector<Number> d = parseList(a.direction, "--direction", 3, "coordinate");
+    const Eigen::Vector3d v(d[0].value, d[1].value, d[2].value);
+    const double largest = v.cwiseAbs().maxCoeff();
+    if (!(largest > 0.0))
+      throw Error("--direction: expected a non-zero vector, got '" + a.direction + "'");
+    request.direction = (v / largest).normalized();
+  }
+  if (!a.angle_tolerance.empty()) {
+    request.angular_tolerance =
+        toRadians(parsePositive(a.angle_tolerance, "--angle-tolerance").value);
+  }
+  {
+    const std::vector<std::string>& names = planning::plannerNames();
+    if (std::find(names.begin(), names.end(), a.planner) == names.end()) {
+      std::string list;
+      for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
+      throw Error("--planner: expected one of " + list + ", got '" + a.planner + "'");
+    }
+    request.planner = a.planner;
+  }
+  if (!a.time.empty()) request.time = parsePositive(a.time, "--time").value;
+  if (!a.seed.empty()) request.seed = parseUnsigned64(a.seed, "--seed");
+  request.simplify = !a.no_simplify;
+  request.validity = parseValidity(a.clearance, a.min_margin, scale);
+  const planning::JointLimits limits = parseLimits(a.limits, scale);
+  requireWritableDirectory(a.out, "--out");
+  if (!a.csv.empty()) requireWritableDirectory(a.csv, "--csv");
+
+  const planning::PlanResult r = planning::plan(scene, request, [](const std::string& line) {
+    std::cerr << "cannula: plan: " << line << '\n';
+  });
+
+  json j = {{"command", "plan"},
+            {"scene", a.scene},
+            {"length_unit", scale.unit},
+            {"status", planning::toString(r.status)},
+            {"message", r.message},
+            {"planner", r.planner.empty() ? request.planner : r.planner},
+            {"times_s",
+             {{"goal", r.goal_time},
+              {"planning", r.planning_time},
+              {"simplify", r.simplify_time},
+              {"validation", r.validation_time},
+              {"total", r.total_time}}},
+            {"goal_states", r.goal_states},
+            {"collision_checks", r.collision_checks}};
+  int code = planExitCode(r.status);
+  if (r.status == planning::PlanStatus::Solved) {
+    planning::TrajectoryOptions topt;
+    topt.world_from_base = scene.worldFromBase();
+    if (a.backbone) topt.backbone_spacing = request.validity.max_capsule_length;
+    planning::Trajectory traj = planning::timeParametrize(model, r.check, r.path, limits, topt);
+    traj.scene = a.scene;
+    traj.length_unit = scale.unit;
+    traj.planner = r.planner.empty() ? request.planner : r.planner;
+    // Write the JSON last-but-not-least: both texts are made first, so a failure to format
+    // leaves nothing behind; each file is replaced atomically.
+    const std::string json_text = planning::trajectoryJson(traj);
+    const std::string csv_text = a.csv.empty() ? std::string() : planning::trajectoryCsv(traj);
+    io::writeFileAtomically(a.out, json_text);
+    if (!a.csv.empty()) io::writeFileAtomically(a.csv, csv_text);
+    j["path_length"] = scale.fromMetres(r.path_length);
+    j["simplified"] = r.simplified;
+    j["vertices"] = r.path.size();
+    j["waypoints"] = traj.waypoints.size();
+    j["duration_s"] = traj.duration;
+    j["min_clearance"] = number(scale.fromMetres(traj.min_clearance));
+    j["min_margin"] = number(traj.min_margin);
+    const Eigen::Vector3d tip = traj.waypoints.back().tip.translation();
+    j["final_tip"] = json::array(
+        {scale.fromMetres(tip.x()), scale.fromMetres(tip.y()), scale.fromMetres(tip.z())});
+    j["target_error"] = scale.fromMetres((tip - request.target).norm());
+    j["files"] = {{"json", a.out}, {"csv", a.csv.empty() ? json(nullptr) : json(a.csv)}};
+  } else {
+    j["files"] = {{"json", nullptr}, {"csv", nullptr}};
+  }
+  if (a.json) {
+    emit(j);
+  } else if (code == kExitOk) {
+    std::cout << "solved with " << j["planner"].get<std::string>() << " in " << fmt(r.total_time)
+              << " s: " << j["vertices"].get<std::size_t>() << " vertices, "
+              << j["waypoints"].get<std::size_t>() << " waypoints, duration "
+              << fmt(j["duration_s"].get<double>()) << " s, min clearance "
+              << fmt(scale.fromMetres(r.check.min_clearance)) << ' ' << scale.unit
+              << ", min margin " << fmt(r.check.min_margin) << '\n'
+              << "wrote " << a.out << (a.csv.empty() ? "" : " and " + a.csv) << '\n';
+  } else {
+    std::cerr << "cannula: plan: " << planning::toString(r.status) << ": " << r.message
+              << " (nothing written)\n";
+  }
+  return code;
+}
+
+// --- validate ---------------------------------------------------------------------------------
+
+struct ValidateArgs {
+  std::string scene, trajectory, clearance, min_margin;
+  LimitArgs limits;
+  bool json = false;
+};
+
+int runValidate(const ValidateArgs& a) {
+  const environment::Scene scene = environment::Scene::load(a.scene);
+  const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
+  const planning::ValidityOptions validity = parseValidity(a.clearance, a.min_margin, scale);
+  const planning::JointLimits limits = parseLimits(a.limits, scale);
+  const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
+  const planning::TrajectoryCheck c = planning::validateTrajectory(scene, t, validity, limits);
+  json j = {{"command", "validate"},
+            {"scene", a.scene},
+            {"trajectory", a.trajectory},
+            {"length_unit", scale.unit},
+            {"status", planning::toString(c.status)},
+            {"valid", c.valid()},
+            {"message", c.message},
+            {"waypoint", c.waypoint >= 0 ? json(c.waypoint) : json(nullptr)},
+            {"waypoints", t.waypoints.size()},
+            {"duration_s", t.duration}};
+  if (c.path.valid() && !c.path.checked.empty()) {
+    j["min_clearance"] = number(scale.fromMetres(c.path.min_clearance));
+    j["min_margin"] = number(c.path.min_margin);
+  }
+  if (a.json) {
+    emit(j);
+  } else if (c.valid()) {
+    std::cout << "valid: " << t.waypoints.size() << " waypoints, duration " << fmt(t.duration)
+              << " s, min clearance " << fmt(scale.fromMetres(c.path.min_clearance)) << ' '
+              << scale.unit << ", min margin " << fmt(c.path.min_margin) << '\n';
+  } else {
+    std::cerr << "cannula: validate: invalid (" << planning::toString(c.status)
+              << "): " << c.message << '\n';
+  }
+  return c.valid() ? kExitOk : kExitTrajectoryInvalid;
+}
+
+const char* planFooter() {
+  return "Exit codes: 0 solved, trajectory written; 2 invalid input or usage (bad scene, option "
+         "or output path; nothing written); 5 the start state is invalid; 6 the target is "
+         "unreachable (no valid goal configuration found); 7 no valid path within --time; 1 "
+         "internal error. Only exit code 0 writes files (each atomically, never a half file).\n\n"
+         "The trajectory file is JSON format cannula-trajectory version 1, in SI units (s, m, "
+         "rad; each field name carries its unit): waypoints with time, vertex flag, translations, "
+         "rotations (continuous, not wrapped), psi, tip position and quaternion (world frame), "
+         "clearance, stability margin. Each straight segment between path vertices is executed "
+         "rest to rest with a synchronised trapezoidal velocity profile. The CSV has one row per "
+         "waypoint: time_s, each joint, tip_x_m..tip_z_m, clearance_m, stability_margin.";
+}
+
+const char* validateFooter() {
+  return "Checks: robot and joint names, joint limits, speeds and accelerations (the --max-* "
+         "limits, default as for plan), the snap-free motion check along the waypoints from the "
+         "first one's canonical state (snap, margin, clearance, base inside), and the recorded "
+         "psi and tip against recomputation.\n\nExit codes: 0 valid; 8 invalid (the reason and "
+         "the first failing waypoint are printed); 2 invalid input or usage (unreadable or "
+         "malformed file, bad scene); 1 internal error.";
+}
+
+}  // namespace
+
+void registerPlanCommands(CLI::App& app, Action& action) {
+  const char* kJsonHelp = "print one JSON object on stdout instead of text";
+  {
+    auto args = std::make_shared<PlanArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "plan",
+        "Plan a snap-free, collision-free motion from the start (default: fully retracted) until "
+        "the tip reaches --target, and write it as a time-parametrised trajectory. Lengths in "
+        "the scene's length_unit, angles in degrees.");
+    sub->footer(planFooter());
+    sub->add_option("--scene", args->scene, "scene file (YAML)")->required();
+    sub->add_option("--target", args->target, "tip target x,y,z in the world frame (length unit)")
+        ->required();
+    sub->add_option("--tolerance", args->tolerance,
+                    "tip position tolerance (length unit; default 1 mm)");
+    auto* dir = sub->add_option("--direction", args->direction,
+                                "tip direction dx,dy,dz in the world frame (any non-zero length)");
+    sub->add_option("--angle-tolerance", args->angle_tolerance,
+                    "tip direction tolerance (deg; default 5.73 = 0.1 rad)")
+        ->needs(dir);
+    sub->add_option("--planner", args->planner,
+                    "rrtconnect (default), rrtstar, prmstar, bitstar or kpiece");
+    sub->add_option("--time", args->time, "wall-clock budget of the whole query (s; default 1)");
+    sub->add_option("--seed", args->seed, "random seed (default 1)");
+    sub->add_option("--start-translation", args->start_translation,
+                    "start translations, one per tube (length unit; default retracted)");
+    sub->add_option("--start-rotation", args->start_rotation,
+                    "start rotations, one per tube (deg; default 0)");
+    sub->add_option("--clearance", args->clearance,
+                    "required clearance from the walls (length unit; default 0.2 mm)");
+    sub->add_option("--min-margin", args->min_margin,
+                    "smallest stability margin accepted (0 to 1; default 0.05)");
+    addLimitOptions(sub, args->limits);
+    sub->add_flag("--no-simplify", args->no_simplify, "keep the planner's path as found");
+    sub->add_flag("--backbone", args->backbone,
+                  "store backbone points (world frame, 2 mm apart) with each waypoint");
+    sub->add_option("--out", args->out, "trajectory file to write (JSON)")->required();
+    sub->add_option("--csv", args->csv, "also write the trajectory as CSV");
+    sub->add_flag("--json", args->json, kJsonHelp);
+    sub->callback([args, &action] { action = [args] { return runPlan(*args); }; });
+  }
+  {
+    auto args = std::make_shared<ValidateArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "validate",
+        "Re-check a trajectory file against a scene, independently of how it was made.");
+    sub->footer(validateFooter());
+    sub->add_option("--scene", args->scene, "scene file (YAML)")->required();
+    sub->add_option("--trajectory", args->trajectory, "trajectory file (JSON, from cannula plan)")
+        ->required();
+    sub->add_option("--clearance", args->clearance,
+                    "required clearance from the walls (length unit; default 0.2 mm)");
+    sub->add_option("--min-margin", args->min_margin,
+                    "smallest stability margin accepted (0 to 1; default 0.05)");
+    addLimitOptions(sub, args->limits);
+    sub->add_flag("--json", args->json, kJsonHelp);
+    sub->callback([args, &action] { action = [args] { return runValidate(*args); }; });
+  }
+}
+
+}  // namespace cannula::cli

@@ -115,6 +115,10 @@ add_executable(example_fk examples/fk.cpp)
 target_link_libraries(example_fk PRIVATE cannula_io cannula_kinematics)
 add_executable(generate_airways examples/generate_airways.cpp)
 target_link_libraries(generate_airways PRIVATE cannula_environment)
+add_executable(example_ik_query examples/ik_query.cpp)
+target_link_libraries(example_ik_query PRIVATE cannula_io cannula_kinematics)
+add_executable(example_plan_airway examples/plan_airway.cpp)
+target_link_libraries(example_plan_airway PRIVATE cannula_planning)
 
 # --- install and export ---------------------------------------------------------------------
 install(TARGETS cannula_kinematics cannula_io cannula_environment cannula_ompl

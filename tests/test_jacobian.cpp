@@ -38,8 +38,17 @@ void checkAt(const RobotModel& model, const Configuration& q, KinematicsData& da
   for (Frame frame : {Frame::Base, Frame::Tip}) {
     Jacobian analytic;
     ASSERT_TRUE(tipJacobian(model, data, frame, analytic));
+    // Richardson's extrapolation of two central differences (h and h/2) cancels their h^2
+    // error term: robots whose equilibrium turns fast with a translation (long transmissions,
+    // strong interaction: dpsi/dp ~ 1e3 rad/m) would otherwise leave a truncation error of
+    // about (h dpsi/dp)^2 ~ 1e-6 relative.
     const Jacobian fd = tipJacobianFiniteDifference(model, q, fk.psi, frame);
-    EXPECT_TRUE(columnsAgree(analytic, fd, rel));
+    FiniteDifferenceOptions half;
+    half.translation_step *= 0.5;
+    half.rotation_step *= 0.5;
+    const Jacobian fd_half = tipJacobianFiniteDifference(model, q, fk.psi, frame, half);
+    const Jacobian extrapolated = (4.0 * fd_half - fd) / 3.0;
+    EXPECT_TRUE(columnsAgree(analytic, extrapolated, rel));
   }
 }
 

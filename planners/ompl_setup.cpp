@@ -155,7 +155,8 @@ bool TipGoal::tipErrors(const Configuration& q, double& position, double& angle)
   position = (c.state.tip.translation() - target_.position).norm();
   angle = 0.0;
   if (target_.direction) {
-    const double cosine = std::clamp(c.state.tip.linear().col(2).dot(*target_.direction), -1.0, 1.0);
+    const double cosine =
+        std::clamp(c.state.tip.linear().col(2).dot(*target_.direction), -1.0, 1.0);
     angle = std::acos(cosine);
   }
   return true;
@@ -163,7 +164,8 @@ bool TipGoal::tipErrors(const Configuration& q, double& position, double& angle)
 
 double TipGoal::distanceGoal(const ob::State* state) const {
   double position = 0.0, angle = 0.0;
-  if (!space_->satisfiesBounds(state) || !tipErrors(space_->toConfiguration(state), position, angle))
+  if (!space_->satisfiesBounds(state) ||
+      !tipErrors(space_->toConfiguration(state), position, angle))
     return std::numeric_limits<double>::infinity();
   const double excess = target_.direction ? std::max(0.0, angle - target_.angular_tolerance) : 0.0;
   return position + 0.01 * excess;
@@ -174,7 +176,8 @@ bool TipGoal::isSatisfied(const ob::State* state, double* distance) const {
   const bool ok =
       space_->satisfiesBounds(state) && tipErrors(space_->toConfiguration(state), position, angle);
   if (distance != nullptr) {
-    const double excess = target_.direction ? std::max(0.0, angle - target_.angular_tolerance) : 0.0;
+    const double excess =
+        target_.direction ? std::max(0.0, angle - target_.angular_tolerance) : 0.0;
     *distance = ok ? position + 0.01 * excess : std::numeric_limits<double>::infinity();
   }
   return ok && position <= target_.tolerance &&

@@ -48,13 +48,20 @@ std::vector<Configuration> toConfigurations(const JointStateSpace& space,
 
 const char* toString(PlanStatus s) {
   switch (s) {
-    case PlanStatus::Solved: return "solved";
-    case PlanStatus::InvalidInput: return "invalid_input";
-    case PlanStatus::StartInvalid: return "start_invalid";
-    case PlanStatus::GoalInvalid: return "goal_invalid";
-    case PlanStatus::Unreachable: return "unreachable";
-    case PlanStatus::NoPath: return "no_path";
-    case PlanStatus::ValidationFailed: return "validation_failed";
+    case PlanStatus::Solved:
+      return "solved";
+    case PlanStatus::InvalidInput:
+      return "invalid_input";
+    case PlanStatus::StartInvalid:
+      return "start_invalid";
+    case PlanStatus::GoalInvalid:
+      return "goal_invalid";
+    case PlanStatus::Unreachable:
+      return "unreachable";
+    case PlanStatus::NoPath:
+      return "no_path";
+    case PlanStatus::ValidationFailed:
+      return "validation_failed";
   }
   return "unknown";
 }
@@ -84,8 +91,8 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
   // --- the request ---
   try {
     model.requireConfiguration(request.start, "start");
-    if (request.start_psi && (request.start_psi->size() != model.tubeCount() ||
-                              !request.start_psi->allFinite()))
+    if (request.start_psi &&
+        (request.start_psi->size() != model.tubeCount() || !request.start_psi->allFinite()))
       throw Error("start_psi: expected " + std::to_string(model.tubeCount()) + " finite angles");
     if (request.joint_goal) model.requireConfiguration(*request.joint_goal, "joint goal");
     if (!(request.time > 0.0) || !std::isfinite(request.time))
@@ -154,14 +161,13 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
                      request.angular_tolerance};
     auto goal = std::make_shared<TipGoal>(si, pool, *solver, target, request.seed);
     const double goal_budget = request.goal_time_fraction * request.time;
-    goal->addSamples(request.goal_samples, 50 * request.goal_samples,
-                     goal_budget - seconds(t0));
+    goal->addSamples(request.goal_samples, 50 * request.goal_samples, goal_budget - seconds(t0));
     result.goal_states = static_cast<int>(goal->maxSampleCount());
     result.goal_time = seconds(g0);
     if (result.goal_states == 0) {
       std::ostringstream s;
-      s << "no valid configuration reaches the target within " << request.tolerance * 1e3
-        << " mm (" << goal->attempts() << " IK queries in " << result.goal_time << " s)";
+      s << "no valid configuration reaches the target within " << request.tolerance * 1e3 << " mm ("
+        << goal->attempts() << " IK queries in " << result.goal_time << " s)";
       return fail(PlanStatus::Unreachable, s.str());
     }
     setup.setGoal(goal);
@@ -177,12 +183,13 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
     say(s.str());
   }
   const Clock::time_point p0 = Clock::now();
-  const ob::PlannerStatus solved = budget > 0.0 ? setup.solve(budget) : ob::PlannerStatus(ob::PlannerStatus::TIMEOUT);
+  const ob::PlannerStatus solved =
+      budget > 0.0 ? setup.solve(budget) : ob::PlannerStatus(ob::PlannerStatus::TIMEOUT);
   result.planning_time = seconds(p0);
   if (solved != ob::PlannerStatus::EXACT_SOLUTION) {
     std::ostringstream s;
-    s << "no path found in the time budget (" << request.time << " s; planner status: "
-      << solved.asString() << ")";
+    s << "no path found in the time budget (" << request.time
+      << " s; planner status: " << solved.asString() << ")";
     result.collision_checks = pool->collisionChecks();
     return fail(PlanStatus::NoPath, s.str());
   }
@@ -213,8 +220,8 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
   result.validation_time = seconds(v0);
   result.collision_checks = pool->collisionChecks();
   if (!result.check.valid())
-    return fail(PlanStatus::ValidationFailed, "the path failed the final validation: " +
-                                                  result.check.message);
+    return fail(PlanStatus::ValidationFailed,
+                "the path failed the final validation: " + result.check.message);
   result.path = candidate;
   og::PathGeometric length_path(si);
   for (const Configuration& q : candidate) {

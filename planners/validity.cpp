@@ -55,28 +55,44 @@ void requireValid(const ValidityOptions& o) {
 
 const char* toString(StateStatus s) {
   switch (s) {
-    case StateStatus::Valid: return "valid";
-    case StateStatus::OutsideJointLimits: return "outside_joint_limits";
-    case StateStatus::NotConverged: return "not_converged";
-    case StateStatus::SnapsFromRest: return "snaps_from_rest";
-    case StateStatus::LowMargin: return "low_margin";
-    case StateStatus::InCollision: return "in_collision";
-    case StateStatus::TooClose: return "too_close";
-    case StateStatus::BaseOutsideLumen: return "base_outside_lumen";
+    case StateStatus::Valid:
+      return "valid";
+    case StateStatus::OutsideJointLimits:
+      return "outside_joint_limits";
+    case StateStatus::NotConverged:
+      return "not_converged";
+    case StateStatus::SnapsFromRest:
+      return "snaps_from_rest";
+    case StateStatus::LowMargin:
+      return "low_margin";
+    case StateStatus::InCollision:
+      return "in_collision";
+    case StateStatus::TooClose:
+      return "too_close";
+    case StateStatus::BaseOutsideLumen:
+      return "base_outside_lumen";
   }
   return "unknown";
 }
 
 const char* toString(MotionStatus s) {
   switch (s) {
-    case MotionStatus::Valid: return "valid";
-    case MotionStatus::StartInvalid: return "start_invalid";
-    case MotionStatus::OutsideJointLimits: return "outside_joint_limits";
-    case MotionStatus::NotConverged: return "not_converged";
-    case MotionStatus::Snap: return "snap";
-    case MotionStatus::BranchJump: return "branch_jump";
-    case MotionStatus::LowMargin: return "low_margin";
-    case MotionStatus::InCollision: return "in_collision";
+    case MotionStatus::Valid:
+      return "valid";
+    case MotionStatus::StartInvalid:
+      return "start_invalid";
+    case MotionStatus::OutsideJointLimits:
+      return "outside_joint_limits";
+    case MotionStatus::NotConverged:
+      return "not_converged";
+    case MotionStatus::Snap:
+      return "snap";
+    case MotionStatus::BranchJump:
+      return "branch_jump";
+    case MotionStatus::LowMargin:
+      return "low_margin";
+    case MotionStatus::InCollision:
+      return "in_collision";
   }
   return "unknown";
 }
@@ -91,7 +107,8 @@ MotionChecker::~MotionChecker() = default;
 
 bool MotionChecker::shapeAt(const Configuration& q, const TubeVector& psi, CheckedState& out) {
   const kinematics::RobotModel& model = scene_.robot();
-  const kinematics::SolveResult r = kinematics::solveAt(model, q, psi, data_, options_.follow.solver);
+  const kinematics::SolveResult r =
+      kinematics::solveAt(model, q, psi, data_, options_.follow.solver);
   if (r.status != kinematics::SolveStatus::Converged) return false;
   out.q = q;
   out.psi = r.psi;
@@ -112,7 +129,7 @@ StateStatus MotionChecker::collisionStatus(bool with_clearance, CheckedState& ou
   ++collision_checks_;
   if (!with_clearance)
     return scene_checker_.validWithClearance(data_, options_.clearance) ? StateStatus::Valid
-                                                                         : StateStatus::TooClose;
+                                                                        : StateStatus::TooClose;
   const environment::SceneCheck c = scene_checker_.check(data_);
   out.clearance = c.contact.clearance;
   if (c.contact.in_collision) return StateStatus::InCollision;
@@ -156,9 +173,9 @@ void MotionChecker::backbone(BackboneSamples& out) const {
     kappa_max = std::max(kappa_max, data_.link_curvature[j].norm());
     const double end = link.s_begin + link.length;
     while (s < end) {
-      out.points.push_back(
-          (data_.link_frames[j] * kinematics::arcTransform(data_.link_curvature[j], s - link.s_begin))
-              .translation());
+      out.points.push_back((data_.link_frames[j] *
+                            kinematics::arcTransform(data_.link_curvature[j], s - link.s_begin))
+                               .translation());
       out.radii.push_back(radius);
       s += h;
     }
@@ -167,6 +184,38 @@ void MotionChecker::backbone(BackboneSamples& out) const {
                                   : Eigen::Vector3d(data_.link_frames[links].translation()));
   out.radii.push_back(radius);
   out.bow = kappa_max * h * h / 8.0;
+}
+
+kinematics::PathResult MotionChecker::fromRest(const Configuration& q) {
+  const kinematics::RobotModel& model = scene_.robot();
+  kinematics::PathResult out;
+  // Where the energy is convex in psi for every psi, its minimum is unique: turning from rest
+  // cannot snap and ends in it, so one solve replaces the continuation. Sufficient (Gershgorin
+  // on the Hessian c_i delta_ik + W_ik terms, |cos| <= 1): c_i > sum_k |W_ik| + sum_{k free}
+  // |W_ik| for every free tube i.
+  const kinematics::SolveResult direct =
+      kinematics::solveAt(model, q, q.rotation, data_, options_.follow.solver);
+  ++out.solves;
+  const kinematics::TorsionProblem& p = data_.problem;
+  bool convex = direct.status == kinematics::SolveStatus::Converged;
+  for (int i = 0; convex && i < p.size(); ++i) {
+    if (p.held(i)) continue;
+    double bound = 0.0;
+    for (int k = 0; k < p.size(); ++k)
+      if (k != i) bound += (p.held(k) ? 1.0 : 2.0) * std::abs(p.W(i, k));
+    convex = p.c[i] > bound;
+  }
+  if (convex) {
+    out.status = kinematics::PathStatus::Completed;
+    out.final_psi = direct.psi;
+    return out;
+  }
+  kinematics::PathFollowOptions follow = options_.follow;
+  // Start the continuation with steps of about half a radian (fewer halvings than one step).
+  follow.samples =
+      static_cast<int>(std::clamp(std::ceil(q.rotation.cwiseAbs().maxCoeff() / 0.5), 1.0, 1e4));
+  follow.stop_at_first_snap = true;
+  return kinematics::turnFromRest(model, q, follow);
 }
 
 StateCheck MotionChecker::checkState(const Configuration& q, bool with_clearance) {
@@ -199,10 +248,7 @@ StateCheck MotionChecker::canonicalState(const Configuration& q) {
     out.message = "the scene's base lies outside its lumen";
     return out;
   }
-  kinematics::PathFollowOptions follow = options_.follow;
-  follow.samples = 1;
-  follow.stop_at_first_snap = true;
-  const kinematics::PathResult rest = kinematics::turnFromRest(model, q, follow);
+  const kinematics::PathResult rest = fromRest(q);
   if (rest.status == kinematics::PathStatus::StoppedAtSnap) {
     out.status = StateStatus::SnapsFromRest;
     out.message = "turning the tubes from rest to this state snaps";
@@ -334,8 +380,7 @@ MotionCheck MotionChecker::checkMotion(const Configuration& q0,
       // A fully retracted reference has no capsules (clearance +inf) but a base point whose
       // clearance is unknown: it covers nothing.
       const double ref_clearance = ref.backbone.points.size() > 1 ? ref.state.clearance : 0.0;
-      const bool covered =
-          !record && moved + options_.max_displacement < ref_clearance - required;
+      const bool covered = !record && moved + options_.max_displacement < ref_clearance - required;
       if (covered) {
         next.state.clearance = std::numeric_limits<double>::quiet_NaN();
       } else {
@@ -384,10 +429,7 @@ MotionCheck MotionChecker::checkMotion(const Configuration& q0,
   }
 
   // Arrived: in q1's canonical state?
-  kinematics::PathFollowOptions rest_options = options_.follow;
-  rest_options.samples = 1;
-  rest_options.stop_at_first_snap = true;
-  const kinematics::PathResult rest = kinematics::turnFromRest(model, q1, rest_options);
+  const kinematics::PathResult rest = fromRest(q1);
   if (rest.status != kinematics::PathStatus::Completed)
     return finish(MotionStatus::BranchJump,
                   "the end state is not reached from rest without a snap");

@@ -74,7 +74,7 @@ TEST_F(Planner, FindsAJointGoalInAFreeSceneWithEveryPlanner) {
 
 TEST_F(Planner, AvoidsAStraightMotionThatSnaps) {
   const environment::Scene s = scene("seed_prototype");
-  const Configuration start = fullOverlap();                            // lambda 2.8
+  const Configuration start = fullOverlap();                             // lambda 2.8
   const Configuration goal = turned(seedPose(60.0, 20.0, 65.0), 300.0);  // lambda 0.67
   // The straight joint motion snaps: the relative rotation grows past the snap angle while the
   // curved overlap is still long.
@@ -95,6 +95,17 @@ TEST_F(Planner, AvoidsAStraightMotionThatSnaps) {
   EXPECT_GE(p.check.min_margin, r.validity.min_margin);
 }
 
+TEST_F(Planner, ReportsNoPathWhenTheTimeBudgetIsTooShort) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = fullOverlap();
+  r.joint_goal = turned(seedPose(60.0, 20.0, 65.0), 300.0);  // needs a detour (test above)
+  r.time = 1e-4;                                             // less than one motion check
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::NoPath) << p.message;
+  EXPECT_TRUE(p.path.empty());
+}
+
 TEST_F(Planner, RefusesAGoalPastTheSnapAngle) {
   const environment::Scene s = scene("seed_prototype");
   PlanRequest r;
@@ -107,8 +118,8 @@ TEST_F(Planner, RefusesAGoalPastTheSnapAngle) {
 }
 
 TEST_F(Planner, ReachesATipTargetInTheTortuousTube) {
-  const environment::Scene s = environment::Scene::load(
-      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml");
+  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
+                                                        "/environments/airways/tortuous_tube.yaml");
   PlanRequest r;
   r.start = planning::retractedConfiguration(s.robot());
   r.target = Eigen::Vector3d(0.0, 0.0, 0.022);
@@ -142,7 +153,8 @@ TEST_F(Planner, ReportsBlockedStartsGoalsAndTargets) {
     out << "length_unit: mm\nrobot: " << airway << "../robots/three_tube.yaml\n"
         << "base_pose: {position: [0, 0, 10], rotation_rpy_deg: [0, 0, 0]}\n"
         << "environment:\n"
-        << "  - {type: mesh, file: " << airway << "tortuous_tube.stl, length_unit: mm, role: lumen}\n"
+        << "  - {type: mesh, file: " << airway
+        << "tortuous_tube.stl, length_unit: mm, role: lumen}\n"
         << "  - {type: box, size: [30, 30, 2], pose: {position: [0, 0, 30]}, role: obstacle}\n";
   }
   const environment::Scene s = environment::Scene::load(path.string());

@@ -1,9 +1,10 @@
 // The OMPL state space over the tube joints: the laws of a metric space with interpolation
 // (OMPL's own sanity checks and ours), bounds, sampler and weights.
 #include <gtest/gtest.h>
+#include <ompl/base/ScopedState.h>
+#include <ompl/util/RandomNumbers.h>
 
 #include <cmath>
-#include <ompl/base/ScopedState.h>
 
 #include "cannula/kinematics/error.hpp"
 #include "cannula/planning/state_space.hpp"
@@ -18,6 +19,13 @@ using planning::JointStateSpace;
 namespace ob = ompl::base;
 
 constexpr double kPi = 3.14159265358979323846;
+
+// OMPL's samplers draw their seeds from one global generator: fix it before any is made, so
+// every run of this program draws the same states.
+const bool kSeeded = [] {
+  ompl::RNG::setSeed(7);
+  return true;
+}();
 
 class StateSpaceLaws : public ::testing::TestWithParam<int> {
  protected:
@@ -69,14 +77,25 @@ TEST_P(StateSpaceLaws, SamplerDrawsOnlyInsideTheTelescopingLimitsAndCoversThem) 
   ob::StateSamplerPtr sampler = space->allocDefaultStateSampler();
   ob::ScopedState<> s(space), near(space);
   const int n = m.tubeCount();
+  // Coverage in the sampler's own coordinates: each tube's share of the extension the limits
+  // leave it (f_i in [0, 1]) and each rotation; both ends of every range are drawn.
   std::vector<double> lo(2 * n, 1e9), hi(2 * n, -1e9);
   for (int k = 0; k < 4000; ++k) {
     sampler->sampleUniform(s.get());
     const Configuration q = space->toConfiguration(s.get());
     ASSERT_TRUE(m.checkLimits(q).ok) << m.checkLimits(q).message;
-    for (int i = 0; i < 2 * n; ++i) {
-      lo[i] = std::min(lo[i], s[i]);
-      hi[i] = std::max(hi[i], s[i]);
+    double previous_end = 0.0, previous_length = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double length = m.tube(i).length;
+      const double end = q.translation[i] + length;
+      const double room = i == 0 ? length : length - previous_length;
+      const double f = room > 0.0 ? (end - previous_end) / room : 0.5;
+      lo[2 * i] = std::min(lo[2 * i], f);
+      hi[2 * i] = std::max(hi[2 * i], f);
+      lo[2 * i + 1] = std::min(lo[2 * i + 1], q.rotation[i]);
+      hi[2 * i + 1] = std::max(hi[2 * i + 1], q.rotation[i]);
+      previous_end = end;
+      previous_length = length;
     }
     sampler->sampleUniformNear(near.get(), s.get(), 0.05);
     EXPECT_TRUE(space->satisfiesBounds(near.get()));
@@ -84,10 +103,12 @@ TEST_P(StateSpaceLaws, SamplerDrawsOnlyInsideTheTelescopingLimitsAndCoversThem) 
     EXPECT_TRUE(space->satisfiesBounds(near.get()));
   }
   const ob::RealVectorBounds& b = space->getBounds();
-  for (int i = 0; i < 2 * n; ++i) {
-    const double span = b.high[i] - b.low[i];
-    EXPECT_LT(lo[i] - b.low[i], 0.05 * span) << "coordinate " << i;
-    EXPECT_LT(b.high[i] - hi[i], 0.05 * span) << "coordinate " << i;
+  for (int i = 0; i < n; ++i) {
+    EXPECT_LT(lo[2 * i], 0.01) << "tube " << i;
+    EXPECT_GT(hi[2 * i], 0.99) << "tube " << i;
+    const double span = b.high[2 * i + 1] - b.low[2 * i + 1];
+    EXPECT_LT(lo[2 * i + 1] - b.low[2 * i + 1], 0.01 * span) << "tube " << i;
+    EXPECT_LT(b.high[2 * i + 1] - hi[2 * i + 1], 0.01 * span) << "tube " << i;
   }
 }
 

@@ -59,14 +59,16 @@ TEST_F(Validity, TurningPastTheSnapAngleIsASnapWhereTheClosedFormSaysIt) {
   ValidityOptions o;
   o.min_margin = 0.0;
   MotionChecker checker(s, o);
-  const MotionCheck m = checker.checkMotion(fullOverlap(), std::nullopt, turned(fullOverlap(), end_deg));
+  const MotionCheck m =
+      checker.checkMotion(fullOverlap(), std::nullopt, turned(fullOverlap(), end_deg));
   ASSERT_EQ(m.status, MotionStatus::Snap) << m.message;
   // The last valid point lies before the snap, within one continuation sample of it.
   const double last_deg = m.last_valid_t * end_deg;
   EXPECT_LE(last_deg, snap_deg + 1e-6);
   EXPECT_GE(last_deg, snap_deg - o.max_rotation_step / kDeg - 1e-6);
   // The same motion short of the snap is valid; the state past it snaps when turned from rest.
-  EXPECT_TRUE(checker.checkMotion(fullOverlap(), std::nullopt, turned(fullOverlap(), 250.0)).valid());
+  EXPECT_TRUE(
+      checker.checkMotion(fullOverlap(), std::nullopt, turned(fullOverlap(), 250.0)).valid());
   EXPECT_EQ(checker.checkState(turned(fullOverlap(), end_deg)).status, StateStatus::SnapsFromRest);
 }
 
@@ -94,7 +96,8 @@ TEST_F(Validity, TheMarginThresholdStopsAMotionBeforeTheSnap) {
 
 TEST_F(Validity, AMotionIntoABoxStopsWithTheLastValidPointClear) {
   const environment::Scene s =
-      scene("three_tube", {"{type: box, size: [40, 40, 4], pose: {position: [0, 0, 60]}, role: obstacle}"});
+      scene("three_tube",
+            {"{type: box, size: [40, 40, 4], pose: {position: [0, 0, 60]}, role: obstacle}"});
   MotionChecker checker(s);
   const Configuration start = planning::retractedConfiguration(s.robot());
   kinematics::TubeVector ends(3);
@@ -115,8 +118,8 @@ TEST_F(Validity, AMotionIntoABoxStopsWithTheLastValidPointClear) {
 }
 
 TEST_F(Validity, ConservativeAdvancementAgreesWithAQueryAtEveryPoint) {
-  const environment::Scene s = environment::Scene::load(
-      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml");
+  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
+                                                        "/environments/airways/tortuous_tube.yaml");
   MotionChecker checker(s);
   std::mt19937_64 rng(3);
   const Configuration start = planning::retractedConfiguration(s.robot());
@@ -126,15 +129,14 @@ TEST_F(Validity, ConservativeAdvancementAgreesWithAQueryAtEveryPoint) {
     // Short extensions, so that some motions stay inside the tube.
     const double f = (k % 3 == 0) ? 0.3 : 0.15;
     kinematics::TubeVector ends(3);
-    for (int i = 0; i < 3; ++i)
-      ends[i] = f * (end.translation[i] + s.robot().tube(i).length);
+    for (int i = 0; i < 3; ++i) ends[i] = f * (end.translation[i] + s.robot().tube(i).length);
     for (int i = 1; i < 3; ++i) ends[i] = std::max(ends[i], ends[i - 1]);
     Configuration q = s.robot().configurationFromExtensions(ends);
     q.rotation = end.rotation;
     const MotionCheck fast = checker.checkMotion(start, std::nullopt, q, false);
     const MotionCheck full = checker.checkMotion(start, std::nullopt, q, true);
-    EXPECT_EQ(fast.status, full.status) << "motion " << k << ": " << fast.message << " / "
-                                        << full.message;
+    EXPECT_EQ(fast.status, full.status)
+        << "motion " << k << ": " << fast.message << " / " << full.message;
     EXPECT_LE(fast.collision_checks, full.collision_checks);
     (full.valid() ? valid : invalid) += 1;
   }
@@ -144,8 +146,8 @@ TEST_F(Validity, ConservativeAdvancementAgreesWithAQueryAtEveryPoint) {
 }
 
 TEST_F(Validity, RecordedPathPointsAreAtMostTheDisplacementResolutionApart) {
-  const environment::Scene s = environment::Scene::load(
-      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml");
+  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
+                                                        "/environments/airways/tortuous_tube.yaml");
   MotionChecker checker(s);
   const Configuration start = planning::retractedConfiguration(s.robot());
   kinematics::TubeVector ends(3);

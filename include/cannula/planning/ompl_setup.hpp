@@ -49,7 +49,8 @@ class CheckerPool {
   ValidityOptions options_;
   mutable std::mutex mutex_;
   mutable std::vector<std::unique_ptr<MotionChecker>> idle_;
-  mutable std::vector<const MotionChecker*> all_;  ///< every checker made (owned by idle_ or a lease)
+  mutable std::vector<const MotionChecker*>
+      all_;  ///< every checker made (owned by idle_ or a lease)
 };
 
 /// OMPL state validity: MotionChecker::checkState (canonical state, margin, clearance, base).
@@ -57,7 +58,8 @@ class CheckerPool {
 /// state).
 class ValidityChecker : public ompl::base::StateValidityChecker {
  public:
-  ValidityChecker(const ompl::base::SpaceInformationPtr& si, std::shared_ptr<const CheckerPool> pool);
+  ValidityChecker(const ompl::base::SpaceInformationPtr& si,
+                  std::shared_ptr<const CheckerPool> pool);
   bool isValid(const ompl::base::State* state) const override;
   double clearance(const ompl::base::State* state) const override;
 
@@ -149,6 +151,7 @@ const std::vector<std::string>& plannerNames();
 /// `range` (m in the state space's metric; 0: the planner's default) sets the extension length
 /// of the planners that have one.
 ompl::base::PlannerPtr allocatePlanner(const std::string& name,
-                                       const ompl::base::SpaceInformationPtr& si, double range = 0.0);
+                                       const ompl::base::SpaceInformationPtr& si,
+                                       double range = 0.0);
 
 }  // namespace cannula::planning

@@ -39,8 +39,8 @@ struct PlanRequest {
   std::optional<kinematics::Configuration> joint_goal;
 
   std::string planner = "rrtconnect";  ///< see plannerNames() (ompl_setup.hpp)
-  double time = 1.0;                   ///< s, wall clock for the whole query (goal sampling included)
-  std::uint64_t seed = 1;              ///< OMPL's and the goal sampler's random seeds
+  double time = 1.0;       ///< s, wall clock for the whole query (goal sampling included)
+  std::uint64_t seed = 1;  ///< OMPL's and the goal sampler's random seeds
   /// Extension length of the planners that have one, in the state space's metric (m); 0: OMPL's
   /// default (a fifth of the space's extent).
   double range = 0.0;
@@ -52,12 +52,12 @@ struct PlanRequest {
 };
 
 enum class PlanStatus {
-  Solved,         ///< `path` reaches the goal and passed the final validation
-  InvalidInput,   ///< bad request (message says which field); nothing was planned
-  StartInvalid,   ///< the start state fails the validity checks (message says which)
-  GoalInvalid,    ///< the joint-space goal fails the validity checks
-  Unreachable,    ///< no valid goal configuration found for the tip target in the time
-  NoPath,         ///< no path found within the time budget
+  Solved,            ///< `path` reaches the goal and passed the final validation
+  InvalidInput,      ///< bad request (message says which field); nothing was planned
+  StartInvalid,      ///< the start state fails the validity checks (message says which)
+  GoalInvalid,       ///< the joint-space goal fails the validity checks
+  Unreachable,       ///< no valid goal configuration found for the tip target in the time
+  NoPath,            ///< no path found within the time budget
   ValidationFailed,  ///< the planner's path failed the final start-to-end validation
 };
 /// "solved", "invalid_input", "start_invalid", "goal_invalid", "unreachable", "no_path",
@@ -73,14 +73,14 @@ struct PlanResult {
   /// what trajectory export interpolates.
   PathCheck check;
   std::string planner;
-  double planning_time = 0.0;   ///< s, OMPL's solve
-  double goal_time = 0.0;       ///< s, IK goal sampling
-  double simplify_time = 0.0;   ///< s
-  double validation_time = 0.0; ///< s
-  double total_time = 0.0;      ///< s
-  int goal_states = 0;          ///< goal configurations sampled
-  double path_length = 0.0;     ///< in the state space's metric (m)
-  bool simplified = false;      ///< the returned path is the simplified one
+  double planning_time = 0.0;    ///< s, OMPL's solve
+  double goal_time = 0.0;        ///< s, IK goal sampling
+  double simplify_time = 0.0;    ///< s
+  double validation_time = 0.0;  ///< s
+  double total_time = 0.0;       ///< s
+  int goal_states = 0;           ///< goal configurations sampled
+  double path_length = 0.0;      ///< in the state space's metric (m)
+  bool simplified = false;       ///< the returned path is the simplified one
   std::size_t collision_checks = 0;
 };
 

@@ -97,9 +97,9 @@ const char* toString(StateStatus status);
 struct CheckedState {
   double t = 0.0;  ///< motion parameter (0 for a single state)
   kinematics::Configuration q;
-  kinematics::TubeVector psi;                                  ///< rad
-  Eigen::Isometry3d tip = Eigen::Isometry3d::Identity();      ///< world frame (m)
-  double stability_margin = 1.0;                               ///< dimensionless
+  kinematics::TubeVector psi;                             ///< rad
+  Eigen::Isometry3d tip = Eigen::Isometry3d::Identity();  ///< world frame (m)
+  double stability_margin = 1.0;                          ///< dimensionless
   /// m; +infinity in a scene without obstacles. Only filled when asked (see MotionChecker);
   /// otherwise NaN.
   double clearance = 0.0;
@@ -198,6 +198,9 @@ class MotionChecker {
     double bow = 0.0;  ///< largest chord-to-arc distance between neighbouring points (m)
   };
   static double displacement(const BackboneSamples& a, const BackboneSamples& b, bool with_growth);
+  /// The state turned from rest (kinematics::turnFromRest, stopping at a snap), or one solve
+  /// where the energy is provably convex.
+  kinematics::PathResult fromRest(const kinematics::Configuration& q);
   bool shapeAt(const kinematics::Configuration& q, const kinematics::TubeVector& psi,
                CheckedState& out);
   StateStatus collisionStatus(bool with_clearance, CheckedState& out);

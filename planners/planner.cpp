@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "cannula/kinematics/error.hpp"
@@ -161,7 +162,13 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
                      request.angular_tolerance};
     auto goal = std::make_shared<TipGoal>(si, pool, *solver, target, request.seed);
     const double goal_budget = request.goal_time_fraction * request.time;
-    goal->addSamples(request.goal_samples, 50 * request.goal_samples, goal_budget - seconds(t0));
+    // The time ends the search, not a count: in narrow airways most IK solutions from random
+    // seeds touch the wall.
+    goal->addSamples(request.goal_samples, std::numeric_limits<int>::max(),
+                     goal_budget - seconds(t0));
+    // Without a goal there is nothing to plan to: keep searching for one, up to 80 % of the time.
+    if (goal->maxSampleCount() == 0)
+      goal->addSamples(1, std::numeric_limits<int>::max(), 0.8 * request.time - seconds(t0));
     result.goal_states = static_cast<int>(goal->maxSampleCount());
     result.goal_time = seconds(g0);
     if (result.goal_states == 0) {

@@ -37,6 +37,10 @@ JointStateSpace::JointStateSpace(const kinematics::RobotModel& model, const Opti
     throw Error("default_rotation_range: expected a positive finite angle");
   if (!(options.min_rotation_weight > 0.0) || !std::isfinite(options.min_rotation_weight))
     throw Error("min_rotation_weight: expected a positive finite length per radian");
+  if (!(options.retraction_bias >= 0.0 && options.retraction_bias <= 1.0))
+    throw Error("retraction_bias: expected a probability in [0, 1], got " +
+                std::to_string(options.retraction_bias));
+  retraction_bias_ = options.retraction_bias;
   setName("CannulaJoints" + getName());
   ob::RealVectorBounds bounds(getDimension());
   for (int i = 0; i < model.tubeCount(); ++i) {
@@ -139,12 +143,19 @@ void JointStateSampler::sampleUniform(ob::State* state) {
   const kinematics::RobotModel& model = joints_->model();
   const ob::RealVectorBounds& b = joints_->getBounds();
   double* v = state->as<JointStateSpace::StateType>()->values;
+  // Retraction bias: with probability retraction_bias the tubes from a random index k on are
+  // drawn flush with tube k - 1 (k = 0: fully retracted). These deployment states (turn the
+  // tubes while retracted, then extend) have measure zero in the box, yet through narrow
+  // airways they are often the way in.
+  const int n = model.tubeCount();
+  const int flush_from =
+      rng_.uniform01() < joints_->retractionBias() ? rng_.uniformInt(0, n - 1) : n;
   double previous_end = 0.0, previous_length = 0.0;
-  for (int i = 0; i < model.tubeCount(); ++i) {
+  for (int i = 0; i < n; ++i) {
     const double length = model.tube(i).length;
     const double lo = previous_end;
     const double hi = i == 0 ? length : previous_end + (length - previous_length);
-    const double end = std::min(rng_.uniformReal(lo, hi), hi);
+    const double end = i >= flush_from ? lo : std::min(rng_.uniformReal(lo, hi), hi);
     double p = std::min(0.0, end - length);
     if (i > 0) p = std::min(p, v[2 * (i - 1)]);
     v[2 * i] = p;

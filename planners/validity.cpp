@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <sstream>
@@ -187,6 +188,16 @@ void MotionChecker::backbone(BackboneSamples& out) const {
 }
 
 kinematics::PathResult MotionChecker::fromRest(const Configuration& q) {
+  const Key key = keyOf(q);
+  if (auto it = rest_cache_.find(key); it != rest_cache_.end()) return it->second;
+  kinematics::PathResult out = computeFromRest(q);
+  out.samples.clear();
+  if (rest_cache_.size() >= kCacheSize) rest_cache_.clear();
+  rest_cache_[key] = out;
+  return out;
+}
+
+kinematics::PathResult MotionChecker::computeFromRest(const Configuration& q) {
   const kinematics::RobotModel& model = scene_.robot();
   kinematics::PathResult out;
   // Where the energy is convex in psi for every psi, its minimum is unique: turning from rest
@@ -218,7 +229,50 @@ kinematics::PathResult MotionChecker::fromRest(const Configuration& q) {
   return kinematics::turnFromRest(model, q, follow);
 }
 
+std::size_t MotionChecker::KeyHash::operator()(const Key& k) const {
+  std::size_t h = 1469598103934665603ull;
+  for (std::size_t i = 0; i < k.size(); ++i) {
+    std::uint64_t bits = 0;
+    std::memcpy(&bits, &k[i], sizeof bits);
+    h = (h ^ bits) * 1099511628211ull;
+  }
+  return h;
+}
+
+MotionChecker::Key MotionChecker::keyOf(const Configuration& q) {
+  Key k{};
+  k.fill(0.0);
+  for (Eigen::Index i = 0; i < q.translation.size(); ++i) {
+    k[2 * i] = q.translation[i];
+    k[2 * i + 1] = q.rotation[i];
+  }
+  return k;
+}
+
 StateCheck MotionChecker::checkState(const Configuration& q, bool with_clearance) {
+  // Planners check the same states again and again (tree nodes start many motions): the result
+  // of a state, a pure function of q, is kept in a bounded cache.
+  scene_.robot().requireConfiguration(q, "state");
+  const Key key = keyOf(q);
+  if (auto it = state_cache_.find(key); it != state_cache_.end()) {
+    const StateCheck& c = it->second;
+    if (!with_clearance || !c.valid() || !std::isnan(c.state.clearance)) {
+      if (c.valid()) refreshShape(c.state);
+      return c;
+    }
+  }
+  StateCheck out = computeState(q, with_clearance);
+  if (state_cache_.size() >= kCacheSize) state_cache_.clear();
+  state_cache_[key] = out;
+  return out;
+}
+
+void MotionChecker::refreshShape(const CheckedState& state) {
+  CheckedState scratch;
+  shapeAt(state.q, state.psi, scratch);
+}
+
+StateCheck MotionChecker::computeState(const Configuration& q, bool with_clearance) {
   StateCheck out = canonicalState(q);
   if (!out.valid()) return out;
   out.status = collisionStatus(with_clearance, out.state);
@@ -279,9 +333,23 @@ MotionCheck MotionChecker::checkMotion(const Configuration& q0,
                 " finite angles");
   MotionCheck out;
   const std::size_t checks_before = collision_checks_.load();
+  std::optional<CheckedState> start_state;
   auto finish = [&](MotionStatus status, std::string message) {
     out.status = status;
     out.message = std::move(message);
+    // The last valid point is handed out as a state of its own (planners add it to their
+    // trees): it must be the canonical state of its q, or later motions from it would start
+    // from the wrong branch. Otherwise the motion's start is the last valid point.
+    if (status != MotionStatus::Valid && out.last_valid_t > 0.0 && start_state) {
+      const kinematics::PathResult rest = fromRest(out.last_valid.q);
+      const bool canonical =
+          rest.status == kinematics::PathStatus::Completed &&
+          (rest.final_psi - out.last_valid.psi).cwiseAbs().maxCoeff() <= kSameStateTolerance;
+      if (!canonical) {
+        out.last_valid = *start_state;
+        out.last_valid_t = 0.0;
+      }
+    }
     out.collision_checks = static_cast<int>(collision_checks_.load() - checks_before);
     return out;
   };
@@ -318,6 +386,7 @@ MotionCheck MotionChecker::checkMotion(const Configuration& q0,
   backbone(start.backbone);
   out.last_valid = start.state;
   out.last_valid_t = 0.0;
+  start_state = start.state;
   if (record) out.checked.push_back(start.state);
 
   // Continuation samples at most max_rotation_step / max_translation_step apart.

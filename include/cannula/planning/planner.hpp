@@ -45,7 +45,8 @@ struct PlanRequest {
   /// default (a fifth of the space's extent).
   double range = 0.0;
   bool simplify = true;
-  /// Goal states to sample through the IK before planning, and the share of `time` they may use.
+  /// Goal states to sample through the IK before planning, and the share of `time` they may use
+  /// (when none is found in that share, the search for one goes on up to 80 % of `time`).
   int goal_samples = 4;
   double goal_time_fraction = 0.3;
   ValidityOptions validity;

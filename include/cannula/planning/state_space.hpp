@@ -40,6 +40,9 @@ class JointStateSpace : public ompl::base::RealVectorStateSpace {
     double default_rotation_range = 2.0 * 3.14159265358979323846;
     /// Smallest rotation weight (m/rad).
     double min_rotation_weight = 1e-3;
+    /// Share of uniform samples drawn with the tubes from a random one on flush with the tube
+    /// around it (0: fully retracted), see JointStateSampler.
+    double retraction_bias = 0.5;
   };
   /// Throws cannula::Error on non-positive options. The model must outlive the space.
   explicit JointStateSpace(const kinematics::RobotModel& model);
@@ -48,6 +51,7 @@ class JointStateSpace : public ompl::base::RealVectorStateSpace {
   const kinematics::RobotModel& model() const { return model_; }
   /// w_i (m/rad) of the file comment, one per tube.
   const std::vector<double>& rotationWeights() const { return weights_; }
+  double retractionBias() const { return retraction_bias_; }
 
   kinematics::Configuration toConfiguration(const ompl::base::State* state) const;
   /// Throws cannula::Error when q has the wrong size.
@@ -63,10 +67,15 @@ class JointStateSpace : public ompl::base::RealVectorStateSpace {
  private:
   const kinematics::RobotModel& model_;
   std::vector<double> weights_;
+  double retraction_bias_ = 0.25;
 };
 
 /// Draws configurations inside the telescoping limits (kinematics/sampling.hpp's scheme, with
-/// OMPL's random number generator, so OMPL's seed makes runs repeatable). sampleUniformNear and
+/// OMPL's random number generator, so OMPL's seed makes runs repeatable). A share
+/// (Options::retraction_bias) of the uniform draws puts the tubes from a random index k on flush
+/// with tube k - 1 (k = 0: fully retracted), rotations still uniform: deployment states (turn
+/// while retracted, then extend) that have measure zero in the joint box but are often the way
+/// into a narrow airway. sampleUniformNear and
 /// sampleGaussian perturb every coordinate (uniformly within the distance, or by a Gaussian
 /// with that standard deviation, rotation coordinates scaled by 1/w_i) and project the result
 /// into the limits.

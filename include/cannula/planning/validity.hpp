@@ -39,9 +39,11 @@
 /// Thread safety: a MotionChecker is per thread (it owns solver and collision workspaces); many
 /// checkers may share one const Scene.
 #include <Eigen/Geometry>
+#include <array>
 #include <atomic>
 #include <memory>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "cannula/environment/scene.hpp"
@@ -130,7 +132,9 @@ struct MotionCheck {
   MotionStatus status = MotionStatus::Valid;
   std::string message;
   /// The last point known valid: motion parameter and state (t = 0 and the start when the
-  /// start itself fails; t = 1 when the motion is valid).
+  /// start itself fails; t = 1 when the motion is valid). A point short of the end is given
+  /// only when the state followed there is its canonical state (a valid state of its own);
+  /// otherwise it is the start.
   double last_valid_t = 0.0;
   CheckedState last_valid;
   /// Every point checked, in order of t, when recording was asked (the end state included).
@@ -201,6 +205,20 @@ class MotionChecker {
   /// The state turned from rest (kinematics::turnFromRest, stopping at a snap), or one solve
   /// where the energy is provably convex.
   kinematics::PathResult fromRest(const kinematics::Configuration& q);
+  kinematics::PathResult computeFromRest(const kinematics::Configuration& q);
+  StateCheck computeState(const kinematics::Configuration& q, bool with_clearance);
+  /// Puts the shape of a checked state back into data_ (after a cache hit).
+  void refreshShape(const CheckedState& state);
+
+  /// Results per exact joint vector (bit-equal coordinates), cleared when full.
+  using Key = std::array<double, 2 * kinematics::kMaxTubes>;
+  struct KeyHash {
+    std::size_t operator()(const Key& k) const;
+  };
+  static Key keyOf(const kinematics::Configuration& q);
+  static constexpr std::size_t kCacheSize = 1 << 14;
+  std::unordered_map<Key, StateCheck, KeyHash> state_cache_;
+  std::unordered_map<Key, kinematics::PathResult, KeyHash> rest_cache_;
   bool shapeAt(const kinematics::Configuration& q, const kinematics::TubeVector& psi,
                CheckedState& out);
   StateStatus collisionStatus(bool with_clearance, CheckedState& out);

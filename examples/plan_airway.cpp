@@ -2,10 +2,12 @@
 /// Example: plan a snap-free motion through a shipped airway scene, time it, export it (JSON and
 /// CSV) and validate the exported file independently.
 ///
-/// Usage: example_plan_airway [SCENE.yaml [x y z]]   (default
-/// environments/airways/tortuous_tube.yaml and the target (0, 0, 22) mm, run from the repository
-/// root). The target is in the scene's world frame and length unit. Writes plan_airway.json and
-/// plan_airway.csv in the current directory (SI units, see planning/trajectory.hpp).
+/// Usage: example_plan_airway [SCENE.yaml [x y z]]   (default: the shipped synthetic bronchial
+/// tree with the bronchial robot, environments/airways/bronchial_tree_bronchial.yaml, and the
+/// target of its first task, (-23.546, -4.941, 170.494) mm, in a generation-2 bronchus; run from
+/// the repository root). The target is in the scene's world frame and length unit. Writes
+/// plan_airway.json and plan_airway.csv in the current directory (SI units, see
+/// planning/trajectory.hpp).
 
 #include <cstdio>
 #include <cstdlib>
@@ -18,7 +20,8 @@
 
 int main(int argc, char** argv) {
   namespace cp = cannula::planning;
-  const std::string path = argc > 1 ? argv[1] : "environments/airways/tortuous_tube.yaml";
+  const std::string path =
+      argc > 1 ? argv[1] : "environments/airways/bronchial_tree_bronchial.yaml";
   try {
     const cannula::environment::Scene scene = cannula::environment::Scene::load(path);
     const double unit = scene.metresPerUnit();
@@ -27,7 +30,7 @@ int main(int argc, char** argv) {
     request.target =
         argc > 4
             ? Eigen::Vector3d(std::atof(argv[2]), std::atof(argv[3]), std::atof(argv[4])) * unit
-            : Eigen::Vector3d(0.0, 0.0, 0.022);
+            : Eigen::Vector3d(-23.546e-3, -4.941e-3, 170.494e-3);
     request.time = 5.0;
     const cp::PlanResult r = cp::plan(scene, request, [](const std::string& line) {
       std::fprintf(stderr, "  %s\n", line.c_str());

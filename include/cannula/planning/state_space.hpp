@@ -67,7 +67,7 @@ class JointStateSpace : public ompl::base::RealVectorStateSpace {
  private:
   const kinematics::RobotModel& model_;
   std::vector<double> weights_;
-  double retraction_bias_ = 0.25;
+  double retraction_bias_ = 0.5;
 };
 
 /// Draws configurations inside the telescoping limits (kinematics/sampling.hpp's scheme, with

@@ -12,3 +12,6 @@ cannula_bench(bench_fk benchmark::benchmark)
 cannula_bench(work_precision)
 cannula_bench(ik_bench)
 cannula_bench(collision_bench cannula_environment)
+cannula_bench(plan_bench cannula_planning cannula_environment nlohmann_json::nlohmann_json)
+# Writes environments/airways/bronchial_tree_tasks.json (the synthetic planning tasks).
+cannula_bench(make_tasks)

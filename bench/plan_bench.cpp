@@ -1,0 +1,648 @@
+// plan_bench: OMPL planners on planning tasks in airways, with ompl::tools::Benchmark (see
+// bench/README.md, "Planning").
+//
+//     plan_bench [--tasks synthetic|real|all] [--runs N] [--time S] [--planners a,b,...]
+//                [--real-runs N] [--real-planners a,b,...] [--real-limit K] [--threads T]
+//                [--airways DIR] [--robot FILE] [--synthetic-tasks FILE] [--out-dir DIR]
+//                [--logs none|one|all] [--seed S] [--goal-samples N] [--only SUBSTRING]
+//                [--range M] [--plan-check N]
+//
+// Per task: a Scene (the airway mesh as lumen, the robot, the task's base pose; written as a
+// temporary scene file under /tmp and loaded with Scene::load), the OMPL set-up of plan()
+// (planners/planner.cpp: JointStateSpace, ValidityChecker, SnapFreeMotionValidator, a TipGoal
+// of the task's target with 1 mm tolerance, path-length objective), start = the fully retracted
+// robot. The goal states are sampled once per task through the IK (as plan() does: 4 states
+// within 0.3 s; when none is found, a longer search of 3 s tells an unreachable target
+// from one the short search missed), so every run of every planner sees the same goal states.
+// Then ompl::tools::Benchmark runs each planner `runs` times for `time` seconds. A post-run
+// event does what plan() does after solving: simplify a copy of the path (0.1 s), validate it
+// start to end with MotionChecker::checkPath (falling back to the unsimplified path), and stores
+// "valid BOOLEAN" (exact solution and a valid path), "min_clearance REAL" (m),
+// "valid length REAL" (m, the state space's metric) and "validation time REAL" (s) as run
+// properties, so they are in the OMPL logs (Planner Arena) too.
+//
+// Outputs in --out-dir (default bench/results of the source tree):
+//   plan_summary.csv  one row per task set and planner
+//   plan_tasks.csv    one row per task set, task and planner (goal states, classification)
+//   plan_logs/<set>/<task>.log  OMPL benchmark logs (--logs all; `one`: the first task of each
+//                               set only; `none`: no logs)
+// Units in the CSV files: times in s, lengths in mm (path length in m of the joint-space metric).
+#include <ompl/base/ScopedState.h>
+#include <ompl/base/objectives/PathLengthOptimizationObjective.h>
+#include <ompl/geometric/PathSimplifier.h>
+#include <ompl/geometric/SimpleSetup.h>
+#include <ompl/tools/benchmark/Benchmark.h>
+#include <ompl/util/Console.h>
+#include <ompl/util/RandomNumbers.h>
+#include <unistd.h>
+
+#include <Eigen/SVD>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "bench_common.hpp"
+#include "cannula/environment/scene.hpp"
+#include "cannula/kinematics/error.hpp"
+#include "cannula/kinematics/sampling.hpp"
+#include "cannula/planning/ompl_setup.hpp"
+#include "cannula/planning/planner.hpp"
+
+namespace ob = ompl::base;
+namespace og = ompl::geometric;
+namespace fs = std::filesystem;
+using cannula::Error;
+using cannula::kinematics::Configuration;
+using namespace cannula::planning;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+struct Task {
+  std::string set;  // "synthetic" or "real"
+  std::string id;
+  std::string mesh;                                    // absolute path (mm)
+  Eigen::Matrix4d base = Eigen::Matrix4d::Identity();  // mm
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();    // mm
+  double min_lumen_radius = std::nan("");              // mm, from the task file
+  double mesh_clearance_target = std::nan("");         // mm (real tasks only)
+  double straight = std::nan("");                      // mm
+};
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+std::vector<Task> readTasks(const std::string& file, const std::string& set,
+                            const std::string& mesh) {
+  std::ifstream in(file);
+  if (!in) throw Error(file + ": cannot open the tasks file");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  std::vector<Task> tasks;
+  for (const auto& t : j.at("tasks")) {
+    Task k;
+    k.set = set;
+    k.id = t.at("id").get<std::string>();
+    k.mesh = mesh;
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) k.base(r, c) = t.at("base_pose").at(r).at(c).get<double>();
+    for (int i = 0; i < 3; ++i) k.target[i] = t.at("target").at(i).get<double>();
+    if (t.contains("min_lumen_radius_along_path_mm"))
+      k.min_lumen_radius = t["min_lumen_radius_along_path_mm"].get<double>();
+    if (t.contains("mesh_clearance_at_target_mm"))
+      k.mesh_clearance_target = t["mesh_clearance_at_target_mm"].get<double>();
+    // Task files print 6 decimals; Scene wants a rotation orthonormal to 1e-6: the nearest
+    // rotation (SVD) is used.
+    {
+      const Eigen::Matrix3d r = k.base.topLeftCorner<3, 3>();
+      Eigen::JacobiSVD<Eigen::Matrix3d> svd(r, Eigen::ComputeFullU | Eigen::ComputeFullV);
+      k.base.topLeftCorner<3, 3>() = svd.matrixU() * svd.matrixV().transpose();
+    }
+    k.straight = (k.target - k.base.topRightCorner<3, 1>()).norm();
+    tasks.push_back(k);
+  }
+  return tasks;
+}
+
+/// The scene of a task, through a temporary scene file (Scene::load is the only way in).
+cannula::environment::Scene loadScene(const Task& task, const std::string& robot,
+                                      const std::string& tmp_dir) {
+  const std::string path = tmp_dir + "/" + task.id + ".yaml";
+  {
+    std::ofstream f(path);
+    f << std::setprecision(17) << "length_unit: mm\nrobot: " << robot
+      << "\nbase_pose:\n  matrix:\n";
+    for (int r = 0; r < 4; ++r) {
+      f << "    - [";
+      for (int c = 0; c < 4; ++c) f << (c ? ", " : "") << task.base(r, c);
+      f << "]\n";
+    }
+    f << "environment:\n  - {type: mesh, file: " << task.mesh
+      << ", length_unit: mm, role: lumen}\n";
+    if (!f) throw Error(path + ": cannot write the temporary scene file");
+  }
+  cannula::environment::Scene scene = cannula::environment::Scene::load(path);
+  std::remove(path.c_str());
+  return scene;
+}
+
+struct RunRecord {
+  bool exact = false, approximate = false, valid = false;
+  double time = 0.0;        // s, OMPL's solve time
+  double length = 0.0;      // m, state-space metric
+  double clearance = 0.0;   // m
+  double validation = 0.0;  // s
+  std::string failure;      // why a run with an exact solution failed validation
+};
+
+struct TaskResult {
+  Task task;
+  int goal_states = 0;
+  int goal_attempts = 0;
+  double goal_time = 0.0;     // s
+  bool deep_search = false;   // the short goal search found nothing
+  std::string start_problem;  // non-empty when the start or scene is invalid
+  // Diagnosis of a task without goal states: 200 IK queries from random configurations,
+  // collisions ignored, then each converged solution's state checked.
+  int diag_queries = 0, diag_converged = 0;
+  double diag_best_error = std::nan("");   // m, closest tip of the IK queries
+  std::map<std::string, int> diag_status;  // checkState status of the converged solutions
+  std::map<std::string, std::vector<RunRecord>> runs;  // per planner
+};
+
+struct Options {
+  int runs = 50, real_runs = 10, threads = 2, real_limit = 0, goal_samples = 4;
+  int plan_check = 0;  // plan() calls per task (0: none)
+  double time = 1.0;
+  double range = 0.0;  // m; 0: OMPL's default
+  std::vector<std::string> planners, real_planners;
+  std::string logs = "all";
+  std::string robot, out_dir, tmp_dir;
+};
+
+std::mutex print_mutex;
+void say(const std::string& s) {
+  std::lock_guard<std::mutex> lock(print_mutex);
+  std::cout << s << std::endl;
+}
+
+TaskResult runTask(const Task& task, const Options& opt, bool write_log) {
+  TaskResult res;
+  res.task = task;
+  const cannula::environment::Scene scene = loadScene(task, opt.robot, opt.tmp_dir);
+  const cannula::kinematics::RobotModel& model = scene.robot();
+  const ValidityOptions validity;  // plan()'s defaults
+  auto space = std::make_shared<JointStateSpace>(model);
+  og::SimpleSetup setup(space);
+  const ob::SpaceInformationPtr& si = setup.getSpaceInformation();
+  auto pool = std::make_shared<const CheckerPool>(scene, validity);
+  setup.setStateValidityChecker(std::make_shared<ValidityChecker>(si, pool));
+  si->setMotionValidator(std::make_shared<SnapFreeMotionValidator>(si, pool));
+
+  const Configuration start = retractedConfiguration(model);
+  const std::vector<std::string>& planners = task.set == "real" ? opt.real_planners : opt.planners;
+  const int runs = task.set == "real" ? opt.real_runs : opt.runs;
+  {
+    const PathCheck c = pool->acquire()->checkPath({start}, std::nullopt, false);
+    if (!scene.baseInsideLumen())
+      res.start_problem = "base outside the lumen";
+    else if (!c.valid())
+      res.start_problem = "start invalid: " + c.message;
+  }
+  if (!res.start_problem.empty()) {
+    for (const auto& p : planners) res.runs[p].resize(runs);
+    return res;
+  }
+  ob::ScopedState<> start_state(space);
+  space->fromConfiguration(start, start_state.get());
+  setup.setStartState(start_state);
+
+  // Goal states, once per task (plan()'s IK settings and budget; see the file comment).
+  const std::uint64_t seed = 1;
+  cannula::kinematics::IkOptions ik;
+  ik.position_tolerance = 1e-5;
+  ik.time_budget = 0.02;
+  ik.max_restarts = 20;
+  ik.seed = seed;
+  ik.min_margin = validity.min_margin;
+  const cannula::kinematics::IkSolver solver(model, ik, 512);
+  TipTarget target{task.target * 1e-3, 1e-3, std::nullopt, 0.1};
+  auto goal = std::make_shared<TipGoal>(si, pool, solver, target, seed);
+  const Clock::time_point g0 = Clock::now();
+  goal->addSamples(opt.goal_samples, std::numeric_limits<int>::max(), 0.3 * opt.time);
+  if (goal->maxSampleCount() == 0) {
+    res.deep_search = true;
+    goal->addSamples(1, 20000, 3.0);
+  }
+  res.goal_time = seconds(g0);
+  res.goal_states = static_cast<int>(goal->maxSampleCount());
+  res.goal_attempts = goal->attempts();
+  if (res.goal_states == 0) {
+    // Why: is the target out of reach of the robot, or is every configuration reaching it
+    // invalid in this lumen (collision, clearance, margin, snapping from rest)?
+    std::mt19937_64 rng(7);
+    const Eigen::Isometry3d base_from_world = scene.worldFromBase().inverse();
+    cannula::kinematics::IkTarget ikt;
+    ikt.position = base_from_world * target.position;
+    const CheckerPool::Lease lease = pool->acquire();
+    for (int k = 0; k < 200; ++k) {
+      const Configuration seed_q = cannula::kinematics::randomConfiguration(model, rng);
+      const cannula::kinematics::IkResult r = solver.solve(ikt, seed_q);
+      ++res.diag_queries;
+      if (!(r.position_error >= res.diag_best_error)) res.diag_best_error = r.position_error;
+      if (r.status != cannula::kinematics::IkStatus::Converged) continue;
+      ++res.diag_converged;
+      ++res.diag_status[toString(lease->checkState(r.q).status)];
+    }
+    for (const auto& p : planners) res.runs[p].resize(runs);
+    return res;
+  }
+  setup.setGoal(goal);
+  setup.getProblemDefinition()->setOptimizationObjective(
+      std::make_shared<ob::PathLengthOptimizationObjective>(si));
+
+  ompl::tools::Benchmark bench(setup, task.id);
+  bench.addExperimentParameter("goal_states", "INTEGER", std::to_string(res.goal_states));
+  bench.addExperimentParameter("goal_time", "REAL", std::to_string(res.goal_time));
+  std::map<const ob::Planner*, std::string> ours;
+  for (const auto& p : planners) {
+    const ob::PlannerPtr planner = allocatePlanner(p, si, opt.range);
+    ours[planner.get()] = p;
+    bench.addPlanner(planner);
+  }
+
+  const double time_budget = opt.time;
+  bench.setPostRunEvent(
+      [&](const ob::PlannerPtr& planner, ompl::tools::Benchmark::RunProperties& run) {
+        RunRecord r;
+        const ob::ProblemDefinitionPtr& pdef = planner->getProblemDefinition();
+        r.exact = pdef->hasExactSolution();
+        r.approximate = pdef->hasApproximateSolution();
+        r.time = std::stod(run["time REAL"]);
+        if (r.exact) {
+          const Clock::time_point v0 = Clock::now();
+          auto& path = *pdef->getSolutionPath()->as<og::PathGeometric>();
+          std::vector<Configuration> raw;
+          for (std::size_t i = 0; i < path.getStateCount(); ++i)
+            raw.push_back(space->toConfiguration(path.getState(i)));
+          og::PathGeometric copy(path);
+          og::PathSimplifier simplifier(si, pdef->getGoal());
+          simplifier.simplify(copy, std::max(0.1 * time_budget, 0.05));
+          std::vector<Configuration> simplified;
+          for (std::size_t i = 0; i < copy.getStateCount(); ++i)
+            simplified.push_back(space->toConfiguration(copy.getState(i)));
+          const CheckerPool::Lease lease = pool->acquire();
+          PathCheck check = lease->checkPath(simplified, std::nullopt, true);
+          const og::PathGeometric* used = &copy;
+          if (!check.valid()) {
+            check = lease->checkPath(raw, std::nullopt, true);
+            used = &path;
+          }
+          r.valid = check.valid();
+          r.validation = seconds(v0);
+          if (r.valid) {
+            r.clearance = check.min_clearance;
+            r.length = used->length();
+            run["min_clearance REAL"] = std::to_string(r.clearance);
+            run["valid length REAL"] = std::to_string(r.length);
+          } else {
+            r.failure = check.message;
+          }
+          run["validation time REAL"] = std::to_string(r.validation);
+        }
+        run["valid BOOLEAN"] = r.valid ? "1" : "0";
+        res.runs[ours.at(planner.get())].push_back(r);
+      });
+
+  ompl::tools::Benchmark::Request req(opt.time, 8192.0, runs, 0.5, false, false, false);
+  bench.benchmark(req);
+  if (write_log) {
+    const fs::path dir = fs::path(opt.out_dir) / "plan_logs" / task.set;
+    fs::create_directories(dir);
+    bench.saveResultsToFile((dir / (task.id + ".log")).string().c_str());
+  }
+  return res;
+}
+
+/// End to end: plan() itself (rrtconnect, the whole budget for goal sampling and planning, its
+/// default settings), `count` times with seeds 1..count.
+struct PlanCheck {
+  int count = 0, solved = 0;
+  std::map<std::string, int> status;
+  std::vector<double> total_time;  // s, solved calls
+  std::vector<int> goal_states;
+};
+PlanCheck planCheck(const Task& task, const Options& opt) {
+  PlanCheck out;
+  const cannula::environment::Scene scene = loadScene(task, opt.robot, opt.tmp_dir);
+  for (int k = 1; k <= opt.plan_check; ++k) {
+    PlanRequest req;
+    req.start = retractedConfiguration(scene.robot());
+    req.target = task.target * 1e-3;
+    req.time = opt.time;
+    req.seed = static_cast<std::uint64_t>(k);
+    const PlanResult r = plan(scene, req);
+    ++out.count;
+    ++out.status[toString(r.status)];
+    out.goal_states.push_back(r.goal_states);
+    if (r.status == PlanStatus::Solved) {
+      ++out.solved;
+      out.total_time.push_back(r.total_time);
+    }
+  }
+  return out;
+}
+
+std::string fmt(double v, int digits) {
+  if (!std::isfinite(v)) return "nan";
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(digits) << v;
+  return s.str();
+}
+
+/// Why a task failed, for the report.
+std::string classify(const TaskResult& r, double success) {
+  if (!r.start_problem.empty()) return "start invalid (" + r.start_problem + ")";
+  if (r.goal_states == 0) {
+    std::string why = "unreachable for this robot design: no valid IK goal configuration in " +
+                      std::to_string(r.goal_attempts) + " IK queries; ";
+    if (r.diag_converged == 0) {
+      why += "out of reach (no IK query of " + std::to_string(r.diag_queries) +
+             " converged even without the lumen; closest tip " + fmt(r.diag_best_error * 1e3, 2) +
+             " mm)";
+    } else {
+      why += "reachable only through the walls: of " + std::to_string(r.diag_converged) +
+             " IK solutions without the lumen";
+      for (const auto& [st, n] : r.diag_status) why += " " + std::to_string(n) + " " + st;
+    }
+    return why;
+  }
+  if (success >= 1.0) return "solved";
+  if (success > 0.0) return "planner weakness (partly solved)";
+  return "planner weakness (goal states exist, no path in time)";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    using cannula::bench::takeFlag;
+    const std::string command = [&] {
+      std::string c;
+      for (int i = 0; i < argc; ++i) c += (i ? " " : "") + std::string(argv[i]);
+      return c;
+    }();
+    Options opt;
+    const std::string set = takeFlag(argc, argv, "tasks", "all");
+    opt.runs = std::stoi(takeFlag(argc, argv, "runs", "50"));
+    opt.real_runs = std::stoi(takeFlag(argc, argv, "real-runs", "10"));
+    opt.time = std::stod(takeFlag(argc, argv, "time", "1"));
+    opt.threads = std::stoi(takeFlag(argc, argv, "threads", "2"));
+    opt.real_limit = std::stoi(takeFlag(argc, argv, "real-limit", "0"));
+    opt.planners =
+        split(takeFlag(argc, argv, "planners", "rrtconnect,rrtstar,prmstar,bitstar,kpiece"));
+    opt.real_planners = split(takeFlag(argc, argv, "real-planners", "rrtconnect"));
+    opt.logs = takeFlag(argc, argv, "logs", "all");
+    opt.range = std::stod(takeFlag(argc, argv, "range", "0"));
+    opt.plan_check = std::stoi(takeFlag(argc, argv, "plan-check", "0"));
+    opt.goal_samples = std::stoi(takeFlag(argc, argv, "goal-samples", "4"));
+    const std::string only = takeFlag(argc, argv, "only", "");
+    const std::string airways = takeFlag(
+        argc, argv, "airways", std::string(CANNULA_SOURCE_DIR) + "/../shared/data/airways");
+    opt.robot = fs::absolute(takeFlag(argc, argv, "robot",
+                                      cannula::bench::defaultRobotsDir() + "/bronchial.yaml"))
+                    .string();
+    const std::string synthetic_file = takeFlag(
+        argc, argv, "synthetic-tasks",
+        std::string(CANNULA_SOURCE_DIR) + "/environments/airways/bronchial_tree_tasks.json");
+    opt.out_dir =
+        takeFlag(argc, argv, "out-dir", std::string(CANNULA_SOURCE_DIR) + "/bench/results");
+    const std::uint32_t seed =
+        static_cast<std::uint32_t>(std::stoul(takeFlag(argc, argv, "seed", "20261214")));
+    if (argc > 1) throw Error(std::string("unknown argument: ") + argv[1]);
+    if (set != "synthetic" && set != "real" && set != "all")
+      throw Error("--tasks: expected synthetic, real or all, got " + set);
+    if (opt.logs != "none" && opt.logs != "one" && opt.logs != "all")
+      throw Error("--logs: expected none, one or all, got " + opt.logs);
+    for (const auto& p : opt.planners) (void)p;  // names are checked by allocatePlanner
+
+    ompl::RNG::setSeed(seed);
+    ompl::msg::setLogLevel(ompl::msg::LOG_ERROR);
+    opt.tmp_dir = "/tmp/cannula_plan_bench_" + std::to_string(static_cast<long>(::getpid()));
+    fs::create_directories(opt.tmp_dir);
+    fs::create_directories(opt.out_dir);
+
+    std::vector<Task> all_tasks;
+    std::vector<Task>& tasks = all_tasks;
+    if (set != "real") {
+      const std::string mesh =
+          (fs::path(synthetic_file).parent_path() / "bronchial_tree.stl").string();
+      for (auto& t : readTasks(synthetic_file, "synthetic", fs::absolute(mesh).string()))
+        tasks.push_back(t);
+    }
+    if (set != "synthetic") {
+      const fs::path root = fs::path(airways) / "medmpd";
+      if (!fs::exists(root)) {
+        std::cout << "real airways: " << root.string()
+                  << " not found; benchmarking the synthetic tasks only (pass --airways DIR)\n";
+      } else {
+        int count = 0;
+        for (int p = 1; p <= 9; ++p) {
+          const fs::path dir = root / ("patient" + std::to_string(p));
+          if (!fs::exists(dir / "tasks.json")) continue;
+          for (auto& t : readTasks((dir / "tasks.json").string(), "real",
+                                   fs::absolute(dir / "airway.stl").string())) {
+            if (opt.real_limit > 0 && count >= opt.real_limit) break;
+            tasks.push_back(t);
+            ++count;
+          }
+        }
+      }
+    }
+
+    if (!only.empty())
+      tasks.erase(
+          std::remove_if(tasks.begin(), tasks.end(),
+                         [&](const Task& t) { return t.id.find(only) == std::string::npos; }),
+          tasks.end());
+    char date[32];
+    const std::time_t now = std::time(nullptr);
+    std::strftime(date, sizeof date, "%Y-%m-%d %H:%M", std::localtime(&now));
+    std::cout << "plan_bench " << date << ", " << std::thread::hardware_concurrency() << " cores, "
+              << cannula::bench::cpuModel() << "\ncommand: " << command << "\nrobot: " << opt.robot
+              << "\ntasks: " << tasks.size() << ", time " << opt.time << " s, runs " << opt.runs
+              << " (real: " << opt.real_runs << "), threads " << opt.threads << ", OMPL seed "
+              << seed << std::endl;
+
+    // Tasks are spread over worker threads (one Benchmark at a time per thread).
+    std::vector<TaskResult> results(tasks.size());
+    std::atomic<std::size_t> next{0};
+    const Clock::time_point t0 = Clock::now();
+    std::map<std::string, bool> first_of_set;
+    for (std::size_t i = 0; i < tasks.size(); ++i)
+      if (!first_of_set.count(tasks[i].set))
+        first_of_set[tasks[i].set] = true, first_of_set[tasks[i].id + "#first"] = true;
+    auto worker = [&] {
+      for (std::size_t i; (i = next++) < tasks.size();) {
+        const Clock::time_point w0 = Clock::now();
+        const bool log =
+            opt.logs == "all" || (opt.logs == "one" && first_of_set.count(tasks[i].id + "#first"));
+        try {
+          results[i] = runTask(tasks[i], opt, log);
+        } catch (const std::exception& e) {
+          results[i].task = tasks[i];
+          results[i].start_problem = e.what();
+        }
+        const TaskResult& r = results[i];
+        std::ostringstream s;
+        s << tasks[i].set << " " << tasks[i].id << ": goal states " << r.goal_states << " ("
+          << fmt(r.goal_time, 2) << " s)";
+        for (const auto& [p, rs] : r.runs) {
+          int ok = 0;
+          for (const auto& x : rs) ok += x.valid;
+          s << ", " << p << " " << ok << "/" << rs.size();
+        }
+        if (!r.start_problem.empty()) s << " [" << r.start_problem << "]";
+        s << " (" << fmt(seconds(w0), 1) << " s; " << fmt(seconds(t0), 0) << " s elapsed)";
+        say(s.str());
+      }
+    };
+    std::vector<std::thread> pool;
+    for (int k = 0; k < std::max(1, opt.threads); ++k) pool.emplace_back(worker);
+    for (auto& th : pool) th.join();
+    const double wall = seconds(t0);
+
+    // Per task.
+    {
+      std::ofstream f(fs::path(opt.out_dir) / "plan_tasks.csv");
+      f << "set,task,planner,runs,valid,exact,approximate,exact_invalid,success_pct,"
+           "time_median_s,time_p95_s,path_length_median_m,min_clearance_median_mm,"
+           "goal_states,goal_time_s,straight_distance_mm,min_lumen_radius_mm,"
+           "mesh_clearance_target_mm,classification,first_validation_failure\n";
+      for (const TaskResult& r : results)
+        for (const auto& [p, rs] : r.runs) {
+          int valid = 0, exact = 0, approx = 0, bad = 0;
+          std::vector<double> t, len, clr;
+          std::string failure;
+          for (const auto& x : rs) {
+            valid += x.valid;
+            exact += x.exact;
+            approx += (!x.exact && x.approximate);
+            if (x.exact && !x.valid) {
+              ++bad;
+              if (failure.empty()) failure = x.failure;
+            }
+            if (x.valid) {
+              t.push_back(x.time);
+              len.push_back(x.length);
+              clr.push_back(x.clearance * 1e3);
+            }
+          }
+          for (char& c : failure)
+            if (c == ',' || c == '\n') c = ';';
+          const double success = rs.empty() ? 0.0 : double(valid) / rs.size();
+          f << r.task.set << ',' << r.task.id << ',' << p << ',' << rs.size() << ',' << valid << ','
+            << exact << ',' << approx << ',' << bad << ',' << fmt(100 * success, 1) << ','
+            << fmt(cannula::bench::quantile(t, 0.5), 4) << ','
+            << fmt(cannula::bench::quantile(t, 0.95), 4) << ','
+            << fmt(cannula::bench::quantile(len, 0.5), 5) << ','
+            << fmt(cannula::bench::quantile(clr, 0.5), 3) << ',' << r.goal_states << ','
+            << fmt(r.goal_time, 3) << ',' << fmt(r.task.straight, 1) << ','
+            << fmt(r.task.min_lumen_radius, 3) << ',' << fmt(r.task.mesh_clearance_target, 3) << ','
+            << classify(r, success) << ',' << failure << '\n';
+        }
+    }
+    // Per set and planner.
+    {
+      std::ofstream f(fs::path(opt.out_dir) / "plan_summary.csv");
+      f << "# plan_bench " << date << "; " << std::thread::hardware_concurrency() << " cores, "
+        << cannula::bench::cpuModel() << "; wall " << fmt(wall, 0) << " s; command: " << command
+        << "\n";
+      f << "set,planner,tasks,tasks_reachable,runs,valid,success_pct,success_pct_reachable,"
+           "time_median_s,time_p95_s,path_length_median_m,min_clearance_median_mm\n";
+      std::cout << "\n| set | planner | tasks | with goal states | runs | success (%) | success "
+                   "on reachable (%) | time median (s) | time p95 (s) | path length median (m) "
+                   "| min clearance median (mm) "
+                   "|\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+      for (const std::string s : {"synthetic", "real"}) {
+        std::vector<std::string> names;
+        for (const TaskResult& r : results)
+          if (r.task.set == s)
+            for (const auto& kv : r.runs)
+              if (std::find(names.begin(), names.end(), kv.first) == names.end())
+                names.push_back(kv.first);
+        for (const std::string& p : names) {
+          int ntasks = 0, reach = 0, runs = 0, valid = 0, runs_reach = 0;
+          std::vector<double> t, len, clr;
+          for (const TaskResult& r : results) {
+            if (r.task.set != s || !r.runs.count(p)) continue;
+            ++ntasks;
+            const bool reachable = r.goal_states > 0 && r.start_problem.empty();
+            reach += reachable;
+            for (const auto& x : r.runs.at(p)) {
+              ++runs;
+              runs_reach += reachable;
+              valid += x.valid;
+              if (x.valid) {
+                t.push_back(x.time);
+                len.push_back(x.length);
+                clr.push_back(x.clearance * 1e3);
+              }
+            }
+          }
+          const std::string row = s + "," + p + "," + std::to_string(ntasks) + "," +
+                                  std::to_string(reach) + "," + std::to_string(runs) + "," +
+                                  std::to_string(valid) + "," +
+                                  fmt(runs ? 100.0 * valid / runs : std::nan(""), 1) + "," +
+                                  fmt(runs_reach ? 100.0 * valid / runs_reach : std::nan(""), 1) +
+                                  "," + fmt(cannula::bench::quantile(t, 0.5), 4) + "," +
+                                  fmt(cannula::bench::quantile(t, 0.95), 4) + "," +
+                                  fmt(cannula::bench::quantile(len, 0.5), 5) + "," +
+                                  fmt(cannula::bench::quantile(clr, 0.5), 3);
+          f << row << '\n';
+          std::cout << "| " << s << " | " << p << " | " << ntasks << " | " << reach << " | " << runs
+                    << " | " << fmt(runs ? 100.0 * valid / runs : std::nan(""), 1) << " | "
+                    << fmt(runs_reach ? 100.0 * valid / runs_reach : std::nan(""), 1) << " | "
+                    << fmt(cannula::bench::quantile(t, 0.5), 3) << " | "
+                    << fmt(cannula::bench::quantile(t, 0.95), 3) << " | "
+                    << fmt(cannula::bench::quantile(len, 0.5), 4) << " | "
+                    << fmt(cannula::bench::quantile(clr, 0.5), 2) << " |\n";
+        }
+      }
+    }
+    if (opt.plan_check > 0) {
+      // Sequential: plan() timing without a second benchmark thread beside it.
+      std::ofstream f(fs::path(opt.out_dir) / "plan_check.csv");
+      f << "set,task,calls,solved,success_pct,total_time_median_s,total_time_p95_s,statuses\n";
+      std::cout << "\nplan() end to end (rrtconnect, " << opt.time << " s budget, "
+                << opt.plan_check << " seeds per task):\n";
+      int calls = 0, solved = 0;
+      for (const Task& t : tasks) {
+        if (t.set != "synthetic") continue;
+        const PlanCheck c = planCheck(t, opt);
+        calls += c.count;
+        solved += c.solved;
+        std::string st;
+        for (const auto& [k, n] : c.status)
+          st += (st.empty() ? "" : " ") + k + "=" + std::to_string(n);
+        f << t.set << ',' << t.id << ',' << c.count << ',' << c.solved << ','
+          << fmt(100.0 * c.solved / std::max(1, c.count), 1) << ','
+          << fmt(cannula::bench::quantile(c.total_time, 0.5), 4) << ','
+          << fmt(cannula::bench::quantile(c.total_time, 0.95), 4) << ',' << st << '\n';
+        say("  " + t.id + ": " + std::to_string(c.solved) + "/" + std::to_string(c.count) +
+            " solved, median total " + fmt(cannula::bench::quantile(c.total_time, 0.5), 3) +
+            " s (" + st + ")");
+      }
+      std::cout << "  all: " << solved << "/" << calls << " = "
+                << fmt(100.0 * solved / std::max(1, calls), 1) << " %\n";
+      f << "# all synthetic: " << solved << "/" << calls << "\n";
+    }
+    std::cout << "\nwall time " << fmt(wall, 0) << " s; CSV in " << opt.out_dir << std::endl;
+    fs::remove_all(opt.tmp_dir);
+  } catch (const std::exception& e) {
+    std::cerr << "plan_bench: " << e.what() << '\n';
+    return 1;
+  }
+  return 0;
+}

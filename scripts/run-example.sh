@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
-# The main job on the shipped default example: forward kinematics of the seed prototype turned
-# from rest to a 200 degree relative rotation (past its closed-form snap? see the output), then
-# the sweep that finds the snap, and the closed-form bifurcation values.
+# The main job on the shipped default example: a snap-free, collision-free plan for the
+# bronchial robot (environments/robots/bronchial.yaml) from fully retracted to a target in a
+# generation-2 bronchus of the shipped synthetic bronchial tree (environments/airways/
+# bronchial_tree_bronchial.yaml: the first task of bronchial_tree_tasks.json), exported as a
+# time-parametrised trajectory (JSON and CSV), then re-validated independently.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh cannula
-robot=environments/robots/seed_prototype.yaml
+scene=environments/airways/bronchial_tree_bronchial.yaml
+out=build/example
+mkdir -p "$out"
 set -x
-build/cannula fk --robot "$robot" --translation -93.5,-208.5 --rotation 0,-200
-build/cannula bifurcation --robot "$robot" --translation -93.5,-208.5
-build/cannula sweep --robot "$robot" --translation -93.5,-208.5 --rotation-from 0,0 \
-  --rotation-to 0,-360 --steps 36
+build/cannula plan --scene "$scene" --target=-23.546,-4.941,170.494 --time 1 --seed 1 \
+  --out "$out/trajectory.json" --csv "$out/trajectory.csv"
+build/cannula validate --scene "$scene" --trajectory "$out/trajectory.json"

@@ -228,25 +228,33 @@ const std::vector<std::string>& plannerNames() {
   return names;
 }
 
+namespace {
+
+/// An OMPL planner whose protected random number generator is seeded locally.
+template <class P>
+class Seeded : public P {
+ public:
+  Seeded(const ob::SpaceInformationPtr& si, std::uint64_t seed) : P(si) {
+    if (seed != 0) this->rng_.setLocalSeed(static_cast<std::uint_fast32_t>(seed | 1u));
+  }
+};
+
+template <class P>
+std::shared_ptr<P> withRange(std::shared_ptr<P> p, double range) {
+  if (range > 0.0) p->setRange(range);
+  return p;
+}
+
+}  // namespace
+
 ob::PlannerPtr allocatePlanner(const std::string& name, const ob::SpaceInformationPtr& si,
-                               double range) {
-  if (name == "rrtconnect") {
-    auto p = std::make_shared<og::RRTConnect>(si);
-    if (range > 0.0) p->setRange(range);
-    return p;
-  }
-  if (name == "rrtstar") {
-    auto p = std::make_shared<og::RRTstar>(si);
-    if (range > 0.0) p->setRange(range);
-    return p;
-  }
-  if (name == "prmstar") return std::make_shared<og::PRMstar>(si);
+                               double range, std::uint64_t seed) {
+  if (name == "rrtconnect")
+    return withRange(std::make_shared<Seeded<og::RRTConnect>>(si, seed), range);
+  if (name == "rrtstar") return withRange(std::make_shared<Seeded<og::RRTstar>>(si, seed), range);
+  if (name == "prmstar") return std::make_shared<Seeded<og::PRMstar>>(si, seed);
   if (name == "bitstar") return std::make_shared<og::BITstar>(si);
-  if (name == "kpiece") {
-    auto p = std::make_shared<og::KPIECE1>(si);
-    if (range > 0.0) p->setRange(range);
-    return p;
-  }
+  if (name == "kpiece") return withRange(std::make_shared<Seeded<og::KPIECE1>>(si, seed), range);
   std::string known;
   for (const std::string& n : plannerNames()) known += (known.empty() ? "" : ", ") + n;
   throw Error("planner: expected one of " + known + ", got \"" + name + "\"");

@@ -3,6 +3,7 @@
 #include <ompl/base/ScopedState.h>
 #include <ompl/base/goals/GoalState.h>
 #include <ompl/base/objectives/PathLengthOptimizationObjective.h>
+#include <ompl/base/terminationconditions/IterationTerminationCondition.h>
 #include <ompl/geometric/PathSimplifier.h>
 #include <ompl/geometric/SimpleSetup.h>
 #include <ompl/util/Console.h>
@@ -36,6 +37,18 @@ void silenceOmpl() {
   }();
   (void)done;
 }
+
+/// Rounds of OMPL's simplifier (vertex reduction, shortcutting, smoothing) per query.
+constexpr unsigned kSimplifyRounds = 5;
+
+/// OMPL's path simplifier with its random numbers seeded locally.
+class SeededSimplifier : public og::PathSimplifier {
+ public:
+  SeededSimplifier(const ob::SpaceInformationPtr& si, const ob::GoalPtr& goal, std::uint64_t seed)
+      : og::PathSimplifier(si, goal) {
+    rng_.setLocalSeed(static_cast<std::uint_fast32_t>((seed * 0x9e3779b97f4a7c15ull) | 1u));
+  }
+};
 
 std::vector<Configuration> toConfigurations(const JointStateSpace& space,
                                             const og::PathGeometric& path) {
@@ -120,14 +133,17 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
   auto pool = std::make_shared<const CheckerPool>(scene, request.validity);
   setup.setStateValidityChecker(std::make_shared<ValidityChecker>(si, pool));
   si->setMotionValidator(std::make_shared<SnapFreeMotionValidator>(si, pool));
+  // Seeds local to this query (OMPL's global generator would make concurrent queries depend on
+  // each other): the state samplers, the planner and the simplifier.
+  const std::uint64_t seed = request.seed != 0 ? request.seed : 1;
+  space->setSamplerSeed(seed);
   ob::PlannerPtr planner;
   try {
-    planner = allocatePlanner(request.planner, si, request.range);
+    planner = allocatePlanner(request.planner, si, request.range, seed);
   } catch (const Error& e) {
     return fail(PlanStatus::InvalidInput, e.what());
   }
   setup.setPlanner(planner);
-  ompl::RNG::setSeed(request.seed);
 
   // --- the start ---
   {
@@ -147,13 +163,14 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
                                                (g.message.empty() ? "" : ": " + g.message));
     ob::ScopedState<> goal_state(space);
     space->fromConfiguration(*request.joint_goal, goal_state.get());
-    setup.setGoalState(goal_state, 1e-9);
+    setup.setGoalState(goal_state, 1e-6);
   } else {
     say("sampling goal configurations through the IK");
     const Clock::time_point g0 = Clock::now();
     kinematics::IkOptions ik;
     ik.position_tolerance = std::min(1e-5, 0.1 * request.tolerance);
-    ik.time_budget = 0.02;
+    // The restart count ends a query (repeatable); the time only caps it.
+    ik.time_budget = std::max(0.02, request.goal_time_fraction * request.time);
     ik.max_restarts = 20;
     ik.seed = request.seed;
     ik.min_margin = request.validity.min_margin;
@@ -179,8 +196,10 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
     }
     setup.setGoal(goal);
   }
-  setup.getProblemDefinition()->setOptimizationObjective(
-      std::make_shared<ob::PathLengthOptimizationObjective>(si));
+  auto objective = std::make_shared<ob::PathLengthOptimizationObjective>(si);
+  if (!request.optimize)
+    objective->setCostThreshold(ob::Cost(std::numeric_limits<double>::infinity()));
+  setup.getProblemDefinition()->setOptimizationObjective(objective);
 
   // --- plan ---
   const double budget = request.time - seconds(t0);
@@ -208,8 +227,13 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
     say("simplifying the path");
     const Clock::time_point s0 = Clock::now();
     og::PathGeometric path = setup.getSolutionPath();
-    og::PathSimplifier simplifier(si, setup.getGoal());
-    simplifier.simplify(path, std::max(0.1 * request.time, 0.05));
+    SeededSimplifier simplifier(si, setup.getGoal(), seed);
+    // At most kSimplifyRounds rounds (a count, so the result does not depend on the machine's
+    // speed), and never longer than a tenth of the budget.
+    const ob::PlannerTerminationCondition stop = ob::plannerOrTerminationCondition(
+        ob::timedPlannerTerminationCondition(std::max(0.1 * request.time, 0.05)),
+        ob::IterationTerminationCondition(kSimplifyRounds));
+    simplifier.simplify(path, stop);
     candidate = toConfigurations(*space, path);
     result.simplify_time = seconds(s0);
   }

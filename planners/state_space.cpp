@@ -130,12 +130,29 @@ void JointStateSpace::enforceBounds(ob::State* state) const {
   fromConfiguration(kinematics::projectToLimits(model_, toConfiguration(state)), state);
 }
 
+void JointStateSpace::setSamplerSeed(std::uint64_t seed) {
+  sampler_seed_ = seed;
+  samplers_made_ = 0;
+}
+
+std::uint64_t JointStateSpace::nextSamplerSeed() const {
+  if (sampler_seed_ == 0) return 0;
+  // splitmix64 of (seed, k): distinct, well-mixed seeds per sampler.
+  std::uint64_t z = sampler_seed_ + 0x9e3779b97f4a7c15ull * (samplers_made_.fetch_add(1) + 1);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+
 ob::StateSamplerPtr JointStateSpace::allocDefaultStateSampler() const {
   return std::make_shared<JointStateSampler>(this);
 }
 
 JointStateSampler::JointStateSampler(const JointStateSpace* space)
-    : ob::StateSampler(space), joints_(space) {}
+    : ob::StateSampler(space), joints_(space) {
+  if (const std::uint64_t seed = space->nextSamplerSeed(); seed != 0)
+    rng_.setLocalSeed(static_cast<std::uint_fast32_t>(seed | 1u));
+}
 
 void JointStateSampler::sampleUniform(ob::State* state) {
   // Distal ends outermost first, each uniform in what the limits leave given the previous one

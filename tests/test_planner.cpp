@@ -60,7 +60,9 @@ TEST_F(Planner, FindsAJointGoalInAFreeSceneWithEveryPlanner) {
     r.start = planning::retractedConfiguration(s.robot());
     r.joint_goal = turned(fullOverlap(), 100.0);
     r.planner = name;
-    r.time = 0.5;
+    // Stop at the first solution, with a budget that a loaded machine cannot exhaust.
+    r.optimize = false;
+    r.time = 20.0;
     const PlanResult p = planning::plan(s, r);
     ASSERT_EQ(p.status, PlanStatus::Solved) << name << ": " << p.message;
     EXPECT_EQ(p.planner, name);

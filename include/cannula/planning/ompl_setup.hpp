@@ -149,9 +149,12 @@ class TipGoal : public ompl::base::GoalSampleableRegion {
 const std::vector<std::string>& plannerNames();
 /// A new planner of that name. Throws cannula::Error listing the names when it is unknown.
 /// `range` (m in the state space's metric; 0: the planner's default) sets the extension length
-/// of the planners that have one.
+/// of the planners that have one. `seed` (non-zero) seeds the planner's own random numbers
+/// locally (rrtconnect, rrtstar, kpiece, prmstar; BIT* keeps OMPL's global seeding), so that
+/// with a seeded JointStateSpace a run does not depend on other threads. PRM* grows its roadmap
+/// in a thread of its own and is not repeatable.
 ompl::base::PlannerPtr allocatePlanner(const std::string& name,
                                        const ompl::base::SpaceInformationPtr& si,
-                                       double range = 0.0);
+                                       double range = 0.0, std::uint64_t seed = 0);
 
 }  // namespace cannula::planning

@@ -13,7 +13,8 @@
 ///
 /// Frames and units: configurations in SI (m, rad); the target in the scene's world frame (m).
 ///
-/// Thread safety: plan() may run concurrently from several threads on one const Scene.
+/// Thread safety: plan() may run concurrently from several threads on one const Scene (each
+/// query makes its own OMPL set-up and checkers; the Scene and RobotModel are only read).
 #include <functional>
 #include <optional>
 #include <string>
@@ -35,7 +36,7 @@ struct PlanRequest {
   double tolerance = 1e-3;
   std::optional<Eigen::Vector3d> direction;
   double angular_tolerance = 0.1;
-  /// A joint-space goal instead of a tip target.
+  /// A joint-space goal instead of a tip target, reached to 1e-6 in the state space's metric (m).
   std::optional<kinematics::Configuration> joint_goal;
 
   std::string planner = "rrtconnect";  ///< see plannerNames() (ompl_setup.hpp)
@@ -45,6 +46,9 @@ struct PlanRequest {
   /// default (a fifth of the space's extent).
   double range = 0.0;
   bool simplify = true;
+  /// The anytime planners (rrtstar, prmstar, bitstar) improve the path length until the time is
+  /// spent; false stops them at their first solution.
+  bool optimize = true;
   /// Goal states to sample through the IK before planning, and the share of `time` they may use
   /// (when none is found in that share, the search for one goes on up to 80 % of `time`).
   int goal_samples = 4;

@@ -29,6 +29,9 @@
 /// is per thread (OMPL allocates one per planner thread).
 #include <ompl/base/spaces/RealVectorStateSpace.h>
 
+#include <atomic>
+#include <cstdint>
+
 #include "cannula/kinematics/robot_model.hpp"
 
 namespace cannula::planning {
@@ -53,6 +56,14 @@ class JointStateSpace : public ompl::base::RealVectorStateSpace {
   const std::vector<double>& rotationWeights() const { return weights_; }
   double retractionBias() const { return retraction_bias_; }
 
+  /// Seeds the samplers allocated from now on: the k-th gets a seed derived from (seed, k), so
+  /// a single-threaded planning run is repeatable even while other threads use OMPL's random
+  /// numbers (OMPL's own seeding goes through one global generator). 0 (the default): OMPL's
+  /// seeding.
+  void setSamplerSeed(std::uint64_t seed);
+  /// The seed for the next sampler (0 when none was set). Thread safe.
+  std::uint64_t nextSamplerSeed() const;
+
   kinematics::Configuration toConfiguration(const ompl::base::State* state) const;
   /// Throws cannula::Error when q has the wrong size.
   void fromConfiguration(const kinematics::Configuration& q, ompl::base::State* state) const;
@@ -68,6 +79,8 @@ class JointStateSpace : public ompl::base::RealVectorStateSpace {
   const kinematics::RobotModel& model_;
   std::vector<double> weights_;
   double retraction_bias_ = 0.5;
+  std::uint64_t sampler_seed_ = 0;
+  mutable std::atomic<std::uint64_t> samplers_made_{0};
 };
 
 /// Draws configurations inside the telescoping limits (kinematics/sampling.hpp's scheme, with

@@ -76,6 +76,20 @@ target_include_directories(cannula_environment PUBLIC
 target_link_libraries(cannula_environment PUBLIC cannula_kinematics
   PRIVATE cannula_io fcl assimp::assimp yaml-cpp octomap)
 
+# --- cannula::calibration: parameter estimates and the seed's calibrations (Eigen only) --------
+add_library(cannula_calibration
+  src/calibration/parameters.cpp
+  src/calibration/bifurcation_fit.cpp
+  src/calibration/shape_fit.cpp
+)
+add_library(cannula::calibration ALIAS cannula_calibration)
+set_target_properties(cannula_calibration PROPERTIES EXPORT_NAME calibration
+  OUTPUT_NAME cannula_calibration)
+target_include_directories(cannula_calibration PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(cannula_calibration PUBLIC cannula_kinematics)
+
 # --- cannula::planning: OMPL -----------------------------------------------------------------
 # OMPL 1.5 exports variables, not a target: wrap them. Only OMPL's own include folder is used
 # (its OMPL_INCLUDE_DIRS also lists /usr/include, which must not become a -I flag).
@@ -106,8 +120,9 @@ add_executable(cannula
   src/cli/commands.cpp
   src/cli/plan_commands.cpp
   src/cli/cli_util.cpp
+  src/cli/calibrate_commands.cpp
 )
-target_link_libraries(cannula PRIVATE cannula_planning cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
+target_link_libraries(cannula PRIVATE cannula_calibration cannula_planning cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 
 # --- examples -------------------------------------------------------------------------------
@@ -121,7 +136,7 @@ add_executable(example_plan_airway examples/plan_airway.cpp)
 target_link_libraries(example_plan_airway PRIVATE cannula_planning)
 
 # --- install and export ---------------------------------------------------------------------
-install(TARGETS cannula_kinematics cannula_io cannula_environment cannula_ompl
+install(TARGETS cannula_kinematics cannula_io cannula_calibration cannula_environment cannula_ompl
   cannula_planning EXPORT cannulaTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -25,6 +25,8 @@ enum ExitCode : int {
   kExitUnreachable = 6,        ///< plan: no valid goal configuration for the target
   kExitNoPath = 7,             ///< plan: no valid path found within the time budget
   kExitTrajectoryInvalid = 8,  ///< validate: the trajectory fails a check
+  // calibrate (calibrate_commands.hpp):
+  kExitFitFailed = 9,  ///< calibrate: the fit is ill-conditioned or did not converge
 };
 
 /// The --help footer listing the exit codes.

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "cannula/kinematics/error.hpp"
+#include "calibrate_commands.hpp"
 #include "commands.hpp"
 #include "plan_commands.hpp"
 
@@ -30,6 +31,7 @@ int main(int argc, char** argv) {
   cannula::cli::Action action;
   cannula::cli::registerCommands(app, action);
   cannula::cli::registerPlanCommands(app, action);
+  cannula::cli::registerCalibrateCommands(app, action);
 
   try {
     app.parse(argc, argv);

@@ -256,9 +256,10 @@ class Parser {
   TubeSpec parseTube(const YAML::Node& node, const std::string& path, const RobotSpec& spec,
                      std::vector<Limits>& limits) const {
     if (!node.IsMap()) fail(path, "expected a map describing a tube, got " + describe(node));
-    const Fields f(*this, node, path,
-                   {"name", "outer_diameter", "inner_diameter", "youngs_modulus", "poisson_ratio",
-                    "shear_modulus", "transmission_length", "rotation_limits_deg", "sections"});
+    const Fields f(
+        *this, node, path,
+        {"name", "outer_diameter", "inner_diameter", "youngs_modulus", "poisson_ratio",
+         "shear_modulus", "transmission_length", "rotation_limits_deg", "sections", "tolerances"});
     const std::size_t index = limits.size();
     TubeSpec tube;
     tube.name = readString(f.require("name"), f.path("name"));
@@ -351,6 +352,46 @@ class Parser {
       tube.rotation_max = hi.value * (kPi / 180.0);
     }
 
+    TubeTolerances tol;
+    tol.poisson_ratio_given = nu_node.has_value();
+    if (const std::optional<YAML::Node> t = f.find("tolerances")) {
+      const std::string tpath = f.path("tolerances");
+      if (!t->IsMap())
+        fail(tpath, "expected a map of tolerances per quantity, got " + describe(*t));
+      const Fields tf(*this, *t, tpath,
+                      {"outer_diameter", "inner_diameter", "youngs_modulus", "poisson_ratio",
+                       "shear_modulus", "transmission_length", "curvature"});
+      const auto read = [&](const char* key) -> std::optional<Number> {
+        const std::optional<YAML::Node> node = tf.find(key);
+        if (!node) return std::nullopt;
+        const Number n = readNumber(*node, tf.path(key));
+        if (!(n.value >= 0.0)) fail(tf.path(key), "expected a tolerance >= 0, got " + n.text);
+        return n;
+      };
+      if (const auto n = read("outer_diameter")) tol.outer_diameter = toMetres(*n);
+      if (const auto n = read("inner_diameter")) tol.inner_diameter = toMetres(*n);
+      if (const auto n = read("youngs_modulus")) tol.youngs_modulus = n->value;
+      if (const auto n = read("poisson_ratio")) {
+        if (!nu_node) {
+          fail(tf.path("poisson_ratio"),
+               "expected a tolerance on shear_modulus (the tube gives shear_modulus), got one on "
+               "poisson_ratio");
+        }
+        tol.poisson_ratio = n->value;
+      }
+      if (const auto n = read("shear_modulus")) {
+        if (!g_node) {
+          fail(tf.path("shear_modulus"),
+               "expected a tolerance on poisson_ratio (the tube gives poisson_ratio), got one on "
+               "shear_modulus");
+        }
+        tol.shear_modulus = n->value;
+      }
+      if (const auto n = read("transmission_length")) tol.transmission_length = toMetres(*n);
+      if (const auto n = read("curvature")) tol.curvature = toPerMetre(*n);
+    }
+    tolerances_.push_back(tol);
+
     if (index > 0 && own.length_m < limits[index - 1].length_m) {
       fail(f.path("sections"),
            "tube '" + tube.name + "' (length " + formatValue(own.length) + " " + unit_->name +
@@ -423,6 +464,10 @@ class Parser {
 
   std::string source_;
   const LengthUnit* unit_ = nullptr;
+
+ public:
+  /// The tolerances of the tubes parsed so far (parseTube appends one per tube).
+  mutable std::vector<TubeTolerances> tolerances_;
 };
 
 }  // namespace
@@ -437,6 +482,17 @@ double metresPerUnit(const std::string& unit, const std::string& context) {
 
 kinematics::RobotSpec parseRobotSpec(const std::string& yaml_text, const std::string& source) {
   return Parser(source).parse(yaml_text);
+}
+
+std::vector<TubeTolerances> parseRobotTolerances(const std::string& yaml_text,
+                                                 const std::string& source) {
+  Parser parser(source);
+  parser.parse(yaml_text);
+  return parser.tolerances_;
+}
+
+std::vector<TubeTolerances> loadRobotTolerances(const std::string& path) {
+  return parseRobotTolerances(detail::readTextFile(path, "robot file"), path);
 }
 
 kinematics::RobotModel loadRobot(const std::string& path) {

@@ -16,6 +16,9 @@
 ///         poisson_ratio: 0.35      # or shear_modulus (Pa); exactly one of the two
 ///         transmission_length: 93.5  # optional; default: length before the first curved section
 ///         rotation_limits_deg: [-720, 720]  # optional; default unbounded
+///         tolerances:              # optional: measurement tolerances, see below
+///           {outer_diameter: 0.0254, inner_diameter: 0.0254, youngs_modulus: 17.0e9,
+///            poisson_ratio: 0.125, transmission_length: 1.0, curvature: 0.00099}
 ///         sections:                # proximal to distal
 ///           - {length: 93.5, curvature: 0.0}
 ///           - {length: 92.3, curvature: 0.0099}
@@ -27,6 +30,13 @@
 /// length (> 0) and curvature (any sign; 0 for straight). Optional per tube:
 /// transmission_length (> 0; required under `torsion: transmission` when the first section is
 /// curved) and rotation_limits_deg ([min, max], finite, min <= max; omit for unbounded).
+/// tolerances (a map; every entry optional, default 0 = exactly known): outer_diameter,
+/// inner_diameter, transmission_length (length_unit), youngs_modulus (Pa), poisson_ratio or
+/// shear_modulus (whichever the tube gives; Pa), curvature (1/length_unit, the curvature of the
+/// tube's curved sections); each a number >= 0. A tolerance is a symmetric bound "value +-
+/// tolerance" read as a 2-sigma (about 95 %) bound: the calibration module takes the standard
+/// deviation as tolerance / 2 (calibration::kSdPerTolerance). loadRobot and parseRobotSpec
+/// check and otherwise ignore them; loadRobotTolerances returns them.
 /// Moduli are always in pascals, whatever length_unit says. Numbers must be plain YAML numbers:
 /// a quoted "2.39" is a string and is refused.
 ///
@@ -46,6 +56,7 @@
 /// "<source>: line L, column C: YAML syntax error: <what>".
 
 #include <string>
+#include <vector>
 
 #include "cannula/kinematics/robot_model.hpp"
 
@@ -60,6 +71,30 @@ double metresPerUnit(const std::string& unit, const std::string& context);
 /// loadRobot) to get the model's derived constants. Thread-safe (no shared state).
 kinematics::RobotSpec parseRobotSpec(const std::string& yaml_text,
                                      const std::string& source = "<robot>");
+
+/// The `tolerances` of one tube, in SI (metres, pascals, 1/m), as written in the file (bounds,
+/// not standard deviations): 0 where the file gives none.
+struct TubeTolerances {
+  double outer_diameter = 0.0;       ///< m
+  double inner_diameter = 0.0;       ///< m
+  double youngs_modulus = 0.0;       ///< Pa
+  double poisson_ratio = 0.0;        ///< dimensionless (when poisson_ratio_given)
+  double shear_modulus = 0.0;        ///< Pa (when !poisson_ratio_given)
+  double transmission_length = 0.0;  ///< m
+  double curvature = 0.0;            ///< 1/m
+  /// The tube's elasticity is given by poisson_ratio (true) or by shear_modulus (false).
+  bool poisson_ratio_given = true;
+};
+
+/// Parses a robot description (all the checks of parseRobotSpec) and returns the tolerances of
+/// its tubes, outermost first. A tolerance on the elastic quantity the tube does not give
+/// (poisson_ratio for a tube given by shear_modulus, or the reverse) is refused, as are negative
+/// or non-finite tolerances and unknown keys. Thread-safe.
+std::vector<TubeTolerances> parseRobotTolerances(const std::string& yaml_text,
+                                                 const std::string& source = "<robot>");
+
+/// parseRobotTolerances on a file (errors start with the path).
+std::vector<TubeTolerances> loadRobotTolerances(const std::string& path);
 
 /// Reads and validates a robot description file (parseRobotSpec with the path as the source,
 /// then kinematics::RobotModel). Throws cannula::Error whose message starts with the path when

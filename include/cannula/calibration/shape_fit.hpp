@@ -1,0 +1,108 @@
+#pragma once
+/// \file
+/// Shape calibration (MODEL.md section 6): fit the model parameters of a two-tube robot and the
+/// six nuisance parameters of its base frame to measured 3-D points.
+///
+/// Frames: measured points are in the world (camera) frame. The base frame (robot_model.hpp) is
+/// placed in it by BaseFrame: x_world = R(r) x_base + t, r a rotation vector (rad, axis times
+/// angle) and t a position (m).
+///
+/// Model parameters: under the transmission model b1 (1/m) and b2 with B = k_1/k_2 held at the
+/// robot file's value (B changes only the curvature of the overlap, not the torsion balance
+/// b1, b2 sets); under the rigid (torsionless) model B alone. A parameter set is realised as a
+/// robot by specWithParameters (parameters.hpp); the robot state at each measurement is the one
+/// reached turning the tubes from rest (kinematics::turnFromRest).
+///
+/// Objective: the sum of Euclidean distances between predicted and measured points (the seed's),
+/// minimised by iteratively reweighted Gauss-Newton (weights 1 / max(d_k, 1e-12 m), the majoriser
+/// of the sum of distances), Levenberg-Marquardt damped, a step accepted only when the true sum
+/// decreases. Model parameters are fitted as logarithms (they keep their sign). The rotation
+/// vector is held within `rotation_radius` of its start by projecting each step onto that ball.
+/// Jacobians by finite differences.
+
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "cannula/calibration/bifurcation_fit.hpp"
+#include "cannula/kinematics/robot_model.hpp"
+
+namespace cannula::calibration {
+
+/// Which point of the robot was measured.
+enum class PointKind {
+  Tip,       ///< the innermost tube's distal end
+  OuterEnd,  ///< the outermost tube's distal end (arc length p_0 + length_0)
+  Fiducial,  ///< a mark on the backbone at a given arc length (e.g. on the straight part)
+};
+
+/// "tip", "outer_end", "fiducial".
+const char* toString(PointKind kind);
+
+/// One measured point.
+struct ShapeMeasurement {
+  kinematics::Configuration q;  ///< the joint values it was measured at (m, rad)
+  PointKind kind = PointKind::Tip;
+  double arc_length = 0.0;  ///< m, base-frame arc length of a Fiducial (else unused)
+  Eigen::Vector3d measured = Eigen::Vector3d::Zero();  ///< m, world frame
+};
+
+/// The base frame in the world frame.
+struct BaseFrame {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< t (m)
+  Eigen::Vector3d rotation = Eigen::Vector3d::Zero();  ///< r (rad), rotation vector
+  Eigen::Isometry3d pose() const;
+  static BaseFrame fromPose(const Eigen::Isometry3d& pose);
+};
+
+/// A rigid registration (Eigen::umeyama, no scaling) of points known in the base frame to their
+/// measured world positions: the start frame of the fit. Throws cannula::Error unless both lists
+/// have the same size >= 3, all finite, and the base points are not collinear.
+BaseFrame registerBaseFrame(const std::vector<Eigen::Vector3d>& base_points,
+                            const std::vector<Eigen::Vector3d>& world_points);
+
+/// The points the model predicts for the measurements (world frame, m) with the robot state
+/// reached from rest. Throws cannula::Error when a measurement's configuration has the wrong
+/// size, a NaN, breaks the joint limits, or a fiducial's arc length is outside [0, tip], or the
+/// equilibrium does not converge; messages name the measurement index.
+std::vector<Eigen::Vector3d> predictPoints(const kinematics::RobotModel& model,
+                                           const std::vector<ShapeMeasurement>& data,
+                                           const BaseFrame& frame);
+
+struct ShapeFitOptions {
+  double rotation_radius = 0.349;  ///< rad, the bound on |r - r_start|
+  int max_iterations = 200;
+  /// Converged when a step decreases the sum of distances by less than this fraction.
+  double tolerance = 1e-12;
+};
+
+struct ShapeFitResult {
+  FitStatus status = FitStatus::Ok;
+  std::string message;
+  kinematics::TorsionModel model = kinematics::TorsionModel::Transmission;
+  /// "b1", "b2" (transmission) or "B" (rigid), with start and fitted values.
+  std::vector<std::string> parameter_names;
+  std::vector<double> start_parameters, fitted_parameters;
+  double B = 0.0;  ///< k_1/k_2 used (fixed under the transmission model)
+  BaseFrame start_frame, fitted_frame;
+  bool rotation_at_bound = false;
+  double sum_before = 0.0, sum_after = 0.0;  ///< sum of distances (m)
+  /// Over the Tip measurements (over all points when there are none): m.
+  double mean_tip_error_before = 0.0, max_tip_error_before = 0.0;
+  double mean_tip_error_after = 0.0, max_tip_error_after = 0.0;
+  double mean_error_after = 0.0, max_error_after = 0.0;  ///< over all points (m)
+  std::vector<double> errors_after;                      ///< per measurement (m)
+  int iterations = 0;
+};
+
+/// Fits `model`'s parameters (start: the values of `nominal`) and the base frame (start: `start`)
+/// to the measurements. nominal.torsion is ignored: `model` chooses. Throws cannula::Error for
+/// invalid input (as predictPoints; a robot that is not two tubes with curved sections; fewer
+/// than 3 measurements; invalid options). Returns IllConditioned when the data do not determine
+/// every parameter (reciprocal condition number of the scaled normal matrix below 1e-12),
+/// NotConverged when the budget is spent.
+ShapeFitResult fitShape(const kinematics::RobotSpec& nominal, kinematics::TorsionModel model,
+                        const std::vector<ShapeMeasurement>& data, const BaseFrame& start,
+                        const ShapeFitOptions& options = {});
+
+}  // namespace cannula::calibration

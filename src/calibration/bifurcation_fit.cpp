@@ -1,0 +1,190 @@
+/// \file
+/// Bifurcation calibration (bifurcation_fit.hpp).
+
+#include "cannula/calibration/bifurcation_fit.hpp"
+
+#include <algorithm>
+#include <boost/math/distributions/students_t.hpp>
+#include <cmath>
+#include <sstream>
+#include <string>
+
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::calibration {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// D_alpha*(lambda), pi for lambda <= 1.
+double snapOfLambda(double lambda) {
+  if (!(lambda > 1.0)) return kPi;
+  return std::acos(-1.0 / lambda) + std::sqrt(lambda * lambda - 1.0);
+}
+
+/// dD_alpha*/dlambda = sqrt(lambda^2 - 1) / lambda, 0 for lambda <= 1.
+double snapSlope(double lambda) {
+  if (!(lambda > 1.0)) return 0.0;
+  return std::sqrt(lambda * lambda - 1.0) / lambda;
+}
+
+std::string str(double v) {
+  std::ostringstream s;
+  s.precision(10);
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+const char* toString(FitStatus status) {
+  switch (status) {
+    case FitStatus::Ok:
+      return "ok";
+    case FitStatus::IllConditioned:
+      return "ill_conditioned";
+    case FitStatus::NotConverged:
+      return "not_converged";
+  }
+  return "unknown";
+}
+
+double snapRotationModel(double beta, double overlap) { return snapOfLambda(-beta * overlap); }
+
+double lambdaForSnapRotation(double relative_rotation) {
+  if (!std::isfinite(relative_rotation) || !(relative_rotation > kPi)) {
+    throw Error(
+        "relative rotation: expected a finite angle above 180 degrees (no snap is "
+        "possible at or below it), got " +
+        str(relative_rotation * 180.0 / kPi) + " degrees");
+  }
+  // snapOfLambda is increasing, >= pi/2 + sqrt(lambda^2 - 1) >= pi/2 + lambda - 1.
+  double lo = 1.0, hi = relative_rotation - kPi / 2.0 + 1.0;
+  for (int i = 0; i < 200 && hi - lo > 0.0; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    if (mid <= lo || mid >= hi) break;
+    (snapOfLambda(mid) < relative_rotation ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+BifurcationFit fitBifurcation(const std::vector<SnapMeasurement>& data,
+                              const BifurcationFitOptions& options) {
+  if (!(options.confidence > 0.0 && options.confidence < 1.0)) {
+    throw Error("confidence: expected a number in (0, 1), got " + str(options.confidence));
+  }
+  if (options.max_iterations < 1) {
+    throw Error("max_iterations: expected >= 1, got " + std::to_string(options.max_iterations));
+  }
+  const std::size_t n = data.size();
+  if (n < 2) {
+    throw Error(
+        "bifurcation data: expected at least 2 measurements (one parameter and one "
+        "degree of freedom for its error), got " +
+        std::to_string(n));
+  }
+  std::vector<double> beta_k(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const SnapMeasurement& m = data[k];
+    const std::string where = "measurement " + std::to_string(k);
+    if (!std::isfinite(m.overlap) || !(m.overlap > 0.0)) {
+      throw Error(where + ": overlap: expected a positive finite length, got " + str(m.overlap) +
+                  " m");
+    }
+    try {
+      beta_k[k] = -lambdaForSnapRotation(m.relative_rotation) / m.overlap;
+    } catch (const Error& e) {
+      throw Error(where + ": " + e.what());
+    }
+  }
+
+  const auto ssr = [&](double beta) {
+    double s = 0.0;
+    for (const SnapMeasurement& m : data) {
+      const double r = m.relative_rotation - snapRotationModel(beta, m.overlap);
+      s += r * r;
+    }
+    return s;
+  };
+  const auto normal = [&](double beta, double& jtr, double& jtj) {
+    jtr = jtj = 0.0;
+    for (const SnapMeasurement& m : data) {
+      const double r = m.relative_rotation - snapRotationModel(beta, m.overlap);
+      const double j = m.overlap * snapSlope(-beta * m.overlap);  // dr/dbeta
+      jtr += j * r;
+      jtj += j * j;
+    }
+  };
+
+  std::vector<double> sorted = beta_k;
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(n / 2), sorted.end());
+  double beta = sorted[n / 2];
+  double s = ssr(beta);
+  double mu = 1e-3;
+  BifurcationFit fit;
+  bool converged = false;
+  for (int it = 0; it < options.max_iterations && !converged; ++it) {
+    fit.iterations = it + 1;
+    double jtr = 0.0, jtj = 0.0;
+    normal(beta, jtr, jtj);
+    if (!(jtj > 0.0)) break;  // no measurement where a snap is possible: judged below
+    if (jtr == 0.0) {
+      converged = true;
+      break;
+    }
+    bool accepted = false;
+    while (mu < 1e20) {
+      const double step = -jtr / (jtj * (1.0 + mu));
+      const double trial = beta + step;
+      const double s_trial = trial < 0.0 ? ssr(trial) : HUGE_VAL;
+      if (s_trial <= s) {
+        converged = std::abs(step) <= options.tolerance * std::abs(beta) || s_trial == s;
+        beta = trial;
+        s = s_trial;
+        mu = std::max(mu / 10.0, 1e-12);
+        accepted = true;
+        break;
+      }
+      mu *= 10.0;
+    }
+    if (!accepted) converged = true;  // no step decreases the sum: a minimum to rounding
+  }
+
+  fit.beta = beta;
+  fit.cessation_overlap = 1.0 / std::abs(beta);
+  fit.residuals.resize(n);
+  int snapping = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    fit.residuals[k] = data[k].relative_rotation - snapRotationModel(beta, data[k].overlap);
+    if (-beta * data[k].overlap > 1.0) {
+      ++snapping;
+    } else {
+      fit.no_snap.push_back(static_cast<int>(k));
+    }
+  }
+  fit.rms = std::sqrt(s / static_cast<double>(n));
+  double jtr = 0.0, jtj = 0.0;
+  normal(beta, jtr, jtj);
+  const double dof = static_cast<double>(n - 1);
+  fit.beta_se = std::sqrt(s / dof / jtj);
+  const boost::math::students_t dist(dof);
+  const double t =
+      boost::math::quantile(boost::math::complement(dist, (1.0 - options.confidence) / 2.0));
+  fit.ci_low = beta - t * fit.beta_se;
+  fit.ci_high = beta + t * fit.beta_se;
+
+  if (snapping < 2 || !(jtj > 0.0) || !std::isfinite(fit.beta_se)) {
+    fit.status = FitStatus::IllConditioned;
+    fit.message = "only " + std::to_string(snapping) + " of " + std::to_string(n) +
+                  " measurements lie where a snap is possible for beta = " + str(beta) +
+                  " 1/m (overlap above " + str(fit.cessation_overlap) +
+                  " m); at least 2 are needed to determine beta and its error";
+  } else if (!converged) {
+    fit.status = FitStatus::NotConverged;
+    fit.message = "no convergence in " + std::to_string(options.max_iterations) + " iterations";
+  }
+  return fit;
+}
+
+}  // namespace cannula::calibration

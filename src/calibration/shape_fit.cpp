@@ -1,0 +1,396 @@
+/// \file
+/// Shape calibration (shape_fit.hpp).
+
+#include "cannula/calibration/shape_fit.hpp"
+
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <string>
+
+#include "cannula/calibration/parameters.hpp"
+#include "cannula/kinematics.hpp"
+#include "cannula/kinematics/error.hpp"
+
+namespace cannula::calibration {
+
+namespace {
+
+using kinematics::Configuration;
+using kinematics::RobotModel;
+using kinematics::RobotSpec;
+using kinematics::TorsionModel;
+
+constexpr double kWeightFloor = 1e-12;  // m
+
+Eigen::Matrix3d rotationOf(const Eigen::Vector3d& r) {
+  const double a = r.norm();
+  if (a == 0.0) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(a, r / a).toRotationMatrix();
+}
+
+/// The point of the last computed shape at arc length s (m), or false beyond the tip.
+bool pointAt(const kinematics::KinematicsData& data, double s, Eigen::Vector3d& out) {
+  const std::size_t m = data.links.size();
+  for (std::size_t j = 0; j < m; ++j) {
+    const kinematics::Link& link = data.links[j];
+    if (s <= link.s_begin + link.length + 1e-12 || j + 1 == m) {
+      if (s > link.s_begin + link.length + 1e-12) return false;
+      const double ds = std::clamp(s - link.s_begin, 0.0, link.length);
+      out = (data.link_frames[j] * kinematics::arcTransform(data.link_curvature[j], ds))
+                .translation();
+      return true;
+    }
+  }
+  return false;
+}
+
+/// Base-frame points predicted for the measurements.
+std::vector<Eigen::Vector3d> basePoints(const RobotModel& model,
+                                        const std::vector<ShapeMeasurement>& data) {
+  std::vector<Eigen::Vector3d> out(data.size());
+  kinematics::KinematicsData kd(model);
+  std::map<std::vector<double>, std::vector<std::size_t>> groups;  // one solve per configuration
+  for (std::size_t k = 0; k < data.size(); ++k) {
+    const std::string where = "measurement " + std::to_string(k);
+    const Configuration& q = data[k].q;
+    model.requireConfiguration(q, where.c_str());
+    const kinematics::LimitCheck lc = model.checkLimits(q);
+    if (!lc.ok) throw Error(where + ": expected joint values within the limits, got " + lc.message);
+    const kinematics::JointVector v = q.toVector();
+    groups[std::vector<double>(v.data(), v.data() + v.size())].push_back(k);
+  }
+  for (const auto& [key, members] : groups) {
+    const std::size_t k0 = members.front();
+    const Configuration& q = data[k0].q;
+    const kinematics::PathResult path = kinematics::turnFromRest(model, q);
+    if (path.status != kinematics::PathStatus::Completed) {
+      throw Error("measurement " + std::to_string(k0) +
+                  ": expected an equilibrium reached from rest, got " +
+                  kinematics::toString(path.status) + " (" + path.message + ")");
+    }
+    kd.psi = path.final_psi;
+    kd.has_solution = true;
+    const kinematics::FkResult fk = kinematics::forwardKinematics(model, q, kd);
+    if (fk.status != kinematics::FkStatus::Ok) {
+      throw Error("measurement " + std::to_string(k0) + ": expected a converged equilibrium, got " +
+                  kinematics::toString(fk.status) + " (" + fk.message + ")");
+    }
+    for (std::size_t k : members) {
+      const ShapeMeasurement& m = data[k];
+      double s = 0.0;
+      switch (m.kind) {
+        case PointKind::Tip:
+          out[k] = fk.tip.translation();
+          continue;
+        case PointKind::OuterEnd:
+          s = q.translation[0] + model.tube(0).length;
+          break;
+        case PointKind::Fiducial:
+          s = m.arc_length;
+          break;
+      }
+      if (!std::isfinite(s) || s < 0.0 || !pointAt(kd, s, out[k])) {
+        throw Error("measurement " + std::to_string(k) +
+                    ": arc length: expected a point on the backbone (0 to the tip), got " +
+                    std::to_string(s) + " m");
+      }
+    }
+  }
+  return out;
+}
+
+/// The model parameters (physical values) from the fitted coordinates.
+struct Params {
+  TorsionModel model;
+  double b1_sign = 1.0;
+  double B = 1.0;
+  std::vector<double> values(const Eigen::VectorXd& theta) const {
+    if (model == TorsionModel::Rigid) return {std::exp(theta[0])};
+    return {b1_sign * std::exp(theta[0]), std::exp(theta[1])};
+  }
+  int count() const { return model == TorsionModel::Rigid ? 1 : 2; }
+  RobotModel robot(const RobotSpec& nominal, const Eigen::VectorXd& theta) const {
+    const std::vector<double> v = values(theta);
+    RobotSpec spec = nominal;
+    spec.torsion = model;
+    if (model == TorsionModel::Rigid) return RobotModel(specWithParameters(spec, 1.0, 1.0, v[0]));
+    return RobotModel(specWithParameters(spec, v[0], v[1], B));
+  }
+};
+
+void stats(const std::vector<double>& errors, const std::vector<ShapeMeasurement>& data,
+           double& mean_tip, double& max_tip) {
+  double sum = 0.0, mx = 0.0;
+  int n = 0;
+  bool any_tip = false;
+  for (const ShapeMeasurement& m : data) any_tip = any_tip || m.kind == PointKind::Tip;
+  for (std::size_t k = 0; k < data.size(); ++k) {
+    if (any_tip && data[k].kind != PointKind::Tip) continue;
+    sum += errors[k];
+    mx = std::max(mx, errors[k]);
+    ++n;
+  }
+  mean_tip = n > 0 ? sum / n : 0.0;
+  max_tip = mx;
+}
+
+}  // namespace
+
+const char* toString(PointKind kind) {
+  switch (kind) {
+    case PointKind::Tip:
+      return "tip";
+    case PointKind::OuterEnd:
+      return "outer_end";
+    case PointKind::Fiducial:
+      return "fiducial";
+  }
+  return "unknown";
+}
+
+Eigen::Isometry3d BaseFrame::pose() const {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = rotationOf(rotation);
+  T.translation() = position;
+  return T;
+}
+
+BaseFrame BaseFrame::fromPose(const Eigen::Isometry3d& pose) {
+  BaseFrame f;
+  f.position = pose.translation();
+  const Eigen::AngleAxisd aa(pose.linear());
+  f.rotation = aa.axis() * aa.angle();
+  return f;
+}
+
+BaseFrame registerBaseFrame(const std::vector<Eigen::Vector3d>& base_points,
+                            const std::vector<Eigen::Vector3d>& world_points) {
+  if (base_points.size() != world_points.size()) {
+    throw Error("registration points: expected as many world points as base points (" +
+                std::to_string(base_points.size()) + "), got " +
+                std::to_string(world_points.size()));
+  }
+  const std::size_t n = base_points.size();
+  if (n < 3) {
+    throw Error("registration points: expected at least 3 point pairs, got " + std::to_string(n));
+  }
+  Eigen::Matrix3Xd src(3, n), dst(3, n);
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!base_points[k].allFinite() || !world_points[k].allFinite()) {
+      throw Error("registration point " + std::to_string(k) + ": expected finite coordinates");
+    }
+    src.col(static_cast<Eigen::Index>(k)) = base_points[k];
+    dst.col(static_cast<Eigen::Index>(k)) = world_points[k];
+  }
+  const Eigen::Matrix3Xd centred = src.colwise() - src.rowwise().mean();
+  const Eigen::Vector3d sv = Eigen::JacobiSVD<Eigen::Matrix3Xd>(centred).singularValues();
+  if (!(sv[1] > 1e-9 * sv[0]) || !(sv[0] > 0.0)) {
+    throw Error(
+        "registration points: expected base points that are not collinear, got "
+        "singular values " +
+        std::to_string(sv[0]) + ", " + std::to_string(sv[1]) + ", " + std::to_string(sv[2]) + " m");
+  }
+  const Eigen::Matrix4d T = Eigen::umeyama(src, dst, false);
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.matrix() = T;
+  return BaseFrame::fromPose(pose);
+}
+
+std::vector<Eigen::Vector3d> predictPoints(const RobotModel& model,
+                                           const std::vector<ShapeMeasurement>& data,
+                                           const BaseFrame& frame) {
+  std::vector<Eigen::Vector3d> p = basePoints(model, data);
+  const Eigen::Isometry3d T = frame.pose();
+  for (Eigen::Vector3d& x : p) x = T * x;
+  return p;
+}
+
+ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
+                        const std::vector<ShapeMeasurement>& data, const BaseFrame& start,
+                        const ShapeFitOptions& options) {
+  if (!(options.rotation_radius > 0.0) || !std::isfinite(options.rotation_radius)) {
+    throw Error("rotation_radius: expected a positive finite number, got " +
+                std::to_string(options.rotation_radius));
+  }
+  if (options.max_iterations < 1) {
+    throw Error("max_iterations: expected >= 1, got " + std::to_string(options.max_iterations));
+  }
+  if (!start.position.allFinite() || !start.rotation.allFinite()) {
+    throw Error("start frame: expected finite numbers");
+  }
+  if (data.size() < 3) {
+    throw Error("shape data: expected at least 3 measured points, got " +
+                std::to_string(data.size()));
+  }
+  for (std::size_t k = 0; k < data.size(); ++k) {
+    if (!data[k].measured.allFinite()) {
+      throw Error("measurement " + std::to_string(k) + ": expected finite coordinates, got NaN");
+    }
+  }
+  const PhysicalParameters phys = physicalParameters(nominal);
+  if (nominal.tubes.size() != 2) {
+    throw Error("robot: expected 2 tubes for the shape fit, got " +
+                std::to_string(nominal.tubes.size()));
+  }
+  Params par{model, phys.b1.nominal < 0.0 ? -1.0 : 1.0, phys.B.nominal};
+  const int np = par.count();
+  const int nx = np + 6;
+  const std::size_t n = data.size();
+  if (3 * n < static_cast<std::size_t>(nx)) {
+    throw Error("shape data: expected at least " + std::to_string((nx + 2) / 3) +
+                " measured points for " + std::to_string(nx) + " parameters, got " +
+                std::to_string(n));
+  }
+
+  ShapeFitResult r;
+  r.model = model;
+  r.B = phys.B.nominal;
+  r.start_frame = start;
+  Eigen::VectorXd x(nx);
+  if (model == TorsionModel::Rigid) {
+    r.parameter_names = {"B"};
+    x[0] = std::log(phys.B.nominal);
+  } else {
+    r.parameter_names = {"b1", "b2"};
+    x[0] = std::log(std::abs(phys.b1.nominal));
+    x[1] = std::log(phys.b2.nominal);
+  }
+  x.segment<3>(np) = start.position;
+  x.segment<3>(np + 3) = start.rotation;
+  r.start_parameters = par.values(x);
+
+  const auto world = [&](const std::vector<Eigen::Vector3d>& base, const Eigen::VectorXd& v) {
+    const Eigen::Matrix3d R = rotationOf(v.segment<3>(np + 3));
+    std::vector<Eigen::Vector3d> w(base.size());
+    for (std::size_t k = 0; k < base.size(); ++k) w[k] = R * base[k] + v.segment<3>(np);
+    return w;
+  };
+  const auto distances = [&](const std::vector<Eigen::Vector3d>& w) {
+    std::vector<double> d(n);
+    for (std::size_t k = 0; k < n; ++k) d[k] = (w[k] - data[k].measured).norm();
+    return d;
+  };
+  const auto sum = [](const std::vector<double>& d) {
+    double s = 0.0;
+    for (double v : d) s += v;
+    return s;
+  };
+  const auto project = [&](Eigen::VectorXd& v) {
+    const Eigen::Vector3d dr = v.segment<3>(np + 3) - start.rotation;
+    const double len = dr.norm();
+    if (len > options.rotation_radius) {
+      v.segment<3>(np + 3) = start.rotation + dr * (options.rotation_radius / len);
+      return true;
+    }
+    return false;
+  };
+
+  std::vector<Eigen::Vector3d> base = basePoints(par.robot(nominal, x), data);
+  std::vector<double> d = distances(world(base, x));
+  r.sum_before = sum(d);
+  stats(d, data, r.mean_tip_error_before, r.max_tip_error_before);
+
+  double s = r.sum_before;
+  double mu = 1e-3;
+  bool converged = false;
+  Eigen::MatrixXd H(nx, nx);
+  for (int it = 0; it < options.max_iterations && !converged; ++it) {
+    r.iterations = it + 1;
+    // Jacobian of the 3n residuals: model parameters by forward differences through the model,
+    // the frame by central differences of the rigid map.
+    Eigen::MatrixXd J(3 * n, nx);
+    const std::vector<Eigen::Vector3d> w0 = world(base, x);
+    for (int j = 0; j < np; ++j) {
+      Eigen::VectorXd xp = x;
+      const double h = 1e-6;
+      xp[j] += h;
+      const std::vector<Eigen::Vector3d> wp = world(basePoints(par.robot(nominal, xp), data), xp);
+      for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - w0[k]) / h;
+    }
+    for (int j = np; j < nx; ++j) {
+      const double h = j < np + 3 ? 1e-6 * std::max(1.0, std::abs(x[j])) : 1e-6;
+      Eigen::VectorXd xp = x, xm = x;
+      xp[j] += h;
+      xm[j] -= h;
+      const std::vector<Eigen::Vector3d> wp = world(base, xp), wm = world(base, xm);
+      for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - wm[k]) / (2 * h);
+    }
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(nx);
+    H.setZero();
+    for (std::size_t k = 0; k < n; ++k) {
+      const double wk = 1.0 / std::max(d[k], kWeightFloor);
+      const auto Jk = J.block(3 * static_cast<Eigen::Index>(k), 0, 3, nx);
+      H += wk * Jk.transpose() * Jk;
+      g += wk * Jk.transpose() * (w0[k] - data[k].measured);
+    }
+    if (s <= kWeightFloor * static_cast<double>(n)) {
+      converged = true;
+      break;
+    }
+    bool accepted = false;
+    while (mu < 1e16) {
+      Eigen::MatrixXd A = H;
+      A.diagonal() += mu * H.diagonal().cwiseMax(1e-300);
+      const Eigen::VectorXd step = -A.ldlt().solve(g);
+      Eigen::VectorXd trial = x + step;
+      project(trial);
+      std::vector<Eigen::Vector3d> tbase;
+      try {
+        tbase = basePoints(par.robot(nominal, trial), data);
+      } catch (const Error&) {
+        mu *= 10.0;  // e.g. the equilibrium from rest fails for that trial: a shorter step
+        continue;
+      }
+      const std::vector<double> td = distances(world(tbase, trial));
+      const double ts = sum(td);
+      if (ts < s) {
+        converged = s - ts <= options.tolerance * s;
+        x = trial;
+        base = std::move(tbase);
+        d = td;
+        s = ts;
+        mu = std::max(mu / 10.0, 1e-12);
+        accepted = true;
+        break;
+      }
+      mu *= 10.0;
+    }
+    if (!accepted) converged = true;  // no step decreases the sum: a minimum to rounding
+  }
+
+  r.fitted_parameters = par.values(x);
+  r.fitted_frame.position = x.segment<3>(np);
+  r.fitted_frame.rotation = x.segment<3>(np + 3);
+  r.rotation_at_bound =
+      (r.fitted_frame.rotation - start.rotation).norm() >= options.rotation_radius * (1 - 1e-9);
+  r.sum_after = s;
+  r.errors_after = d;
+  stats(d, data, r.mean_tip_error_after, r.max_tip_error_after);
+  r.mean_error_after = s / static_cast<double>(n);
+  r.max_error_after = *std::max_element(d.begin(), d.end());
+
+  // Identifiability: the scaled normal matrix at the solution.
+  const Eigen::VectorXd diag = H.diagonal();
+  double rcond = 0.0;
+  if ((diag.array() > 0.0).all()) {
+    const Eigen::VectorXd sc = diag.cwiseSqrt().cwiseInverse();
+    const Eigen::MatrixXd Hs = sc.asDiagonal() * H * sc.asDiagonal();
+    const Eigen::VectorXd ev = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(Hs).eigenvalues();
+    rcond = ev.minCoeff() / ev.maxCoeff();
+  }
+  if (!(rcond > 1e-12)) {
+    r.status = FitStatus::IllConditioned;
+    r.message = "the measurements do not determine every parameter (reciprocal condition number " +
+                std::to_string(rcond) +
+                " of the scaled normal matrix); measure more distinct configurations";
+  } else if (!converged) {
+    r.status = FitStatus::NotConverged;
+    r.message = "no convergence in " + std::to_string(options.max_iterations) + " iterations";
+  }
+  return r;
+}
+
+}  // namespace cannula::calibration

@@ -1,0 +1,190 @@
+// `cannula parameters` and `cannula calibrate bifurcation|shape` (issue 7): synthetic data with
+// known answers, and bad data refused with a message and a non-zero exit.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "cannula/io/robot_file.hpp"
+#include "cannula/kinematics.hpp"
+#include "cli_runner.hpp"
+
+namespace {
+
+using cannula::test::CliTest;
+using namespace cannula::kinematics;
+
+constexpr double kPi = 3.14159265358979323846;
+const std::string kSeed =
+    std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml";
+
+/// The seed prototype with the seed's tolerances (MODEL.md section 7, as 2-sigma bounds).
+std::string seedWithTolerances() {
+  std::string y = cannula::test::readWholeFile(kSeed);
+  const std::string tol1 =
+      "    tolerances: {outer_diameter: 0.0254, inner_diameter: 0.0254, youngs_modulus: 17.0e9, "
+      "poisson_ratio: 0.125, transmission_length: 1.0, curvature: 0.00099}\n";
+  const std::string tol2 =
+      "    tolerances: {outer_diameter: 0.0254, youngs_modulus: 17.0e9, poisson_ratio: 0.125, "
+      "transmission_length: 1.0, curvature: 0.00138}\n";
+  std::size_t at = y.find("    sections:");
+  y.insert(at, tol1);
+  at = y.find("    sections:", at + tol1.size() + 5);
+  y.insert(at, tol2);
+  return y;
+}
+
+TEST_F(CliTest, ParametersWithTolerances) {
+  const auto robot = write("seed.yaml", seedWithTolerances());
+  const nlohmann::json j = runJson({"parameters", "--robot", robot.string()});
+  for (const char* k : {"b1", "b2", "beta", "B"}) {
+    ASSERT_TRUE(j.contains(k)) << k;
+    EXPECT_TRUE(j[k]["nominal"].is_number());
+    EXPECT_GT(j[k]["sd"].get<double>(), 0.0) << k;
+  }
+  const double b1 = j["b1"]["nominal"], b2 = j["b2"]["nominal"], beta = j["beta"]["nominal"];
+  EXPECT_NEAR(beta, -b1 * (1 + b2), 1e-12 * std::abs(beta));
+  // The closed form of the kinematics core (beta = -lambda / l).
+  const RobotModel model = cannula::io::loadRobot(kSeed);
+  TubeVector ends(2);
+  ends << 0.0923, 0.095;
+  const TwoTubeBifurcation bif = twoTubeBifurcation(model, model.configurationFromExtensions(ends));
+  EXPECT_NEAR(beta, bif.beta, 1e-9 * std::abs(beta));
+  // Without tolerances: sd 0; and the file still loads for every other command.
+  const nlohmann::json k = runJson({"parameters", "--robot", kSeed});
+  EXPECT_EQ(k["b1"]["sd"].get<double>(), 0.0);
+  EXPECT_NEAR(k["b1"]["nominal"].get<double>(), b1, 1e-12 * b1);
+  EXPECT_NO_THROW(cannula::io::loadRobot(robot.string()));
+}
+
+TEST_F(CliTest, ParametersRefusesBadTolerances) {
+  std::string y = seedWithTolerances();
+  y.replace(y.find("curvature: 0.00099"), 18, "curvature: -0.1");
+  const auto robot = write("bad.yaml", y);
+  const auto r = run({"parameters", "--robot", robot.string(), "--json"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("tubes[0].tolerances.curvature"), std::string::npos) << r.err;
+}
+
+double snapAngleDeg(double beta, double overlap_m) {
+  const double lambda = -beta * overlap_m;
+  return (std::acos(-1.0 / lambda) + std::sqrt(lambda * lambda - 1.0)) * 180.0 / kPi;
+}
+
+TEST_F(CliTest, CalibrateBifurcationRecoversBeta) {
+  const double beta = -33.6898799553526;
+  std::ostringstream csv;
+  csv.precision(17);
+  csv << "overlap_mm,angle_deg\n";
+  for (int k = 0; k < 8; ++k) {
+    const double l = 0.045 + 0.006 * k;
+    csv << l * 1e3 << "," << snapAngleDeg(beta, l) + (k % 2 ? 1.5 : -1.5) << "\n";
+  }
+  const auto data = write("snaps.csv", csv.str());
+  const nlohmann::json j = runJson({"calibrate", "bifurcation", "--data", data.string()});
+  EXPECT_EQ(j["status"], "ok");
+  const double fitted = j["beta"];
+  EXPECT_NEAR(fitted, beta, 0.02 * std::abs(beta));
+  EXPECT_LT(j["beta_ci95"][0].get<double>(), beta);
+  EXPECT_GT(j["beta_ci95"][1].get<double>(), beta);
+  EXPECT_GT(j["beta_se"].get<double>(), 0.0);
+  EXPECT_NEAR(j["cessation_overlap"].get<double>(), 1.0 / std::abs(fitted), 1e-12);
+  EXPECT_EQ(j["residuals_deg"].size(), 8u);
+}
+
+TEST_F(CliTest, CalibrateBifurcationRefusesBadData) {
+  const auto run_csv = [&](const std::string& name, const std::string& text) {
+    return run({"calibrate", "bifurcation", "--data", write(name, text).string(), "--json"});
+  };
+  auto r = run_csv("few.csv", "overlap_mm,angle_deg\n60,250\n");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("at least 2"), std::string::npos) << r.err;
+  r = run_csv("nan.csv", "overlap_mm,angle_deg\n60,250\n70,nan\n");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("line 3"), std::string::npos) << r.err;
+  r = run_csv("low.csv", "overlap_mm,angle_deg\n60,250\n70,179\n");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("above 180"), std::string::npos) << r.err;
+  r = run_csv("header.csv", "overlap,angle\n60,250\n70,260\n");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("overlap_mm"), std::string::npos) << r.err;
+  // Ill-conditioned: only one measurement can snap at the fitted beta.
+  r = run_csv("ill.csv", "overlap_mm,angle_deg\n200,182\n10,181\n11,181\n");
+  EXPECT_EQ(r.code, 9) << r.err << r.out;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["status"], "ill_conditioned");
+}
+
+TEST_F(CliTest, CalibrateShapeOnSyntheticTips) {
+  // Points of the nominal seed prototype, in a world frame shifted by (10, -5, 30) mm: the fit
+  // recovers the nominal b1, b2 and the shift.
+  const RobotModel model = cannula::io::loadRobot(kSeed);
+  KinematicsData data(model);
+  std::ostringstream csv;
+  csv.precision(17);
+  csv << "kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,z_mm\n";
+  const double ends[][2] = {{100, 110}, {140, 180}, {150, 200}, {170, 220}, {180, 190}, {120, 205}};
+  const double rot[][2] = {{0, 0}, {0, 60}, {30, 150}, {-40, 120}, {90, -30}, {10, 200}};
+  const Eigen::Vector3d shift(10, -5, 30);
+  for (int c = 0; c < 6; ++c) {
+    TubeVector e(2);
+    e << ends[c][0] * 1e-3, ends[c][1] * 1e-3;
+    Configuration q = model.configurationFromExtensions(e);
+    q.rotation << rot[c][0] * kPi / 180, rot[c][1] * kPi / 180;
+    const PathResult path = turnFromRest(model, q);
+    ASSERT_EQ(path.status, PathStatus::Completed);
+    data.psi = path.final_psi;
+    data.has_solution = true;
+    const FkResult fk = forwardKinematics(model, q, data);
+    const Eigen::Vector3d tip = fk.tip.translation() * 1e3 + shift;
+    const Eigen::Vector3d fid = Eigen::Vector3d(0, 0, 20) + shift;  // straight part, s = 20 mm
+    for (int k = 0; k < 2; ++k) {
+      const Eigen::Vector3d& p = k == 0 ? tip : fid;
+      csv << (k == 0 ? "tip," : "fiducial,20") << "," << q.translation[0] * 1e3 << "," << rot[c][0]
+          << "," << q.translation[1] * 1e3 << "," << rot[c][1] << "," << p.x() << "," << p.y()
+          << "," << p.z() << "\n";
+    }
+  }
+  const auto file = write("shape.csv", csv.str());
+  const nlohmann::json p = runJson({"parameters", "--robot", kSeed});
+  const nlohmann::json j =
+      runJson({"calibrate", "shape", "--robot", kSeed, "--data", file.string()});
+  EXPECT_EQ(j["status"], "ok") << j.dump();
+  const double b1 = p["b1"]["nominal"], b2 = p["b2"]["nominal"];
+  EXPECT_NEAR(j["torsion"]["parameters"]["b1"]["fitted"].get<double>(), b1, 1e-5 * b1);
+  EXPECT_NEAR(j["torsion"]["parameters"]["b2"]["fitted"].get<double>(), b2, 1e-5 * b2);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(j["torsion"]["fitted_frame"]["position_mm"][i].get<double>(), shift[i], 1e-5);
+  }
+  EXPECT_LT(j["torsion"]["tip_error_mm"]["max_after"].get<double>(), 1e-5);
+  EXPECT_TRUE(j["torsionless"]["parameters"].contains("B"));
+  EXPECT_GT(j["torsionless"]["tip_error_mm"]["mean_after"].get<double>(),
+            j["torsion"]["tip_error_mm"]["mean_after"].get<double>());
+
+  // Bad data: an unknown kind, NaN, too few points.
+  auto r = run({"calibrate", "shape", "--robot", kSeed, "--data",
+                write("bad.csv",
+                      "kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,z_mm\n"
+                      "top,,-50,0,-150,0,0,0,100\n")
+                    .string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("kind"), std::string::npos) << r.err;
+  r = run({"calibrate", "shape", "--robot", kSeed, "--data",
+           write("nan.csv",
+                 "kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,z_mm\n"
+                 "tip,,-50,0,-150,0,nan,0,100\n")
+               .string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("line 2"), std::string::npos) << r.err;
+  r = run({"calibrate", "shape", "--robot", kSeed, "--data",
+           write("few.csv",
+                 "kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,z_mm\n"
+                 "tip,,-50,0,-150,0,0,0,100\n")
+               .string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("at least 3"), std::string::npos) << r.err;
+}
+
+}  // namespace

@@ -10,6 +10,11 @@ namespace cannula::kinematics {
 
 namespace {
 
+/// followPath checks a step backwards when an end of it has a margin below this.
+constexpr double kReverseCheckMargin = 0.5;
+/// Two minima closer than this (rad) are the same point of a branch.
+constexpr double kSameBranchTolerance = 1e-6;
+
 void requireTwoTubeTransmission(const RobotModel& model, const char* what) {
   if (model.tubeCount() != 2 || model.torsion() != TorsionModel::Transmission) {
     std::ostringstream s;
@@ -128,6 +133,8 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
   };
   TubeVector tangent;
   if (!tangentAt(psi, tangent)) tangent = TubeVector::Zero(model.tubeCount());
+  KinematicsData reverse(model);  // for the reverse check near folds
+  double margin = stabilityMargin(data.problem, psi);
   // A trial step that needs many iterations is too long: halve it instead.
   SolverOptions trial_options = options.solver;
   trial_options.max_iterations = std::min(trial_options.max_iterations, 25);
@@ -147,11 +154,21 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     const SolveResult r = solveAt(model, q, predicted, data, trial_options);
     ++result.solves;
     TubeVector next_tangent;
-    const bool ok = r.status == SolveStatus::Converged &&
-                    maxChange(r.psi, predicted) <= options.max_corrector_distance &&
-                    maxChange(r.psi, psi) <= options.max_psi_change &&
-                    tangentAt(r.psi, next_tangent);
+    bool ok = r.status == SolveStatus::Converged &&
+              maxChange(r.psi, predicted) <= options.max_corrector_distance &&
+              maxChange(r.psi, psi) <= options.max_psi_change && tangentAt(r.psi, next_tangent);
+    // A shallow fold (close to the cessation overlap) can be stepped over: the corrector lands
+    // in the other minimum, close to the prediction. Near a fold (a soft end: margin below
+    // kReverseCheckMargin), descent from the new point back at the old t must return to the
+    // old point; it lands elsewhere when the old branch ended in between.
+    if (ok && std::min(margin, stabilityMargin(data.problem, r.psi)) < kReverseCheckMargin) {
+      const SolveResult back = solveAt(model, lerp(q0, q1, t), r.psi, reverse, trial_options);
+      ++result.solves;
+      ok =
+          back.status == SolveStatus::Converged && maxChange(back.psi, psi) <= kSameBranchTolerance;
+    }
     if (ok) {
+      margin = stabilityMargin(data.problem, r.psi);
       t = t_next;
       psi = r.psi;
       tangent = next_tangent;
@@ -199,6 +216,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     result.snaps.push_back(snap);
     t = t_next;
     psi = land.psi;
+    margin = stabilityMargin(data.problem, psi);
     if (!tangentAt(psi, tangent)) tangent = TubeVector::Zero(model.tubeCount());
     h = spacing;
     if (t_next == t_sample) {

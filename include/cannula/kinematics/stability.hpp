@@ -49,7 +49,10 @@ struct PathFollowOptions {
   /// accepted when the corrected minimum is stable, within `max_corrector_distance` (rad) of
   /// the prediction and within `max_psi_change` (rad) of the previous point; otherwise it is
   /// halved. A step shorter than `min_step` that still fails marks a snap (the branch ends
-  /// there). A snap whose jump is smaller than max_corrector_distance is not resolved.
+  /// there). Where an end of a step has a stability margin below 0.5 (near a fold), the step is
+  /// also checked backwards: descent from the new point at the old t must return to the old
+  /// point, so a shallow fold (close to the cessation overlap, where the corrector could land
+  /// in the other minimum close to the prediction) is not stepped over.
   double max_corrector_distance = 0.05;
   double max_psi_change = 0.5;
   /// Smallest step in the path parameter t in [0, 1]; the resolution of snap locations.

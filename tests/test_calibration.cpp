@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
 
@@ -324,6 +326,82 @@ TEST(Shape, NoiseFreeDataGiveTheParametersExactly) {
   EXPECT_TRUE(test::near(r.fitted_frame.rotation, trueFrame().rotation, 1e-7));
   EXPECT_LT(r.max_tip_error_after, 1e-8);
   EXPECT_GT(r.mean_tip_error_before, 1e-3);
+  // No noise: the standard errors vanish (to rounding) and the intervals collapse on the values.
+  EXPECT_TRUE(r.intervals_valid);
+  EXPECT_EQ(r.degrees_of_freedom, 3 * static_cast<int>(d.size()) - 8);
+  ASSERT_EQ(r.standard_errors.size(), 2u);
+  ASSERT_EQ(r.ci95.size(), 2u);
+  ASSERT_EQ(r.coordinate_standard_errors.size(), 8u);
+  std::printf("noise-free: se b1 %.3g, b2 %.3g, residual sd %.3g m\n", r.standard_errors[0],
+              r.standard_errors[1], r.residual_sd);
+  EXPECT_LT(r.residual_sd, 1e-10);
+  for (int j = 0; j < 2; ++j) {
+    const double v = r.fitted_parameters[j];
+    EXPECT_LT(r.standard_errors[j], 1e-8 * v) << j;
+    EXPECT_NEAR(r.ci95[j][0], v, 1e-7 * v) << j;
+    EXPECT_NEAR(r.ci95[j][1], v, 1e-7 * v) << j;
+  }
+  for (double se : r.coordinate_standard_errors) EXPECT_LT(se, 1e-8);
+}
+
+TEST(Shape, ConfidenceIntervalsCoverTheTrueValues) {
+  // Repeated synthetic data sets (known parameters, Gaussian noise of 0.2 mm per coordinate,
+  // different seeds): the 95 % intervals must contain the true b1 and b2 in about 95 % of the
+  // sets. The covariance is the least-squares one while the objective is the sum of distances
+  // (shape_fit.hpp): about 93 % expected; at least 80 % of 40 sets required.
+  const kinematics::RobotSpec nominal = test::seedPrototypeSpec();
+  const PhysicalParameters p = physicalParameters(nominal);
+  const double b1 = 1.3 * p.b1.nominal, b2 = 0.8 * p.b2.nominal;
+  const kinematics::RobotModel truth(specWithParameters(nominal, b1, b2, p.B.nominal));
+  const BaseFrame f = trueFrame();
+  const Eigen::Matrix<double, 6, 1> frame_true =
+      (Eigen::Matrix<double, 6, 1>() << f.position, f.rotation).finished();
+  const int sets = 40;
+  ShapeFitOptions o;
+  o.max_iterations = 2000;  // reweighted Gauss-Newton converges linearly, on some sets slowly
+  o.tolerance = 1e-10;      // far below the spread of the estimates
+  int cover_b1 = 0, cover_b2 = 0, cover_frame = 0, frame_total = 0, max_iterations = 0;
+  double sum1 = 0.0, sum1sq = 0.0, sum2 = 0.0, sum2sq = 0.0, se1 = 0.0, se2 = 0.0;
+  for (int k = 0; k < sets; ++k) {
+    const std::vector<ShapeMeasurement> d = shapeData(truth, f, 0.2e-3, 100 + k);
+    const ShapeFitResult r = fitShape(nominal, kinematics::TorsionModel::Transmission, d, f, o);
+    ASSERT_EQ(r.status, FitStatus::Ok) << k << ": " << r.message;
+    max_iterations = std::max(max_iterations, r.iterations);
+    ASSERT_TRUE(r.intervals_valid) << k;
+    ASSERT_EQ(r.ci95.size(), 2u);
+    const double v1 = r.fitted_parameters[0], v2 = r.fitted_parameters[1];
+    EXPECT_LT(r.ci95[0][0], v1);
+    EXPECT_GT(r.ci95[0][1], v1);
+    // Delta method: se(b) = b se(log b).
+    EXPECT_NEAR(r.standard_errors[0], v1 * r.coordinate_standard_errors[0], 1e-12 * v1);
+    cover_b1 += r.ci95[0][0] <= b1 && b1 <= r.ci95[0][1];
+    cover_b2 += r.ci95[1][0] <= b2 && b2 <= r.ci95[1][1];
+    for (int i = 0; i < 6; ++i) {
+      const std::array<double, 2>& ci = r.coordinate_ci95[2 + i];
+      cover_frame += ci[0] <= frame_true[i] && frame_true[i] <= ci[1];
+      ++frame_total;
+    }
+    sum1 += v1;
+    sum1sq += v1 * v1;
+    sum2 += v2;
+    sum2sq += v2 * v2;
+    se1 += r.standard_errors[0] / sets;
+    se2 += r.standard_errors[1] / sets;
+  }
+  const double sd1 = std::sqrt((sum1sq - sum1 * sum1 / sets) / (sets - 1));
+  const double sd2 = std::sqrt((sum2sq - sum2 * sum2 / sets) / (sets - 1));
+  std::printf(
+      "coverage of the 95 %% intervals over %d sets: b1 %d, b2 %d, frame %d of %d; spread of "
+      "the estimates / mean se: b1 %.3g / %.3g, b2 %.3g / %.3g; at most %d iterations\n",
+      sets, cover_b1, cover_b2, cover_frame, frame_total, sd1, se1, sd2, se2, max_iterations);
+  EXPECT_GE(cover_b1, 32);  // 80 %
+  EXPECT_GE(cover_b2, 32);
+  EXPECT_GE(cover_frame, static_cast<int>(0.8 * frame_total));
+  // The standard error predicts the spread of the estimates (loosely: 40 sets).
+  EXPECT_GT(sd1 / se1, 0.6);
+  EXPECT_LT(sd1 / se1, 1.6);
+  EXPECT_GT(sd2 / se2, 0.6);
+  EXPECT_LT(sd2 / se2, 1.6);
 }
 
 TEST(Shape, NoisyDataAndTheTorsionlessComparison) {
@@ -347,6 +425,11 @@ TEST(Shape, NoisyDataAndTheTorsionlessComparison) {
   std::printf("torsionless: B %.6g, mean tip %.3g m\n", rigid.fitted_parameters[0],
               rigid.mean_tip_error_after);
   EXPECT_GT(rigid.sum_after, r.sum_after);  // the seed's evidence that torsion matters
+  ASSERT_EQ(rigid.standard_errors.size(), 1u);
+  EXPECT_EQ(rigid.coordinate_names.front(), "log_B");
+  EXPECT_GT(rigid.standard_errors[0], 0.0);
+  EXPECT_LT(rigid.ci95[0][0], rigid.fitted_parameters[0]);
+  EXPECT_GT(rigid.ci95[0][1], rigid.fitted_parameters[0]);
 }
 
 TEST(Shape, RotationStaysWithinItsBound) {
@@ -360,6 +443,7 @@ TEST(Shape, RotationStaysWithinItsBound) {
   const ShapeFitResult r = fitShape(nominal, kinematics::TorsionModel::Transmission, d, start, o);
   EXPECT_TRUE(r.rotation_at_bound);
   EXPECT_LE((r.fitted_frame.rotation - start.rotation).norm(), 0.1 * (1 + 1e-12));
+  EXPECT_FALSE(r.intervals_valid);  // the linearisation ignores the active bound
 }
 
 TEST(Shape, BadDataAreRefused) {

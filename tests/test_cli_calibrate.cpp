@@ -22,8 +22,18 @@ const std::string kSeed =
     std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml";
 
 /// The seed prototype with the seed's tolerances (MODEL.md section 7, as 2-sigma bounds).
+/// The shipped seed file without its (assumed) `tolerances:` lines.
+std::string seedWithoutTolerances() {
+  std::istringstream in(cannula::test::readWholeFile(kSeed));
+  std::string y, line;
+  while (std::getline(in, line)) {
+    if (line.find("tolerances:") == std::string::npos) y += line + "\n";
+  }
+  return y;
+}
+
 std::string seedWithTolerances() {
-  std::string y = cannula::test::readWholeFile(kSeed);
+  std::string y = seedWithoutTolerances();
   const std::string tol1 =
       "    tolerances: {outer_diameter: 0.0254, inner_diameter: 0.0254, youngs_modulus: 17.0e9, "
       "poisson_ratio: 0.125, transmission_length: 1.0, curvature: 0.00099}\n";
@@ -54,10 +64,19 @@ TEST_F(CliTest, ParametersWithTolerances) {
   const TwoTubeBifurcation bif = twoTubeBifurcation(model, model.configurationFromExtensions(ends));
   EXPECT_NEAR(beta, bif.beta, 1e-9 * std::abs(beta));
   // Without tolerances: sd 0; and the file still loads for every other command.
-  const nlohmann::json k = runJson({"parameters", "--robot", kSeed});
+  const auto bare = write("bare.yaml", seedWithoutTolerances());
+  const nlohmann::json k = runJson({"parameters", "--robot", bare.string()});
   EXPECT_EQ(k["b1"]["sd"].get<double>(), 0.0);
   EXPECT_NEAR(k["b1"]["nominal"].get<double>(), b1, 1e-12 * b1);
   EXPECT_NO_THROW(cannula::io::loadRobot(robot.string()));
+  // The shipped file carries (assumed) tolerances: non-zero sd, the same nominal values.
+  const nlohmann::json shipped = runJson({"parameters", "--robot", kSeed});
+  for (const char* q : {"b1", "b2", "beta", "B"}) {
+    EXPECT_GT(shipped[q]["sd"].get<double>(), 0.0) << q;
+    EXPECT_NEAR(shipped[q]["nominal"].get<double>(), j[q]["nominal"].get<double>(),
+                1e-12 * std::abs(j[q]["nominal"].get<double>()))
+        << q;
+  }
 }
 
 TEST_F(CliTest, ParametersRefusesBadTolerances) {
@@ -160,6 +179,24 @@ TEST_F(CliTest, CalibrateShapeOnSyntheticTips) {
   }
   EXPECT_LT(j["torsion"]["tip_error_mm"]["max_after"].get<double>(), 1e-5);
   EXPECT_TRUE(j["torsionless"]["parameters"].contains("B"));
+  // Uncertainty. The tips are exact but the fiducials, written at (0, 0, 20) mm, are not quite
+  // where the model puts the backbone at 20 mm (the sum of distances leaves them ~0.09 mm off):
+  // the se is small but not zero, and the interval holds the value and the true one.
+  for (const char* q : {"b1", "b2"}) {
+    const nlohmann::json& e = j["torsion"][q];
+    ASSERT_TRUE(e.contains("value") && e.contains("se") && e.contains("ci95")) << j.dump();
+    const double v = e["value"], truth = p[q]["nominal"];
+    EXPECT_NEAR(v, j["torsion"]["parameters"][q]["fitted"].get<double>(), 1e-12 * v);
+    EXPECT_GT(e["se"].get<double>(), 0.0);
+    EXPECT_LT(e["se"].get<double>(), 0.05 * v) << j["torsion"].dump();
+    ASSERT_EQ(e["ci95"].size(), 2u);
+    EXPECT_LT(e["ci95"][0].get<double>(), truth);
+    EXPECT_GT(e["ci95"][1].get<double>(), truth);
+  }
+  EXPECT_TRUE(j["torsionless"]["B"].contains("se"));
+  EXPECT_EQ(j["torsion"]["intervals_valid"], true);
+  EXPECT_TRUE(j["torsion"]["frame_uncertainty"]["position_mm"].contains("se"));
+  EXPECT_TRUE(j["torsion"].contains("degrees_of_freedom"));
   EXPECT_GT(j["torsionless"]["tip_error_mm"]["mean_after"].get<double>(),
             j["torsion"]["tip_error_mm"]["mean_after"].get<double>());
 

@@ -6,7 +6,9 @@
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <boost/math/distributions/students_t.hpp>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <string>
 
@@ -288,6 +290,36 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
     return false;
   };
 
+  // Jacobian of the 3n residual coordinates: model parameters by forward (or, `central`, central)
+  // differences through the model, the frame by central differences of the rigid map.
+  const auto jacobian = [&](const Eigen::VectorXd& v, const std::vector<Eigen::Vector3d>& b,
+                            const std::vector<Eigen::Vector3d>& w0, bool central) {
+    Eigen::MatrixXd J(3 * n, nx);
+    for (int j = 0; j < np; ++j) {
+      const double h = central ? 1e-5 : 1e-6;
+      Eigen::VectorXd vp = v;
+      vp[j] += h;
+      const std::vector<Eigen::Vector3d> wp = world(basePoints(par.robot(nominal, vp), data), vp);
+      if (central) {
+        Eigen::VectorXd vm = v;
+        vm[j] -= h;
+        const std::vector<Eigen::Vector3d> wm = world(basePoints(par.robot(nominal, vm), data), vm);
+        for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - wm[k]) / (2 * h);
+      } else {
+        for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - w0[k]) / h;
+      }
+    }
+    for (int j = np; j < nx; ++j) {
+      const double h = j < np + 3 ? 1e-6 * std::max(1.0, std::abs(v[j])) : 1e-6;
+      Eigen::VectorXd vp = v, vm = v;
+      vp[j] += h;
+      vm[j] -= h;
+      const std::vector<Eigen::Vector3d> wp = world(b, vp), wm = world(b, vm);
+      for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - wm[k]) / (2 * h);
+    }
+    return J;
+  };
+
   std::vector<Eigen::Vector3d> base = basePoints(par.robot(nominal, x), data);
   std::vector<double> d = distances(world(base, x));
   r.sum_before = sum(d);
@@ -299,25 +331,8 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
   Eigen::MatrixXd H(nx, nx);
   for (int it = 0; it < options.max_iterations && !converged; ++it) {
     r.iterations = it + 1;
-    // Jacobian of the 3n residuals: model parameters by forward differences through the model,
-    // the frame by central differences of the rigid map.
-    Eigen::MatrixXd J(3 * n, nx);
     const std::vector<Eigen::Vector3d> w0 = world(base, x);
-    for (int j = 0; j < np; ++j) {
-      Eigen::VectorXd xp = x;
-      const double h = 1e-6;
-      xp[j] += h;
-      const std::vector<Eigen::Vector3d> wp = world(basePoints(par.robot(nominal, xp), data), xp);
-      for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - w0[k]) / h;
-    }
-    for (int j = np; j < nx; ++j) {
-      const double h = j < np + 3 ? 1e-6 * std::max(1.0, std::abs(x[j])) : 1e-6;
-      Eigen::VectorXd xp = x, xm = x;
-      xp[j] += h;
-      xm[j] -= h;
-      const std::vector<Eigen::Vector3d> wp = world(base, xp), wm = world(base, xm);
-      for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - wm[k]) / (2 * h);
-    }
+    const Eigen::MatrixXd J = jacobian(x, base, w0, false);
     Eigen::VectorXd g = Eigen::VectorXd::Zero(nx);
     H.setZero();
     for (std::size_t k = 0; k < n; ++k) {
@@ -389,6 +404,80 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
   } else if (!converged) {
     r.status = FitStatus::NotConverged;
     r.message = "no convergence in " + std::to_string(options.max_iterations) + " iterations";
+  }
+
+  // Uncertainty (shape_fit.hpp): the least-squares covariance s^2 (J^T J)^-1 at the optimum.
+  {
+    const std::vector<Eigen::Vector3d> w = world(base, x);
+    Eigen::MatrixXd J;
+    try {
+      J = jacobian(x, base, w, true);
+    } catch (const Error&) {
+      try {
+        J = jacobian(x, base, w, false);  // a central step failed to reach an equilibrium
+      } catch (const Error&) {
+        J = Eigen::MatrixXd::Constant(3 * static_cast<Eigen::Index>(n), nx,
+                                      std::numeric_limits<double>::quiet_NaN());
+      }
+    }
+    double ss = 0.0;
+    for (std::size_t k = 0; k < n; ++k) ss += (w[k] - data[k].measured).squaredNorm();
+    const int dof = static_cast<int>(3 * n) - nx;
+    r.degrees_of_freedom = dof;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double s2 = dof > 0 ? ss / dof : nan;
+    r.residual_sd = std::sqrt(s2);
+    r.t_quantile = dof > 0 ? boost::math::quantile(boost::math::complement(
+                                 boost::math::students_t(static_cast<double>(dof)), 0.025))
+                           : nan;
+    // (J^T J)^-1 through the column-scaled normal matrix; NaN where it is singular.
+    const Eigen::MatrixXd N = J.transpose() * J;
+    Eigen::MatrixXd inv = Eigen::MatrixXd::Constant(nx, nx, nan);
+    const Eigen::VectorXd nd = N.diagonal();
+    if ((nd.array() > 0.0).all() && nd.allFinite()) {
+      const Eigen::VectorXd sc = nd.cwiseSqrt().cwiseInverse();
+      const Eigen::MatrixXd Ns = sc.asDiagonal() * N * sc.asDiagonal();
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Ns);
+      const Eigen::VectorXd ev = es.eigenvalues();
+      if (ev.minCoeff() > 1e-14 * ev.maxCoeff()) {
+        inv = sc.asDiagonal() * es.eigenvectors() * ev.cwiseInverse().asDiagonal() *
+              es.eigenvectors().transpose() * sc.asDiagonal();
+      }
+    }
+    r.covariance = s2 * inv;
+    if (model == TorsionModel::Rigid) {
+      r.coordinate_names = {"log_B"};
+    } else {
+      r.coordinate_names = {"log_b1", "log_b2"};
+    }
+    for (const char* c : {"x", "y", "z", "rx", "ry", "rz"}) r.coordinate_names.push_back(c);
+    const double t = r.t_quantile;
+    for (int j = 0; j < nx; ++j) {
+      const double se = std::sqrt(std::max(r.covariance(j, j), 0.0));  // NaN stays NaN
+      r.coordinate_values.push_back(x[j]);
+      r.coordinate_standard_errors.push_back(se);
+      r.coordinate_ci95.push_back({x[j] - t * se, x[j] + t * se});
+    }
+    const std::vector<double> v = r.fitted_parameters;
+    for (int j = 0; j < np; ++j) {
+      const double sign = v[j] < 0.0 ? -1.0 : 1.0;
+      const double se = r.coordinate_standard_errors[j];
+      r.standard_errors.push_back(std::abs(v[j]) * se);
+      const double lo = sign * std::exp(x[j] - t * se), hi = sign * std::exp(x[j] + t * se);
+      r.ci95.push_back({std::min(lo, hi), std::max(lo, hi)});
+    }
+    for (int i = 0; i < 3; ++i) {
+      r.frame_standard_errors.position[i] = r.coordinate_standard_errors[np + i];
+      r.frame_standard_errors.rotation[i] = r.coordinate_standard_errors[np + 3 + i];
+      r.position_ci95[0][i] = r.coordinate_ci95[np + i][0];
+      r.position_ci95[1][i] = r.coordinate_ci95[np + i][1];
+      r.rotation_ci95[0][i] = r.coordinate_ci95[np + 3 + i][0];
+      r.rotation_ci95[1][i] = r.coordinate_ci95[np + 3 + i][1];
+    }
+    r.intervals_valid =
+        r.status == FitStatus::Ok && !r.rotation_at_bound && dof > 0 &&
+        std::all_of(r.coordinate_standard_errors.begin(), r.coordinate_standard_errors.end(),
+                    [](double e) { return std::isfinite(e); });
   }
   return r;
 }

@@ -346,6 +346,28 @@ json fitJson(const cal::ShapeFitResult& r) {
              {{"before", number(r.sum_before * 1e3)}, {"after", number(r.sum_after * 1e3)}}},
             {"iterations", r.iterations}};
   if (r.model == kinematics::TorsionModel::Transmission) j["B_fixed"] = number(r.B);
+  // Uncertainty (shape_fit.hpp: least-squares covariance at the optimum, nlinfit + nlparci).
+  for (std::size_t k = 0; k < r.parameter_names.size() && k < r.standard_errors.size(); ++k) {
+    j[r.parameter_names[k]] = {{"value", number(r.fitted_parameters[k])},
+                               {"se", number(r.standard_errors[k])},
+                               {"ci95", {number(r.ci95[k][0]), number(r.ci95[k][1])}}};
+  }
+  const auto vec = [](const Eigen::Vector3d& v, double scale) {
+    return json{number(v.x() * scale), number(v.y() * scale), number(v.z() * scale)};
+  };
+  j["frame_uncertainty"] = {{"position_mm",
+                             {{"value", vec(r.fitted_frame.position, 1e3)},
+                              {"se", vec(r.frame_standard_errors.position, 1e3)},
+                              {"ci95_low", vec(r.position_ci95[0], 1e3)},
+                              {"ci95_high", vec(r.position_ci95[1], 1e3)}}},
+                            {"rotation_vector",
+                             {{"value", vec(r.fitted_frame.rotation, 1.0)},
+                              {"se", vec(r.frame_standard_errors.rotation, 1.0)},
+                              {"ci95_low", vec(r.rotation_ci95[0], 1.0)},
+                              {"ci95_high", vec(r.rotation_ci95[1], 1.0)}}}};
+  j["intervals_valid"] = r.intervals_valid;
+  j["degrees_of_freedom"] = r.degrees_of_freedom;
+  j["residual_sd_mm"] = number(r.residual_sd * 1e3);
   return j;
 }
 
@@ -471,6 +493,16 @@ int runCalibrateShape(const ShapeArgs& a) {
       for (std::size_t k = 0; k < r->parameter_names.size(); ++k) {
         std::cout << " " << r->parameter_names[k] << " " << fmt(r->start_parameters[k]) << " -> "
                   << fmt(r->fitted_parameters[k]);
+        if (k < r->standard_errors.size()) {
+          std::cout << " (se " << fmt(r->standard_errors[k]) << ", 95% CI [" << fmt(r->ci95[k][0])
+                    << ", " << fmt(r->ci95[k][1]) << "])";
+        }
+      }
+      if (!r->intervals_valid) {
+        std::cout << "\n  intervals not valid: "
+                  << (r->rotation_at_bound              ? "the rotation is at its bound"
+                      : r->status != cal::FitStatus::Ok ? "the fit is not ok"
+                                                        : "no degrees of freedom");
       }
       std::cout << "\n  tip error mean " << fmt(r->mean_tip_error_before * 1e3) << " -> "
                 << fmt(r->mean_tip_error_after * 1e3) << " mm, max "

@@ -19,8 +19,30 @@
 /// decreases. Model parameters are fitted as logarithms (they keep their sign). The rotation
 /// vector is held within `rotation_radius` of its start by projecting each step onto that ball.
 /// Jacobians by finite differences.
+///
+/// Uncertainty (as MATLAB's nlinfit + nlparci): at the optimum x^ (the fitted coordinates: log|b1|,
+/// log b2, or log B, then the position t and the rotation vector r), with J = d(residual
+/// coordinates)/dx (3 residual coordinates per measured point, central differences), p the
+/// number of coordinates (8 or 7) and m the number of points,
+///   s^2 = sum of squared residual coordinates / (3m - p),   Cov(x^) = s^2 (J^T J)^-1,
+/// and the 95 % interval x^ +- t se, t the two-sided 97.5 % quantile of Student's t with 3m - p
+/// degrees of freedom. Note that the objective is the sum of distances, while this covariance is
+/// the least-squares (Gauss-Newton) approximation at the optimum: it is what a least-squares fit
+/// would report there. For isotropic Gaussian noise the sum-of-distances estimator has
+/// asymptotically 3 pi / 8 = 1.18 times the least-squares variance (se about 8 % larger), so the
+/// nominal 95 % intervals cover about 93 % in that case; for heavier-tailed noise (outliers) the
+/// sum of distances is the more robust choice. Model parameters are transformed to physical
+/// values by the delta method, se(b) = |b| se(log|b|), and their interval is the exponential of
+/// the interval of the logarithm (sign restored for b1): asymmetric, always of the fitted sign.
+/// The intervals are valid only where the fit is an unconstrained stationary point: when the
+/// rotation sits at its bound (rotation_at_bound) the linearisation ignores the active
+/// constraint, and `intervals_valid` is false (the numbers are still filled in). They are also
+/// flagged invalid when the status is not Ok, when 3m = p (no degrees of freedom), or when J^T J is
+/// singular or the Jacobian cannot be evaluated (then the standard errors and intervals are NaN).
 
+#include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
 #include <string>
 #include <vector>
 
@@ -93,6 +115,30 @@ struct ShapeFitResult {
   double mean_error_after = 0.0, max_error_after = 0.0;  ///< over all points (m)
   std::vector<double> errors_after;                      ///< per measurement (m)
   int iterations = 0;
+
+  // Uncertainty at the optimum (see the file comment: least-squares approximation).
+  /// Aligned with parameter_names, in physical units (b1 1/m, b2 and B 1): the delta-method
+  /// standard error |b| se(log|b|) and the 95 % interval exp(log|b| -+ t se(log|b|)) (sign of b).
+  std::vector<double> standard_errors;
+  std::vector<std::array<double, 2>> ci95;
+  /// Every fitted coordinate: "log_b1", "log_b2" (or "log_B"), "x", "y", "z" (position, m),
+  /// "rx", "ry", "rz" (rotation vector, rad); their values, standard errors, 95 % intervals
+  /// (value -+ t se) and covariance (the fitted parameterisation, SI units).
+  std::vector<std::string> coordinate_names;
+  std::vector<double> coordinate_values, coordinate_standard_errors;
+  std::vector<std::array<double, 2>> coordinate_ci95;
+  Eigen::MatrixXd covariance;
+  /// Standard errors of the fitted frame (position m, rotation vector rad), and its 95 %
+  /// intervals per component (lower, upper).
+  BaseFrame frame_standard_errors;
+  std::array<Eigen::Vector3d, 2> position_ci95{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+  std::array<Eigen::Vector3d, 2> rotation_ci95{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+  int degrees_of_freedom = 0;  ///< 3m - p
+  double residual_sd = 0.0;    ///< s (m), the root of the residual variance per coordinate
+  double t_quantile = 0.0;     ///< Student's t, 97.5 %, degrees_of_freedom
+  /// False when the intervals are not to be trusted: the rotation at its bound, a status other
+  /// than Ok, no degrees of freedom, or a standard error that is not finite.
+  bool intervals_valid = false;
 };
 
 /// Fits `model`'s parameters (start: the values of `nominal`) and the base frame (start: `start`)

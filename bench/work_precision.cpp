@@ -14,13 +14,24 @@
 /// position error |p - p_ref| (m), both shapes from computeShape.
 ///
 /// Usage: work_precision [--robots-dir DIR] [--csv FILE] [--configs M] [--repetitions R]
-///                       [--seed S] [--rotation-range-deg D]
+///                       [--seed S] [--rotation-range-deg D] [--jacobian-csv FILE]
+///
+/// --jacobian-csv: also the work-precision of the tip Jacobians (base frame) at 500
+/// configurations of each robot's path (every (M / 500)-th, equilibria solved to 1e-14): the
+/// analytic tipJacobian and central finite differences (tipJacobianFiniteDifference) at steps
+/// 1e-3 .. 1e-8 (m and rad), against a Richardson extrapolation of finite differences at
+/// 1e-5 and 5e-6 (truncation O(h^4); round-off of the tip over h, about 1e-11 relative; wrong
+/// where a step crosses a section boundary, where FK is not smooth, or a snap). Error:
+/// max |J - J_ref| / max |J_ref| per configuration, median, 95th percentile (nearest rank) and
+/// max over the configurations; time: mean per call (steady_clock over all configurations).
+/// Columns: robot,method,step,time_ns,err_median,err_p95,err_max,configs
 
 #include <unistd.h>
 
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <exception>
@@ -33,6 +44,7 @@
 #include "bench_common.hpp"
 #include "cannula/kinematics/equilibrium.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/jacobian.hpp"
 #include "cannula/kinematics/links.hpp"
 
 namespace {
@@ -256,6 +268,80 @@ void study(const std::string& robot, const std::string& file, std::size_t m, int
     evaluate(method.row, median(method.eq_ns), median(method.fk_ns), method.eq, method.fk);
 }
 
+/// The Jacobian study of --jacobian-csv (see the file comment).
+void jacobianStudy(const std::string& robot, const std::string& file, std::size_t m,
+                   std::uint64_t seed, double rotation_half_range, std::FILE* out) {
+  const ck::RobotModel model = cannula::bench::loadRobotAs(file, ck::TorsionModel::Transmission);
+  cannula::bench::PathOptions path_options;
+  path_options.rotation_half_range = rotation_half_range;
+  const std::vector<ck::Configuration> path =
+      cannula::bench::randomPath(model, m, seed, path_options);
+  const std::size_t stride = std::max<std::size_t>(1, m / 500);
+  ck::KinematicsData data(model);
+  ck::SolverOptions tight;
+  tight.tolerance = 1e-14;
+  struct Point {
+    ck::Configuration q;
+    ck::TubeVector psi;
+    ck::Jacobian reference;
+  };
+  std::vector<Point> points;
+  ck::FiniteDifferenceOptions fd;
+  fd.solver = tight;
+  auto finite = [&](const Point& p, double h) {
+    fd.translation_step = h;
+    fd.rotation_step = h;
+    return ck::tipJacobianFiniteDifference(model, p.q, p.psi, ck::Frame::Base, fd);
+  };
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    const ck::FkResult fk = ck::forwardKinematics(model, path[i], data, tight);
+    if (i % stride != 0 || fk.status != ck::FkStatus::Ok || !fk.stable) continue;
+    Point p{path[i], fk.psi, {}};
+    const ck::Jacobian coarse = finite(p, 1e-5), fine = finite(p, 5e-6);
+    p.reference = (4.0 * fine - coarse) / 3.0;
+    points.push_back(p);
+  }
+  auto relative = [](const ck::Jacobian& J, const ck::Jacobian& ref) {
+    return (J - ref).cwiseAbs().maxCoeff() / std::max(ref.cwiseAbs().maxCoeff(), 1e-300);
+  };
+  auto row = [&](const char* method, const char* step,
+                 const std::function<ck::Jacobian(const Point&)>& jacobian) {
+    std::vector<double> err;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (const Point& p : points) err.push_back(relative(jacobian(p), p.reference));
+    const auto t1 = std::chrono::steady_clock::now();
+    const double ns = std::chrono::duration<double, std::nano>(t1 - t0).count() /
+                      static_cast<double>(std::max<std::size_t>(1, points.size()));
+    std::sort(err.begin(), err.end());
+    const double worst = err.empty() ? 0.0 : err.back();
+    const double p95 =
+        err.empty() ? 0.0 : err[static_cast<std::size_t>(std::ceil(0.95 * err.size())) - 1];
+    std::fprintf(out, "%s,%s,%s,%.1f,%.6e,%.6e,%.6e,%zu\n", robot.c_str(), method, step, ns,
+                 median(err), p95, worst, points.size());
+  };
+  // Analytic: FK at the stored equilibrium (no solve left to do) plus tipJacobian, timed together
+  // with the FK so that the row compares with the finite differences' own solves; the FK part
+  // alone is timed as "fk_only".
+  row("fk_only", "none", [&](const Point& p) {
+    data.psi = p.psi;
+    data.has_solution = true;
+    ck::forwardKinematics(model, p.q, data, tight);
+    return p.reference;
+  });
+  row("analytic", "none", [&](const Point& p) {
+    data.psi = p.psi;
+    data.has_solution = true;
+    ck::forwardKinematics(model, p.q, data, tight);
+    ck::Jacobian J;
+    ck::tipJacobian(model, data, ck::Frame::Base, J);
+    return J;
+  });
+  for (const char* step : {"1e-3", "1e-4", "1e-5", "1e-6", "1e-7", "1e-8"}) {
+    const double h = std::stod(step);
+    row("finite_differences", step, [&](const Point& p) { return finite(p, h); });
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -267,6 +353,7 @@ int main(int argc, char** argv) {
     const int repetitions = std::stoi(cb::takeFlag(argc, argv, "repetitions", "5"));
     const std::uint64_t seed = std::stoull(cb::takeFlag(argc, argv, "seed", "20261214"));
     const double range_deg = std::stod(cb::takeFlag(argc, argv, "rotation-range-deg", "180"));
+    const std::string jacobian_csv = cb::takeFlag(argc, argv, "jacobian-csv", "");
     if (argc > 1) throw cannula::Error(std::string("unknown argument: ") + argv[1]);
     if (m < 2 || repetitions < 1 || !(range_deg >= 0))
       throw cannula::Error("--configs >= 2, --repetitions >= 1, --rotation-range-deg >= 0");
@@ -316,6 +403,15 @@ int main(int argc, char** argv) {
         std::fprintf(f, "%s,%s,%s,%.1f,%.1f,%.6e,%.6e,%.6e\n", r.robot.c_str(), r.method.c_str(),
                      r.setting.c_str(), r.time_equilibrium_ns, r.time_fk_ns, r.psi_err_max,
                      r.psi_err_median, r.tip_err_max);
+      std::fclose(f);
+    }
+    if (!jacobian_csv.empty()) {
+      std::FILE* f = std::fopen(jacobian_csv.c_str(), "w");
+      if (!f) throw cannula::Error(jacobian_csv + ": expected a writable CSV path, got an error");
+      std::fprintf(f, "robot,method,step,time_ns,err_median,err_p95,err_max,configs\n");
+      for (const char* robot : {"seed_prototype", "three_tube"})
+        jacobianStudy(robot, dir + "/" + robot + ".yaml", static_cast<std::size_t>(m), seed,
+                      range_deg * cb::kPi / 180, f);
       std::fclose(f);
     }
     return 0;

@@ -1,0 +1,540 @@
+#!/usr/bin/python3
+"""Tables and plots of bench/report: reads the CSV / JSON the benchmarks wrote in WORK, writes
+OUT/benchmarks.md and OUT/*.png (matplotlib, Debian's python3-matplotlib), and replaces the
+headline table of README.md between its bench-report markers.
+
+    /usr/bin/python3 bench/report_plots.py WORK OUT [--plots 0|1] [--readme README.md]
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import statistics
+import sys
+
+BEGIN = "<!-- bench-report:begin -->"
+END = "<!-- bench-report:end -->"
+
+
+def read_csv(path):
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        lines = [l for l in f if not l.startswith("#")]
+    return list(csv.DictReader(lines))
+
+
+def fnum(x):
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return float("nan")
+    return v
+
+
+def g(v, digits=3):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "n/a"
+    if v == 0:
+        return "0"
+    if abs(v) >= 1e4 or abs(v) < 1e-3:
+        return "%.1e" % v
+    return ("%." + str(digits) + "g") % v
+
+
+def table(header, rows, align=None):
+    align = align or ["---"] + ["---:"] * (len(header) - 1)
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join(align) + "|"]
+    for r in rows:
+        out.append("| " + " | ".join(str(c) for c in r) + " |")
+    return "\n".join(out)
+
+
+class Report:
+    def __init__(self, work, out, plots):
+        self.work, self.out, self.plots = work, out, plots
+        self.machine = {}
+        with open(os.path.join(work, "machine.txt")) as f:
+            for line in f:
+                k, _, v = line.rstrip("\n").partition("=")
+                self.machine[k] = v
+        self.md = []
+        self.headline = []
+        self.figures = []
+        if plots:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+
+            self.plt = plt
+            plt.rcParams.update({"font.size": 8, "figure.dpi": 90, "savefig.dpi": 90})
+
+    def save(self, fig, name, caption):
+        path = os.path.join(self.out, name)
+        fig.tight_layout()
+        fig.savefig(path, dpi=90)
+        self.plt.close(fig)
+        self.md.append("![%s](%s)\n\n*%s*\n" % (caption, name, caption))
+        self.figures.append(name)
+
+    # --- FK ------------------------------------------------------------------------------------
+    def bench_fk(self):
+        path = os.path.join(self.work, "bench_fk.json")
+        self.gb = {}
+        if os.path.exists(path):
+            data = json.load(open(path))
+            for b in data.get("benchmarks", []):
+                if b.get("aggregate_name") == "median":
+                    self.gb[b["run_name"]] = b
+        return self.gb
+
+    def gb_ns(self, name):
+        b = self.gb.get(name)
+        if not b:
+            return float("nan")
+        scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}[b.get("time_unit", "ns")]
+        return b["real_time"] * scale
+
+    def fk(self):
+        self.bench_fk()
+        wp = read_csv(os.path.join(self.work, "work_precision.csv"))
+        self.md.append("## Forward kinematics\n")
+        self.md.append(
+            "`bench_fk` (Google Benchmark, median of the repetitions): one `forwardKinematics` call "
+            "(limit check, links, equilibrium, stability margin, shape) along a closed path of "
+            "about 4400 nearby configurations; warm = each call starts from the previous answer, "
+            "cold = from psi = alpha; rigid = the torsionless model. ns per call.\n")
+        rows = []
+        for torsion in ("transmission", "rigid"):
+            for start in ("warm", "cold"):
+                row = ["%s, %s" % (torsion, start)]
+                for robot in ("seed_prototype", "three_tube"):
+                    name = "fk/%s/%s/%s" % (robot, torsion, start)
+                    b = self.gb.get(name, {})
+                    it = b.get("newton_iters")
+                    row.append(g(self.gb_ns(name), 4) + ("" if it is None or torsion == "rigid"
+                                                         else " (%.2f it.)" % it))
+                rows.append(row)
+        self.md.append(table(["benchmark", "seed_prototype", "three_tube"], rows))
+        self.md.append(
+            "\n`work_precision`: M configurations along a random path (steps <= 0.5 mm and 1 deg), "
+            "against a reference chain solved to 1e-15; each method warm-starts from its own "
+            "previous answer. *psi err*: max over tubes of |psi - psi_ref| (rad), max and median "
+            "over the chain; *tip err*: largest tip position error (m). Times: median of the "
+            "repetitions, ns per call (equilibrium = q -> psi; FK = q -> tip).\n")
+        rows = []
+        for r in wp:
+            label = {"newton": "Newton, tol %s" % r["setting"], "seed_taylor": "seed Taylor (5th order)",
+                     "torsionless": "torsionless (psi = alpha)"}.get(r["method"], r["method"])
+            rows.append([r["robot"], label, g(fnum(r["time_equilibrium_ns"]), 4),
+                         g(fnum(r["time_fk_ns"]), 4), g(fnum(r["psi_err_max_rad"])),
+                         g(fnum(r["psi_err_median_rad"])), g(fnum(r["tip_err_max_m"]))])
+        self.md.append(table(["robot", "method", "equilibrium (ns)", "FK (ns)", "psi err max (rad)",
+                              "psi err median (rad)", "tip err max (m)"], rows,
+                             ["---", "---"] + ["---:"] * 5))
+        self.md.append("")
+        if self.plots and wp:
+            plt = self.plt
+            fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
+            floor = 1e-17
+            for ax, robot in zip(axes, ("seed_prototype", "three_tube")):
+                rs = [r for r in wp if r["robot"] == robot]
+                newton = [r for r in rs if r["method"] == "newton"]
+                for key, style, lab in (("psi_err_max_rad", "o-", "Newton, psi err max (rad)"),
+                                        ("tip_err_max_m", "s--", "Newton, tip err max (m)")):
+                    xs = [max(fnum(r[key]), floor) for r in newton]
+                    ys = [fnum(r["time_fk_ns"]) for r in newton]
+                    ax.plot(xs, ys, style, label=lab, ms=4)
+                    for r, x, y in zip(newton, xs, ys):
+                        if key == "psi_err_max_rad":
+                            ax.annotate(r["setting"], (x, y), fontsize=6, xytext=(2, 3),
+                                        textcoords="offset points")
+                for method, marker, lab in (("seed_taylor", "^", "seed Taylor"),
+                                            ("torsionless", "x", "torsionless")):
+                    for r in rs:
+                        if r["method"] == method:
+                            ax.plot([max(fnum(r["psi_err_max_rad"]), floor)], [fnum(r["time_fk_ns"])],
+                                    marker, ms=7, label=lab + " (psi err)")
+                ax.set_xscale("log")
+                ax.set_yscale("log")
+                ax.set_xlabel("error (max over the chain; 0 drawn at 1e-17)")
+                ax.set_ylabel("FK time per call (ns)")
+                ax.set_title(robot)
+                ax.grid(True, which="both", alpha=0.3)
+            for ax in axes:
+                ax.legend(fontsize=6)
+            self.save(fig, "fk_work_precision.png",
+                      "FK work-precision: error against time per call, Newton at tolerances "
+                      "1e-2..1e-12 (labels), the seed's Taylor method and the torsionless model")
+        default = {r["robot"]: r for r in wp if r["method"] == "newton" and r["setting"] == "1e-10"}
+        t = default.get("three_tube")
+        self.headline.append([
+            "FK (3-tube, transmission torsion, warm)",
+            "%s ns per call; psi error of the default solver %s rad (max over %s)" % (
+                g(self.gb_ns("fk/three_tube/transmission/warm"), 4),
+                g(fnum(t["psi_err_max_rad"])) if t else "n/a", "the chain")])
+
+    # --- Jacobians -----------------------------------------------------------------------------
+    def jacobian(self):
+        jc = read_csv(os.path.join(self.work, "jacobian.csv"))
+        self.md.append("## Jacobians\n")
+        self.md.append(
+            "Timings from `bench_fk` (`jacobian/<robot>/analytic`: `tipJacobian` at the warm "
+            "equilibria of the FK path; `finite_differences`: central differences, steps 1e-6, "
+            "each perturbed equilibrium solved to 1e-14), ns per call:\n")
+        rows = []
+        for robot in ("seed_prototype", "three_tube"):
+            fk = self.gb_ns("fk/%s/transmission/warm" % robot)
+            an = self.gb_ns("jacobian/%s/analytic" % robot)
+            fd = self.gb_ns("jacobian/%s/finite_differences" % robot)
+            rows.append([robot, g(fk, 4), g(an, 4), g(an / fk if fk else float("nan")), g(fd, 4)])
+        self.md.append(table(["robot", "FK warm (ns)", "analytic (ns)", "analytic in FK calls",
+                              "finite differences (ns)"], rows))
+        self.md.append(
+            "\nWork-precision (`work_precision --jacobian-csv`): at 500 configurations of each "
+            "robot's path, the relative error max |J - J_ref| / max |J_ref| against a Richardson "
+            "extrapolation of central differences at 1e-5 and 5e-6 (floor about 1e-11); median, "
+            "95th percentile and max over the configurations. The few large maxima (also for the "
+            "analytic Jacobian) are configurations where the reference is wrong, not the method: "
+            "a step of the reference crosses a section boundary (FK is only piecewise smooth in "
+            "the translations) or comes close to a snap. Time per call includes one FK at the "
+            "stored equilibrium (`fk_only`: that FK alone).\n")
+        rows = [[r["robot"], r["method"], r["step"], g(fnum(r["time_ns"]), 4), g(fnum(r["err_median"])),
+                 g(fnum(r.get("err_p95"))), g(fnum(r["err_max"])), r["configs"]] for r in jc]
+        self.md.append(table(["robot", "method", "step", "time (ns)", "error median", "error p95",
+                              "error max", "configs"], rows, ["---", "---", "---"] + ["---:"] * 5))
+        self.md.append("")
+        if self.plots and jc:
+            plt = self.plt
+            fig, ax = plt.subplots(figsize=(5.5, 3.4))
+            for robot, color in (("seed_prototype", "C0"), ("three_tube", "C1")):
+                fd = [r for r in jc if r["robot"] == robot and r["method"] == "finite_differences"]
+                ax.plot([max(fnum(r["err_median"]), 1e-17) for r in fd], [fnum(r["time_ns"]) for r in fd],
+                        "o-", color=color, label="%s, finite differences" % robot, ms=4)
+                for r in fd:
+                    ax.annotate("h=" + r["step"], (max(fnum(r["err_median"]), 1e-17), fnum(r["time_ns"])),
+                                fontsize=6, xytext=(2, 3), textcoords="offset points")
+                for r in jc:
+                    if r["robot"] == robot and r["method"] == "analytic":
+                        ax.plot([max(fnum(r["err_median"]), 1e-17)], [fnum(r["time_ns"])], "*",
+                                color=color, ms=11, label="%s, analytic" % robot)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("relative error of J (median over 500 configurations)")
+            ax.set_ylabel("time per call (ns, with one FK)")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=6)
+            self.save(fig, "jacobian_work_precision.png",
+                      "Jacobian work-precision: analytic against central finite differences at "
+                      "steps 1e-3..1e-8")
+        an = [r for r in jc if r["robot"] == "three_tube" and r["method"] == "analytic"]
+        fk = self.gb_ns("fk/three_tube/transmission/warm")
+        aj = self.gb_ns("jacobian/three_tube/analytic")
+        self.headline.append([
+            "Jacobian (3-tube, analytic)",
+            "%s ns (%s FK calls; finite differences %s ns); error %s against the reference" % (
+                g(aj, 4), g(aj / fk if fk else float("nan")),
+                g(self.gb_ns("jacobian/three_tube/finite_differences"), 4),
+                g(fnum(an[0]["err_median"])) if an else "n/a")])
+
+    # --- IK ------------------------------------------------------------------------------------
+    def ik(self):
+        rows = read_csv(os.path.join(self.work, "ik.csv"))
+        self.md.append("## Inverse kinematics\n")
+        self.md.append(
+            "`ik_bench`: targets = tips of random configurations reached from the seed without a "
+            "snap; one `IkSolver` per robot, 5 ms budget. Success: converged within the tolerance "
+            "(at least 1e-5 m). The tolerance sweep uses the first 2000 targets.\n")
+        self.md.append(table(["robot", "Jacobian", "tolerance (m)", "targets", "success (%)",
+                              "median (us)", "p95 (us)", "median error (m)", "max error (m)"],
+                             [[r["robot"], r["jacobian"], r["tolerance_m"], r["targets"],
+                               r["success_percent"], g(fnum(r["median_us"])), g(fnum(r["p95_us"])),
+                               g(fnum(r["median_error_m"])), g(fnum(r["max_error_m"]))] for r in rows],
+                             ["---", "---", "---"] + ["---:"] * 6))
+        self.md.append("")
+        if self.plots and rows:
+            plt = self.plt
+            fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
+            for robot, color in zip(sorted({r["robot"] for r in rows}), ("C0", "C1")):
+                sweep = [r for r in rows if r["robot"] == robot and r["jacobian"] == "analytic"
+                         and r["targets"] == min(x["targets"] for x in rows if x["robot"] == robot)]
+                sweep.sort(key=lambda r: fnum(r["tolerance_m"]))
+                axes[0].plot([fnum(r["median_error_m"]) for r in sweep], [fnum(r["median_us"]) for r in sweep],
+                             "o-", color=color, label=robot + ", analytic", ms=4)
+                for r in rows:
+                    if r["robot"] == robot and r["jacobian"] != "analytic":
+                        axes[0].plot([fnum(r["median_error_m"])], [fnum(r["median_us"])], "s",
+                                     color=color, label=robot + ", finite differences")
+                axes[1].plot([fnum(r["tolerance_m"]) for r in sweep], [fnum(r["success_percent"]) for r in sweep],
+                             "o-", color=color, label=robot, ms=4)
+            axes[0].set_xscale("log")
+            axes[0].set_yscale("log")
+            axes[0].set_xlabel("median position error (m)")
+            axes[0].set_ylabel("median time per query (us)")
+            axes[0].grid(True, which="both", alpha=0.3)
+            axes[0].legend(fontsize=6)
+            axes[1].set_xscale("log")
+            axes[1].set_xlabel("tolerance (m)")
+            axes[1].set_ylabel("success (%)")
+            axes[1].grid(True, which="both", alpha=0.3)
+            axes[1].legend(fontsize=6)
+            self.save(fig, "ik_work_precision.png",
+                      "IK: error against time over the tolerance sweep (1e-3..1e-9 m), and success")
+        main = [r for r in rows if r["robot"].startswith("three_tube") and r["jacobian"] == "analytic"
+                and r["tolerance_m"] == "1e-06"]
+        if main:
+            m = max(main, key=lambda r: int(r["targets"]))
+            self.headline.append(["IK (3-tube, 1e-6 m, 5 ms budget)",
+                                  "%s %% of %s targets; median %s us, p95 %s us" % (
+                                      m["success_percent"], m["targets"], g(fnum(m["median_us"])),
+                                      g(fnum(m["p95_us"])))])
+
+    # --- collision -----------------------------------------------------------------------------
+    def collision(self):
+        rows = read_csv(os.path.join(self.work, "collision.csv"))
+        self.md.append("## Collision\n")
+        real = any(r["mesh"].startswith("patient") for r in rows)
+        if not real:
+            self.md.append(
+                "**The real airways were absent** (%s): only the synthetic mesh was benchmarked. "
+                "Pass `--airways DIR` (the folder holding `medmpd/patientN/`).\n" % (
+                    "no airways folder given" if not self.machine.get("airways") else self.machine["airways"]))
+        self.md.append(
+            "`collision_bench`: the three-tube robot swept as capsules of at most the given length "
+            "against each mesh; *max error* is the capsules' over-reach (sagitta, mm); times per "
+            "call (us), median over the samples (`random`: random configurations, nearly all "
+            "colliding; `free`: collision-free ones).\n")
+        self.md.append(table(["mesh", "set", "triangles", "capsule (mm)", "max error (mm)",
+                              "collides median (us)", "collides p95 (us)", "clearance median (us)",
+                              "clearance p95 (us)"],
+                             [[r["mesh"], r["set"], r["triangles"], r["capsule_length_mm"],
+                               g(fnum(r["max_error_mm"])), g(fnum(r["collides_median_us"])),
+                               g(fnum(r["collides_p95_us"])), g(fnum(r["clearance_median_us"])),
+                               g(fnum(r["clearance_p95_us"]))] for r in rows],
+                             ["---", "---"] + ["---:"] * 7))
+        self.md.append("")
+        if self.plots and rows:
+            plt = self.plt
+            fig, axes = plt.subplots(1, 2, figsize=(8, 3.2), sharey=True)
+            for ax, key, title in ((axes[0], "collides_median_us", "collides()"),
+                                   (axes[1], "clearance_median_us", "clearance()")):
+                for i, (mesh, sset) in enumerate(sorted({(r["mesh"], r["set"]) for r in rows})):
+                    rs = sorted([r for r in rows if r["mesh"] == mesh and r["set"] == sset],
+                                key=lambda r: fnum(r["max_error_mm"]))
+                    label = ("synthetic tree" if mesh.startswith("synthetic") else mesh) + ", " + sset
+                    ax.plot([fnum(r["max_error_mm"]) for r in rs], [fnum(r[key]) for r in rs],
+                            "o-" if sset == "free" else "s--", ms=3, label=label)
+                ax.set_xscale("log")
+                ax.set_yscale("log")
+                ax.set_xlabel("capsule error (mm)")
+                ax.set_title(title)
+                ax.grid(True, which="both", alpha=0.3)
+            axes[0].set_ylabel("median time per call (us)")
+            axes[1].legend(fontsize=5)
+            self.save(fig, "collision_work_precision.png",
+                      "Collision: geometric error (capsule over-reach) against time per call, "
+                      "capsule lengths 0.5..8 mm")
+        pick = [r for r in rows if r["capsule_length_mm"] in ("4", "4.0") and r["set"] == "free"]
+        if pick:
+            worst = max(pick, key=lambda r: fnum(r["collides_median_us"]))
+            self.headline.append([
+                "Collision (3-tube robot, 4 mm capsules, collision-free states)",
+                "error %s mm; collides %s us, clearance %s us (median; slowest mesh: %s of %d)" % (
+                    g(fnum(worst["max_error_mm"])), g(fnum(worst["collides_median_us"])),
+                    g(fnum(worst["clearance_median_us"])), worst["mesh"], len(pick))])
+
+    # --- planning ------------------------------------------------------------------------------
+    def planning(self):
+        budgets = []
+        for name in sorted(os.listdir(self.work)):
+            if name.startswith("plan_") and os.path.isdir(os.path.join(self.work, name)) and name != "plan_full":
+                try:
+                    budgets.append((float(name[5:]), name))
+                except ValueError:
+                    pass
+        budgets.sort()
+        self.md.append("## Planning\n")
+        self.md.append(
+            "`plan_bench` on the 10 synthetic tasks (bronchial robot, shipped Weibel tree), "
+            "OMPL's Benchmark at each time budget; success = an exact solution whose simplified "
+            "path passes the final snap-free check. Times and path lengths over the successful "
+            "runs (median); path length in the joint space's metric (m).\n")
+        rows, data = [], {}
+        for t, name in budgets:
+            for r in read_csv(os.path.join(self.work, name, "plan_summary.csv")):
+                data.setdefault(r["planner"], []).append((t, r))
+                rows.append(["%g" % t, r["planner"], r["runs"], r["success_pct"], g(fnum(r["time_median_s"])),
+                             g(fnum(r["time_p95_s"])), g(fnum(r["path_length_median_m"])),
+                             g(fnum(r["min_clearance_median_mm"]))])
+        self.md.append(table(["budget (s)", "planner", "runs", "success (%)", "time median (s)",
+                              "time p95 (s)", "path length median (m)", "min clearance median (mm)"],
+                             rows, ["---:", "---"] + ["---:"] * 6))
+        full = read_csv(os.path.join(self.work, "plan_full", "plan_summary.csv"))
+        if full:
+            self.md.append("\nFull run (`plan_bench --tasks all --plan-check 20`):\n")
+            self.md.append(table(list(full[0].keys()), [list(r.values()) for r in full]))
+        self.md.append("")
+        if self.plots and data:
+            plt = self.plt
+            fig, axes = plt.subplots(1, 3, figsize=(9, 3.0))
+            markers = iter("osd^vx*")
+            for planner, pts in sorted(data.items()):
+                mk = next(markers)
+                for ax, key in zip(axes, ("success_pct", "path_length_median_m", "min_clearance_median_mm")):
+                    ax.plot([t for t, _ in pts], [fnum(r[key]) for _, r in pts], "-" + mk,
+                            label=planner, ms=4, mfc="none")
+            for ax, lab in zip(axes, ("success (%)", "path length median (m)",
+                                      "min clearance median (mm)")):
+                ax.set_xscale("log")
+                ax.set_xlabel("time budget (s)")
+                ax.set_ylabel(lab)
+                ax.grid(True, which="both", alpha=0.3)
+            axes[0].legend(fontsize=6)
+            self.save(fig, "planning_budget.png",
+                      "Planning: success rate and path quality against the time budget")
+        rc = [r for t, r in data.get("rrtconnect", []) if t == 1.0]
+        if rc:
+            self.headline.append(["Planning (rrtconnect, synthetic tasks, 1 s)",
+                                  "%s %% of %s runs; median solve %s s" % (
+                                      rc[0]["success_pct"], rc[0]["runs"], g(fnum(rc[0]["time_median_s"])))])
+
+    # --- the seed's pictures -------------------------------------------------------------------
+    def seed(self):
+        self.md.append("## The seed's pictures\n")
+        self.md.append(
+            "Energy landscape of the 2-tube prototype (`environments/robots/seed_prototype.yaml`) "
+            "at partial overlap (links 48.0 / 44.3 / 40.7 mm: translations -93.5, -170.5 mm), tube "
+            "turned by 120, 160, 180 and 240 degrees against the wire (`cannula landscape --grid "
+            "181 --range-deg 360`); contours of U(psi1, psi2) (J), the minima marked. Then the snap "
+            "angle against the curved overlap (tube fully out, the wire's curve moved into the "
+            "tube's): the closed form of `cannula bifurcation` and the first snap of `cannula "
+            "sweep --steps 4000` turning the wire to -1000 degrees. (With `--steps 400` the sweep "
+            "misses the shallow snap at 29.8 mm of overlap, lambda = 1.004: the continuation steps "
+            "over the fold without reporting it; test_stability_suite's disabled case "
+            "`AShallowSnapNearTheCessationOverlapIsReported` records this.)\n")
+        rows = []
+        angles = [120, 160, 180, 240]
+        have = [a for a in angles if os.path.exists(os.path.join(self.work, "landscape_%d.csv" % a))]
+        for a in have:
+            j = json.load(open(os.path.join(self.work, "landscape_%d.json" % a)))
+            for m in j.get("minima", []):
+                rows.append([a, "%.2f, %.2f" % tuple(m["psi_deg"]), g(m["energy_J"]),
+                             g(m["stability_margin"])])
+        self.md.append(table(["relative rotation (deg)", "minimum psi1, psi2 (deg)", "energy (J)",
+                              "stability margin"], rows))
+        self.md.append("")
+        if self.plots and have:
+            plt = self.plt
+            import numpy as np
+
+            fig, axes = plt.subplots(2, 2, figsize=(6.4, 5.6))
+            for ax, a in zip(axes.flat, have):
+                rs = read_csv(os.path.join(self.work, "landscape_%d.csv" % a))
+                p1 = sorted({fnum(r["psi1_deg"]) for r in rs})
+                p2 = sorted({fnum(r["psi2_deg"]) for r in rs})
+                E = np.array([fnum(r["energy_J"]) for r in rs]).reshape(len(p1), len(p2))
+                # Levels up to the median energy: the valleys, not the quadratic walls.
+                levels = np.linspace(E.min(), np.percentile(E, 50), 25)
+                cs = ax.contourf(p2, p1, E, levels=levels, cmap="viridis", extend="max")
+                ax.contour(p2, p1, E, levels=levels, colors="k", linewidths=0.2)
+                fig.colorbar(cs, ax=ax, shrink=0.8)
+                j = json.load(open(os.path.join(self.work, "landscape_%d.json" % a)))
+                for m in j.get("minima", []):
+                    ax.plot(m["psi_deg"][1], m["psi_deg"][0], "r*", ms=9, mec="w")
+                ax.set_title("relative rotation %d deg (%d minima)" % (a, len(j.get("minima", []))))
+                ax.set_xlabel("psi2, wire (deg)")
+                ax.set_ylabel("psi1, tube (deg)")
+            self.save(fig, "seed_energy_landscape.png",
+                      "Energy landscapes of the seed prototype at partial overlap (contours up to the median energy); red stars: minima")
+        snap = read_csv(os.path.join(self.work, "snap.csv"))
+        if snap:
+            self.md.append(table(["curved overlap (mm)", "lambda", "snap, closed form (deg)",
+                                  "snap, sweep (deg)"],
+                                 [[g(fnum(r["curved_overlap_mm"])), g(fnum(r["lambda"])),
+                                   r["snap_closed_deg"] or "none", r["snap_sweep_deg"] or "none"]
+                                  for r in snap[::3]]))
+            self.md.append("\n(every third row of the sweep over overlaps, 2.5 mm apart)\n")
+            missed = [r for r in snap if r["snap_closed_deg"] and not r["snap_sweep_deg"]]
+            for r in missed:
+                self.md.append(
+                    "At %s mm of curved overlap (lambda = %s, just above 1) the closed form gives a "
+                    "snap at %s deg but the sweep reports none: so close to the cessation overlap "
+                    "the fold is so shallow that the state after it lies within the sweep's "
+                    "snap threshold of the state before.\n" % (
+                        g(fnum(r["curved_overlap_mm"])), g(fnum(r["lambda"]), 5), r["snap_closed_deg"]))
+        if self.plots and snap:
+            plt = self.plt
+            fig, ax = plt.subplots(figsize=(5.5, 3.4))
+            cl = [(fnum(r["curved_overlap_mm"]), fnum(r["snap_closed_deg"])) for r in snap if r["snap_closed_deg"]]
+            sw = [(fnum(r["curved_overlap_mm"]), fnum(r["snap_sweep_deg"])) for r in snap if r["snap_sweep_deg"]]
+            if cl:
+                ax.plot(*zip(*cl), "-", label="closed form arccos(-1/lambda) + sqrt(lambda^2 - 1)")
+            if sw:
+                ax.plot(*zip(*sw), "o", ms=4, mfc="none", label="numerical sweep (first snap)")
+            ax.axhline(180, color="grey", lw=0.5)
+            ax.set_xlabel("curved overlap (mm)")
+            ax.set_ylabel("snap: relative rotation (deg)")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=6)
+            self.save(fig, "seed_snap_angle.png", "Snap angle of the seed prototype against curved overlap")
+
+    def write(self, readme):
+        m = self.machine
+        head = ["# Benchmarks of cannula\n",
+                "Generated by `bench/report%s` on %s. Machine: %s cores, %s GiB, CPU \"%s\", %s; "
+                "compiler %s; commit %s; load average at the start %s. Light runs use fewer "
+                "repetitions and samples than `--full` (see `bench/report --help`). Times on a "
+                "shared virtual machine vary by about +-15 %% between runs: compare within one "
+                "report.\n" % (" --full" if m.get("mode") == "full" else "", m.get("date"),
+                              m.get("cores"), m.get("memory_gib"), m.get("cpu") or "unknown",
+                              m.get("os"), m.get("compiler"), m.get("commit"), m.get("load")),
+                "Real airways: %s.\n" % (("read from `%s`" % m["airways"]) if m.get("airways")
+                                        else "**absent** (collision and planning on the synthetic airways only)"),
+                "" if self.plots else "**No plots**: matplotlib is missing for the Python that ran the "
+                "report (`apt-get install python3-matplotlib`, then rerun `bench/report`).\n",
+                "## Headline\n", self.headline_md(), ""]
+        text = "\n".join(head + self.md) + "\n"
+        with open(os.path.join(self.out, "benchmarks.md"), "w") as f:
+            f.write(text)
+        if readme and os.path.exists(readme):
+            s = open(readme).read()
+            if BEGIN in s and END in s:
+                a, b = s.index(BEGIN) + len(BEGIN), s.index(END)
+                block = "\n%s (%s, %s cores, \"%s\"; regenerate with `bench/report`):\n\n%s\n" % (
+                    "Headline figures", m.get("date"), m.get("cores"), m.get("cpu") or "unknown",
+                    self.headline_md())
+                with open(readme, "w") as f:
+                    f.write(s[:a] + block + s[b:])
+            else:
+                print("report_plots: %s has no %s ... %s markers: README not updated" % (readme, BEGIN, END),
+                      file=sys.stderr)
+
+    def headline_md(self):
+        return table(["area", "result"], self.headline, ["---", "---"])
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("work")
+    ap.add_argument("out")
+    ap.add_argument("--plots", type=int, default=1)
+    ap.add_argument("--readme")
+    a = ap.parse_args()
+    os.makedirs(a.out, exist_ok=True)
+    r = Report(a.work, a.out, bool(a.plots))
+    for step in (r.fk, r.jacobian, r.ik, r.collision, r.planning, r.seed):
+        try:
+            step()
+        except Exception as e:  # one missing input must not lose the rest of the report
+            r.md.append("\n**%s: not reported** (%s: %s)\n" % (step.__name__, type(e).__name__, e))
+            print("report_plots: %s failed: %s" % (step.__name__, e), file=sys.stderr)
+    r.write(a.readme)
+    for f in r.figures:
+        size = os.path.getsize(os.path.join(a.out, f))
+        print("report_plots: %s (%d kB)" % (f, size // 1024), file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

@@ -10,8 +10,9 @@ namespace cannula::kinematics {
 
 namespace {
 
-/// followPath checks a step backwards when an end of it has a margin below this.
-constexpr double kReverseCheckMargin = 0.5;
+/// followPath checks a step backwards when its start has a margin below this (a fold is near;
+/// the shallow snap of the stability suite is caught down to 0.05).
+constexpr double kReverseCheckMargin = 0.25;
 /// Two minima closer than this (rad) are the same point of a branch.
 constexpr double kSameBranchTolerance = 1e-6;
 
@@ -158,10 +159,10 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
               maxChange(r.psi, predicted) <= options.max_corrector_distance &&
               maxChange(r.psi, psi) <= options.max_psi_change && tangentAt(r.psi, next_tangent);
     // A shallow fold (close to the cessation overlap) can be stepped over: the corrector lands
-    // in the other minimum, close to the prediction. Near a fold (a soft end: margin below
-    // kReverseCheckMargin), descent from the new point back at the old t must return to the
+    // in the other minimum, close to the prediction. Near a fold (the step starts with a margin
+    // below kReverseCheckMargin), descent from the new point back at the old t must return to the
     // old point; it lands elsewhere when the old branch ended in between.
-    if (ok && std::min(margin, stabilityMargin(data.problem, r.psi)) < kReverseCheckMargin) {
+    if (ok && margin < kReverseCheckMargin) {
       const SolveResult back = solveAt(model, lerp(q0, q1, t), r.psi, reverse, trial_options);
       ++result.solves;
       ok =

@@ -49,7 +49,7 @@ struct PathFollowOptions {
   /// accepted when the corrected minimum is stable, within `max_corrector_distance` (rad) of
   /// the prediction and within `max_psi_change` (rad) of the previous point; otherwise it is
   /// halved. A step shorter than `min_step` that still fails marks a snap (the branch ends
-  /// there). Where an end of a step has a stability margin below 0.5 (near a fold), the step is
+  /// there). Where a step starts with a stability margin below 0.25 (near a fold), it is
   /// also checked backwards: descent from the new point at the old t must return to the old
   /// point, so a shallow fold (close to the cessation overlap, where the corrector could land
   /// in the other minimum close to the prediction) is not stepped over.

@@ -7,8 +7,8 @@
 #include <iostream>
 #include <string>
 
-#include "cannula/kinematics/error.hpp"
 #include "calibrate_commands.hpp"
+#include "cannula/kinematics/error.hpp"
 #include "commands.hpp"
 #include "plan_commands.hpp"
 

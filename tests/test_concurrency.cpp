@@ -75,9 +75,7 @@ TEST_F(ConcurrentPlanning, PlansFromManyThreadsMatchSerialOnes) {
   for (int k = 0; k < 4; ++k) {
     planning::PlanRequest r;
     r.start = fullOverlap();
-    Configuration goal = seedPose(60.0, 20.0, 65.0);
-    goal.rotation[1] = -(250.0 + 20.0 * k) * 3.14159265358979323846 / 180.0;
-    r.joint_goal = goal;
+    r.joint_goal = turned(seedPose(60.0, 20.0, 65.0), 250.0 + 20.0 * k);
     r.seed = 10 + k;
     r.time = 20.0;  // never the limit: each query ends with its path
     queries.emplace_back(&free, r);

@@ -63,6 +63,12 @@ inline Configuration seedPose(double l1_mm, double l2_mm, double l3_mm) {
 }
 
 inline Configuration fullOverlap() { return seedPose(10.0, 82.3, 2.7); }
+
+/// q with the inner tube turned against the outer one by `relative_deg` (outer minus inner).
+inline Configuration turned(Configuration q, double relative_deg) {
+  q.rotation[1] = q.rotation[0] - relative_deg * kDeg;
+  return q;
+}
 inline Configuration partialOverlap() { return seedPose(48.0, 44.3, 40.7); }
 
 inline ::testing::AssertionResult near(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,

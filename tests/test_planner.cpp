@@ -20,14 +20,6 @@ using planning::PlanRequest;
 using planning::PlanResult;
 using planning::PlanStatus;
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
-
-Configuration turned(Configuration q, double relative_deg) {
-  q.rotation[1] = q.rotation[0] - relative_deg * kDeg;
-  return q;
-}
-
 /// Follows the equilibrium along the path from the start's state turned from rest, segment by
 /// segment, with the kinematics alone (not the planner's checker): no snap anywhere, margins
 /// positive, and every vertex reached in its state turned from rest.

@@ -18,8 +18,6 @@ using kinematics::RobotModel;
 using planning::JointStateSpace;
 namespace ob = ompl::base;
 
-constexpr double kPi = 3.14159265358979323846;
-
 // OMPL's samplers draw their seeds from one global generator: fix it before any is made, so
 // every run of this program draws the same states.
 const bool kSeeded = [] {

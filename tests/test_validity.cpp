@@ -21,14 +21,6 @@ using planning::MotionStatus;
 using planning::StateStatus;
 using planning::ValidityOptions;
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
-
-Configuration turned(Configuration q, double relative_deg) {
-  q.rotation[1] = q.rotation[0] - relative_deg * kDeg;  // outer minus inner
-  return q;
-}
-
 Configuration lerp(const Configuration& a, const Configuration& b, double t) {
   Configuration q;
   q.translation = a.translation + t * (b.translation - a.translation);

@@ -32,6 +32,7 @@ add_library(cannula_kinematics
   src/kinematics/equilibrium.cpp
   src/kinematics/shape.cpp
   src/kinematics/forward_kinematics.cpp
+  src/kinematics/cosserat.cpp
   src/kinematics/stability.cpp
   src/kinematics/sampling.cpp
   src/kinematics/jacobian.cpp

@@ -114,7 +114,7 @@ bool MotionChecker::shapeAt(const Configuration& q, const TubeVector& psi, Check
   out.q = q;
   out.psi = r.psi;
   out.tip = scene_.worldFromBase() * kinematics::computeShape(model, r.psi, data_);
-  out.stability_margin = kinematics::stabilityMargin(data_.problem, r.psi);
+  out.stability_margin = kinematics::stabilityMargin(model, data_, r.psi);
   out.clearance = std::numeric_limits<double>::quiet_NaN();
   data_.psi = r.psi;
   data_.has_solution = true;
@@ -208,7 +208,9 @@ kinematics::PathResult MotionChecker::computeFromRest(const Configuration& q) {
       kinematics::solveAt(model, q, q.rotation, data_, options_.follow.solver);
   ++out.solves;
   const kinematics::TorsionProblem& p = data_.problem;
-  bool convex = direct.status == kinematics::SolveStatus::Converged;
+  // The Cosserat model has no such bound here: it always follows the path from rest.
+  bool convex = direct.status == kinematics::SolveStatus::Converged &&
+                model.torsion() != kinematics::TorsionModel::Cosserat;
   for (int i = 0; convex && i < p.size(); ++i) {
     if (p.held(i)) continue;
     double bound = 0.0;

@@ -54,6 +54,10 @@ void checkAt(const RobotModel& model, const Configuration& q, KinematicsData& da
 
 // Central differences with h = 1e-6 err by O(h^2) plus round-off O(eps / h): ~1e-9 relative.
 constexpr double kRel = 1e-6;
+// The Cosserat model's analytic Jacobian is the derivative of its ODE; finite differences
+// differentiate the discrete solution: they differ by the integration error's derivative,
+// a few 1e-6 relative at the default resolution (cosserat.hpp).
+constexpr double kRelCosserat = 2e-5;
 
 TEST(Jacobian, MatchesFiniteDifferencesOnEveryShippedRobot) {
   const std::vector<RobotModel> robots = shippedRobots();
@@ -72,7 +76,7 @@ TEST(Jacobian, MatchesFiniteDifferencesOnEveryShippedRobot) {
       for (const Link& l : links) near_kink |= l.length < 2e-6;
       if (near_kink) continue;
       SCOPED_TRACE(model.name() + " trial " + std::to_string(trial));
-      checkAt(model, q, data, kRel);
+      checkAt(model, q, data, model.torsion() == TorsionModel::Cosserat ? kRelCosserat : kRel);
       ++checked;
     }
     EXPECT_GT(checked, 50);
@@ -143,10 +147,10 @@ TEST(Jacobian, RotationsOfAThousandRadians) {
 TEST(Jacobian, ExactWhereCurvaturesCancel) {
   TubeSpec outer = makeTube("outer", 2.0, 1.6, 50.0, 60.0, 0.01);
   TubeSpec inner = makeTube("inner", 1.5, 0.0, 100.0, 61.0, 0.01);
-  const RobotModel probe(RobotSpec{"p", TorsionModel::Rigid, {outer, inner}});
+  const RobotModel probe(RobotSpec{"p", TorsionModel::Rigid, {outer, inner}, {}});
   inner.sections[1].curvature =
       0.01e3 * probe.tube(0).bending_stiffness / probe.tube(1).bending_stiffness;
-  const RobotModel model(RobotSpec{"cancel", TorsionModel::Rigid, {outer, inner}});
+  const RobotModel model(RobotSpec{"cancel", TorsionModel::Rigid, {outer, inner}, {}});
   Configuration q;
   q.translation.resize(2);
   // Outer curve over [1, 61] mm, inner over [0.5, 61.5] mm: they cancel on [1, 61].

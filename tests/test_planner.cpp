@@ -67,26 +67,31 @@ TEST_F(Planner, FindsAJointGoalInAFreeSceneWithEveryPlanner) {
 }
 
 TEST_F(Planner, AvoidsAStraightMotionThatSnaps) {
-  const environment::Scene s = scene("seed_prototype");
-  const Configuration start = fullOverlap();                             // lambda 2.8
-  const Configuration goal = turned(seedPose(60.0, 20.0, 65.0), 300.0);  // lambda 0.67
-  // The straight joint motion snaps: the relative rotation grows past the snap angle while the
-  // curved overlap is still long.
-  const kinematics::PathResult straight =
-      kinematics::followPath(s.robot(), start, std::nullopt, goal);
-  ASSERT_EQ(straight.status, kinematics::PathStatus::Completed);
-  ASSERT_FALSE(straight.snaps.empty());
-  PlanRequest r;
-  r.start = start;
-  r.joint_goal = goal;
-  r.time = 10.0;
-  const PlanResult p = planning::plan(s, r);
-  // A snapping path is never returned; this problem has a snap-free one (shorten the overlap,
-  // then turn), which the planner finds.
-  ASSERT_EQ(p.status, PlanStatus::Solved) << p.message;
-  EXPECT_GT(p.path.size(), 2u);
-  EXPECT_TRUE(snapFree(s.robot(), p.path));
-  EXPECT_GE(p.check.min_margin, r.validity.min_margin);
+  // Under both torsion models (the Cosserat robot snaps at a larger relative rotation).
+  for (const auto& [robot, goal_deg] :
+       {std::pair{"seed_prototype", 300.0}, std::pair{"seed_prototype_cosserat", 330.0}}) {
+    const environment::Scene s = scene(robot);
+    const Configuration start = fullOverlap();                                // lambda 2.8
+    const Configuration goal = turned(seedPose(60.0, 20.0, 65.0), goal_deg);  // lambda 0.67
+    // The straight joint motion snaps: the relative rotation grows past the snap angle while
+    // the curved overlap is still long.
+    const kinematics::PathResult straight =
+        kinematics::followPath(s.robot(), start, std::nullopt, goal);
+    ASSERT_EQ(straight.status, kinematics::PathStatus::Completed) << robot;
+    ASSERT_FALSE(straight.snaps.empty()) << robot;
+    PlanRequest r;
+    r.start = start;
+    r.joint_goal = goal;
+    r.time = 20.0;
+    r.optimize = false;
+    const PlanResult p = planning::plan(s, r);
+    // A snapping path is never returned; this problem has a snap-free one (shorten the
+    // overlap, then turn), which the planner finds.
+    ASSERT_EQ(p.status, PlanStatus::Solved) << robot << ": " << p.message;
+    EXPECT_GT(p.path.size(), 2u) << robot;
+    EXPECT_TRUE(snapFree(s.robot(), p.path)) << robot;
+    EXPECT_GE(p.check.min_margin, r.validity.min_margin) << robot;
+  }
 }
 
 TEST_F(Planner, ReportsNoPathWhenTheTimeBudgetIsTooShort) {

@@ -94,7 +94,7 @@ TEST(Shape, CurvaturesThatCancelGiveAStraightLink) {
   s.name = "cancel";
   TubeSpec outer = makeTube("outer", 2.0, 1.6, 50.0, 60.0, 0.01);
   TubeSpec inner = makeTube("inner", 1.5, 0.0, 100.0, 60.0, 0.01);
-  RobotModel probe(RobotSpec{"p", TorsionModel::Transmission, {outer, inner}});
+  RobotModel probe(RobotSpec{"p", TorsionModel::Transmission, {outer, inner}, {}});
   inner.sections[1].curvature =
       0.01e3 * probe.tube(0).bending_stiffness / probe.tube(1).bending_stiffness;
   s.tubes = {outer, inner};

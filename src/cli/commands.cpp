@@ -235,6 +235,10 @@ int runFk(const FkArgs& a) {
   j["stability_margin"] = number(fk.stability_margin);
   j["stable"] = fk.stable;
   j["iterations"] = fk.iterations;
+  j["torsion"] = kinematics::toString(model.torsion());
+  if (model.torsion() == kinematics::TorsionModel::Cosserat &&
+      fk.status == kinematics::FkStatus::Ok)
+    j["integration_error"] = scale.fromMetres(kinematics::cosseratErrorEstimate(model, q, fk.psi));
 
   const std::vector<kinematics::ArcParameters> arcs = kinematics::arcParameters(data);
   json links = json::array();
@@ -322,7 +326,7 @@ int runSweep(const SweepArgs& a) {
   kinematics::KinematicsData data(model);
   json samples = json::array();
   for (const kinematics::PathSample& s : path.samples) {
-    kinematics::computeLinks(model, s.q.translation, data.links);
+    kinematics::solveAt(model, s.q, s.psi, data);  // at the sample's equilibrium: no iteration
     const Eigen::Isometry3d tip = kinematics::computeShape(model, s.psi, data);
     samples.push_back({{"t", s.t},
                        {"rotation_deg", degrees(s.q.rotation)},

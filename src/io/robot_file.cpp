@@ -214,7 +214,7 @@ class Parser {
            "got " +
                describe(root));
     }
-    const Fields top(*this, root, "", {"name", "length_unit", "torsion", "tubes"});
+    const Fields top(*this, root, "", {"name", "length_unit", "torsion", "cosserat", "tubes"});
 
     RobotSpec spec;
     spec.name = readString(top.require("name"), "name");
@@ -228,8 +228,26 @@ class Parser {
       spec.torsion = TorsionModel::Transmission;
     } else if (torsion == "rigid") {
       spec.torsion = TorsionModel::Rigid;
+    } else if (torsion == "cosserat") {
+      spec.torsion = TorsionModel::Cosserat;
     } else {
-      fail("torsion", "unknown torsion model '" + torsion + "' (expected transmission or rigid)");
+      fail("torsion",
+           "unknown torsion model '" + torsion + "' (expected transmission, rigid or cosserat)");
+    }
+    if (const std::optional<YAML::Node> c = top.find("cosserat")) {
+      if (spec.torsion != TorsionModel::Cosserat)
+        fail("cosserat", "settings of the Cosserat model given with torsion: " + torsion +
+                             " (expected torsion: cosserat, or no cosserat key)");
+      if (!c->IsMap()) fail("cosserat", "expected a map of settings, got " + describe(*c));
+      const Fields cf(*this, *c, "cosserat", {"steps_per_radian", "max_step"});
+      if (const std::optional<YAML::Node> n = cf.find("steps_per_radian")) {
+        const Number v = readNumber(*n, cf.path("steps_per_radian"));
+        if (!(v.value >= 1.0))
+          fail(cf.path("steps_per_radian"), "expected at least 1, got " + v.text);
+        spec.cosserat.steps_per_radian = v.value;
+      }
+      if (const std::optional<YAML::Node> n = cf.find("max_step"))
+        spec.cosserat.max_step = toMetres(readPositive(*n, cf.path("max_step")));
     }
 
     const YAML::Node tubes = top.require("tubes");
@@ -329,8 +347,7 @@ class Parser {
 
     if (const std::optional<YAML::Node> t = f.find("transmission_length")) {
       tube.transmission_length = toMetres(readPositive(*t, f.path("transmission_length")));
-    } else if (spec.torsion == TorsionModel::Transmission &&
-               tube.sections.front().curvature != 0.0) {
+    } else if (spec.torsion != TorsionModel::Rigid && tube.sections.front().curvature != 0.0) {
       fail(f.path("transmission_length"),
            "missing: tube '" + tube.name +
                "' is curved from its proximal end (sections[0]), so its straight transmission "

@@ -12,6 +12,13 @@ KinematicsData::KinematicsData(const RobotModel& model) {
   link_curvature.reserve(capacity);
   link_frames.reserve(capacity + 1);
   psi = TubeVector::Zero(model.tubeCount());
+  if (model.torsion() == TorsionModel::Cosserat) {
+    cosserat.links.reserve(capacity);
+    cosserat.nodes.reserve(4 * capacity + 64);
+    links.reserve(4 * capacity + 64);
+    link_curvature.reserve(4 * capacity + 64);
+    link_frames.reserve(4 * capacity + 65);
+  }
 }
 
 const char* toString(FkStatus status) {
@@ -28,6 +35,8 @@ const char* toString(FkStatus status) {
 
 SolveResult solveAt(const RobotModel& model, const Configuration& q, const TubeVector& psi0,
                     KinematicsData& data, const SolverOptions& options) {
+  if (model.torsion() == TorsionModel::Cosserat)
+    return solveCosserat(model, q, psi0, data, options);
   computeLinks(model, q.translation, data.links);
   buildTorsionProblem(model, data.links, q.rotation, data.problem);
   if (model.torsion() == TorsionModel::Rigid) {
@@ -41,6 +50,7 @@ SolveResult solveAt(const RobotModel& model, const Configuration& q, const TubeV
 
 Eigen::Isometry3d computeShape(const RobotModel& model, const TubeVector& psi,
                                KinematicsData& data) {
+  if (model.torsion() == TorsionModel::Cosserat) return cosseratShape(model, psi, data);
   const int n = model.tubeCount();
   TubeVector cs(n), sn(n);
   for (int i = 0; i < n; ++i) {
@@ -88,11 +98,7 @@ FkResult forwardKinematics(const RobotModel& model, const Configuration& q, Kine
   const SolveResult solve = solveAt(model, q, start, data, options);
   result.psi = solve.psi;
   result.iterations = model.torsion() == TorsionModel::Rigid ? 0 : solve.iterations;
-  if (model.torsion() == TorsionModel::Rigid) {
-    result.stability_margin = 1.0;
-  } else {
-    result.stability_margin = stabilityMargin(data.problem, solve.psi);
-  }
+  result.stability_margin = stabilityMargin(model, data, solve.psi);
   result.stable = result.stability_margin > 0.0;
   if (solve.status != SolveStatus::Converged) {
     result.status = FkStatus::NotConverged;
@@ -104,6 +110,18 @@ FkResult forwardKinematics(const RobotModel& model, const Configuration& q, Kine
   }
   result.tip = computeShape(model, solve.psi, data);
   return result;
+}
+
+double stabilityMargin(const RobotModel& model, const KinematicsData& data, const TubeVector& psi) {
+  switch (model.torsion()) {
+    case TorsionModel::Rigid:
+      return 1.0;
+    case TorsionModel::Cosserat:
+      return cosseratMargin(model, data, psi);
+    case TorsionModel::Transmission:
+      break;
+  }
+  return stabilityMargin(data.problem, psi);
 }
 
 std::vector<BackbonePoint> sampleBackbone(const KinematicsData& data, double max_spacing) {

@@ -135,6 +135,8 @@ void gradientJointDerivative(const RobotModel& model, const KinematicsData& data
 bool equilibriumJacobian(const RobotModel& model, const KinematicsData& data,
                          PsiJacobian& dpsi_dq) {
   const int n = model.tubeCount();
+  if (model.torsion() == TorsionModel::Cosserat)
+    return cosseratEquilibriumJacobian(model, data, dpsi_dq);
   if (model.torsion() == TorsionModel::Rigid) {
     dpsi_dq.setZero(n, 2 * n);
     for (int i = 0; i < n; ++i) dpsi_dq(i, 2 * i + 1) = 1.0;
@@ -148,6 +150,12 @@ bool equilibriumJacobian(const RobotModel& model, const KinematicsData& data,
 bool equilibriumTangent(const RobotModel& model, const KinematicsData& data, const JointVector& dq,
                         TubeVector& dpsi) {
   const int n = model.tubeCount();
+  if (model.torsion() == TorsionModel::Cosserat) {
+    PsiJacobian d;
+    if (!cosseratEquilibriumJacobian(model, data, d)) return false;
+    dpsi = d * dq;
+    return true;
+  }
   if (model.torsion() == TorsionModel::Rigid) {
     dpsi.resize(n);
     for (int i = 0; i < n; ++i) dpsi[i] = dq[2 * i + 1];
@@ -172,6 +180,12 @@ bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame fram
   requireShape(data);
   const int n = model.tubeCount();
   if (!equilibriumJacobian(model, data, dpsi)) return false;
+  if (model.torsion() == TorsionModel::Cosserat) {
+    Eigen::Isometry3d tool;
+    if (!cosseratFrameJacobian(model, data, -1.0, J, &tool)) return false;
+    if (frame == Frame::Tip) toTipFrame(tool.linear(), J);
+    return true;
+  }
   J.setZero(6, 2 * n);
   const Eigen::Isometry3d& tip_rm = data.link_frames.back();
   const Eigen::Vector3d point = tip_rm.translation();
@@ -199,6 +213,12 @@ bool backboneJacobian(const RobotModel& model, const KinematicsData& data, doubl
     throw Error(m.str());
   }
   const int n = model.tubeCount();
+  if (model.torsion() == TorsionModel::Cosserat) {
+    Eigen::Isometry3d at;
+    if (!cosseratFrameJacobian(model, data, s, J, &at)) return false;
+    if (frame == Frame::Tip) toTipFrame(at.linear(), J);
+    return true;
+  }
   PsiJacobian dpsi;
   if (!equilibriumJacobian(model, data, dpsi)) return false;
   J.setZero(6, 2 * n);

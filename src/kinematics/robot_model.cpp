@@ -34,6 +34,8 @@ const char* toString(TorsionModel model) {
       return "transmission";
     case TorsionModel::Rigid:
       return "rigid";
+    case TorsionModel::Cosserat:
+      return "cosserat";
   }
   return "unknown";
 }
@@ -64,7 +66,18 @@ Configuration Configuration::fromVector(const JointVector& q) {
   return c;
 }
 
-RobotModel::RobotModel(RobotSpec spec) : name_(std::move(spec.name)), torsion_(spec.torsion) {
+RobotModel::RobotModel(RobotSpec spec)
+    : name_(std::move(spec.name)), torsion_(spec.torsion), cosserat_(spec.cosserat) {
+  if (torsion_ == TorsionModel::Cosserat) {
+    if (!(cosserat_.steps_per_radian >= 1.0) || !std::isfinite(cosserat_.steps_per_radian)) {
+      std::ostringstream s;
+      s << "cosserat steps_per_radian: expected a finite number >= 1, got "
+        << cosserat_.steps_per_radian;
+      throw Error(s.str());
+    }
+    requirePositive(cosserat_.max_step, "cosserat max_step");
+    requirePositive(cosserat_.curved_torsion_scale, "cosserat curved_torsion_scale");
+  }
   if (spec.tubes.empty()) throw Error("robot tubes: expected at least one tube, got none");
   if (spec.tubes.size() > static_cast<std::size_t>(kMaxTubes)) {
     std::ostringstream s;
@@ -123,7 +136,17 @@ RobotModel::RobotModel(RobotSpec spec) : name_(std::move(spec.name)), torsion_(s
     tube.bending_stiffness = t.youngs_modulus * second_moment;
     tube.torsional_stiffness = t.shear_modulus * 2.0 * second_moment;
     tube.transmission_length = t.transmission_length.value_or(straight_before_curve);
-    if (torsion_ == TorsionModel::Transmission) {
+    tube.curved = curved_seen;
+    tube.first_curve_offset = straight_before_curve;
+    if (torsion_ == TorsionModel::Cosserat && curved_seen &&
+        tube.transmission_length < straight_before_curve - kLengthTolerance) {
+      std::ostringstream s;
+      s << label << " transmission_length: expected at least the straight sections before the "
+        << "first curve (" << straight_before_curve << " m) under the Cosserat model, got "
+        << tube.transmission_length << " m";
+      throw Error(s.str());
+    }
+    if (torsion_ == TorsionModel::Transmission || torsion_ == TorsionModel::Cosserat) {
       if (t.transmission_length) {
         requirePositive(*t.transmission_length, label + " transmission_length");
       } else if (curved_seen && tube.transmission_length <= 0.0) {

@@ -122,7 +122,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
   }
   TubeVector psi = start.psi;
   auto record = [&](double t, const Configuration& q) {
-    result.samples.push_back({t, q, psi, stabilityMargin(data.problem, psi)});
+    result.samples.push_back({t, q, psi, stabilityMargin(model, data, psi)});
   };
   record(0.0, q0);
   // Tangent of the branch, dpsi/dt = dpsi/dq (q1 - q0); false where the Hessian is not
@@ -135,7 +135,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
   TubeVector tangent;
   if (!tangentAt(psi, tangent)) tangent = TubeVector::Zero(model.tubeCount());
   KinematicsData reverse(model);  // for the reverse check near folds
-  double margin = stabilityMargin(data.problem, psi);
+  double margin = stabilityMargin(model, data, psi);
   // A trial step that needs many iterations is too long: halve it instead.
   SolverOptions trial_options = options.solver;
   trial_options.max_iterations = std::min(trial_options.max_iterations, 25);
@@ -169,7 +169,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
           back.status == SolveStatus::Converged && maxChange(back.psi, psi) <= kSameBranchTolerance;
     }
     if (ok) {
-      margin = stabilityMargin(data.problem, r.psi);
+      margin = stabilityMargin(model, data, r.psi);
       t = t_next;
       psi = r.psi;
       tangent = next_tangent;
@@ -212,12 +212,12 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     {
       KinematicsData before(model);
       solveAt(model, snap.at, psi, before, options.solver);
-      snap.margin_before = stabilityMargin(before.problem, psi);
+      snap.margin_before = stabilityMargin(model, before, psi);
     }
     result.snaps.push_back(snap);
     t = t_next;
     psi = land.psi;
-    margin = stabilityMargin(data.problem, psi);
+    margin = stabilityMargin(model, data, psi);
     if (!tangentAt(psi, tangent)) tangent = TubeVector::Zero(model.tubeCount());
     h = spacing;
     if (t_next == t_sample) {

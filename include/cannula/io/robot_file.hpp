@@ -7,7 +7,8 @@
 ///
 ///     name: seed-prototype
 ///     length_unit: mm              # m | cm | mm | um | in
-///     torsion: transmission        # transmission | rigid
+///     torsion: transmission        # transmission | rigid | cosserat
+///     cosserat: {steps_per_radian: 10, max_step: 10}  # optional, only with torsion: cosserat
 ///     tubes:                       # outermost first
 ///       - name: tube
 ///         outer_diameter: 2.39
@@ -28,8 +29,12 @@
 /// youngs_modulus (> 0), exactly one of poisson_ratio (in (-1, 0.5]; then
 /// G = E / (2 (1 + nu))) and shear_modulus (> 0), and sections (at least one), each with
 /// length (> 0) and curvature (any sign; 0 for straight). Optional per tube:
-/// transmission_length (> 0; required under `torsion: transmission` when the first section is
-/// curved) and rotation_limits_deg ([min, max], finite, min <= max; omit for unbounded).
+/// transmission_length (> 0; required under `torsion: transmission` or `cosserat` when the first
+/// section is curved) and rotation_limits_deg ([min, max], finite, min <= max; omit for unbounded).
+/// Optional at the top level with `torsion: cosserat` only: cosserat, a map of the integrator
+/// settings (kinematics::CosseratSettings): steps_per_radian (>= 1, default 10) and max_step
+/// (> 0, length_unit, default 10 mm). Under the Cosserat model a transmission may not be shorter
+/// than the straight sections before the tube's first curve.
 /// tolerances (a map; every entry optional, default 0 = exactly known): outer_diameter,
 /// inner_diameter, transmission_length (length_unit), youngs_modulus (Pa), poisson_ratio or
 /// shear_modulus (whichever the tube gives; Pa), curvature (1/length_unit, the curvature of the

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "cannula/kinematics/cosserat.hpp"
 #include "cannula/kinematics/equilibrium.hpp"
 #include "cannula/kinematics/links.hpp"
 #include "cannula/kinematics/robot_model.hpp"
@@ -28,8 +29,10 @@ namespace cannula::kinematics {
 struct KinematicsData {
   explicit KinematicsData(const RobotModel& model);
 
+  /// The links at the last solve (seed models). Under the Cosserat model, after computeShape:
+  /// the backbone pieces (cosseratShape), each an arc to a good approximation.
   std::vector<Link> links;
-  TorsionProblem problem;
+  TorsionProblem problem;  ///< seed models only
   /// Equilibrium angles of the last successful call (rad); the warm start of the next.
   TubeVector psi;
   bool has_solution = false;
@@ -37,6 +40,9 @@ struct KinematicsData {
   std::vector<Eigen::Vector2d> link_curvature;
   /// Backbone frame at the start of each link, plus the tip's at the end (size links + 1).
   std::vector<Eigen::Isometry3d> link_frames;
+
+  /// The Cosserat model's workspace (a cache: const kinematics functions may refill it).
+  mutable CosseratWorkspace cosserat;
 
   /// Forget the warm start: the next call starts from psi = alpha.
   void reset() { has_solution = false; }
@@ -68,14 +74,20 @@ FkResult forwardKinematics(const RobotModel& model, const Configuration& q, Kine
                            const SolverOptions& options = {});
 
 /// Solves only the equilibrium at q from the given start (no shape): what continuation needs.
-/// Leaves data.links and data.problem filled for q. Precondition: q within the limits.
+/// Leaves data.links and data.problem filled for q (Cosserat: data.cosserat). Precondition: q
+/// within the limits.
 SolveResult solveAt(const RobotModel& model, const Configuration& q, const TubeVector& psi0,
                     KinematicsData& data, const SolverOptions& options = {});
 
 /// Recomputes the shape (link_curvature, link_frames) and returns the tip pose for the
-/// equilibrium psi and the links currently in data. Precondition: data.links filled for q.
+/// equilibrium psi and the links currently in data. Precondition: data.links filled for q by
+/// solveAt or forwardKinematics (Cosserat: the last solveAt on data was at q).
 Eigen::Isometry3d computeShape(const RobotModel& model, const TubeVector& psi,
                                KinematicsData& data);
+
+/// The stability margin (equilibrium.hpp, cosserat.hpp) at psi for the configuration of the last
+/// solveAt on data, under any model (1 for the rigid model).
+double stabilityMargin(const RobotModel& model, const KinematicsData& data, const TubeVector& psi);
 
 /// A backbone frame at arc length s (m).
 struct BackbonePoint {

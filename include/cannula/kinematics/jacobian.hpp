@@ -16,6 +16,15 @@
 /// points coincide (a zero-length link) the Jacobian is the one-sided derivative for the link
 /// order computeLinks chose; translations that cross a transition are kinks of the kinematics.
 /// At a snap (singular Hessian) dpsi/dq does not exist: the functions then report failure.
+///
+/// Under the Cosserat model (cosserat.hpp) the same functions propagate the sensitivities of the
+/// torsion ODE alongside its state (RK4 on the variational equations; a moving transition adds
+/// the jump of the right-hand side there), eliminate the shooting unknowns by implicit
+/// differentiation of the distal-moment residual, and integrate the frame's variation
+/// int Ad_g(s) d(xi)(s) ds by Simpson's rule on the integration pieces (exact links are
+/// subdivided for it). This is the derivative of the ODE solution; it agrees with finite
+/// differences of the discrete solution to the integration error's derivative (about 1e-6
+/// relative at the default resolution).
 
 #include <Eigen/Core>
 

@@ -53,10 +53,28 @@ enum class TorsionModel {
   Transmission,
   /// Torsionless: infinite torsional stiffness, psi = alpha, closed form, never snaps.
   Rigid,
+  /// Cosserat rods (MODEL.md section 8): every tube twists along its whole length; the
+  /// boundary-value problem is solved by shooting (cosserat.hpp).
+  Cosserat,
 };
 
-/// "transmission" or "rigid".
+/// "transmission", "rigid" or "cosserat".
 const char* toString(TorsionModel model);
+
+/// Settings of the Cosserat model (unused by the other models).
+struct CosseratSettings {
+  /// Integration resolution: RK4 steps per radian of torsional phase in the links where two or
+  /// more curved tubes interact (the phase advances at the rate omega_j of cosserat.hpp), and
+  /// per 2.5 rad of backbone bending there. The global error falls as the 4th power of this.
+  /// Must be >= 1.
+  double steps_per_radian = 10.0;
+  /// No interacting link is integrated with steps longer than this (m); > 0.
+  double max_step = 0.01;
+  /// Multiplies G J of every tube from its first curved section on (dimensionless, > 0). 1 is
+  /// the physical rod; large values make the curved parts torsionally rigid, the seed model's
+  /// assumption (a consistency check of the two models).
+  double curved_torsion_scale = 1.0;
+};
 
 /// One section of a tube: constant curvature over an arc length.
 struct Section {
@@ -84,6 +102,7 @@ struct RobotSpec {
   std::string name;
   TorsionModel torsion = TorsionModel::Transmission;
   std::vector<TubeSpec> tubes;
+  CosseratSettings cosserat;  ///< used when torsion is Cosserat
 };
 
 /// A tube with its derived constants.
@@ -98,6 +117,11 @@ struct Tube {
   /// Arc lengths of the section boundaries relative to the proximal end, size sections+1,
   /// starting at 0 and ending at length.
   std::vector<double> boundaries;
+  /// Whether any section is curved.
+  bool curved = false;
+  /// Arc length of the first curved section's start from the proximal end (m); the tube's
+  /// length when it is straight.
+  double first_curve_offset = 0.0;
 };
 
 /// A configuration: translations (m) and rotations (rad) per tube.
@@ -126,11 +150,15 @@ class RobotModel {
   /// kMaxTubes; a value is NaN or infinite; a diameter, length or modulus is not positive;
   /// ID >= OD; tube i+1 does not fit inside tube i (OD_{i+1} > ID_i); an inner tube is shorter
   /// than the tube around it (the telescoping limits would be empty); a transmission length is
-  /// not positive under the transmission model; a rotation range is empty.
+  /// not positive under the transmission or Cosserat model; under the Cosserat model, a
+  /// transmission is shorter than the tube's straight sections before its first curve (the
+  /// transmission ends where the curve begins), or a Cosserat setting is out of range; a
+  /// rotation range is empty.
   explicit RobotModel(RobotSpec spec);
 
   const std::string& name() const { return name_; }
   TorsionModel torsion() const { return torsion_; }
+  const CosseratSettings& cosserat() const { return cosserat_; }
   int tubeCount() const { return static_cast<int>(tubes_.size()); }
   const Tube& tube(int i) const { return tubes_.at(static_cast<std::size_t>(i)); }
   const std::vector<Tube>& tubes() const { return tubes_; }
@@ -156,6 +184,7 @@ class RobotModel {
  private:
   std::string name_;
   TorsionModel torsion_;
+  CosseratSettings cosserat_;
   std::vector<Tube> tubes_;
 };
 

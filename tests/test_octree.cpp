@@ -1,9 +1,14 @@
+#include <octomap/AbstractOcTree.h>
+#include <octomap/OcTree.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <iterator>
 #include <limits>
+#include <memory>
 #include <random>
 #include <set>
 #include <sstream>
@@ -445,6 +450,90 @@ TEST_F(OctreeFiles, Refusals) {
   OctreeLoadOptions bad_unit = cloudOptions(1.0);
   bad_unit.metres_per_unit = 0.0;
   expectRefused([&] { OctreeObstacle::load(ply, bad_unit); }, "metres_per_unit", ply);
+}
+
+TEST_F(OctreeFiles, NothingIsPrinted) {
+  // OctoMap's own readers and writers print progress on stderr; the library prints nothing,
+  // on success or failure. Both streams are captured at the file descriptor (fprintf included).
+  testing::internal::CaptureStdout();
+  testing::internal::CaptureStderr();
+  std::vector<Vector3d> points;
+  for (int i = 0; i < 50; ++i) points.emplace_back(0.3 * i, 0.1 * i * i / 10.0, -0.2 * i);
+  const OctreeObstacle built = OctreeObstacle::fromPoints(points, cloudOptions(0.25));
+  std::size_t loaded = 0;
+  for (const char* ext : {".bt", ".ot"}) {
+    const std::string path = (dir / (std::string("quiet") + ext)).string();
+    built.write(path);
+    loaded += OctreeObstacle::load(path).occupiedVoxels();
+    // Truncated: the header and part of the nodes.
+    std::ifstream in(path, std::ios::binary);
+    const std::string whole((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string cut = file(std::string("cut") + ext, whole.substr(0, whole.size() - 7));
+    EXPECT_THROW(OctreeObstacle::load(cut), Error) << ext;
+  }
+  EXPECT_THROW(OctreeObstacle::load(file("junk.bt", "not an octree\n")), Error);
+  EXPECT_THROW(OctreeObstacle::load(file("junk.ot", "# Octomap OcTree file\nid OcTree\n")), Error);
+  EXPECT_THROW(OctreeObstacle::load(file("bad.ot",
+                                         "# Octomap OcTree file\nid OcTree\nsize 3\n"
+                                         "res 0.1\nwhat 1\ndata\n")),
+               Error);
+  EXPECT_THROW(built.write((dir / "no_such_dir" / "t.bt").string()), Error);
+  EXPECT_THROW(OctreeObstacle::fromPoints({Vector3d(1e9, 0, 0)}, cloudOptions(1.0)), Error);
+  // Queries: a collision and a clearance.
+  CollisionChecker checker({}, {&built});
+  const Eigen::Isometry3d I = Eigen::Isometry3d::Identity();
+  const bool hit = checker.collides(oneCapsule(points[3], points[4], 0.1), I);
+  const double clear =
+      checker.clearance(oneCapsule(Vector3d(0, 0, 50), Vector3d(1, 0, 50), 0.1), I).clearance;
+  const std::string out = testing::internal::GetCapturedStdout();
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(out, "");
+  EXPECT_EQ(err, "");
+  EXPECT_EQ(loaded, 2 * built.occupiedVoxels());
+  EXPECT_TRUE(hit);
+  EXPECT_GT(clear, 40.0);
+}
+
+TEST_F(OctreeFiles, FilesOfOctoMapsOwnWritersLoadAndOursReadInOctoMap) {
+  // The file format is OctoMap's: a tree written by OctoMap's writeBinary / write loads here, and
+  // the files written here read back in OctoMap with the same nodes.
+  octomap::OcTree tree(0.5);
+  for (int i = 0; i < 30; ++i)
+    tree.updateNode(octomap::point3d(0.4f * i, 0.1f * i, -0.3f * i), true);
+  tree.updateNode(octomap::point3d(-3.0f, -3.0f, -3.0f), false);  // a free voxel too
+  tree.updateInnerOccupancy();
+  std::size_t occupied = 0;
+  for (auto it = tree.begin_leafs(); it != tree.end_leafs(); ++it)
+    if (tree.isNodeOccupied(*it)) ++occupied;
+  {
+    std::ofstream bt(dir / "octomap.bt", std::ios::binary);
+    tree.writeBinaryConst(bt);
+    std::ofstream ot(dir / "octomap.ot", std::ios::binary);
+    tree.write(ot);
+  }
+  for (const char* ext : {".bt", ".ot"}) {
+    const OctreeObstacle ours =
+        OctreeObstacle::load((dir / (std::string("octomap") + ext)).string());
+    EXPECT_EQ(ours.occupiedVoxels(), occupied) << ext;
+    EXPECT_DOUBLE_EQ(ours.resolution(), 0.5) << ext;
+    const std::string back = (dir / (std::string("back") + ext)).string();
+    ours.write(back);
+    std::ifstream in(back, std::ios::binary);
+    std::unique_ptr<octomap::OcTree> read;
+    if (std::string(ext) == ".bt") {
+      read = std::make_unique<octomap::OcTree>(0.1);
+      ASSERT_TRUE(read->readBinary(in)) << ext;
+    } else {
+      read.reset(dynamic_cast<octomap::OcTree*>(octomap::AbstractOcTree::read(in)));
+      ASSERT_NE(read, nullptr) << ext;
+    }
+    EXPECT_EQ(read->size(), tree.size()) << ext;
+    EXPECT_DOUBLE_EQ(read->getResolution(), 0.5) << ext;
+    std::size_t read_occupied = 0;
+    for (auto it = read->begin_leafs(); it != read->end_leafs(); ++it)
+      if (read->isNodeOccupied(*it)) ++read_occupied;
+    EXPECT_EQ(read_occupied, occupied) << ext;
+  }
 }
 
 class OctreeScenes : public OctreeFiles {

@@ -3,8 +3,6 @@
 
 #include "cannula/environment/octree.hpp"
 
-#include <octomap/AbstractOcTree.h>
-
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -12,39 +10,116 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <iostream>
+#include <iterator>
 #include <limits>
 #include <sstream>
 
+#include "cannula/io/atomic_file.hpp"
 #include "cannula/kinematics/error.hpp"
 #include "octree_impl.hpp"
 
 namespace cannula::environment {
 namespace {
 
-// OctoMap reports progress and errors on std::cerr. The library does not print: the stream is
-// captured while OctoMap reads or writes, and what it said goes into our error message.
-// (std::cerr is process-wide: loading octrees while another thread writes to it would capture
-// that thread's output too.)
-class CaptureCerr {
- public:
-  CaptureCerr() : old_(std::cerr.rdbuf(buffer_.rdbuf())) {}
-  ~CaptureCerr() { std::cerr.rdbuf(old_); }
-  CaptureCerr(const CaptureCerr&) = delete;
-  CaptureCerr& operator=(const CaptureCerr&) = delete;
-  /// What OctoMap printed, on one line, or empty.
-  std::string said() const {
-    std::string t = buffer_.str();
-    for (char& c : t)
-      if (c == '\n') c = ' ';
-    while (!t.empty() && t.back() == ' ') t.pop_back();
-    return t.empty() ? t : " (OctoMap: " + t + ")";
-  }
+// OctoMap's own file functions (readBinary, AbstractOcTree::read, writeBinary, write) report
+// progress and errors on stderr (fprintf and std::cerr: the Debian build keeps its debug
+// output). The library prints nothing, so the files are framed here: the header (the format
+// OctoMap writes and reads) is parsed and written by this file, and only OctoMap's node
+// serialisers, which print nothing, are called (readBinaryData / writeBinaryNode for .bt,
+// readData / writeData for .ot; readBinaryData and readData print only when reading into a tree
+// that already has nodes, which never happens here: the tree is new).
 
- private:
-  std::ostringstream buffer_;
-  std::streambuf* old_;
+constexpr const char* kBinaryMagic = "# Octomap OcTree binary file";
+constexpr const char* kFullMagic = "# Octomap OcTree file";
+
+struct TreeHeader {
+  std::string id;
+  double resolution = 0.0;
+  std::size_t size = 0;  ///< nodes the file says it holds
 };
+
+/// Reads the header of an OctoMap file up to and including its "data" line. The first line must
+/// start with `magic`; then "id X", "res R", "size N" and '#' comment lines in any
+/// order, as OctoMap's readHeader takes them. Throws cannula::Error naming `path`.
+TreeHeader readTreeHeader(std::istream& in, const std::string& magic, const std::string& path) {
+  std::string line;
+  if (!std::getline(in, line) || line.compare(0, magic.size(), magic) != 0)
+    throw Error(path + ": expected an OctoMap file starting with '" + magic + "', got another");
+  TreeHeader h;
+  std::string token;
+  while (in >> token) {
+    if (token == "data") {
+      std::getline(in, line);             // the rest of the line: the nodes start on the next one
+      if (h.id.empty()) h.id = "OcTree";  // files of OctoMap before 1.4 carry no id
+      if (!(h.resolution > 0.0) || !std::isfinite(h.resolution))
+        throw Error(path + ": the octree's resolution: expected a positive number in the header");
+      return h;
+    }
+    if (token == "id") {
+      in >> h.id;
+    } else if (token == "res") {
+      in >> h.resolution;
+    } else if (token == "size") {
+      in >> h.size;
+    } else if (token[0] != '#') {
+      throw Error(path + ": unknown keyword '" + token + "' in the OctoMap header");
+    }
+    if (!in) break;
+    if (token[0] == '#') std::getline(in, line);
+  }
+  throw Error(path + ": the OctoMap header ends before its 'data' line");
+}
+
+/// Checks the node data of an OctoMap file before OctoMap reads it (OctoMap's readers recurse on
+/// bytes they failed to read: a truncated file would send them on unbounded recursion): every
+/// node complete, no node below the tree's depth. `binary`: the .bt encoding (2 bytes per inner
+/// node, 2 bits per child: 11 a child with children); else the .ot one (a float log-odds and a
+/// byte of child bits per node). Returns the number of nodes, or 0 when the data is cut short
+/// or too deep.
+std::size_t countNodes(const std::string& data, std::size_t& at, bool binary, unsigned depth,
+                       unsigned max_depth) {
+  if (depth > max_depth) return 0;
+  std::size_t nodes = 1;
+  if (binary) {
+    if (data.size() - at < 2) return 0;
+    const unsigned char bits[2] = {static_cast<unsigned char>(data[at]),
+                                   static_cast<unsigned char>(data[at + 1])};
+    at += 2;
+    for (unsigned i = 0; i < 8; ++i) {
+      const unsigned pair = (bits[i / 4] >> (2 * (i % 4))) & 3u;
+      if (pair == 1u || pair == 2u) {
+        if (depth + 1 > max_depth) return 0;
+        ++nodes;  // a leaf
+      } else if (pair == 3u) {
+        const std::size_t below = countNodes(data, at, binary, depth + 1, max_depth);
+        if (below == 0) return 0;
+        nodes += below;
+      }
+    }
+    return nodes;
+  }
+  if (data.size() - at < sizeof(float) + 1) return 0;
+  const auto children = static_cast<unsigned char>(data[at + sizeof(float)]);
+  at += sizeof(float) + 1;
+  for (unsigned i = 0; i < 8; ++i) {
+    if (((children >> i) & 1u) == 0) continue;
+    const std::size_t below = countNodes(data, at, binary, depth + 1, max_depth);
+    if (below == 0) return 0;
+    nodes += below;
+  }
+  return nodes;
+}
+
+/// The header OctoMap writes (first line `magic`).
+void writeTreeHeader(std::ostream& out, const std::string& magic, const octomap::OcTree& tree) {
+  out << magic << "\n# (feel free to add / change comments, but leave the first line as it is!)"
+      << "\n#\n";
+  out << "id " << tree.getTreeType() << '\n';
+  out << "size " << tree.size() << '\n';
+  out.precision(17);
+  out << "res " << tree.getResolution() << '\n';
+  out << "data\n";
+}
 
 std::string lowerExtension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
@@ -351,23 +426,35 @@ OctreeObstacle OctreeObstacle::load(const std::string& path, const OctreeLoadOpt
   OctreeObstacle out;
   Impl& d = *out.impl_;
   d.name = path;
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path + ": cannot open the octree file");
-  if (ext == ".bt") {
-    auto tree = std::make_shared<octomap::OcTree>(0.1);
-    const CaptureCerr capture;
-    if (!tree->readBinary(in))
-      throw Error(path + ": not a readable binary OctoMap (.bt) file" + capture.said());
-    d.tree = tree;
-  } else {
-    const CaptureCerr capture;
-    std::unique_ptr<octomap::AbstractOcTree> tree(octomap::AbstractOcTree::read(in));
-    if (!tree) throw Error(path + ": not a readable OctoMap (.ot) file" + capture.said());
-    auto* oc = dynamic_cast<octomap::OcTree*>(tree.get());
-    if (oc == nullptr)
-      throw Error(path + ": expected an OcTree, got a " + tree->getTreeType() + " tree");
-    tree.release();
-    d.tree.reset(oc);
+  std::string bytes;
+  {
+    std::ifstream file(path, std::ios::binary);
+    if (!file) throw Error(path + ": cannot open the octree file");
+    bytes.assign(std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>());
+    if (file.bad()) throw Error(path + ": cannot read the octree file");
+  }
+  std::istringstream in(bytes, std::ios::binary);
+  const bool binary = ext == ".bt";
+  const TreeHeader header = readTreeHeader(in, binary ? kBinaryMagic : kFullMagic, path);
+  if (header.id != "OcTree")
+    throw Error(path + ": expected an OcTree, got a " + header.id + " tree");
+  d.tree = std::make_shared<octomap::OcTree>(header.resolution);
+  const std::string kind = binary ? "binary OctoMap (.bt)" : "OctoMap (.ot)";
+  if (header.size > 0) {  // as OctoMap: a tree of size 0 has no node data
+    std::size_t at = in.good() ? static_cast<std::size_t>(in.tellg()) : bytes.size();
+    const std::size_t nodes = countNodes(bytes, at, binary, 0, d.tree->getTreeDepth());
+    if (nodes == 0)
+      throw Error(path + ": not a readable " + kind +
+                  " file: its node data is cut short or deeper than the tree");
+    if (nodes != header.size)
+      throw Error(path + ": not a readable " + kind + " file: its header says " +
+                  std::to_string(header.size) + " nodes, its data holds " + std::to_string(nodes));
+    if (binary) {
+      d.tree->readBinaryData(in);
+    } else {
+      d.tree->readData(in);
+    }
+    if (in.fail()) throw Error(path + ": not a readable " + kind + " file");
   }
   const double res = d.tree->getResolution();
   if (!(res > 0.0) || !std::isfinite(res))
@@ -387,19 +474,19 @@ const std::string& OctreeObstacle::name() const { return impl_->name; }
 
 void OctreeObstacle::write(const std::string& path) const {
   const std::string ext = lowerExtension(path);
-  std::ofstream out(path, std::ios::binary);
-  if (!out) throw Error(path + ": cannot write the octree file");
-  bool ok = false;
-  const CaptureCerr capture;
-  if (ext == ".bt") {
-    ok = impl_->tree->writeBinaryConst(out);
-  } else if (ext == ".ot") {
-    ok = impl_->tree->write(out);
-  } else {
+  if (ext != ".bt" && ext != ".ot")
     throw Error(path + ": unknown octree file type '" + ext + "' (expected .bt or .ot)");
+  const octomap::OcTree& tree = *impl_->tree;
+  std::ostringstream out(std::ios::binary);
+  if (ext == ".bt") {
+    writeTreeHeader(out, kBinaryMagic, tree);
+    if (tree.getRoot() != nullptr) tree.writeBinaryNode(out, tree.getRoot());
+  } else {
+    writeTreeHeader(out, kFullMagic, tree);
+    tree.writeData(out);
   }
-  out.close();
-  if (!ok || !out) throw Error(path + ": cannot write the octree file" + capture.said());
+  if (!out) throw Error(path + ": cannot write the octree file: serialising the tree failed");
+  io::writeFileAtomically(path, out.str());
 }
 
 }  // namespace cannula::environment

@@ -13,6 +13,9 @@
 /// Occupancy: a voxel is occupied when OctoMap says so (log-odds at or above the tree's
 /// occupancy threshold); free and unknown space are not obstacles.
 ///
+/// Output: nothing is printed. OctoMap's own file functions print progress to stderr, so the
+/// file headers are read and written here and only OctoMap's node (de)serialisers are called.
+///
 /// Thread safety: an OctreeObstacle is immutable after construction and shared read-only.
 
 #include <Eigen/Geometry>
@@ -35,12 +38,13 @@ struct OctreeLoadOptions {
 /// An OctoMap occupancy tree turned into an fcl::OcTree once.
 class OctreeObstacle {
  public:
-  /// Reads `path` by its extension: .bt (octomap::OcTree::readBinary), .ot
-  /// (octomap::AbstractOcTree::read, must hold an OcTree), .ply (ascii or binary, a `vertex`
-  /// element with float or double x, y, z) or .xyz (text, one "x y z" per line; extra columns and
-  /// lines starting with '#' ignored). Throws cannula::Error naming the file: unreadable file,
-  /// unknown extension, not an OcTree, a resolution given for a tree file or missing / not
-  /// positive for a point cloud, a non-finite point or one outside the octree's range
+  /// Reads `path` by its extension: .bt (OctoMap's binary tree file, as
+  /// octomap::OcTree::readBinary reads it), .ot (OctoMap's full tree file, as
+  /// octomap::AbstractOcTree::read reads it; must hold an OcTree), .ply (ascii or binary, a
+  /// `vertex` element with float or double x, y, z) or .xyz (text, one "x y z" per line; extra
+  /// columns and lines starting with '#' ignored). Throws cannula::Error naming the file:
+  /// unreadable file, unknown extension, not an OcTree, a resolution given for a tree file or
+  /// missing / not positive for a point cloud, a non-finite point or one outside the octree's range
   /// (+-32768 voxels), no occupied voxel, metres_per_unit not positive and finite.
   static OctreeObstacle load(const std::string& path, const OctreeLoadOptions& options = {});
   /// Each point (file units) marks its voxel occupied (octomap updateNode(point, true), then
@@ -64,9 +68,10 @@ class OctreeObstacle {
   Eigen::Vector3d occupiedMin() const;
   Eigen::Vector3d occupiedMax() const;
   const std::string& name() const;
-  /// Writes the tree (in metres, tree frame; the transform is not stored) as .bt (writeBinary:
-  /// occupied / free bits only) or .ot (write: full log-odds), by extension. Throws
-  /// cannula::Error when the file cannot be written.
+  /// Writes the tree (in metres, tree frame; the transform is not stored) as .bt (the format of
+  /// OctoMap's writeBinary: occupied / free bits only) or .ot (OctoMap's write: full log-odds),
+  /// by extension, atomically (io::writeFileAtomically: readers see the old file or the new).
+  /// Throws cannula::Error when the extension is neither or the file cannot be written.
   void write(const std::string& path) const;
 
   struct Impl;

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -436,6 +437,145 @@ TEST(CollisionChecker, ChainLengthMayChangeBetweenCalls) {
     EXPECT_EQ(r.closest_capsule, pieces - 1);
     EXPECT_FALSE(checker.collides(chain, Eigen::Isometry3d::Identity()));
   }
+}
+
+/// Distance from a point inside the axis-aligned box of half sizes h (centred at the origin) to
+/// its surface.
+double insideBoxDistance(const Vector3d& p, const Vector3d& h) {
+  return (h - p.cwiseAbs()).minCoeff();
+}
+
+TEST(CollisionChecker, InsideASolidMeshCollides) {
+  using cannula::environment::MeshInterior;
+  // Box 10 x 20 x 30 mm centred at the origin, closed.
+  const Vector3d half = Vector3d(5, 10, 15) * kMm;
+  const TriangleMesh mesh = cannula::environment::boxMesh(2 * half);
+  const MeshObstacle solid(mesh, "solid box", MeshInterior::Occupied);
+  const MeshObstacle wall(mesh, "box wall");  // MeshInterior::Free, the default
+  ASSERT_TRUE(solid.closed());
+  EXPECT_TRUE(solid.solid());
+  EXPECT_FALSE(wall.solid());
+  CollisionChecker in_solid({&solid}), in_wall({&wall});
+  const Eigen::Isometry3d I = Eigen::Isometry3d::Identity();
+  // Wholly inside, from the centre (rays from it along the diagonals meet vertices and edges)
+  // to (2, 2, 5) mm, touching no face: its distance to the surface is 3 mm at the far end.
+  const Vector3d far_end = Vector3d(2, 2, 5) * kMm;
+  const CapsuleChain inside = straightChain(Vector3d::Zero(), far_end, 3, kRadius);
+  EXPECT_TRUE(in_solid.collides(inside, I));
+  ClearanceResult r = in_solid.clearance(inside, I);
+  EXPECT_TRUE(r.in_collision);
+  EXPECT_EQ(r.clearance, 0.0);
+  ASSERT_EQ(r.contacts.size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(r.contacts[i].capsule, i);
+    // The contact point is the capsule's axis start: inside the box, on the axis.
+    EXPECT_TRUE((r.contacts[i].point - inside.capsules[i].a).norm() == 0.0);
+    EXPECT_GT(insideBoxDistance(r.contacts[i].point, half), 0.0);
+  }
+  EXPECT_EQ(r.closest_capsule, 0);
+  // The lumen's semantics: inside a wall is free, at the closed-form distance to the surface.
+  EXPECT_FALSE(in_wall.collides(inside, I));
+  r = in_wall.clearance(inside, I);
+  EXPECT_FALSE(r.in_collision);
+  EXPECT_NEAR(r.clearance, insideBoxDistance(far_end, half) - kRadius, kTol);
+  // Outside the solid box, 3 mm off its +x face: free, clearance 3 - 1 mm as for the surface.
+  const CapsuleChain outside =
+      straightChain(Vector3d(8, -2, 0) * kMm, Vector3d(8, 2, 0) * kMm, 2, kRadius);
+  EXPECT_FALSE(in_solid.collides(outside, I));
+  r = in_solid.clearance(outside, I);
+  EXPECT_FALSE(r.in_collision);
+  EXPECT_NEAR(r.clearance, 2 * kMm, kTol);
+  EXPECT_NEAR(r.point_on_obstacle.x(), 5 * kMm, kTol);
+  // Crossing a face: surface contacts as before.
+  const CapsuleChain crossing =
+      straightChain(Vector3d::Zero(), Vector3d(10, 0, 0) * kMm, 1, kRadius);
+  EXPECT_TRUE(in_solid.collides(crossing, I));
+  EXPECT_EQ(in_solid.clearance(crossing, I).contacts.size(), 1u);
+  // Two runs of capsules (the second does not start where the first ends): the first outside,
+  // the second inside. Only the second run's capsules are in contact.
+  CapsuleChain two = outside;
+  const CapsuleChain second =
+      straightChain(Vector3d(-1, 0, 0) * kMm, Vector3d(1, 0, 0) * kMm, 2, kRadius);
+  two.capsules.insert(two.capsules.end(), second.capsules.begin(), second.capsules.end());
+  EXPECT_TRUE(in_solid.collides(two, I));
+  r = in_solid.clearance(two, I);
+  EXPECT_TRUE(r.in_collision);
+  ASSERT_EQ(r.contacts.size(), 2u);
+  EXPECT_EQ(r.contacts[0].capsule, 2);
+  EXPECT_EQ(r.contacts[1].capsule, 3);
+  EXPECT_FALSE(in_wall.collides(two, I));
+  // Grown capsules (validWithClearance's query) still collide inside.
+  CapsuleChain grown = inside;
+  for (auto& c : grown.capsules) c.radius = 0.1 * kMm;
+  EXPECT_TRUE(in_solid.collides(grown, I));
+  // Moved by the base pose out of the box (+20 mm in x): free; its start, now at x = 20 mm, is
+  // the nearest point, 20 - 5 - 1 mm from the +x face.
+  Eigen::Isometry3d moved = I;
+  moved.translation() = Vector3d(20, 0, 0) * kMm;
+  EXPECT_FALSE(in_solid.collides(inside, moved));
+  EXPECT_NEAR(in_solid.clearance(inside, moved).clearance, 14 * kMm, kTol);
+}
+
+TEST(CollisionChecker, OpenObstacleMeshesAreSurfacesOnly) {
+  using cannula::environment::MeshInterior;
+  // The box without its +z face (the two triangles whose vertices all have z = +15 mm): open,
+  // so its inside is free.
+  const Vector3d half = Vector3d(5, 10, 15) * kMm;
+  TriangleMesh open = cannula::environment::boxMesh(2 * half);
+  std::vector<std::array<int, 3>> kept;
+  for (const auto& t : open.triangles) {
+    bool top = true;
+    for (int k : t) top = top && open.vertices[static_cast<std::size_t>(k)].z() > 0.0;
+    if (!top) kept.push_back(t);
+  }
+  ASSERT_EQ(kept.size(), 10u);
+  open.triangles = kept;
+  const MeshObstacle obstacle(open, "open box", MeshInterior::Occupied);
+  EXPECT_FALSE(obstacle.closed());
+  EXPECT_FALSE(obstacle.solid());
+  CollisionChecker checker({&obstacle});
+  const Eigen::Isometry3d I = Eigen::Isometry3d::Identity();
+  const Vector3d far_end = Vector3d(2, 2, 5) * kMm;
+  const CapsuleChain inside = straightChain(Vector3d::Zero(), far_end, 3, kRadius);
+  EXPECT_FALSE(checker.collides(inside, I));
+  const ClearanceResult r = checker.clearance(inside, I);
+  EXPECT_FALSE(r.in_collision);
+  EXPECT_NEAR(r.clearance, insideBoxDistance(far_end, half) - kRadius, kTol);
+}
+
+TEST(CollisionChecker, InsideOtherClosedSolids) {
+  using cannula::environment::MeshInterior;
+  const Eigen::Isometry3d I = Eigen::Isometry3d::Identity();
+  // A capped cylinder (R 5 mm, 100 mm): a chain along its axis is inside; the uncapped one is
+  // open and leaves it free.
+  const MeshObstacle capped(cannula::environment::cylinderMesh(kR, kLength, kN, 10, true), "capped",
+                            MeshInterior::Occupied);
+  const MeshObstacle uncapped(cannula::environment::cylinderMesh(kR, kLength, kN, 10, false),
+                              "uncapped", MeshInterior::Occupied);
+  ASSERT_TRUE(capped.solid());
+  ASSERT_FALSE(uncapped.solid());
+  const CapsuleChain axis = straightChain({0, 0, 10 * kMm}, {0, 0, 60 * kMm}, 5, kRadius);
+  CollisionChecker in_capped({&capped}), in_uncapped({&uncapped});
+  EXPECT_TRUE(in_capped.collides(axis, I));
+  EXPECT_TRUE(in_capped.clearance(axis, I).in_collision);
+  EXPECT_FALSE(in_uncapped.collides(axis, I));
+  EXPECT_NEAR(in_uncapped.clearance(axis, I).clearance, kApothem - kRadius, kTol);
+  // A closed torus (bend radius 40 mm, tube 6 mm, in the x-z plane around (40, 0, 0) mm): a
+  // short chain on its centreline collides. One through the hole, along y at the bend's centre,
+  // is free: 34 mm from the inner ring of vertices, whose chords come closer by at most
+  // 34 (1 - cos(pi / 128)) mm.
+  const MeshObstacle torus(cannula::environment::bentTubeMesh(40 * kMm, 6 * kMm, 2 * kPi, 64, 128),
+                           "torus", MeshInterior::Occupied);
+  ASSERT_TRUE(torus.solid());
+  CollisionChecker in_torus({&torus});
+  const CapsuleChain on_centreline = straightChain({0, 0, 0}, {0, 0, 2 * kMm}, 2, 0.5 * kMm);
+  EXPECT_TRUE(in_torus.collides(on_centreline, I));
+  const CapsuleChain hole =
+      straightChain({40 * kMm, -1 * kMm, 0}, {40 * kMm, 1 * kMm, 0}, 2, 0.5 * kMm);
+  EXPECT_FALSE(in_torus.collides(hole, I));
+  const double c = in_torus.clearance(hole, I).clearance;
+  EXPECT_LE(c, 33.5 * kMm + kTol);
+  EXPECT_GE(c, 34 * kMm * std::cos(kPi / 128) - 0.5 * kMm - kTol);
 }
 
 TEST(CollisionChecker, RefusesBadInput) {

@@ -13,6 +13,7 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "cannula/environment/mesh.hpp"
@@ -140,6 +141,7 @@ void expectUnitCubeMm(const TriangleMesh& mesh, const MeshInfo& info,
                       .norm();
   }
   EXPECT_NEAR(area, 6e-6, 1e-18);
+  EXPECT_TRUE(info.closed);  // welded and watertight, facets oriented alike
 }
 
 TEST_F(MeshFiles, AsciiStlCubeIsWeldedToEightVertices) {
@@ -327,6 +329,74 @@ TEST(ValidateMesh, DropsRepeatedIndicesAndTinyAreas) {
   small.vertices = {{0, 0, 0}, {1e-6, 0, 0}, {0, 1e-6, 0}};
   small.triangles = {{0, 1, 2}};
   EXPECT_EQ(validateMesh(small, "small"), 0u);
+}
+
+TriangleMesh unitCube() {
+  TriangleMesh m;
+  for (int v = 0; v < 8; ++v) {
+    const auto p = corner(v);
+    m.vertices.emplace_back(p[0], p[1], p[2]);
+  }
+  for (const auto& t : kCubeTriangles) m.triangles.push_back(t);
+  return m;
+}
+
+TEST(MeshTopology, ClosedMeansEveryEdgeTwiceInOppositeDirections) {
+  using cannula::environment::isClosed;
+  const TriangleMesh cube = unitCube();
+  EXPECT_TRUE(isClosed(cube));
+  // A face removed: its boundary edges are used once.
+  TriangleMesh open = cube;
+  open.triangles.resize(10);
+  EXPECT_FALSE(isClosed(open));
+  // One triangle flipped: watertight but not consistently oriented.
+  TriangleMesh flipped = cube;
+  std::swap(flipped.triangles[3][1], flipped.triangles[3][2]);
+  EXPECT_FALSE(isClosed(flipped));
+  // Every triangle flipped: closed again (oriented inwards).
+  TriangleMesh inward = cube;
+  for (auto& t : inward.triangles) std::swap(t[1], t[2]);
+  EXPECT_TRUE(isClosed(inward));
+  // A face doubled: those edges are used three or four times.
+  TriangleMesh doubled = cube;
+  doubled.triangles.push_back(cube.triangles[0]);
+  EXPECT_FALSE(isClosed(doubled));
+  // Unwelded (facets with their own vertices): no edge is shared by index.
+  TriangleMesh unwelded;
+  for (const auto& t : cube.triangles) {
+    const int base = static_cast<int>(unwelded.vertices.size());
+    for (int k : t) unwelded.vertices.push_back(cube.vertices[static_cast<std::size_t>(k)]);
+    unwelded.triangles.push_back({base, base + 1, base + 2});
+  }
+  EXPECT_FALSE(isClosed(unwelded));
+  EXPECT_FALSE(isClosed(TriangleMesh{}));
+}
+
+TEST(MeshTopology, WindingNumberIsOneInsideAndZeroOutside) {
+  using cannula::environment::windingNumber;
+  const TriangleMesh cube = unitCube();
+  TriangleMesh inward = cube;
+  for (auto& t : inward.triangles) std::swap(t[1], t[2]);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> coord(-1.0, 2.0);
+  int inside = 0, outside = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Eigen::Vector3d p(coord(rng), coord(rng), coord(rng));
+    const bool in = (p.array() > 0.0).all() && (p.array() < 1.0).all();
+    const double w = windingNumber(cube, p);
+    EXPECT_NEAR(w, in ? 1.0 : 0.0, 1e-12) << p.transpose();
+    EXPECT_NEAR(windingNumber(inward, p), -w, 1e-12);
+    (in ? inside : outside) += 1;
+  }
+  EXPECT_GT(inside, 40);  // 1 in 27 of the draws
+  EXPECT_GT(outside, 100);
+  // Points whose axis-aligned and diagonal rays meet vertices and edges: the centre, a point
+  // on the line through two vertices, one level with an edge.
+  EXPECT_NEAR(windingNumber(cube, Eigen::Vector3d(0.5, 0.5, 0.5)), 1.0, 1e-12);
+  EXPECT_NEAR(windingNumber(cube, Eigen::Vector3d(0.25, 0.25, 0.25)), 1.0, 1e-12);
+  EXPECT_NEAR(windingNumber(cube, Eigen::Vector3d(2.0, 2.0, 2.0)), 0.0, 1e-12);
+  EXPECT_NEAR(windingNumber(cube, Eigen::Vector3d(0.5, 1.0 - 1e-9, 0.5)), 1.0, 1e-6);
+  EXPECT_NEAR(windingNumber(cube, Eigen::Vector3d(1.5, 1.0, 0.0)), 0.0, 1e-12);
 }
 
 }  // namespace

@@ -1,5 +1,8 @@
+#include <algorithm>
+#include <array>
 #include <filesystem>
 #include <fstream>
+#include <utility>
 
 #include "cannula/environment/primitives.hpp"
 #include "cannula/environment/scene.hpp"
@@ -117,6 +120,52 @@ TEST_F(SceneFiles, BoxObstacleInTheWayCollides) {
   const SceneCheck c = checker.check(d);
   EXPECT_TRUE(c.contact.in_collision);
   EXPECT_FALSE(c.contact.contacts.empty());
+}
+
+TEST_F(SceneFiles, ARobotInsideAClosedObstacleCollides) {
+  // A 600 mm cube centred at the base holds the whole seed robot. As a closed obstacle mesh
+  // (or a box entry) it is solid: the robot is in collision though it touches no face. With its
+  // bottom face removed it is open and only its surface counts; as a lumen it is a wall.
+  const TriangleMesh cube = boxMesh(Eigen::Vector3d(0.6, 0.6, 0.6));
+  TriangleMesh open = cube;
+  open.triangles.erase(std::remove_if(open.triangles.begin(), open.triangles.end(),
+                                      [&](const std::array<int, 3>& t) {
+                                        for (int k : t)
+                                          if (cube.vertices[static_cast<std::size_t>(k)].z() > 0)
+                                            return false;
+                                        return true;
+                                      }),
+                       open.triangles.end());
+  ASSERT_EQ(open.triangles.size(), 10u);
+  writeStl("cube.stl", cube);
+  writeStl("open.stl", open);
+  const auto check = [&](const std::string& entry) {
+    const Scene scene = Scene::load(writeScene("environment:\n  - " + entry + "\n"));
+    KinematicsData d(scene.robot());
+    forwardKinematics(scene.robot(), fullOverlap(), d);
+    const Eigen::Vector3d tip = d.link_frames.back().translation();
+    EXPECT_LT(tip.cwiseAbs().maxCoeff(), 0.25) << "the robot must lie well inside the cube";
+    SceneChecker checker(scene);
+    return std::make_pair(checker.valid(d), checker.check(d));
+  };
+  const auto solid_mesh = check("{type: mesh, file: cube.stl, length_unit: mm, role: obstacle}");
+  EXPECT_FALSE(solid_mesh.first);
+  EXPECT_TRUE(solid_mesh.second.contact.in_collision);
+  EXPECT_FALSE(solid_mesh.second.contact.contacts.empty());
+  EXPECT_EQ(solid_mesh.second.contact.clearance, 0.0);
+  const auto box = check("{type: box, size: [600, 600, 600], role: obstacle}");
+  EXPECT_FALSE(box.first);
+  EXPECT_TRUE(box.second.contact.in_collision);
+  const auto open_mesh = check("{type: mesh, file: open.stl, length_unit: mm, role: obstacle}");
+  EXPECT_TRUE(open_mesh.first);
+  EXPECT_FALSE(open_mesh.second.contact.in_collision);
+  EXPECT_GT(open_mesh.second.contact.clearance, 0.0);
+  const auto lumen = check("{type: mesh, file: cube.stl, length_unit: mm, role: lumen}");
+  EXPECT_TRUE(lumen.first);
+  EXPECT_FALSE(lumen.second.contact.in_collision);
+  // The open cube's clearance is the closed cube's wall clearance (the robot, in z >= 0, is
+  // nearer the other faces than the removed bottom one at z = -300 mm): the same number.
+  EXPECT_DOUBLE_EQ(open_mesh.second.contact.clearance, lumen.second.contact.clearance);
 }
 
 TEST_F(SceneFiles, RefusalsNameTheEntry) {

@@ -8,8 +8,11 @@
 /// the distance between the capsule's segment and the triangle, minus the radius. So clearances
 /// are exact to rounding, and collision is "segment-triangle distance <= radius".
 ///
-/// Meshes are surfaces: a capsule wholly inside a closed mesh, touching no triangle, does not
-/// collide with it.
+/// Meshes are surfaces, except solid ones (MeshInterior::Occupied and closed): when no capsule
+/// touches any triangle, a capsule can still be wholly inside a solid mesh. A connected run of
+/// capsules that touches no surface is wholly inside or wholly outside each solid, so the start
+/// of each run is tested, by the winding number of the mesh about it (skipped when the point is
+/// outside the mesh's box). Lumen walls (MeshInterior::Free) and open meshes are surfaces only.
 ///
 /// Octrees (OctreeObstacle): collision uses FCL's own shape-octree traversal (fcl::collide between
 /// the capsule and the fcl::OcTree, after a cull by the world box of the occupied voxels). The
@@ -267,14 +270,22 @@ using DistanceNode =
 struct MeshObstacle::Impl {
   TriangleMesh mesh;
   std::string name;
+  MeshInterior interior = MeshInterior::Free;
+  bool closed = false;
+  Eigen::AlignedBox3d box;  ///< the vertices' box (world frame)
   std::shared_ptr<Bvh> model;
   std::unique_ptr<fcl::CollisionObjectd> object;  ///< identity pose: the mesh is in world frame
 };
 
-MeshObstacle::MeshObstacle(TriangleMesh mesh, std::string name) : impl_(std::make_unique<Impl>()) {
+MeshObstacle::MeshObstacle(TriangleMesh mesh, std::string name, MeshInterior interior)
+    : impl_(std::make_unique<Impl>()) {
   validateMesh(mesh, name, false);
   impl_->mesh = std::move(mesh);
   impl_->name = std::move(name);
+  impl_->interior = interior;
+  impl_->closed = isClosed(impl_->mesh);
+  impl_->box.setEmpty();
+  for (const Vec3& v : impl_->mesh.vertices) impl_->box.extend(v);
   const TriangleMesh& m = impl_->mesh;
   std::vector<fcl::Vector3d> vertices(m.vertices.begin(), m.vertices.end());
   std::vector<fcl::Triangle> triangles;
@@ -297,6 +308,11 @@ MeshObstacle::MeshObstacle(MeshObstacle&&) noexcept = default;
 MeshObstacle& MeshObstacle::operator=(MeshObstacle&&) noexcept = default;
 const TriangleMesh& MeshObstacle::mesh() const { return impl_->mesh; }
 const std::string& MeshObstacle::name() const { return impl_->name; }
+MeshInterior MeshObstacle::interior() const { return impl_->interior; }
+bool MeshObstacle::closed() const { return impl_->closed; }
+bool MeshObstacle::solid() const {
+  return impl_->interior == MeshInterior::Occupied && impl_->closed;
+}
 
 // --- CollisionChecker ---------------------------------------------------------------------------
 
@@ -355,6 +371,7 @@ void setUpNode(Node& node, const Bvh& model, const fcl::Transform3d& model_pose,
 
 struct CollisionChecker::Impl {
   std::vector<const MeshObstacle*> obstacles;
+  std::vector<const MeshObstacle*> solids;  ///< the obstacles whose inside collides
   std::vector<const OctreeObstacle*> octrees;
   std::vector<std::unique_ptr<CapsuleSlot>> slots;
   fcl::DynamicAABBTreeCollisionManagerd manager;
@@ -396,6 +413,24 @@ struct CollisionChecker::Impl {
   /// Places the chain's capsules in the world frame; registers them with the broadphase when
   /// the chain's length changed.
   void place(const CapsuleChain& chain, const Eigen::Isometry3d& world_from_base);
+  /// Whether `point` lies inside the solid mesh `obstacle` (its box first, then its winding
+  /// number).
+  static bool insideSolid(const MeshObstacle& obstacle, const Vec3& point) {
+    const MeshObstacle::Impl& m = obstacle.impl();
+    if (!m.box.contains(point)) return false;
+    return std::abs(windingNumber(m.mesh, point)) >= 0.5;
+  }
+  /// For a chain touching no mesh surface: the first capsule inside a solid mesh (tested at the
+  /// start of each connected run of capsules), or -1.
+  int firstInsideSolid() const {
+    for (const MeshObstacle* obstacle : solids) {
+      for (std::size_t i = 0; i < active; ++i) {
+        if (i > 0 && slots[i]->a == slots[i - 1]->b) continue;  // same run: same answer
+        if (insideSolid(*obstacle, slots[i]->a)) return static_cast<int>(i);
+      }
+    }
+    return -1;
+  }
   /// Exact capsule-mesh collision through FCL's BVH traversal; the first contact's triangle
   /// index in `triangle`.
   bool collideOne(const CapsuleSlot& slot, const MeshObstacle& obstacle, int* triangle);
@@ -588,6 +623,8 @@ CollisionChecker::CollisionChecker(std::vector<const MeshObstacle*> obstacles,
     }
   }
   impl_->obstacles = std::move(obstacles);
+  for (const MeshObstacle* obstacle : impl_->obstacles)
+    if (obstacle->solid()) impl_->solids.push_back(obstacle);
 }
 
 CollisionChecker::~CollisionChecker() = default;
@@ -618,6 +655,7 @@ bool CollisionChecker::collides(const CapsuleChain& chain,
                       callback);
     if (data.hit) return true;
   }
+  if (d.firstInsideSolid() >= 0) return true;
   for (const OctreeObstacle* octree : d.octrees) {
     for (std::size_t i = 0; i < d.active; ++i) {
       if (d.collideOctree(*d.slots[i], *octree, nullptr)) return true;
@@ -700,8 +738,10 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
     distances();
     if (best < 0) return out;  // cannot happen with a non-empty mesh or octree
   }
+  // No surface touched: the chain may still be inside a solid mesh.
+  const bool inside_solid = !octree_contact && best_value > 0.0 && d.firstInsideSolid() >= 0;
 
-  if (octree_contact || best_value <= 0.0) {
+  if (octree_contact || best_value <= 0.0 || inside_solid) {
     // In collision: every capsule touching some obstacle, at the capsule's middle arc length.
     for (std::size_t i = 0; i < n; ++i) {
       const CapsuleSlot& slot = *d.slots[i];
@@ -728,6 +768,17 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
         contact.capsule = static_cast<int>(i);
         contact.arc_length = 0.5 * (chain.capsules[i].s_begin + chain.capsules[i].s_end);
         contact.point = point;
+        out.contacts.push_back(contact);
+        break;
+      }
+      if (!out.contacts.empty() && out.contacts.back().capsule == static_cast<int>(i)) continue;
+      // Touching no surface, the capsule is wholly inside or outside each solid.
+      for (const MeshObstacle* obstacle : d.solids) {
+        if (!Impl::insideSolid(*obstacle, slot.a)) continue;
+        CapsuleContact contact;
+        contact.capsule = static_cast<int>(i);
+        contact.arc_length = 0.5 * (chain.capsules[i].s_begin + chain.capsules[i].s_end);
+        contact.point = slot.a;
         out.contacts.push_back(contact);
         break;
       }

@@ -12,6 +12,8 @@
 #include <cmath>
 #include <filesystem>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include "cannula/kinematics/error.hpp"
 
@@ -80,6 +82,38 @@ std::size_t validateMesh(TriangleMesh& mesh, const std::string& source, bool dro
                 std::to_string(dropped) + " degenerate triangles dropped)");
   }
   return dropped;
+}
+
+bool isClosed(const TriangleMesh& mesh) {
+  if (mesh.triangles.empty()) return false;
+  // Each directed edge once, and its reverse once: sort the directed edges and pair them up.
+  std::vector<std::pair<int, int>> edges;
+  edges.reserve(3 * mesh.triangles.size());
+  for (const auto& t : mesh.triangles) {
+    for (int k = 0; k < 3; ++k) edges.emplace_back(t[k], t[(k + 1) % 3]);
+  }
+  std::sort(edges.begin(), edges.end());
+  for (std::size_t i = 0; i < edges.size(); ++i) {
+    if (i + 1 < edges.size() && edges[i + 1] == edges[i]) return false;  // used twice one way
+    const std::pair<int, int> reverse(edges[i].second, edges[i].first);
+    if (!std::binary_search(edges.begin(), edges.end(), reverse)) return false;
+  }
+  return true;
+}
+
+double windingNumber(const TriangleMesh& mesh, const Eigen::Vector3d& point) {
+  constexpr double kFourPi = 4.0 * 3.14159265358979323846;
+  double sum = 0.0;
+  for (const auto& t : mesh.triangles) {
+    const Eigen::Vector3d a = mesh.vertices[static_cast<std::size_t>(t[0])] - point;
+    const Eigen::Vector3d b = mesh.vertices[static_cast<std::size_t>(t[1])] - point;
+    const Eigen::Vector3d c = mesh.vertices[static_cast<std::size_t>(t[2])] - point;
+    const double la = a.norm(), lb = b.norm(), lc = c.norm();
+    const double numerator = a.dot(b.cross(c));
+    const double denominator = la * lb * lc + a.dot(b) * lc + a.dot(c) * lb + b.dot(c) * la;
+    sum += 2.0 * std::atan2(numerator, denominator);
+  }
+  return sum / kFourPi;
 }
 
 TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options, MeshInfo* info) {
@@ -158,6 +192,7 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options, M
     info->degenerate_dropped = dropped;
     info->bounds.setEmpty();
     for (const auto& v : mesh.vertices) info->bounds.extend(v);
+    info->closed = isClosed(mesh);
   }
   return mesh;
 }

@@ -182,7 +182,9 @@ Scene Scene::load(const std::string& path) {
         }
         const Role r = role(c, e["role"], key + ".role");
         try {
-          scene.walls_.emplace_back(loadMesh(file, options), key);
+          scene.walls_.emplace_back(
+              loadMesh(file, options), key,
+              r == Role::Obstacle ? MeshInterior::Occupied : MeshInterior::Free);
         } catch (const Error& err) {
           c.fail(key, err.what());
         }
@@ -196,7 +198,7 @@ Scene Scene::load(const std::string& path) {
         if (r == Role::Lumen) c.fail(key + ".role", "a box cannot be a lumen");
         scene.walls_.emplace_back(
             transformed(boxMesh(size), pose(c, e["pose"], key + ".pose", scene.metres_per_unit_)),
-            key);
+            key, MeshInterior::Occupied);
         scene.roles_.push_back(r);
       } else if (type == "octree") {
         requireKeys(c, e, key, {"type", "file", "length_unit", "resolution", "role", "transform"});

@@ -33,16 +33,33 @@
 
 namespace cannula::environment {
 
+/// What the inside of a mesh is to the robot.
+enum class MeshInterior {
+  /// Surface only: the robot may be inside (a lumen's wall). Collision is touching a triangle.
+  Free,
+  /// A solid obstacle: when the mesh is closed (isClosed: watertight, consistently oriented) its
+  /// inside counts as occupied, so a capsule wholly inside it collides. An open mesh keeps the
+  /// surface-only semantics (it bounds no solid).
+  Occupied,
+};
+
 /// A mesh turned into an FCL BVHModel<OBBRSS> once.
 class MeshObstacle {
  public:
-  /// Throws cannula::Error when the mesh fails validateMesh.
-  explicit MeshObstacle(TriangleMesh mesh, std::string name = "mesh");
+  /// Throws cannula::Error when the mesh fails validateMesh. The default, MeshInterior::Free,
+  /// is the surface-only wall of a lumen; Scene makes its obstacle meshes and boxes Occupied.
+  explicit MeshObstacle(TriangleMesh mesh, std::string name = "mesh",
+                        MeshInterior interior = MeshInterior::Free);
   ~MeshObstacle();
   MeshObstacle(MeshObstacle&&) noexcept;
   MeshObstacle& operator=(MeshObstacle&&) noexcept;
   const TriangleMesh& mesh() const;
   const std::string& name() const;
+  MeshInterior interior() const;
+  /// isClosed(mesh()), recorded at construction.
+  bool closed() const;
+  /// Whether the inside collides: interior() is Occupied and the mesh is closed.
+  bool solid() const;
   struct Impl;
   const Impl& impl() const { return *impl_; }
 
@@ -76,17 +93,27 @@ class CollisionChecker {
   CollisionChecker(std::vector<const MeshObstacle*> meshes,
                    std::vector<const OctreeObstacle*> octrees);
   ~CollisionChecker();
-  /// True when any capsule touches or penetrates any obstacle. Meshes are surfaces: a capsule
-  /// counts as touching when its segment comes within its radius of some triangle (exact closed
-  /// form, no GJK tolerance); a capsule wholly inside a closed mesh, touching no triangle, does
-  /// not collide. Stops at the first contact. Throws cannula::Error on a non-finite capsule or
-  /// pose, or a negative radius.
+  /// True when any capsule touches or penetrates any obstacle. A capsule touches a mesh when
+  /// its segment comes within its radius of some triangle (exact closed form, no GJK
+  /// tolerance). A capsule wholly inside a solid mesh (MeshObstacle::solid: Occupied and closed)
+  /// collides too: when no capsule touches any mesh, the start point of each connected run of
+  /// capsules (a capsule whose start is not the previous one's end begins a run; a
+  /// sweptBackbone chain is one run) is tested against each solid mesh whose box holds it, by
+  /// its winding number (windingNumber, |w| >= 1/2: exact for a closed mesh away from the
+  /// surface, no ray cast; O(triangles) per test). A run touching no surface is wholly inside or
+  /// wholly outside, so one point decides it. Inside a Free or an open mesh, touching no
+  /// triangle, is free. Stops at the first contact. Throws cannula::Error on a non-finite
+  /// capsule or pose, or a negative radius.
   bool collides(const CapsuleChain& chain, const Eigen::Isometry3d& world_from_base);
   /// Clearance, closest point and contacts. The clearance is exact to rounding against the mesh
   /// (the mesh's own polygon error against the surface it samples is the caller's to allow for).
   /// In collision, `contacts` holds one entry per capsule in contact, its point the obstacle's
-  /// point nearest the capsule's axis (for an octree: FCL's contact point with the voxel). Without
-  /// obstacles or capsules: clearance +infinity, closest_capsule -1, and no FCL query.
+  /// point nearest the capsule's axis (for an octree: FCL's contact point with the voxel; for a
+  /// capsule wholly inside a solid mesh: the capsule's axis start, a point of the solid on the
+  /// axis). A chain inside a solid mesh is in collision with clearance 0, as for any collision
+  /// (no penetration depth is reported); outside it the clearance is the distance to its
+  /// surface. Without obstacles or capsules: clearance +infinity, closest_capsule -1, and no FCL
+  /// query.
   ClearanceResult clearance(const CapsuleChain& chain, const Eigen::Isometry3d& world_from_base);
   /// Number of FCL queries made so far (to prove a scene pays only for what it declares).
   std::size_t queries() const;

@@ -34,6 +34,7 @@ struct MeshInfo {
   std::size_t vertices = 0;
   std::size_t degenerate_dropped = 0;
   Eigen::AlignedBox3d bounds;  ///< m, world frame
+  bool closed = false;         ///< isClosed(mesh): watertight and consistently oriented
 };
 
 /// Loads every mesh of a file assimp reads (STL, OBJ, PLY, OFF, ...), merged into one, with
@@ -44,6 +45,20 @@ struct MeshInfo {
 /// not positive.
 TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options = {},
                       MeshInfo* info = nullptr);
+
+/// True when the mesh is closed (watertight) and consistently oriented: every edge, a pair of
+/// vertex indices, is used by exactly two triangles, once in each direction. (Vertices are
+/// compared by index: loadMesh welds identical positions, so a mesh whose facets share
+/// positions but not indices is not closed.) Such a mesh bounds a solid.
+bool isClosed(const TriangleMesh& mesh);
+
+/// The generalised winding number of `mesh` about `point`: the sum of the triangles' signed
+/// solid angles seen from the point (Van Oosterom and Strackee's formula) over 4 pi. For a
+/// closed, consistently oriented mesh it is +-1 inside (+1 when the triangles wind
+/// counter-clockwise seen from outside) and 0 outside, to rounding, for every point not on the
+/// surface: no ray is cast, so there is no grazing or through-a-vertex case. A point on the
+/// surface gets a value in between. O(triangles).
+double windingNumber(const TriangleMesh& mesh, const Eigen::Vector3d& point);
 
 /// The checks of loadMesh on a mesh built in memory; `source` names it in messages. Returns the
 /// number of degenerate triangles removed (drop_degenerate) or throws.

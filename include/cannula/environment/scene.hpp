@@ -24,7 +24,10 @@
 /// follow. An octree is always an obstacle: role lumen is refused.
 ///
 /// Roles: `lumen` meshes are closed surfaces the robot must stay inside (their walls count as
-/// obstacles, and the base must lie inside one of them); `obstacle` geometry must not be touched.
+/// obstacles, and the base must lie inside one of them; MeshInterior::Free); `obstacle` geometry
+/// must not be touched, and a closed obstacle mesh (MeshObstacle::closed: watertight and
+/// consistently oriented) and every box are solid (MeshInterior::Occupied): a robot wholly
+/// inside one collides. An open obstacle mesh is a surface only.
 /// A scene builds only what it declares: no FCL object without obstacles or lumens, no octree
 /// without an octree entry.
 ///

@@ -578,6 +578,34 @@ TEST(CollisionChecker, InsideOtherClosedSolids) {
   EXPECT_GE(c, 34 * kMm * std::cos(kPi / 128) - 0.5 * kMm - kTol);
 }
 
+TEST(CollisionChecker, CollidesExactlyWhenTheDistanceIsWithinTheRadius) {
+  // The collision test walks the mesh's tree with its own bounding-volume test; the distance
+  // (FCL's distance traversal, a separate path) says what it must find: a capsule of radius r
+  // collides exactly when its segment's distance to the mesh is at most r.
+  const MeshObstacle tube(cannula::environment::bentTubeMesh(30 * kMm, 5 * kMm, kPi, 48, 96),
+                          "bend");
+  CollisionChecker checker({&tube});
+  std::mt19937 rng(2026);
+  std::uniform_real_distribution<double> coord(-10 * kMm, 40 * kMm), step(-6 * kMm, 6 * kMm),
+      rad(0.0, 4 * kMm);
+  int hits = 0, misses = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const Vector3d a(coord(rng), coord(rng) * 0.4 - 4 * kMm, coord(rng));
+    const Vector3d b = a + Vector3d(step(rng), step(rng), step(rng));
+    CapsuleChain chain = straightChain(a, b, 1, 0.0);
+    const double distance = checker.clearance(chain, Eigen::Isometry3d::Identity()).clearance;
+    const double r = rad(rng);
+    if (std::abs(distance - r) < 1e-12) continue;
+    chain.capsules[0].radius = r;
+    const bool expected = distance <= r;
+    EXPECT_EQ(checker.collides(chain, Eigen::Isometry3d::Identity()), expected)
+        << "distance " << distance << " radius " << r;
+    (expected ? hits : misses) += 1;
+  }
+  EXPECT_GT(hits, 300);
+  EXPECT_GT(misses, 300);
+}
+
 TEST(CollisionChecker, RefusesBadInput) {
   TriangleMesh empty;
   EXPECT_THROW(MeshObstacle(empty, "empty"), cannula::Error);

@@ -3,10 +3,18 @@
 ///
 /// FCL's own capsule-triangle tests go through generic GJK (libccd): an allocation per triangle
 /// and an accuracy of about its distance tolerance (1e-6 m, a micrometre at our scale). Here
-/// FCL's BVH traversal (BVHModel<OBBRSS>, its bounding-volume culling and distance lower bounds)
-/// is kept, but the leaf test (one capsule against one triangle) is the exact closed form:
-/// the distance between the capsule's segment and the triangle, minus the radius. So clearances
-/// are exact to rounding, and collision is "segment-triangle distance <= radius".
+/// FCL's bounding-volume tree (BVHModel<OBBRSS>) is kept, but the leaf test (one capsule against
+/// one triangle) is the exact closed form: the distance between the capsule's segment and the
+/// triangle, minus the radius. So clearances are exact to rounding, and collision is
+/// "segment-triangle distance <= radius".
+///
+/// Collision (collides, and the contacts of clearance) walks the tree itself: per capsule, after
+/// a cull by the world boxes, a depth-first walk testing each node's OBB by the separating axes
+/// of the capsule's segment and the OBB grown by the radius (2 matrix-vector products and 6 axis
+/// tests; FCL's mesh-shape traversal tests an OBB around the capsule against the node's OBB:
+/// 2 matrix products and 15 axes, through its broadphase manager, whose update rebalanced and
+/// allocated on every call). It was 6 to 7 times faster on the real airways (bench/README.md,
+/// "Collision"). Distances keep FCL's traversal (its RSS lower bounds prune well).
 ///
 /// Meshes are surfaces, except solid ones (MeshInterior::Occupied and closed): when no capsule
 /// touches any triangle, a capsule can still be wholly inside a solid mesh. A connected run of
@@ -23,14 +31,12 @@
 
 #include "cannula/environment/collision.hpp"
 
-#include <fcl/broadphase/broadphase_dynamic_AABB_tree.h>
 #include <fcl/geometry/bvh/BVH_model.h>
 #include <fcl/geometry/shape/capsule.h>
 #include <fcl/narrowphase/collision.h>
 #include <fcl/narrowphase/collision_object.h>
 #include <fcl/narrowphase/collision_request.h>
 #include <fcl/narrowphase/collision_result.h>
-#include <fcl/narrowphase/detail/traversal/collision/mesh_shape_collision_traversal_node.h>
 #include <fcl/narrowphase/detail/traversal/collision_node.h>
 #include <fcl/narrowphase/detail/traversal/distance/mesh_shape_distance_traversal_node.h>
 #include <fcl/narrowphase/distance.h>
@@ -38,6 +44,7 @@
 #include <fcl/narrowphase/distance_result.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -258,8 +265,6 @@ struct CapsuleTriangleSolver {
 };
 
 using Bvh = fcl::BVHModel<fcl::OBBRSSd>;
-using CollideNode =
-    fcl::detail::MeshShapeCollisionTraversalNodeOBBRSS<fcl::Capsuled, CapsuleTriangleSolver>;
 using DistanceNode =
     fcl::detail::MeshShapeDistanceTraversalNodeOBBRSS<fcl::Capsuled, CapsuleTriangleSolver>;
 
@@ -273,6 +278,8 @@ struct MeshObstacle::Impl {
   MeshInterior interior = MeshInterior::Free;
   bool closed = false;
   Eigen::AlignedBox3d box;  ///< the vertices' box (world frame)
+  /// Triangle t's corners, packed in FCL's primitive order (a leaf's primitive id is t).
+  std::vector<std::array<Vec3, 3>> corners;
   std::shared_ptr<Bvh> model;
   std::unique_ptr<fcl::CollisionObjectd> object;  ///< identity pose: the mesh is in world frame
 };
@@ -287,6 +294,12 @@ MeshObstacle::MeshObstacle(TriangleMesh mesh, std::string name, MeshInterior int
   impl_->box.setEmpty();
   for (const Vec3& v : impl_->mesh.vertices) impl_->box.extend(v);
   const TriangleMesh& m = impl_->mesh;
+  impl_->corners.reserve(m.triangles.size());
+  for (const auto& t : m.triangles) {
+    impl_->corners.push_back({m.vertices[static_cast<std::size_t>(t[0])],
+                              m.vertices[static_cast<std::size_t>(t[1])],
+                              m.vertices[static_cast<std::size_t>(t[2])]});
+  }
   std::vector<fcl::Vector3d> vertices(m.vertices.begin(), m.vertices.end());
   std::vector<fcl::Triangle> triangles;
   triangles.reserve(m.triangles.size());
@@ -318,11 +331,68 @@ bool MeshObstacle::solid() const {
 
 namespace {
 
+/// Whether a capsule (axis midpoint `mid`, half axis `half`, radius r; world frame) may touch
+/// anything inside `obb`: the segment against the box grown by r on every side, by the
+/// separating axes of a segment and a box (Ericson, Real-Time Collision Detection, 5.3.3: the
+/// box's three axes and their cross products with the segment). The grown box holds every
+/// point within r of the box, so the test is conservative; the bounds carry a relative slack of
+/// 1e-9 against rounding.
+inline bool capsuleMayTouchObb(const Vec3& mid, const Vec3& half, double r, const fcl::OBBd& obb) {
+  constexpr double kSlack = 1.0 + 1e-9;
+  const Vec3 m = obb.axis.transpose() * (mid - obb.To);
+  const Vec3 e = (obb.extent.array() + r) * kSlack;
+  const Vec3 d = obb.axis.transpose() * half;
+  const Vec3 ad = d.cwiseAbs() * kSlack;
+  if (std::abs(m.x()) > e.x() + ad.x() || std::abs(m.y()) > e.y() + ad.y() ||
+      std::abs(m.z()) > e.z() + ad.z())
+    return false;
+  if (std::abs(m.y() * d.z() - m.z() * d.y()) > (e.y() * ad.z() + e.z() * ad.y()) * kSlack)
+    return false;
+  if (std::abs(m.z() * d.x() - m.x() * d.z()) > (e.x() * ad.z() + e.z() * ad.x()) * kSlack)
+    return false;
+  if (std::abs(m.x() * d.y() - m.y() * d.x()) > (e.x() * ad.y() + e.y() * ad.x()) * kSlack)
+    return false;
+  return true;
+}
+
+/// Whether the capsule (segment pq, radius r, world frame) touches a triangle of the mesh: a
+/// depth-first walk of FCL's bounding-volume tree (its OBBs, tested by capsuleMayTouchObb),
+/// the leaves by the exact segment-triangle distance (as CapsuleTriangleSolver). Stops at the
+/// first contact and puts its triangle in `triangle`. `stack` is the walk's storage.
+bool capsuleTouchesMesh(const MeshObstacle::Impl& mesh, const Vec3& p, const Vec3& q, double r,
+                        std::vector<int>& stack, int* triangle) {
+  const fcl::BVNode<fcl::OBBRSSd>* nodes = &mesh.model->getBV(0);
+  const Vec3 mid = 0.5 * (p + q), half = 0.5 * (q - p);
+  const double r2 = r * r;
+  stack.clear();
+  stack.push_back(0);
+  while (!stack.empty()) {
+    const fcl::BVNode<fcl::OBBRSSd>& node = nodes[stack.back()];
+    stack.pop_back();
+    if (!capsuleMayTouchObb(mid, half, r, node.bv.obb)) continue;
+    if (node.first_child < 0) {  // a leaf: one triangle
+      const int t = -(node.first_child + 1);
+      const std::array<Vec3, 3>& c = mesh.corners[static_cast<std::size_t>(t)];
+      Vec3 on_segment, on_triangle;
+      if (closestSegmentTriangle(p, q, c[0], c[1], c[2], on_segment, on_triangle) <= r2) {
+        if (triangle != nullptr) *triangle = t;
+        return true;
+      }
+      continue;
+    }
+    stack.push_back(node.first_child + 1);
+    stack.push_back(node.first_child);
+  }
+  return false;
+}
+
 /// One capsule of the chain as an FCL object (geometry and pose updated per call).
 struct CapsuleSlot {
   std::shared_ptr<fcl::Capsuled> geometry = std::make_shared<fcl::Capsuled>(1.0, 1.0);
   fcl::CollisionObjectd object{geometry};
   Vec3 a = Vec3::Zero(), b = Vec3::Zero();  ///< segment in world frame
+  double radius = 0.0;
+  Eigen::AlignedBox3d box;  ///< the capsule's world-frame box (culling)
   /// The capsule's exact bounding volume (world frame): FCL's computeBV would fit one to 36
   /// points of an enclosing polytope (an allocation and an eigen decomposition per query, and a
   /// looser volume, so weaker culling).
@@ -374,8 +444,9 @@ struct CollisionChecker::Impl {
   std::vector<const MeshObstacle*> solids;  ///< the obstacles whose inside collides
   std::vector<const OctreeObstacle*> octrees;
   std::vector<std::unique_ptr<CapsuleSlot>> slots;
-  fcl::DynamicAABBTreeCollisionManagerd manager;
-  std::size_t active = 0;  ///< capsules of the current chain (slots may hold more)
+  std::size_t active = 0;   ///< capsules of the current chain (slots may hold more)
+  bool fcl_placed = false;  ///< the slots' FCL objects match the current chain
+  std::vector<int> stack;   ///< the mesh walk's storage (kept across calls)
   std::size_t queries = 0;
   std::size_t last_closest = 0;  ///< closest capsule of the last clearance (tried first)
   std::vector<char> visited;     ///< capsules measured in this clearance call
@@ -403,16 +474,11 @@ struct CollisionChecker::Impl {
     Vec3 on_robot = Vec3::Zero(), on_obstacle = Vec3::Zero();
   };
 
-  /// What the broadphase callback of collides() works on.
-  struct BroadphaseData {
-    Impl* checker = nullptr;
-    const MeshObstacle* obstacle = nullptr;
-    bool hit = false;
-  };
-
-  /// Places the chain's capsules in the world frame; registers them with the broadphase when
-  /// the chain's length changed.
+  /// Places the chain's capsules in the world frame (segments, radii and boxes; checks them).
   void place(const CapsuleChain& chain, const Eigen::Isometry3d& world_from_base);
+  /// Sets the slots' FCL objects (pose, geometry, bounding volume) for the placed chain: only
+  /// the FCL queries need them (distances, octrees), so collides() on meshes does without.
+  void placeFcl();
   /// Whether `point` lies inside the solid mesh `obstacle` (its box first, then its winding
   /// number).
   static bool insideSolid(const MeshObstacle& obstacle, const Vec3& point) {
@@ -431,9 +497,14 @@ struct CollisionChecker::Impl {
     }
     return -1;
   }
-  /// Exact capsule-mesh collision through FCL's BVH traversal; the first contact's triangle
-  /// index in `triangle`.
-  bool collideOne(const CapsuleSlot& slot, const MeshObstacle& obstacle, int* triangle);
+  /// Exact capsule-mesh collision (capsuleTouchesMesh, after a cull by the boxes); the first
+  /// contact's triangle index in `triangle`.
+  bool collideOne(const CapsuleSlot& slot, const MeshObstacle& obstacle, int* triangle) {
+    const MeshObstacle::Impl& m = obstacle.impl();
+    if (!m.box.intersects(slot.box)) return false;
+    ++queries;
+    return capsuleTouchesMesh(m, slot.a, slot.b, slot.radius, stack, triangle);
+  }
   /// Capsule-octree collision through FCL (no query when the capsule's world AABB misses the
   /// occupied voxels' box); FCL's contact point in `point` when given.
   bool collideOctree(const CapsuleSlot& slot, const OctreeObstacle& octree, Vec3* point);
@@ -551,22 +622,24 @@ void CollisionChecker::Impl::place(const CapsuleChain& chain,
                   ": expected finite end points and a finite radius >= 0");
     }
   }
-  if (n != active || slots.size() < n) {
-    while (slots.size() < n) {
-      slots.push_back(std::make_unique<CapsuleSlot>());
-      slots.back()->object.setUserData(slots.back().get());
-    }
-    manager.clear();
-    std::vector<fcl::CollisionObjectd*> objects(n);
-    for (std::size_t i = 0; i < n; ++i) objects[i] = &slots[i]->object;
-    manager.registerObjects(objects);
-    active = n;
-  }
+  while (slots.size() < n) slots.push_back(std::make_unique<CapsuleSlot>());
+  active = n;
+  fcl_placed = false;
   for (std::size_t i = 0; i < n; ++i) {
     const Capsule& c = chain.capsules[i];
     CapsuleSlot& slot = *slots[i];
     slot.a = world_from_base * c.a;
     slot.b = world_from_base * c.b;
+    slot.radius = c.radius;
+    const Vec3 grow = Vec3::Constant(c.radius);
+    slot.box = Eigen::AlignedBox3d(slot.a.cwiseMin(slot.b) - grow, slot.a.cwiseMax(slot.b) + grow);
+  }
+}
+
+void CollisionChecker::Impl::placeFcl() {
+  if (fcl_placed) return;
+  for (std::size_t i = 0; i < active; ++i) {
+    CapsuleSlot& slot = *slots[i];
     const Vec3 axis = slot.b - slot.a;
     const double length = axis.norm();
     fcl::Transform3d tf = fcl::Transform3d::Identity();
@@ -575,32 +648,14 @@ void CollisionChecker::Impl::place(const CapsuleChain& chain,
           Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), axis / length).toRotationMatrix();
     }
     tf.translation() = 0.5 * (slot.a + slot.b);
-    slot.geometry->radius = c.radius;
+    slot.geometry->radius = slot.radius;
     slot.geometry->lz = length;
     slot.geometry->computeLocalAABB();
     slot.object.setTransform(tf);
     slot.object.computeAABB();
-    capsuleBoundingVolume(slot.a, slot.b, c.radius, tf.linear(), slot.bv);
+    capsuleBoundingVolume(slot.a, slot.b, slot.radius, tf.linear(), slot.bv);
   }
-  if (n > 0) manager.update();
-}
-
-bool CollisionChecker::Impl::collideOne(const CapsuleSlot& slot, const MeshObstacle& obstacle,
-                                        int* triangle) {
-  ++queries;
-  collide_result.clear();
-  CollideNode node;
-  const auto& impl = obstacle.impl();
-  setUpNode(node, *impl.model, impl.object->getTransform(), slot, solver, collide_request,
-            collide_result);
-  node.cost_density = 1.0;
-  fcl::detail::collide(&node);
-  if (!collide_result.isCollision()) return false;
-  if (triangle != nullptr) {
-    const fcl::Contactd& contact = collide_result.getContact(0);
-    *triangle = contact.o1 == impl.model.get() ? contact.b1 : contact.b2;
-  }
-  return true;
+  fcl_placed = true;
 }
 
 CollisionChecker::CollisionChecker(std::vector<const MeshObstacle*> obstacles)
@@ -636,26 +691,15 @@ bool CollisionChecker::collides(const CapsuleChain& chain,
   Impl& d = *impl_;
   if ((d.obstacles.empty() && d.octrees.empty()) || chain.capsules.empty()) return false;
   d.place(chain, world_from_base);
-  Impl::BroadphaseData data;
-  data.checker = impl_.get();
-  // The broadphase keeps only capsules whose AABB overlaps the obstacle's; the callback
-  // returns true to stop at the first contact.
-  const auto callback = [](fcl::CollisionObjectd* o1, fcl::CollisionObjectd* o2, void* cdata) {
-    auto* data = static_cast<Impl::BroadphaseData*>(cdata);
-    auto* slot = static_cast<CapsuleSlot*>(o1->getUserData());
-    if (slot == nullptr) slot = static_cast<CapsuleSlot*>(o2->getUserData());
-    if (slot == nullptr || data->hit) return data->hit;
-    data->hit = data->checker->collideOne(*slot, *data->obstacle, nullptr);
-    return data->hit;
-  };
+  // Capsule by capsule against each mesh (a cull by the boxes, then the walk of the mesh's
+  // tree), stopping at the first contact.
   for (const MeshObstacle* obstacle : d.obstacles) {
-    data.obstacle = obstacle;
-    // FCL's manager takes a non-const query object but only reads its AABB.
-    d.manager.collide(const_cast<fcl::CollisionObjectd*>(obstacle->impl().object.get()), &data,
-                      callback);
-    if (data.hit) return true;
+    for (std::size_t i = 0; i < d.active; ++i) {
+      if (d.collideOne(*d.slots[i], *obstacle, nullptr)) return true;
+    }
   }
   if (d.firstInsideSolid() >= 0) return true;
+  if (!d.octrees.empty()) d.placeFcl();
   for (const OctreeObstacle* octree : d.octrees) {
     for (std::size_t i = 0; i < d.active; ++i) {
       if (d.collideOctree(*d.slots[i], *octree, nullptr)) return true;
@@ -671,6 +715,7 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
   out.clearance = std::numeric_limits<double>::infinity();
   if ((d.obstacles.empty() && d.octrees.empty()) || chain.capsules.empty()) return out;
   d.place(chain, world_from_base);
+  d.placeFcl();
   const std::size_t n = chain.capsules.size();
 
   // Distances first: one best distance shared by every query, so each traversal is pruned by
@@ -746,7 +791,6 @@ ClearanceResult CollisionChecker::clearance(const CapsuleChain& chain,
     for (std::size_t i = 0; i < n; ++i) {
       const CapsuleSlot& slot = *d.slots[i];
       for (const MeshObstacle* obstacle : d.obstacles) {
-        if (!obstacle->impl().object->getAABB().overlap(slot.object.getAABB())) continue;
         int triangle = -1;
         if (!d.collideOne(slot, *obstacle, &triangle)) continue;
         CapsuleContact contact;

@@ -20,8 +20,14 @@
 /// in collision); in free space the search took 0.07 ms for a 40-capsule chain 4 mm from the
 /// wall (FCL's depth-first octree distance: 1 ms).
 
+/// Meshes: collision walks the mesh's FCL bounding-volume tree (BVHModel<OBBRSS>) capsule by
+/// capsule, testing each node's OBB against the capsule directly (the segment against the box
+/// grown by the radius) and each leaf by the exact segment-triangle distance, stopping at the
+/// first contact; no FCL broadphase and no per-call allocation. The clearance uses FCL's
+/// distance traversal on the same tree with the exact capsule-triangle distance at the leaves.
+///
 /// Thread safety: MeshObstacle and OctreeObstacle are immutable and shared; each thread uses its
-/// own CollisionChecker (FCL broadphase managers hold state).
+/// own CollisionChecker (it holds the capsules' FCL objects and the walks' storage).
 
 #include <Eigen/Geometry>
 #include <memory>

@@ -13,8 +13,8 @@
 /// of the capsule's segment and the OBB grown by the radius (2 matrix-vector products and 6 axis
 /// tests; FCL's mesh-shape traversal tests an OBB around the capsule against the node's OBB:
 /// 2 matrix products and 15 axes, through its broadphase manager, whose update rebalanced and
-/// allocated on every call). It was 6 to 7 times faster on the real airways (bench/README.md,
-/// "Collision"). Distances keep FCL's traversal (its RSS lower bounds prune well).
+/// allocated on every call). collides() became 5 to 9 times faster on the real airways
+/// (bench/README.md, "collision_bench"). Distances keep FCL's distance traversal.
 ///
 /// Meshes are surfaces, except solid ones (MeshInterior::Occupied and closed): when no capsule
 /// touches any triangle, a capsule can still be wholly inside a solid mesh. A connected run of
@@ -335,12 +335,14 @@ namespace {
 /// anything inside `obb`: the segment against the box grown by r on every side, by the
 /// separating axes of a segment and a box (Ericson, Real-Time Collision Detection, 5.3.3: the
 /// box's three axes and their cross products with the segment). The grown box holds every
-/// point within r of the box, so the test is conservative; the bounds carry a relative slack of
-/// 1e-9 against rounding.
-inline bool capsuleMayTouchObb(const Vec3& mid, const Vec3& half, double r, const fcl::OBBd& obb) {
+/// point within r of the box, so the test is conservative; against rounding the bounds carry a
+/// relative slack of 1e-9 and the box a margin `slack` (m) for a flat box (a leaf's triangle)
+/// and a capsule of radius 0.
+inline bool capsuleMayTouchObb(const Vec3& mid, const Vec3& half, double r, double slack,
+                               const fcl::OBBd& obb) {
   constexpr double kSlack = 1.0 + 1e-9;
   const Vec3 m = obb.axis.transpose() * (mid - obb.To);
-  const Vec3 e = (obb.extent.array() + r) * kSlack;
+  const Vec3 e = (obb.extent.array() + r) * kSlack + slack;
   const Vec3 d = obb.axis.transpose() * half;
   const Vec3 ad = d.cwiseAbs() * kSlack;
   if (std::abs(m.x()) > e.x() + ad.x() || std::abs(m.y()) > e.y() + ad.y() ||
@@ -364,12 +366,14 @@ bool capsuleTouchesMesh(const MeshObstacle::Impl& mesh, const Vec3& p, const Vec
   const fcl::BVNode<fcl::OBBRSSd>* nodes = &mesh.model->getBV(0);
   const Vec3 mid = 0.5 * (p + q), half = 0.5 * (q - p);
   const double r2 = r * r;
+  // Rounding of the coordinates' differences: far below a micrometre at any world scale.
+  const double slack = 1e-12 * (1.0 + mid.cwiseAbs().maxCoeff() + half.norm());
   stack.clear();
   stack.push_back(0);
   while (!stack.empty()) {
     const fcl::BVNode<fcl::OBBRSSd>& node = nodes[stack.back()];
     stack.pop_back();
-    if (!capsuleMayTouchObb(mid, half, r, node.bv.obb)) continue;
+    if (!capsuleMayTouchObb(mid, half, r, slack, node.bv.obb)) continue;
     if (node.first_child < 0) {  // a leaf: one triangle
       const int t = -(node.first_child + 1);
       const std::array<Vec3, 3>& c = mesh.corners[static_cast<std::size_t>(t)];

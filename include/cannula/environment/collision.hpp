@@ -121,7 +121,8 @@ class CollisionChecker {
   /// surface. Without obstacles or capsules: clearance +infinity, closest_capsule -1, and no FCL
   /// query.
   ClearanceResult clearance(const CapsuleChain& chain, const Eigen::Isometry3d& world_from_base);
-  /// Number of FCL queries made so far (to prove a scene pays only for what it declares).
+  /// Number of capsule-obstacle queries made so far (FCL's, and the walks of a mesh's tree;
+  /// to prove a scene pays only for what it declares).
   std::size_t queries() const;
 
  private:

@@ -13,8 +13,9 @@
 /// of the capsule's segment and the OBB grown by the radius (2 matrix-vector products and 6 axis
 /// tests; FCL's mesh-shape traversal tests an OBB around the capsule against the node's OBB:
 /// 2 matrix products and 15 axes, through its broadphase manager, whose update rebalanced and
-/// allocated on every call). collides() became 5 to 9 times faster on the real airways
-/// (bench/README.md, "collision_bench"). Distances keep FCL's distance traversal.
+/// allocated on every call). collides() became 4.5 to 12 times faster on the real airways,
+/// median and 95th percentile (bench/README.md, "collision_bench"). Distances keep FCL's
+/// distance traversal.
 ///
 /// Meshes are surfaces, except solid ones (MeshInterior::Occupied and closed): when no capsule
 /// touches any triangle, a capsule can still be wholly inside a solid mesh. A connected run of

@@ -746,6 +746,13 @@ TEST_F(Cli, CheckReportsCollisionClearanceAndTheBase) {
   EXPECT_GT(j["clearance"].get<double>(), 0.0);
   EXPECT_LT(j["clearance"].get<double>(), 67.4 - 42.4);
   EXPECT_NEAR(j["closest_arc_length"].get<double>(), 95.0, 1.0);
+  // A box holding the whole robot touches no capsule, but an obstacle box is solid: in
+  // collision, clearance 0.
+  args[2] = scene("inside.yaml", "  - {type: box, size: [600, 600, 600], role: obstacle}\n");
+  j = runJson(args);
+  EXPECT_EQ(j["in_collision"], true);
+  EXPECT_EQ(j["valid"], false);
+  EXPECT_FALSE(j["contacts"].empty());
   // No environment: nothing to touch, clearance null (infinite), base inside (no lumen).
   args[2] = scene("empty.yaml", "  []\n");
   j = runJson(args);

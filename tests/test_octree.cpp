@@ -447,6 +447,13 @@ TEST_F(OctreeFiles, Refusals) {
   const std::string none =
       file("none.ot", "# Octomap OcTree file\nid OcTree\nsize 0\nres 0.1\ndata\n");
   expectRefused([&] { OctreeObstacle::load(none); }, "no occupied voxel", none);
+  // Resolutions whose 2^16-voxel key range overflows or underflows the coordinates.
+  for (const char* res : {"1e305", "1e-310", "5000"}) {
+    const std::string hostile =
+        file(std::string("res_") + res + ".ot",
+             std::string("# Octomap OcTree file\nid OcTree\nsize 0\nres ") + res + "\ndata\n");
+    expectRefused([&] { OctreeObstacle::load(hostile); }, "between 1e-9 and 1e3 m", hostile);
+  }
   OctreeLoadOptions bad_unit = cloudOptions(1.0);
   bad_unit.metres_per_unit = 0.0;
   expectRefused([&] { OctreeObstacle::load(ply, bad_unit); }, "metres_per_unit", ply);

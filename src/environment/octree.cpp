@@ -459,8 +459,17 @@ OctreeObstacle OctreeObstacle::load(const std::string& path, const OctreeLoadOpt
   const double res = d.tree->getResolution();
   if (!(res > 0.0) || !std::isfinite(res))
     throw Error(path + ": the octree's resolution is not positive");
+  // A voxel between 1 nm and 1 km: outside that, OctoMap's 2^16-voxel key range overflows to
+  // infinite or underflows to denormal coordinates and the boxes FCL gets are meaningless.
+  const double res_m = res * options.metres_per_unit;
+  if (!(res_m >= 1e-9 && res_m <= 1e3)) {
+    std::ostringstream m;
+    m << path << ": the octree's resolution: expected a voxel edge between 1e-9 and 1e3 m, got "
+      << res_m << " m";
+    throw Error(m.str());
+  }
   // Keys stay, coordinates scale: exact scaling about the file's origin.
-  if (options.metres_per_unit != 1.0) d.tree->setResolution(res * options.metres_per_unit);
+  if (options.metres_per_unit != 1.0) d.tree->setResolution(res_m);
   finish(d, options.transform);
   return out;
 }

@@ -1,5 +1,6 @@
 #include "cannula/kinematics/cosserat.hpp"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
@@ -391,21 +392,87 @@ bool sameState(const CosseratWorkspace& ws, const TubeVector& x) {
   return ws.integrated && ws.x.size() == x.size() && (ws.x.size() == 0 || ws.x == x);
 }
 
+/// Inverse of a small square matrix (closed forms up to 3 x 3: the dynamic decompositions cost
+/// more than the rest of a Newton iteration); false when it is singular to working precision.
+bool invertSmall(const FreeMatrix& A, FreeMatrix& inverse) {
+  const Eigen::Index n = A.rows();
+  double scale = 1.0;
+  for (Eigen::Index i = 0; i < n; ++i) scale *= A.row(i).norm();
+  if (!(scale > 0.0) || !std::isfinite(scale)) return false;
+  double det = 0.0;
+  switch (n) {
+    case 1:
+      det = A(0, 0);
+      inverse = FreeMatrix::Constant(1, 1, 1.0 / det);
+      break;
+    case 2: {
+      const Eigen::Matrix2d a = A;
+      det = a.determinant();
+      inverse = a.inverse();
+      break;
+    }
+    case 3: {
+      const Eigen::Matrix3d a = A;
+      det = a.determinant();
+      inverse = a.inverse();
+      break;
+    }
+    default: {
+      const Eigen::FullPivLU<FreeMatrix> lu(A);
+      if (!lu.isInvertible()) return false;
+      det = lu.determinant();
+      inverse = lu.inverse();
+    }
+  }
+  return std::abs(det) > 1e-13 * scale && inverse.allFinite();
+}
+
+/// Eigenvalues (ascending) of a small symmetric matrix, and the eigenvectors when asked.
+void symmetricEigen(const FreeMatrix& H, TubeVector& values, FreeMatrix* vectors) {
+  const Eigen::Index n = H.rows();
+  if (n == 3) {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+    eig.computeDirect(Eigen::Matrix3d(H),
+                      vectors != nullptr ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
+    values = eig.eigenvalues();
+    if (vectors != nullptr) *vectors = eig.eigenvectors();
+    return;
+  }
+  if (n == 2) {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig;
+    eig.computeDirect(Eigen::Matrix2d(H),
+                      vectors != nullptr ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
+    values = eig.eigenvalues();
+    if (vectors != nullptr) *vectors = eig.eigenvectors();
+    return;
+  }
+  const Eigen::SelfAdjointEigenSolver<FreeMatrix> eig(
+      H, vectors != nullptr ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
+  values = eig.eigenvalues();
+  if (vectors != nullptr) *vectors = eig.eigenvectors();
+}
+
+/// The distal-angle Hessian (dr/dx) P^{-1}, symmetrised, and P^{-1}; false when P is singular.
+bool distalHessian(const CosseratWorkspace& ws, FreeMatrix& H, FreeMatrix& p_inverse) {
+  if (!invertSmall(ws.dpsi_dx, p_inverse)) return false;
+  H = ws.dr_dx * p_inverse;
+  H = 0.5 * (H + H.transpose()).eval();
+  return true;
+}
+
 double marginFrom(const Setup& st, const CosseratWorkspace& ws) {
   const int nf = st.nf;
   if (nf == 0) return 1.0;
-  const Eigen::FullPivLU<FreeMatrix> lu(ws.dpsi_dx.transpose());
-  if (!lu.isInvertible()) return 0.0;
-  // H = (dr/dx) P^{-1}, i.e. P^T H^T = (dr/dx)^T.
-  FreeMatrix H = lu.solve(ws.dr_dx.transpose()).transpose();
-  H = 0.5 * (H + H.transpose()).eval();
+  FreeMatrix H, p_inverse;
+  if (!distalHessian(ws, H, p_inverse)) return 0.0;
   for (int a = 0; a < nf; ++a)
     for (int b = 0; b < nf; ++b)
       H(a, b) /= std::sqrt(totalStiffness(st.f[static_cast<std::size_t>(a)]) *
                            totalStiffness(st.f[static_cast<std::size_t>(b)]));
   if (nf == 1) return H(0, 0);
-  const Eigen::SelfAdjointEigenSolver<FreeMatrix> eig(H, Eigen::EigenvaluesOnly);
-  return eig.eigenvalues().minCoeff();
+  TubeVector values;
+  symmetricEigen(H, values, nullptr);
+  return values[0];
 }
 
 const CosseratWorkspace& requireSolved(const KinematicsData& data, const char* what) {
@@ -439,10 +506,10 @@ bool equilibriumDerivative(const RobotModel& model, const KinematicsData& data, 
     X.resize(0, 2 * st.n);
     return true;
   }
-  const Eigen::FullPivLU<FreeMatrix> lu(ws.dr_dx);
-  if (!lu.isInvertible()) return false;
+  FreeMatrix j_inverse;
+  if (!invertSmall(ws.dr_dx, j_inverse)) return false;
   const JointCols rq = jointColumns(st, ws.final_sensitivity).bottomRows(nf);
-  X = -lu.solve(rq);
+  X = -j_inverse * rq;
   return true;
 }
 
@@ -519,6 +586,7 @@ SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const
   TubeVector x = freeOf(st, psi0);
   integrate(model, st, ws, x, false);
   const int nf = st.nf;
+  double previous_size = 0.0;  // the last Newton step's size (0: none yet)
   for (int it = 0; it <= options.max_iterations; ++it) {
     result.iterations = it;
     if (nf == 0) {
@@ -529,25 +597,34 @@ SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const
     // (dr/dx) P^{-1}; x moves by P^{-1} d(psi_e).
     const TubeVector r = ws.residual;
     const double energy = ws.energy;
-    const Eigen::FullPivLU<FreeMatrix> p_lu(ws.dpsi_dx), p_lut(ws.dpsi_dx.transpose());
-    if (!p_lu.isInvertible()) break;
-    FreeMatrix H = p_lut.solve(ws.dr_dx.transpose()).transpose();
-    H = 0.5 * (H + H.transpose()).eval();
-    const Eigen::SelfAdjointEigenSolver<FreeMatrix> eig(H);
-    const TubeVector lambda = eig.eigenvalues();
-    const double floor = 1e-10 * std::max(1.0, lambda.cwiseAbs().maxCoeff());
-    const bool positive_definite = lambda[0] > floor;
+    FreeMatrix H, p_inverse, j_inverse;
+    if (!distalHessian(ws, H, p_inverse)) break;
+    // Positive definite (a Cholesky factorisation exists) and dr/dx invertible: Newton.
+    bool positive_definite = invertSmall(ws.dr_dx, j_inverse);
+    if (positive_definite) {
+      if (nf <= 3) {
+        Eigen::Matrix3d h3 = Eigen::Matrix3d::Identity();
+        h3.topLeftCorner(nf, nf) = H;
+        positive_definite = Eigen::LLT<Eigen::Matrix3d>(h3).info() == Eigen::Success;
+      } else {
+        positive_definite = Eigen::LLT<FreeMatrix>(H).info() == Eigen::Success;
+      }
+    }
+    TubeVector lambda;
+    FreeMatrix vectors;
     TubeVector step;
     if (positive_definite) {
-      step = -ws.dr_dx.fullPivLu().solve(r);  // Newton
+      step = -j_inverse * r;  // Newton
     } else {
       // Not a convex neighbourhood: mirror and floor the eigenvalues (a descent direction);
       // at a critical point that is not a minimum, the most negative curvature.
-      TubeVector coeff = eig.eigenvectors().transpose() * r;
+      symmetricEigen(H, lambda, &vectors);
+      const double floor = 1e-10 * std::max(1.0, lambda.cwiseAbs().maxCoeff());
+      TubeVector coeff = vectors.transpose() * r;
       for (int a = 0; a < nf; ++a) coeff[a] /= std::max(std::abs(lambda[a]), floor);
-      step = -p_lu.solve(TubeVector(eig.eigenvectors() * coeff));
+      step = -p_inverse * (vectors * coeff);
       if (step.allFinite() && step.cwiseAbs().maxCoeff() < options.tolerance) {
-        step = p_lu.solve(TubeVector(eig.eigenvectors().col(0)));
+        step = p_inverse * vectors.col(0);
         step *= 0.25 * options.max_step / step.cwiseAbs().maxCoeff();
         if (r.dot(ws.dpsi_dx * step) > 0.0) step = -step;
       }
@@ -556,10 +633,16 @@ SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const
     if (!std::isfinite(size)) break;
     const double tolerance = std::max(
         options.tolerance, 4.0 * std::numeric_limits<double>::epsilon() * x.cwiseAbs().maxCoeff());
-    if (positive_definite && size < kLinearAcceptance) {
-      // Within the quadratic range the step's own error is about its square: it is taken to
-      // first order in the stored integration (its sensitivities) instead of integrating
-      // once more.
+    // The error left after this step, from the quadratic rate of the last two (|d_k| ~ C
+    // |d_{k-1}|^2): C |d|^2.
+    const double left =
+        previous_size > 0.0 ? size / (previous_size * previous_size) * size * size : 1.0;
+    previous_size = 0.0;  // set again below when the whole Newton step is taken
+    if (positive_definite &&
+        (size < kLinearAcceptance || (size < kQuadraticRange && left < options.tolerance))) {
+      // Within the quadratic range the step's own error is of the order of its square (below
+      // the tolerance by the rate just observed, or a step below 1e-6 rad): it is taken to first
+      // order in the stored integration (its sensitivities) instead of integrating once more.
       if (size >= tolerance) {
         applyLinearStep(st, ws, step);
         x += step;
@@ -574,6 +657,7 @@ SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const
       integrate(model, st, ws, x + step, false);
       if (ws.residual.norm() <= 0.5 * r.norm()) {
         x += step;
+        previous_size = size;
         continue;
       }
     }
@@ -584,7 +668,10 @@ SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const
     for (int k = 0; k < 40 && !accepted; ++k, t *= 0.5) {
       integrate(model, st, ws, x + t * step, false);
       accepted = slope < 0.0 ? ws.energy <= energy + 1e-4 * t * slope : ws.energy < energy;
-      if (accepted) x += t * step;
+      if (accepted) {
+        x += t * step;
+        if (t == 1.0 && positive_definite && size <= options.max_step) previous_size = size;
+      }
     }
     if (!accepted) {  // no decrease to double precision: report what was reached
       integrate(model, st, ws, x, false);
@@ -595,7 +682,8 @@ SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const
       // the energy is cubic along the softest mode and falls steeply in one of its senses.
       // Probe that mode in both senses and keep the lowest point.
       const double reached = ws.energy;
-      TubeVector soft = p_lu.solve(TubeVector(eig.eigenvectors().col(0)));
+      if (vectors.size() == 0) symmetricEigen(H, lambda, &vectors);
+      TubeVector soft = p_inverse * vectors.col(0);
       soft /= soft.cwiseAbs().maxCoeff();
       double best = reached;
       TubeVector best_x = x;

@@ -10,6 +10,7 @@ endfunction()
 
 cannula_bench(bench_fk benchmark::benchmark)
 cannula_bench(work_precision)
+cannula_bench(cosserat_bench)
 cannula_bench(ik_bench)
 cannula_bench(collision_bench cannula_environment)
 cannula_bench(plan_bench cannula_planning cannula_environment nlohmann_json::nlohmann_json)

@@ -239,6 +239,81 @@ class Report:
                 g(self.gb_ns("jacobian/three_tube/finite_differences"), 4),
                 g(fnum(an[0]["err_median"])) if an else "n/a")])
 
+    # --- Cosserat ------------------------------------------------------------------------------
+    def cosserat(self):
+        rows = read_csv(os.path.join(self.work, "cosserat.csv"))
+        diff = read_csv(os.path.join(self.work, "cosserat_diff.csv"))
+        self.md.append("## Cosserat model\n")
+        self.md.append(
+            "`cosserat_bench`: each shipped robot loaded with `torsion: cosserat`, configurations "
+            "along a random 1 kHz-like path (rotations within +-180 deg); a reference chain at 640 "
+            "steps per radian with steps of at most 0.5 mm, Newton tolerance 1e-14; then for each "
+            "setting (`steps_per_radian`, `max_step`) the chain timed with "
+            "`forwardKinematics` warm-started from its own previous answer (a complete FK call: "
+            "limits, shooting, margin, shape; median of the repetitions) and its tip compared "
+            "with the reference. The default setting is 10 steps per radian, steps of at most "
+            "10 mm. Jacobian: `tipJacobian` (analytic, "
+            "propagated sensitivities) at the default setting, mean per call.\n")
+        self.md.append(table(["robot", "steps/rad", "max step (mm)", "FK (ns)", "Jacobian (ns)",
+                              "Jacobian in FK calls",
+                              "tip error median (m)", "p95 (m)", "max (m)", "compared",
+                              "other branch"],
+                             [[r["robot"], r["steps_per_radian"], g(fnum(r["max_step_m"]) * 1e3),
+                               g(fnum(r["fk_ns"]), 4),
+                               g(fnum(r["jacobian_ns"]), 4),
+                               g(fnum(r["jacobian_ns"]) / fnum(r["fk_ns"])),
+                               g(fnum(r["err_median"])), g(fnum(r["err_p95"])), g(fnum(r["err_max"])),
+                               r["compared"], r["other_branch"]] for r in rows],
+                             ["---"] * 3 + ["---:"] * 8))
+        if diff:
+            self.md.append(
+                "\nSeed model against Cosserat model over the same paths (tip distance where both "
+                "are on the same branch; the seed model's torsionally rigid curved parts are the "
+                "difference):\n")
+            self.md.append(table(["robot", "median (mm)", "p95 (mm)", "max (mm)", "compared",
+                                  "other branch"],
+                                 [[r["robot"], g(fnum(r["diff_median"]) * 1e3), g(fnum(r["diff_p95"]) * 1e3),
+                                   g(fnum(r["diff_max"]) * 1e3), r["compared"], r["other_branch"]]
+                                  for r in diff], ["---"] + ["---:"] * 5))
+        self.md.append("")
+        if self.plots and rows:
+            plt = self.plt
+            fig, ax = plt.subplots(figsize=(5.5, 3.4))
+            for k, robot in enumerate(sorted({r["robot"] for r in rows})):
+                rr = [r for r in rows if r["robot"] == robot and fnum(r["max_step_m"]) >= 1.0]
+                ax.plot([max(fnum(r["err_max"]), 1e-14) for r in rr], [fnum(r["fk_ns"]) / 1e3 for r in rr],
+                        "o-", color="C%d" % k, ms=4, label=robot)
+                for r in rr:
+                    ax.annotate(r["steps_per_radian"], (max(fnum(r["err_max"]), 1e-14), fnum(r["fk_ns"]) / 1e3),
+                                fontsize=6, xytext=(2, 3), textcoords="offset points")
+                d = [r for r in rows if r["robot"] == robot and fnum(r["max_step_m"]) < 1.0]
+                ax.plot([max(fnum(r["err_max"]), 1e-14) for r in d], [fnum(r["fk_ns"]) / 1e3 for r in d],
+                        "s--", color="C%d" % k, ms=3, mfc="none")
+                for r in d:
+                    ax.annotate("%g mm" % (fnum(r["max_step_m"]) * 1e3),
+                                (max(fnum(r["err_max"]), 1e-14), fnum(r["fk_ns"]) / 1e3),
+                                fontsize=5, xytext=(2, -7), textcoords="offset points")
+            ax.axvline(1e-6, color="grey", lw=0.5)
+            ax.axhline(20, color="grey", lw=0.5)
+            ax.set_xscale("log")
+            ax.set_xlabel("tip error, max over the path (m)")
+            ax.set_ylabel("FK time (us, median)")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=6)
+            self.save(fig, "cosserat_work_precision.png",
+                      "Cosserat FK work-precision against a tight reference: steps per radian "
+                      "(circles, labels; steps unbounded) and max_step at 10 steps per radian "
+                      "(squares); grey: the 1 um and 20 us targets")
+        t = [r for r in rows if r["robot"] == "three_tube" and fnum(r["steps_per_radian"]) == 10.0
+             and abs(fnum(r["max_step_m"]) - 0.01) < 1e-12]
+        if t:
+            t = t[0]
+            self.headline.append([
+                "Cosserat FK (3-tube, warm, default resolution)",
+                "%s us per call, tip error max %s m; analytic Jacobian %s FK calls" % (
+                    g(fnum(t["fk_ns"]) / 1e3), g(fnum(t["err_max"])),
+                    g(fnum(t["jacobian_ns"]) / fnum(t["fk_ns"])))])
+
     # --- IK ------------------------------------------------------------------------------------
     def ik(self):
         rows = read_csv(os.path.join(self.work, "ik.csv"))
@@ -524,7 +599,7 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     r = Report(a.work, a.out, bool(a.plots))
-    for step in (r.fk, r.jacobian, r.ik, r.collision, r.planning, r.seed):
+    for step in (r.fk, r.jacobian, r.cosserat, r.ik, r.collision, r.planning, r.seed):
         try:
             step()
         except Exception as e:  # one missing input must not lose the rest of the report

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "calibration_data.hpp"
 #include "cannula/calibration/bifurcation_fit.hpp"
 #include "cannula/calibration/parameters.hpp"
 #include "cannula/calibration/shape_fit.hpp"
@@ -31,75 +32,6 @@ const char* calibrateFooter() {
   return "Exit codes: 0 ok, 2 invalid input (bad or too few data, NaN, angles at or below 180 "
          "degrees, unreadable files), 9 the fit is ill-conditioned or did not converge (the "
          "result is still printed, with its status), 1 internal error.";
-}
-
-// --- CSV ----------------------------------------------------------------------------------------
-
-/// A CSV table: the header's column names and the data rows with their line numbers. Blank lines
-/// and lines starting with '#' are skipped.
-struct Table {
-  std::vector<std::string> header;
-  std::vector<std::vector<std::string>> rows;
-  std::vector<int> lines;
-  std::string path;
-
-  int column(const std::string& name) const {
-    for (std::size_t i = 0; i < header.size(); ++i) {
-      if (header[i] == name) return static_cast<int>(i);
-    }
-    return -1;
-  }
-  std::string where(std::size_t row) const { return path + ": line " + std::to_string(lines[row]); }
-};
-
-std::vector<std::string> splitCsv(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cell;
-  std::istringstream s(line);
-  while (std::getline(s, cell, ',')) out.emplace_back(trim(cell));
-  if (!line.empty() && line.back() == ',') out.emplace_back();
-  return out;
-}
-
-Table readCsv(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path + ": cannot open the data file");
-  Table t;
-  t.path = path;
-  std::string line;
-  int number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    const std::string_view content = trim(line);
-    if (content.empty() || content.front() == '#') continue;
-    std::vector<std::string> cells = splitCsv(line);
-    if (t.header.empty()) {
-      t.header = cells;
-      continue;
-    }
-    if (cells.size() != t.header.size()) {
-      throw Error(path + ": line " + std::to_string(number) + ": expected " +
-                  std::to_string(t.header.size()) + " comma-separated values, got " +
-                  std::to_string(cells.size()));
-    }
-    t.rows.push_back(std::move(cells));
-    t.lines.push_back(number);
-  }
-  if (t.header.empty()) throw Error(path + ": expected a CSV header line, got an empty file");
-  return t;
-}
-
-double cell(const Table& t, std::size_t row, int col) {
-  const std::string& name = t.header[static_cast<std::size_t>(col)];
-  return parseFinite(t.rows[row][static_cast<std::size_t>(col)], t.where(row) + ": " + name, "")
-      .value;
-}
-
-int requireColumn(const Table& t, const std::string& name) {
-  const int c = t.column(name);
-  if (c < 0) throw Error(t.path + ": header: expected a column '" + name + "', got none");
-  return c;
 }
 
 std::string textOf(double v) { return fmt(v); }
@@ -233,32 +165,8 @@ struct BifurcationArgs {
 };
 
 int runCalibrateBifurcation(const BifurcationArgs& a) {
-  const Table t = readCsv(a.data);
-  const int co = requireColumn(t, "overlap_mm"), ca = requireColumn(t, "angle_deg");
-  if (t.header.size() != 2) {
-    throw Error(a.data + ": header: expected exactly overlap_mm,angle_deg, got " +
-                std::to_string(t.header.size()) + " columns");
-  }
-  std::vector<cal::SnapMeasurement> data;
-  for (std::size_t r = 0; r < t.rows.size(); ++r) {
-    const double l = cell(t, r, co), deg = cell(t, r, ca);
-    if (!(l > 0.0)) {
-      throw Error(t.where(r) + ": overlap_mm: expected a positive overlap, got " + textOf(l));
-    }
-    if (!(deg > 180.0)) {
-      throw Error(t.where(r) +
-                  ": angle_deg: expected a relative rotation above 180 degrees (a snap is "
-                  "impossible at or below it), got " +
-                  textOf(deg));
-    }
-    data.push_back({l * 1e-3, toRadians(deg)});
-  }
-  if (data.size() < 2) {
-    throw Error(a.data +
-                ": expected at least 2 measurements (one parameter and one degree of "
-                "freedom for its error), got " +
-                std::to_string(data.size()));
-  }
+  const SnapData snaps = readSnapData(a.data);
+  const std::vector<cal::SnapMeasurement>& data = snaps.measurements;
   cal::BifurcationFitOptions o;
   if (!a.confidence.empty()) {
     const Number c = parseFinite(a.confidence, "--confidence", "");
@@ -272,7 +180,7 @@ int runCalibrateBifurcation(const BifurcationArgs& a) {
   for (double r : f.residuals) residuals.push_back(number(toDegrees(r)));
   for (int k : f.no_snap) {
     const std::size_t ks = static_cast<std::size_t>(k);
-    no_snap.push_back({{"line", t.lines[ks]},
+    no_snap.push_back({{"line", snaps.lines[ks]},
                        {"overlap_mm", number(data[ks].overlap * 1e3)},
                        {"angle_deg", number(toDegrees(data[ks].relative_rotation))}});
   }
@@ -382,51 +290,7 @@ int runCalibrateShape(const ShapeArgs& a) {
     throw Error(a.robot + ": expected a two-tube robot for the shape calibration, got " +
                 std::to_string(n) + " tubes");
   }
-  const Table t = readCsv(a.data);
-  const int ck = requireColumn(t, "kind"), cs = requireColumn(t, "arc_mm");
-  const int cx = requireColumn(t, "x_mm"), cy = requireColumn(t, "y_mm"),
-            cz = requireColumn(t, "z_mm");
-  std::vector<int> cp, ca;
-  for (int i = 1; i <= n; ++i) {
-    cp.push_back(requireColumn(t, "p" + std::to_string(i) + "_mm"));
-    ca.push_back(requireColumn(t, "a" + std::to_string(i) + "_deg"));
-  }
-  if (static_cast<int>(t.header.size()) != 5 + 2 * n) {
-    throw Error(a.data +
-                ": header: expected kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,"
-                "z_mm (any order), got " +
-                std::to_string(t.header.size()) + " columns");
-  }
-  std::vector<cal::ShapeMeasurement> data;
-  for (std::size_t r = 0; r < t.rows.size(); ++r) {
-    cal::ShapeMeasurement m;
-    const std::string& kind = t.rows[r][static_cast<std::size_t>(ck)];
-    if (kind == "tip") {
-      m.kind = cal::PointKind::Tip;
-    } else if (kind == "outer_end") {
-      m.kind = cal::PointKind::OuterEnd;
-    } else if (kind == "fiducial") {
-      m.kind = cal::PointKind::Fiducial;
-      m.arc_length = cell(t, r, cs) * 1e-3;
-    } else {
-      throw Error(t.where(r) + ": kind: expected tip, outer_end or fiducial, got '" + kind + "'");
-    }
-    m.q.translation.resize(n);
-    m.q.rotation.resize(n);
-    for (int i = 0; i < n; ++i) {
-      m.q.translation[i] = cell(t, r, cp[static_cast<std::size_t>(i)]) * 1e-3;
-      m.q.rotation[i] = toRadians(cell(t, r, ca[static_cast<std::size_t>(i)]));
-    }
-    m.measured = Eigen::Vector3d(cell(t, r, cx), cell(t, r, cy), cell(t, r, cz)) * 1e-3;
-    const kinematics::LimitCheck lc = model.checkLimits(m.q);
-    if (!lc.ok)
-      throw Error(t.where(r) + ": expected joint values within the limits, got " + lc.message);
-    data.push_back(m);
-  }
-  if (data.size() < 3) {
-    throw Error(a.data + ": expected at least 3 measured points, got " +
-                std::to_string(data.size()));
-  }
+  const std::vector<cal::ShapeMeasurement> data = readShapeData(a.data, model);
   cal::ShapeFitOptions o;
   if (!a.rotation_radius.empty()) {
     o.rotation_radius = toRadians(parsePositive(a.rotation_radius, "--rotation-radius").value);
@@ -435,17 +299,8 @@ int runCalibrateShape(const ShapeArgs& a) {
   cal::BaseFrame start;
   std::string start_from;
   if (!a.registration.empty()) {
-    const Table rt = readCsv(a.registration);
-    const char* names[] = {"base_x_mm", "base_y_mm", "base_z_mm", "x_mm", "y_mm", "z_mm"};
-    int c[6];
-    for (int k = 0; k < 6; ++k) c[k] = requireColumn(rt, names[k]);
     std::vector<Eigen::Vector3d> base, world;
-    for (std::size_t r = 0; r < rt.rows.size(); ++r) {
-      base.emplace_back(Eigen::Vector3d(cell(rt, r, c[0]), cell(rt, r, c[1]), cell(rt, r, c[2])) *
-                        1e-3);
-      world.emplace_back(Eigen::Vector3d(cell(rt, r, c[3]), cell(rt, r, c[4]), cell(rt, r, c[5])) *
-                         1e-3);
-    }
+    readRegistrationData(a.registration, base, world);
     try {
       start = cal::registerBaseFrame(base, world);
     } catch (const Error& e) {

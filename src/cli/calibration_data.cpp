@@ -1,0 +1,175 @@
+/// \file
+/// The CSV files of `cannula calibrate` (calibration_data.hpp).
+
+#include "calibration_data.hpp"
+
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cannula/kinematics/error.hpp"
+#include "cli_util.hpp"
+
+namespace cannula::cli {
+
+namespace {
+
+std::string textOf(double v) { return fmt(v); }
+
+}  // namespace
+
+int Table::column(const std::string& name) const {
+  for (std::size_t i = 0; i < header.size(); ++i) {
+    if (header[i] == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+std::vector<std::string> splitCsv(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cell;
+  std::istringstream s(line);
+  while (std::getline(s, cell, ',')) out.emplace_back(trim(cell));
+  if (!line.empty() && line.back() == ',') out.emplace_back();
+  return out;
+}
+
+Table readCsv(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path + ": cannot open the data file");
+  Table t;
+  t.path = path;
+  std::string line;
+  int number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const std::string_view content = trim(line);
+    if (content.empty() || content.front() == '#') continue;
+    std::vector<std::string> cells = splitCsv(line);
+    if (t.header.empty()) {
+      t.header = cells;
+      continue;
+    }
+    if (cells.size() != t.header.size()) {
+      throw Error(path + ": line " + std::to_string(number) + ": expected " +
+                  std::to_string(t.header.size()) + " comma-separated values, got " +
+                  std::to_string(cells.size()));
+    }
+    t.rows.push_back(std::move(cells));
+    t.lines.push_back(number);
+  }
+  if (t.header.empty()) throw Error(path + ": expected a CSV header line, got an empty file");
+  return t;
+}
+
+double cell(const Table& t, std::size_t row, int col) {
+  const std::string& name = t.header[static_cast<std::size_t>(col)];
+  return parseFinite(t.rows[row][static_cast<std::size_t>(col)], t.where(row) + ": " + name, "")
+      .value;
+}
+
+int requireColumn(const Table& t, const std::string& name) {
+  const int c = t.column(name);
+  if (c < 0) throw Error(t.path + ": header: expected a column '" + name + "', got none");
+  return c;
+}
+
+SnapData readSnapData(const std::string& path) {
+  const Table t = readCsv(path);
+  const int co = requireColumn(t, "overlap_mm"), ca = requireColumn(t, "angle_deg");
+  if (t.header.size() != 2) {
+    throw Error(path + ": header: expected exactly overlap_mm,angle_deg, got " +
+                std::to_string(t.header.size()) + " columns");
+  }
+  SnapData out;
+  std::vector<calibration::SnapMeasurement>& data = out.measurements;
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    const double l = cell(t, r, co), deg = cell(t, r, ca);
+    if (!(l > 0.0)) {
+      throw Error(t.where(r) + ": overlap_mm: expected a positive overlap, got " + textOf(l));
+    }
+    if (!(deg > 180.0)) {
+      throw Error(t.where(r) +
+                  ": angle_deg: expected a relative rotation above 180 degrees (a snap is "
+                  "impossible at or below it), got " +
+                  textOf(deg));
+    }
+    data.push_back({l * 1e-3, toRadians(deg)});
+    out.lines.push_back(t.lines[r]);
+  }
+  if (data.size() < 2) {
+    throw Error(path +
+                ": expected at least 2 measurements (one parameter and one degree of "
+                "freedom for its error), got " +
+                std::to_string(data.size()));
+  }
+  return out;
+}
+
+std::vector<calibration::ShapeMeasurement> readShapeData(const std::string& path,
+                                                         const kinematics::RobotModel& model) {
+  const int n = model.tubeCount();
+  const Table t = readCsv(path);
+  const int ck = requireColumn(t, "kind"), cs = requireColumn(t, "arc_mm");
+  const int cx = requireColumn(t, "x_mm"), cy = requireColumn(t, "y_mm"),
+            cz = requireColumn(t, "z_mm");
+  std::vector<int> cp, ca;
+  for (int i = 1; i <= n; ++i) {
+    cp.push_back(requireColumn(t, "p" + std::to_string(i) + "_mm"));
+    ca.push_back(requireColumn(t, "a" + std::to_string(i) + "_deg"));
+  }
+  if (static_cast<int>(t.header.size()) != 5 + 2 * n) {
+    throw Error(path +
+                ": header: expected kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,"
+                "z_mm (any order), got " +
+                std::to_string(t.header.size()) + " columns");
+  }
+  std::vector<calibration::ShapeMeasurement> data;
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    calibration::ShapeMeasurement m;
+    const std::string& kind = t.rows[r][static_cast<std::size_t>(ck)];
+    if (kind == "tip") {
+      m.kind = calibration::PointKind::Tip;
+    } else if (kind == "outer_end") {
+      m.kind = calibration::PointKind::OuterEnd;
+    } else if (kind == "fiducial") {
+      m.kind = calibration::PointKind::Fiducial;
+      m.arc_length = cell(t, r, cs) * 1e-3;
+    } else {
+      throw Error(t.where(r) + ": kind: expected tip, outer_end or fiducial, got '" + kind + "'");
+    }
+    m.q.translation.resize(n);
+    m.q.rotation.resize(n);
+    for (int i = 0; i < n; ++i) {
+      m.q.translation[i] = cell(t, r, cp[static_cast<std::size_t>(i)]) * 1e-3;
+      m.q.rotation[i] = toRadians(cell(t, r, ca[static_cast<std::size_t>(i)]));
+    }
+    m.measured = Eigen::Vector3d(cell(t, r, cx), cell(t, r, cy), cell(t, r, cz)) * 1e-3;
+    const kinematics::LimitCheck lc = model.checkLimits(m.q);
+    if (!lc.ok)
+      throw Error(t.where(r) + ": expected joint values within the limits, got " + lc.message);
+    data.push_back(m);
+  }
+  if (data.size() < 3) {
+    throw Error(path + ": expected at least 3 measured points, got " + std::to_string(data.size()));
+  }
+  return data;
+}
+
+void readRegistrationData(const std::string& path, std::vector<Eigen::Vector3d>& base,
+                          std::vector<Eigen::Vector3d>& world) {
+  const Table rt = readCsv(path);
+  const char* names[] = {"base_x_mm", "base_y_mm", "base_z_mm", "x_mm", "y_mm", "z_mm"};
+  int c[6];
+  for (int k = 0; k < 6; ++k) c[k] = requireColumn(rt, names[k]);
+  for (std::size_t r = 0; r < rt.rows.size(); ++r) {
+    base.emplace_back(Eigen::Vector3d(cell(rt, r, c[0]), cell(rt, r, c[1]), cell(rt, r, c[2])) *
+                      1e-3);
+    world.emplace_back(Eigen::Vector3d(cell(rt, r, c[3]), cell(rt, r, c[4]), cell(rt, r, c[5])) *
+                       1e-3);
+  }
+}
+
+}  // namespace cannula::cli

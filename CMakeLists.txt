@@ -122,6 +122,7 @@ add_executable(cannula
   src/cli/cli_util.cpp
   src/cli/calibrate_commands.cpp
   src/cli/calibration_data.cpp
+  src/cli/interrupt.cpp
 )
 target_link_libraries(cannula PRIVATE cannula_calibration cannula_planning cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")

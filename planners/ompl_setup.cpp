@@ -184,12 +184,14 @@ bool TipGoal::isSatisfied(const ob::State* state, double* distance) const {
          (!target_.direction || angle <= target_.angular_tolerance);
 }
 
-int TipGoal::addSamples(int count, int max_attempts, double time) {
+int TipGoal::addSamples(int count, int max_attempts, double time,
+                        const std::function<bool()>& should_stop) {
   using Clock = std::chrono::steady_clock;
   const auto deadline = Clock::now() + std::chrono::duration<double>(std::max(time, 0.0));
   const kinematics::RobotModel& model = space_->model();
   int found = 0;
   while (found < count && max_attempts-- > 0 && Clock::now() < deadline) {
+    if (should_stop && should_stop()) break;
     ++attempts_;
     // Seeds drawn inside the limits and the state space's rotation bounds.
     Configuration seed = kinematics::randomConfiguration(model, rng_, M_PI);

@@ -76,6 +76,8 @@ const char* toString(PlanStatus s) {
       return "no_path";
     case PlanStatus::ValidationFailed:
       return "validation_failed";
+    case PlanStatus::Interrupted:
+      return "interrupted";
   }
   return "unknown";
 }
@@ -100,6 +102,10 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
     result.message = std::move(message);
     result.total_time = seconds(t0);
     return result;
+  };
+  const auto stopped = [&] { return request.should_stop && request.should_stop(); };
+  const auto interrupted = [&](const char* phase) {
+    return fail(PlanStatus::Interrupted, std::string("stopped on request ") + phase);
   };
 
   // --- the request ---
@@ -126,6 +132,7 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
   } catch (const Error& e) {
     return fail(PlanStatus::InvalidInput, e.what());
   }
+  if (stopped()) return interrupted("before planning");
 
   auto space = std::make_shared<JointStateSpace>(model);
   og::SimpleSetup setup(space);
@@ -182,12 +189,14 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
     // The time ends the search, not a count: in narrow airways most IK solutions from random
     // seeds touch the wall.
     goal->addSamples(request.goal_samples, std::numeric_limits<int>::max(),
-                     goal_budget - seconds(t0));
+                     goal_budget - seconds(t0), request.should_stop);
     // Without a goal there is nothing to plan to: keep searching for one, up to 80 % of the time.
-    if (goal->maxSampleCount() == 0)
-      goal->addSamples(1, std::numeric_limits<int>::max(), 0.8 * request.time - seconds(t0));
+    if (goal->maxSampleCount() == 0 && !stopped())
+      goal->addSamples(1, std::numeric_limits<int>::max(), 0.8 * request.time - seconds(t0),
+                       request.should_stop);
     result.goal_states = static_cast<int>(goal->maxSampleCount());
     result.goal_time = seconds(g0);
+    if (stopped()) return interrupted("while sampling goal states");
     if (result.goal_states == 0) {
       std::ostringstream s;
       s << "no valid configuration reaches the target within " << request.tolerance * 1e3 << " mm ("
@@ -209,9 +218,17 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
     say(s.str());
   }
   const Clock::time_point p0 = Clock::now();
-  const ob::PlannerStatus solved =
-      budget > 0.0 ? setup.solve(budget) : ob::PlannerStatus(ob::PlannerStatus::TIMEOUT);
+  // The time budget, or sooner should_stop (OMPL polls the condition in its planning loop).
+  ob::PlannerStatus solved(ob::PlannerStatus::TIMEOUT);
+  if (budget > 0.0 && request.should_stop) {
+    solved = setup.solve(
+        ob::plannerOrTerminationCondition(ob::timedPlannerTerminationCondition(budget),
+                                          ob::PlannerTerminationCondition(request.should_stop)));
+  } else if (budget > 0.0) {
+    solved = setup.solve(budget);
+  }
   result.planning_time = seconds(p0);
+  if (stopped()) return interrupted("while planning");
   if (solved != ob::PlannerStatus::EXACT_SOLUTION) {
     std::ostringstream s;
     s << "no path found in the time budget (" << request.time
@@ -230,12 +247,16 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
     SeededSimplifier simplifier(si, setup.getGoal(), seed);
     // At most kSimplifyRounds rounds (a count, so the result does not depend on the machine's
     // speed), and never longer than a tenth of the budget.
-    const ob::PlannerTerminationCondition stop = ob::plannerOrTerminationCondition(
+    ob::PlannerTerminationCondition stop = ob::plannerOrTerminationCondition(
         ob::timedPlannerTerminationCondition(std::max(0.1 * request.time, 0.05)),
         ob::IterationTerminationCondition(kSimplifyRounds));
+    if (request.should_stop)
+      stop = ob::plannerOrTerminationCondition(
+          stop, ob::PlannerTerminationCondition(request.should_stop));
     simplifier.simplify(path, stop);
     candidate = toConfigurations(*space, path);
     result.simplify_time = seconds(s0);
+    if (stopped()) return interrupted("while simplifying the path");
   }
   say("validating the path from the start");
   const Clock::time_point v0 = Clock::now();
@@ -250,6 +271,10 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
   }
   result.validation_time = seconds(v0);
   result.collision_checks = pool->collisionChecks();
+  if (stopped()) {
+    result.check = PathCheck();
+    return interrupted("while validating the path");
+  }
   if (!result.check.valid())
     return fail(PlanStatus::ValidationFailed,
                 "the path failed the final validation: " + result.check.message);

@@ -40,6 +40,8 @@ cannula_test(test_cli cannula_io cannula_kinematics nlohmann_json::nlohmann_json
 add_dependencies(test_cli cannula)
 cannula_test(test_cli_ik cannula_io cannula_kinematics nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_ik cannula)
+cannula_test(test_cli_interrupt nlohmann_json::nlohmann_json)
+add_dependencies(test_cli_interrupt cannula)
 
 # The installed package works for a downstream CMake project (find_package(cannula)).
 add_test(NAME install_and_find_package

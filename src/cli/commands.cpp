@@ -960,8 +960,8 @@ int runCheck(const CheckArgs& a) {
 const char* exitCodeFooter() {
   return "Exit codes: 0 ok, 2 invalid input or usage, 3 outside the joint limits, 4 not "
          "converged, 5 plan: start invalid, 6 plan: target unreachable, 7 plan: no path within "
-         "the time, 8 validate: trajectory invalid, 9 calibrate: the fit failed (1: internal "
-         "error).";
+         "the time, 8 validate: trajectory invalid, 9 calibrate: the fit failed, 10 plan: "
+         "interrupted by SIGINT or SIGTERM, nothing written (1: internal error).";
 }
 
 void registerCommands(CLI::App& app, Action& action) {

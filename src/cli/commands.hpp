@@ -27,6 +27,8 @@ enum ExitCode : int {
   kExitTrajectoryInvalid = 8,  ///< validate: the trajectory fails a check
   // calibrate (calibrate_commands.hpp):
   kExitFitFailed = 9,  ///< calibrate: the fit is ill-conditioned or did not converge
+  // plan (plan_commands.hpp, interrupt.hpp):
+  kExitInterrupted = 10,  ///< plan: stopped by SIGINT or SIGTERM; nothing written
 };
 
 /// The --help footer listing the exit codes.

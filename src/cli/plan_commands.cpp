@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -21,6 +22,7 @@
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cli_util.hpp"
+#include "interrupt.hpp"
 
 namespace cannula::cli {
 
@@ -123,11 +125,17 @@ int planExitCode(planning::PlanStatus s) {
     case planning::PlanStatus::NoPath:
     case planning::PlanStatus::ValidationFailed:
       return kExitNoPath;
+    case planning::PlanStatus::Interrupted:
+      return kExitInterrupted;
   }
   return kExitInternal;
 }
 
 int runPlan(const PlanArgs& a) {
+  // From here on SIGINT and SIGTERM stop the query (checked below and polled by the planner)
+  // instead of killing the process: nothing is written after one, and an export under way
+  // completes (each file is replaced atomically).
+  installInterruptHandler();
   const environment::Scene scene = environment::Scene::load(a.scene);
   const kinematics::RobotModel& model = scene.robot();
   const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
@@ -181,9 +189,19 @@ int runPlan(const PlanArgs& a) {
   requireWritableDirectory(a.out, "--out");
   if (!a.csv.empty()) requireWritableDirectory(a.csv, "--csv");
 
-  const planning::PlanResult r = planning::plan(scene, request, [](const std::string& line) {
+  request.should_stop = [] { return interruptRequested(); };
+  planning::PlanResult r = planning::plan(scene, request, [](const std::string& line) {
     std::cerr << "cannula: plan: " << line << '\n';
   });
+  // A signal after the planner returned but before the export began: still nothing is written.
+  if (r.status == planning::PlanStatus::Solved && interruptRequested()) {
+    r.status = planning::PlanStatus::Interrupted;
+    r.message = "stopped on request before writing the trajectory";
+    r.path.clear();
+  }
+  if (r.status == planning::PlanStatus::Interrupted) {
+    r.message += std::string(" (") + (interruptSignal() == SIGTERM ? "SIGTERM" : "SIGINT") + ")";
+  }
 
   json j = {{"command", "plan"},
             {"scene", a.scene},
@@ -291,8 +309,10 @@ int runValidate(const ValidateArgs& a) {
 const char* planFooter() {
   return "Exit codes: 0 solved, trajectory written; 2 invalid input or usage (bad scene, option "
          "or output path; nothing written); 5 the start state is invalid; 6 the target is "
-         "unreachable (no valid goal configuration found); 7 no valid path within --time; 1 "
-         "internal error. Only exit code 0 writes files (each atomically, never a half file).\n\n"
+         "unreachable (no valid goal configuration found); 7 no valid path within --time; 10 "
+         "interrupted by SIGINT or SIGTERM (the query stops, nothing is written; a signal during "
+         "the export lets it complete); 1 internal error. Only exit code 0 writes files (each "
+         "atomically, never a half file).\n\n"
          "The trajectory file is JSON format cannula-trajectory version 1, in SI units (s, m, "
          "rad; each field name carries its unit): waypoints with time, vertex flag, translations, "
          "rotations (continuous, not wrapped), psi, tip position and quaternion (world frame), "

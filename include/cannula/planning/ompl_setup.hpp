@@ -12,6 +12,7 @@
 #include <ompl/base/StateValidityChecker.h>
 #include <ompl/base/goals/GoalSampleableRegion.h>
 
+#include <functional>
 #include <mutex>
 #include <random>
 
@@ -108,9 +109,11 @@ class TipGoal : public ompl::base::GoalSampleableRegion {
   /// The solver must outlive the goal. Throws cannula::Error on an invalid target.
   TipGoal(const ompl::base::SpaceInformationPtr& si, std::shared_ptr<const CheckerPool> pool,
           const kinematics::IkSolver& solver, const TipTarget& target, std::uint64_t seed);
-  /// Runs IK until `count` more goal states are found, `max_attempts` IK queries are spent or
-  /// `time` (s) has passed; returns how many were found.
-  int addSamples(int count, int max_attempts, double time);
+  /// Runs IK until `count` more goal states are found, `max_attempts` IK queries are spent,
+  /// `time` (s) has passed or `should_stop` (when set; polled before each IK query) returns
+  /// true; returns how many were found.
+  int addSamples(int count, int max_attempts, double time,
+                 const std::function<bool()>& should_stop = {});
   /// IK queries made so far.
   int attempts() const { return attempts_; }
 

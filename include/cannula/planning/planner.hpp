@@ -54,6 +54,12 @@ struct PlanRequest {
   int goal_samples = 4;
   double goal_time_fraction = 0.3;
   ValidityOptions validity;
+  /// Cancellation: when set, plan() polls it (from the calling thread and from the planner's,
+  /// often: between IK queries while sampling goal states, at every check of OMPL's termination
+  /// condition while planning and simplifying) and, once it returns true, stops and returns
+  /// PlanStatus::Interrupted with no path. It must be cheap and thread-safe (e.g. read a
+  /// std::atomic<bool> set by a signal handler). Empty: the query runs for its time budget.
+  std::function<bool()> should_stop;
 };
 
 enum class PlanStatus {
@@ -64,9 +70,10 @@ enum class PlanStatus {
   Unreachable,       ///< no valid goal configuration found for the tip target in the time
   NoPath,            ///< no path found within the time budget
   ValidationFailed,  ///< the planner's path failed the final start-to-end validation
+  Interrupted,       ///< PlanRequest::should_stop returned true: stopped early, no path
 };
 /// "solved", "invalid_input", "start_invalid", "goal_invalid", "unreachable", "no_path",
-/// "validation_failed".
+/// "validation_failed", "interrupted".
 const char* toString(PlanStatus status);
 
 struct PlanResult {

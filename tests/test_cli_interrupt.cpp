@@ -1,0 +1,174 @@
+// `cannula plan` interrupted by SIGINT or SIGTERM: the run stops promptly with exit code 10
+// (kExitInterrupted, src/cli/commands.hpp), a pre-existing output file is left byte for byte as
+// it was, and no temporary file is left next to it.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "cli_runner.hpp"
+
+namespace {
+
+using cannula::test::CliTest;
+using cannula::test::readWholeFile;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+const std::string kScene =
+    std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml";
+constexpr int kInterrupted = 10;
+
+class CliInterrupt : public CliTest {
+ protected:
+  /// Starts the CLI with `args` (stdout and stderr to files of the temp directory).
+  pid_t start(const std::vector<std::string>& args) {
+    out_ = dir_ / "stdout.txt";
+    err_ = dir_ / "stderr.txt";
+    std::vector<std::string> argv_text = {CANNULA_CLI};
+    argv_text.insert(argv_text.end(), args.begin(), args.end());
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      const int o = ::open(out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      const int e = ::open(err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      if (o < 0 || e < 0 || ::dup2(o, 1) < 0 || ::dup2(e, 2) < 0) ::_exit(127);
+      std::vector<char*> argv;
+      for (std::string& s : argv_text) argv.push_back(s.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+    return pid;
+  }
+
+  /// Waits until stderr contains `text` (true) or the child has exited or `limit` passed.
+  bool waitForStderr(pid_t pid, const std::string& text, std::chrono::seconds limit) {
+    const Clock::time_point end = Clock::now() + limit;
+    while (Clock::now() < end) {
+      if (readWholeFile(err_).find(text) != std::string::npos) return true;
+      int status = 0;
+      if (::waitpid(pid, &status, WNOHANG) == pid) {
+        exited_ = true;
+        status_ = status;
+        return false;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return false;
+  }
+
+  /// Waits for the child to exit (killing it after `limit`); returns its exit code, -1 if it
+  /// did not exit normally.
+  int waitForExit(pid_t pid, std::chrono::seconds limit) {
+    const Clock::time_point end = Clock::now() + limit;
+    int status = 0;
+    while (!exited_) {
+      if (::waitpid(pid, &status, WNOHANG) == pid) {
+        exited_ = true;
+        status_ = status;
+        break;
+      }
+      if (Clock::now() > end) {
+        ::kill(pid, SIGKILL);
+        ::waitpid(pid, &status, 0);
+        ADD_FAILURE() << "cannula plan did not stop within " << limit.count() << " s of the signal";
+        return -1;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return WIFEXITED(status_) ? WEXITSTATUS(status_) : -1;
+  }
+
+  /// Names of the files of the temp directory that look like atomic-write temporaries.
+  std::vector<std::string> temporaries() const {
+    std::vector<std::string> found;
+    for (const fs::directory_entry& e : fs::directory_iterator(dir_)) {
+      const std::string name = e.path().filename().string();
+      if (name.find(".tmp-") != std::string::npos) found.push_back(name);
+    }
+    return found;
+  }
+
+  /// Runs `plan` with `args`, sends `signal_number` once stderr shows `phase`, and checks the
+  /// outcome: exit 10, the old trajectory file unchanged, no temporary files, no CSV written.
+  void interruptDuring(const std::vector<std::string>& plan_args, const std::string& phase,
+                       int signal_number) {
+    const fs::path out = dir_ / "traj.json", csv = dir_ / "traj.csv";
+    const std::string old_contents = "{\"previous\": \"trajectory\", \"kept\": true}\n";
+    write("traj.json", old_contents);
+    std::vector<std::string> args = {"plan", "--scene", kScene};
+    args.insert(args.end(), plan_args.begin(), plan_args.end());
+    for (const std::string& s : {std::string("--out"), out.string(), std::string("--csv"),
+                                 csv.string(), std::string("--json")})
+      args.push_back(s);
+    const pid_t pid = start(args);
+    ASSERT_GT(pid, 0);
+    const bool reached = waitForStderr(pid, phase, std::chrono::seconds(120));
+    if (!reached) {
+      if (!exited_) ::kill(pid, SIGKILL);
+      waitForExit(pid, std::chrono::seconds(10));
+      FAIL() << "the plan never reached '" << phase << "'; stderr: " << readWholeFile(err_)
+             << "\nstdout: " << readWholeFile(out_);
+    }
+    // Let it get going in that phase, then interrupt.
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const Clock::time_point sent = Clock::now();
+    ASSERT_EQ(::kill(pid, signal_number), 0);
+    const int code = waitForExit(pid, std::chrono::seconds(60));
+    const double stop_seconds = std::chrono::duration<double>(Clock::now() - sent).count();
+    EXPECT_EQ(code, kInterrupted) << "stderr: " << readWholeFile(err_)
+                                  << "\nstdout: " << readWholeFile(out_);
+    EXPECT_LT(stop_seconds, 30.0);
+    EXPECT_EQ(readWholeFile(out), old_contents);  // the old file, byte for byte
+    EXPECT_FALSE(fs::exists(csv));
+    EXPECT_TRUE(temporaries().empty()) << temporaries().front();
+    // The JSON summary says what happened and that nothing was written.
+    const nlohmann::json j = nlohmann::json::parse(readWholeFile(out_), nullptr, false);
+    ASSERT_FALSE(j.is_discarded()) << readWholeFile(out_);
+    EXPECT_EQ(j.value("status", ""), "interrupted") << j.dump();
+    EXPECT_TRUE(j["files"]["json"].is_null()) << j.dump();
+    EXPECT_NE(j.value("message", "").find(signal_number == SIGINT ? "SIGINT" : "SIGTERM"),
+              std::string::npos)
+        << j.dump();
+  }
+
+  fs::path out_, err_;
+  bool exited_ = false;
+  int status_ = 0;
+};
+
+// rrtstar keeps improving a found path until its budget is spent: a long budget keeps it in
+// OMPL's planning loop when the signal arrives.
+TEST_F(CliInterrupt, SigintWhilePlanningLeavesTheOldFile) {
+  interruptDuring({"--target", "0,0,22", "--planner", "rrtstar", "--time", "600"},
+                  "planning with rrtstar", SIGINT);
+}
+
+// An unreachable target keeps the goal sampler (IK queries) busy for most of the budget.
+TEST_F(CliInterrupt, SigtermWhileSamplingGoalsLeavesTheOldFile) {
+  interruptDuring({"--target", "500,500,500", "--time", "600"}, "sampling goal configurations",
+                  SIGTERM);
+}
+
+// Without a signal the same kind of run completes and replaces the file (the check above is not
+// vacuous: the old contents are really overwritten by a run that is not interrupted).
+TEST_F(CliInterrupt, UninterruptedRunReplacesTheFile) {
+  write("traj.json", "old\n");
+  const fs::path out = dir_ / "traj.json";
+  const cannula::test::CliResult r =
+      run({"plan", "--scene", kScene, "--target", "0,0,22", "--time", "5", "--out", out.string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json f = nlohmann::json::parse(readWholeFile(out));
+  EXPECT_EQ(f["format"], "cannula-trajectory");
+  EXPECT_TRUE(temporaries().empty());
+}
+
+}  // namespace

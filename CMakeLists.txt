@@ -15,6 +15,9 @@ set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 option(CANNULA_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CANNULA_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+# libFuzzer targets (fuzz/, clang only): every target is then instrumented for libFuzzer, ASan
+# and UBSan. Off by default; scripts/run-fuzz.sh configures its own build with it.
+option(CANNULA_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang)" OFF)
 
 include(GNUInstallDirs)
 
@@ -24,6 +27,15 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
+if(CANNULA_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "CANNULA_BUILD_FUZZERS needs clang (libFuzzer): "
+      "configure with -DCMAKE_CXX_COMPILER=clang++ (scripts/run-fuzz.sh does)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+    -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # --- cannula::kinematics: Eigen only --------------------------------------------------------
 add_library(cannula_kinematics
@@ -163,4 +175,7 @@ if(CANNULA_BUILD_TESTS)
 endif()
 if(CANNULA_BUILD_BENCHMARKS)
   add_subdirectory(bench)
+endif()
+if(CANNULA_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()

@@ -42,6 +42,12 @@ cannula_test(test_cli_ik cannula_io cannula_kinematics nlohmann_json::nlohmann_j
 add_dependencies(test_cli_ik cannula)
 cannula_test(test_cli_interrupt nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_interrupt cannula)
+# Hostile inputs and fuzzer findings (fuzz/); the calibration CSV readers are the CLI's.
+cannula_test(test_fuzz_regressions cannula_planning cannula_environment cannula_calibration
+  cannula_io cannula_kinematics nlohmann_json::nlohmann_json)
+target_sources(test_fuzz_regressions PRIVATE ${PROJECT_SOURCE_DIR}/src/cli/calibration_data.cpp
+  ${PROJECT_SOURCE_DIR}/src/cli/cli_util.cpp)
+target_include_directories(test_fuzz_regressions PRIVATE ${PROJECT_SOURCE_DIR}/src/cli)
 
 # The installed package works for a downstream CMake project (find_package(cannula)).
 add_test(NAME install_and_find_package

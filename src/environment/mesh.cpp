@@ -102,9 +102,12 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options, M
   importer.SetPropertyInteger(AI_CONFIG_PP_RVC_FLAGS,
                               aiComponent_NORMALS | aiComponent_TANGENTS_AND_BITANGENTS |
                                   aiComponent_COLORS | aiComponent_TEXCOORDS);
-  const aiScene* scene =
-      importer.ReadFile(path, aiProcess_RemoveComponent | aiProcess_Triangulate |
-                                  aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices);
+  // ValidateDataStructure runs first and refuses a scene the importer built inconsistently from
+  // a malformed file (e.g. an OFF face without indices), which the later steps would abort on
+  // (assimp's ai_assert); found by fuzz/fuzz_mesh.cpp.
+  const aiScene* scene = importer.ReadFile(
+      path, aiProcess_ValidateDataStructure | aiProcess_RemoveComponent | aiProcess_Triangulate |
+                aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices);
   if (scene == nullptr) {
     throw Error(path + ": cannot read the mesh: " + importer.GetErrorString());
   }

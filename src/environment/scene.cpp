@@ -30,6 +30,11 @@ void requireKeys(const Context& c, const YAML::Node& node, const std::string& ke
                  const std::set<std::string>& allowed) {
   if (!node.IsMap()) c.fail(key, "expected a map");
   for (const auto& kv : node) {
+    // A key that is a sequence or a map ({[0, 50]: 1}) has no name: as<std::string>() would
+    // throw YAML::TypedBadConversion past the caller (found by fuzz/fuzz_scene.cpp).
+    if (!kv.first.IsScalar())
+      c.fail(key.empty() ? "the top level" : key,
+             "expected key names, got a key that is not a string");
     const std::string name = kv.first.as<std::string>();
     if (!allowed.count(name)) c.fail(key.empty() ? name : key + "." + name, "unknown key");
   }
@@ -194,9 +199,16 @@ Scene Scene::load(const std::string& path) {
         if (!(size.minCoeff() > 0.0)) c.fail(key + ".size", "expected positive edge lengths");
         const Role r = role(c, e["role"], key + ".role");
         if (r == Role::Lumen) c.fail(key + ".role", "a box cannot be a lumen");
-        scene.walls_.emplace_back(
-            transformed(boxMesh(size), pose(c, e["pose"], key + ".pose", scene.metres_per_unit_)),
-            key);
+        const Eigen::Isometry3d box_pose =
+            pose(c, e["pose"], key + ".pose", scene.metres_per_unit_);
+        try {
+          scene.walls_.emplace_back(transformed(boxMesh(size), box_pose), key);
+        } catch (const Error& err) {
+          // A size or position so large that the corners round together gives degenerate
+          // triangles; the mesh check names the entry, not the file (found by
+          // fuzz/fuzz_scene.cpp).
+          throw Error(path + ": " + err.what());
+        }
         scene.roles_.push_back(r);
       } else if (type == "octree") {
         requireKeys(c, e, key, {"type", "file", "length_unit", "resolution", "role", "transform"});

@@ -1,5 +1,6 @@
 #include "cannula/io/robot_file.hpp"
 
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
 #include <cctype>
@@ -107,6 +108,36 @@ std::string formatValue(double value) {
 }
 
 /// What a node is, for "got ..." in messages.
+/// Ignores every parser event: for counting documents.
+class NoEvents : public YAML::EventHandler {
+ public:
+  void OnDocumentStart(const YAML::Mark&) override {}
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                const std::string&) override {}
+  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                       YAML::EmitterStyle::value) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                  YAML::EmitterStyle::value) override {}
+  void OnMapEnd() override {}
+};
+
+/// The number of YAML documents in `text`, counting at most `limit`. Not YAML::LoadAll: on some
+/// malformed texts (a stray ',' at the top level) yaml-cpp 0.7's parser keeps reporting empty
+/// documents without consuming anything, and LoadAll loops until memory runs out (found by
+/// fuzz/fuzz_robot_file.cpp). Throws YAML::Exception on a syntax error.
+int countDocuments(const std::string& text, int limit) {
+  std::istringstream in(text);
+  YAML::Parser parser(in);
+  NoEvents events;
+  int count = 0;
+  while (count < limit && parser.HandleNextDocument(events)) ++count;
+  return count;
+}
+
 std::string describe(const YAML::Node& node) {
   switch (node.Type()) {
     case YAML::NodeType::Null:
@@ -192,9 +223,11 @@ class Parser {
   };
 
   RobotSpec parse(const std::string& yaml_text) {
-    std::vector<YAML::Node> documents;
+    int documents = 0;
+    YAML::Node root;
     try {
-      documents = YAML::LoadAll(yaml_text);
+      documents = countDocuments(yaml_text, 3);
+      if (documents == 1) root = YAML::Load(yaml_text);
     } catch (const YAML::Exception& e) {
       std::string where;
       if (!e.mark.is_null()) {
@@ -203,11 +236,11 @@ class Parser {
       }
       fail("", where + "YAML syntax error: " + e.msg);
     }
-    if (documents.empty()) fail("", "expected a robot description, got an empty document");
-    if (documents.size() > 1) {
-      fail("", "expected one YAML document, got " + std::to_string(documents.size()));
+    if (documents == 0) fail("", "expected a robot description, got an empty document");
+    if (documents > 1) {
+      fail("",
+           "expected one YAML document, got " + std::string(documents == 2 ? "2" : "more than 2"));
     }
-    const YAML::Node& root = documents.front();
     if (!root.IsMap()) {
       fail("",
            "expected a map of robot keys (name, length_unit, torsion, tubes) at the top level, "

@@ -1,0 +1,331 @@
+// Hostile inputs for every parser of outside input (the libFuzzer targets of fuzz/ and what
+// they found): robot files, scenes, meshes (assimp), trajectory files and the calibration CSV
+// files. Each must be refused with a cannula::Error whose message names the file and the
+// problem; nothing may crash, hang, leak or throw another exception type.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "calibration_data.hpp"
+#include "cannula/environment/mesh.hpp"
+#include "cannula/environment/scene.hpp"
+#include "cannula/io/robot_file.hpp"
+#include "cannula/kinematics/error.hpp"
+#include "cannula/planning/trajectory.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using cannula::Error;
+
+class FuzzRegression : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           (std::string("cannula_fuzzreg_") + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  std::string write(const std::string& name, const std::string& bytes) const {
+    const fs::path p = dir_ / name;
+    std::ofstream(p, std::ios::binary) << bytes;
+    return p.string();
+  }
+
+  /// Expects `f` to throw cannula::Error whose message contains `path` and `problem` (one of
+  /// its '|'-separated alternatives).
+  static void expectRefused(const std::string& path, const std::string& problem,
+                            const std::function<void()>& f) {
+    try {
+      f();
+      ADD_FAILURE() << path << ": accepted, expected a refusal naming '" << problem << "'";
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(path), std::string::npos) << what;
+      bool named = false;
+      std::size_t from = 0;
+      while (!named) {
+        const std::size_t bar = problem.find('|', from);
+        named = what.find(problem.substr(from, bar - from)) != std::string::npos;
+        if (bar == std::string::npos) break;
+        from = bar + 1;
+      }
+      EXPECT_TRUE(named) << "expected '" << problem << "' in: " << what;
+    }
+  }
+
+  fs::path dir_;
+};
+
+std::string sourceFile(const std::string& relative) {
+  std::ifstream in(std::string(CANNULA_SOURCE_DIR) + "/" + relative, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+const std::string kBinaryGarbage =
+    std::string("\x00\xff\xfe\x01\x7f\x80\x9c[{\x00\x12", 11) + std::string(200, '\xa5');
+
+// --- robot files -------------------------------------------------------------------------------
+
+TEST_F(FuzzRegression, RobotFileHostileInputs) {
+  using cannula::io::loadRobot;
+  const std::string good = sourceFile("environments/robots/three_tube.yaml");
+  ASSERT_FALSE(good.empty());
+  struct Case {
+    std::string name, text, problem;
+  };
+  const std::vector<Case> cases = {
+      {"empty.yaml", "", "empty"},
+      {"truncated.yaml", good.substr(0, good.find("sections:") + 30), "tubes[0]"},
+      {"unterminated.yaml", "name: x\ntubes: [{outer_diameter: 2.39, sections: [", "YAML"},
+      {"nan.yaml", std::string(good).replace(good.find("2.39"), 4, ".nan"), "finite"},
+      {"huge.yaml", std::string(good).replace(good.find("2.39"), 4, "1e999"), "range"},
+      {"binary.yaml", kBinaryGarbage, "YAML syntax error|expected a map of robot keys"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    const std::string path = write(c.name, c.text);
+    expectRefused(path, c.problem, [&] { (void)loadRobot(path); });
+  }
+}
+
+// fuzz_robot_file finding 1 (a timeout): a file starting with ',' followed by NUL bytes.
+// yaml-cpp 0.7's YAML::LoadAll never returns on a stray top-level ',' (its parser reports
+// empty documents forever, and LoadAll collects them until memory runs out). The loader now
+// counts documents with a bounded loop and refuses the file.
+TEST_F(FuzzRegression, StrayCommaDoesNotHangTheRobotLoader) {
+  const std::string path =
+      std::string(CANNULA_SOURCE_DIR) + "/tests/data/fuzz/robot_loadall_hang.yaml";
+  ASSERT_TRUE(fs::is_regular_file(path));
+  expectRefused(path, "one YAML document", [&] { (void)cannula::io::loadRobot(path); });
+  expectRefused(path, "one YAML document", [&] { (void)cannula::io::loadRobotTolerances(path); });
+  for (const std::string text : {",", ",\n", "name: x\n,\n"}) {
+    SCOPED_TRACE(text);
+    expectRefused("<text>", "YAML document|YAML syntax error",
+                  [&] { (void)cannula::io::parseRobotSpec(text, "<text>"); });
+  }
+  // Two documents are still counted as such.
+  const std::string good = sourceFile("environments/robots/three_tube.yaml");
+  expectRefused("<two>", "one YAML document, got 2",
+                [&] { (void)cannula::io::parseRobotSpec(good + "---\n" + good, "<two>"); });
+  EXPECT_NO_THROW((void)cannula::io::parseRobotSpec(good, "<one>"));
+}
+
+// --- scenes ------------------------------------------------------------------------------------
+
+TEST_F(FuzzRegression, SceneHostileInputs) {
+  using cannula::environment::Scene;
+  write("robot.yaml", sourceFile("environments/robots/three_tube.yaml"));
+  const std::string good =
+      "length_unit: mm\nrobot: robot.yaml\nbase_pose: {position: [0, 0, 10], "
+      "rotation_rpy_deg: [0, 0, 0]}\nenvironment:\n  - {type: box, size: [10, 10, 10], pose: "
+      "{position: [0, 0, 50]}, role: obstacle}\n";
+  ASSERT_NO_THROW((void)Scene::load(write("good.yaml", good)));
+  struct Case {
+    std::string name, text, problem;
+  };
+  const std::vector<Case> cases = {
+      {"empty.yaml", "", "expected a map"},
+      {"truncated.yaml", good.substr(0, good.size() - 30), "invalid YAML"},
+      {"nan.yaml", std::string(good).replace(good.find("[0, 0, 10]"), 10, "[0, .nan, 10]"),
+       "base_pose"},
+      {"huge.yaml", std::string(good).replace(good.find("[10, 10, 10]"), 12, "[1e999, 10, 10]"),
+       "environment[0]"},
+      {"binary.yaml", kBinaryGarbage, "invalid YAML|expected a map"},
+      {"robot_is_dir.yaml", std::string(good).replace(good.find("robot.yaml"), 10, "."), "robot"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    const std::string path = write(c.name, c.text);
+    expectRefused(path, c.problem, [&] { (void)Scene::load(path); });
+  }
+}
+
+// fuzz_scene finding 1: a pose written `{position: 5 ,[0, 50]}` is a flow map whose second key
+// is a sequence. The scene reader asked yaml-cpp for that key's name and its
+// YAML::TypedBadConversion escaped Scene::load (std::terminate in the CLI's place of a clear
+// refusal). Non-scalar keys are now refused with the key path.
+TEST_F(FuzzRegression, SceneKeyThatIsASequenceIsRefused) {
+  using cannula::environment::Scene;
+  const std::string finding =
+      std::string(CANNULA_SOURCE_DIR) + "/tests/data/fuzz/scene_sequence_as_key.yaml";
+  ASSERT_TRUE(fs::is_regular_file(finding));
+  // The finding refers to robot.yaml next to it: run it from a copy in the temp directory.
+  write("robot.yaml", sourceFile("environments/robots/three_tube.yaml"));
+  const std::string copy =
+      write("finding.yaml", sourceFile("tests/data/fuzz/scene_sequence_as_key.yaml"));
+  expectRefused(copy, "environment[0].pose: expected key names", [&] { (void)Scene::load(copy); });
+  const std::string head =
+      "length_unit: mm\nrobot: robot.yaml\nbase_pose: {position: [0, 0, 10]}\n";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {head + "environment: []\n[1, 2]: 3\n", "the top level: expected key names"},
+      {head + "environment: []\n{a: 1}: 3\n", "the top level: expected key names"},
+      {"length_unit: mm\nrobot: robot.yaml\nbase_pose: {position: [0, 0, 10], [1]: 2}\n",
+       "base_pose: expected key names"},
+      {head + "environment:\n  - {type: box, size: [1, 1, 1], role: obstacle, ~: 1}\n",
+       "environment[0]: expected key names"},
+  };
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    SCOPED_TRACE(cases[k].first);
+    const std::string path = write("case" + std::to_string(k) + ".yaml", cases[k].first);
+    expectRefused(path, cases[k].second, [&] { (void)Scene::load(path); });
+  }
+}
+
+// fuzz_scene finding 2 (a contract violation): a box entry at position 8.9e22 mm. Its corners
+// round together, the box mesh has degenerate triangles, and the refusal named the entry
+// ("environment[0]: triangle 0 is degenerate") but not the scene file. It now names both.
+TEST_F(FuzzRegression, DegenerateBoxErrorNamesTheSceneFile) {
+  using cannula::environment::Scene;
+  write("robot.yaml", sourceFile("environments/robots/three_tube.yaml"));
+  const std::string copy =
+      write("finding.yaml", sourceFile("tests/data/fuzz/scene_box_far_away.yaml"));
+  expectRefused(copy, "environment[0]: triangle 0 is degenerate", [&] { (void)Scene::load(copy); });
+  // The same box at a sane position loads.
+  std::string text = sourceFile("tests/data/fuzz/scene_box_far_away.yaml");
+  text = text.substr(0, text.find("  - {type: octpee"));
+  text.replace(text.find("088888888888888888888888"), 24, "0");
+  EXPECT_NO_THROW((void)Scene::load(write("sane.yaml", text))) << text;
+}
+
+// --- meshes (assimp) ---------------------------------------------------------------------------
+
+TEST_F(FuzzRegression, MeshHostileInputs) {
+  using cannula::environment::loadMesh;
+  struct Case {
+    std::string name, bytes;
+  };
+  const std::vector<Case> cases = {
+      {"empty.stl", ""},
+      {"garbage.stl", kBinaryGarbage},
+      {"garbage.obj", kBinaryGarbage},
+      {"garbage.ply", kBinaryGarbage},
+      {"truncated.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"},
+      {"nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n"},
+      {"huge.off", "OFF\n3 1 0\n0 0 0\n1e999 0 0\n0 1 0\n3 0 1 2\n"},
+      {"bad_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99\n"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    const std::string path = write(c.name, c.bytes);
+    expectRefused(path, "", [&] { (void)loadMesh(path); });
+  }
+}
+
+// fuzz_mesh finding 1: an OFF file whose second face line holds a control character instead of
+// its indices ("3 \x02\0..."). assimp's OFF importer builds a face without indices, and its
+// Triangulate step then aborted the process (ai_assert). loadMesh now asks assimp to validate
+// the imported scene first, so the file is refused with an error naming it.
+TEST_F(FuzzRegression, OffFaceWithoutIndicesIsRefusedNotAborted) {
+  const std::string path =
+      std::string(CANNULA_SOURCE_DIR) + "/tests/data/fuzz/off_face_without_indices.off";
+  ASSERT_TRUE(fs::is_regular_file(path));
+  expectRefused(path, "cannot read the mesh", [&] { (void)cannula::environment::loadMesh(path); });
+  // The same file with the face repaired loads: the refusal is about that face.
+  std::ifstream in(path, std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t bad = text.find('\x02');
+  ASSERT_NE(bad, std::string::npos);
+  text.erase(bad, text.find('0', bad) - bad);  // "3 0 1 3": the tetrahedron's face
+  const std::string repaired = write("repaired.off", text);
+  cannula::environment::MeshInfo info;
+  EXPECT_NO_THROW((void)cannula::environment::loadMesh(repaired, {}, &info)) << text;
+  EXPECT_EQ(info.triangles, 4u);
+}
+
+// fuzz_mesh finding 2 (a leak in assimp): an ASCII STL whose vertex line reads "vertex 0 0
+// dfacet". assimp's STL importer throws on it and leaks the mesh and node it had allocated
+// (inside the library, past loadMesh's reach: scripts/lsan.supp documents the suppression).
+// What cannula controls: the file is refused with an error naming it.
+TEST_F(FuzzRegression, MalformedStlVertexIsRefused) {
+  const std::string path =
+      std::string(CANNULA_SOURCE_DIR) + "/tests/data/fuzz/stl_malformed_vertex_leak.stl";
+  ASSERT_TRUE(fs::is_regular_file(path));
+  expectRefused(path, "cannot read the mesh", [&] { (void)cannula::environment::loadMesh(path); });
+}
+
+// --- trajectory files --------------------------------------------------------------------------
+
+TEST_F(FuzzRegression, TrajectoryHostileInputs) {
+  using cannula::planning::readTrajectoryJson;
+  const std::string good = sourceFile("fuzz/corpus/trajectory/two_tube.json");
+  ASSERT_FALSE(good.empty());
+  ASSERT_NO_THROW((void)readTrajectoryJson(write("good.json", good)));
+  struct Case {
+    std::string name, text, problem;
+  };
+  const std::vector<Case> cases = {
+      {"empty.json", "", "JSON"},
+      {"truncated.json", good.substr(0, good.size() / 2), "JSON"},
+      {"nan.json", std::string(good).replace(good.find("0.9"), 3, "NaN"), "JSON"},
+      {"huge.json",
+       std::string(good).replace(good.find("\"stability_margin\": 0.9") + 20, 3, "1e999"),
+       "JSON|stability_margin"},
+      {"binary.json", kBinaryGarbage, "JSON"},
+      {"not_object.json", "[1, 2, 3]", "object"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    const std::string path = write(c.name, c.text);
+    expectRefused(path, c.problem, [&] { (void)readTrajectoryJson(path); });
+  }
+}
+
+// --- calibration CSV ---------------------------------------------------------------------------
+
+TEST_F(FuzzRegression, CalibrationCsvHostileInputs) {
+  const cannula::kinematics::RobotModel seed = cannula::io::loadRobot(
+      std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml");
+  struct Case {
+    std::string name, text, problem;
+  };
+  const std::vector<Case> snaps = {
+      {"empty.csv", "", "empty file"},
+      {"truncated.csv", "overlap_mm,angle_deg\n45,250\n51", "line 3"},
+      {"nan.csv", "overlap_mm,angle_deg\n45,250\n51,nan\n", "line 3"},
+      {"huge.csv", "overlap_mm,angle_deg\n45,250\n1e999,240\n", "line 3"},
+      {"binary.csv", kBinaryGarbage, "header"},
+  };
+  for (const Case& c : snaps) {
+    SCOPED_TRACE(c.name);
+    const std::string path = write(c.name, c.text);
+    expectRefused(path, c.problem, [&] { (void)cannula::cli::readSnapData(path); });
+  }
+  const std::string header = "kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,z_mm\n";
+  const std::vector<Case> shape = {
+      {"shape_empty.csv", "", "empty file"},
+      {"shape_truncated.csv", header + "tip,,-50,0,-150,0,0,0", "line 2"},
+      {"shape_nan.csv", header + "tip,,-50,0,-150,0,nan,0,100\n", "line 2"},
+      {"shape_huge.csv", header + "tip,,-50,0,-150,1e999,0,0,100\n", "line 2"},
+      {"shape_binary.csv", kBinaryGarbage, "header"},
+  };
+  for (const Case& c : shape) {
+    SCOPED_TRACE(c.name);
+    const std::string path = write(c.name, c.text);
+    expectRefused(path, c.problem, [&] { (void)cannula::cli::readShapeData(path, seed); });
+  }
+  const std::vector<Case> registration = {
+      {"reg_nan.csv", "base_x_mm,base_y_mm,base_z_mm,x_mm,y_mm,z_mm\n0,0,0,nan,0,0\n", "line 2"},
+      {"reg_binary.csv", kBinaryGarbage, "header"},
+  };
+  for (const Case& c : registration) {
+    SCOPED_TRACE(c.name);
+    const std::string path = write(c.name, c.text);
+    std::vector<Eigen::Vector3d> base, world;
+    expectRefused(path, c.problem, [&] { cannula::cli::readRegistrationData(path, base, world); });
+  }
+}
+
+}  // namespace

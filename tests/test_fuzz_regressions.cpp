@@ -224,8 +224,8 @@ TEST_F(FuzzRegression, MeshHostileInputs) {
   }
 }
 
-// fuzz_mesh finding 1: an OFF file whose second face line holds a control character instead of
-// its indices ("3 \x02\0..."). assimp's OFF importer builds a face without indices, and its
+// fuzz_mesh finding 1: an OFF file announcing 4 faces whose first face line was overwritten by
+// control bytes ("3 \x02\0..."). assimp's OFF importer left a face without indices, and its
 // Triangulate step then aborted the process (ai_assert). loadMesh now asks assimp to validate
 // the imported scene first, so the file is refused with an error naming it.
 TEST_F(FuzzRegression, OffFaceWithoutIndicesIsRefusedNotAborted) {
@@ -238,7 +238,9 @@ TEST_F(FuzzRegression, OffFaceWithoutIndicesIsRefusedNotAborted) {
   std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const std::size_t bad = text.find('\x02');
   ASSERT_NE(bad, std::string::npos);
-  text.erase(bad, text.find('0', bad) - bad);  // "3 0 1 3": the tetrahedron's face
+  // The mutation overwrote "0 2 1\n3 " (the first face and the start of the second): with it
+  // back, the file is the tetrahedron of the seed corpus (fuzz/corpus/mesh/tetra.off.bin).
+  text.replace(bad, text.find('0', bad) - bad, "0 2 1\n3 ");
   const std::string repaired = write("repaired.off", text);
   cannula::environment::MeshInfo info;
   EXPECT_NO_THROW((void)cannula::environment::loadMesh(repaired, {}, &info)) << text;
@@ -254,6 +256,29 @@ TEST_F(FuzzRegression, MalformedStlVertexIsRefused) {
       std::string(CANNULA_SOURCE_DIR) + "/tests/data/fuzz/stl_malformed_vertex_leak.stl";
   ASSERT_TRUE(fs::is_regular_file(path));
   expectRefused(path, "cannot read the mesh", [&] { (void)cannula::environment::loadMesh(path); });
+}
+
+// Found by MeshHostileInputs above (the truncated PLY case), not by the fuzzer: a PLY file
+// whose header stops before end_header made assimp 5.2's PLY reader loop forever. loadMesh
+// now refuses such a file before handing it to assimp.
+TEST_F(FuzzRegression, PlyHeaderWithoutEndHeaderIsRefusedNotHung) {
+  for (const std::string text :
+       {"ply\nformat ascii 1.0\nelement vertex 3\n", "ply\nformat ascii 1.0\n",
+        "ply\r\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n",
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_heade"}) {
+    SCOPED_TRACE(text);
+    const std::string path = write("truncated.ply", text);
+    expectRefused(path, "without end_header", [&] { (void)cannula::environment::loadMesh(path); });
+  }
+  // A complete header is handed to assimp as before (which refuses this one: no faces).
+  const std::string path = write(
+      "complete.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n0\n");
+  try {
+    (void)cannula::environment::loadMesh(path);
+    ADD_FAILURE() << "a PLY file without faces was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()).find("without end_header"), std::string::npos) << e.what();
+  }
 }
 
 // --- trajectory files --------------------------------------------------------------------------

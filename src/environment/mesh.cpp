@@ -11,6 +11,7 @@
 #include <assimp/Importer.hpp>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 
 #include "cannula/kinematics/error.hpp"
@@ -82,6 +83,30 @@ std::size_t validateMesh(TriangleMesh& mesh, const std::string& source, bool dro
   return dropped;
 }
 
+namespace {
+
+/// True when the file starts like a PLY file (a "ply" line) but has no "end_header" line: assimp
+/// 5.2's PLY header parser never returns on such a file (a truncated header; found by
+/// tests/test_fuzz_regressions.cpp), so loadMesh refuses it before assimp sees it.
+bool plyWithoutEndHeader(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  char magic[4] = {};
+  if (!in.read(magic, 4)) return false;
+  const std::string m(magic, 3);
+  if ((m != "ply" && m != "PLY") || (magic[3] != '\n' && magic[3] != '\r')) return false;
+  const std::string mark = "end_header";
+  std::string carry;
+  std::string chunk(1 << 16, '\0');
+  while (in.read(&chunk[0], static_cast<std::streamsize>(chunk.size())) || in.gcount() > 0) {
+    const std::string text = carry + chunk.substr(0, static_cast<std::size_t>(in.gcount()));
+    if (text.find(mark) != std::string::npos) return false;
+    carry = text.substr(text.size() - std::min(text.size(), mark.size() - 1));
+  }
+  return true;
+}
+
+}  // namespace
+
 TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options, MeshInfo* info) {
   if (!(options.metres_per_unit > 0.0) || !std::isfinite(options.metres_per_unit)) {
     std::ostringstream got;
@@ -94,6 +119,9 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options, M
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) {
     throw Error(path + ": cannot read the mesh: expected an existing regular file");
+  }
+  if (plyWithoutEndHeader(path)) {
+    throw Error(path + ": cannot read the mesh: a PLY header without end_header (truncated?)");
   }
   Assimp::Importer importer;
   // Only positions matter here. Removing normals, colours and texture coordinates first makes

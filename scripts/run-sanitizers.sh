@@ -16,6 +16,15 @@ cmake --build "$build_dir" -j 2
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp"
-# The install test builds a downstream project with the default (unsanitised) flags: it is
-# covered by the Release run.
-ctest --test-dir "$build_dir" -j 2 --output-on-failure --timeout 1200 -E install_and_find_package
+# Not run here (all of them are in the Release run):
+# - install_and_find_package builds a downstream project with the default (unsanitised) flags;
+# - five tests whose outcome depends on a wall-clock budget sized for an optimised
+#   build (IK: 5 ms; planners: 10 to 20 s). Under ASan + UBSan at -O1 the code runs several
+#   times slower and they ran out of time (2026-12-14: "no path found in the time budget",
+#   IK NotConverged), which says nothing about memory safety. TheSameSeedGivesTheSamePath
+#   relies on the simplifier's round count ending it before its wall-clock cap (a tenth of the
+#   budget); under the sanitizers the cap comes first and the two paths differ.
+excluded='install_and_find_package|Planner\.FindsAJointGoalInAFreeSceneWithEveryPlanner'
+excluded+='|Planner\.AvoidsAStraightMotionThatSnaps|ConcurrentPlanning\.PlansFromManyThreadsMatchSerialOnes'
+excluded+='|StabilitySuite\.TargetsOnAndBeyondTheWorkspaceBoundary|Planner\.TheSameSeedGivesTheSamePath'
+ctest --test-dir "$build_dir" -j 2 --output-on-failure --timeout 1200 -E "$excluded"

@@ -34,8 +34,6 @@ const char* calibrateFooter() {
          "result is still printed, with its status), 1 internal error.";
 }
 
-std::string textOf(double v) { return fmt(v); }
-
 json estimate(const cal::Estimate& e) {
   return {{"nominal", number(e.nominal)}, {"sd", number(e.sd)}};
 }

@@ -22,7 +22,7 @@
 ///
 /// Usage: cosserat_bench [--robots-dir DIR] [--csv FILE] [--diff-csv FILE] [--configs M]
 ///                       [--repetitions R] [--seed S]
-/// Settings: the default (10 steps per radian, steps <= 10 mm), max_step alone (5, 20, 40 mm)
+/// Settings: the default (15 steps per radian, steps <= 10 mm), max_step alone (5, 20 mm)
 /// and steps_per_radian alone (2 to 40 with max_step 1 m, i.e. unbounded).
 /// CSV columns: robot,steps_per_radian,max_step_m,fk_ns,jacobian_ns,err_median,err_p95,
 /// err_max,compared,other_branch. Model-difference CSV:
@@ -159,7 +159,7 @@ int main(int argc, char** argv) {
     reference_solver.max_iterations = 200;
     for (const char* name : {"seed_prototype", "three_tube", "bronchial"}) {
       const std::string path = dir + "/" + name + ".yaml";
-      const ck::RobotModel defaults = cosseratRobot(path, 10.0, 0.01);
+      const ck::RobotModel defaults = cosseratRobot(path, 15.0, 0.01);
       const std::vector<ck::Configuration> qs = cannula::bench::randomPath(defaults, configs, seed);
       const Chain ref = runChain(cosseratRobot(path, 640.0, 0.5e-3), qs, reference_solver, 1);
       std::printf("\n%s (Cosserat; reference 640 steps/rad, steps <= 0.5 mm)\n", name);
@@ -167,13 +167,13 @@ int main(int argc, char** argv) {
                   "jacobian_ns", "err_med_m", "err_p95_m", "err_max_m", "compared", "other");
       // (steps per radian, max step in m): the default, max_step alone, steps_per_radian alone.
       const std::pair<double, double> settings[] = {
-          {10.0, 0.01}, {10.0, 0.005}, {10.0, 0.02}, {10.0, 0.04}, {2.0, 1.0},
-          {3.0, 1.0},   {5.0, 1.0},    {10.0, 1.0},  {20.0, 1.0},  {40.0, 1.0}};
+          {15.0, 0.01}, {15.0, 0.005}, {15.0, 0.02}, {2.0, 1.0},  {3.0, 1.0},
+          {5.0, 1.0},   {10.0, 1.0},   {15.0, 1.0},  {20.0, 1.0}, {40.0, 1.0}};
       for (const auto& [steps, max_step] : settings) {
         const ck::RobotModel model = cosseratRobot(path, steps, max_step);
         const Chain chain = runChain(model, qs, {}, repetitions);
         const Comparison c = compare(chain, ref, kBranchThreshold);
-        const bool is_default = steps == 10.0 && max_step == 0.01;
+        const bool is_default = steps == 15.0 && max_step == 0.01;
         const double jac = is_default ? jacobianNs(model, qs) : std::nan("");
         std::printf("%8.0f %8.3f %10.0f %12.0f %12.3g %12.3g %12.3g %8zu %6d\n", steps,
                     max_step * 1e3, chain.ns_per_call, jac, quantile(c.errors, 0.5),

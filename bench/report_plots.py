@@ -251,7 +251,7 @@ class Report:
             "setting (`steps_per_radian`, `max_step`) the chain timed with "
             "`forwardKinematics` warm-started from its own previous answer (a complete FK call: "
             "limits, shooting, margin, shape; median of the repetitions) and its tip compared "
-            "with the reference. The default setting is 10 steps per radian, steps of at most "
+            "with the reference. The default setting is 15 steps per radian, steps of at most "
             "10 mm. Jacobian: `tipJacobian` (analytic, "
             "propagated sensitivities) at the default setting, mean per call.\n")
         self.md.append(table(["robot", "steps/rad", "max step (mm)", "FK (ns)", "Jacobian (ns)",
@@ -302,9 +302,9 @@ class Report:
             ax.legend(fontsize=6)
             self.save(fig, "cosserat_work_precision.png",
                       "Cosserat FK work-precision against a tight reference: steps per radian "
-                      "(circles, labels; steps unbounded) and max_step at 10 steps per radian "
+                      "(circles, labels; steps unbounded) and max_step at 15 steps per radian "
                       "(squares); grey: the 1 um and 20 us targets")
-        t = [r for r in rows if r["robot"] == "three_tube" and fnum(r["steps_per_radian"]) == 10.0
+        t = [r for r in rows if r["robot"] == "three_tube" and fnum(r["steps_per_radian"]) == 15.0
              and abs(fnum(r["max_step_m"]) - 0.01) < 1e-12]
         if t:
             t = t[0]

@@ -16,8 +16,9 @@
 namespace cannula::test {
 namespace {
 
-RobotModel cosserat(RobotSpec spec, double scale = 1.0, double steps = 10.0,
-                    double max_step = 0.01) {
+RobotModel cosserat(RobotSpec spec, double scale = 1.0,
+                    double steps = CosseratSettings{}.steps_per_radian,
+                    double max_step = CosseratSettings{}.max_step) {
   spec.torsion = TorsionModel::Cosserat;
   spec.cosserat.curved_torsion_scale = scale;
   spec.cosserat.steps_per_radian = steps;

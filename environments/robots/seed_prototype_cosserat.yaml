@@ -4,7 +4,7 @@
 name: seed-prototype-cosserat
 length_unit: mm
 torsion: cosserat
-cosserat: {steps_per_radian: 10, max_step: 10}  # the defaults: < 1 um tip error (bench/README.md)
+cosserat: {steps_per_radian: 15, max_step: 10}  # the defaults: < 1 um tip error (bench/README.md)
 tubes:                          # outermost first
   - name: tube
     outer_diameter: 2.39

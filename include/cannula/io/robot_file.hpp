@@ -8,7 +8,7 @@
 ///     name: seed-prototype
 ///     length_unit: mm              # m | cm | mm | um | in
 ///     torsion: transmission        # transmission | rigid | cosserat
-///     cosserat: {steps_per_radian: 10, max_step: 10}  # optional, only with torsion: cosserat
+///     cosserat: {steps_per_radian: 15, max_step: 10}  # optional, only with torsion: cosserat
 ///     tubes:                       # outermost first
 ///       - name: tube
 ///         outer_diameter: 2.39
@@ -32,7 +32,7 @@
 /// transmission_length (> 0; required under `torsion: transmission` or `cosserat` when the first
 /// section is curved) and rotation_limits_deg ([min, max], finite, min <= max; omit for unbounded).
 /// Optional at the top level with `torsion: cosserat` only: cosserat, a map of the integrator
-/// settings (kinematics::CosseratSettings): steps_per_radian (>= 1, default 10) and max_step
+/// settings (kinematics::CosseratSettings): steps_per_radian (>= 1, default 15) and max_step
 /// (> 0, length_unit, default 10 mm). Under the Cosserat model a transmission may not be shorter
 /// than the straight sections before the tube's first curve.
 /// tolerances (a map; every entry optional, default 0 = exactly known): outer_diameter,

@@ -66,8 +66,9 @@ struct CosseratSettings {
   /// Integration resolution: RK4 steps per radian of torsional phase in the links where two or
   /// more curved tubes interact (the phase advances at the rate omega_j of cosserat.hpp), and
   /// per 2.5 rad of backbone bending there. The global error falls as the 4th power of this.
-  /// Must be >= 1.
-  double steps_per_radian = 10.0;
+  /// Must be >= 1. The default is the smallest round value whose tip error stays below 1 um,
+  /// with a factor of 3 to spare, on every shipped robot (bench/README.md, "Cosserat").
+  double steps_per_radian = 15.0;
   /// No interacting link is integrated with steps longer than this (m); > 0.
   double max_step = 0.01;
   /// Multiplies G J of every tube from its first curved section on (dimensionless, > 0). 1 is

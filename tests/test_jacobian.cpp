@@ -154,6 +154,7 @@ TEST(Jacobian, ExactWhereCurvaturesCancel) {
   Configuration q;
   q.translation.resize(2);
   // Outer curve over [1, 61] mm, inner over [0.5, 61.5] mm: they cancel on [1, 61].
+  q.translation << -49e-3, -99.5e-3;
   q.rotation.resize(2);
   q.rotation << 0.0, kPi;
   KinematicsData data(model);

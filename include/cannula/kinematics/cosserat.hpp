@@ -47,10 +47,15 @@
 /// crosses a grid point only splits a step). cosseratErrorEstimate reports the error.
 ///
 /// Shooting: Newton's method on x, safeguarded with the energy of the rods along the shooting
-/// trajectories (whose gradient is P^T r, r the distal moments, P = d psi(distal)/dx): a Newton
-/// step that is not a descent direction of that energy (near a saddle) is replaced by a scaled
-/// gradient step, and steps are backtracked, so the iteration goes to stable equilibria like the
-/// seed's solver. A snap shows as the shooting Jacobian dr/dx going singular.
+/// trajectories, like the seed's solver. In the distal angles that energy's gradient is r (the
+/// distal moments) and its Hessian (dr/dx) P^{-1} (P = d psi(distal)/dx). Where that Hessian is
+/// positive definite the step is Newton's; elsewhere its eigenvalues are mirrored and floored
+/// (a descent direction; at a saddle, the most negative curvature). Steps are backtracked on the
+/// energy (Armijo); a step cut hard, as just past a fold, also probes the softest mode in both
+/// senses. Below 1e-4 rad energy comparisons are at round-off, so a Newton step that halves the
+/// residual is taken whole; the last one, once the observed quadratic rate puts its error below
+/// the tolerance, is applied to first order through the stored sensitivities. The iteration so
+/// goes to stable equilibria. A snap shows as the shooting Jacobian dr/dx going singular.
 ///
 /// Stability margin: the smallest eigenvalue of D^{-1/2} H D^{-1/2}, H the Hessian of the energy
 /// with respect to the tubes' distal angles (H = (dr/dx) P^{-1}, symmetrised) and D_i the total

@@ -34,8 +34,6 @@ class Scratch {
   Scratch(const Scratch&) = delete;
   Scratch& operator=(const Scratch&) = delete;
 
-  const std::filesystem::path& dir() const { return dir_; }
-
   /// Writes `size` bytes to the file `name` of the directory and returns its path.
   std::string write(const std::string& name, const std::uint8_t* data, std::size_t size) const {
     const std::filesystem::path p = dir_ / name;

@@ -54,11 +54,16 @@ class FuzzRegression : public ::testing::Test {
     } catch (const Error& e) {
       const std::string what = e.what();
       EXPECT_NE(what.find(path), std::string::npos) << what;
+      // The problem must be named apart from the path (a file called "empty.yaml" must not
+      // satisfy "empty").
+      std::string rest = what;
+      for (std::size_t at = rest.find(path); at != std::string::npos; at = rest.find(path))
+        rest.erase(at, path.size());
       bool named = false;
       std::size_t from = 0;
       while (!named) {
         const std::size_t bar = problem.find('|', from);
-        named = what.find(problem.substr(from, bar - from)) != std::string::npos;
+        named = rest.find(problem.substr(from, bar - from)) != std::string::npos;
         if (bar == std::string::npos) break;
         from = bar + 1;
       }
@@ -205,22 +210,23 @@ TEST_F(FuzzRegression, DegenerateBoxErrorNamesTheSceneFile) {
 TEST_F(FuzzRegression, MeshHostileInputs) {
   using cannula::environment::loadMesh;
   struct Case {
-    std::string name, bytes;
+    std::string name, bytes, problem;
   };
   const std::vector<Case> cases = {
-      {"empty.stl", ""},
-      {"garbage.stl", kBinaryGarbage},
-      {"garbage.obj", kBinaryGarbage},
-      {"garbage.ply", kBinaryGarbage},
-      {"truncated.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"},
-      {"nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n"},
-      {"huge.off", "OFF\n3 1 0\n0 0 0\n1e999 0 0\n0 1 0\n3 0 1 2\n"},
-      {"bad_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99\n"},
+      {"empty.stl", "", "cannot read the mesh: File is empty"},
+      {"garbage.stl", kBinaryGarbage, "cannot read the mesh"},
+      {"garbage.obj", kBinaryGarbage, "cannot read the mesh"},
+      {"garbage.ply", kBinaryGarbage, "cannot read the mesh"},
+      {"truncated.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n",
+       "without end_header"},
+      {"nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "vertex 1 has a non-finite"},
+      {"huge.off", "OFF\n3 1 0\n0 0 0\n1e999 0 0\n0 1 0\n3 0 1 2\n", "vertex 1 has a non-finite"},
+      {"bad_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99\n", "index out of range"},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
     const std::string path = write(c.name, c.bytes);
-    expectRefused(path, "", [&] { (void)loadMesh(path); });
+    expectRefused(path, c.problem, [&] { (void)loadMesh(path); });
   }
 }
 

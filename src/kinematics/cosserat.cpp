@@ -215,12 +215,12 @@ void integrateT(const RobotModel& model, const Setup& st, CosseratWorkspace& ws,
     const Link& link = ws.links[j];
     const LinkParams lp = linkParams(st, link, p);
     if (j > 0 && full && link.begin_tube >= 0) {
-      // Moving this transition switches the right-hand side from prev's to lp's here.
-      State fm(2 * nf), fp(2 * nf);
-      double em = 0.0, ep = 0.0;
-      rhs<State, Sens>(prev, nf, y, fm, em, nullptr, nullptr);
+      // Moving this transition switches the right-hand side from prev's (f holds it at y) to
+      // lp's here.
+      State fp(2 * nf);
+      double ep = 0.0;
       rhs<State, Sens>(lp, nf, y, fp, ep, nullptr, nullptr);
-      S.col(2 * nf + link.begin_tube) += fm - fp;
+      S.col(2 * nf + link.begin_tube) += f - fp;
     }
     rhs(lp, nf, y, f, e1, &S, &F);
     push(link.s_begin, j);
@@ -262,9 +262,8 @@ void integrateT(const RobotModel& model, const Setup& st, CosseratWorkspace& ws,
     prev = lp;
   }
   if (full && !ws.links.empty() && ws.links.back().end_tube >= 0) {
-    // The tip's transition: beyond it nothing moves (f = 0 there).
-    double e = 0.0;
-    rhs<State, Sens>(prev, nf, y, f, e, nullptr, nullptr);
+    // The tip's transition: beyond it nothing moves (f = 0 there); f holds the last link's
+    // right-hand side at y.
     S.col(2 * nf + ws.links.back().end_tube) += f;
   }
   ws.x = x;
@@ -864,15 +863,9 @@ bool cosseratFrameJacobian(const RobotModel& model, const KinematicsData& data, 
               curvatureOf(lp, nf, hermite(b0.y, b0.ydot, b1.y, b1.ydot, h, 0.5 * t));
           *gs = g0 * magnusStep(u0, um, curvatureOf(lp, nf, y), s - b0.s);
         };
-        const Eigen::Isometry3d ge = simpson(lp, b0.s, se, g0, at);
-        if (se < b1.s) {
-          g = ge;
-          reached = true;
-        } else {
-          const Eigen::Vector2d um =
-              curvatureOf(lp, nf, hermite(b0.y, b0.ydot, b1.y, b1.ydot, h, 0.5));
-          g = g0 * magnusStep(u0, um, curvatureOf(lp, nf, b1.y), h);
-        }
+        // At se = b1.s the Hermite values are b1's exactly: ge is the shape's step.
+        g = simpson(lp, b0.s, se, g0, at);
+        if (se < b1.s) reached = true;
       }
       continue;
     }

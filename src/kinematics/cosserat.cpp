@@ -167,11 +167,11 @@ double stepLength(const RobotModel& model, const LinkParams& lp) {
 
 /// Integrates the torsion ODE at x (free entries) for the links and joints in ws and keeps the
 /// nodes. The sensitivities to x are always propagated (Newton needs them); `full` adds the alpha
-/// and p columns and keeps S in the nodes. `refine` multiplies the resolution (2 for the error
+/// and p columns and keeps S in the nodes. ws.refine multiplies the resolution (2 for the error
 /// estimate).
 template <class State, class Sens>
 void integrateT(const RobotModel& model, const Setup& st, CosseratWorkspace& ws,
-                const TubeVector& x, bool full, double refine) {
+                const TubeVector& x, bool full) {
   const int nf = st.nf;
   const int nc = full ? 2 * nf + st.n : nf;
   const TubeVector& alpha = ws.rotation;
@@ -226,7 +226,7 @@ void integrateT(const RobotModel& model, const Setup& st, CosseratWorkspace& ws,
     push(link.s_begin, j);
     const double end = link.s_begin + link.length;
     if (link.length > 0.0 && lp.curved >= 2) {
-      const double h = stepLength(model, lp) / (refine * ws.refine);
+      const double h = stepLength(model, lp) / ws.refine;
       double s = link.s_begin;
       double node = std::floor(s / h) + 1.0;
       while (s < end) {
@@ -278,29 +278,29 @@ void integrateT(const RobotModel& model, const Setup& st, CosseratWorkspace& ws,
 
 template <int NF>
 void integrateFixed(const RobotModel& model, const Setup& st, CosseratWorkspace& ws,
-                    const TubeVector& x, bool full, double refine) {
+                    const TubeVector& x, bool full) {
   using State = Eigen::Matrix<double, 2 * NF, 1>;
   if (full) {
     integrateT<State, Eigen::Matrix<double, 2 * NF, Eigen::Dynamic, 0, 2 * NF, 3 * kMaxTubes>>(
-        model, st, ws, x, full, refine);
+        model, st, ws, x, full);
   } else {
-    integrateT<State, Eigen::Matrix<double, 2 * NF, NF>>(model, st, ws, x, full, refine);
+    integrateT<State, Eigen::Matrix<double, 2 * NF, NF>>(model, st, ws, x, full);
   }
 }
 
 /// integrateT with fixed-size state and sensitivity types for 1 to 3 curved tubes (the
 /// common robots; Eigen unrolls their small products), dynamic ones above.
 void integrate(const RobotModel& model, const Setup& st, CosseratWorkspace& ws, const TubeVector& x,
-               bool full, double refine = 1.0) {
+               bool full) {
   switch (st.nf) {
     case 1:
-      return integrateFixed<1>(model, st, ws, x, full, refine);
+      return integrateFixed<1>(model, st, ws, x, full);
     case 2:
-      return integrateFixed<2>(model, st, ws, x, full, refine);
+      return integrateFixed<2>(model, st, ws, x, full);
     case 3:
-      return integrateFixed<3>(model, st, ws, x, full, refine);
+      return integrateFixed<3>(model, st, ws, x, full);
     default:
-      return integrateT<CosseratState, CosseratSensitivity>(model, st, ws, x, full, refine);
+      return integrateT<CosseratState, CosseratSensitivity>(model, st, ws, x, full);
   }
 }
 

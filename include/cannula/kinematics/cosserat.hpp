@@ -102,7 +102,6 @@ struct CosseratWorkspace {
   TubeVector translation;   ///< m, of the last solve
   TubeVector rotation;      ///< rad, of the last solve
   bool has_links = false;
-  std::vector<int> free;  ///< indices of the curved tubes
   // The last integration.
   bool integrated = false;
   bool full = false;  ///< its nodes carry the alpha and p columns

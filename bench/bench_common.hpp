@@ -18,8 +18,9 @@
 #include <utility>
 #include <vector>
 
+#include "cannula/constants.hpp"
+#include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 #include "cannula/kinematics/sampling.hpp"
 
@@ -29,7 +30,7 @@
 
 namespace cannula::bench {
 
-inline constexpr double kPi = 3.14159265358979323846;
+using cannula::kPi;
 
 /// The CPU model as /proc/cpuinfo names it (for the report headers).
 inline std::string cpuModel() {

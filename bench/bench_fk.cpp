@@ -52,12 +52,12 @@ void setCounters(benchmark::State& state, double iterations, double failures) {
 void benchFk(benchmark::State& state, const Case* c, bool warm) {
   ck::KinematicsData data(c->model);
   // One lap first: the timed calls then start in the state a controller would be in.
-  for (const ck::Configuration& q : c->path) ck::forwardKinematics(c->model, q, data);
+  for (const ck::Configuration& q : c->path) ck::forwardKinematics(c->model, data, q);
   std::size_t i = 0;
   double iterations = 0, failures = 0;
   for (auto _ : state) {
     if (!warm) data.reset();
-    const ck::FkResult r = ck::forwardKinematics(c->model, c->path[i], data);
+    const ck::FkResult r = ck::forwardKinematics(c->model, data, c->path[i]);
     benchmark::DoNotOptimize(r.tip);
     iterations += r.iterations;
     failures += r.status != ck::FkStatus::Ok;
@@ -75,10 +75,10 @@ struct Lap {
 
 Lap recordLap(const Case& c) {
   ck::KinematicsData data(c.model);
-  for (const ck::Configuration& q : c.path) ck::forwardKinematics(c.model, q, data);
+  for (const ck::Configuration& q : c.path) ck::forwardKinematics(c.model, data, q);
   Lap lap;
   for (const ck::Configuration& q : c.path) {
-    const ck::FkResult r = ck::forwardKinematics(c.model, q, data);
+    const ck::FkResult r = ck::forwardKinematics(c.model, data, q);
     lap.links.push_back(data.links);
     lap.problems.push_back(data.problem);
     lap.psi.push_back(r.psi);
@@ -129,7 +129,7 @@ void benchShape(benchmark::State& state, const Case* c, Lap* lap) {
   std::size_t i = 0;
   for (auto _ : state) {
     data.links.swap(lap->links[i]);  // O(1): the links of configuration i, without a copy
-    const Eigen::Isometry3d tip = ck::computeShape(c->model, lap->psi[i], data);
+    const Eigen::Isometry3d tip = ck::computeShape(c->model, data, lap->psi[i]);
     benchmark::DoNotOptimize(tip);
     data.links.swap(lap->links[i]);
     if (++i == lap->psi.size()) i = 0;
@@ -141,11 +141,11 @@ void benchShape(benchmark::State& state, const Case* c, Lap* lap) {
 /// state of every configuration is recorded once and restored).
 void benchJacobian(benchmark::State& state, const Case* c, bool analytic) {
   ck::KinematicsData data(c->model);
-  for (const ck::Configuration& q : c->path) ck::forwardKinematics(c->model, q, data);
+  for (const ck::Configuration& q : c->path) ck::forwardKinematics(c->model, data, q);
   std::vector<ck::KinematicsData> states;
   states.reserve(c->path.size());
   for (const ck::Configuration& q : c->path) {
-    ck::forwardKinematics(c->model, q, data);
+    ck::forwardKinematics(c->model, data, q);
     states.push_back(data);
   }
   std::size_t i = 0;

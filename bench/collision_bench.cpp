@@ -164,7 +164,7 @@ std::vector<Sample> drawSamples(const MeshCase& mc, const RobotModel& model,
     const long k = free_only ? draws - 1 : static_cast<long>(samples.size());
     s.pose = static_cast<int>(k % static_cast<long>(mc.poses.size()));
     data.reset();
-    if (forwardKinematics(model, s.q, data).status != FkStatus::Ok) continue;
+    if (forwardKinematics(model, data, s.q).status != FkStatus::Ok) continue;
     if (free_only &&
         checker.collides(sweptBackbone(model, data, kCapsuleLengthsMm[0] * 1e-3), mc.poses[s.pose]))
       continue;
@@ -186,7 +186,7 @@ std::vector<Row> benchSamples(const MeshCase& mc, const std::string& set, double
   const int samples = static_cast<int>(set_samples.size());
   for (const Sample& s : set_samples) {
     data.reset();
-    const FkResult fk = forwardKinematics(model, s.q, data);
+    const FkResult fk = forwardKinematics(model, data, s.q);
     if (fk.status != FkStatus::Ok) throw Error("forward kinematics changed its answer");
     const Eigen::Isometry3d& pose = mc.poses[s.pose];
     for (int l = 0; l < kLengths; ++l) {

@@ -77,7 +77,7 @@ Chain runChain(const ck::RobotModel& model, const std::vector<ck::Configuration>
     psi.reserve(path.size());
     const auto t0 = std::chrono::steady_clock::now();
     for (const ck::Configuration& q : path) {
-      const ck::FkResult fk = ck::forwardKinematics(model, q, data, solver);
+      const ck::FkResult fk = ck::forwardKinematics(model, data, q, solver);
       tips.push_back(fk.tip.translation());
       psi.push_back(fk.psi);
     }
@@ -114,7 +114,7 @@ double jacobianNs(const ck::RobotModel& model, const std::vector<ck::Configurati
   double total = 0.0;
   int calls = 0;
   for (const ck::Configuration& q : path) {
-    const ck::FkResult fk = ck::forwardKinematics(model, q, data);
+    const ck::FkResult fk = ck::forwardKinematics(model, data, q);
     if (!fk.stable || fk.status != ck::FkStatus::Ok) continue;
     const auto t0 = std::chrono::steady_clock::now();
     const bool ok = ck::tipJacobian(model, data, ck::Frame::Base, J);

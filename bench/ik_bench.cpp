@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
         if (path.status != PathStatus::Completed) continue;
         data.psi = path.final_psi;
         data.has_solution = true;
-        const FkResult fk = forwardKinematics(model, q, data);
+        const FkResult fk = forwardKinematics(model, data, q);
         if (fk.status != FkStatus::Ok) continue;
         IkTarget t;
         t.position = fk.tip.translation();

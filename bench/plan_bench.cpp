@@ -55,7 +55,7 @@
 
 #include "bench_common.hpp"
 #include "cannula/environment/scene.hpp"
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cannula/kinematics/sampling.hpp"
 #include "cannula/planning/ompl_setup.hpp"
 #include "cannula/planning/planner.hpp"

@@ -145,7 +145,7 @@ void study(const std::string& robot, const std::string& file, std::size_t m, int
   for (std::size_t i = 0; i < m; ++i) {
     const ck::Configuration& q = path[i];
     const ck::SolveResult r =
-        ck::solveAt(model, q, i == 0 ? q.rotation : psi_ref[i - 1], data, reference_options);
+        ck::solveAt(model, data, q, i == 0 ? q.rotation : psi_ref[i - 1], reference_options);
     psi_ref[i] = r.psi;
     ref_not_converged += r.status != ck::SolveStatus::Converged;
     const Eigen::LLT<ck::TubeMatrix> llt(ck::hessian(data.problem, r.psi));
@@ -156,7 +156,7 @@ void study(const std::string& robot, const std::string& file, std::size_t m, int
       ref_residual = std::max(ref_residual, step.cwiseAbs().maxCoeff());
     }
     if (i > 0 && infDistance(psi_ref[i], psi_ref[i - 1]) > kBranchThreshold) ++snaps;
-    tip_ref[i] = ck::computeShape(model, r.psi, data).translation();
+    tip_ref[i] = ck::computeShape(model, data, r.psi).translation();
   }
   std::printf(
       "- %s: %zu configurations; reference: %ld not converged to 1e-15 within 200 iterations "
@@ -216,13 +216,13 @@ void study(const std::string& robot, const std::string& file, std::size_t m, int
           for (std::size_t i = 0; i < m; ++i) {
             const ck::Configuration& q = path[i];
             const ck::SolveResult r =
-                ck::solveAt(model, q, has ? previous : q.rotation, data, options);
+                ck::solveAt(model, data, q, has ? previous : q.rotation, options);
             has = r.status == ck::SolveStatus::Converged;
             if (has) previous = r.psi;
             out.failures += !has;
             out.iterations += r.iterations;
             out.psi[i] = r.psi;
-            if (shape) out.tip[i] = ck::computeShape(model, r.psi, data).translation();
+            if (shape) out.tip[i] = ck::computeShape(model, data, r.psi).translation();
           }
         });
   }
@@ -240,7 +240,7 @@ void study(const std::string& robot, const std::string& file, std::size_t m, int
         out.failures += r.status != ck::SolveStatus::Converged;
         out.iterations += r.iterations;
         out.psi[i] = r.psi;
-        if (shape) out.tip[i] = ck::computeShape(model, r.psi, data).translation();
+        if (shape) out.tip[i] = ck::computeShape(model, data, r.psi).translation();
       }
     });
   }
@@ -252,7 +252,7 @@ void study(const std::string& robot, const std::string& file, std::size_t m, int
       out.psi[i] = q.rotation;
       if (shape) {
         ck::computeLinks(model, q.translation, data.links);
-        out.tip[i] = ck::computeShape(model, q.rotation, data).translation();
+        out.tip[i] = ck::computeShape(model, data, q.rotation).translation();
       }
     }
   });
@@ -294,7 +294,7 @@ void jacobianStudy(const std::string& robot, const std::string& file, std::size_
     return ck::tipJacobianFiniteDifference(model, p.q, p.psi, ck::Frame::Base, fd);
   };
   for (std::size_t i = 0; i < path.size(); ++i) {
-    const ck::FkResult fk = ck::forwardKinematics(model, path[i], data, tight);
+    const ck::FkResult fk = ck::forwardKinematics(model, data, path[i], tight);
     if (i % stride != 0 || fk.status != ck::FkStatus::Ok || !fk.stable) continue;
     Point p{path[i], fk.psi, {}};
     const ck::Jacobian coarse = finite(p, 1e-5), fine = finite(p, 5e-6);
@@ -325,13 +325,13 @@ void jacobianStudy(const std::string& robot, const std::string& file, std::size_
   row("fk_only", "none", [&](const Point& p) {
     data.psi = p.psi;
     data.has_solution = true;
-    ck::forwardKinematics(model, p.q, data, tight);
+    ck::forwardKinematics(model, data, p.q, tight);
     return p.reference;
   });
   row("analytic", "none", [&](const Point& p) {
     data.psi = p.psi;
     data.has_solution = true;
-    ck::forwardKinematics(model, p.q, data, tight);
+    ck::forwardKinematics(model, data, p.q, tight);
     ck::Jacobian J;
     ck::tipJacobian(model, data, ck::Frame::Base, J);
     return J;

@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
     const ck::Configuration q = model.configurationFromExtensions(distal_ends);
 
     ck::KinematicsData data(model);  // reuse it for further calls: warm start, no allocation
-    const ck::FkResult fk = ck::forwardKinematics(model, q, data);
+    const ck::FkResult fk = ck::forwardKinematics(model, data, q);
     if (fk.status != ck::FkStatus::Ok) {
       std::fprintf(stderr, "fk: %s: %s\n", ck::toString(fk.status), fk.message.c_str());
       return 3;

@@ -17,7 +17,7 @@
 #include <string>
 
 #include "cannula/environment/airway_generator.hpp"
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace {
 

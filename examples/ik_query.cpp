@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
     const ck::PathResult turned = ck::turnFromRest(model, reference);
     data.psi = turned.final_psi;
     data.has_solution = true;
-    const Eigen::Vector3d target = ck::forwardKinematics(model, reference, data).tip.translation();
+    const Eigen::Vector3d target = ck::forwardKinematics(model, data, reference).tip.translation();
 
     const ck::IkSolver solver(model);
     const ck::Configuration seed = model.midConfiguration();

@@ -10,7 +10,8 @@
 #include <chrono>
 #include <cmath>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/constants.hpp"
+#include "cannula/error.hpp"
 #include "cannula/kinematics/sampling.hpp"
 
 namespace cannula::planning {
@@ -194,7 +195,7 @@ int TipGoal::addSamples(int count, int max_attempts, double time,
     if (should_stop && should_stop()) break;
     ++attempts_;
     // Seeds drawn inside the limits and the state space's rotation bounds.
-    Configuration seed = kinematics::randomConfiguration(model, rng_, M_PI);
+    Configuration seed = kinematics::randomConfiguration(model, rng_, kPi);
     const kinematics::IkResult r = solver_.solve(base_target_, seed);
     if (r.status != kinematics::IkStatus::Converged) continue;
     ob::State* s = si_->allocState();

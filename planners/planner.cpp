@@ -13,7 +13,7 @@
 #include <limits>
 #include <sstream>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cannula/planning/ompl_setup.hpp"
 
 namespace cannula::planning {

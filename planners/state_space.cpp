@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
 
 namespace cannula::planning {

@@ -16,8 +16,8 @@
 #include <system_error>
 #include <vector>
 
+#include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 
 namespace cannula::planning {
@@ -313,14 +313,14 @@ Trajectory timeParametrize(const RobotModel& model, const PathCheck& check,
       Waypoint& w = out.waypoints[i];
       data.psi = w.psi;
       data.has_solution = true;
-      const kinematics::FkResult fk = kinematics::forwardKinematics(model, w.q, data);
+      const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, w.q);
       if (fk.status != kinematics::FkStatus::Ok) {
         throw Error("path check: checked state of waypoint " + std::to_string(i) +
                     ": expected a converged equilibrium, got " + kinematics::toString(fk.status) +
                     " (" + fk.message + ")");
       }
       for (const kinematics::BackbonePoint& b :
-           kinematics::sampleBackbone(data, options.backbone_spacing)) {
+           kinematics::sampleBackbone(model, data, options.backbone_spacing)) {
         w.backbone.push_back(options.world_from_base * b.frame.translation());
       }
     }

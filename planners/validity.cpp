@@ -7,7 +7,7 @@
 #include <limits>
 #include <sstream>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cannula/kinematics/shape.hpp"
 
 namespace cannula::planning {
@@ -109,11 +109,11 @@ MotionChecker::~MotionChecker() = default;
 bool MotionChecker::shapeAt(const Configuration& q, const TubeVector& psi, CheckedState& out) {
   const kinematics::RobotModel& model = scene_.robot();
   const kinematics::SolveResult r =
-      kinematics::solveAt(model, q, psi, data_, options_.follow.solver);
+      kinematics::solveAt(model, data_, q, psi, options_.follow.solver);
   if (r.status != kinematics::SolveStatus::Converged) return false;
   out.q = q;
   out.psi = r.psi;
-  out.tip = scene_.worldFromBase() * kinematics::computeShape(model, r.psi, data_);
+  out.tip = scene_.worldFromBase() * kinematics::computeShape(model, data_, r.psi);
   out.stability_margin = kinematics::stabilityMargin(model, data_, r.psi);
   out.clearance = std::numeric_limits<double>::quiet_NaN();
   data_.psi = r.psi;
@@ -205,7 +205,7 @@ kinematics::PathResult MotionChecker::computeFromRest(const Configuration& q) {
   // on the Hessian c_i delta_ik + W_ik terms, |cos| <= 1): c_i > sum_k |W_ik| + sum_{k free}
   // |W_ik| for every free tube i.
   const kinematics::SolveResult direct =
-      kinematics::solveAt(model, q, q.rotation, data_, options_.follow.solver);
+      kinematics::solveAt(model, data_, q, q.rotation, options_.follow.solver);
   ++out.solves;
   const kinematics::TorsionProblem& p = data_.problem;
   // The Cosserat model has no such bound here: it always follows the path from rest.

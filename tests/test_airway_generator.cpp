@@ -8,9 +8,10 @@
 #include <random>
 #include <utility>
 
+#include "cannula/constants.hpp"
 #include "cannula/environment/airway_generator.hpp"
 #include "cannula/environment/scene.hpp"
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::test {
 namespace {
@@ -18,7 +19,7 @@ namespace {
 namespace fs = std::filesystem;
 using namespace cannula::environment;
 
-constexpr double kPi = 3.14159265358979323846;
+using cannula::kPi;
 // The resolutions examples/generate_airways.cpp ships (environments/airways/README.md).
 constexpr double kTreeResolution = 1.25e-3;
 constexpr double kTubeResolution = 8e-4;

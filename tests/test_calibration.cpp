@@ -11,8 +11,8 @@
 #include "cannula/calibration/bifurcation_fit.hpp"
 #include "cannula/calibration/parameters.hpp"
 #include "cannula/calibration/shape_fit.hpp"
+#include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "test_helpers.hpp"
 
 namespace {

@@ -118,7 +118,7 @@ void checkChain(const RobotModel& model, const KinematicsData& data, const Capsu
   }
   EXPECT_NEAR(chain.max_error, largest_sagitta, 1e-16);
   // The densely sampled backbone lies in the capsules that cover its arc length.
-  for (const BackbonePoint& point : sampleBackbone(data, 2e-4)) {
+  for (const BackbonePoint& point : sampleBackbone(model, data, 2e-4)) {
     int covering = 0;
     for (const Capsule& c : chain.capsules) {
       if (point.s < c.s_begin - 1e-12 || point.s > c.s_end + 1e-12) continue;
@@ -138,7 +138,7 @@ TEST(Capsules, ContainTheBackboneOfRandomConfigurations) {
     int checked = 0;
     for (int trial = 0; trial < 25; ++trial) {
       const Configuration q = randomConfiguration(model, rng);
-      const FkResult fk = forwardKinematics(model, q, data);
+      const FkResult fk = forwardKinematics(model, data, q);
       ASSERT_NE(fk.status, FkStatus::OutsideJointLimits);
       for (double max_length : {1e-3, 7e-3, 30e-3, 1.0}) {
         SCOPED_TRACE(spec.name + " trial " + std::to_string(trial) + " max_length " +
@@ -156,7 +156,7 @@ TEST(Capsules, NamedPosesOfTheSeedPrototype) {
   const RobotModel model(seedPrototypeSpec());
   KinematicsData data(model);
   for (const Configuration& q : {fullOverlap(), partialOverlap(), seedPose(0.0, 92.3, 0.0)}) {
-    ASSERT_EQ(forwardKinematics(model, q, data).status, FkStatus::Ok);
+    ASSERT_EQ(forwardKinematics(model, data, q).status, FkStatus::Ok);
     for (double max_length : {0.5e-3, 5e-3, 0.2}) {
       const CapsuleChain chain = environment::sweptBackbone(model, data, max_length);
       checkChain(model, data, chain, max_length);
@@ -178,7 +178,7 @@ TEST(Capsules, ErrorIsTheLargestSagittaAndFallsWithTheSquareOfTheLength) {
   Configuration q;
   q.translation = TubeVector::Zero(1);
   q.rotation = TubeVector::Constant(1, 0.3);
-  ASSERT_EQ(forwardKinematics(model, q, data).status, FkStatus::Ok);
+  ASSERT_EQ(forwardKinematics(model, data, q).status, FkStatus::Ok);
   const double kappa = 10.0;
   double previous = 0.0;
   for (double max_length : {16e-3, 8e-3, 4e-3, 2e-3, 1e-3}) {
@@ -196,7 +196,7 @@ TEST(Capsules, ErrorIsTheLargestSagittaAndFallsWithTheSquareOfTheLength) {
   // not multiples of it, hence the looser bound).
   const RobotModel seed(seedPrototypeSpec());
   KinematicsData seed_data(seed);
-  ASSERT_EQ(forwardKinematics(seed, partialOverlap(), seed_data).status, FkStatus::Ok);
+  ASSERT_EQ(forwardKinematics(seed, seed_data, partialOverlap()).status, FkStatus::Ok);
   const double e1 = environment::sweptBackbone(seed, seed_data, 1e-3).max_error;
   const double e2 = environment::sweptBackbone(seed, seed_data, 0.5e-3).max_error;
   EXPECT_GT(e1, 0.0);
@@ -211,7 +211,7 @@ TEST(Capsules, PiecesLongerThanACircle) {
   Configuration q;
   q.translation = TubeVector::Zero(1);
   q.rotation = TubeVector::Constant(1, -1.0);
-  ASSERT_EQ(forwardKinematics(model, q, data).status, FkStatus::Ok);
+  ASSERT_EQ(forwardKinematics(model, data, q).status, FkStatus::Ok);
   for (double max_length : {1.0, 40e-3, 31e-3, 20e-3, 5e-3}) {
     SCOPED_TRACE("max_length " + std::to_string(max_length));
     const CapsuleChain chain = environment::sweptBackbone(model, data, max_length);
@@ -248,7 +248,7 @@ TEST(Capsules, CapsuleLengthForErrorRoundTrip) {
   Configuration q;
   q.translation = TubeVector::Zero(1);
   q.rotation = TubeVector::Zero(1);
-  ASSERT_EQ(forwardKinematics(model, q, data).status, FkStatus::Ok);
+  ASSERT_EQ(forwardKinematics(model, data, q).status, FkStatus::Ok);
   for (double error : {1e-6, 1e-5, 1e-4}) {
     const double c = environment::capsuleLengthForError(10.0, error);
     const CapsuleChain chain = environment::sweptBackbone(model, data, c);
@@ -274,7 +274,7 @@ TEST(Capsules, StraightRobotHasTheTubeRadiiAndNoError) {
   KinematicsData data(model);
   std::mt19937_64 rng(7);
   for (int trial = 0; trial < 20; ++trial) {
-    ASSERT_EQ(forwardKinematics(model, randomConfiguration(model, rng), data).status, FkStatus::Ok);
+    ASSERT_EQ(forwardKinematics(model, data, randomConfiguration(model, rng)).status, FkStatus::Ok);
     const CapsuleChain chain = environment::sweptBackbone(model, data, 10e-3);
     checkChain(model, data, chain, 10e-3);
     EXPECT_EQ(chain.max_error, 0.0);
@@ -292,7 +292,7 @@ TEST(Capsules, RadiusIsThatOfTheOutermostTubePresent) {
     KinematicsData data(model);
     TubeVector ends(2);
     ends << 50e-3, 120e-3;
-    ASSERT_EQ(forwardKinematics(model, model.configurationFromExtensions(ends), data).status,
+    ASSERT_EQ(forwardKinematics(model, data, model.configurationFromExtensions(ends)).status,
               FkStatus::Ok);
     const CapsuleChain chain = environment::sweptBackbone(model, data, 7e-3);
     ASSERT_FALSE(chain.capsules.empty());
@@ -310,7 +310,7 @@ TEST(Capsules, RadiusIsThatOfTheOutermostTubePresent) {
   {
     const RobotModel model(seedPrototypeSpec());
     KinematicsData data(model);
-    ASSERT_EQ(forwardKinematics(model, partialOverlap(), data).status, FkStatus::Ok);
+    ASSERT_EQ(forwardKinematics(model, data, partialOverlap()).status, FkStatus::Ok);
     const double max_length = 2e-3;
     const CapsuleChain chain = environment::sweptBackbone(model, data, max_length);
     const double largest_kappa = 13.8;  // the wire's precurvature bounds every link's
@@ -330,7 +330,7 @@ TEST(Capsules, FullyRetractedRobotGivesAnEmptyChain) {
   const RobotModel model(seedPrototypeSpec());
   KinematicsData data(model);
   const Configuration q = model.configurationFromExtensions(TubeVector::Zero(2));
-  ASSERT_NE(forwardKinematics(model, q, data).status, FkStatus::OutsideJointLimits);
+  ASSERT_NE(forwardKinematics(model, data, q).status, FkStatus::OutsideJointLimits);
   ASSERT_EQ(data.link_frames.size(), data.links.size() + 1);
   std::size_t positive = 0;
   for (const Link& link : data.links) positive += link.length > 0.0;
@@ -345,7 +345,7 @@ TEST(Capsules, Refusals) {
   KinematicsData data(model);
   // No shape computed yet.
   EXPECT_THROW(environment::sweptBackbone(model, data, 1e-3), Error);
-  ASSERT_EQ(forwardKinematics(model, fullOverlap(), data).status, FkStatus::Ok);
+  ASSERT_EQ(forwardKinematics(model, data, fullOverlap()).status, FkStatus::Ok);
   for (double bad : {0.0, -1e-3, std::nan(""), std::numeric_limits<double>::infinity(),
                      -std::numeric_limits<double>::infinity()})
     EXPECT_THROW(environment::sweptBackbone(model, data, bad), Error) << bad;

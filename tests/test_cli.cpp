@@ -17,8 +17,9 @@
 #include <string>
 #include <vector>
 
+#include "cannula/constants.hpp"
+#include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "cannula/kinematics/stability.hpp"
 #include "cli_runner.hpp"
 
@@ -28,7 +29,7 @@ namespace fs = std::filesystem;
 using json = nlohmann::json;
 using Result = cannula::test::CliResult;
 
-constexpr double kPi = 3.14159265358979323846;
+using cannula::kPi;
 const std::string kSeed = CANNULA_SOURCE_DIR "/environments/robots/seed_prototype.yaml";
 const std::string kThreeTube = CANNULA_SOURCE_DIR "/environments/robots/three_tube.yaml";
 

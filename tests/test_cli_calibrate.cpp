@@ -8,6 +8,7 @@
 #include <sstream>
 #include <string>
 
+#include "cannula/constants.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/kinematics.hpp"
 #include "cli_runner.hpp"
@@ -17,7 +18,7 @@ namespace {
 using cannula::test::CliTest;
 using namespace cannula::kinematics;
 
-constexpr double kPi = 3.14159265358979323846;
+using cannula::kPi;
 const std::string kSeed =
     std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml";
 
@@ -156,7 +157,7 @@ TEST_F(CliTest, CalibrateShapeOnSyntheticTips) {
     ASSERT_EQ(path.status, PathStatus::Completed);
     data.psi = path.final_psi;
     data.has_solution = true;
-    const FkResult fk = forwardKinematics(model, q, data);
+    const FkResult fk = forwardKinematics(model, data, q);
     const Eigen::Vector3d tip = fk.tip.translation() * 1e3 + shift;
     const Eigen::Vector3d fid = Eigen::Vector3d(0, 0, 20) + shift;  // straight part, s = 20 mm
     for (int k = 0; k < 2; ++k) {

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "cannula/constants.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/robot_model.hpp"
@@ -32,7 +33,7 @@ namespace ck = cannula::kinematics;
 using json = nlohmann::json;
 using Result = cannula::test::CliResult;
 
-constexpr double kPi = 3.14159265358979323846;
+using cannula::kPi;
 const std::string kSeed = CANNULA_SOURCE_DIR "/environments/robots/seed_prototype.yaml";
 const std::string kThreeTube = CANNULA_SOURCE_DIR "/environments/robots/three_tube.yaml";
 
@@ -91,7 +92,7 @@ Eigen::Isometry3d tipFromRest(const ck::RobotModel& model, const ck::Configurati
   ck::KinematicsData data(model);
   data.psi = path.final_psi;
   data.has_solution = true;
-  const ck::FkResult fk = ck::forwardKinematics(model, q, data);
+  const ck::FkResult fk = ck::forwardKinematics(model, data, q);
   EXPECT_EQ(fk.status, ck::FkStatus::Ok) << fk.message;
   return fk.tip;
 }
@@ -111,7 +112,7 @@ Reached reachFrom(const ck::RobotModel& model, const ck::Configuration& seed, co
   ck::KinematicsData data(model);
   data.psi = r.path.final_psi;
   data.has_solution = true;
-  r.fk = ck::forwardKinematics(model, q, data);
+  r.fk = ck::forwardKinematics(model, data, q);
   return r;
 }
 

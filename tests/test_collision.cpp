@@ -15,9 +15,10 @@
 #include <thread>
 #include <vector>
 
+#include "cannula/constants.hpp"
 #include "cannula/environment/collision.hpp"
 #include "cannula/environment/primitives.hpp"
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace {
 
@@ -29,7 +30,7 @@ using cannula::environment::MeshObstacle;
 using cannula::environment::TriangleMesh;
 using Eigen::Vector3d;
 
-constexpr double kPi = 3.14159265358979323846;
+using cannula::kPi;
 constexpr double kMm = 1e-3;
 /// Closed forms hold to rounding; 1e-6 mm is the tolerance the issue asks for.
 constexpr double kTol = 1e-9;

@@ -45,7 +45,7 @@ TEST(Concurrency, IkQueriesFromManyThreadsMatchSerialOnes) {
     data.psi = rest.final_psi;
     data.has_solution = true;
     kinematics::IkTarget t;
-    t.position = kinematics::forwardKinematics(model, q, data).tip.translation();
+    t.position = kinematics::forwardKinematics(model, data, q).tip.translation();
     targets.push_back(t);
   }
   const Configuration seed = model.midConfiguration();

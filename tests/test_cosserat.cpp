@@ -37,7 +37,7 @@ FkResult fkFromRest(const RobotModel& model, const Configuration& q, KinematicsD
   EXPECT_TRUE(path.snaps.empty());
   data.psi = path.final_psi;
   data.has_solution = true;
-  return forwardKinematics(model, q, data);
+  return forwardKinematics(model, data, q);
 }
 
 /// The seed robot at full overlap turned towards its snap (the wire turned by -360 degrees),
@@ -72,8 +72,8 @@ TEST(Cosserat, PlanarStatesEqualTheSeedModel) {
       Configuration q = seed.midConfiguration();
       for (int i = 0; i < n; ++i) q.rotation[i] = ((pattern >> i) & 1) ? kPi : 0.0;
       KinematicsData ds(seed), dr(rod);
-      const FkResult a = forwardKinematics(seed, q, ds);
-      const FkResult b = forwardKinematics(rod, q, dr);
+      const FkResult a = forwardKinematics(seed, ds, q);
+      const FkResult b = forwardKinematics(rod, dr, q);
       ASSERT_EQ(b.status, FkStatus::Ok) << b.message;
       // Opposed tubes can make the planar state unstable: both models then leave it (to
       // different minima); the stable planar states are the ones to compare.
@@ -155,7 +155,7 @@ TEST(Cosserat, IntegratorIsFourthOrder) {
     d.has_solution = true;
     SolverOptions tight;
     tight.tolerance = 1e-13;
-    const FkResult r = forwardKinematics(rod, q, d, tight);
+    const FkResult r = forwardKinematics(rod, d, q, tight);
     errors.push_back((r.tip.translation() - ref.tip.translation()).norm());
     if (steps >= 8.0) {
       // In the asymptotic range the Richardson estimate is close to the true error.
@@ -198,7 +198,7 @@ TEST(Cosserat, AnalyticJacobiansMatchFiniteDifferences) {
       if (!path.snaps.empty() || path.status != PathStatus::Completed) continue;
       d.psi = path.final_psi;
       d.has_solution = true;
-      const FkResult fk = forwardKinematics(rod, q, d);
+      const FkResult fk = forwardKinematics(rod, d, q);
       if (!fk.stable || fk.stability_margin < 0.05) continue;
       for (Frame frame : {Frame::Base, Frame::Tip}) {
         Jacobian J;
@@ -226,7 +226,7 @@ TEST(Cosserat, AnalyticJacobiansMatchFiniteDifferences) {
           e.has_solution = true;
           SolverOptions tight;
           tight.tolerance = 1e-14;
-          forwardKinematics(rod, Configuration::fromVector(qq), e, tight);
+          forwardKinematics(rod, e, Configuration::fromVector(qq), tight);
           Eigen::Isometry3d at;
           Jacobian unused;
           ASSERT_TRUE(cosseratFrameJacobian(rod, e, s, unused, &at));
@@ -259,7 +259,7 @@ TEST(Cosserat, EquilibriumJacobianMatchesFiniteDifferences) {
       KinematicsData e(rod);
       SolverOptions tight;
       tight.tolerance = 1e-14;
-      psi[side] = solveAt(rod, Configuration::fromVector(qq), fk.psi, e, tight).psi;
+      psi[side] = solveAt(rod, e, Configuration::fromVector(qq), fk.psi, tight).psi;
     }
     const TubeVector fd = (psi[0] - psi[1]) / (2 * h);
     // The analytic derivative is the ODE's; the discrete solution's differs by the integration
@@ -276,7 +276,7 @@ TEST(Cosserat, MarginIsOneWithoutInteractionAndZeroAtTheSnap) {
   Configuration q = seedPose(10.0, 82.3, 2.7);
   q.rotation << 0.4, 2.5;
   KinematicsData d(lone);
-  EXPECT_NEAR(forwardKinematics(lone, q, d).stability_margin, 1.0, 1e-9);
+  EXPECT_NEAR(forwardKinematics(lone, d, q).stability_margin, 1.0, 1e-9);
 
   // The seed robot turned towards its snap: the margin falls to 0 where the path snaps.
   const RobotModel rod = cosserat(seedPrototypeSpec());
@@ -343,7 +343,7 @@ TEST(Cosserat, ContinuousWhereATransitionCrossesAGridPoint) {
   for (int k = 1; k <= 5000; ++k) {
     Configuration qq = q;
     qq.translation[2] += 1e-6 * k;
-    const FkResult r = forwardKinematics(rod, qq, d);
+    const FkResult r = forwardKinematics(rod, d, qq);
     ASSERT_EQ(r.status, FkStatus::Ok);
     const Eigen::Vector3d step = r.tip.translation() - last;
     if (k > 1) worst = std::max(worst, (step - last_step).norm());
@@ -365,7 +365,7 @@ TEST(Cosserat, SolverFromFarAwayReachesAStableMinimum) {
     psi0 << start, kPi - start;
     SolverOptions o;
     o.max_iterations = 1000;
-    const SolveResult r = solveAt(rod, q, psi0, d, o);
+    const SolveResult r = solveAt(rod, d, q, psi0, o);
     ASSERT_EQ(r.status, SolveStatus::Converged) << start;
     EXPECT_GT(stabilityMargin(rod, d, r.psi), 0.0) << start;
   }
@@ -378,7 +378,7 @@ TEST(Cosserat, TheShootingJacobianIsSingularAtTheSnap) {
   ASSERT_EQ(p.status, PathStatus::StoppedAtSnap);
   auto det = [&](const Configuration& q, const TubeVector& psi) {
     KinematicsData d(rod);
-    solveAt(rod, q, psi, d);
+    solveAt(rod, d, q, psi);
     // Scaled by the transmission stiffnesses: 1 without interaction.
     return d.cosserat.dr_dx.determinant() /
            (rod.tube(0).transmission_stiffness * rod.tube(1).transmission_stiffness);
@@ -405,7 +405,7 @@ TEST(Cosserat, StiffCasesConvergeOrSayTheyDidNot) {
   for (int k = 0; k < 20; ++k) {
     const Configuration q = randomConfiguration(rod, rng);
     KinematicsData d(rod);
-    const FkResult r = forwardKinematics(rod, q, d);
+    const FkResult r = forwardKinematics(rod, d, q);
     ASSERT_TRUE(r.tip.translation().allFinite());
     ASSERT_TRUE(std::isfinite(r.stability_margin));
     if (r.status == FkStatus::Ok) {

@@ -204,8 +204,8 @@ TEST(Equilibrium, TorsionlessModelIsTheStiffLimit) {
     KinematicsData a(rigid_model), b(stiff_model);
     for (int trial = 0; trial < 50; ++trial) {
       const Configuration q = randomConfiguration(rigid_model, rng, 3.0);
-      const FkResult r = forwardKinematics(rigid_model, q, a);
-      const FkResult s = forwardKinematics(stiff_model, q, b);
+      const FkResult r = forwardKinematics(rigid_model, a, q);
+      const FkResult s = forwardKinematics(stiff_model, b, q);
       ASSERT_EQ(s.status, FkStatus::Ok);
       EXPECT_EQ(r.iterations, 0);
       EXPECT_TRUE(near(r.psi, q.rotation, 0.0));

@@ -26,7 +26,7 @@ void expectContinuousPath(const RobotModel& model, const Configuration& q0,
     EXPECT_TRUE(s.psi.allFinite());
     data.psi = s.psi;
     data.has_solution = true;
-    const FkResult fk = forwardKinematics(model, s.q, data);
+    const FkResult fk = forwardKinematics(model, data, s.q);
     ASSERT_EQ(fk.status, FkStatus::Ok);
     EXPECT_LT((fk.psi - s.psi).cwiseAbs().maxCoeff(), 1e-8);  // the followed state is a fixed point
     const Eigen::Vector3d tip = fk.tip.translation();
@@ -59,7 +59,7 @@ TEST(Extreme, TransmissionsAMillionTimesStifferAndSofter) {
     for (int trial = 0; trial < 200; ++trial) {
       const Configuration q = randomConfiguration(model, rng, 5.0);
       data.reset();
-      const FkResult fk = forwardKinematics(model, q, data);
+      const FkResult fk = forwardKinematics(model, data, q);
       ASSERT_EQ(fk.status, FkStatus::Ok) << "factor " << factor;
       EXPECT_TRUE(fk.stable);
       EXPECT_TRUE(fk.tip.matrix().allFinite());
@@ -94,7 +94,7 @@ TEST(Extreme, CurvaturesFromZeroToOneOverTwoDiameters) {
     for (int trial = 0; trial < 100; ++trial) {
       const Configuration q = randomConfiguration(model, rng);
       data.reset();
-      const FkResult fk = forwardKinematics(model, q, data);
+      const FkResult fk = forwardKinematics(model, data, q);
       ASSERT_EQ(fk.status, FkStatus::Ok) << fraction;
       EXPECT_GT(fk.stability_margin, 0.0);
       EXPECT_TRUE(fk.tip.matrix().allFinite());
@@ -116,7 +116,7 @@ TEST(Extreme, RotationsOfPlusMinusAThousandRadians) {
     q.rotation << a, 0.3 * a;
     // Cold: the solver finds a stable minimum near alpha.
     KinematicsData data(model);
-    const FkResult fk = forwardKinematics(model, q, data);
+    const FkResult fk = forwardKinematics(model, data, q);
     ASSERT_EQ(fk.status, FkStatus::Ok);
     EXPECT_TRUE(fk.stable);
     EXPECT_LT((fk.psi - q.rotation).cwiseAbs().maxCoeff(), 3.0);
@@ -154,7 +154,7 @@ TEST(Extreme, NanInputsAreRefusedNamingTheInput) {
   q.translation[0] = std::numeric_limits<double>::quiet_NaN();
   KinematicsData data(model);
   try {
-    forwardKinematics(model, q, data);
+    forwardKinematics(model, data, q);
     FAIL();
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("translation[0]"), std::string::npos);

@@ -15,8 +15,8 @@
 #include "calibration_data.hpp"
 #include "cannula/environment/mesh.hpp"
 #include "cannula/environment/scene.hpp"
+#include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "cannula/planning/trajectory.hpp"
 
 namespace {

@@ -7,13 +7,14 @@
 #include <cmath>
 #include <random>
 
+#include "cannula/constants.hpp"
 #include "cannula/kinematics.hpp"
 
 namespace cannula::test {
 
 using namespace cannula::kinematics;
 
-constexpr double kPi = 3.14159265358979323846;
+using cannula::kPi;
 constexpr double kDeg = kPi / 180.0;
 
 inline TubeSpec makeTube(const char* name, double od_mm, double id_mm, double straight_mm,

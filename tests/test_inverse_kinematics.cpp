@@ -13,7 +13,7 @@ FkResult reachedFrom(const RobotModel& model, const Configuration& seed, const T
   KinematicsData data(model);
   data.psi = path.final_psi;
   data.has_solution = true;
-  return forwardKinematics(model, q, data);
+  return forwardKinematics(model, data, q);
 }
 
 // Independent check of the branch guarantee: driving the robot from the seed along the straight
@@ -28,7 +28,7 @@ void expectReachable(const RobotModel& model, const Configuration& seed, const T
   KinematicsData data(model);
   data.psi = r.psi;
   data.has_solution = true;
-  const FkResult fk = forwardKinematics(model, r.q, data);
+  const FkResult fk = forwardKinematics(model, data, r.q);
   EXPECT_TRUE(fk.stable);
   EXPECT_LT((fk.tip.translation() - r.tip.translation()).norm(), 1e-9);
 }

@@ -33,7 +33,7 @@ std::vector<RobotModel> shippedRobots() {
 }
 
 void checkAt(const RobotModel& model, const Configuration& q, KinematicsData& data, double rel) {
-  const FkResult fk = forwardKinematics(model, q, data);
+  const FkResult fk = forwardKinematics(model, data, q);
   ASSERT_EQ(fk.status, FkStatus::Ok);
   for (Frame frame : {Frame::Base, Frame::Tip}) {
     Jacobian analytic;
@@ -169,7 +169,7 @@ TEST(Jacobian, BackbonePointsMatchFiniteDifferences) {
   KinematicsData data(model), probe(model);
   for (int trial = 0; trial < 20; ++trial) {
     const Configuration q = randomConfiguration(model, rng);
-    const FkResult fk = forwardKinematics(model, q, data);
+    const FkResult fk = forwardKinematics(model, data, q);
     ASSERT_EQ(fk.status, FkStatus::Ok);
     const double tip_s = data.links.back().s_begin + data.links.back().length;
     for (double f : {0.0, 0.3, 0.77, 1.0}) {
@@ -178,10 +178,10 @@ TEST(Jacobian, BackbonePointsMatchFiniteDifferences) {
       ASSERT_TRUE(backboneJacobian(model, data, s, Frame::Base, analytic));
       // Finite differences of the frame at fixed arc length s.
       auto frameAt = [&](const Configuration& qq) {
-        const SolveResult r = solveAt(model, qq, fk.psi, probe, {1e-14, 100, 0.5});
-        computeShape(model, r.psi, probe);
+        const SolveResult r = solveAt(model, probe, qq, fk.psi, {1e-14, 100, 0.5});
+        computeShape(model, probe, r.psi);
         const double ss = std::min(s, probe.links.back().s_begin + probe.links.back().length);
-        for (const BackbonePoint& p : sampleBackbone(probe, 1.0))
+        for (const BackbonePoint& p : sampleBackbone(model, probe, 1.0))
           if (p.s == ss) return p.frame;
         std::size_t j = 0;
         while (probe.links[j].s_begin + probe.links[j].length < ss) ++j;

@@ -74,7 +74,7 @@ TEST(Links, CoincidingTransitionsGiveZeroLengthLinksThatCostNothing) {
   for (const Link& l : links) total += l.length;
   EXPECT_NEAR(total, 177.3e-3, 1e-12);
   KinematicsData data(model);
-  const FkResult fk = forwardKinematics(model, q, data);
+  const FkResult fk = forwardKinematics(model, data, q);
   EXPECT_EQ(fk.status, FkStatus::Ok);
   EXPECT_TRUE(fk.tip.matrix().allFinite());
 }
@@ -87,7 +87,7 @@ TEST(Links, FullyRetractedRobotHasNoLinksAndItsTipIsTheBase) {
   q.rotation = TubeVector::Constant(3, 0.3);
   ASSERT_TRUE(model.checkLimits(q).ok);
   KinematicsData data(model);
-  const FkResult fk = forwardKinematics(model, q, data);
+  const FkResult fk = forwardKinematics(model, data, q);
   EXPECT_EQ(fk.status, FkStatus::Ok);
   EXPECT_TRUE(data.links.empty());
   EXPECT_TRUE(near(fk.tip.translation(), Eigen::Vector3d::Zero(), 0.0));
@@ -110,7 +110,7 @@ TEST(JointLimits, TelescopingOrderAndLengthsAreEnforced) {
   EXPECT_FALSE(c.ok);
   EXPECT_NE(c.message.find("inside tube 0"), std::string::npos) << c.message;
   KinematicsData data(model);
-  EXPECT_EQ(forwardKinematics(model, inside, data).status, FkStatus::OutsideJointLimits);
+  EXPECT_EQ(forwardKinematics(model, data, inside).status, FkStatus::OutsideJointLimits);
 }
 
 TEST(JointLimits, NanAndWrongSizesThrowNamingTheInput) {
@@ -119,7 +119,7 @@ TEST(JointLimits, NanAndWrongSizesThrowNamingTheInput) {
   q.rotation[1] = std::nan("");
   KinematicsData data(model);
   try {
-    forwardKinematics(model, q, data);
+    forwardKinematics(model, data, q);
     FAIL() << "expected cannula::Error";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("rotation[1]"), std::string::npos) << e.what();
@@ -127,7 +127,7 @@ TEST(JointLimits, NanAndWrongSizesThrowNamingTheInput) {
   Configuration short_q;
   short_q.translation = TubeVector::Zero(1);
   short_q.rotation = TubeVector::Zero(1);
-  EXPECT_THROW(forwardKinematics(model, short_q, data), Error);
+  EXPECT_THROW(forwardKinematics(model, data, short_q), Error);
 }
 
 TEST(JointLimits, MidConfigurationIsHalfwayAlongEveryTravel) {

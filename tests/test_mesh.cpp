@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "cannula/environment/mesh.hpp"
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace {
 

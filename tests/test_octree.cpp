@@ -555,7 +555,7 @@ TEST_F(OctreeScenes, AnOctreeInTheWayCollides) {
   // A 5 x 5 x 5 mm block of points around the seed's tip at full overlap.
   const Scene bare = Scene::load(writeScene(""));
   KinematicsData d(bare.robot());
-  forwardKinematics(bare.robot(), fullOverlap(), d);
+  forwardKinematics(bare.robot(), d, fullOverlap());
   const Vector3d tip = d.link_frames.back().translation() * 1e3;  // mm (base = world)
   std::ostringstream xyz;
   for (int i = -2; i <= 2; ++i)

@@ -132,7 +132,7 @@ TEST_F(Planner, ReachesATipTargetInTheTortuousTube) {
   kinematics::KinematicsData data(s.robot());
   data.psi = rest.final_psi;
   data.has_solution = true;
-  const kinematics::FkResult fk = kinematics::forwardKinematics(s.robot(), p.path.back(), data);
+  const kinematics::FkResult fk = kinematics::forwardKinematics(s.robot(), data, p.path.back());
   const Eigen::Vector3d tip = s.worldFromBase() * fk.tip.translation();
   EXPECT_LE((tip - r.target).norm(), r.tolerance);
   // An independent checker re-validates the path, and it keeps its clearance.

@@ -13,8 +13,9 @@
 #include <string>
 #include <vector>
 
+#include "cannula/constants.hpp"
+#include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 
 namespace {
@@ -29,7 +30,7 @@ using cannula::kinematics::RobotSpec;
 using cannula::kinematics::TorsionModel;
 using cannula::kinematics::TubeSpec;
 
-constexpr double kPi = 3.14159265358979323846;
+using cannula::kPi;
 
 std::string robotPath(const std::string& file) {
   return std::string(CANNULA_SOURCE_DIR) + "/environments/robots/" + file;

@@ -70,7 +70,7 @@ TEST_F(SceneFiles, EmptySceneBuildsNothingAndMakesNoCollisionQuery) {
   EXPECT_TRUE(near(scene.worldFromBase().translation(), Eigen::Vector3d(1e-3, 2e-3, 3e-3), 1e-18));
   SceneChecker checker(scene);
   KinematicsData data(scene.robot());
-  forwardKinematics(scene.robot(), fullOverlap(), data);
+  forwardKinematics(scene.robot(), data, fullOverlap());
   EXPECT_TRUE(checker.valid(data));
   const SceneCheck c = checker.check(data);
   EXPECT_FALSE(c.contact.in_collision);
@@ -87,7 +87,7 @@ TEST_F(SceneFiles, LumenContainsTheBaseAndWallsAreChecked) {
   EXPECT_TRUE(inside.baseInsideLumen());
   SceneChecker checker(inside, 1e-3);
   KinematicsData data(inside.robot());
-  forwardKinematics(inside.robot(), fullOverlap(), data);  // tip about 42 mm off the axis
+  forwardKinematics(inside.robot(), data, fullOverlap());  // tip about 42 mm off the axis
   const SceneCheck c = checker.check(data);
   EXPECT_TRUE(c.valid());
   // The tip is the point furthest from the axis: the clearance is the wall's distance from it
@@ -115,7 +115,7 @@ TEST_F(SceneFiles, BoxObstacleInTheWayCollides) {
       "obstacle}\n"));
   SceneChecker checker(scene);
   KinematicsData d(scene.robot());
-  forwardKinematics(scene.robot(), fullOverlap(), d);
+  forwardKinematics(scene.robot(), d, fullOverlap());
   EXPECT_FALSE(checker.valid(d));
   const SceneCheck c = checker.check(d);
   EXPECT_TRUE(c.contact.in_collision);
@@ -142,7 +142,7 @@ TEST_F(SceneFiles, ARobotInsideAClosedObstacleCollides) {
   const auto check = [&](const std::string& entry) {
     const Scene scene = Scene::load(writeScene("environment:\n  - " + entry + "\n"));
     KinematicsData d(scene.robot());
-    forwardKinematics(scene.robot(), fullOverlap(), d);
+    forwardKinematics(scene.robot(), d, fullOverlap());
     const Eigen::Vector3d tip = d.link_frames.back().translation();
     EXPECT_LT(tip.cwiseAbs().maxCoeff(), 0.25) << "the robot must lie well inside the cube";
     SceneChecker checker(scene);

@@ -23,7 +23,7 @@ TEST(Shape, OneTubeIsACircularArc) {
       q.translation << -50e-3;  // straight part inside, 80 mm of arc outside
       q.rotation << alpha;
       KinematicsData data(model);
-      const FkResult fk = forwardKinematics(model, q, data);
+      const FkResult fk = forwardKinematics(model, data, q);
       ASSERT_EQ(fk.status, FkStatus::Ok);
       const double l = 80e-3, th = kappa * l;
       const double half = std::sin(0.5 * th);
@@ -107,7 +107,7 @@ TEST(Shape, CurvaturesThatCancelGiveAStraightLink) {
   computeLinks(model, q.translation, data.links);
   TubeVector psi(2);
   psi << 0.0, kPi;
-  const Eigen::Isometry3d tip = computeShape(model, psi, data);
+  const Eigen::Isometry3d tip = computeShape(model, data, psi);
   EXPECT_TRUE(near(tip.translation(), Eigen::Vector3d(0, 0, 0.06), 1e-15));
   // The 60 mm overlap (links of zero length may follow where the two distal ends coincide).
   ASSERT_GE(data.links.size(), 1u);
@@ -122,10 +122,10 @@ TEST(Shape, BackboneSamplesAreDenseContinuousAndEndAtTheTip) {
   KinematicsData data(model);
   for (int trial = 0; trial < 50; ++trial) {
     const Configuration q = randomConfiguration(model, rng);
-    const FkResult fk = forwardKinematics(model, q, data);
+    const FkResult fk = forwardKinematics(model, data, q);
     ASSERT_EQ(fk.status, FkStatus::Ok);
     const double spacing = 2e-3;
-    const std::vector<BackbonePoint> pts = sampleBackbone(data, spacing);
+    const std::vector<BackbonePoint> pts = sampleBackbone(model, data, spacing);
     ASSERT_FALSE(pts.empty());
     EXPECT_TRUE(near(pts.front().frame.matrix(), Eigen::Matrix4d::Identity(), 0.0));
     EXPECT_TRUE(near(pts.back().frame.translation(), fk.tip.translation(), 1e-15));
@@ -139,7 +139,7 @@ TEST(Shape, BackboneSamplesAreDenseContinuousAndEndAtTheTip) {
       EXPECT_GE(chord, ds * (1 - 1e-3));  // and barely shorter at this curvature
     }
   }
-  EXPECT_THROW(sampleBackbone(data, 0.0), Error);
+  EXPECT_THROW(sampleBackbone(model, data, 0.0), Error);
 }
 
 TEST(Shape, PlanarConfigurationsStayInTheXZPlane) {
@@ -151,7 +151,7 @@ TEST(Shape, PlanarConfigurationsStayInTheXZPlane) {
     Configuration q = randomConfiguration(model, rng);
     for (int i = 0; i < 3; ++i) q.rotation[i] = (trial + i) % 2 ? 0.0 : kPi;
     data.reset();
-    const FkResult fk = forwardKinematics(model, q, data);
+    const FkResult fk = forwardKinematics(model, data, q);
     // A planar state that is a saddle is left by the solver (the robot is not in it).
     if ((fk.psi - q.rotation).cwiseAbs().maxCoeff() > 1e-9) continue;
     ++planar;

@@ -67,7 +67,7 @@ TEST(StabilitySuite, TransmissionTorquesBalanceFromStiffToSoft) {
       for (int trial = 0; trial < 100; ++trial) {
         const Configuration q = randomConfiguration(model, rng, 3.0);
         data.reset();
-        const FkResult fk = forwardKinematics(model, q, data);
+        const FkResult fk = forwardKinematics(model, data, q);
         if (fk.status != FkStatus::Ok) continue;  // reported as a status, never garbage
         ++checked;
         const TorsionProblem& p = data.problem;
@@ -101,7 +101,7 @@ TEST(StabilitySuite, SeedEquilibriumSolvesTheReducedEquationForAnyLambda) {
     for (double rel_deg : {-170.0, -90.0, -10.0, 10.0, 90.0, 170.0}) {
       q.rotation << 0.2, 0.2 - rel_deg * kDeg;
       data.reset();  // cold: from psi = alpha, on the branch through D_psi in (-pi, pi)
-      const FkResult fk = forwardKinematics(model, q, data);
+      const FkResult fk = forwardKinematics(model, data, q);
       ASSERT_EQ(fk.status, FkStatus::Ok) << factor << " " << rel_deg;
       EXPECT_NEAR(reducedResidual(q, fk.psi, lambda), 0.0, 1e-9 * (1.0 + lambda))
           << "lambda " << lambda << " at " << rel_deg << " deg";
@@ -132,13 +132,13 @@ TEST(StabilitySuite, CommonWindupOfTenThousandRadiansIsARigidTurn) {
     for (int trial = 0; trial < 20; ++trial) {
       const Configuration q = randomConfiguration(model, rng, 2.0);
       data.reset();
-      const FkResult a = forwardKinematics(model, q, data);
+      const FkResult a = forwardKinematics(model, data, q);
       ASSERT_EQ(a.status, FkStatus::Ok);
       for (double theta : {-1000.3, 1.0e4 + 0.7}) {
         Configuration qt = q;
         qt.rotation.array() += theta;
         data.reset();
-        const FkResult b = forwardKinematics(model, qt, data);
+        const FkResult b = forwardKinematics(model, data, qt);
         ASSERT_EQ(b.status, FkStatus::Ok);
         EXPECT_LT(((b.psi.array() - theta) - a.psi.array()).abs().maxCoeff(), 1e-9) << theta;
         const Vector3d expected = Eigen::AngleAxisd(theta, Vector3d::UnitZ()) * a.tip.translation();
@@ -181,7 +181,7 @@ TEST(StabilitySuite, TwentyTurnsOfWindupSnapAtEveryClosedFormFold) {
   KinematicsData data(model);
   data.psi = path.final_psi;
   data.has_solution = true;
-  const FkResult fk = forwardKinematics(model, q1, data);
+  const FkResult fk = forwardKinematics(model, data, q1);
   ASSERT_EQ(fk.status, FkStatus::Ok);
   EXPECT_GT(fk.stability_margin, 0.0);
 }
@@ -204,7 +204,7 @@ TEST(StabilitySuite, ExtremeCurvatureWithCoincidentTransitionsIsACircle) {
     q.translation = TubeVector::Constant(3, -100e-3);  // every curve starts at s = 0
     q.rotation = TubeVector::Constant(3, 0.7);
     KinematicsData data(model);
-    const FkResult fk = forwardKinematics(model, q, data);
+    const FkResult fk = forwardKinematics(model, data, q);
     ASSERT_EQ(fk.status, FkStatus::Ok) << fk.message;
     EXPECT_LT((fk.psi.array() - 0.7).abs().maxCoeff(), 1e-12) << fraction;
     const double L = 100e-3;
@@ -238,7 +238,7 @@ TEST(StabilitySuite, NearASnapTheMarginFollowsTheFoldsSquareRoot) {
     KinematicsData data(model);
     data.psi = path.final_psi;
     data.has_solution = true;
-    const FkResult fk = forwardKinematics(model, q, data);
+    const FkResult fk = forwardKinematics(model, data, q);
     ASSERT_EQ(fk.status, FkStatus::Ok);
     EXPECT_GT(fk.stability_margin, 0.0) << eps;
     margins.push_back(fk.stability_margin);
@@ -303,7 +303,7 @@ TEST(StabilitySuite, IkLeavesTheSingularRetractedSeed) {
   const Configuration seed = retracted(model);
   ASSERT_TRUE(model.checkLimits(seed).ok) << model.checkLimits(seed).message;
   KinematicsData data(model);
-  ASSERT_EQ(forwardKinematics(model, seed, data).status, FkStatus::Ok);
+  ASSERT_EQ(forwardKinematics(model, data, seed).status, FkStatus::Ok);
   Jacobian J;
   ASSERT_TRUE(tipJacobian(model, data, Frame::Base, J));
   const Eigen::MatrixXd Jp = J.topRows(3);
@@ -322,7 +322,7 @@ TEST(StabilitySuite, IkLeavesTheSingularRetractedSeed) {
   ASSERT_TRUE(path.snaps.empty());
   data.psi = path.final_psi;
   data.has_solution = true;
-  const Vector3d target = forwardKinematics(model, goal, data).tip.translation();
+  const Vector3d target = forwardKinematics(model, data, goal).tip.translation();
   IkTarget t;
   t.position = target;
   IkOptions options;
@@ -354,7 +354,7 @@ TEST(StabilitySuite, TargetsOnAndBeyondTheWorkspaceBoundary) {
   KinematicsData data(model);
   data.psi = out.final_psi;
   data.has_solution = true;
-  const Vector3d boundary = forwardKinematics(model, extended, data).tip.translation();
+  const Vector3d boundary = forwardKinematics(model, data, extended).tip.translation();
   IkTarget on_target;
   on_target.position = boundary;
   const IkResult on = solver.solve(on_target, mid, rest.final_psi);
@@ -391,7 +391,7 @@ struct StraightRobot {
     q.translation.resize(3);
     q.translation << -110e-3, -170e-3, -220e-3;
     q.rotation = TubeVector::Zero(3);
-    EXPECT_EQ(forwardKinematics(model, q, data).status, FkStatus::Ok);
+    EXPECT_EQ(forwardKinematics(model, data, q).status, FkStatus::Ok);
     chain = env::sweptBackbone(model, data, 2e-3);
   }
   static RobotSpec spec() {

@@ -6,7 +6,7 @@
 
 #include <cmath>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cannula/planning/state_space.hpp"
 #include "test_helpers.hpp"
 

@@ -13,8 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/trajectory.hpp"
 

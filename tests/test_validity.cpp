@@ -4,7 +4,7 @@
 #include <cmath>
 #include <random>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cannula/kinematics/sampling.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/validity.hpp"

@@ -2,8 +2,8 @@
 /// \file
 /// Everything of cannula::kinematics (Eigen only).
 
+#include "cannula/error.hpp"
 #include "cannula/kinematics/equilibrium.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/jacobian.hpp"
 #include "cannula/kinematics/links.hpp"

@@ -9,13 +9,12 @@
 #include <sstream>
 #include <string>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/constants.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::calibration {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 /// D_alpha*(lambda), pi for lambda <= 1.
 double snapOfLambda(double lambda) {

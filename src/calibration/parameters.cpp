@@ -7,13 +7,12 @@
 #include <cmath>
 #include <string>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/constants.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::calibration {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 /// The seven measured quantities of one tube.
 struct TubeQuantities {

@@ -13,8 +13,8 @@
 #include <string>
 
 #include "cannula/calibration/parameters.hpp"
+#include "cannula/error.hpp"
 #include "cannula/kinematics.hpp"
-#include "cannula/kinematics/error.hpp"
 
 namespace cannula::calibration {
 
@@ -75,7 +75,7 @@ std::vector<Eigen::Vector3d> basePoints(const RobotModel& model,
     }
     kd.psi = path.final_psi;
     kd.has_solution = true;
-    const kinematics::FkResult fk = kinematics::forwardKinematics(model, q, kd);
+    const kinematics::FkResult fk = kinematics::forwardKinematics(model, kd, q);
     if (fk.status != kinematics::FkStatus::Ok) {
       throw Error("measurement " + std::to_string(k0) + ": expected a converged equilibrium, got " +
                   kinematics::toString(fk.status) + " (" + fk.message + ")");

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cli_util.hpp"
 
 namespace cannula::cli {

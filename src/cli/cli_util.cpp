@@ -11,7 +11,7 @@
 #include <sstream>
 #include <system_error>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::cli {
 

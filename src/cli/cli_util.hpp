@@ -9,12 +9,11 @@
 #include <string_view>
 #include <vector>
 
+#include "cannula/constants.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 
 namespace cannula::cli {
-
-inline constexpr double kPi = 3.14159265358979323846;
 
 /// Degrees to radians.
 inline double toRadians(double degrees) { return degrees * (kPi / 180.0); }

@@ -26,8 +26,8 @@
 #include <vector>
 
 #include "cannula/environment/scene.hpp"
+#include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/kinematics/stability.hpp"
@@ -225,7 +225,7 @@ int runFk(const FkArgs& a) {
   kinematics::KinematicsData data(model);
   data.psi = path.final_psi;
   data.has_solution = true;
-  const kinematics::FkResult fk = kinematics::forwardKinematics(model, q, data);
+  const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
 
   j["status"] = kinematics::toString(fk.status);
   if (!fk.message.empty()) j["message"] = fk.message;
@@ -240,7 +240,7 @@ int runFk(const FkArgs& a) {
       fk.status == kinematics::FkStatus::Ok)
     j["integration_error"] = scale.fromMetres(kinematics::cosseratErrorEstimate(model, q, fk.psi));
 
-  const std::vector<kinematics::ArcParameters> arcs = kinematics::arcParameters(data);
+  const std::vector<kinematics::ArcParameters> arcs = kinematics::arcParameters(model, data);
   json links = json::array();
   for (std::size_t k = 0; k < data.links.size() && k < arcs.size(); ++k) {
     const kinematics::Link& link = data.links[k];
@@ -257,7 +257,7 @@ int runFk(const FkArgs& a) {
   j["links"] = links;
   if (spacing) {
     json backbone = json::array();
-    for (const kinematics::BackbonePoint& p : kinematics::sampleBackbone(data, *spacing)) {
+    for (const kinematics::BackbonePoint& p : kinematics::sampleBackbone(model, data, *spacing)) {
       backbone.push_back(
           {{"s", scale.fromMetres(p.s)}, {"position", position(p.frame.translation(), scale)}});
     }
@@ -326,8 +326,8 @@ int runSweep(const SweepArgs& a) {
   kinematics::KinematicsData data(model);
   json samples = json::array();
   for (const kinematics::PathSample& s : path.samples) {
-    kinematics::solveAt(model, s.q, s.psi, data);  // at the sample's equilibrium: no iteration
-    const Eigen::Isometry3d tip = kinematics::computeShape(model, s.psi, data);
+    kinematics::solveAt(model, data, s.q, s.psi);  // at the sample's equilibrium: no iteration
+    const Eigen::Isometry3d tip = kinematics::computeShape(model, data, s.psi);
     samples.push_back({{"t", s.t},
                        {"rotation_deg", degrees(s.q.rotation)},
                        {"psi_deg", degrees(s.psi)},
@@ -925,7 +925,7 @@ int runCheck(const CheckArgs& a) {
   kinematics::KinematicsData data(model);
   data.psi = path.final_psi;
   data.has_solution = true;
-  const kinematics::FkResult fk = kinematics::forwardKinematics(model, q, data);
+  const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
   if (fk.status != kinematics::FkStatus::Ok) return reportNotConverged(j, fk.message, a.json);
   environment::SceneChecker checker(scene, capsule_length);
   const environment::SceneCheck c = checker.check(data);

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "calibrate_commands.hpp"
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "commands.hpp"
 #include "plan_commands.hpp"
 

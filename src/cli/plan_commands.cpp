@@ -16,8 +16,8 @@
 #include <vector>
 
 #include "cannula/environment/scene.hpp"
+#include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "cannula/planning/ompl_setup.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/trajectory.hpp"

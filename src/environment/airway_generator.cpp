@@ -13,12 +13,12 @@
 #include <sstream>
 #include <unordered_map>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/constants.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::environment {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
 
 std::string num(double v) {

@@ -52,7 +52,7 @@
 #include <type_traits>
 #include <vector>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "octree_impl.hpp"
 
 namespace cannula::environment {

@@ -16,7 +16,7 @@
 #include <utility>
 #include <vector>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::environment {
 namespace {

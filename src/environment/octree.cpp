@@ -14,8 +14,8 @@
 #include <limits>
 #include <sstream>
 
+#include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "octree_impl.hpp"
 
 namespace cannula::environment {

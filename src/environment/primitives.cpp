@@ -4,7 +4,7 @@
 #include <limits>
 #include <string>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::environment {
 

@@ -9,15 +9,14 @@
 #include <set>
 #include <sstream>
 
+#include "cannula/constants.hpp"
 #include "cannula/environment/primitives.hpp"
+#include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
-#include "cannula/kinematics/error.hpp"
 
 namespace cannula::environment {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 struct Context {
   std::string file;

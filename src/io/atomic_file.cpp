@@ -13,7 +13,7 @@
 #include <string>
 #include <system_error>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::io {
 

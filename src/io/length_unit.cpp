@@ -10,8 +10,8 @@
 #include <string>
 #include <system_error>
 
+#include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
-#include "cannula/kinematics/error.hpp"
 #include "file_text.hpp"
 
 namespace cannula::io {

@@ -19,7 +19,8 @@
 #include <utility>
 #include <vector>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/constants.hpp"
+#include "cannula/error.hpp"
 #include "file_text.hpp"
 
 namespace cannula::io {
@@ -30,8 +31,6 @@ using kinematics::RobotSpec;
 using kinematics::Section;
 using kinematics::TorsionModel;
 using kinematics::TubeSpec;
-
-constexpr double kPi = 3.14159265358979323846;
 
 /// A length unit. Decimal units (m, cm, mm, um) are converted by shifting the decimal exponent
 /// of the number as written, so that 2.01 mm and 0.00201 m give the same double; other units

@@ -8,7 +8,7 @@
 #include <cmath>
 #include <limits>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 
 namespace cannula::kinematics {
@@ -571,8 +571,8 @@ void applyLinearStep(const Setup& st, CosseratWorkspace& ws, const TubeVector& d
 
 }  // namespace
 
-SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const TubeVector& psi0,
-                          KinematicsData& data, const SolverOptions& options) {
+SolveResult solveCosserat(const RobotModel& model, KinematicsData& data, const Configuration& q,
+                          const TubeVector& psi0, const SolverOptions& options) {
   CosseratWorkspace& ws = data.cosserat;
   const Setup st = makeSetup(model);
   computeLinks(model, q.translation, ws.links);
@@ -702,8 +702,8 @@ SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const
   return result;
 }
 
-Eigen::Isometry3d cosseratShape(const RobotModel& model, const TubeVector& psi,
-                                KinematicsData& data) {
+Eigen::Isometry3d cosseratShape(const RobotModel& model, KinematicsData& data,
+                                const TubeVector& psi) {
   CosseratWorkspace& ws = data.cosserat;
   requireSolved(data, "cosserat shape");
   const Setup st = makeSetup(model);
@@ -937,12 +937,12 @@ double cosseratErrorEstimate(const RobotModel& model, const Configuration& q,
   tight.max_iterations = 200;
   KinematicsData coarse(model), fine(model);
   fine.cosserat.refine = 2.0;
-  const SolveResult a = solveCosserat(model, q, psi, coarse, tight);
-  const SolveResult b = solveCosserat(model, q, a.psi, fine, tight);
+  const SolveResult a = solveCosserat(model, coarse, q, psi, tight);
+  const SolveResult b = solveCosserat(model, fine, q, a.psi, tight);
   if (a.status != SolveStatus::Converged || b.status != SolveStatus::Converged)
     return std::numeric_limits<double>::quiet_NaN();
-  const Eigen::Vector3d pa = cosseratShape(model, a.psi, coarse).translation();
-  const Eigen::Vector3d pb = cosseratShape(model, b.psi, fine).translation();
+  const Eigen::Vector3d pa = cosseratShape(model, coarse, a.psi).translation();
+  const Eigen::Vector3d pb = cosseratShape(model, fine, b.psi).translation();
   return 16.0 / 15.0 * (pa - pb).norm();
 }
 

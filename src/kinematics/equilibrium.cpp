@@ -5,7 +5,7 @@
 #include <cmath>
 #include <unsupported/Eigen/Polynomials>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::kinematics {
 

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::kinematics {
 
@@ -33,10 +33,10 @@ const char* toString(FkStatus status) {
   return "unknown";
 }
 
-SolveResult solveAt(const RobotModel& model, const Configuration& q, const TubeVector& psi0,
-                    KinematicsData& data, const SolverOptions& options) {
+SolveResult solveAt(const RobotModel& model, KinematicsData& data, const Configuration& q,
+                    const TubeVector& psi0, const SolverOptions& options) {
   if (model.torsion() == TorsionModel::Cosserat)
-    return solveCosserat(model, q, psi0, data, options);
+    return solveCosserat(model, data, q, psi0, options);
   computeLinks(model, q.translation, data.links);
   buildTorsionProblem(model, data.links, q.rotation, data.problem);
   if (model.torsion() == TorsionModel::Rigid) {
@@ -48,9 +48,9 @@ SolveResult solveAt(const RobotModel& model, const Configuration& q, const TubeV
   return solveEquilibrium(data.problem, psi0, options);
 }
 
-Eigen::Isometry3d computeShape(const RobotModel& model, const TubeVector& psi,
-                               KinematicsData& data) {
-  if (model.torsion() == TorsionModel::Cosserat) return cosseratShape(model, psi, data);
+Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
+                               const TubeVector& psi) {
+  if (model.torsion() == TorsionModel::Cosserat) return cosseratShape(model, data, psi);
   const int n = model.tubeCount();
   TubeVector cs(n), sn(n);
   for (int i = 0; i < n; ++i) {
@@ -81,7 +81,7 @@ Eigen::Isometry3d computeShape(const RobotModel& model, const TubeVector& psi,
   return tip;
 }
 
-FkResult forwardKinematics(const RobotModel& model, const Configuration& q, KinematicsData& data,
+FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const Configuration& q,
                            const SolverOptions& options) {
   FkResult result;
   const LimitCheck limits = model.checkLimits(q);  // throws on size or NaN
@@ -95,7 +95,7 @@ FkResult forwardKinematics(const RobotModel& model, const Configuration& q, Kine
   }
   const TubeVector& start =
       data.has_solution && data.psi.size() == q.rotation.size() ? data.psi : q.rotation;
-  const SolveResult solve = solveAt(model, q, start, data, options);
+  const SolveResult solve = solveAt(model, data, q, start, options);
   result.psi = solve.psi;
   result.iterations = model.torsion() == TorsionModel::Rigid ? 0 : solve.iterations;
   result.stability_margin = stabilityMargin(model, data, solve.psi);
@@ -108,7 +108,7 @@ FkResult forwardKinematics(const RobotModel& model, const Configuration& q, Kine
     data.psi = solve.psi;
     data.has_solution = true;
   }
-  result.tip = computeShape(model, solve.psi, data);
+  result.tip = computeShape(model, data, solve.psi);
   return result;
 }
 
@@ -124,7 +124,20 @@ double stabilityMargin(const RobotModel& model, const KinematicsData& data, cons
   return stabilityMargin(data.problem, psi);
 }
 
-std::vector<BackbonePoint> sampleBackbone(const KinematicsData& data, double max_spacing) {
+namespace {
+
+void requireDataOf(const RobotModel& model, const KinematicsData& data) {
+  if (data.psi.size() != static_cast<Eigen::Index>(model.tubeCount()))
+    throw Error("data: expected kinematics data of this robot (" +
+                std::to_string(model.tubeCount()) + " tubes), got data for " +
+                std::to_string(data.psi.size()));
+}
+
+}  // namespace
+
+std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const KinematicsData& data,
+                                          double max_spacing) {
+  requireDataOf(model, data);
   if (!(max_spacing > 0.0) || !std::isfinite(max_spacing))
     throw Error("max_spacing: expected a positive finite length, got " +
                 std::to_string(max_spacing));
@@ -147,7 +160,8 @@ std::vector<BackbonePoint> sampleBackbone(const KinematicsData& data, double max
   return points;
 }
 
-std::vector<ArcParameters> arcParameters(const KinematicsData& data) {
+std::vector<ArcParameters> arcParameters(const RobotModel& model, const KinematicsData& data) {
+  requireDataOf(model, data);
   std::vector<ArcParameters> arcs;
   arcs.reserve(data.links.size());
   for (std::size_t j = 0; j < data.links.size() && j < data.link_curvature.size(); ++j)

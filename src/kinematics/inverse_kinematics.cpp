@@ -6,7 +6,7 @@
 #include <random>
 #include <sstream>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cannula/kinematics/sampling.hpp"
 
 namespace cannula::kinematics {
@@ -261,7 +261,7 @@ IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkT
   // The seed is always reachable: it is the first "closest" candidate.
   current.psi = start_psi;
   current.has_solution = true;
-  FkResult seed_fk = forwardKinematics(model, seed, current);
+  FkResult seed_fk = forwardKinematics(model, current, seed);
   if (seed_fk.status != FkStatus::Ok) {
     invalid("seed: no equilibrium at the seed (" + seed_fk.message + ")", result);
     return finish(result);
@@ -331,7 +331,7 @@ IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkT
       }
       current.reset();
     }
-    FkResult fk = forwardKinematics(model, q, current, SolverOptions{});
+    FkResult fk = forwardKinematics(model, current, q, SolverOptions{});
     if (fk.status != FkStatus::Ok || fk.stability_margin <= options.min_margin) continue;
     JointVector x = box.toBox(q);
     Errors err = errorsAt(problem, fk.tip);
@@ -386,7 +386,7 @@ IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkT
       const TubeVector psi_predicted = fk.psi + dpsi_dq * (q_new.toVector() - q.toVector());
       trial.psi = psi_predicted;
       trial.has_solution = true;
-      const FkResult fk_new = forwardKinematics(model, q_new, trial);
+      const FkResult fk_new = forwardKinematics(model, trial, q_new);
       bool accepted = false;
       if (fk_new.status == FkStatus::Ok && fk_new.stability_margin > options.min_margin &&
           (fk_new.psi - psi_predicted).cwiseAbs().maxCoeff() <= options.max_psi_jump &&
@@ -453,7 +453,7 @@ IkSolver::IkSolver(const RobotModel& model, const IkOptions& options, int table_
   for (int k = 0; k < table_size; ++k) {
     const Configuration q = randomConfiguration(model, rng);
     data.reset();
-    const FkResult fk = forwardKinematics(model, q, data);
+    const FkResult fk = forwardKinematics(model, data, q);
     if (fk.status != FkStatus::Ok || !fk.stable) continue;
     table_.tips.push_back(fk.tip.translation());
     table_.configurations.push_back(q);

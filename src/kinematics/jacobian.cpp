@@ -4,7 +4,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::kinematics {
 
@@ -242,10 +242,10 @@ namespace {
 
 Eigen::Isometry3d poseAt(const RobotModel& model, const Configuration& q, const TubeVector& psi,
                          const SolverOptions& solver, KinematicsData& data) {
-  const SolveResult r = solveAt(model, q, psi, data, solver);
+  const SolveResult r = solveAt(model, data, q, psi, solver);
   if (r.status != SolveStatus::Converged)
     throw Error("finite differences: the equilibrium did not converge at a perturbed point");
-  return computeShape(model, r.psi, data);
+  return computeShape(model, data, r.psi);
 }
 
 }  // namespace

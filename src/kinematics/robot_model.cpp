@@ -3,13 +3,13 @@
 #include <cmath>
 #include <sstream>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/constants.hpp"
+#include "cannula/error.hpp"
 
 namespace cannula::kinematics {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kLengthTolerance = 1e-12;  // m
 
 std::string tubeLabel(std::size_t i, const TubeSpec& t) {

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "cannula/kinematics/error.hpp"
+#include "cannula/error.hpp"
 #include "cannula/kinematics/jacobian.hpp"
 
 namespace cannula::kinematics {
@@ -113,7 +113,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
   KinematicsData data(model);
   SolverOptions start_options = options.solver;
   start_options.max_iterations = std::max(start_options.max_iterations, 1000);
-  SolveResult start = solveAt(model, q0, psi0 ? *psi0 : q0.rotation, data, start_options);
+  SolveResult start = solveAt(model, data, q0, psi0 ? *psi0 : q0.rotation, start_options);
   ++result.solves;
   if (start.status != SolveStatus::Converged) {
     result.status = PathStatus::NotConverged;
@@ -152,7 +152,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     // Predictor (tangent) and corrector (Newton from the prediction): a corrector that lands
     // far from the prediction has left the branch.
     const TubeVector predicted = psi + step * tangent;
-    const SolveResult r = solveAt(model, q, predicted, data, trial_options);
+    const SolveResult r = solveAt(model, data, q, predicted, trial_options);
     ++result.solves;
     TubeVector next_tangent;
     bool ok = r.status == SolveStatus::Converged &&
@@ -163,7 +163,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     // below kReverseCheckMargin), descent from the new point back at the old t must return to the
     // old point; it lands elsewhere when the old branch ended in between.
     if (ok && margin < kReverseCheckMargin) {
-      const SolveResult back = solveAt(model, lerp(q0, q1, t), r.psi, reverse, trial_options);
+      const SolveResult back = solveAt(model, reverse, lerp(q0, q1, t), r.psi, trial_options);
       ++result.solves;
       ok =
           back.status == SolveStatus::Converged && maxChange(back.psi, psi) <= kSameBranchTolerance;
@@ -198,7 +198,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     }
     SolverOptions land_options = options.solver;
     land_options.max_iterations = std::max(land_options.max_iterations, 10000);
-    const SolveResult land = solveAt(model, q, psi, data, land_options);
+    const SolveResult land = solveAt(model, data, q, psi, land_options);
     ++result.solves;
     if (land.status != SolveStatus::Converged) {
       result.status = PathStatus::NotConverged;
@@ -211,7 +211,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     snap.psi_after = land.psi;
     {
       KinematicsData before(model);
-      solveAt(model, snap.at, psi, before, options.solver);
+      solveAt(model, before, snap.at, psi, options.solver);
       snap.margin_before = stabilityMargin(model, before, psi);
     }
     result.snaps.push_back(snap);

@@ -17,7 +17,7 @@ int main() {
   q.translation = TubeVector::Constant(1, -0.05);
   q.rotation = TubeVector::Zero(1);
   KinematicsData data(model);
-  const FkResult fk = forwardKinematics(model, q, data);
+  const FkResult fk = forwardKinematics(model, data, q);
   const double x = (1 - std::cos(0.8)) / 10.0, z = std::sin(0.8) / 10.0;
   const double err = std::hypot(fk.tip.translation().x() - x, fk.tip.translation().z() - z);
   std::printf("tip error %.3g m\n", err);

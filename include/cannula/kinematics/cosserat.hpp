@@ -122,8 +122,8 @@ struct CosseratWorkspace {
 /// (one entry per tube; entries of straight tubes are ignored, they are alpha). Fills the
 /// workspace of data (links and the last integration). Precondition: q within the limits, the
 /// model under TorsionModel::Cosserat.
-SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const TubeVector& psi0,
-                          KinematicsData& data, const SolverOptions& options);
+SolveResult solveCosserat(const RobotModel& model, KinematicsData& data, const Configuration& q,
+                          const TubeVector& psi0, const SolverOptions& options);
 
 /// The shape (data.links as backbone pieces, link_curvature, link_frames) and the tip pose for
 /// psi at the configuration of the last solveCosserat on data. The pieces: every link where
@@ -131,8 +131,8 @@ SolveResult solveCosserat(const RobotModel& model, const Configuration& q, const
 /// plane turns by 0.05 rad; each piece carries the curvature at its middle, and its end frame is
 /// the integrator's (consumers that draw a piece as an arc are off by at most about
 /// h^3 |u| |u'| inside it, well below a micrometre for the shipped robots).
-Eigen::Isometry3d cosseratShape(const RobotModel& model, const TubeVector& psi,
-                                KinematicsData& data);
+Eigen::Isometry3d cosseratShape(const RobotModel& model, KinematicsData& data,
+                                const TubeVector& psi);
 
 /// The stability margin of the file comment at psi (the configuration of the last solve).
 double cosseratMargin(const RobotModel& model, const KinematicsData& data, const TubeVector& psi);

@@ -70,20 +70,20 @@ struct FkResult {
 /// Solves the forward kinematics at q. Warm start: data.psi when data.has_solution, else
 /// psi = alpha (which, away from snapping, is in the basin of the untwisted branch). Throws
 /// cannula::Error when q has the wrong size or a NaN/infinite entry.
-FkResult forwardKinematics(const RobotModel& model, const Configuration& q, KinematicsData& data,
+FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const Configuration& q,
                            const SolverOptions& options = {});
 
 /// Solves only the equilibrium at q from the given start (no shape): what continuation needs.
 /// Leaves data.links and data.problem filled for q (Cosserat: data.cosserat). Precondition: q
 /// within the limits.
-SolveResult solveAt(const RobotModel& model, const Configuration& q, const TubeVector& psi0,
-                    KinematicsData& data, const SolverOptions& options = {});
+SolveResult solveAt(const RobotModel& model, KinematicsData& data, const Configuration& q,
+                    const TubeVector& psi0, const SolverOptions& options = {});
 
 /// Recomputes the shape (link_curvature, link_frames) and returns the tip pose for the
 /// equilibrium psi and the links currently in data. Precondition: data.links filled for q by
 /// solveAt or forwardKinematics (Cosserat: the last solveAt on data was at q).
-Eigen::Isometry3d computeShape(const RobotModel& model, const TubeVector& psi,
-                               KinematicsData& data);
+Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
+                               const TubeVector& psi);
 
 /// The stability margin (equilibrium.hpp, cosserat.hpp) at psi for the configuration of the last
 /// solveAt on data, under any model (1 for the rigid model).
@@ -99,9 +99,10 @@ struct BackbonePoint {
 /// tip, including every link boundary, with no two consecutive samples further apart than
 /// max_spacing (m). Throws cannula::Error when max_spacing is not positive or no shape has been
 /// computed.
-std::vector<BackbonePoint> sampleBackbone(const KinematicsData& data, double max_spacing);
+std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const KinematicsData& data,
+                                          double max_spacing);
 
 /// Arc parameters of every link of the last computed shape.
-std::vector<ArcParameters> arcParameters(const KinematicsData& data);
+std::vector<ArcParameters> arcParameters(const RobotModel& model, const KinematicsData& data);
 
 }  // namespace cannula::kinematics

@@ -116,7 +116,9 @@ add_library(cannula_planning
   planners/validity.cpp
   planners/ompl_setup.cpp
   planners/planner.cpp
-  planners/trajectory.cpp
+  planners/trajectory_timing.cpp
+  planners/trajectory_file.cpp
+  planners/trajectory_validation.cpp
 )
 add_library(cannula::planning ALIAS cannula_planning)
 set_target_properties(cannula_planning PROPERTIES EXPORT_NAME planning OUTPUT_NAME cannula_planning)

@@ -1,0 +1,195 @@
+/// \file
+/// Trajectories: re-validation of a trajectory against its scene (trajectory.hpp).
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cannula/error.hpp"
+#include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/planning/trajectory.hpp"
+#include "trajectory_detail.hpp"
+
+namespace cannula::planning {
+
+namespace {
+
+using detail::accelerationLimit;
+using detail::kInf;
+using detail::shortest;
+using detail::speedLimit;
+using kinematics::Configuration;
+using kinematics::JointVector;
+using kinematics::RobotModel;
+using kinematics::TubeVector;
+
+double angleBetween(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return Eigen::AngleAxisd(a.transpose() * b).angle();
+}
+
+}  // namespace
+
+// --- validation ---------------------------------------------------------------------------------
+
+const char* toString(TrajectoryStatus status) {
+  switch (status) {
+    case TrajectoryStatus::Valid:
+      return "valid";
+    case TrajectoryStatus::JointMismatch:
+      return "joint_mismatch";
+    case TrajectoryStatus::Malformed:
+      return "malformed";
+    case TrajectoryStatus::OutsideJointLimits:
+      return "outside_joint_limits";
+    case TrajectoryStatus::SpeedLimit:
+      return "speed_limit";
+    case TrajectoryStatus::AccelerationLimit:
+      return "acceleration_limit";
+    case TrajectoryStatus::InvalidMotion:
+      return "invalid_motion";
+    case TrajectoryStatus::StateMismatch:
+      return "state_mismatch";
+  }
+  return "unknown";
+}
+
+TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajectory& t,
+                                   const ValidityOptions& options, const JointLimits& limits,
+                                   const TrajectoryTolerances& tol) {
+  requireValid(options);
+  requireValid(limits);
+  const RobotModel& model = scene.robot();
+  const int n = model.tubeCount();
+  TrajectoryCheck out;
+  const auto refuse = [&](TrajectoryStatus status, int waypoint, const std::string& message) {
+    out.status = status;
+    out.waypoint = waypoint;
+    out.message = waypoint >= 0 ? "waypoint " + std::to_string(waypoint) + ": " + message : message;
+    return out;
+  };
+
+  // 1. Identity and shape.
+  if (t.robot_name != model.name()) {
+    return refuse(
+        TrajectoryStatus::JointMismatch, -1,
+        "robot: expected '" + model.name() + "' (the scene's), got '" + t.robot_name + "'");
+  }
+  const std::vector<std::string> names = jointNames(model);
+  if (t.joint_names != names) {
+    std::string expected, got;
+    for (const std::string& s : names) expected += (expected.empty() ? "" : ",") + s;
+    for (const std::string& s : t.joint_names) got += (got.empty() ? "" : ",") + s;
+    return refuse(TrajectoryStatus::JointMismatch, -1,
+                  "joint_names: expected [" + expected + "], got [" + got + "]");
+  }
+  if (t.waypoints.empty()) return refuse(TrajectoryStatus::Malformed, -1, "no waypoint");
+  for (std::size_t k = 0; k < t.waypoints.size(); ++k) {
+    const Waypoint& w = t.waypoints[k];
+    const int kk = static_cast<int>(k);
+    if (w.q.translation.size() != n || w.q.rotation.size() != n || w.psi.size() != n) {
+      return refuse(TrajectoryStatus::Malformed, kk,
+                    "expected " + std::to_string(n) + " translations, rotations and psi");
+    }
+    if (!w.q.toVector().allFinite() || !w.psi.allFinite() || !w.tip.matrix().allFinite() ||
+        !std::isfinite(w.time)) {
+      return refuse(TrajectoryStatus::Malformed, kk, "expected finite values");
+    }
+    if (k == 0 ? w.time != 0.0 : !(w.time > t.waypoints[k - 1].time)) {
+      return refuse(TrajectoryStatus::Malformed, kk,
+                    "time: expected " + std::string(k == 0 ? "0" : "a time after the previous") +
+                        ", got " + shortest(w.time) + " s");
+    }
+  }
+
+  // 2. Joint limits.
+  for (std::size_t k = 0; k < t.waypoints.size(); ++k) {
+    if (const kinematics::LimitCheck c = model.checkLimits(t.waypoints[k].q); !c.ok) {
+      return refuse(TrajectoryStatus::OutsideJointLimits, static_cast<int>(k), c.message);
+    }
+  }
+
+  // 3. Speeds and accelerations implied by the waypoints.
+  const std::size_t m = t.waypoints.size();
+  const int dof = 2 * n;
+  const auto joint = [&](int j) { return names[static_cast<std::size_t>(j)]; };
+  std::vector<JointVector> speed;  // mean speed over [k, k+1]
+  for (std::size_t k = 0; k + 1 < m; ++k) {
+    const double dt = t.waypoints[k + 1].time - t.waypoints[k].time;
+    speed.push_back((t.waypoints[k + 1].q.toVector() - t.waypoints[k].q.toVector()) / dt);
+  }
+  for (std::size_t k = 0; k < speed.size(); ++k) {
+    for (int j = 0; j < dof; ++j) {
+      const double v = speedLimit(limits, j);
+      if (std::abs(speed[k][j]) > v * (1.0 + tol.relative_rate)) {
+        return refuse(TrajectoryStatus::SpeedLimit, static_cast<int>(k + 1),
+                      joint(j) + ": mean speed " + shortest(std::abs(speed[k][j])) +
+                          " from the previous waypoint, above the limit " + shortest(v) +
+                          (j % 2 == 0 ? " m/s" : " rad/s"));
+      }
+    }
+  }
+  const auto unit = [](int j) {
+    return j % 2 == 0 ? std::string(" m/s^2") : std::string(" rad/s^2");
+  };
+  for (std::size_t k = 0; k < speed.size(); ++k) {
+    const double dt = t.waypoints[k + 1].time - t.waypoints[k].time;
+    for (int j = 0; j < dof; ++j) {
+      const double a = accelerationLimit(limits, j);
+      // At rest at either end of the interval: |mean speed| <= a dt / 2.
+      const bool rest_before = t.waypoints[k].vertex, rest_after = t.waypoints[k + 1].vertex;
+      if ((rest_before || rest_after) &&
+          std::abs(speed[k][j]) > 0.5 * a * dt * (1.0 + tol.relative_rate)) {
+        const std::size_t at = rest_before ? k : k + 1;
+        return refuse(TrajectoryStatus::AccelerationLimit, static_cast<int>(at),
+                      joint(j) + ": reaching a mean speed of " + shortest(std::abs(speed[k][j])) +
+                          " within " + shortest(dt) + " s of rest needs an acceleration of " +
+                          shortest(2.0 * std::abs(speed[k][j]) / dt) + ", above the limit " +
+                          shortest(a) + unit(j));
+      }
+      if (k + 1 < speed.size()) {
+        const double dt2 = t.waypoints[k + 2].time - t.waypoints[k + 1].time;
+        const double implied = std::abs(speed[k + 1][j] - speed[k][j]) / (0.5 * (dt + dt2));
+        if (implied > a * (1.0 + tol.relative_rate)) {
+          return refuse(TrajectoryStatus::AccelerationLimit, static_cast<int>(k + 1),
+                        joint(j) + ": implied acceleration " + shortest(implied) +
+                            ", above the limit " + shortest(a) + unit(j));
+        }
+      }
+    }
+  }
+
+  // 4. The waypoints as a snap-free path.
+  std::vector<Configuration> qs;
+  qs.reserve(m);
+  for (const Waypoint& w : t.waypoints) qs.push_back(w.q);
+  MotionChecker checker(scene, options);
+  out.path = checker.checkPath(qs, std::nullopt, true);
+  if (!out.path.valid()) {
+    const int at = out.path.status == MotionStatus::StartInvalid ? 0 : out.path.failed_segment + 1;
+    return refuse(TrajectoryStatus::InvalidMotion, at,
+                  std::string(toString(out.path.status)) + ": " + out.path.message);
+  }
+
+  // 5. The recorded states against the recomputed ones.
+  for (std::size_t k = 0; k < m; ++k) {
+    const Waypoint& w = t.waypoints[k];
+    const CheckedState& s = out.path.checked[out.path.vertex_index[k]];
+    const double dpsi = (w.psi - s.psi).lpNorm<Eigen::Infinity>();
+    if (!(dpsi <= tol.psi)) {
+      return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
+                    "psi differs from the recomputed equilibrium by " + shortest(dpsi) + " rad");
+    }
+    const double dp = (w.tip.translation() - s.tip.translation()).norm();
+    const double da = angleBetween(w.tip.rotation(), s.tip.rotation());
+    if (!(dp <= tol.tip_position) || !(da <= tol.tip_angle)) {
+      return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
+                    "tip pose differs from the recomputed one by " + shortest(dp) + " m and " +
+                        shortest(da) + " rad");
+    }
+  }
+  return out;
+}
+
+}  // namespace cannula::planning

@@ -335,62 +335,70 @@ MotionCheck MotionChecker::checkMotion(const Configuration& q0,
                 " finite angles");
   MotionCheck out;
   const std::size_t checks_before = collision_checks_.load();
-  std::optional<CheckedState> start_state;
-  auto finish = [&](MotionStatus status, std::string message) {
-    out.status = status;
-    out.message = std::move(message);
-    // The last valid point is handed out as a state of its own (planners add it to their
-    // trees): it must be the canonical state of its q, or later motions from it would start
-    // from the wrong branch. Otherwise the motion's start is the last valid point.
-    if (status != MotionStatus::Valid && out.last_valid_t > 0.0 && start_state) {
-      const kinematics::PathResult rest = fromRest(out.last_valid.q);
-      const bool canonical =
-          rest.status == kinematics::PathStatus::Completed &&
-          (rest.final_psi - out.last_valid.psi).cwiseAbs().maxCoeff() <= kSameStateTolerance;
-      if (!canonical) {
-        out.last_valid = *start_state;
-        out.last_valid_t = 0.0;
-      }
-    }
-    out.collision_checks = static_cast<int>(collision_checks_.load() - checks_before);
+  std::string message;
+  MotionNode start;
+  MotionStatus status = motionStart(q0, psi0, q1, record, start, out, message);
+  if (status != MotionStatus::Valid) {
+    finishMotion(status, std::move(message), nullptr, checks_before, out);
     return out;
-  };
+  }
+  const CheckedState start_state = start.state;
+  TubeVector arrived;
+  status = followMotion(q0, q1, record, std::move(start), out, message, arrived);
+  if (status == MotionStatus::Valid) status = motionArrival(q1, arrived, message);
+  finishMotion(status, std::move(message), &start_state, checks_before, out);
+  return out;
+}
+
+MotionStatus MotionChecker::motionStart(const Configuration& q0,
+                                        const std::optional<TubeVector>& psi0,
+                                        const Configuration& q1, bool record, MotionNode& start,
+                                        MotionCheck& out, std::string& why) {
+  const kinematics::RobotModel& model = scene_.robot();
   for (const auto& [q, name] : {std::pair{&q0, "start"}, std::pair{&q1, "end"}}) {
-    if (const kinematics::LimitCheck c = model.checkLimits(*q); !c.ok)
-      return finish(MotionStatus::OutsideJointLimits,
-                    std::string("motion ") + name + ": " + c.message);
+    if (const kinematics::LimitCheck c = model.checkLimits(*q); !c.ok) {
+      why = std::string("motion ") + name + ": " + c.message;
+      return MotionStatus::OutsideJointLimits;
+    }
   }
   const bool obstacles = scene_checker_.hasObstacles();
-
-  // The start state, with its clearance (the first reference of the advancement below).
-  struct Node {
-    CheckedState state;
-    BackboneSamples backbone;
-  };
-  Node start;
+  // The start state, with its clearance (the first reference of the advancement).
   if (!psi0) {
     const StateCheck c = checkState(q0, obstacles);
     if (!c.valid()) {
       out.last_valid = c.state;
-      return finish(MotionStatus::StartInvalid, std::string("motion start: ") + c.message);
+      why = std::string("motion start: ") + c.message;
+      return MotionStatus::StartInvalid;
     }
     start.state = c.state;
   } else {
-    if (!shapeAt(q0, *psi0, start.state))
-      return finish(MotionStatus::StartInvalid, "motion start: no equilibrium at the given psi");
+    if (!shapeAt(q0, *psi0, start.state)) {
+      why = "motion start: no equilibrium at the given psi";
+      return MotionStatus::StartInvalid;
+    }
     out.last_valid = start.state;
-    if (start.state.stability_margin < options_.min_margin)
-      return finish(MotionStatus::StartInvalid, "motion start: stability margin too small");
-    if (collisionStatus(obstacles, start.state) != StateStatus::Valid)
-      return finish(MotionStatus::StartInvalid, "motion start: the backbone is not clear");
+    if (start.state.stability_margin < options_.min_margin) {
+      why = "motion start: stability margin too small";
+      return MotionStatus::StartInvalid;
+    }
+    if (collisionStatus(obstacles, start.state) != StateStatus::Valid) {
+      why = "motion start: the backbone is not clear";
+      return MotionStatus::StartInvalid;
+    }
   }
   // data_ holds the start's shape (checkState and collisionStatus leave it there).
   backbone(start.backbone);
   out.last_valid = start.state;
   out.last_valid_t = 0.0;
-  start_state = start.state;
   if (record) out.checked.push_back(start.state);
+  return MotionStatus::Valid;
+}
 
+MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configuration& q1,
+                                         bool record, MotionNode start, MotionCheck& out,
+                                         std::string& message, TubeVector& arrived) {
+  const kinematics::RobotModel& model = scene_.robot();
+  const bool obstacles = scene_checker_.hasObstacles();
   // Continuation samples at most max_rotation_step / max_translation_step apart.
   const double rotation_span = (q1.rotation - q0.rotation).cwiseAbs().maxCoeff();
   const double translation_span = (q1.translation - q0.translation).cwiseAbs().maxCoeff();
@@ -401,8 +409,10 @@ MotionCheck MotionChecker::checkMotion(const Configuration& q0,
   follow.stop_at_first_snap = true;
   const kinematics::PathResult path =
       kinematics::followPath(model, q0, start.state.psi, q1, follow);
-  if (path.status == kinematics::PathStatus::NotConverged)
-    return finish(MotionStatus::NotConverged, path.message);
+  if (path.status == kinematics::PathStatus::NotConverged) {
+    message = path.message;
+    return MotionStatus::NotConverged;
+  }
 
   // Conservative advancement: a collision query at the reference point `ref` gives its
   // clearance; every later point whose backbone moved less than (clearance - required -
@@ -410,15 +420,15 @@ MotionCheck MotionChecker::checkMotion(const Configuration& q0,
   // Consecutive points are at most max_displacement apart (intervals are bisected until so).
   // With `record` every point is queried (its clearance is reported).
   const double required = options_.clearance;
-  Node ref = start;
-  std::function<MotionStatus(const Node&, Node&, int, std::string&)> advance =
-      [&](const Node& prev, Node& next, int depth, std::string& why) -> MotionStatus {
+  MotionNode ref = start;
+  std::function<MotionStatus(const MotionNode&, MotionNode&, int, std::string&)> advance =
+      [&](const MotionNode& prev, MotionNode& next, int depth, std::string& why) -> MotionStatus {
     if (displacement(prev.backbone, next.backbone, false) > options_.max_displacement) {
       if (depth >= kMaxBisections) {
         why = "the backbone moves discontinuously along the motion";
         return MotionStatus::NotConverged;
       }
-      Node mid;
+      MotionNode mid;
       const double t = 0.5 * (prev.state.t + next.state.t);
       const Configuration qm = lerp(q0, q1, t);
       kinematics::PathFollowOptions sub = follow;
@@ -477,41 +487,72 @@ MotionCheck MotionChecker::checkMotion(const Configuration& q0,
     return MotionStatus::Valid;
   };
 
-  Node prev = std::move(start);
+  MotionNode prev = std::move(start);
   for (std::size_t k = 1; k < path.samples.size(); ++k) {
     const kinematics::PathSample& sample = path.samples[k];
-    Node next;
-    if (!shapeAt(sample.q, sample.psi, next.state))
-      return finish(MotionStatus::NotConverged, "the equilibrium solver did not converge");
+    MotionNode next;
+    if (!shapeAt(sample.q, sample.psi, next.state)) {
+      message = "the equilibrium solver did not converge";
+      return MotionStatus::NotConverged;
+    }
     next.state.t = sample.t;
     backbone(next.backbone);
     std::string why;
     if (const MotionStatus s = advance(prev, next, 0, why); s != MotionStatus::Valid) {
       std::ostringstream m;
       m << why << " after t = " << out.last_valid_t;
-      return finish(s, m.str());
+      message = m.str();
+      return s;
     }
     prev = std::move(next);
   }
   if (path.status == kinematics::PathStatus::StoppedAtSnap) {
     std::ostringstream m;
     m << "the robot snaps at t = " << path.snaps.front().t;
-    return finish(MotionStatus::Snap, m.str());
+    message = m.str();
+    return MotionStatus::Snap;
   }
+  arrived = path.final_psi;
+  return MotionStatus::Valid;
+}
 
-  // Arrived: in q1's canonical state?
+MotionStatus MotionChecker::motionArrival(const Configuration& q1, const TubeVector& arrived,
+                                          std::string& why) {
   const kinematics::PathResult rest = fromRest(q1);
-  if (rest.status != kinematics::PathStatus::Completed)
-    return finish(MotionStatus::BranchJump,
-                  "the end state is not reached from rest without a snap");
-  const double difference = (rest.final_psi - path.final_psi).cwiseAbs().maxCoeff();
+  if (rest.status != kinematics::PathStatus::Completed) {
+    why = "the end state is not reached from rest without a snap";
+    return MotionStatus::BranchJump;
+  }
+  const double difference = (rest.final_psi - arrived).cwiseAbs().maxCoeff();
   if (!(difference <= kSameStateTolerance)) {
     std::ostringstream m;
     m << "the motion arrives on another branch than the end's canonical state (psi differs by "
       << difference << " rad)";
-    return finish(MotionStatus::BranchJump, m.str());
+    why = m.str();
+    return MotionStatus::BranchJump;
   }
-  return finish(MotionStatus::Valid, "");
+  return MotionStatus::Valid;
+}
+
+void MotionChecker::finishMotion(MotionStatus status, std::string message,
+                                 const CheckedState* start_state, std::size_t checks_before,
+                                 MotionCheck& out) {
+  out.status = status;
+  out.message = std::move(message);
+  // The last valid point is handed out as a state of its own (planners add it to their
+  // trees): it must be the canonical state of its q, or later motions from it would start
+  // from the wrong branch. Otherwise the motion's start is the last valid point.
+  if (status != MotionStatus::Valid && out.last_valid_t > 0.0 && start_state != nullptr) {
+    const kinematics::PathResult rest = fromRest(out.last_valid.q);
+    const bool canonical =
+        rest.status == kinematics::PathStatus::Completed &&
+        (rest.final_psi - out.last_valid.psi).cwiseAbs().maxCoeff() <= kSameStateTolerance;
+    if (!canonical) {
+      out.last_valid = *start_state;
+      out.last_valid_t = 0.0;
+    }
+  }
+  out.collision_checks = static_cast<int>(collision_checks_.load() - checks_before);
 }
 
 PathCheck MotionChecker::checkPath(const std::vector<Configuration>& vertices,

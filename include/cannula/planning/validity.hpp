@@ -202,6 +202,32 @@ class MotionChecker {
     double bow = 0.0;  ///< largest chord-to-arc distance between neighbouring points (m)
   };
   static double displacement(const BackboneSamples& a, const BackboneSamples& b, bool with_growth);
+  /// A checked point of a motion with its backbone.
+  struct MotionNode {
+    CheckedState state;
+    BackboneSamples backbone;
+  };
+  // checkMotion in three steps; each returns Valid to go on, or the motion's status with the
+  // reason in the string.
+  /// Step 1: both ends within the joint limits, and the start state (q0 in psi0, or q0's
+  /// canonical state) valid; `start` gets it with its backbone (and out.checked, with `record`).
+  MotionStatus motionStart(const kinematics::Configuration& q0,
+                           const std::optional<kinematics::TubeVector>& psi0,
+                           const kinematics::Configuration& q1, bool record, MotionNode& start,
+                           MotionCheck& out, std::string& why);
+  /// Step 2: follows the equilibrium from `start` to q1 (continuation, bisection to
+  /// max_displacement, margin, conservative-advancement collision checks); `arrived` gets the
+  /// psi reached at q1.
+  MotionStatus followMotion(const kinematics::Configuration& q0,
+                            const kinematics::Configuration& q1, bool record, MotionNode start,
+                            MotionCheck& out, std::string& why, kinematics::TubeVector& arrived);
+  /// Step 3: the motion arrives in q1's canonical state (otherwise BranchJump).
+  MotionStatus motionArrival(const kinematics::Configuration& q1,
+                             const kinematics::TubeVector& arrived, std::string& why);
+  /// Sets status, message and collision count of `out`; after a failure past the start, makes
+  /// the last valid point a canonical state (else the start, `start_state`).
+  void finishMotion(MotionStatus status, std::string message, const CheckedState* start_state,
+                    std::size_t checks_before, MotionCheck& out);
   /// The state turned from rest (kinematics::turnFromRest, stopping at a snap), or one solve
   /// where the energy is provably convex.
   kinematics::PathResult fromRest(const kinematics::Configuration& q);

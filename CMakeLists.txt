@@ -115,6 +115,7 @@ add_library(cannula_planning
   planners/state_space.cpp
   planners/validity.cpp
   planners/ompl_setup.cpp
+  planners/planning_context.cpp
   planners/planner.cpp
   planners/trajectory_timing.cpp
   planners/trajectory_file.cpp
@@ -125,7 +126,8 @@ set_target_properties(cannula_planning PROPERTIES EXPORT_NAME planning OUTPUT_NA
 target_include_directories(cannula_planning PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-# The OMPL pieces' header (ompl_setup.hpp, state_space.hpp) includes OMPL: public.
+# The OMPL pieces' headers (ompl_setup.hpp, ompl_context.hpp, state_space.hpp) include OMPL:
+# public.
 target_link_libraries(cannula_planning PUBLIC cannula_environment cannula_kinematics cannula_ompl
   PRIVATE cannula_io nlohmann_json::nlohmann_json)
 

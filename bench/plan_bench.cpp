@@ -8,18 +8,20 @@
 //                [--range M] [--plan-check N]
 //
 // Per task: a Scene (the airway mesh as lumen, the robot, the task's base pose; written as a
-// temporary scene file under /tmp and loaded with Scene::load), the OMPL set-up of plan()
-// (planners/planner.cpp: JointStateSpace, ValidityChecker, SnapFreeMotionValidator, a TipGoal
-// of the task's target with 1 mm tolerance, path-length objective), start = the fully retracted
-// robot. The goal states are sampled once per task through the IK (as plan() does: 4 states
-// within 0.3 s; when none is found, a longer search of 3 s tells an unreachable target
-// from one the short search missed), so every run of every planner sees the same goal states.
-// Then ompl::tools::Benchmark runs each planner `runs` times for `time` seconds. A post-run
-// event does what plan() does after solving: simplify a copy of the path (0.1 s), validate it
-// start to end with MotionChecker::checkPath (falling back to the unsimplified path), and stores
-// "valid BOOLEAN" (exact solution and a valid path), "min_clearance REAL" (m),
-// "valid length REAL" (m, the state space's metric) and "validation time REAL" (s) as run
-// properties, so they are in the OMPL logs (Planner Arena) too.
+// temporary scene file under /tmp and loaded with Scene::load) and a PlanningContext
+// (planning_context.hpp) of the request a user would make: start = the fully retracted robot,
+// the task's target with 1 mm tolerance, plan()'s defaults otherwise. The bench drives the
+// context's steps, so it runs plan()'s pipeline: checkStart(); sampleGoals() once per task (4
+// goal states within 0.3 of the budget, up to 0.8 when none is found; when still none, a longer
+// search of 3 s tells an unreachable target from one the short search missed), so every run of
+// every planner sees the same goal states. Then ompl::tools::Benchmark runs each planner `runs`
+// times for `time` seconds on the context's SimpleSetup. A post-run event does what plan()
+// does after solving, with the context's own steps: acceptSolution() (exact solutions only),
+// simplify() (plan()'s seeded simplifier) and finalCheck() (start to end, falling back to the
+// unsimplified path), and stores "valid BOOLEAN" (exact solution and a valid path),
+// "min_clearance REAL" (m), "valid length REAL" (m, the state space's metric) and "validation
+// time REAL" (s, simplification and final check) as run properties, so they are in the OMPL
+// logs (Planner Arena) too.
 //
 // Outputs in --out-dir (default bench/results of the source tree):
 //   plan_summary.csv  one row per task set and planner
@@ -27,10 +29,6 @@
 //   plan_logs/<set>/<task>.log  OMPL benchmark logs (--logs all; `one`: the first task of each
 //                               set only; `none`: no logs)
 // Units in the CSV files: times in s, lengths in mm (path length in m of the joint-space metric).
-#include <ompl/base/ScopedState.h>
-#include <ompl/base/objectives/PathLengthOptimizationObjective.h>
-#include <ompl/geometric/PathSimplifier.h>
-#include <ompl/geometric/SimpleSetup.h>
 #include <ompl/tools/benchmark/Benchmark.h>
 #include <ompl/util/Console.h>
 #include <ompl/util/RandomNumbers.h>
@@ -57,11 +55,11 @@
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/sampling.hpp"
-#include "cannula/planning/ompl_setup.hpp"
+#include "cannula/planning/ompl_context.hpp"
 #include "cannula/planning/planner.hpp"
+#include "cannula/planning/planning_context.hpp"
 
 namespace ob = ompl::base;
-namespace og = ompl::geometric;
 namespace fs = std::filesystem;
 using cannula::Error;
 using cannula::kinematics::Configuration;
@@ -192,49 +190,34 @@ TaskResult runTask(const Task& task, const Options& opt, bool write_log) {
   res.task = task;
   const cannula::environment::Scene scene = loadScene(task, opt.robot, opt.tmp_dir);
   const cannula::kinematics::RobotModel& model = scene.robot();
-  const ValidityOptions validity;  // plan()'s defaults
-  auto space = std::make_shared<JointStateSpace>(model);
-  og::SimpleSetup setup(space);
-  const ob::SpaceInformationPtr& si = setup.getSpaceInformation();
-  auto pool = std::make_shared<const CheckerPool>(scene, validity);
-  setup.setStateValidityChecker(std::make_shared<ValidityChecker>(si, pool));
-  si->setMotionValidator(std::make_shared<SnapFreeMotionValidator>(si, pool));
-
-  const Configuration start = retractedConfiguration(model);
   const std::vector<std::string>& planners = task.set == "real" ? opt.real_planners : opt.planners;
   const int runs = task.set == "real" ? opt.real_runs : opt.runs;
-  {
-    const PathCheck c = pool->acquire()->checkPath({start}, std::nullopt, false);
-    if (!scene.baseInsideLumen())
-      res.start_problem = "base outside the lumen";
-    else if (!c.valid())
-      res.start_problem = "start invalid: " + c.message;
-  }
+
+  // plan()'s pipeline: the request of a user (1 mm tolerance, plan()'s defaults otherwise).
+  PlanRequest request;
+  request.start = retractedConfiguration(model);
+  request.target.position = task.target * 1e-3;
+  request.time = opt.time;
+  request.seed = 1;
+  request.range = opt.range;
+  request.goal_samples = opt.goal_samples;
+  PlanningContext context(scene, request);
+  if (!scene.baseInsideLumen())
+    res.start_problem = "base outside the lumen";
+  else if (!context.checkStart())
+    res.start_problem = context.result().message;
   if (!res.start_problem.empty()) {
     for (const auto& p : planners) res.runs[p].resize(runs);
     return res;
   }
-  ob::ScopedState<> start_state(space);
-  space->fromConfiguration(start, start_state.get());
-  setup.setStartState(start_state);
 
-  // Goal states, once per task (plan()'s IK settings and budget; see the file comment).
-  const std::uint64_t seed = 1;
-  cannula::kinematics::IkOptions ik;
-  ik.position_tolerance = 1e-5;
-  ik.time_budget = 0.02;
-  ik.max_restarts = 20;
-  ik.seed = seed;
-  ik.min_margin = validity.min_margin;
-  const cannula::kinematics::IkSolver solver(model, ik, 512);
-  TipTarget target{task.target * 1e-3, 1e-3, std::nullopt, 0.1};
-  auto goal = std::make_shared<TipGoal>(si, pool, solver, target, seed);
+  // Goal states, once per task (see the file comment).
   const Clock::time_point g0 = Clock::now();
-  goal->addSamples(opt.goal_samples, std::numeric_limits<int>::max(), 0.3 * opt.time);
-  if (goal->maxSampleCount() == 0) {
+  if (!context.sampleGoals()) {
     res.deep_search = true;
-    goal->addSamples(1, 20000, 3.0);
+    tipGoal(context)->addSamples(1, 20000, 3.0);
   }
+  const std::shared_ptr<TipGoal> goal = tipGoal(context);
   res.goal_time = seconds(g0);
   res.goal_states = static_cast<int>(goal->maxSampleCount());
   res.goal_attempts = goal->attempts();
@@ -244,8 +227,9 @@ TaskResult runTask(const Task& task, const Options& opt, bool write_log) {
     std::mt19937_64 rng(7);
     const Eigen::Isometry3d base_from_world = scene.worldFromBase().inverse();
     cannula::kinematics::IkTarget ikt;
-    ikt.position = base_from_world * target.position;
-    const CheckerPool::Lease lease = pool->acquire();
+    ikt.position = base_from_world * request.target.position;
+    const cannula::kinematics::IkSolver& solver = *goalSolver(context);
+    const CheckerPool::Lease lease = checkerPool(context)->acquire();
     for (int k = 0; k < 200; ++k) {
       const Configuration seed_q = cannula::kinematics::randomConfiguration(model, rng);
       const cannula::kinematics::IkResult r = solver.solve(ikt, seed_q);
@@ -258,21 +242,19 @@ TaskResult runTask(const Task& task, const Options& opt, bool write_log) {
     for (const auto& p : planners) res.runs[p].resize(runs);
     return res;
   }
-  setup.setGoal(goal);
-  setup.getProblemDefinition()->setOptimizationObjective(
-      std::make_shared<ob::PathLengthOptimizationObjective>(si));
 
-  ompl::tools::Benchmark bench(setup, task.id);
+  ompl::tools::Benchmark bench(simpleSetup(context), task.id);
   bench.addExperimentParameter("goal_states", "INTEGER", std::to_string(res.goal_states));
   bench.addExperimentParameter("goal_time", "REAL", std::to_string(res.goal_time));
   std::map<const ob::Planner*, std::string> ours;
+  const ob::SpaceInformationPtr si = spaceInformation(context);
   for (const auto& p : planners) {
     const ob::PlannerPtr planner = allocatePlanner(p, si, opt.range);
     ours[planner.get()] = p;
     bench.addPlanner(planner);
   }
 
-  const double time_budget = opt.time;
+  // After each run, the rest of plan()'s pipeline on the run's solution.
   bench.setPostRunEvent(
       [&](const ob::PlannerPtr& planner, ompl::tools::Benchmark::RunProperties& run) {
         RunRecord r;
@@ -282,32 +264,17 @@ TaskResult runTask(const Task& task, const Options& opt, bool write_log) {
         r.time = std::stod(run["time REAL"]);
         if (r.exact) {
           const Clock::time_point v0 = Clock::now();
-          auto& path = *pdef->getSolutionPath()->as<og::PathGeometric>();
-          std::vector<Configuration> raw;
-          for (std::size_t i = 0; i < path.getStateCount(); ++i)
-            raw.push_back(space->toConfiguration(path.getState(i)));
-          og::PathGeometric copy(path);
-          og::PathSimplifier simplifier(si, pdef->getGoal());
-          simplifier.simplify(copy, std::max(0.1 * time_budget, 0.05));
-          std::vector<Configuration> simplified;
-          for (std::size_t i = 0; i < copy.getStateCount(); ++i)
-            simplified.push_back(space->toConfiguration(copy.getState(i)));
-          const CheckerPool::Lease lease = pool->acquire();
-          PathCheck check = lease->checkPath(simplified, std::nullopt, true);
-          const og::PathGeometric* used = &copy;
-          if (!check.valid()) {
-            check = lease->checkPath(raw, std::nullopt, true);
-            used = &path;
-          }
-          r.valid = check.valid();
+          if (context.acceptSolution() && context.simplify()) context.finalCheck();
+          const PlanResult checked = context.result();
+          r.valid = checked.status == PlanStatus::Solved;
           r.validation = seconds(v0);
           if (r.valid) {
-            r.clearance = check.min_clearance;
-            r.length = used->length();
+            r.clearance = checked.check.min_clearance;
+            r.length = checked.path_length;
             run["min_clearance REAL"] = std::to_string(r.clearance);
             run["valid length REAL"] = std::to_string(r.length);
           } else {
-            r.failure = check.message;
+            r.failure = checked.check.message;
           }
           run["validation time REAL"] = std::to_string(r.validation);
         }
@@ -339,7 +306,7 @@ PlanCheck planCheck(const Task& task, const Options& opt) {
   for (int k = 1; k <= opt.plan_check; ++k) {
     PlanRequest req;
     req.start = retractedConfiguration(scene.robot());
-    req.target = task.target * 1e-3;
+    req.target.position = task.target * 1e-3;
     req.time = opt.time;
     req.seed = static_cast<std::uint64_t>(k);
     const PlanResult r = plan(scene, req);

@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
     const double unit = scene.metresPerUnit();
     cp::PlanRequest request;
     request.start = cp::retractedConfiguration(scene.robot());
-    request.target =
+    request.target.position =
         argc > 4
             ? Eigen::Vector3d(std::atof(argv[2]), std::atof(argv[3]), std::atof(argv[4])) * unit
             : Eigen::Vector3d(-23.546e-3, -4.941e-3, 170.494e-3);

@@ -118,19 +118,6 @@ bool SnapFreeMotionValidator::checkMotion(const ob::State* s1, const ob::State* 
 
 // --- goals ---------------------------------------------------------------------------------
 
-void requireValid(const TipTarget& t) {
-  if (!t.position.allFinite()) throw Error("target position: expected finite coordinates");
-  if (!(t.tolerance > 0.0) || !std::isfinite(t.tolerance))
-    throw Error("target tolerance: expected a positive length, got " + std::to_string(t.tolerance));
-  if (t.direction) {
-    if (!t.direction->allFinite() || !(t.direction->norm() > 0.0))
-      throw Error("target direction: expected a non-zero finite vector");
-    if (!(t.angular_tolerance > 0.0) || !std::isfinite(t.angular_tolerance))
-      throw Error("target angular tolerance: expected a positive angle, got " +
-                  std::to_string(t.angular_tolerance));
-  }
-}
-
 TipGoal::TipGoal(const ob::SpaceInformationPtr& si, std::shared_ptr<const CheckerPool> pool,
                  const kinematics::IkSolver& solver, const TipTarget& target, std::uint64_t seed)
     : ob::GoalSampleableRegion(si),

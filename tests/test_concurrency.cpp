@@ -83,7 +83,7 @@ TEST_F(ConcurrentPlanning, PlansFromManyThreadsMatchSerialOnes) {
   for (int k = 0; k < 4; ++k) {
     planning::PlanRequest r;
     r.start = planning::retractedConfiguration(tube.robot());
-    r.target = Eigen::Vector3d(0.0, 0.0, 0.020 + 0.002 * k);
+    r.target.position = Eigen::Vector3d(0.0, 0.0, 0.020 + 0.002 * k);
     r.seed = 20 + k;
     r.time = 20.0;
     r.goal_time_fraction = 0.05;  // 1 s for four goal states: the count ends the sampling

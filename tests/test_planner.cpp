@@ -6,9 +6,12 @@
 #include <filesystem>
 #include <fstream>
 
+#include "cannula/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/planning/ompl_context.hpp"
 #include "cannula/planning/ompl_setup.hpp"
 #include "cannula/planning/planner.hpp"
+#include "cannula/planning/planning_context.hpp"
 #include "planning_helpers.hpp"
 #include "test_helpers.hpp"
 
@@ -121,8 +124,8 @@ TEST_F(Planner, ReachesATipTargetInTheTortuousTube) {
                                                         "/environments/airways/tortuous_tube.yaml");
   PlanRequest r;
   r.start = planning::retractedConfiguration(s.robot());
-  r.target = Eigen::Vector3d(0.0, 0.0, 0.022);
-  r.tolerance = 0.5e-3;
+  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  r.target.tolerance = 0.5e-3;
   r.time = 5.0;
   const PlanResult p = planning::plan(s, r);
   ASSERT_EQ(p.status, PlanStatus::Solved) << p.message;
@@ -134,7 +137,7 @@ TEST_F(Planner, ReachesATipTargetInTheTortuousTube) {
   data.has_solution = true;
   const kinematics::FkResult fk = kinematics::forwardKinematics(s.robot(), data, p.path.back());
   const Eigen::Vector3d tip = s.worldFromBase() * fk.tip.translation();
-  EXPECT_LE((tip - r.target).norm(), r.tolerance);
+  EXPECT_LE((tip - r.target.position).norm(), r.target.tolerance);
   // An independent checker re-validates the path, and it keeps its clearance.
   planning::MotionChecker fresh(s);
   const planning::PathCheck again = fresh.checkPath(p.path);
@@ -162,14 +165,14 @@ TEST_F(Planner, ReportsBlockedStartsGoalsAndTargets) {
   r.start = planning::retractedConfiguration(m);
   r.time = 1.0;
   // Beyond the plate: no valid configuration reaches it.
-  r.target = Eigen::Vector3d(0.0, 0.0, 0.045);
+  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.045);
   PlanResult p = planning::plan(s, r);
   EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
   // A start through the plate.
   kinematics::TubeVector ends(3);
   ends << 0.03, 0.035, 0.04;
   r.start = m.configurationFromExtensions(ends);
-  r.target = Eigen::Vector3d(0.0, 0.0, 0.015);
+  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.015);
   p = planning::plan(s, r);
   EXPECT_EQ(p.status, PlanStatus::StartInvalid) << p.message;
   // A joint goal through the plate.
@@ -183,7 +186,7 @@ TEST_F(Planner, RefusesInvalidRequestsWithAMessageNamingTheField) {
   const environment::Scene s = scene("seed_prototype");
   PlanRequest r;
   r.start = planning::retractedConfiguration(s.robot());
-  r.target = Eigen::Vector3d(0, 0, 0.1);
+  r.target.position = Eigen::Vector3d(0, 0, 0.1);
   auto expect = [&](PlanRequest bad, const char* field) {
     const PlanResult p = planning::plan(s, bad);
     EXPECT_EQ(p.status, PlanStatus::InvalidInput) << field;
@@ -196,10 +199,10 @@ TEST_F(Planner, RefusesInvalidRequestsWithAMessageNamingTheField) {
   b.time = 0.0;
   expect(b, "time");
   b = r;
-  b.target.x() = std::nan("");
+  b.target.position.x() = std::nan("");
   expect(b, "target");
   b = r;
-  b.tolerance = -1.0;
+  b.target.tolerance = -1.0;
   expect(b, "tolerance");
   b = r;
   b.start.rotation[0] = std::nan("");
@@ -223,6 +226,77 @@ TEST_F(Planner, TheSameSeedGivesTheSamePath) {
   ASSERT_EQ(a.path.size(), b.path.size());
   for (std::size_t i = 0; i < a.path.size(); ++i)
     EXPECT_EQ(a.path[i].toVector(), b.path[i].toVector());
+}
+
+// The steps of a PlanningContext, run one by one, are plan(): the same seed gives the same path.
+TEST_F(Planner, TheContextsStepsArePlansPipeline) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = fullOverlap();
+  r.joint_goal = turned(seedPose(60.0, 20.0, 65.0), 300.0);
+  r.time = 10.0;
+  r.seed = 42;
+  const PlanResult a = planning::plan(s, r);
+  planning::PlanningContext context(s, r);
+  ASSERT_NE(planning::spaceInformation(context), nullptr);
+  ASSERT_NE(planning::problemDefinition(context), nullptr);
+  EXPECT_EQ(planning::problemDefinition(context)->getStartStateCount(), 0u);
+  ASSERT_TRUE(context.checkStart());
+  EXPECT_EQ(planning::problemDefinition(context)->getStartStateCount(), 1u);
+  ASSERT_TRUE(context.sampleGoals());
+  EXPECT_NE(planning::problemDefinition(context)->getGoal(), nullptr);
+  EXPECT_EQ(planning::tipGoal(context), nullptr);  // a joint-space goal
+  ASSERT_TRUE(context.solve());
+  ASSERT_TRUE(context.simplify());
+  ASSERT_TRUE(context.finalCheck());
+  const PlanResult b = context.result();
+  ASSERT_EQ(a.status, PlanStatus::Solved);
+  ASSERT_EQ(b.status, PlanStatus::Solved);
+  EXPECT_EQ(a.simplified, b.simplified);
+  EXPECT_EQ(a.path_length, b.path_length);
+  ASSERT_EQ(a.path.size(), b.path.size());
+  for (std::size_t i = 0; i < a.path.size(); ++i)
+    EXPECT_EQ(a.path[i].toVector(), b.path[i].toVector());
+}
+
+TEST_F(Planner, TheContextSamplesTipGoalsAndRefusesStepsOutOfOrder) {
+  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
+                                                        "/environments/airways/tortuous_tube.yaml");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  r.target.tolerance = 0.5e-3;
+  r.time = 5.0;
+  planning::PlanningContext context(s, r);
+  // No solution yet: the later steps refuse, the exact-solution check says why.
+  EXPECT_THROW(context.simplify(), Error);
+  EXPECT_THROW(context.finalCheck(), Error);
+  EXPECT_FALSE(context.acceptSolution());
+  EXPECT_EQ(context.result().status, PlanStatus::NoPath);
+  ASSERT_TRUE(context.checkStart());
+  ASSERT_TRUE(context.sampleGoals());
+  const std::shared_ptr<planning::TipGoal> goal = planning::tipGoal(context);
+  ASSERT_NE(goal, nullptr);
+  ASSERT_NE(planning::goalSolver(context), nullptr);
+  EXPECT_GE(goal->maxSampleCount(), 1u);
+  EXPECT_EQ(context.result().goal_states, static_cast<int>(goal->maxSampleCount()));
+  EXPECT_EQ((goal->target().position - r.target.position).norm(), 0.0);
+}
+
+TEST_F(Planner, TheContextRefusesAnInvalidRequestNamingTheField) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = fullOverlap();
+  r.target.tolerance = 0.0;
+  try {
+    planning::PlanningContext context(s, r);
+    FAIL() << "expected cannula::Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("tolerance"), std::string::npos) << e.what();
+  }
+  r.target.tolerance = 1e-3;
+  r.planner = "dijkstra";
+  EXPECT_THROW(planning::PlanningContext(s, r), Error);
 }
 
 }  // namespace

@@ -566,7 +566,7 @@ TEST(TrajectoryPlanned, PlannedTrajectoryRevalidates) {
   const Fixture& f = Fixture::get();
   PlanRequest request;
   request.start = retractedConfiguration(f.scene.robot());
-  request.target = Eigen::Vector3d(0.0, 0.0, 0.022);
+  request.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
   request.time = 5.0;
   const PlanResult r = plan(f.scene, request);
   ASSERT_EQ(r.status, PlanStatus::Solved) << r.message;
@@ -574,8 +574,8 @@ TEST(TrajectoryPlanned, PlannedTrajectoryRevalidates) {
   t = parseTrajectoryJson(trajectoryJson(t), "planned");
   const TrajectoryCheck c = validateTrajectory(f.scene, t, request.validity, JointLimits{});
   EXPECT_TRUE(c.valid()) << toString(c.status) << ": " << c.message;
-  EXPECT_LT((t.waypoints.back().tip.translation() - request.target).norm(),
-            request.tolerance + 1e-9);
+  EXPECT_LT((t.waypoints.back().tip.translation() - request.target.position).norm(),
+            request.target.tolerance + 1e-9);
 }
 
 }  // namespace

@@ -152,13 +152,13 @@ int runPlan(const PlanArgs& a) {
   {
     const std::vector<Number> t = parseList(a.target, "--target", 3, "coordinate");
     for (int i = 0; i < 3; ++i) {
-      request.target[i] =
+      request.target.position[i] =
           scale.toMetres(t[static_cast<std::size_t>(i)].text, t[static_cast<std::size_t>(i)].value);
     }
   }
   if (!a.tolerance.empty()) {
     const Number t = parsePositive(a.tolerance, "--tolerance");
-    request.tolerance = scale.toMetres(t.text, t.value);
+    request.target.tolerance = scale.toMetres(t.text, t.value);
   }
   if (!a.direction.empty()) {
     const std::vector<Number> d = parseList(a.direction, "--direction", 3, "coordinate");
@@ -166,10 +166,10 @@ int runPlan(const PlanArgs& a) {
     const double largest = v.cwiseAbs().maxCoeff();
     if (!(largest > 0.0))
       throw Error("--direction: expected a non-zero vector, got '" + a.direction + "'");
-    request.direction = (v / largest).normalized();
+    request.target.direction = (v / largest).normalized();
   }
   if (!a.angle_tolerance.empty()) {
-    request.angular_tolerance =
+    request.target.angular_tolerance =
         toRadians(parsePositive(a.angle_tolerance, "--angle-tolerance").value);
   }
   {
@@ -242,7 +242,7 @@ int runPlan(const PlanArgs& a) {
     const Eigen::Vector3d tip = traj.waypoints.back().tip.translation();
     j["final_tip"] = json::array(
         {scale.fromMetres(tip.x()), scale.fromMetres(tip.y()), scale.fromMetres(tip.z())});
-    j["target_error"] = scale.fromMetres((tip - request.target).norm());
+    j["target_error"] = scale.fromMetres((tip - request.target.position).norm());
     j["files"] = {{"json", a.out}, {"csv", a.csv.empty() ? json(nullptr) : json(a.csv)}};
   } else {
     j["files"] = {{"json", nullptr}, {"csv", nullptr}};

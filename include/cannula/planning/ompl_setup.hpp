@@ -2,8 +2,8 @@
 /// \file
 /// The OMPL pieces of cannula::planning: validity checker, snap-free motion validator, tip-target
 /// goal region and planner factory (this header includes OMPL). Most users call plan()
-/// (planner.hpp) instead; these are for building OMPL set-ups of one's own (benchmarks, other
-/// planners).
+/// (planner.hpp) or drive a PlanningContext (planning_context.hpp, whose OMPL objects
+/// ompl_context.hpp reaches) instead; these are for building OMPL set-ups of one's own.
 ///
 /// Every piece takes its checks from validity.hpp; they share one CheckerPool, which lends each
 /// calling thread a MotionChecker of its own, so all of them are thread safe as OMPL requires.
@@ -18,6 +18,7 @@
 
 #include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/planning/state_space.hpp"
+#include "cannula/planning/tip_target.hpp"
 #include "cannula/planning/validity.hpp"
 
 namespace cannula::planning {
@@ -84,19 +85,6 @@ class SnapFreeMotionValidator : public ompl::base::MotionValidator {
   std::shared_ptr<const CheckerPool> pool_;
   mutable std::mutex count_mutex_;  ///< guards OMPL's valid_ / invalid_ counters
 };
-
-/// A tip target in the world frame of the scene.
-struct TipTarget {
-  Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< m, world frame
-  double tolerance = 1e-3;                             ///< m, > 0
-  /// Desired tip tangent (world frame; normalised); nullopt: any direction.
-  std::optional<Eigen::Vector3d> direction;
-  double angular_tolerance = 0.1;  ///< rad, > 0; used with `direction`
-};
-
-/// Throws cannula::Error naming the field when a value is NaN, a tolerance is not positive or
-/// the direction is zero.
-void requireValid(const TipTarget& target);
 
 /// The goal region of a tip target: a state satisfies it when its canonical tip is within
 /// `tolerance` of the target point and (with a direction) its tip tangent within

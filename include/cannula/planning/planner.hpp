@@ -2,14 +2,15 @@
 /// \file
 /// Snap-free motion planning through a scene: the main job of cannula (no OMPL header here).
 ///
-/// plan() builds an OMPL set-up over the tube joints (state_space.hpp), with the validity and
-/// snap-free motion checks of validity.hpp, a goal (a tip target sampled through the IK, or a
-/// joint-space configuration), runs the chosen planner for the time budget, simplifies the path
-/// with OMPL's simplifier (every change re-checked by the same motion validator) and finally
-/// re-validates the whole path start to end, each motion driven from where the previous one
-/// arrived (some planners check motions in reverse, and snapping depends on direction). Only a
-/// path that passes this last check is returned; when the simplified path fails it, the path
-/// before simplification is tried.
+/// plan() runs the pipeline of a PlanningContext (planning_context.hpp) on an OMPL set-up over
+/// the tube joints (state_space.hpp), with the validity and snap-free motion checks of
+/// validity.hpp: it checks the start, sets the goal (a tip target whose goal configurations are
+/// sampled through the IK, or a joint-space configuration), runs the chosen planner for the time
+/// budget, simplifies the path with OMPL's simplifier (every change re-checked by the same
+/// motion validator) and finally re-validates the whole path start to end, each motion driven
+/// from where the previous one arrived (some planners check motions in reverse, and snapping
+/// depends on direction). Only a path that passes this last check is returned; when the
+/// simplified path fails it, the path before simplification is tried.
 ///
 /// Frames and units: configurations in SI (m, rad); the target in the scene's world frame (m).
 ///
@@ -20,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "cannula/planning/tip_target.hpp"
 #include "cannula/planning/validity.hpp"
 
 namespace cannula::planning {
@@ -30,12 +32,9 @@ struct PlanRequest {
   /// The robot's state at `start` (rad); nullopt: its canonical state (turned from rest).
   std::optional<kinematics::TubeVector> start_psi;
 
-  /// Tip target (world frame, m) with a tolerance (m); optional tip direction (world frame)
-  /// with an angular tolerance (rad). Used when `joint_goal` is empty.
-  Eigen::Vector3d target = Eigen::Vector3d::Zero();
-  double tolerance = 1e-3;
-  std::optional<Eigen::Vector3d> direction;
-  double angular_tolerance = 0.1;
+  /// The tip target (position in the scene's world frame, m; tolerance, m; optional tip
+  /// direction, world frame, with an angular tolerance, rad). Used when `joint_goal` is empty.
+  TipTarget target;
   /// A joint-space goal instead of a tip target, reached to 1e-6 in the state space's metric (m).
   std::optional<kinematics::Configuration> joint_goal;
 
@@ -98,6 +97,13 @@ struct PlanResult {
 
 /// Progress lines for long runs ("sampling goal states", "planning with rrtconnect", ...).
 using ProgressFn = std::function<void(const std::string&)>;
+
+/// Throws cannula::Error naming the field when `request` is not a valid query on `model`: a
+/// start (or joint goal) of the wrong size, out of the limits or not finite, a start_psi not
+/// of tubeCount() finite angles, time not positive, range negative, goal_samples below 1,
+/// goal_time_fraction outside (0, 1), invalid validity options or (without a joint goal) an
+/// invalid tip target. The planner name is checked by allocatePlanner (PlanningContext).
+void requireValid(const PlanRequest& request, const kinematics::RobotModel& model);
 
 /// Plans as described in the file comment. Never throws for expected outcomes: an invalid
 /// request gives InvalidInput with a message naming the field.

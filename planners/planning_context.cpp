@@ -1,0 +1,352 @@
+#include "cannula/planning/planning_context.hpp"
+
+#include <ompl/base/ScopedState.h>
+#include <ompl/base/objectives/PathLengthOptimizationObjective.h>
+#include <ompl/base/terminationconditions/IterationTerminationCondition.h>
+#include <ompl/geometric/PathSimplifier.h>
+
+#include <chrono>
+#include <limits>
+#include <sstream>
+
+#include "cannula/error.hpp"
+#include "cannula/planning/ompl_context.hpp"
+
+namespace cannula::planning {
+
+namespace ob = ompl::base;
+namespace og = ompl::geometric;
+using kinematics::Configuration;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+/// Rounds of OMPL's simplifier (vertex reduction, shortcutting, smoothing) per query.
+constexpr unsigned kSimplifyRounds = 5;
+
+/// OMPL's path simplifier with its random numbers seeded locally.
+class SeededSimplifier : public og::PathSimplifier {
+ public:
+  SeededSimplifier(const ob::SpaceInformationPtr& si, const ob::GoalPtr& goal, std::uint64_t seed)
+      : og::PathSimplifier(si, goal) {
+    rng_.setLocalSeed(static_cast<std::uint_fast32_t>((seed * 0x9e3779b97f4a7c15ull) | 1u));
+  }
+};
+
+std::vector<Configuration> toConfigurations(const JointStateSpace& space,
+                                            const og::PathGeometric& path) {
+  std::vector<Configuration> out;
+  for (std::size_t i = 0; i < path.getStateCount(); ++i)
+    out.push_back(space.toConfiguration(path.getState(i)));
+  return out;
+}
+
+}  // namespace
+
+struct PlanningContext::Impl {
+  Impl(const environment::Scene& scene_, const PlanRequest& request_, ProgressFn progress_)
+      : scene(scene_),
+        request((requireValid(request_, scene_.robot()), request_)),
+        progress(std::move(progress_)),
+        t0(Clock::now()),
+        space(std::make_shared<JointStateSpace>(scene_.robot())),
+        setup(space),
+        si(setup.getSpaceInformation()),
+        pool(std::make_shared<const CheckerPool>(scene_, request_.validity)) {
+    setup.setStateValidityChecker(std::make_shared<ValidityChecker>(si, pool));
+    si->setMotionValidator(std::make_shared<SnapFreeMotionValidator>(si, pool));
+    // Seeds local to this query (OMPL's global generator would make concurrent queries depend
+    // on each other): the state samplers, the planner and the simplifier.
+    seed = request.seed != 0 ? request.seed : 1;
+    space->setSamplerSeed(seed);
+    setup.setPlanner(allocatePlanner(request.planner, si, request.range, seed));
+    auto objective = std::make_shared<ob::PathLengthOptimizationObjective>(si);
+    if (!request.optimize)
+      objective->setCostThreshold(ob::Cost(std::numeric_limits<double>::infinity()));
+    setup.getProblemDefinition()->setOptimizationObjective(objective);
+    result.planner = request.planner;
+  }
+
+  void say(const std::string& line) const {
+    if (progress) progress(line);
+  }
+  bool stopped() const { return request.should_stop && request.should_stop(); }
+  /// Ends the query with `status`: always false (the step's return value).
+  bool fail(PlanStatus status, std::string message) {
+    result.status = status;
+    result.message = std::move(message);
+    result.total_time = seconds(t0);
+    ended = true;
+    return false;
+  }
+  bool interrupted(const char* phase) {
+    return fail(PlanStatus::Interrupted, std::string("stopped on request ") + phase);
+  }
+  void requireSolution(const char* step) const {
+    if (!raw_path)
+      throw Error(std::string("PlanningContext::") + step +
+                  ": expected an accepted solution (solve() or acceptSolution() first)");
+  }
+
+  const environment::Scene& scene;
+  const PlanRequest request;
+  const ProgressFn progress;
+  const Clock::time_point t0;
+  std::shared_ptr<JointStateSpace> space;
+  /// The goal sampler's IK solver; declared before `setup`, whose goal refers to it.
+  std::unique_ptr<kinematics::IkSolver> solver;
+  og::SimpleSetup setup;
+  ob::SpaceInformationPtr si;
+  std::shared_ptr<const CheckerPool> pool;
+  std::uint64_t seed = 1;
+  std::shared_ptr<TipGoal> goal;
+
+  PlanResult result;
+  bool ended = false;                         ///< a step ended the query (result.status is final)
+  std::optional<og::PathGeometric> raw_path;  ///< the accepted solution
+  std::vector<Configuration> raw, candidate;
+  bool simplified = false;  ///< `candidate` is the simplified path
+};
+
+/// Reaches the Impl for the OMPL accessors of ompl_context.hpp.
+struct PlanningContextAccess {
+  static PlanningContext::Impl& of(const PlanningContext& c) {
+    if (!c.impl_) throw Error("PlanningContext: used after being moved from");
+    return *c.impl_;
+  }
+};
+
+PlanningContext::PlanningContext(const environment::Scene& scene, const PlanRequest& request,
+                                 ProgressFn progress)
+    : impl_(std::make_unique<Impl>(scene, request, std::move(progress))) {}
+PlanningContext::~PlanningContext() = default;
+PlanningContext::PlanningContext(PlanningContext&&) noexcept = default;
+PlanningContext& PlanningContext::operator=(PlanningContext&&) noexcept = default;
+
+const environment::Scene& PlanningContext::scene() const {
+  return PlanningContextAccess::of(*this).scene;
+}
+const PlanRequest& PlanningContext::request() const {
+  return PlanningContextAccess::of(*this).request;
+}
+
+bool PlanningContext::checkStart() {
+  Impl& m = PlanningContextAccess::of(*this);
+  const PathCheck start =
+      m.pool->acquire()->checkPath({m.request.start}, m.request.start_psi, false);
+  if (!start.valid()) return m.fail(PlanStatus::StartInvalid, "start: " + start.message);
+  ob::ScopedState<> start_state(m.space);
+  m.space->fromConfiguration(m.request.start, start_state.get());
+  m.setup.setStartState(start_state);
+  return true;
+}
+
+bool PlanningContext::sampleGoals() {
+  Impl& m = PlanningContextAccess::of(*this);
+  const PlanRequest& request = m.request;
+  if (request.joint_goal) {
+    const StateCheck g = m.pool->acquire()->checkState(*request.joint_goal);
+    if (!g.valid())
+      return m.fail(PlanStatus::GoalInvalid, std::string("joint goal: ") + toString(g.status) +
+                                                 (g.message.empty() ? "" : ": " + g.message));
+    ob::ScopedState<> goal_state(m.space);
+    m.space->fromConfiguration(*request.joint_goal, goal_state.get());
+    m.setup.setGoalState(goal_state, 1e-6);
+    return true;
+  }
+  m.say("sampling goal configurations through the IK");
+  const Clock::time_point g0 = Clock::now();
+  kinematics::IkOptions ik;
+  ik.position_tolerance = std::min(1e-5, 0.1 * request.target.tolerance);
+  // The restart count ends a query (repeatable); the time only caps it.
+  ik.time_budget = std::max(0.02, request.goal_time_fraction * request.time);
+  ik.max_restarts = 20;
+  ik.seed = request.seed;
+  ik.min_margin = request.validity.min_margin;
+  m.solver = std::make_unique<kinematics::IkSolver>(m.scene.robot(), ik, 512);
+  m.goal = std::make_shared<TipGoal>(m.si, m.pool, *m.solver, request.target, request.seed);
+  m.setup.setGoal(m.goal);
+  const double goal_budget = request.goal_time_fraction * request.time;
+  // The time ends the search, not a count: in narrow airways most IK solutions from random
+  // seeds touch the wall.
+  m.goal->addSamples(request.goal_samples, std::numeric_limits<int>::max(),
+                     goal_budget - seconds(m.t0), request.should_stop);
+  // Without a goal there is nothing to plan to: keep searching for one, up to 80 % of the time.
+  if (m.goal->maxSampleCount() == 0 && !m.stopped())
+    m.goal->addSamples(1, std::numeric_limits<int>::max(), 0.8 * request.time - seconds(m.t0),
+                       request.should_stop);
+  m.result.goal_states = static_cast<int>(m.goal->maxSampleCount());
+  m.result.goal_time = seconds(g0);
+  if (m.stopped()) return m.interrupted("while sampling goal states");
+  if (m.result.goal_states == 0) {
+    std::ostringstream s;
+    s << "no valid configuration reaches the target within " << request.target.tolerance * 1e3
+      << " mm (" << m.goal->attempts() << " IK queries in " << m.result.goal_time << " s)";
+    return m.fail(PlanStatus::Unreachable, s.str());
+  }
+  return true;
+}
+
+bool PlanningContext::solve() {
+  Impl& m = PlanningContextAccess::of(*this);
+  const PlanRequest& request = m.request;
+  const double budget = request.time - seconds(m.t0);
+  {
+    std::ostringstream s;
+    s << "planning with " << request.planner << " (" << std::max(budget, 0.0) << " s left)";
+    m.say(s.str());
+  }
+  const Clock::time_point p0 = Clock::now();
+  // The time budget, or sooner should_stop (OMPL polls the condition in its planning loop).
+  ob::PlannerStatus solved(ob::PlannerStatus::TIMEOUT);
+  if (budget > 0.0 && request.should_stop) {
+    solved = m.setup.solve(
+        ob::plannerOrTerminationCondition(ob::timedPlannerTerminationCondition(budget),
+                                          ob::PlannerTerminationCondition(request.should_stop)));
+  } else if (budget > 0.0) {
+    solved = m.setup.solve(budget);
+  }
+  m.result.planning_time = seconds(p0);
+  if (m.stopped()) return m.interrupted("while planning");
+  if (solved != ob::PlannerStatus::EXACT_SOLUTION) {
+    std::ostringstream s;
+    s << "no path found in the time budget (" << request.time
+      << " s; planner status: " << solved.asString() << ")";
+    m.result.collision_checks = m.pool->collisionChecks();
+    return m.fail(PlanStatus::NoPath, s.str());
+  }
+  return acceptSolution();
+}
+
+bool PlanningContext::acceptSolution() {
+  Impl& m = PlanningContextAccess::of(*this);
+  m.raw_path.reset();
+  m.raw.clear();
+  m.candidate.clear();
+  m.simplified = false;
+  m.result.path.clear();
+  m.result.check = PathCheck();
+  m.result.simplified = false;
+  m.result.path_length = 0.0;
+  m.result.simplify_time = m.result.validation_time = 0.0;
+  m.result.status = PlanStatus::InvalidInput;
+  m.result.message.clear();
+  m.ended = false;
+  const ob::ProblemDefinitionPtr& pdef = m.setup.getProblemDefinition();
+  if (!pdef->hasExactSolution()) {
+    m.result.collision_checks = m.pool->collisionChecks();
+    return m.fail(PlanStatus::NoPath, "no exact solution in the problem definition");
+  }
+  m.raw_path.emplace(m.setup.getSolutionPath());
+  m.raw = toConfigurations(*m.space, *m.raw_path);
+  m.candidate = m.raw;
+  return true;
+}
+
+bool PlanningContext::simplify() {
+  Impl& m = PlanningContextAccess::of(*this);
+  m.requireSolution("simplify");
+  const PlanRequest& request = m.request;
+  if (!request.simplify) return true;
+  m.say("simplifying the path");
+  const Clock::time_point s0 = Clock::now();
+  og::PathGeometric path = *m.raw_path;
+  SeededSimplifier simplifier(m.si, m.setup.getGoal(), m.seed);
+  // At most kSimplifyRounds rounds (a count, so the result does not depend on the machine's
+  // speed), and never longer than a tenth of the budget.
+  ob::PlannerTerminationCondition stop = ob::plannerOrTerminationCondition(
+      ob::timedPlannerTerminationCondition(std::max(0.1 * request.time, 0.05)),
+      ob::IterationTerminationCondition(kSimplifyRounds));
+  if (request.should_stop)
+    stop = ob::plannerOrTerminationCondition(stop,
+                                             ob::PlannerTerminationCondition(request.should_stop));
+  simplifier.simplify(path, stop);
+  m.candidate = toConfigurations(*m.space, path);
+  m.simplified = true;
+  m.result.simplify_time = seconds(s0);
+  if (m.stopped()) return m.interrupted("while simplifying the path");
+  return true;
+}
+
+bool PlanningContext::finalCheck() {
+  Impl& m = PlanningContextAccess::of(*this);
+  m.requireSolution("finalCheck");
+  PlanResult& result = m.result;
+  m.say("validating the path from the start");
+  const Clock::time_point v0 = Clock::now();
+  std::vector<Configuration> candidate = m.candidate;
+  {
+    const CheckerPool::Lease lease = m.pool->acquire();
+    MotionChecker& checker = *lease;
+    result.check = checker.checkPath(candidate, m.request.start_psi, true);
+    result.simplified = m.simplified;
+    if (!result.check.valid() && m.simplified) {
+      result.check = checker.checkPath(m.raw, m.request.start_psi, true);
+      candidate = m.raw;
+      result.simplified = false;
+    }
+  }
+  result.validation_time = seconds(v0);
+  result.collision_checks = m.pool->collisionChecks();
+  if (m.stopped()) {
+    result.check = PathCheck();
+    return m.interrupted("while validating the path");
+  }
+  if (!result.check.valid())
+    return m.fail(PlanStatus::ValidationFailed,
+                  "the path failed the final validation: " + result.check.message);
+  og::PathGeometric length_path(m.si);
+  for (const Configuration& q : candidate) {
+    ob::ScopedState<> s(m.space);
+    m.space->fromConfiguration(q, s.get());
+    length_path.append(s.get());
+  }
+  result.path = std::move(candidate);
+  result.path_length = length_path.length();
+  result.status = PlanStatus::Solved;
+  result.total_time = seconds(m.t0);
+  m.ended = true;
+  return true;
+}
+
+PlanResult PlanningContext::run() {
+  if (checkStart() && sampleGoals() && solve() && simplify()) finalCheck();
+  return result();
+}
+
+PlanResult PlanningContext::result() const {
+  const Impl& m = PlanningContextAccess::of(*this);
+  PlanResult out = m.result;
+  if (!m.ended) out.total_time = seconds(m.t0);
+  return out;
+}
+
+// --- OMPL accessors (ompl_context.hpp) ------------------------------------------------------
+
+og::SimpleSetup& simpleSetup(PlanningContext& context) {
+  return PlanningContextAccess::of(context).setup;
+}
+ob::SpaceInformationPtr spaceInformation(const PlanningContext& context) {
+  return PlanningContextAccess::of(context).si;
+}
+ob::ProblemDefinitionPtr problemDefinition(const PlanningContext& context) {
+  return PlanningContextAccess::of(context).setup.getProblemDefinition();
+}
+std::shared_ptr<JointStateSpace> jointStateSpace(const PlanningContext& context) {
+  return PlanningContextAccess::of(context).space;
+}
+std::shared_ptr<const CheckerPool> checkerPool(const PlanningContext& context) {
+  return PlanningContextAccess::of(context).pool;
+}
+std::shared_ptr<TipGoal> tipGoal(const PlanningContext& context) {
+  return PlanningContextAccess::of(context).goal;
+}
+const kinematics::IkSolver* goalSolver(const PlanningContext& context) {
+  return PlanningContextAccess::of(context).solver.get();
+}
+
+}  // namespace cannula::planning

@@ -259,6 +259,30 @@ TEST_F(Planner, TheContextsStepsArePlansPipeline) {
     EXPECT_EQ(a.path[i].toVector(), b.path[i].toVector());
 }
 
+// A solution found through the context's SimpleSetup (as ompl::tools::Benchmark does) goes
+// through the same exact-solution check, simplification and final check.
+TEST_F(Planner, TheContextChecksASolutionFoundThroughItsSimpleSetup) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.joint_goal = turned(fullOverlap(), 100.0);
+  r.optimize = false;
+  r.time = 20.0;
+  planning::PlanningContext context(s, r);
+  ASSERT_TRUE(context.checkStart());
+  ASSERT_TRUE(context.sampleGoals());
+  ASSERT_EQ(planning::simpleSetup(context).solve(20.0), ompl::base::PlannerStatus::EXACT_SOLUTION);
+  ASSERT_TRUE(context.acceptSolution());
+  ASSERT_TRUE(context.simplify());
+  ASSERT_TRUE(context.finalCheck());
+  const PlanResult p = context.result();
+  ASSERT_EQ(p.status, PlanStatus::Solved) << p.message;
+  EXPECT_TRUE(snapFree(s.robot(), p.path));
+  planning::MotionChecker fresh(s);
+  EXPECT_TRUE(fresh.checkPath(p.path).valid());
+  EXPECT_GT(p.path_length, 0.0);
+}
+
 TEST_F(Planner, TheContextSamplesTipGoalsAndRefusesStepsOutOfOrder) {
   const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
                                                         "/environments/airways/tortuous_tube.yaml");

@@ -99,10 +99,11 @@ struct PlanResult {
 using ProgressFn = std::function<void(const std::string&)>;
 
 /// Throws cannula::Error naming the field when `request` is not a valid query on `model`: a
-/// start (or joint goal) of the wrong size, out of the limits or not finite, a start_psi not
-/// of tubeCount() finite angles, time not positive, range negative, goal_samples below 1,
-/// goal_time_fraction outside (0, 1), invalid validity options or (without a joint goal) an
-/// invalid tip target. The planner name is checked by allocatePlanner (PlanningContext).
+/// start (or joint goal) of the wrong size or not finite, a start_psi not of tubeCount() finite
+/// angles, time not positive, range negative, goal_samples below 1, goal_time_fraction outside
+/// (0, 1), invalid validity options or (without a joint goal) an invalid tip target. Joint
+/// limits are not checked here (a start outside them is StartInvalid); the planner name is
+/// checked by allocatePlanner (PlanningContext's constructor).
 void requireValid(const PlanRequest& request, const kinematics::RobotModel& model);
 
 /// Plans as described in the file comment. Never throws for expected outcomes: an invalid

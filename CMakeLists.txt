@@ -180,3 +180,6 @@ endif()
 if(CANNULA_BUILD_FUZZERS)
   add_subdirectory(fuzz)
 endif()
+
+# The API reference: target `doc` (docs/CMakeLists.txt), defined only when doxygen is found.
+add_subdirectory(docs)

@@ -105,12 +105,16 @@ target_link_libraries(cannula_calibration PUBLIC cannula_kinematics)
 
 # --- cannula::planning: OMPL -----------------------------------------------------------------
 # OMPL 1.5 exports variables, not a target: wrap them. Only OMPL's own include folder is used
-# (its OMPL_INCLUDE_DIRS also lists /usr/include, which must not become a -I flag).
+# (its OMPL_INCLUDE_DIRS also lists /usr/include, which must not become a -I flag). The paths
+# are this machine's, so they are the build tree's only: the installed cannula::ompl gets its
+# paths from the OMPL that cannulaConfig.cmake finds where it is used (cmake/cannulaConfig.cmake.in).
 find_package(ompl REQUIRED)
 add_library(cannula_ompl INTERFACE)
 set_target_properties(cannula_ompl PROPERTIES EXPORT_NAME ompl)
-target_include_directories(cannula_ompl SYSTEM INTERFACE ${OMPL_INCLUDE_DIR})
-target_link_libraries(cannula_ompl INTERFACE ${OMPL_LIBRARIES})
+target_include_directories(cannula_ompl SYSTEM INTERFACE $<BUILD_INTERFACE:${OMPL_INCLUDE_DIR}>)
+foreach(lib IN LISTS OMPL_LIBRARIES)
+  target_link_libraries(cannula_ompl INTERFACE $<BUILD_INTERFACE:${lib}>)
+endforeach()
 add_library(cannula_planning
   planners/state_space.cpp
   planners/validity.cpp
@@ -161,9 +165,11 @@ install(DIRECTORY include/cannula DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY environments/ DESTINATION ${CMAKE_INSTALL_DATADIR}/cannula)
 install(EXPORT cannulaTargets NAMESPACE cannula:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cannula)
 include(CMakePackageConfigHelpers)
+set(CANNULA_DATA_DIR ${CMAKE_INSTALL_DATADIR}/cannula)
 configure_package_config_file(cmake/cannulaConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/cannulaConfig.cmake
-  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cannula)
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cannula
+  PATH_VARS CANNULA_DATA_DIR)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/cannulaConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/cannulaConfig.cmake

@@ -94,6 +94,7 @@ add_library(cannula_calibration
   src/calibration/parameters.cpp
   src/calibration/bifurcation_fit.cpp
   src/calibration/shape_fit.cpp
+  src/calibration/levenberg_marquardt.cpp
 )
 add_library(cannula::calibration ALIAS cannula_calibration)
 set_target_properties(cannula_calibration PROPERTIES EXPORT_NAME calibration

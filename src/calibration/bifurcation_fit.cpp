@@ -6,11 +6,13 @@
 #include <algorithm>
 #include <boost/math/distributions/students_t.hpp>
 #include <cmath>
+#include <optional>
 #include <sstream>
 #include <string>
 
 #include "cannula/constants.hpp"
 #include "cannula/error.hpp"
+#include "levenberg_marquardt.hpp"
 
 namespace cannula::calibration {
 
@@ -118,37 +120,35 @@ BifurcationFit fitBifurcation(const std::vector<SnapMeasurement>& data,
 
   std::vector<double> sorted = beta_k;
   std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(n / 2), sorted.end());
-  double beta = sorted[n / 2];
-  double s = ssr(beta);
-  double mu = 1e-3;
+  Eigen::VectorXd x = Eigen::VectorXd::Constant(1, sorted[n / 2]);  // beta (1/m)
+  double s = ssr(x[0]);
+  detail::LeastSquaresProblem problem;
+  problem.linearize = [&](const Eigen::VectorXd& v, Eigen::MatrixXd& H, Eigen::VectorXd& g) {
+    normal(v[0], g[0], H(0, 0));
+    if (!(H(0, 0) > 0.0)) {
+      return detail::Linearization::Degenerate;  // no measurement where a snap is possible
+    }
+    return g[0] == 0.0 ? detail::Linearization::Converged : detail::Linearization::Proceed;
+  };
+  problem.evaluate = [&](const Eigen::VectorXd& v, const Eigen::VectorXd& step,
+                         Eigen::VectorXd& trial) -> std::optional<double> {
+    trial = v + step;
+    if (!(trial[0] < 0.0)) return std::nullopt;  // beta < 0: the model's domain
+    return ssr(trial[0]);
+  };
+  problem.converged = [&](const Eigen::VectorXd& v, const Eigen::VectorXd& step, double cost,
+                          double trial_cost) {
+    return std::abs(step[0]) <= options.tolerance * std::abs(v[0]) || trial_cost == cost;
+  };
+  detail::LevenbergMarquardtOptions lm;
+  lm.max_iterations = options.max_iterations;
+  lm.mu_max = 1e20;
+  lm.accept_equal_cost = true;
+  const detail::LevenbergMarquardtResult solved = detail::levenbergMarquardt(problem, x, s, lm);
+  const double beta = x[0];
+  const bool converged = solved.converged;
   BifurcationFit fit;
-  bool converged = false;
-  for (int it = 0; it < options.max_iterations && !converged; ++it) {
-    fit.iterations = it + 1;
-    double jtr = 0.0, jtj = 0.0;
-    normal(beta, jtr, jtj);
-    if (!(jtj > 0.0)) break;  // no measurement where a snap is possible: judged below
-    if (jtr == 0.0) {
-      converged = true;
-      break;
-    }
-    bool accepted = false;
-    while (mu < 1e20) {
-      const double step = -jtr / (jtj * (1.0 + mu));
-      const double trial = beta + step;
-      const double s_trial = trial < 0.0 ? ssr(trial) : HUGE_VAL;
-      if (s_trial <= s) {
-        converged = std::abs(step) <= options.tolerance * std::abs(beta) || s_trial == s;
-        beta = trial;
-        s = s_trial;
-        mu = std::max(mu / 10.0, 1e-12);
-        accepted = true;
-        break;
-      }
-      mu *= 10.0;
-    }
-    if (!accepted) converged = true;  // no step decreases the sum: a minimum to rounding
-  }
+  fit.iterations = solved.iterations;
 
   fit.beta = beta;
   fit.cessation_overlap = 1.0 / std::abs(beta);

@@ -10,11 +10,13 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <optional>
 #include <string>
 
 #include "cannula/calibration/parameters.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics.hpp"
+#include "levenberg_marquardt.hpp"
 
 namespace cannula::calibration {
 
@@ -210,9 +212,11 @@ std::vector<Eigen::Vector3d> predictPoints(const RobotModel& model,
   return p;
 }
 
-ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
-                        const std::vector<ShapeMeasurement>& data, const BaseFrame& start,
-                        const ShapeFitOptions& options) {
+namespace {
+
+/// fitShape's preconditions (shape_fit.hpp), the tube count and the data's size apart.
+void requireShapeFitInputs(const std::vector<ShapeMeasurement>& data, const BaseFrame& start,
+                           const ShapeFitOptions& options) {
   if (!(options.rotation_radius > 0.0) || !std::isfinite(options.rotation_radius)) {
     throw Error("rotation_radius: expected a positive finite number, got " +
                 std::to_string(options.rotation_radius));
@@ -232,55 +236,45 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
       throw Error("measurement " + std::to_string(k) + ": expected finite coordinates, got NaN");
     }
   }
-  const PhysicalParameters phys = physicalParameters(nominal);
-  if (nominal.tubes.size() != 2) {
-    throw Error("robot: expected 2 tubes for the shape fit, got " +
-                std::to_string(nominal.tubes.size()));
-  }
-  Params par{model, phys.b1.nominal < 0.0 ? -1.0 : 1.0, phys.B.nominal};
-  const int np = par.count();
-  const int nx = np + 6;
-  const std::size_t n = data.size();
-  if (3 * n < static_cast<std::size_t>(nx)) {
-    throw Error("shape data: expected at least " + std::to_string((nx + 2) / 3) +
-                " measured points for " + std::to_string(nx) + " parameters, got " +
-                std::to_string(n));
-  }
+}
 
-  ShapeFitResult r;
-  r.model = model;
-  r.B = phys.B.nominal;
-  r.start_frame = start;
-  Eigen::VectorXd x(nx);
-  if (model == TorsionModel::Rigid) {
-    r.parameter_names = {"B"};
-    x[0] = std::log(phys.B.nominal);
-  } else {
-    r.parameter_names = {"b1", "b2"};
-    x[0] = std::log(std::abs(phys.b1.nominal));
-    x[1] = std::log(phys.b2.nominal);
-  }
-  x.segment<3>(np) = start.position;
-  x.segment<3>(np + 3) = start.rotation;
-  r.start_parameters = par.values(x);
+double sumOf(const std::vector<double>& d) {
+  double s = 0.0;
+  for (double v : d) s += v;
+  return s;
+}
 
-  const auto world = [&](const std::vector<Eigen::Vector3d>& base, const Eigen::VectorXd& v) {
+/// The fit's residual model. Coordinates x (nx = np + 6): the model parameters' logarithms (np),
+/// the base frame's position (m, world frame) and rotation vector (rad). The cost is the sum of
+/// the distances between the predicted world points and the measured ones.
+struct ShapeProblem {
+  const RobotSpec& nominal;
+  const std::vector<ShapeMeasurement>& data;
+  const BaseFrame& start;
+  const ShapeFitOptions& options;
+  Params par;
+  int np = 0, nx = 0;
+  std::size_t n = 0;
+
+  /// Base-frame points predicted at coordinates v (throws where the model has no equilibrium).
+  std::vector<Eigen::Vector3d> base(const Eigen::VectorXd& v) const {
+    return basePoints(par.robot(nominal, v), data);
+  }
+  /// World points: the base-frame points through v's base frame.
+  std::vector<Eigen::Vector3d> world(const std::vector<Eigen::Vector3d>& b,
+                                     const Eigen::VectorXd& v) const {
     const Eigen::Matrix3d R = rotationOf(v.segment<3>(np + 3));
-    std::vector<Eigen::Vector3d> w(base.size());
-    for (std::size_t k = 0; k < base.size(); ++k) w[k] = R * base[k] + v.segment<3>(np);
+    std::vector<Eigen::Vector3d> w(b.size());
+    for (std::size_t k = 0; k < b.size(); ++k) w[k] = R * b[k] + v.segment<3>(np);
     return w;
-  };
-  const auto distances = [&](const std::vector<Eigen::Vector3d>& w) {
+  }
+  std::vector<double> distances(const std::vector<Eigen::Vector3d>& w) const {
     std::vector<double> d(n);
     for (std::size_t k = 0; k < n; ++k) d[k] = (w[k] - data[k].measured).norm();
     return d;
-  };
-  const auto sum = [](const std::vector<double>& d) {
-    double s = 0.0;
-    for (double v : d) s += v;
-    return s;
-  };
-  const auto project = [&](Eigen::VectorXd& v) {
+  }
+  /// Brings v's rotation back within options.rotation_radius of the start's; true when it did.
+  bool project(Eigen::VectorXd& v) const {
     const Eigen::Vector3d dr = v.segment<3>(np + 3) - start.rotation;
     const double len = dr.norm();
     if (len > options.rotation_radius) {
@@ -288,22 +282,21 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
       return true;
     }
     return false;
-  };
-
-  // Jacobian of the 3n residual coordinates: model parameters by forward (or, `central`, central)
-  // differences through the model, the frame by central differences of the rigid map.
-  const auto jacobian = [&](const Eigen::VectorXd& v, const std::vector<Eigen::Vector3d>& b,
-                            const std::vector<Eigen::Vector3d>& w0, bool central) {
+  }
+  /// Jacobian of the 3n residual coordinates: model parameters by forward (or, `central`,
+  /// central) differences through the model, the frame by central differences of the rigid map.
+  Eigen::MatrixXd jacobian(const Eigen::VectorXd& v, const std::vector<Eigen::Vector3d>& b,
+                           const std::vector<Eigen::Vector3d>& w0, bool central) const {
     Eigen::MatrixXd J(3 * n, nx);
     for (int j = 0; j < np; ++j) {
       const double h = central ? 1e-5 : 1e-6;
       Eigen::VectorXd vp = v;
       vp[j] += h;
-      const std::vector<Eigen::Vector3d> wp = world(basePoints(par.robot(nominal, vp), data), vp);
+      const std::vector<Eigen::Vector3d> wp = world(base(vp), vp);
       if (central) {
         Eigen::VectorXd vm = v;
         vm[j] -= h;
-        const std::vector<Eigen::Vector3d> wm = world(basePoints(par.robot(nominal, vm), data), vm);
+        const std::vector<Eigen::Vector3d> wm = world(base(vm), vm);
         for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - wm[k]) / (2 * h);
       } else {
         for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - w0[k]) / h;
@@ -318,76 +311,82 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
       for (std::size_t k = 0; k < n; ++k) J.block<3, 1>(3 * k, j) = (wp[k] - wm[k]) / (2 * h);
     }
     return J;
-  };
-
-  std::vector<Eigen::Vector3d> base = basePoints(par.robot(nominal, x), data);
-  std::vector<double> d = distances(world(base, x));
-  r.sum_before = sum(d);
-  stats(d, data, r.mean_tip_error_before, r.max_tip_error_before);
-
-  double s = r.sum_before;
-  double mu = 1e-3;
-  bool converged = false;
-  Eigen::MatrixXd H(nx, nx);
-  for (int it = 0; it < options.max_iterations && !converged; ++it) {
-    r.iterations = it + 1;
-    const std::vector<Eigen::Vector3d> w0 = world(base, x);
-    const Eigen::MatrixXd J = jacobian(x, base, w0, false);
-    Eigen::VectorXd g = Eigen::VectorXd::Zero(nx);
-    H.setZero();
-    for (std::size_t k = 0; k < n; ++k) {
-      const double wk = 1.0 / std::max(d[k], kWeightFloor);
-      const auto Jk = J.block(3 * static_cast<Eigen::Index>(k), 0, 3, nx);
-      H += wk * Jk.transpose() * Jk;
-      g += wk * Jk.transpose() * (w0[k] - data[k].measured);
-    }
-    if (s <= kWeightFloor * static_cast<double>(n)) {
-      converged = true;
-      break;
-    }
-    bool accepted = false;
-    while (mu < 1e16) {
-      Eigen::MatrixXd A = H;
-      A.diagonal() += mu * H.diagonal().cwiseMax(1e-300);
-      const Eigen::VectorXd step = -A.ldlt().solve(g);
-      Eigen::VectorXd trial = x + step;
-      project(trial);
-      std::vector<Eigen::Vector3d> tbase;
-      try {
-        tbase = basePoints(par.robot(nominal, trial), data);
-      } catch (const Error&) {
-        mu *= 10.0;  // e.g. the equilibrium from rest fails for that trial: a shorter step
-        continue;
-      }
-      const std::vector<double> td = distances(world(tbase, trial));
-      const double ts = sum(td);
-      if (ts < s) {
-        converged = s - ts <= options.tolerance * s;
-        x = trial;
-        base = std::move(tbase);
-        d = td;
-        s = ts;
-        mu = std::max(mu / 10.0, 1e-12);
-        accepted = true;
-        break;
-      }
-      mu *= 10.0;
-    }
-    if (!accepted) converged = true;  // no step decreases the sum: a minimum to rounding
   }
+};
 
-  r.fitted_parameters = par.values(x);
-  r.fitted_frame.position = x.segment<3>(np);
-  r.fitted_frame.rotation = x.segment<3>(np + 3);
-  r.rotation_at_bound =
-      (r.fitted_frame.rotation - start.rotation).norm() >= options.rotation_radius * (1 - 1e-9);
-  r.sum_after = s;
-  r.errors_after = d;
-  stats(d, data, r.mean_tip_error_after, r.max_tip_error_after);
-  r.mean_error_after = s / static_cast<double>(n);
-  r.max_error_after = *std::max_element(d.begin(), d.end());
+/// The fit's current point: coordinates, their base-frame points, distances and cost.
+struct ShapeFitState {
+  Eigen::VectorXd x;
+  std::vector<Eigen::Vector3d> base;
+  std::vector<double> d;
+  double s = 0.0;
+};
 
-  // Identifiability: the scaled normal matrix at the solution.
+/// The start coordinates: the nominal parameters' logarithms and the start frame.
+Eigen::VectorXd startCoordinates(const PhysicalParameters& phys, TorsionModel model,
+                                 const BaseFrame& start, int np) {
+  Eigen::VectorXd x(np + 6);
+  if (model == TorsionModel::Rigid) {
+    x[0] = std::log(phys.B.nominal);
+  } else {
+    x[0] = std::log(std::abs(phys.b1.nominal));
+    x[1] = std::log(phys.b2.nominal);
+  }
+  x.segment<3>(np) = start.position;
+  x.segment<3>(np + 3) = start.rotation;
+  return x;
+}
+
+/// Minimises the sum of distances by Levenberg-Marquardt on the normal equations weighted by the
+/// inverse distances (each point's weight 1 / max(d_k, kWeightFloor): iteratively reweighted
+/// least squares), from `state` (updated). Converged also when the cost is at most
+/// kWeightFloor per point, or when a step lowers it by at most options.tolerance relatively.
+detail::LevenbergMarquardtResult minimiseDistances(const ShapeProblem& p, ShapeFitState& state) {
+  ShapeFitState trial_state;  // the last evaluated trial
+  detail::LeastSquaresProblem problem;
+  problem.linearize = [&](const Eigen::VectorXd& v, Eigen::MatrixXd& H, Eigen::VectorXd& g) {
+    const std::vector<Eigen::Vector3d> w0 = p.world(state.base, v);
+    const Eigen::MatrixXd J = p.jacobian(v, state.base, w0, false);
+    g.setZero();
+    H.setZero();
+    for (std::size_t k = 0; k < p.n; ++k) {
+      const double wk = 1.0 / std::max(state.d[k], kWeightFloor);
+      const auto Jk = J.block(3 * static_cast<Eigen::Index>(k), 0, 3, p.nx);
+      H += wk * Jk.transpose() * Jk;
+      g += wk * Jk.transpose() * (w0[k] - p.data[k].measured);
+    }
+    return state.s <= kWeightFloor * static_cast<double>(p.n) ? detail::Linearization::Converged
+                                                              : detail::Linearization::Proceed;
+  };
+  problem.evaluate = [&](const Eigen::VectorXd& v, const Eigen::VectorXd& step,
+                         Eigen::VectorXd& trial) -> std::optional<double> {
+    trial = v + step;
+    p.project(trial);
+    try {
+      trial_state.base = p.base(trial);
+    } catch (const Error&) {
+      return std::nullopt;  // e.g. the equilibrium from rest fails for that trial: a shorter step
+    }
+    trial_state.d = p.distances(p.world(trial_state.base, trial));
+    return sumOf(trial_state.d);
+  };
+  problem.converged = [&](const Eigen::VectorXd&, const Eigen::VectorXd&, double cost,
+                          double trial_cost) {
+    return cost - trial_cost <= p.options.tolerance * cost;
+  };
+  problem.accept = [&] {
+    state.base = std::move(trial_state.base);
+    state.d = trial_state.d;
+  };
+  detail::LevenbergMarquardtOptions lm;
+  lm.max_iterations = p.options.max_iterations;
+  lm.mu_max = 1e16;
+  return detail::levenbergMarquardt(problem, state.x, state.s, lm);
+}
+
+/// Reciprocal condition number of the normal matrix H scaled to a unit diagonal (0 when a
+/// diagonal entry is not positive).
+double scaledReciprocalCondition(const Eigen::MatrixXd& H) {
   const Eigen::VectorXd diag = H.diagonal();
   double rcond = 0.0;
   if ((diag.array() > 0.0).all()) {
@@ -396,89 +395,149 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
     const Eigen::VectorXd ev = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(Hs).eigenvalues();
     rcond = ev.minCoeff() / ev.maxCoeff();
   }
+  return rcond;
+}
+
+/// Uncertainty (shape_fit.hpp): the least-squares covariance s^2 (J^T J)^-1 at the optimum, the
+/// standard errors and 95 % intervals of the coordinates, parameters and frame.
+void estimateUncertainty(const ShapeProblem& p, const ShapeFitState& state, ShapeFitResult& r) {
+  const std::size_t n = p.n;
+  const int nx = p.nx, np = p.np;
+  const Eigen::VectorXd& x = state.x;
+  const std::vector<Eigen::Vector3d> w = p.world(state.base, x);
+  Eigen::MatrixXd J;
+  try {
+    J = p.jacobian(x, state.base, w, true);
+  } catch (const Error&) {
+    try {
+      J = p.jacobian(x, state.base, w, false);  // a central step failed to reach an equilibrium
+    } catch (const Error&) {
+      J = Eigen::MatrixXd::Constant(3 * static_cast<Eigen::Index>(n), nx,
+                                    std::numeric_limits<double>::quiet_NaN());
+    }
+  }
+  double ss = 0.0;
+  for (std::size_t k = 0; k < n; ++k) ss += (w[k] - p.data[k].measured).squaredNorm();
+  const int dof = static_cast<int>(3 * n) - nx;
+  r.degrees_of_freedom = dof;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double s2 = dof > 0 ? ss / dof : nan;
+  r.residual_sd = std::sqrt(s2);
+  r.t_quantile = dof > 0 ? boost::math::quantile(boost::math::complement(
+                               boost::math::students_t(static_cast<double>(dof)), 0.025))
+                         : nan;
+  // (J^T J)^-1 through the column-scaled normal matrix; NaN where it is singular.
+  const Eigen::MatrixXd N = J.transpose() * J;
+  Eigen::MatrixXd inv = Eigen::MatrixXd::Constant(nx, nx, nan);
+  const Eigen::VectorXd nd = N.diagonal();
+  if ((nd.array() > 0.0).all() && nd.allFinite()) {
+    const Eigen::VectorXd sc = nd.cwiseSqrt().cwiseInverse();
+    const Eigen::MatrixXd Ns = sc.asDiagonal() * N * sc.asDiagonal();
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Ns);
+    const Eigen::VectorXd ev = es.eigenvalues();
+    if (ev.minCoeff() > 1e-14 * ev.maxCoeff()) {
+      inv = sc.asDiagonal() * es.eigenvectors() * ev.cwiseInverse().asDiagonal() *
+            es.eigenvectors().transpose() * sc.asDiagonal();
+    }
+  }
+  r.covariance = s2 * inv;
+  if (r.model == TorsionModel::Rigid) {
+    r.coordinate_names = {"log_B"};
+  } else {
+    r.coordinate_names = {"log_b1", "log_b2"};
+  }
+  for (const char* c : {"x", "y", "z", "rx", "ry", "rz"}) r.coordinate_names.push_back(c);
+  const double t = r.t_quantile;
+  for (int j = 0; j < nx; ++j) {
+    const double se = std::sqrt(std::max(r.covariance(j, j), 0.0));  // NaN stays NaN
+    r.coordinate_values.push_back(x[j]);
+    r.coordinate_standard_errors.push_back(se);
+    r.coordinate_ci95.push_back({x[j] - t * se, x[j] + t * se});
+  }
+  const std::vector<double> v = r.fitted_parameters;
+  for (int j = 0; j < np; ++j) {
+    const double sign = v[j] < 0.0 ? -1.0 : 1.0;
+    const double se = r.coordinate_standard_errors[j];
+    r.standard_errors.push_back(std::abs(v[j]) * se);
+    const double lo = sign * std::exp(x[j] - t * se), hi = sign * std::exp(x[j] + t * se);
+    r.ci95.push_back({std::min(lo, hi), std::max(lo, hi)});
+  }
+  for (int i = 0; i < 3; ++i) {
+    r.frame_standard_errors.position[i] = r.coordinate_standard_errors[np + i];
+    r.frame_standard_errors.rotation[i] = r.coordinate_standard_errors[np + 3 + i];
+    r.position_ci95[0][i] = r.coordinate_ci95[np + i][0];
+    r.position_ci95[1][i] = r.coordinate_ci95[np + i][1];
+    r.rotation_ci95[0][i] = r.coordinate_ci95[np + 3 + i][0];
+    r.rotation_ci95[1][i] = r.coordinate_ci95[np + 3 + i][1];
+  }
+  r.intervals_valid =
+      r.status == FitStatus::Ok && !r.rotation_at_bound && dof > 0 &&
+      std::all_of(r.coordinate_standard_errors.begin(), r.coordinate_standard_errors.end(),
+                  [](double e) { return std::isfinite(e); });
+}
+
+}  // namespace
+
+ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
+                        const std::vector<ShapeMeasurement>& data, const BaseFrame& start,
+                        const ShapeFitOptions& options) {
+  requireShapeFitInputs(data, start, options);
+  const PhysicalParameters phys = physicalParameters(nominal);
+  if (nominal.tubes.size() != 2) {
+    throw Error("robot: expected 2 tubes for the shape fit, got " +
+                std::to_string(nominal.tubes.size()));
+  }
+  const Params par{model, phys.b1.nominal < 0.0 ? -1.0 : 1.0, phys.B.nominal};
+  const ShapeProblem p{nominal, data,        start,           options,
+                       par,     par.count(), par.count() + 6, data.size()};
+  if (3 * p.n < static_cast<std::size_t>(p.nx)) {
+    throw Error("shape data: expected at least " + std::to_string((p.nx + 2) / 3) +
+                " measured points for " + std::to_string(p.nx) + " parameters, got " +
+                std::to_string(p.n));
+  }
+
+  ShapeFitResult r;
+  r.model = model;
+  r.B = phys.B.nominal;
+  r.start_frame = start;
+  r.parameter_names = model == TorsionModel::Rigid ? std::vector<std::string>{"B"}
+                                                   : std::vector<std::string>{"b1", "b2"};
+  ShapeFitState state;
+  state.x = startCoordinates(phys, model, start, p.np);
+  r.start_parameters = par.values(state.x);
+  state.base = p.base(state.x);
+  state.d = p.distances(p.world(state.base, state.x));
+  state.s = sumOf(state.d);
+  r.sum_before = state.s;
+  stats(state.d, data, r.mean_tip_error_before, r.max_tip_error_before);
+
+  const detail::LevenbergMarquardtResult solved = minimiseDistances(p, state);
+  r.iterations = solved.iterations;
+
+  const Eigen::VectorXd& x = state.x;
+  r.fitted_parameters = par.values(x);
+  r.fitted_frame.position = x.segment<3>(p.np);
+  r.fitted_frame.rotation = x.segment<3>(p.np + 3);
+  r.rotation_at_bound =
+      (r.fitted_frame.rotation - start.rotation).norm() >= options.rotation_radius * (1 - 1e-9);
+  r.sum_after = state.s;
+  r.errors_after = state.d;
+  stats(state.d, data, r.mean_tip_error_after, r.max_tip_error_after);
+  r.mean_error_after = state.s / static_cast<double>(p.n);
+  r.max_error_after = *std::max_element(state.d.begin(), state.d.end());
+
+  // Identifiability: the scaled normal matrix at the solution.
+  const double rcond = scaledReciprocalCondition(solved.normal_matrix);
   if (!(rcond > 1e-12)) {
     r.status = FitStatus::IllConditioned;
     r.message = "the measurements do not determine every parameter (reciprocal condition number " +
                 std::to_string(rcond) +
                 " of the scaled normal matrix); measure more distinct configurations";
-  } else if (!converged) {
+  } else if (!solved.converged) {
     r.status = FitStatus::NotConverged;
     r.message = "no convergence in " + std::to_string(options.max_iterations) + " iterations";
   }
-
-  // Uncertainty (shape_fit.hpp): the least-squares covariance s^2 (J^T J)^-1 at the optimum.
-  {
-    const std::vector<Eigen::Vector3d> w = world(base, x);
-    Eigen::MatrixXd J;
-    try {
-      J = jacobian(x, base, w, true);
-    } catch (const Error&) {
-      try {
-        J = jacobian(x, base, w, false);  // a central step failed to reach an equilibrium
-      } catch (const Error&) {
-        J = Eigen::MatrixXd::Constant(3 * static_cast<Eigen::Index>(n), nx,
-                                      std::numeric_limits<double>::quiet_NaN());
-      }
-    }
-    double ss = 0.0;
-    for (std::size_t k = 0; k < n; ++k) ss += (w[k] - data[k].measured).squaredNorm();
-    const int dof = static_cast<int>(3 * n) - nx;
-    r.degrees_of_freedom = dof;
-    const double nan = std::numeric_limits<double>::quiet_NaN();
-    const double s2 = dof > 0 ? ss / dof : nan;
-    r.residual_sd = std::sqrt(s2);
-    r.t_quantile = dof > 0 ? boost::math::quantile(boost::math::complement(
-                                 boost::math::students_t(static_cast<double>(dof)), 0.025))
-                           : nan;
-    // (J^T J)^-1 through the column-scaled normal matrix; NaN where it is singular.
-    const Eigen::MatrixXd N = J.transpose() * J;
-    Eigen::MatrixXd inv = Eigen::MatrixXd::Constant(nx, nx, nan);
-    const Eigen::VectorXd nd = N.diagonal();
-    if ((nd.array() > 0.0).all() && nd.allFinite()) {
-      const Eigen::VectorXd sc = nd.cwiseSqrt().cwiseInverse();
-      const Eigen::MatrixXd Ns = sc.asDiagonal() * N * sc.asDiagonal();
-      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Ns);
-      const Eigen::VectorXd ev = es.eigenvalues();
-      if (ev.minCoeff() > 1e-14 * ev.maxCoeff()) {
-        inv = sc.asDiagonal() * es.eigenvectors() * ev.cwiseInverse().asDiagonal() *
-              es.eigenvectors().transpose() * sc.asDiagonal();
-      }
-    }
-    r.covariance = s2 * inv;
-    if (model == TorsionModel::Rigid) {
-      r.coordinate_names = {"log_B"};
-    } else {
-      r.coordinate_names = {"log_b1", "log_b2"};
-    }
-    for (const char* c : {"x", "y", "z", "rx", "ry", "rz"}) r.coordinate_names.push_back(c);
-    const double t = r.t_quantile;
-    for (int j = 0; j < nx; ++j) {
-      const double se = std::sqrt(std::max(r.covariance(j, j), 0.0));  // NaN stays NaN
-      r.coordinate_values.push_back(x[j]);
-      r.coordinate_standard_errors.push_back(se);
-      r.coordinate_ci95.push_back({x[j] - t * se, x[j] + t * se});
-    }
-    const std::vector<double> v = r.fitted_parameters;
-    for (int j = 0; j < np; ++j) {
-      const double sign = v[j] < 0.0 ? -1.0 : 1.0;
-      const double se = r.coordinate_standard_errors[j];
-      r.standard_errors.push_back(std::abs(v[j]) * se);
-      const double lo = sign * std::exp(x[j] - t * se), hi = sign * std::exp(x[j] + t * se);
-      r.ci95.push_back({std::min(lo, hi), std::max(lo, hi)});
-    }
-    for (int i = 0; i < 3; ++i) {
-      r.frame_standard_errors.position[i] = r.coordinate_standard_errors[np + i];
-      r.frame_standard_errors.rotation[i] = r.coordinate_standard_errors[np + 3 + i];
-      r.position_ci95[0][i] = r.coordinate_ci95[np + i][0];
-      r.position_ci95[1][i] = r.coordinate_ci95[np + i][1];
-      r.rotation_ci95[0][i] = r.coordinate_ci95[np + 3 + i][0];
-      r.rotation_ci95[1][i] = r.coordinate_ci95[np + 3 + i][1];
-    }
-    r.intervals_valid =
-        r.status == FitStatus::Ok && !r.rotation_at_bound && dof > 0 &&
-        std::all_of(r.coordinate_standard_errors.begin(), r.coordinate_standard_errors.end(),
-                    [](double e) { return std::isfinite(e); });
-  }
+  estimateUncertainty(p, state, r);
   return r;
 }
 

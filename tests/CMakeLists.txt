@@ -58,3 +58,30 @@ add_test(NAME install_and_find_package
     -DBINARY_DIR=${PROJECT_BINARY_DIR}
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/downstream_check
     -P ${CMAKE_CURRENT_SOURCE_DIR}/downstream/check_install.cmake)
+
+# Every C++ snippet of README.md compiles: tests/readme_snippets.py turns each ```cpp block into
+# a source file (its header says how); the object library readme_snippets compiles them against
+# the library's targets. It is not part of `all`: the test builds it, and fails when a snippet
+# does not compile. Editing README.md reruns the extraction (a configure dependency).
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
+    ${PROJECT_SOURCE_DIR}/README.md ${CMAKE_CURRENT_SOURCE_DIR}/readme_snippets.py)
+  execute_process(
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/readme_snippets.py
+      ${PROJECT_SOURCE_DIR}/README.md ${CMAKE_CURRENT_BINARY_DIR}/readme_snippets
+    OUTPUT_VARIABLE readme_snippet_sources ERROR_VARIABLE readme_snippet_error
+    RESULT_VARIABLE readme_snippet_rc)
+  if(NOT readme_snippet_rc EQUAL 0)
+    message(FATAL_ERROR "tests/readme_snippets.py: ${readme_snippet_error}")
+  endif()
+  add_library(readme_snippets OBJECT EXCLUDE_FROM_ALL ${readme_snippet_sources})
+  target_link_libraries(readme_snippets PRIVATE cannula_planning cannula_calibration cannula_io
+    cannula_environment cannula_kinematics)
+  # Snippets show results they do not use.
+  target_compile_options(readme_snippets PRIVATE -Wno-unused-variable -Wno-unused-but-set-variable)
+  add_test(NAME readme_snippets
+    COMMAND ${CMAKE_COMMAND} --build ${PROJECT_BINARY_DIR} --target readme_snippets)
+else()
+  message(STATUS "python3 not found: the test readme_snippets is not defined")
+endif()

@@ -1,0 +1,11 @@
+#pragma once
+/// \file
+/// cannula::planning without OMPL: planning queries (plan()), state and motion validity, and
+/// trajectory timing and export. Link the target cannula::planning. The OMPL pieces, for OMPL
+/// set-ups of one's own, are not included here (they include OMPL's headers):
+/// cannula/planning/state_space.hpp and cannula/planning/ompl_setup.hpp.
+
+#include "cannula/error.hpp"
+#include "cannula/planning/planner.hpp"
+#include "cannula/planning/trajectory.hpp"
+#include "cannula/planning/validity.hpp"

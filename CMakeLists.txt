@@ -74,7 +74,10 @@ add_library(cannula_environment
   src/environment/mesh.cpp
   src/environment/primitives.cpp
   src/environment/capsules.cpp
+  src/environment/mesh_obstacle.cpp
   src/environment/collision.cpp
+  src/environment/collision_mesh_walk.cpp
+  src/environment/collision_octree.cpp
   src/environment/scene.cpp
   src/environment/octree.cpp
   src/environment/airway_generator.cpp

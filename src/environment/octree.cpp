@@ -339,7 +339,7 @@ OctreeObstacle& OctreeObstacle::operator=(OctreeObstacle&&) noexcept = default;
 namespace {
 
 /// Counts the occupied voxels, their box, and makes the FCL objects.
-void finish(OctreeObstacle::Impl& d, const Eigen::Isometry3d& transform) {
+void finish(detail::OctreeObstacleImpl& d, const Eigen::Isometry3d& transform) {
   if (!transform.matrix().allFinite())
     throw Error(d.name + ": transform: expected finite entries, got a non-finite one");
   octomap::OcTree& tree = *d.tree;

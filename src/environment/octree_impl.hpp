@@ -1,6 +1,7 @@
 #pragma once
 /// \file
-/// OctreeObstacle's implementation, shared by octree.cpp and collision.cpp (private header).
+/// OctreeObstacle's implementation, shared by octree.cpp and the collision queries (private
+/// header; obstacle_access.hpp reaches it).
 
 #include <fcl/geometry/octree/octree.h>
 #include <fcl/narrowphase/collision_object.h>
@@ -11,6 +12,7 @@
 #include <string>
 
 #include "cannula/environment/octree.hpp"
+#include "obstacle_access.hpp"
 
 namespace cannula::environment {
 

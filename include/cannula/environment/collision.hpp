@@ -39,6 +39,10 @@
 
 namespace cannula::environment {
 
+namespace detail {
+struct ObstacleAccess;  // the library's own access to the obstacles' implementations
+}  // namespace detail
+
 /// What the inside of a mesh is to the robot.
 enum class MeshInterior {
   /// Surface only: the robot may be inside (a lumen's wall). Collision is touching a triangle.
@@ -66,10 +70,10 @@ class MeshObstacle {
   bool closed() const;
   /// Whether the inside collides: interior() is Occupied and the mesh is closed.
   bool solid() const;
-  struct Impl;
-  const Impl& impl() const { return *impl_; }
 
  private:
+  struct Impl;  // FCL's objects (src/environment/mesh_obstacle_impl.hpp)
+  friend struct detail::ObstacleAccess;
   std::unique_ptr<Impl> impl_;
 };
 

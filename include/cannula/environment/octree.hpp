@@ -25,6 +25,10 @@
 
 namespace cannula::environment {
 
+namespace detail {
+struct ObstacleAccess;  // the library's own access to the obstacles' implementations
+}  // namespace detail
+
 struct OctreeLoadOptions {
   /// Metres per file unit (1e-3 for a file in millimetres).
   double metres_per_unit = 1.0;
@@ -74,10 +78,9 @@ class OctreeObstacle {
   /// Throws cannula::Error when the extension is neither or the file cannot be written.
   void write(const std::string& path) const;
 
-  struct Impl;
-  const Impl& impl() const { return *impl_; }
-
  private:
+  struct Impl;  // OctoMap's tree and FCL's objects (src/environment/octree_impl.hpp)
+  friend struct detail::ObstacleAccess;
   OctreeObstacle();
   std::unique_ptr<Impl> impl_;
 };

@@ -14,7 +14,6 @@ struct ObstacleAccess {
   using Octree = OctreeObstacle::Impl;
   static const Mesh& impl(const MeshObstacle& obstacle) { return *obstacle.impl_; }
   static const Octree& impl(const OctreeObstacle& obstacle) { return *obstacle.impl_; }
-  static Octree& impl(OctreeObstacle& obstacle) { return *obstacle.impl_; }
 };
 
 /// MeshObstacle's implementation (defined in mesh_obstacle_impl.hpp).

@@ -57,8 +57,16 @@ target_include_directories(cannula_kinematics PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cannula_kinematics PUBLIC Eigen3::Eigen)
 
-# --- cannula::io: robot files (yaml-cpp) ----------------------------------------------------
-add_library(cannula_io src/io/robot_file.cpp src/io/length_unit.cpp src/io/atomic_file.cpp)
+# --- cannula::io: robot and scene files (yaml-cpp), length units, CSV tables -----------------
+add_library(cannula_io
+  src/io/yaml_strict.cpp
+  src/io/length_unit.cpp
+  src/io/robot_file.cpp
+  src/io/scene_file.cpp
+  src/io/csv.cpp
+  src/io/ik_targets.cpp
+  src/io/atomic_file.cpp
+)
 add_library(cannula::io ALIAS cannula_io)
 set_target_properties(cannula_io PROPERTIES EXPORT_NAME io OUTPUT_NAME cannula_io)
 target_include_directories(cannula_io PUBLIC
@@ -87,13 +95,14 @@ target_include_directories(cannula_environment PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # FCL and assimp stay private: no header of theirs is in include/cannula/.
 target_link_libraries(cannula_environment PUBLIC cannula_kinematics
-  PRIVATE cannula_io fcl assimp::assimp yaml-cpp octomap)
+  PRIVATE cannula_io fcl assimp::assimp octomap)
 
 # --- cannula::calibration: parameter estimates and the seed's calibrations (Eigen only) --------
 add_library(cannula_calibration
   src/calibration/parameters.cpp
   src/calibration/bifurcation_fit.cpp
   src/calibration/shape_fit.cpp
+  src/calibration/measurement_files.cpp
 )
 add_library(cannula::calibration ALIAS cannula_calibration)
 set_target_properties(cannula_calibration PROPERTIES EXPORT_NAME calibration
@@ -101,7 +110,8 @@ set_target_properties(cannula_calibration PROPERTIES EXPORT_NAME calibration
 target_include_directories(cannula_calibration PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(cannula_calibration PUBLIC cannula_kinematics)
+# The measurement files are read with cannula::io's CSV reader (private).
+target_link_libraries(cannula_calibration PUBLIC cannula_kinematics PRIVATE cannula_io)
 
 # --- cannula::planning: OMPL -----------------------------------------------------------------
 # OMPL 1.5 exports variables, not a target: wrap them. Only OMPL's own include folder is used
@@ -134,7 +144,6 @@ add_executable(cannula
   src/cli/plan_commands.cpp
   src/cli/cli_util.cpp
   src/cli/calibrate_commands.cpp
-  src/cli/calibration_data.cpp
   src/cli/interrupt.cpp
 )
 target_link_libraries(cannula PRIVATE cannula_calibration cannula_planning cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)

@@ -23,12 +23,10 @@ target_link_libraries(fuzz_mesh PRIVATE cannula_environment)
 cannula_fuzzer(fuzz_trajectory)
 target_link_libraries(fuzz_trajectory PRIVATE cannula_planning)
 
-# The calibration CSV readers are part of the command-line tool: compile them in.
-cannula_fuzzer(fuzz_calibration_csv ${PROJECT_SOURCE_DIR}/src/cli/calibration_data.cpp
-  ${PROJECT_SOURCE_DIR}/src/cli/cli_util.cpp)
-target_include_directories(fuzz_calibration_csv PRIVATE ${PROJECT_SOURCE_DIR}/src/cli)
+# The calibration measurement files (cannula/calibration/measurement_files.hpp).
+cannula_fuzzer(fuzz_calibration_csv)
 target_link_libraries(fuzz_calibration_csv PRIVATE cannula_calibration cannula_io
-  cannula_kinematics nlohmann_json::nlohmann_json)
+  cannula_kinematics)
 
 add_custom_target(fuzzers DEPENDS fuzz_robot_file fuzz_scene fuzz_mesh fuzz_trajectory
   fuzz_calibration_csv)

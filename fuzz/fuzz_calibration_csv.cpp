@@ -1,4 +1,4 @@
-// libFuzzer target: the CSV readers of `cannula calibrate` (src/cli/calibration_data.hpp) and
+// libFuzzer target: the CSV readers of `cannula calibrate` (calibration/measurement_files.hpp) and
 // what the command does next with what they return. The first byte picks the reader: measured
 // snaps (then the bifurcation fit, for small files), measured points of the seed prototype, or
 // registration points (then the registration); the rest is the file.
@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "calibration_data.hpp"
 #include "cannula/calibration/bifurcation_fit.hpp"
+#include "cannula/calibration/measurement_files.hpp"
 #include "cannula/calibration/shape_fit.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "fuzz_support.hpp"
@@ -32,18 +32,20 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   switch (data[0] % 3) {
     case 0:
       refusedOrAccepted(path, [&] {
-        const cannula::cli::SnapData snaps = cannula::cli::readSnapData(path);
+        const cannula::calibration::SnapData snaps = cannula::calibration::readSnapData(path);
         // The fit of a valid file reports its status; it throws for nothing the reader accepts.
         if (snaps.measurements.size() <= 64)
           (void)cannula::calibration::fitBifurcation(snaps.measurements);
       });
       break;
     case 1:
-      refusedOrAccepted(path, [&] { (void)cannula::cli::readShapeData(path, seedPrototype()); });
+      refusedOrAccepted(path,
+                        [&] { (void)cannula::calibration::readShapeData(path, seedPrototype()); });
       break;
     default: {
       std::vector<Eigen::Vector3d> base, world;
-      refusedOrAccepted(path, [&] { cannula::cli::readRegistrationData(path, base, world); });
+      refusedOrAccepted(path,
+                        [&] { cannula::calibration::readRegistrationData(path, base, world); });
       try {
         (void)cannula::calibration::registerBaseFrame(base, world);
       } catch (const cannula::Error&) {

@@ -12,6 +12,7 @@ function(cannula_test name)
 endfunction()
 
 cannula_test(test_robot_file cannula_io cannula_kinematics)
+cannula_test(test_io_tables cannula_io cannula_kinematics)
 cannula_test(test_links cannula_io cannula_kinematics)
 cannula_test(test_equilibrium cannula_io cannula_kinematics)
 cannula_test(test_shape cannula_io cannula_kinematics)
@@ -23,7 +24,7 @@ cannula_test(test_inverse_kinematics cannula_kinematics)
 cannula_test(test_mesh cannula_environment)
 cannula_test(test_capsules cannula_environment)
 cannula_test(test_collision cannula_environment)
-cannula_test(test_scene cannula_environment)
+cannula_test(test_scene cannula_environment cannula_io)
 # octomap: the file-format test writes and reads trees with OctoMap itself.
 cannula_test(test_octree cannula_environment octomap)
 cannula_test(test_airway_generator cannula_environment)
@@ -44,12 +45,9 @@ cannula_test(test_cli_ik cannula_io cannula_kinematics nlohmann_json::nlohmann_j
 add_dependencies(test_cli_ik cannula)
 cannula_test(test_cli_interrupt nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_interrupt cannula)
-# Hostile inputs and fuzzer findings (fuzz/); the calibration CSV readers are the CLI's.
+# Hostile inputs and fuzzer findings (fuzz/).
 cannula_test(test_fuzz_regressions cannula_planning cannula_environment cannula_calibration
   cannula_io cannula_kinematics nlohmann_json::nlohmann_json)
-target_sources(test_fuzz_regressions PRIVATE ${PROJECT_SOURCE_DIR}/src/cli/calibration_data.cpp
-  ${PROJECT_SOURCE_DIR}/src/cli/cli_util.cpp)
-target_include_directories(test_fuzz_regressions PRIVATE ${PROJECT_SOURCE_DIR}/src/cli)
 
 # The installed package works for a downstream CMake project (find_package(cannula)).
 add_test(NAME install_and_find_package

@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "calibration_data.hpp"
+#include "cannula/calibration/measurement_files.hpp"
 #include "cannula/environment/mesh.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
@@ -332,7 +332,7 @@ TEST_F(FuzzRegression, CalibrationCsvHostileInputs) {
   for (const Case& c : snaps) {
     SCOPED_TRACE(c.name);
     const std::string path = write(c.name, c.text);
-    expectRefused(path, c.problem, [&] { (void)cannula::cli::readSnapData(path); });
+    expectRefused(path, c.problem, [&] { (void)cannula::calibration::readSnapData(path); });
   }
   const std::string header = "kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,z_mm\n";
   const std::vector<Case> shape = {
@@ -345,7 +345,7 @@ TEST_F(FuzzRegression, CalibrationCsvHostileInputs) {
   for (const Case& c : shape) {
     SCOPED_TRACE(c.name);
     const std::string path = write(c.name, c.text);
-    expectRefused(path, c.problem, [&] { (void)cannula::cli::readShapeData(path, seed); });
+    expectRefused(path, c.problem, [&] { (void)cannula::calibration::readShapeData(path, seed); });
   }
   const std::vector<Case> registration = {
       {"reg_nan.csv", "base_x_mm,base_y_mm,base_z_mm,x_mm,y_mm,z_mm\n0,0,0,nan,0,0\n", "line 2"},
@@ -355,7 +355,8 @@ TEST_F(FuzzRegression, CalibrationCsvHostileInputs) {
     SCOPED_TRACE(c.name);
     const std::string path = write(c.name, c.text);
     std::vector<Eigen::Vector3d> base, world;
-    expectRefused(path, c.problem, [&] { cannula::cli::readRegistrationData(path, base, world); });
+    expectRefused(path, c.problem,
+                  [&] { cannula::calibration::readRegistrationData(path, base, world); });
   }
 }
 

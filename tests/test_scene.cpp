@@ -2,10 +2,13 @@
 #include <array>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <utility>
 
 #include "cannula/environment/primitives.hpp"
 #include "cannula/environment/scene.hpp"
+#include "cannula/io/robot_file.hpp"
+#include "cannula/io/scene_file.hpp"
 #include "test_helpers.hpp"
 
 namespace cannula::test {
@@ -13,6 +16,13 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace cannula::environment;
+
+std::string readFile(const std::string& path) {
+  std::ifstream in(path);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
 
 class SceneFiles : public ::testing::Test {
  protected:
@@ -195,6 +205,115 @@ TEST_F(SceneFiles, RefusalsNameTheEntry) {
     EXPECT_NE(std::string(e.what()).find("robot: the robot does not load"), std::string::npos)
         << e.what();
   }
+}
+
+// The scene reader follows the robot file's strict rules: each of these was accepted before.
+TEST_F(SceneFiles, StrictRulesOfTheRobotFileApply) {
+  // Duplicate keys (the first or the last value used to win silently).
+  expectRefused("length_unit: m\n", "length_unit: duplicate key");
+  expectRefused("base_pose: {position: [0, 0, 0], position: [1, 0, 0]}\n",
+                "base_pose.position: duplicate key");
+  expectRefused("environment:\n  - {type: box, size: [1, 1, 1], size: [2, 2, 2], role: obstacle}\n",
+                "environment[0].size: duplicate key");
+  // Quoted numbers are strings.
+  expectRefused("base_pose: {position: [0, '1', 0]}\n",
+                "base_pose.position[1]: expected a number, got the quoted string '1'");
+  expectRefused("environment:\n  - {type: box, size: [1, \"1\", 1], role: obstacle}\n",
+                "environment[0].size[1]: expected a number, got the quoted string");
+  // Non-finite spellings and numbers out of the range of a double.
+  expectRefused("base_pose: {position: [0, .inf, 0]}\n", "expected a finite number");
+  expectRefused("base_pose: {position: [0, 1e999, 0]}\n", "within the range of a double");
+  // A quoted boolean.
+  expectRefused(
+      "environment:\n  - {type: mesh, file: a.stl, role: lumen, drop_degenerate: 'true'}\n",
+      "environment[0].drop_degenerate: expected true or false, got the quoted string");
+  // Empty strings.
+  expectRefused("environment:\n  - {type: box, size: [1, 1, 1], role: ''}\n",
+                "environment[0].role: expected a non-empty string");
+  // A missing key is named as such.
+  expectRefused("environment:\n  - {type: box, size: [1, 1, 1]}\n",
+                "environment[0].role: missing required key");
+  // More than one YAML document.
+  expectRefused("---\nlength_unit: mm\n", "expected one YAML document, got 2");
+  // The unknown key lists the known ones.
+  expectRefused(
+      "colour: red\n",
+      "colour: unknown key (expected one of: length_unit, robot, base_pose, environment)");
+}
+
+TEST(SceneSpec, ParsesTheTextWithoutOpeningAFile) {
+  const io::SceneSpec spec = io::parseSceneSpec(
+      "length_unit: mm\nrobot: robots/r.yaml\nbase_pose: {position: [1, 2, 3]}\n"
+      "environment:\n"
+      "  - {type: mesh, file: meshes/a.stl, length_unit: m, role: lumen, drop_degenerate: true}\n"
+      "  - {type: box, size: [10, 20, 30], pose: {rotation_rpy_deg: [0, 0, 90]}, role: obstacle}\n"
+      "  - {type: octree, file: p.xyz, resolution: 0.5, role: obstacle}\n",
+      "scenes/s.yaml");
+  EXPECT_EQ(spec.source, "scenes/s.yaml");
+  EXPECT_EQ(spec.length_unit, "mm");
+  EXPECT_EQ(spec.metres_per_unit, 1e-3);
+  EXPECT_EQ(spec.robot_file, "scenes/robots/r.yaml");
+  EXPECT_FALSE(spec.robot.has_value());
+  EXPECT_EQ(spec.world_from_base.translation(), Eigen::Vector3d(1, 2, 3) * 1e-3);
+  ASSERT_EQ(spec.environment.size(), 3u);
+  const io::SceneEntry& mesh = spec.environment[0];
+  EXPECT_EQ(mesh.type, io::SceneEntry::Type::Mesh);
+  EXPECT_EQ(mesh.name, "environment[0]");
+  EXPECT_EQ(mesh.file, "scenes/meshes/a.stl");
+  EXPECT_EQ(mesh.length_unit, "m");
+  EXPECT_EQ(mesh.metres_per_unit, 1.0);
+  EXPECT_EQ(mesh.role, io::SceneRole::Lumen);
+  EXPECT_TRUE(mesh.drop_degenerate);
+  const io::SceneEntry& box = spec.environment[1];
+  EXPECT_EQ(box.type, io::SceneEntry::Type::Box);
+  EXPECT_EQ(box.size, Eigen::Vector3d(10, 20, 30) * 1e-3);
+  EXPECT_TRUE(near(box.transform * Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), 1e-15));
+  const io::SceneEntry& octree = spec.environment[2];
+  EXPECT_EQ(octree.type, io::SceneEntry::Type::Octree);
+  EXPECT_EQ(octree.length_unit, "mm");
+  EXPECT_EQ(octree.resolution, 0.5 * 1e-3);
+  EXPECT_EQ(octree.role, io::SceneRole::Obstacle);
+}
+
+TEST_F(SceneFiles, ASceneBuiltFromASpecInCodeMatchesTheFile) {
+  const std::string path = writeScene(
+      "base_pose: {position: [0, 0, 5]}\nenvironment:\n"
+      "  - {type: box, size: [10, 10, 10], pose: {position: [42, 0, 80]}, role: obstacle}\n");
+  const Scene from_file = Scene::load(path);
+  io::SceneSpec spec;
+  spec.length_unit = "mm";
+  spec.metres_per_unit = 1e-3;
+  spec.robot = io::parseRobotSpec(
+      readFile(std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml"),
+      "seed_prototype.yaml");
+  spec.world_from_base.translation() = Eigen::Vector3d(0, 0, 5e-3);
+  io::SceneEntry box;
+  box.type = io::SceneEntry::Type::Box;
+  box.name = "environment[0]";
+  box.size = Eigen::Vector3d(10e-3, 10e-3, 10e-3);
+  box.transform.translation() = Eigen::Vector3d(42e-3, 0, 80e-3);
+  spec.environment.push_back(box);
+  const Scene from_code(spec);
+  EXPECT_EQ(from_code.worldFromBase().matrix(), from_file.worldFromBase().matrix());
+  ASSERT_EQ(from_code.walls().size(), 1u);
+  EXPECT_EQ(from_code.walls()[0].mesh().vertices, from_file.walls()[0].mesh().vertices);
+  EXPECT_EQ(from_code.robot().tubeCount(), from_file.robot().tubeCount());
+  // A spec in code is checked too, naming its source.
+  spec.source = "code";
+  spec.environment[0].role = io::SceneRole::Lumen;
+  EXPECT_THROW(
+      {
+        try {
+          Scene{spec};
+        } catch (const Error& e) {
+          EXPECT_NE(
+              std::string(e.what()).find("code: environment[0].role: a box cannot be a lumen"),
+              std::string::npos)
+              << e.what();
+          throw;
+        }
+      },
+      Error);
 }
 
 TEST(InsideClosedMesh, AgreesWithTheAnalyticCylinder) {

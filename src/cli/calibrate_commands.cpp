@@ -13,11 +13,12 @@
 #include <string>
 #include <vector>
 
-#include "calibration_data.hpp"
 #include "cannula/calibration/bifurcation_fit.hpp"
+#include "cannula/calibration/measurement_files.hpp"
 #include "cannula/calibration/parameters.hpp"
 #include "cannula/calibration/shape_fit.hpp"
 #include "cannula/error.hpp"
+#include "cannula/io/csv.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cli_util.hpp"
 
@@ -60,7 +61,7 @@ std::pair<int, int> tubePair(const kinematics::RobotSpec& spec, const std::strin
     }
     return {0, 1};
   }
-  const std::vector<std::string> parts = splitCsv(text);
+  const std::vector<std::string> parts = io::splitCsvLine(text);
   if (parts.size() != 2) throw Error("--tubes: expected two tubes a,b, got '" + text + "'");
   int idx[2];
   for (int k = 0; k < 2; ++k) {
@@ -163,7 +164,7 @@ struct BifurcationArgs {
 };
 
 int runCalibrateBifurcation(const BifurcationArgs& a) {
-  const SnapData snaps = readSnapData(a.data);
+  const cal::SnapData snaps = cal::readSnapData(a.data);
   const std::vector<cal::SnapMeasurement>& data = snaps.measurements;
   cal::BifurcationFitOptions o;
   if (!a.confidence.empty()) {
@@ -288,7 +289,7 @@ int runCalibrateShape(const ShapeArgs& a) {
     throw Error(a.robot + ": expected a two-tube robot for the shape calibration, got " +
                 std::to_string(n) + " tubes");
   }
-  const std::vector<cal::ShapeMeasurement> data = readShapeData(a.data, model);
+  const std::vector<cal::ShapeMeasurement> data = cal::readShapeData(a.data, model);
   cal::ShapeFitOptions o;
   if (!a.rotation_radius.empty()) {
     o.rotation_radius = toRadians(parsePositive(a.rotation_radius, "--rotation-radius").value);
@@ -298,7 +299,7 @@ int runCalibrateShape(const ShapeArgs& a) {
   std::string start_from;
   if (!a.registration.empty()) {
     std::vector<Eigen::Vector3d> base, world;
-    readRegistrationData(a.registration, base, world);
+    cal::readRegistrationData(a.registration, base, world);
     try {
       start = cal::registerBaseFrame(base, world);
     } catch (const Error& e) {

@@ -27,42 +27,8 @@ std::string_view trim(std::string_view s) {
   return s;
 }
 
-/// Parses the whole of `text` as a decimal number (locale-independent, correctly rounded; an
-/// optional leading '+'). Returns false unless all of it is a number within the range of a
-/// double; non-finite spellings ("nan", "inf") parse, the caller refuses them.
 bool parseDecimal(std::string_view text, double& value) {
-  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') {
-    text.remove_prefix(1);
-  }
-  if (text.empty()) return false;
-  const auto [end, ec] =
-      std::from_chars(text.data(), text.data() + text.size(), value, std::chars_format::general);
-  return ec == std::errc() && end == text.data() + text.size();
-}
-
-double LengthScale::toMetres(const std::string& text, double value) const {
-  if (!decimal) return value * metres;
-  if (exponent == 0) return value;
-  // Shift the decimal exponent in the text, then convert once.
-  const std::size_t e = text.find_first_of("eE");
-  long written_exponent = 0;
-  if (e != std::string::npos) {
-    std::string_view exp_text(text);
-    exp_text.remove_prefix(e + 1);
-    if (!exp_text.empty() && exp_text.front() == '+') exp_text.remove_prefix(1);
-    const auto [end, ec] =
-        std::from_chars(exp_text.data(), exp_text.data() + exp_text.size(), written_exponent);
-    if (ec != std::errc() || end != exp_text.data() + exp_text.size()) {
-      return value * metres;
-    }
-  }
-  double shifted = 0.0;
-  const std::string mantissa = text.substr(0, e);
-  if (!parseDecimal(mantissa + "e" + std::to_string(written_exponent + exponent), shifted) ||
-      !std::isfinite(shifted)) {
-    return value * metres;
-  }
-  return shifted;
+  return io::parseDecimal(text, value) == std::errc();
 }
 
 /// Parses one finite number; `what` names it in messages (e.g. "--translation" or
@@ -161,12 +127,7 @@ json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 void emit(const json& j) { std::cout << j.dump(2) << '\n' << std::flush; }
 
 /// A number for text output (6 significant digits, locale-independent).
-std::string fmt(double v) {
-  std::ostringstream s;
-  s.imbue(std::locale::classic());
-  s << v;
-  return s.str();
-}
+std::string fmt(double v) { return io::formatNumber(v); }
 
 /// An unsigned 64-bit integer (decimal digits only).
 std::uint64_t parseUnsigned64(const std::string& text, const std::string& option) {

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "cannula/constants.hpp"
-#include "cannula/io/robot_file.hpp"
+#include "cannula/io/length_unit.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 
 namespace cannula::cli {
@@ -22,40 +22,18 @@ inline double toDegrees(double radians) { return radians * (180.0 / kPi); }
 
 // --- units ------------------------------------------------------------------------------------
 
-/// The robot file's length unit and its conversion to and from metres.
-struct LengthScale {
-  std::string unit;     ///< "m", "cm", "mm", "um" or "in"
-  double metres = 1.0;  ///< metres per unit
-  /// Decimal units convert by shifting the decimal exponent of the number as written (as the
-  /// robot file loader does), so "-93.5" mm is bit-for-bit the loader's 93.5 mm.
-  bool decimal = true;
-  int exponent = 0;  ///< metres = 10^exponent when decimal
+/// The robot file's length unit and its conversion to and from metres (io::LengthUnit, the one
+/// unit module of cannula::io), with the unit's name under the member name the commands use.
+struct LengthScale : io::LengthUnit {
+  std::string unit;  ///< "m", "cm", "mm", "um" or "in" (the same as name)
 
   /// The scale of `unit`; `context` names the source in the error for an unknown unit.
   static LengthScale of(const std::string& unit, const std::string& context) {
     LengthScale s;
-    s.unit = unit;
-    s.metres = io::metresPerUnit(unit, context);  // throws for an unknown unit
-    if (unit == "m") {
-      s.exponent = 0;
-    } else if (unit == "cm") {
-      s.exponent = -2;
-    } else if (unit == "mm") {
-      s.exponent = -3;
-    } else if (unit == "um") {
-      s.exponent = -6;
-    } else {
-      s.decimal = false;
-    }
+    static_cast<io::LengthUnit&>(s) = io::LengthUnit::of(unit, context);
+    s.unit = s.name;
     return s;
   }
-
-  /// A length written as `text` (value `value`, in the unit) in metres.
-  double toMetres(const std::string& text, double value) const;
-  /// A length (m) in the unit.
-  double fromMetres(double metres_value) const { return metres_value / metres; }
-  /// A curvature (1/m) in 1/unit.
-  double curvatureFromSi(double per_metre) const { return per_metre * metres; }
 };
 
 // --- strict number parsing --------------------------------------------------------------------

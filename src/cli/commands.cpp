@@ -27,6 +27,7 @@
 
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
+#include "cannula/io/ik_targets.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
@@ -552,22 +553,9 @@ std::string joinTexts(const std::vector<Number>& numbers) {
   return s;
 }
 
-/// A direction (any finite non-zero length) normalised; empty for the zero vector. Scaled by
-/// its largest entry first, so that huge entries do not overflow the norm.
-std::optional<Eigen::Vector3d> normalisedDirection(const Eigen::Vector3d& d) {
-  const double largest = d.cwiseAbs().maxCoeff();
-  if (!(largest > 0.0)) return std::nullopt;
-  const Eigen::Vector3d scaled = d / largest;
-  return Eigen::Vector3d(scaled / scaled.norm());
-}
-
-/// One IK query as the command line or a CSV row gave it: a target, or why there is none.
-struct IkQuery {
-  int row = 0;   ///< 1-based data row (batch), 0 for --target
-  int line = 0;  ///< line of the CSV file
-  std::optional<kinematics::IkTarget> target;
-  std::string error;  ///< why the row is invalid (when target is empty)
-};
+/// One IK query as the command line or a CSV row gave it: a target, or why there is none
+/// (row 0 for --target).
+using IkQuery = io::IkTargetRow;
 
 /// An invalid-input result with `message` (nothing was solved).
 kinematics::IkResult invalidResult(const std::string& message) {
@@ -622,107 +610,11 @@ int ikExitCode(const kinematics::IkResult& r) {
   return kExitUsage;
 }
 
-/// The --targets file as queries, in file order. Throws cannula::Error naming the file when it
-/// cannot be read or its header is not `x,y,z` or `x,y,z,dx,dy,dz`; a malformed data row is a
-/// query with an error, not an exception.
+/// The --targets file as queries, in file order (io::readIkTargets). Throws cannula::Error
+/// naming the file when it cannot be read or its header is not `x,y,z` or `x,y,z,dx,dy,dz`; a
+/// malformed data row is a query with an error, not an exception.
 std::vector<IkQuery> readTargetsCsv(const std::string& path, const LengthScale& scale) {
-  if (std::error_code ec; std::filesystem::is_directory(path, ec)) {
-    throw Error("--targets: cannot read '" + path + "': it is a directory");
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    const int err = errno;
-    throw Error("--targets: cannot open '" + path + "'" +
-                (err != 0 ? ": " + std::generic_category().message(err) : std::string()));
-  }
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) throw Error("--targets: cannot read '" + path + "'");
-  std::string text = buffer.str();
-  if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);  // a UTF-8 byte-order mark
-
-  auto split = [](std::string_view s) {
-    std::vector<std::string_view> fields;
-    for (;;) {
-      const std::size_t comma = s.find(',');
-      fields.push_back(s.substr(0, comma));
-      if (comma == std::string_view::npos) break;
-      s.remove_prefix(comma + 1);
-    }
-    return fields;
-  };
-
-  static const std::vector<std::string> kNames = {"x", "y", "z", "dx", "dy", "dz"};
-  std::vector<IkQuery> queries;
-  int columns = 0;  // 0 until the header is read
-  int line_number = 0;
-  std::string_view rest(text);
-  while (!rest.empty()) {
-    const std::size_t newline = rest.find('\n');
-    std::string_view line = rest.substr(0, newline);
-    rest.remove_prefix(newline == std::string_view::npos ? rest.size() : newline + 1);
-    ++line_number;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    line = trim(line);
-    if (line.empty() || line.front() == '#') continue;
-    const std::vector<std::string_view> fields = split(line);
-
-    if (columns == 0) {
-      bool ok = fields.size() == 3 || fields.size() == 6;
-      for (std::size_t c = 0; ok && c < fields.size(); ++c) ok = trim(fields[c]) == kNames[c];
-      if (!ok) {
-        throw Error("--targets: " + path + " line " + std::to_string(line_number) +
-                    ": expected the header 'x,y,z' or 'x,y,z,dx,dy,dz', got '" + std::string(line) +
-                    "'");
-      }
-      columns = static_cast<int>(fields.size());
-      continue;
-    }
-
-    IkQuery q;
-    q.row = static_cast<int>(queries.size()) + 1;
-    q.line = line_number;
-    const std::string where =
-        path + ": row " + std::to_string(q.row) + " (line " + std::to_string(line_number) + ")";
-    if (fields.size() != static_cast<std::size_t>(columns)) {
-      q.error = where + ": expected " + std::to_string(columns) + " columns (" +
-                (columns == 3 ? "x,y,z" : "x,y,z,dx,dy,dz") + "), got " +
-                std::to_string(fields.size());
-      queries.push_back(std::move(q));
-      continue;
-    }
-    try {
-      std::vector<Number> numbers;
-      for (int c = 0; c < columns; ++c) {
-        numbers.push_back(parseFinite(fields[static_cast<std::size_t>(c)],
-                                      where + ", column " + std::to_string(c + 1) + " (" +
-                                          kNames[static_cast<std::size_t>(c)] + ")",
-                                      ""));
-      }
-      kinematics::IkTarget target;
-      for (int k = 0; k < 3; ++k) {
-        const Number& n = numbers[static_cast<std::size_t>(k)];
-        target.position[k] = scale.toMetres(n.text, n.value);
-      }
-      if (columns == 6) {
-        const Eigen::Vector3d d(numbers[3].value, numbers[4].value, numbers[5].value);
-        target.direction = normalisedDirection(d);
-        if (!target.direction) {
-          throw Error(where + ", columns 4-6 (dx,dy,dz): expected a non-zero direction, got " +
-                      joinTexts({numbers[3], numbers[4], numbers[5]}));
-        }
-      }
-      q.target = target;
-    } catch (const Error& e) {
-      q.error = e.what();
-    }
-    queries.push_back(std::move(q));
-  }
-  if (columns == 0) {
-    throw Error("--targets: " + path +
-                ": no header line (expected 'x,y,z' or 'x,y,z,dx,dy,dz' before the rows)");
-  }
-  return queries;
+  return io::readIkTargets(path, scale, "--targets");
 }
 
 /// Text summary of one result (without --json).
@@ -769,7 +661,8 @@ int runIk(const IkArgs& a) {
     }
     if (a.direction_opt->count() > 0) {
       const std::vector<Number> d = parseList(a.direction, "--direction", 3, "coordinate");
-      target.direction = normalisedDirection(Eigen::Vector3d(d[0].value, d[1].value, d[2].value));
+      target.direction =
+          io::normalisedDirection(Eigen::Vector3d(d[0].value, d[1].value, d[2].value));
       if (!target.direction) {
         q.error = "--direction: expected a non-zero vector, got '" + joinTexts(d) + "'";
       }

@@ -1,15 +1,8 @@
 #include "cannula/environment/scene.hpp"
 
-#include <yaml-cpp/yaml.h>
-
-#include <cctype>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
-#include <set>
-#include <sstream>
 
-#include "cannula/constants.hpp"
 #include "cannula/environment/primitives.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
@@ -17,100 +10,6 @@
 namespace cannula::environment {
 
 namespace {
-
-struct Context {
-  std::string file;
-  [[noreturn]] void fail(const std::string& key, const std::string& problem) const {
-    throw Error(file + ": " + key + ": " + problem);
-  }
-};
-
-void requireKeys(const Context& c, const YAML::Node& node, const std::string& key,
-                 const std::set<std::string>& allowed) {
-  if (!node.IsMap()) c.fail(key, "expected a map");
-  for (const auto& kv : node) {
-    // A key that is a sequence or a map ({[0, 50]: 1}) has no name: as<std::string>() would
-    // throw YAML::TypedBadConversion past the caller (found by fuzz/fuzz_scene.cpp).
-    if (!kv.first.IsScalar())
-      c.fail(key.empty() ? "the top level" : key,
-             "expected key names, got a key that is not a string");
-    const std::string name = kv.first.as<std::string>();
-    if (!allowed.count(name)) c.fail(key.empty() ? name : key + "." + name, "unknown key");
-  }
-}
-
-double number(const Context& c, const YAML::Node& node, const std::string& key) {
-  if (!node || !node.IsScalar()) c.fail(key, "expected a number");
-  double v = 0.0;
-  try {
-    v = node.as<double>();
-  } catch (const YAML::Exception&) {
-    c.fail(key, "expected a number, got '" + node.Scalar() + "'");
-  }
-  if (!std::isfinite(v)) c.fail(key, "expected a finite number, got " + node.Scalar());
-  return v;
-}
-
-std::string text(const Context& c, const YAML::Node& node, const std::string& key) {
-  if (!node || !node.IsScalar()) c.fail(key, "expected a string");
-  return node.Scalar();
-}
-
-Eigen::VectorXd numbers(const Context& c, const YAML::Node& node, const std::string& key,
-                        int count) {
-  if (!node || !node.IsSequence() || static_cast<int>(node.size()) != count)
-    c.fail(key, "expected a list of " + std::to_string(count) + " numbers");
-  Eigen::VectorXd v(count);
-  for (int i = 0; i < count; ++i)
-    v[i] = number(c, node[static_cast<std::size_t>(i)], key + "[" + std::to_string(i) + "]");
-  return v;
-}
-
-// {position: [x, y, z], rotation_rpy_deg: [r, p, y]} or {matrix: 4x4 rows}; lengths in the
-// given unit.
-Eigen::Isometry3d pose(const Context& c, const YAML::Node& node, const std::string& key,
-                       double metres_per_unit) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  if (!node) return t;
-  requireKeys(c, node, key, {"position", "rotation_rpy_deg", "matrix"});
-  if (node["matrix"]) {
-    if (node["position"] || node["rotation_rpy_deg"])
-      c.fail(key, "expected either matrix or position/rotation_rpy_deg, got both");
-    const YAML::Node m = node["matrix"];
-    if (!m.IsSequence() || m.size() != 4) c.fail(key + ".matrix", "expected 4 rows of 4 numbers");
-    Eigen::Matrix4d mat;
-    for (int r = 0; r < 4; ++r)
-      mat.row(r) =
-          numbers(c, m[static_cast<std::size_t>(r)], key + ".matrix[" + std::to_string(r) + "]", 4)
-              .transpose();
-    const Eigen::Matrix3d rot = mat.topLeftCorner<3, 3>();
-    if ((rot * rot.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
-        rot.determinant() < 0.0 || mat.row(3).head<3>().norm() > 0.0 || mat(3, 3) != 1.0)
-      c.fail(key + ".matrix",
-             "expected a rigid transform (orthonormal rotation, last row 0 0 0 1)");
-    t.linear() = rot;
-    t.translation() = mat.topRightCorner<3, 1>() * metres_per_unit;
-    return t;
-  }
-  if (node["position"])
-    t.translation() = numbers(c, node["position"], key + ".position", 3) * metres_per_unit;
-  if (node["rotation_rpy_deg"]) {
-    const Eigen::VectorXd rpy =
-        numbers(c, node["rotation_rpy_deg"], key + ".rotation_rpy_deg", 3) * (kPi / 180.0);
-    t.linear() = (Eigen::AngleAxisd(rpy[2], Eigen::Vector3d::UnitZ()) *
-                  Eigen::AngleAxisd(rpy[1], Eigen::Vector3d::UnitY()) *
-                  Eigen::AngleAxisd(rpy[0], Eigen::Vector3d::UnitX()))
-                     .toRotationMatrix();
-  }
-  return t;
-}
-
-Role role(const Context& c, const YAML::Node& node, const std::string& key) {
-  const std::string r = text(c, node, key);
-  if (r == "lumen") return Role::Lumen;
-  if (r == "obstacle") return Role::Obstacle;
-  c.fail(key, "unknown role '" + r + "' (expected lumen or obstacle)");
-}
 
 TriangleMesh transformed(TriangleMesh mesh, const Eigen::Isometry3d& t) {
   for (Eigen::Vector3d& v : mesh.vertices) v = t * v;
@@ -125,132 +24,110 @@ bool Scene::hasLumen() const {
   return false;
 }
 
-Scene Scene::load(const std::string& path) {
-  const Context c{path};
-  std::ifstream in(path, std::ios::binary);
-  if (!in || std::filesystem::is_directory(path))
-    throw Error(path + ": cannot open the scene file");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  YAML::Node root;
+void Scene::setRobot(const io::SceneSpec& spec) {
+  length_unit_ = spec.length_unit;
+  metres_per_unit_ = spec.metres_per_unit;
   try {
-    root = YAML::Load(buffer.str());
-  } catch (const YAML::Exception& e) {
-    throw Error(path + ": invalid YAML: " + e.what());
-  }
-  requireKeys(c, root, "", {"length_unit", "robot", "base_pose", "environment"});
-  Scene scene;
-  scene.length_unit_ = text(c, root["length_unit"], "length_unit");
-  scene.metres_per_unit_ = io::metresPerUnit(scene.length_unit_, path + ": length_unit");
-  const std::filesystem::path dir = std::filesystem::path(path).parent_path();
-  auto resolve = [&](const std::string& file) { return (dir / file).lexically_normal().string(); };
-  const std::string robot_file = resolve(text(c, root["robot"], "robot"));
-  try {
-    scene.robot_ = std::make_shared<const kinematics::RobotModel>(io::loadRobot(robot_file));
+    robot_ = std::make_shared<const kinematics::RobotModel>(
+        spec.robot ? kinematics::RobotModel(*spec.robot) : io::loadRobot(spec.robot_file));
   } catch (const Error& e) {
-    c.fail("robot", std::string("the robot does not load: ") + e.what());
+    throw Error(spec.source + ": robot: the robot does not load: " + e.what());
   }
-  scene.world_from_base_ = pose(c, root["base_pose"], "base_pose", scene.metres_per_unit_);
-  // An entry's file (relative to the scene file; it must exist) and its length unit (the
-  // scene's when the entry names none).
-  auto entryFile = [&](const YAML::Node& e, const std::string& key) {
-    const std::string file = resolve(text(c, e["file"], key + ".file"));
-    if (!std::filesystem::is_regular_file(file)) c.fail(key + ".file", "no such file: " + file);
-    return file;
+}
+
+void Scene::addEntry(const io::SceneEntry& e, const std::string& source) {
+  const auto fail = [&](const std::string& key, const std::string& problem) {
+    throw Error(source + ": " + key + ": " + problem);
   };
-  auto entryMetresPerUnit = [&](const YAML::Node& e, const std::string& key) {
-    return e["length_unit"] ? io::metresPerUnit(text(c, e["length_unit"], key + ".length_unit"),
-                                                path + ": " + key + ".length_unit")
-                            : scene.metres_per_unit_;
+  // An entry's file must exist (it was resolved against the scene file's directory).
+  const auto requireFile = [&] {
+    if (!std::filesystem::is_regular_file(e.file))
+      fail(e.name + ".file", "no such file: " + e.file);
   };
-  const YAML::Node env = root["environment"];
-  if (env && !env.IsNull()) {
-    if (!env.IsSequence()) c.fail("environment", "expected a list of entries");
-    for (std::size_t i = 0; i < env.size(); ++i) {
-      const std::string key = "environment[" + std::to_string(i) + "]";
-      const YAML::Node e = env[i];
-      if (!e.IsMap()) c.fail(key, "expected a map");
-      const std::string type = text(c, e["type"], key + ".type");
-      if (type == "mesh") {
-        requireKeys(c, e, key,
-                    {"type", "file", "length_unit", "role", "transform", "drop_degenerate"});
-        const std::string file = entryFile(e, key);
-        MeshLoadOptions options;
-        options.metres_per_unit = entryMetresPerUnit(e, key);
-        options.transform = pose(c, e["transform"], key + ".transform", scene.metres_per_unit_);
-        if (e["drop_degenerate"]) {
-          const std::string flag = text(c, e["drop_degenerate"], key + ".drop_degenerate");
-          if (flag != "true" && flag != "false")
-            c.fail(key + ".drop_degenerate", "expected true or false, got '" + flag + "'");
-          options.drop_degenerate = flag == "true";
-        }
-        const Role r = role(c, e["role"], key + ".role");
-        try {
-          scene.walls_.emplace_back(
-              loadMesh(file, options), key,
-              r == Role::Obstacle ? MeshInterior::Occupied : MeshInterior::Free);
-        } catch (const Error& err) {
-          c.fail(key, err.what());
-        }
-        scene.roles_.push_back(r);
-      } else if (type == "box") {
-        requireKeys(c, e, key, {"type", "size", "pose", "role"});
-        const Eigen::Vector3d size =
-            numbers(c, e["size"], key + ".size", 3) * scene.metres_per_unit_;
-        if (!(size.minCoeff() > 0.0)) c.fail(key + ".size", "expected positive edge lengths");
-        const Role r = role(c, e["role"], key + ".role");
-        if (r == Role::Lumen) c.fail(key + ".role", "a box cannot be a lumen");
-        const Eigen::Isometry3d box_pose =
-            pose(c, e["pose"], key + ".pose", scene.metres_per_unit_);
-        try {
-          scene.walls_.emplace_back(transformed(boxMesh(size), box_pose), key,
-                                    MeshInterior::Occupied);
-        } catch (const Error& err) {
-          // A size or position so large that the corners round together gives degenerate
-          // triangles; the mesh check names the entry, not the file (found by
-          // fuzz/fuzz_scene.cpp).
-          throw Error(path + ": " + err.what());
-        }
-        scene.roles_.push_back(r);
-      } else if (type == "octree") {
-        requireKeys(c, e, key, {"type", "file", "length_unit", "resolution", "role", "transform"});
-        const std::string file = entryFile(e, key);
-        OctreeLoadOptions options;
-        options.metres_per_unit = entryMetresPerUnit(e, key);
-        std::string ext = std::filesystem::path(file).extension().string();
-        for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-        const bool cloud = ext == ".ply" || ext == ".xyz";
-        if (e["resolution"]) {
-          if (!cloud)
-            c.fail(key + ".resolution",
-                   "an octree file (.bt/.ot) carries its own resolution; expected none");
-          options.resolution =
-              number(c, e["resolution"], key + ".resolution") * options.metres_per_unit;
-          if (!(options.resolution > 0.0))
-            c.fail(key + ".resolution", "expected a positive voxel edge");
-        } else if (cloud) {
-          c.fail(key + ".resolution", "required for a point cloud (voxel edge, entry's unit)");
-        }
-        options.transform = pose(c, e["transform"], key + ".transform", scene.metres_per_unit_);
-        const Role r = role(c, e["role"], key + ".role");
-        if (r == Role::Lumen) c.fail(key + ".role", "an octree cannot be a lumen");
-        try {
-          scene.octrees_.push_back(OctreeObstacle::load(file, options));
-        } catch (const Error& err) {
-          c.fail(key, err.what());
-        }
-      } else {
-        c.fail(key + ".type", "unknown type '" + type + "' (expected mesh, box or octree)");
+  switch (e.type) {
+    case io::SceneEntry::Type::Mesh: {
+      requireFile();
+      MeshLoadOptions options;
+      options.metres_per_unit = e.metres_per_unit;
+      options.transform = e.transform;
+      options.drop_degenerate = e.drop_degenerate;
+      try {
+        walls_.emplace_back(loadMesh(e.file, options), e.name,
+                            e.role == Role::Obstacle ? MeshInterior::Occupied : MeshInterior::Free);
+      } catch (const Error& err) {
+        fail(e.name, err.what());
       }
+      roles_.push_back(e.role);
+      break;
+    }
+    case io::SceneEntry::Type::Box: {
+      if (e.role == Role::Lumen) fail(e.name + ".role", "a box cannot be a lumen");
+      if (!(e.size.minCoeff() > 0.0)) fail(e.name + ".size", "expected positive edge lengths");
+      try {
+        walls_.emplace_back(transformed(boxMesh(e.size), e.transform), e.name,
+                            MeshInterior::Occupied);
+      } catch (const Error& err) {
+        // A size or position so large that the corners round together gives degenerate
+        // triangles; the mesh check names the entry, not the file (found by
+        // fuzz/fuzz_scene.cpp).
+        throw Error(source + ": " + err.what());
+      }
+      roles_.push_back(e.role);
+      break;
+    }
+    case io::SceneEntry::Type::Octree: {
+      if (e.role == Role::Lumen) fail(e.name + ".role", "an octree cannot be a lumen");
+      requireFile();
+      OctreeLoadOptions options;
+      options.metres_per_unit = e.metres_per_unit;
+      options.resolution = e.resolution;
+      options.transform = e.transform;
+      try {
+        octrees_.push_back(OctreeObstacle::load(e.file, options));
+      } catch (const Error& err) {
+        fail(e.name, err.what());
+      }
+      break;
     }
   }
-  if (scene.hasLumen()) {
-    scene.base_inside_ = false;
-    for (std::size_t k = 0; k < scene.walls_.size(); ++k)
-      if (scene.roles_[k] == Role::Lumen &&
-          insideClosedMesh(scene.walls_[k].mesh(), scene.world_from_base_.translation()))
-        scene.base_inside_ = true;
+}
+
+void Scene::placeBase(const Eigen::Isometry3d& world_from_base) {
+  world_from_base_ = world_from_base;
+  base_inside_ = true;
+  if (hasLumen()) {
+    base_inside_ = false;
+    for (std::size_t k = 0; k < walls_.size(); ++k)
+      if (roles_[k] == Role::Lumen &&
+          insideClosedMesh(walls_[k].mesh(), world_from_base_.translation()))
+        base_inside_ = true;
   }
+}
+
+Scene::Scene(const io::SceneSpec& spec) {
+  setRobot(spec);
+  for (const io::SceneEntry& e : spec.environment) addEntry(e, spec.source);
+  placeBase(spec.world_from_base);
+}
+
+/// Builds a scene as its file is parsed (Scene::load): each part as soon as it is read.
+class Scene::Builder : public io::SceneParseObserver {
+ public:
+  explicit Builder(Scene& scene) : scene_(scene) {}
+  void onRobot(const io::SceneSpec& partial) override { scene_.setRobot(partial); }
+  void onEntry(const io::SceneSpec& partial, const io::SceneEntry& entry) override {
+    scene_.addEntry(entry, partial.source);
+  }
+
+ private:
+  Scene& scene_;
+};
+
+Scene Scene::load(const std::string& path) {
+  Scene scene;
+  Builder builder(scene);
+  const io::SceneSpec spec = io::loadSceneSpec(path, &builder);
+  scene.placeBase(spec.world_from_base);
   return scene;
 }
 

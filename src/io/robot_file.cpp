@@ -1,245 +1,41 @@
 #include "cannula/io/robot_file.hpp"
 
-#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
-#include <cctype>
-#include <cerrno>
-#include <charconv>
-#include <cmath>
-#include <filesystem>
-#include <fstream>
-#include <initializer_list>
-#include <locale>
 #include <optional>
-#include <sstream>
 #include <string>
-#include <string_view>
-#include <system_error>
 #include <utility>
 #include <vector>
 
 #include "cannula/constants.hpp"
 #include "cannula/error.hpp"
+#include "cannula/io/length_unit.hpp"
 #include "file_text.hpp"
+#include "yaml_strict.hpp"
 
 namespace cannula::io {
 
 namespace {
 
+using detail::describe;
+using detail::indexed;
+using detail::Number;
 using kinematics::RobotSpec;
 using kinematics::Section;
 using kinematics::TorsionModel;
 using kinematics::TubeSpec;
 
-/// A length unit. Decimal units (m, cm, mm, um) are converted by shifting the decimal exponent
-/// of the number as written, so that 2.01 mm and 0.00201 m give the same double; other units
-/// (in) are converted by multiplying by the factor.
-struct LengthUnit {
-  const char* name;
-  double metres;
-  bool decimal;
-  int exponent;  ///< metres = 10^exponent when decimal
-};
-
-constexpr LengthUnit kUnits[] = {
-    {"m", 1.0, true, 0},    {"cm", 1e-2, true, -2},   {"mm", 1e-3, true, -3},
-    {"um", 1e-6, true, -6}, {"in", 0.0254, false, 0},
-};
-
-const LengthUnit* findUnit(const std::string& name) {
-  for (const LengthUnit& u : kUnits) {
-    if (name == u.name) return &u;
-  }
-  return nullptr;
-}
-
-/// A number as written in the file.
-struct Number {
-  double value = 0.0;  ///< in the file's unit
-  std::string text;    ///< the scalar as written, for messages and exact decimal scaling
-};
-
-/// Parses a whole string as a decimal floating-point number, locale-independently and correctly
-/// rounded. An optional leading '+' is allowed (YAML allows it, std::from_chars does not).
-/// Returns std::errc::result_out_of_range for numbers beyond the range of a double.
-std::errc parseDecimal(std::string_view text, double& value) {
-  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') {
-    text.remove_prefix(1);
-  }
-  const auto [end, ec] =
-      std::from_chars(text.data(), text.data() + text.size(), value, std::chars_format::general);
-  if (end != text.data() + text.size()) return std::errc::invalid_argument;
-  return ec;
-}
-
-/// The number `text` times 10^shift, correctly rounded: the exponent is shifted in the decimal
-/// text before conversion. Falls back to multiplication when that is not possible.
-double shiftDecimal(const std::string& text, double value, int shift) {
-  if (shift == 0) return value;
-  const std::size_t e = text.find_first_of("eE");
-  std::string mantissa = text.substr(0, e);
-  long exponent = 0;
-  if (e != std::string::npos) {
-    std::string_view exp_text(text);
-    exp_text.remove_prefix(e + 1);
-    if (!exp_text.empty() && exp_text.front() == '+') exp_text.remove_prefix(1);
-    const auto [end, ec] =
-        std::from_chars(exp_text.data(), exp_text.data() + exp_text.size(), exponent);
-    if (ec != std::errc() || end != exp_text.data() + exp_text.size()) {
-      return value * std::pow(10.0, shift);
-    }
-  }
-  double shifted = 0.0;
-  if (parseDecimal(mantissa + "e" + std::to_string(exponent + shift), shifted) != std::errc() ||
-      !std::isfinite(shifted)) {
-    return value * std::pow(10.0, shift);
-  }
-  return shifted;
-}
-
 /// Formats a computed value (in the file's unit) for a message.
-std::string formatValue(double value) {
-  std::ostringstream s;
-  s.imbue(std::locale::classic());
-  s << value;
-  return s.str();
-}
+std::string formatValue(double value) { return formatNumber(value); }
 
-/// What a node is, for "got ..." in messages.
-/// Ignores every parser event: for counting documents.
-class NoEvents : public YAML::EventHandler {
+class Parser : public detail::StrictYaml {
  public:
-  void OnDocumentStart(const YAML::Mark&) override {}
-  void OnDocumentEnd() override {}
-  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
-  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
-  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                const std::string&) override {}
-  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                       YAML::EmitterStyle::value) override {}
-  void OnSequenceEnd() override {}
-  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                  YAML::EmitterStyle::value) override {}
-  void OnMapEnd() override {}
-};
-
-/// The number of YAML documents in `text`, counting at most `limit`. Not YAML::LoadAll: on some
-/// malformed texts (a stray ',' at the top level) yaml-cpp 0.7's parser keeps reporting empty
-/// documents without consuming anything, and LoadAll loops until memory runs out (found by
-/// fuzz/fuzz_robot_file.cpp). Throws YAML::Exception on a syntax error.
-int countDocuments(const std::string& text, int limit) {
-  std::istringstream in(text);
-  YAML::Parser parser(in);
-  NoEvents events;
-  int count = 0;
-  while (count < limit && parser.HandleNextDocument(events)) ++count;
-  return count;
-}
-
-std::string describe(const YAML::Node& node) {
-  switch (node.Type()) {
-    case YAML::NodeType::Null:
-      return "no value";
-    case YAML::NodeType::Scalar:
-      return "'" + node.Scalar() + "'";
-    case YAML::NodeType::Sequence:
-      return "a sequence";
-    case YAML::NodeType::Map:
-      return "a map";
-    case YAML::NodeType::Undefined:
-      break;
-  }
-  return "nothing";
-}
-
-std::string join(const std::string& path, const std::string& key) {
-  return path.empty() ? key : path + "." + key;
-}
-
-std::string indexed(const std::string& path, std::size_t i) {
-  return path + "[" + std::to_string(i) + "]";
-}
-
-std::string listKeys(std::initializer_list<const char*> keys) {
-  std::string out;
-  for (const char* k : keys) {
-    if (!out.empty()) out += ", ";
-    out += k;
-  }
-  return out;
-}
-
-class Parser {
- public:
-  explicit Parser(std::string source) : source_(std::move(source)) {}
-
-  [[noreturn]] void fail(const std::string& path, const std::string& problem) const {
-    throw Error(path.empty() ? source_ + ": " + problem : source_ + ": " + path + ": " + problem);
-  }
-
-  /// The entries of a map, checked for unknown and duplicate keys.
-  class Fields {
-   public:
-    Fields(const Parser& parser, const YAML::Node& map, std::string path,
-           std::initializer_list<const char*> allowed)
-        : parser_(parser), path_(std::move(path)) {
-      for (auto it = map.begin(); it != map.end(); ++it) {
-        if (!it->first.IsScalar()) {
-          parser_.fail(path_, "expected key names, got " + describe(it->first) + " as a key");
-        }
-        const std::string key = it->first.Scalar();
-        bool known = false;
-        for (const char* a : allowed) known = known || key == a;
-        if (!known) {
-          parser_.fail(join(path_, key),
-                       "unknown key (expected one of: " + listKeys(allowed) + ")");
-        }
-        if (find(key)) parser_.fail(join(path_, key), "duplicate key");
-        entries_.emplace_back(key, it->second);
-      }
-    }
-
-    std::optional<YAML::Node> find(const std::string& key) const {
-      for (const auto& [k, node] : entries_) {
-        if (k == key) return node;
-      }
-      return std::nullopt;
-    }
-
-    YAML::Node require(const std::string& key) const {
-      std::optional<YAML::Node> node = find(key);
-      if (!node) parser_.fail(join(path_, key), "missing required key");
-      return *node;
-    }
-
-    std::string path(const std::string& key) const { return join(path_, key); }
-
-   private:
-    const Parser& parser_;
-    std::string path_;
-    std::vector<std::pair<std::string, YAML::Node>> entries_;
-  };
+  explicit Parser(std::string source) : StrictYaml(std::move(source)) {}
 
   RobotSpec parse(const std::string& yaml_text) {
-    int documents = 0;
-    YAML::Node root;
-    try {
-      documents = countDocuments(yaml_text, 3);
-      if (documents == 1) root = YAML::Load(yaml_text);
-    } catch (const YAML::Exception& e) {
-      std::string where;
-      if (!e.mark.is_null()) {
-        where = "line " + std::to_string(e.mark.line + 1) + ", column " +
-                std::to_string(e.mark.column + 1) + ": ";
-      }
-      fail("", where + "YAML syntax error: " + e.msg);
-    }
-    if (documents == 0) fail("", "expected a robot description, got an empty document");
-    if (documents > 1) {
-      fail("",
-           "expected one YAML document, got " + std::string(documents == 2 ? "2" : "more than 2"));
-    }
+    const std::optional<YAML::Node> document = loadDocument(yaml_text, "YAML syntax error");
+    if (!document) fail("", "expected a robot description, got an empty document");
+    const YAML::Node& root = *document;
     if (!root.IsMap()) {
       fail("",
            "expected a map of robot keys (name, length_unit, torsion, tubes) at the top level, "
@@ -252,8 +48,7 @@ class Parser {
     spec.name = readString(top.require("name"), "name");
 
     const std::string unit_name = readString(top.require("length_unit"), "length_unit");
-    metresPerUnit(unit_name, source_ + ": length_unit");  // throws for an unknown unit
-    unit_ = findUnit(unit_name);
+    unit_ = LengthUnit::of(unit_name, source() + ": length_unit");  // throws for an unknown unit
 
     const std::string torsion = readString(top.require("torsion"), "torsion");
     if (torsion == "transmission") {
@@ -333,9 +128,9 @@ class Parser {
     }
     if (index > 0 && tube.outer_diameter > spec.tubes[index - 1].inner_diameter) {
       fail(f.path("outer_diameter"),
-           "tube '" + tube.name + "' (OD " + od.text + " " + unit_->name +
+           "tube '" + tube.name + "' (OD " + od.text + " " + unit_.name +
                ") does not fit inside tube '" + spec.tubes[index - 1].name + "' (ID " +
-               limits[index - 1].inner_diameter_text + " " + unit_->name + ")");
+               limits[index - 1].inner_diameter_text + " " + unit_.name + ")");
     }
 
     tube.youngs_modulus = readPositive(f.require("youngs_modulus"), f.path("youngs_modulus")).value;
@@ -443,76 +238,20 @@ class Parser {
 
     if (index > 0 && own.length_m < limits[index - 1].length_m) {
       fail(f.path("sections"),
-           "tube '" + tube.name + "' (length " + formatValue(own.length) + " " + unit_->name +
+           "tube '" + tube.name + "' (length " + formatValue(own.length) + " " + unit_.name +
                ") is shorter than tube '" + spec.tubes[index - 1].name + "' around it (length " +
-               formatValue(limits[index - 1].length) + " " + unit_->name +
+               formatValue(limits[index - 1].length) + " " + unit_.name +
                "); an inner tube must be at least as long as the tube around it");
     }
     limits.push_back(own);
     return tube;
   }
 
-  std::string readString(const YAML::Node& node, const std::string& path) const {
-    if (!node.IsScalar()) fail(path, "expected a string, got " + describe(node));
-    if (node.Scalar().empty()) fail(path, "expected a non-empty string, got an empty one");
-    return node.Scalar();
-  }
+  double toMetres(const Number& n) const { return unit_.toMetres(n.text, n.value); }
 
-  void requireNonEmptySequence(const YAML::Node& node, const std::string& path,
-                               const char* what) const {
-    if (!node.IsSequence()) {
-      fail(path,
-           std::string("expected a non-empty sequence of ") + what + ", got " + describe(node));
-    }
-    if (node.size() == 0) {
-      fail(path,
-           std::string("expected a non-empty sequence of ") + what + ", got an empty sequence");
-    }
-  }
+  double toPerMetre(const Number& n) const { return unit_.toPerMetre(n.text, n.value); }
 
-  Number readNumber(const YAML::Node& node, const std::string& path) const {
-    if (!node.IsScalar()) fail(path, "expected a number, got " + describe(node));
-    const std::string& tag = node.Tag();
-    if (tag == "!") {
-      fail(path, "expected a number, got the quoted string '" + node.Scalar() + "'");
-    }
-    if (tag != "?" && tag != "tag:yaml.org,2002:float" && tag != "tag:yaml.org,2002:int") {
-      fail(path, "expected a number, got a value tagged " + tag);
-    }
-    Number n;
-    n.text = node.Scalar();
-    std::string lower;
-    for (char c : n.text) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    if (lower == ".nan" || lower == ".inf" || lower == "+.inf" || lower == "-.inf") {
-      fail(path, "expected a finite number, got " + n.text);
-    }
-    const std::errc ec = parseDecimal(n.text, n.value);
-    if (ec == std::errc::result_out_of_range) {
-      fail(path, "expected a finite number within the range of a double, got " + n.text);
-    }
-    if (ec != std::errc()) fail(path, "expected a number, got '" + n.text + "'");
-    if (!std::isfinite(n.value)) fail(path, "expected a finite number, got " + n.text);
-    return n;
-  }
-
-  Number readPositive(const YAML::Node& node, const std::string& path) const {
-    Number n = readNumber(node, path);
-    if (!(n.value > 0.0)) fail(path, "expected a positive number, got " + n.text);
-    return n;
-  }
-
-  double toMetres(const Number& n) const {
-    return unit_->decimal ? shiftDecimal(n.text, n.value, unit_->exponent)
-                          : n.value * unit_->metres;
-  }
-
-  double toPerMetre(const Number& n) const {
-    return unit_->decimal ? shiftDecimal(n.text, n.value, -unit_->exponent)
-                          : n.value / unit_->metres;
-  }
-
-  std::string source_;
-  const LengthUnit* unit_ = nullptr;
+  LengthUnit unit_;
 
  public:
   /// The tolerances of the tubes parsed so far (parseTube appends one per tube).
@@ -520,14 +259,6 @@ class Parser {
 };
 
 }  // namespace
-
-double metresPerUnit(const std::string& unit, const std::string& context) {
-  const LengthUnit* u = findUnit(unit);
-  if (u == nullptr) {
-    throw Error(context + ": unknown length unit '" + unit + "' (expected m, cm, mm, um or in)");
-  }
-  return u->metres;
-}
 
 kinematics::RobotSpec parseRobotSpec(const std::string& yaml_text, const std::string& source) {
   return Parser(source).parse(yaml_text);
@@ -551,6 +282,36 @@ kinematics::RobotModel loadRobot(const std::string& path) {
   } catch (const Error& e) {
     throw Error(path + ": " + e.what());
   }
+}
+
+std::string lengthUnitOf(const std::string& path) {
+  const std::string text = detail::readTextFile(path, "robot file");
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    std::string where;
+    if (!e.mark.is_null()) {
+      where = "line " + std::to_string(e.mark.line + 1) + ", column " +
+              std::to_string(e.mark.column + 1) + ": ";
+    }
+    throw Error(path + ": " + where + "YAML syntax error: " + e.msg);
+  }
+  if (!root.IsMap()) {
+    throw Error(path + ": length_unit: expected a top-level map with a length_unit key, got " +
+                (root.IsNull() ? std::string("an empty document") : std::string("no map")));
+  }
+  const YAML::Node unit = root["length_unit"];
+  if (!unit) throw Error(path + ": length_unit: missing required key");
+  if (!unit.IsScalar()) {
+    throw Error(path + ": length_unit: expected a unit name (m, cm, mm, um or in), got " +
+                (unit.IsSequence() ? "a sequence"
+                 : unit.IsMap()    ? "a map"
+                                   : "no value"));
+  }
+  const std::string name = unit.Scalar();
+  metresPerUnit(name, path + ": length_unit");  // throws, naming the file, for an unknown unit
+  return name;
 }
 
 }  // namespace cannula::io

@@ -1,27 +1,14 @@
 #pragma once
 /// \file
-/// Scenes: a robot, its base pose in the world and the environment it works in (YAML).
+/// Scenes: a robot, its base pose in the world and the environment it works in. The file format
+/// (YAML) and its rules are those of io::parseSceneSpec (cannula/io/scene_file.hpp); a Scene is
+/// built from the io::SceneSpec it returns, or from one made in code.
 ///
-///     length_unit: mm                  # base_pose position and box sizes/poses
-///     robot: robots/seed_prototype.yaml   # paths are relative to the scene file
-///     base_pose: {position: [0, 0, 0], rotation_rpy_deg: [0, 0, 0]}   # or matrix: 4x4 rows
-///     environment:                     # may be empty or absent
-///       - {type: mesh, file: airway.stl, length_unit: mm, role: lumen}   # robot stays inside
-///       - {type: mesh, file: nodule.stl, length_unit: mm, role: obstacle}
-///       - {type: box, size: [10, 10, 10], pose: {position: [0, 0, 50]}, role: obstacle}
-///       - {type: octree, file: occupancy.bt, role: obstacle}             # or .ot
-///       - {type: octree, file: wall_points.ply, resolution: 0.5, length_unit: mm, role: obstacle}
-///
-/// Frames: the world frame is the frame of the meshes; base_pose is world <- robot base (the
-/// rotation is R = Rz(yaw) Ry(pitch) Rx(roll) for rotation_rpy_deg = [roll, pitch, yaw]; a
-/// `matrix` must be a rigid transform). Mesh entries may add `transform` (same form as
-/// base_pose) applied to the mesh after scaling, and `drop_degenerate: true`.
+/// Frames: the world frame is the frame of the meshes; worldFromBase() is world <- robot base.
 ///
 /// Octree entries (octree.hpp) read an OctoMap tree (.bt, .ot), scaled by the entry's
-/// `length_unit` (default the scene's), or build one from a point cloud (.ply, .xyz: each point
-/// marks its voxel occupied); `resolution` (voxel edge, in the entry's length unit) is required
-/// for point clouds and refused for tree files. `transform` (world <- file, as for meshes) may
-/// follow. An octree is always an obstacle: role lumen is refused.
+/// length unit, or build one from a point cloud (.ply, .xyz: each point marks its voxel
+/// occupied) with the entry's resolution. An octree is always an obstacle.
 ///
 /// Roles: `lumen` meshes are closed surfaces the robot must stay inside (their walls count as
 /// obstacles, and the base must lie inside one of them; MeshInterior::Free); `obstacle` geometry
@@ -38,18 +25,29 @@
 #include <vector>
 
 #include "cannula/environment/collision.hpp"
+#include "cannula/io/scene_file.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 
 namespace cannula::environment {
 
-enum class Role { Lumen, Obstacle };
+/// What a scene entry is to the robot (Role::Lumen, Role::Obstacle).
+using Role = io::SceneRole;
 
 class Scene {
  public:
-  /// Reads a scene file and everything it names. Throws cannula::Error naming the file, the
-  /// entry (environment[i]) and the problem: missing or unreadable files, unknown keys, types or
-  /// roles, bad units or poses, a robot file that does not load, an invalid mesh. Nothing is
+  /// Builds the scene `spec` describes: loads its robot (spec.robot, or else the file
+  /// spec.robot_file), its meshes and octrees, and tests whether the base lies inside a lumen.
+  /// Throws cannula::Error "<spec.source>: <entry>: <problem>": "robot: the robot does not
+  /// load: ...", "environment[i].file: no such file: <file>", a mesh or octree that does not
+  /// load or is invalid, a box so large or far away that its triangles degenerate. Nothing is
   /// written anywhere.
+  explicit Scene(const io::SceneSpec& spec);
+
+  /// Reads a scene file and everything it names: Scene(io::loadSceneSpec(path)), each part
+  /// built as soon as it is parsed, so that of several problems the first in the file is
+  /// reported. Throws cannula::Error naming the file, the entry (environment[i]) and the
+  /// problem: missing or unreadable files, unknown or duplicate keys, types or roles, quoted
+  /// numbers, bad units or poses, a robot file that does not load, an invalid mesh.
   static Scene load(const std::string& path);
 
   const kinematics::RobotModel& robot() const { return *robot_; }
@@ -67,6 +65,15 @@ class Scene {
   bool baseInsideLumen() const { return base_inside_; }
 
  private:
+  class Builder;  // builds a scene part by part as its file is parsed (scene.cpp)
+  Scene() = default;
+  /// Loads the robot of `spec` (spec.robot, else spec.robot_file) and takes its length unit.
+  void setRobot(const io::SceneSpec& spec);
+  /// Builds one environment entry; `source` names the scene in errors.
+  void addEntry(const io::SceneEntry& e, const std::string& source);
+  /// Takes the base pose and tests whether the base lies inside a lumen.
+  void placeBase(const Eigen::Isometry3d& world_from_base);
+
   std::shared_ptr<const kinematics::RobotModel> robot_;
   Eigen::Isometry3d world_from_base_ = Eigen::Isometry3d::Identity();
   std::string length_unit_ = "m";

@@ -63,13 +63,10 @@
 #include <string>
 #include <vector>
 
+#include "cannula/io/length_unit.hpp"  // metresPerUnit, LengthUnit
 #include "cannula/kinematics/robot_model.hpp"
 
 namespace cannula::io {
-
-/// Metres per unit for "m", "cm", "mm", "um" and "in" (case-sensitive). Throws cannula::Error
-/// whose message starts with `context` (e.g. "robots/x.yaml: length_unit") for any other string.
-double metresPerUnit(const std::string& unit, const std::string& context);
 
 /// Parses a robot description from YAML text; `source` names it in error messages. Makes every
 /// check described above, but does not construct a kinematics::RobotModel: construct one (or use

@@ -1,90 +1,43 @@
 /// \file
-/// The CSV files of `cannula calibrate` (calibration_data.hpp).
+/// The measurement files of the calibrations (measurement_files.hpp).
 
-#include "calibration_data.hpp"
+#include "cannula/calibration/measurement_files.hpp"
 
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
+#include "cannula/constants.hpp"
 #include "cannula/error.hpp"
-#include "cli_util.hpp"
+#include "cannula/io/csv.hpp"
+#include "cannula/io/length_unit.hpp"
 
-namespace cannula::cli {
+namespace cannula::calibration {
 
 namespace {
 
-std::string textOf(double v) { return fmt(v); }
+using io::CsvTable;
+
+std::string textOf(double v) { return io::formatNumber(v); }
+
+double toRadians(double degrees) { return degrees * (kPi / 180.0); }
+
+double cell(const CsvTable& t, std::size_t row, int col) { return io::csvNumber(t, row, col); }
+
+int requireColumn(const CsvTable& t, const std::string& name) {
+  return io::requireCsvColumn(t, name);
+}
 
 }  // namespace
 
-int Table::column(const std::string& name) const {
-  for (std::size_t i = 0; i < header.size(); ++i) {
-    if (header[i] == name) return static_cast<int>(i);
-  }
-  return -1;
-}
-
-std::vector<std::string> splitCsv(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cell;
-  std::istringstream s(line);
-  while (std::getline(s, cell, ',')) out.emplace_back(trim(cell));
-  if (!line.empty() && line.back() == ',') out.emplace_back();
-  return out;
-}
-
-Table readCsv(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path + ": cannot open the data file");
-  Table t;
-  t.path = path;
-  std::string line;
-  int number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    const std::string_view content = trim(line);
-    if (content.empty() || content.front() == '#') continue;
-    std::vector<std::string> cells = splitCsv(line);
-    if (t.header.empty()) {
-      t.header = cells;
-      continue;
-    }
-    if (cells.size() != t.header.size()) {
-      throw Error(path + ": line " + std::to_string(number) + ": expected " +
-                  std::to_string(t.header.size()) + " comma-separated values, got " +
-                  std::to_string(cells.size()));
-    }
-    t.rows.push_back(std::move(cells));
-    t.lines.push_back(number);
-  }
-  if (t.header.empty()) throw Error(path + ": expected a CSV header line, got an empty file");
-  return t;
-}
-
-double cell(const Table& t, std::size_t row, int col) {
-  const std::string& name = t.header[static_cast<std::size_t>(col)];
-  return parseFinite(t.rows[row][static_cast<std::size_t>(col)], t.where(row) + ": " + name, "")
-      .value;
-}
-
-int requireColumn(const Table& t, const std::string& name) {
-  const int c = t.column(name);
-  if (c < 0) throw Error(t.path + ": header: expected a column '" + name + "', got none");
-  return c;
-}
-
 SnapData readSnapData(const std::string& path) {
-  const Table t = readCsv(path);
+  const CsvTable t = io::readCsv(path);
   const int co = requireColumn(t, "overlap_mm"), ca = requireColumn(t, "angle_deg");
   if (t.header.size() != 2) {
     throw Error(path + ": header: expected exactly overlap_mm,angle_deg, got " +
                 std::to_string(t.header.size()) + " columns");
   }
   SnapData out;
-  std::vector<calibration::SnapMeasurement>& data = out.measurements;
+  std::vector<SnapMeasurement>& data = out.measurements;
   for (std::size_t r = 0; r < t.rows.size(); ++r) {
     const double l = cell(t, r, co), deg = cell(t, r, ca);
     if (!(l > 0.0)) {
@@ -108,10 +61,10 @@ SnapData readSnapData(const std::string& path) {
   return out;
 }
 
-std::vector<calibration::ShapeMeasurement> readShapeData(const std::string& path,
-                                                         const kinematics::RobotModel& model) {
+std::vector<ShapeMeasurement> readShapeData(const std::string& path,
+                                            const kinematics::RobotModel& model) {
   const int n = model.tubeCount();
-  const Table t = readCsv(path);
+  const CsvTable t = io::readCsv(path);
   const int ck = requireColumn(t, "kind"), cs = requireColumn(t, "arc_mm");
   const int cx = requireColumn(t, "x_mm"), cy = requireColumn(t, "y_mm"),
             cz = requireColumn(t, "z_mm");
@@ -126,16 +79,16 @@ std::vector<calibration::ShapeMeasurement> readShapeData(const std::string& path
                 "z_mm (any order), got " +
                 std::to_string(t.header.size()) + " columns");
   }
-  std::vector<calibration::ShapeMeasurement> data;
+  std::vector<ShapeMeasurement> data;
   for (std::size_t r = 0; r < t.rows.size(); ++r) {
-    calibration::ShapeMeasurement m;
+    ShapeMeasurement m;
     const std::string& kind = t.rows[r][static_cast<std::size_t>(ck)];
     if (kind == "tip") {
-      m.kind = calibration::PointKind::Tip;
+      m.kind = PointKind::Tip;
     } else if (kind == "outer_end") {
-      m.kind = calibration::PointKind::OuterEnd;
+      m.kind = PointKind::OuterEnd;
     } else if (kind == "fiducial") {
-      m.kind = calibration::PointKind::Fiducial;
+      m.kind = PointKind::Fiducial;
       m.arc_length = cell(t, r, cs) * 1e-3;
     } else {
       throw Error(t.where(r) + ": kind: expected tip, outer_end or fiducial, got '" + kind + "'");
@@ -160,7 +113,7 @@ std::vector<calibration::ShapeMeasurement> readShapeData(const std::string& path
 
 void readRegistrationData(const std::string& path, std::vector<Eigen::Vector3d>& base,
                           std::vector<Eigen::Vector3d>& world) {
-  const Table rt = readCsv(path);
+  const CsvTable rt = io::readCsv(path);
   const char* names[] = {"base_x_mm", "base_y_mm", "base_z_mm", "x_mm", "y_mm", "z_mm"};
   int c[6];
   for (int k = 0; k < 6; ++k) c[k] = requireColumn(rt, names[k]);
@@ -172,4 +125,4 @@ void readRegistrationData(const std::string& path, std::vector<Eigen::Vector3d>&
   }
 }
 
-}  // namespace cannula::cli
+}  // namespace cannula::calibration

@@ -141,6 +141,11 @@ target_link_libraries(cannula_planning PUBLIC cannula_environment cannula_kinema
 add_executable(cannula
   src/cli/main.cpp
   src/cli/commands.cpp
+  src/cli/exit_codes.cpp
+  src/cli/command_support.cpp
+  src/cli/kinematics_commands.cpp
+  src/cli/ik_command.cpp
+  src/cli/check_command.cpp
   src/cli/plan_commands.cpp
   src/cli/cli_util.cpp
   src/cli/calibrate_commands.cpp

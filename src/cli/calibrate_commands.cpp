@@ -29,10 +29,16 @@ namespace {
 using json = nlohmann::json;
 namespace cal = cannula::calibration;
 
-const char* calibrateFooter() {
-  return "Exit codes: 0 ok, 2 invalid input (bad or too few data, NaN, angles at or below 180 "
-         "degrees, unreadable files), 9 the fit is ill-conditioned or did not converge (the "
-         "result is still printed, with its status), 1 internal error.";
+std::string calibrateFooter() {
+  return exitCodesText({{kExitOk},
+                        {kExitUsage,
+                         "invalid input (bad or too few data, NaN, angles at or below 180 "
+                         "degrees, unreadable files)"},
+                        {kExitFitFailed,
+                         "the fit is ill-conditioned or did not converge (the result is still "
+                         "printed, with its status)"},
+                        {kExitInternal}},
+                       ", ");
 }
 
 json estimate(const cal::Estimate& e) {

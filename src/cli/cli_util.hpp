@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// Helpers shared by the `cannula` subcommands (commands.cpp, plan_commands.cpp): units, strict
+/// Helpers shared by the `cannula` subcommands (every src/cli/*_command(s).cpp): units, strict
 /// number parsing of command-line lists, and output. Private to the command-line tool.
 
 #include <cstdint>

@@ -1,6 +1,9 @@
 #pragma once
 /// \file
-/// The subcommands of the `cannula` command-line tool (fk, sweep, bifurcation, landscape, ik).
+/// The subcommands of the `cannula` command-line tool, each file registering its own:
+/// kinematics_commands.cpp (fk, sweep, bifurcation, landscape), ik_command.cpp (ik),
+/// check_command.cpp (check), plan_commands.cpp (plan, validate), calibrate_commands.cpp
+/// (parameters, calibrate). Exit codes: exit_codes.hpp.
 ///
 /// Units on the command line: lengths in the robot file's `length_unit` (io::lengthUnitOf),
 /// angles in degrees. Output: a short text summary, or with --json one JSON object on stdout.
@@ -11,35 +14,25 @@
 #include <CLI/CLI.hpp>
 #include <functional>
 
+#include "exit_codes.hpp"
+
 namespace cannula::cli {
-
-/// Exit codes of the tool (documented in every --help footer).
-enum ExitCode : int {
-  kExitOk = 0,
-  kExitInternal = 1,       ///< an unexpected failure (a bug): not a cannula::Error
-  kExitUsage = 2,          ///< invalid input or usage (cannula::Error, CLI11 parse errors)
-  kExitOutsideLimits = 3,  ///< the asked configuration breaks a joint limit
-  kExitNotConverged = 4,   ///< the equilibrium (or ik) solver did not converge
-  // plan and validate (plan_commands.hpp):
-  kExitStartInvalid = 5,       ///< plan: the start state is not a valid state
-  kExitUnreachable = 6,        ///< plan: no valid goal configuration for the target
-  kExitNoPath = 7,             ///< plan: no valid path found within the time budget
-  kExitTrajectoryInvalid = 8,  ///< validate: the trajectory fails a check
-  // calibrate (calibrate_commands.hpp):
-  kExitFitFailed = 9,  ///< calibrate: the fit is ill-conditioned or did not converge
-  // plan (plan_commands.hpp, interrupt.hpp):
-  kExitInterrupted = 10,  ///< plan: stopped by SIGINT or SIGTERM; nothing written
-};
-
-/// The --help footer listing the exit codes.
-const char* exitCodeFooter();
 
 /// The work of the subcommand chosen on the command line; returns the exit code. Throws
 /// cannula::Error on invalid input (bad numbers, unreadable robot file, ...).
 using Action = std::function<int()>;
 
-/// Adds the subcommands to `app`. Parsing a command line (app.parse) sets `action` to the
-/// chosen subcommand's work; `action` must outlive the parse.
+/// Adds `fk`, `sweep`, `bifurcation` and `landscape` to `app` (kinematics_commands.cpp).
+void registerKinematicsCommands(CLI::App& app, Action& action);
+
+/// Adds `ik` to `app` (ik_command.cpp).
+void registerIkCommand(CLI::App& app, Action& action);
+
+/// Adds `check` to `app` (check_command.cpp).
+void registerCheckCommand(CLI::App& app, Action& action);
+
+/// Adds every subcommand to `app`, in the order --help lists them. Parsing a command line
+/// (app.parse) sets `action` to the chosen subcommand's work; `action` must outlive the parse.
 void registerCommands(CLI::App& app, Action& action);
 
 }  // namespace cannula::cli

@@ -1,16 +1,14 @@
 /// \file
 /// Entry point of the `cannula` command-line tool: parses the command line (CLI11), runs the
-/// chosen subcommand (commands.cpp) and maps failures to exit codes (see commands.hpp).
+/// chosen subcommand (commands.hpp) and maps failures to exit codes (exit_codes.hpp).
 
 #include <CLI/CLI.hpp>
 #include <exception>
 #include <iostream>
 #include <string>
 
-#include "calibrate_commands.hpp"
 #include "cannula/error.hpp"
 #include "commands.hpp"
-#include "plan_commands.hpp"
 
 #ifndef CANNULA_VERSION
 #define CANNULA_VERSION "unknown"
@@ -30,8 +28,6 @@ int main(int argc, char** argv) {
 
   cannula::cli::Action action;
   cannula::cli::registerCommands(app, action);
-  cannula::cli::registerPlanCommands(app, action);
-  cannula::cli::registerCalibrateCommands(app, action);
 
   try {
     app.parse(argc, argv);

@@ -306,13 +306,20 @@ int runValidate(const ValidateArgs& a) {
   return c.valid() ? kExitOk : kExitTrajectoryInvalid;
 }
 
-const char* planFooter() {
-  return "Exit codes: 0 solved, trajectory written; 2 invalid input or usage (bad scene, option "
-         "or output path; nothing written); 5 the start state is invalid; 6 the target is "
-         "unreachable (no valid goal configuration found); 7 no valid path within --time; 10 "
-         "interrupted by SIGINT or SIGTERM (the query stops, nothing is written; a signal during "
-         "the export lets it complete); 1 internal error. Only exit code 0 writes files (each "
-         "atomically, never a half file).\n\n"
+std::string planFooter() {
+  return exitCodesText(
+             {{kExitOk, "solved, trajectory written"},
+              {kExitUsage,
+               "invalid input or usage (bad scene, option or output path; nothing "
+               "written)"},
+              {kExitStartInvalid, "the start state is invalid"},
+              {kExitUnreachable, "the target is unreachable (no valid goal configuration found)"},
+              {kExitNoPath, "no valid path within --time"},
+              {kExitInterrupted,
+               "interrupted by SIGINT or SIGTERM (the query stops, nothing is "
+               "written; a signal during the export lets it complete)"},
+              {kExitInternal}}) +
+         " Only exit code 0 writes files (each atomically, never a half file).\n\n"
          "The trajectory file is JSON format cannula-trajectory version 1, in SI units (s, m, "
          "rad; each field name carries its unit): waypoints with time, vertex flag, translations, "
          "rotations (continuous, not wrapped), psi, tip position and quaternion (world frame), "
@@ -321,13 +328,17 @@ const char* planFooter() {
          "waypoint: time_s, each joint, tip_x_m..tip_z_m, clearance_m, stability_margin.";
 }
 
-const char* validateFooter() {
+std::string validateFooter() {
   return "Checks: robot and joint names, joint limits, speeds and accelerations (the --max-* "
          "limits, default as for plan), the snap-free motion check along the waypoints from the "
          "first one's canonical state (snap, margin, clearance, base inside), and the recorded "
-         "psi and tip against recomputation.\n\nExit codes: 0 valid; 8 invalid (the reason and "
-         "the first failing waypoint are printed); 2 invalid input or usage (unreadable or "
-         "malformed file, bad scene); 1 internal error.";
+         "psi and tip against recomputation.\n\n" +
+         exitCodesText(
+             {{kExitOk, "valid"},
+              {kExitTrajectoryInvalid,
+               "invalid (the reason and the first failing waypoint are printed)"},
+              {kExitUsage, "invalid input or usage (unreadable or malformed file, bad scene)"},
+              {kExitInternal}});
 }
 
 }  // namespace

@@ -1,0 +1,115 @@
+/// \file
+/// The `cannula check` subcommand: one configuration checked against a scene (see commands.hpp
+/// for units, output and exit codes).
+
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "cannula/environment/scene.hpp"
+#include "cannula/error.hpp"
+#include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/stability.hpp"
+#include "command_support.hpp"
+#include "commands.hpp"
+#include "exit_codes.hpp"
+
+namespace cannula::cli {
+
+namespace {
+
+using json = nlohmann::json;
+using kinematics::Configuration;
+using kinematics::RobotModel;
+
+struct CheckArgs {
+  std::string scene, translation, rotation, capsule_length;
+  bool json = false;
+};
+
+/// `cannula check`: the state turned from rest to the given configuration, checked against the
+/// scene: collision, clearance and where, and whether the base is inside the lumen. Lengths on
+/// the command line and in the output are in the scene's length_unit.
+int runCheck(const CheckArgs& a) {
+  const environment::Scene scene = environment::Scene::load(a.scene);
+  const RobotModel& model = scene.robot();
+  const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
+  const int n = model.tubeCount();
+  Configuration q;
+  q.translation = parseLengths(a.translation, "--translation", n, scale);
+  q.rotation = parseAngles(a.rotation, "--rotation", n);
+  double capsule_length = 2e-3;
+  if (!a.capsule_length.empty()) {
+    const Number c = parsePositive(a.capsule_length, "--capsule-length");
+    capsule_length = scale.toMetres(c.text, c.value);
+  }
+  json j = {{"command", "check"}, {"scene", a.scene}, {"length_unit", scale.unit}};
+  j["translation"] = lengths(q.translation, scale);
+  j["rotation_deg"] = degrees(q.rotation);
+  if (const kinematics::LimitCheck c = model.checkLimits(q); !c.ok)
+    return reportOutsideLimits(j, c.message, a.json);
+  const kinematics::PathResult path = kinematics::turnFromRest(model, q);
+  if (path.status != kinematics::PathStatus::Completed)
+    return reportNotConverged(j, path.message, a.json);
+  kinematics::KinematicsData data(model);
+  data.psi = path.final_psi;
+  data.has_solution = true;
+  const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
+  if (fk.status != kinematics::FkStatus::Ok) return reportNotConverged(j, fk.message, a.json);
+  environment::SceneChecker checker(scene, capsule_length);
+  const environment::SceneCheck c = checker.check(data);
+  j["status"] = "ok";
+  j["psi_deg"] = degrees(fk.psi);
+  j["snapped"] = !path.snaps.empty();
+  j["in_collision"] = c.contact.in_collision;
+  j["base_inside"] = c.base_inside;
+  j["valid"] = c.valid();
+  j["clearance"] = number(scale.fromMetres(c.contact.clearance));
+  j["closest_arc_length"] = c.contact.closest_capsule >= 0
+                                ? json(scale.fromMetres(c.contact.closest_arc_length))
+                                : json(nullptr);
+  j["capsule_error"] = scale.fromMetres(c.capsule_error);
+  json contacts = json::array();
+  for (const environment::CapsuleContact& k : c.contact.contacts)
+    contacts.push_back({{"capsule", k.capsule},
+                        {"arc_length", scale.fromMetres(k.arc_length)},
+                        {"point", position(k.point, scale)}});
+  j["contacts"] = contacts;
+  j["walls"] = scene.walls().size();
+  if (a.json) {
+    emit(j);
+    return kExitOk;
+  }
+  std::cout << "valid: " << (c.valid() ? "yes" : "no") << '\n'
+            << "in collision: " << (c.contact.in_collision ? "yes" : "no") << '\n'
+            << "base inside the lumen: " << (c.base_inside ? "yes" : "no") << '\n'
+            << "clearance: " << fmt(scale.fromMetres(c.contact.clearance)) << ' ' << scale.unit
+            << '\n';
+  return kExitOk;
+}
+
+void registerCheck(CLI::App& app, Action& action) {
+  auto args = std::make_shared<CheckArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "check",
+      "Check the robot turned from rest to a configuration against a scene: in_collision, "
+      "clearance and the arc length where it is smallest, per-capsule contacts, base_inside. "
+      "Lengths in the scene's length_unit.");
+  sub->footer(exitCodeFooter());
+  sub->add_option("--scene", args->scene, "scene file (YAML)")->required();
+  sub->add_option("--translation", args->translation,
+                  "translations, one per tube (the scene's length unit)")
+      ->required();
+  sub->add_option("--rotation", args->rotation, "rotations, one per tube (deg)")->required();
+  sub->add_option("--capsule-length", args->capsule_length,
+                  "largest capsule length along the backbone (default 2 mm)");
+  sub->add_flag("--json", args->json, kJsonHelp);
+  sub->callback([args, &action] { action = [args] { return runCheck(*args); }; });
+}
+
+}  // namespace
+
+void registerCheckCommand(CLI::App& app, Action& action) { registerCheck(app, action); }
+
+}  // namespace cannula::cli

@@ -1,0 +1,70 @@
+#pragma once
+/// \file
+/// What the robot-file subcommands (kinematics_commands.cpp, ik_command.cpp) and `check`
+/// (check_command.cpp) share: the loaded robot file and the JSON and text pieces of their output.
+/// Private to the command-line tool.
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cannula/kinematics/robot_model.hpp"
+#include "cannula/kinematics/stability.hpp"
+#include "cli_util.hpp"
+
+namespace cannula::cli {
+
+/// Help of the --robot option.
+inline constexpr const char* kRobotHelp =
+    "robot description file (YAML); its length_unit is the unit of lengths";
+/// Help of the --json flag.
+inline constexpr const char* kJsonHelp = "print one JSON object on stdout instead of text";
+
+/// A loaded robot file: the model (SI) and the unit its lengths are written in.
+struct LoadedRobot {
+  std::string path;
+  kinematics::RobotModel model;
+  LengthScale scale;
+};
+
+/// Loads and validates the robot file; throws cannula::Error naming the file.
+LoadedRobot loadRobotFile(const std::string& path);
+
+/// Throws cannula::Error unless the robot has two tubes under the transmission model (what the
+/// two-tube closed forms and the landscape need).
+void requireTwoTubeTransmission(const LoadedRobot& robot, const char* command);
+
+/// A position (m) in the file's unit.
+nlohmann::json position(const Eigen::Vector3d& p, const LengthScale& scale);
+
+/// A rotation matrix, row-major nested arrays.
+nlohmann::json rotationMatrix(const Eigen::Matrix3d& r);
+
+/// Angles (rad) in degrees.
+nlohmann::json degrees(const kinematics::TubeVector& radians);
+
+/// Lengths (m) in the file's unit.
+nlohmann::json lengths(const kinematics::TubeVector& metres, const LengthScale& scale);
+
+/// Outermost minus innermost rotation (deg; for two tubes: outer tube minus inner), the
+/// relative rotation of the two-tube closed forms. Null for a single tube.
+nlohmann::json relativeRotationDegrees(const kinematics::TubeVector& rotation);
+
+/// The snaps of a followed path.
+nlohmann::json snapsJson(const std::vector<kinematics::SnapEvent>& snaps);
+
+/// The fields every command's JSON starts with.
+nlohmann::json header(const char* command, const LoadedRobot& robot);
+
+/// A list for text output: "a, b, c" (values already in the printed unit).
+std::string fmtList(const nlohmann::json& values);
+
+/// Reports a configuration outside the joint limits: JSON on stdout, or a line on stderr.
+/// Returns kExitOutsideLimits.
+int reportOutsideLimits(nlohmann::json j, const std::string& message, bool as_json);
+
+/// Reports a solver failure: JSON on stdout, or a line on stderr. Returns kExitNotConverged.
+int reportNotConverged(nlohmann::json j, const std::string& message, bool as_json);
+
+}  // namespace cannula::cli

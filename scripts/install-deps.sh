@@ -3,7 +3,8 @@
 set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
           libgtest-dev libbenchmark-dev libfcl-dev libccd-dev libassimp-dev liboctomap-dev
-          libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev)
+          libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
+          python3)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

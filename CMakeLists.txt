@@ -44,7 +44,9 @@ add_library(cannula_kinematics
   src/kinematics/equilibrium.cpp
   src/kinematics/shape.cpp
   src/kinematics/forward_kinematics.cpp
-  src/kinematics/cosserat.cpp
+  src/kinematics/cosserat_integrator.cpp
+  src/kinematics/cosserat_shooting.cpp
+  src/kinematics/cosserat_jacobian.cpp
   src/kinematics/stability.cpp
   src/kinematics/sampling.cpp
   src/kinematics/jacobian.cpp

@@ -19,6 +19,8 @@ cannula_test(test_stability cannula_io cannula_kinematics)
 cannula_test(test_extreme_cases cannula_io cannula_kinematics)
 cannula_test(test_jacobian cannula_io cannula_kinematics)
 cannula_test(test_cosserat cannula_io cannula_kinematics)
+# The Cosserat workspace (a detail type of the library) is inspected by some tests.
+target_include_directories(test_cosserat PRIVATE ${PROJECT_SOURCE_DIR}/src/kinematics)
 cannula_test(test_inverse_kinematics cannula_kinematics)
 cannula_test(test_mesh cannula_environment)
 cannula_test(test_capsules cannula_environment)

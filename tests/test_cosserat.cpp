@@ -11,10 +11,14 @@
 #include "cannula/io/robot_file.hpp"
 #include "cannula/kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
+#include "cosserat_detail.hpp"  // the workspace, to look at the shooting's internals
 #include "test_helpers.hpp"
 
 namespace cannula::test {
 namespace {
+
+using kinematics::detail::CosseratWorkspace;
+using kinematics::detail::FreeMatrix;
 
 RobotModel cosserat(RobotSpec spec, double scale = 1.0,
                     double steps = CosseratSettings{}.steps_per_radian,
@@ -296,7 +300,7 @@ TEST(Cosserat, HessianInDistalAnglesIsSymmetric) {
   const Configuration q = threeTubePose(150, 200, 240, 0.3, -1.2, 2.0);
   KinematicsData d(rod);
   fkFromRest(rod, q, d);
-  const CosseratWorkspace& ws = d.cosserat;
+  const CosseratWorkspace& ws = *d.cosserat;
   const FreeMatrix H = ws.dr_dx * ws.dpsi_dx.inverse();
   EXPECT_LT((H - H.transpose()).norm(), 1e-6 * H.norm());
 }
@@ -380,7 +384,7 @@ TEST(Cosserat, TheShootingJacobianIsSingularAtTheSnap) {
     KinematicsData d(rod);
     solveAt(rod, d, q, psi);
     // Scaled by the transmission stiffnesses: 1 without interaction.
-    return d.cosserat.dr_dx.determinant() /
+    return d.cosserat->dr_dx.determinant() /
            (rod.tube(0).transmission_stiffness * rod.tube(1).transmission_stiffness);
   };
   const double at_rest = det(q0, q0.rotation);
@@ -410,7 +414,7 @@ TEST(Cosserat, StiffCasesConvergeOrSayTheyDidNot) {
     ASSERT_TRUE(std::isfinite(r.stability_margin));
     if (r.status == FkStatus::Ok) {
       ++converged;
-      EXPECT_LT(d.cosserat.residual.cwiseAbs().maxCoeff(), 1e-6);
+      EXPECT_LT(d.cosserat->residual.cwiseAbs().maxCoeff(), 1e-6);
     } else {
       EXPECT_EQ(r.status, FkStatus::NotConverged);
       EXPECT_FALSE(r.message.empty());

@@ -1,11 +1,11 @@
 #include "cannula/kinematics/equilibrium.hpp"
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <unsupported/Eigen/Polynomials>
 
 #include "cannula/error.hpp"
+#include "numerics.hpp"
 
 namespace cannula::kinematics {
 
@@ -128,45 +128,6 @@ void gradientAndHessian(const TorsionProblem& problem, const TubeVector& psi, Tu
   }
 }
 
-double smallestEigenvalue(const TubeMatrix& m) {
-  const Eigen::Index n = m.rows();
-  if (n == 1) return m(0, 0);
-  if (n == 2) {
-    const double mean = 0.5 * (m(0, 0) + m(1, 1));
-    const double half = 0.5 * (m(0, 0) - m(1, 1));
-    return mean - std::hypot(half, m(0, 1));
-  }
-  if (n == 3) {  // closed form (Eigen's computeDirect), much cheaper than the QR iteration
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-    eig.computeDirect(Eigen::Matrix3d(m), Eigen::EigenvaluesOnly);
-    return eig.eigenvalues()[0];
-  }
-  Eigen::SelfAdjointEigenSolver<TubeMatrix> eig(m, Eigen::EigenvaluesOnly);
-  return eig.eigenvalues()[0];
-}
-
-// Eigen-decomposition of a symmetric matrix, eigenvalues ascending.
-void symmetricEigen(const TubeMatrix& m, TubeVector& values, TubeMatrix& vectors) {
-  if (m.rows() == 2 || m.rows() == 3) {
-    // computeDirect is exact enough here: it only shapes a descent direction.
-    if (m.rows() == 2) {
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig;
-      eig.computeDirect(Eigen::Matrix2d(m));
-      values = eig.eigenvalues();
-      vectors = eig.eigenvectors();
-    } else {
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-      eig.computeDirect(Eigen::Matrix3d(m));
-      values = eig.eigenvalues();
-      vectors = eig.eigenvectors();
-    }
-    return;
-  }
-  Eigen::SelfAdjointEigenSolver<TubeMatrix> eig(m);
-  values = eig.eigenvalues();
-  vectors = eig.eigenvectors();
-}
-
 }  // namespace
 
 TubeVector gradient(const TorsionProblem& problem, const TubeVector& psi) {
@@ -191,7 +152,7 @@ double stabilityMargin(const TorsionProblem& problem, const TubeVector& psi) {
     h.row(i) *= s;
     h.col(i) *= s;
   }
-  return std::min(1.0, smallestEigenvalue(h));
+  return std::min(1.0, detail::smallestSymmetricEigenvalue(h));
 }
 
 SolveResult solveEquilibrium(const TorsionProblem& problem, const TubeVector& psi0,
@@ -216,11 +177,8 @@ SolveResult solveEquilibrium(const TorsionProblem& problem, const TubeVector& ps
       // and at a critical point that is not a minimum take the most negative curvature.
       TubeVector lambda;
       TubeMatrix vectors;
-      symmetricEigen(h, lambda, vectors);
-      const double floor = 1e-10 * std::max(1.0, lambda.cwiseAbs().maxCoeff());
-      TubeVector coeff = vectors.transpose() * g;
-      for (int i = 0; i < n; ++i) coeff[i] /= std::max(std::abs(lambda[i]), floor);
-      d = -(vectors * coeff);
+      detail::symmetricEigen(h, lambda, &vectors);
+      d = -detail::mirroredNewtonDirection(lambda, vectors, g);
       if (infNorm(d) < options.tolerance) {
         d = vectors.col(0) * (0.25 * options.max_step);
         if (g.dot(d) > 0.0) d = -d;

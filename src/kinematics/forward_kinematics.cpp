@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "cannula/error.hpp"
+#include "cosserat_detail.hpp"
 
 namespace cannula::kinematics {
 
@@ -13,8 +14,8 @@ KinematicsData::KinematicsData(const RobotModel& model) {
   link_frames.reserve(capacity + 1);
   psi = TubeVector::Zero(model.tubeCount());
   if (model.torsion() == TorsionModel::Cosserat) {
-    cosserat.links.reserve(capacity);
-    cosserat.nodes.reserve(4 * capacity + 64);
+    cosserat->links.reserve(capacity);
+    cosserat->nodes.reserve(4 * capacity + 64);
     links.reserve(4 * capacity + 64);
     link_curvature.reserve(4 * capacity + 64);
     link_frames.reserve(4 * capacity + 65);
@@ -112,7 +113,7 @@ FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const 
   return result;
 }
 
-double stabilityMargin(const RobotModel& model, const KinematicsData& data, const TubeVector& psi) {
+double stabilityMargin(const RobotModel& model, KinematicsData& data, const TubeVector& psi) {
   switch (model.torsion()) {
     case TorsionModel::Rigid:
       return 1.0;

@@ -107,7 +107,7 @@ bool withinTolerance(const Problem& p, const Errors& e) {
 }
 
 // Rows of d(current)/dq matching Errors::e.
-bool residualJacobian(const Problem& p, const Configuration& q, const KinematicsData& data,
+bool residualJacobian(const Problem& p, const Configuration& q, KinematicsData& data,
                       const Eigen::Isometry3d& tip, Jacobian& out, EquilibriumJacobian& dpsi) {
   Jacobian j;
   if (p.options.jacobian == JacobianMethod::Analytic) {

@@ -5,20 +5,16 @@
 #include <sstream>
 
 #include "cannula/error.hpp"
+#include "numerics.hpp"
 
 namespace cannula::kinematics {
 
 namespace {
 
-using PsiJacobian =
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes>;
+using PsiJacobian = EquilibriumJacobian;
 using ParamJacobian = Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 2 * kMaxTubes>;
 
-Eigen::Matrix3d hat(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d m;
-  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
-  return m;
-}
+using detail::hat;
 
 // d(link length)/dp_i: the transition ending the link moves with its tube, the one beginning it
 // too; the base (tube -1) does not move.
@@ -132,8 +128,7 @@ void gradientJointDerivative(const RobotModel& model, const KinematicsData& data
 
 }  // namespace
 
-bool equilibriumJacobian(const RobotModel& model, const KinematicsData& data,
-                         PsiJacobian& dpsi_dq) {
+bool equilibriumJacobian(const RobotModel& model, KinematicsData& data, PsiJacobian& dpsi_dq) {
   const int n = model.tubeCount();
   if (model.torsion() == TorsionModel::Cosserat)
     return cosseratEquilibriumJacobian(model, data, dpsi_dq);
@@ -147,7 +142,7 @@ bool equilibriumJacobian(const RobotModel& model, const KinematicsData& data,
   return solvePositiveDefinite(hessian(data.problem, data.psi), b, dpsi_dq);
 }
 
-bool equilibriumTangent(const RobotModel& model, const KinematicsData& data, const JointVector& dq,
+bool equilibriumTangent(const RobotModel& model, KinematicsData& data, const JointVector& dq,
                         TubeVector& dpsi) {
   const int n = model.tubeCount();
   if (model.torsion() == TorsionModel::Cosserat) {
@@ -170,12 +165,12 @@ bool equilibriumTangent(const RobotModel& model, const KinematicsData& data, con
   return true;
 }
 
-bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J) {
+bool tipJacobian(const RobotModel& model, KinematicsData& data, Frame frame, Jacobian& J) {
   PsiJacobian dpsi;
   return tipJacobian(model, data, frame, J, dpsi);
 }
 
-bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J,
+bool tipJacobian(const RobotModel& model, KinematicsData& data, Frame frame, Jacobian& J,
                  EquilibriumJacobian& dpsi) {
   requireShape(data);
   const int n = model.tubeCount();
@@ -202,7 +197,7 @@ bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame fram
   return true;
 }
 
-bool backboneJacobian(const RobotModel& model, const KinematicsData& data, double s, Frame frame,
+bool backboneJacobian(const RobotModel& model, KinematicsData& data, double s, Frame frame,
                       Jacobian& J) {
   requireShape(data);
   const double tip_s =

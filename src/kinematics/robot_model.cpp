@@ -180,6 +180,32 @@ RobotModel::RobotModel(RobotSpec spec)
     }
     tubes_.push_back(std::move(tube));
   }
+  if (torsion_ == TorsionModel::Cosserat) cosserat_constants_ = cosseratConstantsOf();
+}
+
+CosseratConstants RobotModel::cosseratConstantsOf() const {
+  CosseratConstants st;
+  st.tube_count = tubeCount();
+  const double scale = cosserat_.curved_torsion_scale;
+  for (int i = 0; i < st.tube_count; ++i) {
+    const Tube& t = tube(i);
+    st.free_index[static_cast<std::size_t>(i)] = -1;
+    if (!t.curved) continue;
+    CosseratTube& ft = st.free[static_cast<std::size_t>(st.free_count)];
+    ft.tube = i;
+    ft.bending_stiffness = t.bending_stiffness;
+    ft.torsional_stiffness = t.torsional_stiffness;
+    ft.curved_torsional_stiffness = scale * t.torsional_stiffness;
+    ft.transmission_length = t.transmission_length;
+    ft.transmission_stiffness = t.torsional_stiffness / t.transmission_length;
+    ft.first_curve_offset = t.first_curve_offset;
+    ft.length = t.length;
+    ft.total_stiffness =
+        1.0 / (ft.transmission_length / ft.torsional_stiffness +
+               (ft.length - ft.first_curve_offset) / ft.curved_torsional_stiffness);
+    st.free_index[static_cast<std::size_t>(i)] = st.free_count++;
+  }
+  return st;
 }
 
 void RobotModel::requireConfiguration(const Configuration& q, const char* what) const {

@@ -65,58 +65,51 @@
 /// distal angles a common rotation of all tubes is not exactly free of interaction when the
 /// twist is distributed.
 ///
-/// Thread safety: like the rest of the kinematics, per-call state lives in the
-/// CosseratWorkspace of a KinematicsData.
+/// Thread safety: like the rest of the kinematics, per-call state lives in the Cosserat
+/// workspace of a KinematicsData (an opaque implementation type); the model's constants are
+/// computed once in the RobotModel (RobotModel::cosseratConstants).
 
 #include <Eigen/Geometry>
-#include <vector>
+#include <memory>
 
 #include "cannula/kinematics/equilibrium.hpp"
 #include "cannula/kinematics/links.hpp"
 #include "cannula/kinematics/robot_model.hpp"
+#include "cannula/kinematics/types.hpp"
 
 namespace cannula::kinematics {
 
 struct KinematicsData;
 
-/// State of the torsion ODE: (psi of the free tubes, m of the free tubes).
-using CosseratState = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 2 * kMaxTubes, 1>;
-/// Its sensitivities: columns x (free tubes), then alpha (free tubes), then p (all tubes).
-using CosseratSensitivity =
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 2 * kMaxTubes, 3 * kMaxTubes>;
-/// A square matrix over the free tubes.
-using FreeMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, kMaxTubes>;
+namespace detail {
 
-/// One integration node: the state at arc length s at the start of a link or the end of a step.
-struct CosseratNode {
-  double s = 0.0;  ///< m
-  int link = 0;    ///< index into CosseratWorkspace::links
-  CosseratState y, ydot;
-  CosseratSensitivity S, Sdot;
+struct CosseratWorkspace;
+
+/// Owns the Cosserat model's per-call workspace (an implementation type, defined in the
+/// library's sources) inside a KinematicsData. A value type: copying deep-copies the workspace
+/// (one allocation), so a copied KinematicsData is independent of its source; moving transfers
+/// it without allocating and leaves the source empty (a moved-from KinematicsData may only be
+/// assigned to or destroyed).
+class CosseratWorkspaceHandle {
+ public:
+  CosseratWorkspaceHandle();  ///< allocates an empty workspace
+  ~CosseratWorkspaceHandle();
+  CosseratWorkspaceHandle(const CosseratWorkspaceHandle& other);
+  CosseratWorkspaceHandle& operator=(const CosseratWorkspaceHandle& other);
+  CosseratWorkspaceHandle(CosseratWorkspaceHandle&& other) noexcept;
+  CosseratWorkspaceHandle& operator=(CosseratWorkspaceHandle&& other) noexcept;
+
+  /// Access keeps the constness of the owner: a const KinematicsData reads its workspace only.
+  CosseratWorkspace& operator*() { return *workspace_; }
+  const CosseratWorkspace& operator*() const { return *workspace_; }
+  CosseratWorkspace* operator->() { return workspace_.get(); }
+  const CosseratWorkspace* operator->() const { return workspace_.get(); }
+
+ private:
+  std::unique_ptr<CosseratWorkspace> workspace_;
 };
 
-/// Per-call workspace of the Cosserat model (inside KinematicsData). Implementation state:
-/// documented for completeness, not an interface to rely on.
-struct CosseratWorkspace {
-  std::vector<Link> links;  ///< the true links at `translation`
-  TubeVector translation;   ///< m, of the last solve
-  TubeVector rotation;      ///< rad, of the last solve
-  bool has_links = false;
-  // The last integration.
-  bool integrated = false;
-  bool full = false;  ///< its nodes carry the alpha and p columns
-  TubeVector x;       ///< psi (see the file comment) it was made at, free tubes
-  std::vector<CosseratNode> nodes;
-  TubeVector residual;                    ///< distal moments r (N m), free tubes
-  FreeMatrix dr_dx;                       ///< N m / rad
-  FreeMatrix dpsi_dx;                     ///< P: distal angles per x
-  double energy = 0.0;                    ///< J, up to a constant
-  CosseratState final_state;              ///< (psi, m) at the distal ends
-  CosseratSensitivity final_sensitivity;  ///< its sensitivities, transitions' motion included
-  double tip_roll = 0.0;                  ///< rad, the innermost tube's angle at the tip
-  /// Resolution multiplier on the model's settings (cosseratErrorEstimate solves at 2).
-  double refine = 1.0;
-};
+}  // namespace detail
 
 /// Solves the shooting problem at the translations and rotations of q, from the start psi0
 /// (one entry per tube; entries of straight tubes are ignored, they are alpha). Fills the
@@ -135,13 +128,12 @@ Eigen::Isometry3d cosseratShape(const RobotModel& model, KinematicsData& data,
                                 const TubeVector& psi);
 
 /// The stability margin of the file comment at psi (the configuration of the last solve).
-double cosseratMargin(const RobotModel& model, const KinematicsData& data, const TubeVector& psi);
+double cosseratMargin(const RobotModel& model, KinematicsData& data, const TubeVector& psi);
 
 /// dpsi/dq (n x 2n) at psi = data.psi (implicit differentiation of the shooting residual);
 /// false at a singular shooting Jacobian or an unstable state.
-bool cosseratEquilibriumJacobian(
-    const RobotModel& model, const KinematicsData& data,
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes>& dpsi_dq);
+bool cosseratEquilibriumJacobian(const RobotModel& model, KinematicsData& data,
+                                 EquilibriumJacobian& dpsi_dq);
 
 /// Spatial-frame Jacobian pieces of the frame at arc length s (m) or at the tip (s < 0): rows
 /// 0-2 the point's velocity, rows 3-5 the angular velocity, base frame, 2n columns, for the
@@ -149,8 +141,7 @@ bool cosseratEquilibriumJacobian(
 /// innermost tube and the motion of the tip's transition. Returns false where dpsi/dq does not
 /// exist.
 /// `frame` (when not null) receives the backbone frame at s (at the tip: the tool frame).
-bool cosseratFrameJacobian(const RobotModel& model, const KinematicsData& data, double s,
-                           Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, 2 * kMaxTubes>& J,
+bool cosseratFrameJacobian(const RobotModel& model, KinematicsData& data, double s, Jacobian& J,
                            Eigen::Isometry3d* frame = nullptr);
 
 /// An estimate of the integration error of the tip position (m) at q on the branch of psi:

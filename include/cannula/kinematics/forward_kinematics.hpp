@@ -25,12 +25,24 @@ namespace cannula::kinematics {
 
 /// Per-thread workspace and the results of the last call (Pinocchio's Model/Data split).
 /// Construct it once per robot and thread and reuse it: calls then do not allocate, and the
-/// last equilibrium is the warm start of the next call.
+/// last equilibrium is the warm start of the next call. Copying makes an independent deep copy
+/// (the Cosserat workspace included; it allocates); moving does not allocate and leaves the
+/// source usable only for assignment or destruction.
 struct KinematicsData {
   explicit KinematicsData(const RobotModel& model);
 
-  /// The links at the last solve (seed models). Under the Cosserat model, after computeShape:
-  /// the backbone pieces (cosseratShape), each an arc to a good approximation.
+  /// The pieces of the backbone that the shape (link_curvature, link_frames), sampleBackbone,
+  /// arcParameters and the capsules of the environment are drawn from, in order from s = 0 to
+  /// the tip, each an arc of constant curvature u_j = link_curvature[j]:
+  /// - seed models (transmission, rigid): the links of links.hpp at the last solveAt, one per
+  ///   span between consecutive transition points (computeLinks);
+  /// - Cosserat model, after computeShape / forwardKinematics: the backbone pieces of
+  ///   cosseratShape (a link where curved tubes interact split at its integration steps, a helix
+  ///   link where its bending plane turns by 0.05 rad), each an arc to a good approximation.
+  ///   Each piece carries the Link fields of the link it lies in (present tubes, curvatures,
+  ///   stiffness_sum), its own s_begin and length, and begin_tube / end_tube only where it
+  ///   starts or ends at that link's transition point (-1 inside a link). Between solveAt and
+  ///   computeShape it is not updated under this model (the links then live in the workspace).
   std::vector<Link> links;
   TorsionProblem problem;  ///< seed models only
   /// Equilibrium angles of the last successful call (rad); the warm start of the next.
@@ -41,8 +53,9 @@ struct KinematicsData {
   /// Backbone frame at the start of each link, plus the tip's at the end (size links + 1).
   std::vector<Eigen::Isometry3d> link_frames;
 
-  /// The Cosserat model's workspace (a cache: const kinematics functions may refill it).
-  mutable CosseratWorkspace cosserat;
+  /// The Cosserat model's workspace (an opaque implementation type): a cache that the functions
+  /// taking a non-const KinematicsData (margins and Jacobians included) may refill.
+  detail::CosseratWorkspaceHandle cosserat;
 
   /// Forget the warm start: the next call starts from psi = alpha.
   void reset() { has_solution = false; }
@@ -86,8 +99,9 @@ Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
                                const TubeVector& psi);
 
 /// The stability margin (equilibrium.hpp, cosserat.hpp) at psi for the configuration of the last
-/// solveAt on data, under any model (1 for the rigid model).
-double stabilityMargin(const RobotModel& model, const KinematicsData& data, const TubeVector& psi);
+/// solveAt on data, under any model (1 for the rigid model). Under the Cosserat model it may
+/// integrate again and so writes the Cosserat workspace of data.
+double stabilityMargin(const RobotModel& model, KinematicsData& data, const TubeVector& psi);
 
 /// A backbone frame at arc length s (m).
 struct BackbonePoint {

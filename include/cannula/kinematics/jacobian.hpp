@@ -25,46 +25,44 @@
 /// subdivided for it). This is the derivative of the ODE solution; it agrees with finite
 /// differences of the discrete solution to the integration error's derivative (about 1e-6
 /// relative at the default resolution).
+///
+/// Every function here takes the KinematicsData non-const: under the Cosserat model it may
+/// integrate again (with the sensitivities) and refill the workspace of data; the shape, psi and
+/// the links of data are left as they are.
 
 #include <Eigen/Core>
 
 #include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/types.hpp"
 
 namespace cannula::kinematics {
-
-using Jacobian = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, 2 * kMaxTubes>;
 
 enum class Frame { Base, Tip };
 
 /// dpsi/dq (n x 2n) at the equilibrium psi stored in data (after forwardKinematics at q).
 /// Returns false when the Hessian there is not positive definite (at or past a snap).
-bool equilibriumJacobian(
-    const RobotModel& model, const KinematicsData& data,
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes>& dpsi_dq);
+bool equilibriumJacobian(const RobotModel& model, KinematicsData& data,
+                         EquilibriumJacobian& dpsi_dq);
 
 /// dpsi/dq times a joint direction dq (one linear solve): the tangent of the equilibrium branch
 /// along dq. Returns false when the Hessian is not positive definite.
-bool equilibriumTangent(const RobotModel& model, const KinematicsData& data, const JointVector& dq,
+bool equilibriumTangent(const RobotModel& model, KinematicsData& data, const JointVector& dq,
                         TubeVector& dpsi);
 
 /// Analytic Jacobian of the tip pose (the tool frame of forward_kinematics.hpp) at the state of
 /// the last successful forwardKinematics call in data. Returns false (J untouched) when that
 /// state is not a stable equilibrium. Throws cannula::Error when data holds no shape.
-bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J);
-
-/// dpsi/dq, n x 2n (rad per joint unit).
-using EquilibriumJacobian =
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes>;
+bool tipJacobian(const RobotModel& model, KinematicsData& data, Frame frame, Jacobian& J);
 
 /// tipJacobian that also returns dpsi/dq (computed on the way) in `dpsi_dq`.
-bool tipJacobian(const RobotModel& model, const KinematicsData& data, Frame frame, Jacobian& J,
+bool tipJacobian(const RobotModel& model, KinematicsData& data, Frame frame, Jacobian& J,
                  EquilibriumJacobian& dpsi_dq);
 
 /// Analytic Jacobian of the backbone frame at arc length s (m, 0 <= s <= tip arc length) at the
 /// state in data: the point at fixed arc length s from the base. Same conventions and failure
 /// cases as tipJacobian (the backbone frame has no roll about its tangent from psi). Throws
 /// cannula::Error when s is outside the backbone.
-bool backboneJacobian(const RobotModel& model, const KinematicsData& data, double s, Frame frame,
+bool backboneJacobian(const RobotModel& model, KinematicsData& data, double s, Frame frame,
                       Jacobian& J);
 
 /// Finite-difference steps: translations `translation_step` (m), rotations `rotation_step` (rad).

@@ -29,23 +29,15 @@
 /// of threads; per-call state lives in KinematicsData.
 
 #include <Eigen/Core>
+#include <array>
 #include <limits>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "cannula/kinematics/types.hpp"
+
 namespace cannula::kinematics {
-
-/// The largest number of tubes a robot may have. Vectors over tubes use fixed maximum storage so
-/// that kinematics calls never allocate.
-inline constexpr int kMaxTubes = 8;
-
-/// A vector with one entry per tube (no heap allocation).
-using TubeVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxTubes, 1>;
-/// A square matrix over tubes (no heap allocation).
-using TubeMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, kMaxTubes>;
-/// A joint vector q = (p_0, alpha_0, p_1, alpha_1, ...), metres and radians.
-using JointVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 2 * kMaxTubes, 1>;
 
 /// How the tubes twist.
 enum class TorsionModel {
@@ -125,6 +117,35 @@ struct Tube {
   double first_curve_offset = 0.0;
 };
 
+/// The constants of the Cosserat model (cosserat.hpp) for one curved ("free") tube, derived
+/// from its Tube once by RobotModel.
+struct CosseratTube {
+  int tube = 0;                      ///< index of the tube (0 = outermost)
+  double bending_stiffness = 0.0;    ///< k = E I (N m^2)
+  double torsional_stiffness = 0.0;  ///< G J of the transmission part (N m^2)
+  /// CosseratSettings::curved_torsion_scale times G J: from the first curved section on (N m^2).
+  double curved_torsional_stiffness = 0.0;
+  double transmission_stiffness = 0.0;  ///< c = G J / L (N m / rad)
+  double transmission_length = 0.0;     ///< L (m)
+  double first_curve_offset = 0.0;      ///< a: the first curved section's start (m, from the
+                                        ///< proximal end)
+  double length = 0.0;                  ///< the tube's length (m)
+  /// Total torsional stiffness from the actuator to the distal end (N m / rad):
+  /// 1 / (L / (G J) + (length - a) / (scale G J)).
+  double total_stiffness = 0.0;
+};
+
+/// The Cosserat model's constants of a robot, computed once when the RobotModel is built (all
+/// zero, no free tube, under the other torsion models).
+struct CosseratConstants {
+  int tube_count = 0;  ///< n, every tube
+  int free_count = 0;  ///< the number of curved tubes (the shooting unknowns)
+  /// The curved tubes, outermost first; entries [0, free_count) are used.
+  std::array<CosseratTube, kMaxTubes> free{};
+  /// Tube index -> index into `free`, or -1 for a straight tube; entries [0, tube_count).
+  std::array<int, kMaxTubes> free_index{};
+};
+
 /// A configuration: translations (m) and rotations (rad) per tube.
 struct Configuration {
   TubeVector translation;
@@ -160,6 +181,8 @@ class RobotModel {
   const std::string& name() const { return name_; }
   TorsionModel torsion() const { return torsion_; }
   const CosseratSettings& cosserat() const { return cosserat_; }
+  /// The Cosserat model's derived constants (see CosseratConstants).
+  const CosseratConstants& cosseratConstants() const { return cosserat_constants_; }
   int tubeCount() const { return static_cast<int>(tubes_.size()); }
   const Tube& tube(int i) const { return tubes_.at(static_cast<std::size_t>(i)); }
   const std::vector<Tube>& tubes() const { return tubes_; }
@@ -183,9 +206,12 @@ class RobotModel {
   Configuration midConfiguration() const;
 
  private:
+  CosseratConstants cosseratConstantsOf() const;
+
   std::string name_;
   TorsionModel torsion_;
   CosseratSettings cosserat_;
+  CosseratConstants cosserat_constants_;
   std::vector<Tube> tubes_;
 };
 

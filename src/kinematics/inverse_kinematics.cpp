@@ -182,41 +182,42 @@ std::string invalid(const std::string& what, IkResult& r) {
 
 namespace {
 
-IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkTarget& target,
-                   const Configuration& seed, const std::optional<TubeVector>& seed_psi,
-                   const IkOptions& options) {
-  const Clock::time_point start = Clock::now();
-  IkResult result;
-  result.q = seed;
-  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
-  auto finish = [&](IkResult& r) -> IkResult {
-    r.time = elapsed();
-    return r;
-  };
+double secondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
 
-  // --- input checks: InvalidInput, never an exception ---
-  if (!target.position.allFinite()) {
-    invalid("target position: expected finite coordinates, got a NaN or infinity", result);
-    return finish(result);
-  }
+/// What the input checks establish: the target's mode, its unit direction, and the seed's psi.
+struct CheckedInputs {
   Mode mode = Mode::Position;
   Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();
+  TubeVector start_psi;
+};
+
+/// Step 1, the input checks: false (with result set to InvalidInput) when the target, the
+/// options, the seed or its psi is unusable; never throws.
+bool checkInputs(const RobotModel& model, const IkTarget& target, const Configuration& seed,
+                 const std::optional<TubeVector>& seed_psi, const IkOptions& options,
+                 IkResult& result, CheckedInputs& in) {
+  if (!target.position.allFinite()) {
+    invalid("target position: expected finite coordinates, got a NaN or infinity", result);
+    return false;
+  }
   if (target.rotation) {
     const Eigen::Matrix3d& r = *target.rotation;
     if (!r.allFinite() || (r * r.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
         r.determinant() < 0.0) {
       invalid("target rotation: expected an orthonormal right-handed matrix", result);
-      return finish(result);
+      return false;
     }
-    mode = Mode::Pose;
+    in.mode = Mode::Pose;
   } else if (target.direction) {
     const double norm = target.direction->norm();
     if (!target.direction->allFinite() || !(norm > 1e-12)) {
       invalid("target direction: expected a finite non-zero vector", result);
-      return finish(result);
+      return false;
     }
-    direction = *target.direction / norm;
-    mode = Mode::Direction;
+    in.direction = *target.direction / norm;
+    in.mode = Mode::Direction;
   }
   if (!(target.orientation_weight > 0.0) || !std::isfinite(target.orientation_weight) ||
       !(options.position_tolerance > 0.0) || !(options.orientation_tolerance > 0.0) ||
@@ -224,42 +225,257 @@ IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkT
       !(options.max_translation_step > 0.0) || !(options.max_rotation_step > 0.0) ||
       !(options.max_psi_jump > 0.0)) {
     invalid("ik options: expected positive tolerances, weights, steps and time budget", result);
-    return finish(result);
+    return false;
   }
   try {
     model.requireConfiguration(seed, "seed");
   } catch (const Error& e) {
     invalid(e.what(), result);
-    return finish(result);
+    return false;
   }
   const LimitCheck seed_check = model.checkLimits(seed);
   if (!seed_check.ok) {
     invalid("seed: " + seed_check.message, result);
-    return finish(result);
+    return false;
   }
-  TubeVector start_psi;
   if (seed_psi) {
     if (seed_psi->size() != model.tubeCount() || !seed_psi->allFinite()) {
       invalid("seed psi: expected one finite angle per tube", result);
-      return finish(result);
+      return false;
     }
-    start_psi = *seed_psi;
+    in.start_psi = *seed_psi;
   } else {
     const PathResult rest = turnFromRest(model, seed);
     if (rest.status != PathStatus::Completed) {
       invalid("seed: its state could not be followed from rest (" + rest.message + ")", result);
-      return finish(result);
+      return false;
     }
-    start_psi = rest.final_psi;
+    in.start_psi = rest.final_psi;
   }
+  return true;
+}
 
-  const Problem problem{model, target, options, mode, direction};
+/// The order of the start points: the table's configurations whose tips lie nearest the
+/// target (indices into the table, nearest tip first), and where the seed goes among them (the
+/// seed first on ties). Random configurations come after them.
+struct StartOrder {
+  std::vector<std::size_t> nearest;
+  std::size_t seed_rank = 0;  ///< position of the seed among the table starts
+};
+
+/// Step 2: the start order for a seed whose tip is at seed_tip.
+StartOrder orderStarts(const IkStartTable* table, const IkTarget& target, const IkOptions& options,
+                       const Eigen::Vector3d& seed_tip) {
+  StartOrder order;
+  if (table && !table->tips.empty() && options.table_candidates > 0) {
+    std::vector<std::pair<double, std::size_t>> d(table->tips.size());
+    for (std::size_t k = 0; k < d.size(); ++k)
+      d[k] = {(table->tips[k] - target.position).squaredNorm(), k};
+    const std::size_t count =
+        std::min(d.size(), static_cast<std::size_t>(options.table_candidates));
+    std::partial_sort(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(count), d.end());
+    const double seed_distance = (seed_tip - target.position).squaredNorm();
+    for (std::size_t k = 0; k < count; ++k) {
+      order.nearest.push_back(d[k].second);
+      if (d[k].first < seed_distance) order.seed_rank = k + 1;
+    }
+  }
+  return order;
+}
+
+/// Step 3: the start configuration of attempt `a` (0-based): the seed (with its psi as the warm
+/// start of `current`), a table configuration or a random one (`current` reset, counted as a
+/// restart in result).
+Configuration startOf(const RobotModel& model, const IkStartTable* table, const StartOrder& order,
+                      std::size_t a, const Configuration& seed, const TubeVector& start_psi,
+                      std::mt19937_64& rng, KinematicsData& current, IkResult& result) {
+  Configuration q = seed;
+  if (a == order.seed_rank) {
+    current.psi = start_psi;
+    current.has_solution = true;
+    return q;
+  }
+  ++result.restarts;
+  const std::size_t table_index = a < order.seed_rank ? a : a - 1;
+  if (table_index < order.nearest.size()) {
+    q = table->configurations[order.nearest[table_index]];
+  } else {
+    q = randomConfiguration(model, rng, 3.14159265358979323846);
+    q.rotation += seed.rotation;
+    q = projectToLimits(model, q);
+  }
+  current.reset();
+  return q;
+}
+
+/// Step 4a: the damped Gauss-Newton step in box coordinates, (A + mu diag(A)) step = g, with an
+/// active set: a coordinate on a bound whose step would leave the box is held (three passes).
+JointVector boxStep(const JointMatrix& a, const JointVector& g, double mu, const JointVector& x,
+                    const Box& box, int n) {
+  JointVector step;
+  std::uint32_t held = 0;
+  for (int pass = 0; pass < 3; ++pass) {
+    JointMatrix damped = a;
+    JointVector rhs = g;
+    for (int k = 0; k < 2 * n; ++k) {
+      damped(k, k) += mu * a(k, k) + 1e-18;
+      if (held & (1u << k)) {
+        damped.row(k).setZero();
+        damped.col(k).setZero();
+        damped(k, k) = 1.0;
+        rhs[k] = 0.0;
+      }
+    }
+    step = Eigen::LDLT<JointMatrix>(damped).solve(rhs);
+    std::uint32_t more = held;
+    for (int k = 0; k < 2 * n; ++k) {
+      if ((x[k] <= box.lo[k] && step[k] < 0.0) || (x[k] >= box.hi[k] && step[k] > 0.0))
+        more |= 1u << k;
+    }
+    if (more == held) break;
+    held = more;
+  }
+  return step;
+}
+
+/// Step 4b: the factor (<= 1) that keeps a step within the caps on translation and rotation,
+/// times the trust-region factor `radius`.
+double stepScale(const JointVector& step, double radius, const IkOptions& options, int n) {
+  double scale = 1.0;
+  for (int i = 0; i < n; ++i) {
+    scale = std::min(
+        scale, radius * options.max_translation_step / std::max(std::abs(step[2 * i]), 1e-300));
+    scale = std::min(
+        scale, radius * options.max_rotation_step / std::max(std::abs(step[2 * i + 1]), 1e-300));
+  }
+  return scale;
+}
+
+/// The state of one descent: where it is and how far from the target.
+struct Descent {
+  Configuration q;
+  FkResult fk;
+  Errors err;
+  bool converged = false;
+};
+
+/// Step 4: Levenberg-Marquardt iterations in box coordinates from d.q (state in `current`),
+/// until converged, out of iterations or time, or out of descent. Each accepted step swaps
+/// `trial` (where it was evaluated) into `current`.
+void descend(const Problem& problem, const Box& box, Clock::time_point start,
+             KinematicsData& current, KinematicsData& trial, Descent& d, IkResult& result) {
+  const RobotModel& model = problem.model;
+  const IkOptions& options = problem.options;
   const int n = model.tubeCount();
+  Jacobian jac;
+  EquilibriumJacobian dpsi_dq;
+  JointVector x = box.toBox(d.q);
+  double mu = 1e-3, nu = 2.0;
+  double radius = 1.0;  // trust-region factor on the step caps: halved on every refusal
+  d.converged = withinTolerance(problem, d.err);
+  for (int it = 0; it < options.max_iterations && !d.converged; ++it) {
+    if (secondsSince(start) > options.time_budget) break;
+    ++result.iterations;
+    if (!residualJacobian(problem, d.q, current, d.fk.tip, jac, dpsi_dq)) break;
+    const ResidualJacobian jr = jac.topRows(d.err.rows) * box.dq_dx;
+    const JointMatrix a = jr.transpose() * jr;
+    const JointVector g = jr.transpose() * d.err.e.head(d.err.rows);
+    const JointVector step = boxStep(a, g, mu, x, box, n);
+    if (!step.allFinite()) break;
+    const double scale = stepScale(step, radius, options, n);
+    const JointVector x_new = (x + scale * step).cwiseMax(box.lo).cwiseMin(box.hi);
+    const JointVector actual = x_new - x;
+    const double predicted = actual.dot(g) - 0.5 * actual.dot(a * actual);
+    const Configuration q_new = box.fromBox(x_new);
+    // First-order prediction of the equilibrium: the warm start, and the reference that a
+    // snap between iterates would leave far behind.
+    const TubeVector psi_predicted = d.fk.psi + dpsi_dq * (q_new.toVector() - d.q.toVector());
+    trial.psi = psi_predicted;
+    trial.has_solution = true;
+    const FkResult fk_new = forwardKinematics(model, trial, q_new);
+    bool accepted = false;
+    if (fk_new.status == FkStatus::Ok && fk_new.stability_margin > options.min_margin &&
+        (fk_new.psi - psi_predicted).cwiseAbs().maxCoeff() <= options.max_psi_jump &&
+        predicted > 0.0) {
+      const Errors err_new = errorsAt(problem, fk_new.tip);
+      const double rho = (d.err.cost() - err_new.cost()) / predicted;
+      if (rho > 0.0) {
+        accepted = true;
+        std::swap(current, trial);
+        d.q = q_new;
+        x = x_new;
+        d.fk = fk_new;
+        d.err = err_new;
+        mu *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3));
+        nu = 2.0;
+        radius = std::min(1.0, 2.0 * radius);
+        d.converged = withinTolerance(problem, d.err);
+      }
+    }
+    if (!accepted) {
+      mu *= nu;
+      nu *= 2.0;
+      radius *= 0.5;
+      if (mu > 1e12 || radius < 1e-12) break;  // no descent left from here: restart
+    }
+  }
+}
+
+/// A candidate is reachable when the straight motion from the seed ends in its state.
+bool onBranch(const RobotModel& model, const IkOptions& options, const Configuration& seed,
+              const TubeVector& start_psi, const Configuration& q, const TubeVector& psi) {
+  if (!options.verify_branch) return true;
+  PathFollowOptions follow;
+  follow.samples = 1;
+  follow.stop_at_first_snap = true;
+  follow.min_step = 1e-7;               // enough to tell a fold from a long step
+  follow.max_corrector_distance = 0.3;  // a snap lands much further from the prediction
+  follow.max_psi_change = 1.5;
+  const PathResult path = followPath(model, seed, start_psi, q, follow);
+  return path.status == PathStatus::Completed && path.snaps.empty() &&
+         (path.final_psi - psi).cwiseAbs().maxCoeff() < 1e-6;
+}
+
+/// Step 5: the errors of the best state found and the message of an unconverged solve.
+void summarize(const CheckedInputs& in, const Errors& best_errors, double elapsed,
+               IkResult& result) {
+  result.position_error = best_errors.position;
+  const Eigen::Vector3d z = result.tip.linear().col(2);
+  if (in.mode == Mode::Direction) {
+    result.direction_error = std::atan2(z.cross(in.direction).norm(), z.dot(in.direction));
+  } else if (in.mode == Mode::Pose) {
+    result.direction_error = best_errors.direction;
+    result.orientation_error = best_errors.orientation;
+  }
+  if (result.status == IkStatus::NotConverged && result.message.empty()) {
+    std::ostringstream s;
+    s << "no configuration within tolerance found in " << result.restarts << " restarts and "
+      << elapsed * 1e3 << " ms; returning the closest reachable tip found";
+    result.message = s.str();
+  }
+}
+
+/// The solve: input checks, the seed's state, the start order, then one descent per start until
+/// one converges on the seed's branch; the closest reachable state otherwise.
+IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkTarget& target,
+                   const Configuration& seed, const std::optional<TubeVector>& seed_psi,
+                   const IkOptions& options) {
+  const Clock::time_point start = Clock::now();
+  IkResult result;
+  result.q = seed;
+  auto finish = [&](IkResult& r) -> IkResult {
+    r.time = secondsSince(start);
+    return r;
+  };
+  CheckedInputs in;
+  if (!checkInputs(model, target, seed, seed_psi, options, result, in)) return finish(result);
+
+  const Problem problem{model, target, options, in.mode, in.direction};
   KinematicsData current(model), trial(model);
   std::mt19937_64 rng(options.seed);
 
   // The seed is always reachable: it is the first "closest" candidate.
-  current.psi = start_psi;
+  current.psi = in.start_psi;
   current.has_solution = true;
   FkResult seed_fk = forwardKinematics(model, current, seed);
   if (seed_fk.status != FkStatus::Ok) {
@@ -271,169 +487,34 @@ IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkT
   result.q = seed;
   result.psi = seed_fk.psi;
   result.tip = seed_fk.tip;
-  auto record = [&](const Configuration& q, const FkResult& fk, const Errors& e, IkStatus status) {
-    best_errors = e;
+  auto record = [&](const Descent& d, IkStatus status) {
+    best_errors = d.err;
     result.status = status;
-    result.q = q;
-    result.psi = fk.psi;
-    result.tip = fk.tip;
-  };
-  // A candidate is reachable when the straight motion from the seed ends in its state.
-  auto onBranch = [&](const Configuration& q, const TubeVector& psi) {
-    if (!options.verify_branch) return true;
-    PathFollowOptions follow;
-    follow.samples = 1;
-    follow.stop_at_first_snap = true;
-    follow.min_step = 1e-7;               // enough to tell a fold from a long step
-    follow.max_corrector_distance = 0.3;  // a snap lands much further from the prediction
-    follow.max_psi_change = 1.5;
-    const PathResult path = followPath(model, seed, start_psi, q, follow);
-    return path.status == PathStatus::Completed && path.snaps.empty() &&
-           (path.final_psi - psi).cwiseAbs().maxCoeff() < 1e-6;
+    result.q = d.q;
+    result.psi = d.fk.psi;
+    result.tip = d.fk.tip;
   };
 
-  // Start points: the seed and the table's configurations whose tips lie nearest the target,
-  // nearest tip first (the seed first on ties); random configurations after them.
-  std::vector<std::size_t> nearest;
-  std::size_t seed_rank = 0;  // position of the seed among the table starts
-  if (table && !table->tips.empty() && options.table_candidates > 0) {
-    std::vector<std::pair<double, std::size_t>> d(table->tips.size());
-    for (std::size_t k = 0; k < d.size(); ++k)
-      d[k] = {(table->tips[k] - target.position).squaredNorm(), k};
-    const std::size_t count =
-        std::min(d.size(), static_cast<std::size_t>(options.table_candidates));
-    std::partial_sort(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(count), d.end());
-    const double seed_distance = (seed_fk.tip.translation() - target.position).squaredNorm();
-    for (std::size_t k = 0; k < count; ++k) {
-      nearest.push_back(d[k].second);
-      if (d[k].first < seed_distance) seed_rank = k + 1;
-    }
-  }
+  const StartOrder order = orderStarts(table, target, options, seed_fk.tip.translation());
   const Box box(model);
-  Jacobian jac;
-  EquilibriumJacobian dpsi_dq;
   for (int attempt = 0; attempt <= options.max_restarts; ++attempt) {
-    if (attempt > 0 && elapsed() > options.time_budget) break;
-    Configuration q = seed;
-    const std::size_t a = static_cast<std::size_t>(attempt);
-    if (a == seed_rank) {
-      current.psi = start_psi;
-      current.has_solution = true;
-    } else {
-      ++result.restarts;
-      const std::size_t table_index = a < seed_rank ? a : a - 1;
-      if (table_index < nearest.size()) {
-        q = table->configurations[nearest[table_index]];
-      } else {
-        q = randomConfiguration(model, rng, 3.14159265358979323846);
-        q.rotation += seed.rotation;
-        q = projectToLimits(model, q);
-      }
-      current.reset();
-    }
-    FkResult fk = forwardKinematics(model, current, q, SolverOptions{});
-    if (fk.status != FkStatus::Ok || fk.stability_margin <= options.min_margin) continue;
-    JointVector x = box.toBox(q);
-    Errors err = errorsAt(problem, fk.tip);
-    double mu = 1e-3, nu = 2.0;
-    double radius = 1.0;  // trust-region factor on the step caps: halved on every refusal
-    bool converged = withinTolerance(problem, err);
-    for (int it = 0; it < options.max_iterations && !converged; ++it) {
-      if (elapsed() > options.time_budget) break;
-      ++result.iterations;
-      if (!residualJacobian(problem, q, current, fk.tip, jac, dpsi_dq)) break;
-      const ResidualJacobian jr = jac.topRows(err.rows) * box.dq_dx;
-      const JointMatrix a = jr.transpose() * jr;
-      const JointVector g = jr.transpose() * err.e.head(err.rows);
-      // Active set: a coordinate on a bound whose step would leave the box is held.
-      JointVector step;
-      std::uint32_t held = 0;
-      for (int pass = 0; pass < 3; ++pass) {
-        JointMatrix damped = a;
-        JointVector rhs = g;
-        for (int k = 0; k < 2 * n; ++k) {
-          damped(k, k) += mu * a(k, k) + 1e-18;
-          if (held & (1u << k)) {
-            damped.row(k).setZero();
-            damped.col(k).setZero();
-            damped(k, k) = 1.0;
-            rhs[k] = 0.0;
-          }
-        }
-        step = Eigen::LDLT<JointMatrix>(damped).solve(rhs);
-        std::uint32_t more = held;
-        for (int k = 0; k < 2 * n; ++k) {
-          if ((x[k] <= box.lo[k] && step[k] < 0.0) || (x[k] >= box.hi[k] && step[k] > 0.0))
-            more |= 1u << k;
-        }
-        if (more == held) break;
-        held = more;
-      }
-      if (!step.allFinite()) break;
-      double scale = 1.0;
-      for (int i = 0; i < n; ++i) {
-        scale = std::min(
-            scale, radius * options.max_translation_step / std::max(std::abs(step[2 * i]), 1e-300));
-        scale = std::min(scale, radius * options.max_rotation_step /
-                                    std::max(std::abs(step[2 * i + 1]), 1e-300));
-      }
-      const JointVector x_new = (x + scale * step).cwiseMax(box.lo).cwiseMin(box.hi);
-      const JointVector actual = x_new - x;
-      const double predicted = actual.dot(g) - 0.5 * actual.dot(a * actual);
-      const Configuration q_new = box.fromBox(x_new);
-      // First-order prediction of the equilibrium: the warm start, and the reference that a
-      // snap between iterates would leave far behind.
-      const TubeVector psi_predicted = fk.psi + dpsi_dq * (q_new.toVector() - q.toVector());
-      trial.psi = psi_predicted;
-      trial.has_solution = true;
-      const FkResult fk_new = forwardKinematics(model, trial, q_new);
-      bool accepted = false;
-      if (fk_new.status == FkStatus::Ok && fk_new.stability_margin > options.min_margin &&
-          (fk_new.psi - psi_predicted).cwiseAbs().maxCoeff() <= options.max_psi_jump &&
-          predicted > 0.0) {
-        const Errors err_new = errorsAt(problem, fk_new.tip);
-        const double rho = (err.cost() - err_new.cost()) / predicted;
-        if (rho > 0.0) {
-          accepted = true;
-          std::swap(current, trial);
-          q = q_new;
-          x = x_new;
-          fk = fk_new;
-          err = err_new;
-          mu *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3));
-          nu = 2.0;
-          radius = std::min(1.0, 2.0 * radius);
-          converged = withinTolerance(problem, err);
-        }
-      }
-      if (!accepted) {
-        mu *= nu;
-        nu *= 2.0;
-        radius *= 0.5;
-        if (mu > 1e12 || radius < 1e-12) break;  // no descent left from here: restart
-      }
-    }
-    if (converged && onBranch(q, fk.psi)) {
-      record(q, fk, err, IkStatus::Converged);
+    if (attempt > 0 && secondsSince(start) > options.time_budget) break;
+    Descent d;
+    d.q = startOf(model, table, order, static_cast<std::size_t>(attempt), seed, in.start_psi, rng,
+                  current, result);
+    d.fk = forwardKinematics(model, current, d.q, SolverOptions{});
+    if (d.fk.status != FkStatus::Ok || d.fk.stability_margin <= options.min_margin) continue;
+    d.err = errorsAt(problem, d.fk.tip);
+    descend(problem, box, start, current, trial, d, result);
+    if (d.converged && onBranch(model, options, seed, in.start_psi, d.q, d.fk.psi)) {
+      record(d, IkStatus::Converged);
       break;
     }
-    if (!converged && err.cost() < best_errors.cost() && onBranch(q, fk.psi))
-      record(q, fk, err, IkStatus::NotConverged);
+    if (!d.converged && d.err.cost() < best_errors.cost() &&
+        onBranch(model, options, seed, in.start_psi, d.q, d.fk.psi))
+      record(d, IkStatus::NotConverged);
   }
-  result.position_error = best_errors.position;
-  const Eigen::Vector3d z = result.tip.linear().col(2);
-  if (mode == Mode::Direction) {
-    result.direction_error = std::atan2(z.cross(direction).norm(), z.dot(direction));
-  } else if (mode == Mode::Pose) {
-    result.direction_error = best_errors.direction;
-    result.orientation_error = best_errors.orientation;
-  }
-  if (result.status == IkStatus::NotConverged && result.message.empty()) {
-    std::ostringstream s;
-    s << "no configuration within tolerance found in " << result.restarts << " restarts and "
-      << elapsed() * 1e3 << " ms; returning the closest reachable tip found";
-    result.message = s.str();
-  }
+  summarize(in, best_errors, secondsSince(start), result);
   return finish(result);
 }
 

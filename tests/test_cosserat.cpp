@@ -295,6 +295,26 @@ TEST(Cosserat, MarginIsOneWithoutInteractionAndZeroAtTheSnap) {
   }
 }
 
+TEST(Cosserat, CopiedDataIsAnIndependentDeepCopy) {
+  // KinematicsData copies its Cosserat workspace: the copy gives the same Jacobian and margin
+  // as the original, and solving on the original afterwards leaves the copy as it was.
+  const RobotModel rod = cosserat(threeTubeSpec());
+  const Configuration q = threeTubePose(150, 200, 240, 0.3, -1.2, 2.0);
+  KinematicsData d(rod);
+  const FkResult fk = fkFromRest(rod, q, d);
+  ASSERT_EQ(fk.status, FkStatus::Ok);
+  KinematicsData copy = d;
+  Jacobian j_original, j_copy;
+  ASSERT_TRUE(tipJacobian(rod, d, Frame::Base, j_original));
+  EXPECT_EQ(forwardKinematics(rod, d, threeTubePose(150, 200, 240, 0.1, 0.2, 0.3)).status,
+            FkStatus::Ok);
+  ASSERT_TRUE(tipJacobian(rod, copy, Frame::Base, j_copy));
+  EXPECT_EQ(j_copy, j_original);
+  EXPECT_NEAR(stabilityMargin(rod, copy, copy.psi), fk.stability_margin, 1e-12);
+  KinematicsData moved = std::move(copy);
+  EXPECT_NEAR(stabilityMargin(rod, moved, moved.psi), fk.stability_margin, 1e-12);
+}
+
 TEST(Cosserat, HessianInDistalAnglesIsSymmetric) {
   const RobotModel rod = cosserat(threeTubeSpec());
   const Configuration q = threeTubePose(150, 200, 240, 0.3, -1.2, 2.0);

@@ -97,7 +97,7 @@ inline Eigen::Vector2d curvatureOf(const LinkParams& lp, int nf, const CosseratS
 void integrate(const RobotModel& model, const Setup& st, CosseratWorkspace& ws, const TubeVector& x,
                bool full);
 
-/// The angular velocity per arc length (base of the backbone frame) for the curvature u.
+/// The angular velocity per arc length, in the backbone frame, for the curvature u (1/m).
 inline Eigen::Vector3d omegaOf(const Eigen::Vector2d& u) { return {-u.y(), u.x(), 0.0}; }
 
 /// 4th-order Magnus (Simpson) step of length h with the curvatures at the start, middle, end.

@@ -24,8 +24,8 @@ namespace {
 /// (rad) each (Simpson's error is then below 1e-6 of the integrand).
 constexpr double kQuadratureTurn = 0.2;
 
-using JointCols =
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 2 * kMaxTubes, 2 * kMaxTubes>;
+/// Sensitivities of a state (2 nf rows) per joint (2n columns).
+using JointCols = JointMatrix;
 
 /// The alpha and p columns of a full sensitivity in joint order (rows as S).
 JointCols jointColumns(const Setup& st, const CosseratSensitivity& S) {

@@ -44,8 +44,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using Vector6 = Eigen::Matrix<double, 6, 1>;
-using JointMatrix =
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 2 * kMaxTubes, 2 * kMaxTubes>;
 using ResidualJacobian = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 2 * kMaxTubes>;
 
 enum class Mode { Position, Direction, Pose };

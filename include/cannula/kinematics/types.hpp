@@ -21,6 +21,9 @@ using TubeVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxTubes, 1>;
 using TubeMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, kMaxTubes>;
 /// A joint vector q = (p_0, alpha_0, p_1, alpha_1, ...), metres and radians.
 using JointVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 2 * kMaxTubes, 1>;
+/// A matrix over joints, at most 2n x 2n (no heap allocation): e.g. J^T J of a Jacobian.
+using JointMatrix =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 2 * kMaxTubes, 2 * kMaxTubes>;
 /// dpsi/dq, n x 2n (rad per joint unit): the equilibrium angles' derivative (jacobian.hpp).
 using EquilibriumJacobian =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxTubes, 2 * kMaxTubes>;

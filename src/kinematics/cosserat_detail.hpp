@@ -59,6 +59,11 @@ struct CosseratWorkspace {
 };
 
 // ---- Shared by cosserat_integrator.cpp, cosserat_shooting.cpp and cosserat_jacobian.cpp ----
+//
+// Internal to the library: hidden, so that calls within a source file can be inlined as in one
+// file (the library is built with -fPIC, where exported functions may be interposed) and calls
+// between them need no PLT.
+#pragma GCC visibility push(hidden)
 
 /// The model's constants (computed once by RobotModel): the free tubes and the tube -> free map.
 using Setup = CosseratConstants;
@@ -132,5 +137,7 @@ double marginFrom(const Setup& st, const CosseratWorkspace& ws);
 
 /// The workspace of data; throws cannula::Error naming `what` when no Cosserat solve filled it.
 const CosseratWorkspace& requireSolved(KinematicsData& data, const char* what);
+
+#pragma GCC visibility pop
 
 }  // namespace cannula::kinematics::detail

@@ -11,10 +11,14 @@
 #include "cannula/io/robot_file.hpp"
 #include "cannula/kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
+#include "cosserat_detail.hpp"  // the workspace, to look at the shooting's internals
 #include "test_helpers.hpp"
 
 namespace cannula::test {
 namespace {
+
+using kinematics::detail::CosseratWorkspace;
+using kinematics::detail::FreeMatrix;
 
 RobotModel cosserat(RobotSpec spec, double scale = 1.0,
                     double steps = CosseratSettings{}.steps_per_radian,
@@ -291,12 +295,32 @@ TEST(Cosserat, MarginIsOneWithoutInteractionAndZeroAtTheSnap) {
   }
 }
 
+TEST(Cosserat, CopiedDataIsAnIndependentDeepCopy) {
+  // KinematicsData copies its Cosserat workspace: the copy gives the same Jacobian and margin
+  // as the original, and solving on the original afterwards leaves the copy as it was.
+  const RobotModel rod = cosserat(threeTubeSpec());
+  const Configuration q = threeTubePose(150, 200, 240, 0.3, -1.2, 2.0);
+  KinematicsData d(rod);
+  const FkResult fk = fkFromRest(rod, q, d);
+  ASSERT_EQ(fk.status, FkStatus::Ok);
+  KinematicsData copy = d;
+  Jacobian j_original, j_copy;
+  ASSERT_TRUE(tipJacobian(rod, d, Frame::Base, j_original));
+  EXPECT_EQ(forwardKinematics(rod, d, threeTubePose(150, 200, 240, 0.1, 0.2, 0.3)).status,
+            FkStatus::Ok);
+  ASSERT_TRUE(tipJacobian(rod, copy, Frame::Base, j_copy));
+  EXPECT_EQ(j_copy, j_original);
+  EXPECT_NEAR(stabilityMargin(rod, copy, copy.psi), fk.stability_margin, 1e-12);
+  KinematicsData moved = std::move(copy);
+  EXPECT_NEAR(stabilityMargin(rod, moved, moved.psi), fk.stability_margin, 1e-12);
+}
+
 TEST(Cosserat, HessianInDistalAnglesIsSymmetric) {
   const RobotModel rod = cosserat(threeTubeSpec());
   const Configuration q = threeTubePose(150, 200, 240, 0.3, -1.2, 2.0);
   KinematicsData d(rod);
   fkFromRest(rod, q, d);
-  const CosseratWorkspace& ws = d.cosserat;
+  const CosseratWorkspace& ws = *d.cosserat;
   const FreeMatrix H = ws.dr_dx * ws.dpsi_dx.inverse();
   EXPECT_LT((H - H.transpose()).norm(), 1e-6 * H.norm());
 }
@@ -380,7 +404,7 @@ TEST(Cosserat, TheShootingJacobianIsSingularAtTheSnap) {
     KinematicsData d(rod);
     solveAt(rod, d, q, psi);
     // Scaled by the transmission stiffnesses: 1 without interaction.
-    return d.cosserat.dr_dx.determinant() /
+    return d.cosserat->dr_dx.determinant() /
            (rod.tube(0).transmission_stiffness * rod.tube(1).transmission_stiffness);
   };
   const double at_rest = det(q0, q0.rotation);
@@ -410,7 +434,7 @@ TEST(Cosserat, StiffCasesConvergeOrSayTheyDidNot) {
     ASSERT_TRUE(std::isfinite(r.stability_margin));
     if (r.status == FkStatus::Ok) {
       ++converged;
-      EXPECT_LT(d.cosserat.residual.cwiseAbs().maxCoeff(), 1e-6);
+      EXPECT_LT(d.cosserat->residual.cwiseAbs().maxCoeff(), 1e-6);
     } else {
       EXPECT_EQ(r.status, FkStatus::NotConverged);
       EXPECT_FALSE(r.message.empty());

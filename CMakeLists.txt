@@ -68,6 +68,7 @@ add_library(cannula_io
   src/io/csv.cpp
   src/io/ik_targets.cpp
   src/io/atomic_file.cpp
+  src/io/text_file.cpp
 )
 add_library(cannula::io ALIAS cannula_io)
 set_target_properties(cannula_io PROPERTIES EXPORT_NAME io OUTPUT_NAME cannula_io)

@@ -555,6 +555,12 @@ class Report:
             ax.legend(fontsize=6)
             self.save(fig, "seed_snap_angle.png", "Snap angle of the seed prototype against curved overlap")
 
+    def shown_path(self, path):
+        """The path relative to the repository (the report's output folder is docs/), so that the
+        page names no folder of the machine it ran on."""
+        repo = os.path.dirname(os.path.abspath(self.out))
+        return os.path.relpath(os.path.normpath(path), repo)
+
     def write(self, readme):
         m = self.machine
         head = ["# Benchmarks of cannula\n",
@@ -565,7 +571,7 @@ class Report:
                 "report.\n" % (" --full" if m.get("mode") == "full" else "", m.get("date"),
                               m.get("cores"), m.get("memory_gib"), m.get("cpu") or "unknown",
                               m.get("os"), m.get("compiler"), m.get("commit"), m.get("load")),
-                "Real airways: %s.\n" % (("read from `%s`" % m["airways"]) if m.get("airways")
+                "Real airways: %s.\n" % (("read from `%s`" % self.shown_path(m["airways"])) if m.get("airways")
                                         else "**absent** (collision and planning on the synthetic airways only)"),
                 "" if self.plots else "**No plots**: matplotlib is missing for the Python that ran the "
                 "report (`apt-get install python3-matplotlib`, then rerun `bench/report`).\n",

@@ -1,5 +1,5 @@
 /// \file
-/// Example: forward kinematics of the seed prototype at its "full overlap" pose (MODEL.md
+/// Example: forward kinematics of the seed prototype at its "full overlap" pose (docs/model.md
 /// section 7): the outer tube curved alone over 10 mm, both tubes curved over 82.3 mm, the wire
 /// curved alone over 2.7 mm, rotations zero.
 ///

@@ -2,17 +2,14 @@
 /// Trajectories: JSON and CSV export (atomic) and JSON import (trajectory.hpp).
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
-#include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
+#include "cannula/io/text_file.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "trajectory_detail.hpp"
 
@@ -306,20 +303,7 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
 }
 
 Trajectory readTrajectoryJson(const std::string& path) {
-  std::error_code fs_error;
-  if (std::filesystem::is_directory(path, fs_error)) {
-    throw Error(path + ": cannot read the trajectory file: it is a directory");
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    const int err = errno;
-    throw Error(path + ": cannot open the trajectory file: " +
-                (err != 0 ? std::generic_category().message(err) : std::string("unknown error")));
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw Error(path + ": cannot read the trajectory file");
-  return parseTrajectoryJson(text.str(), path);
+  return parseTrajectoryJson(io::readTextFile(path, "trajectory file"), path);
 }
 
 }  // namespace cannula::planning

@@ -27,7 +27,7 @@ using cannula::test::kPi;
 TEST(Parameters, AgreeWithTheModelFormulasAndTheBifurcationClosedForm) {
   const kinematics::RobotSpec spec = test::seedPrototypeSpec();
   const PhysicalParameters p = physicalParameters(spec);
-  // MODEL.md section 6, written out independently with nu.
+  // docs/model.md section 6, written out independently with nu.
   const double nu = 0.35, E = 58e9;
   const double I1 = kPi / 64 * (std::pow(2.39e-3, 4) - std::pow(2.01e-3, 4));
   const double I2 = kPi / 64 * std::pow(1.60e-3, 4);

@@ -1,7 +1,7 @@
 /// \file
 /// Tests of the `cannula` command-line tool: runs the built binary (CANNULA_CLI) on the shipped
 /// robot files and on small robots written here, parses its JSON and checks it against values
-/// derived independently (closed forms, MODEL.md formulas) or computed in-process by the
+/// derived independently (closed forms, docs/model.md formulas) or computed in-process by the
 /// library.
 
 #include <gtest/gtest.h>
@@ -33,7 +33,7 @@ using cannula::kPi;
 const std::string kSeed = CANNULA_SOURCE_DIR "/environments/robots/seed_prototype.yaml";
 const std::string kThreeTube = CANNULA_SOURCE_DIR "/environments/robots/three_tube.yaml";
 
-/// The seed prototype (MODEL.md section 7, as written in seed_prototype.yaml), in mm.
+/// The seed prototype (docs/model.md section 7, as written in seed_prototype.yaml), in mm.
 constexpr double kOd1 = 2.39, kId1 = 2.01, kOd2 = 1.60;
 constexpr double kStraight1 = 93.5, kCurved1 = 92.3, kKappa1 = 0.0099;
 constexpr double kStraight2 = 218.5, kCurved2 = 85.0, kKappa2 = 0.0138;
@@ -416,7 +416,7 @@ TEST_F(Cli, BifurcationAgreesWithTheLibraryAndTheClosedForm) {
   EXPECT_NEAR(j["snap_relative_rotation_deg"].get<double>(), *b.snap_relative_rotation * 180 / kPi,
               1e-9);
 
-  // MODEL.md sections 3 and 5, from the file's numbers: W = l c3, c_i = G J_i / L_i,
+  // docs/model.md sections 3 and 5, from the file's numbers: W = l c3, c_i = G J_i / L_i,
   // lambda = W (1/c_1 + 1/c_2), D_alpha* = arccos(-1/lambda) + sqrt(lambda^2 - 1).
   const double mm = 1e-3;
   const double i1 = secondMoment(kOd1, kId1) * std::pow(mm, 4);
@@ -474,7 +474,7 @@ TEST_F(Cli, SweepAtFullOverlapSnapsOnceWhereTheClosedFormSays) {
   EXPECT_NEAR(snap["t"].get<double>(), bif["snap_relative_rotation_deg"].get<double>() / 360.0,
               0.1 / 360.0);
   EXPECT_LT(snap["margin_before"].get<double>(), 0.05);  // a fold: the Hessian is singular
-  // At the snap the relative angle is arccos(-1/lambda) (MODEL.md section 5); it then jumps.
+  // At the snap the relative angle is arccos(-1/lambda) (docs/model.md section 5); it then jumps.
   const double relative_before =
       snap["psi_before_deg"][0].get<double>() - snap["psi_before_deg"][1].get<double>();
   const double relative_after =

@@ -22,7 +22,7 @@ using cannula::kPi;
 const std::string kSeed =
     std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml";
 
-/// The seed prototype with the seed's tolerances (MODEL.md section 7, as 2-sigma bounds).
+/// The seed prototype with the seed's tolerances (docs/model.md section 7, as 2-sigma bounds).
 /// The shipped seed file without its (assumed) `tolerances:` lines.
 std::string seedWithoutTolerances() {
   std::istringstream in(cannula::test::readWholeFile(kSeed));

@@ -11,7 +11,7 @@ TorsionProblem problemAt(const RobotModel& model, const Configuration& q) {
   return p;
 }
 
-// The interaction weight of MODEL.md section 3 computed directly from the tube data:
+// The interaction weight of docs/model.md section 3 computed directly from the tube data:
 // W = l c3 with c3 = k1 k2 kappa1 kappa2 / (k1 + k2), l the curved overlap.
 double seedInteractionWeight(const RobotModel& m, double overlap) {
   const double k1 = m.tube(0).bending_stiffness, k2 = m.tube(1).bending_stiffness;
@@ -99,7 +99,7 @@ TEST(Equilibrium, NeverReturnsASaddle) {
   EXPECT_GT(stabilityMargin(p, r2.psi), 0.0);
 }
 
-// MODEL.md section 3: psi_1 - alpha_1 = l b1 sin(alpha_2 + b2 alpha_1 - (1 + b2) psi_1) and
+// docs/model.md section 3: psi_1 - alpha_1 = l b1 sin(alpha_2 + b2 alpha_1 - (1 + b2) psi_1) and
 // psi_2 = alpha_2 + b2 (alpha_1 - psi_1), with b1 = c3 / c1 and b2 = c1 / c2 from the tube data.
 TEST(Equilibrium, TwoTubeSolutionSatisfiesTheReducedEquation) {
   const RobotModel model(seedPrototypeSpec());

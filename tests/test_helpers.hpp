@@ -30,7 +30,7 @@ inline TubeSpec makeTube(const char* name, double od_mm, double id_mm, double st
   return t;
 }
 
-/// The seed's prototype (MODEL.md section 7), E = 58 GPa, nu = 0.35.
+/// The seed's prototype (docs/model.md section 7), E = 58 GPa, nu = 0.35.
 inline RobotSpec seedPrototypeSpec() {
   RobotSpec s;
   s.name = "seed-prototype";

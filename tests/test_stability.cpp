@@ -5,7 +5,7 @@ namespace {
 
 double relative(const Configuration& q) { return q.rotation[0] - q.rotation[1]; }
 
-// The numerical snap of a sweep lands on the closed-form snap angle (MODEL.md section 5).
+// The numerical snap of a sweep lands on the closed-form snap angle (docs/model.md section 5).
 TEST(Snapping, SweepFindsTheClosedFormSnapAngle) {
   const RobotModel model(seedPrototypeSpec());
   for (const Configuration& pose :

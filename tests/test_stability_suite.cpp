@@ -42,7 +42,8 @@ Configuration seedFullOverlap() {
   return q;
 }
 
-/// Residual of the seed's reduced equation D_alpha = D_psi + lambda sin(D_psi) (MODEL.md 5).
+/// Residual of the seed's reduced equation D_alpha = D_psi + lambda sin(D_psi) (docs/model.md
+/// section 5).
 double reducedResidual(const Configuration& q, const TubeVector& psi, double lambda) {
   const double d_alpha = q.rotation(0) - q.rotation(1);
   const double d_psi = psi(0) - psi(1);

@@ -1,6 +1,6 @@
 # The seed's prototype (seed_prototype.yaml: the same tubes, the same assumptions) under the
 # Cosserat-rod model: the tubes twist along their whole length, curved parts included
-# (MODEL.md section 8, include/cannula/kinematics/cosserat.hpp).
+# (docs/model.md section 8, include/cannula/kinematics/cosserat.hpp).
 name: seed-prototype-cosserat
 length_unit: mm
 torsion: cosserat

@@ -5,6 +5,7 @@
 /// cannula::calibration.
 
 #include "cannula/calibration/bifurcation_fit.hpp"
+#include "cannula/calibration/measurement_files.hpp"
 #include "cannula/calibration/parameters.hpp"
 #include "cannula/calibration/shape_fit.hpp"
 #include "cannula/error.hpp"

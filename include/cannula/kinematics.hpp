@@ -16,3 +16,4 @@
 #include "cannula/kinematics/sampling.hpp"
 #include "cannula/kinematics/shape.hpp"
 #include "cannula/kinematics/stability.hpp"
+#include "cannula/kinematics/types.hpp"

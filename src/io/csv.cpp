@@ -8,7 +8,7 @@
 
 #include "cannula/error.hpp"
 #include "cannula/io/length_unit.hpp"
-#include "file_text.hpp"
+#include "cannula/io/text_file.hpp"
 
 namespace cannula::io {
 
@@ -79,7 +79,7 @@ CsvTable parseCsv(std::string_view text, const std::string& path) {
 }
 
 CsvTable readCsv(const std::string& path) {
-  return parseCsv(detail::readTextFile(path, "data file"), path);
+  return parseCsv(readTextFile(path, "data file"), path);
 }
 
 double csvNumber(const CsvTable& t, std::size_t row, int col) {

@@ -8,7 +8,7 @@
 
 #include "cannula/error.hpp"
 #include "cannula/io/csv.hpp"
-#include "file_text.hpp"
+#include "cannula/io/text_file.hpp"
 
 namespace cannula::io {
 
@@ -45,7 +45,7 @@ std::vector<IkTargetRow> readIkTargets(const std::string& path, const LengthUnit
                                        const std::string& option) {
   std::string text;
   try {
-    text = detail::readTextFile(path, "target file");
+    text = readTextFile(path, "target file");
   } catch (const Error& e) {
     throw Error(option + ": " + e.what());
   }

@@ -10,7 +10,7 @@
 #include "cannula/constants.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/length_unit.hpp"
-#include "file_text.hpp"
+#include "cannula/io/text_file.hpp"
 #include "yaml_strict.hpp"
 
 namespace cannula::io {
@@ -272,11 +272,11 @@ std::vector<TubeTolerances> parseRobotTolerances(const std::string& yaml_text,
 }
 
 std::vector<TubeTolerances> loadRobotTolerances(const std::string& path) {
-  return parseRobotTolerances(detail::readTextFile(path, "robot file"), path);
+  return parseRobotTolerances(readTextFile(path, "robot file"), path);
 }
 
 kinematics::RobotModel loadRobot(const std::string& path) {
-  kinematics::RobotSpec spec = parseRobotSpec(detail::readTextFile(path, "robot file"), path);
+  kinematics::RobotSpec spec = parseRobotSpec(readTextFile(path, "robot file"), path);
   try {
     return kinematics::RobotModel(std::move(spec));
   } catch (const Error& e) {
@@ -285,7 +285,7 @@ kinematics::RobotModel loadRobot(const std::string& path) {
 }
 
 std::string lengthUnitOf(const std::string& path) {
-  const std::string text = detail::readTextFile(path, "robot file");
+  const std::string text = readTextFile(path, "robot file");
   YAML::Node root;
   try {
     root = YAML::Load(text);

@@ -14,7 +14,7 @@
 #include "cannula/constants.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/length_unit.hpp"
-#include "file_text.hpp"
+#include "cannula/io/text_file.hpp"
 #include "yaml_strict.hpp"
 
 namespace cannula::io {
@@ -201,7 +201,7 @@ SceneSpec parseSceneSpec(const std::string& yaml_text, const std::string& source
 }
 
 SceneSpec loadSceneSpec(const std::string& path, SceneParseObserver* observer) {
-  return parseSceneSpec(detail::readTextFile(path, "scene file"), path, observer);
+  return parseSceneSpec(readTextFile(path, "scene file"), path, observer);
 }
 
 }  // namespace cannula::io

@@ -39,7 +39,7 @@
 # Transmissions: each tube runs straight through a 600 mm bronchoscope (the working length of a
 # thin scope) to its carriage behind it; the carriages are 50 mm apart, so the transmission
 # lengths are 650, 700 and 750 mm, 3-8 times the seed's: c_i = G_i J_i / L_i is small.
-# Snapping (two-tube closed forms, MODEL.md section 5; `cannula bifurcation` on the tube pairs
+# Snapping (two-tube closed forms, docs/model.md section 5; `cannula bifurcation` on the tube pairs
 # gives these numbers): only the middle/inner pair has two curved parts, with
 #   lambda = l kappa_m kappa_i (1 + nu) (k_i L_m + k_m L_i) / (k_m + k_i) = 2226 per metre of
 #   curved overlap l: bistable (lambda > 1) beyond 0.45 mm of overlap, lambda = 22.3 at 10 mm

@@ -1,5 +1,5 @@
 # The reference robot: the two-tube prototype of Webster, Kim, Cowan, Chirikjian and Okamura,
-# "Kinematics and Calibration of Active Cannulas", ICRA 2008 (MODEL.md section 7).
+# "Kinematics and Calibration of Active Cannulas", ICRA 2008 (docs/model.md section 7).
 #
 # Dimensions, lengths and curvatures are the paper's. The material constants are assumptions,
 # not measurements of this robot: E = 58 GPa is the middle of the 41-75 GPa range the paper gives

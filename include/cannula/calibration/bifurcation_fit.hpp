@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// Bifurcation calibration (MODEL.md sections 5 and 6): fit beta to measured snaps.
+/// Bifurcation calibration (docs/model.md sections 5 and 6): fit beta to measured snaps.
 ///
 /// A measurement is a curved overlap length l (m) and the relative input rotation
 /// D_alpha = |alpha_1 - alpha_2| (rad) at which the robot, turned apart from D_alpha = 0, snapped.

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// The seed's physical parameter estimates for a pair of tubes (MODEL.md sections 3, 5, 6) and
+/// The seed's physical parameter estimates for a pair of tubes (docs/model.md sections 3, 5, 6) and
 /// their expected ranges by first-order error propagation.
 ///
 /// For the pair (outer tube 1, inner tube 2) with bending stiffnesses k_i = E_i I_i, torsional
@@ -13,7 +13,7 @@
 ///     beta = -c3/c1 - c3/c2 = -b1 (1 + b2)              (1/m)
 ///     B    = k_1 / k_2                                   (the torsionless model's parameter)
 ///
-/// With G = E / (2 (1 + nu)) these are MODEL.md's b1 = k_2 L_1 kappa_1 kappa_2 (1 + nu_1) /
+/// With G = E / (2 (1 + nu)) these are docs/model.md's b1 = k_2 L_1 kappa_1 kappa_2 (1 + nu_1) /
 /// (k_1 + k_2) and b2 = k_1 L_2 (1 + nu_2) / (k_2 L_1 (1 + nu_1)). beta is the one of
 /// kinematics::TwoTubeBifurcation (beta = -lambda / l there): lambda = -beta l for the curved
 /// overlap l, no snap below l = 1/|beta|. beta < 0 when both curvatures have the same sign.

@@ -1,7 +1,7 @@
 #pragma once
 /// \file
-/// Shape calibration (MODEL.md section 6): fit the model parameters of a two-tube robot and the
-/// six nuisance parameters of its base frame to measured 3-D points.
+/// Shape calibration (docs/model.md section 6): fit the model parameters of a two-tube robot and
+/// the six nuisance parameters of its base frame to measured 3-D points.
 ///
 /// Frames: measured points are in the world (camera) frame. The base frame (robot_model.hpp) is
 /// placed in it by BaseFrame: x_world = R(r) x_base + t, r a rotation vector (rad, axis times

@@ -1,6 +1,7 @@
 #pragma once
 /// \file
-/// The Cosserat-rod torsion model (MODEL.md section 8): every tube twists along its whole length.
+/// The Cosserat-rod torsion model (docs/model.md section 8): every tube twists along its whole
+/// length.
 ///
 /// Selected by `torsion: cosserat` (TorsionModel::Cosserat); forwardKinematics, solveAt,
 /// computeShape, stabilityMargin(model, data, psi), the Jacobians, followPath, IK and planning

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// The torsion equilibrium of the seed model (MODEL.md section 3).
+/// The torsion equilibrium of the seed model (docs/model.md section 3).
 ///
 /// For a fixed set of translations the energy depends on the tube angles psi (rad, the angle of
 /// each tube at the end of its transmission, in the rotation-minimising backbone frame) only

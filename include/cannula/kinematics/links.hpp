@@ -1,6 +1,7 @@
 #pragma once
 /// \file
-/// Links: the stretches of backbone between consecutive transition points (MODEL.md section 2).
+/// Links: the stretches of backbone between consecutive transition points (docs/model.md section
+/// 2).
 
 #include <array>
 #include <cstdint>

@@ -45,7 +45,7 @@ enum class TorsionModel {
   Transmission,
   /// Torsionless: infinite torsional stiffness, psi = alpha, closed form, never snaps.
   Rigid,
-  /// Cosserat rods (MODEL.md section 8): every tube twists along its whole length; the
+  /// Cosserat rods (docs/model.md section 8): every tube twists along its whole length; the
   /// boundary-value problem is solved by shooting (cosserat.hpp).
   Cosserat,
 };

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// Shape of the backbone: each link is a circular arc (MODEL.md section 4).
+/// Shape of the backbone: each link is a circular arc (docs/model.md section 4).
 ///
 /// Link j's curvature vector, in the rotation-minimising frame at its start, is
 /// u_j = (1/K_j) sum_i k_i kappa_ij (cos psi_i, sin psi_i) (1/m). The body twist over the link is

@@ -1,7 +1,7 @@
 #pragma once
 /// \file
-/// Stability and snapping (MODEL.md section 5): closed forms for two tubes, continuation along a
-/// joint path for any number of tubes, and the energy landscape of a two-tube robot.
+/// Stability and snapping (docs/model.md section 5): closed forms for two tubes, continuation along
+/// a joint path for any number of tubes, and the energy landscape of a two-tube robot.
 
 #include <optional>
 #include <vector>

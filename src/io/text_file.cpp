@@ -1,19 +1,16 @@
-#pragma once
-// Reading a whole text file with errors that name it (private to cannula::io).
+#include "cannula/io/text_file.hpp"
 
 #include <cerrno>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-#include <string>
 #include <system_error>
 
 #include "cannula/error.hpp"
 
-namespace cannula::io::detail {
+namespace cannula::io {
 
-/// The contents of `path`; throws cannula::Error "<path>: cannot ... the <what>: <reason>".
-inline std::string readTextFile(const std::string& path, const std::string& what) {
+std::string readTextFile(const std::string& path, const std::string& what) {
   std::error_code fs_error;
   if (std::filesystem::is_directory(path, fs_error))
     throw Error(path + ": cannot read the " + what + ": it is a directory");
@@ -29,4 +26,4 @@ inline std::string readTextFile(const std::string& path, const std::string& what
   return text.str();
 }
 
-}  // namespace cannula::io::detail
+}  // namespace cannula::io

@@ -1,0 +1,17 @@
+#pragma once
+/// \file
+/// Reading a whole text file, with errors that name it: the one whole-file reader of every
+/// cannula file format (robot, scene, CSV, IK targets, trajectory).
+
+#include <string>
+
+namespace cannula::io {
+
+/// The contents of the file at `path`, byte for byte. `what` names the kind of file in the
+/// errors ("robot file", "scene file", ...). Throws cannula::Error
+/// "<path>: cannot open the <what>: <reason>" when the file cannot be opened, "<path>: cannot
+/// read the <what>: it is a directory" for a directory, and "<path>: cannot read the <what>"
+/// when reading fails part way.
+std::string readTextFile(const std::string& path, const std::string& what);
+
+}  // namespace cannula::io

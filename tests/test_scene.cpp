@@ -2,6 +2,7 @@
 #include <array>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <sstream>
 #include <utility>
 
@@ -273,6 +274,116 @@ TEST(SceneSpec, ParsesTheTextWithoutOpeningAFile) {
   EXPECT_EQ(octree.length_unit, "mm");
   EXPECT_EQ(octree.resolution, 0.5 * 1e-3);
   EXPECT_EQ(octree.role, io::SceneRole::Obstacle);
+}
+
+// A rotation whose every entry matters (no zero, no one): Rz(50 deg) Ry(-35 deg) Rx(20 deg).
+Eigen::Matrix3d genericRotation() {
+  const double d = kPi / 180.0;
+  return (Eigen::AngleAxisd(50 * d, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(-35 * d, Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(20 * d, Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+// "{matrix: [[...], ...]}" of [rotation, translation; 0 0 0 1], every digit written.
+std::string matrixPose(const Eigen::Matrix3d& rotation, const Eigen::Vector3d& translation,
+                       int precision = 17) {
+  std::ostringstream out;
+  out.precision(precision);
+  if (precision < 17) out << std::fixed;
+  out << "{matrix: [";
+  for (int r = 0; r < 3; ++r) {
+    out << '[';
+    for (int c = 0; c < 3; ++c) out << rotation(r, c) << ", ";
+    out << translation[r] << "], ";
+  }
+  out << "[0, 0, 0, 1]]}";
+  return out.str();
+}
+
+// Matrices within kRigidTransformTolerance of a rigid transform (a task file's, written with 6
+// decimals) are accepted and re-orthonormalised, in base_pose and in an entry's pose alike.
+TEST(SceneSpec, MatricesWithinTheToleranceAreReOrthonormalised) {
+  const Eigen::Vector3d translation(1.5, -2, 3);  // mm
+  Eigen::Matrix3d perturbed = genericRotation();
+  perturbed(0, 1) += 0.5e-5;
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  m.topLeftCorner<3, 3>() = perturbed;
+  const double deviation = io::rigidTransformDeviation(m);
+  EXPECT_GT(deviation, 0.4e-5);                        // the case is near the tolerance...
+  EXPECT_LE(deviation, io::kRigidTransformTolerance);  // ...and inside it
+  const io::SceneSpec spec = io::parseSceneSpec(
+      "length_unit: mm\nrobot: r.yaml\nbase_pose: " + matrixPose(perturbed, translation) +
+          "\nenvironment:\n  - {type: box, size: [1, 1, 1], pose: " +
+          matrixPose(perturbed, translation) + ", role: obstacle}\n",
+      "s.yaml");
+  for (const Eigen::Isometry3d& t : {spec.world_from_base, spec.environment.at(0).transform}) {
+    const Eigen::Matrix3d r = t.linear();
+    EXPECT_LE((r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_GT(r.determinant(), 0.0);
+    EXPECT_LE((r - perturbed).cwiseAbs().maxCoeff(), 1e-5);
+    EXPECT_TRUE(near(t.translation(), translation * 1e-3, 1e-18));
+    EXPECT_TRUE(t.matrix().row(3).isApprox(Eigen::RowVector4d(0, 0, 0, 1)));
+  }
+  // The case: a rotation written with 6 decimals.
+  const io::SceneSpec rounded =
+      io::parseSceneSpec("length_unit: mm\nrobot: r.yaml\nbase_pose: " +
+                             matrixPose(genericRotation(), translation, 6) + "\n",
+                         "s.yaml");
+  EXPECT_LE((rounded.world_from_base.linear() - genericRotation()).cwiseAbs().maxCoeff(), 1e-5);
+  // An exact rotation stays what it was (to rounding).
+  EXPECT_LE(
+      (io::rigidTransformFromMatrix(m.setIdentity(), "m").matrix() - Eigen::Matrix4d::Identity())
+          .cwiseAbs()
+          .maxCoeff(),
+      1e-15);
+}
+
+TEST(SceneSpec, MatricesBeyondTheToleranceAreRefusedWithTheDeviation) {
+  Eigen::Matrix3d perturbed = genericRotation();
+  perturbed(0, 1) += 2e-5;
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  m.topLeftCorner<3, 3>() = perturbed;
+  EXPECT_GT(io::rigidTransformDeviation(m), io::kRigidTransformTolerance);
+  const std::string pose = matrixPose(perturbed, Eigen::Vector3d(0, 0, 0));
+  const auto refusal = [](const std::string& text) {
+    try {
+      io::parseSceneSpec(text, "s.yaml");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  for (const auto& [text, key] :
+       {std::pair<std::string, std::string>{"length_unit: mm\nrobot: r.yaml\nbase_pose: " + pose,
+                                            "s.yaml: base_pose.matrix: "},
+        std::pair<std::string, std::string>{
+            "length_unit: mm\nrobot: r.yaml\nenvironment:\n  - {type: box, size: [1, 1, 1], "
+            "pose: " +
+                pose + ", role: obstacle}\n",
+            "s.yaml: environment[0].pose.matrix: "}}) {
+    const std::string what = refusal(text);
+    EXPECT_NE(what.find(key + "expected a rigid transform"), std::string::npos) << what;
+    EXPECT_NE(what.find("above the tolerance 1e-05"), std::string::npos) << what;
+    std::ostringstream measured;
+    measured << std::setprecision(3) << io::rigidTransformDeviation(m);
+    EXPECT_NE(what.find("its deviation (the largest entry of |R^T R - I| and of |last row - [0 0 "
+                        "0 1]|) is " +
+                        measured.str()),
+              std::string::npos)
+        << what;
+  }
+  // A last row off by more than the tolerance, and a reflection.
+  EXPECT_NE(refusal("length_unit: mm\nrobot: r.yaml\nbase_pose: {matrix: [[1, 0, 0, 0], [0, 1, 0, "
+                    "0], [0, 0, 1, 0], [0, 0, 0.001, 1]]}\n")
+                .find("is 0.001, above the tolerance"),
+            std::string::npos);
+  EXPECT_NE(refusal("length_unit: mm\nrobot: r.yaml\nbase_pose: {matrix: [[-1, 0, 0, 0], [0, 1, 0, "
+                    "0], [0, 0, 1, 0], [0, 0, 0, 1]]}\n")
+                .find("base_pose.matrix: expected a rigid transform (orthonormal rotation with "
+                      "determinant +1, last row 0 0 0 1): the rotation's determinant is -1 (a "
+                      "reflection)"),
+            std::string::npos);
 }
 
 TEST_F(SceneFiles, ASceneBuiltFromASpecInCodeMatchesTheFile) {

@@ -5,9 +5,14 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <Eigen/SVD>
+#include <algorithm>
 #include <cctype>
 #include <filesystem>
+#include <iomanip>
+#include <limits>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <utility>
 
@@ -97,12 +102,8 @@ class SceneParser : public detail::StrictYaml {
       Eigen::Matrix4d mat;
       for (int r = 0; r < 4; ++r)
         mat.row(r) = numbers((*m)[static_cast<std::size_t>(r)], indexed(mkey, r), 4).transpose();
-      const Eigen::Matrix3d rot = mat.topLeftCorner<3, 3>();
-      if ((rot * rot.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
-          rot.determinant() < 0.0 || mat.row(3).head<3>().norm() > 0.0 || mat(3, 3) != 1.0)
-        fail(mkey, "expected a rigid transform (orthonormal rotation, last row 0 0 0 1)");
-      t.linear() = rot;
-      t.translation() = mat.topRightCorner<3, 1>() * metres_per_unit;
+      t = rigidTransformFromMatrix(mat, source() + ": " + mkey);
+      t.translation() *= metres_per_unit;
       return t;
     }
     if (position) t.translation() = numbers(*position, f.path("position"), 3) * metres_per_unit;
@@ -194,6 +195,42 @@ class SceneParser : public detail::StrictYaml {
 };
 
 }  // namespace
+
+double rigidTransformDeviation(const Eigen::Matrix4d& matrix) {
+  const Eigen::Matrix3d r = matrix.topLeftCorner<3, 3>();
+  const Eigen::RowVector4d last = matrix.row(3) - Eigen::RowVector4d(0.0, 0.0, 0.0, 1.0);
+  if (!matrix.allFinite()) return std::numeric_limits<double>::quiet_NaN();
+  return std::max((r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(),
+                  last.cwiseAbs().maxCoeff());
+}
+
+Eigen::Isometry3d rigidTransformFromMatrix(const Eigen::Matrix4d& matrix, const std::string& what) {
+  const std::string expected =
+      what +
+      ": expected a rigid transform (orthonormal rotation with determinant +1, last row 0 0 "
+      "0 1): ";
+  const auto figure = [](double v) {
+    std::ostringstream s;
+    s << std::setprecision(3) << v;
+    return s.str();
+  };
+  const double deviation = rigidTransformDeviation(matrix);
+  if (!(deviation <= kRigidTransformTolerance)) {
+    throw Error(expected +
+                "its deviation (the largest entry of |R^T R - I| and of |last row - [0 0 0 1]|) "
+                "is " +
+                figure(deviation) + ", above the tolerance " + figure(kRigidTransformTolerance));
+  }
+  const Eigen::Matrix3d r = matrix.topLeftCorner<3, 3>();
+  const double det = r.determinant();
+  if (!(det > 0.0))
+    throw Error(expected + "the rotation's determinant is " + figure(det) + " (a reflection)");
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(r, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = svd.matrixU() * svd.matrixV().transpose();
+  t.translation() = matrix.topRightCorner<3, 1>();
+  return t;
+}
 
 SceneSpec parseSceneSpec(const std::string& yaml_text, const std::string& source,
                          SceneParseObserver* observer) {

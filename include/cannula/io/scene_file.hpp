@@ -26,7 +26,9 @@
 /// Frames: the world frame is the frame of the meshes; base_pose is world <- robot base; a pose
 /// is {position: [x, y, z], rotation_rpy_deg: [roll, pitch, yaw]} with R = Rz(yaw) Ry(pitch)
 /// Rx(roll), or {matrix: 4x4 rows}, a rigid transform (orthonormal rotation with determinant +1,
-/// last row 0 0 0 1). A mesh's or octree's transform is world <- file, applied after scaling.
+/// last row 0 0 0 1) up to kRigidTransformTolerance, re-orthonormalised when read (see
+/// rigidTransformFromMatrix: files that round to 6 decimals are accepted). A mesh's or octree's
+/// transform is world <- file, applied after scaling.
 ///
 /// Units: positions, sizes and resolutions are converted to metres by multiplying by the unit's
 /// metres per unit (not by the decimal shift of robot files: scene figures stay what they were).
@@ -110,6 +112,27 @@ class SceneParseObserver {
     (void)entry;
   }
 };
+
+/// How far a 4x4 matrix may be from a rigid transform and still be read as one: the largest
+/// deviation measured by rigidTransformDeviation (dimensionless; 1e-5 accepts matrices written
+/// with 6 decimals, whose rounding gives deviations of a few 1e-6).
+inline constexpr double kRigidTransformTolerance = 1e-5;
+
+/// The deviation of `matrix` (a homogeneous transform, rows of [R t; last row]) from a rigid
+/// transform: the largest absolute entry of R^T R - I and of (last row - [0 0 0 1]), where R is
+/// the top-left 3x3 block. Dimensionless (the translation column does not enter it). NaN when an
+/// entry is not finite.
+double rigidTransformDeviation(const Eigen::Matrix4d& matrix);
+
+/// The rigid transform `matrix` stands for: when rigidTransformDeviation(matrix) <=
+/// kRigidTransformTolerance and det(R) > 0, the nearest rotation to R in the Frobenius norm
+/// (U V^T of R's singular value decomposition, as Eigen's umeyama computes it; orthonormal to
+/// rounding, within about the deviation of R) and the translation column unchanged (in the
+/// matrix's unit: no conversion). Otherwise throws cannula::Error "<what>: expected a rigid
+/// transform (...): its deviation (...) is <d>, above the tolerance 1e-05" (or "...: the
+/// rotation's determinant is <det> (a reflection)"), `what` naming the matrix (for instance
+/// "<file>: base_pose.matrix"). Thread-safe.
+Eigen::Isometry3d rigidTransformFromMatrix(const Eigen::Matrix4d& matrix, const std::string& what);
 
 /// Parses a scene description from YAML text under the rules above; `source` names it in error
 /// messages and its directory resolves the relative paths of the robot file and the entries'

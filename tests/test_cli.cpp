@@ -733,7 +733,7 @@ TEST_F(Cli, CheckReportsCollisionClearanceAndTheBase) {
       "-93.5,-208.5",
       "--rotation",
       "0,0"};
-  json j = runJson(args);
+  json j = runJson(args, 11);  // an invalid configuration (exit 0 before it had a code)
   EXPECT_EQ(j["in_collision"], true);
   EXPECT_EQ(j["valid"], false);
   EXPECT_FALSE(j["contacts"].empty());
@@ -750,7 +750,7 @@ TEST_F(Cli, CheckReportsCollisionClearanceAndTheBase) {
   // A box holding the whole robot touches no capsule, but an obstacle box is solid: in
   // collision, clearance 0.
   args[2] = scene("inside.yaml", "  - {type: box, size: [600, 600, 600], role: obstacle}\n");
-  j = runJson(args);
+  j = runJson(args, 11);
   EXPECT_EQ(j["in_collision"], true);
   EXPECT_EQ(j["valid"], false);
   EXPECT_FALSE(j["contacts"].empty());
@@ -766,6 +766,63 @@ TEST_F(Cli, CheckReportsCollisionClearanceAndTheBase) {
   const Result r = run(args);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("environment[0].file"), std::string::npos) << r.err;
+}
+
+// An invalid configuration exits 11 with its result printed (text and JSON); a scene without a
+// lumen or without obstacles says so instead of "base inside the lumen: yes" and "inf mm".
+TEST_F(Cli, CheckExitsWithItsCodeOnAnInvalidConfigurationAndSaysWhatTheSceneLacks) {
+  const std::string robot =
+      std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml";
+  auto scene = [&](const std::string& name, const std::string& env) {
+    return write(name, "length_unit: mm\nrobot: " + robot + "\nenvironment:\n" + env).string();
+  };
+  std::vector<std::string> args = {
+      "check",      "--scene", scene("empty.yaml", "  []\n"), "--translation", "-93.5,-208.5",
+      "--rotation", "0,0"};
+  // No environment: valid, exit 0; no lumen line claiming "yes", no infinite clearance.
+  Result r = run(args);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("valid: yes\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("base inside the lumen: no lumen declared\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("clearance: no obstacles in the scene\n"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("inf"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("lumen: yes"), std::string::npos) << r.out;
+  json j = runJson(args);
+  EXPECT_EQ(j["valid"], true);
+  EXPECT_EQ(j["base_inside"], true);  // as before: no lumen to be outside of
+  EXPECT_EQ(j["has_lumen"], false);
+  EXPECT_TRUE(j["clearance"].is_null());
+  // A box around the tip: invalid, exit 11, the result printed all the same; the clearance is a
+  // figure in the scene's unit.
+  args[2] = scene("hit.yaml",
+                  "  - {type: box, size: [10, 10, 10], pose: {position: [42, 0, 80]}, role: "
+                  "obstacle}\n");
+  r = run(args);
+  EXPECT_EQ(r.code, 11) << r.err;
+  EXPECT_NE(r.out.find("valid: no\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("in collision: yes\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("base inside the lumen: no lumen declared\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" mm\n"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("no obstacles"), std::string::npos) << r.out;
+  j = runJson(args, 11);
+  EXPECT_EQ(j["status"], "ok");
+  EXPECT_EQ(j["valid"], false);
+  EXPECT_EQ(j["has_lumen"], false);
+  ASSERT_TRUE(j["clearance"].is_number());
+  // A scene with a lumen: the line says whether the base is inside it.
+  const std::string tube =
+      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml";
+  r = run({"check", "--scene", tube, "--translation", "-100,-150,-200", "--rotation", "0,0,0"});
+  EXPECT_TRUE(r.code == 0 || r.code == 11) << r.err;
+  EXPECT_NE(r.out.find("base inside the lumen: yes\n"), std::string::npos) << r.out;
+  j = runJson({"check", "--scene", tube, "--translation", "-100,-150,-200", "--rotation", "0,0,0"},
+              r.code);
+  EXPECT_EQ(j["has_lumen"], true);
+  EXPECT_EQ(j["base_inside"], true);
+  EXPECT_EQ(r.code, j["valid"] == true ? 0 : 11);
+  // The code is in check's help footer.
+  const Result help = run({"check", "--help"});
+  EXPECT_NE(help.out.find("11 check: configuration invalid"), std::string::npos) << help.out;
 }
 
 }  // namespace

@@ -30,7 +30,11 @@ struct CheckArgs {
 
 /// `cannula check`: the state turned from rest to the given configuration, checked against the
 /// scene: collision, clearance and where, and whether the base is inside the lumen. Lengths on
-/// the command line and in the output are in the scene's length_unit.
+/// the command line and in the output are in the scene's length_unit. Returns kExitOk for a
+/// valid configuration, kExitConfigurationInvalid (the result still printed) for one in
+/// collision or with its base outside the lumen. JSON: `base_inside` is true when the scene
+/// declares no lumen (`has_lumen` false); `clearance` is null when the scene has no obstacle
+/// (the text says "no obstacles in the scene").
 int runCheck(const CheckArgs& a) {
   const environment::Scene scene = environment::Scene::load(a.scene);
   const RobotModel& model = scene.robot();
@@ -63,7 +67,8 @@ int runCheck(const CheckArgs& a) {
   j["psi_deg"] = degrees(fk.psi);
   j["snapped"] = !path.snaps.empty();
   j["in_collision"] = c.contact.in_collision;
-  j["base_inside"] = c.base_inside;
+  j["base_inside"] = c.base_inside;  // true when the scene declares no lumen (see has_lumen)
+  j["has_lumen"] = scene.hasLumen();
   j["valid"] = c.valid();
   j["clearance"] = number(scale.fromMetres(c.contact.clearance));
   j["closest_arc_length"] = c.contact.closest_capsule >= 0
@@ -77,16 +82,23 @@ int runCheck(const CheckArgs& a) {
                         {"point", position(k.point, scale)}});
   j["contacts"] = contacts;
   j["walls"] = scene.walls().size();
+  const int code = c.valid() ? kExitOk : kExitConfigurationInvalid;
   if (a.json) {
     emit(j);
-    return kExitOk;
+    return code;
   }
   std::cout << "valid: " << (c.valid() ? "yes" : "no") << '\n'
-            << "in collision: " << (c.contact.in_collision ? "yes" : "no") << '\n'
-            << "base inside the lumen: " << (c.base_inside ? "yes" : "no") << '\n'
-            << "clearance: " << fmt(scale.fromMetres(c.contact.clearance)) << ' ' << scale.unit
-            << '\n';
-  return kExitOk;
+            << "in collision: " << (c.contact.in_collision ? "yes" : "no") << '\n';
+  if (scene.hasLumen())
+    std::cout << "base inside the lumen: " << (c.base_inside ? "yes" : "no") << '\n';
+  else
+    std::cout << "base inside the lumen: no lumen declared\n";
+  if (checker.hasObstacles())
+    std::cout << "clearance: " << fmt(scale.fromMetres(c.contact.clearance)) << ' ' << scale.unit
+              << '\n';
+  else
+    std::cout << "clearance: no obstacles in the scene\n";
+  return code;
 }
 
 void registerCheck(CLI::App& app, Action& action) {
@@ -95,7 +107,8 @@ void registerCheck(CLI::App& app, Action& action) {
       "check",
       "Check the robot turned from rest to a configuration against a scene: in_collision, "
       "clearance and the arc length where it is smallest, per-capsule contacts, base_inside. "
-      "Lengths in the scene's length_unit.");
+      "Lengths in the scene's length_unit. An invalid configuration is reported and exits " +
+          std::to_string(kExitConfigurationInvalid) + ".");
   sub->footer(exitCodeFooter());
   sub->add_option("--scene", args->scene, "scene file (YAML)")->required();
   sub->add_option("--translation", args->translation,

@@ -27,6 +27,8 @@ constexpr ExitCodeRow kExitCodes[] = {
     {kExitTrajectoryInvalid, "validate", "trajectory invalid"},
     {kExitFitFailed, "calibrate", "the fit failed"},
     {kExitInterrupted, "plan", "interrupted by SIGINT or SIGTERM, nothing written"},
+    {kExitConfigurationInvalid, "check",
+     "configuration invalid (in collision or base outside the lumen)"},
     {kExitInternal, "", "internal error"},
 };
 

@@ -24,6 +24,8 @@ enum ExitCode : int {
   kExitFitFailed = 9,  ///< calibrate: the fit is ill-conditioned or did not converge
   // plan (plan_commands.hpp, interrupt.hpp):
   kExitInterrupted = 10,  ///< plan: stopped by SIGINT or SIGTERM; nothing written
+  // check (check_command.cpp):
+  kExitConfigurationInvalid = 11,  ///< check: in collision, or the base outside the lumen
 };
 
 /// One exit code as a subcommand's footer names it: the code and what it means for that

@@ -34,7 +34,6 @@
 #include <ompl/util/RandomNumbers.h>
 #include <unistd.h>
 
-#include <Eigen/SVD>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -54,6 +53,7 @@
 #include "bench_common.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
+#include "cannula/io/scene_file.hpp"
 #include "cannula/kinematics/sampling.hpp"
 #include "cannula/planning/ompl_context.hpp"
 #include "cannula/planning/planner.hpp"
@@ -110,13 +110,10 @@ std::vector<Task> readTasks(const std::string& file, const std::string& set,
       k.min_lumen_radius = t["min_lumen_radius_along_path_mm"].get<double>();
     if (t.contains("mesh_clearance_at_target_mm"))
       k.mesh_clearance_target = t["mesh_clearance_at_target_mm"].get<double>();
-    // Task files print 6 decimals; Scene wants a rotation orthonormal to 1e-6: the nearest
-    // rotation (SVD) is used.
-    {
-      const Eigen::Matrix3d r = k.base.topLeftCorner<3, 3>();
-      Eigen::JacobiSVD<Eigen::Matrix3d> svd(r, Eigen::ComputeFullU | Eigen::ComputeFullV);
-      k.base.topLeftCorner<3, 3>() = svd.matrixU() * svd.matrixV().transpose();
-    }
+    // Task files print 6 decimals: the scene files' reading of a pose matrix (within
+    // io::kRigidTransformTolerance, the nearest rotation) is used.
+    k.base = cannula::io::rigidTransformFromMatrix(k.base, file + ": tasks[" + k.id + "].base_pose")
+                 .matrix();
     k.straight = (k.target - k.base.topRightCorner<3, 1>()).norm();
     tasks.push_back(k);
   }

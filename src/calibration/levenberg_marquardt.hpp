@@ -13,6 +13,12 @@
 /// taken and mu divided by `factor` (down to mu_min); a trial that is worse, or whose cost cannot
 /// be evaluated, is refused and mu multiplied by `factor`, until mu reaches mu_max: then no step
 /// decreases the cost, a minimum to rounding, and the loop has converged.
+///
+/// The inverse kinematics (src/kinematics/inverse_kinematics.cpp) keeps a loop of its own, by
+/// design: cannula::kinematics depends on Eigen alone (not on this library), and its iteration
+/// is not this one: an active set on the joint-limit box, Nielsen's damping update, each
+/// iterate warm-started from the predicted equilibrium and refused when it lands on another
+/// branch (a snap).
 
 #include <Eigen/Core>
 #include <functional>

@@ -163,10 +163,11 @@ void MotionChecker::backbone(BackboneSamples& out) const {
   out.radii.clear();
   const kinematics::RobotModel& model = scene_.robot();
   const double h = options_.displacement_spacing;
-  const std::size_t links = data_.links.size();
+  const std::vector<kinematics::Link>& pieces = kinematics::backbonePieces(model, data_);
+  const std::size_t links = pieces.size();
   double s = 0.0, radius = 0.0, kappa_max = 0.0;
   for (std::size_t j = 0; j < links; ++j) {
-    const kinematics::Link& link = data_.links[j];
+    const kinematics::Link& link = pieces[j];
     if (link.present == 0 || link.length <= 0.0) continue;
     int outermost = 0;
     while (((link.present >> outermost) & 1u) == 0u) ++outermost;

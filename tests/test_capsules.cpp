@@ -27,10 +27,11 @@ double segmentDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
   return (p - (a + t * ab)).norm();
 }
 
-// The link of positive length containing arc length s (the first one at a boundary).
-int linkAt(const KinematicsData& data, double s) {
-  for (std::size_t j = 0; j < data.links.size(); ++j) {
-    const Link& link = data.links[j];
+// The backbone piece of positive length containing arc length s (the first one at a boundary).
+int linkAt(const RobotModel& model, const KinematicsData& data, double s) {
+  const std::vector<Link>& pieces = backbonePieces(model, data);
+  for (std::size_t j = 0; j < pieces.size(); ++j) {
+    const Link& link = pieces[j];
     if (link.length > 0.0 && s >= link.s_begin - 1e-15 && s <= link.s_begin + link.length + 1e-15)
       return static_cast<int>(j);
   }
@@ -45,21 +46,23 @@ int outermost(std::uint32_t present) {
 
 // Outer radius of the tube that a capsule wraps (the outermost present at its middle).
 double tubeRadiusOf(const RobotModel& model, const KinematicsData& data, const Capsule& c) {
-  const int j = linkAt(data, 0.5 * (c.s_begin + c.s_end));
+  const int j = linkAt(model, data, 0.5 * (c.s_begin + c.s_end));
   EXPECT_GE(j, 0);
-  return 0.5 * model.tube(outermost(data.links[j].present)).spec.outer_diameter;
+  return 0.5 * model.tube(outermost(backbonePieces(model, data)[j].present)).spec.outer_diameter;
 }
 
 // The exact backbone point at arc length s.
-Eigen::Vector3d backboneAt(const KinematicsData& data, double s) {
-  const int j = linkAt(data, s);
+Eigen::Vector3d backboneAt(const RobotModel& model, const KinematicsData& data, double s) {
+  const int j = linkAt(model, data, s);
   EXPECT_GE(j, 0);
-  const double ds = std::clamp(s - data.links[j].s_begin, 0.0, data.links[j].length);
+  const Link& piece = backbonePieces(model, data)[j];
+  const double ds = std::clamp(s - piece.s_begin, 0.0, piece.length);
   return (data.link_frames[j] * arcTransform(data.link_curvature[j], ds)).translation();
 }
 
-double tipArcLength(const KinematicsData& data) {
-  return data.links.empty() ? 0.0 : data.links.back().s_begin + data.links.back().length;
+double tipArcLength(const RobotModel& model, const KinematicsData& data) {
+  const std::vector<Link>& pieces = backbonePieces(model, data);
+  return pieces.empty() ? 0.0 : pieces.back().s_begin + pieces.back().length;
 }
 
 // The sagitta written with the cosine (independent of the library's formula), in long double
@@ -74,7 +77,7 @@ double referenceSagitta(double kappa, double c) {
 // Every check of the capsule chain that holds for any robot and configuration.
 void checkChain(const RobotModel& model, const KinematicsData& data, const CapsuleChain& chain,
                 double max_length) {
-  const double tip = tipArcLength(data);
+  const double tip = tipArcLength(model, data);
   if (tip == 0.0) {
     EXPECT_TRUE(chain.capsules.empty());
     return;
@@ -95,20 +98,20 @@ void checkChain(const RobotModel& model, const KinematicsData& data, const Capsu
       EXPECT_TRUE(near(c.a, chain.capsules[i - 1].b, 1e-15)) << "capsule " << i;
     }
     // The end points are on the backbone.
-    EXPECT_TRUE(near(c.a, backboneAt(data, c.s_begin), 1e-14));
-    EXPECT_TRUE(near(c.b, backboneAt(data, c.s_end), 1e-14));
+    EXPECT_TRUE(near(c.a, backboneAt(model, data, c.s_begin), 1e-14));
+    EXPECT_TRUE(near(c.b, backboneAt(model, data, c.s_end), 1e-14));
     const double tube_radius = tubeRadiusOf(model, data, c);
     const double sagitta = c.radius - tube_radius;
     EXPECT_GE(sagitta, 0.0);
     largest_sagitta = std::max(largest_sagitta, sagitta);
     // The sagitta is that of the piece's arc.
-    const int j = linkAt(data, 0.5 * (c.s_begin + c.s_end));
+    const int j = linkAt(model, data, 0.5 * (c.s_begin + c.s_end));
     const double kappa = data.link_curvature[j].norm();
     EXPECT_NEAR(sagitta, referenceSagitta(kappa, c.s_end - c.s_begin), 1e-14 * sagitta + 1e-18);
     // Points inside the piece lie within the sagitta of the chord, and the middle one attains
     // it (the bound is tight).
     for (double t : {0.0, 0.01, 0.1, 0.25, 1.0 / 3.0, 0.5, 0.6, 0.9, 0.999, 1.0}) {
-      const Eigen::Vector3d p = backboneAt(data, c.s_begin + t * (c.s_end - c.s_begin));
+      const Eigen::Vector3d p = backboneAt(model, data, c.s_begin + t * (c.s_end - c.s_begin));
       const double d = segmentDistance(p, c.a, c.b);
       EXPECT_LE(d, sagitta + 1e-12) << "capsule " << i << " t " << t;
       if (t == 0.5 && kappa * (c.s_end - c.s_begin) <= 2.0 * kPi) {
@@ -331,9 +334,9 @@ TEST(Capsules, FullyRetractedRobotGivesAnEmptyChain) {
   KinematicsData data(model);
   const Configuration q = model.configurationFromExtensions(TubeVector::Zero(2));
   ASSERT_NE(forwardKinematics(model, data, q).status, FkStatus::OutsideJointLimits);
-  ASSERT_EQ(data.link_frames.size(), data.links.size() + 1);
+  ASSERT_EQ(data.link_frames.size(), backbonePieces(model, data).size() + 1);
   std::size_t positive = 0;
-  for (const Link& link : data.links) positive += link.length > 0.0;
+  for (const Link& link : backbonePieces(model, data)) positive += link.length > 0.0;
   ASSERT_EQ(positive, 0u);
   const CapsuleChain chain = environment::sweptBackbone(model, data, 1e-3);
   EXPECT_TRUE(chain.capsules.empty());

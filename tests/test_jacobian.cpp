@@ -171,7 +171,8 @@ TEST(Jacobian, BackbonePointsMatchFiniteDifferences) {
     const Configuration q = randomConfiguration(model, rng);
     const FkResult fk = forwardKinematics(model, data, q);
     ASSERT_EQ(fk.status, FkStatus::Ok);
-    const double tip_s = data.links.back().s_begin + data.links.back().length;
+    const Link& last = backbonePieces(model, data).back();
+    const double tip_s = last.s_begin + last.length;
     for (double f : {0.0, 0.3, 0.77, 1.0}) {
       const double s = f * tip_s;
       Jacobian analytic;
@@ -180,13 +181,14 @@ TEST(Jacobian, BackbonePointsMatchFiniteDifferences) {
       auto frameAt = [&](const Configuration& qq) {
         const SolveResult r = solveAt(model, probe, qq, fk.psi, {1e-14, 100, 0.5});
         computeShape(model, probe, r.psi);
-        const double ss = std::min(s, probe.links.back().s_begin + probe.links.back().length);
+        const std::vector<Link>& pieces = backbonePieces(model, probe);
+        const double ss = std::min(s, pieces.back().s_begin + pieces.back().length);
         for (const BackbonePoint& p : sampleBackbone(model, probe, 1.0))
           if (p.s == ss) return p.frame;
         std::size_t j = 0;
-        while (probe.links[j].s_begin + probe.links[j].length < ss) ++j;
-        return Eigen::Isometry3d(probe.link_frames[j] * arcTransform(probe.link_curvature[j],
-                                                                     ss - probe.links[j].s_begin));
+        while (pieces[j].s_begin + pieces[j].length < ss) ++j;
+        return Eigen::Isometry3d(probe.link_frames[j] *
+                                 arcTransform(probe.link_curvature[j], ss - pieces[j].s_begin));
       };
       Jacobian fd(6, 6);
       for (int k = 0; k < 6; ++k) {

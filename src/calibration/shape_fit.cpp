@@ -36,10 +36,12 @@ Eigen::Matrix3d rotationOf(const Eigen::Vector3d& r) {
 }
 
 /// The point of the last computed shape at arc length s (m), or false beyond the tip.
-bool pointAt(const kinematics::KinematicsData& data, double s, Eigen::Vector3d& out) {
-  const std::size_t m = data.links.size();
+bool pointAt(const RobotModel& model, const kinematics::KinematicsData& data, double s,
+             Eigen::Vector3d& out) {
+  const std::vector<kinematics::Link>& pieces = kinematics::backbonePieces(model, data);
+  const std::size_t m = pieces.size();
   for (std::size_t j = 0; j < m; ++j) {
-    const kinematics::Link& link = data.links[j];
+    const kinematics::Link& link = pieces[j];
     if (s <= link.s_begin + link.length + 1e-12 || j + 1 == m) {
       if (s > link.s_begin + link.length + 1e-12) return false;
       const double ds = std::clamp(s - link.s_begin, 0.0, link.length);
@@ -96,7 +98,7 @@ std::vector<Eigen::Vector3d> basePoints(const RobotModel& model,
           s = m.arc_length;
           break;
       }
-      if (!std::isfinite(s) || s < 0.0 || !pointAt(kd, s, out[k])) {
+      if (!std::isfinite(s) || s < 0.0 || !pointAt(model, kd, s, out[k])) {
         throw Error("measurement " + std::to_string(k) +
                     ": arc length: expected a point on the backbone (0 to the tip), got " +
                     std::to_string(s) + " m");

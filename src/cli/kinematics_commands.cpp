@@ -113,8 +113,9 @@ int runFk(const FkArgs& a) {
 
   const std::vector<kinematics::ArcParameters> arcs = kinematics::arcParameters(model, data);
   json links = json::array();
-  for (std::size_t k = 0; k < data.links.size() && k < arcs.size(); ++k) {
-    const kinematics::Link& link = data.links[k];
+  const std::vector<kinematics::Link>& pieces = kinematics::backbonePieces(model, data);
+  for (std::size_t k = 0; k < pieces.size() && k < arcs.size(); ++k) {
+    const kinematics::Link& link = pieces[k];
     json present = json::array();
     for (int i = 0; i < n; ++i) {
       if (link.present & (1u << i)) present.push_back(model.tube(i).spec.name);

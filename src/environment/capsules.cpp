@@ -41,14 +41,15 @@ CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
   if (!(max_capsule_length > 0.0) || !std::isfinite(max_capsule_length))
     throw Error("max_capsule_length: expected a positive finite length, got " +
                 std::to_string(max_capsule_length));
-  if (data.link_frames.size() != data.links.size() + 1 ||
-      data.link_curvature.size() < data.links.size())
+  const std::vector<kinematics::Link>& backbone = kinematics::backbonePieces(model, data);
+  if (data.link_frames.size() != backbone.size() + 1 ||
+      data.link_curvature.size() < backbone.size())
     throw Error("backbone: expected a computed shape in the kinematics data, got none");
 
   CapsuleChain chain;
-  const std::size_t n_links = data.links.size();
+  const std::size_t n_links = backbone.size();
   for (std::size_t j = 0; j < n_links; ++j) {
-    const kinematics::Link& link = data.links[j];
+    const kinematics::Link& link = backbone[j];
     if (!(link.length > 0.0)) continue;
     const int tube = outermostTube(link.present);
     if (tube < 0 || tube >= model.tubeCount())
@@ -70,7 +71,7 @@ CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
     // The link ends where the next one begins: use that arc length so that the chain covers
     // the backbone without gaps from rounding.
     const double s_link_end =
-        j + 1 < n_links ? data.links[j + 1].s_begin : link.s_begin + link.length;
+        j + 1 < n_links ? backbone[j + 1].s_begin : link.s_begin + link.length;
     Eigen::Vector3d a = data.link_frames[j].translation();
     double s_a = link.s_begin;
     for (int k = 1; k <= pieces; ++k) {

@@ -307,7 +307,7 @@ Eigen::Isometry3d cosseratShape(const RobotModel& model, KinematicsData& data,
   const Setup& st = model.cosseratConstants();
   const TubeVector x = freeOf(st, psi);
   if (!sameState(ws, x)) integrate(model, st, ws, x, false);
-  data.links.clear();
+  data.pieces.clear();
   data.link_curvature.clear();
   data.link_frames.clear();
   Eigen::Isometry3d g = Eigen::Isometry3d::Identity();
@@ -319,7 +319,7 @@ Eigen::Isometry3d cosseratShape(const RobotModel& model, KinematicsData& data,
     p.length = length;
     p.begin_tube = first ? link.begin_tube : -1;
     p.end_tube = last ? link.end_tube : -1;
-    data.links.push_back(p);
+    data.pieces.push_back(p);
     data.link_curvature.push_back(u);
     data.link_frames.push_back(end);
   };

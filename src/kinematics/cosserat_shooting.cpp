@@ -155,6 +155,7 @@ SolveResult solveCosserat(const RobotModel& model, KinematicsData& data, const C
   CosseratWorkspace& ws = *data.cosserat;
   const Setup& st = model.cosseratConstants();
   computeLinks(model, q.translation, ws.links);
+  data.links = ws.links;  // within the reserved capacity: no allocation
   ws.translation = q.translation;
   ws.rotation = q.rotation;
   ws.has_links = true;

@@ -16,7 +16,7 @@ KinematicsData::KinematicsData(const RobotModel& model) {
   if (model.torsion() == TorsionModel::Cosserat) {
     cosserat->links.reserve(capacity);
     cosserat->nodes.reserve(4 * capacity + 64);
-    links.reserve(4 * capacity + 64);
+    pieces.reserve(4 * capacity + 64);
     link_curvature.reserve(4 * capacity + 64);
     link_frames.reserve(4 * capacity + 65);
   }
@@ -136,18 +136,23 @@ void requireDataOf(const RobotModel& model, const KinematicsData& data) {
 
 }  // namespace
 
+const std::vector<Link>& backbonePieces(const RobotModel& model, const KinematicsData& data) {
+  return model.torsion() == TorsionModel::Cosserat ? data.pieces : data.links;
+}
+
 std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const KinematicsData& data,
                                           double max_spacing) {
   requireDataOf(model, data);
   if (!(max_spacing > 0.0) || !std::isfinite(max_spacing))
     throw Error("max_spacing: expected a positive finite length, got " +
                 std::to_string(max_spacing));
-  if (data.link_frames.size() != data.links.size() + 1)
+  const std::vector<Link>& pieces = backbonePieces(model, data);
+  if (data.link_frames.size() != pieces.size() + 1)
     throw Error("backbone: expected a computed shape in the kinematics data, got none");
   std::vector<BackbonePoint> points;
   points.push_back({0.0, data.link_frames.front()});
-  for (std::size_t j = 0; j < data.links.size(); ++j) {
-    const Link& link = data.links[j];
+  for (std::size_t j = 0; j < pieces.size(); ++j) {
+    const Link& link = pieces[j];
     if (link.length <= 0.0) continue;
     const int pieces = std::max(1, static_cast<int>(std::ceil(link.length / max_spacing)));
     for (int k = 1; k <= pieces; ++k) {
@@ -163,10 +168,11 @@ std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const Kinemat
 
 std::vector<ArcParameters> arcParameters(const RobotModel& model, const KinematicsData& data) {
   requireDataOf(model, data);
+  const std::vector<Link>& pieces = backbonePieces(model, data);
   std::vector<ArcParameters> arcs;
-  arcs.reserve(data.links.size());
-  for (std::size_t j = 0; j < data.links.size() && j < data.link_curvature.size(); ++j)
-    arcs.push_back(arcParameters(data.link_curvature[j], data.links[j].length));
+  arcs.reserve(pieces.size());
+  for (std::size_t j = 0; j < pieces.size() && j < data.link_curvature.size(); ++j)
+    arcs.push_back(arcParameters(data.link_curvature[j], pieces[j].length));
   return arcs;
 }
 

@@ -54,8 +54,8 @@ bool solvePositiveDefinite(const TubeMatrix& h, const PsiJacobian& b, PsiJacobia
   }
 }
 
-void requireShape(const KinematicsData& data) {
-  if (!data.has_solution || data.link_frames.size() != data.links.size() + 1)
+void requireShape(const RobotModel& model, const KinematicsData& data) {
+  if (!data.has_solution || data.link_frames.size() != backbonePieces(model, data).size() + 1)
     throw Error(
         "kinematics data: expected the state of a successful forwardKinematics call, got none");
 }
@@ -172,7 +172,7 @@ bool tipJacobian(const RobotModel& model, KinematicsData& data, Frame frame, Jac
 
 bool tipJacobian(const RobotModel& model, KinematicsData& data, Frame frame, Jacobian& J,
                  EquilibriumJacobian& dpsi) {
-  requireShape(data);
+  requireShape(model, data);
   const int n = model.tubeCount();
   if (!equilibriumJacobian(model, data, dpsi)) return false;
   if (model.torsion() == TorsionModel::Cosserat) {
@@ -199,9 +199,9 @@ bool tipJacobian(const RobotModel& model, KinematicsData& data, Frame frame, Jac
 
 bool backboneJacobian(const RobotModel& model, KinematicsData& data, double s, Frame frame,
                       Jacobian& J) {
-  requireShape(data);
-  const double tip_s =
-      data.links.empty() ? 0.0 : data.links.back().s_begin + data.links.back().length;
+  requireShape(model, data);
+  const std::vector<Link>& pieces = backbonePieces(model, data);
+  const double tip_s = pieces.empty() ? 0.0 : pieces.back().s_begin + pieces.back().length;
   if (!(s >= 0.0 && s <= tip_s)) {
     std::ostringstream m;
     m << "s: expected an arc length in [0, " << tip_s << "] m, got " << s;

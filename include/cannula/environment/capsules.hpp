@@ -30,7 +30,8 @@ struct CapsuleChain {
 };
 
 /// Capsules of the backbone in `data` (after a successful forwardKinematics call), proximal to
-/// distal. Each link of positive length is cut into k = ceil(length / max_capsule_length) equal
+/// distal. Each backbone piece of positive length (kinematics::backbonePieces: the links under
+/// the seed models) is cut into k = ceil(length / max_capsule_length) equal
 /// pieces; a piece's segment joins the exact backbone points at its ends (the chain is
 /// continuous and its s_begin/s_end cover [0, tip arc length] without gaps); its radius is the
 /// outer radius of the outermost tube present in the link plus the piece's sagitta
@@ -38,7 +39,7 @@ struct CapsuleChain {
 /// for a piece longer than a whole circle). A fully retracted robot gives an empty chain.
 /// Throws cannula::Error when max_capsule_length is not positive and finite, when a link would
 /// need more than 1e8 pieces, or when data holds no shape
-/// (data.link_frames.size() != data.links.size() + 1).
+/// (data.link_frames.size() != backbonePieces(model, data).size() + 1).
 CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
                            const kinematics::KinematicsData& data, double max_capsule_length);
 

@@ -113,12 +113,13 @@ class CosseratWorkspaceHandle {
 
 /// Solves the shooting problem at the translations and rotations of q, from the start psi0
 /// (one entry per tube; entries of straight tubes are ignored, they are alpha). Fills the
-/// workspace of data (links and the last integration). Precondition: q within the limits, the
+/// workspace of data (links and the last integration) and data.links (the links at q, copied
+/// into their reserved capacity). Precondition: q within the limits, the
 /// model under TorsionModel::Cosserat.
 SolveResult solveCosserat(const RobotModel& model, KinematicsData& data, const Configuration& q,
                           const TubeVector& psi0, const SolverOptions& options);
 
-/// The shape (data.links as backbone pieces, link_curvature, link_frames) and the tip pose for
+/// The shape (data.pieces, link_curvature, link_frames) and the tip pose for
 /// psi at the configuration of the last solveCosserat on data. The pieces: every link where
 /// curved tubes interact is split at its integration steps, a helix link where its bending
 /// plane turns by 0.05 rad; each piece carries the curvature at its middle, and its end frame is

@@ -31,26 +31,27 @@ namespace cannula::kinematics {
 struct KinematicsData {
   explicit KinematicsData(const RobotModel& model);
 
-  /// The pieces of the backbone that the shape (link_curvature, link_frames), sampleBackbone,
-  /// arcParameters and the capsules of the environment are drawn from, in order from s = 0 to
-  /// the tip, each an arc of constant curvature u_j = link_curvature[j]:
-  /// - seed models (transmission, rigid): the links of links.hpp at the last solveAt, one per
-  ///   span between consecutive transition points (computeLinks);
-  /// - Cosserat model, after computeShape / forwardKinematics: the backbone pieces of
-  ///   cosseratShape (a link where curved tubes interact split at its integration steps, a helix
-  ///   link where its bending plane turns by 0.05 rad), each an arc to a good approximation.
-  ///   Each piece carries the Link fields of the link it lies in (present tubes, curvatures,
-  ///   stiffness_sum), its own s_begin and length, and begin_tube / end_tube only where it
-  ///   starts or ends at that link's transition point (-1 inside a link). Between solveAt and
-  ///   computeShape it is not updated under this model (the links then live in the workspace).
+  /// The links of links.hpp (one per span between consecutive transition points, computeLinks)
+  /// at the configuration of the last solveAt / forwardKinematics on this data, under every
+  /// model. (The shape is drawn from backbonePieces, which under the seed models are these.)
   std::vector<Link> links;
+  /// Cosserat model only (empty under the seed models), after computeShape / forwardKinematics:
+  /// the pieces of the backbone that cosseratShape draws the shape from (a link where curved
+  /// tubes interact split at its integration steps, a helix link where its bending plane turns
+  /// by 0.05 rad), each an arc to a good approximation, in order from s = 0 to the tip. Each
+  /// piece carries the Link fields of the link it lies in (present tubes, curvatures,
+  /// stiffness_sum), its own s_begin and length, and begin_tube / end_tube only where it starts
+  /// or ends at that link's transition point (-1 inside a link). Read it through backbonePieces.
+  std::vector<Link> pieces;
   TorsionProblem problem;  ///< seed models only
   /// Equilibrium angles of the last successful call (rad); the warm start of the next.
   TubeVector psi;
   bool has_solution = false;
-  /// Curvature vector u_j of each link (1/m), in the frame at the link's start.
+  /// Curvature vector u_j (1/m) of the shape, one per backbone piece (backbonePieces), in the
+  /// frame at the piece's start.
   std::vector<Eigen::Vector2d> link_curvature;
-  /// Backbone frame at the start of each link, plus the tip's at the end (size links + 1).
+  /// Backbone frame at the start of each backbone piece (backbonePieces), plus the tip's at the
+  /// end (size backbonePieces + 1).
   std::vector<Eigen::Isometry3d> link_frames;
 
   /// The Cosserat model's workspace (an opaque implementation type): a cache that the functions
@@ -87,14 +88,14 @@ FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const 
                            const SolverOptions& options = {});
 
 /// Solves only the equilibrium at q from the given start (no shape): what continuation needs.
-/// Leaves data.links and data.problem filled for q (Cosserat: data.cosserat). Precondition: q
-/// within the limits.
+/// Leaves data.links filled for q under every model, and data.problem (seed models) or
+/// data.cosserat (Cosserat model). Precondition: q within the limits.
 SolveResult solveAt(const RobotModel& model, KinematicsData& data, const Configuration& q,
                     const TubeVector& psi0, const SolverOptions& options = {});
 
-/// Recomputes the shape (link_curvature, link_frames) and returns the tip pose for the
-/// equilibrium psi and the links currently in data. Precondition: data.links filled for q by
-/// solveAt or forwardKinematics (Cosserat: the last solveAt on data was at q).
+/// Recomputes the shape (backbonePieces, link_curvature, link_frames) and returns the tip pose
+/// for the equilibrium psi and the links currently in data. Precondition: data.links filled for q
+/// by solveAt or forwardKinematics (Cosserat: the last solveAt on data was at q).
 Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
                                const TubeVector& psi);
 
@@ -103,6 +104,15 @@ Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
 /// integrate again and so writes the Cosserat workspace of data.
 double stabilityMargin(const RobotModel& model, KinematicsData& data, const TubeVector& psi);
 
+/// The pieces the shape of the last computeShape / forwardKinematics on data is made of, in order
+/// from s = 0 to the tip: piece j is drawn as an arc of curvature data.link_curvature[j] (1/m)
+/// starting at the backbone frame data.link_frames[j] (base frame), s_begin and length in m.
+/// Under the seed models (transmission, rigid) they are the links themselves (data.links, no
+/// copy); under the Cosserat model data.pieces. The reference is into data and stays valid
+/// until the next call that writes data. Consumers of the shape (capsules, sampling, arc
+/// parameters, shape fitting, output) read the shape through this.
+const std::vector<Link>& backbonePieces(const RobotModel& model, const KinematicsData& data);
+
 /// A backbone frame at arc length s (m).
 struct BackbonePoint {
   double s = 0.0;
@@ -110,13 +120,13 @@ struct BackbonePoint {
 };
 
 /// Frames along the backbone of the last computeShape/forwardKinematics call, from s = 0 to the
-/// tip, including every link boundary, with no two consecutive samples further apart than
-/// max_spacing (m). Throws cannula::Error when max_spacing is not positive or no shape has been
-/// computed.
+/// tip, including every boundary of a backbone piece (backbonePieces), with no two consecutive
+/// samples further apart than max_spacing (m). Throws cannula::Error when max_spacing is not
+/// positive or no shape has been computed.
 std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const KinematicsData& data,
                                           double max_spacing);
 
-/// Arc parameters of every link of the last computed shape.
+/// Arc parameters of every backbone piece (backbonePieces) of the last computed shape.
 std::vector<ArcParameters> arcParameters(const RobotModel& model, const KinematicsData& data);
 
 }  // namespace cannula::kinematics

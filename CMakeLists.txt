@@ -11,7 +11,6 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 # Shared libraries by default: cannula::io then keeps yaml-cpp private, and a downstream project
 # that only uses cannula::kinematics needs Eigen alone.
 option(BUILD_SHARED_LIBS "Build shared libraries" ON)
-set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 option(CANNULA_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CANNULA_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
@@ -20,6 +19,10 @@ option(CANNULA_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(CANNULA_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang)" OFF)
 
 include(GNUInstallDirs)
+# Installed libraries find each other beside themselves ($ORIGIN: a library's private
+# dependencies on the other cannula libraries resolve without LD_LIBRARY_PATH), the command
+# finds them in ../lib.
+set(CMAKE_INSTALL_RPATH "$ORIGIN;$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)

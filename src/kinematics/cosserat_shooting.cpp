@@ -22,8 +22,8 @@ using namespace detail;  // the workspace and the helpers shared by cosserat_*.c
 
 namespace detail {
 
-CosseratWorkspaceHandle::CosseratWorkspaceHandle()
-    : workspace_(std::make_unique<CosseratWorkspace>()) {}
+CosseratWorkspaceHandle::CosseratWorkspaceHandle() = default;
+void CosseratWorkspaceHandle::allocate() { workspace_ = std::make_unique<CosseratWorkspace>(); }
 CosseratWorkspaceHandle::~CosseratWorkspaceHandle() = default;
 CosseratWorkspaceHandle::CosseratWorkspaceHandle(const CosseratWorkspaceHandle& other)
     : workspace_(other.workspace_ ? std::make_unique<CosseratWorkspace>(*other.workspace_)

@@ -14,6 +14,7 @@ KinematicsData::KinematicsData(const RobotModel& model) {
   link_frames.reserve(capacity + 1);
   psi = TubeVector::Zero(model.tubeCount());
   if (model.torsion() == TorsionModel::Cosserat) {
+    cosserat.allocate();
     cosserat->links.reserve(capacity);
     cosserat->nodes.reserve(4 * capacity + 64);
     pieces.reserve(4 * capacity + 64);

@@ -87,13 +87,17 @@ namespace detail {
 struct CosseratWorkspace;
 
 /// Owns the Cosserat model's per-call workspace (an implementation type, defined in the
-/// library's sources) inside a KinematicsData. A value type: copying deep-copies the workspace
-/// (one allocation), so a copied KinematicsData is independent of its source; moving transfers
-/// it without allocating and leaves the source empty (a moved-from KinematicsData may only be
-/// assigned to or destroyed).
+/// library's sources) inside a KinematicsData. The workspace exists only in the data of a robot
+/// under TorsionModel::Cosserat (the KinematicsData constructor allocates it); under the other
+/// models the handle stays empty, so their data carry no Cosserat buffers. A value type: copying
+/// deep-copies the workspace (one allocation; none for an empty handle), so a copied
+/// KinematicsData is independent of its source; moving transfers it without allocating and
+/// leaves the source empty (a moved-from KinematicsData may only be assigned to or destroyed).
 class CosseratWorkspaceHandle {
  public:
-  CosseratWorkspaceHandle();  ///< allocates an empty workspace
+  CosseratWorkspaceHandle();  ///< empty: no workspace
+  /// Gives the handle a fresh, empty workspace (the previous one, if any, is dropped).
+  void allocate();
   ~CosseratWorkspaceHandle();
   CosseratWorkspaceHandle(const CosseratWorkspaceHandle& other);
   CosseratWorkspaceHandle& operator=(const CosseratWorkspaceHandle& other);

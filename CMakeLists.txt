@@ -72,13 +72,14 @@ add_library(cannula_io
   src/io/ik_targets.cpp
   src/io/atomic_file.cpp
   src/io/text_file.cpp
+  src/io/task_file.cpp
 )
 add_library(cannula::io ALIAS cannula_io)
 set_target_properties(cannula_io PROPERTIES EXPORT_NAME io OUTPUT_NAME cannula_io)
 target_include_directories(cannula_io PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(cannula_io PUBLIC cannula_kinematics PRIVATE yaml-cpp)
+target_link_libraries(cannula_io PUBLIC cannula_kinematics PRIVATE yaml-cpp nlohmann_json::nlohmann_json)
 
 # --- cannula::environment: meshes (assimp), collision (FCL) ------------------------------------
 find_package(fcl REQUIRED)

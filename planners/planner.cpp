@@ -50,6 +50,32 @@ const char* toString(PlanStatus s) {
   return "unknown";
 }
 
+const char* toString(FailureReason r) {
+  switch (r) {
+    case FailureReason::None:
+      return "none";
+    case FailureReason::InvalidInput:
+      return "invalid_input";
+    case FailureReason::StartInvalid:
+      return "start_invalid";
+    case FailureReason::GoalInvalid:
+      return "goal_invalid";
+    case FailureReason::TargetOutsideLumen:
+      return "target_outside_lumen";
+    case FailureReason::OutOfReach:
+      return "out_of_reach";
+    case FailureReason::GoalsTouchWall:
+      return "goals_touch_wall";
+    case FailureReason::NoPathInTime:
+      return "no_path_in_time";
+    case FailureReason::ValidationFailed:
+      return "validation_failed";
+    case FailureReason::Interrupted:
+      return "interrupted";
+  }
+  return "unknown";
+}
+
 Configuration retractedConfiguration(const kinematics::RobotModel& model) {
   kinematics::TubeVector ends = kinematics::TubeVector::Zero(model.tubeCount());
   return model.configurationFromExtensions(ends);

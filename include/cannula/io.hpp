@@ -11,4 +11,5 @@
 #include "cannula/io/length_unit.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/scene_file.hpp"
+#include "cannula/io/task_file.hpp"
 #include "cannula/io/text_file.hpp"

@@ -20,7 +20,7 @@ using Vec3 = Eigen::Vector3d;
 using detail::Bvh;
 
 MeshObstacle::MeshObstacle(TriangleMesh mesh, std::string name, MeshInterior interior)
-    : impl_(std::make_unique<Impl>()) {
+    : impl_(std::make_shared<Impl>()) {
   validateMesh(mesh, name, false);
   impl_->mesh = std::move(mesh);
   impl_->name = std::move(name);
@@ -52,6 +52,8 @@ MeshObstacle::MeshObstacle(TriangleMesh mesh, std::string name, MeshInterior int
 }
 
 MeshObstacle::~MeshObstacle() = default;
+MeshObstacle::MeshObstacle(const MeshObstacle&) = default;
+MeshObstacle& MeshObstacle::operator=(const MeshObstacle&) = default;
 MeshObstacle::MeshObstacle(MeshObstacle&&) noexcept = default;
 MeshObstacle& MeshObstacle::operator=(MeshObstacle&&) noexcept = default;
 const TriangleMesh& MeshObstacle::mesh() const { return impl_->mesh; }

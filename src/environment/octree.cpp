@@ -331,8 +331,10 @@ std::vector<Eigen::Vector3d> readXyz(const std::string& path) {
 
 }  // namespace
 
-OctreeObstacle::OctreeObstacle() : impl_(std::make_unique<Impl>()) {}
+OctreeObstacle::OctreeObstacle() : impl_(std::make_shared<Impl>()) {}
 OctreeObstacle::~OctreeObstacle() = default;
+OctreeObstacle::OctreeObstacle(const OctreeObstacle&) = default;
+OctreeObstacle& OctreeObstacle::operator=(const OctreeObstacle&) = default;
 OctreeObstacle::OctreeObstacle(OctreeObstacle&&) noexcept = default;
 OctreeObstacle& OctreeObstacle::operator=(OctreeObstacle&&) noexcept = default;
 

@@ -104,6 +104,21 @@ void Scene::placeBase(const Eigen::Isometry3d& world_from_base) {
   }
 }
 
+Scene Scene::withBase(const Eigen::Isometry3d& world_from_base) const {
+  if (!world_from_base.matrix().allFinite())
+    throw Error("Scene::withBase: world_from_base: expected a finite pose");
+  Scene out = *this;
+  out.placeBase(world_from_base);
+  return out;
+}
+
+Scene Scene::withRobot(std::shared_ptr<const kinematics::RobotModel> robot) const {
+  if (!robot) throw Error("Scene::withRobot: robot: expected a robot model, got none");
+  Scene out = *this;
+  out.robot_ = std::move(robot);
+  return out;
+}
+
 Scene::Scene(const io::SceneSpec& spec) {
   setRobot(spec);
   for (const io::SceneEntry& e : spec.environment) addEntry(e, spec.source);

@@ -53,7 +53,8 @@ enum class MeshInterior {
   Occupied,
 };
 
-/// A mesh turned into an FCL BVHModel<OBBRSS> once.
+/// A mesh turned into an FCL BVHModel<OBBRSS> once. Copies share the one immutable
+/// implementation (copying is cheap: several scenes may hold the same wall).
 class MeshObstacle {
  public:
   /// Throws cannula::Error when the mesh fails validateMesh. The default, MeshInterior::Free,
@@ -61,6 +62,8 @@ class MeshObstacle {
   explicit MeshObstacle(TriangleMesh mesh, std::string name = "mesh",
                         MeshInterior interior = MeshInterior::Free);
   ~MeshObstacle();
+  MeshObstacle(const MeshObstacle&);
+  MeshObstacle& operator=(const MeshObstacle&);
   MeshObstacle(MeshObstacle&&) noexcept;
   MeshObstacle& operator=(MeshObstacle&&) noexcept;
   const TriangleMesh& mesh() const;
@@ -74,7 +77,7 @@ class MeshObstacle {
  private:
   struct Impl;  // FCL's objects (src/environment/mesh_obstacle_impl.hpp)
   friend struct detail::ObstacleAccess;
-  std::unique_ptr<Impl> impl_;
+  std::shared_ptr<Impl> impl_;  // immutable once built; shared by copies
 };
 
 struct CapsuleContact {

@@ -58,6 +58,9 @@ class OctreeObstacle {
                                    const std::string& name = "points");
 
   ~OctreeObstacle();
+  /// Copies share the one immutable implementation (copying is cheap).
+  OctreeObstacle(const OctreeObstacle&);
+  OctreeObstacle& operator=(const OctreeObstacle&);
   OctreeObstacle(OctreeObstacle&&) noexcept;
   OctreeObstacle& operator=(OctreeObstacle&&) noexcept;
 
@@ -82,7 +85,7 @@ class OctreeObstacle {
   struct Impl;  // OctoMap's tree and FCL's objects (src/environment/octree_impl.hpp)
   friend struct detail::ObstacleAccess;
   OctreeObstacle();
-  std::unique_ptr<Impl> impl_;
+  std::shared_ptr<Impl> impl_;  // immutable once built; shared by copies
 };
 
 }  // namespace cannula::environment

@@ -50,6 +50,16 @@ class Scene {
   /// numbers, bad units or poses, a robot file that does not load, an invalid mesh.
   static Scene load(const std::string& path);
 
+  /// The same scene with another base pose (world <- robot base, m): its walls and octrees are
+  /// shared, not reloaded, and whether the base lies inside a lumen is tested anew. What a task
+  /// runner uses for many bases in one airway. Throws cannula::Error when the pose is not finite.
+  Scene withBase(const Eigen::Isometry3d& world_from_base) const;
+  /// The same scene (walls, octrees and base pose shared) with another robot, e.g. a candidate
+  /// design. Throws cannula::Error when `robot` is null. The scene's length unit is kept.
+  Scene withRobot(std::shared_ptr<const kinematics::RobotModel> robot) const;
+  /// The robot, shared (what withRobot takes).
+  const std::shared_ptr<const kinematics::RobotModel>& robotPtr() const { return robot_; }
+
   const kinematics::RobotModel& robot() const { return *robot_; }
   const Eigen::Isometry3d& worldFromBase() const { return world_from_base_; }
   const std::string& lengthUnit() const { return length_unit_; }

@@ -16,6 +16,8 @@
 ///
 /// Thread safety: plan() may run concurrently from several threads on one const Scene (each
 /// query makes its own OMPL set-up and checkers; the Scene and RobotModel are only read).
+#include <Eigen/Core>
+#include <cmath>
 #include <functional>
 #include <optional>
 #include <string>
@@ -75,9 +77,56 @@ enum class PlanStatus {
 /// "validation_failed", "interrupted".
 const char* toString(PlanStatus status);
 
+/// Why a query was not solved, in terms a user can act on (finer than PlanStatus).
+enum class FailureReason {
+  None,                ///< solved (or not yet known)
+  InvalidInput,        ///< the request is invalid (message says which field)
+  StartInvalid,        ///< the start state fails the validity checks
+  GoalInvalid,         ///< the joint-space goal fails the validity checks
+  TargetOutsideLumen,  ///< the target point is not inside the lumen (or is within the clearance)
+  OutOfReach,          ///< no configuration puts the tip on the target, walls ignored
+  GoalsTouchWall,      ///< the target is reachable, but every goal configuration found is invalid
+  NoPathInTime,        ///< valid goal configurations exist; no path was found in the budget
+  ValidationFailed,    ///< the planner's path failed the final start-to-end validation
+  Interrupted,         ///< stopped by PlanRequest::should_stop
+};
+/// "none", "invalid_input", "start_invalid", "goal_invalid", "target_outside_lumen",
+/// "out_of_reach", "goals_touch_wall", "no_path_in_time", "validation_failed", "interrupted".
+const char* toString(FailureReason reason);
+
+/// The evidence behind a FailureReason. Lengths in m, points in the scene's world frame; a field
+/// that does not apply to the reason is NaN (numbers), -1 (indices) or empty.
+struct FailureDiagnosis {
+  FailureReason reason = FailureReason::None;
+  /// One sentence for a person, in the scene's length unit, e.g. "the target lies 0.4 mm
+  /// outside the lumen".
+  std::string explanation;
+  /// TargetOutsideLumen: the target's distance to the nearest wall (m; the target is outside,
+  /// or inside but closer to the wall than the robot's thinnest tube plus the clearance).
+  double target_wall_distance = std::nan("");
+  /// OutOfReach: the closest tip position found with the walls ignored, and its distance to the
+  /// target (m).
+  Eigen::Vector3d closest_tip = Eigen::Vector3d::Constant(std::nan(""));
+  double closest_tip_distance = std::nan("");
+  /// GoalsTouchWall: the least penetration of the wall over the goal configurations found (m,
+  /// >= 0; 0 for a configuration closer than the clearance but not touching), the arc length
+  /// along the backbone where it is (m from the base), the tube there (0-based, outermost
+  /// first; -1 when unknown) and the contact point.
+  double min_penetration = std::nan("");
+  double penetration_arc_length = std::nan("");
+  int penetration_tube = -1;
+  Eigen::Vector3d penetration_point = Eigen::Vector3d::Constant(std::nan(""));
+  /// Goal configurations that reach the target (walls ignored) and of them the valid ones.
+  int goal_candidates = 0;
+  int valid_goals = 0;
+  int ik_queries = 0;  ///< IK queries made for the goal and the diagnosis
+};
+
 struct PlanResult {
   PlanStatus status = PlanStatus::InvalidInput;
   std::string message;
+  /// Why the query was not solved (reason None when Solved).
+  FailureDiagnosis failure;
   /// Path vertices from the start to the goal (joint space); empty unless Solved.
   std::vector<kinematics::Configuration> path;
   /// The final validation of `path`, with every checked point recorded (clearance included):

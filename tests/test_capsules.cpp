@@ -224,6 +224,24 @@ TEST(Capsules, PiecesLongerThanACircle) {
   EXPECT_NEAR(environment::sweptBackbone(model, data, 1.0).max_error, 2.0 / 200.0, 1e-15);
 }
 
+TEST(Capsules, CountIsExactAndTinyLengthsAreRefusedBeforeAllocating) {
+  const RobotModel model(seedPrototypeSpec());
+  KinematicsData data(model);
+  std::mt19937_64 rng(11);
+  for (int trial = 0; trial < 20; ++trial) {
+    ASSERT_EQ(forwardKinematics(model, data, randomConfiguration(model, rng)).status, FkStatus::Ok);
+    for (const double c : {5e-3, 2e-3, 7e-4})
+      EXPECT_EQ(environment::capsuleCount(model, data, c),
+                static_cast<double>(environment::sweptBackbone(model, data, c).capsules.size()));
+  }
+  double length = 0.0;
+  for (const Link& piece : backbonePieces(model, data)) length += piece.length;
+  if (length > 0.0) {
+    EXPECT_GE(environment::capsuleCount(model, data, 1e-12), length / 1e-12);
+    EXPECT_THROW(environment::sweptBackbone(model, data, 1e-9), Error);
+  }
+}
+
 TEST(Capsules, CapsuleLengthForErrorRoundTrip) {
   for (double kappa : {1e-12, 1e-6, 0.1, 5.0, 13.8, 100.0, 1e3}) {
     for (double error : {1e-12, 1e-9, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2}) {

@@ -299,6 +299,27 @@ tubes:
   EXPECT_EQ(sa["backbone"].size(), sb["backbone"].size());
 }
 
+TEST_F(Cli, TinySpacingsAreRefusedInTheUsersUnit) {
+  // Far below any use: refused with the limit and a spacing that works, in mm (not an int
+  // overflow giving a few points, nor an allocation that exhausts the memory).
+  for (const char* spacing : {"1e-9", "1e-6"}) {
+    const Result r = run({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation",
+                          "0,-90", "--backbone-spacing", spacing});
+    EXPECT_EQ(r.code, 2) << r.out << r.err;
+    EXPECT_NE(r.err.find(std::string("--backbone-spacing ") + spacing + " mm: gives"),
+              std::string::npos)
+        << r.err;
+    EXPECT_NE(r.err.find("give at least"), std::string::npos) << r.err;
+  }
+  const Result c =
+      run({"check", "--scene",
+           std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml",
+           "--translation", "-100,-150,-200", "--rotation", "0,0,0", "--capsule-length", "1e-6"});
+  EXPECT_EQ(c.code, 2) << c.out << c.err;
+  EXPECT_NE(c.err.find("--capsule-length 1e-6 mm: gives"), std::string::npos) << c.err;
+  EXPECT_EQ(c.err.find("max_capsule_length"), std::string::npos) << c.err;
+}
+
 TEST_F(Cli, FkBackboneRunsFromTheBaseToTheTip) {
   const json j = runJson({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation",
                           "0,-90", "--backbone-spacing", "5"});

@@ -201,6 +201,16 @@ TEST_F(CliTest, CalibrateShapeOnSyntheticTips) {
   EXPECT_GT(j["torsionless"]["tip_error_mm"]["mean_after"].get<double>(),
             j["torsion"]["tip_error_mm"]["mean_after"].get<double>());
 
+  // A Cosserat robot: refused (the fit is of the transmission and rigid models), not fitted
+  // silently under another model.
+  const auto cosserat =
+      run({"calibrate", "shape", "--robot",
+           std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype_cosserat.yaml",
+           "--data", file.string()});
+  EXPECT_EQ(cosserat.code, 2) << cosserat.out;
+  EXPECT_NE(cosserat.err.find("torsion: cosserat"), std::string::npos) << cosserat.err;
+  EXPECT_TRUE(cosserat.out.empty()) << cosserat.out;
+
   // Bad data: an unknown kind, NaN, too few points.
   auto r = run({"calibrate", "shape", "--robot", kSeed, "--data",
                 write("bad.csv",

@@ -179,6 +179,31 @@ TEST_F(SceneFiles, ARobotInsideAClosedObstacleCollides) {
   EXPECT_DOUBLE_EQ(open_mesh.second.contact.clearance, lumen.second.contact.clearance);
 }
 
+TEST_F(SceneFiles, ABaseInsideASolidBoxIsInvalidHoweverFarTheTubesAreRetracted) {
+  // The fully retracted robot has no backbone: its tubes' tips at the base still count, so the
+  // state is in collision inside a solid box, and valid with the box beside the base.
+  const auto retracted = [](const Scene& scene) {
+    const kinematics::RobotModel& model = scene.robot();
+    const kinematics::Configuration q =
+        model.configurationFromExtensions(kinematics::TubeVector::Zero(model.tubeCount()));
+    KinematicsData d(model);
+    EXPECT_EQ(forwardKinematics(model, d, q).status, FkStatus::Ok);
+    return d;
+  };
+  for (const auto& [position, inside] :
+       {std::pair<const char*, bool>{"[0, 0, 0]", true}, {"[0, 0, -30]", false}}) {
+    const Scene scene = Scene::load(writeScene(
+        std::string("environment:\n  - {type: box, size: [20, 20, 20], pose: {position: ") +
+        position + "}, role: obstacle}\n"));
+    const KinematicsData d = retracted(scene);
+    ASSERT_TRUE(kinematics::backbonePieces(scene.robot(), d).empty() ||
+                d.link_frames.back().translation().norm() < 1e-12);
+    SceneChecker checker(scene);
+    EXPECT_EQ(checker.valid(d), !inside) << position;
+    EXPECT_EQ(checker.check(d).contact.in_collision, inside) << position;
+  }
+}
+
 TEST_F(SceneFiles, RefusalsNameTheEntry) {
   expectRefused("environment:\n  - {type: mesh, file: nothere.stl, role: obstacle}\n",
                 "environment[0].file");

@@ -142,6 +142,32 @@ TEST(Shape, BackboneSamplesAreDenseContinuousAndEndAtTheTip) {
   EXPECT_THROW(sampleBackbone(model, data, 0.0), Error);
 }
 
+TEST(Shape, BackboneSampleCountIsExactAndBoundsTinySpacings) {
+  const RobotModel model(threeTubeSpec());
+  std::mt19937_64 rng(5);
+  KinematicsData data(model);
+  for (int trial = 0; trial < 20; ++trial) {
+    ASSERT_EQ(forwardKinematics(model, data, randomConfiguration(model, rng)).status, FkStatus::Ok);
+    for (const double spacing : {1e-2, 2e-3, 3.7e-4})
+      EXPECT_EQ(backboneSampleCount(model, data, spacing),
+                static_cast<double>(sampleBackbone(model, data, spacing).size()));
+  }
+  // A spacing far below the backbone's length: the count grows as length / spacing (no int
+  // overflow making it small), and sampling refuses before allocating.
+  double length = 0.0;
+  for (const Link& piece : backbonePieces(model, data)) length += piece.length;
+  ASSERT_GT(length, 0.0);
+  const double huge = backboneSampleCount(model, data, 1e-12);
+  EXPECT_GE(huge, length / 1e-12);
+  EXPECT_GT(huge, kMaxBackboneSamples);
+  try {
+    sampleBackbone(model, data, 1e-12);
+    ADD_FAILURE() << "a spacing of 1e-12 m was sampled";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("more than the limit"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Shape, PlanarConfigurationsStayInTheXZPlane) {
   const RobotModel model(threeTubeSpec());
   std::mt19937_64 rng(8);

@@ -295,6 +295,14 @@ int runCalibrateShape(const ShapeArgs& a) {
     throw Error(a.robot + ": expected a two-tube robot for the shape calibration, got " +
                 std::to_string(n) + " tubes");
   }
+  if (model.torsion() == kinematics::TorsionModel::Cosserat) {
+    // The procedure fits the transmission model's parameters (and the torsionless model's) and
+    // compares the two; fitting them to a Cosserat robot would report a model it does not use.
+    throw Error(a.robot +
+                ": torsion: cosserat: the shape calibration fits the transmission (torsion) and "
+                "rigid (torsionless) models and compares them; give the robot file with "
+                "`torsion: transmission` (the same tubes) to calibrate them");
+  }
   const std::vector<cal::ShapeMeasurement> data = cal::readShapeData(a.data, model);
   cal::ShapeFitOptions o;
   if (!a.rotation_radius.empty()) {

@@ -5,8 +5,10 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
+#include "cannula/environment/capsules.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
@@ -44,9 +46,10 @@ int runCheck(const CheckArgs& a) {
   q.translation = parseLengths(a.translation, "--translation", n, scale);
   q.rotation = parseAngles(a.rotation, "--rotation", n);
   double capsule_length = 2e-3;
+  std::optional<Number> capsule_given;
   if (!a.capsule_length.empty()) {
-    const Number c = parsePositive(a.capsule_length, "--capsule-length");
-    capsule_length = scale.toMetres(c.text, c.value);
+    capsule_given = parsePositive(a.capsule_length, "--capsule-length");
+    capsule_length = scale.toMetres(capsule_given->text, capsule_given->value);
   }
   json j = {{"command", "check"}, {"scene", a.scene}, {"length_unit", scale.unit}};
   j["translation"] = lengths(q.translation, scale);
@@ -61,6 +64,9 @@ int runCheck(const CheckArgs& a) {
   data.has_solution = true;
   const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
   if (fk.status != kinematics::FkStatus::Ok) return reportNotConverged(j, fk.message, a.json);
+  if (capsule_given)
+    requireAtMost(environment::capsuleCount(model, data, capsule_length), environment::kMaxCapsules,
+                  *capsule_given, capsule_length, "--capsule-length", scale, "capsules");
   environment::SceneChecker checker(scene, capsule_length);
   const environment::SceneCheck c = checker.check(data);
   j["status"] = "ok";

@@ -129,6 +129,18 @@ void emit(const json& j) { std::cout << j.dump(2) << '\n' << std::flush; }
 /// A number for text output (6 significant digits, locale-independent).
 std::string fmt(double v) { return io::formatNumber(v); }
 
+void requireAtMost(double count, double limit, const Number& given, double length_m,
+                   const std::string& option, const LengthScale& scale, const char* what) {
+  if (count <= limit) return;
+  // The count is about (backbone length) / length: the length giving `limit`, rounded up to 2
+  // significant digits.
+  const double at_least = scale.fromMetres(length_m) * count / limit;
+  const double step = std::pow(10.0, std::floor(std::log10(at_least)) - 1.0);
+  throw Error(option + " " + given.text + " " + scale.unit + ": gives " + fmt(count) + " " + what +
+              ", more than the limit " + fmt(limit) + "; give at least " +
+              fmt(std::ceil(at_least / step) * step) + " " + scale.unit);
+}
+
 /// An unsigned 64-bit integer (decimal digits only).
 std::uint64_t parseUnsigned64(const std::string& text, const std::string& option) {
   const std::string t(trim(text));

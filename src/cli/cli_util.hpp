@@ -77,6 +77,13 @@ int parseInteger(const std::string& text, const std::string& option, int lo, int
 /// An unsigned 64-bit integer (decimal digits only).
 std::uint64_t parseUnsigned64(const std::string& text, const std::string& option);
 
+/// Refuses, in the user's unit, a length option that would make too many pieces: throws
+/// cannula::Error "<option> <text> <unit>: gives <count> <what>, more than the limit <limit>;
+/// give at least <x> <unit>" when count > limit (x = the length that gives about `limit`).
+/// `length_m` is the option's value in metres.
+void requireAtMost(double count, double limit, const Number& given, double length_m,
+                   const std::string& option, const LengthScale& scale, const char* what);
+
 // --- output -------------------------------------------------------------------------------------
 
 /// A finite number, or null (JSON has no NaN or infinity).

@@ -60,9 +60,10 @@ int runFk(const FkArgs& a) {
   std::optional<TubeVector> from_psi;
   if (a.from_psi_opt->count() > 0) from_psi = parseAngles(a.from_psi, "--from-psi", n);
   std::optional<double> spacing;
+  std::optional<Number> spacing_given;
   if (a.backbone_opt->count() > 0) {
-    const Number s = parsePositive(a.backbone_spacing, "--backbone-spacing");
-    spacing = scale.toMetres(s.text, s.value);
+    spacing_given = parsePositive(a.backbone_spacing, "--backbone-spacing");
+    spacing = scale.toMetres(spacing_given->text, spacing_given->value);
   }
 
   json j = header("fk", robot);
@@ -128,6 +129,9 @@ int runFk(const FkArgs& a) {
   }
   j["links"] = links;
   if (spacing) {
+    requireAtMost(kinematics::backboneSampleCount(model, data, *spacing),
+                  kinematics::kMaxBackboneSamples, *spacing_given, *spacing, "--backbone-spacing",
+                  scale, "backbone points");
     json backbone = json::array();
     for (const kinematics::BackbonePoint& p : kinematics::sampleBackbone(model, data, *spacing)) {
       backbone.push_back(

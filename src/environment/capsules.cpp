@@ -11,9 +11,6 @@ namespace cannula::environment {
 namespace {
 
 constexpr double kTwoPi = 6.28318530717958647692;
-// Guards the piece count (an int) against absurdly small capsule lengths.
-constexpr double kMaxPiecesPerLink = 1e8;
-
 // Largest distance from an arc of curvature kappa (>= 0) and arc length c to its chord segment:
 // the sagitta (1 - cos(kappa c / 2)) / kappa, written 2 sin^2(kappa c / 4) / kappa (no
 // cancellation). Below kappa c / 4 = 1e-8 the series kappa c^2 / 8 (an upper bound, relative
@@ -36,8 +33,12 @@ int outermostTube(std::uint32_t present) {
 
 }  // namespace
 
-CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
-                           const kinematics::KinematicsData& data, double max_capsule_length) {
+namespace {
+
+/// The backbone pieces of a computed shape, after checking the capsule length and the shape.
+const std::vector<kinematics::Link>& chainPieces(const kinematics::RobotModel& model,
+                                                 const kinematics::KinematicsData& data,
+                                                 double max_capsule_length) {
   if (!(max_capsule_length > 0.0) || !std::isfinite(max_capsule_length))
     throw Error("max_capsule_length: expected a positive finite length, got " +
                 std::to_string(max_capsule_length));
@@ -45,6 +46,26 @@ CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
   if (data.link_frames.size() != backbone.size() + 1 ||
       data.link_curvature.size() < backbone.size())
     throw Error("backbone: expected a computed shape in the kinematics data, got none");
+  return backbone;
+}
+
+}  // namespace
+
+double capsuleCount(const kinematics::RobotModel& model, const kinematics::KinematicsData& data,
+                    double max_capsule_length) {
+  double count = 0.0;
+  for (const kinematics::Link& link : chainPieces(model, data, max_capsule_length))
+    if (link.length > 0.0) count += std::max(1.0, std::ceil(link.length / max_capsule_length));
+  return count;
+}
+
+CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
+                           const kinematics::KinematicsData& data, double max_capsule_length) {
+  const std::vector<kinematics::Link>& backbone = chainPieces(model, data, max_capsule_length);
+  if (const double count = capsuleCount(model, data, max_capsule_length); !(count <= kMaxCapsules))
+    throw Error("max_capsule_length: " + std::to_string(max_capsule_length) + " m gives " +
+                std::to_string(count) + " capsules, more than the limit " +
+                std::to_string(kMaxCapsules));
 
   CapsuleChain chain;
   const std::size_t n_links = backbone.size();
@@ -59,12 +80,7 @@ CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
     const double tube_radius = 0.5 * model.tube(tube).spec.outer_diameter;
     const Eigen::Vector2d& u = data.link_curvature[j];
     const double kappa = u.norm();
-    const double steps = std::ceil(link.length / max_capsule_length);
-    if (!(steps <= kMaxPiecesPerLink))
-      throw Error("max_capsule_length: expected at most " + std::to_string(kMaxPiecesPerLink) +
-                  " capsules per link, got " + std::to_string(steps) + " for link " +
-                  std::to_string(j) + " (length " + std::to_string(link.length) + " m)");
-    const int pieces = std::max(1, static_cast<int>(steps));
+    const int pieces = std::max(1, static_cast<int>(std::ceil(link.length / max_capsule_length)));
     const double piece_length = link.length / pieces;
     const double sag = sagitta(kappa, piece_length);
     if (sag > chain.max_error) chain.max_error = sag;

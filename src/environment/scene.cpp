@@ -194,10 +194,29 @@ SceneChecker::SceneChecker(const Scene& scene, double max_capsule_length)
                 std::to_string(max_capsule_length));
 }
 
+namespace {
+
+/// The robot's capsules for a scene check: its swept backbone or, when fully retracted (no
+/// backbone), the tips of its tubes at the base: a point capsule of the outermost tube's radius
+/// at the base's origin, so that a base inside a solid obstacle, or against a wall, is never a
+/// valid state however far the tubes are retracted.
+CapsuleChain checkedChain(const kinematics::RobotModel& model,
+                          const kinematics::KinematicsData& data, double max_capsule_length) {
+  CapsuleChain chain = sweptBackbone(model, data, max_capsule_length);
+  if (chain.capsules.empty() && model.tubeCount() > 0) {
+    Capsule tips;
+    tips.radius = 0.5 * model.tube(0).spec.outer_diameter;
+    chain.capsules.push_back(tips);
+  }
+  return chain;
+}
+
+}  // namespace
+
 SceneCheck SceneChecker::check(const kinematics::KinematicsData& data) {
   SceneCheck out;
   out.base_inside = scene_.baseInsideLumen();
-  const CapsuleChain chain = sweptBackbone(scene_.robot(), data, max_capsule_length_);
+  const CapsuleChain chain = checkedChain(scene_.robot(), data, max_capsule_length_);
   out.capsule_error = chain.max_error;
   out.contact = checker_.clearance(chain, scene_.worldFromBase());
   return out;
@@ -206,7 +225,7 @@ SceneCheck SceneChecker::check(const kinematics::KinematicsData& data) {
 bool SceneChecker::valid(const kinematics::KinematicsData& data) {
   if (!scene_.baseInsideLumen()) return false;
   if (scene_.walls().empty() && scene_.octrees().empty()) return true;
-  const CapsuleChain chain = sweptBackbone(scene_.robot(), data, max_capsule_length_);
+  const CapsuleChain chain = checkedChain(scene_.robot(), data, max_capsule_length_);
   return !checker_.collides(chain, scene_.worldFromBase());
 }
 
@@ -215,7 +234,7 @@ bool SceneChecker::validWithClearance(const kinematics::KinematicsData& data, do
     throw Error("clearance: expected a non-negative length, got " + std::to_string(clearance));
   if (!scene_.baseInsideLumen()) return false;
   if (!hasObstacles()) return true;
-  CapsuleChain chain = sweptBackbone(scene_.robot(), data, max_capsule_length_);
+  CapsuleChain chain = checkedChain(scene_.robot(), data, max_capsule_length_);
   for (Capsule& c : chain.capsules) c.radius += clearance;
   return !checker_.collides(chain, scene_.worldFromBase());
 }

@@ -116,7 +116,7 @@ class Parser : public detail::StrictYaml {
     }
 
     const Number od = readPositive(f.require("outer_diameter"), f.path("outer_diameter"));
-    tube.outer_diameter = toMetres(od);
+    tube.outer_diameter = boundedLength(od, f.path("outer_diameter"), kMaxDiameter, "a diameter");
     const Number id = readNumber(f.require("inner_diameter"), f.path("inner_diameter"));
     if (id.value < 0.0) {
       fail(f.path("inner_diameter"), "expected a number >= 0 (0 for a solid wire), got " + id.text);
@@ -133,7 +133,11 @@ class Parser : public detail::StrictYaml {
                limits[index - 1].inner_diameter_text + " " + unit_.name + ")");
     }
 
-    tube.youngs_modulus = readPositive(f.require("youngs_modulus"), f.path("youngs_modulus")).value;
+    const Number e = readPositive(f.require("youngs_modulus"), f.path("youngs_modulus"));
+    if (!(e.value <= kMaxModulus))
+      fail(f.path("youngs_modulus"),
+           "expected a modulus of at most " + formatValue(kMaxModulus) + " Pa, got " + e.text);
+    tube.youngs_modulus = e.value;
     const std::optional<YAML::Node> nu_node = f.find("poisson_ratio");
     const std::optional<YAML::Node> g_node = f.find("shear_modulus");
     if (nu_node && g_node) {
@@ -149,7 +153,11 @@ class Parser : public detail::StrictYaml {
       }
       tube.shear_modulus = tube.youngs_modulus / (2.0 * (1.0 + nu.value));
     } else {
-      tube.shear_modulus = readPositive(*g_node, f.path("shear_modulus")).value;
+      const Number g = readPositive(*g_node, f.path("shear_modulus"));
+      if (!(g.value <= kMaxModulus))
+        fail(f.path("shear_modulus"),
+             "expected a modulus of at most " + formatValue(kMaxModulus) + " Pa, got " + g.text);
+      tube.shear_modulus = g.value;
     }
 
     const YAML::Node sections = f.require("sections");
@@ -164,16 +172,28 @@ class Parser : public detail::StrictYaml {
       const Number length = readPositive(sf.require("length"), sf.path("length"));
       const Number curvature = readNumber(sf.require("curvature"), sf.path("curvature"));
       Section section;
-      section.length = toMetres(length);
+      section.length = boundedLength(length, sf.path("length"), kMaxTubeLength, "a length");
       section.curvature = toPerMetre(curvature);
+      if (!(std::abs(section.curvature) <= kMaxCurvature))
+        fail(sf.path("curvature"), "expected a curvature of magnitude at most " +
+                                       formatValue(kMaxCurvature * unit_.metres) + " 1/" +
+                                       unit_.name + " (a bending radius of at least " +
+                                       formatValue(1.0 / kMaxCurvature / unit_.metres) + " " +
+                                       unit_.name + "), got " + curvature.text);
       tube.sections.push_back(section);
       // Summed in the same order as kinematics::RobotModel, so that both agree on the check.
       own.length_m += section.length;
       own.length += length.value;
     }
+    if (!(own.length_m <= kMaxTubeLength))
+      fail(f.path("sections"), "expected a tube of at most " +
+                                   formatValue(kMaxTubeLength / unit_.metres) + " " + unit_.name +
+                                   " in all, got " + formatValue(own.length) + " " + unit_.name);
 
     if (const std::optional<YAML::Node> t = f.find("transmission_length")) {
-      tube.transmission_length = toMetres(readPositive(*t, f.path("transmission_length")));
+      tube.transmission_length =
+          boundedLength(readPositive(*t, f.path("transmission_length")),
+                        f.path("transmission_length"), kMaxTransmissionLength, "a length");
     } else if (spec.torsion != TorsionModel::Rigid && tube.sections.front().curvature != 0.0) {
       fail(f.path("transmission_length"),
            "missing: tube '" + tube.name +
@@ -248,6 +268,17 @@ class Parser : public detail::StrictYaml {
   }
 
   double toMetres(const Number& n) const { return unit_.toMetres(n.text, n.value); }
+
+  /// A length of at most `max_m` metres (kMaxDiameter, kMaxTubeLength, ...), in metres; the
+  /// refusal is in the file's unit.
+  double boundedLength(const Number& n, const std::string& path, double max_m,
+                       const char* what) const {
+    const double m = toMetres(n);
+    if (!(m <= max_m))
+      fail(path, "expected " + std::string(what) + " of at most " +
+                     formatValue(max_m / unit_.metres) + " " + unit_.name + ", got " + n.text);
+    return m;
+  }
 
   double toPerMetre(const Number& n) const { return unit_.toPerMetre(n.text, n.value); }
 

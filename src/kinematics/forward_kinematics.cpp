@@ -111,6 +111,14 @@ FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const 
     data.has_solution = true;
   }
   result.tip = computeShape(model, data, solve.psi);
+  if (result.status == FkStatus::Ok &&
+      !(result.tip.matrix().allFinite() && result.psi.allFinite() &&
+        !std::isnan(result.stability_margin))) {
+    // Never report a non-finite shape as a solution (extreme inputs can overflow).
+    result.status = FkStatus::NotConverged;
+    result.message = "the equilibrium or the shape is not finite (a result overflowed)";
+    data.has_solution = false;
+  }
   return result;
 }
 
@@ -141,8 +149,11 @@ const std::vector<Link>& backbonePieces(const RobotModel& model, const Kinematic
   return model.torsion() == TorsionModel::Cosserat ? data.pieces : data.links;
 }
 
-std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const KinematicsData& data,
-                                          double max_spacing) {
+namespace {
+
+/// The backbone pieces of a computed shape, after checking the spacing and the shape.
+const std::vector<Link>& sampledPieces(const RobotModel& model, const KinematicsData& data,
+                                       double max_spacing) {
   requireDataOf(model, data);
   if (!(max_spacing > 0.0) || !std::isfinite(max_spacing))
     throw Error("max_spacing: expected a positive finite length, got " +
@@ -150,12 +161,39 @@ std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const Kinemat
   const std::vector<Link>& pieces = backbonePieces(model, data);
   if (data.link_frames.size() != pieces.size() + 1)
     throw Error("backbone: expected a computed shape in the kinematics data, got none");
+  return pieces;
+}
+
+/// Samples after the first of one piece: ceil(length / spacing), at least 1 (in floating point).
+double piecesOf(const Link& link, double max_spacing) {
+  return std::max(1.0, std::ceil(link.length / max_spacing));
+}
+
+}  // namespace
+
+double backboneSampleCount(const RobotModel& model, const KinematicsData& data,
+                           double max_spacing) {
+  double count = 1.0;
+  for (const Link& link : sampledPieces(model, data, max_spacing))
+    if (link.length > 0.0) count += piecesOf(link, max_spacing);
+  return count;
+}
+
+std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const KinematicsData& data,
+                                          double max_spacing) {
+  const std::vector<Link>& pieces = sampledPieces(model, data, max_spacing);
+  const double count = backboneSampleCount(model, data, max_spacing);
+  if (!(count <= kMaxBackboneSamples))
+    throw Error("max_spacing: " + std::to_string(max_spacing) + " m gives " +
+                std::to_string(count) + " backbone samples, more than the limit " +
+                std::to_string(kMaxBackboneSamples));
   std::vector<BackbonePoint> points;
+  points.reserve(static_cast<std::size_t>(count));
   points.push_back({0.0, data.link_frames.front()});
   for (std::size_t j = 0; j < pieces.size(); ++j) {
     const Link& link = pieces[j];
     if (link.length <= 0.0) continue;
-    const int pieces = std::max(1, static_cast<int>(std::ceil(link.length / max_spacing)));
+    const int pieces = static_cast<int>(piecesOf(link, max_spacing));
     for (int k = 1; k <= pieces; ++k) {
       const double ds = link.length * k / pieces;
       const Eigen::Isometry3d frame =

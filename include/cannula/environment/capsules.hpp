@@ -29,6 +29,17 @@ struct CapsuleChain {
   double max_error = 0.0;  ///< m, largest sagitta added (the geometric over-approximation)
 };
 
+/// The most capsules a chain may have (each is checked against every wall: a finer chain than
+/// this costs memory and time without any gain in accuracy).
+inline constexpr double kMaxCapsules = 1e5;
+
+/// How many capsules sweptBackbone(model, data, max_capsule_length) makes: the sum over the
+/// backbone pieces of positive length of ceil(length / max_capsule_length), in floating point
+/// (a tiny length gives a huge count, never an overflow). Throws cannula::Error as
+/// sweptBackbone for a length that is not positive and finite or data without a shape.
+double capsuleCount(const kinematics::RobotModel& model, const kinematics::KinematicsData& data,
+                    double max_capsule_length);
+
 /// Capsules of the backbone in `data` (after a successful forwardKinematics call), proximal to
 /// distal. Each backbone piece of positive length (kinematics::backbonePieces: the links under
 /// the seed models) is cut into k = ceil(length / max_capsule_length) equal
@@ -37,9 +48,9 @@ struct CapsuleChain {
 /// outer radius of the outermost tube present in the link plus the piece's sagitta
 /// 2 sin^2(kappa c / 4) / kappa (kappa = |u_j|, c the piece's arc length; the diameter 2 / kappa
 /// for a piece longer than a whole circle). A fully retracted robot gives an empty chain.
-/// Throws cannula::Error when max_capsule_length is not positive and finite, when a link would
-/// need more than 1e8 pieces, or when data holds no shape
-/// (data.link_frames.size() != backbonePieces(model, data).size() + 1).
+/// Throws cannula::Error when max_capsule_length is not positive and finite, when the chain
+/// would have more than kMaxCapsules capsules (checked before anything is allocated), or when
+/// data holds no shape (data.link_frames.size() != backbonePieces(model, data).size() + 1).
 CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
                            const kinematics::KinematicsData& data, double max_capsule_length);
 

@@ -112,7 +112,11 @@ class SceneChecker {
  public:
   /// `max_capsule_length` (m): the capsule resolution (capsules.hpp).
   explicit SceneChecker(const Scene& scene, double max_capsule_length = 2e-3);
-  /// Collision, clearance and base test for the shape in `data` (after forwardKinematics).
+  /// Collision, clearance and base test for the shape in `data` (after forwardKinematics). The
+  /// robot is its swept backbone (capsules.hpp); a fully retracted robot, which has none, is the
+  /// tips of its tubes at the base (a point capsule of the outermost tube's radius at the base
+  /// frame's origin), so a base inside a solid obstacle or against a wall is never valid. The
+  /// same holds for valid() and validWithClearance().
   SceneCheck check(const kinematics::KinematicsData& data);
   /// Only whether the state is valid (cheaper: stops at the first contact).
   bool valid(const kinematics::KinematicsData& data);

@@ -68,6 +68,15 @@
 
 namespace cannula::io {
 
+/// The largest sizes a robot file may give (SI), so that no later computation overflows or
+/// allocates without bound: beyond them the reader refuses the value, in the file's unit. They
+/// are far outside any concentric-tube robot (diameters of millimetres, lengths of decimetres).
+inline constexpr double kMaxDiameter = 0.05;            ///< m, outer and inner diameters
+inline constexpr double kMaxTubeLength = 5.0;           ///< m, a section and a whole tube
+inline constexpr double kMaxTransmissionLength = 20.0;  ///< m
+inline constexpr double kMaxCurvature = 1e4;            ///< 1/m, |curvature| (radius >= 0.1 mm)
+inline constexpr double kMaxModulus = 1e13;             ///< Pa, Young's and shear moduli
+
 /// Parses a robot description from YAML text; `source` names it in error messages. Makes every
 /// check described above, but does not construct a kinematics::RobotModel: construct one (or use
 /// loadRobot) to get the model's derived constants. Thread-safe (no shared state).

@@ -65,7 +65,8 @@ struct KinematicsData {
 enum class FkStatus {
   Ok,                  ///< a converged equilibrium (see FkResult::stable)
   OutsideJointLimits,  ///< the configuration breaks a joint limit; nothing was computed
-  NotConverged,        ///< the solver spent its budget; the shape is that of the best psi
+  NotConverged,        ///< the solver spent its budget (the shape is that of the best psi), or
+                       ///< the result is not finite (message says so): never Ok with a NaN
 };
 
 /// "ok", "outside_joint_limits", "not_converged".
@@ -119,10 +120,20 @@ struct BackbonePoint {
   Eigen::Isometry3d frame = Eigen::Isometry3d::Identity();
 };
 
+/// The most frames sampleBackbone returns (about 0.1 GB of frames).
+inline constexpr double kMaxBackboneSamples = 1e6;
+
+/// How many frames sampleBackbone(model, data, max_spacing) returns: 1 + the sum over the
+/// backbone pieces of ceil(length / max_spacing), computed in floating point (so that a tiny
+/// spacing gives a huge count, never an overflow). Throws cannula::Error as sampleBackbone for a
+/// spacing that is not positive and finite or no computed shape.
+double backboneSampleCount(const RobotModel& model, const KinematicsData& data, double max_spacing);
+
 /// Frames along the backbone of the last computeShape/forwardKinematics call, from s = 0 to the
 /// tip, including every boundary of a backbone piece (backbonePieces), with no two consecutive
 /// samples further apart than max_spacing (m). Throws cannula::Error when max_spacing is not
-/// positive or no shape has been computed.
+/// positive or no shape has been computed, and, before allocating anything, when
+/// backboneSampleCount exceeds kMaxBackboneSamples ("max_spacing: ... gives N samples ...").
 std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const KinematicsData& data,
                                           double max_spacing);
 

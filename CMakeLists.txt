@@ -145,6 +145,7 @@ add_library(cannula_planning
   planners/trajectory_timing.cpp
   planners/trajectory_file.cpp
   planners/trajectory_validation.cpp
+  planners/task_runner.cpp
 )
 add_library(cannula::planning ALIAS cannula_planning)
 set_target_properties(cannula_planning PROPERTIES EXPORT_NAME planning OUTPUT_NAME cannula_planning)
@@ -166,6 +167,7 @@ add_executable(cannula
   src/cli/ik_command.cpp
   src/cli/check_command.cpp
   src/cli/plan_commands.cpp
+  src/cli/tasks_command.cpp
   src/cli/cli_util.cpp
   src/cli/calibrate_commands.cpp
   src/cli/interrupt.cpp

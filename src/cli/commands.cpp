@@ -14,6 +14,7 @@ void registerCommands(CLI::App& app, Action& action) {
   registerIkCommand(app, action);
   registerCheckCommand(app, action);
   registerPlanCommands(app, action);
+  registerTasksCommand(app, action);
   registerCalibrateCommands(app, action);
 }
 

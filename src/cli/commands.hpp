@@ -2,8 +2,8 @@
 /// \file
 /// The subcommands of the `cannula` command-line tool, each file registering its own:
 /// kinematics_commands.cpp (fk, sweep, bifurcation, landscape), ik_command.cpp (ik),
-/// check_command.cpp (check), plan_commands.cpp (plan, validate), calibrate_commands.cpp
-/// (parameters, calibrate). Exit codes: exit_codes.hpp.
+/// check_command.cpp (check), plan_commands.cpp (plan, validate), tasks_command.cpp (tasks),
+/// calibrate_commands.cpp (parameters, calibrate). Exit codes: exit_codes.hpp.
 ///
 /// Units on the command line: lengths in the robot file's `length_unit` (io::lengthUnitOf),
 /// angles in degrees. Output: a short text summary, or with --json one JSON object on stdout.
@@ -30,6 +30,9 @@ void registerIkCommand(CLI::App& app, Action& action);
 
 /// Adds `check` to `app` (check_command.cpp).
 void registerCheckCommand(CLI::App& app, Action& action);
+
+/// Adds `tasks` to `app` (tasks_command.cpp).
+void registerTasksCommand(CLI::App& app, Action& action);
 
 /// Adds every subcommand to `app`, in the order --help lists them. Parsing a command line
 /// (app.parse) sets `action` to the chosen subcommand's work; `action` must outlive the parse.

@@ -26,9 +26,11 @@ constexpr ExitCodeRow kExitCodes[] = {
     {kExitNoPath, "plan", "no path within the time"},
     {kExitTrajectoryInvalid, "validate", "trajectory invalid"},
     {kExitFitFailed, "calibrate", "the fit failed"},
-    {kExitInterrupted, "plan", "interrupted by SIGINT or SIGTERM, nothing written"},
+    {kExitInterrupted, "plan, tasks",
+     "interrupted by SIGINT or SIGTERM (plan: nothing written; tasks: the finished tasks written)"},
     {kExitConfigurationInvalid, "check",
      "configuration invalid (in collision or base outside the lumen)"},
+    {kExitTasksUnsolved, "tasks", "the run completed, some tasks are unsolved"},
     {kExitInternal, "", "internal error"},
 };
 

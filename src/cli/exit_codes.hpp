@@ -22,10 +22,13 @@ enum ExitCode : int {
   kExitTrajectoryInvalid = 8,  ///< validate: the trajectory fails a check
   // calibrate (calibrate_commands.hpp):
   kExitFitFailed = 9,  ///< calibrate: the fit is ill-conditioned or did not converge
-  // plan (plan_commands.hpp, interrupt.hpp):
-  kExitInterrupted = 10,  ///< plan: stopped by SIGINT or SIGTERM; nothing written
+  // plan and tasks (plan_commands.hpp, tasks_command.cpp, interrupt.hpp):
+  kExitInterrupted = 10,  ///< plan: stopped by SIGINT or SIGTERM, nothing written; tasks: stopped,
+                          ///< the finished tasks written
   // check (check_command.cpp):
   kExitConfigurationInvalid = 11,  ///< check: in collision, or the base outside the lumen
+  // tasks (tasks_command.cpp):
+  kExitTasksUnsolved = 12,  ///< tasks: the run completed, some tasks are unsolved
 };
 
 /// One exit code as a subcommand's footer names it: the code and what it means for that

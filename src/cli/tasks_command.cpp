@@ -1,0 +1,410 @@
+/// \file
+/// `cannula tasks`: every task of a task file planned in one airway (planning/task_runner.hpp),
+/// one trajectory per solved task and a summary table (commands.hpp).
+
+#include <algorithm>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cannula/environment/scene.hpp"
+#include "cannula/error.hpp"
+#include "cannula/io/atomic_file.hpp"
+#include "cannula/io/scene_file.hpp"
+#include "cannula/io/task_file.hpp"
+#include "cannula/planning/ompl_setup.hpp"
+#include "cannula/planning/planner.hpp"
+#include "cannula/planning/task_runner.hpp"
+#include "cannula/planning/trajectory.hpp"
+#include "cli_util.hpp"
+#include "command_support.hpp"
+#include "commands.hpp"
+#include "interrupt.hpp"
+
+namespace cannula::cli {
+
+namespace {
+
+using json = nlohmann::json;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+struct TasksArgs {
+  std::string tasks, mesh, robot, out_dir, time = "5", seed = "1", jobs = "0",
+                                           planner = "rrtconnect", mesh_unit = "mm", tolerance;
+  bool json = false, quiet = false;
+};
+
+/// A number with round-trip precision, locale-independent (for the scene files).
+std::string exact(double v) { return json(v).dump(); }
+
+/// Seconds with two decimals, for the progress lines.
+std::string seconds2(double s) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.2f", s);
+  return text;
+}
+
+/// A file-name stem for a task id: its letters, digits, '.', '-' and '_', every other byte
+/// replaced by '_' (a leading '.' too); "task" when nothing is left.
+std::string fileStem(const std::string& id) {
+  std::string s;
+  for (const char c : id) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '-' || c == '_' || (c == '.' && !s.empty());
+    s += ok ? c : '_';
+  }
+  return s.empty() ? std::string("task") : s;
+}
+
+/// The scene file text of one task (lengths in mm): the robot, the airway as a lumen and the
+/// task's base pose as a matrix.
+std::string sceneText(const std::string& robot, const std::string& mesh,
+                      const std::string& mesh_unit, const Eigen::Isometry3d& world_from_base,
+                      const std::string& comment) {
+  std::ostringstream s;
+  s << comment << "length_unit: mm\nrobot: " << json(robot).dump() << "\nbase_pose:\n  matrix:\n";
+  const Eigen::Matrix4d m = world_from_base.matrix();
+  for (int r = 0; r < 4; ++r) {
+    s << "    - [";
+    for (int c = 0; c < 4; ++c) {
+      const double v = (c == 3 && r < 3) ? m(r, c) * 1e3 : m(r, c);
+      s << (c ? ", " : "") << exact(v);
+    }
+    s << "]\n";
+  }
+  s << "environment:\n  - {type: mesh, file: " << json(mesh).dump()
+    << ", length_unit: " << mesh_unit << ", role: lumen}\n";
+  return s.str();
+}
+
+/// The summary's reason: the failure reason, or the status where plan() gave none.
+std::string reasonOf(const planning::PlanResult& r) {
+  if (r.failure.reason != planning::FailureReason::None)
+    return planning::toString(r.failure.reason);
+  if (r.status != planning::PlanStatus::Solved) return planning::toString(r.status);
+  return "none";
+}
+
+std::string explanationOf(const planning::PlanResult& r) {
+  if (!r.failure.explanation.empty()) return r.failure.explanation;
+  return r.status == planning::PlanStatus::Solved ? std::string() : r.message;
+}
+
+/// mm, or null.
+json mm(double metres) { return number(metres * 1e3); }
+json mm(const Eigen::Vector3d& p) {
+  if (!p.allFinite()) return nullptr;
+  return json::array({p.x() * 1e3, p.y() * 1e3, p.z() * 1e3});
+}
+
+/// The evidence of an unsolved task (FailureDiagnosis, mm).
+json failureJson(const planning::FailureDiagnosis& f) {
+  return {{"reason", planning::toString(f.reason)},
+          {"explanation", f.explanation},
+          {"target_wall_distance_mm", mm(f.target_wall_distance)},
+          {"closest_tip_mm", mm(f.closest_tip)},
+          {"closest_tip_distance_mm", mm(f.closest_tip_distance)},
+          {"min_penetration_mm", mm(f.min_penetration)},
+          {"penetration_arc_length_mm", mm(f.penetration_arc_length)},
+          {"penetration_tube", f.penetration_tube >= 0 ? json(f.penetration_tube) : json(nullptr)},
+          {"penetration_point_mm", mm(f.penetration_point)},
+          {"goal_candidates", f.goal_candidates},
+          {"valid_goals", f.valid_goals},
+          {"ik_queries", f.ik_queries}};
+}
+
+/// The columns of summary.csv, in order (summary.jsonl has the same keys, and `failure`).
+const std::vector<std::string> kColumns = {
+    "index",         "id",          "status",           "reason",     "explanation",
+    "plan_time_s",   "goal_states", "min_clearance_mm", "min_margin", "target_error_mm",
+    "path_vertices", "seed",        "trajectory",       "scene",      "message"};
+
+/// One CSV cell (RFC 4180: quoted when it holds a comma, a quote or a line break).
+std::string csvCell(const json& v) {
+  std::string text;
+  if (v.is_null()) return text;
+  if (v.is_string()) {
+    text = v.get<std::string>();
+  } else {
+    text = v.dump();
+  }
+  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+  std::string q = "\"";
+  for (const char c : text) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+int runTasksCommand(const TasksArgs& a) {
+  // SIGINT and SIGTERM stop the run (polled by every query); the finished tasks are written.
+  installInterruptHandler();
+  const Clock::time_point t0 = Clock::now();
+
+  // Everything is checked before anything is written.
+  planning::PlanRequest request;
+  request.time = parsePositive(a.time, "--time").value;
+  request.seed = parseUnsigned64(a.seed, "--seed");
+  {
+    const std::vector<std::string>& names = planning::plannerNames();
+    if (std::find(names.begin(), names.end(), a.planner) == names.end()) {
+      std::string list;
+      for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
+      throw Error("--planner: expected one of " + list + ", got '" + a.planner + "'");
+    }
+    request.planner = a.planner;
+  }
+  if (!a.tolerance.empty())
+    request.target.tolerance = parsePositive(a.tolerance, "--tolerance").value * 1e-3;
+  const int jobs = parseInteger(a.jobs, "--jobs", 0, 4096);
+  const LengthScale mesh_unit = LengthScale::of(a.mesh_unit, "--mesh-unit");
+
+  const io::TaskFile task_file = io::loadTaskFile(a.tasks);
+  std::string mesh = a.mesh;
+  if (mesh.empty()) {
+    if (task_file.mesh.empty())
+      throw Error("--mesh: required, since the task file " + a.tasks + " names no mesh");
+    mesh = task_file.mesh;
+    if (!fs::is_regular_file(mesh))
+      throw Error(a.tasks + ": mesh: no such file: " + mesh + " (or give --mesh)");
+  } else if (!fs::is_regular_file(mesh)) {
+    throw Error("--mesh: no such file: " + mesh);
+  }
+  if (!fs::is_regular_file(a.robot)) throw Error("--robot: no such file: " + a.robot);
+  const std::string mesh_path = fs::absolute(mesh).lexically_normal().string();
+  const std::string robot_path = fs::absolute(a.robot).lexically_normal().string();
+  if (a.out_dir.empty()) throw Error("--out-dir: expected a directory, got ''");
+  if (fs::exists(a.out_dir) && !fs::is_directory(a.out_dir))
+    throw Error("--out-dir: expected a directory, got the file '" + a.out_dir + "'");
+
+  // The airway is loaded once; each task's scene shares it (Scene::withBase).
+  const std::string source = "cannula tasks (--robot " + a.robot + ", --mesh " + mesh + ")";
+  const environment::Scene scene(io::parseSceneSpec(
+      sceneText(robot_path, mesh_path, mesh_unit.unit, Eigen::Isometry3d::Identity(), ""), source));
+  const kinematics::RobotModel& model = scene.robot();
+  const std::vector<io::PlanningTask>& tasks = task_file.tasks;
+
+  planning::TaskRunOptions options;
+  options.request_template = request;
+  options.request_template.should_stop = [] { return interruptRequested(); };
+  options.jobs = jobs;
+  {
+    // The request is checked (for the first task) before the output folder is made.
+    planning::PlanRequest first = request;
+    first.start = planning::retractedConfiguration(model);
+    first.target.position = tasks.front().target;
+    planning::requireValid(first, model);
+  }
+
+  std::error_code ec;
+  fs::create_directories(a.out_dir, ec);
+  if (ec || !fs::is_directory(a.out_dir))
+    throw Error("--out-dir: cannot create the directory '" + a.out_dir + "': " + ec.message());
+
+  // File names: one stem per task, made unique.
+  std::vector<std::string> stems;
+  {
+    std::set<std::string> used = {"summary"};
+    for (std::size_t i = 0; i < tasks.size(); ++i) {
+      std::string s = fileStem(tasks[i].id);
+      if (used.count(s)) s += "-" + std::to_string(i);
+      used.insert(s);
+      stems.push_back(s);
+    }
+  }
+
+  std::size_t solved_so_far = 0;
+  const planning::TaskProgressFn progress = [&](const planning::TaskOutcome& o,
+                                                std::size_t finished, std::size_t total) {
+    if (o.solved()) ++solved_so_far;
+    if (a.quiet) return;
+    std::ostringstream line;
+    line << '[' << finished << '/' << total << "] " << o.id << ": ";
+    if (o.solved()) {
+      line << "solved in " << seconds2(o.result.total_time) << " s";
+    } else {
+      line << reasonOf(o.result);
+      if (o.ran) line << " after " << seconds2(o.result.total_time) << " s";
+      const std::string why = explanationOf(o.result);
+      if (!why.empty()) line << ": " << why;
+    }
+    line << " (" << solved_so_far << " solved so far)\n";
+    std::cerr << line.str() << std::flush;
+  };
+  const std::vector<planning::TaskOutcome> outcomes =
+      planning::runTasks(scene, tasks, options, progress);
+
+  // Per task: its scene file (every task: `cannula plan --scene` reruns it, `cannula validate`
+  // re-checks its trajectory) and, when solved, its trajectory.
+  const fs::path dir(a.out_dir);
+  std::string jsonl, csv;
+  for (std::size_t k = 0; k < kColumns.size(); ++k) csv += (k ? "," : "") + kColumns[k];
+  csv += '\n';
+  std::map<std::string, int> reasons;
+  int solved = 0, interrupted = 0;
+  for (std::size_t i = 0; i < outcomes.size(); ++i) {
+    const planning::TaskOutcome& o = outcomes[i];
+    const planning::PlanResult& r = o.result;
+    const std::string scene_name = stems[i] + ".scene.yaml";
+    const std::string traj_name = stems[i] + ".trajectory.json";
+    const std::string scene_file = (dir / scene_name).string();
+    const std::string traj_file = (dir / traj_name).string();
+    io::writeFileAtomically(
+        scene_file,
+        sceneText(robot_path, mesh_path, mesh_unit.unit, tasks[i].world_from_base,
+                  "# Task " + json(o.id).dump() + " of " + json(a.tasks).dump() +
+                      " (written by cannula tasks; base pose re-orthonormalised, lengths in "
+                      "mm).\n# Re-check its trajectory: cannula validate --scene " +
+                      scene_name + " --trajectory " + traj_name + "\n"));
+    if (o.solved()) {
+      ++solved;
+      planning::TrajectoryOptions topt;
+      topt.world_from_base = tasks[i].world_from_base;
+      planning::Trajectory traj =
+          planning::timeParametrize(model, r.check, r.path, planning::JointLimits{}, topt);
+      traj.scene = scene_file;
+      traj.length_unit = "mm";
+      traj.planner = r.planner.empty() ? request.planner : r.planner;
+      io::writeFileAtomically(traj_file, planning::trajectoryJson(traj));
+    } else {
+      // A trajectory left by an earlier run in this folder is not this run's answer.
+      fs::remove(traj_file, ec);
+      ++reasons[reasonOf(r)];
+      if (r.status == planning::PlanStatus::Interrupted) ++interrupted;
+    }
+    json row = {{"index", o.index},
+                {"id", o.id},
+                {"status", planning::toString(r.status)},
+                {"reason", reasonOf(r)},
+                {"explanation", explanationOf(r)},
+                {"plan_time_s", o.ran ? json(r.total_time) : json(nullptr)},
+                {"goal_states", r.goal_states},
+                {"min_clearance_mm", mm(o.min_clearance)},
+                {"min_margin", number(o.min_margin)},
+                {"target_error_mm", mm(o.target_error)},
+                {"path_vertices", r.path.size()},
+                {"seed", std::to_string(o.seed)},
+                {"trajectory", o.solved() ? json(traj_name) : json(nullptr)},
+                {"scene", scene_name},
+                {"message", r.message}};
+    for (std::size_t k = 0; k < kColumns.size(); ++k)
+      csv += (k ? "," : "") + csvCell(row[kColumns[k]]);
+    csv += '\n';
+    if (!o.solved()) row["failure"] = failureJson(r.failure);
+    jsonl += row.dump() + '\n';
+  }
+  const std::string jsonl_file = (dir / "summary.jsonl").string();
+  const std::string csv_file = (dir / "summary.csv").string();
+  io::writeFileAtomically(jsonl_file, jsonl);
+  io::writeFileAtomically(csv_file, csv);
+
+  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  const bool stopped = interruptRequested();
+  const int code = stopped                                    ? kExitInterrupted
+                   : solved == static_cast<int>(tasks.size()) ? kExitOk
+                                                              : kExitTasksUnsolved;
+  if (a.json) {
+    json reasons_json = json::object();
+    for (const auto& [reason, n] : reasons) reasons_json[reason] = n;
+    json j = {{"command", "tasks"},
+              {"tasks_file", a.tasks},
+              {"mesh", mesh},
+              {"robot", a.robot},
+              {"robot_name", model.name()},
+              {"out_dir", a.out_dir},
+              {"status", stopped           ? "interrupted"
+                         : code == kExitOk ? "all_solved"
+                                           : "some_unsolved"},
+              {"tasks", tasks.size()},
+              {"solved", solved},
+              {"interrupted", interrupted},
+              {"reasons", reasons_json},
+              {"planner", request.planner},
+              {"time_s", request.time},
+              {"seed", std::to_string(request.seed)},
+              {"wall_time_s", seconds},
+              {"files", {{"summary_jsonl", jsonl_file}, {"summary_csv", csv_file}}}};
+    emit(j);
+  } else {
+    std::ostringstream s;
+    s << "solved " << solved << " of " << tasks.size() << " tasks in " << fmt(seconds) << " s";
+    if (!reasons.empty()) {
+      s << " (unsolved:";
+      bool first = true;
+      for (const auto& [reason, n] : reasons) {
+        s << (first ? " " : ", ") << n << ' ' << reason;
+        first = false;
+      }
+      s << ')';
+    }
+    if (stopped) s << "; interrupted by " << (interruptSignal() == SIGTERM ? "SIGTERM" : "SIGINT");
+    s << "\nwrote " << csv_file << ", " << jsonl_file << " and " << solved << " trajectories\n";
+    std::cout << s.str();
+  }
+  return code;
+}
+
+std::string tasksFooter() {
+  return "Each task is planned from the fully retracted configuration to its target, in the "
+         "airway with the robot's base at the task's base pose (lengths of the task file in its "
+         "units, default mm; base poses re-orthonormalised within 1e-5). Each task's seed is "
+         "derived from --seed and its id (the summary's `seed` column: `cannula plan --seed "
+         "<it>` on the task's scene file reproduces it, up to time-budget effects). Written into "
+         "--out-dir, each file atomically: <id>.scene.yaml for every task (robot, airway, base "
+         "pose; what `cannula validate --scene` needs), <id>.trajectory.json for every solved "
+         "task (the format of `cannula plan --out`; a stale one of an unsolved task is removed), "
+         "summary.jsonl (one JSON object per task) and summary.csv (RFC 4180 quoting), columns " +
+         [] {
+           std::string c;
+           for (const std::string& k : kColumns) c += (c.empty() ? "" : ", ") + k;
+           return c;
+         }() +
+         ". Lengths in the summary in mm.\n\n" +
+         exitCodesText({{kExitOk, "every task solved"},
+                        {kExitTasksUnsolved, "the run completed, some tasks are unsolved"},
+                        {kExitUsage,
+                         "invalid input or usage (bad task file, missing mesh or robot, bad "
+                         "option; nothing written)"},
+                        {kExitInterrupted,
+                         "interrupted by SIGINT or SIGTERM: the queries under way stop, the "
+                         "finished tasks are written, the others marked interrupted"},
+                        {kExitInternal}});
+}
+
+}  // namespace
+
+void registerTasksCommand(CLI::App& app, Action& action) {
+  auto args = std::make_shared<TasksArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "tasks",
+      "Plan every task of a task file (JSON: tasks with id, base_pose 4x4 and target) in one "
+      "airway, in parallel, and write a trajectory per solved task and a summary per task. "
+      "Lengths in mm.");
+  sub->footer(tasksFooter());
+  sub->add_option("--tasks", args->tasks, "task file (JSON)")->required();
+  sub->add_option("--mesh", args->mesh,
+                  "airway surface mesh, the lumen (default: the task file's `mesh`)");
+  sub->add_option("--robot", args->robot, "robot description file (YAML)")->required();
+  sub->add_option("--out-dir", args->out_dir, "folder to write into (made when missing)")
+      ->required();
+  sub->add_option("--time", args->time, "wall-clock budget per task (s; default 5)");
+  sub->add_option("--seed", args->seed, "random seed of the run (default 1)");
+  sub->add_option("--jobs", args->jobs, "tasks planned at once (default 0: every hardware thread)");
+  sub->add_option("--planner", args->planner,
+                  "rrtconnect (default), rrtstar, prmstar, bitstar or kpiece");
+  sub->add_option("--tolerance", args->tolerance, "tip position tolerance (mm; default 1)");
+  sub->add_option("--mesh-unit", args->mesh_unit, "length unit of the mesh file (default mm)");
+  sub->add_flag("--json", args->json, kJsonHelp);
+  sub->add_flag("--quiet", args->quiet, "no progress line per task on stderr");
+  sub->callback([args, &action] { action = [args] { return runTasksCommand(*args); }; });
+}
+
+}  // namespace cannula::cli

@@ -9,6 +9,7 @@
 #include "cannula/error.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/planning_context.hpp"
+#include "cannula/planning/task_runner.hpp"
 #include "cannula/planning/tip_target.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cannula/planning/validity.hpp"

@@ -215,7 +215,7 @@ int runTasksCommand(const TasksArgs& a) {
     std::set<std::string> used = {"summary"};
     for (std::size_t i = 0; i < tasks.size(); ++i) {
       std::string s = fileStem(tasks[i].id);
-      if (used.count(s)) s += "-" + std::to_string(i);
+      while (used.count(s)) s += "-" + std::to_string(i);
       used.insert(s);
       stems.push_back(s);
     }
@@ -307,7 +307,8 @@ int runTasksCommand(const TasksArgs& a) {
   io::writeFileAtomically(csv_file, csv);
 
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  const bool stopped = interruptRequested();
+  // A signal that came after the last task had finished stopped nothing: the run is complete.
+  const bool stopped = interruptRequested() && interrupted > 0;
   const int code = stopped                                    ? kExitInterrupted
                    : solved == static_cast<int>(tasks.size()) ? kExitOk
                                                               : kExitTasksUnsolved;

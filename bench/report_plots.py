@@ -475,6 +475,105 @@ class Report:
                                   "%s %% of %s runs; median solve %s s" % (
                                       rc[0]["success_pct"], rc[0]["runs"], g(fnum(rc[0]["time_median_s"])))])
 
+    # --- real airways ---------------------------------------------------------------------------
+    def real_airways(self):
+        self.md.append("## Real airways\n")
+        root = os.path.join(self.work, "real")
+        airways = self.machine.get("airways")
+        if not airways or not os.path.isdir(root):
+            self.md.append("Skipped: the Med-MPD airways were absent when the report ran (see "
+                           "`bench/report --help`, `--airways`).\n")
+            return
+        labels = [(l, n) for l, n in (("shipped", "bronchial (shipped)"), ("design", "design per patient"))
+                  if os.path.isdir(os.path.join(root, l))]
+        depth = {}  # task id -> base depth (mm of centreline before the site), from the task files
+        patients = sorted(d for d in os.listdir(os.path.join(airways, "medmpd")) if d.startswith("patient"))
+        for pat in patients:
+            try:
+                for t in json.load(open(os.path.join(airways, "medmpd", pat, "tasks.json")))["tasks"]:
+                    depth[t["id"]] = t.get("difficulty_level_mm")
+            except (OSError, ValueError, KeyError):
+                pass
+        rows_of = {}
+        for label, _ in labels:
+            for pat in patients:
+                rows_of[(label, pat)] = read_csv(os.path.join(root, label, pat, "summary.csv"))
+        self.md.append(
+            "`cannula tasks` on the 75 Med-MPD tasks (5 patients x 5 start poses x 3 base depths: "
+            "30, 60 and 90 mm of centreline between the base and the site), 5 s per task, seed 1, "
+            "every core; a task is solved when its plan passes the final snap-free, collision-free "
+            "check (the trajectories pass `cannula validate`). The design row, when present, is "
+            "one `cannula design` per patient on that patient's tasks.\n")
+        header = ["robot"] + patients + ["all"]
+        rows = []
+        for label, name in labels:
+            row, tot, n = [name], 0, 0
+            for pat in patients:
+                rs = rows_of[(label, pat)]
+                k = sum(1 for r in rs if r["status"] == "solved")
+                row.append("%d / %d" % (k, len(rs)) if rs else "-")
+                tot, n = tot + k, n + len(rs)
+            row.append("%d / %d (%.0f %%)" % (tot, n, 100.0 * tot / n) if n else "-")
+            rows.append(row)
+        self.md.append(table(header, rows, ["---"] + ["---:"] * (len(header) - 1)))
+        levels = sorted({v for v in depth.values() if v is not None})
+        if levels:
+            self.md.append("\nSolved per base depth:\n")
+            rows = []
+            for label, name in labels:
+                row = [name]
+                for lv in levels:
+                    rs = [r for pat in patients for r in rows_of[(label, pat)] if depth.get(r["id"]) == lv]
+                    row.append("%d / %d" % (sum(1 for r in rs if r["status"] == "solved"), len(rs)))
+                rows.append(row)
+            self.md.append(table(["robot"] + ["%g mm" % lv for lv in levels], rows,
+                                 ["---"] + ["---:"] * len(levels)))
+        self.md.append("\nWhy the unsolved tasks fail (the reasons `cannula tasks` reports) and the "
+                       "planning times (s, medians; the solved tasks' time is the whole query):\n")
+        rows = []
+        for label, name in labels:
+            rs = [r for pat in patients for r in rows_of[(label, pat)]]
+            reasons = {}
+            for r in rs:
+                if r["status"] != "solved":
+                    reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+            solved_t = sorted(fnum(r["plan_time_s"]) for r in rs if r["status"] == "solved")
+            all_t = sorted(fnum(r["plan_time_s"]) for r in rs)
+            med = lambda v: v[len(v) // 2] if v else float("nan")
+            rows.append([name, ", ".join("%s %d" % kv for kv in sorted(reasons.items(), key=lambda kv: -kv[1])) or "-",
+                         g(med(solved_t)), g(solved_t[-1] if solved_t else float("nan")), g(med(all_t))])
+        self.md.append(table(["robot", "unsolved: reason (tasks)", "solved: median time", "solved: max time",
+                              "all tasks: median time"], rows, ["---", "---", "---:", "---:", "---:"]))
+        self.md.append("")
+        # The design search's progress, when `cannula design --json` recorded its history.
+        hist = {}
+        for pat in patients:
+            try:
+                d = json.load(open(os.path.join(root, "design", pat + ".design.json")))
+            except (OSError, ValueError):
+                continue
+            h = d.get("history") or []
+            if h:
+                hist[pat] = h
+        if self.plots and hist:
+            plt = self.plt
+            fig, ax = plt.subplots(figsize=(5, 3))
+            for pat, h in sorted(hist.items()):
+                ax.step([e.get("elapsed_s", i) for i, e in enumerate(h)],
+                        [e.get("best_solved", e.get("best_score", float("nan"))) for e in h],
+                        where="post", label=pat)
+            ax.set_xlabel("search time (s)")
+            ax.set_ylabel("tasks solved by the best design")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=6)
+            self.save(fig, "design_progress.png", "cannula design: the best design's tasks solved during the search")
+        for label, name in labels:
+            rs = [r for pat in patients for r in rows_of[(label, pat)]]
+            if rs:
+                k = sum(1 for r in rs if r["status"] == "solved")
+                self.headline.append(["Real airways (%s, 75 Med-MPD tasks, 5 s)" % name,
+                                      "%d of %d tasks solved (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs))])
+
     # --- the seed's pictures -------------------------------------------------------------------
     def seed(self):
         self.md.append("## The seed's pictures\n")
@@ -605,7 +704,7 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     r = Report(a.work, a.out, bool(a.plots))
-    for step in (r.fk, r.jacobian, r.cosserat, r.ik, r.collision, r.planning, r.seed):
+    for step in (r.fk, r.jacobian, r.cosserat, r.ik, r.collision, r.planning, r.real_airways, r.seed):
         try:
             step()
         except Exception as e:  # one missing input must not lose the rest of the report

@@ -141,6 +141,7 @@ add_library(cannula_planning
   planners/validity.cpp
   planners/ompl_setup.cpp
   planners/planning_context.cpp
+  planners/diagnosis.cpp
   planners/planner.cpp
   planners/trajectory_timing.cpp
   planners/trajectory_file.cpp
@@ -166,6 +167,7 @@ add_executable(cannula
   src/cli/ik_command.cpp
   src/cli/check_command.cpp
   src/cli/plan_commands.cpp
+  src/cli/failure_json.cpp
   src/cli/cli_util.cpp
   src/cli/calibrate_commands.cpp
   src/cli/interrupt.cpp

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "cannula/error.hpp"
+#include "cannula/planning/diagnosis.hpp"
 #include "cannula/planning/planning_context.hpp"
 
 namespace cannula::planning {
@@ -121,6 +122,7 @@ PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
     result.planner = request.planner;
     result.status = status;
     result.message = std::move(message);
+    result.failure = defaultDiagnosis(status, result.message, 0, request.time);
     result.total_time = std::chrono::duration<double>(Clock::now() - t0).count();
     return result;
   };

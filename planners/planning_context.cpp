@@ -5,11 +5,13 @@
 #include <ompl/base/terminationconditions/IterationTerminationCondition.h>
 #include <ompl/geometric/PathSimplifier.h>
 
+#include <algorithm>
 #include <chrono>
 #include <limits>
 #include <sstream>
 
 #include "cannula/error.hpp"
+#include "cannula/planning/diagnosis.hpp"
 #include "cannula/planning/ompl_context.hpp"
 
 namespace cannula::planning {
@@ -79,12 +81,38 @@ struct PlanningContext::Impl {
   bool fail(PlanStatus status, std::string message) {
     result.status = status;
     result.message = std::move(message);
+    // Why, where no step set a finer reason (diagnosis.hpp); the IK queries of the goal search.
+    if (result.failure.reason == FailureReason::None)
+      result.failure = defaultDiagnosis(status, result.message,
+                                        request.joint_goal ? 1 : result.goal_states, request.time);
+    if (goal) result.failure.ik_queries += goal->attempts();
     result.total_time = seconds(t0);
     ended = true;
     return false;
   }
   bool interrupted(const char* phase) {
     return fail(PlanStatus::Interrupted, std::string("stopped on request ") + phase);
+  }
+  /// The cheap check before goal sampling (diagnosis.hpp): false, with Unreachable and reason
+  /// TargetOutsideLumen, when no valid tip can be within the tolerance of the target.
+  bool targetInLumen() {
+    const TargetLumenCheck t = checkTargetInLumen(scene, request.target, request.validity);
+    if (t.reachable) return true;
+    result.failure = targetOutsideLumen(scene, t);
+    return fail(PlanStatus::Unreachable, result.failure.explanation);
+  }
+  /// Why no valid goal configuration was found: the bounded IK diagnosis, at most 200 queries
+  /// and 1 s (what is left of the budget, but at least 0.2 s); false when interrupted.
+  bool diagnoseUnreachable() {
+    say("diagnosing why no valid goal configuration was found");
+    DiagnosisOptions o;
+    o.seed = seed;
+    o.max_time = std::clamp(request.time - seconds(t0), 0.2, 1.0);
+    result.failure = planning::diagnoseUnreachable(scene, request.target, request.validity, o,
+                                                   request.should_stop);
+    if (result.failure.reason != FailureReason::Interrupted) return true;
+    result.failure = FailureDiagnosis();
+    return false;
   }
   void requireSolution(const char* step) const {
     if (!raw_path)
@@ -138,7 +166,11 @@ bool PlanningContext::checkStart() {
   Impl& m = PlanningContextAccess::of(*this);
   const PathCheck start =
       m.pool->acquire()->checkPath({m.request.start}, m.request.start_psi, false);
-  if (!start.valid()) return m.fail(PlanStatus::StartInvalid, "start: " + start.message);
+  if (!start.valid()) {
+    m.result.failure = stateFailure(m.scene, FailureReason::StartInvalid, "start: " + start.message,
+                                    m.request.start, m.request.start_psi, m.request.validity);
+    return m.fail(PlanStatus::StartInvalid, "start: " + start.message);
+  }
   ob::ScopedState<> start_state(m.space);
   m.space->fromConfiguration(m.request.start, start_state.get());
   m.setup.setStartState(start_state);
@@ -147,12 +179,17 @@ bool PlanningContext::checkStart() {
 
 bool PlanningContext::sampleGoals() {
   Impl& m = PlanningContextAccess::of(*this);
+  if (!m.request.joint_goal && !m.targetInLumen()) return false;
   const PlanRequest& request = m.request;
   if (request.joint_goal) {
     const StateCheck g = m.pool->acquire()->checkState(*request.joint_goal);
-    if (!g.valid())
-      return m.fail(PlanStatus::GoalInvalid, std::string("joint goal: ") + toString(g.status) +
-                                                 (g.message.empty() ? "" : ": " + g.message));
+    if (!g.valid()) {
+      const std::string why = std::string("joint goal: ") + toString(g.status) +
+                              (g.message.empty() ? "" : ": " + g.message);
+      m.result.failure = stateFailure(m.scene, FailureReason::GoalInvalid, why, *request.joint_goal,
+                                      std::nullopt, request.validity);
+      return m.fail(PlanStatus::GoalInvalid, why);
+    }
     ob::ScopedState<> goal_state(m.space);
     m.space->fromConfiguration(*request.joint_goal, goal_state.get());
     m.setup.setGoalState(goal_state, 1e-6);
@@ -186,6 +223,7 @@ bool PlanningContext::sampleGoals() {
     std::ostringstream s;
     s << "no valid configuration reaches the target within " << request.target.tolerance * 1e3
       << " mm (" << m.goal->attempts() << " IK queries in " << m.result.goal_time << " s)";
+    if (!m.diagnoseUnreachable()) return m.interrupted("while diagnosing the target");
     return m.fail(PlanStatus::Unreachable, s.str());
   }
   return true;
@@ -235,6 +273,7 @@ bool PlanningContext::acceptSolution() {
   m.result.simplify_time = m.result.validation_time = 0.0;
   m.result.status = PlanStatus::InvalidInput;
   m.result.message.clear();
+  m.result.failure = FailureDiagnosis();
   m.ended = false;
   const ob::ProblemDefinitionPtr& pdef = m.setup.getProblemDefinition();
   if (!pdef->hasExactSolution()) {

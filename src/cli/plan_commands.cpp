@@ -22,6 +22,7 @@
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cli_util.hpp"
+#include "failure_json.hpp"
 #include "interrupt.hpp"
 
 namespace cannula::cli {
@@ -198,6 +199,9 @@ int runPlan(const PlanArgs& a) {
     r.status = planning::PlanStatus::Interrupted;
     r.message = "stopped on request before writing the trajectory";
     r.path.clear();
+    r.failure = planning::FailureDiagnosis();
+    r.failure.reason = planning::FailureReason::Interrupted;
+    r.failure.explanation = r.message;
   }
   if (r.status == planning::PlanStatus::Interrupted) {
     r.message += std::string(" (") + (interruptSignal() == SIGTERM ? "SIGTERM" : "SIGINT") + ")";
@@ -247,6 +251,8 @@ int runPlan(const PlanArgs& a) {
   } else {
     j["files"] = {{"json", nullptr}, {"csv", nullptr}};
   }
+  // Why it failed, with the evidence (SI); null when solved.
+  j["failure"] = code == kExitOk ? json(nullptr) : failureJson(r.failure);
   if (a.json) {
     emit(j);
   } else if (code == kExitOk) {
@@ -260,6 +266,9 @@ int runPlan(const PlanArgs& a) {
   } else {
     std::cerr << "cannula: plan: " << planning::toString(r.status) << ": " << r.message
               << " (nothing written)\n";
+    if (!r.failure.explanation.empty())
+      std::cerr << "cannula: plan: why: " << planning::toString(r.failure.reason) << ": "
+                << r.failure.explanation << '\n';
   }
   return code;
 }
@@ -319,7 +328,13 @@ std::string planFooter() {
                "interrupted by SIGINT or SIGTERM (the query stops, nothing is "
                "written; a signal during the export lets it complete)"},
               {kExitInternal}}) +
-         " Only exit code 0 writes files (each atomically, never a half file).\n\n"
+         " Only exit code 0 writes files (each atomically, never a half file). A failed plan says "
+         "why on stderr (\"why: REASON: explanation\", in the scene's length unit) and, with "
+         "--json, in the object \"failure\" (reason: target_outside_lumen, out_of_reach, "
+         "goals_touch_wall, no_path_in_time, start_invalid, goal_invalid, validation_failed, "
+         "interrupted or invalid_input; the evidence in SI: target_wall_distance_m, "
+         "closest_tip_m, closest_tip_distance_m, min_penetration_m, penetration_arc_length_m, "
+         "penetration_tube (0-based, outermost first), penetration_point_m, goal counts).\n\n"
          "The trajectory file is JSON format cannula-trajectory version 1, in SI units (s, m, "
          "rad; each field name carries its unit): waypoints with time, vertex flag, translations, "
          "rotations (continuous, not wrapped), psi, tip position and quaternion (world frame), "

@@ -94,31 +94,56 @@ enum class FailureReason {
 /// "out_of_reach", "goals_touch_wall", "no_path_in_time", "validation_failed", "interrupted".
 const char* toString(FailureReason reason);
 
-/// The evidence behind a FailureReason. Lengths in m, points in the scene's world frame; a field
-/// that does not apply to the reason is NaN (numbers), -1 (indices) or empty.
+/// The evidence behind a FailureReason (how each is measured: diagnosis.hpp). Lengths in m,
+/// points in the scene's world frame; a field that does not apply to the reason is NaN
+/// (numbers), -1 (indices), 0 (counts) or empty.
+///
+/// What fills it, per PlanStatus: Solved: reason None. InvalidInput, GoalInvalid,
+/// ValidationFailed, Interrupted: the reason of that name, the message as explanation
+/// (GoalInvalid: with the joint goal's wall contact when it touches a wall). StartInvalid: the
+/// same, with the start's wall contact when it touches one (in collision or too close; base
+/// outside the lumen, joint limits and instability have none). Unreachable: TargetOutsideLumen
+/// (found before goal sampling: target_wall_distance), else diagnoseUnreachable's OutOfReach
+/// (closest_tip), GoalsTouchWall (the penetration fields) or NoPathInTime (the diagnosis found
+/// valid goals that the goal search missed: valid_goals). NoPath: NoPathInTime with
+/// valid_goals the goal states sampled (1 for a joint goal).
 struct FailureDiagnosis {
   FailureReason reason = FailureReason::None;
-  /// One sentence for a person, in the scene's length unit, e.g. "the target lies 0.4 mm
-  /// outside the lumen".
+  /// One sentence for a person, in the scene's length unit, e.g. "the target lies 0.42 mm
+  /// outside the lumen"; tubes named 1-based ("tube 2 (middle)"). Empty when solved.
   std::string explanation;
-  /// TargetOutsideLumen: the target's distance to the nearest wall (m; the target is outside,
-  /// or inside but closer to the wall than the robot's thinnest tube plus the clearance).
+  /// TargetOutsideLumen: the target's distance to the nearest lumen wall (m, >= 0; the target
+  /// is outside the lumen, or inside but so close to the wall that no tip within the tolerance
+  /// can be clear of it: see checkTargetInLumen). `target_inside` says which side.
   double target_wall_distance = std::nan("");
+  bool target_inside = false;
   /// OutOfReach: the closest tip position found with the walls ignored, and its distance to the
   /// target (m).
   Eigen::Vector3d closest_tip = Eigen::Vector3d::Constant(std::nan(""));
   double closest_tip_distance = std::nan("");
-  /// GoalsTouchWall: the least penetration of the wall over the goal configurations found (m,
-  /// >= 0; 0 for a configuration closer than the clearance but not touching), the arc length
-  /// along the backbone where it is (m from the base), the tube there (0-based, outermost
-  /// first; -1 when unknown) and the contact point.
+  /// GoalsTouchWall (and StartInvalid / GoalInvalid in contact): the wall contact
+  /// (wallContact, diagnosis.hpp) of least shortfall over the goal configurations that failed
+  /// for the walls: the penetration of the wall (m, >= 0; 0 for a configuration closer than
+  /// the clearance but not touching; a lower bound when penetration_axis_crosses_wall), the
+  /// arc length along the backbone where it is (m from the base), the tube forming the
+  /// backbone there (0-based, outermost first; -1 when unknown) and the wall's point nearest
+  /// the backbone's axis.
   double min_penetration = std::nan("");
   double penetration_arc_length = std::nan("");
   int penetration_tube = -1;
   Eigen::Vector3d penetration_point = Eigen::Vector3d::Constant(std::nan(""));
-  /// Goal configurations that reach the target (walls ignored) and of them the valid ones.
+  /// The backbone's axis itself touches or crosses a wall there (leaves the lumen, or enters a
+  /// solid obstacle): min_penetration is then the capsule's radius, a lower bound.
+  bool penetration_axis_crosses_wall = false;
+  /// The diagnosis's IK solutions reaching the target with the walls ignored (goal candidates);
+  /// of them the valid ones, those failing for the walls (collision or clearance) and those
+  /// failing for stability (snap from rest, margin below the minimum, canonical tip off the
+  /// target: reachable only on another equilibrium branch). valid_goals is also the number of
+  /// goal states sampled for NoPathInTime.
   int goal_candidates = 0;
   int valid_goals = 0;
+  int wall_goals = 0;
+  int unstable_goals = 0;
   int ik_queries = 0;  ///< IK queries made for the goal and the diagnosis
 };
 

@@ -1,0 +1,171 @@
+#pragma once
+/// \file
+/// Why a planning query failed, with the evidence (no OMPL header here): the checks behind
+/// PlanResult::failure (planner.hpp). plan() and PlanningContext (planning_context.hpp) call
+/// them only where a query fails, except checkTargetInLumen, a cheap test made before goal
+/// sampling; they are public for tools that diagnose tasks of their own (plan_bench).
+///
+/// The measures:
+///
+/// - Target in the lumen (checkTargetInLumen). The target's depth in the lumen is its distance
+///   to the nearest lumen wall (exact point-to-triangle distance through FCL), positive when it
+///   lies inside a lumen mesh (environment::insideClosedMesh), negative outside. A tip within
+///   the target's tolerance `tol` of the target lies at most depth + tol deep (the distance to a
+///   surface is 1-Lipschitz), and a valid tip needs more than r_min + clearance (the thinnest
+///   tube's outer radius, innermost tube, plus ValidityOptions::clearance: the tip capsule is at
+///   least that thick). So when depth + tol <= r_min + clearance no valid state reaches the
+///   target, whatever the robot does: the query can end at once. Only lumen meshes count
+///   (obstacles are left to the goal search); a scene without a lumen is not checked.
+///
+/// - Wall contact of a state (wallContact). The validity check asks every capsule of the swept
+///   backbone (environment/capsules.hpp: radius r_k, the outer radius of the outermost tube
+///   there plus the capsule's sagitta) to stay more than the clearance c from every wall and
+///   obstacle. FCL's penetration depth is not reliable on meshes (collision.hpp), so the depth is
+///   measured on the capsule's AXIS segment instead: with d_k the exact distance of the axis
+///   segment to the walls, the shortfall of capsule k is r_k + c - d_k (> 0: the check fails
+///   there) and its penetration of the wall max(0, r_k - d_k) (0 for a capsule closer than the
+///   clearance that does not touch). Where the axis itself touches or crosses a wall (d_k = 0:
+///   the backbone leaves the lumen, or enters a solid obstacle) the depth is unknown and at
+///   least r_k: the penetration reported is that lower bound r_k and axis_crosses_wall is set.
+///   The state's contact is its capsule of largest shortfall (any capsule whose axis crosses a
+///   wall counts as larger than every other); its location is the point of the axis nearest the
+///   wall (arc length from the base, m), the wall's point nearest it (world frame) and the tube
+///   forming the backbone there (the outermost tube present, 0-based; tubeAtArcLength).
+///
+/// - Unreachable targets (diagnoseUnreachable), when goal sampling found no valid goal
+///   configuration: bounded IK queries with the walls ignored (kinematics::IkSolver, one
+///   attempt per start, stability margin 0 in the IK so that reach and stability are told
+///   apart). The starts alternate between a table of 5 x max_queries configurations drawn at
+///   random (kinematics::randomConfiguration, rotations within +-pi, a generator seeded from
+///   DiagnosisOptions::seed), taken in order of their tips' distance to the target, and
+///   configurations drawn afresh. Every converged configuration is checked as a planner state
+///   (MotionChecker::checkState): its canonical tip
+///   must reach the target (else it reaches it only on another equilibrium branch: counted with
+///   the unstable ones), its stability (snap from rest, margin), its walls. The outcome:
+///   no query converged: OutOfReach (closest tip and its distance); some converged and one is
+///   valid: NoPathInTime (the goal search was too short; valid_goals counts them); otherwise
+///   GoalsTouchWall, with the least wall contact over the candidates that failed for the walls
+///   (by shortfall) or, when every candidate failed for stability, that said.
+///
+/// Units: SI (m, rad) in every field; the explanations in the scene's length unit.
+/// Thread safety: the functions only read the scene; several may run concurrently.
+#include <Eigen/Core>
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "cannula/environment/scene.hpp"
+#include "cannula/planning/planner.hpp"
+
+namespace cannula::planning {
+
+/// The target's place in the lumen (see the file comment).
+struct TargetLumenCheck {
+  /// The scene has a lumen, so the check was made (otherwise every other field is default).
+  bool checked = false;
+  bool inside = true;  ///< the target lies inside a lumen mesh
+  /// Distance from the target to the nearest lumen wall (m, >= 0; NaN when not checked).
+  double wall_distance = std::nan("");
+  /// r_min + clearance (m): the depth a valid tip needs, more than this.
+  double required_depth = std::nan("");
+  /// A valid state may reach the target: not checked, or depth + tolerance > required_depth.
+  bool reachable = true;
+  /// Signed depth (m): wall_distance inside, -wall_distance outside.
+  double depth() const { return inside ? wall_distance : -wall_distance; }
+};
+
+/// The check of the file comment for `target` (world frame, m; tolerance m > 0) in `scene` with
+/// the clearance of `validity`. Cost: one point-in-mesh test (O(triangles)) and one distance
+/// query per lumen mesh. Throws cannula::Error on a non-finite target or a tolerance that is
+/// not positive.
+TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTarget& target,
+                                    const ValidityOptions& validity);
+
+/// The wall contact of one robot state (see the file comment).
+struct WallContact {
+  /// Some capsule comes within r_k + clearance of a wall or obstacle (the state's collision
+  /// check fails); false also in a scene without walls.
+  bool touches = false;
+  /// The contact's capsule axis touches or crosses a wall: `penetration` is a lower bound.
+  bool axis_crosses_wall = false;
+  /// Shortfall r_k + c - d_k of the contact's capsule (m; > 0 when touches; NaN without a
+  /// capsule); +infinity when the axis crosses a wall.
+  double shortfall = std::nan("");
+  double penetration = std::nan("");  ///< m, >= 0: max(0, r_k - d_k), or r_k (crossing)
+  double arc_length = std::nan("");   ///< m from the base, of the axis point nearest the wall
+  int tube = -1;                      ///< tube forming the backbone there (0-based, outermost 0)
+  Eigen::Vector3d point = Eigen::Vector3d::Constant(std::nan(""));  ///< wall point, world (m)
+  /// The state's backbone capsules (for the record).
+  int capsules = 0;
+};
+
+/// The wall contact of the robot in state (q, psi) in `scene`, the capsules cut at
+/// validity.max_capsule_length, shortfalls against validity.clearance. `psi` must be an
+/// equilibrium of q (e.g. MotionChecker::checkState's state.psi); it is the warm start of the
+/// forward kinematics, whose converged angles are used. Only the capsules that fail the grown
+/// check are measured axis by axis. Throws cannula::Error on wrongly sized or non-finite input
+/// or invalid options; a state whose forward kinematics fails gives touches = false and NaNs.
+WallContact wallContact(const environment::Scene& scene, const kinematics::Configuration& q,
+                        const kinematics::TubeVector& psi, const ValidityOptions& validity);
+
+/// The tube forming the backbone at arc length `s` (m from the base) of the shape in `data`
+/// (after forwardKinematics): the outermost tube present in the backbone piece containing s
+/// (0-based, outermost first); at a boundary between pieces, the proximal piece. -1 when s
+/// lies outside [0, tip arc length] (to 1e-12 m) or no shape is computed.
+int tubeAtArcLength(const kinematics::RobotModel& model, const kinematics::KinematicsData& data,
+                    double s);
+
+/// Bounds of diagnoseUnreachable.
+struct DiagnosisOptions {
+  int max_queries = 200;   ///< IK queries at most (>= 1)
+  double max_time = 1.0;   ///< s, wall clock at most (> 0); checked before each query
+  std::uint64_t seed = 1;  ///< seeds the drawn configurations (the IK's own restarts too)
+};
+
+/// The diagnosis of a tip target for which no valid goal configuration was found (see the file
+/// comment): the reason (OutOfReach, GoalsTouchWall or NoPathInTime) and its evidence, with
+/// ik_queries the diagnosis's queries and an explanation in the scene's length unit. The same
+/// seed gives the same queries and result as long as max_time does not cut them short (a
+/// query, one IK attempt of at most 60 iterations, takes about a millisecond).
+/// `should_stop` (when set) is polled before each query: when it returns true the diagnosis
+/// stops and returns reason Interrupted. The target's tolerance and direction are the
+/// request's. Throws cannula::Error on an invalid target, options or bounds.
+FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipTarget& target,
+                                     const ValidityOptions& validity,
+                                     const DiagnosisOptions& options = {},
+                                     const std::function<bool()>& should_stop = {});
+
+/// The diagnosis of a target that checkTargetInLumen found unreachable: reason
+/// TargetOutsideLumen, target_wall_distance, and an explanation such as "the target lies
+/// 0.42 mm outside the lumen" (in the scene's length unit). Precondition: !check.reachable.
+FailureDiagnosis targetOutsideLumen(const environment::Scene& scene, const TargetLumenCheck& check);
+
+/// The reason a PlanStatus maps to where no finer one is known: Solved None, InvalidInput
+/// InvalidInput, StartInvalid StartInvalid, GoalInvalid GoalInvalid, Unreachable None (the
+/// diagnosis decides: checkTargetInLumen, diagnoseUnreachable), NoPath NoPathInTime,
+/// ValidationFailed ValidationFailed, Interrupted Interrupted.
+FailureReason defaultReason(PlanStatus status);
+
+/// The diagnosis of a query that ended with `status` and `message` where no finer check ran:
+/// reason defaultReason(status) and the message as explanation; for NoPath (NoPathInTime) with
+/// valid_goals = `valid_goals` (the goal states sampled) and an explanation naming them and the
+/// budget `time` (s). Solved gives reason None and no explanation.
+FailureDiagnosis defaultDiagnosis(PlanStatus status, const std::string& message, int valid_goals,
+                                  double time);
+
+/// The diagnosis of an invalid start or joint goal (reason StartInvalid or GoalInvalid):
+/// `explanation` as given and, when the state (q in state `psi`, or nullopt: q's state turned
+/// from rest) is within the joint limits, has an equilibrium and touches a wall, its wall
+/// contact (wallContact) in the penetration fields. Never throws for a state that has no
+/// equilibrium (the fields stay NaN); throws cannula::Error on wrongly sized or non-finite input.
+FailureDiagnosis stateFailure(const environment::Scene& scene, FailureReason reason,
+                              std::string explanation, const kinematics::Configuration& q,
+                              const std::optional<kinematics::TubeVector>& psi,
+                              const ValidityOptions& validity);
+
+/// A length in the scene's unit for explanations: "0.42 mm" (3 significant digits).
+std::string formatLength(const environment::Scene& scene, double metres);
+
+}  // namespace cannula::planning

@@ -1,0 +1,443 @@
+#include "cannula/planning/diagnosis.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <sstream>
+
+#include "cannula/environment/capsules.hpp"
+#include "cannula/environment/collision.hpp"
+#include "cannula/error.hpp"
+#include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/inverse_kinematics.hpp"
+#include "cannula/kinematics/sampling.hpp"
+#include "cannula/kinematics/stability.hpp"
+
+namespace cannula::planning {
+
+using kinematics::Configuration;
+using kinematics::TubeVector;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+/// Every wall and obstacle of the scene as the collision checker takes them.
+environment::CollisionChecker sceneChecker(const environment::Scene& scene) {
+  std::vector<const environment::MeshObstacle*> meshes;
+  for (const environment::MeshObstacle& m : scene.walls()) meshes.push_back(&m);
+  std::vector<const environment::OctreeObstacle*> octrees;
+  for (const environment::OctreeObstacle& o : scene.octrees()) octrees.push_back(&o);
+  return environment::CollisionChecker(std::move(meshes), std::move(octrees));
+}
+
+std::string formatNumber(double v) {
+  std::ostringstream s;
+  s.precision(3);
+  s << v;
+  return s.str();
+}
+
+/// "(x, y, z) mm" in the scene's unit.
+std::string formatPoint(const environment::Scene& scene, const Eigen::Vector3d& p) {
+  const double k = 1.0 / scene.metresPerUnit();
+  return "(" + formatNumber(p.x() * k) + ", " + formatNumber(p.y() * k) + ", " +
+         formatNumber(p.z() * k) + ") " + scene.lengthUnit();
+}
+
+/// "tube 2 (middle)": 1-based, with the tube's name when it has one.
+std::string tubeName(const kinematics::RobotModel& model, int tube) {
+  if (tube < 0 || tube >= model.tubeCount()) return "an unknown tube";
+  const std::string& name = model.tube(tube).spec.name;
+  return "tube " + std::to_string(tube + 1) + (name.empty() ? "" : " (" + name + ")");
+}
+
+/// The wall contact in words, e.g. "tube 2 (middle) penetrates the wall by 0.31 mm, 23.4 mm
+/// from the base, at (1, 2, 3) mm".
+std::string contactPhrase(const environment::Scene& scene, const WallContact& c, double clearance) {
+  const std::string where =
+      formatLength(scene, c.arc_length) + " from the base, at " + formatPoint(scene, c.point);
+  const std::string tube = tubeName(scene.robot(), c.tube);
+  if (c.axis_crosses_wall)
+    return "the backbone's axis crosses the wall on " + tube + ", " + where +
+           " (penetration at least " + formatLength(scene, c.penetration) + ")";
+  if (c.penetration > 0.0)
+    return tube + " penetrates the wall by " + formatLength(scene, c.penetration) + ", " + where;
+  return tube + " comes within " + formatLength(scene, std::max(0.0, clearance - c.shortfall)) +
+         " of the wall (the clearance is " + formatLength(scene, clearance) + "), " + where;
+}
+
+void copyContact(const WallContact& c, FailureDiagnosis& f) {
+  f.min_penetration = c.penetration;
+  f.penetration_arc_length = c.arc_length;
+  f.penetration_tube = c.tube;
+  f.penetration_point = c.point;
+  f.penetration_axis_crosses_wall = c.axis_crosses_wall;
+}
+
+/// Whether the canonical tip of a checked state reaches the target.
+bool reaches(const CheckedState& s, const TipTarget& target) {
+  if ((s.tip.translation() - target.position).norm() > target.tolerance) return false;
+  if (!target.direction) return true;
+  const double cosine =
+      std::clamp(s.tip.linear().col(2).dot(target.direction->normalized()), -1.0, 1.0);
+  return std::acos(cosine) <= target.angular_tolerance;
+}
+
+}  // namespace
+
+std::string formatLength(const environment::Scene& scene, double metres) {
+  return formatNumber(metres / scene.metresPerUnit()) + " " + scene.lengthUnit();
+}
+
+FailureReason defaultReason(PlanStatus status) {
+  switch (status) {
+    case PlanStatus::Solved:
+    case PlanStatus::Unreachable:
+      return FailureReason::None;
+    case PlanStatus::InvalidInput:
+      return FailureReason::InvalidInput;
+    case PlanStatus::StartInvalid:
+      return FailureReason::StartInvalid;
+    case PlanStatus::GoalInvalid:
+      return FailureReason::GoalInvalid;
+    case PlanStatus::NoPath:
+      return FailureReason::NoPathInTime;
+    case PlanStatus::ValidationFailed:
+      return FailureReason::ValidationFailed;
+    case PlanStatus::Interrupted:
+      return FailureReason::Interrupted;
+  }
+  return FailureReason::None;
+}
+
+FailureDiagnosis defaultDiagnosis(PlanStatus status, const std::string& message, int valid_goals,
+                                  double time) {
+  FailureDiagnosis f;
+  f.reason = defaultReason(status);
+  if (status == PlanStatus::Solved) return f;
+  f.explanation = message;
+  if (f.reason == FailureReason::NoPathInTime) {
+    f.valid_goals = valid_goals;
+    f.explanation = std::to_string(valid_goals) + " valid goal configuration" +
+                    (valid_goals == 1 ? " was" : "s were") +
+                    " found, but no path to them within the time budget of " + formatNumber(time) +
+                    " s (" + message + ")";
+  }
+  return f;
+}
+
+TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTarget& target,
+                                    const ValidityOptions& validity) {
+  requireValid(target);
+  requireValid(validity);
+  TargetLumenCheck out;
+  if (!scene.hasLumen()) return out;
+  out.checked = true;
+  std::vector<const environment::MeshObstacle*> lumens;
+  out.inside = false;
+  for (std::size_t k = 0; k < scene.walls().size(); ++k) {
+    if (scene.roles()[k] != environment::Role::Lumen) continue;
+    lumens.push_back(&scene.walls()[k]);
+    if (!out.inside && environment::insideClosedMesh(scene.walls()[k].mesh(), target.position))
+      out.inside = true;
+  }
+  // The exact distance from the point to the nearest lumen triangle: a capsule of zero length
+  // and radius at the target (world frame).
+  environment::CollisionChecker checker(std::move(lumens));
+  environment::CapsuleChain point;
+  environment::Capsule c;
+  c.a = c.b = target.position;
+  c.radius = 0.0;
+  point.capsules.push_back(c);
+  const environment::ClearanceResult r = checker.clearance(point, Eigen::Isometry3d::Identity());
+  out.wall_distance = r.in_collision ? 0.0 : r.clearance;
+  double r_min = kInf;
+  for (const kinematics::Tube& t : scene.robot().tubes())
+    r_min = std::min(r_min, 0.5 * t.spec.outer_diameter);
+  out.required_depth = r_min + validity.clearance;
+  out.reachable = out.depth() + target.tolerance > out.required_depth;
+  return out;
+}
+
+FailureDiagnosis targetOutsideLumen(const environment::Scene& scene,
+                                    const TargetLumenCheck& check) {
+  if (check.reachable) throw Error("targetOutsideLumen: expected a check that found no valid tip");
+  FailureDiagnosis f;
+  f.reason = FailureReason::TargetOutsideLumen;
+  f.target_wall_distance = check.wall_distance;
+  f.target_inside = check.inside;
+  if (!check.inside) {
+    f.explanation =
+        "the target lies " + formatLength(scene, check.wall_distance) + " outside the lumen";
+  } else {
+    f.explanation = "the target lies only " + formatLength(scene, check.wall_distance) +
+                    " inside the lumen wall: no tip within the tolerance of it can keep the "
+                    "thinnest tube's radius plus the clearance (" +
+                    formatLength(scene, check.required_depth) + ") from the wall";
+  }
+  return f;
+}
+
+int tubeAtArcLength(const kinematics::RobotModel& model, const kinematics::KinematicsData& data,
+                    double s) {
+  if (data.link_frames.empty()) return -1;
+  const std::vector<kinematics::Link>& pieces = kinematics::backbonePieces(model, data);
+  if (pieces.empty() || !std::isfinite(s)) return -1;
+  const double tip = pieces.back().s_begin + pieces.back().length;
+  constexpr double kTol = 1e-12;
+  if (s < -kTol || s > tip + kTol) return -1;
+  for (const kinematics::Link& p : pieces) {
+    if (p.present == 0u || s > p.s_begin + p.length + kTol) continue;
+    if (p.length <= 0.0 && s > p.s_begin + kTol) continue;
+    for (int i = 0; i < model.tubeCount(); ++i)
+      if (p.present & (1u << i)) return i;
+  }
+  return -1;
+}
+
+WallContact wallContact(const environment::Scene& scene, const Configuration& q,
+                        const TubeVector& psi, const ValidityOptions& validity) {
+  const kinematics::RobotModel& model = scene.robot();
+  requireValid(validity);
+  model.requireConfiguration(q, "q");
+  if (psi.size() != model.tubeCount() || !psi.allFinite())
+    throw Error("wallContact: psi: expected " + std::to_string(model.tubeCount()) +
+                " finite angles");
+  WallContact out;
+  if (scene.walls().empty() && scene.octrees().empty()) return out;
+  kinematics::KinematicsData data(model);
+  data.psi = psi;
+  data.has_solution = true;
+  const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
+  if (fk.status != kinematics::FkStatus::Ok) return out;
+  const environment::CapsuleChain chain =
+      environment::sweptBackbone(model, data, validity.max_capsule_length);
+  out.capsules = static_cast<int>(chain.capsules.size());
+  if (chain.capsules.empty()) return out;
+  environment::CapsuleChain grown = chain;
+  for (environment::Capsule& c : grown.capsules) c.radius += validity.clearance;
+  environment::CollisionChecker checker = sceneChecker(scene);
+  const environment::ClearanceResult g = checker.clearance(grown, scene.worldFromBase());
+  if (!g.in_collision) return out;
+  out.touches = true;
+  std::vector<int> measured;
+  for (const environment::CapsuleContact& c : g.contacts) measured.push_back(c.capsule);
+  if (measured.empty())  // rounding between the tests: measure every capsule
+    for (int k = 0; k < out.capsules; ++k) measured.push_back(k);
+  out.shortfall = -kInf;
+  for (const int k : measured) {
+    if (k < 0 || k >= out.capsules) continue;
+    const environment::Capsule& cap = chain.capsules[static_cast<std::size_t>(k)];
+    environment::CapsuleChain axis;
+    axis.capsules.push_back(cap);
+    axis.capsules.back().radius = 0.0;
+    const environment::ClearanceResult a = checker.clearance(axis, scene.worldFromBase());
+    WallContact here;
+    if (a.in_collision) {
+      here.axis_crosses_wall = true;
+      here.shortfall = kInf;
+      here.penetration = cap.radius;
+      if (!a.contacts.empty()) {
+        here.arc_length = a.contacts.front().arc_length;
+        here.point = a.contacts.front().point;
+      } else {
+        here.arc_length = 0.5 * (cap.s_begin + cap.s_end);
+        here.point = a.point_on_obstacle;
+      }
+    } else {
+      here.shortfall = cap.radius + validity.clearance - a.clearance;
+      here.penetration = std::max(0.0, cap.radius - a.clearance);
+      here.arc_length = a.closest_arc_length;
+      here.point = a.point_on_obstacle;
+    }
+    // The largest shortfall; of axes crossing a wall the first along the backbone.
+    if (here.shortfall > out.shortfall) {
+      out.axis_crosses_wall = here.axis_crosses_wall;
+      out.shortfall = here.shortfall;
+      out.penetration = here.penetration;
+      out.arc_length = here.arc_length;
+      out.point = here.point;
+    }
+  }
+  if (!(out.shortfall > -kInf)) {
+    out.shortfall = kNaN;
+    return out;
+  }
+  out.tube = tubeAtArcLength(model, data, out.arc_length);
+  return out;
+}
+
+FailureDiagnosis stateFailure(const environment::Scene& scene, FailureReason reason,
+                              std::string explanation, const Configuration& q,
+                              const std::optional<TubeVector>& psi,
+                              const ValidityOptions& validity) {
+  const kinematics::RobotModel& model = scene.robot();
+  model.requireConfiguration(q, "q");
+  FailureDiagnosis f;
+  f.reason = reason;
+  f.explanation = std::move(explanation);
+  if (!scene.baseInsideLumen() || !model.checkLimits(q).ok) return f;
+  TubeVector state_psi;
+  if (psi) {
+    state_psi = *psi;
+  } else {
+    const kinematics::PathResult rest = kinematics::turnFromRest(model, q);
+    if (rest.status != kinematics::PathStatus::Completed || !rest.snaps.empty()) return f;
+    state_psi = rest.final_psi;
+  }
+  const WallContact c = wallContact(scene, q, state_psi, validity);
+  if (!c.touches || !std::isfinite(c.arc_length)) return f;
+  copyContact(c, f);
+  f.explanation += ": " + contactPhrase(scene, c, validity.clearance);
+  return f;
+}
+
+FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipTarget& target,
+                                     const ValidityOptions& validity,
+                                     const DiagnosisOptions& options,
+                                     const std::function<bool()>& should_stop) {
+  requireValid(target);
+  requireValid(validity);
+  if (options.max_queries < 1)
+    throw Error("DiagnosisOptions::max_queries: expected at least 1, got " +
+                std::to_string(options.max_queries));
+  if (!(options.max_time > 0.0) || !std::isfinite(options.max_time))
+    throw Error("DiagnosisOptions::max_time: expected a positive number of seconds");
+  const kinematics::RobotModel& model = scene.robot();
+  const Clock::time_point t0 = Clock::now();
+
+  // The IK with the walls ignored: one attempt per start, margin 0 so that stability is judged
+  // by the state check below. Starts: alternately the configurations of a table of drawn ones
+  // whose tips lie nearest the target (nearest first) and configurations drawn afresh.
+  kinematics::IkTarget ik_target;
+  const Eigen::Isometry3d base_from_world = scene.worldFromBase().inverse();
+  ik_target.position = base_from_world * target.position;
+  if (target.direction)
+    ik_target.direction = base_from_world.linear() * target.direction->normalized();
+  kinematics::IkOptions ik;
+  ik.position_tolerance = std::min(1e-5, 0.1 * target.tolerance);
+  ik.time_budget = 0.05;
+  ik.max_restarts = 0;
+  ik.table_candidates = 0;
+  ik.seed = options.seed;
+  ik.min_margin = 0.0;
+  const kinematics::IkSolver solver(model, ik, 0);
+  std::mt19937_64 rng(options.seed * 0x9e3779b97f4a7c15ull + 0x2545f4914f6cdd1dull);
+  std::vector<std::pair<double, Configuration>> table;
+  {
+    kinematics::KinematicsData data(model);
+    const int size = 5 * options.max_queries;
+    for (int k = 0; k < size; ++k) {
+      const Configuration q = kinematics::randomConfiguration(model, rng, kPi);
+      data.reset();
+      const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
+      if (fk.status != kinematics::FkStatus::Ok || !fk.stable) continue;
+      table.emplace_back((fk.tip.translation() - ik_target.position).norm(), q);
+    }
+    std::stable_sort(table.begin(), table.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+  }
+  std::size_t next_table = 0;
+  MotionChecker checker(scene, validity);
+
+  FailureDiagnosis f;
+  double best_error = kInf;
+  WallContact least;
+  least.shortfall = kInf;
+  bool have_contact = false;
+  for (int k = 0; k < options.max_queries; ++k) {
+    if (should_stop && should_stop()) {
+      FailureDiagnosis stopped;
+      stopped.reason = FailureReason::Interrupted;
+      stopped.explanation = "stopped on request while diagnosing the unreachable target";
+      stopped.ik_queries = f.ik_queries;
+      return stopped;
+    }
+    if (k > 0 && std::chrono::duration<double>(Clock::now() - t0).count() > options.max_time) break;
+    const Configuration seed = k % 2 == 0 && next_table < table.size()
+                                   ? table[next_table++].second
+                                   : kinematics::randomConfiguration(model, rng, kPi);
+    const kinematics::IkResult r = solver.solve(ik_target, seed);
+    ++f.ik_queries;
+    if (r.status == kinematics::IkStatus::InvalidInput) continue;
+    if (r.position_error < best_error) {
+      best_error = r.position_error;
+      f.closest_tip = scene.worldFromBase() * r.tip.translation();
+    }
+    if (r.status != kinematics::IkStatus::Converged) continue;
+    ++f.goal_candidates;
+    const StateCheck c = checker.checkState(r.q);
+    const bool shaped = c.status == StateStatus::Valid || c.status == StateStatus::InCollision ||
+                        c.status == StateStatus::TooClose;
+    if (!shaped || !reaches(c.state, target)) {
+      ++f.unstable_goals;  // no stable canonical state, low margin, or another branch
+      continue;
+    }
+    if (c.status == StateStatus::Valid) {
+      ++f.valid_goals;
+      continue;
+    }
+    ++f.wall_goals;
+    const WallContact w = wallContact(scene, r.q, c.state.psi, validity);
+    if (!w.touches || !std::isfinite(w.arc_length)) continue;
+    const bool better = !have_contact || w.shortfall < least.shortfall ||
+                        (w.shortfall == least.shortfall && w.penetration < least.penetration);
+    if (better) {
+      least = w;
+      have_contact = true;
+    }
+  }
+
+  const std::string tolerance = formatLength(scene, target.tolerance);
+  const std::string queries = std::to_string(f.ik_queries) + " IK queries";
+  if (f.goal_candidates == 0) {
+    f.reason = FailureReason::OutOfReach;
+    f.closest_tip_distance = best_error;
+    if (!std::isfinite(best_error)) f.closest_tip.setConstant(kNaN);
+    f.explanation =
+        "out of reach: no configuration puts the tip within " + tolerance + " of the target" +
+        (target.direction ? std::string(" in the requested direction") : "") +
+        ", even with the walls ignored (" + queries + "); the closest tip found " +
+        (std::isfinite(best_error) ? "lies " + formatLength(scene, best_error) +
+                                         " from the target, at " + formatPoint(scene, f.closest_tip)
+                                   : "is unknown");
+    return f;
+  }
+  f.closest_tip.setConstant(kNaN);
+  const std::string of = " of the " + std::to_string(f.goal_candidates) +
+                         " configurations that reach the target with the walls ignored (" +
+                         queries + ")";
+  if (f.valid_goals > 0) {
+    f.reason = FailureReason::NoPathInTime;
+    f.explanation = "the goal search found no valid goal configuration in its time, but " +
+                    std::to_string(f.valid_goals) + of +
+                    " are valid: a longer time budget may solve the query";
+    return f;
+  }
+  f.reason = FailureReason::GoalsTouchWall;
+  std::ostringstream s;
+  if (f.wall_goals == 0) {
+    s << "every one" << of
+      << " fails the stability check (it snaps when turned from rest, its stability margin is "
+         "below "
+      << formatNumber(validity.min_margin)
+      << ", or it reaches the target only on another equilibrium branch)";
+  } else {
+    s << "every one" << of << " is invalid: " << f.wall_goals << " touch the wall";
+    if (f.unstable_goals > 0) s << ", " << f.unstable_goals << " fail the stability check";
+    if (have_contact) {
+      copyContact(least, f);
+      s << "; the least contact: " << contactPhrase(scene, least, validity.clearance);
+    }
+  }
+  f.explanation = s.str();
+  return f;
+}
+
+}  // namespace cannula::planning

@@ -1,0 +1,48 @@
+/// \file
+/// The "failure" object of the JSON output (see failure_json.hpp).
+
+#include "failure_json.hpp"
+
+#include <cmath>
+
+namespace cannula::cli {
+
+namespace {
+
+using json = nlohmann::json;
+
+json finite(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json point(const Eigen::Vector3d& p) {
+  if (!p.allFinite()) return nullptr;
+  return json::array({p.x(), p.y(), p.z()});
+}
+
+}  // namespace
+
+json failureJson(const planning::FailureDiagnosis& f) {
+  const bool penetration = std::isfinite(f.min_penetration);
+  return {
+      {"reason", planning::toString(f.reason)},
+      {"explanation", f.explanation},
+      {"target_wall_distance_m", finite(f.target_wall_distance)},
+      {"target_inside", f.reason == planning::FailureReason::TargetOutsideLumen
+                            ? json(f.target_inside)
+                            : json(nullptr)},
+      {"closest_tip_m", point(f.closest_tip)},
+      {"closest_tip_distance_m", finite(f.closest_tip_distance)},
+      {"min_penetration_m", finite(f.min_penetration)},
+      {"penetration_arc_length_m", finite(f.penetration_arc_length)},
+      {"penetration_tube", f.penetration_tube >= 0 ? json(f.penetration_tube) : json(nullptr)},
+      {"penetration_point_m", point(f.penetration_point)},
+      {"penetration_axis_crosses_wall",
+       penetration ? json(f.penetration_axis_crosses_wall) : json(nullptr)},
+      {"goal_candidates", f.goal_candidates},
+      {"valid_goals", f.valid_goals},
+      {"wall_goals", f.wall_goals},
+      {"unstable_goals", f.unstable_goals},
+      {"ik_queries", f.ik_queries},
+  };
+}
+
+}  // namespace cannula::cli

@@ -1,0 +1,22 @@
+#pragma once
+/// \file
+/// The "failure" object of the commands' JSON output: a planning::FailureDiagnosis
+/// (planning/planner.hpp) in SI units.
+
+#include <nlohmann/json.hpp>
+
+#include "cannula/planning/planner.hpp"
+
+namespace cannula::cli {
+
+/// {"reason": toString(reason), "explanation": text in the scene's unit,
+///  "target_wall_distance_m", "target_inside" (TargetOutsideLumen only, else null),
+///  "closest_tip_m": [x, y, z] (world frame), "closest_tip_distance_m",
+///  "min_penetration_m", "penetration_arc_length_m" (from the base), "penetration_tube"
+///  (0-based, outermost first), "penetration_point_m": [x, y, z] (world frame),
+///  "penetration_axis_crosses_wall" (null without a penetration),
+///  "goal_candidates", "valid_goals", "wall_goals", "unstable_goals", "ik_queries"}.
+/// Lengths in m, points in the scene's world frame; a field that does not apply is null.
+nlohmann::json failureJson(const planning::FailureDiagnosis& failure);
+
+}  // namespace cannula::cli

@@ -1,0 +1,348 @@
+// Why a planning query fails (planning/diagnosis.hpp, PlanResult::failure): every reason on a
+// scene built to produce it, its evidence against closed forms (distances to a straight tube's
+// wall, the robot's length), and the measures themselves.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "cannula/environment/airway_generator.hpp"
+#include "cannula/environment/primitives.hpp"
+#include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/planning/diagnosis.hpp"
+#include "cannula/planning/planner.hpp"
+#include "cannula/planning/validity.hpp"
+#include "planning_helpers.hpp"
+#include "test_helpers.hpp"
+
+namespace cannula::test {
+namespace {
+
+using planning::FailureReason;
+using planning::PlanRequest;
+using planning::PlanResult;
+using planning::PlanStatus;
+
+constexpr double kPi = 3.14159265358979323846;
+// The straight lumen: a closed cylinder of radius 5 mm around the z axis, z from 0 to 300 mm,
+// kSegments vertices around (one at azimuth 0, on +x).
+constexpr double kRadius = 5e-3, kLength = 0.3;
+constexpr int kSegments = 64;
+
+const std::string kRobots = std::string(CANNULA_SOURCE_DIR) + "/environments/robots/";
+
+class Diagnosis : public SceneFolder {
+ protected:
+  /// A robot of two straight tubes (outer 1.8 mm OD, 60 mm; inner 1.0 mm OD, 100 mm): its
+  /// backbone is a straight segment along the base's z axis, its capsules of radius 0.9 mm
+  /// (outer) and 0.5 mm (inner).
+  std::string straightRobot() {
+    const std::filesystem::path p = dir_ / "straight.yaml";
+    std::ofstream out(p);
+    out << "name: straight\nlength_unit: mm\ntorsion: transmission\ntubes:\n"
+        << "  - {name: outer, outer_diameter: 1.8, inner_diameter: 1.5, youngs_modulus: 58.0e9,"
+        << " poisson_ratio: 0.35, transmission_length: 650, rotation_limits_deg: [-180, 180],"
+        << " sections: [{length: 60.0, curvature: 0.0}]}\n"
+        << "  - {name: inner, outer_diameter: 1.0, inner_diameter: 0.8, youngs_modulus: 58.0e9,"
+        << " poisson_ratio: 0.35, transmission_length: 700, rotation_limits_deg: [-180, 180],"
+        << " sections: [{length: 100.0, curvature: 0.0}]}\n";
+    return p.string();
+  }
+
+  /// A scene (mm) in the straight lumen (of radius `radius`, m) with `robot` (a file path), the
+  /// base at `base` (mm) along +z and the extra `environment:` entries.
+  environment::Scene tubeScene(const std::string& robot, const Eigen::Vector3d& base,
+                               const std::vector<std::string>& extra = {},
+                               double radius = kRadius) {
+    const std::filesystem::path stl = dir_ / ("tube" + std::to_string(radius * 1e3) + ".stl");
+    if (!std::filesystem::exists(stl))
+      environment::writeBinaryStl(environment::cylinderMesh(radius, kLength, kSegments, 30, true),
+                                  stl.string());
+    const std::filesystem::path path = dir_ / "scene.yaml";
+    std::ofstream out(path);
+    out << "length_unit: mm\nrobot: " << robot << "\nbase_pose: {position: [" << base.x() << ", "
+        << base.y() << ", " << base.z() << "], rotation_rpy_deg: [0, 0, 0]}\n"
+        << "environment:\n  - {type: mesh, file: " << stl.string()
+        << ", length_unit: mm, role: lumen}\n";
+    for (const std::string& e : extra) out << "  - " << e << '\n';
+    out.close();
+    return environment::Scene::load(path.string());
+  }
+
+  PlanRequest request(const environment::Scene& s, const Eigen::Vector3d& target_mm) const {
+    PlanRequest r;
+    r.start = planning::retractedConfiguration(s.robot());
+    r.target.position = 1e-3 * target_mm;
+    r.time = 0.5;
+    return r;
+  }
+};
+
+TEST_F(Diagnosis, ATargetOutsideTheLumenEndsTheQueryBeforeGoalSampling) {
+  const environment::Scene s = tubeScene(kRobots + "bronchial.yaml", {0, 0, 10});
+  // 3 mm outside the wall, on the azimuth of a vertex: the closed-form distance is exact.
+  PlanRequest r = request(s, {kRadius * 1e3 + 3.0, 0.0, 60.0});
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  EXPECT_EQ(p.failure.reason, FailureReason::TargetOutsideLumen) << p.failure.explanation;
+  EXPECT_STREQ(planning::toString(p.failure.reason), "target_outside_lumen");
+  EXPECT_NEAR(p.failure.target_wall_distance, 3e-3, 1e-9);
+  EXPECT_FALSE(p.failure.target_inside);
+  EXPECT_NE(p.failure.explanation.find("3 mm outside the lumen"), std::string::npos)
+      << p.failure.explanation;
+  // Nothing was sampled: no IK query, no goal state.
+  EXPECT_EQ(p.goal_states, 0);
+  EXPECT_EQ(p.failure.ik_queries, 0);
+
+  // Inside, but 0.2 mm from the wall between two vertices: the wall there is the polygon's edge,
+  // R cos(pi / N) from the axis. With a 0.1 mm tolerance no tip can be 0.4 mm (the inner tube's
+  // radius) + 0.2 mm (the clearance) deep.
+  const double half = kPi / kSegments;
+  const double rho = kRadius * std::cos(half) - 0.2e-3;
+  r.target.position = Eigen::Vector3d(rho * std::cos(half), rho * std::sin(half), 0.06);
+  r.target.tolerance = 0.1e-3;
+  const PlanResult q = planning::plan(s, r);
+  EXPECT_EQ(q.status, PlanStatus::Unreachable) << q.message;
+  EXPECT_EQ(q.failure.reason, FailureReason::TargetOutsideLumen) << q.failure.explanation;
+  EXPECT_TRUE(q.failure.target_inside);
+  EXPECT_NEAR(q.failure.target_wall_distance, 0.2e-3, 1e-9);
+
+  // The check itself, both sides of its bound depth + tolerance <= r_min + clearance.
+  planning::TipTarget t = r.target;
+  const planning::ValidityOptions v;
+  planning::TargetLumenCheck c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_TRUE(c.checked);
+  EXPECT_NEAR(c.required_depth, 0.4e-3 + v.clearance, 1e-12);
+  EXPECT_FALSE(c.reachable);
+  t.tolerance = 0.41e-3;  // 0.2 + 0.41 > 0.6: a tip 0.61 mm deep is within the tolerance
+  c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_TRUE(c.reachable);
+  // On the axis: its depth is the polygon's inner radius.
+  t.position = Eigen::Vector3d(0, 0, 0.06);
+  c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_TRUE(c.inside);
+  EXPECT_NEAR(c.wall_distance, kRadius * std::cos(half), 1e-9);
+  EXPECT_TRUE(c.reachable);
+}
+
+TEST_F(Diagnosis, ATargetBeyondTheRobotsLengthIsOutOfReach) {
+  // The bronchial robot reaches at most 100 mm (its inner tube) from the base; the target lies
+  // on the axis 140 mm from it, inside the lumen.
+  const environment::Scene s = tubeScene(kRobots + "bronchial.yaml", {0, 0, 10});
+  const double reach = s.robot().tube(s.robot().tubeCount() - 1).length;
+  ASSERT_NEAR(reach, 0.1, 1e-12);
+  const PlanRequest r = request(s, {0, 0, 150});
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  ASSERT_EQ(p.failure.reason, FailureReason::OutOfReach) << p.failure.explanation;
+  EXPECT_EQ(p.failure.goal_candidates, 0);
+  EXPECT_GT(p.failure.ik_queries, 0);
+  // The tip is never further than the robot's length from the base: the closest tip is at
+  // least 140 - 100 mm from the target, and is the reported tip.
+  const Eigen::Vector3d base = s.worldFromBase().translation();
+  const double bound = (r.target.position - base).norm() - reach;
+  ASSERT_TRUE(p.failure.closest_tip.allFinite());
+  EXPECT_GE(p.failure.closest_tip_distance, bound - 1e-9);
+  EXPECT_NEAR((p.failure.closest_tip - r.target.position).norm(), p.failure.closest_tip_distance,
+              1e-9);
+  EXPECT_LE((p.failure.closest_tip - base).norm(), reach + 1e-9);
+  EXPECT_NE(p.failure.explanation.find("out of reach"), std::string::npos) << p.failure.explanation;
+
+  // The diagnosis alone: bounded by its count, and the same for the same seed.
+  planning::DiagnosisOptions o;
+  o.max_queries = 20;
+  o.max_time = 60.0;
+  o.seed = 5;
+  const planning::FailureDiagnosis a = planning::diagnoseUnreachable(s, r.target, r.validity, o);
+  const planning::FailureDiagnosis b = planning::diagnoseUnreachable(s, r.target, r.validity, o);
+  EXPECT_EQ(a.reason, FailureReason::OutOfReach);
+  EXPECT_EQ(a.ik_queries, 20);
+  EXPECT_EQ(b.ik_queries, 20);
+  EXPECT_EQ(a.closest_tip_distance, b.closest_tip_distance);
+  EXPECT_EQ(a.explanation, b.explanation);
+}
+
+TEST_F(Diagnosis, ATargetBehindAPlateHasGoalsThatTouchTheWall) {
+  // In a lumen of 15 mm radius, the target is the tip of a valid state of the bronchial robot;
+  // a solid plate across the lumen 20 mm past the base hides it: every configuration reaching
+  // it crosses the plate.
+  const double radius = 15e-3;
+  const environment::Scene open = tubeScene(kRobots + "bronchial.yaml", {0, 0, 10}, {}, radius);
+  kinematics::TubeVector ends(3);
+  ends << 0.03, 0.045, 0.055;
+  const kinematics::Configuration goal = open.robot().configurationFromExtensions(ends);
+  planning::MotionChecker checker(open);
+  const planning::StateCheck g = checker.checkState(goal);
+  ASSERT_TRUE(g.valid()) << g.message;
+  const Eigen::Vector3d target = g.state.tip.translation();
+  ASSERT_GT(target.z(), 0.035);
+  const environment::Scene s = tubeScene(
+      kRobots + "bronchial.yaml", {0, 0, 10},
+      {"{type: box, size: [40, 40, 2], pose: {position: [0, 0, 30]}, role: obstacle}"}, radius);
+  PlanRequest r = request(s, 1e3 * target);
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  ASSERT_EQ(p.failure.reason, FailureReason::GoalsTouchWall) << p.failure.explanation;
+  EXPECT_GT(p.failure.goal_candidates, 0);
+  EXPECT_EQ(p.failure.valid_goals, 0);
+  EXPECT_GT(p.failure.wall_goals, 0);
+  EXPECT_EQ(p.failure.wall_goals + p.failure.unstable_goals, p.failure.goal_candidates);
+  EXPECT_GT(p.failure.min_penetration, 0.0);
+  // The backbone crosses the plate 19-21 mm from the base (further along if it bends): at an
+  // arc length of at least 19 mm less a capsule's half length (1 mm), at a point of the plate,
+  // on a tube that is there.
+  EXPECT_GE(p.failure.penetration_arc_length, 0.018);
+  EXPECT_LE(p.failure.penetration_arc_length, 0.03);
+  EXPECT_GE(p.failure.penetration_tube, 0);
+  EXPECT_LT(p.failure.penetration_tube, s.robot().tubeCount());
+  EXPECT_GE(p.failure.penetration_point.z(), 0.029 - 1e-9);
+  EXPECT_LE(p.failure.penetration_point.z(), 0.031 + 1e-9);
+  EXPECT_LT(p.failure.penetration_point.head<2>().norm(), radius);
+  EXPECT_NE(p.failure.explanation.find("touch the wall"), std::string::npos)
+      << p.failure.explanation;
+  // Without the plate the same target is reachable: the plate is the reason.
+  r.time = 5.0;
+  r.optimize = false;
+  const PlanResult q = planning::plan(open, r);
+  EXPECT_EQ(q.status, PlanStatus::Solved) << q.message << " / " << q.failure.explanation;
+  EXPECT_EQ(q.failure.reason, FailureReason::None);
+  EXPECT_TRUE(q.failure.explanation.empty());
+}
+
+TEST_F(Diagnosis, WallContactMeasuresTheAxisAgainstTheWall) {
+  // The straight robot 0.5 mm from the wall of the straight lumen (base at x = 4.5 mm): its
+  // axis lies (R - x) cos(pi / N) from the polygon's nearest edges, so the outer tube (radius
+  // 0.9 mm) penetrates the wall by 0.9 mm - that.
+  const double x0 = 4.5e-3;
+  const environment::Scene s = tubeScene(straightRobot(), {x0 * 1e3, 0, 10});
+  ASSERT_TRUE(s.baseInsideLumen());
+  kinematics::TubeVector ends(2);
+  ends << 0.04, 0.04;
+  const kinematics::Configuration q = s.robot().configurationFromExtensions(ends);
+  const double d = (kRadius - x0) * std::cos(kPi / kSegments);
+  const planning::ValidityOptions v;
+  const planning::WallContact c = planning::wallContact(s, q, kinematics::TubeVector::Zero(2), v);
+  ASSERT_TRUE(c.touches);
+  EXPECT_FALSE(c.axis_crosses_wall);
+  EXPECT_NEAR(c.penetration, 0.9e-3 - d, 1e-9);
+  EXPECT_NEAR(c.shortfall, 0.9e-3 + v.clearance - d, 1e-9);
+  EXPECT_EQ(c.tube, 0);
+  EXPECT_GE(c.arc_length, -1e-12);
+  EXPECT_LE(c.arc_length, 0.04 + 1e-12);
+  EXPECT_NEAR(c.point.head<2>().norm(), kRadius, kRadius * (1 - std::cos(kPi / kSegments)));
+
+  // The same state as a start: StartInvalid with that contact.
+  PlanRequest r;
+  r.start = q;
+  r.target.position = Eigen::Vector3d(x0, 0, 0.03);
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::StartInvalid) << p.message;
+  EXPECT_EQ(p.failure.reason, FailureReason::StartInvalid);
+  EXPECT_NEAR(p.failure.min_penetration, 0.9e-3 - d, 1e-9);
+  EXPECT_EQ(p.failure.penetration_tube, 0);
+  EXPECT_NE(p.failure.explanation.find(p.message), std::string::npos) << p.failure.explanation;
+  EXPECT_NE(p.failure.explanation.find("tube 1 (outer) penetrates the wall by"), std::string::npos)
+      << p.failure.explanation;
+
+  // 1.3 mm from the wall the outer tube is 0.4 mm off it (the inner tube, past 60 mm, does not
+  // matter here): closer than the 0.5 mm clearance asked for, but not touching it.
+  planning::ValidityOptions wide;
+  wide.clearance = 0.5e-3;
+  const environment::Scene s2 = tubeScene(straightRobot(), {3.7, 0, 10});
+  const planning::WallContact near =
+      planning::wallContact(s2, q, kinematics::TubeVector::Zero(2), wide);
+  const double d2 = (kRadius - 3.7e-3) * std::cos(kPi / kSegments);
+  ASSERT_TRUE(near.touches);
+  EXPECT_EQ(near.penetration, 0.0);
+  EXPECT_NEAR(near.shortfall, 0.9e-3 + wide.clearance - d2, 1e-9);
+  EXPECT_FALSE(planning::wallContact(s2, q, kinematics::TubeVector::Zero(2), v).touches);
+}
+
+TEST_F(Diagnosis, AStartThroughABoxAtTheBaseIsInvalidWithItsContact) {
+  // A 3 x 3 x 2 mm solid box on the axis 7-9 mm past the base; the start extends the robot
+  // 20 mm through it.
+  const environment::Scene s =
+      tubeScene(straightRobot(), {0, 0, 10},
+                {"{type: box, size: [3, 3, 2], pose: {position: [0, 0, 18]}, role: obstacle}"});
+  kinematics::TubeVector ends(2);
+  ends << 0.02, 0.02;
+  PlanRequest r;
+  r.start = s.robot().configurationFromExtensions(ends);
+  r.target.position = Eigen::Vector3d(0, 0, 0.05);
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::StartInvalid) << p.message;
+  ASSERT_EQ(p.failure.reason, FailureReason::StartInvalid);
+  EXPECT_TRUE(p.failure.penetration_axis_crosses_wall);
+  EXPECT_NEAR(p.failure.min_penetration, 0.9e-3, 1e-12);  // the capsule's radius: a lower bound
+  EXPECT_EQ(p.failure.penetration_tube, 0);
+  EXPECT_GE(p.failure.penetration_arc_length, 0.006);
+  EXPECT_LE(p.failure.penetration_arc_length, 0.010);
+  EXPECT_GE(p.failure.penetration_point.z(), 0.017 - 1e-9);
+  EXPECT_LE(p.failure.penetration_point.z(), 0.019 + 1e-9);
+  EXPECT_NE(p.failure.explanation.find("crosses the wall"), std::string::npos)
+      << p.failure.explanation;
+}
+
+TEST_F(Diagnosis, TheTubeAtAnArcLengthIsTheOutermostPresent) {
+  const environment::Scene s = scene("bronchial");
+  const kinematics::RobotModel& m = s.robot();
+  kinematics::TubeVector ends(3);
+  ends << 0.02, 0.04, 0.06;
+  kinematics::KinematicsData data(m);
+  EXPECT_EQ(planning::tubeAtArcLength(m, data, 0.01), -1);  // no shape yet
+  ASSERT_EQ(kinematics::forwardKinematics(m, data, m.configurationFromExtensions(ends)).status,
+            kinematics::FkStatus::Ok);
+  EXPECT_EQ(planning::tubeAtArcLength(m, data, 0.0), 0);
+  EXPECT_EQ(planning::tubeAtArcLength(m, data, 0.01), 0);
+  EXPECT_EQ(planning::tubeAtArcLength(m, data, 0.03), 1);
+  EXPECT_EQ(planning::tubeAtArcLength(m, data, 0.05), 2);
+  EXPECT_EQ(planning::tubeAtArcLength(m, data, 0.06), 2);
+  EXPECT_EQ(planning::tubeAtArcLength(m, data, 0.0601), -1);
+  EXPECT_EQ(planning::tubeAtArcLength(m, data, -0.001), -1);
+}
+
+TEST_F(Diagnosis, EveryOtherOutcomeHasItsReason) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.joint_goal = fullOverlap();
+  r.time = 1e-4;  // less than one motion check
+  PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::NoPath) << p.message;
+  EXPECT_EQ(p.failure.reason, FailureReason::NoPathInTime);
+  EXPECT_EQ(p.failure.valid_goals, 1);  // the joint goal
+  EXPECT_NE(p.failure.explanation.find("1 valid goal configuration was found"), std::string::npos)
+      << p.failure.explanation;
+
+  r.time = 0.0;
+  p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::InvalidInput);
+  EXPECT_EQ(p.failure.reason, FailureReason::InvalidInput);
+  EXPECT_EQ(p.failure.explanation, p.message);
+
+  r.time = 1.0;
+  r.joint_goal = turned(fullOverlap(), 300.0);  // past the snap angle
+  p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::GoalInvalid);
+  EXPECT_EQ(p.failure.reason, FailureReason::GoalInvalid);
+  EXPECT_EQ(p.failure.explanation, p.message);  // no wall in this scene
+
+  r.joint_goal = fullOverlap();
+  r.should_stop = [] { return true; };
+  p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::Interrupted);
+  EXPECT_EQ(p.failure.reason, FailureReason::Interrupted);
+
+  r.should_stop = {};
+  r.time = 20.0;
+  r.optimize = false;
+  p = planning::plan(s, r);
+  ASSERT_EQ(p.status, PlanStatus::Solved) << p.message;
+  EXPECT_EQ(p.failure.reason, FailureReason::None);
+  EXPECT_STREQ(planning::toString(p.failure.reason), "none");
+}
+
+}  // namespace
+}  // namespace cannula::test

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -36,6 +37,7 @@ TEST_F(CliPlan, PlansAReachableTargetAndValidateAcceptsIt) {
     EXPECT_TRUE(s.contains(key)) << key;
   }
   EXPECT_EQ(s["planner"], "rrtconnect");
+  EXPECT_TRUE(s["failure"].is_null()) << "a solved plan has no failure";
   EXPECT_EQ(s["files"]["json"], out);
   EXPECT_EQ(s["files"]["csv"], csv);
   // The summary agrees with the file (the file is SI, the summary in the scene's mm).
@@ -86,11 +88,78 @@ TEST_F(CliPlan, UnreachableTargetExitsWithItsCodeAndWritesNothing) {
       runJson({"plan", "--scene", kScene, "--target", "500,500,500", "--time", "1", "--out", out},
               kUnreachable);
   EXPECT_EQ(s["status"], "unreachable") << s.dump(2);
+  EXPECT_EQ(s["failure"]["reason"], "target_outside_lumen") << s.dump(2);
   EXPECT_TRUE(s["files"]["json"].is_null());
   EXPECT_FALSE(fs::exists(out));
   for (const auto& e : fs::directory_iterator(dir_)) {
     EXPECT_EQ(e.path().filename().string().find("traj"), std::string::npos) << e.path();
   }
+}
+
+/// An ASCII STL of the box [-10, 10] x [-10, 10] x [-10, 190] (mm), outward normals.
+std::string boxLumenStl() {
+  const double lo[3] = {-10, -10, -10}, hi[3] = {10, 10, 190};
+  const auto v = [&](int i) {
+    return std::to_string(i & 1 ? hi[0] : lo[0]) + " " + std::to_string(i & 2 ? hi[1] : lo[1]) +
+           " " + std::to_string(i & 4 ? hi[2] : lo[2]);
+  };
+  // Each face as a quad of corner indices (bit 0: x, bit 1: y, bit 2: z), counter-clockwise
+  // seen from outside.
+  const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                           {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  std::string out = "solid lumen\n";
+  for (const auto& q : quads)
+    for (const auto& t :
+         {std::array<int, 3>{q[0], q[1], q[2]}, std::array<int, 3>{q[0], q[2], q[3]}})
+      out += "facet normal 0 0 0\nouter loop\nvertex " + v(t[0]) + "\nvertex " + v(t[1]) +
+             "\nvertex " + v(t[2]) + "\nendloop\nendfacet\n";
+  return out + "endsolid lumen\n";
+}
+
+TEST_F(CliPlan, AFailedPlanSaysWhyInTextAndJson) {
+  write("lumen.stl", boxLumenStl());
+  const std::string scene =
+      write("box.yaml", "length_unit: mm\nrobot: " + std::string(CANNULA_SOURCE_DIR) +
+                            "/environments/robots/bronchial.yaml\nbase_pose: {position: [0, 0, 0],"
+                            " rotation_rpy_deg: [0, 0, 0]}\nenvironment:\n  - {type: mesh, file: "
+                            "lumen.stl, length_unit: mm, role: lumen}\n")
+          .string();
+  const std::string out = (dir_ / "traj.json").string();
+  // 3 mm beyond the wall x = 10 mm: its distance to the box is 3 mm.
+  const json s =
+      runJson({"plan", "--scene", scene, "--target", "13,0,50", "--out", out}, kUnreachable);
+  EXPECT_EQ(s["status"], "unreachable") << s.dump(2);
+  ASSERT_TRUE(s["failure"].is_object()) << s.dump(2);
+  const json& f = s["failure"];
+  EXPECT_EQ(f["reason"], "target_outside_lumen");
+  EXPECT_NEAR(f["target_wall_distance_m"].get<double>(), 3e-3, 1e-9);
+  EXPECT_EQ(f["target_inside"], false);
+  EXPECT_NE(f["explanation"].get<std::string>().find("3 mm outside the lumen"), std::string::npos)
+      << f.dump(2);
+  for (const char* key : {"closest_tip_m", "closest_tip_distance_m", "min_penetration_m",
+                          "penetration_arc_length_m", "penetration_tube", "penetration_point_m"})
+    EXPECT_TRUE(f[key].is_null()) << key;
+  EXPECT_EQ(f["ik_queries"], 0);
+  EXPECT_FALSE(fs::exists(out));
+  // Text: the reason and the explanation on stderr, the same exit code.
+  const auto t = run({"plan", "--scene", scene, "--target", "13,0,50", "--out", out});
+  EXPECT_EQ(t.code, kUnreachable);
+  EXPECT_NE(t.err.find("why: target_outside_lumen: the target lies 3 mm outside the lumen"),
+            std::string::npos)
+      << t.err;
+
+  // Beyond the robot's 100 mm on the axis (inside the lumen): out of reach, with the closest
+  // tip at least 150 - 100 mm from the target.
+  const json r =
+      runJson({"plan", "--scene", scene, "--target", "0,0,150", "--time", "0.5", "--out", out},
+              kUnreachable);
+  const json& g = r["failure"];
+  EXPECT_EQ(g["reason"], "out_of_reach") << r.dump(2);
+  EXPECT_GE(g["closest_tip_distance_m"].get<double>(), 0.05 - 1e-9);
+  ASSERT_TRUE(g["closest_tip_m"].is_array());
+  EXPECT_EQ(g["closest_tip_m"].size(), 3u);
+  EXPECT_GT(g["ik_queries"].get<int>(), 0);
+  EXPECT_TRUE(g["target_inside"].is_null());
 }
 
 TEST_F(CliPlan, BadInputIsAUsageErrorAndWritesNothing) {

@@ -158,11 +158,9 @@ struct TaskResult {
   double goal_time = 0.0;     // s
   bool deep_search = false;   // the short goal search found nothing
   std::string start_problem;  // non-empty when the start or scene is invalid
-  // Diagnosis of a task without goal states: 200 IK queries from random configurations,
-  // collisions ignored, then each converged solution's state checked.
-  int diag_queries = 0, diag_converged = 0;
-  double diag_best_error = std::nan("");   // m, closest tip of the IK queries
-  std::map<std::string, int> diag_status;  // checkState status of the converged solutions
+  // Why a task has no goal states or an invalid start: the library's diagnosis
+  // (planning/diagnosis.hpp), as plan() reports it.
+  FailureDiagnosis failure;
   std::map<std::string, std::vector<RunRecord>> runs;  // per planner
 };
 
@@ -199,46 +197,37 @@ TaskResult runTask(const Task& task, const Options& opt, bool write_log) {
   request.range = opt.range;
   request.goal_samples = opt.goal_samples;
   PlanningContext context(scene, request);
-  if (!scene.baseInsideLumen())
-    res.start_problem = "base outside the lumen";
-  else if (!context.checkStart())
-    res.start_problem = context.result().message;
+  if (!context.checkStart()) {
+    res.start_problem =
+        scene.baseInsideLumen() ? context.result().message : "base outside the lumen";
+    res.failure = context.result().failure;
+  }
   if (!res.start_problem.empty()) {
     for (const auto& p : planners) res.runs[p].resize(runs);
     return res;
   }
 
   // Goal states, once per task (see the file comment).
+  // A target outside the lumen ends sampleGoals() before any IK query (no goal region then);
+  // otherwise, when the short search finds no goal state, sampleGoals() has diagnosed why
+  // (planning/diagnosis.hpp) and a longer search tells that from a search that was too short.
   const Clock::time_point g0 = Clock::now();
   if (!context.sampleGoals()) {
-    res.deep_search = true;
-    tipGoal(context)->addSamples(1, 20000, 3.0);
+    res.failure = context.result().failure;
+    if (tipGoal(context)) {
+      res.deep_search = true;
+      tipGoal(context)->addSamples(1, 20000, 3.0);
+    }
   }
   const std::shared_ptr<TipGoal> goal = tipGoal(context);
   res.goal_time = seconds(g0);
-  res.goal_states = static_cast<int>(goal->maxSampleCount());
-  res.goal_attempts = goal->attempts();
+  res.goal_states = goal ? static_cast<int>(goal->maxSampleCount()) : 0;
+  res.goal_attempts = goal ? goal->attempts() : 0;
   if (res.goal_states == 0) {
-    // Why: is the target out of reach of the robot, or is every configuration reaching it
-    // invalid in this lumen (collision, clearance, margin, snapping from rest)?
-    std::mt19937_64 rng(7);
-    const Eigen::Isometry3d base_from_world = scene.worldFromBase().inverse();
-    cannula::kinematics::IkTarget ikt;
-    ikt.position = base_from_world * request.target.position;
-    const cannula::kinematics::IkSolver& solver = *goalSolver(context);
-    const CheckerPool::Lease lease = checkerPool(context)->acquire();
-    for (int k = 0; k < 200; ++k) {
-      const Configuration seed_q = cannula::kinematics::randomConfiguration(model, rng);
-      const cannula::kinematics::IkResult r = solver.solve(ikt, seed_q);
-      ++res.diag_queries;
-      if (!(r.position_error >= res.diag_best_error)) res.diag_best_error = r.position_error;
-      if (r.status != cannula::kinematics::IkStatus::Converged) continue;
-      ++res.diag_converged;
-      ++res.diag_status[toString(lease->checkState(r.q).status)];
-    }
     for (const auto& p : planners) res.runs[p].resize(runs);
     return res;
   }
+  res.failure = FailureDiagnosis();
 
   ompl::tools::Benchmark bench(simpleSetup(context), task.id);
   bench.addExperimentParameter("goal_states", "INTEGER", std::to_string(res.goal_states));
@@ -325,22 +314,32 @@ std::string fmt(double v, int digits) {
   return s.str();
 }
 
-/// Why a task failed, for the report.
+/// The failure reason of a task for one planner (toString(FailureReason), as plan() reports
+/// it): the library's diagnosis for an invalid start or a task without goal states; with goal
+/// states, "none" when every run gave a valid path, "validation_failed" when every failed run
+/// had an exact solution that failed the final check, "no_path_in_time" otherwise.
+std::string reasonOf(const TaskResult& r, const std::vector<RunRecord>& runs) {
+  if (!r.start_problem.empty())
+    return r.failure.reason == FailureReason::None ? toString(FailureReason::StartInvalid)
+                                                   : toString(r.failure.reason);
+  if (r.goal_states == 0) return toString(r.failure.reason);
+  int failed = 0, invalid = 0;
+  for (const RunRecord& x : runs) {
+    failed += !x.valid;
+    invalid += x.exact && !x.valid;
+  }
+  if (failed == 0) return toString(FailureReason::None);
+  return toString(failed == invalid ? FailureReason::ValidationFailed
+                                    : FailureReason::NoPathInTime);
+}
+
+/// Why a task failed, in words, for the report.
 std::string classify(const TaskResult& r, double success) {
-  if (!r.start_problem.empty()) return "start invalid (" + r.start_problem + ")";
+  if (!r.start_problem.empty()) return "start invalid (" + r.failure.explanation + ")";
   if (r.goal_states == 0) {
-    std::string why = "unreachable for this robot design: no valid IK goal configuration in " +
-                      std::to_string(r.goal_attempts) + " IK queries; ";
-    if (r.diag_converged == 0) {
-      why += "out of reach (no IK query of " + std::to_string(r.diag_queries) +
-             " converged even without the lumen; closest tip " + fmt(r.diag_best_error * 1e3, 2) +
-             " mm)";
-    } else {
-      why += "reachable only through the walls: of " + std::to_string(r.diag_converged) +
-             " IK solutions without the lumen";
-      for (const auto& [st, n] : r.diag_status) why += " " + std::to_string(n) + " " + st;
-    }
-    return why;
+    if (r.failure.reason == FailureReason::TargetOutsideLumen) return r.failure.explanation;
+    return "no valid IK goal configuration in " + std::to_string(r.goal_attempts) +
+           " IK queries; " + r.failure.explanation;
   }
   if (success >= 1.0) return "solved";
   if (success > 0.0) return "planner weakness (partly solved)";
@@ -483,7 +482,9 @@ int main(int argc, char** argv) {
       f << "set,task,planner,runs,valid,exact,approximate,exact_invalid,success_pct,"
            "time_median_s,time_p95_s,path_length_median_m,min_clearance_median_mm,"
            "goal_states,goal_time_s,straight_distance_mm,min_lumen_radius_mm,"
-           "mesh_clearance_target_mm,classification,first_validation_failure\n";
+           "mesh_clearance_target_mm,reason,target_wall_distance_mm,closest_tip_distance_mm,"
+           "min_penetration_mm,penetration_arc_length_mm,penetration_tube,goal_candidates,"
+           "diagnosis_valid_goals,classification,first_validation_failure\n";
       for (const TaskResult& r : results)
         for (const auto& [p, rs] : r.runs) {
           int valid = 0, exact = 0, approx = 0, bad = 0;
@@ -506,6 +507,10 @@ int main(int argc, char** argv) {
           for (char& c : failure)
             if (c == ',' || c == '\n') c = ';';
           const double success = rs.empty() ? 0.0 : double(valid) / rs.size();
+          std::string why = classify(r, success);
+          for (char& c : why)
+            if (c == ',' || c == '\n') c = ';';
+          const FailureDiagnosis& d = r.failure;
           f << r.task.set << ',' << r.task.id << ',' << p << ',' << rs.size() << ',' << valid << ','
             << exact << ',' << approx << ',' << bad << ',' << fmt(100 * success, 1) << ','
             << fmt(cannula::bench::quantile(t, 0.5), 4) << ','
@@ -514,7 +519,10 @@ int main(int argc, char** argv) {
             << fmt(cannula::bench::quantile(clr, 0.5), 3) << ',' << r.goal_states << ','
             << fmt(r.goal_time, 3) << ',' << fmt(r.task.straight, 1) << ','
             << fmt(r.task.min_lumen_radius, 3) << ',' << fmt(r.task.mesh_clearance_target, 3) << ','
-            << classify(r, success) << ',' << failure << '\n';
+            << reasonOf(r, rs) << ',' << fmt(d.target_wall_distance * 1e3, 3) << ','
+            << fmt(d.closest_tip_distance * 1e3, 3) << ',' << fmt(d.min_penetration * 1e3, 3) << ','
+            << fmt(d.penetration_arc_length * 1e3, 2) << ',' << d.penetration_tube << ','
+            << d.goal_candidates << ',' << d.valid_goals << ',' << why << ',' << failure << '\n';
         }
     }
     // Per set and planner.
@@ -524,11 +532,12 @@ int main(int argc, char** argv) {
         << cannula::bench::cpuModel() << "; wall " << fmt(wall, 0) << " s; command: " << command
         << "\n";
       f << "set,planner,tasks,tasks_reachable,runs,valid,success_pct,success_pct_reachable,"
-           "time_median_s,time_p95_s,path_length_median_m,min_clearance_median_mm\n";
+           "time_median_s,time_p95_s,path_length_median_m,min_clearance_median_mm,reasons\n";
       std::cout << "\n| set | planner | tasks | with goal states | runs | success (%) | success "
                    "on reachable (%) | time median (s) | time p95 (s) | path length median (m) "
                    "| min clearance median (mm) "
                    "|\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+      std::vector<std::string> reason_lines;
       for (const std::string s : {"synthetic", "real"}) {
         std::vector<std::string> names;
         for (const TaskResult& r : results)
@@ -539,9 +548,11 @@ int main(int argc, char** argv) {
         for (const std::string& p : names) {
           int ntasks = 0, reach = 0, runs = 0, valid = 0, runs_reach = 0;
           std::vector<double> t, len, clr;
+          std::map<std::string, int> reasons;  // tasks per failure reason (reasonOf)
           for (const TaskResult& r : results) {
             if (r.task.set != s || !r.runs.count(p)) continue;
             ++ntasks;
+            ++reasons[reasonOf(r, r.runs.at(p))];
             const bool reachable = r.goal_states > 0 && r.start_problem.empty();
             reach += reachable;
             for (const auto& x : r.runs.at(p)) {
@@ -564,7 +575,11 @@ int main(int argc, char** argv) {
                                   fmt(cannula::bench::quantile(t, 0.95), 4) + "," +
                                   fmt(cannula::bench::quantile(len, 0.5), 5) + "," +
                                   fmt(cannula::bench::quantile(clr, 0.5), 3);
-          f << row << '\n';
+          std::string counts;
+          for (const auto& [reason, n] : reasons)
+            counts += (counts.empty() ? "" : ";") + reason + "=" + std::to_string(n);
+          f << row << ',' << counts << '\n';
+          reason_lines.push_back("| " + s + " | " + p + " | " + counts + " |");
           std::cout << "| " << s << " | " << p << " | " << ntasks << " | " << reach << " | " << runs
                     << " | " << fmt(runs ? 100.0 * valid / runs : std::nan(""), 1) << " | "
                     << fmt(runs_reach ? 100.0 * valid / runs_reach : std::nan(""), 1) << " | "
@@ -574,6 +589,9 @@ int main(int argc, char** argv) {
                     << fmt(cannula::bench::quantile(clr, 0.5), 2) << " |\n";
         }
       }
+      std::cout << "\nTasks per failure reason (planning/diagnosis.hpp; none: every run "
+                   "solved):\n\n| set | planner | reasons |\n|---|---|---|\n";
+      for (const std::string& line : reason_lines) std::cout << line << '\n';
     }
     if (opt.plan_check > 0) {
       // Sequential: plan() timing without a second benchmark thread beside it.

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <limits>
 #include <random>
 #include <sstream>
@@ -36,18 +37,31 @@ environment::CollisionChecker sceneChecker(const environment::Scene& scene) {
   return environment::CollisionChecker(std::move(meshes), std::move(octrees));
 }
 
+/// 3 significant digits ("0.433", "12.3"), or none after the point from 1000 on ("1234").
 std::string formatNumber(double v) {
   std::ostringstream s;
-  s.precision(3);
-  s << v;
+  if (std::abs(v) >= 1000.0) {
+    s << std::fixed << std::setprecision(0) << v;
+  } else {
+    s.precision(3);
+    s << v;
+  }
   return s.str();
 }
 
-/// "(x, y, z) mm" in the scene's unit.
+/// "(x, y, z) mm" in the scene's unit, to 0.01 mm.
 std::string formatPoint(const environment::Scene& scene, const Eigen::Vector3d& p) {
   const double k = 1.0 / scene.metresPerUnit();
-  return "(" + formatNumber(p.x() * k) + ", " + formatNumber(p.y() * k) + ", " +
-         formatNumber(p.z() * k) + ") " + scene.lengthUnit();
+  const int decimals = std::max(0, static_cast<int>(std::ceil(-std::log10(1e-5 * k) - 1e-9)));
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(decimals) << "(" << p.x() * k << ", " << p.y() * k << ", "
+    << p.z() * k << ") " << scene.lengthUnit();
+  return s.str();
+}
+
+/// "1 configuration" / "2 configurations".
+std::string count(int n, const std::string& noun) {
+  return std::to_string(n) + " " + noun + (n == 1 ? "" : "s");
 }
 
 /// "tube 2 (middle)": 1-based, with the tube's name when it has one.
@@ -410,14 +424,13 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
     return f;
   }
   f.closest_tip.setConstant(kNaN);
-  const std::string of = " of the " + std::to_string(f.goal_candidates) +
-                         " configurations that reach the target with the walls ignored (" +
-                         queries + ")";
+  const std::string of = " of the " + count(f.goal_candidates, "configuration") +
+                         " that reach the target with the walls ignored (" + queries + ")";
   if (f.valid_goals > 0) {
     f.reason = FailureReason::NoPathInTime;
     f.explanation = "the goal search found no valid goal configuration in its time, but " +
-                    std::to_string(f.valid_goals) + of +
-                    " are valid: a longer time budget may solve the query";
+                    std::to_string(f.valid_goals) + of + (f.valid_goals == 1 ? " is" : " are") +
+                    " valid: a longer time budget may solve the query";
     return f;
   }
   f.reason = FailureReason::GoalsTouchWall;
@@ -429,8 +442,11 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
       << formatNumber(validity.min_margin)
       << ", or it reaches the target only on another equilibrium branch)";
   } else {
-    s << "every one" << of << " is invalid: " << f.wall_goals << " touch the wall";
-    if (f.unstable_goals > 0) s << ", " << f.unstable_goals << " fail the stability check";
+    s << "every one" << of << " is invalid: " << f.wall_goals
+      << (f.wall_goals == 1 ? " touches" : " touch") << " the wall";
+    if (f.unstable_goals > 0)
+      s << ", " << f.unstable_goals << (f.unstable_goals == 1 ? " fails" : " fail")
+        << " the stability check";
     if (have_contact) {
       copyContact(least, f);
       s << "; the least contact: " << contactPhrase(scene, least, validity.clearance);

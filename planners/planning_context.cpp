@@ -102,12 +102,12 @@ struct PlanningContext::Impl {
     return fail(PlanStatus::Unreachable, result.failure.explanation);
   }
   /// Why no valid goal configuration was found: the bounded IK diagnosis, at most 200 queries
-  /// and 1 s (what is left of the budget, but at least 0.2 s); false when interrupted.
+  /// and 1 s (DiagnosisOptions' defaults, beyond the query's budget: a diagnosis cut short by
+  /// the budget's remainder would call reachable targets out of reach); false when interrupted.
   bool diagnoseUnreachable() {
     say("diagnosing why no valid goal configuration was found");
     DiagnosisOptions o;
     o.seed = seed;
-    o.max_time = std::clamp(request.time - seconds(t0), 0.2, 1.0);
     result.failure = planning::diagnoseUnreachable(scene, request.target, request.validity, o,
                                                    request.should_stop);
     if (result.failure.reason != FailureReason::Interrupted) return true;

@@ -5,7 +5,6 @@
 #include <ompl/base/terminationconditions/IterationTerminationCondition.h>
 #include <ompl/geometric/PathSimplifier.h>
 
-#include <algorithm>
 #include <chrono>
 #include <limits>
 #include <sstream>

@@ -41,7 +41,9 @@ struct PlanRequest {
   std::optional<kinematics::Configuration> joint_goal;
 
   std::string planner = "rrtconnect";  ///< see plannerNames() (ompl_setup.hpp)
-  double time = 1.0;       ///< s, wall clock for the whole query (goal sampling included)
+  /// s, wall clock for the whole query (goal sampling included); a query that ends Unreachable
+  /// after its goal search adds the diagnosis of why, at most 1 s (diagnosis.hpp).
+  double time = 1.0;
   std::uint64_t seed = 1;  ///< OMPL's and the goal sampler's random seeds
   /// Extension length of the planners that have one, in the state space's metric (m); 0: OMPL's
   /// default (a fifth of the space's extent).

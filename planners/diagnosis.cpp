@@ -384,7 +384,10 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
       best_error = r.position_error;
       f.closest_tip = scene.worldFromBase() * r.tip.translation();
     }
-    if (r.status != kinematics::IkStatus::Converged) continue;
+    // A candidate: converged to the IK's tolerance, or short of it but within the target's.
+    const bool within = r.position_error <= target.tolerance &&
+                        (!target.direction || r.direction_error <= target.angular_tolerance);
+    if (r.status != kinematics::IkStatus::Converged && !within) continue;
     ++f.goal_candidates;
     const StateCheck c = checker.checkState(r.q);
     const bool shaped = c.status == StateStatus::Valid || c.status == StateStatus::InCollision ||

@@ -38,14 +38,16 @@
 ///   apart). The starts alternate between a table of 5 x max_queries configurations drawn at
 ///   random (kinematics::randomConfiguration, rotations within +-pi, a generator seeded from
 ///   DiagnosisOptions::seed), taken in order of their tips' distance to the target, and
-///   configurations drawn afresh. Every converged configuration is checked as a planner state
-///   (MotionChecker::checkState): its canonical tip
-///   must reach the target (else it reaches it only on another equilibrium branch: counted with
-///   the unstable ones), its stability (snap from rest, margin), its walls. The outcome:
-///   no query converged: OutOfReach (closest tip and its distance); some converged and one is
-///   valid: NoPathInTime (the goal search was too short; valid_goals counts them); otherwise
-///   GoalsTouchWall, with the least wall contact over the candidates that failed for the walls
-///   (by shortfall) or, when every candidate failed for stability, that said.
+///   configurations drawn afresh. Every configuration the IK converged to, or left within the
+///   target's tolerance (a goal candidate), is checked as a planner state
+///   (MotionChecker::checkState): its canonical tip must reach the target (else it reaches it
+///   only on another equilibrium branch: counted with the unstable ones), its stability (snap
+///   from rest, margin), its walls. The outcome: no goal candidate: OutOfReach (the closest tip
+///   and its distance; "out of reach" of these queries: when max_time cuts them short, the
+///   explanation's query count says how few there were); a valid candidate: NoPathInTime (the
+///   goal search missed valid goals; valid_goals counts them); otherwise GoalsTouchWall, with
+///   the least wall contact over the candidates that failed for the walls (by shortfall) or,
+///   when every candidate failed for stability, that said.
 ///
 /// Units: SI (m, rad) in every field; the explanations in the scene's length unit.
 /// Thread safety: the functions only read the scene; several may run concurrently.

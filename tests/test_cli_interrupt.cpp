@@ -100,11 +100,11 @@ class CliInterrupt : public CliTest {
   /// Runs `plan` with `args`, sends `signal_number` once stderr shows `phase`, and checks the
   /// outcome: exit 10, the old trajectory file unchanged, no temporary files, no CSV written.
   void interruptDuring(const std::vector<std::string>& plan_args, const std::string& phase,
-                       int signal_number) {
+                       int signal_number, const std::string& scene = kScene) {
     const fs::path out = dir_ / "traj.json", csv = dir_ / "traj.csv";
     const std::string old_contents = "{\"previous\": \"trajectory\", \"kept\": true}\n";
     write("traj.json", old_contents);
-    std::vector<std::string> args = {"plan", "--scene", kScene};
+    std::vector<std::string> args = {"plan", "--scene", scene};
     args.insert(args.end(), plan_args.begin(), plan_args.end());
     for (const std::string& s : {std::string("--out"), out.string(), std::string("--csv"),
                                  csv.string(), std::string("--json")})
@@ -152,10 +152,20 @@ TEST_F(CliInterrupt, SigintWhilePlanningLeavesTheOldFile) {
                   "planning with rrtstar", SIGINT);
 }
 
-// An unreachable target keeps the goal sampler (IK queries) busy for most of the budget.
+// A target behind a plate across the lumen (on its centreline) keeps the goal sampler (IK queries)
+// busy for most of the budget (a target outside the lumen would end the query before any IK query).
 TEST_F(CliInterrupt, SigtermWhileSamplingGoalsLeavesTheOldFile) {
-  interruptDuring({"--target", "500,500,500", "--time", "600"}, "sampling goal configurations",
-                  SIGTERM);
+  const std::string airway = std::string(CANNULA_SOURCE_DIR) + "/environments/airways/";
+  const fs::path plugged =
+      write("plugged.yaml",
+            "length_unit: mm\nrobot: " + airway +
+                "../robots/three_tube.yaml\nbase_pose: {position: [0, 0, 10], rotation_rpy_deg: "
+                "[0, 0, 0]}\nenvironment:\n  - {type: mesh, file: " +
+                airway +
+                "tortuous_tube.stl, length_unit: mm, role: lumen}\n  - {type: box, size: [30, 30, "
+                "2], pose: {position: [0, 0, 30]}, role: obstacle}\n");
+  interruptDuring({"--target", "3.19,0,37.54", "--time", "600"}, "sampling goal configurations",
+                  SIGTERM, plugged.string());
 }
 
 // Without a signal the same kind of run completes and replaces the file (the check above is not

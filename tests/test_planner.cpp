@@ -164,10 +164,11 @@ TEST_F(Planner, ReportsBlockedStartsGoalsAndTargets) {
   PlanRequest r;
   r.start = planning::retractedConfiguration(m);
   r.time = 1.0;
-  // Beyond the plate: no valid configuration reaches it.
-  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.045);
+  // Beyond the plate, on the lumen's centreline: no valid configuration reaches it.
+  r.target.position = Eigen::Vector3d(0.00319, 0.0, 0.03754);
   PlanResult p = planning::plan(s, r);
   EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  EXPECT_EQ(p.failure.reason, planning::FailureReason::GoalsTouchWall) << p.failure.explanation;
   // A start through the plate.
   kinematics::TubeVector ends(3);
   ends << 0.03, 0.035, 0.04;

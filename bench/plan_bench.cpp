@@ -12,8 +12,10 @@
 // (planning_context.hpp) of the request a user would make: start = the fully retracted robot,
 // the task's target with 1 mm tolerance, plan()'s defaults otherwise. The bench drives the
 // context's steps, so it runs plan()'s pipeline: checkStart(); sampleGoals() once per task (4
-// goal states within 0.3 of the budget, up to 0.8 when none is found; when still none, a longer
-// search of 3 s tells an unreachable target from one the short search missed), so every run of
+// goal states within 0.3 of the budget, up to 0.8 when none is found; when still none, plan()'s
+// diagnosis says why (PlanResult::failure) and a longer search of 3 s tells an unreachable
+// target from one the short search missed; a target outside the lumen ends it before any IK
+// query), so every run of
 // every planner sees the same goal states. Then ompl::tools::Benchmark runs each planner `runs`
 // times for `time` seconds on the context's SimpleSetup. A post-run event does what plan()
 // does after solving, with the context's own steps: acceptSolution() (exact solutions only),
@@ -24,8 +26,9 @@
 // logs (Planner Arena) too.
 //
 // Outputs in --out-dir (default bench/results of the source tree):
-//   plan_summary.csv  one row per task set and planner
-//   plan_tasks.csv    one row per task set, task and planner (goal states, classification)
+//   plan_summary.csv  one row per task set and planner (with the tasks per failure reason)
+//   plan_tasks.csv    one row per task set, task and planner (goal states, the failure reason
+//                     of planning/diagnosis.hpp with its evidence, classification)
 //   plan_logs/<set>/<task>.log  OMPL benchmark logs (--logs all; `one`: the first task of each
 //                               set only; `none`: no logs)
 // Units in the CSV files: times in s, lengths in mm (path length in m of the joint-space metric).

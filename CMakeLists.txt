@@ -141,6 +141,7 @@ add_library(cannula_planning
   planners/validity.cpp
   planners/ompl_setup.cpp
   planners/planning_context.cpp
+  planners/diagnosis.cpp
   planners/planner.cpp
   planners/trajectory_timing.cpp
   planners/trajectory_file.cpp
@@ -168,6 +169,7 @@ add_executable(cannula
   src/cli/check_command.cpp
   src/cli/plan_commands.cpp
   src/cli/tasks_command.cpp
+  src/cli/failure_json.cpp
   src/cli/cli_util.cpp
   src/cli/calibrate_commands.cpp
   src/cli/interrupt.cpp

@@ -73,7 +73,8 @@ std::vector<std::vector<std::string>> parseQuotedCsv(const std::string& text) {
 class CliTasks : public CliTest {
  protected:
   /// The shipped task file's tasks with these ids, in this order; a task given as "<id>@far"
-  /// is that task with its target moved 0.5 m away (out of every robot's reach).
+  /// is that task with its target moved 0.5 m away (outside the lumen), "<id>@behind" with its
+  /// target 40 mm behind the base (in the lumen, out of reach).
   fs::path taskFile(const std::vector<std::string>& ids, bool with_mesh = true) const {
     const json shipped = json::parse(readWholeFile(kAirways + "/bronchial_tree_tasks.json"));
     json doc = {{"units", "mm"}, {"tasks", json::array()}};
@@ -85,7 +86,16 @@ class CliTasks : public CliTest {
       for (const json& t : shipped["tasks"]) {
         if (t["id"] != id) continue;
         json copy = t;
-        if (at != std::string::npos) {
+        if (at != std::string::npos && wanted.substr(at) == "@behind") {
+          // 40 mm behind the base along its axis: inside the lumen (back up the airway), but
+          // the tubes only extend forwards, so out of reach and not refused by the target check.
+          copy["id"] = id + "_behind";
+          json target = json::array();
+          for (int r = 0; r < 3; ++r)
+            target.push_back(t["base_pose"][r][3].get<double>() -
+                             40.0 * t["base_pose"][r][2].get<double>());
+          copy["target"] = target;
+        } else if (at != std::string::npos) {
           copy["id"] = id + "_far";
           copy["target"] = {500.0, 500.0, 500.0};
         }
@@ -272,7 +282,7 @@ TEST_F(CliTasks, RefusedInputWritesNothing) {
 }
 
 TEST_F(CliTasks, SigintWritesTheFinishedTasksAndMarksTheRestInterrupted) {
-  const fs::path tasks = taskFile({kQuick, kQuick + "@far", "tree_left_main_gen2_s17"});
+  const fs::path tasks = taskFile({kQuick, kQuick + "@behind", "tree_left_main_gen2_s17"});
   const fs::path out = dir_ / "out";
   const pid_t pid = start({"tasks", "--tasks", tasks.string(), "--robot", kRobot, "--out-dir",
                            out.string(), "--time", "600", "--jobs", "1"});

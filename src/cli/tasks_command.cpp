@@ -28,6 +28,7 @@
 #include "cli_util.hpp"
 #include "command_support.hpp"
 #include "commands.hpp"
+#include "failure_json.hpp"
 #include "interrupt.hpp"
 
 namespace cannula::cli {
@@ -102,26 +103,6 @@ std::string explanationOf(const planning::PlanResult& r) {
 
 /// mm, or null.
 json mm(double metres) { return number(metres * 1e3); }
-json mm(const Eigen::Vector3d& p) {
-  if (!p.allFinite()) return nullptr;
-  return json::array({p.x() * 1e3, p.y() * 1e3, p.z() * 1e3});
-}
-
-/// The evidence of an unsolved task (FailureDiagnosis, mm).
-json failureJson(const planning::FailureDiagnosis& f) {
-  return {{"reason", planning::toString(f.reason)},
-          {"explanation", f.explanation},
-          {"target_wall_distance_mm", mm(f.target_wall_distance)},
-          {"closest_tip_mm", mm(f.closest_tip)},
-          {"closest_tip_distance_mm", mm(f.closest_tip_distance)},
-          {"min_penetration_mm", mm(f.min_penetration)},
-          {"penetration_arc_length_mm", mm(f.penetration_arc_length)},
-          {"penetration_tube", f.penetration_tube >= 0 ? json(f.penetration_tube) : json(nullptr)},
-          {"penetration_point_mm", mm(f.penetration_point)},
-          {"goal_candidates", f.goal_candidates},
-          {"valid_goals", f.valid_goals},
-          {"ik_queries", f.ik_queries}};
-}
 
 /// The columns of summary.csv, in order (summary.jsonl has the same keys, and `failure`).
 const std::vector<std::string> kColumns = {

@@ -73,6 +73,7 @@ add_library(cannula_io
   src/io/atomic_file.cpp
   src/io/text_file.cpp
   src/io/task_file.cpp
+  src/io/design_space_file.cpp
 )
 add_library(cannula::io ALIAS cannula_io)
 set_target_properties(cannula_io PROPERTIES EXPORT_NAME io OUTPUT_NAME cannula_io)
@@ -156,6 +157,30 @@ target_include_directories(cannula_planning PUBLIC
 target_link_libraries(cannula_planning PUBLIC cannula_environment cannula_kinematics cannula_ompl
   PRIVATE cannula_io nlohmann_json::nlohmann_json)
 
+# --- cannula::design: robots designed for an anatomy (pagmo2, private) -----------------------
+find_package(Pagmo REQUIRED)
+# The default design space is built into the library (design::defaultDesignSpace()).
+set(CANNULA_DEFAULT_SPACE ${CMAKE_CURRENT_SOURCE_DIR}/environments/design/bronchoscope_3tube.yaml)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CANNULA_DEFAULT_SPACE})
+file(READ ${CANNULA_DEFAULT_SPACE} CANNULA_DEFAULT_SPACE_TEXT)
+configure_file(src/design/default_space.cpp.in
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/design_default_space.cpp @ONLY)
+add_library(cannula_design
+  src/design/design_vector.cpp
+  src/design/objective.cpp
+  src/design/search.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/design_default_space.cpp
+)
+add_library(cannula::design ALIAS cannula_design)
+set_target_properties(cannula_design PROPERTIES EXPORT_NAME design OUTPUT_NAME cannula_design)
+target_include_directories(cannula_design PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# design.hpp includes the planning, environment and io headers: public. No pagmo header is in
+# include/cannula/: private.
+target_link_libraries(cannula_design PUBLIC cannula_planning cannula_environment cannula_io
+  cannula_kinematics PRIVATE Pagmo::pagmo)
+
 # --- the command-line tool ------------------------------------------------------------------
 add_executable(cannula
   src/cli/main.cpp
@@ -169,8 +194,9 @@ add_executable(cannula
   src/cli/cli_util.cpp
   src/cli/calibrate_commands.cpp
   src/cli/interrupt.cpp
+  src/cli/design_command.cpp
 )
-target_link_libraries(cannula PRIVATE cannula_calibration cannula_planning cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
+target_link_libraries(cannula PRIVATE cannula_design cannula_calibration cannula_planning cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 
 # --- examples -------------------------------------------------------------------------------
@@ -185,7 +211,7 @@ target_link_libraries(example_plan_airway PRIVATE cannula_planning)
 
 # --- install and export ---------------------------------------------------------------------
 install(TARGETS cannula_kinematics cannula_io cannula_calibration cannula_environment cannula_ompl
-  cannula_planning EXPORT cannulaTargets
+  cannula_planning cannula_design EXPORT cannulaTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

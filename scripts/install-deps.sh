@@ -4,6 +4,7 @@ set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
           libgtest-dev libbenchmark-dev libfcl-dev libccd-dev libassimp-dev liboctomap-dev
           libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
+          libpagmo-dev
           python3)
 missing=()
 for p in "${packages[@]}"; do

@@ -47,6 +47,9 @@ cannula_test(test_cli_ik cannula_io cannula_kinematics nlohmann_json::nlohmann_j
 add_dependencies(test_cli_ik cannula)
 cannula_test(test_cli_interrupt nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_interrupt cannula)
+cannula_test(test_design cannula_design cannula_planning cannula_environment cannula_io)
+cannula_test(test_cli_design cannula_design cannula_io cannula_kinematics nlohmann_json::nlohmann_json)
+add_dependencies(test_cli_design cannula)
 # Hostile inputs and fuzzer findings (fuzz/).
 cannula_test(test_fuzz_regressions cannula_planning cannula_environment cannula_calibration
   cannula_io cannula_kinematics nlohmann_json::nlohmann_json)

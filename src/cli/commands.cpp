@@ -15,6 +15,7 @@ void registerCommands(CLI::App& app, Action& action) {
   registerCheckCommand(app, action);
   registerPlanCommands(app, action);
   registerCalibrateCommands(app, action);
+  registerDesignCommand(app, action);
 }
 
 }  // namespace cannula::cli

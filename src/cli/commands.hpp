@@ -31,6 +31,9 @@ void registerIkCommand(CLI::App& app, Action& action);
 /// Adds `check` to `app` (check_command.cpp).
 void registerCheckCommand(CLI::App& app, Action& action);
 
+/// Adds `design` to `app` (design_command.cpp).
+void registerDesignCommand(CLI::App& app, Action& action);
+
 /// Adds every subcommand to `app`, in the order --help lists them. Parsing a command line
 /// (app.parse) sets `action` to the chosen subcommand's work; `action` must outlive the parse.
 void registerCommands(CLI::App& app, Action& action);

@@ -1,0 +1,235 @@
+#pragma once
+/// \file
+/// cannula::design: a concentric-tube robot designed for an anatomy (no pagmo, OMPL or FCL
+/// header here). What `cannula design` runs.
+///
+/// The design vector. Each tube of a DesignSpace (io/design_space_file.hpp), outermost first,
+/// gives four numbers, x = (u_0, kappa_0, c_0, L_0, u_1, ...):
+///   u_i     in [0, 1]: the catalogue size, as a fraction of the sizes still open to the tube;
+///   kappa_i in 1/m: the curvature of its distal, curved section (0 for a straight tube);
+///   c_i     in m: the curved section's length;
+///   L_i     in m: the tube's length beyond the base (the scope's tip).
+/// The search works on this continuous relaxation; decodeDesign() rounds and repairs it into a
+/// robot that is always valid (no penalty is needed, documented there).
+///
+/// The objective (Objective) is what a user cares about: the number of tasks for which the
+/// planner finds a snap-free, collision-free plan that passes the final start-to-end validation
+/// (the PathCheck of planning/validity.hpp that `cannula validate` applies); ties are broken by
+/// the smallest clearance over the solved plans. Every stage is bounded by counts, never by
+/// wall time, so an evaluation is a deterministic function of the design.
+///
+/// Units: SI (m, 1/m, rad) unless a name says otherwise.
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cannula/environment/scene.hpp"
+#include "cannula/io/design_space_file.hpp"
+#include "cannula/io/task_file.hpp"
+#include "cannula/kinematics/robot_model.hpp"
+#include "cannula/planning/validity.hpp"
+
+namespace cannula::design {
+
+using io::DesignSpace;
+
+/// One tube of a decoded design.
+struct TubeDesign {
+  int size = 0;                 ///< index into DesignSpace::catalogue
+  double outer_diameter = 0.0;  ///< m (the catalogue's)
+  double inner_diameter = 0.0;  ///< m (the catalogue's)
+  double curvature = 0.0;       ///< 1/m, >= 0 (0: straight)
+  double curved_length = 0.0;   ///< m, 0 when straight
+  double length = 0.0;          ///< m beyond the base; straight part = length - curved_length
+};
+
+/// A decoded design: every tube, outermost first.
+struct Design {
+  std::vector<TubeDesign> tubes;
+  /// The rounded values (curvatures in units of 0.1 1/m, lengths of 0.1 mm, sizes): the cache
+  /// key; two designs with equal keys are the same robot.
+  std::vector<long long> key() const;
+};
+
+/// 4 per tube (see the file comment).
+int designDimension(const DesignSpace& space);
+/// Lower and upper bounds of x: u in [0, 1], kappa, c and L within the space's bounds (a
+/// straight tube's kappa and c are [0, 0]). Throws when the space is invalid (io::requireValid).
+std::pair<std::vector<double>, std::vector<double>> designBounds(const DesignSpace& space);
+
+/// The design x stands for, always a valid robot of the space. Decoding, tube by tube from the
+/// outermost:
+///   size: the catalogue sizes open to tube i are those that nest inside tube i-1 (OD <= ID of
+///     tube i-1 minus the nesting gap) and still leave room for the tubes inside it (a nesting
+///     chain of the remaining depth); sorted by OD (then ID), u_i picks floor(u_i * count). So
+///     the diameters always nest: no combination needs a penalty.
+///   curvature: clamped into the space's bounds and then to the strain limit of the chosen size,
+///     kappa <= 2 strain_limit / OD; rounded to 0.1 1/m; 0 for a straight tube.
+///   length: clamped into the bounds and rounded to 0.1 mm, then raised to 0.1 mm more than the
+///     length of the tube around it (an inner tube is always longer: the space's maxima make
+///     that possible).
+///   curved length: clamped into the bounds and to the tube's length; rounded to 0.1 mm; a
+///     curved length or curvature that rounds to 0 makes the tube straight.
+/// Throws cannula::Error when x has the wrong size or a NaN entry, or the space is invalid.
+Design decodeDesign(const DesignSpace& space, const std::vector<double>& x);
+
+/// A design vector that decodes to `design` (for seeding a search and round trips).
+std::vector<double> encodeDesign(const DesignSpace& space, const Design& design);
+
+/// The robot of a design: tubes named as in the space, the space's material, transmissions
+/// and rotation limits, sections [straight (length - curved_length), curved] (the straight one
+/// omitted when shorter than 0.1 mm), the transmission torsion model.
+kinematics::RobotSpec robotSpec(const DesignSpace& space, const Design& design,
+                                const std::string& name = "designed");
+
+/// The robot file (robot_file.hpp format, mm) of a design, `comments` (lines without '#')
+/// written first as comments. io::parseRobotSpec reads it back to the same robot.
+std::string robotYaml(const DesignSpace& space, const Design& design,
+                      const std::vector<std::string>& comments,
+                      const std::string& name = "designed");
+
+/// How far a task got for one design (the stages of the objective, cheapest first).
+enum class TaskStage {
+  BaseOutsideLumen,    ///< the task's base lies outside the lumen: out for every design
+  TargetOutsideLumen,  ///< the target is outside the lumen, or too close to the wall for the
+                       ///< thinnest catalogue tube plus the clearance: out for every design
+  OutOfReach,          ///< the IK with the walls ignored does not reach the target
+  StartInvalid,        ///< the retracted start state is invalid
+  NoGoal,              ///< no collision-free, snap-free goal configuration was found
+  NoPath,              ///< goal configurations exist, the planner found no path
+  ValidationFailed,    ///< the planner's path failed the final validation
+  Solved,              ///< a validated plan
+};
+/// "base_outside_lumen", "target_outside_lumen", "out_of_reach", "start_invalid", "no_goal",
+/// "no_path", "validation_failed", "solved".
+const char* toString(TaskStage stage);
+
+/// One task's result for one design.
+struct TaskOutcome {
+  std::string id;
+  TaskStage stage = TaskStage::OutOfReach;
+  /// Distance from the target to the nearest wall (m; negative outside the lumen).
+  double target_wall_distance = 0.0;
+  double closest_tip_distance = 0.0;  ///< m, the reach stage's closest tip (0 when reached)
+  int goal_states = 0;                ///< goal configurations found
+  double min_clearance = 0.0;         ///< m, over the validated plan (Solved only)
+  double min_margin = 0.0;            ///< stability margin over the validated plan (Solved)
+};
+
+/// The score of one design.
+struct Evaluation {
+  int solved = 0;              ///< tasks with a validated plan
+  double min_clearance = 0.0;  ///< m, the smallest clearance over the solved plans (0 if none)
+  /// solved + 0.5 c / (c + 1 mm) (c = min_clearance) + 0.001 p, with p in [0, 1) the mean
+  /// progress through the stages (a tie-break among designs that solve nothing): the number the
+  /// search maximises. Its integer part is `solved`.
+  double score = 0.0;
+  std::vector<TaskOutcome> tasks;  ///< in task-file order
+};
+
+/// Bounds of each stage of the objective: counts only (deterministic).
+struct ObjectiveOptions {
+  double tolerance = 1e-3;  ///< m, the tip target tolerance (as `cannula plan`'s default)
+  planning::ValidityOptions validity;  ///< the planner's validity checks (defaults: plan's)
+  int reach_restarts = 24;             ///< IK restarts of the reach query (walls ignored)
+  int goal_samples = 2;                ///< goal configurations wanted before planning
+  int goal_attempts = 48;              ///< IK queries for them at most
+  int goal_restarts = 4;               ///< IK restarts per goal query
+  int plan_iterations = 1500;          ///< RRT-Connect iterations (OMPL's termination checks)
+  std::uint64_t seed = 1;              ///< seeds of the IK, goal sampling and planner (per task)
+  int jobs = 1;                        ///< threads over the tasks of one evaluation (>= 1)
+};
+
+/// Throws cannula::Error naming the field when a count is below 1 (plan_iterations, jobs,
+/// goal_samples, goal_attempts; restarts below 0), the tolerance is not positive, or the
+/// validity options are invalid.
+void requireValid(const ObjectiveOptions& options);
+
+/// The objective over a task file in one airway. The lumen is loaded once (the scene given);
+/// each task makes a scene with its base (Scene::withBase) once, each design one with its robot
+/// (Scene::withRobot). Tasks whose target or base lies outside the lumen are found once, at
+/// construction, and count for no design. Results are cached by Design::key().
+/// Thread safety: evaluate() may be called from one thread at a time; it runs the tasks on
+/// `options.jobs` threads. The result does not depend on the number of threads.
+class Objective {
+ public:
+  /// `scene`: the airway as a lumen (any robot; its base pose is replaced per task). `space`
+  /// gives the thinnest tube of the target screening. Throws cannula::Error for invalid
+  /// options, an invalid space, no tasks, or a scene without a lumen.
+  Objective(const environment::Scene& scene, std::vector<io::PlanningTask> tasks, DesignSpace space,
+            ObjectiveOptions options = {});
+  ~Objective();
+  Objective(const Objective&) = delete;
+  Objective& operator=(const Objective&) = delete;
+
+  /// The score of a design (cached).
+  Evaluation evaluate(const Design& design);
+  /// The score of any robot (e.g. a shipped one, for comparison; not cached).
+  Evaluation evaluate(std::shared_ptr<const kinematics::RobotModel> robot);
+
+  const DesignSpace& space() const;
+  const std::vector<io::PlanningTask>& tasks() const;
+  const ObjectiveOptions& options() const;
+  /// Tasks out for every design (base or target outside the lumen), by index.
+  std::vector<int> excludedTasks() const;
+  int evaluations() const;  ///< designs evaluated (cache misses)
+  int cacheHits() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Progress of a search after each generation.
+struct SearchProgress {
+  int generation = 0;  ///< generations done (0: the initial population)
+  int evaluations = 0;
+  double best_score = 0.0;
+  int best_solved = 0;
+  double elapsed = 0.0;  ///< s
+};
+
+struct SearchOptions {
+  int population = 10;  ///< designs per generation (>= 7, what self-adaptive DE needs)
+  /// Generations at most after the initial population (0: no bound; then `time` ends it).
+  int generations = 0;
+  /// s, the bound of the whole search: no generation starts after it has passed (the one under
+  /// way is finished), so the search may overrun by one generation. 0: no bound (then
+  /// `generations` must be set).
+  double time = 600.0;
+  std::uint64_t seed = 1;  ///< the search's random numbers (initial population, DE)
+  /// Called after each generation (from the calling thread).
+  std::function<void(const SearchProgress&)> progress;
+  /// Polled between generations; true stops the search (the best so far is returned).
+  std::function<bool()> should_stop;
+};
+
+struct SearchResult {
+  Design design;          ///< the best design found
+  Evaluation evaluation;  ///< its score
+  int generations = 0;
+  int evaluations = 0;     ///< designs evaluated (cache misses)
+  int fitness_calls = 0;   ///< objective calls of the optimiser (cache hits included)
+  double time = 0.0;       ///< s
+  std::string stopped_by;  ///< "generations", "time" or "stopped"
+};
+
+/// Searches the space for the design of the best score with pagmo's self-adaptive
+/// differential evolution (pagmo::sade, variant rand/1/exp, jDE adaptation, F and CR kept from
+/// generation to generation) on the continuous relaxation of the file comment (its free
+/// entries: those whose bounds differ; the fixed ones stay at their value): DE needs no
+/// gradient, copes with the plateaus of an integer score and of rounded catalogue choices
+/// (CMA-ES's covariance learning stalls on them), and works with a small population. The same
+/// seed gives the same design whenever the search ends by `generations` (or `should_stop` at
+/// the same generation); a search ended by `time` stops after a number of generations that
+/// depends on the machine's speed, and returns the best design so far. Throws cannula::Error
+/// for invalid options (population below 7, generations < 0, time < 0, both unbounded).
+SearchResult searchDesign(Objective& objective, const SearchOptions& options);
+
+/// The default design space (environments/design/bronchoscope_3tube.yaml, built into the
+/// library), with `source` "environments/design/bronchoscope_3tube.yaml (built in)".
+const DesignSpace& defaultDesignSpace();
+
+}  // namespace cannula::design

@@ -1,0 +1,295 @@
+/// \file
+/// The `cannula design` subcommand: searches the robot of a design space that solves the most
+/// planning tasks of a task file in one airway (cannula::design, design.hpp), and writes it as a
+/// robot file.
+
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "cannula/design/design.hpp"
+#include "cannula/environment/scene.hpp"
+#include "cannula/error.hpp"
+#include "cannula/io/atomic_file.hpp"
+#include "cannula/io/robot_file.hpp"
+#include "cannula/io/task_file.hpp"
+#include "cli_util.hpp"
+#include "commands.hpp"
+#include "exit_codes.hpp"
+#include "interrupt.hpp"
+
+namespace cannula::cli {
+
+namespace {
+
+using json = nlohmann::json;
+namespace fs = std::filesystem;
+
+struct DesignArgs {
+  std::string tasks, mesh, out, space, time = "600", seed = "1", jobs, generations = "0",
+                                       population = "10", compare;
+  bool json = false;
+};
+
+std::string mmText(double metres) { return fmt(metres * 1e3); }
+
+json tasksJson(const design::Evaluation& e) {
+  json out = json::array();
+  for (const design::TaskOutcome& o : e.tasks) {
+    json t = {{"id", o.id},
+              {"stage", design::toString(o.stage)},
+              {"solved", o.stage == design::TaskStage::Solved},
+              {"target_wall_distance_mm", number(o.target_wall_distance * 1e3)},
+              {"goal_states", o.goal_states}};
+    t["closest_tip_mm"] = o.stage == design::TaskStage::OutOfReach
+                              ? number(o.closest_tip_distance * 1e3)
+                              : json(nullptr);
+    t["min_clearance_mm"] =
+        o.stage == design::TaskStage::Solved ? number(o.min_clearance * 1e3) : json(nullptr);
+    t["min_margin"] = o.stage == design::TaskStage::Solved ? number(o.min_margin) : json(nullptr);
+    out.push_back(t);
+  }
+  return out;
+}
+
+json scoreJson(const design::Evaluation& e) {
+  return {{"solved", e.solved},
+          {"tasks", e.tasks.size()},
+          {"min_clearance_mm", e.solved > 0 ? number(e.min_clearance * 1e3) : json(nullptr)},
+          {"value", e.score}};
+}
+
+/// One task's line in the robot file's comments and the text output.
+std::string taskLine(const design::TaskOutcome& o) {
+  std::ostringstream s;
+  s << o.id << ": " << design::toString(o.stage);
+  if (o.stage == design::TaskStage::Solved)
+    s << " (min clearance " << mmText(o.min_clearance) << " mm, margin " << fmt(o.min_margin)
+      << ")";
+  else if (o.stage == design::TaskStage::OutOfReach)
+    s << " (closest tip " << mmText(o.closest_tip_distance) << " mm off)";
+  else if (o.stage == design::TaskStage::TargetOutsideLumen)
+    s << " (target " << mmText(o.target_wall_distance) << " mm from the wall, "
+      << (o.target_wall_distance < 0 ? "outside" : "inside") << ")";
+  else if (o.stage == design::TaskStage::NoPath || o.stage == design::TaskStage::ValidationFailed)
+    s << " (" << o.goal_states << " goal configurations)";
+  return s.str();
+}
+
+int runDesign(const DesignArgs& a) {
+  // Everything the run needs is read and checked before the search: refused input writes
+  // nothing.
+  const double time = parseFinite(a.time, "--time", "").value;
+  if (time < 0.0) throw Error("--time: expected a number of seconds >= 0, got " + a.time);
+  const std::uint64_t seed = parseUnsigned64(a.seed, "--seed");
+  const int hardware = std::max(1u, std::thread::hardware_concurrency());
+  const int jobs = a.jobs.empty() ? hardware : parseInteger(a.jobs, "--jobs", 1, 1024);
+  const int generations = parseInteger(a.generations, "--generations", 0, 1000000);
+  const int population = parseInteger(a.population, "--population", 7, 100000);
+  if (time == 0.0 && generations == 0)
+    throw Error("--time 0 and --generations 0: the search needs a bound (one of them)");
+  {
+    const fs::path out(a.out);
+    const fs::path dir = out.has_parent_path() ? out.parent_path() : fs::path(".");
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec))
+      throw Error(a.out + ": cannot write the robot file: no such directory " + dir.string());
+    if (fs::is_directory(out, ec))
+      throw Error(a.out + ": cannot write the robot file: a directory");
+  }
+  const io::TaskFile task_file = io::loadTaskFile(a.tasks);
+  const std::string mesh = !a.mesh.empty() ? a.mesh : task_file.mesh;
+  if (mesh.empty()) throw Error("--mesh: missing (the task file " + a.tasks + " names no mesh)");
+  if (!fs::exists(mesh)) throw Error("--mesh: no such file: " + mesh);
+  const design::DesignSpace space =
+      a.space.empty() ? design::defaultDesignSpace() : io::loadDesignSpace(a.space);
+  std::shared_ptr<const kinematics::RobotModel> compare;
+  if (!a.compare.empty())
+    compare = std::make_shared<const kinematics::RobotModel>(io::loadRobot(a.compare));
+
+  // The airway, loaded once; the robot is replaced by each design.
+  io::SceneSpec spec;
+  spec.source = a.tasks;
+  spec.length_unit = "mm";
+  spec.metres_per_unit = 1e-3;
+  {
+    const std::vector<double> mid = [&] {
+      const auto b = design::designBounds(space);
+      std::vector<double> x(b.first.size());
+      for (std::size_t k = 0; k < x.size(); ++k) x[k] = 0.5 * (b.first[k] + b.second[k]);
+      return x;
+    }();
+    spec.robot = design::robotSpec(space, design::decodeDesign(space, mid));
+  }
+  io::SceneEntry entry;
+  entry.type = io::SceneEntry::Type::Mesh;
+  entry.role = io::SceneRole::Lumen;
+  entry.name = "--mesh";
+  entry.file = mesh;
+  entry.length_unit = "mm";
+  entry.metres_per_unit = 1e-3;
+  spec.environment.push_back(entry);
+  const environment::Scene scene(spec);
+
+  design::ObjectiveOptions objective_options;
+  objective_options.jobs = jobs;
+  objective_options.seed = seed;
+  design::Objective objective(scene, task_file.tasks, space, objective_options);
+
+  installInterruptHandler();
+  design::Evaluation compared;
+  if (compare) {
+    std::cerr << "cannula: design: evaluating " << a.compare << " for comparison" << std::endl;
+    compared = objective.evaluate(compare);
+    std::cerr << "cannula: design: " << a.compare << ": " << compared.solved << " of "
+              << compared.tasks.size() << " tasks solved" << std::endl;
+  }
+
+  design::SearchOptions search;
+  search.population = population;
+  search.generations = generations;
+  search.time = time;
+  search.seed = seed;
+  search.should_stop = [] { return interruptRequested(); };
+  const std::size_t task_count = task_file.tasks.size();
+  search.progress = [&](const design::SearchProgress& p) {
+    std::cerr << "cannula: design: generation " << p.generation << ": best " << p.best_solved
+              << " of " << task_count << " tasks solved (score " << std::fixed
+              << std::setprecision(4) << p.best_score << std::defaultfloat << "), " << p.evaluations
+              << " evaluations, " << std::fixed << std::setprecision(1) << p.elapsed << " s"
+              << std::defaultfloat << std::endl;
+  };
+  const design::SearchResult r = design::searchDesign(objective, search);
+  if (r.stopped_by == "stopped") {
+    std::cerr << "cannula: design: interrupted; nothing written" << std::endl;
+    return kExitInterrupted;
+  }
+
+  std::vector<std::string> comments = {
+      "Designed by `cannula design` for the tasks of " + a.tasks,
+      "in the airway " + mesh + ".",
+      "Design space: " + space.source + " (" + space.name + ").",
+      "Seed: " + std::to_string(seed) + "; population " + std::to_string(population) + ", " +
+          std::to_string(r.generations) + " generations (stopped by " + r.stopped_by + "), " +
+          std::to_string(r.evaluations) + " designs evaluated in " + fmt(r.time) + " s.",
+      "Score: " + std::to_string(r.evaluation.solved) + " of " + std::to_string(task_count) +
+          " tasks solved (validated, snap-free plans)" +
+          (r.evaluation.solved > 0
+               ? ", smallest clearance " + mmText(r.evaluation.min_clearance) + " mm"
+               : std::string()) +
+          "; objective value " + fmt(r.evaluation.score) + ".",
+      "Per task (stage reached):"};
+  for (const design::TaskOutcome& o : r.evaluation.tasks) comments.push_back("  " + taskLine(o));
+  if (compare)
+    comments.push_back("For comparison, " + a.compare + " solves " +
+                       std::to_string(compared.solved) + " of " + std::to_string(task_count) +
+                       " under the same objective.");
+  comments.push_back("");
+  const std::string text = design::robotYaml(space, r.design, comments, "designed");
+  // The file must load with the robot reader before it is written.
+  (void)kinematics::RobotModel(io::parseRobotSpec(text, a.out));
+  io::writeFileAtomically(a.out, text);
+
+  if (a.json) {
+    json tubes = json::array();
+    for (std::size_t i = 0; i < r.design.tubes.size(); ++i) {
+      const design::TubeDesign& t = r.design.tubes[i];
+      tubes.push_back({{"name", space.tubes[i].name},
+                       {"catalogue_index", t.size},
+                       {"outer_diameter_mm", t.outer_diameter * 1e3},
+                       {"inner_diameter_mm", t.inner_diameter * 1e3},
+                       {"curvature_per_m", t.curvature},
+                       {"curved_length_mm", t.curved_length * 1e3},
+                       {"length_mm", t.length * 1e3},
+                       {"straight_length_mm", (t.length - t.curved_length) * 1e3},
+                       {"strain", t.curvature * t.outer_diameter / 2.0}});
+    }
+    json j = {{"command", "design"},
+              {"out", a.out},
+              {"tasks_file", a.tasks},
+              {"mesh", mesh},
+              {"space", space.source},
+              {"seed", seed},
+              {"population", population},
+              {"generations", r.generations},
+              {"stopped_by", r.stopped_by},
+              {"evaluations", r.evaluations},
+              {"fitness_calls", r.fitness_calls},
+              {"time_s", r.time},
+              {"score", scoreJson(r.evaluation)},
+              {"tasks", tasksJson(r.evaluation)},
+              {"design", tubes}};
+    if (compare)
+      j["compare"] = {
+          {"robot", a.compare}, {"score", scoreJson(compared)}, {"tasks", tasksJson(compared)}};
+    emit(j);
+    return kExitOk;
+  }
+  std::cout << "design: " << r.evaluation.solved << " of " << task_count << " tasks solved";
+  if (r.evaluation.solved > 0)
+    std::cout << ", smallest clearance " << mmText(r.evaluation.min_clearance) << " mm";
+  std::cout << " (" << r.generations << " generations, " << r.evaluations << " designs evaluated, "
+            << fmt(r.time) << " s)\n";
+  for (std::size_t i = 0; i < r.design.tubes.size(); ++i) {
+    const design::TubeDesign& t = r.design.tubes[i];
+    std::cout << "  " << space.tubes[i].name << ": OD " << mmText(t.outer_diameter) << " mm, ID "
+              << mmText(t.inner_diameter) << " mm, length " << mmText(t.length) << " mm";
+    if (t.curvature > 0)
+      std::cout << ", curved " << mmText(t.curved_length) << " mm at " << fmt(t.curvature)
+                << " 1/m";
+    else
+      std::cout << ", straight";
+    std::cout << '\n';
+  }
+  for (const design::TaskOutcome& o : r.evaluation.tasks) std::cout << "  " << taskLine(o) << '\n';
+  if (compare)
+    std::cout << "compare: " << a.compare << ": " << compared.solved << " of " << task_count
+              << " tasks solved\n";
+  std::cout << "written: " << a.out << '\n';
+  return kExitOk;
+}
+
+}  // namespace
+
+void registerDesignCommand(CLI::App& app, Action& action) {
+  auto args = std::make_shared<DesignArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "design",
+      "Search the robot of a design space (per tube: catalogue size, curvature, curved length, "
+      "length beyond the scope) that solves the most planning tasks of a task file with "
+      "validated, snap-free plans, ties broken by clearance; write it as a robot file (mm) "
+      "recording the space, the seed, the score and each task's result in comments. Progress "
+      "on stderr.");
+  sub->footer(
+      exitCodesText({{kExitOk, "ok, the robot file written"},
+                     {kExitUsage},
+                     {kExitInterrupted, "interrupted by SIGINT or SIGTERM, nothing written"},
+                     {kExitInternal}}));
+  sub->add_option("--tasks", args->tasks, "task file (JSON, Med-MPD layout; mm)")->required();
+  sub->add_option("--mesh", args->mesh, "airway lumen mesh (mm; default: the task file's `mesh`)");
+  sub->add_option("--out", args->out, "robot file to write (YAML, mm)")->required();
+  sub->add_option("--space", args->space,
+                  "design space (YAML; default: the built-in "
+                  "environments/design/bronchoscope_3tube.yaml)");
+  sub->add_option("--time", args->time,
+                  "bound of the whole search (s; default 600; 0: none): no generation starts "
+                  "after it");
+  sub->add_option("--seed", args->seed,
+                  "random seed (default 1): the same seed gives the same design when the search "
+                  "ends by --generations");
+  sub->add_option("--jobs", args->jobs, "threads over the tasks (default: the cores)");
+  sub->add_option("--generations", args->generations,
+                  "generations at most after the initial population (default 0: no bound)");
+  sub->add_option("--population", args->population, "designs per generation (>= 7; default 10)");
+  sub->add_option("--compare", args->compare,
+                  "a robot file to evaluate under the same objective, for comparison");
+  sub->add_flag("--json", args->json, "print one JSON summary object on stdout");
+  sub->callback([args, &action] { action = [args] { return runDesign(*args); }; });
+}
+
+}  // namespace cannula::cli

@@ -1,0 +1,273 @@
+/// \file
+/// The design vector of cannula::design: bounds, decoding (rounding and repair), the robot of a
+/// design and its robot file (design.hpp).
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <sstream>
+
+#include "cannula/constants.hpp"
+#include "cannula/design/design.hpp"
+#include "cannula/error.hpp"
+
+namespace cannula::design {
+
+namespace {
+
+constexpr int kPerTube = 4;
+/// Quanta of the rounding: curvature 0.1 1/m, lengths 0.1 mm.
+constexpr double kCurvaturePerQuantum = 0.1;  // 1/m
+constexpr double kQuantaPerMetre = 1e4;       // 0.1 mm
+
+double clamp(double v, double lo, double hi) { return std::min(std::max(v, lo), hi); }
+
+/// Catalogue indices sorted by OD, then ID.
+std::vector<int> sortedSizes(const DesignSpace& space) {
+  std::vector<int> order(space.catalogue.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    const io::TubeSize& x = space.catalogue[static_cast<std::size_t>(a)];
+    const io::TubeSize& y = space.catalogue[static_cast<std::size_t>(b)];
+    if (x.outer_diameter != y.outer_diameter) return x.outer_diameter < y.outer_diameter;
+    return x.inner_diameter < y.inner_diameter;
+  });
+  return order;
+}
+
+bool fitsInside(const io::TubeSize& inner, const io::TubeSize& outer, double gap) {
+  return inner.outer_diameter <= outer.inner_diameter - gap + 1e-12;
+}
+
+/// depth[j] (by catalogue index): the longest nesting chain with size j outermost.
+std::vector<int> chainDepths(const DesignSpace& space, const std::vector<int>& order) {
+  std::vector<int> depth(space.catalogue.size(), 1);
+  for (std::size_t a = 0; a < order.size(); ++a)
+    for (std::size_t b = 0; b < a; ++b) {
+      const int ja = order[a], jb = order[b];
+      if (fitsInside(space.catalogue[static_cast<std::size_t>(jb)],
+                     space.catalogue[static_cast<std::size_t>(ja)], space.nesting_gap))
+        depth[static_cast<std::size_t>(ja)] =
+            std::max(depth[static_cast<std::size_t>(ja)], depth[static_cast<std::size_t>(jb)] + 1);
+    }
+  return depth;
+}
+
+/// The sizes open to tube i (sorted by OD), given the size of tube i-1 (-1 for the outermost).
+std::vector<int> openSizes(const DesignSpace& space, const std::vector<int>& order,
+                           const std::vector<int>& depth, int i, int outer_size) {
+  const int n = static_cast<int>(space.tubes.size());
+  std::vector<int> open;
+  for (int j : order) {
+    if (depth[static_cast<std::size_t>(j)] < n - i) continue;
+    if (outer_size >= 0 &&
+        !fitsInside(space.catalogue[static_cast<std::size_t>(j)],
+                    space.catalogue[static_cast<std::size_t>(outer_size)], space.nesting_gap))
+      continue;
+    open.push_back(j);
+  }
+  return open;
+}
+
+/// An integer count of `decimals` decimal places as text ("0.0400" for 400, 4).
+std::string decimalText(long long quanta, int decimals) {
+  const bool negative = quanta < 0;
+  unsigned long long q = static_cast<unsigned long long>(negative ? -quanta : quanta);
+  std::string digits = std::to_string(q);
+  if (decimals > 0) {
+    if (static_cast<int>(digits.size()) <= decimals)
+      digits.insert(0, static_cast<std::size_t>(decimals + 1 - static_cast<int>(digits.size())),
+                    '0');
+    digits.insert(digits.size() - static_cast<std::size_t>(decimals), ".");
+  }
+  return (negative ? "-" : "") + digits;
+}
+
+std::string general(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.12g", v);
+  return buf;
+}
+
+}  // namespace
+
+std::vector<long long> Design::key() const {
+  std::vector<long long> k;
+  for (const TubeDesign& t : tubes) {
+    k.push_back(t.size);
+    k.push_back(std::llround(t.curvature / kCurvaturePerQuantum));
+    k.push_back(std::llround(t.curved_length * kQuantaPerMetre));
+    k.push_back(std::llround(t.length * kQuantaPerMetre));
+  }
+  return k;
+}
+
+int designDimension(const DesignSpace& space) {
+  return kPerTube * static_cast<int>(space.tubes.size());
+}
+
+std::pair<std::vector<double>, std::vector<double>> designBounds(const DesignSpace& space) {
+  io::requireValid(space);
+  std::vector<double> lo, hi;
+  for (const io::TubeBounds& t : space.tubes) {
+    lo.push_back(0.0);
+    hi.push_back(1.0);
+    lo.push_back(t.curved ? t.curvature_min : 0.0);
+    hi.push_back(t.curved ? t.curvature_max : 0.0);
+    lo.push_back(t.curved ? t.curved_length_min : 0.0);
+    hi.push_back(t.curved ? t.curved_length_max : 0.0);
+    lo.push_back(t.length_min);
+    hi.push_back(t.length_max);
+  }
+  return {lo, hi};
+}
+
+Design decodeDesign(const DesignSpace& space, const std::vector<double>& x) {
+  io::requireValid(space);
+  if (static_cast<int>(x.size()) != designDimension(space))
+    throw Error("design vector: expected " + std::to_string(designDimension(space)) +
+                " numbers (4 per tube), got " + std::to_string(x.size()));
+  for (std::size_t k = 0; k < x.size(); ++k)
+    if (std::isnan(x[k])) throw Error("design vector[" + std::to_string(k) + "]: NaN");
+  const std::vector<int> order = sortedSizes(space);
+  const std::vector<int> depth = chainDepths(space, order);
+  Design d;
+  int outer_size = -1;
+  long long outer_length_q = 0;
+  for (std::size_t i = 0; i < space.tubes.size(); ++i) {
+    const io::TubeBounds& b = space.tubes[i];
+    const double* v = &x[kPerTube * i];
+    TubeDesign t;
+    const std::vector<int> open = openSizes(space, order, depth, static_cast<int>(i), outer_size);
+    // Never empty: the outer size was chosen with a chain deep enough (and the space's
+    // catalogue has one of the full depth, io::requireValid).
+    const double u = clamp(v[0], 0.0, 1.0);
+    const std::size_t pick = std::min(open.size() - 1, static_cast<std::size_t>(u * open.size()));
+    t.size = open[pick];
+    const io::TubeSize& size = space.catalogue[static_cast<std::size_t>(t.size)];
+    t.outer_diameter = size.outer_diameter;
+    t.inner_diameter = size.inner_diameter;
+
+    long long length_q = std::llround(clamp(v[3], b.length_min, b.length_max) * kQuantaPerMetre);
+    // At least 0.1 mm longer than the tube around it: equal lengths summed from different
+    // sections could round either way in the robot model's check.
+    if (i > 0) length_q = std::max(length_q, outer_length_q + 1);
+    long long kappa_q = 0, curved_q = 0;
+    if (b.curved) {
+      const double strain_max = 2.0 * space.strain_limit / size.outer_diameter;
+      const double kappa = std::min(clamp(v[1], b.curvature_min, b.curvature_max), strain_max);
+      kappa_q = std::llround(kappa / kCurvaturePerQuantum);
+      if (static_cast<double>(kappa_q) * kCurvaturePerQuantum > strain_max)
+        kappa_q = static_cast<long long>(std::floor(strain_max / kCurvaturePerQuantum));
+      curved_q = std::llround(std::min(clamp(v[2], b.curved_length_min, b.curved_length_max),
+                                       static_cast<double>(length_q) / kQuantaPerMetre) *
+                              kQuantaPerMetre);
+      curved_q = std::min(curved_q, length_q);
+      if (kappa_q <= 0 || curved_q <= 0) kappa_q = curved_q = 0;
+    }
+    t.curvature = static_cast<double>(kappa_q) / 10.0;  // correctly rounded: q / 10 1/m
+    t.curved_length = static_cast<double>(curved_q) / kQuantaPerMetre;
+    t.length = static_cast<double>(length_q) / kQuantaPerMetre;
+    d.tubes.push_back(t);
+    outer_size = t.size;
+    outer_length_q = length_q;
+  }
+  return d;
+}
+
+std::vector<double> encodeDesign(const DesignSpace& space, const Design& design) {
+  io::requireValid(space);
+  if (design.tubes.size() != space.tubes.size())
+    throw Error("design: expected " + std::to_string(space.tubes.size()) + " tubes, got " +
+                std::to_string(design.tubes.size()));
+  const std::vector<int> order = sortedSizes(space);
+  const std::vector<int> depth = chainDepths(space, order);
+  std::vector<double> x;
+  int outer_size = -1;
+  for (std::size_t i = 0; i < design.tubes.size(); ++i) {
+    const TubeDesign& t = design.tubes[i];
+    const std::vector<int> open = openSizes(space, order, depth, static_cast<int>(i), outer_size);
+    const auto it = std::find(open.begin(), open.end(), t.size);
+    if (it == open.end())
+      throw Error("design: tubes[" + std::to_string(i) + "]: size " + std::to_string(t.size) +
+                  " is not open to this tube (it does not nest)");
+    x.push_back((static_cast<double>(it - open.begin()) + 0.5) / static_cast<double>(open.size()));
+    x.push_back(t.curvature);
+    x.push_back(t.curved_length);
+    x.push_back(t.length);
+    outer_size = t.size;
+  }
+  return x;
+}
+
+kinematics::RobotSpec robotSpec(const DesignSpace& space, const Design& design,
+                                const std::string& name) {
+  if (design.tubes.size() != space.tubes.size())
+    throw Error("design: expected " + std::to_string(space.tubes.size()) + " tubes, got " +
+                std::to_string(design.tubes.size()));
+  kinematics::RobotSpec spec;
+  spec.name = name;
+  spec.torsion = kinematics::TorsionModel::Transmission;
+  for (std::size_t i = 0; i < design.tubes.size(); ++i) {
+    const TubeDesign& t = design.tubes[i];
+    const io::TubeBounds& b = space.tubes[i];
+    kinematics::TubeSpec tube;
+    tube.name = b.name;
+    tube.outer_diameter = t.outer_diameter;
+    tube.inner_diameter = t.inner_diameter;
+    tube.youngs_modulus = space.youngs_modulus;
+    tube.shear_modulus = space.youngs_modulus / (2.0 * (1.0 + space.poisson_ratio));
+    tube.transmission_length = b.transmission_length;
+    tube.rotation_min = b.rotation_min;
+    tube.rotation_max = b.rotation_max;
+    const long long length_q = std::llround(t.length * kQuantaPerMetre);
+    const long long curved_q =
+        t.curvature > 0.0 ? std::llround(t.curved_length * kQuantaPerMetre) : 0;
+    if (length_q - curved_q >= 1)
+      tube.sections.push_back({static_cast<double>(length_q - curved_q) / kQuantaPerMetre, 0.0});
+    if (curved_q > 0)
+      tube.sections.push_back({static_cast<double>(curved_q) / kQuantaPerMetre, t.curvature});
+    spec.tubes.push_back(tube);
+  }
+  return spec;
+}
+
+std::string robotYaml(const DesignSpace& space, const Design& design,
+                      const std::vector<std::string>& comments, const std::string& name) {
+  const kinematics::RobotSpec spec = robotSpec(space, design, name);
+  std::ostringstream out;
+  for (const std::string& c : comments) out << (c.empty() ? "#" : "# " + c) << '\n';
+  out << "name: " << name << "\nlength_unit: mm\ntorsion: transmission\ntubes:"
+      << "                          # outermost first\n";
+  for (std::size_t i = 0; i < spec.tubes.size(); ++i) {
+    const kinematics::TubeSpec& t = spec.tubes[i];
+    const TubeDesign& d = design.tubes[i];
+    out << "  - name: " << t.name << '\n'
+        << "    outer_diameter: " << general(t.outer_diameter * 1e3) << '\n'
+        << "    inner_diameter: " << general(t.inner_diameter * 1e3) << '\n'
+        << "    youngs_modulus: " << general(space.youngs_modulus) << '\n'
+        << "    poisson_ratio: " << general(space.poisson_ratio) << '\n'
+        << "    transmission_length: " << general(*t.transmission_length * 1e3) << '\n';
+    if (std::isfinite(t.rotation_min) && std::isfinite(t.rotation_max))
+      out << "    rotation_limits_deg: [" << general(t.rotation_min / kRadiansPerDegree) << ", "
+          << general(t.rotation_max / kRadiansPerDegree) << "]\n";
+    out << "    sections:\n";
+    const long long length_q = std::llround(d.length * kQuantaPerMetre);
+    const long long curved_q =
+        d.curvature > 0.0 ? std::llround(d.curved_length * kQuantaPerMetre) : 0;
+    const long long kappa_q = std::llround(d.curvature / kCurvaturePerQuantum);
+    if (length_q - curved_q >= 1)
+      out << "      - {length: " << decimalText(length_q - curved_q, 1) << ", curvature: 0}\n";
+    if (curved_q > 0) {
+      // kappa_q tenths of 1/m = kappa_q / 10000 1/mm (exact decimals, read back bit for bit).
+      out << "      - {length: " << decimalText(curved_q, 1)
+          << ", curvature: " << decimalText(kappa_q, 4) << "}   # " << decimalText(kappa_q, 1)
+          << " 1/m, radius " << general(1e3 / d.curvature) << " mm, strain "
+          << general(100.0 * d.curvature * t.outer_diameter / 2.0) << " %\n";
+    }
+  }
+  return out.str();
+}
+
+}  // namespace cannula::design

@@ -1,0 +1,329 @@
+/// \file
+/// The objective of cannula::design: tasks solved by the planner for one design, staged cheapest
+/// first, bounded by counts (design.hpp).
+
+#include <ompl/base/terminationconditions/IterationTerminationCondition.h>
+#include <ompl/util/Console.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "cannula/design/design.hpp"
+#include "cannula/environment/mesh.hpp"
+#include "cannula/error.hpp"
+#include "cannula/kinematics/inverse_kinematics.hpp"
+#include "cannula/planning/ompl_context.hpp"
+#include "cannula/planning/planner.hpp"
+#include "cannula/planning/planning_context.hpp"
+
+namespace cannula::design {
+
+namespace ob = ompl::base;
+using kinematics::RobotModel;
+
+namespace {
+
+/// Distance from p to the triangle abc (Ericson, Real-Time Collision Detection, 5.1.5).
+double pointTriangleDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                             const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return ap.norm();
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return bp.norm();
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + ab * (d1 / (d1 - d3)))).norm();
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return cp.norm();
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + ac * (d2 / (d2 - d6)))).norm();
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+    return (p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).norm();
+  const double denom = 1.0 / (va + vb + vc);
+  return (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm();
+}
+
+/// Signed distance of `p` to the lumen walls: positive inside a lumen, negative outside.
+double lumenDistance(const environment::Scene& scene, const Eigen::Vector3d& p) {
+  double d = std::numeric_limits<double>::infinity();
+  bool inside = false;
+  for (std::size_t k = 0; k < scene.walls().size(); ++k) {
+    const environment::TriangleMesh& mesh = scene.walls()[k].mesh();
+    for (const auto& t : mesh.triangles)
+      d = std::min(d, pointTriangleDistance(p, mesh.vertices[static_cast<std::size_t>(t[0])],
+                                            mesh.vertices[static_cast<std::size_t>(t[1])],
+                                            mesh.vertices[static_cast<std::size_t>(t[2])]));
+    if (scene.roles()[k] == environment::Role::Lumen && environment::insideClosedMesh(mesh, p))
+      inside = true;
+  }
+  return inside ? d : -d;
+}
+
+void silenceOmpl() {
+  static const bool done = [] {
+    ompl::msg::setLogLevel(ompl::msg::LOG_NONE);
+    return true;
+  }();
+  (void)done;
+}
+
+/// Stage progress of one task in [0, 1) for the search's last tie-break.
+double progressOf(const TaskOutcome& o) {
+  switch (o.stage) {
+    case TaskStage::BaseOutsideLumen:
+    case TaskStage::TargetOutsideLumen:
+      return 0.0;
+    case TaskStage::OutOfReach:  // closer is better: 1 mm off scores 0.2, 20 mm off 0.05
+      return 0.25 * (1.0 / (1.0 + o.closest_tip_distance / 3e-3));
+    case TaskStage::StartInvalid:
+    case TaskStage::NoGoal:
+      return 0.4;
+    case TaskStage::NoPath:
+    case TaskStage::ValidationFailed:
+      return 0.6;
+    case TaskStage::Solved:
+      return 0.8;
+  }
+  return 0.0;
+}
+
+}  // namespace
+
+const char* toString(TaskStage s) {
+  switch (s) {
+    case TaskStage::BaseOutsideLumen:
+      return "base_outside_lumen";
+    case TaskStage::TargetOutsideLumen:
+      return "target_outside_lumen";
+    case TaskStage::OutOfReach:
+      return "out_of_reach";
+    case TaskStage::StartInvalid:
+      return "start_invalid";
+    case TaskStage::NoGoal:
+      return "no_goal";
+    case TaskStage::NoPath:
+      return "no_path";
+    case TaskStage::ValidationFailed:
+      return "validation_failed";
+    case TaskStage::Solved:
+      return "solved";
+  }
+  return "unknown";
+}
+
+void requireValid(const ObjectiveOptions& o) {
+  if (!(o.tolerance > 0.0) || !std::isfinite(o.tolerance))
+    throw Error("objective options: tolerance: expected a positive length (m)");
+  if (o.reach_restarts < 0) throw Error("objective options: reach_restarts: expected >= 0");
+  if (o.goal_restarts < 0) throw Error("objective options: goal_restarts: expected >= 0");
+  if (o.goal_samples < 1) throw Error("objective options: goal_samples: expected >= 1");
+  if (o.goal_attempts < 1) throw Error("objective options: goal_attempts: expected >= 1");
+  if (o.plan_iterations < 1) throw Error("objective options: plan_iterations: expected >= 1");
+  if (o.jobs < 1) throw Error("objective options: jobs: expected >= 1");
+  planning::requireValid(o.validity);
+}
+
+struct Objective::Impl {
+  environment::Scene scene;
+  std::vector<io::PlanningTask> tasks;
+  DesignSpace space;
+  ObjectiveOptions options;
+  std::vector<environment::Scene> task_scenes;  ///< the scene with each task's base
+  std::vector<TaskOutcome> screened;            ///< per task: excluded (stage set) or not
+  std::vector<bool> excluded;
+  std::map<std::vector<long long>, Evaluation> cache;
+  int evaluations = 0, hits = 0;
+
+  Impl(const environment::Scene& s, std::vector<io::PlanningTask> t, DesignSpace sp,
+       ObjectiveOptions o)
+      : scene(s), tasks(std::move(t)), space(std::move(sp)), options(o) {}
+
+  TaskOutcome runTask(std::size_t i, const std::shared_ptr<const RobotModel>& robot) const {
+    TaskOutcome o = screened[i];
+    if (excluded[i]) return o;
+    const io::PlanningTask& task = tasks[i];
+    const environment::Scene s = task_scenes[i].withRobot(robot);
+    const RobotModel& model = *robot;
+    const std::uint64_t seed = options.seed + 7919u * static_cast<std::uint64_t>(i);
+    const kinematics::Configuration start = planning::retractedConfiguration(model);
+
+    // (b) reach with the walls ignored: one IK query with a bounded number of restarts.
+    kinematics::IkOptions ik;
+    ik.position_tolerance = std::min(1e-5, 0.1 * options.tolerance);
+    ik.time_budget = 60.0;  // a cap only: the restart count ends the query (repeatable)
+    ik.seed = seed;
+    ik.min_margin = options.validity.min_margin;
+    ik.max_restarts = options.reach_restarts;
+    kinematics::IkTarget target;
+    target.position = s.worldFromBase().inverse() * task.target;
+    {
+      const kinematics::IkSolver reach(model, ik, 512);
+      const kinematics::IkResult r = reach.solve(target, start);
+      const bool reached =
+          r.status == kinematics::IkStatus::Converged || r.position_error <= options.tolerance;
+      o.closest_tip_distance = reached ? 0.0 : r.position_error;
+      if (!reached) {
+        o.stage = TaskStage::OutOfReach;
+        return o;
+      }
+    }
+
+    // (c) collision-free, snap-free goal configurations, by attempt count.
+    ik.max_restarts = options.goal_restarts;
+    const kinematics::IkSolver goal_solver(model, ik, 512);  // outlives the context's goal
+    planning::PlanRequest request;
+    request.start = start;
+    request.target.position = task.target;
+    request.target.tolerance = options.tolerance;
+    request.time = 3600.0;  // unused: every step below is bounded by counts
+    request.seed = seed;
+    request.simplify = false;
+    request.validity = options.validity;
+    planning::PlanningContext context(s, request);
+    if (!context.checkStart()) {
+      o.stage = TaskStage::StartInvalid;
+      return o;
+    }
+    auto goal = std::make_shared<planning::TipGoal>(planning::spaceInformation(context),
+                                                    planning::checkerPool(context), goal_solver,
+                                                    request.target, seed);
+    goal->addSamples(options.goal_samples, options.goal_attempts,
+                     std::numeric_limits<double>::infinity());
+    o.goal_states = static_cast<int>(goal->maxSampleCount());
+    if (o.goal_states == 0) {
+      o.stage = TaskStage::NoGoal;
+      return o;
+    }
+    ompl::geometric::SimpleSetup& setup = planning::simpleSetup(context);
+    setup.setGoal(goal);
+
+    // (d) planning, bounded by iterations, then the final start-to-end validation.
+    ob::IterationTerminationCondition iterations(
+        static_cast<unsigned int>(options.plan_iterations));
+    const ob::PlannerStatus status = setup.solve(ob::PlannerTerminationCondition(iterations));
+    if (status != ob::PlannerStatus::EXACT_SOLUTION || !context.acceptSolution()) {
+      o.stage = TaskStage::NoPath;
+      return o;
+    }
+    if (!context.finalCheck()) {
+      o.stage = TaskStage::ValidationFailed;
+      return o;
+    }
+    const planning::PlanResult r = context.result();
+    o.stage = TaskStage::Solved;
+    o.min_clearance = r.check.min_clearance;
+    o.min_margin = r.check.min_margin;
+    return o;
+  }
+
+  Evaluation evaluateRobot(const std::shared_ptr<const RobotModel>& robot) const {
+    Evaluation e;
+    e.tasks.resize(tasks.size());
+    std::vector<std::exception_ptr> errors(tasks.size());
+    std::atomic<std::size_t> next{0};
+    auto worker = [&] {
+      for (std::size_t i = next++; i < tasks.size(); i = next++) {
+        try {
+          e.tasks[i] = runTask(i, robot);
+        } catch (...) {
+          errors[i] = std::current_exception();
+        }
+      }
+    };
+    const int threads = std::min<int>(options.jobs, static_cast<int>(tasks.size()));
+    std::vector<std::thread> pool;
+    for (int k = 1; k < threads; ++k) pool.emplace_back(worker);
+    worker();
+    for (std::thread& t : pool) t.join();
+    for (const std::exception_ptr& err : errors)
+      if (err) std::rethrow_exception(err);  // the first task's, whatever the thread count
+
+    double progress = 0.0;
+    bool any = false;
+    for (const TaskOutcome& o : e.tasks) {
+      progress += progressOf(o);
+      if (o.stage != TaskStage::Solved) continue;
+      ++e.solved;
+      e.min_clearance = any ? std::min(e.min_clearance, o.min_clearance) : o.min_clearance;
+      any = true;
+    }
+    progress /= static_cast<double>(tasks.size());
+    const double c = std::max(e.min_clearance, 0.0);
+    e.score = e.solved + 0.5 * c / (c + 1e-3) + 1e-3 * progress;
+    return e;
+  }
+};
+
+Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTask> tasks,
+                     DesignSpace space, ObjectiveOptions options) {
+  silenceOmpl();
+  requireValid(options);
+  io::requireValid(space);
+  if (tasks.empty()) throw Error("design objective: expected at least one task");
+  if (!scene.hasLumen()) throw Error("design objective: the scene has no lumen mesh");
+  impl_ = std::make_unique<Impl>(scene, std::move(tasks), std::move(space), options);
+  Impl& m = *impl_;
+  double thinnest = std::numeric_limits<double>::infinity();
+  for (const io::TubeSize& s : m.space.catalogue) thinnest = std::min(thinnest, s.outer_diameter);
+  const double room = 0.5 * thinnest + m.options.validity.clearance;
+  for (const io::PlanningTask& t : m.tasks) {
+    m.task_scenes.push_back(m.scene.withBase(t.world_from_base));
+    TaskOutcome o;
+    o.id = t.id;
+    o.target_wall_distance = lumenDistance(m.scene, t.target);
+    bool out = false;
+    if (!m.task_scenes.back().baseInsideLumen()) {
+      o.stage = TaskStage::BaseOutsideLumen;
+      out = true;
+    } else if (!(o.target_wall_distance >= room)) {
+      o.stage = TaskStage::TargetOutsideLumen;
+      out = true;
+    }
+    m.screened.push_back(o);
+    m.excluded.push_back(out);
+  }
+}
+
+Objective::~Objective() = default;
+
+Evaluation Objective::evaluate(const Design& design) {
+  Impl& m = *impl_;
+  const std::vector<long long> key = design.key();
+  if (const auto it = m.cache.find(key); it != m.cache.end()) {
+    ++m.hits;
+    return it->second;
+  }
+  auto robot = std::make_shared<const RobotModel>(robotSpec(m.space, design));
+  Evaluation e = m.evaluateRobot(robot);
+  ++m.evaluations;
+  m.cache.emplace(key, e);
+  return e;
+}
+
+Evaluation Objective::evaluate(std::shared_ptr<const RobotModel> robot) {
+  if (!robot) throw Error("design objective: expected a robot, got null");
+  return impl_->evaluateRobot(robot);
+}
+
+const DesignSpace& Objective::space() const { return impl_->space; }
+const std::vector<io::PlanningTask>& Objective::tasks() const { return impl_->tasks; }
+const ObjectiveOptions& Objective::options() const { return impl_->options; }
+std::vector<int> Objective::excludedTasks() const {
+  std::vector<int> out;
+  for (std::size_t i = 0; i < impl_->excluded.size(); ++i)
+    if (impl_->excluded[i]) out.push_back(static_cast<int>(i));
+  return out;
+}
+int Objective::evaluations() const { return impl_->evaluations; }
+int Objective::cacheHits() const { return impl_->hits; }
+
+}  // namespace cannula::design

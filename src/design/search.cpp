@@ -1,0 +1,134 @@
+/// \file
+/// The design search of cannula::design: pagmo's self-adaptive differential evolution on the
+/// continuous relaxation of the design vector (design.hpp). pagmo stays private to this file.
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <pagmo/algorithms/sade.hpp>
+#include <pagmo/population.hpp>
+#include <pagmo/problem.hpp>
+#include <pagmo/types.hpp>
+#include <tuple>
+
+#include "cannula/design/design.hpp"
+#include "cannula/error.hpp"
+
+namespace cannula::design {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// The free entries of the design vector (lower bound below the upper one) and the full vector
+/// with the fixed entries at their value: DE searches the free ones only.
+struct FreeVariables {
+  std::vector<double> lo, hi;  ///< full bounds
+  std::vector<std::size_t> free;
+  explicit FreeVariables(const DesignSpace& space) {
+    std::tie(lo, hi) = designBounds(space);
+    for (std::size_t k = 0; k < lo.size(); ++k)
+      if (lo[k] < hi[k]) free.push_back(k);
+  }
+  std::vector<double> full(const pagmo::vector_double& x) const {
+    std::vector<double> v = lo;
+    for (std::size_t j = 0; j < free.size(); ++j) v[free[j]] = x[j];
+    return v;
+  }
+};
+
+/// The user-defined problem: minimise -score. pagmo copies it; the copies share the objective.
+struct DesignProblem {
+  Objective* objective = nullptr;
+  const FreeVariables* variables = nullptr;
+  int* calls = nullptr;
+
+  pagmo::vector_double fitness(const pagmo::vector_double& x) const {
+    ++*calls;
+    const Design d = decodeDesign(objective->space(), variables->full(x));
+    return {-objective->evaluate(d).score};
+  }
+  std::pair<pagmo::vector_double, pagmo::vector_double> get_bounds() const {
+    pagmo::vector_double lo, hi;
+    for (std::size_t k : variables->free) {
+      lo.push_back(variables->lo[k]);
+      hi.push_back(variables->hi[k]);
+    }
+    return {lo, hi};
+  }
+  std::string get_name() const { return "cannula design"; }
+};
+
+}  // namespace
+
+SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
+  if (options.population < 7)
+    throw Error("design search: population: expected at least 7 (differential evolution), got " +
+                std::to_string(options.population));
+  if (options.generations < 0)
+    throw Error("design search: generations: expected >= 0, got " +
+                std::to_string(options.generations));
+  if (!(options.time >= 0.0) || !std::isfinite(options.time))
+    throw Error("design search: time: expected a finite number of seconds >= 0");
+  if (options.generations == 0 && options.time == 0.0)
+    throw Error("design search: expected a bound: generations or time (or both)");
+  const Clock::time_point t0 = Clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+
+  int calls = 0;
+  const int evaluations_before = objective.evaluations();
+  const FreeVariables variables(objective.space());
+  if (variables.free.empty())
+    throw Error("design search: the design space fixes every variable: nothing to search");
+  pagmo::problem problem{DesignProblem{&objective, &variables, &calls}};
+  // The initial population and DE's random numbers come from the seed (pagmo's generators are
+  // seeded explicitly, never from its random device).
+  const auto seed = static_cast<unsigned>(options.seed & 0xffffffffu);
+  pagmo::population pop(problem, static_cast<pagmo::population::size_type>(options.population),
+                        seed);
+  // One generation per evolve() call, so that the time can end the search between
+  // generations; memory = true keeps the adapted F and CR across calls, so n calls of one
+  // generation are one run of n generations. ftol = xtol = 0: never stop on a flat population
+  // (an integer score is flat for long stretches).
+  pagmo::sade algorithm(1u, 2u, 1u, 0.0, 0.0, true, seed ^ 0x5bd1e995u);
+
+  SearchResult result;
+  auto report = [&](int generation) {
+    SearchProgress p;
+    p.generation = generation;
+    p.evaluations = objective.evaluations() - evaluations_before;
+    p.best_score = -pop.champion_f()[0];
+    p.best_solved = static_cast<int>(std::floor(p.best_score));
+    p.elapsed = elapsed();
+    if (options.progress) options.progress(p);
+  };
+  report(0);
+  result.stopped_by = "generations";
+  int generation = 0;
+  while (true) {
+    if (options.generations > 0 && generation >= options.generations) {
+      result.stopped_by = "generations";
+      break;
+    }
+    if (options.time > 0.0 && elapsed() >= options.time) {
+      result.stopped_by = "time";
+      break;
+    }
+    if (options.should_stop && options.should_stop()) {
+      result.stopped_by = "stopped";
+      break;
+    }
+    pop = algorithm.evolve(pop);
+    ++generation;
+    report(generation);
+  }
+  result.design = decodeDesign(objective.space(), variables.full(pop.champion_x()));
+  result.evaluation = objective.evaluate(result.design);  // cached
+  result.generations = generation;
+  result.evaluations = objective.evaluations() - evaluations_before;
+  result.fitness_calls = calls;
+  result.time = elapsed();
+  return result;
+}
+
+}  // namespace cannula::design

@@ -1,0 +1,89 @@
+// `cannula design` end to end on the torus problem of design_fixture.hpp: the robot file it
+// writes loads with the robot reader and records the space, the seed, the score and every task;
+// --json; refused input writes nothing.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "cannula/io/robot_file.hpp"
+#include "cli_runner.hpp"
+#include "design_fixture.hpp"
+
+namespace {
+
+using cannula::test::CliTest;
+using cannula::test::readWholeFile;
+
+class CliDesign : public CliTest {
+ protected:
+  void SetUp() override {
+    CliTest::SetUp();
+    stl_ = design_fixture::torusStl(dir_.string());
+    tasks_ = (dir_ / "tasks.json").string();
+    std::ofstream(tasks_) << design_fixture::torusTaskJson();
+    space_ = (dir_ / "space.yaml").string();
+    std::ofstream(space_) << design_fixture::kTorusSpaceYaml;
+  }
+  std::vector<std::string> args(const std::string& out) const {
+    return {"design", "--tasks", tasks_, "--mesh", stl_, "--space",       space_, "--out",
+            out,      "--seed",  "3",    "--time", "0",  "--generations", "2",    "--population",
+            "7",      "--jobs",  "2"};
+  }
+  std::string stl_, tasks_, space_;
+};
+
+TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
+  const std::string out = (dir_ / "designed.yaml").string();
+  const nlohmann::json j = runJson(args(out));
+  ASSERT_TRUE(std::filesystem::exists(out));
+  const cannula::kinematics::RobotModel model = cannula::io::loadRobot(out);
+  ASSERT_EQ(model.tubeCount(), 2);
+  const std::string text = readWholeFile(out);
+  EXPECT_NE(text.find("# Design space: " + space_ + " (torus-sheath-and-tube)"), std::string::npos)
+      << text;
+  EXPECT_NE(text.find("# Seed: 3;"), std::string::npos) << text;
+  EXPECT_NE(text.find("# Score: "), std::string::npos) << text;
+  for (const char* id : {"arc50", "arc65", "arc80"})
+    EXPECT_NE(text.find(std::string("#   ") + id + ": "), std::string::npos) << id;
+
+  EXPECT_EQ(j["command"], "design");
+  EXPECT_EQ(j["seed"], 3);
+  EXPECT_EQ(j["generations"], 2);
+  EXPECT_EQ(j["stopped_by"], "generations");
+  ASSERT_EQ(j["tasks"].size(), 3u);
+  int solved = 0;
+  for (const auto& t : j["tasks"]) solved += t["solved"].get<bool>() ? 1 : 0;
+  EXPECT_EQ(j["score"]["solved"], solved);
+  EXPECT_EQ(j["score"]["tasks"], 3);
+  ASSERT_EQ(j["design"].size(), 2u);
+  // The written robot is the design of the summary.
+  const auto& tube = j["design"][1];
+  EXPECT_NEAR(model.tube(1).spec.outer_diameter * 1e3, tube["outer_diameter_mm"].get<double>(),
+              1e-12);
+  EXPECT_NEAR(model.tube(1).spec.sections.back().curvature, tube["curvature_per_m"].get<double>(),
+              1e-9);
+  EXPECT_GT(j["evaluations"].get<int>(), 0);
+
+  // Same seed, same design: the file is the same except the search time.
+  const std::string again = (dir_ / "again.yaml").string();
+  const nlohmann::json k = runJson(args(again));
+  EXPECT_EQ(k["design"], j["design"]);
+  EXPECT_EQ(k["score"], j["score"]);
+}
+
+TEST_F(CliDesign, RefusedInputWritesNothing) {
+  const std::string out = (dir_ / "designed.yaml").string();
+  std::ofstream(space_, std::ios::app) << "colour: red\n";
+  const cannula::test::CliResult r = run(args(out));
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("colour: unknown key"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+
+  std::vector<std::string> a = args((dir_ / "missing_dir" / "x.yaml").string());
+  a[6] = space_ + ".none";
+  const cannula::test::CliResult m = run(a);
+  EXPECT_EQ(m.code, 2);
+  EXPECT_NE(m.err.find("no such directory"), std::string::npos) << m.err;
+}
+
+}  // namespace

@@ -1,0 +1,342 @@
+// cannula::design: the design space reader, the design vector (catalogue, nesting, strain
+// limit, round trip through a robot file), the objective, and the search on a problem whose
+// optimum is known (one curved tube in a torus-shaped lumen: the best curvature is 1/R).
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <random>
+
+#include "cannula/design/design.hpp"
+#include "cannula/environment/scene.hpp"
+#include "cannula/error.hpp"
+#include "cannula/io/design_space_file.hpp"
+#include "cannula/io/robot_file.hpp"
+#include "design_fixture.hpp"
+
+namespace {
+
+using namespace cannula;
+using design::Design;
+using design::DesignSpace;
+
+std::string errorOf(const std::string& yaml) {
+  try {
+    io::parseDesignSpace(yaml, "space.yaml");
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+std::string replaced(std::string s, const std::string& from, const std::string& to) {
+  const std::size_t at = s.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) s.replace(at, from.size(), to);
+  return s;
+}
+
+/// One curved tube, two sizes.
+const char* kOneTube = R"(name: one-tube
+youngs_modulus: 58.0e9
+poisson_ratio: 0.35
+strain_limit: 0.06
+nesting_gap: 0.1
+catalogue:
+  - [0.51, 0.38]
+  - [0.64, 0.48]
+tubes:
+  - name: tube
+    curved: true
+    curvature: [5, 80]
+    curved_length: [40, 40]
+    length: [40, 40]
+    transmission_length: 500
+    rotation_limits_deg: [-180, 180]
+)";
+
+TEST(DesignSpaceFile, ShippedDefaultSpaceLoads) {
+  const DesignSpace s = io::loadDesignSpace(std::string(CANNULA_SOURCE_DIR) +
+                                            "/environments/design/bronchoscope_3tube.yaml");
+  EXPECT_EQ(s.tubes.size(), 3u);
+  EXPECT_FALSE(s.tubes[0].curved);
+  EXPECT_DOUBLE_EQ(s.strain_limit, 0.06);
+  EXPECT_GE(io::longestNestingChain(s.catalogue, s.nesting_gap), 3);
+  // Every catalogue size a superelastic hypotube size: OD 0.2-2.0 mm, walls 0.05-0.2 mm.
+  for (const io::TubeSize& t : s.catalogue) {
+    EXPECT_GE(t.outer_diameter, 0.2e-3);
+    EXPECT_LE(t.outer_diameter, 2.0e-3 + 1e-12);
+    const double wall = 0.5 * (t.outer_diameter - t.inner_diameter);
+    EXPECT_GE(wall, 0.05e-3 - 1e-12);
+    EXPECT_LE(wall, 0.2e-3 + 1e-12);
+  }
+  // The built-in copy is the same space.
+  const DesignSpace& b = design::defaultDesignSpace();
+  ASSERT_EQ(b.catalogue.size(), s.catalogue.size());
+  EXPECT_EQ(b.tubes[2].curvature_max, s.tubes[2].curvature_max);
+  EXPECT_NE(b.source.find("built in"), std::string::npos);
+}
+
+TEST(DesignSpaceFile, ReadsUnitsAndFields) {
+  const DesignSpace s = io::parseDesignSpace(kOneTube, "t.yaml");
+  ASSERT_EQ(s.tubes.size(), 1u);
+  EXPECT_EQ(s.catalogue[0].outer_diameter, 0.51e-3);  // mm, decimal shift: exact
+  EXPECT_EQ(s.nesting_gap, 0.1e-3);
+  EXPECT_EQ(s.tubes[0].curvature_max, 80.0);  // 1/m
+  EXPECT_EQ(s.tubes[0].length_min, 40e-3);
+  EXPECT_EQ(s.tubes[0].transmission_length, 0.5);
+  EXPECT_NEAR(s.tubes[0].rotation_max, 3.14159265358979323846, 1e-15);
+}
+
+TEST(DesignSpaceFile, RefusesWithKeyPaths) {
+  const std::string ok = kOneTube;
+  EXPECT_EQ(errorOf(ok), "");
+  // Unknown keys, top level and per tube.
+  EXPECT_NE(errorOf(ok + "colour: red\n").find("space.yaml: colour: unknown key"),
+            std::string::npos)
+      << errorOf(ok + "colour: red\n");
+  EXPECT_NE(errorOf(replaced(ok, "    curved: true", "    curved: true\n    stiff: 1"))
+                .find("tubes[0].stiff"),
+            std::string::npos);
+  // Bad bounds: min > max, a negative curvature, a non-positive length, a wrong pair.
+  EXPECT_NE(errorOf(replaced(ok, "curvature: [5, 80]", "curvature: [80, 5]"))
+                .find("tubes[0].curvature: expected min <= max"),
+            std::string::npos);
+  EXPECT_NE(errorOf(replaced(ok, "curvature: [5, 80]", "curvature: [-5, 80]"))
+                .find("tubes[0].curvature[0]"),
+            std::string::npos);
+  EXPECT_NE(errorOf(replaced(ok, "    length: [40, 40]", "    length: [0, 40]"))
+                .find("tubes[0].length[0]"),
+            std::string::npos);
+  EXPECT_NE(
+      errorOf(replaced(ok, "    length: [40, 40]", "    length: [40]")).find("tubes[0].length"),
+      std::string::npos);
+  // A curved tube needs a curvature range; a straight one may not have one.
+  EXPECT_NE(
+      errorOf(replaced(ok, "    curvature: [5, 80]\n", "")).find("tubes[0].curvature: missing"),
+      std::string::npos);
+  EXPECT_NE(errorOf(replaced(ok, "curved: true", "curved: false")).find("tubes[0].curvature"),
+            std::string::npos);
+  // Catalogue: ID >= OD, a duplicate, a quoted number.
+  EXPECT_NE(errorOf(replaced(ok, "[0.51, 0.38]", "[0.51, 0.60]")).find("catalogue[0][1]"),
+            std::string::npos);
+  EXPECT_NE(errorOf(replaced(ok, "[0.64, 0.48]", "[0.51, 0.38]")).find("listed twice"),
+            std::string::npos);
+  EXPECT_NE(errorOf(replaced(ok, "[0.51, 0.38]", "[\"0.51\", 0.38]")).find("catalogue[0][0]"),
+            std::string::npos);
+  // Two tubes from a catalogue that cannot nest two deep; an inner tube shorter at most.
+  const std::string two = ok + R"(  - name: inner
+    curved: false
+    length: [10, 30]
+    transmission_length: 500
+)";
+  EXPECT_NE(errorOf(two).find("tubes[1].length[1]"), std::string::npos) << errorOf(two);
+  EXPECT_NE(
+      errorOf(replaced(two, "length: [10, 30]", "length: [10, 40]")).find("tubes[1].length[1]"),
+      std::string::npos);
+  const std::string two_long = replaced(two, "length: [10, 30]", "length: [10, 50]");
+  EXPECT_NE(errorOf(two_long).find("catalogue: its sizes nest at most 1 deep"), std::string::npos)
+      << errorOf(two_long);
+  EXPECT_EQ(errorOf(replaced(two_long, "  - [0.64, 0.48]", "  - [0.64, 0.48]\n  - [0.30, 0.20]")),
+            "");
+}
+
+TEST(DesignVector, RespectsCatalogueNestingStrainAndLengths) {
+  DesignSpace s = design::defaultDesignSpace();
+  s.strain_limit = 0.03;  // binds for the larger sizes
+  const auto bounds = design::designBounds(s);
+  std::mt19937_64 rng(3);
+  for (int k = 0; k < 500; ++k) {
+    std::vector<double> x(bounds.first.size());
+    for (std::size_t j = 0; j < x.size(); ++j)
+      x[j] = std::uniform_real_distribution<double>(
+          bounds.first[j] - 0.1 * (bounds.second[j] - bounds.first[j]),
+          bounds.second[j] + 0.1 * (bounds.second[j] - bounds.first[j]))(rng);
+    const Design d = design::decodeDesign(s, x);
+    ASSERT_EQ(d.tubes.size(), 3u);
+    for (std::size_t i = 0; i < d.tubes.size(); ++i) {
+      const design::TubeDesign& t = d.tubes[i];
+      const io::TubeSize& c = s.catalogue.at(static_cast<std::size_t>(t.size));
+      EXPECT_EQ(t.outer_diameter, c.outer_diameter);
+      EXPECT_EQ(t.inner_diameter, c.inner_diameter);
+      EXPECT_LE(t.curvature * t.outer_diameter / 2.0, s.strain_limit + 1e-12);
+      EXPECT_GE(t.curvature, 0.0);
+      if (!s.tubes[i].curved) {
+        EXPECT_EQ(t.curvature, 0.0);
+      }
+      EXPECT_LE(t.curved_length, t.length);
+      EXPECT_GE(t.length, s.tubes[i].length_min - 1e-12);
+      EXPECT_LE(t.length, s.tubes[i].length_max + 1e-12);
+      if (i > 0) {
+        EXPECT_LE(t.outer_diameter, d.tubes[i - 1].inner_diameter - s.nesting_gap + 1e-12);
+        EXPECT_GE(t.length, d.tubes[i - 1].length);
+      }
+    }
+    // Always a valid robot, and its robot file reads back to the same robot, bit for bit.
+    const kinematics::RobotSpec spec = design::robotSpec(s, d);
+    EXPECT_NO_THROW(kinematics::RobotModel{spec});
+    const kinematics::RobotSpec back =
+        io::parseRobotSpec(design::robotYaml(s, d, {"a comment"}), "designed.yaml");
+    ASSERT_EQ(back.tubes.size(), spec.tubes.size());
+    for (std::size_t i = 0; i < spec.tubes.size(); ++i) {
+      EXPECT_EQ(back.tubes[i].outer_diameter, spec.tubes[i].outer_diameter);
+      EXPECT_EQ(back.tubes[i].inner_diameter, spec.tubes[i].inner_diameter);
+      EXPECT_EQ(*back.tubes[i].transmission_length, *spec.tubes[i].transmission_length);
+      ASSERT_EQ(back.tubes[i].sections.size(), spec.tubes[i].sections.size());
+      for (std::size_t j = 0; j < spec.tubes[i].sections.size(); ++j) {
+        EXPECT_EQ(back.tubes[i].sections[j].length, spec.tubes[i].sections[j].length);
+        EXPECT_EQ(back.tubes[i].sections[j].curvature, spec.tubes[i].sections[j].curvature);
+      }
+    }
+    // encode -> decode is the identity on decoded designs.
+    EXPECT_EQ(design::decodeDesign(s, design::encodeDesign(s, d)).key(), d.key());
+  }
+}
+
+TEST(DesignVector, StrainLimitClampsTheCurvature) {
+  DesignSpace s = io::parseDesignSpace(design_fixture::kTorusSpaceYaml, "t.yaml");
+  s.strain_limit = 0.01;  // 0.64 mm OD: kappa <= 31.25 1/m
+  const Design d = design::decodeDesign(s, {0.5, 0.0, 0.0, 0.01, 0.99, 80.0, 0.045, 0.045});
+  EXPECT_EQ(d.tubes[1].outer_diameter, 0.64e-3);
+  EXPECT_LE(d.tubes[1].curvature, 31.25);
+  EXPECT_GE(d.tubes[1].curvature, 31.1);
+  EXPECT_THROW(design::decodeDesign(s, {0.5, 10.0}), Error);
+}
+
+class TorusDesign : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(design_fixture::tempDir("design_test"));
+    const std::string stl = design_fixture::torusStl(*dir_);
+    space_ = new DesignSpace(io::parseDesignSpace(design_fixture::kTorusSpaceYaml, "torus.yaml"));
+    io::SceneSpec spec;
+    spec.source = "torus";
+    spec.length_unit = "mm";
+    spec.metres_per_unit = 1e-3;
+    spec.robot = design::robotSpec(
+        *space_, design::decodeDesign(*space_, {0.5, 0.0, 0.0, 0.01, 0.5, 40.0, 0.045, 0.045}));
+    io::SceneEntry e;
+    e.type = io::SceneEntry::Type::Mesh;
+    e.role = io::SceneRole::Lumen;
+    e.name = "torus";
+    e.file = stl;
+    e.length_unit = "mm";
+    e.metres_per_unit = 1e-3;
+    spec.environment.push_back(e);
+    scene_ = new environment::Scene(spec);
+  }
+  static void TearDownTestSuite() {
+    delete scene_;
+    delete space_;
+    std::filesystem::remove_all(*dir_);
+    delete dir_;
+  }
+  static design::ObjectiveOptions options(int jobs) {
+    design::ObjectiveOptions o;
+    o.jobs = jobs;
+    o.plan_iterations = 400;
+    return o;
+  }
+  static Design withCurvature(double kappa) {
+    return design::decodeDesign(*space_, {0.0, 0.0, 0.0, 0.01, 0.0, kappa, 0.045, 0.045});
+  }
+  static std::string* dir_;
+  static DesignSpace* space_;
+  static environment::Scene* scene_;
+};
+std::string* TorusDesign::dir_ = nullptr;
+DesignSpace* TorusDesign::space_ = nullptr;
+environment::Scene* TorusDesign::scene_ = nullptr;
+
+TEST_F(TorusDesign, ObjectivePeaksAtTheLumensCurvature) {
+  ASSERT_TRUE(scene_->withBase(Eigen::Isometry3d::Identity()).baseInsideLumen());
+  design::Objective objective(*scene_, design_fixture::torusTasks(), *space_, options(2));
+  EXPECT_TRUE(objective.excludedTasks().empty());
+  const design::Evaluation best = objective.evaluate(withCurvature(40.0));
+  EXPECT_EQ(best.solved, 3);
+  for (const design::TaskOutcome& o : best.tasks) {
+    EXPECT_EQ(o.stage, design::TaskStage::Solved) << o.id;
+    EXPECT_GE(o.min_margin, planning::ValidityOptions().min_margin);
+    // At least the planner's clearance, at most what the lumen leaves around the thinner tube.
+    EXPECT_GE(o.min_clearance, planning::ValidityOptions().clearance);
+    EXPECT_LE(o.min_clearance, design_fixture::kLumenRadius - 0.51e-3 / 2);
+  }
+  // Far from 1/R the arc leaves the circle: the farther targets are out of reach.
+  const design::Evaluation off = objective.evaluate(withCurvature(20.0));
+  EXPECT_LT(off.solved, 3);
+  EXPECT_LT(off.score, best.score);
+  EXPECT_LT(objective.evaluate(withCurvature(38.0)).score, best.score);
+  EXPECT_LT(objective.evaluate(withCurvature(55.0)).score, best.score);
+  // Cached: the same design again costs no evaluation.
+  const int before = objective.evaluations();
+  EXPECT_EQ(objective.evaluate(withCurvature(40.0)).score, best.score);
+  EXPECT_EQ(objective.evaluations(), before);
+  EXPECT_EQ(objective.cacheHits(), 1);
+}
+
+TEST_F(TorusDesign, ObjectiveDoesNotDependOnTheThreadCount) {
+  design::Objective one(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  design::Objective two(*scene_, design_fixture::torusTasks(), *space_, options(3));
+  for (double kappa : {38.0, 41.5}) {
+    const design::Evaluation a = one.evaluate(withCurvature(kappa));
+    const design::Evaluation b = two.evaluate(withCurvature(kappa));
+    EXPECT_EQ(a.score, b.score) << kappa;
+    ASSERT_EQ(a.tasks.size(), b.tasks.size());
+    for (std::size_t i = 0; i < a.tasks.size(); ++i) {
+      EXPECT_EQ(a.tasks[i].stage, b.tasks[i].stage);
+      EXPECT_EQ(a.tasks[i].min_clearance, b.tasks[i].min_clearance);
+    }
+  }
+}
+
+TEST_F(TorusDesign, TargetsOutsideTheLumenAreOutForEveryDesign) {
+  std::vector<io::PlanningTask> tasks = design_fixture::torusTasks();
+  io::PlanningTask outside;
+  outside.id = "outside";
+  outside.target = design_fixture::onCircle(60.0) + Eigen::Vector3d(0, 2.3e-3, 0);  // 1 mm beyond r
+  tasks.push_back(outside);
+  design::Objective objective(*scene_, tasks, *space_, options(2));
+  ASSERT_EQ(objective.excludedTasks(), std::vector<int>{3});
+  const design::Evaluation e = objective.evaluate(withCurvature(40.0));
+  EXPECT_EQ(e.tasks[3].stage, design::TaskStage::TargetOutsideLumen);
+  EXPECT_NEAR(e.tasks[3].target_wall_distance, -1e-3, 0.05e-3);
+  EXPECT_EQ(e.solved, 3);
+}
+
+TEST_F(TorusDesign, SearchFindsTheCurvatureOfTheLumenDeterministically) {
+  design::SearchOptions so;
+  so.population = 8;
+  so.generations = 6;
+  so.time = 0.0;
+  so.seed = 5;
+  design::Objective a(*scene_, design_fixture::torusTasks(), *space_, options(2));
+  const design::SearchResult ra = design::searchDesign(a, so);
+  EXPECT_EQ(ra.evaluation.solved, 3);
+  EXPECT_NEAR(ra.design.tubes[1].curvature, 1.0 / design_fixture::kBendRadius, 5.0);
+  EXPECT_EQ(ra.stopped_by, "generations");
+  EXPECT_EQ(ra.generations, 6);
+  EXPECT_EQ(ra.fitness_calls, 8 * 7);
+  // The same seed, a fresh objective (no shared cache) and another thread count: the same design.
+  design::Objective b(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  const design::SearchResult rb = design::searchDesign(b, so);
+  EXPECT_EQ(rb.design.key(), ra.design.key());
+  EXPECT_EQ(rb.evaluation.score, ra.evaluation.score);
+  // Catalogue and strain limit.
+  const design::TubeDesign& t = ra.design.tubes[1];
+  EXPECT_EQ(t.outer_diameter,
+            space_->catalogue.at(static_cast<std::size_t>(t.size)).outer_diameter);
+  EXPECT_LE(t.curvature * t.outer_diameter / 2, space_->strain_limit);
+}
+
+TEST_F(TorusDesign, SearchRefusesUnboundedOrTinyRuns) {
+  design::Objective objective(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  design::SearchOptions so;
+  so.time = 0.0;
+  so.generations = 0;
+  EXPECT_THROW(design::searchDesign(objective, so), Error);
+  so.generations = 1;
+  so.population = 5;
+  EXPECT_THROW(design::searchDesign(objective, so), Error);
+}
+
+}  // namespace

@@ -31,8 +31,9 @@ using json = nlohmann::json;
 namespace fs = std::filesystem;
 
 struct DesignArgs {
-  std::string tasks, mesh, out, space, time = "600", seed = "1", jobs, generations = "0",
-                                       population = "10", compare;
+  std::string tasks, mesh, out, space, compare, jobs;
+  std::string time = "600", seed = "1", generations = "0", population = "10";
+  std::string goal_attempts = "48", plan_iterations = "1500";
   bool json = false;
 };
 
@@ -91,6 +92,8 @@ int runDesign(const DesignArgs& a) {
   const int jobs = a.jobs.empty() ? hardware : parseInteger(a.jobs, "--jobs", 1, 1024);
   const int generations = parseInteger(a.generations, "--generations", 0, 1000000);
   const int population = parseInteger(a.population, "--population", 7, 100000);
+  const int goal_attempts = parseInteger(a.goal_attempts, "--goal-attempts", 1, 1000000);
+  const int plan_iterations = parseInteger(a.plan_iterations, "--plan-iterations", 1, 100000000);
   if (time == 0.0 && generations == 0)
     throw Error("--time 0 and --generations 0: the search needs a bound (one of them)");
   {
@@ -137,6 +140,8 @@ int runDesign(const DesignArgs& a) {
   const environment::Scene scene(spec);
 
   design::ObjectiveOptions objective_options;
+  objective_options.goal_attempts = goal_attempts;
+  objective_options.plan_iterations = plan_iterations;
   objective_options.jobs = jobs;
   objective_options.seed = seed;
   design::Objective objective(scene, task_file.tasks, space, objective_options);
@@ -216,6 +221,8 @@ int runDesign(const DesignArgs& a) {
               {"space", space.source},
               {"seed", seed},
               {"population", population},
+              {"goal_attempts", goal_attempts},
+              {"plan_iterations", plan_iterations},
               {"generations", r.generations},
               {"stopped_by", r.stopped_by},
               {"evaluations", r.evaluations},
@@ -288,6 +295,10 @@ void registerDesignCommand(CLI::App& app, Action& action) {
   sub->add_option("--population", args->population, "designs per generation (>= 7; default 10)");
   sub->add_option("--compare", args->compare,
                   "a robot file to evaluate under the same objective, for comparison");
+  sub->add_option("--goal-attempts", args->goal_attempts,
+                  "IK queries per task for collision-free goal configurations (default 48)");
+  sub->add_option("--plan-iterations", args->plan_iterations,
+                  "RRT-Connect iterations per task (default 1500)");
   sub->add_flag("--json", args->json, "print one JSON summary object on stdout");
   sub->callback([args, &action] { action = [args] { return runDesign(*args); }; });
 }

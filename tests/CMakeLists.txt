@@ -52,6 +52,9 @@ cannula_test(test_task_file cannula_io nlohmann_json::nlohmann_json)
 cannula_test(test_task_runner cannula_planning cannula_io)
 cannula_test(test_cli_tasks nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_tasks cannula)
+cannula_test(test_design cannula_design cannula_planning cannula_environment cannula_io)
+cannula_test(test_cli_design cannula_design cannula_io cannula_kinematics nlohmann_json::nlohmann_json)
+add_dependencies(test_cli_design cannula)
 # Hostile inputs and fuzzer findings (fuzz/).
 cannula_test(test_fuzz_regressions cannula_planning cannula_environment cannula_calibration
   cannula_io cannula_kinematics nlohmann_json::nlohmann_json)

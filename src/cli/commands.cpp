@@ -16,6 +16,7 @@ void registerCommands(CLI::App& app, Action& action) {
   registerPlanCommands(app, action);
   registerTasksCommand(app, action);
   registerCalibrateCommands(app, action);
+  registerDesignCommand(app, action);
 }
 
 }  // namespace cannula::cli

@@ -33,6 +33,8 @@ void registerCheckCommand(CLI::App& app, Action& action);
 
 /// Adds `tasks` to `app` (tasks_command.cpp).
 void registerTasksCommand(CLI::App& app, Action& action);
+/// Adds `design` to `app` (design_command.cpp).
+void registerDesignCommand(CLI::App& app, Action& action);
 
 /// Adds every subcommand to `app`, in the order --help lists them. Parsing a command line
 /// (app.parse) sets `action` to the chosen subcommand's work; `action` must outlive the parse.

@@ -5,7 +5,12 @@
 //                [--real-runs N] [--real-planners a,b,...] [--real-limit K] [--threads T]
 //                [--airways DIR] [--robot FILE] [--synthetic-tasks FILE] [--out-dir DIR]
 //                [--logs none|one|all] [--seed S] [--goal-samples N] [--only SUBSTRING]
-//                [--range M] [--plan-check N]
+//                [--range M] [--plan-check N] [--plan-check-set synthetic|real|all]
+//                [--plan-check-planner NAME]
+//
+// A --planners / --real-planners entry is a planner name (allocatePlanner) or
+// NAME:PARAM=VALUE/PARAM=VALUE... with OMPL planner parameters (e.g.
+// deploy:deployment_bias=0.8/range=0.01), so variants of one planner run side by side.
 //
 // Per task: a Scene (the airway mesh as lumen, the robot, the task's base pose; written as a
 // temporary scene file under /tmp and loaded with Scene::load) and a PlanningContext
@@ -168,13 +173,35 @@ struct TaskResult {
 
 struct Options {
   int runs = 50, real_runs = 10, threads = 2, real_limit = 0, goal_samples = 4;
-  int plan_check = 0;  // plan() calls per task (0: none)
+  int plan_check = 0;                                            // plan() calls per task (0: none)
+  std::string plan_check_set = "synthetic", plan_check_planner;  // empty: plan()'s default
   double time = 1.0;
   double range = 0.0;  // m; 0: OMPL's default
   std::vector<std::string> planners, real_planners;
   std::string logs = "all";
   std::string robot, out_dir, tmp_dir;
 };
+
+/// A planner from a --planners entry: NAME or NAME:PARAM=VALUE/PARAM=VALUE... (OMPL planner
+/// parameters, e.g. deploy:deployment_bias=0.8/range=0.01); the entry is the planner's name in
+/// the tables and logs.
+ob::PlannerPtr makePlanner(const std::string& entry, const ob::SpaceInformationPtr& si,
+                           double range) {
+  const std::size_t colon = entry.find(':');
+  const ob::PlannerPtr planner = allocatePlanner(entry.substr(0, colon), si, range);
+  if (colon != std::string::npos) {
+    std::stringstream in(entry.substr(colon + 1));
+    std::string item;
+    while (std::getline(in, item, '/')) {
+      const std::size_t eq = item.find('=');
+      if (eq == std::string::npos ||
+          !planner->params().setParam(item.substr(0, eq), item.substr(eq + 1)))
+        throw Error("planner " + entry + ": cannot set the parameter \"" + item + "\"");
+    }
+    planner->setName(entry);
+  }
+  return planner;
+}
 
 std::mutex print_mutex;
 void say(const std::string& s) {
@@ -246,7 +273,7 @@ TaskResult runTask(const Task& task, const Options& opt, bool write_log) {
   std::map<const ob::Planner*, std::string> ours;
   const ob::SpaceInformationPtr si = spaceInformation(context);
   for (const auto& p : planners) {
-    const ob::PlannerPtr planner = allocatePlanner(p, si, opt.range);
+    const ob::PlannerPtr planner = makePlanner(p, si, opt.range);
     ours[planner.get()] = p;
     bench.addPlanner(planner);
   }
@@ -306,6 +333,7 @@ PlanCheck planCheck(const Task& task, const Options& opt) {
     req.target.position = task.target * 1e-3;
     req.time = opt.time;
     req.seed = static_cast<std::uint64_t>(k);
+    if (!opt.plan_check_planner.empty()) req.planner = opt.plan_check_planner;
     const PlanResult r = plan(scene, req);
     ++out.count;
     ++out.status[toString(r.status)];
@@ -370,6 +398,8 @@ int main(int argc, char** argv) {
     opt.logs = takeFlag(argc, argv, "logs", "all");
     opt.range = std::stod(takeFlag(argc, argv, "range", "0"));
     opt.plan_check = std::stoi(takeFlag(argc, argv, "plan-check", "0"));
+    opt.plan_check_set = takeFlag(argc, argv, "plan-check-set", "synthetic");
+    opt.plan_check_planner = takeFlag(argc, argv, "plan-check-planner", "");
     opt.goal_samples = std::stoi(takeFlag(argc, argv, "goal-samples", "4"));
     const std::string only = takeFlag(argc, argv, "only", "");
     const std::string airways = takeFlag(
@@ -387,6 +417,9 @@ int main(int argc, char** argv) {
     if (argc > 1) throw Error(std::string("unknown argument: ") + argv[1]);
     if (set != "synthetic" && set != "real" && set != "all")
       throw Error("--tasks: expected synthetic, real or all, got " + set);
+    if (opt.plan_check_set != "synthetic" && opt.plan_check_set != "real" &&
+        opt.plan_check_set != "all")
+      throw Error("--plan-check-set: expected synthetic, real or all, got " + opt.plan_check_set);
     if (opt.logs != "none" && opt.logs != "one" && opt.logs != "all")
       throw Error("--logs: expected none, one or all, got " + opt.logs);
     for (const auto& p : opt.planners) (void)p;  // names are checked by allocatePlanner
@@ -425,11 +458,17 @@ int main(int argc, char** argv) {
       }
     }
 
-    if (!only.empty())
-      tasks.erase(
-          std::remove_if(tasks.begin(), tasks.end(),
-                         [&](const Task& t) { return t.id.find(only) == std::string::npos; }),
-          tasks.end());
+    if (!only.empty()) {  // comma-separated substrings: a task is kept when its id has one
+      const std::vector<std::string> keep = split(only);
+      tasks.erase(std::remove_if(tasks.begin(), tasks.end(),
+                                 [&](const Task& t) {
+                                   return std::none_of(keep.begin(), keep.end(),
+                                                       [&](const std::string& k) {
+                                                         return t.id.find(k) != std::string::npos;
+                                                       });
+                                 }),
+                  tasks.end());
+    }
     char date[32];
     const std::time_t now = std::time(nullptr);
     std::strftime(date, sizeof date, "%Y-%m-%d %H:%M", std::localtime(&now));
@@ -579,14 +618,17 @@ int main(int argc, char** argv) {
       // Sequential: plan() timing without a second benchmark thread beside it.
       std::ofstream f(fs::path(opt.out_dir) / "plan_check.csv");
       f << "set,task,calls,solved,success_pct,total_time_median_s,total_time_p95_s,statuses\n";
-      std::cout << "\nplan() end to end (rrtconnect, " << opt.time << " s budget, "
-                << opt.plan_check << " seeds per task):\n";
+      std::cout << "\nplan() end to end ("
+                << (opt.plan_check_planner.empty() ? "default planner" : opt.plan_check_planner)
+                << ", " << opt.time << " s budget, " << opt.plan_check << " seeds per task):\n";
       int calls = 0, solved = 0;
+      std::vector<double> all_times;  // s, solved calls of every task
       for (const Task& t : tasks) {
-        if (t.set != "synthetic") continue;
+        if (opt.plan_check_set != "all" && t.set != opt.plan_check_set) continue;
         const PlanCheck c = planCheck(t, opt);
         calls += c.count;
         solved += c.solved;
+        all_times.insert(all_times.end(), c.total_time.begin(), c.total_time.end());
         std::string st;
         for (const auto& [k, n] : c.status)
           st += (st.empty() ? "" : " ") + k + "=" + std::to_string(n);
@@ -599,8 +641,10 @@ int main(int argc, char** argv) {
             " s (" + st + ")");
       }
       std::cout << "  all: " << solved << "/" << calls << " = "
-                << fmt(100.0 * solved / std::max(1, calls), 1) << " %\n";
-      f << "# all synthetic: " << solved << "/" << calls << "\n";
+                << fmt(100.0 * solved / std::max(1, calls), 1) << " %, median total "
+                << fmt(cannula::bench::quantile(all_times, 0.5), 3) << " s, p95 "
+                << fmt(cannula::bench::quantile(all_times, 0.95), 3) << " s\n";
+      f << "# all " << opt.plan_check_set << ": " << solved << "/" << calls << "\n";
     }
     std::cout << "\nwall time " << fmt(wall, 0) << " s; CSV in " << opt.out_dir << std::endl;
     fs::remove_all(opt.tmp_dir);

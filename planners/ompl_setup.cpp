@@ -1,11 +1,16 @@
 #include "cannula/planning/ompl_setup.hpp"
 
 #include <ompl/base/SpaceInformation.h>
+#include <ompl/geometric/PathGeometric.h>
 #include <ompl/geometric/planners/informedtrees/BITstar.h>
+#include <ompl/geometric/planners/kpiece/BKPIECE1.h>
 #include <ompl/geometric/planners/kpiece/KPIECE1.h>
+#include <ompl/geometric/planners/prm/LazyPRM.h>
 #include <ompl/geometric/planners/prm/PRMstar.h>
+#include <ompl/geometric/planners/rrt/BiTRRT.h>
 #include <ompl/geometric/planners/rrt/RRTConnect.h>
 #include <ompl/geometric/planners/rrt/RRTstar.h>
+#include <ompl/geometric/planners/stride/STRIDE.h>
 
 #include <chrono>
 #include <cmath>
@@ -212,9 +217,88 @@ unsigned int TipGoal::maxSampleCount() const {
 
 // --- planners ------------------------------------------------------------------------------
 
+DeploymentRRTConnect::DeploymentRRTConnect(const ob::SpaceInformationPtr& si, std::uint64_t seed)
+    : og::RRTConnect(si), space_(jointSpace(si)) {
+  setName("DeploymentRRTConnect");
+  if (seed != 0) rng_.setLocalSeed(static_cast<std::uint_fast32_t>(seed | 1u));
+  Planner::declareParam<double>("deployment_bias", this, &DeploymentRRTConnect::setDeploymentBias,
+                                &DeploymentRRTConnect::deploymentBias, "0.:.05:1.");
+  Planner::declareParam<double>("deployment_spread", this,
+                                &DeploymentRRTConnect::setDeploymentSpread,
+                                &DeploymentRRTConnect::deploymentSpread, "0.:.0005:.02");
+  Planner::declareParam<bool>("deployment_paths", this,
+                              &DeploymentRRTConnect::setTryDeploymentPaths,
+                              &DeploymentRRTConnect::tryDeploymentPaths, "0,1");
+}
+
+void DeploymentRRTConnect::setDeploymentBias(double bias) {
+  if (!(bias >= 0.0 && bias <= 1.0))
+    throw Error("deployment_bias: expected a probability in [0, 1], got " + std::to_string(bias));
+  bias_ = bias;
+}
+
+void DeploymentRRTConnect::setDeploymentSpread(double spread) {
+  if (!(spread >= 0.0) || !std::isfinite(spread))
+    throw Error("deployment_spread: expected a finite length >= 0, got " + std::to_string(spread));
+  spread_ = spread;
+}
+
+ob::PlannerStatus DeploymentRRTConnect::solve(const ob::PlannerTerminationCondition& ptc) {
+  checkValidity();
+  by_deployment_ = false;
+  auto* goal = dynamic_cast<ob::GoalSampleableRegion*>(pdef_->getGoal().get());
+  if (goal == nullptr || pdef_->getStartStateCount() == 0) return og::RRTConnect::solve(ptc);
+  const ob::State* start = pdef_->getStartState(0);
+  const kinematics::RobotModel& model = space_->model();
+  if (!space_->satisfiesBounds(start)) return og::RRTConnect::solve(ptc);
+  const Configuration q0 = space_->toConfiguration(start);
+  // The goal states sampled so far (a TipGoal hands out its IK goal states in turn).
+  std::vector<Configuration> goals;
+  {
+    ob::State* g = si_->allocState();
+    const unsigned count = std::min(goal->maxSampleCount(), 256u);
+    for (unsigned k = 0; k < count; ++k) {
+      goal->sampleGoal(g);
+      if (space_->satisfiesBounds(g)) goals.push_back(space_->toConfiguration(g));
+    }
+    si_->freeState(g);
+  }
+  if (try_paths_) {
+    ob::State* a = si_->allocState();
+    ob::State* b = si_->allocState();
+    for (const Configuration& q : goals) {
+      if (ptc) break;
+      const std::vector<Configuration> path = deploymentPath(model, q0, q);
+      bool ok = true;
+      for (std::size_t i = 1; ok && i < path.size(); ++i) {
+        space_->fromConfiguration(path[i - 1], a);
+        space_->fromConfiguration(path[i], b);
+        ok = si_->checkMotion(a, b);
+      }
+      if (!ok) continue;
+      auto solution = std::make_shared<og::PathGeometric>(si_);
+      for (const Configuration& v : path) {
+        space_->fromConfiguration(v, a);
+        solution->append(a);
+      }
+      si_->freeState(a);
+      si_->freeState(b);
+      pdef_->addSolutionPath(solution, false, 0.0, getName());
+      by_deployment_ = true;
+      return ob::PlannerStatus::EXACT_SOLUTION;
+    }
+    si_->freeState(a);
+    si_->freeState(b);
+  }
+  if (bias_ > 0.0 && !goals.empty())
+    sampler_ = std::make_shared<DeploymentSampler>(space_, q0, goals, bias_, spread_);
+  return og::RRTConnect::solve(ptc);
+}
+
 const std::vector<std::string>& plannerNames() {
   static const std::vector<std::string> names = {"rrtconnect", "rrtstar", "prmstar", "bitstar",
-                                                 "kpiece"};
+                                                 "kpiece",     "deploy",  "bitrrt",  "bkpiece",
+                                                 "lazyprm",    "stride"};
   return names;
 }
 
@@ -245,6 +329,11 @@ ob::PlannerPtr allocatePlanner(const std::string& name, const ob::SpaceInformati
   if (name == "prmstar") return std::make_shared<Seeded<og::PRMstar>>(si, seed);
   if (name == "bitstar") return std::make_shared<og::BITstar>(si);
   if (name == "kpiece") return withRange(std::make_shared<Seeded<og::KPIECE1>>(si, seed), range);
+  if (name == "deploy") return withRange(std::make_shared<DeploymentRRTConnect>(si, seed), range);
+  if (name == "bitrrt") return withRange(std::make_shared<og::BiTRRT>(si), range);
+  if (name == "bkpiece") return withRange(std::make_shared<Seeded<og::BKPIECE1>>(si, seed), range);
+  if (name == "lazyprm") return withRange(std::make_shared<og::LazyPRM>(si), range);
+  if (name == "stride") return withRange(std::make_shared<Seeded<og::STRIDE>>(si, seed), range);
   std::string known;
   for (const std::string& n : plannerNames()) known += (known.empty() ? "" : ", ") + n;
   throw Error("planner: expected one of " + known + ", got \"" + name + "\"");

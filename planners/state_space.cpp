@@ -206,4 +206,86 @@ void JointStateSampler::sampleGaussian(ob::State* state, const ob::State* mean, 
   joints_->enforceBounds(state);
 }
 
+// --- deployment ------------------------------------------------------------------------------
+
+std::vector<Configuration> deploymentPath(const kinematics::RobotModel& model,
+                                          const Configuration& from, const Configuration& goal) {
+  model.requireConfiguration(from, "deployment start");
+  model.requireConfiguration(goal, "deployment goal");
+  for (const auto& [q, what] :
+       {std::pair{&from, "deployment start"}, std::pair{&goal, "deployment goal"}})
+    if (const kinematics::LimitCheck c = model.checkLimits(*q); !c.ok)
+      throw Error(std::string(what) + ": expected a configuration inside the joint limits, " +
+                  c.message);
+  const int n = model.tubeCount();
+  std::vector<Configuration> out{from};
+  auto push = [&](const Configuration& q) {
+    if (q.toVector() != out.back().toVector()) out.push_back(q);
+  };
+  Configuration turned = from;
+  turned.rotation = goal.rotation;
+  push(turned);
+  for (int k = 0; k < n; ++k) {
+    Configuration stage = goal;
+    const double flush = goal.translation[k] + model.tube(k).length;  // e_k of the goal
+    for (int j = k + 1; j < n; ++j) stage.translation[j] = flush - model.tube(j).length;
+    push(stage);
+  }
+  return out;
+}
+
+DeploymentSampler::DeploymentSampler(const JointStateSpace* space, const Configuration& start,
+                                     const std::vector<Configuration>& goals, double bias,
+                                     double spread)
+    : JointStateSampler(space), bias_(bias), spread_(spread) {
+  if (!(bias >= 0.0 && bias <= 1.0))
+    throw Error("deployment bias: expected a probability in [0, 1], got " + std::to_string(bias));
+  if (!(spread >= 0.0) || !std::isfinite(spread))
+    throw Error("deployment spread: expected a finite length >= 0, got " + std::to_string(spread));
+  ob::State* a = space->allocState();
+  ob::State* b = space->allocState();
+  for (const Configuration& g : goals) {
+    Path p;
+    p.vertices = deploymentPath(space->model(), start, g);
+    p.cumulative.push_back(0.0);
+    for (std::size_t i = 1; i < p.vertices.size(); ++i) {
+      space->fromConfiguration(p.vertices[i - 1], a);
+      space->fromConfiguration(p.vertices[i], b);
+      p.cumulative.push_back(p.cumulative.back() + space->distance(a, b));
+    }
+    paths_.push_back(std::move(p));
+  }
+  space->freeState(a);
+  space->freeState(b);
+}
+
+void DeploymentSampler::sampleUniform(ob::State* state) {
+  if (paths_.empty() || !(rng_.uniform01() < bias_)) {
+    JointStateSampler::sampleUniform(state);
+    return;
+  }
+  const JointStateSpace& space = *static_cast<const JointStateSpace*>(space_);
+  const Path& p = paths_[static_cast<std::size_t>(rng_.uniformInt(0, int(paths_.size()) - 1))];
+  Configuration q = p.vertices.back();
+  if (p.vertices.size() > 1 && p.cumulative.back() > 0.0) {
+    const double at = rng_.uniformReal(0.0, p.cumulative.back());
+    std::size_t i = 1;
+    while (i + 1 < p.vertices.size() && p.cumulative[i] < at) ++i;
+    const double span = p.cumulative[i] - p.cumulative[i - 1];
+    const double t = span > 0.0 ? (at - p.cumulative[i - 1]) / span : 1.0;
+    q = Configuration::fromVector((1.0 - t) * p.vertices[i - 1].toVector() +
+                                  t * p.vertices[i].toVector());
+  }
+  space.fromConfiguration(q, state);
+  if (spread_ > 0.0) {
+    double* v = state->as<JointStateSpace::StateType>()->values;
+    const std::vector<double>& w = space.rotationWeights();
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      v[2 * i] = rng_.gaussian(v[2 * i], spread_);
+      v[2 * i + 1] = rng_.gaussian(v[2 * i + 1], spread_ / w[i]);
+    }
+  }
+  space.enforceBounds(state);
+}
+
 }  // namespace cannula::planning

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "cannula/error.hpp"
+#include "cannula/io/task_file.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/planning/ompl_context.hpp"
 #include "cannula/planning/ompl_setup.hpp"
@@ -44,6 +45,13 @@ using planning::PlanStatus;
     psi = r.final_psi;
   }
   return ::testing::AssertionSuccess();
+}
+
+/// The two paths have the same vertices, bit for bit.
+void expectSamePath(const PlanResult& a, const PlanResult& b) {
+  ASSERT_EQ(a.path.size(), b.path.size());
+  for (std::size_t i = 0; i < a.path.size(); ++i)
+    EXPECT_EQ(a.path[i].toVector(), b.path[i].toVector()) << "vertex " << i;
 }
 
 using Planner = SceneFolder;
@@ -223,9 +231,7 @@ TEST_F(Planner, TheSameSeedGivesTheSamePath) {
   const PlanResult b = planning::plan(s, r);
   ASSERT_EQ(a.status, PlanStatus::Solved);
   ASSERT_EQ(b.status, PlanStatus::Solved);
-  ASSERT_EQ(a.path.size(), b.path.size());
-  for (std::size_t i = 0; i < a.path.size(); ++i)
-    EXPECT_EQ(a.path[i].toVector(), b.path[i].toVector());
+  expectSamePath(a, b);
 }
 
 // The steps of a PlanningContext, run one by one, are plan(): the same seed gives the same path.
@@ -254,9 +260,7 @@ TEST_F(Planner, TheContextsStepsArePlansPipeline) {
   ASSERT_EQ(b.status, PlanStatus::Solved);
   EXPECT_EQ(a.simplified, b.simplified);
   EXPECT_EQ(a.path_length, b.path_length);
-  ASSERT_EQ(a.path.size(), b.path.size());
-  for (std::size_t i = 0; i < a.path.size(); ++i)
-    EXPECT_EQ(a.path[i].toVector(), b.path[i].toVector());
+  expectSamePath(a, b);
 }
 
 // A solution found through the context's SimpleSetup (as ompl::tools::Benchmark does) goes
@@ -321,6 +325,86 @@ TEST_F(Planner, TheContextRefusesAnInvalidRequestNamingTheField) {
   r.target.tolerance = 1e-3;
   r.planner = "dijkstra";
   EXPECT_THROW(planning::PlanningContext(s, r), Error);
+}
+
+/// The hardest shipped synthetic task: a generation-4 target behind a turn into another plane,
+/// whose goal states lie at the tubes' rotation limits close to the wall.
+environment::Scene syntheticTask(const std::string& id, Eigen::Vector3d& target) {
+  const std::string dir = std::string(CANNULA_SOURCE_DIR) + "/environments/airways/";
+  const environment::Scene tree = environment::Scene::load(dir + "bronchial_tree_bronchial.yaml");
+  for (const io::PlanningTask& t : io::loadTaskFile(dir + "bronchial_tree_tasks.json").tasks)
+    if (t.id == id) {
+      target = t.target;
+      return tree.withBase(t.world_from_base);
+    }
+  throw Error("no task " + id);
+}
+
+// The deployment planner on the narrow synthetic passage: a path that passes the independent
+// checks and, when the deployment path answered, is exactly the insertion-ordered deployment
+// of its last vertex.
+TEST_F(Planner, TheDeploymentPlannerEntersANarrowBranchInsertionOrdered) {
+  Eigen::Vector3d target;
+  const environment::Scene s = syntheticTask("tree_left_gen2_s24_gen4_s29", target);
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = target;
+  r.planner = "deploy";
+  r.time = 30.0;  // a budget a loaded machine cannot exhaust; the query ends at its first path
+  r.seed = 3;
+  planning::PlanningContext context(s, r);
+  ASSERT_TRUE(context.checkStart());
+  ASSERT_TRUE(context.sampleGoals()) << context.result().message;
+  ASSERT_TRUE(context.solve()) << context.result().message;
+  const auto planner = std::dynamic_pointer_cast<planning::DeploymentRRTConnect>(
+      planning::simpleSetup(context).getPlanner());
+  ASSERT_NE(planner, nullptr);
+  const ompl::geometric::PathGeometric raw = planning::simpleSetup(context).getSolutionPath();
+  if (planner->solvedByDeployment()) {
+    const std::shared_ptr<planning::JointStateSpace> space = planning::jointStateSpace(context);
+    const Configuration last = space->toConfiguration(raw.getState(raw.getStateCount() - 1));
+    const std::vector<Configuration> deployment =
+        planning::deploymentPath(s.robot(), r.start, last);
+    ASSERT_EQ(raw.getStateCount(), deployment.size());
+    for (std::size_t i = 0; i < deployment.size(); ++i)
+      EXPECT_EQ(space->toConfiguration(raw.getState(i)).toVector(), deployment[i].toVector());
+  }
+  ASSERT_TRUE(context.simplify());
+  ASSERT_TRUE(context.finalCheck()) << context.result().message;
+  const PlanResult p = context.result();
+  EXPECT_TRUE(snapFree(s.robot(), p.path));
+  planning::MotionChecker fresh(s);
+  const planning::PathCheck again = fresh.checkPath(p.path);
+  EXPECT_TRUE(again.valid()) << again.message;
+  EXPECT_GE(p.check.min_clearance, r.validity.clearance);
+  // The same seed, the same path (the planner's and the sampler's random numbers are local).
+  expectSamePath(p, planning::plan(s, r));
+}
+
+// Its parameters are OMPL parameters, checked on the way in; with the deployment paths off it
+// solves through RRT-Connect (a joint-space goal is a goal state to deploy to, too).
+TEST_F(Planner, TheDeploymentPlannersParametersAreChecked) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.joint_goal = turned(fullOverlap(), 100.0);
+  r.planner = "deploy";
+  r.optimize = false;
+  r.time = 20.0;
+  planning::PlanningContext context(s, r);
+  const auto planner = std::dynamic_pointer_cast<planning::DeploymentRRTConnect>(
+      planning::simpleSetup(context).getPlanner());
+  ASSERT_NE(planner, nullptr);
+  EXPECT_TRUE(planner->params().setParam("deployment_bias", "0.8"));
+  EXPECT_EQ(planner->deploymentBias(), 0.8);
+  EXPECT_THROW(planner->setDeploymentBias(1.5), Error);
+  EXPECT_THROW(planner->setDeploymentSpread(-1.0), Error);
+  EXPECT_TRUE(planner->params().setParam("deployment_paths", "0"));
+  EXPECT_FALSE(planner->tryDeploymentPaths());
+  const PlanResult p = context.run();
+  ASSERT_EQ(p.status, PlanStatus::Solved) << p.message;
+  EXPECT_TRUE(snapFree(s.robot(), p.path));
+  EXPECT_FALSE(planner->solvedByDeployment());
 }
 
 }  // namespace

@@ -5,8 +5,10 @@
 #include <ompl/util/RandomNumbers.h>
 
 #include <cmath>
+#include <random>
 
 #include "cannula/error.hpp"
+#include "cannula/kinematics/sampling.hpp"
 #include "cannula/planning/state_space.hpp"
 #include "test_helpers.hpp"
 
@@ -108,6 +110,89 @@ TEST_P(StateSpaceLaws, SamplerDrawsOnlyInsideTheTelescopingLimitsAndCoversThem) 
     EXPECT_LT(lo[2 * i + 1] - b.low[2 * i + 1], 0.01 * span) << "tube " << i;
     EXPECT_LT(b.high[2 * i + 1] - hi[2 * i + 1], 0.01 * span) << "tube " << i;
   }
+}
+
+// The deployment path from a retracted start extends the tubes in order: turned first, then each
+// tube's distal end never moves back, tube k reaches its goal at vertex k + 2 with the tubes
+// inside it flush, and every vertex is inside the limits.
+TEST_P(StateSpaceLaws, DeploymentPathExtendsTheTubesInOrder) {
+  const RobotModel m = model();
+  const int n = m.tubeCount();
+  std::mt19937_64 rng(3);
+  Configuration start = m.configurationFromExtensions(kinematics::TubeVector::Zero(n));
+  for (int trial = 0; trial < 100; ++trial) {
+    const Configuration goal = kinematics::randomConfiguration(m, rng);
+    const std::vector<Configuration> path = planning::deploymentPath(m, start, goal);
+    ASSERT_GE(path.size(), 2u);
+    ASSERT_LE(path.size(), static_cast<std::size_t>(n + 2));
+    EXPECT_EQ(path.front().toVector(), start.toVector());
+    EXPECT_EQ(path.back().toVector(), goal.toVector());
+    auto ends = [&](const Configuration& q) {
+      kinematics::TubeVector e(n);
+      for (int i = 0; i < n; ++i) e[i] = q.translation[i] + m.tube(i).length;
+      return e;
+    };
+    for (std::size_t v = 0; v < path.size(); ++v) {
+      EXPECT_TRUE(m.checkLimits(path[v]).ok) << m.checkLimits(path[v]).message;
+      if (v == 0) continue;
+      EXPECT_NE(path[v].toVector(), path[v - 1].toVector()) << "a repeated vertex";
+      EXPECT_EQ(path[v].rotation, goal.rotation) << "turned at the first step";
+      EXPECT_TRUE(((ends(path[v]) - ends(path[v - 1])).array() >= -1e-15).all())
+          << "a tube retracts at vertex " << v;
+    }
+    // With a random goal no two stages coincide: start, turned, one vertex per tube.
+    ASSERT_EQ(path.size(), static_cast<std::size_t>(n + 2));
+    for (int k = 0; k < n; ++k) {
+      const kinematics::TubeVector e = ends(path[k + 2]), g = ends(goal);
+      for (int j = 0; j < n; ++j)
+        EXPECT_NEAR(e[j], j <= k ? g[j] : g[k], 1e-15) << "stage " << k << ", tube " << j;
+    }
+  }
+  Configuration outside = start;
+  outside.translation[0] = 1.0;
+  EXPECT_THROW(planning::deploymentPath(m, outside, start), Error);
+}
+
+// With bias 1 and no spread, every draw lies on a deployment path; with a spread, the draws
+// stay inside the limits and leave the paths.
+TEST_P(StateSpaceLaws, DeploymentSamplerDrawsOnTheDeploymentPaths) {
+  const RobotModel m = model();
+  auto space = std::make_shared<JointStateSpace>(m);
+  space->setup();
+  std::mt19937_64 rng(5);
+  const Configuration start =
+      m.configurationFromExtensions(kinematics::TubeVector::Zero(m.tubeCount()));
+  const std::vector<Configuration> goals = {kinematics::randomConfiguration(m, rng),
+                                            kinematics::randomConfiguration(m, rng)};
+  std::vector<std::vector<Configuration>> paths;
+  for (const Configuration& g : goals) paths.push_back(planning::deploymentPath(m, start, g));
+  // Distance (joint coordinates, Euclidean) from q to the nearest segment of the paths.
+  auto offPaths = [&](const Configuration& q) {
+    const kinematics::JointVector x = q.toVector();
+    double best = 1e9;
+    for (const auto& p : paths)
+      for (std::size_t i = 1; i < p.size(); ++i) {
+        const kinematics::JointVector a = p[i - 1].toVector(), d = p[i].toVector() - a;
+        const double t = std::clamp((x - a).dot(d) / d.squaredNorm(), 0.0, 1.0);
+        best = std::min(best, (x - a - t * d).norm());
+      }
+    return best;
+  };
+  planning::DeploymentSampler on(space.get(), start, goals, 1.0, 0.0);
+  planning::DeploymentSampler spread(space.get(), start, goals, 1.0, 2e-3);
+  ob::ScopedState<> s(space);
+  int off = 0;
+  for (int k = 0; k < 500; ++k) {
+    on.sampleUniform(s.get());
+    ASSERT_TRUE(space->satisfiesBounds(s.get()));
+    EXPECT_LT(offPaths(space->toConfiguration(s.get())), 1e-12);
+    spread.sampleUniform(s.get());
+    ASSERT_TRUE(space->satisfiesBounds(s.get()));
+    off += offPaths(space->toConfiguration(s.get())) > 1e-4;
+  }
+  EXPECT_GT(off, 400);
+  EXPECT_THROW(planning::DeploymentSampler(space.get(), start, goals, 1.5, 0.0), Error);
+  EXPECT_THROW(planning::DeploymentSampler(space.get(), start, goals, 0.5, -1.0), Error);
 }
 
 INSTANTIATE_TEST_SUITE_P(Robots, StateSpaceLaws, ::testing::Values(2, 3));

@@ -11,6 +11,7 @@
 #include <ompl/base/Planner.h>
 #include <ompl/base/StateValidityChecker.h>
 #include <ompl/base/goals/GoalSampleableRegion.h>
+#include <ompl/geometric/planners/rrt/RRTConnect.h>
 
 #include <functional>
 #include <mutex>
@@ -136,12 +137,50 @@ class TipGoal : public ompl::base::GoalSampleableRegion {
   ~TipGoal() override;
 };
 
-/// Planner names: "rrtconnect" (default), "rrtstar", "prmstar", "bitstar", "kpiece".
+/// RRT-Connect for narrow lumens ("deploy" of allocatePlanner). solve() first tries the
+/// insertion-ordered deployment (deploymentPath(), state_space.hpp) from the first start state
+/// to each goal state the goal can sample (a GoalSampleableRegion: a TipGoal's IK goal states,
+/// or a joint-space goal), every motion checked by the space information's motion validator;
+/// the first path that passes is the solution. Otherwise it runs OMPL's RRT-Connect with a
+/// DeploymentSampler over those deployment paths for the rest of the time. Parameters (OMPL
+/// ParamSet, besides RRT-Connect's "range" and "intermediate_states"): "deployment_bias" (share
+/// of the sampler's draws on the deployment paths, [0, 1], default 0.5), "deployment_spread"
+/// (the draws' standard deviation, m of the space's metric, default 2e-3) and
+/// "deployment_paths" (1: try the deployment paths first, 0: do not; default 1). Requires a
+/// JointStateSpace. Thread safe as OMPL planners are (one solve at a time).
+class DeploymentRRTConnect : public ompl::geometric::RRTConnect {
+ public:
+  /// `seed` (non-zero) seeds the planner's own random numbers locally.
+  DeploymentRRTConnect(const ompl::base::SpaceInformationPtr& si, std::uint64_t seed = 0);
+  ompl::base::PlannerStatus solve(const ompl::base::PlannerTerminationCondition& ptc) override;
+
+  double deploymentBias() const { return bias_; }
+  /// Throws cannula::Error outside [0, 1].
+  void setDeploymentBias(double bias);
+  double deploymentSpread() const { return spread_; }
+  /// Throws cannula::Error when negative or not finite.
+  void setDeploymentSpread(double spread);
+  bool tryDeploymentPaths() const { return try_paths_; }
+  void setTryDeploymentPaths(bool on) { try_paths_ = on; }
+  /// Whether the last solve() was answered by a deployment path (without RRT-Connect).
+  bool solvedByDeployment() const { return by_deployment_; }
+
+ private:
+  const JointStateSpace* space_;
+  double bias_ = 0.5;
+  double spread_ = 2e-3;
+  bool try_paths_ = true;
+  bool by_deployment_ = false;
+};
+
+/// Planner names: "rrtconnect" (default), "rrtstar", "prmstar", "bitstar", "kpiece", "deploy"
+/// (DeploymentRRTConnect), "bitrrt", "bkpiece", "lazyprm", "stride" (OMPL's BiTRRT, BKPIECE1,
+/// LazyPRM, STRIDE).
 const std::vector<std::string>& plannerNames();
 /// A new planner of that name. Throws cannula::Error listing the names when it is unknown.
 /// `range` (m in the state space's metric; 0: the planner's default) sets the extension length
 /// of the planners that have one. `seed` (non-zero) seeds the planner's own random numbers
-/// locally (rrtconnect, rrtstar, kpiece, prmstar; BIT* keeps OMPL's global seeding), so that
+/// locally (every planner but BIT*, BiTRRT and LazyPRM, which keep OMPL's global seeding), so that
 /// with a seeded JointStateSpace a run does not depend on other threads. PRM* grows its roadmap
 /// in a thread of its own and is not repeatable.
 ompl::base::PlannerPtr allocatePlanner(const std::string& name,

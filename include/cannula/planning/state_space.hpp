@@ -31,6 +31,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <vector>
 
 #include "cannula/kinematics/robot_model.hpp"
 
@@ -103,6 +104,46 @@ class JointStateSampler : public ompl::base::StateSampler {
 
  private:
   const JointStateSpace* joints_;
+};
+
+/// The insertion-ordered deployment of `goal` from `from` (joint space, m and rad), as path
+/// vertices to be joined by straight joint-space motions: `from`; `from`'s translations with
+/// `goal`'s rotations (turn first: from a retracted start nothing is outside the base yet); then
+/// one vertex per tube k, outermost first, with the distal ends e_j (= p_j + length_j, m from
+/// the base) of tubes j <= k at their goal and those of the tubes inside it flush with tube k
+/// (e_j = e_k of the goal for j > k), so the tubes extend in order, each carrying the tubes
+/// inside it; the last vertex is `goal`. Vertices equal to the previous one are left out.
+/// Precondition: `from` and `goal` satisfy the joint limits (throws cannula::Error naming which
+/// otherwise); then so does every vertex and every straight motion between them (the limits are
+/// linear inequalities).
+std::vector<kinematics::Configuration> deploymentPath(const kinematics::RobotModel& model,
+                                                      const kinematics::Configuration& from,
+                                                      const kinematics::Configuration& goal);
+
+/// A JointStateSampler whose uniform draws are, with probability `bias`, points on the
+/// deployment paths (deploymentPath()) from `start` to the given goal configurations,
+/// perturbed: a goal is picked uniformly, a point uniformly by joint-space length along its
+/// path, then every coordinate gets a Gaussian of standard deviation `spread` (m in the
+/// space's metric; rotation coordinates `spread` / w_i rad), projected into the limits. These
+/// are the insertion-ordered motions "extend the tubes in order, turning on the way" along
+/// which a robot enters a narrow airway; the other draws, sampleUniformNear and sampleGaussian
+/// are JointStateSampler's. Without goals every draw is JointStateSampler's.
+class DeploymentSampler : public JointStateSampler {
+ public:
+  /// Throws cannula::Error when bias is not in [0, 1], spread is negative or not finite, or a
+  /// configuration breaks the joint limits. The space must outlive the sampler.
+  DeploymentSampler(const JointStateSpace* space, const kinematics::Configuration& start,
+                    const std::vector<kinematics::Configuration>& goals, double bias,
+                    double spread);
+  void sampleUniform(ompl::base::State* state) override;
+
+ private:
+  struct Path {
+    std::vector<kinematics::Configuration> vertices;
+    std::vector<double> cumulative;  ///< joint-space length up to each vertex (m)
+  };
+  std::vector<Path> paths_;
+  double bias_, spread_;
 };
 
 }  // namespace cannula::planning

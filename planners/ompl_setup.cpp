@@ -129,6 +129,15 @@ TipGoal::TipGoal(const ob::SpaceInformationPtr& si, std::shared_ptr<const Checke
       space_(jointSpace(si)),
       pool_(std::move(pool)),
       solver_(solver),
+      single_start_(
+          space_->model(),
+          [&] {
+            kinematics::IkOptions o = solver.options();
+            o.max_restarts = 0;
+            o.table_candidates = 0;
+            return o;
+          }(),
+          0),
       target_((requireValid(target), target)),
       rng_(seed) {
   if (target_.direction) target_.direction->normalize();
@@ -188,12 +197,18 @@ int TipGoal::addSamples(int count, int max_attempts, double time,
     ++attempts_;
     // Seeds drawn inside the limits and the state space's rotation bounds.
     Configuration seed = kinematics::randomConfiguration(model, rng_, kPi);
-    const kinematics::IkResult r = solver_.solve(base_target_, seed);
+    const kinematics::IkResult r =
+        (attempts_ == 1 ? solver_ : single_start_).solve(base_target_, seed);
     if (r.status != kinematics::IkStatus::Converged) continue;
     ob::State* s = si_->allocState();
     space_->fromConfiguration(r.q, s);
     space_->enforceBounds(s);
-    if (!isSatisfied(s) || !si_->isValid(s)) {
+    bool known = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (const ob::State* g : samples_) known = known || space_->distance(g, s) < 1e-4;
+    }
+    if (known || !isSatisfied(s) || !si_->isValid(s)) {
       si_->freeState(s);
       continue;
     }

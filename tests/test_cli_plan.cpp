@@ -35,7 +35,7 @@ TEST_F(CliPlan, PlansAReachableTargetAndValidateAcceptsIt) {
                           "waypoints", "duration_s", "min_clearance", "min_margin", "files"}) {
     EXPECT_TRUE(s.contains(key)) << key;
   }
-  EXPECT_EQ(s["planner"], "rrtconnect");
+  EXPECT_EQ(s["planner"], "deploy");
   EXPECT_EQ(s["files"]["json"], out);
   EXPECT_EQ(s["files"]["csv"], csv);
   // The summary agrees with the file (the file is SI, the summary in the scene's mm).

@@ -407,5 +407,36 @@ TEST_F(Planner, TheDeploymentPlannersParametersAreChecked) {
   EXPECT_FALSE(planner->solvedByDeployment());
 }
 
+// The goal sampler's states are distinct goal configurations: each satisfies the region and the
+// validity checks, and no two are the same IK solution (the solver's start table and restarts,
+// the same for every query of one target, would otherwise give the same few again).
+TEST_F(Planner, TheGoalSamplerFindsDistinctValidGoalStates) {
+  Eigen::Vector3d target;
+  const environment::Scene s = syntheticTask("tree_right_main_gen3_s3", target);
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = target;
+  r.time = 30.0;
+  planning::PlanningContext context(s, r);
+  ASSERT_TRUE(context.checkStart());
+  ASSERT_TRUE(context.sampleGoals()) << context.result().message;
+  const std::shared_ptr<planning::TipGoal> goal = planning::tipGoal(context);
+  goal->addSamples(8, 2000, 20.0);
+  const unsigned n = goal->maxSampleCount();
+  ASSERT_GE(n, 6u) << "goal states found in " << goal->attempts() << " IK queries";
+  const ompl::base::SpaceInformationPtr si = planning::spaceInformation(context);
+  std::vector<ompl::base::State*> states;
+  for (unsigned k = 0; k < n; ++k) {
+    states.push_back(si->allocState());
+    goal->sampleGoal(states.back());
+    EXPECT_TRUE(goal->isSatisfied(states.back()));
+    EXPECT_TRUE(si->isValid(states.back()));
+  }
+  for (unsigned a = 0; a < n; ++a)
+    for (unsigned b = a + 1; b < n; ++b)
+      EXPECT_GE(si->distance(states[a], states[b]), 1e-4) << "goal states " << a << ", " << b;
+  for (ompl::base::State* st : states) si->freeState(st);
+}
+
 }  // namespace
 }  // namespace cannula::test

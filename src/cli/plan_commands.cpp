@@ -105,8 +105,8 @@ void requireWritableDirectory(const std::string& path, const char* option) {
 
 struct PlanArgs {
   std::string scene, target, tolerance, direction, angle_tolerance,
-      planner = "rrtconnect", time, seed, start_translation, start_rotation, clearance, min_margin,
-      out, csv;
+      planner = "deploy", time, seed, start_translation, start_rotation, clearance, min_margin, out,
+      csv;
   LimitArgs limits;
   bool no_simplify = false, backbone = false, json = false;
 };
@@ -364,7 +364,8 @@ void registerPlanCommands(CLI::App& app, Action& action) {
                     "tip direction tolerance (deg; default 5.73 = 0.1 rad)")
         ->needs(dir);
     sub->add_option("--planner", args->planner,
-                    "rrtconnect (default), rrtstar, prmstar, bitstar or kpiece");
+                    "deploy (default), rrtconnect, rrtstar, prmstar, bitstar, kpiece, bitrrt, "
+                    "bkpiece, lazyprm or stride");
     sub->add_option("--time", args->time, "wall-clock budget of the whole query (s; default 1)");
     sub->add_option("--seed", args->seed, "random seed (default 1)");
     sub->add_option("--start-translation", args->start_translation,

@@ -90,9 +90,14 @@ class SnapFreeMotionValidator : public ompl::base::MotionValidator {
 /// The goal region of a tip target: a state satisfies it when its canonical tip is within
 /// `tolerance` of the target point and (with a direction) its tip tangent within
 /// `angular_tolerance` of the direction. Goal states are sampled through the IK
-/// (kinematics::IkSolver from configurations drawn by the state sampler; each solution kept when
-/// it satisfies the region and is a valid state): sampleGoal() hands out the states found so far
-/// by addSamples(), in turn. Thread safe.
+/// (kinematics::IkSolver from random configurations; each solution kept when it satisfies the
+/// region, is a valid state and is not within 1e-4 (m, the state space's metric) of a goal
+/// state already found): sampleGoal() hands out the states found so far by addSamples(), in
+/// turn. The first IK query uses the given solver (its start table and restarts find a first
+/// solution fast); the later ones start from their random seed alone (a copy of the solver's
+/// options without table and restarts), because the solver's table and restarts are the same
+/// for every query of one target and would give the same few solutions again and again. Thread
+/// safe.
 class TipGoal : public ompl::base::GoalSampleableRegion {
  public:
   /// The solver must outlive the goal. Throws cannula::Error on an invalid target.
@@ -125,6 +130,7 @@ class TipGoal : public ompl::base::GoalSampleableRegion {
   const JointStateSpace* space_;
   std::shared_ptr<const CheckerPool> pool_;
   const kinematics::IkSolver& solver_;
+  kinematics::IkSolver single_start_;  ///< solver_'s options, from the seed alone
   TipTarget target_;
   kinematics::IkTarget base_target_;  ///< the target in the robot base frame
   std::mt19937_64 rng_;
@@ -173,9 +179,9 @@ class DeploymentRRTConnect : public ompl::geometric::RRTConnect {
   bool by_deployment_ = false;
 };
 
-/// Planner names: "rrtconnect" (default), "rrtstar", "prmstar", "bitstar", "kpiece", "deploy"
-/// (DeploymentRRTConnect), "bitrrt", "bkpiece", "lazyprm", "stride" (OMPL's BiTRRT, BKPIECE1,
-/// LazyPRM, STRIDE).
+/// Planner names: "deploy" (DeploymentRRTConnect, plan()'s default), "rrtconnect", "rrtstar",
+/// "prmstar", "bitstar", "kpiece", "bitrrt", "bkpiece", "lazyprm", "stride" (OMPL's BiTRRT,
+/// BKPIECE1, LazyPRM, STRIDE).
 const std::vector<std::string>& plannerNames();
 /// A new planner of that name. Throws cannula::Error listing the names when it is unknown.
 /// `range` (m in the state space's metric; 0: the planner's default) sets the extension length

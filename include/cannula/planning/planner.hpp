@@ -40,7 +40,9 @@ struct PlanRequest {
   /// A joint-space goal instead of a tip target, reached to 1e-6 in the state space's metric (m).
   std::optional<kinematics::Configuration> joint_goal;
 
-  std::string planner = "rrtconnect";  ///< see plannerNames() (ompl_setup.hpp)
+  /// See plannerNames() (ompl_setup.hpp); "deploy": RRT-Connect after trying the
+  /// insertion-ordered deployment to each goal state (DeploymentRRTConnect).
+  std::string planner = "deploy";
   double time = 1.0;       ///< s, wall clock for the whole query (goal sampling included)
   std::uint64_t seed = 1;  ///< OMPL's and the goal sampler's random seeds
   /// Extension length of the planners that have one, in the state space's metric (m); 0: OMPL's
@@ -144,7 +146,7 @@ struct PlanResult {
   std::size_t collision_checks = 0;
 };
 
-/// Progress lines for long runs ("sampling goal states", "planning with rrtconnect", ...).
+/// Progress lines for long runs ("sampling goal states", "planning with deploy", ...).
 using ProgressFn = std::function<void(const std::string&)>;
 
 /// Throws cannula::Error naming the field when `request` is not a valid query on `model`: a

@@ -321,7 +321,8 @@ TaskResult runTask(const Task& task, const Options& opt, bool write_log) {
 struct PlanCheck {
   int count = 0, solved = 0;
   std::map<std::string, int> status;
-  std::vector<double> total_time;  // s, solved calls
+  std::vector<double> total_time;                                                // s, solved calls
+  std::vector<double> goal_time, planning_time, simplify_time, validation_time;  // s, solved
   std::vector<int> goal_states;
 };
 PlanCheck planCheck(const Task& task, const Options& opt) {
@@ -341,6 +342,10 @@ PlanCheck planCheck(const Task& task, const Options& opt) {
     if (r.status == PlanStatus::Solved) {
       ++out.solved;
       out.total_time.push_back(r.total_time);
+      out.goal_time.push_back(r.goal_time);
+      out.planning_time.push_back(r.planning_time);
+      out.simplify_time.push_back(r.simplify_time);
+      out.validation_time.push_back(r.validation_time);
     }
   }
   return out;
@@ -638,7 +643,10 @@ int main(int argc, char** argv) {
           << fmt(cannula::bench::quantile(c.total_time, 0.95), 4) << ',' << st << '\n';
         say("  " + t.id + ": " + std::to_string(c.solved) + "/" + std::to_string(c.count) +
             " solved, median total " + fmt(cannula::bench::quantile(c.total_time, 0.5), 3) +
-            " s (" + st + ")");
+            " s (goal " + fmt(cannula::bench::quantile(c.goal_time, 0.5), 3) + ", planning " +
+            fmt(cannula::bench::quantile(c.planning_time, 0.5), 3) + ", simplification " +
+            fmt(cannula::bench::quantile(c.simplify_time, 0.5), 3) + ", validation " +
+            fmt(cannula::bench::quantile(c.validation_time, 0.5), 3) + "; " + st + ")");
       }
       std::cout << "  all: " << solved << "/" << calls << " = "
                 << fmt(100.0 * solved / std::max(1, calls), 1) << " %, median total "

@@ -235,6 +235,9 @@ unsigned int TipGoal::maxSampleCount() const {
 DeploymentRRTConnect::DeploymentRRTConnect(const ob::SpaceInformationPtr& si, std::uint64_t seed)
     : og::RRTConnect(si), space_(jointSpace(si)) {
   setName("DeploymentRRTConnect");
+  // Short extensions pay in narrow lumens (bench/README.md, "Narrow lumens"): OMPL's default,
+  // a fifth of the space's extent, is several centimetres of joint motion.
+  setRange(kDefaultRange);
   if (seed != 0) rng_.setLocalSeed(static_cast<std::uint_fast32_t>(seed | 1u));
   Planner::declareParam<double>("deployment_bias", this, &DeploymentRRTConnect::setDeploymentBias,
                                 &DeploymentRRTConnect::deploymentBias, "0.:.05:1.");

@@ -152,10 +152,13 @@ class TipGoal : public ompl::base::GoalSampleableRegion {
 /// ParamSet, besides RRT-Connect's "range" and "intermediate_states"): "deployment_bias" (share
 /// of the sampler's draws on the deployment paths, [0, 1], default 0.5), "deployment_spread"
 /// (the draws' standard deviation, m of the space's metric, default 2e-3) and
-/// "deployment_paths" (1: try the deployment paths first, 0: do not; default 1). Requires a
-/// JointStateSpace. Thread safe as OMPL planners are (one solve at a time).
+/// "deployment_paths" (1: try the deployment paths first, 0: do not; default 1); "range"
+/// defaults to kDefaultRange. Requires a JointStateSpace. Thread safe as OMPL planners are (one
+/// solve at a time).
 class DeploymentRRTConnect : public ompl::geometric::RRTConnect {
  public:
+  /// The default extension length (m, the space's metric): 1 cm of joint motion.
+  static constexpr double kDefaultRange = 0.01;
   /// `seed` (non-zero) seeds the planner's own random numbers locally.
   DeploymentRRTConnect(const ompl::base::SpaceInformationPtr& si, std::uint64_t seed = 0);
   ompl::base::PlannerStatus solve(const ompl::base::PlannerTerminationCondition& ptc) override;

@@ -45,8 +45,9 @@ struct PlanRequest {
   std::string planner = "deploy";
   double time = 1.0;       ///< s, wall clock for the whole query (goal sampling included)
   std::uint64_t seed = 1;  ///< OMPL's and the goal sampler's random seeds
-  /// Extension length of the planners that have one, in the state space's metric (m); 0: OMPL's
-  /// default (a fifth of the space's extent).
+  /// Extension length of the planners that have one, in the state space's metric (m); 0: the
+  /// planner's default (deploy: DeploymentRRTConnect::kDefaultRange; the others: OMPL's, a
+  /// fifth of the space's extent).
   double range = 0.0;
   bool simplify = true;
   /// The anytime planners (rrtstar, prmstar, bitstar) improve the path length until the time is

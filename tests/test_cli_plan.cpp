@@ -36,7 +36,7 @@ TEST_F(CliPlan, PlansAReachableTargetAndValidateAcceptsIt) {
                           "waypoints", "duration_s", "min_clearance", "min_margin", "files"}) {
     EXPECT_TRUE(s.contains(key)) << key;
   }
-  EXPECT_EQ(s["planner"], "rrtconnect");
+  EXPECT_EQ(s["planner"], "deploy");
   EXPECT_TRUE(s["failure"].is_null()) << "a solved plan has no failure";
   EXPECT_EQ(s["files"]["json"], out);
   EXPECT_EQ(s["files"]["csv"], csv);

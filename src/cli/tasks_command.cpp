@@ -41,7 +41,7 @@ using Clock = std::chrono::steady_clock;
 
 struct TasksArgs {
   std::string tasks, mesh, robot, out_dir, time = "5", seed = "1", jobs = "0",
-                                           planner = "rrtconnect", mesh_unit = "mm", tolerance;
+                                           planner = "deploy", mesh_unit = "mm", tolerance;
   bool json = false, quiet = false;
 };
 
@@ -381,7 +381,8 @@ void registerTasksCommand(CLI::App& app, Action& action) {
   sub->add_option("--seed", args->seed, "random seed of the run (default 1)");
   sub->add_option("--jobs", args->jobs, "tasks planned at once (default 0: every hardware thread)");
   sub->add_option("--planner", args->planner,
-                  "rrtconnect (default), rrtstar, prmstar, bitstar or kpiece");
+                  "deploy (default), rrtconnect, rrtstar, prmstar, bitstar, kpiece, bitrrt, "
+                  "bkpiece, lazyprm or stride (as plan)");
   sub->add_option("--tolerance", args->tolerance, "tip position tolerance (mm; default 1)");
   sub->add_option("--mesh-unit", args->mesh_unit, "length unit of the mesh file (default mm)");
   sub->add_flag("--json", args->json, kJsonHelp);

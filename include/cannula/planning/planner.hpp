@@ -40,13 +40,16 @@ struct PlanRequest {
   /// A joint-space goal instead of a tip target, reached to 1e-6 in the state space's metric (m).
   std::optional<kinematics::Configuration> joint_goal;
 
-  std::string planner = "rrtconnect";  ///< see plannerNames() (ompl_setup.hpp)
+  /// See plannerNames() (ompl_setup.hpp); "deploy": RRT-Connect after trying the
+  /// insertion-ordered deployment to each goal state (DeploymentRRTConnect).
+  std::string planner = "deploy";
   /// s, wall clock for the whole query (goal sampling included); a query that ends Unreachable
   /// after its goal search adds the diagnosis of why, at most 1 s (diagnosis.hpp).
   double time = 1.0;
   std::uint64_t seed = 1;  ///< OMPL's and the goal sampler's random seeds
-  /// Extension length of the planners that have one, in the state space's metric (m); 0: OMPL's
-  /// default (a fifth of the space's extent).
+  /// Extension length of the planners that have one, in the state space's metric (m); 0: the
+  /// planner's default (deploy: DeploymentRRTConnect::kDefaultRange; the others: OMPL's, a
+  /// fifth of the space's extent).
   double range = 0.0;
   bool simplify = true;
   /// The anytime planners (rrtstar, prmstar, bitstar) improve the path length until the time is
@@ -171,7 +174,7 @@ struct PlanResult {
   std::size_t collision_checks = 0;
 };
 
-/// Progress lines for long runs ("sampling goal states", "planning with rrtconnect", ...).
+/// Progress lines for long runs ("sampling goal states", "planning with deploy", ...).
 using ProgressFn = std::function<void(const std::string&)>;
 
 /// Throws cannula::Error naming the field when `request` is not a valid query on `model`: a

@@ -63,6 +63,18 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
   EXPECT_NEAR(model.tube(1).spec.sections.back().curvature, tube["curvature_per_m"].get<double>(),
               1e-9);
   EXPECT_GT(j["evaluations"].get<int>(), 0);
+  // The history: the initial population and each generation, the best never getting worse and
+  // ending at the written design's score.
+  ASSERT_EQ(j["history"].size(), 3u);
+  for (std::size_t g = 0; g < j["history"].size(); ++g) {
+    const auto& h = j["history"][g];
+    EXPECT_EQ(h["generation"].get<int>(), static_cast<int>(g));
+    if (g > 0) {
+      EXPECT_GE(h["best_score"].get<double>(), j["history"][g - 1]["best_score"].get<double>());
+      EXPECT_GE(h["evaluations"].get<int>(), j["history"][g - 1]["evaluations"].get<int>());
+    }
+  }
+  EXPECT_EQ(j["history"].back()["best_solved"], j["score"]["solved"]);
 
   // Same seed, same design: the file is the same except the search time.
   const std::string again = (dir_ / "again.yaml").string();

@@ -162,7 +162,13 @@ int runDesign(const DesignArgs& a) {
   search.seed = seed;
   search.should_stop = [] { return interruptRequested(); };
   const std::size_t task_count = task_file.tasks.size();
+  json history = json::array();  // one entry per generation, for --json
   search.progress = [&](const design::SearchProgress& p) {
+    history.push_back({{"generation", p.generation},
+                       {"evaluations", p.evaluations},
+                       {"best_solved", p.best_solved},
+                       {"best_score", p.best_score},
+                       {"elapsed_s", p.elapsed}});
     std::cerr << "cannula: design: generation " << p.generation << ": best " << p.best_solved
               << " of " << task_count << " tasks solved (score " << std::fixed
               << std::setprecision(4) << p.best_score << std::defaultfloat << "), " << p.evaluations
@@ -230,7 +236,8 @@ int runDesign(const DesignArgs& a) {
               {"time_s", r.time},
               {"score", scoreJson(r.evaluation)},
               {"tasks", tasksJson(r.evaluation)},
-              {"design", tubes}};
+              {"design", tubes},
+              {"history", history}};
     if (compare)
       j["compare"] = {
           {"robot", a.compare}, {"score", scoreJson(compared)}, {"tasks", tasksJson(compared)}};

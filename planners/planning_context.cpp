@@ -294,15 +294,24 @@ bool PlanningContext::simplify() {
   const Clock::time_point s0 = Clock::now();
   og::PathGeometric path = *m.raw_path;
   SeededSimplifier simplifier(m.si, m.setup.getGoal(), m.seed);
-  // At most kSimplifyRounds rounds (a count, so the result does not depend on the machine's
-  // speed), and never longer than a tenth of the budget.
-  ob::PlannerTerminationCondition stop = ob::plannerOrTerminationCondition(
-      ob::timedPlannerTerminationCondition(std::max(0.1 * request.time, 0.05)),
-      ob::IterationTerminationCondition(kSimplifyRounds));
-  if (request.should_stop)
-    stop = ob::plannerOrTerminationCondition(stop,
-                                             ob::PlannerTerminationCondition(request.should_stop));
-  simplifier.simplify(path, stop);
+  // At most kSimplifyRounds rounds of vertex reduction and shortcutting (counts, so the result
+  // does not depend on the machine's speed when the rounds end first), each operation limited to
+  // as many attempts as the path has states, and the time checked between operations: never
+  // much longer than a tenth of the budget. (OMPL's PathSimplifier::simplify checks its
+  // condition only between whole passes that also smooth the path and re-sample goals, and one
+  // such pass through a narrow lumen, every shortcut a motion check at the backbone resolution,
+  // took seconds.)
+  const double cap = std::max(0.1 * request.time, 0.05);
+  const auto over = [&] {
+    return seconds(s0) >= cap || (request.should_stop && request.should_stop());
+  };
+  for (unsigned round = 0; round < kSimplifyRounds && !over(); ++round) {
+    const auto steps = static_cast<unsigned>(std::max<std::size_t>(path.getStateCount(), 4));
+    bool changed = simplifier.reduceVertices(path, steps, steps);
+    if (over()) break;
+    changed = simplifier.shortcutPath(path, steps, steps) || changed;
+    if (!changed) break;
+  }
   m.candidate = toConfigurations(*m.space, path);
   m.simplified = true;
   m.result.simplify_time = seconds(s0);

@@ -68,9 +68,11 @@ class PlanningContext {
   /// path of the next steps, and the previous path's results are cleared; false with NoPath
   /// when there is no exact solution (an approximate one does not count).
   bool acceptSolution();
-  /// Step 4 (when `request.simplify`; otherwise it does nothing): OMPL's path simplifier,
-  /// seeded from `request.seed`, at most 5 rounds and a tenth of the budget (at least 0.05 s),
-  /// every change re-checked by the snap-free motion validator. Precondition: an accepted
+  /// Step 4 (when `request.simplify`; otherwise it does nothing): OMPL's path simplifier
+  /// (seeded from `request.seed`): at most 5 rounds of vertex reduction and shortcutting, each
+  /// operation at most as many attempts as the path has states, stopped between operations once
+  /// a tenth of the budget (at least 0.05 s) has passed; every change re-checked by the
+  /// snap-free motion validator. Precondition: an accepted
   /// solution (throws cannula::Error otherwise). False only when interrupted.
   bool simplify();
   /// Step 5: re-follows the path start to end with the kinematics, each motion driven from

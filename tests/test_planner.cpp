@@ -226,7 +226,7 @@ TEST_F(Planner, TheSameSeedGivesTheSamePath) {
   PlanRequest r;
   r.start = fullOverlap();
   r.joint_goal = turned(seedPose(60.0, 20.0, 65.0), 300.0);
-  r.time = 10.0;
+  r.time = 600.0;  // ends at the first path; the simplifier's rounds end before its time cap
   r.seed = 42;
   const PlanResult a = planning::plan(s, r);
   const PlanResult b = planning::plan(s, r);
@@ -241,7 +241,10 @@ TEST_F(Planner, TheContextsStepsArePlansPipeline) {
   PlanRequest r;
   r.start = fullOverlap();
   r.joint_goal = turned(seedPose(60.0, 20.0, 65.0), 300.0);
-  r.time = 10.0;
+  // The query ends at its first path; a budget this large keeps the simplifier's time cap (a
+  // tenth of it) from ending it before its rounds do, even in a sanitizer build on a loaded
+  // machine, so the two runs simplify alike.
+  r.time = 600.0;
   r.seed = 42;
   const PlanResult a = planning::plan(s, r);
   planning::PlanningContext context(s, r);
@@ -351,7 +354,9 @@ TEST_F(Planner, TheDeploymentPlannerEntersANarrowBranchInsertionOrdered) {
   r.start = planning::retractedConfiguration(s.robot());
   r.target.position = target;
   r.planner = "deploy";
-  r.time = 30.0;  // a budget a loaded machine cannot exhaust; the query ends at its first path
+  // A budget a loaded machine cannot exhaust (the query ends at its first path), and whose
+  // tenth, the simplifier's time cap, its rounds end before: the same path twice below.
+  r.time = 600.0;
   r.seed = 3;
   planning::PlanningContext context(s, r);
   ASSERT_TRUE(context.checkStart());

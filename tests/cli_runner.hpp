@@ -2,6 +2,7 @@
 // Running the built `cannula` binary (CANNULA_CLI) from tests: a fixture with a private temp
 // directory, stdout and stderr captured separately, and JSON parsing of the output.
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -85,7 +86,30 @@ class CliTest : public ::testing::Test {
     return p;
   }
 
+  /// Starts the CLI with `args` in the background (stdout and stderr to out_ and err_, files of
+  /// the temp directory) and returns its pid (<= 0 when it could not be started): for tests
+  /// that signal a running command.
+  pid_t start(const std::vector<std::string>& args) {
+    out_ = dir_ / "stdout.txt";
+    err_ = dir_ / "stderr.txt";
+    std::vector<std::string> argv_text = {CANNULA_CLI};
+    argv_text.insert(argv_text.end(), args.begin(), args.end());
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      const int o = ::open(out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      const int e = ::open(err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      if (o < 0 || e < 0 || ::dup2(o, 1) < 0 || ::dup2(e, 2) < 0) ::_exit(127);
+      std::vector<char*> argv;
+      for (std::string& s : argv_text) argv.push_back(s.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+    return pid;
+  }
+
   std::filesystem::path dir_;
+  std::filesystem::path out_, err_;  ///< start()'s stdout and stderr files
 };
 
 }  // namespace cannula::test

@@ -29,26 +29,6 @@ constexpr int kInterrupted = 10;
 
 class CliInterrupt : public CliTest {
  protected:
-  /// Starts the CLI with `args` (stdout and stderr to files of the temp directory).
-  pid_t start(const std::vector<std::string>& args) {
-    out_ = dir_ / "stdout.txt";
-    err_ = dir_ / "stderr.txt";
-    std::vector<std::string> argv_text = {CANNULA_CLI};
-    argv_text.insert(argv_text.end(), args.begin(), args.end());
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-      const int o = ::open(out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      const int e = ::open(err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      if (o < 0 || e < 0 || ::dup2(o, 1) < 0 || ::dup2(e, 2) < 0) ::_exit(127);
-      std::vector<char*> argv;
-      for (std::string& s : argv_text) argv.push_back(s.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
-    return pid;
-  }
-
   /// Waits until stderr contains `text` (true) or the child has exited or `limit` passed.
   bool waitForStderr(pid_t pid, const std::string& text, std::chrono::seconds limit) {
     const Clock::time_point end = Clock::now() + limit;
@@ -140,7 +120,6 @@ class CliInterrupt : public CliTest {
         << j.dump();
   }
 
-  fs::path out_, err_;
   bool exited_ = false;
   int status_ = 0;
 };

@@ -113,27 +113,6 @@ class CliTasks : public CliTest {
     for (std::string line; std::getline(in, line);) rows.push_back(json::parse(line));
     return rows;
   }
-
-  pid_t start(const std::vector<std::string>& args) {
-    out_ = dir_ / "stdout.txt";
-    err_ = dir_ / "stderr.txt";
-    std::vector<std::string> argv_text = {CANNULA_CLI};
-    argv_text.insert(argv_text.end(), args.begin(), args.end());
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-      const int o = ::open(out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      const int e = ::open(err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      if (o < 0 || e < 0 || ::dup2(o, 1) < 0 || ::dup2(e, 2) < 0) ::_exit(127);
-      std::vector<char*> argv;
-      for (std::string& s : argv_text) argv.push_back(s.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
-    return pid;
-  }
-
-  fs::path out_, err_;
 };
 
 const std::string kQuick = "tree_right_main_gen2_s2";  // solved in a fraction of a second

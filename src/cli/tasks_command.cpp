@@ -40,8 +40,8 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 struct TasksArgs {
-  std::string tasks, mesh, robot, out_dir, time = "5", seed = "1", jobs = "0",
-                                           planner = "deploy", mesh_unit = "mm", tolerance;
+  std::string tasks, mesh, robot, out_dir, time = "5", seed = "1", jobs = "0", planner = "deploy",
+                                           mesh_unit = "mm", tolerance;
   bool json = false, quiet = false;
 };
 

@@ -18,6 +18,7 @@
 #include "cannula/environment/mesh.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
+#include "cannula/planning/diagnosis.hpp"
 #include "cannula/planning/ompl_context.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/planning_context.hpp"
@@ -28,45 +29,6 @@ namespace ob = ompl::base;
 using kinematics::RobotModel;
 
 namespace {
-
-/// Distance from p to the triangle abc (Ericson, Real-Time Collision Detection, 5.1.5).
-double pointTriangleDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
-                             const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return ap.norm();
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return bp.norm();
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + ab * (d1 / (d1 - d3)))).norm();
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return cp.norm();
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + ac * (d2 / (d2 - d6)))).norm();
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-    return (p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).norm();
-  const double denom = 1.0 / (va + vb + vc);
-  return (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm();
-}
-
-/// Signed distance of `p` to the lumen walls: positive inside a lumen, negative outside.
-double lumenDistance(const environment::Scene& scene, const Eigen::Vector3d& p) {
-  double d = std::numeric_limits<double>::infinity();
-  bool inside = false;
-  for (std::size_t k = 0; k < scene.walls().size(); ++k) {
-    const environment::TriangleMesh& mesh = scene.walls()[k].mesh();
-    for (const auto& t : mesh.triangles)
-      d = std::min(d, pointTriangleDistance(p, mesh.vertices[static_cast<std::size_t>(t[0])],
-                                            mesh.vertices[static_cast<std::size_t>(t[1])],
-                                            mesh.vertices[static_cast<std::size_t>(t[2])]));
-    if (scene.roles()[k] == environment::Role::Lumen && environment::insideClosedMesh(mesh, p))
-      inside = true;
-  }
-  return inside ? d : -d;
-}
 
 void silenceOmpl() {
   static const bool done = [] {
@@ -279,7 +241,13 @@ Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTa
     m.task_scenes.push_back(m.scene.withBase(t.world_from_base));
     TaskOutcome o;
     o.id = t.id;
-    o.target_wall_distance = lumenDistance(m.scene, t.target);
+    // The planner's own check (planning/diagnosis.hpp): the signed depth of the target in the
+    // lumen, positive inside.
+    planning::TipTarget target;
+    target.position = t.target;
+    target.tolerance = m.options.tolerance;
+    o.target_wall_distance =
+        planning::checkTargetInLumen(m.scene, target, m.options.validity).depth();
     bool out = false;
     if (!m.task_scenes.back().baseInsideLumen()) {
       o.stage = TaskStage::BaseOutsideLumen;

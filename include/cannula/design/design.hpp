@@ -110,7 +110,8 @@ const char* toString(TaskStage stage);
 struct TaskOutcome {
   std::string id;
   TaskStage stage = TaskStage::OutOfReach;
-  /// Distance from the target to the nearest wall (m; negative outside the lumen).
+  /// Signed distance from the target to the nearest lumen wall (m; negative outside the lumen:
+  /// planning::checkTargetInLumen's depth).
   double target_wall_distance = 0.0;
   double closest_tip_distance = 0.0;  ///< m, the reach stage's closest tip (0 when reached)
   int goal_states = 0;                ///< goal configurations found

@@ -17,6 +17,9 @@ option(CANNULA_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 # libFuzzer targets (fuzz/, clang only): every target is then instrumented for libFuzzer, ASan
 # and UBSan. Off by default; scripts/run-fuzz.sh configures its own build with it.
 option(CANNULA_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang)" OFF)
+# The Python module (python/): on by default when pybind11 and the Python headers are found.
+# A sanitizer build turns it off (an instrumented module does not load into a plain python3).
+set(CANNULA_BUILD_PYTHON AUTO CACHE STRING "Build the Python module cannula: ON, OFF or AUTO")
 
 include(GNUInstallDirs)
 # Installed libraries find each other beside themselves ($ORIGIN: a library's private
@@ -182,6 +185,30 @@ target_include_directories(cannula_design PUBLIC
 # include/cannula/: private.
 target_link_libraries(cannula_design PUBLIC cannula_planning cannula_environment cannula_io
   cannula_kinematics PRIVATE Pagmo::pagmo)
+
+# --- the Python module (pybind11) -----------------------------------------------------------
+if(CANNULA_BUILD_TESTS)
+  enable_testing()  # before python/, which defines the test python_tests
+endif()
+if(NOT CANNULA_BUILD_PYTHON STREQUAL "OFF" AND NOT CANNULA_BUILD_FUZZERS)
+  # Debian's interpreter (the one python3-numpy and python3-pytest are installed for) rather
+  # than whichever python3 comes first on PATH.
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python3 COMPONENTS Interpreter Development.Module)
+  if(Python3_FOUND)
+    find_package(pybind11 2.6 CONFIG QUIET)
+  endif()
+  if(Python3_FOUND AND pybind11_FOUND)
+    add_subdirectory(python)
+  elseif(CANNULA_BUILD_PYTHON STREQUAL "ON")
+    message(FATAL_ERROR "CANNULA_BUILD_PYTHON=ON needs pybind11 (pybind11-dev) and the Python "
+      "headers (python3-dev)")
+  else()
+    message(STATUS "pybind11 or the Python headers not found: the Python module is not built")
+  endif()
+endif()
 
 # --- the command-line tool ------------------------------------------------------------------
 add_executable(cannula

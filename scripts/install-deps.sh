@@ -5,7 +5,8 @@ packages=(cmake ninja-build g++ libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev
           libgtest-dev libbenchmark-dev libfcl-dev libccd-dev libassimp-dev liboctomap-dev
           libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
           libpagmo-dev
-          python3)
+          python3 python3-dev pybind11-dev python3-numpy python3-pytest python3-distributed
+          python3-matplotlib)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

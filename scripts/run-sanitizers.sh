@@ -11,7 +11,7 @@ cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$flags" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" \
-  -DCANNULA_BUILD_BENCHMARKS=OFF >/dev/null
+  -DCANNULA_BUILD_BENCHMARKS=OFF -DCANNULA_BUILD_PYTHON=OFF >/dev/null
 cmake --build "$build_dir" -j 2
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"

@@ -65,6 +65,8 @@ add_test(NAME install_and_find_package
     -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
     -DBINARY_DIR=${PROJECT_BINARY_DIR}
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/downstream_check
+    "-DPYTHON=$<$<TARGET_EXISTS:cannula_python>:${Python3_EXECUTABLE}>"
+    -DPYTHON_DIR=${CANNULA_PYTHON_INSTALL_DIR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/downstream/check_install.cmake)
 
 # Every C++ snippet of README.md compiles: tests/readme_snippets.py turns each ```cpp block into

@@ -16,3 +16,12 @@ run(${CMAKE_COMMAND} --build "${WORK_DIR}/build")
 foreach(program kinematics_arc environment_scene planning_query)
   run("${WORK_DIR}/build/${program}")
 endforeach()
+
+# The installed Python package imports from the prefix alone and loads a shipped robot.
+if(PYTHON AND EXISTS "${WORK_DIR}/prefix/${PYTHON_DIR}/cannula/__init__.py")
+  run(${CMAKE_COMMAND} -E env "PYTHONPATH=${WORK_DIR}/prefix/${PYTHON_DIR}"
+      ${PYTHON} -c "import cannula, sys; r = cannula.load_robot(sys.argv[1]); f = r.forward_kinematics(*r.mid_configuration()); assert f.ok and cannula.__file__.startswith(sys.argv[2]); print('python', f.status)"
+      "${SOURCE_DIR}/environments/robots/three_tube.yaml" "${WORK_DIR}/prefix")
+elseif(PYTHON)
+  message(FATAL_ERROR "the Python package was not installed in ${WORK_DIR}/prefix/${PYTHON_DIR}")
+endif()

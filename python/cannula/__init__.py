@@ -1,0 +1,82 @@
+"""cannula: concentric-tube robot kinematics, planning and validation, from Python.
+
+The C++ library's API with numpy arrays in and out. Units are SI everywhere (m, rad, s):
+robot and scene files keep their own length units, converted when read. Kinematic quantities
+(tip positions, backbones, Jacobians, IK targets) are in the robot's base frame; planning
+targets, trajectories and scene checks are in the scene's world frame (the meshes' frame).
+
+    import cannula
+    robot = cannula.load_robot("environments/robots/three_tube.yaml")
+    fk = robot.forward_kinematics(translation=[...], rotation=[...])   # m, rad
+    scene = cannula.load_scene("environments/airways/bronchial_tree_bronchial.yaml")
+    result = cannula.plan(scene, target=[...], time=1.0, seed=1)
+    result.trajectory().write_json("t.json")
+    cannula.validate(scene, "t.json").valid
+
+Errors: a broken precondition (a vector of the wrong size, NaN, a file that does not load)
+raises cannula.Error (a ValueError) with the C++ message, which names the input and the
+problem. Expected outcomes (a configuration outside the joint limits, an unreachable target, no
+path in time, a snap) are statuses of the returned objects, never exceptions.
+
+Threads: calls that may run long release the GIL; Robot and Scene objects are immutable and may
+be shared by any number of Python threads.
+
+cannula.distributed runs task files and design evaluations on a Dask cluster.
+"""
+from ._cannula import (  # noqa: F401
+    DesignObjective,
+    Error,
+    ForwardKinematics,
+    IkSolver,
+    PlanResult,
+    Robot,
+    Scene,
+    Task,
+    Trajectory,
+    load_robot,
+    load_scene,
+    load_tasks,
+    parse_scene,
+    plan,
+    planner_names,
+    read_trajectory,
+    run_tasks,
+    task_seed,
+    validate,
+)
+
+import os as _os
+
+
+def airway_scene(robot_path, mesh_path, mesh_unit="mm"):
+    """The scene `cannula tasks` plans a task file in: the robot file `robot_path` at the world
+    origin in a lumen made of the mesh `mesh_path` (in `mesh_unit`, "mm" or "m"). Each task's
+    base pose is applied with run_tasks (or Scene.with_base)."""
+    robot = _os.path.abspath(robot_path)
+    mesh = _os.path.abspath(mesh_path)
+    if not _os.path.isfile(robot):
+        raise Error("robot_path: no such file: " + robot_path)
+    if not _os.path.isfile(mesh):
+        raise Error("mesh_path: no such file: " + mesh_path)
+    text = (
+        "length_unit: %s\nrobot: %s\nenvironment:\n"
+        "  - {type: mesh, file: %s, length_unit: %s, role: lumen}\n"
+        % (mesh_unit, _quote(robot), _quote(mesh), mesh_unit)
+    )
+    return parse_scene(text, "airway_scene(%s, %s)" % (robot_path, mesh_path))
+
+
+def task_file_scene(tasks_path, robot_path, mesh_path=None, mesh_unit="mm"):
+    """(scene, tasks) for a task file: its mesh (or `mesh_path`) with the robot file, and its
+    tasks (list of Task), as `cannula tasks --tasks T --robot R [--mesh M]` reads them."""
+    f = load_tasks(tasks_path)
+    mesh = mesh_path
+    if mesh is None:
+        if not f["mesh"]:
+            raise Error("mesh_path: required, since the task file %s names no mesh" % tasks_path)
+        mesh = f["mesh"]
+    return airway_scene(robot_path, mesh, mesh_unit), f["tasks"]
+
+
+def _quote(path):
+    return '"' + path.replace("\\", "\\\\").replace('"', '\\"') + '"'

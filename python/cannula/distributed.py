@@ -1,0 +1,289 @@
+"""Planning task files and design evaluations on a Dask cluster (dask.distributed).
+
+    python3 -m cannula.distributed plan TASKS.json --robot ROBOT.yaml [--mesh AIRWAY.stl]
+        --out-dir DIR [--scheduler tcp://host:8786 | --workers 2] [--time 5] [--seed 1]
+    python3 -m cannula.distributed evaluate TASKS.json --robots A.yaml B.yaml ... [--mesh M]
+        [--scheduler ... | --workers 2] [--seed 1] [--json]
+
+or from Python:
+
+    from cannula import distributed
+    rows = distributed.plan_tasks("tasks.json", "robot.yaml", time=5.0, seed=1)
+    scores = distributed.evaluate_robots("tasks.json", ["a.yaml", "b.yaml"])
+
+What runs where. Each task (or robot) is one Dask task. A worker loads an airway scene the first
+time one of its tasks needs it and keeps it (a per-process cache keyed by the robot file, the
+mesh file and its unit), so a mesh is read once per worker process, not once per task. Files are
+named by path: every worker must see the robot, mesh and task files at the same paths (a shared
+file system, or the same copy on every machine). The client reads the task file, sends each
+worker only the task (id, base pose, target), and writes the results (summary and trajectories)
+itself, so the output directory need only exist on the client's machine.
+
+Results. Each task gets the seed cannula.task_seed(seed, id), as in `cannula tasks` and
+cannula.run_tasks, so a task's answer does not depend on the worker or on the order in which
+tasks run; results come back in task order. Planning with a wall-clock budget (`time`) is
+reproducible as long as the planner finishes its work before the budget runs out: a worker given
+less CPU finds less in the same time, exactly as with the serial runner. Design evaluations
+count iterations, not seconds, and equal the serial ones exactly.
+
+Failures. A worker lost mid-run (its process killed, its machine gone) costs only the tasks it
+held: the scheduler runs them again on another worker (dask's `distributed.scheduler.
+allowed-failures`, 3 by default); an exception inside a task is retried `retries` times.
+
+Progress: one line per finished task on stderr ("[k/N] id: status (reason) in t s").
+"""
+import argparse
+import csv
+import io
+import json
+import math
+import os
+import sys
+import time as _time
+
+import cannula
+
+_SCENES = {}
+_OBJECTIVES = {}
+
+
+def _scene(robot_path, mesh_path, mesh_unit):
+    """The airway scene for these files, loaded once per worker process."""
+    key = (robot_path, mesh_path, mesh_unit)
+    scene = _SCENES.get(key)
+    if scene is None:
+        scene = cannula.airway_scene(robot_path, mesh_path, mesh_unit)
+        _SCENES[key] = scene
+    return scene
+
+
+def _plan_one(files, index, task, options):
+    """Runs one task (the index-th of its file) on this worker (a Dask task): its summary row,
+    with the trajectory JSON when solved."""
+    scene = _scene(*files)
+    row = cannula.run_tasks(scene, [task], jobs=1, **options)[0]
+    row["index"] = index
+    plan = row.pop("plan")
+    row["trajectory_json"] = plan.trajectory().to_json() if plan.solved else None
+    return row
+
+
+def _evaluate_one(files, tasks, robot_path, seed):
+    """Evaluates one robot file with the design objective on this worker (a Dask task)."""
+    key = (files, tuple(t.id for t in tasks), seed)
+    objective = _OBJECTIVES.get(key)
+    if objective is None:
+        objective = cannula.DesignObjective(_scene(*files), tasks, seed=seed, jobs=1)
+        _OBJECTIVES[key] = objective
+    result = objective.evaluate(cannula.load_robot(robot_path))
+    result["robot"] = robot_path
+    return result
+
+
+class _Cluster:
+    """A client on the given scheduler, or on a LocalCluster made (and closed) here."""
+
+    def __init__(self, client=None, scheduler=None, workers=2):
+        from dask.distributed import Client, LocalCluster
+
+        self.own = []
+        if client is not None:
+            self.client = client
+        elif scheduler:
+            self.client = Client(scheduler)
+            self.own.append(self.client)
+        else:
+            # One single-threaded process per worker: the planner's own threads are not needed,
+            # and a process per worker is what a lost worker costs.
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            self.client = Client(cluster)
+            self.own += [self.client, cluster]
+
+    def __enter__(self):
+        return self.client
+
+    def __exit__(self, *exc):
+        for x in self.own:
+            x.close()
+
+
+def gather_in_order(futures, names, progress=True):
+    """The results of `futures`, in their order, waiting for all; a progress line on stderr per
+    finished one (named by `names`)."""
+    from dask.distributed import as_completed
+
+    index = {f.key: k for k, f in enumerate(futures)}
+    results = [None] * len(futures)
+    t0 = _time.monotonic()
+    for done, future in enumerate(as_completed(futures), start=1):
+        k = index[future.key]
+        results[k] = future.result()
+        if progress:
+            r = results[k]
+            what = r.get("status", "")
+            if r.get("reason") not in (None, "none"):
+                what += " (%s)" % r["reason"]
+            if "solved" in r and "status" not in r:
+                what = "%d solved" % r["solved"]
+            print("[%d/%d] %s: %s, %.1f s" % (done, len(futures), names[k], what,
+                                             _time.monotonic() - t0), file=sys.stderr)
+    return results
+
+
+def submit_plan_tasks(client, tasks_path, robot_path, mesh_path=None, *, mesh_unit="mm",
+                      time=5.0, seed=1, planner="deploy", tolerance=1e-3, clearance=0.2e-3,
+                      min_margin=0.05, retries=1):
+    """Submits every task of a task file to `client` (a dask.distributed.Client) and returns
+    (futures, tasks): one future per task, in task order, whose result is the task's row (see
+    plan_tasks). The scene and the tasks are loaded here first, so bad input is refused before
+    anything is submitted."""
+    robot_path = os.path.abspath(robot_path)
+    if mesh_path is None:
+        mesh_path = cannula.load_tasks(tasks_path)["mesh"]
+        if not mesh_path:
+            raise cannula.Error("mesh_path: required, since the task file %s names no mesh"
+                                % tasks_path)
+    mesh_path = os.path.abspath(mesh_path)
+    _, tasks = cannula.task_file_scene(tasks_path, robot_path, mesh_path, mesh_unit)
+    files = (robot_path, mesh_path, mesh_unit)
+    options = dict(time=time, seed=seed, planner=planner, tolerance=tolerance,
+                   clearance=clearance, min_margin=min_margin)
+    futures = [client.submit(_plan_one, files, k, t, options, pure=False, retries=retries,
+                             key="plan-%d-%s-%d" % (k, t.id, seed)) for k, t in enumerate(tasks)]
+    return futures, tasks
+
+
+def plan_tasks(tasks_path, robot_path, mesh_path=None, *, mesh_unit="mm", time=5.0, seed=1,
+               planner="deploy", tolerance=1e-3, clearance=0.2e-3, min_margin=0.05,
+               client=None, scheduler=None, workers=2, retries=1, out_dir=None, progress=True):
+    """Plans every task of a task file on a Dask cluster, as `cannula tasks` does on one machine.
+
+    tasks_path, robot_path, mesh_path: files every worker can read at these paths (mesh_path
+    defaults to the task file's `mesh`; mesh_unit "mm" or "m"). time (s per task), seed, planner,
+    tolerance (m), clearance (m), min_margin: as run_tasks. client: a dask.distributed.Client to
+    use; else scheduler: a scheduler address ("tcp://host:8786"); else a LocalCluster of
+    `workers` processes, closed afterwards. With out_dir, writes summary.jsonl, summary.csv and
+    <id>.trajectory.json per solved task there (each file atomically). Returns the rows (dicts,
+    task order) of run_tasks, without `plan`, with `trajectory_json` (text or None)."""
+    with _Cluster(client, scheduler, workers) as c:
+        futures, tasks = submit_plan_tasks(
+            c, tasks_path, robot_path, mesh_path, mesh_unit=mesh_unit, time=time, seed=seed,
+            planner=planner, tolerance=tolerance, clearance=clearance, min_margin=min_margin,
+            retries=retries)
+        rows = gather_in_order(futures, [t.id for t in tasks], progress)
+    if out_dir is not None:
+        _write_outputs(out_dir, rows)
+    return rows
+
+
+def evaluate_robots(tasks_path, robot_paths, mesh_path=None, *, mesh_unit="mm", seed=1,
+                    client=None, scheduler=None, workers=2, retries=1, progress=True):
+    """The design objective (cannula.DesignObjective) of each robot file over a task file, one
+    Dask task per robot; each worker builds the objective once and keeps it. Returns the
+    evaluations (dicts with solved, score, min_clearance_m, tasks, robot) in robot order; they
+    equal DesignObjective(scene, tasks, seed).evaluate(robot) run serially."""
+    if mesh_path is None:
+        mesh_path = cannula.load_tasks(tasks_path)["mesh"]
+    first = os.path.abspath(robot_paths[0])
+    _, tasks = cannula.task_file_scene(tasks_path, first, mesh_path, mesh_unit)
+    robots = [os.path.abspath(r) for r in robot_paths]
+    for r in robots:
+        cannula.load_robot(r)  # refuse a bad robot file before anything runs
+    files = (first, os.path.abspath(mesh_path), mesh_unit)
+    with _Cluster(client, scheduler, workers) as c:
+        futures = [c.submit(_evaluate_one, files, tasks, r, seed, pure=False, retries=retries,
+                            key="evaluate-%d" % k) for k, r in enumerate(robots)]
+        return gather_in_order(futures, robot_paths, progress)
+
+
+_COLUMNS = ["index", "id", "status", "reason", "explanation", "plan_time_s", "goal_states",
+            "min_clearance_m", "min_margin", "target_error_m", "path_vertices", "seed",
+            "trajectory"]
+
+
+def _atomic_write(path, text):
+    tmp = path + ".tmp%d" % os.getpid()
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _write_outputs(out_dir, rows):
+    os.makedirs(out_dir, exist_ok=True)
+    lines = []
+    table = io.StringIO()
+    w = csv.writer(table, lineterminator="\n")
+    w.writerow(_COLUMNS)
+    for r in rows:
+        r = dict(r)
+        text = r.pop("trajectory_json")
+        r["trajectory"] = ""
+        if text is not None:
+            r["trajectory"] = "%s.trajectory.json" % _stem(r["id"])
+            _atomic_write(os.path.join(out_dir, r["trajectory"]), text)
+        lines.append(json.dumps({k: _finite(v) for k, v in r.items()}, sort_keys=True))
+        w.writerow([_finite(r.get(k, "")) if k != "explanation" else r[k] for k in _COLUMNS])
+    _atomic_write(os.path.join(out_dir, "summary.jsonl"), "\n".join(lines) + "\n")
+    _atomic_write(os.path.join(out_dir, "summary.csv"), table.getvalue())
+
+
+def _finite(v):
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def _stem(task_id):
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in task_id) or "task"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python3 -m cannula.distributed",
+                                 description="cannula task files and design evaluations on Dask")
+    sub = ap.add_subparsers(dest="command", required=True)
+    for name in ("plan", "evaluate"):
+        p = sub.add_parser(name)
+        p.add_argument("tasks", help="task file (JSON, the `cannula tasks` format)")
+        p.add_argument("--mesh", help="airway mesh (default: the task file's)")
+        p.add_argument("--mesh-unit", default="mm", choices=["mm", "m"])
+        p.add_argument("--seed", type=int, default=1)
+        p.add_argument("--scheduler", help="scheduler address (default: a LocalCluster)")
+        p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
+        p.add_argument("--quiet", action="store_true", help="no progress lines")
+        if name == "plan":
+            p.add_argument("--robot", required=True)
+            p.add_argument("--out-dir", required=True)
+            p.add_argument("--time", type=float, default=5.0, help="s per task")
+            p.add_argument("--planner", default="deploy")
+            p.add_argument("--tolerance", type=float, default=1.0, help="mm")
+        else:
+            p.add_argument("--robots", nargs="+", required=True)
+            p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    a = ap.parse_args(argv)
+    try:
+        if a.command == "plan":
+            rows = plan_tasks(a.tasks, a.robot, a.mesh, mesh_unit=a.mesh_unit, time=a.time,
+                              seed=a.seed, planner=a.planner, tolerance=a.tolerance * 1e-3,
+                              scheduler=a.scheduler, workers=a.workers, out_dir=a.out_dir,
+                              progress=not a.quiet)
+            solved = sum(r["status"] == "solved" for r in rows)
+            print("%d of %d tasks solved; summary in %s" % (solved, len(rows),
+                                                           os.path.join(a.out_dir, "summary.csv")))
+            return 0 if solved == len(rows) else 12
+        results = evaluate_robots(a.tasks, a.robots, a.mesh, mesh_unit=a.mesh_unit, seed=a.seed,
+                                  scheduler=a.scheduler, workers=a.workers, progress=not a.quiet)
+        if a.json:
+            print(json.dumps(results))
+        else:
+            for r in results:
+                print("%s: %d of %d tasks solved (score %.4f)" % (r["robot"], r["solved"],
+                                                                 len(r["tasks"]), r["score"]))
+        return 0
+    except cannula.Error as e:
+        print("cannula.distributed: %s" % e, file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1103 @@
+// The Python module `cannula` (its compiled part, cannula._cannula): the C++ API with numpy
+// arrays in and out, SI units (m, rad, s) and the C++ semantics. python/cannula/__init__.py
+// re-exports it and documents the module; every function's docstring below says its units and
+// frames.
+//
+// Threads: every call that may run long (batch forward kinematics, IK, planning, validation,
+// task runs, design evaluations) releases the GIL, so several Python threads can run them at
+// once. The objects bound here follow the C++ thread contracts: a Robot (RobotModel) and a Scene
+// are immutable and may be shared by any number of threads; each call makes its own per-call
+// state (KinematicsData, checkers).
+#include <pybind11/eigen.h>
+#include <pybind11/functional.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cannula/design/design.hpp"
+#include "cannula/environment/capsules.hpp"
+#include "cannula/environment/scene.hpp"
+#include "cannula/error.hpp"
+#include "cannula/io/robot_file.hpp"
+#include "cannula/io/scene_file.hpp"
+#include "cannula/io/task_file.hpp"
+#include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/inverse_kinematics.hpp"
+#include "cannula/kinematics/jacobian.hpp"
+#include "cannula/kinematics/stability.hpp"
+#include "cannula/planning/ompl_setup.hpp"
+#include "cannula/planning/planner.hpp"
+#include "cannula/planning/task_runner.hpp"
+#include "cannula/planning/trajectory.hpp"
+#include "failure_json.hpp"
+
+namespace py = pybind11;
+namespace ck = cannula::kinematics;
+namespace ce = cannula::environment;
+namespace cp = cannula::planning;
+using cannula::Error;
+
+namespace {
+
+// Holders of the bound immutable objects (pybind11 wants a non-const element type; nothing
+// here mutates them).
+using RobotPtr = std::shared_ptr<ck::RobotModel>;
+using ScenePtr = std::shared_ptr<ce::Scene>;
+
+// --- conversions -----------------------------------------------------------------------------
+
+ck::TubeVector tubeVector(const Eigen::VectorXd& v, int n, const char* what) {
+  if (v.size() != n) {
+    throw Error(std::string(what) + ": expected " + std::to_string(n) +
+                " values (one per tube), got " + std::to_string(v.size()));
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(v[i])) {
+      throw Error(std::string(what) + ": expected finite values, got a non-finite entry at index " +
+                  std::to_string(i));
+    }
+  }
+  return ck::TubeVector(v);
+}
+
+Eigen::VectorXd vec(const ck::TubeVector& v) { return Eigen::VectorXd(v); }
+
+ck::Configuration configuration(const ck::RobotModel& m, const Eigen::VectorXd& translation,
+                                const Eigen::VectorXd& rotation, const char* what_t = "translation",
+                                const char* what_r = "rotation") {
+  ck::Configuration q;
+  q.translation = tubeVector(translation, m.tubeCount(), what_t);
+  q.rotation = tubeVector(rotation, m.tubeCount(), what_r);
+  return q;
+}
+
+Eigen::Vector3d point3(const Eigen::VectorXd& v, const char* what) {
+  if (v.size() != 3 || !v.allFinite()) {
+    throw Error(std::string(what) + ": expected 3 finite values (x, y, z), got " +
+                std::to_string(v.size()) + (v.allFinite() ? " values" : " values, not all finite"));
+  }
+  return Eigen::Vector3d(v);
+}
+
+Eigen::Isometry3d isometry(const Eigen::Matrix4d& m, const char* what) {
+  if (!m.allFinite()) throw Error(std::string(what) + ": expected finite entries");
+  const Eigen::Matrix3d r = m.topLeftCorner<3, 3>();
+  if ((r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-9 ||
+      r.determinant() < 0 ||
+      (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 0) {
+    throw Error(std::string(what) +
+                ": expected a rigid transform (orthonormal rotation, last row 0 0 0 1)");
+  }
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = r;
+  t.translation() = m.topRightCorner<3, 1>();
+  return t;
+}
+
+py::object jsonToPython(const nlohmann::json& j) {
+  return py::module_::import("json").attr("loads")(j.dump());
+}
+
+// --- forward kinematics ----------------------------------------------------------------------
+
+/// A forward-kinematics result that keeps its equilibrium, so that the backbone can be sampled.
+struct PyFk {
+  RobotPtr robot;
+  ck::Configuration q;
+  ck::FkResult fk;
+  std::shared_ptr<ck::KinematicsData> data;
+};
+
+PyFk forwardKinematics(const RobotPtr& robot, const Eigen::VectorXd& translation,
+                       const Eigen::VectorXd& rotation,
+                       const std::optional<Eigen::VectorXd>& psi0) {
+  PyFk r{robot, configuration(*robot, translation, rotation), {}, nullptr};
+  r.data = std::make_shared<ck::KinematicsData>(*robot);
+  if (psi0) {
+    r.data->psi = tubeVector(*psi0, robot->tubeCount(), "psi0");
+    r.data->has_solution = true;
+  }
+  {
+    py::gil_scoped_release release;
+    r.fk = ck::forwardKinematics(*robot, *r.data, r.q);
+  }
+  return r;
+}
+
+/// N configurations: arrays filled in C++ with the GIL released.
+py::dict forwardKinematicsBatch(
+    const RobotPtr& robot, const py::array_t<double, py::array::c_style | py::array::forcecast>& t,
+    const py::array_t<double, py::array::c_style | py::array::forcecast>& r, bool with_rotations) {
+  const int n = robot->tubeCount();
+  if (t.ndim() != 2 || r.ndim() != 2 || t.shape(1) != n || r.shape(1) != n ||
+      t.shape(0) != r.shape(0)) {
+    throw Error("translations, rotations: expected two (N, " + std::to_string(n) +
+                ") arrays with the same N, got shapes of " + std::to_string(t.ndim()) + " and " +
+                std::to_string(r.ndim()) + " dimensions" +
+                (t.ndim() == 2 && r.ndim() == 2
+                     ? " (" + std::to_string(t.shape(0)) + "x" + std::to_string(t.shape(1)) +
+                           " and " + std::to_string(r.shape(0)) + "x" + std::to_string(r.shape(1)) +
+                           ")"
+                     : std::string()));
+  }
+  const py::ssize_t N = t.shape(0);
+  py::array_t<double> tips({N, py::ssize_t(3)});
+  py::array_t<double> rots(with_rotations ? std::vector<py::ssize_t>{N, 3, 3}
+                                          : std::vector<py::ssize_t>{0, 3, 3});
+  py::array_t<double> psi({N, py::ssize_t(n)});
+  py::array_t<double> margin(N);
+  py::array_t<int> code(N);
+  const double* tp = t.data();
+  const double* rp = r.data();
+  double* tipp = tips.mutable_data();
+  double* rotp = rots.mutable_data();
+  double* psip = psi.mutable_data();
+  double* mp = margin.mutable_data();
+  int* cp_ = code.mutable_data();
+  {
+    py::gil_scoped_release release;
+    ck::KinematicsData data(*robot);
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    ck::Configuration q;
+    q.translation.resize(n);
+    q.rotation.resize(n);
+    for (py::ssize_t k = 0; k < N; ++k) {
+      for (int i = 0; i < n; ++i) {
+        q.translation[i] = tp[k * n + i];
+        q.rotation[i] = rp[k * n + i];
+      }
+      if (!q.translation.allFinite() || !q.rotation.allFinite()) {
+        // Non-finite: no state, reported as outside the limits with NaN values.
+        cp_[k] = static_cast<int>(ck::FkStatus::OutsideJointLimits);
+        std::fill(tipp + k * 3, tipp + k * 3 + 3, nan);
+        if (with_rotations) std::fill(rotp + k * 9, rotp + k * 9 + 9, nan);
+        std::fill(psip + k * n, psip + k * n + n, nan);
+        mp[k] = nan;
+        continue;
+      }
+      data.reset();
+      const ck::FkResult f = ck::forwardKinematics(*robot, data, q);
+      cp_[k] = static_cast<int>(f.status);
+      const Eigen::Matrix4d& pose = f.tip.matrix();
+      for (int i = 0; i < 3; ++i) tipp[k * 3 + i] = pose(i, 3);
+      if (with_rotations)
+        for (int i = 0; i < 3; ++i)
+          for (int j = 0; j < 3; ++j) rotp[k * 9 + i * 3 + j] = pose(i, j);
+      const bool has_psi = f.psi.size() == n;
+      for (int i = 0; i < n; ++i) psip[k * n + i] = has_psi ? f.psi[i] : nan;
+      mp[k] = f.stability_margin;
+    }
+  }
+  py::list names;
+  for (ck::FkStatus s :
+       {ck::FkStatus::Ok, ck::FkStatus::OutsideJointLimits, ck::FkStatus::NotConverged})
+    names.append(ck::toString(s));
+  py::object np = py::module_::import("numpy");
+  py::dict out;
+  out["tip_positions"] = tips;
+  if (with_rotations) out["tip_rotations"] = rots;
+  out["psi"] = psi;
+  out["stability_margin"] = margin;
+  out["status"] = np.attr("array")(names)[code];
+  out["ok"] = np.attr("equal")(code, static_cast<int>(ck::FkStatus::Ok));
+  return out;
+}
+
+/// The C++ loop forward_kinematics_batch runs, timed in C++ (for bench/python_fk_bench.py).
+double fkLoopSeconds(const RobotPtr& robot, const Eigen::MatrixXd& t, const Eigen::MatrixXd& r) {
+  const int n = robot->tubeCount();
+  std::vector<ck::Configuration> qs;
+  for (Eigen::Index k = 0; k < t.rows(); ++k)
+    qs.push_back(configuration(*robot, t.row(k).transpose(), r.row(k).transpose()));
+  py::gil_scoped_release release;
+  ck::KinematicsData data(*robot);
+  const auto t0 = std::chrono::steady_clock::now();
+  double sink = 0.0;
+  for (const ck::Configuration& q : qs) {
+    data.reset();
+    sink += ck::forwardKinematics(*robot, data, q).tip.translation()[0];
+  }
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return sink == sink ? s : s + 0.0 * n;  // keep the loop's result used
+}
+
+// --- paths -----------------------------------------------------------------------------------
+
+py::dict pathResultDict(const ck::PathResult& p) {
+  py::dict d;
+  d["status"] = ck::toString(p.status);
+  d["message"] = p.message;
+  d["snapped"] = !p.snaps.empty();
+  py::list snaps;
+  for (const ck::SnapEvent& s : p.snaps) {
+    py::dict e;
+    e["t"] = s.t;
+    e["translation"] = vec(s.at.translation);
+    e["rotation"] = vec(s.at.rotation);
+    e["psi_before"] = vec(s.psi_before);
+    e["psi_after"] = s.psi_after.size() ? py::cast(vec(s.psi_after)) : py::none();
+    e["margin_before"] = s.margin_before;
+    snaps.append(e);
+  }
+  d["snaps"] = snaps;
+  const py::ssize_t m = static_cast<py::ssize_t>(p.samples.size());
+  const int n = p.final_psi.size();
+  Eigen::VectorXd ts(m), margins(m);
+  Eigen::MatrixXd psi(m, n);
+  for (py::ssize_t k = 0; k < m; ++k) {
+    ts[k] = p.samples[k].t;
+    margins[k] = p.samples[k].stability_margin;
+    if (p.samples[k].psi.size() == n) psi.row(k) = vec(p.samples[k].psi).transpose();
+  }
+  d["t"] = ts;
+  d["psi"] = psi;
+  d["stability_margin"] = margins;
+  d["final_psi"] = vec(p.final_psi);
+  d["solves"] = p.solves;
+  return d;
+}
+
+// --- planning --------------------------------------------------------------------------------
+
+struct PyPlan {
+  ScenePtr scene;
+  cp::PlanResult result;
+};
+
+struct PyTrajectory {
+  cp::Trajectory t;
+};
+
+PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double backbone_spacing) {
+  if (p.result.status != cp::PlanStatus::Solved) {
+    throw Error(std::string("trajectory: the plan is not solved (status ") +
+                cp::toString(p.result.status) + "): there is no path to time");
+  }
+  cp::TrajectoryOptions o;
+  o.world_from_base = p.scene->worldFromBase();
+  o.backbone_spacing = backbone_spacing;
+  PyTrajectory out{cp::timeParametrize(p.scene->robot(), p.result.check, p.result.path, limits, o)};
+  out.t.length_unit = p.scene->lengthUnit();
+  out.t.planner = p.result.planner;
+  return out;
+}
+
+cp::JointLimits jointLimits(double speed, double acceleration, double rotation_speed,
+                            double rotation_acceleration) {
+  cp::JointLimits l;
+  l.translation_speed = speed;
+  l.translation_acceleration = acceleration;
+  l.rotation_speed = rotation_speed;
+  l.rotation_acceleration = rotation_acceleration;
+  cp::requireValid(l);
+  return l;
+}
+
+cp::ValidityOptions validity(double clearance, double min_margin) {
+  cp::ValidityOptions v;
+  v.clearance = clearance;
+  v.min_margin = min_margin;
+  return v;
+}
+
+py::dict planTimes(const cp::PlanResult& r) {
+  py::dict d;
+  d["goal"] = r.goal_time;
+  d["planning"] = r.planning_time;
+  d["simplify"] = r.simplify_time;
+  d["validation"] = r.validation_time;
+  d["total"] = r.total_time;
+  return d;
+}
+
+Eigen::MatrixXd pathMatrix(const std::vector<ck::Configuration>& path, bool rotation) {
+  const int n = path.empty() ? 0 : path.front().translation.size();
+  Eigen::MatrixXd m(static_cast<Eigen::Index>(path.size()), n);
+  for (std::size_t k = 0; k < path.size(); ++k)
+    m.row(static_cast<Eigen::Index>(k)) =
+        vec(rotation ? path[k].rotation : path[k].translation).transpose();
+  return m;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_cannula, m) {
+  m.doc() = "cannula: concentric-tube robot kinematics, planning and validation (SI units).";
+  py::register_exception<Error>(m, "Error", PyExc_ValueError);
+
+  // --- Robot -----------------------------------------------------------------------------
+  py::class_<ck::RobotModel, RobotPtr>(m, "Robot", R"doc(
+A concentric-tube robot (immutable; share it between threads freely). Load one with
+load_robot(path). Tubes are outermost first. Configurations are per-tube translations p (m:
+the position of the tube's proximal end along the base axis, -length <= p <= 0) and rotations
+alpha (rad) at the base; positions and rotations returned are in the robot's base frame.)doc")
+      .def_property_readonly("name", &ck::RobotModel::name)
+      .def_property_readonly("tube_count", &ck::RobotModel::tubeCount)
+      .def_property_readonly(
+          "tube_names",
+          [](const ck::RobotModel& r) {
+            std::vector<std::string> names;
+            for (const ck::Tube& t : r.tubes()) names.push_back(t.spec.name);
+            return names;
+          },
+          "tube names, outermost first")
+      .def_property_readonly(
+          "tube_lengths",
+          [](const ck::RobotModel& r) {
+            Eigen::VectorXd l(r.tubeCount());
+            for (int i = 0; i < r.tubeCount(); ++i) l[i] = r.tube(i).length;
+            return l;
+          },
+          "total arc length of each tube (m), outermost first")
+      .def_property_readonly("torsion",
+                             [](const ck::RobotModel& r) { return ck::toString(r.torsion()); })
+      .def(
+          "check_limits",
+          [](const ck::RobotModel& r, const Eigen::VectorXd& t, const Eigen::VectorXd& a) {
+            const ck::LimitCheck c = r.checkLimits(configuration(r, t, a));
+            return py::make_tuple(c.ok, c.message);
+          },
+          py::arg("translation"), py::arg("rotation"),
+          "(ok, message): whether the configuration (m, rad) satisfies the joint limits, and which "
+          "limit it breaks")
+      .def(
+          "mid_configuration",
+          [](const ck::RobotModel& r) {
+            const ck::Configuration q = r.midConfiguration();
+            return py::make_tuple(vec(q.translation), vec(q.rotation));
+          },
+          "(translation, rotation) of the middle of the joint space (m, rad)")
+      .def(
+          "retracted_configuration",
+          [](const ck::RobotModel& r) {
+            const ck::Configuration q = cp::retractedConfiguration(r);
+            return py::make_tuple(vec(q.translation), vec(q.rotation));
+          },
+          "(translation, rotation) with every distal end at the base (m, rad): the planner's "
+          "default start")
+      .def(
+          "forward_kinematics",
+          [](const RobotPtr& r, const Eigen::VectorXd& t, const Eigen::VectorXd& a,
+             const std::optional<Eigen::VectorXd>& psi0) {
+            return forwardKinematics(r, t, a, psi0);
+          },
+          py::arg("translation"), py::arg("rotation"), py::arg("psi0") = py::none(), R"doc(
+Forward kinematics at translation (n,) m and rotation (n,) rad: the equilibrium reached by
+descent from psi0 (rad; default the untwisted guess psi = rotation), as C++
+kinematics::forwardKinematics. Returns a ForwardKinematics (status, tip_position (3,) m,
+tip_rotation (3, 3), psi (n,) rad, stability_margin, backbone(spacing)). A configuration outside
+the joint limits gives status "outside_joint_limits", not an exception; wrong sizes or NaN raise
+cannula.Error. `cannula fk` on the command line turns the robot from rest instead (the state a
+robot reaches by turning continuously from zero rotation): turn_from_rest() gives that state's
+psi, to pass as psi0.)doc")
+      .def(
+          "forward_kinematics_batch",
+          [](const RobotPtr& r,
+             const py::array_t<double, py::array::c_style | py::array::forcecast>& t,
+             const py::array_t<double, py::array::c_style | py::array::forcecast>& a,
+             bool tip_rotations) { return forwardKinematicsBatch(r, t, a, tip_rotations); },
+          py::arg("translations"), py::arg("rotations"), py::arg("tip_rotations") = false, R"doc(
+forward_kinematics for each row of translations (N, n) m and rotations (N, n) rad, each from the
+untwisted guess, in C++ with the GIL released. Returns a dict of arrays: tip_positions (N, 3) m,
+tip_rotations (N, 3, 3) (only with tip_rotations=True), psi (N, n) rad, stability_margin (N,), status (N,) strings ("ok",
+"outside_joint_limits", "not_converged"), ok (N,) booleans. A row with NaN gives status
+"outside_joint_limits" and NaN values.)doc")
+      .def(
+          "tip_jacobian",
+          [](const RobotPtr& r, const Eigen::VectorXd& t, const Eigen::VectorXd& a,
+             const std::optional<Eigen::VectorXd>& psi0, const std::string& frame) {
+            if (frame != "base" && frame != "tip")
+              throw Error("frame: expected 'base' or 'tip', got '" + frame + "'");
+            PyFk f = forwardKinematics(r, t, a, psi0);
+            if (f.fk.status != ck::FkStatus::Ok)
+              throw Error("translation, rotation: no equilibrium to differentiate (" +
+                          std::string(ck::toString(f.fk.status)) + ": " + f.fk.message + ")");
+            ck::Jacobian J;
+            if (!ck::tipJacobian(*r, *f.data, frame == "base" ? ck::Frame::Base : ck::Frame::Tip,
+                                 J))
+              throw Error(
+                  "translation, rotation: the equilibrium is singular (margin 0): no "
+                  "Jacobian");
+            return Eigen::MatrixXd(J);
+          },
+          py::arg("translation"), py::arg("rotation"), py::arg("psi0") = py::none(),
+          py::arg("frame") = "base", R"doc(
+The analytic tip Jacobian (6, 2n) at the equilibrium forward_kinematics finds: rows linear
+velocity (m per unit joint rate) then angular velocity (rad), in the base frame ("base") or the
+tip frame ("tip"); columns in joint order p_0, alpha_0, p_1, alpha_1, ... (m, rad).)doc")
+      .def(
+          "turn_from_rest",
+          [](const RobotPtr& r, const Eigen::VectorXd& t, const Eigen::VectorXd& a) {
+            const ck::Configuration q = configuration(*r, t, a);
+            ck::PathResult p;
+            {
+              py::gil_scoped_release release;
+              p = ck::turnFromRest(*r, q);
+            }
+            return pathResultDict(p);
+          },
+          py::arg("translation"), py::arg("rotation"), R"doc(
+The state reached by turning the robot from rest (every rotation 0, untwisted) to the given
+rotations at fixed translation, followed by continuation, as `cannula fk` and `cannula check` do.
+Returns a dict: status, message, snapped, snaps (list of dicts: t, translation, rotation,
+psi_before, psi_after, margin_before), t, psi, stability_margin (per sample), final_psi (n,) rad.)doc")
+      .def(
+          "follow_path",
+          [](const RobotPtr& r, const std::pair<Eigen::VectorXd, Eigen::VectorXd>& start,
+             const std::pair<Eigen::VectorXd, Eigen::VectorXd>& end,
+             const std::optional<Eigen::VectorXd>& psi0, int samples) {
+            const ck::Configuration q0 =
+                configuration(*r, start.first, start.second, "start translation", "start rotation");
+            const ck::Configuration q1 =
+                configuration(*r, end.first, end.second, "end translation", "end rotation");
+            std::optional<ck::TubeVector> p0;
+            if (psi0) p0 = tubeVector(*psi0, r->tubeCount(), "psi0");
+            ck::PathFollowOptions o;
+            o.samples = samples;
+            ck::PathResult p;
+            {
+              py::gil_scoped_release release;
+              p = ck::followPath(*r, q0, p0, q1, o);
+            }
+            return pathResultDict(p);
+          },
+          py::arg("start"), py::arg("end"), py::arg("psi0") = py::none(), py::arg("samples") = 100,
+          R"doc(
+Follows the stable equilibrium along the straight joint motion from start to end (each a
+(translation, rotation) pair, m and rad) by continuation, from the minimum reached from psi0 at
+start (default the untwisted guess), and reports every snap (the followed minimum vanishing).
+Returns the dict of turn_from_rest; `samples` equally spaced samples are reported.)doc")
+      .def("_fk_loop_seconds", &fkLoopSeconds, py::arg("translations"), py::arg("rotations"),
+           "benchmark helper: seconds the C++ loop of forward_kinematics_batch spends on these "
+           "configurations (no numpy conversion)");
+
+  m.def(
+      "load_robot",
+      [](const std::string& path) -> RobotPtr {
+        return std::make_shared<ck::RobotModel>(cannula::io::loadRobot(path));
+      },
+      py::arg("path"),
+      "Reads a robot file (YAML; its lengths in its length_unit, converted to SI). Raises "
+      "cannula.Error naming the file, the key and the problem.");
+
+  py::class_<PyFk>(m, "ForwardKinematics",
+                   "The result of Robot.forward_kinematics (SI, base frame).")
+      .def_property_readonly("status", [](const PyFk& f) { return ck::toString(f.fk.status); })
+      .def_property_readonly("message", [](const PyFk& f) { return f.fk.message; })
+      .def_property_readonly("ok", [](const PyFk& f) { return f.fk.status == ck::FkStatus::Ok; })
+      .def_property_readonly("tip_position",
+                             [](const PyFk& f) { return Eigen::Vector3d(f.fk.tip.translation()); })
+      .def_property_readonly("tip_rotation",
+                             [](const PyFk& f) { return Eigen::Matrix3d(f.fk.tip.linear()); })
+      .def_property_readonly("tip_pose",
+                             [](const PyFk& f) { return Eigen::Matrix4d(f.fk.tip.matrix()); })
+      .def_property_readonly("psi", [](const PyFk& f) { return vec(f.fk.psi); })
+      .def_property_readonly("stability_margin",
+                             [](const PyFk& f) { return f.fk.stability_margin; })
+      .def_property_readonly("stable", [](const PyFk& f) { return f.fk.stable; })
+      .def_property_readonly("iterations", [](const PyFk& f) { return f.fk.iterations; })
+      .def_property_readonly("translation", [](const PyFk& f) { return vec(f.q.translation); })
+      .def_property_readonly("rotation", [](const PyFk& f) { return vec(f.q.rotation); })
+      .def(
+          "backbone",
+          [](const PyFk& f, double spacing, bool arc_length) -> py::object {
+            if (f.fk.status == ck::FkStatus::OutsideJointLimits)
+              throw Error("backbone: the configuration is outside the joint limits (no shape)");
+            if (!(spacing > 0.0) || !std::isfinite(spacing))
+              throw Error("spacing: expected a positive length (m), got " +
+                          std::to_string(spacing));
+            const double count = ck::backboneSampleCount(*f.robot, *f.data, spacing);
+            if (!(count <= ck::kMaxBackboneSamples))
+              throw Error("spacing: " + std::to_string(spacing) +
+                          " m gives more than 1e6 backbone "
+                          "points; expected a coarser spacing");
+            const std::vector<ck::BackbonePoint> pts =
+                ck::sampleBackbone(*f.robot, *f.data, spacing);
+            Eigen::MatrixXd xyz(static_cast<Eigen::Index>(pts.size()), 3);
+            Eigen::VectorXd s(static_cast<Eigen::Index>(pts.size()));
+            for (std::size_t k = 0; k < pts.size(); ++k) {
+              xyz.row(static_cast<Eigen::Index>(k)) = pts[k].frame.translation().transpose();
+              s[static_cast<Eigen::Index>(k)] = pts[k].s;
+            }
+            if (arc_length) return py::make_tuple(xyz, s);
+            return py::cast(xyz);
+          },
+          py::arg("spacing") = 1e-3, py::arg("arc_length") = false,
+          "Backbone points (M, 3) in the base frame (m) from the base to the tip, at most "
+          "`spacing` "
+          "m apart; with arc_length=True also their arc lengths (M,) m from the base.");
+
+  // --- IK --------------------------------------------------------------------------------
+  struct PyIk {
+    RobotPtr robot;
+    std::shared_ptr<const ck::IkSolver> solver;
+  };
+  py::class_<PyIk>(m, "IkSolver", R"doc(
+Damped least-squares inverse kinematics with random restarts and a table of start
+configurations (C++ kinematics::IkSolver). Targets are tip positions in the robot's base frame
+(m). IkSolver(robot, tolerance=1e-6 m, time_budget=5e-3 s, seed=1, max_restarts=1000,
+direction_tolerance=1e-4 rad, min_margin=0). A restart budget (max_restarts) instead of the
+wall-clock budget makes the result independent of the machine's speed: pass
+time_budget=float('inf').)doc")
+      .def(py::init([](const RobotPtr& robot, double tolerance, double time_budget,
+                       std::uint64_t seed, int max_restarts, double direction_tolerance,
+                       double min_margin) {
+             ck::IkOptions o;
+             o.position_tolerance = tolerance;
+             o.time_budget = time_budget;
+             o.seed = seed;
+             o.max_restarts = max_restarts;
+             o.orientation_tolerance = direction_tolerance;
+             o.min_margin = min_margin;
+             if (!(tolerance > 0) || !std::isfinite(tolerance))
+               throw Error("tolerance: expected a positive length (m)");
+             if (!(time_budget > 0)) throw Error("time_budget: expected a positive time (s)");
+             if (max_restarts < 0) throw Error("max_restarts: expected a count >= 0");
+             return PyIk{robot, std::make_shared<const ck::IkSolver>(*robot, o)};
+           }),
+           py::arg("robot"), py::arg("tolerance") = 1e-6, py::arg("time_budget") = 5e-3,
+           py::arg("seed") = 1, py::arg("max_restarts") = 1000,
+           py::arg("direction_tolerance") = 1e-4, py::arg("min_margin") = 0.0)
+      .def(
+          "solve",
+          [](const PyIk& s, const Eigen::VectorXd& target,
+             const std::optional<Eigen::VectorXd>& direction,
+             const std::optional<Eigen::VectorXd>& seed_translation,
+             const std::optional<Eigen::VectorXd>& seed_rotation) {
+            ck::IkTarget tg;
+            tg.position = point3(target, "target");
+            if (direction) {
+              const Eigen::Vector3d d = point3(*direction, "direction");
+              if (!(d.norm() > 0)) throw Error("direction: expected a non-zero vector");
+              tg.direction = d.normalized();
+            }
+            if (seed_translation.has_value() != seed_rotation.has_value())
+              throw Error("seed_translation, seed_rotation: expected both or neither");
+            ck::Configuration seed = s.robot->midConfiguration();
+            if (seed_translation)
+              seed = configuration(*s.robot, *seed_translation, *seed_rotation, "seed_translation",
+                                   "seed_rotation");
+            if (const ck::LimitCheck c = s.robot->checkLimits(seed); !c.ok)
+              throw Error("seed_translation, seed_rotation: the seed breaks a joint limit: " +
+                          c.message);
+            ck::IkResult r;
+            {
+              py::gil_scoped_release release;
+              const ck::PathResult rest = ck::turnFromRest(*s.robot, seed);
+              if (rest.status != ck::PathStatus::Completed)
+                throw Error(
+                    "seed_translation, seed_rotation: the seed's state cannot be followed "
+                    "from rest: " +
+                    rest.message);
+              r = s.solver->solve(tg, seed, rest.final_psi);
+            }
+            py::dict d;
+            d["status"] = ck::toString(r.status);
+            d["converged"] = r.status == ck::IkStatus::Converged;
+            d["message"] = r.message;
+            d["translation"] = vec(r.q.translation);
+            d["rotation"] = vec(r.q.rotation);
+            d["psi"] = vec(r.psi);
+            d["tip_position"] = Eigen::Vector3d(r.tip.translation());
+            d["tip_rotation"] = Eigen::Matrix3d(r.tip.linear());
+            d["position_error"] = r.position_error;
+            d["direction_error"] = r.direction_error;
+            d["iterations"] = r.iterations;
+            d["restarts"] = r.restarts;
+            d["time"] = r.time;
+            return py::module_::import("types").attr("SimpleNamespace")(**d);
+          },
+          py::arg("target"), py::arg("direction") = py::none(),
+          py::arg("seed_translation") = py::none(), py::arg("seed_rotation") = py::none(), R"doc(
+Solves for a tip at `target` (3,) m in the base frame (and, optionally, a tip direction (3,)),
+from the seed (default the middle of the joint space) in its state turned from rest, as
+`cannula ik` does. Returns an object with status ("converged", "not_converged",
+"invalid_input"), converged, message, translation (n,) m, rotation (n,) rad, psi, tip_position,
+tip_rotation, position_error (m), direction_error (rad), iterations, restarts, time (s). An
+unreachable target is status "not_converged" with the closest configuration found.)doc");
+
+  // --- Scene -----------------------------------------------------------------------------
+  py::class_<ce::Scene, ScenePtr>(m, "Scene", R"doc(
+A robot at a base pose among walls and obstacles (immutable; share it between threads). Lengths
+are SI inside (m); length_unit is the file's display unit. The world frame is the frame of the
+meshes; world_from_base is the robot base's pose in it (4, 4).)doc")
+      .def_property_readonly(
+          "robot",
+          [](const ce::Scene& s) { return std::const_pointer_cast<ck::RobotModel>(s.robotPtr()); })
+      .def_property_readonly("length_unit", &ce::Scene::lengthUnit)
+      .def_property_readonly("has_lumen", &ce::Scene::hasLumen)
+      .def_property_readonly(
+          "world_from_base",
+          [](const ce::Scene& s) { return Eigen::Matrix4d(s.worldFromBase().matrix()); })
+      .def(
+          "with_base",
+          [](const ce::Scene& s, const Eigen::Matrix4d& pose) {
+            return std::make_shared<ce::Scene>(s.withBase(isometry(pose, "world_from_base")));
+          },
+          py::arg("world_from_base"),
+          "The same scene (walls shared, not reloaded) with the robot's base at the rigid pose "
+          "world_from_base (4, 4), m.")
+      .def(
+          "check",
+          [](const ce::Scene& s, const Eigen::VectorXd& t, const Eigen::VectorXd& a,
+             double capsule_length) {
+            const ck::RobotModel& model = s.robot();
+            const ck::Configuration q = configuration(model, t, a);
+            if (!(capsule_length > 0) || !std::isfinite(capsule_length))
+              throw Error("capsule_length: expected a positive length (m)");
+            py::dict d;
+            if (const ck::LimitCheck c = model.checkLimits(q); !c.ok) {
+              d["status"] = "outside_joint_limits";
+              d["message"] = c.message;
+              return py::module_::import("types").attr("SimpleNamespace")(**d);
+            }
+            ck::PathResult path;
+            ck::FkResult fk;
+            ce::SceneCheck c;
+            bool ok = false;
+            std::string message;
+            {
+              py::gil_scoped_release release;
+              path = ck::turnFromRest(model, q);
+              if (path.status == ck::PathStatus::Completed) {
+                ck::KinematicsData data(model);
+                data.psi = path.final_psi;
+                data.has_solution = true;
+                fk = ck::forwardKinematics(model, data, q);
+                if (fk.status == ck::FkStatus::Ok) {
+                  if (!(ce::capsuleCount(model, data, capsule_length) <= ce::kMaxCapsules))
+                    throw Error("capsule_length: too short: more than 1e5 capsules");
+                  ce::SceneChecker checker(s, capsule_length);
+                  c = checker.check(data);
+                  ok = true;
+                } else {
+                  message = fk.message;
+                }
+              } else {
+                message = path.message;
+              }
+            }
+            if (!ok) {
+              d["status"] = "not_converged";
+              d["message"] = message;
+              return py::module_::import("types").attr("SimpleNamespace")(**d);
+            }
+            d["status"] = "ok";
+            d["message"] = "";
+            d["psi"] = vec(fk.psi);
+            d["snapped"] = !path.snaps.empty();
+            d["in_collision"] = c.contact.in_collision;
+            d["base_inside"] = c.base_inside;
+            d["valid"] = c.valid();
+            d["clearance"] = c.contact.clearance;
+            d["closest_arc_length"] = c.contact.closest_capsule >= 0
+                                          ? py::cast(c.contact.closest_arc_length)
+                                          : py::none();
+            py::list contacts;
+            for (const ce::CapsuleContact& k : c.contact.contacts) {
+              py::dict e;
+              e["capsule"] = k.capsule;
+              e["arc_length"] = k.arc_length;
+              e["point"] = Eigen::Vector3d(k.point);
+              contacts.append(e);
+            }
+            d["contacts"] = contacts;
+            d["capsule_error"] = c.capsule_error;
+            return py::module_::import("types").attr("SimpleNamespace")(**d);
+          },
+          py::arg("translation"), py::arg("rotation"), py::arg("capsule_length") = 2e-3, R"doc(
+The robot turned from rest to translation (n,) m, rotation (n,) rad, checked against the scene
+as `cannula check` does. Returns an object with status ("ok", "outside_joint_limits",
+"not_converged"), message and, when ok: in_collision, base_inside (True without a lumen), valid,
+clearance (m; inf without obstacles, 0 in collision), closest_arc_length (m from the base, None
+without obstacles), contacts (capsule, arc_length m, point (3,) world frame m), psi, snapped,
+capsule_error (m).)doc");
+
+  m.def(
+      "load_scene",
+      [](const std::string& path) { return std::make_shared<ce::Scene>(ce::Scene::load(path)); },
+      py::arg("path"),
+      "Reads a scene file (YAML) and everything it names (robot, meshes, octrees). Raises "
+      "cannula.Error naming the file, the entry and the problem.");
+  m.def(
+      "parse_scene",
+      [](const std::string& text, const std::string& source) {
+        return std::make_shared<ce::Scene>(ce::Scene(cannula::io::parseSceneSpec(text, source)));
+      },
+      py::arg("text"), py::arg("source") = "<scene>",
+      "A scene from YAML text (the scene file format); relative paths resolve against the "
+      "directory of `source`.");
+
+  // --- planning --------------------------------------------------------------------------
+  py::class_<PyTrajectory>(m, "Trajectory", R"doc(
+A time-parametrised trajectory (SI: s, m, rad; positions in the scene's world frame), each path
+segment executed rest to rest with a synchronised trapezoidal profile. The arrays are per
+waypoint.)doc")
+      .def_property_readonly("duration", [](const PyTrajectory& t) { return t.t.duration; })
+      .def_property_readonly("min_clearance",
+                             [](const PyTrajectory& t) { return t.t.min_clearance; })
+      .def_property_readonly("min_margin", [](const PyTrajectory& t) { return t.t.min_margin; })
+      .def_property_readonly("joint_names", [](const PyTrajectory& t) { return t.t.joint_names; })
+      .def_property_readonly("planner", [](const PyTrajectory& t) { return t.t.planner; })
+      .def_property_readonly("robot_name", [](const PyTrajectory& t) { return t.t.robot_name; })
+      .def_property_readonly(
+          "waypoints",
+          [](const PyTrajectory& tr) {
+            const auto& w = tr.t.waypoints;
+            const Eigen::Index W = static_cast<Eigen::Index>(w.size());
+            const int n = w.empty() ? 0 : w.front().q.translation.size();
+            Eigen::VectorXd time(W), clearance(W), margin(W);
+            Eigen::MatrixXd p(W, n), a(W, n), psi(W, n), tip(W, 3);
+            std::vector<bool> vertex;
+            for (Eigen::Index k = 0; k < W; ++k) {
+              const cp::Waypoint& x = w[static_cast<std::size_t>(k)];
+              time[k] = x.time;
+              clearance[k] = x.clearance;
+              margin[k] = x.stability_margin;
+              p.row(k) = vec(x.q.translation).transpose();
+              a.row(k) = vec(x.q.rotation).transpose();
+              psi.row(k) = vec(x.psi).transpose();
+              tip.row(k) = x.tip.translation().transpose();
+              vertex.push_back(x.vertex);
+            }
+            py::dict d;
+            d["time"] = time;
+            d["vertex"] = py::module_::import("numpy").attr("array")(vertex, "bool");
+            d["translation"] = p;
+            d["rotation"] = a;
+            d["psi"] = psi;
+            d["tip_position"] = tip;
+            d["clearance"] = clearance;
+            d["stability_margin"] = margin;
+            return d;
+          },
+          "dict of arrays: time (W,) s, vertex (W,) bool (at rest), translation (W, n) m, rotation "
+          "(W, n) rad, psi (W, n) rad, tip_position (W, 3) m world frame, clearance (W,) m, "
+          "stability_margin (W,)")
+      .def(
+          "to_json", [](const PyTrajectory& t) { return cp::trajectoryJson(t.t); },
+          "the cannula-trajectory JSON document (version 1)")
+      .def("to_csv", [](const PyTrajectory& t) { return cp::trajectoryCsv(t.t); })
+      .def(
+          "write_json",
+          [](const PyTrajectory& t, const std::string& path) {
+            cp::writeTrajectoryJson(t.t, path);
+          },
+          py::arg("path"), "writes to_json() atomically (the old file is kept on failure)")
+      .def(
+          "write_csv",
+          [](const PyTrajectory& t, const std::string& path) { cp::writeTrajectoryCsv(t.t, path); },
+          py::arg("path"), "writes to_csv() atomically");
+  m.def(
+      "read_trajectory",
+      [](const std::string& path) { return PyTrajectory{cp::readTrajectoryJson(path)}; },
+      py::arg("path"),
+      "Reads a cannula-trajectory JSON file (raises cannula.Error when malformed).");
+
+  py::class_<PyPlan>(m, "PlanResult",
+                     "The outcome of plan(): status, message, failure, path, times.")
+      .def_property_readonly("status",
+                             [](const PyPlan& p) { return cp::toString(p.result.status); })
+      .def_property_readonly(
+          "solved", [](const PyPlan& p) { return p.result.status == cp::PlanStatus::Solved; })
+      .def_property_readonly("message", [](const PyPlan& p) { return p.result.message; })
+      .def_property_readonly(
+          "failure",
+          [](const PyPlan& p) { return jsonToPython(cannula::cli::failureJson(p.result.failure)); },
+          "why an unsolved query failed: the dict `cannula plan --json` prints as `failure` "
+          "(reason, explanation, evidence in SI with _m keys)")
+      .def_property_readonly(
+          "path",
+          [](const PyPlan& p) {
+            return py::make_tuple(pathMatrix(p.result.path, false),
+                                  pathMatrix(p.result.path, true));
+          },
+          "(translations (K, n) m, rotations (K, n) rad): the path's vertices, start to goal")
+      .def_property_readonly("planner", [](const PyPlan& p) { return p.result.planner; })
+      .def_property_readonly(
+          "times", [](const PyPlan& p) { return planTimes(p.result); },
+          "dict of s: goal, planning, simplify, validation, total")
+      .def_property_readonly("goal_states", [](const PyPlan& p) { return p.result.goal_states; })
+      .def_property_readonly("path_length", [](const PyPlan& p) { return p.result.path_length; })
+      .def_property_readonly("min_clearance",
+                             [](const PyPlan& p) { return p.result.check.min_clearance; })
+      .def_property_readonly("min_margin",
+                             [](const PyPlan& p) { return p.result.check.min_margin; })
+      .def(
+          "trajectory",
+          [](const PyPlan& p, double speed, double acc, double rspeed, double racc,
+             double spacing) {
+            return trajectoryOf(p, jointLimits(speed, acc, rspeed, racc), spacing);
+          },
+          py::arg("max_speed") = 10e-3, py::arg("max_acceleration") = 20e-3,
+          py::arg("max_rotation_speed") = 1.5707963267948966,
+          py::arg("max_rotation_acceleration") = 3.141592653589793,
+          py::arg("backbone_spacing") = 0.0,
+          "The solved path timed under the joint limits (m/s, m/s^2, rad/s, rad/s^2; the "
+          "defaults of `cannula plan`). Raises cannula.Error when the plan is not solved.");
+
+  m.def(
+      "plan",
+      [](const ScenePtr& scene, const Eigen::VectorXd& target, double time, std::uint64_t seed,
+         double tolerance, const std::string& planner,
+         const std::optional<Eigen::VectorXd>& direction, double angle_tolerance,
+         const std::optional<Eigen::VectorXd>& start_translation,
+         const std::optional<Eigen::VectorXd>& start_rotation, double clearance, double min_margin,
+         bool simplify) {
+        const ck::RobotModel& model = scene->robot();
+        cp::PlanRequest r;
+        r.target.position = point3(target, "target");
+        r.target.tolerance = tolerance;
+        if (direction) {
+          r.target.direction = point3(*direction, "direction");
+          r.target.angular_tolerance = angle_tolerance;
+        }
+        r.time = time;
+        r.seed = seed;
+        r.planner = planner;
+        r.simplify = simplify;
+        r.validity = validity(clearance, min_margin);
+        ck::Configuration start = cp::retractedConfiguration(model);
+        if (start_translation)
+          start.translation =
+              tubeVector(*start_translation, model.tubeCount(), "start_translation");
+        if (start_rotation)
+          start.rotation = tubeVector(*start_rotation, model.tubeCount(), "start_rotation");
+        r.start = start;
+        const std::vector<std::string>& names = cp::plannerNames();
+        if (std::find(names.begin(), names.end(), planner) == names.end()) {
+          std::string list;
+          for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
+          throw Error("planner: expected one of " + list + ", got '" + planner + "'");
+        }
+        cp::requireValid(r, model);
+        PyPlan out{scene, {}};
+        {
+          py::gil_scoped_release release;
+          out.result = cp::plan(*scene, r);
+        }
+        return out;
+      },
+      py::arg("scene"), py::arg("target"), py::arg("time") = 1.0, py::arg("seed") = 1,
+      py::arg("tolerance") = 1e-3, py::arg("planner") = "deploy", py::arg("direction") = py::none(),
+      py::arg("angle_tolerance") = 0.1, py::arg("start_translation") = py::none(),
+      py::arg("start_rotation") = py::none(), py::arg("clearance") = 0.2e-3,
+      py::arg("min_margin") = 0.05, py::arg("simplify") = true, R"doc(
+Plans a snap-free, collision-free motion of the scene's robot from the start (default fully
+retracted; m, rad) until its tip is within `tolerance` (m) of `target` (3,) (world frame, m), as
+`cannula plan` does: `time` s of wall-clock budget for the whole query, `seed` for its random
+numbers, the planner by name (plan_names()), the validity's clearance (m) and min_margin. The
+GIL is released while it plans. Expected outcomes (unreachable target, no path in time, invalid
+start) are statuses of the PlanResult, with `failure` saying why; invalid arguments raise
+cannula.Error.)doc");
+  m.def("planner_names", &cp::plannerNames, "the planners plan() accepts");
+
+  m.def(
+      "validate",
+      [](const ScenePtr& scene, py::object trajectory, double clearance, double min_margin,
+         double speed, double acc, double rspeed, double racc) {
+        cp::Trajectory t = py::isinstance<PyTrajectory>(trajectory)
+                               ? trajectory.cast<PyTrajectory>().t
+                               : cp::readTrajectoryJson(py::str(trajectory).cast<std::string>());
+        const cp::ValidityOptions v = validity(clearance, min_margin);
+        const cp::JointLimits l = jointLimits(speed, acc, rspeed, racc);
+        cp::TrajectoryCheck c;
+        {
+          py::gil_scoped_release release;
+          c = cp::validateTrajectory(*scene, t, v, l);
+        }
+        py::dict d;
+        d["status"] = cp::toString(c.status);
+        d["valid"] = c.valid();
+        d["message"] = c.message;
+        d["waypoint"] = c.waypoint;
+        d["min_clearance"] = c.path.min_clearance;
+        d["min_margin"] = c.path.min_margin;
+        return py::module_::import("types").attr("SimpleNamespace")(**d);
+      },
+      py::arg("scene"), py::arg("trajectory"), py::arg("clearance") = 0.2e-3,
+      py::arg("min_margin") = 0.05, py::arg("max_speed") = 10e-3,
+      py::arg("max_acceleration") = 20e-3, py::arg("max_rotation_speed") = 1.5707963267948966,
+      py::arg("max_rotation_acceleration") = 3.141592653589793, R"doc(
+Re-checks a trajectory (a Trajectory or the path of a trajectory JSON file) against the scene,
+independently of how it was made, as `cannula validate` does: joint names, limits, speeds and
+accelerations (m/s, m/s^2, rad/s, rad/s^2), the snap-free motion with clearance (m) and
+min_margin, and the recorded states. Returns an object with status ("valid", "joint_mismatch",
+"malformed", "outside_joint_limits", "speed_limit", "acceleration_limit", "invalid_motion",
+"state_mismatch"), valid, message, waypoint (the first failing one, -1), min_clearance (m),
+min_margin.)doc");
+
+  // --- task files ------------------------------------------------------------------------
+  py::class_<cannula::io::PlanningTask>(
+      m, "Task", "A planning task: id, world_from_base (4, 4) m, target (3,) m.")
+      .def(py::init([](const std::string& id, const Eigen::Matrix4d& pose,
+                       const Eigen::VectorXd& target) {
+             cannula::io::PlanningTask t;
+             t.id = id;
+             t.world_from_base = isometry(pose, "world_from_base");
+             t.target = point3(target, "target");
+             return t;
+           }),
+           py::arg("id"), py::arg("world_from_base"), py::arg("target"))
+      .def_readonly("id", &cannula::io::PlanningTask::id)
+      .def_property_readonly("world_from_base",
+                             [](const cannula::io::PlanningTask& t) {
+                               return Eigen::Matrix4d(t.world_from_base.matrix());
+                             })
+      .def_property_readonly(
+          "target", [](const cannula::io::PlanningTask& t) { return Eigen::Vector3d(t.target); })
+      .def(py::pickle(
+          [](const cannula::io::PlanningTask& t) {
+            return py::make_tuple(t.id, Eigen::Matrix4d(t.world_from_base.matrix()),
+                                  Eigen::Vector3d(t.target));
+          },
+          [](const py::tuple& s) {
+            cannula::io::PlanningTask t;
+            t.id = s[0].cast<std::string>();
+            t.world_from_base.matrix() = s[1].cast<Eigen::Matrix4d>();
+            t.target = s[2].cast<Eigen::Vector3d>();
+            return t;
+          }));
+  m.def(
+      "load_tasks",
+      [](const std::string& path) {
+        const cannula::io::TaskFile f = cannula::io::loadTaskFile(path);
+        py::dict d;
+        d["source"] = f.source;
+        d["mesh"] = f.mesh;
+        d["tasks"] = f.tasks;
+        return d;
+      },
+      py::arg("path"), R"doc(
+Reads a task file (the `cannula tasks` format: `units` mm or m, optional `mesh`, `tasks` with
+`id`, 4x4 `base_pose`, `target`; base poses within 1e-5 of rigid are re-orthonormalised).
+Returns a dict: source, mesh (resolved against the file's directory; "" when it names none),
+tasks (list of Task, SI).)doc");
+  m.def("task_seed", &cp::taskSeed, py::arg("seed"), py::arg("id"),
+        "the seed the task `id` gets in a run seeded `seed` (run_tasks, `cannula tasks`)");
+  m.def(
+      "run_tasks",
+      [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
+         std::uint64_t seed, int jobs, const std::string& planner, double tolerance,
+         double clearance, double min_margin) {
+        cp::TaskRunOptions o;
+        o.request_template.time = time;
+        o.request_template.seed = seed;
+        o.request_template.planner = planner;
+        o.request_template.target.tolerance = tolerance;
+        o.request_template.validity = validity(clearance, min_margin);
+        o.jobs = jobs;
+        std::vector<cp::TaskOutcome> out;
+        {
+          py::gil_scoped_release release;
+          out = cp::runTasks(*scene, tasks, o);
+        }
+        py::list rows;
+        for (const cp::TaskOutcome& t : out) {
+          py::dict d;
+          d["index"] = t.index;
+          d["id"] = t.id;
+          d["status"] = cp::toString(t.result.status);
+          d["reason"] = cp::toString(t.result.failure.reason);
+          d["explanation"] = t.result.failure.explanation;
+          d["message"] = t.result.message;
+          d["plan_time_s"] = t.result.total_time;
+          d["goal_states"] = t.result.goal_states;
+          d["min_clearance_m"] = t.min_clearance;
+          d["min_margin"] = t.min_margin;
+          d["target_error_m"] = t.target_error;
+          d["path_vertices"] = t.result.path.size();
+          d["seed"] = t.seed;
+          d["failure"] = jsonToPython(cannula::cli::failureJson(t.result.failure));
+          d["plan"] =
+              PyPlan{std::make_shared<ce::Scene>(scene->withBase(tasks[t.index].world_from_base)),
+                     t.result};
+          rows.append(d);
+        }
+        return rows;
+      },
+      py::arg("scene"), py::arg("tasks"), py::arg("time") = 5.0, py::arg("seed") = 1,
+      py::arg("jobs") = 0, py::arg("planner") = "deploy", py::arg("tolerance") = 1e-3,
+      py::arg("clearance") = 0.2e-3, py::arg("min_margin") = 0.05, R"doc(
+Plans every task on the scene's airway and robot (its base pose ignored: each task's is used),
+as `cannula tasks` does: from the retracted robot, `time` s per task, each task seeded
+task_seed(seed, id), on `jobs` threads (0: every core), GIL released. Returns one dict per task,
+in task order: index, id, status, reason, explanation, message, plan_time_s, goal_states,
+min_clearance_m, min_margin, target_error_m (NaN unless solved), path_vertices, seed, failure
+(dict) and plan (a PlanResult, whose trajectory() is the plan `cannula tasks` writes).)doc");
+
+  // --- design objective ------------------------------------------------------------------
+  namespace cd = cannula::design;
+  struct PyObjective {
+    ScenePtr scene;  // kept alive: the objective refers to it
+    std::shared_ptr<cd::Objective> objective;
+    std::shared_ptr<std::mutex> mutex;  // evaluate() runs one call at a time
+  };
+  py::class_<PyObjective>(m, "DesignObjective", R"doc(
+The objective `cannula design` maximises, over a task file in one airway: for a robot, the
+number of tasks with a validated plan (cheap stages first: the target in the lumen, reach with
+the walls ignored, a collision-free goal, then an RRT-Connect plan of a fixed iteration count),
+ties broken by clearance. Deterministic for a seed (counts, not wall-clock budgets), whatever
+the number of threads. DesignObjective(scene, tasks, seed=1, jobs=1): `scene` gives the airway
+(a lumen) and `tasks` (list of Task) the bases and targets; the default design space gives the
+thinnest tube of the target screening.)doc")
+      .def(py::init([](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks,
+                       std::uint64_t seed, int jobs) {
+             cd::ObjectiveOptions o;
+             o.seed = seed;
+             o.jobs = jobs;
+             cd::requireValid(o);
+             return PyObjective{
+                 scene, std::make_shared<cd::Objective>(*scene, tasks, cd::defaultDesignSpace(), o),
+                 std::make_shared<std::mutex>()};
+           }),
+           py::arg("scene"), py::arg("tasks"), py::arg("seed") = 1, py::arg("jobs") = 1)
+      .def(
+          "evaluate",
+          [](const PyObjective& o, const RobotPtr& robot) {
+            cd::Evaluation e;
+            {
+              py::gil_scoped_release release;
+              std::lock_guard<std::mutex> lock(*o.mutex);
+              e = o.objective->evaluate(std::shared_ptr<const ck::RobotModel>(robot));
+            }
+            py::dict d;
+            d["solved"] = e.solved;
+            d["min_clearance_m"] = e.min_clearance;
+            d["score"] = e.score;
+            py::list tasks;
+            for (const cd::TaskOutcome& t : e.tasks) {
+              py::dict x;
+              x["id"] = t.id;
+              x["stage"] = cd::toString(t.stage);
+              x["target_wall_distance_m"] = t.target_wall_distance;
+              x["closest_tip_distance_m"] = t.closest_tip_distance;
+              x["goal_states"] = t.goal_states;
+              x["min_clearance_m"] = t.min_clearance;
+              x["min_margin"] = t.min_margin;
+              tasks.append(x);
+            }
+            d["tasks"] = tasks;
+            return d;
+          },
+          py::arg("robot"), R"doc(
+Evaluates a robot (any Robot whose base fits the tasks): a dict with solved (tasks with a
+validated plan), min_clearance_m (the smallest clearance over the solved plans, 0 if none),
+score (solved plus a clearance tie-break below 1) and tasks (per task, in order: id, stage
+("solved", "no_path", "no_goal", "out_of_reach", "target_outside_lumen", ...),
+target_wall_distance_m, closest_tip_distance_m, goal_states, min_clearance_m, min_margin).)doc")
+      .def_property_readonly(
+          "excluded_tasks", [](const PyObjective& o) { return o.objective->excludedTasks(); },
+          "indices of the tasks no design can solve (base or target outside "
+          "the lumen)");
+}

@@ -1,0 +1,113 @@
+"""cannula.distributed on a 2-worker LocalCluster: results equal the serial runner's, in task
+order, also when a worker is lost mid-run; outputs and the command-line entry."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+import cannula
+from conftest import path
+
+distributed = pytest.importorskip("dask.distributed", reason="python3-distributed is not installed")
+from cannula import distributed as cd  # noqa: E402
+
+TASKS = path("environments", "airways", "bronchial_tree_tasks.json")
+ROBOT = path("environments", "robots", "bronchial.yaml")
+# A budget far above what these queries need: planner and simplifier finish before any time
+# check, so a task's plan depends on its seed only, not on the worker's speed.
+TIME = 600.0
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+    c = distributed.Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+@pytest.fixture(scope="module")
+def serial():
+    scene, tasks = cannula.task_file_scene(TASKS, ROBOT)
+    rows = cannula.run_tasks(scene, tasks, time=TIME, seed=2, jobs=1)
+    for r in rows:
+        plan = r.pop("plan")
+        r["trajectory_json"] = plan.trajectory().to_json() if plan.solved else None
+    return rows
+
+
+def same(a, b):
+    for key in ("index", "id", "status", "reason", "seed", "goal_states", "path_vertices",
+                "trajectory_json"):
+        assert a[key] == b[key], key
+
+
+def test_results_equal_the_serial_runner_in_task_order(client, serial, tmp_path):
+    rows = cd.plan_tasks(TASKS, ROBOT, time=TIME, seed=2, client=client, out_dir=str(tmp_path))
+    assert len(rows) == len(serial) == 10
+    for a, b in zip(rows, serial):
+        same(a, b)
+    # The outputs: one summary row per task, one trajectory per solved task, each a valid plan.
+    summary = [json.loads(line) for line in open(tmp_path / "summary.jsonl")]
+    assert [s["id"] for s in summary] == [r["id"] for r in rows]
+    scene, tasks = cannula.task_file_scene(TASKS, ROBOT)
+    for s, task in zip(summary, tasks):
+        if s["status"] == "solved":
+            t = str(tmp_path / s["trajectory"])
+            assert cannula.validate(scene.with_base(task.world_from_base), t).valid
+    assert open(tmp_path / "summary.csv").read().count("\n") == len(rows) + 1
+
+
+def test_a_worker_lost_mid_run_costs_only_its_task(client, serial):
+    futures, tasks = cd.submit_plan_tasks(client, TASKS, ROBOT, time=TIME, seed=2)
+    # Kill the process of a worker while it holds a task: the nanny restarts it, the scheduler
+    # reruns the lost task elsewhere.
+    distributed.wait(futures[0])
+    busy = [w for w, keys in client.processing().items() if keys]
+    victim = busy[0] if busy else list(client.scheduler_info()["workers"])[0]
+    try:
+        client.run(os._exit, 1, workers=[victim])
+    except Exception:
+        pass  # the worker dies before it can answer
+    rows = cd.gather_in_order(futures, [t.id for t in tasks], progress=False)
+    assert victim not in client.scheduler_info()["workers"]  # it was lost (and replaced)
+    for a, b in zip(rows, serial):
+        same(a, b)
+
+
+def test_design_evaluations_equal_the_serial_objective(client):
+    robots = [ROBOT, path("environments", "robots", "three_tube.yaml")]
+    results = cd.evaluate_robots(TASKS, robots, client=client, seed=1, progress=False)
+    scene, tasks = cannula.task_file_scene(TASKS, ROBOT)
+    objective = cannula.DesignObjective(scene, tasks, seed=1)
+    for r, robot in zip(results, robots):
+        e = objective.evaluate(cannula.load_robot(robot))
+        assert r["solved"] == e["solved"] and r["score"] == e["score"]
+        assert [t["stage"] for t in r["tasks"]] == [t["stage"] for t in e["tasks"]]
+    assert results[0]["solved"] >= 1
+
+
+def test_command_line_entry_and_bad_input(tmp_path):
+    env = dict(os.environ)
+    small = tmp_path / "two.json"
+    doc = json.load(open(TASKS))
+    doc["tasks"] = doc["tasks"][:2]
+    doc["mesh"] = os.path.join(os.path.dirname(TASKS), doc["mesh"])
+    small.write_text(json.dumps(doc))
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "cannula.distributed", "plan", str(small),
+                        "--robot", ROBOT, "--out-dir", str(out), "--workers", "2", "--time", "5"],
+                       capture_output=True, text=True, env=env, timeout=600)
+    assert p.returncode in (0, 12), p.stderr
+    assert "[2/2]" in p.stderr
+    assert len(open(out / "summary.csv").read().splitlines()) == 3
+    bad = subprocess.run([sys.executable, "-m", "cannula.distributed", "plan", str(small),
+                          "--robot", str(tmp_path / "missing.yaml"), "--out-dir",
+                          str(tmp_path / "never")], capture_output=True, text=True, env=env,
+                         timeout=600)
+    assert bad.returncode == 2 and "missing.yaml" in bad.stderr
+    assert not (tmp_path / "never").exists()

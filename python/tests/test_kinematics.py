@@ -1,0 +1,198 @@
+"""Kinematics bindings: against the command-line tool's JSON, finite differences, the batch
+call, and errors."""
+import math
+import threading
+
+import numpy as np
+import pytest
+
+import cannula
+from conftest import path
+
+
+def random_configurations(robot, count, seed=3, rotation_range=math.pi):
+    """Configurations inside the joint limits, drawn around the middle of the joint space."""
+    rng = np.random.default_rng(seed)
+    t0, _ = robot.mid_configuration()
+    lengths = robot.tube_lengths
+    out = []
+    while len(out) < count:
+        t = t0 + rng.uniform(-0.2, 0.2, robot.tube_count) * lengths
+        a = rng.uniform(-rotation_range, rotation_range, robot.tube_count)
+        if robot.check_limits(t, a)[0]:
+            out.append((t, a))
+    return out
+
+
+def test_forward_kinematics_equals_the_cli(three_tube, cli):
+    for t, a in random_configurations(three_tube, 4, rotation_range=1.0):
+        t_mm = ",".join("%.17g" % (v * 1e3) for v in t)
+        a_deg = ",".join("%.17g" % math.degrees(v) for v in a)
+        _, j = cli("fk", "--robot", path("environments", "robots", "three_tube.yaml"),
+                   "--translation=" + t_mm, "--rotation=" + a_deg)
+        assert j["status"] == "ok"
+        # The CLI turns the robot from rest; the same state through the bindings:
+        rest = three_tube.turn_from_rest(t, a)
+        assert rest["status"] == "completed"
+        assert rest["snapped"] == j["snapped"]
+        fk = three_tube.forward_kinematics(t, a, psi0=rest["final_psi"])
+        assert fk.status == "ok"
+        np.testing.assert_allclose(fk.tip_position * 1e3, j["tip"]["position"], atol=1e-9)
+        np.testing.assert_allclose(fk.tip_rotation, np.array(j["tip"]["rotation"]), atol=1e-12)
+        np.testing.assert_allclose(np.degrees(fk.psi), j["psi_deg"], atol=1e-9)
+        assert fk.stability_margin == pytest.approx(j["stability_margin"], abs=1e-12)
+
+
+def test_outside_the_limits_is_a_status_not_an_exception(three_tube, cli):
+    t = np.array([-0.100, -0.080, -0.060])
+    a = np.zeros(3)
+    fk = three_tube.forward_kinematics(t, a)
+    _, j = cli("fk", "--robot", path("environments", "robots", "three_tube.yaml"),
+               "--translation=-100,-80,-60", "--rotation=0,0,0", expect=(3,))
+    assert fk.status == j["status"] == "outside_joint_limits"
+    assert "middle" in fk.message and not fk.ok
+    ok, message = three_tube.check_limits(t, a)
+    assert not ok and message == fk.message
+
+
+def test_batch_equals_single_calls(three_tube):
+    qs = random_configurations(three_tube, 50)
+    T = np.array([q[0] for q in qs])
+    R = np.array([q[1] for q in qs])
+    T[7] = [np.nan, 0.0, 0.0]
+    b = three_tube.forward_kinematics_batch(T, R, tip_rotations=True)
+    assert "tip_rotations" not in three_tube.forward_kinematics_batch(T, R)
+    assert b["tip_positions"].shape == (50, 3)
+    assert b["tip_rotations"].shape == (50, 3, 3)
+    assert b["psi"].shape == (50, 3) and b["stability_margin"].shape == (50,)
+    for k in range(50):
+        if k == 7:
+            assert b["status"][k] == "outside_joint_limits" and not b["ok"][k]
+            assert np.isnan(b["tip_positions"][k]).all()
+            continue
+        fk = three_tube.forward_kinematics(T[k], R[k])
+        assert b["status"][k] == fk.status
+        np.testing.assert_array_equal(b["tip_positions"][k], fk.tip_position)
+        np.testing.assert_array_equal(b["tip_rotations"][k], fk.tip_rotation)
+        np.testing.assert_array_equal(b["psi"][k], fk.psi)
+        assert b["stability_margin"][k] == fk.stability_margin
+
+
+def test_tip_jacobian_matches_finite_differences(three_tube):
+    h = 1e-6
+    for t, a in random_configurations(three_tube, 5, seed=11, rotation_range=1.0):
+        fk = three_tube.forward_kinematics(t, a)
+        J = three_tube.tip_jacobian(t, a)
+        assert J.shape == (6, 6)
+        for col in range(6):
+            tube, is_rotation = divmod(col, 2)
+            d = np.zeros(3)
+            d[tube] = h
+            tp, ap = (t, a + d) if is_rotation else (t + d, a)
+            tm, am = (t, a - d) if is_rotation else (t - d, a)
+            if not (three_tube.check_limits(tp, ap)[0] and three_tube.check_limits(tm, am)[0]):
+                continue
+            fp = three_tube.forward_kinematics(tp, ap, psi0=fk.psi)
+            fm = three_tube.forward_kinematics(tm, am, psi0=fk.psi)
+            dv = (fp.tip_position - fm.tip_position) / (2 * h)
+            np.testing.assert_allclose(J[:3, col], dv, atol=1e-5 * max(1.0, np.abs(dv).max()))
+            # Angular velocity: the skew part of dR R^T.
+            W = (fp.tip_rotation - fm.tip_rotation) / (2 * h) @ fk.tip_rotation.T
+            w = np.array([W[2, 1], W[0, 2], W[1, 0]])
+            np.testing.assert_allclose(J[3:, col], w, atol=1e-5 * max(1.0, np.abs(w).max()))
+
+
+def test_backbone_ends_at_the_tip_and_is_spaced(three_tube):
+    t, a = random_configurations(three_tube, 1, seed=5)[0]
+    fk = three_tube.forward_kinematics(t, a)
+    pts, s = fk.backbone(spacing=1e-3, arc_length=True)
+    assert pts.shape[1] == 3 and len(s) == len(pts)
+    np.testing.assert_allclose(pts[0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(pts[-1], fk.tip_position, atol=1e-12)
+    steps = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    assert steps.max() <= 1e-3 + 1e-12
+    assert np.all(np.diff(s) > 0) and np.all(np.diff(s) <= 1e-3 + 1e-12)
+    with pytest.raises(cannula.Error, match="spacing"):
+        fk.backbone(spacing=1e-12)
+
+
+def test_follow_path_snaps_at_the_closed_form_angle(cli):
+    # The two-tube seed prototype at full overlap: turning the wire a full turn against the tube
+    # snaps where the closed form of `cannula bifurcation` says (relative rotation, outer minus
+    # inner).
+    robot_file = path("environments", "robots", "seed_prototype.yaml")
+    robot = cannula.load_robot(robot_file)
+    t = np.array([-0.0935, -0.2085])
+    _, b = cli("bifurcation", "--robot", robot_file, "--translation=-93.5,-208.5")
+    star = math.radians(b["snap_relative_rotation_deg"])
+    p = robot.follow_path((t, np.zeros(2)), (t, np.array([0.0, -2 * math.pi])), samples=50)
+    assert p["status"] == "completed"
+    assert p["snapped"] and len(p["snaps"]) == 1
+    snap = p["snaps"][0]
+    relative = snap["rotation"][0] - snap["rotation"][1]
+    assert relative == pytest.approx(star, abs=math.radians(1e-3))
+    assert 0.0 < snap["t"] < 1.0 and snap["margin_before"] < 0.05
+    assert len(p["t"]) == 51 and p["psi"].shape == (51, 2)
+    # A smaller turn never snaps, and the margin stays positive along it.
+    q = robot.follow_path((t, np.zeros(2)), (t, np.array([0.0, -0.5 * star])))
+    assert not q["snapped"] and np.all(q["stability_margin"] > 0)
+
+
+def test_ik_reaches_a_tip_the_fk_produced(three_tube):
+    t, a = random_configurations(three_tube, 1, seed=21, rotation_range=1.0)[0]
+    target = three_tube.forward_kinematics(t, a).tip_position
+    ik = cannula.IkSolver(three_tube, tolerance=1e-6, time_budget=float("inf"), max_restarts=200)
+    r = ik.solve(target=target)
+    assert r.status == "converged" and r.converged
+    assert r.position_error <= 1e-6
+    fk = three_tube.forward_kinematics(r.translation, r.rotation, psi0=r.psi)
+    assert np.linalg.norm(fk.tip_position - target) <= 1e-6 + 1e-12
+    # A target 1 m away is not reached: a status with the closest configuration, not an error.
+    far = ik.solve(target=[0.0, 0.0, 1.0])
+    assert far.status == "not_converged" and far.position_error > 0.5
+
+
+def test_ik_with_a_restart_budget_is_reproducible(three_tube):
+    ik = cannula.IkSolver(three_tube, time_budget=float("inf"), max_restarts=20, seed=4)
+    a = ik.solve(target=[0.0, 0.0, 1.0])
+    b = ik.solve(target=[0.0, 0.0, 1.0])
+    assert a.restarts == b.restarts == 20
+    np.testing.assert_array_equal(a.translation, b.translation)
+    np.testing.assert_array_equal(a.rotation, b.rotation)
+
+
+def test_errors_carry_the_cpp_message(three_tube, tmp_path):
+    with pytest.raises(cannula.Error, match="no_such_robot.yaml"):
+        cannula.load_robot(str(tmp_path / "no_such_robot.yaml"))
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("length_unit: mm\ntubes:\n  - {name: a, youngs_modulus: 1}\n")
+    with pytest.raises(cannula.Error, match="bad.yaml"):
+        cannula.load_robot(str(bad))
+    with pytest.raises(cannula.Error, match="rotation: expected 3 values"):
+        three_tube.forward_kinematics([-0.1, -0.05, -0.02], [0.0, 0.0])
+    with pytest.raises(cannula.Error, match="non-finite"):
+        three_tube.forward_kinematics([-0.1, float("nan"), -0.02], [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError):  # cannula.Error is a ValueError
+        three_tube.tip_jacobian([-0.1, -0.05, -0.02], [0.0, 0.0, 0.0], frame="world")
+    with pytest.raises(cannula.Error, match="translations, rotations"):
+        three_tube.forward_kinematics_batch(np.zeros((4, 3)), np.zeros((5, 3)))
+
+
+def test_batch_calls_from_several_threads_equal_the_serial_ones(three_tube):
+    qs = random_configurations(three_tube, 400, seed=8)
+    T = np.array([q[0] for q in qs])
+    R = np.array([q[1] for q in qs])
+    serial = three_tube.forward_kinematics_batch(T, R)
+    results = [None] * 4
+
+    def work(i):
+        results[i] = three_tube.forward_kinematics_batch(T, R)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for r in results:
+        np.testing.assert_array_equal(r["tip_positions"], serial["tip_positions"])
+        np.testing.assert_array_equal(r["psi"], serial["psi"])

@@ -1,0 +1,174 @@
+"""Scene, planning, trajectory and task-runner bindings against the command-line tool."""
+import json
+import math
+import os
+import threading
+
+import numpy as np
+import pytest
+
+import cannula
+from conftest import EXAMPLE_TARGET_MM, path
+
+SCENE = path("environments", "airways", "bronchial_tree_bronchial.yaml")
+TASKS = path("environments", "airways", "bronchial_tree_tasks.json")
+ROBOT = path("environments", "robots", "bronchial.yaml")
+TARGET = np.array(EXAMPLE_TARGET_MM) * 1e-3
+
+
+def csv(values, scale):
+    return ",".join("%.17g" % (v * scale) for v in values)
+
+
+def test_scene_check_equals_the_cli(bronchial_scene, cli):
+    robot = bronchial_scene.robot
+    rng = np.random.default_rng(2)
+    lengths = robot.tube_lengths
+    checked = 0
+    while checked < 4:
+        t = -lengths + rng.uniform(0.0, 0.08, robot.tube_count)
+        t = np.maximum.accumulate(t + lengths) - lengths  # nested: each end beyond the outer one
+        a = rng.uniform(-1.0, 1.0, robot.tube_count)
+        if not robot.check_limits(t, a)[0]:
+            continue
+        checked += 1
+        c = bronchial_scene.check(t, a)
+        code, j = cli("check", "--scene", SCENE, "--translation=" + csv(t, 1e3),
+                      "--rotation=" + csv(a, 180 / math.pi), expect=(0, 11))
+        assert c.status == j["status"] == "ok"
+        assert c.in_collision == j["in_collision"]
+        assert c.base_inside == j["base_inside"]
+        assert c.valid == j["valid"] == (code == 0)
+        assert c.clearance * 1e3 == pytest.approx(j["clearance"], abs=1e-9)
+        assert len(c.contacts) == len(j["contacts"])
+
+
+def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, tmp_path):
+    # A budget far above what the query needs: the planner and the simplifier finish their work
+    # before any time check, so two runs with one seed give one path.
+    r = cannula.plan(bronchial_scene, target=TARGET, time=600.0, seed=1)
+    assert r.status == "solved" and r.solved
+    assert r.failure["reason"] == "none"
+    translations, rotations = r.path
+    assert translations.shape[1] == 3 and len(translations) >= 2
+    traj = r.trajectory()
+    w = traj.waypoints
+    assert np.all(np.diff(w["time"]) > 0) and w["time"][0] == 0.0
+    assert np.linalg.norm(w["tip_position"][-1] - TARGET) <= 1e-3
+    assert traj.min_margin >= 0.05 and traj.min_clearance >= 0.2e-3 - 1e-12
+    mine = tmp_path / "python.json"
+    traj.write_json(str(mine))
+
+    theirs = tmp_path / "cli.json"
+    _, j = cli("plan", "--scene", SCENE, "--target=" + csv(TARGET, 1e3), "--time", "600",
+               "--seed", "1", "--out", str(theirs))
+    assert j["status"] == "solved"
+    a = json.loads(mine.read_text())
+    b = json.loads(theirs.read_text())
+    assert len(a["waypoints"]) == len(b["waypoints"])
+    for x, y in zip(a["waypoints"], b["waypoints"]):
+        np.testing.assert_allclose(x["translation_m"], y["translation_m"], atol=1e-12)
+        np.testing.assert_allclose(x["rotation_rad"], y["rotation_rad"], atol=1e-12)
+        assert x["time_s"] == pytest.approx(y["time_s"], abs=1e-12)
+
+    # Round trip through the file, and both validators accept it.
+    back = cannula.read_trajectory(str(mine))
+    for key in ("time", "translation", "rotation", "psi", "tip_position"):
+        np.testing.assert_allclose(back.waypoints[key], w[key], rtol=0, atol=1e-15)
+    v = cannula.validate(bronchial_scene, str(mine))
+    assert v.valid and v.status == "valid" and v.waypoint == -1
+    assert cannula.validate(bronchial_scene, traj).valid
+    code, jv = cli("validate", "--scene", SCENE, "--trajectory", str(mine))
+    assert code == 0 and jv["valid"]
+
+    # Twice as fast as allowed: both say speed_limit.
+    doc = json.loads(mine.read_text())
+    for wp in doc["waypoints"]:
+        wp["time_s"] /= 2.0
+    fast = tmp_path / "fast.json"
+    fast.write_text(json.dumps(doc))
+    v = cannula.validate(bronchial_scene, str(fast))
+    assert not v.valid and v.status in ("speed_limit", "acceleration_limit")
+    code, jv = cli("validate", "--scene", SCENE, "--trajectory", str(fast), expect=(8,))
+    assert jv["status"] == v.status and jv["waypoint"] == v.waypoint
+
+
+def test_unsolved_queries_say_why_as_the_cli_does(bronchial_scene, cli, tmp_path):
+    outside = np.array([0.2, 0.2, 0.2])  # far outside the airway
+    r = cannula.plan(bronchial_scene, target=outside, time=2.0, seed=1)
+    assert not r.solved and r.status == "unreachable"
+    code, j = cli("plan", "--scene", SCENE, "--target=" + csv(outside, 1e3), "--time", "2",
+                  "--out", str(tmp_path / "never.json"), expect=(6,))
+    assert j["status"] == r.status
+    assert j["failure"]["reason"] == r.failure["reason"] == "target_outside_lumen"
+    assert r.failure["target_wall_distance_m"] == pytest.approx(
+        j["failure"]["target_wall_distance_m"], rel=1e-12)
+    assert not os.path.exists(tmp_path / "never.json")
+    with pytest.raises(cannula.Error, match="trajectory"):
+        r.trajectory()
+    with pytest.raises(cannula.Error, match="planner"):
+        cannula.plan(bronchial_scene, target=TARGET, planner="no_such_planner")
+    with pytest.raises(cannula.Error, match="target"):
+        cannula.plan(bronchial_scene, target=[0.0, 0.0])
+
+
+def test_run_tasks_equals_the_cli_task_runner(cli, tmp_path):
+    scene, tasks = cannula.task_file_scene(TASKS, ROBOT)
+    assert len(tasks) == 10
+    rows = cannula.run_tasks(scene, tasks[:4], time=5.0, seed=3, jobs=2)
+    assert [r["id"] for r in rows] == [t.id for t in tasks[:4]]
+    assert [r["seed"] for r in rows] == [cannula.task_seed(3, t.id) for t in tasks[:4]]
+    subset = tmp_path / "tasks.json"
+    doc = json.load(open(TASKS))
+    doc["tasks"] = doc["tasks"][:4]
+    doc["mesh"] = os.path.join(os.path.dirname(TASKS), doc["mesh"])
+    subset.write_text(json.dumps(doc))
+    out = tmp_path / "out"
+    code, _ = cli("tasks", "--tasks", str(subset), "--robot", ROBOT, "--out-dir", str(out),
+                  "--time", "5", "--seed", "3", "--jobs", "2", "--quiet", expect=(0, 12))
+    summary = [json.loads(line) for line in open(out / "summary.jsonl")]
+    for mine, theirs in zip(rows, summary):
+        assert mine["id"] == theirs["id"]
+        assert str(mine["seed"]) == str(theirs["seed"])
+        assert mine["status"] == theirs["status"]
+        assert mine["reason"] == theirs["reason"]
+    for mine in rows:
+        if mine["status"] == "solved":
+            task_scene = scene.with_base(tasks[mine["index"]].world_from_base)
+            traj = mine["plan"].trajectory()
+            assert cannula.validate(task_scene, traj).valid
+            assert np.linalg.norm(traj.waypoints["tip_position"][-1]
+                                  - tasks[mine["index"]].target) <= 1e-3
+
+
+def test_plans_from_several_threads_equal_the_serial_ones(bronchial_scene):
+    serial = cannula.plan(bronchial_scene, target=TARGET, time=600.0, seed=5)
+    assert serial.solved
+    results = [None, None]
+
+    def work(i):
+        results[i] = cannula.plan(bronchial_scene, target=TARGET, time=600.0, seed=5)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for r in results:
+        assert r.solved
+        np.testing.assert_array_equal(r.path[0], serial.path[0])
+        np.testing.assert_array_equal(r.path[1], serial.path[1])
+
+
+def test_task_pickles_and_scenes_take_other_bases(bronchial_scene):
+    import pickle
+
+    t = cannula.Task("x", np.eye(4), [0.0, 0.0, 0.1])
+    u = pickle.loads(pickle.dumps(t))
+    assert u.id == "x" and np.array_equal(u.world_from_base, np.eye(4))
+    pose = np.eye(4)
+    pose[:3, 3] = [0.01, 0.02, 0.03]
+    moved = bronchial_scene.with_base(pose)
+    np.testing.assert_array_equal(moved.world_from_base, pose)
+    with pytest.raises(cannula.Error, match="rigid"):
+        bronchial_scene.with_base(np.diag([2.0, 1.0, 1.0, 1.0]))

@@ -543,4 +543,42 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
   return r;
 }
 
+BaseFrame nominalStartFrame(const kinematics::RobotModel& model,
+                            const std::vector<ShapeMeasurement>& data) {
+  const std::vector<Eigen::Vector3d> predicted = predictPoints(model, data, BaseFrame{});
+  std::vector<Eigen::Vector3d> measured;
+  for (const ShapeMeasurement& m : data) measured.push_back(m.measured);
+  return registerBaseFrame(predicted, measured);
+}
+
+void requireShapeCalibrationRobot(const kinematics::RobotModel& model) {
+  if (model.tubeCount() != 2) {
+    throw Error("expected a two-tube robot for the shape calibration, got " +
+                std::to_string(model.tubeCount()) + " tubes");
+  }
+  if (model.torsion() == kinematics::TorsionModel::Cosserat) {
+    throw Error(
+        "torsion: cosserat: the shape calibration fits the transmission (torsion) and rigid "
+        "(torsionless) models and compares them; give the robot file with "
+        "`torsion: transmission` (the same tubes) to calibrate them");
+  }
+}
+
+ShapeCalibration calibrateShape(const kinematics::RobotModel& model,
+                                const std::vector<ShapeMeasurement>& data, const BaseFrame& start,
+                                const std::string& start_frame_from,
+                                const ShapeFitOptions& options) {
+  requireShapeCalibrationRobot(model);
+  RobotSpec spec;
+  spec.name = model.name();
+  spec.torsion = model.torsion();
+  for (const kinematics::Tube& t : model.tubes()) spec.tubes.push_back(t.spec);
+  ShapeCalibration c;
+  c.start_frame_from = start_frame_from;
+  c.start = start;
+  c.torsion = fitShape(spec, kinematics::TorsionModel::Transmission, data, start, options);
+  c.torsionless = fitShape(spec, kinematics::TorsionModel::Rigid, data, start, options);
+  return c;
+}
+
 }  // namespace cannula::calibration

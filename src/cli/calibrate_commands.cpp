@@ -286,22 +286,10 @@ json fitJson(const cal::ShapeFitResult& r) {
 
 int runCalibrateShape(const ShapeArgs& a) {
   const kinematics::RobotModel model = io::loadRobot(a.robot);
-  kinematics::RobotSpec spec;
-  spec.name = model.name();
-  spec.torsion = model.torsion();
-  for (const kinematics::Tube& t : model.tubes()) spec.tubes.push_back(t.spec);
-  const int n = model.tubeCount();
-  if (n != 2) {
-    throw Error(a.robot + ": expected a two-tube robot for the shape calibration, got " +
-                std::to_string(n) + " tubes");
-  }
-  if (model.torsion() == kinematics::TorsionModel::Cosserat) {
-    // The procedure fits the transmission model's parameters (and the torsionless model's) and
-    // compares the two; fitting them to a Cosserat robot would report a model it does not use.
-    throw Error(a.robot +
-                ": torsion: cosserat: the shape calibration fits the transmission (torsion) and "
-                "rigid (torsionless) models and compares them; give the robot file with "
-                "`torsion: transmission` (the same tubes) to calibrate them");
+  try {
+    cal::requireShapeCalibrationRobot(model);
+  } catch (const Error& e) {
+    throw Error(a.robot + ": " + e.what());
   }
   const std::vector<cal::ShapeMeasurement> data = cal::readShapeData(a.data, model);
   cal::ShapeFitOptions o;
@@ -321,21 +309,16 @@ int runCalibrateShape(const ShapeArgs& a) {
     }
     start_from = "registration";
   } else {
-    const std::vector<Eigen::Vector3d> predicted =
-        cal::predictPoints(model, data, cal::BaseFrame{});
-    std::vector<Eigen::Vector3d> measured;
-    for (const cal::ShapeMeasurement& m : data) measured.push_back(m.measured);
     try {
-      start = cal::registerBaseFrame(predicted, measured);
+      start = cal::nominalStartFrame(model, data);
     } catch (const Error& e) {
       throw Error(a.data + ": start frame from the nominal model's points: " + e.what());
     }
     start_from = "nominal_model_points";
   }
-  const cal::ShapeFitResult torsion =
-      cal::fitShape(spec, kinematics::TorsionModel::Transmission, data, start, o);
-  const cal::ShapeFitResult rigid =
-      cal::fitShape(spec, kinematics::TorsionModel::Rigid, data, start, o);
+  const cal::ShapeCalibration c = cal::calibrateShape(model, data, start, start_from, o);
+  const cal::ShapeFitResult& torsion = c.torsion;
+  const cal::ShapeFitResult& rigid = c.torsionless;
   if (a.json) {
     emit({{"command", "calibrate shape"},
           {"robot", a.robot},

@@ -151,4 +151,35 @@ ShapeFitResult fitShape(const kinematics::RobotSpec& nominal, kinematics::Torsio
                         const std::vector<ShapeMeasurement>& data, const BaseFrame& start,
                         const ShapeFitOptions& options = {});
 
+/// The shape calibration procedure of `cannula calibrate shape`: both models fitted from the
+/// same start frame, to compare them.
+struct ShapeCalibration {
+  /// "registration" (given registration points) or "nominal_model_points" (the nominal model's
+  /// predicted points registered to the measured ones).
+  std::string start_frame_from;
+  BaseFrame start;
+  ShapeFitResult torsion;      ///< the transmission (torsion) model's fit; its status decides
+  ShapeFitResult torsionless;  ///< the rigid (torsionless) model's fit
+};
+
+/// The start frame of the shape fit without registration points: the points the nominal model
+/// predicts in the base frame (predictPoints with the identity frame) registered to the measured
+/// ones (registerBaseFrame). Throws as those do.
+BaseFrame nominalStartFrame(const kinematics::RobotModel& model,
+                            const std::vector<ShapeMeasurement>& data);
+
+/// Throws cannula::Error unless calibrateShape can calibrate `model`: a two-tube robot under the
+/// transmission or rigid model (the procedure compares the transmission and torsionless models;
+/// calibrating them to a Cosserat robot would report a model it does not use: give the same
+/// tubes with `torsion: transmission`).
+void requireShapeCalibrationRobot(const kinematics::RobotModel& model);
+
+/// Fits the transmission and the rigid model of `model`'s tubes (nominal values: the model's)
+/// to `data` from `start` (fitShape, twice). Throws cannula::Error as
+/// requireShapeCalibrationRobot and fitShape do.
+ShapeCalibration calibrateShape(const kinematics::RobotModel& model,
+                                const std::vector<ShapeMeasurement>& data, const BaseFrame& start,
+                                const std::string& start_frame_from,
+                                const ShapeFitOptions& options = {});
+
 }  // namespace cannula::calibration

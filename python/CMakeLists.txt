@@ -6,7 +6,7 @@ set(CANNULA_PYTHON_DIR ${PROJECT_BINARY_DIR}/python/cannula)
 # NO_EXTRAS: no link-time optimisation (a long serial link on two cores for no measured gain).
 pybind11_add_module(cannula_python MODULE NO_EXTRAS src/module.cpp ${PROJECT_SOURCE_DIR}/src/cli/failure_json.cpp)
 target_include_directories(cannula_python PRIVATE ${PROJECT_SOURCE_DIR}/src/cli)
-target_link_libraries(cannula_python PRIVATE cannula_design cannula_planning cannula_environment cannula_io
+target_link_libraries(cannula_python PRIVATE cannula_design cannula_calibration cannula_planning cannula_environment cannula_io
   cannula_kinematics nlohmann_json::nlohmann_json)
 # lib/python3/dist-packages: where Debian's python3 looks under /usr and /usr/local.
 set(CANNULA_PYTHON_INSTALL_DIR lib/python3/dist-packages CACHE STRING

@@ -43,6 +43,10 @@ from ._cannula import (  # noqa: F401
     run_tasks,
     task_seed,
     validate,
+    read_snap_data,
+    fit_bifurcation,
+    calibrate_shape,
+    design_robot,
 )
 
 import os as _os

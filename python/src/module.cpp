@@ -24,6 +24,9 @@
 #include <string>
 #include <vector>
 
+#include "cannula/calibration/bifurcation_fit.hpp"
+#include "cannula/calibration/measurement_files.hpp"
+#include "cannula/calibration/shape_fit.hpp"
 #include "cannula/design/design.hpp"
 #include "cannula/environment/capsules.hpp"
 #include "cannula/environment/scene.hpp"
@@ -327,6 +330,36 @@ Eigen::MatrixXd pathMatrix(const std::vector<ck::Configuration>& path, bool rota
     m.row(static_cast<Eigen::Index>(k)) =
         vec(rotation ? path[k].rotation : path[k].translation).transpose();
   return m;
+}
+
+// --- calibration -----------------------------------------------------------------------------
+
+namespace cal = cannula::calibration;
+
+py::dict shapeFitDict(const cal::ShapeFitResult& r) {
+  py::dict d;
+  d["status"] = cal::toString(r.status);
+  d["message"] = r.message;
+  d["model"] = ck::toString(r.model);
+  d["parameter_names"] = r.parameter_names;
+  d["start_parameters"] = r.start_parameters;
+  d["fitted_parameters"] = r.fitted_parameters;
+  d["standard_errors"] = r.standard_errors;
+  d["ci95"] = r.ci95;
+  d["B"] = r.B;
+  d["fitted_frame_position"] = Eigen::Vector3d(r.fitted_frame.position);
+  d["fitted_frame_rotation"] = Eigen::Vector3d(r.fitted_frame.rotation);
+  d["rotation_at_bound"] = r.rotation_at_bound;
+  d["mean_tip_error_before"] = r.mean_tip_error_before;
+  d["max_tip_error_before"] = r.max_tip_error_before;
+  d["mean_tip_error_after"] = r.mean_tip_error_after;
+  d["max_tip_error_after"] = r.max_tip_error_after;
+  d["errors_after"] = r.errors_after;
+  d["residual_sd"] = r.residual_sd;
+  d["degrees_of_freedom"] = r.degrees_of_freedom;
+  d["intervals_valid"] = r.intervals_valid;
+  d["iterations"] = r.iterations;
+  return d;
 }
 
 }  // namespace
@@ -1100,4 +1133,147 @@ target_wall_distance_m, closest_tip_distance_m, goal_states, min_clearance_m, mi
           "excluded_tasks", [](const PyObjective& o) { return o.objective->excludedTasks(); },
           "indices of the tasks no design can solve (base or target outside "
           "the lumen)");
+
+  // --- calibration -----------------------------------------------------------------------
+  m.def(
+      "read_snap_data",
+      [](const std::string& path) {
+        const cal::SnapData d = cal::readSnapData(path);
+        Eigen::VectorXd l(static_cast<Eigen::Index>(d.measurements.size()));
+        Eigen::VectorXd a(l.size());
+        for (Eigen::Index k = 0; k < l.size(); ++k) {
+          l[k] = d.measurements[static_cast<std::size_t>(k)].overlap;
+          a[k] = d.measurements[static_cast<std::size_t>(k)].relative_rotation;
+        }
+        return py::make_tuple(l, a);
+      },
+      py::arg("path"),
+      "(overlaps (m), relative rotations at the snap (rad)) of a snap file (CSV: overlap_mm, "
+      "angle_deg), as `cannula calibrate bifurcation --data` reads it.");
+  m.def(
+      "fit_bifurcation",
+      [](const Eigen::VectorXd& overlaps, const Eigen::VectorXd& rotations, double confidence) {
+        if (overlaps.size() != rotations.size())
+          throw Error("overlaps, relative_rotations: expected the same number of values, got " +
+                      std::to_string(overlaps.size()) + " and " + std::to_string(rotations.size()));
+        std::vector<cal::SnapMeasurement> data;
+        for (Eigen::Index k = 0; k < overlaps.size(); ++k)
+          data.push_back({overlaps[k], rotations[k]});
+        cal::BifurcationFitOptions o;
+        o.confidence = confidence;
+        cal::BifurcationFit f;
+        {
+          py::gil_scoped_release release;
+          f = cal::fitBifurcation(data, o);
+        }
+        py::dict d;
+        d["status"] = cal::toString(f.status);
+        d["message"] = f.message;
+        d["beta"] = f.beta;
+        d["beta_se"] = f.beta_se;
+        d["ci"] = py::make_tuple(f.ci_low, f.ci_high);
+        d["cessation_overlap"] = f.cessation_overlap;
+        d["residuals"] = f.residuals;
+        d["rms"] = f.rms;
+        d["no_snap"] = f.no_snap;
+        d["iterations"] = f.iterations;
+        return d;
+      },
+      py::arg("overlaps"), py::arg("relative_rotations"), py::arg("confidence") = 0.95, R"doc(
+The bifurcation calibration of `cannula calibrate bifurcation`: beta (1/m) of the two-tube
+snap law fitted to snaps measured at curved overlaps (m) and relative rotations (rad, above pi),
+with its standard error and confidence interval. Returns a dict: status ("ok",
+"ill_conditioned", "not_converged"), message, beta, beta_se, ci (low, high), cessation_overlap
+(m), residuals (rad), rms (rad), no_snap (indices), iterations.)doc");
+  m.def(
+      "calibrate_shape",
+      [](const RobotPtr& robot, const std::string& data_path,
+         const std::optional<std::string>& registration_path, double rotation_radius) {
+        cal::requireShapeCalibrationRobot(*robot);
+        const std::vector<cal::ShapeMeasurement> data = cal::readShapeData(data_path, *robot);
+        cal::ShapeFitOptions o;
+        o.rotation_radius = rotation_radius;
+        cal::BaseFrame start;
+        std::string from = "nominal_model_points";
+        if (registration_path) {
+          std::vector<Eigen::Vector3d> base, world;
+          cal::readRegistrationData(*registration_path, base, world);
+          start = cal::registerBaseFrame(base, world);
+          from = "registration";
+        } else {
+          start = cal::nominalStartFrame(*robot, data);
+        }
+        cal::ShapeCalibration c;
+        {
+          py::gil_scoped_release release;
+          c = cal::calibrateShape(*robot, data, start, from, o);
+        }
+        py::dict d;
+        d["status"] = cal::toString(c.torsion.status);
+        d["start_frame_from"] = c.start_frame_from;
+        d["points"] = data.size();
+        d["torsion"] = shapeFitDict(c.torsion);
+        d["torsionless"] = shapeFitDict(c.torsionless);
+        return d;
+      },
+      py::arg("robot"), py::arg("data"), py::arg("registration") = py::none(),
+      py::arg("rotation_radius") = 0.349, R"doc(
+The shape calibration of `cannula calibrate shape`: the transmission (torsion) and the
+torsionless model of a two-tube robot fitted to measured points (the CSV file `data`, mm and
+deg) from a start frame registered from `registration` points (CSV) or from the nominal model's
+predictions, the rotation kept within rotation_radius (rad) of the start. Returns a dict:
+status (the torsion fit's), start_frame_from, points, and per model (torsion, torsionless):
+status, parameter_names, start_parameters, fitted_parameters (b1 1/m, b2, ...), standard_errors,
+ci95, fitted_frame_position (m), fitted_frame_rotation (rotation vector, rad), tip errors before
+and after (m), residual_sd (m), intervals_valid, iterations.)doc");
+
+  // --- design search ---------------------------------------------------------------------
+  m.def(
+      "design_robot",
+      [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
+         std::uint64_t seed, int jobs, int generations, int population) {
+        cd::ObjectiveOptions oo;
+        oo.seed = seed;
+        oo.jobs = jobs;
+        cd::requireValid(oo);
+        const cd::DesignSpace& space = cd::defaultDesignSpace();
+        cd::SearchOptions so;
+        so.time = time;
+        so.seed = seed;
+        so.generations = generations;
+        so.population = population;
+        cd::SearchResult r;
+        {
+          py::gil_scoped_release release;
+          cd::Objective objective(*scene, tasks, space, oo);
+          r = cd::searchDesign(objective, so);
+        }
+        py::dict d;
+        d["robot_yaml"] =
+            cd::robotYaml(space, r.design,
+                          {"Designed by cannula.design_robot (seed " + std::to_string(seed) +
+                               "): " + std::to_string(r.evaluation.solved) + " of " +
+                               std::to_string(tasks.size()) + " tasks solved.",
+                           ""},
+                          "designed");
+        d["solved"] = r.evaluation.solved;
+        d["score"] = r.evaluation.score;
+        d["min_clearance_m"] = r.evaluation.min_clearance;
+        py::list stages;
+        for (const cd::TaskOutcome& t : r.evaluation.tasks)
+          stages.append(py::make_tuple(t.id, cd::toString(t.stage)));
+        d["tasks"] = stages;
+        d["generations"] = r.generations;
+        d["evaluations"] = r.evaluations;
+        d["time"] = r.time;
+        d["stopped_by"] = r.stopped_by;
+        return d;
+      },
+      py::arg("scene"), py::arg("tasks"), py::arg("time") = 600.0, py::arg("seed") = 1,
+      py::arg("jobs") = 1, py::arg("generations") = 0, py::arg("population") = 10, R"doc(
+`cannula design` from Python, in the shipped default design space (bronchoscope-deployed 3-tube
+robots): self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks,
+for at most `time` s (and `generations`, when > 0), seeded. Returns a dict: robot_yaml (the
+robot file of the best design; write it and load_robot it), solved, score, min_clearance_m,
+tasks ((id, stage) per task), generations, evaluations, time (s), stopped_by.)doc");
 }

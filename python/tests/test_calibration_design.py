@@ -1,0 +1,90 @@
+"""Calibration and design bindings: known answers from synthetic data, equal to the CLI's."""
+import math
+
+import numpy as np
+import pytest
+
+import cannula
+from conftest import path
+
+SEED = path("environments", "robots", "seed_prototype.yaml")
+
+
+def snap_angle(beta, overlap):
+    lam = -beta * overlap
+    return math.acos(-1.0 / lam) + math.sqrt(lam * lam - 1.0)
+
+
+def test_bifurcation_fit_recovers_beta_and_equals_the_cli(cli, tmp_path):
+    beta = -33.6898799553526
+    overlaps = np.array([0.045 + 0.006 * k for k in range(8)])
+    angles = np.array([snap_angle(beta, l) + math.radians(1.5 if k % 2 else -1.5)
+                       for k, l in enumerate(overlaps)])
+    f = cannula.fit_bifurcation(overlaps, angles)
+    assert f["status"] == "ok"
+    assert f["beta"] == pytest.approx(beta, rel=0.02)
+    assert f["ci"][0] < beta < f["ci"][1] and f["beta_se"] > 0
+    assert f["cessation_overlap"] == pytest.approx(1.0 / abs(f["beta"]), rel=1e-12)
+    data = tmp_path / "snaps.csv"
+    data.write_text("overlap_mm,angle_deg\n" + "".join(
+        "%.17g,%.17g\n" % (l * 1e3, math.degrees(a)) for l, a in zip(overlaps, angles)))
+    l, a = cannula.read_snap_data(str(data))
+    np.testing.assert_allclose(l, overlaps, rtol=1e-15)
+    np.testing.assert_allclose(a, angles, rtol=1e-15)
+    _, j = cli("calibrate", "bifurcation", "--data", str(data))
+    assert j["beta"] == pytest.approx(f["beta"], rel=1e-12)
+    with pytest.raises(cannula.Error, match="same number"):
+        cannula.fit_bifurcation(overlaps, angles[:3])
+
+
+def test_shape_calibration_recovers_the_nominal_robot_and_the_shift(cli, tmp_path):
+    # Tips of the nominal seed prototype (turned from rest) in a world frame shifted by
+    # (10, -5, 30) mm: both the CLI and the bindings recover the nominal b1 and the shift.
+    robot = cannula.load_robot(SEED)
+    lengths = robot.tube_lengths
+    shift = np.array([10.0, -5.0, 30.0])
+    rows = ["kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,z_mm"]
+    ends = [(100, 110), (140, 180), (150, 200), (170, 220), (180, 190), (120, 205)]
+    rots = [(0, 0), (0, 60), (30, 150), (-40, 120), (90, -30), (10, 200)]
+    for (e0, e1), (a0, a1) in zip(ends, rots):
+        t = np.array([e0, e1]) * 1e-3 - lengths
+        a = np.radians([a0, a1])
+        rest = robot.turn_from_rest(t, a)
+        tip = robot.forward_kinematics(t, a, psi0=rest["final_psi"]).tip_position * 1e3 + shift
+        rows.append("tip,,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g"
+                    % (t[0] * 1e3, a0, t[1] * 1e3, a1, *tip))
+    data = tmp_path / "shape.csv"
+    data.write_text("\n".join(rows) + "\n")
+    c = cannula.calibrate_shape(robot, str(data))
+    assert c["status"] == "ok" and c["start_frame_from"] == "nominal_model_points"
+    torsion = c["torsion"]
+    _, j = cli("calibrate", "shape", "--robot", SEED, "--data", str(data))
+    b1 = j["torsion"]["parameters"]["b1"]["fitted"]
+    k = torsion["parameter_names"].index("b1")
+    assert torsion["fitted_parameters"][k] == pytest.approx(b1, rel=1e-9)
+    _, p = cli("parameters", "--robot", SEED)
+    assert torsion["fitted_parameters"][k] == pytest.approx(p["b1"]["nominal"], rel=1e-5)
+    np.testing.assert_allclose(torsion["fitted_frame_position"] * 1e3, shift, atol=1e-5)
+    assert torsion["max_tip_error_after"] < 1e-8
+    cosserat = cannula.load_robot(path("environments", "robots", "seed_prototype_cosserat.yaml"))
+    with pytest.raises(cannula.Error, match="cosserat"):
+        cannula.calibrate_shape(cosserat, str(data))
+
+
+def test_design_search_is_deterministic_and_its_robot_scores_what_it_says():
+    scene, tasks = cannula.task_file_scene(path("environments", "airways",
+                                                "bronchial_tree_tasks.json"),
+                                           path("environments", "robots", "bronchial.yaml"))
+    few = tasks[:2]
+    a = cannula.design_robot(scene, few, time=600.0, seed=3, generations=1, population=7)
+    b = cannula.design_robot(scene, few, time=600.0, seed=3, generations=1, population=7)
+    assert a["robot_yaml"] == b["robot_yaml"] and a["stopped_by"] == "generations"
+    assert len(a["tasks"]) == 2 and 0 <= a["solved"] <= 2
+    import os
+    import tempfile
+
+    f = os.path.join(tempfile.mkdtemp(), "designed.yaml")
+    open(f, "w").write(a["robot_yaml"])
+    designed = cannula.load_robot(f)
+    e = cannula.DesignObjective(scene, few, seed=3).evaluate(designed)
+    assert e["solved"] == a["solved"] and e["score"] == pytest.approx(a["score"], rel=1e-12)

@@ -345,7 +345,16 @@ ob::PlannerPtr allocatePlanner(const std::string& name, const ob::SpaceInformati
     return withRange(std::make_shared<Seeded<og::RRTConnect>>(si, seed), range);
   if (name == "rrtstar") return withRange(std::make_shared<Seeded<og::RRTstar>>(si, seed), range);
   if (name == "prmstar") return std::make_shared<Seeded<og::PRMstar>>(si, seed);
-  if (name == "bitstar") return std::make_shared<og::BITstar>(si);
+  if (name == "bitstar") {
+    // Without graph pruning: OMPL 1.5's BIT* may prune the start and the goal vertex of a direct
+    // start-to-goal solution when the goal region has several goal states, then dereference the
+    // pruned goal when it publishes the solution (a segfault in bestPathFromGoalToStart, seen
+    // in plan_bench on the synthetic tasks at 0.1 s). Pruning only saves memory and time on
+    // long runs; the queries here are seconds long.
+    auto p = std::make_shared<og::BITstar>(si);
+    p->setPruning(false);
+    return p;
+  }
   if (name == "kpiece") return withRange(std::make_shared<Seeded<og::KPIECE1>>(si, seed), range);
   if (name == "deploy") return withRange(std::make_shared<DeploymentRRTConnect>(si, seed), range);
   if (name == "bitrrt") return withRange(std::make_shared<og::BiTRRT>(si), range);

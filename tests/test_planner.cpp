@@ -1,6 +1,7 @@
 // Snap-free planning (planning/planner.hpp): known free, blocked and snapping problems; every
 // returned path is re-checked independently of the planner.
 #include <gtest/gtest.h>
+#include <ompl/geometric/planners/informedtrees/BITstar.h>
 
 #include <cmath>
 #include <filesystem>
@@ -442,6 +443,36 @@ TEST_F(Planner, TheGoalSamplerFindsDistinctValidGoalStates) {
     for (unsigned b = a + 1; b < n; ++b)
       EXPECT_GE(si->distance(states[a], states[b]), 1e-4) << "goal states " << a << ", " << b;
   for (ompl::base::State* st : states) si->freeState(st);
+}
+
+// BIT* on a query whose goal region has several goal states and whose solution is direct (the
+// synthetic task that made OMPL 1.5's BIT* dereference a pruned goal vertex in plan_bench):
+// repeated short queries all end with a status, and the planner is set up without graph
+// pruning.
+TEST_F(Planner, BitStarSurvivesDirectSolutionsToSeveralGoals) {
+  Eigen::Vector3d target;
+  const environment::Scene s = syntheticTask("tree_right_main_gen3_s3", target);
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = target;
+  r.planner = "bitstar";
+  r.time = 0.2;
+  int solved = 0;
+  for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+    r.seed = seed;
+    const PlanResult p = planning::plan(s, r);
+    ASSERT_TRUE(p.status == PlanStatus::Solved || p.status == PlanStatus::NoPath) << p.message;
+    if (p.status == PlanStatus::Solved) {
+      ++solved;
+      EXPECT_TRUE(snapFree(s.robot(), p.path));
+    }
+  }
+  EXPECT_GT(solved, 0);
+  planning::PlanningContext context(s, r);
+  const auto bit = std::dynamic_pointer_cast<ompl::geometric::BITstar>(
+      planning::simpleSetup(context).getPlanner());
+  ASSERT_NE(bit, nullptr);
+  EXPECT_FALSE(bit->getPruning());
 }
 
 }  // namespace

@@ -299,6 +299,23 @@ tubes:
   EXPECT_EQ(sa["backbone"].size(), sb["backbone"].size());
 }
 
+TEST_F(Cli, LimitMessagesSpeakTheUsersUnitsAndCountTubesFromOne) {
+  // The options are in mm and degrees, tubes 1-based: so are the refusals (exit 3).
+  const Result r =
+      run({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,5000"});
+  EXPECT_EQ(r.code, 3) << r.out << r.err;
+  const std::string all = r.out + r.err;
+  EXPECT_NE(all.find("tube 2 ("), std::string::npos) << all;
+  EXPECT_NE(all.find("rotation 5000 deg: outside its limits ["), std::string::npos) << all;
+  EXPECT_EQ(all.find(" rad"), std::string::npos) << all;
+  const Result t = run({"fk", "--robot", kSeed, "--translation", "50,100", "--rotation", "0,0"});
+  EXPECT_EQ(t.code, 3) << t.out << t.err;
+  const std::string tall = t.out + t.err;
+  EXPECT_NE(tall.find("tube 1 ("), std::string::npos) << tall;
+  EXPECT_NE(tall.find("translation 50 mm:"), std::string::npos) << tall;
+  EXPECT_NE(tall.find("(expected <= 0 mm)"), std::string::npos) << tall;
+}
+
 TEST_F(Cli, TinySpacingsAreRefusedInTheUsersUnit) {
   // Far below any use: refused with the limit and a spacing that works, in mm (not an int
   // overflow giving a few points, nor an allocation that exhausts the memory).

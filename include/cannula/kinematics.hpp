@@ -11,6 +11,7 @@
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/kinematics/jacobian.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
 #include "cannula/kinematics/links.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 #include "cannula/kinematics/sampling.hpp"

@@ -54,7 +54,8 @@ int runCheck(const CheckArgs& a) {
   json j = {{"command", "check"}, {"scene", a.scene}, {"length_unit", scale.unit}};
   j["translation"] = lengths(q.translation, scale);
   j["rotation_deg"] = degrees(q.rotation);
-  if (const kinematics::LimitCheck c = model.checkLimits(q); !c.ok)
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scale));
+      !c.ok)
     return reportOutsideLimits(j, c.message, a.json);
   const kinematics::PathResult path = kinematics::turnFromRest(model, q);
   if (path.status != kinematics::PathStatus::Completed)

@@ -11,6 +11,7 @@
 
 #include "cannula/constants.hpp"
 #include "cannula/io/length_unit.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 
 namespace cannula::cli {
@@ -76,6 +77,12 @@ int parseInteger(const std::string& text, const std::string& option, int lo, int
 
 /// An unsigned 64-bit integer (decimal digits only).
 std::uint64_t parseUnsigned64(const std::string& text, const std::string& option);
+
+/// How the command line's messages speak: `scale`'s unit, degrees, tubes from 1 (as --tubes
+/// and the p1/a1 columns count them).
+inline kinematics::MessageUnits messageUnits(const LengthScale& scale) {
+  return {scale.unit, scale.metres, true, true};
+}
 
 /// Refuses, in the user's unit, a length option that would make too many pieces: throws
 /// cannula::Error "<option> <text> <unit>: gives <count> <what>, more than the limit <limit>;

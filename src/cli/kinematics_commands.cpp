@@ -69,12 +69,14 @@ int runFk(const FkArgs& a) {
   json j = header("fk", robot);
   j["configuration"] = {{"translation", lengths(q.translation, scale)},
                         {"rotation_deg", degrees(q.rotation)}};
-  if (const kinematics::LimitCheck c = model.checkLimits(q); !c.ok) {
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scale));
+      !c.ok) {
     return reportOutsideLimits(j, c.message, a.json);
   }
   Configuration start = from ? *from : q;
   if (!from) start.rotation.setZero();
-  if (const kinematics::LimitCheck c = model.checkLimits(start); !c.ok) {
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, start, messageUnits(scale));
+      !c.ok) {
     return reportOutsideLimits(
         j,
         (from ? std::string("--from-rotation: ")
@@ -186,10 +188,12 @@ int runSweep(const SweepArgs& a) {
   j["rotation_from_deg"] = degrees(q0.rotation);
   j["rotation_to_deg"] = degrees(q1.rotation);
   j["steps"] = steps;
-  if (const kinematics::LimitCheck c = model.checkLimits(q0); !c.ok) {
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q0, messageUnits(scale));
+      !c.ok) {
     return reportOutsideLimits(j, "start (--translation, --rotation-from): " + c.message, a.json);
   }
-  if (const kinematics::LimitCheck c = model.checkLimits(q1); !c.ok) {
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q1, messageUnits(scale));
+      !c.ok) {
     return reportOutsideLimits(j, "end (--translation, --rotation-to): " + c.message, a.json);
   }
 
@@ -258,7 +262,8 @@ int runBifurcation(const BifurcationArgs& a) {
 
   json j = header("bifurcation", robot);
   j["translation"] = lengths(q.translation, scale);
-  if (const kinematics::LimitCheck c = model.checkLimits(q); !c.ok) {
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scale));
+      !c.ok) {
     return reportOutsideLimits(j, c.message, a.json);
   }
   const kinematics::TwoTubeBifurcation b = kinematics::twoTubeBifurcation(model, q);
@@ -372,7 +377,8 @@ int runLandscape(const LandscapeArgs& a) {
   j["rotation_deg"] = degrees(q.rotation);
   j["grid"] = grid;
   j["range_deg"] = half_range_deg;
-  if (const kinematics::LimitCheck c = model.checkLimits(q); !c.ok) {
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scale));
+      !c.ok) {
     return reportOutsideLimits(j, c.message, a.json);
   }
   const kinematics::EnergyLandscape landscape =

@@ -5,6 +5,7 @@
 
 #include "cannula/constants.hpp"
 #include "cannula/error.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
 
 namespace cannula::kinematics {
 
@@ -227,47 +228,73 @@ void RobotModel::requireConfiguration(const Configuration& q, const char* what) 
 }
 
 LimitCheck RobotModel::checkLimits(const Configuration& q) const {
-  requireConfiguration(q);
-  const int n = tubeCount();
+  return kinematics::checkLimits(*this, q, MessageUnits{});
+}
+
+LimitCheck checkLimits(const RobotModel& model, const Configuration& q, const MessageUnits& units) {
+  model.requireConfiguration(q);
+  if (!(units.metres_per_unit > 0.0) || !std::isfinite(units.metres_per_unit))
+    throw Error("units.metres_per_unit: expected a positive length, got " +
+                std::to_string(units.metres_per_unit));
+  const int n = model.tubeCount();
+  const std::vector<Tube>& tubes_ = model.tubes();
   auto fail = [](std::ostringstream& s) { return LimitCheck{false, s.str()}; };
+  // Lengths and angles in the reader's units, tubes by number (0- or 1-based) and name.
+  const double per_unit = units.metres_per_unit;
+  const auto len = [&](double metres) {
+    std::ostringstream s;
+    s << metres / per_unit;
+    return s.str();
+  };
+  const std::string lu = " " + units.length;
+  const auto ang = [&](double radians) {
+    std::ostringstream s;
+    s << (units.degrees ? radians * 180.0 / kPi : radians);
+    return s.str();
+  };
+  const std::string au = units.degrees ? " deg" : " rad";
+  const int first = units.one_based_tubes ? 1 : 0;
+  const auto tube = [&](int i) {
+    return "tube " + std::to_string(i + first) + " ('" +
+           tubes_[static_cast<std::size_t>(i)].spec.name + "')";
+  };
   for (int i = 0; i < n; ++i) {
     const Tube& t = tubes_[static_cast<std::size_t>(i)];
     const double p = q.translation[i];
     if (p > kLengthTolerance) {
       std::ostringstream s;
-      s << "tube " << i << " ('" << t.spec.name << "') translation " << p
-        << " m: its proximal end would be pushed past the base frame (expected <= 0)";
+      s << tube(i) << " translation " << len(p) << lu
+        << ": its proximal end would be pushed past the base frame (expected <= 0" << lu << ")";
       return fail(s);
     }
     if (p < -t.length - kLengthTolerance) {
       std::ostringstream s;
-      s << "tube " << i << " ('" << t.spec.name << "') translation " << p
-        << " m: its distal end would be behind the base frame (expected >= " << -t.length << ")";
+      s << tube(i) << " translation " << len(p) << lu
+        << ": its distal end would be behind the base frame (expected >= " << len(-t.length) << lu
+        << ")";
       return fail(s);
     }
     if (q.rotation[i] < t.spec.rotation_min || q.rotation[i] > t.spec.rotation_max) {
       std::ostringstream s;
-      s << "tube " << i << " ('" << t.spec.name << "') rotation " << q.rotation[i]
-        << " rad: outside its limits [" << t.spec.rotation_min << ", " << t.spec.rotation_max
-        << "]";
+      s << tube(i) << " rotation " << ang(q.rotation[i]) << au << ": outside its limits ["
+        << ang(t.spec.rotation_min) << ", " << ang(t.spec.rotation_max) << "]" << au;
       return fail(s);
     }
     if (i > 0) {
       const Tube& o = tubes_[static_cast<std::size_t>(i - 1)];
       if (p > q.translation[i - 1] + kLengthTolerance) {
         std::ostringstream s;
-        s << "tube " << i << " ('" << t.spec.name << "') translation " << p
-          << " m: its carriage would be in front of tube " << i - 1
-          << "'s (expected <= " << q.translation[i - 1] << ")";
+        s << tube(i) << " translation " << len(p) << lu << ": its carriage would be in front of "
+          << tube(i - 1) << "'s (expected <= " << len(q.translation[i - 1]) << lu << ")";
         return fail(s);
       }
       const double end = p + t.length;
       const double outer_end = q.translation[i - 1] + o.length;
       if (end < outer_end - kLengthTolerance) {
         std::ostringstream s;
-        s << "tube " << i << " ('" << t.spec.name << "') translation " << p
-          << " m: its distal end (s = " << end << " m) would be inside tube " << i - 1
-          << " (which ends at s = " << outer_end << " m)";
+        s << tube(i) << " translation " << len(p) << lu << ": its distal end (s = " << len(end)
+          << lu << ") would be inside " << tube(i - 1) << " (which ends at s = " << len(outer_end)
+          << lu << ")";
         return fail(s);
       }
     }

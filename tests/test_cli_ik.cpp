@@ -263,6 +263,25 @@ TEST_F(CliIk, UnreachableTargetIsNotConvergedWithTheClosestTip) {
   EXPECT_EQ(j["psi_deg"].size(), 2u);
 }
 
+// --max-restarts: a restart budget instead of the wall clock. An unreachable target spends it
+// all, and two runs (on a machine whose load may differ) give the same configuration.
+TEST_F(CliIk, MaxRestartsMakesTheAnswerReproducible) {
+  const std::vector<std::string> args = {"ik",       "--robot",        kThreeTube, "--target",
+                                         "0,0,2000", "--max-restarts", "25"};
+  const json a = runJson(args, 4);
+  const json b = runJson(args, 4);
+  ASSERT_EQ(a.value("status", ""), "not_converged") << a.dump();
+  EXPECT_EQ(a["restarts"].get<int>(), 25);
+  EXPECT_EQ(b["restarts"].get<int>(), 25);
+  EXPECT_EQ(a["translation"], b["translation"]);
+  EXPECT_EQ(a["rotation_deg"], b["rotation_deg"]);
+  EXPECT_EQ(a["position_error"], b["position_error"]);
+  const Result bad =
+      run({"ik", "--robot", kThreeTube, "--target", "0,0,2000", "--max-restarts", "-1", "--json"});
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("--max-restarts"), std::string::npos) << bad.err;
+}
+
 TEST_F(CliIk, TextOutputWithoutJson) {
   const Result r =
       run({"ik", "--robot", kSeed, "--target", "10,0,150", "--time-budget-ms", "20000"});

@@ -33,7 +33,7 @@ using kinematics::TubeVector;
 
 struct IkArgs {
   std::string robot, target, targets, direction, seed_translation, seed_rotation, tolerance,
-      direction_tolerance_deg, time_budget_ms, jacobian = "analytic", rng_seed;
+      direction_tolerance_deg, time_budget_ms, jacobian = "analytic", rng_seed, max_restarts;
   bool json = false;
   CLI::Option* target_opt = nullptr;
   CLI::Option* targets_opt = nullptr;
@@ -44,6 +44,7 @@ struct IkArgs {
   CLI::Option* direction_tolerance_opt = nullptr;
   CLI::Option* time_budget_opt = nullptr;
   CLI::Option* rng_seed_opt = nullptr;
+  CLI::Option* max_restarts_opt = nullptr;
 };
 
 /// Numbers as written, joined back for messages ("1,0,0").
@@ -183,7 +184,8 @@ int runIk(const IkArgs& a) {
   if (has_seed_translation) {
     seed.translation = parseLengths(a.seed_translation, "--seed-translation", n, scale);
     seed.rotation = parseAngles(a.seed_rotation, "--seed-rotation", n);
-    if (const kinematics::LimitCheck c = model.checkLimits(seed); !c.ok) {
+    if (const kinematics::LimitCheck c = kinematics::checkLimits(model, seed, messageUnits(scale));
+        !c.ok) {
       throw Error("--seed-translation, --seed-rotation: the seed breaks a joint limit: " +
                   c.message);
     }
@@ -220,6 +222,13 @@ int runIk(const IkArgs& a) {
     throw Error("--jacobian: expected 'analytic' or 'fd', got '" + jacobian + "'");
   }
   if (a.rng_seed_opt->count() > 0) options.seed = parseUnsigned64(a.rng_seed, "--rng-seed");
+  // A restart budget instead of the wall clock: the same answer on any machine and under any
+  // load (the wall-clock budget is lifted unless --time-budget-ms is given too).
+  if (a.max_restarts_opt->count() > 0) {
+    options.max_restarts = parseInteger(a.max_restarts, "--max-restarts", 0, 1000000);
+    if (a.time_budget_opt->count() == 0)
+      options.time_budget = std::numeric_limits<double>::infinity();
+  }
   if (!(options.position_tolerance > 0.0) || !std::isfinite(options.position_tolerance)) {
     throw Error("--tolerance: expected a positive length, got '" + std::string(trim(a.tolerance)) +
                 "'");
@@ -345,6 +354,11 @@ void registerIk(CLI::App& app, Action& action) {
                   "Jacobian: analytic (default) or fd (finite differences)");
   args->rng_seed_opt = sub->add_option("--rng-seed", args->rng_seed,
                                        "seed of the start table and random restarts (default 1)");
+  args->max_restarts_opt = sub->add_option(
+      "--max-restarts", args->max_restarts,
+      "deterministic mode: at most this many random restarts per target and no wall-clock "
+      "budget (unless --time-budget-ms is given too), so a run gives the same answer on any "
+      "machine (default: 1000 restarts within the time budget)");
   sub->add_flag("--json", args->json,
                 "print JSON on stdout instead of text (--targets: one object per line)");
   sub->callback([args, &action] { action = [args] { return runIk(*args); }; });

@@ -447,8 +447,11 @@ TEST_F(Cli, BifurcationAgreesWithTheLibraryAndTheClosedForm) {
       cannula::kinematics::twoTubeBifurcation(model, q);
   EXPECT_NEAR(j["lambda"].get<double>(), b.lambda, 1e-12 * b.lambda);
   EXPECT_NEAR(j["beta"].get<double>(), b.beta, 1e-12 * std::abs(b.beta));
-  EXPECT_NEAR(j["curved_overlap"].get<double>(), b.curved_overlap, 1e-15);
-  EXPECT_NEAR(j["cessation_overlap"].get<double>(), b.cessation_overlap, 1e-15);
+  // Lengths in the file's unit (mm), as length_unit and the units object say.
+  EXPECT_EQ(j["length_unit"], "mm");
+  EXPECT_EQ(j["units"]["curved_overlap"], "mm");
+  EXPECT_NEAR(j["curved_overlap"].get<double>(), b.curved_overlap * 1e3, 1e-12);
+  EXPECT_NEAR(j["cessation_overlap"].get<double>(), b.cessation_overlap * 1e3, 1e-12);
   EXPECT_NEAR(j["interaction_weight"].get<double>(), b.interaction_weight, 1e-15);
   ASSERT_TRUE(b.snap_relative_rotation.has_value());
   EXPECT_NEAR(j["snap_relative_rotation_deg"].get<double>(), *b.snap_relative_rotation * 180 / kPi,
@@ -464,11 +467,11 @@ TEST_F(Cli, BifurcationAgreesWithTheLibraryAndTheClosedForm) {
   const double c3 = k1 * k2 * (kKappa1 / mm) * (kKappa2 / mm) / (k1 + k2);
   const double l = 82.3 * mm;
   const double lambda = l * c3 * (1.0 / c1 + 1.0 / c2);
-  EXPECT_NEAR(j["curved_overlap"].get<double>(), l, 1e-12);
+  EXPECT_NEAR(j["curved_overlap"].get<double>(), l / mm, 1e-9);
   EXPECT_NEAR(j["interaction_weight"].get<double>(), l * c3, 1e-9 * l * c3);
   EXPECT_NEAR(j["lambda"].get<double>(), lambda, 1e-9 * lambda);
   EXPECT_NEAR(j["beta"].get<double>(), -lambda / l, 1e-9 * lambda / l);
-  EXPECT_NEAR(j["cessation_overlap"].get<double>(), l / lambda, 1e-9 * l / lambda);
+  EXPECT_NEAR(j["cessation_overlap"].get<double>(), l / lambda / mm, 1e-9 * l / lambda / mm);
   const double snap = std::acos(-1.0 / lambda) + std::sqrt(lambda * lambda - 1.0);
   EXPECT_NEAR(j["snap_relative_rotation_deg"].get<double>(), snap * 180.0 / kPi, 1e-6);
   EXPECT_NEAR(j["snap_relative_angle_deg"].get<double>(), std::acos(-1.0 / lambda) * 180.0 / kPi,
@@ -480,7 +483,7 @@ TEST_F(Cli, BifurcationBelowTheCessationOverlapHasNoSnap) {
   const json full = runJson({"bifurcation", "--robot", kSeed, "--translation", kFullOverlap});
   const json j = runJson({"bifurcation", "--robot", kSeed, "--translation", "-93.5,-146.2"});
   ASSERT_EQ(j.value("status", ""), "ok");
-  EXPECT_NEAR(j["curved_overlap"].get<double>(), 0.020, 1e-12);
+  EXPECT_NEAR(j["curved_overlap"].get<double>(), 20.0, 1e-9);
   // lambda is proportional to the overlap (constant curvatures).
   EXPECT_NEAR(j["lambda"].get<double>(), full["lambda"].get<double>() * 20.0 / 82.3, 1e-9);
   EXPECT_LT(j["lambda"].get<double>(), 1.0);

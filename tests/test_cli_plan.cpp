@@ -174,6 +174,14 @@ TEST_F(CliPlan, BadInputIsAUsageErrorAndWritesNothing) {
   EXPECT_NE(r.err.find("--target"), std::string::npos) << r.err;
   r = run({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "nope", "--out", out});
   EXPECT_EQ(r.code, kUsage);
+  EXPECT_NE(r.err.find("--planner: expected one of rrtconnect, "), std::string::npos) << r.err;
+  // The planner's name is checked before the scene loads: a bad name with a missing scene is
+  // refused for the name (no mesh is read for a query that cannot run).
+  r = run({"plan", "--scene", (dir_ / "missing.yaml").string(), "--target", "0,0,22", "--planner",
+           "nope", "--out", out});
+  EXPECT_EQ(r.code, kUsage);
+  EXPECT_NE(r.err.find("--planner"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("missing.yaml"), std::string::npos) << r.err;
   r = run({"plan", "--scene", kScene, "--target", "0,0,22", "--out",
            (dir_ / "no_such_dir" / "t.json").string()});
   EXPECT_EQ(r.code, kUsage);

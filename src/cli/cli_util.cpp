@@ -3,6 +3,7 @@
 
 #include "cli_util.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <iostream>
@@ -12,6 +13,7 @@
 #include <system_error>
 
 #include "cannula/error.hpp"
+#include "cannula/planning/ompl_setup.hpp"
 
 namespace cannula::cli {
 
@@ -151,6 +153,14 @@ std::uint64_t parseUnsigned64(const std::string& text, const std::string& option
                 std::to_string(std::numeric_limits<std::uint64_t>::max()) + ", got '" + t + "'");
   }
   return value;
+}
+
+void requirePlannerName(const std::string& name, const std::string& option) {
+  const std::vector<std::string>& names = planning::plannerNames();
+  if (std::find(names.begin(), names.end(), name) != names.end()) return;
+  std::string list;
+  for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
+  throw Error(option + ": expected one of " + list + ", got '" + name + "'");
 }
 
 }  // namespace cannula::cli

@@ -269,19 +269,20 @@ int runBifurcation(const BifurcationArgs& a) {
   const kinematics::TwoTubeBifurcation b = kinematics::twoTubeBifurcation(model, q);
   j["status"] = "ok";
   j["interaction_weight"] = number(b.interaction_weight);
-  j["curved_overlap"] = number(b.curved_overlap);
+  // Lengths in the robot file's unit (length_unit), as the text output and --translation.
+  j["curved_overlap"] = number(scale.fromMetres(b.curved_overlap));
   j["lambda"] = number(b.lambda);
   j["beta"] = number(b.beta);
-  j["cessation_overlap"] = number(b.cessation_overlap);
+  j["cessation_overlap"] = number(scale.fromMetres(b.cessation_overlap));
   j["snap_relative_rotation_deg"] =
       b.snap_relative_rotation ? json(toDegrees(*b.snap_relative_rotation)) : json(nullptr);
   j["snap_relative_angle_deg"] =
       b.snap_relative_angle ? json(toDegrees(*b.snap_relative_angle)) : json(nullptr);
   j["units"] = {{"interaction_weight", "N m/rad"},
-                {"curved_overlap", "m"},
+                {"curved_overlap", scale.unit},
                 {"lambda", "1"},
                 {"beta", "1/m"},
-                {"cessation_overlap", "m"},
+                {"cessation_overlap", scale.unit},
                 {"snap_relative_rotation_deg", "deg"},
                 {"snap_relative_angle_deg", "deg"}};
   if (a.json) {
@@ -296,8 +297,11 @@ int runBifurcation(const BifurcationArgs& a) {
             << scale.unit << '\n'
             << "interaction weight (N m/rad): " << fmt(b.interaction_weight) << '\n'
             << "snap at relative rotation (outer minus inner): "
-            << (b.snap_relative_rotation ? fmt(toDegrees(*b.snap_relative_rotation)) + " deg"
-                                         : std::string("none (lambda <= 1)"))
+            << (b.snap_relative_rotation
+                    ? fmt(toDegrees(*b.snap_relative_rotation)) + " deg turning the outer tube " +
+                          "ahead of the inner one, -" + fmt(toDegrees(*b.snap_relative_rotation)) +
+                          " deg turning it behind (as sweep reports it)"
+                    : std::string("none (lambda <= 1)"))
             << '\n';
   return kExitOk;
 }

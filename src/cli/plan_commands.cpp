@@ -137,6 +137,8 @@ int runPlan(const PlanArgs& a) {
   // instead of killing the process: nothing is written after one, and an export under way
   // completes (each file is replaced atomically).
   installInterruptHandler();
+  // Checked before the scene (and its meshes) load.
+  requirePlannerName(a.planner, "--planner");
   const environment::Scene scene = environment::Scene::load(a.scene);
   const kinematics::RobotModel& model = scene.robot();
   const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
@@ -173,15 +175,7 @@ int runPlan(const PlanArgs& a) {
     request.target.angular_tolerance =
         toRadians(parsePositive(a.angle_tolerance, "--angle-tolerance").value);
   }
-  {
-    const std::vector<std::string>& names = planning::plannerNames();
-    if (std::find(names.begin(), names.end(), a.planner) == names.end()) {
-      std::string list;
-      for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
-      throw Error("--planner: expected one of " + list + ", got '" + a.planner + "'");
-    }
-    request.planner = a.planner;
-  }
+  request.planner = a.planner;
   if (!a.time.empty()) request.time = parsePositive(a.time, "--time").value;
   if (!a.seed.empty()) request.seed = parseUnsigned64(a.seed, "--seed");
   request.simplify = !a.no_simplify;

@@ -134,15 +134,8 @@ int runTasksCommand(const TasksArgs& a) {
   planning::PlanRequest request;
   request.time = parsePositive(a.time, "--time").value;
   request.seed = parseUnsigned64(a.seed, "--seed");
-  {
-    const std::vector<std::string>& names = planning::plannerNames();
-    if (std::find(names.begin(), names.end(), a.planner) == names.end()) {
-      std::string list;
-      for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
-      throw Error("--planner: expected one of " + list + ", got '" + a.planner + "'");
-    }
-    request.planner = a.planner;
-  }
+  requirePlannerName(a.planner, "--planner");
+  request.planner = a.planner;
   if (!a.tolerance.empty())
     request.target.tolerance = parsePositive(a.tolerance, "--tolerance").value * 1e-3;
   const int jobs = parseInteger(a.jobs, "--jobs", 0, 4096);

@@ -316,6 +316,21 @@ TEST_F(Cli, LimitMessagesSpeakTheUsersUnitsAndCountTubesFromOne) {
   EXPECT_NE(tall.find("(expected <= 0 mm)"), std::string::npos) << tall;
 }
 
+TEST_F(Cli, NumbersOutOfRangeAndStrayCommasAreNamed) {
+  // A number beyond a double's range is not "not a number"; a trailing comma is pointed out.
+  const Result big =
+      run({"fk", "--robot", kSeed, "--translation", "1e400,-100", "--rotation", "0,0"});
+  EXPECT_EQ(big.code, 2);
+  EXPECT_NE(big.err.find("--translation: '1e400' (entry 1 of 2) is out of range"),
+            std::string::npos)
+      << big.err;
+  const Result comma =
+      run({"fk", "--robot", kSeed, "--translation=-50,-100,", "--rotation", "0,0"});
+  EXPECT_EQ(comma.code, 2);
+  EXPECT_NE(comma.err.find("got 3 (the last one empty: a comma at the end?)"), std::string::npos)
+      << comma.err;
+}
+
 TEST_F(Cli, TinySpacingsAreRefusedInTheUsersUnit) {
   // Far below any use: refused with the limit and a spacing that works, in mm (not an int
   // overflow giving a few points, nor an allocation that exhausts the memory).

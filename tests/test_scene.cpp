@@ -214,6 +214,14 @@ TEST_F(SceneFiles, RefusalsNameTheEntry) {
                 "environment[0].file");
   expectRefused("environment:\n  - {type: box, size: [1, 1], role: obstacle}\n",
                 "environment[0].size");
+  // Boxes beyond 1 km (the scene's unit is mm here): refused with the limit, not as a degenerate
+  // mesh with advice about an option boxes do not have.
+  expectRefused("environment:\n  - {type: box, size: [1e300, 1, 1], role: obstacle}\n",
+                "environment[0].size: expected edge lengths of at most 1e+06 mm (1 km)");
+  expectRefused(
+      "environment:\n  - {type: box, size: [1, 1, 1], pose: {position: [0, 0, 2e6]}, role: "
+      "obstacle}\n",
+      "environment[0].pose.position: expected a position within 1 km");
   expectRefused("colour: red\n", "unknown key");
   expectRefused(
       "environment:\n  - {type: mesh, file: scene.yaml, role: lumen, drop_degenerate: maybe}\n",

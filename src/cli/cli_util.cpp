@@ -39,7 +39,13 @@ Number parseFinite(std::string_view raw, const std::string& option, const std::s
   Number n;
   n.text = std::string(trim(raw));
   if (n.text.empty()) throw Error(option + ": expected a number, got an empty entry" + where);
-  if (!parseDecimal(n.text, n.value)) {
+  const std::errc parsed = io::parseDecimal(n.text, n.value);
+  if (parsed == std::errc::result_out_of_range) {
+    throw Error(option + ": '" + n.text + "'" + where +
+                " is out of range: a number must lie within +-1.8e308 (and be 0 or above "
+                "2.2e-308 in magnitude)");
+  }
+  if (parsed != std::errc()) {
     throw Error(option + ": expected a number, got '" + n.text + "'" + where);
   }
   if (!std::isfinite(n.value)) {
@@ -70,6 +76,10 @@ std::vector<Number> parseList(const std::string& text, const std::string& option
       s << "none";
     } else {
       s << entries.size();
+      if (trim(entries.back()).empty())
+        s << " (the last one empty: a comma at the end?)";
+      else if (trim(entries.front()).empty())
+        s << " (the first one empty: a comma at the start?)";
     }
     throw Error(s.str());
   }

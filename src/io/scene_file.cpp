@@ -26,6 +26,9 @@ namespace cannula::io {
 
 namespace {
 
+/// The largest box edge and box position accepted (m): 1 km.
+constexpr double kMaxBoxExtent = 1e3;
+
 using detail::describe;
 using detail::indexed;
 
@@ -159,10 +162,21 @@ class SceneParser : public detail::StrictYaml {
       const Fields f(*this, e, key, {"type", "size", "pose", "role"});
       out.size = numbers(f.require("size"), f.path("size"), 3) * spec.metres_per_unit;
       if (!(out.size.minCoeff() > 0.0)) fail(f.path("size"), "expected positive edge lengths");
+      // Far beyond any scene a robot works in, and before the box's triangles lose their
+      // precision (a box of 1e300 would otherwise be refused as a degenerate mesh).
+      if (!(out.size.maxCoeff() <= kMaxBoxExtent)) {
+        std::ostringstream m;
+        m << "expected edge lengths of at most " << kMaxBoxExtent / spec.metres_per_unit << " "
+          << spec.length_unit << " (1 km), got " << out.size.maxCoeff() / spec.metres_per_unit;
+        fail(f.path("size"), m.str());
+      }
       out.role = role(f.require("role"), f.path("role"));
       if (out.role == SceneRole::Lumen) fail(f.path("role"), "a box cannot be a lumen");
-      if (const std::optional<YAML::Node> p = f.find("pose"))
+      if (const std::optional<YAML::Node> p = f.find("pose")) {
         out.transform = pose(*p, f.path("pose"), spec.metres_per_unit);
+        if (!(out.transform.translation().cwiseAbs().maxCoeff() <= kMaxBoxExtent))
+          fail(f.path("pose.position"), "expected a position within 1 km of the origin");
+      }
     } else if (type == "octree") {
       out.type = SceneEntry::Type::Octree;
       const Fields f(*this, e, key,

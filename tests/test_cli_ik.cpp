@@ -164,6 +164,18 @@ void expectReaches(const ck::RobotModel& model, const ck::Configuration& seed, c
 
 // --- single targets ---------------------------------------------------------------------------
 
+/// With --json an invalid input (exit 2) is one JSON object on stdout saying so, whose message
+/// is the one on stderr.
+void expectInvalidInputJson(const Result& r, const std::string& command) {
+  ASSERT_TRUE(json::accept(r.out)) << r.out;
+  const json j = json::parse(r.out);
+  EXPECT_EQ(j.value("status", ""), "invalid_input");
+  EXPECT_EQ(j.value("command", ""), command);
+  EXPECT_NE(r.err.find("cannula: error: " + j.value("message", "?")), std::string::npos)
+      << r.err << "\n"
+      << r.out;
+}
+
 TEST_F(CliIk, ReachesTipsOfKnownConfigurationsOnBothRobots) {
   for (const Case& c : cases()) {
     const ck::RobotModel model = cannula::io::loadRobot(c.robot);
@@ -387,7 +399,7 @@ TEST_F(CliIk, BadInputIsAnErrorNamingTheOption) {
     const Result r = run({"ik", "--robot", kSeed, "--target", target, "--json"});
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.err.find("--target"), std::string::npos) << r.err;
-    EXPECT_TRUE(r.out.empty()) << r.out;
+    expectInvalidInputJson(r, "ik");
   }
 
   // A zero direction: status invalid_input (JSON still printed), exit 2.
@@ -445,7 +457,7 @@ TEST_F(CliIk, UnreadableTargetsFileOrBadHeaderIsAnErrorNamingTheFile) {
   Result r = run({"ik", "--robot", kSeed, "--targets", missing, "--json"});
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find(missing), std::string::npos) << r.err;
-  EXPECT_TRUE(r.out.empty()) << r.out;
+  expectInvalidInputJson(r, "ik");
 
   for (const std::string contents : {"", "# only a comment\n\n", "x,y\n1,2\n", "a,b,c\n1,2,3\n",
                                      "x,y,z,dx\n1,2,3,4\n", "10,0,150\n"}) {
@@ -454,7 +466,7 @@ TEST_F(CliIk, UnreadableTargetsFileOrBadHeaderIsAnErrorNamingTheFile) {
     r = run({"ik", "--robot", kSeed, "--targets", csv.string(), "--json"});
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.err.find(csv.string()), std::string::npos) << r.err;
-    EXPECT_TRUE(r.out.empty()) << r.out;
+    expectInvalidInputJson(r, "ik");
   }
 
   r = run({"ik", "--robot", kSeed, "--targets", dir_.string()});

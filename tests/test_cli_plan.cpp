@@ -186,6 +186,19 @@ TEST_F(CliPlan, BadInputIsAUsageErrorAndWritesNothing) {
            (dir_ / "no_such_dir" / "t.json").string()});
   EXPECT_EQ(r.code, kUsage);
   EXPECT_FALSE(fs::exists(out));
+  // With --json the refusal is also one JSON object on stdout (every outcome is), as is a
+  // parse error of the command line itself.
+  r = run({"plan", "--scene", (dir_ / "missing.yaml").string(), "--target", "0,0,22", "--out", out,
+           "--json"});
+  EXPECT_EQ(r.code, kUsage);
+  ASSERT_TRUE(nlohmann::json::accept(r.out)) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["status"], "invalid_input");
+  EXPECT_NE(nlohmann::json::parse(r.out)["message"].get<std::string>().find("missing.yaml"),
+            std::string::npos);
+  r = run({"plan", "--scene", kScene, "--json"});  // --target and --out missing
+  EXPECT_EQ(r.code, kUsage);
+  ASSERT_TRUE(nlohmann::json::accept(r.out)) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["command"], "plan");
   // validate: a malformed or missing file is a usage error.
   const fs::path junk = write("junk.json", "{\"format\": \"cannula-trajectory\"}");
   r = run({"validate", "--scene", kScene, "--trajectory", junk.string()});

@@ -98,6 +98,7 @@ add_library(cannula_environment
   src/environment/collision_mesh_walk.cpp
   src/environment/collision_octree.cpp
   src/environment/scene.cpp
+  src/environment/plausibility.cpp
   src/environment/octree.cpp
   src/environment/airway_generator.cpp
 )

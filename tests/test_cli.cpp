@@ -316,6 +316,59 @@ TEST_F(Cli, LimitMessagesSpeakTheUsersUnitsAndCountTubesFromOne) {
   EXPECT_NE(tall.find("(expected <= 0 mm)"), std::string::npos) << tall;
 }
 
+// Valid but implausible values (a unit slip) are accepted with a warning on stderr and in the
+// JSON's `warnings`; the shipped files raise none.
+TEST_F(Cli, ImplausibleValuesAreAcceptedWithAWarning) {
+  const std::string seed = cannula::test::readWholeFile(kSeed);
+  std::string gpa = seed;  // 58 GPa written as 58
+  for (std::size_t at = gpa.find("youngs_modulus: 58.0e9"); at != std::string::npos;
+       at = gpa.find("youngs_modulus: 58.0e9", at))
+    gpa.replace(at, 22, "youngs_modulus: 58");
+  const Result m = run({"fk", "--robot", write("gpa.yaml", gpa).string(), "--translation",
+                        kFullOverlap, "--rotation", "0,0", "--json"});
+  EXPECT_EQ(m.code, 0) << m.err;
+  EXPECT_NE(m.err.find("cannula: warning: tube 1 ('tube'): Young's modulus 58 Pa is below 1 GPa"),
+            std::string::npos)
+      << m.err;
+  const json mj = json::parse(m.out);
+  ASSERT_TRUE(mj.contains("warnings")) << m.out;
+  EXPECT_EQ(mj["warnings"].size(), 2u);  // both tubes
+  // A curvature of 9.9 1/mm (meant 9.9 1/m): 2.39 mm * 9.9 / 2 = 1183 % strain.
+  std::string bent = seed;
+  bent.replace(bent.find("curvature: 0.0099"), 17, "curvature: 9.9");
+  const Result c = run({"fk", "--robot", write("bent.yaml", bent).string(), "--translation",
+                        kFullOverlap, "--rotation", "0,0"});
+  EXPECT_NE(c.err.find("tube 1 ('tube'), section 2: curvature 9.9 1/mm"), std::string::npos)
+      << c.err;
+  EXPECT_NE(c.err.find("above 10 %"), std::string::npos) << c.err;
+  // A lumen mesh in mm declared in m: a thousand times the robot's size.
+  const std::string dir = std::string(CANNULA_SOURCE_DIR) + "/environments/airways/";
+  const fs::path scene = write(
+      "metres.yaml", "length_unit: mm\nrobot: " + std::string(CANNULA_SOURCE_DIR) +
+                         "/environments/robots/three_tube.yaml\nenvironment:\n  - {type: mesh, "
+                         "file: " +
+                         dir + "tortuous_tube.stl, length_unit: m, role: lumen}\n");
+  const Result s = run({"check", "--scene", scene.string(), "--translation", "-100,-150,-200",
+                        "--rotation", "0,0,0", "--json"});
+  EXPECT_NE(s.err.find("the lumen mesh (wall 1 of 1): its extent"), std::string::npos) << s.err;
+  ASSERT_TRUE(json::accept(s.out)) << s.out;
+  EXPECT_EQ(json::parse(s.out)["warnings"].size(), 1u);
+  // The shipped robots and scenes: no warning.
+  for (const char* r : {"seed_prototype", "seed_prototype_cosserat", "three_tube", "bronchial"}) {
+    // (The robot loads, and is checked, before the too short --translation is refused.)
+    const Result ok = run({"fk", "--robot",
+                           std::string(CANNULA_SOURCE_DIR) + "/environments/robots/" + r + ".yaml",
+                           "--translation", "0", "--rotation", "0"});
+    EXPECT_EQ(ok.err.find("warning"), std::string::npos) << r << ": " << ok.err;
+  }
+  for (const char* sc :
+       {"bronchial_tree.yaml", "bronchial_tree_bronchial.yaml", "tortuous_tube.yaml"}) {
+    const Result ok =
+        run({"check", "--scene", dir + sc, "--translation", "0,0,0", "--rotation", "0,0,0"});
+    EXPECT_EQ(ok.err.find("warning"), std::string::npos) << sc << ": " << ok.err;
+  }
+}
+
 TEST_F(Cli, NumbersOutOfRangeAndStrayCommasAreNamed) {
   // A number beyond a double's range is not "not a number"; a trailing comma is pointed out.
   const Result big =

@@ -9,6 +9,7 @@
 #include "cannula/environment/collision.hpp"
 #include "cannula/environment/mesh.hpp"
 #include "cannula/environment/octree.hpp"
+#include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/primitives.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"

@@ -9,6 +9,7 @@
 #include <string>
 
 #include "cannula/environment/capsules.hpp"
+#include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
@@ -41,6 +42,7 @@ int runCheck(const CheckArgs& a) {
   const environment::Scene scene = environment::Scene::load(a.scene);
   const RobotModel& model = scene.robot();
   const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
+  warn(environment::sceneWarnings(scene, scale.unit, scale.metres));
   const int n = model.tubeCount();
   Configuration q;
   q.translation = parseLengths(a.translation, "--translation", n, scale);

@@ -136,7 +136,29 @@ int parseInteger(const std::string& text, const std::string& option, int lo, int
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 /// Prints one JSON object on stdout.
-void emit(const json& j) { std::cout << j.dump(2) << '\n' << std::flush; }
+namespace {
+std::vector<std::string>& warnings() {
+  static std::vector<std::string> all;
+  return all;
+}
+}  // namespace
+
+void warn(const std::vector<std::string>& messages) {
+  for (const std::string& m : messages) {
+    std::cerr << "cannula: warning: " << m << '\n';
+    warnings().push_back(m);
+  }
+}
+
+void emit(const json& j) {
+  if (warnings().empty() || !j.is_object()) {
+    std::cout << j.dump(2) << '\n' << std::flush;
+    return;
+  }
+  json with = j;
+  with["warnings"] = warnings();
+  std::cout << with.dump(2) << '\n' << std::flush;
+}
 
 /// A number for text output (6 significant digits, locale-independent).
 std::string fmt(double v) { return io::formatNumber(v); }

@@ -103,6 +103,11 @@ nlohmann::json number(double v);
 /// Prints one JSON object on stdout.
 void emit(const nlohmann::json& j);
 
+/// Reports implausible input (environment/plausibility.hpp): each message on stderr as
+/// "cannula: warning: ..." at once, and in the `warnings` array of the JSON object emit()
+/// prints afterwards.
+void warn(const std::vector<std::string>& messages);
+
 /// A number for text output (6 significant digits, locale-independent).
 std::string fmt(double v);
 

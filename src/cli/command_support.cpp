@@ -7,6 +7,7 @@
 #include <string>
 #include <utility>
 
+#include "cannula/environment/plausibility.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "exit_codes.hpp"
@@ -21,7 +22,9 @@ using kinematics::TubeVector;
 LoadedRobot loadRobotFile(const std::string& path) {
   RobotModel model = io::loadRobot(path);
   const std::string unit = io::lengthUnitOf(path);
-  return LoadedRobot{path, std::move(model), LengthScale::of(unit, path + ": length_unit")};
+  LoadedRobot r{path, std::move(model), LengthScale::of(unit, path + ": length_unit")};
+  warn(environment::robotWarnings(r.model, r.scale.unit, r.scale.metres));
+  return r;
 }
 
 /// Throws cannula::Error unless the robot has two tubes under the transmission model (what the

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
@@ -142,6 +143,7 @@ int runPlan(const PlanArgs& a) {
   const environment::Scene scene = environment::Scene::load(a.scene);
   const kinematics::RobotModel& model = scene.robot();
   const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
+  warn(environment::sceneWarnings(scene, scale.unit, scale.metres));
   const int n = model.tubeCount();
 
   planning::PlanRequest request;
@@ -278,6 +280,7 @@ struct ValidateArgs {
 int runValidate(const ValidateArgs& a) {
   const environment::Scene scene = environment::Scene::load(a.scene);
   const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
+  warn(environment::sceneWarnings(scene, scale.unit, scale.metres));
   const planning::ValidityOptions validity = parseValidity(a.clearance, a.min_margin, scale);
   const planning::JointLimits limits = parseLimits(a.limits, scale);
   const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
@@ -164,6 +165,7 @@ int runTasksCommand(const TasksArgs& a) {
   const environment::Scene scene(io::parseSceneSpec(
       sceneText(robot_path, mesh_path, mesh_unit.unit, Eigen::Isometry3d::Identity(), ""), source));
   const kinematics::RobotModel& model = scene.robot();
+  warn(environment::sceneWarnings(scene, mesh_unit.unit, mesh_unit.metres));
   const std::vector<io::PlanningTask>& tasks = task_file.tasks;
 
   planning::TaskRunOptions options;

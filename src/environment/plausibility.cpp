@@ -1,0 +1,77 @@
+#include "cannula/environment/plausibility.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace cannula::environment {
+
+namespace {
+
+constexpr double kMinModulus = 1e9;       ///< Pa
+constexpr double kMaxStrain = 0.10;       ///< kappa * OD / 2
+constexpr double kMaxScaleRatio = 100.0;  ///< mesh extent against the longest tube, either way
+
+std::string tubeName(const kinematics::RobotModel& model, int i) {
+  return "tube " + std::to_string(i + 1) + " ('" + model.tube(i).spec.name + "')";
+}
+
+}  // namespace
+
+std::vector<std::string> robotWarnings(const kinematics::RobotModel& model, const std::string& unit,
+                                       double metres_per_unit) {
+  std::vector<std::string> out;
+  for (int i = 0; i < model.tubeCount(); ++i) {
+    const kinematics::TubeSpec& t = model.tube(i).spec;
+    if (t.youngs_modulus < kMinModulus) {
+      std::ostringstream s;
+      s << tubeName(model, i) << ": Young's modulus " << t.youngs_modulus
+        << " Pa is below 1 GPa (nitinol is about 50-80 GPa): a value in GPa written where Pa "
+           "are expected?";
+      out.push_back(s.str());
+    }
+    for (std::size_t k = 0; k < t.sections.size(); ++k) {
+      const double strain = std::abs(t.sections[k].curvature) * t.outer_diameter / 2.0;
+      if (strain > kMaxStrain) {
+        std::ostringstream s;
+        s << tubeName(model, i) << ", section " << k + 1 << ": curvature "
+          << std::abs(t.sections[k].curvature) * metres_per_unit << " 1/" << unit
+          << " bends an outer diameter of " << t.outer_diameter / metres_per_unit << " " << unit
+          << " to a strain of " << strain * 100.0
+          << " % (kappa OD / 2), above 10 % (nitinol recovers 6-8 %): a curvature in another "
+             "unit?";
+        out.push_back(s.str());
+      }
+    }
+  }
+  return out;
+}
+
+std::vector<std::string> sceneWarnings(const Scene& scene, const std::string& unit,
+                                       double metres_per_unit) {
+  std::vector<std::string> out = robotWarnings(scene.robot(), unit, metres_per_unit);
+  double longest = 0.0;
+  for (const kinematics::Tube& t : scene.robot().tubes()) longest = std::max(longest, t.length);
+  if (!(longest > 0.0)) return out;
+  // Lumen walls only: an obstacle (a nodule, a small box) may well be tiny beside the robot.
+  for (std::size_t i = 0; i < scene.walls().size(); ++i) {
+    if (i >= scene.roles().size() || scene.roles()[i] != Role::Lumen) continue;
+    const TriangleMesh& m = scene.walls()[i].mesh();
+    if (m.vertices.empty()) continue;
+    Eigen::AlignedBox3d box;
+    for (const Eigen::Vector3d& v : m.vertices) box.extend(v);
+    const double extent = box.diagonal().norm();
+    const double ratio = extent / longest;
+    if (ratio >= kMaxScaleRatio || ratio <= 1.0 / kMaxScaleRatio) {
+      std::ostringstream s;
+      s << "the lumen mesh (wall " << i + 1 << " of " << scene.walls().size() << "): its extent "
+        << extent / metres_per_unit << " " << unit << " is " << ratio
+        << " times the robot's longest tube (" << longest / metres_per_unit << " " << unit
+        << "): a mesh in another length unit than the one declared?";
+      out.push_back(s.str());
+    }
+  }
+  return out;
+}
+
+}  // namespace cannula::environment

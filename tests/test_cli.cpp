@@ -846,6 +846,21 @@ TEST_F(Cli, CheckReportsCollisionClearanceAndTheBase) {
   EXPECT_EQ(j["in_collision"], true);
   EXPECT_EQ(j["valid"], false);
   EXPECT_FALSE(j["contacts"].empty());
+  {
+    // The text says where: the contacts' arc lengths (near the tip, s = 95 mm) and a point
+    // inside the box.
+    const Result t = run(args);
+    EXPECT_EQ(t.code, 11);
+    const std::size_t at = t.out.find("contact: ");
+    ASSERT_NE(at, std::string::npos) << t.out;
+    EXPECT_NE(t.out.find(" mm from the base; the first at (", at), std::string::npos) << t.out;
+    const double s_first = j["contacts"][0]["arc_length"].get<double>();
+    EXPECT_GT(s_first, 70.0);
+    EXPECT_LE(s_first, 95.0 + 1e-9);
+    const json p = j["contacts"][0]["point"];
+    EXPECT_NEAR(p[0].get<double>(), 42.0, 5.0 + 1.2);
+    EXPECT_NEAR(p[2].get<double>(), 80.0, 5.0 + 1.2);
+  }
   // A wall whose face is 25 mm beyond the tip along +x: the tip is the closest point.
   args[2] = scene("near.yaml",
                   "  - {type: box, size: [10, 100, 100], pose: {position: [72.4, 0, 80.3]}, "
@@ -856,6 +871,7 @@ TEST_F(Cli, CheckReportsCollisionClearanceAndTheBase) {
   EXPECT_GT(j["clearance"].get<double>(), 0.0);
   EXPECT_LT(j["clearance"].get<double>(), 67.4 - 42.4);
   EXPECT_NEAR(j["closest_arc_length"].get<double>(), 95.0, 1.0);
+  EXPECT_NE(run(args).out.find("(closest at arc length "), std::string::npos);
   // A box holding the whole robot touches no capsule, but an obstacle box is solid: in
   // collision, clearance 0.
   args[2] = scene("inside.yaml", "  - {type: box, size: [600, 600, 600], role: obstacle}\n");

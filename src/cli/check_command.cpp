@@ -2,6 +2,7 @@
 /// The `cannula check` subcommand: one configuration checked against a scene (see commands.hpp
 /// for units, output and exit codes).
 
+#include <algorithm>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -102,11 +103,31 @@ int runCheck(const CheckArgs& a) {
     std::cout << "base inside the lumen: " << (c.base_inside ? "yes" : "no") << '\n';
   else
     std::cout << "base inside the lumen: no lumen declared\n";
-  if (checker.hasObstacles())
-    std::cout << "clearance: " << fmt(scale.fromMetres(c.contact.clearance)) << ' ' << scale.unit
-              << '\n';
-  else
+  if (checker.hasObstacles()) {
+    std::cout << "clearance: " << fmt(scale.fromMetres(c.contact.clearance)) << ' ' << scale.unit;
+    if (!c.contact.in_collision && c.contact.closest_capsule >= 0)
+      std::cout << " (closest at arc length " << fmt(scale.fromMetres(c.contact.closest_arc_length))
+                << ' ' << scale.unit << " from the base)";
+    std::cout << '\n';
+  } else {
     std::cout << "clearance: no obstacles in the scene\n";
+  }
+  // Where the backbone touches: the arc lengths of the capsules in contact and the first one's
+  // point (world frame).
+  if (!c.contact.contacts.empty()) {
+    double s_min = c.contact.contacts.front().arc_length, s_max = s_min;
+    for (const environment::CapsuleContact& k : c.contact.contacts) {
+      s_min = std::min(s_min, k.arc_length);
+      s_max = std::max(s_max, k.arc_length);
+    }
+    std::cout << "contact: " << c.contact.contacts.size() << " capsule"
+              << (c.contact.contacts.size() == 1 ? "" : "s") << " at arc length "
+              << fmt(scale.fromMetres(s_min));
+    if (s_max > s_min) std::cout << " to " << fmt(scale.fromMetres(s_max));
+    std::cout << ' ' << scale.unit << " from the base; the first at ("
+              << fmtList(position(c.contact.contacts.front().point, scale)) << ") " << scale.unit
+              << '\n';
+  }
   return code;
 }
 

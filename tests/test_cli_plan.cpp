@@ -37,6 +37,7 @@ TEST_F(CliPlan, PlansAReachableTargetAndValidateAcceptsIt) {
     EXPECT_TRUE(s.contains(key)) << key;
   }
   EXPECT_EQ(s["planner"], "deploy");
+  EXPECT_EQ(s["units"]["path_length"], "mm (joint-space metric)");
   EXPECT_TRUE(s["failure"].is_null()) << "a solved plan has no failure";
   EXPECT_EQ(s["files"]["json"], out);
   EXPECT_EQ(s["files"]["csv"], csv);

@@ -191,13 +191,15 @@ TEST_F(FuzzRegression, SceneKeyThatIsASequenceIsRefused) {
 
 // fuzz_scene finding 2 (a contract violation): a box entry at position 8.9e22 mm. Its corners
 // round together, the box mesh has degenerate triangles, and the refusal named the entry
-// ("environment[0]: triangle 0 is degenerate") but not the scene file. It now names both.
+// ("environment[0]: triangle 0 is degenerate") but not the scene file. It then named both; now
+// a box beyond 1 km is refused by the scene reader before any mesh is made, with the limit.
 TEST_F(FuzzRegression, DegenerateBoxErrorNamesTheSceneFile) {
   using cannula::environment::Scene;
   write("robot.yaml", sourceFile("environments/robots/three_tube.yaml"));
   const std::string copy =
       write("finding.yaml", sourceFile("tests/data/fuzz/scene_box_far_away.yaml"));
-  expectRefused(copy, "environment[0]: triangle 0 is degenerate", [&] { (void)Scene::load(copy); });
+  expectRefused(copy, "environment[0].pose.position: expected a position within 1 km",
+                [&] { (void)Scene::load(copy); });
   // The same box at a sane position loads.
   std::string text = sourceFile("tests/data/fuzz/scene_box_far_away.yaml");
   text = text.substr(0, text.find("  - {type: octpee"));

@@ -233,6 +233,9 @@ int runPlan(const PlanArgs& a) {
     io::writeFileAtomically(a.out, json_text);
     if (!a.csv.empty()) io::writeFileAtomically(a.csv, csv_text);
     j["path_length"] = scale.fromMetres(r.path_length);
+    // The joint-space metric: translations, and rotations weighted by the lateral offset of
+    // each tube's curved end, both in the length unit.
+    j["units"] = {{"path_length", scale.unit + " (joint-space metric)"}};
     j["simplified"] = r.simplified;
     j["vertices"] = r.path.size();
     j["waypoints"] = traj.waypoints.size();

@@ -218,20 +218,22 @@ py::dict forwardKinematicsBatch(
 
 /// The C++ loop forward_kinematics_batch runs, timed in C++ (for bench/python_fk_bench.py).
 double fkLoopSeconds(const RobotPtr& robot, const Eigen::MatrixXd& t, const Eigen::MatrixXd& r) {
-  const int n = robot->tubeCount();
+  if (t.rows() != r.rows())
+    throw Error("translations, rotations: expected the same number of rows, got " +
+                std::to_string(t.rows()) + " and " + std::to_string(r.rows()));
   std::vector<ck::Configuration> qs;
   for (Eigen::Index k = 0; k < t.rows(); ++k)
     qs.push_back(configuration(*robot, t.row(k).transpose(), r.row(k).transpose()));
   py::gil_scoped_release release;
   ck::KinematicsData data(*robot);
   const auto t0 = std::chrono::steady_clock::now();
-  double sink = 0.0;
+  // forwardKinematics is a call into the kinematics library that writes `data`: it cannot be
+  // optimised away, so its results need not be kept.
   for (const ck::Configuration& q : qs) {
     data.reset();
-    sink += ck::forwardKinematics(*robot, data, q).tip.translation()[0];
+    (void)ck::forwardKinematics(*robot, data, q);
   }
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return sink == sink ? s : s + 0.0 * n;  // keep the loop's result used
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 // --- paths -----------------------------------------------------------------------------------

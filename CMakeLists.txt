@@ -212,8 +212,10 @@ if(NOT CANNULA_BUILD_PYTHON STREQUAL "OFF" AND NOT CANNULA_BUILD_FUZZERS)
 endif()
 
 # --- the command-line tool ------------------------------------------------------------------
-add_executable(cannula
-  src/cli/main.cpp
+# Everything but main() is a static library: the tool and the command-line fuzz target
+# (fuzz/fuzz_cli.cpp) run the same code (src/cli/run.hpp).
+add_library(cannula_cli STATIC
+  src/cli/run.cpp
   src/cli/commands.cpp
   src/cli/exit_codes.cpp
   src/cli/command_support.cpp
@@ -228,8 +230,11 @@ add_executable(cannula
   src/cli/interrupt.cpp
   src/cli/design_command.cpp
 )
-target_link_libraries(cannula PRIVATE cannula_design cannula_calibration cannula_planning cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
-target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
+target_link_libraries(cannula_cli PUBLIC cannula_design cannula_calibration cannula_planning
+  cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
+target_compile_definitions(cannula_cli PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
+add_executable(cannula src/cli/main.cpp)
+target_link_libraries(cannula PRIVATE cannula_cli)
 
 # --- examples -------------------------------------------------------------------------------
 add_executable(example_fk examples/fk.cpp)

@@ -1,5 +1,6 @@
-# libFuzzer targets (CANNULA_BUILD_FUZZERS=ON, clang): one per parser of outside input. The
-# whole build is instrumented (top-level CMakeLists.txt); these link libFuzzer's main.
+# libFuzzer targets (CANNULA_BUILD_FUZZERS=ON, clang): one per parser of outside input, and one
+# over the command line. The whole build is instrumented (top-level CMakeLists.txt); these link
+# libFuzzer's main.
 # scripts/run-fuzz.sh builds them, runs each for a bounded time on its seed corpus
 # (fuzz/corpus/<target>/) and reports findings.
 
@@ -28,5 +29,10 @@ cannula_fuzzer(fuzz_calibration_csv)
 target_link_libraries(fuzz_calibration_csv PRIVATE cannula_calibration cannula_io
   cannula_kinematics)
 
+# The command line's numeric and list options, through the tool's own code (src/cli/run.hpp).
+cannula_fuzzer(fuzz_cli)
+target_link_libraries(fuzz_cli PRIVATE cannula_cli)
+target_include_directories(fuzz_cli PRIVATE ${PROJECT_SOURCE_DIR}/src/cli)
+
 add_custom_target(fuzzers DEPENDS fuzz_robot_file fuzz_scene fuzz_mesh fuzz_trajectory
-  fuzz_calibration_csv)
+  fuzz_calibration_csv fuzz_cli)

@@ -34,6 +34,9 @@ class Scratch {
   Scratch(const Scratch&) = delete;
   Scratch& operator=(const Scratch&) = delete;
 
+  /// The directory's path.
+  std::string folder() const { return dir_.string(); }
+
   /// Writes `size` bytes to the file `name` of the directory and returns its path.
   std::string write(const std::string& name, const std::uint8_t* data, std::size_t size) const {
     const std::filesystem::path p = dir_ / name;

@@ -15,7 +15,7 @@ cd "$(dirname "$0")/.."
 seconds="${1:-60}"
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(robot_file scene mesh trajectory calibration_csv)
+[ ${#targets[@]} -gt 0 ] || targets=(robot_file scene mesh trajectory calibration_csv cli)
 build_dir="${CANNULA_FUZZ_BUILD_DIR:-build-fuzz}"
 if [ "${CANNULA_FUZZ_SKIP_BUILD:-0}" != 1 ]; then
 bash scripts/install-deps.sh
@@ -32,7 +32,7 @@ export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp:print_suppressions=0"
 # Largest input per target (bytes): a few times the largest seed.
 declare -A max_len=([robot_file]=16384 [scene]=4096 [mesh]=16384 [trajectory]=16384
-                    [calibration_csv]=4096)
+                    [calibration_csv]=4096 [cli]=1024)
 status=0
 summary=()
 for t in "${targets[@]}"; do

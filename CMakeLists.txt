@@ -31,6 +31,8 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
+# SHA-256 of input files (io/file_digest.hpp): libcrypto (libssl-dev).
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(CANNULA_BUILD_FUZZERS)
@@ -45,6 +47,7 @@ endif()
 
 # --- cannula::kinematics: Eigen only --------------------------------------------------------
 add_library(cannula_kinematics
+  src/version.cpp
   src/kinematics/robot_model.cpp
   src/kinematics/links.cpp
   src/kinematics/equilibrium.cpp
@@ -64,6 +67,8 @@ target_include_directories(cannula_kinematics PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cannula_kinematics PUBLIC Eigen3::Eigen)
+set_source_files_properties(src/version.cpp PROPERTIES
+  COMPILE_DEFINITIONS CANNULA_VERSION="${PROJECT_VERSION}")
 
 # --- cannula::io: robot and scene files (yaml-cpp), length units, CSV tables -----------------
 add_library(cannula_io
@@ -77,13 +82,15 @@ add_library(cannula_io
   src/io/text_file.cpp
   src/io/task_file.cpp
   src/io/design_space_file.cpp
+  src/io/file_digest.cpp
 )
 add_library(cannula::io ALIAS cannula_io)
 set_target_properties(cannula_io PROPERTIES EXPORT_NAME io OUTPUT_NAME cannula_io)
 target_include_directories(cannula_io PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(cannula_io PUBLIC cannula_kinematics PRIVATE yaml-cpp nlohmann_json::nlohmann_json)
+target_link_libraries(cannula_io PUBLIC cannula_kinematics PRIVATE yaml-cpp nlohmann_json::nlohmann_json
+  OpenSSL::Crypto)
 
 # --- cannula::environment: meshes (assimp), collision (FCL) ------------------------------------
 find_package(fcl REQUIRED)
@@ -232,7 +239,6 @@ add_library(cannula_cli STATIC
 )
 target_link_libraries(cannula_cli PUBLIC cannula_design cannula_calibration cannula_planning
   cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
-target_compile_definitions(cannula_cli PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 add_executable(cannula src/cli/main.cpp)
 target_link_libraries(cannula PRIVATE cannula_cli)
 

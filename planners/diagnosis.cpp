@@ -109,6 +109,15 @@ std::string formatLength(const environment::Scene& scene, double metres) {
   return formatNumber(metres / scene.metresPerUnit()) + " " + scene.lengthUnit();
 }
 
+kinematics::MessageUnits messageUnits(const environment::Scene& scene) {
+  kinematics::MessageUnits u;
+  u.length = scene.lengthUnit();
+  u.metres_per_unit = scene.metresPerUnit();
+  u.degrees = true;
+  u.one_based_tubes = true;
+  return u;
+}
+
 FailureReason defaultReason(PlanStatus status) {
   switch (status) {
     case PlanStatus::Solved:

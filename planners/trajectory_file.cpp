@@ -102,7 +102,90 @@ struct Reader {
     if (!v.is_array() || v.size() != 3) fail(field, "an array of 3 numbers", &v);
     return {finite(v[0], field + "[0]"), finite(v[1], field + "[1]"), finite(v[2], field + "[2]")};
   }
+  bool boolean(const json& object, const std::string& key, const std::string& field) const {
+    const json& v = member(object, key, field);
+    if (!v.is_boolean()) fail(field, "true or false", &v);
+    return v.get<bool>();
+  }
+  std::vector<std::string> texts(const json& object, const std::string& key,
+                                 const std::string& field) const {
+    const json& a = array(object, key, field, 0, true);
+    std::vector<std::string> out;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      if (!a[i].is_string()) fail(field + "[" + std::to_string(i) + "]", "a string", &a[i]);
+      out.push_back(a[i].get<std::string>());
+    }
+    return out;
+  }
+
+  /// The "plan" object (PlanRecord).
+  PlanRecord record(const json& p) const {
+    const std::string f = "plan";
+    if (!p.is_object()) fail(f, "an object", &p);
+    PlanRecord r;
+    const json& target = member(p, "target", f + ".target");
+    if (!target.is_object()) fail(f + ".target", "an object", &target);
+    r.target.position = point(member(target, "position_m", f + ".target.position_m"),
+                              f + ".target.position_m");
+    r.target.tolerance = number(target, "tolerance_m", f + ".target.tolerance_m");
+    if (const json& d = member(target, "direction", f + ".target.direction"); !d.is_null()) {
+      r.target.direction = point(d, f + ".target.direction");
+      r.target.angular_tolerance =
+          number(target, "angular_tolerance_rad", f + ".target.angular_tolerance_rad");
+    }
+    try {
+      requireValid(r.target);
+    } catch (const Error& e) {
+      throw Error(source + ": " + f + ".target: " + e.what());
+    }
+    const json& seed = member(p, "seed", f + ".seed");
+    if (!seed.is_number_unsigned()) fail(f + ".seed", "an unsigned integer", &seed);
+    r.seed = seed.get<std::uint64_t>();
+    r.planner = text(p, "planner", f + ".planner");
+    r.time = number(p, "time_s", f + ".time_s");
+    r.simplify = boolean(p, "simplify", f + ".simplify");
+    r.validity.clearance = number(p, "clearance_m", f + ".clearance_m");
+    r.validity.min_margin = number(p, "min_margin", f + ".min_margin");
+    r.validity.max_capsule_length =
+        number(p, "max_capsule_length_m", f + ".max_capsule_length_m");
+    const json& files = array(p, "files", f + ".files", 0, true);
+    for (std::size_t i = 0; i < files.size(); ++i) {
+      const std::string g = f + ".files[" + std::to_string(i) + "]";
+      if (!files[i].is_object()) fail(g, "an object", &files[i]);
+      io::FileDigest d{text(files[i], "role", g + ".role"), text(files[i], "path", g + ".path"),
+                   text(files[i], "sha256", g + ".sha256")};
+      const bool hex = d.sha256.size() == 64 &&
+                       d.sha256.find_first_not_of("0123456789abcdef") == std::string::npos;
+      if (!hex) fail(g + ".sha256", "64 lowercase hex digits", &files[i]["sha256"]);
+      r.files.push_back(std::move(d));
+    }
+    r.software = text(p, "software", f + ".software");
+    r.command_line = texts(p, "command_line", f + ".command_line");
+    return r;
+  }
 };
+
+json recordJson(const PlanRecord& r) {
+  json files = json::array();
+  for (const io::FileDigest& d : r.files)
+    files.push_back({{"role", d.role}, {"path", d.path}, {"sha256", d.sha256}});
+  return {{"target",
+           {{"position_m", pointJson(r.target.position)},
+            {"tolerance_m", r.target.tolerance},
+            {"direction", r.target.direction ? pointJson(*r.target.direction) : json(nullptr)},
+            {"angular_tolerance_rad",
+             r.target.direction ? json(r.target.angular_tolerance) : json(nullptr)}}},
+          {"seed", r.seed},
+          {"planner", r.planner},
+          {"time_s", r.time},
+          {"simplify", r.simplify},
+          {"clearance_m", r.validity.clearance},
+          {"min_margin", r.validity.min_margin},
+          {"max_capsule_length_m", r.validity.max_capsule_length},
+          {"files", std::move(files)},
+          {"software", r.software},
+          {"command_line", r.command_line}};
+}
 
 }  // namespace
 
@@ -158,6 +241,7 @@ std::string trajectoryJson(const Trajectory& t) {
     points.push_back(std::move(p));
   }
   j["waypoints"] = std::move(points);
+  if (t.record) j["plan"] = recordJson(*t.record);
   return j.dump(1) + "\n";
 }
 
@@ -292,6 +376,7 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
     r.fail(t.waypoints.front().vertex ? "waypoints[last].vertex" : "waypoints[0].vertex",
            "true (a trajectory starts and ends at a vertex, at rest)", nullptr);
   }
+  if (const auto it = j.find("plan"); it != j.end()) t.record = r.record(*it);
   t.duration = t.waypoints.back().time;
   t.min_clearance = kInf;
   t.min_margin = kInf;

@@ -9,6 +9,7 @@
 #include "cannula/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/planning/trajectory.hpp"
+#include "cannula/version.hpp"
 #include "trajectory_detail.hpp"
 
 namespace cannula::planning {
@@ -92,6 +93,18 @@ double SegmentProfile::parameterAt(double time) const {
 }
 
 // --- time parametrisation -----------------------------------------------------------------------
+
+PlanRecord planRecord(const PlanRequest& request, const PlanResult& result) {
+  PlanRecord r;
+  r.target = request.target;
+  r.seed = request.seed;
+  r.planner = result.planner.empty() ? request.planner : result.planner;
+  r.time = request.time;
+  r.simplify = request.simplify;
+  r.validity = request.validity;
+  r.software = std::string("cannula ") + version();
+  return r;
+}
 
 std::vector<std::string> jointNames(const RobotModel& model) {
   std::vector<std::string> names;

@@ -8,7 +8,11 @@
 #include <vector>
 
 #include "cannula/error.hpp"
+#include "cannula/io/file_digest.hpp"
+#include "cannula/constants.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
+#include "cannula/planning/diagnosis.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "trajectory_detail.hpp"
 
@@ -24,6 +28,15 @@ using kinematics::Configuration;
 using kinematics::JointVector;
 using kinematics::RobotModel;
 using kinematics::TubeVector;
+
+/// 6 significant digits: "0.001", "12.3457" (a rate just above its limit still reads above it
+/// unless they agree to 6 digits, within the check's relative tolerance of 1e-6).
+std::string sixDigits(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
 
 double angleBetween(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return Eigen::AngleAxisd(a.transpose() * b).angle();
@@ -51,6 +64,8 @@ const char* toString(TrajectoryStatus status) {
       return "invalid_motion";
     case TrajectoryStatus::StateMismatch:
       return "state_mismatch";
+    case TrajectoryStatus::TargetMissed:
+      return "target_missed";
   }
   return "unknown";
 }
@@ -62,6 +77,14 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
   requireValid(limits);
   const RobotModel& model = scene.robot();
   const int n = model.tubeCount();
+  // Messages in the scene's units: lengths in its length unit, angles in degrees.
+  const kinematics::MessageUnits units = messageUnits(scene);
+  const auto length = [&](double metres) { return sixDigits(metres / units.metres_per_unit); };
+  const auto degrees = [](double radians) { return sixDigits(radians / kRadiansPerDegree); };
+  // A rate of joint j (even: translation) in the message units, with its unit: "2.5 mm/s".
+  const auto rate = [&](int j, double si, const char* per) {
+    return (j % 2 == 0 ? length(si) + " " + units.length : degrees(si) + " deg") + per;
+  };
   TrajectoryCheck out;
   const auto refuse = [&](TrajectoryStatus status, int waypoint, const std::string& message) {
     out.status = status;
@@ -105,7 +128,8 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
 
   // 2. Joint limits.
   for (std::size_t k = 0; k < t.waypoints.size(); ++k) {
-    if (const kinematics::LimitCheck c = model.checkLimits(t.waypoints[k].q); !c.ok) {
+    if (const kinematics::LimitCheck c = kinematics::checkLimits(model, t.waypoints[k].q, units);
+        !c.ok) {
       return refuse(TrajectoryStatus::OutsideJointLimits, static_cast<int>(k), c.message);
     }
   }
@@ -124,15 +148,11 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
       const double v = speedLimit(limits, j);
       if (std::abs(speed[k][j]) > v * (1.0 + tol.relative_rate)) {
         return refuse(TrajectoryStatus::SpeedLimit, static_cast<int>(k + 1),
-                      joint(j) + ": mean speed " + shortest(std::abs(speed[k][j])) +
-                          " from the previous waypoint, above the limit " + shortest(v) +
-                          (j % 2 == 0 ? " m/s" : " rad/s"));
+                      joint(j) + ": mean speed " + rate(j, std::abs(speed[k][j]), "/s") +
+                          " from the previous waypoint, above the limit " + rate(j, v, "/s"));
       }
     }
   }
-  const auto unit = [](int j) {
-    return j % 2 == 0 ? std::string(" m/s^2") : std::string(" rad/s^2");
-  };
   for (std::size_t k = 0; k < speed.size(); ++k) {
     const double dt = t.waypoints[k + 1].time - t.waypoints[k].time;
     for (int j = 0; j < dof; ++j) {
@@ -143,18 +163,19 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
           std::abs(speed[k][j]) > 0.5 * a * dt * (1.0 + tol.relative_rate)) {
         const std::size_t at = rest_before ? k : k + 1;
         return refuse(TrajectoryStatus::AccelerationLimit, static_cast<int>(at),
-                      joint(j) + ": reaching a mean speed of " + shortest(std::abs(speed[k][j])) +
-                          " within " + shortest(dt) + " s of rest needs an acceleration of " +
-                          shortest(2.0 * std::abs(speed[k][j]) / dt) + ", above the limit " +
-                          shortest(a) + unit(j));
+                      joint(j) + ": reaching a mean speed of " +
+                          rate(j, std::abs(speed[k][j]), "/s") + " within " + sixDigits(dt) +
+                          " s of rest needs an acceleration of " +
+                          rate(j, 2.0 * std::abs(speed[k][j]) / dt, "/s^2") +
+                          ", above the limit " + rate(j, a, "/s^2"));
       }
       if (k + 1 < speed.size()) {
         const double dt2 = t.waypoints[k + 2].time - t.waypoints[k + 1].time;
         const double implied = std::abs(speed[k + 1][j] - speed[k][j]) / (0.5 * (dt + dt2));
         if (implied > a * (1.0 + tol.relative_rate)) {
           return refuse(TrajectoryStatus::AccelerationLimit, static_cast<int>(k + 1),
-                        joint(j) + ": implied acceleration " + shortest(implied) +
-                            ", above the limit " + shortest(a) + unit(j));
+                        joint(j) + ": implied acceleration " + rate(j, implied, "/s^2") +
+                            ", above the limit " + rate(j, a, "/s^2"));
         }
       }
     }
@@ -179,15 +200,59 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
     const double dpsi = (w.psi - s.psi).lpNorm<Eigen::Infinity>();
     if (!(dpsi <= tol.psi)) {
       return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
-                    "psi differs from the recomputed equilibrium by " + shortest(dpsi) + " rad");
+                    "psi differs from the recomputed equilibrium by " + degrees(dpsi) + " deg");
     }
     const double dp = (w.tip.translation() - s.tip.translation()).norm();
     const double da = angleBetween(w.tip.rotation(), s.tip.rotation());
     if (!(dp <= tol.tip_position) || !(da <= tol.tip_angle)) {
       return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
-                    "tip pose differs from the recomputed one by " + shortest(dp) + " m and " +
-                        shortest(da) + " rad");
+                    "tip pose differs from the recomputed one by " + length(dp) + " " +
+                        units.length + " and " + degrees(da) + " deg");
     }
+  }
+
+  // 6. The recorded target.
+  if (t.record) {
+    const TipTarget& target = t.record->target;
+    const CheckedState& last = out.path.checked[out.path.vertex_index[m - 1]];
+    const double miss = (last.tip.translation() - target.position).norm();
+    const int at = static_cast<int>(m - 1);
+    if (!(miss <= target.tolerance + tol.tip_position)) {
+      return refuse(TrajectoryStatus::TargetMissed, at,
+                    "the tip ends " + length(miss) + " " + units.length +
+                        " from the recorded target, beyond its tolerance of " +
+                        length(target.tolerance) + " " + units.length);
+    }
+    if (target.direction) {
+      const double cosine = std::clamp(
+          last.tip.linear().col(2).dot(target.direction->normalized()), -1.0, 1.0);
+      const double angle = std::acos(cosine);
+      if (!(angle <= target.angular_tolerance + tol.tip_angle)) {
+        return refuse(TrajectoryStatus::TargetMissed, at,
+                      "the tip ends pointing " + degrees(angle) +
+                          " deg off the recorded direction, beyond its tolerance of " +
+                          degrees(target.angular_tolerance) + " deg");
+      }
+    }
+  }
+  return out;
+}
+
+std::vector<std::string> recordedFileChanges(const Trajectory& t) {
+  std::vector<std::string> out;
+  if (!t.record) return out;
+  for (const io::FileDigest& f : t.record->files) {
+    std::string now;
+    try {
+      now = io::fileSha256(f.path);
+    } catch (const Error&) {
+      out.push_back(f.role + " " + f.path + ": cannot be read now (planned with sha256 " +
+                    f.sha256 + ")");
+      continue;
+    }
+    if (now != f.sha256)
+      out.push_back(f.role + " " + f.path + ": the file differs from the one planned with (sha256 " +
+                    f.sha256 + ", now " + now + ")");
   }
   return out;
 }

@@ -7,8 +7,11 @@
 #include <limits>
 #include <sstream>
 
+#include "cannula/constants.hpp"
 #include "cannula/error.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
 #include "cannula/kinematics/shape.hpp"
+#include "cannula/planning/diagnosis.hpp"
 
 namespace cannula::planning {
 
@@ -281,10 +284,8 @@ StateCheck MotionChecker::computeState(const Configuration& q, bool with_clearan
   out.status = collisionStatus(with_clearance, out.state);
   if (out.status == StateStatus::InCollision) out.message = "the backbone touches the scene";
   if (out.status == StateStatus::TooClose) {
-    std::ostringstream s;
-    s << "the backbone comes within the required clearance of " << options_.clearance
-      << " m of the scene";
-    out.message = s.str();
+    out.message = "the backbone comes within the required clearance of " +
+                  formatLength(scene_, options_.clearance) + " of the scene";
   }
   return out;
 }
@@ -295,7 +296,8 @@ StateCheck MotionChecker::canonicalState(const Configuration& q) {
   StateCheck out;
   out.state.q = q;
   out.state.psi = q.rotation;
-  if (const kinematics::LimitCheck c = model.checkLimits(q); !c.ok) {
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scene_));
+      !c.ok) {
     out.status = StateStatus::OutsideJointLimits;
     out.message = c.message;
     return out;
@@ -357,7 +359,8 @@ MotionStatus MotionChecker::motionStart(const Configuration& q0,
                                         MotionCheck& out, std::string& why) {
   const kinematics::RobotModel& model = scene_.robot();
   for (const auto& [q, name] : {std::pair{&q0, "start"}, std::pair{&q1, "end"}}) {
-    if (const kinematics::LimitCheck c = model.checkLimits(*q); !c.ok) {
+    if (const kinematics::LimitCheck c = kinematics::checkLimits(model, *q, messageUnits(scene_));
+        !c.ok) {
       why = std::string("motion ") + name + ": " + c.message;
       return MotionStatus::OutsideJointLimits;
     }
@@ -528,7 +531,7 @@ MotionStatus MotionChecker::motionArrival(const Configuration& q1, const TubeVec
   if (!(difference <= kSameStateTolerance)) {
     std::ostringstream m;
     m << "the motion arrives on another branch than the end's canonical state (psi differs by "
-      << difference << " rad)";
+      << difference / kRadiansPerDegree << " deg)";
     why = m.str();
     return MotionStatus::BranchJump;
   }

@@ -4,7 +4,7 @@ set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
           libgtest-dev libbenchmark-dev libfcl-dev libccd-dev libassimp-dev liboctomap-dev
           libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
-          libpagmo-dev
+          libpagmo-dev libssl-dev
           python3 python3-dev pybind11-dev python3-numpy python3-pytest python3-distributed
           python3-matplotlib)
 missing=()

@@ -5,8 +5,10 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "cli_runner.hpp"
 
@@ -81,6 +83,105 @@ TEST_F(CliPlan, PlansAReachableTargetAndValidateAcceptsIt) {
   const auto t = run({"validate", "--scene", kScene, "--trajectory", tampered.string()});
   EXPECT_EQ(t.code, kInvalid);
   EXPECT_NE(t.err.find("waypoint"), std::string::npos) << t.err;
+}
+
+TEST_F(CliPlan, ValidateSpeaksTheScenesUnits) {
+  // The tortuous tube's scene is in mm: every limit, speed and difference validate reports is
+  // in mm and degrees, tubes from 1, whatever unit the file stores (SI).
+  const std::string out = (dir_ / "traj.json").string();
+  ASSERT_EQ(runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--time", "5", "--out", out})
+                .value("status", ""),
+            "solved");
+  const json f = json::parse(readWholeFile(out));
+  const auto message = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = {"validate", "--scene", kScene, "--trajectory", out};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return runJson(args, kInvalid)["message"].get<std::string>();
+  };
+  const auto rad = [](const std::string& m) { return m.find("rad") != std::string::npos; };
+  // --max-speed 1 is 1 mm/s: the limit reads back as typed.
+  std::string m = message({"--max-speed", "1"});
+  EXPECT_NE(m.find("above the limit 1 mm/s"), std::string::npos) << m;
+  m = message({"--max-acceleration", "0.5"});
+  EXPECT_NE(m.find("above the limit 0.5 mm/s^2"), std::string::npos) << m;
+  m = message({"--max-rotation-speed", "0.25"});
+  EXPECT_NE(m.find("above the limit 0.25 deg/s"), std::string::npos) << m;
+  EXPECT_FALSE(rad(m)) << m;
+  // A rotation 100 rad past its recorded value: outside the limits, in degrees, tube 1.
+  json bad = f;
+  bad["waypoints"][3]["rotation_rad"][0] = bad["waypoints"][3]["rotation_rad"][0].get<double>() + 100;
+  const std::string rotated = write("rotated.json", bad.dump()).string();
+  m = runJson({"validate", "--scene", kScene, "--trajectory", rotated}, kInvalid)["message"];
+  EXPECT_NE(m.find("tube 1 ('outer') rotation"), std::string::npos) << m;
+  EXPECT_NE(m.find("deg: outside its limits [-1080, 1080] deg"), std::string::npos) << m;
+  // psi off by 0.01 rad = 0.572958 deg.
+  bad = f;
+  bad["waypoints"][3]["psi_rad"][0] = bad["waypoints"][3]["psi_rad"][0].get<double>() + 0.01;
+  const std::string twisted = write("twisted.json", bad.dump()).string();
+  m = runJson({"validate", "--scene", kScene, "--trajectory", twisted}, kInvalid)["message"];
+  EXPECT_NE(m.find("by 0.572958 deg"), std::string::npos) << m;
+}
+
+TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
+  // The scene, its robot and mesh copied, so that one can change after planning.
+  const fs::path airways = fs::path(CANNULA_SOURCE_DIR) / "environments" / "airways";
+  fs::create_directories(dir_ / "airways");
+  fs::create_directories(dir_ / "robots");
+  fs::copy_file(airways / "tortuous_tube.yaml", dir_ / "airways" / "tortuous_tube.yaml");
+  fs::copy_file(airways / "tortuous_tube.stl", dir_ / "airways" / "tortuous_tube.stl");
+  fs::copy_file(airways / ".." / "robots" / "three_tube.yaml", dir_ / "robots" / "three_tube.yaml");
+  const std::string scene = (dir_ / "airways" / "tortuous_tube.yaml").string();
+  const std::string out = (dir_ / "traj.json").string();
+  const std::vector<std::string> args = {"plan",   "--scene", scene, "--target", "0,0,22",
+                                         "--tolerance", "0.5", "--seed", "7", "--time", "5",
+                                         "--clearance", "0.3", "--out", out};
+  ASSERT_EQ(runJson(args).value("status", ""), "solved");
+  const json f = json::parse(readWholeFile(out));
+  ASSERT_TRUE(f.contains("plan")) << f.dump(1).substr(0, 400);
+  const json& p = f["plan"];
+  EXPECT_EQ(p["target"]["position_m"], json::array({0.0, 0.0, 0.022}));
+  EXPECT_EQ(p["target"]["tolerance_m"], 0.0005);
+  EXPECT_TRUE(p["target"]["direction"].is_null());
+  EXPECT_EQ(p["seed"], 7);
+  EXPECT_EQ(p["planner"], "deploy");
+  EXPECT_EQ(p["time_s"], 5.0);
+  EXPECT_EQ(p["clearance_m"], 0.0003);
+  json typed = args;  // runJson adds --json
+  typed.push_back("--json");
+  EXPECT_EQ(p["command_line"], typed);
+  EXPECT_EQ(p["software"].get<std::string>().rfind("cannula ", 0), 0u);
+  ASSERT_EQ(p["files"].size(), 3u);
+  EXPECT_EQ(p["files"][0]["role"], "scene");
+  EXPECT_EQ(p["files"][0]["path"], scene);
+  EXPECT_EQ(p["files"][1]["role"], "robot");
+  EXPECT_EQ(p["files"][2]["role"], "environment[0]");
+  for (const json& file : p["files"]) EXPECT_EQ(file["sha256"].get<std::string>().size(), 64u);
+
+  // Unchanged: valid, the target checked, no warning.
+  json v = runJson({"validate", "--scene", scene, "--trajectory", out});
+  EXPECT_EQ(v["valid"], true) << v.dump(2);
+  EXPECT_EQ(v["target_checked"], true);
+  EXPECT_FALSE(v.contains("warnings")) << v.dump(2);
+  // The robot file edited (a comment: the same robot): still valid, with a warning naming it.
+  { std::ofstream(dir_ / "robots" / "three_tube.yaml", std::ios::app) << "# edited\n"; }
+  v = runJson({"validate", "--scene", scene, "--trajectory", out});
+  EXPECT_EQ(v["valid"], true) << v.dump(2);
+  ASSERT_TRUE(v.contains("warnings")) << v.dump(2);
+  ASSERT_EQ(v["warnings"].size(), 1u);
+  EXPECT_NE(v["warnings"][0].get<std::string>().find("three_tube.yaml: the file differs"),
+            std::string::npos)
+      << v.dump(2);
+  // The recorded target moved 2 mm: target_missed at the last waypoint.
+  json moved = f;
+  moved["plan"]["target"]["position_m"][2] = 0.024;
+  const std::string moved_file = write("moved.json", moved.dump()).string();
+  v = runJson({"validate", "--scene", scene, "--trajectory", moved_file}, kInvalid);
+  EXPECT_EQ(v["status"], "target_missed") << v.dump(2);
+  EXPECT_EQ(v["waypoint"], f["waypoints"].size() - 1);
+  EXPECT_NE(v["message"].get<std::string>().find("mm from the recorded target, beyond its "
+                                                 "tolerance of 0.5 mm"),
+            std::string::npos)
+      << v.dump(2);
 }
 
 TEST_F(CliPlan, UnreachableTargetExitsWithItsCodeAndWritesNothing) {
@@ -161,6 +262,38 @@ TEST_F(CliPlan, AFailedPlanSaysWhyInTextAndJson) {
   EXPECT_EQ(g["closest_tip_m"].size(), 3u);
   EXPECT_GT(g["ik_queries"].get<int>(), 0);
   EXPECT_TRUE(g["target_inside"].is_null());
+}
+
+TEST_F(CliPlan, TheFailureNamesTheTouchingTubeAsItsTextDoes) {
+  // A solid box 8-12 mm past the base (z 18-22 mm). The first start ends the outer tube at
+  // z = 15 mm and runs the middle one through the box; the second ends the outer tube inside
+  // it. The explanation and the JSON name the same tube, by its 1-based number and its name.
+  const fs::path scene = write("box.yaml",
+                               "length_unit: mm\nrobot: " + std::string(CANNULA_SOURCE_DIR) +
+                                   "/environments/robots/three_tube.yaml\n"
+                                   "base_pose: {position: [0, 0, 10]}\nenvironment:\n"
+                                   "  - {type: box, size: [10, 10, 4], pose: {position: [0, 0, "
+                                   "20]}, role: obstacle}\n");
+  const std::string out = (dir_ / "traj.json").string();
+  std::vector<int> tubes;
+  for (const char* start : {"-155,-220,-290", "-140,-220,-290"}) {
+    const json s = runJson({"plan", "--scene", scene.string(), "--target", "0,0,60",
+                            "--start-translation", start, "--out", out},
+                           5);
+    const json& f = s["failure"];
+    ASSERT_EQ(f["reason"], "start_invalid") << s.dump(2);
+    ASSERT_TRUE(f["penetration_tube"].is_number_integer()) << f.dump(2);
+    const int tube = f["penetration_tube"].get<int>();
+    const char* names[] = {"outer", "middle", "inner"};
+    ASSERT_GE(tube, 1);
+    ASSERT_LE(tube, 3);
+    EXPECT_EQ(f["penetration_tube_name"], names[tube - 1]);
+    const std::string phrase =
+        "tube " + std::to_string(tube) + " (" + f["penetration_tube_name"].get<std::string>() + ")";
+    EXPECT_NE(f["explanation"].get<std::string>().find(phrase), std::string::npos) << f.dump(2);
+    tubes.push_back(tube);
+  }
+  EXPECT_EQ(tubes, (std::vector<int>{2, 1}));
 }
 
 TEST_F(CliPlan, BadInputIsAUsageErrorAndWritesNothing) {

@@ -15,6 +15,7 @@
 
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/trajectory.hpp"
 
@@ -576,6 +577,162 @@ TEST(TrajectoryPlanned, PlannedTrajectoryRevalidates) {
   EXPECT_TRUE(c.valid()) << toString(c.status) << ": " << c.message;
   EXPECT_LT((t.waypoints.back().tip.translation() - request.target.position).norm(),
             request.target.tolerance + 1e-9);
+}
+
+// --- the record of the query ---------------------------------------------------------------------
+
+TEST(FileDigest, Sha256KnownAnswers) {
+  // FIPS 180-2's examples.
+  EXPECT_EQ(cannula::io::sha256Hex("abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(cannula::io::sha256Hex(""),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  const fs::path dir = tempDir("digest");
+  // More than one read buffer (64 KiB): 200000 times 'a' read in pieces.
+  const std::string big(200000, 'a');
+  { std::ofstream(dir / "big.bin", std::ios::binary) << big; }
+  EXPECT_EQ(cannula::io::fileSha256((dir / "big.bin").string()), cannula::io::sha256Hex(big));
+  try {
+    (void)cannula::io::fileSha256((dir / "missing.bin").string());
+    ADD_FAILURE() << "a missing file has no digest";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("missing.bin"), std::string::npos) << e.what();
+  }
+  // A scene's files: the scene, its robot, each mesh, in that order.
+  const std::vector<cannula::io::FileDigest> d = cannula::io::sceneFileDigests(kScene);
+  ASSERT_EQ(d.size(), 3u);
+  EXPECT_EQ(d[0].role, "scene");
+  EXPECT_EQ(d[1].role, "robot");
+  EXPECT_EQ(d[2].role, "environment[0]");
+  EXPECT_EQ(fs::path(d[1].path).filename(), "three_tube.yaml");
+  EXPECT_EQ(fs::path(d[2].path).filename(), "tortuous_tube.stl");
+  for (const auto& f : d) EXPECT_EQ(f.sha256, cannula::io::sha256Hex(readAll(f.path))) << f.role;
+  fs::remove_all(dir);
+}
+
+/// The planned fixture with the record of its query (target at the last tip).
+Trajectory recorded(const Fixture& f, const Eigen::Vector3d& target, double tolerance) {
+  Trajectory t = f.trajectory;
+  PlanRecord r;
+  r.target.position = target;
+  r.target.tolerance = tolerance;
+  r.seed = 18446744073709551615ull;  // the largest seed survives JSON
+  r.planner = "deploy";
+  r.time = 2.5;
+  r.simplify = false;
+  r.validity.clearance = 3e-4;
+  r.files = cannula::io::sceneFileDigests(kScene);
+  r.software = "cannula test";
+  r.command_line = {"plan", "--scene", "s.yaml"};
+  t.record = r;
+  return t;
+}
+
+TEST(TrajectoryRecord, RoundTripsAndOlderFilesStillRead) {
+  const Fixture& f = Fixture::get();
+  ASSERT_TRUE(f.check.valid());
+  const Eigen::Vector3d tip = f.trajectory.waypoints.back().tip.translation();
+  Trajectory t = recorded(f, tip, 1e-3);
+  t.record->target.direction = Eigen::Vector3d(0, 0.6, 0.8);
+  t.record->target.angular_tolerance = 0.25;
+  const Trajectory back = parseTrajectoryJson(trajectoryJson(t), "mem");
+  ASSERT_TRUE(back.record.has_value());
+  const PlanRecord& a = *t.record;
+  const PlanRecord& b = *back.record;
+  EXPECT_EQ(b.target.position, a.target.position);
+  EXPECT_EQ(b.target.tolerance, a.target.tolerance);
+  ASSERT_TRUE(b.target.direction.has_value());
+  EXPECT_EQ(*b.target.direction, *a.target.direction);
+  EXPECT_EQ(b.target.angular_tolerance, 0.25);
+  EXPECT_EQ(b.seed, a.seed);
+  EXPECT_EQ(b.planner, "deploy");
+  EXPECT_EQ(b.time, 2.5);
+  EXPECT_FALSE(b.simplify);
+  EXPECT_EQ(b.validity.clearance, 3e-4);
+  EXPECT_EQ(b.validity.min_margin, a.validity.min_margin);
+  EXPECT_EQ(b.validity.max_capsule_length, a.validity.max_capsule_length);
+  ASSERT_EQ(b.files.size(), a.files.size());
+  for (std::size_t i = 0; i < a.files.size(); ++i) {
+    EXPECT_EQ(b.files[i].role, a.files[i].role);
+    EXPECT_EQ(b.files[i].path, a.files[i].path);
+    EXPECT_EQ(b.files[i].sha256, a.files[i].sha256);
+  }
+  EXPECT_EQ(b.software, "cannula test");
+  EXPECT_EQ(b.command_line, a.command_line);
+  // A file without "plan" (written before the record existed) reads, with no record.
+  json j = json::parse(trajectoryJson(t));
+  j.erase("plan");
+  EXPECT_FALSE(parseTrajectoryJson(j.dump(), "old").record.has_value());
+  // Malformed records are refused naming the field.
+  const auto refused = [&](const std::function<void(json&)>& change, const std::string& field) {
+    json k = json::parse(trajectoryJson(t));
+    change(k);
+    try {
+      (void)parseTrajectoryJson(k.dump(), "doc");
+      ADD_FAILURE() << field << " accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("doc: " + field), std::string::npos) << e.what();
+    }
+  };
+  refused([](json& k) { k["plan"]["seed"] = -1; }, "plan.seed");
+  refused([](json& k) { k["plan"]["target"]["tolerance_m"] = 0; }, "plan.target");
+  refused([](json& k) { k["plan"]["files"][0]["sha256"] = "xyz"; }, "plan.files[0].sha256");
+  refused([](json& k) { k["plan"].erase("time_s"); }, "plan.time_s");
+  refused([](json& k) { k["plan"]["command_line"] = {1}; }, "plan.command_line[0]");
+}
+
+TEST(TrajectoryRecord, ValidateChecksTheRecordedTarget) {
+  const Fixture& f = Fixture::get();
+  ASSERT_TRUE(f.check.valid());
+  const Eigen::Isometry3d& end = f.trajectory.waypoints.back().tip;
+  const Eigen::Vector3d tip = end.translation();
+  const auto check = [&](const Trajectory& t) {
+    return validateTrajectory(f.scene, parseTrajectoryJson(trajectoryJson(t), "mem"),
+                              ValidityOptions{}, JointLimits{});
+  };
+  // The tip 0.9 mm from the target, tolerance 1 mm: reached; 1.1 mm: missed, at the last
+  // waypoint, in the scene's mm.
+  const Eigen::Vector3d side = end.linear().col(0);
+  EXPECT_TRUE(check(recorded(f, tip + 0.9e-3 * side, 1e-3)).valid());
+  const TrajectoryCheck missed = check(recorded(f, tip + 1.1e-3 * side, 1e-3));
+  EXPECT_EQ(missed.status, TrajectoryStatus::TargetMissed) << missed.message;
+  EXPECT_EQ(missed.waypoint, static_cast<int>(f.trajectory.waypoints.size()) - 1);
+  EXPECT_NE(missed.message.find("1.1 mm from the recorded target"), std::string::npos)
+      << missed.message;
+  // A direction 0.2 rad off the tip's tangent: reached within 0.25 rad, missed within 0.15.
+  const Eigen::Vector3d z = end.linear().col(2), x = end.linear().col(0);
+  Trajectory t = recorded(f, tip, 1e-3);
+  t.record->target.direction = std::cos(0.2) * z + std::sin(0.2) * x;
+  t.record->target.angular_tolerance = 0.25;
+  EXPECT_TRUE(check(t).valid()) << check(t).message;
+  t.record->target.angular_tolerance = 0.15;
+  const TrajectoryCheck off = check(t);
+  EXPECT_EQ(off.status, TrajectoryStatus::TargetMissed);
+  EXPECT_NE(off.message.find("11.4592 deg off the recorded direction"), std::string::npos)
+      << off.message;
+  // Without a record the target is not checked.
+  EXPECT_TRUE(check(f.trajectory).valid());
+}
+
+TEST(TrajectoryRecord, ChangedInputFilesAreListed) {
+  const Fixture& f = Fixture::get();
+  const fs::path dir = tempDir("changed");
+  const fs::path robot = dir / "robot.yaml";
+  fs::copy_file(std::string(CANNULA_SOURCE_DIR) + "/environments/robots/three_tube.yaml", robot);
+  Trajectory t = f.trajectory;
+  EXPECT_TRUE(recordedFileChanges(t).empty()) << "no record, nothing to compare";
+  t.record = PlanRecord{};
+  t.record->files = {{"robot", robot.string(), cannula::io::fileSha256(robot.string())},
+                     {"environment[0]", (dir / "gone.stl").string(), std::string(64, '0')}};
+  std::vector<std::string> changes = recordedFileChanges(t);
+  ASSERT_EQ(changes.size(), 1u);
+  EXPECT_NE(changes[0].find("gone.stl: cannot be read now"), std::string::npos) << changes[0];
+  { std::ofstream(robot, std::ios::app) << "# edited\n"; }
+  changes = recordedFileChanges(t);
+  ASSERT_EQ(changes.size(), 2u);
+  EXPECT_NE(changes[0].find("robot " + robot.string() + ": the file differs"), std::string::npos)
+      << changes[0];
+  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -277,6 +277,8 @@ py::dict pathResultDict(const ck::PathResult& p) {
 struct PyPlan {
   ScenePtr scene;
   cp::PlanResult result;
+  /// What was asked (the trajectory's record); nullopt where unknown.
+  std::optional<cp::PlanRequest> request;
 };
 
 struct PyTrajectory {
@@ -294,6 +296,7 @@ PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double
   PyTrajectory out{cp::timeParametrize(p.scene->robot(), p.result.check, p.result.path, limits, o)};
   out.t.length_unit = p.scene->lengthUnit();
   out.t.planner = p.result.planner;
+  if (p.request) out.t.record = cp::planRecord(*p.request, p.result);
   return out;
 }
 
@@ -848,7 +851,7 @@ waypoint.)doc")
       .def_property_readonly("message", [](const PyPlan& p) { return p.result.message; })
       .def_property_readonly(
           "failure",
-          [](const PyPlan& p) { return jsonToPython(cannula::cli::failureJson(p.result.failure)); },
+          [](const PyPlan& p) { return jsonToPython(cannula::cli::failureJson(p.result.failure, p.scene->robot())); },
           "why an unsolved query failed: the dict `cannula plan --json` prints as `failure` "
           "(reason, explanation, evidence in SI with _m keys)")
       .def_property_readonly(
@@ -916,7 +919,8 @@ waypoint.)doc")
           throw Error("planner: expected one of " + list + ", got '" + planner + "'");
         }
         cp::requireValid(r, model);
-        PyPlan out{scene, {}};
+        PyPlan out{scene, {}, r};
+        out.request->should_stop = nullptr;
         {
           py::gil_scoped_release release;
           out.result = cp::plan(*scene, r);
@@ -1053,10 +1057,13 @@ tasks (list of Task, SI).)doc");
           d["target_error_m"] = t.target_error;
           d["path_vertices"] = t.result.path.size();
           d["seed"] = t.seed;
-          d["failure"] = jsonToPython(cannula::cli::failureJson(t.result.failure));
+          d["failure"] = jsonToPython(cannula::cli::failureJson(t.result.failure, scene->robot()));
+          cp::PlanRequest asked = o.request_template;
+          asked.target.position = tasks[t.index].target;
+          asked.seed = t.seed;
           d["plan"] =
               PyPlan{std::make_shared<ce::Scene>(scene->withBase(tasks[t.index].world_from_base)),
-                     t.result};
+                     t.result, asked};
           rows.append(d);
         }
         return rows;

@@ -70,6 +70,15 @@ def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, t
         np.testing.assert_allclose(x["translation_m"], y["translation_m"], atol=1e-12)
         np.testing.assert_allclose(x["rotation_rad"], y["rotation_rad"], atol=1e-12)
         assert x["time_s"] == pytest.approx(y["time_s"], abs=1e-12)
+    # Both record the query the same way (the CLI adds the files and its command line).
+    np.testing.assert_allclose(a["plan"]["target"]["position_m"], b["plan"]["target"]["position_m"],
+                               rtol=0, atol=1e-15)  # the CLI's went through mm
+    assert a["plan"]["target"]["tolerance_m"] == b["plan"]["target"]["tolerance_m"]
+    for key in ("seed", "planner", "time_s", "simplify", "clearance_m", "min_margin",
+                "max_capsule_length_m", "software"):
+        assert a["plan"][key] == b["plan"][key], key
+    assert a["plan"]["files"] == [] and a["plan"]["command_line"] == []
+    assert [f["role"] for f in b["plan"]["files"]] == ["scene", "robot", "environment[0]"]
 
     # Round trip through the file, and both validators accept it.
     back = cannula.read_trajectory(str(mine))

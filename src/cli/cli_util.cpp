@@ -141,7 +141,18 @@ std::vector<std::string>& warnings() {
   static std::vector<std::string> all;
   return all;
 }
+std::vector<std::string>& arguments() {
+  static std::vector<std::string> all;
+  return all;
+}
 }  // namespace
+
+void startCommandLine(std::vector<std::string> args) {
+  warnings().clear();
+  arguments() = std::move(args);
+}
+
+const std::vector<std::string>& commandLine() { return arguments(); }
 
 void warn(const std::vector<std::string>& messages) {
   for (const std::string& m : messages) {

@@ -108,6 +108,12 @@ void emit(const nlohmann::json& j);
 /// prints afterwards.
 void warn(const std::vector<std::string>& messages);
 
+/// The state of one command line, set by run() before it parses: no warnings yet, and
+/// `arguments` (argv without the program name) as commandLine() returns them (the trajectory
+/// file records them).
+void startCommandLine(std::vector<std::string> arguments);
+const std::vector<std::string>& commandLine();
+
 /// A number for text output (6 significant digits, locale-independent).
 std::string fmt(double v);
 

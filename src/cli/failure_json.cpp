@@ -20,8 +20,9 @@ json point(const Eigen::Vector3d& p) {
 
 }  // namespace
 
-json failureJson(const planning::FailureDiagnosis& f) {
+json failureJson(const planning::FailureDiagnosis& f, const kinematics::RobotModel& robot) {
   const bool penetration = std::isfinite(f.min_penetration);
+  const bool tube = f.penetration_tube >= 0 && f.penetration_tube < robot.tubeCount();
   return {
       {"reason", planning::toString(f.reason)},
       {"explanation", f.explanation},
@@ -33,7 +34,8 @@ json failureJson(const planning::FailureDiagnosis& f) {
       {"closest_tip_distance_m", finite(f.closest_tip_distance)},
       {"min_penetration_m", finite(f.min_penetration)},
       {"penetration_arc_length_m", finite(f.penetration_arc_length)},
-      {"penetration_tube", f.penetration_tube >= 0 ? json(f.penetration_tube) : json(nullptr)},
+      {"penetration_tube", tube ? json(f.penetration_tube + 1) : json(nullptr)},
+      {"penetration_tube_name", tube ? json(robot.tube(f.penetration_tube).spec.name) : json(nullptr)},
       {"penetration_point_m", point(f.penetration_point)},
       {"penetration_axis_crosses_wall",
        penetration ? json(f.penetration_axis_crosses_wall) : json(nullptr)},

@@ -19,6 +19,7 @@
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/planning/ompl_setup.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/trajectory.hpp"
@@ -145,6 +146,8 @@ int runPlan(const PlanArgs& a) {
   const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
   warn(environment::sceneWarnings(scene, scale.unit, scale.metres));
   const int n = model.tubeCount();
+  // What the trajectory file records of its inputs, read now (before the planning time).
+  const std::vector<io::FileDigest> digests = io::sceneFileDigests(a.scene);
 
   planning::PlanRequest request;
   request.start = planning::retractedConfiguration(model);
@@ -226,6 +229,9 @@ int runPlan(const PlanArgs& a) {
     traj.scene = a.scene;
     traj.length_unit = scale.unit;
     traj.planner = r.planner.empty() ? request.planner : r.planner;
+    traj.record = planning::planRecord(request, r);
+    traj.record->files = digests;
+    traj.record->command_line = commandLine();
     // Write the JSON last-but-not-least: both texts are made first, so a failure to format
     // leaves nothing behind; each file is replaced atomically.
     const std::string json_text = planning::trajectoryJson(traj);
@@ -251,7 +257,7 @@ int runPlan(const PlanArgs& a) {
     j["files"] = {{"json", nullptr}, {"csv", nullptr}};
   }
   // Why it failed, with the evidence (SI); null when solved.
-  j["failure"] = code == kExitOk ? json(nullptr) : failureJson(r.failure);
+  j["failure"] = code == kExitOk ? json(nullptr) : failureJson(r.failure, model);
   if (a.json) {
     emit(j);
   } else if (code == kExitOk) {
@@ -287,6 +293,8 @@ int runValidate(const ValidateArgs& a) {
   const planning::ValidityOptions validity = parseValidity(a.clearance, a.min_margin, scale);
   const planning::JointLimits limits = parseLimits(a.limits, scale);
   const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
+  // Inputs changed since planning: a warning (the scene given is what is checked against).
+  warn(planning::recordedFileChanges(t));
   const planning::TrajectoryCheck c = planning::validateTrajectory(scene, t, validity, limits);
   json j = {{"command", "validate"},
             {"scene", a.scene},
@@ -297,7 +305,8 @@ int runValidate(const ValidateArgs& a) {
             {"message", c.message},
             {"waypoint", c.waypoint >= 0 ? json(c.waypoint) : json(nullptr)},
             {"waypoints", t.waypoints.size()},
-            {"duration_s", t.duration}};
+            {"duration_s", t.duration},
+            {"target_checked", t.record.has_value()}};
   if (c.path.valid() && !c.path.checked.empty()) {
     j["min_clearance"] = number(scale.fromMetres(c.path.min_clearance));
     j["min_margin"] = number(c.path.min_margin);
@@ -334,11 +343,14 @@ std::string planFooter() {
          "goals_touch_wall, no_path_in_time, start_invalid, goal_invalid, validation_failed, "
          "interrupted or invalid_input; the evidence in SI: target_wall_distance_m, "
          "closest_tip_m, closest_tip_distance_m, min_penetration_m, penetration_arc_length_m, "
-         "penetration_tube (0-based, outermost first), penetration_point_m, goal counts).\n\n"
+         "penetration_tube (1-based, outermost first) and penetration_tube_name, penetration_point_m, goal counts).\n\n"
          "The trajectory file is JSON format cannula-trajectory version 1, in SI units (s, m, "
          "rad; each field name carries its unit): waypoints with time, vertex flag, translations, "
          "rotations (continuous, not wrapped), psi, tip position and quaternion (world frame), "
-         "clearance, stability margin. Each straight segment between path vertices is executed "
+         "clearance, stability margin; and \"plan\", the query it solves: target and tolerances, "
+         "seed, planner, --time, simplification, clearance, margin and capsule length, the "
+         "scene, robot and environment files with their SHA-256 (as sha256sum prints it), the "
+         "software version and the command line. Each straight segment between path vertices is executed "
          "rest to rest with a synchronised trapezoidal velocity profile. The CSV has one row per "
          "waypoint: time_s, each joint, tip_x_m..tip_z_m, clearance_m, stability_margin.";
 }
@@ -347,7 +359,11 @@ std::string validateFooter() {
   return "Checks: robot and joint names, joint limits, speeds and accelerations (the --max-* "
          "limits, default as for plan), the snap-free motion check along the waypoints from the "
          "first one's canonical state (snap, margin, clearance, base inside), and the recorded "
-         "psi and tip against recomputation.\n\n" +
+         "psi and tip against recomputation, and, when the file records its query (files "
+         "written by cannula plan do), that the last waypoint reaches the recorded target "
+         "(target_missed otherwise; JSON target_checked says whether it was checked). A recorded "
+         "input file (scene, robot, meshes) whose SHA-256 differs now is a warning. Messages in "
+         "the scene's length unit and degrees.\n\n" +
          exitCodesText(
              {{kExitOk, "valid"},
               {kExitTrajectoryInvalid,

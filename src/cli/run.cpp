@@ -3,19 +3,20 @@
 /// (commands.hpp) and maps failures to exit codes (exit_codes.hpp).
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstring>
 #include <exception>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "cannula/error.hpp"
+#include "cannula/version.hpp"
+#include "cli_util.hpp"
 #include "commands.hpp"
 #include "run.hpp"
 
-#ifndef CANNULA_VERSION
-#define CANNULA_VERSION "unknown"
-#endif
 
 namespace {
 
@@ -53,7 +54,7 @@ int run(int argc, const char* const* argv) {
       "Kinematics of concentric-tube robots (active cannulas). Lengths are in the robot file's "
       "length_unit, angles in degrees.",
       "cannula"};
-  app.set_version_flag("--version", std::string("cannula ") + CANNULA_VERSION);
+  app.set_version_flag("--version", std::string("cannula ") + cannula::version());
   app.require_subcommand(1);
   app.footer(exitCodeFooter());
 
@@ -62,6 +63,7 @@ int run(int argc, const char* const* argv) {
 
   bool json = false;
   for (int i = 1; i < argc; ++i) json = json || std::strcmp(argv[i], "--json") == 0;
+  startCommandLine(std::vector<std::string>(argv + std::min(argc, 1), argv + argc));
 
   try {
     app.parse(argc, argv);

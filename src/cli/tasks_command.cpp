@@ -20,6 +20,7 @@
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/io/scene_file.hpp"
 #include "cannula/io/task_file.hpp"
 #include "cannula/planning/ompl_setup.hpp"
@@ -197,6 +198,12 @@ int runTasksCommand(const TasksArgs& a) {
     }
   }
 
+  // What each trajectory records of its inputs (its own scene file's digest is added per task).
+  const std::vector<io::FileDigest> shared_digests = {
+      {"robot", robot_path, io::fileSha256(robot_path)},
+      {"environment[0]", mesh_path, io::fileSha256(mesh_path)},
+      {"tasks", a.tasks, io::fileSha256(a.tasks)}};
+
   std::size_t solved_so_far = 0;
   const planning::TaskProgressFn progress = [&](const planning::TaskOutcome& o,
                                                 std::size_t finished, std::size_t total) {
@@ -233,13 +240,13 @@ int runTasksCommand(const TasksArgs& a) {
     const std::string traj_name = stems[i] + ".trajectory.json";
     const std::string scene_file = (dir / scene_name).string();
     const std::string traj_file = (dir / traj_name).string();
-    io::writeFileAtomically(
-        scene_file,
+    const std::string scene_text =
         sceneText(robot_path, mesh_path, mesh_unit.unit, tasks[i].world_from_base,
                   "# Task " + json(o.id).dump() + " of " + json(a.tasks).dump() +
                       " (written by cannula tasks; base pose re-orthonormalised, lengths in "
                       "mm).\n# Re-check its trajectory: cannula validate --scene " +
-                      scene_name + " --trajectory " + traj_name + "\n"));
+                      scene_name + " --trajectory " + traj_name + "\n");
+    io::writeFileAtomically(scene_file, scene_text);
     if (o.solved()) {
       ++solved;
       planning::TrajectoryOptions topt;
@@ -249,6 +256,14 @@ int runTasksCommand(const TasksArgs& a) {
       traj.scene = scene_file;
       traj.length_unit = "mm";
       traj.planner = r.planner.empty() ? request.planner : r.planner;
+      planning::PlanRequest asked = request;
+      asked.target.position = tasks[i].target;
+      asked.seed = o.seed;
+      traj.record = planning::planRecord(asked, r);
+      traj.record->files = {{"scene", scene_file, io::sha256Hex(scene_text)}};
+      traj.record->files.insert(traj.record->files.end(), shared_digests.begin(),
+                                shared_digests.end());
+      traj.record->command_line = commandLine();
       io::writeFileAtomically(traj_file, planning::trajectoryJson(traj));
     } else {
       // A trajectory left by an earlier run in this folder is not this run's answer.
@@ -274,7 +289,7 @@ int runTasksCommand(const TasksArgs& a) {
     for (std::size_t k = 0; k < kColumns.size(); ++k)
       csv += (k ? "," : "") + csvCell(row[kColumns[k]]);
     csv += '\n';
-    if (!o.solved()) row["failure"] = failureJson(r.failure);
+    if (!o.solved()) row["failure"] = failureJson(r.failure, model);
     jsonl += row.dump() + '\n';
   }
   const std::string jsonl_file = (dir / "summary.jsonl").string();

@@ -59,6 +59,7 @@
 #include <string>
 
 #include "cannula/environment/scene.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
 #include "cannula/planning/planner.hpp"
 
 namespace cannula::planning {
@@ -169,5 +170,10 @@ FailureDiagnosis stateFailure(const environment::Scene& scene, FailureReason rea
 
 /// A length in the scene's unit for explanations: "0.42 mm" (3 significant digits).
 std::string formatLength(const environment::Scene& scene, double metres);
+
+/// How the planning messages (explanations, MotionChecker and validateTrajectory messages)
+/// speak: the scene's length unit, degrees, tubes counted from 1 (the units of the scene file
+/// and the command line; the numbers of the API stay SI).
+kinematics::MessageUnits messageUnits(const environment::Scene& scene);
 
 }  // namespace cannula::planning

@@ -23,11 +23,16 @@
 ///
 /// Thread safety: all functions are reentrant; validateTrajectory makes its own MotionChecker.
 #include <Eigen/Geometry>
+#include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "cannula/environment/scene.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/kinematics/robot_model.hpp"
+#include "cannula/planning/planner.hpp"
+#include "cannula/planning/tip_target.hpp"
 #include "cannula/planning/validity.hpp"
 
 namespace cannula::planning {
@@ -94,6 +99,27 @@ struct Waypoint {
   std::vector<Eigen::Vector3d> backbone;
 };
 
+/// What a planned trajectory was made for and how: enough to repeat the query (the same
+/// settings, seed and files give the same path when the planner stopped for a reason other than
+/// its wall-clock budget) and to see whether the files changed since.
+struct PlanRecord {
+  TipTarget target;          ///< world frame, m, rad
+  std::uint64_t seed = 1;    ///< PlanRequest::seed
+  std::string planner;       ///< the planner that solved (PlanResult::planner)
+  double time = 0.0;         ///< s, PlanRequest::time (the wall-clock budget)
+  bool simplify = true;      ///< PlanRequest::simplify
+  ValidityOptions validity;  ///< clearance, margin, capsule length planned with
+  /// The scene, its robot and environment files (io::sceneFileDigests; may be empty).
+  std::vector<io::FileDigest> files;
+  std::string software;           ///< "cannula <version()>"
+  std::vector<std::string> command_line;  ///< the tool's arguments (empty from the API)
+};
+
+/// The record of a solved query: its target, seed, planner (the one that solved, else the one
+/// asked for), time budget, simplification and validity options, software "cannula
+/// <version()>"; no files and no command line (the caller adds them when it has them).
+PlanRecord planRecord(const PlanRequest& request, const PlanResult& result);
+
 /// A time-parametrised trajectory and what it was made for.
 struct Trajectory {
   std::string robot_name;
@@ -107,6 +133,9 @@ struct Trajectory {
   double min_clearance = 0.0;  ///< m, over the waypoints (+infinity without obstacles)
   double min_margin = 1.0;     ///< over the waypoints
   std::vector<Waypoint> waypoints;
+  /// The query it solves; nullopt in files written without one. validateTrajectory checks that
+  /// the last waypoint reaches record->target.
+  std::optional<PlanRecord> record;
 };
 
 /// `<name>.translation`, `<name>.rotation` for each tube, outermost first (a tube without a
@@ -141,7 +170,14 @@ Trajectory timeParametrize(const kinematics::RobotModel& model, const PathCheck&
 ///      "waypoints": [{"time_s": .., "vertex": true, "translation_m": [..], "rotation_rad": [..],
 ///                     "psi_rad": [..], "tip": {"position_m": [x, y, z],
 ///                     "quaternion_wxyz": [w, x, y, z]}, "clearance_m": .., "stability_margin": ..,
-///                     "backbone_m": [[x, y, z], ...]   (only when the trajectory has them)}]}
+///                     "backbone_m": [[x, y, z], ...]   (only when the trajectory has them)}],
+///      "plan": {"target": {"position_m": [x, y, z], "tolerance_m": .., "direction": [..] | null,
+///                          "angular_tolerance_rad": .. | null},
+///               "seed": 1, "planner": "deploy", "time_s": .., "simplify": true,
+///               "clearance_m": .., "min_margin": .., "max_capsule_length_m": ..,
+///               "files": [{"role": "scene", "path": .., "sha256": ..}, ...],
+///               "software": "cannula 0.1.0", "command_line": ["plan", "--scene", ...]}
+///               (only with a record; older files without it still read)}
 std::string trajectoryJson(const Trajectory& trajectory);
 
 /// The CSV text: a header row `time_s,<joint>_m|_rad...,tip_x_m,tip_y_m,tip_z_m,clearance_m,
@@ -173,9 +209,10 @@ enum class TrajectoryStatus {
   AccelerationLimit,   ///< the speeds imply an acceleration beyond the limit (rest included)
   InvalidMotion,       ///< the snap-free motion check along the waypoints fails
   StateMismatch,       ///< a recorded psi or tip differs from the recomputed one
+  TargetMissed,        ///< the last waypoint's tip does not reach the recorded target
 };
 /// "valid", "joint_mismatch", "malformed", "outside_joint_limits", "speed_limit",
-/// "acceleration_limit", "invalid_motion", "state_mismatch".
+/// "acceleration_limit", "invalid_motion", "state_mismatch", "target_missed".
 const char* toString(TrajectoryStatus status);
 
 struct TrajectoryCheck {
@@ -186,6 +223,12 @@ struct TrajectoryCheck {
   PathCheck path;
   bool valid() const { return status == TrajectoryStatus::Valid; }
 };
+
+/// The recorded input files (record->files) whose contents differ now: one line per file,
+/// "<role> <path>: the file differs from the one planned with (sha256 <recorded>, now <now>)"
+/// or "... cannot be read now". Empty without a record or when every file is unchanged. Paths
+/// are read as recorded (relative ones against the working directory).
+std::vector<std::string> recordedFileChanges(const Trajectory& trajectory);
 
 /// Tolerances of validateTrajectory.
 struct TrajectoryTolerances {
@@ -210,8 +253,15 @@ struct TrajectoryTolerances {
 ///    (InvalidMotion; the waypoint reported is the end of the first failing motion, 0 when the
 ///    start fails);
 /// 5. each recorded psi and tip pose equal to the recomputed state to the tolerances
-///    (StateMismatch).
-/// Clearances and margins recorded in the file are informative and not trusted. Throws
+///    (StateMismatch);
+/// 6. with a record (Trajectory::record), the recomputed tip of the last waypoint within the
+///    recorded target's tolerance of its position (+ tolerances.tip_position) and, with a
+///    recorded direction, within its angular tolerance (+ tolerances.tip_angle) of it
+///    (TargetMissed). The recorded file digests are not compared here (the scene given is
+///    the one checked against); recordedFileChanges() lists the files that differ.
+/// Messages speak the scene's units (planning::messageUnits: its length unit, degrees, tubes
+/// from 1), as the command line does. Clearances and margins recorded in the file are
+/// informative and not trusted. Throws
 /// cannula::Error only for invalid options or limits.
 TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajectory& trajectory,
                                    const ValidityOptions& options, const JointLimits& limits,

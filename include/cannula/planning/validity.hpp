@@ -109,7 +109,7 @@ struct CheckedState {
 
 struct StateCheck {
   StateStatus status = StateStatus::Valid;
-  std::string message;  ///< empty when valid
+  std::string message;  ///< empty when valid; in the scene's units (planning::messageUnits)
   CheckedState state;   ///< filled as far as the checks got
   bool valid() const { return status == StateStatus::Valid; }
 };

@@ -242,7 +242,8 @@ std::string trajectoryJson(const Trajectory& t) {
   }
   j["waypoints"] = std::move(points);
   if (t.record) j["plan"] = recordJson(*t.record);
-  return j.dump(1) + "\n";
+  // Paths and the command line may hold bytes that are not UTF-8: written as U+FFFD.
+  return j.dump(1, ' ', false, json::error_handler_t::replace) + "\n";
 }
 
 std::string trajectoryCsv(const Trajectory& t) {

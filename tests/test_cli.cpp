@@ -13,7 +13,9 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <regex>
 #include <sstream>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -92,7 +94,7 @@ TEST_F(Cli, VersionHelpAndUsageErrors) {
 
   const Result help = run({"fk", "--help"});
   EXPECT_EQ(help.code, 0);
-  EXPECT_NE(help.out.find("Exit codes: 0 ok, 2 invalid input"), std::string::npos) << help.out;
+  EXPECT_NE(help.out.find("Exit codes: 0 ok; 2 invalid input"), std::string::npos) << help.out;
 
   EXPECT_EQ(run({}).code, 2);  // a subcommand is required
   EXPECT_EQ(run({"nosuchcommand"}).code, 2);
@@ -947,7 +949,82 @@ TEST_F(Cli, CheckExitsWithItsCodeOnAnInvalidConfigurationAndSaysWhatTheSceneLack
   EXPECT_EQ(r.code, j["valid"] == true ? 0 : 11);
   // The code is in check's help footer.
   const Result help = run({"check", "--help"});
-  EXPECT_NE(help.out.find("11 check: configuration invalid"), std::string::npos) << help.out;
+  EXPECT_NE(help.out.find("11 invalid: in collision"), std::string::npos) << help.out;
+}
+
+TEST_F(Cli, ArgumentsThatAreNotUtf8StillGiveOneJsonObject) {
+  // A byte that is not UTF-8 in an option (found by fuzzing the command line): the refusal
+  // quotes it, and the JSON writes it as U+FFFD instead of failing to print.
+  const Result r = run({"fk", "--robot", kSeed, "--translation", "-50,\x82", "--rotation", "0,0",
+                        "--json"});
+  EXPECT_EQ(r.code, 2) << r.err;
+  const json j = json::parse(r.out);  // throws (fails the test) unless one JSON document
+  EXPECT_EQ(j["status"], "invalid_input");
+  EXPECT_NE(j["message"].get<std::string>().find("\xEF\xBF\xBD"), std::string::npos) << r.out;
+  // A parse error of CLI11's (an unknown option that is not UTF-8) likewise.
+  const Result u = run({"fk", "--\xff", "--json"});
+  EXPECT_EQ(u.code, 2);
+  EXPECT_EQ(json::parse(u.out)["status"], "invalid_input");
+  // A trajectory whose recorded command line holds such a byte (a file name may) is written
+  // and reads back.
+  const std::string out = (dir_ / "t\xff.json").string();
+  const std::string scene =
+      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml";
+  const Result p = run({"plan", "--scene", scene, "--target", "0,0,22", "--time", "5", "--out",
+                        out, "--json"});
+  ASSERT_EQ(p.code, 0) << p.err;
+  EXPECT_EQ(json::parse(p.out)["status"], "solved");
+  const Result v = run({"validate", "--scene", scene, "--trajectory", out, "--json"});
+  EXPECT_EQ(v.code, 0) << v.err;
+}
+
+/// The exit codes a --help footer names: on the line of "Exit codes: ", each number right after
+/// it or after ", ", "; " or "(" and followed by a space or a colon ("5 plan: ...", "(1: ...").
+std::set<int> footerCodes(const std::string& help) {
+  std::set<int> codes;
+  const std::size_t start = help.find("Exit codes: ");
+  if (start == std::string::npos) return codes;
+  const std::string line = help.substr(start + 12, help.find('\n', start) - start - 12);
+  static const std::regex code("(^|, |; |\\()([0-9]+)[ :]");
+  for (auto it = std::sregex_iterator(line.begin(), line.end(), code); it != std::sregex_iterator();
+       ++it)
+    codes.insert(std::stoi((*it)[2]));
+  return codes;
+}
+
+TEST_F(Cli, EveryOptionIsTypedAndEachCommandListsItsOwnExitCodes) {
+  // What each subcommand can end with (exit_codes.hpp), 1 (internal error) always.
+  const std::vector<std::pair<std::vector<std::string>, std::set<int>>> commands = {
+      {{"fk"}, {0, 1, 2, 3, 4}},
+      {{"sweep"}, {0, 1, 2, 3, 4}},
+      {{"bifurcation"}, {0, 1, 2, 3}},
+      {{"landscape"}, {0, 1, 2, 3}},
+      {{"ik"}, {0, 1, 2, 4}},
+      {{"check"}, {0, 1, 2, 3, 4, 11}},
+      {{"plan"}, {0, 1, 2, 5, 6, 7, 10}},
+      {{"validate"}, {0, 1, 2, 8}},
+      {{"tasks"}, {0, 1, 2, 10, 12}},
+      {{"parameters"}, {0, 1, 2}},
+      {{"calibrate", "shape"}, {0, 1, 2, 9}},
+      {{"calibrate", "bifurcation"}, {0, 1, 2, 9}},
+      {{"design"}, {0, 1, 2, 10}},
+  };
+  for (const auto& [words, codes] : commands) {
+    std::vector<std::string> args = words;
+    args.push_back("--help");
+    const Result help = run(args);
+    ASSERT_EQ(help.code, 0) << words.front();
+    // CLI11 says TEXT for an option read as text; every option says what it takes instead.
+    EXPECT_EQ(help.out.find(" TEXT"), std::string::npos) << help.out;
+    EXPECT_EQ(footerCodes(help.out), codes) << help.out;
+  }
+  // The tool's own footer lists every code.
+  EXPECT_EQ(footerCodes(run({"--help"}).out),
+            (std::set<int>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12}));
+  // Numbers say whether they are integers.
+  const Result sweep = run({"sweep", "--help"});
+  EXPECT_NE(sweep.out.find("--steps INT"), std::string::npos) << sweep.out;
+  EXPECT_NE(run({"plan", "--help"}).out.find("--time FLOAT"), std::string::npos);
 }
 
 }  // namespace

@@ -108,7 +108,7 @@ Eigen::Isometry3d isometry(const Eigen::Matrix4d& m, const char* what) {
 }
 
 py::object jsonToPython(const nlohmann::json& j) {
-  return py::module_::import("json").attr("loads")(j.dump());
+  return py::module_::import("json").attr("loads")(j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
 }
 
 // --- forward kinematics ----------------------------------------------------------------------

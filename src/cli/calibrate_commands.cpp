@@ -375,7 +375,9 @@ void registerCalibrateCommands(CLI::App& app, Action& action) {
         "b1 (1/m), b2, beta (1/m) and B = k1/k2 of a tube pair from the robot file's geometry and "
         "material, with standard deviations propagated to first order (Q_b = J Q_x J^T) from its "
         "tolerances (a tolerance is a 2-sigma bound: sd = tolerance / 2).");
-    sub->footer(calibrateFooter());
+    sub->footer(exitCodesText({{kExitOk},
+                               {kExitUsage, "invalid input (unreadable robot file, bad --tubes)"},
+                               {kExitInternal}}));
     sub->add_option("--robot", args->robot, "robot file (YAML)")->required();
     sub->add_option("--tubes", args->tubes,
                     "the pair a,b (names or numbers from 1, outer first; default for 2 tubes)");

@@ -139,7 +139,14 @@ void registerCheck(CLI::App& app, Action& action) {
       "clearance and the arc length where it is smallest, per-capsule contacts, base_inside. "
       "Lengths in the scene's length_unit. An invalid configuration is reported and exits " +
           std::to_string(kExitConfigurationInvalid) + ".");
-  sub->footer(exitCodeFooter());
+  sub->footer(exitCodesText({{kExitOk, "valid"},
+                             {kExitUsage},
+                             {kExitOutsideLimits},
+                             {kExitNotConverged, "turning from rest did not converge"},
+                             {kExitConfigurationInvalid,
+                              "invalid: in collision, or the base outside the lumen (the result "
+                              "is still printed)"},
+                             {kExitInternal}}));
   sub->add_option("--scene", args->scene, "scene file (YAML)")->required();
   sub->add_option("--translation", args->translation,
                   "translations, one per tube (the scene's length unit)")

@@ -161,14 +161,18 @@ void warn(const std::vector<std::string>& messages) {
   }
 }
 
+std::string jsonText(const json& j, int indent) {
+  return j.dump(indent, ' ', false, json::error_handler_t::replace);
+}
+
 void emit(const json& j) {
   if (warnings().empty() || !j.is_object()) {
-    std::cout << j.dump(2) << '\n' << std::flush;
+    std::cout << jsonText(j, 2) << '\n' << std::flush;
     return;
   }
   json with = j;
   with["warnings"] = warnings();
-  std::cout << with.dump(2) << '\n' << std::flush;
+  std::cout << jsonText(with, 2) << '\n' << std::flush;
 }
 
 /// A number for text output (6 significant digits, locale-independent).

@@ -100,7 +100,12 @@ void requireAtMost(double count, double limit, const Number& given, double lengt
 /// A finite number, or null (JSON has no NaN or infinity).
 nlohmann::json number(double v);
 
-/// Prints one JSON object on stdout.
+/// The text of `j` (indented by `indent` spaces; -1: one line). Bytes that are not UTF-8 (a
+/// command-line argument or a path may hold any) are written as U+FFFD instead of throwing, as
+/// nlohmann::json's dump() would.
+std::string jsonText(const nlohmann::json& j, int indent = -1);
+
+/// Prints one JSON object on stdout (jsonText, indented by 2).
 void emit(const nlohmann::json& j);
 
 /// Reports implausible input (environment/plausibility.hpp): each message on stderr as

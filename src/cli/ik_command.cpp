@@ -271,7 +271,7 @@ int runIk(const IkArgs& a) {
     json j = ikResultJson(r, q.target, scale);
     j["row"] = q.row;
     if (a.json) {
-      std::cout << j.dump() << '\n' << std::flush;
+      std::cout << jsonText(j) << '\n' << std::flush;
       continue;
     }
     std::cout << "row " << q.row << ": " << j["status"].get<std::string>();

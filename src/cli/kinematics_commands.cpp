@@ -414,6 +414,18 @@ int runLandscape(const LandscapeArgs& a) {
   return kExitOk;
 }
 
+/// The exit codes of fk and sweep (`solves`: they follow the torsion minimum, which may fail to
+/// converge) or of bifurcation and landscape (closed forms and a grid: no solver).
+std::string kinematicsFooter(bool solves) {
+  if (solves)
+    return exitCodesText({{kExitOk},
+                          {kExitUsage},
+                          {kExitOutsideLimits},
+                          {kExitNotConverged, "the equilibrium solver did not converge"},
+                          {kExitInternal}});
+  return exitCodesText({{kExitOk}, {kExitUsage}, {kExitOutsideLimits}, {kExitInternal}});
+}
+
 void registerFk(CLI::App& app, Action& action) {
   auto args = std::make_shared<FkArgs>();
   CLI::App* sub = app.add_subcommand(
@@ -421,7 +433,7 @@ void registerFk(CLI::App& app, Action& action) {
       "Forward kinematics: the state reached by turning the tubes from rest (every rotation 0, "
       "same translations) to --rotation, following the torsion minimum (and reporting snaps), "
       "or from a previous state given with --from-rotation [--from-psi].");
-  sub->footer(exitCodeFooter());
+  sub->footer(kinematicsFooter(true));
   sub->add_option("--robot", args->robot, kRobotHelp)->required();
   sub->add_option("--translation", args->translation,
                   "translations p_i, one per tube, outermost first (length unit)")
@@ -448,7 +460,7 @@ void registerSweep(CLI::App& app, Action& action) {
       "sweep",
       "Follow the torsion minimum from the untwisted state at --rotation-from to --rotation-to "
       "(fixed translations) and report the snaps.");
-  sub->footer(exitCodeFooter());
+  sub->footer(kinematicsFooter(true));
   sub->add_option("--robot", args->robot, kRobotHelp)->required();
   sub->add_option("--translation", args->translation, "translations, one per tube (length unit)")
       ->required();
@@ -466,7 +478,7 @@ void registerBifurcation(CLI::App& app, Action& action) {
       "bifurcation",
       "Two-tube closed forms at the given translations: lambda, beta (1/m), the snap's relative "
       "rotation (outer minus inner, deg), curved and cessation overlap (m).");
-  sub->footer(exitCodeFooter());
+  sub->footer(kinematicsFooter(false));
   sub->add_option("--robot", args->robot, kRobotHelp)->required();
   sub->add_option("--translation", args->translation, "translations, one per tube (length unit)")
       ->required();
@@ -480,7 +492,7 @@ void registerLandscape(CLI::App& app, Action& action) {
       "landscape",
       "Two-tube torsion energy on a grid over (psi_1, psi_2) around the rotations: writes CSV "
       "psi1_deg,psi2_deg,energy_J (atomically) and prints the local minima.");
-  sub->footer(exitCodeFooter());
+  sub->footer(kinematicsFooter(false));
   sub->add_option("--robot", args->robot, kRobotHelp)->required();
   sub->add_option("--translation", args->translation, "translations, one per tube (length unit)")
       ->required();

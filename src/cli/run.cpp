@@ -39,7 +39,7 @@ void reportUsageError(bool json, const CLI::App& app, const std::string& message
     std::cout << nlohmann::json{{"command", commandName(app)},
                                 {"status", "invalid_input"},
                                 {"message", message}}
-                     .dump(2)
+                     .dump(2, ' ', false, nlohmann::json::error_handler_t::replace)
               << std::endl;
   }
 }

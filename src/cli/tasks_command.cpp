@@ -75,7 +75,7 @@ std::string sceneText(const std::string& robot, const std::string& mesh,
                       const std::string& mesh_unit, const Eigen::Isometry3d& world_from_base,
                       const std::string& comment) {
   std::ostringstream s;
-  s << comment << "length_unit: mm\nrobot: " << json(robot).dump() << "\nbase_pose:\n  matrix:\n";
+  s << comment << "length_unit: mm\nrobot: " << jsonText(json(robot)) << "\nbase_pose:\n  matrix:\n";
   const Eigen::Matrix4d m = world_from_base.matrix();
   for (int r = 0; r < 4; ++r) {
     s << "    - [";
@@ -85,7 +85,7 @@ std::string sceneText(const std::string& robot, const std::string& mesh,
     }
     s << "]\n";
   }
-  s << "environment:\n  - {type: mesh, file: " << json(mesh).dump()
+  s << "environment:\n  - {type: mesh, file: " << jsonText(json(mesh))
     << ", length_unit: " << mesh_unit << ", role: lumen}\n";
   return s.str();
 }
@@ -119,7 +119,7 @@ std::string csvCell(const json& v) {
   if (v.is_string()) {
     text = v.get<std::string>();
   } else {
-    text = v.dump();
+    text = jsonText(v);
   }
   if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
   std::string q = "\"";
@@ -242,7 +242,7 @@ int runTasksCommand(const TasksArgs& a) {
     const std::string traj_file = (dir / traj_name).string();
     const std::string scene_text =
         sceneText(robot_path, mesh_path, mesh_unit.unit, tasks[i].world_from_base,
-                  "# Task " + json(o.id).dump() + " of " + json(a.tasks).dump() +
+                  "# Task " + jsonText(json(o.id)) + " of " + jsonText(json(a.tasks)) +
                       " (written by cannula tasks; base pose re-orthonormalised, lengths in "
                       "mm).\n# Re-check its trajectory: cannula validate --scene " +
                       scene_name + " --trajectory " + traj_name + "\n");
@@ -290,7 +290,7 @@ int runTasksCommand(const TasksArgs& a) {
       csv += (k ? "," : "") + csvCell(row[kColumns[k]]);
     csv += '\n';
     if (!o.solved()) row["failure"] = failureJson(r.failure, model);
-    jsonl += row.dump() + '\n';
+    jsonl += jsonText(row) + '\n';
   }
   const std::string jsonl_file = (dir / "summary.jsonl").string();
   const std::string csv_file = (dir / "summary.csv").string();

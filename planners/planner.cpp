@@ -109,6 +109,8 @@ void requireValid(const PlanRequest& request, const kinematics::RobotModel& mode
     throw Error("goal_samples: expected at least 1, got " + std::to_string(request.goal_samples));
   if (!(request.goal_time_fraction > 0.0 && request.goal_time_fraction < 1.0))
     throw Error("goal_time_fraction: expected a number in (0, 1)");
+  if (!(request.progress_interval > 0.0) || !std::isfinite(request.progress_interval))
+    throw Error("progress_interval: expected a positive number of seconds");
   requireValid(request.validity);
   if (!request.joint_goal) requireValid(request.target);
 }

@@ -5,7 +5,10 @@
 #include <ompl/base/terminationconditions/IterationTerminationCondition.h>
 #include <ompl/geometric/PathSimplifier.h>
 
+#include <atomic>
 #include <chrono>
+#include <cmath>
+#include <memory>
 #include <limits>
 #include <sstream>
 
@@ -238,17 +241,63 @@ bool PlanningContext::solve() {
     m.say(s.str());
   }
   const Clock::time_point p0 = Clock::now();
+  const ob::ProblemDefinitionPtr& pdef = m.setup.getProblemDefinition();
+  // Progress: the anytime planners report each better path; the report is made from the
+  // termination condition, which OMPL polls in its planning loop (possibly from several
+  // threads: one of them reports per interval).
+  struct Progress {
+    std::atomic<int> improvements{0};
+    std::atomic<double> best{std::nan("")};
+    std::atomic<double> next_report{0.0};
+  };
+  const auto progress = std::make_shared<Progress>();
+  progress->next_report = request.progress_interval;
+  if (request.on_progress) {
+    pdef->setIntermediateSolutionCallback(
+        [progress](const ob::Planner*, const std::vector<const ob::State*>&, const ob::Cost& c) {
+          progress->improvements.fetch_add(1);
+          progress->best.store(c.value());
+        });
+  }
+  const auto report = [&m, &request, &pdef, progress, p0] {
+    const double at = seconds(p0);
+    double due = progress->next_report.load();
+    if (at < due || !progress->next_report.compare_exchange_strong(due, at + request.progress_interval))
+      return;
+    PlanProgress p;
+    p.elapsed = seconds(m.t0);
+    p.budget = request.time;
+    p.goal_states = m.result.goal_states;
+    p.solutions = std::max(progress->improvements.load(),
+                           static_cast<int>(pdef->getSolutionCount()));
+    p.best_cost = progress->best.load();
+    if (pdef->hasExactSolution()) {
+      const double found = pdef->getSolutions().front().cost_.value();
+      if (!(p.best_cost <= found)) p.best_cost = found;
+    }
+    request.on_progress(p);
+  };
   // The time budget, or sooner should_stop (OMPL polls the condition in its planning loop).
   ob::PlannerStatus solved(ob::PlannerStatus::TIMEOUT);
-  if (budget > 0.0 && request.should_stop) {
-    solved = m.setup.solve(
-        ob::plannerOrTerminationCondition(ob::timedPlannerTerminationCondition(budget),
-                                          ob::PlannerTerminationCondition(request.should_stop)));
+  if (budget > 0.0 && (request.should_stop || request.on_progress)) {
+    solved = m.setup.solve(ob::plannerOrTerminationCondition(
+        ob::timedPlannerTerminationCondition(budget), ob::PlannerTerminationCondition([&] {
+          if (request.on_progress) report();
+          return m.stopped();
+        })));
   } else if (budget > 0.0) {
     solved = m.setup.solve(budget);
   }
+  pdef->setIntermediateSolutionCallback({});
   m.result.planning_time = seconds(p0);
-  if (m.stopped()) return m.interrupted("while planning");
+  if (m.stopped()) {
+    if (!request.keep_path_on_stop || solved != ob::PlannerStatus::EXACT_SOLUTION)
+      return m.interrupted("while planning");
+    m.say("stopped on request: keeping the best path found so far");
+    if (!acceptSolution()) return false;
+    m.result.interrupted = true;
+    return true;
+  }
   if (solved != ob::PlannerStatus::EXACT_SOLUTION) {
     std::ostringstream s;
     s << "no path found in the time budget (" << request.time
@@ -289,7 +338,7 @@ bool PlanningContext::simplify() {
   Impl& m = PlanningContextAccess::of(*this);
   m.requireSolution("simplify");
   const PlanRequest& request = m.request;
-  if (!request.simplify) return true;
+  if (!request.simplify || m.result.interrupted) return true;
   m.say("simplifying the path");
   const Clock::time_point s0 = Clock::now();
   og::PathGeometric path = *m.raw_path;
@@ -315,7 +364,11 @@ bool PlanningContext::simplify() {
   m.candidate = toConfigurations(*m.space, path);
   m.simplified = true;
   m.result.simplify_time = seconds(s0);
-  if (m.stopped()) return m.interrupted("while simplifying the path");
+  if (m.stopped()) {
+    if (!request.keep_path_on_stop) return m.interrupted("while simplifying the path");
+    m.say("stopped on request: keeping the path as far as it was simplified");
+    m.result.interrupted = true;
+  }
   return true;
 }
 
@@ -339,10 +392,11 @@ bool PlanningContext::finalCheck() {
   }
   result.validation_time = seconds(v0);
   result.collision_checks = m.pool->collisionChecks();
-  if (m.stopped()) {
+  if (m.stopped() && !m.request.keep_path_on_stop) {
     result.check = PathCheck();
     return m.interrupted("while validating the path");
   }
+  result.interrupted = result.interrupted || m.stopped();
   if (!result.check.valid())
     return m.fail(PlanStatus::ValidationFailed,
                   "the path failed the final validation: " + result.check.message);
@@ -355,6 +409,7 @@ bool PlanningContext::finalCheck() {
   result.path = std::move(candidate);
   result.path_length = length_path.length();
   result.status = PlanStatus::Solved;
+  if (result.interrupted) result.message = "stopped on request: the best path found by then";
   result.total_time = seconds(m.t0);
   m.ended = true;
   return true;

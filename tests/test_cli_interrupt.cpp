@@ -1,6 +1,7 @@
-// `cannula plan` interrupted by SIGINT or SIGTERM: the run stops promptly with exit code 10
-// (kExitInterrupted, src/cli/commands.hpp), a pre-existing output file is left byte for byte as
-// it was, and no temporary file is left next to it.
+// `cannula plan` interrupted by SIGINT or SIGTERM: before a path is found the run stops promptly
+// with exit code 10 (kExitInterrupted, src/cli/exit_codes.hpp), a pre-existing output file is left
+// byte for byte as it was, and no temporary file is left next to it; after one (an anytime planner
+// improving it) the best path found is validated and written, exit 0.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -125,10 +126,58 @@ class CliInterrupt : public CliTest {
 };
 
 // rrtstar keeps improving a found path until its budget is spent: a long budget keeps it in
-// OMPL's planning loop when the signal arrives.
-TEST_F(CliInterrupt, SigintWhilePlanningLeavesTheOldFile) {
-  interruptDuring({"--target", "0,0,22", "--planner", "rrtstar", "--time", "600"},
-                  "planning with rrtstar", SIGINT);
+// OMPL's planning loop when the signal arrives, after its progress line reports a path. The best
+// path is kept: validated, written (JSON and CSV), exit 0, interrupted: true, and the file passes
+// validate.
+TEST_F(CliInterrupt, SigintAfterAPathWasFoundWritesTheBestOne) {
+  const fs::path out = dir_ / "traj.json", csv = dir_ / "traj.csv";
+  write("traj.json", "old\n");
+  const pid_t pid = start({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar",
+                           "--time", "600", "--progress", "--out", out.string(), "--csv",
+                           csv.string(), "--json"});
+  ASSERT_GT(pid, 0);
+  if (!waitForStderr(pid, " found, the best ", std::chrono::seconds(120))) {
+    if (!exited_) ::kill(pid, SIGKILL);
+    waitForExit(pid, std::chrono::seconds(10));
+    FAIL() << "no progress line reported a path; stderr: " << readWholeFile(err_);
+  }
+  const Clock::time_point sent = Clock::now();
+  ASSERT_EQ(::kill(pid, SIGINT), 0);
+  const int code = waitForExit(pid, std::chrono::seconds(60));
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - sent).count(), 30.0);
+  ASSERT_EQ(code, 0) << "stderr: " << readWholeFile(err_) << "\nstdout: " << readWholeFile(out_);
+  const nlohmann::json j = nlohmann::json::parse(readWholeFile(out_));
+  EXPECT_EQ(j["status"], "solved") << j.dump(2);
+  EXPECT_EQ(j["interrupted"], true) << j.dump(2);
+  EXPECT_EQ(j["files"]["json"], out.string());
+  EXPECT_TRUE(fs::exists(csv));
+  EXPECT_TRUE(temporaries().empty());
+  EXPECT_NE(readWholeFile(err_).find("keeping the best path found so far"), std::string::npos)
+      << readWholeFile(err_);
+  const cannula::test::CliResult v =
+      run({"validate", "--scene", kScene, "--trajectory", out.string()});
+  EXPECT_EQ(v.code, 0) << v.err;
+}
+
+// --quiet: no phase and no progress line, even with a long anytime run; --progress and --quiet
+// exclude each other.
+TEST_F(CliInterrupt, QuietPrintsNoProgress) {
+  const fs::path out = dir_ / "traj.json";
+  const cannula::test::CliResult r =
+      run({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar", "--time",
+           "2.5", "--quiet", "--out", out.string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  // Without --quiet, and with --progress, the planning phase reports once per second.
+  const cannula::test::CliResult p =
+      run({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar", "--time",
+           "2.5", "--progress", "--out", out.string()});
+  ASSERT_EQ(p.code, 0) << p.err;
+  EXPECT_NE(p.err.find(" s of 2.5 s: 4 goal states, "), std::string::npos) << p.err;
+  EXPECT_EQ(run({"plan", "--scene", kScene, "--target", "0,0,22", "--progress", "--quiet",
+                 "--out", out.string()})
+                .code,
+            2);
 }
 
 // A target behind a plate across the lumen (on its centreline) keeps the goal sampler (IK queries)

@@ -3,9 +3,12 @@
 #include <gtest/gtest.h>
 #include <ompl/geometric/planners/informedtrees/BITstar.h>
 
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <vector>
 
 #include "cannula/error.hpp"
 #include "cannula/io/task_file.hpp"
@@ -220,6 +223,71 @@ TEST_F(Planner, RefusesInvalidRequestsWithAMessageNamingTheField) {
   b = r;
   b.validity.clearance = -1.0;
   expect(b, "clearance");
+  b = r;
+  b.progress_interval = 0.0;
+  expect(b, "progress_interval");
+}
+
+TEST_F(Planner, AStopKeepsTheBestPathOnlyOnceOneWasFound) {
+  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
+                                                        "/environments/airways/tortuous_tube.yaml");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  r.planner = "rrtstar";  // anytime: it keeps improving until stopped
+  r.time = 600.0;
+  r.keep_path_on_stop = true;
+  r.progress_interval = 1e-6;  // a report at (nearly) every poll of the termination condition
+  // The stop comes at the first report: before RRT* has sampled anything, so without a path.
+  {
+    std::atomic<bool> stop{false};
+    std::vector<planning::PlanProgress> seen;
+    std::mutex lock;
+    PlanRequest q = r;
+    q.should_stop = [&] { return stop.load(); };
+    q.on_progress = [&](const planning::PlanProgress& p) {
+      const std::lock_guard<std::mutex> guard(lock);
+      seen.push_back(p);
+      stop = true;
+    };
+    const PlanResult p = planning::plan(s, q);
+    EXPECT_EQ(p.status, PlanStatus::Interrupted) << p.message;
+    EXPECT_TRUE(p.path.empty());
+    EXPECT_FALSE(p.interrupted);
+    ASSERT_FALSE(seen.empty());
+    EXPECT_EQ(seen.front().solutions, 0);
+    EXPECT_TRUE(std::isnan(seen.front().best_cost));
+    EXPECT_EQ(seen.front().goal_states, p.goal_states);
+    EXPECT_EQ(seen.front().budget, 600.0);
+  }
+  // The stop comes once a report counts a path: Solved with the best path, validated.
+  std::atomic<bool> stop{false};
+  std::atomic<double> best{std::nan("")};
+  PlanRequest q = r;
+  q.should_stop = [&] { return stop.load(); };
+  q.on_progress = [&](const planning::PlanProgress& p) {
+    if (p.solutions > 0 && !stop) {
+      EXPECT_TRUE(std::isfinite(p.best_cost));
+      best = p.best_cost;
+      stop = true;
+    }
+  };
+  const PlanResult p = planning::plan(s, q);
+  ASSERT_EQ(p.status, PlanStatus::Solved) << p.message;
+  EXPECT_TRUE(p.interrupted);
+  EXPECT_LT(p.planning_time, 60.0);
+  EXPECT_TRUE(p.check.valid());
+  planning::MotionChecker fresh(s);
+  EXPECT_TRUE(fresh.checkPath(p.path).valid());
+  // Not simplified after the stop: the path is the planner's, as long as the best reported.
+  EXPECT_FALSE(p.simplified);
+  EXPECT_LE(p.path_length, best.load() + 1e-9);
+  // Without keep_path_on_stop the same stop discards it.
+  stop = false;
+  q.keep_path_on_stop = false;
+  const PlanResult d = planning::plan(s, q);
+  EXPECT_EQ(d.status, PlanStatus::Interrupted);
+  EXPECT_TRUE(d.path.empty());
 }
 
 TEST_F(Planner, TheSameSeedGivesTheSamePath) {

@@ -27,7 +27,8 @@ constexpr ExitCodeRow kExitCodes[] = {
     {kExitTrajectoryInvalid, "validate", "trajectory invalid"},
     {kExitFitFailed, "calibrate", "the fit failed"},
     {kExitInterrupted, "plan, tasks",
-     "interrupted by SIGINT or SIGTERM (plan: nothing written; tasks: the finished tasks written)"},
+     "interrupted by SIGINT or SIGTERM (plan: before a path was found, nothing written; tasks: "
+     "the finished tasks written)"},
     {kExitConfigurationInvalid, "check",
      "configuration invalid (in collision or base outside the lumen)"},
     {kExitTasksUnsolved, "tasks", "the run completed, some tasks are unsolved"},

@@ -23,8 +23,8 @@ enum ExitCode : int {
   // calibrate (calibrate_commands.hpp):
   kExitFitFailed = 9,  ///< calibrate: the fit is ill-conditioned or did not converge
   // plan and tasks (plan_commands.hpp, tasks_command.cpp, interrupt.hpp):
-  kExitInterrupted = 10,  ///< plan: stopped by SIGINT or SIGTERM, nothing written; tasks: stopped,
-                          ///< the finished tasks written
+  kExitInterrupted = 10,  ///< plan: stopped by SIGINT or SIGTERM before a path, nothing written;
+                          ///< tasks: stopped, the finished tasks written
   // check (check_command.cpp):
   kExitConfigurationInvalid = 11,  ///< check: in collision, or the base outside the lumen
   // tasks (tasks_command.cpp):

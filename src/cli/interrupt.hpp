@@ -1,8 +1,9 @@
 #pragma once
 /// \file
 /// SIGINT and SIGTERM for the long-running subcommands (`cannula plan`): the handler only sets a
-/// flag (async-signal-safe); the command polls it, stops its work and exits with
-/// kExitInterrupted without writing anything. Private to the command-line tool.
+/// flag (async-signal-safe); the command polls it and stops its work: `plan` exits with
+/// kExitInterrupted without writing anything unless a path was found by then (it then writes
+/// the best one, validated). Private to the command-line tool.
 
 namespace cannula::cli {
 

@@ -4,6 +4,7 @@
 #include "plan_commands.hpp"
 
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -12,6 +13,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -111,8 +113,25 @@ struct PlanArgs {
       planner = "deploy", time, seed, start_translation, start_rotation, clearance, min_margin, out,
       csv;
   LimitArgs limits;
-  bool no_simplify = false, backbone = false, json = false;
+  bool no_simplify = false, backbone = false, json = false, quiet = false, progress = false;
 };
+
+/// "cannula: plan: 3.0 s of 30 s: 4 goal states, 2 paths found, the best 41.2 mm long (joint-space
+/// metric)" or "..., no path yet".
+std::string progressLine(const planning::PlanProgress& p, const LengthScale& scale) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(1);
+  s << "cannula: plan: " << p.elapsed << " s of " << p.budget << " s: " << p.goal_states
+    << " goal state" << (p.goal_states == 1 ? "" : "s") << ", ";
+  if (p.solutions == 0 || !std::isfinite(p.best_cost)) {
+    s << "no path yet";
+  } else {
+    s << p.solutions << " path" << (p.solutions == 1 ? "" : "s") << " found, the best "
+      << fmt(scale.fromMetres(p.best_cost)) << ' ' << scale.unit << " long (joint-space metric)";
+  }
+  return s.str();
+}
 
 int planExitCode(planning::PlanStatus s) {
   switch (s) {
@@ -136,8 +155,9 @@ int planExitCode(planning::PlanStatus s) {
 
 int runPlan(const PlanArgs& a) {
   // From here on SIGINT and SIGTERM stop the query (checked below and polled by the planner)
-  // instead of killing the process: nothing is written after one, and an export under way
-  // completes (each file is replaced atomically).
+  // instead of killing the process: before a path is found nothing is written after one; after,
+  // the best path so far is validated and written; an export under way completes (each file is
+  // replaced atomically).
   installInterruptHandler();
   // Checked before the scene (and its meshes) load.
   requirePlannerName(a.planner, "--planner");
@@ -190,18 +210,20 @@ int runPlan(const PlanArgs& a) {
   if (!a.csv.empty()) requireWritableDirectory(a.csv, "--csv");
 
   request.should_stop = [] { return interruptRequested(); };
-  planning::PlanResult r = planning::plan(scene, request, [](const std::string& line) {
-    std::cerr << "cannula: plan: " << line << '\n';
-  });
-  // A signal after the planner returned but before the export began: still nothing is written.
-  if (r.status == planning::PlanStatus::Solved && interruptRequested()) {
-    r.status = planning::PlanStatus::Interrupted;
-    r.message = "stopped on request before writing the trajectory";
-    r.path.clear();
-    r.failure = planning::FailureDiagnosis();
-    r.failure.reason = planning::FailureReason::Interrupted;
-    r.failure.explanation = r.message;
+  // A stop after a path was found keeps the best one (validated, written, exit 0).
+  request.keep_path_on_stop = true;
+  // Progress during the planning phase: on a terminal, or asked for; never with --quiet.
+  if (!a.quiet && (a.progress || ::isatty(STDERR_FILENO) == 1)) {
+    request.on_progress = [scale](const planning::PlanProgress& p) {
+      std::cerr << progressLine(p, scale) + "\n" << std::flush;
+    };
   }
+  planning::ProgressFn phases;
+  if (!a.quiet) phases = [](const std::string& line) { std::cerr << "cannula: plan: " << line << '\n'; };
+  planning::PlanResult r = planning::plan(scene, request, phases);
+  // A signal after the planner returned but before the export began: the path is written, and
+  // the output says the run was interrupted.
+  if (r.status == planning::PlanStatus::Solved && interruptRequested()) r.interrupted = true;
   if (r.status == planning::PlanStatus::Interrupted) {
     r.message += std::string(" (") + (interruptSignal() == SIGTERM ? "SIGTERM" : "SIGINT") + ")";
   }
@@ -219,7 +241,8 @@ int runPlan(const PlanArgs& a) {
               {"validation", r.validation_time},
               {"total", r.total_time}}},
             {"goal_states", r.goal_states},
-            {"collision_checks", r.collision_checks}};
+            {"collision_checks", r.collision_checks},
+            {"interrupted", r.interrupted || r.status == planning::PlanStatus::Interrupted}};
   int code = planExitCode(r.status);
   if (r.status == planning::PlanStatus::Solved) {
     planning::TrajectoryOptions topt;
@@ -261,6 +284,7 @@ int runPlan(const PlanArgs& a) {
   if (a.json) {
     emit(j);
   } else if (code == kExitOk) {
+    if (r.interrupted) std::cout << "interrupted: the best path found by then, ";
     std::cout << "solved with " << j["planner"].get<std::string>() << " in " << fmt(r.total_time)
               << " s: " << j["vertices"].get<std::size_t>() << " vertices, "
               << j["waypoints"].get<std::size_t>() << " waypoints, duration "
@@ -334,8 +358,11 @@ std::string planFooter() {
               {kExitUnreachable, "the target is unreachable (no valid goal configuration found)"},
               {kExitNoPath, "no valid path within --time"},
               {kExitInterrupted,
-               "interrupted by SIGINT or SIGTERM (the query stops, nothing is "
-               "written; a signal during the export lets it complete)"},
+               "interrupted by SIGINT or SIGTERM before a path was found (the query stops, "
+               "nothing is written). A signal after the planner found one (an anytime planner "
+               "improving it, the simplification, the validation) keeps the best path found so "
+               "far: it is validated and written, exit 0 with interrupted: true (JSON) or "
+               "\"interrupted:\" (text); a signal during the export lets it complete"},
               {kExitInternal}}) +
          " Only exit code 0 writes files (each atomically, never a half file). A failed plan says "
          "why on stderr (\"why: REASON: explanation\", in the scene's length unit) and, with "
@@ -414,6 +441,13 @@ void registerPlanCommands(CLI::App& app, Action& action) {
     sub->add_option("--out", args->out, "trajectory file to write (JSON)")->required();
     sub->add_option("--csv", args->csv, "also write the trajectory as CSV");
     sub->add_flag("--json", args->json, kJsonHelp);
+    auto* quiet = sub->add_flag("--quiet", args->quiet,
+                                "no progress on stderr (phases, and the planning line)");
+    sub->add_flag("--progress", args->progress,
+                  "a progress line every second while planning (elapsed time, goal states, "
+                  "paths found, best length) even when stderr is not a terminal (on a terminal "
+                  "it is the default)")
+        ->excludes(quiet);
     sub->callback([args, &action] { action = [args] { return runPlan(*args); }; });
   }
   {

@@ -28,6 +28,17 @@
 
 namespace cannula::planning {
 
+/// The state of the planning phase, for PlanRequest::on_progress.
+struct PlanProgress {
+  double elapsed = 0.0;  ///< s since plan() began
+  double budget = 0.0;   ///< s, PlanRequest::time
+  int goal_states = 0;   ///< goal configurations sampled before planning
+  /// Paths the planner has found so far (the anytime planners report each improvement).
+  int solutions = 0;
+  /// The length of the best path so far in the state space's metric (m); NaN before the first.
+  double best_cost = std::nan("");
+};
+
 /// What to plan: from `start` to a tip target or to a joint-space goal.
 struct PlanRequest {
   kinematics::Configuration start;
@@ -66,7 +77,18 @@ struct PlanRequest {
   /// PlanStatus::Interrupted with no path. It must be cheap and thread-safe (e.g. read a
   /// std::atomic<bool> set by a signal handler). Empty: the query runs for its time budget.
   std::function<bool()> should_stop;
+  /// What a stop (should_stop) does once the planner has found a path: true keeps the best path
+  /// found so far (an anytime planner's current best; the path being simplified, as far as the
+  /// simplification got), validates it as every path is validated and returns Solved with
+  /// PlanResult::interrupted set (or ValidationFailed); false returns Interrupted with no path.
+  /// Before a path exists a stop always gives Interrupted.
+  bool keep_path_on_stop = false;
+  /// Told of the planning phase (OMPL's solve) every `progress_interval` s, from the planner's
+  /// thread (the caller's, or one of OMPL's: it must be thread-safe and quick). Empty: nothing.
+  std::function<void(const PlanProgress&)> on_progress;
+  double progress_interval = 1.0;  ///< s, > 0
 };
+
 
 enum class PlanStatus {
   Solved,            ///< `path` reaches the goal and passed the final validation
@@ -172,6 +194,8 @@ struct PlanResult {
   double path_length = 0.0;      ///< in the state space's metric (m)
   bool simplified = false;       ///< the returned path is the simplified one
   std::size_t collision_checks = 0;
+  /// Solved after a stop (PlanRequest::keep_path_on_stop): `path` is the best found by then.
+  bool interrupted = false;
 };
 
 /// Progress lines for long runs ("sampling goal states", "planning with deploy", ...).
@@ -180,7 +204,7 @@ using ProgressFn = std::function<void(const std::string&)>;
 /// Throws cannula::Error naming the field when `request` is not a valid query on `model`: a
 /// start (or joint goal) of the wrong size or not finite, a start_psi not of tubeCount() finite
 /// angles, time not positive, range negative, goal_samples below 1, goal_time_fraction outside
-/// (0, 1), invalid validity options or (without a joint goal) an invalid tip target. Joint
+/// (0, 1), progress_interval not positive, invalid validity options or (without a joint goal) an invalid tip target. Joint
 /// limits are not checked here (a start outside them is StartInvalid); the planner name is
 /// checked by allocatePlanner (PlanningContext's constructor).
 void requireValid(const PlanRequest& request, const kinematics::RobotModel& model);

@@ -10,7 +10,11 @@
 // a null where a result belongs (a non-finite number reported as ok), and, through libFuzzer's
 // limits, an input that runs past the timeout or allocates past the memory limit: every size a
 // user controls must be refused before it costs that much. Budgets that are wall-clock time by
-// definition (plan/tasks/design --time, ik --time-budget-ms) are fixed small, not fuzzed.
+// definition (plan/tasks/design --time, ik --time-budget-ms) are fixed small, not fuzzed; counts
+// the work grows with by definition (sweep --steps, landscape --grid, ik --max-restarts) get
+// small counts or values past their range. `design` is left out: its smallest search (7
+// designs, 4 goal attempts, 200 iterations) takes 0.3 s optimised but 15 s instrumented, past
+// the time limit; its options are counts checked by tests/test_cli_design.cpp.
 
 #include <fuzzer/FuzzedDataProvider.h>
 
@@ -29,11 +33,14 @@
 
 namespace {
 
-/// An option the fuzzer fills: its name and the value used when the fuzzer leaves a required
-/// option out (nullptr: optional, left out).
+/// An option the fuzzer fills: its name and the value used when the fuzzer leaves it out
+/// (nullptr: left out). A budget (a count the work grows with by definition: sweep steps, grid
+/// points, design population) gets small counts or values past its accepted range, so that a run
+/// stays within libFuzzer's time limit while the range checks are still fuzzed.
 struct Option {
   const char* name;
   const char* fallback;
+  bool budget = false;
 };
 
 /// A subcommand: its words, the arguments every run gets (files; "@" is replaced by the scratch
@@ -77,13 +84,13 @@ const std::vector<Command>& commands() {
                  {{"--translation", "-50,-100"},
                   {"--rotation-from", "0,0"},
                   {"--rotation-to", "0,360"},
-                  {"--steps", "20"}}});
+                  {"--steps", "20", true}}});
     t.push_back({{"bifurcation"}, {"--robot", seed_robot}, {{"--translation", "-50,-100"}}});
     t.push_back({{"landscape"},
                  {"--robot", seed_robot, "--out", "@/landscape.csv"},
                  {{"--translation", "-50,-100"},
                   {"--rotation", "0,90"},
-                  {"--grid", "11"},
+                  {"--grid", "11", true},
                   {"--range-deg", nullptr}}});
     t.push_back({{"ik"},
                  {"--robot", seed_robot, "--time-budget-ms", "20"},
@@ -94,7 +101,7 @@ const std::vector<Command>& commands() {
                   {"--tolerance", nullptr},
                   {"--direction-tolerance-deg", nullptr},
                   {"--rng-seed", nullptr},
-                  {"--max-restarts", nullptr}}});
+                  {"--max-restarts", nullptr, true}}});
     t.push_back({{"check"},
                  {"--scene", "@/scene.yaml"},
                  {{"--translation", "-100,-170,-260"},
@@ -123,7 +130,7 @@ const std::vector<Command>& commands() {
     t.push_back(validate);
     t.push_back({{"parameters"}, {"--robot", seed_robot}, {{"--tubes", nullptr}}});
     t.push_back({{"calibrate", "bifurcation"},
-                 {"--data", source("fuzz/corpus/calibration_csv/snaps.bin")},
+                 {"--data", "@/snaps.csv"},
                  {{"--confidence", nullptr}}});
     t.push_back({{"calibrate", "shape"},
                  {"--robot", seed_robot, "--data", source("fuzz/corpus/calibration_csv/shape.bin")},
@@ -136,14 +143,6 @@ const std::vector<Command>& commands() {
                   {"--jobs", nullptr},
                   {"--tolerance", nullptr},
                   {"--planner", nullptr}}});
-    t.push_back({{"design"},
-                 {"--tasks", "@/tasks.json", "--mesh", "@/lumen.obj", "--out", "@/design.yaml",
-                  "--time", "0.01", "--generations", "0"},
-                 {{"--seed", nullptr},
-                  {"--jobs", nullptr},
-                  {"--population", nullptr},
-                  {"--goal-attempts", nullptr},
-                  {"--plan-iterations", nullptr}}});
     return t;
   }();
   return table;
@@ -173,6 +172,15 @@ std::string number(FuzzedDataProvider& in) {
   }
 }
 
+/// A budget's value: a small count, or one each command refuses (past its range, not a count).
+std::string budget(FuzzedDataProvider& in) {
+  static const char* const kRefused[] = {"0",     "-1",         "nan",        "1e400",
+                                         "2.5",   "100000001",  "4294967297", "",
+                                         "1e6x",  "-2147483649"};
+  if (in.ConsumeBool()) return std::to_string(in.ConsumeIntegralInRange<int>(1, 20));
+  return kRefused[in.ConsumeIntegralInRange<std::size_t>(0, sizeof kRefused / sizeof kRefused[0] - 1)];
+}
+
 /// A list of numbers, comma-separated: usually as long as the robot has tubes.
 std::string list(FuzzedDataProvider& in) {
   const int n = in.ConsumeBool() ? in.ConsumeIntegralInRange<int>(2, 3)
@@ -193,15 +201,22 @@ void requireValues(const nlohmann::json& j, const std::string& where) {
   static const char* const kMayBeNull[] = {
       "failure", "csv", "direction_error_deg", "waypoint", "message", "json", "trajectory",
       "compare", "reason", "explanation", "clearance", "min_clearance", "snap", "snaps",
-      "arc_length", "closest_point"};
+      "arc_length", "closest_point", "direction",
+      // null by design: no snap (lambda < 1), no closest capsule, a design task's figures that
+      // belong to another outcome, a single tube's relative rotation
+      "snap_relative_rotation_deg", "snap_relative_angle_deg", "closest_arc_length",
+      "closest_tip_mm", "min_clearance_mm", "target_wall_distance_mm", "plan_time_s",
+      "relative_rotation_deg", "penetration_tube", "penetration_tube_name",
+      // beta without a curved overlap (undefined), its cessation overlap (infinite)
+      "beta", "cessation_overlap"};
   if (j.is_object()) {
     for (auto it = j.begin(); it != j.end(); ++it) {
       bool skip = false;
       for (const char* k : kMayBeNull) skip = skip || it.key() == k;
       if (skip) continue;
       if (it->is_null()) {
-        std::fprintf(stderr, "finding: exit 0 with a null at %s/%s\n", where.c_str(),
-                     it.key().c_str());
+        std::fprintf(stderr, "finding: exit 0 with a null at %s/%s:\n%s\n", where.c_str(),
+                     it.key().c_str(), j.dump(1).c_str());
         std::abort();
       }
       requireValues(*it, where + "/" + it.key());
@@ -244,6 +259,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
                                     "  - {type: mesh, file: lumen.obj, length_unit: mm, role: lumen}\n"
                                     "  - {type: box, size: [6, 6, 6], pose: {position: [12, 0, 90]},"
                                     " role: obstacle}\n");
+  s.write("snaps.csv", "overlap_mm,angle_deg\n45,250.5\n51,240.25\n57,233\n63,228.5\n");
   s.write("tasks.json",
           "{\"units\": \"mm\", \"tasks\": [{\"id\": \"a\", \"base_pose\": [[1,0,0,0],[0,1,0,0],"
           "[0,0,1,10],[0,0,0,1]], \"target\": [0, 0, 60]}]}");
@@ -276,15 +292,18 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         if (o.fallback != nullptr) args.insert(args.end(), {o.name, o.fallback});
         break;
       case 1:
-        args.insert(args.end(), {o.name, number(in)});
+        args.insert(args.end(), {o.name, o.budget ? budget(in) : number(in)});
         break;
       default:
-        args.insert(args.end(), {o.name, list(in)});
+        args.insert(args.end(), {o.name, o.budget ? budget(in) : list(in)});
         break;
     }
   }
   args.push_back("--json");
 
+  // CANNULA_FUZZ_PRINT=1 prints each command line (to reproduce a finding by hand).
+  static const bool print = std::getenv("CANNULA_FUZZ_PRINT") != nullptr;
+  if (print) std::fprintf(stderr, "command: %s\n", joined(args).c_str());
   std::string out;
   const int code = runCaptured(args, out);
   if (code == 1) {

@@ -330,8 +330,8 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
   if (options.max_queries < 1)
     throw Error("DiagnosisOptions::max_queries: expected at least 1, got " +
                 std::to_string(options.max_queries));
-  if (!(options.max_time > 0.0) || !std::isfinite(options.max_time))
-    throw Error("DiagnosisOptions::max_time: expected a positive number of seconds");
+  if (!(options.max_time > 0.0))  // +infinity: the query count alone
+    throw Error("DiagnosisOptions::max_time: expected a positive number of seconds (or infinity)");
   const kinematics::RobotModel& model = scene.robot();
   const Clock::time_point t0 = Clock::now();
 

@@ -111,6 +111,11 @@ void requireValid(const PlanRequest& request, const kinematics::RobotModel& mode
     throw Error("goal_time_fraction: expected a number in (0, 1)");
   if (!(request.progress_interval > 0.0) || !std::isfinite(request.progress_interval))
     throw Error("progress_interval: expected a positive number of seconds");
+  if (request.max_iterations < 0)
+    throw Error("max_iterations: expected 0 (timed) or a positive count, got " +
+                std::to_string(request.max_iterations));
+  if (request.goal_attempts < 1)
+    throw Error("goal_attempts: expected at least 1, got " + std::to_string(request.goal_attempts));
   requireValid(request.validity);
   if (!request.joint_goal) requireValid(request.target);
 }

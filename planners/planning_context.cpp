@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <limits>
 #include <sstream>
 
@@ -110,6 +111,8 @@ struct PlanningContext::Impl {
     say("diagnosing why no valid goal configuration was found");
     DiagnosisOptions o;
     o.seed = seed;
+    // The deterministic mode: the query count alone (200 queries, about 0.2 s).
+    if (request.max_iterations > 0) o.max_time = std::numeric_limits<double>::infinity();
     result.failure = planning::diagnoseUnreachable(scene, request.target, request.validity, o,
                                                    request.should_stop);
     if (result.failure.reason != FailureReason::Interrupted) return true;
@@ -201,23 +204,33 @@ bool PlanningContext::sampleGoals() {
   const Clock::time_point g0 = Clock::now();
   kinematics::IkOptions ik;
   ik.position_tolerance = std::min(1e-5, 0.1 * request.target.tolerance);
-  // The restart count ends a query (repeatable); the time only caps it.
-  ik.time_budget = std::max(0.02, request.goal_time_fraction * request.time);
+  // The restart count ends a query (repeatable); the time only caps it (not at all in the
+  // deterministic mode).
+  const bool counted = request.max_iterations > 0;
+  const double kNever = std::numeric_limits<double>::infinity();
+  ik.time_budget = counted ? kNever : std::max(0.02, request.goal_time_fraction * request.time);
   ik.max_restarts = 20;
   ik.seed = request.seed;
   ik.min_margin = request.validity.min_margin;
   m.solver = std::make_unique<kinematics::IkSolver>(m.scene.robot(), ik, 512);
   m.goal = std::make_shared<TipGoal>(m.si, m.pool, *m.solver, request.target, request.seed);
   m.setup.setGoal(m.goal);
-  const double goal_budget = request.goal_time_fraction * request.time;
-  // The time ends the search, not a count: in narrow airways most IK solutions from random
-  // seeds touch the wall.
-  m.goal->addSamples(request.goal_samples, std::numeric_limits<int>::max(),
-                     goal_budget - seconds(m.t0), request.should_stop);
-  // Without a goal there is nothing to plan to: keep searching for one, up to 80 % of the time.
-  if (m.goal->maxSampleCount() == 0 && !m.stopped())
-    m.goal->addSamples(1, std::numeric_limits<int>::max(), 0.8 * request.time - seconds(m.t0),
+  if (counted) {
+    // The deterministic mode: a count of IK queries, the whole budget as a safety net.
+    m.goal->addSamples(request.goal_samples, request.goal_attempts, request.time - seconds(m.t0),
                        request.should_stop);
+  } else {
+    const double goal_budget = request.goal_time_fraction * request.time;
+    // The time ends the search, not a count: in narrow airways most IK solutions from random
+    // seeds touch the wall.
+    m.goal->addSamples(request.goal_samples, std::numeric_limits<int>::max(),
+                       goal_budget - seconds(m.t0), request.should_stop);
+    // Without a goal there is nothing to plan to: keep searching for one, up to 80 % of the
+    // time.
+    if (m.goal->maxSampleCount() == 0 && !m.stopped())
+      m.goal->addSamples(1, std::numeric_limits<int>::max(), 0.8 * request.time - seconds(m.t0),
+                         request.should_stop);
+  }
   m.result.goal_states = static_cast<int>(m.goal->maxSampleCount());
   m.result.goal_time = seconds(g0);
   if (m.stopped()) return m.interrupted("while sampling goal states");
@@ -277,16 +290,23 @@ bool PlanningContext::solve() {
     }
     request.on_progress(p);
   };
-  // The time budget, or sooner should_stop (OMPL polls the condition in its planning loop).
+  // The time budget (or, deterministic, the iteration count with the time as a safety net), or
+  // sooner should_stop (OMPL polls the condition in its planning loop).
   ob::PlannerStatus solved(ob::PlannerStatus::TIMEOUT);
+  ob::PlannerTerminationCondition limit = ob::timedPlannerTerminationCondition(budget);
+  std::optional<ob::IterationTerminationCondition> iterations;
+  if (request.max_iterations > 0) {
+    iterations.emplace(static_cast<unsigned int>(request.max_iterations));
+    limit = ob::plannerOrTerminationCondition(ob::PlannerTerminationCondition(*iterations), limit);
+  }
   if (budget > 0.0 && (request.should_stop || request.on_progress)) {
     solved = m.setup.solve(ob::plannerOrTerminationCondition(
-        ob::timedPlannerTerminationCondition(budget), ob::PlannerTerminationCondition([&] {
+        limit, ob::PlannerTerminationCondition([&] {
           if (request.on_progress) report();
           return m.stopped();
         })));
   } else if (budget > 0.0) {
-    solved = m.setup.solve(budget);
+    solved = m.setup.solve(limit);
   }
   pdef->setIntermediateSolutionCallback({});
   m.result.planning_time = seconds(p0);
@@ -300,8 +320,15 @@ bool PlanningContext::solve() {
   }
   if (solved != ob::PlannerStatus::EXACT_SOLUTION) {
     std::ostringstream s;
-    s << "no path found in the time budget (" << request.time
-      << " s; planner status: " << solved.asString() << ")";
+    if (request.max_iterations > 0 && seconds(m.t0) < request.time)
+      s << "no path found in " << request.max_iterations
+        << " iterations (planner status: " << solved.asString() << ")";
+    else
+      s << "no path found in the time budget (" << request.time
+        << " s; planner status: " << solved.asString() << ")"
+        << (request.max_iterations > 0
+                ? "; the safety net ended the deterministic mode: not reproducible"
+                : "");
     m.result.collision_checks = m.pool->collisionChecks();
     return m.fail(PlanStatus::NoPath, s.str());
   }
@@ -350,7 +377,8 @@ bool PlanningContext::simplify() {
   // condition only between whole passes that also smooth the path and re-sample goals, and one
   // such pass through a narrow lumen, every shortcut a motion check at the backbone resolution,
   // took seconds.)
-  const double cap = std::max(0.1 * request.time, 0.05);
+  const double cap = request.max_iterations > 0 ? std::numeric_limits<double>::infinity()
+                                                : std::max(0.1 * request.time, 0.05);
   const auto over = [&] {
     return seconds(s0) >= cap || (request.should_stop && request.should_stop());
   };

@@ -102,6 +102,12 @@ struct Reader {
     if (!v.is_array() || v.size() != 3) fail(field, "an array of 3 numbers", &v);
     return {finite(v[0], field + "[0]"), finite(v[1], field + "[1]"), finite(v[2], field + "[2]")};
   }
+  int count(const json& object, const std::string& key, const std::string& field) const {
+    const json& v = member(object, key, field);
+    if (!v.is_number_unsigned() || v.get<std::uint64_t>() > 2147483647u)
+      fail(field, "a count from 0 to 2147483647", &v);
+    return static_cast<int>(v.get<std::uint64_t>());
+  }
   bool boolean(const json& object, const std::string& key, const std::string& field) const {
     const json& v = member(object, key, field);
     if (!v.is_boolean()) fail(field, "true or false", &v);
@@ -144,6 +150,8 @@ struct Reader {
     r.planner = text(p, "planner", f + ".planner");
     r.time = number(p, "time_s", f + ".time_s");
     r.simplify = boolean(p, "simplify", f + ".simplify");
+    r.max_iterations = count(p, "max_iterations", f + ".max_iterations");
+    r.goal_attempts = count(p, "goal_attempts", f + ".goal_attempts");
     r.validity.clearance = number(p, "clearance_m", f + ".clearance_m");
     r.validity.min_margin = number(p, "min_margin", f + ".min_margin");
     r.validity.max_capsule_length =
@@ -179,6 +187,8 @@ json recordJson(const PlanRecord& r) {
           {"planner", r.planner},
           {"time_s", r.time},
           {"simplify", r.simplify},
+          {"max_iterations", r.max_iterations},
+          {"goal_attempts", r.goal_attempts},
           {"clearance_m", r.validity.clearance},
           {"min_margin", r.validity.min_margin},
           {"max_capsule_length_m", r.validity.max_capsule_length},

@@ -101,6 +101,8 @@ PlanRecord planRecord(const PlanRequest& request, const PlanResult& result) {
   r.planner = result.planner.empty() ? request.planner : result.planner;
   r.time = request.time;
   r.simplify = request.simplify;
+  r.max_iterations = request.max_iterations;
+  r.goal_attempts = request.max_iterations > 0 ? request.goal_attempts : 0;
   r.validity = request.validity;
   r.software = std::string("cannula ") + version();
   return r;

@@ -1,4 +1,4 @@
-// Calibration (issue 7): parameter estimates and their propagation, the bifurcation fit, the
+// Calibration: parameter estimates and their propagation, the bifurcation fit, the
 // shape fit. Synthetic data with known answers; fixed seeds.
 
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// `cannula parameters` and `cannula calibrate bifurcation|shape` (issue 7): synthetic data with
+// `cannula parameters` and `cannula calibrate bifurcation|shape`: synthetic data with
 // known answers, and bad data refused with a message and a non-zero exit.
 
 #include <gtest/gtest.h>
@@ -48,9 +48,28 @@ std::string seedWithTolerances() {
   return y;
 }
 
+TEST_F(CliTest, ParametersNamesTheTubePairItRefuses) {
+  const std::string three = std::string(CANNULA_SOURCE_DIR) + "/environments/robots/three_tube.yaml";
+  // By number (from 1) or by name, outer first.
+  const nlohmann::json j = runJson({"parameters", "--robot", three, "--tubes", "1,middle"});
+  EXPECT_EQ(j["tubes"], nlohmann::json::array({"outer", "middle"}));
+  auto r = run({"parameters", "--robot", three, "--tubes", "2,2"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("expected two different tubes, got tube 2 ('middle') twice"),
+            std::string::npos)
+      << r.err;
+  r = run({"parameters", "--robot", three, "--tubes", "3,1"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("expected the outer tube first"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("try '1,3'"), std::string::npos) << r.err;
+  r = run({"parameters", "--robot", three, "--tubes", "0,1"});
+  EXPECT_NE(r.err.find("a number from 1 to 3, got '0'"), std::string::npos) << r.err;
+}
+
 TEST_F(CliTest, ParametersWithTolerances) {
   const auto robot = write("seed.yaml", seedWithTolerances());
   const nlohmann::json j = runJson({"parameters", "--robot", robot.string()});
+  EXPECT_EQ(j["status"], "ok");
   for (const char* k : {"b1", "b2", "beta", "B"}) {
     ASSERT_TRUE(j.contains(k)) << k;
     EXPECT_TRUE(j[k]["nominal"].is_number());

@@ -47,6 +47,7 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
     EXPECT_NE(text.find(std::string("#   ") + id + ": "), std::string::npos) << id;
 
   EXPECT_EQ(j["command"], "design");
+  EXPECT_EQ(j["status"], "ok");
   EXPECT_EQ(j["seed"], 3);
   EXPECT_EQ(j["generations"], 2);
   EXPECT_EQ(j["stopped_by"], "generations");

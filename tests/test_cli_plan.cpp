@@ -184,6 +184,31 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
       << v.dump(2);
 }
 
+TEST_F(CliPlan, IterationsMakeThePlanDeterministic) {
+  const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();
+  const auto args = [&](const std::string& out) {
+    return std::vector<std::string>{"plan", "--scene", kScene, "--target", "0,0,22", "--planner",
+                                    "rrtconnect", "--seed", "3", "--iterations", "3000",
+                                    "--goal-attempts", "30", "--out", out};
+  };
+  ASSERT_EQ(runJson(args(a)).value("status", ""), "solved");
+  ASSERT_EQ(runJson(args(b)).value("status", ""), "solved");
+  const json fa = json::parse(readWholeFile(a)), fb = json::parse(readWholeFile(b));
+  EXPECT_EQ(fa["waypoints"], fb["waypoints"]);
+  EXPECT_EQ(fa["plan"]["max_iterations"], 3000);
+  EXPECT_EQ(fa["plan"]["goal_attempts"], 30);
+  EXPECT_EQ(fa["plan"]["time_s"], 3600.0);  // the safety net's default
+  // --goal-attempts belongs to the deterministic mode; counts are checked.
+  EXPECT_EQ(run({"plan", "--scene", kScene, "--target", "0,0,22", "--goal-attempts", "3", "--out",
+                 a})
+                .code,
+            kUsage);
+  const auto bad = run({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "0",
+                        "--out", a});
+  EXPECT_EQ(bad.code, kUsage);
+  EXPECT_NE(bad.err.find("--iterations"), std::string::npos) << bad.err;
+}
+
 TEST_F(CliPlan, UnreachableTargetExitsWithItsCodeAndWritesNothing) {
   const std::string out = (dir_ / "traj.json").string();
   const json s =

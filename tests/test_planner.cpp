@@ -4,10 +4,12 @@
 #include <ompl/geometric/planners/informedtrees/BITstar.h>
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <thread>
 #include <vector>
 
 #include "cannula/error.hpp"
@@ -226,6 +228,70 @@ TEST_F(Planner, RefusesInvalidRequestsWithAMessageNamingTheField) {
   b = r;
   b.progress_interval = 0.0;
   expect(b, "progress_interval");
+}
+
+TEST_F(Planner, TheDeterministicModeDoesNotDependOnTheMachinesSpeed) {
+  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
+                                                        "/environments/airways/tortuous_tube.yaml");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  r.planner = "rrtconnect";
+  r.seed = 5;
+  r.max_iterations = 5000;
+  r.goal_attempts = 40;
+  r.time = 600.0;  // the safety net, never reached here
+  const PlanResult fast = planning::plan(s, r);
+  ASSERT_EQ(fast.status, PlanStatus::Solved) << fast.message;
+  // The same query on a machine a hundred times slower: every poll of the stop condition (before
+  // each IK query, at each planner iteration, in the simplifier) sleeps.
+  PlanRequest slow = r;
+  slow.should_stop = [] {
+    std::this_thread::sleep_for(std::chrono::microseconds(300));
+    return false;
+  };
+  const PlanResult again = planning::plan(s, slow);
+  ASSERT_EQ(again.status, PlanStatus::Solved) << again.message;
+  EXPECT_GT(again.total_time, fast.total_time);
+  EXPECT_EQ(again.goal_states, fast.goal_states);
+  ASSERT_EQ(again.path.size(), fast.path.size());
+  for (std::size_t i = 0; i < fast.path.size(); ++i) {
+    EXPECT_EQ(again.path[i].translation, fast.path[i].translation) << i;
+    EXPECT_EQ(again.path[i].rotation, fast.path[i].rotation) << i;
+  }
+  EXPECT_EQ(again.path_length, fast.path_length);
+
+  // Where the timed mode depends on the speed: a target no valid configuration reaches (the end
+  // of the tube's centreline, past its bends) keeps the goal search busy until its time ends,
+  // so a slower machine makes fewer IK queries and reports other evidence.
+  const auto slowed = [](PlanRequest q, int micros) {
+    q.should_stop = [micros] {
+      std::this_thread::sleep_for(std::chrono::microseconds(micros));
+      return false;
+    };
+    return q;
+  };
+  PlanRequest far = r;
+  far.target.position = Eigen::Vector3d(0.0613596281, 0.0540305082, 0.0927254412);
+  far.max_iterations = 0;
+  far.time = 0.6;
+  const PlanResult timed_fast = planning::plan(s, far);
+  const PlanResult timed_slow = planning::plan(s, slowed(far, 3000));
+  ASSERT_EQ(timed_fast.status, PlanStatus::Unreachable) << timed_fast.message;
+  ASSERT_EQ(timed_slow.status, PlanStatus::Unreachable) << timed_slow.message;
+  EXPECT_NE(timed_fast.failure.ik_queries, timed_slow.failure.ik_queries);
+  // Deterministic: the same queries and the same evidence at either speed.
+  far.max_iterations = 5000;
+  far.time = 600.0;
+  const PlanResult counted_fast = planning::plan(s, far);
+  const PlanResult counted_slow = planning::plan(s, slowed(far, 3000));
+  ASSERT_EQ(counted_fast.status, PlanStatus::Unreachable) << counted_fast.message;
+  ASSERT_EQ(counted_slow.status, PlanStatus::Unreachable) << counted_slow.message;
+  EXPECT_EQ(counted_fast.failure.reason, counted_slow.failure.reason);
+  EXPECT_EQ(counted_fast.failure.ik_queries, counted_slow.failure.ik_queries);
+  EXPECT_EQ(counted_fast.failure.ik_queries, far.goal_attempts + 200);  // goal search + diagnosis
+  // The explanation carries the evidence's numbers (closest tip, penetration, counts).
+  EXPECT_EQ(counted_fast.failure.explanation, counted_slow.failure.explanation);
 }
 
 TEST_F(Planner, AStopKeepsTheBestPathOnlyOnceOneWasFound) {
@@ -529,7 +595,9 @@ TEST_F(Planner, BitStarSurvivesDirectSolutionsToSeveralGoals) {
     r.seed = seed;
     const PlanResult p = planning::plan(s, r);
     ASSERT_TRUE(p.status == PlanStatus::Solved || p.status == PlanStatus::NoPath) << p.message;
-    if (p.status == PlanStatus::Solved) EXPECT_TRUE(snapFree(s.robot(), p.path));
+    if (p.status == PlanStatus::Solved) {
+      EXPECT_TRUE(snapFree(s.robot(), p.path));
+    }
   }
   planning::PlanningContext context(s, r);
   const auto bit = std::dynamic_pointer_cast<ompl::geometric::BITstar>(

@@ -1,4 +1,4 @@
-// The stability suite (issue 6): stiff and extreme cases, near-snap configurations, nearly
+// The stability suite: stiff and extreme cases, near-snap configurations, nearly
 // singular Jacobians, targets on the workspace boundary, very long windups and scenes at the
 // limits (a 1-voxel octree, a 1-triangle mesh, a mesh of a million triangles).
 //

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// The calibration subcommands of the `cannula` tool (issue 7, docs/model.md section 6):
+/// The calibration subcommands of the `cannula` tool (docs/model.md section 6):
 /// `parameters` (b1, b2, beta, B of a tube pair from the robot file, with standard deviations
 /// propagated from the file's tolerances), `calibrate bifurcation` (beta from measured snaps)
 /// and `calibrate shape` (b1, b2 and the base frame from measured points, and the torsionless

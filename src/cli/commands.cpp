@@ -43,6 +43,7 @@ const std::map<std::string, const char*>& optionTypes() {
       // integers
       {"--steps", "INT"}, {"--grid", "INT"}, {"--max-restarts", "INT"}, {"--jobs", "INT"},
       {"--generations", "INT"}, {"--population", "INT"}, {"--goal-attempts", "INT"},
+      {"--iterations", "INT"},
       {"--plan-iterations", "INT"}, {"--seed", "UINT64"}, {"--rng-seed", "UINT64"},
       // words
       {"--planner", "NAME"}, {"--jacobian", "analytic|fd"}, {"--mesh-unit", "mm|m"},

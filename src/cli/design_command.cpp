@@ -178,6 +178,10 @@ int runDesign(const DesignArgs& a) {
   const design::SearchResult r = design::searchDesign(objective, search);
   if (r.stopped_by == "stopped") {
     std::cerr << "cannula: design: interrupted; nothing written" << std::endl;
+    if (a.json)
+      emit({{"command", "design"},
+            {"status", "interrupted"},
+            {"message", "stopped by SIGINT or SIGTERM; nothing written"}});
     return kExitInterrupted;
   }
 
@@ -221,6 +225,7 @@ int runDesign(const DesignArgs& a) {
                        {"strain", t.curvature * t.outer_diameter / 2.0}});
     }
     json j = {{"command", "design"},
+              {"status", "ok"},
               {"out", a.out},
               {"tasks_file", a.tasks},
               {"mesh", mesh},

@@ -111,7 +111,7 @@ void requireWritableDirectory(const std::string& path, const char* option) {
 struct PlanArgs {
   std::string scene, target, tolerance, direction, angle_tolerance,
       planner = "deploy", time, seed, start_translation, start_rotation, clearance, min_margin, out,
-      csv;
+      csv, iterations, goal_attempts;
   LimitArgs limits;
   bool no_simplify = false, backbone = false, json = false, quiet = false, progress = false;
 };
@@ -201,6 +201,13 @@ int runPlan(const PlanArgs& a) {
         toRadians(parsePositive(a.angle_tolerance, "--angle-tolerance").value);
   }
   request.planner = a.planner;
+  if (!a.iterations.empty()) {
+    // Deterministic: counts end the query; the time (default an hour) is only a safety net.
+    request.max_iterations = parseInteger(a.iterations, "--iterations", 1, 100000000);
+    request.time = 3600.0;
+    if (!a.goal_attempts.empty())
+      request.goal_attempts = parseInteger(a.goal_attempts, "--goal-attempts", 1, 1000000);
+  }
   if (!a.time.empty()) request.time = parsePositive(a.time, "--time").value;
   if (!a.seed.empty()) request.seed = parseUnsigned64(a.seed, "--seed");
   request.simplify = !a.no_simplify;
@@ -424,7 +431,17 @@ void registerPlanCommands(CLI::App& app, Action& action) {
     sub->add_option("--planner", args->planner,
                     "deploy (default), rrtconnect, rrtstar, prmstar, bitstar, kpiece, bitrrt, "
                     "bkpiece, lazyprm or stride");
-    sub->add_option("--time", args->time, "wall-clock budget of the whole query (s; default 1)");
+    sub->add_option("--time", args->time,
+                    "wall-clock budget of the whole query (s; default 1; with --iterations a "
+                    "safety net, default 3600)");
+    auto* iterations = sub->add_option(
+        "--iterations", args->iterations,
+        "deterministic mode: at most this many planner iterations, goal states by a count of IK "
+        "queries, nothing bounded by the wall clock, so a seed gives the same path on any "
+        "machine (not prmstar, lazyprm)");
+    sub->add_option("--goal-attempts", args->goal_attempts,
+                    "with --iterations: IK queries for goal states (default 200)")
+        ->needs(iterations);
     sub->add_option("--seed", args->seed, "random seed (default 1)");
     sub->add_option("--start-translation", args->start_translation,
                     "start translations, one per tube (length unit; default retracted)");

@@ -42,8 +42,8 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 struct TasksArgs {
-  std::string tasks, mesh, robot, out_dir, time = "5", seed = "1", jobs = "0", planner = "deploy",
-                                           mesh_unit = "mm", tolerance;
+  std::string tasks, mesh, robot, out_dir, time, seed = "1", jobs = "0", planner = "deploy",
+                                           mesh_unit = "mm", tolerance, iterations;
   bool json = false, quiet = false;
 };
 
@@ -134,7 +134,13 @@ int runTasksCommand(const TasksArgs& a) {
 
   // Everything is checked before anything is written.
   planning::PlanRequest request;
-  request.time = parsePositive(a.time, "--time").value;
+  request.time = 5.0;
+  if (!a.iterations.empty()) {
+    // Deterministic: counts end each query; the time (default an hour) is only a safety net.
+    request.max_iterations = parseInteger(a.iterations, "--iterations", 1, 100000000);
+    request.time = 3600.0;
+  }
+  if (!a.time.empty()) request.time = parsePositive(a.time, "--time").value;
   request.seed = parseUnsigned64(a.seed, "--seed");
   requirePlannerName(a.planner, "--planner");
   request.planner = a.planner;
@@ -387,7 +393,12 @@ void registerTasksCommand(CLI::App& app, Action& action) {
   sub->add_option("--robot", args->robot, "robot description file (YAML)")->required();
   sub->add_option("--out-dir", args->out_dir, "folder to write into (made when missing)")
       ->required();
-  sub->add_option("--time", args->time, "wall-clock budget per task (s; default 5)");
+  sub->add_option("--time", args->time,
+                  "wall-clock budget per task (s; default 5; with --iterations a safety net, "
+                  "default 3600)");
+  sub->add_option("--iterations", args->iterations,
+                  "deterministic mode, as plan --iterations: the same seed gives the same "
+                  "results on any machine and with any --jobs");
   sub->add_option("--seed", args->seed, "random seed of the run (default 1)");
   sub->add_option("--jobs", args->jobs, "tasks planned at once (default 0: every hardware thread)");
   sub->add_option("--planner", args->planner,

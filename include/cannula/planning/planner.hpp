@@ -70,6 +70,17 @@ struct PlanRequest {
   /// (when none is found in that share, the search for one goes on up to 80 % of `time`).
   int goal_samples = 4;
   double goal_time_fraction = 0.3;
+  /// Deterministic mode (0: off, the default). With max_iterations > 0 nothing depends on the
+  /// wall clock, so a query gives the same answer on any machine and under any load: goal
+  /// sampling ends after `goal_attempts` IK queries (each bounded by its restart count, not by
+  /// time), the planner after `max_iterations` checks of OMPL's termination condition (one per
+  /// iteration of the tree planners), the simplification after its fixed rounds, the diagnosis
+  /// of an unreachable target after its query count. `time` stays a safety net: a query that
+  /// reaches it ends as in the timed mode and is no longer reproducible (its message says so).
+  /// prmstar and lazyprm grow their roadmap in a thread of their own and are not deterministic
+  /// in either mode.
+  int max_iterations = 0;
+  int goal_attempts = 200;  ///< IK queries for goal states in the deterministic mode (>= 1)
   ValidityOptions validity;
   /// Cancellation: when set, plan() polls it (from the calling thread and from the planner's,
   /// often: between IK queries while sampling goal states, at every check of OMPL's termination
@@ -204,7 +215,8 @@ using ProgressFn = std::function<void(const std::string&)>;
 /// Throws cannula::Error naming the field when `request` is not a valid query on `model`: a
 /// start (or joint goal) of the wrong size or not finite, a start_psi not of tubeCount() finite
 /// angles, time not positive, range negative, goal_samples below 1, goal_time_fraction outside
-/// (0, 1), progress_interval not positive, invalid validity options or (without a joint goal) an invalid tip target. Joint
+/// (0, 1), progress_interval not positive, max_iterations negative, goal_attempts below 1,
+/// invalid validity options or (without a joint goal) an invalid tip target. Joint
 /// limits are not checked here (a start outside them is StartInvalid); the planner name is
 /// checked by allocatePlanner (PlanningContext's constructor).
 void requireValid(const PlanRequest& request, const kinematics::RobotModel& model);

@@ -108,6 +108,8 @@ struct PlanRecord {
   std::string planner;       ///< the planner that solved (PlanResult::planner)
   double time = 0.0;         ///< s, PlanRequest::time (the wall-clock budget)
   bool simplify = true;      ///< PlanRequest::simplify
+  int max_iterations = 0;    ///< PlanRequest::max_iterations (0: timed)
+  int goal_attempts = 0;     ///< PlanRequest::goal_attempts (deterministic mode only, else 0)
   ValidityOptions validity;  ///< clearance, margin, capsule length planned with
   /// The scene, its robot and environment files (io::sceneFileDigests; may be empty).
   std::vector<io::FileDigest> files;
@@ -174,6 +176,7 @@ Trajectory timeParametrize(const kinematics::RobotModel& model, const PathCheck&
 ///      "plan": {"target": {"position_m": [x, y, z], "tolerance_m": .., "direction": [..] | null,
 ///                          "angular_tolerance_rad": .. | null},
 ///               "seed": 1, "planner": "deploy", "time_s": .., "simplify": true,
+///               "max_iterations": 0, "goal_attempts": 0,
 ///               "clearance_m": .., "min_margin": .., "max_capsule_length_m": ..,
 ///               "files": [{"role": "scene", "path": .., "sha256": ..}, ...],
 ///               "software": "cannula 0.1.0", "command_line": ["plan", "--scene", ...]}

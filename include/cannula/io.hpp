@@ -8,6 +8,7 @@
 #include "cannula/io/atomic_file.hpp"
 #include "cannula/io/csv.hpp"
 #include "cannula/io/design_space_file.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/io/ik_targets.hpp"
 #include "cannula/io/length_unit.hpp"
 #include "cannula/io/robot_file.hpp"

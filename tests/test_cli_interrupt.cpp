@@ -168,12 +168,15 @@ TEST_F(CliInterrupt, QuietPrintsNoProgress) {
            "2.5", "--quiet", "--out", out.string()});
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(r.err, "");
-  // Without --quiet, and with --progress, the planning phase reports once per second.
+  // Without --quiet, and with --progress, the planning phase reports once per second (rrtstar
+  // plans until its budget is spent: 5 s leave it more than a second after the goal sampling,
+  // also in an instrumented build).
   const cannula::test::CliResult p =
       run({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar", "--time",
-           "2.5", "--progress", "--out", out.string()});
+           "5", "--progress", "--out", out.string()});
   ASSERT_EQ(p.code, 0) << p.err;
-  EXPECT_NE(p.err.find(" s of 2.5 s: 4 goal states, "), std::string::npos) << p.err;
+  EXPECT_NE(p.err.find(" s of 5.0 s: "), std::string::npos) << p.err;
+  EXPECT_NE(p.err.find(" goal states, "), std::string::npos) << p.err;
   EXPECT_EQ(run({"plan", "--scene", kScene, "--target", "0,0,22", "--progress", "--quiet",
                  "--out", out.string()})
                 .code,

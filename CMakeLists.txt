@@ -108,6 +108,7 @@ add_library(cannula_environment
   src/environment/plausibility.cpp
   src/environment/octree.cpp
   src/environment/airway_generator.cpp
+  src/environment/tube_mesh.cpp
 )
 add_library(cannula::environment ALIAS cannula_environment)
 set_target_properties(cannula_environment PROPERTIES EXPORT_NAME environment
@@ -236,6 +237,7 @@ add_library(cannula_cli STATIC
   src/cli/calibrate_commands.cpp
   src/cli/interrupt.cpp
   src/cli/design_command.cpp
+  src/cli/export_command.cpp
 )
 target_link_libraries(cannula_cli PUBLIC cannula_design cannula_calibration cannula_planning
   cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)

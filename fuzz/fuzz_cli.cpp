@@ -116,7 +116,7 @@ const std::vector<Command>& commands() {
     Command plan{{"plan"},
                  {"--scene", "@/scene.yaml", "--time", "0.05", "--out", "@/plan.json", "--csv",
                   "@/plan.csv"},
-                 {{"--target", "0,0,60"},
+                 {{"--target", "0,0,30"},
                   {"--tolerance", nullptr},
                   {"--direction", nullptr},
                   {"--angle-tolerance", nullptr},
@@ -262,12 +262,12 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   s.write("snaps.csv", "overlap_mm,angle_deg\n45,250.5\n51,240.25\n57,233\n63,228.5\n");
   s.write("tasks.json",
           "{\"units\": \"mm\", \"tasks\": [{\"id\": \"a\", \"base_pose\": [[1,0,0,0],[0,1,0,0],"
-          "[0,0,1,10],[0,0,0,1]], \"target\": [0, 0, 60]}]}");
+          "[0,0,1,10],[0,0,0,1]], \"target\": [0, 0, 30]}]}");
   // The trajectory validate re-checks: a plan in the fixture scene.
   const std::string dir = s.folder();
   std::string out;
   const std::vector<std::string> args = {"cannula",       "plan",   "--scene",  scene,
-                                         "--target",      "0,0,60", "--time",   "5",
+                                         "--target",      "0,0,30", "--time",   "5",
                                          "--out",         dir + "/fixture.json"};
   if (runCaptured(args, out) != 0) {
     std::fprintf(stderr, "fuzz harness: the fixture plan failed: %s\n", out.c_str());

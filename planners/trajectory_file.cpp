@@ -150,8 +150,9 @@ struct Reader {
     r.planner = text(p, "planner", f + ".planner");
     r.time = number(p, "time_s", f + ".time_s");
     r.simplify = boolean(p, "simplify", f + ".simplify");
-    r.max_iterations = count(p, "max_iterations", f + ".max_iterations");
-    r.goal_attempts = count(p, "goal_attempts", f + ".goal_attempts");
+    // Counts of the deterministic mode; absent (0: timed) in files that predate it.
+    if (p.contains("max_iterations")) r.max_iterations = count(p, "max_iterations", f + ".max_iterations");
+    if (p.contains("goal_attempts")) r.goal_attempts = count(p, "goal_attempts", f + ".goal_attempts");
     r.validity.clearance = number(p, "clearance_m", f + ".clearance_m");
     r.validity.min_margin = number(p, "min_margin", f + ".min_margin");
     r.validity.max_capsule_length =

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -207,6 +209,49 @@ TEST_F(CliPlan, IterationsMakeThePlanDeterministic) {
                         "--out", a});
   EXPECT_EQ(bad.code, kUsage);
   EXPECT_NE(bad.err.find("--iterations"), std::string::npos) << bad.err;
+}
+
+TEST_F(CliPlan, ExportWritesTheTubesOfATrajectorysState) {
+  const std::string traj = (dir_ / "traj.json").string();
+  ASSERT_EQ(runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--time", "5", "--out", traj})
+                .value("status", ""),
+            "solved");
+  const json f = json::parse(readWholeFile(traj));
+  const double duration = f["summary"]["duration_s"].get<double>();
+  const std::string stl = (dir_ / "robot.stl").string();
+  const json e = runJson({"export", "--scene", kScene, "--trajectory", traj, "--time",
+                          json(duration).dump(), "--out", stl});
+  ASSERT_EQ(e["status"], "ok") << e.dump(2);
+  // The last waypoint's joints, in mm and degrees.
+  const json& last = f["waypoints"].back();
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(e["translation"][i].get<double>(), 1e3 * last["translation_m"][i].get<double>(),
+                1e-9);
+  // Binary STL: an 80-byte header, the triangle count, 50 bytes per triangle; every tube out of
+  // the base is in it.
+  const std::string bytes = readWholeFile(stl);
+  ASSERT_GE(bytes.size(), 84u);
+  std::uint32_t count = 0;
+  std::memcpy(&count, bytes.data() + 80, 4);
+  std::size_t triangles = 0;
+  for (const json& t : e["tubes"]) triangles += t["triangles"].get<std::size_t>();
+  EXPECT_EQ(count, triangles);
+  EXPECT_EQ(bytes.size(), 84u + 50u * count);
+  EXPECT_EQ(e["tubes"].size(), 3u);
+  // A time past the end, an unknown format, a missing folder: refused, nothing written.
+  for (const std::vector<std::string>& bad :
+       {std::vector<std::string>{"--trajectory", traj, "--time", "1e6", "--out",
+                                 (dir_ / "a.stl").string()},
+        std::vector<std::string>{"--translation", "-100,-180,-250", "--rotation", "0,0,0",
+                                 "--out", (dir_ / "a.vtk").string()},
+        std::vector<std::string>{"--translation", "-100,-180,-250", "--rotation", "0,0,0",
+                                 "--out", (dir_ / "no" / "a.glb").string()}}) {
+    std::vector<std::string> args = {"export", "--scene", kScene};
+    args.insert(args.end(), bad.begin(), bad.end());
+    const auto r = run(args);
+    EXPECT_EQ(r.code, kUsage) << r.err;
+    EXPECT_FALSE(fs::exists(bad.back())) << bad.back();
+  }
 }
 
 TEST_F(CliPlan, UnreachableTargetExitsWithItsCodeAndWritesNothing) {

@@ -12,4 +12,5 @@
 #include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/primitives.hpp"
 #include "cannula/environment/scene.hpp"
+#include "cannula/environment/tube_mesh.hpp"
 #include "cannula/error.hpp"

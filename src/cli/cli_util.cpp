@@ -3,6 +3,8 @@
 
 #include "cli_util.hpp"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -208,6 +210,24 @@ void requirePlannerName(const std::string& name, const std::string& option) {
   std::string list;
   for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
   throw Error(option + ": expected one of " + list + ", got '" + name + "'");
+}
+
+/// Throws cannula::Error unless the directory `path` would be written into exists (so that a
+/// bad output path is refused before planning, not after).
+void requireWritableDirectory(const std::string& path, const char* option) {
+  const std::size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash == 0 ? 1 : slash);
+  struct stat st {};
+  if (path.empty() || path.back() == '/') {
+    throw Error(std::string(option) + ": expected a file path, got '" + path + "'");
+  }
+  if (::stat(dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) {
+    throw Error(std::string(option) + ": expected a file in an existing directory, got '" + path +
+                "' (no directory '" + dir + "')");
+  }
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+    throw Error(std::string(option) + ": expected a file path, got the directory '" + path + "'");
+  }
 }
 
 }  // namespace cannula::cli

@@ -95,6 +95,10 @@ inline kinematics::MessageUnits messageUnits(const LengthScale& scale) {
 void requireAtMost(double count, double limit, const Number& given, double length_m,
                    const std::string& option, const LengthScale& scale, const char* what);
 
+/// Throws cannula::Error naming `option` unless `path` names a file (not a folder) in a folder
+/// that exists: a bad output path is refused before the work, not after.
+void requireWritableDirectory(const std::string& path, const char* option);
+
 // --- output -------------------------------------------------------------------------------------
 
 /// A finite number, or null (JSON has no NaN or infinity).

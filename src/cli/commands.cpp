@@ -43,7 +43,7 @@ const std::map<std::string, const char*>& optionTypes() {
       // integers
       {"--steps", "INT"}, {"--grid", "INT"}, {"--max-restarts", "INT"}, {"--jobs", "INT"},
       {"--generations", "INT"}, {"--population", "INT"}, {"--goal-attempts", "INT"},
-      {"--iterations", "INT"},
+      {"--iterations", "INT"}, {"--segments", "INT"}, {"--spacing", "FLOAT"},
       {"--plan-iterations", "INT"}, {"--seed", "UINT64"}, {"--rng-seed", "UINT64"},
       // words
       {"--planner", "NAME"}, {"--jacobian", "analytic|fd"}, {"--mesh-unit", "mm|m"},
@@ -74,6 +74,7 @@ void registerCommands(CLI::App& app, Action& action) {
   registerKinematicsCommands(app, action);
   registerIkCommand(app, action);
   registerCheckCommand(app, action);
+  registerExportCommand(app, action);
   registerPlanCommands(app, action);
   registerTasksCommand(app, action);
   registerCalibrateCommands(app, action);

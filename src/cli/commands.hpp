@@ -2,7 +2,8 @@
 /// \file
 /// The subcommands of the `cannula` command-line tool, each file registering its own:
 /// kinematics_commands.cpp (fk, sweep, bifurcation, landscape), ik_command.cpp (ik),
-/// check_command.cpp (check), plan_commands.cpp (plan, validate), tasks_command.cpp (tasks),
+/// check_command.cpp (check), export_command.cpp (export), plan_commands.cpp (plan, validate),
+/// tasks_command.cpp (tasks),
 /// calibrate_commands.cpp (parameters, calibrate). Exit codes: exit_codes.hpp.
 ///
 /// Units on the command line: lengths in the robot file's `length_unit` (io::lengthUnitOf),
@@ -35,6 +36,8 @@ void registerCheckCommand(CLI::App& app, Action& action);
 void registerTasksCommand(CLI::App& app, Action& action);
 /// Adds `design` to `app` (design_command.cpp).
 void registerDesignCommand(CLI::App& app, Action& action);
+/// Adds `export` to `app` (export_command.cpp).
+void registerExportCommand(CLI::App& app, Action& action);
 
 /// Adds every subcommand to `app`, in the order --help lists them. Parsing a command line
 /// (app.parse) sets `action` to the chosen subcommand's work; `action` must outlive the parse.

@@ -88,24 +88,6 @@ planning::ValidityOptions parseValidity(const std::string& clearance, const std:
   return v;
 }
 
-/// Throws cannula::Error unless the directory `path` would be written into exists (so that a
-/// bad output path is refused before planning, not after).
-void requireWritableDirectory(const std::string& path, const char* option) {
-  const std::size_t slash = path.find_last_of('/');
-  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash == 0 ? 1 : slash);
-  struct stat st {};
-  if (path.empty() || path.back() == '/') {
-    throw Error(std::string(option) + ": expected a file path, got '" + path + "'");
-  }
-  if (::stat(dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) {
-    throw Error(std::string(option) + ": expected a file in an existing directory, got '" + path +
-                "' (no directory '" + dir + "')");
-  }
-  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
-    throw Error(std::string(option) + ": expected a file path, got the directory '" + path + "'");
-  }
-}
-
 // --- plan -------------------------------------------------------------------------------------
 
 struct PlanArgs {

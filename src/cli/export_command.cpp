@@ -1,0 +1,187 @@
+/// \file
+/// `cannula export`: the tubes of one configuration (given, or a trajectory's at a time) as
+/// closed meshes in the scene's world frame and unit (environment/tube_mesh.hpp).
+
+#include <algorithm>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "cannula/environment/plausibility.hpp"
+#include "cannula/environment/scene.hpp"
+#include "cannula/environment/tube_mesh.hpp"
+#include "cannula/error.hpp"
+#include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
+#include "cannula/kinematics/stability.hpp"
+#include "cannula/planning/trajectory.hpp"
+#include "cli_util.hpp"
+#include "command_support.hpp"
+#include "commands.hpp"
+
+namespace cannula::cli {
+
+namespace {
+
+using json = nlohmann::json;
+using kinematics::Configuration;
+
+struct ExportArgs {
+  std::string scene, trajectory, time, translation, rotation, out, segments, spacing;
+  bool json = false;
+};
+
+/// The state of trajectory `t` at `time` (s): the joints interpolated linearly between the two
+/// waypoints around it (the motion is straight between them), psi from theirs as the start of
+/// the equilibrium solve.
+void trajectoryState(const planning::Trajectory& t, double time, Configuration& q,
+                     kinematics::TubeVector& psi) {
+  const auto& w = t.waypoints;
+  const auto after = std::upper_bound(w.begin(), w.end(), time,
+                                      [](double x, const planning::Waypoint& p) { return x < p.time; });
+  if (after == w.begin() || after == w.end()) {
+    const planning::Waypoint& end = after == w.begin() ? w.front() : w.back();
+    q = end.q;
+    psi = end.psi;
+    return;
+  }
+  const planning::Waypoint& a = *(after - 1);
+  const planning::Waypoint& b = *after;
+  const double u = (time - a.time) / (b.time - a.time);
+  q.translation = a.q.translation + u * (b.q.translation - a.q.translation);
+  q.rotation = a.q.rotation + u * (b.q.rotation - a.q.rotation);
+  psi = a.psi + u * (b.psi - a.psi);
+}
+
+int runExport(const ExportArgs& a) {
+  const environment::Scene scene = environment::Scene::load(a.scene);
+  const kinematics::RobotModel& model = scene.robot();
+  const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
+  warn(environment::sceneWarnings(scene, scale.unit, scale.metres));
+  const int n = model.tubeCount();
+  environment::TubeMeshOptions options;
+  if (!a.segments.empty()) options.segments = parseInteger(a.segments, "--segments", 3, 1024);
+  std::optional<Number> spacing;
+  if (!a.spacing.empty()) {
+    spacing = parsePositive(a.spacing, "--spacing");
+    options.max_spacing = scale.toMetres(spacing->text, spacing->value);
+  }
+  // Refused before any work: an extension no exporter writes, a folder that does not exist.
+  environment::requireTubeMeshPath(a.out);
+  requireWritableDirectory(a.out, "--out");
+
+  json j = {{"command", "export"}, {"scene", a.scene}, {"length_unit", scale.unit}};
+  Configuration q;
+  kinematics::KinematicsData data(model);
+  if (!a.trajectory.empty()) {
+    const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
+    if (t.waypoints.empty() || t.waypoints.front().q.translation.size() != n)
+      throw Error(a.trajectory + ": expected waypoints of " + std::to_string(n) +
+                  " tubes (the scene's robot)");
+    double time = 0.0;
+    if (!a.time.empty()) {
+      const Number tn = parseFinite(a.time, "--time", "s");
+      if (tn.value < 0.0 || tn.value > t.duration)
+        throw Error("--time: expected a time from 0 to the trajectory's duration " +
+                    fmt(t.duration) + " s, got '" + tn.text + "'");
+      time = tn.value;
+    }
+    kinematics::TubeVector psi;
+    trajectoryState(t, time, q, psi);
+    j["trajectory"] = a.trajectory;
+    j["time_s"] = time;
+    data.psi = psi;
+  } else {
+    q.translation = parseLengths(a.translation, "--translation", n, scale);
+    q.rotation = parseAngles(a.rotation, "--rotation", n);
+  }
+  j["translation"] = lengths(q.translation, scale);
+  j["rotation_deg"] = degrees(q.rotation);
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scale));
+      !c.ok)
+    return reportOutsideLimits(j, c.message, a.json);
+  if (a.trajectory.empty()) {
+    // As fk and check: the state turned from rest.
+    const kinematics::PathResult path = kinematics::turnFromRest(model, q);
+    if (path.status != kinematics::PathStatus::Completed)
+      return reportNotConverged(j, path.message, a.json);
+    data.psi = path.final_psi;
+  }
+  data.has_solution = true;
+  const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
+  if (fk.status != kinematics::FkStatus::Ok) return reportNotConverged(j, fk.message, a.json);
+  if (spacing)
+    requireAtMost(kinematics::backboneSampleCount(model, data, options.max_spacing),
+                  kinematics::kMaxBackboneSamples, *spacing, options.max_spacing, "--spacing",
+                  scale, "rings");
+  const std::vector<environment::TubeSurface> surfaces =
+      environment::tubeSurfaces(model, data, q, scene.worldFromBase(), options);
+  environment::writeTubeMeshes(surfaces, a.out, scene.metresPerUnit());
+
+  j["status"] = "ok";
+  j["file"] = a.out;
+  json tubes = json::array();
+  for (const environment::TubeSurface& s : surfaces)
+    tubes.push_back({{"tube", s.tube + 1},
+                     {"name", s.name},
+                     {"vertices", s.mesh.vertices.size()},
+                     {"triangles", s.mesh.triangles.size()}});
+  j["tubes"] = tubes;
+  j["psi_deg"] = degrees(fk.psi);
+  if (a.json) {
+    emit(j);
+  } else {
+    std::cout << "wrote " << a.out << ": " << surfaces.size() << " tube"
+              << (surfaces.size() == 1 ? "" : "s") << " (";
+    for (std::size_t k = 0; k < surfaces.size(); ++k)
+      std::cout << (k ? ", " : "") << surfaces[k].name << " "
+                << surfaces[k].mesh.triangles.size() << " triangles";
+    std::cout << ") in the scene's world frame, " << scale.unit << '\n';
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void registerExportCommand(CLI::App& app, Action& action) {
+  auto args = std::make_shared<ExportArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "export",
+      "Write the tubes of a configuration (turned from rest to --translation/--rotation, or a "
+      "trajectory's at --time) as closed triangle meshes, one per tube with its outer radius, in "
+      "the scene's world frame and length unit, through assimp: .stl (binary, one solid), .ply "
+      "(colour per vertex), .obj (a group per tube) or .glb (glTF 2, a node and a coloured "
+      "material per tube). They open in 3D Slicer, ParaView, MeshLab or Blender beside the "
+      "airway.");
+  sub->footer(exitCodesText({{kExitOk, "written"},
+                             {kExitUsage, "invalid input or usage (nothing written)"},
+                             {kExitOutsideLimits},
+                             {kExitNotConverged, "the equilibrium solver did not converge"},
+                             {kExitInternal}}));
+  sub->add_option("--scene", args->scene, "scene file (YAML)")->required();
+  auto* trajectory = sub->add_option("--trajectory", args->trajectory,
+                                     "trajectory file (JSON, from cannula plan)");
+  sub->add_option("--time", args->time, "time along the trajectory (s; default 0)")
+      ->needs(trajectory);
+  auto* translation =
+      sub->add_option("--translation", args->translation,
+                      "translations, one per tube (the scene's length unit)")
+          ->excludes(trajectory);
+  sub->add_option("--rotation", args->rotation, "rotations, one per tube (deg)")
+      ->needs(translation)
+      ->excludes(trajectory);
+  translation->needs(sub->get_option("--rotation"));
+  sub->add_option("--out", args->out, "mesh file to write: .stl, .ply, .obj or .glb")->required();
+  sub->add_option("--segments", args->segments, "vertices around each ring (3 to 1024; default 32)");
+  sub->add_option("--spacing", args->spacing,
+                  "largest distance between rings along the backbone (length unit; default 1 mm)");
+  sub->add_flag("--json", args->json, "print one JSON object on stdout instead of text");
+  sub->callback([args, &action] {
+    if (args->trajectory.empty() && args->translation.empty())
+      throw CLI::ValidationError("export", "give --trajectory [--time] or --translation and --rotation");
+    action = [args] { return runExport(*args); };
+  });
+}
+
+}  // namespace cannula::cli

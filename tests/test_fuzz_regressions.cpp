@@ -289,6 +289,27 @@ TEST_F(FuzzRegression, PlyHeaderWithoutEndHeaderIsRefusedNotHung) {
   }
 }
 
+// fuzz_mesh finding 3: "ply" followed by a NUL instead of a line end (and no end_header) in a
+// .ply file: assimp 5.2 reads it as PLY and its header parser never returns. loadMesh now
+// requires end_header of every file assimp would read as PLY: named .ply or starting with "ply".
+TEST_F(FuzzRegression, PlyMagicWithoutALineEndIsRefusedNotHung) {
+  const std::string path =
+      std::string(CANNULA_SOURCE_DIR) + "/tests/data/fuzz/ply_nul_after_magic.ply";
+  ASSERT_TRUE(fs::is_regular_file(path));
+  expectRefused(path, "without end_header", [&] { (void)cannula::environment::loadMesh(path); });
+  // The same bytes as .obj are not PLY to assimp: refused by the OBJ reader (no face), not by
+  // the PLY check.
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string obj = write("not_ply.obj", "v 0 0 0\n" + bytes);
+  try {
+    (void)cannula::environment::loadMesh(obj);
+    ADD_FAILURE() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()).find("without end_header"), std::string::npos) << e.what();
+  }
+}
+
 // --- trajectory files --------------------------------------------------------------------------
 
 TEST_F(FuzzRegression, TrajectoryHostileInputs) {

@@ -119,15 +119,21 @@ double windingNumber(const TriangleMesh& mesh, const Eigen::Vector3d& point) {
 
 namespace {
 
-/// True when the file starts like a PLY file (a "ply" line) but has no "end_header" line: assimp
-/// 5.2's PLY header parser never returns on such a file (a truncated header; found by
-/// tests/test_fuzz_regressions.cpp), so loadMesh refuses it before assimp sees it.
+/// True when assimp would read the file as PLY (its extension is .ply, or it starts with "ply")
+/// but it has no "end_header": assimp 5.2's PLY header parser never returns on such a file (a
+/// truncated header, found by tests/test_fuzz_regressions.cpp; "ply" followed by a NUL instead
+/// of a line end, found by fuzz_mesh), so loadMesh refuses it before assimp sees it.
 bool plyWithoutEndHeader(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  char magic[4] = {};
-  if (!in.read(magic, 4)) return false;
-  const std::string m(magic, 3);
-  if ((m != "ply" && m != "PLY") || (magic[3] != '\n' && magic[3] != '\r')) return false;
+  char magic[3] = {};
+  const bool starts_ply = in.read(magic, 3) && (std::string(magic, 3) == "ply" ||
+                                                std::string(magic, 3) == "PLY");
+  std::string extension = std::filesystem::path(path).extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (!starts_ply && extension != ".ply") return false;
+  in.clear();
+  in.seekg(0);
   const std::string mark = "end_header";
   std::string carry;
   std::string chunk(1 << 16, '\0');

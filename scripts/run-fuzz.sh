@@ -6,7 +6,7 @@
 #
 # Each target starts from its committed seed corpus (fuzz/corpus/<name>/, copied: the seeds
 # are never modified) and grows a working corpus in <build>/corpus/<name>/. A crash, sanitizer
-# report, uncaught exception, leak, timeout (10 s per input) or out-of-memory (2 GiB) is a
+# report, uncaught exception, leak, timeout (10 s per input, 30 s for cli) or out-of-memory (2 GiB) is a
 # finding: libFuzzer writes the input to <build>/findings/<name>/ and the script exits 1 after
 # running every target. A summary line per target gives the seconds, executions and findings.
 # CANNULA_FUZZ_SKIP_BUILD=1 runs the targets already built in the build directory.
@@ -33,6 +33,10 @@ export LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp:print_suppressions=0"
 # Largest input per target (bytes): a few times the largest seed.
 declare -A max_len=([robot_file]=16384 [scene]=4096 [mesh]=16384 [trajectory]=16384
                     [calibration_csv]=4096 [cli]=1024)
+# Seconds per input before libFuzzer calls it a hang: 10, but 30 for the command line, whose
+# ordinary runs (a plan, a validation, a task run) take up to 0.5 s optimised and 10 s or more
+# instrumented on a loaded machine.
+declare -A timeout=([cli]=30)
 status=0
 summary=()
 for t in "${targets[@]}"; do
@@ -42,7 +46,7 @@ for t in "${targets[@]}"; do
   echo "run-fuzz: $t for $seconds s (log: $log)"
   start=$(date +%s)
   rc=0
-  "$build_dir/fuzz/fuzz_$t" "$corpus" -max_total_time="$seconds" -timeout=10 \
+  "$build_dir/fuzz/fuzz_$t" "$corpus" -max_total_time="$seconds" -timeout="${timeout[$t]:-10}" \
     -rss_limit_mb=2048 -max_len="${max_len[$t]:-8192}" -print_final_stats=1 \
     -artifact_prefix="$findings/" >"$log" 2>&1 || rc=$?
   elapsed=$(( $(date +%s) - start ))

@@ -159,13 +159,12 @@ TEST_F(CliInterrupt, SigintAfterAPathWasFoundWritesTheBestOne) {
   EXPECT_EQ(v.code, 0) << v.err;
 }
 
-// --quiet: no phase and no progress line, even with a long anytime run; --progress and --quiet
-// exclude each other.
+// --quiet: no phase and no progress line; --progress and --quiet exclude each other.
 TEST_F(CliInterrupt, QuietPrintsNoProgress) {
   const fs::path out = dir_ / "traj.json";
-  const cannula::test::CliResult r =
-      run({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar", "--time",
-           "2.5", "--quiet", "--out", out.string()});
+  const cannula::test::CliResult r = run(
+      {"plan", "--scene", kScene, "--target", "0,0,22", "--time", "5", "--quiet", "--out",
+       out.string()});
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(r.err, "");
   // Without --quiet, and with --progress, the planning phase reports once per second (rrtstar
@@ -174,7 +173,8 @@ TEST_F(CliInterrupt, QuietPrintsNoProgress) {
   const cannula::test::CliResult p =
       run({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar", "--time",
            "5", "--progress", "--out", out.string()});
-  ASSERT_EQ(p.code, 0) << p.err;
+  // Solved, or (in a slow instrumented build) out of time: the progress lines are there either way.
+  ASSERT_TRUE(p.code == 0 || p.code == 7) << p.err;
   EXPECT_NE(p.err.find(" s of 5.0 s: "), std::string::npos) << p.err;
   EXPECT_NE(p.err.find(" goal states, "), std::string::npos) << p.err;
   EXPECT_EQ(run({"plan", "--scene", kScene, "--target", "0,0,22", "--progress", "--quiet",

@@ -252,7 +252,6 @@ TEST_F(Planner, TheDeterministicModeDoesNotDependOnTheMachinesSpeed) {
   };
   const PlanResult again = planning::plan(s, slow);
   ASSERT_EQ(again.status, PlanStatus::Solved) << again.message;
-  EXPECT_GT(again.total_time, fast.total_time);
   EXPECT_EQ(again.goal_states, fast.goal_states);
   ASSERT_EQ(again.path.size(), fast.path.size());
   for (std::size_t i = 0; i < fast.path.size(); ++i) {

@@ -107,6 +107,16 @@ const std::vector<Command>& commands() {
                  {{"--translation", "-100,-170,-260"},
                   {"--rotation", "0,0,0"},
                   {"--capsule-length", nullptr}}});
+    t.push_back({{"export"},
+                 {"--scene", "@/scene.yaml", "--out", "@/robot.stl"},
+                 {{"--translation", "-100,-180,-250"},
+                  {"--rotation", "0,0,0"},
+                  {"--segments", nullptr, true},
+                  {"--spacing", nullptr}}});
+    t.push_back({{"export"},
+                 {"--scene", "@/scene.yaml", "--trajectory", "@/fixture.json", "--out",
+                  "@/robot.glb"},
+                 {{"--time", nullptr}, {"--segments", nullptr, true}, {"--spacing", nullptr}}});
     const std::vector<Option> limit_options = {{"--max-speed", nullptr},
                                                {"--max-acceleration", nullptr},
                                                {"--max-rotation-speed", nullptr},
@@ -263,11 +273,12 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   s.write("tasks.json",
           "{\"units\": \"mm\", \"tasks\": [{\"id\": \"a\", \"base_pose\": [[1,0,0,0],[0,1,0,0],"
           "[0,0,1,10],[0,0,0,1]], \"target\": [0, 0, 30]}]}");
-  // The trajectory validate re-checks: a plan in the fixture scene.
+  // The trajectory validate re-checks: a plan in the fixture scene, deterministic (a loaded
+  // machine must not make it fail: the run would stop before fuzzing, with no input to show).
   const std::string dir = s.folder();
   std::string out;
   const std::vector<std::string> args = {"cannula",       "plan",   "--scene",  scene,
-                                         "--target",      "0,0,30", "--time",   "5",
+                                         "--target",      "0,0,30", "--iterations", "5000",
                                          "--out",         dir + "/fixture.json"};
   if (runCaptured(args, out) != 0) {
     std::fprintf(stderr, "fuzz harness: the fixture plan failed: %s\n", out.c_str());

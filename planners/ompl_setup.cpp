@@ -12,6 +12,7 @@
 #include <ompl/geometric/planners/rrt/RRTstar.h>
 #include <ompl/geometric/planners/stride/STRIDE.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -361,9 +362,16 @@ ob::PlannerPtr allocatePlanner(const std::string& name, const ob::SpaceInformati
   if (name == "bkpiece") return withRange(std::make_shared<Seeded<og::BKPIECE1>>(si, seed), range);
   if (name == "lazyprm") return withRange(std::make_shared<og::LazyPRM>(si), range);
   if (name == "stride") return withRange(std::make_shared<Seeded<og::STRIDE>>(si, seed), range);
-  std::string known;
-  for (const std::string& n : plannerNames()) known += (known.empty() ? "" : ", ") + n;
-  throw Error("planner: expected one of " + known + ", got \"" + name + "\"");
+  requirePlannerName(name);  // throws: not a planner name
+  throw Error("planner: '" + name + "' is listed but not allocated");  // unreachable
+}
+
+void requirePlannerName(const std::string& name, const std::string& what) {
+  const std::vector<std::string>& names = plannerNames();
+  if (std::find(names.begin(), names.end(), name) != names.end()) return;
+  std::string list;
+  for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
+  throw Error(what + ": expected one of " + list + ", got '" + name + "'");
 }
 
 }  // namespace cannula::planning

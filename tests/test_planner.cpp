@@ -230,6 +230,30 @@ TEST_F(Planner, RefusesInvalidRequestsWithAMessageNamingTheField) {
   expect(b, "progress_interval");
 }
 
+TEST_F(Planner, OnePlannerNameCheckForEveryCaller) {
+  for (const std::string& name : planning::plannerNames())
+    EXPECT_NO_THROW(planning::requirePlannerName(name)) << name;
+  try {
+    planning::requirePlannerName("dijkstra", "--planner");
+    ADD_FAILURE() << "dijkstra accepted";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("--planner: expected one of ", 0), 0u) << what;
+    EXPECT_NE(what.find("got 'dijkstra'"), std::string::npos) << what;
+    for (const std::string& name : planning::plannerNames())
+      EXPECT_NE(what.find(name), std::string::npos) << name;
+  }
+  // plan() refuses it with the same words (allocatePlanner uses the same check).
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = Eigen::Vector3d(0, 0, 0.1);
+  r.planner = "dijkstra";
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::InvalidInput);
+  EXPECT_NE(p.message.find("planner: expected one of "), std::string::npos) << p.message;
+}
+
 TEST_F(Planner, TheDeterministicModeDoesNotDependOnTheMachinesSpeed) {
   const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
                                                         "/environments/airways/tortuous_tube.yaml");

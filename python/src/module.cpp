@@ -912,12 +912,7 @@ waypoint.)doc")
         if (start_rotation)
           start.rotation = tubeVector(*start_rotation, model.tubeCount(), "start_rotation");
         r.start = start;
-        const std::vector<std::string>& names = cp::plannerNames();
-        if (std::find(names.begin(), names.end(), planner) == names.end()) {
-          std::string list;
-          for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
-          throw Error("planner: expected one of " + list + ", got '" + planner + "'");
-        }
+        cp::requirePlannerName(planner);
         cp::requireValid(r, model);
         PyPlan out{scene, {}, r};
         out.request->should_stop = nullptr;

@@ -204,13 +204,6 @@ std::uint64_t parseUnsigned64(const std::string& text, const std::string& option
   return value;
 }
 
-void requirePlannerName(const std::string& name, const std::string& option) {
-  const std::vector<std::string>& names = planning::plannerNames();
-  if (std::find(names.begin(), names.end(), name) != names.end()) return;
-  std::string list;
-  for (const std::string& s : names) list += (list.empty() ? "" : ", ") + s;
-  throw Error(option + ": expected one of " + list + ", got '" + name + "'");
-}
 
 /// Throws cannula::Error unless the directory `path` would be written into exists (so that a
 /// bad output path is refused before planning, not after).

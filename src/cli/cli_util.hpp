@@ -78,10 +78,6 @@ int parseInteger(const std::string& text, const std::string& option, int lo, int
 /// An unsigned 64-bit integer (decimal digits only).
 std::uint64_t parseUnsigned64(const std::string& text, const std::string& option);
 
-/// Throws cannula::Error "<option>: expected one of deploy, rrtconnect, ..., got '<name>'" unless
-/// `name` is a planner of planning::plannerNames().
-void requirePlannerName(const std::string& name, const std::string& option);
-
 /// How the command line's messages speak: `scale`'s unit, degrees, tubes from 1 (as --tubes
 /// and the p1/a1 columns count them).
 inline kinematics::MessageUnits messageUnits(const LengthScale& scale) {

@@ -142,7 +142,7 @@ int runPlan(const PlanArgs& a) {
   // replaced atomically).
   installInterruptHandler();
   // Checked before the scene (and its meshes) load.
-  requirePlannerName(a.planner, "--planner");
+  planning::requirePlannerName(a.planner, "--planner");
   const environment::Scene scene = environment::Scene::load(a.scene);
   const kinematics::RobotModel& model = scene.robot();
   const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");

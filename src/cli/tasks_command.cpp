@@ -142,7 +142,7 @@ int runTasksCommand(const TasksArgs& a) {
   }
   if (!a.time.empty()) request.time = parsePositive(a.time, "--time").value;
   request.seed = parseUnsigned64(a.seed, "--seed");
-  requirePlannerName(a.planner, "--planner");
+  planning::requirePlannerName(a.planner, "--planner");
   request.planner = a.planner;
   if (!a.tolerance.empty())
     request.target.tolerance = parsePositive(a.tolerance, "--tolerance").value * 1e-3;

@@ -186,6 +186,9 @@ class DeploymentRRTConnect : public ompl::geometric::RRTConnect {
 /// "prmstar", "bitstar", "kpiece", "bitrrt", "bkpiece", "lazyprm", "stride" (OMPL's BiTRRT,
 /// BKPIECE1, LazyPRM, STRIDE).
 const std::vector<std::string>& plannerNames();
+/// Throws cannula::Error "<what>: expected one of deploy, rrtconnect, ..., got '<name>'" unless
+/// `name` is one of plannerNames() (a command line passes its option, "--planner").
+void requirePlannerName(const std::string& name, const std::string& what = "planner");
 /// A new planner of that name. Throws cannula::Error listing the names when it is unknown.
 /// `range` (m in the state space's metric; 0: the planner's default) sets the extension length
 /// of the planners that have one. `seed` (non-zero) seeds the planner's own random numbers

@@ -970,8 +970,8 @@ TEST_F(Cli, ArgumentsThatAreNotUtf8StillGiveOneJsonObject) {
   const std::string out = (dir_ / "t\xff.json").string();
   const std::string scene =
       std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml";
-  const Result p = run({"plan", "--scene", scene, "--target", "0,0,22", "--time", "5", "--out",
-                        out, "--json"});
+  const Result p = run({"plan", "--scene", scene, "--target", "0,0,22", "--iterations", "5000",
+                        "--out", out, "--json"});
   ASSERT_EQ(p.code, 0) << p.err;
   EXPECT_EQ(json::parse(p.out)["status"], "solved");
   const Result v = run({"validate", "--scene", scene, "--trajectory", out, "--json"});

@@ -91,7 +91,8 @@ TEST_F(CliPlan, ValidateSpeaksTheScenesUnits) {
   // The tortuous tube's scene is in mm: every limit, speed and difference validate reports is
   // in mm and degrees, tubes from 1, whatever unit the file stores (SI).
   const std::string out = (dir_ / "traj.json").string();
-  ASSERT_EQ(runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--time", "5", "--out", out})
+  ASSERT_EQ(runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "5000",
+                     "--out", out})
                 .value("status", ""),
             "solved");
   const json f = json::parse(readWholeFile(out));
@@ -134,9 +135,10 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
   fs::copy_file(airways / ".." / "robots" / "three_tube.yaml", dir_ / "robots" / "three_tube.yaml");
   const std::string scene = (dir_ / "airways" / "tortuous_tube.yaml").string();
   const std::string out = (dir_ / "traj.json").string();
-  const std::vector<std::string> args = {"plan",   "--scene", scene, "--target", "0,0,22",
-                                         "--tolerance", "0.5", "--seed", "7", "--time", "5",
-                                         "--clearance", "0.3", "--out", out};
+  const std::vector<std::string> args = {
+      "plan",         "--scene",     scene,        "--target", "0,0,22", "--tolerance", "0.5",
+      "--seed",       "7",           "--iterations", "5000",   "--time", "60",
+      "--clearance",  "0.3",         "--out",      out};
   ASSERT_EQ(runJson(args).value("status", ""), "solved");
   const json f = json::parse(readWholeFile(out));
   ASSERT_TRUE(f.contains("plan")) << f.dump(1).substr(0, 400);
@@ -146,7 +148,9 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
   EXPECT_TRUE(p["target"]["direction"].is_null());
   EXPECT_EQ(p["seed"], 7);
   EXPECT_EQ(p["planner"], "deploy");
-  EXPECT_EQ(p["time_s"], 5.0);
+  EXPECT_EQ(p["time_s"], 60.0);
+  EXPECT_EQ(p["max_iterations"], 5000);
+  EXPECT_EQ(p["goal_attempts"], 200);
   EXPECT_EQ(p["clearance_m"], 0.0003);
   json typed = args;  // runJson adds --json
   typed.push_back("--json");
@@ -213,9 +217,10 @@ TEST_F(CliPlan, IterationsMakeThePlanDeterministic) {
 
 TEST_F(CliPlan, ExportWritesTheTubesOfATrajectorysState) {
   const std::string traj = (dir_ / "traj.json").string();
-  ASSERT_EQ(runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--time", "5", "--out", traj})
-                .value("status", ""),
-            "solved");
+  // Deterministic, so that a loaded machine cannot make the plan fail.
+  const json planned = runJson(
+      {"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "5000", "--out", traj});
+  ASSERT_EQ(planned.value("status", ""), "solved") << planned.dump(2);
   const json f = json::parse(readWholeFile(traj));
   const double duration = f["summary"]["duration_s"].get<double>();
   const std::string stl = (dir_ / "robot.stl").string();

@@ -113,16 +113,14 @@ const std::vector<Command>& commands() {
                   {"--rotation", "0,0,0"},
                   {"--segments", nullptr, true},
                   {"--spacing", nullptr}}});
-    t.push_back({{"export"},
-                 {"--scene", "@/scene.yaml", "--trajectory", "@/fixture.json", "--out",
-                  "@/robot.glb"},
-                 {{"--time", nullptr}, {"--segments", nullptr, true}, {"--spacing", nullptr}}});
-    const std::vector<Option> limit_options = {{"--max-speed", nullptr},
-                                               {"--max-acceleration", nullptr},
-                                               {"--max-rotation-speed", nullptr},
-                                               {"--max-rotation-acceleration", nullptr},
-                                               {"--clearance", nullptr},
-                                               {"--min-margin", nullptr}};
+    t.push_back(
+        {{"export"},
+         {"--scene", "@/scene.yaml", "--trajectory", "@/fixture.json", "--out", "@/robot.glb"},
+         {{"--time", nullptr}, {"--segments", nullptr, true}, {"--spacing", nullptr}}});
+    const std::vector<Option> limit_options = {
+        {"--max-speed", nullptr},          {"--max-acceleration", nullptr},
+        {"--max-rotation-speed", nullptr}, {"--max-rotation-acceleration", nullptr},
+        {"--clearance", nullptr},          {"--min-margin", nullptr}};
     Command plan{{"plan"},
                  {"--scene", "@/scene.yaml", "--time", "0.05", "--out", "@/plan.json", "--csv",
                   "@/plan.csv"},
@@ -135,24 +133,23 @@ const std::vector<Command>& commands() {
                   {"--start-rotation", nullptr}}};
     plan.options.insert(plan.options.end(), limit_options.begin(), limit_options.end());
     t.push_back(plan);
-    Command validate{{"validate"}, {"--scene", "@/scene.yaml", "--trajectory", "@/fixture.json"},
-                     limit_options};
+    Command validate{
+        {"validate"}, {"--scene", "@/scene.yaml", "--trajectory", "@/fixture.json"}, limit_options};
     t.push_back(validate);
     t.push_back({{"parameters"}, {"--robot", seed_robot}, {{"--tubes", nullptr}}});
-    t.push_back({{"calibrate", "bifurcation"},
-                 {"--data", "@/snaps.csv"},
-                 {{"--confidence", nullptr}}});
+    t.push_back(
+        {{"calibrate", "bifurcation"}, {"--data", "@/snaps.csv"}, {{"--confidence", nullptr}}});
     t.push_back({{"calibrate", "shape"},
                  {"--robot", seed_robot, "--data", source("fuzz/corpus/calibration_csv/shape.bin")},
                  {{"--rotation-radius", nullptr}}});
-    t.push_back({{"tasks"},
-                 {"--tasks", "@/tasks.json", "--robot",
-                  source("environments/robots/bronchial.yaml"), "--mesh", "@/lumen.obj",
-                  "--out-dir", "@/tasks", "--time", "0.05", "--quiet"},
-                 {{"--seed", nullptr},
-                  {"--jobs", nullptr},
-                  {"--tolerance", nullptr},
-                  {"--planner", nullptr}}});
+    t.push_back(
+        {{"tasks"},
+         {"--tasks", "@/tasks.json", "--robot", source("environments/robots/bronchial.yaml"),
+          "--mesh", "@/lumen.obj", "--out-dir", "@/tasks", "--time", "0.05", "--quiet"},
+         {{"--seed", nullptr},
+          {"--jobs", nullptr},
+          {"--tolerance", nullptr},
+          {"--planner", nullptr}}});
     return t;
   }();
   return table;
@@ -160,11 +157,30 @@ const std::vector<Command>& commands() {
 
 /// One number as text: mostly ordinary, often an extreme, sometimes raw text.
 std::string number(FuzzedDataProvider& in) {
-  static const char* const kExtremes[] = {
-      "0",      "-0",     "1",       "-1",     "1e-9",  "1e-300", "5e-324",   "1e300",
-      "-1e300", "1e400",  "inf",     "-inf",   "nan",   "1e6",    "1e9",      "2147483648",
-      "4294967297", "9223372036854775808", "18446744073709551616", "-2147483649", "0x10", " 1",
-      "1e", ""};
+  static const char* const kExtremes[] = {"0",
+                                          "-0",
+                                          "1",
+                                          "-1",
+                                          "1e-9",
+                                          "1e-300",
+                                          "5e-324",
+                                          "1e300",
+                                          "-1e300",
+                                          "1e400",
+                                          "inf",
+                                          "-inf",
+                                          "nan",
+                                          "1e6",
+                                          "1e9",
+                                          "2147483648",
+                                          "4294967297",
+                                          "9223372036854775808",
+                                          "18446744073709551616",
+                                          "-2147483649",
+                                          "0x10",
+                                          " 1",
+                                          "1e",
+                                          ""};
   switch (in.ConsumeIntegralInRange<int>(0, 3)) {
     case 0:
       return kExtremes[in.ConsumeIntegralInRange<std::size_t>(
@@ -184,11 +200,11 @@ std::string number(FuzzedDataProvider& in) {
 
 /// A budget's value: a small count, or one each command refuses (past its range, not a count).
 std::string budget(FuzzedDataProvider& in) {
-  static const char* const kRefused[] = {"0",     "-1",         "nan",        "1e400",
-                                         "2.5",   "100000001",  "4294967297", "",
-                                         "1e6x",  "-2147483649"};
+  static const char* const kRefused[] = {"0",         "-1",         "nan", "1e400", "2.5",
+                                         "100000001", "4294967297", "",    "1e6x",  "-2147483649"};
   if (in.ConsumeBool()) return std::to_string(in.ConsumeIntegralInRange<int>(1, 20));
-  return kRefused[in.ConsumeIntegralInRange<std::size_t>(0, sizeof kRefused / sizeof kRefused[0] - 1)];
+  return kRefused[in.ConsumeIntegralInRange<std::size_t>(0,
+                                                         sizeof kRefused / sizeof kRefused[0] - 1)];
 }
 
 /// A list of numbers, comma-separated: usually as long as the robot has tubes.
@@ -262,13 +278,14 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   const cannula::fuzz::Scratch& s = scratch();
   s.write("lumen.obj", kLumen);
   s.write("robot.yaml", cannula::fuzz::sourceFile("environments/robots/three_tube.yaml"));
-  const std::string scene = s.write("scene.yaml",
-                                    "length_unit: mm\nrobot: robot.yaml\n"
-                                    "base_pose: {position: [0, 0, 10]}\n"
-                                    "environment:\n"
-                                    "  - {type: mesh, file: lumen.obj, length_unit: mm, role: lumen}\n"
-                                    "  - {type: box, size: [6, 6, 6], pose: {position: [12, 0, 90]},"
-                                    " role: obstacle}\n");
+  const std::string scene =
+      s.write("scene.yaml",
+              "length_unit: mm\nrobot: robot.yaml\n"
+              "base_pose: {position: [0, 0, 10]}\n"
+              "environment:\n"
+              "  - {type: mesh, file: lumen.obj, length_unit: mm, role: lumen}\n"
+              "  - {type: box, size: [6, 6, 6], pose: {position: [12, 0, 90]},"
+              " role: obstacle}\n");
   s.write("snaps.csv", "overlap_mm,angle_deg\n45,250.5\n51,240.25\n57,233\n63,228.5\n");
   s.write("tasks.json",
           "{\"units\": \"mm\", \"tasks\": [{\"id\": \"a\", \"base_pose\": [[1,0,0,0],[0,1,0,0],"
@@ -277,9 +294,9 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   // machine must not make it fail: the run would stop before fuzzing, with no input to show).
   const std::string dir = s.folder();
   std::string out;
-  const std::vector<std::string> args = {"cannula",       "plan",   "--scene",  scene,
-                                         "--target",      "0,0,30", "--iterations", "5000",
-                                         "--out",         dir + "/fixture.json"};
+  const std::vector<std::string> args = {
+      "cannula", "plan",         "--scene", scene,   "--target",
+      "0,0,30",  "--iterations", "5000",    "--out", dir + "/fixture.json"};
   if (runCaptured(args, out) != 0) {
     std::fprintf(stderr, "fuzz harness: the fixture plan failed: %s\n", out.c_str());
     std::abort();

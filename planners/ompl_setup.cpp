@@ -362,7 +362,7 @@ ob::PlannerPtr allocatePlanner(const std::string& name, const ob::SpaceInformati
   if (name == "bkpiece") return withRange(std::make_shared<Seeded<og::BKPIECE1>>(si, seed), range);
   if (name == "lazyprm") return withRange(std::make_shared<og::LazyPRM>(si), range);
   if (name == "stride") return withRange(std::make_shared<Seeded<og::STRIDE>>(si, seed), range);
-  requirePlannerName(name);  // throws: not a planner name
+  requirePlannerName(name);                                            // throws: not a planner name
   throw Error("planner: '" + name + "' is listed but not allocated");  // unreachable
 }
 

@@ -8,9 +8,9 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <optional>
-#include <limits>
 #include <sstream>
 
 #include "cannula/error.hpp"
@@ -275,14 +275,15 @@ bool PlanningContext::solve() {
   const auto report = [&m, &request, &pdef, progress, p0] {
     const double at = seconds(p0);
     double due = progress->next_report.load();
-    if (at < due || !progress->next_report.compare_exchange_strong(due, at + request.progress_interval))
+    if (at < due ||
+        !progress->next_report.compare_exchange_strong(due, at + request.progress_interval))
       return;
     PlanProgress p;
     p.elapsed = seconds(m.t0);
     p.budget = request.time;
     p.goal_states = m.result.goal_states;
-    p.solutions = std::max(progress->improvements.load(),
-                           static_cast<int>(pdef->getSolutionCount()));
+    p.solutions =
+        std::max(progress->improvements.load(), static_cast<int>(pdef->getSolutionCount()));
     p.best_cost = progress->best.load();
     if (pdef->hasExactSolution()) {
       const double found = pdef->getSolutions().front().cost_.value();
@@ -300,11 +301,11 @@ bool PlanningContext::solve() {
     limit = ob::plannerOrTerminationCondition(ob::PlannerTerminationCondition(*iterations), limit);
   }
   if (budget > 0.0 && (request.should_stop || request.on_progress)) {
-    solved = m.setup.solve(ob::plannerOrTerminationCondition(
-        limit, ob::PlannerTerminationCondition([&] {
-          if (request.on_progress) report();
-          return m.stopped();
-        })));
+    solved =
+        m.setup.solve(ob::plannerOrTerminationCondition(limit, ob::PlannerTerminationCondition([&] {
+                                                          if (request.on_progress) report();
+                                                          return m.stopped();
+                                                        })));
   } else if (budget > 0.0) {
     solved = m.setup.solve(limit);
   }

@@ -131,8 +131,8 @@ struct Reader {
     PlanRecord r;
     const json& target = member(p, "target", f + ".target");
     if (!target.is_object()) fail(f + ".target", "an object", &target);
-    r.target.position = point(member(target, "position_m", f + ".target.position_m"),
-                              f + ".target.position_m");
+    r.target.position =
+        point(member(target, "position_m", f + ".target.position_m"), f + ".target.position_m");
     r.target.tolerance = number(target, "tolerance_m", f + ".target.tolerance_m");
     if (const json& d = member(target, "direction", f + ".target.direction"); !d.is_null()) {
       r.target.direction = point(d, f + ".target.direction");
@@ -151,18 +151,19 @@ struct Reader {
     r.time = number(p, "time_s", f + ".time_s");
     r.simplify = boolean(p, "simplify", f + ".simplify");
     // Counts of the deterministic mode; absent (0: timed) in files that predate it.
-    if (p.contains("max_iterations")) r.max_iterations = count(p, "max_iterations", f + ".max_iterations");
-    if (p.contains("goal_attempts")) r.goal_attempts = count(p, "goal_attempts", f + ".goal_attempts");
+    if (p.contains("max_iterations"))
+      r.max_iterations = count(p, "max_iterations", f + ".max_iterations");
+    if (p.contains("goal_attempts"))
+      r.goal_attempts = count(p, "goal_attempts", f + ".goal_attempts");
     r.validity.clearance = number(p, "clearance_m", f + ".clearance_m");
     r.validity.min_margin = number(p, "min_margin", f + ".min_margin");
-    r.validity.max_capsule_length =
-        number(p, "max_capsule_length_m", f + ".max_capsule_length_m");
+    r.validity.max_capsule_length = number(p, "max_capsule_length_m", f + ".max_capsule_length_m");
     const json& files = array(p, "files", f + ".files", 0, true);
     for (std::size_t i = 0; i < files.size(); ++i) {
       const std::string g = f + ".files[" + std::to_string(i) + "]";
       if (!files[i].is_object()) fail(g, "an object", &files[i]);
       io::FileDigest d{text(files[i], "role", g + ".role"), text(files[i], "path", g + ".path"),
-                   text(files[i], "sha256", g + ".sha256")};
+                       text(files[i], "sha256", g + ".sha256")};
       const bool hex = d.sha256.size() == 64 &&
                        d.sha256.find_first_not_of("0123456789abcdef") == std::string::npos;
       if (!hex) fail(g + ".sha256", "64 lowercase hex digits", &files[i]["sha256"]);

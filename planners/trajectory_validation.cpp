@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
+#include "cannula/constants.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/file_digest.hpp"
-#include "cannula/constants.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/limit_messages.hpp"
 #include "cannula/planning/diagnosis.hpp"
@@ -166,8 +166,8 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
                       joint(j) + ": reaching a mean speed of " +
                           rate(j, std::abs(speed[k][j]), "/s") + " within " + sixDigits(dt) +
                           " s of rest needs an acceleration of " +
-                          rate(j, 2.0 * std::abs(speed[k][j]) / dt, "/s^2") +
-                          ", above the limit " + rate(j, a, "/s^2"));
+                          rate(j, 2.0 * std::abs(speed[k][j]) / dt, "/s^2") + ", above the limit " +
+                          rate(j, a, "/s^2"));
       }
       if (k + 1 < speed.size()) {
         const double dt2 = t.waypoints[k + 2].time - t.waypoints[k + 1].time;
@@ -224,8 +224,8 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
                         length(target.tolerance) + " " + units.length);
     }
     if (target.direction) {
-      const double cosine = std::clamp(
-          last.tip.linear().col(2).dot(target.direction->normalized()), -1.0, 1.0);
+      const double cosine =
+          std::clamp(last.tip.linear().col(2).dot(target.direction->normalized()), -1.0, 1.0);
       const double angle = std::acos(cosine);
       if (!(angle <= target.angular_tolerance + tol.tip_angle)) {
         return refuse(TrajectoryStatus::TargetMissed, at,
@@ -251,8 +251,9 @@ std::vector<std::string> recordedFileChanges(const Trajectory& t) {
       continue;
     }
     if (now != f.sha256)
-      out.push_back(f.role + " " + f.path + ": the file differs from the one planned with (sha256 " +
-                    f.sha256 + ", now " + now + ")");
+      out.push_back(f.role + " " + f.path +
+                    ": the file differs from the one planned with (sha256 " + f.sha256 + ", now " +
+                    now + ")");
   }
   return out;
 }

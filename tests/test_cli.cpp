@@ -14,8 +14,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <regex>
-#include <sstream>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -955,8 +955,8 @@ TEST_F(Cli, CheckExitsWithItsCodeOnAnInvalidConfigurationAndSaysWhatTheSceneLack
 TEST_F(Cli, ArgumentsThatAreNotUtf8StillGiveOneJsonObject) {
   // A byte that is not UTF-8 in an option (found by fuzzing the command line): the refusal
   // quotes it, and the JSON writes it as U+FFFD instead of failing to print.
-  const Result r = run({"fk", "--robot", kSeed, "--translation", "-50,\x82", "--rotation", "0,0",
-                        "--json"});
+  const Result r =
+      run({"fk", "--robot", kSeed, "--translation", "-50,\x82", "--rotation", "0,0", "--json"});
   EXPECT_EQ(r.code, 2) << r.err;
   const json j = json::parse(r.out);  // throws (fails the test) unless one JSON document
   EXPECT_EQ(j["status"], "invalid_input");

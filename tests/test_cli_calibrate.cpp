@@ -49,7 +49,8 @@ std::string seedWithTolerances() {
 }
 
 TEST_F(CliTest, ParametersNamesTheTubePairItRefuses) {
-  const std::string three = std::string(CANNULA_SOURCE_DIR) + "/environments/robots/three_tube.yaml";
+  const std::string three =
+      std::string(CANNULA_SOURCE_DIR) + "/environments/robots/three_tube.yaml";
   // By number (from 1) or by name, outer first.
   const nlohmann::json j = runJson({"parameters", "--robot", three, "--tubes", "1,middle"});
   EXPECT_EQ(j["tubes"], nlohmann::json::array({"outer", "middle"}));

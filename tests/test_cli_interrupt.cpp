@@ -132,9 +132,9 @@ class CliInterrupt : public CliTest {
 TEST_F(CliInterrupt, SigintAfterAPathWasFoundWritesTheBestOne) {
   const fs::path out = dir_ / "traj.json", csv = dir_ / "traj.csv";
   write("traj.json", "old\n");
-  const pid_t pid = start({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar",
-                           "--time", "600", "--progress", "--out", out.string(), "--csv",
-                           csv.string(), "--json"});
+  const pid_t pid =
+      start({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar", "--time",
+             "600", "--progress", "--out", out.string(), "--csv", csv.string(), "--json"});
   ASSERT_GT(pid, 0);
   if (!waitForStderr(pid, " found, the best ", std::chrono::seconds(120))) {
     if (!exited_) ::kill(pid, SIGKILL);
@@ -162,23 +162,22 @@ TEST_F(CliInterrupt, SigintAfterAPathWasFoundWritesTheBestOne) {
 // --quiet: no phase and no progress line; --progress and --quiet exclude each other.
 TEST_F(CliInterrupt, QuietPrintsNoProgress) {
   const fs::path out = dir_ / "traj.json";
-  const cannula::test::CliResult r = run(
-      {"plan", "--scene", kScene, "--target", "0,0,22", "--time", "5", "--quiet", "--out",
-       out.string()});
+  const cannula::test::CliResult r = run({"plan", "--scene", kScene, "--target", "0,0,22", "--time",
+                                          "5", "--quiet", "--out", out.string()});
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(r.err, "");
   // Without --quiet, and with --progress, the planning phase reports once per second (rrtstar
   // plans until its budget is spent: 5 s leave it more than a second after the goal sampling,
   // also in an instrumented build).
   const cannula::test::CliResult p =
-      run({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar", "--time",
-           "5", "--progress", "--out", out.string()});
+      run({"plan", "--scene", kScene, "--target", "0,0,22", "--planner", "rrtstar", "--time", "5",
+           "--progress", "--out", out.string()});
   // Solved, or (in a slow instrumented build) out of time: the progress lines are there either way.
   ASSERT_TRUE(p.code == 0 || p.code == 7) << p.err;
   EXPECT_NE(p.err.find(" s of 5.0 s: "), std::string::npos) << p.err;
   EXPECT_NE(p.err.find(" goal states, "), std::string::npos) << p.err;
-  EXPECT_EQ(run({"plan", "--scene", kScene, "--target", "0,0,22", "--progress", "--quiet",
-                 "--out", out.string()})
+  EXPECT_EQ(run({"plan", "--scene", kScene, "--target", "0,0,22", "--progress", "--quiet", "--out",
+                 out.string()})
                 .code,
             2);
 }

@@ -112,7 +112,8 @@ TEST_F(CliPlan, ValidateSpeaksTheScenesUnits) {
   EXPECT_FALSE(rad(m)) << m;
   // A rotation 100 rad past its recorded value: outside the limits, in degrees, tube 1.
   json bad = f;
-  bad["waypoints"][3]["rotation_rad"][0] = bad["waypoints"][3]["rotation_rad"][0].get<double>() + 100;
+  bad["waypoints"][3]["rotation_rad"][0] =
+      bad["waypoints"][3]["rotation_rad"][0].get<double>() + 100;
   const std::string rotated = write("rotated.json", bad.dump()).string();
   m = runJson({"validate", "--scene", kScene, "--trajectory", rotated}, kInvalid)["message"];
   EXPECT_NE(m.find("tube 1 ('outer') rotation"), std::string::npos) << m;
@@ -136,9 +137,9 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
   const std::string scene = (dir_ / "airways" / "tortuous_tube.yaml").string();
   const std::string out = (dir_ / "traj.json").string();
   const std::vector<std::string> args = {
-      "plan",         "--scene",     scene,        "--target", "0,0,22", "--tolerance", "0.5",
-      "--seed",       "7",           "--iterations", "5000",   "--time", "60",
-      "--clearance",  "0.3",         "--out",      out};
+      "plan", "--scene",     scene, "--target",     "0,0,22", "--tolerance",
+      "0.5",  "--seed",      "7",   "--iterations", "5000",   "--time",
+      "60",   "--clearance", "0.3", "--out",        out};
   ASSERT_EQ(runJson(args).value("status", ""), "solved");
   const json f = json::parse(readWholeFile(out));
   ASSERT_TRUE(f.contains("plan")) << f.dump(1).substr(0, 400);
@@ -193,9 +194,10 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
 TEST_F(CliPlan, IterationsMakeThePlanDeterministic) {
   const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();
   const auto args = [&](const std::string& out) {
-    return std::vector<std::string>{"plan", "--scene", kScene, "--target", "0,0,22", "--planner",
-                                    "rrtconnect", "--seed", "3", "--iterations", "3000",
-                                    "--goal-attempts", "30", "--out", out};
+    return std::vector<std::string>{"plan",   "--scene",      kScene,       "--target",
+                                    "0,0,22", "--planner",    "rrtconnect", "--seed",
+                                    "3",      "--iterations", "3000",       "--goal-attempts",
+                                    "30",     "--out",        out};
   };
   ASSERT_EQ(runJson(args(a)).value("status", ""), "solved");
   ASSERT_EQ(runJson(args(b)).value("status", ""), "solved");
@@ -205,12 +207,12 @@ TEST_F(CliPlan, IterationsMakeThePlanDeterministic) {
   EXPECT_EQ(fa["plan"]["goal_attempts"], 30);
   EXPECT_EQ(fa["plan"]["time_s"], 3600.0);  // the safety net's default
   // --goal-attempts belongs to the deterministic mode; counts are checked.
-  EXPECT_EQ(run({"plan", "--scene", kScene, "--target", "0,0,22", "--goal-attempts", "3", "--out",
-                 a})
-                .code,
-            kUsage);
-  const auto bad = run({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "0",
-                        "--out", a});
+  EXPECT_EQ(
+      run({"plan", "--scene", kScene, "--target", "0,0,22", "--goal-attempts", "3", "--out", a})
+          .code,
+      kUsage);
+  const auto bad =
+      run({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "0", "--out", a});
   EXPECT_EQ(bad.code, kUsage);
   EXPECT_NE(bad.err.find("--iterations"), std::string::npos) << bad.err;
 }
@@ -247,10 +249,10 @@ TEST_F(CliPlan, ExportWritesTheTubesOfATrajectorysState) {
   for (const std::vector<std::string>& bad :
        {std::vector<std::string>{"--trajectory", traj, "--time", "1e6", "--out",
                                  (dir_ / "a.stl").string()},
-        std::vector<std::string>{"--translation", "-100,-180,-250", "--rotation", "0,0,0",
-                                 "--out", (dir_ / "a.vtk").string()},
-        std::vector<std::string>{"--translation", "-100,-180,-250", "--rotation", "0,0,0",
-                                 "--out", (dir_ / "no" / "a.glb").string()}}) {
+        std::vector<std::string>{"--translation", "-100,-180,-250", "--rotation", "0,0,0", "--out",
+                                 (dir_ / "a.vtk").string()},
+        std::vector<std::string>{"--translation", "-100,-180,-250", "--rotation", "0,0,0", "--out",
+                                 (dir_ / "no" / "a.glb").string()}}) {
     std::vector<std::string> args = {"export", "--scene", kScene};
     args.insert(args.end(), bad.begin(), bad.end());
     const auto r = run(args);
@@ -343,12 +345,12 @@ TEST_F(CliPlan, TheFailureNamesTheTouchingTubeAsItsTextDoes) {
   // A solid box 8-12 mm past the base (z 18-22 mm). The first start ends the outer tube at
   // z = 15 mm and runs the middle one through the box; the second ends the outer tube inside
   // it. The explanation and the JSON name the same tube, by its 1-based number and its name.
-  const fs::path scene = write("box.yaml",
-                               "length_unit: mm\nrobot: " + std::string(CANNULA_SOURCE_DIR) +
-                                   "/environments/robots/three_tube.yaml\n"
-                                   "base_pose: {position: [0, 0, 10]}\nenvironment:\n"
-                                   "  - {type: box, size: [10, 10, 4], pose: {position: [0, 0, "
-                                   "20]}, role: obstacle}\n");
+  const fs::path scene =
+      write("box.yaml", "length_unit: mm\nrobot: " + std::string(CANNULA_SOURCE_DIR) +
+                            "/environments/robots/three_tube.yaml\n"
+                            "base_pose: {position: [0, 0, 10]}\nenvironment:\n"
+                            "  - {type: box, size: [10, 10, 4], pose: {position: [0, 0, "
+                            "20]}, role: obstacle}\n");
   const std::string out = (dir_ / "traj.json").string();
   std::vector<int> tubes;
   for (const char* start : {"-155,-220,-290", "-140,-220,-290"}) {

@@ -108,7 +108,8 @@ Eigen::Isometry3d isometry(const Eigen::Matrix4d& m, const char* what) {
 }
 
 py::object jsonToPython(const nlohmann::json& j) {
-  return py::module_::import("json").attr("loads")(j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+  return py::module_::import("json").attr("loads")(
+      j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
 }
 
 // --- forward kinematics ----------------------------------------------------------------------
@@ -851,7 +852,9 @@ waypoint.)doc")
       .def_property_readonly("message", [](const PyPlan& p) { return p.result.message; })
       .def_property_readonly(
           "failure",
-          [](const PyPlan& p) { return jsonToPython(cannula::cli::failureJson(p.result.failure, p.scene->robot())); },
+          [](const PyPlan& p) {
+            return jsonToPython(cannula::cli::failureJson(p.result.failure, p.scene->robot()));
+          },
           "why an unsolved query failed: the dict `cannula plan --json` prints as `failure` "
           "(reason, explanation, evidence in SI with _m keys)")
       .def_property_readonly(

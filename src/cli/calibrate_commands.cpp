@@ -85,12 +85,14 @@ std::pair<int, int> tubePair(const kinematics::RobotSpec& spec, const std::strin
   }
   if (idx[0] == idx[1]) {
     throw Error("--tubes: expected two different tubes, got tube " + std::to_string(idx[0] + 1) +
-                " ('" + spec.tubes[static_cast<std::size_t>(idx[0])].name + "') twice in '" +
-                text + "'");
+                " ('" + spec.tubes[static_cast<std::size_t>(idx[0])].name + "') twice in '" + text +
+                "'");
   }
   if (idx[0] > idx[1]) {
-    throw Error("--tubes: expected the outer tube first (tubes are numbered from 1, outermost "
-                "first), got '" + text + "': try '" + parts[1] + "," + parts[0] + "'");
+    throw Error(
+        "--tubes: expected the outer tube first (tubes are numbered from 1, outermost "
+        "first), got '" +
+        text + "': try '" + parts[1] + "," + parts[0] + "'");
   }
   return {idx[0], idx[1]};
 }

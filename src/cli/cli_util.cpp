@@ -204,7 +204,6 @@ std::uint64_t parseUnsigned64(const std::string& text, const std::string& option
   return value;
 }
 
-
 /// Throws cannula::Error unless the directory `path` would be written into exists (so that a
 /// bad output path is refused before planning, not after).
 void requireWritableDirectory(const std::string& path, const char* option) {

@@ -38,8 +38,8 @@ struct ExportArgs {
 void trajectoryState(const planning::Trajectory& t, double time, Configuration& q,
                      kinematics::TubeVector& psi) {
   const auto& w = t.waypoints;
-  const auto after = std::upper_bound(w.begin(), w.end(), time,
-                                      [](double x, const planning::Waypoint& p) { return x < p.time; });
+  const auto after = std::upper_bound(
+      w.begin(), w.end(), time, [](double x, const planning::Waypoint& p) { return x < p.time; });
   if (after == w.begin() || after == w.end()) {
     const planning::Waypoint& end = after == w.begin() ? w.front() : w.back();
     q = end.q;
@@ -135,8 +135,8 @@ int runExport(const ExportArgs& a) {
     std::cout << "wrote " << a.out << ": " << surfaces.size() << " tube"
               << (surfaces.size() == 1 ? "" : "s") << " (";
     for (std::size_t k = 0; k < surfaces.size(); ++k)
-      std::cout << (k ? ", " : "") << surfaces[k].name << " "
-                << surfaces[k].mesh.triangles.size() << " triangles";
+      std::cout << (k ? ", " : "") << surfaces[k].name << " " << surfaces[k].mesh.triangles.size()
+                << " triangles";
     std::cout << ") in the scene's world frame, " << scale.unit << '\n';
   }
   return kExitOk;
@@ -164,22 +164,23 @@ void registerExportCommand(CLI::App& app, Action& action) {
                                      "trajectory file (JSON, from cannula plan)");
   sub->add_option("--time", args->time, "time along the trajectory (s; default 0)")
       ->needs(trajectory);
-  auto* translation =
-      sub->add_option("--translation", args->translation,
-                      "translations, one per tube (the scene's length unit)")
-          ->excludes(trajectory);
+  auto* translation = sub->add_option("--translation", args->translation,
+                                      "translations, one per tube (the scene's length unit)")
+                          ->excludes(trajectory);
   sub->add_option("--rotation", args->rotation, "rotations, one per tube (deg)")
       ->needs(translation)
       ->excludes(trajectory);
   translation->needs(sub->get_option("--rotation"));
   sub->add_option("--out", args->out, "mesh file to write: .stl, .ply, .obj or .glb")->required();
-  sub->add_option("--segments", args->segments, "vertices around each ring (3 to 1024; default 32)");
+  sub->add_option("--segments", args->segments,
+                  "vertices around each ring (3 to 1024; default 32)");
   sub->add_option("--spacing", args->spacing,
                   "largest distance between rings along the backbone (length unit; default 1 mm)");
   sub->add_flag("--json", args->json, "print one JSON object on stdout instead of text");
   sub->callback([args, &action] {
     if (args->trajectory.empty() && args->translation.empty())
-      throw CLI::ValidationError("export", "give --trajectory [--time] or --translation and --rotation");
+      throw CLI::ValidationError("export",
+                                 "give --trajectory [--time] or --translation and --rotation");
     action = [args] { return runExport(*args); };
   });
 }

@@ -15,9 +15,9 @@ namespace cannula::cli {
 ///  "closest_tip_m": [x, y, z] (world frame), "closest_tip_distance_m",
 ///  "min_penetration_m", "penetration_arc_length_m" (from the base), "penetration_tube"
 ///  (1-based, outermost first, as the tubes are numbered everywhere a user reads),
-///  "penetration_tube_name" (the robot file's name of that tube), "penetration_point_m": [x, y, z] (world frame),
-///  "penetration_axis_crosses_wall" (null without a penetration),
-///  "goal_candidates", "valid_goals", "wall_goals", "unstable_goals", "ik_queries"}.
+///  "penetration_tube_name" (the robot file's name of that tube), "penetration_point_m": [x, y, z]
+///  (world frame), "penetration_axis_crosses_wall" (null without a penetration), "goal_candidates",
+///  "valid_goals", "wall_goals", "unstable_goals", "ik_queries"}.
 /// Lengths in m, points in the scene's world frame; a field that does not apply is null.
 /// `robot` is the robot planned for (it names the tubes).
 nlohmann::json failureJson(const planning::FailureDiagnosis& failure,

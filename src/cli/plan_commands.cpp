@@ -208,7 +208,8 @@ int runPlan(const PlanArgs& a) {
     };
   }
   planning::ProgressFn phases;
-  if (!a.quiet) phases = [](const std::string& line) { std::cerr << "cannula: plan: " << line << '\n'; };
+  if (!a.quiet)
+    phases = [](const std::string& line) { std::cerr << "cannula: plan: " << line << '\n'; };
   planning::PlanResult r = planning::plan(scene, request, phases);
   // A signal after the planner returned but before the export began: the path is written, and
   // the output says the run was interrupted.
@@ -359,14 +360,16 @@ std::string planFooter() {
          "goals_touch_wall, no_path_in_time, start_invalid, goal_invalid, validation_failed, "
          "interrupted or invalid_input; the evidence in SI: target_wall_distance_m, "
          "closest_tip_m, closest_tip_distance_m, min_penetration_m, penetration_arc_length_m, "
-         "penetration_tube (1-based, outermost first) and penetration_tube_name, penetration_point_m, goal counts).\n\n"
+         "penetration_tube (1-based, outermost first) and penetration_tube_name, "
+         "penetration_point_m, goal counts).\n\n"
          "The trajectory file is JSON format cannula-trajectory version 1, in SI units (s, m, "
          "rad; each field name carries its unit): waypoints with time, vertex flag, translations, "
          "rotations (continuous, not wrapped), psi, tip position and quaternion (world frame), "
          "clearance, stability margin; and \"plan\", the query it solves: target and tolerances, "
          "seed, planner, --time, simplification, clearance, margin and capsule length, the "
          "scene, robot and environment files with their SHA-256 (as sha256sum prints it), the "
-         "software version and the command line. Each straight segment between path vertices is executed "
+         "software version and the command line. Each straight segment between path vertices is "
+         "executed "
          "rest to rest with a synchronised trapezoidal velocity profile. The CSV has one row per "
          "waypoint: time_s, each joint, tip_x_m..tip_z_m, clearance_m, stability_margin.";
 }

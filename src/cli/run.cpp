@@ -2,6 +2,8 @@
 /// The `cannula` command line (run.hpp): parses it (CLI11), runs the chosen subcommand
 /// (commands.hpp) and maps failures to exit codes (exit_codes.hpp).
 
+#include "run.hpp"
+
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstring>
@@ -15,8 +17,6 @@
 #include "cannula/version.hpp"
 #include "cli_util.hpp"
 #include "commands.hpp"
-#include "run.hpp"
-
 
 namespace {
 
@@ -49,7 +49,6 @@ void reportUsageError(bool json, const CLI::App& app, const std::string& message
 namespace cannula::cli {
 
 int run(int argc, const char* const* argv) {
-
   CLI::App app{
       "Kinematics of concentric-tube robots (active cannulas). Lengths are in the robot file's "
       "length_unit, angles in degrees.",

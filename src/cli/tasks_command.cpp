@@ -43,7 +43,7 @@ using Clock = std::chrono::steady_clock;
 
 struct TasksArgs {
   std::string tasks, mesh, robot, out_dir, time, seed = "1", jobs = "0", planner = "deploy",
-                                           mesh_unit = "mm", tolerance, iterations;
+                                                 mesh_unit = "mm", tolerance, iterations;
   bool json = false, quiet = false;
 };
 
@@ -75,7 +75,8 @@ std::string sceneText(const std::string& robot, const std::string& mesh,
                       const std::string& mesh_unit, const Eigen::Isometry3d& world_from_base,
                       const std::string& comment) {
   std::ostringstream s;
-  s << comment << "length_unit: mm\nrobot: " << jsonText(json(robot)) << "\nbase_pose:\n  matrix:\n";
+  s << comment << "length_unit: mm\nrobot: " << jsonText(json(robot))
+    << "\nbase_pose:\n  matrix:\n";
   const Eigen::Matrix4d m = world_from_base.matrix();
   for (int r = 0; r < 4; ++r) {
     s << "    - [";

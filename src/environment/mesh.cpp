@@ -126,8 +126,8 @@ namespace {
 bool plyWithoutEndHeader(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   char magic[3] = {};
-  const bool starts_ply = in.read(magic, 3) && (std::string(magic, 3) == "ply" ||
-                                                std::string(magic, 3) == "PLY");
+  const bool starts_ply =
+      in.read(magic, 3) && (std::string(magic, 3) == "ply" || std::string(magic, 3) == "PLY");
   std::string extension = std::filesystem::path(path).extension().string();
   std::transform(extension.begin(), extension.end(), extension.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });

@@ -3,10 +3,10 @@
 
 #include "cannula/environment/tube_mesh.hpp"
 
-#include <assimp/Exporter.hpp>
 #include <assimp/scene.h>
 
 #include <algorithm>
+#include <assimp/Exporter.hpp>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -145,8 +145,8 @@ std::vector<TubeSurface> tubeSurfaces(const kinematics::RobotModel& model,
     if (!(end > 0.0)) continue;
     TubeSurface s;
     s.tube = i;
-    s.name = model.tube(i).spec.name.empty() ? "tube" + std::to_string(i + 1)
-                                             : model.tube(i).spec.name;
+    s.name =
+        model.tube(i).spec.name.empty() ? "tube" + std::to_string(i + 1) : model.tube(i).spec.name;
     const double r = 0.5 * model.tube(i).spec.outer_diameter * area_scale;
     // The frames from s = 0 to the distal end (a sample lies at the end: a piece boundary).
     std::vector<const kinematics::BackbonePoint*> along;

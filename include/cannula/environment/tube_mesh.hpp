@@ -31,8 +31,8 @@ namespace cannula::environment {
 
 /// One tube's closed surface.
 struct TubeSurface {
-  int tube = 0;      ///< 0-based, outermost first
-  std::string name;  ///< the robot file's name of the tube ("tube<i+1>" when it has none)
+  int tube = 0;       ///< 0-based, outermost first
+  std::string name;   ///< the robot file's name of the tube ("tube<i+1>" when it has none)
   TriangleMesh mesh;  ///< m, in the frame asked for
 };
 

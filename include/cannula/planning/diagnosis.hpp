@@ -122,7 +122,7 @@ int tubeAtArcLength(const kinematics::RobotModel& model, const kinematics::Kinem
 
 /// Bounds of diagnoseUnreachable.
 struct DiagnosisOptions {
-  int max_queries = 200;   ///< IK queries at most (>= 1)
+  int max_queries = 200;  ///< IK queries at most (>= 1)
   /// s, wall clock at most (> 0; +infinity: no time limit); checked before each query
   double max_time = 1.0;
   std::uint64_t seed = 1;  ///< seeds the drawn configurations (the IK's own restarts too)

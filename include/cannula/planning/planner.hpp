@@ -100,7 +100,6 @@ struct PlanRequest {
   double progress_interval = 1.0;  ///< s, > 0
 };
 
-
 enum class PlanStatus {
   Solved,            ///< `path` reaches the goal and passed the final validation
   InvalidInput,      ///< bad request (message says which field); nothing was planned

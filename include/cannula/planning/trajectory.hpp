@@ -113,7 +113,7 @@ struct PlanRecord {
   ValidityOptions validity;  ///< clearance, margin, capsule length planned with
   /// The scene, its robot and environment files (io::sceneFileDigests; may be empty).
   std::vector<io::FileDigest> files;
-  std::string software;           ///< "cannula <version()>"
+  std::string software;                   ///< "cannula <version()>"
   std::vector<std::string> command_line;  ///< the tool's arguments (empty from the API)
 };
 

@@ -96,11 +96,7 @@ void copyContact(const WallContact& c, FailureDiagnosis& f) {
 
 /// Whether the canonical tip of a checked state reaches the target.
 bool reaches(const CheckedState& s, const TipTarget& target) {
-  if ((s.tip.translation() - target.position).norm() > target.tolerance) return false;
-  if (!target.direction) return true;
-  const double cosine =
-      std::clamp(s.tip.linear().col(2).dot(target.direction->normalized()), -1.0, 1.0);
-  return std::acos(cosine) <= target.angular_tolerance;
+  return tipTargetError(target, s.tip).within(target);
 }
 
 }  // namespace

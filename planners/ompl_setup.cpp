@@ -155,13 +155,9 @@ TipGoal::~TipGoal() {
 bool TipGoal::tipErrors(const Configuration& q, double& position, double& angle) const {
   const StateCheck c = pool_->acquire()->canonicalState(q);
   if (!c.valid()) return false;
-  position = (c.state.tip.translation() - target_.position).norm();
-  angle = 0.0;
-  if (target_.direction) {
-    const double cosine =
-        std::clamp(c.state.tip.linear().col(2).dot(*target_.direction), -1.0, 1.0);
-    angle = std::acos(cosine);
-  }
+  const TipTargetError e = tipTargetError(target_, c.state.tip);
+  position = e.position;
+  angle = e.angle;
   return true;
 }
 

@@ -2,6 +2,7 @@
 
 #include <ompl/util/Console.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -80,6 +81,17 @@ const char* toString(FailureReason r) {
 Configuration retractedConfiguration(const kinematics::RobotModel& model) {
   kinematics::TubeVector ends = kinematics::TubeVector::Zero(model.tubeCount());
   return model.configurationFromExtensions(ends);
+}
+
+TipTargetError tipTargetError(const TipTarget& target, const Eigen::Isometry3d& tip) {
+  TipTargetError e;
+  e.position = (tip.translation() - target.position).norm();
+  if (target.direction) {
+    const double cosine =
+        std::clamp(tip.linear().col(2).dot(target.direction->normalized()), -1.0, 1.0);
+    e.angle = std::acos(cosine);
+  }
+  return e;
 }
 
 void requireValid(const TipTarget& t) {

@@ -26,9 +26,6 @@ std::uint64_t taskSeed(std::uint64_t seed, const std::string& id) {
   return z != 0 ? z : 1;
 }
 
-namespace {
-
-/// The query of task `task` (see TaskRunOptions::request_template).
 PlanRequest taskRequest(const PlanRequest& base, const kinematics::RobotModel& model,
                         const io::PlanningTask& task) {
   PlanRequest r = base;
@@ -40,8 +37,6 @@ PlanRequest taskRequest(const PlanRequest& base, const kinematics::RobotModel& m
   return r;
 }
 
-}  // namespace
-
 std::vector<TaskOutcome> runTasks(const environment::Scene& scene,
                                   const std::vector<io::PlanningTask>& tasks,
                                   const TaskRunOptions& options, const TaskProgressFn& progress) {
@@ -51,12 +46,7 @@ std::vector<TaskOutcome> runTasks(const environment::Scene& scene,
                 std::to_string(options.jobs));
   const kinematics::RobotModel& model = scene.robot();
   requireValid(taskRequest(options.request_template, model, tasks.front()), model);
-  {
-    const std::vector<std::string>& names = plannerNames();
-    const std::string& planner = options.request_template.planner;
-    if (std::find(names.begin(), names.end(), planner) == names.end())
-      throw Error("runTasks: planner: unknown planner '" + planner + "'");
-  }
+  requirePlannerName(options.request_template.planner, "runTasks: planner");
 
   std::size_t jobs = options.jobs > 0 ? static_cast<std::size_t>(options.jobs)
                                       : std::max(1u, std::thread::hardware_concurrency());

@@ -215,24 +215,19 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
   if (t.record) {
     const TipTarget& target = t.record->target;
     const CheckedState& last = out.path.checked[out.path.vertex_index[m - 1]];
-    const double miss = (last.tip.translation() - target.position).norm();
+    const TipTargetError e = tipTargetError(target, last.tip);
     const int at = static_cast<int>(m - 1);
-    if (!(miss <= target.tolerance + tol.tip_position)) {
+    if (!(e.position <= target.tolerance + tol.tip_position)) {
       return refuse(TrajectoryStatus::TargetMissed, at,
-                    "the tip ends " + length(miss) + " " + units.length +
+                    "the tip ends " + length(e.position) + " " + units.length +
                         " from the recorded target, beyond its tolerance of " +
                         length(target.tolerance) + " " + units.length);
     }
-    if (target.direction) {
-      const double cosine =
-          std::clamp(last.tip.linear().col(2).dot(target.direction->normalized()), -1.0, 1.0);
-      const double angle = std::acos(cosine);
-      if (!(angle <= target.angular_tolerance + tol.tip_angle)) {
-        return refuse(TrajectoryStatus::TargetMissed, at,
-                      "the tip ends pointing " + degrees(angle) +
-                          " deg off the recorded direction, beyond its tolerance of " +
-                          degrees(target.angular_tolerance) + " deg");
-      }
+    if (!e.within(target, tol.tip_position, tol.tip_angle)) {
+      return refuse(TrajectoryStatus::TargetMissed, at,
+                    "the tip ends pointing " + degrees(e.angle) +
+                        " deg off the recorded direction, beyond its tolerance of " +
+                        degrees(target.angular_tolerance) + " deg");
     }
   }
   return out;

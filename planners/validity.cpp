@@ -42,6 +42,15 @@ void requireOption(double value, const char* name, bool allow_zero) {
   }
 }
 
+/// The joint-limit check of q with its message in the scene's units (messageUnits): the SI check
+/// first, as every state check makes it (no allocation when q is inside), the message only for a
+/// configuration outside.
+kinematics::LimitCheck limitsInSceneUnits(const environment::Scene& scene, const Configuration& q) {
+  kinematics::LimitCheck c = scene.robot().checkLimits(q);
+  if (!c.ok) c = kinematics::checkLimits(scene.robot(), q, messageUnits(scene));
+  return c;
+}
+
 }  // namespace
 
 void requireValid(const ValidityOptions& o) {
@@ -296,8 +305,7 @@ StateCheck MotionChecker::canonicalState(const Configuration& q) {
   StateCheck out;
   out.state.q = q;
   out.state.psi = q.rotation;
-  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scene_));
-      !c.ok) {
+  if (const kinematics::LimitCheck c = limitsInSceneUnits(scene_, q); !c.ok) {
     out.status = StateStatus::OutsideJointLimits;
     out.message = c.message;
     return out;
@@ -357,10 +365,8 @@ MotionStatus MotionChecker::motionStart(const Configuration& q0,
                                         const std::optional<TubeVector>& psi0,
                                         const Configuration& q1, bool record, MotionNode& start,
                                         MotionCheck& out, std::string& why) {
-  const kinematics::RobotModel& model = scene_.robot();
   for (const auto& [q, name] : {std::pair{&q0, "start"}, std::pair{&q1, "end"}}) {
-    if (const kinematics::LimitCheck c = kinematics::checkLimits(model, *q, messageUnits(scene_));
-        !c.ok) {
+    if (const kinematics::LimitCheck c = limitsInSceneUnits(scene_, *q); !c.ok) {
       why = std::string("motion ") + name + ": " + c.message;
       return MotionStatus::OutsideJointLimits;
     }

@@ -10,6 +10,9 @@
 # finding: libFuzzer writes the input to <build>/findings/<name>/ and the script exits 1 after
 # running every target. A summary line per target gives the seconds, executions and findings.
 # CANNULA_FUZZ_SKIP_BUILD=1 runs the targets already built in the build directory.
+# CANNULA_FUZZ_FORK=1 runs each target in libFuzzer's fork mode, which carries on past a finding
+# (each one still written to <build>/findings/<name>/): how the command-line target's hour in
+# README's table ran.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-60}"
@@ -46,12 +49,18 @@ for t in "${targets[@]}"; do
   echo "run-fuzz: $t for $seconds s (log: $log)"
   start=$(date +%s)
   rc=0
-  "$build_dir/fuzz/fuzz_$t" "$corpus" -max_total_time="$seconds" -timeout="${timeout[$t]:-10}" \
-    -rss_limit_mb=2048 -max_len="${max_len[$t]:-8192}" -print_final_stats=1 \
-    -artifact_prefix="$findings/" >"$log" 2>&1 || rc=$?
+  fork=()
+  [ "${CANNULA_FUZZ_FORK:-0}" != 1 ] || fork=(-fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1)
+  "$build_dir/fuzz/fuzz_$t" "$corpus" "${fork[@]}" -max_total_time="$seconds" \
+    -timeout="${timeout[$t]:-10}" -rss_limit_mb=2048 -max_len="${max_len[$t]:-8192}" \
+    -print_final_stats=1 -artifact_prefix="$findings/" >"$log" 2>&1 || rc=$?
   elapsed=$(( $(date +%s) - start ))
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
-  found=$(find "$findings" -type f | wc -l)
+  # Fork mode prints no final count: the last status line's.
+  [ -n "$execs" ] || execs=$(sed -n 's/^#\([0-9]*\): cov.*/\1/p' "$log" | tail -1)
+  # Inputs that crashed, hung, leaked or ran out of memory (slow-unit files are not findings).
+  found=$(find "$findings" -type f \( -name 'crash-*' -o -name 'timeout-*' -o -name 'leak-*' \
+    -o -name 'oom-*' \) | wc -l)
   [ "$rc" -eq 0 ] && [ "$found" -eq 0 ] || status=1
   summary+=("$t: ${elapsed} s, ${execs:-?} executions, corpus $(ls "$corpus" | wc -l) inputs, exit $rc, findings $found")
   [ "$rc" -eq 0 ] || tail -n 40 "$log"

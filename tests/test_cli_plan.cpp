@@ -10,6 +10,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "cli_runner.hpp"
@@ -258,6 +259,31 @@ TEST_F(CliPlan, ExportWritesTheTubesOfATrajectorysState) {
     const auto r = run(args);
     EXPECT_EQ(r.code, kUsage) << r.err;
     EXPECT_FALSE(fs::exists(bad.back())) << bad.back();
+  }
+  // A trajectory of another robot is refused, not drawn with this one's tubes.
+  json other = f;
+  other["robot"] = "another-robot";
+  const std::string other_file = write("other.json", other.dump()).string();
+  const auto o = run({"export", "--scene", kScene, "--trajectory", other_file, "--out",
+                      (dir_ / "o.stl").string()});
+  EXPECT_EQ(o.code, kUsage);
+  EXPECT_NE(o.err.find("robot: expected 'three-tube'"), std::string::npos) << o.err;
+  // Sizes are refused in the scene's unit before the mesh is made: too many rings, or too many
+  // vertices once --segments multiplies them.
+  const std::string big = (dir_ / "big.stl").string();
+  for (const auto& [extra, what] :
+       {std::pair{std::vector<std::string>{"--spacing", "0.00001"}, "rings, more than the limit"},
+        std::pair{std::vector<std::string>{"--spacing", "0.02", "--segments", "1024"},
+                  "mesh vertices, more than the limit"}}) {
+    std::vector<std::string> args = {"export",        "--scene",        kScene,
+                                     "--translation", "-100,-180,-250", "--rotation",
+                                     "0,0,0",         "--out",          big};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const auto r = run(args);
+    EXPECT_EQ(r.code, kUsage) << r.err;
+    EXPECT_NE(r.err.find("--spacing " + extra[1] + " mm: gives "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(big));
   }
 }
 

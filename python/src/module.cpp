@@ -1056,12 +1056,9 @@ tasks (list of Task, SI).)doc");
           d["path_vertices"] = t.result.path.size();
           d["seed"] = t.seed;
           d["failure"] = jsonToPython(cannula::cli::failureJson(t.result.failure, scene->robot()));
-          cp::PlanRequest asked = o.request_template;
-          asked.target.position = tasks[t.index].target;
-          asked.seed = t.seed;
           d["plan"] =
               PyPlan{std::make_shared<ce::Scene>(scene->withBase(tasks[t.index].world_from_base)),
-                     t.result, asked};
+                     t.result, cp::taskRequest(o.request_template, scene->robot(), tasks[t.index])};
           rows.append(d);
         }
         return rows;

@@ -14,7 +14,6 @@
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
-#include "cannula/kinematics/stability.hpp"
 #include "command_support.hpp"
 #include "commands.hpp"
 #include "exit_codes.hpp"
@@ -57,17 +56,12 @@ int runCheck(const CheckArgs& a) {
   json j = {{"command", "check"}, {"scene", a.scene}, {"length_unit", scale.unit}};
   j["translation"] = lengths(q.translation, scale);
   j["rotation_deg"] = degrees(q.rotation);
-  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scale));
-      !c.ok)
-    return reportOutsideLimits(j, c.message, a.json);
-  const kinematics::PathResult path = kinematics::turnFromRest(model, q);
-  if (path.status != kinematics::PathStatus::Completed)
-    return reportNotConverged(j, path.message, a.json);
   kinematics::KinematicsData data(model);
-  data.psi = path.final_psi;
-  data.has_solution = true;
-  const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
-  if (fk.status != kinematics::FkStatus::Ok) return reportNotConverged(j, fk.message, a.json);
+  kinematics::FkResult fk;
+  bool snapped = false;
+  if (const int code = solveState(model, q, std::nullopt, scale, j, a.json, data, fk, &snapped);
+      code != kExitOk)
+    return code;
   if (capsule_given)
     requireAtMost(environment::capsuleCount(model, data, capsule_length), environment::kMaxCapsules,
                   *capsule_given, capsule_length, "--capsule-length", scale, "capsules");
@@ -75,7 +69,7 @@ int runCheck(const CheckArgs& a) {
   const environment::SceneCheck c = checker.check(data);
   j["status"] = "ok";
   j["psi_deg"] = degrees(fk.psi);
-  j["snapped"] = !path.snaps.empty();
+  j["snapped"] = snapped;
   j["in_collision"] = c.contact.in_collision;
   j["base_inside"] = c.base_inside;  // true when the scene declares no lumen (see has_lumen)
   j["has_lumen"] = scene.hasLumen();

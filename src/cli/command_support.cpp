@@ -10,6 +10,7 @@
 #include "cannula/environment/plausibility.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/robot_file.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
 #include "exit_codes.hpp"
 
 namespace cannula::cli {
@@ -128,6 +129,28 @@ int reportNotConverged(json j, const std::string& message, bool as_json) {
     std::cerr << "cannula: not converged: " << message << '\n';
   }
   return kExitNotConverged;
+}
+
+int solveState(const kinematics::RobotModel& model, const kinematics::Configuration& q,
+               const std::optional<kinematics::TubeVector>& psi, const LengthScale& scale,
+               const json& j, bool as_json, kinematics::KinematicsData& data,
+               kinematics::FkResult& fk, bool* snapped) {
+  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scale));
+      !c.ok)
+    return reportOutsideLimits(j, c.message, as_json);
+  if (psi) {
+    data.psi = *psi;
+  } else {
+    const kinematics::PathResult path = kinematics::turnFromRest(model, q);
+    if (path.status != kinematics::PathStatus::Completed)
+      return reportNotConverged(j, path.message, as_json);
+    data.psi = path.final_psi;
+    if (snapped != nullptr) *snapped = !path.snaps.empty();
+  }
+  data.has_solution = true;
+  fk = kinematics::forwardKinematics(model, data, q);
+  if (fk.status != kinematics::FkStatus::Ok) return reportNotConverged(j, fk.message, as_json);
+  return kExitOk;
 }
 
 }  // namespace cannula::cli

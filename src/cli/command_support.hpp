@@ -1,14 +1,16 @@
 #pragma once
 /// \file
-/// What the robot-file subcommands (kinematics_commands.cpp, ik_command.cpp) and `check`
-/// (check_command.cpp) share: the loaded robot file and the JSON and text pieces of their output.
-/// Private to the command-line tool.
+/// What the robot-file subcommands (kinematics_commands.cpp, ik_command.cpp), `check`
+/// (check_command.cpp) and `export` (export_command.cpp) share: the loaded robot file and the JSON
+/// and text pieces of their output. Private to the command-line tool.
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 #include "cannula/kinematics/stability.hpp"
 #include "cli_util.hpp"
@@ -66,5 +68,15 @@ int reportOutsideLimits(nlohmann::json j, const std::string& message, bool as_js
 
 /// Reports a solver failure: JSON on stdout, or a line on stderr. Returns kExitNotConverged.
 int reportNotConverged(nlohmann::json j, const std::string& message, bool as_json);
+
+/// The state at `q` that check and export report: q inside the joint limits (the message in
+/// `scale`'s units), equilibrium angles `psi` (nullopt: turned from rest, as fk does, and
+/// `snapped` set when the turn snaps), and the forward kinematics on `data`. Returns kExitOk
+/// with `data` and `fk` filled, or the code of the report it printed to `j`'s command
+/// (outside the joint limits, not converged).
+int solveState(const kinematics::RobotModel& model, const kinematics::Configuration& q,
+               const std::optional<kinematics::TubeVector>& psi, const LengthScale& scale,
+               const nlohmann::json& j, bool as_json, kinematics::KinematicsData& data,
+               kinematics::FkResult& fk, bool* snapped = nullptr);
 
 }  // namespace cannula::cli

@@ -6,6 +6,7 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
 #include "cannula/environment/plausibility.hpp"
@@ -13,8 +14,6 @@
 #include "cannula/environment/tube_mesh.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
-#include "cannula/kinematics/limit_messages.hpp"
-#include "cannula/kinematics/stability.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cli_util.hpp"
 #include "command_support.hpp"
@@ -73,12 +72,15 @@ int runExport(const ExportArgs& a) {
 
   json j = {{"command", "export"}, {"scene", a.scene}, {"length_unit", scale.unit}};
   Configuration q;
+  std::optional<kinematics::TubeVector> psi;  // from the trajectory; nullopt: turned from rest
   kinematics::KinematicsData data(model);
   if (!a.trajectory.empty()) {
     const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
-    if (t.waypoints.empty() || t.waypoints.front().q.translation.size() != n)
-      throw Error(a.trajectory + ": expected waypoints of " + std::to_string(n) +
-                  " tubes (the scene's robot)");
+    // The scene's robot, as validate requires (readTrajectoryJson checked the waypoints' sizes
+    // against the joint names).
+    if (t.robot_name != model.name() || t.joint_names != planning::jointNames(model))
+      throw Error(a.trajectory + ": robot: expected '" + model.name() +
+                  "' (the scene's) and its joints, got '" + t.robot_name + "'");
     double time = 0.0;
     if (!a.time.empty()) {
       const Number tn = parseFinite(a.time, "--time", "s");
@@ -87,34 +89,31 @@ int runExport(const ExportArgs& a) {
                     fmt(t.duration) + " s, got '" + tn.text + "'");
       time = tn.value;
     }
-    kinematics::TubeVector psi;
-    trajectoryState(t, time, q, psi);
+    psi.emplace();
+    trajectoryState(t, time, q, *psi);
     j["trajectory"] = a.trajectory;
     j["time_s"] = time;
-    data.psi = psi;
   } else {
     q.translation = parseLengths(a.translation, "--translation", n, scale);
     q.rotation = parseAngles(a.rotation, "--rotation", n);
   }
   j["translation"] = lengths(q.translation, scale);
   j["rotation_deg"] = degrees(q.rotation);
-  if (const kinematics::LimitCheck c = kinematics::checkLimits(model, q, messageUnits(scale));
-      !c.ok)
-    return reportOutsideLimits(j, c.message, a.json);
-  if (a.trajectory.empty()) {
-    // As fk and check: the state turned from rest.
-    const kinematics::PathResult path = kinematics::turnFromRest(model, q);
-    if (path.status != kinematics::PathStatus::Completed)
-      return reportNotConverged(j, path.message, a.json);
-    data.psi = path.final_psi;
-  }
-  data.has_solution = true;
-  const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
-  if (fk.status != kinematics::FkStatus::Ok) return reportNotConverged(j, fk.message, a.json);
-  if (spacing)
-    requireAtMost(kinematics::backboneSampleCount(model, data, options.max_spacing),
-                  kinematics::kMaxBackboneSamples, *spacing, options.max_spacing, "--spacing",
-                  scale, "rings");
+  // A trajectory's state from its psi; a given configuration turned from rest, as check does.
+  kinematics::FkResult fk;
+  if (const int code = solveState(model, q, psi, scale, j, a.json, data, fk); code != kExitOk)
+    return code;
+  // Refused in the user's unit before the mesh is made (the default spacing too: --segments
+  // multiplies the count).
+  const Number spacing_given = spacing ? *spacing
+                                       : Number{fmt(scale.fromMetres(options.max_spacing)),
+                                                scale.fromMetres(options.max_spacing)};
+  requireAtMost(kinematics::backboneSampleCount(model, data, options.max_spacing),
+                kinematics::kMaxBackboneSamples, spacing_given, options.max_spacing, "--spacing",
+                scale, "rings");
+  requireAtMost(environment::tubeMeshVertexCount(model, data, options),
+                environment::kMaxTubeMeshVertices, spacing_given, options.max_spacing, "--spacing",
+                scale, "mesh vertices");
   const std::vector<environment::TubeSurface> surfaces =
       environment::tubeSurfaces(model, data, q, scene.worldFromBase(), options);
   environment::writeTubeMeshes(surfaces, a.out, scene.metresPerUnit());

@@ -3,7 +3,6 @@
 
 #include "plan_commands.hpp"
 
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>

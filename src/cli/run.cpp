@@ -36,10 +36,10 @@ std::string commandName(const CLI::App& app) {
 void reportUsageError(bool json, const CLI::App& app, const std::string& message) {
   std::cerr << "cannula: error: " << message << '\n';
   if (json) {
-    std::cout << nlohmann::json{{"command", commandName(app)},
-                                {"status", "invalid_input"},
-                                {"message", message}}
-                     .dump(2, ' ', false, nlohmann::json::error_handler_t::replace)
+    std::cout << cannula::cli::jsonText({{"command", commandName(app)},
+                                         {"status", "invalid_input"},
+                                         {"message", message}},
+                                        2)
               << std::endl;
   }
 }

@@ -263,10 +263,7 @@ int runTasksCommand(const TasksArgs& a) {
       traj.scene = scene_file;
       traj.length_unit = "mm";
       traj.planner = r.planner.empty() ? request.planner : r.planner;
-      planning::PlanRequest asked = request;
-      asked.target.position = tasks[i].target;
-      asked.seed = o.seed;
-      traj.record = planning::planRecord(asked, r);
+      traj.record = planning::planRecord(planning::taskRequest(request, model, tasks[i]), r);
       traj.record->files = {{"scene", scene_file, io::sha256Hex(scene_text)}};
       traj.record->files.insert(traj.record->files.end(), shared_digests.begin(),
                                 shared_digests.end());

@@ -118,6 +118,12 @@ std::unique_ptr<aiScene> assimpScene(const std::vector<TubeSurface>& surfaces, b
 
 }  // namespace
 
+double tubeMeshVertexCount(const kinematics::RobotModel& model,
+                           const kinematics::KinematicsData& data, const TubeMeshOptions& options) {
+  const double rings = kinematics::backboneSampleCount(model, data, options.max_spacing);
+  return rings * model.tubeCount() * (options.segments + 1.0);
+}
+
 std::vector<TubeSurface> tubeSurfaces(const kinematics::RobotModel& model,
                                       const kinematics::KinematicsData& data,
                                       const kinematics::Configuration& q,
@@ -128,8 +134,7 @@ std::vector<TubeSurface> tubeSurfaces(const kinematics::RobotModel& model,
     throw Error("TubeMeshOptions::segments: expected 3 to 1024, got " +
                 std::to_string(options.segments));
   // sampleBackbone checks max_spacing and bounds its own count; the rings are bounded here.
-  const double rings = kinematics::backboneSampleCount(model, data, options.max_spacing);
-  const double vertices = rings * model.tubeCount() * (options.segments + 1);
+  const double vertices = tubeMeshVertexCount(model, data, options);
   if (!(vertices <= kMaxTubeMeshVertices))
     throw Error("TubeMeshOptions::max_spacing: " + std::to_string(options.max_spacing) +
                 " m gives about " + std::to_string(vertices) + " mesh vertices, more than " +

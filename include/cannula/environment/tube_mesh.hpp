@@ -55,6 +55,13 @@ std::vector<TubeSurface> tubeSurfaces(const kinematics::RobotModel& model,
 /// The largest number of vertices tubeSurfaces builds (about 0.2 GB of mesh).
 inline constexpr double kMaxTubeMeshVertices = 5e6;
 
+/// An upper bound of the vertices tubeSurfaces(model, data, q, ., options) builds, computed in
+/// floating point before anything is allocated (rings along the whole backbone for every tube,
+/// each with its ring and a cap centre): about (backbone length / max_spacing) * tubes *
+/// (segments + 1). Throws as kinematics::backboneSampleCount.
+double tubeMeshVertexCount(const kinematics::RobotModel& model,
+                           const kinematics::KinematicsData& data, const TubeMeshOptions& options);
+
 /// The file formats writeTubeMeshes writes, by extension: ".stl" (binary STL, one solid of
 /// every tube), ".ply" (ASCII PLY, one mesh, the tubes' colours per vertex: assimp 5.2's binary
 /// PLY export of it does not read back), ".obj" (Wavefront

@@ -45,6 +45,12 @@ struct TaskRunOptions {
   int jobs = 0;
 };
 
+/// The query runTasks makes for `task`: `base` (TaskRunOptions::request_template) from the
+/// retracted configuration of `model` to the task's target, with its seed taskSeed(base.seed,
+/// task.id) (what a trajectory's record says it solved).
+PlanRequest taskRequest(const PlanRequest& base, const kinematics::RobotModel& model,
+                        const io::PlanningTask& task);
+
 /// The outcome of one task.
 struct TaskOutcome {
   std::string id;          ///< the task's id

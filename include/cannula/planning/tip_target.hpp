@@ -2,6 +2,7 @@
 /// \file
 /// A tip target of a planning query (no OMPL header here).
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <optional>
 
 namespace cannula::planning {
@@ -23,5 +24,22 @@ struct TipTarget {
 /// Throws cannula::Error naming the field when a value is NaN, a tolerance is not positive or
 /// the direction is zero.
 void requireValid(const TipTarget& target);
+
+/// How far a tip is from a target: the distance of its position (m) and, with a direction, the
+/// angle between the tip's z axis and the direction (rad; 0 without a direction).
+struct TipTargetError {
+  double position = 0.0;
+  double angle = 0.0;
+  /// Whether the tip reaches `target` (as TipTarget says), each tolerance widened by a slack
+  /// (m, rad) for recomputed states compared to rounding.
+  bool within(const TipTarget& target, double position_slack = 0.0,
+              double angle_slack = 0.0) const {
+    return position <= target.tolerance + position_slack &&
+           (!target.direction || angle <= target.angular_tolerance + angle_slack);
+  }
+};
+
+/// The error of the tip pose `tip` (world frame, m) with respect to `target`.
+TipTargetError tipTargetError(const TipTarget& target, const Eigen::Isometry3d& tip);
 
 }  // namespace cannula::planning

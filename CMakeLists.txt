@@ -222,6 +222,14 @@ endif()
 # --- the command-line tool ------------------------------------------------------------------
 # Everything but main() is a static library: the tool and the command-line fuzz target
 # (fuzz/fuzz_cli.cpp) run the same code (src/cli/run.hpp).
+# `cannula view`'s page: the template is built into the tool; three.js is read when a page is
+# written, from Debian's libjs-three (or $CANNULA_THREE_JS_DIR), so the build does not need it.
+set(CANNULA_VIEWER_TEMPLATE ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/viewer/viewer.html)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CANNULA_VIEWER_TEMPLATE})
+file(READ ${CANNULA_VIEWER_TEMPLATE} CANNULA_VIEWER_HTML)
+set(CANNULA_THREE_JS_DIR "/usr/share/javascript/three" CACHE PATH
+  "folder of three.min.js and examples/js/controls/OrbitControls.js (libjs-three)")
+configure_file(src/cli/view_page.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/view_page.cpp @ONLY)
 add_library(cannula_cli STATIC
   src/cli/run.cpp
   src/cli/commands.cpp
@@ -238,9 +246,13 @@ add_library(cannula_cli STATIC
   src/cli/interrupt.cpp
   src/cli/design_command.cpp
   src/cli/export_command.cpp
+  src/cli/view_command.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/view_page.cpp
 )
 target_link_libraries(cannula_cli PUBLIC cannula_design cannula_calibration cannula_planning
-  cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
+  cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11
+  PRIVATE OpenSSL::Crypto)
+target_include_directories(cannula_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/cli)
 add_executable(cannula src/cli/main.cpp)
 target_link_libraries(cannula PRIVATE cannula_cli)
 

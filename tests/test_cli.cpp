@@ -1002,6 +1002,7 @@ TEST_F(Cli, EveryOptionIsTypedAndEachCommandListsItsOwnExitCodes) {
       {{"ik"}, {0, 1, 2, 4}},
       {{"check"}, {0, 1, 2, 3, 4, 11}},
       {{"export"}, {0, 1, 2, 3, 4}},
+      {{"view"}, {0, 1, 2, 3, 4}},
       {{"plan"}, {0, 1, 2, 5, 6, 7, 10}},
       {{"validate"}, {0, 1, 2, 8}},
       {{"tasks"}, {0, 1, 2, 10, 12}},

@@ -153,4 +153,11 @@ int solveState(const kinematics::RobotModel& model, const kinematics::Configurat
   return kExitOk;
 }
 
+void requireSceneRobot(const planning::Trajectory& t, const kinematics::RobotModel& model,
+                       const std::string& path) {
+  if (t.robot_name != model.name() || t.joint_names != planning::jointNames(model))
+    throw Error(path + ": robot: expected '" + model.name() +
+                "' (the scene's) and its joints, got '" + t.robot_name + "'");
+}
+
 }  // namespace cannula::cli

@@ -83,6 +83,7 @@ const std::map<std::string, const char*>& optionTypes() {
       {"--jacobian", "analytic|fd"},
       {"--mesh-unit", "mm|m"},
       {"--tubes", "A,B"},
+      {"--view-direction", "DX,DY,DZ"},
   };
   return types;
 }
@@ -110,6 +111,7 @@ void registerCommands(CLI::App& app, Action& action) {
   registerIkCommand(app, action);
   registerCheckCommand(app, action);
   registerExportCommand(app, action);
+  registerViewCommand(app, action);
   registerPlanCommands(app, action);
   registerTasksCommand(app, action);
   registerCalibrateCommands(app, action);

@@ -2,7 +2,7 @@
 /// \file
 /// The subcommands of the `cannula` command-line tool, each file registering its own:
 /// kinematics_commands.cpp (fk, sweep, bifurcation, landscape), ik_command.cpp (ik),
-/// check_command.cpp (check), export_command.cpp (export), plan_commands.cpp (plan, validate),
+/// check_command.cpp (check), export_command.cpp (export), view_command.cpp (view), plan_commands.cpp (plan, validate),
 /// tasks_command.cpp (tasks),
 /// calibrate_commands.cpp (parameters, calibrate). Exit codes: exit_codes.hpp.
 ///
@@ -38,6 +38,8 @@ void registerTasksCommand(CLI::App& app, Action& action);
 void registerDesignCommand(CLI::App& app, Action& action);
 /// Adds `export` to `app` (export_command.cpp).
 void registerExportCommand(CLI::App& app, Action& action);
+/// Adds `view` to `app` (view_command.cpp).
+void registerViewCommand(CLI::App& app, Action& action);
 
 /// Adds every subcommand to `app`, in the order --help lists them. Parsing a command line
 /// (app.parse) sets `action` to the chosen subcommand's work; `action` must outlive the parse.

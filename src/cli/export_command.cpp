@@ -76,11 +76,7 @@ int runExport(const ExportArgs& a) {
   kinematics::KinematicsData data(model);
   if (!a.trajectory.empty()) {
     const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
-    // The scene's robot, as validate requires (readTrajectoryJson checked the waypoints' sizes
-    // against the joint names).
-    if (t.robot_name != model.name() || t.joint_names != planning::jointNames(model))
-      throw Error(a.trajectory + ": robot: expected '" + model.name() +
-                  "' (the scene's) and its joints, got '" + t.robot_name + "'");
+    requireSceneRobot(t, model, a.trajectory);
     double time = 0.0;
     if (!a.time.empty()) {
       const Number tn = parseFinite(a.time, "--time", "s");

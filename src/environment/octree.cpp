@@ -483,6 +483,24 @@ Eigen::Vector3d OctreeObstacle::occupiedMin() const { return impl_->min; }
 Eigen::Vector3d OctreeObstacle::occupiedMax() const { return impl_->max; }
 const std::string& OctreeObstacle::name() const { return impl_->name; }
 
+std::vector<OctreeObstacle::Leaf> OctreeObstacle::occupiedLeaves(std::size_t max_leaves) const {
+  const octomap::OcTree& tree = *impl_->tree;
+  std::size_t count = 0;
+  for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it)
+    if (tree.isNodeOccupied(*it)) ++count;
+  if (count > max_leaves)
+    throw Error(impl_->name + ": " + std::to_string(count) + " occupied leaves, more than " +
+                std::to_string(max_leaves));
+  std::vector<Leaf> leaves;
+  leaves.reserve(count);
+  for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
+    if (!tree.isNodeOccupied(*it)) continue;
+    const octomap::point3d c = it.getCoordinate();
+    leaves.push_back({Eigen::Vector3d(c.x(), c.y(), c.z()), it.getSize()});
+  }
+  return leaves;
+}
+
 void OctreeObstacle::write(const std::string& path) const {
   const std::string ext = lowerExtension(path);
   if (ext != ".bt" && ext != ".ot")

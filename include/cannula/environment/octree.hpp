@@ -75,6 +75,15 @@ class OctreeObstacle {
   Eigen::Vector3d occupiedMin() const;
   Eigen::Vector3d occupiedMax() const;
   const std::string& name() const;
+  /// One occupied leaf of the tree: a cube of edge `size` (m) centred at `centre` (tree frame,
+  /// m). A pruned leaf covers several voxels of the finest resolution.
+  struct Leaf {
+    Eigen::Vector3d centre;
+    double size = 0.0;
+  };
+  /// The occupied leaves (what a picture of the tree draws), in the tree's own order. Throws
+  /// cannula::Error, before allocating, when there are more than `max_leaves`.
+  std::vector<Leaf> occupiedLeaves(std::size_t max_leaves) const;
   /// Writes the tree (in metres, tree frame; the transform is not stored) as .bt (the format of
   /// OctoMap's writeBinary: occupied / free bits only) or .ot (OctoMap's write: full log-odds),
   /// by extension, atomically (io::writeFileAtomically: readers see the old file or the new).

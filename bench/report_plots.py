@@ -10,6 +10,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import statistics
 import sys
 
@@ -654,6 +655,59 @@ class Report:
             ax.legend(fontsize=6)
             self.save(fig, "seed_snap_angle.png", "Snap angle of the seed prototype against curved overlap")
 
+    # --- the viewer ----------------------------------------------------------------------------
+    def viewer(self):
+        v = os.path.join(self.work, "view")
+        self.md.append("## Seeing it: `cannula view`\n")
+        if not os.path.isdir(v) or os.path.exists(os.path.join(v, "skipped")):
+            self.md.append("Skipped: headless Chromium was missing when the report ran "
+                           "(`apt-get install chromium chromium-driver python3-selenium`).\n")
+            return
+        self.md.append(
+            "Pages written by `cannula view` and opened in Debian's Chromium, headless, WebGL on "
+            "SwiftShader (a software renderer on the CPU: a machine with a GPU draws a frame in "
+            "milliseconds). Stills of the default example's plan (`cannula plan --iterations 3000 "
+            "--seed 1`, the same on any machine) in the synthetic bronchial tree: at its end, "
+            "framing the robot, and half-way, the whole tree. Red: the point of least clearance "
+            "and its segment to the wall; green: the target and its tolerance; under the view, "
+            "clearance and stability margin over time with the planning limits dashed.\n")
+        for name, caption in (("view_example.png", "cannula view: the default example's plan at its end"),
+                              ("view_tree.png", "cannula view: the same plan half-way, the whole synthetic tree")):
+            src = os.path.join(v, name)
+            if os.path.exists(src):
+                shutil.copyfile(src, os.path.join(self.out, name))
+                self.md.append("![%s](%s)\n\n*%s*\n" % (caption, name, caption))
+                self.figures.append(name)
+        rows = []
+        for key, label in (("example", "default example"), ("long_rrtconnect", "rrtconnect, unsimplified"),
+                           ("long_kpiece", "kpiece, unsimplified"), ("real", "Med-MPD patient1, first solved task")):
+            lp, vp = os.path.join(v, "load_%s.json" % key), os.path.join(v, "%s.view.json" % key)
+            if not (os.path.exists(lp) and os.path.exists(vp)):
+                continue
+            ld, vd = json.load(open(lp)), json.load(open(vp))
+            rows.append([label, vd["triangles"], vd["states"], "%.1f" % (vd["bytes"] / 2 ** 20),
+                         "%.0f" % ld["first_ms"], "%.0f" % ld["median_ms"], "%.0f" % ld["frame_ms"]])
+            if key == "long_rrtconnect":
+                self.headline.append(["Viewer (%d triangles, %d waypoints, SwiftShader)" % (vd["triangles"], vd["states"]),
+                                      "first frame %.2f s after navigation (median of %d loads; %.1f s in a "
+                                      "browser just started)" % (ld["median_ms"] / 1e3, ld["runs"] - 1,
+                                                                 ld["first_ms"] / 1e3)])
+            renderer, browser = ld.get("renderer"), ld.get("browser")
+        if rows:
+            self.md.append(
+                "\nLoad time: from the start of navigation to the first frame drawn "
+                "(`window.cannulaView.loadMs`), the first load in a browser just started and the "
+                "median of 5 more in the same browser; one frame: drawn and read back, median of 7 "
+                "times along the trajectory, 1000 x 760 pixels (`scripts/headless_view.py "
+                "load-time`). Renderer: %s; Chromium %s.\n" % (renderer, browser))
+            self.md.append(table(["page", "triangles", "waypoints", "page (MiB)", "first load (ms)",
+                                  "load median (ms)", "one frame (ms)"], rows,
+                                 ["---"] + ["---:"] * 6))
+        if os.path.exists(os.path.join(v, "real.view.json")):
+            self.md.append("\nThe real-airway still is written to `build/report/view_real_airway.png` "
+                           "and is not in the repository (it shows patient anatomy).\n")
+        self.md.append("")
+
     def shown_path(self, path):
         """The path relative to the repository (the report's output folder is docs/), so that the
         page names no folder of the machine it ran on."""
@@ -704,7 +758,8 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     r = Report(a.work, a.out, bool(a.plots))
-    for step in (r.fk, r.jacobian, r.cosserat, r.ik, r.collision, r.planning, r.real_airways, r.seed):
+    for step in (r.fk, r.jacobian, r.cosserat, r.ik, r.collision, r.planning, r.real_airways, r.seed,
+                 r.viewer):
         try:
             step()
         except Exception as e:  # one missing input must not lose the rest of the report

@@ -117,6 +117,16 @@ const std::vector<Command>& commands() {
         {{"export"},
          {"--scene", "@/scene.yaml", "--trajectory", "@/fixture.json", "--out", "@/robot.glb"},
          {{"--time", nullptr}, {"--segments", nullptr, true}, {"--spacing", nullptr}}});
+    t.push_back({{"view"},
+                 {"--scene", "@/scene.yaml", "--out", "@/view.html"},
+                 {{"--translation", "-100,-180,-250"},
+                  {"--rotation", "0,0,0"},
+                  {"--spacing", nullptr},
+                  {"--view-direction", nullptr}}});
+    t.push_back(
+        {{"view"},
+         {"--scene", "@/scene.yaml", "--trajectory", "@/fixture.json", "--out", "@/view.html"},
+         {{"--spacing", nullptr}, {"--view-direction", nullptr}}});
     const std::vector<Option> limit_options = {
         {"--max-speed", nullptr},          {"--max-acceleration", nullptr},
         {"--max-rotation-speed", nullptr}, {"--max-rotation-acceleration", nullptr},

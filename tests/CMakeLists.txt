@@ -100,3 +100,21 @@ if(Python3_Interpreter_FOUND)
 else()
   message(STATUS "python3 not found: the test readme_snippets is not defined")
 endif()
+
+# `cannula view`'s page in headless Chromium (tests/browser, pytest with python3-selenium and
+# chromium-driver). Without them the tests skip and say what to install; ctest then reports
+# the test as skipped.
+if(Python3_Interpreter_FOUND)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import pytest"
+    RESULT_VARIABLE cannula_browser_pytest_rc OUTPUT_QUIET ERROR_QUIET)
+  if(cannula_browser_pytest_rc EQUAL 0)
+    add_test(NAME viewer_browser_tests
+      COMMAND ${Python3_EXECUTABLE} -m pytest -q -rs -p no:cacheprovider
+        ${CMAKE_CURRENT_SOURCE_DIR}/browser
+      WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+    set_tests_properties(viewer_browser_tests PROPERTIES
+      ENVIRONMENT "CANNULA_CLI=$<TARGET_FILE:cannula>;CANNULA_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+      SKIP_REGULAR_EXPRESSION "the browser tests need"
+      TIMEOUT 600)
+  endif()
+endif()

@@ -680,7 +680,7 @@ class Report:
                 self.figures.append(name)
         rows = []
         for key, label in (("example", "default example"), ("long_rrtconnect", "rrtconnect, unsimplified"),
-                           ("long_kpiece", "kpiece, unsimplified"), ("real", "Med-MPD patient1, first solved task")):
+                           ("long_kpiece", "kpiece, unsimplified"), ("real", "Med-MPD, the first solved task")):
             lp, vp = os.path.join(v, "load_%s.json" % key), os.path.join(v, "%s.view.json" % key)
             if not (os.path.exists(lp) and os.path.exists(vp)):
                 continue

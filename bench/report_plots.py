@@ -686,22 +686,27 @@ class Report:
                 continue
             ld, vd = json.load(open(lp)), json.load(open(vp))
             rows.append([label, vd["triangles"], vd["states"], "%.1f" % (vd["bytes"] / 2 ** 20),
-                         "%.0f" % ld["first_ms"], "%.0f" % ld["median_ms"], "%.0f" % ld["frame_ms"]])
+                         "%.0f (%.0f)" % (ld["first_ms"], ld.get("arrived_first_ms", float("nan"))),
+                         "%.0f (%.0f)" % (ld["median_ms"], ld.get("arrived_median_ms", float("nan"))),
+                         "%.0f" % ld["frame_ms"]])
             if key == "long_rrtconnect":
                 self.headline.append(["Viewer (%d triangles, %d waypoints, SwiftShader)" % (vd["triangles"], vd["states"]),
                                       "first frame %.2f s after navigation (median of %d loads; %.1f s in a "
-                                      "browser just started)" % (ld["median_ms"] / 1e3, ld["runs"] - 1,
-                                                                 ld["first_ms"] / 1e3)])
+                                      "browser just started, %.1f s of it before the page had arrived)" % (
+                                          ld["median_ms"] / 1e3, ld["runs"] - 1, ld["first_ms"] / 1e3,
+                                          ld.get("arrived_first_ms", float("nan")) / 1e3)])
             renderer, browser = ld.get("renderer"), ld.get("browser")
         if rows:
             self.md.append(
                 "\nLoad time: from the start of navigation to the first frame drawn "
                 "(`window.cannulaView.loadMs`), the first load in a browser just started and the "
-                "median of 5 more in the same browser; one frame: drawn and read back, median of 7 "
+                "median of 5 more in the same browser, in brackets when the page's last byte had arrived "
+                "(`performance.timing.responseEnd`: the browser's own part, before any of the page's "
+                "code runs); one frame: drawn and read back, median of 7 "
                 "times along the trajectory, 1000 x 760 pixels (`scripts/headless_view.py "
                 "load-time`). Renderer: %s; Chromium %s.\n" % (renderer, browser))
-            self.md.append(table(["page", "triangles", "waypoints", "page (MiB)", "first load (ms)",
-                                  "load median (ms)", "one frame (ms)"], rows,
+            self.md.append(table(["page", "triangles", "waypoints", "page (MiB)", "first load, ms (arrived)",
+                                  "load median, ms (arrived)", "one frame (ms)"], rows,
                                  ["---"] + ["---:"] * 6))
         if os.path.exists(os.path.join(v, "real.view.json")):
             self.md.append("\nThe real-airway still is written to `build/report/view_real_airway.png` "

@@ -84,11 +84,14 @@ def still(driver, page, png, time_fraction=1.0, hide=(), direction=None, frame="
 
 
 def load_time(driver, page, runs):
-    times = []
+    times, arrived = [], []
     for _ in range(runs):
         driver.get("about:blank")
         open_page(driver, page)
         times.append(driver.execute_script("return window.cannulaView.loadMs"))
+        # When the page's last byte had arrived: the browser's own part of the load.
+        arrived.append(driver.execute_script(
+            "return performance.timing.responseEnd - performance.timing.navigationStart"))
     # One frame, drawn and read back (readPixels waits for it), timed over the last page.
     frames = driver.execute_script(
         "const v = window.cannulaView, out = [];"
@@ -100,7 +103,9 @@ def load_time(driver, page, runs):
         " return e ? g.getParameter(e.UNMASKED_RENDERER_WEBGL) : g.getParameter(g.RENDERER); })()}")
     return {"page": page, "runs": runs, "first_ms": times[0],
             "median_ms": statistics.median(times[1:]) if runs > 1 else times[0],
-            "all_ms": times, "frame_ms": statistics.median(frames), "states": info["states"], "renderer": info["gl"],
+            "all_ms": times, "arrived_first_ms": arrived[0],
+            "arrived_median_ms": statistics.median(arrived[1:]) if runs > 1 else arrived[0],
+            "frame_ms": statistics.median(frames), "states": info["states"], "renderer": info["gl"],
             "browser": driver.capabilities.get("browserVersion")}
 
 

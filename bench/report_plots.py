@@ -665,8 +665,7 @@ class Report:
             return
         self.md.append(
             "Pages written by `cannula view` and opened in Debian's Chromium, headless, WebGL on "
-            "SwiftShader (a software renderer on the CPU: a machine with a GPU draws a frame in "
-            "milliseconds). Stills of the default example's plan (`cannula plan --iterations 3000 "
+            "SwiftShader (a software renderer on the CPU; no GPU was measured). Stills of the default example's plan (`cannula plan --iterations 3000 "
             "--seed 1`, the same on any machine) in the synthetic bronchial tree: at its end, "
             "framing the robot, and half-way, the whole tree. Red: the point of least clearance "
             "and its segment to the wall; green: the target and its tolerance; under the view, "

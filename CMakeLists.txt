@@ -149,6 +149,15 @@ target_include_directories(cannula_ompl SYSTEM INTERFACE $<BUILD_INTERFACE:${OMP
 foreach(lib IN LISTS OMPL_LIBRARIES)
   target_link_libraries(cannula_ompl INTERFACE $<BUILD_INTERFACE:${lib}>)
 endforeach()
+# The viewer's page (planning/viewer.hpp): the template is built into the library; three.js is
+# read when a page is made, from Debian's libjs-three (or $CANNULA_THREE_JS_DIR), so the build
+# does not need it.
+set(CANNULA_VIEWER_TEMPLATE ${CMAKE_CURRENT_SOURCE_DIR}/planners/viewer.html)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CANNULA_VIEWER_TEMPLATE})
+file(READ ${CANNULA_VIEWER_TEMPLATE} CANNULA_VIEWER_HTML)
+set(CANNULA_THREE_JS_DIR "/usr/share/javascript/three" CACHE PATH
+  "folder of three.min.js and examples/js/controls/OrbitControls.js (libjs-three)")
+configure_file(planners/view_page.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/view_page.cpp @ONLY)
 add_library(cannula_planning
   planners/state_space.cpp
   planners/validity.cpp
@@ -160,6 +169,8 @@ add_library(cannula_planning
   planners/trajectory_file.cpp
   planners/trajectory_validation.cpp
   planners/task_runner.cpp
+  planners/viewer.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/view_page.cpp
 )
 add_library(cannula::planning ALIAS cannula_planning)
 set_target_properties(cannula_planning PROPERTIES EXPORT_NAME planning OUTPUT_NAME cannula_planning)
@@ -168,8 +179,10 @@ target_include_directories(cannula_planning PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # The OMPL pieces' headers (ompl_setup.hpp, ompl_context.hpp, state_space.hpp) include OMPL:
 # public.
+# libcrypto: the viewer page's base64 (EVP_EncodeBlock).
 target_link_libraries(cannula_planning PUBLIC cannula_environment cannula_kinematics cannula_ompl
-  PRIVATE cannula_io nlohmann_json::nlohmann_json)
+  PRIVATE cannula_io nlohmann_json::nlohmann_json OpenSSL::Crypto)
+target_include_directories(cannula_planning PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/planners)
 
 # --- cannula::design: robots designed for an anatomy (pagmo2, private) -----------------------
 find_package(Pagmo REQUIRED)
@@ -222,14 +235,6 @@ endif()
 # --- the command-line tool ------------------------------------------------------------------
 # Everything but main() is a static library: the tool and the command-line fuzz target
 # (fuzz/fuzz_cli.cpp) run the same code (src/cli/run.hpp).
-# `cannula view`'s page: the template is built into the tool; three.js is read when a page is
-# written, from Debian's libjs-three (or $CANNULA_THREE_JS_DIR), so the build does not need it.
-set(CANNULA_VIEWER_TEMPLATE ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/viewer/viewer.html)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CANNULA_VIEWER_TEMPLATE})
-file(READ ${CANNULA_VIEWER_TEMPLATE} CANNULA_VIEWER_HTML)
-set(CANNULA_THREE_JS_DIR "/usr/share/javascript/three" CACHE PATH
-  "folder of three.min.js and examples/js/controls/OrbitControls.js (libjs-three)")
-configure_file(src/cli/view_page.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/view_page.cpp @ONLY)
 add_library(cannula_cli STATIC
   src/cli/run.cpp
   src/cli/commands.cpp
@@ -247,12 +252,9 @@ add_library(cannula_cli STATIC
   src/cli/design_command.cpp
   src/cli/export_command.cpp
   src/cli/view_command.cpp
-  ${CMAKE_CURRENT_BINARY_DIR}/generated/view_page.cpp
 )
 target_link_libraries(cannula_cli PUBLIC cannula_design cannula_calibration cannula_planning
-  cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11
-  PRIVATE OpenSSL::Crypto)
-target_include_directories(cannula_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/cli)
+  cannula_environment cannula_io cannula_kinematics nlohmann_json::nlohmann_json CLI11::CLI11)
 add_executable(cannula src/cli/main.cpp)
 target_link_libraries(cannula PRIVATE cannula_cli)
 

@@ -119,6 +119,12 @@ std::vector<std::string> jointNames(const RobotModel& model) {
   return names;
 }
 
+void requireTrajectoryOf(const Trajectory& t, const RobotModel& model, const std::string& source) {
+  if (t.robot_name != model.name() || t.joint_names != jointNames(model))
+    throw Error(source + ": robot: expected '" + model.name() +
+                "' (the scene's) and its joints, got '" + t.robot_name + "'");
+}
+
 Trajectory timeParametrize(const RobotModel& model, const PathCheck& check,
                            const std::vector<Configuration>& vertices, const JointLimits& limits,
                            const TrajectoryOptions& options) {

@@ -54,6 +54,7 @@ cannula_test(test_task_runner cannula_planning cannula_io)
 cannula_test(test_cli_tasks nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_tasks cannula)
 # OpenSSL: the test decodes the page's base64 arrays with its own call.
+cannula_test(test_viewer cannula_planning cannula_environment cannula_io nlohmann_json::nlohmann_json)
 cannula_test(test_cli_view cannula_planning cannula_environment cannula_io nlohmann_json::nlohmann_json
   OpenSSL::Crypto)
 add_dependencies(test_cli_view cannula)

@@ -149,10 +149,14 @@ TEST_F(CliView, ThePagesStatesAreTheWaypointsRecomputed) {
       } else {
         EXPECT_EQ(n, 0u);
       }
-      if (i > 0) EXPECT_GE(n, ends[3 * k + i - 1]);
+      if (i > 0) {
+        EXPECT_GE(n, ends[3 * k + i - 1]);
+      }
     }
     // The innermost tube is the tip (none is out at the fully retracted start).
-    if (w.q.translation[2] + model.tube(2).length > 0.0) EXPECT_EQ(ends[3 * k + 2], b.size());
+    if (w.q.translation[2] + model.tube(2).length > 0.0) {
+      EXPECT_EQ(ends[3 * k + 2], b.size());
+    }
     const environment::SceneCheck c = checker.check(data);
     EXPECT_NEAR(clearance[k], 1e3 * c.contact.clearance, 1e-5);
     EXPECT_NEAR(margin[k], fk.stability_margin, 1e-6);

@@ -13,3 +13,4 @@
 #include "cannula/planning/tip_target.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cannula/planning/validity.hpp"
+#include "cannula/planning/viewer.hpp"

@@ -43,6 +43,7 @@ from ._cannula import (  # noqa: F401
     run_tasks,
     task_seed,
     validate,
+    write_view,
     read_snap_data,
     fit_bifurcation,
     calibrate_shape,

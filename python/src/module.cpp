@@ -31,6 +31,7 @@
 #include "cannula/environment/capsules.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
+#include "cannula/io/atomic_file.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/scene_file.hpp"
 #include "cannula/io/task_file.hpp"
@@ -42,6 +43,7 @@
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/task_runner.hpp"
 #include "cannula/planning/trajectory.hpp"
+#include "cannula/planning/viewer.hpp"
 #include "failure_json.hpp"
 
 namespace py = pybind11;
@@ -700,41 +702,29 @@ meshes; world_from_base is the robot base's pose in it (4, 4).)doc")
               d["message"] = c.message;
               return py::module_::import("types").attr("SimpleNamespace")(**d);
             }
-            ck::PathResult path;
             ck::FkResult fk;
             ce::SceneCheck c;
-            bool ok = false;
-            std::string message;
+            bool snapped = false;
             {
               py::gil_scoped_release release;
-              path = ck::turnFromRest(model, q);
-              if (path.status == ck::PathStatus::Completed) {
-                ck::KinematicsData data(model);
-                data.psi = path.final_psi;
-                data.has_solution = true;
-                fk = ck::forwardKinematics(model, data, q);
-                if (fk.status == ck::FkStatus::Ok) {
-                  if (!(ce::capsuleCount(model, data, capsule_length) <= ce::kMaxCapsules))
-                    throw Error("capsule_length: too short: more than 1e5 capsules");
-                  ce::SceneChecker checker(s, capsule_length);
-                  c = checker.check(data);
-                  ok = true;
-                } else {
-                  message = fk.message;
-                }
-              } else {
-                message = path.message;
+              ck::KinematicsData data(model);
+              fk = ck::forwardKinematicsFromRest(model, data, q, &snapped);
+              if (fk.status == ck::FkStatus::Ok) {
+                if (!(ce::capsuleCount(model, data, capsule_length) <= ce::kMaxCapsules))
+                  throw Error("capsule_length: too short: more than 1e5 capsules");
+                ce::SceneChecker checker(s, capsule_length);
+                c = checker.check(data);
               }
             }
-            if (!ok) {
+            if (fk.status != ck::FkStatus::Ok) {
               d["status"] = "not_converged";
-              d["message"] = message;
+              d["message"] = fk.message;
               return py::module_::import("types").attr("SimpleNamespace")(**d);
             }
             d["status"] = "ok";
             d["message"] = "";
             d["psi"] = vec(fk.psi);
-            d["snapped"] = !path.snaps.empty();
+            d["snapped"] = snapped;
             d["in_collision"] = c.contact.in_collision;
             d["base_inside"] = c.base_inside;
             d["valid"] = c.valid();
@@ -973,6 +963,82 @@ min_margin, and the recorded states. Returns an object with status ("valid", "jo
 "malformed", "outside_joint_limits", "speed_limit", "acceleration_limit", "invalid_motion",
 "state_mismatch"), valid, message, waypoint (the first failing one, -1), min_clearance (m),
 min_margin.)doc");
+
+  // --- the viewer --------------------------------------------------------------------------
+  m.def(
+      "write_view",
+      [](const ScenePtr& scene, const std::string& path, py::object trajectory,
+         py::object translation, py::object rotation, double spacing, py::object view_direction,
+         const std::string& title) {
+        const ck::RobotModel& model = scene->robot();
+        cp::ViewOptions o;
+        o.backbone_spacing = spacing;
+        o.title = title;
+        if (!view_direction.is_none())
+          o.view_direction = point3(view_direction.cast<Eigen::VectorXd>(), "view_direction");
+        py::dict d;
+        cp::ViewPage page;
+        if (!trajectory.is_none()) {
+          if (!translation.is_none() || !rotation.is_none())
+            throw Error("write_view: give a trajectory, or translation and rotation, not both");
+          const cp::Trajectory t =
+              py::isinstance<PyTrajectory>(trajectory)
+                  ? trajectory.cast<PyTrajectory>().t
+                  : cp::readTrajectoryJson(py::str(trajectory).cast<std::string>());
+          py::gil_scoped_release release;
+          page = cp::trajectoryView(*scene, t, o);
+        } else {
+          if (translation.is_none() || rotation.is_none())
+            throw Error("write_view: give a trajectory, or translation and rotation");
+          const ck::Configuration q = configuration(model, translation.cast<Eigen::VectorXd>(),
+                                                    rotation.cast<Eigen::VectorXd>());
+          if (const ck::LimitCheck c = model.checkLimits(q); !c.ok) {
+            d["status"] = "outside_joint_limits";
+            d["message"] = c.message;
+            return py::module_::import("types").attr("SimpleNamespace")(**d);
+          }
+          ck::FkResult fk;
+          {
+            py::gil_scoped_release release;
+            ck::KinematicsData data(model);
+            fk = ck::forwardKinematicsFromRest(model, data, q);
+            if (fk.status == ck::FkStatus::Ok)
+              page = cp::stateView(*scene, q, data, fk.stability_margin, o);
+          }
+          if (fk.status != ck::FkStatus::Ok) {
+            d["status"] = "not_converged";
+            d["message"] = fk.message;
+            return py::module_::import("types").attr("SimpleNamespace")(**d);
+          }
+        }
+        cannula::io::writeFileAtomically(path, page.html);
+        d["status"] = "ok";
+        d["message"] = "";
+        d["file"] = path;
+        d["bytes"] = page.html.size();
+        d["states"] = page.states;
+        d["backbone_points"] = page.backbone_points;
+        d["triangles"] = page.triangles;
+        d["octree_leaves"] = page.octree_leaves;
+        d["min_clearance"] = page.min_clearance;
+        d["min_margin"] = page.min_margin;
+        return py::module_::import("types").attr("SimpleNamespace")(**d);
+      },
+      py::arg("scene"), py::arg("path"), py::arg("trajectory") = py::none(),
+      py::arg("translation") = py::none(), py::arg("rotation") = py::none(),
+      py::arg("spacing") = 1e-3, py::arg("view_direction") = py::none(), py::arg("title") = "",
+      R"doc(
+Writes the page `cannula view` writes (planning/viewer.hpp): one self-contained HTML file that
+opens offline, with the scene's airway (see-through, cut-away), obstacles, the tubes, the target
+and a trajectory (a Trajectory or the path of a trajectory JSON file) animated, or one
+configuration (translation, rotation: m, rad, one per tube) turned from rest as Scene.check does;
+the point of least clearance and plots of clearance and stability margin over time. spacing (m):
+the largest distance between backbone points; view_direction (3,): the first camera direction
+(world frame). The file is written atomically. Returns an object with status ("ok",
+"outside_joint_limits", "not_converged"), message, file, bytes, states, backbone_points,
+triangles, octree_leaves, min_clearance (m, inf without obstacles), min_margin. Raises
+cannula.Error for a trajectory of another robot, bad options, too many backbone points or
+three.js missing (Debian's libjs-three; or set CANNULA_THREE_JS_DIR).)doc");
 
   // --- task files ------------------------------------------------------------------------
   py::class_<cannula::io::PlanningTask>(

@@ -1,4 +1,5 @@
 """Scene, planning, trajectory and task-runner bindings against the command-line tool."""
+import base64
 import json
 import math
 import os
@@ -181,3 +182,59 @@ def test_task_pickles_and_scenes_take_other_bases(bronchial_scene):
     np.testing.assert_array_equal(moved.world_from_base, pose)
     with pytest.raises(cannula.Error, match="rigid"):
         bronchial_scene.with_base(np.diag([2.0, 1.0, 1.0, 1.0]))
+
+
+def _page_data(page):
+    """The data of a viewer page: the JSON in <script id="cannula-data">."""
+    text = open(page).read()
+    start = text.index('<script id="cannula-data" type="application/json">')
+    start = text.index(">", start) + 1
+    return json.loads(text[start:text.index("</script>", start)].replace("<\\/", "</"))
+
+
+def _floats(b64):
+    return np.frombuffer(base64.b64decode(b64), dtype="<f4")
+
+
+def test_write_view_writes_the_page_the_cli_writes(bronchial_scene, cli, tmp_path):
+    traj = tmp_path / "t.json"
+    _, j = cli("plan", "--scene", SCENE, "--target=" + csv(TARGET, 1e3), "--iterations", "3000",
+               "--seed", "1", "--out", str(traj))
+    assert j["status"] == "solved"
+    theirs = tmp_path / "cli.html"
+    _, v = cli("view", "--scene", SCENE, "--trajectory", str(traj), "--out", str(theirs))
+    mine = tmp_path / "python.html"
+    r = cannula.write_view(bronchial_scene, str(mine), trajectory=str(traj),
+                           title=SCENE + ", " + str(traj))
+    assert r.status == "ok" and r.states == v["states"] and r.triangles == v["triangles"]
+    assert r.min_clearance == pytest.approx(1e-3 * v["min_clearance"], rel=1e-12)
+    # The same page, byte for byte, from a Trajectory object too.
+    assert mine.read_bytes() == theirs.read_bytes()
+    again = tmp_path / "again.html"
+    cannula.write_view(bronchial_scene, str(again), trajectory=cannula.read_trajectory(str(traj)),
+                       title=SCENE + ", " + str(traj))
+    assert again.read_bytes() == theirs.read_bytes()
+
+    # One configuration (m, rad) against the CLI's (mm, deg): the same backbone.
+    one = tmp_path / "one.html"
+    r = cannula.write_view(bronchial_scene, str(one), translation=[-0.03, -0.04, -0.05],
+                           rotation=[0.0, 0.5, -0.5], spacing=2e-3)
+    assert r.status == "ok" and r.states == 1
+    cli_one = tmp_path / "cli_one.html"
+    cli("view", "--scene", SCENE, "--translation=-30,-40,-50", "--rotation",
+        "0," + repr(np.degrees(0.5)) + "," + repr(np.degrees(-0.5)), "--spacing", "2",
+        "--out", str(cli_one))
+    a, b = _page_data(str(one)), _page_data(str(cli_one))
+    np.testing.assert_allclose(_floats(a["states"]["points"]), _floats(b["states"]["points"]),
+                               atol=1e-4)  # mm, float32
+    # Expected outcomes are statuses; bad input raises, and neither writes the file.
+    bad = tmp_path / "bad.html"
+    r = cannula.write_view(bronchial_scene, str(bad), translation=[-0.03, -0.02, -0.08],
+                           rotation=[0.0, 0.0, 0.0])
+    assert r.status == "outside_joint_limits" and not bad.exists()
+    with pytest.raises(cannula.Error, match="not both"):
+        cannula.write_view(bronchial_scene, str(bad), trajectory=str(traj),
+                           translation=[0, 0, 0], rotation=[0, 0, 0])
+    with pytest.raises(cannula.Error, match="backbone_spacing"):
+        cannula.write_view(bronchial_scene, str(bad), trajectory=str(traj), spacing=0.0)
+    assert not bad.exists()

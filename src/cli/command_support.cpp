@@ -140,24 +140,13 @@ int solveState(const kinematics::RobotModel& model, const kinematics::Configurat
     return reportOutsideLimits(j, c.message, as_json);
   if (psi) {
     data.psi = *psi;
+    data.has_solution = true;
+    fk = kinematics::forwardKinematics(model, data, q);
   } else {
-    const kinematics::PathResult path = kinematics::turnFromRest(model, q);
-    if (path.status != kinematics::PathStatus::Completed)
-      return reportNotConverged(j, path.message, as_json);
-    data.psi = path.final_psi;
-    if (snapped != nullptr) *snapped = !path.snaps.empty();
+    fk = kinematics::forwardKinematicsFromRest(model, data, q, snapped);
   }
-  data.has_solution = true;
-  fk = kinematics::forwardKinematics(model, data, q);
   if (fk.status != kinematics::FkStatus::Ok) return reportNotConverged(j, fk.message, as_json);
   return kExitOk;
-}
-
-void requireSceneRobot(const planning::Trajectory& t, const kinematics::RobotModel& model,
-                       const std::string& path) {
-  if (t.robot_name != model.name() || t.joint_names != planning::jointNames(model))
-    throw Error(path + ": robot: expected '" + model.name() +
-                "' (the scene's) and its joints, got '" + t.robot_name + "'");
 }
 
 }  // namespace cannula::cli

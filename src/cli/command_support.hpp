@@ -13,7 +13,6 @@
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 #include "cannula/kinematics/stability.hpp"
-#include "cannula/planning/trajectory.hpp"
 #include "cli_util.hpp"
 
 namespace cannula::cli {
@@ -79,11 +78,5 @@ int solveState(const kinematics::RobotModel& model, const kinematics::Configurat
                const std::optional<kinematics::TubeVector>& psi, const LengthScale& scale,
                const nlohmann::json& j, bool as_json, kinematics::KinematicsData& data,
                kinematics::FkResult& fk, bool* snapped = nullptr);
-
-/// Throws cannula::Error naming `path` unless trajectory `t` is of `model` (its name and joints),
-/// as validate requires (readTrajectoryJson checked the waypoints' sizes against the joint
-/// names): what export and view show of a trajectory must be the scene's robot's.
-void requireSceneRobot(const planning::Trajectory& t, const kinematics::RobotModel& model,
-                       const std::string& path);
 
 }  // namespace cannula::cli

@@ -2,7 +2,8 @@
 /// \file
 /// The subcommands of the `cannula` command-line tool, each file registering its own:
 /// kinematics_commands.cpp (fk, sweep, bifurcation, landscape), ik_command.cpp (ik),
-/// check_command.cpp (check), export_command.cpp (export), view_command.cpp (view), plan_commands.cpp (plan, validate),
+/// check_command.cpp (check), export_command.cpp (export), view_command.cpp (view),
+/// plan_commands.cpp (plan, validate),
 /// tasks_command.cpp (tasks),
 /// calibrate_commands.cpp (parameters, calibrate). Exit codes: exit_codes.hpp.
 ///

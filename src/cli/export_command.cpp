@@ -76,7 +76,7 @@ int runExport(const ExportArgs& a) {
   kinematics::KinematicsData data(model);
   if (!a.trajectory.empty()) {
     const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
-    requireSceneRobot(t, model, a.trajectory);
+    planning::requireTrajectoryOf(t, model, a.trajectory);
     double time = 0.0;
     if (!a.time.empty()) {
       const Number tn = parseFinite(a.time, "--time", "s");

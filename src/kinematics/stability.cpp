@@ -237,6 +237,21 @@ PathResult turnFromRest(const RobotModel& model, const Configuration& q,
   return followPath(model, rest, TubeVector(TubeVector::Zero(model.tubeCount())), q, options);
 }
 
+FkResult forwardKinematicsFromRest(const RobotModel& model, KinematicsData& data,
+                                   const Configuration& q, bool* snapped) {
+  const PathResult path = turnFromRest(model, q);
+  if (snapped != nullptr) *snapped = !path.snaps.empty();
+  if (path.status != PathStatus::Completed) {
+    FkResult fk;
+    fk.status = FkStatus::NotConverged;
+    fk.message = path.message;
+    return fk;
+  }
+  data.psi = path.final_psi;
+  data.has_solution = true;
+  return forwardKinematics(model, data, q);
+}
+
 EnergyLandscape energyLandscape(const RobotModel& model, const Configuration& q, int grid,
                                 double half_range) {
   requireTwoTubeTransmission(model, "landscape");

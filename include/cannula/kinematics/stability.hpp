@@ -115,6 +115,15 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
 PathResult turnFromRest(const RobotModel& model, const Configuration& q,
                         const PathFollowOptions& options = {});
 
+/// The state `check`, `export` and `view` show for a configuration given alone: turnFromRest to
+/// q, then forwardKinematics on `data` from the psi it reached (the shape, margin and tip at q).
+/// Returns the FK result; status NotConverged, with the turn's message, when the turn does not
+/// reach q. `snapped` (when not null) is set to whether the turn snapped on the way.
+/// Precondition: q inside the joint limits (checkLimits); throws cannula::Error as turnFromRest
+/// for a q that does not fit the model.
+FkResult forwardKinematicsFromRest(const RobotModel& model, KinematicsData& data,
+                                   const Configuration& q, bool* snapped = nullptr);
+
 /// A local minimum of the two-tube energy found on a landscape.
 struct LandscapeMinimum {
   Eigen::Vector2d psi;  ///< rad (refined by Newton)

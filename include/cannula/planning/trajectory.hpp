@@ -144,6 +144,13 @@ struct Trajectory {
 /// name is called `tube<i>`).
 std::vector<std::string> jointNames(const kinematics::RobotModel& model);
 
+/// Throws cannula::Error "<source>: robot: expected '<model's name>' (the scene's) and its
+/// joints, got '<t's robot>'" unless trajectory `t` is of `model`: its robot name and joint names
+/// (jointNames) match. What showing or exporting a trajectory in a scene requires
+/// (validateTrajectory reports the same as TrajectoryStatus::JointMismatch).
+void requireTrajectoryOf(const Trajectory& t, const kinematics::RobotModel& model,
+                         const std::string& source);
+
 /// Times the path `vertices` (the path of a PlanResult) with the waypoints of its final
 /// validation `check` (PlanResult::check: valid, recorded, vertex_index filled): the file
 /// comment's rest-to-rest profile per segment, each checked point timed by the inverse of its

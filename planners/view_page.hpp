@@ -1,9 +1,9 @@
 #pragma once
 /// \file
-/// The self-contained HTML page of `cannula view` (view_command.cpp): the template
-/// src/cli/viewer/viewer.html (built into the tool), three.js and its OrbitControls from Debian's
-/// libjs-three inlined, and the scene's data as one JSON document. Private to the command-line
-/// tool.
+/// The self-contained HTML page of planning::trajectoryView and stateView (viewer.hpp, built in
+/// viewer.cpp): the template planners/viewer.html (built into the library), three.js and its
+/// OrbitControls from Debian's libjs-three inlined, and the scene's data as one JSON document
+/// (strings not UTF-8 written with U+FFFD). Private to cannula::planning.
 ///
 /// The data (format "cannula-view", version 1; every length in the scene's unit, world frame):
 ///
@@ -30,11 +30,7 @@
 #include <string>
 #include <vector>
 
-namespace cannula::cli {
-
-/// The folder the page's three.js comes from: $CANNULA_THREE_JS_DIR when set, else the one
-/// found when cannula was configured (Debian's libjs-three: /usr/share/javascript/three).
-std::string threeJsDirectory();
+namespace cannula::planning::detail {
 
 /// The values' little-endian bytes in base64.
 std::string base64Floats(const std::vector<float>& values);
@@ -45,4 +41,4 @@ std::string base64Indices(const std::vector<std::uint32_t>& values);
 /// or OrbitControls is not in threeJsDirectory() (with what to install).
 std::string viewerPage(const nlohmann::json& data);
 
-}  // namespace cannula::cli
+}  // namespace cannula::planning::detail

@@ -119,6 +119,28 @@ std::vector<std::string> jointNames(const RobotModel& model) {
   return names;
 }
 
+TrajectoryState trajectoryStateAt(const Trajectory& t, double time) {
+  const std::vector<Waypoint>& w = t.waypoints;
+  if (w.empty()) throw Error("trajectory: no waypoint");
+  if (!(time >= 0.0 && time <= t.duration))
+    throw Error("time: expected a time from 0 to the trajectory's duration " +
+                shortest(t.duration) + " s, got " + shortest(time));
+  const auto after = std::upper_bound(w.begin(), w.end(), time,
+                                      [](double x, const Waypoint& p) { return x < p.time; });
+  if (after == w.begin() || after == w.end()) {
+    const Waypoint& end = after == w.begin() ? w.front() : w.back();
+    return {end.q, end.psi};
+  }
+  const Waypoint& a = *(after - 1);
+  const Waypoint& b = *after;
+  const double u = (time - a.time) / (b.time - a.time);
+  TrajectoryState s;
+  s.q.translation = a.q.translation + u * (b.q.translation - a.q.translation);
+  s.q.rotation = a.q.rotation + u * (b.q.rotation - a.q.rotation);
+  s.psi = a.psi + u * (b.psi - a.psi);
+  return s;
+}
+
 void requireTrajectoryOf(const Trajectory& t, const RobotModel& model, const std::string& source) {
   if (t.robot_name != model.name() || t.joint_names != jointNames(model))
     throw Error(source + ": robot: expected '" + model.name() +

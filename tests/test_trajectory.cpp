@@ -736,3 +736,35 @@ TEST(TrajectoryRecord, ChangedInputFilesAreListed) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(TrajectoryState, InterpolatesBetweenTheWaypointsAroundTheTime) {
+  Trajectory t;
+  for (int k = 0; k < 3; ++k) {
+    Waypoint w;
+    w.time = k == 0 ? 0.0 : k == 1 ? 1.0 : 3.0;
+    w.q.translation = cannula::kinematics::TubeVector::Constant(2, -0.01 * k);
+    w.q.rotation = cannula::kinematics::TubeVector::Constant(2, 0.5 * k * k);
+    w.psi = w.q.rotation * 1.1;
+    t.waypoints.push_back(w);
+  }
+  t.duration = 3.0;
+  // A waypoint's own time gives it; between two, the straight line (a quarter of the way at
+  // t = 1.5 between 1 and 3).
+  for (int k = 0; k < 3; ++k) {
+    const TrajectoryState s = trajectoryStateAt(t, t.waypoints[k].time);
+    EXPECT_EQ(s.q.translation, t.waypoints[k].q.translation);
+    EXPECT_EQ(s.psi, t.waypoints[k].psi);
+  }
+  const TrajectoryState s = trajectoryStateAt(t, 1.5);
+  EXPECT_NEAR(s.q.translation[0], -0.01 - 0.25 * 0.01, 1e-15);
+  EXPECT_NEAR(s.q.rotation[1], 0.5 + 0.25 * (2.0 - 0.5), 1e-15);
+  EXPECT_NEAR(s.psi[1], 1.1 * (0.5 + 0.25 * 1.5), 1e-15);
+  EXPECT_THROW(trajectoryStateAt(t, -1e-9), Error);
+  EXPECT_THROW(trajectoryStateAt(t, 3.0 + 1e-9), Error);
+  EXPECT_THROW(trajectoryStateAt(t, NAN), Error);
+  EXPECT_THROW(trajectoryStateAt(Trajectory{}, 0.0), Error);
+}
+
+}  // namespace

@@ -44,6 +44,7 @@ from ._cannula import (  # noqa: F401
     task_seed,
     validate,
     write_view,
+    export_tubes,
     read_snap_data,
     fit_bifurcation,
     calibrate_shape,

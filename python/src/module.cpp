@@ -30,6 +30,7 @@
 #include "cannula/design/design.hpp"
 #include "cannula/environment/capsules.hpp"
 #include "cannula/environment/scene.hpp"
+#include "cannula/environment/tube_mesh.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
 #include "cannula/io/robot_file.hpp"
@@ -963,6 +964,92 @@ min_margin, and the recorded states. Returns an object with status ("valid", "jo
 "malformed", "outside_joint_limits", "speed_limit", "acceleration_limit", "invalid_motion",
 "state_mismatch"), valid, message, waypoint (the first failing one, -1), min_clearance (m),
 min_margin.)doc");
+
+  // --- the tubes as meshes ----------------------------------------------------------------------
+  m.def(
+      "export_tubes",
+      [](const ScenePtr& scene, const std::string& path, py::object trajectory, double time,
+         py::object translation, py::object rotation, int segments, double spacing) {
+        const ck::RobotModel& model = scene->robot();
+        cannula::environment::requireTubeMeshPath(path);
+        ce::TubeMeshOptions options;
+        options.segments = segments;
+        options.max_spacing = spacing;
+        ck::Configuration q;
+        std::optional<ck::TubeVector> psi;
+        py::dict d;
+        if (!trajectory.is_none()) {
+          if (!translation.is_none() || !rotation.is_none())
+            throw Error("export_tubes: give a trajectory, or translation and rotation, not both");
+          const cp::Trajectory t =
+              py::isinstance<PyTrajectory>(trajectory)
+                  ? trajectory.cast<PyTrajectory>().t
+                  : cp::readTrajectoryJson(py::str(trajectory).cast<std::string>());
+          cp::requireTrajectoryOf(t, model, "trajectory");
+          const cp::TrajectoryState state = cp::trajectoryStateAt(t, time);
+          q = state.q;
+          psi = state.psi;
+        } else {
+          if (translation.is_none() || rotation.is_none())
+            throw Error("export_tubes: give a trajectory, or translation and rotation");
+          q = configuration(model, translation.cast<Eigen::VectorXd>(),
+                            rotation.cast<Eigen::VectorXd>());
+        }
+        if (const ck::LimitCheck c = model.checkLimits(q); !c.ok) {
+          d["status"] = "outside_joint_limits";
+          d["message"] = c.message;
+          return py::module_::import("types").attr("SimpleNamespace")(**d);
+        }
+        ck::FkResult fk;
+        std::vector<ce::TubeSurface> surfaces;
+        {
+          py::gil_scoped_release release;
+          ck::KinematicsData data(model);
+          if (psi) {
+            data.psi = *psi;
+            data.has_solution = true;
+            fk = ck::forwardKinematics(model, data, q);
+          } else {
+            fk = ck::forwardKinematicsFromRest(model, data, q);
+          }
+          if (fk.status == ck::FkStatus::Ok)
+            surfaces = ce::tubeSurfaces(model, data, q, scene->worldFromBase(), options);
+        }
+        if (fk.status != ck::FkStatus::Ok) {
+          d["status"] = "not_converged";
+          d["message"] = fk.message;
+          return py::module_::import("types").attr("SimpleNamespace")(**d);
+        }
+        ce::writeTubeMeshes(surfaces, path, scene->metresPerUnit());
+        py::list tubes;
+        for (const ce::TubeSurface& t : surfaces) {
+          py::dict e;
+          e["tube"] = t.tube;
+          e["name"] = t.name;
+          e["vertices"] = t.mesh.vertices.size();
+          e["triangles"] = t.mesh.triangles.size();
+          tubes.append(e);
+        }
+        d["status"] = "ok";
+        d["message"] = "";
+        d["file"] = path;
+        d["tubes"] = tubes;
+        d["psi"] = fk.psi;
+        return py::module_::import("types").attr("SimpleNamespace")(**d);
+      },
+      py::arg("scene"), py::arg("path"), py::arg("trajectory") = py::none(), py::arg("time") = 0.0,
+      py::arg("translation") = py::none(), py::arg("rotation") = py::none(),
+      py::arg("segments") = 32, py::arg("spacing") = 1e-3,
+      R"doc(
+Writes the tubes as closed triangle meshes, as `cannula export` does (environment/tube_mesh.hpp):
+of a trajectory's state at `time` (s; the joints interpolated between its waypoints, psi from
+theirs) or of one configuration (translation, rotation: m, rad) turned from rest; each tube the
+solid of its outer radius, in the scene's world frame and length unit, by the extension of
+`path`: .stl, .ply, .obj or .glb, atomically. segments: vertices per ring (3 to 1024); spacing
+(m): the largest distance between rings. Returns an object with status ("ok",
+"outside_joint_limits", "not_converged"), message, file, tubes (tube 0-based, name, vertices,
+triangles) and psi (rad). Raises cannula.Error for a bad path, options or time, or a trajectory
+of another robot.)doc");
 
   // --- the viewer --------------------------------------------------------------------------
   m.def(

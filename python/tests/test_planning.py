@@ -238,3 +238,34 @@ def test_write_view_writes_the_page_the_cli_writes(bronchial_scene, cli, tmp_pat
     with pytest.raises(cannula.Error, match="backbone_spacing"):
         cannula.write_view(bronchial_scene, str(bad), trajectory=str(traj), spacing=0.0)
     assert not bad.exists()
+
+
+def test_export_tubes_writes_the_meshes_the_cli_writes(bronchial_scene, cli, tmp_path):
+    traj = tmp_path / "t.json"
+    cli("plan", "--scene", SCENE, "--target=" + csv(TARGET, 1e3), "--iterations", "3000",
+        "--seed", "1", "--out", str(traj))
+    duration = cannula.read_trajectory(str(traj)).waypoints["time"][-1]
+    for ext in ("stl", "obj"):
+        for t in (0.37 * duration, duration):  # none of the tubes is out at 0
+            theirs = tmp_path / ("cli." + ext)
+            _, e = cli("export", "--scene", SCENE, "--trajectory", str(traj), "--time", repr(t),
+                       "--out", str(theirs))
+            mine = tmp_path / ("python." + ext)
+            r = cannula.export_tubes(bronchial_scene, str(mine), trajectory=str(traj), time=t)
+            assert r.status == "ok"
+            assert [x["triangles"] for x in r.tubes] == [x["triangles"] for x in e["tubes"]]
+            np.testing.assert_allclose(np.degrees(r.psi), e["psi_deg"], atol=1e-9)
+            assert mine.read_bytes() == theirs.read_bytes(), (ext, t)
+    one = tmp_path / "one.glb"
+    r = cannula.export_tubes(bronchial_scene, str(one), translation=[-0.03, -0.04, -0.05],
+                             rotation=[0.0, 0.5, -0.5])
+    assert r.status == "ok" and len(r.tubes) == 3 and one.stat().st_size > 0
+    bad = tmp_path / "bad.stl"
+    r = cannula.export_tubes(bronchial_scene, str(bad), translation=[-0.03, -0.02, -0.05],
+                             rotation=[0.0, 0.0, 0.0])
+    assert r.status == "outside_joint_limits" and not bad.exists()
+    with pytest.raises(cannula.Error, match="duration"):
+        cannula.export_tubes(bronchial_scene, str(bad), trajectory=str(traj), time=duration + 1)
+    with pytest.raises(cannula.Error, match="expected a mesh file"):
+        cannula.export_tubes(bronchial_scene, str(tmp_path / "x.txt"), trajectory=str(traj))
+    assert not bad.exists()

@@ -31,28 +31,6 @@ struct ExportArgs {
   bool json = false;
 };
 
-/// The state of trajectory `t` at `time` (s): the joints interpolated linearly between the two
-/// waypoints around it (the motion is straight between them), psi from theirs as the start of
-/// the equilibrium solve.
-void trajectoryState(const planning::Trajectory& t, double time, Configuration& q,
-                     kinematics::TubeVector& psi) {
-  const auto& w = t.waypoints;
-  const auto after = std::upper_bound(
-      w.begin(), w.end(), time, [](double x, const planning::Waypoint& p) { return x < p.time; });
-  if (after == w.begin() || after == w.end()) {
-    const planning::Waypoint& end = after == w.begin() ? w.front() : w.back();
-    q = end.q;
-    psi = end.psi;
-    return;
-  }
-  const planning::Waypoint& a = *(after - 1);
-  const planning::Waypoint& b = *after;
-  const double u = (time - a.time) / (b.time - a.time);
-  q.translation = a.q.translation + u * (b.q.translation - a.q.translation);
-  q.rotation = a.q.rotation + u * (b.q.rotation - a.q.rotation);
-  psi = a.psi + u * (b.psi - a.psi);
-}
-
 int runExport(const ExportArgs& a) {
   const environment::Scene scene = environment::Scene::load(a.scene);
   const kinematics::RobotModel& model = scene.robot();
@@ -85,8 +63,9 @@ int runExport(const ExportArgs& a) {
                     fmt(t.duration) + " s, got '" + tn.text + "'");
       time = tn.value;
     }
-    psi.emplace();
-    trajectoryState(t, time, q, *psi);
+    const planning::TrajectoryState state = planning::trajectoryStateAt(t, time);
+    q = state.q;
+    psi = state.psi;
     j["trajectory"] = a.trajectory;
     j["time_s"] = time;
   } else {

@@ -144,6 +144,19 @@ struct Trajectory {
 /// name is called `tube<i>`).
 std::vector<std::string> jointNames(const kinematics::RobotModel& model);
 
+/// The state of a trajectory at a time.
+struct TrajectoryState {
+  kinematics::Configuration q;  ///< m, rad
+  kinematics::TubeVector psi;   ///< rad: the start of the equilibrium solve at q
+};
+
+/// The state of `t` at `time` (s, from 0 to t.duration): the joints interpolated linearly
+/// between the two waypoints around it (the motion is straight between them), psi likewise (a
+/// start for forwardKinematics, which then solves the equilibrium at q); a waypoint's own time
+/// gives that waypoint. Throws cannula::Error when t has no waypoint or time is outside [0,
+/// duration] or not finite.
+TrajectoryState trajectoryStateAt(const Trajectory& t, double time);
+
 /// Throws cannula::Error "<source>: robot: expected '<model's name>' (the scene's) and its
 /// joints, got '<t's robot>'" unless trajectory `t` is of `model`: its robot name and joint names
 /// (jointNames) match. What showing or exporting a trajectory in a scene requires

@@ -6,7 +6,9 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cmath>
+#include <filesystem>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -25,6 +27,10 @@ using json = nlohmann::json;
 
 /// The most octree leaves a page draws.
 constexpr std::size_t kMaxViewLeaves = 2000000;
+/// m: backbone samples closer than this to the previous one are one point of the page (a tube
+/// ending where another does leaves two samples that round together), and a distal end at
+/// most this far out of the base is still inside it.
+constexpr double kSamePoint = 1e-9;
 
 /// The states of a page, in the scene's unit (view_page.hpp's "states").
 struct ViewStates {
@@ -60,6 +66,13 @@ void requireOptions(const ViewOptions& o) {
 }
 
 void requirePointBound(const kinematics::RobotModel& model, std::size_t states, double spacing) {
+  // One state's samples first (sampleBackbone's own limit), then the page's.
+  const double one = viewPointBound(model, 1, spacing);
+  if (!(one <= kinematics::kMaxBackboneSamples))
+    throw Error("view options: backbone_spacing " + std::to_string(spacing) + " m: up to " +
+                std::to_string(static_cast<long long>(one)) +
+                " backbone points per state, more than " +
+                std::to_string(static_cast<long long>(kinematics::kMaxBackboneSamples)));
   const double bound = viewPointBound(model, states, spacing);
   if (!(bound <= kMaxViewPoints))
     throw Error("view options: backbone_spacing " + std::to_string(spacing) +
@@ -75,16 +88,19 @@ void addState(const environment::Scene& scene, const kinematics::Configuration& 
               environment::SceneChecker& checker, ViewStates& s) {
   const kinematics::RobotModel& model = scene.robot();
   const double u = scene.metresPerUnit();
-  const std::vector<kinematics::BackbonePoint> frames =
-      kinematics::sampleBackbone(model, data, spacing);
+  std::vector<kinematics::BackbonePoint> frames;
+  for (kinematics::BackbonePoint& f : kinematics::sampleBackbone(model, data, spacing)) {
+    if (!frames.empty() && f.s - frames.back().s <= kSamePoint) continue;
+    frames.push_back(std::move(f));
+  }
   for (const kinematics::BackbonePoint& f : frames)
     push(s.points, scene.worldFromBase() * f.frame.translation(), u);
   s.offsets.push_back(static_cast<std::uint32_t>(s.points.size() / 3));
   for (int i = 0; i < model.tubeCount(); ++i) {
     const double end = q.translation[i] + model.tube(i).length;  // distal end's arc length
     std::uint32_t n = 0;
-    if (end > 0.0)
-      for (const kinematics::BackbonePoint& f : frames) n += f.s <= end + 1e-12 ? 1 : 0;
+    if (end > kSamePoint)
+      for (const kinematics::BackbonePoint& f : frames) n += f.s <= end + kSamePoint ? 1 : 0;
     s.ends.push_back(n);
   }
   const environment::SceneCheck c = checker.check(data);
@@ -194,6 +210,19 @@ ViewPage page(const environment::Scene& scene, const ViewStates& states,
 }
 
 }  // namespace
+
+void requireViewPath(const std::string& path) {
+  std::string lower = path;
+  for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  const auto ends = [&lower](const std::string& e) {
+    return lower.size() > e.size() && lower.compare(lower.size() - e.size(), e.size(), e) == 0;
+  };
+  if (!ends(".html") && !ends(".htm")) throw Error(path + ": expected a page ending in .html");
+  const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+  std::error_code ec;
+  if (!folder.empty() && !std::filesystem::is_directory(folder, ec))
+    throw Error(path + ": no such folder: " + folder.string());
+}
 
 double viewPointBound(const kinematics::RobotModel& model, std::size_t states, double spacing) {
   if (!(spacing > 0.0) || !std::isfinite(spacing))

@@ -130,7 +130,10 @@ TEST_F(CliView, ThePagesStatesAreTheWaypointsRecomputed) {
     data.has_solution = true;
     const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, w.q);
     ASSERT_EQ(fk.status, kinematics::FkStatus::Ok);
-    const std::vector<kinematics::BackbonePoint> b = kinematics::sampleBackbone(model, data, 2e-3);
+    // Samples that round together (a tube ending where another does) are one point.
+    std::vector<kinematics::BackbonePoint> b;
+    for (const kinematics::BackbonePoint& f : kinematics::sampleBackbone(model, data, 2e-3))
+      if (b.empty() || f.s - b.back().s > 1e-9) b.push_back(f);
     ASSERT_EQ(offsets[k + 1] - offsets[k], b.size()) << "waypoint " << k;
     for (std::size_t p = 0; p < b.size(); ++p) {
       const Eigen::Vector3d x = 1e3 * (scene.worldFromBase() * b[p].frame.translation());
@@ -143,7 +146,7 @@ TEST_F(CliView, ThePagesStatesAreTheWaypointsRecomputed) {
       const std::uint32_t n = ends[3 * k + i];
       ASSERT_LE(n, b.size());
       const double end = w.q.translation[i] + model.tube(i).length;
-      if (end > 0.0) {
+      if (end > 1e-9) {
         ASSERT_GT(n, 0u);
         EXPECT_NEAR(b[n - 1].s, end, 1e-9) << "waypoint " << k << " tube " << i;
       } else {
@@ -154,7 +157,7 @@ TEST_F(CliView, ThePagesStatesAreTheWaypointsRecomputed) {
       }
     }
     // The innermost tube is the tip (none is out at the fully retracted start).
-    if (w.q.translation[2] + model.tube(2).length > 0.0) {
+    if (w.q.translation[2] + model.tube(2).length > 1e-9) {
       EXPECT_EQ(ends[3 * k + 2], b.size());
     }
     const environment::SceneCheck c = checker.check(data);
@@ -250,6 +253,8 @@ TEST_F(CliView, RefusalsWriteNothing) {
     EXPECT_NE((r.err + r.out).find(c.says), std::string::npos) << r.err << r.out;
     EXPECT_EQ(readWholeFile(page), "old") << c.says;
   }
+  EXPECT_FALSE(fs::exists(dir_ / "view.png"));
+  EXPECT_FALSE(fs::exists(dir_ / "no"));
   // Without three.js: the message says what to install; the old page stays.
   ::setenv("CANNULA_THREE_JS_DIR", dir_.c_str(), 1);
   const cannula::test::CliResult r =

@@ -63,7 +63,9 @@ TEST(Viewer, ThePointBoundIsTheLongestTubeOverTheSpacing) {
 }
 
 TEST(Viewer, NamesThatCouldEndTheScriptSurviveAndNoObstacleMeansInfiniteClearance) {
-  const std::string name = "x</script><script>alert(1)</script>";
+  // "</script>" would end the data's element; after "<!--<script" the HTML parser would not
+  // end it at its own "</script>" either.
+  const std::string name = "x</script><script>alert(1)</script><!--<script>";
   const environment::Scene scene = bareScene(name);
   const kinematics::RobotModel& model = scene.robot();
   kinematics::KinematicsData data(model);
@@ -73,8 +75,9 @@ TEST(Viewer, NamesThatCouldEndTheScriptSurviveAndNoObstacleMeansInfiniteClearanc
   planning::ViewOptions options;
   options.title = name;
   const planning::ViewPage page = planning::stateView(scene, q, data, fk.stability_margin, options);
-  // The only "</script>" after the data's start is the data's own end.
+  // The data holds no '<' at all: the only "</script>" after its start is its own end.
   EXPECT_EQ(page.html.find(name), std::string::npos);
+  EXPECT_EQ(page.html.find("<!--<script"), std::string::npos);
   const json d = pageData(page.html);
   EXPECT_EQ(d["robot"]["name"], name);
   EXPECT_EQ(d["robot"]["tubes"][0]["name"], name);
@@ -105,19 +108,36 @@ TEST(Viewer, RefusesWhatItCannotShow) {
   refused(o, "backbone_spacing");
   o.backbone_spacing = 1e-9;  // 3e8 points for one state
   refused(o, "more than");
+  o.backbone_spacing = 3e-7;  // 1e6 points for one state: sampleBackbone's own limit
+  refused(o, "per state");
   o = {};
   o.view_direction = Eigen::Vector3d::Zero();
   refused(o, "view_direction");
-  // A trajectory of another robot, and one without waypoints.
+  EXPECT_THROW(planning::requireViewPath("view.png"), Error);
+  EXPECT_THROW(planning::requireViewPath("/no/such/folder/view.html"), Error);
+  EXPECT_NO_THROW(planning::requireViewPath("VIEW.HTM"));
+  const auto refusedTrajectory = [&](const planning::Trajectory& t, const std::string& says) {
+    try {
+      planning::trajectoryView(scene, t);
+      ADD_FAILURE() << "accepted, expected: " << says;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+    }
+  };
+  // A trajectory of another robot (one good waypoint), and one without waypoints.
+  planning::Waypoint w;
+  w.q = q;
+  w.psi = data.psi;
   planning::Trajectory t;
   t.robot_name = "another";
   t.joint_names = planning::jointNames(model);
-  EXPECT_THROW(planning::trajectoryView(scene, t), Error);
+  t.waypoints = {w};
+  refusedTrajectory(t, "robot: expected 'three-tube'");
   t.robot_name = model.name();
-  EXPECT_THROW(planning::trajectoryView(scene, t), Error);
+  EXPECT_NO_THROW(planning::trajectoryView(scene, t));
+  t.waypoints.clear();
+  refusedTrajectory(t, "no waypoint");
   // A waypoint whose psi is far from any equilibrium the solver reaches is named.
-  planning::Waypoint w;
-  w.q = q;
   w.psi = kinematics::TubeVector::Constant(3, NAN);
   t.waypoints = {w};
   try {

@@ -968,7 +968,7 @@ min_margin.)doc");
   // --- the tubes as meshes ----------------------------------------------------------------------
   m.def(
       "export_tubes",
-      [](const ScenePtr& scene, const std::string& path, py::object trajectory, double time,
+      [](const ScenePtr& scene, const std::string& path, py::object trajectory, py::object time,
          py::object translation, py::object rotation, int segments, double spacing) {
         const ck::RobotModel& model = scene->robot();
         cannula::environment::requireTubeMeshPath(path);
@@ -986,12 +986,14 @@ min_margin.)doc");
                   ? trajectory.cast<PyTrajectory>().t
                   : cp::readTrajectoryJson(py::str(trajectory).cast<std::string>());
           cp::requireTrajectoryOf(t, model, "trajectory");
-          const cp::TrajectoryState state = cp::trajectoryStateAt(t, time);
+          const cp::TrajectoryState state =
+              cp::trajectoryStateAt(t, time.is_none() ? 0.0 : time.cast<double>());
           q = state.q;
           psi = state.psi;
         } else {
           if (translation.is_none() || rotation.is_none())
             throw Error("export_tubes: give a trajectory, or translation and rotation");
+          if (!time.is_none()) throw Error("export_tubes: time: only with a trajectory");
           q = configuration(model, translation.cast<Eigen::VectorXd>(),
                             rotation.cast<Eigen::VectorXd>());
         }
@@ -1037,12 +1039,12 @@ min_margin.)doc");
         d["psi"] = fk.psi;
         return py::module_::import("types").attr("SimpleNamespace")(**d);
       },
-      py::arg("scene"), py::arg("path"), py::arg("trajectory") = py::none(), py::arg("time") = 0.0,
-      py::arg("translation") = py::none(), py::arg("rotation") = py::none(),
-      py::arg("segments") = 32, py::arg("spacing") = 1e-3,
+      py::arg("scene"), py::arg("path"), py::arg("trajectory") = py::none(),
+      py::arg("time") = py::none(), py::arg("translation") = py::none(),
+      py::arg("rotation") = py::none(), py::arg("segments") = 32, py::arg("spacing") = 1e-3,
       R"doc(
 Writes the tubes as closed triangle meshes, as `cannula export` does (environment/tube_mesh.hpp):
-of a trajectory's state at `time` (s; the joints interpolated between its waypoints, psi from
+of a trajectory's state at `time` (s, default 0; the joints interpolated between its waypoints, psi from
 theirs) or of one configuration (translation, rotation: m, rad) turned from rest; each tube the
 solid of its outer radius, in the scene's world frame and length unit, by the extension of
 `path`: .stl, .ply, .obj or .glb, atomically. segments: vertices per ring (3 to 1024); spacing
@@ -1058,6 +1060,7 @@ of another robot.)doc");
          py::object translation, py::object rotation, double spacing, py::object view_direction,
          const std::string& title) {
         const ck::RobotModel& model = scene->robot();
+        cp::requireViewPath(path);
         cp::ViewOptions o;
         o.backbone_spacing = spacing;
         o.title = title;

@@ -4,7 +4,6 @@
 /// it), written atomically.
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <iostream>
 #include <memory>
@@ -35,17 +34,6 @@ struct ViewArgs {
   bool json = false;
 };
 
-/// Throws cannula::Error naming the option unless `path` ends in .html or .htm (any case).
-void requireHtmlPath(const std::string& path) {
-  std::string lower = path;
-  for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  const auto ends = [&lower](const std::string& e) {
-    return lower.size() > e.size() && lower.compare(lower.size() - e.size(), e.size(), e) == 0;
-  };
-  if (!ends(".html") && !ends(".htm"))
-    throw Error("--out: expected a page ending in .html, got '" + path + "'");
-}
-
 int runView(const ViewArgs& a) {
   const environment::Scene scene = environment::Scene::load(a.scene);
   const kinematics::RobotModel& model = scene.robot();
@@ -66,12 +54,16 @@ int runView(const ViewArgs& a) {
     options.view_direction = d;
   }
   // Refused before any work: a name that is not a page, a folder that does not exist.
-  requireHtmlPath(a.out);
   requireWritableDirectory(a.out, "--out");
-  // Too many backbone points, in the user's unit before anything is computed.
+  planning::requireViewPath(a.out);
+  // Too many backbone points, in the user's unit before anything is computed: per state
+  // (sampleBackbone's limit), then per page.
   const Number spacing_given = spacing ? *spacing
                                        : Number{fmt(scale.fromMetres(options.backbone_spacing)),
                                                 scale.fromMetres(options.backbone_spacing)};
+  requireAtMost(planning::viewPointBound(model, 1, options.backbone_spacing),
+                kinematics::kMaxBackboneSamples, spacing_given, options.backbone_spacing,
+                "--spacing", scale, "backbone points per state at most");
 
   json j = {{"command", "view"}, {"scene", a.scene}, {"length_unit", scale.unit}};
   planning::ViewPage page;
@@ -85,7 +77,13 @@ int runView(const ViewArgs& a) {
     try {
       page = planning::trajectoryView(scene, t, options);
     } catch (const Error& e) {
-      throw Error(a.trajectory + ": " + e.what());
+      // The library's messages about the trajectory say "trajectory: ...": the file's name
+      // instead. Others (three.js missing, the scene's octree) are passed on as they are.
+      const std::string m = e.what();
+      const std::string about = "trajectory: ";
+      if (m.compare(0, about.size(), about) == 0)
+        throw Error(a.trajectory + ": " + m.substr(about.size()));
+      throw;
     }
     j["trajectory"] = a.trajectory;
     j["duration_s"] = t.duration;

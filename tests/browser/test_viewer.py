@@ -52,7 +52,25 @@ def pages(tmp_path_factory):
     one = str(d / "one.html")
     cannula("view", "--scene", SCENE, "--translation=-135,-200,-265", "--rotation", "0,60,-40",
             "--out", one, "--spacing", "0.5")
-    return {"trajectory": trajectory, "one": one}
+    # Far from the world origin: a box and an octree of 100 voxels in front of the robot, and
+    # the same robot with no environment at all.
+    with open(d / "voxels.xyz", "w") as f:
+        for i in range(10):
+            for j in range(10):
+                f.write("%g %g 335.5\n" % (195.5 + i, 15.5 + j))
+    robot = os.path.join(SOURCE, "environments", "robots", "three_tube.yaml")
+    base = "length_unit: mm\nrobot: %s\nbase_pose: {position: [200, 20, 300]}\n" % robot
+    box = "  - {type: box, size: [4, 4, 4], pose: {position: [215, 20, 335]}, role: obstacle}\n"
+    octree = "  - {type: octree, file: voxels.xyz, resolution: 1, role: obstacle}\n"
+    for name, entries in (("octree", octree), ("box", box), ("both", box + octree), ("bare", "")):
+        with open(d / (name + ".yaml"), "w") as f:
+            f.write(base + ("environment:\n" + entries if entries else ""))
+    pages = {"trajectory": trajectory, "one": one}
+    for name in ("octree", "box", "both", "bare"):
+        pages[name] = str(d / (name + ".html"))
+        cannula("view", "--scene", str(d / (name + ".yaml")), "--translation=-120,-160,-200",
+                "--rotation", "0,0,0", "--out", pages[name])
+    return pages
 
 
 def closest_colour(pixel, colours):
@@ -173,9 +191,56 @@ def test_the_plots_and_the_cut_away(browser, pages):
                            "cannulaView.setLayer('closest', false); cannulaView.setLayer('base', false);"
                            "cannulaView.view(null, 'scene')")
     whole = airway_pixels()
-    browser.execute_script("cannulaView.setCut('z', 0.3)")
-    cut = airway_pixels()
+    kept = []
+    for u in (0.05, 0.3, 0.7, 0.95):
+        browser.execute_script("cannulaView.setCut('z', arguments[0])", u)
+        kept.append(airway_pixels())
+    # The cut keeps what lies below it along z: more of the airway the higher it is.
     assert whole > 1000
-    assert cut < 0.8 * whole
+    assert kept == sorted(kept) and kept[0] < kept[-1]
+    assert kept[1] < 0.5 * whole
     browser.execute_script("cannulaView.setCut('off', 0)")
     assert airway_pixels() == whole
+
+
+def voxel_pixels(browser):
+    """Pixels of the obstacles' grey (blue a little above red and green) on the canvas."""
+    return browser.execute_script(
+        "cannulaView.render(); const c = document.querySelector('#view canvas');"
+        "const gl = c.getContext('webgl'); const d = new Uint8Array(c.width * c.height * 4);"
+        "gl.readPixels(0, 0, c.width, c.height, gl.RGBA, gl.UNSIGNED_BYTE, d); let n = 0;"
+        "for (let i = 0; i < d.length; i += 4) { const r = d[i], g = d[i+1], b = d[i+2];"
+        " n += b > r + 3 && b > g - 2 && r < 200 && Math.abs(r - g) < 20; } return n")
+
+
+def test_octree_voxels_and_obstacles_far_from_the_origin_are_drawn(browser, pages):
+    def grey(page):
+        headless_view.open_page(browser, page)
+        browser.execute_script("for (const l of ['robot', 'base', 'closest']) cannulaView.setLayer(l, false);"
+                               "cannulaView.view([1, 1, 1], 'robot')")
+        return voxel_pixels(browser)
+    # The scene lies 300 mm from the world origin, out of the view: the voxels are drawn all the
+    # same, alone and beside a mesh obstacle.
+    octree, box, both = grey(pages["octree"]), grey(pages["box"]), grey(pages["both"])
+    assert octree > 100 and box > 20, (octree, box)
+    assert both > box + 0.5 * octree, (octree, box, both)
+    # Hidden, nothing of that grey is left: what was counted was the obstacles.
+    browser.execute_script("cannulaView.setLayer('obstacles', false)")
+    assert voxel_pixels(browser) == 0
+    # The same robot with no environment: no obstacle grey, clearance infinite.
+    assert grey(pages["bare"]) == 0
+    assert "clearance \u221e" in browser.find_element("id", "info").text
+
+
+def test_dragging_orbits_the_camera(browser, pages):
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    headless_view.open_page(browser, pages["one"])
+    canvas = browser.find_element("css selector", "#view canvas")
+    for dx, dy in ((150, 0), (0, 60)):
+        before = browser.execute_script("return cannulaView.tip()")
+        ActionChains(browser).move_to_element(canvas).click_and_hold().move_by_offset(dx, dy) \
+            .release().perform()
+        after = browser.execute_script("return cannulaView.tip()")
+        moved = ((after[0] - before[0]) ** 2 + (after[1] - before[1]) ** 2) ** 0.5
+        assert moved > 5, "a drag of (%d, %d) px moved the tip %.1f px" % (dx, dy, moved)

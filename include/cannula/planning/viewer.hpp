@@ -55,15 +55,21 @@ struct ViewPage {
 /// The most backbone points a page holds over all its states (about 50 MB of page).
 inline constexpr double kMaxViewPoints = 3e6;
 
-/// An upper bound of the backbone points a page of `states` states of `model` at `spacing` (m)
-/// holds, before anything is computed: states * (longest tube / spacing + 2). Throws
-/// cannula::Error when spacing is not positive and finite.
+/// The backbone points a page of `states` states of `model` at `spacing` (m) holds at most, to
+/// within one point per backbone piece, before anything is computed: states * (longest tube /
+/// spacing + 2) (sampleBackbone adds the pieces' boundaries). Throws cannula::Error when spacing
+/// is not positive and finite.
 double viewPointBound(const kinematics::RobotModel& model, std::size_t states, double spacing);
+
+/// Throws cannula::Error naming `path` unless it ends in .html or .htm (any case) and its folder
+/// exists: what a page is written to (checked before any work).
+void requireViewPath(const std::string& path);
 
 /// The page of trajectory `t` in `scene`. Throws cannula::Error naming the problem when t is not
 /// of the scene's robot (its name and joints), has no waypoint, a waypoint's equilibrium does not
 /// converge from its psi, options are out of range, the page would hold more than
-/// kMaxViewPoints backbone points (before computing them), or three.js is not found
+/// kMaxViewPoints backbone points in all or kinematics::kMaxBackboneSamples in one state (before
+/// computing them), or three.js is not found
 /// (threeJsDirectory(); the message says what to install).
 ViewPage trajectoryView(const environment::Scene& scene, const Trajectory& t,
                         const ViewOptions& options = {});

@@ -1,8 +1,12 @@
 #include "cannula/planning/state_space.hpp"
 
+#include <ompl/base/spaces/RealVectorStateProjections.h>
+
 #include <algorithm>
 #include <cmath>
+#include <random>
 
+#include "cannula/constants.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
 
@@ -142,6 +146,32 @@ std::uint64_t JointStateSpace::nextSamplerSeed() const {
   z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
   z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
   return z ^ (z >> 31);
+}
+
+void JointStateSpace::registerProjections() {
+  const unsigned n = getDimension();
+  if (n <= 2) {
+    ob::RealVectorStateSpace::registerProjections();
+    return;
+  }
+  const unsigned p = std::max(2u, static_cast<unsigned>(std::ceil(std::log(double(n)))));
+  // Gaussian entries (Box-Muller on a fixed-seed mt19937_64, its raw bits made uniform in
+  // (0, 1], the same on every platform), rows made orthonormal (Gram-Schmidt), columns scaled by
+  // 1 / the bounds' extent, as OMPL's ProjectionMatrix::ComputeRandom does.
+  std::mt19937_64 rng(0x63616e6e756c61ull);
+  const auto uniform = [&rng] { return (static_cast<double>(rng() >> 11) + 1.0) * 0x1p-53; };
+  ob::ProjectionMatrix::Matrix m(p, n);
+  for (unsigned r = 0; r < p; ++r)
+    for (unsigned c = 0; c < n; ++c)
+      m(r, c) = std::sqrt(-2.0 * std::log(uniform())) * std::cos(2.0 * kPi * uniform());
+  for (unsigned r = 0; r < p; ++r) {
+    for (unsigned k = 0; k < r; ++k) m.row(r) -= m.row(r).dot(m.row(k)) * m.row(k);
+    m.row(r).normalize();
+  }
+  const std::vector<double> extent = getBounds().getDifference();
+  for (unsigned c = 0; c < n; ++c)
+    if (extent[c] > 0.0) m.col(c) /= extent[c];
+  registerDefaultProjection(std::make_shared<ob::RealVectorLinearProjectionEvaluator>(this, m));
 }
 
 ob::StateSamplerPtr JointStateSpace::allocDefaultStateSampler() const {

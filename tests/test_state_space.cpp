@@ -266,3 +266,34 @@ TEST(StateSpace, RefusesBadOptions) {
 
 }  // namespace
 }  // namespace cannula::test
+
+namespace cannula::test {
+namespace {
+
+TEST(StateSpace, TheDefaultProjectionIsTheSameInEverySpace) {
+  // OMPL's own draws its matrix from the process-wide generator: two spaces in one process got
+  // two different projections (and KPIECE two different grids for one seed).
+  const RobotModel m(threeTubeSpec());
+  auto a = std::make_shared<JointStateSpace>(m);
+  auto b = std::make_shared<JointStateSpace>(m);
+  a->setup();
+  b->setup();
+  const ob::ProjectionEvaluatorPtr pa = a->getDefaultProjection();
+  const ob::ProjectionEvaluatorPtr pb = b->getDefaultProjection();
+  ASSERT_EQ(pa->getDimension(), 2u);  // max(2, ceil(ln 6))
+  ob::ScopedState<> s(a);
+  Eigen::VectorXd xa(2), xb(2);
+  for (int k = 0; k < 6; ++k) {
+    for (unsigned j = 0; j < a->getDimension(); ++j) s[j] = 0.01 * (k + 1) * (j + 1);
+    pa->project(s.get(), xa);
+    pb->project(s.get(), xb);
+    EXPECT_EQ(xa, xb);
+  }
+  // Not degenerate: the two projected coordinates of distinct states differ.
+  s.random();
+  pa->project(s.get(), xa);
+  EXPECT_GT(xa.norm(), 0.0);
+}
+
+}  // namespace
+}  // namespace cannula::test

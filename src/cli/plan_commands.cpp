@@ -422,7 +422,7 @@ void registerPlanCommands(CLI::App& app, Action& action) {
         "--iterations", args->iterations,
         "deterministic mode: at most this many planner iterations, goal states by a count of IK "
         "queries, nothing bounded by the wall clock, so a seed gives the same path on any "
-        "machine (not prmstar, lazyprm)");
+        "machine (not prmstar, lazyprm, kpiece, stride)");
     sub->add_option("--goal-attempts", args->goal_attempts,
                     "with --iterations: IK queries for goal states (default 200)")
         ->needs(iterations);

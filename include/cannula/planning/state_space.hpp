@@ -75,6 +75,12 @@ class JointStateSpace : public ompl::base::RealVectorStateSpace {
   bool satisfiesBounds(const ompl::base::State* state) const override;
   void enforceBounds(ompl::base::State* state) const override;
   ompl::base::StateSamplerPtr allocDefaultStateSampler() const override;
+  /// The default projection (KPIECE, BKPIECE, STRIDE): OMPL's own for a real vector space, a
+  /// random linear projection to max(2, ceil(ln dimension)) dimensions with its columns scaled
+  /// by the bounds, but drawn from a fixed seed: OMPL draws it from its process-wide generator,
+  /// seeded from the clock, so those planners differed from run to run with one seed. Spaces of
+  /// dimension 2 or less keep OMPL's identity projection.
+  void registerProjections() override;
 
  private:
   const kinematics::RobotModel& model_;

@@ -194,16 +194,21 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
 
 TEST_F(CliPlan, IterationsMakeThePlanDeterministic) {
   const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();
-  const auto args = [&](const std::string& out) {
-    return std::vector<std::string>{"plan",   "--scene",      kScene,       "--target",
-                                    "0,0,22", "--planner",    "rrtconnect", "--seed",
-                                    "3",      "--iterations", "3000",       "--goal-attempts",
-                                    "30",     "--out",        out};
+  const auto args = [&](const std::string& out, const std::string& planner) {
+    return std::vector<std::string>{"plan",   "--scene",      kScene,  "--target",
+                                    "0,0,22", "--planner",    planner, "--seed",
+                                    "3",      "--iterations", "3000",  "--goal-attempts",
+                                    "30",     "--out",        out,     "--no-simplify"};
   };
-  ASSERT_EQ(runJson(args(a)).value("status", ""), "solved");
-  ASSERT_EQ(runJson(args(b)).value("status", ""), "solved");
-  const json fa = json::parse(readWholeFile(a)), fb = json::parse(readWholeFile(b));
-  EXPECT_EQ(fa["waypoints"], fb["waypoints"]);
+  for (const std::string planner : {"rrtconnect", "kpiece", "stride"}) {
+    ASSERT_EQ(runJson(args(a, planner)).value("status", ""), "solved") << planner;
+    ASSERT_EQ(runJson(args(b, planner)).value("status", ""), "solved") << planner;
+    EXPECT_EQ(json::parse(readWholeFile(a))["waypoints"],
+              json::parse(readWholeFile(b))["waypoints"])
+        << planner;
+  }
+  ASSERT_EQ(runJson(args(a, "rrtconnect")).value("status", ""), "solved");
+  const json fa = json::parse(readWholeFile(a));
   EXPECT_EQ(fa["plan"]["max_iterations"], 3000);
   EXPECT_EQ(fa["plan"]["goal_attempts"], 30);
   EXPECT_EQ(fa["plan"]["time_s"], 3600.0);  // the safety net's default
@@ -216,6 +221,39 @@ TEST_F(CliPlan, IterationsMakeThePlanDeterministic) {
       run({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "0", "--out", a});
   EXPECT_EQ(bad.code, kUsage);
   EXPECT_NE(bad.err.find("--iterations"), std::string::npos) << bad.err;
+}
+
+TEST_F(CliPlan, KpieceRepeatsItselfInTheDeterministicMode) {
+  // kpiece also draws from a generator OMPL keeps to itself (its grid's), seeded from the clock
+  // unless plan sets OMPL's seed first: in this deep synthetic task, one of three runs took
+  // another path before it did.
+  const std::string src = CANNULA_SOURCE_DIR;
+  const std::string scene = (dir_ / "deep.yaml").string();
+  {
+    std::ofstream f(scene);
+    f << "length_unit: mm\nrobot: " << src << "/environments/robots/bronchial.yaml\n"
+      << "base_pose:\n  matrix:\n"
+      << "    - [0.9063077878754368, 0.0, -0.4226182599419152, -13.777355]\n"
+      << "    - [0.0, 1.0, 0.0, 0.0]\n"
+      << "    - [0.4226182599419152, 0.0, 0.9063077878754368, 149.545634]\n"
+      << "    - [0.0, 0.0, 0.0, 1.0]\n"
+      << "environment:\n  - {type: mesh, file: " << src
+      << "/environments/airways/bronchial_tree.stl, length_unit: mm, role: lumen}\n";
+  }
+  json first;
+  for (int k = 0; k < 4; ++k) {
+    const std::string out = (dir_ / ("k" + std::to_string(k) + ".json")).string();
+    ASSERT_EQ(runJson({"plan", "--scene", scene, "--target=-26.154,-11.51,181.182", "--planner",
+                       "kpiece", "--seed", "1", "--iterations", "3000", "--goal-attempts", "30",
+                       "--no-simplify", "--out", out})
+                  .value("status", ""),
+              "solved");
+    const json w = json::parse(readWholeFile(out))["waypoints"];
+    if (k == 0)
+      first = w;
+    else
+      EXPECT_EQ(w, first) << "run " << k;
+  }
 }
 
 TEST_F(CliPlan, ExportWritesTheTubesOfATrajectorysState) {

@@ -3,6 +3,7 @@
 
 #include "plan_commands.hpp"
 
+#include <ompl/util/RandomNumbers.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -134,6 +135,18 @@ int planExitCode(planning::PlanStatus s) {
   return kExitInternal;
 }
 
+/// OMPL seeds the generators it keeps to itself (KPIECE's grid, STRIDE's tree) from the clock
+/// unless its process-wide seed is set before the first generator is made: set from --seed,
+/// once per process and before anything of OMPL exists, so that the deterministic mode holds
+/// for those planners too. (A later call would only log OMPL's complaint: a process that runs
+/// several commands, the command-line fuzz target, keeps the first seed.)
+void seedOmplOnce(std::uint64_t seed) {
+  static bool seeded = false;
+  if (seeded) return;
+  seeded = true;
+  ompl::RNG::setSeed(static_cast<std::uint_fast32_t>((seed ^ (seed >> 32)) | 1u));
+}
+
 int runPlan(const PlanArgs& a) {
   // From here on SIGINT and SIGTERM stop the query (checked below and polled by the planner)
   // instead of killing the process: before a path is found nothing is written after one; after,
@@ -191,6 +204,7 @@ int runPlan(const PlanArgs& a) {
   }
   if (!a.time.empty()) request.time = parsePositive(a.time, "--time").value;
   if (!a.seed.empty()) request.seed = parseUnsigned64(a.seed, "--seed");
+  seedOmplOnce(request.seed);
   request.simplify = !a.no_simplify;
   request.validity = parseValidity(a.clearance, a.min_margin, scale);
   const planning::JointLimits limits = parseLimits(a.limits, scale);
@@ -422,7 +436,7 @@ void registerPlanCommands(CLI::App& app, Action& action) {
         "--iterations", args->iterations,
         "deterministic mode: at most this many planner iterations, goal states by a count of IK "
         "queries, nothing bounded by the wall clock, so a seed gives the same path on any "
-        "machine (not prmstar, lazyprm, kpiece, stride)");
+        "machine (not prmstar, lazyprm)");
     sub->add_option("--goal-attempts", args->goal_attempts,
                     "with --iterations: IK queries for goal states (default 200)")
         ->needs(iterations);

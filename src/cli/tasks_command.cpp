@@ -396,7 +396,8 @@ void registerTasksCommand(CLI::App& app, Action& action) {
                   "default 3600)");
   sub->add_option("--iterations", args->iterations,
                   "deterministic mode, as plan --iterations: the same seed gives the same "
-                  "results on any machine and with any --jobs");
+                  "results on any machine and with any --jobs (not prmstar, lazyprm, kpiece, "
+                  "stride)");
   sub->add_option("--seed", args->seed, "random seed of the run (default 1)");
   sub->add_option("--jobs", args->jobs, "tasks planned at once (default 0: every hardware thread)");
   sub->add_option("--planner", args->planner,

@@ -289,6 +289,13 @@ struct PyTrajectory {
   cp::Trajectory t;
 };
 
+/// A Trajectory argument: a Trajectory object or the path of a trajectory JSON file.
+cp::Trajectory trajectoryArgument(const py::object& trajectory) {
+  return py::isinstance<PyTrajectory>(trajectory)
+             ? trajectory.cast<PyTrajectory>().t
+             : cp::readTrajectoryJson(py::str(trajectory).cast<std::string>());
+}
+
 PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double backbone_spacing) {
   if (p.result.status != cp::PlanStatus::Solved) {
     throw Error(std::string("trajectory: the plan is not solved (status ") +
@@ -934,9 +941,7 @@ cannula.Error.)doc");
       "validate",
       [](const ScenePtr& scene, py::object trajectory, double clearance, double min_margin,
          double speed, double acc, double rspeed, double racc) {
-        cp::Trajectory t = py::isinstance<PyTrajectory>(trajectory)
-                               ? trajectory.cast<PyTrajectory>().t
-                               : cp::readTrajectoryJson(py::str(trajectory).cast<std::string>());
+        cp::Trajectory t = trajectoryArgument(trajectory);
         const cp::ValidityOptions v = validity(clearance, min_margin);
         const cp::JointLimits l = jointLimits(speed, acc, rspeed, racc);
         cp::TrajectoryCheck c;
@@ -981,10 +986,7 @@ min_margin.)doc");
         if (!trajectory.is_none()) {
           if (!translation.is_none() || !rotation.is_none())
             throw Error("export_tubes: give a trajectory, or translation and rotation, not both");
-          const cp::Trajectory t =
-              py::isinstance<PyTrajectory>(trajectory)
-                  ? trajectory.cast<PyTrajectory>().t
-                  : cp::readTrajectoryJson(py::str(trajectory).cast<std::string>());
+          const cp::Trajectory t = trajectoryArgument(trajectory);
           cp::requireTrajectoryOf(t, model, "trajectory");
           const cp::TrajectoryState state =
               cp::trajectoryStateAt(t, time.is_none() ? 0.0 : time.cast<double>());
@@ -1071,10 +1073,7 @@ of another robot.)doc");
         if (!trajectory.is_none()) {
           if (!translation.is_none() || !rotation.is_none())
             throw Error("write_view: give a trajectory, or translation and rotation, not both");
-          const cp::Trajectory t =
-              py::isinstance<PyTrajectory>(trajectory)
-                  ? trajectory.cast<PyTrajectory>().t
-                  : cp::readTrajectoryJson(py::str(trajectory).cast<std::string>());
+          const cp::Trajectory t = trajectoryArgument(trajectory);
           py::gil_scoped_release release;
           page = cp::trajectoryView(*scene, t, o);
         } else {

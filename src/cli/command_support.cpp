@@ -149,4 +149,19 @@ int solveState(const kinematics::RobotModel& model, const kinematics::Configurat
   return kExitOk;
 }
 
+CLI::Option* addSceneStateOptions(CLI::App& sub, std::string& scene, std::string& trajectory,
+                                  std::string& translation, std::string& rotation) {
+  sub.add_option("--scene", scene, "scene file (YAML)")->required();
+  CLI::Option* t =
+      sub.add_option("--trajectory", trajectory, "trajectory file (JSON, from cannula plan)");
+  CLI::Option* p = sub.add_option("--translation", translation,
+                                  "translations, one per tube (the scene's length unit)")
+                       ->excludes(t);
+  CLI::Option* r = sub.add_option("--rotation", rotation, "rotations, one per tube (deg)")
+                       ->needs(p)
+                       ->excludes(t);
+  p->needs(r);
+  return t;
+}
+
 }  // namespace cannula::cli

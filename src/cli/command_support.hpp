@@ -4,6 +4,7 @@
 /// (check_command.cpp) and `export` (export_command.cpp) share: the loaded robot file and the JSON
 /// and text pieces of their output. Private to the command-line tool.
 
+#include <CLI/CLI.hpp>
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -78,5 +79,11 @@ int solveState(const kinematics::RobotModel& model, const kinematics::Configurat
                const std::optional<kinematics::TubeVector>& psi, const LengthScale& scale,
                const nlohmann::json& j, bool as_json, kinematics::KinematicsData& data,
                kinematics::FkResult& fk, bool* snapped = nullptr);
+
+/// The options naming the state `export` and `view` show: --scene (required), --trajectory, and
+/// --translation with --rotation (both or neither, not with --trajectory), into the given
+/// strings. Returns the --trajectory option (for the options that need it).
+CLI::Option* addSceneStateOptions(CLI::App& sub, std::string& scene, std::string& trajectory,
+                                  std::string& translation, std::string& rotation);
 
 }  // namespace cannula::cli

@@ -133,18 +133,10 @@ void registerExportCommand(CLI::App& app, Action& action) {
                              {kExitOutsideLimits},
                              {kExitNotConverged, "the equilibrium solver did not converge"},
                              {kExitInternal}}));
-  sub->add_option("--scene", args->scene, "scene file (YAML)")->required();
-  auto* trajectory = sub->add_option("--trajectory", args->trajectory,
-                                     "trajectory file (JSON, from cannula plan)");
+  CLI::Option* trajectory =
+      addSceneStateOptions(*sub, args->scene, args->trajectory, args->translation, args->rotation);
   sub->add_option("--time", args->time, "time along the trajectory (s; default 0)")
       ->needs(trajectory);
-  auto* translation = sub->add_option("--translation", args->translation,
-                                      "translations, one per tube (the scene's length unit)")
-                          ->excludes(trajectory);
-  sub->add_option("--rotation", args->rotation, "rotations, one per tube (deg)")
-      ->needs(translation)
-      ->excludes(trajectory);
-  translation->needs(sub->get_option("--rotation"));
   sub->add_option("--out", args->out, "mesh file to write: .stl, .ply, .obj or .glb")->required();
   sub->add_option("--segments", args->segments,
                   "vertices around each ring (3 to 1024; default 32)");

@@ -143,16 +143,7 @@ void registerViewCommand(CLI::App& app, Action& action) {
                              {kExitOutsideLimits},
                              {kExitNotConverged, "the equilibrium solver did not converge"},
                              {kExitInternal}}));
-  sub->add_option("--scene", args->scene, "scene file (YAML)")->required();
-  auto* trajectory = sub->add_option("--trajectory", args->trajectory,
-                                     "trajectory file (JSON, from cannula plan)");
-  auto* translation = sub->add_option("--translation", args->translation,
-                                      "translations, one per tube (the scene's length unit)")
-                          ->excludes(trajectory);
-  sub->add_option("--rotation", args->rotation, "rotations, one per tube (deg)")
-      ->needs(translation)
-      ->excludes(trajectory);
-  translation->needs(sub->get_option("--rotation"));
+  addSceneStateOptions(*sub, args->scene, args->trajectory, args->translation, args->rotation);
   sub->add_option("--out", args->out, "page to write (.html)")->required();
   sub->add_option("--spacing", args->spacing,
                   "largest distance between backbone points (length unit; default 1 mm)");

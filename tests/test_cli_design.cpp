@@ -3,6 +3,7 @@
 // --json; refused input writes nothing.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <nlohmann/json.hpp>
 
 #include "cannula/io/robot_file.hpp"
@@ -76,6 +77,29 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
     }
   }
   EXPECT_EQ(j["history"].back()["best_solved"], j["score"]["solved"]);
+  // The evidence for unsolved tasks: per task the furthest stage of any design evaluated, never
+  // short of the written design's; the robot file lists it for the tasks the design leaves.
+  EXPECT_EQ(j["designs_evaluated"], j["evaluations"]);
+  ASSERT_EQ(j["furthest"].size(), 3u);
+  const std::vector<std::string> order = {"base_outside_lumen",
+                                          "target_outside_lumen",
+                                          "out_of_reach",
+                                          "start_invalid",
+                                          "no_goal",
+                                          "no_path",
+                                          "validation_failed",
+                                          "solved"};
+  const auto rank = [&](const nlohmann::json& t) {
+    return std::find(order.begin(), order.end(), t["stage"].get<std::string>()) - order.begin();
+  };
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(j["furthest"][i]["id"], j["tasks"][i]["id"]);
+    EXPECT_GE(rank(j["furthest"][i]), rank(j["tasks"][i]));
+    EXPECT_LT(rank(j["furthest"][i]), static_cast<long>(order.size()));
+  }
+  EXPECT_EQ(text.find("# Unsolved tasks, the furthest any of the ") != std::string::npos,
+            solved < 3)
+      << text;
 
   // Same seed, same design: the file is the same except the search time.
   const std::string again = (dir_ / "again.yaml").string();

@@ -303,6 +303,57 @@ TEST_F(TorusDesign, TargetsOutsideTheLumenAreOutForEveryDesign) {
   EXPECT_EQ(e.solved, 3);
 }
 
+TEST_F(TorusDesign, FurthestOutcomesAreTheBestStageOfAnyDesignEvaluated) {
+  std::vector<io::PlanningTask> tasks = design_fixture::torusTasks();
+  io::PlanningTask outside;
+  outside.id = "outside";
+  outside.target = design_fixture::onCircle(60.0) + Eigen::Vector3d(0, 2.3e-3, 0);
+  tasks.push_back(outside);
+  design::Objective objective(*scene_, tasks, *space_, options(2));
+  // Before any evaluation: the screening (the excluded task's stage; the others not reached).
+  std::vector<design::TaskOutcome> f = objective.furthestOutcomes();
+  ASSERT_EQ(f.size(), 4u);
+  EXPECT_EQ(f[3].stage, design::TaskStage::TargetOutsideLumen);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(f[i].stage, design::TaskStage::OutOfReach);
+    EXPECT_TRUE(std::isinf(f[i].closest_tip_distance));
+  }
+  // Two designs; per task the later stage of the two (the closer tip among out-of-reach ones,
+  // the larger clearance among solved ones), whichever order they come in.
+  const design::Evaluation a = objective.evaluate(withCurvature(20.0));
+  const design::Evaluation b = objective.evaluate(withCurvature(40.0));
+  const auto expected = [&](std::size_t i) {
+    const design::TaskOutcome& x = a.tasks[i];
+    const design::TaskOutcome& y = b.tasks[i];
+    if (x.stage != y.stage) return static_cast<int>(x.stage) > static_cast<int>(y.stage) ? x : y;
+    if (x.stage == design::TaskStage::OutOfReach)
+      return x.closest_tip_distance <= y.closest_tip_distance ? x : y;
+    if (x.stage == design::TaskStage::Solved) return x.min_clearance >= y.min_clearance ? x : y;
+    return x;
+  };
+  f = objective.furthestOutcomes();
+  ASSERT_LT(a.solved, b.solved);  // the two differ, so the maximum is not one design's outcome
+  for (std::size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(f[i].stage, expected(i).stage) << i;
+    EXPECT_EQ(f[i].closest_tip_distance, expected(i).closest_tip_distance) << i;
+    EXPECT_EQ(f[i].min_clearance, expected(i).min_clearance) << i;
+  }
+  design::Objective reversed(*scene_, tasks, *space_, options(1));
+  reversed.evaluate(withCurvature(40.0));
+  reversed.evaluate(withCurvature(20.0));
+  const std::vector<design::TaskOutcome> g = reversed.furthestOutcomes();
+  for (std::size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(g[i].stage, f[i].stage) << i;
+    EXPECT_EQ(g[i].closest_tip_distance, f[i].closest_tip_distance) << i;
+  }
+  // A robot given for comparison is not a design of the space: it changes nothing.
+  design::Objective fresh(*scene_, tasks, *space_, options(1));
+  fresh.evaluate(std::make_shared<const kinematics::RobotModel>(
+      design::robotSpec(*space_, withCurvature(40.0))));
+  for (const design::TaskOutcome& o : fresh.furthestOutcomes())
+    EXPECT_NE(o.stage, design::TaskStage::Solved);
+}
+
 TEST_F(TorusDesign, SearchFindsTheCurvatureOfTheLumenDeterministically) {
   design::SearchOptions so;
   so.population = 8;
@@ -316,6 +367,10 @@ TEST_F(TorusDesign, SearchFindsTheCurvatureOfTheLumenDeterministically) {
   EXPECT_EQ(ra.stopped_by, "generations");
   EXPECT_EQ(ra.generations, 6);
   EXPECT_EQ(ra.fitness_calls, 8 * 7);
+  EXPECT_EQ(ra.furthest.size(), ra.evaluation.tasks.size());
+  for (std::size_t i = 0; i < ra.furthest.size(); ++i)  // the best design is one of them
+    EXPECT_GE(static_cast<int>(ra.furthest[i].stage),
+              static_cast<int>(ra.evaluation.tasks[i].stage));
   // The same seed, a fresh objective (no shared cache) and another thread count: the same design.
   design::Objective b(*scene_, design_fixture::torusTasks(), *space_, options(1));
   const design::SearchResult rb = design::searchDesign(b, so);

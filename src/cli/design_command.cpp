@@ -39,9 +39,9 @@ struct DesignArgs {
 
 std::string mmText(double metres) { return fmt(metres * 1e3); }
 
-json tasksJson(const design::Evaluation& e) {
+json tasksJson(const std::vector<design::TaskOutcome>& outcomes) {
   json out = json::array();
-  for (const design::TaskOutcome& o : e.tasks) {
+  for (const design::TaskOutcome& o : outcomes) {
     json t = {{"id", o.id},
               {"stage", design::toString(o.stage)},
               {"solved", o.stage == design::TaskStage::Solved},
@@ -200,6 +200,13 @@ int runDesign(const DesignArgs& a) {
           "; objective value " + fmt(r.evaluation.score) + ".",
       "Per task (stage reached):"};
   for (const design::TaskOutcome& o : r.evaluation.tasks) comments.push_back("  " + taskLine(o));
+  if (r.evaluation.solved < static_cast<int>(task_count)) {
+    comments.push_back("Unsolved tasks, the furthest any of the " +
+                       std::to_string(objective.evaluations()) + " designs evaluated got:");
+    for (std::size_t i = 0; i < task_count; ++i)
+      if (r.evaluation.tasks[i].stage != design::TaskStage::Solved)
+        comments.push_back("  " + taskLine(r.furthest[i]));
+  }
   if (compare)
     comments.push_back("For comparison, " + a.compare + " solves " +
                        std::to_string(compared.solved) + " of " + std::to_string(task_count) +
@@ -240,12 +247,15 @@ int runDesign(const DesignArgs& a) {
               {"fitness_calls", r.fitness_calls},
               {"time_s", r.time},
               {"score", scoreJson(r.evaluation)},
-              {"tasks", tasksJson(r.evaluation)},
+              {"tasks", tasksJson(r.evaluation.tasks)},
+              {"furthest", tasksJson(r.furthest)},
+              {"designs_evaluated", objective.evaluations()},
               {"design", tubes},
               {"history", history}};
     if (compare)
-      j["compare"] = {
-          {"robot", a.compare}, {"score", scoreJson(compared)}, {"tasks", tasksJson(compared)}};
+      j["compare"] = {{"robot", a.compare},
+                      {"score", scoreJson(compared)},
+                      {"tasks", tasksJson(compared.tasks)}};
     emit(j);
     return kExitOk;
   }

@@ -104,6 +104,19 @@ struct Objective::Impl {
   std::vector<bool> excluded;
   std::map<std::vector<long long>, Evaluation> cache;
   int evaluations = 0, hits = 0;
+  std::vector<TaskOutcome> furthest;  ///< Objective::furthestOutcomes()
+
+  /// Whether outcome `b` got further than `a` (furthestOutcomes' order).
+  static bool further(const TaskOutcome& b, const TaskOutcome& a) {
+    if (b.stage != a.stage) return static_cast<int>(b.stage) > static_cast<int>(a.stage);
+    if (b.stage == TaskStage::OutOfReach) return b.closest_tip_distance < a.closest_tip_distance;
+    if (b.stage == TaskStage::Solved) return b.min_clearance > a.min_clearance;
+    return false;
+  }
+  void record(const Evaluation& e) {
+    for (std::size_t i = 0; i < e.tasks.size() && i < furthest.size(); ++i)
+      if (further(e.tasks[i], furthest[i])) furthest[i] = e.tasks[i];
+  }
 
   Impl(const environment::Scene& s, std::vector<io::PlanningTask> t, DesignSpace sp,
        ObjectiveOptions o)
@@ -258,6 +271,8 @@ Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTa
     }
     m.screened.push_back(o);
     m.excluded.push_back(out);
+    if (!out) o.closest_tip_distance = std::numeric_limits<double>::infinity();
+    m.furthest.push_back(o);
   }
 }
 
@@ -273,6 +288,7 @@ Evaluation Objective::evaluate(const Design& design) {
   auto robot = std::make_shared<const RobotModel>(robotSpec(m.space, design));
   Evaluation e = m.evaluateRobot(robot);
   ++m.evaluations;
+  m.record(e);
   m.cache.emplace(key, e);
   return e;
 }
@@ -292,6 +308,7 @@ std::vector<int> Objective::excludedTasks() const {
   return out;
 }
 int Objective::evaluations() const { return impl_->evaluations; }
+std::vector<TaskOutcome> Objective::furthestOutcomes() const { return impl_->furthest; }
 int Objective::cacheHits() const { return impl_->hits; }
 
 }  // namespace cannula::design

@@ -124,6 +124,7 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   }
   result.design = decodeDesign(objective.space(), variables.full(pop.champion_x()));
   result.evaluation = objective.evaluate(result.design);  // cached
+  result.furthest = objective.furthestOutcomes();
   result.generations = generation;
   result.evaluations = objective.evaluations() - evaluations_before;
   result.fitness_calls = calls;

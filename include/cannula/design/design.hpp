@@ -177,6 +177,15 @@ class Objective {
   std::vector<int> excludedTasks() const;
   int evaluations() const;  ///< designs evaluated (cache misses)
   int cacheHits() const;
+  /// Per task (task-file order), the furthest any design of the space evaluated so far got:
+  /// the outcome of the latest stage reached (TaskStage order; a solved task: the solution of
+  /// the largest clearance; out of reach: the closest tip; no goal: the one design that came
+  /// first), over the evaluations() designs evaluated. The evidence that a task is
+  /// out of reach of the space as far as the search has seen it: no design solved it, and none
+  /// got past this stage. Robots given to evaluate(robot) do not count. Before any evaluation:
+  /// the screening's outcomes (the excluded tasks' stage, OutOfReach at infinite distance for
+  /// the others).
+  std::vector<TaskOutcome> furthestOutcomes() const;
 
  private:
   struct Impl;
@@ -210,6 +219,9 @@ struct SearchOptions {
 struct SearchResult {
   Design design;          ///< the best design found
   Evaluation evaluation;  ///< its score
+  /// Objective::furthestOutcomes() at the end of the search: per task the furthest stage of
+  /// any design the search evaluated (the evidence for the tasks it did not solve).
+  std::vector<TaskOutcome> furthest;
   int generations = 0;
   int evaluations = 0;     ///< designs evaluated (cache misses)
   int fitness_calls = 0;   ///< objective calls of the optimiser (cache hits included)

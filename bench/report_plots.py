@@ -44,6 +44,33 @@ def g(v, digits=3):
     return ("%." + str(digits) + "g") % v
 
 
+def median(v):
+    v = sorted(x for x in v if x is not None and not math.isnan(x))
+    if not v:
+        return float("nan")
+    n = len(v)
+    return v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2])
+
+
+def path_deviation(centreline, task):
+    """The largest distance (mm) of a task's centreline path (`path_node_ids`) from the straight
+    segment between its base origin and its target; None without the path."""
+    ids = task.get("path_node_ids")
+    if not centreline or not ids or "base_pose" not in task or "target" not in task:
+        return None
+    a = [row[3] for row in task["base_pose"][:3]]
+    b = task["target"]
+    ab = [q - p for p, q in zip(a, b)]
+    ll = sum(x * x for x in ab)
+    worst = 0.0
+    for k in ids:
+        p = centreline["nodes"][k]["xyz"]
+        ap = [q - r for r, q in zip(a, p)]
+        t = 0.0 if ll == 0 else max(0.0, min(1.0, sum(x * y for x, y in zip(ap, ab)) / ll))
+        worst = max(worst, math.sqrt(sum((ap[i] - t * ab[i]) ** 2 for i in range(3))))
+    return worst
+
+
 def table(header, rows, align=None):
     align = align or ["---"] + ["---:"] * (len(header) - 1)
     out = ["| " + " | ".join(header) + " |", "|" + "|".join(align) + "|"]
@@ -53,8 +80,9 @@ def table(header, rows, align=None):
 
 
 class Report:
-    def __init__(self, work, out, plots):
+    def __init__(self, work, out, plots, section=None, evidence=None):
         self.work, self.out, self.plots = work, out, plots
+        self.section, self.evidence = section, evidence
         self.machine = {}
         with open(os.path.join(work, "machine.txt")) as f:
             for line in f:
@@ -485,54 +513,97 @@ class Report:
             self.md.append("Skipped: the Med-MPD airways were absent when the report ran (see "
                            "`bench/report --help`, `--airways`).\n")
             return
-        labels = [(l, n) for l, n in (("shipped", "bronchial (shipped)"), ("design", "design per patient"))
-                  if os.path.isdir(os.path.join(root, l))]
-        depth = {}  # task id -> base depth (mm of centreline before the site), from the task files
+        if self.section:
+            self.md.append("Measured by `bench/report --only real-airways%s` on %s (same machine, "
+                           "commit %s; the other sections are from the run named at the top).\n"
+                           % (" --designs" if os.path.isdir(os.path.join(root, "design")) else "",
+                              self.machine.get("date"), self.machine.get("commit")))
+        names = {"shipped": "bronchial (shipped)", "design": "design per patient"}
+        labels = [(l, n) for l, n in names.items() if os.path.isdir(os.path.join(root, l))]
+        held = [(l + "_heldout", n) for l, n in labels if os.path.isdir(os.path.join(root, l + "_heldout"))]
         patients = sorted(d for d in os.listdir(os.path.join(airways, "medmpd")) if d.startswith("patient"))
+        task_of = {}  # task id -> the task (base depth, path, lumen fields), from the task files
         for pat in patients:
-            try:
-                for t in json.load(open(os.path.join(airways, "medmpd", pat, "tasks.json")))["tasks"]:
-                    depth[t["id"]] = t.get("difficulty_level_mm")
-            except (OSError, ValueError, KeyError):
-                pass
+            files = [os.path.join(airways, "medmpd", pat, "tasks.json"),
+                     os.path.join(root, "heldout_tasks", pat + ".json")]
+            for path in files:
+                try:
+                    for t in json.load(open(path))["tasks"]:
+                        task_of[t["id"]] = dict(t, patient=pat)
+                except (OSError, ValueError, KeyError):
+                    pass
         rows_of = {}
-        for label, _ in labels:
+        for label, _ in labels + held:
             for pat in patients:
                 rows_of[(label, pat)] = read_csv(os.path.join(root, label, pat, "summary.csv"))
-        self.md.append(
-            "`cannula tasks` on the 75 Med-MPD tasks (5 patients x 5 start poses x 3 base depths: "
-            "30, 60 and 90 mm of centreline between the base and the site), 5 s per task, seed 1, "
-            "every core; a task is solved when its plan passes the final snap-free, collision-free "
-            "check (the trajectories pass `cannula validate`). The design row, when present, is "
-            "one `cannula design` per patient on that patient's tasks.\n")
-        header = ["robot"] + patients + ["all"]
-        rows = []
-        for label, name in labels:
-            row, tot, n = [name], 0, 0
-            for pat in patients:
-                rs = rows_of[(label, pat)]
-                k = sum(1 for r in rs if r["status"] == "solved")
-                row.append("%d / %d" % (k, len(rs)) if rs else "-")
-                tot, n = tot + k, n + len(rs)
-            row.append("%d / %d (%.0f %%)" % (tot, n, 100.0 * tot / n) if n else "-")
-            rows.append(row)
-        self.md.append(table(header, rows, ["---"] + ["---:"] * (len(header) - 1)))
-        levels = sorted({v for v in depth.values() if v is not None})
-        if levels:
-            self.md.append("\nSolved per base depth:\n")
+
+        def solved(rs):
+            return sum(1 for r in rs if r["status"] == "solved")
+
+        def per_patient(labels_, what):
+            header = ["robot"] + patients + ["all", "mean of the patients' shares"]
             rows = []
-            for label, name in labels:
-                row = [name]
+            for label, name in labels_:
+                row, tot, n, shares = [name], 0, 0, []
+                for pat in patients:
+                    rs = rows_of[(label, pat)]
+                    k = solved(rs)
+                    row.append("%d / %d" % (k, len(rs)) if rs else "-")
+                    tot, n = tot + k, n + len(rs)
+                    if rs:
+                        shares.append(k / len(rs))
+                row.append("%d / %d (%.0f %%)" % (tot, n, 100.0 * tot / n) if n else "-")
+                row.append("%.0f %%" % (100.0 * sum(shares) / len(shares)) if shares else "-")
+                rows.append(row)
+            self.md.append(what)
+            self.md.append(table(header, rows, ["---"] + ["---:"] * (len(header) - 1)))
+
+        per_patient(labels,
+                    "`cannula tasks` on the 75 Med-MPD tasks (5 patients x 5 start poses x 3 base "
+                    "depths: 30, 60 and 90 mm of centreline between the base and the site), 5 s per "
+                    "task, seed 1, every core; a task is solved when its plan passes the final "
+                    "snap-free, collision-free check. The design row, when present, is one `cannula "
+                    "design` per patient (%s s of search) on that patient's 15 tasks.\n"
+                    % self.design_time())
+        levels = sorted({t.get("difficulty_level_mm") for t in task_of.values()
+                         if t.get("difficulty_level_mm") is not None})
+        if levels:
+            self.md.append("\nSolved per base depth (45 and 75 mm: the other sites and depths below):\n")
+            rows = []
+            for label, name in labels + held:
+                row = [name + (", other sites and depths" if label.endswith("_heldout") else "")]
                 for lv in levels:
-                    rs = [r for pat in patients for r in rows_of[(label, pat)] if depth.get(r["id"]) == lv]
-                    row.append("%d / %d" % (sum(1 for r in rs if r["status"] == "solved"), len(rs)))
+                    rs = [r for pat in patients for r in rows_of[(label, pat)]
+                          if task_of.get(r["id"], {}).get("difficulty_level_mm") == lv]
+                    row.append("%d / %d" % (solved(rs), len(rs)) if rs else "-")
                 rows.append(row)
             self.md.append(table(["robot"] + ["%g mm" % lv for lv in levels], rows,
                                  ["---"] + ["---:"] * len(levels)))
+        if held:
+            per_patient(held,
+                        "\n**Other targets in the same lungs**: tasks at sites and base depths "
+                        "that are not in the task file a design was made for "
+                        "(`bench/heldout_tasks.py`: per patient 4 centreline sites at least 10 mm "
+                        "from every task site and from each other, as deep in the tree as the "
+                        "task sites, the target on the centreline; bases 45 and 75 mm of "
+                        "centreline back, framed as the task files are), planned like the tasks "
+                        "above with each patient's design and with the shipped robot:\n")
+        # Every plan of the designs re-checked by `cannula validate`.
+        checks = []
+        for label, _ in labels + held:
+            if not label.startswith("design"):
+                continue
+            for pat in patients:
+                checks += read_csv(os.path.join(root, label, pat + ".validate.csv"))
+        if checks:
+            ok = sum(1 for c in checks if c.get("exit") == "0")
+            self.md.append("\n`cannula validate` re-checked every plan of the designs (tasks and "
+                           "other targets): **%d of %d pass**.\n" % (ok, len(checks)))
         self.md.append("\nWhy the unsolved tasks fail (the reasons `cannula tasks` reports) and the "
                        "planning times (s, medians; the solved tasks' time is the whole query):\n")
         rows = []
-        for label, name in labels:
+        med = lambda v: v[len(v) // 2] if v else float("nan")
+        for label, name in labels + held:
             rs = [r for pat in patients for r in rows_of[(label, pat)]]
             reasons = {}
             for r in rs:
@@ -540,12 +611,29 @@ class Report:
                     reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
             solved_t = sorted(fnum(r["plan_time_s"]) for r in rs if r["status"] == "solved")
             all_t = sorted(fnum(r["plan_time_s"]) for r in rs)
-            med = lambda v: v[len(v) // 2] if v else float("nan")
-            rows.append([name, ", ".join("%s %d" % kv for kv in sorted(reasons.items(), key=lambda kv: -kv[1])) or "-",
+            rows.append([name + (", other sites and depths" if label.endswith("_heldout") else ""),
+                         ", ".join("%s %d" % kv for kv in sorted(reasons.items(), key=lambda kv: -kv[1])) or "-",
                          g(med(solved_t)), g(solved_t[-1] if solved_t else float("nan")), g(med(all_t))])
         self.md.append(table(["robot", "unsolved: reason (tasks)", "solved: median time", "solved: max time",
                               "all tasks: median time"], rows, ["---", "---", "---:", "---:", "---:"]))
+        # Planning where valid goal configurations exist (the goal search found at least one).
+        rows = []
+        for label, name in labels + held:
+            rs = [r for pat in patients for r in rows_of[(label, pat)] if fnum(r.get("goal_states")) > 0]
+            if not rs:
+                continue
+            k = solved(rs)
+            t = sorted(fnum(r["plan_time_s"]) for r in rs if r["status"] == "solved")
+            rows.append([name + (", other sites and depths" if label.endswith("_heldout") else ""),
+                         "%d / %d (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs)), g(med(t)),
+                         g(t[int(0.95 * (len(t) - 1))] if t else float("nan"))])
+        if rows:
+            self.md.append("\nWhere valid goal configurations exist (the tasks whose goal search found "
+                           "at least one), solved within the 5 s and the time of the solved queries (s):\n")
+            self.md.append(table(["robot", "solved", "median time", "p95 time"], rows,
+                                 ["---", "---:", "---:", "---:"]))
         self.md.append("")
+        self.real_evidence(root, patients, task_of, rows_of)
         # The design search's progress, when `cannula design --json` recorded its history.
         hist = {}
         for pat in patients:
@@ -568,12 +656,96 @@ class Report:
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=6)
             self.save(fig, "design_progress.png", "cannula design: the best design's tasks solved during the search")
-        for label, name in labels:
+        for label, name in labels + held:
             rs = [r for pat in patients for r in rows_of[(label, pat)]]
             if rs:
-                k = sum(1 for r in rs if r["status"] == "solved")
-                self.headline.append(["Real airways (%s, 75 Med-MPD tasks, 5 s)" % name,
+                k = solved(rs)
+                what = ("%d Med-MPD tasks" % len(rs)) if not label.endswith("_heldout") else \
+                    ("%d other sites and depths" % len(rs))
+                self.headline.append(["Real airways (%s, %s, 5 s)" % (name, what),
                                       "%d of %d tasks solved (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs))])
+
+    def design_time(self):
+        for pat in sorted(os.listdir(os.path.join(self.work, "real", "design"))) \
+                if os.path.isdir(os.path.join(self.work, "real", "design")) else []:
+            if pat.endswith(".design.json"):
+                try:
+                    return g(json.load(open(os.path.join(self.work, "real", "design", pat)))["time_s"])
+                except (OSError, ValueError, KeyError):
+                    pass
+        return "n/a"
+
+    def real_evidence(self, root, patients, task_of, rows_of):
+        """The evidence for the tasks no design solved: how far any design of the search got, the
+        narrowest lumen along the task's centreline path against the thinnest catalogue tube plus
+        the clearance, and how far that path strays from the straight line from the base to the
+        target. docs get the counts; the per-task table goes to --evidence (outside the
+        repository: it describes patient anatomy)."""
+        space = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                             "environments", "design", "bronchoscope_3tube.yaml")
+        thinnest = None
+        try:
+            import re
+            ods = [float(m.group(1)) for m in re.finditer(r"^\s*-\s*\[([0-9.]+),", open(space).read(), re.M)]
+            thinnest = min(ods) / 2 + 0.2  # mm: the thinnest tube's radius plus the planner's clearance
+        except (OSError, ValueError):
+            pass
+        lines, stages, narrower, devs_unsolved, devs_solved = [], {}, 0, [], []
+        for pat in patients:
+            try:
+                d = json.load(open(os.path.join(root, "design", pat + ".design.json")))
+            except (OSError, ValueError):
+                continue
+            evaluated = d.get("designs_evaluated")
+            solved_ids = {r["id"] for r in rows_of.get(("design", pat), []) if r["status"] == "solved"}
+            cl = None
+            try:
+                cl = json.load(open(os.path.join(self.machine["airways"], "medmpd", pat, "centreline.json")))
+            except (OSError, ValueError, KeyError):
+                pass
+            for f in d.get("furthest", []):
+                t = task_of.get(f["id"], {})
+                dev = path_deviation(cl, t)
+                if f["id"] in solved_ids:
+                    if dev is not None:
+                        devs_solved.append(dev)
+                    continue
+                if dev is not None:
+                    devs_unsolved.append(dev)
+                stage = f["stage"]
+                stages[stage] = stages.get(stage, 0) + 1
+                lumen = t.get("min_mesh_clearance_along_path_mm")
+                if lumen is not None and thinnest is not None and lumen < thinnest:
+                    narrower += 1
+                lines.append([f["id"], "%g mm" % t.get("difficulty_level_mm", float("nan")), stage,
+                              g(f.get("closest_tip_mm")) if stage == "out_of_reach" else "",
+                              "%s (of %s)" % (g(lumen), g(thinnest)) if lumen is not None else "n/a",
+                              g(dev), str(evaluated)])
+        if not lines and not devs_solved:
+            return
+        self.md.append("\n**Evidence for the tasks the designs leave unsolved.** For each, the furthest "
+                       "any of the designs the search evaluated got (`cannula design --json`, "
+                       "`furthest`): %s. The narrowest lumen along the task's centreline path (the task "
+                       "file's `min_mesh_clearance_along_path_mm`) is narrower than the thinnest "
+                       "catalogue tube's radius plus the planner's clearance (%s mm) for %d of them: "
+                       "width alone rules out no task, so no task is shown out of reach of *every* "
+                       "robot of the space. What the unsolved tasks share is the shape of the path: "
+                       "its largest distance from the straight line between the base and the target "
+                       "(from the centreline) is %s mm at the median for the unsolved tasks against "
+                       "%s mm for the solved ones; a robot of the default space (a straight sheath "
+                       "and two tubes of one curvature each) bends at most twice on its way. The "
+                       "per-task table (patient anatomy: not in the repository) is written to "
+                       "`%s`.\n"
+                       % (", ".join("%s %d" % kv for kv in sorted(stages.items(), key=lambda kv: -kv[1])) or "none",
+                          g(thinnest), narrower, g(median(devs_unsolved)), g(median(devs_solved)),
+                          self.shown_path(self.evidence) if self.evidence else "(no --evidence given)"))
+        if self.evidence:
+            os.makedirs(os.path.dirname(self.evidence) or ".", exist_ok=True)
+            with open(self.evidence, "w") as out:
+                out.write("# Real airways: the tasks the designs leave unsolved (%s)\n\n" % self.machine.get("date"))
+                out.write(table(["task", "base depth", "furthest stage of any design", "closest tip (mm)",
+                                 "narrowest lumen on the path (mm)", "path off the straight line (mm)",
+                                 "designs evaluated"], lines) + "\n")
 
     # --- the seed's pictures -------------------------------------------------------------------
     def seed(self):
@@ -749,6 +921,39 @@ class Report:
                 print("report_plots: %s has no %s ... %s markers: README not updated" % (readme, BEGIN, END),
                       file=sys.stderr)
 
+    def write_section(self, readme, prefix):
+        """Replaces one section (self.md, from its '## ' heading to the next) of an existing
+        benchmarks.md, and the headline rows whose area starts with `prefix` there and in the
+        README's headline block."""
+        path = os.path.join(self.out, "benchmarks.md")
+        text = open(path).read()
+        heading = self.md[0].strip()
+        new = "\n".join(self.md).rstrip("\n") + "\n\n"
+        if heading + "\n" in text:
+            a = text.index(heading + "\n")
+            b = text.find("\n## ", a + len(heading))
+            text = text[:a] + new + (text[b + 1:] if b >= 0 else "")
+        else:
+            text = text.rstrip("\n") + "\n\n" + new
+        rows = ["| " + " | ".join(r) + " |" for r in self.headline]
+
+        def splice(t):
+            lines = t.split("\n")
+            at = [i for i, l in enumerate(lines) if l.startswith("| " + prefix)]
+            if not at:
+                return t
+            kept = [l for i, l in enumerate(lines) if i not in at]
+            return "\n".join(kept[:at[0]] + rows + kept[at[0]:])
+
+        with open(path, "w") as f:
+            f.write(splice(text))
+        if readme and os.path.exists(readme):
+            s = open(readme).read()
+            if BEGIN in s and END in s:
+                a, b = s.index(BEGIN), s.index(END)
+                with open(readme, "w") as f:
+                    f.write(s[:a] + splice(s[a:b]) + s[b:])
+
     def headline_md(self):
         return table(["area", "result"], self.headline, ["---", "---"])
 
@@ -759,9 +964,18 @@ def main():
     ap.add_argument("out")
     ap.add_argument("--plots", type=int, default=1)
     ap.add_argument("--readme")
+    ap.add_argument("--section", choices=["real_airways"],
+                    help="report this section only, replacing it in OUT/benchmarks.md")
+    ap.add_argument("--evidence", help="where the per-task evidence of the real airways goes")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
-    r = Report(a.work, a.out, bool(a.plots))
+    r = Report(a.work, a.out, bool(a.plots), a.section, a.evidence)
+    if a.section:
+        if not os.path.exists(os.path.join(a.out, "benchmarks.md")):
+            sys.exit("report_plots: --section needs an existing %s/benchmarks.md" % a.out)
+        getattr(r, a.section)()
+        r.write_section(a.readme, "Real airways")
+        return
     for step in (r.fk, r.jacobian, r.cosserat, r.ik, r.collision, r.planning, r.real_airways, r.seed,
                  r.viewer):
         try:

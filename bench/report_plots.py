@@ -568,7 +568,8 @@ class Report:
         levels = sorted({t.get("difficulty_level_mm") for t in task_of.values()
                          if t.get("difficulty_level_mm") is not None})
         if levels:
-            self.md.append("\nSolved per base depth (45 and 75 mm: the other sites and depths below):\n")
+            self.md.append("\nSolved per base depth%s:\n" % (
+                " (45 and 75 mm: the other sites and depths below)" if held else ""))
             rows = []
             for label, name in labels + held:
                 row = [name + (", other sites and depths" if label.endswith("_heldout") else "")]

@@ -119,3 +119,11 @@ if(Python3_Interpreter_FOUND)
       TIMEOUT 600)
   endif()
 endif()
+
+# The benchmark scripts that make inputs for the measurements (bench/heldout_tasks.py), on
+# synthetic inputs whose answers follow from their geometry (tests/bench, pytest).
+if(Python3_Interpreter_FOUND AND cannula_browser_pytest_rc EQUAL 0)
+  add_test(NAME bench_script_tests
+    COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/bench
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endif()

@@ -230,6 +230,10 @@ Trajectory timeParametrize(const RobotModel& model, const PathCheck& check,
         out.waypoints.pop_back();
       }
       if (out.waypoints.back().time >= time) continue;
+      // A point inside the motion whose followed state is not its canonical one is no waypoint:
+      // a trajectory's waypoints are re-checked as states reached from rest (validateTrajectory).
+      // The motion between the points kept is the same straight segment.
+      if (i != i1 && !check.checked[i].canonical) continue;
       add(check.checked[i], time, i == i1);
     }
     start += profile.duration;

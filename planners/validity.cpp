@@ -595,6 +595,13 @@ PathCheck MotionChecker::checkPath(const std::vector<Configuration>& vertices,
     }
     if (record) {
       for (std::size_t k = i == 0 ? 0 : 1; k < m.checked.size(); ++k) {
+        if (k > 0 && k + 1 < m.checked.size()) {
+          // Inside the motion: is the followed state the one turning from rest gives?
+          CheckedState& c = m.checked[k];
+          const kinematics::PathResult rest = fromRest(c.q);
+          c.canonical = rest.status == kinematics::PathStatus::Completed &&
+                        (rest.final_psi - c.psi).cwiseAbs().maxCoeff() <= kSameStateTolerance;
+        }
         take(m.checked[k]);
         if (i == 0 && k == 0) out.vertex_index.push_back(0);
       }

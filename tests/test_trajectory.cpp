@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -173,6 +174,47 @@ TEST(TrajectoryTiming, PathCheckIsValidAndWaypointsAreTheCheckedPoints) {
   EXPECT_EQ(t.duration, t.waypoints.back().time);
   EXPECT_EQ(t.min_margin, f.check.min_margin);
   EXPECT_EQ(t.min_clearance, f.check.min_clearance);
+}
+
+TEST(TrajectoryTiming, PointsInsideAMotionOffTheirCanonicalStateAreNoWaypoints) {
+  const Fixture& f = Fixture::get();
+  ASSERT_TRUE(f.check.valid());
+  // In this path every followed state is the one turning from rest gives (checkPath says so for
+  // each point inside a motion).
+  for (const auto& c : f.check.checked) EXPECT_TRUE(c.canonical);
+  // Mark two points inside the second segment as reached on another minimum: they are dropped,
+  // the vertices and every other point kept, in order.
+  PathCheck marked = f.check;
+  const std::size_t a = f.check.vertex_index[1] + 2, b = f.check.vertex_index[2] - 1;
+  ASSERT_LT(a, b);
+  marked.checked[a].canonical = false;
+  marked.checked[b].canonical = false;
+  TrajectoryOptions options;
+  options.world_from_base = f.scene.worldFromBase();
+  const Trajectory t = timeParametrize(f.scene.robot(), marked, f.vertices, JointLimits{}, options);
+  ASSERT_EQ(t.waypoints.size(), f.check.checked.size() - 2);
+  std::size_t w = 0;
+  for (std::size_t k = 0; k < f.check.checked.size(); ++k) {
+    if (k == a || k == b) continue;
+    EXPECT_EQ(t.waypoints[w].q.toVector(), f.check.checked[k].q.toVector()) << k;
+    ++w;
+  }
+  // The same motion at the same times: the kept points keep the times of the full trajectory.
+  for (const Waypoint& p : t.waypoints) {
+    const auto it =
+        std::find_if(f.trajectory.waypoints.begin(), f.trajectory.waypoints.end(),
+                     [&](const Waypoint& q) { return q.q.toVector() == p.q.toVector(); });
+    ASSERT_NE(it, f.trajectory.waypoints.end());
+    EXPECT_EQ(it->time, p.time);
+  }
+  // And it re-validates.
+  const TrajectoryCheck c = validateTrajectory(f.scene, t, ValidityOptions{}, JointLimits{});
+  EXPECT_TRUE(c.valid()) << toString(c.status) << ": " << c.message;
+  // A vertex is kept whatever its flag says (a motion's end is canonical by the motion check).
+  PathCheck end = f.check;
+  end.checked[f.check.vertex_index[1]].canonical = false;
+  const Trajectory u = timeParametrize(f.scene.robot(), end, f.vertices, JointLimits{}, options);
+  EXPECT_EQ(u.waypoints.size(), f.check.checked.size());
 }
 
 TEST(TrajectoryTiming, LimitsRespectedRestAtVerticesTimesIncreasing) {

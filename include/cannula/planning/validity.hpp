@@ -105,6 +105,12 @@ struct CheckedState {
   /// m; +infinity in a scene without obstacles. Only filled when asked (see MotionChecker);
   /// otherwise NaN.
   double clearance = 0.0;
+  /// Whether psi is q's canonical state (turning from rest reaches it without a snap, to the
+  /// checker's same-state tolerance of 1e-6 rad). A motion's end always is (else the motion is a
+  /// branch jump); a point inside a motion, reached by continuation, need not be: the followed
+  /// minimum can be one that turning from rest at that q never reaches. Computed for the points
+  /// checkPath records inside its motions; true elsewhere.
+  bool canonical = true;
 };
 
 struct StateCheck {

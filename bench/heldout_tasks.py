@@ -2,6 +2,7 @@
 """Makes planning tasks at sites and base depths that a Med-MPD style task file does not have.
 
     bench/heldout_tasks.py TASKS.json CENTRELINE.json OUT.json [--sites 4] [--depths 45,75]
+                           [--within MM]
 
 For checking that a robot designed on TASKS.json (`cannula design`) generalises to other targets
 in the same lungs. The rules follow the data's own task construction, so the new tasks are of the
@@ -9,7 +10,9 @@ same kind:
 
 - Sites: centreline nodes with a lumen radius of at least 1.2 mm whose distance to the trachea
   root along the centreline lies within the range of the task file's sites (so as deep in the
-  tree), at least 10 mm (straight line) from every site of the task file and from each other.
+  tree), at least 10 mm (straight line) from every site of the task file and from each other
+  (with --within MM also at most MM from the nearest site of the task file: targets near the
+  ones designed for, in the same region of the lung; without it anywhere in the tree).
   They are taken greedily: first the deepest candidate, then each time the candidate farthest
   from the sites taken (deterministic; ties by node id).
 - Target: the site node itself (the file's targets lie within 1 mm of their sites, moved towards
@@ -64,6 +67,7 @@ def main():
     ap.add_argument("out")
     ap.add_argument("--sites", type=int, default=4)
     ap.add_argument("--depths", default="45,75")
+    ap.add_argument("--within", type=float, default=math.inf)
     a = ap.parse_args()
     doc = json.load(open(a.tasks))
     cl = json.load(open(a.centreline))
@@ -113,6 +117,7 @@ def main():
         k for k in d_root
         if nodes[k]["radius"] >= 1.2 and lo <= d_root[k] <= hi
         and all(dist(nodes[k]["xyz"], s) >= 10.0 for s in file_sites)
+        and min(dist(nodes[k]["xyz"], s) for s in file_sites) <= a.within
     ]
     chosen = []
     while candidates and len(chosen) < a.sites:

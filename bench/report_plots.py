@@ -520,12 +520,22 @@ class Report:
                               self.machine.get("date"), self.machine.get("commit")))
         names = {"shipped": "bronchial (shipped)", "design": "design per patient"}
         labels = [(l, n) for l, n in names.items() if os.path.isdir(os.path.join(root, l))]
-        held = [(l + "_heldout", n) for l, n in labels if os.path.isdir(os.path.join(root, l + "_heldout"))]
+        # Other targets in the same lungs: "_heldout" anywhere in the tree, "_nearby" within 30 mm
+        # of the task sites (bench/heldout_tasks.py --within 30).
+        kinds = {"_heldout": "other sites and depths", "_nearby": "other sites within 30 mm and depths"}
+        held = [(l + k, n) for k in kinds for l, n in labels if os.path.isdir(os.path.join(root, l + k))]
+
+        def kind(label):
+            return next((v for k, v in kinds.items() if label.endswith(k)), None)
+
+        def shown(label, name):
+            return name + (", " + kind(label) if kind(label) else "")
         patients = sorted(d for d in os.listdir(os.path.join(airways, "medmpd")) if d.startswith("patient"))
         task_of = {}  # task id -> the task (base depth, path, lumen fields), from the task files
         for pat in patients:
             files = [os.path.join(airways, "medmpd", pat, "tasks.json"),
-                     os.path.join(root, "heldout_tasks", pat + ".json")]
+                     os.path.join(root, "heldout_tasks", pat + ".json"),
+                     os.path.join(root, "nearby_tasks", pat + ".json")]
             for path in files:
                 try:
                     for t in json.load(open(path))["tasks"]:
@@ -544,7 +554,7 @@ class Report:
             header = ["robot"] + patients + ["all", "mean of the patients' shares"]
             rows = []
             for label, name in labels_:
-                row, tot, n, shares = [name], 0, 0, []
+                row, tot, n, shares = [shown(label, name)], 0, 0, []
                 for pat in patients:
                     rs = rows_of[(label, pat)]
                     k = solved(rs)
@@ -572,7 +582,7 @@ class Report:
                 " (45 and 75 mm: the other sites and depths below)" if held else ""))
             rows = []
             for label, name in labels + held:
-                row = [name + (", other sites and depths" if label.endswith("_heldout") else "")]
+                row = [shown(label, name)]
                 for lv in levels:
                     rs = [r for pat in patients for r in rows_of[(label, pat)]
                           if task_of.get(r["id"], {}).get("difficulty_level_mm") == lv]
@@ -581,14 +591,17 @@ class Report:
             self.md.append(table(["robot"] + ["%g mm" % lv for lv in levels], rows,
                                  ["---"] + ["---:"] * len(levels)))
         if held:
-            per_patient(held,
+            per_patient([h for h in held if h[0].endswith("_heldout")] +
+                        [h for h in held if h[0].endswith("_nearby")],
                         "\n**Other targets in the same lungs**: tasks at sites and base depths "
                         "that are not in the task file a design was made for "
                         "(`bench/heldout_tasks.py`: per patient 4 centreline sites at least 10 mm "
                         "from every task site and from each other, as deep in the tree as the "
                         "task sites, the target on the centreline; bases 45 and 75 mm of "
-                        "centreline back, framed as the task files are), planned like the tasks "
-                        "above with each patient's design and with the shipped robot:\n")
+                        "centreline back, framed as the task files are), anywhere in the lungs "
+                        "and, with `--within 30`, within 30 mm of a task site (the same region), "
+                        "planned like the tasks above with each patient's design and with the "
+                        "shipped robot:\n")
         # Every plan of the designs re-checked by `cannula validate`.
         checks = []
         for label, _ in labels + held:
@@ -612,7 +625,7 @@ class Report:
                     reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
             solved_t = sorted(fnum(r["plan_time_s"]) for r in rs if r["status"] == "solved")
             all_t = sorted(fnum(r["plan_time_s"]) for r in rs)
-            rows.append([name + (", other sites and depths" if label.endswith("_heldout") else ""),
+            rows.append([shown(label, name),
                          ", ".join("%s %d" % kv for kv in sorted(reasons.items(), key=lambda kv: -kv[1])) or "-",
                          g(med(solved_t)), g(solved_t[-1] if solved_t else float("nan")), g(med(all_t))])
         self.md.append(table(["robot", "unsolved: reason (tasks)", "solved: median time", "solved: max time",
@@ -625,9 +638,9 @@ class Report:
                 continue
             k = solved(rs)
             t = sorted(fnum(r["plan_time_s"]) for r in rs if r["status"] == "solved")
-            rows.append([name + (", other sites and depths" if label.endswith("_heldout") else ""),
+            rows.append([shown(label, name),
                          "%d / %d (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs)), g(med(t)),
-                         g(t[int(0.95 * (len(t) - 1))] if t else float("nan"))])
+                         g(t[max(0, math.ceil(0.95 * len(t)) - 1)] if t else float("nan"))])
         if rows:
             self.md.append("\nWhere valid goal configurations exist (the tasks whose goal search found "
                            "at least one), solved within the 5 s and the time of the solved queries (s):\n")
@@ -661,8 +674,8 @@ class Report:
             rs = [r for pat in patients for r in rows_of[(label, pat)]]
             if rs:
                 k = solved(rs)
-                what = ("%d Med-MPD tasks" % len(rs)) if not label.endswith("_heldout") else \
-                    ("%d other sites and depths" % len(rs))
+                what = ("%d Med-MPD tasks" % len(rs)) if not kind(label) else \
+                    ("%d %s" % (len(rs), kind(label)))
                 self.headline.append(["Real airways (%s, %s, 5 s)" % (name, what),
                                       "%d of %d tasks solved (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs))])
 
@@ -726,7 +739,8 @@ class Report:
             return
         self.md.append("\n**Evidence for the tasks the designs leave unsolved.** For each, the furthest "
                        "any of the designs the search evaluated got (`cannula design --json`, "
-                       "`furthest`): %s. The narrowest lumen along the task's centreline path (the task "
+                       "`furthest`; `solved`: another design of the search solved it, and gave up "
+                       "others for it): %s. The narrowest lumen along the task's centreline path (the task "
                        "file's `min_mesh_clearance_along_path_mm`) is narrower than the thinnest "
                        "catalogue tube's radius plus the planner's clearance (%s mm) for %d of them: "
                        "width alone rules out no task, so no task is shown out of reach of *every* "

@@ -126,3 +126,29 @@ def test_bases_move_rootward_until_the_scope_fits(tmp_path):
         assert abs(origin[0]) < 1e-6 and origin[2] >= -100.0 - 1e-6
     # Both depths moved to the same base: the second is dropped.
     assert len(doc["tasks"]) == len({tuple(t["site"]) for t in doc["tasks"]})
+
+
+def test_within_keeps_sites_near_the_task_files(tmp_path):
+    cl, ends = tree()
+    # Two task sites on the -x bronchus, 45 and 80 mm past the fork (145 and 180 mm from the
+    # root): sites may be 145-180 mm deep, on either bronchus.
+    first = ends[0] - 89  # the -x bronchus's first node, 1 mm past the fork
+    near = [cl["nodes"][first + 44]["xyz"], cl["nodes"][first + 79]["xyz"]]
+    tasks = {"units": "mm", "tasks": [
+        {"id": "t%d" % i, "site": s, "target": s,
+         "base_pose": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]} for i, s in enumerate(near)]}
+    (tmp_path / "tasks.json").write_text(json.dumps(tasks))
+    (tmp_path / "centreline.json").write_text(json.dumps(cl))
+    for within in (math.inf, 20.0):
+        out = tmp_path / ("held_%s.json" % within)
+        subprocess.run([sys.executable, SCRIPT, str(tmp_path / "tasks.json"),
+                        str(tmp_path / "centreline.json"), str(out), "--within", str(within)],
+                       check=True, capture_output=True)
+        sites = {tuple(t["site"]) for t in json.loads(out.read_text())["tasks"]}
+        assert sites
+        for s in sites:
+            assert min(math.dist(s, n) for n in near) >= 10.0
+            assert min(math.dist(s, n) for n in near) <= within
+        # The deepest candidate comes first: the +x bronchus's end (180 mm deep) when anywhere
+        # goes; within 20 mm of the task sites only the -x bronchus between them is left.
+        assert any(s[0] > 0 for s in sites) == (within == math.inf)

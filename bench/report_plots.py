@@ -518,6 +518,8 @@ class Report:
                            "commit %s; the other sections are from the run named at the top).\n"
                            % (" --designs" if os.path.isdir(os.path.join(root, "design")) else "",
                               self.machine.get("date"), self.machine.get("commit")))
+            if self.machine.get("rerun"):
+                self.md.append("%s\n" % self.machine["rerun"])
         names = {"shipped": "bronchial (shipped)", "design": "design per patient"}
         labels = [(l, n) for l, n in names.items() if os.path.isdir(os.path.join(root, l))]
         # Other targets in the same lungs: "_heldout" anywhere in the tree, "_nearby" within 30 mm

@@ -574,9 +574,11 @@ class Report:
                     "`cannula tasks` on the 75 Med-MPD tasks (5 patients x 5 start poses x 3 base "
                     "depths: 30, 60 and 90 mm of centreline between the base and the site), 5 s per "
                     "task, seed 1, every core; a task is solved when its plan passes the final "
-                    "snap-free, collision-free check. The design row, when present, is one `cannula "
-                    "design` per patient (%s s of search) on that patient's 15 tasks.\n"
-                    % self.design_time())
+                    "snap-free, collision-free check.%s\n"
+                    % (" The design row is one `cannula design` per patient (%s s of search) on "
+                       "that patient's 15 tasks." % self.design_time()
+                       if any(l == "design" for l, _ in labels) else
+                       " (`bench/report --designs` adds one design per patient.)"))
         levels = sorted({t.get("difficulty_level_mm") for t in task_of.values()
                          if t.get("difficulty_level_mm") is not None})
         if levels:

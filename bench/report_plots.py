@@ -620,7 +620,6 @@ class Report:
         self.md.append("\nWhy the unsolved tasks fail (the reasons `cannula tasks` reports) and the "
                        "planning times (s, medians; the solved tasks' time is the whole query):\n")
         rows = []
-        med = lambda v: v[len(v) // 2] if v else float("nan")
         for label, name in labels + held:
             rs = [r for pat in patients for r in rows_of[(label, pat)]]
             reasons = {}
@@ -631,7 +630,7 @@ class Report:
             all_t = sorted(fnum(r["plan_time_s"]) for r in rs)
             rows.append([shown(label, name),
                          ", ".join("%s %d" % kv for kv in sorted(reasons.items(), key=lambda kv: -kv[1])) or "-",
-                         g(med(solved_t)), g(solved_t[-1] if solved_t else float("nan")), g(med(all_t))])
+                         g(median(solved_t)), g(solved_t[-1] if solved_t else float("nan")), g(median(all_t))])
         self.md.append(table(["robot", "unsolved: reason (tasks)", "solved: median time", "solved: max time",
                               "all tasks: median time"], rows, ["---", "---", "---:", "---:", "---:"]))
         # Planning where valid goal configurations exist (the goal search found at least one).
@@ -643,7 +642,7 @@ class Report:
             k = solved(rs)
             t = sorted(fnum(r["plan_time_s"]) for r in rs if r["status"] == "solved")
             rows.append([shown(label, name),
-                         "%d / %d (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs)), g(med(t)),
+                         "%d / %d (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs)), g(median(t)),
                          g(t[max(0, math.ceil(0.95 * len(t)) - 1)] if t else float("nan"))])
         if rows:
             self.md.append("\nWhere valid goal configurations exist (the tasks whose goal search found "
@@ -714,7 +713,7 @@ class Report:
                 d = json.load(open(os.path.join(root, "design", pat + ".design.json")))
             except (OSError, ValueError):
                 continue
-            evaluated = d.get("designs_evaluated")
+            evaluated = d.get("evaluations")
             solved_ids = {r["id"] for r in rows_of.get(("design", pat), []) if r["status"] == "solved"}
             cl = None
             try:

@@ -79,7 +79,11 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
   EXPECT_EQ(j["history"].back()["best_solved"], j["score"]["solved"]);
   // The evidence for unsolved tasks: per task the furthest stage of any design evaluated, never
   // short of the written design's; the robot file lists it for the tasks the design leaves.
-  EXPECT_EQ(j["designs_evaluated"], j["evaluations"]);
+  if (solved < 3)
+    EXPECT_NE(text.find("# Unsolved tasks, the furthest any of the " +
+                        std::to_string(j["evaluations"].get<int>()) + " designs evaluated got:"),
+              std::string::npos)
+        << text;
   ASSERT_EQ(j["furthest"].size(), 3u);
   const std::vector<std::string> order = {"base_outside_lumen",
                                           "target_outside_lumen",

@@ -201,8 +201,8 @@ int runDesign(const DesignArgs& a) {
       "Per task (stage reached):"};
   for (const design::TaskOutcome& o : r.evaluation.tasks) comments.push_back("  " + taskLine(o));
   if (r.evaluation.solved < static_cast<int>(task_count)) {
-    comments.push_back("Unsolved tasks, the furthest any of the " +
-                       std::to_string(objective.evaluations()) + " designs evaluated got:");
+    comments.push_back("Unsolved tasks, the furthest any of the " + std::to_string(r.evaluations) +
+                       " designs evaluated got:");
     for (std::size_t i = 0; i < task_count; ++i)
       if (r.evaluation.tasks[i].stage != design::TaskStage::Solved)
         comments.push_back("  " + taskLine(r.furthest[i]));
@@ -249,7 +249,6 @@ int runDesign(const DesignArgs& a) {
               {"score", scoreJson(r.evaluation)},
               {"tasks", tasksJson(r.evaluation.tasks)},
               {"furthest", tasksJson(r.furthest)},
-              {"designs_evaluated", objective.evaluations()},
               {"design", tubes},
               {"history", history}};
     if (compare)

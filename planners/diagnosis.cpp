@@ -15,6 +15,7 @@
 #include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/kinematics/sampling.hpp"
 #include "cannula/kinematics/stability.hpp"
+#include "cannula/planning/state_space.hpp"
 
 namespace cannula::planning {
 
@@ -462,6 +463,78 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
   }
   f.explanation = s.str();
   return f;
+}
+
+std::vector<DeploymentBlock> diagnoseDeployments(
+    MotionChecker& checker, const kinematics::Configuration& start,
+    const std::optional<kinematics::TubeVector>& start_psi,
+    const std::vector<kinematics::Configuration>& goals) {
+  const kinematics::RobotModel& model = checker.scene().robot();
+  std::vector<DeploymentBlock> out;
+  for (const kinematics::Configuration& goal : goals) {
+    const std::vector<kinematics::Configuration> path = deploymentPath(model, start, goal);
+    const PathCheck c = checker.checkPath(path, start_psi, false);
+    DeploymentBlock b;
+    b.status = c.status;
+    if (!c.valid()) {
+      b.segment = c.failed_segment;
+      if (b.segment >= 0 && b.segment + 1 < static_cast<int>(path.size())) {
+        const kinematics::Configuration& a = path[static_cast<std::size_t>(b.segment)];
+        const kinematics::Configuration& e = path[static_cast<std::size_t>(b.segment) + 1];
+        for (int k = 0; k < model.tubeCount() && b.tube < 0; ++k)
+          if (a.translation[k] != e.translation[k]) b.tube = k;
+      }
+    }
+    out.push_back(b);
+  }
+  return out;
+}
+
+std::string describeDeployments(const kinematics::RobotModel& robot,
+                                const std::vector<DeploymentBlock>& blocks) {
+  if (blocks.empty()) return "";
+  auto what = [](MotionStatus s) -> std::string {
+    switch (s) {
+      case MotionStatus::Valid:
+        return "passes";
+      case MotionStatus::StartInvalid:
+        return "an invalid start";
+      case MotionStatus::OutsideJointLimits:
+        return "a joint limit";
+      case MotionStatus::NotConverged:
+        return "a lost equilibrium (no convergence)";
+      case MotionStatus::Snap:
+      case MotionStatus::BranchJump:
+        return "a snap or branch change";
+      case MotionStatus::LowMargin:
+        return "a stability margin below the minimum";
+      case MotionStatus::InCollision:
+        return "a wall contact (within the clearance)";
+    }
+    return "?";
+  };
+  // Group by (what, tube), most frequent first, ties in order of first appearance.
+  std::vector<std::pair<std::string, int>> groups;
+  for (const DeploymentBlock& b : blocks) {
+    std::string key = what(b.status);
+    if (b.status != MotionStatus::Valid && b.status != MotionStatus::StartInvalid)
+      key +=
+          b.tube < 0 ? " while the tubes turn" : " while " + tubeName(robot, b.tube) + " extends";
+    auto it =
+        std::find_if(groups.begin(), groups.end(), [&](const auto& g) { return g.first == key; });
+    if (it == groups.end())
+      groups.emplace_back(key, 1);
+    else
+      ++it->second;
+  }
+  std::stable_sort(groups.begin(), groups.end(),
+                   [](const auto& a, const auto& b) { return a.second > b.second; });
+  std::string s =
+      "their insertion-ordered deployments (turn while retracted, then extend the "
+      "tubes outermost first): ";
+  for (std::size_t i = 0; i < groups.size(); ++i)
+    s += (i ? "; " : "") + std::to_string(groups[i].second) + ": " + groups[i].first;
+  return s;
 }
 
 }  // namespace cannula::planning

@@ -222,6 +222,14 @@ void TipGoal::sampleGoal(ob::State* state) const {
   si_->copyState(state, samples_[next_sample_++ % samples_.size()]);
 }
 
+std::vector<Configuration> TipGoal::configurations(std::size_t max) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<Configuration> out;
+  for (std::size_t k = 0; k < samples_.size() && k < max; ++k)
+    out.push_back(space_->toConfiguration(samples_[k]));
+  return out;
+}
+
 unsigned int TipGoal::maxSampleCount() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return static_cast<unsigned int>(samples_.size());

@@ -119,6 +119,21 @@ struct PlanningContext::Impl {
     result.failure = FailureDiagnosis();
     return false;
   }
+  /// After the planner's time ran out: where the insertion-ordered deployment of each goal state
+  /// (at most 16) fails, into result.failure (deployments and the explanation's last clause).
+  void diagnoseDeployments() {
+    std::vector<kinematics::Configuration> goals;
+    if (request.joint_goal)
+      goals.push_back(*request.joint_goal);
+    else if (goal)
+      goals = goal->configurations(16);
+    if (goals.empty()) return;
+    result.failure.deployments =
+        planning::diagnoseDeployments(*pool->acquire(), request.start, request.start_psi, goals);
+    result.failure.explanation +=
+        "; " + describeDeployments(scene.robot(), result.failure.deployments);
+    result.total_time = seconds(t0);
+  }
   void requireSolution(const char* step) const {
     if (!raw_path)
       throw Error(std::string("PlanningContext::") + step +
@@ -331,7 +346,9 @@ bool PlanningContext::solve() {
                 ? "; the safety net ended the deterministic mode: not reproducible"
                 : "");
     m.result.collision_checks = m.pool->collisionChecks();
-    return m.fail(PlanStatus::NoPath, s.str());
+    m.fail(PlanStatus::NoPath, s.str());
+    m.diagnoseDeployments();
+    return false;
   }
   return acceptSolution();
 }

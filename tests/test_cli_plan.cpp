@@ -383,6 +383,9 @@ TEST_F(CliPlan, AFailedPlanSaysWhyInTextAndJson) {
                           "penetration_arc_length_m", "penetration_tube", "penetration_point_m"})
     EXPECT_TRUE(f[key].is_null()) << key;
   EXPECT_EQ(f["ik_queries"], 0);
+  // Deployments are diagnosed only when the planner ran out of time.
+  ASSERT_TRUE(f["deployments"].is_array()) << f.dump(2);
+  EXPECT_TRUE(f["deployments"].empty());
   EXPECT_FALSE(fs::exists(out));
   // Text: the reason and the explanation on stderr, the same exit code.
   const auto t = run({"plan", "--scene", scene, "--target", "13,0,50", "--out", out});

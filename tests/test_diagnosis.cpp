@@ -303,6 +303,59 @@ TEST_F(Diagnosis, TheTubeAtAnArcLengthIsTheOutermostPresent) {
   EXPECT_EQ(planning::tubeAtArcLength(m, data, -0.001), -1);
 }
 
+// The insertion-ordered deployment of the seed prototype's two curved tubes at full overlap,
+// relative rotation r: turned while retracted (nothing interacts there, psi = alpha), then
+// extended together. Aligned (r = 0) the energy's only minimum stays at psi = alpha: the
+// deployment passes. Wound past the opposition (r = 200 deg, turning from rest is still
+// snap-free, so the goal is valid) the extension starts from relative psi = 200 deg, where the
+// bending coupling -W cos(psi_rel) pulls it on towards 360 deg, while turning from rest at full
+// overlap (the goal's canonical state) lags behind 180 deg: two different minima, so the
+// extension arrives on another branch than the goal's, in the motion that extends tube 1.
+TEST_F(Diagnosis, DeploymentsOfWoundGoalsChangeBranchWhileTheOuterTubeExtends) {
+  const environment::Scene s = scene("seed_prototype");
+  planning::MotionChecker checker(s);
+  const kinematics::Configuration start = planning::retractedConfiguration(s.robot());
+  const kinematics::Configuration aligned = fullOverlap();
+  const kinematics::Configuration wound = turned(fullOverlap(), 200.0);
+  const kinematics::Configuration unwound = turned(fullOverlap(), -200.0);
+  for (const auto* g : {&aligned, &wound, &unwound}) ASSERT_TRUE(checker.checkState(*g).valid());
+
+  const std::vector<planning::DeploymentBlock> b =
+      planning::diagnoseDeployments(checker, start, std::nullopt, {aligned, wound, unwound});
+  ASSERT_EQ(b.size(), 3u);
+  EXPECT_EQ(b[0].status, planning::MotionStatus::Valid);
+  EXPECT_EQ(b[0].segment, -1);
+  EXPECT_EQ(b[0].tube, -1);
+  for (int k : {1, 2}) {
+    SCOPED_TRACE(k);
+    EXPECT_TRUE(b[k].status == planning::MotionStatus::BranchJump ||
+                b[k].status == planning::MotionStatus::Snap)
+        << planning::toString(b[k].status);
+    // Motions: 0 turns the tubes, 1 extends both (tube 1 carrying the wire flush).
+    EXPECT_EQ(b[k].segment, 1);
+    EXPECT_EQ(b[k].tube, 0);
+  }
+  const std::string d = planning::describeDeployments(s.robot(), b);
+  EXPECT_NE(d.find("2: a snap or branch change while tube 1 (tube) extends; 1: passes"),
+            std::string::npos)
+      << d;
+  EXPECT_EQ(planning::describeDeployments(s.robot(), {}), "");
+
+  // The planner, out of time, says the same of its goal.
+  PlanRequest r;
+  r.start = start;
+  r.joint_goal = wound;
+  r.time = 1e-4;  // less than one motion check
+  const PlanResult p = planning::plan(s, r);
+  ASSERT_EQ(p.failure.reason, FailureReason::NoPathInTime) << p.message;
+  ASSERT_EQ(p.failure.deployments.size(), 1u);
+  EXPECT_EQ(p.failure.deployments[0].status, b[1].status);
+  EXPECT_EQ(p.failure.deployments[0].tube, 0);
+  EXPECT_NE(p.failure.explanation.find("1: a snap or branch change while tube 1 (tube) extends"),
+            std::string::npos)
+      << p.failure.explanation;
+}
+
 TEST_F(Diagnosis, EveryOtherOutcomeHasItsReason) {
   const environment::Scene s = scene("seed_prototype");
   PlanRequest r;

@@ -23,6 +23,15 @@ json point(const Eigen::Vector3d& p) {
 json failureJson(const planning::FailureDiagnosis& f, const kinematics::RobotModel& robot) {
   const bool penetration = std::isfinite(f.min_penetration);
   const bool tube = f.penetration_tube >= 0 && f.penetration_tube < robot.tubeCount();
+  json deployments = json::array();
+  for (const planning::DeploymentBlock& b : f.deployments) {
+    const bool extends = b.tube >= 0 && b.tube < robot.tubeCount();
+    deployments.push_back(
+        {{"status", planning::toString(b.status)},
+         {"segment", b.segment >= 0 ? json(b.segment) : json(nullptr)},
+         {"extending_tube", extends ? json(b.tube + 1) : json(nullptr)},
+         {"extending_tube_name", extends ? json(robot.tube(b.tube).spec.name) : json(nullptr)}});
+  }
   return {
       {"reason", planning::toString(f.reason)},
       {"explanation", f.explanation},
@@ -45,6 +54,7 @@ json failureJson(const planning::FailureDiagnosis& f, const kinematics::RobotMod
       {"wall_goals", f.wall_goals},
       {"unstable_goals", f.unstable_goals},
       {"ik_queries", f.ik_queries},
+      {"deployments", deployments},
   };
 }
 

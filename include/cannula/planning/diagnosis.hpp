@@ -57,6 +57,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "cannula/environment/scene.hpp"
 #include "cannula/kinematics/limit_messages.hpp"
@@ -158,6 +159,24 @@ FailureReason defaultReason(PlanStatus status);
 /// budget `time` (s). Solved gives reason None and no explanation.
 FailureDiagnosis defaultDiagnosis(PlanStatus status, const std::string& message, int valid_goals,
                                   double time);
+
+/// Where the insertion-ordered deployment (deploymentPath) of each of `goals` first fails
+/// (DeploymentBlock, planner.hpp), checked from `start` in state `start_psi` (nullopt: its
+/// canonical state) by `checker` (MotionChecker::checkPath; checker's scene and validity
+/// options). One entry per goal, in order. Cost: one path check per goal (milliseconds each).
+/// Throws cannula::Error as deploymentPath does (a configuration outside the joint limits) or
+/// on wrongly sized input.
+std::vector<DeploymentBlock> diagnoseDeployments(
+    MotionChecker& checker, const kinematics::Configuration& start,
+    const std::optional<kinematics::TubeVector>& start_psi,
+    const std::vector<kinematics::Configuration>& goals);
+
+/// One clause for an explanation, grouping the blocks by what fails and which tube extends,
+/// most frequent first: "their insertion-ordered deployments: 3 snap or change equilibrium
+/// branch while tube 1 (outer) extends, 1 comes within the clearance of the wall while tube 3
+/// (inner) extends". Empty for no blocks.
+std::string describeDeployments(const kinematics::RobotModel& robot,
+                                const std::vector<DeploymentBlock>& blocks);
 
 /// The diagnosis of an invalid start or joint goal (reason StartInvalid or GoalInvalid):
 /// `explanation` as given and, when the state (q in state `psi`, or nullopt: q's state turned

@@ -122,6 +122,8 @@ class TipGoal : public ompl::base::GoalSampleableRegion {
     return isSatisfied(state, nullptr);
   }
   const TipTarget& target() const { return target_; }
+  /// The goal states found so far, in the order they were found (at most `max`).
+  std::vector<kinematics::Configuration> configurations(std::size_t max) const;
 
  private:
   /// Errors of the canonical tip of `q` (m, rad); false when q has no valid equilibrium.

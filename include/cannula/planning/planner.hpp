@@ -143,7 +143,25 @@ const char* toString(FailureReason reason);
 /// (found before goal sampling: target_wall_distance), else diagnoseUnreachable's OutOfReach
 /// (closest_tip), GoalsTouchWall (the penetration fields) or NoPathInTime (the diagnosis found
 /// valid goals that the goal search missed: valid_goals). NoPath: NoPathInTime with
-/// valid_goals the goal states sampled (1 for a joint goal).
+/// valid_goals the goal states sampled (1 for a joint goal) and, when the planner's time ran
+/// out, `deployments`: where the insertion-ordered deployment of each goal state fails.
+
+/// Where the insertion-ordered deployment (planning::deploymentPath: turn the tubes while
+/// retracted, then extend them outermost first, each carrying the tubes inside it) of one goal
+/// configuration first fails: what the deploy planner tries before its tree search, and the
+/// way into a narrow airway. A snap or branch change while a tube extends says the overlapping
+/// curved sections' relative rotation cannot be carried in that way (a design or rotation
+/// matter); a wall contact says the goal is not reached by pushing the tubes out in order.
+struct DeploymentBlock {
+  /// The first invalid motion's status (MotionChecker::checkPath from the start); Valid when
+  /// the whole deployment passes.
+  MotionStatus status = MotionStatus::Valid;
+  int segment = -1;  ///< its index among the deployment path's motions (-1 when valid)
+  /// What that motion does: -1 turns the tubes (only rotations change); k >= 0 extends tube k
+  /// (0-based, outermost first: the outermost tube that moves) and the tubes inside it.
+  int tube = -1;
+};
+
 struct FailureDiagnosis {
   FailureReason reason = FailureReason::None;
   /// One sentence for a person, in the scene's length unit, e.g. "the target lies 0.42 mm
@@ -182,6 +200,9 @@ struct FailureDiagnosis {
   int wall_goals = 0;
   int unstable_goals = 0;
   int ik_queries = 0;  ///< IK queries made for the goal and the diagnosis
+  /// NoPathInTime after the planner's budget ran out: one entry per goal state sampled (at
+  /// most 16, in the goal sampler's order), see DeploymentBlock.
+  std::vector<DeploymentBlock> deployments;
 };
 
 struct PlanResult {

@@ -24,9 +24,14 @@
 #   (see the design comment of environments/robots/bronchial.yaml), so the outer tube carries
 #   the curved ones straight down the bronchus and lets them turn past its end.
 # - middle and inner: pre-curved distal sections (straight - arc shapes). The curvature bounds
-#   span the turns of real bronchi (radii of 10-100 mm at the branchings: 10-100 1/m for the
-#   middle tube, up to 150 1/m for the inner one, where the strain limit allows it); curved
-#   lengths of 3-40 mm give turns of up to 90 degrees and more.
+#   span the turns of real bronchi: radii of 100 mm down to about 7 mm (5-150 1/m for the middle
+#   tube, 10-200 1/m for the inner one, where the strain limit allows it: 150 1/m needs an OD of
+#   0.8 mm or less, 200 1/m 0.6 mm). Targets in branches that leave a bronchus backwards (upper
+#   lobes) lie 110-150 degrees round from the scope's axis within 20-40 mm of centreline, which
+#   a radius of 10 mm (100 1/m) does not turn. Curved lengths may reach the tube's whole length
+#   beyond the scope (middle up to 100 mm, inner up to 120 mm), so the search may also bend a
+#   tube gently along all of it. (The earlier bounds, 5-100 1/m over 5-40 mm and 10-150 1/m over
+#   3-30 mm, left one Med-MPD patient at 5 of 15 tasks where these give 8; bench/README.md.)
 # - lengths: the Med-MPD style tasks place the base 10-50 mm (along the centreline) before the
 #   target; 20-80 mm beyond the scope for the sheath and up to 120 mm for the inner tube cover
 #   them with room for the telescoping order (each inner tube at least as long as its outer).
@@ -66,15 +71,15 @@ tubes:              # outermost first
     rotation_limits_deg: [-180, 180]
   - name: middle
     curved: true
-    curvature: [5, 100]
-    curved_length: [5, 40]
+    curvature: [5, 150]
+    curved_length: [5, 100]
     length: [30, 100]
     transmission_length: 700
     rotation_limits_deg: [-180, 180]
   - name: inner
     curved: true
-    curvature: [10, 150]
-    curved_length: [3, 30]
+    curvature: [10, 200]
+    curved_length: [3, 120]
     length: [40, 120]
     transmission_length: 750
     rotation_limits_deg: [-180, 180]

@@ -26,15 +26,18 @@
 # - middle and inner: pre-curved distal sections (straight - arc shapes). The curvature bounds
 #   span the turns of real bronchi: radii of 100 mm down to about 7 mm (5-150 1/m for the middle
 #   tube, 10-200 1/m for the inner one, where the strain limit allows it: 150 1/m needs an OD of
-#   0.8 mm or less, 200 1/m 0.6 mm). Targets in branches that leave a bronchus backwards (upper
-#   lobes) lie 110-150 degrees round from the scope's axis within 20-40 mm of centreline, which
-#   a radius of 10 mm (100 1/m) does not turn. Curved lengths may reach the tube's whole length
-#   beyond the scope (middle up to 100 mm, inner up to 120 mm), so the search may also bend a
-#   tube gently along all of it. (The earlier bounds, 5-100 1/m over 5-40 mm and 10-150 1/m over
-#   3-30 mm, left one Med-MPD patient at 5 of 15 tasks where these give 8; bench/README.md.)
-# - lengths: the Med-MPD style tasks place the base 10-50 mm (along the centreline) before the
-#   target; 20-80 mm beyond the scope for the sheath and up to 120 mm for the inner tube cover
-#   them with room for the telescoping order (each inner tube at least as long as its outer).
+#   0.8 mm or less, 200 1/m 0.6 mm). Med-MPD targets 30 mm of centreline from the scope lie up
+#   to 125 degrees round from its axis; where the middle tube carries the inner one the backbone
+#   bends less than the tube's own curvature, and with the middle tube at most 100 1/m a search
+#   left three of one patient's five such tasks unsolved, with 150 1/m none. Curved lengths may
+#   reach the tube's whole length beyond the scope (middle up to 100 mm, inner up to 120 mm), so
+#   the search may also bend a tube gently along all of it. (The earlier bounds, 5-100 1/m over
+#   5-40 mm and 10-150 1/m over 3-30 mm, left that patient at 5 of 15 tasks where these give 8;
+#   bench/README.md, "Real airways, a third time".)
+# - lengths: the Med-MPD style tasks place the base 30, 60 or 90 mm (along the centreline)
+#   before the target; 20-80 mm beyond the scope for the sheath and up to 120 mm for the inner
+#   tube cover them with room for the telescoping order (each inner tube at least as long as its
+#   outer).
 # - transmissions: a 600 mm scope and carriages 50 mm apart behind it (650, 700, 750 mm), and
 #   rotations of +-180 degrees per tube, as in bronchial.yaml.
 name: bronchoscope-3tube

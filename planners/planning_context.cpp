@@ -435,6 +435,7 @@ bool PlanningContext::finalCheck() {
       candidate = m.raw;
       result.simplified = false;
     }
+    if (result.check.valid() && m.request.mark_canonical) checker.markCanonical(result.check);
   }
   result.validation_time = seconds(v0);
   result.collision_checks = m.pool->collisionChecks();

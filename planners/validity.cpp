@@ -565,6 +565,20 @@ void MotionChecker::finishMotion(MotionStatus status, std::string message,
   out.collision_checks = static_cast<int>(collision_checks_.load() - checks_before);
 }
 
+void MotionChecker::markCanonical(PathCheck& check) {
+  std::size_t next_vertex = 0;
+  for (std::size_t k = 0; k < check.checked.size(); ++k) {
+    if (next_vertex < check.vertex_index.size() && check.vertex_index[next_vertex] == k) {
+      ++next_vertex;
+      continue;
+    }
+    CheckedState& c = check.checked[k];
+    const kinematics::PathResult rest = fromRest(c.q);
+    c.canonical = rest.status == kinematics::PathStatus::Completed &&
+                  (rest.final_psi - c.psi).cwiseAbs().maxCoeff() <= kSameStateTolerance;
+  }
+}
+
 PathCheck MotionChecker::checkPath(const std::vector<Configuration>& vertices,
                                    const std::optional<TubeVector>& start_psi, bool record) {
   if (vertices.empty()) throw Error("path: expected at least one vertex, got none");
@@ -595,13 +609,6 @@ PathCheck MotionChecker::checkPath(const std::vector<Configuration>& vertices,
     }
     if (record) {
       for (std::size_t k = i == 0 ? 0 : 1; k < m.checked.size(); ++k) {
-        if (k > 0 && k + 1 < m.checked.size()) {
-          // Inside the motion: is the followed state the one turning from rest gives?
-          CheckedState& c = m.checked[k];
-          const kinematics::PathResult rest = fromRest(c.q);
-          c.canonical = rest.status == kinematics::PathStatus::Completed &&
-                        (rest.final_psi - c.psi).cwiseAbs().maxCoeff() <= kSameStateTolerance;
-        }
         take(m.checked[k]);
         if (i == 0 && k == 0) out.vertex_index.push_back(0);
       }

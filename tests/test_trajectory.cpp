@@ -138,6 +138,7 @@ struct Fixture {
     vertices = {q0, q1, q2};
     MotionChecker checker(scene);
     check = checker.checkPath(vertices, std::nullopt, true);
+    checker.markCanonical(check);
     TrajectoryOptions options;
     options.world_from_base = scene.worldFromBase();
     options.backbone_spacing = 0.002;
@@ -174,6 +175,22 @@ TEST(TrajectoryTiming, PathCheckIsValidAndWaypointsAreTheCheckedPoints) {
   EXPECT_EQ(t.duration, t.waypoints.back().time);
   EXPECT_EQ(t.min_margin, f.check.min_margin);
   EXPECT_EQ(t.min_clearance, f.check.min_clearance);
+}
+
+TEST(TrajectoryTiming, MarkCanonicalComparesEachPointInsideAMotionWithItsStateFromRest) {
+  const Fixture& f = Fixture::get();
+  ASSERT_TRUE(f.check.valid());
+  MotionChecker checker(f.scene);
+  // A point inside the second segment given another psi (0.5 rad off on the innermost tube):
+  // no longer the state turning from rest gives; a vertex given one too stays as it is.
+  PathCheck c = f.check;
+  const std::size_t inside = f.check.vertex_index[1] + 2, vertex = f.check.vertex_index[1];
+  ASSERT_LT(inside, f.check.vertex_index[2]);
+  c.checked[inside].psi[c.checked[inside].psi.size() - 1] += 0.5;
+  c.checked[vertex].psi[c.checked[vertex].psi.size() - 1] += 0.5;
+  checker.markCanonical(c);
+  for (std::size_t k = 0; k < c.checked.size(); ++k)
+    EXPECT_EQ(c.checked[k].canonical, k != inside) << k;
 }
 
 TEST(TrajectoryTiming, PointsInsideAMotionOffTheirCanonicalStateAreNoWaypoints) {

@@ -162,6 +162,7 @@ struct Objective::Impl {
     request.time = 3600.0;  // unused: every step below is bounded by counts
     request.seed = seed;
     request.simplify = false;
+    request.mark_canonical = false;  // no trajectory is written
     request.validity = options.validity;
     planning::PlanningContext context(s, request);
     if (!context.checkStart()) {

@@ -63,6 +63,11 @@ struct PlanRequest {
   /// fifth of the space's extent).
   double range = 0.0;
   bool simplify = true;
+  /// Whether the final check marks which of its points inside motions are in their canonical
+  /// state (MotionChecker::markCanonical), which timeParametrize needs for a trajectory that
+  /// re-validates. false saves one rest-turning solve per such point where no trajectory is
+  /// written (the design objective).
+  bool mark_canonical = true;
   /// The anytime planners (rrtstar, prmstar, bitstar) improve the path length until the time is
   /// spent; false stops them at their first solution.
   bool optimize = true;

@@ -169,8 +169,9 @@ void requireTrajectoryOf(const Trajectory& t, const kinematics::RobotModel& mode
 /// comment's rest-to-rest profile per segment, each checked point timed by the inverse of its
 /// segment's profile at its motion parameter CheckedState::t. Checked points that would repeat
 /// a time (a zero-length segment, a point at t = 0 of its segment) are dropped, and so are the
-/// points inside a segment that are not their q's canonical state (CheckedState::canonical:
-/// reached by continuation on a minimum that turning from rest does not give), since
+/// points inside a segment that are not their q's canonical state (CheckedState::canonical, as
+/// MotionChecker::markCanonical sets it, which the planner's final check does: reached by
+/// continuation on a minimum that turning from rest does not give), since
 /// validateTrajectory re-checks every waypoint as a state reached from rest; the segment between
 /// the points kept is the same straight motion. psi, tip,
 /// clearance and margin are copied from the checked points; with options.backbone_spacing > 0

@@ -108,8 +108,9 @@ struct CheckedState {
   /// Whether psi is q's canonical state (turning from rest reaches it without a snap, to the
   /// checker's same-state tolerance of 1e-6 rad). A motion's end always is (else the motion is a
   /// branch jump); a point inside a motion, reached by continuation, need not be: the followed
-  /// minimum can be one that turning from rest at that q never reaches. Computed for the points
-  /// checkPath records inside its motions; true elsewhere.
+  /// minimum can be one that turning from rest at that q never reaches. Computed by
+  /// MotionChecker::markCanonical (the planner's final check does it for the trajectory export);
+  /// true elsewhere.
   bool canonical = true;
 };
 
@@ -196,6 +197,15 @@ class MotionChecker {
   PathCheck checkPath(const std::vector<kinematics::Configuration>& vertices,
                       const std::optional<kinematics::TubeVector>& start_psi = std::nullopt,
                       bool record = true);
+
+  /// Sets CheckedState::canonical of every point of `check.checked` that is not a vertex
+  /// (check.vertex_index) to whether turning from rest at its q reaches its psi without a snap,
+  /// to the same-state tolerance; vertices are left as they are (a motion's end is canonical by
+  /// the motion check). What timeParametrize needs to export only waypoints that re-validate.
+  /// Precondition: `check` recorded (checkPath with record = true) on this checker's scene.
+  /// Cost: one rest-turning solve per such point (cached), so checkPath leaves it to the
+  /// callers that export.
+  void markCanonical(PathCheck& check);
 
   /// Number of collision queries made so far (readable from any thread).
   std::size_t collisionChecks() const { return collision_checks_.load(); }

@@ -59,10 +59,12 @@ PYEOF
     done
   done
 done
-"$PY" - "$OUT" "${LABELS[@]}" <<'PYEOF'
-import csv, glob, math, os, sys
-out = sys.argv[1]
-for label in sys.argv[2:]:
+"$PY" - "$ROOT/bench" "$OUT" "${LABELS[@]}" <<'PYEOF'
+import csv, glob, os, sys
+sys.path.insert(0, sys.argv[1])
+from report_plots import median, p95  # the report's own statistics
+out = sys.argv[2]
+for label in sys.argv[3:]:
     rows = []
     for d in sorted(glob.glob(os.path.join(out, label + "_patient*_s*"))):
         rows += list(csv.DictReader(open(os.path.join(d, "summary.csv"))))
@@ -75,8 +77,7 @@ for label in sys.argv[2:]:
             fails[r["id"]] = fails.get(r["id"], 0) + 1
     if t:
         print("%s: %d / %d solved (%.1f %%), median %.3f s, p95 %.3f s, max %.3f s" % (
-            label, len(t), len(rows), 100.0 * len(t) / len(rows), t[len(t) // 2] if len(t) % 2
-            else 0.5 * (t[len(t) // 2 - 1] + t[len(t) // 2]), t[max(0, math.ceil(0.95 * len(t)) - 1)], t[-1]))
+            label, len(t), len(rows), 100.0 * len(t) / len(rows), median(t), p95(t), t[-1]))
     else:
         print("%s: 0 / %d solved" % (label, len(rows)))
     print("   failed queries per task:", fails)

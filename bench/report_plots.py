@@ -52,6 +52,13 @@ def median(v):
     return v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2])
 
 
+def p95(v):
+    """The 95th percentile by nearest rank (the smallest value with at least 95 % of the values
+    at or below it); NaN for no values."""
+    v = sorted(x for x in v if x is not None and not math.isnan(x))
+    return v[max(0, math.ceil(0.95 * len(v)) - 1)] if v else float("nan")
+
+
 def path_deviation(centreline, task):
     """The largest distance (mm) of a task's centreline path (`path_node_ids`) from the straight
     segment between its base origin and its target; None without the path."""
@@ -643,12 +650,44 @@ class Report:
             t = sorted(fnum(r["plan_time_s"]) for r in rs if r["status"] == "solved")
             rows.append([shown(label, name),
                          "%d / %d (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs)), g(median(t)),
-                         g(t[max(0, math.ceil(0.95 * len(t)) - 1)] if t else float("nan"))])
+                         g(p95(t))])
         if rows:
             self.md.append("\nWhere valid goal configurations exist (the tasks whose goal search found "
                            "at least one), solved within the 5 s and the time of the solved queries (s):\n")
             self.md.append(table(["robot", "solved", "median time", "p95 time"], rows,
                                  ["---", "---:", "---:", "---:"]))
+        # Where goals exist but no path was found: where each goal's insertion-ordered deployment
+        # fails (`failure.deployments` of `cannula tasks`' summary.jsonl).
+        rows = []
+        for label, name in labels + held:
+            blocks, tasks = {}, 0
+            for pat in patients:
+                try:
+                    lines = open(os.path.join(root, label, pat, "summary.jsonl")).read().splitlines()
+                except OSError:
+                    continue
+                for line in lines:
+                    f = json.loads(line).get("failure") or {}
+                    if f.get("reason") != "no_path_in_time":
+                        continue
+                    tasks += 1
+                    for d in f.get("deployments") or []:
+                        what = {"in_collision": "wall contact", "snap": "snap or branch change",
+                                "branch_jump": "snap or branch change"}.get(d["status"], d["status"])
+                        where = ("while %s extends" % d["extending_tube_name"]
+                                 if d.get("extending_tube_name") else "while turning")
+                        key = what if d["status"] == "valid" else "%s %s" % (what, where)
+                        blocks[key] = blocks.get(key, 0) + 1
+            if blocks:
+                rows.append([shown(label, name), str(tasks), str(sum(blocks.values())),
+                             ", ".join("%s %d" % kv for kv in sorted(blocks.items(), key=lambda kv: -kv[1]))])
+        if rows:
+            self.md.append("\nWhere goal configurations exist but no path was found in the 5 s "
+                           "(`no_path_in_time`): where the insertion-ordered deployment of each goal "
+                           "state (turn while retracted, then extend the tubes outermost first) first "
+                           "fails (`failure.deployments`):\n")
+            self.md.append(table(["robot", "tasks", "goal states", "first failure (goal states)"], rows,
+                                 ["---", "---:", "---:", "---"]))
         self.md.append("")
         self.real_evidence(root, patients, task_of, rows_of)
         # The design search's progress, when `cannula design --json` recorded its history.
@@ -904,9 +943,14 @@ class Report:
 
     def shown_path(self, path):
         """The path relative to the repository (the report's output folder is docs/), so that the
-        page names no folder of the machine it ran on."""
+        page names no folder of the machine it ran on: beside the repository (../shared/...) as
+        it is; further out (a scratch build folder) only its last two parts, after ".../"."""
         repo = os.path.dirname(os.path.abspath(self.out))
-        return os.path.relpath(os.path.normpath(path), repo)
+        rel = os.path.relpath(os.path.normpath(path), repo)
+        parts = rel.split(os.sep)
+        if parts[:2] == [os.pardir, os.pardir]:
+            return os.path.join("...", *parts[-2:])
+        return rel
 
     def write(self, readme):
         m = self.machine

@@ -112,6 +112,59 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
   EXPECT_EQ(k["score"], j["score"]);
 }
 
+TEST_F(CliDesign, SecondaryTasksAreScoredAndRecorded) {
+  // The first task as the task file, the other two as secondary tasks.
+  nlohmann::json all = nlohmann::json::parse(design_fixture::torusTaskJson());
+  nlohmann::json primary = all, secondary = all;
+  primary["tasks"] = nlohmann::json::array({all["tasks"][0]});
+  secondary["tasks"] = nlohmann::json::array({all["tasks"][1], all["tasks"][2]});
+  secondary["mesh"] = stl_;  // the same airway: accepted
+  std::ofstream(tasks_) << primary.dump();
+  const std::string second = (dir_ / "secondary.json").string();
+  std::ofstream(second) << secondary.dump();
+  const std::string out = (dir_ / "designed.yaml").string();
+  std::vector<std::string> a = args(out);
+  a.insert(a.end(), {"--secondary-tasks", second});
+  const nlohmann::json j = runJson(a);
+  ASSERT_EQ(j["tasks"].size(), 1u);
+  ASSERT_EQ(j["secondary"].size(), 2u);
+  EXPECT_EQ(j["secondary_tasks_file"], second);
+  int solved = 0;
+  for (const auto& t : j["secondary"]) solved += t["solved"].get<bool>() ? 1 : 0;
+  EXPECT_EQ(j["score"]["secondary_solved"], solved);
+  EXPECT_EQ(j["score"]["secondary_tasks"], 2);
+  EXPECT_EQ(std::floor(j["score"]["value"].get<double>()), j["score"]["solved"].get<double>());
+  EXPECT_EQ(j["furthest"].size(), 3u);
+  EXPECT_EQ(j["history"].back()["best_secondary_solved"], solved);
+  const std::string text = readWholeFile(out);
+  EXPECT_NE(text.find("# Secondary tasks of " + second +
+                      " (they break ties): " + std::to_string(solved) + " of 2 solved:"),
+            std::string::npos)
+      << text;
+  for (const char* id : {"arc65", "arc80"})
+    EXPECT_NE(text.find(std::string("#   ") + id + ": "), std::string::npos) << id;
+
+  // Secondary tasks in another airway are refused before anything is written.
+  secondary["mesh"] = (dir_ / "tasks.json").string();  // an existing file that is not the mesh
+  std::ofstream(second) << secondary.dump();
+  const std::string refused = (dir_ / "refused.yaml").string();
+  std::vector<std::string> b = args(refused);
+  b.insert(b.end(), {"--secondary-tasks", second});
+  const cannula::test::CliResult r = run(b);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("--secondary-tasks: " + second + " names the airway"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(refused));
+  // So are ids that are also in the task file.
+  secondary["mesh"] = stl_;
+  secondary["tasks"][0]["id"] = all["tasks"][0]["id"];
+  std::ofstream(second) << secondary.dump();
+  const cannula::test::CliResult d = run(b);
+  EXPECT_EQ(d.code, 2) << d.err;
+  EXPECT_NE(d.err.find("the task id arc50 is also in " + tasks_), std::string::npos) << d.err;
+  EXPECT_FALSE(std::filesystem::exists(refused));
+}
+
 TEST_F(CliDesign, RefusedInputWritesNothing) {
   const std::string out = (dir_ / "designed.yaml").string();
   std::ofstream(space_, std::ios::app) << "colour: red\n";

@@ -354,6 +354,69 @@ TEST_F(TorusDesign, FurthestOutcomesAreTheBestStageOfAnyDesignEvaluated) {
     EXPECT_NE(o.stage, design::TaskStage::Solved);
 }
 
+TEST_F(TorusDesign, SecondaryTasksBreakTiesAndLeaveThePrimaryOutcomesAlone) {
+  const std::vector<io::PlanningTask> all = design_fixture::torusTasks();
+  const std::vector<io::PlanningTask> primary(all.begin(), all.begin() + 1);  // arc50
+  std::vector<io::PlanningTask> secondary(all.begin() + 1, all.end());        // arc65, arc80
+  io::PlanningTask outside;
+  outside.id = "outside";
+  outside.target = design_fixture::onCircle(60.0) + Eigen::Vector3d(0, 2.3e-3, 0);
+  secondary.push_back(outside);
+  design::Objective both(*scene_, primary, *space_, options(2), secondary);
+  EXPECT_EQ(both.tasks().size(), 1u);
+  EXPECT_EQ(both.secondaryTasks().size(), 3u);
+  EXPECT_EQ(both.excludedTasks(), std::vector<int>{3});  // indices run on into the secondary ones
+  // The primary tasks alone, and the secondary ones as primary tasks with the seeds they get
+  // after the one primary task (seed + 7919 i).
+  design::Objective alone(*scene_, primary, *space_, options(2));
+  design::ObjectiveOptions shifted = options(2);
+  shifted.seed += 7919u;
+  design::Objective others(*scene_, secondary, *space_, shifted);
+
+  std::vector<design::Evaluation> evaluations;
+  for (double kappa : {20.0, 40.0, 44.0, 46.0, 48.0}) {
+    const Design d = withCurvature(kappa);
+    const design::Evaluation e = both.evaluate(d);
+    const design::Evaluation p = alone.evaluate(d);
+    const design::Evaluation q = others.evaluate(d);
+    ASSERT_EQ(e.tasks.size(), 1u);
+    ASSERT_EQ(e.secondary.size(), 3u);
+    EXPECT_EQ(e.tasks[0].stage, p.tasks[0].stage) << kappa;
+    EXPECT_EQ(e.tasks[0].min_clearance, p.tasks[0].min_clearance) << kappa;
+    EXPECT_EQ(e.solved, p.solved) << kappa;
+    EXPECT_EQ(e.min_clearance, p.min_clearance) << kappa;
+    for (std::size_t i = 0; i < 3; ++i) {
+      EXPECT_EQ(e.secondary[i].stage, q.tasks[i].stage) << kappa << " " << i;
+      EXPECT_EQ(e.secondary[i].closest_tip_distance, q.tasks[i].closest_tip_distance) << kappa;
+    }
+    EXPECT_EQ(e.secondary_solved, q.solved) << kappa;
+    EXPECT_EQ(e.secondary[2].stage, design::TaskStage::TargetOutsideLumen);
+    // score = solved + (s + t) / (n + 1) with the tie-break t in [0, 0.501): the integer part
+    // is the primary count, the fraction orders by the secondary count first.
+    EXPECT_EQ(std::floor(e.score), e.solved) << kappa;
+    const double fraction = (e.score - e.solved) * 4.0;
+    EXPECT_GE(fraction, e.secondary_solved) << kappa;
+    EXPECT_LT(fraction, e.secondary_solved + 0.501) << kappa;
+    evaluations.push_back(e);
+  }
+  // Designs of equal primary count that solve more secondary tasks score higher, whatever
+  // their clearance; such pairs exist among these (past 1/R the arc leaves the circle, the
+  // farther targets first).
+  int pairs = 0;
+  for (const design::Evaluation& a : evaluations)
+    for (const design::Evaluation& b : evaluations)
+      if (a.solved == b.solved && a.secondary_solved > b.secondary_solved) {
+        EXPECT_GT(a.score, b.score);
+        ++pairs;
+      }
+  EXPECT_GT(pairs, 0);
+  // The furthest outcomes cover the secondary tasks too, after the primary ones.
+  const std::vector<design::TaskOutcome> f = both.furthestOutcomes();
+  ASSERT_EQ(f.size(), 4u);
+  EXPECT_EQ(f[0].id, "arc50");
+  EXPECT_EQ(f[3].id, "outside");
+}
+
 TEST_F(TorusDesign, SearchFindsTheCurvatureOfTheLumenDeterministically) {
   design::SearchOptions so;
   so.population = 8;

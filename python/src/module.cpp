@@ -1239,21 +1239,26 @@ min_clearance_m, min_margin, target_error_m (NaN unless solved), path_vertices, 
 The objective `cannula design` maximises, over a task file in one airway: for a robot, the
 number of tasks with a validated plan (cheap stages first: the target in the lumen, reach with
 the walls ignored, a collision-free goal, then an RRT-Connect plan of a fixed iteration count),
-ties broken by clearance. Deterministic for a seed (counts, not wall-clock budgets), whatever
-the number of threads. DesignObjective(scene, tasks, seed=1, jobs=1): `scene` gives the airway
-(a lumen) and `tasks` (list of Task) the bases and targets; the default design space gives the
-thinnest tube of the target screening.)doc")
+ties broken by the secondary tasks solved, then by clearance. Deterministic for a seed (counts,
+not wall-clock budgets), whatever the number of threads. DesignObjective(scene, tasks, seed=1,
+jobs=1, secondary_tasks=[]): `scene` gives the airway (a lumen) and `tasks` (list of Task) the
+bases and targets; `secondary_tasks` (Task list, same airway) only break ties between robots
+solving equally many `tasks` (`cannula design --secondary-tasks`); the default design space
+gives the thinnest tube of the target screening.)doc")
       .def(py::init([](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks,
-                       std::uint64_t seed, int jobs) {
+                       std::uint64_t seed, int jobs,
+                       const std::vector<cannula::io::PlanningTask>& secondary) {
              cd::ObjectiveOptions o;
              o.seed = seed;
              o.jobs = jobs;
              cd::requireValid(o);
-             return PyObjective{
-                 scene, std::make_shared<cd::Objective>(*scene, tasks, cd::defaultDesignSpace(), o),
-                 std::make_shared<std::mutex>()};
+             return PyObjective{scene,
+                                std::make_shared<cd::Objective>(
+                                    *scene, tasks, cd::defaultDesignSpace(), o, secondary),
+                                std::make_shared<std::mutex>()};
            }),
-           py::arg("scene"), py::arg("tasks"), py::arg("seed") = 1, py::arg("jobs") = 1)
+           py::arg("scene"), py::arg("tasks"), py::arg("seed") = 1, py::arg("jobs") = 1,
+           py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{})
       .def(
           "evaluate",
           [](const PyObjective& o, const RobotPtr& robot) {
@@ -1267,31 +1272,37 @@ thinnest tube of the target screening.)doc")
             d["solved"] = e.solved;
             d["min_clearance_m"] = e.min_clearance;
             d["score"] = e.score;
-            py::list tasks;
-            for (const cd::TaskOutcome& t : e.tasks) {
-              py::dict x;
-              x["id"] = t.id;
-              x["stage"] = cd::toString(t.stage);
-              x["target_wall_distance_m"] = t.target_wall_distance;
-              x["closest_tip_distance_m"] = t.closest_tip_distance;
-              x["goal_states"] = t.goal_states;
-              x["min_clearance_m"] = t.min_clearance;
-              x["min_margin"] = t.min_margin;
-              tasks.append(x);
-            }
-            d["tasks"] = tasks;
+            d["secondary_solved"] = e.secondary_solved;
+            const auto outcomes = [](const std::vector<cd::TaskOutcome>& list) {
+              py::list out;
+              for (const cd::TaskOutcome& t : list) {
+                py::dict x;
+                x["id"] = t.id;
+                x["stage"] = cd::toString(t.stage);
+                x["target_wall_distance_m"] = t.target_wall_distance;
+                x["closest_tip_distance_m"] = t.closest_tip_distance;
+                x["goal_states"] = t.goal_states;
+                x["min_clearance_m"] = t.min_clearance;
+                x["min_margin"] = t.min_margin;
+                out.append(x);
+              }
+              return out;
+            };
+            d["tasks"] = outcomes(e.tasks);
+            d["secondary"] = outcomes(e.secondary);
             return d;
           },
           py::arg("robot"), R"doc(
 Evaluates a robot (any Robot whose base fits the tasks): a dict with solved (tasks with a
 validated plan), min_clearance_m (the smallest clearance over the solved plans, 0 if none),
-score (solved plus a clearance tie-break below 1) and tasks (per task, in order: id, stage
-("solved", "no_path", "no_goal", "out_of_reach", "target_outside_lumen", ...),
-target_wall_distance_m, closest_tip_distance_m, goal_states, min_clearance_m, min_margin).)doc")
+score (solved plus a tie-break below 1: the secondary tasks solved, then clearance), tasks (per
+task, in order: id, stage ("solved", "no_path", "no_goal", "out_of_reach",
+"target_outside_lumen", ...), target_wall_distance_m, closest_tip_distance_m, goal_states,
+min_clearance_m, min_margin), secondary_solved and secondary (the same per secondary task).)doc")
       .def_property_readonly(
           "excluded_tasks", [](const PyObjective& o) { return o.objective->excludedTasks(); },
           "indices of the tasks no design can solve (base or target outside "
-          "the lumen)");
+          "the lumen); the indices run on from the tasks into secondary_tasks");
 
   // --- calibration -----------------------------------------------------------------------
   m.def(
@@ -1390,7 +1401,8 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
   m.def(
       "design_robot",
       [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
-         std::uint64_t seed, int jobs, int generations, int population) {
+         std::uint64_t seed, int jobs, int generations, int population,
+         const std::vector<cannula::io::PlanningTask>& secondary) {
         cd::ObjectiveOptions oo;
         oo.seed = seed;
         oo.jobs = jobs;
@@ -1404,24 +1416,34 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         cd::SearchResult r;
         {
           py::gil_scoped_release release;
-          cd::Objective objective(*scene, tasks, space, oo);
+          cd::Objective objective(*scene, tasks, space, oo, secondary);
           r = cd::searchDesign(objective, so);
         }
         py::dict d;
-        d["robot_yaml"] =
-            cd::robotYaml(space, r.design,
-                          {"Designed by cannula.design_robot (seed " + std::to_string(seed) +
-                               "): " + std::to_string(r.evaluation.solved) + " of " +
-                               std::to_string(tasks.size()) + " tasks solved.",
-                           ""},
-                          "designed");
+        d["robot_yaml"] = cd::robotYaml(
+            space, r.design,
+            {"Designed by cannula.design_robot (seed " + std::to_string(seed) +
+                 "): " + std::to_string(r.evaluation.solved) + " of " +
+                 std::to_string(tasks.size()) + " tasks solved" +
+                 (secondary.empty()
+                      ? std::string()
+                      : ", and " + std::to_string(r.evaluation.secondary_solved) + " of " +
+                            std::to_string(secondary.size()) + " secondary tasks") +
+                 ".",
+             ""},
+            "designed");
         d["solved"] = r.evaluation.solved;
         d["score"] = r.evaluation.score;
         d["min_clearance_m"] = r.evaluation.min_clearance;
-        py::list stages;
-        for (const cd::TaskOutcome& t : r.evaluation.tasks)
-          stages.append(py::make_tuple(t.id, cd::toString(t.stage)));
-        d["tasks"] = stages;
+        const auto stages = [](const std::vector<cd::TaskOutcome>& outcomes) {
+          py::list out;
+          for (const cd::TaskOutcome& t : outcomes)
+            out.append(py::make_tuple(t.id, cd::toString(t.stage)));
+          return out;
+        };
+        d["tasks"] = stages(r.evaluation.tasks);
+        d["secondary"] = stages(r.evaluation.secondary);
+        d["secondary_solved"] = r.evaluation.secondary_solved;
         d["generations"] = r.generations;
         d["evaluations"] = r.evaluations;
         d["time"] = r.time;
@@ -1429,10 +1451,12 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         return d;
       },
       py::arg("scene"), py::arg("tasks"), py::arg("time") = 600.0, py::arg("seed") = 1,
-      py::arg("jobs") = 1, py::arg("generations") = 0, py::arg("population") = 10, R"doc(
+      py::arg("jobs") = 1, py::arg("generations") = 0, py::arg("population") = 10,
+      py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{}, R"doc(
 `cannula design` from Python, in the shipped default design space (bronchoscope-deployed 3-tube
 robots): self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks,
-for at most `time` s (and `generations`, when > 0), seeded. Returns a dict: robot_yaml (the
-robot file of the best design; write it and load_robot it), solved, score, min_clearance_m,
-tasks ((id, stage) per task), generations, evaluations, time (s), stopped_by.)doc");
+for at most `time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
+DesignObjective. Returns a dict: robot_yaml (the robot file of the best design; write it and
+load_robot it), solved, score, min_clearance_m, tasks ((id, stage) per task), secondary (the
+same per secondary task), secondary_solved, generations, evaluations, time (s), stopped_by.)doc");
 }

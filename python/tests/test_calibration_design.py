@@ -88,3 +88,24 @@ def test_design_search_is_deterministic_and_its_robot_scores_what_it_says():
     designed = cannula.load_robot(f)
     e = cannula.DesignObjective(scene, few, seed=3).evaluate(designed)
     assert e["solved"] == a["solved"] and e["score"] == pytest.approx(a["score"], rel=1e-12)
+
+
+def test_secondary_tasks_break_ties_and_leave_the_primary_outcomes_alone():
+    scene, tasks = cannula.task_file_scene(path("environments", "airways",
+                                                "bronchial_tree_tasks.json"),
+                                           path("environments", "robots", "bronchial.yaml"))
+    robot = cannula.load_robot(path("environments", "robots", "bronchial.yaml"))
+    primary, secondary = tasks[:1], tasks[1:3]
+    both = cannula.DesignObjective(scene, primary, seed=3, secondary_tasks=secondary).evaluate(robot)
+    alone = cannula.DesignObjective(scene, primary, seed=3).evaluate(robot)
+    # Task i (primary first) is seeded seed + 7919 i: the secondary ones alone, shifted.
+    others = cannula.DesignObjective(scene, secondary, seed=3 + 7919).evaluate(robot)
+    assert [t["stage"] for t in both["tasks"]] == [t["stage"] for t in alone["tasks"]]
+    assert both["solved"] == alone["solved"]
+    assert [t["stage"] for t in both["secondary"]] == [t["stage"] for t in others["tasks"]]
+    assert both["secondary_solved"] == others["solved"]
+    assert alone["secondary"] == [] and alone["secondary_solved"] == 0
+    # solved + (secondary solved + a clearance term below 0.501) / (secondaries + 1)
+    assert int(both["score"]) == both["solved"]
+    fraction = (both["score"] - both["solved"]) * (len(secondary) + 1)
+    assert both["secondary_solved"] <= fraction < both["secondary_solved"] + 0.501

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -31,7 +32,7 @@ using json = nlohmann::json;
 namespace fs = std::filesystem;
 
 struct DesignArgs {
-  std::string tasks, mesh, out, space, compare, jobs;
+  std::string tasks, secondary, mesh, out, space, compare, jobs;
   std::string time = "600", seed = "1", generations = "0", population = "10";
   std::string goal_attempts = "48", plan_iterations = "1500";
   bool json = false;
@@ -61,8 +62,17 @@ json tasksJson(const std::vector<design::TaskOutcome>& outcomes) {
 json scoreJson(const design::Evaluation& e) {
   return {{"solved", e.solved},
           {"tasks", e.tasks.size()},
+          {"secondary_solved", e.secondary_solved},
+          {"secondary_tasks", e.secondary.size()},
           {"min_clearance_mm", e.solved > 0 ? number(e.min_clearance * 1e3) : json(nullptr)},
           {"value", e.score}};
+}
+
+/// ", and S of N secondary tasks" (nothing without secondary tasks).
+std::string secondaryText(const design::Evaluation& e) {
+  if (e.secondary.empty()) return "";
+  return ", and " + std::to_string(e.secondary_solved) + " of " +
+         std::to_string(e.secondary.size()) + " secondary tasks";
 }
 
 /// One task's line in the robot file's comments and the text output.
@@ -109,6 +119,28 @@ int runDesign(const DesignArgs& a) {
   const std::string mesh = !a.mesh.empty() ? a.mesh : task_file.mesh;
   if (mesh.empty()) throw Error("--mesh: missing (the task file " + a.tasks + " names no mesh)");
   if (!fs::exists(mesh)) throw Error("--mesh: no such file: " + mesh);
+  std::vector<io::PlanningTask> secondary;
+  if (!a.secondary.empty()) {
+    const io::TaskFile f = io::loadTaskFile(a.secondary);
+    if (!f.mesh.empty()) {
+      std::error_code ec;
+      const bool same = fs::equivalent(f.mesh, mesh, ec);
+      if (ec && !fs::exists(f.mesh))
+        throw Error("--secondary-tasks: " + a.secondary + " names the airway " + f.mesh +
+                    ": no such file");
+      if (!same)
+        throw Error("--secondary-tasks: " + a.secondary + " names the airway " + f.mesh + ", not " +
+                    mesh + " (secondary tasks must lie in the same airway)");
+    }
+    // One id, one task: the outputs (JSON, comments) name tasks by id.
+    std::set<std::string> ids;
+    for (const io::PlanningTask& t : task_file.tasks) ids.insert(t.id);
+    for (const io::PlanningTask& t : f.tasks)
+      if (ids.count(t.id))
+        throw Error("--secondary-tasks: " + a.secondary + ": the task id " + t.id + " is also in " +
+                    a.tasks + " (ids must differ)");
+    secondary = f.tasks;
+  }
   const design::DesignSpace space =
       a.space.empty() ? design::defaultDesignSpace() : io::loadDesignSpace(a.space);
   std::shared_ptr<const kinematics::RobotModel> compare;
@@ -144,7 +176,7 @@ int runDesign(const DesignArgs& a) {
   objective_options.plan_iterations = plan_iterations;
   objective_options.jobs = jobs;
   objective_options.seed = seed;
-  design::Objective objective(scene, task_file.tasks, space, objective_options);
+  design::Objective objective(scene, task_file.tasks, space, objective_options, secondary);
 
   installInterruptHandler();
   design::Evaluation compared;
@@ -152,7 +184,7 @@ int runDesign(const DesignArgs& a) {
     std::cerr << "cannula: design: evaluating " << a.compare << " for comparison" << std::endl;
     compared = objective.evaluate(compare);
     std::cerr << "cannula: design: " << a.compare << ": " << compared.solved << " of "
-              << compared.tasks.size() << " tasks solved" << std::endl;
+              << compared.tasks.size() << " tasks solved" << secondaryText(compared) << std::endl;
   }
 
   design::SearchOptions search;
@@ -167,13 +199,17 @@ int runDesign(const DesignArgs& a) {
     history.push_back({{"generation", p.generation},
                        {"evaluations", p.evaluations},
                        {"best_solved", p.best_solved},
+                       {"best_secondary_solved", p.best_secondary_solved},
                        {"best_score", p.best_score},
                        {"elapsed_s", p.elapsed}});
     std::cerr << "cannula: design: generation " << p.generation << ": best " << p.best_solved
-              << " of " << task_count << " tasks solved (score " << std::fixed
-              << std::setprecision(4) << p.best_score << std::defaultfloat << "), " << p.evaluations
-              << " evaluations, " << std::fixed << std::setprecision(1) << p.elapsed << " s"
-              << std::defaultfloat << std::endl;
+              << " of " << task_count << " tasks solved"
+              << (secondary.empty() ? std::string()
+                                    : ", " + std::to_string(p.best_secondary_solved) + " of " +
+                                          std::to_string(secondary.size()) + " secondary")
+              << " (score " << std::fixed << std::setprecision(4) << p.best_score
+              << std::defaultfloat << "), " << p.evaluations << " evaluations, " << std::fixed
+              << std::setprecision(1) << p.elapsed << " s" << std::defaultfloat << std::endl;
   };
   const design::SearchResult r = design::searchDesign(objective, search);
   if (r.stopped_by == "stopped") {
@@ -200,6 +236,13 @@ int runDesign(const DesignArgs& a) {
           "; objective value " + fmt(r.evaluation.score) + ".",
       "Per task (stage reached):"};
   for (const design::TaskOutcome& o : r.evaluation.tasks) comments.push_back("  " + taskLine(o));
+  if (!secondary.empty()) {
+    comments.push_back("Secondary tasks of " + a.secondary +
+                       " (they break ties): " + std::to_string(r.evaluation.secondary_solved) +
+                       " of " + std::to_string(secondary.size()) + " solved:");
+    for (const design::TaskOutcome& o : r.evaluation.secondary)
+      comments.push_back("  " + taskLine(o));
+  }
   if (r.evaluation.solved < static_cast<int>(task_count)) {
     comments.push_back("Unsolved tasks, the furthest any of the " + std::to_string(r.evaluations) +
                        " designs evaluated got:");
@@ -210,7 +253,7 @@ int runDesign(const DesignArgs& a) {
   if (compare)
     comments.push_back("For comparison, " + a.compare + " solves " +
                        std::to_string(compared.solved) + " of " + std::to_string(task_count) +
-                       " under the same objective.");
+                       secondaryText(compared) + " under the same objective.");
   comments.push_back("");
   const std::string text = design::robotYaml(space, r.design, comments, "designed");
   // The file must load with the robot reader before it is written.
@@ -248,21 +291,24 @@ int runDesign(const DesignArgs& a) {
               {"time_s", r.time},
               {"score", scoreJson(r.evaluation)},
               {"tasks", tasksJson(r.evaluation.tasks)},
+              {"secondary_tasks_file", a.secondary.empty() ? json(nullptr) : json(a.secondary)},
+              {"secondary", tasksJson(r.evaluation.secondary)},
               {"furthest", tasksJson(r.furthest)},
               {"design", tubes},
               {"history", history}};
     if (compare)
       j["compare"] = {{"robot", a.compare},
                       {"score", scoreJson(compared)},
-                      {"tasks", tasksJson(compared.tasks)}};
+                      {"tasks", tasksJson(compared.tasks)},
+                      {"secondary", tasksJson(compared.secondary)}};
     emit(j);
     return kExitOk;
   }
   std::cout << "design: " << r.evaluation.solved << " of " << task_count << " tasks solved";
   if (r.evaluation.solved > 0)
     std::cout << ", smallest clearance " << mmText(r.evaluation.min_clearance) << " mm";
-  std::cout << " (" << r.generations << " generations, " << r.evaluations << " designs evaluated, "
-            << fmt(r.time) << " s)\n";
+  std::cout << secondaryText(r.evaluation) << " (" << r.generations << " generations, "
+            << r.evaluations << " designs evaluated, " << fmt(r.time) << " s)\n";
   for (std::size_t i = 0; i < r.design.tubes.size(); ++i) {
     const design::TubeDesign& t = r.design.tubes[i];
     std::cout << "  " << space.tubes[i].name << ": OD " << mmText(t.outer_diameter) << " mm, ID "
@@ -277,7 +323,7 @@ int runDesign(const DesignArgs& a) {
   for (const design::TaskOutcome& o : r.evaluation.tasks) std::cout << "  " << taskLine(o) << '\n';
   if (compare)
     std::cout << "compare: " << a.compare << ": " << compared.solved << " of " << task_count
-              << " tasks solved\n";
+              << " tasks solved" << secondaryText(compared) << "\n";
   std::cout << "written: " << a.out << '\n';
   return kExitOk;
 }
@@ -290,7 +336,8 @@ void registerDesignCommand(CLI::App& app, Action& action) {
       "design",
       "Search the robot of a design space (per tube: catalogue size, curvature, curved length, "
       "length beyond the scope) that solves the most planning tasks of a task file with "
-      "validated, snap-free plans, ties broken by clearance; write it as a robot file (mm) "
+      "validated, snap-free plans, ties broken by the secondary tasks solved (when given), then "
+      "by clearance; write it as a robot file (mm) "
       "recording the space, the seed, the score and each task's result in comments. Progress "
       "on stderr.");
   sub->footer(
@@ -299,6 +346,10 @@ void registerDesignCommand(CLI::App& app, Action& action) {
                      {kExitInterrupted, "interrupted by SIGINT or SIGTERM, nothing written"},
                      {kExitInternal}}));
   sub->add_option("--tasks", args->tasks, "task file (JSON, Med-MPD layout; mm)")->required();
+  sub->add_option("--secondary-tasks", args->secondary,
+                  "task file of other targets in the same airway (JSON, mm) that break ties: "
+                  "of two designs solving equally many --tasks, the one solving more of these "
+                  "wins");
   sub->add_option("--mesh", args->mesh, "airway lumen mesh (mm; default: the task file's `mesh`)");
   sub->add_option("--out", args->out, "robot file to write (YAML, mm)")->required();
   sub->add_option("--space", args->space,

@@ -96,7 +96,9 @@ void requireValid(const ObjectiveOptions& o) {
 
 struct Objective::Impl {
   environment::Scene scene;
-  std::vector<io::PlanningTask> tasks;
+  std::vector<io::PlanningTask> all;        ///< the primary tasks, then the secondary ones
+  std::vector<io::PlanningTask> primary;    ///< Objective::tasks()
+  std::vector<io::PlanningTask> secondary;  ///< Objective::secondaryTasks()
   DesignSpace space;
   ObjectiveOptions options;
   std::vector<environment::Scene> task_scenes;  ///< the scene with each task's base
@@ -114,18 +116,27 @@ struct Objective::Impl {
     return false;
   }
   void record(const Evaluation& e) {
-    for (std::size_t i = 0; i < e.tasks.size() && i < furthest.size(); ++i)
-      if (further(e.tasks[i], furthest[i])) furthest[i] = e.tasks[i];
+    for (std::size_t i = 0; i < furthest.size(); ++i) {
+      const TaskOutcome& o = i < e.tasks.size() ? e.tasks[i] : e.secondary[i - e.tasks.size()];
+      if (further(o, furthest[i])) furthest[i] = o;
+    }
   }
 
-  Impl(const environment::Scene& s, std::vector<io::PlanningTask> t, DesignSpace sp,
-       ObjectiveOptions o)
-      : scene(s), tasks(std::move(t)), space(std::move(sp)), options(o) {}
+  Impl(const environment::Scene& s, std::vector<io::PlanningTask> t,
+       std::vector<io::PlanningTask> sec, DesignSpace sp, ObjectiveOptions o)
+      : scene(s),
+        primary(std::move(t)),
+        secondary(std::move(sec)),
+        space(std::move(sp)),
+        options(o) {
+    all = primary;
+    all.insert(all.end(), secondary.begin(), secondary.end());
+  }
 
   TaskOutcome runTask(std::size_t i, const std::shared_ptr<const RobotModel>& robot) const {
     TaskOutcome o = screened[i];
     if (excluded[i]) return o;
-    const io::PlanningTask& task = tasks[i];
+    const io::PlanningTask& task = all[i];
     const environment::Scene s = task_scenes[i].withRobot(robot);
     const RobotModel& model = *robot;
     const std::uint64_t seed = options.seed + 7919u * static_cast<std::uint64_t>(i);
@@ -203,25 +214,28 @@ struct Objective::Impl {
 
   Evaluation evaluateRobot(const std::shared_ptr<const RobotModel>& robot) const {
     Evaluation e;
-    e.tasks.resize(tasks.size());
-    std::vector<std::exception_ptr> errors(tasks.size());
+    std::vector<TaskOutcome> outcomes(all.size());
+    std::vector<std::exception_ptr> errors(all.size());
     std::atomic<std::size_t> next{0};
     auto worker = [&] {
-      for (std::size_t i = next++; i < tasks.size(); i = next++) {
+      for (std::size_t i = next++; i < all.size(); i = next++) {
         try {
-          e.tasks[i] = runTask(i, robot);
+          outcomes[i] = runTask(i, robot);
         } catch (...) {
           errors[i] = std::current_exception();
         }
       }
     };
-    const int threads = std::min<int>(options.jobs, static_cast<int>(tasks.size()));
+    const int threads = std::min<int>(options.jobs, static_cast<int>(all.size()));
     std::vector<std::thread> pool;
     for (int k = 1; k < threads; ++k) pool.emplace_back(worker);
     worker();
     for (std::thread& t : pool) t.join();
     for (const std::exception_ptr& err : errors)
       if (err) std::rethrow_exception(err);  // the first task's, whatever the thread count
+    const auto split = outcomes.begin() + static_cast<std::ptrdiff_t>(primary.size());
+    e.tasks.assign(outcomes.begin(), split);
+    e.secondary.assign(split, outcomes.end());
 
     double progress = 0.0;
     bool any = false;
@@ -232,26 +246,31 @@ struct Objective::Impl {
       e.min_clearance = any ? std::min(e.min_clearance, o.min_clearance) : o.min_clearance;
       any = true;
     }
-    progress /= static_cast<double>(tasks.size());
+    progress /= static_cast<double>(e.tasks.size());
+    for (const TaskOutcome& o : e.secondary) e.secondary_solved += o.stage == TaskStage::Solved;
     const double c = std::max(e.min_clearance, 0.0);
-    e.score = e.solved + 0.5 * c / (c + 1e-3) + 1e-3 * progress;
+    // The fraction stays below 1 (0.5 c / (c + 1 mm) + 0.001 p < 1): lexicographic.
+    e.score = e.solved + (e.secondary_solved + 0.5 * c / (c + 1e-3) + 1e-3 * progress) /
+                             static_cast<double>(e.secondary.size() + 1);
     return e;
   }
 };
 
 Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTask> tasks,
-                     DesignSpace space, ObjectiveOptions options) {
+                     DesignSpace space, ObjectiveOptions options,
+                     std::vector<io::PlanningTask> secondary) {
   silenceOmpl();
   requireValid(options);
   io::requireValid(space);
   if (tasks.empty()) throw Error("design objective: expected at least one task");
   if (!scene.hasLumen()) throw Error("design objective: the scene has no lumen mesh");
-  impl_ = std::make_unique<Impl>(scene, std::move(tasks), std::move(space), options);
+  impl_ = std::make_unique<Impl>(scene, std::move(tasks), std::move(secondary), std::move(space),
+                                 options);
   Impl& m = *impl_;
   double thinnest = std::numeric_limits<double>::infinity();
   for (const io::TubeSize& s : m.space.catalogue) thinnest = std::min(thinnest, s.outer_diameter);
   const double room = 0.5 * thinnest + m.options.validity.clearance;
-  for (const io::PlanningTask& t : m.tasks) {
+  for (const io::PlanningTask& t : m.all) {
     m.task_scenes.push_back(m.scene.withBase(t.world_from_base));
     TaskOutcome o;
     o.id = t.id;
@@ -300,7 +319,8 @@ Evaluation Objective::evaluate(std::shared_ptr<const RobotModel> robot) {
 }
 
 const DesignSpace& Objective::space() const { return impl_->space; }
-const std::vector<io::PlanningTask>& Objective::tasks() const { return impl_->tasks; }
+const std::vector<io::PlanningTask>& Objective::tasks() const { return impl_->primary; }
+const std::vector<io::PlanningTask>& Objective::secondaryTasks() const { return impl_->secondary; }
 const ObjectiveOptions& Objective::options() const { return impl_->options; }
 std::vector<int> Objective::excludedTasks() const {
   std::vector<int> out;

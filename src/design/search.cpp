@@ -99,6 +99,11 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
     p.evaluations = objective.evaluations() - evaluations_before;
     p.best_score = -pop.champion_f()[0];
     p.best_solved = static_cast<int>(std::floor(p.best_score));
+    // The score's fraction times (n + 1) is the secondary count plus a term in [0, 0.501)
+    // (Evaluation::score); + 0.25 keeps a count whose term is 0 from rounding down.
+    const double n = static_cast<double>(objective.secondaryTasks().size());
+    p.best_secondary_solved =
+        static_cast<int>(std::floor((p.best_score - p.best_solved) * (n + 1) + 0.25));
     p.elapsed = elapsed();
     if (options.progress) options.progress(p);
   };

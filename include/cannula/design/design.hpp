@@ -14,8 +14,10 @@
 ///
 /// The objective (Objective) is what a user cares about: the number of tasks for which the
 /// planner finds a snap-free, collision-free plan that passes the final start-to-end validation
-/// (the PathCheck of planning/validity.hpp that `cannula validate` applies); ties are broken by
-/// the smallest clearance over the solved plans. Every stage is bounded by counts, never by
+/// (the PathCheck of planning/validity.hpp that `cannula validate` applies); ties are broken
+/// first by the number of secondary tasks solved (other targets in the same airway, when given:
+/// a robot that also reaches them is the more general one), then by the smallest clearance over
+/// the solved plans. Every stage is bounded by counts, never by
 /// wall time, so an evaluation is a deterministic function of the design.
 ///
 /// Units: SI (m, 1/m, rad) unless a name says otherwise.
@@ -123,11 +125,16 @@ struct TaskOutcome {
 struct Evaluation {
   int solved = 0;              ///< tasks with a validated plan
   double min_clearance = 0.0;  ///< m, the smallest clearance over the solved plans (0 if none)
-  /// solved + 0.5 c / (c + 1 mm) (c = min_clearance) + 0.001 p, with p in [0, 1) the mean
-  /// progress through the stages (a tie-break among designs that solve nothing): the number the
-  /// search maximises. Its integer part is `solved`.
+  int secondary_solved = 0;    ///< secondary tasks with a validated plan
+  /// solved + (s + 0.5 c / (c + 1 mm) + 0.001 p) / (n + 1), with s = secondary_solved of the
+  /// n secondary tasks, c = min_clearance and p in [0, 1) the mean progress through the stages
+  /// of the (primary) tasks (a tie-break among designs that solve nothing): the number the
+  /// search maximises. Its integer part is `solved`, and among designs of equal `solved` one
+  /// that solves more secondary tasks always scores higher (the order is lexicographic).
+  /// Without secondary tasks (n = 0): solved + 0.5 c / (c + 1 mm) + 0.001 p.
   double score = 0.0;
-  std::vector<TaskOutcome> tasks;  ///< in task-file order
+  std::vector<TaskOutcome> tasks;      ///< in task-file order
+  std::vector<TaskOutcome> secondary;  ///< the secondary tasks', in their order
 };
 
 /// Bounds of each stage of the objective: counts only (deterministic).
@@ -139,8 +146,10 @@ struct ObjectiveOptions {
   int goal_attempts = 48;              ///< IK queries for them at most
   int goal_restarts = 4;               ///< IK restarts per goal query
   int plan_iterations = 1500;          ///< RRT-Connect iterations (OMPL's termination checks)
-  std::uint64_t seed = 1;              ///< seeds of the IK, goal sampling and planner (per task)
-  int jobs = 1;                        ///< threads over the tasks of one evaluation (>= 1)
+  /// Seeds of the IK, goal sampling and planner: task i (the primary tasks first, then the
+  /// secondary ones) uses seed + 7919 i.
+  std::uint64_t seed = 1;
+  int jobs = 1;  ///< threads over the tasks of one evaluation (>= 1)
 };
 
 /// Throws cannula::Error naming the field when a count is below 1 (plan_iterations, jobs,
@@ -157,10 +166,13 @@ void requireValid(const ObjectiveOptions& options);
 class Objective {
  public:
   /// `scene`: the airway as a lumen (any robot; its base pose is replaced per task). `space`
-  /// gives the thinnest tube of the target screening. Throws cannula::Error for invalid
-  /// options, an invalid space, no tasks, or a scene without a lumen.
+  /// gives the thinnest tube of the target screening. `secondary`: tasks in the same airway
+  /// that only break ties between designs solving equally many `tasks` (Evaluation::score),
+  /// for instance targets near the planned ones, so the search prefers the robot that also
+  /// reaches them; they are screened and run like the others. Throws cannula::Error for
+  /// invalid options, an invalid space, no tasks, or a scene without a lumen.
   Objective(const environment::Scene& scene, std::vector<io::PlanningTask> tasks, DesignSpace space,
-            ObjectiveOptions options = {});
+            ObjectiveOptions options = {}, std::vector<io::PlanningTask> secondary = {});
   ~Objective();
   Objective(const Objective&) = delete;
   Objective& operator=(const Objective&) = delete;
@@ -171,13 +183,16 @@ class Objective {
   Evaluation evaluate(std::shared_ptr<const kinematics::RobotModel> robot);
 
   const DesignSpace& space() const;
-  const std::vector<io::PlanningTask>& tasks() const;
+  const std::vector<io::PlanningTask>& tasks() const;           ///< the primary tasks
+  const std::vector<io::PlanningTask>& secondaryTasks() const;  ///< the secondary tasks
   const ObjectiveOptions& options() const;
-  /// Tasks out for every design (base or target outside the lumen), by index.
+  /// Tasks out for every design (base or target outside the lumen), by index (the primary
+  /// tasks 0 to tasks().size() - 1, then the secondary ones).
   std::vector<int> excludedTasks() const;
   int evaluations() const;  ///< designs evaluated (cache misses)
   int cacheHits() const;
-  /// Per task (task-file order), the furthest any design of the space evaluated so far got:
+  /// Per task (the primary tasks in task-file order, then the secondary ones), the furthest
+  /// any design of the space evaluated so far got:
   /// the outcome of the latest stage reached (TaskStage order; a solved task: the solution of
   /// the largest clearance; out of reach: the closest tip; no goal: the one design that came
   /// first), over the evaluations() designs evaluated. The evidence that a task is
@@ -198,7 +213,8 @@ struct SearchProgress {
   int evaluations = 0;
   double best_score = 0.0;
   int best_solved = 0;
-  double elapsed = 0.0;  ///< s
+  int best_secondary_solved = 0;  ///< the best design's secondary tasks solved
+  double elapsed = 0.0;           ///< s
 };
 
 struct SearchOptions {
@@ -219,8 +235,9 @@ struct SearchOptions {
 struct SearchResult {
   Design design;          ///< the best design found
   Evaluation evaluation;  ///< its score
-  /// Objective::furthestOutcomes() at the end of the search: per task the furthest stage of
-  /// any design the search evaluated (the evidence for the tasks it did not solve).
+  /// Objective::furthestOutcomes() at the end of the search: per task (the primary ones, then
+  /// the secondary ones) the furthest stage of any design the search evaluated (the evidence
+  /// for the tasks it did not solve).
   std::vector<TaskOutcome> furthest;
   int generations = 0;
   int evaluations = 0;     ///< designs evaluated (cache misses)

@@ -2,7 +2,7 @@
 """Makes planning tasks at sites and base depths that a Med-MPD style task file does not have.
 
     bench/heldout_tasks.py TASKS.json CENTRELINE.json OUT.json [--sites 4] [--depths 45,75]
-                           [--within MM]
+                           [--within MM] [--spacing MM] [--exclude OTHER.json ...]
 
 For checking that a robot designed on TASKS.json (`cannula design`) generalises to other targets
 in the same lungs. The rules follow the data's own task construction, so the new tasks are of the
@@ -10,9 +10,11 @@ same kind:
 
 - Sites: centreline nodes with a lumen radius of at least 1.2 mm whose distance to the trachea
   root along the centreline lies within the range of the task file's sites (so as deep in the
-  tree), at least 10 mm (straight line) from every site of the task file and from each other
-  (with --within MM also at most MM from the nearest site of the task file: targets near the
-  ones designed for, in the same region of the lung; without it anywhere in the tree).
+  tree), at least 10 mm (straight line; --spacing MM) from every site of the task file, of each
+  --exclude file and from each other (with --within MM also at most MM from the nearest site of
+  the task file: targets near the ones designed for, in the same region of the lung; without it
+  anywhere in the tree). bench/report makes the secondary tasks of its designs (`cannula design
+  --secondary-tasks`) with --exclude of its two held-out files, so no held-out site is trained on.
   They are taken greedily: first the deepest candidate, then each time the candidate farthest
   from the sites taken (deterministic; ties by node id).
 - Target: the site node itself (the file's targets lie within 1 mm of their sites, moved towards
@@ -68,6 +70,10 @@ def main():
     ap.add_argument("--sites", type=int, default=4)
     ap.add_argument("--depths", default="45,75")
     ap.add_argument("--within", type=float, default=math.inf)
+    ap.add_argument("--spacing", type=float, default=10.0,
+                    help="least distance (mm) of a new site from the others and the file's")
+    ap.add_argument("--exclude", action="append", default=[],
+                    help="a task file whose sites the new sites keep --spacing away from (repeatable)")
     a = ap.parse_args()
     doc = json.load(open(a.tasks))
     cl = json.load(open(a.centreline))
@@ -108,6 +114,7 @@ def main():
         min_to_root[n] = r if p == -1 else min(r, min_to_root[p])
 
     file_sites = [t["site"] for t in doc["tasks"]]
+    excluded = [t["site"] for f in a.exclude for t in json.load(open(f))["tasks"]]
     site_nodes = []
     for s in file_sites:
         site_nodes.append(min(range(len(nodes)), key=lambda k: dist(nodes[k]["xyz"], s)))
@@ -116,7 +123,7 @@ def main():
     candidates = [
         k for k in d_root
         if nodes[k]["radius"] >= 1.2 and lo <= d_root[k] <= hi
-        and all(dist(nodes[k]["xyz"], s) >= 10.0 for s in file_sites)
+        and all(dist(nodes[k]["xyz"], s) >= a.spacing for s in file_sites + excluded)
         and min(dist(nodes[k]["xyz"], s) for s in file_sites) <= a.within
     ]
     chosen = []
@@ -126,10 +133,10 @@ def main():
         else:
             pick = max(candidates,
                        key=lambda k: (min(dist(nodes[k]["xyz"], nodes[c]["xyz"]) for c in chosen), -k))
-            if min(dist(nodes[pick]["xyz"], nodes[c]["xyz"]) for c in chosen) < 10.0:
+            if min(dist(nodes[pick]["xyz"], nodes[c]["xyz"]) for c in chosen) < a.spacing:
                 break
         chosen.append(pick)
-        candidates = [k for k in candidates if dist(nodes[k]["xyz"], nodes[pick]["xyz"]) >= 10.0]
+        candidates = [k for k in candidates if dist(nodes[k]["xyz"], nodes[pick]["xyz"]) >= a.spacing]
 
     patient = doc.get("patient", os.path.splitext(os.path.basename(a.tasks))[0])
     tasks = []

@@ -583,7 +583,7 @@ class Report:
                     "task, seed 1, every core; a task is solved when its plan passes the final "
                     "snap-free, collision-free check.%s\n"
                     % (" The design row is one `cannula design` per patient (%s s of search) on "
-                       "that patient's 15 tasks." % self.design_time()
+                       "that patient's 15 tasks%s." % (self.design_time(), self.secondary_text())
                        if any(l == "design" for l, _ in labels) else
                        " (`bench/report --designs` adds one design per patient.)"))
         levels = sorted({t.get("difficulty_level_mm") for t in task_of.values()
@@ -721,6 +721,25 @@ class Report:
                 self.headline.append(["Real airways (%s, %s, 5 s)" % (name, what),
                                       "%d of %d tasks solved (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs))])
 
+    def secondary_text(self):
+        """How the design searches used secondary tasks (`cannula design --secondary-tasks`)."""
+        d = os.path.join(self.work, "real", "design")
+        counts = []
+        for pat in sorted(os.listdir(d)) if os.path.isdir(d) else []:
+            if pat.endswith(".design.json"):
+                try:
+                    score = json.load(open(os.path.join(d, pat)))["score"]
+                    counts.append((score.get("secondary_solved", 0), score.get("secondary_tasks", 0)))
+                except (OSError, ValueError, KeyError):
+                    pass
+        if not any(n for _, n in counts):
+            return ""
+        return (", ties broken by %d secondary tasks (`--secondary-tasks`, %s per patient, at "
+                "further sites of the same lungs, none at a site of the other targets below: "
+                "bench/report's `bench/heldout_tasks.py --exclude`), of which the designs solve %d"
+                % (sum(n for _, n in counts), ", ".join(str(n) for _, n in counts),
+                   sum(k for k, _ in counts)))
+
     def design_time(self):
         for pat in sorted(os.listdir(os.path.join(self.work, "real", "design"))) \
                 if os.path.isdir(os.path.join(self.work, "real", "design")) else []:
@@ -759,7 +778,7 @@ class Report:
                 cl = json.load(open(os.path.join(self.machine["airways"], "medmpd", pat, "centreline.json")))
             except (OSError, ValueError, KeyError):
                 pass
-            for f in d.get("furthest", []):
+            for f in d.get("furthest", [])[:len(d.get("tasks", []))]:  # not the secondary tasks
                 t = task_of.get(f["id"], {})
                 dev = path_deviation(cl, t)
                 if f["id"] in solved_ids:

@@ -96,7 +96,6 @@ void requireValid(const ObjectiveOptions& o) {
 
 struct Objective::Impl {
   environment::Scene scene;
-  std::vector<io::PlanningTask> all;        ///< the primary tasks, then the secondary ones
   std::vector<io::PlanningTask> primary;    ///< Objective::tasks()
   std::vector<io::PlanningTask> secondary;  ///< Objective::secondaryTasks()
   DesignSpace space;
@@ -128,15 +127,18 @@ struct Objective::Impl {
         primary(std::move(t)),
         secondary(std::move(sec)),
         space(std::move(sp)),
-        options(o) {
-    all = primary;
-    all.insert(all.end(), secondary.begin(), secondary.end());
+        options(o) {}
+
+  /// Tasks by index: the primary ones, then the secondary ones.
+  std::size_t count() const { return primary.size() + secondary.size(); }
+  const io::PlanningTask& task(std::size_t i) const {
+    return i < primary.size() ? primary[i] : secondary[i - primary.size()];
   }
 
   TaskOutcome runTask(std::size_t i, const std::shared_ptr<const RobotModel>& robot) const {
     TaskOutcome o = screened[i];
     if (excluded[i]) return o;
-    const io::PlanningTask& task = all[i];
+    const io::PlanningTask& task = this->task(i);
     const environment::Scene s = task_scenes[i].withRobot(robot);
     const RobotModel& model = *robot;
     const std::uint64_t seed = options.seed + 7919u * static_cast<std::uint64_t>(i);
@@ -214,11 +216,11 @@ struct Objective::Impl {
 
   Evaluation evaluateRobot(const std::shared_ptr<const RobotModel>& robot) const {
     Evaluation e;
-    std::vector<TaskOutcome> outcomes(all.size());
-    std::vector<std::exception_ptr> errors(all.size());
+    std::vector<TaskOutcome> outcomes(count());
+    std::vector<std::exception_ptr> errors(count());
     std::atomic<std::size_t> next{0};
     auto worker = [&] {
-      for (std::size_t i = next++; i < all.size(); i = next++) {
+      for (std::size_t i = next++; i < count(); i = next++) {
         try {
           outcomes[i] = runTask(i, robot);
         } catch (...) {
@@ -226,7 +228,7 @@ struct Objective::Impl {
         }
       }
     };
-    const int threads = std::min<int>(options.jobs, static_cast<int>(all.size()));
+    const int threads = std::min<int>(options.jobs, static_cast<int>(count()));
     std::vector<std::thread> pool;
     for (int k = 1; k < threads; ++k) pool.emplace_back(worker);
     worker();
@@ -270,7 +272,8 @@ Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTa
   double thinnest = std::numeric_limits<double>::infinity();
   for (const io::TubeSize& s : m.space.catalogue) thinnest = std::min(thinnest, s.outer_diameter);
   const double room = 0.5 * thinnest + m.options.validity.clearance;
-  for (const io::PlanningTask& t : m.all) {
+  for (std::size_t i = 0; i < m.count(); ++i) {
+    const io::PlanningTask& t = m.task(i);
     m.task_scenes.push_back(m.scene.withBase(t.world_from_base));
     TaskOutcome o;
     o.id = t.id;

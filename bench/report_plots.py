@@ -582,8 +582,9 @@ class Report:
                     "depths: 30, 60 and 90 mm of centreline between the base and the site), 5 s per "
                     "task, seed 1, every core; a task is solved when its plan passes the final "
                     "snap-free, collision-free check.%s\n"
-                    % (" The design row is one `cannula design` per patient (%s s of search) on "
-                       "that patient's 15 tasks%s." % (self.design_time(), self.secondary_text())
+                    % (" The design row is one `cannula design` per patient (%s s of search%s) on "
+                       "that patient's 15 tasks%s." % (self.design_time(), self.space_text(),
+                                                       self.secondary_text())
                        if any(l == "design" for l, _ in labels) else
                        " (`bench/report --designs` adds one design per patient.)"))
         levels = sorted({t.get("difficulty_level_mm") for t in task_of.values()
@@ -740,6 +741,42 @@ class Report:
                 % (sum(n for _, n in counts), ", ".join(str(n) for _, n in counts),
                    sum(k for k, _ in counts)))
 
+    def design_space(self):
+        """The design space of the designs (`cannula design --json`'s `space`): its file, its name
+        and the number of its tubes that may be curved, read from the file (None where unknown)."""
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        default = os.path.join(root, "environments", "design", "bronchoscope_3tube.yaml")
+        d = os.path.join(self.work, "real", "design")
+        source = None
+        for pat in sorted(os.listdir(d)) if os.path.isdir(d) else []:
+            if pat.endswith(".design.json"):
+                try:
+                    source = json.load(open(os.path.join(d, pat)))["space"]
+                    break
+                except (OSError, ValueError, KeyError):
+                    pass
+        if source is None:
+            return None
+        path = default if source.endswith("(built in)") else source
+        try:
+            text = open(path).read()
+        except OSError:
+            return {"path": path, "name": None, "curved": None, "text": None}
+        import re
+        name = re.search(r"^name:\s*(\S+)", text, re.M)
+        return {"path": path, "name": name.group(1) if name else None,
+                "curved": len(re.findall(r"^\s*curved:\s*true\b", text, re.M)), "text": text}
+
+    def space_text(self):
+        """", design space `FILE` (NAME)" for the design row, naming the file within the repository."""
+        space = self.design_space()
+        if not space:
+            return ""
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        path = os.path.relpath(space["path"], root) if space["path"].startswith(root + os.sep) else \
+            os.path.basename(space["path"])
+        return ", design space `%s`%s" % (path, " (%s)" % space["name"] if space["name"] else "")
+
     def design_time(self):
         for pat in sorted(os.listdir(os.path.join(self.work, "real", "design"))) \
                 if os.path.isdir(os.path.join(self.work, "real", "design")) else []:
@@ -756,15 +793,19 @@ class Report:
         the clearance, and how far that path strays from the straight line from the base to the
         target. docs get the counts; the per-task table goes to --evidence (outside the
         repository: it describes patient anatomy)."""
-        space = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                             "environments", "design", "bronchoscope_3tube.yaml")
+        space = self.design_space()
         thinnest = None
         try:
             import re
-            ods = [float(m.group(1)) for m in re.finditer(r"^\s*-\s*\[([0-9.]+),", open(space).read(), re.M)]
+            ods = [float(m.group(1)) for m in re.finditer(r"^\s*-\s*\[([0-9.]+),", space["text"], re.M)]
             thinnest = min(ods) / 2 + 0.2  # mm: the thinnest tube's radius plus the planner's clearance
-        except (OSError, ValueError):
+        except (TypeError, ValueError):
             pass
+        curved = space["curved"] if space else None
+        bends = ("a robot of the space (%s: a straight sheath and %d tubes of one curvature each) "
+                 "bends at most %s on its way" % (space["name"], curved,
+                                                  {1: "once", 2: "twice"}.get(curved, "%d times" % curved))
+                 if curved else "the robots of the space bend a few times at most")
         lines, stages, narrower, devs_unsolved, devs_solved = [], {}, 0, [], []
         for pat in patients:
             try:
@@ -808,12 +849,11 @@ class Report:
                        "robot of the space. What the unsolved tasks share is the shape of the path: "
                        "its largest distance from the straight line between the base and the target "
                        "(from the centreline) is %s mm at the median for the unsolved tasks against "
-                       "%s mm for the solved ones; a robot of the default space (a straight sheath "
-                       "and two tubes of one curvature each) bends at most twice on its way. The "
+                       "%s mm for the solved ones; %s. The "
                        "per-task table (patient anatomy: not in the repository) is written to "
                        "`%s`.\n"
                        % (", ".join("%s %d" % kv for kv in sorted(stages.items(), key=lambda kv: -kv[1])) or "none",
-                          g(thinnest), narrower, g(median(devs_unsolved)), g(median(devs_solved)),
+                          g(thinnest), narrower, g(median(devs_unsolved)), g(median(devs_solved)), bends,
                           self.shown_path(self.evidence) if self.evidence else "(no --evidence given)"))
         if self.evidence:
             os.makedirs(os.path.dirname(self.evidence) or ".", exist_ok=True)

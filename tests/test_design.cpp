@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -77,6 +78,34 @@ TEST(DesignSpaceFile, ShippedDefaultSpaceLoads) {
   EXPECT_NE(b.source.find("built in"), std::string::npos);
 }
 
+TEST(DesignSpaceFile, ShippedFourTubeSpaceLoads) {
+  const DesignSpace s = io::loadDesignSpace(std::string(CANNULA_SOURCE_DIR) +
+                                            "/environments/design/bronchoscope_4tube.yaml");
+  const DesignSpace& three = design::defaultDesignSpace();
+  ASSERT_EQ(s.tubes.size(), 4u);
+  EXPECT_FALSE(s.tubes[0].curved);
+  for (std::size_t i = 1; i < 4; ++i) EXPECT_TRUE(s.tubes[i].curved);
+  EXPECT_GE(io::longestNestingChain(s.catalogue, s.nesting_gap), 4);
+  // The default space's material, limits and catalogue; its three tubes' bounds for the first
+  // three.
+  EXPECT_EQ(s.youngs_modulus, three.youngs_modulus);
+  EXPECT_EQ(s.poisson_ratio, three.poisson_ratio);
+  EXPECT_EQ(s.strain_limit, three.strain_limit);
+  EXPECT_EQ(s.nesting_gap, three.nesting_gap);
+  ASSERT_EQ(s.catalogue.size(), three.catalogue.size());
+  for (std::size_t j = 0; j < s.catalogue.size(); ++j) {
+    EXPECT_EQ(s.catalogue[j].outer_diameter, three.catalogue[j].outer_diameter);
+    EXPECT_EQ(s.catalogue[j].inner_diameter, three.catalogue[j].inner_diameter);
+  }
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(s.tubes[i].curvature_max, three.tubes[i].curvature_max);
+    EXPECT_EQ(s.tubes[i].curved_length_max, three.tubes[i].curved_length_max);
+    EXPECT_EQ(s.tubes[i].length_max, three.tubes[i].length_max);
+    EXPECT_EQ(s.tubes[i].transmission_length, three.tubes[i].transmission_length);
+  }
+  EXPECT_EQ(design::designDimension(s), 16);
+}
+
 TEST(DesignSpaceFile, ReadsUnitsAndFields) {
   const DesignSpace s = io::parseDesignSpace(kOneTube, "t.yaml");
   ASSERT_EQ(s.tubes.size(), 1u);
@@ -141,9 +170,14 @@ TEST(DesignSpaceFile, RefusesWithKeyPaths) {
             "");
 }
 
-TEST(DesignVector, RespectsCatalogueNestingStrainAndLengths) {
-  DesignSpace s = design::defaultDesignSpace();
-  s.strain_limit = 0.03;  // binds for the larger sizes
+/// Random design vectors (up to 10 % outside the bounds) decode to robots of the space: catalogue
+/// sizes that nest with the gap, curvatures within the strain limit and the bounds, lengths within
+/// the bounds and telescoping, a valid RobotModel, a robot file that reads back bit for bit, and
+/// encode -> decode the identity. `s.strain_limit` is lowered to 0.03 so that it binds for the
+/// larger sizes.
+void expectDecodedDesignsValid(DesignSpace s) {
+  SCOPED_TRACE(s.source);
+  s.strain_limit = 0.03;
   const auto bounds = design::designBounds(s);
   std::mt19937_64 rng(3);
   for (int k = 0; k < 500; ++k) {
@@ -153,7 +187,7 @@ TEST(DesignVector, RespectsCatalogueNestingStrainAndLengths) {
           bounds.first[j] - 0.1 * (bounds.second[j] - bounds.first[j]),
           bounds.second[j] + 0.1 * (bounds.second[j] - bounds.first[j]))(rng);
     const Design d = design::decodeDesign(s, x);
-    ASSERT_EQ(d.tubes.size(), 3u);
+    ASSERT_EQ(d.tubes.size(), s.tubes.size());
     for (std::size_t i = 0; i < d.tubes.size(); ++i) {
       const design::TubeDesign& t = d.tubes[i];
       const io::TubeSize& c = s.catalogue.at(static_cast<std::size_t>(t.size));
@@ -163,6 +197,12 @@ TEST(DesignVector, RespectsCatalogueNestingStrainAndLengths) {
       EXPECT_GE(t.curvature, 0.0);
       if (!s.tubes[i].curved) {
         EXPECT_EQ(t.curvature, 0.0);
+      } else if (t.curvature > 0.0) {
+        // Rounded to 0.1 1/m; the strain limit may bind below the space's minimum.
+        EXPECT_GE(t.curvature,
+                  std::min(s.tubes[i].curvature_min, 2.0 * s.strain_limit / t.outer_diameter) -
+                      0.1);
+        EXPECT_LE(t.curvature, s.tubes[i].curvature_max + 0.05);
       }
       EXPECT_LE(t.curved_length, t.length);
       EXPECT_GE(t.length, s.tubes[i].length_min - 1e-12);
@@ -191,6 +231,12 @@ TEST(DesignVector, RespectsCatalogueNestingStrainAndLengths) {
     // encode -> decode is the identity on decoded designs.
     EXPECT_EQ(design::decodeDesign(s, design::encodeDesign(s, d)).key(), d.key());
   }
+}
+
+TEST(DesignVector, RespectsCatalogueNestingStrainAndLengths) {
+  expectDecodedDesignsValid(design::defaultDesignSpace());
+  expectDecodedDesignsValid(io::loadDesignSpace(std::string(CANNULA_SOURCE_DIR) +
+                                                "/environments/design/bronchoscope_4tube.yaml"));
 }
 
 TEST(DesignVector, StrainLimitClampsTheCurvature) {

@@ -15,7 +15,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <random>
 
 #include "cannula/constants.hpp"
 #include "cannula/error.hpp"
@@ -193,15 +192,10 @@ int TipGoal::addSamples(int count, int max_attempts, double time,
   while (found < count && max_attempts-- > 0 && Clock::now() < deadline) {
     if (should_stop && should_stop()) break;
     ++attempts_;
-    // Seeds drawn inside the limits and the state space's rotation bounds, or every second
-    // query a state of the lumen walk.
-    const bool walk = !walk_.empty() && attempts_ % 2 == 0;
-    const std::size_t node = walk ? pickWalkNode() : 0;
-    const Configuration seed =
-        walk ? walk_[node].q : kinematics::randomConfiguration(model, rng_, kPi);
+    // Seeds drawn inside the limits and the state space's rotation bounds.
+    Configuration seed = kinematics::randomConfiguration(model, rng_, kPi);
     const kinematics::IkResult r =
         (attempts_ == 1 ? solver_ : single_start_).solve(base_target_, seed);
-    if (walk) extendWalk(node, r.q);
     if (r.status != kinematics::IkStatus::Converged) continue;
     ob::State* s = si_->allocState();
     space_->fromConfiguration(r.q, s);
@@ -220,63 +214,6 @@ int TipGoal::addSamples(int count, int max_attempts, double time,
     ++found;
   }
   return found;
-}
-
-void TipGoal::setWalkStart(const Configuration& start) {
-  space_->model().requireConfiguration(start, "walk start");
-  walk_.clear();
-  const StateCheck c = pool_->acquire()->checkState(start);
-  if (!c.valid()) return;
-  walk_.push_back({start, tipTargetError(target_, c.state.tip).position});
-}
-
-std::vector<Configuration> TipGoal::walkStates() const {
-  std::vector<Configuration> out;
-  for (const WalkNode& n : walk_) out.push_back(n.q);
-  return out;
-}
-
-std::size_t TipGoal::pickWalkNode() {
-  std::uniform_int_distribution<std::size_t> any(0, walk_.size() - 1);
-  std::size_t best = any(rng_);
-  for (int k = 1; k < 3; ++k) {
-    const std::size_t other = any(rng_);
-    if (walk_[other].distance < walk_[best].distance) best = other;
-  }
-  return best;
-}
-
-void TipGoal::extendWalk(std::size_t from, const Configuration& towards) {
-  const kinematics::RobotModel& model = space_->model();
-  const Configuration& a = walk_[from].q;
-  const std::vector<double>& w = space_->rotationWeights();
-  const int n = model.tubeCount();
-  // The step towards the IK's answer, at most kWalkStep long in the space's metric.
-  double d2 = 0.0;
-  for (int i = 0; i < n; ++i) {
-    const double dp = towards.translation[i] - a.translation[i];
-    const double da = w[static_cast<std::size_t>(i)] * (towards.rotation[i] - a.rotation[i]);
-    d2 += dp * dp + da * da;
-  }
-  const double d = std::sqrt(d2);
-  const double f = d > kWalkStep ? kWalkStep / d : 1.0;
-  std::normal_distribution<double> noise(0.0, kWalkStep / 3.0);
-  Configuration b = a;
-  for (int i = 0; i < n; ++i) {
-    b.translation[i] += f * (towards.translation[i] - a.translation[i]) + noise(rng_);
-    b.rotation[i] += f * (towards.rotation[i] - a.rotation[i]) +
-                     noise(rng_) / w[static_cast<std::size_t>(i)];
-  }
-  ob::State* s = si_->allocState();
-  space_->fromConfiguration(b, s);
-  space_->enforceBounds(s);  // the rotation bounds and the telescoping limits
-  b = space_->toConfiguration(s);
-  si_->freeState(s);
-  auto checker = pool_->acquire();
-  if (!checker->checkMotion(a, std::nullopt, b).valid()) return;
-  const StateCheck c = checker->canonicalState(b);
-  if (!c.valid()) return;
-  walk_.push_back({b, tipTargetError(target_, c.state.tip).position});
 }
 
 void TipGoal::sampleGoal(ob::State* state) const {

@@ -229,8 +229,6 @@ bool PlanningContext::sampleGoals() {
   ik.min_margin = request.validity.min_margin;
   m.solver = std::make_unique<kinematics::IkSolver>(m.scene.robot(), ik, 512);
   m.goal = std::make_shared<TipGoal>(m.si, m.pool, *m.solver, request.target, request.seed);
-  // Half the IK queries start from valid states grown from the start (TipGoal::setWalkStart).
-  m.goal->setWalkStart(request.start);
   m.setup.setGoal(m.goal);
   if (counted) {
     // The deterministic mode: a count of IK queries, the whole budget as a safety net.

@@ -602,65 +602,6 @@ TEST_F(Planner, TheGoalSamplerFindsDistinctValidGoalStates) {
   for (ompl::base::State* st : states) si->freeState(st);
 }
 
-// The lumen walk (TipGoal::setWalkStart): a tree of valid states grown from the start, from
-// which half the IK queries start. Every state of it passes the state checks, it moves the tip
-// towards the target, the goal states it helps find are valid, the same seed gives the same
-// walk and goals, and an invalid start leaves it off.
-TEST_F(Planner, TheLumenWalkGrowsValidStatesTowardsTheTarget) {
-  Eigen::Vector3d target;
-  const environment::Scene s = syntheticTask("tree_right_main_gen3_s3", target);
-  PlanRequest r;
-  r.start = planning::retractedConfiguration(s.robot());
-  r.target.position = target;
-  r.time = 60.0;
-  r.max_iterations = 100;  // goal sampling by a count of IK queries
-  r.goal_attempts = 40;
-  const auto run = [&](std::vector<kinematics::Configuration>& walk,
-                       std::vector<kinematics::Configuration>& goals) {
-    planning::PlanningContext context(s, r);
-    ASSERT_TRUE(context.checkStart());
-    context.sampleGoals();
-    const std::shared_ptr<planning::TipGoal> goal = planning::tipGoal(context);
-    ASSERT_NE(goal, nullptr);
-    goal->addSamples(6, 300, 60.0);
-    walk = goal->walkStates();
-    goals = goal->configurations(100);
-  };
-  std::vector<kinematics::Configuration> walk, goals, walk2, goals2;
-  run(walk, goals);
-  ASSERT_GT(walk.size(), 10u);
-  EXPECT_EQ(walk.front().toVector(), r.start.toVector());
-  planning::MotionChecker checker(s);
-  const auto tip_distance = [&](const kinematics::Configuration& q) {
-    const planning::StateCheck c = checker.checkState(q);
-    EXPECT_TRUE(c.valid()) << c.message;
-    return (c.state.tip.translation() - target).norm();
-  };
-  const double from_start = tip_distance(walk.front());
-  double nearest = from_start;
-  for (const kinematics::Configuration& q : walk) nearest = std::min(nearest, tip_distance(q));
-  EXPECT_LT(nearest, 0.5 * from_start);
-  for (const kinematics::Configuration& q : goals) EXPECT_TRUE(checker.checkState(q).valid());
-  // Repeatable for a seed.
-  run(walk2, goals2);
-  ASSERT_EQ(walk2.size(), walk.size());
-  for (std::size_t k = 0; k < walk.size(); ++k) EXPECT_EQ(walk2[k].toVector(), walk[k].toVector());
-  ASSERT_EQ(goals2.size(), goals.size());
-  for (std::size_t k = 0; k < goals.size(); ++k)
-    EXPECT_EQ(goals2[k].toVector(), goals[k].toVector());
-  // An invalid start (outside the joint limits) leaves the walk off.
-  planning::PlanningContext context(s, r);
-  ASSERT_TRUE(context.checkStart());
-  context.sampleGoals();
-  const std::shared_ptr<planning::TipGoal> goal = planning::tipGoal(context);
-  kinematics::Configuration out = walk.back();
-  for (int i = 0; i < s.robot().tubeCount(); ++i) out.translation[i] = 1.0;  // 1 m out
-  ASSERT_FALSE(checker.checkState(out).valid());
-  goal->setWalkStart(out);
-  EXPECT_TRUE(goal->walkStates().empty());
-  EXPECT_THROW(goal->setWalkStart(kinematics::Configuration{}), Error);
-}
-
 // BIT* on a query whose goal region has several goal states and whose solution is direct (the
 // synthetic task that made OMPL 1.5's BIT* dereference a pruned goal vertex in plan_bench):
 // repeated short queries all end with a status (none crashes; how many are solved depends on

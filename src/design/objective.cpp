@@ -185,7 +185,6 @@ struct Objective::Impl {
     auto goal = std::make_shared<planning::TipGoal>(planning::spaceInformation(context),
                                                     planning::checkerPool(context), goal_solver,
                                                     request.target, seed);
-    goal->setWalkStart(start);  // half the queries from valid states (TipGoal::setWalkStart)
     goal->addSamples(options.goal_samples, options.goal_attempts,
                      std::numeric_limits<double>::infinity());
     o.goal_states = static_cast<int>(goal->maxSampleCount());

@@ -105,28 +105,9 @@ class TipGoal : public ompl::base::GoalSampleableRegion {
           const kinematics::IkSolver& solver, const TipTarget& target, std::uint64_t seed);
   /// Runs IK until `count` more goal states are found, `max_attempts` IK queries are spent,
   /// `time` (s) has passed or `should_stop` (when set; polled before each IK query) returns
-  /// true; returns how many were found. With a walk start (setWalkStart), every second query
-  /// starts from a state of the lumen walk instead of a random configuration (see there). Call
-  /// from one thread at a time.
+  /// true; returns how many were found.
   int addSamples(int count, int max_attempts, double time,
                  const std::function<bool()>& should_stop = {});
-  /// Starts the lumen walk at `start` (a valid state: the planner's start). Random IK seeds in
-  /// a narrow, tortuous lumen give solutions whose backbone crosses the wall almost always; a
-  /// solution found from a valid state whose tip is already near the target tends to keep that
-  /// state's backbone inside the lumen. The walk is a tree of valid states grown from `start`:
-  /// each of its IK queries starts from a node picked by tournament (of three uniform draws,
-  /// the one whose tip is nearest the target), and the tree then grows by one motion from that
-  /// node towards the query's answer (converged or not), at most kWalkStep long in the space's
-  /// metric, every coordinate perturbed by a Gaussian of a third of that (rotations scaled by
-  /// 1 / w_i) and projected into the limits; the new node is kept when the motion validator
-  /// accepts the motion. Its random numbers are the goal's own (the seed): repeatable. Throws
-  /// cannula::Error when `start` has the wrong size; an invalid start leaves the walk off.
-  void setWalkStart(const kinematics::Configuration& start);
-  /// The walk's states so far, in the order they were added (the start first; empty without a
-  /// walk or after an invalid start).
-  std::vector<kinematics::Configuration> walkStates() const;
-  /// The walk's largest extension (m, the space's metric).
-  static constexpr double kWalkStep = 0.01;
   /// IK queries made so far.
   int attempts() const { return attempts_; }
 
@@ -147,16 +128,6 @@ class TipGoal : public ompl::base::GoalSampleableRegion {
  private:
   /// Errors of the canonical tip of `q` (m, rad); false when q has no valid equilibrium.
   bool tipErrors(const kinematics::Configuration& q, double& position, double& angle) const;
-  /// The walk node an IK query starts from (tournament, see setWalkStart).
-  std::size_t pickWalkNode();
-  /// Grows the walk by one motion from node `from` towards `towards` (see setWalkStart).
-  void extendWalk(std::size_t from, const kinematics::Configuration& towards);
-
-  struct WalkNode {
-    kinematics::Configuration q;
-    double distance = 0.0;  ///< m, from its canonical tip to the target
-  };
-  std::vector<WalkNode> walk_;
 
   const JointStateSpace* space_;
   std::shared_ptr<const CheckerPool> pool_;

@@ -54,9 +54,7 @@ class PlanningContext {
   /// (checkTargetInLumen, diagnosis.hpp: a few milliseconds): when no valid tip can lie within
   /// its tolerance, false at once with Unreachable (reason TargetOutsideLumen) and no IK
   /// query. Otherwise it becomes a TipGoal region (ompl_setup.hpp),
-  /// set as the problem's goal, and its goal configurations are sampled through the IK (half
-  /// the queries from random seeds, half from the lumen walk grown from the start,
-  /// TipGoal::setWalkStart):
+  /// set as the problem's goal, and its goal configurations are sampled through the IK:
   /// `request.goal_samples` of them within `request.goal_time_fraction` of the budget and,
   /// when none was found, one more up to 80 % of the budget; false with Unreachable when none
   /// was found (or Interrupted), after diagnoseUnreachable (diagnosis.hpp: at most 200 IK

@@ -768,14 +768,14 @@ class Report:
                 "curved": len(re.findall(r"^\s*curved:\s*true\b", text, re.M)), "text": text}
 
     def space_text(self):
-        """", design space `FILE` (NAME)" for the design row, naming the file within the repository."""
+        """", design space `FILE`" for the design row, the file named within the repository."""
         space = self.design_space()
         if not space:
             return ""
         root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         path = os.path.relpath(space["path"], root) if space["path"].startswith(root + os.sep) else \
             os.path.basename(space["path"])
-        return ", design space `%s`%s" % (path, " (%s)" % space["name"] if space["name"] else "")
+        return ", design space `%s`" % path
 
     def design_time(self):
         for pat in sorted(os.listdir(os.path.join(self.work, "real", "design"))) \

@@ -32,3 +32,35 @@ def test_shown_paths_name_no_folder_of_the_machine(tmp_path):
         os.pardir, "shared", "airways")
     # Further out (a scratch build folder): only its last two parts.
     assert page.shown_path("/scratch/b1/report/e.md") == os.path.join("...", "report", "e.md")
+
+
+def test_the_design_space_is_read_from_the_designs(tmp_path):
+    """The space the designs searched (`cannula design --json`'s `space`): the built-in default or a
+    file, its name and its curved tubes, as the report's design row and evidence name them."""
+    design = tmp_path / "real" / "design"
+    design.mkdir(parents=True)
+    page = report_plots.Report.__new__(report_plots.Report)
+    page.work = str(tmp_path)
+    assert page.design_space() is None and page.space_text() == ""
+    (design / "patient1.design.json").write_text(
+        '{"space": "environments/design/bronchoscope_3tube.yaml (built in)"}')
+    s = page.design_space()
+    assert (s["name"], s["curved"]) == ("bronchoscope-3tube", 2)
+    assert page.space_text() == ", design space `environments/design/bronchoscope_3tube.yaml`"
+    four = os.path.join(ROOT, "environments", "design", "bronchoscope_4tube.yaml")
+    (design / "patient1.design.json").write_text('{"space": "%s"}' % four)
+    s = page.design_space()
+    assert (s["name"], s["curved"]) == ("bronchoscope-4tube", 3)
+    assert page.space_text() == ", design space `environments/design/bronchoscope_4tube.yaml`"
+
+
+def test_report_refuses_a_missing_design_space_before_writing_anything(tmp_path):
+    import subprocess
+    out = tmp_path / "docs"
+    r = subprocess.run([os.path.join(ROOT, "bench", "report"), "--only", "real-airways",
+                        "--no-build", "--build-dir", str(tmp_path / "build"), "--out", str(out),
+                        "--design-space", str(tmp_path / "missing.yaml"), "--designs"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    assert "--design-space: no such file" in r.stderr and "missing.yaml" in r.stderr
+    assert not out.exists()

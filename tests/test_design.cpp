@@ -199,9 +199,9 @@ void expectDecodedDesignsValid(DesignSpace s) {
         EXPECT_EQ(t.curvature, 0.0);
       } else if (t.curvature > 0.0) {
         // Rounded to 0.1 1/m; the strain limit may bind below the space's minimum.
-        EXPECT_GE(t.curvature,
-                  std::min(s.tubes[i].curvature_min, 2.0 * s.strain_limit / t.outer_diameter) -
-                      0.1);
+        EXPECT_GE(
+            t.curvature,
+            std::min(s.tubes[i].curvature_min, 2.0 * s.strain_limit / t.outer_diameter) - 0.1);
         EXPECT_LE(t.curvature, s.tubes[i].curvature_max + 0.05);
       }
       EXPECT_LE(t.curved_length, t.length);

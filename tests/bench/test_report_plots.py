@@ -57,10 +57,26 @@ def test_the_design_space_is_read_from_the_designs(tmp_path):
 def test_report_refuses_a_missing_design_space_before_writing_anything(tmp_path):
     import subprocess
     out = tmp_path / "docs"
+    out.mkdir()
+    (out / "benchmarks.md").write_text("# page\n")
     r = subprocess.run([os.path.join(ROOT, "bench", "report"), "--only", "real-airways",
                         "--no-build", "--build-dir", str(tmp_path / "build"), "--out", str(out),
                         "--design-space", str(tmp_path / "missing.yaml"), "--designs"],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, timeout=60)
     assert r.returncode == 2, r.stderr
     assert "--design-space: no such file" in r.stderr and "missing.yaml" in r.stderr
+    assert sorted(os.listdir(out)) == ["benchmarks.md"]
+    assert (out / "benchmarks.md").read_text() == "# page\n"
+
+
+def test_report_only_refuses_a_folder_without_a_page_at_once(tmp_path):
+    """--only splices its section into an existing benchmarks.md: without one, bench/report says
+    so before running anything (it used to fail only at the end, after the runs)."""
+    import subprocess
+    out = tmp_path / "docs"
+    r = subprocess.run([os.path.join(ROOT, "bench", "report"), "--only", "real-airways",
+                        "--no-build", "--build-dir", str(tmp_path / "build"), "--out", str(out)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert "--only needs an existing" in r.stderr and "benchmarks.md" in r.stderr
     assert not out.exists()

@@ -14,6 +14,8 @@ import shutil
 import statistics
 import sys
 
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the repository root
+
 BEGIN = "<!-- bench-report:begin -->"
 END = "<!-- bench-report:end -->"
 
@@ -690,14 +692,10 @@ class Report:
             self.md.append(table(["robot", "tasks", "goal states", "first failure (goal states)"], rows,
                                  ["---", "---:", "---:", "---"]))
         self.md.append("")
-        self.real_evidence(root, patients, task_of, rows_of)
+        self.real_evidence(patients, task_of, rows_of)
         # The design search's progress, when `cannula design --json` recorded its history.
         hist = {}
-        for pat in patients:
-            try:
-                d = json.load(open(os.path.join(root, "design", pat + ".design.json")))
-            except (OSError, ValueError):
-                continue
+        for pat, d in self.designs().items():
             h = d.get("history") or []
             if h:
                 hist[pat] = h
@@ -724,15 +722,8 @@ class Report:
 
     def secondary_text(self):
         """How the design searches used secondary tasks (`cannula design --secondary-tasks`)."""
-        d = os.path.join(self.work, "real", "design")
-        counts = []
-        for pat in sorted(os.listdir(d)) if os.path.isdir(d) else []:
-            if pat.endswith(".design.json"):
-                try:
-                    score = json.load(open(os.path.join(d, pat)))["score"]
-                    counts.append((score.get("secondary_solved", 0), score.get("secondary_tasks", 0)))
-                except (OSError, ValueError, KeyError):
-                    pass
+        counts = [(d["score"].get("secondary_solved", 0), d["score"].get("secondary_tasks", 0))
+                  for d in self.designs().values() if "score" in d]
         if not any(n for _, n in counts):
             return ""
         return (", ties broken by %d secondary tasks (`--secondary-tasks`, %s per patient, at "
@@ -744,19 +735,10 @@ class Report:
     def design_space(self):
         """The design space of the designs (`cannula design --json`'s `space`): its file, its name
         and the number of its tubes that may be curved, read from the file (None where unknown)."""
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        default = os.path.join(root, "environments", "design", "bronchoscope_3tube.yaml")
-        d = os.path.join(self.work, "real", "design")
-        source = None
-        for pat in sorted(os.listdir(d)) if os.path.isdir(d) else []:
-            if pat.endswith(".design.json"):
-                try:
-                    source = json.load(open(os.path.join(d, pat)))["space"]
-                    break
-                except (OSError, ValueError, KeyError):
-                    pass
+        source = next((d["space"] for d in self.designs().values() if "space" in d), None)
         if source is None:
             return None
+        default = os.path.join(REPO, "environments", "design", "bronchoscope_3tube.yaml")
         path = default if source.endswith("(built in)") else source
         try:
             text = open(path).read()
@@ -772,22 +754,28 @@ class Report:
         space = self.design_space()
         if not space:
             return ""
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        path = os.path.relpath(space["path"], root) if space["path"].startswith(root + os.sep) else \
+        path = os.path.relpath(space["path"], REPO) if space["path"].startswith(REPO + os.sep) else \
             os.path.basename(space["path"])
         return ", design space `%s`" % path
 
-    def design_time(self):
-        for pat in sorted(os.listdir(os.path.join(self.work, "real", "design"))) \
-                if os.path.isdir(os.path.join(self.work, "real", "design")) else []:
-            if pat.endswith(".design.json"):
-                try:
-                    return g(json.load(open(os.path.join(self.work, "real", "design", pat)))["time_s"])
-                except (OSError, ValueError, KeyError):
-                    pass
-        return "n/a"
+    def designs(self):
+        """`cannula design --json` of each patient's design ({patient: object}, in patient order),
+        read once: the design row, the evidence and the progress plot all use them."""
+        if getattr(self, "_designs", None) is None:
+            self._designs = {}
+            d = os.path.join(self.work, "real", "design")
+            for name in sorted(os.listdir(d)) if os.path.isdir(d) else []:
+                if name.endswith(".design.json"):
+                    try:
+                        self._designs[name[:-len(".design.json")]] = json.load(open(os.path.join(d, name)))
+                    except (OSError, ValueError):
+                        pass
+        return self._designs
 
-    def real_evidence(self, root, patients, task_of, rows_of):
+    def design_time(self):
+        return next((g(d["time_s"]) for d in self.designs().values() if "time_s" in d), "n/a")
+
+    def real_evidence(self, patients, task_of, rows_of):
         """The evidence for the tasks no design solved: how far any design of the search got, the
         narrowest lumen along the task's centreline path against the thinnest catalogue tube plus
         the clearance, and how far that path strays from the straight line from the base to the
@@ -808,9 +796,8 @@ class Report:
                  if curved else "the robots of the space bend a few times at most")
         lines, stages, narrower, devs_unsolved, devs_solved = [], {}, 0, [], []
         for pat in patients:
-            try:
-                d = json.load(open(os.path.join(root, "design", pat + ".design.json")))
-            except (OSError, ValueError):
+            d = self.designs().get(pat)
+            if d is None:
                 continue
             evaluated = d.get("evaluations")
             solved_ids = {r["id"] for r in rows_of.get(("design", pat), []) if r["status"] == "solved"}

@@ -42,6 +42,7 @@ def test_the_design_space_is_read_from_the_designs(tmp_path):
     page = report_plots.Report.__new__(report_plots.Report)
     page.work = str(tmp_path)
     assert page.design_space() is None and page.space_text() == ""
+    page._designs = None
     (design / "patient1.design.json").write_text(
         '{"space": "environments/design/bronchoscope_3tube.yaml (built in)"}')
     s = page.design_space()
@@ -49,6 +50,7 @@ def test_the_design_space_is_read_from_the_designs(tmp_path):
     assert page.space_text() == ", design space `environments/design/bronchoscope_3tube.yaml`"
     four = os.path.join(ROOT, "environments", "design", "bronchoscope_4tube.yaml")
     (design / "patient1.design.json").write_text('{"space": "%s"}' % four)
+    page._designs = None  # read once per report: a new report reads the new file
     s = page.design_space()
     assert (s["name"], s["curved"]) == ("bronchoscope-4tube", 3)
     assert page.space_text() == ", design space `environments/design/bronchoscope_4tube.yaml`"
@@ -61,7 +63,7 @@ def test_report_refuses_a_missing_design_space_before_writing_anything(tmp_path)
     (out / "benchmarks.md").write_text("# page\n")
     r = subprocess.run([os.path.join(ROOT, "bench", "report"), "--only", "real-airways",
                         "--no-build", "--build-dir", str(tmp_path / "build"), "--out", str(out),
-                        "--design-space", str(tmp_path / "missing.yaml"), "--designs"],
+                        "--design-space", str(tmp_path / "no-folder" / "missing.yaml"), "--designs"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2, r.stderr
     assert "--design-space: no such file" in r.stderr and "missing.yaml" in r.stderr

@@ -733,8 +733,9 @@ class Report:
                    sum(k for k, _ in counts)))
 
     def design_space(self):
-        """The design space of the designs (`cannula design --json`'s `space`): its file, its name
-        and the number of its tubes that may be curved, read from the file (None where unknown)."""
+        """The design space of the designs (`cannula design --json`'s `space`): its file, its name,
+        the number of its tubes that may be curved and whether the sheath (the outermost tube) is one
+        of them, read from the file (None where unknown)."""
         source = next((d["space"] for d in self.designs().values() if "space" in d), None)
         if source is None:
             return None
@@ -746,8 +747,10 @@ class Report:
             return {"path": path, "name": None, "curved": None, "text": None}
         import re
         name = re.search(r"^name:\s*(\S+)", text, re.M)
+        flags = re.findall(r"^\s*curved:\s*(true|false)\b", text, re.M)  # outermost first
         return {"path": path, "name": name.group(1) if name else None,
-                "curved": len(re.findall(r"^\s*curved:\s*true\b", text, re.M)), "text": text}
+                "curved": flags.count("true"), "sheath_curved": bool(flags) and flags[0] == "true",
+                "text": text}
 
     def space_text(self):
         """", design space `FILE`" for the design row, the file named within the repository."""
@@ -790,9 +793,10 @@ class Report:
         except (TypeError, ValueError):
             pass
         curved = space["curved"] if space else None
-        bends = ("a robot of the space (%s: a straight sheath and %d tubes of one curvature each) "
-                 "bends at most %s on its way" % (space["name"], curved,
-                                                  {1: "once", 2: "twice"}.get(curved, "%d times" % curved))
+        tubes = ("%d tubes of one curvature each" if space and space.get("sheath_curved") else
+                 "a straight sheath and %d tubes of one curvature each") % (curved or 0)
+        bends = ("a robot of the space (%s: %s) bends at most %s on its way"
+                 % (space["name"], tubes, {1: "once", 2: "twice"}.get(curved, "%d times" % curved))
                  if curved else "the robots of the space bend a few times at most")
         lines, stages, narrower, devs_unsolved, devs_solved = [], {}, 0, [], []
         for pat in patients:

@@ -60,8 +60,13 @@ TEST(DesignSpaceFile, ShippedDefaultSpaceLoads) {
   const DesignSpace s = io::loadDesignSpace(std::string(CANNULA_SOURCE_DIR) +
                                             "/environments/design/bronchoscope_3tube.yaml");
   EXPECT_EQ(s.tubes.size(), 3u);
-  EXPECT_FALSE(s.tubes[0].curved);
+  for (const io::TubeBounds& t : s.tubes) EXPECT_TRUE(t.curved) << t.name;
   EXPECT_DOUBLE_EQ(s.strain_limit, 0.06);
+  // The sheath may take its whole curvature range at the channel's size (2.0 mm): strain
+  // kappa * OD / 2 within the limit, so the strain clamp never narrows it.
+  double largest = 0.0;
+  for (const io::TubeSize& t : s.catalogue) largest = std::max(largest, t.outer_diameter);
+  EXPECT_LE(s.tubes[0].curvature_max * largest / 2.0, s.strain_limit + 1e-12);
   EXPECT_GE(io::longestNestingChain(s.catalogue, s.nesting_gap), 3);
   // Every catalogue size a superelastic hypotube size: OD 0.2-2.0 mm, walls 0.05-0.2 mm.
   for (const io::TubeSize& t : s.catalogue) {
@@ -75,6 +80,8 @@ TEST(DesignSpaceFile, ShippedDefaultSpaceLoads) {
   const DesignSpace& b = design::defaultDesignSpace();
   ASSERT_EQ(b.catalogue.size(), s.catalogue.size());
   EXPECT_EQ(b.tubes[2].curvature_max, s.tubes[2].curvature_max);
+  EXPECT_TRUE(b.tubes[0].curved);
+  EXPECT_EQ(b.tubes[0].curvature_max, s.tubes[0].curvature_max);
   EXPECT_NE(b.source.find("built in"), std::string::npos);
 }
 
@@ -86,8 +93,8 @@ TEST(DesignSpaceFile, ShippedFourTubeSpaceLoads) {
   EXPECT_FALSE(s.tubes[0].curved);
   for (std::size_t i = 1; i < 4; ++i) EXPECT_TRUE(s.tubes[i].curved);
   EXPECT_GE(io::longestNestingChain(s.catalogue, s.nesting_gap), 4);
-  // The default space's material, limits and catalogue; its three tubes' bounds for the first
-  // three.
+  // The default space's material, limits and catalogue; its middle and inner tubes' bounds for
+  // the second and third, and its sheath's lengths for the (straight) sheath.
   EXPECT_EQ(s.youngs_modulus, three.youngs_modulus);
   EXPECT_EQ(s.poisson_ratio, three.poisson_ratio);
   EXPECT_EQ(s.strain_limit, three.strain_limit);
@@ -97,9 +104,12 @@ TEST(DesignSpaceFile, ShippedFourTubeSpaceLoads) {
     EXPECT_EQ(s.catalogue[j].outer_diameter, three.catalogue[j].outer_diameter);
     EXPECT_EQ(s.catalogue[j].inner_diameter, three.catalogue[j].inner_diameter);
   }
+  EXPECT_EQ(s.tubes[0].length_min, three.tubes[0].length_min);
   for (std::size_t i = 0; i < 3; ++i) {
-    EXPECT_EQ(s.tubes[i].curvature_max, three.tubes[i].curvature_max);
-    EXPECT_EQ(s.tubes[i].curved_length_max, three.tubes[i].curved_length_max);
+    if (i > 0) {
+      EXPECT_EQ(s.tubes[i].curvature_max, three.tubes[i].curvature_max);
+      EXPECT_EQ(s.tubes[i].curved_length_max, three.tubes[i].curved_length_max);
+    }
     EXPECT_EQ(s.tubes[i].length_max, three.tubes[i].length_max);
     EXPECT_EQ(s.tubes[i].transmission_length, three.tubes[i].transmission_length);
   }

@@ -19,10 +19,17 @@
 # is the sliding clearance between neighbouring tubes.
 #
 # Why these bounds:
-# - outer: a straight sheath. With transmissions through a bronchoscope two curved tubes whose
-#   curved parts overlap are nearly locked in rotation and cannot cancel each other's curvature
-#   (see the design comment of environments/robots/bronchial.yaml), so the outer tube carries
-#   the curved ones straight down the bronchus and lets them turn past its end.
+# - outer: a pre-curved sheath, 2-60 1/m over 5-80 mm (60 1/m is the strain limit of the
+#   catalogue's largest size, 2.0 mm, so no size narrows the range). This space's sheath was
+#   straight before: in the real-airway tasks its designs left unsolved, the least wall contact
+#   of every goal configuration found was often the sheath's own axis crossing the wall (for one
+#   patient's design, 4 of its 5 unsolved tasks, 12-31 mm from the scope), where the bronchus
+#   turns and a straight tube goes on. A curved sheath follows that first turn; it is the
+#   stiffest tube, so where the thinner tubes run inside it the backbone bends as it does, and
+#   past its end they turn on their own. (Curved tubes whose curved parts overlap are nearly
+#   locked in rotation by transmissions through a bronchoscope, see
+#   environments/robots/bronchial.yaml; the planner's snap check keeps the plans stable.)
+#   Measured: bench/README.md, "Real airways, a sixth time".
 # - middle and inner: pre-curved distal sections (straight - arc shapes). The curvature bounds
 #   span the turns of real bronchi: radii of 100 mm down to about 7 mm (5-150 1/m for the middle
 #   tube, 10-200 1/m for the inner one, where the strain limit allows it: 150 1/m needs an OD of
@@ -68,7 +75,9 @@ catalogue:          # [OD, ID], mm
   - [2.00, 1.75]
 tubes:              # outermost first
   - name: outer
-    curved: false
+    curved: true
+    curvature: [2, 60]
+    curved_length: [5, 80]
     length: [20, 80]
     transmission_length: 650
     rotation_limits_deg: [-180, 180]

@@ -8,8 +8,9 @@
 # airways"): a straight sheath and two tubes of one curvature each bend at most twice on the
 # way. A third curved tube, telescoping out of the second, adds a third bend, and the catalogue
 # nests six sizes deep inside the 2.0 mm channel with the gap (2.0 > 1.65 > 1.27 > 0.97 > 0.64 >
-# 0.36 mm OD). The first three tubes have the default space's bounds; the inner one may bend more
-# (up to 240 1/m, where the strain limit allows: an OD of 0.5 mm or less) and reach 130 mm
+# 0.36 mm OD). The sheath is straight (as the default space's sheath was when this space was
+# measured), the middle and third tubes have the default space's bounds; the inner one may bend
+# more (up to 240 1/m, where the strain limit allows: an OD of 0.5 mm or less) and reach 130 mm
 # beyond the scope, with its carriage 50 mm behind the third's (transmission 800 mm). The cost:
 # a joint space of 8 dimensions instead of 6 (planning and IK per task take longer) and a design
 # vector of 16 numbers instead of 12.

@@ -46,13 +46,13 @@ def test_the_design_space_is_read_from_the_designs(tmp_path):
     (design / "patient1.design.json").write_text(
         '{"space": "environments/design/bronchoscope_3tube.yaml (built in)"}')
     s = page.design_space()
-    assert (s["name"], s["curved"]) == ("bronchoscope-3tube", 2)
+    assert (s["name"], s["curved"], s["sheath_curved"]) == ("bronchoscope-3tube", 3, True)
     assert page.space_text() == ", design space `environments/design/bronchoscope_3tube.yaml`"
     four = os.path.join(ROOT, "environments", "design", "bronchoscope_4tube.yaml")
     (design / "patient1.design.json").write_text('{"space": "%s"}' % four)
     page._designs = None  # read once per report: a new report reads the new file
     s = page.design_space()
-    assert (s["name"], s["curved"]) == ("bronchoscope-4tube", 3)
+    assert (s["name"], s["curved"], s["sheath_curved"]) == ("bronchoscope-4tube", 3, False)
     assert page.space_text() == ", design space `environments/design/bronchoscope_4tube.yaml`"
 
 

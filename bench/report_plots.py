@@ -793,11 +793,13 @@ class Report:
         except (TypeError, ValueError):
             pass
         curved = space["curved"] if space else None
-        tubes = ("%d tubes of one curvature each" if space and space.get("sheath_curved") else
-                 "a straight sheath and %d tubes of one curvature each") % (curved or 0)
-        bends = ("a robot of the space (%s: %s) bends at most %s on its way"
-                 % (space["name"], tubes, {1: "once", 2: "twice"}.get(curved, "%d times" % curved))
-                 if curved else "the robots of the space bend a few times at most")
+        bends = "the robots of the space bend a few times at most"
+        if curved:
+            tubes = "%d tubes of one curvature each" % curved
+            if not space.get("sheath_curved"):
+                tubes = "a straight sheath and " + tubes
+            bends = "a robot of the space (%s: %s) bends at most %s on its way" % (
+                space["name"], tubes, {1: "once", 2: "twice"}.get(curved, "%d times" % curved))
         lines, stages, narrower, devs_unsolved, devs_solved = [], {}, 0, [], []
         for pat in patients:
             d = self.designs().get(pat)

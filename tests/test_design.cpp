@@ -106,12 +106,12 @@ TEST(DesignSpaceFile, ShippedFourTubeSpaceLoads) {
   }
   EXPECT_EQ(s.tubes[0].length_min, three.tubes[0].length_min);
   for (std::size_t i = 0; i < 3; ++i) {
-    if (i > 0) {
-      EXPECT_EQ(s.tubes[i].curvature_max, three.tubes[i].curvature_max);
-      EXPECT_EQ(s.tubes[i].curved_length_max, three.tubes[i].curved_length_max);
-    }
     EXPECT_EQ(s.tubes[i].length_max, three.tubes[i].length_max);
     EXPECT_EQ(s.tubes[i].transmission_length, three.tubes[i].transmission_length);
+  }
+  for (std::size_t i = 1; i < 3; ++i) {
+    EXPECT_EQ(s.tubes[i].curvature_max, three.tubes[i].curvature_max);
+    EXPECT_EQ(s.tubes[i].curved_length_max, three.tubes[i].curved_length_max);
   }
   EXPECT_EQ(design::designDimension(s), 16);
 }

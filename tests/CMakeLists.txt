@@ -120,10 +120,13 @@ if(Python3_Interpreter_FOUND)
   endif()
 endif()
 
-# The benchmark scripts that make inputs for the measurements (bench/heldout_tasks.py), on
-# synthetic inputs whose answers follow from their geometry (tests/bench, pytest).
+# The benchmark scripts that make inputs for the measurements (bench/heldout_tasks.py) or run
+# the CLI over task files (bench/reach_of_space.sh), on synthetic inputs whose answers follow
+# from their geometry (tests/bench, pytest).
 if(Python3_Interpreter_FOUND AND cannula_browser_pytest_rc EQUAL 0)
   add_test(NAME bench_script_tests
     COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/bench
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(bench_script_tests PROPERTIES
+    ENVIRONMENT "CANNULA_CLI=$<TARGET_FILE:cannula>")
 endif()

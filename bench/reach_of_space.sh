@@ -36,12 +36,16 @@ done
 PY=/usr/bin/python3
 mkdir -p "$OUT"
 # One file per task, each with the file's other keys and its mesh made absolute.
-mapfile -t IDS < <("$PY" - "$TASKS" "$OUT" <<'EOF'
+"$PY" - "$TASKS" "$OUT" >"$OUT/.ids" <<'EOF' || exit 2
 import json, os, sys
 path, out = sys.argv[1], sys.argv[2]
 doc = json.load(open(path))
 if "mesh" in doc and not os.path.isabs(doc["mesh"]):
     doc["mesh"] = os.path.abspath(os.path.join(os.path.dirname(path), doc["mesh"]))
+ids = [str(t["id"]) for t in doc["tasks"]]
+for i in ids:
+    if not i or "/" in i or i in (".", "..", ".ids", "reach.jsonl") or ids.count(i) > 1:
+        sys.exit("reach_of_space: task id %r: expected a unique id usable as a folder name" % i)
 for t in doc["tasks"]:
     os.makedirs(os.path.join(out, t["id"]), exist_ok=True)
     one = dict(doc)
@@ -50,7 +54,7 @@ for t in doc["tasks"]:
         json.dump(one, f, indent=1)
     print(t["id"])
 EOF
-)
+mapfile -t IDS <"$OUT/.ids"
 MESH_ARGS=()
 [[ -n "$MESH" ]] && MESH_ARGS=(--mesh "$MESH")
 SPACE_ARGS=()

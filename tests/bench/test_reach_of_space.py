@@ -74,3 +74,18 @@ def test_one_search_per_task_and_a_target_outside_the_lumen_never_solved(tmp_pat
     r = subprocess.run(args + ["--summary"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert rows(out) == got
+
+
+def test_a_file_with_a_repeated_id_is_refused_and_nothing_is_run(tmp_path):
+    doc = json.load(open(os.path.join(TREE, "bronchial_tree_tasks.json")))
+    doc["tasks"] = [doc["tasks"][0], doc["tasks"][0]]
+    doc["mesh"] = os.path.join(TREE, "bronchial_tree.stl")
+    path = tmp_path / "tasks.json"
+    path.write_text(json.dumps(doc))
+    out = tmp_path / "reach"
+    r = subprocess.run(["bash", SCRIPT, str(path), str(out), "--build-dir", os.path.dirname(CLI)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert "expected a unique id" in r.stderr
+    assert not (out / "reach.jsonl").exists()
+    assert not (out / doc["tasks"][0]["id"]).exists()

@@ -61,6 +61,7 @@ SPACE_ARGS=()
 [[ -n "$SPACE" ]] && SPACE_ARGS=(--space "$SPACE")
 one() {
   local d="$OUT/$1"
+  rm -rf "$d/design.yaml" "$d/design.json" "$d/plan"  # a rerun never reads an earlier result
   "$BUILD/cannula" design --tasks "$d/task.json" "${MESH_ARGS[@]}" "${SPACE_ARGS[@]}" \
     --out "$d/design.yaml" --time "$TIME" --generations "$GENERATIONS" --seed 1 --jobs 1 --json \
     >"$d/design.json" 2>"$d/design.log" || true

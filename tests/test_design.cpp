@@ -502,6 +502,104 @@ TEST_F(TorusDesign, SearchFindsTheCurvatureOfTheLumenDeterministically) {
   EXPECT_LE(t.curvature * t.outer_diameter / 2, space_->strain_limit);
 }
 
+TEST_F(TorusDesign, RacedEvaluationEqualsTheFullOneOrStopsBelowItsBound) {
+  const std::vector<io::PlanningTask> all = design_fixture::torusTasks();
+  const std::vector<io::PlanningTask> primary(all.begin(), all.end());
+  const std::vector<io::PlanningTask> secondary(all.begin() + 1, all.end());
+  const int n = static_cast<int>(primary.size());
+  int pruned_seen = 0;
+  for (double kappa : {20.0, 38.0, 40.0, 46.0}) {
+    const Design d = withCurvature(kappa);
+    design::Objective reference(*scene_, primary, *space_, options(2), secondary);
+    const design::Evaluation full = reference.evaluate(d);
+    EXPECT_FALSE(full.pruned);
+    EXPECT_EQ(full.solved_upper_bound, full.solved);
+    for (int bound = 0; bound <= n + 1; ++bound) {
+      // A fresh objective each time: no cache between the bounds.
+      design::Objective raced(*scene_, primary, *space_, options(2), secondary);
+      const design::Evaluation e = raced.evaluate(d, bound);
+      if (bound <= full.solved) {  // the bound is met: the full evaluation, to the bit
+        EXPECT_FALSE(e.pruned) << kappa << " " << bound;
+        EXPECT_EQ(e.score, full.score) << kappa << " " << bound;
+        EXPECT_EQ(e.secondary_solved, full.secondary_solved);
+        for (std::size_t i = 0; i < e.tasks.size(); ++i) {
+          EXPECT_EQ(e.tasks[i].stage, full.tasks[i].stage) << kappa << " " << bound << " " << i;
+          EXPECT_EQ(e.tasks[i].min_clearance, full.tasks[i].min_clearance);
+          EXPECT_EQ(e.tasks[i].goal_states, full.tasks[i].goal_states);
+        }
+        for (std::size_t i = 0; i < e.secondary.size(); ++i)
+          EXPECT_EQ(e.secondary[i].stage, full.secondary[i].stage);
+        EXPECT_EQ(raced.prunedEvaluations(), 0);
+        continue;
+      }
+      // Out of reach: stopped, scoring below the bound (below any design that meets it), with
+      // bounds that hold the true count.
+      ++pruned_seen;
+      EXPECT_TRUE(e.pruned) << kappa << " " << bound;
+      EXPECT_EQ(raced.prunedEvaluations(), 1);
+      EXPECT_EQ(e.score, e.solved);
+      EXPECT_LT(e.score, bound);
+      EXPECT_LE(e.solved, full.solved);
+      EXPECT_GE(e.solved_upper_bound, full.solved);
+      EXPECT_LT(e.solved_upper_bound, bound);
+      for (const design::TaskOutcome& o : e.secondary)
+        EXPECT_EQ(o.stage, design::TaskStage::Skipped);
+      for (std::size_t i = 0; i < e.tasks.size(); ++i) {  // what it decided, it decided right
+        if (e.tasks[i].stage != design::TaskStage::Skipped) {
+          EXPECT_EQ(e.tasks[i].stage, full.tasks[i].stage) << kappa << " " << bound << " " << i;
+        }
+      }
+      // Skipped tasks leave the furthest outcomes at the screening's.
+      const std::vector<design::TaskOutcome> f = raced.furthestOutcomes();
+      for (std::size_t i = 0; i < e.tasks.size(); ++i) {
+        if (e.tasks[i].stage == design::TaskStage::Skipped) {
+          EXPECT_EQ(f[i].stage, design::TaskStage::OutOfReach);
+          EXPECT_TRUE(std::isinf(f[i].closest_tip_distance));
+        }
+      }
+      // Cached while the bound stays out of reach; a lower bound evaluates it again, in full.
+      const int before = raced.evaluations();
+      EXPECT_TRUE(raced.evaluate(d, bound).pruned);
+      EXPECT_EQ(raced.evaluations(), before);
+      const design::Evaluation again = raced.evaluate(d, 0);
+      EXPECT_EQ(raced.evaluations(), before + 1);
+      EXPECT_FALSE(again.pruned);
+      EXPECT_EQ(again.score, full.score);
+      EXPECT_EQ(raced.evaluate(d, bound).score, full.score);  // now a full entry: a hit
+      EXPECT_EQ(raced.evaluations(), before + 1);
+    }
+  }
+  EXPECT_GT(pruned_seen, 0);
+  design::Objective objective(*scene_, primary, *space_, options(1));
+  EXPECT_THROW(objective.evaluate(withCurvature(40.0), -1), Error);
+  EXPECT_STREQ(design::toString(design::TaskStage::Skipped), "skipped");
+}
+
+TEST_F(TorusDesign, SearchTakesTheSameStepsWithAndWithoutRacing) {
+  // Curvatures near 1/R, where every design solves a task or more: the population's weakest
+  // soon solves some, and trials that solve fewer lose early.
+  const DesignSpace narrow = io::parseDesignSpace(
+      replaced(design_fixture::kTorusSpaceYaml, "curvature: [5, 80]", "curvature: [34, 48]"),
+      "narrow.yaml");
+  design::SearchOptions so;
+  so.population = 8;
+  so.generations = 8;
+  so.time = 0.0;
+  so.seed = 5;
+  design::Objective raced(*scene_, design_fixture::torusTasks(), narrow, options(2));
+  const design::SearchResult a = design::searchDesign(raced, so);
+  so.prune = false;
+  design::Objective full(*scene_, design_fixture::torusTasks(), narrow, options(2));
+  const design::SearchResult b = design::searchDesign(full, so);
+  EXPECT_EQ(a.design.key(), b.design.key());
+  EXPECT_EQ(a.evaluation.score, b.evaluation.score);
+  EXPECT_EQ(a.fitness_calls, b.fitness_calls);
+  EXPECT_EQ(a.evaluations, b.evaluations);
+  EXPECT_EQ(b.pruned, 0);
+  EXPECT_GT(a.pruned, 0) << a.evaluations;  // trials did lose early
+  EXPECT_EQ(a.pruned, raced.prunedEvaluations());
+}
+
 TEST_F(TorusDesign, SearchRefusesUnboundedOrTinyRuns) {
   design::Objective objective(*scene_, design_fixture::torusTasks(), *space_, options(1));
   design::SearchOptions so;

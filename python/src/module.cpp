@@ -1446,6 +1446,7 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         d["secondary_solved"] = r.evaluation.secondary_solved;
         d["generations"] = r.generations;
         d["evaluations"] = r.evaluations;
+        d["pruned_evaluations"] = r.pruned;
         d["time"] = r.time;
         d["stopped_by"] = r.stopped_by;
         return d;
@@ -1458,5 +1459,7 @@ robots): self-adaptive differential evolution (pagmo2) over the DesignObjective 
 for at most `time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
 DesignObjective. Returns a dict: robot_yaml (the robot file of the best design; write it and
 load_robot it), solved, score, min_clearance_m, tasks ((id, stage) per task), secondary (the
-same per secondary task), secondary_solved, generations, evaluations, time (s), stopped_by.)doc");
+same per secondary task), secondary_solved, generations, evaluations, pruned_evaluations (those
+stopped early: trials that could not beat the population's weakest design), time (s),
+stopped_by.)doc");
 }

@@ -35,7 +35,7 @@ struct DesignArgs {
   std::string tasks, secondary, mesh, out, space, compare, jobs;
   std::string time = "600", seed = "1", generations = "0", population = "10";
   std::string goal_attempts = "48", plan_iterations = "1500";
-  bool json = false;
+  bool json = false, no_prune = false;
 };
 
 std::string mmText(double metres) { return fmt(metres * 1e3); }
@@ -192,6 +192,7 @@ int runDesign(const DesignArgs& a) {
   search.generations = generations;
   search.time = time;
   search.seed = seed;
+  search.prune = !a.no_prune;
   search.should_stop = [] { return interruptRequested(); };
   const std::size_t task_count = task_file.tasks.size();
   json history = json::array();  // one entry per generation, for --json
@@ -227,7 +228,8 @@ int runDesign(const DesignArgs& a) {
       "Design space: " + space.source + " (" + space.name + ").",
       "Seed: " + std::to_string(seed) + "; population " + std::to_string(population) + ", " +
           std::to_string(r.generations) + " generations (stopped by " + r.stopped_by + "), " +
-          std::to_string(r.evaluations) + " designs evaluated in " + fmt(r.time) + " s.",
+          std::to_string(r.evaluations) + " designs evaluated (" + std::to_string(r.pruned) +
+          " stopped early, losing) in " + fmt(r.time) + " s.",
       "Score: " + std::to_string(r.evaluation.solved) + " of " + std::to_string(task_count) +
           " tasks solved (validated, snap-free plans)" +
           (r.evaluation.solved > 0
@@ -287,6 +289,8 @@ int runDesign(const DesignArgs& a) {
               {"generations", r.generations},
               {"stopped_by", r.stopped_by},
               {"evaluations", r.evaluations},
+              {"pruned_evaluations", r.pruned},
+              {"prune", search.prune},
               {"fitness_calls", r.fitness_calls},
               {"time_s", r.time},
               {"score", scoreJson(r.evaluation)},
@@ -371,6 +375,9 @@ void registerDesignCommand(CLI::App& app, Action& action) {
                   "IK queries per task for collision-free goal configurations (default 48)");
   sub->add_option("--plan-iterations", args->plan_iterations,
                   "RRT-Connect iterations per task (default 1500)");
+  sub->add_flag("--no-prune", args->no_prune,
+                "evaluate every trial design in full (default: a trial that cannot solve as many "
+                "tasks as the population's weakest design stops early; the search is the same)");
   sub->add_flag("--json", args->json, "print one JSON summary object on stdout");
   sub->callback([args, &action] { action = [args] { return runDesign(*args); }; });
 }

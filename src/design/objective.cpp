@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cmath>
 #include <exception>
+#include <functional>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -41,6 +42,7 @@ void silenceOmpl() {
 /// Stage progress of one task in [0, 1) for the search's last tie-break.
 double progressOf(const TaskOutcome& o) {
   switch (o.stage) {
+    case TaskStage::Skipped:
     case TaskStage::BaseOutsideLumen:
     case TaskStage::TargetOutsideLumen:
       return 0.0;
@@ -62,6 +64,8 @@ double progressOf(const TaskOutcome& o) {
 
 const char* toString(TaskStage s) {
   switch (s) {
+    case TaskStage::Skipped:
+      return "skipped";
     case TaskStage::BaseOutsideLumen:
       return "base_outside_lumen";
     case TaskStage::TargetOutsideLumen:
@@ -104,7 +108,7 @@ struct Objective::Impl {
   std::vector<TaskOutcome> screened;            ///< per task: excluded (stage set) or not
   std::vector<bool> excluded;
   std::map<std::vector<long long>, Evaluation> cache;
-  int evaluations = 0, hits = 0;
+  int evaluations = 0, hits = 0, pruned = 0;
   std::vector<TaskOutcome> furthest;  ///< Objective::furthestOutcomes()
 
   /// Whether outcome `b` got further than `a` (furthestOutcomes' order).
@@ -135,41 +139,67 @@ struct Objective::Impl {
     return i < primary.size() ? primary[i] : secondary[i - primary.size()];
   }
 
-  TaskOutcome runTask(std::size_t i, const std::shared_ptr<const RobotModel>& robot) const {
-    TaskOutcome o = screened[i];
-    if (excluded[i]) return o;
-    const io::PlanningTask& task = this->task(i);
-    const environment::Scene s = task_scenes[i].withRobot(robot);
-    const RobotModel& model = *robot;
-    const std::uint64_t seed = options.seed + 7919u * static_cast<std::uint64_t>(i);
-    const kinematics::Configuration start = planning::retractedConfiguration(model);
+  /// One task's query between the stages of one evaluation (the stages of runTask).
+  struct TaskRun {
+    TaskOutcome outcome;
+    bool open = false;                          ///< decided nothing yet: goes on to the next stage
+    std::unique_ptr<environment::Scene> scene;  ///< outlives the context (its checkers)
+    std::unique_ptr<kinematics::IkSolver> goal_solver;  ///< outlives the goal
+    std::unique_ptr<planning::PlanningContext> context;
+    std::shared_ptr<planning::TipGoal> goal;
+  };
 
-    // (b) reach with the walls ignored: one IK query with a bounded number of restarts.
+  std::uint64_t taskSeed(std::size_t i) const {
+    return options.seed + 7919u * static_cast<std::uint64_t>(i);
+  }
+  kinematics::IkOptions ikOptions(std::size_t i) const {
     kinematics::IkOptions ik;
     ik.position_tolerance = std::min(1e-5, 0.1 * options.tolerance);
     ik.time_budget = 60.0;  // a cap only: the restart count ends the query (repeatable)
-    ik.seed = seed;
+    ik.seed = taskSeed(i);
     ik.min_margin = options.validity.min_margin;
+    return ik;
+  }
+
+  /// Stage (b): the screening's outcome, then reach with the walls ignored (one IK query with a
+  /// bounded number of restarts). Leaves the run open when the target is reached.
+  void reach(std::size_t i, const std::shared_ptr<const RobotModel>& robot, TaskRun& run) const {
+    run.outcome = screened[i];
+    run.open = false;
+    if (excluded[i]) return;
+    const io::PlanningTask& task = this->task(i);
+    run.scene = std::make_unique<environment::Scene>(task_scenes[i].withRobot(robot));
+    kinematics::IkOptions ik = ikOptions(i);
     ik.max_restarts = options.reach_restarts;
     kinematics::IkTarget target;
-    target.position = s.worldFromBase().inverse() * task.target;
-    {
-      const kinematics::IkSolver reach(model, ik, 512);
-      const kinematics::IkResult r = reach.solve(target, start);
-      const bool reached =
-          r.status == kinematics::IkStatus::Converged || r.position_error <= options.tolerance;
-      o.closest_tip_distance = reached ? 0.0 : r.position_error;
-      if (!reached) {
-        o.stage = TaskStage::OutOfReach;
-        return o;
-      }
+    target.position = run.scene->worldFromBase().inverse() * task.target;
+    const kinematics::IkSolver solver(*robot, ik, 512);
+    const kinematics::IkResult r = solver.solve(target, planning::retractedConfiguration(*robot));
+    const bool reached =
+        r.status == kinematics::IkStatus::Converged || r.position_error <= options.tolerance;
+    run.outcome.closest_tip_distance = reached ? 0.0 : r.position_error;
+    if (!reached) {
+      run.outcome.stage = TaskStage::OutOfReach;
+      run.scene.reset();
+      return;
     }
+    run.outcome.stage = TaskStage::Skipped;  // until a later stage decides
+    run.open = true;
+  }
 
-    // (c) collision-free, snap-free goal configurations, by attempt count.
+  /// Stage (c): collision-free, snap-free goal configurations, by attempt count. Leaves the run
+  /// open (its context and goal kept for planning) when some were found.
+  void goals(std::size_t i, TaskRun& run) const {
+    if (!run.open) return;
+    run.open = false;
+    const io::PlanningTask& task = this->task(i);
+    const std::uint64_t seed = taskSeed(i);
+    const RobotModel& model = run.scene->robot();
+    kinematics::IkOptions ik = ikOptions(i);
     ik.max_restarts = options.goal_restarts;
-    const kinematics::IkSolver goal_solver(model, ik, 512);  // outlives the context's goal
+    run.goal_solver = std::make_unique<kinematics::IkSolver>(model, ik, 512);
     planning::PlanRequest request;
-    request.start = start;
+    request.start = planning::retractedConfiguration(model);
     request.target.position = task.target;
     request.target.tolerance = options.tolerance;
     request.time = 3600.0;  // unused: every step below is bounded by counts
@@ -177,67 +207,134 @@ struct Objective::Impl {
     request.simplify = false;
     request.mark_canonical = false;  // no trajectory is written
     request.validity = options.validity;
-    planning::PlanningContext context(s, request);
-    if (!context.checkStart()) {
-      o.stage = TaskStage::StartInvalid;
-      return o;
+    run.context = std::make_unique<planning::PlanningContext>(*run.scene, request);
+    if (!run.context->checkStart()) {
+      run.outcome.stage = TaskStage::StartInvalid;
+      release(run);
+      return;
     }
-    auto goal = std::make_shared<planning::TipGoal>(planning::spaceInformation(context),
-                                                    planning::checkerPool(context), goal_solver,
-                                                    request.target, seed);
-    goal->addSamples(options.goal_samples, options.goal_attempts,
-                     std::numeric_limits<double>::infinity());
-    o.goal_states = static_cast<int>(goal->maxSampleCount());
-    if (o.goal_states == 0) {
-      o.stage = TaskStage::NoGoal;
-      return o;
+    run.goal = std::make_shared<planning::TipGoal>(planning::spaceInformation(*run.context),
+                                                   planning::checkerPool(*run.context),
+                                                   *run.goal_solver, request.target, seed);
+    run.goal->addSamples(options.goal_samples, options.goal_attempts,
+                         std::numeric_limits<double>::infinity());
+    run.outcome.goal_states = static_cast<int>(run.goal->maxSampleCount());
+    if (run.outcome.goal_states == 0) {
+      run.outcome.stage = TaskStage::NoGoal;
+      release(run);
+      return;
     }
-    ompl::geometric::SimpleSetup& setup = planning::simpleSetup(context);
-    setup.setGoal(goal);
+    run.open = true;
+  }
 
-    // (d) planning, bounded by iterations, then the final start-to-end validation.
+  /// Stage (d): planning, bounded by iterations, then the final start-to-end validation.
+  void plan(TaskRun& run) const {
+    if (!run.open) return;
+    run.open = false;
+    planning::PlanningContext& context = *run.context;
+    ompl::geometric::SimpleSetup& setup = planning::simpleSetup(context);
+    setup.setGoal(run.goal);
     ob::IterationTerminationCondition iterations(
         static_cast<unsigned int>(options.plan_iterations));
     const ob::PlannerStatus status = setup.solve(ob::PlannerTerminationCondition(iterations));
     if (status != ob::PlannerStatus::EXACT_SOLUTION || !context.acceptSolution()) {
-      o.stage = TaskStage::NoPath;
-      return o;
+      run.outcome.stage = TaskStage::NoPath;
+    } else if (!context.finalCheck()) {
+      run.outcome.stage = TaskStage::ValidationFailed;
+    } else {
+      const planning::PlanResult r = context.result();
+      run.outcome.stage = TaskStage::Solved;
+      run.outcome.min_clearance = r.check.min_clearance;
+      run.outcome.min_margin = r.check.min_margin;
     }
-    if (!context.finalCheck()) {
-      o.stage = TaskStage::ValidationFailed;
-      return o;
-    }
-    const planning::PlanResult r = context.result();
-    o.stage = TaskStage::Solved;
-    o.min_clearance = r.check.min_clearance;
-    o.min_margin = r.check.min_margin;
-    return o;
+    release(run);
   }
 
-  Evaluation evaluateRobot(const std::shared_ptr<const RobotModel>& robot) const {
-    Evaluation e;
-    std::vector<TaskOutcome> outcomes(count());
-    std::vector<std::exception_ptr> errors(count());
+  /// Frees a decided run's query (the goal before the solver and context it uses).
+  static void release(TaskRun& run) {
+    run.goal.reset();
+    run.context.reset();
+    run.goal_solver.reset();
+    run.scene.reset();
+  }
+
+  /// Every stage of task i, in order.
+  void runTask(std::size_t i, const std::shared_ptr<const RobotModel>& robot, TaskRun& run) const {
+    reach(i, robot, run);
+    goals(i, run);
+    plan(run);
+  }
+
+  /// Runs `step(i)` for each index on options.jobs threads; rethrows the first index's error
+  /// (whatever the thread count).
+  void forEach(const std::vector<std::size_t>& indices,
+               const std::function<void(std::size_t)>& step) const {
+    std::vector<std::exception_ptr> errors(indices.size());
     std::atomic<std::size_t> next{0};
     auto worker = [&] {
-      for (std::size_t i = next++; i < count(); i = next++) {
+      for (std::size_t k = next++; k < indices.size(); k = next++) {
         try {
-          outcomes[i] = runTask(i, robot);
+          step(indices[k]);
         } catch (...) {
-          errors[i] = std::current_exception();
+          errors[k] = std::current_exception();
         }
       }
     };
-    const int threads = std::min<int>(options.jobs, static_cast<int>(count()));
+    const int threads = std::min<int>(options.jobs, static_cast<int>(indices.size()));
     std::vector<std::thread> pool;
     for (int k = 1; k < threads; ++k) pool.emplace_back(worker);
     worker();
     for (std::thread& t : pool) t.join();
     for (const std::exception_ptr& err : errors)
-      if (err) std::rethrow_exception(err);  // the first task's, whatever the thread count
-    const auto split = outcomes.begin() + static_cast<std::ptrdiff_t>(primary.size());
-    e.tasks.assign(outcomes.begin(), split);
-    e.secondary.assign(split, outcomes.end());
+      if (err) std::rethrow_exception(err);
+  }
+
+  Evaluation evaluateRobot(const std::shared_ptr<const RobotModel>& robot,
+                           int must_solve = 0) const {
+    std::vector<TaskRun> runs(count());
+    std::vector<std::size_t> primary_indices(primary.size()), all(count());
+    for (std::size_t i = 0; i < all.size(); ++i) all[i] = i;
+    std::copy_n(all.begin(), primary.size(), primary_indices.begin());
+    // The primary tasks still open or solved: an upper bound on the tasks solved.
+    auto possible = [&] {
+      int n = 0;
+      for (std::size_t i = 0; i < primary.size(); ++i)
+        n += runs[i].open || runs[i].outcome.stage == TaskStage::Solved;
+      return n;
+    };
+    Evaluation e;
+    bool pruned = false;
+    if (must_solve > 0) {
+      // Stage by stage over the primary tasks, stopping once must_solve is out of reach.
+      forEach(primary_indices, [&](std::size_t i) { reach(i, robot, runs[i]); });
+      pruned = possible() < must_solve;
+      if (!pruned) {
+        forEach(primary_indices, [&](std::size_t i) { goals(i, runs[i]); });
+        pruned = possible() < must_solve;
+      }
+      if (!pruned) {
+        forEach(primary_indices, [&](std::size_t i) { plan(runs[i]); });
+        pruned = possible() < must_solve;
+      }
+      if (!pruned) {
+        std::vector<std::size_t> rest(all.begin() + static_cast<std::ptrdiff_t>(primary.size()),
+                                      all.end());
+        forEach(rest, [&](std::size_t i) { runTask(i, robot, runs[i]); });
+      }
+    } else {
+      forEach(all, [&](std::size_t i) { runTask(i, robot, runs[i]); });
+    }
+    e.solved_upper_bound = possible();
+    for (TaskRun& run : runs) {
+      release(run);
+      if (pruned && run.open) run.outcome.stage = TaskStage::Skipped;
+    }
+    for (std::size_t i = primary.size(); i < count() && pruned; ++i) {
+      runs[i].outcome = screened[i];
+      runs[i].outcome.stage = TaskStage::Skipped;
+    }
+    for (std::size_t i = 0; i < count(); ++i)
+      (i < primary.size() ? e.tasks : e.secondary).push_back(runs[i].outcome);
 
     double progress = 0.0;
     bool any = false;
@@ -247,6 +344,11 @@ struct Objective::Impl {
       ++e.solved;
       e.min_clearance = any ? std::min(e.min_clearance, o.min_clearance) : o.min_clearance;
       any = true;
+    }
+    if (pruned) {
+      e.pruned = true;
+      e.score = e.solved;  // < must_solve: below every design that solves must_solve tasks
+      return e;
     }
     progress /= static_cast<double>(e.tasks.size());
     for (const TaskOutcome& o : e.secondary) e.secondary_solved += o.stage == TaskStage::Solved;
@@ -301,18 +403,23 @@ Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTa
 
 Objective::~Objective() = default;
 
-Evaluation Objective::evaluate(const Design& design) {
+Evaluation Objective::evaluate(const Design& design, int must_solve) {
+  if (must_solve < 0)
+    throw Error("design objective: must_solve: expected >= 0, got " + std::to_string(must_solve));
   Impl& m = *impl_;
   const std::vector<long long> key = design.key();
-  if (const auto it = m.cache.find(key); it != m.cache.end()) {
+  const auto it = m.cache.find(key);
+  // A pruned entry stands while the bound is still out of its reach.
+  if (it != m.cache.end() && (!it->second.pruned || it->second.solved_upper_bound < must_solve)) {
     ++m.hits;
     return it->second;
   }
   auto robot = std::make_shared<const RobotModel>(robotSpec(m.space, design));
-  Evaluation e = m.evaluateRobot(robot);
+  Evaluation e = m.evaluateRobot(robot, must_solve);
   ++m.evaluations;
+  m.pruned += e.pruned;
   m.record(e);
-  m.cache.emplace(key, e);
+  m.cache[key] = e;
   return e;
 }
 
@@ -334,5 +441,6 @@ std::vector<int> Objective::excludedTasks() const {
 int Objective::evaluations() const { return impl_->evaluations; }
 std::vector<TaskOutcome> Objective::furthestOutcomes() const { return impl_->furthest; }
 int Objective::cacheHits() const { return impl_->hits; }
+int Objective::prunedEvaluations() const { return impl_->pruned; }
 
 }  // namespace cannula::design

@@ -2,6 +2,7 @@
 /// The design search of cannula::design: pagmo's self-adaptive differential evolution on the
 /// continuous relaxation of the design vector (design.hpp). pagmo stays private to this file.
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -42,11 +43,12 @@ struct DesignProblem {
   Objective* objective = nullptr;
   const FreeVariables* variables = nullptr;
   int* calls = nullptr;
+  const int* must_solve = nullptr;  ///< the bound trials are raced against (0: none)
 
   pagmo::vector_double fitness(const pagmo::vector_double& x) const {
     ++*calls;
     const Design d = decodeDesign(objective->space(), variables->full(x));
-    return {-objective->evaluate(d).score};
+    return {-objective->evaluate(d, *must_solve).score};
   }
   std::pair<pagmo::vector_double, pagmo::vector_double> get_bounds() const {
     pagmo::vector_double lo, hi;
@@ -75,12 +77,13 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   const Clock::time_point t0 = Clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
 
-  int calls = 0;
+  int calls = 0, must_solve = 0;
   const int evaluations_before = objective.evaluations();
+  const int pruned_before = objective.prunedEvaluations();
   const FreeVariables variables(objective.space());
   if (variables.free.empty())
     throw Error("design search: the design space fixes every variable: nothing to search");
-  pagmo::problem problem{DesignProblem{&objective, &variables, &calls}};
+  pagmo::problem problem{DesignProblem{&objective, &variables, &calls, &must_solve}};
   // The initial population and DE's random numbers come from the seed (pagmo's generators are
   // seeded explicitly, never from its random device).
   const auto seed = static_cast<unsigned>(options.seed & 0xffffffffu);
@@ -123,6 +126,15 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
       result.stopped_by = "stopped";
       break;
     }
+    // sade replaces member i by its trial only when the trial scores at least as well, so a
+    // trial solving fewer tasks than the weakest member (who solves floor(score) of them)
+    // loses whatever its full score: it may stop as soon as that shows (SearchOptions::prune).
+    // Members only improve, so the bound set here holds for the whole generation.
+    if (options.prune) {
+      double weakest = std::numeric_limits<double>::infinity();
+      for (const pagmo::vector_double& f : pop.get_f()) weakest = std::min(weakest, -f[0]);
+      must_solve = std::max(0, static_cast<int>(std::floor(weakest)));
+    }
     pop = algorithm.evolve(pop);
     ++generation;
     report(generation);
@@ -132,6 +144,7 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   result.furthest = objective.furthestOutcomes();
   result.generations = generation;
   result.evaluations = objective.evaluations() - evaluations_before;
+  result.pruned = objective.prunedEvaluations() - pruned_before;
   result.fitness_calls = calls;
   result.time = elapsed();
   return result;

@@ -94,6 +94,10 @@ std::string robotYaml(const DesignSpace& space, const Design& design,
 
 /// How far a task got for one design (the stages of the objective, cheapest first).
 enum class TaskStage {
+  /// Not decided: the evaluation stopped before this task's next stage (a design raced against
+  /// a bound it cannot reach: Objective::evaluate's `must_solve`). Lowest of all stages, so it
+  /// never counts as getting further than any outcome (Objective::furthestOutcomes).
+  Skipped,
   BaseOutsideLumen,    ///< the task's base lies outside the lumen: out for every design
   TargetOutsideLumen,  ///< the target is outside the lumen, or too close to the wall for the
                        ///< thinnest catalogue tube plus the clearance: out for every design
@@ -104,8 +108,8 @@ enum class TaskStage {
   ValidationFailed,    ///< the planner's path failed the final validation
   Solved,              ///< a validated plan
 };
-/// "base_outside_lumen", "target_outside_lumen", "out_of_reach", "start_invalid", "no_goal",
-/// "no_path", "validation_failed", "solved".
+/// "skipped", "base_outside_lumen", "target_outside_lumen", "out_of_reach", "start_invalid",
+/// "no_goal", "no_path", "validation_failed", "solved".
 const char* toString(TaskStage stage);
 
 /// One task's result for one design.
@@ -135,6 +139,15 @@ struct Evaluation {
   double score = 0.0;
   std::vector<TaskOutcome> tasks;      ///< in task-file order
   std::vector<TaskOutcome> secondary;  ///< the secondary tasks', in their order
+  /// True when the evaluation stopped early because the design provably solves fewer primary
+  /// tasks than the `must_solve` it was evaluated against (Objective::evaluate). Then `solved`
+  /// counts the tasks solved before it stopped (a lower bound), `score` equals `solved` (below
+  /// `must_solve`, so below the score of any design that solves `must_solve` tasks), the tasks
+  /// not decided are Skipped and the secondary tasks are not run (all Skipped).
+  bool pruned = false;
+  /// An upper bound on the primary tasks this design solves: `solved` when not pruned; when
+  /// pruned, the tasks still open when the evaluation stopped plus those solved (< must_solve).
+  int solved_upper_bound = 0;
 };
 
 /// Bounds of each stage of the objective: counts only (deterministic).
@@ -177,8 +190,19 @@ class Objective {
   Objective(const Objective&) = delete;
   Objective& operator=(const Objective&) = delete;
 
-  /// The score of a design (cached).
-  Evaluation evaluate(const Design& design);
+  /// The score of a design (cached). `must_solve` (>= 0) races the design against a bound:
+  /// the primary tasks are run stage by stage over all of them (reach, then goal
+  /// configurations, then planning: the stages of TaskStage), and as soon as fewer than
+  /// `must_solve` of them can still be solved (those out after a stage can no longer be) the
+  /// evaluation stops and comes back `pruned` (Evaluation::pruned): its score is then below
+  /// that of every design solving `must_solve` tasks, whatever their tie-breaks, so a search
+  /// that compares the design with one such design makes the same decision as with the full
+  /// evaluation, for a fraction of its cost. When the design solves at least `must_solve`
+  /// tasks the result equals the full evaluation (same stages, same seeds). 0 (the default):
+  /// never pruned. A cached pruned evaluation is returned again while `must_solve` exceeds
+  /// its solved_upper_bound; otherwise the design is evaluated again and the cache updated.
+  /// Throws cannula::Error when must_solve < 0.
+  Evaluation evaluate(const Design& design, int must_solve = 0);
   /// The score of any robot (e.g. a shipped one, for comparison; not cached).
   Evaluation evaluate(std::shared_ptr<const kinematics::RobotModel> robot);
 
@@ -189,7 +213,8 @@ class Objective {
   /// Tasks out for every design (base or target outside the lumen), by index (the primary
   /// tasks 0 to tasks().size() - 1, then the secondary ones).
   std::vector<int> excludedTasks() const;
-  int evaluations() const;  ///< designs evaluated (cache misses)
+  int evaluations() const;        ///< designs evaluated (cache misses), pruned ones included
+  int prunedEvaluations() const;  ///< of them, the evaluations that stopped early (pruned)
   int cacheHits() const;
   /// Per task (the primary tasks in task-file order, then the secondary ones), the furthest
   /// any design of the space evaluated so far got:
@@ -197,7 +222,8 @@ class Objective {
   /// the largest clearance; out of reach: the closest tip; no goal: the one design that came
   /// first), over the evaluations() designs evaluated. The evidence that a task is
   /// out of reach of the space as far as the search has seen it: no design solved it, and none
-  /// got past this stage. Robots given to evaluate(robot) do not count. Before any evaluation:
+  /// got past this stage (a pruned evaluation counts for the tasks it decided only). Robots
+  /// given to evaluate(robot) do not count. Before any evaluation:
   /// the screening's outcomes (the excluded tasks' stage, OutOfReach at infinite distance for
   /// the others).
   std::vector<TaskOutcome> furthestOutcomes() const;
@@ -230,6 +256,14 @@ struct SearchOptions {
   std::function<void(const SearchProgress&)> progress;
   /// Polled between generations; true stops the search (the best so far is returned).
   std::function<bool()> should_stop;
+  /// Race each trial design against the population's weakest member: a trial is evaluated
+  /// with must_solve = the fewest tasks any member of the population solves
+  /// (Objective::evaluate), so one that cannot solve as many stops after the stage that shows
+  /// it. DE replaces a member only by a trial that scores at least as well, and such a trial
+  /// solves at least as many tasks as the weakest member, so the search takes the same steps
+  /// with and without it (the same design for the same seed and generations) and only the
+  /// cost of the losing trials drops. false: every trial is evaluated in full.
+  bool prune = true;
 };
 
 struct SearchResult {
@@ -241,6 +275,7 @@ struct SearchResult {
   std::vector<TaskOutcome> furthest;
   int generations = 0;
   int evaluations = 0;     ///< designs evaluated (cache misses)
+  int pruned = 0;          ///< of them, evaluations stopped early (SearchOptions::prune)
   int fitness_calls = 0;   ///< objective calls of the optimiser (cache hits included)
   double time = 0.0;       ///< s
   std::string stopped_by;  ///< "generations", "time" or "stopped"

@@ -38,17 +38,59 @@ struct FreeVariables {
   }
 };
 
+/// The bounds trials are raced against (SearchOptions::prune). pagmo::sade makes one trial per
+/// member per generation, member 0 first, and puts trial i in slot i only when it scores at
+/// least as well as member i: so the i-th fitness call of a generation is raced against the
+/// tasks member i solves. Whether pagmo kept to that order is checked after each generation
+/// (Race::check); if it did not, the bound falls back to the population's weakest member, which
+/// holds whatever the order.
+struct Race {
+  bool active = false;                       ///< false: no bound (the initial population)
+  bool per_member = true;                    ///< false: the weakest member's bound for every trial
+  std::vector<int> bounds;                   ///< per member: the tasks it solves
+  int weakest = 0;                           ///< the fewest tasks a member solves
+  std::size_t call = 0;                      ///< fitness calls in this generation
+  std::vector<pagmo::vector_double> trials;  ///< the i-th call's decision vector
+
+  void start(const pagmo::population& pop) {
+    bounds.clear();
+    for (const pagmo::vector_double& f : pop.get_f())
+      bounds.push_back(std::max(0, static_cast<int>(std::floor(-f[0]))));
+    weakest = bounds.empty() ? 0 : *std::min_element(bounds.begin(), bounds.end());
+    trials.assign(bounds.size(), {});
+    call = 0;
+    active = true;
+  }
+  int bound(const pagmo::vector_double& x) {
+    if (!active) return 0;
+    const std::size_t i = call++;
+    if (i < trials.size()) trials[i] = x;
+    if (!per_member || i >= bounds.size()) return weakest;
+    return bounds[i];
+  }
+  /// After the generation: every slot holds its old member or the trial of its own call, and
+  /// there was one call per member; otherwise per-member racing is given up for good.
+  void check(const pagmo::population& before, const pagmo::population& after) {
+    active = false;
+    bool kept = call == bounds.size();
+    for (std::size_t i = 0; kept && i < bounds.size(); ++i)
+      kept = after.get_x()[i] == before.get_x()[i] || after.get_x()[i] == trials[i];
+    if (!kept) per_member = false;
+  }
+};
+
 /// The user-defined problem: minimise -score. pagmo copies it; the copies share the objective.
 struct DesignProblem {
   Objective* objective = nullptr;
   const FreeVariables* variables = nullptr;
   int* calls = nullptr;
-  const int* must_solve = nullptr;  ///< the bound trials are raced against (0: none)
+  Race* race = nullptr;
 
   pagmo::vector_double fitness(const pagmo::vector_double& x) const {
     ++*calls;
+    const int must_solve = race->bound(x);
     const Design d = decodeDesign(objective->space(), variables->full(x));
-    return {-objective->evaluate(d, *must_solve).score};
+    return {-objective->evaluate(d, must_solve).score};
   }
   std::pair<pagmo::vector_double, pagmo::vector_double> get_bounds() const {
     pagmo::vector_double lo, hi;
@@ -77,13 +119,14 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   const Clock::time_point t0 = Clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
 
-  int calls = 0, must_solve = 0;
+  int calls = 0;
+  Race race;
   const int evaluations_before = objective.evaluations();
   const int pruned_before = objective.prunedEvaluations();
   const FreeVariables variables(objective.space());
   if (variables.free.empty())
     throw Error("design search: the design space fixes every variable: nothing to search");
-  pagmo::problem problem{DesignProblem{&objective, &variables, &calls, &must_solve}};
+  pagmo::problem problem{DesignProblem{&objective, &variables, &calls, &race}};
   // The initial population and DE's random numbers come from the seed (pagmo's generators are
   // seeded explicitly, never from its random device).
   const auto seed = static_cast<unsigned>(options.seed & 0xffffffffu);
@@ -126,16 +169,16 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
       result.stopped_by = "stopped";
       break;
     }
-    // sade replaces member i by its trial only when the trial scores at least as well, so a
-    // trial solving fewer tasks than the weakest member (who solves floor(score) of them)
-    // loses whatever its full score: it may stop as soon as that shows (SearchOptions::prune).
-    // Members only improve, so the bound set here holds for the whole generation.
+    // A trial that cannot solve as many tasks as its member loses whatever its full score:
+    // it may stop as soon as that shows (SearchOptions::prune, Race).
     if (options.prune) {
-      double weakest = std::numeric_limits<double>::infinity();
-      for (const pagmo::vector_double& f : pop.get_f()) weakest = std::min(weakest, -f[0]);
-      must_solve = std::max(0, static_cast<int>(std::floor(weakest)));
+      race.start(pop);
+      const pagmo::population before = pop;
+      pop = algorithm.evolve(pop);
+      race.check(before, pop);
+    } else {
+      pop = algorithm.evolve(pop);
     }
-    pop = algorithm.evolve(pop);
     ++generation;
     report(generation);
   }

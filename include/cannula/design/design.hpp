@@ -256,13 +256,16 @@ struct SearchOptions {
   std::function<void(const SearchProgress&)> progress;
   /// Polled between generations; true stops the search (the best so far is returned).
   std::function<bool()> should_stop;
-  /// Race each trial design against the population's weakest member: a trial is evaluated
-  /// with must_solve = the fewest tasks any member of the population solves
-  /// (Objective::evaluate), so one that cannot solve as many stops after the stage that shows
-  /// it. DE replaces a member only by a trial that scores at least as well, and such a trial
-  /// solves at least as many tasks as the weakest member, so the search takes the same steps
-  /// with and without it (the same design for the same seed and generations) and only the
-  /// cost of the losing trials drops. false: every trial is evaluated in full.
+  /// Race each trial design against the member of the population it competes with: pagmo's
+  /// sade makes one trial per member and puts it in that member's place only when it scores at
+  /// least as well, so a trial is evaluated with must_solve = the tasks its member solves
+  /// (Objective::evaluate), and one that cannot solve as many stops after the stage that shows
+  /// it. Such a trial loses whatever its full score, so the search takes the same steps with
+  /// and without racing (the same design for the same seed and generations) and only the cost
+  /// of the losing trials drops. The pairing relies on sade's order (trial i, member i, one per
+  /// member and generation), which is checked after each generation: were it broken, the search
+  /// falls back to racing against the population's weakest member (exact whatever the order).
+  /// false: every trial is evaluated in full.
   bool prune = true;
 };
 

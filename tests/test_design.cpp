@@ -544,17 +544,20 @@ TEST_F(TorusDesign, RacedEvaluationEqualsTheFullOneOrStopsBelowItsBound) {
       EXPECT_LT(e.solved_upper_bound, bound);
       for (const design::TaskOutcome& o : e.secondary)
         EXPECT_EQ(o.stage, design::TaskStage::Skipped);
-      for (std::size_t i = 0; i < e.tasks.size(); ++i) {  // what it decided, it decided right
-        if (e.tasks[i].stage != design::TaskStage::Skipped) {
-          EXPECT_EQ(e.tasks[i].stage, full.tasks[i].stage) << kappa << " " << bound << " " << i;
-        }
-      }
-      // Skipped tasks leave the furthest outcomes at the screening's.
+      // What it decided, it decided right; what it left open shows a stage the full evaluation
+      // got past (reached: a later stage than out of reach; goals found: planned after).
       const std::vector<design::TaskOutcome> f = raced.furthestOutcomes();
       for (std::size_t i = 0; i < e.tasks.size(); ++i) {
-        if (e.tasks[i].stage == design::TaskStage::Skipped) {
-          EXPECT_EQ(f[i].stage, design::TaskStage::OutOfReach);
-          EXPECT_TRUE(std::isinf(f[i].closest_tip_distance));
+        const design::TaskStage got = e.tasks[i].stage, truth = full.tasks[i].stage;
+        EXPECT_EQ(f[i].stage, got) << i;  // one design: its outcomes are the furthest
+        if (got == design::TaskStage::Reached) {
+          EXPECT_GT(static_cast<int>(truth), static_cast<int>(design::TaskStage::OutOfReach));
+        } else if (got == design::TaskStage::GoalsFound) {
+          EXPECT_GT(static_cast<int>(truth), static_cast<int>(design::TaskStage::NoGoal));
+          EXPECT_EQ(e.tasks[i].goal_states, full.tasks[i].goal_states);
+        } else {
+          EXPECT_EQ(got, truth) << kappa << " " << bound << " " << i;
+          EXPECT_EQ(e.tasks[i].closest_tip_distance, full.tasks[i].closest_tip_distance);
         }
       }
       // Cached while the bound stays out of reach; a lower bound evaluates it again, in full.
@@ -573,6 +576,8 @@ TEST_F(TorusDesign, RacedEvaluationEqualsTheFullOneOrStopsBelowItsBound) {
   design::Objective objective(*scene_, primary, *space_, options(1));
   EXPECT_THROW(objective.evaluate(withCurvature(40.0), -1), Error);
   EXPECT_STREQ(design::toString(design::TaskStage::Skipped), "skipped");
+  EXPECT_STREQ(design::toString(design::TaskStage::Reached), "reached");
+  EXPECT_STREQ(design::toString(design::TaskStage::GoalsFound), "goals_found");
 }
 
 TEST_F(TorusDesign, SearchTakesTheSameStepsWithAndWithoutRacing) {
@@ -593,8 +598,15 @@ TEST_F(TorusDesign, SearchTakesTheSameStepsWithAndWithoutRacing) {
   const design::SearchResult b = design::searchDesign(full, so);
   EXPECT_EQ(a.design.key(), b.design.key());
   EXPECT_EQ(a.evaluation.score, b.evaluation.score);
-  EXPECT_EQ(a.fitness_calls, b.fitness_calls);
-  EXPECT_EQ(a.evaluations, b.evaluations);
+  // Every member of the final population, to the bit: no decision of the search differed.
+  ASSERT_EQ(a.population.size(), 8u);
+  ASSERT_EQ(b.population.size(), 8u);
+  for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_EQ(a.population[i].key(), b.population[i].key()) << i;
+    EXPECT_EQ(a.population_scores[i], b.population_scores[i]) << i;
+  }
+  // A pruned design met again under a bound within its reach is evaluated again.
+  EXPECT_GE(a.evaluations, b.evaluations);
   EXPECT_EQ(b.pruned, 0);
   EXPECT_GT(a.pruned, 0) << a.evaluations;  // trials did lose early
   EXPECT_EQ(a.pruned, raced.prunedEvaluations());

@@ -1402,7 +1402,7 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       "design_robot",
       [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
          std::uint64_t seed, int jobs, int generations, int population,
-         const std::vector<cannula::io::PlanningTask>& secondary) {
+         const std::vector<cannula::io::PlanningTask>& secondary, bool prune) {
         cd::ObjectiveOptions oo;
         oo.seed = seed;
         oo.jobs = jobs;
@@ -1413,6 +1413,7 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         so.seed = seed;
         so.generations = generations;
         so.population = population;
+        so.prune = prune;
         cd::SearchResult r;
         {
           py::gil_scoped_release release;
@@ -1453,13 +1454,15 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       },
       py::arg("scene"), py::arg("tasks"), py::arg("time") = 600.0, py::arg("seed") = 1,
       py::arg("jobs") = 1, py::arg("generations") = 0, py::arg("population") = 10,
-      py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{}, R"doc(
+      py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
+      py::arg("prune") = true, R"doc(
 `cannula design` from Python, in the shipped default design space (bronchoscope-deployed 3-tube
 robots): self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks,
 for at most `time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
 DesignObjective. Returns a dict: robot_yaml (the robot file of the best design; write it and
 load_robot it), solved, score, min_clearance_m, tasks ((id, stage) per task), secondary (the
 same per secondary task), secondary_solved, generations, evaluations, pruned_evaluations (those
-stopped early: trials that could not beat the population's weakest design), time (s),
+stopped early: trials that could not solve as many tasks as the design they compete with; `prune`
+False evaluates every trial in full, and the search takes the same steps), time (s),
 stopped_by.)doc");
 }

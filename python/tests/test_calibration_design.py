@@ -79,6 +79,11 @@ def test_design_search_is_deterministic_and_its_robot_scores_what_it_says():
     a = cannula.design_robot(scene, few, time=600.0, seed=3, generations=1, population=7)
     b = cannula.design_robot(scene, few, time=600.0, seed=3, generations=1, population=7)
     assert a["robot_yaml"] == b["robot_yaml"] and a["stopped_by"] == "generations"
+    # Racing changes no step of the search: without it, the same robot, nothing stopped early.
+    c = cannula.design_robot(scene, few, time=600.0, seed=3, generations=1, population=7,
+                             prune=False)
+    assert c["robot_yaml"] == a["robot_yaml"] and c["pruned_evaluations"] == 0
+    assert 0 <= a["pruned_evaluations"] <= a["evaluations"]
     assert len(a["tasks"]) == 2 and 0 <= a["solved"] <= 2
     import os
     import tempfile

@@ -89,6 +89,10 @@ std::string taskLine(const design::TaskOutcome& o) {
       << (o.target_wall_distance < 0 ? "outside" : "inside") << ")";
   else if (o.stage == design::TaskStage::NoPath || o.stage == design::TaskStage::ValidationFailed)
     s << " (" << o.goal_states << " goal configurations)";
+  else if (o.stage == design::TaskStage::GoalsFound)
+    s << " (" << o.goal_states << " goal configurations; not planned: raced out)";
+  else if (o.stage == design::TaskStage::Reached)
+    s << " (reached with the walls ignored; no goal search: raced out)";
   return s.str();
 }
 
@@ -377,7 +381,7 @@ void registerDesignCommand(CLI::App& app, Action& action) {
                   "RRT-Connect iterations per task (default 1500)");
   sub->add_flag("--no-prune", args->no_prune,
                 "evaluate every trial design in full (default: a trial that cannot solve as many "
-                "tasks as the population's weakest design stops early; the search is the same)");
+                "tasks as the design it competes with stops early; the search is the same)");
   sub->add_flag("--json", args->json, "print one JSON summary object on stdout");
   sub->callback([args, &action] { action = [args] { return runDesign(*args); }; });
 }

@@ -48,9 +48,11 @@ double progressOf(const TaskOutcome& o) {
       return 0.0;
     case TaskStage::OutOfReach:  // closer is better: 1 mm off scores 0.2, 20 mm off 0.05
       return 0.25 * (1.0 / (1.0 + o.closest_tip_distance / 3e-3));
+    case TaskStage::Reached:
     case TaskStage::StartInvalid:
     case TaskStage::NoGoal:
       return 0.4;
+    case TaskStage::GoalsFound:
     case TaskStage::NoPath:
     case TaskStage::ValidationFailed:
       return 0.6;
@@ -72,10 +74,14 @@ const char* toString(TaskStage s) {
       return "target_outside_lumen";
     case TaskStage::OutOfReach:
       return "out_of_reach";
+    case TaskStage::Reached:
+      return "reached";
     case TaskStage::StartInvalid:
       return "start_invalid";
     case TaskStage::NoGoal:
       return "no_goal";
+    case TaskStage::GoalsFound:
+      return "goals_found";
     case TaskStage::NoPath:
       return "no_path";
     case TaskStage::ValidationFailed:
@@ -183,7 +189,7 @@ struct Objective::Impl {
       run.scene.reset();
       return;
     }
-    run.outcome.stage = TaskStage::Skipped;  // until a later stage decides
+    run.outcome.stage = TaskStage::Reached;  // until a later stage decides
     run.open = true;
   }
 
@@ -224,6 +230,7 @@ struct Objective::Impl {
       release(run);
       return;
     }
+    run.outcome.stage = TaskStage::GoalsFound;  // until planning decides
     run.open = true;
   }
 
@@ -325,10 +332,7 @@ struct Objective::Impl {
       forEach(all, [&](std::size_t i) { runTask(i, robot, runs[i]); });
     }
     e.solved_upper_bound = possible();
-    for (TaskRun& run : runs) {
-      release(run);
-      if (pruned && run.open) run.outcome.stage = TaskStage::Skipped;
-    }
+    for (TaskRun& run : runs) release(run);  // an undecided task keeps its Reached/GoalsFound
     for (std::size_t i = primary.size(); i < count() && pruned; ++i) {
       runs[i].outcome = screened[i];
       runs[i].outcome.stage = TaskStage::Skipped;

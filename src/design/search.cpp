@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <pagmo/algorithms/sade.hpp>
+#include <pagmo/config.hpp>
 #include <pagmo/population.hpp>
 #include <pagmo/problem.hpp>
 #include <pagmo/types.hpp>
@@ -38,12 +39,16 @@ struct FreeVariables {
   }
 };
 
+// Racing pairs the i-th fitness call of a generation with member i: the order of pagmo 2's
+// sade (Race::check verifies every decision after each generation).
+static_assert(PAGMO_VERSION_MAJOR == 2, "design search: racing assumes pagmo 2's sade");
+
 /// The bounds trials are raced against (SearchOptions::prune). pagmo::sade makes one trial per
 /// member per generation, member 0 first, and puts trial i in slot i only when it scores at
 /// least as well as member i: so the i-th fitness call of a generation is raced against the
-/// tasks member i solves. Whether pagmo kept to that order is checked after each generation
-/// (Race::check); if it did not, the bound falls back to the population's weakest member, which
-/// holds whatever the order.
+/// tasks member i solves. Whether each decision agreed with that pairing is checked after the
+/// generation (check); if one did not, every later trial is raced against the population's
+/// weakest member, which is exact whatever the order.
 struct Race {
   bool active = false;                       ///< false: no bound (the initial population)
   bool per_member = true;                    ///< false: the weakest member's bound for every trial
@@ -51,30 +56,48 @@ struct Race {
   int weakest = 0;                           ///< the fewest tasks a member solves
   std::size_t call = 0;                      ///< fitness calls in this generation
   std::vector<pagmo::vector_double> trials;  ///< the i-th call's decision vector
+  std::vector<double> fitness;               ///< and the fitness it returned
 
+  /// The tasks a member of fitness f solves: floor(score), 0 for a non-finite score.
+  static int solvedOf(double f) {
+    const double score = -f;
+    return std::isfinite(score) ? std::max(0, static_cast<int>(std::floor(score))) : 0;
+  }
   void start(const pagmo::population& pop) {
     bounds.clear();
-    for (const pagmo::vector_double& f : pop.get_f())
-      bounds.push_back(std::max(0, static_cast<int>(std::floor(-f[0]))));
+    for (const pagmo::vector_double& f : pop.get_f()) bounds.push_back(solvedOf(f[0]));
     weakest = bounds.empty() ? 0 : *std::min_element(bounds.begin(), bounds.end());
     trials.assign(bounds.size(), {});
+    fitness.assign(bounds.size(), 0.0);
     call = 0;
     active = true;
   }
+  /// The bound of the next call (whose decision vector is x).
   int bound(const pagmo::vector_double& x) {
     if (!active) return 0;
-    const std::size_t i = call++;
+    const std::size_t i = call;
     if (i < trials.size()) trials[i] = x;
     if (!per_member || i >= bounds.size()) return weakest;
     return bounds[i];
   }
-  /// After the generation: every slot holds its old member or the trial of its own call, and
-  /// there was one call per member; otherwise per-member racing is given up for good.
+  /// Records what the call just bounded returned.
+  void returned(double f) {
+    if (!active) return;
+    if (call < fitness.size()) fitness[call] = f;
+    ++call;
+  }
+  /// After the generation: one call per member, and slot i holds trial i exactly when trial i
+  /// scored at least as well as member i (sade's rule, fitness <=); else per-member racing is
+  /// given up for good.
   void check(const pagmo::population& before, const pagmo::population& after) {
     active = false;
     bool kept = call == bounds.size();
-    for (std::size_t i = 0; kept && i < bounds.size(); ++i)
-      kept = after.get_x()[i] == before.get_x()[i] || after.get_x()[i] == trials[i];
+    for (std::size_t i = 0; kept && i < bounds.size(); ++i) {
+      const bool accepted = fitness[i] <= before.get_f()[i][0];
+      const bool holds_trial = after.get_x()[i] == trials[i];
+      const bool holds_member = after.get_x()[i] == before.get_x()[i];
+      kept = accepted ? holds_trial : holds_member;
+    }
     if (!kept) per_member = false;
   }
 };
@@ -90,7 +113,9 @@ struct DesignProblem {
     ++*calls;
     const int must_solve = race->bound(x);
     const Design d = decodeDesign(objective->space(), variables->full(x));
-    return {-objective->evaluate(d, must_solve).score};
+    const double f = -objective->evaluate(d, must_solve).score;
+    race->returned(f);
+    return {f};
   }
   std::pair<pagmo::vector_double, pagmo::vector_double> get_bounds() const {
     pagmo::vector_double lo, hi;
@@ -189,6 +214,10 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   result.evaluations = objective.evaluations() - evaluations_before;
   result.pruned = objective.prunedEvaluations() - pruned_before;
   result.fitness_calls = calls;
+  for (std::size_t i = 0; i < pop.size(); ++i) {
+    result.population.push_back(decodeDesign(objective.space(), variables.full(pop.get_x()[i])));
+    result.population_scores.push_back(-pop.get_f()[i][0]);
+  }
   result.time = elapsed();
   return result;
 }

@@ -94,22 +94,26 @@ std::string robotYaml(const DesignSpace& space, const Design& design,
 
 /// How far a task got for one design (the stages of the objective, cheapest first).
 enum class TaskStage {
-  /// Not decided: the evaluation stopped before this task's next stage (a design raced against
-  /// a bound it cannot reach: Objective::evaluate's `must_solve`). Lowest of all stages, so it
+  /// Not run: a secondary task of an evaluation that stopped early (a design raced against a
+  /// bound it cannot reach: Objective::evaluate's `must_solve`). Lowest of all stages, so it
   /// never counts as getting further than any outcome (Objective::furthestOutcomes).
   Skipped,
   BaseOutsideLumen,    ///< the task's base lies outside the lumen: out for every design
   TargetOutsideLumen,  ///< the target is outside the lumen, or too close to the wall for the
                        ///< thinnest catalogue tube plus the clearance: out for every design
   OutOfReach,          ///< the IK with the walls ignored does not reach the target
+  Reached,             ///< reached with the walls ignored; the evaluation stopped early
+                       ///< (Evaluation::pruned) before this task's goal stage
   StartInvalid,        ///< the retracted start state is invalid
   NoGoal,              ///< no collision-free, snap-free goal configuration was found
+  GoalsFound,          ///< goal configurations found (goal_states); the evaluation stopped
+                       ///< early (Evaluation::pruned) before planning this task
   NoPath,              ///< goal configurations exist, the planner found no path
   ValidationFailed,    ///< the planner's path failed the final validation
   Solved,              ///< a validated plan
 };
-/// "skipped", "base_outside_lumen", "target_outside_lumen", "out_of_reach", "start_invalid",
-/// "no_goal", "no_path", "validation_failed", "solved".
+/// "skipped", "base_outside_lumen", "target_outside_lumen", "out_of_reach", "reached",
+/// "start_invalid", "no_goal", "goals_found", "no_path", "validation_failed", "solved".
 const char* toString(TaskStage stage);
 
 /// One task's result for one design.
@@ -142,8 +146,9 @@ struct Evaluation {
   /// True when the evaluation stopped early because the design provably solves fewer primary
   /// tasks than the `must_solve` it was evaluated against (Objective::evaluate). Then `solved`
   /// counts the tasks solved before it stopped (a lower bound), `score` equals `solved` (below
-  /// `must_solve`, so below the score of any design that solves `must_solve` tasks), the tasks
-  /// not decided are Skipped and the secondary tasks are not run (all Skipped).
+  /// `must_solve`, so below the score of any design that solves `must_solve` tasks), a primary
+  /// task not decided shows the stage it got to (Reached or GoalsFound) and the secondary tasks
+  /// are not run (all Skipped).
   bool pruned = false;
   /// An upper bound on the primary tasks this design solves: `solved` when not pruned; when
   /// pruned, the tasks still open when the evaluation stopped plus those solved (< must_solve).
@@ -192,16 +197,19 @@ class Objective {
 
   /// The score of a design (cached). `must_solve` (>= 0) races the design against a bound:
   /// the primary tasks are run stage by stage over all of them (reach, then goal
-  /// configurations, then planning: the stages of TaskStage), and as soon as fewer than
+  /// configurations, then planning: the stages of TaskStage), and when after a stage fewer than
   /// `must_solve` of them can still be solved (those out after a stage can no longer be) the
   /// evaluation stops and comes back `pruned` (Evaluation::pruned): its score is then below
   /// that of every design solving `must_solve` tasks, whatever their tie-breaks, so a search
   /// that compares the design with one such design makes the same decision as with the full
   /// evaluation, for a fraction of its cost. When the design solves at least `must_solve`
-  /// tasks the result equals the full evaluation (same stages, same seeds). 0 (the default):
-  /// never pruned. A cached pruned evaluation is returned again while `must_solve` exceeds
-  /// its solved_upper_bound; otherwise the design is evaluated again and the cache updated.
-  /// Throws cannula::Error when must_solve < 0.
+  /// tasks the result equals the full evaluation (same stages, same seeds); only an error
+  /// (cannula::Error from a task) may differ: stage by stage, another task's may come first,
+  /// and a pruned evaluation never runs the stages it skipped. 0 (the default): never pruned,
+  /// each task's stages run one after the other. A cached pruned evaluation is returned again
+  /// while `must_solve` exceeds its solved_upper_bound; otherwise the design is evaluated again
+  /// (counted in evaluations() again) and the cache updated. Throws cannula::Error when
+  /// must_solve < 0.
   Evaluation evaluate(const Design& design, int must_solve = 0);
   /// The score of any robot (e.g. a shipped one, for comparison; not cached).
   Evaluation evaluate(std::shared_ptr<const kinematics::RobotModel> robot);
@@ -213,7 +221,9 @@ class Objective {
   /// Tasks out for every design (base or target outside the lumen), by index (the primary
   /// tasks 0 to tasks().size() - 1, then the secondary ones).
   std::vector<int> excludedTasks() const;
-  int evaluations() const;        ///< designs evaluated (cache misses), pruned ones included
+  /// Designs evaluated (cache misses): pruned evaluations included, and a pruned design
+  /// evaluated again under a lower bound counts again.
+  int evaluations() const;
   int prunedEvaluations() const;  ///< of them, the evaluations that stopped early (pruned)
   int cacheHits() const;
   /// Per task (the primary tasks in task-file order, then the secondary ones), the furthest
@@ -222,7 +232,8 @@ class Objective {
   /// the largest clearance; out of reach: the closest tip; no goal: the one design that came
   /// first), over the evaluations() designs evaluated. The evidence that a task is
   /// out of reach of the space as far as the search has seen it: no design solved it, and none
-  /// got past this stage (a pruned evaluation counts for the tasks it decided only). Robots
+  /// got past this stage (a pruned evaluation counts with the stage each task got to: Reached
+  /// or GoalsFound for those it left undecided). Robots
   /// given to evaluate(robot) do not count. Before any evaluation:
   /// the screening's outcomes (the excluded tasks' stage, OutOfReach at infinite distance for
   /// the others).
@@ -261,11 +272,15 @@ struct SearchOptions {
   /// least as well, so a trial is evaluated with must_solve = the tasks its member solves
   /// (Objective::evaluate), and one that cannot solve as many stops after the stage that shows
   /// it. Such a trial loses whatever its full score, so the search takes the same steps with
-  /// and without racing (the same design for the same seed and generations) and only the cost
-  /// of the losing trials drops. The pairing relies on sade's order (trial i, member i, one per
-  /// member and generation), which is checked after each generation: were it broken, the search
-  /// falls back to racing against the population's weakest member (exact whatever the order).
-  /// false: every trial is evaluated in full.
+  /// and without racing (the same design and final population for the same seed and
+  /// generations) and only the cost of the losing trials drops. The pairing relies on the order
+  /// of pagmo 2's sade (trial i against member i, i = 0 first, one trial per member and
+  /// generation). After each generation the search checks that every decision agrees with it
+  /// (slot i holds trial i exactly when trial i scored at least as well as member i); from a
+  /// generation where one does not, it races every trial against the population's weakest
+  /// member instead, which is exact whatever the order (a generation before the check could
+  /// only have rejected a trial, never accepted a worse one). false: every trial is evaluated
+  /// in full.
   bool prune = true;
 };
 
@@ -277,8 +292,11 @@ struct SearchResult {
   /// for the tasks it did not solve).
   std::vector<TaskOutcome> furthest;
   int generations = 0;
-  int evaluations = 0;     ///< designs evaluated (cache misses)
-  int pruned = 0;          ///< of them, evaluations stopped early (SearchOptions::prune)
+  int evaluations = 0;  ///< designs evaluated (Objective::evaluations, during the search)
+  int pruned = 0;       ///< of them, evaluations stopped early (SearchOptions::prune)
+  /// The final population, in pagmo's order, and each member's score (Evaluation::score).
+  std::vector<Design> population;
+  std::vector<double> population_scores;
   int fitness_calls = 0;   ///< objective calls of the optimiser (cache hits included)
   double time = 0.0;       ///< s
   std::string stopped_by;  ///< "generations", "time" or "stopped"

@@ -612,6 +612,66 @@ TEST_F(TorusDesign, SearchTakesTheSameStepsWithAndWithoutRacing) {
   EXPECT_EQ(a.pruned, raced.prunedEvaluations());
 }
 
+TEST_F(TorusDesign, StalledSearchRestartsAroundItsBestDesign) {
+  // In the narrowed space the search soon solves all 3 tasks and can gain no more: with
+  // restart_after = 2 it must restart every 2 generations from then on, keeping the best.
+  const DesignSpace narrow = io::parseDesignSpace(
+      replaced(design_fixture::kTorusSpaceYaml, "curvature: [5, 80]", "curvature: [34, 48]"),
+      "narrow.yaml");
+  design::SearchOptions so;
+  so.population = 8;
+  so.generations = 9;
+  so.time = 0.0;
+  so.seed = 5;
+  so.restart_after = 2;
+  std::vector<design::SearchProgress> log;
+  so.progress = [&](const design::SearchProgress& p) { log.push_back(p); };
+  design::Objective a(*scene_, design_fixture::torusTasks(), narrow, options(2));
+  const design::SearchResult ra = design::searchDesign(a, so);
+  ASSERT_EQ(log.size(), 10u);
+  // The rule, replayed on the progress: a restart exactly when the best design has solved no
+  // more tasks for restart_after generations since the last gain or restart (none after the
+  // last generation); the best never gets worse.
+  std::pair<int, int> best{log[0].best_solved, log[0].best_secondary_solved};
+  int since = 0, restarts = 0;
+  for (std::size_t g = 1; g < log.size(); ++g) {
+    const std::pair<int, int> c{log[g].best_solved, log[g].best_secondary_solved};
+    EXPECT_GE(log[g].best_score, log[g - 1].best_score) << g;
+    if (c > best) {
+      best = c;
+      since = static_cast<int>(g);
+    } else if (static_cast<int>(g) - since >= so.restart_after && g < 9) {
+      ++restarts;
+      since = static_cast<int>(g);
+    }
+    EXPECT_EQ(log[g].restarts, restarts) << g;
+  }
+  EXPECT_GT(ra.restarts, 0);
+  EXPECT_EQ(ra.restarts, restarts);
+  // Each restart draws population - 1 new designs; the best one is among the final members.
+  EXPECT_EQ(ra.fitness_calls, 8 * 10 + 7 * ra.restarts);
+  ASSERT_EQ(ra.population.size(), 8u);
+  bool kept = false;
+  for (const Design& d : ra.population) kept = kept || d.key() == ra.design.key();
+  EXPECT_TRUE(kept);
+  EXPECT_EQ(ra.evaluation.solved, 3);
+  // Deterministic: the same seed, a fresh objective, another thread count.
+  design::Objective b(*scene_, design_fixture::torusTasks(), narrow, options(1));
+  so.progress = nullptr;
+  const design::SearchResult rb = design::searchDesign(b, so);
+  EXPECT_EQ(rb.restarts, ra.restarts);
+  ASSERT_EQ(rb.population.size(), 8u);
+  for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_EQ(rb.population[i].key(), ra.population[i].key()) << i;
+    EXPECT_EQ(rb.population_scores[i], ra.population_scores[i]) << i;
+  }
+  // 0: never.
+  so.restart_after = 0;
+  so.generations = 5;
+  design::Objective c(*scene_, design_fixture::torusTasks(), narrow, options(2));
+  EXPECT_EQ(design::searchDesign(c, so).restarts, 0);
+}
+
 TEST_F(TorusDesign, SearchRefusesUnboundedOrTinyRuns) {
   design::Objective objective(*scene_, design_fixture::torusTasks(), *space_, options(1));
   design::SearchOptions so;
@@ -620,6 +680,9 @@ TEST_F(TorusDesign, SearchRefusesUnboundedOrTinyRuns) {
   EXPECT_THROW(design::searchDesign(objective, so), Error);
   so.generations = 1;
   so.population = 5;
+  EXPECT_THROW(design::searchDesign(objective, so), Error);
+  so.population = 8;
+  so.restart_after = -1;
   EXPECT_THROW(design::searchDesign(objective, so), Error);
 }
 

@@ -1402,7 +1402,7 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       "design_robot",
       [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
          std::uint64_t seed, int jobs, int generations, int population,
-         const std::vector<cannula::io::PlanningTask>& secondary, bool prune) {
+         const std::vector<cannula::io::PlanningTask>& secondary, bool prune, int restart_after) {
         cd::ObjectiveOptions oo;
         oo.seed = seed;
         oo.jobs = jobs;
@@ -1414,6 +1414,7 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         so.generations = generations;
         so.population = population;
         so.prune = prune;
+        so.restart_after = restart_after;
         cd::SearchResult r;
         {
           py::gil_scoped_release release;
@@ -1448,6 +1449,7 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         d["generations"] = r.generations;
         d["evaluations"] = r.evaluations;
         d["pruned_evaluations"] = r.pruned;
+        d["restarts"] = r.restarts;
         d["time"] = r.time;
         d["stopped_by"] = r.stopped_by;
         return d;
@@ -1455,7 +1457,8 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       py::arg("scene"), py::arg("tasks"), py::arg("time") = 600.0, py::arg("seed") = 1,
       py::arg("jobs") = 1, py::arg("generations") = 0, py::arg("population") = 10,
       py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
-      py::arg("prune") = true, R"doc(
+      py::arg("prune") = true, py::arg("restart_after") = cd::SearchOptions{}.restart_after,
+      R"doc(
 `cannula design` from Python, in the shipped default design space (bronchoscope-deployed 3-tube
 robots): self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks,
 for at most `time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
@@ -1463,6 +1466,7 @@ DesignObjective. Returns a dict: robot_yaml (the robot file of the best design; 
 load_robot it), solved, score, min_clearance_m, tasks ((id, stage) per task), secondary (the
 same per secondary task), secondary_solved, generations, evaluations, pruned_evaluations (those
 stopped early: trials that could not solve as many tasks as the design they compete with; `prune`
-False evaluates every trial in full, and the search takes the same steps), time (s),
-stopped_by.)doc");
+False evaluates every trial in full, and the search takes the same steps), restarts (times the
+population was drawn afresh around the best design after `restart_after` generations in a row
+without a task more solved; 0: never), time (s), stopped_by.)doc");
 }

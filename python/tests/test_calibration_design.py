@@ -83,7 +83,12 @@ def test_design_search_is_deterministic_and_its_robot_scores_what_it_says():
     c = cannula.design_robot(scene, few, time=600.0, seed=3, generations=1, population=7,
                              prune=False)
     assert c["robot_yaml"] == a["robot_yaml"] and c["pruned_evaluations"] == 0
-    assert 0 <= a["pruned_evaluations"] <= a["evaluations"]
+    assert 0 <= a["pruned_evaluations"] <= a["evaluations"] and a["restarts"] == 0
+    # A restart keeps the best design: one generation more, restarting after every generation
+    # without a gain, never scores below the first generation's best.
+    d = cannula.design_robot(scene, few, time=600.0, seed=3, generations=2, population=7,
+                             restart_after=1)
+    assert d["restarts"] in (0, 1) and d["score"] >= a["score"]
     assert len(a["tasks"]) == 2 and 0 <= a["solved"] <= 2
     import os
     import tempfile

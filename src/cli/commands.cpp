@@ -72,6 +72,7 @@ const std::map<std::string, const char*>& optionTypes() {
       {"--jobs", "INT"},
       {"--generations", "INT"},
       {"--population", "INT"},
+      {"--restart-after", "INT"},
       {"--goal-attempts", "INT"},
       {"--iterations", "INT"},
       {"--segments", "INT"},

@@ -35,6 +35,7 @@ struct DesignArgs {
   std::string tasks, secondary, mesh, out, space, compare, jobs;
   std::string time = "600", seed = "1", generations = "0", population = "10";
   std::string goal_attempts = "48", plan_iterations = "1500";
+  std::string restart_after = std::to_string(design::SearchOptions{}.restart_after);
   bool json = false, no_prune = false;
 };
 
@@ -106,6 +107,7 @@ int runDesign(const DesignArgs& a) {
   const int jobs = a.jobs.empty() ? hardware : parseInteger(a.jobs, "--jobs", 1, 1024);
   const int generations = parseInteger(a.generations, "--generations", 0, 1000000);
   const int population = parseInteger(a.population, "--population", 7, 100000);
+  const int restart_after = parseInteger(a.restart_after, "--restart-after", 0, 1000000);
   const int goal_attempts = parseInteger(a.goal_attempts, "--goal-attempts", 1, 1000000);
   const int plan_iterations = parseInteger(a.plan_iterations, "--plan-iterations", 1, 100000000);
   if (time == 0.0 && generations == 0)
@@ -197,6 +199,7 @@ int runDesign(const DesignArgs& a) {
   search.time = time;
   search.seed = seed;
   search.prune = !a.no_prune;
+  search.restart_after = restart_after;
   search.should_stop = [] { return interruptRequested(); };
   const std::size_t task_count = task_file.tasks.size();
   json history = json::array();  // one entry per generation, for --json
@@ -206,7 +209,8 @@ int runDesign(const DesignArgs& a) {
                        {"best_solved", p.best_solved},
                        {"best_secondary_solved", p.best_secondary_solved},
                        {"best_score", p.best_score},
-                       {"elapsed_s", p.elapsed}});
+                       {"elapsed_s", p.elapsed},
+                       {"restarts", p.restarts}});
     std::cerr << "cannula: design: generation " << p.generation << ": best " << p.best_solved
               << " of " << task_count << " tasks solved"
               << (secondary.empty() ? std::string()
@@ -214,7 +218,9 @@ int runDesign(const DesignArgs& a) {
                                           std::to_string(secondary.size()) + " secondary")
               << " (score " << std::fixed << std::setprecision(4) << p.best_score
               << std::defaultfloat << "), " << p.evaluations << " evaluations, " << std::fixed
-              << std::setprecision(1) << p.elapsed << " s" << std::defaultfloat << std::endl;
+              << std::setprecision(1) << p.elapsed << " s" << std::defaultfloat
+              << (p.restarts > 0 ? ", " + std::to_string(p.restarts) + " restarts" : std::string())
+              << std::endl;
   };
   const design::SearchResult r = design::searchDesign(objective, search);
   if (r.stopped_by == "stopped") {
@@ -233,7 +239,11 @@ int runDesign(const DesignArgs& a) {
       "Seed: " + std::to_string(seed) + "; population " + std::to_string(population) + ", " +
           std::to_string(r.generations) + " generations (stopped by " + r.stopped_by + "), " +
           std::to_string(r.evaluations) + " designs evaluated (" + std::to_string(r.pruned) +
-          " stopped early, losing) in " + fmt(r.time) + " s.",
+          " stopped early, losing) in " + fmt(r.time) + " s; " +
+          (restart_after > 0 ? std::to_string(r.restarts) + " restarts (after " +
+                                   std::to_string(restart_after) + " generations without a gain)"
+                             : std::string("no restarts")) +
+          ".",
       "Score: " + std::to_string(r.evaluation.solved) + " of " + std::to_string(task_count) +
           " tasks solved (validated, snap-free plans)" +
           (r.evaluation.solved > 0
@@ -295,6 +305,8 @@ int runDesign(const DesignArgs& a) {
               {"evaluations", r.evaluations},
               {"pruned_evaluations", r.pruned},
               {"prune", search.prune},
+              {"restart_after", restart_after},
+              {"restarts", r.restarts},
               {"fitness_calls", r.fitness_calls},
               {"time_s", r.time},
               {"score", scoreJson(r.evaluation)},
@@ -382,6 +394,10 @@ void registerDesignCommand(CLI::App& app, Action& action) {
   sub->add_flag("--no-prune", args->no_prune,
                 "evaluate every trial design in full (default: a trial that cannot solve as many "
                 "tasks as the design it competes with stops early; the search is the same)");
+  sub->add_option("--restart-after", args->restart_after,
+                  "restart the search from a fresh population around the best design after this "
+                  "many generations in a row without a task more solved (0: never; default " +
+                      args->restart_after + ")");
   sub->add_flag("--json", args->json, "print one JSON summary object on stdout");
   sub->callback([args, &action] { action = [args] { return runDesign(*args); }; });
 }

@@ -12,6 +12,7 @@
 #include <pagmo/problem.hpp>
 #include <pagmo/types.hpp>
 #include <tuple>
+#include <utility>
 
 #include "cannula/design/design.hpp"
 #include "cannula/error.hpp"
@@ -141,6 +142,9 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
     throw Error("design search: time: expected a finite number of seconds >= 0");
   if (options.generations == 0 && options.time == 0.0)
     throw Error("design search: expected a bound: generations or time (or both)");
+  if (options.restart_after < 0)
+    throw Error("design search: restart_after: expected >= 0 generations (0: never), got " +
+                std::to_string(options.restart_after));
   const Clock::time_point t0 = Clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
 
@@ -161,24 +165,33 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   // generations; memory = true keeps the adapted F and CR across calls, so n calls of one
   // generation are one run of n generations. ftol = xtol = 0: never stop on a flat population
   // (an integer score is flat for long stretches).
-  pagmo::sade algorithm(1u, 2u, 1u, 0.0, 0.0, true, seed ^ 0x5bd1e995u);
+  auto sadeOf = [](unsigned s) { return pagmo::sade(1u, 2u, 1u, 0.0, 0.0, true, s); };
+  pagmo::sade algorithm = sadeOf(seed ^ 0x5bd1e995u);
 
   SearchResult result;
+  // The tasks the champion solves: primary, then secondary (what restart_after counts).
+  auto championCounts = [&] {
+    const double score = -pop.champion_f()[0];
+    const int solved = static_cast<int>(std::floor(score));
+    // The score's fraction times (n + 1) is the secondary count plus a term in [0, 0.501)
+    // (Evaluation::score); + 0.25 keeps a count whose term is 0 from rounding down.
+    const double n = static_cast<double>(objective.secondaryTasks().size());
+    const int secondary = static_cast<int>(std::floor((score - solved) * (n + 1) + 0.25));
+    return std::make_pair(solved, secondary);
+  };
   auto report = [&](int generation) {
     SearchProgress p;
     p.generation = generation;
     p.evaluations = objective.evaluations() - evaluations_before;
     p.best_score = -pop.champion_f()[0];
-    p.best_solved = static_cast<int>(std::floor(p.best_score));
-    // The score's fraction times (n + 1) is the secondary count plus a term in [0, 0.501)
-    // (Evaluation::score); + 0.25 keeps a count whose term is 0 from rounding down.
-    const double n = static_cast<double>(objective.secondaryTasks().size());
-    p.best_secondary_solved =
-        static_cast<int>(std::floor((p.best_score - p.best_solved) * (n + 1) + 0.25));
+    std::tie(p.best_solved, p.best_secondary_solved) = championCounts();
     p.elapsed = elapsed();
+    p.restarts = result.restarts;
     if (options.progress) options.progress(p);
   };
   report(0);
+  std::pair<int, int> best_counts = championCounts();
+  int last_gain = 0;  // the generation the champion last solved more tasks
   result.stopped_by = "generations";
   int generation = 0;
   while (true) {
@@ -205,6 +218,26 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
       pop = algorithm.evolve(pop);
     }
     ++generation;
+    const std::pair<int, int> counts = championCounts();
+    if (counts > best_counts) {
+      best_counts = counts;
+      last_gain = generation;
+    } else if (options.restart_after > 0 && generation - last_gain >= options.restart_after &&
+               !(options.generations > 0 && generation >= options.generations) &&
+               !(options.time > 0.0 && elapsed() >= options.time)) {
+      // Stalled: a fresh population around the champion (kept, with its fitness: not evaluated
+      // again), drawn and adapted from seeds of the restart's number. The new designs are
+      // evaluated in full (no race: they compete with nothing).
+      ++result.restarts;
+      const auto r = static_cast<unsigned>(result.restarts);
+      const unsigned restart_seed = seed + 0x9e3779b9u * r;
+      pagmo::population fresh(
+          problem, static_cast<pagmo::population::size_type>(options.population - 1), restart_seed);
+      fresh.push_back(pop.champion_x(), pop.champion_f());
+      pop = std::move(fresh);
+      algorithm = sadeOf(restart_seed ^ 0x5bd1e995u);
+      last_gain = generation;
+    }
     report(generation);
   }
   result.design = decodeDesign(objective.space(), variables.full(pop.champion_x()));

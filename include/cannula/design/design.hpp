@@ -252,6 +252,7 @@ struct SearchProgress {
   int best_solved = 0;
   int best_secondary_solved = 0;  ///< the best design's secondary tasks solved
   double elapsed = 0.0;           ///< s
+  int restarts = 0;               ///< restarts so far (SearchOptions::restart_after)
 };
 
 struct SearchOptions {
@@ -282,6 +283,14 @@ struct SearchOptions {
   /// only have rejected a trial, never accepted a worse one). false: every trial is evaluated
   /// in full.
   bool prune = true;
+  /// Restart a stalled search: after this many generations in a row in which the best design
+  /// solved no more tasks than before (primary tasks, then secondary ones; the clearance term
+  /// does not count), the population is drawn afresh (population - 1 new random designs, from
+  /// the seed and the restart's number) around the best design so far, which stays in it, and
+  /// DE's adaptation starts again. A search caught early on a poor plateau gets a new start
+  /// while the best design is never lost. Deterministic for a seed, like the rest of the
+  /// search. 0: never restart.
+  int restart_after = 0;
 };
 
 struct SearchResult {
@@ -297,6 +306,7 @@ struct SearchResult {
   /// The final population, in pagmo's order, and each member's score (Evaluation::score).
   std::vector<Design> population;
   std::vector<double> population_scores;
+  int restarts = 0;        ///< times the population was drawn afresh (restart_after)
   int fitness_calls = 0;   ///< objective calls of the optimiser (cache hits included)
   double time = 0.0;       ///< s
   std::string stopped_by;  ///< "generations", "time" or "stopped"

@@ -293,6 +293,21 @@ class TorusDesign : public ::testing::Test {
     o.plan_iterations = 400;
     return o;
   }
+  /// Curvatures near 1/R only: every design solves a task or more.
+  static DesignSpace narrowSpace() {
+    return io::parseDesignSpace(
+        replaced(design_fixture::kTorusSpaceYaml, "curvature: [5, 80]", "curvature: [34, 48]"),
+        "narrow.yaml");
+  }
+  /// A search of population 8 and seed 5 ended by `generations`.
+  static design::SearchOptions seededSearch(int generations) {
+    design::SearchOptions so;
+    so.population = 8;
+    so.generations = generations;
+    so.time = 0.0;
+    so.seed = 5;
+    return so;
+  }
   static Design withCurvature(double kappa) {
     return design::decodeDesign(*space_, {0.0, 0.0, 0.0, 0.01, 0.0, kappa, 0.045, 0.045});
   }
@@ -474,11 +489,7 @@ TEST_F(TorusDesign, SecondaryTasksBreakTiesAndLeaveThePrimaryOutcomesAlone) {
 }
 
 TEST_F(TorusDesign, SearchFindsTheCurvatureOfTheLumenDeterministically) {
-  design::SearchOptions so;
-  so.population = 8;
-  so.generations = 6;
-  so.time = 0.0;
-  so.seed = 5;
+  design::SearchOptions so = seededSearch(6);
   design::Objective a(*scene_, design_fixture::torusTasks(), *space_, options(2));
   const design::SearchResult ra = design::searchDesign(a, so);
   EXPECT_EQ(ra.evaluation.solved, 3);
@@ -583,14 +594,8 @@ TEST_F(TorusDesign, RacedEvaluationEqualsTheFullOneOrStopsBelowItsBound) {
 TEST_F(TorusDesign, SearchTakesTheSameStepsWithAndWithoutRacing) {
   // Curvatures near 1/R, where every design solves a task or more: the population's weakest
   // soon solves some, and trials that solve fewer lose early.
-  const DesignSpace narrow = io::parseDesignSpace(
-      replaced(design_fixture::kTorusSpaceYaml, "curvature: [5, 80]", "curvature: [34, 48]"),
-      "narrow.yaml");
-  design::SearchOptions so;
-  so.population = 8;
-  so.generations = 8;
-  so.time = 0.0;
-  so.seed = 5;
+  const DesignSpace narrow = narrowSpace();
+  design::SearchOptions so = seededSearch(8);
   design::Objective raced(*scene_, design_fixture::torusTasks(), narrow, options(2));
   const design::SearchResult a = design::searchDesign(raced, so);
   so.prune = false;
@@ -615,14 +620,8 @@ TEST_F(TorusDesign, SearchTakesTheSameStepsWithAndWithoutRacing) {
 TEST_F(TorusDesign, StalledSearchRestartsAroundItsBestDesign) {
   // In the narrowed space the search soon solves all 3 tasks and can gain no more: with
   // restart_after = 2 it must restart every 2 generations from then on, keeping the best.
-  const DesignSpace narrow = io::parseDesignSpace(
-      replaced(design_fixture::kTorusSpaceYaml, "curvature: [5, 80]", "curvature: [34, 48]"),
-      "narrow.yaml");
-  design::SearchOptions so;
-  so.population = 8;
-  so.generations = 9;
-  so.time = 0.0;
-  so.seed = 5;
+  const DesignSpace narrow = narrowSpace();
+  design::SearchOptions so = seededSearch(9);
   so.restart_after = 2;
   std::vector<design::SearchProgress> log;
   so.progress = [&](const design::SearchProgress& p) { log.push_back(p); };

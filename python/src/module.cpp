@@ -1455,7 +1455,8 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         return d;
       },
       py::arg("scene"), py::arg("tasks"), py::arg("time") = 600.0, py::arg("seed") = 1,
-      py::arg("jobs") = 1, py::arg("generations") = 0, py::arg("population") = 10,
+      py::arg("jobs") = 1, py::arg("generations") = 0,
+      py::arg("population") = cd::SearchOptions{}.population,
       py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
       py::arg("prune") = true, py::arg("restart_after") = cd::SearchOptions{}.restart_after,
       R"doc(

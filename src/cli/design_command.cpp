@@ -33,7 +33,8 @@ namespace fs = std::filesystem;
 
 struct DesignArgs {
   std::string tasks, secondary, mesh, out, space, compare, jobs;
-  std::string time = "600", seed = "1", generations = "0", population = "10";
+  std::string time = "600", seed = "1", generations = "0";
+  std::string population = std::to_string(design::SearchOptions{}.population);
   std::string goal_attempts = "48", plan_iterations = "1500";
   std::string restart_after = std::to_string(design::SearchOptions{}.restart_after);
   bool json = false, no_prune = false;
@@ -384,7 +385,8 @@ void registerDesignCommand(CLI::App& app, Action& action) {
   sub->add_option("--jobs", args->jobs, "threads over the tasks (default: the cores)");
   sub->add_option("--generations", args->generations,
                   "generations at most after the initial population (default 0: no bound)");
-  sub->add_option("--population", args->population, "designs per generation (>= 7; default 10)");
+  sub->add_option("--population", args->population,
+                  "designs per generation (>= 7; default " + args->population + ")");
   sub->add_option("--compare", args->compare,
                   "a robot file to evaluate under the same objective, for comparison");
   sub->add_option("--goal-attempts", args->goal_attempts,

@@ -289,8 +289,10 @@ struct SearchOptions {
   /// the seed and the restart's number) around the best design so far, which stays in it, and
   /// DE's adaptation starts again. A search caught early on a poor plateau gets a new start
   /// while the best design is never lost. Deterministic for a seed, like the rest of the
-  /// search. 0: never restart.
-  int restart_after = 0;
+  /// search. 0: never restart. The default, 40, lies above the longest stall after which a
+  /// search on the real airways still gained (38 generations) and well below the stalls that
+  /// ended searches (83 and 99; bench/README.md, "Real airways, a ninth time").
+  int restart_after = 40;
 };
 
 struct SearchResult {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <nlohmann/json.hpp>
 
+#include "cannula/design/design.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cli_runner.hpp"
 #include "design_fixture.hpp"
@@ -110,6 +111,22 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
   const nlohmann::json k = runJson(args(again));
   EXPECT_EQ(k["design"], j["design"]);
   EXPECT_EQ(k["score"], j["score"]);
+  EXPECT_EQ(j["restart_after"], cannula::design::SearchOptions{}.restart_after);
+  EXPECT_EQ(j["restarts"], 0);  // 2 generations: too few to stall
+
+  // --restart-after 1: the JSON, its history and the robot file agree on the restarts.
+  std::vector<std::string> r1 = args((dir_ / "restarted.yaml").string());
+  r1.insert(r1.end(), {"--restart-after", "1"});
+  const nlohmann::json r = runJson(r1);
+  EXPECT_EQ(r["restart_after"], 1);
+  const int restarts = r["restarts"].get<int>();
+  EXPECT_GE(restarts, 0);
+  EXPECT_LE(restarts, 1);  // none after the last generation
+  EXPECT_EQ(r["history"].back()["restarts"], restarts);
+  EXPECT_GE(r["score"]["value"].get<double>(), j["history"][1]["best_score"].get<double>());
+  EXPECT_NE(readWholeFile((dir_ / "restarted.yaml").string())
+                .find(std::to_string(restarts) + " restarts (after 1 generations without a gain)"),
+            std::string::npos);
 }
 
 TEST_F(CliDesign, SecondaryTasksAreScoredAndRecorded) {
@@ -178,6 +195,14 @@ TEST_F(CliDesign, RefusedInputWritesNothing) {
   const cannula::test::CliResult m = run(a);
   EXPECT_EQ(m.code, 2);
   EXPECT_NE(m.err.find("no such directory"), std::string::npos) << m.err;
+
+  std::vector<std::string> neg = args(out);
+  neg.insert(neg.end(), {"--restart-after", "-1"});
+  std::ofstream(space_) << design_fixture::kTorusSpaceYaml;  // the valid space again
+  const cannula::test::CliResult n = run(neg);
+  EXPECT_EQ(n.code, 2);
+  EXPECT_NE(n.err.find("--restart-after"), std::string::npos) << n.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
 }
 
 }  // namespace

@@ -80,11 +80,12 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
   EXPECT_EQ(j["history"].back()["best_solved"], j["score"]["solved"]);
   // The evidence for unsolved tasks: per task the furthest stage of any design evaluated, never
   // short of the written design's; the robot file lists it for the tasks the design leaves.
-  if (solved < 3)
+  if (solved < 3) {
     EXPECT_NE(text.find("# Unsolved tasks, the furthest any of the " +
                         std::to_string(j["evaluations"].get<int>()) + " designs evaluated got:"),
               std::string::npos)
         << text;
+  }
   ASSERT_EQ(j["furthest"].size(), 3u);
   const std::vector<std::string> order = {"base_outside_lumen",
                                           "target_outside_lumen",
@@ -127,6 +128,40 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
   EXPECT_NE(readWholeFile((dir_ / "restarted.yaml").string())
                 .find(std::to_string(restarts) + " restarts (after 1 generations without a gain)"),
             std::string::npos);
+}
+
+// A space with a tip arc: the summary gives it, and the robot file is the summary's tube
+// (straight - arc - tip arc, lengths adding up to the tube's).
+TEST_F(CliDesign, TipArcsAreDesignedWrittenAndSummarised) {
+  std::string text = design_fixture::kTorusSpaceYaml;
+  const std::string last = "    transmission_length: 550\n    rotation_limits_deg: [-180, 180]\n";
+  ASSERT_NE(text.find(last), std::string::npos);
+  text.replace(text.find(last), last.size(),
+               last + "    tip_arc:\n      curvature: [-60, -20]\n      length: [5, 15]\n");
+  std::ofstream(space_) << text;
+  const std::string out = (dir_ / "designed.yaml").string();
+  const nlohmann::json j = runJson(args(out));
+  const cannula::kinematics::RobotModel model = cannula::io::loadRobot(out);
+  ASSERT_EQ(j["design"].size(), 2u);
+  EXPECT_FALSE(j["design"][0].contains("tip_length_mm"));  // the straight sheath has none
+  const auto& tube = j["design"][1];
+  ASSERT_TRUE(tube.contains("tip_length_mm"));
+  const auto& sections = model.tube(1).spec.sections;
+  const double tip_mm = tube["tip_length_mm"].get<double>();
+  double total = 0.0;
+  for (const auto& sec : sections) total += sec.length * 1e3;
+  EXPECT_NEAR(total, tube["length_mm"].get<double>(), 1e-9);
+  EXPECT_NEAR(
+      tube["straight_length_mm"].get<double>() + tube["curved_length_mm"].get<double>() + tip_mm,
+      tube["length_mm"].get<double>(), 1e-9);
+  // Tip curvatures of [-60, -20] 1/m never round to 0: every design has its tip arc.
+  EXPECT_GE(tip_mm, 5.0 - 1e-9);
+  EXPECT_LE(tip_mm, 15.0 + 1e-9);
+  EXPECT_NEAR(sections.back().length * 1e3, tip_mm, 1e-9);
+  EXPECT_NEAR(sections.back().curvature, tube["tip_curvature_per_m"].get<double>(), 1e-9);
+  EXPECT_LE(tube["tip_curvature_per_m"].get<double>(), -20.0);
+  EXPECT_NE(readWholeFile(out).find("# tip arc: -"), std::string::npos) << readWholeFile(out);
+  EXPECT_LE(tube["strain"].get<double>(), 0.06 + 1e-12);
 }
 
 TEST_F(CliDesign, SecondaryTasksAreScoredAndRecorded) {

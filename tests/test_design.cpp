@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <random>
 
 #include "cannula/design/design.hpp"
@@ -13,6 +15,7 @@
 #include "cannula/error.hpp"
 #include "cannula/io/design_space_file.hpp"
 #include "cannula/io/robot_file.hpp"
+#include "cannula/kinematics/forward_kinematics.hpp"
 #include "design_fixture.hpp"
 
 namespace {
@@ -116,6 +119,97 @@ TEST(DesignSpaceFile, ShippedFourTubeSpaceLoads) {
   EXPECT_EQ(design::designDimension(s), 16);
 }
 
+TEST(DesignSpaceFile, ShippedTipArcSpaceLoads) {
+  const DesignSpace s = io::loadDesignSpace(
+      std::string(CANNULA_SOURCE_DIR) + "/environments/design/bronchoscope_3tube_tip_arcs.yaml");
+  const DesignSpace& three = design::defaultDesignSpace();
+  ASSERT_EQ(s.tubes.size(), 3u);
+  // The default space but for the tip arcs of the middle and inner tubes.
+  EXPECT_EQ(s.strain_limit, three.strain_limit);
+  EXPECT_EQ(s.nesting_gap, three.nesting_gap);
+  ASSERT_EQ(s.catalogue.size(), three.catalogue.size());
+  for (std::size_t i = 0; i < 3; ++i) {
+    const io::TubeBounds& t = s.tubes[i];
+    const io::TubeBounds& d = three.tubes[i];
+    EXPECT_EQ(t.curvature_min, d.curvature_min);
+    EXPECT_EQ(t.curvature_max, d.curvature_max);
+    EXPECT_EQ(t.curved_length_max, d.curved_length_max);
+    EXPECT_EQ(t.length_min, d.length_min);
+    EXPECT_EQ(t.length_max, d.length_max);
+    EXPECT_EQ(t.transmission_length, d.transmission_length);
+    EXPECT_EQ(t.tip_arc, i > 0) << t.name;
+    if (t.tip_arc) {
+      // Either sign, as far as the first arc bends.
+      EXPECT_EQ(t.tip_curvature_max, d.curvature_max);
+      EXPECT_EQ(t.tip_curvature_min, -d.curvature_max);
+      EXPECT_EQ(t.tip_length_min, 3e-3);
+      EXPECT_EQ(t.tip_length_max, 40e-3);
+    }
+  }
+  EXPECT_EQ(design::designDimension(s), 16);
+  EXPECT_EQ(design::designDimension(three), 12);
+}
+
+// README's design-space example is a space the reader takes.
+TEST(DesignSpaceFile, ReadmeExampleLoads) {
+  std::ifstream in(std::string(CANNULA_SOURCE_DIR) + "/README.md");
+  const std::string readme((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string open = "```yaml\nname: bronchoscope-3tube\n";
+  const std::size_t at = readme.find(open);
+  ASSERT_NE(at, std::string::npos);
+  const std::size_t from = at + std::string("```yaml\n").size();
+  const std::size_t end = readme.find("```", from);
+  ASSERT_NE(end, std::string::npos);
+  const DesignSpace s = io::parseDesignSpace(readme.substr(from, end - from), "README.md");
+  ASSERT_EQ(s.tubes.size(), 1u);
+  EXPECT_TRUE(s.tubes[0].tip_arc);
+  EXPECT_EQ(s.tubes[0].tip_curvature_min, -150.0);
+}
+
+/// kOneTube with a tip arc on its tube.
+std::string oneTubeWithTipArc(const std::string& arc) {
+  return replaced(kOneTube, "    rotation_limits_deg: [-180, 180]\n",
+                  "    rotation_limits_deg: [-180, 180]\n" + arc);
+}
+
+TEST(DesignSpaceFile, ReadsAndRefusesTipArcs) {
+  const std::string arc = "    tip_arc:\n      curvature: [-60, 40]\n      length: [2.5, 10]\n";
+  const DesignSpace s = io::parseDesignSpace(oneTubeWithTipArc(arc), "t.yaml");
+  ASSERT_TRUE(s.tubes[0].tip_arc);
+  EXPECT_EQ(s.tubes[0].tip_curvature_min, -60.0);  // 1/m
+  EXPECT_EQ(s.tubes[0].tip_curvature_max, 40.0);
+  EXPECT_EQ(s.tubes[0].tip_length_min, 2.5e-3);  // mm, decimal shift: exact
+  EXPECT_EQ(s.tubes[0].tip_length_max, 10e-3);
+  EXPECT_NO_THROW(io::requireValid(s));
+  EXPECT_FALSE(io::parseDesignSpace(kOneTube, "t.yaml").tubes[0].tip_arc);
+  auto expectError = [](const std::string& yaml, const std::string& part) {
+    const std::string e = errorOf(yaml);
+    EXPECT_NE(e.find(part), std::string::npos) << e;
+  };
+  // On a straight tube, an unknown key, bad ranges, a tip longer than any tube.
+  expectError(replaced(replaced(oneTubeWithTipArc(arc), "curved: true", "curved: false"),
+                       "    curvature: [5, 80]\n    curved_length: [40, 40]\n", ""),
+              "tubes[0].tip_arc: a tip arc needs a tube that may be curved");
+  expectError(oneTubeWithTipArc(arc + "      twist: 1\n"), "tubes[0].tip_arc.twist: unknown key");
+  expectError(oneTubeWithTipArc("    tip_arc: [1, 2]\n"), "tubes[0].tip_arc: expected a map");
+  expectError(oneTubeWithTipArc(replaced(arc, "[-60, 40]", "[40, -60]")),
+              "tubes[0].tip_arc.curvature: expected min <= max");
+  expectError(oneTubeWithTipArc(replaced(arc, "[2.5, 10]", "[0, 10]")),
+              "tubes[0].tip_arc.length[0]");
+  expectError(
+      oneTubeWithTipArc(replaced(arc, "[2.5, 10]", "[45, 50]")),
+      "tubes[0].tip_arc.length[0]: the shortest tip arc (45 mm) is longer than the longest");
+  expectError(oneTubeWithTipArc("    tip_arc:\n      length: [2.5, 10]\n"),
+              "tubes[0].tip_arc.curvature: missing");
+  // Spaces made in code follow the same rules.
+  DesignSpace bad = s;
+  bad.tubes[0].tip_length_min = 0.0;
+  EXPECT_THROW(io::requireValid(bad), Error);
+  bad = s;
+  bad.tubes[0].tip_arc = false;  // bounds left behind
+  EXPECT_THROW(io::requireValid(bad), Error);
+}
+
 TEST(DesignSpaceFile, ReadsUnitsAndFields) {
   const DesignSpace s = io::parseDesignSpace(kOneTube, "t.yaml");
   ASSERT_EQ(s.tubes.size(), 1u);
@@ -203,8 +297,20 @@ void expectDecodedDesignsValid(DesignSpace s) {
       const io::TubeSize& c = s.catalogue.at(static_cast<std::size_t>(t.size));
       EXPECT_EQ(t.outer_diameter, c.outer_diameter);
       EXPECT_EQ(t.inner_diameter, c.inner_diameter);
-      EXPECT_LE(t.curvature * t.outer_diameter / 2.0, s.strain_limit + 1e-12);
+      EXPECT_LE(t.strain(), s.strain_limit + 1e-12);
       EXPECT_GE(t.curvature, 0.0);
+      if (!s.tubes[i].tip_arc) {
+        EXPECT_EQ(t.tip_curvature, 0.0);
+        EXPECT_EQ(t.tip_length, 0.0);
+      } else if (t.tip_length > 0.0) {
+        EXPECT_NE(t.tip_curvature, 0.0);
+        EXPECT_GE(t.tip_length, s.tubes[i].tip_length_min - 1e-12);
+        EXPECT_LE(t.tip_length, s.tubes[i].tip_length_max + 1e-12);
+        EXPECT_LE(t.tip_curvature, s.tubes[i].tip_curvature_max + 0.05);
+        EXPECT_GE(t.tip_curvature, s.tubes[i].tip_curvature_min - 0.05);
+      } else {
+        EXPECT_EQ(t.tip_curvature, 0.0);  // no tip arc: both 0
+      }
       if (!s.tubes[i].curved) {
         EXPECT_EQ(t.curvature, 0.0);
       } else if (t.curvature > 0.0) {
@@ -214,7 +320,7 @@ void expectDecodedDesignsValid(DesignSpace s) {
             std::min(s.tubes[i].curvature_min, 2.0 * s.strain_limit / t.outer_diameter) - 0.1);
         EXPECT_LE(t.curvature, s.tubes[i].curvature_max + 0.05);
       }
-      EXPECT_LE(t.curved_length, t.length);
+      EXPECT_LE(t.curved_length + t.tip_length, t.length + 1e-12);
       EXPECT_GE(t.length, s.tubes[i].length_min - 1e-12);
       EXPECT_LE(t.length, s.tubes[i].length_max + 1e-12);
       if (i > 0) {
@@ -247,6 +353,8 @@ TEST(DesignVector, RespectsCatalogueNestingStrainAndLengths) {
   expectDecodedDesignsValid(design::defaultDesignSpace());
   expectDecodedDesignsValid(io::loadDesignSpace(std::string(CANNULA_SOURCE_DIR) +
                                                 "/environments/design/bronchoscope_4tube.yaml"));
+  expectDecodedDesignsValid(io::loadDesignSpace(
+      std::string(CANNULA_SOURCE_DIR) + "/environments/design/bronchoscope_3tube_tip_arcs.yaml"));
 }
 
 TEST(DesignVector, StrainLimitClampsTheCurvature) {
@@ -257,6 +365,74 @@ TEST(DesignVector, StrainLimitClampsTheCurvature) {
   EXPECT_LE(d.tubes[1].curvature, 31.25);
   EXPECT_GE(d.tubes[1].curvature, 31.1);
   EXPECT_THROW(design::decodeDesign(s, {0.5, 10.0}), Error);
+}
+
+/// A tube straight - arc - tip arc, against the closed form of two planar arcs: the robot of the
+/// decoded design, fully extended and unturned, ends where the arcs put it.
+TEST(DesignVector, TipArcShapesTheTube) {
+  const DesignSpace s = io::parseDesignSpace(
+      replaced(
+          oneTubeWithTipArc("    tip_arc:\n      curvature: [-80, 80]\n      length: [2, 30]\n"),
+          "curved_length: [40, 40]", "curved_length: [5, 40]"),
+      "t.yaml");
+  ASSERT_EQ(design::designDimension(s), 6);
+  // 0.51 mm OD (the first of two open sizes); arc 10 mm at 50 1/m, then 10 mm at -40 1/m.
+  const Design d = design::decodeDesign(s, {0.2, 50.0, 0.010, 0.040, -40.0, 0.010});
+  const design::TubeDesign& t = d.tubes[0];
+  EXPECT_EQ(t.outer_diameter, 0.51e-3);
+  EXPECT_EQ(t.curvature, 50.0);
+  EXPECT_EQ(t.tip_curvature, -40.0);
+  EXPECT_EQ(t.tip_length, 10e-3);
+  EXPECT_EQ(t.curved_length, 10e-3);
+  const kinematics::RobotSpec spec = design::robotSpec(s, d);
+  ASSERT_EQ(spec.tubes[0].sections.size(), 3u);
+  EXPECT_DOUBLE_EQ(spec.tubes[0].sections[0].length, 20e-3);
+  EXPECT_EQ(spec.tubes[0].sections[1].curvature, 50.0);
+  EXPECT_EQ(spec.tubes[0].sections[2].curvature, -40.0);
+  EXPECT_DOUBLE_EQ(spec.tubes[0].sections[2].length, 10e-3);
+
+  const kinematics::RobotModel model(spec);
+  kinematics::KinematicsData data(model);
+  kinematics::Configuration q;
+  q.translation = kinematics::TubeVector::Zero(1);
+  q.rotation = kinematics::TubeVector::Zero(1);
+  const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
+  ASSERT_EQ(fk.status, kinematics::FkStatus::Ok);
+  // In the x-z plane: 20 mm straight, 0.5 rad round towards +x, then 0.4 rad back.
+  const double k1 = 50.0, k2 = -40.0, c = 10e-3, a = k1 * c;
+  const double x1 = (1.0 - std::cos(a)) / k1, z1 = 20e-3 + std::sin(a) / k1;
+  const double xl = (1.0 - std::cos(k2 * c)) / k2, zl = std::sin(k2 * c) / k2;
+  const Eigen::Vector3d expected(x1 + xl * std::cos(a) + zl * std::sin(a), 0.0,
+                                 z1 - xl * std::sin(a) + zl * std::cos(a));
+  EXPECT_LT((fk.tip.translation() - expected).norm(), 1e-9) << fk.tip.translation().transpose();
+  // The tip points 0.1 rad from z towards +x.
+  EXPECT_NEAR(std::atan2(fk.tip.linear()(0, 2), fk.tip.linear()(2, 2)), a + k2 * c, 1e-9);
+
+  // Decoding rules: the strain limit clamps the tip arc's magnitude and keeps its sign; a tip
+  // curvature that rounds to 0 leaves no tip arc, and the first arc may then take the whole
+  // tube; a tip arc takes its length before the first arc does.
+  DesignSpace tight = s;
+  tight.strain_limit = 0.01;  // 0.51 mm: |kappa| <= 39.2 1/m
+  const design::TubeDesign clamped =
+      design::decodeDesign(tight, {0.2, 50.0, 0.010, 0.040, -80.0, 0.010}).tubes[0];
+  EXPECT_LT(clamped.tip_curvature, -39.1);
+  EXPECT_LE(clamped.strain(), 0.01 + 1e-12);
+  const design::TubeDesign none =
+      design::decodeDesign(s, {0.2, 50.0, 0.040, 0.040, 0.04, 0.010}).tubes[0];
+  EXPECT_EQ(none.tip_curvature, 0.0);
+  EXPECT_EQ(none.tip_length, 0.0);
+  EXPECT_EQ(none.curved_length, 40e-3);
+  EXPECT_EQ(design::robotSpec(s, design::decodeDesign(s, {0.2, 50.0, 0.040, 0.040, 0.04, 0.010}))
+                .tubes[0]
+                .sections.size(),
+            1u);
+  const design::TubeDesign long_tip =
+      design::decodeDesign(s, {0.2, 50.0, 0.040, 0.040, 30.0, 0.030}).tubes[0];
+  EXPECT_EQ(long_tip.tip_length, 30e-3);
+  EXPECT_EQ(long_tip.curved_length, 10e-3);
+  // Designs that differ only in their tip arc are different robots (cache keys).
+  EXPECT_NE(design::decodeDesign(s, {0.2, 50.0, 0.010, 0.040, -40.0, 0.010}).key(),
+            design::decodeDesign(s, {0.2, 50.0, 0.010, 0.040, 40.0, 0.010}).key());
 }
 
 class TorusDesign : public ::testing::Test {

@@ -281,15 +281,20 @@ int runDesign(const DesignArgs& a) {
     json tubes = json::array();
     for (std::size_t i = 0; i < r.design.tubes.size(); ++i) {
       const design::TubeDesign& t = r.design.tubes[i];
-      tubes.push_back({{"name", space.tubes[i].name},
-                       {"catalogue_index", t.size},
-                       {"outer_diameter_mm", t.outer_diameter * 1e3},
-                       {"inner_diameter_mm", t.inner_diameter * 1e3},
-                       {"curvature_per_m", t.curvature},
-                       {"curved_length_mm", t.curved_length * 1e3},
-                       {"length_mm", t.length * 1e3},
-                       {"straight_length_mm", (t.length - t.curved_length) * 1e3},
-                       {"strain", t.curvature * t.outer_diameter / 2.0}});
+      json tube = {{"name", space.tubes[i].name},
+                   {"catalogue_index", t.size},
+                   {"outer_diameter_mm", t.outer_diameter * 1e3},
+                   {"inner_diameter_mm", t.inner_diameter * 1e3},
+                   {"curvature_per_m", t.curvature},
+                   {"curved_length_mm", t.curved_length * 1e3},
+                   {"length_mm", t.length * 1e3},
+                   {"straight_length_mm", (t.length - t.curved_length - t.tip_length) * 1e3},
+                   {"strain", t.strain()}};
+      if (space.tubes[i].tip_arc) {
+        tube["tip_curvature_per_m"] = t.tip_curvature;
+        tube["tip_length_mm"] = t.tip_length * 1e3;
+      }
+      tubes.push_back(tube);
     }
     json j = {{"command", "design"},
               {"status", "ok"},
@@ -337,8 +342,10 @@ int runDesign(const DesignArgs& a) {
     if (t.curvature > 0)
       std::cout << ", curved " << mmText(t.curved_length) << " mm at " << fmt(t.curvature)
                 << " 1/m";
-    else
-      std::cout << ", straight";
+    if (t.tip_length > 0)
+      std::cout << ", tip arc " << mmText(t.tip_length) << " mm at " << fmt(t.tip_curvature)
+                << " 1/m";
+    if (t.curvature == 0 && t.tip_length == 0) std::cout << ", straight";
     std::cout << '\n';
   }
   for (const design::TaskOutcome& o : r.evaluation.tasks) std::cout << "  " << taskLine(o) << '\n';

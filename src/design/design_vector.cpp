@@ -17,6 +17,7 @@ namespace cannula::design {
 namespace {
 
 constexpr int kPerTube = 4;
+constexpr int kPerTipArc = 2;
 /// Quanta of the rounding: curvature 0.1 1/m, lengths 0.1 mm.
 constexpr double kCurvaturePerQuantum = 0.1;  // 1/m
 constexpr double kQuantaPerMetre = 1e4;       // 0.1 mm
@@ -84,10 +85,41 @@ std::string decimalText(long long quanta, int decimals) {
   return (negative ? "-" : "") + digits;
 }
 
+/// Where tube i's numbers start in the design vector.
+std::size_t tubeOffset(const DesignSpace& space, std::size_t i) {
+  std::size_t offset = 0;
+  for (std::size_t j = 0; j < i; ++j)
+    offset += kPerTube + (space.tubes[j].tip_arc ? kPerTipArc : 0);
+  return offset;
+}
+
+/// A curvature (1/m) with its magnitude clamped to `limit` (1/m, the strain limit's) and rounded
+/// to quanta of 0.1 1/m, never above the limit.
+long long curvatureQuanta(double kappa, double limit) {
+  long long q = std::llround(std::min(std::abs(kappa), limit) / kCurvaturePerQuantum);
+  if (static_cast<double>(q) * kCurvaturePerQuantum > limit)
+    q = static_cast<long long>(std::floor(limit / kCurvaturePerQuantum));
+  return kappa < 0.0 ? -q : q;
+}
+
 std::string general(double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.12g", v);
   return buf;
+}
+
+/// A tube's sections in quanta of 0.1 mm: straight, first arc (0 without one), tip arc.
+struct Quanta {
+  long long straight = 0, curved = 0, tip = 0;
+};
+
+Quanta quanta(const TubeDesign& t) {
+  Quanta q;
+  const long long length_q = std::llround(t.length * kQuantaPerMetre);
+  q.curved = t.curvature > 0.0 ? std::llround(t.curved_length * kQuantaPerMetre) : 0;
+  q.tip = t.tip_curvature != 0.0 ? std::llround(t.tip_length * kQuantaPerMetre) : 0;
+  q.straight = length_q - q.curved - q.tip;
+  return q;
 }
 
 }  // namespace
@@ -99,12 +131,18 @@ std::vector<long long> Design::key() const {
     k.push_back(std::llround(t.curvature / kCurvaturePerQuantum));
     k.push_back(std::llround(t.curved_length * kQuantaPerMetre));
     k.push_back(std::llround(t.length * kQuantaPerMetre));
+    k.push_back(std::llround(t.tip_curvature / kCurvaturePerQuantum));
+    k.push_back(std::llround(t.tip_length * kQuantaPerMetre));
   }
   return k;
 }
 
+double TubeDesign::strain() const {
+  return std::max(std::abs(curvature), std::abs(tip_curvature)) * outer_diameter / 2.0;
+}
+
 int designDimension(const DesignSpace& space) {
-  return kPerTube * static_cast<int>(space.tubes.size());
+  return static_cast<int>(tubeOffset(space, space.tubes.size()));
 }
 
 std::pair<std::vector<double>, std::vector<double>> designBounds(const DesignSpace& space) {
@@ -119,6 +157,12 @@ std::pair<std::vector<double>, std::vector<double>> designBounds(const DesignSpa
     hi.push_back(t.curved ? t.curved_length_max : 0.0);
     lo.push_back(t.length_min);
     hi.push_back(t.length_max);
+    if (t.tip_arc) {
+      lo.push_back(t.tip_curvature_min);
+      hi.push_back(t.tip_curvature_max);
+      lo.push_back(t.tip_length_min);
+      hi.push_back(t.tip_length_max);
+    }
   }
   return {lo, hi};
 }
@@ -127,7 +171,7 @@ Design decodeDesign(const DesignSpace& space, const std::vector<double>& x) {
   io::requireValid(space);
   if (static_cast<int>(x.size()) != designDimension(space))
     throw Error("design vector: expected " + std::to_string(designDimension(space)) +
-                " numbers (4 per tube), got " + std::to_string(x.size()));
+                " numbers (4 per tube, 6 with a tip arc), got " + std::to_string(x.size()));
   for (std::size_t k = 0; k < x.size(); ++k)
     if (std::isnan(x[k])) throw Error("design vector[" + std::to_string(k) + "]: NaN");
   const std::vector<int> order = sortedSizes(space);
@@ -137,7 +181,7 @@ Design decodeDesign(const DesignSpace& space, const std::vector<double>& x) {
   long long outer_length_q = 0;
   for (std::size_t i = 0; i < space.tubes.size(); ++i) {
     const io::TubeBounds& b = space.tubes[i];
-    const double* v = &x[kPerTube * i];
+    const double* v = &x[tubeOffset(space, i)];
     TubeDesign t;
     const std::vector<int> open = openSizes(space, order, depth, static_cast<int>(i), outer_size);
     // Never empty: the outer size was chosen with a chain deep enough (and the space's
@@ -153,21 +197,27 @@ Design decodeDesign(const DesignSpace& space, const std::vector<double>& x) {
     // At least 0.1 mm longer than the tube around it: equal lengths summed from different
     // sections could round either way in the robot model's check.
     if (i > 0) length_q = std::max(length_q, outer_length_q + 1);
-    long long kappa_q = 0, curved_q = 0;
+    long long kappa_q = 0, curved_q = 0, tip_kappa_q = 0, tip_q = 0;
     if (b.curved) {
       const double strain_max = 2.0 * space.strain_limit / size.outer_diameter;
-      const double kappa = std::min(clamp(v[1], b.curvature_min, b.curvature_max), strain_max);
-      kappa_q = std::llround(kappa / kCurvaturePerQuantum);
-      if (static_cast<double>(kappa_q) * kCurvaturePerQuantum > strain_max)
-        kappa_q = static_cast<long long>(std::floor(strain_max / kCurvaturePerQuantum));
+      if (b.tip_arc) {
+        tip_kappa_q =
+            curvatureQuanta(clamp(v[4], b.tip_curvature_min, b.tip_curvature_max), strain_max);
+        tip_q = std::llround(clamp(v[5], b.tip_length_min, b.tip_length_max) * kQuantaPerMetre);
+        tip_q = std::min(tip_q, length_q);
+        if (tip_kappa_q == 0 || tip_q <= 0) tip_kappa_q = tip_q = 0;
+      }
+      kappa_q = curvatureQuanta(clamp(v[1], b.curvature_min, b.curvature_max), strain_max);
       curved_q = std::llround(std::min(clamp(v[2], b.curved_length_min, b.curved_length_max),
                                        static_cast<double>(length_q) / kQuantaPerMetre) *
                               kQuantaPerMetre);
-      curved_q = std::min(curved_q, length_q);
+      curved_q = std::min(curved_q, length_q - tip_q);
       if (kappa_q <= 0 || curved_q <= 0) kappa_q = curved_q = 0;
     }
     t.curvature = static_cast<double>(kappa_q) / 10.0;  // correctly rounded: q / 10 1/m
     t.curved_length = static_cast<double>(curved_q) / kQuantaPerMetre;
+    t.tip_curvature = static_cast<double>(tip_kappa_q) / 10.0;
+    t.tip_length = static_cast<double>(tip_q) / kQuantaPerMetre;
     t.length = static_cast<double>(length_q) / kQuantaPerMetre;
     d.tubes.push_back(t);
     outer_size = t.size;
@@ -196,6 +246,10 @@ std::vector<double> encodeDesign(const DesignSpace& space, const Design& design)
     x.push_back(t.curvature);
     x.push_back(t.curved_length);
     x.push_back(t.length);
+    if (space.tubes[i].tip_arc) {
+      x.push_back(t.tip_curvature);
+      x.push_back(t.tip_length);
+    }
     outer_size = t.size;
   }
   return x;
@@ -221,13 +275,13 @@ kinematics::RobotSpec robotSpec(const DesignSpace& space, const Design& design,
     tube.transmission_length = b.transmission_length;
     tube.rotation_min = b.rotation_min;
     tube.rotation_max = b.rotation_max;
-    const long long length_q = std::llround(t.length * kQuantaPerMetre);
-    const long long curved_q =
-        t.curvature > 0.0 ? std::llround(t.curved_length * kQuantaPerMetre) : 0;
-    if (length_q - curved_q >= 1)
-      tube.sections.push_back({static_cast<double>(length_q - curved_q) / kQuantaPerMetre, 0.0});
-    if (curved_q > 0)
-      tube.sections.push_back({static_cast<double>(curved_q) / kQuantaPerMetre, t.curvature});
+    const Quanta q = quanta(t);
+    if (q.straight >= 1)
+      tube.sections.push_back({static_cast<double>(q.straight) / kQuantaPerMetre, 0.0});
+    if (q.curved > 0)
+      tube.sections.push_back({static_cast<double>(q.curved) / kQuantaPerMetre, t.curvature});
+    if (q.tip > 0)
+      tube.sections.push_back({static_cast<double>(q.tip) / kQuantaPerMetre, t.tip_curvature});
     spec.tubes.push_back(tube);
   }
   return spec;
@@ -253,19 +307,19 @@ std::string robotYaml(const DesignSpace& space, const Design& design,
       out << "    rotation_limits_deg: [" << general(t.rotation_min / kRadiansPerDegree) << ", "
           << general(t.rotation_max / kRadiansPerDegree) << "]\n";
     out << "    sections:\n";
-    const long long length_q = std::llround(d.length * kQuantaPerMetre);
-    const long long curved_q =
-        d.curvature > 0.0 ? std::llround(d.curved_length * kQuantaPerMetre) : 0;
-    const long long kappa_q = std::llround(d.curvature / kCurvaturePerQuantum);
-    if (length_q - curved_q >= 1)
-      out << "      - {length: " << decimalText(length_q - curved_q, 1) << ", curvature: 0}\n";
-    if (curved_q > 0) {
-      // kappa_q tenths of 1/m = kappa_q / 10000 1/mm (exact decimals, read back bit for bit).
-      out << "      - {length: " << decimalText(curved_q, 1)
-          << ", curvature: " << decimalText(kappa_q, 4) << "}   # " << decimalText(kappa_q, 1)
-          << " 1/m, radius " << general(1e3 / d.curvature) << " mm, strain "
-          << general(100.0 * d.curvature * t.outer_diameter / 2.0) << " %\n";
-    }
+    const Quanta q = quanta(d);
+    if (q.straight >= 1)
+      out << "      - {length: " << decimalText(q.straight, 1) << ", curvature: 0}\n";
+    // kappa quanta are tenths of 1/m = q / 10000 1/mm (exact decimals, read back bit for bit).
+    auto arc = [&](long long length_quanta, double kappa, const char* what) {
+      const long long kappa_q = std::llround(kappa / kCurvaturePerQuantum);
+      out << "      - {length: " << decimalText(length_quanta, 1)
+          << ", curvature: " << decimalText(kappa_q, 4) << "}   # " << what
+          << decimalText(kappa_q, 1) << " 1/m, radius " << general(1e3 / std::abs(kappa))
+          << " mm, strain " << general(100.0 * std::abs(kappa) * t.outer_diameter / 2.0) << " %\n";
+    };
+    if (q.curved > 0) arc(q.curved, d.curvature, "");
+    if (q.tip > 0) arc(q.tip, d.tip_curvature, "tip arc: ");
   }
   return out.str();
 }

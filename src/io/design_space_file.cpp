@@ -131,7 +131,7 @@ class Parser : public detail::StrictYaml {
     if (!node.IsMap()) fail(path, "expected a map describing a tube, got " + describe(node));
     const Fields f(*this, node, path,
                    {"name", "curved", "curvature", "curved_length", "length", "transmission_length",
-                    "rotation_limits_deg"});
+                    "rotation_limits_deg", "tip_arc"});
     TubeBounds t;
     t.name = readString(f.require("name"), f.path("name"));
     for (std::size_t j = 0; j < space.tubes.size(); ++j)
@@ -182,6 +182,25 @@ class Parser : public detail::StrictYaml {
              "expected min <= max, got [" + p.first.text + ", " + p.second.text + "]");
       t.rotation_min = p.first.value * kRadiansPerDegree;
       t.rotation_max = p.second.value * kRadiansPerDegree;
+    }
+    if (const std::optional<YAML::Node> a = f.find("tip_arc")) {
+      const std::string ap = f.path("tip_arc");
+      if (!t.curved)
+        fail(ap, "a tip arc needs a tube that may be curved (curved: true), got curved: false");
+      if (!a->IsMap()) fail(ap, "expected a map {curvature, length}, got " + describe(*a));
+      const Fields af(*this, *a, ap, {"curvature", "length"});
+      const auto kr = readRange(af.require("curvature"), af.path("curvature"), "1/m",
+                                -std::numeric_limits<double>::infinity(), false);
+      const auto lr = readRange(af.require("length"), af.path("length"), "mm", 0.0, true);
+      t.tip_arc = true;
+      t.tip_curvature_min = kr.first.value;
+      t.tip_curvature_max = kr.second.value;
+      t.tip_length_min = mm(lr.first);
+      t.tip_length_max = mm(lr.second);
+      if (t.tip_length_min > t.length_max)
+        fail(indexed(af.path("length"), 0),
+             "the shortest tip arc (" + lr.first.text +
+                 " mm) is longer than the longest tube (length max " + l.second.text + " mm)");
     }
     return t;
   }
@@ -252,6 +271,20 @@ void requireValid(const DesignSpace& space) {
       reader.fail(p + ".transmission_length", "expected a finite number > 0");
     if (!(t.rotation_min <= t.rotation_max))
       reader.fail(p + ".rotation_limits_deg", "expected min <= max");
+    if (t.tip_arc) {
+      if (!t.curved) reader.fail(p + ".tip_arc", "a tip arc needs a tube that may be curved");
+      if (!(t.tip_curvature_min <= t.tip_curvature_max) || !finite(t.tip_curvature_min) ||
+          !finite(t.tip_curvature_max))
+        reader.fail(p + ".tip_arc.curvature", "expected finite min <= max");
+      if (!(t.tip_length_min > 0.0 && t.tip_length_min <= t.tip_length_max &&
+            finite(t.tip_length_max)))
+        reader.fail(p + ".tip_arc.length", "expected 0 < min <= max");
+      if (t.tip_length_min > t.length_max)
+        reader.fail(p + ".tip_arc.length", "the shortest tip arc exceeds the longest tube");
+    } else if (t.tip_curvature_min != 0.0 || t.tip_curvature_max != 0.0 ||
+               t.tip_length_min != 0.0 || t.tip_length_max != 0.0) {
+      reader.fail(p + ".tip_arc", "expected [0, 0] bounds without a tip arc (tip_arc false)");
+    }
   }
   Parser::checkConsistency(space, reader);
 }

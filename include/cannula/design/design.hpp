@@ -8,7 +8,10 @@
 ///   u_i     in [0, 1]: the catalogue size, as a fraction of the sizes still open to the tube;
 ///   kappa_i in 1/m: the curvature of its distal, curved section (0 for a straight tube);
 ///   c_i     in m: the curved section's length;
-///   L_i     in m: the tube's length beyond the base (the scope's tip).
+///   L_i     in m: the tube's length beyond the base (the scope's tip);
+/// and a tube the space gives a tip arc (TubeBounds::tip_arc) two more after L_i:
+///   t_i     in 1/m: the tip arc's curvature (signed: negative bends to the other side);
+///   d_i     in m: the tip arc's length (the last d_i of the tube).
 /// The search works on this continuous relaxation; decodeDesign() rounds and repairs it into a
 /// robot that is always valid (no penalty is needed, documented there).
 ///
@@ -45,6 +48,11 @@ struct TubeDesign {
   double curvature = 0.0;       ///< 1/m, >= 0 (0: straight)
   double curved_length = 0.0;   ///< m, 0 when straight
   double length = 0.0;          ///< m beyond the base; straight part = length - curved_length
+                                ///< - tip_length
+  double tip_curvature = 0.0;   ///< 1/m, either sign; 0 without a tip arc
+  double tip_length = 0.0;      ///< m, the distal tip arc; 0 without one
+  /// The largest bending strain of the tube's pre-curvature: max(|kappa|, |tip kappa|) OD / 2.
+  double strain() const;
 };
 
 /// A decoded design: every tube, outermost first.
@@ -55,10 +63,11 @@ struct Design {
   std::vector<long long> key() const;
 };
 
-/// 4 per tube (see the file comment).
+/// 4 per tube, 6 for a tube with a tip arc (see the file comment).
 int designDimension(const DesignSpace& space);
-/// Lower and upper bounds of x: u in [0, 1], kappa, c and L within the space's bounds (a
-/// straight tube's kappa and c are [0, 0]). Throws when the space is invalid (io::requireValid).
+/// Lower and upper bounds of x: u in [0, 1], kappa, c and L (and t, d for a tip arc) within the
+/// space's bounds (a straight tube's kappa and c are [0, 0]). Throws when the space is invalid
+/// (io::requireValid).
 std::pair<std::vector<double>, std::vector<double>> designBounds(const DesignSpace& space);
 
 /// The design x stands for, always a valid robot of the space. Decoding, tube by tube from the
@@ -72,8 +81,13 @@ std::pair<std::vector<double>, std::vector<double>> designBounds(const DesignSpa
 ///   length: clamped into the bounds and rounded to 0.1 mm, then raised to 0.1 mm more than the
 ///     length of the tube around it (an inner tube is always longer: the space's maxima make
 ///     that possible).
-///   curved length: clamped into the bounds and to the tube's length; rounded to 0.1 mm; a
-///     curved length or curvature that rounds to 0 makes the tube straight.
+///   tip arc (a tube the space gives one): its curvature clamped into the bounds and to the
+///     strain limit in magnitude, rounded to 0.1 1/m towards 0; its length clamped into the
+///     bounds and to the tube's length, rounded to 0.1 mm; either rounding to 0 leaves no tip
+///     arc (both 0).
+///   curved length: clamped into the bounds and to the tube's length less the tip arc; rounded
+///     to 0.1 mm; a curved length or curvature that rounds to 0 leaves no first arc (a tube
+///     with neither arc is straight).
 /// Throws cannula::Error when x has the wrong size or a NaN entry, or the space is invalid.
 Design decodeDesign(const DesignSpace& space, const std::vector<double>& x);
 
@@ -81,8 +95,9 @@ Design decodeDesign(const DesignSpace& space, const std::vector<double>& x);
 std::vector<double> encodeDesign(const DesignSpace& space, const Design& design);
 
 /// The robot of a design: tubes named as in the space, the space's material, transmissions
-/// and rotation limits, sections [straight (length - curved_length), curved] (the straight one
-/// omitted when shorter than 0.1 mm), the transmission torsion model.
+/// and rotation limits, sections [straight (length - curved_length - tip_length), curved, tip
+/// arc] (the straight one omitted when shorter than 0.1 mm, an arc when it has no length), the
+/// transmission torsion model.
 kinematics::RobotSpec robotSpec(const DesignSpace& space, const Design& design,
                                 const std::string& name = "designed");
 

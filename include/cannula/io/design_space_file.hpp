@@ -23,6 +23,9 @@
 ///         length: [20, 80]          # mm, [min, max]: the length beyond the scope (the base)
 ///         transmission_length: 650  # mm, through the scope to the tube's carriage
 ///         rotation_limits_deg: [-180, 180]   # optional; default unbounded
+///         tip_arc:                  # optional, only when curved: true (see below)
+///           curvature: [-200, 200]  # 1/m, [min, max]; negative bends the other way
+///           length: [2, 30]         # mm, [min, max]
 ///
 /// Keys. Required: name, youngs_modulus (> 0), poisson_ratio (in (-1, 0.5]), nesting_gap (>= 0),
 /// catalogue (at least one [OD, ID] pair with OD > 0 and 0 <= ID < OD; no pair twice), tubes
@@ -30,9 +33,15 @@
 /// transmission_length (> 0). Optional: strain_limit (> 0, default 0.06); per tube curvature and
 /// curved_length ([min, max] with 0 <= min <= max; required when curved: true, and then
 /// curvature max > 0; when curved: false both must be absent or [0, 0]), rotation_limits_deg
-/// ([min, max], min <= max). Consistency: each length maximum must be at least 0.1 mm above that of
+/// ([min, max], min <= max), tip_arc (a map of curvature, [min, max] with min <= max, finite, and
+/// length, [min, max] with 0 < min <= max and min at most the longest tube; only when curved:
+/// true). Consistency: each length maximum must be at least 0.1 mm above that of
 /// the tube around it (the search makes an inner tube at least 0.1 mm longer than its outer), and
 /// the catalogue must hold a chain of tubes().size() sizes that nest with the gap.
+///
+/// A tip arc is a second pre-curved section at the tube's distal end, in the plane of the first
+/// (the tube is then straight - arc - tip arc): with a curvature of the other sign it makes an
+/// S-curve, with a larger one a hook. Tubes without one are straight - arc, as before.
 ///
 /// Strict rules (the robot file's, robot_file.hpp): one YAML document; unknown, duplicate and
 /// non-string keys refused; plain finite numbers (a quoted "0.3" is refused). Errors read
@@ -62,6 +71,14 @@ struct TubeBounds {
   double transmission_length = 0.0;                                ///< m, > 0
   double rotation_min = -std::numeric_limits<double>::infinity();  ///< rad (unbounded)
   double rotation_max = std::numeric_limits<double>::infinity();   ///< rad (unbounded)
+  /// Whether the tube may have a tip arc: a second curved section at its distal end, in the
+  /// plane of the first (only for a curved tube).
+  bool tip_arc = false;
+  /// 1/m, finite, min <= max; either sign (a negative curvature bends towards the other side
+  /// of the first arc's plane). [0, 0] without a tip arc.
+  double tip_curvature_min = 0.0, tip_curvature_max = 0.0;
+  /// m, 0 < min <= max (min at most length_max); [0, 0] without a tip arc.
+  double tip_length_min = 0.0, tip_length_max = 0.0;
 };
 
 /// A design space: the tubes' bounds, the catalogue of sizes, the gap, the strain limit and the

@@ -33,6 +33,7 @@
 #include "cannula/environment/tube_mesh.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
+#include "cannula/io/design_space_file.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/scene_file.hpp"
 #include "cannula/io/task_file.hpp"
@@ -1230,6 +1231,10 @@ min_clearance_m, min_margin, target_error_m (NaN unless solved), path_vertices, 
 
   // --- design objective ------------------------------------------------------------------
   namespace cd = cannula::design;
+  // A design space file (design_space_file.hpp), or the built-in default space when none.
+  const auto designSpace = [](const std::optional<std::string>& path) {
+    return path ? cannula::io::loadDesignSpace(*path) : cd::defaultDesignSpace();
+  };
   struct PyObjective {
     ScenePtr scene;  // kept alive: the objective refers to it
     std::shared_ptr<cd::Objective> objective;
@@ -1241,24 +1246,28 @@ number of tasks with a validated plan (cheap stages first: the target in the lum
 the walls ignored, a collision-free goal, then an RRT-Connect plan of a fixed iteration count),
 ties broken by the secondary tasks solved, then by clearance. Deterministic for a seed (counts,
 not wall-clock budgets), whatever the number of threads. DesignObjective(scene, tasks, seed=1,
-jobs=1, secondary_tasks=[]): `scene` gives the airway (a lumen) and `tasks` (list of Task) the
-bases and targets; `secondary_tasks` (Task list, same airway) only break ties between robots
-solving equally many `tasks` (`cannula design --secondary-tasks`); the default design space
-gives the thinnest tube of the target screening.)doc")
-      .def(py::init([](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks,
-                       std::uint64_t seed, int jobs,
-                       const std::vector<cannula::io::PlanningTask>& secondary) {
+jobs=1, secondary_tasks=[], space=None): `scene` gives the airway (a lumen) and `tasks` (list of
+Task) the bases and targets; `secondary_tasks` (Task list, same airway) only break ties between
+robots solving equally many `tasks` (`cannula design --secondary-tasks`); `space`, a design space
+file (`cannula design --space`; None: the built-in default space), gives the thinnest tube of the
+target screening.)doc")
+      .def(py::init([designSpace](const ScenePtr& scene,
+                                  const std::vector<cannula::io::PlanningTask>& tasks,
+                                  std::uint64_t seed, int jobs,
+                                  const std::vector<cannula::io::PlanningTask>& secondary,
+                                  const std::optional<std::string>& space) {
              cd::ObjectiveOptions o;
              o.seed = seed;
              o.jobs = jobs;
              cd::requireValid(o);
-             return PyObjective{scene,
-                                std::make_shared<cd::Objective>(
-                                    *scene, tasks, cd::defaultDesignSpace(), o, secondary),
-                                std::make_shared<std::mutex>()};
+             return PyObjective{
+                 scene,
+                 std::make_shared<cd::Objective>(*scene, tasks, designSpace(space), o, secondary),
+                 std::make_shared<std::mutex>()};
            }),
            py::arg("scene"), py::arg("tasks"), py::arg("seed") = 1, py::arg("jobs") = 1,
-           py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{})
+           py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
+           py::arg("space") = py::none())
       .def(
           "evaluate",
           [](const PyObjective& o, const RobotPtr& robot) {
@@ -1400,14 +1409,15 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
   // --- design search ---------------------------------------------------------------------
   m.def(
       "design_robot",
-      [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
-         std::uint64_t seed, int jobs, int generations, int population,
-         const std::vector<cannula::io::PlanningTask>& secondary, bool prune, int restart_after) {
+      [designSpace](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks,
+                    double time, std::uint64_t seed, int jobs, int generations, int population,
+                    const std::vector<cannula::io::PlanningTask>& secondary, bool prune,
+                    int restart_after, const std::optional<std::string>& space_file) {
         cd::ObjectiveOptions oo;
         oo.seed = seed;
         oo.jobs = jobs;
         cd::requireValid(oo);
-        const cd::DesignSpace& space = cd::defaultDesignSpace();
+        const cd::DesignSpace space = designSpace(space_file);
         cd::SearchOptions so;
         so.time = time;
         so.seed = seed;
@@ -1424,8 +1434,8 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         py::dict d;
         d["robot_yaml"] = cd::robotYaml(
             space, r.design,
-            {"Designed by cannula.design_robot (seed " + std::to_string(seed) +
-                 "): " + std::to_string(r.evaluation.solved) + " of " +
+            {"Designed by cannula.design_robot (seed " + std::to_string(seed) + ", design space " +
+                 space.source + "): " + std::to_string(r.evaluation.solved) + " of " +
                  std::to_string(tasks.size()) + " tasks solved" +
                  (secondary.empty()
                       ? std::string()
@@ -1452,6 +1462,7 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         d["restarts"] = r.restarts;
         d["time"] = r.time;
         d["stopped_by"] = r.stopped_by;
+        d["space"] = space.source;
         return d;
       },
       py::arg("scene"), py::arg("tasks"), py::arg("time") = 600.0, py::arg("seed") = 1,
@@ -1459,9 +1470,9 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       py::arg("population") = cd::SearchOptions{}.population,
       py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
       py::arg("prune") = true, py::arg("restart_after") = cd::SearchOptions{}.restart_after,
-      R"doc(
-`cannula design` from Python, in the shipped default design space (bronchoscope-deployed 3-tube
-robots): self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks,
+      py::arg("space") = py::none(), R"doc(
+`cannula design` from Python, in the design space of the file `space` (`cannula design
+--space`; None: the built-in default space of bronchoscope-deployed 3-tube robots): self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks,
 for at most `time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
 DesignObjective. Returns a dict: robot_yaml (the robot file of the best design; write it and
 load_robot it), solved, score, min_clearance_m, tasks ((id, stage) per task), secondary (the
@@ -1469,5 +1480,7 @@ same per secondary task), secondary_solved, generations, evaluations, pruned_eva
 stopped early: trials that could not solve as many tasks as the design they compete with; `prune`
 False evaluates every trial in full, and the search takes the same steps), restarts (times the
 population was drawn afresh around the best design after `restart_after` generations in a row
-without a task more solved; 0: never), time (s), stopped_by.)doc");
+without a task more solved; 0: never), time (s), stopped_by, space (the space's source: its file,
+or the built-in default's name). An invalid space file raises cannula.Error naming the file and
+the key.)doc");
 }

@@ -1,4 +1,5 @@
 """Calibration and design bindings: known answers from synthetic data, equal to the CLI's."""
+import json
 import math
 
 import numpy as np
@@ -119,3 +120,45 @@ def test_secondary_tasks_break_ties_and_leave_the_primary_outcomes_alone():
     assert int(both["score"]) == both["solved"]
     fraction = (both["score"] - both["solved"]) * (len(secondary) + 1)
     assert both["secondary_solved"] <= fraction < both["secondary_solved"] + 0.501
+
+
+def test_design_in_a_space_file_searches_that_space_as_the_cli_does(cli, tmp_path):
+    text = open(path("environments", "design", "bronchoscope_3tube_tip_arcs.yaml")).read()
+    # Tip arcs of one sign only, so every design has them (none rounds to straight).
+    text = text.replace("curvature: [-150, 150]", "curvature: [-150, -20]")
+    text = text.replace("curvature: [-200, 200]", "curvature: [-200, -20]")
+    space = tmp_path / "space.yaml"
+    space.write_text(text)
+    tasks_file = path("environments", "airways", "bronchial_tree_tasks.json")
+    scene, tasks = cannula.task_file_scene(tasks_file,
+                                           path("environments", "robots", "bronchial.yaml"))
+    few = tasks[:2]
+    a = cannula.design_robot(scene, few, time=600.0, seed=3, generations=1, population=7,
+                             space=str(space))
+    assert a["space"] == str(space)
+    assert "design space " + str(space) in a["robot_yaml"]
+    # The middle and inner tubes end in a tip arc bending the other way.
+    assert a["robot_yaml"].count("# tip arc: -") == 2
+    f = tmp_path / "designed.yaml"
+    f.write_text(a["robot_yaml"])
+    designed = cannula.load_robot(str(f))
+    e = cannula.DesignObjective(scene, few, seed=3, space=str(space)).evaluate(designed)
+    assert e["solved"] == a["solved"] and e["score"] == pytest.approx(a["score"], rel=1e-12)
+    # The CLI's search in the same space, seed and budget writes the same robot.
+    few_file = tmp_path / "few.json"
+    doc = json.load(open(tasks_file))
+    doc["tasks"] = doc["tasks"][:2]
+    few_file.write_text(json.dumps(doc))
+    out = tmp_path / "cli.yaml"
+    cli("design", "--tasks", str(few_file), "--mesh", path("environments", "airways", doc["mesh"]),
+        "--space", str(space), "--out", str(out),
+        "--seed", "3", "--time", "0", "--generations", "1", "--population", "7", "--jobs", "1")
+    body = [l for l in open(out).read().splitlines() if not l.startswith("#")]
+    assert body == [l for l in a["robot_yaml"].splitlines() if not l.startswith("#")]
+    # The default space when none is given; a bad space file names itself.
+    assert cannula.design_robot(scene, few, time=600.0, seed=3, generations=1,
+                                population=7)["space"].endswith("(built in)")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace("nesting_gap: 0.1", "nesting_gap: -1"))
+    with pytest.raises(cannula.Error, match="bad.yaml: nesting_gap"):
+        cannula.design_robot(scene, few, space=str(bad), generations=1, time=600.0)

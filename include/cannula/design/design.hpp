@@ -45,7 +45,7 @@ struct TubeDesign {
   int size = 0;                 ///< index into DesignSpace::catalogue
   double outer_diameter = 0.0;  ///< m (the catalogue's)
   double inner_diameter = 0.0;  ///< m (the catalogue's)
-  double curvature = 0.0;       ///< 1/m, >= 0 (0: straight)
+  double curvature = 0.0;       ///< 1/m, >= 0 (0: no first arc)
   double curved_length = 0.0;   ///< m, 0 when straight
   double length = 0.0;          ///< m beyond the base; straight part = length - curved_length
                                 ///< - tip_length

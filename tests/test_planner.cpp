@@ -604,8 +604,11 @@ TEST_F(Planner, TheGoalSamplerFindsDistinctValidGoalStates) {
 
 // BIT* on a query whose goal region has several goal states and whose solution is direct (the
 // synthetic task that made OMPL 1.5's BIT* dereference a pruned goal vertex in plan_bench):
-// repeated short queries all end with a status (none crashes; how many are solved depends on
-// the machine's speed, so it is not asserted), and the planner is set up without graph pruning.
+// repeated short queries are all solved (none crashes), and the planner is set up
+// without graph pruning. The queries run in the deterministic mode (a fixed count of IK queries
+// for the goals and of planner iterations), so that a slow machine or a sanitizer build gets
+// the same goal states as a fast one: with a 0.2 s wall-clock budget, an AddressSanitizer build
+// found no goal in its share of the time and the query never reached BIT*.
 TEST_F(Planner, BitStarSurvivesDirectSolutionsToSeveralGoals) {
   Eigen::Vector3d target;
   const environment::Scene s = syntheticTask("tree_right_main_gen3_s3", target);
@@ -613,14 +616,15 @@ TEST_F(Planner, BitStarSurvivesDirectSolutionsToSeveralGoals) {
   r.start = planning::retractedConfiguration(s.robot());
   r.target.position = target;
   r.planner = "bitstar";
-  r.time = 0.2;
+  r.time = 120.0;  // a safety net only: the iteration counts end every query
+  r.max_iterations = 300;
+  r.goal_attempts = 60;
   for (std::uint64_t seed = 1; seed <= 12; ++seed) {
     r.seed = seed;
     const PlanResult p = planning::plan(s, r);
-    ASSERT_TRUE(p.status == PlanStatus::Solved || p.status == PlanStatus::NoPath) << p.message;
-    if (p.status == PlanStatus::Solved) {
-      EXPECT_TRUE(snapFree(s.robot(), p.path));
-    }
+    ASSERT_EQ(p.status, PlanStatus::Solved) << "seed " << seed << ": " << p.message;
+    EXPECT_GE(p.goal_states, 2) << "seed " << seed;
+    EXPECT_TRUE(snapFree(s.robot(), p.path)) << "seed " << seed;
   }
   planning::PlanningContext context(s, r);
   const auto bit = std::dynamic_pointer_cast<ompl::geometric::BITstar>(

@@ -217,6 +217,47 @@ TEST_F(CliDesign, SecondaryTasksAreScoredAndRecorded) {
   EXPECT_FALSE(std::filesystem::exists(refused));
 }
 
+// --init: a robot file of the space joins the initial population, so the search is at least
+// as good as that robot from generation 0 on; the run records it; a robot of another space is
+// refused before anything is written.
+TEST_F(CliDesign, InitStartsTheSearchFromARobotFile) {
+  const std::string first = (dir_ / "first.yaml").string();
+  (void)runJson(args(first));
+  const std::string out = (dir_ / "second.yaml").string();
+  std::vector<std::string> a = args(out);
+  a[std::find(a.begin(), a.end(), "--seed") - a.begin() + 1] = "11";
+  a.insert(a.end(), {"--init", first, "--compare", first, "--json"});
+  const nlohmann::json j = runJson(a);
+  ASSERT_EQ(j["init"].size(), 1u);
+  EXPECT_EQ(j["init"][0], first);
+  const double given = j["compare"]["score"]["value"].get<double>();
+  ASSERT_FALSE(j["history"].empty());
+  EXPECT_GE(j["history"][0]["best_score"].get<double>(), given);
+  EXPECT_GE(j["history"][0]["best_solved"].get<int>(), j["compare"]["score"]["solved"].get<int>());
+  EXPECT_GE(j["score"]["value"].get<double>(), given);
+  const std::string text = readWholeFile(out);
+  EXPECT_NE(
+      text.find("# Initial population: " + first + " (--init), and 6 designs drawn from the seed."),
+      std::string::npos)
+      << text;
+
+  const std::string refused = (dir_ / "refused.yaml").string();
+  std::vector<std::string> other = args(refused);
+  const std::string robot = std::string(CANNULA_SOURCE_DIR) + "/environments/robots/bronchial.yaml";
+  other.insert(other.end(), {"--init", robot});
+  const cannula::test::CliResult r = run(other);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("--init " + robot + ": not a robot of the design space " + space_),
+            std::string::npos)
+      << r.err;
+  std::vector<std::string> many = args(refused);
+  for (int k = 0; k < 8; ++k) many.insert(many.end(), {"--init", first});
+  const cannula::test::CliResult m = run(many);
+  EXPECT_EQ(m.code, 2) << m.err;
+  EXPECT_NE(m.err.find("--init: 8 robot files for a population of 7"), std::string::npos) << m.err;
+  EXPECT_FALSE(std::filesystem::exists(refused));
+}
+
 TEST_F(CliDesign, RefusedInputWritesNothing) {
   const std::string out = (dir_ / "designed.yaml").string();
   std::ofstream(space_, std::ios::app) << "colour: red\n";

@@ -344,8 +344,24 @@ void expectDecodedDesignsValid(DesignSpace s) {
         EXPECT_EQ(back.tubes[i].sections[j].curvature, spec.tubes[i].sections[j].curvature);
       }
     }
-    // encode -> decode is the identity on decoded designs.
+    // encode -> decode is the identity on decoded designs, and the robot (its spec, its file
+    // read back) gives its design back.
     EXPECT_EQ(design::decodeDesign(s, design::encodeDesign(s, d)).key(), d.key());
+    // (The same robot: a tube with one positive arc can be the design of a first arc or of a
+    // tip arc alone.)
+    for (const kinematics::RobotSpec& given : {spec, back}) {
+      const kinematics::RobotSpec again =
+          design::robotSpec(s, design::designOfRobot(s, given, "designed.yaml"));
+      ASSERT_EQ(again.tubes.size(), spec.tubes.size());
+      for (std::size_t i = 0; i < spec.tubes.size(); ++i) {
+        EXPECT_EQ(again.tubes[i].outer_diameter, spec.tubes[i].outer_diameter);
+        ASSERT_EQ(again.tubes[i].sections.size(), spec.tubes[i].sections.size());
+        for (std::size_t j = 0; j < spec.tubes[i].sections.size(); ++j) {
+          EXPECT_EQ(again.tubes[i].sections[j].length, spec.tubes[i].sections[j].length);
+          EXPECT_EQ(again.tubes[i].sections[j].curvature, spec.tubes[i].sections[j].curvature);
+        }
+      }
+    }
   }
 }
 
@@ -355,6 +371,120 @@ TEST(DesignVector, RespectsCatalogueNestingStrainAndLengths) {
                                                 "/environments/design/bronchoscope_4tube.yaml"));
   expectDecodedDesignsValid(io::loadDesignSpace(
       std::string(CANNULA_SOURCE_DIR) + "/environments/design/bronchoscope_3tube_tip_arcs.yaml"));
+}
+
+// designOfRobot across spaces: a design of the default space is a robot of the tip-arc space
+// (the same space with tip arcs it does not use), and the same design there; a robot using a tip
+// arc is no robot of the default space.
+TEST(DesignVector, DesignOfRobotAcceptsARobotOfASmallerSpace) {
+  const DesignSpace small = design::defaultDesignSpace();
+  const DesignSpace large = io::loadDesignSpace(
+      std::string(CANNULA_SOURCE_DIR) + "/environments/design/bronchoscope_3tube_tip_arcs.yaml");
+  const auto b = design::designBounds(small);
+  std::mt19937_64 rng(11);
+  for (int k = 0; k < 200; ++k) {
+    std::vector<double> x(b.first.size());
+    for (std::size_t j = 0; j < x.size(); ++j)
+      x[j] = std::uniform_real_distribution<double>(b.first[j], b.second[j])(rng);
+    const Design d = design::decodeDesign(small, x);
+    const Design in_large = design::designOfRobot(large, design::robotSpec(small, d));
+    EXPECT_EQ(in_large.key(), d.key());
+    // And its vector in the larger space, as a search seeds it, decodes to it.
+    EXPECT_EQ(design::decodeDesign(large, design::encodeDesign(large, in_large)).key(), d.key());
+  }
+  std::vector<double> x = design::encodeDesign(
+      large,
+      design::designOfRobot(large, design::robotSpec(small, design::decodeDesign(small, b.first))));
+  const std::size_t inner_tip = x.size() - 2;  // the inner tube's tip curvature and length
+  x[inner_tip] = -120.0;
+  x[inner_tip + 1] = 0.02;
+  const Design hooked = design::decodeDesign(large, x);
+  ASSERT_NE(hooked.tubes[2].tip_length, 0.0);
+  EXPECT_EQ(design::designOfRobot(large, design::robotSpec(large, hooked)).key(), hooked.key());
+  // An inner tube that is one gentle arc, 5 1/m over its 40 mm: below the first arc's bounds
+  // ([10, 200] 1/m), within the tip arc's ([-200, 200] 1/m, [3, 40] mm): the design of a tip arc
+  // over the whole tube (which leaves the first arc no length). With a straight part before
+  // it, the space has no such robot (every design there has a first arc of 10 1/m or more).
+  kinematics::RobotSpec gentle = design::robotSpec(large, hooked);
+  ASSERT_EQ(hooked.tubes[2].length, 0.04);
+  gentle.tubes[2].sections = {{0.04, 5.0}};
+  const Design tip_only = design::designOfRobot(large, gentle, "gentle.yaml");
+  EXPECT_EQ(tip_only.tubes[2].curvature, 0.0);
+  EXPECT_EQ(tip_only.tubes[2].tip_curvature, 5.0);
+  EXPECT_EQ(tip_only.tubes[2].tip_length, 0.04);
+  gentle.tubes[2].sections = {{0.02, 0.0}, {0.02, 5.0}};
+  EXPECT_THROW((void)design::designOfRobot(large, gentle, "gentle.yaml"), Error);
+  try {
+    (void)design::designOfRobot(small, design::robotSpec(large, hooked), "hooked.yaml");
+    ADD_FAILURE() << "a tip arc accepted by a space without tip arcs";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("hooked.yaml: not a robot of the design space"), std::string::npos) << m;
+    EXPECT_NE(m.find("tubes[2]"), std::string::npos) << m;
+    EXPECT_NE(m.find("not of the space's form"), std::string::npos) << m;
+  }
+}
+
+TEST(DesignVector, DesignOfRobotRefusesRobotsOutsideTheSpaceNamingTheDifference) {
+  const DesignSpace s = design::defaultDesignSpace();
+  const auto b = design::designBounds(s);
+  std::vector<double> mid(b.first.size());
+  for (std::size_t j = 0; j < mid.size(); ++j) mid[j] = 0.5 * (b.first[j] + b.second[j]);
+  const Design d = design::decodeDesign(s, mid);
+  const kinematics::RobotSpec good = design::robotSpec(s, d);
+  ASSERT_EQ(design::designOfRobot(s, good).key(), d.key());
+  ASSERT_GT(d.tubes[2].curvature, 0.0);
+  const auto refusal = [&](const kinematics::RobotSpec& r) {
+    try {
+      (void)design::designOfRobot(s, r, "r.yaml");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  const auto expectRefused = [&](const kinematics::RobotSpec& r,
+                                 const std::vector<std::string>& parts) {
+    const std::string m = refusal(r);
+    EXPECT_EQ(m.rfind("r.yaml: not a robot of the design space " + s.source + ": ", 0), 0u) << m;
+    for (const std::string& part : parts) EXPECT_NE(m.find(part), std::string::npos) << m;
+  };
+  kinematics::RobotSpec r = good;
+  r.tubes.pop_back();
+  expectRefused(r, {"2 tubes, the space has 3"});
+  r = good;
+  r.tubes[1].outer_diameter += 0.01e-3;
+  expectRefused(r, {"tubes[1]", "is not a size of the catalogue"});
+  r = good;
+  std::swap(r.tubes[1].outer_diameter, r.tubes[2].outer_diameter);  // sizes that do not nest
+  std::swap(r.tubes[1].inner_diameter, r.tubes[2].inner_diameter);
+  expectRefused(r, {"does not nest"});
+  r = good;
+  r.tubes[2].sections.back().curvature = s.tubes[2].curvature_max + 5.0;  // beyond the bounds
+  expectRefused(r, {"tubes[2]", "sections [", "the nearest design of the space is"});
+  r = good;
+  r.tubes[2].sections.back().length += 0.03e-3;  // off the 0.1 mm grid
+  expectRefused(r, {"tubes[2]", "sections ["});
+  r = good;
+  r.tubes[2].sections.back().curvature = -r.tubes[2].sections.back().curvature;
+  expectRefused(r, {"tubes[2]", "not of the space's form"});
+  r = good;
+  r.tubes[2].sections.push_back({0.001, 0.0});  // straight after the arc
+  expectRefused(r, {"tubes[2]", "not of the space's form"});
+  r = good;
+  r.tubes[0].youngs_modulus *= 1.01;
+  expectRefused(r, {"tubes[0]", "material"});
+  r = good;
+  r.tubes[1].transmission_length = *r.tubes[1].transmission_length + 0.01;
+  expectRefused(r, {"tubes[1]", "transmission_length"});
+  r = good;
+  r.tubes[1].rotation_max = 1.0;
+  expectRefused(r, {"tubes[1]", "rotation limits"});
+  r = good;
+  r.torsion = kinematics::TorsionModel::Rigid;
+  expectRefused(r, {"torsion"});
+  r = good;
+  r.tubes[0].name = "renamed";  // names are not compared
+  EXPECT_EQ(design::designOfRobot(s, r).key(), d.key());
 }
 
 TEST(DesignVector, StrainLimitClampsTheCurvature) {
@@ -845,6 +975,55 @@ TEST_F(TorusDesign, StalledSearchRestartsAroundItsBestDesign) {
   so.generations = 5;
   design::Objective c(*scene_, design_fixture::torusTasks(), narrow, options(2));
   EXPECT_EQ(design::searchDesign(c, so).restarts, 0);
+}
+
+// SearchOptions::initial: a design given to the search is in its initial population (the
+// best of generation 0 is at least as good), is never lost, and the search stays deterministic;
+// designs that do not fit are refused.
+TEST_F(TorusDesign, InitialDesignsJoinThePopulationAndAreNeverLost) {
+  const Design best = withCurvature(1.0 / design_fixture::kBendRadius);
+  design::Objective probe(*scene_, design_fixture::torusTasks(), *space_, options(2));
+  const design::Evaluation e = probe.evaluate(best);
+  ASSERT_EQ(e.solved, 3);
+  design::SearchOptions so = seededSearch(1);
+  std::vector<design::SearchProgress> log;
+  so.progress = [&](const design::SearchProgress& p) { log.push_back(p); };
+  design::Objective a(*scene_, design_fixture::torusTasks(), *space_, options(2));
+  const design::SearchResult drawn = design::searchDesign(a, so);
+  ASSERT_EQ(log.size(), 2u);
+  // Without it, this seed's drawn population solves fewer at generation 0 (so the check below
+  // can fail).
+  EXPECT_LT(log[0].best_solved, 3);
+  log.clear();
+  so.initial = {withCurvature(10.0), best};
+  design::Objective b(*scene_, design_fixture::torusTasks(), *space_, options(2));
+  const design::SearchResult seeded = design::searchDesign(b, so);
+  ASSERT_EQ(log.size(), 2u);
+  EXPECT_EQ(log[0].best_solved, 3);
+  EXPECT_GE(log[0].best_score, e.score);
+  EXPECT_GE(seeded.evaluation.score, e.score);
+  EXPECT_EQ(seeded.fitness_calls, drawn.fitness_calls);  // the same population size
+  // The same seed and initial designs, a fresh objective and one thread: the same search.
+  so.progress = nullptr;
+  design::Objective c(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  const design::SearchResult again = design::searchDesign(c, so);
+  ASSERT_EQ(again.population.size(), seeded.population.size());
+  for (std::size_t i = 0; i < again.population.size(); ++i)
+    EXPECT_EQ(again.population[i].key(), seeded.population[i].key()) << i;
+  // More initial designs than the population; a design the space cannot make.
+  so.initial.assign(9, best);
+  EXPECT_THROW(design::searchDesign(c, so), Error);
+  Design wild = best;
+  wild.tubes[1].curvature = 300.0;  // beyond the space's [5, 80] 1/m
+  so.initial = {wild};
+  try {
+    (void)design::searchDesign(c, so);
+    ADD_FAILURE() << "a design outside the space accepted";
+  } catch (const Error& err) {
+    EXPECT_NE(std::string(err.what()).find("initial[0]: not a design of the space"),
+              std::string::npos)
+        << err.what();
+  }
 }
 
 TEST_F(TorusDesign, SearchRefusesUnboundedOrTinyRuns) {

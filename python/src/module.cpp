@@ -37,6 +37,7 @@
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/scene_file.hpp"
 #include "cannula/io/task_file.hpp"
+#include "cannula/io/text_file.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/kinematics/jacobian.hpp"
@@ -1412,7 +1413,8 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       [designSpace](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks,
                     double time, std::uint64_t seed, int jobs, int generations, int population,
                     const std::vector<cannula::io::PlanningTask>& secondary, bool prune,
-                    int restart_after, const std::optional<std::string>& space_file) {
+                    int restart_after, const std::optional<std::string>& space_file,
+                    const std::vector<std::string>& init) {
         cd::ObjectiveOptions oo;
         oo.seed = seed;
         oo.jobs = jobs;
@@ -1425,6 +1427,11 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         so.population = population;
         so.prune = prune;
         so.restart_after = restart_after;
+        for (const std::string& path : init)
+          so.initial.push_back(cd::designOfRobot(
+              space,
+              cannula::io::parseRobotSpec(cannula::io::readTextFile(path, "robot file"), path),
+              path));
         cd::SearchResult r;
         {
           py::gil_scoped_release release;
@@ -1470,7 +1477,7 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       py::arg("population") = cd::SearchOptions{}.population,
       py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
       py::arg("prune") = true, py::arg("restart_after") = cd::SearchOptions{}.restart_after,
-      py::arg("space") = py::none(), R"doc(
+      py::arg("space") = py::none(), py::arg("init") = std::vector<std::string>{}, R"doc(
 `cannula design` from Python, in the design space of the file `space` (`cannula design
 --space`; None: the built-in default space of bronchoscope-deployed 3-tube robots): self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks,
 for at most `time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
@@ -1482,5 +1489,7 @@ False evaluates every trial in full, and the search takes the same steps), resta
 population was drawn afresh around the best design after `restart_after` generations in a row
 without a task more solved; 0: never), time (s), stopped_by, space (the space's source: its file,
 or the built-in default's name). An invalid space file raises cannula.Error naming the file and
-the key.)doc");
+the key. `init`, robot files of the space (`cannula design --init`), join the initial population
+(the rest is drawn from the seed); a robot that is not of the space raises cannula.Error naming
+the file and its first difference.)doc");
 }

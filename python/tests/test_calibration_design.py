@@ -162,3 +162,35 @@ def test_design_in_a_space_file_searches_that_space_as_the_cli_does(cli, tmp_pat
     bad.write_text(text.replace("nesting_gap: 0.1", "nesting_gap: -1"))
     with pytest.raises(cannula.Error, match="bad.yaml: nesting_gap"):
         cannula.design_robot(scene, few, space=str(bad), generations=1, time=600.0)
+
+
+def test_design_from_an_initial_robot_keeps_it_and_matches_the_cli(cli, tmp_path):
+    tasks_file = path("environments", "airways", "bronchial_tree_tasks.json")
+    scene, tasks = cannula.task_file_scene(tasks_file,
+                                           path("environments", "robots", "bronchial.yaml"))
+    few = tasks[:2]
+    # A robot of the default space, then a search of the tip-arc space started from it.
+    first = cannula.design_robot(scene, few, time=600.0, seed=3, generations=1, population=7)
+    robot = tmp_path / "first.yaml"
+    robot.write_text(first["robot_yaml"])
+    space = path("environments", "design", "bronchoscope_3tube_tip_arcs.yaml")
+    given = cannula.DesignObjective(scene, few, seed=5, space=space).evaluate(
+        cannula.load_robot(str(robot)))
+    a = cannula.design_robot(scene, few, time=600.0, seed=5, generations=1, population=7,
+                             space=space, init=[str(robot)])
+    assert a["score"] >= given["score"]
+    # The CLI with --init: the same robot.
+    doc = json.load(open(tasks_file))
+    doc["tasks"] = doc["tasks"][:2]
+    few_file = tmp_path / "few.json"
+    few_file.write_text(json.dumps(doc))
+    out = tmp_path / "cli.yaml"
+    cli("design", "--tasks", str(few_file), "--mesh", path("environments", "airways", doc["mesh"]),
+        "--space", space, "--init", str(robot), "--out", str(out),
+        "--seed", "5", "--time", "0", "--generations", "1", "--population", "7", "--jobs", "1")
+    body = [l for l in open(out).read().splitlines() if not l.startswith("#")]
+    assert body == [l for l in a["robot_yaml"].splitlines() if not l.startswith("#")]
+    # A robot of no such space is refused, naming the file.
+    other = path("environments", "robots", "bronchial.yaml")
+    with pytest.raises(cannula.Error, match="bronchial.yaml: not a robot of the design space"):
+        cannula.design_robot(scene, few, generations=1, time=600.0, init=[other])

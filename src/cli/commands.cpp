@@ -31,6 +31,7 @@ const std::map<std::string, const char*>& optionTypes() {
       {"--registration", "FILE"},
       {"--space", "FILE"},
       {"--compare", "FILE"},
+      {"--init", "FILE"},
       {"--secondary-tasks", "FILE"},
       {"--targets", "FILE"},
       {"--out-dir", "DIR"},

@@ -19,6 +19,7 @@
 #include "cannula/io/atomic_file.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/task_file.hpp"
+#include "cannula/io/text_file.hpp"
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "exit_codes.hpp"
@@ -33,6 +34,7 @@ namespace fs = std::filesystem;
 
 struct DesignArgs {
   std::string tasks, secondary, mesh, out, space, compare, jobs;
+  std::vector<std::string> init;  ///< robot files the initial population starts with
   std::string time = "600", seed = "1", generations = "0";
   std::string population = std::to_string(design::SearchOptions{}.population);
   std::string goal_attempts = "48", plan_iterations = "1500";
@@ -98,6 +100,16 @@ std::string taskLine(const design::TaskOutcome& o) {
   return s.str();
 }
 
+/// The robot file's line on the initial population.
+std::string initialText(const std::vector<std::string>& init, int population) {
+  if (init.empty()) return "Initial population: drawn from the seed.";
+  std::string files;
+  for (const std::string& f : init) files += (files.empty() ? "" : ", ") + f;
+  return "Initial population: " + files + " (--init), and " +
+         std::to_string(population - static_cast<int>(init.size())) +
+         " designs drawn from the seed.";
+}
+
 int runDesign(const DesignArgs& a) {
   // Everything the run needs is read and checked before the search: refused input writes
   // nothing.
@@ -150,6 +162,13 @@ int runDesign(const DesignArgs& a) {
   }
   const design::DesignSpace space =
       a.space.empty() ? design::defaultDesignSpace() : io::loadDesignSpace(a.space);
+  if (static_cast<int>(a.init.size()) > population)
+    throw Error("--init: " + std::to_string(a.init.size()) + " robot files for a population of " +
+                std::to_string(population));
+  std::vector<design::Design> initial;
+  for (const std::string& path : a.init)
+    initial.push_back(design::designOfRobot(
+        space, io::parseRobotSpec(io::readTextFile(path, "robot file"), path), "--init " + path));
   std::shared_ptr<const kinematics::RobotModel> compare;
   if (!a.compare.empty())
     compare = std::make_shared<const kinematics::RobotModel>(io::loadRobot(a.compare));
@@ -201,6 +220,7 @@ int runDesign(const DesignArgs& a) {
   search.seed = seed;
   search.prune = !a.no_prune;
   search.restart_after = restart_after;
+  search.initial = initial;
   search.should_stop = [] { return interruptRequested(); };
   const std::size_t task_count = task_file.tasks.size();
   json history = json::array();  // one entry per generation, for --json
@@ -237,6 +257,7 @@ int runDesign(const DesignArgs& a) {
       "Designed by `cannula design` for the tasks of " + a.tasks,
       "in the airway " + mesh + ".",
       "Design space: " + space.source + " (" + space.name + ").",
+      initialText(a.init, population),
       "Seed: " + std::to_string(seed) + "; population " + std::to_string(population) + ", " +
           std::to_string(r.generations) + " generations (stopped by " + r.stopped_by + "), " +
           std::to_string(r.evaluations) + " designs evaluated (" + std::to_string(r.pruned) +
@@ -313,6 +334,7 @@ int runDesign(const DesignArgs& a) {
               {"prune", search.prune},
               {"restart_after", restart_after},
               {"restarts", r.restarts},
+              {"init", a.init},
               {"fitness_calls", r.fitness_calls},
               {"time_s", r.time},
               {"score", scoreJson(r.evaluation)},
@@ -407,6 +429,10 @@ void registerDesignCommand(CLI::App& app, Action& action) {
                   "restart the search from a fresh population around the best design after this "
                   "many generations in a row without a task more solved (0: never; default " +
                       args->restart_after + ")");
+  sub->add_option("--init", args->init,
+                  "a robot file of the design space to start the search from (repeatable): it "
+                  "joins the initial population, the rest is drawn from the seed; e.g. the best "
+                  "robot of a smaller space, to search a larger one from it");
   sub->add_flag("--json", args->json, "print one JSON summary object on stdout");
   sub->callback([args, &action] { action = [args] { return runDesign(*args); }; });
 }

@@ -255,6 +255,144 @@ std::vector<double> encodeDesign(const DesignSpace& space, const Design& design)
   return x;
 }
 
+namespace {
+
+/// The first difference between the robot of a design (`made`) and `robot`, "" when they are
+/// the same robot (to 1e-9 m, 1e-6 1/m, 1e-9 relative on the moduli, 1e-9 rad); `tube` is set
+/// to the index of the tube that differs (-1 for none or the whole robot).
+std::string firstDifference(const kinematics::RobotSpec& made, const kinematics::RobotSpec& robot,
+                            int& tube) {
+  tube = -1;
+  if (robot.torsion != made.torsion)
+    return "torsion: the designs of a space use the transmission model";
+  auto mm = [](double m) { return general(m * 1e3) + " mm"; };
+  for (std::size_t i = 0; i < robot.tubes.size(); ++i) {
+    const kinematics::TubeSpec& r = robot.tubes[i];
+    const kinematics::TubeSpec& d = made.tubes[i];
+    const std::string at = "tubes[" + std::to_string(i) + "] (" + r.name + "): ";
+    tube = static_cast<int>(i);
+    auto relative = [](double a, double b) { return std::abs(a - b) <= 1e-9 * std::abs(b); };
+    if (!relative(r.youngs_modulus, d.youngs_modulus) ||
+        !relative(r.shear_modulus, d.shear_modulus))
+      return at + "material: youngs_modulus " + general(r.youngs_modulus) +
+             " Pa and shear modulus " + general(r.shear_modulus) + " Pa, the space's material " +
+             general(d.youngs_modulus) + " Pa and " + general(d.shear_modulus) + " Pa";
+    const double transmission = r.transmission_length.value_or(-1.0);
+    if (std::abs(transmission - *d.transmission_length) > 1e-9)
+      return at + "transmission_length: " +
+             (r.transmission_length ? mm(transmission) : std::string("not given")) +
+             ", the space's " + mm(*d.transmission_length);
+    auto sameAngle = [](double a, double b) {
+      return (std::isinf(a) && a == b) || std::abs(a - b) <= 1e-9;
+    };
+    if (!sameAngle(r.rotation_min, d.rotation_min) || !sameAngle(r.rotation_max, d.rotation_max))
+      return at + "rotation limits: [" + general(r.rotation_min / kRadiansPerDegree) + ", " +
+             general(r.rotation_max / kRadiansPerDegree) + "] deg, the space's [" +
+             general(d.rotation_min / kRadiansPerDegree) + ", " +
+             general(d.rotation_max / kRadiansPerDegree) + "] deg";
+    auto sectionsText = [&](const std::vector<kinematics::Section>& sections) {
+      std::string t;
+      for (const kinematics::Section& s : sections)
+        t += (t.empty() ? "" : ", ") + mm(s.length) + " at " + general(s.curvature) + " 1/m";
+      return "[" + t + "]";
+    };
+    bool same = r.sections.size() == d.sections.size();
+    for (std::size_t k = 0; same && k < r.sections.size(); ++k)
+      same = std::abs(r.sections[k].length - d.sections[k].length) <= 1e-9 &&
+             std::abs(r.sections[k].curvature - d.sections[k].curvature) <= 1e-6;
+    if (!same)
+      return at + "sections " + sectionsText(r.sections) + ": the nearest design of the space is " +
+             sectionsText(d.sections) +
+             " (the space's bounds, its strain limit, the rounding to 0.1 mm and 0.1 1/m, or an "
+             "inner tube at most as long as the one around it)";
+  }
+  tube = -1;
+  return "";
+}
+
+}  // namespace
+
+Design designOfRobot(const DesignSpace& space, const kinematics::RobotSpec& robot,
+                     const std::string& source) {
+  io::requireValid(space);
+  const std::string prefix = source + ": not a robot of the design space " + space.source + ": ";
+  if (robot.tubes.size() != space.tubes.size())
+    throw Error(prefix + std::to_string(robot.tubes.size()) + " tubes, the space has " +
+                std::to_string(space.tubes.size()));
+  Design d;
+  std::vector<bool> first_arc_only;  // per tube: one positive arc, and the space has a tip arc
+  for (std::size_t i = 0; i < robot.tubes.size(); ++i) {
+    const kinematics::TubeSpec& r = robot.tubes[i];
+    const io::TubeBounds& b = space.tubes[i];
+    const std::string at = "tubes[" + std::to_string(i) + "] (" + r.name + "): ";
+    TubeDesign t;
+    t.size = -1;
+    for (std::size_t j = 0; j < space.catalogue.size(); ++j)
+      if (std::abs(space.catalogue[j].outer_diameter - r.outer_diameter) <= 1e-9 &&
+          std::abs(space.catalogue[j].inner_diameter - r.inner_diameter) <= 1e-9) {
+        t.size = static_cast<int>(j);
+        break;
+      }
+    if (t.size < 0)
+      throw Error(prefix + at + "OD " + general(r.outer_diameter * 1e3) + " mm, ID " +
+                  general(r.inner_diameter * 1e3) + " mm is not a size of the catalogue");
+    t.outer_diameter = space.catalogue[static_cast<std::size_t>(t.size)].outer_diameter;
+    t.inner_diameter = space.catalogue[static_cast<std::size_t>(t.size)].inner_diameter;
+    // The sections a design makes: straight (optional), a first arc (curvature > 0), a tip arc.
+    std::size_t k = 0;
+    for (; k < r.sections.size() && r.sections[k].curvature == 0.0; ++k)
+      t.length += r.sections[k].length;
+    const std::size_t arcs = r.sections.size() - k;
+    const std::size_t allowed = b.curved ? (b.tip_arc ? 2 : 1) : 0;
+    bool form = arcs <= allowed;
+    for (std::size_t a = k; form && a < r.sections.size(); ++a)
+      form = r.sections[a].curvature != 0.0;
+    if (form && arcs >= 1) form = r.sections[k].curvature > 0.0 || (arcs == 1 && b.tip_arc);
+    if (!form)
+      throw Error(prefix + at + "its sections are not of the space's form (straight" +
+                  (allowed >= 1 ? std::string(", then an arc of positive curvature") : "") +
+                  (allowed == 2 ? ", then a tip arc" : "") + ")");
+    for (std::size_t a = k; a < r.sections.size(); ++a) t.length += r.sections[a].length;
+    if (arcs >= 1 && r.sections[k].curvature > 0.0) {
+      t.curvature = r.sections[k].curvature;
+      t.curved_length = r.sections[k].length;
+    }
+    if (arcs == 2 || (arcs == 1 && r.sections[k].curvature < 0.0)) {
+      t.tip_curvature = r.sections.back().curvature;
+      t.tip_length = r.sections.back().length;
+    }
+    d.tubes.push_back(t);
+    first_arc_only.push_back(arcs == 1 && r.sections[k].curvature > 0.0 && b.tip_arc);
+  }
+  // The design whose robot is `robot`, if the space makes it: encoded, clamped into the bounds
+  // and decoded, it must give the robot back. A single arc of positive curvature on a tube that
+  // may have a tip arc is read as the first arc, and where that tube then differs (the first
+  // arc's bounds exclude it), as the tip arc alone: the two make the same robot.
+  const auto bounds = designBounds(space);
+  std::string first_difference;
+  for (std::size_t round = 0; round <= d.tubes.size(); ++round) {
+    std::vector<double> x;
+    try {
+      x = encodeDesign(space, d);
+    } catch (const Error& e) {
+      throw Error(prefix + e.what());
+    }
+    for (std::size_t k = 0; k < x.size(); ++k)
+      x[k] = clamp(x[k], bounds.first[k], bounds.second[k]);
+    const Design decoded = decodeDesign(space, x);
+    int tube = -1;
+    const std::string difference = firstDifference(robotSpec(space, decoded), robot, tube);
+    if (difference.empty()) return decoded;
+    if (first_difference.empty()) first_difference = difference;
+    if (tube < 0 || !first_arc_only[static_cast<std::size_t>(tube)]) break;
+    first_arc_only[static_cast<std::size_t>(tube)] = false;  // tried both readings
+    TubeDesign& t = d.tubes[static_cast<std::size_t>(tube)];
+    std::swap(t.curvature, t.tip_curvature);
+    std::swap(t.curved_length, t.tip_length);
+  }
+  throw Error(prefix + first_difference);
+}
+
 kinematics::RobotSpec robotSpec(const DesignSpace& space, const Design& design,
                                 const std::string& name) {
   if (design.tubes.size() != space.tubes.size())

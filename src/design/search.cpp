@@ -159,8 +159,28 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   // The initial population and DE's random numbers come from the seed (pagmo's generators are
   // seeded explicitly, never from its random device).
   const auto seed = static_cast<unsigned>(options.seed & 0xffffffffu);
-  pagmo::population pop(problem, static_cast<pagmo::population::size_type>(options.population),
-                        seed);
+  if (options.initial.size() > static_cast<std::size_t>(options.population))
+    throw Error("design search: initial: " + std::to_string(options.initial.size()) +
+                " designs for a population of " + std::to_string(options.population));
+  // The initial designs' free entries, checked to decode to themselves (in the bounds: pagmo
+  // and DE work inside them).
+  std::vector<pagmo::vector_double> initial;
+  for (std::size_t i = 0; i < options.initial.size(); ++i) {
+    std::vector<double> x = encodeDesign(objective.space(), options.initial[i]);
+    for (std::size_t k = 0; k < x.size(); ++k)
+      x[k] = std::min(std::max(x[k], variables.lo[k]), variables.hi[k]);
+    if (decodeDesign(objective.space(), x).key() != options.initial[i].key())
+      throw Error("design search: initial[" + std::to_string(i) + "]: not a design of the space " +
+                  objective.space().source +
+                  " (its vector decodes to another design; see designOfRobot)");
+    pagmo::vector_double free;
+    for (std::size_t k : variables.free) free.push_back(x[k]);
+    initial.push_back(free);
+  }
+  pagmo::population pop(
+      problem, static_cast<pagmo::population::size_type>(options.population) - initial.size(),
+      seed);
+  for (const pagmo::vector_double& x : initial) pop.push_back(x);
   // One generation per evolve() call, so that the time can end the search between
   // generations; memory = true keeps the adapted F and CR across calls, so n calls of one
   // generation are one run of n generations. ftol = xtol = 0: never stop on a flat population

@@ -94,6 +94,22 @@ Design decodeDesign(const DesignSpace& space, const std::vector<double>& x);
 /// A design vector that decodes to `design` (for seeding a search and round trips).
 std::vector<double> encodeDesign(const DesignSpace& space, const Design& design);
 
+/// The design of the space that is `robot`: what seeds a search from an existing robot
+/// (SearchOptions::initial, `cannula design --init`), for instance a search of a larger space
+/// started from the best design of a smaller one. `robot` must be a robot of the space, as
+/// robotSpec() makes them: as many tubes; each tube's OD and ID a catalogue size (to 1e-9 m)
+/// that nests as decoding requires; its sections straight (optional), an arc of positive
+/// curvature, a tip arc where the space gives one (a tube with only a tip arc when its one
+/// arc has a negative curvature); its curvatures and lengths within the space's bounds, its
+/// strain limit and the rounding to 0.1 1/m and 0.1 mm; the space's material, transmission
+/// lengths, rotation limits and the transmission torsion model. A file that `cannula design`
+/// wrote in this space, or in a space that differs only by more freedom (wider bounds, tip arcs
+/// the robot does not use), qualifies. The tube names are not compared. Throws cannula::Error
+/// "<source>: not a robot of the design space <space>: tubes[i] (name): <what differs>" naming
+/// the first difference (with the nearest design's value for a section).
+Design designOfRobot(const DesignSpace& space, const kinematics::RobotSpec& robot,
+                     const std::string& source = "<robot>");
+
 /// The robot of a design: tubes named as in the space, the space's material, transmissions
 /// and rotation limits, sections [straight (length - curved_length - tip_length), curved, tip
 /// arc] (the straight one omitted when shorter than 0.1 mm, an arc when it has no length), the
@@ -308,6 +324,13 @@ struct SearchOptions {
   /// search on the real airways still gained (38 generations) and well below the stalls that
   /// ended searches (83 and 99; bench/README.md, "Real airways, a ninth time").
   int restart_after = 40;
+  /// Designs the initial population starts with (at most `population`; e.g. designOfRobot of
+  /// an existing robot): population - initial.size() designs are drawn from the seed (the
+  /// same as the first ones drawn without initial designs), then these follow, in this order.
+  /// Each must be a design of the objective's space (encodeDesign accepts it and decoding its
+  /// vector gives it back). Restarts draw around the best design as always. Empty: all drawn
+  /// from the seed.
+  std::vector<Design> initial;
 };
 
 struct SearchResult {
@@ -338,7 +361,8 @@ struct SearchResult {
 /// seed gives the same design whenever the search ends by `generations` (or `should_stop` at
 /// the same generation); a search ended by `time` stops after a number of generations that
 /// depends on the machine's speed, and returns the best design so far. Throws cannula::Error
-/// for invalid options (population below 7, generations < 0, time < 0, both unbounded).
+/// for invalid options (population below 7, generations < 0, time < 0, both unbounded, more
+/// initial designs than the population, an initial design not of the space).
 SearchResult searchDesign(Objective& objective, const SearchOptions& options);
 
 /// The default design space (environments/design/bronchoscope_3tube.yaml, built into the

@@ -346,7 +346,12 @@ void expectDecodedDesignsValid(DesignSpace s) {
     }
     // encode -> decode is the identity on decoded designs, and the robot (its spec, its file
     // read back) gives its design back.
-    EXPECT_EQ(design::decodeDesign(s, design::encodeDesign(s, d)).key(), d.key());
+    const std::vector<double> encoded = design::encodeDesign(s, d);
+    EXPECT_EQ(design::decodeDesign(s, encoded).key(), d.key());
+    for (std::size_t j = 0; j < encoded.size(); ++j) {  // where the search works
+      EXPECT_GE(encoded[j], bounds.first[j]) << j;
+      EXPECT_LE(encoded[j], bounds.second[j]) << j;
+    }
     // (The same robot: a tube with one positive arc can be the design of a first arc or of a
     // tip arc alone.)
     for (const kinematics::RobotSpec& given : {spec, back}) {

@@ -37,7 +37,6 @@
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/scene_file.hpp"
 #include "cannula/io/task_file.hpp"
-#include "cannula/io/text_file.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/kinematics/jacobian.hpp"
@@ -1428,10 +1427,7 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         so.prune = prune;
         so.restart_after = restart_after;
         for (const std::string& path : init)
-          so.initial.push_back(cd::designOfRobot(
-              space,
-              cannula::io::parseRobotSpec(cannula::io::readTextFile(path, "robot file"), path),
-              path));
+          so.initial.push_back(cd::designOfRobot(space, cannula::io::loadRobotSpec(path), path));
         cd::SearchResult r;
         {
           py::gil_scoped_release release;
@@ -1479,8 +1475,8 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       py::arg("prune") = true, py::arg("restart_after") = cd::SearchOptions{}.restart_after,
       py::arg("space") = py::none(), py::arg("init") = std::vector<std::string>{}, R"doc(
 `cannula design` from Python, in the design space of the file `space` (`cannula design
---space`; None: the built-in default space of bronchoscope-deployed 3-tube robots): self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks,
-for at most `time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
+--space`; None: the built-in default space of bronchoscope-deployed 3-tube robots):
+self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks, for at most `time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
 DesignObjective. Returns a dict: robot_yaml (the robot file of the best design; write it and
 load_robot it), solved, score, min_clearance_m, tasks ((id, stage) per task), secondary (the
 same per secondary task), secondary_solved, generations, evaluations, pruned_evaluations (those

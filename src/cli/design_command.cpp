@@ -19,7 +19,6 @@
 #include "cannula/io/atomic_file.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/task_file.hpp"
-#include "cannula/io/text_file.hpp"
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "exit_codes.hpp"
@@ -167,8 +166,7 @@ int runDesign(const DesignArgs& a) {
                 std::to_string(population));
   std::vector<design::Design> initial;
   for (const std::string& path : a.init)
-    initial.push_back(design::designOfRobot(
-        space, io::parseRobotSpec(io::readTextFile(path, "robot file"), path), "--init " + path));
+    initial.push_back(design::designOfRobot(space, io::loadRobotSpec(path), "--init " + path));
   std::shared_ptr<const kinematics::RobotModel> compare;
   if (!a.compare.empty())
     compare = std::make_shared<const kinematics::RobotModel>(io::loadRobot(a.compare));

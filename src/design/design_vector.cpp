@@ -208,10 +208,9 @@ Design decodeDesign(const DesignSpace& space, const std::vector<double>& x) {
         if (tip_kappa_q == 0 || tip_q <= 0) tip_kappa_q = tip_q = 0;
       }
       kappa_q = curvatureQuanta(clamp(v[1], b.curvature_min, b.curvature_max), strain_max);
-      curved_q = std::llround(std::min(clamp(v[2], b.curved_length_min, b.curved_length_max),
-                                       static_cast<double>(length_q) / kQuantaPerMetre) *
-                              kQuantaPerMetre);
-      curved_q = std::min(curved_q, length_q - tip_q);
+      curved_q = std::min(
+          std::llround(clamp(v[2], b.curved_length_min, b.curved_length_max) * kQuantaPerMetre),
+          length_q - tip_q);
       if (kappa_q <= 0 || curved_q <= 0) kappa_q = curved_q = 0;
     }
     t.curvature = static_cast<double>(kappa_q) / 10.0;  // correctly rounded: q / 10 1/m
@@ -252,6 +251,8 @@ std::vector<double> encodeDesign(const DesignSpace& space, const Design& design)
     }
     outer_size = t.size;
   }
+  const auto bounds = designBounds(space);
+  for (std::size_t k = 0; k < x.size(); ++k) x[k] = clamp(x[k], bounds.first[k], bounds.second[k]);
   return x;
 }
 
@@ -364,11 +365,10 @@ Design designOfRobot(const DesignSpace& space, const kinematics::RobotSpec& robo
     d.tubes.push_back(t);
     first_arc_only.push_back(arcs == 1 && r.sections[k].curvature > 0.0 && b.tip_arc);
   }
-  // The design whose robot is `robot`, if the space makes it: encoded, clamped into the bounds
-  // and decoded, it must give the robot back. A single arc of positive curvature on a tube that
+  // The design whose robot is `robot`, if the space makes it: encoded and decoded, it must
+  // give the robot back. A single arc of positive curvature on a tube that
   // may have a tip arc is read as the first arc, and where that tube then differs (the first
   // arc's bounds exclude it), as the tip arc alone: the two make the same robot.
-  const auto bounds = designBounds(space);
   std::string first_difference;
   for (std::size_t round = 0; round <= d.tubes.size(); ++round) {
     std::vector<double> x;
@@ -377,8 +377,6 @@ Design designOfRobot(const DesignSpace& space, const kinematics::RobotSpec& robo
     } catch (const Error& e) {
       throw Error(prefix + e.what());
     }
-    for (std::size_t k = 0; k < x.size(); ++k)
-      x[k] = clamp(x[k], bounds.first[k], bounds.second[k]);
     const Design decoded = decodeDesign(space, x);
     int tube = -1;
     const std::string difference = firstDifference(robotSpec(space, decoded), robot, tube);

@@ -162,13 +162,11 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   if (options.initial.size() > static_cast<std::size_t>(options.population))
     throw Error("design search: initial: " + std::to_string(options.initial.size()) +
                 " designs for a population of " + std::to_string(options.population));
-  // The initial designs' free entries, checked to decode to themselves (in the bounds: pagmo
-  // and DE work inside them).
+  // The initial designs' free entries (encodeDesign keeps them in the bounds, where pagmo and
+  // DE work), checked to decode to themselves.
   std::vector<pagmo::vector_double> initial;
   for (std::size_t i = 0; i < options.initial.size(); ++i) {
-    std::vector<double> x = encodeDesign(objective.space(), options.initial[i]);
-    for (std::size_t k = 0; k < x.size(); ++k)
-      x[k] = std::min(std::max(x[k], variables.lo[k]), variables.hi[k]);
+    const std::vector<double> x = encodeDesign(objective.space(), options.initial[i]);
     if (decodeDesign(objective.space(), x).key() != options.initial[i].key())
       throw Error("design search: initial[" + std::to_string(i) + "]: not a design of the space " +
                   objective.space().source +

@@ -306,8 +306,12 @@ std::vector<TubeTolerances> loadRobotTolerances(const std::string& path) {
   return parseRobotTolerances(readTextFile(path, "robot file"), path);
 }
 
+kinematics::RobotSpec loadRobotSpec(const std::string& path) {
+  return parseRobotSpec(readTextFile(path, "robot file"), path);
+}
+
 kinematics::RobotModel loadRobot(const std::string& path) {
-  kinematics::RobotSpec spec = parseRobotSpec(readTextFile(path, "robot file"), path);
+  kinematics::RobotSpec spec = loadRobotSpec(path);
   try {
     return kinematics::RobotModel(std::move(spec));
   } catch (const Error& e) {

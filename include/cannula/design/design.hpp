@@ -91,7 +91,9 @@ std::pair<std::vector<double>, std::vector<double>> designBounds(const DesignSpa
 /// Throws cannula::Error when x has the wrong size or a NaN entry, or the space is invalid.
 Design decodeDesign(const DesignSpace& space, const std::vector<double>& x);
 
-/// A design vector that decodes to `design` (for seeding a search and round trips).
+/// A design vector that decodes to `design` when `design` is one of the space (for seeding a
+/// search and round trips), within designBounds() (entries a design leaves unused, such as an
+/// absent tip arc's, at the nearest bound).
 std::vector<double> encodeDesign(const DesignSpace& space, const Design& design);
 
 /// The design of the space that is `robot`: what seeds a search from an existing robot

@@ -107,10 +107,15 @@ std::vector<TubeTolerances> parseRobotTolerances(const std::string& yaml_text,
 /// parseRobotTolerances on a file (errors start with the path).
 std::vector<TubeTolerances> loadRobotTolerances(const std::string& path);
 
-/// Reads and validates a robot description file (parseRobotSpec with the path as the source,
-/// then kinematics::RobotModel). Throws cannula::Error whose message starts with the path when
-/// the file cannot be opened or read, or the description is invalid; errors from the
-/// RobotModel constructor are prefixed with the path too.
+/// Reads a robot description file and parses it (parseRobotSpec with the path as the source):
+/// for callers that need the description, not a model (e.g. design::designOfRobot). Errors
+/// start with the path.
+kinematics::RobotSpec loadRobotSpec(const std::string& path);
+
+/// Reads and validates a robot description file (loadRobotSpec, then kinematics::RobotModel).
+/// Throws cannula::Error whose message starts with the path when the file cannot be opened or read,
+/// or the description is invalid; errors from the RobotModel constructor are prefixed with the path
+/// too.
 kinematics::RobotModel loadRobot(const std::string& path);
 
 /// The `length_unit` of a robot description file ("m", "cm", "mm", "um" or "in"), read without

@@ -113,6 +113,10 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
   EXPECT_EQ(k["design"], j["design"]);
   EXPECT_EQ(k["score"], j["score"]);
   EXPECT_EQ(j["restart_after"], cannula::design::SearchOptions{}.restart_after);
+  // The objective's counts default to the library's.
+  EXPECT_EQ(j["goal_attempts"], cannula::design::ObjectiveOptions{}.goal_attempts);
+  EXPECT_EQ(j["goal_restarts"], cannula::design::ObjectiveOptions{}.goal_restarts);
+  EXPECT_EQ(j["plan_iterations"], cannula::design::ObjectiveOptions{}.plan_iterations);
   EXPECT_EQ(j["restarts"], 0);  // 2 generations: too few to stall
 
   // --restart-after 1: the JSON, its history and the robot file agree on the restarts.
@@ -278,6 +282,13 @@ TEST_F(CliDesign, RefusedInputWritesNothing) {
   const cannula::test::CliResult n = run(neg);
   EXPECT_EQ(n.code, 2);
   EXPECT_NE(n.err.find("--restart-after"), std::string::npos) << n.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+
+  std::vector<std::string> restarts = args(out);
+  restarts.insert(restarts.end(), {"--goal-restarts", "-1"});
+  const cannula::test::CliResult g = run(restarts);
+  EXPECT_EQ(g.code, 2);
+  EXPECT_NE(g.err.find("--goal-restarts"), std::string::npos) << g.err;
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 

@@ -1476,7 +1476,8 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       py::arg("space") = py::none(), py::arg("init") = std::vector<std::string>{}, R"doc(
 `cannula design` from Python, in the design space of the file `space` (`cannula design
 --space`; None: the built-in default space of bronchoscope-deployed 3-tube robots):
-self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks, for at most `time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
+self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks, for at most
+`time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
 DesignObjective. Returns a dict: robot_yaml (the robot file of the best design; write it and
 load_robot it), solved, score, min_clearance_m, tasks ((id, stage) per task), secondary (the
 same per secondary task), secondary_solved, generations, evaluations, pruned_evaluations (those

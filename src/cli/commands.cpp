@@ -75,6 +75,7 @@ const std::map<std::string, const char*>& optionTypes() {
       {"--population", "INT"},
       {"--restart-after", "INT"},
       {"--goal-attempts", "INT"},
+      {"--goal-restarts", "INT"},
       {"--iterations", "INT"},
       {"--segments", "INT"},
       {"--spacing", "FLOAT"},

@@ -36,7 +36,9 @@ struct DesignArgs {
   std::vector<std::string> init;  ///< robot files the initial population starts with
   std::string time = "600", seed = "1", generations = "0";
   std::string population = std::to_string(design::SearchOptions{}.population);
-  std::string goal_attempts = "48", plan_iterations = "1500";
+  std::string goal_attempts = std::to_string(design::ObjectiveOptions{}.goal_attempts);
+  std::string goal_restarts = std::to_string(design::ObjectiveOptions{}.goal_restarts);
+  std::string plan_iterations = std::to_string(design::ObjectiveOptions{}.plan_iterations);
   std::string restart_after = std::to_string(design::SearchOptions{}.restart_after);
   bool json = false, no_prune = false;
 };
@@ -121,6 +123,7 @@ int runDesign(const DesignArgs& a) {
   const int population = parseInteger(a.population, "--population", 7, 100000);
   const int restart_after = parseInteger(a.restart_after, "--restart-after", 0, 1000000);
   const int goal_attempts = parseInteger(a.goal_attempts, "--goal-attempts", 1, 1000000);
+  const int goal_restarts = parseInteger(a.goal_restarts, "--goal-restarts", 0, 1000000);
   const int plan_iterations = parseInteger(a.plan_iterations, "--plan-iterations", 1, 100000000);
   if (time == 0.0 && generations == 0)
     throw Error("--time 0 and --generations 0: the search needs a bound (one of them)");
@@ -197,6 +200,7 @@ int runDesign(const DesignArgs& a) {
 
   design::ObjectiveOptions objective_options;
   objective_options.goal_attempts = goal_attempts;
+  objective_options.goal_restarts = goal_restarts;
   objective_options.plan_iterations = plan_iterations;
   objective_options.jobs = jobs;
   objective_options.seed = seed;
@@ -324,6 +328,7 @@ int runDesign(const DesignArgs& a) {
               {"seed", seed},
               {"population", population},
               {"goal_attempts", goal_attempts},
+              {"goal_restarts", goal_restarts},
               {"plan_iterations", plan_iterations},
               {"generations", r.generations},
               {"stopped_by", r.stopped_by},
@@ -417,9 +422,12 @@ void registerDesignCommand(CLI::App& app, Action& action) {
   sub->add_option("--compare", args->compare,
                   "a robot file to evaluate under the same objective, for comparison");
   sub->add_option("--goal-attempts", args->goal_attempts,
-                  "IK queries per task for collision-free goal configurations (default 48)");
+                  "IK queries per task for collision-free goal configurations (default " +
+                      args->goal_attempts + ")");
+  sub->add_option("--goal-restarts", args->goal_restarts,
+                  "IK restarts per goal query (>= 0; default " + args->goal_restarts + ")");
   sub->add_option("--plan-iterations", args->plan_iterations,
-                  "RRT-Connect iterations per task (default 1500)");
+                  "RRT-Connect iterations per task (default " + args->plan_iterations + ")");
   sub->add_flag("--no-prune", args->no_prune,
                 "evaluate every trial design in full (default: a trial that cannot solve as many "
                 "tasks as the design it competes with stops early; the search is the same)");

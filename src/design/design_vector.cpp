@@ -366,9 +366,9 @@ Design designOfRobot(const DesignSpace& space, const kinematics::RobotSpec& robo
     first_arc_only.push_back(arcs == 1 && r.sections[k].curvature > 0.0 && b.tip_arc);
   }
   // The design whose robot is `robot`, if the space makes it: encoded and decoded, it must
-  // give the robot back. A single arc of positive curvature on a tube that
-  // may have a tip arc is read as the first arc, and where that tube then differs (the first
-  // arc's bounds exclude it), as the tip arc alone: the two make the same robot.
+  // give the robot back. A single arc of positive curvature on a tube that may have a tip arc
+  // is read as the first arc, and where that tube then differs (the first arc's bounds exclude
+  // it), as the tip arc alone: the two make the same robot.
   std::string first_difference;
   for (std::size_t round = 0; round <= d.tubes.size(); ++round) {
     std::vector<double> x;

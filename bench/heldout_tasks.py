@@ -3,6 +3,7 @@
 
     bench/heldout_tasks.py TASKS.json CENTRELINE.json OUT.json [--sites 4] [--depths 45,75]
                            [--within MM] [--spacing MM] [--exclude OTHER.json ...]
+                           [--file-site-depths 45,75]
 
 For checking that a robot designed on TASKS.json (`cannula design`) generalises to other targets
 in the same lungs. The rules follow the data's own task construction, so the new tasks are of the
@@ -26,6 +27,13 @@ same kind:
   is dropped. The base frame: origin at the node, z the path tangent towards the site (from the
   path point 2.5 mm rootward to the one 2.5 mm siteward), x = RAS +x made orthogonal to z
   (Gram-Schmidt; RAS +y when |z . x| > 0.9), y = z x x.
+
+- With --file-site-depths L1,L2,..., tasks at the task file's own sites follow the new sites'
+  tasks (after them in OUT): for each distinct site node of the file (the node nearest each
+  task's `site`, in the file's order), a base at each of those depths by the rules above, the
+  target on the node, ids `PATIENT_fsiteK_Lmm`. These are not other targets (the sites are
+  trained on); they are for training: `cannula design --secondary-tasks` with the file's sites
+  reached from other bases (bench/README.md, "a fifteenth time").
 
 OUT.json has the layout `cannula tasks` and `cannula design` read (`units` mm, `mesh` made
 absolute, tasks with `id`, `base_pose`, `target`, plus `site`, `difficulty_level_mm` and
@@ -74,11 +82,14 @@ def main():
                     help="least distance (mm) of a new site from the others and the file's")
     ap.add_argument("--exclude", action="append", default=[],
                     help="a task file whose sites the new sites keep --spacing away from (repeatable)")
+    ap.add_argument("--file-site-depths", default="",
+                    help="also tasks at the task file's own sites, with bases at these depths (mm)")
     a = ap.parse_args()
     doc = json.load(open(a.tasks))
     cl = json.load(open(a.centreline))
     nodes = cl["nodes"]
     depths = [float(x) for x in a.depths.split(",") if x]
+    file_site_depths = [float(x) for x in a.file_site_depths.split(",") if x]
 
     # Shortest-path distances and parents towards the root (the file's own `parent` tree).
     root = cl["root"]
@@ -140,14 +151,20 @@ def main():
 
     patient = doc.get("patient", os.path.splitext(os.path.basename(a.tasks))[0])
     tasks = []
-    for i, site in enumerate(chosen):
+    file_nodes = []
+    for k in site_nodes:
+        if k not in file_nodes:
+            file_nodes.append(k)
+    for i, site, site_depths, name in (
+            [(i, k, depths, "site") for i, k in enumerate(chosen)] +
+            [(i, k, file_site_depths, "fsite") for i, k in enumerate(file_nodes)]):
         path = path_to_root(site)  # site first
         xyz = [nodes[k]["xyz"] for k in path]
         s = [0.0]
         for k in range(1, len(xyz)):
             s.append(s[-1] + dist(xyz[k - 1], xyz[k]))
         previous = None
-        for depth in depths:
+        for depth in site_depths:
             j = next((k for k in range(len(s)) if s[k] >= depth), None)
             if j is None:
                 continue
@@ -164,7 +181,7 @@ def main():
             y = [z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]]
             pose = [[x[r], y[r], z[r], origin[r]] for r in range(3)] + [[0.0, 0.0, 0.0, 1.0]]
             tasks.append({
-                "id": "%s_site%d_%dmm" % (patient, i + 1, int(round(depth))),
+                "id": "%s_%s%d_%dmm" % (patient, name, i + 1, int(round(depth))),
                 "difficulty_level_mm": depth,
                 "base_pose": [[round(v, 6) for v in row] for row in pose],
                 "target": [round(v, 3) for v in nodes[site]["xyz"]],
@@ -177,7 +194,8 @@ def main():
     out["tasks"] = tasks
     with open(a.out, "w") as f:
         json.dump(out, f, indent=1)
-    print("%s: %d tasks at %d sites" % (a.out, len(tasks), len(chosen)))
+    print("%s: %d tasks at %d sites" % (a.out, len(tasks),
+                                       len(chosen) + (len(file_nodes) if file_site_depths else 0)))
 
 
 if __name__ == "__main__":

@@ -152,3 +152,40 @@ def test_within_keeps_sites_near_the_task_files(tmp_path):
         # The deepest candidate comes first: the +x bronchus's end (180 mm deep) when anywhere
         # goes; within 20 mm of the task sites only the -x bronchus between them is left.
         assert any(s[0] > 0 for s in sites) == (within == math.inf)
+
+
+def test_file_site_depths_add_the_files_own_sites_after_the_new_ones(tmp_path):
+    cl, ends = tree()
+    site = cl["nodes"][ends[0]]["xyz"]  # the end of the -x bronchus, 90 mm past the fork
+    pose = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+    # Two tasks at that one site (a repeated site gives its tasks once).
+    tasks = {"patient": "synth", "units": "mm", "tasks": [
+        {"id": "synth_start%d_30mm" % k, "site": site, "target": site, "base_pose": pose}
+        for k in (1, 2)]}
+    (tmp_path / "tasks.json").write_text(json.dumps(tasks))
+    (tmp_path / "centreline.json").write_text(json.dumps(cl))
+    docs = {}
+    for extra in ([], ["--file-site-depths", "40,70"]):
+        out = tmp_path / ("out%d.json" % len(extra))
+        subprocess.run([sys.executable, SCRIPT, str(tmp_path / "tasks.json"),
+                        str(tmp_path / "centreline.json"), str(out)] + extra,
+                       check=True, capture_output=True)
+        docs[len(extra)] = json.loads(out.read_text())["tasks"]
+    plain, more = docs[0], docs[2]
+    assert plain and more[:len(plain)] == plain  # the new sites' tasks unchanged, first
+    own = more[len(plain):]
+    assert [t["id"] for t in own] == ["synth_fsite1_40mm", "synth_fsite1_70mm"]
+    d = (-math.sin(math.radians(30)), 0.0, -math.cos(math.radians(30)))  # the -x bronchus
+    for t, depth in zip(own, (40.0, 70.0)):
+        assert t["target"] == [round(v, 3) for v in site] and t["site"] == site
+        assert t["difficulty_level_mm"] == depth
+        # Nodes 1 mm apart along the bronchus, 2 mm wide or more up to 52 mm past the fork: the
+        # base is the first node at or past `depth` mm back from the site (the next one when
+        # the summed spacings round below it), on the bronchus, its z axis along the bronchus
+        # towards the site.
+        s = t["centreline_arclength_mm"]
+        assert depth <= s < depth + 1.5
+        origin = [t["base_pose"][r][3] for r in range(3)]
+        assert math.dist(origin, [p - s * c for p, c in zip(site, d)]) < 1e-3
+        z = [t["base_pose"][r][2] for r in range(3)]
+        assert sum(p * q for p, q in zip(z, d)) > 0.999

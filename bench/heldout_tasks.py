@@ -194,8 +194,9 @@ def main():
     out["tasks"] = tasks
     with open(a.out, "w") as f:
         json.dump(out, f, indent=1)
-    print("%s: %d tasks at %d sites" % (a.out, len(tasks),
-                                       len(chosen) + (len(file_nodes) if file_site_depths else 0)))
+    # Sites that kept at least one task (a file site whose every depth was dropped counts not).
+    sites = {t["id"].rsplit("_", 1)[0] for t in tasks}
+    print("%s: %d tasks at %d sites" % (a.out, len(tasks), len(sites)))
 
 
 if __name__ == "__main__":

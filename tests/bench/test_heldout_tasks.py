@@ -53,9 +53,10 @@ def made(tmp_path):
     (tmp_path / "tasks.json").write_text(json.dumps(tasks))
     (tmp_path / "centreline.json").write_text(json.dumps(cl))
     out = tmp_path / "held.json"
-    subprocess.run([sys.executable, SCRIPT, str(tmp_path / "tasks.json"),
-                    str(tmp_path / "centreline.json"), str(out), "--sites", "3"], check=True,
-                   capture_output=True)
+    run = subprocess.run([sys.executable, SCRIPT, str(tmp_path / "tasks.json"),
+                          str(tmp_path / "centreline.json"), str(out), "--sites", "3"],
+                         check=True, capture_output=True, text=True)
+    (tmp_path / "summary.txt").write_text(run.stdout)
     return cl, ends, site, json.loads(out.read_text()), tmp_path
 
 
@@ -75,6 +76,9 @@ def test_sites_are_new_wide_enough_and_as_deep(made):
         for b in sites:
             assert a == b or math.dist(a, b) >= 10.0
     assert len({t["id"] for t in doc["tasks"]}) == len(doc["tasks"])
+    # The summary line counts the tasks written and the sites that kept one.
+    assert (tmp / "summary.txt").read_text().strip() == "%s: %d tasks at %d sites" % (
+        tmp / "held.json", len(doc["tasks"]), len(sites))
 
 
 def test_bases_lie_at_the_depths_in_the_trachea_rule_and_frames_follow_the_path(made):
@@ -189,3 +193,27 @@ def test_file_site_depths_add_the_files_own_sites_after_the_new_ones(tmp_path):
         assert math.dist(origin, [p - s * c for p, c in zip(site, d)]) < 1e-3
         z = [t["base_pose"][r][2] for r in range(3)]
         assert sum(p * q for p, q in zip(z, d)) > 0.999
+
+
+def test_summary_counts_only_the_sites_that_kept_a_task(tmp_path):
+    cl, ends = tree()
+    site = cl["nodes"][ends[0]]["xyz"]  # 190 mm of centreline from the root
+    pose = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+    tasks = {"patient": "synth", "units": "mm", "tasks": [
+        {"id": "synth_start1_30mm", "site": site, "target": site, "base_pose": pose}]}
+    (tmp_path / "tasks.json").write_text(json.dumps(tasks))
+    (tmp_path / "centreline.json").write_text(json.dumps(cl))
+    lines = {}
+    for depths in ("40", "500"):  # a path 190 mm long: no base 500 mm back
+        out = tmp_path / ("out%s.json" % depths)
+        run = subprocess.run([sys.executable, SCRIPT, str(tmp_path / "tasks.json"),
+                              str(tmp_path / "centreline.json"), str(out),
+                              "--file-site-depths", depths],
+                             check=True, capture_output=True, text=True)
+        doc = json.loads(out.read_text())["tasks"]
+        lines[depths] = run.stdout.strip()
+        own = [t for t in doc if "_fsite" in t["id"]]
+        assert len(own) == (1 if depths == "40" else 0)
+        new_sites = {t["id"].rsplit("_", 1)[0] for t in doc if "_fsite" not in t["id"]}
+        assert lines[depths] == "%s: %d tasks at %d sites" % (out, len(doc),
+                                                                len(new_sites) + len(own))

@@ -61,6 +61,26 @@ def p95(v):
     return v[max(0, math.ceil(0.95 * len(v)) - 1)] if v else float("nan")
 
 
+def wilson(k, n, z=1.959964):
+    """The Wilson score interval (default 95 %) of a success rate of k in n: the rates p0 for which
+    k / n lies within z standard errors sqrt(p0 (1 - p0) / n) of p0. How far a rate measured on n
+    tasks may lie from the rate on many more such tasks (the tasks a sample of them; the search and
+    the planner's seeds fixed). (nan, nan) for n = 0."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def share(k, n):
+    """'k / n (r %, 95 % interval a-b %)': a success rate with its Wilson interval."""
+    lo, hi = wilson(k, n)
+    return "%d / %d (%.0f %%, 95 %% interval %.0f-%.0f %%)" % (k, n, 100.0 * k / n, 100.0 * lo,
+                                                               100.0 * hi)
+
+
 def path_deviation(centreline, task):
     """The largest distance (mm) of a task's centreline path (`path_node_ids`) from the straight
     segment between its base origin and its target; None without the path."""
@@ -573,7 +593,7 @@ class Report:
                     tot, n = tot + k, n + len(rs)
                     if rs:
                         shares.append(k / len(rs))
-                row.append("%d / %d (%.0f %%)" % (tot, n, 100.0 * tot / n) if n else "-")
+                row.append(share(tot, n) if n else "-")
                 row.append("%.0f %%" % (100.0 * sum(shares) / len(shares)) if shares else "-")
                 rows.append(row)
             self.md.append(what)
@@ -717,8 +737,10 @@ class Report:
                 k = solved(rs)
                 what = ("%d Med-MPD tasks" % len(rs)) if not kind(label) else \
                     ("%d %s" % (len(rs), kind(label)))
+                lo, hi = wilson(k, len(rs))
                 self.headline.append(["Real airways (%s, %s, 5 s)" % (name, what),
-                                      "%d of %d tasks solved (%.0f %%)" % (k, len(rs), 100.0 * k / len(rs))])
+                                      "%d of %d tasks solved (%.0f %%; 95 %% interval %.0f-%.0f %%)"
+                                      % (k, len(rs), 100.0 * k / len(rs), 100.0 * lo, 100.0 * hi)])
 
     def secondary_text(self):
         """How the design searches used secondary tasks (`cannula design --secondary-tasks`)."""

@@ -82,3 +82,20 @@ def test_report_only_refuses_a_folder_without_a_page_at_once(tmp_path):
     assert r.returncode == 2, r.stderr
     assert "--only needs an existing" in r.stderr and "benchmarks.md" in r.stderr
     assert not out.exists()
+
+
+def test_wilson_interval_bounds_are_the_rates_k_over_n_lies_z_standard_errors_from():
+    z = 1.959964
+    for k, n in ((13, 32), (1, 8), (50, 75), (7, 40)):
+        lo, hi = report_plots.wilson(k, n)
+        p = k / n
+        assert lo < p < hi
+        for p0 in (lo, hi):  # (p - p0)^2 = z^2 p0 (1 - p0) / n at both ends
+            assert math.isclose((p - p0) ** 2, z * z * p0 * (1 - p0) / n, rel_tol=1e-9)
+    # No success: from 0 to z^2 / (n + z^2); all successes: the mirror image.
+    lo, hi = report_plots.wilson(0, 32)
+    assert lo == 0.0 and math.isclose(hi, z * z / (32 + z * z))
+    lo, hi = report_plots.wilson(32, 32)
+    assert math.isclose(lo, 32 / (32 + z * z)) and hi == 1.0
+    assert all(math.isnan(v) for v in report_plots.wilson(0, 0))
+    assert report_plots.share(13, 32) == "13 / 32 (41 %, 95 % interval 26-58 %)"

@@ -194,7 +194,7 @@ def main():
     out["tasks"] = tasks
     with open(a.out, "w") as f:
         json.dump(out, f, indent=1)
-    # Sites that kept at least one task (a file site whose every depth was dropped counts not).
+    # Sites that kept at least one task (a file site whose every depth was dropped does not count).
     sites = {t["id"].rsplit("_", 1)[0] for t in tasks}
     print("%s: %d tasks at %d sites" % (a.out, len(tasks), len(sites)))
 

@@ -64,8 +64,9 @@ def p95(v):
 def wilson(k, n, z=1.959964):
     """The Wilson score interval (default 95 %) of a success rate of k in n: the rates p0 for which
     k / n lies within z standard errors sqrt(p0 (1 - p0) / n) of p0. How far a rate measured on n
-    tasks may lie from the rate on many more such tasks (the tasks a sample of them; the search and
-    the planner's seeds fixed). (nan, nan) for n = 0."""
+    tasks may lie from the rate on many more tasks of the same kind, taking the n tasks as a random
+    sample of them (the design, the search's and the planner's seeds fixed). (nan, nan) for
+    n = 0."""
     if n <= 0:
         return float("nan"), float("nan")
     p = k / n

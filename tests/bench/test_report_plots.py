@@ -99,3 +99,30 @@ def test_wilson_interval_bounds_are_the_rates_k_over_n_lies_z_standard_errors_fr
     assert math.isclose(lo, 32 / (32 + z * z)) and hi == 1.0
     assert all(math.isnan(v) for v in report_plots.wilson(0, 0))
     assert report_plots.share(13, 32) == "13 / 32 (41 %, 95 % interval 26-58 %)"
+
+
+def test_real_airway_rates_carry_their_interval_in_the_table_and_the_headline(tmp_path):
+    """A real-airways section rendered from a work folder of 2 patients (3 of 8 tasks solved):
+    the 'all' column and the headline row give the rate with the Wilson interval of 3 in 8."""
+    airways = tmp_path / "airways"
+    work = tmp_path / "work"
+    (work / "real" / "shipped").mkdir(parents=True)
+    (work / "machine.txt").write_text("airways=%s\ndate=2026-12-24\n" % airways)
+    for pat, solved in (("patient1", 2), ("patient2", 1)):
+        (airways / "medmpd" / pat).mkdir(parents=True)
+        (airways / "medmpd" / pat / "tasks.json").write_text('{"tasks": []}')
+        d = work / "real" / "shipped" / pat
+        d.mkdir()
+        rows = ["id,status,reason,plan_time_s,goal_states"]
+        for i in range(4):
+            ok = i < solved
+            rows.append("%s_t%d,%s,%s,0.5,%d" % (pat, i, "solved" if ok else "unsolved",
+                                                 "" if ok else "goals_touch_wall", 1 if ok else 0))
+        (d / "summary.csv").write_text("\n".join(rows) + "\n")
+    page = report_plots.Report(str(work), str(tmp_path / "out"), plots=False)
+    page.real_airways()
+    lo, hi = report_plots.wilson(3, 8)
+    interval = "95 %% interval %.0f-%.0f %%" % (100 * lo, 100 * hi)
+    assert "| 3 / 8 (38 %%, %s) |" % interval in "\n".join(page.md)
+    assert page.headline == [["Real airways (bronchial (shipped), 8 Med-MPD tasks, 5 s)",
+                              "3 of 8 tasks solved (38 %%; %s)" % interval]]

@@ -75,11 +75,15 @@ def wilson(k, n, z=1.959964):
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def interval(k, n):
+    """'95 % interval a-b %': the Wilson interval of k in n, in percent."""
+    lo, hi = wilson(k, n)
+    return "95 %% interval %.0f-%.0f %%" % (100.0 * lo, 100.0 * hi)
+
+
 def share(k, n):
     """'k / n (r %, 95 % interval a-b %)': a success rate with its Wilson interval."""
-    lo, hi = wilson(k, n)
-    return "%d / %d (%.0f %%, 95 %% interval %.0f-%.0f %%)" % (k, n, 100.0 * k / n, 100.0 * lo,
-                                                               100.0 * hi)
+    return "%d / %d (%.0f %%, %s)" % (k, n, 100.0 * k / n, interval(k, n))
 
 
 def path_deviation(centreline, task):
@@ -738,10 +742,9 @@ class Report:
                 k = solved(rs)
                 what = ("%d Med-MPD tasks" % len(rs)) if not kind(label) else \
                     ("%d %s" % (len(rs), kind(label)))
-                lo, hi = wilson(k, len(rs))
                 self.headline.append(["Real airways (%s, %s, 5 s)" % (name, what),
-                                      "%d of %d tasks solved (%.0f %%; 95 %% interval %.0f-%.0f %%)"
-                                      % (k, len(rs), 100.0 * k / len(rs), 100.0 * lo, 100.0 * hi)])
+                                      "%d of %d tasks solved (%.0f %%; %s)"
+                                      % (k, len(rs), 100.0 * k / len(rs), interval(k, len(rs)))])
 
     def secondary_text(self):
         """How the design searches used secondary tasks (`cannula design --secondary-tasks`)."""

@@ -203,7 +203,6 @@ def test_summary_counts_only_the_sites_that_kept_a_task(tmp_path):
         {"id": "synth_start1_30mm", "site": site, "target": site, "base_pose": pose}]}
     (tmp_path / "tasks.json").write_text(json.dumps(tasks))
     (tmp_path / "centreline.json").write_text(json.dumps(cl))
-    lines = {}
     for depths in ("40", "500"):  # a path 190 mm long: no base 500 mm back
         out = tmp_path / ("out%s.json" % depths)
         run = subprocess.run([sys.executable, SCRIPT, str(tmp_path / "tasks.json"),
@@ -211,9 +210,8 @@ def test_summary_counts_only_the_sites_that_kept_a_task(tmp_path):
                               "--file-site-depths", depths],
                              check=True, capture_output=True, text=True)
         doc = json.loads(out.read_text())["tasks"]
-        lines[depths] = run.stdout.strip()
         own = [t for t in doc if "_fsite" in t["id"]]
         assert len(own) == (1 if depths == "40" else 0)
         new_sites = {t["id"].rsplit("_", 1)[0] for t in doc if "_fsite" not in t["id"]}
-        assert lines[depths] == "%s: %d tasks at %d sites" % (out, len(doc),
-                                                                len(new_sites) + len(own))
+        assert run.stdout.strip() == "%s: %d tasks at %d sites" % (out, len(doc),
+                                                                 len(new_sites) + len(own))

@@ -196,7 +196,11 @@ int TipGoal::addSamples(int count, int max_attempts, double time,
     Configuration seed = kinematics::randomConfiguration(model, rng_, kPi);
     const kinematics::IkResult r =
         (attempts_ == 1 ? solver_ : single_start_).solve(base_target_, seed);
-    if (r.status != kinematics::IkStatus::Converged) continue;
+    // The IK converges to a tighter tolerance than the target's (planning_context.cpp); an
+    // answer it could not bring that close may still lie within the target's tolerance (a
+    // target at the edge of the workspace): the goal region decides (isSatisfied below), as
+    // the diagnosis and the design objective do.
+    if (r.status == kinematics::IkStatus::InvalidInput) continue;
     ob::State* s = si_->allocState();
     space_->fromConfiguration(r.q, s);
     space_->enforceBounds(s);

@@ -9,12 +9,15 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <random>
 #include <thread>
 #include <vector>
 
 #include "cannula/error.hpp"
 #include "cannula/io/task_file.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
+#include "cannula/kinematics/inverse_kinematics.hpp"
+#include "cannula/kinematics/sampling.hpp"
 #include "cannula/planning/ompl_context.hpp"
 #include "cannula/planning/ompl_setup.hpp"
 #include "cannula/planning/planner.hpp"
@@ -487,6 +490,50 @@ TEST_F(Planner, TheContextRefusesAnInvalidRequestNamingTheField) {
   r.target.tolerance = 1e-3;
   r.planner = "dijkstra";
   EXPECT_THROW(planning::PlanningContext(s, r), Error);
+}
+
+// A target at the edge of the workspace, which the IK brings within the target's tolerance
+// (1 mm) but never within its own, tighter one (planning_context.cpp: 0.1 of the tolerance, at
+// most 10 um): its closest answers are goal states all the same. The premise is checked first
+// (no IK query converges, some reach within the tolerance), then the query is planned in the
+// deterministic mode and its last vertex checked by forward kinematics alone.
+TEST_F(Planner, GoalsWithinTheTargetsToleranceCountWhereTheIkCannotConverge) {
+  const environment::Scene s = environment::Scene::load(
+      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/bronchial_tree_bronchial.yaml");
+  const Eigen::Vector3d target(-13.777e-3, 0.0, 160e-3);  // world frame, m
+  const double tolerance = 1e-3;
+  kinematics::IkOptions ik;
+  ik.position_tolerance = std::min(1e-5, 0.1 * tolerance);
+  const kinematics::IkSolver solver(s.robot(), ik);
+  kinematics::IkTarget base_target;
+  base_target.position = s.worldFromBase().inverse() * target;
+  std::mt19937_64 rng(7);
+  int within = 0;
+  for (int k = 0; k < 40; ++k) {
+    const kinematics::IkResult q =
+        solver.solve(base_target, kinematics::randomConfiguration(s.robot(), rng, kPi));
+    ASSERT_NE(q.status, kinematics::IkStatus::Converged) << "query " << k;
+    within += q.position_error <= tolerance ? 1 : 0;
+  }
+  ASSERT_GT(within, 0) << "no IK answer within the tolerance: the premise does not hold";
+
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = target;
+  r.target.tolerance = tolerance;
+  r.time = 120.0;  // a safety net only: the counts below end the query
+  r.max_iterations = 1000;
+  r.goal_attempts = 200;
+  const PlanResult p = planning::plan(s, r);
+  ASSERT_EQ(p.status, PlanStatus::Solved) << p.message << " " << p.failure.explanation;
+  EXPECT_GE(p.goal_states, 1);
+  kinematics::KinematicsData data(s.robot());
+  const kinematics::FkResult fk = kinematics::forwardKinematics(s.robot(), data, p.path.back());
+  ASSERT_EQ(fk.status, kinematics::FkStatus::Ok);
+  const double error = (s.worldFromBase() * fk.tip.translation() - target).norm();
+  EXPECT_LE(error, tolerance);
+  EXPECT_GT(error, ik.position_tolerance);  // a goal the IK did not converge to
+  EXPECT_TRUE(snapFree(s.robot(), p.path));
 }
 
 /// The hardest shipped synthetic task: a generation-4 target behind a turn into another plane,

@@ -90,14 +90,14 @@ class SnapFreeMotionValidator : public ompl::base::MotionValidator {
 /// The goal region of a tip target: a state satisfies it when its canonical tip is within
 /// `tolerance` of the target point and (with a direction) its tip tangent within
 /// `angular_tolerance` of the direction. Goal states are sampled through the IK
-/// (kinematics::IkSolver from random configurations; each solution kept when it satisfies the
-/// region, is a valid state and is not within 1e-4 (m, the state space's metric) of a goal
-/// state already found): sampleGoal() hands out the states found so far by addSamples(), in
-/// turn. The first IK query uses the given solver (its start table and restarts find a first
-/// solution fast); the later ones start from their random seed alone (a copy of the solver's
-/// options without table and restarts), because the solver's table and restarts are the same
-/// for every query of one target and would give the same few solutions again and again. Thread
-/// safe.
+/// (kinematics::IkSolver from random configurations; each answer, converged or only the closest the
+/// IK found, kept when it satisfies the region, is a valid state and is not within 1e-4 (m, the
+/// state space's metric) of a goal state already found): sampleGoal() hands out the states found so
+/// far by addSamples(), in turn. The first IK query uses the given solver (its start table and
+/// restarts find a first solution fast); the later ones start from their random seed alone (a copy
+/// of the solver's options without table and restarts), because the solver's table and restarts are
+/// the same for every query of one target and would give the same few solutions again and again.
+/// Thread safe.
 class TipGoal : public ompl::base::GoalSampleableRegion {
  public:
   /// The solver must outlive the goal. Throws cannula::Error on an invalid target.

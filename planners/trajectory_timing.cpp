@@ -167,6 +167,12 @@ Trajectory timeParametrize(const RobotModel& model, const PathCheck& check,
     throw Error("trajectory options: backbone_spacing: expected a finite number >= 0, got " +
                 shortest(options.backbone_spacing));
   }
+  if (options.backbone_spacing > 0.0 &&
+      (!options.world_from_base || !options.world_from_base->matrix().allFinite()))
+    throw Error(
+        "trajectory options: world_from_base: expected the scene's world <- base pose "
+        "(Scene::worldFromBase()) for the backbone points, got " +
+        std::string(options.world_from_base ? "a pose with a NaN or infinity" : "none"));
   for (std::size_t i = 0; i < check.checked.size(); ++i) {
     model.requireConfiguration(check.checked[i].q,
                                ("path check: checked[" + std::to_string(i) + "].q").c_str());
@@ -247,6 +253,7 @@ Trajectory timeParametrize(const RobotModel& model, const PathCheck& check,
   }
 
   if (options.backbone_spacing > 0.0) {
+    const Eigen::Isometry3d& world_from_base = *options.world_from_base;
     kinematics::KinematicsData data(model);
     for (std::size_t i = 0; i < out.waypoints.size(); ++i) {
       Waypoint& w = out.waypoints[i];
@@ -260,7 +267,7 @@ Trajectory timeParametrize(const RobotModel& model, const PathCheck& check,
       }
       for (const kinematics::BackbonePoint& b :
            kinematics::sampleBackbone(model, data, options.backbone_spacing)) {
-        w.backbone.push_back(options.world_from_base * b.frame.translation());
+        w.backbone.push_back(world_from_base * b.frame.translation());
       }
     }
   }

@@ -64,6 +64,11 @@ void requireValid(const ValidityOptions& o) {
   if (o.min_margin > 1.0)
     throw Error("min_margin: expected at most 1 (the margin never exceeds 1), got " +
                 std::to_string(o.min_margin));
+  try {
+    kinematics::requireValid(o.follow);
+  } catch (const Error& e) {
+    throw Error(std::string("follow.") + e.what());
+  }
 }
 
 const char* toString(StateStatus s) {

@@ -19,6 +19,7 @@ cannula_test(test_shape cannula_io cannula_kinematics)
 cannula_test(test_stability cannula_io cannula_kinematics)
 cannula_test(test_extreme_cases cannula_io cannula_kinematics)
 cannula_test(test_jacobian cannula_io cannula_kinematics)
+cannula_test(test_kinematics_contracts cannula_kinematics)
 cannula_test(test_cosserat cannula_io cannula_kinematics)
 # The Cosserat workspace (a detail type of the library) is inspected by some tests.
 target_include_directories(test_cosserat PRIVATE ${PROJECT_SOURCE_DIR}/src/kinematics)

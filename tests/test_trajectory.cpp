@@ -292,6 +292,27 @@ TEST(TrajectoryTiming, RefusesInvalidOrUnrecordedChecks) {
   std::vector<Configuration> moved = f.vertices;
   moved[1].rotation[0] += 0.1;
   EXPECT_THROW(timeParametrize(model, f.check, moved, JointLimits{}), Error);
+  // Backbone points need the base's pose in the world (the tips are in the world frame): no
+  // silent identity.
+  TrajectoryOptions options;
+  options.backbone_spacing = 0.002;
+  for (const bool nan : {false, true}) {
+    if (nan) {
+      Eigen::Isometry3d pose = f.scene.worldFromBase();
+      pose.translation().x() = std::nan("");
+      options.world_from_base = pose;
+    }
+    try {
+      timeParametrize(model, f.check, f.vertices, JointLimits{}, options);
+      ADD_FAILURE() << "expected cannula::Error";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("world_from_base"), std::string::npos) << e.what();
+    }
+  }
+  options.world_from_base = f.scene.worldFromBase();
+  EXPECT_FALSE(timeParametrize(model, f.check, f.vertices, JointLimits{}, options)
+                   .waypoints.front()
+                   .backbone.empty());
 }
 
 // --- export and import --------------------------------------------------------------------------

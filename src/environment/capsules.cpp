@@ -42,6 +42,7 @@ const std::vector<kinematics::Link>& chainPieces(const kinematics::RobotModel& m
   if (!(max_capsule_length > 0.0) || !std::isfinite(max_capsule_length))
     throw Error("max_capsule_length: expected a positive finite length, got " +
                 std::to_string(max_capsule_length));
+  kinematics::requireDataOf(model, data);
   const std::vector<kinematics::Link>& backbone = kinematics::backbonePieces(model, data);
   if (data.link_frames.size() != backbone.size() + 1 ||
       data.link_curvature.size() < backbone.size())

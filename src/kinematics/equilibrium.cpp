@@ -2,6 +2,8 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
+#include <sstream>
+#include <string>
 #include <unsupported/Eigen/Polynomials>
 
 #include "cannula/error.hpp"
@@ -155,8 +157,23 @@ double stabilityMargin(const TorsionProblem& problem, const TubeVector& psi) {
   return std::min(1.0, detail::smallestSymmetricEigenvalue(h));
 }
 
+void requireValid(const SolverOptions& options) {
+  auto positive = [](double value, const char* field) {
+    if (value > 0.0 && std::isfinite(value)) return;
+    std::ostringstream m;
+    m << "solver." << field << ": expected a positive finite angle (rad), got " << value;
+    throw Error(m.str());
+  };
+  positive(options.tolerance, "tolerance");
+  positive(options.max_step, "max_step");
+  if (options.max_iterations < 1)
+    throw Error("solver.max_iterations: expected at least 1, got " +
+                std::to_string(options.max_iterations));
+}
+
 SolveResult solveEquilibrium(const TorsionProblem& problem, const TubeVector& psi0,
                              const SolverOptions& options) {
+  requireValid(options);
   const int n = problem.size();
   SolveResult result;
   result.psi = psi0;

@@ -23,6 +23,19 @@ KinematicsData::KinematicsData(const RobotModel& model) {
   }
 }
 
+void requireDataOf(const RobotModel& model, const KinematicsData& data) {
+  if (data.psi.size() != static_cast<Eigen::Index>(model.tubeCount()))
+    throw Error("data: expected kinematics data of this robot (" +
+                std::to_string(model.tubeCount()) + " tubes), got data for " +
+                std::to_string(data.psi.size()));
+  const bool cosserat = model.torsion() == TorsionModel::Cosserat;
+  if (cosserat != data.cosserat.allocated())
+    throw Error(std::string("data: expected kinematics data of this robot (") +
+                (cosserat ? "the Cosserat model" : "a seed torsion model") + "), got data made for " +
+                (cosserat ? "a seed torsion model" : "the Cosserat model") +
+                ": construct it as KinematicsData(model)");
+}
+
 const char* toString(FkStatus status) {
   switch (status) {
     case FkStatus::Ok:
@@ -37,6 +50,13 @@ const char* toString(FkStatus status) {
 
 SolveResult solveAt(const RobotModel& model, KinematicsData& data, const Configuration& q,
                     const TubeVector& psi0, const SolverOptions& options) {
+  requireDataOf(model, data);
+  model.requireConfiguration(q, "q");
+  if (psi0.size() != static_cast<Eigen::Index>(model.tubeCount()) || !psi0.allFinite())
+    throw Error("psi0: expected " + std::to_string(model.tubeCount()) +
+                " finite equilibrium angles (rad), got " + std::to_string(psi0.size()) +
+                (psi0.allFinite() ? "" : " with a NaN or infinity"));
+  requireValid(options);
   if (model.torsion() == TorsionModel::Cosserat)
     return solveCosserat(model, data, q, psi0, options);
   computeLinks(model, q.translation, data.links);
@@ -52,6 +72,10 @@ SolveResult solveAt(const RobotModel& model, KinematicsData& data, const Configu
 
 Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
                                const TubeVector& psi) {
+  requireDataOf(model, data);
+  if (psi.size() != static_cast<Eigen::Index>(model.tubeCount()))
+    throw Error("psi: expected one equilibrium angle per tube (" +
+                std::to_string(model.tubeCount()) + "), got " + std::to_string(psi.size()));
   if (model.torsion() == TorsionModel::Cosserat) return cosseratShape(model, data, psi);
   const int n = model.tubeCount();
   TubeVector cs(n), sn(n);
@@ -85,6 +109,7 @@ Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
 
 FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const Configuration& q,
                            const SolverOptions& options) {
+  requireDataOf(model, data);
   FkResult result;
   const LimitCheck limits = model.checkLimits(q);  // throws on size or NaN
   if (!limits.ok) {
@@ -123,6 +148,7 @@ FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const 
 }
 
 double stabilityMargin(const RobotModel& model, KinematicsData& data, const TubeVector& psi) {
+  requireDataOf(model, data);
   switch (model.torsion()) {
     case TorsionModel::Rigid:
       return 1.0;
@@ -133,17 +159,6 @@ double stabilityMargin(const RobotModel& model, KinematicsData& data, const Tube
   }
   return stabilityMargin(data.problem, psi);
 }
-
-namespace {
-
-void requireDataOf(const RobotModel& model, const KinematicsData& data) {
-  if (data.psi.size() != static_cast<Eigen::Index>(model.tubeCount()))
-    throw Error("data: expected kinematics data of this robot (" +
-                std::to_string(model.tubeCount()) + " tubes), got data for " +
-                std::to_string(data.psi.size()));
-}
-
-}  // namespace
 
 const std::vector<Link>& backbonePieces(const RobotModel& model, const KinematicsData& data) {
   return model.torsion() == TorsionModel::Cosserat ? data.pieces : data.links;

@@ -24,6 +24,7 @@ const char* toString(IkStatus status) {
 }
 
 Configuration projectToLimits(const RobotModel& model, const Configuration& q) {
+  model.requireConfiguration(q, "q");
   Configuration out = q;
   const int n = model.tubeCount();
   for (int i = 0; i < n; ++i) {
@@ -223,6 +224,20 @@ bool checkInputs(const RobotModel& model, const IkTarget& target, const Configur
       !(options.max_translation_step > 0.0) || !(options.max_rotation_step > 0.0) ||
       !(options.max_psi_jump > 0.0)) {
     invalid("ik options: expected positive tolerances, weights, steps and time budget", result);
+    return false;
+  }
+  if (!(options.min_margin >= 0.0 && options.min_margin <= 1.0)) {
+    std::ostringstream m;
+    m << "ik options: min_margin: expected a stability margin in [0, 1] (the margin never "
+         "exceeds 1), got "
+      << options.min_margin;
+    invalid(m.str(), result);
+    return false;
+  }
+  if (options.table_candidates < 0) {
+    invalid("ik options: table_candidates: expected at least 0, got " +
+                std::to_string(options.table_candidates),
+            result);
     return false;
   }
   try {

@@ -1,6 +1,7 @@
 #include "cannula/kinematics/jacobian.hpp"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -15,6 +16,10 @@ using PsiJacobian = EquilibriumJacobian;
 using ParamJacobian = Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 2 * kMaxTubes>;
 
 using detail::hat;
+
+/// m: the slack of backboneJacobian's range check at either end of the backbone (the 1e-12 m
+/// of RobotModel::checkLimits).
+constexpr double kArcLengthSlack = 1e-12;
 
 // d(link length)/dp_i: the transition ending the link moves with its tube, the one beginning it
 // too; the base (tube -1) does not move.
@@ -55,6 +60,7 @@ bool solvePositiveDefinite(const TubeMatrix& h, const PsiJacobian& b, PsiJacobia
 }
 
 void requireShape(const RobotModel& model, const KinematicsData& data) {
+  requireDataOf(model, data);
   if (!data.has_solution || data.link_frames.size() != backbonePieces(model, data).size() + 1)
     throw Error(
         "kinematics data: expected the state of a successful forwardKinematics call, got none");
@@ -126,9 +132,17 @@ void gradientJointDerivative(const RobotModel& model, const KinematicsData& data
   }
 }
 
+/// The transmission model's problem in data must be the one of a solveAt on this model.
+void requireProblem(const RobotModel& model, const KinematicsData& data) {
+  if (data.problem.size() != model.tubeCount())
+    throw Error(
+        "kinematics data: expected the state of a solveAt or forwardKinematics call, got none");
+}
+
 }  // namespace
 
 bool equilibriumJacobian(const RobotModel& model, KinematicsData& data, PsiJacobian& dpsi_dq) {
+  requireDataOf(model, data);
   const int n = model.tubeCount();
   if (model.torsion() == TorsionModel::Cosserat)
     return cosseratEquilibriumJacobian(model, data, dpsi_dq);
@@ -137,6 +151,7 @@ bool equilibriumJacobian(const RobotModel& model, KinematicsData& data, PsiJacob
     for (int i = 0; i < n; ++i) dpsi_dq(i, 2 * i + 1) = 1.0;
     return true;
   }
+  requireProblem(model, data);
   PsiJacobian b;
   gradientJointDerivative(model, data, b);
   return solvePositiveDefinite(hessian(data.problem, data.psi), b, dpsi_dq);
@@ -144,7 +159,12 @@ bool equilibriumJacobian(const RobotModel& model, KinematicsData& data, PsiJacob
 
 bool equilibriumTangent(const RobotModel& model, KinematicsData& data, const JointVector& dq,
                         TubeVector& dpsi) {
+  requireDataOf(model, data);
   const int n = model.tubeCount();
+  if (dq.size() != 2 * n || !dq.allFinite())
+    throw Error("dq: expected " + std::to_string(2 * n) +
+                " finite joint rates (translation, rotation per tube), got " +
+                std::to_string(dq.size()) + (dq.allFinite() ? "" : " with a NaN or infinity"));
   if (model.torsion() == TorsionModel::Cosserat) {
     PsiJacobian d;
     if (!cosseratEquilibriumJacobian(model, data, d)) return false;
@@ -156,6 +176,7 @@ bool equilibriumTangent(const RobotModel& model, KinematicsData& data, const Joi
     for (int i = 0; i < n; ++i) dpsi[i] = dq[2 * i + 1];
     return true;
   }
+  requireProblem(model, data);
   PsiJacobian b;
   gradientJointDerivative(model, data, b);
   const PsiJacobian rhs = b * dq;  // one column
@@ -202,11 +223,15 @@ bool backboneJacobian(const RobotModel& model, KinematicsData& data, double s, F
   requireShape(model, data);
   const std::vector<Link>& pieces = backbonePieces(model, data);
   const double tip_s = pieces.empty() ? 0.0 : pieces.back().s_begin + pieces.back().length;
-  if (!(s >= 0.0 && s <= tip_s)) {
+  // The tip's arc length summed over the pieces may differ from the tubes' own in the last
+  // bits: within kArcLengthSlack of the ends, s is the end.
+  if (!(s >= -kArcLengthSlack && s <= tip_s + kArcLengthSlack)) {
     std::ostringstream m;
+    m.precision(17);
     m << "s: expected an arc length in [0, " << tip_s << "] m, got " << s;
     throw Error(m.str());
   }
+  s = std::clamp(s, 0.0, tip_s);
   const int n = model.tubeCount();
   if (model.torsion() == TorsionModel::Cosserat) {
     Eigen::Isometry3d at;
@@ -249,6 +274,13 @@ Jacobian tipJacobianFiniteDifference(const RobotModel& model, const Configuratio
                                      const TubeVector& psi, Frame frame,
                                      const FiniteDifferenceOptions& options) {
   model.requireConfiguration(q, "finite-difference configuration");
+  for (const auto& [h, field] : {std::pair{options.translation_step, "translation_step"},
+                                 std::pair{options.rotation_step, "rotation_step"}})
+    if (!(h > 0.0) || !std::isfinite(h)) {
+      std::ostringstream m;
+      m << "finite-difference " << field << ": expected a positive finite step, got " << h;
+      throw Error(m.str());
+    }
   if (psi.size() != model.tubeCount() || !psi.allFinite())
     throw Error("finite-difference psi: expected one finite angle per tube");
   const int n = model.tubeCount();

@@ -88,6 +88,25 @@ TwoTubeBifurcation twoTubeBifurcation(const RobotModel& model, const Configurati
   return b;
 }
 
+void requireValid(const PathFollowOptions& options) {
+  requireValid(options.solver);
+  if (options.samples < 1)
+    throw Error("samples: expected at least 1, got " + std::to_string(options.samples));
+  auto positive = [](double value, const char* field) {
+    if (value > 0.0 && std::isfinite(value)) return;
+    std::ostringstream m;
+    m << field << ": expected a positive finite angle (rad), got " << value;
+    throw Error(m.str());
+  };
+  positive(options.max_corrector_distance, "max_corrector_distance");
+  positive(options.max_psi_change, "max_psi_change");
+  if (!(options.min_step > 0.0 && options.min_step < 1.0)) {
+    std::ostringstream m;
+    m << "min_step: expected a step of the path parameter in (0, 1), got " << options.min_step;
+    throw Error(m.str());
+  }
+}
+
 PathResult followPath(const RobotModel& model, const Configuration& q0,
                       const std::optional<TubeVector>& psi0, const Configuration& q1,
                       const PathFollowOptions& options) {
@@ -96,10 +115,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
   if (psi0 && (psi0->size() != model.tubeCount() || !psi0->allFinite()))
     throw Error("path start psi: expected " + std::to_string(model.tubeCount()) +
                 " finite angles, got " + std::to_string(psi0->size()) + " (or a NaN)");
-  if (options.samples < 1)
-    throw Error("samples: expected at least 1, got " + std::to_string(options.samples));
-  if (!(options.max_psi_change > 0.0) || !(options.min_step > 0.0) || !(options.min_step < 1.0))
-    throw Error("path options: expected max_psi_change > 0 and 0 < min_step < 1");
+  requireValid(options);
 
   PathResult result;
   for (const auto& [q, name] : {std::pair{&q0, "start"}, std::pair{&q1, "end"}}) {

@@ -109,6 +109,8 @@ class CosseratWorkspaceHandle {
   const CosseratWorkspace& operator*() const { return *workspace_; }
   CosseratWorkspace* operator->() { return workspace_.get(); }
   const CosseratWorkspace* operator->() const { return workspace_.get(); }
+  /// Whether the handle holds a workspace (allocate() was called).
+  bool allocated() const { return workspace_ != nullptr; }
 
  private:
   std::unique_ptr<CosseratWorkspace> workspace_;

@@ -63,6 +63,11 @@ struct SolverOptions {
   double max_step = 0.5;
 };
 
+/// Throws cannula::Error naming the field ("solver.tolerance: ...") unless tolerance and
+/// max_step are positive and finite and max_iterations >= 1. Every solver of the library checks
+/// its SolverOptions with it (forwardKinematics, solveAt, solveEquilibrium, followPath).
+void requireValid(const SolverOptions& options);
+
 enum class SolveStatus {
   Converged,     ///< a stable minimum (Hessian positive definite) to the tolerance
   NotConverged,  ///< iteration budget spent; psi is the lowest point found
@@ -79,7 +84,8 @@ struct SolveResult {
 /// negative-curvature direction is taken at saddles and maxima, steps are capped at max_step and
 /// backtracked until the energy decreases (Armijo). It therefore never converges to a saddle or
 /// a maximum, and started from a stable minimum's neighbourhood it returns that minimum
-/// (warm start). Precondition: psi0 has problem.size() finite entries.
+/// (warm start). Precondition: psi0 has problem.size() finite entries. Throws cannula::Error on
+/// invalid options (requireValid).
 SolveResult solveEquilibrium(const TorsionProblem& problem, const TubeVector& psi0,
                              const SolverOptions& options = {});
 

@@ -62,6 +62,13 @@ struct KinematicsData {
   void reset() { has_solution = false; }
 };
 
+/// Throws cannula::Error ("data: expected kinematics data of this robot ...") unless `data` was
+/// made for a robot like `model` by KinematicsData(model): one equilibrium angle per tube of the
+/// model, and a Cosserat workspace exactly when the model is under TorsionModel::Cosserat. Every
+/// function of the library that takes a model and its data checks this first (data of another
+/// robot would be read out of bounds); a cost of a few comparisons.
+void requireDataOf(const RobotModel& model, const KinematicsData& data);
+
 enum class FkStatus {
   Ok,                  ///< a converged equilibrium (see FkResult::stable)
   OutsideJointLimits,  ///< the configuration breaks a joint limit; nothing was computed

@@ -68,9 +68,9 @@ struct IkOptions {
   double max_translation_step = 0.03;
   double max_rotation_step = 1.0;
   double max_psi_jump = 0.3;  ///< rad, see the file comment
-  double min_margin = 0.0;    ///< required stability margin of the solution
+  double min_margin = 0.0;    ///< required stability margin of the solution, in [0, 1]
   bool verify_branch = true;  ///< the continuation check of the file comment
-  int table_candidates = 8;   ///< restarts from the start table first (IkSolver only)
+  int table_candidates = 8;   ///< restarts from the start table first (IkSolver only), >= 0
 };
 
 enum class IkStatus {
@@ -134,7 +134,8 @@ class IkSolver {
 
 /// Projects q into the joint limits: translations clamped to [-length_i, 0], then tube by tube
 /// (outermost first) into [p_{i-1} + length_{i-1} - length_i, p_{i-1}], rotations clamped.
-/// The result always satisfies RobotModel::checkLimits. Precondition: finite q of the right size.
+/// The result always satisfies RobotModel::checkLimits. Throws cannula::Error unless q has
+/// tubeCount() finite translations (m) and rotations (rad) (RobotModel::requireConfiguration).
 Configuration projectToLimits(const RobotModel& model, const Configuration& q);
 
 }  // namespace cannula::kinematics

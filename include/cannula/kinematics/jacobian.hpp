@@ -40,12 +40,17 @@ namespace cannula::kinematics {
 enum class Frame { Base, Tip };
 
 /// dpsi/dq (n x 2n) at the equilibrium psi stored in data (after forwardKinematics at q).
-/// Returns false when the Hessian there is not positive definite (at or past a snap).
+/// Returns false when the Hessian there is not positive definite (at or past a snap). Throws
+/// cannula::Error when data is not of this model (requireDataOf) or holds no solveAt /
+/// forwardKinematics state.
 bool equilibriumJacobian(const RobotModel& model, KinematicsData& data,
                          EquilibriumJacobian& dpsi_dq);
 
 /// dpsi/dq times a joint direction dq (one linear solve): the tangent of the equilibrium branch
-/// along dq. Returns false when the Hessian is not positive definite.
+/// along dq (2n entries: translation (m/unit), rotation (rad/unit) of tube 1, then tube 2, ...;
+/// any common unit of progress), at data.psi for the configuration of the last solveAt on data.
+/// Returns false when the Hessian is not positive definite. Throws cannula::Error when dq is not
+/// of 2n finite entries, or data is not of this model or holds no solveAt state.
 bool equilibriumTangent(const RobotModel& model, KinematicsData& data, const JointVector& dq,
                         TubeVector& dpsi);
 
@@ -61,21 +66,23 @@ bool tipJacobian(const RobotModel& model, KinematicsData& data, Frame frame, Jac
 /// Analytic Jacobian of the backbone frame at arc length s (m, 0 <= s <= tip arc length) at the
 /// state in data: the point at fixed arc length s from the base. Same conventions and failure
 /// cases as tipJacobian (the backbone frame has no roll about its tangent from psi). Throws
-/// cannula::Error when s is outside the backbone.
+/// cannula::Error when s is outside the backbone by more than 1e-12 m (s within that of an end
+/// is that end).
 bool backboneJacobian(const RobotModel& model, KinematicsData& data, double s, Frame frame,
                       Jacobian& J);
 
 /// Finite-difference steps: translations `translation_step` (m), rotations `rotation_step` (rad).
 struct FiniteDifferenceOptions {
-  double translation_step = 1e-6;
-  double rotation_step = 1e-6;
+  double translation_step = 1e-6;  ///< m, > 0
+  double rotation_step = 1e-6;     ///< rad, > 0
   SolverOptions solver = {1e-14, 100, 0.5};
 };
 
 /// Central finite differences of the tip pose at q, each perturbed equilibrium warm-started from
 /// psi (the equilibrium at q, so the differences stay on its branch). Joint limits are not
 /// checked at the perturbed points (the model is defined a step beyond them). Angular columns
-/// come from the rotation log of R(q + h) R(q - h)^T. Throws cannula::Error on NaN input.
+/// come from the rotation log of R(q + h) R(q - h)^T. Throws cannula::Error on NaN input or a
+/// step that is not positive and finite.
 Jacobian tipJacobianFiniteDifference(const RobotModel& model, const Configuration& q,
                                      const TubeVector& psi, Frame frame,
                                      const FiniteDifferenceOptions& options = {});

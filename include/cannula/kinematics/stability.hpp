@@ -99,6 +99,11 @@ struct PathResult {
   int solves = 0;        ///< equilibrium solves spent
 };
 
+/// Throws cannula::Error naming the field unless the options are valid: samples >= 1,
+/// max_corrector_distance and max_psi_change positive and finite, 0 < min_step < 1, and valid
+/// solver options (equilibrium.hpp, requireValid). followPath and turnFromRest check with it.
+void requireValid(const PathFollowOptions& options);
+
 /// Follows the stable minimum by continuation (the seed's adiabatic assumption) from q0, where
 /// the robot is in the minimum reached from psi0 (descent from psi0; pass nullopt for the
 /// untwisted start psi0 = alpha at q0), to q1, and reports every snap: where the followed

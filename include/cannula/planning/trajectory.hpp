@@ -80,8 +80,11 @@ struct SegmentProfile {
 struct TrajectoryOptions {
   /// Spacing of the backbone points stored with each waypoint (m); 0: no backbone points.
   double backbone_spacing = 0.0;
-  /// World <- robot base (Scene::worldFromBase()), for the backbone points.
-  Eigen::Isometry3d world_from_base = Eigen::Isometry3d::Identity();
+  /// World <- robot base (Scene::worldFromBase() of the scene the path was checked in), which
+  /// puts the backbone points in the world frame as the waypoints' tips are. Required (finite)
+  /// when backbone_spacing > 0: no default, since the identity would silently give base-frame
+  /// points beside world-frame tips.
+  std::optional<Eigen::Isometry3d> world_from_base;
 };
 
 /// One waypoint of a trajectory.
@@ -176,7 +179,8 @@ void requireTrajectoryOf(const Trajectory& t, const kinematics::RobotModel& mode
 /// the points kept is the same straight motion. psi, tip,
 /// clearance and margin are copied from the checked points; with options.backbone_spacing > 0
 /// the backbone is recomputed from q and psi (forward kinematics warm-started at psi).
-/// Throws cannula::Error when `check` is not valid or not recorded, vertex_index does not match
+/// Throws cannula::Error when `check` is not valid or not recorded, backbone points are asked
+/// for without a finite options.world_from_base, vertex_index does not match
 /// `vertices`, sizes do not match the robot, or a motion parameter is outside [0, 1] or
 /// decreasing within a segment.
 Trajectory timeParametrize(const kinematics::RobotModel& model, const PathCheck& check,

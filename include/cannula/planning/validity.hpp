@@ -78,7 +78,8 @@ struct ValidityOptions {
 };
 
 /// Throws cannula::Error naming the option when a value is NaN, negative, or (resolutions and
-/// steps) not positive.
+/// steps) not positive, or the path-following options are invalid ("follow.<field>: ...",
+/// kinematics::requireValid).
 void requireValid(const ValidityOptions& options);
 
 enum class StateStatus {

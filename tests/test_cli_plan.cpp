@@ -325,6 +325,90 @@ TEST_F(CliPlan, ExportWritesTheTubesOfATrajectorysState) {
   }
 }
 
+// An output path that names an input (the scene, its mesh, its robot, the trajectory read) or
+// another output is refused before any work, whatever its spelling, and every file is left as
+// it was; so is an output folder that takes no new file, even when the other output could be
+// written (both files or neither).
+TEST_F(CliPlan, AnOutputThatIsAnInputIsRefusedAndNothingIsLost) {
+  const fs::path airways = dir_ / "airways", robots = dir_ / "robots";
+  fs::create_directories(airways);
+  fs::create_directories(robots);
+  const std::string src = std::string(CANNULA_SOURCE_DIR) + "/environments/";
+  fs::copy_file(src + "airways/tortuous_tube.yaml", airways / "tortuous_tube.yaml");
+  fs::copy_file(src + "airways/tortuous_tube.stl", airways / "tortuous_tube.stl");
+  fs::copy_file(src + "robots/three_tube.yaml", robots / "three_tube.yaml");
+  fs::copy_file(src + "robots/seed_prototype.yaml", robots / "seed_prototype.yaml");
+  const std::string scene = (airways / "tortuous_tube.yaml").string();
+  const std::vector<fs::path> inputs = {airways / "tortuous_tube.yaml",
+                                        airways / "tortuous_tube.stl", robots / "three_tube.yaml",
+                                        robots / "seed_prototype.yaml"};
+  std::vector<std::string> before;
+  for (const fs::path& f : inputs) before.push_back(readWholeFile(f.string()));
+  const auto unchanged = [&] {
+    for (std::size_t k = 0; k < inputs.size(); ++k)
+      EXPECT_EQ(readWholeFile(inputs[k].string()), before[k]) << inputs[k];
+  };
+
+  const std::string traj = (dir_ / "traj.json").string();
+  const std::vector<std::string> plan = {"plan",         "--scene", scene, "--target",
+                                         "0,0,22",       "--iterations", "5000"};
+  const auto with = [](std::vector<std::string> a, const std::vector<std::string>& more) {
+    a.insert(a.end(), more.begin(), more.end());
+    return a;
+  };
+  for (const std::vector<std::string>& outs :
+       {std::vector<std::string>{"--out", scene},
+        std::vector<std::string>{"--out", (airways / ".." / "robots" / "three_tube.yaml").string()},
+        std::vector<std::string>{"--out", traj, "--csv", (dir_ / "." / "traj.json").string()}}) {
+    const auto r = run(with(plan, outs));
+    EXPECT_EQ(r.code, kUsage) << r.err;
+    EXPECT_NE(r.err.find("may not"), std::string::npos) << r.err;
+    unchanged();
+    EXPECT_FALSE(fs::exists(traj));
+  }
+  // A folder that takes no file (/proc), beside an existing JSON: neither is written.
+  const std::string keep = write("keep.json", "old").string();
+  const auto p = run(with(plan, {"--out", keep, "--csv", "/proc/keep.csv"}));
+  EXPECT_EQ(p.code, kUsage) << p.err;
+  EXPECT_NE(p.err.find("--csv: cannot write into the directory '/proc'"), std::string::npos)
+      << p.err;
+  EXPECT_EQ(readWholeFile(keep), "old");
+
+  ASSERT_EQ(runJson(with(plan, {"--out", traj})).value("status", ""), "solved");
+  const auto e = run({"export", "--scene", scene, "--trajectory", traj, "--out",
+                      (airways / "tortuous_tube.stl").string()});
+  EXPECT_EQ(e.code, kUsage) << e.err;
+  EXPECT_NE(e.err.find("environment[0]"), std::string::npos) << e.err;
+  const std::string traj_bytes = readWholeFile(traj);
+  const auto t = run({"export", "--scene", scene, "--trajectory", traj, "--out", traj});
+  EXPECT_EQ(t.code, kUsage) << t.err;
+  EXPECT_EQ(readWholeFile(traj), traj_bytes);
+  const auto l = run({"landscape", "--robot", (robots / "seed_prototype.yaml").string(),
+                      "--translation", "0,0", "--rotation", "0,0", "--grid", "5", "--out",
+                      (robots / "seed_prototype.yaml").string()});
+  EXPECT_EQ(l.code, kUsage) << l.err;
+  unchanged();
+}
+
+// Without --time, export draws the trajectory's end (the robot deployed): a planned
+// trajectory starts fully retracted, where there is no surface to write.
+TEST_F(CliPlan, ExportDrawsTheTrajectorysEndByDefault) {
+  const std::string traj = (dir_ / "traj.json").string();
+  ASSERT_EQ(runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "5000",
+                     "--out", traj})
+                .value("status", ""),
+            "solved");
+  const json f = json::parse(readWholeFile(traj));
+  const json e = runJson({"export", "--scene", kScene, "--trajectory", traj, "--out",
+                          (dir_ / "robot.stl").string()});
+  ASSERT_EQ(e.value("status", ""), "ok") << e.dump(2);
+  EXPECT_EQ(e["time_s"].get<double>(), f["summary"]["duration_s"].get<double>());
+  const json& last = f["waypoints"].back();
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(e["translation"][i].get<double>(), 1e3 * last["translation_m"][i].get<double>(),
+                1e-9);
+}
+
 TEST_F(CliPlan, UnreachableTargetExitsWithItsCodeAndWritesNothing) {
   const std::string out = (dir_ / "traj.json").string();
   const json s =

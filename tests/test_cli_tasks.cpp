@@ -245,6 +245,32 @@ TEST_F(CliTasks, RefusedInputWritesNothing) {
   refused({"--tasks", good.string(), "--robot", (dir_ / "none.yaml").string(), "--out-dir",
            out.string()},
           "--robot");
+  // A name the system refuses (longer than NAME_MAX) is a usage error naming the option, not
+  // an internal error; a folder the run would have made above it is not left behind.
+  const std::string too_long(300, 'a');
+  refused({"--tasks", good.string(), "--robot", (dir_ / (too_long + ".yaml")).string(),
+           "--out-dir", out.string()},
+          "--robot: cannot read");
+  {
+    const auto r = run({"tasks", "--tasks", good.string(), "--robot", kRobot, "--out-dir",
+                        (out / "sub" / too_long).string()});
+    EXPECT_EQ(r.code, kUsage) << r.err;
+    EXPECT_NE(r.err.find("--out-dir: cannot create the directory"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(out)) << "a folder was left behind";
+  }
+  // The task file kept in the output folder under a name the run writes.
+  {
+    fs::create_directories(out);
+    const fs::path inside = out / "summary.jsonl";
+    fs::copy_file(good, inside);
+    const std::string text = readWholeFile(inside);
+    const auto r = run({"tasks", "--tasks", inside.string(), "--robot", kRobot, "--out-dir",
+                        out.string()});
+    EXPECT_EQ(r.code, kUsage) << r.err;
+    EXPECT_NE(r.err.find("is also --tasks"), std::string::npos) << r.err;
+    EXPECT_EQ(readWholeFile(inside), text);
+    fs::remove_all(out);
+  }
   // An existing folder's files are left as they were.
   fs::create_directories(out);
   std::ofstream(out / "summary.csv") << "old\n";

@@ -4,10 +4,14 @@
 #include "cli_util.hpp"
 
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <charconv>
+#include <cstdlib>
 #include <cmath>
+#include <filesystem>
 #include <iostream>
 #include <limits>
 #include <locale>
@@ -15,6 +19,7 @@
 #include <system_error>
 
 #include "cannula/error.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/planning/ompl_setup.hpp"
 
 namespace cannula::cli {
@@ -220,6 +225,53 @@ void requireWritableDirectory(const std::string& path, const char* option) {
   if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
     throw Error(std::string(option) + ": expected a file path, got the directory '" + path + "'");
   }
+  std::string probe = (dir == "/" ? std::string() : dir) + "/.cannula-probe-XXXXXX";
+  const int fd = ::mkstemp(probe.data());
+  if (fd < 0) {
+    const int err = errno;
+    throw Error(std::string(option) + ": cannot write into the directory '" + dir +
+                "': " + std::generic_category().message(err) + " (nothing was done)");
+  }
+  ::close(fd);
+  ::unlink(probe.c_str());
+}
+
+bool sameFile(const std::string& a, const std::string& b) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::exists(a, ec) && fs::exists(b, ec)) {
+    const bool same = fs::equivalent(a, b, ec);
+    return !ec && same;
+  }
+  const fs::path ca = fs::weakly_canonical(fs::absolute(a, ec), ec);
+  if (ec) return false;
+  const fs::path cb = fs::weakly_canonical(fs::absolute(b, ec), ec);
+  return !ec && ca == cb;
+}
+
+void requireDistinctFiles(const std::vector<NamedPath>& outputs,
+                          const std::vector<NamedPath>& inputs) {
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    const NamedPath& out = outputs[i];
+    if (out.path.empty()) continue;
+    for (const NamedPath& in : inputs)
+      if (!in.path.empty() && sameFile(out.path, in.path))
+        throw Error(out.what + ": '" + out.path + "' is also " + in.what + " ('" + in.path +
+                    "'): an output may not overwrite an input (nothing was written)");
+    for (std::size_t k = 0; k < i; ++k)
+      if (!outputs[k].path.empty() && sameFile(out.path, outputs[k].path))
+        throw Error(out.what + ": '" + out.path + "' is also " + outputs[k].what +
+                    ": two outputs may not share a file (nothing was written)");
+  }
+}
+
+std::vector<NamedPath> sceneInputs(const std::vector<io::FileDigest>& digests,
+                                   const std::string& option) {
+  std::vector<NamedPath> inputs;
+  for (const io::FileDigest& d : digests)
+    inputs.push_back({d.path, d.role == "scene" ? option + " (the scene file)"
+                                                : "the scene's " + d.role + " file"});
+  return inputs;
 }
 
 }  // namespace cannula::cli

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "cannula/constants.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/io/length_unit.hpp"
 #include "cannula/kinematics/limit_messages.hpp"
 #include "cannula/kinematics/robot_model.hpp"
@@ -92,8 +93,30 @@ void requireAtMost(double count, double limit, const Number& given, double lengt
                    const std::string& option, const LengthScale& scale, const char* what);
 
 /// Throws cannula::Error naming `option` unless `path` names a file (not a folder) in a folder
-/// that exists: a bad output path is refused before the work, not after.
+/// that exists and takes a new file (a probe file is made there and removed at once, so a
+/// read-only or full folder is refused whoever runs the command): a bad output path is refused
+/// before the work, not after.
 void requireWritableDirectory(const std::string& path, const char* option);
+
+/// A file a command reads or writes, and what names it to the user ("--out", "the scene's mesh").
+struct NamedPath {
+  std::string path;
+  std::string what;
+};
+
+/// Whether two paths name the same file: the same inode when both exist (links and "./"
+/// spellings included), else the same normalised absolute path. Never throws.
+bool sameFile(const std::string& a, const std::string& b);
+
+/// Throws cannula::Error ("--out: 'x' is also the scene's mesh: ...") when an output would
+/// overwrite an input or another output; called before any work, so nothing is lost.
+void requireDistinctFiles(const std::vector<NamedPath>& outputs,
+                          const std::vector<NamedPath>& inputs);
+
+/// The inputs of a scene file for requireDistinctFiles: the scene and every file it names, from
+/// io::sceneFileDigests (of the scene given to `option`).
+std::vector<NamedPath> sceneInputs(const std::vector<io::FileDigest>& digests,
+                                   const std::string& option);
 
 // --- output -------------------------------------------------------------------------------------
 

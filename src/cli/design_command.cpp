@@ -135,18 +135,27 @@ int runDesign(const DesignArgs& a) {
       throw Error(a.out + ": cannot write the robot file: no such directory " + dir.string());
     if (fs::is_directory(out, ec))
       throw Error(a.out + ": cannot write the robot file: a directory");
+    requireWritableDirectory(a.out, "--out");  // a folder that takes no file, before the search
   }
   const io::TaskFile task_file = io::loadTaskFile(a.tasks);
   const std::string mesh = !a.mesh.empty() ? a.mesh : task_file.mesh;
   if (mesh.empty()) throw Error("--mesh: missing (the task file " + a.tasks + " names no mesh)");
-  if (!fs::exists(mesh)) throw Error("--mesh: no such file: " + mesh);
+  {
+    std::error_code ec;
+    const bool exists = fs::exists(mesh, ec);
+    if (!exists || ec)
+      throw Error("--mesh: no such file: " + mesh + (ec ? " (" + ec.message() + ")" : ""));
+    if (fs::is_directory(mesh, ec))
+      throw Error("--mesh: expected a mesh file, got the directory " + mesh);
+  }
   std::vector<io::PlanningTask> secondary;
   if (!a.secondary.empty()) {
     const io::TaskFile f = io::loadTaskFile(a.secondary);
     if (!f.mesh.empty()) {
       std::error_code ec;
       const bool same = fs::equivalent(f.mesh, mesh, ec);
-      if (ec && !fs::exists(f.mesh))
+      std::error_code exists_ec;
+      if (!fs::exists(f.mesh, exists_ec))
         throw Error("--secondary-tasks: " + a.secondary + " names the airway " + f.mesh +
                     ": no such file");
       if (!same)
@@ -170,6 +179,13 @@ int runDesign(const DesignArgs& a) {
   std::vector<design::Design> initial;
   for (const std::string& path : a.init)
     initial.push_back(design::designOfRobot(space, io::loadRobotSpec(path), "--init " + path));
+  {
+    std::vector<NamedPath> inputs = {
+        {a.tasks, "--tasks"}, {a.secondary, "--secondary-tasks"}, {mesh, "--mesh"},
+        {a.space, "--space"}, {a.compare, "--compare"}};
+    for (const std::string& path : a.init) inputs.push_back({path, "--init"});
+    requireDistinctFiles({{a.out, "--out"}}, inputs);
+  }
   std::shared_ptr<const kinematics::RobotModel> compare;
   if (!a.compare.empty())
     compare = std::make_shared<const kinematics::RobotModel>(io::loadRobot(a.compare));

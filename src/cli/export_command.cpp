@@ -13,6 +13,7 @@
 #include "cannula/environment/scene.hpp"
 #include "cannula/environment/tube_mesh.hpp"
 #include "cannula/error.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cli_util.hpp"
@@ -47,6 +48,9 @@ int runExport(const ExportArgs& a) {
   // Refused before any work: an extension no exporter writes, a folder that does not exist.
   environment::requireTubeMeshPath(a.out);
   requireWritableDirectory(a.out, "--out");
+  std::vector<NamedPath> inputs = sceneInputs(io::sceneFileDigests(a.scene), "--scene");
+  inputs.push_back({a.trajectory, "--trajectory"});
+  requireDistinctFiles({{a.out, "--out"}}, inputs);
 
   json j = {{"command", "export"}, {"scene", a.scene}, {"length_unit", scale.unit}};
   Configuration q;
@@ -55,9 +59,11 @@ int runExport(const ExportArgs& a) {
   if (!a.trajectory.empty()) {
     const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
     planning::requireTrajectoryOf(t, model, a.trajectory);
-    double time = 0.0;
+    // Default: the trajectory's end, the robot deployed (a planned trajectory starts fully
+    // retracted, where no tube is out of the base and there is no surface to write).
+    double time = t.duration;
     if (!a.time.empty()) {
-      const Number tn = parseFinite(a.time, "--time", "s");
+      const Number tn = parseFinite(a.time, "--time", "");
       if (tn.value < 0.0 || tn.value > t.duration)
         throw Error("--time: expected a time from 0 to the trajectory's duration " +
                     fmt(t.duration) + " s, got '" + tn.text + "'");
@@ -135,7 +141,7 @@ void registerExportCommand(CLI::App& app, Action& action) {
                              {kExitInternal}}));
   CLI::Option* trajectory =
       addSceneStateOptions(*sub, args->scene, args->trajectory, args->translation, args->rotation);
-  sub->add_option("--time", args->time, "time along the trajectory (s; default 0)")
+  sub->add_option("--time", args->time, "time along the trajectory (s; default: its end, the robot deployed)")
       ->needs(trajectory);
   sub->add_option("--out", args->out, "mesh file to write: .stl, .ply, .obj or .glb")->required();
   sub->add_option("--segments", args->segments,

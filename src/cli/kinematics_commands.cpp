@@ -375,6 +375,8 @@ int runLandscape(const LandscapeArgs& a) {
   if (std::error_code ec; std::filesystem::is_directory(a.out, ec)) {
     throw Error("--out: expected a file name, got the directory '" + a.out + "'");
   }
+  requireWritableDirectory(a.out, "--out");
+  requireDistinctFiles({{a.out, "--out"}}, {{a.robot, "--robot"}});
 
   json j = header("landscape", robot);
   j["translation"] = lengths(q.translation, scale);

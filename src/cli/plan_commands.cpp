@@ -210,6 +210,7 @@ int runPlan(const PlanArgs& a) {
   const planning::JointLimits limits = parseLimits(a.limits, scale);
   requireWritableDirectory(a.out, "--out");
   if (!a.csv.empty()) requireWritableDirectory(a.csv, "--csv");
+  requireDistinctFiles({{a.out, "--out"}, {a.csv, "--csv"}}, sceneInputs(digests, "--scene"));
 
   request.should_stop = [] { return interruptRequested(); };
   // A stop after a path was found keeps the best one (validated, written, exit 0).
@@ -258,12 +259,13 @@ int runPlan(const PlanArgs& a) {
     traj.record = planning::planRecord(request, r);
     traj.record->files = digests;
     traj.record->command_line = commandLine();
-    // Write the JSON last-but-not-least: both texts are made first, so a failure to format
-    // leaves nothing behind; each file is replaced atomically.
+    // Both texts are made first, so a failure to format leaves nothing behind.
     const std::string json_text = planning::trajectoryJson(traj);
     const std::string csv_text = a.csv.empty() ? std::string() : planning::trajectoryCsv(traj);
-    io::writeFileAtomically(a.out, json_text);
-    if (!a.csv.empty()) io::writeFileAtomically(a.csv, csv_text);
+    // Both files or neither: a CSV that cannot be written leaves the old JSON too.
+    std::vector<std::pair<std::string, std::string>> files = {{a.out, json_text}};
+    if (!a.csv.empty()) files.emplace_back(a.csv, csv_text);
+    io::writeFilesAtomically(files);
     j["path_length"] = scale.fromMetres(r.path_length);
     // The joint-space metric: translations, and rotations weighted by the lateral offset of
     // each tube's curved end, both in the length unit.

@@ -39,6 +39,50 @@ namespace {
 
 using json = nlohmann::json;
 namespace fs = std::filesystem;
+
+/// Throws cannula::Error "<what>: no such file: <path><hint>" unless path is a regular file (a
+/// folder, a name too long and the like included, with the system's reason).
+void requireRegularFile(const std::string& path, const std::string& what, const std::string& hint) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (ec && ec != std::errc::no_such_file_or_directory)
+    throw Error(what + ": cannot read " + path + ": " + ec.message());
+  if (fs::is_directory(st)) throw Error(what + ": expected a file, got the directory " + path);
+  if (!fs::is_regular_file(st)) throw Error(what + ": no such file: " + path + hint);
+}
+
+/// The absolute, normalised path (what the task scenes name).
+std::string absolutePath(const std::string& path, const std::string& what) {
+  std::error_code ec;
+  const fs::path p = fs::absolute(path, ec);
+  if (ec) throw Error(what + ": cannot resolve " + path + ": " + ec.message());
+  return p.lexically_normal().string();
+}
+
+/// Makes the output folder and the missing ones above it; on failure removes the folders it
+/// made (so a refused run leaves no folder behind) and throws cannula::Error.
+void makeOutputDirectory(const std::string& dir) {
+  std::vector<fs::path> made;  // the folders that did not exist, outermost last
+  std::error_code ec;
+  for (fs::path p = fs::absolute(dir, ec).lexically_normal(); !ec && !p.empty();
+       p = p.parent_path()) {
+    if (fs::exists(p, ec) || ec) break;
+    made.push_back(p);
+    if (p == p.parent_path()) break;
+  }
+  std::error_code create_ec;
+  fs::create_directories(dir, create_ec);
+  std::error_code check_ec;
+  if (create_ec || !fs::is_directory(dir, check_ec)) {
+    for (const fs::path& p : made) {
+      std::error_code ignored;
+      fs::remove(p, ignored);  // only an empty folder this call made
+    }
+    throw Error("--out-dir: cannot create the directory '" + dir + "': " +
+                (create_ec ? create_ec.message() : std::string("not a directory")) +
+                " (nothing was written)");
+  }
+}
 using Clock = std::chrono::steady_clock;
 
 struct TasksArgs {
@@ -156,17 +200,22 @@ int runTasksCommand(const TasksArgs& a) {
     if (task_file.mesh.empty())
       throw Error("--mesh: required, since the task file " + a.tasks + " names no mesh");
     mesh = task_file.mesh;
-    if (!fs::is_regular_file(mesh))
-      throw Error(a.tasks + ": mesh: no such file: " + mesh + " (or give --mesh)");
-  } else if (!fs::is_regular_file(mesh)) {
-    throw Error("--mesh: no such file: " + mesh);
+    requireRegularFile(mesh, a.tasks + ": mesh", " (or give --mesh)");
+  } else {
+    requireRegularFile(mesh, "--mesh", "");
   }
-  if (!fs::is_regular_file(a.robot)) throw Error("--robot: no such file: " + a.robot);
-  const std::string mesh_path = fs::absolute(mesh).lexically_normal().string();
-  const std::string robot_path = fs::absolute(a.robot).lexically_normal().string();
+  requireRegularFile(a.robot, "--robot", "");
+  const std::string mesh_path = absolutePath(mesh, "--mesh");
+  const std::string robot_path = absolutePath(a.robot, "--robot");
   if (a.out_dir.empty()) throw Error("--out-dir: expected a directory, got ''");
-  if (fs::exists(a.out_dir) && !fs::is_directory(a.out_dir))
-    throw Error("--out-dir: expected a directory, got the file '" + a.out_dir + "'");
+  {
+    std::error_code ec;
+    const fs::file_status st = fs::status(a.out_dir, ec);
+    if (ec && ec != std::errc::no_such_file_or_directory)
+      throw Error("--out-dir: cannot use '" + a.out_dir + "': " + ec.message());
+    if (fs::exists(st) && !fs::is_directory(st))
+      throw Error("--out-dir: expected a directory, got the file '" + a.out_dir + "'");
+  }
 
   // The airway is loaded once; each task's scene shares it (Scene::withBase).
   const std::string source = "cannula tasks (--robot " + a.robot + ", --mesh " + mesh + ")";
@@ -188,11 +237,6 @@ int runTasksCommand(const TasksArgs& a) {
     planning::requireValid(first, model);
   }
 
-  std::error_code ec;
-  fs::create_directories(a.out_dir, ec);
-  if (ec || !fs::is_directory(a.out_dir))
-    throw Error("--out-dir: cannot create the directory '" + a.out_dir + "': " + ec.message());
-
   // File names: one stem per task, made unique.
   std::vector<std::string> stems;
   {
@@ -204,6 +248,21 @@ int runTasksCommand(const TasksArgs& a) {
       stems.push_back(s);
     }
   }
+
+  {
+    // No file this run writes may be one of its inputs (a task file kept in the output folder
+    // under a name the run writes).
+    const fs::path out(a.out_dir);
+    std::vector<NamedPath> outputs = {{(out / "summary.jsonl").string(), "--out-dir's summary"},
+                                      {(out / "summary.csv").string(), "--out-dir's summary"}};
+    for (const std::string& stem : stems) {
+      outputs.push_back({(out / (stem + ".scene.yaml")).string(), "--out-dir's task scene"});
+      outputs.push_back({(out / (stem + ".trajectory.json")).string(), "--out-dir's trajectory"});
+    }
+    requireDistinctFiles(outputs, {{a.tasks, "--tasks"}, {mesh_path, "--mesh"},
+                                   {robot_path, "--robot"}});
+  }
+  makeOutputDirectory(a.out_dir);
 
   // What each trajectory records of its inputs (its own scene file's digest is added per task).
   const std::vector<io::FileDigest> shared_digests = {
@@ -271,7 +330,8 @@ int runTasksCommand(const TasksArgs& a) {
       io::writeFileAtomically(traj_file, planning::trajectoryJson(traj));
     } else {
       // A trajectory left by an earlier run in this folder is not this run's answer.
-      fs::remove(traj_file, ec);
+      std::error_code ignored;
+      fs::remove(traj_file, ignored);
       ++reasons[reasonOf(r)];
       if (r.status == planning::PlanStatus::Interrupted) ++interrupted;
     }

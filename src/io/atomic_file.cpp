@@ -12,6 +12,8 @@
 #include <cstdio>
 #include <string>
 #include <system_error>
+#include <utility>
+#include <vector>
 
 #include "cannula/error.hpp"
 
@@ -33,9 +35,9 @@ std::string directoryOf(const std::string& path) {
   return path.substr(0, slash);
 }
 
-}  // namespace
-
-void writeFileAtomically(const std::string& path, const std::string& contents) {
+/// Writes `contents` into a new temporary file next to `path`, flushed and closed; returns its
+/// name. Throws cannula::Error (as writeFileAtomically) with nothing left behind on failure.
+std::string writeTemporary(const std::string& path, const std::string& contents) {
   if (path.empty()) throw Error("output file: expected a path, got an empty string");
   const auto fail = [&](const std::string& what, int err) {
     throw Error(path + ": cannot write the file: " + what + ": " + reason(err));
@@ -76,8 +78,17 @@ void writeFileAtomically(const std::string& path, const std::string& contents) {
   const int fd_to_close = fd;
   fd = -1;
   if (::close(fd_to_close) != 0) abandon("cannot close the temporary file '" + tmp + "'", errno);
+  return tmp;
+}
+
+/// Renames the temporary file over `path` and syncs the directory entry; on failure removes
+/// the temporary file and throws cannula::Error.
+void commit(const std::string& tmp, const std::string& path) {
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    abandon("cannot rename '" + tmp + "' over it", errno);
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    throw Error(path + ": cannot write the file: cannot rename '" + tmp + "' over it: " +
+                reason(err));
   }
   // Make the rename itself durable; a failure here leaves the new file in place and is ignored
   // (some file systems refuse fsync on directories).
@@ -85,6 +96,31 @@ void writeFileAtomically(const std::string& path, const std::string& contents) {
   if (dir >= 0) {
     (void)::fsync(dir);
     ::close(dir);
+  }
+}
+
+}  // namespace
+
+void writeFileAtomically(const std::string& path, const std::string& contents) {
+  commit(writeTemporary(path, contents), path);
+}
+
+void writeFilesAtomically(const std::vector<std::pair<std::string, std::string>>& files) {
+  std::vector<std::string> temporaries;
+  try {
+    for (const auto& [path, contents] : files)
+      temporaries.push_back(writeTemporary(path, contents));
+  } catch (const Error&) {
+    for (const std::string& tmp : temporaries) ::unlink(tmp.c_str());
+    throw;
+  }
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    try {
+      commit(temporaries[i], files[i].first);
+    } catch (const Error&) {
+      for (std::size_t k = i + 1; k < files.size(); ++k) ::unlink(temporaries[k].c_str());
+      throw;
+    }
   }
 }
 

@@ -19,7 +19,9 @@ problem. Expected outcomes (a configuration outside the joint limits, an unreach
 path in time, a snap) are statuses of the returned objects, never exceptions.
 
 Threads: calls that may run long release the GIL; Robot and Scene objects are immutable and may
-be shared by any number of Python threads.
+be shared by any number of Python threads. Ctrl-C (SIGINT) stops plan, run_tasks and
+design_robot within a fraction of a second (a generation, for design_robot) and raises
+KeyboardInterrupt once the call returns, when they are called from Python's main thread.
 
 cannula.distributed runs task files and design evaluations on a Dask cluster.
 """
@@ -48,6 +50,7 @@ from ._cannula import (  # noqa: F401
     read_snap_data,
     fit_bifurcation,
     calibrate_shape,
+    check_task_options,
     design_robot,
 )
 

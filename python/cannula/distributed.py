@@ -40,6 +40,7 @@ import math
 import os
 import sys
 import time as _time
+import uuid
 
 import cannula
 
@@ -86,11 +87,17 @@ class _Cluster:
     def __init__(self, client=None, scheduler=None, workers=2):
         from dask.distributed import Client, LocalCluster
 
+        if client is None and not scheduler and not (isinstance(workers, int) and workers >= 1):
+            raise cannula.Error("workers: expected at least 1 LocalCluster worker process, got %r"
+                                % (workers,))
         self.own = []
         if client is not None:
             self.client = client
         elif scheduler:
-            self.client = Client(scheduler)
+            try:
+                self.client = Client(scheduler, timeout=30)
+            except OSError as e:
+                raise cannula.Error("scheduler: cannot connect to %s: %s" % (scheduler, e))
             self.own.append(self.client)
         else:
             # One single-threaded process per worker: the planner's own threads are not needed,
@@ -136,8 +143,10 @@ def submit_plan_tasks(client, tasks_path, robot_path, mesh_path=None, *, mesh_un
                       min_margin=0.05, retries=1):
     """Submits every task of a task file to `client` (a dask.distributed.Client) and returns
     (futures, tasks): one future per task, in task order, whose result is the task's row (see
-    plan_tasks). The scene and the tasks are loaded here first, so bad input is refused before
-    anything is submitted."""
+    plan_tasks). The scene, the tasks and the options are checked here first
+    (cannula.check_task_options), so bad input is refused before anything is submitted. Each
+    submission's keys are its own (a random token in each), so a second submission of the same
+    file with other options never gets the first one's results."""
     robot_path = os.path.abspath(robot_path)
     if mesh_path is None:
         mesh_path = cannula.load_tasks(tasks_path)["mesh"]
@@ -145,12 +154,15 @@ def submit_plan_tasks(client, tasks_path, robot_path, mesh_path=None, *, mesh_un
             raise cannula.Error("mesh_path: required, since the task file %s names no mesh"
                                 % tasks_path)
     mesh_path = os.path.abspath(mesh_path)
-    _, tasks = cannula.task_file_scene(tasks_path, robot_path, mesh_path, mesh_unit)
-    files = (robot_path, mesh_path, mesh_unit)
+    scene, tasks = cannula.task_file_scene(tasks_path, robot_path, mesh_path, mesh_unit)
     options = dict(time=time, seed=seed, planner=planner, tolerance=tolerance,
                    clearance=clearance, min_margin=min_margin)
+    cannula.check_task_options(scene, tasks[0], **options)
+    files = (robot_path, mesh_path, mesh_unit)
+    token = uuid.uuid4().hex
     futures = [client.submit(_plan_one, files, k, t, options, pure=False, retries=retries,
-                             key="plan-%d-%s-%d" % (k, t.id, seed)) for k, t in enumerate(tasks)]
+                             key="plan-%s-%d-%s" % (token, k, t.id))
+               for k, t in enumerate(tasks)]
     return futures, tasks
 
 
@@ -191,9 +203,10 @@ def evaluate_robots(tasks_path, robot_paths, mesh_path=None, *, mesh_unit="mm", 
     for r in robots:
         cannula.load_robot(r)  # refuse a bad robot file before anything runs
     files = (first, os.path.abspath(mesh_path), mesh_unit)
+    token = uuid.uuid4().hex
     with _Cluster(client, scheduler, workers) as c:
         futures = [c.submit(_evaluate_one, files, tasks, r, seed, pure=False, retries=retries,
-                            key="evaluate-%d" % k) for k, r in enumerate(robots)]
+                            key="evaluate-%s-%d" % (token, k)) for k, r in enumerate(robots)]
         return gather_in_order(futures, robot_paths, progress)
 
 
@@ -212,18 +225,29 @@ def _atomic_write(path, text):
 
 
 def _write_outputs(out_dir, rows):
+    """The summary and the solved tasks' trajectories, as `cannula tasks` writes them: file stems
+    made unique as it makes them, and a trajectory an earlier run left for a task now unsolved
+    removed (it is not this run's answer)."""
     os.makedirs(out_dir, exist_ok=True)
     lines = []
     table = io.StringIO()
     w = csv.writer(table, lineterminator="\n")
     w.writerow(_COLUMNS)
-    for r in rows:
+    used = {"summary"}
+    for k, r in enumerate(rows):
         r = dict(r)
         text = r.pop("trajectory_json")
+        stem = _stem(r["id"])
+        while stem in used:
+            stem += "-%d" % k
+        used.add(stem)
+        name = "%s.trajectory.json" % stem
         r["trajectory"] = ""
         if text is not None:
-            r["trajectory"] = "%s.trajectory.json" % _stem(r["id"])
-            _atomic_write(os.path.join(out_dir, r["trajectory"]), text)
+            r["trajectory"] = name
+            _atomic_write(os.path.join(out_dir, name), text)
+        elif os.path.isfile(os.path.join(out_dir, name)):
+            os.remove(os.path.join(out_dir, name))
         lines.append(json.dumps({k: _finite(v) for k, v in r.items()}, sort_keys=True))
         w.writerow([_finite(r.get(k, "")) if k != "explanation" else r[k] for k in _COLUMNS])
     _atomic_write(os.path.join(out_dir, "summary.jsonl"), "\n".join(lines) + "\n")
@@ -235,7 +259,14 @@ def _finite(v):
 
 
 def _stem(task_id):
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in task_id) or "task"
+    """The file stem of a task id, as `cannula tasks` makes it: ASCII letters, digits, '-', '_'
+    and (not first) '.' kept, anything else '_'."""
+    out = ""
+    for byte in task_id.encode("utf-8"):  # byte by byte, as the C++ runner does
+        c = chr(byte)
+        ok = (c.isascii() and c.isalnum()) or c in "-_" or (c == "." and out)
+        out += c if ok else "_"
+    return out or "task"
 
 
 def main(argv=None):
@@ -249,7 +280,8 @@ def main(argv=None):
         p.add_argument("--mesh-unit", default="mm", choices=["mm", "m"])
         p.add_argument("--seed", type=int, default=1)
         p.add_argument("--scheduler", help="scheduler address (default: a LocalCluster)")
-        p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
+        p.add_argument("--workers", type=int, default=2,
+                       help="LocalCluster worker processes (>= 1)")
         p.add_argument("--quiet", action="store_true", help="no progress lines")
         if name == "plan":
             p.add_argument("--robot", required=True)

@@ -15,6 +15,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -22,6 +23,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "cannula/calibration/bifurcation_fit.hpp"
@@ -60,6 +62,43 @@ namespace {
 // here mutates them).
 using RobotPtr = std::shared_ptr<ck::RobotModel>;
 using ScenePtr = std::shared_ptr<ce::Scene>;
+
+// --- interrupts ------------------------------------------------------------------------------
+
+/// Ctrl-C during a long call made with the GIL released (plan, run_tasks, design_robot): the
+/// library's should_stop polls this. On the thread that made the call, at most every 50 ms, it
+/// takes the GIL and runs Python's signal handlers (PyErr_CheckSignals); a handler that raised
+/// (SIGINT: KeyboardInterrupt) stops the query, every worker thread reads the same flag, and
+/// rethrow() raises the exception once the call has returned. Python runs handlers only in its
+/// main thread: a call from another thread is not interrupted.
+class InterruptPoll {
+ public:
+  InterruptPoll() : state_(std::make_shared<State>()) {}
+  std::function<bool()> poll() const {
+    return [state = state_] {
+      if (state->raised.load()) return true;
+      if (std::this_thread::get_id() != state->caller) return false;
+      const auto now = std::chrono::steady_clock::now();
+      if (now - state->last < std::chrono::milliseconds(50)) return false;
+      state->last = now;
+      py::gil_scoped_acquire gil;
+      if (PyErr_CheckSignals() != 0) state->raised.store(true);
+      return state->raised.load();
+    };
+  }
+  /// Raises the handler's exception (with the GIL held) when the call was interrupted.
+  void rethrow() const {
+    if (state_->raised.load()) throw py::error_already_set();
+  }
+
+ private:
+  struct State {
+    std::atomic<bool> raised{false};
+    std::thread::id caller = std::this_thread::get_id();
+    std::chrono::steady_clock::time_point last = std::chrono::steady_clock::now();
+  };
+  std::shared_ptr<State> state_;
+};
 
 // --- conversions -----------------------------------------------------------------------------
 
@@ -328,6 +367,20 @@ cp::ValidityOptions validity(double clearance, double min_margin) {
   v.clearance = clearance;
   v.min_margin = min_margin;
   return v;
+}
+
+/// The options of run_tasks (and check_task_options): `cannula tasks`' request per task.
+cp::TaskRunOptions taskRunOptions(double time, std::uint64_t seed, int jobs,
+                                  const std::string& planner, double tolerance, double clearance,
+                                  double min_margin) {
+  cp::TaskRunOptions o;
+  o.request_template.time = time;
+  o.request_template.seed = seed;
+  o.request_template.planner = planner;
+  o.request_template.target.tolerance = tolerance;
+  o.request_template.validity = validity(clearance, min_margin);
+  o.jobs = jobs;
+  return o;
 }
 
 py::dict planTimes(const cp::PlanResult& r) {
@@ -918,10 +971,13 @@ waypoint.)doc")
         cp::requireValid(r, model);
         PyPlan out{scene, {}, r};
         out.request->should_stop = nullptr;
+        const InterruptPoll interrupt;
+        r.should_stop = interrupt.poll();
         {
           py::gil_scoped_release release;
           out.result = cp::plan(*scene, r);
         }
+        interrupt.rethrow();
         return out;
       },
       py::arg("scene"), py::arg("target"), py::arg("time") = 1.0, py::arg("seed") = 1,
@@ -1179,22 +1235,37 @@ tasks (list of Task, SI).)doc");
   m.def("task_seed", &cp::taskSeed, py::arg("seed"), py::arg("id"),
         "the seed the task `id` gets in a run seeded `seed` (run_tasks, `cannula tasks`)");
   m.def(
+      "check_task_options",
+      [](const ScenePtr& scene, const cannula::io::PlanningTask& task, double time,
+         std::uint64_t seed, const std::string& planner, double tolerance, double clearance,
+         double min_margin) {
+        const cp::TaskRunOptions o =
+            taskRunOptions(time, seed, 1, planner, tolerance, clearance, min_margin);
+        cp::requirePlannerName(planner, "planner");
+        cp::requireValid(cp::taskRequest(o.request_template, scene->robot(), task), scene->robot());
+      },
+      py::arg("scene"), py::arg("task"), py::arg("time") = 5.0, py::arg("seed") = 1,
+      py::arg("planner") = "deploy", py::arg("tolerance") = 1e-3, py::arg("clearance") = 0.2e-3,
+      py::arg("min_margin") = 0.05,
+      "Raises cannula.Error naming the option when run_tasks would refuse these options for this "
+      "task (time in s, tolerance and clearance in m, as run_tasks); runs nothing. What "
+      "cannula.distributed checks before it submits anything.");
+  m.def(
       "run_tasks",
       [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
          std::uint64_t seed, int jobs, const std::string& planner, double tolerance,
          double clearance, double min_margin) {
-        cp::TaskRunOptions o;
-        o.request_template.time = time;
-        o.request_template.seed = seed;
-        o.request_template.planner = planner;
-        o.request_template.target.tolerance = tolerance;
-        o.request_template.validity = validity(clearance, min_margin);
-        o.jobs = jobs;
+        cp::TaskRunOptions o =
+            taskRunOptions(time, seed, jobs, planner, tolerance, clearance, min_margin);
+        const InterruptPoll interrupt;
+        o.request_template.should_stop = interrupt.poll();
         std::vector<cp::TaskOutcome> out;
         {
           py::gil_scoped_release release;
           out = cp::runTasks(*scene, tasks, o);
         }
+        interrupt.rethrow();
+        o.request_template.should_stop = nullptr;  // the rows' requests keep no poll
         py::list rows;
         for (const cp::TaskOutcome& t : out) {
           py::dict d;
@@ -1428,12 +1499,15 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         so.restart_after = restart_after;
         for (const std::string& path : init)
           so.initial.push_back(cd::designOfRobot(space, cannula::io::loadRobotSpec(path), path));
+        const InterruptPoll interrupt;
+        so.should_stop = interrupt.poll();
         cd::SearchResult r;
         {
           py::gil_scoped_release release;
           cd::Objective objective(*scene, tasks, space, oo, secondary);
           r = cd::searchDesign(objective, so);
         }
+        interrupt.rethrow();
         py::dict d;
         d["robot_yaml"] = cd::robotYaml(
             space, r.design,

@@ -111,3 +111,46 @@ def test_command_line_entry_and_bad_input(tmp_path):
                          timeout=600)
     assert bad.returncode == 2 and "missing.yaml" in bad.stderr
     assert not (tmp_path / "never").exists()
+
+
+def test_a_second_submission_gets_its_own_results_and_stale_trajectories_go(client, serial,
+                                                                            tmp_path):
+    # The same task file again with a clearance no state meets (50 mm): every task's start is
+    # invalid, as the serial runner says. With keys shared between submissions, Dask handed the
+    # second one the first one's rows.
+    far = cd.plan_tasks(TASKS, ROBOT, time=TIME, seed=2, client=client, clearance=50e-3,
+                        out_dir=str(tmp_path), progress=False)
+    scene, tasks = cannula.task_file_scene(TASKS, ROBOT)
+    expected = cannula.run_tasks(scene, tasks[:1], time=TIME, seed=2, jobs=1, clearance=50e-3)
+    assert expected[0]["status"] == "start_invalid"
+    assert {r["status"] for r in far} == {"start_invalid"}
+    assert not [f for f in os.listdir(tmp_path) if f.endswith(".trajectory.json")]
+    # A run that solves writes trajectories; a later run that solves nothing removes them.
+    solved = cd.plan_tasks(TASKS, ROBOT, time=TIME, seed=2, client=client, out_dir=str(tmp_path),
+                           progress=False)
+    for a, b in zip(solved, serial):
+        same(a, b)
+    n = sum(r["status"] == "solved" for r in solved)
+    assert n >= 1
+    assert len([f for f in os.listdir(tmp_path) if f.endswith(".trajectory.json")]) == n
+    cd.plan_tasks(TASKS, ROBOT, time=TIME, seed=2, client=client, clearance=50e-3,
+                  out_dir=str(tmp_path), progress=False)
+    assert not [f for f in os.listdir(tmp_path) if f.endswith(".trajectory.json")]
+
+
+def test_bad_options_and_worker_counts_are_refused_before_anything_runs(client):
+    for bad, needle in ((dict(time=-1.0), "time"), (dict(planner="none"), "planner"),
+                        (dict(min_margin=2.0), "min_margin")):
+        with pytest.raises(cannula.Error, match=needle):
+            cd.submit_plan_tasks(client, TASKS, ROBOT, **bad)
+    with pytest.raises(cannula.Error, match="workers"):
+        cd.plan_tasks(TASKS, ROBOT, workers=0, progress=False)
+    with pytest.raises(cannula.Error, match="workers"):
+        cd.evaluate_robots(TASKS, [ROBOT], workers=0, progress=False)
+
+
+def test_file_stems_are_those_of_cannula_tasks():
+    assert cd._stem("a/b c") == "a_b_c"
+    assert cd._stem(".hidden") == "_hidden"
+    assert cd._stem("é") == "__"  # two UTF-8 bytes, two characters replaced
+    assert cd._stem("") == "task"

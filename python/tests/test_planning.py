@@ -269,3 +269,31 @@ def test_export_tubes_writes_the_meshes_the_cli_writes(bronchial_scene, cli, tmp
     with pytest.raises(cannula.Error, match="expected a mesh file"):
         cannula.export_tubes(bronchial_scene, str(tmp_path / "x.txt"), trajectory=str(traj))
     assert not bad.exists()
+
+
+class _Interrupted(Exception):
+    pass
+
+
+def test_a_signal_stops_a_long_plan_and_raises_once_it_returns(bronchial_scene):
+    # A query that spends its whole budget (a tip direction the robot cannot give there): before
+    # the library polled Python's signal handlers, Ctrl-C waited for the end of the budget.
+    import signal
+    import time
+
+    def handler(signum, frame):
+        raise _Interrupted()
+
+    previous = signal.signal(signal.SIGINT, handler)
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    try:
+        t0 = time.perf_counter()
+        timer.start()
+        with pytest.raises(_Interrupted):
+            cannula.plan(bronchial_scene, np.array(EXAMPLE_TARGET_MM) * 1e-3, time=60.0,
+                         direction=[0.0, 0.0, 1.0], angle_tolerance=0.05)
+        elapsed = time.perf_counter() - t0
+    finally:
+        timer.join()
+        signal.signal(signal.SIGINT, previous)
+    assert elapsed < 10.0, elapsed

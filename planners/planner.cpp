@@ -1,7 +1,5 @@
 #include "cannula/planning/planner.hpp"
 
-#include <ompl/util/Console.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -16,19 +14,6 @@ namespace cannula::planning {
 
 using kinematics::Configuration;
 using Clock = std::chrono::steady_clock;
-
-namespace {
-
-/// OMPL's console output would print from inside the library: it is silenced once.
-void silenceOmpl() {
-  static const bool done = [] {
-    ompl::msg::setLogLevel(ompl::msg::LOG_NONE);
-    return true;
-  }();
-  (void)done;
-}
-
-}  // namespace
 
 const char* toString(PlanStatus s) {
   switch (s) {
@@ -134,7 +119,7 @@ void requireValid(const PlanRequest& request, const kinematics::RobotModel& mode
 
 PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
                 const ProgressFn& progress) {
-  silenceOmpl();
+  silenceOmplConsole();
   const Clock::time_point t0 = Clock::now();
   const auto fail = [&](PlanStatus status, std::string message) {
     PlanResult result;

@@ -4,6 +4,7 @@
 #include <ompl/base/objectives/PathLengthOptimizationObjective.h>
 #include <ompl/base/terminationconditions/IterationTerminationCondition.h>
 #include <ompl/geometric/PathSimplifier.h>
+#include <ompl/util/Console.h>
 
 #include <atomic>
 #include <chrono>
@@ -168,9 +169,17 @@ struct PlanningContextAccess {
   }
 };
 
+void silenceOmplConsole() {
+  static const bool done = [] {
+    ompl::msg::setLogLevel(ompl::msg::LOG_NONE);
+    return true;
+  }();
+  (void)done;
+}
+
 PlanningContext::PlanningContext(const environment::Scene& scene, const PlanRequest& request,
                                  ProgressFn progress)
-    : impl_(std::make_unique<Impl>(scene, request, std::move(progress))) {}
+    : impl_((silenceOmplConsole(), std::make_unique<Impl>(scene, request, std::move(progress)))) {}
 PlanningContext::~PlanningContext() = default;
 PlanningContext::PlanningContext(PlanningContext&&) noexcept = default;
 PlanningContext& PlanningContext::operator=(PlanningContext&&) noexcept = default;

@@ -476,6 +476,29 @@ TEST_F(Planner, TheContextSamplesTipGoalsAndRefusesStepsOutOfOrder) {
   EXPECT_EQ((goal->target().position - r.target.position).norm(), 0.0);
 }
 
+// The step-by-step context prints nothing, also as the first query of a process (ctest runs
+// each test in a process of its own): OMPL's "Info: Solution found ..." went to stdout when
+// only plan() silenced OMPL.
+TEST_F(Planner, TheContextPrintsNothing) {
+  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
+                                                        "/environments/airways/tortuous_tube.yaml");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  r.max_iterations = 3000;
+  r.goal_attempts = 200;
+  r.time = 120.0;
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  planning::PlanningContext context(s, r);
+  const PlanResult result = context.run();
+  const std::string out = ::testing::internal::GetCapturedStdout();
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(result.status, PlanStatus::Solved) << result.message;
+  EXPECT_EQ(out, "");
+  EXPECT_EQ(err, "");
+}
+
 TEST_F(Planner, TheContextRefusesAnInvalidRequestNamingTheField) {
   const environment::Scene s = scene("seed_prototype");
   PlanRequest r;

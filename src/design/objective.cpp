@@ -3,7 +3,6 @@
 /// first, bounded by counts (design.hpp).
 
 #include <ompl/base/terminationconditions/IterationTerminationCondition.h>
-#include <ompl/util/Console.h>
 
 #include <algorithm>
 #include <atomic>
@@ -31,13 +30,6 @@ using kinematics::RobotModel;
 
 namespace {
 
-void silenceOmpl() {
-  static const bool done = [] {
-    ompl::msg::setLogLevel(ompl::msg::LOG_NONE);
-    return true;
-  }();
-  (void)done;
-}
 
 /// Stage progress of one task in [0, 1) for the search's last tie-break.
 double progressOf(const TaskOutcome& o) {
@@ -367,7 +359,7 @@ struct Objective::Impl {
 Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTask> tasks,
                      DesignSpace space, ObjectiveOptions options,
                      std::vector<io::PlanningTask> secondary) {
-  silenceOmpl();
+  planning::silenceOmplConsole();
   requireValid(options);
   io::requireValid(space);
   if (tasks.empty()) throw Error("design objective: expected at least one task");

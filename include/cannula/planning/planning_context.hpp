@@ -30,6 +30,12 @@
 
 namespace cannula::planning {
 
+/// Sets OMPL's console log level to LOG_NONE, once per process (later calls do nothing), so that
+/// OMPL does not print from inside the library: every PlanningContext (so plan(), plan_bench)
+/// and the design objective call it. OMPL's level is process-wide: a program that wants OMPL's
+/// messages sets its level (ompl::msg::setLogLevel) after its first query.
+void silenceOmplConsole();
+
 class PlanningContext {
  public:
   /// Sets up the OMPL problem of `request` on `scene`. Throws cannula::Error naming the field

@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +13,8 @@
 #include <string>
 #include <utility>
 #include <vector>
+
+#include <sys/wait.h>
 
 #include "cli_runner.hpp"
 
@@ -407,6 +410,42 @@ TEST_F(CliPlan, ExportDrawsTheTrajectorysEndByDefault) {
   for (int i = 0; i < 3; ++i)
     EXPECT_NEAR(e["translation"][i].get<double>(), 1e3 * last["translation_m"][i].get<double>(),
                 1e-9);
+}
+
+// A scene given by a relative path: the record names its files absolutely, so validating from
+// another working directory finds them unchanged (it warned "cannot be read now").
+TEST_F(CliPlan, ARecordMadeWithRelativePathsValidatesFromAnyFolder) {
+  const fs::path airways = fs::path(CANNULA_SOURCE_DIR) / "environments" / "airways";
+  fs::create_directories(dir_ / "work" / "airways");
+  fs::create_directories(dir_ / "work" / "robots");
+  fs::create_directories(dir_ / "elsewhere");
+  fs::copy_file(airways / "tortuous_tube.yaml", dir_ / "work" / "airways" / "tortuous_tube.yaml");
+  fs::copy_file(airways / "tortuous_tube.stl", dir_ / "work" / "airways" / "tortuous_tube.stl");
+  fs::copy_file(airways / ".." / "robots" / "three_tube.yaml",
+                dir_ / "work" / "robots" / "three_tube.yaml");
+  const auto in = [&](const fs::path& folder, const std::string& args) {
+    const std::string command = "cd " + cannula::test::shellQuote(folder.string()) + " && " +
+                                cannula::test::shellQuote(CANNULA_CLI) + " " + args + " 2>&1";
+    std::string output;
+    FILE* pipe = ::popen(command.c_str(), "r");
+    char buffer[512];
+    while (pipe != nullptr && std::fgets(buffer, sizeof buffer, pipe) != nullptr) output += buffer;
+    const int status = pipe != nullptr ? ::pclose(pipe) : -1;
+    return std::pair{WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
+  };
+  const auto [plan_code, plan_out] =
+      in(dir_ / "work", "plan --scene airways/tortuous_tube.yaml --target 0,0,22 --iterations "
+                        "5000 --out traj.json --quiet");
+  ASSERT_EQ(plan_code, 0) << plan_out;
+  const json f = json::parse(readWholeFile((dir_ / "work" / "traj.json").string()));
+  for (const json& file : f["plan"]["files"])
+    EXPECT_TRUE(fs::path(file["path"].get<std::string>()).is_absolute()) << file.dump();
+  const auto [code, out] = in(dir_ / "elsewhere",
+                              "validate --scene ../work/airways/tortuous_tube.yaml --trajectory "
+                              "../work/traj.json");
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_EQ(out.find("cannot be read"), std::string::npos) << out;
+  EXPECT_EQ(out.find("warning"), std::string::npos) << out;
 }
 
 TEST_F(CliPlan, UnreachableTargetExitsWithItsCodeAndWritesNothing) {

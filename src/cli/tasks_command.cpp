@@ -268,7 +268,7 @@ int runTasksCommand(const TasksArgs& a) {
   const std::vector<io::FileDigest> shared_digests = {
       {"robot", robot_path, io::fileSha256(robot_path)},
       {"environment[0]", mesh_path, io::fileSha256(mesh_path)},
-      {"tasks", a.tasks, io::fileSha256(a.tasks)}};
+      {"tasks", absolutePath(a.tasks, "--tasks"), io::fileSha256(a.tasks)}};
 
   std::size_t solved_so_far = 0;
   const planning::TaskProgressFn progress = [&](const planning::TaskOutcome& o,
@@ -323,7 +323,8 @@ int runTasksCommand(const TasksArgs& a) {
       traj.length_unit = "mm";
       traj.planner = r.planner.empty() ? request.planner : r.planner;
       traj.record = planning::planRecord(planning::taskRequest(request, model, tasks[i]), r);
-      traj.record->files = {{"scene", scene_file, io::sha256Hex(scene_text)}};
+      traj.record->files = {
+          {"scene", absolutePath(scene_file, "--out-dir"), io::sha256Hex(scene_text)}};
       traj.record->files.insert(traj.record->files.end(), shared_digests.begin(),
                                 shared_digests.end());
       traj.record->command_line = commandLine();

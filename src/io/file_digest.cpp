@@ -6,6 +6,7 @@
 #include <openssl/evp.h>
 
 #include <array>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 
@@ -68,11 +69,17 @@ std::string fileSha256(const std::string& path) {
 
 std::vector<FileDigest> sceneFileDigests(const std::string& scene_path) {
   const SceneSpec spec = loadSceneSpec(scene_path);
-  std::vector<FileDigest> out{{"scene", scene_path, fileSha256(scene_path)}};
+  // Absolute, so that a record read from another working directory names the same files.
+  const auto absolute = [](const std::string& path) {
+    std::error_code ec;
+    const std::filesystem::path p = std::filesystem::absolute(path, ec);
+    return ec ? path : p.lexically_normal().string();
+  };
+  std::vector<FileDigest> out{{"scene", absolute(scene_path), fileSha256(scene_path)}};
   if (!spec.robot_file.empty())
-    out.push_back({"robot", spec.robot_file, fileSha256(spec.robot_file)});
+    out.push_back({"robot", absolute(spec.robot_file), fileSha256(spec.robot_file)});
   for (const SceneEntry& e : spec.environment) {
-    if (!e.file.empty()) out.push_back({e.name, e.file, fileSha256(e.file)});
+    if (!e.file.empty()) out.push_back({e.name, absolute(e.file), fileSha256(e.file)});
   }
   return out;
 }

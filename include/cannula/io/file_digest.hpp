@@ -13,7 +13,7 @@ namespace cannula::io {
 /// SHA-256 of its contents.
 struct FileDigest {
   std::string role;    ///< "scene", "robot", "environment[i]" (the scene entry), ...
-  std::string path;    ///< as given, or resolved against the scene file's folder
+  std::string path;    ///< absolute (sceneFileDigests), or as given
   std::string sha256;  ///< 64 lowercase hex digits
 };
 
@@ -26,7 +26,8 @@ std::string fileSha256(const std::string& path);
 
 /// The digests of a scene file and of every file it names: {"scene", scene_path}, its robot
 /// file {"robot", ...} (resolved against the scene's folder), and each mesh or octree entry
-/// {"environment[i]", ...}, in that order. Reads the scene's text (loadSceneSpec) and the
+/// {"environment[i]", ...}, in that order, each path made absolute and normalised (so that a
+/// trajectory's record names the same files from any working directory). Reads the scene's text (loadSceneSpec) and the
 /// files; throws cannula::Error as loadSceneSpec does, or naming a file that cannot be read.
 std::vector<FileDigest> sceneFileDigests(const std::string& scene_path);
 

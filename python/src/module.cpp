@@ -135,19 +135,12 @@ Eigen::Vector3d point3(const Eigen::VectorXd& v, const char* what) {
   return Eigen::Vector3d(v);
 }
 
+/// A pose from Python: the file formats' rule (io::rigidTransformFromMatrix: within 1e-5 of a
+/// rigid transform, re-orthonormalised), so a pose that loads from a task or scene file loads
+/// here too.
 Eigen::Isometry3d isometry(const Eigen::Matrix4d& m, const char* what) {
   if (!m.allFinite()) throw Error(std::string(what) + ": expected finite entries");
-  const Eigen::Matrix3d r = m.topLeftCorner<3, 3>();
-  if ((r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-9 ||
-      r.determinant() < 0 ||
-      (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 0) {
-    throw Error(std::string(what) +
-                ": expected a rigid transform (orthonormal rotation, last row 0 0 0 1)");
-  }
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() = r;
-  t.translation() = m.topRightCorner<3, 1>();
-  return t;
+  return cannula::io::rigidTransformFromMatrix(m, what);
 }
 
 py::object jsonToPython(const nlohmann::json& j) {
@@ -177,6 +170,13 @@ PyFk forwardKinematics(const RobotPtr& robot, const Eigen::VectorXd& translation
   {
     py::gil_scoped_release release;
     r.fk = ck::forwardKinematics(*robot, *r.data, r.q);
+  }
+  if (r.fk.status == ck::FkStatus::OutsideJointLimits) {
+    // Nothing was computed: NaN, not the base pose, as forward_kinematics_batch gives.
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    r.fk.tip.matrix().setConstant(nan);
+    r.fk.psi.setConstant(nan);
+    r.fk.stability_margin = nan;
   }
   return r;
 }
@@ -235,6 +235,14 @@ py::dict forwardKinematicsBatch(
       data.reset();
       const ck::FkResult f = ck::forwardKinematics(*robot, data, q);
       cp_[k] = static_cast<int>(f.status);
+      if (f.status == ck::FkStatus::OutsideJointLimits) {
+        // Nothing was computed: NaN, not the base pose, so an unmasked row cannot pass for a tip.
+        std::fill(tipp + k * 3, tipp + k * 3 + 3, nan);
+        if (with_rotations) std::fill(rotp + k * 9, rotp + k * 9 + 9, nan);
+        std::fill(psip + k * n, psip + k * n + n, nan);
+        mp[k] = nan;
+        continue;
+      }
       const Eigen::Matrix4d& pose = f.tip.matrix();
       for (int i = 0; i < 3; ++i) tipp[k * 3 + i] = pose(i, 3);
       if (with_rotations)
@@ -499,7 +507,8 @@ Forward kinematics at translation (n,) m and rotation (n,) rad: the equilibrium 
 descent from psi0 (rad; default the untwisted guess psi = rotation), as C++
 kinematics::forwardKinematics. Returns a ForwardKinematics (status, tip_position (3,) m,
 tip_rotation (3, 3), psi (n,) rad, stability_margin, backbone(spacing)). A configuration outside
-the joint limits gives status "outside_joint_limits", not an exception; wrong sizes or NaN raise
+the joint limits gives status "outside_joint_limits" (and NaN tip, psi and margin: nothing was
+computed), not an exception; wrong sizes or NaN raise
 cannula.Error. `cannula fk` on the command line turns the robot from rest instead (the state a
 robot reaches by turning continuously from zero rotation): turn_from_rest() gives that state's
 psi, to pass as psi0.)doc")
@@ -513,8 +522,8 @@ psi, to pass as psi0.)doc")
 forward_kinematics for each row of translations (N, n) m and rotations (N, n) rad, each from the
 untwisted guess, in C++ with the GIL released. Returns a dict of arrays: tip_positions (N, 3) m,
 tip_rotations (N, 3, 3) (only with tip_rotations=True), psi (N, n) rad, stability_margin (N,), status (N,) strings ("ok",
-"outside_joint_limits", "not_converged"), ok (N,) booleans. A row with NaN gives status
-"outside_joint_limits" and NaN values.)doc")
+"outside_joint_limits", "not_converged"), ok (N,) booleans. A row outside the joint limits (or
+with a NaN) gives status "outside_joint_limits" and NaN values: nothing was computed for it.)doc")
       .def(
           "tip_jacobian",
           [](const RobotPtr& r, const Eigen::VectorXd& t, const Eigen::VectorXd& a,
@@ -579,7 +588,8 @@ psi_before, psi_after, margin_before), t, psi, stability_margin (per sample), fi
 Follows the stable equilibrium along the straight joint motion from start to end (each a
 (translation, rotation) pair, m and rad) by continuation, from the minimum reached from psi0 at
 start (default the untwisted guess), and reports every snap (the followed minimum vanishing).
-Returns the dict of turn_from_rest; `samples` equally spaced samples are reported.)doc")
+Returns the dict of turn_from_rest; samples + 1 equally spaced points are reported (t = 0,
+1/samples, ..., 1).)doc")
       .def("_fk_loop_seconds", &fkLoopSeconds, py::arg("translations"), py::arg("rotations"),
            "benchmark helper: seconds the C++ loop of forward_kinematics_batch spends on these "
            "configurations (no numpy conversion)");
@@ -666,6 +676,10 @@ time_budget=float('inf').)doc")
                throw Error("tolerance: expected a positive length (m)");
              if (!(time_budget > 0)) throw Error("time_budget: expected a positive time (s)");
              if (max_restarts < 0) throw Error("max_restarts: expected a count >= 0");
+             if (!(direction_tolerance > 0) || !std::isfinite(direction_tolerance))
+               throw Error("direction_tolerance: expected a positive angle (rad)");
+             if (!(min_margin >= 0.0 && min_margin <= 1.0))
+               throw Error("min_margin: expected a stability margin in [0, 1]");
              return PyIk{robot, std::make_shared<const ck::IkSolver>(*robot, o)};
            }),
            py::arg("robot"), py::arg("tolerance") = 1e-6, py::arg("time_budget") = 5e-3,
@@ -816,13 +830,17 @@ capsule_error (m).)doc");
 
   m.def(
       "load_scene",
-      [](const std::string& path) { return std::make_shared<ce::Scene>(ce::Scene::load(path)); },
+      [](const std::string& path) {
+        py::gil_scoped_release release;  // meshes may take seconds to read
+        return std::make_shared<ce::Scene>(ce::Scene::load(path));
+      },
       py::arg("path"),
-      "Reads a scene file (YAML) and everything it names (robot, meshes, octrees). Raises "
-      "cannula.Error naming the file, the entry and the problem.");
+      "Reads a scene file (YAML) and everything it names (robot, meshes, octrees), GIL released. "
+      "Raises cannula.Error naming the file, the entry and the problem.");
   m.def(
       "parse_scene",
       [](const std::string& text, const std::string& source) {
+        py::gil_scoped_release release;
         return std::make_shared<ce::Scene>(ce::Scene(cannula::io::parseSceneSpec(text, source)));
       },
       py::arg("text"), py::arg("source") = "<scene>",
@@ -988,7 +1006,7 @@ waypoint.)doc")
 Plans a snap-free, collision-free motion of the scene's robot from the start (default fully
 retracted; m, rad) until its tip is within `tolerance` (m) of `target` (3,) (world frame, m), as
 `cannula plan` does: `time` s of wall-clock budget for the whole query, `seed` for its random
-numbers, the planner by name (plan_names()), the validity's clearance (m) and min_margin. The
+numbers, the planner by name (planner_names()), the validity's clearance (m) and min_margin. The
 GIL is released while it plans. Expected outcomes (unreachable target, no path in time, invalid
 start) are statuses of the PlanResult, with `failure` saying why; invalid arguments raise
 cannula.Error.)doc");

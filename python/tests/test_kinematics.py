@@ -53,6 +53,13 @@ def test_outside_the_limits_is_a_status_not_an_exception(three_tube, cli):
     assert "middle" in fk.message and not fk.ok
     ok, message = three_tube.check_limits(t, a)
     assert not ok and message == fk.message
+    # Nothing was computed: NaN, single and batch alike, not the base pose.
+    assert np.isnan(fk.tip_position).all() and np.isnan(fk.psi).all()
+    assert math.isnan(fk.stability_margin)
+    b = three_tube.forward_kinematics_batch(np.array([t]), np.array([a]), tip_rotations=True)
+    assert b["status"][0] == "outside_joint_limits"
+    for key in ("tip_positions", "tip_rotations", "psi", "stability_margin"):
+        assert np.isnan(b[key][0]).all(), key
 
 
 def test_batch_equals_single_calls(three_tube):
@@ -196,3 +203,12 @@ def test_batch_calls_from_several_threads_equal_the_serial_ones(three_tube):
     for r in results:
         np.testing.assert_array_equal(r["tip_positions"], serial["tip_positions"])
         np.testing.assert_array_equal(r["psi"], serial["psi"])
+
+
+def test_ik_solver_refuses_options_it_could_never_meet(three_tube):
+    for kwargs, needle in ((dict(direction_tolerance=-1.0), "direction_tolerance"),
+                           (dict(min_margin=float("nan")), "min_margin"),
+                           (dict(min_margin=2.0), "min_margin")):
+        with pytest.raises(cannula.Error, match=needle):
+            cannula.IkSolver(three_tube, **kwargs)
+    cannula.IkSolver(three_tube, min_margin=0.5)  # a margin in [0, 1] is fine

@@ -297,3 +297,17 @@ def test_a_signal_stops_a_long_plan_and_raises_once_it_returns(bronchial_scene):
         timer.join()
         signal.signal(signal.SIGINT, previous)
     assert elapsed < 10.0, elapsed
+
+
+def test_poses_follow_the_file_formats_rule():
+    # A rotation rounded to 6 decimals (1e-6 off orthonormal) loads, as from a task file; one
+    # off by 1e-3 is refused with the measured deviation.
+    c, s = math.cos(0.3), math.sin(0.3)
+    pose = np.eye(4)
+    pose[:2, :2] = np.round([[c, -s], [s, c]], 6)
+    task = cannula.Task("a", pose, [0.0, 0.0, 0.1])
+    r = np.asarray(task.world_from_base)[:3, :3]
+    np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
+    pose[0, 0] += 1e-3
+    with pytest.raises(cannula.Error, match="deviation"):
+        cannula.Task("b", pose, [0.0, 0.0, 0.1])

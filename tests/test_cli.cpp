@@ -97,7 +97,13 @@ TEST_F(Cli, VersionHelpAndUsageErrors) {
   EXPECT_NE(help.out.find("Exit codes: 0 ok; 2 invalid input"), std::string::npos) << help.out;
 
   EXPECT_EQ(run({}).code, 2);  // a subcommand is required
-  EXPECT_EQ(run({"nosuchcommand"}).code, 2);
+  const Result unknown = run({"nosuchcommand"});
+  EXPECT_EQ(unknown.code, 2);
+  EXPECT_NE(unknown.err.find("unknown subcommand 'nosuchcommand'"), std::string::npos)
+      << unknown.err;
+  EXPECT_NE(unknown.err.find("plan"), std::string::npos) << unknown.err;  // the list
+  const Result top = run({"--help"});
+  EXPECT_NE(top.out.find("10 plan, tasks, design: interrupted"), std::string::npos) << top.out;
   EXPECT_EQ(run({"fk", "--robot", kSeed, "--translation", kFullOverlap}).code, 2);  // no rotation
   EXPECT_EQ(
       run({"fk", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0", "--bogus"})

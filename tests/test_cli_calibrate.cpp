@@ -253,6 +253,16 @@ TEST_F(CliTest, CalibrateShapeOnSyntheticTips) {
                .string()});
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("at least 3"), std::string::npos) << r.err;
+  // A row outside the joint limits is named in the file's units and numbering (mm, degrees,
+  // the tube of its a2 column as tube 2), not in SI and from 0.
+  r = run({"calibrate", "shape", "--robot", kSeed, "--data",
+           write("limits.csv",
+                 "kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,z_mm\n"
+                 "tip,,-50,0,-150,5000,0,0,100\n")
+               .string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("tube 2 ('wire') rotation 5000 deg"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("[-1080, 1080] deg"), std::string::npos) << r.err;
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include "cannula/error.hpp"
 #include "cannula/io/csv.hpp"
 #include "cannula/io/length_unit.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
 
 namespace cannula::calibration {
 
@@ -100,7 +101,9 @@ std::vector<ShapeMeasurement> readShapeData(const std::string& path,
       m.q.rotation[i] = toRadians(cell(t, r, ca[static_cast<std::size_t>(i)]));
     }
     m.measured = Eigen::Vector3d(cell(t, r, cx), cell(t, r, cy), cell(t, r, cz)) * 1e-3;
-    const kinematics::LimitCheck lc = model.checkLimits(m.q);
+    // In the file's own units (mm, degrees, tubes numbered from 1 as its p1, a1 columns).
+    const kinematics::LimitCheck lc =
+        kinematics::checkLimits(model, m.q, kinematics::MessageUnits{"mm", 1e-3, true, true});
     if (!lc.ok)
       throw Error(t.where(r) + ": expected joint values within the limits, got " + lc.message);
     data.push_back(m);

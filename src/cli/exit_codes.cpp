@@ -26,9 +26,9 @@ constexpr ExitCodeRow kExitCodes[] = {
     {kExitNoPath, "plan", "no path within the time"},
     {kExitTrajectoryInvalid, "validate", "trajectory invalid"},
     {kExitFitFailed, "calibrate", "the fit failed"},
-    {kExitInterrupted, "plan, tasks",
+    {kExitInterrupted, "plan, tasks, design",
      "interrupted by SIGINT or SIGTERM (plan: before a path was found, nothing written; tasks: "
-     "the finished tasks written)"},
+     "the finished tasks written; design: nothing written)"},
     {kExitConfigurationInvalid, "check",
      "configuration invalid (in collision or base outside the lumen)"},
     {kExitTasksUnsolved, "tasks", "the run completed, some tasks are unsolved"},

@@ -479,7 +479,8 @@ void registerBifurcation(CLI::App& app, Action& action) {
   CLI::App* sub = app.add_subcommand(
       "bifurcation",
       "Two-tube closed forms at the given translations: lambda, beta (1/m), the snap's relative "
-      "rotation (outer minus inner, deg), curved and cessation overlap (m).");
+      "rotation (outer minus inner, deg), curved and cessation overlap (in the robot file's "
+      "length unit).");
   sub->footer(kinematicsFooter(false));
   sub->add_option("--robot", args->robot, kRobotHelp)->required();
   sub->add_option("--translation", args->translation, "translations, one per tube (length unit)")

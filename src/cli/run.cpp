@@ -70,6 +70,22 @@ int run(int argc, const char* const* argv) {
     // --help and --version are "errors" with exit code 0; every other parse error is a usage
     // error (CLI11's own codes, 100 and above, are not part of our interface).
     if (e.get_exit_code() == 0) return app.exit(e);
+    // A first word that is no subcommand: say which word, and what the subcommands are (CLI11
+    // only says that one is required).
+    if (argc > 1 && argv[1][0] != '-') {
+      std::string names;
+      bool known = false;
+      for (const CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+        names += (names.empty() ? "" : ", ") + sub->get_name();
+        known = known || sub->get_name() == argv[1];
+      }
+      if (!known) {
+        const std::string message = std::string("unknown subcommand '") + argv[1] +
+                                    "' (the subcommands: " + names + "; see cannula --help)";
+        reportUsageError(json, app, message);
+        return kExitUsage;
+      }
+    }
     if (json) {
       reportUsageError(true, app, e.what());
       return kExitUsage;

@@ -24,6 +24,16 @@ using cannula::test::kPi;
 
 // --- parameters ---------------------------------------------------------------------------------
 
+TEST(Parameters, AnInvalidSpecIsRefusedNotTurnedIntoNumbers) {
+  kinematics::RobotSpec spec = test::seedPrototypeSpec();
+  EXPECT_TRUE(std::isfinite(physicalParameters(spec).x[0]));
+  spec.tubes[0].youngs_modulus = std::nan("");
+  EXPECT_THROW(physicalParameters(spec), Error);
+  spec = test::seedPrototypeSpec();
+  spec.tubes[0].outer_diameter = -1e-3;
+  EXPECT_THROW(physicalParameters(spec), Error);
+}
+
 TEST(Parameters, AgreeWithTheModelFormulasAndTheBifurcationClosedForm) {
   const kinematics::RobotSpec spec = test::seedPrototypeSpec();
   const PhysicalParameters p = physicalParameters(spec);

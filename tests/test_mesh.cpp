@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "cannula/environment/mesh.hpp"
+#include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 
 namespace {
@@ -397,6 +398,14 @@ TEST(MeshTopology, WindingNumberIsOneInsideAndZeroOutside) {
   EXPECT_NEAR(windingNumber(cube, Eigen::Vector3d(2.0, 2.0, 2.0)), 0.0, 1e-12);
   EXPECT_NEAR(windingNumber(cube, Eigen::Vector3d(0.5, 1.0 - 1e-9, 0.5)), 1.0, 1e-6);
   EXPECT_NEAR(windingNumber(cube, Eigen::Vector3d(1.5, 1.0, 0.0)), 0.0, 1e-12);
+  // A triangle naming a vertex the mesh does not have is refused, not read out of bounds.
+  TriangleMesh broken = cube;
+  broken.triangles[3][1] = 100000000;
+  EXPECT_THROW(windingNumber(broken, Eigen::Vector3d(0.5, 0.5, 0.5)), cannula::Error);
+  EXPECT_THROW(cannula::environment::insideClosedMesh(broken, Eigen::Vector3d(0.5, 0.5, 0.5)),
+               cannula::Error);
+  broken.triangles[3][1] = -1;
+  EXPECT_THROW(windingNumber(broken, Eigen::Vector3d(0.5, 0.5, 0.5)), cannula::Error);
 }
 
 }  // namespace

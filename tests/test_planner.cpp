@@ -22,6 +22,7 @@
 #include "cannula/planning/ompl_setup.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/planning_context.hpp"
+#include "cannula/planning/tip_target.hpp"
 #include "planning_helpers.hpp"
 #include "test_helpers.hpp"
 
@@ -497,6 +498,18 @@ TEST_F(Planner, TheContextPrintsNothing) {
   EXPECT_EQ(result.status, PlanStatus::Solved) << result.message;
   EXPECT_EQ(out, "");
   EXPECT_EQ(err, "");
+}
+
+TEST(TipTarget, TheErrorIsTheDistanceAndTheTangentsAngleAndRefusesAZeroDirection) {
+  planning::TipTarget t;
+  t.position = Eigen::Vector3d(0.01, 0.0, 0.1);
+  Eigen::Isometry3d tip = Eigen::Isometry3d::Identity();
+  tip.translation() = Eigen::Vector3d(0.01, 0.003, 0.1 + 0.004);
+  EXPECT_NEAR(planning::tipTargetError(t, tip).position, 0.005, 1e-15);  // a 3-4-5 triangle
+  t.direction = Eigen::Vector3d(0.0, 2.0, 2.0);  // 45 degrees from the tip's z axis
+  EXPECT_NEAR(planning::tipTargetError(t, tip).angle, kPi / 4, 1e-12);
+  t.direction = Eigen::Vector3d::Zero();
+  EXPECT_THROW(planning::tipTargetError(t, tip), Error);
 }
 
 TEST_F(Planner, TheContextRefusesAnInvalidRequestNamingTheField) {

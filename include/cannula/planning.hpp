@@ -7,6 +7,7 @@
 /// cannula/planning/ompl_context.hpp.
 
 #include "cannula/error.hpp"
+#include "cannula/planning/diagnosis.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/planning_context.hpp"
 #include "cannula/planning/task_runner.hpp"

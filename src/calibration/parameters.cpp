@@ -84,6 +84,9 @@ TubeShape tubeShape(const kinematics::RobotSpec& spec, int tube) {
 PhysicalParameters physicalParameters(const kinematics::RobotSpec& spec,
                                       const std::vector<TubeUncertainty>& uncertainty, int outer,
                                       int inner) {
+  // The spec's own checks (positive finite moduli and diameters, nesting, sections), as a robot
+  // file gets them: a NaN modulus or a negative diameter is refused, not turned into parameters.
+  (void)kinematics::RobotModel(spec);
   const int n = static_cast<int>(spec.tubes.size());
   if (outer < 0 || inner >= n || outer >= inner) {
     throw Error("tube pair: expected indices 0 <= outer < inner < " + std::to_string(n) +

@@ -102,8 +102,19 @@ bool isClosed(const TriangleMesh& mesh) {
   return true;
 }
 
+void requireVertexIndices(const TriangleMesh& mesh) {
+  const auto vertex_count = static_cast<long long>(mesh.vertices.size());
+  for (std::size_t k = 0; k < mesh.triangles.size(); ++k)
+    for (const int index : mesh.triangles[k])
+      if (index < 0 || static_cast<long long>(index) >= vertex_count)
+        throw Error("mesh: triangle " + std::to_string(k) + " names vertex " +
+                    std::to_string(index) + ", expected an index below the vertex count " +
+                    std::to_string(vertex_count));
+}
+
 double windingNumber(const TriangleMesh& mesh, const Eigen::Vector3d& point) {
   constexpr double kFourPi = 4.0 * 3.14159265358979323846;
+  requireVertexIndices(mesh);
   double sum = 0.0;
   for (const auto& t : mesh.triangles) {
     const Eigen::Vector3d a = mesh.vertices[static_cast<std::size_t>(t[0])] - point;

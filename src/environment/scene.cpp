@@ -147,6 +147,7 @@ Scene Scene::load(const std::string& path) {
 }
 
 bool insideClosedMesh(const TriangleMesh& mesh, const Eigen::Vector3d& point) {
+  requireVertexIndices(mesh);
   // Three generic directions; each ray's crossing parity votes (Moller-Trumbore).
   const Eigen::Vector3d dirs[3] = {Eigen::Vector3d(0.5773, 0.5774, 0.5775).normalized(),
                                    Eigen::Vector3d(-0.3111, 0.8123, 0.4932).normalized(),

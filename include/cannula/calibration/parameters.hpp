@@ -84,7 +84,8 @@ TubeShape tubeShape(const kinematics::RobotSpec& spec, int tube);
 
 /// b1, b2, beta, B of tubes (outer, inner) of `spec`, and their standard deviations from
 /// `uncertainty` (one entry per tube of spec, or empty for all exact). E and nu / G are taken
-/// from the spec (nu = E / (2 G) - 1 where `poisson`). Throws cannula::Error when outer >= inner,
+/// from the spec (nu = E / (2 G) - 1 where `poisson`). Throws cannula::Error when the spec is not
+/// a valid robot (the checks of kinematics::RobotModel's constructor), outer >= inner,
 /// an index is out of range, uncertainty has the wrong size or a negative or non-finite entry, or
 /// tubeShape fails for a tube of the pair.
 PhysicalParameters physicalParameters(const kinematics::RobotSpec& spec,

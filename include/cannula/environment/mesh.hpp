@@ -52,12 +52,17 @@ TriangleMesh loadMesh(const std::string& path, const MeshLoadOptions& options = 
 /// positions but not indices is not closed.) Such a mesh bounds a solid.
 bool isClosed(const TriangleMesh& mesh);
 
+/// Throws cannula::Error ("mesh: triangle k names vertex i, ...") unless every index of every
+/// triangle names a vertex of the mesh. O(triangles).
+void requireVertexIndices(const TriangleMesh& mesh);
+
 /// The generalised winding number of `mesh` about `point`: the sum of the triangles' signed
 /// solid angles seen from the point (Van Oosterom and Strackee's formula) over 4 pi. For a
 /// closed, consistently oriented mesh it is +-1 inside (+1 when the triangles wind
 /// counter-clockwise seen from outside) and 0 outside, to rounding, for every point not on the
 /// surface: no ray is cast, so there is no grazing or through-a-vertex case. A point on the
-/// surface gets a value in between. O(triangles).
+/// surface gets a value in between. O(triangles). Throws cannula::Error when a triangle names a
+/// vertex outside the mesh (requireVertexIndices; a mesh validateMesh passed never does).
 double windingNumber(const TriangleMesh& mesh, const Eigen::Vector3d& point);
 
 /// The checks of loadMesh on a mesh built in memory; `source` names it in messages. Returns the

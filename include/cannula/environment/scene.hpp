@@ -96,7 +96,8 @@ class Scene {
 
 /// Whether `point` (world frame, m) lies inside the closed surface `mesh`: the parity of the
 /// crossings of three rays in fixed, generic directions, by majority (robust to a ray grazing an
-/// edge). Precondition: a closed (watertight) mesh.
+/// edge). Precondition: a closed (watertight) mesh. Throws cannula::Error when a triangle names a
+/// vertex outside the mesh (requireVertexIndices).
 bool insideClosedMesh(const TriangleMesh& mesh, const Eigen::Vector3d& point);
 
 /// The result of checking one robot state against a scene.

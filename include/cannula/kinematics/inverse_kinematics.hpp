@@ -87,6 +87,7 @@ struct IkResult {
   std::string message;
   Configuration q;  ///< solution (or closest found, or the seed)
   TubeVector psi;   ///< its equilibrium (rad)
+  /// The tip pose at q (robot base frame, m; the tool frame of forward_kinematics.hpp).
   Eigen::Isometry3d tip = Eigen::Isometry3d::Identity();
   double position_error = 0.0;     ///< m
   double direction_error = 0.0;    ///< rad, angle between tip tangent and target direction

@@ -39,7 +39,9 @@ struct TipTargetError {
   }
 };
 
-/// The error of the tip pose `tip` (world frame, m) with respect to `target`.
+/// The error of the tip pose `tip` (world frame, m) with respect to `target`: the distance from
+/// the target point (m) and, with a direction, the angle between the tip's tangent (its z axis)
+/// and it (rad). Throws cannula::Error when the direction is zero or not finite.
 TipTargetError tipTargetError(const TipTarget& target, const Eigen::Isometry3d& tip);
 
 }  // namespace cannula::planning

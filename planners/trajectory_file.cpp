@@ -292,7 +292,7 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
   try {
     j = json::parse(text);
   } catch (const json::exception& e) {
-    throw Error(source + ": expected a JSON document, got a parse error: " + e.what());
+    throw Error(source + ": expected a JSON document, got " + io::jsonErrorReason(e.what()));
   }
   if (!j.is_object()) r.fail("the document", "a JSON object", &j);
   if (r.text(j, "format", "format") != kFormat) {

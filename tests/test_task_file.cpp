@@ -152,7 +152,13 @@ TEST(TaskFile, MissingOrMalformedFieldsAreRefusedNamingThem) {
           << e.what() << " (expected " << expected << ")";
     }
   };
-  refusedWith("{\"tasks\": [", "not valid JSON");
+  refusedWith("{\"tasks\": [", "not valid JSON: parse error at line 1");
+  try {
+    parseTaskFile("", "t.json");
+    ADD_FAILURE() << "accepted an empty file";
+  } catch (const Error& e) {  // the parser's reason, without its library's tag
+    EXPECT_EQ(std::string(e.what()).find("[json.exception"), std::string::npos) << e.what();
+  }
   refusedWith("[]", "t.json");
   refusedWith("{}", "tasks");
   refusedWith(json({{"tasks", json::array()}}).dump(), "tasks");

@@ -35,7 +35,7 @@ TaskFile parseTaskFile(const std::string& json_text, const std::string& source) 
   try {
     doc = json::parse(json_text);
   } catch (const json::parse_error& e) {
-    throw Error(source + ": not valid JSON: " + e.what());
+    throw Error(source + ": not valid JSON: " + jsonErrorReason(e.what()));
   }
   if (!doc.is_object()) throw Error(source + ": expected a JSON object with a `tasks` array");
   double metres_per_unit = 1e-3;

@@ -26,4 +26,12 @@ std::string readTextFile(const std::string& path, const std::string& what) {
   return text.str();
 }
 
+std::string jsonErrorReason(const std::string& what) {
+  if (what.rfind("[json.exception.", 0) == 0) {
+    const std::size_t end = what.find("] ");
+    if (end != std::string::npos) return what.substr(end + 2);
+  }
+  return what;
+}
+
 }  // namespace cannula::io

@@ -14,4 +14,9 @@ namespace cannula::io {
 /// when reading fails part way.
 std::string readTextFile(const std::string& path, const std::string& what);
 
+/// The reason in a JSON parser's message (nlohmann::json's what()) without the library's own tag
+/// ("[json.exception.parse_error.101] parse error at line 1, column 1: ..." gives "parse error at
+/// line 1, column 1: ..."), for the errors of the JSON readers (task files, trajectories).
+std::string jsonErrorReason(const std::string& what);
+
 }  // namespace cannula::io

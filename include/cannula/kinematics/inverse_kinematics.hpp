@@ -27,7 +27,8 @@
 /// precomputed table of sampled configurations whose tips lie nearest the target, in order of
 /// their tips' distance to the target (the seed first on ties); then random configurations
 /// (randomConfiguration, fixed seed), until the time budget or the restart count is spent.
-/// Every start counts as an attempt; `restarts` counts the starts other than the seed.
+/// Every start counts as an attempt; `restarts` counts the starts other than the seed (at most
+/// max_restarts + 1: all of them when the seed ranks beyond the starts made).
 ///
 /// Thread safety: reentrant; no shared state.
 
@@ -59,6 +60,11 @@ struct IkOptions {
   double position_tolerance = 1e-6;     ///< m
   double orientation_tolerance = 1e-4;  ///< rad
   int max_iterations = 60;              ///< per attempt
+  /// Attempts after the first: at most max_restarts + 1 starts in all, taken in the order of the
+  /// file comment (IkSolver: the seed and the table's nearest entries by their tips' distance to
+  /// the target, then random ones), so with a start table the seed is among them only when it
+  /// ranks within the first max_restarts + 1 (0 gives one start: the nearest of the seed and
+  /// the table's entries).
   int max_restarts = 1000;
   double time_budget = 5e-3;  ///< s, wall clock for the whole query
   std::uint64_t seed = 1;     ///< random restarts

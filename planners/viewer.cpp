@@ -247,6 +247,10 @@ ViewPage trajectoryView(const environment::Scene& scene, const Trajectory& t,
   for (std::size_t k = 0; k < t.waypoints.size(); ++k) {
     const Waypoint& w = t.waypoints[k];
     model.requireConfiguration(w.q, ("trajectory: waypoint " + std::to_string(k)).c_str());
+    if (w.psi.size() != model.tubeCount() || !w.psi.allFinite())
+      throw Error("trajectory: waypoint " + std::to_string(k) + ": expected " +
+                  std::to_string(model.tubeCount()) +
+                  " finite equilibrium angles psi; validate tells what is wrong with the file");
     data.psi = w.psi;
     data.has_solution = true;
     const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, w.q);

@@ -958,12 +958,18 @@ TEST_F(TorusDesign, StalledSearchRestartsAroundItsBestDesign) {
   }
   EXPECT_GT(ra.restarts, 0);
   EXPECT_EQ(ra.restarts, restarts);
-  // Each restart draws population - 1 new designs; the best one is among the final members.
+  // Each restart draws population - 1 new designs; a design as good as the best is among the
+  // final members (the best itself, or the trial that tied it and took its slot: sade replaces
+  // a member by a trial at least as good, while pagmo's champion stays the first found).
   EXPECT_EQ(ra.fitness_calls, 8 * 10 + 7 * ra.restarts);
   ASSERT_EQ(ra.population.size(), 8u);
+  ASSERT_EQ(ra.population_scores.size(), 8u);
   bool kept = false;
-  for (const Design& d : ra.population) kept = kept || d.key() == ra.design.key();
+  for (std::size_t i = 0; i < ra.population.size(); ++i)
+    kept = kept || ra.population[i].key() == ra.design.key() ||
+           ra.population_scores[i] == ra.evaluation.score;
   EXPECT_TRUE(kept);
+  for (const double score : ra.population_scores) EXPECT_LE(score, ra.evaluation.score);
   EXPECT_EQ(ra.evaluation.solved, 3);
   // Deterministic: the same seed, a fresh objective, another thread count.
   design::Objective b(*scene_, design_fixture::torusTasks(), narrow, options(1));

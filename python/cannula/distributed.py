@@ -210,9 +210,11 @@ def evaluate_robots(tasks_path, robot_paths, mesh_path=None, *, mesh_unit="mm", 
         return gather_in_order(futures, robot_paths, progress)
 
 
+# The columns of `cannula tasks`' summary, in SI (the command line's are in mm), without its
+# per-task scene files.
 _COLUMNS = ["index", "id", "status", "reason", "explanation", "plan_time_s", "goal_states",
             "min_clearance_m", "min_margin", "target_error_m", "path_vertices", "seed",
-            "trajectory"]
+            "trajectory", "message"]
 
 
 def _atomic_write(path, text):
@@ -248,8 +250,11 @@ def _write_outputs(out_dir, rows):
             _atomic_write(os.path.join(out_dir, name), text)
         elif os.path.isfile(os.path.join(out_dir, name)):
             os.remove(os.path.join(out_dir, name))
+        # A 64-bit seed as text, as `cannula tasks` writes it (JSON readers that hold numbers
+        # as doubles would round it).
+        r["seed"] = str(r["seed"])
         lines.append(json.dumps({k: _finite(v) for k, v in r.items()}, sort_keys=True))
-        w.writerow([_finite(r.get(k, "")) if k != "explanation" else r[k] for k in _COLUMNS])
+        w.writerow([_finite(r.get(k, "")) for k in _COLUMNS])
     _atomic_write(os.path.join(out_dir, "summary.jsonl"), "\n".join(lines) + "\n")
     _atomic_write(os.path.join(out_dir, "summary.csv"), table.getvalue())
 

@@ -54,6 +54,9 @@ def test_results_equal_the_serial_runner_in_task_order(client, serial, tmp_path)
     # The outputs: one summary row per task, one trajectory per solved task, each a valid plan.
     summary = [json.loads(line) for line in open(tmp_path / "summary.jsonl")]
     assert [s["id"] for s in summary] == [r["id"] for r in rows]
+    # As `cannula tasks` writes them: the seed as text (64 bits), a message column.
+    assert [s["seed"] for s in summary] == [str(r["seed"]) for r in rows]
+    assert open(tmp_path / "summary.csv").readline().rstrip("\n").split(",")[-1] == "message"
     scene, tasks = cannula.task_file_scene(TASKS, ROBOT)
     for s, task in zip(summary, tasks):
         if s["status"] == "solved":

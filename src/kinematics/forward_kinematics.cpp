@@ -120,6 +120,8 @@ FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const 
     result.stability_margin = 0.0;
     return result;
   }
+  if (data.has_solution && !data.psi.allFinite())
+    throw Error("data.psi: expected finite warm-start angles (rad), got a NaN or infinity");
   const TubeVector& start =
       data.has_solution && data.psi.size() == q.rotation.size() ? data.psi : q.rotation;
   const SolveResult solve = solveAt(model, data, q, start, options);

@@ -91,7 +91,8 @@ struct FkResult {
 
 /// Solves the forward kinematics at q. Warm start: data.psi when data.has_solution, else
 /// psi = alpha (which, away from snapping, is in the basin of the untwisted branch). Throws
-/// cannula::Error when q has the wrong size or a NaN/infinite entry.
+/// cannula::Error when q has the wrong size or a NaN/infinite entry, when data is not of this
+/// model (requireDataOf), when the warm start data.psi is not finite, or on invalid options.
 FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const Configuration& q,
                            const SolverOptions& options = {});
 

@@ -75,8 +75,7 @@ TipTargetError tipTargetError(const TipTarget& target, const Eigen::Isometry3d& 
     const double norm = target.direction->norm();
     if (!(norm > 0.0) || !std::isfinite(norm))
       throw Error("target direction: expected a finite non-zero vector");
-    const double cosine =
-        std::clamp(tip.linear().col(2).dot(*target.direction / norm), -1.0, 1.0);
+    const double cosine = std::clamp(tip.linear().col(2).dot(*target.direction / norm), -1.0, 1.0);
     e.angle = std::acos(cosine);
   }
   return e;

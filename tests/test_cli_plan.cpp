@@ -1,5 +1,6 @@
 // `cannula plan` and `cannula validate` end to end.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <algorithm>
 #include <array>
@@ -13,8 +14,6 @@
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <sys/wait.h>
 
 #include "cli_runner.hpp"
 
@@ -353,8 +352,8 @@ TEST_F(CliPlan, AnOutputThatIsAnInputIsRefusedAndNothingIsLost) {
   };
 
   const std::string traj = (dir_ / "traj.json").string();
-  const std::vector<std::string> plan = {"plan",         "--scene", scene, "--target",
-                                         "0,0,22",       "--iterations", "5000"};
+  const std::vector<std::string> plan = {"plan",   "--scene",      scene, "--target",
+                                         "0,0,22", "--iterations", "5000"};
   const auto with = [](std::vector<std::string> a, const std::vector<std::string>& more) {
     a.insert(a.end(), more.begin(), more.end());
     return a;
@@ -402,8 +401,8 @@ TEST_F(CliPlan, ExportDrawsTheTrajectorysEndByDefault) {
                 .value("status", ""),
             "solved");
   const json f = json::parse(readWholeFile(traj));
-  const json e = runJson({"export", "--scene", kScene, "--trajectory", traj, "--out",
-                          (dir_ / "robot.stl").string()});
+  const json e = runJson(
+      {"export", "--scene", kScene, "--trajectory", traj, "--out", (dir_ / "robot.stl").string()});
   ASSERT_EQ(e.value("status", ""), "ok") << e.dump(2);
   EXPECT_EQ(e["time_s"].get<double>(), f["summary"]["duration_s"].get<double>());
   const json& last = f["waypoints"].back();
@@ -434,8 +433,9 @@ TEST_F(CliPlan, ARecordMadeWithRelativePathsValidatesFromAnyFolder) {
     return std::pair{WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
   };
   const auto [plan_code, plan_out] =
-      in(dir_ / "work", "plan --scene airways/tortuous_tube.yaml --target 0,0,22 --iterations "
-                        "5000 --out traj.json --quiet");
+      in(dir_ / "work",
+         "plan --scene airways/tortuous_tube.yaml --target 0,0,22 --iterations "
+         "5000 --out traj.json --quiet");
   ASSERT_EQ(plan_code, 0) << plan_out;
   const json f = json::parse(readWholeFile((dir_ / "work" / "traj.json").string()));
   for (const json& file : f["plan"]["files"])

@@ -248,8 +248,8 @@ TEST_F(CliTasks, RefusedInputWritesNothing) {
   // A name the system refuses (longer than NAME_MAX) is a usage error naming the option, not
   // an internal error; a folder the run would have made above it is not left behind.
   const std::string too_long(300, 'a');
-  refused({"--tasks", good.string(), "--robot", (dir_ / (too_long + ".yaml")).string(),
-           "--out-dir", out.string()},
+  refused({"--tasks", good.string(), "--robot", (dir_ / (too_long + ".yaml")).string(), "--out-dir",
+           out.string()},
           "--robot: cannot read");
   {
     const auto r = run({"tasks", "--tasks", good.string(), "--robot", kRobot, "--out-dir",
@@ -264,8 +264,8 @@ TEST_F(CliTasks, RefusedInputWritesNothing) {
     const fs::path inside = out / "summary.jsonl";
     fs::copy_file(good, inside);
     const std::string text = readWholeFile(inside);
-    const auto r = run({"tasks", "--tasks", inside.string(), "--robot", kRobot, "--out-dir",
-                        out.string()});
+    const auto r =
+        run({"tasks", "--tasks", inside.string(), "--robot", kRobot, "--out-dir", out.string()});
     EXPECT_EQ(r.code, kUsage) << r.err;
     EXPECT_NE(r.err.find("is also --tasks"), std::string::npos) << r.err;
     EXPECT_EQ(readWholeFile(inside), text);

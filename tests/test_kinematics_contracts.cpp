@@ -27,8 +27,8 @@ template <class F>
       return ::testing::AssertionSuccess();
     return ::testing::AssertionFailure() << "message without '" << needle << "': " << e.what();
   }
-  return ::testing::AssertionFailure() << "no cannula::Error (expected one naming '" << needle
-                                       << "')";
+  return ::testing::AssertionFailure()
+         << "no cannula::Error (expected one naming '" << needle << "')";
 }
 
 RobotSpec cosseratSpec() {
@@ -157,7 +157,8 @@ TEST(KinematicsContracts, ProjectToLimitsRefusesWhatItCannotProject) {
 TEST(KinematicsContracts, TheBackboneJacobianAcceptsTheTipsOwnArcLength) {
   RobotSpec spec = threeTubeSpec();
   const RobotModel robot(spec);
-  const Configuration q = robot.configurationFromExtensions((TubeVector(3) << 0.045, 0.075, 0.105).finished());
+  const Configuration q =
+      robot.configurationFromExtensions((TubeVector(3) << 0.045, 0.075, 0.105).finished());
   KinematicsData data(robot);
   ASSERT_EQ(forwardKinematics(robot, data, q).status, FkStatus::Ok);
   Jacobian tip, at_s;

@@ -337,11 +337,31 @@ struct PyTrajectory {
   cp::Trajectory t;
 };
 
-/// A Trajectory argument: a Trajectory object or the path of a trajectory JSON file.
-cp::Trajectory trajectoryArgument(const py::object& trajectory) {
-  return py::isinstance<PyTrajectory>(trajectory)
-             ? trajectory.cast<PyTrajectory>().t
-             : cp::readTrajectoryJson(py::str(trajectory).cast<std::string>());
+/// The Python type's name of `o`, for messages.
+std::string typeName(const py::handle& o) {
+  return py::str(py::type::handle_of(o).attr("__name__")).cast<std::string>();
+}
+
+/// A Trajectory argument: a Trajectory object or the path of a trajectory JSON file (str or
+/// os.PathLike); anything else raises cannula.Error naming `what`.
+cp::Trajectory trajectoryArgument(const py::object& trajectory, const char* what = "trajectory") {
+  if (py::isinstance<PyTrajectory>(trajectory)) return trajectory.cast<PyTrajectory>().t;
+  const py::object os = py::module_::import("os");
+  if (!py::isinstance<py::str>(trajectory) && !py::isinstance(trajectory, os.attr("PathLike")))
+    throw Error(std::string(what) +
+                ": expected a Trajectory or the path of a trajectory file, got " +
+                typeName(trajectory));
+  return cp::readTrajectoryJson(py::str(os.attr("fspath")(trajectory)).cast<std::string>());
+}
+
+/// A vector argument given as a Python object (a sequence or array of numbers); anything else
+/// raises cannula.Error naming `what` (pybind11's own cast error names nothing).
+Eigen::VectorXd vectorArgument(const py::object& o, const char* what) {
+  try {
+    return o.cast<Eigen::VectorXd>();
+  } catch (const py::cast_error&) {
+    throw Error(std::string(what) + ": expected a sequence of numbers, got " + typeName(o));
+  }
 }
 
 PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double backbone_spacing) {
@@ -1063,16 +1083,18 @@ min_margin.)doc");
             throw Error("export_tubes: give a trajectory, or translation and rotation, not both");
           const cp::Trajectory t = trajectoryArgument(trajectory);
           cp::requireTrajectoryOf(t, model, "trajectory");
+          // Default: the end, the robot deployed (as `cannula export`): a planned trajectory
+          // starts fully retracted, with no surface to write.
           const cp::TrajectoryState state =
-              cp::trajectoryStateAt(t, time.is_none() ? 0.0 : time.cast<double>());
+              cp::trajectoryStateAt(t, time.is_none() ? t.duration : time.cast<double>());
           q = state.q;
           psi = state.psi;
         } else {
           if (translation.is_none() || rotation.is_none())
             throw Error("export_tubes: give a trajectory, or translation and rotation");
           if (!time.is_none()) throw Error("export_tubes: time: only with a trajectory");
-          q = configuration(model, translation.cast<Eigen::VectorXd>(),
-                            rotation.cast<Eigen::VectorXd>());
+          q = configuration(model, vectorArgument(translation, "translation"),
+                            vectorArgument(rotation, "rotation"));
         }
         if (const ck::LimitCheck c = model.checkLimits(q); !c.ok) {
           d["status"] = "outside_joint_limits";
@@ -1121,8 +1143,8 @@ min_margin.)doc");
       py::arg("rotation") = py::none(), py::arg("segments") = 32, py::arg("spacing") = 1e-3,
       R"doc(
 Writes the tubes as closed triangle meshes, as `cannula export` does (environment/tube_mesh.hpp):
-of a trajectory's state at `time` (s, default 0; the joints interpolated between its waypoints, psi from
-theirs) or of one configuration (translation, rotation: m, rad) turned from rest; each tube the
+of a trajectory's state at `time` (s, default its end, the robot deployed; the joints
+interpolated between its waypoints, psi from theirs) or of one configuration (translation, rotation: m, rad) turned from rest; each tube the
 solid of its outer radius, in the scene's world frame and length unit, by the extension of
 `path`: .stl, .ply, .obj or .glb, atomically. segments: vertices per ring (3 to 1024); spacing
 (m): the largest distance between rings. Returns an object with status ("ok",
@@ -1142,7 +1164,8 @@ of another robot.)doc");
         o.backbone_spacing = spacing;
         o.title = title;
         if (!view_direction.is_none())
-          o.view_direction = point3(view_direction.cast<Eigen::VectorXd>(), "view_direction");
+          o.view_direction =
+              point3(vectorArgument(view_direction, "view_direction"), "view_direction");
         py::dict d;
         cp::ViewPage page;
         if (!trajectory.is_none()) {
@@ -1154,8 +1177,9 @@ of another robot.)doc");
         } else {
           if (translation.is_none() || rotation.is_none())
             throw Error("write_view: give a trajectory, or translation and rotation");
-          const ck::Configuration q = configuration(model, translation.cast<Eigen::VectorXd>(),
-                                                    rotation.cast<Eigen::VectorXd>());
+          const ck::Configuration q =
+              configuration(model, vectorArgument(translation, "translation"),
+                            vectorArgument(rotation, "rotation"));
           if (const ck::LimitCheck c = model.checkLimits(q); !c.ok) {
             d["status"] = "outside_joint_limits";
             d["message"] = c.message;

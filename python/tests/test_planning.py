@@ -269,6 +269,16 @@ def test_export_tubes_writes_the_meshes_the_cli_writes(bronchial_scene, cli, tmp
     with pytest.raises(cannula.Error, match="expected a mesh file"):
         cannula.export_tubes(bronchial_scene, str(tmp_path / "x.txt"), trajectory=str(traj))
     assert not bad.exists()
+    # Without a time, the trajectory's end (as the command line): the same file as time=duration.
+    end = tmp_path / "end.stl"
+    assert cannula.export_tubes(bronchial_scene, str(end), trajectory=traj).status == "ok"
+    cannula.export_tubes(bronchial_scene, str(bad), trajectory=str(traj), time=duration)
+    assert end.read_bytes() == bad.read_bytes()
+    # Arguments of the wrong type name themselves (pybind11's cast error named nothing).
+    with pytest.raises(cannula.Error, match="translation: expected a sequence of numbers, got str"):
+        cannula.export_tubes(bronchial_scene, str(bad), translation="abc", rotation=[0, 0, 0])
+    with pytest.raises(cannula.Error, match="trajectory: expected a Trajectory or the path"):
+        cannula.validate(bronchial_scene, None)
 
 
 class _Interrupted(Exception):

@@ -180,9 +180,11 @@ int runDesign(const DesignArgs& a) {
   for (const std::string& path : a.init)
     initial.push_back(design::designOfRobot(space, io::loadRobotSpec(path), "--init " + path));
   {
-    std::vector<NamedPath> inputs = {
-        {a.tasks, "--tasks"}, {a.secondary, "--secondary-tasks"}, {mesh, "--mesh"},
-        {a.space, "--space"}, {a.compare, "--compare"}};
+    std::vector<NamedPath> inputs = {{a.tasks, "--tasks"},
+                                     {a.secondary, "--secondary-tasks"},
+                                     {mesh, "--mesh"},
+                                     {a.space, "--space"},
+                                     {a.compare, "--compare"}};
     for (const std::string& path : a.init) inputs.push_back({path, "--init"});
     requireDistinctFiles({{a.out, "--out"}}, inputs);
   }

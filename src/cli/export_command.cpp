@@ -141,7 +141,8 @@ void registerExportCommand(CLI::App& app, Action& action) {
                              {kExitInternal}}));
   CLI::Option* trajectory =
       addSceneStateOptions(*sub, args->scene, args->trajectory, args->translation, args->rotation);
-  sub->add_option("--time", args->time, "time along the trajectory (s; default: its end, the robot deployed)")
+  sub->add_option("--time", args->time,
+                  "time along the trajectory (s; default: its end, the robot deployed)")
       ->needs(trajectory);
   sub->add_option("--out", args->out, "mesh file to write: .stl, .ply, .obj or .glb")->required();
   sub->add_option("--segments", args->segments,

@@ -78,8 +78,8 @@ void makeOutputDirectory(const std::string& dir) {
       std::error_code ignored;
       fs::remove(p, ignored);  // only an empty folder this call made
     }
-    throw Error("--out-dir: cannot create the directory '" + dir + "': " +
-                (create_ec ? create_ec.message() : std::string("not a directory")) +
+    throw Error("--out-dir: cannot create the directory '" + dir +
+                "': " + (create_ec ? create_ec.message() : std::string("not a directory")) +
                 " (nothing was written)");
   }
 }
@@ -259,8 +259,8 @@ int runTasksCommand(const TasksArgs& a) {
       outputs.push_back({(out / (stem + ".scene.yaml")).string(), "--out-dir's task scene"});
       outputs.push_back({(out / (stem + ".trajectory.json")).string(), "--out-dir's trajectory"});
     }
-    requireDistinctFiles(outputs, {{a.tasks, "--tasks"}, {mesh_path, "--mesh"},
-                                   {robot_path, "--robot"}});
+    requireDistinctFiles(outputs,
+                         {{a.tasks, "--tasks"}, {mesh_path, "--mesh"}, {robot_path, "--robot"}});
   }
   makeOutputDirectory(a.out_dir);
 

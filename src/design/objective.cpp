@@ -30,7 +30,6 @@ using kinematics::RobotModel;
 
 namespace {
 
-
 /// Stage progress of one task in [0, 1) for the search's last tie-break.
 double progressOf(const TaskOutcome& o) {
   switch (o.stage) {

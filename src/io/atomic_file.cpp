@@ -87,8 +87,8 @@ void commit(const std::string& tmp, const std::string& path) {
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     const int err = errno;
     ::unlink(tmp.c_str());
-    throw Error(path + ": cannot write the file: cannot rename '" + tmp + "' over it: " +
-                reason(err));
+    throw Error(path + ": cannot write the file: cannot rename '" + tmp +
+                "' over it: " + reason(err));
   }
   // Make the rename itself durable; a failure here leaves the new file in place and is ignored
   // (some file systems refuse fsync on directories).

@@ -31,7 +31,8 @@ void requireDataOf(const RobotModel& model, const KinematicsData& data) {
   const bool cosserat = model.torsion() == TorsionModel::Cosserat;
   if (cosserat != data.cosserat.allocated())
     throw Error(std::string("data: expected kinematics data of this robot (") +
-                (cosserat ? "the Cosserat model" : "a seed torsion model") + "), got data made for " +
+                (cosserat ? "the Cosserat model" : "a seed torsion model") +
+                "), got data made for " +
                 (cosserat ? "a seed torsion model" : "the Cosserat model") +
                 ": construct it as KinematicsData(model)");
 }

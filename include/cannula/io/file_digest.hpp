@@ -27,8 +27,9 @@ std::string fileSha256(const std::string& path);
 /// The digests of a scene file and of every file it names: {"scene", scene_path}, its robot
 /// file {"robot", ...} (resolved against the scene's folder), and each mesh or octree entry
 /// {"environment[i]", ...}, in that order, each path made absolute and normalised (so that a
-/// trajectory's record names the same files from any working directory). Reads the scene's text (loadSceneSpec) and the
-/// files; throws cannula::Error as loadSceneSpec does, or naming a file that cannot be read.
+/// trajectory's record names the same files from any working directory). Reads the scene's text
+/// (loadSceneSpec) and the files; throws cannula::Error as loadSceneSpec does, or naming a file
+/// that cannot be read.
 std::vector<FileDigest> sceneFileDigests(const std::string& scene_path);
 
 }  // namespace cannula::io

@@ -71,7 +71,7 @@ struct CosseratSettings {
 
 /// One section of a tube: constant curvature over an arc length.
 struct Section {
-  double length = 0.0;     ///< m, > 0
+  double length = 0.0;  ///< m, > 0
   /// 1/m; 0 for a straight section; > 0 bends towards +x of the tube's own frame (at rotation
   /// 0, the base frame's +x), < 0 towards -x
   double curvature = 0.0;

@@ -841,12 +841,12 @@ meshes; world_from_base is the robot base's pose in it (4, 4).)doc")
             return py::module_::import("types").attr("SimpleNamespace")(**d);
           },
           py::arg("translation"), py::arg("rotation"), py::arg("capsule_length") = 2e-3, R"doc(
-The robot turned from rest to translation (n,) m, rotation (n,) rad, checked against the scene
-as `cannula check` does. Returns an object with status ("ok", "outside_joint_limits",
-"not_converged"), message and, when ok: in_collision, base_inside (True without a lumen), valid,
-clearance (m; inf without obstacles, 0 in collision), closest_arc_length (m from the base, None
-without obstacles), contacts (capsule, arc_length m, point (3,) world frame m), psi, snapped,
-capsule_error (m).)doc");
+The robot turned from rest to translation (n,) m, rotation (n,) rad, checked against the scene as
+`cannula check` does, its backbone swept as capsules of at most capsule_length (m). Returns an
+object with status ("ok", "outside_joint_limits", "not_converged"), message and, when ok:
+in_collision, base_inside (True without a lumen), valid, clearance (m; inf without obstacles, 0 in
+collision), closest_arc_length (m from the base, None without obstacles), contacts (capsule,
+arc_length m, point (3,) world frame m), psi, snapped, capsule_error (m).)doc");
 
   m.def(
       "load_scene",
@@ -1026,10 +1026,11 @@ waypoint.)doc")
 Plans a snap-free, collision-free motion of the scene's robot from the start (default fully
 retracted; m, rad) until its tip is within `tolerance` (m) of `target` (3,) (world frame, m), as
 `cannula plan` does: `time` s of wall-clock budget for the whole query, `seed` for its random
-numbers, the planner by name (planner_names()), the validity's clearance (m) and min_margin. The
-GIL is released while it plans. Expected outcomes (unreachable target, no path in time, invalid
-start) are statuses of the PlanResult, with `failure` saying why; invalid arguments raise
-cannula.Error.)doc");
+numbers, the planner by name (planner_names()), the validity's clearance (m) and min_margin;
+with `direction` (3,) (world frame, any non-zero length) the tip's tangent must also lie within
+angle_tolerance (rad) of it. The GIL is released while it plans. Expected outcomes (unreachable
+target, no path in time, invalid start) are statuses of the PlanResult, with `failure` saying
+why; invalid arguments raise cannula.Error.)doc");
   m.def("planner_names", &cp::plannerNames, "the planners plan() accepts");
 
   m.def(
@@ -1142,15 +1143,15 @@ min_margin.)doc");
       py::arg("time") = py::none(), py::arg("translation") = py::none(),
       py::arg("rotation") = py::none(), py::arg("segments") = 32, py::arg("spacing") = 1e-3,
       R"doc(
-Writes the tubes as closed triangle meshes, as `cannula export` does (environment/tube_mesh.hpp):
-of a trajectory's state at `time` (s, default its end, the robot deployed; the joints
-interpolated between its waypoints, psi from theirs) or of one configuration (translation, rotation: m, rad) turned from rest; each tube the
-solid of its outer radius, in the scene's world frame and length unit, by the extension of
-`path`: .stl, .ply, .obj or .glb, atomically. segments: vertices per ring (3 to 1024); spacing
-(m): the largest distance between rings. Returns an object with status ("ok",
+Writes the tubes as closed triangle meshes, as `cannula export` does (environment/tube_mesh.hpp): of
+a trajectory's state at `time` (s, default its end, the robot deployed; the joints interpolated
+between its waypoints, psi from theirs) or of one configuration (translation, rotation: m, rad)
+turned from rest; each tube the solid of its outer radius, in the scene's world frame and length
+unit, by the extension of `path`: .stl, .ply, .obj or .glb, atomically. segments: vertices per ring
+(3 to 1024); spacing (m): the largest distance between rings. Returns an object with status ("ok",
 "outside_joint_limits", "not_converged"), message, file, tubes (tube 0-based, name, vertices,
-triangles) and psi (rad). Raises cannula.Error for a bad path, options or time, or a trajectory
-of another robot.)doc");
+triangles) and psi (rad). Raises cannula.Error for a bad path, options or time, or a trajectory of
+another robot.)doc");
 
   // --- the viewer --------------------------------------------------------------------------
   m.def(
@@ -1337,7 +1338,8 @@ tasks (list of Task, SI).)doc");
       py::arg("clearance") = 0.2e-3, py::arg("min_margin") = 0.05, R"doc(
 Plans every task on the scene's airway and robot (its base pose ignored: each task's is used),
 as `cannula tasks` does: from the retracted robot, `time` s per task, each task seeded
-task_seed(seed, id), on `jobs` threads (0: every core), GIL released. Returns one dict per task,
+task_seed(seed, id), on `jobs` threads (0: every core), GIL released; tolerance (m) the tip
+target's, clearance (m) and min_margin the validity's. Returns one dict per task,
 in task order: index, id, status, reason, explanation, message, plan_time_s, goal_states,
 min_clearance_m, min_margin, target_error_m (NaN unless solved), path_vertices, seed, failure
 (dict) and plan (a PlanResult, whose trajectory() is the plan `cannula tasks` writes).)doc");

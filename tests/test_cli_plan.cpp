@@ -448,6 +448,27 @@ TEST_F(CliPlan, ARecordMadeWithRelativePathsValidatesFromAnyFolder) {
   EXPECT_EQ(out.find("warning"), std::string::npos) << out;
 }
 
+// In a scene that declares no obstacles, plan and validate say so, as check does, instead of
+// "min clearance inf mm".
+TEST_F(CliPlan, ASceneWithoutObstaclesSaysSoInsteadOfAnInfiniteClearance) {
+  const std::string scene =
+      write("empty.yaml", "length_unit: mm\nrobot: " + std::string(CANNULA_SOURCE_DIR) +
+                              "/environments/robots/three_tube.yaml\n"
+                              "base_pose: {position: [0, 0, 10], rotation_rpy_deg: [0, 0, 0]}\n"
+                              "environment: []\n")
+          .string();
+  const std::string traj = (dir_ / "traj.json").string();
+  const auto p = run({"plan", "--scene", scene, "--target", "0,0,22", "--iterations", "3000",
+                      "--out", traj, "--quiet"});
+  ASSERT_EQ(p.code, 0) << p.err;
+  EXPECT_NE(p.out.find("no obstacles in the scene"), std::string::npos) << p.out;
+  EXPECT_EQ(p.out.find("inf"), std::string::npos) << p.out;
+  const auto v = run({"validate", "--scene", scene, "--trajectory", traj});
+  ASSERT_EQ(v.code, 0) << v.err;
+  EXPECT_NE(v.out.find("no obstacles in the scene"), std::string::npos) << v.out;
+  EXPECT_EQ(v.out.find("inf"), std::string::npos) << v.out;
+}
+
 TEST_F(CliPlan, UnreachableTargetExitsWithItsCodeAndWritesNothing) {
   const std::string out = (dir_ / "traj.json").string();
   const json s =

@@ -236,6 +236,11 @@ void requireWritableDirectory(const std::string& path, const char* option) {
   ::unlink(probe.c_str());
 }
 
+std::string clearanceText(double clearance_m, const LengthScale& scale) {
+  if (std::isinf(clearance_m) && clearance_m > 0) return "no obstacles in the scene";
+  return "min clearance " + fmt(scale.fromMetres(clearance_m)) + " " + scale.unit;
+}
+
 bool sameFile(const std::string& a, const std::string& b) {
   namespace fs = std::filesystem;
   std::error_code ec;

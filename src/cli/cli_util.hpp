@@ -120,6 +120,10 @@ std::vector<NamedPath> sceneInputs(const std::vector<io::FileDigest>& digests,
 
 // --- output -------------------------------------------------------------------------------------
 
+/// "min clearance <x> <unit>", or "no obstacles in the scene" for an infinite clearance (a scene
+/// that declares none), in the text output of plan and validate.
+std::string clearanceText(double clearance_m, const LengthScale& scale);
+
 /// A finite number, or null (JSON has no NaN or infinity).
 nlohmann::json number(double v);
 

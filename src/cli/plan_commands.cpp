@@ -293,9 +293,9 @@ int runPlan(const PlanArgs& a) {
     std::cout << "solved with " << j["planner"].get<std::string>() << " in " << fmt(r.total_time)
               << " s: " << j["vertices"].get<std::size_t>() << " vertices, "
               << j["waypoints"].get<std::size_t>() << " waypoints, duration "
-              << fmt(j["duration_s"].get<double>()) << " s, min clearance "
-              << fmt(scale.fromMetres(r.check.min_clearance)) << ' ' << scale.unit
-              << ", min margin " << fmt(r.check.min_margin) << '\n'
+              << fmt(j["duration_s"].get<double>()) << " s, "
+              << clearanceText(r.check.min_clearance, scale) << ", min margin "
+              << fmt(r.check.min_margin) << '\n'
               << "wrote " << a.out << (a.csv.empty() ? "" : " and " + a.csv) << '\n';
   } else {
     std::cerr << "cannula: plan: " << planning::toString(r.status) << ": " << r.message
@@ -344,8 +344,8 @@ int runValidate(const ValidateArgs& a) {
     emit(j);
   } else if (c.valid()) {
     std::cout << "valid: " << t.waypoints.size() << " waypoints, duration " << fmt(t.duration)
-              << " s, min clearance " << fmt(scale.fromMetres(c.path.min_clearance)) << ' '
-              << scale.unit << ", min margin " << fmt(c.path.min_margin) << '\n';
+              << " s, " << clearanceText(c.path.min_clearance, scale) << ", min margin "
+              << fmt(c.path.min_margin) << '\n';
   } else {
     std::cerr << "cannula: validate: invalid (" << planning::toString(c.status)
               << "): " << c.message << '\n';

@@ -172,12 +172,20 @@ TEST(KinematicsContracts, TheBackboneJacobianAcceptsTheTipsOwnArcLength) {
                       "s: expected an arc length"));
 }
 
-TEST(KinematicsContracts, FiniteDifferenceStepsMustBePositive) {
-  const RobotModel robot(threeTubeSpec());
+/// The three-tube robot at its mid configuration, solved.
+class AtMid : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    fk = forwardKinematics(robot, data, q);
+    ASSERT_EQ(fk.status, FkStatus::Ok);
+  }
+  const RobotModel robot{threeTubeSpec()};
   const Configuration q = robot.midConfiguration();
-  KinematicsData data(robot);
-  const FkResult fk = forwardKinematics(robot, data, q);
-  ASSERT_EQ(fk.status, FkStatus::Ok);
+  KinematicsData data{robot};
+  FkResult fk;
+};
+
+TEST_F(AtMid, FiniteDifferenceStepsMustBePositive) {
   FiniteDifferenceOptions o;
   EXPECT_TRUE(tipJacobianFiniteDifference(robot, q, fk.psi, Frame::Base, o).allFinite());
   o.translation_step = 0.0;
@@ -189,12 +197,7 @@ TEST(KinematicsContracts, FiniteDifferenceStepsMustBePositive) {
                       "rotation_step"));
 }
 
-TEST(KinematicsContracts, IkGivesInvalidInputForAMarginItCanNeverMeet) {
-  const RobotModel robot(threeTubeSpec());
-  const Configuration q = robot.midConfiguration();
-  KinematicsData data(robot);
-  const FkResult fk = forwardKinematics(robot, data, q);
-  ASSERT_EQ(fk.status, FkStatus::Ok);
+TEST_F(AtMid, IkGivesInvalidInputForAMarginItCanNeverMeet) {
   IkTarget target;
   target.position = fk.tip.translation();
   IkOptions o;

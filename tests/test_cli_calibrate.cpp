@@ -155,6 +155,17 @@ TEST_F(CliTest, CalibrateBifurcationRefusesBadData) {
   r = run_csv("ill.csv", "overlap_mm,angle_deg\n200,182\n10,181\n11,181\n");
   EXPECT_EQ(r.code, 9) << r.err << r.out;
   EXPECT_EQ(nlohmann::json::parse(r.out)["status"], "ill_conditioned");
+  // Two snapping measurements, one of them absurd: ill-conditioned, and the message does not
+  // claim that fewer than two can snap.
+  r = run_csv("absurd.csv", "overlap_mm,angle_deg\n40,1e300\n50,200\n");
+  EXPECT_EQ(r.code, 9) << r.err << r.out;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["status"], "ill_conditioned");
+  EXPECT_EQ(j["message"].get<std::string>().find("at least 2"), std::string::npos) << j.dump();
+  EXPECT_TRUE(j["beta_se"].is_null()) << j.dump();
+  r = run({"calibrate", "bifurcation", "--data", (dir_ / "absurd.csv").string()});
+  EXPECT_NE(r.out.find("se and CI undetermined"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("nan"), std::string::npos) << r.out;
 }
 
 TEST_F(CliTest, CalibrateShapeOnSyntheticTips) {

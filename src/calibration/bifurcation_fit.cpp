@@ -173,12 +173,20 @@ BifurcationFit fitBifurcation(const std::vector<SnapMeasurement>& data,
   fit.ci_low = beta - t * fit.beta_se;
   fit.ci_high = beta + t * fit.beta_se;
 
-  if (snapping < 2 || !(jtj > 0.0) || !std::isfinite(fit.beta_se)) {
+  if (snapping < 2) {
     fit.status = FitStatus::IllConditioned;
     fit.message = "only " + std::to_string(snapping) + " of " + std::to_string(n) +
                   " measurements lie where a snap is possible for beta = " + str(beta) +
                   " 1/m (overlap above " + str(fit.cessation_overlap) +
                   " m); at least 2 are needed to determine beta and its error";
+  } else if (!(jtj > 0.0) || !std::isfinite(fit.beta_se)) {
+    // Enough snapping measurements, but the model's slope in beta vanishes or overflows there
+    // (a rotation far beyond any snap): the data do not determine beta's error.
+    fit.status = FitStatus::IllConditioned;
+    fit.message = "the measurements do not determine beta's error at beta = " + str(beta) +
+                  " 1/m (the snap angle's derivative in beta is " + str(std::sqrt(jtj)) +
+                  " there; the residuals' rms is " + str(fit.rms) +
+                  " rad): check the measurements for an angle far from any snap";
   } else if (!converged) {
     fit.status = FitStatus::NotConverged;
     fit.message = "no convergence in " + std::to_string(options.max_iterations) + " iterations";

@@ -215,8 +215,11 @@ int runCalibrateBifurcation(const BifurcationArgs& a) {
           {"units", {{"beta", "1/m"}, {"cessation_overlap", "m"}}}});
   } else {
     std::cout << "status " << cal::toString(f.status) << (f.message.empty() ? "" : ": ")
-              << f.message << "\nbeta = " << fmt(f.beta) << " 1/m, se " << fmt(f.beta_se)
-              << ", CI [" << fmt(f.ci_low) << ", " << fmt(f.ci_high) << "]\n"
+              << f.message << "\nbeta = " << fmt(f.beta) << " 1/m, "
+              << (std::isfinite(f.beta_se) ? "se " + fmt(f.beta_se) + ", CI [" + fmt(f.ci_low) +
+                                                 ", " + fmt(f.ci_high) + "]"
+                                           : std::string("se and CI undetermined"))
+              << "\n"
               << "cessation overlap " << fmt(f.cessation_overlap * 1e3) << " mm, rms residual "
               << fmt(toDegrees(f.rms)) << " deg\n";
     for (const json& p : no_snap) {

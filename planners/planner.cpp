@@ -121,7 +121,6 @@ void requireValid(const PlanRequest& request, const kinematics::RobotModel& mode
 
 PlanResult plan(const environment::Scene& scene, const PlanRequest& request,
                 const ProgressFn& progress) {
-  silenceOmplConsole();
   const Clock::time_point t0 = Clock::now();
   const auto fail = [&](PlanStatus status, std::string message) {
     PlanResult result;

@@ -358,7 +358,6 @@ struct Objective::Impl {
 Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTask> tasks,
                      DesignSpace space, ObjectiveOptions options,
                      std::vector<io::PlanningTask> secondary) {
-  planning::silenceOmplConsole();
   requireValid(options);
   io::requireValid(space);
   if (tasks.empty()) throw Error("design objective: expected at least one task");

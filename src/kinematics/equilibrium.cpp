@@ -2,7 +2,6 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
-#include <sstream>
 #include <string>
 #include <unsupported/Eigen/Polynomials>
 
@@ -158,14 +157,8 @@ double stabilityMargin(const TorsionProblem& problem, const TubeVector& psi) {
 }
 
 void requireValid(const SolverOptions& options) {
-  auto positive = [](double value, const char* field) {
-    if (value > 0.0 && std::isfinite(value)) return;
-    std::ostringstream m;
-    m << "solver." << field << ": expected a positive finite angle (rad), got " << value;
-    throw Error(m.str());
-  };
-  positive(options.tolerance, "tolerance");
-  positive(options.max_step, "max_step");
+  detail::requirePositive(options.tolerance, "solver.tolerance", "angle (rad)");
+  detail::requirePositive(options.max_step, "solver.max_step", "angle (rad)");
   if (options.max_iterations < 1)
     throw Error("solver.max_iterations: expected at least 1, got " +
                 std::to_string(options.max_iterations));

@@ -49,15 +49,13 @@ const char* toString(FkStatus status) {
   return "unknown";
 }
 
-SolveResult solveAt(const RobotModel& model, KinematicsData& data, const Configuration& q,
-                    const TubeVector& psi0, const SolverOptions& options) {
-  requireDataOf(model, data);
-  model.requireConfiguration(q, "q");
-  if (psi0.size() != static_cast<Eigen::Index>(model.tubeCount()) || !psi0.allFinite())
-    throw Error("psi0: expected " + std::to_string(model.tubeCount()) +
-                " finite equilibrium angles (rad), got " + std::to_string(psi0.size()) +
-                (psi0.allFinite() ? "" : " with a NaN or infinity"));
-  requireValid(options);
+namespace {
+
+// The work of solveAt, computeShape and stabilityMargin once their inputs are checked:
+// forwardKinematics checks its own once and calls these (it is the hottest call of the library).
+
+SolveResult solveUnchecked(const RobotModel& model, KinematicsData& data, const Configuration& q,
+                           const TubeVector& psi0, const SolverOptions& options) {
   if (model.torsion() == TorsionModel::Cosserat)
     return solveCosserat(model, data, q, psi0, options);
   computeLinks(model, q.translation, data.links);
@@ -71,12 +69,8 @@ SolveResult solveAt(const RobotModel& model, KinematicsData& data, const Configu
   return solveEquilibrium(data.problem, psi0, options);
 }
 
-Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
-                               const TubeVector& psi) {
-  requireDataOf(model, data);
-  if (psi.size() != static_cast<Eigen::Index>(model.tubeCount()))
-    throw Error("psi: expected one equilibrium angle per tube (" +
-                std::to_string(model.tubeCount()) + "), got " + std::to_string(psi.size()));
+Eigen::Isometry3d shapeUnchecked(const RobotModel& model, KinematicsData& data,
+                                 const TubeVector& psi) {
   if (model.torsion() == TorsionModel::Cosserat) return cosseratShape(model, data, psi);
   const int n = model.tubeCount();
   TubeVector cs(n), sn(n);
@@ -108,6 +102,41 @@ Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
   return tip;
 }
 
+double marginUnchecked(const RobotModel& model, KinematicsData& data, const TubeVector& psi) {
+  switch (model.torsion()) {
+    case TorsionModel::Rigid:
+      return 1.0;
+    case TorsionModel::Cosserat:
+      return cosseratMargin(model, data, psi);
+    case TorsionModel::Transmission:
+      break;
+  }
+  return stabilityMargin(data.problem, psi);
+}
+
+}  // namespace
+
+SolveResult solveAt(const RobotModel& model, KinematicsData& data, const Configuration& q,
+                    const TubeVector& psi0, const SolverOptions& options) {
+  requireDataOf(model, data);
+  model.requireConfiguration(q, "q");
+  if (psi0.size() != static_cast<Eigen::Index>(model.tubeCount()) || !psi0.allFinite())
+    throw Error("psi0: expected " + std::to_string(model.tubeCount()) +
+                " finite equilibrium angles (rad), got " + std::to_string(psi0.size()) +
+                (psi0.allFinite() ? "" : " with a NaN or infinity"));
+  requireValid(options);
+  return solveUnchecked(model, data, q, psi0, options);
+}
+
+Eigen::Isometry3d computeShape(const RobotModel& model, KinematicsData& data,
+                               const TubeVector& psi) {
+  requireDataOf(model, data);
+  if (psi.size() != static_cast<Eigen::Index>(model.tubeCount()))
+    throw Error("psi: expected one equilibrium angle per tube (" +
+                std::to_string(model.tubeCount()) + "), got " + std::to_string(psi.size()));
+  return shapeUnchecked(model, data, psi);
+}
+
 FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const Configuration& q,
                            const SolverOptions& options) {
   requireDataOf(model, data);
@@ -123,12 +152,13 @@ FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const 
   }
   if (data.has_solution && !data.psi.allFinite())
     throw Error("data.psi: expected finite warm-start angles (rad), got a NaN or infinity");
-  const TubeVector& start =
-      data.has_solution && data.psi.size() == q.rotation.size() ? data.psi : q.rotation;
-  const SolveResult solve = solveAt(model, data, q, start, options);
+  requireValid(options);
+  // requireDataOf gave data.psi one entry per tube.
+  const TubeVector& start = data.has_solution ? data.psi : q.rotation;
+  const SolveResult solve = solveUnchecked(model, data, q, start, options);
   result.psi = solve.psi;
   result.iterations = model.torsion() == TorsionModel::Rigid ? 0 : solve.iterations;
-  result.stability_margin = stabilityMargin(model, data, solve.psi);
+  result.stability_margin = marginUnchecked(model, data, solve.psi);
   result.stable = result.stability_margin > 0.0;
   if (solve.status != SolveStatus::Converged) {
     result.status = FkStatus::NotConverged;
@@ -138,7 +168,7 @@ FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const 
     data.psi = solve.psi;
     data.has_solution = true;
   }
-  result.tip = computeShape(model, data, solve.psi);
+  result.tip = shapeUnchecked(model, data, solve.psi);
   if (result.status == FkStatus::Ok &&
       !(result.tip.matrix().allFinite() && result.psi.allFinite() &&
         !std::isnan(result.stability_margin))) {
@@ -152,15 +182,7 @@ FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const 
 
 double stabilityMargin(const RobotModel& model, KinematicsData& data, const TubeVector& psi) {
   requireDataOf(model, data);
-  switch (model.torsion()) {
-    case TorsionModel::Rigid:
-      return 1.0;
-    case TorsionModel::Cosserat:
-      return cosseratMargin(model, data, psi);
-    case TorsionModel::Transmission:
-      break;
-  }
-  return stabilityMargin(data.problem, psi);
+  return marginUnchecked(model, data, psi);
 }
 
 const std::vector<Link>& backbonePieces(const RobotModel& model, const KinematicsData& data) {

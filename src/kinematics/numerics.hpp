@@ -9,10 +9,22 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <sstream>
+#include <string>
 
+#include "cannula/error.hpp"
 #include "cannula/kinematics/types.hpp"
 
 namespace cannula::kinematics::detail {
+
+/// Throws cannula::Error "<what>: expected a positive finite <kind>, got <value>" unless value is
+/// positive and finite: the one check of the robot model's and the solvers' positive options.
+inline void requirePositive(double value, const std::string& what, const char* kind = "number") {
+  if (std::isfinite(value) && value > 0.0) return;
+  std::ostringstream s;
+  s << what << ": expected a positive finite " << kind << ", got " << value;
+  throw Error(s.str());
+}
 
 /// The cross-product matrix: hat(v) w = v x w.
 inline Eigen::Matrix3d hat(const Eigen::Vector3d& v) {

@@ -6,10 +6,13 @@
 #include "cannula/constants.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/limit_messages.hpp"
+#include "numerics.hpp"
 
 namespace cannula::kinematics {
 
 namespace {
+
+using detail::requirePositive;
 
 constexpr double kLengthTolerance = 1e-12;  // m
 
@@ -17,14 +20,6 @@ std::string tubeLabel(std::size_t i, const TubeSpec& t) {
   std::ostringstream s;
   s << "tube " << i << " ('" << t.name << "')";
   return s.str();
-}
-
-void requirePositive(double value, const std::string& what) {
-  if (!std::isfinite(value) || value <= 0.0) {
-    std::ostringstream s;
-    s << what << ": expected a positive finite number, got " << value;
-    throw Error(s.str());
-  }
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include "cannula/error.hpp"
 #include "cannula/kinematics/jacobian.hpp"
+#include "numerics.hpp"
 
 namespace cannula::kinematics {
 
@@ -92,14 +93,8 @@ void requireValid(const PathFollowOptions& options) {
   requireValid(options.solver);
   if (options.samples < 1)
     throw Error("samples: expected at least 1, got " + std::to_string(options.samples));
-  auto positive = [](double value, const char* field) {
-    if (value > 0.0 && std::isfinite(value)) return;
-    std::ostringstream m;
-    m << field << ": expected a positive finite angle (rad), got " << value;
-    throw Error(m.str());
-  };
-  positive(options.max_corrector_distance, "max_corrector_distance");
-  positive(options.max_psi_change, "max_psi_change");
+  detail::requirePositive(options.max_corrector_distance, "max_corrector_distance", "angle (rad)");
+  detail::requirePositive(options.max_psi_change, "max_psi_change", "angle (rad)");
   if (!(options.min_step > 0.0 && options.min_step < 1.0)) {
     std::ostringstream m;
     m << "min_step: expected a step of the path parameter in (0, 1), got " << options.min_step;

@@ -31,9 +31,10 @@
 namespace cannula::planning {
 
 /// Sets OMPL's console log level to LOG_NONE, once per process (later calls do nothing), so that
-/// OMPL does not print from inside the library: every PlanningContext (so plan(), plan_bench)
-/// and the design objective call it. OMPL's level is process-wide: a program that wants OMPL's
-/// messages sets its level (ompl::msg::setLogLevel) after its first query.
+/// OMPL does not print from inside the library: every PlanningContext calls it when it is built,
+/// so plan(), plan_bench and the design objective, which all plan through one, do. OMPL's level
+/// is process-wide: a program that wants OMPL's messages sets its level (ompl::msg::setLogLevel)
+/// after its first query.
 void silenceOmplConsole();
 
 class PlanningContext {

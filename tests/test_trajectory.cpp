@@ -687,6 +687,14 @@ TEST(FileDigest, Sha256KnownAnswers) {
   EXPECT_EQ(fs::path(d[1].path).filename(), "three_tube.yaml");
   EXPECT_EQ(fs::path(d[2].path).filename(), "tortuous_tube.stl");
   for (const auto& f : d) EXPECT_EQ(f.sha256, cannula::io::sha256Hex(readAll(f.path))) << f.role;
+  // The same files without their digests, absolute.
+  const std::vector<cannula::io::SceneFile> files = cannula::io::sceneFiles(kScene);
+  ASSERT_EQ(files.size(), d.size());
+  for (std::size_t k = 0; k < d.size(); ++k) {
+    EXPECT_EQ(files[k].role, d[k].role);
+    EXPECT_EQ(files[k].path, d[k].path);
+    EXPECT_TRUE(fs::path(files[k].path).is_absolute()) << files[k].path;
+  }
   fs::remove_all(dir);
 }
 

@@ -270,10 +270,9 @@ void requireDistinctFiles(const std::vector<NamedPath>& outputs,
   }
 }
 
-std::vector<NamedPath> sceneInputs(const std::vector<io::FileDigest>& digests,
-                                   const std::string& option) {
+std::vector<NamedPath> sceneInputs(const std::string& scene_path, const std::string& option) {
   std::vector<NamedPath> inputs;
-  for (const io::FileDigest& d : digests)
+  for (const io::SceneFile& d : io::sceneFiles(scene_path))
     inputs.push_back({d.path, d.role == "scene" ? option + " (the scene file)"
                                                 : "the scene's " + d.role + " file"});
   return inputs;

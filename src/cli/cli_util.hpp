@@ -113,10 +113,9 @@ bool sameFile(const std::string& a, const std::string& b);
 void requireDistinctFiles(const std::vector<NamedPath>& outputs,
                           const std::vector<NamedPath>& inputs);
 
-/// The inputs of a scene file for requireDistinctFiles: the scene and every file it names, from
-/// io::sceneFileDigests (of the scene given to `option`).
-std::vector<NamedPath> sceneInputs(const std::vector<io::FileDigest>& digests,
-                                   const std::string& option);
+/// The inputs of a scene file for requireDistinctFiles: the scene given to `option` and every
+/// file it names (io::sceneFiles: the scene's text is read, not the files).
+std::vector<NamedPath> sceneInputs(const std::string& scene_path, const std::string& option);
 
 // --- output -------------------------------------------------------------------------------------
 

@@ -13,7 +13,6 @@
 #include "cannula/environment/scene.hpp"
 #include "cannula/environment/tube_mesh.hpp"
 #include "cannula/error.hpp"
-#include "cannula/io/file_digest.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cli_util.hpp"
@@ -48,7 +47,7 @@ int runExport(const ExportArgs& a) {
   // Refused before any work: an extension no exporter writes, a folder that does not exist.
   environment::requireTubeMeshPath(a.out);
   requireWritableDirectory(a.out, "--out");
-  std::vector<NamedPath> inputs = sceneInputs(io::sceneFileDigests(a.scene), "--scene");
+  std::vector<NamedPath> inputs = sceneInputs(a.scene, "--scene");
   inputs.push_back({a.trajectory, "--trajectory"});
   requireDistinctFiles({{a.out, "--out"}}, inputs);
 

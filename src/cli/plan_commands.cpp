@@ -210,7 +210,7 @@ int runPlan(const PlanArgs& a) {
   const planning::JointLimits limits = parseLimits(a.limits, scale);
   requireWritableDirectory(a.out, "--out");
   if (!a.csv.empty()) requireWritableDirectory(a.csv, "--csv");
-  requireDistinctFiles({{a.out, "--out"}, {a.csv, "--csv"}}, sceneInputs(digests, "--scene"));
+  requireDistinctFiles({{a.out, "--out"}, {a.csv, "--csv"}}, sceneInputs(a.scene, "--scene"));
 
   request.should_stop = [] { return interruptRequested(); };
   // A stop after a path was found keeps the best one (validated, written, exit 0).

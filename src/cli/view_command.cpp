@@ -15,7 +15,6 @@
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
-#include "cannula/io/file_digest.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cannula/planning/viewer.hpp"
@@ -57,7 +56,7 @@ int runView(const ViewArgs& a) {
   // Refused before any work: a name that is not a page, a folder that does not exist.
   requireWritableDirectory(a.out, "--out");
   planning::requireViewPath(a.out);
-  std::vector<NamedPath> inputs = sceneInputs(io::sceneFileDigests(a.scene), "--scene");
+  std::vector<NamedPath> inputs = sceneInputs(a.scene, "--scene");
   inputs.push_back({a.trajectory, "--trajectory"});
   requireDistinctFiles({{a.out, "--out"}}, inputs);
   // Too many backbone points, in the user's unit before anything is computed: per state

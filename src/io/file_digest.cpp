@@ -67,7 +67,7 @@ std::string fileSha256(const std::string& path) {
   return h.hex();
 }
 
-std::vector<FileDigest> sceneFileDigests(const std::string& scene_path) {
+std::vector<SceneFile> sceneFiles(const std::string& scene_path) {
   const SceneSpec spec = loadSceneSpec(scene_path);
   // Absolute, so that a record read from another working directory names the same files.
   const auto absolute = [](const std::string& path) {
@@ -75,12 +75,18 @@ std::vector<FileDigest> sceneFileDigests(const std::string& scene_path) {
     const std::filesystem::path p = std::filesystem::absolute(path, ec);
     return ec ? path : p.lexically_normal().string();
   };
-  std::vector<FileDigest> out{{"scene", absolute(scene_path), fileSha256(scene_path)}};
-  if (!spec.robot_file.empty())
-    out.push_back({"robot", absolute(spec.robot_file), fileSha256(spec.robot_file)});
+  std::vector<SceneFile> out{{"scene", absolute(scene_path)}};
+  if (!spec.robot_file.empty()) out.push_back({"robot", absolute(spec.robot_file)});
   for (const SceneEntry& e : spec.environment) {
-    if (!e.file.empty()) out.push_back({e.name, absolute(e.file), fileSha256(e.file)});
+    if (!e.file.empty()) out.push_back({e.name, absolute(e.file)});
   }
+  return out;
+}
+
+std::vector<FileDigest> sceneFileDigests(const std::string& scene_path) {
+  std::vector<FileDigest> out;
+  for (const SceneFile& f : sceneFiles(scene_path))
+    out.push_back({f.role, f.path, fileSha256(f.path)});
   return out;
 }
 

@@ -24,6 +24,17 @@ std::string sha256Hex(const std::string& bytes);
 /// cannula::Error naming the path when it cannot be read.
 std::string fileSha256(const std::string& path);
 
+/// A file a scene file names (or the scene file itself): its role ("scene", "robot",
+/// "environment[i]") and its absolute, normalised path.
+struct SceneFile {
+  std::string role;
+  std::string path;
+};
+
+/// The scene file and every file it names, as sceneFileDigests lists them, from the scene's text
+/// alone (no other file is read). Throws cannula::Error as loadSceneSpec does.
+std::vector<SceneFile> sceneFiles(const std::string& scene_path);
+
 /// The digests of a scene file and of every file it names: {"scene", scene_path}, its robot
 /// file {"robot", ...} (resolved against the scene's folder), and each mesh or octree entry
 /// {"environment[i]", ...}, in that order, each path made absolute and normalised (so that a

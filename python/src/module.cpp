@@ -158,6 +158,18 @@ struct PyFk {
   std::shared_ptr<ck::KinematicsData> data;
 };
 
+/// An FK result outside the joint limits computed nothing: its tip, psi and margin become NaN,
+/// so that a caller who does not look at the status cannot take the base pose for a tip.
+ck::FkResult withoutUncomputed(ck::FkResult f) {
+  if (f.status == ck::FkStatus::OutsideJointLimits) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    f.tip.matrix().setConstant(nan);
+    f.psi.setConstant(nan);
+    f.stability_margin = nan;
+  }
+  return f;
+}
+
 PyFk forwardKinematics(const RobotPtr& robot, const Eigen::VectorXd& translation,
                        const Eigen::VectorXd& rotation,
                        const std::optional<Eigen::VectorXd>& psi0) {
@@ -171,13 +183,7 @@ PyFk forwardKinematics(const RobotPtr& robot, const Eigen::VectorXd& translation
     py::gil_scoped_release release;
     r.fk = ck::forwardKinematics(*robot, *r.data, r.q);
   }
-  if (r.fk.status == ck::FkStatus::OutsideJointLimits) {
-    // Nothing was computed: NaN, not the base pose, as forward_kinematics_batch gives.
-    const double nan = std::numeric_limits<double>::quiet_NaN();
-    r.fk.tip.matrix().setConstant(nan);
-    r.fk.psi.setConstant(nan);
-    r.fk.stability_margin = nan;
-  }
+  r.fk = withoutUncomputed(std::move(r.fk));
   return r;
 }
 
@@ -233,16 +239,8 @@ py::dict forwardKinematicsBatch(
         continue;
       }
       data.reset();
-      const ck::FkResult f = ck::forwardKinematics(*robot, data, q);
+      const ck::FkResult f = withoutUncomputed(ck::forwardKinematics(*robot, data, q));
       cp_[k] = static_cast<int>(f.status);
-      if (f.status == ck::FkStatus::OutsideJointLimits) {
-        // Nothing was computed: NaN, not the base pose, so an unmasked row cannot pass for a tip.
-        std::fill(tipp + k * 3, tipp + k * 3 + 3, nan);
-        if (with_rotations) std::fill(rotp + k * 9, rotp + k * 9 + 9, nan);
-        std::fill(psip + k * n, psip + k * n + n, nan);
-        mp[k] = nan;
-        continue;
-      }
       const Eigen::Matrix4d& pose = f.tip.matrix();
       for (int i = 0; i < 3; ++i) tipp[k * 3 + i] = pose(i, 3);
       if (with_rotations)

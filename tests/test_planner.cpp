@@ -137,12 +137,22 @@ TEST_F(Planner, RefusesAGoalPastTheSnapAngle) {
   EXPECT_TRUE(p.path.empty());
 }
 
-TEST_F(Planner, ReachesATipTargetInTheTortuousTube) {
-  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
-                                                        "/environments/airways/tortuous_tube.yaml");
+/// The shipped tortuous tube (environments/airways/tortuous_tube.yaml), and a query from the
+/// retracted robot to the tip target at its far end, (0, 0, 22) mm in the world frame.
+environment::Scene tortuousTube() {
+  return environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
+                                  "/environments/airways/tortuous_tube.yaml");
+}
+PlanRequest toTheTubesEnd(const environment::Scene& s) {
   PlanRequest r;
   r.start = planning::retractedConfiguration(s.robot());
   r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  return r;
+}
+
+TEST_F(Planner, ReachesATipTargetInTheTortuousTube) {
+  const environment::Scene s = tortuousTube();
+  PlanRequest r = toTheTubesEnd(s);
   r.target.tolerance = 0.5e-3;
   r.time = 5.0;
   const PlanResult p = planning::plan(s, r);
@@ -259,11 +269,8 @@ TEST_F(Planner, OnePlannerNameCheckForEveryCaller) {
 }
 
 TEST_F(Planner, TheDeterministicModeDoesNotDependOnTheMachinesSpeed) {
-  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
-                                                        "/environments/airways/tortuous_tube.yaml");
-  PlanRequest r;
-  r.start = planning::retractedConfiguration(s.robot());
-  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  const environment::Scene s = tortuousTube();
+  PlanRequest r = toTheTubesEnd(s);
   r.planner = "rrtconnect";
   r.seed = 5;
   r.max_iterations = 5000;
@@ -322,11 +329,8 @@ TEST_F(Planner, TheDeterministicModeDoesNotDependOnTheMachinesSpeed) {
 }
 
 TEST_F(Planner, AStopKeepsTheBestPathOnlyOnceOneWasFound) {
-  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
-                                                        "/environments/airways/tortuous_tube.yaml");
-  PlanRequest r;
-  r.start = planning::retractedConfiguration(s.robot());
-  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  const environment::Scene s = tortuousTube();
+  PlanRequest r = toTheTubesEnd(s);
   r.planner = "rrtstar";  // anytime: it keeps improving until stopped
   r.time = 600.0;
   r.keep_path_on_stop = true;
@@ -454,11 +458,8 @@ TEST_F(Planner, TheContextChecksASolutionFoundThroughItsSimpleSetup) {
 }
 
 TEST_F(Planner, TheContextSamplesTipGoalsAndRefusesStepsOutOfOrder) {
-  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
-                                                        "/environments/airways/tortuous_tube.yaml");
-  PlanRequest r;
-  r.start = planning::retractedConfiguration(s.robot());
-  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  const environment::Scene s = tortuousTube();
+  PlanRequest r = toTheTubesEnd(s);
   r.target.tolerance = 0.5e-3;
   r.time = 5.0;
   planning::PlanningContext context(s, r);
@@ -481,11 +482,8 @@ TEST_F(Planner, TheContextSamplesTipGoalsAndRefusesStepsOutOfOrder) {
 // each test in a process of its own): OMPL's "Info: Solution found ..." went to stdout when
 // only plan() silenced OMPL.
 TEST_F(Planner, TheContextPrintsNothing) {
-  const environment::Scene s = environment::Scene::load(std::string(CANNULA_SOURCE_DIR) +
-                                                        "/environments/airways/tortuous_tube.yaml");
-  PlanRequest r;
-  r.start = planning::retractedConfiguration(s.robot());
-  r.target.position = Eigen::Vector3d(0.0, 0.0, 0.022);
+  const environment::Scene s = tortuousTube();
+  PlanRequest r = toTheTubesEnd(s);
   r.max_iterations = 3000;
   r.goal_attempts = 200;
   r.time = 120.0;

@@ -48,6 +48,7 @@ endif()
 # --- cannula::kinematics: Eigen only --------------------------------------------------------
 add_library(cannula_kinematics
   src/version.cpp
+  src/error.cpp
   src/kinematics/robot_model.cpp
   src/kinematics/links.cpp
   src/kinematics/equilibrium.cpp

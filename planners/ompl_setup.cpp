@@ -260,13 +260,15 @@ DeploymentRRTConnect::DeploymentRRTConnect(const ob::SpaceInformationPtr& si, st
 
 void DeploymentRRTConnect::setDeploymentBias(double bias) {
   if (!(bias >= 0.0 && bias <= 1.0))
-    throw Error("deployment_bias: expected a probability in [0, 1], got " + std::to_string(bias));
+    throw Error("deployment_bias: expected a probability in [0, 1], got " +
+                cannula::numberText(bias));
   bias_ = bias;
 }
 
 void DeploymentRRTConnect::setDeploymentSpread(double spread) {
   if (!(spread >= 0.0) || !std::isfinite(spread))
-    throw Error("deployment_spread: expected a finite length >= 0, got " + std::to_string(spread));
+    throw Error("deployment_spread: expected a finite length >= 0, got " +
+                cannula::numberText(spread));
   spread_ = spread;
 }
 

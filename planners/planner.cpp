@@ -84,13 +84,14 @@ TipTargetError tipTargetError(const TipTarget& target, const Eigen::Isometry3d& 
 void requireValid(const TipTarget& t) {
   if (!t.position.allFinite()) throw Error("target position: expected finite coordinates");
   if (!(t.tolerance > 0.0) || !std::isfinite(t.tolerance))
-    throw Error("target tolerance: expected a positive length, got " + std::to_string(t.tolerance));
+    throw Error("target tolerance: expected a positive length, got " +
+                cannula::numberText(t.tolerance));
   if (t.direction) {
     if (!t.direction->allFinite() || !(t.direction->norm() > 0.0))
       throw Error("target direction: expected a non-zero finite vector");
     if (!(t.angular_tolerance > 0.0) || !std::isfinite(t.angular_tolerance))
       throw Error("target angular tolerance: expected a positive angle, got " +
-                  std::to_string(t.angular_tolerance));
+                  cannula::numberText(t.angular_tolerance));
   }
 }
 
@@ -101,9 +102,10 @@ void requireValid(const PlanRequest& request, const kinematics::RobotModel& mode
     throw Error("start_psi: expected " + std::to_string(model.tubeCount()) + " finite angles");
   if (request.joint_goal) model.requireConfiguration(*request.joint_goal, "joint goal");
   if (!(request.time > 0.0) || !std::isfinite(request.time))
-    throw Error("time: expected a positive number of seconds, got " + std::to_string(request.time));
+    throw Error("time: expected a positive number of seconds, got " +
+                cannula::numberText(request.time));
   if (!(request.range >= 0.0) || !std::isfinite(request.range))
-    throw Error("range: expected a non-negative length, got " + std::to_string(request.range));
+    throw Error("range: expected a non-negative length, got " + cannula::numberText(request.range));
   if (request.goal_samples < 1)
     throw Error("goal_samples: expected at least 1, got " + std::to_string(request.goal_samples));
   if (!(request.goal_time_fraction > 0.0 && request.goal_time_fraction < 1.0))

@@ -43,7 +43,7 @@ JointStateSpace::JointStateSpace(const kinematics::RobotModel& model, const Opti
     throw Error("min_rotation_weight: expected a positive finite length per radian");
   if (!(options.retraction_bias >= 0.0 && options.retraction_bias <= 1.0))
     throw Error("retraction_bias: expected a probability in [0, 1], got " +
-                std::to_string(options.retraction_bias));
+                cannula::numberText(options.retraction_bias));
   retraction_bias_ = options.retraction_bias;
   setName("CannulaJoints" + getName());
   ob::RealVectorBounds bounds(getDimension());
@@ -269,9 +269,11 @@ DeploymentSampler::DeploymentSampler(const JointStateSpace* space, const Configu
                                      double spread)
     : JointStateSampler(space), bias_(bias), spread_(spread) {
   if (!(bias >= 0.0 && bias <= 1.0))
-    throw Error("deployment bias: expected a probability in [0, 1], got " + std::to_string(bias));
+    throw Error("deployment bias: expected a probability in [0, 1], got " +
+                cannula::numberText(bias));
   if (!(spread >= 0.0) || !std::isfinite(spread))
-    throw Error("deployment spread: expected a finite length >= 0, got " + std::to_string(spread));
+    throw Error("deployment spread: expected a finite length >= 0, got " +
+                cannula::numberText(spread));
   ob::State* a = space->allocState();
   ob::State* b = space->allocState();
   for (const Configuration& g : goals) {

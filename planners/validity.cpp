@@ -63,7 +63,7 @@ void requireValid(const ValidityOptions& o) {
   requireOption(o.max_translation_step, "max_translation_step", false);
   if (o.min_margin > 1.0)
     throw Error("min_margin: expected at most 1 (the margin never exceeds 1), got " +
-                std::to_string(o.min_margin));
+                cannula::numberText(o.min_margin));
   try {
     kinematics::requireValid(o.follow);
   } catch (const Error& e) {

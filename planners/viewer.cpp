@@ -60,7 +60,7 @@ json matrix(const Eigen::Isometry3d& pose, double metres_per_unit) {
 void requireOptions(const ViewOptions& o) {
   if (!(o.backbone_spacing > 0.0) || !std::isfinite(o.backbone_spacing))
     throw Error("view options: backbone_spacing: expected a positive length (m), got " +
-                std::to_string(o.backbone_spacing));
+                cannula::numberText(o.backbone_spacing));
   if (o.view_direction && !(o.view_direction->allFinite() && o.view_direction->norm() > 0.0))
     throw Error("view options: view_direction: expected a finite non-zero direction");
 }
@@ -69,13 +69,13 @@ void requirePointBound(const kinematics::RobotModel& model, std::size_t states, 
   // One state's samples first (sampleBackbone's own limit), then the page's.
   const double one = viewPointBound(model, 1, spacing);
   if (!(one <= kinematics::kMaxBackboneSamples))
-    throw Error("view options: backbone_spacing " + std::to_string(spacing) + " m: up to " +
+    throw Error("view options: backbone_spacing " + cannula::numberText(spacing) + " m: up to " +
                 std::to_string(static_cast<long long>(one)) +
                 " backbone points per state, more than " +
                 std::to_string(static_cast<long long>(kinematics::kMaxBackboneSamples)));
   const double bound = viewPointBound(model, states, spacing);
   if (!(bound <= kMaxViewPoints))
-    throw Error("view options: backbone_spacing " + std::to_string(spacing) +
+    throw Error("view options: backbone_spacing " + cannula::numberText(spacing) +
                 " m: " + std::to_string(states) + " states of up to " +
                 std::to_string(static_cast<long long>(bound / static_cast<double>(states))) +
                 " backbone points each, more than " +
@@ -227,7 +227,7 @@ void requireViewPath(const std::string& path) {
 double viewPointBound(const kinematics::RobotModel& model, std::size_t states, double spacing) {
   if (!(spacing > 0.0) || !std::isfinite(spacing))
     throw Error("view options: backbone_spacing: expected a positive length (m), got " +
-                std::to_string(spacing));
+                cannula::numberText(spacing));
   double longest = 0.0;
   for (int i = 0; i < model.tubeCount(); ++i) longest = std::max(longest, model.tube(i).length);
   return static_cast<double>(states) * (longest / spacing + 2.0);

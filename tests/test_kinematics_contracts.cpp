@@ -7,9 +7,11 @@
 
 #include <cmath>
 #include <limits>
+#include <random>
 #include <string>
 
 #include "cannula/error.hpp"
+#include "cannula/kinematics/sampling.hpp"
 #include "test_helpers.hpp"
 
 namespace cannula::test {
@@ -35,6 +37,20 @@ RobotSpec cosseratSpec() {
   RobotSpec s = threeTubeSpec();
   s.torsion = TorsionModel::Cosserat;
   return s;
+}
+
+TEST(KinematicsContracts, MessagesWriteSmallNumbersWithTheirDigits) {
+  // std::to_string's six fixed decimals wrote these as "0.000000" and "-0.000000".
+  EXPECT_EQ(numberText(1e-7), "1e-07");
+  EXPECT_EQ(numberText(-2.5e-9), "-2.5e-09");
+  EXPECT_EQ(numberText(93.5), "93.5");
+  EXPECT_EQ(numberText(-1.0), "-1");
+  EXPECT_EQ(numberText(kNaN), "nan");
+  const RobotModel model(threeTubeSpec());
+  std::mt19937_64 rng(1);
+  EXPECT_TRUE(refuses([&] { randomConfiguration(model, rng, -1e-7); },
+                      "rotation_half_range: expected a non-negative angle, got -1e-07"));
+  EXPECT_NO_THROW(randomConfiguration(model, rng, 1e-7));
 }
 
 TEST(KinematicsContracts, DataOfAnotherRobotIsRefusedByEveryEntryPoint) {

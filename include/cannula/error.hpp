@@ -18,4 +18,9 @@ class Error : public std::runtime_error {
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };
 
+/// A number as the messages of Error (and every text output) write it: 6 significant digits,
+/// locale-independent, exponent form for small and large magnitudes ("93.5", "1e-06", "-1",
+/// "nan", "inf"). std::to_string's fixed 6 decimals would write 1e-7 as "0.000000".
+std::string numberText(double value);
+
 }  // namespace cannula

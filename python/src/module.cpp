@@ -646,10 +646,10 @@ Returns the dict of turn_from_rest; samples + 1 equally spaced points are report
               throw Error("backbone: the configuration is outside the joint limits (no shape)");
             if (!(spacing > 0.0) || !std::isfinite(spacing))
               throw Error("spacing: expected a positive length (m), got " +
-                          std::to_string(spacing));
+                          cannula::numberText(spacing));
             const double count = ck::backboneSampleCount(*f.robot, *f.data, spacing);
             if (!(count <= ck::kMaxBackboneSamples))
-              throw Error("spacing: " + std::to_string(spacing) +
+              throw Error("spacing: " + cannula::numberText(spacing) +
                           " m gives more than 1e6 backbone "
                           "points; expected a coarser spacing");
             const std::vector<ck::BackbonePoint> pts =

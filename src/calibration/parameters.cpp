@@ -42,7 +42,8 @@ Eigen::Vector4d evaluate(const TubeQuantities& t1, const TubeQuantities& t2, dou
 
 void requireSd(double v, const std::string& what) {
   if (!std::isfinite(v) || v < 0.0) {
-    throw Error(what + ": expected a finite standard deviation >= 0, got " + std::to_string(v));
+    throw Error(what + ": expected a finite standard deviation >= 0, got " +
+                cannula::numberText(v));
   }
 }
 
@@ -65,7 +66,8 @@ TubeShape tubeShape(const kinematics::RobotSpec& spec, int tube) {
     if (curved && sec.curvature != s.curvature) {
       throw Error("tube '" + t.name +
                   "': expected curved sections of one curvature (the closed forms need one), got " +
-                  std::to_string(s.curvature) + " and " + std::to_string(sec.curvature) + " 1/m");
+                  cannula::numberText(s.curvature) + " and " + cannula::numberText(sec.curvature) +
+                  " 1/m");
     }
     curved = true;
     s.curvature = sec.curvature;
@@ -178,7 +180,7 @@ kinematics::RobotSpec specWithParameters(const kinematics::RobotSpec& spec, doub
                 std::to_string(spec.tubes.size()));
   }
   if (!std::isfinite(B) || !(B > 0.0)) {
-    throw Error("B: expected a positive finite number, got " + std::to_string(B));
+    throw Error("B: expected a positive finite number, got " + cannula::numberText(B));
   }
   const TubeShape s1 = tubeShape(spec, 0), s2 = tubeShape(spec, 1);
   kinematics::RobotSpec out = spec;
@@ -192,10 +194,10 @@ kinematics::RobotSpec specWithParameters(const kinematics::RobotSpec& spec, doub
   const double c3 = k1 * k2 * s1.curvature * s2.curvature / (k1 + k2);
   if (!std::isfinite(b1) || !(b1 * c3 > 0.0)) {
     throw Error("b1: expected a finite number with the sign of kappa_1 kappa_2 (" +
-                std::to_string(c3 > 0 ? 1 : -1) + "), got " + std::to_string(b1));
+                std::to_string(c3 > 0 ? 1 : -1) + "), got " + cannula::numberText(b1));
   }
   if (!std::isfinite(b2) || !(b2 > 0.0)) {
-    throw Error("b2: expected a positive finite number, got " + std::to_string(b2));
+    throw Error("b2: expected a positive finite number, got " + cannula::numberText(b2));
   }
   const double c1 = c3 / b1, c2 = c1 / b2;
   t1.shear_modulus = c1 * s1.transmission_length / (2.0 * I1);

@@ -101,7 +101,7 @@ std::vector<Eigen::Vector3d> basePoints(const RobotModel& model,
       if (!std::isfinite(s) || s < 0.0 || !pointAt(model, kd, s, out[k])) {
         throw Error("measurement " + std::to_string(k) +
                     ": arc length: expected a point on the backbone (0 to the tip), got " +
-                    std::to_string(s) + " m");
+                    cannula::numberText(s) + " m");
       }
     }
   }
@@ -197,7 +197,8 @@ BaseFrame registerBaseFrame(const std::vector<Eigen::Vector3d>& base_points,
     throw Error(
         "registration points: expected base points that are not collinear, got "
         "singular values " +
-        std::to_string(sv[0]) + ", " + std::to_string(sv[1]) + ", " + std::to_string(sv[2]) + " m");
+        cannula::numberText(sv[0]) + ", " + cannula::numberText(sv[1]) + ", " +
+        cannula::numberText(sv[2]) + " m");
   }
   const Eigen::Matrix4d T = Eigen::umeyama(src, dst, false);
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
@@ -221,7 +222,7 @@ void requireShapeFitInputs(const std::vector<ShapeMeasurement>& data, const Base
                            const ShapeFitOptions& options) {
   if (!(options.rotation_radius > 0.0) || !std::isfinite(options.rotation_radius)) {
     throw Error("rotation_radius: expected a positive finite number, got " +
-                std::to_string(options.rotation_radius));
+                cannula::numberText(options.rotation_radius));
   }
   if (options.max_iterations < 1) {
     throw Error("max_iterations: expected >= 1, got " + std::to_string(options.max_iterations));
@@ -533,7 +534,7 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
   if (!(rcond > 1e-12)) {
     r.status = FitStatus::IllConditioned;
     r.message = "the measurements do not determine every parameter (reciprocal condition number " +
-                std::to_string(rcond) +
+                cannula::numberText(rcond) +
                 " of the scaled normal matrix); measure more distinct configurations";
   } else if (!solved.converged) {
     r.status = FitStatus::NotConverged;

@@ -41,7 +41,7 @@ const std::vector<kinematics::Link>& chainPieces(const kinematics::RobotModel& m
                                                  double max_capsule_length) {
   if (!(max_capsule_length > 0.0) || !std::isfinite(max_capsule_length))
     throw Error("max_capsule_length: expected a positive finite length, got " +
-                std::to_string(max_capsule_length));
+                cannula::numberText(max_capsule_length));
   kinematics::requireDataOf(model, data);
   const std::vector<kinematics::Link>& backbone = kinematics::backbonePieces(model, data);
   if (data.link_frames.size() != backbone.size() + 1 ||
@@ -64,9 +64,9 @@ CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
                            const kinematics::KinematicsData& data, double max_capsule_length) {
   const std::vector<kinematics::Link>& backbone = chainPieces(model, data, max_capsule_length);
   if (const double count = capsuleCount(model, data, max_capsule_length); !(count <= kMaxCapsules))
-    throw Error("max_capsule_length: " + std::to_string(max_capsule_length) + " m gives " +
-                std::to_string(count) + " capsules, more than the limit " +
-                std::to_string(kMaxCapsules));
+    throw Error("max_capsule_length: " + cannula::numberText(max_capsule_length) + " m gives " +
+                cannula::numberText(count) + " capsules, more than the limit " +
+                cannula::numberText(kMaxCapsules));
 
   CapsuleChain chain;
   const std::size_t n_links = backbone.size();
@@ -112,9 +112,11 @@ CapsuleChain sweptBackbone(const kinematics::RobotModel& model,
 
 double capsuleLengthForError(double kappa, double max_error) {
   if (!(max_error > 0.0) || !std::isfinite(max_error))
-    throw Error("max_error: expected a positive finite length, got " + std::to_string(max_error));
+    throw Error("max_error: expected a positive finite length, got " +
+                cannula::numberText(max_error));
   if (!(kappa >= 0.0) || !std::isfinite(kappa))
-    throw Error("kappa: expected a non-negative finite curvature, got " + std::to_string(kappa));
+    throw Error("kappa: expected a non-negative finite curvature, got " +
+                cannula::numberText(kappa));
   if (kappa == 0.0) return std::numeric_limits<double>::infinity();
   const double y2 = 0.5 * kappa * max_error;  // sin^2(kappa c / 4)
   if (y2 >= 1.0) return kTwoPi / kappa;

@@ -131,7 +131,7 @@ std::string lowerExtension(const std::string& path) {
 void checkUnit(const std::string& name, double metres_per_unit) {
   if (!(metres_per_unit > 0.0) || !std::isfinite(metres_per_unit)) {
     throw Error(name + ": metres_per_unit: expected a positive finite number, got " +
-                std::to_string(metres_per_unit));
+                cannula::numberText(metres_per_unit));
   }
 }
 
@@ -386,7 +386,7 @@ OctreeObstacle OctreeObstacle::fromPoints(const std::vector<Eigen::Vector3d>& po
   checkUnit(name, options.metres_per_unit);
   if (!(options.resolution > 0.0) || !std::isfinite(options.resolution))
     throw Error(name + ": resolution: expected a positive voxel edge (m), got " +
-                std::to_string(options.resolution));
+                cannula::numberText(options.resolution));
   if (points.empty()) throw Error(name + ": the point cloud is empty: no occupied voxel");
   OctreeObstacle out;
   Impl& d = *out.impl_;
@@ -416,7 +416,7 @@ OctreeObstacle OctreeObstacle::load(const std::string& path, const OctreeLoadOpt
     if (!(options.resolution > 0.0) || !std::isfinite(options.resolution))
       throw Error(path +
                   ": resolution: expected a positive voxel edge (m) for a point cloud, got " +
-                  std::to_string(options.resolution));
+                  cannula::numberText(options.resolution));
     return fromPoints(ext == ".ply" ? readPly(path) : readXyz(path), options, path);
   }
   if (ext != ".bt" && ext != ".ot")
@@ -424,7 +424,7 @@ OctreeObstacle OctreeObstacle::load(const std::string& path, const OctreeLoadOpt
                 "' (expected .bt, .ot, .ply or .xyz)");
   if (options.resolution != 0.0)
     throw Error(path + ": resolution: an octree file carries its own; expected none, got " +
-                std::to_string(options.resolution));
+                cannula::numberText(options.resolution));
   OctreeObstacle out;
   Impl& d = *out.impl_;
   d.name = path;

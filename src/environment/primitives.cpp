@@ -15,7 +15,7 @@ constexpr double kTwoPi = 6.28318530717958647692;
 void requirePositive(double value, const char* what) {
   if (!(value > 0.0) || !std::isfinite(value))
     throw Error(std::string(what) + ": expected a positive finite length, got " +
-                std::to_string(value));
+                cannula::numberText(value));
 }
 
 void requireCount(int value, int minimum, const char* what) {
@@ -88,9 +88,9 @@ TriangleMesh bentTubeMesh(double bend_radius, double tube_radius, double angle, 
   requirePositive(tube_radius, "bent tube tube_radius");
   if (!(tube_radius < bend_radius))
     throw Error("bent tube tube_radius: expected less than bend_radius " +
-                std::to_string(bend_radius) + ", got " + std::to_string(tube_radius));
+                cannula::numberText(bend_radius) + ", got " + cannula::numberText(tube_radius));
   if (!(angle > 0.0) || !(angle <= kTwoPi))
-    throw Error("bent tube angle: expected in (0, 2 pi] rad, got " + std::to_string(angle));
+    throw Error("bent tube angle: expected in (0, 2 pi] rad, got " + cannula::numberText(angle));
   requireCount(segments, 3, "bent tube segments");
   requireCount(steps, 1, "bent tube steps");
   requireIndexable(static_cast<long long>(segments) * (steps + 1LL));

@@ -192,7 +192,7 @@ SceneChecker::SceneChecker(const Scene& scene, double max_capsule_length)
           }()) {
   if (!(max_capsule_length > 0.0) || !std::isfinite(max_capsule_length))
     throw Error("max_capsule_length: expected a positive length, got " +
-                std::to_string(max_capsule_length));
+                cannula::numberText(max_capsule_length));
 }
 
 namespace {
@@ -232,7 +232,7 @@ bool SceneChecker::valid(const kinematics::KinematicsData& data) {
 
 bool SceneChecker::validWithClearance(const kinematics::KinematicsData& data, double clearance) {
   if (!(clearance >= 0.0) || !std::isfinite(clearance))
-    throw Error("clearance: expected a non-negative length, got " + std::to_string(clearance));
+    throw Error("clearance: expected a non-negative length, got " + cannula::numberText(clearance));
   if (!scene_.baseInsideLumen()) return false;
   if (!hasObstacles()) return true;
   CapsuleChain chain = checkedChain(scene_.robot(), data, max_capsule_length_);

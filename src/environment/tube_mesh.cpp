@@ -136,9 +136,9 @@ std::vector<TubeSurface> tubeSurfaces(const kinematics::RobotModel& model,
   // sampleBackbone checks max_spacing and bounds its own count; the rings are bounded here.
   const double vertices = tubeMeshVertexCount(model, data, options);
   if (!(vertices <= kMaxTubeMeshVertices))
-    throw Error("TubeMeshOptions::max_spacing: " + std::to_string(options.max_spacing) +
-                " m gives about " + std::to_string(vertices) + " mesh vertices, more than " +
-                std::to_string(kMaxTubeMeshVertices));
+    throw Error("TubeMeshOptions::max_spacing: " + cannula::numberText(options.max_spacing) +
+                " m gives about " + cannula::numberText(vertices) + " mesh vertices, more than " +
+                cannula::numberText(kMaxTubeMeshVertices));
   const std::vector<kinematics::BackbonePoint> frames =
       kinematics::sampleBackbone(model, data, options.max_spacing);
   const int n = options.segments;

@@ -87,11 +87,6 @@ double shiftDecimal(std::string_view text, double value, int shift) {
   return shifted;
 }
 
-std::string formatNumber(double value) {
-  std::ostringstream s;
-  s.imbue(std::locale::classic());
-  s << value;
-  return s.str();
-}
+std::string formatNumber(double value) { return numberText(value); }
 
 }  // namespace cannula::io

@@ -197,7 +197,7 @@ const std::vector<Link>& sampledPieces(const RobotModel& model, const Kinematics
   requireDataOf(model, data);
   if (!(max_spacing > 0.0) || !std::isfinite(max_spacing))
     throw Error("max_spacing: expected a positive finite length, got " +
-                std::to_string(max_spacing));
+                cannula::numberText(max_spacing));
   const std::vector<Link>& pieces = backbonePieces(model, data);
   if (data.link_frames.size() != pieces.size() + 1)
     throw Error("backbone: expected a computed shape in the kinematics data, got none");
@@ -224,9 +224,9 @@ std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const Kinemat
   const std::vector<Link>& pieces = sampledPieces(model, data, max_spacing);
   const double count = backboneSampleCount(model, data, max_spacing);
   if (!(count <= kMaxBackboneSamples))
-    throw Error("max_spacing: " + std::to_string(max_spacing) + " m gives " +
-                std::to_string(count) + " backbone samples, more than the limit " +
-                std::to_string(kMaxBackboneSamples));
+    throw Error("max_spacing: " + cannula::numberText(max_spacing) + " m gives " +
+                cannula::numberText(count) + " backbone samples, more than the limit " +
+                cannula::numberText(kMaxBackboneSamples));
   std::vector<BackbonePoint> points;
   points.reserve(static_cast<std::size_t>(count));
   points.push_back({0.0, data.link_frames.front()});

@@ -230,7 +230,7 @@ LimitCheck checkLimits(const RobotModel& model, const Configuration& q, const Me
   model.requireConfiguration(q);
   if (!(units.metres_per_unit > 0.0) || !std::isfinite(units.metres_per_unit))
     throw Error("units.metres_per_unit: expected a positive length, got " +
-                std::to_string(units.metres_per_unit));
+                cannula::numberText(units.metres_per_unit));
   const int n = model.tubeCount();
   const std::vector<Tube>& tubes_ = model.tubes();
   auto fail = [](std::ostringstream& s) { return LimitCheck{false, s.str()}; };

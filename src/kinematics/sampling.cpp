@@ -11,7 +11,7 @@ Configuration randomConfiguration(const RobotModel& model, std::mt19937_64& rng,
                                   double rotation_half_range) {
   if (!(rotation_half_range >= 0.0))
     throw Error("rotation_half_range: expected a non-negative angle, got " +
-                std::to_string(rotation_half_range));
+                cannula::numberText(rotation_half_range));
   const int n = model.tubeCount();
   Configuration q;
   q.translation.resize(n);

@@ -270,7 +270,8 @@ EnergyLandscape energyLandscape(const RobotModel& model, const Configuration& q,
   if (grid < 3)
     throw Error("grid: expected at least 3 points per axis, got " + std::to_string(grid));
   if (!(half_range > 0.0) || !std::isfinite(half_range))
-    throw Error("half_range: expected a positive finite angle, got " + std::to_string(half_range));
+    throw Error("half_range: expected a positive finite angle, got " +
+                cannula::numberText(half_range));
   std::vector<Link> links;
   computeLinks(model, q.translation, links);
   TorsionProblem problem;

@@ -739,6 +739,8 @@ TEST_F(Cli, LandscapeWithBadInputLeavesNoFile) {
       {"--translation", kFullOverlap, "--rotation", "0,0", "--grid", "2"},
       {"--translation", kFullOverlap, "--rotation", "0,0", "--grid", "11", "--range-deg", "nan"},
       {"--translation", kFullOverlap, "--rotation", "0,0", "--grid", "11", "--range-deg", "-5"},
+      {"--translation", kFullOverlap, "--rotation", "0,0", "--grid", "11", "--range-deg", "3600.5"},
+      {"--translation", kFullOverlap, "--rotation", "0,0", "--grid", "11", "--range-deg", "1e300"},
   };
   for (const auto& extra : cases) {
     std::vector<std::string> args = {"landscape", "--robot", kSeed, "--out", out.string()};
@@ -748,6 +750,12 @@ TEST_F(Cli, LandscapeWithBadInputLeavesNoFile) {
     EXPECT_NE(r.err.find("cannula: error: --"), std::string::npos) << r.err;
     EXPECT_FALSE(fs::exists(out));
   }
+  // The widest window itself is taken.
+  const Result widest =
+      run({"landscape", "--robot", kSeed, "--translation", kFullOverlap, "--rotation", "0,0",
+           "--grid", "5", "--range-deg", "3600", "--out", out.string()});
+  EXPECT_EQ(widest.code, 0) << widest.err;
+  EXPECT_TRUE(fs::remove(out));
   const std::string missing = (dir_ / "missing.yaml").string();
   const Result r = run({"landscape", "--robot", missing, "--translation", kFullOverlap,
                         "--rotation", "0,0", "--grid", "11", "--out", out.string()});

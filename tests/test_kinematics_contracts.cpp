@@ -12,6 +12,7 @@
 
 #include "cannula/error.hpp"
 #include "cannula/kinematics/sampling.hpp"
+#include "cannula/kinematics/shape.hpp"
 #include "test_helpers.hpp"
 
 namespace cannula::test {
@@ -114,6 +115,34 @@ TEST(KinematicsContracts, SolveAtAndComputeShapeRefuseMalformedInput) {
   ASSERT_EQ(ok.status, SolveStatus::Converged);
   EXPECT_TRUE(refuses([&] { computeShape(robot, data, TubeVector::Zero(1)); }, "psi: expected"));
   EXPECT_TRUE(computeShape(robot, data, ok.psi).matrix().allFinite());
+
+  // Outside the joint limits solveAt solves the tubes' positions as given (a finite-difference
+  // probe at a limit steps across it) and stays within its arrays, while forwardKinematics
+  // reports the limits.
+  Configuration outside = q;
+  outside.translation[0] = -2.0;
+  outside.translation[2] = 1.0;
+  ASSERT_FALSE(robot.checkLimits(outside).ok);
+  const SolveResult far = solveAt(robot, data, outside, outside.rotation);
+  EXPECT_EQ(far.psi.size(), 3);
+  EXPECT_NO_THROW(computeShape(robot, data, far.psi));
+  EXPECT_EQ(forwardKinematics(robot, data, outside).status, FkStatus::OutsideJointLimits);
+}
+
+TEST(KinematicsContracts, ArcTransformsRefuseANegativeOrNonFiniteArc) {
+  const Eigen::Vector2d u(12.0, -3.0);
+  EXPECT_TRUE(refuses([&] { arcTransform(u, -1e-7); },
+                      "arc length: expected a finite length >= 0 (m), got -1e-07"));
+  EXPECT_TRUE(refuses([&] { arcTransform(u, kNaN); }, "arc length"));
+  EXPECT_TRUE(refuses([&] { arcTransformDerivatives(u, -0.01); }, "arc length"));
+  EXPECT_TRUE(refuses([&] { arcTransform({kNaN, 0.0}, 0.01); }, "arc curvature"));
+  EXPECT_TRUE(refuses(
+      [&] {
+        arcTransformDerivatives({std::numeric_limits<double>::infinity(), 0.0}, 0.01);
+      },
+      "arc curvature"));
+  EXPECT_TRUE(arcTransform(u, 0.0).isApprox(Eigen::Isometry3d::Identity()));
+  EXPECT_TRUE(arcTransformDerivatives(u, 0.02).transform.isApprox(arcTransform(u, 0.02)));
 }
 
 TEST(KinematicsContracts, InvalidSolverOptionsAreRefusedNamingTheField) {

@@ -1,3 +1,5 @@
+#include <cmath>
+
 #include "test_helpers.hpp"
 
 namespace cannula::test {
@@ -145,6 +147,13 @@ TEST(Landscape, RefusesBadArguments) {
   const RobotModel model(seedPrototypeSpec());
   EXPECT_THROW(energyLandscape(model, fullOverlap(), 2, 1.0), Error);
   EXPECT_THROW(energyLandscape(model, fullOverlap(), 10, -1.0), Error);
+  // The widest window is 10 turns either side: its edge is taken and every energy on it is
+  // finite; beyond it (and at 1e300 rad, where the energy overflowed to inf) it is refused.
+  const EnergyLandscape widest = energyLandscape(model, fullOverlap(), 5, kMaxLandscapeHalfRange);
+  for (double e : widest.energy) EXPECT_TRUE(std::isfinite(e));
+  EXPECT_THROW(
+      energyLandscape(model, fullOverlap(), 5, std::nextafter(kMaxLandscapeHalfRange, 1e9)), Error);
+  EXPECT_THROW(energyLandscape(model, fullOverlap(), 5, 1e300), Error);
   EXPECT_THROW(energyLandscape(RobotModel(threeTubeSpec()), Configuration{}, 10, 1.0), Error);
 }
 

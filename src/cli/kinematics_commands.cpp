@@ -371,6 +371,8 @@ int runLandscape(const LandscapeArgs& a) {
   q.rotation = parseAngles(a.rotation, "--rotation", 2);
   const int grid = parseInteger(a.grid, "--grid", 3, 2001);
   const double half_range_deg = parsePositive(a.range_deg, "--range-deg").value;
+  if (!(half_range_deg <= 3600.0))
+    throw Error("--range-deg: expected at most 3600 (10 turns either side), got " + a.range_deg);
   if (trim(a.out).empty()) throw Error("--out: expected a file name, got an empty one");
   if (std::error_code ec; std::filesystem::is_directory(a.out, ec)) {
     throw Error("--out: expected a file name, got the directory '" + a.out + "'");
@@ -501,8 +503,10 @@ void registerLandscape(CLI::App& app, Action& action) {
       ->required();
   sub->add_option("--rotation", args->rotation, "rotations, one per tube (deg)")->required();
   sub->add_option("--grid", args->grid, "grid points per axis (3 to 2001)")->required();
-  sub->add_option("--range-deg", args->range_deg,
-                  "half width of the window around each rotation (deg, default 180)");
+  sub->add_option(
+      "--range-deg", args->range_deg,
+      "half width of the window around each rotation (deg, above 0, at most 3600: 10 turns; "
+      "default 180)");
   sub->add_option("--out", args->out, "CSV file to write")->required();
   sub->add_flag("--json", args->json, kJsonHelp);
   sub->callback([args, &action] { action = [args] { return runLandscape(*args); }; });

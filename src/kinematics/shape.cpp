@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "cannula/error.hpp"
+
 namespace cannula::kinematics {
 
 namespace {
@@ -69,13 +71,23 @@ ArcCore arcCore(const Eigen::Vector2d& u, double length) {
   return core;
 }
 
+void requireArc(const Eigen::Vector2d& u, double length) {
+  if (!(length >= 0.0) || !std::isfinite(length))
+    throw Error("arc length: expected a finite length >= 0 (m), got " + numberText(length));
+  if (!u.allFinite())
+    throw Error("arc curvature: expected a finite curvature vector (1/m), got (" +
+                numberText(u.x()) + ", " + numberText(u.y()) + ")");
+}
+
 }  // namespace
 
 Eigen::Isometry3d arcTransform(const Eigen::Vector2d& u, double length) {
+  requireArc(u, length);
   return arcCore(u, length).transform;
 }
 
 ArcDerivatives arcTransformDerivatives(const Eigen::Vector2d& u, double length) {
+  requireArc(u, length);
   const double l = length, l2 = l * l;
   const ArcCore core = arcCore(u, length);
   const ArcFunctions& f = core.f;

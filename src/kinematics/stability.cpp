@@ -269,8 +269,9 @@ EnergyLandscape energyLandscape(const RobotModel& model, const Configuration& q,
   requireWithinLimits(model, q, "landscape configuration");
   if (grid < 3)
     throw Error("grid: expected at least 3 points per axis, got " + std::to_string(grid));
-  if (!(half_range > 0.0) || !std::isfinite(half_range))
-    throw Error("half_range: expected a positive finite angle, got " +
+  if (!(half_range > 0.0) || !(half_range <= kMaxLandscapeHalfRange))
+    throw Error("half_range: expected a positive angle of at most " +
+                cannula::numberText(kMaxLandscapeHalfRange) + " rad (10 turns), got " +
                 cannula::numberText(half_range));
   std::vector<Link> links;
   computeLinks(model, q.translation, links);

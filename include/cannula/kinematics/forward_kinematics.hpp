@@ -98,7 +98,11 @@ FkResult forwardKinematics(const RobotModel& model, KinematicsData& data, const 
 
 /// Solves only the equilibrium at q from the given start (no shape): what continuation needs.
 /// Leaves data.links filled for q under every model, and data.problem (seed models) or
-/// data.cosserat (Cosserat model). Precondition: q within the limits.
+/// data.cosserat (Cosserat model). Throws cannula::Error as forwardKinematics does for a
+/// malformed q, psi0 or data, or invalid options. A q outside the joint limits is solved as the
+/// tubes' positions say (a finite-difference probe at a limit steps across it): the result is a
+/// configuration of the robot only within the limits, which the caller checks (checkLimits);
+/// forwardKinematics reports them as FkStatus::OutsideJointLimits.
 SolveResult solveAt(const RobotModel& model, KinematicsData& data, const Configuration& q,
                     const TubeVector& psi0, const SolverOptions& options = {});
 

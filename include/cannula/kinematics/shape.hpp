@@ -21,7 +21,7 @@ struct ArcParameters {
 
 /// The rigid transform from the frame at the start of an arc to the frame at arc length `length`
 /// (m) along it, for the curvature vector u (1/m) expressed in the start frame.
-/// Precondition: finite inputs, length >= 0.
+/// Precondition: finite inputs, length >= 0; throws cannula::Error naming the input otherwise.
 Eigen::Isometry3d arcTransform(const Eigen::Vector2d& u, double length);
 
 /// An arc transform with its derivatives with respect to the arc's length and curvature vector,
@@ -34,7 +34,8 @@ struct ArcDerivatives {
   Eigen::Matrix3d omega = Eigen::Matrix3d::Zero();
 };
 
-/// arcTransform(u, length) and its derivatives. Precondition: finite inputs, length >= 0.
+/// arcTransform(u, length) and its derivatives. Precondition: finite inputs, length >= 0; throws
+/// cannula::Error naming the input otherwise.
 ArcDerivatives arcTransformDerivatives(const Eigen::Vector2d& u, double length);
 
 /// Arc parameters from a curvature vector and a length.

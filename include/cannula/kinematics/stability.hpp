@@ -6,6 +6,7 @@
 #include <optional>
 #include <vector>
 
+#include "cannula/constants.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 
 namespace cannula::kinematics {
@@ -144,11 +145,17 @@ struct EnergyLandscape {
   std::vector<LandscapeMinimum> minima;  ///< distinct local minima inside the window
 };
 
+/// The widest window energyLandscape takes (rad): 10 turns either side. A real tube's torsion
+/// stays far inside it (one turn over 100 mm of a 2 mm tube already shears its surface by 6 %,
+/// the strain limit of nitinol); wider windows only spread the grid over angles no robot reaches,
+/// and far enough out the energy overflows.
+inline constexpr double kMaxLandscapeHalfRange = 3600.0 * kRadiansPerDegree;
+
 /// Evaluates U on a grid x grid lattice over psi_i in [alpha_i - half_range, alpha_i +
 /// half_range]; local minima are grid points lower than their 8 neighbours, refined by Newton
 /// and kept when they stay inside the window, duplicates merged. Throws cannula::Error unless the
 /// robot has 2 tubes under the transmission model, q is within the limits, grid >= 3 and
-/// half_range > 0.
+/// 0 < half_range <= kMaxLandscapeHalfRange.
 EnergyLandscape energyLandscape(const RobotModel& model, const Configuration& q, int grid,
                                 double half_range);
 

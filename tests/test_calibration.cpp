@@ -316,6 +316,67 @@ TEST(Shape, RegistrationRecoversAKnownFrame) {
   EXPECT_THROW(registerBaseFrame({{0, 0, 0}, {1, 0, 0}}, {{0, 0, 0}, {1, 0, 0}}), Error);
 }
 
+TEST(Shape, MirroredRegistrationPointsAreRefused) {
+  const BaseFrame f = trueFrame();
+  const std::vector<Eigen::Vector3d> base = {
+      {0, 0, 0}, {0.03, 0, 0}, {0, 0.02, 0}, {0.01, 0.01, 0.01}};
+  std::vector<Eigen::Vector3d> mirrored;  // the world points of base with z flipped
+  for (const auto& b : base) mirrored.push_back(f.pose() * Eigen::Vector3d(b.x(), b.y(), -b.z()));
+  try {
+    registerBaseFrame(base, mirrored);
+    ADD_FAILURE() << "a mirrored point set was registered";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("mirror image"), std::string::npos) << e.what();
+  }
+  // Points in a plane: the mirror image of a planar set is a rotation of it (turned over), so
+  // such a set registers as given.
+  const std::vector<Eigen::Vector3d> planar = {
+      {0, 0, 0}, {0.03, 0, 0}, {0, 0.02, 0}, {0.01, 0.01, 0}};
+  std::vector<Eigen::Vector3d> flipped;
+  for (const auto& b : planar) flipped.push_back(f.pose() * Eigen::Vector3d(-b.x(), b.y(), b.z()));
+  const BaseFrame g = registerBaseFrame(planar, flipped);
+  for (std::size_t k = 0; k < planar.size(); ++k)
+    EXPECT_TRUE(test::near(g.pose() * planar[k], flipped[k], 1e-12));
+  // Collinear base points: the message says how far off a line they are, in mm.
+  try {
+    registerBaseFrame({{0, 0, 0}, {0.01, 0, 0}, {0.02, 0, 0}},
+                      {{0, 0, 0}, {0.01, 0, 0}, {0.02, 0, 0}});
+    ADD_FAILURE() << "collinear points were registered";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("0 mm (rms) off their best line"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(Shape, ParametersStayWithinAFactorOfTheirNominalValues) {
+  // The robot has three times the nominal b1; a fit bounded to a factor 1.5 stops at the bound
+  // and says so, one with the default bound (100) finds it.
+  const kinematics::RobotSpec nominal = test::seedPrototypeSpec();
+  const PhysicalParameters p = physicalParameters(nominal);
+  const double b1 = 3.0 * p.b1.nominal;
+  const kinematics::RobotModel truth(specWithParameters(nominal, b1, p.b2.nominal, p.B.nominal));
+  const std::vector<ShapeMeasurement> d = shapeData(truth, trueFrame(), 0.0, 1);
+  ShapeFitOptions o;
+  o.parameter_factor = 1.5;
+  const ShapeFitResult bounded =
+      fitShape(nominal, kinematics::TorsionModel::Transmission, d, trueFrame(), o);
+  EXPECT_TRUE(bounded.parameters_at_bound);
+  EXPECT_EQ(bounded.status, FitStatus::NotConverged);
+  EXPECT_NE(bounded.message.find("bound"), std::string::npos) << bounded.message;
+  EXPECT_NEAR(bounded.fitted_parameters[0] / p.b1.nominal, 1.5, 1e-9);
+  EXPECT_FALSE(bounded.intervals_valid);
+  const ShapeFitResult free =
+      fitShape(nominal, kinematics::TorsionModel::Transmission, d, trueFrame());
+  EXPECT_FALSE(free.parameters_at_bound);
+  ASSERT_EQ(free.status, FitStatus::Ok) << free.message;
+  EXPECT_NEAR(free.fitted_parameters[0], b1, 0.05 * std::abs(b1));
+  for (double bad : {1.0, 0.5, std::numeric_limits<double>::infinity()}) {
+    o.parameter_factor = bad;
+    EXPECT_THROW(fitShape(nominal, kinematics::TorsionModel::Transmission, d, trueFrame(), o),
+                 Error);
+  }
+}
+
 TEST(Shape, NoiseFreeDataGiveTheParametersExactly) {
   const kinematics::RobotSpec nominal = test::seedPrototypeSpec();
   const PhysicalParameters p = physicalParameters(nominal);

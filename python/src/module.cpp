@@ -446,6 +446,7 @@ py::dict shapeFitDict(const cal::ShapeFitResult& r) {
   d["fitted_frame_position"] = Eigen::Vector3d(r.fitted_frame.position);
   d["fitted_frame_rotation"] = Eigen::Vector3d(r.fitted_frame.rotation);
   d["rotation_at_bound"] = r.rotation_at_bound;
+  d["parameters_at_bound"] = r.parameters_at_bound;
   d["mean_tip_error_before"] = r.mean_tip_error_before;
   d["max_tip_error_before"] = r.max_tip_error_before;
   d["mean_tip_error_after"] = r.mean_tip_error_after;

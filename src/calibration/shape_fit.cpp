@@ -194,11 +194,24 @@ BaseFrame registerBaseFrame(const std::vector<Eigen::Vector3d>& base_points,
   const Eigen::Matrix3Xd centred = src.colwise() - src.rowwise().mean();
   const Eigen::Vector3d sv = Eigen::JacobiSVD<Eigen::Matrix3Xd>(centred).singularValues();
   if (!(sv[1] > 1e-9 * sv[0]) || !(sv[0] > 0.0)) {
+    throw Error("registration points: expected base points that are not collinear, got points " +
+                cannula::numberText(1e3 * std::hypot(sv[1], sv[2]) / std::sqrt(double(n))) +
+                " mm (rms) off their best line");
+  }
+  // Mirrored pairs (a flipped axis, swapped columns): the best orthogonal map is a reflection.
+  // Umeyama's guard returns the best rotation, which fits them badly, and a fit from it goes
+  // nowhere; for points spread in three dimensions that is a data error, not a start frame.
+  // Points near a plane (smallest singular value of the cross-covariance below 1 % of the
+  // largest) leave the reflection to noise and are registered as given.
+  const Eigen::Matrix3d cross =
+      (dst.colwise() - dst.rowwise().mean()) * centred.transpose() / static_cast<double>(n);
+  const Eigen::JacobiSVD<Eigen::Matrix3d> cs(cross, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  if (cs.matrixU().determinant() * cs.matrixV().determinant() < 0.0 &&
+      cs.singularValues()[2] > 1e-2 * cs.singularValues()[0]) {
     throw Error(
-        "registration points: expected base points that are not collinear, got "
-        "singular values " +
-        cannula::numberText(sv[0]) + ", " + cannula::numberText(sv[1]) + ", " +
-        cannula::numberText(sv[2]) + " m");
+        "registration points: the world points are a mirror image of the base points (no "
+        "rotation maps one set onto the other; a reflection does): check the signs of the axes "
+        "and the order of the columns");
   }
   const Eigen::Matrix4d T = Eigen::umeyama(src, dst, false);
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
@@ -220,6 +233,10 @@ namespace {
 /// fitShape's preconditions (shape_fit.hpp), the tube count and the data's size apart.
 void requireShapeFitInputs(const std::vector<ShapeMeasurement>& data, const BaseFrame& start,
                            const ShapeFitOptions& options) {
+  if (!(options.parameter_factor > 1.0) || !std::isfinite(options.parameter_factor)) {
+    throw Error("parameter_factor: expected a finite number > 1, got " +
+                cannula::numberText(options.parameter_factor));
+  }
   if (!(options.rotation_radius > 0.0) || !std::isfinite(options.rotation_radius)) {
     throw Error("rotation_radius: expected a positive finite number, got " +
                 cannula::numberText(options.rotation_radius));
@@ -276,15 +293,15 @@ struct ShapeProblem {
     for (std::size_t k = 0; k < n; ++k) d[k] = (w[k] - data[k].measured).norm();
     return d;
   }
-  /// Brings v's rotation back within options.rotation_radius of the start's; true when it did.
-  bool project(Eigen::VectorXd& v) const {
+  /// Brings v's model parameters back within options.parameter_factor of the nominal ones
+  /// (coordinates x0) and its rotation within options.rotation_radius of the start's.
+  void project(Eigen::VectorXd& v, const Eigen::VectorXd& x0) const {
+    const double reach = std::log(options.parameter_factor);
+    for (int j = 0; j < np; ++j) v[j] = std::clamp(v[j], x0[j] - reach, x0[j] + reach);
     const Eigen::Vector3d dr = v.segment<3>(np + 3) - start.rotation;
     const double len = dr.norm();
-    if (len > options.rotation_radius) {
+    if (len > options.rotation_radius)
       v.segment<3>(np + 3) = start.rotation + dr * (options.rotation_radius / len);
-      return true;
-    }
-    return false;
   }
   /// Jacobian of the 3n residual coordinates: model parameters by forward (or, `central`,
   /// central) differences through the model, the frame by central differences of the rigid map.
@@ -345,6 +362,7 @@ Eigen::VectorXd startCoordinates(const PhysicalParameters& phys, TorsionModel mo
 /// least squares), from `state` (updated). Converged also when the cost is at most
 /// kWeightFloor per point, or when a step lowers it by at most options.tolerance relatively.
 detail::LevenbergMarquardtResult minimiseDistances(const ShapeProblem& p, ShapeFitState& state) {
+  const Eigen::VectorXd x0 = state.x;
   ShapeFitState trial_state;  // the last evaluated trial
   detail::LeastSquaresProblem problem;
   problem.linearize = [&](const Eigen::VectorXd& v, Eigen::MatrixXd& H, Eigen::VectorXd& g) {
@@ -364,7 +382,7 @@ detail::LevenbergMarquardtResult minimiseDistances(const ShapeProblem& p, ShapeF
   problem.evaluate = [&](const Eigen::VectorXd& v, const Eigen::VectorXd& step,
                          Eigen::VectorXd& trial) -> std::optional<double> {
     trial = v + step;
-    p.project(trial);
+    p.project(trial, x0);
     try {
       trial_state.base = p.base(trial);
     } catch (const Error&) {
@@ -474,7 +492,7 @@ void estimateUncertainty(const ShapeProblem& p, const ShapeFitState& state, Shap
     r.rotation_ci95[1][i] = r.coordinate_ci95[np + 3 + i][1];
   }
   r.intervals_valid =
-      r.status == FitStatus::Ok && !r.rotation_at_bound && dof > 0 &&
+      r.status == FitStatus::Ok && !r.rotation_at_bound && !r.parameters_at_bound && dof > 0 &&
       std::all_of(r.coordinate_standard_errors.begin(), r.coordinate_standard_errors.end(),
                   [](double e) { return std::isfinite(e); });
 }
@@ -514,10 +532,14 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
   r.sum_before = state.s;
   stats(state.d, data, r.mean_tip_error_before, r.max_tip_error_before);
 
+  const Eigen::VectorXd x0 = state.x;
   const detail::LevenbergMarquardtResult solved = minimiseDistances(p, state);
   r.iterations = solved.iterations;
 
   const Eigen::VectorXd& x = state.x;
+  const double reach = std::log(options.parameter_factor);
+  for (int j = 0; j < p.np; ++j)
+    r.parameters_at_bound |= std::abs(x[j] - x0[j]) >= reach * (1 - 1e-9);
   r.fitted_parameters = par.values(x);
   r.fitted_frame.position = x.segment<3>(p.np);
   r.fitted_frame.rotation = x.segment<3>(p.np + 3);
@@ -536,6 +558,12 @@ ShapeFitResult fitShape(const RobotSpec& nominal, TorsionModel model,
     r.message = "the measurements do not determine every parameter (reciprocal condition number " +
                 cannula::numberText(rcond) +
                 " of the scaled normal matrix); measure more distinct configurations";
+  } else if (r.parameters_at_bound) {
+    r.status = FitStatus::NotConverged;
+    r.message = "a model parameter stopped at its bound, a factor " +
+                cannula::numberText(options.parameter_factor) +
+                " from its nominal value: no optimum near the robot's parameters (check the "
+                "registration or the start frame, and the measurements)";
   } else if (!solved.converged) {
     r.status = FitStatus::NotConverged;
     r.message = "no convergence in " + std::to_string(options.max_iterations) + " iterations";

@@ -262,6 +262,7 @@ json fitJson(const cal::ShapeFitResult& r) {
             {"start_frame", frameJson(r.start_frame)},
             {"fitted_frame", frameJson(r.fitted_frame)},
             {"rotation_at_bound", r.rotation_at_bound},
+            {"parameters_at_bound", r.parameters_at_bound},
             {"tip_error_mm",
              {{"mean_before", number(r.mean_tip_error_before * 1e3)},
               {"max_before", number(r.max_tip_error_before * 1e3)},
@@ -363,7 +364,8 @@ int runCalibrateShape(const ShapeArgs& a) {
       }
       if (!r->intervals_valid) {
         std::cout << "\n  intervals not valid: "
-                  << (r->rotation_at_bound              ? "the rotation is at its bound"
+                  << (r->parameters_at_bound            ? "a parameter is at its bound"
+                      : r->rotation_at_bound            ? "the rotation is at its bound"
                       : r->status != cal::FitStatus::Ok ? "the fit is not ok"
                                                         : "no degrees of freedom");
       }

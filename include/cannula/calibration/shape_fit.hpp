@@ -35,8 +35,9 @@
 /// values by the delta method, se(b) = |b| se(log|b|), and their interval is the exponential of
 /// the interval of the logarithm (sign restored for b1): asymmetric, always of the fitted sign.
 /// The intervals are valid only where the fit is an unconstrained stationary point: when the
-/// rotation sits at its bound (rotation_at_bound) the linearisation ignores the active
-/// constraint, and `intervals_valid` is false (the numbers are still filled in). They are also
+/// rotation sits at its bound (rotation_at_bound), or a model parameter at its own
+/// (parameters_at_bound), the linearisation ignores the active constraint, and `intervals_valid`
+/// is false (the numbers are still filled in). They are also
 /// flagged invalid when the status is not Ok, when 3m = p (no degrees of freedom), or when J^T J is
 /// singular or the Jacobian cannot be evaluated (then the standard errors and intervals are NaN).
 
@@ -79,7 +80,10 @@ struct BaseFrame {
 
 /// A rigid registration (Eigen::umeyama, no scaling) of points known in the base frame to their
 /// measured world positions: the start frame of the fit. Throws cannula::Error unless both lists
-/// have the same size >= 3, all finite, and the base points are not collinear.
+/// have the same size >= 3, all finite, and the base points are not collinear; also when the
+/// world points are a mirror image of the base points (the best orthogonal map between points
+/// spread in three dimensions is a reflection: the smallest singular value of their
+/// cross-covariance at least 1 % of the largest), which no rigid motion explains.
 BaseFrame registerBaseFrame(const std::vector<Eigen::Vector3d>& base_points,
                             const std::vector<Eigen::Vector3d>& world_points);
 
@@ -93,6 +97,12 @@ std::vector<Eigen::Vector3d> predictPoints(const kinematics::RobotModel& model,
 
 struct ShapeFitOptions {
   double rotation_radius = 0.349;  ///< rad, the bound on |r - r_start|
+  /// The bound on each model parameter: within a factor parameter_factor of its nominal value
+  /// (b in [b_nominal / f, b_nominal f], sign kept). A calibration corrects a robot's nominal
+  /// parameters; a fit that would move one further (a wrong registration or start frame, a
+  /// mirrored point set) stops at the bound and says so (parameters_at_bound), instead of
+  /// following the torsion of a robot 1e15 times too compliant for ever. > 1.
+  double parameter_factor = 100.0;
   int max_iterations = 200;
   /// Converged when a step decreases the sum of distances by less than this fraction.
   double tolerance = 1e-12;
@@ -108,6 +118,9 @@ struct ShapeFitResult {
   double B = 0.0;  ///< k_1/k_2 used (fixed under the transmission model)
   BaseFrame start_frame, fitted_frame;
   bool rotation_at_bound = false;
+  /// A model parameter ends at its bound (ShapeFitOptions::parameter_factor): the status is then
+  /// NotConverged (no interior optimum was found) and the intervals are not valid.
+  bool parameters_at_bound = false;
   double sum_before = 0.0, sum_after = 0.0;  ///< sum of distances (m)
   /// Over the Tip measurements (over all points when there are none): m.
   double mean_tip_error_before = 0.0, max_tip_error_before = 0.0;

@@ -364,6 +364,11 @@ TEST_F(FuzzRegression, CalibrationCsvHostileInputs) {
       {"shape_nan.csv", header + "tip,,-50,0,-150,0,nan,0,100\n", "line 2"},
       {"shape_huge.csv", header + "tip,,-50,0,-150,1e999,0,0,100\n", "line 2"},
       {"shape_binary.csv", kBinaryGarbage, "header"},
+      // A fiducial off the backbone: named by line and field, in mm (was found only by the fit,
+      // as "measurement 0: arc length ... got -0.05 m").
+      {"shape_arc_negative.csv", header + "fiducial,-50,-50,0,-150,0,0,0,100\n",
+       "line 2: arc_mm: expected a point on the backbone, 0 to the tip at"},
+      {"shape_arc_beyond.csv", header + "fiducial,1e6,-50,0,-150,0,0,0,100\n", "got 1e+06"},
   };
   for (const Case& c : shape) {
     SCOPED_TRACE(c.name);

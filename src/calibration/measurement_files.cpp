@@ -3,6 +3,7 @@
 
 #include "cannula/calibration/measurement_files.hpp"
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -106,6 +107,15 @@ std::vector<ShapeMeasurement> readShapeData(const std::string& path,
         kinematics::checkLimits(model, m.q, kinematics::MessageUnits{"mm", 1e-3, true, true});
     if (!lc.ok)
       throw Error(t.where(r) + ": expected joint values within the limits, got " + lc.message);
+    if (m.kind == PointKind::Fiducial) {
+      // The backbone runs from the base (arc length 0) to the tube that reaches furthest.
+      double tip = 0.0;
+      for (int i = 0; i < n; ++i) tip = std::max(tip, m.q.translation[i] + model.tube(i).length);
+      if (!(m.arc_length >= 0.0 && m.arc_length <= tip)) {
+        throw Error(t.where(r) + ": arc_mm: expected a point on the backbone, 0 to the tip at " +
+                    textOf(tip * 1e3) + " mm, got " + textOf(m.arc_length * 1e3));
+      }
+    }
     data.push_back(m);
   }
   if (data.size() < 3) {

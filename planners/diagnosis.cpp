@@ -338,8 +338,10 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
   kinematics::IkTarget ik_target;
   const Eigen::Isometry3d base_from_world = scene.worldFromBase().inverse();
   ik_target.position = base_from_world * target.position;
-  if (target.direction)
+  if (target.direction) {
     ik_target.direction = base_from_world.linear() * target.direction->normalized();
+    ik_target.angular_tolerance = kIkAngularShare * target.angular_tolerance;
+  }
   kinematics::IkOptions ik;
   ik.position_tolerance = std::min(1e-5, 0.1 * target.tolerance);
   ik.time_budget = 0.05;

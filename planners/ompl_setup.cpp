@@ -145,7 +145,10 @@ TipGoal::TipGoal(const ob::SpaceInformationPtr& si, std::shared_ptr<const Checke
   threshold_ = target_.tolerance;
   const Eigen::Isometry3d base_from_world = pool_->scene().worldFromBase().inverse();
   base_target_.position = base_from_world * target_.position;
-  if (target_.direction) base_target_.direction = base_from_world.linear() * *target_.direction;
+  if (target_.direction) {
+    base_target_.direction = base_from_world.linear() * *target_.direction;
+    base_target_.angular_tolerance = kIkAngularShare * target_.angular_tolerance;
+  }
 }
 
 TipGoal::~TipGoal() {

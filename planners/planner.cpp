@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "cannula/constants.hpp"
 #include "cannula/error.hpp"
 #include "cannula/planning/diagnosis.hpp"
 #include "cannula/planning/planning_context.hpp"
@@ -89,8 +90,8 @@ void requireValid(const TipTarget& t) {
   if (t.direction) {
     if (!t.direction->allFinite() || !(t.direction->norm() > 0.0))
       throw Error("target direction: expected a non-zero finite vector");
-    if (!(t.angular_tolerance > 0.0) || !std::isfinite(t.angular_tolerance))
-      throw Error("target angular tolerance: expected a positive angle, got " +
+    if (!(t.angular_tolerance > 0.0 && t.angular_tolerance <= kPi))
+      throw Error("target angular tolerance: expected an angle in (0, pi] rad, got " +
                   cannula::numberText(t.angular_tolerance));
   }
 }

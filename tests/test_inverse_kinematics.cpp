@@ -1,4 +1,6 @@
 #include "cannula/kinematics/inverse_kinematics.hpp"
+#include <limits>
+
 #include "test_helpers.hpp"
 
 namespace cannula::test {
@@ -89,6 +91,45 @@ TEST_P(IkOnRobot, PositionAndDirectionTargets) {
     expectReachable(model, seed, seed_psi, r);
   }
   EXPECT_GE(converged, 27);
+}
+
+// The two-tube robot has 4 joints: a position and a direction (5 numbers) are rarely reached
+// together. With an angular tolerance the direction counts only beyond it, and the IK brings
+// the position home inside the cone; without one it trades position for direction.
+TEST(IkAngularTolerance, ALooseDirectionLeavesThePositionToConverge) {
+  const RobotModel model(seedPrototypeSpec());
+  const Configuration seed = home(model);
+  const TubeVector seed_psi = turnFromRest(model, seed).final_psi;
+  const IkSolver solver(model, deterministic());
+  std::mt19937_64 rng(43);
+  int exact = 0, loose = 0;
+  const double tau = 30.0 * kPi / 180.0;
+  for (int k = 0; k < 20; ++k) {
+    const FkResult goal = reachedFrom(model, seed, seed_psi, randomConfiguration(model, rng));
+    const Eigen::Vector3d z = goal.tip.linear().col(2);
+    IkTarget target;
+    target.position = goal.tip.translation();
+    // 20 degrees off the goal's own tangent: inside a 30-degree cone.
+    target.direction = Eigen::AngleAxisd(20.0 * kPi / 180.0, z.unitOrthogonal()) * z;
+    exact += solver.solve(target, seed, seed_psi).status == IkStatus::Converged ? 1 : 0;
+    target.angular_tolerance = tau;
+    const IkResult r = solver.solve(target, seed, seed_psi);
+    if (r.status != IkStatus::Converged) continue;
+    ++loose;
+    EXPECT_LE(r.position_error, solver.options().position_tolerance);
+    EXPECT_LE(r.direction_error, tau + solver.options().orientation_tolerance);
+    expectReachable(model, seed, seed_psi, r);
+  }
+  EXPECT_GE(loose, 18);
+  EXPECT_LE(exact, 5);
+  IkTarget bad;
+  bad.direction = Eigen::Vector3d::UnitZ();
+  for (double t : {-0.1, kPi, std::numeric_limits<double>::quiet_NaN()}) {
+    bad.angular_tolerance = t;
+    const IkResult r = solver.solve(bad, seed, seed_psi);
+    EXPECT_EQ(r.status, IkStatus::InvalidInput);
+    EXPECT_NE(r.message.find("angular_tolerance"), std::string::npos) << r.message;
+  }
 }
 
 TEST_P(IkOnRobot, FullPoseTargets) {

@@ -570,6 +570,38 @@ TEST_F(Planner, GoalsWithinTheTargetsToleranceCountWhereTheIkCannotConverge) {
   EXPECT_TRUE(snapFree(s.robot(), p.path));
 }
 
+// A loose direction widens the goal region: the same target, asked 90 degrees around a
+// direction no goal points along, is reached (the IK used to chase the exact direction and give
+// up on the position, so the plan reported the target out of reach); a tight one around the
+// same direction is still missed, and the plan's tip keeps within the loose cone.
+TEST_F(Planner, ALooseAngularToleranceWidensTheGoalRegion) {
+  const environment::Scene s = environment::Scene::load(
+      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/bronchial_tree_bronchial.yaml");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = Eigen::Vector3d(-23.546e-3, -4.941e-3, 170.494e-3);
+  r.target.direction = Eigen::Vector3d::UnitZ();
+  r.time = 120.0;  // a safety net only: the counts below end the query
+  r.max_iterations = 1000;
+  r.goal_attempts = 400;
+  r.target.angular_tolerance = kPi / 2;
+  const PlanResult loose = planning::plan(s, r);
+  ASSERT_EQ(loose.status, PlanStatus::Solved) << loose.message << " " << loose.failure.explanation;
+  kinematics::KinematicsData data(s.robot());
+  const kinematics::FkResult fk = kinematics::forwardKinematics(s.robot(), data, loose.path.back());
+  ASSERT_EQ(fk.status, kinematics::FkStatus::Ok);
+  const Eigen::Isometry3d tip = s.worldFromBase() * fk.tip;
+  EXPECT_TRUE(planning::tipTargetError(r.target, tip).within(r.target, 1e-9, 1e-9));
+  EXPECT_TRUE(snapFree(s.robot(), loose.path));
+  r.target.angular_tolerance = 0.02;
+  EXPECT_NE(planning::plan(s, r).status, PlanStatus::Solved);
+  // Beyond pi no cone is wider: refused, as the CLI refuses --angle-tolerance above 180.
+  r.target.angular_tolerance = 3.2;
+  const PlanResult wide = planning::plan(s, r);
+  EXPECT_EQ(wide.status, PlanStatus::InvalidInput);
+  EXPECT_NE(wide.message.find("angular tolerance"), std::string::npos) << wide.message;
+}
+
 /// The hardest shipped synthetic task: a generation-4 target behind a turn into another plane,
 /// whose goal states lie at the tubes' rotation limits close to the wall.
 environment::Scene syntheticTask(const std::string& id, Eigen::Vector3d& target) {

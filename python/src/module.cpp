@@ -1027,7 +1027,7 @@ retracted; m, rad) until its tip is within `tolerance` (m) of `target` (3,) (wor
 `cannula plan` does: `time` s of wall-clock budget for the whole query, `seed` for its random
 numbers, the planner by name (planner_names()), the validity's clearance (m) and min_margin;
 with `direction` (3,) (world frame, any non-zero length) the tip's tangent must also lie within
-angle_tolerance (rad) of it. The GIL is released while it plans. Expected outcomes (unreachable
+angle_tolerance (rad, in (0, pi]) of it. The GIL is released while it plans. Expected outcomes (unreachable
 target, no path in time, invalid start) are statuses of the PlanResult, with `failure` saying
 why; invalid arguments raise cannula.Error.)doc");
   m.def("planner_names", &cp::plannerNames, "the planners plan() accepts");

@@ -191,8 +191,10 @@ int runPlan(const PlanArgs& a) {
     request.target.direction = (v / largest).normalized();
   }
   if (!a.angle_tolerance.empty()) {
-    request.target.angular_tolerance =
-        toRadians(parsePositive(a.angle_tolerance, "--angle-tolerance").value);
+    const double degrees = parsePositive(a.angle_tolerance, "--angle-tolerance").value;
+    if (!(degrees <= 180.0))
+      throw Error("--angle-tolerance: expected at most 180 (deg), got " + a.angle_tolerance);
+    request.target.angular_tolerance = std::min(toRadians(degrees), kPi);
   }
   request.planner = a.planner;
   if (!a.iterations.empty()) {
@@ -426,7 +428,7 @@ void registerPlanCommands(CLI::App& app, Action& action) {
     auto* dir = sub->add_option("--direction", args->direction,
                                 "tip direction dx,dy,dz in the world frame (any non-zero length)");
     sub->add_option("--angle-tolerance", args->angle_tolerance,
-                    "tip direction tolerance (deg; default 5.73 = 0.1 rad)")
+                    "tip direction tolerance (deg, above 0, at most 180; default 5.73 = 0.1 rad)")
         ->needs(dir);
     sub->add_option("--planner", args->planner,
                     "deploy (default), rrtconnect, rrtstar, prmstar, bitstar, kpiece, bitrrt, "

@@ -6,6 +6,7 @@
 #include <random>
 #include <sstream>
 
+#include "cannula/constants.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/sampling.hpp"
 
@@ -85,7 +86,11 @@ Errors errorsAt(const Problem& p, const Eigen::Isometry3d& tip) {
     } else {  // parallel or anti-parallel: any axis perpendicular to z
       axis = z.unitOrthogonal();
     }
-    out.e.tail<3>() = p.target.orientation_weight * out.direction * axis;
+    // Only the angle beyond the target's angular tolerance counts (a dead band).
+    const double excess = p.target.angular_tolerance > 0.0
+                              ? std::max(0.0, out.direction - p.target.angular_tolerance)
+                              : out.direction;
+    out.e.tail<3>() = p.target.orientation_weight * excess * axis;
     out.rows = 6;
   } else if (p.mode == Mode::Pose) {
     const Eigen::Vector3d w = rotationLog(*p.target.rotation * tip.linear().transpose());
@@ -100,7 +105,8 @@ Errors errorsAt(const Problem& p, const Eigen::Isometry3d& tip) {
 
 bool withinTolerance(const Problem& p, const Errors& e) {
   if (e.position > p.options.position_tolerance) return false;
-  if (p.mode == Mode::Direction) return e.direction <= p.options.orientation_tolerance;
+  if (p.mode == Mode::Direction)
+    return e.direction <= p.target.angular_tolerance + p.options.orientation_tolerance;
   if (p.mode == Mode::Pose) return e.orientation <= p.options.orientation_tolerance;
   return true;
 }
@@ -124,6 +130,23 @@ bool residualJacobian(const Problem& p, const Configuration& q, KinematicsData& 
     const Eigen::Vector3d z = tip.linear().col(2);
     const Eigen::Matrix3d proj = Eigen::Matrix3d::Identity() - z * z.transpose();
     out.bottomRows<3>() = p.target.orientation_weight * proj * j.bottomRows<3>();
+    if (p.target.angular_tolerance > 0.0) {
+      // The residual is (theta - tau) a for theta > tau (a the rotation axis), 0 inside the
+      // band: its change along a is theta's, across a that of theta a scaled by
+      // (theta - tau) / theta.
+      const Eigen::Vector3d c = z.cross(p.direction);
+      const double s = c.norm();
+      const double theta = std::atan2(s, z.dot(p.direction));
+      if (!(theta > p.target.angular_tolerance)) {
+        out.bottomRows<3>().setZero();
+      } else if (s > 1e-300) {
+        const Eigen::Vector3d a = c / s;
+        const Eigen::Matrix3d along = a * a.transpose();
+        const double across = (theta - p.target.angular_tolerance) / theta;
+        out.bottomRows<3>() =
+            (along + across * (Eigen::Matrix3d::Identity() - along)) * out.bottomRows<3>();
+      }
+    }
   } else if (p.mode == Mode::Pose) {
     out.bottomRows<3>() = p.target.orientation_weight * j.bottomRows<3>();
   }
@@ -217,6 +240,12 @@ bool checkInputs(const RobotModel& model, const IkTarget& target, const Configur
     }
     in.direction = *target.direction / norm;
     in.mode = Mode::Direction;
+    if (!(target.angular_tolerance >= 0.0 && target.angular_tolerance < kPi)) {
+      invalid("target angular_tolerance: expected an angle in [0, pi) rad, got " +
+                  numberText(target.angular_tolerance),
+              result);
+      return false;
+    }
   }
   if (!(target.orientation_weight > 0.0) || !std::isfinite(target.orientation_weight) ||
       !(options.position_tolerance > 0.0) || !(options.orientation_tolerance > 0.0) ||

@@ -47,6 +47,11 @@ struct IkTarget {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< m
   /// Desired tip tangent (the tool frame's z axis); any non-zero length, normalised.
   std::optional<Eigen::Vector3d> direction;
+  /// With `direction`: the angle (rad) the tip tangent may be off it at no cost. The direction
+  /// error counts only beyond it, so a loose direction leaves the IK free to bring the position
+  /// home; the solution is within tolerance when the angle is at most angular_tolerance +
+  /// IkOptions::orientation_tolerance. In [0, pi); 0 (the default) asks for the direction itself.
+  double angular_tolerance = 0.0;
   /// Desired tool-frame orientation (orthonormal); when given, `direction` is ignored.
   std::optional<Eigen::Matrix3d> rotation;
   /// Weight of one radian of orientation error against one metre of position error (m/rad):

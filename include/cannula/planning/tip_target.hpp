@@ -18,11 +18,16 @@ struct TipTarget {
   /// Desired tip tangent (world frame; any non-zero length, normalised where used); nullopt:
   /// any direction.
   std::optional<Eigen::Vector3d> direction;
-  double angular_tolerance = 0.1;  ///< rad, > 0; used with `direction`
+  double angular_tolerance = 0.1;  ///< rad, in (0, pi]; used with `direction`
 };
 
-/// Throws cannula::Error naming the field when a value is NaN, a tolerance is not positive or
-/// the direction is zero.
+/// The share of a target's angular tolerance the goal searches hand the IK as its own
+/// (IkTarget::angular_tolerance): the IK then aims inside the target's cone, and its answer
+/// passes the target's own test with room for the recomputed tip.
+inline constexpr double kIkAngularShare = 0.9;
+
+/// Throws cannula::Error naming the field when a value is NaN, a tolerance is not positive (or
+/// the angular one above pi) or the direction is zero.
 void requireValid(const TipTarget& target);
 
 /// How far a tip is from a target: the distance of its position (m) and, with a direction, the

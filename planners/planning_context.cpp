@@ -260,9 +260,17 @@ bool PlanningContext::sampleGoals() {
   if (m.stopped()) return m.interrupted("while sampling goal states");
   if (m.result.goal_states == 0) {
     std::ostringstream s;
-    s << "no valid configuration reaches the target within " << request.target.tolerance * 1e3
-      << " mm (" << m.goal->attempts() << " IK queries in " << m.result.goal_time << " s)";
+    s << "no valid configuration reaches the target within "
+      << formatLength(m.scene, request.target.tolerance) << " (" << m.goal->attempts()
+      << " IK queries in " << m.result.goal_time << " s)";
     if (!m.diagnoseUnreachable()) return m.interrupted("while diagnosing the target");
+    // The diagnosis found valid goals the goal search had no time to find: the target is
+    // reachable, and what ran out is the time (NoPath, as for a goal with no path in time).
+    if (m.result.failure.reason == FailureReason::NoPathInTime) {
+      s << "; the diagnosis found " << m.result.failure.valid_goals
+        << " valid goal configurations: a longer time budget should find them";
+      return m.fail(PlanStatus::NoPath, s.str());
+    }
     return m.fail(PlanStatus::Unreachable, s.str());
   }
   return true;

@@ -28,7 +28,7 @@ const std::string kScene =
     std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml";
 
 // Exit codes (src/cli/commands.hpp).
-constexpr int kUsage = 2, kUnreachable = 6, kInvalid = 8;
+constexpr int kUsage = 2, kUnreachable = 6, kNoPath = 7, kInvalid = 8;
 
 class CliPlan : public CliTest {};
 
@@ -483,6 +483,39 @@ TEST_F(CliPlan, UnreachableTargetExitsWithItsCodeAndWritesNothing) {
   }
 }
 
+// A goal search with no time left finds no goal, while the diagnosis (200 IK queries in the
+// deterministic mode) finds valid ones: the target is reachable and the time ran out, so the
+// status is no_path (exit 7), not unreachable (exit 6); its message speaks the scene's unit.
+TEST_F(CliPlan, AGoalSearchOutOfTimeIsNoPathNotUnreachable) {
+  const std::string airways = std::string(CANNULA_SOURCE_DIR) + "/environments/airways/";
+  const std::string out = (dir_ / "traj.json").string();
+  const json mm = runJson(
+      {"plan", "--scene", airways + "bronchial_tree_bronchial.yaml",
+       "--target=-23.546,-4.941,170.494", "--iterations", "100", "--time", "1e-6", "--out", out},
+      kNoPath);
+  EXPECT_EQ(mm["status"], "no_path") << mm.dump(2);
+  EXPECT_EQ(mm["failure"]["reason"], "no_path_in_time");
+  EXPECT_GT(mm["failure"]["valid_goals"].get<int>(), 0);
+  EXPECT_NE(mm["message"].get<std::string>().find("within 1 mm ("), std::string::npos) << mm;
+  EXPECT_FALSE(fs::exists(out));
+  // The same scene in cm.
+  const fs::path cm = write("tree_cm.yaml", "length_unit: cm\nrobot: " + airways +
+                                                "../robots/bronchial.yaml\nbase_pose:\n"
+                                                "  matrix:\n"
+                                                "    - [0.906307788, 0, -0.42261826, -1.3777355]\n"
+                                                "    - [0, 1, 0, 0]\n"
+                                                "    - [0.42261826, 0, 0.906307788, 14.9545634]\n"
+                                                "    - [0, 0, 0, 1]\nenvironment:\n"
+                                                "  - {type: mesh, file: " +
+                                                airways +
+                                                "bronchial_tree.stl, length_unit: mm, role: "
+                                                "lumen}\n");
+  const json c = runJson({"plan", "--scene", cm.string(), "--target=-2.3546,-0.4941,17.0494",
+                          "--iterations", "100", "--time", "1e-6", "--out", out},
+                         kNoPath);
+  EXPECT_NE(c["message"].get<std::string>().find("within 0.1 cm ("), std::string::npos) << c;
+}
+
 /// An ASCII STL of the box [-10, 10] x [-10, 10] x [-10, 190] (mm), outward normals.
 std::string boxLumenStl() {
   const double lo[3] = {-10, -10, -10}, hi[3] = {10, 10, 190};
@@ -608,6 +641,13 @@ TEST_F(CliPlan, BadInputIsAUsageErrorAndWritesNothing) {
            (dir_ / "no_such_dir" / "t.json").string()});
   EXPECT_EQ(r.code, kUsage);
   EXPECT_FALSE(fs::exists(out));
+  // A file name longer than the folder takes: refused before the planning, which it used to
+  // run to the end and then fail to write.
+  r = run({"plan", "--scene", kScene, "--target", "0,0,22", "--out",
+           (dir_ / (std::string(300, 't') + ".json")).string()});
+  EXPECT_EQ(r.code, kUsage);
+  EXPECT_NE(r.err.find("--out: the file name"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("plan: sampling"), std::string::npos) << "planned first: " << r.err;
   // With --json the refusal is also one JSON object on stdout (every outcome is), as is a
   // parse error of the command line itself.
   r = run({"plan", "--scene", (dir_ / "missing.yaml").string(), "--target", "0,0,22", "--out", out,

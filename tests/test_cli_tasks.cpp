@@ -286,6 +286,38 @@ TEST_F(CliTasks, RefusedInputWritesNothing) {
   EXPECT_EQ(readWholeFile(file), "x");
 }
 
+// Output names the run could not write are refused before any task is planned: a folder
+// where a later task's scene file goes (it used to plan every task, write the first one's
+// files and then fail), and a task id too long for a file name is cut to a stem that fits.
+TEST_F(CliTasks, OutputNamesAreCheckedBeforeThePlanning) {
+  const fs::path tasks = taskFile({kQuick, "tree_left_main_gen2_s17"});
+  const fs::path out = dir_ / "out";
+  fs::create_directories(out / "tree_left_main_gen2_s17.scene.yaml");
+  const auto r = run({"tasks", "--tasks", tasks.string(), "--robot", kRobot, "--out-dir",
+                      out.string(), "--time", "2"});
+  EXPECT_EQ(r.code, kUsage) << r.err;
+  EXPECT_NE(r.err.find("tree_left_main_gen2_s17.scene.yaml' is a directory"), std::string::npos)
+      << r.err;
+  EXPECT_EQ(r.err.find("[1/2]"), std::string::npos) << "planned before refusing: " << r.err;
+  EXPECT_EQ(std::distance(fs::directory_iterator(out), fs::directory_iterator()), 1);
+  fs::remove_all(out);
+
+  json doc = json::parse(readWholeFile(taskFile({kQuick})));
+  const std::string long_id(300, 'y');
+  doc["tasks"][0]["id"] = long_id;
+  const fs::path long_tasks = write("long.json", doc.dump());
+  const auto l = run({"tasks", "--tasks", long_tasks.string(), "--robot", kRobot, "--out-dir",
+                      out.string(), "--time", "5"});
+  EXPECT_EQ(l.code, kOk) << l.err;
+  const std::string stem(160, 'y');
+  EXPECT_TRUE(fs::exists(out / (stem + ".trajectory.json")));
+  EXPECT_TRUE(fs::exists(out / (stem + ".scene.yaml")));
+  const std::vector<json> rows = jsonLines(readWholeFile(out / "summary.jsonl"));
+  ASSERT_EQ(rows.size(), 1u);
+  EXPECT_EQ(rows[0]["id"], long_id);
+  EXPECT_EQ(rows[0]["trajectory"], stem + ".trajectory.json");
+}
+
 TEST_F(CliTasks, SigintWritesTheFinishedTasksAndMarksTheRestInterrupted) {
   const fs::path tasks = taskFile({kQuick, kQuick + "@behind", "tree_left_main_gen2_s17"});
   const fs::path out = dir_ / "out";

@@ -264,10 +264,10 @@ def _finite(v):
 
 
 def _stem(task_id):
-    """The file stem of a task id, as `cannula tasks` makes it: ASCII letters, digits, '-', '_'
-    and (not first) '.' kept, anything else '_'."""
+    """The file stem of a task id, as `cannula tasks` makes it: of its first 160 bytes, ASCII
+    letters, digits, '-', '_' and (not first) '.' kept, anything else '_'."""
     out = ""
-    for byte in task_id.encode("utf-8"):  # byte by byte, as the C++ runner does
+    for byte in task_id.encode("utf-8")[:160]:  # byte by byte, as the C++ runner does
         c = chr(byte)
         ok = (c.isascii() and c.isalnum()) or c in "-_" or (c == "." and out)
         out += c if ok else "_"

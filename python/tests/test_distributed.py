@@ -157,3 +157,5 @@ def test_file_stems_are_those_of_cannula_tasks():
     assert cd._stem(".hidden") == "_hidden"
     assert cd._stem("é") == "__"  # two UTF-8 bytes, two characters replaced
     assert cd._stem("") == "task"
+    assert cd._stem("x" * 300) == "x" * 160  # a file name of at most 255 bytes with its suffix
+    assert cd._stem("é" * 100) == "_" * 160

@@ -211,6 +211,35 @@ std::uint64_t parseUnsigned64(const std::string& text, const std::string& option
 
 /// Throws cannula::Error unless the directory `path` would be written into exists (so that a
 /// bad output path is refused before planning, not after).
+namespace {
+
+/// The longest file name (bytes) the folder of `path` takes: pathconf's, or POSIX's usual 255
+/// where the folder does not exist yet or does not say.
+std::size_t nameLimit(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path dir = fs::absolute(path, ec).parent_path();
+  while (!ec && !dir.empty() && !fs::exists(dir, ec) && dir != dir.parent_path())
+    dir = dir.parent_path();
+  const long limit = ec ? -1 : ::pathconf(dir.c_str(), _PC_NAME_MAX);
+  return limit > 0 ? static_cast<std::size_t>(limit) : 255;
+}
+
+}  // namespace
+
+void requireOutputName(const std::string& path, const std::string& what) {
+  namespace fs = std::filesystem;
+  const std::string name = fs::path(path).filename().string();
+  const std::size_t limit = nameLimit(path);
+  if (name.size() > limit)
+    throw Error(what + ": the file name '" + name.substr(0, 40) + "...' is " +
+                std::to_string(name.size()) + " bytes long, more than the " +
+                std::to_string(limit) + " a file name may have there (nothing was written)");
+  std::error_code ec;
+  if (fs::is_directory(path, ec))
+    throw Error(what + ": '" + path + "' is a directory (nothing was written)");
+}
+
 void requireWritableDirectory(const std::string& path, const char* option) {
   const std::size_t slash = path.find_last_of('/');
   const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash == 0 ? 1 : slash);
@@ -225,6 +254,7 @@ void requireWritableDirectory(const std::string& path, const char* option) {
   if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
     throw Error(std::string(option) + ": expected a file path, got the directory '" + path + "'");
   }
+  requireOutputName(path, option);
   std::string probe = (dir == "/" ? std::string() : dir) + "/.cannula-probe-XXXXXX";
   const int fd = ::mkstemp(probe.data());
   if (fd < 0) {
@@ -259,6 +289,7 @@ void requireDistinctFiles(const std::vector<NamedPath>& outputs,
   for (std::size_t i = 0; i < outputs.size(); ++i) {
     const NamedPath& out = outputs[i];
     if (out.path.empty()) continue;
+    requireOutputName(out.path, out.what);
     for (const NamedPath& in : inputs)
       if (!in.path.empty() && sameFile(out.path, in.path))
         throw Error(out.what + ": '" + out.path + "' is also " + in.what + " ('" + in.path +

@@ -98,6 +98,11 @@ void requireAtMost(double count, double limit, const Number& given, double lengt
 /// before the work, not after.
 void requireWritableDirectory(const std::string& path, const char* option);
 
+/// Throws cannula::Error naming `what` when the file name of `path` is longer than its folder
+/// takes (pathconf's NAME_MAX, 255 where unknown) or `path` is an existing directory: what an
+/// atomic write would find only after the work.
+void requireOutputName(const std::string& path, const std::string& what);
+
 /// A file a command reads or writes, and what names it to the user ("--out", "the scene's mesh").
 struct NamedPath {
   std::string path;
@@ -109,7 +114,8 @@ struct NamedPath {
 bool sameFile(const std::string& a, const std::string& b);
 
 /// Throws cannula::Error ("--out: 'x' is also the scene's mesh: ...") when an output would
-/// overwrite an input or another output; called before any work, so nothing is lost.
+/// overwrite an input or another output, or cannot be written under its name
+/// (requireOutputName); called before any work, so nothing is lost.
 void requireDistinctFiles(const std::vector<NamedPath>& outputs,
                           const std::vector<NamedPath>& inputs);
 

@@ -102,10 +102,12 @@ std::string seconds2(double s) {
 }
 
 /// A file-name stem for a task id: its letters, digits, '.', '-' and '_', every other byte
-/// replaced by '_' (a leading '.' too); "task" when nothing is left.
+/// replaced by '_' (a leading '.' too), at most its first 160 bytes (so that the stem, a
+/// "-N" that makes it unique and ".trajectory.json" fit a file name of 255 bytes); "task" when
+/// nothing is left.
 std::string fileStem(const std::string& id) {
   std::string s;
-  for (const char c : id) {
+  for (const char c : id.substr(0, 160)) {
     const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
                     c == '-' || c == '_' || (c == '.' && !s.empty());
     s += ok ? c : '_';

@@ -106,12 +106,12 @@ struct PlanRequest {
 };
 
 enum class PlanStatus {
-  Solved,            ///< `path` reaches the goal and passed the final validation
-  InvalidInput,      ///< bad request (message says which field); nothing was planned
-  StartInvalid,      ///< the start state fails the validity checks (message says which)
-  GoalInvalid,       ///< the joint-space goal fails the validity checks
-  Unreachable,       ///< no valid goal configuration found for the tip target in the time
-  NoPath,            ///< no path found within the time budget
+  Solved,        ///< `path` reaches the goal and passed the final validation
+  InvalidInput,  ///< bad request (message says which field); nothing was planned
+  StartInvalid,  ///< the start state fails the validity checks (message says which)
+  GoalInvalid,   ///< the joint-space goal fails the validity checks
+  Unreachable,   ///< no valid goal configuration exists for the tip target, as diagnosed
+  NoPath,  ///< no path found within the time budget (nor, perhaps, a goal the diagnosis found)
   ValidationFailed,  ///< the planner's path failed the final start-to-end validation
   Interrupted,       ///< PlanRequest::should_stop returned true: stopped early, no path
 };
@@ -146,8 +146,9 @@ const char* toString(FailureReason reason);
 /// same, with the start's wall contact when it touches one (in collision or too close; base
 /// outside the lumen, joint limits and instability have none). Unreachable: TargetOutsideLumen
 /// (found before goal sampling: target_wall_distance), else diagnoseUnreachable's OutOfReach
-/// (closest_tip), GoalsTouchWall (the penetration fields) or NoPathInTime (the diagnosis found
-/// valid goals that the goal search missed: valid_goals). NoPath: NoPathInTime with
+/// (closest_tip) or GoalsTouchWall (the penetration fields). NoPath: NoPathInTime, either
+/// because the goal search found no goal in its time while the diagnosis found some
+/// (valid_goals: the diagnosis's; the target is reachable, the time ran out), or with
 /// valid_goals the goal states sampled (1 for a joint goal) and, when the planner's time ran
 /// out, `deployments`: where the insertion-ordered deployment of each goal state fails.
 

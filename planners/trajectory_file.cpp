@@ -291,6 +291,7 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
   json j;
   try {
     j = json::parse(text);
+    io::requireUniqueJsonKeys(text, source);
   } catch (const json::exception& e) {
     throw Error(source + ": expected a JSON document, got " + io::jsonErrorReason(e.what()));
   }

@@ -141,6 +141,29 @@ TEST(TaskFile, DuplicateIdsAreRefused) {
   }
 }
 
+// A repeated key was kept last-wins: "units": "mm", "units": "m" read every length in metres.
+TEST(TaskFile, RepeatedKeysAreRefusedNamingWhere) {
+  const Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
+  const std::string tasks =
+      json::array({task("a", r, {0, 0, 0}, {0, 0, 1}), task("b", r, {0, 0, 0}, {0, 0, 2})}).dump();
+  const auto refusal = [](const std::string& text) -> std::string {
+    try {
+      parseTaskFile(text, "t.json");
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_EQ(refusal(R"({"units": "mm", "units": "m", "tasks": )" + tasks + "}"),
+            "t.json: the document: the key 'units' appears twice in one object");
+  std::string twice = tasks;
+  twice.replace(twice.find("\"id\":\"b\""), 8, "\"id\":\"b\",\"id\":\"c\"");
+  EXPECT_EQ(refusal(R"({"tasks": )" + twice + "}"),
+            "t.json: tasks[1]: the key 'id' appears twice in one object");
+  // The same key in different objects is no repetition.
+  EXPECT_EQ(refusal(R"({"units": "mm", "tasks": )" + tasks + "}"), "");
+}
+
 TEST(TaskFile, MissingOrMalformedFieldsAreRefusedNamingThem) {
   const json good = task("a", Eigen::Matrix3d::Identity(), {0, 0, 0}, {0, 0, 1});
   const auto refusedWith = [](const std::string& text, const std::string& expected) {

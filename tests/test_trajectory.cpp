@@ -405,6 +405,20 @@ TEST(TrajectoryJson, RefusesMalformedDocuments) {
   ASSERT_GE(t.waypoints.size(), 3u);
   const json good = json::parse(trajectoryJson(t));
   EXPECT_NO_THROW(parseTrajectoryJson(good.dump(), "good"));
+  {
+    // A repeated key (last wins in the parse) is refused, naming where.
+    std::string text = good.dump();
+    const std::size_t at = text.find("\"format\":");
+    ASSERT_NE(at, std::string::npos);
+    text.insert(at, "\"format\":\"other\",");
+    try {
+      parseTrajectoryJson(text, "twice.json");
+      ADD_FAILURE() << "a repeated key was accepted";
+    } catch (const Error& e) {
+      EXPECT_STREQ(e.what(),
+                   "twice.json: the document: the key 'format' appears twice in one object");
+    }
+  }
   struct Case {
     const char* name;
     std::function<void(json&)> edit;

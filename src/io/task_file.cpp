@@ -34,6 +34,7 @@ TaskFile parseTaskFile(const std::string& json_text, const std::string& source) 
   json doc;
   try {
     doc = json::parse(json_text);
+    requireUniqueJsonKeys(json_text, source);
   } catch (const json::parse_error& e) {
     throw Error(source + ": not valid JSON: " + jsonErrorReason(e.what()));
   }

@@ -19,4 +19,10 @@ std::string readTextFile(const std::string& path, const std::string& what);
 /// line 1, column 1: ..."), for the errors of the JSON readers (task files, trajectories).
 std::string jsonErrorReason(const std::string& what);
 
+/// Throws cannula::Error "<source>: <path>: the key '<key>' appears twice in one object" when
+/// an object of the JSON text repeats a key (the JSON readers would keep the last silently, as
+/// the YAML readers refuse to); <path> names the object ("tasks[2]", "the document"). Malformed
+/// JSON is left to the reader's own parse and its message.
+void requireUniqueJsonKeys(const std::string& json_text, const std::string& source);
+
 }  // namespace cannula::io

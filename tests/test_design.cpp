@@ -244,6 +244,16 @@ TEST(DesignSpaceFile, RefusesWithKeyPaths) {
   EXPECT_NE(
       errorOf(replaced(ok, "    length: [40, 40]", "    length: [40]")).find("tubes[0].length"),
       std::string::npos);
+  // A smallest curvature that bends even the thinnest tube (OD 0.51 mm) beyond the 6 % strain
+  // limit (at most 0.12 / 0.51 mm = 235.3 1/m): no design could keep it (it was accepted, and
+  // the design clamped below it); just below that bound is a space.
+  EXPECT_NE(errorOf(replaced(ok, "curvature: [5, 80]", "curvature: [240, 300]"))
+                .find("tubes[0].curvature: the smallest curvature, 240 1/m, bends even the "
+                      "thinnest catalogue tube (OD 0.51 mm) beyond the strain limit 6 %, which "
+                      "allows at most 235.294 1/m"),
+            std::string::npos)
+      << errorOf(replaced(ok, "curvature: [5, 80]", "curvature: [240, 300]"));
+  EXPECT_EQ(errorOf(replaced(ok, "curvature: [5, 80]", "curvature: [235, 300]")), "");
   // A curved tube needs a curvature range; a straight one may not have one.
   EXPECT_NE(
       errorOf(replaced(ok, "    curvature: [5, 80]\n", "")).find("tubes[0].curvature: missing"),

@@ -87,7 +87,8 @@ class Parser : public detail::StrictYaml {
     return space;
   }
 
-  /// The cross-field rules (length maxima, the nesting chain), with key paths.
+  /// The cross-field rules (length maxima, curvatures the strain limit allows, the nesting
+  /// chain), with key paths.
   static void checkConsistency(const DesignSpace& space, const StrictYaml& reader) {
     for (std::size_t i = 1; i < space.tubes.size(); ++i) {
       if (space.tubes[i].length_max < space.tubes[i - 1].length_max + 0.1e-3 - 1e-12)
@@ -96,6 +97,24 @@ class Parser : public detail::StrictYaml {
                         " mm) is not at least 0.1 mm longer than that of the tube around it (" +
                         indexed("tubes", i - 1) + ": " + fmtMm(space.tubes[i - 1].length_max) +
                         " mm): an inner tube must be longer than the tube around it");
+    }
+    for (std::size_t i = 0; i < space.tubes.size(); ++i) {
+      const TubeBounds& t = space.tubes[i];
+      if (t.curved && !space.catalogue.empty()) {
+        // The strain limit caps a tube's curvature at 2 strain / OD: no size of the catalogue,
+        // not even the thinnest, may bend as much as the smallest curvature asked for, so every
+        // design would break the bound (the decoder clamps to the strain limit).
+        double thinnest = space.catalogue.front().outer_diameter;
+        for (const TubeSize& s : space.catalogue) thinnest = std::min(thinnest, s.outer_diameter);
+        const double most = 2.0 * space.strain_limit / thinnest;
+        if (t.curvature_min > most)
+          reader.fail(indexed("tubes", i) + ".curvature",
+                      "the smallest curvature, " + formatNumber(t.curvature_min) +
+                          " 1/m, bends even the thinnest catalogue tube (OD " +
+                          formatNumber(thinnest * 1e3) + " mm) beyond the strain limit " +
+                          formatNumber(100.0 * space.strain_limit) + " %, which allows at most " +
+                          formatNumber(most) + " 1/m");
+      }
     }
     const int chain = longestNestingChain(space.catalogue, space.nesting_gap);
     if (chain < static_cast<int>(space.tubes.size()))

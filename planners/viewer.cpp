@@ -176,7 +176,9 @@ ViewPage page(const environment::Scene& scene, const ViewStates& states,
   }
   json direction = nullptr;
   if (options.view_direction) {
-    const Eigen::Vector3d d = options.view_direction->normalized();
+    // Scaled before normalising: a direction of huge entries (1e308) would overflow to (0, 0, 0).
+    const Eigen::Vector3d& v = *options.view_direction;
+    const Eigen::Vector3d d = (v / v.cwiseAbs().maxCoeff()).normalized();
     direction = {d.x(), d.y(), d.z()};
   }
   const json data = {
@@ -217,7 +219,11 @@ void requireViewPath(const std::string& path) {
   const auto ends = [&lower](const std::string& e) {
     return lower.size() > e.size() && lower.compare(lower.size() - e.size(), e.size(), e) == 0;
   };
-  if (!ends(".html") && !ends(".htm")) throw Error(path + ": expected a page ending in .html");
+  const std::string name = std::filesystem::path(lower).filename().string();
+  if (name == ".html" || name == ".htm")
+    throw Error(path + ": expected a page name before the extension (such as view.html)");
+  if (!ends(".html") && !ends(".htm"))
+    throw Error(path + ": expected a page name ending in .html or .htm");
   const std::filesystem::path folder = std::filesystem::path(path).parent_path();
   std::error_code ec;
   if (!folder.empty() && !std::filesystem::is_directory(folder, ec))

@@ -223,6 +223,30 @@ TEST_F(CliView, OneConfigurationAndAnOctree) {
   const std::vector<float> clearance = floats(d["states"]["clearance"]);
   ASSERT_EQ(clearance.size(), 1u);
   EXPECT_NEAR(clearance[0], c["clearance"].get<double>(), 1e-4);
+
+  // The text output counts what the page draws: the box's triangles and the octree's leaves;
+  // a scene of neither says it has no obstacles.
+  const cannula::test::CliResult t = run({"view", "--scene", scene, "--translation",
+                                          "-120,-160,-200", "--rotation", "0,90,0", "--out", page});
+  EXPECT_NE(t.out.find(": 1 state, 12 triangles, 2 octree leaves; open it"), std::string::npos)
+      << t.out;
+  const std::string bare = (dir_ / "bare.yaml").string();
+  std::ofstream(bare) << "length_unit: mm\nrobot: " << CANNULA_SOURCE_DIR
+                      << "/environments/robots/three_tube.yaml\n";
+  const cannula::test::CliResult b = run({"view", "--scene", bare, "--translation",
+                                          "-120,-160,-200", "--rotation", "0,90,0", "--out", page});
+  EXPECT_NE(b.out.find(": 1 state, no obstacles in the scene; open it"), std::string::npos)
+      << b.out;
+  // A direction of huge entries: normalised without overflowing to (0, 0, 0).
+  const json h = runJson({"view", "--scene", bare, "--translation", "-120,-160,-200", "--rotation",
+                          "0,90,0", "--out", page, "--view-direction", "1e308,1e308,-1e308"});
+  ASSERT_EQ(h.value("status", ""), "ok") << h.dump(2);
+  const json camera = pageData(readWholeFile(page))["camera_direction"];
+  ASSERT_EQ(camera.size(), 3u);
+  const double k = 1.0 / std::sqrt(3.0);
+  EXPECT_NEAR(camera[0].get<double>(), k, 1e-12);
+  EXPECT_NEAR(camera[1].get<double>(), k, 1e-12);
+  EXPECT_NEAR(camera[2].get<double>(), -k, 1e-12);
 }
 
 TEST_F(CliView, RefusalsWriteNothing) {
@@ -237,7 +261,10 @@ TEST_F(CliView, RefusalsWriteNothing) {
     std::string says;
   };
   const std::vector<Case> cases = {
-      {{"--trajectory", traj, "--out", (dir_ / "view.png").string()}, "expected a page"},
+      {{"--trajectory", traj, "--out", (dir_ / "view.png").string()},
+       "--out: " + (dir_ / "view.png").string() + ": expected a page name ending in .html or .htm"},
+      {{"--trajectory", traj, "--out", (dir_ / ".html").string()},
+       "expected a page name before the extension"},
       {{"--trajectory", traj, "--out", (dir_ / "no/such/view.html").string()}, "--out"},
       {{"--trajectory", traj, "--out", page, "--spacing", "0"}, "--spacing"},
       {{"--trajectory", traj, "--out", page, "--spacing", "1e-6"}, "backbone points"},

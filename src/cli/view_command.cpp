@@ -26,6 +26,16 @@ namespace cannula::cli {
 
 namespace {
 
+/// What the page draws of the scene: its mesh triangles and octree leaves, or that it has none.
+std::string obstaclesText(const planning::ViewPage& page) {
+  if (page.triangles == 0 && page.octree_leaves == 0) return "no obstacles in the scene";
+  std::string s;
+  if (page.triangles > 0) s = std::to_string(page.triangles) + " triangles";
+  if (page.octree_leaves > 0)
+    s += (s.empty() ? "" : ", ") + std::to_string(page.octree_leaves) + " octree leaves";
+  return s;
+}
+
 using json = nlohmann::json;
 using kinematics::Configuration;
 
@@ -55,7 +65,11 @@ int runView(const ViewArgs& a) {
   }
   // Refused before any work: a name that is not a page, a folder that does not exist.
   requireWritableDirectory(a.out, "--out");
-  planning::requireViewPath(a.out);
+  try {
+    planning::requireViewPath(a.out);
+  } catch (const Error& e) {
+    throw Error(std::string("--out: ") + e.what());
+  }
   std::vector<NamedPath> inputs = sceneInputs(a.scene, "--scene");
   inputs.push_back({a.trajectory, "--trajectory"});
   requireDistinctFiles({{a.out, "--out"}}, inputs);
@@ -124,8 +138,8 @@ int runView(const ViewArgs& a) {
     emit(j);
   } else {
     std::cout << "wrote " << a.out << " (" << page.html.size() / 1024 << " KiB): " << page.states
-              << (page.states == 1 ? " state" : " states") << ", " << page.triangles
-              << " triangles; open it in a browser\n";
+              << (page.states == 1 ? " state" : " states") << ", " << obstaclesText(page)
+              << "; open it in a browser\n";
   }
   return kExitOk;
 }

@@ -227,9 +227,11 @@ def test_octree_voxels_and_obstacles_far_from_the_origin_are_drawn(browser, page
     # Hidden, nothing of that grey is left: what was counted was the obstacles.
     browser.execute_script("cannulaView.setLayer('obstacles', false)")
     assert voxel_pixels(browser) == 0
-    # The same robot with no environment: no obstacle grey, clearance infinite.
+    # The same robot with no environment: no obstacle grey, and the info line says so (as
+    # `cannula check` does) instead of an infinite clearance.
     assert grey(pages["bare"]) == 0
-    assert "clearance \u221e" in browser.find_element("id", "info").text
+    info = browser.find_element("id", "info").text
+    assert "no obstacles in the scene" in info and "\u221e" not in info, info
 
 
 def test_dragging_orbits_the_camera(browser, pages):

@@ -572,6 +572,22 @@ TEST_F(Cli, BifurcationBelowTheCessationOverlapHasNoSnap) {
   EXPECT_TRUE(sweep["snaps"].empty());
 }
 
+TEST_F(Cli, BifurcationWithoutACurvedOverlapSaysBetaIsUndefined) {
+  // Both tubes retracted until no curved sections overlap: lambda 0, beta undefined (the text
+  // printed "nan" and "inf"); the JSON keeps null for both.
+  const Result r = run({"bifurcation", "--robot", kSeed, "--translation=-92.3,-92.3"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("beta (1/m): undefined: no curved overlap"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("cessation overlap: undefined: no curved overlap"), std::string::npos)
+      << r.out;
+  EXPECT_EQ(r.out.find("nan"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("inf"), std::string::npos) << r.out;
+  const json j = runJson({"bifurcation", "--robot", kSeed, "--translation=-92.3,-92.3"});
+  EXPECT_EQ(j["curved_overlap"].get<double>(), 0.0);
+  EXPECT_TRUE(j["beta"].is_null());
+  EXPECT_TRUE(j["cessation_overlap"].is_null());
+}
+
 // --- sweep -----------------------------------------------------------------------------------
 
 TEST_F(Cli, SweepAtFullOverlapSnapsOnceWhereTheClosedFormSays) {

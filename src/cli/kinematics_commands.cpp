@@ -289,12 +289,21 @@ int runBifurcation(const BifurcationArgs& a) {
     emit(j);
     return kExitOk;
   }
+  // Without a curved overlap beta (lambda per overlap) is undefined here; the pair's own beta
+  // (its curved sections' properties) is what `cannula parameters` gives.
+  const bool overlap = b.curved_overlap > 0.0;
+  const std::string none = "undefined: no curved overlap at these translations";
   std::cout << "lambda: " << fmt(b.lambda) << '\n'
-            << "beta (1/m): " << fmt(b.beta) << '\n'
+            << "beta (1/m): "
+            << (overlap ? fmt(b.beta) : none + " (`cannula parameters` gives the pair's)") << '\n'
             << "curved overlap: " << fmt(scale.fromMetres(b.curved_overlap)) << ' ' << scale.unit
             << '\n'
-            << "cessation overlap: " << fmt(scale.fromMetres(b.cessation_overlap)) << ' '
-            << scale.unit << '\n'
+            << "cessation overlap: "
+            << (!overlap ? none
+                : std::isfinite(b.cessation_overlap)
+                    ? fmt(scale.fromMetres(b.cessation_overlap)) + " " + scale.unit
+                    : std::string("none (beta is 0: no overlap makes the pair snap)"))
+            << '\n'
             << "interaction weight (N m/rad): " << fmt(b.interaction_weight) << '\n'
             << "snap at relative rotation (outer minus inner): "
             << (b.snap_relative_rotation

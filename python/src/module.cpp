@@ -39,6 +39,7 @@
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/scene_file.hpp"
 #include "cannula/io/task_file.hpp"
+#include "cannula/kinematics/cosserat.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/kinematics/jacobian.hpp"
@@ -640,6 +641,22 @@ Returns the dict of turn_from_rest; samples + 1 equally spaced points are report
       .def_property_readonly("iterations", [](const PyFk& f) { return f.fk.iterations; })
       .def_property_readonly("translation", [](const PyFk& f) { return vec(f.q.translation); })
       .def_property_readonly("rotation", [](const PyFk& f) { return vec(f.q.rotation); })
+      .def(
+          "integration_error",
+          [](const PyFk& f) {
+            if (f.fk.status != ck::FkStatus::Ok)
+              throw Error("integration_error: the result is " +
+                          std::string(ck::toString(f.fk.status)) + " (no solution to estimate)");
+            py::gil_scoped_release release;
+            return ck::cosseratErrorEstimate(*f.robot, f.q, f.fk.psi);
+          },
+          R"doc(
+An estimate of the integration error of the tip position (m) under the Cosserat model: the
+difference between the solution at the model's resolution and at twice it, times 16/15
+(Richardson extrapolation of RK4), as `cannula fk --json` reports it (integration_error, there in
+the robot file's unit). 0 for the closed-form models (transmission, rigid). Costs two more
+solves at the finer resolution (the GIL is released). Raises cannula.Error unless the status is
+"ok".)doc")
       .def(
           "backbone",
           [](const PyFk& f, double spacing, bool arc_length) -> py::object {

@@ -212,3 +212,23 @@ def test_ik_solver_refuses_options_it_could_never_meet(three_tube):
         with pytest.raises(cannula.Error, match=needle):
             cannula.IkSolver(three_tube, **kwargs)
     cannula.IkSolver(three_tube, min_margin=0.5)  # a margin in [0, 1] is fine
+
+
+def test_the_cosserat_integration_error_is_the_clis(cli):
+    file = path("environments", "robots", "seed_prototype_cosserat.yaml")
+    rod = cannula.load_robot(file)
+    t, a = rod.mid_configuration()
+    a = np.array([0.3, -0.4])
+    _, j = cli("fk", "--robot", file, "--translation=" + ",".join("%.17g" % (v * 1e3) for v in t),
+               "--rotation=" + ",".join("%.17g" % math.degrees(v) for v in a))
+    assert j["status"] == "ok" and j["integration_error"] > 0
+    rest = rod.turn_from_rest(t, a)
+    fk = rod.forward_kinematics(t, a, psi0=rest["final_psi"])
+    assert fk.integration_error() == pytest.approx(j["integration_error"] * 1e-3, rel=1e-9)
+    # The closed-form models have none; a result outside the limits has nothing to estimate.
+    seed = cannula.load_robot(path("environments", "robots", "seed_prototype.yaml"))
+    assert seed.forward_kinematics(t, a).integration_error() == 0.0
+    outside = rod.forward_kinematics(t + 1.0, a)
+    assert outside.status == "outside_joint_limits"
+    with pytest.raises(cannula.Error, match="integration_error"):
+        outside.integration_error()

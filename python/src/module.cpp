@@ -472,8 +472,8 @@ A concentric-tube robot (immutable; share it between threads freely). Load one w
 load_robot(path). Tubes are outermost first. Configurations are per-tube translations p (m:
 the position of the tube's proximal end along the base axis, -length <= p <= 0) and rotations
 alpha (rad) at the base; positions and rotations returned are in the robot's base frame.)doc")
-      .def_property_readonly("name", &ck::RobotModel::name)
-      .def_property_readonly("tube_count", &ck::RobotModel::tubeCount)
+      .def_property_readonly("name", &ck::RobotModel::name, "the robot file's name")
+      .def_property_readonly("tube_count", &ck::RobotModel::tubeCount, "number of tubes")
       .def_property_readonly(
           "tube_names",
           [](const ck::RobotModel& r) {
@@ -490,8 +490,9 @@ alpha (rad) at the base; positions and rotations returned are in the robot's bas
             return l;
           },
           "total arc length of each tube (m), outermost first")
-      .def_property_readonly("torsion",
-                             [](const ck::RobotModel& r) { return ck::toString(r.torsion()); })
+      .def_property_readonly(
+          "torsion", [](const ck::RobotModel& r) { return ck::toString(r.torsion()); },
+          "the torsion model: 'transmission', 'rigid' or 'cosserat'")
       .def(
           "check_limits",
           [](const ck::RobotModel& r, const Eigen::VectorXd& t, const Eigen::VectorXd& a) {
@@ -625,22 +626,41 @@ Returns the dict of turn_from_rest; samples + 1 equally spaced points are report
 
   py::class_<PyFk>(m, "ForwardKinematics",
                    "The result of Robot.forward_kinematics (SI, base frame).")
-      .def_property_readonly("status", [](const PyFk& f) { return ck::toString(f.fk.status); })
-      .def_property_readonly("message", [](const PyFk& f) { return f.fk.message; })
-      .def_property_readonly("ok", [](const PyFk& f) { return f.fk.status == ck::FkStatus::Ok; })
-      .def_property_readonly("tip_position",
-                             [](const PyFk& f) { return Eigen::Vector3d(f.fk.tip.translation()); })
-      .def_property_readonly("tip_rotation",
-                             [](const PyFk& f) { return Eigen::Matrix3d(f.fk.tip.linear()); })
-      .def_property_readonly("tip_pose",
-                             [](const PyFk& f) { return Eigen::Matrix4d(f.fk.tip.matrix()); })
-      .def_property_readonly("psi", [](const PyFk& f) { return vec(f.fk.psi); })
-      .def_property_readonly("stability_margin",
-                             [](const PyFk& f) { return f.fk.stability_margin; })
-      .def_property_readonly("stable", [](const PyFk& f) { return f.fk.stable; })
-      .def_property_readonly("iterations", [](const PyFk& f) { return f.fk.iterations; })
-      .def_property_readonly("translation", [](const PyFk& f) { return vec(f.q.translation); })
-      .def_property_readonly("rotation", [](const PyFk& f) { return vec(f.q.rotation); })
+      .def_property_readonly(
+          "status", [](const PyFk& f) { return ck::toString(f.fk.status); },
+          "'ok', 'outside_joint_limits' or 'not_converged'")
+      .def_property_readonly(
+          "message", [](const PyFk& f) { return f.fk.message; },
+          "why the status is not 'ok' (empty when it is)")
+      .def_property_readonly(
+          "ok", [](const PyFk& f) { return f.fk.status == ck::FkStatus::Ok; }, "status == 'ok'")
+      .def_property_readonly(
+          "tip_position", [](const PyFk& f) { return Eigen::Vector3d(f.fk.tip.translation()); },
+          "tip position (3,) m, base frame (NaN outside the joint limits)")
+      .def_property_readonly(
+          "tip_rotation", [](const PyFk& f) { return Eigen::Matrix3d(f.fk.tip.linear()); },
+          "tip frame's rotation (3, 3), base frame; its z axis is the tip tangent")
+      .def_property_readonly(
+          "tip_pose", [](const PyFk& f) { return Eigen::Matrix4d(f.fk.tip.matrix()); },
+          "tip pose (4, 4), base frame, translation in m")
+      .def_property_readonly(
+          "psi", [](const PyFk& f) { return vec(f.fk.psi); },
+          "equilibrium angle of each tube past its transmission (n,) rad (docs/model.md section 3; "
+          "alpha for the rigid model)")
+      .def_property_readonly(
+          "stability_margin", [](const PyFk& f) { return f.fk.stability_margin; },
+          "stability margin of the equilibrium (> 0 stable; 1 for the rigid model)")
+      .def_property_readonly(
+          "stable", [](const PyFk& f) { return f.fk.stable; }, "stability_margin > 0")
+      .def_property_readonly(
+          "iterations", [](const PyFk& f) { return f.fk.iterations; },
+          "Newton iterations of the equilibrium solve (0 for the rigid model)")
+      .def_property_readonly(
+          "translation", [](const PyFk& f) { return vec(f.q.translation); },
+          "the configuration's translations (n,) m")
+      .def_property_readonly(
+          "rotation", [](const PyFk& f) { return vec(f.q.rotation); },
+          "the configuration's rotations (n,) rad")
       .def(
           "integration_error",
           [](const PyFk& f) {
@@ -786,12 +806,17 @@ are SI inside (m); length_unit is the file's display unit. The world frame is th
 meshes; world_from_base is the robot base's pose in it (4, 4).)doc")
       .def_property_readonly(
           "robot",
-          [](const ce::Scene& s) { return std::const_pointer_cast<ck::RobotModel>(s.robotPtr()); })
-      .def_property_readonly("length_unit", &ce::Scene::lengthUnit)
-      .def_property_readonly("has_lumen", &ce::Scene::hasLumen)
+          [](const ce::Scene& s) { return std::const_pointer_cast<ck::RobotModel>(s.robotPtr()); },
+          "the scene's Robot")
+      .def_property_readonly(
+          "length_unit", &ce::Scene::lengthUnit,
+          "the scene file's display unit ('mm', 'm', ...); values in Python are SI")
+      .def_property_readonly("has_lumen", &ce::Scene::hasLumen,
+                             "whether the scene has a lumen (an airway the robot must stay inside)")
       .def_property_readonly(
           "world_from_base",
-          [](const ce::Scene& s) { return Eigen::Matrix4d(s.worldFromBase().matrix()); })
+          [](const ce::Scene& s) { return Eigen::Matrix4d(s.worldFromBase().matrix()); },
+          "the robot base's pose in the world frame (4, 4), translation in m")
       .def(
           "with_base",
           [](const ce::Scene& s, const Eigen::Matrix4d& pose) {
@@ -888,13 +913,23 @@ arc_length m, point (3,) world frame m), psi, snapped, capsule_error (m).)doc");
 A time-parametrised trajectory (SI: s, m, rad; positions in the scene's world frame), each path
 segment executed rest to rest with a synchronised trapezoidal profile. The arrays are per
 waypoint.)doc")
-      .def_property_readonly("duration", [](const PyTrajectory& t) { return t.t.duration; })
-      .def_property_readonly("min_clearance",
-                             [](const PyTrajectory& t) { return t.t.min_clearance; })
-      .def_property_readonly("min_margin", [](const PyTrajectory& t) { return t.t.min_margin; })
-      .def_property_readonly("joint_names", [](const PyTrajectory& t) { return t.t.joint_names; })
-      .def_property_readonly("planner", [](const PyTrajectory& t) { return t.t.planner; })
-      .def_property_readonly("robot_name", [](const PyTrajectory& t) { return t.t.robot_name; })
+      .def_property_readonly(
+          "duration", [](const PyTrajectory& t) { return t.t.duration; },
+          "s, the last waypoint's time")
+      .def_property_readonly(
+          "min_clearance", [](const PyTrajectory& t) { return t.t.min_clearance; },
+          "m, the least distance to an obstacle over the waypoints (inf without obstacles)")
+      .def_property_readonly(
+          "min_margin", [](const PyTrajectory& t) { return t.t.min_margin; },
+          "the least stability margin over the waypoints")
+      .def_property_readonly(
+          "joint_names", [](const PyTrajectory& t) { return t.t.joint_names; },
+          "the joints' names, 'outer.translation', 'outer.rotation', ...")
+      .def_property_readonly(
+          "planner", [](const PyTrajectory& t) { return t.t.planner; },
+          "the planner that solved the query (may be empty)")
+      .def_property_readonly(
+          "robot_name", [](const PyTrajectory& t) { return t.t.robot_name; }, "the robot's name")
       .def_property_readonly(
           "waypoints",
           [](const PyTrajectory& tr) {
@@ -932,7 +967,10 @@ waypoint.)doc")
       .def(
           "to_json", [](const PyTrajectory& t) { return cp::trajectoryJson(t.t); },
           "the cannula-trajectory JSON document (version 1)")
-      .def("to_csv", [](const PyTrajectory& t) { return cp::trajectoryCsv(t.t); })
+      .def(
+          "to_csv", [](const PyTrajectory& t) { return cp::trajectoryCsv(t.t); },
+          "the trajectory as CSV: one row per waypoint, SI units named in the header (time_s, "
+          "the joints in m and rad, the tip in m, clearance_m, stability_margin)")
       .def(
           "write_json",
           [](const PyTrajectory& t, const std::string& path) {
@@ -951,11 +989,15 @@ waypoint.)doc")
 
   py::class_<PyPlan>(m, "PlanResult",
                      "The outcome of plan(): status, message, failure, path, times.")
-      .def_property_readonly("status",
-                             [](const PyPlan& p) { return cp::toString(p.result.status); })
       .def_property_readonly(
-          "solved", [](const PyPlan& p) { return p.result.status == cp::PlanStatus::Solved; })
-      .def_property_readonly("message", [](const PyPlan& p) { return p.result.message; })
+          "status", [](const PyPlan& p) { return cp::toString(p.result.status); },
+          "'solved', 'invalid_input', 'start_invalid', 'goal_invalid', 'unreachable', 'no_path', "
+          "'validation_failed' or 'interrupted'")
+      .def_property_readonly(
+          "solved", [](const PyPlan& p) { return p.result.status == cp::PlanStatus::Solved; },
+          "status == 'solved'")
+      .def_property_readonly(
+          "message", [](const PyPlan& p) { return p.result.message; }, "what happened, in words")
       .def_property_readonly(
           "failure",
           [](const PyPlan& p) {
@@ -970,16 +1012,24 @@ waypoint.)doc")
                                   pathMatrix(p.result.path, true));
           },
           "(translations (K, n) m, rotations (K, n) rad): the path's vertices, start to goal")
-      .def_property_readonly("planner", [](const PyPlan& p) { return p.result.planner; })
+      .def_property_readonly(
+          "planner", [](const PyPlan& p) { return p.result.planner; },
+          "the planner that solved the query")
       .def_property_readonly(
           "times", [](const PyPlan& p) { return planTimes(p.result); },
           "dict of s: goal, planning, simplify, validation, total")
-      .def_property_readonly("goal_states", [](const PyPlan& p) { return p.result.goal_states; })
-      .def_property_readonly("path_length", [](const PyPlan& p) { return p.result.path_length; })
-      .def_property_readonly("min_clearance",
-                             [](const PyPlan& p) { return p.result.check.min_clearance; })
-      .def_property_readonly("min_margin",
-                             [](const PyPlan& p) { return p.result.check.min_margin; })
+      .def_property_readonly(
+          "goal_states", [](const PyPlan& p) { return p.result.goal_states; },
+          "goal configurations sampled through the IK")
+      .def_property_readonly(
+          "path_length", [](const PyPlan& p) { return p.result.path_length; },
+          "the path's length in the joint space's metric (m)")
+      .def_property_readonly(
+          "min_clearance", [](const PyPlan& p) { return p.result.check.min_clearance; },
+          "m, the least distance to an obstacle along the validated path (inf without obstacles)")
+      .def_property_readonly(
+          "min_margin", [](const PyPlan& p) { return p.result.check.min_margin; },
+          "the least stability margin along the validated path")
       .def(
           "trajectory",
           [](const PyPlan& p, double speed, double acc, double rspeed, double racc,
@@ -1257,13 +1307,16 @@ three.js missing (Debian's libjs-three; or set CANNULA_THREE_JS_DIR).)doc");
              return t;
            }),
            py::arg("id"), py::arg("world_from_base"), py::arg("target"))
-      .def_readonly("id", &cannula::io::PlanningTask::id)
-      .def_property_readonly("world_from_base",
-                             [](const cannula::io::PlanningTask& t) {
-                               return Eigen::Matrix4d(t.world_from_base.matrix());
-                             })
+      .def_readonly("id", &cannula::io::PlanningTask::id, "the task's id, as in its file")
       .def_property_readonly(
-          "target", [](const cannula::io::PlanningTask& t) { return Eigen::Vector3d(t.target); })
+          "world_from_base",
+          [](const cannula::io::PlanningTask& t) {
+            return Eigen::Matrix4d(t.world_from_base.matrix());
+          },
+          "the robot base's pose in the world frame (4, 4), translation in m")
+      .def_property_readonly(
+          "target", [](const cannula::io::PlanningTask& t) { return Eigen::Vector3d(t.target); },
+          "the tip target (3,) m, world frame")
       .def(py::pickle(
           [](const cannula::io::PlanningTask& t) {
             return py::make_tuple(t.id, Eigen::Matrix4d(t.world_from_base.matrix()),

@@ -232,3 +232,21 @@ def test_the_cosserat_integration_error_is_the_clis(cli):
     assert outside.status == "outside_joint_limits"
     with pytest.raises(cannula.Error, match="integration_error"):
         outside.integration_error()
+
+
+def test_every_property_and_method_says_what_it_is():
+    # pybind11 writes a bare signature for what has no docstring: each public name carries one.
+    missing = []
+    for name, cls in vars(cannula).items():
+        if not isinstance(cls, type) or not cls.__module__.startswith("cannula"):
+            continue
+        for attr, member in vars(cls).items():
+            if attr.startswith("_"):
+                continue
+            doc = (getattr(member, "__doc__", None) or "").strip()
+            lines = [l for l in doc.splitlines() if l.strip()]
+            bare = isinstance(member, property) and not doc or (
+                not isinstance(member, property) and len(lines) < 2)
+            if bare:
+                missing.append(name + "." + attr)
+    assert missing == []

@@ -195,6 +195,8 @@ def evaluate_robots(tasks_path, robot_paths, mesh_path=None, *, mesh_unit="mm", 
     Dask task per robot; each worker builds the objective once and keeps it. Returns the
     evaluations (dicts with solved, score, min_clearance_m, tasks, robot) in robot order; they
     equal DesignObjective(scene, tasks, seed).evaluate(robot) run serially."""
+    if not robot_paths:
+        raise cannula.Error("robot_paths: expected at least one robot file, got none")
     if mesh_path is None:
         mesh_path = cannula.load_tasks(tasks_path)["mesh"]
     first = os.path.abspath(robot_paths[0])
@@ -274,6 +276,28 @@ def _stem(task_id):
     return out or "task"
 
 
+def _seed(text):
+    """--seed: an integer from 0 to 2^64 - 1 (the C++ seeds' range)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("expected an integer, got %r" % text)
+    if not 0 <= v < 2 ** 64:
+        raise argparse.ArgumentTypeError("expected an integer from 0 to 2^64 - 1, got %s" % text)
+    return v
+
+
+def _positive_mm(text):
+    """--tolerance: a finite length > 0 (mm)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("expected a length in mm, got %r" % text)
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError("expected a positive length in mm, got %s" % text)
+    return v
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python3 -m cannula.distributed",
                                  description="cannula task files and design evaluations on Dask")
@@ -283,7 +307,7 @@ def main(argv=None):
         p.add_argument("tasks", help="task file (JSON, the `cannula tasks` format)")
         p.add_argument("--mesh", help="airway mesh (default: the task file's)")
         p.add_argument("--mesh-unit", default="mm", choices=["mm", "m"])
-        p.add_argument("--seed", type=int, default=1)
+        p.add_argument("--seed", type=_seed, default=1, help="random seed (>= 0)")
         p.add_argument("--scheduler", help="scheduler address (default: a LocalCluster)")
         p.add_argument("--workers", type=int, default=2,
                        help="LocalCluster worker processes (>= 1)")
@@ -293,7 +317,8 @@ def main(argv=None):
             p.add_argument("--out-dir", required=True)
             p.add_argument("--time", type=float, default=5.0, help="s per task")
             p.add_argument("--planner", default="deploy")
-            p.add_argument("--tolerance", type=float, default=1.0, help="mm")
+            p.add_argument("--tolerance", type=_positive_mm, default=1.0,
+                           help="target tolerance (mm, > 0)")
         else:
             p.add_argument("--robots", nargs="+", required=True)
             p.add_argument("--json", action="store_true", help="one JSON object on stdout")

@@ -13,11 +13,13 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -443,9 +445,21 @@ py::dict shapeFitDict(const cal::ShapeFitResult& r) {
   d["fitted_parameters"] = r.fitted_parameters;
   d["standard_errors"] = r.standard_errors;
   d["ci95"] = r.ci95;
-  d["B"] = r.B;
+  // The transmission model holds B = k1/k2 fixed at its nominal value (B_fixed, as the command
+  // line's JSON names it); the torsionless model fits B (fitted_parameters).
+  if (r.model != ck::TorsionModel::Rigid) d["B_fixed"] = r.B;
+  d["start_frame_position"] = Eigen::Vector3d(r.start_frame.position);
+  d["start_frame_rotation"] = Eigen::Vector3d(r.start_frame.rotation);
   d["fitted_frame_position"] = Eigen::Vector3d(r.fitted_frame.position);
   d["fitted_frame_rotation"] = Eigen::Vector3d(r.fitted_frame.rotation);
+  d["frame_position_standard_errors"] = Eigen::Vector3d(r.frame_standard_errors.position);
+  d["frame_rotation_standard_errors"] = Eigen::Vector3d(r.frame_standard_errors.rotation);
+  d["frame_position_ci95"] =
+      py::make_tuple(Eigen::Vector3d(r.position_ci95[0]), Eigen::Vector3d(r.position_ci95[1]));
+  d["frame_rotation_ci95"] =
+      py::make_tuple(Eigen::Vector3d(r.rotation_ci95[0]), Eigen::Vector3d(r.rotation_ci95[1]));
+  d["sum_of_distances_before"] = r.sum_before;
+  d["sum_of_distances_after"] = r.sum_after;
   d["rotation_at_bound"] = r.rotation_at_bound;
   d["parameters_at_bound"] = r.parameters_at_bound;
   d["mean_tip_error_before"] = r.mean_tip_error_before;
@@ -617,7 +631,8 @@ Returns the dict of turn_from_rest; samples + 1 equally spaced points are report
 
   m.def(
       "load_robot",
-      [](const std::string& path) -> RobotPtr {
+      [](const std::filesystem::path& path_file) -> RobotPtr {
+        const std::string path = path_file.string();
         return std::make_shared<ck::RobotModel>(cannula::io::loadRobot(path));
       },
       py::arg("path"),
@@ -891,7 +906,8 @@ arc_length m, point (3,) world frame m), psi, snapped, capsule_error (m).)doc");
 
   m.def(
       "load_scene",
-      [](const std::string& path) {
+      [](const std::filesystem::path& path_file) {
+        const std::string path = path_file.string();
         py::gil_scoped_release release;  // meshes may take seconds to read
         return std::make_shared<ce::Scene>(ce::Scene::load(path));
       },
@@ -912,7 +928,12 @@ arc_length m, point (3,) world frame m), psi, snapped, capsule_error (m).)doc");
   py::class_<PyTrajectory>(m, "Trajectory", R"doc(
 A time-parametrised trajectory (SI: s, m, rad; positions in the scene's world frame), each path
 segment executed rest to rest with a synchronised trapezoidal profile. The arrays are per
-waypoint.)doc")
+waypoint. Pickles (and copies) through its JSON document: every number comes back as it was
+but the tips' orientations, which the document holds as quaternions (within 1e-15).)doc")
+      .def(py::pickle([](const PyTrajectory& t) { return cp::trajectoryJson(t.t); },
+                      [](const std::string& text) {
+                        return PyTrajectory{cp::parseTrajectoryJson(text, "a pickled Trajectory")};
+                      }))
       .def_property_readonly(
           "duration", [](const PyTrajectory& t) { return t.t.duration; },
           "s, the last waypoint's time")
@@ -973,17 +994,24 @@ waypoint.)doc")
           "the joints in m and rad, the tip in m, clearance_m, stability_margin)")
       .def(
           "write_json",
-          [](const PyTrajectory& t, const std::string& path) {
+          [](const PyTrajectory& t, const std::filesystem::path& path_file) {
+            const std::string path = path_file.string();
             cp::writeTrajectoryJson(t.t, path);
           },
           py::arg("path"), "writes to_json() atomically (the old file is kept on failure)")
       .def(
           "write_csv",
-          [](const PyTrajectory& t, const std::string& path) { cp::writeTrajectoryCsv(t.t, path); },
+          [](const PyTrajectory& t, const std::filesystem::path& path_file) {
+            const std::string path = path_file.string();
+            cp::writeTrajectoryCsv(t.t, path);
+          },
           py::arg("path"), "writes to_csv() atomically");
   m.def(
       "read_trajectory",
-      [](const std::string& path) { return PyTrajectory{cp::readTrajectoryJson(path)}; },
+      [](const std::filesystem::path& path_file) {
+        const std::string path = path_file.string();
+        return PyTrajectory{cp::readTrajectoryJson(path)};
+      },
       py::arg("path"),
       "Reads a cannula-trajectory JSON file (raises cannula.Error when malformed).");
 
@@ -1116,8 +1144,11 @@ why; invalid arguments raise cannula.Error.)doc");
         d["valid"] = c.valid();
         d["message"] = c.message;
         d["waypoint"] = c.waypoint;
-        d["min_clearance"] = c.path.min_clearance;
-        d["min_margin"] = c.path.min_margin;
+        // Only a motion that was checked has a clearance and a margin (a trajectory refused for
+        // its speeds never got that far): None otherwise, as the command line leaves them out.
+        const bool checked = !c.path.checked.empty();
+        d["min_clearance"] = checked ? py::cast(c.path.min_clearance) : py::none();
+        d["min_margin"] = checked ? py::cast(c.path.min_margin) : py::none();
         return py::module_::import("types").attr("SimpleNamespace")(**d);
       },
       py::arg("scene"), py::arg("trajectory"), py::arg("clearance") = 0.2e-3,
@@ -1129,14 +1160,17 @@ independently of how it was made, as `cannula validate` does: joint names, limit
 accelerations (m/s, m/s^2, rad/s, rad/s^2), the snap-free motion with clearance (m) and
 min_margin, and the recorded states. Returns an object with status ("valid", "joint_mismatch",
 "malformed", "outside_joint_limits", "speed_limit", "acceleration_limit", "invalid_motion",
-"state_mismatch"), valid, message, waypoint (the first failing one, -1), min_clearance (m),
-min_margin.)doc");
+"state_mismatch", "target_missed"), valid, message, waypoint (the first failing one, -1),
+min_clearance (m) and min_margin over the checked motion (None when the check stopped before the
+motion was checked).)doc");
 
   // --- the tubes as meshes ----------------------------------------------------------------------
   m.def(
       "export_tubes",
-      [](const ScenePtr& scene, const std::string& path, py::object trajectory, py::object time,
-         py::object translation, py::object rotation, int segments, double spacing) {
+      [](const ScenePtr& scene, const std::filesystem::path& path_file, py::object trajectory,
+         py::object time, py::object translation, py::object rotation, int segments,
+         double spacing) {
+        const std::string path = path_file.string();
         const ck::RobotModel& model = scene->robot();
         cannula::environment::requireTubeMeshPath(path);
         ce::TubeMeshOptions options;
@@ -1222,9 +1256,10 @@ another robot.)doc");
   // --- the viewer --------------------------------------------------------------------------
   m.def(
       "write_view",
-      [](const ScenePtr& scene, const std::string& path, py::object trajectory,
+      [](const ScenePtr& scene, const std::filesystem::path& path_file, py::object trajectory,
          py::object translation, py::object rotation, double spacing, py::object view_direction,
          const std::string& title) {
+        const std::string path = path_file.string();
         const ck::RobotModel& model = scene->robot();
         cp::requireViewPath(path);
         cp::ViewOptions o;
@@ -1331,7 +1366,8 @@ three.js missing (Debian's libjs-three; or set CANNULA_THREE_JS_DIR).)doc");
           }));
   m.def(
       "load_tasks",
-      [](const std::string& path) {
+      [](const std::filesystem::path& path_file) {
+        const std::string path = path_file.string();
         const cannula::io::TaskFile f = cannula::io::loadTaskFile(path);
         py::dict d;
         d["source"] = f.source;
@@ -1439,15 +1475,21 @@ target screening.)doc")
                                   const std::vector<cannula::io::PlanningTask>& tasks,
                                   std::uint64_t seed, int jobs,
                                   const std::vector<cannula::io::PlanningTask>& secondary,
-                                  const std::optional<std::string>& space) {
+                                  const std::optional<std::filesystem::path>& space_file) {
              cd::ObjectiveOptions o;
              o.seed = seed;
              o.jobs = jobs;
              cd::requireValid(o);
-             return PyObjective{
-                 scene,
-                 std::make_shared<cd::Objective>(*scene, tasks, designSpace(space), o, secondary),
-                 std::make_shared<std::mutex>()};
+             const cd::DesignSpace space = designSpace(
+                 space_file ? std::optional<std::string>(space_file->string()) : std::nullopt);
+             std::shared_ptr<cd::Objective> objective;
+             {
+               // Screening the tasks (a point-in-mesh test and a distance query per task and
+               // lumen) grows with the task file.
+               py::gil_scoped_release release;
+               objective = std::make_shared<cd::Objective>(*scene, tasks, space, o, secondary);
+             }
+             return PyObjective{scene, objective, std::make_shared<std::mutex>()};
            }),
            py::arg("scene"), py::arg("tasks"), py::arg("seed") = 1, py::arg("jobs") = 1,
            py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
@@ -1472,11 +1514,16 @@ target screening.)doc")
                 py::dict x;
                 x["id"] = t.id;
                 x["stage"] = cd::toString(t.stage);
+                // As `cannula design --json`: the closest tip only where the reach stage ended
+                // the task, the plan's clearance and margin only where it was solved.
+                const bool solved = t.stage == cd::TaskStage::Solved;
                 x["target_wall_distance_m"] = t.target_wall_distance;
-                x["closest_tip_distance_m"] = t.closest_tip_distance;
+                x["closest_tip_distance_m"] = t.stage == cd::TaskStage::OutOfReach
+                                                  ? py::cast(t.closest_tip_distance)
+                                                  : py::none();
                 x["goal_states"] = t.goal_states;
-                x["min_clearance_m"] = t.min_clearance;
-                x["min_margin"] = t.min_margin;
+                x["min_clearance_m"] = solved ? py::cast(t.min_clearance) : py::none();
+                x["min_margin"] = solved ? py::cast(t.min_margin) : py::none();
                 out.append(x);
               }
               return out;
@@ -1490,8 +1537,11 @@ Evaluates a robot (any Robot whose base fits the tasks): a dict with solved (tas
 validated plan), min_clearance_m (the smallest clearance over the solved plans, 0 if none),
 score (solved plus a tie-break below 1: the secondary tasks solved, then clearance), tasks (per
 task, in order: id, stage ("solved", "no_path", "no_goal", "out_of_reach",
-"target_outside_lumen", ...), target_wall_distance_m, closest_tip_distance_m, goal_states,
-min_clearance_m, min_margin), secondary_solved and secondary (the same per secondary task).)doc")
+"target_outside_lumen", ...), target_wall_distance_m (signed: the target's depth inside the
+lumen, negative outside it; PlanResult.failure gives the unsigned distance with target_inside),
+closest_tip_distance_m (out_of_reach only, else None), goal_states, min_clearance_m and
+min_margin (solved only, else None)), secondary_solved and secondary (the same per secondary
+task).)doc")
       .def_property_readonly(
           "excluded_tasks", [](const PyObjective& o) { return o.objective->excludedTasks(); },
           "indices of the tasks no design can solve (base or target outside "
@@ -1500,7 +1550,8 @@ min_clearance_m, min_margin), secondary_solved and secondary (the same per secon
   // --- calibration -----------------------------------------------------------------------
   m.def(
       "read_snap_data",
-      [](const std::string& path) {
+      [](const std::filesystem::path& path_file) {
+        const std::string path = path_file.string();
         const cal::SnapData d = cal::readSnapData(path);
         Eigen::VectorXd l(static_cast<Eigen::Index>(d.measurements.size()));
         Eigen::VectorXd a(l.size());
@@ -1550,8 +1601,12 @@ with its standard error and confidence interval. Returns a dict: status ("ok",
 (m), residuals (rad), rms (rad), no_snap (indices), iterations.)doc");
   m.def(
       "calibrate_shape",
-      [](const RobotPtr& robot, const std::string& data_path,
-         const std::optional<std::string>& registration_path, double rotation_radius) {
+      [](const RobotPtr& robot, const std::filesystem::path& data_file,
+         const std::optional<std::filesystem::path>& registration_file, double rotation_radius) {
+        const std::string data_path = data_file.string();
+        const std::optional<std::string> registration_path =
+            registration_file ? std::optional<std::string>(registration_file->string())
+                              : std::nullopt;
         cal::requireShapeCalibrationRobot(*robot);
         const std::vector<cal::ShapeMeasurement> data = cal::readShapeData(data_path, *robot);
         cal::ShapeFitOptions o;
@@ -1586,9 +1641,14 @@ torsionless model of a two-tube robot fitted to measured points (the CSV file `d
 deg) from a start frame registered from `registration` points (CSV) or from the nominal model's
 predictions, the rotation kept within rotation_radius (rad) of the start. Returns a dict:
 status (the torsion fit's), start_frame_from, points, and per model (torsion, torsionless):
-status, parameter_names, start_parameters, fitted_parameters (b1 1/m, b2, ...), standard_errors,
-ci95, fitted_frame_position (m), fitted_frame_rotation (rotation vector, rad), tip errors before
-and after (m), residual_sd (m), intervals_valid, iterations.)doc");
+status, parameter_names, start_parameters, fitted_parameters (b1 1/m, b2 for the torsion model;
+B for the torsionless one), standard_errors, ci95, B_fixed (the torsion model's k1/k2, held at its
+nominal value), start_frame_position and fitted_frame_position (m, world frame),
+start_frame_rotation and fitted_frame_rotation (rotation vectors, rad), the frame's
+frame_position_standard_errors (m), frame_rotation_standard_errors (rad), frame_position_ci95 and
+frame_rotation_ci95 ((low, high) pairs), sum_of_distances_before and _after (m), tip errors before
+and after (m), errors_after (m, per point), residual_sd (m), degrees_of_freedom, intervals_valid,
+rotation_at_bound, parameters_at_bound, iterations.)doc");
 
   // --- design search ---------------------------------------------------------------------
   m.def(
@@ -1596,8 +1656,10 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       [designSpace](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks,
                     double time, std::uint64_t seed, int jobs, int generations, int population,
                     const std::vector<cannula::io::PlanningTask>& secondary, bool prune,
-                    int restart_after, const std::optional<std::string>& space_file,
-                    const std::vector<std::string>& init) {
+                    int restart_after, const std::optional<std::filesystem::path>& space_path,
+                    const std::vector<std::filesystem::path>& init) {
+        const std::optional<std::string> space_file =
+            space_path ? std::optional<std::string>(space_path->string()) : std::nullopt;
         cd::ObjectiveOptions oo;
         oo.seed = seed;
         oo.jobs = jobs;
@@ -1610,8 +1672,9 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
         so.population = population;
         so.prune = prune;
         so.restart_after = restart_after;
-        for (const std::string& path : init)
-          so.initial.push_back(cd::designOfRobot(space, cannula::io::loadRobotSpec(path), path));
+        for (const std::filesystem::path& file : init)
+          so.initial.push_back(
+              cd::designOfRobot(space, cannula::io::loadRobotSpec(file.string()), file.string()));
         const InterruptPoll interrupt;
         so.should_stop = interrupt.poll();
         cd::SearchResult r;
@@ -1660,11 +1723,12 @@ and after (m), residual_sd (m), intervals_valid, iterations.)doc");
       py::arg("population") = cd::SearchOptions{}.population,
       py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
       py::arg("prune") = true, py::arg("restart_after") = cd::SearchOptions{}.restart_after,
-      py::arg("space") = py::none(), py::arg("init") = std::vector<std::string>{}, R"doc(
+      py::arg("space") = py::none(), py::arg("init") = std::vector<std::filesystem::path>{}, R"doc(
 `cannula design` from Python, in the design space of the file `space` (`cannula design
 --space`; None: the built-in default space of bronchoscope-deployed 3-tube robots):
 self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks, for at most
-`time` s (and `generations`, when > 0), seeded; `secondary_tasks` break ties as in
+`time` s (0: no time bound) and `generations` (0: no generation bound; one of the two is
+needed), seeded; `secondary_tasks` break ties as in
 DesignObjective. Returns a dict: robot_yaml (the robot file of the best design; write it and
 load_robot it), solved, score, min_clearance_m, tasks ((id, stage) per task), secondary (the
 same per secondary task), secondary_solved, generations, evaluations, pruned_evaluations (those

@@ -1,6 +1,7 @@
 """Calibration and design bindings: known answers from synthetic data, equal to the CLI's."""
 import json
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -67,6 +68,26 @@ def test_shape_calibration_recovers_the_nominal_robot_and_the_shift(cli, tmp_pat
     assert torsion["fitted_parameters"][k] == pytest.approx(p["b1"]["nominal"], rel=1e-5)
     np.testing.assert_allclose(torsion["fitted_frame_position"] * 1e3, shift, atol=1e-5)
     assert torsion["max_tip_error_after"] < 1e-8
+    # What the command line reports is here too, under the same names in SI: B_fixed only for
+    # the torsion model (the torsionless model fits B: "B" used to give the nominal value
+    # there), the start frame, the frame's uncertainty and the sums of distances.
+    assert torsion["B_fixed"] == pytest.approx(j["torsion"]["B_fixed"], rel=1e-12)
+    rigid = c["torsionless"]
+    assert "B_fixed" not in rigid and "B" not in rigid
+    assert rigid["fitted_parameters"][0] == pytest.approx(
+        j["torsionless"]["parameters"]["B"]["fitted"], rel=1e-9)
+    np.testing.assert_allclose(torsion["start_frame_position"] * 1e3,
+                               j["torsion"]["start_frame"]["position_mm"], atol=1e-9)
+    assert torsion["sum_of_distances_after"] * 1e3 == pytest.approx(
+        j["torsion"]["sum_of_distances_mm"]["after"], rel=1e-9, abs=1e-12)
+    low, high = torsion["frame_position_ci95"]
+    assert np.all(low <= torsion["fitted_frame_position"] + 1e-15)
+    assert np.all(torsion["fitted_frame_position"] <= high + 1e-15)
+    assert torsion["frame_position_standard_errors"].shape == (3,)
+    # File arguments take a pathlib.Path as well as a str.
+    assert cannula.calibrate_shape(robot, data)["torsion"]["fitted_parameters"] == \
+        torsion["fitted_parameters"]
+    assert cannula.load_robot(pathlib.Path(SEED)).name == robot.name
     cosserat = cannula.load_robot(path("environments", "robots", "seed_prototype_cosserat.yaml"))
     with pytest.raises(cannula.Error, match="cosserat"):
         cannula.calibrate_shape(cosserat, str(data))
@@ -99,6 +120,12 @@ def test_design_search_is_deterministic_and_its_robot_scores_what_it_says():
     designed = cannula.load_robot(f)
     e = cannula.DesignObjective(scene, few, seed=3).evaluate(designed)
     assert e["solved"] == a["solved"] and e["score"] == pytest.approx(a["score"], rel=1e-12)
+    # Per task, what was measured only: the closest tip where the reach stage ended the task,
+    # the plan's clearance and margin where it was solved (0.0 read as "touching").
+    for t in e["tasks"]:
+        assert (t["closest_tip_distance_m"] is None) == (t["stage"] != "out_of_reach"), t
+        assert (t["min_clearance_m"] is None) == (t["stage"] != "solved"), t
+        assert (t["min_margin"] is None) == (t["stage"] != "solved"), t
 
 
 def test_secondary_tasks_break_ties_and_leave_the_primary_outcomes_alone():

@@ -114,6 +114,14 @@ def test_command_line_entry_and_bad_input(tmp_path):
                          timeout=600)
     assert bad.returncode == 2 and "missing.yaml" in bad.stderr
     assert not (tmp_path / "never").exists()
+    # Out-of-range options are usage errors naming the option, in its unit (a negative seed was
+    # a traceback; a negative tolerance was reported in metres).
+    for option, value, says in (("--seed", "-1", "--seed"), ("--tolerance", "-1", "mm")):
+        r = subprocess.run([sys.executable, "-m", "cannula.distributed", "plan", str(small),
+                            "--robot", ROBOT, "--out-dir", str(tmp_path / "never"), option,
+                            value], capture_output=True, text=True, env=env, timeout=600)
+        assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert not (tmp_path / "never").exists()
 
 
 def test_a_second_submission_gets_its_own_results_and_stale_trajectories_go(client, serial,
@@ -150,6 +158,8 @@ def test_bad_options_and_worker_counts_are_refused_before_anything_runs(client):
         cd.plan_tasks(TASKS, ROBOT, workers=0, progress=False)
     with pytest.raises(cannula.Error, match="workers"):
         cd.evaluate_robots(TASKS, [ROBOT], workers=0, progress=False)
+    with pytest.raises(cannula.Error, match="robot_paths"):
+        cd.evaluate_robots(TASKS, [], progress=False)
 
 
 def test_file_stems_are_those_of_cannula_tasks():

@@ -99,6 +99,21 @@ def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, t
     fast.write_text(json.dumps(doc))
     v = cannula.validate(bronchial_scene, str(fast))
     assert not v.valid and v.status in ("speed_limit", "acceleration_limit")
+    # Refused before the motion was checked: no clearance or margin is made up for it.
+    assert v.min_clearance is None and v.min_margin is None
+    # A Trajectory pickles and copies exactly (through its JSON document); paths may be Paths.
+    import copy
+    import pickle
+    def same_document(a, b):
+        da, db = json.loads(a.to_json()), json.loads(b.to_json())
+        qa = [w["tip"].pop("quaternion_wxyz") for w in da["waypoints"]]
+        qb = [w["tip"].pop("quaternion_wxyz") for w in db["waypoints"]]
+        np.testing.assert_allclose(qa, qb, rtol=0, atol=1e-15)
+        assert da == db
+
+    same_document(pickle.loads(pickle.dumps(traj)), traj)
+    same_document(copy.deepcopy(traj), traj)
+    assert cannula.read_trajectory(mine).to_json() == back.to_json()
     code, jv = cli("validate", "--scene", SCENE, "--trajectory", str(fast), expect=(8,))
     assert jv["status"] == v.status and jv["waypoint"] == v.waypoint
 

@@ -1078,9 +1078,11 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
          const std::optional<Eigen::VectorXd>& direction, double angle_tolerance,
          const std::optional<Eigen::VectorXd>& start_translation,
          const std::optional<Eigen::VectorXd>& start_rotation, double clearance, double min_margin,
-         bool simplify) {
+         bool simplify, int iterations, int goal_attempts) {
         const ck::RobotModel& model = scene->robot();
         cp::PlanRequest r;
+        r.max_iterations = iterations;
+        r.goal_attempts = goal_attempts;
         r.target.position = point3(target, "target");
         r.target.tolerance = tolerance;
         if (direction) {
@@ -1116,13 +1118,17 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
       py::arg("tolerance") = 1e-3, py::arg("planner") = "deploy", py::arg("direction") = py::none(),
       py::arg("angle_tolerance") = 0.1, py::arg("start_translation") = py::none(),
       py::arg("start_rotation") = py::none(), py::arg("clearance") = 0.2e-3,
-      py::arg("min_margin") = 0.05, py::arg("simplify") = true, R"doc(
+      py::arg("min_margin") = 0.05, py::arg("simplify") = true, py::arg("iterations") = 0,
+      py::arg("goal_attempts") = 200, R"doc(
 Plans a snap-free, collision-free motion of the scene's robot from the start (default fully
 retracted; m, rad) until its tip is within `tolerance` (m) of `target` (3,) (world frame, m), as
 `cannula plan` does: `time` s of wall-clock budget for the whole query, `seed` for its random
 numbers, the planner by name (planner_names()), the validity's clearance (m) and min_margin;
 with `direction` (3,) (world frame, any non-zero length) the tip's tangent must also lie within
-angle_tolerance (rad, in (0, pi]) of it. The GIL is released while it plans. Expected outcomes (unreachable
+angle_tolerance (rad, in (0, pi]) of it. iterations > 0 is the deterministic mode of `cannula
+plan --iterations` (the same answer on any machine and under any load): the goal search ends
+after goal_attempts IK queries, the planner after `iterations` iterations, `time` only a safety
+net. The GIL is released while it plans. Expected outcomes (unreachable
 target, no path in time, invalid start) are statuses of the PlanResult, with `failure` saying
 why; invalid arguments raise cannula.Error.)doc");
   m.def("planner_names", &cp::plannerNames, "the planners plan() accepts");
@@ -1402,9 +1408,11 @@ tasks (list of Task, SI).)doc");
       "run_tasks",
       [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
          std::uint64_t seed, int jobs, const std::string& planner, double tolerance,
-         double clearance, double min_margin) {
+         double clearance, double min_margin, int iterations, int goal_attempts) {
         cp::TaskRunOptions o =
             taskRunOptions(time, seed, jobs, planner, tolerance, clearance, min_margin);
+        o.request_template.max_iterations = iterations;
+        o.request_template.goal_attempts = goal_attempts;
         const InterruptPoll interrupt;
         o.request_template.should_stop = interrupt.poll();
         std::vector<cp::TaskOutcome> out;
@@ -1440,11 +1448,13 @@ tasks (list of Task, SI).)doc");
       },
       py::arg("scene"), py::arg("tasks"), py::arg("time") = 5.0, py::arg("seed") = 1,
       py::arg("jobs") = 0, py::arg("planner") = "deploy", py::arg("tolerance") = 1e-3,
-      py::arg("clearance") = 0.2e-3, py::arg("min_margin") = 0.05, R"doc(
+      py::arg("clearance") = 0.2e-3, py::arg("min_margin") = 0.05, py::arg("iterations") = 0,
+      py::arg("goal_attempts") = 200, R"doc(
 Plans every task on the scene's airway and robot (its base pose ignored: each task's is used),
 as `cannula tasks` does: from the retracted robot, `time` s per task, each task seeded
 task_seed(seed, id), on `jobs` threads (0: every core), GIL released; tolerance (m) the tip
-target's, clearance (m) and min_margin the validity's. Returns one dict per task,
+target's, clearance (m) and min_margin the validity's; iterations > 0 and goal_attempts as
+plan()'s deterministic mode (`cannula tasks --iterations`). Returns one dict per task,
 in task order: index, id, status, reason, explanation, message, plan_time_s, goal_states,
 min_clearance_m, min_margin, target_error_m (NaN unless solved), path_vertices, seed, failure
 (dict) and plan (a PlanResult, whose trajectory() is the plan `cannula tasks` writes).)doc");

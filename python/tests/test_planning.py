@@ -336,3 +336,24 @@ def test_poses_follow_the_file_formats_rule():
     pose[0, 0] += 1e-3
     with pytest.raises(cannula.Error, match="deviation"):
         cannula.Task("b", pose, [0.0, 0.0, 0.1])
+
+
+def test_the_deterministic_mode_gives_the_clis_plan(bronchial_scene, cli, tmp_path):
+    target = [-23.546e-3, -4.941e-3, 170.494e-3]
+    a = cannula.plan(bronchial_scene, target, time=60, iterations=1000, goal_attempts=50)
+    b = cannula.plan(bronchial_scene, target, time=60, iterations=1000, goal_attempts=50)
+    assert a.status == "solved"
+    for x, y in zip(a.path, b.path):
+        np.testing.assert_array_equal(x, y)
+    out = tmp_path / "cli.json"
+    cli("plan", "--scene", SCENE, "--target=-23.546,-4.941,170.494", "--time", "60",
+        "--iterations", "1000", "--goal-attempts", "50", "--out", str(out))
+    mine = a.trajectory().waypoints
+    theirs = cannula.read_trajectory(str(out)).waypoints
+    np.testing.assert_array_equal(mine["translation"], theirs["translation"])
+    np.testing.assert_array_equal(mine["rotation"], theirs["rotation"])
+    rows = cannula.run_tasks(bronchial_scene, [cannula.Task("t", bronchial_scene.world_from_base,
+                                                            target)], iterations=1000)
+    assert rows[0]["status"] == "solved"
+    with pytest.raises(cannula.Error, match="goal_attempts"):
+        cannula.plan(bronchial_scene, target, iterations=10, goal_attempts=0)

@@ -338,6 +338,22 @@ struct PyTrajectory {
   cp::Trajectory t;
 };
 
+/// Throws cannula::Error "<name>: expected a positive length (m), got <v>" unless v > 0 and finite.
+void requirePositiveLength(double v, const char* name) {
+  if (!(v > 0.0) || !std::isfinite(v))
+    throw Error(std::string(name) + ": expected a positive length (m), got " +
+                cannula::numberText(v));
+}
+
+/// A Python number (anything with __float__: int, float, numpy scalars; not bool) as a double;
+/// cannula::Error naming `name` otherwise.
+double numberArgument(const py::handle& o, const char* name) {
+  if (py::isinstance<py::bool_>(o) || !py::hasattr(o, "__float__"))
+    throw Error(std::string(name) + ": expected a number, got " +
+                py::str(py::type::of(o).attr("__name__")).cast<std::string>());
+  return o.cast<double>();
+}
+
 /// The Python type's name of `o`, for messages.
 std::string typeName(const py::handle& o) {
   return py::str(py::type::handle_of(o).attr("__name__")).cast<std::string>();
@@ -1179,6 +1195,10 @@ motion was checked).)doc");
         const std::string path = path_file.string();
         const ck::RobotModel& model = scene->robot();
         cannula::environment::requireTubeMeshPath(path);
+        // The arguments by their Python names (the library's checks name its option fields).
+        if (segments < 3 || segments > 1024)
+          throw Error("segments: expected 3 to 1024, got " + std::to_string(segments));
+        requirePositiveLength(spacing, "spacing");
         ce::TubeMeshOptions options;
         options.segments = segments;
         options.max_spacing = spacing;
@@ -1193,7 +1213,7 @@ motion was checked).)doc");
           // Default: the end, the robot deployed (as `cannula export`): a planned trajectory
           // starts fully retracted, with no surface to write.
           const cp::TrajectoryState state =
-              cp::trajectoryStateAt(t, time.is_none() ? t.duration : time.cast<double>());
+              cp::trajectoryStateAt(t, time.is_none() ? t.duration : numberArgument(time, "time"));
           q = state.q;
           psi = state.psi;
         } else {
@@ -1268,6 +1288,7 @@ another robot.)doc");
         const std::string path = path_file.string();
         const ck::RobotModel& model = scene->robot();
         cp::requireViewPath(path);
+        requirePositiveLength(spacing, "spacing");
         cp::ViewOptions o;
         o.backbone_spacing = spacing;
         o.title = title;

@@ -250,7 +250,7 @@ def test_write_view_writes_the_page_the_cli_writes(bronchial_scene, cli, tmp_pat
     with pytest.raises(cannula.Error, match="not both"):
         cannula.write_view(bronchial_scene, str(bad), trajectory=str(traj),
                            translation=[0, 0, 0], rotation=[0, 0, 0])
-    with pytest.raises(cannula.Error, match="backbone_spacing"):
+    with pytest.raises(cannula.Error, match="^spacing: expected a positive length"):
         cannula.write_view(bronchial_scene, str(bad), trajectory=str(traj), spacing=0.0)
     assert not bad.exists()
 
@@ -283,6 +283,16 @@ def test_export_tubes_writes_the_meshes_the_cli_writes(bronchial_scene, cli, tmp
         cannula.export_tubes(bronchial_scene, str(bad), trajectory=str(traj), time=duration + 1)
     with pytest.raises(cannula.Error, match="expected a mesh file"):
         cannula.export_tubes(bronchial_scene, str(tmp_path / "x.txt"), trajectory=str(traj))
+    # Arguments named as the caller wrote them (the library's checks name its option fields;
+    # a string time was a bare RuntimeError).
+    for kwargs, says in ((dict(time="1"), "^time: expected a number, got str"),
+                         (dict(segments=2), "^segments: expected 3 to 1024"),
+                         (dict(spacing=0.0), "^spacing: expected a positive length")):
+        with pytest.raises(cannula.Error, match=says):
+            cannula.export_tubes(bronchial_scene, str(bad), trajectory=str(traj), **kwargs)
+    assert cannula.export_tubes(bronchial_scene, str(bad), trajectory=str(traj),
+                                time=np.float32(duration / 2)).status == "ok"
+    bad.unlink()
     assert not bad.exists()
     # Without a time, the trajectory's end (as the command line): the same file as time=duration.
     end = tmp_path / "end.stl"

@@ -4,6 +4,7 @@
 
 #include "cannula/error.hpp"
 #include "cosserat_detail.hpp"
+#include "shape_detail.hpp"
 
 namespace cannula::kinematics {
 
@@ -93,7 +94,7 @@ Eigen::Isometry3d shapeUnchecked(const RobotModel& model, KinematicsData& data,
     }
     u /= link.stiffness_sum;
     data.link_curvature.push_back(u);
-    frame = frame * arcTransform(u, link.length);
+    frame = frame * detail::arcTransformUnchecked(u, link.length);
     data.link_frames.push_back(frame);
   }
   Eigen::Isometry3d tip = frame;
@@ -237,8 +238,9 @@ std::vector<BackbonePoint> sampleBackbone(const RobotModel& model, const Kinemat
     for (int k = 1; k <= pieces; ++k) {
       const double ds = link.length * k / pieces;
       const Eigen::Isometry3d frame =
-          k == pieces ? data.link_frames[j + 1]
-                      : data.link_frames[j] * arcTransform(data.link_curvature[j], ds);
+          k == pieces
+              ? data.link_frames[j + 1]
+              : data.link_frames[j] * detail::arcTransformUnchecked(data.link_curvature[j], ds);
       points.push_back({link.s_begin + ds, frame});
     }
   }

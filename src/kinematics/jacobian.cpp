@@ -7,6 +7,7 @@
 
 #include "cannula/error.hpp"
 #include "numerics.hpp"
+#include "shape_detail.hpp"
 
 namespace cannula::kinematics {
 
@@ -76,7 +77,7 @@ void addLink(const RobotModel& model, const KinematicsData& data, std::size_t j,
   const int n = model.tubeCount();
   const Link& link = data.links[j];
   const Eigen::Vector2d& u = data.link_curvature[j];
-  const ArcDerivatives d = arcTransformDerivatives(u, length);
+  const ArcDerivatives d = detail::arcTransformDerivativesUnchecked(u, length);
   ParamJacobian m = ParamJacobian::Zero(3, 2 * n);
   for (int i = 0; i < n; ++i) {
     double dl = fixed_end ? -(link.begin_tube == i ? 1.0 : 0.0) : lengthDerivative(link, i);
@@ -248,7 +249,7 @@ bool backboneJacobian(const RobotModel& model, KinematicsData& data, double s, F
   if (last == data.links.size()) last = data.links.size() - 1;
   const double partial = s - data.links[last].s_begin;
   const Eigen::Isometry3d frame_s =
-      data.link_frames[last] * arcTransform(data.link_curvature[last], partial);
+      data.link_frames[last] * detail::arcTransformUnchecked(data.link_curvature[last], partial);
   const Eigen::Vector3d point = frame_s.translation();
   for (std::size_t j = 0; j < last; ++j)
     addLink(model, data, j, data.links[j].length, false, point,

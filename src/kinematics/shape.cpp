@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "cannula/error.hpp"
+#include "shape_detail.hpp"
 
 namespace cannula::kinematics {
 
@@ -88,6 +89,14 @@ Eigen::Isometry3d arcTransform(const Eigen::Vector2d& u, double length) {
 
 ArcDerivatives arcTransformDerivatives(const Eigen::Vector2d& u, double length) {
   requireArc(u, length);
+  return detail::arcTransformDerivativesUnchecked(u, length);
+}
+
+Eigen::Isometry3d detail::arcTransformUnchecked(const Eigen::Vector2d& u, double length) {
+  return arcCore(u, length).transform;
+}
+
+ArcDerivatives detail::arcTransformDerivativesUnchecked(const Eigen::Vector2d& u, double length) {
   const double l = length, l2 = l * l;
   const ArcCore core = arcCore(u, length);
   const ArcFunctions& f = core.f;

@@ -1497,19 +1497,25 @@ number of tasks with a validated plan (cheap stages first: the target in the lum
 the walls ignored, a collision-free goal, then an RRT-Connect plan of a fixed iteration count),
 ties broken by the secondary tasks solved, then by clearance. Deterministic for a seed (counts,
 not wall-clock budgets), whatever the number of threads. DesignObjective(scene, tasks, seed=1,
-jobs=1, secondary_tasks=[], space=None): `scene` gives the airway (a lumen) and `tasks` (list of
+jobs=1, secondary_tasks=[], space=None, goal_attempts=48, goal_restarts=4, plan_iterations=1500): `scene` gives the airway (a lumen) and `tasks` (list of
 Task) the bases and targets; `secondary_tasks` (Task list, same airway) only break ties between
 robots solving equally many `tasks` (`cannula design --secondary-tasks`); `space`, a design space
 file (`cannula design --space`; None: the built-in default space), gives the thinnest tube of the
-target screening.)doc")
+target screening; goal_attempts (48: IK queries for goal configurations per task), goal_restarts
+(4: IK restarts per query) and plan_iterations (1500: RRT-Connect iterations) are the budgets of
+`cannula design --goal-attempts --goal-restarts --plan-iterations`.)doc")
       .def(py::init([designSpace](const ScenePtr& scene,
                                   const std::vector<cannula::io::PlanningTask>& tasks,
                                   std::uint64_t seed, int jobs,
                                   const std::vector<cannula::io::PlanningTask>& secondary,
-                                  const std::optional<std::filesystem::path>& space_file) {
+                                  const std::optional<std::filesystem::path>& space_file,
+                                  int goal_attempts, int goal_restarts, int plan_iterations) {
              cd::ObjectiveOptions o;
              o.seed = seed;
              o.jobs = jobs;
+             o.goal_attempts = goal_attempts;
+             o.goal_restarts = goal_restarts;
+             o.plan_iterations = plan_iterations;
              cd::requireValid(o);
              const cd::DesignSpace space = designSpace(
                  space_file ? std::optional<std::string>(space_file->string()) : std::nullopt);
@@ -1524,7 +1530,10 @@ target screening.)doc")
            }),
            py::arg("scene"), py::arg("tasks"), py::arg("seed") = 1, py::arg("jobs") = 1,
            py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
-           py::arg("space") = py::none())
+           py::arg("space") = py::none(),
+           py::arg("goal_attempts") = cd::ObjectiveOptions{}.goal_attempts,
+           py::arg("goal_restarts") = cd::ObjectiveOptions{}.goal_restarts,
+           py::arg("plan_iterations") = cd::ObjectiveOptions{}.plan_iterations)
       .def(
           "evaluate",
           [](const PyObjective& o, const RobotPtr& robot) {
@@ -1688,12 +1697,16 @@ rotation_at_bound, parameters_at_bound, iterations.)doc");
                     double time, std::uint64_t seed, int jobs, int generations, int population,
                     const std::vector<cannula::io::PlanningTask>& secondary, bool prune,
                     int restart_after, const std::optional<std::filesystem::path>& space_path,
-                    const std::vector<std::filesystem::path>& init) {
+                    const std::vector<std::filesystem::path>& init, int goal_attempts,
+                    int goal_restarts, int plan_iterations) {
         const std::optional<std::string> space_file =
             space_path ? std::optional<std::string>(space_path->string()) : std::nullopt;
         cd::ObjectiveOptions oo;
         oo.seed = seed;
         oo.jobs = jobs;
+        oo.goal_attempts = goal_attempts;
+        oo.goal_restarts = goal_restarts;
+        oo.plan_iterations = plan_iterations;
         cd::requireValid(oo);
         const cd::DesignSpace space = designSpace(space_file);
         cd::SearchOptions so;
@@ -1754,7 +1767,10 @@ rotation_at_bound, parameters_at_bound, iterations.)doc");
       py::arg("population") = cd::SearchOptions{}.population,
       py::arg("secondary_tasks") = std::vector<cannula::io::PlanningTask>{},
       py::arg("prune") = true, py::arg("restart_after") = cd::SearchOptions{}.restart_after,
-      py::arg("space") = py::none(), py::arg("init") = std::vector<std::filesystem::path>{}, R"doc(
+      py::arg("space") = py::none(), py::arg("init") = std::vector<std::filesystem::path>{},
+      py::arg("goal_attempts") = cd::ObjectiveOptions{}.goal_attempts,
+      py::arg("goal_restarts") = cd::ObjectiveOptions{}.goal_restarts,
+      py::arg("plan_iterations") = cd::ObjectiveOptions{}.plan_iterations, R"doc(
 `cannula design` from Python, in the design space of the file `space` (`cannula design
 --space`; None: the built-in default space of bronchoscope-deployed 3-tube robots):
 self-adaptive differential evolution (pagmo2) over the DesignObjective of the tasks, for at most
@@ -1770,5 +1786,8 @@ without a task more solved; 0: never), time (s), stopped_by, space (the space's 
 or the built-in default's name). An invalid space file raises cannula.Error naming the file and
 the key. `init`, robot files of the space (`cannula design --init`), join the initial population
 (the rest is drawn from the seed); a robot that is not of the space raises cannula.Error naming
-the file and its first difference.)doc");
+the file and its first difference. goal_attempts, goal_restarts and plan_iterations are the
+objective's budgets of `cannula design --goal-attempts --goal-restarts --plan-iterations` (IK
+queries for goal configurations per task, IK restarts per query, RRT-Connect iterations), as for
+DesignObjective.)doc");
 }

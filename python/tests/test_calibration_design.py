@@ -221,3 +221,26 @@ def test_design_from_an_initial_robot_keeps_it_and_matches_the_cli(cli, tmp_path
     other = path("environments", "robots", "bronchial.yaml")
     with pytest.raises(cannula.Error, match="bronchial.yaml: not a robot of the design space"):
         cannula.design_robot(scene, few, generations=1, time=600.0, init=[other])
+
+
+def test_the_objectives_budgets_are_those_of_the_cli(cli, tmp_path):
+    # --goal-attempts, --goal-restarts and --plan-iterations from Python: the same score for the
+    # same robot as `cannula design --compare` with the same budgets, and checked as there.
+    tasks_file = path("environments", "airways", "bronchial_tree_tasks.json")
+    robot_file = path("environments", "robots", "bronchial.yaml")
+    scene, tasks = cannula.task_file_scene(tasks_file, robot_file)
+    few = tasks[:3]
+    # Budgets this small solve fewer of the ten tasks than the defaults (5 against 10).
+    budgets = dict(goal_attempts=1, goal_restarts=0, plan_iterations=1)
+    robot = cannula.load_robot(robot_file)
+    e = cannula.DesignObjective(scene, tasks, seed=3, **budgets).evaluate(robot)
+    assert e["solved"] < cannula.DesignObjective(scene, tasks, seed=3).evaluate(robot)["solved"]
+    _, j = cli("design", "--tasks", tasks_file, "--out", str(tmp_path / "d.yaml"), "--time", "0",
+               "--generations", "1", "--population", "7", "--seed", "3", "--goal-attempts", "1",
+               "--goal-restarts", "0", "--plan-iterations", "1", "--compare", robot_file)
+    assert e["score"] == pytest.approx(j["compare"]["score"]["value"], rel=1e-12)
+    for bad in (dict(goal_attempts=0), dict(plan_iterations=0), dict(goal_restarts=-1)):
+        with pytest.raises(cannula.Error, match=list(bad)[0]):
+            cannula.DesignObjective(scene, few, seed=3, **bad)
+        with pytest.raises(cannula.Error, match=list(bad)[0]):
+            cannula.design_robot(scene, few, time=1.0, seed=3, **bad)

@@ -1,6 +1,6 @@
-#include "cannula/kinematics/inverse_kinematics.hpp"
 #include <limits>
 
+#include "cannula/kinematics/inverse_kinematics.hpp"
 #include "test_helpers.hpp"
 
 namespace cannula::test {

@@ -713,9 +713,7 @@ solves at the finer resolution (the GIL is released). Raises cannula.Error unles
           [](const PyFk& f, double spacing, bool arc_length) -> py::object {
             if (f.fk.status == ck::FkStatus::OutsideJointLimits)
               throw Error("backbone: the configuration is outside the joint limits (no shape)");
-            if (!(spacing > 0.0) || !std::isfinite(spacing))
-              throw Error("spacing: expected a positive length (m), got " +
-                          cannula::numberText(spacing));
+            requirePositiveLength(spacing, "spacing");
             const double count = ck::backboneSampleCount(*f.robot, *f.data, spacing);
             if (!(count <= ck::kMaxBackboneSamples))
               throw Error("spacing: " + cannula::numberText(spacing) +

@@ -209,8 +209,6 @@ std::uint64_t parseUnsigned64(const std::string& text, const std::string& option
   return value;
 }
 
-/// Throws cannula::Error unless the directory `path` would be written into exists (so that a
-/// bad output path is refused before planning, not after).
 namespace {
 
 /// The longest file name (bytes) the folder of `path` takes: pathconf's, or POSIX's usual 255
@@ -240,6 +238,8 @@ void requireOutputName(const std::string& path, const std::string& what) {
     throw Error(what + ": '" + path + "' is a directory (nothing was written)");
 }
 
+/// Throws cannula::Error unless the directory `path` would be written into exists (so that a
+/// bad output path is refused before planning, not after).
 void requireWritableDirectory(const std::string& path, const char* option) {
   const std::size_t slash = path.find_last_of('/');
   const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash == 0 ? 1 : slash);

@@ -217,6 +217,35 @@ TEST(RobotFile, ThreeTubeLoadsAndNests) {
   }
 }
 
+TEST(RobotFile, AModelRebuiltFromItsSpecIsTheSameModel) {
+  // RobotModel(spec()) gives every derived constant bit for bit, for each torsion model, with
+  // a transmission given or defaulted and rotation limits bounded or not.
+  for (const char* name : {"seed_prototype.yaml", "seed_prototype_cosserat.yaml", "three_tube.yaml",
+                           "bronchial.yaml"}) {
+    const RobotModel robot = loadRobot(robotPath(name));
+    const RobotModel copy(robot.spec());
+    EXPECT_EQ(copy.name(), robot.name()) << name;
+    EXPECT_EQ(copy.torsion(), robot.torsion()) << name;
+    EXPECT_EQ(copy.cosserat().steps_per_radian, robot.cosserat().steps_per_radian) << name;
+    EXPECT_EQ(copy.cosserat().max_step, robot.cosserat().max_step) << name;
+    ASSERT_EQ(copy.tubeCount(), robot.tubeCount()) << name;
+    for (int i = 0; i < robot.tubeCount(); ++i) {
+      const auto& a = robot.tube(i);
+      const auto& b = copy.tube(i);
+      EXPECT_EQ(a.spec.name, b.spec.name);
+      EXPECT_EQ(a.length, b.length) << name << " tube " << i;
+      EXPECT_EQ(a.bending_stiffness, b.bending_stiffness) << name << " tube " << i;
+      EXPECT_EQ(a.torsional_stiffness, b.torsional_stiffness) << name << " tube " << i;
+      EXPECT_EQ(a.transmission_length, b.transmission_length) << name << " tube " << i;
+      EXPECT_EQ(a.transmission_stiffness, b.transmission_stiffness) << name << " tube " << i;
+      EXPECT_EQ(a.boundaries, b.boundaries) << name << " tube " << i;
+      EXPECT_EQ(a.spec.rotation_min, b.spec.rotation_min) << name << " tube " << i;
+      EXPECT_EQ(a.spec.rotation_max, b.spec.rotation_max) << name << " tube " << i;
+      EXPECT_EQ(a.spec.transmission_length.has_value(), b.spec.transmission_length.has_value());
+    }
+  }
+}
+
 TEST(RobotFile, HeaderExampleParses) {
   // The example in robot_file.hpp's file comment, verbatim apart from the indentation.
   const RobotSpec spec = parseRobotSpec(R"(

@@ -119,6 +119,43 @@ TEST_F(SceneFiles, LumenContainsTheBaseAndWallsAreChecked) {
   EXPECT_FALSE(out_checker.valid(data));
 }
 
+TEST_F(SceneFiles, ASceneRebuiltFromItsSpecChecksAlike) {
+  // Scene(spec()) reads the same files and gives the same checks; a scene from withBase or
+  // withRobot hands back its own base and robot.
+  TriangleMesh lumen = cylinderMesh(60e-3, 200e-3, 128, 4, true);
+  for (auto& v : lumen.vertices) v.z() -= 50e-3;
+  writeStl("lumen.stl", lumen);
+  const Scene scene = Scene::load(
+      writeScene("environment:\n  - {type: mesh, file: lumen.stl, length_unit: mm, role: lumen}\n"
+                 "  - {type: box, size: [10, 10, 10], pose: {position: [0, 45, 60]}, role: "
+                 "obstacle}\n"));
+  Eigen::Isometry3d moved = Eigen::Isometry3d::Identity();
+  moved.translation() = Eigen::Vector3d(0.0, 0.0, 5e-3);
+  const Scene shifted = scene.withBase(moved);
+  ASSERT_EQ(shifted.spec().environment.size(), 2u);
+  EXPECT_TRUE(shifted.spec().world_from_base.isApprox(moved, 0.0));
+  EXPECT_TRUE(scene.spec().world_from_base.isApprox(Eigen::Isometry3d::Identity(), 0.0));
+  const Scene copy(shifted.spec());
+  EXPECT_EQ(copy.walls().size(), shifted.walls().size());
+  EXPECT_EQ(copy.lengthUnit(), shifted.lengthUnit());
+  EXPECT_EQ(copy.baseInsideLumen(), shifted.baseInsideLumen());
+  for (const Configuration& q : {fullOverlap(), shifted.robot().midConfiguration()}) {
+    KinematicsData data(shifted.robot());
+    forwardKinematics(shifted.robot(), data, q);
+    SceneChecker a(shifted, 1e-3), b(copy, 1e-3);
+    const SceneCheck ca = a.check(data), cb = b.check(data);
+    EXPECT_EQ(ca.contact.in_collision, cb.contact.in_collision);
+    EXPECT_EQ(ca.contact.clearance, cb.contact.clearance);
+  }
+  const RobotSpec other =
+      io::loadRobot(std::string(CANNULA_SOURCE_DIR) + "/environments/robots/three_tube.yaml")
+          .spec();
+  const Scene swapped = scene.withRobot(std::make_shared<const RobotModel>(other));
+  ASSERT_TRUE(swapped.spec().robot.has_value());
+  EXPECT_EQ(swapped.spec().robot->name, "three-tube");
+  EXPECT_EQ(swapped.spec().robot->tubes.size(), 3u);
+}
+
 TEST_F(SceneFiles, BoxObstacleInTheWayCollides) {
   // The seed at full overlap bends towards +x; a box around its tip.
   const Scene scene = Scene::load(writeScene(

@@ -2,6 +2,7 @@
 
     python3 -m cannula.distributed plan TASKS.json --robot ROBOT.yaml [--mesh AIRWAY.stl]
         --out-dir DIR [--scheduler tcp://host:8786 | --workers 2] [--time 5] [--seed 1]
+        [--iterations N --goal-attempts M]
     python3 -m cannula.distributed evaluate TASKS.json --robots A.yaml B.yaml ... [--mesh M]
         [--scheduler ... | --workers 2] [--seed 1] [--json]
 
@@ -23,8 +24,11 @@ Results. Each task gets the seed cannula.task_seed(seed, id), as in `cannula tas
 cannula.run_tasks, so a task's answer does not depend on the worker or on the order in which
 tasks run; results come back in task order. Planning with a wall-clock budget (`time`) is
 reproducible as long as the planner finishes its work before the budget runs out: a worker given
-less CPU finds less in the same time, exactly as with the serial runner. Design evaluations
-count iterations, not seconds, and equal the serial ones exactly.
+less CPU finds less in the same time, exactly as with the serial runner. With `iterations` (and
+`goal_attempts`), the deterministic mode of run_tasks (`cannula tasks --iterations`), the budget
+counts planner iterations, not seconds: every task's answer then equals the serial runner's
+whatever the workers' speed or load. Design evaluations count iterations, not seconds, and equal
+the serial ones exactly.
 
 Failures. A worker lost mid-run (its process killed, its machine gone) costs only the tasks it
 held: the scheduler runs them again on another worker (dask's `distributed.scheduler.
@@ -139,8 +143,8 @@ def gather_in_order(futures, names, progress=True):
 
 
 def submit_plan_tasks(client, tasks_path, robot_path, mesh_path=None, *, mesh_unit="mm",
-                      time=5.0, seed=1, planner="deploy", tolerance=1e-3, clearance=0.2e-3,
-                      min_margin=0.05, retries=1):
+                      time=None, seed=1, planner="deploy", tolerance=1e-3, clearance=0.2e-3,
+                      min_margin=0.05, iterations=0, goal_attempts=200, retries=1):
     """Submits every task of a task file to `client` (a dask.distributed.Client) and returns
     (futures, tasks): one future per task, in task order, whose result is the task's row (see
     plan_tasks). The scene, the tasks and the options are checked here first
@@ -156,7 +160,8 @@ def submit_plan_tasks(client, tasks_path, robot_path, mesh_path=None, *, mesh_un
     mesh_path = os.path.abspath(mesh_path)
     scene, tasks = cannula.task_file_scene(tasks_path, robot_path, mesh_path, mesh_unit)
     options = dict(time=time, seed=seed, planner=planner, tolerance=tolerance,
-                   clearance=clearance, min_margin=min_margin)
+                   clearance=clearance, min_margin=min_margin, iterations=iterations,
+                   goal_attempts=goal_attempts)
     cannula.check_task_options(scene, tasks[0], **options)
     files = (robot_path, mesh_path, mesh_unit)
     token = uuid.uuid4().hex
@@ -166,14 +171,17 @@ def submit_plan_tasks(client, tasks_path, robot_path, mesh_path=None, *, mesh_un
     return futures, tasks
 
 
-def plan_tasks(tasks_path, robot_path, mesh_path=None, *, mesh_unit="mm", time=5.0, seed=1,
+def plan_tasks(tasks_path, robot_path, mesh_path=None, *, mesh_unit="mm", time=None, seed=1,
                planner="deploy", tolerance=1e-3, clearance=0.2e-3, min_margin=0.05,
-               client=None, scheduler=None, workers=2, retries=1, out_dir=None, progress=True):
+               iterations=0, goal_attempts=200, client=None, scheduler=None, workers=2,
+               retries=1, out_dir=None, progress=True):
     """Plans every task of a task file on a Dask cluster, as `cannula tasks` does on one machine.
 
     tasks_path, robot_path, mesh_path: files every worker can read at these paths (mesh_path
-    defaults to the task file's `mesh`; mesh_unit "mm" or "m"). time (s per task), seed, planner,
-    tolerance (m), clearance (m), min_margin: as run_tasks. client: a dask.distributed.Client to
+    defaults to the task file's `mesh`; mesh_unit "mm" or "m"). time (s per task; default 5, or
+    with iterations a safety net of 3600, as `cannula tasks`), seed, planner, tolerance (m),
+    clearance (m), min_margin, iterations (> 0: the deterministic mode, each task bounded by
+    planner iterations, not seconds) and goal_attempts: as run_tasks. client: a dask.distributed.Client to
     use; else scheduler: a scheduler address ("tcp://host:8786"); else a LocalCluster of
     `workers` processes, closed afterwards. With out_dir, writes summary.jsonl, summary.csv and
     <id>.trajectory.json per solved task there (each file atomically). Returns the rows (dicts,
@@ -182,7 +190,7 @@ def plan_tasks(tasks_path, robot_path, mesh_path=None, *, mesh_unit="mm", time=5
         futures, tasks = submit_plan_tasks(
             c, tasks_path, robot_path, mesh_path, mesh_unit=mesh_unit, time=time, seed=seed,
             planner=planner, tolerance=tolerance, clearance=clearance, min_margin=min_margin,
-            retries=retries)
+            iterations=iterations, goal_attempts=goal_attempts, retries=retries)
         rows = gather_in_order(futures, [t.id for t in tasks], progress)
     if out_dir is not None:
         _write_outputs(out_dir, rows)
@@ -287,6 +295,20 @@ def _seed(text):
     return v
 
 
+def _count(least):
+    """An argparse type: an integer >= least (--iterations, --goal-attempts)."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError("expected an integer, got %r" % text)
+        if v < least or v > 2 ** 31 - 1:
+            raise argparse.ArgumentTypeError("expected an integer from %d to 2^31 - 1, got %s"
+                                             % (least, text))
+        return v
+    return parse
+
+
 def _positive_mm(text):
     """--tolerance: a finite length > 0 (mm)."""
     try:
@@ -315,10 +337,16 @@ def main(argv=None):
         if name == "plan":
             p.add_argument("--robot", required=True)
             p.add_argument("--out-dir", required=True)
-            p.add_argument("--time", type=float, default=5.0, help="s per task")
+            p.add_argument("--time", type=float, default=None,
+                           help="s per task (default 5; with --iterations a safety net, 3600)")
             p.add_argument("--planner", default="deploy")
             p.add_argument("--tolerance", type=_positive_mm, default=1.0,
                            help="target tolerance (mm, > 0)")
+            p.add_argument("--iterations", type=_count(0), default=0,
+                           help="planner iterations per task: > 0 plans deterministically, "
+                                "bounded by iterations instead of --time (default 0: timed)")
+            p.add_argument("--goal-attempts", type=_count(1), default=200,
+                           help="IK goal queries per task with --iterations (>= 1)")
         else:
             p.add_argument("--robots", nargs="+", required=True)
             p.add_argument("--json", action="store_true", help="one JSON object on stdout")
@@ -327,6 +355,7 @@ def main(argv=None):
         if a.command == "plan":
             rows = plan_tasks(a.tasks, a.robot, a.mesh, mesh_unit=a.mesh_unit, time=a.time,
                               seed=a.seed, planner=a.planner, tolerance=a.tolerance * 1e-3,
+                              iterations=a.iterations, goal_attempts=a.goal_attempts,
                               scheduler=a.scheduler, workers=a.workers, out_dir=a.out_dir,
                               progress=not a.quiet)
             solved = sum(r["status"] == "solved" for r in rows)

@@ -24,6 +24,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -149,6 +150,150 @@ Eigen::Isometry3d isometry(const Eigen::Matrix4d& m, const char* what) {
 py::object jsonToPython(const nlohmann::json& j) {
   return py::module_::import("json").attr("loads")(
       j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+}
+
+// --- pickling --------------------------------------------------------------------------------
+
+/// A robot's pickled state: its RobotSpec as Python values (SI, every double exact), so that
+/// the copy is the same model bit for bit, with no robot file needed where it is unpickled.
+py::tuple robotState(const ck::RobotModel& r) {
+  const ck::RobotSpec spec = r.spec();
+  py::list tubes;
+  for (const ck::TubeSpec& t : spec.tubes) {
+    py::list sections;
+    for (const ck::Section& c : t.sections) sections.append(py::make_tuple(c.length, c.curvature));
+    tubes.append(py::make_tuple(
+        t.name, t.outer_diameter, t.inner_diameter, t.youngs_modulus, t.shear_modulus, sections,
+        t.transmission_length ? py::cast(*t.transmission_length) : py::none(), t.rotation_min,
+        t.rotation_max));
+  }
+  return py::make_tuple(1, spec.name, static_cast<int>(spec.torsion),
+                        spec.cosserat.steps_per_radian, spec.cosserat.max_step,
+                        spec.cosserat.curved_torsion_scale, tubes);
+}
+
+/// The RobotSpec of a pickled robot (robotState); cannula.Error when the state is not one.
+ck::RobotSpec robotSpecOfState(const py::tuple& s) {
+  if (s.size() != 7 || s[0].cast<int>() != 1)
+    throw Error("a pickled Robot: expected the state of this version of cannula");
+  ck::RobotSpec spec;
+  spec.name = s[1].cast<std::string>();
+  const int torsion = s[2].cast<int>();
+  if (torsion < 0 || torsion > static_cast<int>(ck::TorsionModel::Cosserat))
+    throw Error("a pickled Robot: unknown torsion model " + std::to_string(torsion));
+  spec.torsion = static_cast<ck::TorsionModel>(torsion);
+  spec.cosserat.steps_per_radian = s[3].cast<double>();
+  spec.cosserat.max_step = s[4].cast<double>();
+  spec.cosserat.curved_torsion_scale = s[5].cast<double>();
+  for (const py::handle h : s[6].cast<py::list>()) {
+    const py::tuple t = h.cast<py::tuple>();
+    ck::TubeSpec tube;
+    tube.name = t[0].cast<std::string>();
+    tube.outer_diameter = t[1].cast<double>();
+    tube.inner_diameter = t[2].cast<double>();
+    tube.youngs_modulus = t[3].cast<double>();
+    tube.shear_modulus = t[4].cast<double>();
+    for (const py::handle c : t[5].cast<py::list>()) {
+      const py::tuple section = c.cast<py::tuple>();
+      tube.sections.push_back({section[0].cast<double>(), section[1].cast<double>()});
+    }
+    if (!t[6].is_none()) tube.transmission_length = t[6].cast<double>();
+    tube.rotation_min = t[7].cast<double>();
+    tube.rotation_max = t[8].cast<double>();
+    spec.tubes.push_back(std::move(tube));
+  }
+  return spec;
+}
+
+/// A scene's pickled state: Scene::spec() with every file made absolute (so that it resolves
+/// the same from any working directory) and the robot inline (robotState).
+py::tuple sceneState(const ce::Scene& scene) {
+  const cannula::io::SceneSpec spec = scene.spec();
+  py::list entries;
+  for (const cannula::io::SceneEntry& e : spec.environment) {
+    const std::string file = e.file.empty()
+                                 ? std::string()
+                                 : std::filesystem::absolute(e.file).lexically_normal().string();
+    entries.append(py::make_tuple(static_cast<int>(e.type), static_cast<int>(e.role), e.name, file,
+                                  e.length_unit, e.metres_per_unit,
+                                  Eigen::Matrix4d(e.transform.matrix()), Eigen::Vector3d(e.size),
+                                  e.resolution, e.drop_degenerate));
+  }
+  return py::make_tuple(1, spec.source, spec.length_unit, spec.metres_per_unit,
+                        robotState(scene.robot()), Eigen::Matrix4d(spec.world_from_base.matrix()),
+                        entries);
+}
+
+/// What identifies a scene's walls and octrees for the unpickling cache: every entry's fields
+/// and, for a file, its size and modification time (a file changed since is read again).
+std::string environmentKey(const cannula::io::SceneSpec& spec) {
+  std::ostringstream k;
+  k.precision(17);
+  k << spec.source << '\n' << spec.length_unit << ' ' << spec.metres_per_unit << '\n';
+  for (const cannula::io::SceneEntry& e : spec.environment) {
+    k << static_cast<int>(e.type) << ' ' << static_cast<int>(e.role) << ' ' << e.name << '\n'
+      << e.file << '\n'
+      << e.length_unit << ' ' << e.metres_per_unit << ' ' << e.resolution << ' '
+      << e.drop_degenerate << ' ' << e.size.transpose() << ' '
+      << Eigen::Map<const Eigen::Matrix<double, 16, 1>>(e.transform.matrix().data()).transpose();
+    std::error_code ec;
+    if (!e.file.empty()) {
+      k << ' ' << std::filesystem::file_size(e.file, ec) << ' '
+        << std::filesystem::last_write_time(e.file, ec).time_since_epoch().count();
+    }
+    k << '\n';
+  }
+  return k.str();
+}
+
+/// A scene from its pickled state (sceneState). The walls and octrees of the last few
+/// environments unpickled in this process are kept, so that the many tasks a Dask worker
+/// receives with the same scene read its mesh once (keyed by environmentKey); the robot and base
+/// pose are each state's own.
+ScenePtr sceneOfState(const py::tuple& s) {
+  if (s.size() != 7 || s[0].cast<int>() != 1)
+    throw Error("a pickled Scene: expected the state of this version of cannula");
+  cannula::io::SceneSpec spec;
+  spec.source = s[1].cast<std::string>();
+  spec.length_unit = s[2].cast<std::string>();
+  spec.metres_per_unit = s[3].cast<double>();
+  spec.robot = robotSpecOfState(s[4].cast<py::tuple>());
+  const Eigen::Matrix4d pose = s[5].cast<Eigen::Matrix4d>();
+  spec.world_from_base.matrix() = pose;
+  for (const py::handle h : s[6].cast<py::list>()) {
+    const py::tuple t = h.cast<py::tuple>();
+    cannula::io::SceneEntry e;
+    e.type = static_cast<cannula::io::SceneEntry::Type>(t[0].cast<int>());
+    e.role = static_cast<cannula::io::SceneRole>(t[1].cast<int>());
+    e.name = t[2].cast<std::string>();
+    e.file = t[3].cast<std::string>();
+    e.length_unit = t[4].cast<std::string>();
+    e.metres_per_unit = t[5].cast<double>();
+    e.transform.matrix() = t[6].cast<Eigen::Matrix4d>();
+    e.size = t[7].cast<Eigen::Vector3d>();
+    e.resolution = t[8].cast<double>();
+    e.drop_degenerate = t[9].cast<bool>();
+    spec.environment.push_back(std::move(e));
+  }
+  py::gil_scoped_release release;  // meshes may take seconds to read
+  auto robot = std::make_shared<const ck::RobotModel>(*spec.robot);
+  static std::mutex mutex;
+  static std::vector<std::pair<std::string, std::shared_ptr<const ce::Scene>>> cache;
+  constexpr std::size_t kCachedEnvironments = 4;
+  const std::string key = environmentKey(spec);
+  std::shared_ptr<const ce::Scene> walls;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const auto& [k, scene] : cache)
+      if (k == key) walls = scene;
+  }
+  if (!walls) {
+    walls = std::make_shared<const ce::Scene>(spec);
+    std::lock_guard<std::mutex> lock(mutex);
+    if (cache.size() >= kCachedEnvironments) cache.erase(cache.begin());
+    cache.emplace_back(key, walls);
+  }
+  return std::make_shared<ce::Scene>(walls->withRobot(robot).withBase(spec.world_from_base));
 }
 
 // --- forward kinematics ----------------------------------------------------------------------
@@ -414,6 +559,14 @@ cp::ValidityOptions validity(double clearance, double min_margin) {
   return v;
 }
 
+/// The wall-clock budget of a plan from Python (s): `time` when given; else, in the
+/// deterministic mode (iterations > 0), the command line's safety net of an hour, so that the
+/// iterations and not the clock end the query; else `timed` (the call's usual default).
+double planBudget(const std::optional<double>& time, int iterations, double timed) {
+  if (time) return *time;
+  return iterations > 0 ? 3600.0 : timed;
+}
+
 /// The options of run_tasks (and check_task_options): `cannula tasks`' request per task.
 cp::TaskRunOptions taskRunOptions(double time, std::uint64_t seed, int jobs,
                                   const std::string& planner, double tolerance, double clearance,
@@ -501,7 +654,9 @@ PYBIND11_MODULE(_cannula, m) {
 A concentric-tube robot (immutable; share it between threads freely). Load one with
 load_robot(path). Tubes are outermost first. Configurations are per-tube translations p (m:
 the position of the tube's proximal end along the base axis, -length <= p <= 0) and rotations
-alpha (rad) at the base; positions and rotations returned are in the robot's base frame.)doc")
+alpha (rad) at the base; positions and rotations returned are in the robot's base frame.
+Pickles (and copies) exactly: the copy is made from the same description, every number bit for
+bit, and needs no robot file.)doc")
       .def_property_readonly("name", &ck::RobotModel::name, "the robot file's name")
       .def_property_readonly("tube_count", &ck::RobotModel::tubeCount, "number of tubes")
       .def_property_readonly(
@@ -641,6 +796,10 @@ Follows the stable equilibrium along the straight joint motion from start to end
 start (default the untwisted guess), and reports every snap (the followed minimum vanishing).
 Returns the dict of turn_from_rest; samples + 1 equally spaced points are reported (t = 0,
 1/samples, ..., 1).)doc")
+      .def(py::pickle([](const ck::RobotModel& r) { return robotState(r); },
+                      [](const py::tuple& state) {
+                        return std::make_shared<ck::RobotModel>(robotSpecOfState(state));
+                      }))
       .def("_fk_loop_seconds", &fkLoopSeconds, py::arg("translations"), py::arg("rotations"),
            "benchmark helper: seconds the C++ loop of forward_kinematics_batch spends on these "
            "configurations (no numpy conversion)");
@@ -832,7 +991,14 @@ unreachable target is status "not_converged" with the closest configuration foun
   py::class_<ce::Scene, ScenePtr>(m, "Scene", R"doc(
 A robot at a base pose among walls and obstacles (immutable; share it between threads). Lengths
 are SI inside (m); length_unit is the file's display unit. The world frame is the frame of the
-meshes; world_from_base is the robot base's pose in it (4, 4).)doc")
+meshes; world_from_base is the robot base's pose in it (4, 4).
+
+Pickles (for Dask and multiprocessing) by reference to its files: the state holds the robot
+(exactly, as Robot's), the base pose and the environment's entries with their files as absolute
+paths, not the meshes themselves, so the process that unpickles it must see those files at the
+same paths (a shared file system), and reads them again. A process keeps the walls of the last 4
+environments it unpickled (keyed by the entries and the files' sizes and modification times), so
+many tasks sent with the same scene read its mesh once per process.)doc")
       .def_property_readonly(
           "robot",
           [](const ce::Scene& s) { return std::const_pointer_cast<ck::RobotModel>(s.robotPtr()); },
@@ -840,6 +1006,8 @@ meshes; world_from_base is the robot base's pose in it (4, 4).)doc")
       .def_property_readonly(
           "length_unit", &ce::Scene::lengthUnit,
           "the scene file's display unit ('mm', 'm', ...); values in Python are SI")
+      .def(py::pickle([](const ce::Scene& scene) { return sceneState(scene); },
+                      [](const py::tuple& state) { return sceneOfState(state); }))
       .def_property_readonly("has_lumen", &ce::Scene::hasLumen,
                              "whether the scene has a lumen (an airway the robot must stay inside)")
       .def_property_readonly(
@@ -1087,8 +1255,8 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
 
   m.def(
       "plan",
-      [](const ScenePtr& scene, const Eigen::VectorXd& target, double time, std::uint64_t seed,
-         double tolerance, const std::string& planner,
+      [](const ScenePtr& scene, const Eigen::VectorXd& target, const std::optional<double>& time,
+         std::uint64_t seed, double tolerance, const std::string& planner,
          const std::optional<Eigen::VectorXd>& direction, double angle_tolerance,
          const std::optional<Eigen::VectorXd>& start_translation,
          const std::optional<Eigen::VectorXd>& start_rotation, double clearance, double min_margin,
@@ -1103,7 +1271,7 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
           r.target.direction = point3(*direction, "direction");
           r.target.angular_tolerance = angle_tolerance;
         }
-        r.time = time;
+        r.time = planBudget(time, iterations, 1.0);
         r.seed = seed;
         r.planner = planner;
         r.simplify = simplify;
@@ -1128,7 +1296,7 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
         interrupt.rethrow();
         return out;
       },
-      py::arg("scene"), py::arg("target"), py::arg("time") = 1.0, py::arg("seed") = 1,
+      py::arg("scene"), py::arg("target"), py::arg("time") = py::none(), py::arg("seed") = 1,
       py::arg("tolerance") = 1e-3, py::arg("planner") = "deploy", py::arg("direction") = py::none(),
       py::arg("angle_tolerance") = 0.1, py::arg("start_translation") = py::none(),
       py::arg("start_rotation") = py::none(), py::arg("clearance") = 0.2e-3,
@@ -1136,13 +1304,14 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
       py::arg("goal_attempts") = 200, R"doc(
 Plans a snap-free, collision-free motion of the scene's robot from the start (default fully
 retracted; m, rad) until its tip is within `tolerance` (m) of `target` (3,) (world frame, m), as
-`cannula plan` does: `time` s of wall-clock budget for the whole query, `seed` for its random
+`cannula plan` does: `time` s of wall-clock budget for the whole query (default 1; 3600 with
+iterations), `seed` for its random
 numbers, the planner by name (planner_names()), the validity's clearance (m) and min_margin;
 with `direction` (3,) (world frame, any non-zero length) the tip's tangent must also lie within
 angle_tolerance (rad, in (0, pi]) of it. iterations > 0 is the deterministic mode of `cannula
 plan --iterations` (the same answer on any machine and under any load): the goal search ends
 after goal_attempts IK queries, the planner after `iterations` iterations, `time` only a safety
-net. The GIL is released while it plans. Expected outcomes (unreachable
+net (an hour unless given). The GIL is released while it plans. Expected outcomes (unreachable
 target, no path in time, invalid start) are statuses of the PlanResult, with `failure` saying
 why; invalid arguments raise cannula.Error.)doc");
   m.def("planner_names", &cp::plannerNames, "the planners plan() accepts");
@@ -1409,27 +1578,30 @@ tasks (list of Task, SI).)doc");
         "the seed the task `id` gets in a run seeded `seed` (run_tasks, `cannula tasks`)");
   m.def(
       "check_task_options",
-      [](const ScenePtr& scene, const cannula::io::PlanningTask& task, double time,
-         std::uint64_t seed, const std::string& planner, double tolerance, double clearance,
-         double min_margin) {
-        const cp::TaskRunOptions o =
-            taskRunOptions(time, seed, 1, planner, tolerance, clearance, min_margin);
+      [](const ScenePtr& scene, const cannula::io::PlanningTask& task,
+         const std::optional<double>& time, std::uint64_t seed, const std::string& planner,
+         double tolerance, double clearance, double min_margin, int iterations, int goal_attempts) {
+        cp::TaskRunOptions o = taskRunOptions(planBudget(time, iterations, 5.0), seed, 1, planner,
+                                              tolerance, clearance, min_margin);
+        o.request_template.max_iterations = iterations;
+        o.request_template.goal_attempts = goal_attempts;
         cp::requirePlannerName(planner, "planner");
         cp::requireValid(cp::taskRequest(o.request_template, scene->robot(), task), scene->robot());
       },
-      py::arg("scene"), py::arg("task"), py::arg("time") = 5.0, py::arg("seed") = 1,
+      py::arg("scene"), py::arg("task"), py::arg("time") = py::none(), py::arg("seed") = 1,
       py::arg("planner") = "deploy", py::arg("tolerance") = 1e-3, py::arg("clearance") = 0.2e-3,
-      py::arg("min_margin") = 0.05,
+      py::arg("min_margin") = 0.05, py::arg("iterations") = 0, py::arg("goal_attempts") = 200,
       "Raises cannula.Error naming the option when run_tasks would refuse these options for this "
-      "task (time in s, tolerance and clearance in m, as run_tasks); runs nothing. What "
-      "cannula.distributed checks before it submits anything.");
+      "task (time in s, tolerance and clearance in m, iterations and goal_attempts, as "
+      "run_tasks); runs nothing. What cannula.distributed checks before it submits anything.");
   m.def(
       "run_tasks",
-      [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
-         std::uint64_t seed, int jobs, const std::string& planner, double tolerance,
-         double clearance, double min_margin, int iterations, int goal_attempts) {
-        cp::TaskRunOptions o =
-            taskRunOptions(time, seed, jobs, planner, tolerance, clearance, min_margin);
+      [](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks,
+         const std::optional<double>& time, std::uint64_t seed, int jobs,
+         const std::string& planner, double tolerance, double clearance, double min_margin,
+         int iterations, int goal_attempts) {
+        cp::TaskRunOptions o = taskRunOptions(planBudget(time, iterations, 5.0), seed, jobs,
+                                              planner, tolerance, clearance, min_margin);
         o.request_template.max_iterations = iterations;
         o.request_template.goal_attempts = goal_attempts;
         const InterruptPoll interrupt;
@@ -1465,12 +1637,13 @@ tasks (list of Task, SI).)doc");
         }
         return rows;
       },
-      py::arg("scene"), py::arg("tasks"), py::arg("time") = 5.0, py::arg("seed") = 1,
+      py::arg("scene"), py::arg("tasks"), py::arg("time") = py::none(), py::arg("seed") = 1,
       py::arg("jobs") = 0, py::arg("planner") = "deploy", py::arg("tolerance") = 1e-3,
       py::arg("clearance") = 0.2e-3, py::arg("min_margin") = 0.05, py::arg("iterations") = 0,
       py::arg("goal_attempts") = 200, R"doc(
 Plans every task on the scene's airway and robot (its base pose ignored: each task's is used),
-as `cannula tasks` does: from the retracted robot, `time` s per task, each task seeded
+as `cannula tasks` does: from the retracted robot, `time` s per task (default 5; with iterations
+a safety net of 3600, as `cannula tasks --iterations`), each task seeded
 task_seed(seed, id), on `jobs` threads (0: every core), GIL released; tolerance (m) the tip
 target's, clearance (m) and min_margin the validity's; iterations > 0 and goal_attempts as
 plan()'s deterministic mode (`cannula tasks --iterations`). Returns one dict per task,

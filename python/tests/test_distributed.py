@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import cannula
@@ -92,6 +93,56 @@ def test_design_evaluations_equal_the_serial_objective(client):
         assert r["solved"] == e["solved"] and r["score"] == e["score"]
         assert [t["stage"] for t in r["tasks"]] == [t["stage"] for t in e["tasks"]]
     assert results[0]["solved"] >= 1
+
+
+def test_the_deterministic_mode_equals_the_serial_runner_on_slow_workers(client, tmp_path):
+    # Bounded by iterations, not seconds: the answers equal the serial runner's whatever the
+    # workers' load (here the tasks share the workers with busy loops).
+    doc = json.load(open(TASKS))
+    doc["tasks"] = doc["tasks"][:4]
+    doc["mesh"] = os.path.join(os.path.dirname(TASKS), doc["mesh"])
+    small = tmp_path / "four.json"
+    small.write_text(json.dumps(doc))
+    scene, tasks = cannula.task_file_scene(str(small), ROBOT)
+    serial = cannula.run_tasks(scene, tasks, time=3600.0, seed=3, jobs=1, iterations=300,
+                               goal_attempts=40)
+    for r in serial:
+        plan = r.pop("plan")
+        r["trajectory_json"] = plan.trajectory().to_json() if plan.solved else None
+    assert any(r["status"] == "solved" for r in serial)
+    busy = client.map(lambda k: sum(i * i for i in range(3 * 10 ** 6)), range(4), pure=False)
+    futures, _ = cd.submit_plan_tasks(client, str(small), ROBOT, seed=3, iterations=300,
+                                      goal_attempts=40, time=3600.0)
+    rows = cd.gather_in_order(futures, [t.id for t in tasks], progress=False)
+    distributed.wait(busy)
+    for a, b in zip(rows, serial):
+        same(a, b)
+    # plan_tasks's time defaults to the safety net of `cannula tasks` with iterations.
+    rows = cd.plan_tasks(str(small), ROBOT, seed=3, iterations=300, goal_attempts=40,
+                         client=client, progress=False)
+    for a, b in zip(rows, serial):
+        same(a, b)
+    with pytest.raises(cannula.Error, match="goal_attempts"):
+        cd.submit_plan_tasks(client, TASKS, ROBOT, iterations=10, goal_attempts=0)
+
+
+def test_scenes_and_robots_travel_to_workers_by_pickle(client):
+    # A user's own Dask code can send a Scene (by its files) and a Robot (exactly) to workers:
+    # the workers' checks and forward kinematics equal the client's.
+    scene, _ = cannula.task_file_scene(TASKS, ROBOT)
+    t, a = scene.robot.mid_configuration()
+
+    def check(s, t, a):
+        c = s.check(t, a)
+        return c.valid, c.clearance
+
+    def tip(r, t, a):
+        return r.forward_kinematics(t, a).tip_position
+
+    c = scene.check(t, a)
+    assert client.submit(check, scene, t, a, pure=False).result() == (c.valid, c.clearance)
+    np.testing.assert_array_equal(client.submit(tip, scene.robot, t, a, pure=False).result(),
+                                  scene.robot.forward_kinematics(t, a).tip_position)
 
 
 def test_command_line_entry_and_bad_input(tmp_path):

@@ -250,3 +250,31 @@ def test_every_property_and_method_says_what_it_is():
             if bare:
                 missing.append(name + "." + attr)
     assert missing == []
+
+
+def test_robots_pickle_to_the_same_model_bit_for_bit():
+    # Every shipped robot (the three torsion models, rotation limits bounded and unbounded,
+    # transmissions given and defaulted): the copy's FK, Jacobian and margin equal the
+    # original's exactly, and it needs no robot file.
+    import pickle
+
+    for name in ("seed_prototype.yaml", "seed_prototype_cosserat.yaml", "three_tube.yaml",
+                 "bronchial.yaml"):
+        robot = cannula.load_robot(path("environments", "robots", name))
+        copy = pickle.loads(pickle.dumps(robot))
+        assert (copy.name, copy.torsion, copy.tube_names) == (robot.name, robot.torsion,
+                                                              robot.tube_names)
+        np.testing.assert_array_equal(copy.tube_lengths, robot.tube_lengths)
+        for t, a in random_configurations(robot, 3, seed=5, rotation_range=1.0):
+            f, g = robot.forward_kinematics(t, a), copy.forward_kinematics(t, a)
+            assert f.status == g.status == "ok"
+            np.testing.assert_array_equal(f.tip_position, g.tip_position)
+            np.testing.assert_array_equal(f.psi, g.psi)
+            assert f.stability_margin == g.stability_margin
+            np.testing.assert_array_equal(robot.tip_jacobian(t, a), copy.tip_jacobian(t, a))
+        # The limits came along: a rotation beyond a bounded limit is refused by both.
+        t, _ = robot.mid_configuration()
+        a = np.full(robot.tube_count, 100.0)
+        assert robot.check_limits(t, a) == copy.check_limits(t, a)
+    with pytest.raises(cannula.Error, match="pickled Robot"):
+        cannula.Robot.__new__(cannula.Robot).__setstate__((99,))

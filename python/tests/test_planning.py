@@ -367,3 +367,63 @@ def test_the_deterministic_mode_gives_the_clis_plan(bronchial_scene, cli, tmp_pa
     assert rows[0]["status"] == "solved"
     with pytest.raises(cannula.Error, match="goal_attempts"):
         cannula.plan(bronchial_scene, target, iterations=10, goal_attempts=0)
+    # The clock is only a safety net in this mode: an hour unless given (as `cannula plan
+    # --iterations`), so that the iterations end the query; the timed mode keeps its default.
+    import json
+
+    def budget(p):
+        return json.loads(p.trajectory().to_json())["plan"]["time_s"]
+
+    assert budget(cannula.plan(bronchial_scene, target, iterations=300, goal_attempts=20)) == 3600
+    assert budget(cannula.plan(bronchial_scene, target, iterations=300, goal_attempts=20,
+                               time=30.0)) == 30.0
+    assert budget(cannula.plan(bronchial_scene, target, time=5.0)) == 5.0
+    rows = cannula.run_tasks(bronchial_scene, [cannula.Task("t", bronchial_scene.world_from_base,
+                                                            target)], iterations=300,
+                             goal_attempts=20)
+    assert budget(rows[0]["plan"]) == 3600
+
+
+def test_scenes_pickle_by_their_files_from_any_folder(bronchial_scene, tmp_path, monkeypatch):
+    # A pickled scene checks every state as the original does (the same walls, robot and base),
+    # also unpickled from another working directory (its files are named absolutely), and a
+    # scene made by with_base keeps its own base.
+    import pickle
+    import shutil
+
+    pose = np.array(bronchial_scene.world_from_base)
+    pose[:3, 3] += [0.0, 0.0, 0.004]
+    moved = bronchial_scene.with_base(pose)
+    states = [(t, a) for t, a in [bronchial_scene.robot.mid_configuration(),
+                                  bronchial_scene.robot.retracted_configuration()]]
+    t, a = states[0]
+    states.append((t * 0.5, a + 0.3))
+    blobs = [pickle.dumps(s) for s in (bronchial_scene, moved)]
+    monkeypatch.chdir(tmp_path)
+    for original, blob in zip((bronchial_scene, moved), blobs):
+        copy = pickle.loads(blob)
+        np.testing.assert_array_equal(copy.world_from_base, original.world_from_base)
+        assert copy.length_unit == original.length_unit and copy.has_lumen
+        for t, a in states:
+            c, d = original.check(t, a), copy.check(t, a)
+            assert (c.status, c.valid, c.in_collision, c.base_inside) == (d.status, d.valid,
+                                                                        d.in_collision,
+                                                                        d.base_inside)
+            assert c.clearance == d.clearance
+    # A mesh file changed after a scene was unpickled is read again, not taken from the cache.
+    shutil.copy(path("environments", "airways", "bronchial_tree.stl"), tmp_path / "wall.stl")
+    robot = path("environments", "robots", "bronchial.yaml")
+    scene = cannula.parse_scene(
+        "length_unit: mm\nrobot: %s\nenvironment:\n  - {type: mesh, file: wall.stl, role: lumen}\n"
+        % robot, str(tmp_path / "scene.yaml"))
+    t, a = scene.robot.mid_configuration()
+    before = pickle.loads(pickle.dumps(scene)).check(t, a).clearance
+    shutil.copy(path("environments", "airways", "tortuous_tube.stl"), tmp_path / "wall.stl")
+    fresh = cannula.parse_scene(
+        "length_unit: mm\nrobot: %s\nenvironment:\n  - {type: mesh, file: wall.stl, role: lumen}\n"
+        % robot, str(tmp_path / "scene.yaml"))
+    after = pickle.loads(pickle.dumps(scene)).check(t, a)
+    assert before != after.clearance or after.base_inside != scene.check(t, a).base_inside
+    assert after.clearance == fresh.check(t, a).clearance
+    with pytest.raises(cannula.Error, match="pickled Scene"):
+        cannula.Scene.__new__(cannula.Scene).__setstate__((99,))

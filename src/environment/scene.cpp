@@ -123,6 +123,19 @@ Scene::Scene(const io::SceneSpec& spec) {
   setRobot(spec);
   for (const io::SceneEntry& e : spec.environment) addEntry(e, spec.source);
   placeBase(spec.world_from_base);
+  source_ = spec.source;
+  entries_ = std::make_shared<const std::vector<io::SceneEntry>>(spec.environment);
+}
+
+io::SceneSpec Scene::spec() const {
+  io::SceneSpec out;
+  out.source = source_;
+  out.length_unit = length_unit_;
+  out.metres_per_unit = metres_per_unit_;
+  out.robot = robot_->spec();
+  out.world_from_base = world_from_base_;
+  out.environment = *entries_;
+  return out;
 }
 
 /// Builds a scene as its file is parsed (Scene::load): each part as soon as it is read.
@@ -143,6 +156,8 @@ Scene Scene::load(const std::string& path) {
   Builder builder(scene);
   const io::SceneSpec spec = io::loadSceneSpec(path, &builder);
   scene.placeBase(spec.world_from_base);
+  scene.source_ = spec.source;
+  scene.entries_ = std::make_shared<const std::vector<io::SceneEntry>>(spec.environment);
   return scene;
 }
 

@@ -62,6 +62,16 @@ Configuration Configuration::fromVector(const JointVector& q) {
   return c;
 }
 
+RobotSpec RobotModel::spec() const {
+  RobotSpec out;
+  out.name = name_;
+  out.torsion = torsion_;
+  out.cosserat = cosserat_;
+  out.tubes.reserve(tubes_.size());
+  for (const Tube& t : tubes_) out.tubes.push_back(t.spec);
+  return out;
+}
+
 RobotModel::RobotModel(RobotSpec spec)
     : name_(std::move(spec.name)), torsion_(spec.torsion), cosserat_(spec.cosserat) {
   if (torsion_ == TorsionModel::Cosserat) {

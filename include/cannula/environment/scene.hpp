@@ -73,6 +73,13 @@ class Scene {
   /// True when the base frame's origin lies inside a lumen mesh (ray-parity test), or when the
   /// scene declares no lumen.
   bool baseInsideLumen() const { return base_inside_; }
+  /// A description that builds this scene again: its source, length unit, base pose and
+  /// environment entries as read (files as the scene resolved them: relative paths stay
+  /// relative to the working directory of the reading process), and its robot as a description
+  /// in code (spec.robot = robot().spec(), so no robot file is needed). Scene(spec()) reads the
+  /// meshes and octrees from their files again; it equals this scene as long as they are
+  /// unchanged.
+  io::SceneSpec spec() const;
 
  private:
   class Builder;  // builds a scene part by part as its file is parsed (scene.cpp)
@@ -92,6 +99,11 @@ class Scene {
   std::vector<Role> roles_;
   std::vector<OctreeObstacle> octrees_;
   bool base_inside_ = true;
+  /// The scene's name in messages and the entries its walls and octrees were built from (what
+  /// spec() hands back; shared by the scenes withBase and withRobot make).
+  std::string source_ = "<scene>";
+  std::shared_ptr<const std::vector<io::SceneEntry>> entries_ =
+      std::make_shared<const std::vector<io::SceneEntry>>();
 };
 
 /// Whether `point` (world frame, m) lies inside the closed surface `mesh`: the parity of the

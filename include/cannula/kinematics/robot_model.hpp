@@ -188,6 +188,9 @@ class RobotModel {
   int tubeCount() const { return static_cast<int>(tubes_.size()); }
   const Tube& tube(int i) const { return tubes_.at(static_cast<std::size_t>(i)); }
   const std::vector<Tube>& tubes() const { return tubes_; }
+  /// The description this model was built from (SI): RobotModel(spec()) is the same model,
+  /// every derived constant bit for bit (what a copy sent to another process is made from).
+  RobotSpec spec() const;
 
   /// The joint-limit check described in the file comment. Distances are compared with a
   /// tolerance of 1e-12 m. Throws cannula::Error when q has the wrong size or a NaN entry.

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 
 #include "test_helpers.hpp"
@@ -48,7 +49,43 @@ TEST(Snapping, SnapAngleIsBeyondHalfATurn) {
     EXPECT_GT(*a, kPi);
   }
   EXPECT_FALSE(snapRelativeRotation(1.0).has_value());
-  EXPECT_FALSE(snapRelativeRotation(-2.0).has_value());
+  EXPECT_FALSE(snapRelativeRotation(-1.0).has_value());
+  EXPECT_FALSE(snapRelativeRotation(-0.5).has_value());
+  // Opposite curvatures: the |lambda| case half a turn earlier.
+  ASSERT_TRUE(snapRelativeRotation(-2.0).has_value());
+  EXPECT_NEAR(*snapRelativeRotation(-2.0), *snapRelativeRotation(2.0) - kPi, 1e-15);
+}
+
+// Curvatures of opposite signs (lambda < -1): the robot snaps half a turn earlier in the
+// direction its rest minimum folds, and half a turn later the other way; a sweep finds both.
+TEST(Snapping, OppositeCurvaturesSnapHalfATurnFromTheClosedForm) {
+  RobotSpec spec = seedPrototypeSpec();
+  for (Section& c : spec.tubes[1].sections) c.curvature = -c.curvature;
+  const RobotModel model(spec);
+  const Configuration pose = fullOverlap();
+  const TwoTubeBifurcation b = twoTubeBifurcation(model, pose);
+  ASSERT_LT(b.lambda, -1.0);
+  ASSERT_TRUE(b.snap_relative_rotation.has_value());
+  const double c1 = model.tube(0).transmission_stiffness;
+  const double c2 = model.tube(1).transmission_stiffness;
+  std::vector<double> first;
+  for (double turn : {-4.0 * kPi, 4.0 * kPi}) {  // the wire two turns either way
+    Configuration end = pose;
+    end.rotation << 0.0, turn;
+    const PathResult path = followPath(model, pose, turnFromRest(model, pose).final_psi, end);
+    ASSERT_EQ(path.status, PathStatus::Completed);
+    ASSERT_GE(path.snaps.size(), 1u);
+    const SnapEvent& snap = path.snaps.front();
+    first.push_back(std::abs(relative(snap.at)));
+    // The Hessian is singular there, and the fold's D_psi is the closed form's up to sign.
+    const double dpsi = snap.psi_before[0] - snap.psi_before[1];
+    EXPECT_NEAR((c1 * c2 + (c1 + c2) * b.interaction_weight * std::cos(dpsi)) / (c1 * c2), 0.0,
+                1e-3);
+    EXPECT_NEAR(std::abs(std::remainder(dpsi, 2.0 * kPi)), std::abs(*b.snap_relative_angle), 0.02);
+  }
+  std::sort(first.begin(), first.end());
+  EXPECT_NEAR(first[0], *b.snap_relative_rotation, 1e-3 * kDeg);
+  EXPECT_NEAR(first[1], *b.snap_relative_rotation + 2.0 * kPi, 1e-3 * kDeg);
 }
 
 TEST(Snapping, NoSnapBelowTheCessationOverlap) {

@@ -305,13 +305,22 @@ int runBifurcation(const BifurcationArgs& a) {
                     : std::string("none (beta is 0: no overlap makes the pair snap)"))
             << '\n'
             << "interaction weight (N m/rad): " << fmt(b.interaction_weight) << '\n'
-            << "snap at relative rotation (outer minus inner): "
-            << (b.snap_relative_rotation
-                    ? fmt(toDegrees(*b.snap_relative_rotation)) + " deg turning the outer tube " +
-                          "ahead of the inner one, -" + fmt(toDegrees(*b.snap_relative_rotation)) +
-                          " deg turning it behind (as sweep reports it)"
-                    : std::string("none (lambda <= 1)"))
-            << '\n';
+            << "snap at relative rotation (outer minus inner): ";
+  if (!b.snap_relative_rotation) {
+    std::cout << "none (|lambda| <= 1)\n";
+  } else if (b.lambda > 0.0) {
+    std::cout << fmt(toDegrees(*b.snap_relative_rotation)) << " deg turning the outer tube "
+              << "ahead of the inner one, -" << fmt(toDegrees(*b.snap_relative_rotation))
+              << " deg turning it behind (as sweep reports it)\n";
+  } else {
+    // Opposite curvatures: the untwisted state is unstable; at rest the robot holds one of two
+    // twisted minima, mirror images, and which one decides the direction of the nearer snap.
+    const double near = toDegrees(*b.snap_relative_rotation);
+    std::cout << fmt(near) << " deg turning one way, " << fmt(near + 360.0)
+              << " deg the other (opposite curvatures, lambda < -1: the untwisted state is "
+              << "unstable, and at rest the robot holds one of two mirror-image twisted minima; "
+              << "the nearer snap lies the way that minimum folds)\n";
+  }
   return kExitOk;
 }
 

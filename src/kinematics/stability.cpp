@@ -60,8 +60,12 @@ const char* toString(PathStatus status) {
 }
 
 std::optional<double> snapRelativeRotation(double lambda) {
-  if (!(lambda > 1.0)) return std::nullopt;
-  return std::acos(-1.0 / lambda) + std::sqrt(lambda * lambda - 1.0);
+  // lambda < 0 (opposite curvatures) is the |lambda| case shifted by half a turn: with
+  // D_psi = phi + pi, D_alpha - pi = phi + |lambda| sin(phi).
+  const double m = std::abs(lambda);
+  if (!(m > 1.0)) return std::nullopt;
+  const double fold = std::acos(-1.0 / m) + std::sqrt(m * m - 1.0);
+  return lambda > 0.0 ? fold : fold - kPi;
 }
 
 TwoTubeBifurcation twoTubeBifurcation(const RobotModel& model, const Configuration& q) {
@@ -85,7 +89,9 @@ TwoTubeBifurcation twoTubeBifurcation(const RobotModel& model, const Configurati
     b.cessation_overlap = std::numeric_limits<double>::infinity();
   }
   b.snap_relative_rotation = snapRelativeRotation(b.lambda);
-  if (b.snap_relative_rotation) b.snap_relative_angle = std::acos(-1.0 / b.lambda);
+  if (b.snap_relative_rotation)
+    b.snap_relative_angle =
+        b.lambda > 0.0 ? std::acos(-1.0 / b.lambda) : -std::acos(-1.0 / b.lambda);
   return b;
 }
 

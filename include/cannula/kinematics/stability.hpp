@@ -25,13 +25,18 @@ struct TwoTubeBifurcation {
   double lambda = 0.0;              ///< dimensionless
   /// 1/m; NaN when the tubes have no curved overlap (beta is then undefined).
   double beta = 0.0;
-  /// m; the curved overlap below which lambda <= 1; +inf when beta is 0 or undefined.
+  /// m; the curved overlap below which |lambda| <= 1; +inf when beta is 0 or undefined.
   double cessation_overlap = 0.0;
   /// The relative input rotation D_alpha (rad) at which the robot, turned from D_alpha = 0,
-  /// snaps: arccos(-1/lambda) + sqrt(lambda^2 - 1). Empty when lambda <= 1 (no snap; also when
-  /// lambda < 0, i.e. the curvatures have opposite signs and the untwisted state is the top).
+  /// first snaps. lambda > 1: arccos(-1/lambda) + sqrt(lambda^2 - 1), in either direction
+  /// (always more than pi). lambda < -1 (curvatures of opposite signs): the same expression of
+  /// |lambda| less pi; the untwisted state is then unstable and at rest the robot holds one of
+  /// two twisted minima; turned the way that minimum folds it snaps at this rotation, turned
+  /// the other way at this plus 2 pi. Empty when |lambda| <= 1 (no snap).
   std::optional<double> snap_relative_rotation;
-  /// D_psi at the snap (rad): arccos(-1/lambda). Empty when there is no snap.
+  /// D_psi just before that snap (rad): arccos(-1/lambda) for lambda > 1, -arccos(1/|lambda|)
+  /// for lambda < -1 (its sign that of the minimum's branch: turning positively from the
+  /// minimum whose fold lies ahead). Empty when there is no snap.
   std::optional<double> snap_relative_angle;
 };
 
@@ -39,7 +44,8 @@ struct TwoTubeBifurcation {
 /// within the joint limits (only the translations matter).
 TwoTubeBifurcation twoTubeBifurcation(const RobotModel& model, const Configuration& q);
 
-/// D_alpha* (rad) for a given lambda; empty when lambda <= 1.
+/// D_alpha* (rad) for a given lambda, as TwoTubeBifurcation::snap_relative_rotation; empty
+/// when |lambda| <= 1.
 std::optional<double> snapRelativeRotation(double lambda);
 
 /// Options for following the equilibrium along a straight joint path q(t) = q0 + t (q1 - q0).

@@ -191,6 +191,8 @@ TEST(DesignSpaceFile, ReadsAndRefusesTipArcs) {
                        "    curvature: [5, 80]\n    curved_length: [40, 40]\n", ""),
               "tubes[0].tip_arc: a tip arc needs a tube that may be curved");
   expectError(oneTubeWithTipArc(arc + "      twist: 1\n"), "tubes[0].tip_arc.twist: unknown key");
+  expectError(replaced(oneTubeWithTipArc(arc), "[-180, 180]", "[10, 180]"),
+              "tubes[0].rotation_limits_deg: expected a range that contains 0");
   expectError(oneTubeWithTipArc("    tip_arc: [1, 2]\n"), "tubes[0].tip_arc: expected a map");
   expectError(oneTubeWithTipArc(replaced(arc, "[-60, 40]", "[40, -60]")),
               "tubes[0].tip_arc.curvature: expected min <= max");

@@ -186,6 +186,12 @@ TEST(RobotModel, RefusesInvalidPhysicsNamingTheTube) {
   s.tubes[0].sections = {{0.1, 5.0}};  // curved from the proximal end, no transmission length
   s.tubes[1].sections = {{0.2, 5.0}};
   expectRefused(s, "transmission_length");
+  s = seedPrototypeSpec();
+  s.tubes[0].rotation_min = 0.2;  // a range without the untwisted rest
+  s.tubes[0].rotation_max = 6.0;
+  expectRefused(s, "contains 0");
+  s.tubes[0].rotation_min = 0.0;  // ... at its edge it holds
+  EXPECT_NO_THROW(RobotModel{s});
   expectRefused(RobotSpec{}, "at least one tube");
 }
 

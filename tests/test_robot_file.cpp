@@ -593,6 +593,13 @@ std::vector<Refusal> refusals() {
        "tubes[1].rotation_limits_deg", "min <= max"},
       {"RotationLimitNotANumber", edited("[-1080, 1080]", "[-1080, lots]"),
        "tubes[1].rotation_limits_deg[1]", "expected a number"},
+      // Every state is turned from rest (rotation 0): a range without 0 has no state.
+      {"RotationLimitsWithoutZero", edited("[-1080, 1080]", "[10, 350]"),
+       "tubes[1].rotation_limits_deg",
+       "contains 0 (the untwisted rest every state is turned "
+       "from), got [10, 350]"},
+      {"RotationLimitsBelowZero", edited("[-1080, 1080]", "[-90, -0.5]"),
+       "tubes[1].rotation_limits_deg", "got [-90, -0.5]"},
       // The document as a whole.
       {"SyntaxError", "name: r\ntubes: [1, 2\nlength_unit: mm\n", "", "YAML syntax error"},
       {"TopLevelSequence", "- name: r\n", "", "at the top level, got a sequence"},

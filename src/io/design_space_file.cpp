@@ -199,6 +199,11 @@ class Parser : public detail::StrictYaml {
       if (!(p.first.value <= p.second.value))
         fail(f.path("rotation_limits_deg"),
              "expected min <= max, got [" + p.first.text + ", " + p.second.text + "]");
+      if (!(p.first.value <= 0.0 && p.second.value >= 0.0))
+        fail(f.path("rotation_limits_deg"),
+             "expected a range that contains 0 (the untwisted rest every state is turned from), "
+             "got [" +
+                 p.first.text + ", " + p.second.text + "]");
       t.rotation_min = p.first.value * kRadiansPerDegree;
       t.rotation_max = p.second.value * kRadiansPerDegree;
     }

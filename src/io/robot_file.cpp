@@ -212,6 +212,12 @@ class Parser : public detail::StrictYaml {
       if (!(lo.value <= hi.value)) {
         fail(rpath, "expected min <= max, got [" + lo.text + ", " + hi.text + "]");
       }
+      if (!(lo.value <= 0.0 && hi.value >= 0.0)) {
+        fail(rpath,
+             "expected a range that contains 0 (the untwisted rest every state is turned "
+             "from), got [" +
+                 lo.text + ", " + hi.text + "]");
+      }
       tube.rotation_min = lo.value * (kPi / 180.0);
       tube.rotation_max = hi.value * (kPi / 180.0);
     }

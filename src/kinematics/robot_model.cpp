@@ -136,6 +136,15 @@ RobotModel::RobotModel(RobotSpec spec)
         << t.rotation_max << "] rad";
       throw Error(s.str());
     }
+    if (!(t.rotation_min <= 0.0 && t.rotation_max >= 0.0)) {
+      // Every state is the one reached by turning the tubes from rest (all rotations 0): a range
+      // without 0 leaves no state the model can reach.
+      std::ostringstream s;
+      s << label << " rotation limits: expected a range that contains 0 (the untwisted rest "
+        << "every state is turned from), got [" << t.rotation_min << ", " << t.rotation_max
+        << "] rad";
+      throw Error(s.str());
+    }
     const double d4o = std::pow(t.outer_diameter, 4);
     const double d4i = std::pow(t.inner_diameter, 4);
     const double second_moment = kPi / 64.0 * (d4o - d4i);

@@ -33,8 +33,8 @@
 /// transmission_length (> 0). Optional: strain_limit (> 0, default 0.06); per tube curvature and
 /// curved_length ([min, max] with 0 <= min <= max; required when curved: true, and then
 /// curvature max > 0; when curved: false both must be absent or [0, 0]), rotation_limits_deg
-/// ([min, max], min <= max), tip_arc (a map of curvature, [min, max] with min <= max, finite, and
-/// length, [min, max] with 0 < min <= max and min at most the longest tube; only when curved:
+/// ([min, max], min <= 0 <= max), tip_arc (a map of curvature, [min, max] with min <= max, finite,
+/// and length, [min, max] with 0 < min <= max and min at most the longest tube; only when curved:
 /// true). Consistency: each length maximum must be at least 0.1 mm above that of
 /// the tube around it (the search makes an inner tube at least 0.1 mm longer than its outer), and
 /// the catalogue must hold a chain of tubes().size() sizes that nest with the gap.

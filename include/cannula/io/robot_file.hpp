@@ -30,7 +30,8 @@
 /// G = E / (2 (1 + nu))) and shear_modulus (> 0), and sections (at least one), each with
 /// length (> 0) and curvature (any sign; 0 for straight). Optional per tube:
 /// transmission_length (> 0; required under `torsion: transmission` or `cosserat` when the first
-/// section is curved) and rotation_limits_deg ([min, max], finite, min <= max; omit for unbounded).
+/// section is curved) and rotation_limits_deg ([min, max], finite, min <= 0 <= max: every state is
+/// turned from the untwisted rest; omit for unbounded).
 /// Optional at the top level with `torsion: cosserat` only: cosserat, a map of the integrator
 /// settings (kinematics::CosseratSettings): steps_per_radian (>= 1, default 15) and max_step
 /// (> 0, length_unit, default 10 mm). Under the Cosserat model a transmission may not be shorter

@@ -177,7 +177,8 @@ class RobotModel {
   /// not positive under the transmission or Cosserat model; under the Cosserat model, a
   /// transmission is shorter than the tube's straight sections before its first curve (the
   /// transmission ends where the curve begins), or a Cosserat setting is out of range; a
-  /// rotation range is empty.
+  /// rotation range is empty or does not contain 0 (every state is reached by turning the tubes
+  /// from rest, all rotations 0).
   explicit RobotModel(RobotSpec spec);
 
   const std::string& name() const { return name_; }

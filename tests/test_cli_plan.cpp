@@ -129,6 +129,46 @@ TEST_F(CliPlan, ValidateSpeaksTheScenesUnits) {
   EXPECT_NE(m.find("by 0.572958 deg"), std::string::npos) << m;
 }
 
+TEST_F(CliPlan, ValidateChecksAgainstWhatTheFileWasMadeWith) {
+  // Timed with twice the default speed and acceleration and planned with a 0.3 mm clearance:
+  // validate takes the file's limits and its record's clearance unless told otherwise.
+  const std::string out = (dir_ / "fast.json").string();
+  ASSERT_EQ(
+      runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "5000",
+               "--clearance", "0.3", "--max-speed", "20", "--max-acceleration", "40",
+               "--max-rotation-speed", "180", "--max-rotation-acceleration", "360", "--out", out})
+          .value("status", ""),
+      "solved");
+  const json v = runJson({"validate", "--scene", kScene, "--trajectory", out});
+  ASSERT_TRUE(v.value("valid", false)) << v.dump(1);
+  const json& used = v["checked_against"];
+  EXPECT_DOUBLE_EQ(used["clearance"].get<double>(), 0.3);
+  EXPECT_DOUBLE_EQ(used["max_speed"].get<double>(), 20.0);
+  EXPECT_DOUBLE_EQ(used["max_acceleration"].get<double>(), 40.0);
+  EXPECT_DOUBLE_EQ(used["min_margin"].get<double>(), 0.05);
+  EXPECT_EQ(used["source"]["clearance"], "file");
+  EXPECT_EQ(used["source"]["max_speed"], "file");
+  // The plan's default limits, given as options, find it too fast (it was timed for 20 mm/s).
+  const json slow = runJson({"validate", "--scene", kScene, "--trajectory", out, "--max-speed",
+                             "10", "--max-acceleration", "20", "--max-rotation-speed", "90",
+                             "--max-rotation-acceleration", "180"},
+                            kInvalid);
+  EXPECT_NE(slow["status"].get<std::string>().find("limit"), std::string::npos) << slow.dump(1);
+  EXPECT_EQ(slow["checked_against"]["source"]["max_acceleration"], "option");
+  // A record asking for more clearance than the path keeps is held to it.
+  json f = json::parse(readWholeFile(out));
+  const double kept = f["summary"]["min_clearance_m"].get<double>();
+  f["plan"]["clearance_m"] = kept + 0.1e-3;
+  const std::string strict = write("strict.json", f.dump()).string();
+  const json held = runJson({"validate", "--scene", kScene, "--trajectory", strict}, kInvalid);
+  EXPECT_FALSE(held.value("valid", true));
+  EXPECT_NEAR(held["checked_against"]["clearance"].get<double>(), 1e3 * kept + 0.1, 1e-9);
+  // ... and an option below it accepts the path again.
+  EXPECT_TRUE(
+      runJson({"validate", "--scene", kScene, "--trajectory", strict, "--clearance", "0.25"})
+          .value("valid", false));
+}
+
 TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
   // The scene, its robot and mesh copied, so that one can change after planning.
   const fs::path airways = fs::path(CANNULA_SOURCE_DIR) / "environments" / "airways";

@@ -1318,11 +1318,20 @@ why; invalid arguments raise cannula.Error.)doc");
 
   m.def(
       "validate",
-      [](const ScenePtr& scene, py::object trajectory, double clearance, double min_margin,
-         double speed, double acc, double rspeed, double racc) {
+      [](const ScenePtr& scene, py::object trajectory, const std::optional<double>& clearance,
+         const std::optional<double>& min_margin, const std::optional<double>& speed,
+         const std::optional<double>& acc, const std::optional<double>& rspeed,
+         const std::optional<double>& racc) {
         cp::Trajectory t = trajectoryArgument(trajectory);
-        const cp::ValidityOptions v = validity(clearance, min_margin);
-        const cp::JointLimits l = jointLimits(speed, acc, rspeed, racc);
+        // As `cannula validate`: what is not given is what the trajectory was made with (its
+        // limits; its record's clearance, margin and capsule length, else plan's defaults).
+        cp::ValidityOptions v = t.record ? t.record->validity : cp::ValidityOptions{};
+        if (clearance) v.clearance = *clearance;
+        if (min_margin) v.min_margin = *min_margin;
+        const cp::JointLimits l = jointLimits(speed.value_or(t.limits.translation_speed),
+                                              acc.value_or(t.limits.translation_acceleration),
+                                              rspeed.value_or(t.limits.rotation_speed),
+                                              racc.value_or(t.limits.rotation_acceleration));
         cp::TrajectoryCheck c;
         {
           py::gil_scoped_release release;
@@ -1340,14 +1349,15 @@ why; invalid arguments raise cannula.Error.)doc");
         d["min_margin"] = checked ? py::cast(c.path.min_margin) : py::none();
         return py::module_::import("types").attr("SimpleNamespace")(**d);
       },
-      py::arg("scene"), py::arg("trajectory"), py::arg("clearance") = 0.2e-3,
-      py::arg("min_margin") = 0.05, py::arg("max_speed") = 10e-3,
-      py::arg("max_acceleration") = 20e-3, py::arg("max_rotation_speed") = 1.5707963267948966,
-      py::arg("max_rotation_acceleration") = 3.141592653589793, R"doc(
+      py::arg("scene"), py::arg("trajectory"), py::arg("clearance") = py::none(),
+      py::arg("min_margin") = py::none(), py::arg("max_speed") = py::none(),
+      py::arg("max_acceleration") = py::none(), py::arg("max_rotation_speed") = py::none(),
+      py::arg("max_rotation_acceleration") = py::none(), R"doc(
 Re-checks a trajectory (a Trajectory or the path of a trajectory JSON file) against the scene,
 independently of how it was made, as `cannula validate` does: joint names, limits, speeds and
-accelerations (m/s, m/s^2, rad/s, rad/s^2), the snap-free motion with clearance (m) and
-min_margin, and the recorded states. Returns an object with status ("valid", "joint_mismatch",
+accelerations (m/s, m/s^2, rad/s, rad/s^2; default the limits the trajectory was timed with),
+the snap-free motion with clearance (m) and min_margin (default those of its recorded query,
+else 0.2 mm and 0.05), and the recorded states. Returns an object with status ("valid", "joint_mismatch",
 "malformed", "outside_joint_limits", "speed_limit", "acceleration_limit", "invalid_motion",
 "state_mismatch", "target_missed"), valid, message, waypoint (the first failing one, -1),
 min_clearance (m) and min_margin over the checked motion (None when the check stopped before the

@@ -101,6 +101,16 @@ def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, t
     assert not v.valid and v.status in ("speed_limit", "acceleration_limit")
     # Refused before the motion was checked: no clearance or margin is made up for it.
     assert v.min_clearance is None and v.min_margin is None
+    # What is not given is what the file was made with, as on the command line: a record asking
+    # for more clearance than the path keeps fails, an explicit clearance overrides it.
+    doc = json.loads(mine.read_text())
+    doc["plan"]["clearance_m"] = doc["summary"]["min_clearance_m"] + 0.1e-3
+    strict = tmp_path / "strict.json"
+    strict.write_text(json.dumps(doc))
+    assert not cannula.validate(bronchial_scene, str(strict)).valid
+    assert cannula.validate(bronchial_scene, str(strict), clearance=0.2e-3).valid
+    code, jv = cli("validate", "--scene", SCENE, "--trajectory", str(strict), expect=(8,))
+    assert not jv["valid"] and jv["checked_against"]["source"]["clearance"] == "file"
     # A Trajectory pickles and copies exactly (through its JSON document); paths may be Paths.
     import copy
     import pickle

@@ -41,19 +41,25 @@ struct LimitArgs {
   std::string speed, acceleration, rotation_speed, rotation_acceleration;
 };
 
-void addLimitOptions(CLI::App* sub, LimitArgs& a) {
+/// The --max-* options; `of_file` (validate): their defaults are the trajectory file's own.
+void addLimitOptions(CLI::App* sub, LimitArgs& a, bool of_file = false) {
+  const auto d = [of_file](const char* plan_default) {
+    return std::string("; default ") +
+           (of_file ? "the limits the file was timed with" : plan_default) + ")";
+  };
   sub->add_option("--max-speed", a.speed,
-                  "largest translation speed per tube (length unit/s; default 10 mm/s)");
+                  "largest translation speed per tube (length unit/s" + d("10 mm/s"));
   sub->add_option("--max-acceleration", a.acceleration,
-                  "largest translation acceleration per tube (length unit/s^2; default 20 mm/s^2)");
+                  "largest translation acceleration per tube (length unit/s^2" + d("20 mm/s^2"));
   sub->add_option("--max-rotation-speed", a.rotation_speed,
-                  "largest rotation speed per tube (deg/s; default 90)");
+                  "largest rotation speed per tube (deg/s" + d("90"));
   sub->add_option("--max-rotation-acceleration", a.rotation_acceleration,
-                  "largest rotation acceleration per tube (deg/s^2; default 180)");
+                  "largest rotation acceleration per tube (deg/s^2" + d("180"));
 }
 
-planning::JointLimits parseLimits(const LimitArgs& a, const LengthScale& scale) {
-  planning::JointLimits l;
+/// The --max-* options over `l` (the defaults unless given): what is given replaces it.
+planning::JointLimits parseLimits(const LimitArgs& a, const LengthScale& scale,
+                                  planning::JointLimits l = {}) {
   const auto length = [&](const std::string& text, const char* option, double& out) {
     if (text.empty()) return;
     const Number n = parsePositive(text, option);
@@ -69,10 +75,11 @@ planning::JointLimits parseLimits(const LimitArgs& a, const LengthScale& scale) 
   return l;
 }
 
-/// The validity options from --clearance (length unit) and --min-margin.
+/// The validity options from --clearance (length unit) and --min-margin over `v` (the defaults
+/// unless given): what is given replaces it.
 planning::ValidityOptions parseValidity(const std::string& clearance, const std::string& min_margin,
-                                        const LengthScale& scale) {
-  planning::ValidityOptions v;
+                                        const LengthScale& scale,
+                                        planning::ValidityOptions v = {}) {
   if (!clearance.empty()) {
     const Number c = parseFinite(clearance, "--clearance", "");
     if (c.value < 0.0) throw Error("--clearance: expected a number >= 0, got '" + c.text + "'");
@@ -321,9 +328,14 @@ int runValidate(const ValidateArgs& a) {
   const environment::Scene scene = environment::Scene::load(a.scene);
   const LengthScale scale = LengthScale::of(scene.lengthUnit(), a.scene + ": length_unit");
   warn(environment::sceneWarnings(scene, scale.unit, scale.metres));
-  const planning::ValidityOptions validity = parseValidity(a.clearance, a.min_margin, scale);
-  const planning::JointLimits limits = parseLimits(a.limits, scale);
   const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
+  // What the file was made with is what it is checked against, unless an option says otherwise:
+  // its own speed and acceleration limits, and the clearance, margin and capsule length of its
+  // recorded query (files without a record: the defaults of plan).
+  const planning::ValidityOptions validity =
+      parseValidity(a.clearance, a.min_margin, scale,
+                    t.record ? t.record->validity : planning::ValidityOptions{});
+  const planning::JointLimits limits = parseLimits(a.limits, scale, t.limits);
   // Inputs changed since planning: a warning (the scene given is what is checked against).
   warn(planning::recordedFileChanges(t));
   const planning::TrajectoryCheck c = planning::validateTrajectory(scene, t, validity, limits);
@@ -338,6 +350,28 @@ int runValidate(const ValidateArgs& a) {
             {"waypoints", t.waypoints.size()},
             {"duration_s", t.duration},
             {"target_checked", t.record.has_value()}};
+  // What it was checked against, and where each came from ("option", or "file": the
+  // trajectory's limits and its record's validity; "default" without a record).
+  const char* from_record = t.record ? "file" : "default";
+  const auto source = [&](const std::string& option, const char* otherwise) {
+    return option.empty() ? otherwise : "option";
+  };
+  j["checked_against"] = {
+      {"clearance", number(scale.fromMetres(validity.clearance))},
+      {"min_margin", number(validity.min_margin)},
+      {"max_capsule_length", number(scale.fromMetres(validity.max_capsule_length))},
+      {"max_speed", number(scale.fromMetres(limits.translation_speed))},
+      {"max_acceleration", number(scale.fromMetres(limits.translation_acceleration))},
+      {"max_rotation_speed_deg", number(toDegrees(limits.rotation_speed))},
+      {"max_rotation_acceleration_deg", number(toDegrees(limits.rotation_acceleration))},
+      {"source",
+       {{"clearance", source(a.clearance, from_record)},
+        {"min_margin", source(a.min_margin, from_record)},
+        {"max_capsule_length", from_record},
+        {"max_speed", source(a.limits.speed, "file")},
+        {"max_acceleration", source(a.limits.acceleration, "file")},
+        {"max_rotation_speed_deg", source(a.limits.rotation_speed, "file")},
+        {"max_rotation_acceleration_deg", source(a.limits.rotation_acceleration, "file")}}}};
   if (c.path.valid() && !c.path.checked.empty()) {
     j["min_clearance"] = number(scale.fromMetres(c.path.min_clearance));
     j["min_margin"] = number(c.path.min_margin);
@@ -393,8 +427,10 @@ std::string planFooter() {
 
 std::string validateFooter() {
   return "Checks: robot and joint names, joint limits, speeds and accelerations (the --max-* "
-         "limits, default as for plan), the snap-free motion check along the waypoints from the "
-         "first one's canonical state (snap, margin, clearance, base inside), and the recorded "
+         "limits; default the limits the file was timed with), the snap-free motion check along "
+         "the waypoints from the first one's canonical state (snap, margin, clearance, base "
+         "inside; clearance, margin and capsule length default to those of the file's recorded "
+         "query, else to plan's; JSON checked_against says which were used), and the recorded "
          "psi and tip against recomputation, and, when the file records its query (files "
          "written by cannula plan do), that the last waypoint reaches the recorded target "
          "(target_missed otherwise; JSON target_checked says whether it was checked). A recorded "
@@ -479,10 +515,12 @@ void registerPlanCommands(CLI::App& app, Action& action) {
     sub->add_option("--trajectory", args->trajectory, "trajectory file (JSON, from cannula plan)")
         ->required();
     sub->add_option("--clearance", args->clearance,
-                    "required clearance from the walls (length unit; default 0.2 mm)");
+                    "required clearance from the walls (length unit; default the file's recorded "
+                    "clearance, else 0.2 mm)");
     sub->add_option("--min-margin", args->min_margin,
-                    "smallest stability margin accepted (0 to 1; default 0.05)");
-    addLimitOptions(sub, args->limits);
+                    "smallest stability margin accepted (0 to 1; default the file's recorded "
+                    "margin, else 0.05)");
+    addLimitOptions(sub, args->limits, true);
     sub->add_flag("--json", args->json, kJsonHelp);
     sub->callback([args, &action] { action = [args] { return runValidate(*args); }; });
   }

@@ -142,16 +142,23 @@ int main(int argc, char** argv) {
       std::string(CANNULA_SOURCE_DIR) + "/environments/airways/bronchial_tree_centreline.csv";
   std::string out =
       std::string(CANNULA_SOURCE_DIR) + "/environments/airways/bronchial_tree_tasks.json";
-  for (int i = 1; i + 1 < argc; i += 2) {
+  // Every argument is an option with its value; anything else (--help, a lone option, a stray
+  // word) prints the usage and writes nothing, since the default output is the shipped file.
+  const char* usage =
+      "usage: make_tasks [--centreline CSV] [--out JSON]\n"
+      "  writes the synthetic tree's task file (default: the shipped "
+      "environments/airways/bronchial_tree_tasks.json, from its centreline)\n";
+  for (int i = 1; i < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--centreline")
-      csv = argv[i + 1];
-    else if (a == "--out")
-      out = argv[i + 1];
-    else {
-      std::cerr << "usage: make_tasks [--centreline CSV] [--out JSON]\n";
+    if (a == "--help" || a == "-h") {
+      std::cout << usage;
+      return 0;
+    }
+    if (i + 1 >= argc || (a != "--centreline" && a != "--out")) {
+      std::cerr << usage;
       return 2;
     }
+    (a == "--centreline" ? csv : out) = argv[i + 1];
   }
   try {
     const std::vector<Segment> segs = readCentreline(csv);

@@ -6,6 +6,7 @@
 #include <sstream>
 #include <utility>
 
+#include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/primitives.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/io/robot_file.hpp"
@@ -154,6 +155,34 @@ TEST_F(SceneFiles, ASceneRebuiltFromItsSpecChecksAlike) {
   ASSERT_TRUE(swapped.spec().robot.has_value());
   EXPECT_EQ(swapped.spec().robot->name, "three-tube");
   EXPECT_EQ(swapped.spec().robot->tubes.size(), 3u);
+}
+
+TEST_F(SceneFiles, DroppedDegenerateTrianglesAreCountedAndReported) {
+  // Two zero-area triangles (a repeated vertex) in the lumen: refused without drop_degenerate;
+  // with it they are removed, counted, and every command's warnings say so.
+  TriangleMesh lumen = cylinderMesh(60e-3, 200e-3, 32, 2, true);
+  for (auto& v : lumen.vertices) v.z() -= 50e-3;
+  lumen.triangles.push_back({0, 0, 1});
+  lumen.triangles.push_back({2, 3, 3});
+  writeStl("lumen.stl", lumen);
+  EXPECT_THROW(
+      Scene::load(writeScene(
+          "environment:\n  - {type: mesh, file: lumen.stl, length_unit: mm, role: lumen}\n")),
+      Error);
+  const Scene scene = Scene::load(writeScene(
+      "environment:\n  - {type: mesh, file: lumen.stl, length_unit: mm, role: lumen, "
+      "drop_degenerate: true}\n  - {type: box, size: [1, 1, 1], pose: {position: [0, 40, 60]}, "
+      "role: obstacle}\n"));
+  ASSERT_EQ(scene.degenerateDropped().size(), 2u);
+  EXPECT_EQ(scene.degenerateDropped()[0], 2u);
+  EXPECT_EQ(scene.degenerateDropped()[1], 0u);
+  EXPECT_EQ(scene.walls()[0].mesh().triangles.size(), lumen.triangles.size() - 2);
+  const std::vector<std::string> w = sceneWarnings(scene, "mm", 1e-3);
+  const auto said = std::count_if(w.begin(), w.end(), [](const std::string& m) {
+    return m.find("environment[0]: 2 degenerate triangles (zero area) dropped") !=
+           std::string::npos;
+  });
+  EXPECT_EQ(said, 1) << (w.empty() ? std::string("no warnings") : w.front());
 }
 
 TEST_F(SceneFiles, BoxObstacleInTheWayCollides) {

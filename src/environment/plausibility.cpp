@@ -50,6 +50,15 @@ std::vector<std::string> robotWarnings(const kinematics::RobotModel& model, cons
 std::vector<std::string> sceneWarnings(const Scene& scene, const std::string& unit,
                                        double metres_per_unit) {
   std::vector<std::string> out = robotWarnings(scene.robot(), unit, metres_per_unit);
+  // What drop_degenerate removed: the mesh checked is not the file's.
+  for (std::size_t i = 0; i < scene.walls().size() && i < scene.degenerateDropped().size(); ++i) {
+    if (const std::size_t n = scene.degenerateDropped()[i]; n > 0) {
+      std::ostringstream s;
+      s << scene.walls()[i].name() << ": " << n << " degenerate triangle" << (n == 1 ? "" : "s")
+        << " (zero area) dropped from the mesh file (drop_degenerate)";
+      out.push_back(s.str());
+    }
+  }
   double longest = 0.0;
   for (const kinematics::Tube& t : scene.robot().tubes()) longest = std::max(longest, t.length);
   if (!(longest > 0.0)) return out;

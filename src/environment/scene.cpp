@@ -51,13 +51,15 @@ void Scene::addEntry(const io::SceneEntry& e, const std::string& source) {
       options.metres_per_unit = e.metres_per_unit;
       options.transform = e.transform;
       options.drop_degenerate = e.drop_degenerate;
+      MeshInfo info;
       try {
-        walls_.emplace_back(loadMesh(e.file, options), e.name,
+        walls_.emplace_back(loadMesh(e.file, options, &info), e.name,
                             e.role == Role::Obstacle ? MeshInterior::Occupied : MeshInterior::Free);
       } catch (const Error& err) {
         fail(e.name, err.what());
       }
       roles_.push_back(e.role);
+      dropped_.push_back(info.degenerate_dropped);
       break;
     }
     case io::SceneEntry::Type::Box: {
@@ -73,6 +75,7 @@ void Scene::addEntry(const io::SceneEntry& e, const std::string& source) {
         throw Error(source + ": " + err.what());
       }
       roles_.push_back(e.role);
+      dropped_.push_back(0);
       break;
     }
     case io::SceneEntry::Type::Octree: {

@@ -67,6 +67,9 @@ class Scene {
   /// Every mesh the robot must not touch (lumen walls and obstacles), world frame.
   const std::vector<MeshObstacle>& walls() const { return walls_; }
   const std::vector<Role>& roles() const { return roles_; }
+  /// Per wall (as walls()): the degenerate triangles its entry's drop_degenerate removed from
+  /// the file (0 for boxes and for meshes read without the option).
+  const std::vector<std::size_t>& degenerateDropped() const { return dropped_; }
   /// Octree obstacles (empty when the scene declares none), each with its world <- tree pose.
   const std::vector<OctreeObstacle>& octrees() const { return octrees_; }
   bool hasLumen() const;
@@ -97,6 +100,7 @@ class Scene {
   double metres_per_unit_ = 1.0;
   std::vector<MeshObstacle> walls_;
   std::vector<Role> roles_;
+  std::vector<std::size_t> dropped_;
   std::vector<OctreeObstacle> octrees_;
   bool base_inside_ = true;
   /// The scene's name in messages and the entries its walls and octrees were built from (what

@@ -892,10 +892,11 @@ class Report:
             "181 --range-deg 360`); contours of U(psi1, psi2) (J), the minima marked. Then the snap "
             "angle against the curved overlap (tube fully out, the wire's curve moved into the "
             "tube's): the closed form of `cannula bifurcation` and the first snap of `cannula "
-            "sweep --steps 4000` turning the wire to -1000 degrees. (With `--steps 400` the sweep "
-            "misses the shallow snap at 29.8 mm of overlap, lambda = 1.004: the continuation steps "
-            "over the fold without reporting it; test_stability_suite's disabled case "
-            "`AShallowSnapNearTheCessationOverlapIsReported` records this.)\n")
+            "sweep --steps 4000` turning the wire to -1000 degrees. (The shallow snaps near the "
+            "cessation overlap are found at any `--steps`: at 29.8 mm of overlap, lambda = 1.004, "
+            "and closer still, lambda = 1.0006, whose bistable window is 0.0015 deg wide; "
+            "test_stability_suite's `AShallowSnapNearTheCessationOverlapIsReported` and "
+            "`AFoldNarrowerThanTheSampleSpacingIsReported`.)\n")
         rows = []
         angles = [120, 160, 180, 240]
         have = [a for a in angles if os.path.exists(os.path.join(self.work, "landscape_%d.csv" % a))]

@@ -284,6 +284,35 @@ TEST(StabilitySuite, AShallowSnapNearTheCessationOverlapIsReported) {
   EXPECT_NEAR(s.at.rotation(0) - s.at.rotation(1), star, 1e-6);
 }
 
+// Right behaviour: closer still to the cessation overlap (lambda = 1.0006: tube fully in at
+// -93.5 mm, wire at -155.9 mm) the bistable window is about 0.0015 deg wide, far narrower than
+// the samples of a coarse sweep (2.3 deg at 100 over 230 deg): only the old branch exists at one
+// sample, only the new one at the next, so the reverse check alone never sees the fold. The
+// continuation limits its steps as the margin falls towards a fold, and every sampling reports
+// the one snap at the closed form.
+TEST(StabilitySuite, AFoldNarrowerThanTheSampleSpacingIsReported) {
+  const RobotModel model(seedPrototypeSpec());
+  Configuration q;
+  q.translation.resize(2);
+  q.translation << -93.5e-3, -155.9e-3;
+  q.rotation = TubeVector::Zero(2);
+  const TwoTubeBifurcation b = twoTubeBifurcation(model, q);
+  ASSERT_GT(b.lambda, 1.0);
+  ASSERT_LT(b.lambda, 1.001);
+  ASSERT_TRUE(b.snap_relative_rotation.has_value());
+  Configuration end = q;
+  end.rotation << 230.0 * kDeg, 0.0;
+  for (int samples : {10, 100, 400, 1000}) {
+    PathFollowOptions o;
+    o.samples = samples;
+    const PathResult path = followPath(model, q, TubeVector(TubeVector::Zero(2)), end, o);
+    ASSERT_EQ(path.status, PathStatus::Completed) << samples << ": " << path.message;
+    ASSERT_EQ(path.snaps.size(), 1u) << samples << " samples";
+    const SnapEvent& s = path.snaps[0];
+    EXPECT_NEAR(s.at.rotation(0) - s.at.rotation(1), *b.snap_relative_rotation, 1e-6) << samples;
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Singular Jacobians and the workspace boundary.
 

@@ -153,6 +153,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
   if (!tangentAt(psi, tangent)) tangent = TubeVector::Zero(model.tubeCount());
   KinematicsData reverse(model);  // for the reverse check near folds
   double margin = stabilityMargin(model, data, psi);
+  double margin_slope = 0.0;  // dmargin/dt over the last accepted step (0: unknown)
   // A trial step that needs many iterations is too long: halve it instead.
   SolverOptions trial_options = options.solver;
   trial_options.max_iterations = std::min(trial_options.max_iterations, 25);
@@ -163,6 +164,16 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
   int next_sample = 1;
   while (next_sample <= options.samples) {
     const double t_sample = next_sample == options.samples ? 1.0 : next_sample * spacing;
+    // Approaching a fold the margin falls like sqrt(t_fold - t), so t_fold - t is about
+    // margin / (2 |dmargin/dt|): near a fold (margin below kReverseCheckMargin, falling) a step
+    // covers at most half of that. The steps then close in on the fold geometrically and a
+    // fold too shallow for the reverse check at the usual step (its bistable window narrower
+    // than the step: only the old branch exists at the old t, only the new one at the new t)
+    // is reached inside its window, where that check sees it.
+    // (Not below 1e-4 of the sample spacing: a window narrower than that is a negligible snap,
+    // and a margin at round-off, whose slope is noise, must not stall the path.)
+    if (margin < kReverseCheckMargin && margin_slope < 0.0)
+      h = std::min(h, std::max(0.25 * margin / -margin_slope, 1e-4 * spacing));
     const double t_next = std::min(t + h, t_sample);
     const double step = t_next - t;
     const Configuration q = lerp(q0, q1, t_next);
@@ -186,7 +197,9 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
           back.status == SolveStatus::Converged && maxChange(back.psi, psi) <= kSameBranchTolerance;
     }
     if (ok) {
-      margin = stabilityMargin(model, data, r.psi);
+      const double next_margin = stabilityMargin(model, data, r.psi);
+      margin_slope = (next_margin - margin) / step;
+      margin = next_margin;
       t = t_next;
       psi = r.psi;
       tangent = next_tangent;
@@ -235,6 +248,7 @@ PathResult followPath(const RobotModel& model, const Configuration& q0,
     t = t_next;
     psi = land.psi;
     margin = stabilityMargin(model, data, psi);
+    margin_slope = 0.0;
     if (!tangentAt(psi, tangent)) tangent = TubeVector::Zero(model.tubeCount());
     h = spacing;
     if (t_next == t_sample) {

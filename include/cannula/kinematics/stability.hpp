@@ -59,7 +59,11 @@ struct PathFollowOptions {
   /// there). Where a step starts with a stability margin below 0.25 (near a fold), it is
   /// also checked backwards: descent from the new point at the old t must return to the old
   /// point, so a shallow fold (close to the cessation overlap, where the corrector could land
-  /// in the other minimum close to the prediction) is not stepped over.
+  /// in the other minimum close to the prediction) is not stepped over. And while the margin
+  /// is below 0.25 and falling, a step covers at most a quarter of margin / |dmargin/dt| (about
+  /// half the distance to a fold, where the margin falls like a square root; not below 1e-4 of
+  /// the sample spacing), so that a fold whose bistable window is narrower than the spacing is
+  /// reached inside that window, where the backward check sees it.
   double max_corrector_distance = 0.05;
   double max_psi_change = 0.5;
   /// Smallest step in the path parameter t in [0, 1]; the resolution of snap locations.

@@ -700,7 +700,10 @@ class Report:
                         continue
                     tasks += 1
                     for d in f.get("deployments") or []:
-                        what = {"in_collision": "wall contact", "snap": "snap or branch change",
+                        # A wall touched or within the clearance: one row, as before the
+                        # motion check told the two apart.
+                        what = {"in_collision": "wall contact", "too_close": "wall contact",
+                                "snap": "snap or branch change",
                                 "branch_jump": "snap or branch change"}.get(d["status"], d["status"])
                         where = ("while %s extends" % d["extending_tube_name"]
                                  if d.get("extending_tube_name") else "while turning")

@@ -137,7 +137,7 @@ FailureReason defaultReason(PlanStatus status) {
 }
 
 FailureDiagnosis defaultDiagnosis(PlanStatus status, const std::string& message, int valid_goals,
-                                  double time) {
+                                  double time, int max_iterations) {
   FailureDiagnosis f;
   f.reason = defaultReason(status);
   if (status == PlanStatus::Solved) return f;
@@ -145,9 +145,11 @@ FailureDiagnosis defaultDiagnosis(PlanStatus status, const std::string& message,
   if (f.reason == FailureReason::NoPathInTime) {
     f.valid_goals = valid_goals;
     f.explanation = std::to_string(valid_goals) + " valid goal configuration" +
-                    (valid_goals == 1 ? " was" : "s were") +
-                    " found, but no path to them within the time budget of " + formatNumber(time) +
-                    " s (" + message + ")";
+                    (valid_goals == 1 ? " was" : "s were") + " found, but no path to them within " +
+                    (max_iterations > 0
+                         ? "the budget of " + std::to_string(max_iterations) + " planner iterations"
+                         : "the time budget of " + formatNumber(time) + " s") +
+                    " (" + message + ")";
   }
   return f;
 }
@@ -511,7 +513,9 @@ std::string describeDeployments(const kinematics::RobotModel& robot,
       case MotionStatus::LowMargin:
         return "a stability margin below the minimum";
       case MotionStatus::InCollision:
-        return "a wall contact (within the clearance)";
+        return "a wall contact";
+      case MotionStatus::TooClose:
+        return "a wall within the clearance";
     }
     return "?";
   };

@@ -87,8 +87,9 @@ struct PlanningContext::Impl {
     result.message = std::move(message);
     // Why, where no step set a finer reason (diagnosis.hpp); the IK queries of the goal search.
     if (result.failure.reason == FailureReason::None)
-      result.failure = defaultDiagnosis(status, result.message,
-                                        request.joint_goal ? 1 : result.goal_states, request.time);
+      result.failure =
+          defaultDiagnosis(status, result.message, request.joint_goal ? 1 : result.goal_states,
+                           request.time, request.max_iterations);
     if (goal) result.failure.ik_queries += goal->attempts();
     result.total_time = seconds(t0);
     ended = true;

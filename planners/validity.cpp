@@ -111,6 +111,8 @@ const char* toString(MotionStatus s) {
       return "low_margin";
     case MotionStatus::InCollision:
       return "in_collision";
+    case MotionStatus::TooClose:
+      return "too_close";
   }
   return "unknown";
 }
@@ -487,9 +489,12 @@ MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configur
         }
         const StateStatus c = collisionStatus(true, next.state);
         if (c != StateStatus::Valid) {
-          why = c == StateStatus::InCollision ? "the backbone touches the scene"
-                                              : "the backbone comes within the required clearance";
-          return MotionStatus::InCollision;
+          if (c == StateStatus::InCollision) {
+            why = "the backbone touches the scene";
+            return MotionStatus::InCollision;
+          }
+          why = "the backbone comes within the required clearance";
+          return MotionStatus::TooClose;
         }
         ref = next;
       }

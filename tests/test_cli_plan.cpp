@@ -169,6 +169,21 @@ TEST_F(CliPlan, ValidateChecksAgainstWhatTheFileWasMadeWith) {
           .value("valid", false));
 }
 
+TEST_F(CliPlan, AnIterationBudgetThatRunsOutIsNamedAsSuch) {
+  // One planner iteration: goals are found, no path; the explanation names the iteration budget
+  // (it named the safety net's 3600 s, which was not what ended the query).
+  const std::string scene =
+      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/bronchial_tree_bronchial.yaml";
+  const json j = runJson(
+      {"plan", "--scene", scene, "--target=-23.546,-4.941,170.494", "--planner", "rrtconnect",
+       "--iterations", "1", "--goal-attempts", "5", "--out", (dir_ / "t.json").string()},
+      kNoPath);
+  ASSERT_EQ(j["failure"]["reason"], "no_path_in_time") << j.dump(1);
+  const std::string why = j["failure"]["explanation"];
+  EXPECT_NE(why.find("within the budget of 1 planner iterations"), std::string::npos) << why;
+  EXPECT_EQ(why.find("3600"), std::string::npos) << why;
+}
+
 TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
   // The scene, its robot and mesh copied, so that one can change after planning.
   const fs::path airways = fs::path(CANNULA_SOURCE_DIR) / "environments" / "airways";

@@ -97,8 +97,18 @@ TEST_F(Validity, AMotionIntoABoxStopsWithTheLastValidPointClear) {
   const Configuration end = s.robot().configurationFromExtensions(ends);
   EXPECT_EQ(checker.checkState(end).status, StateStatus::TooClose);
   const MotionCheck m = checker.checkMotion(start, std::nullopt, end);
-  ASSERT_EQ(m.status, MotionStatus::InCollision) << m.message;
+  // The first point that fails comes within the clearance before anything touches the box.
+  ASSERT_EQ(m.status, MotionStatus::TooClose) << m.message;
+  EXPECT_STREQ(toString(m.status), "too_close");
+  EXPECT_NE(m.message.find("within the required clearance"), std::string::npos) << m.message;
   ASSERT_GT(m.last_valid_t, 0.0);
+  // Without a clearance the same motion fails where the backbone touches the box.
+  planning::ValidityOptions touching = checker.options();
+  touching.clearance = 0.0;
+  MotionChecker bare(s, touching);
+  const MotionCheck hit = bare.checkMotion(start, std::nullopt, end);
+  EXPECT_EQ(hit.status, MotionStatus::InCollision) << hit.message;
+  EXPECT_GT(hit.last_valid_t, m.last_valid_t);
   const planning::StateCheck last = checker.checkState(m.last_valid.q, true);
   ASSERT_TRUE(last.valid()) << last.message;
   EXPECT_GT(last.state.clearance, checker.options().clearance);

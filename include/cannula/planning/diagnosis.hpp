@@ -156,9 +156,10 @@ FailureReason defaultReason(PlanStatus status);
 /// The diagnosis of a query that ended with `status` and `message` where no finer check ran:
 /// reason defaultReason(status) and the message as explanation; for NoPath (NoPathInTime) with
 /// valid_goals = `valid_goals` (the goal states sampled) and an explanation naming them and the
-/// budget `time` (s). Solved gives reason None and no explanation.
+/// budget: `max_iterations` planner iterations in the deterministic mode (> 0), else `time` (s).
+/// Solved gives reason None and no explanation.
 FailureDiagnosis defaultDiagnosis(PlanStatus status, const std::string& message, int valid_goals,
-                                  double time);
+                                  double time, int max_iterations = 0);
 
 /// Where the insertion-ordered deployment (deploymentPath) of each of `goals` first fails
 /// (DeploymentBlock, planner.hpp), checked from `start` in state `start_psi` (nullopt: its

@@ -130,10 +130,11 @@ enum class MotionStatus {
   Snap,                ///< the followed minimum disappears (the robot would snap)
   BranchJump,          ///< arrives in a state other than the end's canonical state
   LowMargin,           ///< the margin drops below min_margin
-  InCollision,         ///< the backbone touches the scene or comes closer than the clearance
+  InCollision,         ///< the backbone touches the scene
+  TooClose,            ///< the backbone comes within the clearance of the scene (not touching)
 };
 /// "valid", "start_invalid", "outside_joint_limits", "not_converged", "snap", "branch_jump",
-/// "low_margin", "in_collision".
+/// "low_margin", "in_collision", "too_close".
 const char* toString(MotionStatus status);
 
 struct MotionCheck {

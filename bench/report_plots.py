@@ -476,12 +476,18 @@ class Report:
                       "capsule lengths 0.5..8 mm")
         pick = [r for r in rows if r["capsule_length_mm"] in ("4", "4.0") and r["set"] == "free"]
         if pick:
-            worst = max(pick, key=lambda r: fnum(r["collides_median_us"]))
+            # Each column's worst mesh on its own: the slowest for collides need not be the
+            # slowest for clearance.
+            def worst(key):
+                return max(pick, key=lambda r: fnum(r[key]))
+            e, c, d = (worst(k) for k in ("max_error_mm", "collides_median_us",
+                                           "clearance_median_us"))
             self.headline.append([
                 "Collision (3-tube robot, 4 mm capsules, collision-free states)",
-                "error %s mm; collides %s us, clearance %s us (median; slowest mesh: %s of %d)" % (
-                    g(fnum(worst["max_error_mm"])), g(fnum(worst["collides_median_us"])),
-                    g(fnum(worst["clearance_median_us"])), worst["mesh"], len(pick))])
+                "error up to %s mm (%s); collides %s us (%s), clearance %s us (%s) (medians, the "
+                "slowest of %d meshes)" % (
+                    g(fnum(e["max_error_mm"])), e["mesh"], g(fnum(c["collides_median_us"])),
+                    c["mesh"], g(fnum(d["clearance_median_us"])), d["mesh"], len(pick))])
 
     # --- planning ------------------------------------------------------------------------------
     def planning(self):

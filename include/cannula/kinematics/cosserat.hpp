@@ -56,7 +56,10 @@
 /// senses. Below 1e-4 rad energy comparisons are at round-off, so a Newton step that halves the
 /// residual is taken whole; the last one, once the observed quadratic rate puts its error below
 /// the tolerance, is applied to first order through the stored sensitivities. The iteration so
-/// goes to stable equilibria. A snap shows as the shooting Jacobian dr/dx going singular.
+/// goes to equilibria stable in the distal angles. A snap shows as the shooting Jacobian dr/dx
+/// going singular. That test is complete only while P(s) stays invertible along the rods (no
+/// conjugate point): on very long, strongly interacting curved overlaps (docs/model.md, "What
+/// that test does not see") an unstable state can be reported stable.
 ///
 /// Stability margin: the smallest eigenvalue of D^{-1/2} H D^{-1/2}, H the Hessian of the energy
 /// with respect to the tubes' distal angles (H = (dr/dx) P^{-1}, symmetrised) and D_i the total

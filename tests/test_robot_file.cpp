@@ -581,6 +581,12 @@ std::vector<Refusal> refusals() {
       {"CurvedFromProximalEndWithoutTransmission",
        edited("{length: 93.5, curvature: 0.0}", "{length: 93.5, curvature: 0.001}"),
        "tubes[0].transmission_length", "curved from its proximal end"},
+      {"CosseratTransmissionShorterThanTheStraightPart",
+       replaced(edited("torsion: transmission", "torsion: cosserat"), "poisson_ratio: 0.35\n",
+                "poisson_ratio: 0.35\n    transmission_length: 50\n"),
+       "tubes[0].transmission_length",
+       "expected at least the straight sections before the tube's first curve (93.5 mm) under "
+       "the Cosserat model (the transmission ends where the curve begins), got 50"},
       {"DuplicateTubeName", edited("  - name: wire", "  - name: tube"), "tubes[1].name",
        "duplicate tube name 'tube'"},
       {"TooManyTubes", manyTubes(cannula::kinematics::kMaxTubes + 1), "tubes", "at most 8 tubes"},

@@ -191,9 +191,29 @@ class Parser : public detail::StrictYaml {
                                    " in all, got " + formatValue(own.length) + " " + unit_.name);
 
     if (const std::optional<YAML::Node> t = f.find("transmission_length")) {
+      const Number given = readPositive(*t, f.path("transmission_length"));
       tube.transmission_length =
-          boundedLength(readPositive(*t, f.path("transmission_length")),
-                        f.path("transmission_length"), kMaxTransmissionLength, "a length");
+          boundedLength(given, f.path("transmission_length"), kMaxTransmissionLength, "a length");
+      // kinematics::RobotModel's Cosserat rule, here with the key and the file's unit: the
+      // transmission ends where the first curve begins, so it spans at least the straight
+      // sections before it (summed in the model's order, compared with its tolerance).
+      double straight = 0.0;
+      bool curved = false;
+      for (const Section& c : tube.sections) {
+        if (c.curvature != 0.0) {
+          curved = true;
+          break;
+        }
+        straight += c.length;
+      }
+      if (spec.torsion == TorsionModel::Cosserat && curved &&
+          *tube.transmission_length < straight - 1e-12)
+        fail(f.path("transmission_length"),
+             "expected at least the straight sections before the tube's first curve (" +
+                 formatValue(straight / unit_.metres) + " " + unit_.name +
+                 ") under the Cosserat model (the transmission ends where the curve begins), "
+                 "got " +
+                 given.text);
     } else if (spec.torsion != TorsionModel::Rigid && tube.sections.front().curvature != 0.0) {
       fail(f.path("transmission_length"),
            "missing: tube '" + tube.name +

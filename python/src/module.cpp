@@ -567,12 +567,15 @@ double planBudget(const std::optional<double>& time, int iterations, double time
   return iterations > 0 ? 3600.0 : timed;
 }
 
-/// The options of run_tasks (and check_task_options): `cannula tasks`' request per task.
-cp::TaskRunOptions taskRunOptions(double time, std::uint64_t seed, int jobs,
+/// The options of run_tasks (and check_task_options): `cannula tasks`' request per task, its
+/// budget planBudget(time, iterations, 5 s).
+cp::TaskRunOptions taskRunOptions(const std::optional<double>& time, std::uint64_t seed, int jobs,
                                   const std::string& planner, double tolerance, double clearance,
-                                  double min_margin) {
+                                  double min_margin, int iterations, int goal_attempts) {
   cp::TaskRunOptions o;
-  o.request_template.time = time;
+  o.request_template.time = planBudget(time, iterations, 5.0);
+  o.request_template.max_iterations = iterations;
+  o.request_template.goal_attempts = goal_attempts;
   o.request_template.seed = seed;
   o.request_template.planner = planner;
   o.request_template.target.tolerance = tolerance;
@@ -1591,10 +1594,8 @@ tasks (list of Task, SI).)doc");
       [](const ScenePtr& scene, const cannula::io::PlanningTask& task,
          const std::optional<double>& time, std::uint64_t seed, const std::string& planner,
          double tolerance, double clearance, double min_margin, int iterations, int goal_attempts) {
-        cp::TaskRunOptions o = taskRunOptions(planBudget(time, iterations, 5.0), seed, 1, planner,
-                                              tolerance, clearance, min_margin);
-        o.request_template.max_iterations = iterations;
-        o.request_template.goal_attempts = goal_attempts;
+        const cp::TaskRunOptions o = taskRunOptions(time, seed, 1, planner, tolerance, clearance,
+                                                    min_margin, iterations, goal_attempts);
         cp::requirePlannerName(planner, "planner");
         cp::requireValid(cp::taskRequest(o.request_template, scene->robot(), task), scene->robot());
       },
@@ -1610,10 +1611,8 @@ tasks (list of Task, SI).)doc");
          const std::optional<double>& time, std::uint64_t seed, int jobs,
          const std::string& planner, double tolerance, double clearance, double min_margin,
          int iterations, int goal_attempts) {
-        cp::TaskRunOptions o = taskRunOptions(planBudget(time, iterations, 5.0), seed, jobs,
-                                              planner, tolerance, clearance, min_margin);
-        o.request_template.max_iterations = iterations;
-        o.request_template.goal_attempts = goal_attempts;
+        cp::TaskRunOptions o = taskRunOptions(time, seed, jobs, planner, tolerance, clearance,
+                                              min_margin, iterations, goal_attempts);
         const InterruptPoll interrupt;
         o.request_template.should_stop = interrupt.poll();
         std::vector<cp::TaskOutcome> out;
@@ -1667,6 +1666,18 @@ min_clearance_m, min_margin, target_error_m (NaN unless solved), path_vertices, 
   const auto designSpace = [](const std::optional<std::string>& path) {
     return path ? cannula::io::loadDesignSpace(*path) : cd::defaultDesignSpace();
   };
+  // The objective's options of DesignObjective and design_robot (`cannula design`'s), checked.
+  const auto objectiveOptions = [](std::uint64_t seed, int jobs, int goal_attempts,
+                                   int goal_restarts, int plan_iterations) {
+    cd::ObjectiveOptions o;
+    o.seed = seed;
+    o.jobs = jobs;
+    o.goal_attempts = goal_attempts;
+    o.goal_restarts = goal_restarts;
+    o.plan_iterations = plan_iterations;
+    cd::requireValid(o);
+    return o;
+  };
   struct PyObjective {
     ScenePtr scene;  // kept alive: the objective refers to it
     std::shared_ptr<cd::Objective> objective;
@@ -1685,19 +1696,14 @@ file (`cannula design --space`; None: the built-in default space), gives the thi
 target screening; goal_attempts (48: IK queries for goal configurations per task), goal_restarts
 (4: IK restarts per query) and plan_iterations (1500: RRT-Connect iterations) are the budgets of
 `cannula design --goal-attempts --goal-restarts --plan-iterations`.)doc")
-      .def(py::init([designSpace](const ScenePtr& scene,
-                                  const std::vector<cannula::io::PlanningTask>& tasks,
-                                  std::uint64_t seed, int jobs,
-                                  const std::vector<cannula::io::PlanningTask>& secondary,
-                                  const std::optional<std::filesystem::path>& space_file,
-                                  int goal_attempts, int goal_restarts, int plan_iterations) {
-             cd::ObjectiveOptions o;
-             o.seed = seed;
-             o.jobs = jobs;
-             o.goal_attempts = goal_attempts;
-             o.goal_restarts = goal_restarts;
-             o.plan_iterations = plan_iterations;
-             cd::requireValid(o);
+      .def(py::init([designSpace, objectiveOptions](
+                        const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks,
+                        std::uint64_t seed, int jobs,
+                        const std::vector<cannula::io::PlanningTask>& secondary,
+                        const std::optional<std::filesystem::path>& space_file, int goal_attempts,
+                        int goal_restarts, int plan_iterations) {
+             const cd::ObjectiveOptions o =
+                 objectiveOptions(seed, jobs, goal_attempts, goal_restarts, plan_iterations);
              const cd::DesignSpace space = designSpace(
                  space_file ? std::optional<std::string>(space_file->string()) : std::nullopt);
              std::shared_ptr<cd::Objective> objective;
@@ -1874,21 +1880,17 @@ rotation_at_bound, parameters_at_bound, iterations.)doc");
   // --- design search ---------------------------------------------------------------------
   m.def(
       "design_robot",
-      [designSpace](const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks,
-                    double time, std::uint64_t seed, int jobs, int generations, int population,
-                    const std::vector<cannula::io::PlanningTask>& secondary, bool prune,
-                    int restart_after, const std::optional<std::filesystem::path>& space_path,
-                    const std::vector<std::filesystem::path>& init, int goal_attempts,
-                    int goal_restarts, int plan_iterations) {
+      [designSpace, objectiveOptions](
+          const ScenePtr& scene, const std::vector<cannula::io::PlanningTask>& tasks, double time,
+          std::uint64_t seed, int jobs, int generations, int population,
+          const std::vector<cannula::io::PlanningTask>& secondary, bool prune, int restart_after,
+          const std::optional<std::filesystem::path>& space_path,
+          const std::vector<std::filesystem::path>& init, int goal_attempts, int goal_restarts,
+          int plan_iterations) {
         const std::optional<std::string> space_file =
             space_path ? std::optional<std::string>(space_path->string()) : std::nullopt;
-        cd::ObjectiveOptions oo;
-        oo.seed = seed;
-        oo.jobs = jobs;
-        oo.goal_attempts = goal_attempts;
-        oo.goal_restarts = goal_restarts;
-        oo.plan_iterations = plan_iterations;
-        cd::requireValid(oo);
+        const cd::ObjectiveOptions oo =
+            objectiveOptions(seed, jobs, goal_attempts, goal_restarts, plan_iterations);
         const cd::DesignSpace space = designSpace(space_file);
         cd::SearchOptions so;
         so.time = time;

@@ -404,8 +404,8 @@ def test_scenes_pickle_by_their_files_from_any_folder(bronchial_scene, tmp_path,
     pose = np.array(bronchial_scene.world_from_base)
     pose[:3, 3] += [0.0, 0.0, 0.004]
     moved = bronchial_scene.with_base(pose)
-    states = [(t, a) for t, a in [bronchial_scene.robot.mid_configuration(),
-                                  bronchial_scene.robot.retracted_configuration()]]
+    states = [bronchial_scene.robot.mid_configuration(),
+              bronchial_scene.robot.retracted_configuration()]
     t, a = states[0]
     states.append((t * 0.5, a + 0.3))
     blobs = [pickle.dumps(s) for s in (bronchial_scene, moved)]

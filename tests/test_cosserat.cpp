@@ -395,6 +395,165 @@ TEST(Cosserat, SolverFromFarAwayReachesAStableMinimum) {
   }
 }
 
+/// Two tubes of one curved section each, both from the base (s = 0) to s = `overlap`, with
+/// transmissions of `transmission` (m) and curvatures `kappa` (1/m): turned half a turn apart,
+/// their curvatures cancel and the straight, untwisted state is an equilibrium.
+RobotModel opposedPair(double overlap, double transmission, double kappa) {
+  RobotSpec spec;
+  spec.name = "opposed-pair";
+  spec.torsion = TorsionModel::Cosserat;
+  spec.tubes = {makeTube("outer", 2.39, 2.01, 0.0, overlap * 1e3, kappa * 1e-3),
+                makeTube("inner", 1.60, 0.0, 0.0, overlap * 1e3, kappa * 1e-3)};
+  for (TubeSpec& t : spec.tubes) {
+    t.sections.erase(t.sections.begin());  // the curved section alone
+    t.transmission_length = transmission;
+  }
+  return RobotModel(spec);
+}
+
+/// omega of the pair's relative twist about the straight state: theta'' = -omega^2 theta, with
+/// omega^2 = k1 k2 kappa^2 / (k1 + k2) (1 / G1 + 1 / G2) (docs/model.md, section 10).
+double opposedPairOmega(const RobotModel& m, double kappa) {
+  const double k1 = m.tube(0).bending_stiffness, k2 = m.tube(1).bending_stiffness;
+  const double g1 = m.tube(0).torsional_stiffness, g2 = m.tube(1).torsional_stiffness;
+  return std::abs(kappa) * std::sqrt(k1 * k2 / (k1 + k2) * (1.0 / g1 + 1.0 / g2));
+}
+
+TEST(Cosserat, ConjugatePointsMakeTheStraightOpposedPairUnstable) {
+  // The pair's straight state, a relative twist theta about it: theta is linear along the
+  // transmissions (theta(0) = L theta'(0) at the base) and theta = A (L cos(omega s) +
+  // sin(omega s) / omega) along the overlap. The state is stable while no truncation of the
+  // rods is neutral: omega l < atan(1 / (omega L)) (where theta'(l) = 0). Beyond
+  // omega l = pi - atan(omega L), theta vanishes inside the overlap (a conjugate point) and the
+  // distal-angle Hessian alone turns positive again: a test on it says "stable" there.
+  const double overlap = 0.1, transmission = 0.2;
+  const RobotModel unit = opposedPair(overlap, transmission, 1.0);
+  const double per_kappa = opposedPairOmega(unit, 1.0);  // omega per unit curvature
+  Configuration q;
+  q.translation = TubeVector::Zero(2);
+  q.rotation = TubeVector::Zero(2);
+  q.rotation[1] = kPi;
+  int stable = 0, unstable = 0, beyond_conjugate = 0;
+  for (double omega_l = 0.1; omega_l < 3.05; omega_l += 0.1) {
+    const double omega = omega_l / overlap;
+    const double focal = std::atan(1.0 / (omega * transmission));
+    const double conjugate = kPi - std::atan(omega * transmission);
+    if (std::abs(omega_l - focal) < 0.03) continue;  // too near the boundary to judge a sign
+    const RobotModel pair = opposedPair(overlap, transmission, omega / per_kappa);
+    ASSERT_NEAR(opposedPairOmega(pair, omega / per_kappa), omega, 1e-9 * omega);
+    KinematicsData d(pair);
+    solveAt(pair, d, q, q.rotation);
+    const double margin = stabilityMargin(pair, d, q.rotation);
+    if (omega_l < focal) {
+      ++stable;
+      EXPECT_GT(margin, 0.0) << "omega l = " << omega_l;
+    } else {
+      ++unstable;
+      if (omega_l > conjugate) ++beyond_conjugate;
+      EXPECT_LT(margin, 0.0) << "omega l = " << omega_l << " (conjugate point at " << conjugate
+                             << ")";
+    }
+  }
+  EXPECT_GE(stable, 5);
+  EXPECT_GE(beyond_conjugate, 5);
+}
+
+TEST(Cosserat, AConjugatePointBetweenTheEndsOfALinearLinkIsFound) {
+  // Where at most one curved tube is present a link has two nodes and P is linear in s between
+  // them: det P can dip below zero and come back between the nodes. Workspaces made by hand:
+  // P = I at the start of a linear link, P = C at its end, det((1 - t) I + t C) for
+  // C = diag(-1, -2, 1, ...) is (1 - 2t)(1 - 3t): negative for t in (1/3, 1/2), positive at both
+  // ends. C = diag(2, 3, 1, ...) never vanishes; C = diag(-1, -1, 1, ...) touches zero at t = 1/2
+  // (a double conjugate point).
+  RobotSpec four = threeTubeSpec();
+  four.tubes.push_back(makeTube("wire", 0.6, 0.0, 320.0, 40.0, 0.03));
+  for (const RobotSpec& spec : {seedPrototypeSpec(), threeTubeSpec(), four}) {
+    const RobotModel rod = cosserat(spec);
+    const auto& st = rod.cosseratConstants();
+    const int nf = st.free_count;
+    ASSERT_EQ(nf, static_cast<int>(spec.tubes.size()));
+    const auto workspace = [&](std::vector<double> diagonal) {
+      CosseratWorkspace ws;
+      auto node = [&](int link, const TubeVector& d) {
+        kinematics::detail::CosseratNode n;
+        n.link = link;
+        n.S = kinematics::detail::CosseratSensitivity::Zero(2 * nf, nf);
+        n.S.topLeftCorner(nf, nf) = d.asDiagonal();
+        ws.nodes.push_back(n);
+      };
+      const TubeVector ones = TubeVector::Ones(nf);
+      TubeVector end = ones;
+      for (std::size_t i = 0; i < diagonal.size() && static_cast<int>(i) < nf; ++i)
+        end[static_cast<Eigen::Index>(i)] = diagonal[i];
+      node(0, 0.5 * ones);  // the base
+      node(0, ones);
+      node(1, ones);  // a link of two nodes
+      node(1, end);
+      return ws;
+    };
+    using kinematics::detail::hasConjugatePoint;
+    EXPECT_EQ(hasConjugatePoint(st, workspace({-1.0, -2.0})), nf > 1) << nf;
+    EXPECT_FALSE(hasConjugatePoint(st, workspace({2.0, 3.0}))) << nf;
+    EXPECT_EQ(hasConjugatePoint(st, workspace({-1.0, -1.0})), nf > 1) << nf;
+    EXPECT_TRUE(hasConjugatePoint(st, workspace({-1.0}))) << nf;  // the sign at the end
+  }
+}
+
+TEST(Cosserat, FromAStateBeyondAConjugatePointTheSolverFindsTheStableOne) {
+  // Beyond the conjugate point the straight state is a minimum of the shooting's energy in x,
+  // so Newton's method started there stays. The solver must not report it: it restarts along
+  // the Jacobi field that vanishes there and returns a stable state, the one that turning the
+  // inner tube from rest to half a turn reaches by continuation (or its mirror image: the same
+  // energy).
+  const double overlap = 0.1, transmission = 0.2;
+  const double per_kappa = opposedPairOmega(opposedPair(overlap, transmission, 1.0), 1.0);
+  for (double omega_l : {2.0, 2.5, 3.0}) {
+    const double omega = omega_l / overlap;
+    ASSERT_GT(omega_l, kPi - std::atan(omega * transmission));  // beyond the conjugate point
+    const RobotModel pair = opposedPair(overlap, transmission, omega / per_kappa);
+    Configuration q;
+    q.translation = TubeVector::Zero(2);
+    q.rotation = TubeVector::Zero(2);
+    q.rotation[1] = kPi;
+    KinematicsData d(pair);
+    const FkResult fk = forwardKinematics(pair, d, q);  // from the straight state
+    ASSERT_EQ(fk.status, FkStatus::Ok) << omega_l;
+    EXPECT_TRUE(fk.stable) << omega_l;
+    EXPECT_GT(fk.stability_margin, 0.0) << omega_l;
+    const double twist = std::remainder(fk.psi[1] - fk.psi[0], 2.0 * kPi);
+    EXPECT_GT(std::abs(std::abs(twist) - kPi), 0.1) << "still straight at omega l = " << omega_l;
+    EXPECT_LT(d.cosserat->residual.cwiseAbs().maxCoeff(), 1e-9);
+    const double energy = d.cosserat->energy;
+
+    const PathResult path = turnFromRest(pair, q);
+    ASSERT_EQ(path.status, PathStatus::Completed) << path.message;
+    EXPECT_TRUE(path.snaps.empty());
+    KinematicsData e(pair);
+    solveAt(pair, e, q, path.final_psi);
+    EXPECT_GT(stabilityMargin(pair, e, path.final_psi), 0.0);
+    EXPECT_NEAR(energy, e.cosserat->energy, 1e-9 * std::abs(energy)) << omega_l;
+  }
+  // Far longer overlaps (omega l of 9 to 35): the sensitivities grow like cosh(omega l) and the
+  // restarts need not find the stable state, but the straight state is never called stable.
+  for (const auto& [length, kappa] :
+       {std::pair{0.2, 50.0}, std::pair{0.4, 20.0}, std::pair{0.4, 50.0}, std::pair{0.6, 50.0}}) {
+    const RobotModel pair = opposedPair(length, transmission, kappa);
+    Configuration q;
+    q.translation = TubeVector::Zero(2);
+    q.rotation = TubeVector::Zero(2);
+    q.rotation[1] = kPi;
+    KinematicsData d(pair);
+    const FkResult fk = forwardKinematics(pair, d, q);
+    const double twist = std::remainder(fk.psi[1] - fk.psi[0], 2.0 * kPi);
+    if (fk.stable) {
+      EXPECT_GT(std::abs(std::abs(twist) - kPi), 0.1) << length << " m at " << kappa << " 1/m";
+    } else {
+      EXPECT_EQ(fk.stability_margin, kinematics::detail::kConjugatePointMargin)
+          << length << " m at " << kappa << " 1/m";
+    }
+  }
+}
+
 TEST(Cosserat, TheShootingJacobianIsSingularAtTheSnap) {
   const RobotModel rod = cosserat(seedPrototypeSpec());
   const Configuration q0 = fullOverlap();

@@ -132,12 +132,24 @@ bool sameState(const CosseratWorkspace& ws, const TubeVector& x);
 /// more than the rest of a Newton iteration); false when it is singular to working precision.
 bool invertSmall(const FreeMatrix& A, FreeMatrix& inverse);
 
-/// The stability margin (cosserat.hpp) of the integration in ws.
+/// The margin reported for an equilibrium with a conjugate point (cosserat.hpp): unstable
+/// whatever the distal-angle Hessian says.
+inline constexpr double kConjugatePointMargin = -1.0;
+
+/// The stability margin (cosserat.hpp) of the integration in ws: kConjugatePointMargin where it
+/// has a conjugate point.
 double marginFrom(const Setup& st, const CosseratWorkspace& ws);
 
 /// The workspace of data; throws cannula::Error naming `what` when no Cosserat solve filled it.
 const CosseratWorkspace& requireSolved(KinematicsData& data, const char* what);
 
 #pragma GCC visibility pop
+
+/// Whether the integration in ws has a conjugate point: det P(s), P(s) = d psi(s) / dx along the
+/// rods (the rows of tubes that have ended frozen at their ends), vanishes somewhere in front of
+/// the base before the distal end. P is diagonal and positive at s = 0; checked exactly between
+/// nodes where P is linear in s (links with at most one curved tube) and at every integration
+/// step elsewhere. Exported, unlike the helpers above: the tests call it on workspaces they make.
+bool hasConjugatePoint(const Setup& st, const CosseratWorkspace& ws);
 
 }  // namespace cannula::kinematics::detail

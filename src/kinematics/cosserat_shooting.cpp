@@ -3,12 +3,16 @@
 /// workspace's ownership.
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <Eigen/LU>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <complex>
 #include <limits>
+#include <optional>
 
 #include "cannula/error.hpp"
 #include "cannula/kinematics/cosserat.hpp"
@@ -127,11 +131,129 @@ bool invertSmall(const FreeMatrix& A, FreeMatrix& inverse) {
   return std::abs(det) > 1e-13 * scale && inverse.allFinite();
 }
 
+namespace {
+
+/// The determinant of a small square matrix or block (closed forms up to 3 x 3, as invertSmall;
+/// read in place, without a copy).
+template <class M>
+double smallDeterminant(const M& A) {
+  switch (A.rows()) {
+    case 1:
+      return A(0, 0);
+    case 2:
+      return A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0);
+    case 3:
+      return A(0, 0) * (A(1, 1) * A(2, 2) - A(1, 2) * A(2, 1)) -
+             A(0, 1) * (A(1, 0) * A(2, 2) - A(1, 2) * A(2, 0)) +
+             A(0, 2) * (A(1, 0) * A(2, 1) - A(1, 1) * A(2, 0));
+    default:
+      return FreeMatrix(A).partialPivLu().determinant();
+  }
+}
+
+/// Whether det((1 - t) A + t C), positive at t = 0 (f0) and t = 1 (f1), vanishes for some t in
+/// (0, 1), for 2 x 2 and 3 x 3 matrices: a polynomial of degree at most 3 in t, its coefficients
+/// from its values at t = 0, 1, -1 and 1/2; positive at both ends, it vanishes in between only if
+/// it does at a stationary point there.
+template <class M>
+bool vanishesBetween(const M& A, const M& C, double f0, double f1) {
+  const M B = C - A;
+  const double c0 = f0;
+  double c1 = 0.0, c2 = 0.0, c3 = 0.0;
+  if (A.rows() == 2) {
+    c2 = B.determinant();
+    c1 = f1 - c0 - c2;
+  } else {
+    const double fm = M(A - B).determinant(), fh = M(A + 0.5 * B).determinant();
+    c2 = 0.5 * (f1 + fm) - c0;
+    const double odd = 0.5 * (f1 - fm);       // c1 + c3
+    const double half = fh - c0 - 0.25 * c2;  // c1 / 2 + c3 / 8
+    c1 = (8.0 * half - odd) / 3.0;
+    c3 = odd - c1;
+  }
+  const auto f = [&](double t) { return c0 + t * (c1 + t * (c2 + t * c3)); };
+  // f'(t) = c1 + 2 c2 t + 3 c3 t^2.
+  const double qa = 3.0 * c3, qb = 2.0 * c2, qc = c1;
+  std::array<double, 2> roots{};
+  int count = 0;
+  if (qa == 0.0) {
+    if (qb != 0.0) roots[count++] = -qc / qb;
+  } else {
+    const double disc = qb * qb - 4.0 * qa * qc;
+    if (disc >= 0.0) {
+      const double q = -0.5 * (qb + std::copysign(std::sqrt(disc), qb));
+      if (q != 0.0) roots[count++] = qc / q;
+      roots[count++] = q / qa;
+    }
+  }
+  for (int k = 0; k < count; ++k) {
+    const double t = roots[static_cast<std::size_t>(k)];
+    if (t > 0.0 && t < 1.0 && f(t) <= 0.0) return true;
+  }
+  return false;
+}
+
+/// The same for any size: det(A + t B) = det(A) det(I + t A^{-1} B) vanishes where -1/t is a
+/// real eigenvalue of A^{-1} B.
+bool vanishesBetweenAnySize(const FreeMatrix& A, const FreeMatrix& C) {
+  const Eigen::EigenSolver<FreeMatrix> eig(A.partialPivLu().solve(C - A), false);
+  for (Eigen::Index i = 0; i < A.rows(); ++i) {
+    const std::complex<double> mu = eig.eigenvalues()[i];
+    if (std::abs(mu.imag()) <= 1e-12 * std::abs(mu) && mu.real() < -1.0) return true;
+  }
+  return false;
+}
+
+/// The first node at or before which P = d psi / dx has become singular (a conjugate point lies
+/// between it and the node before), or nodes.size() when there is none.
+std::size_t conjugateNode(const Setup& st, const CosseratWorkspace& ws) {
+  const int nf = st.free_count;
+  const std::vector<CosseratNode>& nodes = ws.nodes;
+  if (nf == 0 || nodes.empty()) return nodes.size();
+  const auto P = [&](std::size_t k) { return nodes[k].S.topLeftCorner(nf, nf); };
+  double previous_det = smallDeterminant(P(0));
+  for (std::size_t k = 1; k < nodes.size(); ++k) {
+    const double det = smallDeterminant(P(k));
+    if (previous_det > 0.0) {
+      if (det <= 0.0) return k;
+      // A link with at most one curved tube has two nodes, its ends, and P is linear in s
+      // between them: checked exactly. Within a link of interacting tubes every integration
+      // step is a node, a sixth of a radian of the torsional wave at most: the sign at the
+      // nodes decides.
+      const bool two_node_link = nodes[k - 1].link == nodes[k].link &&
+                                 (k < 2 || nodes[k - 2].link != nodes[k].link) &&
+                                 (k + 1 == nodes.size() || nodes[k + 1].link != nodes[k].link);
+      if (two_node_link && nf > 1) {
+        bool vanishes = false;
+        if (nf == 2) {
+          vanishes = vanishesBetween<Eigen::Matrix2d>(P(k - 1), P(k), previous_det, det);
+        } else if (nf == 3) {
+          vanishes = vanishesBetween<Eigen::Matrix3d>(P(k - 1), P(k), previous_det, det);
+        } else {
+          vanishes = vanishesBetweenAnySize(P(k - 1), P(k));
+        }
+        if (vanishes) return k;
+      }
+    } else if (k > 1 || previous_det < 0.0) {
+      return k - 1;  // P singular or of the wrong sign in front of the base
+    }
+    previous_det = det;
+  }
+  return nodes.size();
+}
+
+}  // namespace
+
+bool hasConjugatePoint(const Setup& st, const CosseratWorkspace& ws) {
+  return conjugateNode(st, ws) < ws.nodes.size();
+}
+
 double marginFrom(const Setup& st, const CosseratWorkspace& ws) {
   const int nf = st.free_count;
   if (nf == 0) return 1.0;
   FreeMatrix H, p_inverse;
   if (!distalHessian(ws, H, p_inverse)) return 0.0;
+  if (hasConjugatePoint(st, ws)) return kConjugatePointMargin;
   for (int a = 0; a < nf; ++a)
     for (int b = 0; b < nf; ++b)
       H(a, b) /= std::sqrt(st.free[static_cast<std::size_t>(a)].total_stiffness *
@@ -150,19 +272,20 @@ const CosseratWorkspace& requireSolved(KinematicsData& data, const char* what) {
 
 }  // namespace detail
 
-SolveResult solveCosserat(const RobotModel& model, KinematicsData& data, const Configuration& q,
-                          const TubeVector& psi0, const SolverOptions& options) {
-  CosseratWorkspace& ws = *data.cosserat;
-  const Setup& st = model.cosseratConstants();
-  computeLinks(model, q.translation, ws.links);
-  data.links = ws.links;  // within the reserved capacity: no allocation
-  ws.translation = q.translation;
-  ws.rotation = q.rotation;
-  ws.has_links = true;
-  ws.integrated = false;
-  SolveResult result;
-  result.status = SolveStatus::NotConverged;
-  TubeVector x = freeOf(st, psi0);
+namespace {
+
+/// The shooting's answer from one start: its status, its iterations and the unknowns reached.
+struct Shot {
+  SolveStatus status = SolveStatus::NotConverged;
+  int iterations = 0;
+  TubeVector x;
+};
+
+/// Newton's method with the energy safeguard (cosserat.hpp) from the unknowns x, for the links
+/// and joints in ws; ws ends holding the integration at the returned unknowns.
+Shot shoot(const RobotModel& model, const Setup& st, CosseratWorkspace& ws, TubeVector x,
+           const SolverOptions& options) {
+  Shot result;
   integrate(model, st, ws, x, false);
   const int nf = st.free_count;
   double previous_size = 0.0;  // the last Newton step's size (0: none yet)
@@ -275,7 +398,68 @@ SolveResult solveCosserat(const RobotModel& model, KinematicsData& data, const C
       integrate(model, st, ws, x, false);
     }
   }
-  result.psi = fullOf(st, x, q.rotation);
+  result.x = x;
+  return result;
+}
+
+/// Starting points of the search for a stable state beside an equilibrium with a conjugate
+/// point: the unknowns moved along the Jacobi field that vanishes there, its largest entry made
+/// these angles (rad). A small move returns to the same equilibrium (a minimum of the shooting's
+/// energy in x); on the opposed pair of the tests one of 1 rad leaves it, and on longer overlaps,
+/// where the sensitivities grow like cosh(omega l), the larger ones find stable states more often.
+constexpr std::array<double, 10> kConjugateRestarts{1.0,  -1.0, 2.0,  -2.0, 3.0,
+                                                    -3.0, 0.5,  -0.5, 4.0,  -4.0};
+
+}  // namespace
+
+SolveResult solveCosserat(const RobotModel& model, KinematicsData& data, const Configuration& q,
+                          const TubeVector& psi0, const SolverOptions& options) {
+  CosseratWorkspace& ws = *data.cosserat;
+  const Setup& st = model.cosseratConstants();
+  computeLinks(model, q.translation, ws.links);
+  data.links = ws.links;  // within the reserved capacity: no allocation
+  ws.translation = q.translation;
+  ws.rotation = q.rotation;
+  ws.has_links = true;
+  ws.integrated = false;
+  Shot shot = shoot(model, st, ws, freeOf(st, psi0), options);
+  int iterations = shot.iterations;
+  const int nf = st.free_count;
+  if (shot.status == SolveStatus::Converged && nf > 0) {
+    const std::size_t node = conjugateNode(st, ws);
+    if (node < ws.nodes.size()) {
+      // Converged in x to an equilibrium the rods leave (docs/model.md, section 10): look for a
+      // stable one from starts along the Jacobi field that vanishes at the conjugate point, and
+      // keep the lowest in energy. Without one, the first answer stands (margin
+      // kConjugatePointMargin: unstable).
+      const FreeMatrix P = ws.nodes[node].S.topLeftCorner(nf, nf);
+      const Eigen::JacobiSVD<FreeMatrix> svd(P, Eigen::ComputeFullV);
+      TubeVector v = svd.matrixV().col(nf - 1);
+      v /= v.cwiseAbs().maxCoeff();
+      const CosseratWorkspace first = ws;
+      std::optional<CosseratWorkspace> best;
+      Shot best_shot;
+      for (const double a : kConjugateRestarts) {
+        const Shot r = shoot(model, st, ws, shot.x + a * v, options);
+        iterations += r.iterations;
+        if (r.status != SolveStatus::Converged || !(marginFrom(st, ws) > 0.0)) continue;
+        if (!best || ws.energy < best->energy) {
+          best = ws;
+          best_shot = r;
+        }
+      }
+      if (best) {
+        ws = *best;
+        shot = best_shot;
+      } else {
+        ws = first;
+      }
+    }
+  }
+  SolveResult result;
+  result.status = shot.status;
+  result.iterations = iterations;
+  result.psi = fullOf(st, shot.x, q.rotation);
   return result;
 }
 

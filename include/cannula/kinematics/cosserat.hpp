@@ -57,14 +57,23 @@
 /// residual is taken whole; the last one, once the observed quadratic rate puts its error below
 /// the tolerance, is applied to first order through the stored sensitivities. The iteration so
 /// goes to equilibria stable in the distal angles. A snap shows as the shooting Jacobian dr/dx
-/// going singular. That test is complete only while P(s) stays invertible along the rods (no
-/// conjugate point): on very long, strongly interacting curved overlaps (docs/model.md, "What
-/// that test does not see") an unstable state can be reported stable.
+/// going singular.
+///
+/// Conjugate points (docs/model.md, section 10): stability in the distal angles is stability
+/// only while P(s) = d psi(s) / dx, the Jacobi fields of the rods from their actuators, stays
+/// invertible from the base to the distal end. Where det P(s) vanishes in between (a conjugate
+/// point: long, strongly interacting curved overlaps) the equilibrium is unstable whatever H
+/// says, and it is a minimum of the shooting's energy in x, so Newton's method started near it
+/// stays there. The solver then restarts from x moved along the Jacobi field that vanishes at
+/// the conjugate point (by 0.5 to 4 rad, both senses) and returns the stable equilibrium of
+/// lowest energy it finds; without one, the first equilibrium, with the margin -1. The iteration
+/// count adds the restarts' (each has the full max_iterations).
 ///
 /// Stability margin: the smallest eigenvalue of D^{-1/2} H D^{-1/2}, H the Hessian of the energy
 /// with respect to the tubes' distal angles (H = (dr/dx) P^{-1}, symmetrised) and D_i the total
 /// torsional stiffness of tube i from its actuator to its distal end. 1 without interaction, 0 at
-/// a snap, negative when unstable; with torsionally rigid curved parts it is the seed's margin.
+/// a snap, negative when unstable, exactly -1 at an equilibrium with a conjugate point (a flag,
+/// not a distance to the snap); with torsionally rigid curved parts it is the seed's margin.
 /// Unlike the seed's it can exceed 1 slightly (by 0.2 % for the seed prototype at rest): in
 /// distal angles a common rotation of all tubes is not exactly free of interaction when the
 /// twist is distributed.

@@ -23,6 +23,10 @@ be shared by any number of Python threads. Ctrl-C (SIGINT) stops plan, run_tasks
 design_robot within a fraction of a second (a generation, for design_robot) and raises
 KeyboardInterrupt once the call returns, when they are called from Python's main thread.
 
+Pickling (for Dask and multiprocessing): Robot exactly, Scene by reference to its files, Task,
+Trajectory through its JSON, PlanResult with every field (its scene as Scene pickles), and the
+module's functions by name.
+
 cannula.distributed runs task files and design evaluations on a Dask cluster.
 """
 from ._cannula import (  # noqa: F401
@@ -54,7 +58,30 @@ from ._cannula import (  # noqa: F401
     design_robot,
 )
 
+import functools as _functools
 import os as _os
+
+
+def _by_name(function):
+    """The extension's module function as a function of this package: the same call and
+    documentation, and picklable by name (pickle and Dask send it as `cannula.<name>`; the
+    extension's own functions do not pickle)."""
+
+    @_functools.wraps(function)
+    def call(*args, **kwargs):
+        return function(*args, **kwargs)
+
+    call.__module__ = __name__
+    call.__qualname__ = function.__name__
+    return call
+
+
+for _name in ("load_robot", "load_scene", "load_tasks", "parse_scene", "plan", "planner_names",
+              "read_trajectory", "run_tasks", "task_seed", "validate", "write_view",
+              "export_tubes", "read_snap_data", "fit_bifurcation", "calibrate_shape",
+              "check_task_options", "design_robot"):
+    globals()[_name] = _by_name(globals()[_name])
+del _name
 
 
 def airway_scene(robot_path, mesh_path, mesh_unit="mm"):

@@ -475,9 +475,214 @@ py::dict pathResultDict(const ck::PathResult& p) {
 struct PyPlan {
   ScenePtr scene;
   cp::PlanResult result;
-  /// What was asked (the trajectory's record); nullopt where unknown.
-  std::optional<cp::PlanRequest> request;
+  /// The query's record (what trajectory() records): planRecord of the request.
+  std::optional<cp::PlanRecord> record;
 };
+
+// --- a PlanResult's pickled state ------------------------------------------------------------
+// Every field of the result and of its record as plain Python values, so that an unpickled
+// PlanResult answers every property and trajectory() as the original did; the scene pickles by
+// reference to its files (sceneState).
+
+/// "a pickled PlanResult: expected ..." unless `state` is a tuple of `size` entries.
+py::tuple pickledTuple(const py::handle& state, std::size_t size, const char* what) {
+  if (!py::isinstance<py::tuple>(state) || py::len(state) != size)
+    throw Error(std::string("a pickled PlanResult: expected ") + what + " of " +
+                std::to_string(size) + " entries");
+  return py::reinterpret_borrow<py::tuple>(state);
+}
+
+py::tuple configurationState(const ck::Configuration& q) {
+  return py::make_tuple(Eigen::VectorXd(q.translation), Eigen::VectorXd(q.rotation));
+}
+
+ck::Configuration configurationOfState(const py::handle& h) {
+  const py::tuple s = pickledTuple(h, 2, "a configuration");
+  ck::Configuration q;
+  q.translation = s[0].cast<Eigen::VectorXd>();
+  q.rotation = s[1].cast<Eigen::VectorXd>();
+  return q;
+}
+
+py::tuple validityState(const cp::ValidityOptions& v) {
+  const ck::PathFollowOptions& f = v.follow;
+  return py::make_tuple(v.min_margin, v.clearance, v.max_capsule_length, v.max_displacement,
+                        v.displacement_spacing, v.max_rotation_step, v.max_translation_step,
+                        f.solver.tolerance, f.solver.max_iterations, f.solver.max_step,
+                        f.max_corrector_distance, f.max_psi_change, f.min_step, f.samples,
+                        f.stop_at_first_snap);
+}
+
+cp::ValidityOptions validityOfState(const py::handle& h) {
+  const py::tuple s = pickledTuple(h, 15, "validity options");
+  cp::ValidityOptions v;
+  ck::PathFollowOptions& f = v.follow;
+  v.min_margin = s[0].cast<double>();
+  v.clearance = s[1].cast<double>();
+  v.max_capsule_length = s[2].cast<double>();
+  v.max_displacement = s[3].cast<double>();
+  v.displacement_spacing = s[4].cast<double>();
+  v.max_rotation_step = s[5].cast<double>();
+  v.max_translation_step = s[6].cast<double>();
+  f.solver.tolerance = s[7].cast<double>();
+  f.solver.max_iterations = s[8].cast<int>();
+  f.solver.max_step = s[9].cast<double>();
+  f.max_corrector_distance = s[10].cast<double>();
+  f.max_psi_change = s[11].cast<double>();
+  f.min_step = s[12].cast<double>();
+  f.samples = s[13].cast<int>();
+  f.stop_at_first_snap = s[14].cast<bool>();
+  return v;
+}
+
+py::object recordState(const std::optional<cp::PlanRecord>& record) {
+  if (!record) return py::none();
+  const cp::PlanRecord& r = *record;
+  py::list files;
+  for (const cannula::io::FileDigest& f : r.files)
+    files.append(py::make_tuple(f.role, f.path, f.sha256));
+  const py::object direction =
+      r.target.direction ? py::cast(Eigen::Vector3d(*r.target.direction)) : py::none();
+  return py::make_tuple(Eigen::Vector3d(r.target.position), r.target.tolerance, direction,
+                        r.target.angular_tolerance, r.seed, r.planner, r.time, r.simplify,
+                        r.max_iterations, r.goal_attempts, validityState(r.validity), files,
+                        r.software, r.command_line);
+}
+
+std::optional<cp::PlanRecord> recordOfState(const py::handle& h) {
+  if (h.is_none()) return std::nullopt;
+  const py::tuple s = pickledTuple(h, 14, "a plan record");
+  cp::PlanRecord r;
+  r.target.position = s[0].cast<Eigen::Vector3d>();
+  r.target.tolerance = s[1].cast<double>();
+  if (!s[2].is_none()) r.target.direction = s[2].cast<Eigen::Vector3d>();
+  r.target.angular_tolerance = s[3].cast<double>();
+  r.seed = s[4].cast<std::uint64_t>();
+  r.planner = s[5].cast<std::string>();
+  r.time = s[6].cast<double>();
+  r.simplify = s[7].cast<bool>();
+  r.max_iterations = s[8].cast<int>();
+  r.goal_attempts = s[9].cast<int>();
+  r.validity = validityOfState(s[10]);
+  for (const py::handle f : s[11].cast<py::list>()) {
+    const py::tuple t = pickledTuple(f, 3, "a file digest");
+    r.files.push_back(
+        {t[0].cast<std::string>(), t[1].cast<std::string>(), t[2].cast<std::string>()});
+  }
+  r.software = s[12].cast<std::string>();
+  r.command_line = s[13].cast<std::vector<std::string>>();
+  return r;
+}
+
+py::tuple failureState(const cp::FailureDiagnosis& f) {
+  py::list deployments;
+  for (const cp::DeploymentBlock& d : f.deployments)
+    deployments.append(py::make_tuple(static_cast<int>(d.status), d.segment, d.tube));
+  return py::make_tuple(static_cast<int>(f.reason), f.explanation, f.target_wall_distance,
+                        f.target_inside, Eigen::Vector3d(f.closest_tip), f.closest_tip_distance,
+                        f.min_penetration, f.penetration_arc_length, f.penetration_tube,
+                        Eigen::Vector3d(f.penetration_point), f.penetration_axis_crosses_wall,
+                        f.goal_candidates, f.valid_goals, f.wall_goals, f.unstable_goals,
+                        f.ik_queries, deployments);
+}
+
+cp::FailureDiagnosis failureOfState(const py::handle& h) {
+  const py::tuple s = pickledTuple(h, 17, "a failure diagnosis");
+  cp::FailureDiagnosis f;
+  f.reason = static_cast<cp::FailureReason>(s[0].cast<int>());
+  f.explanation = s[1].cast<std::string>();
+  f.target_wall_distance = s[2].cast<double>();
+  f.target_inside = s[3].cast<bool>();
+  f.closest_tip = s[4].cast<Eigen::Vector3d>();
+  f.closest_tip_distance = s[5].cast<double>();
+  f.min_penetration = s[6].cast<double>();
+  f.penetration_arc_length = s[7].cast<double>();
+  f.penetration_tube = s[8].cast<int>();
+  f.penetration_point = s[9].cast<Eigen::Vector3d>();
+  f.penetration_axis_crosses_wall = s[10].cast<bool>();
+  f.goal_candidates = s[11].cast<int>();
+  f.valid_goals = s[12].cast<int>();
+  f.wall_goals = s[13].cast<int>();
+  f.unstable_goals = s[14].cast<int>();
+  f.ik_queries = s[15].cast<int>();
+  for (const py::handle d : s[16].cast<py::list>()) {
+    const py::tuple t = pickledTuple(d, 3, "a deployment block");
+    f.deployments.push_back(
+        {static_cast<cp::MotionStatus>(t[0].cast<int>()), t[1].cast<int>(), t[2].cast<int>()});
+  }
+  return f;
+}
+
+py::tuple checkState(const cp::PathCheck& c) {
+  py::list checked;
+  for (const cp::CheckedState& k : c.checked)
+    checked.append(py::make_tuple(k.t, configurationState(k.q), Eigen::VectorXd(k.psi),
+                                  Eigen::Matrix4d(k.tip.matrix()), k.stability_margin, k.clearance,
+                                  k.canonical));
+  return py::make_tuple(static_cast<int>(c.status), c.message, c.failed_segment, checked,
+                        c.vertex_index, c.min_clearance, c.min_margin);
+}
+
+cp::PathCheck checkOfState(const py::handle& h) {
+  const py::tuple s = pickledTuple(h, 7, "a path check");
+  cp::PathCheck c;
+  c.status = static_cast<cp::MotionStatus>(s[0].cast<int>());
+  c.message = s[1].cast<std::string>();
+  c.failed_segment = s[2].cast<int>();
+  for (const py::handle k : s[3].cast<py::list>()) {
+    const py::tuple t = pickledTuple(k, 7, "a checked state");
+    cp::CheckedState state;
+    state.t = t[0].cast<double>();
+    state.q = configurationOfState(t[1]);
+    state.psi = t[2].cast<Eigen::VectorXd>();
+    state.tip.matrix() = t[3].cast<Eigen::Matrix4d>();
+    state.stability_margin = t[4].cast<double>();
+    state.clearance = t[5].cast<double>();
+    state.canonical = t[6].cast<bool>();
+    c.checked.push_back(std::move(state));
+  }
+  c.vertex_index = s[4].cast<std::vector<std::size_t>>();
+  c.min_clearance = s[5].cast<double>();
+  c.min_margin = s[6].cast<double>();
+  return c;
+}
+
+py::tuple planState(const PyPlan& p) {
+  const cp::PlanResult& r = p.result;
+  py::list path;
+  for (const ck::Configuration& q : r.path) path.append(configurationState(q));
+  const py::tuple result = py::make_tuple(
+      static_cast<int>(r.status), r.message, failureState(r.failure), path, checkState(r.check),
+      r.planner, r.planning_time, r.goal_time, r.simplify_time, r.validation_time, r.total_time,
+      r.goal_states, r.path_length, r.simplified, r.collision_checks, r.interrupted);
+  return py::make_tuple(py::cast(p.scene), result, recordState(p.record));
+}
+
+PyPlan planOfState(const py::tuple& state) {
+  const py::tuple s = pickledTuple(state, 3, "a state");
+  PyPlan p;
+  p.scene = s[0].cast<ScenePtr>();
+  const py::tuple r = pickledTuple(s[1], 16, "a result");
+  cp::PlanResult& out = p.result;
+  out.status = static_cast<cp::PlanStatus>(r[0].cast<int>());
+  out.message = r[1].cast<std::string>();
+  out.failure = failureOfState(r[2]);
+  for (const py::handle q : r[3].cast<py::list>()) out.path.push_back(configurationOfState(q));
+  out.check = checkOfState(r[4]);
+  out.planner = r[5].cast<std::string>();
+  out.planning_time = r[6].cast<double>();
+  out.goal_time = r[7].cast<double>();
+  out.simplify_time = r[8].cast<double>();
+  out.validation_time = r[9].cast<double>();
+  out.total_time = r[10].cast<double>();
+  out.goal_states = r[11].cast<int>();
+  out.path_length = r[12].cast<double>();
+  out.simplified = r[13].cast<bool>();
+  out.collision_checks = r[14].cast<std::size_t>();
+  out.interrupted = r[15].cast<bool>();
+  p.record = recordOfState(s[2]);
+  return p;
+}
 
 struct PyTrajectory {
   cp::Trajectory t;
@@ -537,7 +742,7 @@ PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double
   PyTrajectory out{cp::timeParametrize(p.scene->robot(), p.result.check, p.result.path, limits, o)};
   out.t.length_unit = p.scene->lengthUnit();
   out.t.planner = p.result.planner;
-  if (p.request) out.t.record = cp::planRecord(*p.request, p.result);
+  out.t.record = p.record;
   return out;
 }
 
@@ -1201,7 +1406,10 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
       "Reads a cannula-trajectory JSON file (raises cannula.Error when malformed).");
 
   py::class_<PyPlan>(m, "PlanResult",
-                     "The outcome of plan(): status, message, failure, path, times.")
+                     "The outcome of plan(): status, message, failure, path, times. Pickles "
+                     "(every field; the scene by reference to its files, as Scene pickles).")
+      .def(py::pickle([](const PyPlan& p) { return planState(p); },
+                      [](const py::tuple& state) { return planOfState(state); }))
       .def_property_readonly(
           "status", [](const PyPlan& p) { return cp::toString(p.result.status); },
           "'solved', 'invalid_input', 'start_invalid', 'goal_invalid', 'unreachable', 'no_path', "
@@ -1288,8 +1496,7 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
         r.start = start;
         cp::requirePlannerName(planner);
         cp::requireValid(r, model);
-        PyPlan out{scene, {}, r};
-        out.request->should_stop = nullptr;
+        PyPlan out{scene, {}, std::nullopt};
         const InterruptPoll interrupt;
         r.should_stop = interrupt.poll();
         {
@@ -1297,6 +1504,7 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
           out.result = cp::plan(*scene, r);
         }
         interrupt.rethrow();
+        out.record = cp::planRecord(r, out.result);
         return out;
       },
       py::arg("scene"), py::arg("target"), py::arg("time") = py::none(), py::arg("seed") = 1,
@@ -1639,9 +1847,11 @@ tasks (list of Task, SI).)doc");
           d["path_vertices"] = t.result.path.size();
           d["seed"] = t.seed;
           d["failure"] = jsonToPython(cannula::cli::failureJson(t.result.failure, scene->robot()));
-          d["plan"] =
-              PyPlan{std::make_shared<ce::Scene>(scene->withBase(tasks[t.index].world_from_base)),
-                     t.result, cp::taskRequest(o.request_template, scene->robot(), tasks[t.index])};
+          d["plan"] = PyPlan{
+              std::make_shared<ce::Scene>(scene->withBase(tasks[t.index].world_from_base)),
+              t.result,
+              cp::planRecord(cp::taskRequest(o.request_template, scene->robot(), tasks[t.index]),
+                             t.result)};
           rows.append(d);
         }
         return rows;

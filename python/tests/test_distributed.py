@@ -145,6 +145,29 @@ def test_scenes_and_robots_travel_to_workers_by_pickle(client):
                                   scene.robot.forward_kinematics(t, a).tip_position)
 
 
+def test_plans_come_back_from_workers(client):
+    # cannula.plan and cannula.run_tasks submitted as they are: their PlanResults come back
+    # from the workers by pickle, equal to the client's own (the deterministic mode: bounded
+    # by iterations, so the answers do not depend on the workers' speed).
+    scene, tasks = cannula.task_file_scene(TASKS, ROBOT)
+    task = tasks[0]
+    here = scene.with_base(task.world_from_base)
+    local = cannula.plan(here, task.target, seed=1, iterations=300, goal_attempts=40)
+    remote = client.submit(cannula.plan, here, task.target, seed=1, iterations=300,
+                           goal_attempts=40, pure=False).result()
+    assert remote.status == local.status == "solved"
+    for a, b in zip(remote.path, local.path):
+        np.testing.assert_array_equal(a, b)
+    assert remote.trajectory().to_json() == local.trajectory().to_json()
+    rows = client.submit(cannula.run_tasks, scene, tasks[:2], seed=1, jobs=1, iterations=300,
+                         goal_attempts=40, pure=False).result()
+    serial = cannula.run_tasks(scene, tasks[:2], seed=1, jobs=1, iterations=300, goal_attempts=40)
+    for a, b in zip(rows, serial):
+        assert a["status"] == b["status"] and a["min_margin"] == b["min_margin"]
+        if b["plan"].solved:
+            assert a["plan"].trajectory().to_json() == b["plan"].trajectory().to_json()
+
+
 def test_command_line_entry_and_bad_input(tmp_path):
     env = dict(os.environ)
     small = tmp_path / "two.json"

@@ -437,3 +437,47 @@ def test_scenes_pickle_by_their_files_from_any_folder(bronchial_scene, tmp_path,
     assert after.clearance == fresh.check(t, a).clearance
     with pytest.raises(cannula.Error, match="pickled Scene"):
         cannula.Scene.__new__(cannula.Scene).__setstate__((99,))
+
+
+def test_plan_results_and_task_rows_pickle_with_all_they_answer(bronchial_scene, tmp_path,
+                                                                monkeypatch):
+    # A PlanResult comes back from pickle (a Dask worker's answer) with every property and the
+    # trajectory it times equal to the original's, solved or not; a run_tasks row with it.
+    import pickle
+
+    solved = cannula.plan(bronchial_scene, target=TARGET, time=600.0, seed=1)
+    outside = cannula.plan(bronchial_scene, target=np.array([0.2, 0.2, 0.2]), time=1.0, seed=1)
+    assert solved.solved and outside.failure["reason"] == "target_outside_lumen"
+    monkeypatch.chdir(tmp_path)  # the scene's files are named by absolute path
+    for r in (solved, outside):
+        back = pickle.loads(pickle.dumps(r))
+        for name in ("status", "solved", "message", "failure", "planner", "times", "goal_states",
+                     "path_length", "min_clearance", "min_margin"):
+            assert getattr(back, name) == getattr(r, name), name
+        for a, b in zip(back.path, r.path):
+            np.testing.assert_array_equal(a, b)
+        assert back.path[0].shape == r.path[0].shape
+    back = pickle.loads(pickle.dumps(solved))
+    assert back.trajectory().to_json() == solved.trajectory().to_json()
+    fast = dict(max_speed=50e-3, max_acceleration=100e-3, backbone_spacing=1e-3)
+    assert back.trajectory(**fast).to_json() == solved.trajectory(**fast).to_json()
+    with pytest.raises(cannula.Error, match="trajectory"):
+        pickle.loads(pickle.dumps(outside)).trajectory()
+
+    scene, tasks = cannula.task_file_scene(TASKS, ROBOT)
+    row = cannula.run_tasks(scene, tasks[:1], time=5.0, seed=1, jobs=1)[0]
+    assert row["plan"].solved
+    copy = pickle.loads(pickle.dumps(row))
+    assert {k: v for k, v in copy.items() if k != "plan"} == \
+        {k: v for k, v in row.items() if k != "plan"}
+    assert copy["plan"].status == row["plan"].status == row["status"]
+    assert copy["plan"].trajectory().to_json() == row["plan"].trajectory().to_json()
+    with pytest.raises(cannula.Error, match="a pickled PlanResult"):
+        solved.__class__.__new__(solved.__class__).__setstate__((1, 2))
+    # The module's functions pickle by name (what Dask's client.submit(cannula.plan, ...) sends).
+    functions = [f for f in vars(cannula).values()
+                 if callable(f) and not isinstance(f, type) and getattr(f, "__module__", "")
+                 .startswith("cannula") and not f.__name__.startswith("_")]
+    assert {f.__name__ for f in functions} >= {"plan", "run_tasks", "validate", "design_robot"}
+    for f in functions:
+        assert pickle.loads(pickle.dumps(f)) is f, f.__name__

@@ -397,7 +397,8 @@ TEST(Cosserat, SolverFromFarAwayReachesAStableMinimum) {
 
 /// Two tubes of one curved section each, both from the base (s = 0) to s = `overlap`, with
 /// transmissions of `transmission` (m) and curvatures `kappa` (1/m): turned half a turn apart,
-/// their curvatures cancel and the straight, untwisted state is an equilibrium.
+/// their bending moments oppose and the untwisted state is an equilibrium (bent, the tubes'
+/// stiffnesses being unequal, but not twisted).
 RobotModel opposedPair(double overlap, double transmission, double kappa) {
   RobotSpec spec;
   spec.name = "opposed-pair";
@@ -411,7 +412,7 @@ RobotModel opposedPair(double overlap, double transmission, double kappa) {
   return RobotModel(spec);
 }
 
-/// omega of the pair's relative twist about the straight state: theta'' = -omega^2 theta, with
+/// omega of the pair's relative twist about the untwisted state: theta'' = -omega^2 theta, with
 /// omega^2 = k1 k2 kappa^2 / (k1 + k2) (1 / G1 + 1 / G2) (docs/model.md, section 10).
 double opposedPairOmega(const RobotModel& m, double kappa) {
   const double k1 = m.tube(0).bending_stiffness, k2 = m.tube(1).bending_stiffness;
@@ -419,8 +420,8 @@ double opposedPairOmega(const RobotModel& m, double kappa) {
   return std::abs(kappa) * std::sqrt(k1 * k2 / (k1 + k2) * (1.0 / g1 + 1.0 / g2));
 }
 
-TEST(Cosserat, ConjugatePointsMakeTheStraightOpposedPairUnstable) {
-  // The pair's straight state, a relative twist theta about it: theta is linear along the
+TEST(Cosserat, ConjugatePointsMakeTheUntwistedOpposedPairUnstable) {
+  // The pair's untwisted state, a relative twist theta about it: theta is linear along the
   // transmissions (theta(0) = L theta'(0) at the base) and theta = A (L cos(omega s) +
   // sin(omega s) / omega) along the overlap. The state is stable while no truncation of the
   // rods is neutral: omega l < atan(1 / (omega L)) (where theta'(l) = 0). Beyond
@@ -474,8 +475,10 @@ TEST(Cosserat, AConjugatePointBetweenTheEndsOfALinearLinkIsFound) {
     ASSERT_EQ(nf, static_cast<int>(spec.tubes.size()));
     const auto workspace = [&](std::vector<double> diagonal) {
       CosseratWorkspace ws;
+      ws.links.resize(2);  // straight: P linear in s along each
       auto node = [&](int link, const TubeVector& d) {
         kinematics::detail::CosseratNode n;
+        n.s = 0.01 * static_cast<double>(ws.nodes.size());
         n.link = link;
         n.S = kinematics::detail::CosseratSensitivity::Zero(2 * nf, nf);
         n.S.topLeftCorner(nf, nf) = d.asDiagonal();
@@ -499,8 +502,34 @@ TEST(Cosserat, AConjugatePointBetweenTheEndsOfALinearLinkIsFound) {
   }
 }
 
+TEST(Cosserat, ATransmissionEndingAtTheBaseByRoundingIsNoConjugatePoint) {
+  // The outer tube's transmission, 0.3 m, ends where its straight sections of 0.1 and 0.2 m do:
+  // 0.1 + 0.2 rounds to 0.30000000000000004, so with the tube fully deployed its compliance
+  // behind the base came out -2e-16 / (G J) and det P negative at the base. Such a state is
+  // stable (the same robot with 0.30000000000000004 says so) and must not be flagged.
+  RobotSpec spec = seedPrototypeSpec();
+  spec.tubes[0].sections = {{0.1, 0.0}, {0.2, 0.0}, {0.0923, 9.9}};
+  spec.tubes[0].transmission_length = 0.3;
+  spec.tubes[1].sections = {{0.4, 0.0}, {0.085, 13.8}};
+  ASSERT_GT(0.1 + 0.2, 0.3);
+  RobotSpec exact = spec;
+  exact.tubes[0].transmission_length = 0.1 + 0.2;
+  Configuration q;
+  q.translation = TubeVector::Zero(2);
+  q.translation[1] = -0.05;
+  q.rotation = TubeVector::Zero(2);
+  q.rotation[1] = 2.0;
+  for (const RobotSpec& s : {spec, exact}) {
+    const RobotModel rod = cosserat(s);
+    KinematicsData d(rod);
+    const FkResult fk = forwardKinematics(rod, d, q);
+    ASSERT_EQ(fk.status, FkStatus::Ok);
+    EXPECT_GT(fk.stability_margin, 0.0) << *s.tubes[0].transmission_length;
+  }
+}
+
 TEST(Cosserat, FromAStateBeyondAConjugatePointTheSolverFindsTheStableOne) {
-  // Beyond the conjugate point the straight state is a minimum of the shooting's energy in x,
+  // Beyond the conjugate point the untwisted state is a minimum of the shooting's energy in x,
   // so Newton's method started there stays. The solver must not report it: it restarts along
   // the Jacobi field that vanishes there and returns a stable state, the one that turning the
   // inner tube from rest to half a turn reaches by continuation (or its mirror image: the same
@@ -516,12 +545,12 @@ TEST(Cosserat, FromAStateBeyondAConjugatePointTheSolverFindsTheStableOne) {
     q.rotation = TubeVector::Zero(2);
     q.rotation[1] = kPi;
     KinematicsData d(pair);
-    const FkResult fk = forwardKinematics(pair, d, q);  // from the straight state
+    const FkResult fk = forwardKinematics(pair, d, q);  // from the untwisted state
     ASSERT_EQ(fk.status, FkStatus::Ok) << omega_l;
     EXPECT_TRUE(fk.stable) << omega_l;
     EXPECT_GT(fk.stability_margin, 0.0) << omega_l;
     const double twist = std::remainder(fk.psi[1] - fk.psi[0], 2.0 * kPi);
-    EXPECT_GT(std::abs(std::abs(twist) - kPi), 0.1) << "still straight at omega l = " << omega_l;
+    EXPECT_GT(std::abs(std::abs(twist) - kPi), 0.1) << "still untwisted at omega l = " << omega_l;
     EXPECT_LT(d.cosserat->residual.cwiseAbs().maxCoeff(), 1e-9);
     const double energy = d.cosserat->energy;
 
@@ -534,7 +563,7 @@ TEST(Cosserat, FromAStateBeyondAConjugatePointTheSolverFindsTheStableOne) {
     EXPECT_NEAR(energy, e.cosserat->energy, 1e-9 * std::abs(energy)) << omega_l;
   }
   // Far longer overlaps (omega l of 9 to 35): the sensitivities grow like cosh(omega l) and the
-  // restarts need not find the stable state, but the straight state is never called stable.
+  // restarts need not find the stable state, but the untwisted state is never called stable.
   for (const auto& [length, kappa] :
        {std::pair{0.2, 50.0}, std::pair{0.4, 20.0}, std::pair{0.4, 50.0}, std::pair{0.6, 50.0}}) {
     const RobotModel pair = opposedPair(length, transmission, kappa);

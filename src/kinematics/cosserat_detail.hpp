@@ -146,10 +146,12 @@ const CosseratWorkspace& requireSolved(KinematicsData& data, const char* what);
 #pragma GCC visibility pop
 
 /// Whether the integration in ws has a conjugate point: det P(s), P(s) = d psi(s) / dx along the
-/// rods (the rows of tubes that have ended frozen at their ends), vanishes somewhere in front of
-/// the base before the distal end. P is diagonal and positive at s = 0; checked exactly between
-/// nodes where P is linear in s (links with at most one curved tube) and at every integration
-/// step elsewhere. Exported, unlike the helpers above: the tests call it on workspaces they make.
+/// rods (the rows of tubes that have ended frozen at their ends), is not positive at some node
+/// in front of the base, the distal end included, or vanishes between the two nodes of a link
+/// with at most one curved tube (exactly: P is linear in s there). Nodes at the base (P
+/// diagonal, non-negative) are not judged; within links of interacting tubes only the sign at
+/// the integration steps is. Exported, unlike the helpers above: the tests call it on
+/// workspaces they make.
 bool hasConjugatePoint(const Setup& st, const CosseratWorkspace& ws);
 
 }  // namespace cannula::kinematics::detail

@@ -86,9 +86,12 @@ void integrateT(const RobotModel& model, const Setup& st, CosseratWorkspace& ws,
   for (int a = 0; a < nf; ++a) {
     const FreeTube& ft = st.free[static_cast<std::size_t>(a)];
     const double sigma = p[ft.tube] + ft.first_curve_offset;
-    const double B = sigma > 0.0 ? (ft.transmission_length - sigma) / ft.torsional_stiffness
-                                 : ft.transmission_length / ft.torsional_stiffness -
-                                       sigma / ft.curved_torsional_stiffness;
+    // The compliance behind the base (>= 0: a transmission that ends within 1e-12 m of the
+    // base may round to -1e-17).
+    const double B =
+        std::max(0.0, sigma > 0.0 ? (ft.transmission_length - sigma) / ft.torsional_stiffness
+                                  : ft.transmission_length / ft.torsional_stiffness -
+                                        sigma / ft.curved_torsional_stiffness);
     const double m0 = ft.transmission_stiffness * (x[a] - alpha[ft.tube]);
     y[a] = alpha[ft.tube] + B * m0;
     y[nf + a] = m0;

@@ -204,6 +204,14 @@ bool vanishesBetweenAnySize(const FreeMatrix& A, const FreeMatrix& C) {
   return false;
 }
 
+/// Whether at most one curved tube is present in `link`: then the moments are constant along it,
+/// and P linear in s between its two nodes.
+bool linearLink(const Link& link) {
+  int curved = 0;
+  for (const double kappa : link.curvature) curved += kappa != 0.0 ? 1 : 0;
+  return curved <= 1;
+}
+
 /// The first node at or before which P = d psi / dx has become singular (a conjugate point lies
 /// between it and the node before), or nodes.size() when there is none.
 std::size_t conjugateNode(const Setup& st, const CosseratWorkspace& ws) {
@@ -211,31 +219,31 @@ std::size_t conjugateNode(const Setup& st, const CosseratWorkspace& ws) {
   const std::vector<CosseratNode>& nodes = ws.nodes;
   if (nf == 0 || nodes.empty()) return nodes.size();
   const auto P = [&](std::size_t k) { return nodes[k].S.topLeftCorner(nf, nf); };
-  double previous_det = smallDeterminant(P(0));
+  // At the base P is diagonal and non-negative by construction (zero without a transmission):
+  // not judged. Beyond it P grows from there; a link with at most one curved tube that starts
+  // at the base keeps it diagonal (no interaction precedes it).
+  const double base = nodes.front().s;
+  double previous_det = 0.0;  // det P at the node before, when that node is beyond the base
   for (std::size_t k = 1; k < nodes.size(); ++k) {
+    if (!(nodes[k].s > base)) continue;
     const double det = smallDeterminant(P(k));
-    if (previous_det > 0.0) {
-      if (det <= 0.0) return k;
-      // A link with at most one curved tube has two nodes, its ends, and P is linear in s
-      // between them: checked exactly. Within a link of interacting tubes every integration
-      // step is a node, a sixth of a radian of the torsional wave at most: the sign at the
-      // nodes decides.
-      const bool two_node_link = nodes[k - 1].link == nodes[k].link &&
-                                 (k < 2 || nodes[k - 2].link != nodes[k].link) &&
-                                 (k + 1 == nodes.size() || nodes[k + 1].link != nodes[k].link);
-      if (two_node_link && nf > 1) {
-        bool vanishes = false;
-        if (nf == 2) {
-          vanishes = vanishesBetween<Eigen::Matrix2d>(P(k - 1), P(k), previous_det, det);
-        } else if (nf == 3) {
-          vanishes = vanishesBetween<Eigen::Matrix3d>(P(k - 1), P(k), previous_det, det);
-        } else {
-          vanishes = vanishesBetweenAnySize(P(k - 1), P(k));
-        }
-        if (vanishes) return k;
+    if (det <= 0.0) return k;
+    // Within a link with at most one curved tube P is linear in s between its two nodes
+    // (its ends): checked exactly there. Within a link of interacting tubes every integration
+    // step is a node, 1 / steps_per_radian of the link's torsional wave number at most: the
+    // sign at the nodes decides.
+    const int link = nodes[k].link;
+    if (nodes[k - 1].s > base && nf > 1 && nodes[k - 1].link == link &&
+        linearLink(ws.links[static_cast<std::size_t>(link)])) {
+      bool vanishes = false;
+      if (nf == 2) {
+        vanishes = vanishesBetween<Eigen::Matrix2d>(P(k - 1), P(k), previous_det, det);
+      } else if (nf == 3) {
+        vanishes = vanishesBetween<Eigen::Matrix3d>(P(k - 1), P(k), previous_det, det);
+      } else {
+        vanishes = vanishesBetweenAnySize(P(k - 1), P(k));
       }
-    } else if (k > 1 || previous_det < 0.0) {
-      return k - 1;  // P singular or of the wrong sign in front of the base
+      if (vanishes) return k;
     }
     previous_det = det;
   }
@@ -443,7 +451,9 @@ SolveResult solveCosserat(const RobotModel& model, KinematicsData& data, const C
         const Shot r = shoot(model, st, ws, shot.x + a * v, options);
         iterations += r.iterations;
         if (r.status != SolveStatus::Converged || !(marginFrom(st, ws) > 0.0)) continue;
-        if (!best || ws.energy < best->energy) {
+        // Lower by more than round-off: of states equal in energy (mirror images) the first
+        // found is kept, whatever the last bits of a build's arithmetic.
+        if (!best || ws.energy < best->energy - 1e-12 * std::abs(best->energy)) {
           best = ws;
           best_shot = r;
         }

@@ -63,11 +63,13 @@
 /// only while P(s) = d psi(s) / dx, the Jacobi fields of the rods from their actuators, stays
 /// invertible from the base to the distal end. Where det P(s) vanishes in between (a conjugate
 /// point: long, strongly interacting curved overlaps) the equilibrium is unstable whatever H
-/// says, and it is a minimum of the shooting's energy in x, so Newton's method started near it
-/// stays there. The solver then restarts from x moved along the Jacobi field that vanishes at
-/// the conjugate point (by 0.5 to 4 rad, both senses) and returns the stable equilibrium of
-/// lowest energy it finds; without one, the first equilibrium, with the margin -1. The iteration
-/// count adds the restarts' (each has the full max_iterations).
+/// says; where H is positive definite it is a minimum of the shooting's energy in x, so Newton's
+/// method started near it stays there. The solver then restarts from x moved along the Jacobi
+/// field that vanishes at the conjugate point (by 0.5 to 4 rad, both senses) and returns the
+/// stable equilibrium of lowest energy it finds; without one, the first equilibrium, with the
+/// margin -1. The iteration count adds the restarts' (each has the full max_iterations). Within
+/// links of interacting tubes the test sees sign changes of det P between integration steps, so
+/// not a conjugate point of even multiplicity (docs/model.md, section 10).
 ///
 /// Stability margin: the smallest eigenvalue of D^{-1/2} H D^{-1/2}, H the Hessian of the energy
 /// with respect to the tubes' distal angles (H = (dr/dx) P^{-1}, symmetrised) and D_i the total

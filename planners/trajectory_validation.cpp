@@ -70,6 +70,10 @@ const char* toString(TrajectoryStatus status) {
   return "unknown";
 }
 
+ValidityOptions recordedValidity(const Trajectory& trajectory) {
+  return trajectory.record ? trajectory.record->validity : ValidityOptions{};
+}
+
 TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajectory& t,
                                    const ValidityOptions& options, const JointLimits& limits,
                                    const TrajectoryTolerances& tol) {

@@ -57,6 +57,24 @@ int tempFiles(const fs::path& dir) {
 
 // --- the segment profile ------------------------------------------------------------------------
 
+TEST(TrajectoryValidation, RecordedValidityIsTheRecordsElseThePlannersDefaults) {
+  Trajectory t;
+  const ValidityOptions defaults;
+  EXPECT_EQ(recordedValidity(t).clearance, defaults.clearance);
+  EXPECT_EQ(recordedValidity(t).min_margin, defaults.min_margin);
+  EXPECT_EQ(recordedValidity(t).max_capsule_length, defaults.max_capsule_length);
+  t.record = PlanRecord{};
+  t.record->validity.clearance = 1.5e-3;
+  t.record->validity.min_margin = 0.3;
+  t.record->validity.max_capsule_length = 0.5e-3;
+  t.record->validity.max_rotation_step = 0.02;
+  const ValidityOptions v = recordedValidity(t);
+  EXPECT_EQ(v.clearance, 1.5e-3);
+  EXPECT_EQ(v.min_margin, 0.3);
+  EXPECT_EQ(v.max_capsule_length, 0.5e-3);
+  EXPECT_EQ(v.max_rotation_step, 0.02);
+}
+
 TEST(TrajectoryProfile, SingleJointTrapezoidAndTriangleDurations) {
   JointLimits l;
   l.translation_speed = 0.01;

@@ -1536,7 +1536,7 @@ why; invalid arguments raise cannula.Error.)doc");
         cp::Trajectory t = trajectoryArgument(trajectory);
         // As `cannula validate`: what is not given is what the trajectory was made with (its
         // limits; its record's clearance, margin and capsule length, else plan's defaults).
-        cp::ValidityOptions v = t.record ? t.record->validity : cp::ValidityOptions{};
+        cp::ValidityOptions v = cp::recordedValidity(t);
         if (clearance) v.clearance = *clearance;
         if (min_margin) v.min_margin = *min_margin;
         const cp::JointLimits l = jointLimits(speed.value_or(t.limits.translation_speed),

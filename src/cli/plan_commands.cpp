@@ -333,8 +333,7 @@ int runValidate(const ValidateArgs& a) {
   // its own speed and acceleration limits, and the clearance, margin and capsule length of its
   // recorded query (files without a record: the defaults of plan).
   const planning::ValidityOptions validity =
-      parseValidity(a.clearance, a.min_margin, scale,
-                    t.record ? t.record->validity : planning::ValidityOptions{});
+      parseValidity(a.clearance, a.min_margin, scale, planning::recordedValidity(t));
   const planning::JointLimits limits = parseLimits(a.limits, scale, t.limits);
   // Inputs changed since planning: a warning (the scene given is what is checked against).
   warn(planning::recordedFileChanges(t));

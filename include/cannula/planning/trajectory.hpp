@@ -299,4 +299,11 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
                                    const ValidityOptions& options, const JointLimits& limits,
                                    const TrajectoryTolerances& tolerances = {});
 
+/// What `trajectory` is checked against where its user says nothing else: the validity options
+/// of its recorded query (the clearance, margin and capsule length it was planned with), or,
+/// for a file without a record, those plan uses by default (ValidityOptions{}). Its joint
+/// limits are its own (Trajectory::limits). `cannula validate` and Python's validate() both
+/// start from these.
+ValidityOptions recordedValidity(const Trajectory& trajectory);
+
 }  // namespace cannula::planning

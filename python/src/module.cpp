@@ -39,6 +39,7 @@
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
 #include "cannula/io/design_space_file.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/scene_file.hpp"
 #include "cannula/io/task_file.hpp"
@@ -743,6 +744,31 @@ PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double
   out.t.length_unit = p.scene->lengthUnit();
   out.t.planner = p.result.planner;
   out.t.record = p.record;
+  if (out.t.record) {
+    // The files, as `cannula plan` records them, read now: a scene read from a file (its source
+    // names one) records it and every file it names; a scene made from text, its meshes and
+    // octrees. The record is informative: a file that cannot be read leaves the list empty.
+    const cannula::io::SceneSpec spec = p.scene->spec();
+    std::vector<cannula::io::FileDigest> files;
+    try {
+      std::error_code ec;
+      if (std::filesystem::is_regular_file(spec.source, ec)) {
+        files = cannula::io::sceneFileDigests(spec.source);
+        out.t.scene = spec.source;
+      } else {
+        for (std::size_t i = 0; i < spec.environment.size(); ++i) {
+          const std::string& file = spec.environment[i].file;
+          if (file.empty()) continue;
+          files.push_back({"environment[" + std::to_string(i) + "]",
+                           std::filesystem::absolute(file).lexically_normal().string(),
+                           cannula::io::fileSha256(file)});
+        }
+      }
+    } catch (const Error&) {
+      files.clear();
+    }
+    out.t.record->files = files;
+  }
   return out;
 }
 
@@ -1462,7 +1488,9 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
           py::arg("max_rotation_acceleration") = 3.141592653589793,
           py::arg("backbone_spacing") = 0.0,
           "The solved path timed under the joint limits (m/s, m/s^2, rad/s, rad/s^2; the "
-          "defaults of `cannula plan`). Raises cannula.Error when the plan is not solved.");
+          "defaults of `cannula plan`), with the query's record and the scene's files as they "
+          "are now (a scene file and all it names, or a text scene's meshes and octrees, with "
+          "their SHA-256). Raises cannula.Error when the plan is not solved.");
 
   m.def(
       "plan",

@@ -71,15 +71,16 @@ def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, t
         np.testing.assert_allclose(x["translation_m"], y["translation_m"], atol=1e-12)
         np.testing.assert_allclose(x["rotation_rad"], y["rotation_rad"], atol=1e-12)
         assert x["time_s"] == pytest.approx(y["time_s"], abs=1e-12)
-    # Both record the query the same way (the CLI adds the files and its command line).
+    # Both record the query and the files the same way (the CLI adds its command line).
     np.testing.assert_allclose(a["plan"]["target"]["position_m"], b["plan"]["target"]["position_m"],
                                rtol=0, atol=1e-15)  # the CLI's went through mm
     assert a["plan"]["target"]["tolerance_m"] == b["plan"]["target"]["tolerance_m"]
     for key in ("seed", "planner", "time_s", "simplify", "clearance_m", "min_margin",
                 "max_capsule_length_m", "software"):
         assert a["plan"][key] == b["plan"][key], key
-    assert a["plan"]["files"] == [] and a["plan"]["command_line"] == []
+    assert a["plan"]["command_line"] == []
     assert [f["role"] for f in b["plan"]["files"]] == ["scene", "robot", "environment[0]"]
+    assert a["plan"]["files"] == b["plan"]["files"] and a["scene"] == b["scene"] == SCENE
 
     # Round trip through the file, and both validators accept it.
     back = cannula.read_trajectory(str(mine))
@@ -472,6 +473,13 @@ def test_plan_results_and_task_rows_pickle_with_all_they_answer(bronchial_scene,
         {k: v for k, v in row.items() if k != "plan"}
     assert copy["plan"].status == row["plan"].status == row["status"]
     assert copy["plan"].trajectory().to_json() == row["plan"].trajectory().to_json()
+    # A scene made from text (airway_scene) records its mesh, read when trajectory() is called.
+    import hashlib
+    files = json.loads(row["plan"].trajectory().to_json())["plan"]["files"]
+    mesh = cannula.load_tasks(TASKS)["mesh"]
+    assert [f["role"] for f in files] == ["environment[0]"]
+    assert files[0]["path"] == os.path.abspath(mesh)
+    assert files[0]["sha256"] == hashlib.sha256(open(mesh, "rb").read()).hexdigest()
     with pytest.raises(cannula.Error, match="a pickled PlanResult"):
         solved.__class__.__new__(solved.__class__).__setstate__((1, 2))
     # The module's functions pickle by name (what Dask's client.submit(cannula.plan, ...) sends).

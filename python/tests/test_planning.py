@@ -436,6 +436,22 @@ def test_scenes_pickle_by_their_files_from_any_folder(bronchial_scene, tmp_path,
     after = pickle.loads(pickle.dumps(scene)).check(t, a)
     assert before != after.clearance or after.base_inside != scene.check(t, a).base_inside
     assert after.clearance == fresh.check(t, a).clearance
+    # An unchanged file is read once per process: bytes replaced behind the same size and
+    # modification time are not read again (a second read would find no valid mesh).
+    shutil.copy(path("environments", "airways", "bronchial_tree.stl"), tmp_path / "once.stl")
+    once = cannula.parse_scene(
+        "length_unit: mm\nrobot: %s\nenvironment:\n  - {type: mesh, file: once.stl, role: lumen}\n"
+        % robot, str(tmp_path / "once.yaml"))
+    blob = pickle.dumps(once)
+    first = pickle.loads(blob).check(t, a).clearance
+    stat = os.stat(tmp_path / "once.stl")
+    (tmp_path / "once.stl").write_bytes(b"\xff" * stat.st_size)
+    os.utime(tmp_path / "once.stl", ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    assert pickle.loads(blob).check(t, a).clearance == first
+    with pytest.raises(cannula.Error):
+        cannula.parse_scene("length_unit: mm\nrobot: %s\nenvironment:\n"
+                            "  - {type: mesh, file: once.stl, role: lumen}\n" % robot,
+                            str(tmp_path / "once.yaml"))
     with pytest.raises(cannula.Error, match="pickled Scene"):
         cannula.Scene.__new__(cannula.Scene).__setstate__((99,))
 

@@ -21,6 +21,7 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -732,6 +733,34 @@ Eigen::VectorXd vectorArgument(const py::object& o, const char* what) {
   }
 }
 
+/// The SHA-256 of a file (io::fileSha256), read once per process while its size and
+/// modification time stay the same (the unpickling cache's rule): trajectory() records the
+/// scene's files for every plan of a task file, and its mesh is the same file each time. Throws
+/// cannula::Error naming the file when it cannot be read.
+std::string fileDigest(const std::string& path) {
+  struct Entry {
+    std::uintmax_t size = 0;
+    std::filesystem::file_time_type::rep modified = 0;
+    std::string sha256;
+  };
+  static std::mutex mutex;
+  static std::map<std::string, Entry> digests;
+  std::error_code size_error, time_error;
+  const std::uintmax_t size = std::filesystem::file_size(path, size_error);
+  const auto modified =
+      std::filesystem::last_write_time(path, time_error).time_since_epoch().count();
+  if (size_error || time_error) return cannula::io::fileSha256(path);
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    const auto it = digests.find(path);
+    if (it != digests.end() && it->second.size == size && it->second.modified == modified)
+      return it->second.sha256;
+  }
+  Entry e{size, modified, cannula::io::fileSha256(path)};
+  const std::lock_guard<std::mutex> lock(mutex);
+  return (digests[path] = std::move(e)).sha256;
+}
+
 PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double backbone_spacing) {
   if (p.result.status != cp::PlanStatus::Solved) {
     throw Error(std::string("trajectory: the plan is not solved (status ") +
@@ -745,25 +774,26 @@ PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double
   out.t.planner = p.result.planner;
   out.t.record = p.record;
   if (out.t.record) {
-    // The files, as `cannula plan` records them, read now: a scene read from a file (its source
-    // names one) records it and every file it names; a scene made from text, its meshes and
-    // octrees. The record is informative: a file that cannot be read leaves the list empty.
+    // The files, as `cannula plan` records them: a scene read from a file (its source names
+    // one) records it and every file it names (io::sceneFiles); a scene made from text, its
+    // meshes and octrees. The record is informative: a file that cannot be read leaves the
+    // list empty.
     const cannula::io::SceneSpec spec = p.scene->spec();
     std::vector<cannula::io::FileDigest> files;
     try {
+      std::vector<cannula::io::SceneFile> named;
       std::error_code ec;
       if (std::filesystem::is_regular_file(spec.source, ec)) {
-        files = cannula::io::sceneFileDigests(spec.source);
+        named = cannula::io::sceneFiles(spec.source);
         out.t.scene = spec.source;
       } else {
-        for (std::size_t i = 0; i < spec.environment.size(); ++i) {
-          const std::string& file = spec.environment[i].file;
-          if (file.empty()) continue;
-          files.push_back({"environment[" + std::to_string(i) + "]",
-                           std::filesystem::absolute(file).lexically_normal().string(),
-                           cannula::io::fileSha256(file)});
-        }
+        for (const cannula::io::SceneEntry& e : spec.environment)
+          if (!e.file.empty())
+            named.push_back(
+                {e.name, std::filesystem::absolute(e.file).lexically_normal().string()});
       }
+      for (const cannula::io::SceneFile& f : named)
+        files.push_back({f.role, f.path, fileDigest(f.path)});
     } catch (const Error&) {
       files.clear();
     }

@@ -496,6 +496,18 @@ def test_plan_results_and_task_rows_pickle_with_all_they_answer(bronchial_scene,
     assert [f["role"] for f in files] == ["environment[0]"]
     assert files[0]["path"] == os.path.abspath(mesh)
     assert files[0]["sha256"] == hashlib.sha256(open(mesh, "rb").read()).hexdigest()
+    # The digest is read again once the file changes (only an unchanged file's is reused).
+    import shutil
+    shutil.copy(mesh, tmp_path / "wall.stl")
+    own = cannula.airway_scene(ROBOT, str(tmp_path / "wall.stl"))
+    plan = cannula.run_tasks(own, tasks[:1], time=5.0, seed=1, jobs=1)[0]["plan"]
+    assert plan.solved
+    digest = lambda: json.loads(plan.trajectory().to_json())["plan"]["files"][0]["sha256"]
+    assert digest() == files[0]["sha256"]
+    with open(tmp_path / "wall.stl", "ab") as f:
+        f.write(b"changed")
+    assert digest() == hashlib.sha256((tmp_path / "wall.stl").read_bytes()).hexdigest()
+    assert digest() != files[0]["sha256"]
     with pytest.raises(cannula.Error, match="a pickled PlanResult"):
         solved.__class__.__new__(solved.__class__).__setstate__((1, 2))
     # The module's functions pickle by name (what Dask's client.submit(cannula.plan, ...) sends).

@@ -373,7 +373,9 @@ std::string reasonOf(const TaskResult& r, const std::vector<RunRecord>& runs) {
 std::string classify(const TaskResult& r, double success) {
   if (!r.start_problem.empty()) return "start invalid (" + r.failure.explanation + ")";
   if (r.goal_states == 0) {
-    if (r.failure.reason == FailureReason::TargetOutsideLumen) return r.failure.explanation;
+    if (r.failure.reason == FailureReason::TargetOutsideLumen ||
+        r.failure.reason == FailureReason::TargetNearWall)
+      return r.failure.explanation;
     return "no valid IK goal configuration in " + std::to_string(r.goal_attempts) +
            " IK queries; " + r.failure.explanation;
   }

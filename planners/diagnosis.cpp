@@ -191,7 +191,7 @@ FailureDiagnosis targetOutsideLumen(const environment::Scene& scene,
                                     const TargetLumenCheck& check) {
   if (check.reachable) throw Error("targetOutsideLumen: expected a check that found no valid tip");
   FailureDiagnosis f;
-  f.reason = FailureReason::TargetOutsideLumen;
+  f.reason = check.inside ? FailureReason::TargetNearWall : FailureReason::TargetOutsideLumen;
   f.target_wall_distance = check.wall_distance;
   f.target_inside = check.inside;
   if (!check.inside) {

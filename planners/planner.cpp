@@ -50,6 +50,8 @@ const char* toString(FailureReason r) {
       return "goal_invalid";
     case FailureReason::TargetOutsideLumen:
       return "target_outside_lumen";
+    case FailureReason::TargetNearWall:
+      return "target_near_wall";
     case FailureReason::OutOfReach:
       return "out_of_reach";
     case FailureReason::GoalsTouchWall:

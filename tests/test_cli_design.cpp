@@ -89,6 +89,7 @@ TEST_F(CliDesign, WritesARobotFileThatLoadsAndRecordsTheRun) {
   ASSERT_EQ(j["furthest"].size(), 3u);
   const std::vector<std::string> order = {"base_outside_lumen",
                                           "target_outside_lumen",
+                                          "target_near_wall",
                                           "out_of_reach",
                                           "start_invalid",
                                           "no_goal",

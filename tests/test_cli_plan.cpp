@@ -626,6 +626,19 @@ TEST_F(CliPlan, AFailedPlanSaysWhyInTextAndJson) {
             std::string::npos)
       << t.err;
 
+  // 0.1 mm inside the same wall, with a 0.1 mm tolerance: in the lumen, but no tip within the
+  // tolerance can keep the inner tube's radius plus the 0.2 mm clearance from the wall. A
+  // reason of its own, the side in the JSON.
+  const json n = runJson(
+      {"plan", "--scene", scene, "--target", "9.9,0,50", "--tolerance", "0.1", "--out", out},
+      kUnreachable);
+  ASSERT_TRUE(n["failure"].is_object()) << n.dump(2);
+  EXPECT_EQ(n["failure"]["reason"], "target_near_wall") << n.dump(2);
+  EXPECT_EQ(n["failure"]["target_inside"], true);
+  EXPECT_NEAR(n["failure"]["target_wall_distance_m"].get<double>(), 0.1e-3, 1e-9);
+  EXPECT_EQ(n["failure"]["ik_queries"], 0);
+  EXPECT_FALSE(fs::exists(out));
+
   // Beyond the robot's 100 mm on the axis (inside the lumen): out of reach, with the closest
   // tip at least 150 - 100 mm from the target.
   const json r =

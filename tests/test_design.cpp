@@ -689,11 +689,20 @@ TEST_F(TorusDesign, TargetsOutsideTheLumenAreOutForEveryDesign) {
   outside.id = "outside";
   outside.target = design_fixture::onCircle(60.0) + Eigen::Vector3d(0, 2.3e-3, 0);  // 1 mm beyond r
   tasks.push_back(outside);
+  // 0.1 mm inside the wall: in the lumen, but no tube of the catalogue fits there with the
+  // clearance.
+  io::PlanningTask near = outside;
+  near.id = "near";
+  near.target = design_fixture::onCircle(60.0) + Eigen::Vector3d(0, 1.2e-3, 0);
+  tasks.push_back(near);
   design::Objective objective(*scene_, tasks, *space_, options(2));
-  ASSERT_EQ(objective.excludedTasks(), std::vector<int>{3});
+  ASSERT_EQ(objective.excludedTasks(), (std::vector<int>{3, 4}));
   const design::Evaluation e = objective.evaluate(withCurvature(40.0));
   EXPECT_EQ(e.tasks[3].stage, design::TaskStage::TargetOutsideLumen);
   EXPECT_NEAR(e.tasks[3].target_wall_distance, -1e-3, 0.05e-3);
+  EXPECT_EQ(e.tasks[4].stage, design::TaskStage::TargetNearWall);
+  EXPECT_STREQ(design::toString(e.tasks[4].stage), "target_near_wall");
+  EXPECT_NEAR(e.tasks[4].target_wall_distance, 0.1e-3, 0.05e-3);
   EXPECT_EQ(e.solved, 3);
 }
 

@@ -105,8 +105,12 @@ TEST_F(Diagnosis, ATargetOutsideTheLumenEndsTheQueryBeforeGoalSampling) {
   r.target.tolerance = 0.1e-3;
   const PlanResult q = planning::plan(s, r);
   EXPECT_EQ(q.status, PlanStatus::Unreachable) << q.message;
-  EXPECT_EQ(q.failure.reason, FailureReason::TargetOutsideLumen) << q.failure.explanation;
+  EXPECT_EQ(q.failure.reason, FailureReason::TargetNearWall) << q.failure.explanation;
+  EXPECT_STREQ(planning::toString(q.failure.reason), "target_near_wall");
   EXPECT_TRUE(q.failure.target_inside);
+  EXPECT_NE(q.failure.explanation.find("only 0.2 mm inside the lumen wall"), std::string::npos)
+      << q.failure.explanation;
+  EXPECT_EQ(q.failure.ik_queries, 0);
   EXPECT_NEAR(q.failure.target_wall_distance, 0.2e-3, 1e-9);
 
   // The check itself, both sides of its bound depth + tolerance <= r_min + clearance.

@@ -2032,7 +2032,7 @@ Evaluates a robot (any Robot whose base fits the tasks): a dict with solved (tas
 validated plan), min_clearance_m (the smallest clearance over the solved plans, 0 if none),
 score (solved plus a tie-break below 1: the secondary tasks solved, then clearance), tasks (per
 task, in order: id, stage ("solved", "no_path", "no_goal", "out_of_reach",
-"target_outside_lumen", ...), target_wall_distance_m (signed: the target's depth inside the
+"target_outside_lumen", "target_near_wall", ...), target_wall_distance_m (signed: the target's depth inside the
 lumen, negative outside it; PlanResult.failure gives the unsigned distance with target_inside),
 closest_tip_distance_m (out_of_reach only, else None), goal_states, min_clearance_m and
 min_margin (solved only, else None)), secondary_solved and secondary (the same per secondary
@@ -2040,7 +2040,8 @@ task).)doc")
       .def_property_readonly(
           "excluded_tasks", [](const PyObjective& o) { return o.objective->excludedTasks(); },
           "indices of the tasks no design can solve (base or target outside "
-          "the lumen); the indices run on from the tasks into secondary_tasks");
+          "the lumen, or target too near its wall); the indices run on from the tasks into "
+          "secondary_tasks");
 
   // --- calibration -----------------------------------------------------------------------
   m.def(

@@ -89,7 +89,8 @@ std::string taskLine(const design::TaskOutcome& o) {
       << ")";
   else if (o.stage == design::TaskStage::OutOfReach)
     s << " (closest tip " << mmText(o.closest_tip_distance) << " mm off)";
-  else if (o.stage == design::TaskStage::TargetOutsideLumen)
+  else if (o.stage == design::TaskStage::TargetOutsideLumen ||
+           o.stage == design::TaskStage::TargetNearWall)
     s << " (target " << mmText(o.target_wall_distance) << " mm from the wall, "
       << (o.target_wall_distance < 0 ? "outside" : "inside") << ")";
   else if (o.stage == design::TaskStage::NoPath || o.stage == design::TaskStage::ValidationFailed)

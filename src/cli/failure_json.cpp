@@ -36,7 +36,8 @@ json failureJson(const planning::FailureDiagnosis& f, const kinematics::RobotMod
       {"reason", planning::toString(f.reason)},
       {"explanation", f.explanation},
       {"target_wall_distance_m", finite(f.target_wall_distance)},
-      {"target_inside", f.reason == planning::FailureReason::TargetOutsideLumen
+      {"target_inside", f.reason == planning::FailureReason::TargetOutsideLumen ||
+                                f.reason == planning::FailureReason::TargetNearWall
                             ? json(f.target_inside)
                             : json(nullptr)},
       {"closest_tip_m", point(f.closest_tip)},

@@ -11,7 +11,8 @@
 namespace cannula::cli {
 
 /// {"reason": toString(reason), "explanation": text in the scene's unit,
-///  "target_wall_distance_m", "target_inside" (TargetOutsideLumen only, else null),
+///  "target_wall_distance_m", "target_inside" (TargetOutsideLumen and TargetNearWall only,
+///  else null: false and true),
 ///  "closest_tip_m": [x, y, z] (world frame), "closest_tip_distance_m",
 ///  "min_penetration_m", "penetration_arc_length_m" (from the base), "penetration_tube"
 ///  (1-based, outermost first, as the tubes are numbered everywhere a user reads),

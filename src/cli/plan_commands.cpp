@@ -406,9 +406,11 @@ std::string planFooter() {
               {kExitInternal}}) +
          " Only exit code 0 writes files (each atomically, never a half file). A failed plan says "
          "why on stderr (\"why: REASON: explanation\", in the scene's length unit) and, with "
-         "--json, in the object \"failure\" (reason: target_outside_lumen, out_of_reach, "
+         "--json, in the object \"failure\" (reason: target_outside_lumen, target_near_wall, "
+         "out_of_reach, "
          "goals_touch_wall, no_path_in_time, start_invalid, goal_invalid, validation_failed, "
-         "interrupted or invalid_input; the evidence in SI: target_wall_distance_m, "
+         "interrupted or invalid_input; the evidence in SI: target_wall_distance_m and "
+         "target_inside, "
          "closest_tip_m, closest_tip_distance_m, min_penetration_m, penetration_arc_length_m, "
          "penetration_tube (1-based, outermost first) and penetration_tube_name, "
          "penetration_point_m, goal counts).\n\n"

@@ -36,6 +36,7 @@ double progressOf(const TaskOutcome& o) {
     case TaskStage::Skipped:
     case TaskStage::BaseOutsideLumen:
     case TaskStage::TargetOutsideLumen:
+    case TaskStage::TargetNearWall:
       return 0.0;
     case TaskStage::OutOfReach:  // closer is better: 1 mm off scores 0.2, 20 mm off 0.05
       return 0.25 * (1.0 / (1.0 + o.closest_tip_distance / 3e-3));
@@ -63,6 +64,8 @@ const char* toString(TaskStage s) {
       return "base_outside_lumen";
     case TaskStage::TargetOutsideLumen:
       return "target_outside_lumen";
+    case TaskStage::TargetNearWall:
+      return "target_near_wall";
     case TaskStage::OutOfReach:
       return "out_of_reach";
     case TaskStage::Reached:
@@ -385,7 +388,8 @@ Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTa
       o.stage = TaskStage::BaseOutsideLumen;
       out = true;
     } else if (!(o.target_wall_distance >= room)) {
-      o.stage = TaskStage::TargetOutsideLumen;
+      o.stage =
+          o.target_wall_distance >= 0.0 ? TaskStage::TargetNearWall : TaskStage::TargetOutsideLumen;
       out = true;
     }
     m.screened.push_back(o);

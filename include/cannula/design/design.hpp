@@ -132,20 +132,23 @@ enum class TaskStage {
   /// never counts as getting further than any outcome (Objective::furthestOutcomes).
   Skipped,
   BaseOutsideLumen,    ///< the task's base lies outside the lumen: out for every design
-  TargetOutsideLumen,  ///< the target is outside the lumen, or too close to the wall for the
-                       ///< thinnest catalogue tube plus the clearance: out for every design
-  OutOfReach,          ///< the IK with the walls ignored does not reach the target
-  Reached,             ///< reached with the walls ignored; the evaluation stopped early
-                       ///< (Evaluation::pruned) before this task's goal stage
-  StartInvalid,        ///< the retracted start state is invalid
-  NoGoal,              ///< no collision-free, snap-free goal configuration was found
-  GoalsFound,          ///< goal configurations found (goal_states); the evaluation stopped
-                       ///< early (Evaluation::pruned) before planning this task
-  NoPath,              ///< goal configurations exist, the planner found no path
-  ValidationFailed,    ///< the planner's path failed the final validation
-  Solved,              ///< a validated plan
+  TargetOutsideLumen,  ///< the target is outside the lumen: out for every design
+  /// the target is inside the lumen, but nearer its wall than the thinnest catalogue tube's
+  /// radius plus the clearance: out for every design
+  TargetNearWall,
+  OutOfReach,        ///< the IK with the walls ignored does not reach the target
+  Reached,           ///< reached with the walls ignored; the evaluation stopped early
+                     ///< (Evaluation::pruned) before this task's goal stage
+  StartInvalid,      ///< the retracted start state is invalid
+  NoGoal,            ///< no collision-free, snap-free goal configuration was found
+  GoalsFound,        ///< goal configurations found (goal_states); the evaluation stopped
+                     ///< early (Evaluation::pruned) before planning this task
+  NoPath,            ///< goal configurations exist, the planner found no path
+  ValidationFailed,  ///< the planner's path failed the final validation
+  Solved,            ///< a validated plan
 };
-/// "skipped", "base_outside_lumen", "target_outside_lumen", "out_of_reach", "reached",
+/// "skipped", "base_outside_lumen", "target_outside_lumen", "target_near_wall", "out_of_reach",
+/// "reached",
 /// "start_invalid", "no_goal", "goals_found", "no_path", "validation_failed", "solved".
 const char* toString(TaskStage stage);
 

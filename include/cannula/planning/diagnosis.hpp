@@ -143,8 +143,10 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
                                      const std::function<bool()>& should_stop = {});
 
 /// The diagnosis of a target that checkTargetInLumen found unreachable: reason
-/// TargetOutsideLumen, target_wall_distance, and an explanation such as "the target lies
-/// 0.42 mm outside the lumen" (in the scene's length unit). Precondition: !check.reachable.
+/// TargetOutsideLumen (outside the lumen) or TargetNearWall (inside it, nearer its wall than
+/// any valid tip within the tolerance can be), target_wall_distance, target_inside, and an
+/// explanation such as "the target lies 0.42 mm outside the lumen" (in the scene's length
+/// unit). Precondition: !check.reachable.
 FailureDiagnosis targetOutsideLumen(const environment::Scene& scene, const TargetLumenCheck& check);
 
 /// The reason a PlanStatus maps to where no finer one is known: Solved None, InvalidInput

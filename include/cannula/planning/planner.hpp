@@ -125,15 +125,19 @@ enum class FailureReason {
   InvalidInput,        ///< the request is invalid (message says which field)
   StartInvalid,        ///< the start state fails the validity checks
   GoalInvalid,         ///< the joint-space goal fails the validity checks
-  TargetOutsideLumen,  ///< the target point is not inside the lumen (or is within the clearance)
-  OutOfReach,          ///< no configuration puts the tip on the target, walls ignored
-  GoalsTouchWall,      ///< the target is reachable, but every goal configuration found is invalid
-  NoPathInTime,        ///< valid goal configurations exist; no path was found in the budget
-  ValidationFailed,    ///< the planner's path failed the final start-to-end validation
-  Interrupted,         ///< stopped by PlanRequest::should_stop
+  TargetOutsideLumen,  ///< the target point is outside the lumen
+  /// the target is inside the lumen, but so close to its wall that no tip within the tolerance
+  /// can keep the thinnest tube's radius plus the clearance from it
+  TargetNearWall,
+  OutOfReach,        ///< no configuration puts the tip on the target, walls ignored
+  GoalsTouchWall,    ///< the target is reachable, but every goal configuration found is invalid
+  NoPathInTime,      ///< valid goal configurations exist; no path was found in the budget
+  ValidationFailed,  ///< the planner's path failed the final start-to-end validation
+  Interrupted,       ///< stopped by PlanRequest::should_stop
 };
 /// "none", "invalid_input", "start_invalid", "goal_invalid", "target_outside_lumen",
-/// "out_of_reach", "goals_touch_wall", "no_path_in_time", "validation_failed", "interrupted".
+/// "target_near_wall", "out_of_reach", "goals_touch_wall", "no_path_in_time", "validation_failed",
+/// "interrupted".
 const char* toString(FailureReason reason);
 
 /// The evidence behind a FailureReason (how each is measured: diagnosis.hpp). Lengths in m,
@@ -145,9 +149,9 @@ const char* toString(FailureReason reason);
 /// (GoalInvalid: with the joint goal's wall contact when it touches a wall). StartInvalid: the
 /// same, with the start's wall contact when it touches one (in collision or too close; base
 /// outside the lumen, joint limits and instability have none). Unreachable: TargetOutsideLumen
-/// (found before goal sampling: target_wall_distance), else diagnoseUnreachable's OutOfReach
-/// (closest_tip) or GoalsTouchWall (the penetration fields). NoPath: NoPathInTime, either
-/// because the goal search found no goal in its time while the diagnosis found some
+/// or TargetNearWall (found before goal sampling: target_wall_distance), else diagnoseUnreachable's
+/// OutOfReach (closest_tip) or GoalsTouchWall (the penetration fields). NoPath: NoPathInTime,
+/// either because the goal search found no goal in its time while the diagnosis found some
 /// (valid_goals: the diagnosis's; the target is reachable, the time ran out), or with
 /// valid_goals the goal states sampled (1 for a joint goal) and, when the planner's time ran
 /// out, `deployments`: where the insertion-ordered deployment of each goal state fails.
@@ -173,9 +177,10 @@ struct FailureDiagnosis {
   /// One sentence for a person, in the scene's length unit, e.g. "the target lies 0.42 mm
   /// outside the lumen"; tubes named 1-based ("tube 2 (middle)"). Empty when solved.
   std::string explanation;
-  /// TargetOutsideLumen: the target's distance to the nearest lumen wall (m, >= 0; the target
-  /// is outside the lumen, or inside but so close to the wall that no tip within the tolerance
-  /// can be clear of it: see checkTargetInLumen). `target_inside` says which side.
+  /// TargetOutsideLumen and TargetNearWall: the target's distance to the nearest lumen wall
+  /// (m, >= 0; outside the lumen, or inside but so close to the wall that no tip within the
+  /// tolerance can be clear of it: see checkTargetInLumen). `target_inside` is true exactly for
+  /// TargetNearWall.
   double target_wall_distance = std::nan("");
   bool target_inside = false;
   /// OutOfReach: the closest tip position found with the walls ignored, and its distance to the

@@ -59,13 +59,14 @@ class PlanningContext {
   /// Step 2: the goal. A joint-space goal is checked (GoalInvalid) and set, reached to 1e-6
   /// in the state space's metric (m). A tip target is first checked against the lumen
   /// (checkTargetInLumen, diagnosis.hpp: a few milliseconds): when no valid tip can lie within
-  /// its tolerance, false at once with Unreachable (reason TargetOutsideLumen) and no IK
-  /// query. Otherwise it becomes a TipGoal region (ompl_setup.hpp),
-  /// set as the problem's goal, and its goal configurations are sampled through the IK:
-  /// `request.goal_samples` of them within `request.goal_time_fraction` of the budget and,
-  /// when none was found, one more up to 80 % of the budget; false with Unreachable when none
-  /// was found (or Interrupted), after diagnoseUnreachable (diagnosis.hpp: at most 200 IK
-  /// queries and 1 s, beyond the budget) has said why in result().failure.
+  /// its tolerance, false at once with Unreachable (reason TargetOutsideLumen, or
+  /// TargetNearWall for a target inside the lumen but too near its wall) and no IK query.
+  /// Otherwise it becomes a TipGoal region (ompl_setup.hpp), set as the problem's goal, and its
+  /// goal configurations are sampled through the IK: `request.goal_samples` of them within
+  /// `request.goal_time_fraction` of the budget and, when none was found, one more up to 80 % of
+  /// the budget; false with Unreachable when none was found (or Interrupted), after
+  /// diagnoseUnreachable (diagnosis.hpp: at most 200 IK queries and 1 s, beyond the budget) has
+  /// said why in result().failure.
   bool sampleGoals();
   /// Step 3: runs the planner for what is left of the budget (or until `request.should_stop`)
   /// and accepts its solution (acceptSolution()); false with NoPath (or Interrupted).

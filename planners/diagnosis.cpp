@@ -38,10 +38,11 @@ environment::CollisionChecker sceneChecker(const environment::Scene& scene) {
   return environment::CollisionChecker(std::move(meshes), std::move(octrees));
 }
 
-/// 3 significant digits ("0.433", "12.3"), or none after the point from 1000 on ("1234").
+/// 3 significant digits ("0.433", "12.3"), none after the point from 1000 on ("1234"), and 3
+/// significant digits with an exponent from 1e9 on ("1.73e+305").
 std::string formatNumber(double v) {
   std::ostringstream s;
-  if (std::abs(v) >= 1000.0) {
+  if (std::abs(v) >= 1000.0 && std::abs(v) < 1e9) {
     s << std::fixed << std::setprecision(0) << v;
   } else {
     s.precision(3);
@@ -171,7 +172,7 @@ TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTa
   }
   // The exact distance from the point to the nearest lumen triangle: a capsule of zero length
   // and radius at the target (world frame).
-  environment::CollisionChecker checker(std::move(lumens));
+  environment::CollisionChecker checker(lumens);
   environment::CapsuleChain point;
   environment::Capsule c;
   c.a = c.b = target.position;
@@ -179,6 +180,17 @@ TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTa
   point.capsules.push_back(c);
   const environment::ClearanceResult r = checker.clearance(point, Eigen::Isometry3d::Identity());
   out.wall_distance = r.in_collision ? 0.0 : r.clearance;
+  if (!(out.wall_distance < 1e150)) {
+    // So far away that the squared distance overflows (FCL then answers the largest double):
+    // the distance to the lumens' bounding box instead, computed without squaring. It differs
+    // from the distance to the wall by at most the box's diagonal, nothing at that distance in
+    // double precision.
+    Eigen::AlignedBox3d box;
+    for (const environment::MeshObstacle* m : lumens)
+      for (const Eigen::Vector3d& v : m->mesh().vertices) box.extend(v);
+    const Eigen::Vector3d nearest = target.position.cwiseMax(box.min()).cwiseMin(box.max());
+    out.wall_distance = (target.position - nearest).stableNorm();
+  }
   double r_min = kInf;
   for (const kinematics::Tube& t : scene.robot().tubes())
     r_min = std::min(r_min, 0.5 * t.spec.outer_diameter);

@@ -524,6 +524,25 @@ TEST_F(CliPlan, ASceneWithoutObstaclesSaysSoInsteadOfAnInfiniteClearance) {
   EXPECT_EQ(v.out.find("inf"), std::string::npos) << v.out;
 }
 
+TEST_F(CliPlan, ATargetFarBeyondTheAirwayGetsItsDistanceNotInfinity) {
+  // So far that the squared distance overflows a double: the distance is still finite and
+  // right (to the lumen's extent, nothing at this scale), and the text says it with an exponent.
+  const std::string out = (dir_ / "traj.json").string();
+  const json s = runJson(
+      {"plan", "--scene", kScene, "--target=1e300,1e300,-1e300", "--time", "1", "--out", out},
+      kUnreachable);
+  ASSERT_TRUE(s["failure"].is_object()) << s.dump(2);
+  EXPECT_EQ(s["failure"]["reason"], "target_outside_lumen") << s.dump(2);
+  const double d = s["failure"]["target_wall_distance_m"].get<double>();
+  EXPECT_NEAR(d / (std::sqrt(3.0) * 1e297), 1.0, 1e-12) << d;
+  const auto t =
+      run({"plan", "--scene", kScene, "--target=1e300,0,0", "--time", "1", "--out", out});
+  EXPECT_EQ(t.code, kUnreachable);
+  EXPECT_NE(t.err.find("the target lies 1e+300 mm outside the lumen"), std::string::npos) << t.err;
+  EXPECT_EQ(t.err.find("inf"), std::string::npos) << t.err;
+  EXPECT_FALSE(fs::exists(out));
+}
+
 TEST_F(CliPlan, UnreachableTargetExitsWithItsCodeAndWritesNothing) {
   const std::string out = (dir_ / "traj.json").string();
   const json s =

@@ -494,6 +494,31 @@ py::tuple pickledTuple(const py::handle& state, std::size_t size, const char* wh
   return py::reinterpret_borrow<py::tuple>(state);
 }
 
+/// A PlanResult's enums pickle by name (planning::toString), so that a state made by a build
+/// whose enums are numbered otherwise is read right or refused, never misread.
+template <class E>
+py::str enumState(E value) {
+  return py::str(cp::toString(value));
+}
+
+/// The value named `h` (enumState); cannula.Error naming it when this build has none of that
+/// name.
+template <class E>
+E enumOfState(const py::handle& h, const char* what) {
+  const std::string name = h.cast<std::string>();
+  // Every toString names its enumerators and answers "unknown" past the last.
+  for (int i = 0; i < 64; ++i) {
+    const std::string known = cp::toString(static_cast<E>(i));
+    if (known == "unknown") break;
+    if (known == name) return static_cast<E>(i);
+  }
+  throw Error(std::string("a pickled PlanResult: ") + what + " \"" + name +
+              "\" is not one of this version of cannula");
+}
+
+/// The version of planState's layout: a state of another version is refused.
+constexpr int kPlanStateVersion = 2;
+
 py::tuple configurationState(const ck::Configuration& q) {
   return py::make_tuple(Eigen::VectorXd(q.translation), Eigen::VectorXd(q.rotation));
 }
@@ -579,10 +604,10 @@ std::optional<cp::PlanRecord> recordOfState(const py::handle& h) {
 py::tuple failureState(const cp::FailureDiagnosis& f) {
   py::list deployments;
   for (const cp::DeploymentBlock& d : f.deployments)
-    deployments.append(py::make_tuple(static_cast<int>(d.status), d.segment, d.tube));
-  return py::make_tuple(static_cast<int>(f.reason), f.explanation, f.target_wall_distance,
-                        f.target_inside, Eigen::Vector3d(f.closest_tip), f.closest_tip_distance,
-                        f.min_penetration, f.penetration_arc_length, f.penetration_tube,
+    deployments.append(py::make_tuple(enumState(d.status), d.segment, d.tube));
+  return py::make_tuple(enumState(f.reason), f.explanation, f.target_wall_distance, f.target_inside,
+                        Eigen::Vector3d(f.closest_tip), f.closest_tip_distance, f.min_penetration,
+                        f.penetration_arc_length, f.penetration_tube,
                         Eigen::Vector3d(f.penetration_point), f.penetration_axis_crosses_wall,
                         f.goal_candidates, f.valid_goals, f.wall_goals, f.unstable_goals,
                         f.ik_queries, deployments);
@@ -591,7 +616,7 @@ py::tuple failureState(const cp::FailureDiagnosis& f) {
 cp::FailureDiagnosis failureOfState(const py::handle& h) {
   const py::tuple s = pickledTuple(h, 17, "a failure diagnosis");
   cp::FailureDiagnosis f;
-  f.reason = static_cast<cp::FailureReason>(s[0].cast<int>());
+  f.reason = enumOfState<cp::FailureReason>(s[0], "failure reason");
   f.explanation = s[1].cast<std::string>();
   f.target_wall_distance = s[2].cast<double>();
   f.target_inside = s[3].cast<bool>();
@@ -610,7 +635,7 @@ cp::FailureDiagnosis failureOfState(const py::handle& h) {
   for (const py::handle d : s[16].cast<py::list>()) {
     const py::tuple t = pickledTuple(d, 3, "a deployment block");
     f.deployments.push_back(
-        {static_cast<cp::MotionStatus>(t[0].cast<int>()), t[1].cast<int>(), t[2].cast<int>()});
+        {enumOfState<cp::MotionStatus>(t[0], "motion status"), t[1].cast<int>(), t[2].cast<int>()});
   }
   return f;
 }
@@ -621,14 +646,14 @@ py::tuple checkState(const cp::PathCheck& c) {
     checked.append(py::make_tuple(k.t, configurationState(k.q), Eigen::VectorXd(k.psi),
                                   Eigen::Matrix4d(k.tip.matrix()), k.stability_margin, k.clearance,
                                   k.canonical));
-  return py::make_tuple(static_cast<int>(c.status), c.message, c.failed_segment, checked,
-                        c.vertex_index, c.min_clearance, c.min_margin);
+  return py::make_tuple(enumState(c.status), c.message, c.failed_segment, checked, c.vertex_index,
+                        c.min_clearance, c.min_margin);
 }
 
 cp::PathCheck checkOfState(const py::handle& h) {
   const py::tuple s = pickledTuple(h, 7, "a path check");
   cp::PathCheck c;
-  c.status = static_cast<cp::MotionStatus>(s[0].cast<int>());
+  c.status = enumOfState<cp::MotionStatus>(s[0], "motion status");
   c.message = s[1].cast<std::string>();
   c.failed_segment = s[2].cast<int>();
   for (const py::handle k : s[3].cast<py::list>()) {
@@ -654,19 +679,21 @@ py::tuple planState(const PyPlan& p) {
   py::list path;
   for (const ck::Configuration& q : r.path) path.append(configurationState(q));
   const py::tuple result = py::make_tuple(
-      static_cast<int>(r.status), r.message, failureState(r.failure), path, checkState(r.check),
-      r.planner, r.planning_time, r.goal_time, r.simplify_time, r.validation_time, r.total_time,
-      r.goal_states, r.path_length, r.simplified, r.collision_checks, r.interrupted);
-  return py::make_tuple(py::cast(p.scene), result, recordState(p.record));
+      enumState(r.status), r.message, failureState(r.failure), path, checkState(r.check), r.planner,
+      r.planning_time, r.goal_time, r.simplify_time, r.validation_time, r.total_time, r.goal_states,
+      r.path_length, r.simplified, r.collision_checks, r.interrupted);
+  return py::make_tuple(kPlanStateVersion, py::cast(p.scene), result, recordState(p.record));
 }
 
 PyPlan planOfState(const py::tuple& state) {
-  const py::tuple s = pickledTuple(state, 3, "a state");
+  if (state.size() != 4 || !py::isinstance<py::int_>(state[0]) ||
+      state[0].cast<int>() != kPlanStateVersion)
+    throw Error("a pickled PlanResult: expected the state of this version of cannula");
   PyPlan p;
-  p.scene = s[0].cast<ScenePtr>();
-  const py::tuple r = pickledTuple(s[1], 16, "a result");
+  p.scene = state[1].cast<ScenePtr>();
+  const py::tuple r = pickledTuple(state[2], 16, "a result");
   cp::PlanResult& out = p.result;
-  out.status = static_cast<cp::PlanStatus>(r[0].cast<int>());
+  out.status = enumOfState<cp::PlanStatus>(r[0], "plan status");
   out.message = r[1].cast<std::string>();
   out.failure = failureOfState(r[2]);
   for (const py::handle q : r[3].cast<py::list>()) out.path.push_back(configurationOfState(q));
@@ -682,7 +709,7 @@ PyPlan planOfState(const py::tuple& state) {
   out.simplified = r[13].cast<bool>();
   out.collision_checks = r[14].cast<std::size_t>();
   out.interrupted = r[15].cast<bool>();
-  p.record = recordOfState(s[2]);
+  p.record = recordOfState(state[3]);
   return p;
 }
 

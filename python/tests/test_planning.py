@@ -510,6 +510,16 @@ def test_plan_results_and_task_rows_pickle_with_all_they_answer(bronchial_scene,
     assert digest() != files[0]["sha256"]
     with pytest.raises(cannula.Error, match="a pickled PlanResult"):
         solved.__class__.__new__(solved.__class__).__setstate__((1, 2))
+    # A state of another layout version, or naming a reason this build does not know, is refused
+    # (enums travel by name, so a build that numbers them otherwise cannot misread them).
+    state = outside.__getstate__()
+    assert state[2][0] == "unreachable" and state[2][2][0] == "target_outside_lumen"
+    with pytest.raises(cannula.Error, match="this version of cannula"):
+        solved.__class__.__new__(solved.__class__).__setstate__((state[0] + 1,) + state[1:])
+    failure = ("target_somewhere_else",) + state[2][2][1:]
+    result = state[2][:2] + (failure,) + state[2][3:]
+    with pytest.raises(cannula.Error, match='failure reason "target_somewhere_else"'):
+        solved.__class__.__new__(solved.__class__).__setstate__(state[:2] + (result,) + state[3:])
     # The module's functions pickle by name (what Dask's client.submit(cannula.plan, ...) sends).
     functions = [f for f in vars(cannula).values()
                  if callable(f) and not isinstance(f, type) and getattr(f, "__module__", "")

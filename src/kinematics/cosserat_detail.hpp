@@ -9,6 +9,7 @@
 #include <Eigen/Geometry>
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <vector>
 
 #include "cannula/kinematics/links.hpp"
@@ -54,6 +55,10 @@ struct CosseratWorkspace {
   CosseratState final_state;              ///< (psi, m) at the distal ends
   CosseratSensitivity final_sensitivity;  ///< its sensitivities, transitions' motion included
   double tip_roll = 0.0;                  ///< rad, the innermost tube's angle at the tip
+  /// The conjugate-point scan of these nodes (hasConjugatePoint), kept because the solver and
+  /// the margin both ask for it: -1 not yet scanned, else the first node at or before which
+  /// P has become singular (nodes.size() when none). Reset by every integration.
+  mutable std::ptrdiff_t conjugate_node = -1;
   /// Resolution multiplier on the model's settings (cosseratErrorEstimate solves at 2).
   double refine = 1.0;
 };

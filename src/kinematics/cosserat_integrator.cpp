@@ -106,6 +106,7 @@ void integrateT(const RobotModel& model, const Setup& st, CosseratWorkspace& ws,
     }
   }
   ws.nodes.clear();
+  ws.conjugate_node = -1;
   ws.full = full;
   State f(2 * nf), k2(2 * nf), k3(2 * nf), k4(2 * nf), ytmp(2 * nf);
   Sens F(2 * nf, nc), K2(2 * nf, nc), K3(2 * nf, nc), K4(2 * nf, nc), Stmp(2 * nf, nc);

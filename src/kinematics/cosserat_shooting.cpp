@@ -214,7 +214,7 @@ bool linearLink(const Link& link) {
 
 /// The first node at or before which P = d psi / dx has become singular (a conjugate point lies
 /// between it and the node before), or nodes.size() when there is none.
-std::size_t conjugateNode(const Setup& st, const CosseratWorkspace& ws) {
+std::size_t scanConjugateNode(const Setup& st, const CosseratWorkspace& ws) {
   const int nf = st.free_count;
   const std::vector<CosseratNode>& nodes = ws.nodes;
   if (nf == 0 || nodes.empty()) return nodes.size();
@@ -248,6 +248,13 @@ std::size_t conjugateNode(const Setup& st, const CosseratWorkspace& ws) {
     previous_det = det;
   }
   return nodes.size();
+}
+
+/// scanConjugateNode of the last integration, scanned once per integration.
+std::size_t conjugateNode(const Setup& st, const CosseratWorkspace& ws) {
+  if (ws.conjugate_node < 0)
+    ws.conjugate_node = static_cast<std::ptrdiff_t>(scanConjugateNode(st, ws));
+  return static_cast<std::size_t>(ws.conjugate_node);
 }
 
 }  // namespace

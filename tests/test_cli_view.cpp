@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <regex>
 #include <string>
 #include <vector>
 
@@ -282,6 +283,30 @@ TEST_F(CliView, RefusalsWriteNothing) {
   }
   EXPECT_FALSE(fs::exists(dir_ / "view.png"));
   EXPECT_FALSE(fs::exists(dir_ / "no"));
+  // A spacing refused for too many points says how many, above the limit in whole digits (not
+  // rounded to the limit itself), and the spacing it suggests is accepted: for one state and for
+  // the whole trajectory.
+  for (const std::vector<std::string>& source :
+       {std::vector<std::string>{"--translation", "0,0,0", "--rotation", "0,0,0"},
+        std::vector<std::string>{"--trajectory", traj}}) {
+    for (const char* spacing : {"0.0001", "0.001"}) {
+      std::vector<std::string> args = {"view", "--scene",   kScene, "--out",
+                                       page,   "--spacing", spacing};
+      args.insert(args.end(), source.begin(), source.end());
+      const cannula::test::CliResult r = run(args);
+      if (r.code == 0) continue;  // within the bound for this source
+      const std::regex said(
+          R"(gives (\d+) [a-z ]+, more than the limit (\d+); give at least ([0-9.e+-]+) mm)");
+      std::smatch m;
+      ASSERT_TRUE(std::regex_search(r.err, m, said)) << r.err;
+      EXPECT_GT(std::stod(m[1].str()), std::stod(m[2].str())) << r.err;
+      args[6] = m[3].str();
+      const cannula::test::CliResult ok = run(args);
+      EXPECT_EQ(ok.code, 0) << r.err << "\n" << ok.err;
+      ASSERT_TRUE(fs::exists(page));
+      std::ofstream(page) << "old";
+    }
+  }
   // Without three.js: the message says what to install; the old page stays.
   ::setenv("CANNULA_THREE_JS_DIR", dir_.c_str(), 1);
   const cannula::test::CliResult r =

@@ -63,8 +63,9 @@ int runCheck(const CheckArgs& a) {
       code != kExitOk)
     return code;
   if (capsule_given)
-    requireAtMost(environment::capsuleCount(model, data, capsule_length), environment::kMaxCapsules,
-                  *capsule_given, capsule_length, "--capsule-length", scale, "capsules");
+    requireAtMost({{[&](double l) { return environment::capsuleCount(model, data, l); },
+                    environment::kMaxCapsules, "capsules"}},
+                  *capsule_given, capsule_length, "--capsule-length", scale);
   environment::SceneChecker checker(scene, capsule_length);
   const environment::SceneCheck c = checker.check(data);
   j["status"] = "ok";

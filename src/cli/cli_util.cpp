@@ -185,16 +185,41 @@ void emit(const json& j) {
 /// A number for text output (6 significant digits, locale-independent).
 std::string fmt(double v) { return io::formatNumber(v); }
 
-void requireAtMost(double count, double limit, const Number& given, double length_m,
-                   const std::string& option, const LengthScale& scale, const char* what) {
-  if (count <= limit) return;
-  // The count is about (backbone length) / length: the length giving `limit`, rounded up to 2
-  // significant digits.
-  const double at_least = scale.fromMetres(length_m) * count / limit;
+void requireAtMost(const std::vector<CountBound>& bounds, const Number& given, double length_m,
+                   const std::string& option, const LengthScale& scale) {
+  const auto holds = [&](double metres) {
+    for (const CountBound& b : bounds)
+      if (!(b.count(metres) <= b.limit)) return false;
+    return true;
+  };
+  const CountBound* failed = nullptr;
+  double count = 0.0;
+  for (const CountBound& b : bounds) {
+    count = b.count(length_m);
+    if (!(count <= b.limit)) {
+      failed = &b;
+      break;
+    }
+  }
+  if (failed == nullptr) return;
+  // Each count is about (backbone length) / length: the length giving each limit, the largest,
+  // rounded up to 2 significant digits in the user's unit, then raised by that digit until every
+  // bound holds (the counts' constant terms).
+  double at_least = 0.0;
+  for (const CountBound& b : bounds)
+    at_least = std::max(at_least, scale.fromMetres(length_m) * b.count(length_m) / b.limit);
   const double step = std::pow(10.0, std::floor(std::log10(at_least)) - 1.0);
-  throw Error(option + " " + given.text + " " + scale.unit + ": gives " + fmt(count) + " " + what +
-              ", more than the limit " + fmt(limit) + "; give at least " +
-              fmt(std::ceil(at_least / step) * step) + " " + scale.unit);
+  double suggestion = std::ceil(at_least / step) * step;
+  for (int k = 0; k < 1000 && !holds(scale.toMetres(fmt(suggestion), suggestion)); ++k)
+    suggestion += step;
+  // Counts in whole digits while they fit, so that one just above the limit does not print as
+  // the limit itself ("1e+06 ..., more than the limit 1e+06").
+  const auto whole = [](double n) {
+    return n < 1e15 ? std::to_string(static_cast<long long>(std::ceil(n))) : fmt(n);
+  };
+  throw Error(option + " " + given.text + " " + scale.unit + ": gives " + whole(count) + " " +
+              failed->what + ", more than the limit " + whole(failed->limit) + "; give at least " +
+              fmt(suggestion) + " " + scale.unit);
 }
 
 /// An unsigned 64-bit integer (decimal digits only).

@@ -4,6 +4,7 @@
 /// number parsing of command-line lists, and output. Private to the command-line tool.
 
 #include <cstdint>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
@@ -85,12 +86,21 @@ inline kinematics::MessageUnits messageUnits(const LengthScale& scale) {
   return {scale.unit, scale.metres, true, true};
 }
 
+/// A count that a length option makes (pieces, points, vertices), as a function of the length
+/// (m; non-increasing in it), and its limit.
+struct CountBound {
+  std::function<double(double)> count;
+  double limit = 0.0;
+  const char* what = "";  ///< what is counted, e.g. "backbone points per state at most"
+};
+
 /// Refuses, in the user's unit, a length option that would make too many pieces: throws
 /// cannula::Error "<option> <text> <unit>: gives <count> <what>, more than the limit <limit>;
-/// give at least <x> <unit>" when count > limit (x = the length that gives about `limit`).
-/// `length_m` is the option's value in metres.
-void requireAtMost(double count, double limit, const Number& given, double length_m,
-                   const std::string& option, const LengthScale& scale, const char* what);
+/// give at least <x> <unit>" naming the first bound with count(length_m) > limit. Counts are
+/// printed in whole digits up to 1e15; x is the least length of 2 significant digits (in the
+/// user's unit) at which every bound holds. `length_m` is the option's value in metres.
+void requireAtMost(const std::vector<CountBound>& bounds, const Number& given, double length_m,
+                   const std::string& option, const LengthScale& scale);
 
 /// Throws cannula::Error naming `option` unless `path` names a file (not a folder) in a folder
 /// that exists and takes a new file (a probe file is made there and removed at once, so a

@@ -88,12 +88,15 @@ int runExport(const ExportArgs& a) {
   const Number spacing_given = spacing ? *spacing
                                        : Number{fmt(scale.fromMetres(options.max_spacing)),
                                                 scale.fromMetres(options.max_spacing)};
-  requireAtMost(kinematics::backboneSampleCount(model, data, options.max_spacing),
-                kinematics::kMaxBackboneSamples, spacing_given, options.max_spacing, "--spacing",
-                scale, "rings");
-  requireAtMost(environment::tubeMeshVertexCount(model, data, options),
-                environment::kMaxTubeMeshVertices, spacing_given, options.max_spacing, "--spacing",
-                scale, "mesh vertices");
+  requireAtMost({{[&](double l) { return kinematics::backboneSampleCount(model, data, l); },
+                  kinematics::kMaxBackboneSamples, "rings"},
+                 {[&](double l) {
+                    environment::TubeMeshOptions o = options;
+                    o.max_spacing = l;
+                    return environment::tubeMeshVertexCount(model, data, o);
+                  },
+                  environment::kMaxTubeMeshVertices, "mesh vertices"}},
+                spacing_given, options.max_spacing, "--spacing", scale);
   const std::vector<environment::TubeSurface> surfaces =
       environment::tubeSurfaces(model, data, q, scene.worldFromBase(), options);
   environment::writeTubeMeshes(surfaces, a.out, scene.metresPerUnit());

@@ -131,9 +131,9 @@ int runFk(const FkArgs& a) {
   }
   j["links"] = links;
   if (spacing) {
-    requireAtMost(kinematics::backboneSampleCount(model, data, *spacing),
-                  kinematics::kMaxBackboneSamples, *spacing_given, *spacing, "--backbone-spacing",
-                  scale, "backbone points");
+    requireAtMost({{[&](double l) { return kinematics::backboneSampleCount(model, data, l); },
+                    kinematics::kMaxBackboneSamples, "backbone points"}},
+                  *spacing_given, *spacing, "--backbone-spacing", scale);
     json backbone = json::array();
     for (const kinematics::BackbonePoint& p : kinematics::sampleBackbone(model, data, *spacing)) {
       backbone.push_back(

@@ -74,22 +74,25 @@ int runView(const ViewArgs& a) {
   inputs.push_back({a.trajectory, "--trajectory"});
   requireDistinctFiles({{a.out, "--out"}}, inputs);
   // Too many backbone points, in the user's unit before anything is computed: per state
-  // (sampleBackbone's limit), then per page.
+  // (sampleBackbone's limit) and per page (the trajectory's states); the spacing suggested
+  // satisfies both.
   const Number spacing_given = spacing ? *spacing
                                        : Number{fmt(scale.fromMetres(options.backbone_spacing)),
                                                 scale.fromMetres(options.backbone_spacing)};
-  requireAtMost(planning::viewPointBound(model, 1, options.backbone_spacing),
-                kinematics::kMaxBackboneSamples, spacing_given, options.backbone_spacing,
-                "--spacing", scale, "backbone points per state at most");
+  const auto requirePoints = [&](std::size_t states) {
+    requireAtMost({{[&](double l) { return planning::viewPointBound(model, 1, l); },
+                    kinematics::kMaxBackboneSamples, "backbone points per state at most"},
+                   {[&](double l) { return planning::viewPointBound(model, states, l); },
+                    planning::kMaxViewPoints, "backbone points at most"}},
+                  spacing_given, options.backbone_spacing, "--spacing", scale);
+  };
 
   json j = {{"command", "view"}, {"scene", a.scene}, {"length_unit", scale.unit}};
   planning::ViewPage page;
   if (!a.trajectory.empty()) {
     const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
     planning::requireTrajectoryOf(t, model, a.trajectory);
-    requireAtMost(planning::viewPointBound(model, t.waypoints.size(), options.backbone_spacing),
-                  planning::kMaxViewPoints, spacing_given, options.backbone_spacing, "--spacing",
-                  scale, "backbone points at most");
+    requirePoints(t.waypoints.size());
     options.title = a.scene + ", " + a.trajectory;
     try {
       page = planning::trajectoryView(scene, t, options);
@@ -110,9 +113,7 @@ int runView(const ViewArgs& a) {
     q.rotation = parseAngles(a.rotation, "--rotation", n);
     j["translation"] = lengths(q.translation, scale);
     j["rotation_deg"] = degrees(q.rotation);
-    requireAtMost(planning::viewPointBound(model, 1, options.backbone_spacing),
-                  planning::kMaxViewPoints, spacing_given, options.backbone_spacing, "--spacing",
-                  scale, "backbone points at most");
+    requirePoints(1);
     // Turned from rest, as check does.
     kinematics::KinematicsData data(model);
     kinematics::FkResult fk;

@@ -125,6 +125,10 @@ Scene Scene::withRobot(std::shared_ptr<const kinematics::RobotModel> robot) cons
 Scene::Scene(const io::SceneSpec& spec) {
   setRobot(spec);
   for (const io::SceneEntry& e : spec.environment) addEntry(e, spec.source);
+  finish(spec);
+}
+
+void Scene::finish(const io::SceneSpec& spec) {
   placeBase(spec.world_from_base);
   source_ = spec.source;
   entries_ = std::make_shared<const std::vector<io::SceneEntry>>(spec.environment);
@@ -157,10 +161,7 @@ class Scene::Builder : public io::SceneParseObserver {
 Scene Scene::load(const std::string& path) {
   Scene scene;
   Builder builder(scene);
-  const io::SceneSpec spec = io::loadSceneSpec(path, &builder);
-  scene.placeBase(spec.world_from_base);
-  scene.source_ = spec.source;
-  scene.entries_ = std::make_shared<const std::vector<io::SceneEntry>>(spec.environment);
+  scene.finish(io::loadSceneSpec(path, &builder));
   return scene;
 }
 

@@ -93,6 +93,9 @@ class Scene {
   void addEntry(const io::SceneEntry& e, const std::string& source);
   /// Takes the base pose and tests whether the base lies inside a lumen.
   void placeBase(const Eigen::Isometry3d& world_from_base);
+  /// The last step of either way of building a scene, once its robot and entries are built:
+  /// places the base (placeBase) and keeps the spec's source and entries (for spec()).
+  void finish(const io::SceneSpec& spec);
 
   std::shared_ptr<const kinematics::RobotModel> robot_;
   Eigen::Isometry3d world_from_base_ = Eigen::Isometry3d::Identity();

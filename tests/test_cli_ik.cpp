@@ -259,6 +259,32 @@ TEST_F(CliIk, DirectionTargetsAreMetWithinTheDirectionTolerance) {
   }
 }
 
+TEST_F(CliIk, ALooseDirectionToleranceFreesThePosition) {
+  // Without a direction this target is reached with the tip tangent about 28 degrees off +x; no
+  // configuration reaches it pointing along +x. With a 30 degree tolerance on +x the position is
+  // brought home, the tangent within the 30 degrees.
+  const ck::RobotModel model = cannula::io::loadRobot(kThreeTube);
+  const Eigen::Vector3d target(47.12e-3, 5.29e-3, 91.78e-3);
+  const json j =
+      runJson({"ik", "--robot", kThreeTube, "--target", "47.12,5.29,91.78", "--direction", "1,0,0",
+               "--direction-tolerance-deg", "30", "--max-restarts", "20"},
+              0);
+  EXPECT_EQ(j["status"], "converged") << j.dump();
+  EXPECT_NEAR(j["direction_tolerance_deg"].get<double>(), 30.0, 1e-12);
+  const Reached r = reachFrom(model, model.midConfiguration(), j);
+  EXPECT_LT((r.fk.tip.translation() - target).norm(), 1e-6);
+  const Eigen::Vector3d z = r.fk.tip.linear().col(2);
+  const double off = std::atan2(z.cross(Eigen::Vector3d::UnitX()).norm(), z.x());
+  EXPECT_LE(off, 30.0 * kPi / 180.0 + 1e-9);
+  EXPECT_NEAR(j["direction_error_deg"].get<double>(), off * 180.0 / kPi, 1e-6);
+  // The tolerance is an angle of at most 180 degrees.
+  const Result big = run({"ik", "--robot", kThreeTube, "--target", "47.12,5.29,91.78",
+                          "--direction", "1,0,0", "--direction-tolerance-deg", "200"});
+  EXPECT_EQ(big.code, 2);
+  EXPECT_NE(big.err.find("--direction-tolerance-deg: expected at most 180"), std::string::npos)
+      << big.err;
+}
+
 TEST_F(CliIk, UnreachableTargetIsNotConvergedWithTheClosestTip) {
   const json j = runJson({"ik", "--robot", kSeed, "--target", "0,0,2000"}, 4);
   ASSERT_EQ(j.value("status", ""), "not_converged") << j.dump();

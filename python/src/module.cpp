@@ -1189,12 +1189,15 @@ solves at the finer resolution (the GIL is released). Raises cannula.Error unles
   struct PyIk {
     RobotPtr robot;
     std::shared_ptr<const ck::IkSolver> solver;
+    double direction_band = 0.0;  // rad: IkTarget::angular_tolerance of a target's direction
   };
   py::class_<PyIk>(m, "IkSolver", R"doc(
 Damped least-squares inverse kinematics with random restarts and a table of start
 configurations (C++ kinematics::IkSolver). Targets are tip positions in the robot's base frame
 (m). IkSolver(robot, tolerance=1e-6 m, time_budget=5e-3 s, seed=1, max_restarts=1000,
-direction_tolerance=1e-4 rad, min_margin=0). A restart budget (max_restarts) instead of the
+direction_tolerance=1e-4 rad, min_margin=0). direction_tolerance (rad, in (0, pi]) is how far
+the tip tangent may be off a solve's direction: within it the position is brought to the
+tolerance (as `cannula ik --direction-tolerance-deg`). A restart budget (max_restarts) instead of the
 wall-clock budget makes the result independent of the machine's speed: pass
 time_budget=float('inf').)doc")
       .def(py::init([](const RobotPtr& robot, double tolerance, double time_budget,
@@ -1205,17 +1208,21 @@ time_budget=float('inf').)doc")
              o.time_budget = time_budget;
              o.seed = seed;
              o.max_restarts = max_restarts;
-             o.orientation_tolerance = direction_tolerance;
              o.min_margin = min_margin;
              if (!(tolerance > 0) || !std::isfinite(tolerance))
                throw Error("tolerance: expected a positive length (m)");
              if (!(time_budget > 0)) throw Error("time_budget: expected a positive time (s)");
              if (max_restarts < 0) throw Error("max_restarts: expected a count >= 0");
-             if (!(direction_tolerance > 0) || !std::isfinite(direction_tolerance))
-               throw Error("direction_tolerance: expected a positive angle (rad)");
+             if (!(direction_tolerance > 0) || !(direction_tolerance <= cannula::kPi))
+               throw Error("direction_tolerance: expected an angle in (0, pi] (rad), got " +
+                           cannula::numberText(direction_tolerance));
+             // Beyond the solver's own threshold, the target's dead band: accepted at exactly
+             // direction_tolerance (as cannula ik).
+             o.orientation_tolerance = std::min(direction_tolerance, o.orientation_tolerance);
+             const double band = direction_tolerance - o.orientation_tolerance;
              if (!(min_margin >= 0.0 && min_margin <= 1.0))
                throw Error("min_margin: expected a stability margin in [0, 1]");
-             return PyIk{robot, std::make_shared<const ck::IkSolver>(*robot, o)};
+             return PyIk{robot, std::make_shared<const ck::IkSolver>(*robot, o), band};
            }),
            py::arg("robot"), py::arg("tolerance") = 1e-6, py::arg("time_budget") = 5e-3,
            py::arg("seed") = 1, py::arg("max_restarts") = 1000,
@@ -1232,6 +1239,7 @@ time_budget=float('inf').)doc")
               const Eigen::Vector3d d = point3(*direction, "direction");
               if (!(d.norm() > 0)) throw Error("direction: expected a non-zero vector");
               tg.direction = d.normalized();
+              tg.angular_tolerance = s.direction_band;
             }
             if (seed_translation.has_value() != seed_rotation.has_value())
               throw Error("seed_translation, seed_rotation: expected both or neither");
@@ -1263,7 +1271,7 @@ time_budget=float('inf').)doc")
             d["tip_position"] = Eigen::Vector3d(r.tip.translation());
             d["tip_rotation"] = Eigen::Matrix3d(r.tip.linear());
             d["position_error"] = r.position_error;
-            d["direction_error"] = r.direction_error;
+            d["direction_error"] = direction ? py::cast(r.direction_error) : py::none();
             d["iterations"] = r.iterations;
             d["restarts"] = r.restarts;
             d["time"] = r.time;
@@ -1275,7 +1283,7 @@ Solves for a tip at `target` (3,) m in the base frame (and, optionally, a tip di
 from the seed (default the middle of the joint space) in its state turned from rest, as
 `cannula ik` does. Returns an object with status ("converged", "not_converged",
 "invalid_input"), converged, message, translation (n,) m, rotation (n,) rad, psi, tip_position,
-tip_rotation, position_error (m), direction_error (rad), iterations, restarts, time (s). An
+tip_rotation, position_error (m), direction_error (rad; None without a direction), iterations, restarts, time (s). An
 unreachable target is status "not_converged" with the closest configuration found.)doc");
 
   // --- Scene -----------------------------------------------------------------------------

@@ -157,6 +157,24 @@ def test_ik_reaches_a_tip_the_fk_produced(three_tube):
     # A target 1 m away is not reached: a status with the closest configuration, not an error.
     far = ik.solve(target=[0.0, 0.0, 1.0])
     assert far.status == "not_converged" and far.position_error > 0.5
+    assert r.direction_error is None  # no direction asked
+
+
+def test_a_loose_direction_tolerance_frees_the_position(three_tube):
+    # As `cannula ik --direction-tolerance-deg`: this target is reached only with the tangent
+    # about 28 degrees off +x. With 30 degrees allowed the position is brought home; the
+    # tangent of the configuration found, recomputed, lies within them.
+    target = np.array([47.12e-3, 5.29e-3, 91.78e-3])
+    loose = cannula.IkSolver(three_tube, time_budget=float("inf"), max_restarts=20,
+                             direction_tolerance=np.radians(30.0))
+    r = loose.solve(target=target, direction=[1.0, 0.0, 0.0])
+    assert r.converged and r.position_error <= 1e-6
+    fk = three_tube.forward_kinematics(r.translation, r.rotation, psi0=r.psi)
+    z = fk.tip_rotation[:, 2]
+    off = np.arctan2(np.linalg.norm(np.cross(z, [1.0, 0.0, 0.0])), z[0])
+    assert off <= np.radians(30.0) + 1e-9
+    assert r.direction_error == pytest.approx(off, abs=1e-8)
+    assert np.linalg.norm(fk.tip_position - target) <= 1e-6 + 1e-12
 
 
 def test_ik_with_a_restart_budget_is_reproducible(three_tube):
@@ -207,6 +225,7 @@ def test_batch_calls_from_several_threads_equal_the_serial_ones(three_tube):
 
 def test_ik_solver_refuses_options_it_could_never_meet(three_tube):
     for kwargs, needle in ((dict(direction_tolerance=-1.0), "direction_tolerance"),
+                           (dict(direction_tolerance=4.0), "direction_tolerance"),
                            (dict(min_margin=float("nan")), "min_margin"),
                            (dict(min_margin=2.0), "min_margin")):
         with pytest.raises(cannula.Error, match=needle):

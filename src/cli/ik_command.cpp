@@ -206,9 +206,19 @@ int runIk(const IkArgs& a) {
     const Number t = parsePositive(a.tolerance, "--tolerance");
     options.position_tolerance = scale.toMetres(t.text, t.value);
   }
+  // The direction tolerance theta: the tip tangent may be up to theta off --direction. Beyond
+  // the solver's own threshold (1e-4 rad) it is the target's dead band (IkTarget::
+  // angular_tolerance), so that the position is brought home exactly inside it; the answer is
+  // accepted at exactly theta.
+  double direction_band = 0.0;
   if (a.direction_tolerance_opt->count() > 0) {
-    options.orientation_tolerance =
-        toRadians(parsePositive(a.direction_tolerance_deg, "--direction-tolerance-deg").value);
+    const Number deg = parsePositive(a.direction_tolerance_deg, "--direction-tolerance-deg");
+    if (!(deg.value <= 180.0))
+      throw Error("--direction-tolerance-deg: expected at most 180 (deg), got " +
+                  std::string(trim(a.direction_tolerance_deg)));
+    const double theta = toRadians(deg.value);
+    options.orientation_tolerance = std::min(theta, options.orientation_tolerance);
+    direction_band = theta - options.orientation_tolerance;
   }
   if (a.time_budget_opt->count() > 0) {
     options.time_budget = parsePositive(a.time_budget_ms, "--time-budget-ms").value / 1000.0;
@@ -239,6 +249,8 @@ int runIk(const IkArgs& a) {
   }
 
   if (!single) queries = readTargetsCsv(a.targets, scale);
+  for (IkQuery& q : queries)
+    if (q.target && q.target->direction) q.target->angular_tolerance = direction_band;
 
   // One solver (its start table) for every query.
   const kinematics::IkSolver solver(model, options);
@@ -252,7 +264,7 @@ int runIk(const IkArgs& a) {
     json j = header("ik", robot);
     j.update(ikResultJson(r, q.target, scale));
     j["position_tolerance"] = scale.fromMetres(options.position_tolerance);
-    j["direction_tolerance_deg"] = toDegrees(options.orientation_tolerance);
+    j["direction_tolerance_deg"] = toDegrees(direction_band + options.orientation_tolerance);
     const int code = ikExitCode(r);
     if (a.json) {
       emit(j);
@@ -346,7 +358,9 @@ void registerIk(CLI::App& app, Action& action) {
                       "position tolerance (length unit; default 1e-6 m in the file's unit)");
   args->direction_tolerance_opt =
       sub->add_option("--direction-tolerance-deg", args->direction_tolerance_deg,
-                      "direction tolerance (deg; default 1e-4 rad = 0.0057 deg)");
+                      "direction tolerance: how far the tip tangent may be off --direction "
+                      "(deg, above 0, at most 180; default 1e-4 rad = 0.0057 deg); within it the "
+                      "position is brought to --tolerance");
   args->time_budget_opt =
       sub->add_option("--time-budget-ms", args->time_budget_ms,
                       "wall-clock budget per target, restarts included (ms; default 5)");

@@ -130,6 +130,28 @@ TEST(Extreme, RotationsOfPlusMinusAThousandRadians) {
   }
 }
 
+TEST(Extreme, RotationsBeyondTheLargestAreRefusedWithoutLimits) {
+  // The seed prototype has no rotation limits: up to kMaxRotation a state is followed from
+  // rest (its work grows with the angle); beyond it the limit check refuses, naming the tube
+  // and the bound, and so does everything that follows a state from rest.
+  const RobotModel model(seedPrototypeSpec());
+  ASSERT_TRUE(std::isinf(model.tube(1).spec.rotation_max));
+  Configuration q = partialOverlap();
+  q.rotation << 0.0, kMaxRotation;
+  EXPECT_TRUE(model.checkLimits(q).ok) << model.checkLimits(q).message;
+  for (double a : {std::nextafter(kMaxRotation, 1e300), -2 * kMaxRotation, 1e300}) {
+    q.rotation << 0.0, a;
+    const LimitCheck c = model.checkLimits(q);
+    EXPECT_FALSE(c.ok) << a;
+    EXPECT_NE(c.message.find("tube 1 ('wire') rotation"), std::string::npos) << c.message;
+    EXPECT_NE(c.message.find("beyond the largest rotation the model follows from rest, 100000 rad"),
+              std::string::npos)
+        << c.message;
+    const PathResult path = turnFromRest(model, q);
+    EXPECT_EQ(path.status, PathStatus::OutsideJointLimits) << a;
+  }
+}
+
 TEST(Extreme, ZeroLengthLinksAndRetractionAlongAPath) {
   // From fully retracted to fully extended: transitions cross and coincide along the way.
   const RobotModel model(threeTubeSpec());

@@ -288,6 +288,13 @@ LimitCheck checkLimits(const RobotModel& model, const Configuration& q, const Me
         << ")";
       return fail(s);
     }
+    if (std::abs(q.rotation[i]) > kMaxRotation) {
+      std::ostringstream s;
+      s << tube(i) << " rotation " << ang(q.rotation[i]) << au
+        << ": beyond the largest rotation the model follows from rest, " << ang(kMaxRotation) << au
+        << " in either sense (about 16,000 turns)";
+      return fail(s);
+    }
     if (q.rotation[i] < t.spec.rotation_min || q.rotation[i] > t.spec.rotation_max) {
       std::ostringstream s;
       s << tube(i) << " rotation " << ang(q.rotation[i]) << au << ": outside its limits ["

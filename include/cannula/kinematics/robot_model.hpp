@@ -17,13 +17,16 @@
 ///   (rotation-minimising) backbone frame bends its tip towards (cos psi, sin psi, 0).
 /// - The vector form q = (p_0, alpha_0, p_1, alpha_1, ...) is the order of Jacobian columns.
 ///
-/// Joint limits (JointLimits::check):
+/// Joint limits (RobotModel::checkLimits):
 /// - -length_i <= p_i <= 0: a tube's proximal end is never pushed past the base frame, and its
 ///   distal end is never pulled behind it;
 /// - telescoping order, for every inner tube i+1 inside tube i:
 ///   p_{i+1} <= p_i (the inner tube's carriage is behind the outer one's) and
 ///   p_{i+1} + length_{i+1} >= p_i + length_i (the inner tube never retracts into the outer one);
-/// - optional rotation limits per tube.
+/// - optional rotation limits per tube, and for every tube |alpha_i| <= kMaxRotation (whatever
+///   its limits): the state is followed from rest by continuation, whose work grows with the
+///   angle (about 0.1 s per 1e5 rad), so a rotation beyond that bound is refused instead of run
+///   for hours.
 ///
 /// Thread safety: a RobotModel is immutable after construction and may be shared by any number
 /// of threads; per-call state lives in KinematicsData.
@@ -159,6 +162,10 @@ struct Configuration {
   /// 2 kMaxTubes entries.
   static Configuration fromVector(const JointVector& q);
 };
+
+/// The largest rotation of any tube (rad): 1e5 rad, about 16,000 turns, beyond what a cable or
+/// a carriage of a real robot turns (see the file comment).
+inline constexpr double kMaxRotation = 1e5;
 
 /// Result of a joint-limit check: which limit, if any, a configuration breaks.
 struct LimitCheck {

@@ -387,8 +387,11 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
     t.waypoints.push_back(std::move(w));
   }
   if (!t.waypoints.front().vertex || !t.waypoints.back().vertex) {
-    r.fail(t.waypoints.front().vertex ? "waypoints[last].vertex" : "waypoints[0].vertex",
-           "true (a trajectory starts and ends at a vertex, at rest)", nullptr);
+    const json got = false;
+    r.fail(t.waypoints.front().vertex
+               ? "waypoints[" + std::to_string(t.waypoints.size() - 1) + "].vertex (the last)"
+               : std::string("waypoints[0].vertex"),
+           "true (a trajectory starts and ends at a vertex, at rest)", &got);
   }
   if (const auto it = j.find("plan"); it != j.end()) t.record = r.record(*it);
   t.duration = t.waypoints.back().time;

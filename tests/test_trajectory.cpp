@@ -486,6 +486,23 @@ TEST(TrajectoryJson, RefusesMalformedDocuments) {
       EXPECT_NE(m.find(c.field), std::string::npos) << c.name << ": " << m;
     }
   }
+  // A trajectory cut short ends at a waypoint that is not a vertex: the message names that
+  // waypoint by its index and says what it holds.
+  {
+    json j = good;
+    j["waypoints"].erase(j["waypoints"].size() - 1);
+    const std::size_t last = j["waypoints"].size() - 1;
+    ASSERT_FALSE(j["waypoints"][last]["vertex"].get<bool>());
+    try {
+      parseTrajectoryJson(j.dump(), "cut.json");
+      ADD_FAILURE() << "a trajectory ending between vertices was accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(std::string(e.what()),
+                "cut.json: waypoints[" + std::to_string(last) +
+                    "].vertex (the last): expected true (a trajectory starts and ends at a "
+                    "vertex, at rest), got boolean false");
+    }
+  }
   // NaN written as a bare token is not JSON.
   EXPECT_THROW(parseTrajectoryJson("{\"format\": NaN}", "nan.json"), Error);
   EXPECT_THROW(parseTrajectoryJson("not json", "x.json"), Error);

@@ -5,7 +5,9 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <locale>
 #include <sstream>
+#include <utility>
 
 #include "cannula/constants.hpp"
 #include "cannula/error.hpp"
@@ -19,6 +21,22 @@ using kinematics::Configuration;
 using kinematics::TubeVector;
 
 namespace {
+
+/// The value and the bound it is compared with, each with as many digits as it takes (6 at
+/// least, 17 at most) to tell them apart, so that a margin just under the minimum does not print
+/// as the minimum itself ("stability margin 1 below 1").
+std::pair<std::string, std::string> distinctTexts(double value, double bound) {
+  for (int digits = 6;; ++digits) {
+    std::ostringstream a, b;
+    a.imbue(std::locale::classic());
+    b.imbue(std::locale::classic());
+    a.precision(digits);
+    b.precision(digits);
+    a << value;
+    b << bound;
+    if (a.str() != b.str() || digits >= 17) return {a.str(), b.str()};
+  }
+}
 
 /// Deeper bisection than this means the backbone moves discontinuously along the motion.
 constexpr int kMaxBisections = 40;
@@ -336,7 +354,8 @@ StateCheck MotionChecker::canonicalState(const Configuration& q) {
   if (out.state.stability_margin < options_.min_margin) {
     out.status = StateStatus::LowMargin;
     std::ostringstream s;
-    s << "stability margin " << out.state.stability_margin << " below " << options_.min_margin;
+    const auto [value, bound] = distinctTexts(out.state.stability_margin, options_.min_margin);
+    s << "stability margin " << value << " below " << bound;
     out.message = s.str();
   }
   return out;
@@ -468,8 +487,8 @@ MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configur
     }
     if (next.state.stability_margin < options_.min_margin) {
       std::ostringstream s;
-      s << "the stability margin drops to " << next.state.stability_margin << " (below "
-        << options_.min_margin << ")";
+      const auto [value, bound] = distinctTexts(next.state.stability_margin, options_.min_margin);
+      s << "the stability margin drops to " << value << " (below " << bound << ")";
       why = s.str();
       return MotionStatus::LowMargin;
     }

@@ -86,6 +86,31 @@ TEST_F(Validity, TheMarginThresholdStopsAMotionBeforeTheSnap) {
   EXPECT_GT(soft.state.stability_margin, 0.0);
 }
 
+TEST_F(Validity, AMarginJustBelowTheMinimumIsNotPrintedAsTheMinimum) {
+  // A minimum one ulp above a state's margin: the message gives both with the digits that tell
+  // them apart (not "stability margin 0.5 below 0.5"), the margin's text reading back exactly.
+  const environment::Scene s = scene("seed_prototype");
+  const double snap =
+      *kinematics::twoTubeBifurcation(s.robot(), fullOverlap()).snap_relative_rotation / kDeg;
+  const Configuration q = turned(fullOverlap(), snap - 1.0);
+  const double margin = MotionChecker(s).checkState(q).state.stability_margin;
+  ASSERT_GT(margin, 0.05);
+  ASSERT_LT(margin, 1.0);
+  ValidityOptions v;
+  v.min_margin = std::nextafter(margin, 2.0);
+  const planning::StateCheck c = MotionChecker(s, v).checkState(q);
+  ASSERT_EQ(c.status, StateStatus::LowMargin);
+  const std::string prefix = "stability margin ";
+  ASSERT_EQ(c.message.rfind(prefix, 0), 0u) << c.message;
+  const std::size_t below = c.message.find(" below ");
+  ASSERT_NE(below, std::string::npos) << c.message;
+  const std::string value = c.message.substr(prefix.size(), below - prefix.size());
+  const std::string bound = c.message.substr(below + 7);
+  EXPECT_NE(value, bound) << c.message;
+  EXPECT_EQ(std::stod(value), margin) << c.message;
+  EXPECT_EQ(std::stod(bound), v.min_margin) << c.message;
+}
+
 TEST_F(Validity, AMotionIntoABoxStopsWithTheLastValidPointClear) {
   const environment::Scene s =
       scene("three_tube",

@@ -355,6 +355,14 @@ TEST_F(CliPlan, ExportWritesTheTubesOfATrajectorysState) {
     EXPECT_EQ(r.code, kUsage) << r.err;
     EXPECT_FALSE(fs::exists(bad.back())) << bad.back();
   }
+  // The trajectory's start is fully retracted: nothing to draw, said of --time, not of --out.
+  const std::string start = (dir_ / "start.stl").string();
+  const auto r0 =
+      run({"export", "--scene", kScene, "--trajectory", traj, "--time", "0", "--out", start});
+  EXPECT_EQ(r0.code, kUsage) << r0.err;
+  EXPECT_NE(r0.err.find("--time 0 s: no tube is out of the base"), std::string::npos) << r0.err;
+  EXPECT_EQ(r0.err.find(start), std::string::npos) << r0.err;
+  EXPECT_FALSE(fs::exists(start));
   // A trajectory of another robot is refused, not drawn with this one's tubes.
   json other = f;
   other["robot"] = "another-robot";

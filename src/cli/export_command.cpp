@@ -99,6 +99,17 @@ int runExport(const ExportArgs& a) {
                 spacing_given, options.max_spacing, "--spacing", scale);
   const std::vector<environment::TubeSurface> surfaces =
       environment::tubeSurfaces(model, data, q, scene.worldFromBase(), options);
+  // Nothing to draw is the configuration's doing, not the output file's: said in its terms.
+  if (surfaces.empty()) {
+    if (!a.trajectory.empty())
+      throw Error("--time " + fmt(j["time_s"].get<double>()) +
+                  " s: no tube is out of the base at this time of the trajectory (the robot is "
+                  "retracted): there is no surface to write; give a later --time (default: the "
+                  "trajectory's end)");
+    throw Error(
+        "--translation: every tube is retracted behind the base: there is no surface to "
+        "write");
+  }
   environment::writeTubeMeshes(surfaces, a.out, scene.metresPerUnit());
 
   j["status"] = "ok";

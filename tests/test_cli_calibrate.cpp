@@ -276,4 +276,16 @@ TEST_F(CliTest, CalibrateShapeOnSyntheticTips) {
   EXPECT_NE(r.err.find("[-1080, 1080] deg"), std::string::npos) << r.err;
 }
 
+TEST_F(CliTest, EachFitsHelpListsTheInvalidInputOfThatFit) {
+  // Only the bifurcation fit takes angles (snaps above 180 degrees); the shape fit takes tips.
+  const auto bifurcation = run({"calibrate", "bifurcation", "--help"});
+  const auto shape = run({"calibrate", "shape", "--help"});
+  ASSERT_EQ(bifurcation.code, 0);
+  ASSERT_EQ(shape.code, 0);
+  EXPECT_NE(bifurcation.out.find("angles at or below 180 degrees"), std::string::npos)
+      << bifurcation.out;
+  EXPECT_EQ(shape.out.find("180 degrees"), std::string::npos) << shape.out;
+  EXPECT_NE(shape.out.find("2 invalid input (bad or too few data"), std::string::npos) << shape.out;
+}
+
 }  // namespace

@@ -29,11 +29,11 @@ namespace {
 using json = nlohmann::json;
 namespace cal = cannula::calibration;
 
-std::string calibrateFooter() {
+/// The exit codes of `calibrate` and its fits; `bad_data` lists what makes a fit's data invalid.
+std::string calibrateFooter(const std::string& bad_data) {
+  const std::string usage = "invalid input (" + bad_data + ", unreadable files)";
   return exitCodesText({{kExitOk},
-                        {kExitUsage,
-                         "invalid input (bad or too few data, NaN, angles at or below 180 "
-                         "degrees, unreadable files)"},
+                        {kExitUsage, usage.c_str()},
                         {kExitFitFailed,
                          "the fit is ill-conditioned or did not converge (the result is still "
                          "printed, with its status)"},
@@ -400,7 +400,8 @@ void registerCalibrateCommands(CLI::App& app, Action& action) {
   }
   CLI::App* cal = app.add_subcommand("calibrate", "The seed's two calibrations.");
   cal->require_subcommand(1);
-  cal->footer(calibrateFooter());
+  cal->footer(
+      calibrateFooter("bad or too few data, NaN; for bifurcation angles at or below 180 degrees"));
   {
     auto args = std::make_shared<BifurcationArgs>();
     CLI::App* sub = cal->add_subcommand(
@@ -408,7 +409,7 @@ void registerCalibrateCommands(CLI::App& app, Action& action) {
         "Fit beta (1/m) to measured snaps: a CSV with header overlap_mm,angle_deg (curved overlap "
         "length, relative input rotation at the snap, above 180 degrees). Nonlinear least "
         "squares with a Student-t confidence interval (nlinfit + nlparci).");
-    sub->footer(calibrateFooter());
+    sub->footer(calibrateFooter("bad or too few data, NaN, angles at or below 180 degrees"));
     sub->add_option("--data", args->data, "measurements (CSV)")->required();
     sub->add_option("--confidence", args->confidence,
                     "confidence level of beta_ci95 (default 0.95)");
@@ -424,7 +425,7 @@ void registerCalibrateCommands(CLI::App& app, Action& action) {
         "CSV header: kind,arc_mm,p1_mm,a1_deg,p2_mm,a2_deg,x_mm,y_mm,z_mm (kind tip|outer_end|"
         "fiducial; arc_mm for fiducials; joint values as on the command line but in mm; points "
         "in the world frame, mm).");
-    sub->footer(calibrateFooter());
+    sub->footer(calibrateFooter("bad or too few data, NaN"));
     sub->add_option("--robot", args->robot, "robot file (YAML), two tubes")->required();
     sub->add_option("--data", args->data, "measured points (CSV)")->required();
     sub->add_option("--registration", args->registration,

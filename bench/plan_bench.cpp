@@ -374,7 +374,8 @@ std::string classify(const TaskResult& r, double success) {
   if (!r.start_problem.empty()) return "start invalid (" + r.failure.explanation + ")";
   if (r.goal_states == 0) {
     if (r.failure.reason == FailureReason::TargetOutsideLumen ||
-        r.failure.reason == FailureReason::TargetNearWall)
+        r.failure.reason == FailureReason::TargetNearWall ||
+        r.failure.reason == FailureReason::TargetInObstacle)
       return r.failure.explanation;
     return "no valid IK goal configuration in " + std::to_string(r.goal_attempts) +
            " IK queries; " + r.failure.explanation;

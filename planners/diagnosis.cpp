@@ -160,6 +160,42 @@ TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTa
   requireValid(target);
   requireValid(validity);
   TargetLumenCheck out;
+  double r_min = kInf;
+  for (const kinematics::Tube& t : scene.robot().tubes())
+    r_min = std::min(r_min, 0.5 * t.spec.outer_diameter);
+  const double required = r_min + validity.clearance;
+  // The obstacles: the target's signed distance to each (negative inside a solid one) plus the
+  // tolerance must exceed r_min + clearance, as for the lumen below.
+  environment::CapsuleChain point;
+  environment::Capsule c;
+  c.a = c.b = target.position;
+  c.radius = 0.0;
+  point.capsules.push_back(c);
+  for (std::size_t k = 0; k < scene.walls().size() && out.obstacle < 0; ++k) {
+    if (scene.roles()[k] != environment::Role::Obstacle) continue;
+    const environment::MeshObstacle& m = scene.walls()[k];
+    const bool inside = m.solid() && environment::insideClosedMesh(m.mesh(), target.position);
+    double distance = 0.0;
+    if (inside) {
+      // Inside a solid every query collides: the distance to its surface from a surface-only
+      // copy (its tree built here, only for a target that lies inside an obstacle).
+      const environment::MeshObstacle surface(m.mesh(), m.name(), environment::MeshInterior::Free);
+      const environment::ClearanceResult d =
+          environment::CollisionChecker({&surface}).clearance(point, Eigen::Isometry3d::Identity());
+      distance = d.in_collision ? 0.0 : d.clearance;
+    } else {
+      const environment::ClearanceResult d =
+          environment::CollisionChecker({&m}).clearance(point, Eigen::Isometry3d::Identity());
+      distance = d.in_collision ? 0.0 : d.clearance;
+    }
+    if (!((inside ? -distance : distance) + target.tolerance > required)) {
+      out.obstacle = static_cast<int>(k);
+      out.obstacle_distance = distance;
+      out.inside_obstacle = inside;
+      out.required_depth = required;
+      out.reachable = false;
+    }
+  }
   if (!scene.hasLumen()) return out;
   out.checked = true;
   std::vector<const environment::MeshObstacle*> lumens;
@@ -173,11 +209,6 @@ TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTa
   // The exact distance from the point to the nearest lumen triangle: a capsule of zero length
   // and radius at the target (world frame).
   environment::CollisionChecker checker(lumens);
-  environment::CapsuleChain point;
-  environment::Capsule c;
-  c.a = c.b = target.position;
-  c.radius = 0.0;
-  point.capsules.push_back(c);
   const environment::ClearanceResult r = checker.clearance(point, Eigen::Isometry3d::Identity());
   out.wall_distance = r.in_collision ? 0.0 : r.clearance;
   if (!(out.wall_distance < 1e150)) {
@@ -191,11 +222,8 @@ TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTa
     const Eigen::Vector3d nearest = target.position.cwiseMax(box.min()).cwiseMin(box.max());
     out.wall_distance = (target.position - nearest).stableNorm();
   }
-  double r_min = kInf;
-  for (const kinematics::Tube& t : scene.robot().tubes())
-    r_min = std::min(r_min, 0.5 * t.spec.outer_diameter);
-  out.required_depth = r_min + validity.clearance;
-  out.reachable = out.depth() + target.tolerance > out.required_depth;
+  out.required_depth = required;
+  out.reachable = out.reachable && out.depth() + target.tolerance > out.required_depth;
   return out;
 }
 
@@ -203,6 +231,24 @@ FailureDiagnosis targetOutsideLumen(const environment::Scene& scene,
                                     const TargetLumenCheck& check) {
   if (check.reachable) throw Error("targetOutsideLumen: expected a check that found no valid tip");
   FailureDiagnosis f;
+  if (check.obstacle >= 0) {
+    const environment::MeshObstacle& m = scene.walls().at(static_cast<std::size_t>(check.obstacle));
+    f.reason = FailureReason::TargetInObstacle;
+    f.target_obstacle = m.name();
+    f.target_wall_distance = check.obstacle_distance;
+    f.target_inside = check.inside_obstacle;
+    const std::string which = "the obstacle '" + m.name() + "'";
+    f.explanation =
+        (check.inside_obstacle
+             ? "the target lies inside " + which + ", " +
+                   formatLength(scene, check.obstacle_distance) + " from its surface"
+             : "the target lies only " + formatLength(scene, check.obstacle_distance) + " from " +
+                   which) +
+        ": no tip within the tolerance of it can keep the thinnest tube's radius plus the "
+        "clearance (" +
+        formatLength(scene, check.required_depth) + ") from it";
+    return f;
+  }
   f.reason = check.inside ? FailureReason::TargetNearWall : FailureReason::TargetOutsideLumen;
   f.target_wall_distance = check.wall_distance;
   f.target_inside = check.inside;

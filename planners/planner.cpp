@@ -52,6 +52,8 @@ const char* toString(FailureReason r) {
       return "target_outside_lumen";
     case FailureReason::TargetNearWall:
       return "target_near_wall";
+    case FailureReason::TargetInObstacle:
+      return "target_in_obstacle";
     case FailureReason::OutOfReach:
       return "out_of_reach";
     case FailureReason::GoalsTouchWall:

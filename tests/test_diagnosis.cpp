@@ -131,6 +131,61 @@ TEST_F(Diagnosis, ATargetOutsideTheLumenEndsTheQueryBeforeGoalSampling) {
   EXPECT_TRUE(c.reachable);
 }
 
+TEST_F(Diagnosis, ATargetInsideOrBesideAnObstacleEndsTheQueryBeforeGoalSampling) {
+  // A 4 x 4 x 4 mm box centred on the axis at z = 60 mm, in the lumen. The bronchial robot's
+  // thinnest tube is 0.8 mm across: a valid tip needs 0.4 + 0.2 mm from any wall.
+  const environment::Scene s =
+      tubeScene(kRobots + "bronchial.yaml", {0, 0, 10},
+                {"{type: box, size: [4, 4, 4], pose: {position: [0, 0, 60]}, role: obstacle}"});
+  // Inside, 0.5 mm from its +x face: 0.5 mm deep with the 1 mm tolerance leaves 0.5 mm, short of
+  // the 0.6 mm a valid tip needs.
+  PlanRequest r = request(s, {1.5, 0.0, 60.0});
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  EXPECT_EQ(p.failure.reason, FailureReason::TargetInObstacle) << p.failure.explanation;
+  EXPECT_STREQ(planning::toString(p.failure.reason), "target_in_obstacle");
+  EXPECT_EQ(p.failure.target_obstacle, "environment[1]");
+  EXPECT_TRUE(p.failure.target_inside);
+  EXPECT_NEAR(p.failure.target_wall_distance, 0.5e-3, 1e-9);
+  EXPECT_NE(
+      p.failure.explanation.find("inside the obstacle 'environment[1]', 0.5 mm from its surface"),
+      std::string::npos)
+      << p.failure.explanation;
+  EXPECT_EQ(p.failure.ik_queries, 0);
+  EXPECT_EQ(p.goal_states, 0);
+  // Outside it, 0.1 mm from its +x face, with a 0.1 mm tolerance: too near.
+  r.target.position = Eigen::Vector3d(2.1e-3, 0.0, 0.06);
+  r.target.tolerance = 0.1e-3;
+  const PlanResult q = planning::plan(s, r);
+  EXPECT_EQ(q.failure.reason, FailureReason::TargetInObstacle) << q.failure.explanation;
+  EXPECT_FALSE(q.failure.target_inside);
+  EXPECT_NEAR(q.failure.target_wall_distance, 0.1e-3, 1e-9);
+  // The bound both sides, outside the box: distance + tolerance <= 0.6 mm refuses.
+  const planning::ValidityOptions v;
+  planning::TipTarget t = r.target;
+  t.position = Eigen::Vector3d(2.3e-3, 0.0, 0.06);  // 0.3 mm from the face
+  t.tolerance = 0.29e-3;
+  planning::TargetLumenCheck c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_FALSE(c.reachable);
+  EXPECT_EQ(c.obstacle, 1);
+  EXPECT_NEAR(c.obstacle_distance, 0.3e-3, 1e-9);
+  t.tolerance = 0.31e-3;
+  c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_TRUE(c.reachable);
+  EXPECT_EQ(c.obstacle, -1);
+  // Inside, the depth counts against the tolerance: 1.9 mm deep (0.1 mm from the face) with a
+  // 0.71 mm tolerance leaves 0.61 mm: a tip might be valid there.
+  t.position = Eigen::Vector3d(1.9e-3, 0.0, 0.06);
+  t.tolerance = 0.71e-3;
+  c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_TRUE(c.reachable);
+  t.tolerance = 0.69e-3;
+  c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_FALSE(c.reachable);
+  EXPECT_TRUE(c.inside_obstacle);
+  EXPECT_NEAR(c.obstacle_distance, 0.1e-3, 1e-9);
+}
+
 TEST_F(Diagnosis, ATargetBeyondTheRobotsLengthIsOutOfReach) {
   // The bronchial robot reaches at most 100 mm (its inner tube) from the base; the target lies
   // on the axis 140 mm from it, inside the lumen.

@@ -610,11 +610,11 @@ py::tuple failureState(const cp::FailureDiagnosis& f) {
                         f.penetration_arc_length, f.penetration_tube,
                         Eigen::Vector3d(f.penetration_point), f.penetration_axis_crosses_wall,
                         f.goal_candidates, f.valid_goals, f.wall_goals, f.unstable_goals,
-                        f.ik_queries, deployments);
+                        f.ik_queries, deployments, f.target_obstacle);
 }
 
 cp::FailureDiagnosis failureOfState(const py::handle& h) {
-  const py::tuple s = pickledTuple(h, 17, "a failure diagnosis");
+  const py::tuple s = pickledTuple(h, 18, "a failure diagnosis");
   cp::FailureDiagnosis f;
   f.reason = enumOfState<cp::FailureReason>(s[0], "failure reason");
   f.explanation = s[1].cast<std::string>();
@@ -637,6 +637,7 @@ cp::FailureDiagnosis failureOfState(const py::handle& h) {
     f.deployments.push_back(
         {enumOfState<cp::MotionStatus>(t[0], "motion status"), t[1].cast<int>(), t[2].cast<int>()});
   }
+  f.target_obstacle = s[17].cast<std::string>();
   return f;
 }
 

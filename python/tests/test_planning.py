@@ -129,6 +129,25 @@ def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, t
     assert jv["status"] == v.status and jv["waypoint"] == v.waypoint
 
 
+def test_a_target_inside_an_obstacle_is_refused_at_once_and_the_reason_pickles(tmp_path):
+    # A 10 mm box around the target: no tip can be valid there, decided before any IK query;
+    # the failure names the obstacle and comes back from pickle as it was.
+    import pickle
+    scene_file = tmp_path / "box.yaml"
+    scene_file.write_text(
+        "length_unit: mm\nrobot: %s\nbase_pose: {position: [0, 0, 0], rotation_rpy_deg: [0, 0, 0]}\n"
+        "environment:\n  - {type: box, size: [10, 10, 10], pose: {position: [0, 0, 50]}, "
+        "role: obstacle}\n" % path("environments", "robots", "three_tube.yaml"))
+    scene = cannula.load_scene(str(scene_file))
+    r = cannula.plan(scene, target=np.array([0.0, 0.0, 0.05]), time=2.0, seed=1)
+    assert r.status == "unreachable"
+    f = r.failure
+    assert f["reason"] == "target_in_obstacle" and f["target_obstacle"] == "environment[0]"
+    assert f["target_inside"] is True and f["ik_queries"] == 0
+    assert f["target_wall_distance_m"] == pytest.approx(5e-3, abs=1e-9)
+    assert pickle.loads(pickle.dumps(r)).failure == f
+
+
 def test_unsolved_queries_say_why_as_the_cli_does(bronchial_scene, cli, tmp_path):
     outside = np.array([0.2, 0.2, 0.2])  # far outside the airway
     r = cannula.plan(bronchial_scene, target=outside, time=2.0, seed=1)

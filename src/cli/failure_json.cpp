@@ -37,9 +37,11 @@ json failureJson(const planning::FailureDiagnosis& f, const kinematics::RobotMod
       {"explanation", f.explanation},
       {"target_wall_distance_m", finite(f.target_wall_distance)},
       {"target_inside", f.reason == planning::FailureReason::TargetOutsideLumen ||
-                                f.reason == planning::FailureReason::TargetNearWall
+                                f.reason == planning::FailureReason::TargetNearWall ||
+                                f.reason == planning::FailureReason::TargetInObstacle
                             ? json(f.target_inside)
                             : json(nullptr)},
+      {"target_obstacle", f.target_obstacle.empty() ? json(nullptr) : json(f.target_obstacle)},
       {"closest_tip_m", point(f.closest_tip)},
       {"closest_tip_distance_m", finite(f.closest_tip_distance)},
       {"min_penetration_m", finite(f.min_penetration)},

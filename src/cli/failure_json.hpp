@@ -11,8 +11,9 @@
 namespace cannula::cli {
 
 /// {"reason": toString(reason), "explanation": text in the scene's unit,
-///  "target_wall_distance_m", "target_inside" (TargetOutsideLumen and TargetNearWall only,
-///  else null: false and true),
+///  "target_wall_distance_m", "target_inside" (TargetOutsideLumen, TargetNearWall and
+///  TargetInObstacle only, else null), "target_obstacle" (TargetInObstacle: the obstacle's
+///  name, else null),
 ///  "closest_tip_m": [x, y, z] (world frame), "closest_tip_distance_m",
 ///  "min_penetration_m", "penetration_arc_length_m" (from the base), "penetration_tube"
 ///  (1-based, outermost first, as the tubes are numbered everywhere a user reads),

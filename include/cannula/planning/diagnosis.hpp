@@ -14,8 +14,11 @@
 ///   surface is 1-Lipschitz), and a valid tip needs more than r_min + clearance (the thinnest
 ///   tube's outer radius, innermost tube, plus ValidityOptions::clearance: the tip capsule is at
 ///   least that thick). So when depth + tol <= r_min + clearance no valid state reaches the
-///   target, whatever the robot does: the query can end at once. Only lumen meshes count
-///   (obstacles are left to the goal search); a scene without a lumen is not checked.
+///   target, whatever the robot does: the query can end at once. A scene without a lumen has no
+///   lumen check. The same bound holds for each obstacle mesh (Role::Obstacle), with the
+///   target's distance to its surface, negative inside it when it is a solid (closed) mesh: a
+///   target inside an obstacle, or too near one, ends the query as well. Octrees are left to
+///   the goal search.
 ///
 /// - Wall contact of a state (wallContact). The validity check asks every capsule of the swept
 ///   backbone (environment/capsules.hpp: radius r_k, the outer radius of the outermost tube
@@ -78,12 +81,19 @@ struct TargetLumenCheck {
   bool reachable = true;
   /// Signed depth (m): wall_distance inside, -wall_distance outside.
   double depth() const { return inside ? wall_distance : -wall_distance; }
+  /// The first obstacle (index into Scene::walls(), Role::Obstacle) that no valid tip within
+  /// the tolerance can keep clear of (-1: none; then the lumen decides `reachable`), the
+  /// target's distance to its surface (m, >= 0) and whether the target lies inside it (a solid
+  /// mesh). Checked whether or not the scene has a lumen.
+  int obstacle = -1;
+  double obstacle_distance = std::nan("");
+  bool inside_obstacle = false;
 };
 
 /// The check of the file comment for `target` (world frame, m; tolerance m > 0) in `scene` with
 /// the clearance of `validity`. Cost: one point-in-mesh test (O(triangles)) and one distance
-/// query per lumen mesh. Throws cannula::Error on a non-finite target or a tolerance that is
-/// not positive.
+/// query per lumen and obstacle mesh. Throws cannula::Error on a non-finite target or a tolerance
+/// that is not positive.
 TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTarget& target,
                                     const ValidityOptions& validity);
 
@@ -143,10 +153,12 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
                                      const std::function<bool()>& should_stop = {});
 
 /// The diagnosis of a target that checkTargetInLumen found unreachable: reason
-/// TargetOutsideLumen (outside the lumen) or TargetNearWall (inside it, nearer its wall than
-/// any valid tip within the tolerance can be), target_wall_distance, target_inside, and an
-/// explanation such as "the target lies 0.42 mm outside the lumen" (in the scene's length
-/// unit). Precondition: !check.reachable.
+/// TargetInObstacle (inside an obstacle or nearer it than any valid tip within the tolerance
+/// can be: target_obstacle, target_wall_distance to its surface, target_inside whether inside
+/// it), else TargetOutsideLumen (outside the lumen) or TargetNearWall (inside it, nearer its
+/// wall than any valid tip can be), target_wall_distance, target_inside; and an explanation
+/// such as "the target lies 0.42 mm outside the lumen" (in the scene's length unit).
+/// Precondition: !check.reachable.
 FailureDiagnosis targetOutsideLumen(const environment::Scene& scene, const TargetLumenCheck& check);
 
 /// The reason a PlanStatus maps to where no finer one is known: Solved None, InvalidInput

@@ -129,6 +129,9 @@ enum class FailureReason {
   /// the target is inside the lumen, but so close to its wall that no tip within the tolerance
   /// can keep the thinnest tube's radius plus the clearance from it
   TargetNearWall,
+  /// the target is inside a solid obstacle, or so near one that no tip within the tolerance
+  /// can keep the thinnest tube's radius plus the clearance from it
+  TargetInObstacle,
   OutOfReach,        ///< no configuration puts the tip on the target, walls ignored
   GoalsTouchWall,    ///< the target is reachable, but every goal configuration found is invalid
   NoPathInTime,      ///< valid goal configurations exist; no path was found in the budget
@@ -136,8 +139,8 @@ enum class FailureReason {
   Interrupted,       ///< stopped by PlanRequest::should_stop
 };
 /// "none", "invalid_input", "start_invalid", "goal_invalid", "target_outside_lumen",
-/// "target_near_wall", "out_of_reach", "goals_touch_wall", "no_path_in_time", "validation_failed",
-/// "interrupted".
+/// "target_near_wall", "target_in_obstacle", "out_of_reach", "goals_touch_wall", "no_path_in_time",
+/// "validation_failed", "interrupted".
 const char* toString(FailureReason reason);
 
 /// The evidence behind a FailureReason (how each is measured: diagnosis.hpp). Lengths in m,
@@ -149,12 +152,12 @@ const char* toString(FailureReason reason);
 /// (GoalInvalid: with the joint goal's wall contact when it touches a wall). StartInvalid: the
 /// same, with the start's wall contact when it touches one (in collision or too close; base
 /// outside the lumen, joint limits and instability have none). Unreachable: TargetOutsideLumen
-/// or TargetNearWall (found before goal sampling: target_wall_distance), else diagnoseUnreachable's
-/// OutOfReach (closest_tip) or GoalsTouchWall (the penetration fields). NoPath: NoPathInTime,
-/// either because the goal search found no goal in its time while the diagnosis found some
-/// (valid_goals: the diagnosis's; the target is reachable, the time ran out), or with
-/// valid_goals the goal states sampled (1 for a joint goal) and, when the planner's time ran
-/// out, `deployments`: where the insertion-ordered deployment of each goal state fails.
+/// or TargetNearWall or TargetInObstacle (found before goal sampling: target_wall_distance), else
+/// diagnoseUnreachable's OutOfReach (closest_tip) or GoalsTouchWall (the penetration fields).
+/// NoPath: NoPathInTime, either because the goal search found no goal in its time while the
+/// diagnosis found some (valid_goals: the diagnosis's; the target is reachable, the time ran out),
+/// or with valid_goals the goal states sampled (1 for a joint goal) and, when the planner's time
+/// ran out, `deployments`: where the insertion-ordered deployment of each goal state fails.
 
 /// Where the insertion-ordered deployment (planning::deploymentPath: turn the tubes while
 /// retracted, then extend them outermost first, each carrying the tubes inside it) of one goal
@@ -183,6 +186,10 @@ struct FailureDiagnosis {
   /// TargetNearWall.
   double target_wall_distance = std::nan("");
   bool target_inside = false;
+  /// TargetInObstacle: the obstacle's name (its scene entry's); target_wall_distance is the
+  /// distance to its surface and target_inside whether the target lies inside it. Empty
+  /// otherwise.
+  std::string target_obstacle;
   /// OutOfReach: the closest tip position found with the walls ignored, and its distance to the
   /// target (m).
   Eigen::Vector3d closest_tip = Eigen::Vector3d::Constant(std::nan(""));

@@ -149,7 +149,31 @@ TEST(Extreme, RotationsBeyondTheLargestAreRefusedWithoutLimits) {
         << c.message;
     const PathResult path = turnFromRest(model, q);
     EXPECT_EQ(path.status, PathStatus::OutsideJointLimits) << a;
+    // Projected into the limits, the rotation stops at the bound (what the IK's restarts do).
+    const Configuration p = projectToLimits(model, q);
+    EXPECT_EQ(p.rotation[1], a > 0 ? kMaxRotation : -kMaxRotation);
+    EXPECT_TRUE(model.checkLimits(p).ok) << model.checkLimits(p).message;
   }
+  // A tube's own limits beyond the bound are refused when the model is built; within it, a
+  // rotation beyond the tube's limits is told of those limits.
+  RobotSpec wide = seedPrototypeSpec();
+  wide.tubes[1].rotation_min = -2 * kMaxRotation;
+  wide.tubes[1].rotation_max = 2 * kMaxRotation;
+  try {
+    const RobotModel refused(wide);
+    ADD_FAILURE() << "limits beyond kMaxRotation were accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("rotation limits: expected limits within the largest "
+                                         "rotation the model follows from rest"),
+              std::string::npos)
+        << e.what();
+  }
+  RobotSpec tight = seedPrototypeSpec();
+  tight.tubes[1].rotation_min = -10.0;
+  tight.tubes[1].rotation_max = 10.0;
+  q.rotation << 0.0, 2 * kMaxRotation;
+  const LimitCheck own = RobotModel(tight).checkLimits(q);
+  EXPECT_NE(own.message.find("outside its limits [-10, 10] rad"), std::string::npos) << own.message;
 }
 
 TEST(Extreme, ZeroLengthLinksAndRetractionAlongAPath) {

@@ -37,7 +37,8 @@ Configuration projectToLimits(const RobotModel& model, const Configuration& q) {
       hi = std::min(hi, out.translation[i - 1]);
     }
     out.translation[i] = std::clamp(q.translation[i], lo, hi);
-    out.rotation[i] = std::clamp(q.rotation[i], t.spec.rotation_min, t.spec.rotation_max);
+    out.rotation[i] = std::clamp(q.rotation[i], std::max(t.spec.rotation_min, -kMaxRotation),
+                                 std::min(t.spec.rotation_max, kMaxRotation));
   }
   return out;
 }
@@ -172,8 +173,8 @@ struct Box {
       const Tube& t = model.tube(i);
       lo[2 * i] = 0.0;
       hi[2 * i] = i == 0 ? t.length : t.length - model.tube(i - 1).length;
-      lo[2 * i + 1] = t.spec.rotation_min;
-      hi[2 * i + 1] = t.spec.rotation_max;
+      lo[2 * i + 1] = std::max(t.spec.rotation_min, -kMaxRotation);
+      hi[2 * i + 1] = std::min(t.spec.rotation_max, kMaxRotation);
       for (int k = 0; k <= i; ++k) dq_dx(2 * i, 2 * k) = 1.0;  // p_i = sum_k x_2k - L_i
       offset[2 * i] = -t.length;
       dq_dx(2 * i + 1, 2 * i + 1) = 1.0;

@@ -145,6 +145,14 @@ RobotModel::RobotModel(RobotSpec spec)
         << "] rad";
       throw Error(s.str());
     }
+    if ((std::isfinite(t.rotation_min) && t.rotation_min < -kMaxRotation) ||
+        (std::isfinite(t.rotation_max) && t.rotation_max > kMaxRotation)) {
+      std::ostringstream s;
+      s << label << " rotation limits: expected limits within the largest rotation the model "
+        << "follows from rest, " << kMaxRotation << " rad in either sense, got [" << t.rotation_min
+        << ", " << t.rotation_max << "] rad (leave a limit out for no limit of its own)";
+      throw Error(s.str());
+    }
     const double d4o = std::pow(t.outer_diameter, 4);
     const double d4i = std::pow(t.inner_diameter, 4);
     const double second_moment = kPi / 64.0 * (d4o - d4i);
@@ -288,17 +296,17 @@ LimitCheck checkLimits(const RobotModel& model, const Configuration& q, const Me
         << ")";
       return fail(s);
     }
+    if (q.rotation[i] < t.spec.rotation_min || q.rotation[i] > t.spec.rotation_max) {
+      std::ostringstream s;
+      s << tube(i) << " rotation " << ang(q.rotation[i]) << au << ": outside its limits ["
+        << ang(t.spec.rotation_min) << ", " << ang(t.spec.rotation_max) << "]" << au;
+      return fail(s);
+    }
     if (std::abs(q.rotation[i]) > kMaxRotation) {
       std::ostringstream s;
       s << tube(i) << " rotation " << ang(q.rotation[i]) << au
         << ": beyond the largest rotation the model follows from rest, " << ang(kMaxRotation) << au
         << " in either sense (about 16,000 turns)";
-      return fail(s);
-    }
-    if (q.rotation[i] < t.spec.rotation_min || q.rotation[i] > t.spec.rotation_max) {
-      std::ostringstream s;
-      s << tube(i) << " rotation " << ang(q.rotation[i]) << au << ": outside its limits ["
-        << ang(t.spec.rotation_min) << ", " << ang(t.spec.rotation_max) << "]" << au;
       return fail(s);
     }
     if (i > 0) {

@@ -294,7 +294,13 @@ TEST_F(CliView, RefusalsWriteNothing) {
                                        page,   "--spacing", spacing};
       args.insert(args.end(), source.begin(), source.end());
       const cannula::test::CliResult r = run(args);
-      if (r.code == 0) continue;  // within the bound for this source
+      // 0.0001 mm puts more than a million points on the robot's longest tube (over 100 mm):
+      // refused for one state and for the trajectory. 0.001 mm may be within a bound.
+      if (std::string(spacing) == "0.0001") {
+        ASSERT_EQ(r.code, 2) << r.err;
+      } else if (r.code == 0) {
+        continue;
+      }
       const std::regex said(
           R"(gives (\d+) [a-z ]+, more than the limit (\d+); give at least ([0-9.e+-]+) mm)");
       std::smatch m;

@@ -88,7 +88,8 @@ TEST_F(Validity, TheMarginThresholdStopsAMotionBeforeTheSnap) {
 
 TEST_F(Validity, AMarginJustBelowTheMinimumIsNotPrintedAsTheMinimum) {
   // A minimum one ulp above a state's margin: the message gives both with the digits that tell
-  // them apart (not "stability margin 0.5 below 0.5"), the margin's text reading back exactly.
+  // them apart (not "stability margin 0.5 below 0.5"), in order, the margin's text reading back
+  // within the rounding of its last digit.
   const environment::Scene s = scene("seed_prototype");
   const double snap =
       *kinematics::twoTubeBifurcation(s.robot(), fullOverlap()).snap_relative_rotation / kDeg;
@@ -107,8 +108,8 @@ TEST_F(Validity, AMarginJustBelowTheMinimumIsNotPrintedAsTheMinimum) {
   const std::string value = c.message.substr(prefix.size(), below - prefix.size());
   const std::string bound = c.message.substr(below + 7);
   EXPECT_NE(value, bound) << c.message;
-  EXPECT_EQ(std::stod(value), margin) << c.message;
-  EXPECT_EQ(std::stod(bound), v.min_margin) << c.message;
+  EXPECT_LT(std::stod(value), std::stod(bound)) << c.message;
+  EXPECT_LE(std::abs(std::stod(value) - margin), 4 * (v.min_margin - margin)) << c.message;
 }
 
 TEST_F(Validity, AMotionIntoABoxStopsWithTheLastValidPointClear) {

@@ -505,6 +505,9 @@ py::str enumState(E value) {
 /// name.
 template <class E>
 E enumOfState(const py::handle& h, const char* what) {
+  if (!py::isinstance<py::str>(h))
+    throw Error(std::string("a pickled PlanResult: ") + what + ": expected a name, got " +
+                std::string(py::str(py::type::of(h).attr("__name__"))));
   const std::string name = h.cast<std::string>();
   // Every toString names its enumerators and answers "unknown" past the last.
   for (int i = 0; i < 64; ++i) {
@@ -688,7 +691,7 @@ py::tuple planState(const PyPlan& p) {
 
 PyPlan planOfState(const py::tuple& state) {
   if (state.size() != 4 || !py::isinstance<py::int_>(state[0]) ||
-      state[0].cast<int>() != kPlanStateVersion)
+      !py::int_(kPlanStateVersion).equal(state[0]))
     throw Error("a pickled PlanResult: expected the state of this version of cannula");
   PyPlan p;
   p.scene = state[1].cast<ScenePtr>();

@@ -539,6 +539,12 @@ def test_plan_results_and_task_rows_pickle_with_all_they_answer(bronchial_scene,
     result = state[2][:2] + (failure,) + state[2][3:]
     with pytest.raises(cannula.Error, match='failure reason "target_somewhere_else"'):
         solved.__class__.__new__(solved.__class__).__setstate__(state[:2] + (result,) + state[3:])
+    # Not even of the right types: still a cannula.Error, never a crash or a cast error.
+    with pytest.raises(cannula.Error, match="this version of cannula"):
+        solved.__class__.__new__(solved.__class__).__setstate__((10 ** 30,) + state[1:])
+    numbered = state[2][:2] + ((4,) + state[2][2][1:],) + state[2][3:]
+    with pytest.raises(cannula.Error, match="failure reason: expected a name, got int"):
+        solved.__class__.__new__(solved.__class__).__setstate__(state[:2] + (numbered,) + state[3:])
     # The module's functions pickle by name (what Dask's client.submit(cannula.plan, ...) sends).
     functions = [f for f in vars(cannula).values()
                  if callable(f) and not isinstance(f, type) and getattr(f, "__module__", "")

@@ -202,24 +202,36 @@ void requireAtMost(const std::vector<CountBound>& bounds, const Number& given, d
     }
   }
   if (failed == nullptr) return;
-  // Each count is about (backbone length) / length: the length giving each limit, the largest,
-  // rounded up to 2 significant digits in the user's unit, then raised by that digit until every
-  // bound holds (the counts' constant terms).
-  double at_least = 0.0;
-  for (const CountBound& b : bounds)
-    at_least = std::max(at_least, scale.fromMetres(length_m) * b.count(length_m) / b.limit);
-  const double step = std::pow(10.0, std::floor(std::log10(at_least)) - 1.0);
-  double suggestion = std::ceil(at_least / step) * step;
-  for (int k = 0; k < 1000 && !holds(scale.toMetres(fmt(suggestion), suggestion)); ++k)
-    suggestion += step;
   // Counts in whole digits while they fit, so that one just above the limit does not print as
   // the limit itself ("1e+06 ..., more than the limit 1e+06").
   const auto whole = [](double n) {
+    if (!std::isfinite(n)) return std::string("more than 1e+308");
     return n < 1e15 ? std::to_string(static_cast<long long>(std::ceil(n))) : fmt(n);
   };
-  throw Error(option + " " + given.text + " " + scale.unit + ": gives " + whole(count) + " " +
-              failed->what + ", more than the limit " + whole(failed->limit) + "; give at least " +
-              fmt(suggestion) + " " + scale.unit);
+  const std::string said = option + " " + given.text + " " + scale.unit + ": gives " +
+                           whole(count) + " " + failed->what + ", more than the limit " +
+                           whole(failed->limit);
+  // Each count is about (backbone length) / length: the length giving each limit, the largest,
+  // rounded up to 2 significant digits in the user's unit, then raised digit by digit (2
+  // significant ones) until every bound holds (the counts' constant terms).
+  // (A length so small that a count overflows is first scaled up until the count is finite.)
+  double at_least = 0.0;
+  for (const CountBound& b : bounds) {
+    double l = length_m;
+    for (int k = 0; k < 40 && !std::isfinite(b.count(l)); ++k) l *= 1e10;
+    at_least = std::max(at_least, scale.fromMetres(l) * b.count(l) / b.limit);
+  }
+  const auto step = [](double x) { return std::pow(10.0, std::floor(std::log10(x)) - 1.0); };
+  const auto roundUp = [&](double x) { return std::ceil(x / step(x) * (1.0 - 1e-12)) * step(x); };
+  if (std::isfinite(at_least) && at_least > 0.0) {
+    double suggestion = roundUp(at_least);
+    for (int k = 0; k < 200 && std::isfinite(suggestion); ++k) {
+      if (holds(scale.toMetres(fmt(suggestion), suggestion)))
+        throw Error(said + "; give at least " + fmt(suggestion) + " " + scale.unit);
+      suggestion = roundUp(suggestion + step(suggestion));
+    }
+  }
+  throw Error(said + "; no " + option + " keeps every count within its limit");
 }
 
 /// An unsigned 64-bit integer (decimal digits only).

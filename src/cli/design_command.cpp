@@ -92,7 +92,7 @@ std::string taskLine(const design::TaskOutcome& o) {
   else if (o.stage == design::TaskStage::TargetOutsideLumen ||
            o.stage == design::TaskStage::TargetNearWall)
     s << " (target " << mmText(o.target_wall_distance) << " mm from the wall, "
-      << (o.target_wall_distance < 0 ? "outside" : "inside") << ")";
+      << (o.stage == design::TaskStage::TargetNearWall ? "inside" : "outside") << ")";
   else if (o.stage == design::TaskStage::NoPath || o.stage == design::TaskStage::ValidationFailed)
     s << " (" << o.goal_states << " goal configurations)";
   else if (o.stage == design::TaskStage::GoalsFound)

@@ -101,10 +101,15 @@ int runExport(const ExportArgs& a) {
       environment::tubeSurfaces(model, data, q, scene.worldFromBase(), options);
   // Nothing to draw is the configuration's doing, not the output file's: said in its terms.
   if (surfaces.empty()) {
+    if (!a.trajectory.empty() && a.time.empty())
+      throw Error(a.trajectory + ": no tube is out of the base at the trajectory's end (t = " +
+                  fmt(j["time_s"].get<double>()) +
+                  " s, the default --time): there is no surface to write; give a --time at "
+                  "which a tube is out");
     if (!a.trajectory.empty())
       throw Error("--time " + fmt(j["time_s"].get<double>()) +
                   " s: no tube is out of the base at this time of the trajectory (the robot is "
-                  "retracted): there is no surface to write; give a later --time (default: the "
+                  "retracted): there is no surface to write; give another --time (default: the "
                   "trajectory's end)");
     throw Error(
         "--translation: every tube is retracted behind the base: there is no surface to "

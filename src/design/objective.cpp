@@ -381,15 +381,17 @@ Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTa
     planning::TipTarget target;
     target.position = t.target;
     target.tolerance = m.options.tolerance;
-    o.target_wall_distance =
-        planning::checkTargetInLumen(m.scene, target, m.options.validity).depth();
+    const planning::TargetLumenCheck check =
+        planning::checkTargetInLumen(m.scene, target, m.options.validity);
+    o.target_wall_distance = check.depth();
     bool out = false;
     if (!m.task_scenes.back().baseInsideLumen()) {
       o.stage = TaskStage::BaseOutsideLumen;
       out = true;
     } else if (!(o.target_wall_distance >= room)) {
-      o.stage =
-          o.target_wall_distance >= 0.0 ? TaskStage::TargetNearWall : TaskStage::TargetOutsideLumen;
+      // The side as the planner decides it (a point on the wall is outside, whatever the sign
+      // of its zero depth).
+      o.stage = check.inside ? TaskStage::TargetNearWall : TaskStage::TargetOutsideLumen;
       out = true;
     }
     m.screened.push_back(o);

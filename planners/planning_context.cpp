@@ -99,8 +99,8 @@ struct PlanningContext::Impl {
     return fail(PlanStatus::Interrupted, std::string("stopped on request ") + phase);
   }
   /// The cheap check before goal sampling (diagnosis.hpp): false, with Unreachable and reason
-  /// TargetOutsideLumen or TargetNearWall, when no valid tip can be within the tolerance of
-  /// the target.
+  /// TargetOutsideLumen, TargetNearWall or TargetInObstacle, when no valid tip can be within
+  /// the tolerance of the target.
   bool targetInLumen() {
     const TargetLumenCheck t = checkTargetInLumen(scene, request.target, request.validity);
     if (t.reachable) return true;

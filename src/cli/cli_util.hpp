@@ -98,7 +98,8 @@ struct CountBound {
 /// cannula::Error "<option> <text> <unit>: gives <count> <what>, more than the limit <limit>;
 /// give at least <x> <unit>" naming the first bound with count(length_m) > limit. Counts are
 /// printed in whole digits up to 1e15; x is the least length of 2 significant digits (in the
-/// user's unit) at which every bound holds. `length_m` is the option's value in metres.
+/// user's unit) at which every bound holds, or the message says that no length keeps every
+/// count within its limit. `length_m` is the option's value in metres.
 void requireAtMost(const std::vector<CountBound>& bounds, const Number& given, double length_m,
                    const std::string& option, const LengthScale& scale);
 

@@ -23,10 +23,10 @@
 /// - telescoping order, for every inner tube i+1 inside tube i:
 ///   p_{i+1} <= p_i (the inner tube's carriage is behind the outer one's) and
 ///   p_{i+1} + length_{i+1} >= p_i + length_i (the inner tube never retracts into the outer one);
-/// - optional rotation limits per tube, and for every tube |alpha_i| <= kMaxRotation (whatever
-///   its limits): the state is followed from rest by continuation, whose work grows with the
-///   angle (about 0.1 s per 1e5 rad), so a rotation beyond that bound is refused instead of run
-///   for hours.
+/// - optional rotation limits per tube (within +-kMaxRotation), and for every tube
+///   |alpha_i| <= kMaxRotation also without limits: the state is followed from rest by
+///   continuation, whose work grows with the angle (about 0.1 s per 1e5 rad), so a rotation beyond
+///   that bound is refused instead of run for hours.
 ///
 /// Thread safety: a RobotModel is immutable after construction and may be shared by any number
 /// of threads; per-call state lives in KinematicsData.
@@ -184,8 +184,8 @@ class RobotModel {
   /// not positive under the transmission or Cosserat model; under the Cosserat model, a
   /// transmission is shorter than the tube's straight sections before its first curve (the
   /// transmission ends where the curve begins), or a Cosserat setting is out of range; a
-  /// rotation range is empty or does not contain 0 (every state is reached by turning the tubes
-  /// from rest, all rotations 0).
+  /// rotation range is empty, does not contain 0 (every state is reached by turning the tubes
+  /// from rest, all rotations 0), or has a finite limit beyond +-kMaxRotation.
   explicit RobotModel(RobotSpec spec);
 
   const std::string& name() const { return name_; }

@@ -70,14 +70,17 @@ namespace cannula::planning {
 
 /// The target's place in the lumen (see the file comment).
 struct TargetLumenCheck {
-  /// The scene has a lumen, so the check was made (otherwise every other field is default).
+  /// The scene has a lumen, so the lumen check was made (otherwise the lumen's fields are
+  /// default; the obstacles are checked in any scene).
   bool checked = false;
   bool inside = true;  ///< the target lies inside a lumen mesh
   /// Distance from the target to the nearest lumen wall (m, >= 0; NaN when not checked).
   double wall_distance = std::nan("");
-  /// r_min + clearance (m): the depth a valid tip needs, more than this.
+  /// r_min + clearance (m): the depth a valid tip needs, more than this (set when the lumen was
+  /// checked or an obstacle decided).
   double required_depth = std::nan("");
-  /// A valid state may reach the target: not checked, or depth + tolerance > required_depth.
+  /// A valid state may reach the target: no obstacle decided otherwise (obstacle < 0), and the
+  /// lumen was not checked or depth + tolerance > required_depth.
   bool reachable = true;
   /// Signed depth (m): wall_distance inside, -wall_distance outside.
   double depth() const { return inside ? wall_distance : -wall_distance; }
@@ -91,9 +94,10 @@ struct TargetLumenCheck {
 };
 
 /// The check of the file comment for `target` (world frame, m; tolerance m > 0) in `scene` with
-/// the clearance of `validity`. Cost: one point-in-mesh test (O(triangles)) and one distance
-/// query per lumen and obstacle mesh. Throws cannula::Error on a non-finite target or a tolerance
-/// that is not positive.
+/// the clearance of `validity`. Cost: one point-in-mesh test (O(triangles)) per lumen and
+/// solid obstacle mesh and one distance query per lumen and obstacle mesh; for a target inside
+/// a solid obstacle, also a bounding-volume tree of that mesh's surface. Throws cannula::Error on a
+/// non-finite target or a tolerance that is not positive.
 TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTarget& target,
                                     const ValidityOptions& validity);
 

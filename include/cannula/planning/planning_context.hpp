@@ -59,8 +59,8 @@ class PlanningContext {
   /// Step 2: the goal. A joint-space goal is checked (GoalInvalid) and set, reached to 1e-6
   /// in the state space's metric (m). A tip target is first checked against the lumen
   /// (checkTargetInLumen, diagnosis.hpp: a few milliseconds): when no valid tip can lie within
-  /// its tolerance, false at once with Unreachable (reason TargetOutsideLumen, or
-  /// TargetNearWall for a target inside the lumen but too near its wall) and no IK query.
+  /// its tolerance, false at once with Unreachable (reason TargetOutsideLumen, TargetNearWall
+  /// for a target inside the lumen but too near its wall, or TargetInObstacle) and no IK query.
   /// Otherwise it becomes a TipGoal region (ompl_setup.hpp), set as the problem's goal, and its
   /// goal configurations are sampled through the IK: `request.goal_samples` of them within
   /// `request.goal_time_fraction` of the budget and, when none was found, one more up to 80 % of

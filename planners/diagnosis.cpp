@@ -10,6 +10,7 @@
 
 #include "cannula/environment/capsules.hpp"
 #include "cannula/environment/collision.hpp"
+#include "cannula/environment/mesh.hpp"
 #include "cannula/error.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/inverse_kinematics.hpp"
@@ -174,7 +175,10 @@ TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTa
   for (std::size_t k = 0; k < scene.walls().size() && out.obstacle < 0; ++k) {
     if (scene.roles()[k] != environment::Role::Obstacle) continue;
     const environment::MeshObstacle& m = scene.walls()[k];
-    const bool inside = m.solid() && environment::insideClosedMesh(m.mesh(), target.position);
+    // Inside as the collision checker decides it for a solid (its winding number about the
+    // point, collision_checker_impl.hpp), so that both agree on nested or grazing cases.
+    const bool inside =
+        m.solid() && std::abs(environment::windingNumber(m.mesh(), target.position)) >= 0.5;
     double distance = 0.0;
     if (inside) {
       // Inside a solid every query collides: the distance to its surface from a surface-only

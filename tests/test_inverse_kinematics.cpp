@@ -132,6 +132,36 @@ TEST(IkAngularTolerance, ALooseDirectionLeavesThePositionToConverge) {
   }
 }
 
+// A user's direction tolerance theta: the solver's threshold plus the target's dead band add up
+// to theta exactly, the threshold never above theta, and every dead band one the solver accepts.
+TEST(IkAngularTolerance, ADirectionToleranceSplitsIntoThresholdAndDeadBand) {
+  const double threshold = IkOptions{}.orientation_tolerance;
+  for (double theta : {1e-7, 0.5 * threshold, threshold, 2.0 * threshold, 0.3, 1.0, kPi}) {
+    IkOptions o;
+    const double band = applyDirectionTolerance(o, theta, "tolerance");
+    EXPECT_EQ(o.orientation_tolerance, std::min(theta, threshold)) << theta;
+    EXPECT_GE(band, 0.0) << theta;
+    EXPECT_LT(band, kPi) << theta;  // IkTarget::angular_tolerance's range
+    EXPECT_NEAR(band + o.orientation_tolerance, theta, 1e-15) << theta;
+  }
+  // A tighter threshold given beforehand is kept.
+  IkOptions tight;
+  tight.orientation_tolerance = 1e-6;
+  EXPECT_DOUBLE_EQ(applyDirectionTolerance(tight, 0.2, "x"), 0.2 - 1e-6);
+  EXPECT_EQ(tight.orientation_tolerance, 1e-6);
+  for (double bad : {0.0, -0.1, kPi + 1e-9, std::numeric_limits<double>::quiet_NaN(),
+                     std::numeric_limits<double>::infinity()}) {
+    IkOptions o;
+    try {
+      applyDirectionTolerance(o, bad, "--my-option");
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("--my-option"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(o.orientation_tolerance, IkOptions{}.orientation_tolerance) << "changed on refusal";
+  }
+}
+
 TEST_P(IkOnRobot, FullPoseTargets) {
   const Configuration seed = home(model);
   const TubeVector seed_psi = turnFromRest(model, seed).final_psi;

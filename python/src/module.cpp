@@ -1217,13 +1217,9 @@ time_budget=float('inf').)doc")
                throw Error("tolerance: expected a positive length (m)");
              if (!(time_budget > 0)) throw Error("time_budget: expected a positive time (s)");
              if (max_restarts < 0) throw Error("max_restarts: expected a count >= 0");
-             if (!(direction_tolerance > 0) || !(direction_tolerance <= cannula::kPi))
-               throw Error("direction_tolerance: expected an angle in (0, pi] (rad), got " +
-                           cannula::numberText(direction_tolerance));
-             // Beyond the solver's own threshold, the target's dead band: accepted at exactly
-             // direction_tolerance (as cannula ik).
-             o.orientation_tolerance = std::min(direction_tolerance, o.orientation_tolerance);
-             const double band = direction_tolerance - o.orientation_tolerance;
+             // As cannula ik: the solver's threshold and each target's dead band.
+             const double band =
+                 ck::applyDirectionTolerance(o, direction_tolerance, "direction_tolerance");
              if (!(min_margin >= 0.0 && min_margin <= 1.0))
                throw Error("min_margin: expected a stability margin in [0, 1]");
              return PyIk{robot, std::make_shared<const ck::IkSolver>(*robot, o), band};

@@ -206,19 +206,17 @@ int runIk(const IkArgs& a) {
     const Number t = parsePositive(a.tolerance, "--tolerance");
     options.position_tolerance = scale.toMetres(t.text, t.value);
   }
-  // The direction tolerance theta: the tip tangent may be up to theta off --direction. Beyond
-  // the solver's own threshold (1e-4 rad) it is the target's dead band (IkTarget::
-  // angular_tolerance), so that the position is brought home exactly inside it; the answer is
-  // accepted at exactly theta.
+  // The direction tolerance: the tip tangent may be up to it off --direction
+  // (kinematics::applyDirectionTolerance splits it into the solver's threshold and the target's
+  // dead band).
   double direction_band = 0.0;
   if (a.direction_tolerance_opt->count() > 0) {
     const Number deg = parsePositive(a.direction_tolerance_deg, "--direction-tolerance-deg");
     if (!(deg.value <= 180.0))
       throw Error("--direction-tolerance-deg: expected at most 180 (deg), got " +
                   std::string(trim(a.direction_tolerance_deg)));
-    const double theta = toRadians(deg.value);
-    options.orientation_tolerance = std::min(theta, options.orientation_tolerance);
-    direction_band = theta - options.orientation_tolerance;
+    direction_band = kinematics::applyDirectionTolerance(options, toRadians(deg.value),
+                                                         "--direction-tolerance-deg");
   }
   if (a.time_budget_opt->count() > 0) {
     options.time_budget = parsePositive(a.time_budget_ms, "--time-budget-ms").value / 1000.0;

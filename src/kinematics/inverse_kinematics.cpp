@@ -563,6 +563,13 @@ IkResult solveImpl(const RobotModel& model, const IkStartTable* table, const IkT
 
 }  // namespace
 
+double applyDirectionTolerance(IkOptions& options, double theta, const std::string& what) {
+  if (!(theta > 0.0 && theta <= kPi))
+    throw Error(what + ": expected a direction tolerance in (0, pi] rad, got " + numberText(theta));
+  options.orientation_tolerance = std::min(theta, options.orientation_tolerance);
+  return theta - options.orientation_tolerance;
+}
+
 IkResult solveIk(const RobotModel& model, const IkTarget& target, const Configuration& seed,
                  const std::optional<TubeVector>& seed_psi, const IkOptions& options) {
   return solveImpl(model, nullptr, target, seed, seed_psi, options);

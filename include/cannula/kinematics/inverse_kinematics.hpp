@@ -84,6 +84,16 @@ struct IkOptions {
   int table_candidates = 8;   ///< restarts from the start table first (IkSolver only), >= 0
 };
 
+/// A user's direction tolerance theta (rad, in (0, pi]: the tip tangent may be up to theta off a
+/// target's direction) as the solver takes it. The solver's own threshold
+/// (options.orientation_tolerance, 1e-4 rad by default) is lowered to theta when theta is
+/// smaller; the rest, theta minus that threshold, is returned: the IkTarget::angular_tolerance
+/// (dead band) to give each target's direction. Within the dead band the direction costs
+/// nothing, so the position is brought home inside the cone, and an answer is accepted at
+/// exactly theta. Throws cannula::Error naming `what` (the option or argument, in messages)
+/// when theta is not in (0, pi].
+double applyDirectionTolerance(IkOptions& options, double theta, const std::string& what);
+
 enum class IkStatus {
   Converged,     ///< within both tolerances, on the branch reached from the seed
   NotConverged,  ///< the closest reachable configuration found is returned

@@ -433,7 +433,7 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
   MotionChecker checker(scene, validity);
 
   FailureDiagnosis f;
-  double best_error = kInf;
+  double best_error = kInf, best_measure = kInf;
   WallContact least;
   least.shortfall = kInf;
   bool have_contact = false;
@@ -452,9 +452,16 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
     const kinematics::IkResult r = solver.solve(ik_target, seed);
     ++f.ik_queries;
     if (r.status == kinematics::IkStatus::InvalidInput) continue;
-    if (r.position_error < best_error) {
+    // Closest by the IK's own measure: the distance, plus the angle beyond the target's cone
+    // at the IK's default weight.
+    const double excess =
+        target.direction ? std::max(0.0, r.direction_error - target.angular_tolerance) : 0.0;
+    const double error = r.position_error + kinematics::IkTarget{}.orientation_weight * excess;
+    if (error < best_measure) {
+      best_measure = error;
       best_error = r.position_error;
       f.closest_tip = scene.worldFromBase() * r.tip.translation();
+      if (target.direction) f.closest_tip_direction_error = r.direction_error;
     }
     // A candidate: converged to the IK's tolerance, or short of it but within the target's.
     const bool within = r.position_error <= target.tolerance &&
@@ -488,14 +495,24 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
   if (f.goal_candidates == 0) {
     f.reason = FailureReason::OutOfReach;
     f.closest_tip_distance = best_error;
-    if (!std::isfinite(best_error)) f.closest_tip.setConstant(kNaN);
-    f.explanation =
-        "out of reach: no configuration puts the tip within " + tolerance + " of the target" +
-        (target.direction ? std::string(" in the requested direction") : "") +
-        ", even with the walls ignored (" + queries + "); the closest tip found " +
-        (std::isfinite(best_error) ? "lies " + formatLength(scene, best_error) +
-                                         " from the target, at " + formatPoint(scene, f.closest_tip)
-                                   : "is unknown");
+    if (!std::isfinite(best_error)) {
+      f.closest_tip.setConstant(kNaN);
+      f.closest_tip_direction_error = kNaN;
+    }
+    std::string closest = "is unknown";
+    if (std::isfinite(best_error)) {
+      closest = "lies " + formatLength(scene, best_error) + " from the target, at " +
+                formatPoint(scene, f.closest_tip);
+      if (target.direction)
+        closest += ", its tangent " + formatNumber(f.closest_tip_direction_error / kRadiansPerDegree) +
+                   " deg off the direction (tolerance " +
+                   formatNumber(target.angular_tolerance / kRadiansPerDegree) + " deg)";
+    }
+    f.explanation = "out of reach: no configuration puts the tip within " + tolerance +
+                    " of the target" +
+                    (target.direction ? std::string(" in the requested direction") : "") +
+                    ", even with the walls ignored (" + queries + "); the closest tip found " +
+                    closest;
     return f;
   }
   f.closest_tip.setConstant(kNaN);

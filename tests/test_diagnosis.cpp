@@ -223,6 +223,41 @@ TEST_F(Diagnosis, ATargetBeyondTheRobotsLengthIsOutOfReach) {
   EXPECT_EQ(a.explanation, b.explanation);
 }
 
+// A target on the base's axis within reach, but with the tip pointing back at the base: no
+// configuration turns the tip that far. The closest tip is reported with its direction error,
+// beyond the target's angular tolerance, and the explanation gives that angle in degrees.
+TEST_F(Diagnosis, ATargetDirectionOutOfReachReportsTheClosestTipsAngle) {
+  const environment::Scene s = tubeScene(kRobots + "bronchial.yaml", {0, 0, 10});
+  PlanRequest r = request(s, {0, 0, 60});
+  planning::DiagnosisOptions o;
+  o.max_queries = 24;
+  o.max_time = 60.0;
+  o.seed = 3;
+  const planning::FailureDiagnosis plain =
+      planning::diagnoseUnreachable(s, r.target, r.validity, o);
+  ASSERT_NE(plain.reason, FailureReason::OutOfReach) << "the position alone is within reach";
+  EXPECT_TRUE(std::isnan(plain.closest_tip_direction_error));
+  r.target.direction = Eigen::Vector3d(0, 0, -1);
+  r.target.angular_tolerance = 10.0 * kPi / 180.0;
+  const planning::FailureDiagnosis f = planning::diagnoseUnreachable(s, r.target, r.validity, o);
+  ASSERT_EQ(f.reason, FailureReason::OutOfReach) << f.explanation;
+  ASSERT_TRUE(std::isfinite(f.closest_tip_direction_error)) << f.explanation;
+  EXPECT_LE(f.closest_tip_direction_error, kPi);
+  // Not a candidate: off in position or in direction.
+  EXPECT_TRUE(f.closest_tip_distance > r.target.tolerance ||
+              f.closest_tip_direction_error > r.target.angular_tolerance)
+      << f.explanation;
+  const std::string off = " deg off the direction (tolerance 10 deg)";
+  const std::size_t at = f.explanation.find(off);
+  ASSERT_NE(at, std::string::npos) << f.explanation;
+  const std::size_t from = f.explanation.rfind("its tangent ", at);
+  ASSERT_NE(from, std::string::npos) << f.explanation;
+  const double printed = std::stod(f.explanation.substr(from + 12, at - from - 12));
+  EXPECT_NEAR(printed, f.closest_tip_direction_error * 180.0 / kPi,
+              5e-3 * std::max(1.0, printed))  // printed to 3 significant digits
+      << f.explanation;
+}
+
 TEST_F(Diagnosis, ATargetBehindAPlateHasGoalsThatTouchTheWall) {
   // In a lumen of 15 mm radius, the target is the tip of a valid state of the bronchial robot;
   // a solid plate across the lumen 20 mm past the base hides it: every configuration reaching

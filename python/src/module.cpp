@@ -520,7 +520,7 @@ E enumOfState(const py::handle& h, const char* what) {
 }
 
 /// The version of planState's layout: a state of another version is refused.
-constexpr int kPlanStateVersion = 2;
+constexpr int kPlanStateVersion = 3;
 
 py::tuple configurationState(const ck::Configuration& q) {
   return py::make_tuple(Eigen::VectorXd(q.translation), Eigen::VectorXd(q.rotation));
@@ -613,11 +613,12 @@ py::tuple failureState(const cp::FailureDiagnosis& f) {
                         f.penetration_arc_length, f.penetration_tube,
                         Eigen::Vector3d(f.penetration_point), f.penetration_axis_crosses_wall,
                         f.goal_candidates, f.valid_goals, f.wall_goals, f.unstable_goals,
-                        f.ik_queries, deployments, f.target_obstacle);
+                        f.ik_queries, deployments, f.target_obstacle,
+                        f.closest_tip_direction_error);
 }
 
 cp::FailureDiagnosis failureOfState(const py::handle& h) {
-  const py::tuple s = pickledTuple(h, 18, "a failure diagnosis");
+  const py::tuple s = pickledTuple(h, 19, "a failure diagnosis");
   cp::FailureDiagnosis f;
   f.reason = enumOfState<cp::FailureReason>(s[0], "failure reason");
   f.explanation = s[1].cast<std::string>();
@@ -641,6 +642,7 @@ cp::FailureDiagnosis failureOfState(const py::handle& h) {
         {enumOfState<cp::MotionStatus>(t[0], "motion status"), t[1].cast<int>(), t[2].cast<int>()});
   }
   f.target_obstacle = s[17].cast<std::string>();
+  f.closest_tip_direction_error = s[18].cast<double>();
   return f;
 }
 

@@ -44,6 +44,7 @@ json failureJson(const planning::FailureDiagnosis& f, const kinematics::RobotMod
       {"target_obstacle", f.target_obstacle.empty() ? json(nullptr) : json(f.target_obstacle)},
       {"closest_tip_m", point(f.closest_tip)},
       {"closest_tip_distance_m", finite(f.closest_tip_distance)},
+      {"closest_tip_direction_error_rad", finite(f.closest_tip_direction_error)},
       {"min_penetration_m", finite(f.min_penetration)},
       {"penetration_arc_length_m", finite(f.penetration_arc_length)},
       {"penetration_tube", tube ? json(f.penetration_tube + 1) : json(nullptr)},

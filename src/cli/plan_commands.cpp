@@ -411,7 +411,7 @@ std::string planFooter() {
          "goals_touch_wall, no_path_in_time, start_invalid, goal_invalid, validation_failed, "
          "interrupted or invalid_input; the evidence in SI: target_wall_distance_m, "
          "target_inside and target_obstacle, "
-         "closest_tip_m, closest_tip_distance_m, min_penetration_m, penetration_arc_length_m, "
+         "closest_tip_m, closest_tip_distance_m, closest_tip_direction_error_rad (with --direction), min_penetration_m, penetration_arc_length_m, "
          "penetration_tube (1-based, outermost first) and penetration_tube_name, "
          "penetration_point_m, goal counts).\n\n"
          "The trajectory file is JSON format cannula-trajectory version 1, in SI units (s, m, "

@@ -191,9 +191,13 @@ struct FailureDiagnosis {
   /// otherwise.
   std::string target_obstacle;
   /// OutOfReach: the closest tip position found with the walls ignored, and its distance to the
-  /// target (m).
+  /// target (m). With a target direction, "closest" is by the IK's own measure: the distance
+  /// plus kinematics::IkTarget's default orientation_weight (0.01 m/rad) times the angle by
+  /// which the tip tangent lies beyond the target's angular tolerance; that tip's angle to the
+  /// direction (rad, in [0, pi]) is closest_tip_direction_error (NaN without a direction).
   Eigen::Vector3d closest_tip = Eigen::Vector3d::Constant(std::nan(""));
   double closest_tip_distance = std::nan("");
+  double closest_tip_direction_error = std::nan("");
   /// GoalsTouchWall (and StartInvalid / GoalInvalid in contact): the wall contact
   /// (wallContact, diagnosis.hpp) of least shortfall over the goal configurations that failed
   /// for the walls: the penetration of the wall (m, >= 0; 0 for a configuration closer than

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <locale>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -192,9 +193,18 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
   MotionChecker checker(scene, options);
   out.path = checker.checkPath(qs, std::nullopt, true);
   if (!out.path.valid()) {
-    const int at = out.path.status == MotionStatus::StartInvalid ? 0 : out.path.failed_segment + 1;
-    return refuse(TrajectoryStatus::InvalidMotion, at,
-                  std::string(toString(out.path.status)) + ": " + out.path.message);
+    const std::size_t k = static_cast<std::size_t>(std::max(out.path.failed_segment, 0));
+    if (out.path.status == MotionStatus::StartInvalid || k + 1 >= t.waypoints.size())
+      return refuse(TrajectoryStatus::InvalidMotion, 0,
+                    std::string(toString(out.path.status)) + ": " + out.path.message);
+    // The failing motion by its waypoints and their times.
+    std::ostringstream where;
+    where.imbue(std::locale::classic());
+    where << "between waypoints " << k << " (t = " << t.waypoints[k].time << " s) and " << k + 1
+          << " (t = " << t.waypoints[k + 1].time << " s): ";
+    return refuse(TrajectoryStatus::InvalidMotion, static_cast<int>(k + 1),
+                  std::string(toString(out.path.status)) + ": " + where.str() +
+                      out.path.motion_message);
   }
 
   // 5. The recorded states against the recomputed ones.
@@ -237,10 +247,42 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
   return out;
 }
 
-std::vector<std::string> recordedFileChanges(const Trajectory& t) {
+namespace {
+
+bool isEnvironmentRole(const std::string& role) { return role.rfind("environment[", 0) == 0; }
+
+const io::FileDigest* findRole(const std::vector<io::FileDigest>& files, const std::string& role) {
+  for (const io::FileDigest& f : files)
+    if (f.role == role) return &f;
+  return nullptr;
+}
+
+}  // namespace
+
+std::vector<std::string> recordedFileChanges(const Trajectory& t,
+                                             const std::vector<io::FileDigest>& checked) {
   std::vector<std::string> out;
   if (!t.record) return out;
-  for (const io::FileDigest& f : t.record->files) {
+  const std::vector<io::FileDigest>& recorded = t.record->files;
+  const auto differs = [](const io::FileDigest& f, const std::string& now) {
+    return f.role + " " + f.path + ": the file differs from the one planned with (sha256 " +
+           f.sha256 + ", now " + now + ")";
+  };
+  for (const io::FileDigest& f : recorded) {
+    if (const io::FileDigest* now = findRole(checked, f.role)) {
+      if (now->sha256 == f.sha256) continue;
+      if (now->path == f.path)
+        out.push_back(differs(f, now->sha256));
+      else
+        out.push_back(f.role + ": checked against " + now->path + " (sha256 " + now->sha256 +
+                      "), planned with " + f.path + " (sha256 " + f.sha256 + ")");
+      continue;
+    }
+    if (!checked.empty() && isEnvironmentRole(f.role)) {
+      out.push_back(f.role + " " + f.path +
+                    ": planned with this file, not in the scene checked against");
+      continue;
+    }
     std::string now;
     try {
       now = io::fileSha256(f.path);
@@ -249,11 +291,13 @@ std::vector<std::string> recordedFileChanges(const Trajectory& t) {
                     f.sha256 + ")");
       continue;
     }
-    if (now != f.sha256)
-      out.push_back(f.role + " " + f.path +
-                    ": the file differs from the one planned with (sha256 " + f.sha256 + ", now " +
-                    now + ")");
+    if (now != f.sha256) out.push_back(differs(f, now));
   }
+  if (!recorded.empty())
+    for (const io::FileDigest& f : checked)
+      if (isEnvironmentRole(f.role) && findRole(recorded, f.role) == nullptr)
+        out.push_back(f.role + " " + f.path +
+                      ": in the scene checked against, not in the one planned with");
   return out;
 }
 

@@ -38,6 +38,20 @@ std::pair<std::string, std::string> distinctTexts(double value, double bound) {
   }
 }
 
+/// "the backbone comes 0.18 mm from the scene, within the required clearance of 0.2 mm" (the
+/// scene's length unit; the two numbers printed apart), or without a known clearance (NaN, a
+/// check that asked only whether it is clear) "the backbone comes within the required
+/// clearance of 0.2 mm of the scene".
+std::string tooCloseText(const environment::Scene& scene, double clearance, double required) {
+  if (!std::isfinite(clearance))
+    return "the backbone comes within the required clearance of " + formatLength(scene, required) +
+           " of the scene";
+  const double unit = scene.metresPerUnit();
+  const auto [value, bound] = distinctTexts(clearance / unit, required / unit);
+  return "the backbone comes " + value + " " + scene.lengthUnit() +
+         " from the scene, within the required clearance of " + bound + " " + scene.lengthUnit();
+}
+
 /// Deeper bisection than this means the backbone moves discontinuously along the motion.
 constexpr int kMaxBisections = 40;
 /// A motion arrives in the end's canonical state when every angle agrees to this (rad).
@@ -318,8 +332,7 @@ StateCheck MotionChecker::computeState(const Configuration& q, bool with_clearan
   out.status = collisionStatus(with_clearance, out.state);
   if (out.status == StateStatus::InCollision) out.message = "the backbone touches the scene";
   if (out.status == StateStatus::TooClose) {
-    out.message = "the backbone comes within the required clearance of " +
-                  formatLength(scene_, options_.clearance) + " of the scene";
+    out.message = tooCloseText(scene_, out.state.clearance, options_.clearance);
   }
   return out;
 }
@@ -512,7 +525,7 @@ MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configur
             why = "the backbone touches the scene";
             return MotionStatus::InCollision;
           }
-          why = "the backbone comes within the required clearance";
+          why = tooCloseText(scene_, next.state.clearance, required);
           return MotionStatus::TooClose;
         }
         ref = next;
@@ -539,7 +552,7 @@ MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configur
     std::string why;
     if (const MotionStatus s = advance(prev, next, 0, why); s != MotionStatus::Valid) {
       std::ostringstream m;
-      m << why << " after t = " << out.last_valid_t;
+      m << why << ", past fraction " << out.last_valid_t << " of the motion";
       message = m.str();
       return s;
     }
@@ -547,7 +560,7 @@ MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configur
   }
   if (path.status == kinematics::PathStatus::StoppedAtSnap) {
     std::ostringstream m;
-    m << "the robot snaps at t = " << path.snaps.front().t;
+    m << "the robot snaps at fraction " << path.snaps.front().t << " of the motion";
     message = m.str();
     return MotionStatus::Snap;
   }
@@ -623,7 +636,10 @@ PathCheck MotionChecker::checkPath(const std::vector<Configuration>& vertices,
     MotionCheck m = checkMotion(vertices[0], psi, vertices[0], record);
     out.status = m.status;
     out.message = m.message;
-    if (!m.valid()) out.failed_segment = 0;
+    if (!m.valid()) {
+      out.failed_segment = 0;
+      out.motion_message = m.message;
+    }
     if (!m.checked.empty()) take(m.checked.front());
     out.vertex_index.push_back(0);
     return out;
@@ -634,6 +650,7 @@ PathCheck MotionChecker::checkPath(const std::vector<Configuration>& vertices,
       out.status = m.status;
       out.failed_segment = static_cast<int>(i);
       out.message = "segment " + std::to_string(i) + ": " + m.message;
+      out.motion_message = m.message;
       return out;
     }
     if (record) {

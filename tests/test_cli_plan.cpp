@@ -127,6 +127,40 @@ TEST_F(CliPlan, ValidateSpeaksTheScenesUnits) {
   const std::string twisted = write("twisted.json", bad.dump()).string();
   m = runJson({"validate", "--scene", kScene, "--trajectory", twisted}, kInvalid)["message"];
   EXPECT_NE(m.find("by 0.572958 deg"), std::string::npos) << m;
+  // A clearance between the path's least and its start's: the motion that fails is named by
+  // its waypoints and their times (s, as in the file), with the clearance found and the one
+  // required, in mm.
+  const double least = 1e3 * f["summary"]["min_clearance_m"].get<double>();
+  const double start = 1e3 * f["waypoints"][0]["clearance_m"].get<double>();
+  ASSERT_GT(start - least, 0.01) << "the start is the closest point: nothing to name";
+  const double required = 0.5 * (least + start);
+  const json c = runJson({"validate", "--scene", kScene, "--trajectory", out, "--clearance",
+                          std::to_string(required)},
+                         kInvalid);
+  EXPECT_EQ(c["status"], "invalid_motion") << c.dump(2);
+  const int at = c["waypoint"].get<int>();
+  ASSERT_GE(at, 1) << c.dump(2);
+  m = c["message"].get<std::string>();
+  const std::string where = "between waypoints " + std::to_string(at - 1) + " (t = ";
+  const std::size_t w = m.find(where);
+  ASSERT_NE(w, std::string::npos) << m;
+  EXPECT_NEAR(std::stod(m.substr(w + where.size())),
+              f["waypoints"][at - 1]["time_s"].get<double>(), 1e-5)
+      << m;
+  const std::string to = " s) and " + std::to_string(at) + " (t = ";
+  const std::size_t e = m.find(to, w);
+  ASSERT_NE(e, std::string::npos) << m;
+  EXPECT_NEAR(std::stod(m.substr(e + to.size())), f["waypoints"][at]["time_s"].get<double>(),
+              1e-5)
+      << m;
+  const std::string comes = "the backbone comes ";
+  const std::size_t b = m.find(comes);
+  ASSERT_NE(b, std::string::npos) << m;
+  const double found = std::stod(m.substr(b + comes.size()));
+  EXPECT_GE(found, least - 1e-6) << m;  // no point of the path is closer than its least
+  EXPECT_LE(found, required) << m;
+  EXPECT_NE(m.find(" mm from the scene, within the required clearance of "), std::string::npos)
+      << m;
 }
 
 TEST_F(CliPlan, ValidateChecksAgainstWhatTheFileWasMadeWith) {
@@ -234,6 +268,52 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
   ASSERT_TRUE(v.contains("warnings")) << v.dump(2);
   ASSERT_EQ(v["warnings"].size(), 1u);
   EXPECT_NE(v["warnings"][0].get<std::string>().find("three_tube.yaml: the file differs"),
+            std::string::npos)
+      << v.dump(2);
+  // Checked against another scene: a copy of the scene under another name is no difference; a
+  // robot file of other contents is named with both paths; a mesh entry the recorded scene had
+  // not is named too. The edited robot file stays a warning of its own.
+  const std::string copy = (dir_ / "airways" / "copy.yaml").string();
+  fs::copy_file(scene, copy);
+  v = runJson({"validate", "--scene", copy, "--trajectory", out});
+  ASSERT_EQ(v["warnings"].size(), 1u) << v.dump(2);
+  EXPECT_NE(v["warnings"][0].get<std::string>().find("three_tube.yaml: the file differs"),
+            std::string::npos)
+      << v.dump(2);
+  fs::copy_file(dir_ / "robots" / "three_tube.yaml", dir_ / "robots" / "other.yaml");
+  { std::ofstream(dir_ / "robots" / "other.yaml", std::ios::app) << "# another\n"; }
+  const std::string other = write("airways/other.yaml",
+                                  "length_unit: mm\n"
+                                  "robot: ../robots/other.yaml\n"
+                                  "base_pose: {position: [0, 0, 10], rotation_rpy_deg: [0, 0, 0]}\n"
+                                  "environment:\n"
+                                  "  - {type: mesh, file: tortuous_tube.stl, role: lumen}\n"
+                                  "  - {type: box, size: [1, 1, 1], pose: {position: [0, 0, 500]},\n"
+                                  "     role: obstacle}\n"
+                                  "  - {type: mesh, file: tortuous_tube.stl, role: obstacle,\n"
+                                  "     transform: {position: [0, 0, 900]}}\n")
+                                .string();
+  v = runJson({"validate", "--scene", other, "--trajectory", out});
+  EXPECT_EQ(v["valid"], true) << v.dump(2);
+  const std::string other_robot = fs::weakly_canonical(dir_ / "robots" / "other.yaml").string();
+  const std::string recorded_robot = p["files"][1]["path"].get<std::string>();
+  ASSERT_EQ(v["warnings"].size(), 3u) << v.dump(2);
+  EXPECT_EQ(v["warnings"][0].get<std::string>().rfind("scene: checked against " +
+                                                          fs::weakly_canonical(other).string(),
+                                                      0),
+            0u)
+      << v.dump(2);
+  EXPECT_EQ(v["warnings"][1].get<std::string>().rfind(
+                "robot: checked against " + other_robot + " (sha256 ", 0),
+            0u)
+      << v.dump(2);
+  EXPECT_NE(v["warnings"][1].get<std::string>().find("planned with " + recorded_robot),
+            std::string::npos)
+      << v.dump(2);
+  EXPECT_NE(v["warnings"][2].get<std::string>().find(
+                "environment[2] " + fs::weakly_canonical(dir_ / "airways" / "tortuous_tube.stl")
+                                        .string() +
+                ": in the scene checked against, not in the one planned with"),
             std::string::npos)
       << v.dump(2);
   // The recorded target moved 2 mm: target_missed at the last waypoint.

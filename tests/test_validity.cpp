@@ -126,8 +126,22 @@ TEST_F(Validity, AMotionIntoABoxStopsWithTheLastValidPointClear) {
   // The first point that fails comes within the clearance before anything touches the box.
   ASSERT_EQ(m.status, MotionStatus::TooClose) << m.message;
   EXPECT_STREQ(toString(m.status), "too_close");
-  EXPECT_NE(m.message.find("within the required clearance"), std::string::npos) << m.message;
   ASSERT_GT(m.last_valid_t, 0.0);
+  // The message gives the clearance found (below the required 0.2 mm, above 0: nothing touches
+  // yet, and below the last valid point's) and where along the motion it fails.
+  const std::string head = "the backbone comes ";
+  ASSERT_EQ(m.message.rfind(head, 0), 0u) << m.message;
+  const std::size_t unit = m.message.find(" mm from the scene, within the required clearance of ");
+  ASSERT_NE(unit, std::string::npos) << m.message;
+  const double found = std::stod(m.message.substr(head.size(), unit - head.size()));
+  EXPECT_GE(found, 0.0) << m.message;
+  EXPECT_LE(found, 1e3 * checker.options().clearance) << m.message;
+  EXPECT_NE(m.message.find("clearance of 0.2 mm, past fraction "), std::string::npos)
+      << m.message;
+  const std::size_t past = m.message.find("past fraction ") + 14;
+  EXPECT_NEAR(std::stod(m.message.substr(past)), m.last_valid_t, 1e-5 * m.last_valid_t)
+      << m.message;
+  EXPECT_NE(m.message.find(" of the motion"), std::string::npos) << m.message;
   // Without a clearance the same motion fails where the backbone touches the box.
   planning::ValidityOptions touching = checker.options();
   touching.clearance = 0.0;
@@ -138,6 +152,7 @@ TEST_F(Validity, AMotionIntoABoxStopsWithTheLastValidPointClear) {
   const planning::StateCheck last = checker.checkState(m.last_valid.q, true);
   ASSERT_TRUE(last.valid()) << last.message;
   EXPECT_GT(last.state.clearance, checker.options().clearance);
+  EXPECT_LT(found, 1e3 * last.state.clearance) << m.message;
   // The tip stopped short of the box's face at z = 58 mm.
   EXPECT_LT(m.last_valid.tip.translation().z(), 0.058);
   // A little further along, the backbone is too close or touches.

@@ -794,6 +794,31 @@ std::string fileDigest(const std::string& path) {
   return (digests[path] = std::move(e)).sha256;
 }
 
+/// The files of a scene, as `cannula plan` records them: a scene read from a file (its source
+/// names one) the file and every file it names (io::sceneFiles); a scene made from text, its
+/// meshes and octrees; each with its SHA-256. Informative: a file that cannot be read leaves the
+/// list empty.
+std::vector<cannula::io::FileDigest> sceneDigests(const cannula::environment::Scene& scene) {
+  const cannula::io::SceneSpec spec = scene.spec();
+  std::vector<cannula::io::FileDigest> files;
+  try {
+    std::vector<cannula::io::SceneFile> named;
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(spec.source, ec)) {
+      named = cannula::io::sceneFiles(spec.source);
+    } else {
+      for (const cannula::io::SceneEntry& e : spec.environment)
+        if (!e.file.empty())
+          named.push_back({e.name, std::filesystem::absolute(e.file).lexically_normal().string()});
+    }
+    for (const cannula::io::SceneFile& f : named)
+      files.push_back({f.role, f.path, fileDigest(f.path)});
+  } catch (const Error&) {
+    files.clear();
+  }
+  return files;
+}
+
 PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double backbone_spacing) {
   if (p.result.status != cp::PlanStatus::Solved) {
     throw Error(std::string("trajectory: the plan is not solved (status ") +
@@ -807,30 +832,11 @@ PyTrajectory trajectoryOf(const PyPlan& p, const cp::JointLimits& limits, double
   out.t.planner = p.result.planner;
   out.t.record = p.record;
   if (out.t.record) {
-    // The files, as `cannula plan` records them: a scene read from a file (its source names
-    // one) records it and every file it names (io::sceneFiles); a scene made from text, its
-    // meshes and octrees. The record is informative: a file that cannot be read leaves the
-    // list empty.
-    const cannula::io::SceneSpec spec = p.scene->spec();
-    std::vector<cannula::io::FileDigest> files;
-    try {
-      std::vector<cannula::io::SceneFile> named;
-      std::error_code ec;
-      if (std::filesystem::is_regular_file(spec.source, ec)) {
-        named = cannula::io::sceneFiles(spec.source);
-        out.t.scene = spec.source;
-      } else {
-        for (const cannula::io::SceneEntry& e : spec.environment)
-          if (!e.file.empty())
-            named.push_back(
-                {e.name, std::filesystem::absolute(e.file).lexically_normal().string()});
-      }
-      for (const cannula::io::SceneFile& f : named)
-        files.push_back({f.role, f.path, fileDigest(f.path)});
-    } catch (const Error&) {
-      files.clear();
-    }
-    out.t.record->files = files;
+    // The files, as `cannula plan` records them (sceneDigests).
+    out.t.record->files = sceneDigests(*p.scene);
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(p.scene->spec().source, ec))
+      out.t.scene = p.scene->spec().source;
   }
   return out;
 }
@@ -1653,6 +1659,8 @@ why; invalid arguments raise cannula.Error.)doc");
         const bool checked = !c.path.checked.empty();
         d["min_clearance"] = checked ? py::cast(c.path.min_clearance) : py::none();
         d["min_margin"] = checked ? py::cast(c.path.min_margin) : py::none();
+        // As `cannula validate` warns: where the scene's files differ from those recorded.
+        d["warnings"] = cp::recordedFileChanges(t, sceneDigests(*scene));
         return py::module_::import("types").attr("SimpleNamespace")(**d);
       },
       py::arg("scene"), py::arg("trajectory"), py::arg("clearance") = py::none(),
@@ -1667,7 +1675,9 @@ else 0.2 mm and 0.05), and the recorded states. Returns an object with status ("
 "malformed", "outside_joint_limits", "speed_limit", "acceleration_limit", "invalid_motion",
 "state_mismatch", "target_missed"), valid, message, waypoint (the first failing one, -1),
 min_clearance (m) and min_margin over the checked motion (None when the check stopped before the
-motion was checked).)doc");
+motion was checked), and warnings: a list of texts, one per input file of the scene (the scene
+file, its robot, its environment files) that differs from the one the trajectory was planned
+with, or per recorded file that differs now (cannula::planning::recordedFileChanges).)doc");
 
   // --- the tubes as meshes ----------------------------------------------------------------------
   m.def(

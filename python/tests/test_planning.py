@@ -88,7 +88,25 @@ def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, t
         np.testing.assert_allclose(back.waypoints[key], w[key], rtol=0, atol=1e-15)
     v = cannula.validate(bronchial_scene, str(mine))
     assert v.valid and v.status == "valid" and v.waypoint == -1
+    assert v.warnings == []
     assert cannula.validate(bronchial_scene, traj).valid
+    # Checked against another scene file whose robot file has other contents (a comment added):
+    # still valid, and both validators name the robot file with both paths, nothing else.
+    robot_copy = tmp_path / "robot_copy.yaml"
+    robot_copy.write_text(open(path("environments", "robots", "bronchial.yaml")).read()
+                          + "# a copy\n")
+    other_text = open(SCENE).read().replace(
+        "robot: ../robots/bronchial.yaml", "robot: " + str(robot_copy)).replace(
+        "file: bronchial_tree.stl", "file: " + path("environments", "airways", "bronchial_tree.stl"))
+    other = tmp_path / "other_scene.yaml"
+    other.write_text(other_text)
+    w_other = cannula.validate(cannula.load_scene(str(other)), str(mine))
+    assert w_other.valid
+    code, jo = cli("validate", "--scene", str(other), "--trajectory", str(mine))
+    assert code == 0 and jo["warnings"] == w_other.warnings
+    robot_lines = [x for x in w_other.warnings if x.startswith("robot: ")]
+    assert len(robot_lines) == 1 and str(robot_copy) in robot_lines[0], w_other.warnings
+    assert [x.split(":")[0] for x in w_other.warnings] == ["scene", "robot"], w_other.warnings
     code, jv = cli("validate", "--scene", SCENE, "--trajectory", str(mine))
     assert code == 0 and jv["valid"]
 

@@ -335,8 +335,10 @@ int runValidate(const ValidateArgs& a) {
   const planning::ValidityOptions validity =
       parseValidity(a.clearance, a.min_margin, scale, planning::recordedValidity(t));
   const planning::JointLimits limits = parseLimits(a.limits, scale, t.limits);
-  // Inputs changed since planning: a warning (the scene given is what is checked against).
-  warn(planning::recordedFileChanges(t));
+  // Inputs that differ from those planned with (the scene given, its robot and environment
+  // files against the record's): a warning (JSON "warnings"). The scene given is what is checked
+  // against.
+  warn(planning::recordedFileChanges(t, io::sceneFileDigests(a.scene)));
   const planning::TrajectoryCheck c = planning::validateTrajectory(scene, t, validity, limits);
   json j = {{"command", "validate"},
             {"scene", a.scene},
@@ -434,8 +436,10 @@ std::string validateFooter() {
          "query, else to plan's; JSON checked_against says which were used), and the recorded "
          "psi and tip against recomputation, and, when the file records its query (files "
          "written by cannula plan do), that the last waypoint reaches the recorded target "
-         "(target_missed otherwise; JSON target_checked says whether it was checked). A recorded "
-         "input file (scene, robot, meshes) whose SHA-256 differs now is a warning. Messages in "
+         "(target_missed otherwise; JSON target_checked says whether it was checked). Where the "
+         "scene given, its robot or its environment files differ from those recorded (by "
+         "SHA-256), or a recorded input file differs now, that is a warning naming both. "
+         "Messages in "
          "the scene's length unit and degrees.\n\n" +
          exitCodesText(
              {{kExitOk, "valid"},

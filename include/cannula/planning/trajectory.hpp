@@ -256,11 +256,26 @@ struct TrajectoryCheck {
   bool valid() const { return status == TrajectoryStatus::Valid; }
 };
 
-/// The recorded input files (record->files) whose contents differ now: one line per file,
-/// "<role> <path>: the file differs from the one planned with (sha256 <recorded>, now <now>)"
-/// or "... cannot be read now". Empty without a record or when every file is unchanged. Paths
-/// are read as recorded (relative ones against the working directory).
-std::vector<std::string> recordedFileChanges(const Trajectory& trajectory);
+/// How the input files a trajectory was planned with (record->files) differ from those it is
+/// checked against: `checked`, the digests of the scene given and the files it names
+/// (io::sceneFileDigests; its roles "scene", "robot", "environment[i]"). One line per
+/// difference, in the recorded order, then the checked order:
+/// - a role both have, with other contents: "<role>: checked against <path> (sha256 <now>),
+///   planned with <recorded path> (sha256 <recorded>)", or, when the two paths are the same,
+///   "<role> <path>: the file differs from the one planned with (sha256 <recorded>, now <now>)";
+/// - a recorded "environment[i]" that `checked` lacks (checked not empty): "<role> <path>:
+///   planned with this file, not in the scene checked against"; a checked one not recorded (the
+///   record naming any file): "<role> <path>: in the scene checked against, not in the one
+///   planned with";
+/// - any other recorded role `checked` lacks (the task file of `cannula tasks`, or every file
+///   when `checked` is empty): the file at its recorded path against its digest, "<role>
+///   <path>: the file differs from the one planned with (...)" or "... cannot be read now
+///   (planned with sha256 <recorded>)".
+/// Files with the same contents under another path are no difference. Empty without a record
+/// or when nothing differs. Recorded paths are read as recorded (relative ones against the
+/// working directory).
+std::vector<std::string> recordedFileChanges(const Trajectory& trajectory,
+                                             const std::vector<io::FileDigest>& checked = {});
 
 /// Tolerances of validateTrajectory.
 struct TrajectoryTolerances {

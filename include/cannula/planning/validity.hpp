@@ -139,6 +139,9 @@ const char* toString(MotionStatus status);
 
 struct MotionCheck {
   MotionStatus status = MotionStatus::Valid;
+  /// Empty when valid; else what fails and where along the motion, in the scene's units, e.g.
+  /// "the backbone comes 0.18 mm from the scene, within the required clearance of 0.2 mm, past
+  /// fraction 0.25 of the motion" (the fraction is last_valid_t).
   std::string message;
   /// The last point known valid: motion parameter and state (t = 0 and the start when the
   /// start itself fails; t = 1 when the motion is valid). A point short of the end is given
@@ -155,7 +158,11 @@ struct MotionCheck {
 /// A whole path: motions chained, each driven from where the previous one arrived.
 struct PathCheck {
   MotionStatus status = MotionStatus::Valid;
+  /// Empty when valid; else "segment i: " and motion_message (a one-vertex path: motion_message
+  /// alone).
   std::string message;
+  /// The failing motion's own message (MotionCheck::message); empty when valid.
+  std::string motion_message;
   int failed_segment = -1;  ///< index of the first invalid motion (-1 when valid)
   /// Every checked point along the path (when recorded), each path vertex included once.
   std::vector<CheckedState> checked;

@@ -285,6 +285,22 @@ TEST_F(CliDesign, RefusedInputWritesNothing) {
   EXPECT_NE(n.err.find("--restart-after"), std::string::npos) << n.err;
   EXPECT_FALSE(std::filesystem::exists(out));
 
+  // A task file whose bases all lie outside the airway (moved 500 mm): refused before the
+  // search, each reason counted, nothing written.
+  std::string moved = design_fixture::torusTaskJson();
+  for (std::size_t at = moved.find("[[1,0,0,0]"); at != std::string::npos;
+       at = moved.find("[[1,0,0,0]", at))
+    moved.replace(at, 10, "[[1,0,0,500]");
+  std::vector<std::string> outside = args(out);
+  outside[2] = write("outside.json", moved).string();
+  const cannula::test::CliResult o = run(outside);
+  EXPECT_EQ(o.code, 2) << o.err;
+  EXPECT_NE(o.err.find("tasks is out for any robot before a design is tried (base_outside_lumen in "),
+            std::string::npos)
+      << o.err;
+  EXPECT_EQ(o.err.find("generation"), std::string::npos) << "no search ran: " << o.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+
   std::vector<std::string> restarts = args(out);
   restarts.insert(restarts.end(), {"--goal-restarts", "-1"});
   const cannula::test::CliResult g = run(restarts);

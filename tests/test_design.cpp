@@ -1072,4 +1072,37 @@ TEST_F(TorusDesign, SearchRefusesUnboundedOrTinyRuns) {
   EXPECT_THROW(design::searchDesign(objective, so), Error);
 }
 
+// Tasks none of which any robot can solve (two targets beyond the wall, one too near it) are a
+// wrong input, refused before a design is tried, naming each reason's count and first task. One
+// open task among them is enough to search.
+TEST_F(TorusDesign, SearchRefusesTasksThatAreAllOutBeforeAnyDesign) {
+  io::PlanningTask outside;
+  outside.id = "outside";
+  outside.target = design_fixture::onCircle(60.0) + Eigen::Vector3d(0, 2.3e-3, 0);
+  io::PlanningTask beyond = outside;
+  beyond.id = "beyond";
+  beyond.target = design_fixture::onCircle(90.0) + Eigen::Vector3d(0, 3e-3, 0);
+  io::PlanningTask near = outside;
+  near.id = "near";
+  near.target = design_fixture::onCircle(60.0) + Eigen::Vector3d(0, 1.2e-3, 0);
+  design::Objective all_out(*scene_, {outside, beyond, near}, *space_, options(1));
+  ASSERT_EQ(all_out.excludedTasks().size(), 3u);
+  design::SearchOptions so;
+  so.generations = 1;
+  so.population = 7;
+  try {
+    design::searchDesign(all_out, so);
+    ADD_FAILURE() << "searched tasks that no robot can solve";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("every one of the 3 tasks is out"), std::string::npos) << m;
+    EXPECT_NE(m.find("target_outside_lumen in 2 (first: outside)"), std::string::npos) << m;
+    EXPECT_NE(m.find("target_near_wall in 1 (first: near)"), std::string::npos) << m;
+  }
+  EXPECT_EQ(all_out.evaluations(), 0) << "no design was tried";
+  std::vector<io::PlanningTask> one_open = {outside, near, design_fixture::torusTasks().front()};
+  design::Objective open(*scene_, one_open, *space_, options(1));
+  EXPECT_EQ(design::searchDesign(open, so).evaluation.tasks.size(), 3u);
+}
+
 }  // namespace

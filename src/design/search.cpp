@@ -131,6 +131,40 @@ struct DesignProblem {
 
 }  // namespace
 
+namespace {
+
+/// Refuses a search none of whose tasks any robot can solve: every primary task is out before
+/// any design is tried (its base or target outside the lumen, or the target too near its wall),
+/// which a wrong airway, a wrong length unit or the wrong task file gives. Names the count per
+/// reason and the first task of each.
+void requireSomeTaskOpen(const Objective& objective) {
+  const std::size_t primary = objective.tasks().size();
+  if (primary == 0) return;
+  const std::vector<int> excluded = objective.excludedTasks();
+  const auto out = std::count_if(excluded.begin(), excluded.end(),
+                                 [&](int i) { return i < static_cast<int>(primary); });
+  if (static_cast<std::size_t>(out) < primary) return;
+  const std::vector<TaskOutcome> outcomes = objective.furthestOutcomes();
+  std::vector<std::pair<TaskStage, std::pair<int, std::string>>> reasons;  // count, first id
+  for (std::size_t i = 0; i < primary && i < outcomes.size(); ++i) {
+    auto it = std::find_if(reasons.begin(), reasons.end(),
+                           [&](const auto& r) { return r.first == outcomes[i].stage; });
+    if (it == reasons.end())
+      reasons.push_back({outcomes[i].stage, {1, outcomes[i].id}});
+    else
+      ++it->second.first;
+  }
+  std::string text;
+  for (const auto& [stage, count_id] : reasons)
+    text += std::string(text.empty() ? "" : "; ") + toString(stage) + " in " +
+            std::to_string(count_id.first) + " (first: " + count_id.second + ")";
+  throw Error("design search: every one of the " + std::to_string(primary) +
+              " tasks is out for any robot before a design is tried (" + text +
+              "): is the airway mesh the one of the task file, in its length unit?");
+}
+
+}  // namespace
+
 SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   if (options.population < 7)
     throw Error("design search: population: expected at least 7 (differential evolution), got " +
@@ -145,6 +179,7 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   if (options.restart_after < 0)
     throw Error("design search: restart_after: expected >= 0 generations (0: never), got " +
                 std::to_string(options.restart_after));
+  requireSomeTaskOpen(objective);
   const Clock::time_point t0 = Clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
 

@@ -367,7 +367,10 @@ struct SearchResult {
 /// the same generation); a search ended by `time` stops after a number of generations that
 /// depends on the machine's speed, and returns the best design so far. Throws cannula::Error
 /// for invalid options (population below 7, generations < 0, time < 0, both unbounded, more
-/// initial designs than the population, an initial design not of the space).
+/// initial designs than the population, an initial design not of the space), and, before any
+/// design is tried, when every primary task is out for any robot (Objective::excludedTasks:
+/// base or target outside the lumen, target too near its wall; a wrong mesh or length unit
+/// gives that), naming the count per reason and a task of each.
 SearchResult searchDesign(Objective& objective, const SearchOptions& options);
 
 /// The default design space (environments/design/bronchoscope_3tube.yaml, built into the

@@ -316,6 +316,13 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
                 ": in the scene checked against, not in the one planned with"),
             std::string::npos)
       << v.dump(2);
+  // export and view of the trajectory in that scene warn the same way.
+  for (const auto& [command, file] : {std::pair<std::string, std::string>{"export", "end.stl"},
+                                      {"view", "end.html"}}) {
+    const json e = runJson(
+        {command, "--scene", other, "--trajectory", out, "--out", (dir_ / file).string()});
+    EXPECT_EQ(e["warnings"], v["warnings"]) << command << ": " << e.dump(2);
+  }
   // The recorded target moved 2 mm: target_missed at the last waypoint.
   json moved = f;
   moved["plan"]["target"]["position_m"][2] = 0.024;

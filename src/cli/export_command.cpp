@@ -9,6 +9,7 @@
 #include <optional>
 #include <string>
 
+#include "cannula/io/file_digest.hpp"
 #include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/environment/tube_mesh.hpp"
@@ -58,6 +59,8 @@ int runExport(const ExportArgs& a) {
   if (!a.trajectory.empty()) {
     const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
     planning::requireTrajectoryOf(t, model, a.trajectory);
+    // As validate: where the scene's files differ from those the trajectory was planned with.
+    warn(planning::recordedFileChanges(t, io::sceneFileDigests(a.scene)));
     // Default: the trajectory's end, the robot deployed (a planned trajectory starts fully
     // retracted, where no tube is out of the base and there is no surface to write).
     double time = t.duration;

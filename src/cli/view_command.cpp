@@ -11,6 +11,7 @@
 #include <optional>
 #include <string>
 
+#include "cannula/io/file_digest.hpp"
 #include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
@@ -92,6 +93,8 @@ int runView(const ViewArgs& a) {
   if (!a.trajectory.empty()) {
     const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
     planning::requireTrajectoryOf(t, model, a.trajectory);
+    // As validate: where the scene's files differ from those the trajectory was planned with.
+    warn(planning::recordedFileChanges(t, io::sceneFileDigests(a.scene)));
     requirePoints(t.waypoints.size());
     options.title = a.scene + ", " + a.trajectory;
     try {

@@ -956,7 +956,9 @@ TEST_F(Cli, CheckExitsWithItsCodeOnAnInvalidConfigurationAndSaysWhatTheSceneLack
                   "obstacle}\n");
   r = run(args);
   EXPECT_EQ(r.code, 11) << r.err;
-  EXPECT_NE(r.out.find("valid: no\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("valid: no (in_collision: the backbone touches the scene)\n"),
+            std::string::npos)
+      << r.out;
   EXPECT_NE(r.out.find("in collision: yes\n"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("base inside the lumen: no lumen declared\n"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find(" mm\n"), std::string::npos) << r.out;
@@ -979,7 +981,54 @@ TEST_F(Cli, CheckExitsWithItsCodeOnAnInvalidConfigurationAndSaysWhatTheSceneLack
   EXPECT_EQ(r.code, j["valid"] == true ? 0 : 11);
   // The code is in check's help footer.
   const Result help = run({"check", "--help"});
-  EXPECT_NE(help.out.find("11 invalid: in collision"), std::string::npos) << help.out;
+  EXPECT_NE(help.out.find("11 invalid: in collision, within --clearance"), std::string::npos)
+      << help.out;
+}
+
+// check judges a state as plan does: a state 0.13 mm from the tortuous tube's wall touches
+// nothing (collision_free) but is within plan's 0.2 mm clearance, so check says invalid (exit
+// 11, too_close) where plan refuses it as a start (exit 5); with --clearance 0.1 both take it.
+TEST_F(Cli, CheckJudgesAStateAsPlanDoes) {
+  const std::string tube =
+      std::string(CANNULA_SOURCE_DIR) + "/environments/airways/tortuous_tube.yaml";
+  const std::vector<std::string> state = {"--translation=-130.562,-204.12,-266.225",
+                                          "--rotation=8.505,21.671,-2.824"};
+  std::vector<std::string> args = {"check", "--scene", tube};
+  args.insert(args.end(), state.begin(), state.end());
+  json j = runJson(args, 11);
+  EXPECT_EQ(j["collision_free"], true) << j.dump(2);
+  EXPECT_EQ(j["valid"], false);
+  EXPECT_EQ(j["state_status"], "too_close");
+  const double clearance = j["clearance"].get<double>();
+  EXPECT_GT(clearance, 0.0);
+  EXPECT_LT(clearance, 0.2);
+  EXPECT_NE(j["state_message"].get<std::string>().find("within the required clearance of 0.2 mm"),
+            std::string::npos)
+      << j.dump(2);
+  EXPECT_EQ(j["checked_against"]["clearance"], 0.2);
+  EXPECT_EQ(j["checked_against"]["min_margin"], 0.05);
+  const Result text = run(args);
+  EXPECT_EQ(text.code, 11);
+  EXPECT_NE(text.out.find("valid: no (too_close: the backbone comes "), std::string::npos)
+      << text.out;
+  std::vector<std::string> plan = {"plan",  "--scene", tube, "--target", "0,0,22",
+                                   "--time", "1",      "--out", (dir_ / "p.json").string()};
+  std::vector<std::string> start = {"--start-translation=-130.562,-204.12,-266.225",
+                                    "--start-rotation=8.505,21.671,-2.824"};
+  plan.insert(plan.end(), start.begin(), start.end());
+  EXPECT_EQ(runJson(plan, 5)["status"], "start_invalid");
+  // A clearance below the state's: valid for both (plan then goes on past the start).
+  args.insert(args.end(), {"--clearance", "0.1"});
+  j = runJson(args, 0);
+  EXPECT_EQ(j["valid"], true) << j.dump(2);
+  EXPECT_EQ(j["state_status"], "valid");
+  plan.insert(plan.end(), {"--clearance", "0.1"});
+  EXPECT_NE(run(plan).code, 5);
+  // Options out of range are refused by name.
+  args.back() = "-1";
+  const Result bad = run(args);
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("--clearance"), std::string::npos) << bad.err;
 }
 
 TEST_F(Cli, ArgumentsThatAreNotUtf8StillGiveOneJsonObject) {

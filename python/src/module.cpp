@@ -1332,19 +1332,35 @@ many tasks sent with the same scene read its mesh once per process.)doc")
       .def(
           "check",
           [](const ce::Scene& s, const Eigen::VectorXd& t, const Eigen::VectorXd& a,
-             double capsule_length) {
+             double capsule_length, double clearance, double min_margin) {
             const ck::RobotModel& model = s.robot();
             const ck::Configuration q = configuration(model, t, a);
             if (!(capsule_length > 0) || !std::isfinite(capsule_length))
               throw Error("capsule_length: expected a positive length (m)");
+            const cp::ValidityOptions v = [&] {
+              cp::ValidityOptions o = validity(clearance, min_margin);
+              o.max_capsule_length = capsule_length;
+              cp::requireValid(o);
+              return o;
+            }();
+            // Every field is there whatever the status: None (False for valid) where the state
+            // was not reached.
             py::dict d;
+            for (const char* key : {"psi", "snapped", "in_collision", "base_inside", "clearance",
+                                    "closest_arc_length", "contacts", "capsule_error",
+                                    "stability_margin", "collision_free"})
+              d[key] = py::none();
+            d["valid"] = false;
             if (const ck::LimitCheck c = model.checkLimits(q); !c.ok) {
               d["status"] = "outside_joint_limits";
               d["message"] = c.message;
+              d["state_status"] = "outside_joint_limits";
               return py::module_::import("types").attr("SimpleNamespace")(**d);
             }
             ck::FkResult fk;
             ce::SceneCheck c;
+            cp::StateCheck state;
+            double margin = 0.0;
             bool snapped = false;
             {
               py::gil_scoped_release release;
@@ -1355,20 +1371,27 @@ many tasks sent with the same scene read its mesh once per process.)doc")
                   throw Error("capsule_length: too short: more than 1e5 capsules");
                 ce::SceneChecker checker(s, capsule_length);
                 c = checker.check(data);
+                margin = ck::stabilityMargin(model, data, fk.psi);
+                cp::MotionChecker states(s, v);
+                state = states.checkState(q, true);
               }
             }
             if (fk.status != ck::FkStatus::Ok) {
               d["status"] = "not_converged";
               d["message"] = fk.message;
+              d["state_status"] = "not_converged";
               return py::module_::import("types").attr("SimpleNamespace")(**d);
             }
             d["status"] = "ok";
-            d["message"] = "";
+            d["message"] = state.message;
             d["psi"] = vec(fk.psi);
             d["snapped"] = snapped;
             d["in_collision"] = c.contact.in_collision;
             d["base_inside"] = c.base_inside;
-            d["valid"] = c.valid();
+            d["valid"] = state.valid();
+            d["state_status"] = cp::toString(state.status);
+            d["collision_free"] = c.valid();
+            d["stability_margin"] = margin;
             d["clearance"] = c.contact.clearance;
             d["closest_arc_length"] = c.contact.closest_capsule >= 0
                                           ? py::cast(c.contact.closest_arc_length)
@@ -1385,13 +1408,19 @@ many tasks sent with the same scene read its mesh once per process.)doc")
             d["capsule_error"] = c.capsule_error;
             return py::module_::import("types").attr("SimpleNamespace")(**d);
           },
-          py::arg("translation"), py::arg("rotation"), py::arg("capsule_length") = 2e-3, R"doc(
+          py::arg("translation"), py::arg("rotation"), py::arg("capsule_length") = 2e-3,
+          py::arg("clearance") = 0.2e-3, py::arg("min_margin") = 0.05, R"doc(
 The robot turned from rest to translation (n,) m, rotation (n,) rad, checked against the scene as
 `cannula check` does, its backbone swept as capsules of at most capsule_length (m). Returns an
-object with status ("ok", "outside_joint_limits", "not_converged"), message and, when ok:
-in_collision, base_inside (True without a lumen), valid, clearance (m; inf without obstacles, 0 in
-collision), closest_arc_length (m from the base, None without obstacles), contacts (capsule,
-arc_length m, point (3,) world frame m), psi, snapped, capsule_error (m).)doc");
+object with status ("ok", "outside_joint_limits", "not_converged"), message (why the state is
+invalid, "" when valid), valid (as plan judges a state: no snap from rest, stability margin at
+least min_margin, clearance (m) above `clearance`, base inside the lumen; plan's defaults),
+state_status ("valid", "too_close", "low_margin", "snaps_from_rest", "in_collision",
+"base_outside_lumen", ...), and, when ok (None otherwise): collision_free (no contact and the base
+inside: the geometry alone), in_collision, base_inside (True without a lumen), clearance (m; inf
+without obstacles, 0 in collision), closest_arc_length (m from the base, None without obstacles),
+contacts (capsule, arc_length m, point (3,) world frame m), psi, snapped, stability_margin,
+capsule_error (m).)doc");
 
   m.def(
       "load_scene",

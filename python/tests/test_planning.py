@@ -40,8 +40,41 @@ def test_scene_check_equals_the_cli(bronchial_scene, cli):
         assert c.in_collision == j["in_collision"]
         assert c.base_inside == j["base_inside"]
         assert c.valid == j["valid"] == (code == 0)
+        assert c.state_status == j["state_status"] and c.message == j["state_message"]
+        assert c.collision_free == j["collision_free"]
+        # (the CLI reads the state through 17-digit mm and degrees)
+        assert c.stability_margin == pytest.approx(j["stability_margin"], abs=1e-6)
+        # Valid as plan judges a state: clear of the walls by more than plan's 0.2 mm, a margin
+        # of at least 0.05, reached from rest without a snap.
+        assert c.valid == (c.collision_free and c.clearance > 0.2e-3
+                           and c.stability_margin >= 0.05 and not c.snapped)
         assert c.clearance * 1e3 == pytest.approx(j["clearance"], abs=1e-9)
         assert len(c.contacts) == len(j["contacts"])
+
+
+def test_scene_check_judges_a_state_as_plan_does_and_keeps_every_field():
+    # 0.13 mm from the tortuous tube's wall: touching nothing, but within plan's 0.2 mm.
+    scene = cannula.load_scene(path("environments", "airways", "tortuous_tube.yaml"))
+    t = np.array([-130.562, -204.12, -266.225]) * 1e-3
+    a = np.radians([8.505, 21.671, -2.824])
+    c = scene.check(t, a)
+    assert c.status == "ok" and c.collision_free and not c.valid
+    assert c.state_status == "too_close" and 0 < c.clearance < 0.2e-3
+    assert "within the required clearance of 0.2 mm" in c.message
+    loose = scene.check(t, a, clearance=0.1e-3)
+    assert loose.valid and loose.state_status == "valid" and loose.message == ""
+    assert scene.check(t, a, clearance=0.1e-3, min_margin=1.0).state_status in ("valid",
+                                                                              "low_margin")
+    # Outside the joint limits: every field is there, None where the state was not reached.
+    far = scene.check(t + 1.0, a)
+    assert far.status == "outside_joint_limits" and far.valid is False
+    assert far.state_status == "outside_joint_limits"
+    for key in ("clearance", "collision_free", "in_collision", "stability_margin", "psi",
+                "contacts"):
+        assert getattr(far, key) is None, key
+    for kwargs in (dict(clearance=-1.0), dict(min_margin=2.0)):
+        with pytest.raises(cannula.Error, match=list(kwargs)[0]):
+            scene.check(t, a, **kwargs)
 
 
 def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, tmp_path):

@@ -149,6 +149,23 @@ int solveState(const kinematics::RobotModel& model, const kinematics::Configurat
   return kExitOk;
 }
 
+planning::ValidityOptions parseValidity(const std::string& clearance, const std::string& min_margin,
+                                        const LengthScale& scale, planning::ValidityOptions v) {
+  if (!clearance.empty()) {
+    const Number c = parseFinite(clearance, "--clearance", "");
+    if (c.value < 0.0) throw Error("--clearance: expected a number >= 0, got '" + c.text + "'");
+    v.clearance = scale.toMetres(c.text, c.value);
+  }
+  if (!min_margin.empty()) {
+    const Number m = parseFinite(min_margin, "--min-margin", "");
+    if (m.value < 0.0 || m.value > 1.0) {
+      throw Error("--min-margin: expected a number from 0 to 1, got '" + m.text + "'");
+    }
+    v.min_margin = m.value;
+  }
+  return v;
+}
+
 CLI::Option* addSceneStateOptions(CLI::App& sub, std::string& scene, std::string& trajectory,
                                   std::string& translation, std::string& rotation) {
   sub.add_option("--scene", scene, "scene file (YAML)")->required();

@@ -14,6 +14,7 @@
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 #include "cannula/kinematics/stability.hpp"
+#include "cannula/planning/validity.hpp"
 #include "cli_util.hpp"
 
 namespace cannula::cli {
@@ -79,6 +80,13 @@ int solveState(const kinematics::RobotModel& model, const kinematics::Configurat
                const std::optional<kinematics::TubeVector>& psi, const LengthScale& scale,
                const nlohmann::json& j, bool as_json, kinematics::KinematicsData& data,
                kinematics::FkResult& fk, bool* snapped = nullptr);
+
+/// The validity options from --clearance (the scene's length unit, >= 0) and --min-margin
+/// (0 to 1) over `v` (plan's defaults unless given): what is given replaces it. Throws
+/// cannula::Error naming the option.
+planning::ValidityOptions parseValidity(const std::string& clearance, const std::string& min_margin,
+                                        const LengthScale& scale,
+                                        planning::ValidityOptions v = {});
 
 /// The options naming the state `export` and `view` show: --scene (required), --trajectory, and
 /// --translation with --rotation (both or neither, not with --trajectory), into the given

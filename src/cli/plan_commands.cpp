@@ -26,6 +26,7 @@
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cli_util.hpp"
+#include "command_support.hpp"
 #include "failure_json.hpp"
 #include "interrupt.hpp"
 
@@ -73,26 +74,6 @@ planning::JointLimits parseLimits(const LimitArgs& a, const LengthScale& scale,
   angle(a.rotation_speed, "--max-rotation-speed", l.rotation_speed);
   angle(a.rotation_acceleration, "--max-rotation-acceleration", l.rotation_acceleration);
   return l;
-}
-
-/// The validity options from --clearance (length unit) and --min-margin over `v` (the defaults
-/// unless given): what is given replaces it.
-planning::ValidityOptions parseValidity(const std::string& clearance, const std::string& min_margin,
-                                        const LengthScale& scale,
-                                        planning::ValidityOptions v = {}) {
-  if (!clearance.empty()) {
-    const Number c = parseFinite(clearance, "--clearance", "");
-    if (c.value < 0.0) throw Error("--clearance: expected a number >= 0, got '" + c.text + "'");
-    v.clearance = scale.toMetres(c.text, c.value);
-  }
-  if (!min_margin.empty()) {
-    const Number m = parseFinite(min_margin, "--min-margin", "");
-    if (m.value < 0.0 || m.value > 1.0) {
-      throw Error("--min-margin: expected a number from 0 to 1, got '" + m.text + "'");
-    }
-    v.min_margin = m.value;
-  }
-  return v;
 }
 
 // --- plan -------------------------------------------------------------------------------------

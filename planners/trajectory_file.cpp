@@ -401,6 +401,42 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
     t.min_clearance = std::min(t.min_clearance, w.clearance);
     t.min_margin = std::min(t.min_margin, w.stability_margin);
   }
+  // The summary (optional) must say what the waypoints say: a consumer reading it alone would
+  // otherwise be misled. Numbers to 1e-9 relative (a rewriting tool's rounding passes).
+  if (const auto it = j.find("summary"); it != j.end()) {
+    const json& sm = *it;
+    if (!sm.is_object()) r.fail("summary", "an object", &sm);
+    const auto same = [](double a, double b) {
+      return a == b || std::abs(a - b) <= 1e-9 * std::max(std::abs(a), std::abs(b));
+    };
+    const auto require = [&](const char* key, double derived, const std::string& what) {
+      const std::string field = std::string("summary.") + key;
+      const double v = key == std::string("min_clearance_m") ? r.numberOrInfinity(sm, key, field)
+                                                             : r.number(sm, key, field);
+      if (!same(v, derived))
+        r.fail(field, shortest(derived) + " (" + what + ")", &sm[key]);
+    };
+    require("duration_s", t.duration, "the last waypoint's time");
+    require("min_clearance_m", t.min_clearance, "the waypoints' least clearance");
+    require("min_margin", t.min_margin, "the waypoints' least stability margin");
+    const auto vertices = std::count_if(t.waypoints.begin(), t.waypoints.end(),
+                                        [](const Waypoint& w) { return w.vertex; });
+    for (const auto& [key, count] :
+         {std::pair<const char*, std::size_t>{"waypoints", t.waypoints.size()},
+          {"vertices", static_cast<std::size_t>(vertices)}}) {
+      const json& v = r.member(sm, key, std::string("summary.") + key);
+      if (!v.is_number_unsigned() || v.get<std::size_t>() != count)
+        r.fail(std::string("summary.") + key,
+               std::to_string(count) + (key == std::string("waypoints")
+                                            ? " (the waypoints listed)"
+                                            : " (the waypoints marked vertex)"),
+               &v);
+    }
+    if (r.text(sm, "planner", "summary.planner") != t.planner) {
+      const json got = sm["planner"];
+      r.fail("summary.planner", "\"" + t.planner + "\" (the document's planner)", &got);
+    }
+  }
   return t;
 }
 

@@ -223,6 +223,25 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
                     "tip pose differs from the recomputed one by " + length(dp) + " " +
                         units.length + " and " + degrees(da) + " deg");
     }
+    // An infinite clearance (no obstacles) equals only an infinite one.
+    const bool same_clearance = std::isinf(w.clearance) || std::isinf(s.clearance)
+                                    ? w.clearance == s.clearance
+                                    : std::abs(w.clearance - s.clearance) <= tol.clearance;
+    if (!same_clearance) {
+      const auto text = [&](double c) {
+        return std::isfinite(c) ? length(c) + " " + units.length : std::string("none (no obstacle)");
+      };
+      return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
+                    "recorded clearance " + text(w.clearance) + " differs from the recomputed " +
+                        text(s.clearance));
+    }
+    if (!(std::abs(w.stability_margin - s.stability_margin) <= tol.margin)) {
+      std::ostringstream m;
+      m.imbue(std::locale::classic());
+      m << "recorded stability margin " << w.stability_margin << " differs from the recomputed "
+        << s.stability_margin;
+      return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k), m.str());
+    }
   }
 
   // 6. The recorded target.

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
@@ -473,6 +474,20 @@ TEST(TrajectoryJson, RefusesMalformedDocuments) {
          j["waypoints"][1]["backbone_m"][0] = {1, 2};
        },
        "waypoints[1].backbone_m[0]"},
+      // The summary must say what the waypoints say.
+      {"summary duration", [](json& j) { j["summary"]["duration_s"] = 99.0; },
+       "summary.duration_s: expected "},
+      {"summary clearance", [](json& j) { j["summary"]["min_clearance_m"] = 0.05e-3; },
+       "summary.min_clearance_m: expected "},
+      {"summary margin", [](json& j) { j["summary"]["min_margin"] = 0.9999; },
+       "summary.min_margin: expected "},
+      {"summary count", [](json& j) { j["summary"]["waypoints"] = 3; },
+       "summary.waypoints: expected "},
+      {"summary vertices", [](json& j) { j["summary"]["vertices"] = 1000; },
+       "summary.vertices: expected "},
+      {"summary planner", [](json& j) { j["summary"]["planner"] = "other"; },
+       "summary.planner: expected "},
+      {"summary not an object", [](json& j) { j["summary"] = 1; }, "summary: expected an object"},
   };
   for (const Case& c : cases) {
     json j = good;
@@ -502,6 +517,16 @@ TEST(TrajectoryJson, RefusesMalformedDocuments) {
                     "].vertex (the last): expected true (a trajectory starts and ends at a "
                     "vertex, at rest), got boolean false");
     }
+  }
+  // Without a summary the document reads (it is derived from the waypoints); with the summary
+  // of the waypoints' own figures it reads as well.
+  {
+    json j = good;
+    j.erase("summary");
+    const Trajectory bare = parseTrajectoryJson(j.dump(), "bare.json");
+    EXPECT_EQ(bare.duration, t.duration);
+    EXPECT_EQ(bare.min_clearance, t.min_clearance);
+    EXPECT_EQ(bare.min_margin, t.min_margin);
   }
   // NaN written as a bare token is not JSON.
   EXPECT_THROW(parseTrajectoryJson("{\"format\": NaN}", "nan.json"), Error);
@@ -638,6 +663,29 @@ TEST(TrajectoryValidate, ChangedRotationMakesPsiMismatch) {
   t.waypoints[k].tip.translation().x() += 1e-4;
   c = validateTrajectory(f.scene, t, ValidityOptions{}, loose());
   EXPECT_EQ(c.status, TrajectoryStatus::StateMismatch);
+  // So are a recorded clearance and margin: a controller may trust them.
+  ASSERT_TRUE(std::isfinite(f.trajectory.waypoints[k].clearance));
+  t = f.trajectory;
+  t.waypoints[k].clearance += 0.5e-3;
+  c = validateTrajectory(f.scene, t, ValidityOptions{}, loose());
+  EXPECT_EQ(c.status, TrajectoryStatus::StateMismatch) << c.message;
+  EXPECT_EQ(c.waypoint, static_cast<int>(k));
+  EXPECT_NE(c.message.find("recorded clearance"), std::string::npos) << c.message;
+  t.waypoints[k].clearance = std::numeric_limits<double>::infinity();
+  c = validateTrajectory(f.scene, t, ValidityOptions{}, loose());
+  EXPECT_EQ(c.status, TrajectoryStatus::StateMismatch) << c.message;
+  EXPECT_NE(c.message.find("none (no obstacle)"), std::string::npos) << c.message;
+  t = f.trajectory;
+  t.waypoints[k].stability_margin -= 0.01;
+  c = validateTrajectory(f.scene, t, ValidityOptions{}, loose());
+  EXPECT_EQ(c.status, TrajectoryStatus::StateMismatch) << c.message;
+  EXPECT_NE(c.message.find("recorded stability margin"), std::string::npos) << c.message;
+  // Within the tolerances: still valid.
+  t = f.trajectory;
+  t.waypoints[k].clearance += 0.5e-6;
+  t.waypoints[k].stability_margin += 0.5e-5;
+  c = validateTrajectory(f.scene, t, ValidityOptions{}, loose());
+  EXPECT_TRUE(c.valid()) << c.message;
 }
 
 TEST(TrajectoryValidate, CompressedTimeExceedsTheSpeedLimit) {

@@ -147,6 +147,7 @@ def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, t
     doc = json.loads(mine.read_text())
     for wp in doc["waypoints"]:
         wp["time_s"] /= 2.0
+    doc["summary"]["duration_s"] /= 2.0  # the summary must agree with the waypoints
     fast = tmp_path / "fast.json"
     fast.write_text(json.dumps(doc))
     v = cannula.validate(bronchial_scene, str(fast))

@@ -226,7 +226,9 @@ void writeTrajectoryCsv(const Trajectory& trajectory, const std::string& path);
 /// version, a missing key or a value of the wrong type, a vector of the wrong size (joint
 /// vectors must have one entry per tube of joint_names), a NaN or infinite number (a null
 /// clearance reads as +infinity), a quaternion that is not of unit length (to 1e-6), no
-/// waypoint, or times that do not start at 0 and increase strictly. Limits are checked as by
+/// waypoint, times that do not start at 0 and increase strictly, or a `summary` (optional)
+/// that does not say what the waypoints say (its duration, least clearance and margin, to 1e-9
+/// relative; its waypoint and vertex counts and planner exactly). Limits are checked as by
 /// requireValid(JointLimits).
 Trajectory parseTrajectoryJson(const std::string& text, const std::string& source);
 /// Reads and parses the file (throws cannula::Error naming it when it cannot be read).
@@ -283,6 +285,8 @@ struct TrajectoryTolerances {
   double tip_position = 1e-6;   ///< m
   double tip_angle = 1e-6;      ///< rad
   double relative_rate = 1e-6;  ///< allowed relative excess over a speed/acceleration limit
+  double clearance = 1e-6;      ///< m, recorded vs recomputed clearance of a waypoint
+  double margin = 1e-5;         ///< recorded vs recomputed stability margin of a waypoint
 };
 
 /// Re-checks a trajectory against a scene, independently of how it was made, in this order:
@@ -299,16 +303,16 @@ struct TrajectoryTolerances {
 ///    state with `options` (no snap, no branch jump, margin, clearance, base inside the lumen)
 ///    (InvalidMotion; the waypoint reported is the end of the first failing motion, 0 when the
 ///    start fails);
-/// 5. each recorded psi and tip pose equal to the recomputed state to the tolerances
-///    (StateMismatch);
+/// 5. each recorded psi, tip pose, clearance and stability margin equal to the recomputed
+///    state's to the tolerances (StateMismatch; an infinite clearance, without obstacles,
+///    equals only an infinite one), so a controller may trust the per-waypoint figures;
 /// 6. with a record (Trajectory::record), the recomputed tip of the last waypoint within the
 ///    recorded target's tolerance of its position (+ tolerances.tip_position) and, with a
 ///    recorded direction, within its angular tolerance (+ tolerances.tip_angle) of it
 ///    (TargetMissed). The recorded file digests are not compared here (the scene given is
 ///    the one checked against); recordedFileChanges() lists the files that differ.
 /// Messages speak the scene's units (planning::messageUnits: its length unit, degrees, tubes
-/// from 1), as the command line does. Clearances and margins recorded in the file are
-/// informative and not trusted. Throws
+/// from 1), as the command line does. Throws
 /// cannula::Error only for invalid options or limits.
 TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajectory& trajectory,
                                    const ValidityOptions& options, const JointLimits& limits,

@@ -13,7 +13,9 @@
 # solve of the file. Writes OUT_DIR/<id>/ (the task, the design, its JSON summary and its plan)
 # and OUT_DIR/reach.jsonl, one line per task in file order: {"id", "search_solved",
 # "furthest" (the furthest stage any design of its search reached, `cannula design --json`),
-# "tasks_status", "tasks_reason" (of the plan, `cannula tasks`), "evaluations"}; prints the
+# "tasks_status", "tasks_reason" (of the plan, `cannula tasks`), "evaluations"}; a task out
+# for any robot (its base or target outside the lumen) is refused by `cannula design` before the
+# search: no design, tasks_status "no_design" and tasks_reason its screening stage. Prints the
 # counts. --summary runs nothing and summarises an OUT_DIR written before. OUT_DIR holds patient
 # data when TASKS.json does: keep it outside the repository.
 set -euo pipefail
@@ -91,9 +93,11 @@ for i in ids:
            "tasks_reason": None, "evaluations": 0}
     try:
         s = json.load(open(os.path.join(d, "design.json")))
+        # A task out for any robot is refused before the search (status invalid_input), with
+        # its screening stage as furthest and no score.
+        row["furthest"] = s["furthest"][0]["stage"]
         row["search_solved"] = s["score"]["solved"] >= 1
         row["evaluations"] = s["evaluations"]
-        row["furthest"] = s["furthest"][0]["stage"]
     except (OSError, ValueError, KeyError):
         pass
     try:
@@ -101,7 +105,8 @@ for i in ids:
             p = json.loads(f.readline())
         row["tasks_status"], row["tasks_reason"] = p["status"], p.get("reason")
     except (OSError, ValueError, KeyError):
-        pass
+        if row["furthest"] is not None and row["evaluations"] == 0:
+            row["tasks_reason"] = row["furthest"]  # refused before the search: its stage
     rows.append(row)
 with open(os.path.join(out, "reach.jsonl"), "w") as f:
     for r in rows:

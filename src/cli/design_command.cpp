@@ -264,7 +264,25 @@ int runDesign(const DesignArgs& a) {
               << (p.restarts > 0 ? ", " + std::to_string(p.restarts) + " restarts" : std::string())
               << std::endl;
   };
-  const design::SearchResult r = design::searchDesign(objective, search);
+  design::SearchResult r;
+  try {
+    r = design::searchDesign(objective, search);
+  } catch (const Error& e) {
+    // Every task out before the search (searchDesign's refusal): with --json, the screening's
+    // outcome of each task as `furthest`, for scripts that read the stages.
+    const std::vector<int> out = objective.excludedTasks();
+    const auto primary = static_cast<long>(objective.tasks().size());
+    const bool all_out = primary > 0 && std::count_if(out.begin(), out.end(), [&](int k) {
+                                          return k < primary;
+                                        }) == primary;
+    if (!a.json || !all_out) throw;
+    std::cerr << "cannula: error: " << e.what() << std::endl;
+    emit({{"command", "design"},
+          {"status", "invalid_input"},
+          {"message", e.what()},
+          {"furthest", tasksJson(objective.furthestOutcomes())}});
+    return kExitUsage;
+  }
   if (r.stopped_by == "stopped") {
     std::cerr << "cannula: design: interrupted; nothing written" << std::endl;
     if (a.json)

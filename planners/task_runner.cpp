@@ -4,6 +4,8 @@
 #include <atomic>
 #include <exception>
 #include <mutex>
+#include <set>
+#include <string>
 #include <thread>
 #include <utility>
 
@@ -41,6 +43,15 @@ std::vector<TaskOutcome> runTasks(const environment::Scene& scene,
                                   const std::vector<io::PlanningTask>& tasks,
                                   const TaskRunOptions& options, const TaskProgressFn& progress) {
   if (tasks.empty()) throw Error("runTasks: expected at least one task, got none");
+  // Ids name the outputs and seed each task: unique and non-empty, as the task-file reader
+  // requires.
+  std::set<std::string> ids;
+  for (std::size_t i = 0; i < tasks.size(); ++i) {
+    const std::string where = "runTasks: tasks[" + std::to_string(i) + "].id";
+    if (tasks[i].id.empty()) throw Error(where + ": expected a non-empty string");
+    if (!ids.insert(tasks[i].id).second)
+      throw Error(where + ": '" + tasks[i].id + "' is used by an earlier task");
+  }
   if (options.jobs < 0)
     throw Error("runTasks: jobs: expected 0 (every hardware thread) or more, got " +
                 std::to_string(options.jobs));

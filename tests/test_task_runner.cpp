@@ -200,6 +200,20 @@ TEST_F(TaskRunner, InvalidOptionsAreRefusedBeforeAnythingRuns) {
   opt = options(1.0, -1);
   EXPECT_THROW(planning::runTasks(*scene_, tasks, opt, count), Error);
   EXPECT_THROW(planning::runTasks(*scene_, {}, options(1.0, 1), count), Error);
+  // Ids as the task-file reader requires them: non-empty, each once.
+  std::vector<io::PlanningTask> twice = {tasks.front(), tasks.front()};
+  try {
+    planning::runTasks(*scene_, twice, options(1.0, 1), count);
+    ADD_FAILURE() << "a repeated id was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("tasks[1].id: '" + tasks.front().id +
+                                         "' is used by an earlier task"),
+              std::string::npos)
+        << e.what();
+  }
+  std::vector<io::PlanningTask> unnamed = {tasks.front()};
+  unnamed[0].id.clear();
+  EXPECT_THROW(planning::runTasks(*scene_, unnamed, options(1.0, 1), count), Error);
   EXPECT_EQ(calls, 0);
 }
 

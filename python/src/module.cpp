@@ -1884,6 +1884,7 @@ three.js missing (Debian's libjs-three; or set CANNULA_THREE_JS_DIR).)doc");
       m, "Task", "A planning task: id, world_from_base (4, 4) m, target (3,) m.")
       .def(py::init([](const std::string& id, const Eigen::Matrix4d& pose,
                        const Eigen::VectorXd& target) {
+             if (id.empty()) throw Error("id: expected a non-empty string");
              cannula::io::PlanningTask t;
              t.id = id;
              t.world_from_base = isometry(pose, "world_from_base");

@@ -279,6 +279,11 @@ def test_task_pickles_and_scenes_take_other_bases(bronchial_scene):
     np.testing.assert_array_equal(moved.world_from_base, pose)
     with pytest.raises(cannula.Error, match="rigid"):
         bronchial_scene.with_base(np.diag([2.0, 1.0, 1.0, 1.0]))
+    # Ids as a task file has them: non-empty, each once in a run.
+    with pytest.raises(cannula.Error, match="id: expected a non-empty string"):
+        cannula.Task("", np.eye(4), [0.0, 0.0, 0.1])
+    with pytest.raises(cannula.Error, match="'x' is used by an earlier task"):
+        cannula.run_tasks(bronchial_scene, [t, u], time=0.1)
 
 
 def _page_data(page):

@@ -84,7 +84,8 @@ std::uint64_t taskSeed(std::uint64_t seed, const std::string& id);
 /// Runs every task as the file comment says and returns one outcome per task, in task order.
 /// `scene` supplies the airway and the robot; its base pose is ignored. Never throws for
 /// expected outcomes (an unsolved task is a status in its outcome). Throws cannula::Error before
-/// running anything when `tasks` is empty, jobs is negative, or the request template is not a
+/// running anything when `tasks` is empty, a task's id is empty or repeats an earlier one's (as
+/// io::readTaskFile refuses), jobs is negative, or the request template is not a
 /// valid query for the scene's robot (requireValid, for the first task's target; an unknown
 /// planner name). An exception from a worker (a bug) or from `progress` stops the run and is
 /// rethrown after every thread has finished.

@@ -491,7 +491,9 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
   }
 
   const std::string tolerance = formatLength(scene, target.tolerance);
-  const std::string queries = std::to_string(f.ik_queries) + " IK queries";
+  // The diagnosis's own queries (the goal search's are counted in the query's message, and
+  // both in FailureDiagnosis::ik_queries once the query ends).
+  const std::string queries = "a diagnosis of " + std::to_string(f.ik_queries) + " IK queries";
   if (f.goal_candidates == 0) {
     f.reason = FailureReason::OutOfReach;
     f.closest_tip_distance = best_error;

@@ -263,8 +263,8 @@ bool PlanningContext::sampleGoals() {
   if (m.result.goal_states == 0) {
     std::ostringstream s;
     s << "no valid configuration reaches the target within "
-      << formatLength(m.scene, request.target.tolerance) << " (" << m.goal->attempts()
-      << " IK queries in " << m.result.goal_time << " s)";
+      << formatLength(m.scene, request.target.tolerance) << " (the goal search's "
+      << m.goal->attempts() << " IK queries in " << m.result.goal_time << " s)";
     if (!m.diagnoseUnreachable()) return m.interrupted("while diagnosing the target");
     // The diagnosis found valid goals the goal search had no time to find: the target is
     // reachable, and what ran out is the time (NoPath, as for a goal with no path in time).

@@ -90,6 +90,25 @@ TEST_F(CliPlan, PlansAReachableTargetAndValidateAcceptsIt) {
   EXPECT_NE(t.err.find("waypoint"), std::string::npos) << t.err;
 }
 
+// A file name whose extension is not the format written is a warning (the file is written all
+// the same: the name is the user's).
+TEST_F(CliPlan, OutputNamesOfAnotherFormatAreAWarning) {
+  const std::string out = (dir_ / "trajectory.csv").string(), csv = (dir_ / "t.json").string();
+  const json j = runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "5000",
+                          "--out", out, "--csv", csv});
+  ASSERT_EQ(j.value("status", ""), "solved") << j.dump(2);
+  ASSERT_EQ(j["warnings"].size(), 2u) << j.dump(2);
+  EXPECT_EQ(j["warnings"][0], "--out " + out +
+                                  ": the file written is a JSON trajectory (--csv writes the "
+                                  "CSV) (.json expected)");
+  EXPECT_EQ(j["warnings"][1], "--csv " + csv + ": the file written is CSV (.csv expected)");
+  EXPECT_TRUE(json::accept(readWholeFile(out)));
+  // Upper-case extensions are the same format: no warning.
+  const json k = runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "5000",
+                          "--out", (dir_ / "T.JSON").string()});
+  EXPECT_FALSE(k.contains("warnings")) << k.dump(2);
+}
+
 TEST_F(CliPlan, ValidateSpeaksTheScenesUnits) {
   // The tortuous tube's scene is in mm: every limit, speed and difference validate reports is
   // in mm and degrees, tubes from 1, whatever unit the file stores (SI).

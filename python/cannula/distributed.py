@@ -328,27 +328,32 @@ def main(argv=None):
         p = sub.add_parser(name)
         p.add_argument("tasks", help="task file (JSON, the `cannula tasks` format)")
         p.add_argument("--mesh", help="airway mesh (default: the task file's)")
-        p.add_argument("--mesh-unit", default="mm", choices=["mm", "m"])
-        p.add_argument("--seed", type=_seed, default=1, help="random seed (>= 0)")
+        p.add_argument("--mesh-unit", default="mm", choices=["mm", "m"],
+                       help="length unit of the mesh file (default mm)")
+        p.add_argument("--seed", type=_seed, default=1, help="random seed (>= 0; default 1)")
         p.add_argument("--scheduler", help="scheduler address (default: a LocalCluster)")
         p.add_argument("--workers", type=int, default=2,
-                       help="LocalCluster worker processes (>= 1)")
+                       help="LocalCluster worker processes (>= 1; default 2)")
         p.add_argument("--quiet", action="store_true", help="no progress lines")
         if name == "plan":
-            p.add_argument("--robot", required=True)
-            p.add_argument("--out-dir", required=True)
+            p.add_argument("--robot", required=True, help="robot file (YAML)")
+            p.add_argument("--out-dir", required=True,
+                           help="folder for one scene and trajectory per solved task and the "
+                                "summaries (as `cannula tasks --out-dir`)")
             p.add_argument("--time", type=float, default=None,
                            help="s per task (default 5; with --iterations a safety net, 3600)")
-            p.add_argument("--planner", default="deploy")
+            p.add_argument("--planner", default="deploy",
+                           help="planner name (default deploy; cannula.planner_names())")
             p.add_argument("--tolerance", type=_positive_mm, default=1.0,
-                           help="target tolerance (mm, > 0)")
+                           help="target tolerance (mm, > 0; default 1)")
             p.add_argument("--iterations", type=_count(0), default=0,
                            help="planner iterations per task: > 0 plans deterministically, "
                                 "bounded by iterations instead of --time (default 0: timed)")
             p.add_argument("--goal-attempts", type=_count(1), default=200,
                            help="IK goal queries per task with --iterations (>= 1)")
         else:
-            p.add_argument("--robots", nargs="+", required=True)
+            p.add_argument("--robots", nargs="+", required=True,
+                           help="robot files (YAML) to evaluate on the tasks")
             p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     a = ap.parse_args(argv)
     try:

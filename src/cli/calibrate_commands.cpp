@@ -412,7 +412,8 @@ void registerCalibrateCommands(CLI::App& app, Action& action) {
     sub->footer(calibrateFooter("bad or too few data, NaN, angles at or below 180 degrees"));
     sub->add_option("--data", args->data, "measurements (CSV)")->required();
     sub->add_option("--confidence", args->confidence,
-                    "confidence level of beta_ci95 (default 0.95)");
+                    "confidence level of the interval beta_ci95, in (0, 1) (default 0.95; the "
+                    "key keeps its name at any level, and confidence gives the level)");
     sub->add_flag("--json", args->json, kJsonHelp);
     sub->callback([args, &action] { action = [args] { return runCalibrateBifurcation(*args); }; });
   }

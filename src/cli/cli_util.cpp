@@ -3,6 +3,7 @@
 
 #include "cli_util.hpp"
 
+#include <cctype>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -166,6 +167,18 @@ void warn(const std::vector<std::string>& messages) {
     std::cerr << "cannula: warning: " << m << '\n';
     warnings().push_back(m);
   }
+}
+
+void warnExtension(const std::string& path, const std::string& option,
+                   const std::vector<std::string>& extensions, const std::string& format) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (std::find(extensions.begin(), extensions.end(), ext) != extensions.end()) return;
+  std::string expected;
+  for (const std::string& e : extensions) expected += (expected.empty() ? "" : " or ") + e;
+  warn({option + " " + path + ": the file written is " + format + " (" + expected +
+        " expected)"});
 }
 
 std::string jsonText(const json& j, int indent) {

@@ -156,6 +156,12 @@ void emit(const nlohmann::json& j);
 /// prints afterwards.
 void warn(const std::vector<std::string>& messages);
 
+/// A warning (warn) when the file name `path` given to `option` does not end in one of
+/// `extensions` (lowercase, with the dot; compared case-insensitively): "--out t.csv: the file
+/// written is JSON (.json expected)". Writing goes on: the name is the user's choice.
+void warnExtension(const std::string& path, const std::string& option,
+                   const std::vector<std::string>& extensions, const std::string& format);
+
 /// The state of one command line, set by run() before it parses: no warnings yet, and
 /// `arguments` (argv without the program name) as commandLine() returns them (the trajectory
 /// file records them).

@@ -85,7 +85,7 @@ const std::map<std::string, const char*>& optionTypes() {
       // words
       {"--planner", "NAME"},
       {"--jacobian", "analytic|fd"},
-      {"--mesh-unit", "mm|m"},
+      {"--mesh-unit", "m|cm|mm|um|in"},
       {"--tubes", "A,B"},
       {"--view-direction", "DX,DY,DZ"},
   };

@@ -137,6 +137,7 @@ int runDesign(const DesignArgs& a) {
     if (fs::is_directory(out, ec))
       throw Error(a.out + ": cannot write the robot file: a directory");
     requireWritableDirectory(a.out, "--out");  // a folder that takes no file, before the search
+    warnExtension(a.out, "--out", {".yaml", ".yml"}, "a YAML robot file");
   }
   const io::TaskFile task_file = io::loadTaskFile(a.tasks);
   const std::string mesh = !a.mesh.empty() ? a.mesh : task_file.mesh;

@@ -471,7 +471,8 @@ void registerFk(CLI::App& app, Action& action) {
   args->from_psi_opt->needs(args->from_rotation_opt);
   args->backbone_opt =
       sub->add_option("--backbone-spacing", args->backbone_spacing,
-                      "add backbone points no further apart than this (length unit)");
+                      "add backbone points no further apart than this (length unit; default "
+                      "none: the tip only)");
   sub->add_flag("--json", args->json, kJsonHelp);
   sub->callback([args, &action] { action = [args] { return runFk(*args); }; });
 }
@@ -488,7 +489,7 @@ void registerSweep(CLI::App& app, Action& action) {
       ->required();
   sub->add_option("--rotation-from", args->rotation_from, "start rotations (deg)")->required();
   sub->add_option("--rotation-to", args->rotation_to, "end rotations (deg)")->required();
-  sub->add_option("--steps", args->steps, "number of equal steps reported (samples = steps + 1)")
+  sub->add_option("--steps", args->steps, "number of equal steps reported, 1 to 100000 (samples = steps + 1)")
       ->required();
   sub->add_flag("--json", args->json, kJsonHelp);
   sub->callback([args, &action] { action = [args] { return runSweep(*args); }; });

@@ -200,6 +200,8 @@ int runPlan(const PlanArgs& a) {
   const planning::JointLimits limits = parseLimits(a.limits, scale);
   requireWritableDirectory(a.out, "--out");
   if (!a.csv.empty()) requireWritableDirectory(a.csv, "--csv");
+  warnExtension(a.out, "--out", {".json"}, "a JSON trajectory (--csv writes the CSV)");
+  if (!a.csv.empty()) warnExtension(a.csv, "--csv", {".csv"}, "CSV");
   requireDistinctFiles({{a.out, "--out"}, {a.csv, "--csv"}}, sceneInputs(a.scene, "--scene"));
 
   request.should_stop = [] { return interruptRequested(); };

@@ -467,7 +467,8 @@ void registerTasksCommand(CLI::App& app, Action& action) {
                   "deploy (default), rrtconnect, rrtstar, prmstar, bitstar, kpiece, bitrrt, "
                   "bkpiece, lazyprm or stride (as plan)");
   sub->add_option("--tolerance", args->tolerance, "tip position tolerance (mm; default 1)");
-  sub->add_option("--mesh-unit", args->mesh_unit, "length unit of the mesh file (default mm)");
+  sub->add_option("--mesh-unit", args->mesh_unit,
+                  "length unit of the mesh file: m, cm, mm, um or in (default mm)");
   sub->add_flag("--json", args->json, kJsonHelp);
   sub->add_flag("--quiet", args->quiet, "no progress line per task on stderr");
   sub->callback([args, &action] { action = [args] { return runTasksCommand(*args); }; });

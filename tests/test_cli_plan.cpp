@@ -201,6 +201,28 @@ TEST_F(CliPlan, ValidateChecksAgainstWhatTheFileWasMadeWith) {
   EXPECT_DOUBLE_EQ(used["min_margin"].get<double>(), 0.05);
   EXPECT_EQ(used["source"]["clearance"], "file");
   EXPECT_EQ(used["source"]["max_speed"], "file");
+  // Its limits are looser than plan's defaults: a warning for each of the four, none for the
+  // clearance (stricter) or the margin (the default); given as options, none.
+  ASSERT_EQ(v["warnings"].size(), 4u) << v.dump(1);
+  EXPECT_EQ(v["warnings"][0],
+            "the file's own speed limit 20 mm/s is looser than plan's default 10 mm/s, and is "
+            "what it is checked against (--max-speed checks against another)");
+  EXPECT_NE(v["warnings"][3].get<std::string>().find(
+                "rotation acceleration limit 360 deg/s^2 is looser than plan's default 180 "
+                "deg/s^2"),
+            std::string::npos)
+      << v.dump(1);
+  const json as_given =
+      runJson({"validate", "--scene", kScene, "--trajectory", out, "--max-speed", "20",
+               "--max-acceleration", "40", "--max-rotation-speed", "180",
+               "--max-rotation-acceleration", "360"});
+  EXPECT_FALSE(as_given.contains("warnings")) << as_given.dump(1);
+  // The text says what it was checked against.
+  const cannula::test::CliResult text = run({"validate", "--scene", kScene, "--trajectory", out});
+  EXPECT_NE(text.out.find("checked against: clearance 0.3 mm, min margin 0.05, max speed 20 "
+                          "mm/s, max acceleration 40 mm/s^2, max rotation speed 180 deg/s"),
+            std::string::npos)
+      << text.out;
   // The plan's default limits, given as options, find it too fast (it was timed for 20 mm/s).
   const json slow = runJson({"validate", "--scene", kScene, "--trajectory", out, "--max-speed",
                              "10", "--max-acceleration", "20", "--max-rotation-speed", "90",
@@ -220,6 +242,21 @@ TEST_F(CliPlan, ValidateChecksAgainstWhatTheFileWasMadeWith) {
   EXPECT_TRUE(
       runJson({"validate", "--scene", kScene, "--trajectory", strict, "--clearance", "0.25"})
           .value("valid", false));
+  // A record edited to ask for no clearance and no margin passes, but says so.
+  f["plan"]["clearance_m"] = 0.0;
+  f["plan"]["min_margin"] = 0.0;
+  const std::string bare = write("bare.json", f.dump()).string();
+  const json lax = runJson({"validate", "--scene", kScene, "--trajectory", bare});
+  EXPECT_TRUE(lax.value("valid", false)) << lax.dump(1);
+  ASSERT_GE(lax["warnings"].size(), 2u) << lax.dump(1);
+  EXPECT_EQ(lax["warnings"][0].get<std::string>().rfind(
+                "the file's own clearance 0 mm is looser than plan's default 0.2 mm", 0),
+            0u)
+      << lax.dump(1);
+  EXPECT_EQ(lax["warnings"][1].get<std::string>().rfind(
+                "the file's own stability margin 0 is looser than plan's default 0.05", 0),
+            0u)
+      << lax.dump(1);
 }
 
 TEST_F(CliPlan, AnIterationBudgetThatRunsOutIsNamedAsSuch) {

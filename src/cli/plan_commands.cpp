@@ -318,6 +318,41 @@ int runValidate(const ValidateArgs& a) {
   const planning::ValidityOptions validity =
       parseValidity(a.clearance, a.min_margin, scale, planning::recordedValidity(t));
   const planning::JointLimits limits = parseLimits(a.limits, scale, t.limits);
+  // What the file brings of its own check and is looser than plan's defaults checks it less
+  // than a reader of "valid" may think: a warning naming each (an option replaces it).
+  {
+    const planning::ValidityOptions plan_validity;
+    const planning::JointLimits plan_limits;
+    std::vector<std::string> loose;
+    const auto note = [&](const std::string& what, const std::string& value,
+                          const std::string& bound, const char* option) {
+      loose.push_back("the file's own " + what + " " + value + " is looser than plan's default " +
+                      bound + ", and is what it is checked against (" + option +
+                      " checks against another)");
+    };
+    const auto mm = [&](double metres) { return fmt(scale.fromMetres(metres)) + " " + scale.unit; };
+    const auto deg = [&](double radians) { return fmt(toDegrees(radians)) + " deg"; };
+    if (a.clearance.empty() && validity.clearance < plan_validity.clearance)
+      note("clearance", mm(validity.clearance), mm(plan_validity.clearance), "--clearance");
+    if (a.min_margin.empty() && validity.min_margin < plan_validity.min_margin)
+      note("stability margin", fmt(validity.min_margin), fmt(plan_validity.min_margin),
+           "--min-margin");
+    if (a.limits.speed.empty() && limits.translation_speed > plan_limits.translation_speed)
+      note("speed limit", mm(limits.translation_speed) + "/s",
+           mm(plan_limits.translation_speed) + "/s", "--max-speed");
+    if (a.limits.acceleration.empty() &&
+        limits.translation_acceleration > plan_limits.translation_acceleration)
+      note("acceleration limit", mm(limits.translation_acceleration) + "/s^2",
+           mm(plan_limits.translation_acceleration) + "/s^2", "--max-acceleration");
+    if (a.limits.rotation_speed.empty() && limits.rotation_speed > plan_limits.rotation_speed)
+      note("rotation speed limit", deg(limits.rotation_speed) + "/s",
+           deg(plan_limits.rotation_speed) + "/s", "--max-rotation-speed");
+    if (a.limits.rotation_acceleration.empty() &&
+        limits.rotation_acceleration > plan_limits.rotation_acceleration)
+      note("rotation acceleration limit", deg(limits.rotation_acceleration) + "/s^2",
+           deg(plan_limits.rotation_acceleration) + "/s^2", "--max-rotation-acceleration");
+    warn(loose);
+  }
   // Inputs that differ from those planned with (the scene given, its robot and environment
   // files against the record's): a warning (JSON "warnings"). The scene given is what is checked
   // against.
@@ -365,7 +400,15 @@ int runValidate(const ValidateArgs& a) {
   } else if (c.valid()) {
     std::cout << "valid: " << t.waypoints.size() << " waypoints, duration " << fmt(t.duration)
               << " s, " << clearanceText(c.path.min_clearance, scale) << ", min margin "
-              << fmt(c.path.min_margin) << '\n';
+              << fmt(c.path.min_margin) << '\n'
+              << "checked against: clearance " << fmt(scale.fromMetres(validity.clearance)) << ' '
+              << scale.unit << ", min margin " << fmt(validity.min_margin) << ", max speed "
+              << fmt(scale.fromMetres(limits.translation_speed)) << ' ' << scale.unit
+              << "/s, max acceleration " << fmt(scale.fromMetres(limits.translation_acceleration))
+              << ' ' << scale.unit << "/s^2, max rotation speed "
+              << fmt(toDegrees(limits.rotation_speed)) << " deg/s, max rotation acceleration "
+              << fmt(toDegrees(limits.rotation_acceleration)) << " deg/s^2 (JSON checked_against "
+              << "says which came from the file)\n";
   } else {
     std::cerr << "cannula: validate: invalid (" << planning::toString(c.status)
               << "): " << c.message << '\n';

@@ -645,10 +645,16 @@ tubes:
       io::parseRobotSpec(text + "cosserat: {steps_per_radian: 20, max_step: 2.5}\n", "inline"));
   EXPECT_EQ(tuned.cosserat().steps_per_radian, 20.0);
   EXPECT_NEAR(tuned.cosserat().max_step, 2.5e-3, 1e-18);
-  for (const char* bad_key : {"cosserat: {steps_per_radian: 0.5}\n", "cosserat: {max_step: -1}\n",
-                              "cosserat: {order: 4}\n", "cosserat: 3\n"}) {
+  // Bounded above as well: 1e4 steps per radian, 1e5 steps of max_step over the longest tube
+  // (185.8 mm here: 0.001858 mm), so that no accepted file exhausts the memory.
+  EXPECT_NO_THROW(RobotModel(io::parseRobotSpec(
+      text + "cosserat: {steps_per_radian: 1e4, max_step: 0.0019}\n", "inline")));
+  for (const char* bad_key :
+       {"cosserat: {steps_per_radian: 0.5}\n", "cosserat: {max_step: -1}\n",
+        "cosserat: {order: 4}\n", "cosserat: 3\n", "cosserat: {steps_per_radian: 1.0001e4}\n",
+        "cosserat: {max_step: 0.0018}\n", "cosserat: {max_step: 1e-9}\n"}) {
     try {
-      io::parseRobotSpec(text + bad_key, "inline");
+      RobotModel(io::parseRobotSpec(text + bad_key, "inline"));
       ADD_FAILURE() << "accepted " << bad_key;
     } catch (const Error& e) {
       EXPECT_NE(std::string(e.what()).find("cosserat"), std::string::npos) << e.what();

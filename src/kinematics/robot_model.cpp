@@ -203,7 +203,29 @@ RobotModel::RobotModel(RobotSpec spec)
     }
     tubes_.push_back(std::move(tube));
   }
-  if (torsion_ == TorsionModel::Cosserat) cosserat_constants_ = cosseratConstantsOf();
+  if (torsion_ == TorsionModel::Cosserat) {
+    // Resolutions bounded above too: each step is stored for the sensitivities, and a step
+    // far below anything the error needs (its 4th power falls with steps_per_radian) would
+    // exhaust the memory. At most kMaxCosseratSteps steps over the longest tube from max_step,
+    // and steps_per_radian at most kMaxStepsPerRadian (660 times the default).
+    const double longest = tubes_.back().length;
+    if (cosserat_.steps_per_radian > kMaxStepsPerRadian) {
+      std::ostringstream s;
+      s << "cosserat steps_per_radian: expected at most " << kMaxStepsPerRadian
+        << " (the integration error falls as its 4th power; the default 15 keeps the tip within "
+           "1 um), got "
+        << cosserat_.steps_per_radian;
+      throw Error(s.str());
+    }
+    if (cosserat_.max_step < longest / kMaxCosseratSteps) {
+      std::ostringstream s;
+      s << "cosserat max_step: expected at least " << longest / kMaxCosseratSteps << " m ("
+        << kMaxCosseratSteps << " steps over the longest tube, " << longest << " m), got "
+        << cosserat_.max_step << " m";
+      throw Error(s.str());
+    }
+    cosserat_constants_ = cosseratConstantsOf();
+  }
 }
 
 CosseratConstants RobotModel::cosseratConstantsOf() const {

@@ -57,14 +57,21 @@ enum class TorsionModel {
 const char* toString(TorsionModel model);
 
 /// Settings of the Cosserat model (unused by the other models).
+/// Upper bounds of CosseratSettings (RobotModel refuses beyond them): steps_per_radian, and the
+/// number of max_step steps over the longest tube.
+inline constexpr double kMaxStepsPerRadian = 1e4;
+inline constexpr double kMaxCosseratSteps = 1e5;
+
 struct CosseratSettings {
   /// Integration resolution: RK4 steps per radian of torsional phase in the links where two or
   /// more curved tubes interact (the phase advances at the rate omega_j of cosserat.hpp), and
   /// per 2.5 rad of backbone bending there. The global error falls as the 4th power of this.
-  /// Must be >= 1. The default is the smallest round value whose tip error stays below 1 um,
-  /// with a factor of 3 to spare, on every shipped robot (bench/README.md, "Cosserat").
+  /// Must be in [1, kMaxStepsPerRadian]. The default is the smallest round value whose tip error
+  /// stays below 1 um, with a factor of 3 to spare, on every shipped robot (bench/README.md,
+  /// "Cosserat").
   double steps_per_radian = 15.0;
-  /// No interacting link is integrated with steps longer than this (m); > 0.
+  /// No interacting link is integrated with steps longer than this (m); at least the longest
+  /// tube's length / kMaxCosseratSteps.
   double max_step = 0.01;
   /// Multiplies G J of every tube from its first curved section on (dimensionless, > 0). 1 is
   /// the physical rod; large values make the curved parts torsionally rigid, the seed model's

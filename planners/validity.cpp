@@ -22,22 +22,6 @@ using kinematics::TubeVector;
 
 namespace {
 
-/// The value and the bound it is compared with, each with as many digits as it takes (6 at
-/// least, 17 at most) to tell them apart, so that a margin just under the minimum does not print
-/// as the minimum itself ("stability margin 1 below 1").
-std::pair<std::string, std::string> distinctTexts(double value, double bound) {
-  for (int digits = 6;; ++digits) {
-    std::ostringstream a, b;
-    a.imbue(std::locale::classic());
-    b.imbue(std::locale::classic());
-    a.precision(digits);
-    b.precision(digits);
-    a << value;
-    b << bound;
-    if (a.str() != b.str() || digits >= 17) return {a.str(), b.str()};
-  }
-}
-
 /// "the backbone comes 0.18 mm from the scene, within the required clearance of 0.2 mm" (the
 /// scene's length unit; the two numbers printed apart), or without a known clearance (NaN, a
 /// check that asked only whether it is clear) "the backbone comes within the required
@@ -47,7 +31,7 @@ std::string tooCloseText(const environment::Scene& scene, double clearance, doub
     return "the backbone comes within the required clearance of " + formatLength(scene, required) +
            " of the scene";
   const double unit = scene.metresPerUnit();
-  const auto [value, bound] = distinctTexts(clearance / unit, required / unit);
+  const auto [value, bound] = distinctNumberTexts(clearance / unit, required / unit);
   return "the backbone comes " + value + " " + scene.lengthUnit() +
          " from the scene, within the required clearance of " + bound + " " + scene.lengthUnit();
 }
@@ -367,7 +351,8 @@ StateCheck MotionChecker::canonicalState(const Configuration& q) {
   if (out.state.stability_margin < options_.min_margin) {
     out.status = StateStatus::LowMargin;
     std::ostringstream s;
-    const auto [value, bound] = distinctTexts(out.state.stability_margin, options_.min_margin);
+    const auto [value, bound] =
+        distinctNumberTexts(out.state.stability_margin, options_.min_margin);
     s << "stability margin " << value << " below " << bound;
     out.message = s.str();
   }
@@ -500,7 +485,8 @@ MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configur
     }
     if (next.state.stability_margin < options_.min_margin) {
       std::ostringstream s;
-      const auto [value, bound] = distinctTexts(next.state.stability_margin, options_.min_margin);
+      const auto [value, bound] =
+          distinctNumberTexts(next.state.stability_margin, options_.min_margin);
       s << "the stability margin drops to " << value << " (below " << bound << ")";
       why = s.str();
       return MotionStatus::LowMargin;

@@ -174,6 +174,25 @@ TEST(Extreme, RotationsBeyondTheLargestAreRefusedWithoutLimits) {
   q.rotation << 0.0, 2 * kMaxRotation;
   const LimitCheck own = RobotModel(tight).checkLimits(q);
   EXPECT_NE(own.message.find("outside its limits [-10, 10] rad"), std::string::npos) << own.message;
+  // Just past a limit, the value and the limit it broke print apart; the other limit as ever.
+  q.rotation << 0.0, std::nextafter(10.0, 11.0);
+  const LimitCheck just = RobotModel(tight).checkLimits(q);
+  ASSERT_FALSE(just.ok);
+  EXPECT_NE(just.message.find("rotation 10.000000000000002 rad: outside its limits [-10, 10] rad"),
+            std::string::npos)
+      << just.message;
+  q.rotation << 0.0, 0.0;
+  const RobotModel seed(seedPrototypeSpec());
+  q.translation[1] = -seed.tube(1).length * (1.0 + 1e-8);  // 3 nm beyond, past the 1e-9 m slack
+  const LimitCheck behind = seed.checkLimits(q);
+  ASSERT_FALSE(behind.ok);
+  const std::size_t at = behind.message.find("translation ");
+  const std::size_t bound = behind.message.find("(expected >= ");
+  ASSERT_NE(at, std::string::npos) << behind.message;
+  ASSERT_NE(bound, std::string::npos) << behind.message;
+  EXPECT_NE(behind.message.substr(at + 12, behind.message.find(' ', at + 12) - at - 12),
+            behind.message.substr(bound + 13, behind.message.find(' ', bound + 13) - bound - 13))
+      << behind.message;
 }
 
 TEST(Extreme, ZeroLengthLinksAndRetractionAlongAPath) {

@@ -312,16 +312,22 @@ LimitCheck checkLimits(const RobotModel& model, const Configuration& q, const Me
       return fail(s);
     }
     if (p < -t.length - kLengthTolerance) {
+      // The value and the bound printed apart (numberText's 6 digits could show them equal).
+      const auto [value, bound] = distinctNumberTexts(p, -t.length, 1.0 / per_unit);
       std::ostringstream s;
-      s << tube(i) << " translation " << len(p) << lu
-        << ": its distal end would be behind the base frame (expected >= " << len(-t.length) << lu
-        << ")";
+      s << tube(i) << " translation " << value << lu
+        << ": its distal end would be behind the base frame (expected >= " << bound << lu << ")";
       return fail(s);
     }
     if (q.rotation[i] < t.spec.rotation_min || q.rotation[i] > t.spec.rotation_max) {
+      const double to_unit = units.degrees ? 180.0 / kPi : 1.0;
+      const bool below = q.rotation[i] < t.spec.rotation_min;
+      const auto [value, bound] = distinctNumberTexts(
+          q.rotation[i], below ? t.spec.rotation_min : t.spec.rotation_max, to_unit);
       std::ostringstream s;
-      s << tube(i) << " rotation " << ang(q.rotation[i]) << au << ": outside its limits ["
-        << ang(t.spec.rotation_min) << ", " << ang(t.spec.rotation_max) << "]" << au;
+      s << tube(i) << " rotation " << value << au << ": outside its limits ["
+        << (below ? bound : ang(t.spec.rotation_min)) << ", "
+        << (below ? ang(t.spec.rotation_max) : bound) << "]" << au;
       return fail(s);
     }
     if (std::abs(q.rotation[i]) > kMaxRotation) {

@@ -1072,6 +1072,30 @@ TEST_F(TorusDesign, SearchRefusesUnboundedOrTinyRuns) {
   EXPECT_THROW(design::searchDesign(objective, so), Error);
 }
 
+// A space whose robots no robot file holds (a modulus of 1e300 Pa) is refused when the objective
+// is made, naming the space, not after a search by the robot file's read-back; one written in GPa
+// (58 Pa) is accepted with a warning naming the modulus, and the torus space has none.
+TEST_F(TorusDesign, SpacesAreCheckedAsTheRobotFilesTheyMake) {
+  EXPECT_TRUE(design::checkSpaceRobots(*space_).empty());
+  const DesignSpace huge = io::parseDesignSpace(
+      replaced(design_fixture::kTorusSpaceYaml, "youngs_modulus: 58.0e9", "youngs_modulus: 1e300"),
+      "huge.yaml");
+  try {
+    design::Objective objective(*scene_, design_fixture::torusTasks(), huge, options(1));
+    ADD_FAILURE() << "a space of 1e300 Pa tubes was accepted";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_EQ(m.rfind("huge.yaml: the robot of its lower bounds is refused: ", 0), 0u) << m;
+    EXPECT_NE(m.find("youngs_modulus"), std::string::npos) << m;
+  }
+  const DesignSpace gpa = io::parseDesignSpace(
+      replaced(design_fixture::kTorusSpaceYaml, "youngs_modulus: 58.0e9", "youngs_modulus: 58"),
+      "gpa.yaml");
+  const std::vector<std::string> w = design::checkSpaceRobots(gpa);
+  ASSERT_FALSE(w.empty());
+  EXPECT_NE(w.front().find("Young"), std::string::npos) << w.front();
+}
+
 // Tasks none of which any robot can solve (two targets beyond the wall, one too near it) are a
 // wrong input, refused before a design is tried, naming each reason's count and first task. One
 // open task among them is enough to search.

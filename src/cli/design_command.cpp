@@ -175,6 +175,9 @@ int runDesign(const DesignArgs& a) {
   }
   const design::DesignSpace space =
       a.space.empty() ? design::defaultDesignSpace() : io::loadDesignSpace(a.space);
+  // Robots of the space a robot file cannot hold are refused now, not after the search; its
+  // implausible values (a modulus in GPa, lengths in metres) are warnings.
+  warn(design::checkSpaceRobots(space));
   if (static_cast<int>(a.init.size()) > population)
     throw Error("--init: " + std::to_string(a.init.size()) + " robot files for a population of " +
                 std::to_string(population));

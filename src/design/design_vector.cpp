@@ -10,7 +10,10 @@
 
 #include "cannula/constants.hpp"
 #include "cannula/design/design.hpp"
+#include "cannula/environment/plausibility.hpp"
 #include "cannula/error.hpp"
+#include "cannula/io/robot_file.hpp"
+#include "cannula/kinematics/robot_model.hpp"
 
 namespace cannula::design {
 
@@ -421,6 +424,24 @@ kinematics::RobotSpec robotSpec(const DesignSpace& space, const Design& design,
     spec.tubes.push_back(tube);
   }
   return spec;
+}
+
+std::vector<std::string> checkSpaceRobots(const DesignSpace& space) {
+  io::requireValid(space);
+  const auto [lower, upper] = designBounds(space);
+  std::vector<std::string> warnings;
+  for (const auto& [which, x] :
+       {std::pair<const char*, const std::vector<double>&>{"lower", lower}, {"upper", upper}}) {
+    try {
+      const kinematics::RobotModel robot(
+          io::parseRobotSpec(robotYaml(space, decodeDesign(space, x), {}), "robot"));
+      for (const std::string& w : environment::robotWarnings(robot, "mm", 1e-3))
+        if (std::find(warnings.begin(), warnings.end(), w) == warnings.end()) warnings.push_back(w);
+    } catch (const Error& e) {
+      throw Error(space.source + ": the robot of its " + which + " bounds is refused: " + e.what());
+    }
+  }
+  return warnings;
 }
 
 std::string robotYaml(const DesignSpace& space, const Design& design,

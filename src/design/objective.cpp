@@ -362,7 +362,7 @@ Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTa
                      DesignSpace space, ObjectiveOptions options,
                      std::vector<io::PlanningTask> secondary) {
   requireValid(options);
-  io::requireValid(space);
+  (void)checkSpaceRobots(space);  // io::requireValid, and robots a robot file holds
   if (tasks.empty()) throw Error("design objective: expected at least one task");
   if (!scene.hasLumen()) throw Error("design objective: the scene has no lumen mesh");
   impl_ = std::make_unique<Impl>(scene, std::move(tasks), std::move(secondary), std::move(space),

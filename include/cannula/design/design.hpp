@@ -125,6 +125,15 @@ std::string robotYaml(const DesignSpace& space, const Design& design,
                       const std::vector<std::string>& comments,
                       const std::string& name = "designed");
 
+/// The robots of the space's extreme designs (every variable at its lower bound, then at its
+/// upper bound) checked as the robot files `cannula design` writes are read back (robotYaml,
+/// io::parseRobotSpec, kinematics::RobotModel), so that a space whose robots no robot file holds
+/// (a modulus beyond 1e13 Pa, ...) is refused before a search rather than after it. Throws
+/// cannula::Error "<space.source>: the robot of its <lower|upper> bounds is refused: <why>".
+/// Returns the plausibility warnings of those robots (environment::robotWarnings, in mm; each
+/// once): a modulus in GPa where pascals are meant, a length in metres, ...
+std::vector<std::string> checkSpaceRobots(const DesignSpace& space);
+
 /// How far a task got for one design (the stages of the objective, cheapest first).
 enum class TaskStage {
   /// Not run: a secondary task of an evaluation that stopped early (a design raced against a

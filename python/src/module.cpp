@@ -221,9 +221,9 @@ py::tuple sceneState(const ce::Scene& scene) {
                                   Eigen::Matrix4d(e.transform.matrix()), Eigen::Vector3d(e.size),
                                   e.resolution, e.drop_degenerate));
   }
-  return py::make_tuple(1, spec.source, spec.length_unit, spec.metres_per_unit,
+  return py::make_tuple(2, spec.source, spec.length_unit, spec.metres_per_unit,
                         robotState(scene.robot()), Eigen::Matrix4d(spec.world_from_base.matrix()),
-                        entries);
+                        entries, spec.robot_file);
 }
 
 /// What identifies a scene's walls and octrees for the unpickling cache: every entry's fields
@@ -253,8 +253,9 @@ std::string environmentKey(const cannula::io::SceneSpec& spec) {
 /// receives with the same scene read its mesh once (keyed by environmentKey); the robot and base
 /// pose are each state's own.
 ScenePtr sceneOfState(const py::tuple& s) {
-  if (s.size() != 7 || s[0].cast<int>() != 1)
+  if (s.size() != 8 || s[0].cast<int>() != 2)
     throw Error("a pickled Scene: expected the state of this version of cannula");
+  const std::string robot_file = s[7].cast<std::string>();  // the record's, never read
   cannula::io::SceneSpec spec;
   spec.source = s[1].cast<std::string>();
   spec.length_unit = s[2].cast<std::string>();
@@ -295,7 +296,8 @@ ScenePtr sceneOfState(const py::tuple& s) {
     if (cache.size() >= kCachedEnvironments) cache.erase(cache.begin());
     cache.emplace_back(key, walls);
   }
-  return std::make_shared<ce::Scene>(walls->withRobot(robot).withBase(spec.world_from_base));
+  return std::make_shared<ce::Scene>(
+      walls->withRobot(robot, robot_file).withBase(spec.world_from_base));
 }
 
 // --- forward kinematics ----------------------------------------------------------------------
@@ -795,9 +797,9 @@ std::string fileDigest(const std::string& path) {
 }
 
 /// The files of a scene, as `cannula plan` records them: a scene read from a file (its source
-/// names one) the file and every file it names (io::sceneFiles); a scene made from text, its
-/// meshes and octrees; each with its SHA-256. Informative: a file that cannot be read leaves the
-/// list empty.
+/// names one) the file and every file it names (io::sceneFiles); a scene made from text (such
+/// as airway_scene's), its robot file (when it names one) and its meshes and octrees; each with
+/// its SHA-256. Informative: a file that cannot be read leaves the list empty.
 std::vector<cannula::io::FileDigest> sceneDigests(const cannula::environment::Scene& scene) {
   const cannula::io::SceneSpec spec = scene.spec();
   std::vector<cannula::io::FileDigest> files;
@@ -807,6 +809,9 @@ std::vector<cannula::io::FileDigest> sceneDigests(const cannula::environment::Sc
     if (std::filesystem::is_regular_file(spec.source, ec)) {
       named = cannula::io::sceneFiles(spec.source);
     } else {
+      if (!spec.robot_file.empty())
+        named.push_back(
+            {"robot", std::filesystem::absolute(spec.robot_file).lexically_normal().string()});
       for (const cannula::io::SceneEntry& e : spec.environment)
         if (!e.file.empty())
           named.push_back({e.name, std::filesystem::absolute(e.file).lexically_normal().string()});
@@ -1591,8 +1596,8 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
           py::arg("backbone_spacing") = 0.0,
           "The solved path timed under the joint limits (m/s, m/s^2, rad/s, rad/s^2; the "
           "defaults of `cannula plan`), with the query's record and the scene's files as they "
-          "are now (a scene file and all it names, or a text scene's meshes and octrees, with "
-          "their SHA-256). Raises cannula.Error when the plan is not solved.");
+          "are now (a scene file and all it names, or a text scene's robot file, meshes and "
+          "octrees, with their SHA-256). Raises cannula.Error when the plan is not solved.");
 
   m.def(
       "plan",

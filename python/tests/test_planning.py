@@ -565,11 +565,15 @@ def test_plan_results_and_task_rows_pickle_with_all_they_answer(bronchial_scene,
         {k: v for k, v in row.items() if k != "plan"}
     assert copy["plan"].status == row["plan"].status == row["status"]
     assert copy["plan"].trajectory().to_json() == row["plan"].trajectory().to_json()
-    # A scene made from text (airway_scene) records its mesh, read when trajectory() is called.
+    # A scene made from text (airway_scene) records its robot file and its mesh, read when
+    # trajectory() is called.
     import hashlib
     files = json.loads(row["plan"].trajectory().to_json())["plan"]["files"]
     mesh = cannula.load_tasks(TASKS)["mesh"]
-    assert [f["role"] for f in files] == ["environment[0]"]
+    assert [f["role"] for f in files] == ["robot", "environment[0]"]
+    assert files[0]["path"] == os.path.abspath(ROBOT)
+    assert files[0]["sha256"] == hashlib.sha256(open(ROBOT, "rb").read()).hexdigest()
+    files = files[1:]
     assert files[0]["path"] == os.path.abspath(mesh)
     assert files[0]["sha256"] == hashlib.sha256(open(mesh, "rb").read()).hexdigest()
     # The digest is read again once the file changes (only an unchanged file's is reused).
@@ -578,7 +582,7 @@ def test_plan_results_and_task_rows_pickle_with_all_they_answer(bronchial_scene,
     own = cannula.airway_scene(ROBOT, str(tmp_path / "wall.stl"))
     plan = cannula.run_tasks(own, tasks[:1], time=5.0, seed=1, jobs=1)[0]["plan"]
     assert plan.solved
-    digest = lambda: json.loads(plan.trajectory().to_json())["plan"]["files"][0]["sha256"]
+    digest = lambda: json.loads(plan.trajectory().to_json())["plan"]["files"][1]["sha256"]
     assert digest() == files[0]["sha256"]
     with open(tmp_path / "wall.stl", "ab") as f:
         f.write(b"changed")

@@ -30,6 +30,7 @@ void Scene::setRobot(const io::SceneSpec& spec) {
   try {
     robot_ = std::make_shared<const kinematics::RobotModel>(
         spec.robot ? kinematics::RobotModel(*spec.robot) : io::loadRobot(spec.robot_file));
+    robot_file_ = spec.robot_file;
   } catch (const Error& e) {
     throw Error(spec.source + ": robot: the robot does not load: " + e.what());
   }
@@ -115,10 +116,12 @@ Scene Scene::withBase(const Eigen::Isometry3d& world_from_base) const {
   return out;
 }
 
-Scene Scene::withRobot(std::shared_ptr<const kinematics::RobotModel> robot) const {
+Scene Scene::withRobot(std::shared_ptr<const kinematics::RobotModel> robot,
+                       const std::string& robot_file) const {
   if (!robot) throw Error("Scene::withRobot: robot: expected a robot model, got none");
   Scene out = *this;
   out.robot_ = std::move(robot);
+  out.robot_file_ = robot_file;
   return out;
 }
 
@@ -140,6 +143,7 @@ io::SceneSpec Scene::spec() const {
   out.length_unit = length_unit_;
   out.metres_per_unit = metres_per_unit_;
   out.robot = robot_->spec();
+  out.robot_file = robot_file_;
   out.world_from_base = world_from_base_;
   out.environment = *entries_;
   return out;

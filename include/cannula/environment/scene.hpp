@@ -55,8 +55,11 @@ class Scene {
   /// runner uses for many bases in one airway. Throws cannula::Error when the pose is not finite.
   Scene withBase(const Eigen::Isometry3d& world_from_base) const;
   /// The same scene (walls, octrees and base pose shared) with another robot, e.g. a candidate
-  /// design. Throws cannula::Error when `robot` is null. The scene's length unit is kept.
-  Scene withRobot(std::shared_ptr<const kinematics::RobotModel> robot) const;
+  /// design. Throws cannula::Error when `robot` is null. The scene's length unit is kept;
+  /// `robot_file` names the file the robot was read from, for the record (spec().robot_file;
+  /// empty: none).
+  Scene withRobot(std::shared_ptr<const kinematics::RobotModel> robot,
+                  const std::string& robot_file = "") const;
   /// The robot, shared (what withRobot takes).
   const std::shared_ptr<const kinematics::RobotModel>& robotPtr() const { return robot_; }
 
@@ -79,7 +82,9 @@ class Scene {
   /// A description that builds this scene again: its source, length unit, base pose and
   /// environment entries as read (files as the scene resolved them: relative paths stay
   /// relative to the working directory of the reading process), and its robot as a description
-  /// in code (spec.robot = robot().spec(), so no robot file is needed). Scene(spec()) reads the
+  /// in code (spec.robot = robot().spec(), so no robot file is needed; spec.robot_file names the
+  /// file the robot was read from, for the record: the spec's robot_file, read or not, or
+  /// withRobot's). Scene(spec()) reads the
   /// meshes and octrees from their files again; it equals this scene as long as they are
   /// unchanged.
   io::SceneSpec spec() const;
@@ -98,6 +103,7 @@ class Scene {
   void finish(const io::SceneSpec& spec);
 
   std::shared_ptr<const kinematics::RobotModel> robot_;
+  std::string robot_file_;  ///< the file robot_ was read from (empty: given in code)
   Eigen::Isometry3d world_from_base_ = Eigen::Isometry3d::Identity();
   std::string length_unit_ = "m";
   double metres_per_unit_ = 1.0;

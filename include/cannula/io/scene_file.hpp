@@ -91,7 +91,8 @@ struct SceneSpec {
   std::string length_unit = "m";
   double metres_per_unit = 1.0;
   /// The robot: a robot file (resolved against the scene file's directory) or, when set, a
-  /// description given in code (then robot_file is ignored).
+  /// description given in code (then robot_file is not read; a Scene keeps it as the record of
+  /// where the robot came from).
   std::string robot_file;
   std::optional<kinematics::RobotSpec> robot;
   /// world <- robot base (m).

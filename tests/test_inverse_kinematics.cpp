@@ -218,6 +218,16 @@ TEST_P(IkOnRobot, UnreachableTargetGivesTheClosestReachableTip) {
   EXPECT_GE(r.position_error, 1.0 - reach - 1e-9);
   const double max_reach = model.tube(n - 1).length;
   EXPECT_LT(r.position_error, 1.0 - 0.9 * max_reach);
+  // A target whose distance overflows the plain norm (1e308 m): its distance still, not inf.
+  IkTarget far;
+  far.position = Eigen::Vector3d(1e308, 1e308, 0.0);
+  IkOptions once;
+  once.max_restarts = 0;
+  once.time_budget = std::numeric_limits<double>::infinity();
+  const IkResult f = solveIk(model, far, model.midConfiguration(), std::nullopt, once);
+  EXPECT_EQ(f.status, IkStatus::NotConverged) << f.message;
+  EXPECT_TRUE(std::isfinite(f.position_error)) << f.position_error;
+  EXPECT_NEAR(f.position_error, std::sqrt(2.0) * 1e308, 1e-9 * 1e308);
 }
 
 INSTANTIATE_TEST_SUITE_P(ShippedRobots, IkOnRobot, ::testing::Values(0, 1));

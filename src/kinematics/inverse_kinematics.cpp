@@ -482,7 +482,10 @@ bool onBranch(const RobotModel& model, const IkOptions& options, const Configura
 /// Step 5: the errors of the best state found and the message of an unconverged solve.
 void summarize(const CheckedInputs& in, const Errors& best_errors, double elapsed,
                IkResult& result) {
-  result.position_error = best_errors.position;
+  // A target beyond about 1e154 m overflows the plain norm: the scaled one gives its distance.
+  result.position_error = std::isfinite(best_errors.position)
+                              ? best_errors.position
+                              : Eigen::Vector3d(best_errors.e.head<3>()).stableNorm();
   const Eigen::Vector3d z = result.tip.linear().col(2);
   if (in.mode == Mode::Direction) {
     result.direction_error = std::atan2(z.cross(in.direction).norm(), z.dot(in.direction));

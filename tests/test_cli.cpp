@@ -590,6 +590,29 @@ TEST_F(Cli, BifurcationWithoutACurvedOverlapSaysBetaIsUndefined) {
 
 // --- sweep -----------------------------------------------------------------------------------
 
+// With three tubes no single difference of rotations says where a snap is (the middle tube may
+// drive it): the snap gives the rotations and no relative rotation, in the JSON and the text.
+TEST_F(Cli, AThreeTubeSnapHasNoRelativeRotation) {
+  const std::vector<std::string> args = {
+      "sweep",
+      "--robot",
+      std::string(CANNULA_SOURCE_DIR) + "/environments/robots/three_tube.yaml",
+      "--translation",
+      "-60,-100,-150",
+      "--rotation-from",
+      "0,0,0",
+      "--rotation-to",
+      "0,-360,0",
+      "--steps",
+      "5"};
+  const json j = runJson(args);
+  ASSERT_EQ(j.value("status", ""), "ok") << j.dump(1);
+  ASSERT_FALSE(j["snaps"].empty()) << j.dump(1);
+  EXPECT_TRUE(j["snaps"][0]["relative_rotation_deg"].is_null()) << j.dump(1);
+  const Result t = run(args);
+  EXPECT_EQ(t.out.find("(relative "), std::string::npos) << t.out;
+}
+
 TEST_F(Cli, SweepAtFullOverlapSnapsOnceWhereTheClosedFormSays) {
   const json bif = runJson({"bifurcation", "--robot", kSeed, "--translation", kFullOverlap});
   const int steps = 72;

@@ -68,10 +68,11 @@ json lengths(const TubeVector& metres, const LengthScale& scale) {
   return a;
 }
 
-/// Outermost minus innermost rotation (deg; for two tubes: outer tube minus inner), the
-/// relative rotation of the two-tube closed forms. Null for a single tube.
+/// Outer minus inner rotation (deg) of a two-tube robot, the relative rotation of the two-tube
+/// closed forms. Null for any other number of tubes: with three or more, no one difference says
+/// where a snap is (the middle tube may drive it), so only the rotations are given.
 json relativeRotationDegrees(const TubeVector& rotation) {
-  if (rotation.size() < 2) return nullptr;
+  if (rotation.size() != 2) return nullptr;
   return toDegrees(rotation[0] - rotation[rotation.size() - 1]);
 }
 

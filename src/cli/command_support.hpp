@@ -51,8 +51,8 @@ nlohmann::json degrees(const kinematics::TubeVector& radians);
 /// Lengths (m) in the file's unit.
 nlohmann::json lengths(const kinematics::TubeVector& metres, const LengthScale& scale);
 
-/// Outermost minus innermost rotation (deg; for two tubes: outer tube minus inner), the
-/// relative rotation of the two-tube closed forms. Null for a single tube.
+/// Outer minus inner rotation (deg) of a two-tube robot, the relative rotation of the two-tube
+/// closed forms; null for any other number of tubes.
 nlohmann::json relativeRotationDegrees(const kinematics::TubeVector& rotation);
 
 /// The snaps of a followed path.
@@ -85,8 +85,7 @@ int solveState(const kinematics::RobotModel& model, const kinematics::Configurat
 /// (0 to 1) over `v` (plan's defaults unless given): what is given replaces it. Throws
 /// cannula::Error naming the option.
 planning::ValidityOptions parseValidity(const std::string& clearance, const std::string& min_margin,
-                                        const LengthScale& scale,
-                                        planning::ValidityOptions v = {});
+                                        const LengthScale& scale, planning::ValidityOptions v = {});
 
 /// The options naming the state `export` and `view` show: --scene (required), --trajectory, and
 /// --translation with --rotation (both or neither, not with --trajectory), into the given

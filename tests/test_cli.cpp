@@ -341,6 +341,32 @@ TEST_F(Cli, ImplausibleValuesAreAcceptedWithAWarning) {
   const json mj = json::parse(m.out);
   ASSERT_TRUE(mj.contains("warnings")) << m.out;
   EXPECT_EQ(mj["warnings"].size(), 2u);  // both tubes
+  // A shear modulus in GPa (21.5 written for 21.5e9), and a negative Poisson ratio (G > E / 2).
+  const auto one_tube = [&](const std::string& name, const std::string& modulus) {
+    return write(name,
+                 "name: t\nlength_unit: mm\ntorsion: transmission\ntubes:\n  - {name: tube, "
+                 "outer_diameter: "
+                 "2.39, inner_diameter: 2.01, youngs_modulus: 58.0e9, " +
+                     modulus +
+                     ", sections: [{length: 93.5, curvature: 0}, {length: 92.3, "
+                     "curvature: 0.0099}]}\n")
+        .string();
+  };
+  const Result g = run({"fk", "--robot", one_tube("shear.yaml", "shear_modulus: 21.5"),
+                        "--translation=-100", "--rotation", "0"});
+  EXPECT_EQ(g.code, 0) << g.err;
+  EXPECT_NE(g.err.find("tube 1 ('tube'): shear modulus 21.5 Pa is below 0.5 GPa"),
+            std::string::npos)
+      << g.err;
+  const Result n = run({"fk", "--robot", one_tube("auxetic.yaml", "poisson_ratio: -0.5"),
+                        "--translation=-100", "--rotation", "0"});
+  EXPECT_EQ(n.code, 0) << n.err;
+  EXPECT_NE(n.err.find("tube 1 ('tube'): shear modulus 5.8e+10 Pa is above half of Young's"),
+            std::string::npos)
+      << n.err;
+  const Result plain = run({"fk", "--robot", one_tube("plain.yaml", "poisson_ratio: 0.35"),
+                            "--translation=-100", "--rotation", "0"});
+  EXPECT_EQ(plain.err.find("warning"), std::string::npos) << plain.err;
   // A curvature of 9.9 1/mm (meant 9.9 1/m): 2.39 mm * 9.9 / 2 = 1183 % strain.
   std::string bent = seed;
   bent.replace(bent.find("curvature: 0.0099"), 17, "curvature: 9.9");
@@ -1034,8 +1060,9 @@ TEST_F(Cli, CheckJudgesAStateAsPlanDoes) {
   EXPECT_EQ(text.code, 11);
   EXPECT_NE(text.out.find("valid: no (too_close: the backbone comes "), std::string::npos)
       << text.out;
-  std::vector<std::string> plan = {"plan",  "--scene", tube, "--target", "0,0,22",
-                                   "--time", "1",      "--out", (dir_ / "p.json").string()};
+  std::vector<std::string> plan = {"plan",     "--scene", tube,
+                                   "--target", "0,0,22",  "--time",
+                                   "1",        "--out",   (dir_ / "p.json").string()};
   std::vector<std::string> start = {"--start-translation=-130.562,-204.12,-266.225",
                                     "--start-rotation=8.505,21.671,-2.824"};
   plan.insert(plan.end(), start.begin(), start.end());

@@ -30,6 +30,22 @@ std::vector<std::string> robotWarnings(const kinematics::RobotModel& model, cons
            "are expected?";
       out.push_back(s.str());
     }
+    // The shear modulus too (given, or made from a Poisson ratio: a negative ratio makes G above
+    // E / 2, which no tube metal has); not again when Young's modulus already slipped.
+    if (t.youngs_modulus < kMinModulus) {
+    } else if (t.shear_modulus < kMinModulus / 2.0) {
+      std::ostringstream s;
+      s << tubeName(model, i) << ": shear modulus " << t.shear_modulus
+        << " Pa is below 0.5 GPa (nitinol is about 20-30 GPa): a value in GPa written where Pa "
+           "are expected?";
+      out.push_back(s.str());
+    } else if (t.shear_modulus > t.youngs_modulus / 2.0 * (1.0 + 1e-12)) {
+      std::ostringstream s;
+      s << tubeName(model, i) << ": shear modulus " << t.shear_modulus
+        << " Pa is above half of Young's modulus (" << t.youngs_modulus / 2.0
+        << " Pa): a negative Poisson ratio, which no tube metal has (nitinol's is about 0.3)";
+      out.push_back(s.str());
+    }
     for (std::size_t k = 0; k < t.sections.size(); ++k) {
       const double strain = std::abs(t.sections[k].curvature) * t.outer_diameter / 2.0;
       if (strain > kMaxStrain) {

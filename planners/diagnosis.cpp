@@ -506,15 +506,15 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
       closest = "lies " + formatLength(scene, best_error) + " from the target, at " +
                 formatPoint(scene, f.closest_tip);
       if (target.direction)
-        closest += ", its tangent " + formatNumber(f.closest_tip_direction_error / kRadiansPerDegree) +
+        closest += ", its tangent " +
+                   formatNumber(f.closest_tip_direction_error / kRadiansPerDegree) +
                    " deg off the direction (tolerance " +
                    formatNumber(target.angular_tolerance / kRadiansPerDegree) + " deg)";
     }
-    f.explanation = "out of reach: no configuration puts the tip within " + tolerance +
-                    " of the target" +
-                    (target.direction ? std::string(" in the requested direction") : "") +
-                    ", even with the walls ignored (" + queries + "); the closest tip found " +
-                    closest;
+    f.explanation =
+        "out of reach: no configuration puts the tip within " + tolerance + " of the target" +
+        (target.direction ? std::string(" in the requested direction") : "") +
+        ", even with the walls ignored (" + queries + "); the closest tip found " + closest;
     return f;
   }
   f.closest_tip.setConstant(kNaN);

@@ -413,8 +413,7 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
       const std::string field = std::string("summary.") + key;
       const double v = key == std::string("min_clearance_m") ? r.numberOrInfinity(sm, key, field)
                                                              : r.number(sm, key, field);
-      if (!same(v, derived))
-        r.fail(field, shortest(derived) + " (" + what + ")", &sm[key]);
+      if (!same(v, derived)) r.fail(field, shortest(derived) + " (" + what + ")", &sm[key]);
     };
     require("duration_s", t.duration, "the last waypoint's time");
     require("min_clearance_m", t.min_clearance, "the waypoints' least clearance");

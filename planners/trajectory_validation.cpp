@@ -202,9 +202,9 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
     where.imbue(std::locale::classic());
     where << "between waypoints " << k << " (t = " << t.waypoints[k].time << " s) and " << k + 1
           << " (t = " << t.waypoints[k + 1].time << " s): ";
-    return refuse(TrajectoryStatus::InvalidMotion, static_cast<int>(k + 1),
-                  std::string(toString(out.path.status)) + ": " + where.str() +
-                      out.path.motion_message);
+    return refuse(
+        TrajectoryStatus::InvalidMotion, static_cast<int>(k + 1),
+        std::string(toString(out.path.status)) + ": " + where.str() + out.path.motion_message);
   }
 
   // 5. The recorded states against the recomputed ones.
@@ -229,7 +229,8 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
                                     : std::abs(w.clearance - s.clearance) <= tol.clearance;
     if (!same_clearance) {
       const auto text = [&](double c) {
-        return std::isfinite(c) ? length(c) + " " + units.length : std::string("none (no obstacle)");
+        return std::isfinite(c) ? length(c) + " " + units.length
+                                : std::string("none (no obstacle)");
       };
       return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
                     "recorded clearance " + text(w.clearance) + " differs from the recomputed " +

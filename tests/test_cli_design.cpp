@@ -295,8 +295,9 @@ TEST_F(CliDesign, RefusedInputWritesNothing) {
   outside[2] = write("outside.json", moved).string();
   const cannula::test::CliResult o = run(outside);
   EXPECT_EQ(o.code, 2) << o.err;
-  EXPECT_NE(o.err.find("tasks is out for any robot before a design is tried (base_outside_lumen in "),
-            std::string::npos)
+  EXPECT_NE(
+      o.err.find("tasks is out for any robot before a design is tried (base_outside_lumen in "),
+      std::string::npos)
       << o.err;
   EXPECT_EQ(o.err.find("generation"), std::string::npos) << "no search ran: " << o.err;
   EXPECT_FALSE(std::filesystem::exists(out));

@@ -153,9 +153,9 @@ TEST_F(CliPlan, ValidateSpeaksTheScenesUnits) {
   const double start = 1e3 * f["waypoints"][0]["clearance_m"].get<double>();
   ASSERT_GT(start - least, 0.01) << "the start is the closest point: nothing to name";
   const double required = 0.5 * (least + start);
-  const json c = runJson({"validate", "--scene", kScene, "--trajectory", out, "--clearance",
-                          std::to_string(required)},
-                         kInvalid);
+  const json c = runJson(
+      {"validate", "--scene", kScene, "--trajectory", out, "--clearance", std::to_string(required)},
+      kInvalid);
   EXPECT_EQ(c["status"], "invalid_motion") << c.dump(2);
   const int at = c["waypoint"].get<int>();
   ASSERT_GE(at, 1) << c.dump(2);
@@ -163,14 +163,13 @@ TEST_F(CliPlan, ValidateSpeaksTheScenesUnits) {
   const std::string where = "between waypoints " + std::to_string(at - 1) + " (t = ";
   const std::size_t w = m.find(where);
   ASSERT_NE(w, std::string::npos) << m;
-  EXPECT_NEAR(std::stod(m.substr(w + where.size())),
-              f["waypoints"][at - 1]["time_s"].get<double>(), 1e-5)
+  EXPECT_NEAR(std::stod(m.substr(w + where.size())), f["waypoints"][at - 1]["time_s"].get<double>(),
+              1e-5)
       << m;
   const std::string to = " s) and " + std::to_string(at) + " (t = ";
   const std::size_t e = m.find(to, w);
   ASSERT_NE(e, std::string::npos) << m;
-  EXPECT_NEAR(std::stod(m.substr(e + to.size())), f["waypoints"][at]["time_s"].get<double>(),
-              1e-5)
+  EXPECT_NEAR(std::stod(m.substr(e + to.size())), f["waypoints"][at]["time_s"].get<double>(), 1e-5)
       << m;
   const std::string comes = "the backbone comes ";
   const std::size_t b = m.find(comes);
@@ -212,10 +211,9 @@ TEST_F(CliPlan, ValidateChecksAgainstWhatTheFileWasMadeWith) {
                 "deg/s^2"),
             std::string::npos)
       << v.dump(1);
-  const json as_given =
-      runJson({"validate", "--scene", kScene, "--trajectory", out, "--max-speed", "20",
-               "--max-acceleration", "40", "--max-rotation-speed", "180",
-               "--max-rotation-acceleration", "360"});
+  const json as_given = runJson({"validate", "--scene", kScene, "--trajectory", out, "--max-speed",
+                                 "20", "--max-acceleration", "40", "--max-rotation-speed", "180",
+                                 "--max-rotation-acceleration", "360"});
   EXPECT_FALSE(as_given.contains("warnings")) << as_given.dump(1);
   // The text says what it was checked against.
   const cannula::test::CliResult text = run({"validate", "--scene", kScene, "--trajectory", out});
@@ -338,25 +336,25 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
       << v.dump(2);
   fs::copy_file(dir_ / "robots" / "three_tube.yaml", dir_ / "robots" / "other.yaml");
   { std::ofstream(dir_ / "robots" / "other.yaml", std::ios::app) << "# another\n"; }
-  const std::string other = write("airways/other.yaml",
-                                  "length_unit: mm\n"
-                                  "robot: ../robots/other.yaml\n"
-                                  "base_pose: {position: [0, 0, 10], rotation_rpy_deg: [0, 0, 0]}\n"
-                                  "environment:\n"
-                                  "  - {type: mesh, file: tortuous_tube.stl, role: lumen}\n"
-                                  "  - {type: box, size: [1, 1, 1], pose: {position: [0, 0, 500]},\n"
-                                  "     role: obstacle}\n"
-                                  "  - {type: mesh, file: tortuous_tube.stl, role: obstacle,\n"
-                                  "     transform: {position: [0, 0, 900]}}\n")
-                                .string();
+  const std::string other =
+      write("airways/other.yaml",
+            "length_unit: mm\n"
+            "robot: ../robots/other.yaml\n"
+            "base_pose: {position: [0, 0, 10], rotation_rpy_deg: [0, 0, 0]}\n"
+            "environment:\n"
+            "  - {type: mesh, file: tortuous_tube.stl, role: lumen}\n"
+            "  - {type: box, size: [1, 1, 1], pose: {position: [0, 0, 500]},\n"
+            "     role: obstacle}\n"
+            "  - {type: mesh, file: tortuous_tube.stl, role: obstacle,\n"
+            "     transform: {position: [0, 0, 900]}}\n")
+          .string();
   v = runJson({"validate", "--scene", other, "--trajectory", out});
   EXPECT_EQ(v["valid"], true) << v.dump(2);
   const std::string other_robot = fs::weakly_canonical(dir_ / "robots" / "other.yaml").string();
   const std::string recorded_robot = p["files"][1]["path"].get<std::string>();
   ASSERT_EQ(v["warnings"].size(), 3u) << v.dump(2);
-  EXPECT_EQ(v["warnings"][0].get<std::string>().rfind("scene: checked against " +
-                                                          fs::weakly_canonical(other).string(),
-                                                      0),
+  EXPECT_EQ(v["warnings"][0].get<std::string>().rfind(
+                "scene: checked against " + fs::weakly_canonical(other).string(), 0),
             0u)
       << v.dump(2);
   EXPECT_EQ(v["warnings"][1].get<std::string>().rfind(
@@ -367,16 +365,16 @@ TEST_F(CliPlan, TheTrajectoryRecordsItsQueryAndValidateChecksIt) {
             std::string::npos)
       << v.dump(2);
   EXPECT_NE(v["warnings"][2].get<std::string>().find(
-                "environment[2] " + fs::weakly_canonical(dir_ / "airways" / "tortuous_tube.stl")
-                                        .string() +
+                "environment[2] " +
+                fs::weakly_canonical(dir_ / "airways" / "tortuous_tube.stl").string() +
                 ": in the scene checked against, not in the one planned with"),
             std::string::npos)
       << v.dump(2);
   // export and view of the trajectory in that scene warn the same way.
-  for (const auto& [command, file] : {std::pair<std::string, std::string>{"export", "end.stl"},
-                                      {"view", "end.html"}}) {
-    const json e = runJson(
-        {command, "--scene", other, "--trajectory", out, "--out", (dir_ / file).string()});
+  for (const auto& [command, file] :
+       {std::pair<std::string, std::string>{"export", "end.stl"}, {"view", "end.html"}}) {
+    const json e =
+        runJson({command, "--scene", other, "--trajectory", out, "--out", (dir_ / file).string()});
     EXPECT_EQ(e["warnings"], v["warnings"]) << command << ": " << e.dump(2);
   }
   // The recorded target moved 2 mm: target_missed at the last waypoint.

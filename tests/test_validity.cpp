@@ -136,8 +136,7 @@ TEST_F(Validity, AMotionIntoABoxStopsWithTheLastValidPointClear) {
   const double found = std::stod(m.message.substr(head.size(), unit - head.size()));
   EXPECT_GE(found, 0.0) << m.message;
   EXPECT_LE(found, 1e3 * checker.options().clearance) << m.message;
-  EXPECT_NE(m.message.find("clearance of 0.2 mm, past fraction "), std::string::npos)
-      << m.message;
+  EXPECT_NE(m.message.find("clearance of 0.2 mm, past fraction "), std::string::npos) << m.message;
   const std::size_t past = m.message.find("past fraction ") + 14;
   EXPECT_NEAR(std::stod(m.message.substr(past)), m.last_valid_t, 1e-5 * m.last_valid_t)
       << m.message;

@@ -3,11 +3,11 @@
 
 #include "cli_util.hpp"
 
-#include <cctype>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -177,8 +177,7 @@ void warnExtension(const std::string& path, const std::string& option,
   if (std::find(extensions.begin(), extensions.end(), ext) != extensions.end()) return;
   std::string expected;
   for (const std::string& e : extensions) expected += (expected.empty() ? "" : " or ") + e;
-  warn({option + " " + path + ": the file written is " + format + " (" + expected +
-        " expected)"});
+  warn({option + " " + path + ": the file written is " + format + " (" + expected + " expected)"});
 }
 
 std::string jsonText(const json& j, int indent) {

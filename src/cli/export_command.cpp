@@ -9,11 +9,11 @@
 #include <optional>
 #include <string>
 
-#include "cannula/io/file_digest.hpp"
 #include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/environment/tube_mesh.hpp"
 #include "cannula/error.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cli_util.hpp"

@@ -489,7 +489,8 @@ void registerSweep(CLI::App& app, Action& action) {
       ->required();
   sub->add_option("--rotation-from", args->rotation_from, "start rotations (deg)")->required();
   sub->add_option("--rotation-to", args->rotation_to, "end rotations (deg)")->required();
-  sub->add_option("--steps", args->steps, "number of equal steps reported, 1 to 100000 (samples = steps + 1)")
+  sub->add_option("--steps", args->steps,
+                  "number of equal steps reported, 1 to 100000 (samples = steps + 1)")
       ->required();
   sub->add_flag("--json", args->json, kJsonHelp);
   sub->callback([args, &action] { action = [args] { return runSweep(*args); }; });

@@ -337,20 +337,28 @@ int runValidate(const ValidateArgs& a) {
     if (a.min_margin.empty() && validity.min_margin < plan_validity.min_margin)
       note("stability margin", fmt(validity.min_margin), fmt(plan_validity.min_margin),
            "--min-margin");
-    if (a.limits.speed.empty() && limits.translation_speed > plan_limits.translation_speed)
-      note("speed limit", mm(limits.translation_speed) + "/s",
-           mm(plan_limits.translation_speed) + "/s", "--max-speed");
-    if (a.limits.acceleration.empty() &&
-        limits.translation_acceleration > plan_limits.translation_acceleration)
-      note("acceleration limit", mm(limits.translation_acceleration) + "/s^2",
-           mm(plan_limits.translation_acceleration) + "/s^2", "--max-acceleration");
-    if (a.limits.rotation_speed.empty() && limits.rotation_speed > plan_limits.rotation_speed)
-      note("rotation speed limit", deg(limits.rotation_speed) + "/s",
-           deg(plan_limits.rotation_speed) + "/s", "--max-rotation-speed");
-    if (a.limits.rotation_acceleration.empty() &&
-        limits.rotation_acceleration > plan_limits.rotation_acceleration)
-      note("rotation acceleration limit", deg(limits.rotation_acceleration) + "/s^2",
-           deg(plan_limits.rotation_acceleration) + "/s^2", "--max-rotation-acceleration");
+    struct Limit {
+      bool given;
+      double file, plan;
+      const char* what;
+      bool rotation;
+      const char* per;
+      const char* option;
+    };
+    for (const Limit& l :
+         {Limit{!a.limits.speed.empty(), limits.translation_speed, plan_limits.translation_speed,
+                "speed limit", false, "/s", "--max-speed"},
+          Limit{!a.limits.acceleration.empty(), limits.translation_acceleration,
+                plan_limits.translation_acceleration, "acceleration limit", false, "/s^2",
+                "--max-acceleration"},
+          Limit{!a.limits.rotation_speed.empty(), limits.rotation_speed, plan_limits.rotation_speed,
+                "rotation speed limit", true, "/s", "--max-rotation-speed"},
+          Limit{!a.limits.rotation_acceleration.empty(), limits.rotation_acceleration,
+                plan_limits.rotation_acceleration, "rotation acceleration limit", true, "/s^2",
+                "--max-rotation-acceleration"}}) {
+      const auto text = [&](double v) { return (l.rotation ? deg(v) : mm(v)) + l.per; };
+      if (!l.given && l.file > l.plan) note(l.what, text(l.file), text(l.plan), l.option);
+    }
     warn(loose);
   }
   // Inputs that differ from those planned with (the scene given, its robot and environment
@@ -439,7 +447,8 @@ std::string planFooter() {
          "goals_touch_wall, no_path_in_time, start_invalid, goal_invalid, validation_failed, "
          "interrupted or invalid_input; the evidence in SI: target_wall_distance_m, "
          "target_inside and target_obstacle, "
-         "closest_tip_m, closest_tip_distance_m, closest_tip_direction_error_rad (with --direction), min_penetration_m, penetration_arc_length_m, "
+         "closest_tip_m, closest_tip_distance_m, closest_tip_direction_error_rad (with "
+         "--direction), min_penetration_m, penetration_arc_length_m, "
          "penetration_tube (1-based, outermost first) and penetration_tube_name, "
          "penetration_point_m, goal counts).\n\n"
          "The trajectory file is JSON format cannula-trajectory version 1, in SI units (s, m, "

@@ -11,11 +11,11 @@
 #include <optional>
 #include <string>
 
-#include "cannula/io/file_digest.hpp"
 #include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
+#include "cannula/io/file_digest.hpp"
 #include "cannula/kinematics/forward_kinematics.hpp"
 #include "cannula/planning/trajectory.hpp"
 #include "cannula/planning/viewer.hpp"

@@ -407,6 +407,7 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
     const json& sm = *it;
     if (!sm.is_object()) r.fail("summary", "an object", &sm);
     const auto same = [](double a, double b) {
+      if (std::isinf(a) || std::isinf(b)) return a == b;  // null (no obstacle) only as null
       return a == b || std::abs(a - b) <= 1e-9 * std::max(std::abs(a), std::abs(b));
     };
     const auto require = [&](const char* key, double derived, const std::string& what) {

@@ -200,8 +200,8 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
     // The failing motion by its waypoints and their times.
     std::ostringstream where;
     where.imbue(std::locale::classic());
-    where << "between waypoints " << k << " (t = " << t.waypoints[k].time << " s) and " << k + 1
-          << " (t = " << t.waypoints[k + 1].time << " s): ";
+    where << "between waypoints " << k << " (t = " << shortest(t.waypoints[k].time) << " s) and "
+          << k + 1 << " (t = " << shortest(t.waypoints[k + 1].time) << " s): ";
     return refuse(
         TrajectoryStatus::InvalidMotion, static_cast<int>(k + 1),
         std::string(toString(out.path.status)) + ": " + where.str() + out.path.motion_message);

@@ -1073,7 +1073,11 @@ TEST_F(Cli, CheckJudgesAStateAsPlanDoes) {
   EXPECT_EQ(j["valid"], true) << j.dump(2);
   EXPECT_EQ(j["state_status"], "valid");
   plan.insert(plan.end(), {"--clearance", "0.1"});
-  EXPECT_NE(run(plan).code, 5);
+  plan.push_back("--json");
+  const Result past = run(plan);
+  EXPECT_TRUE(past.code == 0 || past.code == 6 || past.code == 7) << past.err;
+  ASSERT_TRUE(json::accept(past.out)) << past.out;
+  EXPECT_NE(json::parse(past.out)["status"], "start_invalid") << past.out;
   // Options out of range are refused by name.
   args.back() = "-1";
   const Result bad = run(args);

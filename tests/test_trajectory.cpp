@@ -479,6 +479,8 @@ TEST(TrajectoryJson, RefusesMalformedDocuments) {
        "summary.duration_s: expected "},
       {"summary clearance", [](json& j) { j["summary"]["min_clearance_m"] = 0.05e-3; },
        "summary.min_clearance_m: expected "},
+      {"summary clearance null", [](json& j) { j["summary"]["min_clearance_m"] = nullptr; },
+       "summary.min_clearance_m: expected "},
       {"summary margin", [](json& j) { j["summary"]["min_margin"] = 0.9999; },
        "summary.min_margin: expected "},
       {"summary count", [](json& j) { j["summary"]["waypoints"] = 3; },

@@ -799,7 +799,8 @@ std::string fileDigest(const std::string& path) {
 /// The files of a scene, as `cannula plan` records them: a scene read from a file (its source
 /// names one) the file and every file it names (io::sceneFiles); a scene made from text (such
 /// as airway_scene's), its robot file (when it names one) and its meshes and octrees; each with
-/// its SHA-256. Informative: a file that cannot be read leaves the list empty.
+/// its SHA-256. Informative: a file that cannot be read is left out (a scene file that cannot be
+/// read, the list empty).
 std::vector<cannula::io::FileDigest> sceneDigests(const cannula::environment::Scene& scene) {
   const cannula::io::SceneSpec spec = scene.spec();
   std::vector<cannula::io::FileDigest> files;
@@ -816,8 +817,13 @@ std::vector<cannula::io::FileDigest> sceneDigests(const cannula::environment::Sc
         if (!e.file.empty())
           named.push_back({e.name, std::filesystem::absolute(e.file).lexically_normal().string()});
     }
-    for (const cannula::io::SceneFile& f : named)
-      files.push_back({f.role, f.path, fileDigest(f.path)});
+    // A file that cannot be read here (a worker without the client's path) is left out alone.
+    for (const cannula::io::SceneFile& f : named) {
+      try {
+        files.push_back({f.role, f.path, fileDigest(f.path)});
+      } catch (const Error&) {
+      }
+    }
   } catch (const Error&) {
     files.clear();
   }
@@ -2318,7 +2324,8 @@ False evaluates every trial in full, and the search takes the same steps), resta
 population was drawn afresh around the best design after `restart_after` generations in a row
 without a task more solved; 0: never), time (s), stopped_by, space (the space's source: its file,
 or the built-in default's name). An invalid space file raises cannula.Error naming the file and
-the key. `init`, robot files of the space (`cannula design --init`), join the initial population
+the key, and so, before any design is tried, do a space whose robots no robot file holds and a
+task file whose tasks are all out for any robot (base or target outside the lumen). `init`, robot files of the space (`cannula design --init`), join the initial population
 (the rest is drawn from the seed); a robot that is not of the space raises cannula.Error naming
 the file and its first difference. goal_attempts, goal_restarts and plan_iterations are the
 objective's budgets of `cannula design --goal-attempts --goal-restarts --plan-iterations` (IK

@@ -37,8 +37,8 @@ struct CheckArgs {
 /// scene: collision, clearance and where, and whether the base is inside the lumen; and whether
 /// it is valid as `plan` judges a state (planning::MotionChecker::checkState: no snap from rest,
 /// stability margin at least --min-margin, clearance above --clearance, base inside; plan's
-/// defaults 0.05 and 0.2 mm), so that a state check says passes where plan accepts it as a start.
-/// Lengths on the command line and in the output are in the scene's length_unit. Returns
+/// defaults 0.05 and 0.2 mm), so that a state check passes exactly where plan accepts it as a
+/// start. Lengths on the command line and in the output are in the scene's length_unit. Returns
 /// kExitOk for a valid state, kExitConfigurationInvalid (the result still printed) otherwise.
 /// JSON: `valid` and `state_status` (planning::toString(StateStatus)) with `state_message`,
 /// `collision_free` (no contact and the base inside: the geometry alone), `stability_margin`,

@@ -281,10 +281,15 @@ int runDesign(const DesignArgs& a) {
                                         }) == primary;
     if (!a.json || !all_out) throw;
     std::cerr << "cannula: error: " << e.what() << std::endl;
+    // The screening's outcomes: the primary tasks (`tasks`, as a finished search gives its
+    // design's), then the secondary ones (`furthest` holds both).
+    const std::vector<design::TaskOutcome> screened = objective.furthestOutcomes();
     emit({{"command", "design"},
           {"status", "invalid_input"},
           {"message", e.what()},
-          {"furthest", tasksJson(objective.furthestOutcomes())}});
+          {"tasks", tasksJson(std::vector<design::TaskOutcome>(screened.begin(),
+                                                               screened.begin() + primary))},
+          {"furthest", tasksJson(screened)}});
     return kExitUsage;
   }
   if (r.stopped_by == "stopped") {

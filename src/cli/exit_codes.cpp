@@ -30,7 +30,8 @@ constexpr ExitCodeRow kExitCodes[] = {
      "interrupted by SIGINT or SIGTERM (plan: before a path was found, nothing written; tasks: "
      "the finished tasks written; design: nothing written)"},
     {kExitConfigurationInvalid, "check",
-     "configuration invalid (in collision or base outside the lumen)"},
+     "state invalid as plan judges one (in collision, within the clearance, below the margin, "
+     "snaps from rest, or the base outside the lumen)"},
     {kExitTasksUnsolved, "tasks", "the run completed, some tasks are unsolved"},
     {kExitInternal, "", "internal error"},
 };

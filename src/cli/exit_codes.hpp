@@ -26,7 +26,7 @@ enum ExitCode : int {
   kExitInterrupted = 10,  ///< plan: stopped by SIGINT or SIGTERM before a path, nothing written;
                           ///< tasks: stopped, the finished tasks written
   // check (check_command.cpp):
-  kExitConfigurationInvalid = 11,  ///< check: in collision, or the base outside the lumen
+  kExitConfigurationInvalid = 11,  ///< check: the state is invalid as plan judges one
   // tasks (tasks_command.cpp):
   kExitTasksUnsolved = 12,  ///< tasks: the run completed, some tasks are unsolved
 };

@@ -60,7 +60,7 @@ int runExport(const ExportArgs& a) {
     const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
     planning::requireTrajectoryOf(t, model, a.trajectory);
     // As validate: where the scene's files differ from those the trajectory was planned with.
-    warn(planning::recordedFileChanges(t, io::sceneFileDigests(a.scene)));
+    if (t.record) warn(planning::recordedFileChanges(t, io::sceneFileDigests(a.scene)));
     // Default: the trajectory's end, the robot deployed (a planned trajectory starts fully
     // retracted, where no tube is out of the base and there is no surface to write).
     double time = t.duration;

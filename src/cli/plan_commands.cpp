@@ -364,7 +364,7 @@ int runValidate(const ValidateArgs& a) {
   // Inputs that differ from those planned with (the scene given, its robot and environment
   // files against the record's): a warning (JSON "warnings"). The scene given is what is checked
   // against.
-  warn(planning::recordedFileChanges(t, io::sceneFileDigests(a.scene)));
+  if (t.record) warn(planning::recordedFileChanges(t, io::sceneFileDigests(a.scene)));
   const planning::TrajectoryCheck c = planning::validateTrajectory(scene, t, validity, limits);
   json j = {{"command", "validate"},
             {"scene", a.scene},
@@ -469,7 +469,9 @@ std::string validateFooter() {
          "the waypoints from the first one's canonical state (snap, margin, clearance, base "
          "inside; clearance, margin and capsule length default to those of the file's recorded "
          "query, else to plan's; JSON checked_against says which were used), and the recorded "
-         "psi and tip against recomputation, and, when the file records its query (files "
+         "psi, tip, clearance and stability margin of every waypoint against recomputation "
+         "(state_mismatch; a summary that disagrees with the waypoints is a malformed file), and, "
+         "when the file records its query (files "
          "written by cannula plan do), that the last waypoint reaches the recorded target "
          "(target_missed otherwise; JSON target_checked says whether it was checked). Where the "
          "scene given, its robot or its environment files differ from those recorded (by "

@@ -94,7 +94,7 @@ int runView(const ViewArgs& a) {
     const planning::Trajectory t = planning::readTrajectoryJson(a.trajectory);
     planning::requireTrajectoryOf(t, model, a.trajectory);
     // As validate: where the scene's files differ from those the trajectory was planned with.
-    warn(planning::recordedFileChanges(t, io::sceneFileDigests(a.scene)));
+    if (t.record) warn(planning::recordedFileChanges(t, io::sceneFileDigests(a.scene)));
     requirePoints(t.waypoints.size());
     options.title = a.scene + ", " + a.trajectory;
     try {

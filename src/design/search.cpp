@@ -158,8 +158,10 @@ void requireSomeTaskOpen(const Objective& objective) {
   for (const auto& [stage, count_id] : reasons)
     text += std::string(text.empty() ? "" : "; ") + toString(stage) + " in " +
             std::to_string(count_id.first) + " (first: " + count_id.second + ")";
-  throw Error("design search: every one of the " + std::to_string(primary) +
-              " tasks is out for any robot before a design is tried (" + text +
+  throw Error("design search: " +
+              (primary == 1 ? std::string("the task is")
+                            : "every one of the " + std::to_string(primary) + " tasks is") +
+              " out for any robot before a design is tried (" + text +
               "): is the airway mesh the one of the task file, in its length unit?");
 }
 

@@ -1382,9 +1382,16 @@ many tasks sent with the same scene read its mesh once per process.)doc")
                   throw Error("capsule_length: too short: more than 1e5 capsules");
                 ce::SceneChecker checker(s, capsule_length);
                 c = checker.check(data);
-                margin = ck::stabilityMargin(model, data, fk.psi);
                 cp::MotionChecker states(s, v);
                 state = states.checkState(q, true);
+                // The margin judged (the checker's canonical state, when it got that far), as
+                // `cannula check` reports it; else this state's.
+                const bool judged = state.status == cp::StateStatus::Valid ||
+                                    state.status == cp::StateStatus::LowMargin ||
+                                    state.status == cp::StateStatus::InCollision ||
+                                    state.status == cp::StateStatus::TooClose;
+                margin = judged ? state.state.stability_margin
+                                : ck::stabilityMargin(model, data, fk.psi);
               }
             }
             if (fk.status != ck::FkStatus::Ok) {
@@ -1700,7 +1707,9 @@ why; invalid arguments raise cannula.Error.)doc");
         d["min_clearance"] = checked ? py::cast(c.path.min_clearance) : py::none();
         d["min_margin"] = checked ? py::cast(c.path.min_margin) : py::none();
         // As `cannula validate` warns: where the scene's files differ from those recorded.
-        d["warnings"] = cp::recordedFileChanges(t, sceneDigests(*scene));
+        // (A trajectory without a record has nothing to compare: no file is hashed for it.)
+        d["warnings"] = t.record ? cp::recordedFileChanges(t, sceneDigests(*scene))
+                                 : std::vector<std::string>();
         return py::module_::import("types").attr("SimpleNamespace")(**d);
       },
       py::arg("scene"), py::arg("trajectory"), py::arg("clearance") = py::none(),

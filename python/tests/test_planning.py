@@ -63,8 +63,10 @@ def test_scene_check_judges_a_state_as_plan_does_and_keeps_every_field():
     assert "within the required clearance of 0.2 mm" in c.message
     loose = scene.check(t, a, clearance=0.1e-3)
     assert loose.valid and loose.state_status == "valid" and loose.message == ""
-    assert scene.check(t, a, clearance=0.1e-3, min_margin=1.0).state_status in ("valid",
-                                                                              "low_margin")
+    # The margin rule on the state's own margin: low_margin exactly when below the minimum.
+    strict = scene.check(t, a, clearance=0.1e-3, min_margin=1.0)
+    assert strict.state_status == ("valid" if strict.stability_margin >= 1.0 else "low_margin")
+    assert strict.valid == (strict.state_status == "valid")
     # Outside the joint limits: every field is there, None where the state was not reached.
     far = scene.check(t + 1.0, a)
     assert far.status == "outside_joint_limits" and far.valid is False

@@ -243,6 +243,102 @@ TEST(Bifurcation, MeasurementsWhereNoSnapCanOccurAreReported) {
   EXPECT_NEAR(f.residuals.back(), 20 * kDeg, 1e-9);
 }
 
+/// The prediction residual of measurement k by the fit of the others, over its standard error
+/// (the scatter of the others and the prediction's own uncertainty): the externally studentized
+/// residual computed by refitting, which the fit's linearised formula must reproduce.
+double leaveOneOutStudentized(const std::vector<SnapMeasurement>& d, std::size_t k) {
+  std::vector<SnapMeasurement> others = d;
+  others.erase(others.begin() + static_cast<long>(k));
+  const BifurcationFit f = fitBifurcation(others);
+  double ssr = 0.0, jtj = 0.0;
+  const auto slope = [](double beta, double l) {  // dD*/dbeta, by the closed form's derivative
+    const double lambda = -beta * l;
+    return lambda > 1.0 ? l * std::sqrt(lambda * lambda - 1.0) / lambda : 0.0;
+  };
+  for (const SnapMeasurement& m : others) {
+    const double r = m.relative_rotation - snapRotationModel(f.beta, m.overlap);
+    ssr += r * r;
+    jtj += std::pow(slope(f.beta, m.overlap), 2);
+  }
+  const double s = std::sqrt(ssr / static_cast<double>(others.size() - 1));
+  const double e = d[k].relative_rotation - snapRotationModel(f.beta, d[k].overlap);
+  return e / (s * std::sqrt(1.0 + std::pow(slope(f.beta, d[k].overlap), 2) / jtj));
+}
+
+TEST(Bifurcation, StudentizedResidualsAgreeWithRefittingWithoutEachMeasurement) {
+  const double beta = physicalParameters(test::seedPrototypeSpec()).beta.nominal;
+  const std::vector<SnapMeasurement> d = snapData(beta, 2 * kDeg, 7);
+  const BifurcationFit f = fitBifurcation(d);
+  ASSERT_EQ(f.status, FitStatus::Ok) << f.message;
+  ASSERT_EQ(f.studentized_residuals.size(), d.size());
+  for (std::size_t k = 0; k < d.size(); ++k) {
+    const double loo = leaveOneOutStudentized(d, k);
+    EXPECT_NEAR(f.studentized_residuals[k], loo, 0.02 * std::abs(loo) + 1e-3)
+        << "measurement " << k;
+  }
+  // Bonferroni: the t quantile 1 - 0.05 / 24 at 10 degrees of freedom (3.6915, by integrating
+  // the density numerically).
+  EXPECT_NEAR(f.outlier_threshold, 3.6915, 1e-3);
+}
+
+TEST(Bifurcation, ATypingSlipIsAnOutlierAndCleanDataRarelyHaveOne) {
+  const double beta = physicalParameters(test::seedPrototypeSpec()).beta.nominal;
+  std::vector<SnapMeasurement> d = snapData(beta, 2 * kDeg, 3);
+  // 237 written as 2370: the relative rotation ten times too large in degrees... in a range the
+  // closed form can reach, so the fit is not refused, only pulled.
+  const std::size_t slip = 5;
+  d[slip].relative_rotation = 10.0 * std::round(d[slip].relative_rotation / kDeg) * kDeg;
+  const BifurcationFit f = fitBifurcation(d);
+  ASSERT_EQ(f.outliers.size(), 1u) << f.beta;
+  EXPECT_EQ(f.outliers[0], static_cast<int>(slip));
+  bool named = false;
+  for (const FitWarning& w : f.warnings) {
+    if (w.measurement == static_cast<int>(slip) &&
+        w.message.find("an outlier") != std::string::npos)
+      named = true;
+  }
+  EXPECT_TRUE(named);
+  // Its value is also above two turns: the implausible-value warning names it too.
+  EXPECT_GT(d[slip].relative_rotation, 4 * kPi);
+  // Without the slip the same data set has none; over many clean sets the test flags at most
+  // about its 5 % family-wise rate (binomial, 200 sets: mean <= 10, sd 3).
+  int flagged = 0;
+  for (unsigned seed = 0; seed < 200; ++seed) {
+    flagged += !fitBifurcation(snapData(beta, 2 * kDeg, 1000 + seed)).outliers.empty();
+  }
+  EXPECT_LE(flagged, 22);
+  EXPECT_TRUE(fitBifurcation(snapData(beta, 2 * kDeg, 3)).outliers.empty());
+}
+
+TEST(Bifurcation, ImplausibleValuesAndDataWithoutScatterAreWarnedOf) {
+  const double beta = physicalParameters(test::seedPrototypeSpec()).beta.nominal;
+  const auto count = [](const BifurcationFit& f, const std::string& text) {
+    int c = 0;
+    for (const FitWarning& w : f.warnings) c += w.message.find(text) != std::string::npos;
+    return c;
+  };
+  // Noisy data in plausible units: no warning at all.
+  const BifurcationFit clean = fitBifurcation(snapData(beta, 2 * kDeg, 3));
+  EXPECT_TRUE(clean.warnings.empty()) << clean.warnings.front().message;
+  // Overlaps in metres written where millimetres are read: every one below 1 mm.
+  std::vector<SnapMeasurement> d = snapData(beta, 2 * kDeg, 3);
+  for (SnapMeasurement& m : d) m.overlap *= 1e-3;
+  const BifurcationFit metres = fitBifurcation(d);
+  EXPECT_EQ(count(metres, "below 1 mm"), static_cast<int>(d.size()));
+  EXPECT_EQ(metres.warnings.front().measurement, 0);
+  // Three identical rows: an exact fit at one overlap, an interval of no width from the data.
+  const double l = 2.0 / std::abs(beta);
+  const BifurcationFit same = fitBifurcation({{l, snapRotationModel(beta, l) + 0.1},
+                                              {l, snapRotationModel(beta, l) + 0.1},
+                                              {l, snapRotationModel(beta, l) + 0.1}});
+  EXPECT_EQ(same.status, FitStatus::Ok) << same.message;
+  EXPECT_EQ(count(same, "residuals are all below"), 1);
+  EXPECT_EQ(count(same, "the same overlap"), 1);
+  for (const FitWarning& w : same.warnings) EXPECT_EQ(w.measurement, -1) << w.message;
+  EXPECT_THROW(fitBifurcation(snapData(beta, 0.0, 1), BifurcationFitOptions{0.95, 200, 1e-13, 0.0}),
+               Error);
+}
+
 TEST(Bifurcation, BadDataAreRefused) {
   EXPECT_THROW(fitBifurcation({{0.1, 4.0}}), Error);  // too few
   EXPECT_THROW(fitBifurcation({{0.1, 4.0}, {0.2, std::nan("")}}), Error);

@@ -133,6 +133,56 @@ TEST_F(CliTest, CalibrateBifurcationRecoversBeta) {
   EXPECT_GT(j["beta_se"].get<double>(), 0.0);
   EXPECT_NEAR(j["cessation_overlap"].get<double>(), 1.0 / std::abs(fitted), 1e-12);
   EXPECT_EQ(j["residuals_deg"].size(), 8u);
+  // Plausible data with scatter: no warning, no outlier.
+  EXPECT_FALSE(j.contains("warnings")) << j.dump();
+  EXPECT_TRUE(j["outliers"].empty()) << j.dump();
+  EXPECT_EQ(j["studentized_residuals"].size(), 8u);
+}
+
+TEST_F(CliTest, CalibrateBifurcationWarnsOfOutliersAndUnitSlipsByLine) {
+  const double beta = -33.6898799553526;
+  // The measurements of CalibrateBifurcationRecoversBeta, rounded to a tenth of a degree as a
+  // person writes them, with one typed ten times too large (line 5, a comment on line 2).
+  std::ostringstream csv;
+  csv << "overlap_mm,angle_deg\n# bench 2\n";
+  for (int k = 0; k < 8; ++k) {
+    const double l = 0.045 + 0.006 * k;
+    const double angle = std::round(10 * (snapAngleDeg(beta, l) + (k % 2 ? 1.5 : -1.5))) / 10;
+    csv << l * 1e3 << "," << (k == 2 ? 10 * angle : angle) << "\n";
+  }
+  const auto data = write("slip.csv", csv.str());
+  const auto r = run({"calibrate", "bifurcation", "--data", data.string(), "--json"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["outliers"].size(), 1u) << j.dump();
+  EXPECT_EQ(j["outliers"][0]["line"], 5);
+  EXPECT_GT(std::abs(j["outliers"][0]["studentized_residual"].get<double>()),
+            j["outlier_threshold"].get<double>());
+  EXPECT_NE(r.err.find("slip.csv: line 5: an outlier"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("line 5: relative rotation"), std::string::npos) << r.err;  // > 720 deg
+  ASSERT_TRUE(j.contains("warnings"));
+  EXPECT_EQ(j["warnings"].size(), 2u) << j.dump();
+  // The same file in metres under overlap_mm: every line warned of (lines 3 to 10).
+  std::ostringstream metres;
+  metres.precision(17);
+  metres << "overlap_mm,angle_deg\n";
+  for (int k = 0; k < 8; ++k) {
+    const double l = 0.045 + 0.006 * k;
+    metres << l << "," << snapAngleDeg(beta, l) + (k % 2 ? 1.5 : -1.5) << "\n";
+  }
+  const auto m = run({"calibrate", "bifurcation", "--data", write("m.csv", metres.str()).string()});
+  EXPECT_EQ(m.code, 0) << m.err;
+  for (int line = 2; line <= 9; ++line) {
+    EXPECT_NE(m.err.find("line " + std::to_string(line) + ": overlap"), std::string::npos)
+        << line << m.err;
+  }
+  // Three identical rows: the fit is exact and its interval has no width from the data.
+  const auto same =
+      run({"calibrate", "bifurcation", "--data",
+           write("same.csv", "overlap_mm,angle_deg\n60,250\n60,250\n60,250\n").string(), "--json"});
+  EXPECT_EQ(same.code, 0) << same.err;
+  EXPECT_NE(same.err.find("same.csv: the residuals are all below"), std::string::npos) << same.err;
+  EXPECT_NE(same.err.find("the same overlap, 60 mm"), std::string::npos) << same.err;
 }
 
 TEST_F(CliTest, CalibrateBifurcationRefusesBadData) {

@@ -369,6 +369,12 @@ TEST_F(FuzzRegression, CalibrationCsvHostileInputs) {
       {"shape_arc_negative.csv", header + "fiducial,-50,-50,0,-150,0,0,0,100\n",
        "line 2: arc_mm: expected a point on the backbone, 0 to the tip at"},
       {"shape_arc_beyond.csv", header + "fiducial,1e6,-50,0,-150,0,0,0,100\n", "got 1e+06"},
+      // An arc length on a tip or outer_end row was dropped unread: refused, by line and field.
+      {"shape_arc_on_tip.csv", header + "tip,120,-50,0,-150,0,0,0,100\n",
+       "line 2: arc_mm: expected an empty cell on a row of kind tip"},
+      {"shape_arc_on_outer_end.csv",
+       header + "fiducial,20,-50,0,-150,0,0,0,100\nouter_end,0,-50,0,-150,0,0,0,100\n",
+       "line 3: arc_mm: expected an empty cell on a row of kind outer_end"},
   };
   for (const Case& c : shape) {
     SCOPED_TRACE(c.name);

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <boost/math/distributions/students_t.hpp>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -35,6 +36,90 @@ std::string str(double v) {
   s.precision(10);
   s << v;
   return s.str();
+}
+
+/// Below this (rad) residuals are rounding, not scatter: the floor of s_(k) and the threshold of
+/// "no scatter" (bifurcation_fit.hpp).
+constexpr double kNoScatter = 1e-9;
+
+/// 4 significant digits, for the figures of a warning.
+std::string brief(double v) {
+  std::ostringstream s;
+  s.precision(4);
+  s << v;
+  return s.str();
+}
+
+std::string degreesText(double radians) { return brief(radians * 180.0 / kPi) + " deg"; }
+
+/// The warnings of BifurcationFit (bifurcation_fit.hpp): studentized residuals and outliers,
+/// implausible values, data without scatter. `ssr` and `jtj` at the fitted beta.
+void diagnose(const std::vector<SnapMeasurement>& data, const BifurcationFitOptions& options,
+              double ssr, double jtj, BifurcationFit& fit) {
+  const std::size_t n = data.size();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  fit.studentized_residuals.assign(n, nan);
+  fit.outlier_threshold = nan;
+  if (n >= 3) {
+    const double dof = static_cast<double>(n - 2);
+    const boost::math::students_t dist(dof);
+    fit.outlier_threshold = boost::math::quantile(
+        boost::math::complement(dist, options.outlier_alpha / (2.0 * static_cast<double>(n))));
+    for (std::size_t k = 0; k < n; ++k) {
+      const double r = fit.residuals[k];
+      const double j = data[k].overlap * snapSlope(-fit.beta * data[k].overlap);
+      const double h = jtj > 0.0 ? j * j / jtj : 0.0;
+      const double rest = 1.0 - h;
+      if (!(rest > 1e-12)) continue;  // the fit passes through this measurement alone
+      const double others = std::max(ssr - r * r / rest, 0.0) / dof;
+      const double scatter = std::max(std::sqrt(others), kNoScatter);
+      fit.studentized_residuals[k] = r / (scatter * std::sqrt(rest));
+    }
+  }
+  double lo = data[0].overlap, hi = data[0].overlap, largest = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const int index = static_cast<int>(k);
+    const SnapMeasurement& m = data[k];
+    lo = std::min(lo, m.overlap);
+    hi = std::max(hi, m.overlap);
+    largest = std::max(largest, std::abs(fit.residuals[k]));
+    const double t = fit.studentized_residuals[k];
+    if (std::abs(t) > fit.outlier_threshold) {
+      fit.outliers.push_back(index);
+      fit.warnings.push_back({index, "an outlier: its residual " + degreesText(fit.residuals[k]) +
+                                         " is " + brief(std::abs(t)) +
+                                         " times the scatter of the others (studentized; "
+                                         "beyond " +
+                                         brief(fit.outlier_threshold) + ", a " +
+                                         brief(options.outlier_alpha * 100.0) +
+                                         " % test over the " + std::to_string(n) +
+                                         " measurements): a typing or unit slip?"});
+    }
+    if (m.overlap < 1e-3 || m.overlap > 2.0) {
+      fit.warnings.push_back(
+          {index, "overlap " + brief(m.overlap * 1e3) + " mm is " +
+                      (m.overlap < 1e-3 ? "below 1 mm" : "above 2 m") +
+                      " (the curved overlaps of concentric tubes are millimetres to tens of "
+                      "centimetres): a length in another unit?"});
+    }
+    if (m.relative_rotation > 4.0 * kPi) {
+      fit.warnings.push_back(
+          {index, "relative rotation " + degreesText(m.relative_rotation) +
+                      " is more than two turns (720 deg; the closed form needs lambda near 11 "
+                      "for it): a typing slip, or an angle in another unit?"});
+    }
+  }
+  if (largest <= kNoScatter) {
+    fit.warnings.push_back(
+        {-1, "the residuals are all below " + str(kNoScatter) +
+                 " rad (repeated or exact values): beta_se and the interval show no measurement "
+                 "scatter, only rounding"});
+  }
+  if (n >= 2 && hi == lo) {
+    fit.warnings.push_back({-1, "every measurement has the same overlap, " + brief(lo * 1e3) +
+                                    " mm: beta is fitted at one overlap, and the data do not "
+                                    "test how the snap angle changes with it"});
+  }
 }
 
 }  // namespace
@@ -74,6 +159,9 @@ BifurcationFit fitBifurcation(const std::vector<SnapMeasurement>& data,
                               const BifurcationFitOptions& options) {
   if (!(options.confidence > 0.0 && options.confidence < 1.0)) {
     throw Error("confidence: expected a number in (0, 1), got " + str(options.confidence));
+  }
+  if (!(options.outlier_alpha > 0.0 && options.outlier_alpha < 1.0)) {
+    throw Error("outlier_alpha: expected a number in (0, 1), got " + str(options.outlier_alpha));
   }
   if (options.max_iterations < 1) {
     throw Error("max_iterations: expected >= 1, got " + std::to_string(options.max_iterations));
@@ -172,6 +260,8 @@ BifurcationFit fitBifurcation(const std::vector<SnapMeasurement>& data,
       boost::math::quantile(boost::math::complement(dist, (1.0 - options.confidence) / 2.0));
   fit.ci_low = beta - t * fit.beta_se;
   fit.ci_high = beta + t * fit.beta_se;
+
+  diagnose(data, options, s, jtj, fit);
 
   if (snapping < 2) {
     fit.status = FitStatus::IllConditioned;

@@ -95,6 +95,14 @@ std::vector<ShapeMeasurement> readShapeData(const std::string& path,
     } else {
       throw Error(t.where(r) + ": kind: expected tip, outer_end or fiducial, got '" + kind + "'");
     }
+    // The arc length is a fiducial's only: a value on another row would be dropped unread (a
+    // tip's arc length is the model's to compute), so it is refused rather than ignored.
+    const std::string& arc = t.rows[r][static_cast<std::size_t>(cs)];
+    if (m.kind != PointKind::Fiducial && !arc.empty()) {
+      throw Error(t.where(r) + ": arc_mm: expected an empty cell on a row of kind " + kind +
+                  " (only a fiducial's arc length is measured; the model computes the " + kind +
+                  "'s), got '" + arc + "'");
+    }
     m.q.translation.resize(n);
     m.q.rotation.resize(n);
     for (int i = 0; i < n; ++i) {

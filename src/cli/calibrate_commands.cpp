@@ -190,13 +190,34 @@ int runCalibrateBifurcation(const BifurcationArgs& a) {
     o.confidence = c.value;
   }
   const cal::BifurcationFit f = cal::fitBifurcation(data, o);
-  json residuals = json::array(), no_snap = json::array();
+  // Outliers, unit slips, data without scatter: warnings naming the file line (the fit names
+  // measurements by index).
+  std::vector<std::string> warnings;
+  for (const cal::FitWarning& w : f.warnings) {
+    warnings.push_back(
+        (w.measurement >= 0
+             ? a.data + ": line " +
+                   std::to_string(snaps.lines[static_cast<std::size_t>(w.measurement)]) + ": "
+             : a.data + ": ") +
+        w.message);
+  }
+  warn(warnings);
+  json residuals = json::array(), studentized = json::array(), no_snap = json::array(),
+       outliers = json::array();
   for (double r : f.residuals) residuals.push_back(number(toDegrees(r)));
-  for (int k : f.no_snap) {
+  for (double t : f.studentized_residuals) studentized.push_back(number(t));
+  const auto row = [&](int k) {
     const std::size_t ks = static_cast<std::size_t>(k);
-    no_snap.push_back({{"line", snaps.lines[ks]},
-                       {"overlap_mm", number(data[ks].overlap * 1e3)},
-                       {"angle_deg", number(toDegrees(data[ks].relative_rotation))}});
+    return json{{"line", snaps.lines[ks]},
+                {"overlap_mm", number(data[ks].overlap * 1e3)},
+                {"angle_deg", number(toDegrees(data[ks].relative_rotation))}};
+  };
+  for (int k : f.no_snap) no_snap.push_back(row(k));
+  for (int k : f.outliers) {
+    json r = row(k);
+    r["residual_deg"] = number(toDegrees(f.residuals[static_cast<std::size_t>(k)]));
+    r["studentized_residual"] = number(f.studentized_residuals[static_cast<std::size_t>(k)]);
+    outliers.push_back(r);
   }
   if (a.json) {
     emit({{"command", "calibrate bifurcation"},
@@ -212,6 +233,9 @@ int runCalibrateBifurcation(const BifurcationArgs& a) {
           {"residuals_deg", residuals},
           {"rms_deg", number(toDegrees(f.rms))},
           {"no_snap", no_snap},
+          {"studentized_residuals", studentized},
+          {"outlier_threshold", number(f.outlier_threshold)},
+          {"outliers", outliers},
           {"units", {{"beta", "1/m"}, {"cessation_overlap", "m"}}}});
   } else {
     std::cout << "status " << cal::toString(f.status) << (f.message.empty() ? "" : ": ")
@@ -225,6 +249,13 @@ int runCalibrateBifurcation(const BifurcationArgs& a) {
     for (const json& p : no_snap) {
       std::cout << "no snap possible at line " << p["line"] << " (overlap "
                 << fmt(p["overlap_mm"].get<double>()) << " mm) for the fitted beta\n";
+    }
+    for (const json& p : outliers) {
+      std::cout << "outlier at line " << p["line"] << " (overlap "
+                << fmt(p["overlap_mm"].get<double>()) << " mm, angle "
+                << fmt(p["angle_deg"].get<double>()) << " deg): studentized residual "
+                << fmt(p["studentized_residual"].get<double>()) << ", threshold "
+                << fmt(f.outlier_threshold) << "\n";
     }
   }
   if (!f.no_snap.empty()) {
@@ -408,7 +439,10 @@ void registerCalibrateCommands(CLI::App& app, Action& action) {
         "bifurcation",
         "Fit beta (1/m) to measured snaps: a CSV with header overlap_mm,angle_deg (curved overlap "
         "length, relative input rotation at the snap, above 180 degrees). Nonlinear least "
-        "squares with a Student-t confidence interval (nlinfit + nlparci).");
+        "squares with a Student-t confidence interval (nlinfit + nlparci). Warnings (stderr and "
+        "`warnings`; the fit and its status unchanged): outliers (studentized residual beyond a "
+        "5 % Bonferroni threshold, listed in `outliers`), overlaps below 1 mm or above 2 m, angles "
+        "above 720 degrees, and data without scatter (zero residuals, a single overlap).");
     sub->footer(calibrateFooter("bad or too few data, NaN, angles at or below 180 degrees"));
     sub->add_option("--data", args->data, "measurements (CSV)")->required();
     sub->add_option("--confidence", args->confidence,

@@ -18,6 +18,20 @@
 /// parameter), started from the median of the per-measurement inversions. Standard error and
 /// confidence interval as MATLAB's nlinfit + nlparci: s^2 = SSR / (n - 1),
 /// se = s / sqrt(J^T J), CI = beta -+ t_{(1+c)/2, n-1} se (Student t).
+///
+/// What the status does not say comes back as warnings (BifurcationFit::warnings); they never
+/// change the fit or its status:
+/// - an outlier: a measurement whose externally studentized residual (linearised at the fitted
+///   beta: t_k = r_k / (s_(k) sqrt(1 - h_k)), h_k = J_k^2 / J^T J the leverage, s_(k)^2 =
+///   (SSR - r_k^2 / (1 - h_k)) / (n - 2) the scatter of the others, at least 1e-9 rad) exceeds
+///   the Bonferroni threshold t_{1 - alpha / (2n), n - 2} (alpha = outlier_alpha, 5 %: with
+///   Gaussian noise a data set without outliers is flagged at most 5 % of the time). Needs
+///   n >= 3. A typing slip (2370 for 237 degrees) is the usual cause;
+/// - an implausible value, most often a unit slip: an overlap below 1 mm or above 2 m, a relative
+///   rotation above 720 degrees (two turns; the closed form needs lambda near 11 for it);
+/// - data that cannot show scatter: residuals all below 1e-9 rad (repeated or exact values: the
+///   interval then has no width from the data), or every measurement at the same overlap (beta
+///   is fitted at one overlap, the overlap dependence of the model untested).
 
 #include <string>
 #include <vector>
@@ -45,6 +59,16 @@ struct BifurcationFitOptions {
   int max_iterations = 200;
   /// Converged when the relative change of beta in a step is below this.
   double tolerance = 1e-13;
+  /// The family-wise rate of the outlier test (file comment), in (0, 1).
+  double outlier_alpha = 0.05;
+};
+
+/// A sentence about the data (file comment). `measurement` is the 0-based index of the
+/// measurement it is about, -1 when it is about the data as a whole; the message does not name
+/// the measurement (the caller does, by index or by file line).
+struct FitWarning {
+  int measurement = -1;
+  std::string message;
 };
 
 struct BifurcationFit {
@@ -61,6 +85,16 @@ struct BifurcationFit {
   /// occur there for the fitted beta (their model value is pi).
   std::vector<int> no_snap;
   int iterations = 0;
+  /// Per measurement, the externally studentized residual t_k (file comment); NaN for all when
+  /// n < 3, and for a measurement whose leverage is 1.
+  std::vector<double> studentized_residuals;
+  /// The |t_k| beyond which a measurement is an outlier (file comment); NaN when n < 3.
+  double outlier_threshold = 0.0;
+  /// Indices of the outliers, increasing (each also has a warning).
+  std::vector<int> outliers;
+  /// Outliers, implausible values, data without scatter: in measurement order, then the data as
+  /// a whole.
+  std::vector<FitWarning> warnings;
 };
 
 /// D_alpha*(l; beta) (rad) as in the file comment (pi where -beta l <= 1). Precondition: finite.

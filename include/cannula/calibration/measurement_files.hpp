@@ -30,9 +30,9 @@ SnapData readSnapData(const std::string& path);
 
 /// Measured points of a robot of `model`: header `kind,arc_mm,p<i>_mm,a<i>_deg,..,x_mm,y_mm,
 /// z_mm` for i = 1..tubeCount (any order, no other column); kind is tip, outer_end or fiducial
-/// (arc_mm, the arc length of a fiducial, is read for fiducials only, and lies on the backbone:
-/// from 0 at the base to the tip of the tube that reaches furthest); joint values within the
-/// model's limits; x, y, z in the world (measurement) frame; at least 3 rows. SI.
+/// (arc_mm, the arc length of a fiducial, lies on the backbone: from 0 at the base to the tip of
+/// the tube that reaches furthest; it is empty on tip and outer_end rows, refused there); joint
+/// values within the model's limits; x, y, z in the world (measurement) frame; at least 3 rows. SI.
 std::vector<ShapeMeasurement> readShapeData(const std::string& path,
                                             const kinematics::RobotModel& model);
 

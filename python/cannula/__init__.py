@@ -16,7 +16,11 @@ targets, trajectories and scene checks are in the scene's world frame (the meshe
 Errors: a broken precondition (a vector of the wrong size, NaN, a file that does not load)
 raises cannula.Error (a ValueError) with the C++ message, which names the input and the
 problem. Expected outcomes (a configuration outside the joint limits, an unreachable target, no
-path in time, a snap) are statuses of the returned objects, never exceptions.
+path in time, a snap) are statuses of the returned objects, never exceptions. Values that load
+but make no physical sense (a modulus in GPa as Pa, a mesh out of scale with the robot, an
+outlier among snap measurements) are warned as cannula.PlausibilityWarning (a UserWarning: the
+warnings module filters it, or turns it into an error), as the command line prints
+"cannula: warning: ...".
 
 Threads: calls that may run long release the GIL; Robot and Scene objects are immutable and may
 be shared by any number of Python threads. Ctrl-C (SIGINT) stops plan, run_tasks and
@@ -35,6 +39,7 @@ from ._cannula import (  # noqa: F401
     ForwardKinematics,
     IkSolver,
     PlanResult,
+    PlausibilityWarning,
     Robot,
     Scene,
     Task,

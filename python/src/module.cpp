@@ -35,12 +35,14 @@
 #include "cannula/calibration/shape_fit.hpp"
 #include "cannula/design/design.hpp"
 #include "cannula/environment/capsules.hpp"
+#include "cannula/environment/plausibility.hpp"
 #include "cannula/environment/scene.hpp"
 #include "cannula/environment/tube_mesh.hpp"
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
 #include "cannula/io/design_space_file.hpp"
 #include "cannula/io/file_digest.hpp"
+#include "cannula/io/length_unit.hpp"
 #include "cannula/io/robot_file.hpp"
 #include "cannula/io/scene_file.hpp"
 #include "cannula/io/task_file.hpp"
@@ -957,11 +959,41 @@ py::dict shapeFitDict(const cal::ShapeFitResult& r) {
   return d;
 }
 
+// --- plausibility warnings --------------------------------------------------------------------
+
+/// cannula.PlausibilityWarning: the category of the warnings `cannula` on the command line prints
+/// as "cannula: warning: ..." (environment/plausibility.hpp, the calibration fits' warnings).
+PyObject* plausibility_warning = nullptr;
+
+/// Each message as a PlausibilityWarning attributed to the caller of the package's function (the
+/// package wraps every extension function once, hence stack level 2). The GIL must be held. A
+/// filter that turns warnings into errors raises.
+void warnPlausibility(const std::vector<std::string>& messages) {
+  for (const std::string& message : messages) {
+    if (PyErr_WarnEx(plausibility_warning, message.c_str(), 2) < 0) throw py::error_already_set();
+  }
+}
+
+/// environment::sceneWarnings of `scene` in its own length unit, warned.
+void warnScene(const ce::Scene& scene) {
+  const cannula::io::LengthUnit unit =
+      cannula::io::LengthUnit::of(scene.lengthUnit(), "length_unit");
+  warnPlausibility(ce::sceneWarnings(scene, unit.name, unit.metres));
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_cannula, m) {
   m.doc() = "cannula: concentric-tube robot kinematics, planning and validation (SI units).";
   py::register_exception<Error>(m, "Error", PyExc_ValueError);
+  plausibility_warning = PyErr_NewExceptionWithDoc(
+      "cannula.PlausibilityWarning",
+      "Warned for a value a file or an argument may hold but that makes no physical sense, most "
+      "often a unit slip (a modulus in GPa as Pa, a mesh in mm declared in m, an overlap in m "
+      "under overlap_mm) or an outlier among measurements; the value is used as given.",
+      PyExc_UserWarning, nullptr);
+  if (plausibility_warning == nullptr) throw py::error_already_set();
+  m.attr("PlausibilityWarning") = py::handle(plausibility_warning);
 
   // --- Robot -----------------------------------------------------------------------------
   py::class_<ck::RobotModel, RobotPtr>(m, "Robot", R"doc(
@@ -1122,11 +1154,17 @@ Returns the dict of turn_from_rest; samples + 1 equally spaced points are report
       "load_robot",
       [](const std::filesystem::path& path_file) -> RobotPtr {
         const std::string path = path_file.string();
-        return std::make_shared<ck::RobotModel>(cannula::io::loadRobot(path));
+        auto robot = std::make_shared<ck::RobotModel>(cannula::io::loadRobot(path));
+        const cannula::io::LengthUnit unit =
+            cannula::io::LengthUnit::of(cannula::io::lengthUnitOf(path), path + ": length_unit");
+        warnPlausibility(ce::robotWarnings(*robot, unit.name, unit.metres));
+        return robot;
       },
       py::arg("path"),
       "Reads a robot file (YAML; its lengths in its length_unit, converted to SI). Raises "
-      "cannula.Error naming the file, the key and the problem.");
+      "cannula.Error naming the file, the key and the problem. Implausible values (a modulus "
+      "below 1 GPa, a bending strain above 10 %, as `cannula` warns of) are warned as "
+      "cannula.PlausibilityWarning.");
 
   py::class_<PyFk>(m, "ForwardKinematics",
                    "The result of Robot.forward_kinematics (SI, base frame).")
@@ -1444,21 +1482,33 @@ capsule_error (m).)doc");
       "load_scene",
       [](const std::filesystem::path& path_file) {
         const std::string path = path_file.string();
-        py::gil_scoped_release release;  // meshes may take seconds to read
-        return std::make_shared<ce::Scene>(ce::Scene::load(path));
+        ScenePtr scene;
+        {
+          py::gil_scoped_release release;  // meshes may take seconds to read
+          scene = std::make_shared<ce::Scene>(ce::Scene::load(path));
+        }
+        warnScene(*scene);
+        return scene;
       },
       py::arg("path"),
       "Reads a scene file (YAML) and everything it names (robot, meshes, octrees), GIL released. "
-      "Raises cannula.Error naming the file, the entry and the problem.");
+      "Raises cannula.Error naming the file, the entry and the problem. Implausible values (the "
+      "robot's, or a lumen mesh out of scale with the robot, as `cannula` warns of) are warned as "
+      "cannula.PlausibilityWarning.");
   m.def(
       "parse_scene",
       [](const std::string& text, const std::string& source) {
-        py::gil_scoped_release release;
-        return std::make_shared<ce::Scene>(ce::Scene(cannula::io::parseSceneSpec(text, source)));
+        ScenePtr scene;
+        {
+          py::gil_scoped_release release;
+          scene = std::make_shared<ce::Scene>(ce::Scene(cannula::io::parseSceneSpec(text, source)));
+        }
+        warnScene(*scene);
+        return scene;
       },
       py::arg("text"), py::arg("source") = "<scene>",
       "A scene from YAML text (the scene file format); relative paths resolve against the "
-      "directory of `source`.");
+      "directory of `source`. Implausible values are warned as load_scene warns of them.");
 
   // --- planning --------------------------------------------------------------------------
   py::class_<PyTrajectory>(m, "Trajectory", R"doc(
@@ -2184,6 +2234,17 @@ task).)doc")
         d["rms"] = f.rms;
         d["no_snap"] = f.no_snap;
         d["iterations"] = f.iterations;
+        d["studentized_residuals"] = f.studentized_residuals;
+        d["outlier_threshold"] = f.outlier_threshold;
+        d["outliers"] = f.outliers;
+        std::vector<std::string> warnings;
+        for (const cal::FitWarning& w : f.warnings) {
+          warnings.push_back(
+              (w.measurement >= 0 ? "measurement " + std::to_string(w.measurement) + ": " : "") +
+              w.message);
+        }
+        d["warnings"] = warnings;
+        warnPlausibility(warnings);
         return d;
       },
       py::arg("overlaps"), py::arg("relative_rotations"), py::arg("confidence") = 0.95, R"doc(
@@ -2191,7 +2252,10 @@ The bifurcation calibration of `cannula calibrate bifurcation`: beta (1/m) of th
 snap law fitted to snaps measured at curved overlaps (m) and relative rotations (rad, above pi),
 with its standard error and confidence interval. Returns a dict: status ("ok",
 "ill_conditioned", "not_converged"), message, beta, beta_se, ci (low, high), cessation_overlap
-(m), residuals (rad), rms (rad), no_snap (indices), iterations.)doc");
+(m), residuals (rad), rms (rad), no_snap (indices), iterations, studentized_residuals,
+outlier_threshold, outliers (indices), warnings (list of str). Each warning (an outlier, an
+overlap below 1 mm or above 2 m, a rotation above 720 degrees, data without scatter; README,
+"Calibration") is also warned as cannula.PlausibilityWarning; the fit is unchanged by them.)doc");
   m.def(
       "calibrate_shape",
       [](const RobotPtr& robot, const std::filesystem::path& data_file,

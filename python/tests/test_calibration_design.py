@@ -2,6 +2,7 @@
 import json
 import math
 import pathlib
+import warnings
 
 import numpy as np
 import pytest
@@ -37,6 +38,63 @@ def test_bifurcation_fit_recovers_beta_and_equals_the_cli(cli, tmp_path):
     assert j["beta"] == pytest.approx(f["beta"], rel=1e-12)
     with pytest.raises(cannula.Error, match="same number"):
         cannula.fit_bifurcation(overlaps, angles[:3])
+
+
+def test_bifurcation_outliers_and_unit_slips_are_warned_as_the_cli_warns(cli, tmp_path):
+    beta = -33.6898799553526
+    overlaps = np.array([0.045 + 0.006 * k for k in range(8)])
+    degrees = np.array([round(math.degrees(snap_angle(beta, l)) + (1.5 if k % 2 else -1.5), 1)
+                        for k, l in enumerate(overlaps)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # clean data: no warning at all
+        clean = cannula.fit_bifurcation(overlaps, np.radians(degrees))
+    assert clean["outliers"] == [] and clean["warnings"] == []
+    degrees[2] *= 10  # a typing slip
+    with pytest.warns(cannula.PlausibilityWarning, match="measurement 2: an outlier"):
+        f = cannula.fit_bifurcation(overlaps, np.radians(degrees))
+    assert f["outliers"] == [2]
+    assert abs(f["studentized_residuals"][2]) > f["outlier_threshold"]
+    data = tmp_path / "slip.csv"
+    data.write_text("overlap_mm,angle_deg\n" + "".join(
+        "%.17g,%.17g\n" % (l * 1e3, a) for l, a in zip(overlaps, degrees)))
+    _, j = cli("calibrate", "bifurcation", "--data", str(data))
+    assert [o["line"] for o in j["outliers"]] == [4]  # the header is line 1
+    np.testing.assert_allclose(j["studentized_residuals"], f["studentized_residuals"], rtol=1e-9)
+    # The same sentences, each naming its measurement as the CLI names the file line.
+    assert [w.split(": ", 1)[1] for w in f["warnings"]] == [
+        w.split(": line 4: ", 1)[1] for w in j["warnings"]]
+    # Overlaps in millimetres passed as metres: every one above 2 m.
+    with pytest.warns(cannula.PlausibilityWarning, match="above 2 m") as record:
+        cannula.fit_bifurcation(overlaps * 1e3, np.radians(degrees))
+    assert sum("above 2 m" in str(w.message) for w in record) == len(overlaps)
+
+
+def test_implausible_robots_and_scenes_are_warned_as_the_cli_warns(cli, tmp_path):
+    shipped = path("environments", "airways", "bronchial_tree_bronchial.yaml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the shipped files are plausible
+        cannula.load_robot(SEED)
+        cannula.load_scene(shipped)
+    gpa = tmp_path / "gpa.yaml"
+    gpa.write_text(pathlib.Path(SEED).read_text().replace("youngs_modulus: 58.0e9",
+                                                          "youngs_modulus: 58.0"))
+    _, j = cli("fk", "--robot", str(gpa), "--translation", "0,0", "--rotation", "0,0")
+    assert j["warnings"], j
+    with pytest.warns(cannula.PlausibilityWarning) as record:
+        cannula.load_robot(str(gpa))
+    assert [str(w.message) for w in record] == j["warnings"]
+    # The caller's line is the one warned at, not the package's wrapper.
+    assert record[0].filename == __file__
+    scene = tmp_path / "scene.yaml"
+    scene.write_text("length_unit: m\nrobot: %s\n" % gpa)
+    with pytest.warns(cannula.PlausibilityWarning, match="modulus"):
+        cannula.load_scene(str(scene))
+    with pytest.warns(cannula.PlausibilityWarning, match="modulus"):
+        cannula.parse_scene(scene.read_text(), str(scene))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", cannula.PlausibilityWarning)
+        with pytest.raises(cannula.PlausibilityWarning):
+            cannula.load_robot(str(gpa))
 
 
 def test_shape_calibration_recovers_the_nominal_robot_and_the_shift(cli, tmp_path):

@@ -207,6 +207,35 @@ TEST_F(CliTasks, AllSolvedExitsZeroWithProgressLines) {
                           out.string(), "--time", "2", "--quiet"});
   EXPECT_EQ(quiet.code, kOk) << quiet.err;
   EXPECT_EQ(quiet.err.find("[1/1]"), std::string::npos) << quiet.err;
+  // Nothing was warned of: the column is there, empty.
+  EXPECT_TRUE(jsonLines(readWholeFile(out / "summary.jsonl"))[0]["warnings"].is_null());
+}
+
+TEST_F(CliTasks, TheSummaryKeepsWhatTheRunWarnedOf) {
+  // The shipped mesh is in mm; read as metres it is a thousand times too large (the tasks plan
+  // in airways a thousand times their size), which the run warns of once on stderr. Every row of
+  // both summary files keeps the warning, so a table read later shows what its figures were planned
+  // in.
+  const fs::path tasks = taskFile({kQuick, "tree_left_main_gen2_s17"});
+  const fs::path out = dir_ / "out";
+  const auto r = run({"tasks", "--tasks", tasks.string(), "--robot", kRobot, "--out-dir",
+                      out.string(), "--time", "1", "--mesh-unit", "m", "--quiet"});
+  EXPECT_TRUE(r.code == kOk || r.code == kUnsolved) << r.code << r.err;
+  const std::string warning = "a mesh in another length unit than the one declared?";
+  EXPECT_NE(r.err.find(warning), std::string::npos) << r.err;
+  const std::vector<json> lines = jsonLines(readWholeFile(out / "summary.jsonl"));
+  const auto csv = parseQuotedCsv(readWholeFile(out / "summary.csv"));
+  ASSERT_EQ(lines.size(), 2u);
+  ASSERT_EQ(csv.size(), 3u);
+  const auto column = std::find(csv[0].begin(), csv[0].end(), "warnings");
+  ASSERT_NE(column, csv[0].end());
+  for (std::size_t i = 0; i < 2; ++i) {
+    const json& w = lines[i]["warnings"];
+    ASSERT_TRUE(w.is_array()) << lines[i].dump();
+    ASSERT_EQ(w.size(), 1u) << w.dump();
+    EXPECT_NE(w[0].get<std::string>().find(warning), std::string::npos) << w.dump();
+    EXPECT_EQ(csv[i + 1][static_cast<std::size_t>(column - csv[0].begin())], w.dump());
+  }
 }
 
 TEST_F(CliTasks, RefusedInputWritesNothing) {

@@ -162,6 +162,8 @@ void startCommandLine(std::vector<std::string> args) {
 
 const std::vector<std::string>& commandLine() { return arguments(); }
 
+const std::vector<std::string>& warningsSoFar() { return warnings(); }
+
 void warn(const std::vector<std::string>& messages) {
   for (const std::string& m : messages) {
     std::cerr << "cannula: warning: " << m << '\n';

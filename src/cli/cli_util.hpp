@@ -168,6 +168,10 @@ void warnExtension(const std::string& path, const std::string& option,
 void startCommandLine(std::vector<std::string> arguments);
 const std::vector<std::string>& commandLine();
 
+/// The messages warn() has reported since startCommandLine, in order (for files that record
+/// them, as `cannula tasks`' summary does).
+const std::vector<std::string>& warningsSoFar();
+
 /// A number for text output (6 significant digits, locale-independent).
 std::string fmt(double v);
 

@@ -157,7 +157,8 @@ json mm(double metres) { return number(metres * 1e3); }
 const std::vector<std::string> kColumns = {
     "index",         "id",          "status",           "reason",     "explanation",
     "plan_time_s",   "goal_states", "min_clearance_mm", "min_margin", "target_error_mm",
-    "path_vertices", "seed",        "trajectory",       "scene",      "message"};
+    "path_vertices", "seed",        "trajectory",       "scene",      "message",
+    "warnings"};
 
 /// One CSV cell (RFC 4180: quoted when it holds a comma, a quote or a line break).
 std::string csvCell(const json& v) {
@@ -301,6 +302,7 @@ int runTasksCommand(const TasksArgs& a) {
   csv += '\n';
   std::map<std::string, int> reasons;
   int solved = 0, interrupted = 0;
+  const std::vector<std::string> run_warnings = warningsSoFar();
   for (std::size_t i = 0; i < outcomes.size(); ++i) {
     const planning::TaskOutcome& o = outcomes[i];
     const planning::PlanResult& r = o.result;
@@ -352,7 +354,11 @@ int runTasksCommand(const TasksArgs& a) {
                 {"seed", std::to_string(o.seed)},
                 {"trajectory", o.solved() ? json(traj_name) : json(nullptr)},
                 {"scene", scene_name},
-                {"message", r.message}};
+                {"message", r.message},
+                // What the run warned of (a mesh out of scale with the robot for a wrong
+                // --mesh-unit, an implausible robot), kept with each row, since the row alone is
+                // what a later reader of the table sees; null when nothing.
+                {"warnings", run_warnings.empty() ? json(nullptr) : json(run_warnings)}};
     for (std::size_t k = 0; k < kColumns.size(); ++k)
       csv += (k ? "," : "") + csvCell(row[kColumns[k]]);
     csv += '\n';
@@ -426,7 +432,8 @@ std::string tasksFooter() {
            for (const std::string& k : kColumns) c += (c.empty() ? "" : ", ") + k;
            return c;
          }() +
-         ". Lengths in the summary in mm.\n\n" +
+         ". Lengths in the summary in mm; `warnings` repeats in each row what the run warned of "
+         "on stderr (a wrong --mesh-unit makes the mesh out of scale; null when nothing).\n\n" +
          exitCodesText({{kExitOk, "every task solved"},
                         {kExitTasksUnsolved, "the run completed, some tasks are unsolved"},
                         {kExitUsage,

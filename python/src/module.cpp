@@ -803,22 +803,50 @@ std::string fileDigest(const std::string& path) {
 /// as airway_scene's), its robot file (when it names one) and its meshes and octrees; each with
 /// its SHA-256. Informative: a file that cannot be read is left out (a scene file that cannot be
 /// read, the list empty).
-std::vector<cannula::io::FileDigest> sceneDigests(const cannula::environment::Scene& scene) {
+/// The files a scene was made of: a scene read from a file (its source names one) the file and
+/// every file it names (io::sceneFiles); a scene made from text, its robot file (when it names
+/// one) and its meshes and octrees. Throws cannula::Error when the scene file cannot be read.
+std::vector<cannula::io::SceneFile> sceneFilesOf(const cannula::environment::Scene& scene) {
   const cannula::io::SceneSpec spec = scene.spec();
+  std::vector<cannula::io::SceneFile> named;
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(spec.source, ec))
+    return cannula::io::sceneFiles(spec.source);
+  if (!spec.robot_file.empty())
+    named.push_back(
+        {"robot", std::filesystem::absolute(spec.robot_file).lexically_normal().string()});
+  for (const cannula::io::SceneEntry& e : spec.environment)
+    if (!e.file.empty())
+      named.push_back({e.name, std::filesystem::absolute(e.file).lexically_normal().string()});
+  return named;
+}
+
+/// Throws cannula::Error, as the command line does, when writing `path` (the argument `what`)
+/// would overwrite one of the files `scene` was made of; nothing is written then.
+void requireNotAnInput(const std::string& path, const std::string& what,
+                       const cannula::environment::Scene& scene) {
+  std::vector<cannula::io::NamedPath> inputs;
+  for (const cannula::io::SceneFile& f : sceneFilesOf(scene))
+    inputs.push_back(
+        {f.path, f.role == "scene" ? "the scene file" : "the scene's " + f.role + " file"});
+  cannula::io::requireDistinctFiles({{path, what}}, inputs);
+}
+
+/// Throws cannula::Error when `path` is the trajectory's scene file or a file its record names
+/// (the files it was planned from), as requireNotAnInput.
+void requireNotATrajectoryInput(const cp::Trajectory& t, const std::string& path) {
+  std::vector<cannula::io::NamedPath> inputs;
+  if (!t.scene.empty()) inputs.push_back({t.scene, "the trajectory's scene file"});
+  if (t.record)
+    for (const cannula::io::FileDigest& f : t.record->files)
+      inputs.push_back({f.path, "the trajectory's " + f.role + " file"});
+  cannula::io::requireDistinctFiles({{path, "path"}}, inputs);
+}
+
+std::vector<cannula::io::FileDigest> sceneDigests(const cannula::environment::Scene& scene) {
   std::vector<cannula::io::FileDigest> files;
   try {
-    std::vector<cannula::io::SceneFile> named;
-    std::error_code ec;
-    if (std::filesystem::is_regular_file(spec.source, ec)) {
-      named = cannula::io::sceneFiles(spec.source);
-    } else {
-      if (!spec.robot_file.empty())
-        named.push_back(
-            {"robot", std::filesystem::absolute(spec.robot_file).lexically_normal().string()});
-      for (const cannula::io::SceneEntry& e : spec.environment)
-        if (!e.file.empty())
-          named.push_back({e.name, std::filesystem::absolute(e.file).lexically_normal().string()});
-    }
+    const std::vector<cannula::io::SceneFile> named = sceneFilesOf(scene);
     // A file that cannot be read here (a worker without the client's path) is left out alone.
     for (const cannula::io::SceneFile& f : named) {
       try {
@@ -1582,16 +1610,21 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
           "write_json",
           [](const PyTrajectory& t, const std::filesystem::path& path_file) {
             const std::string path = path_file.string();
+            requireNotATrajectoryInput(t.t, path);
             cp::writeTrajectoryJson(t.t, path);
           },
-          py::arg("path"), "writes to_json() atomically (the old file is kept on failure)")
+          py::arg("path"),
+          "writes to_json() atomically (the old file is kept on failure); raises cannula.Error, "
+          "writing nothing, when `path` is its scene file or a file its record names (as "
+          "`cannula plan --out` refuses to overwrite an input)")
       .def(
           "write_csv",
           [](const PyTrajectory& t, const std::filesystem::path& path_file) {
             const std::string path = path_file.string();
+            requireNotATrajectoryInput(t.t, path);
             cp::writeTrajectoryCsv(t.t, path);
           },
-          py::arg("path"), "writes to_csv() atomically");
+          py::arg("path"), "writes to_csv() atomically; refuses the paths write_json refuses");
   m.def(
       "read_trajectory",
       [](const std::filesystem::path& path_file) {
@@ -1787,6 +1820,7 @@ with, or per recorded file that differs now (cannula::planning::recordedFileChan
         const std::string path = path_file.string();
         const ck::RobotModel& model = scene->robot();
         cannula::environment::requireTubeMeshPath(path);
+        requireNotAnInput(path, "path", *scene);
         // The arguments by their Python names (the library's checks name its option fields).
         if (segments < 3 || segments > 1024)
           throw Error("segments: expected 3 to 1024, got " + std::to_string(segments));
@@ -1868,8 +1902,8 @@ turned from rest; each tube the solid of its outer radius, in the scene's world 
 unit, by the extension of `path`: .stl, .ply, .obj or .glb, atomically. segments: vertices per ring
 (3 to 1024); spacing (m): the largest distance between rings. Returns an object with status ("ok",
 "outside_joint_limits", "not_converged"), message, file, tubes (tube 0-based, name, vertices,
-triangles) and psi (rad). Raises cannula.Error for a bad path, options or time, or a trajectory of
-another robot.)doc");
+triangles) and psi (rad). Raises cannula.Error, writing nothing, for a bad path (one of the files
+the scene was made of among them), options or time, or a trajectory of another robot.)doc");
 
   // --- the viewer --------------------------------------------------------------------------
   m.def(
@@ -1880,6 +1914,7 @@ another robot.)doc");
         const std::string path = path_file.string();
         const ck::RobotModel& model = scene->robot();
         cp::requireViewPath(path);
+        requireNotAnInput(path, "path", *scene);
         requirePositiveLength(spacing, "spacing");
         cp::ViewOptions o;
         o.backbone_spacing = spacing;
@@ -1946,8 +1981,9 @@ the largest distance between backbone points; view_direction (3,): the first cam
 (world frame). The file is written atomically. Returns an object with status ("ok",
 "outside_joint_limits", "not_converged"), message, file, bytes, states, backbone_points,
 triangles, octree_leaves, min_clearance (m, inf without obstacles), min_margin. Raises
-cannula.Error for a trajectory of another robot, bad options, too many backbone points or
-three.js missing (Debian's libjs-three; or set CANNULA_THREE_JS_DIR).)doc");
+cannula.Error, writing nothing, for a trajectory of another robot, bad options, a path that is
+one of the files the scene was made of, too many backbone points or three.js missing (Debian's
+libjs-three; or set CANNULA_THREE_JS_DIR).)doc");
 
   // --- task files ------------------------------------------------------------------------
   py::class_<cannula::io::PlanningTask>(

@@ -399,6 +399,38 @@ class _Interrupted(Exception):
     pass
 
 
+def test_outputs_may_not_overwrite_the_files_the_scene_was_made_of(tmp_path):
+    # A copy of the shipped scene, its robot and its mesh: the command line refuses to write an
+    # output over any of them, and so must the bindings, leaving every file as it was.
+    import shutil
+    for sub in ("airways", "robots"):
+        (tmp_path / sub).mkdir()
+    scene_file = tmp_path / "airways" / "bronchial_tree_bronchial.yaml"
+    shutil.copy(SCENE, scene_file)
+    shutil.copy(ROBOT, tmp_path / "robots" / "bronchial.yaml")
+    shutil.copy(path("environments", "airways", "bronchial_tree.stl"), tmp_path / "airways")
+    mesh = tmp_path / "airways" / "bronchial_tree.stl"
+    robot = tmp_path / "robots" / "bronchial.yaml"
+    before = {f: f.read_bytes() for f in (scene_file, mesh, robot)}
+    scene = cannula.load_scene(str(scene_file))
+    t, r = scene.robot.retracted_configuration()
+    with pytest.raises(cannula.Error, match="is also the scene's environment.*may not overwrite"):
+        cannula.export_tubes(scene, str(mesh), translation=t + 0.02, rotation=r)
+    result = cannula.plan(scene, target=TARGET, time=600.0, seed=1)
+    assert result.status == "solved"
+    trajectory = result.trajectory()
+    with pytest.raises(cannula.Error, match="is also the trajectory's robot file"):
+        trajectory.write_csv(str(robot))
+    with pytest.raises(cannula.Error, match="may not overwrite an input"):
+        trajectory.write_json(str(scene_file))
+    assert {f: f.read_bytes() for f in before} == before
+    # Any other file is written; a trajectory read back may replace its own file.
+    trajectory.write_json(str(tmp_path / "t.json"))
+    cannula.read_trajectory(str(tmp_path / "t.json")).write_json(str(tmp_path / "t.json"))
+    assert cannula.export_tubes(scene, str(tmp_path / "tubes.stl"), translation=t + 0.02,
+                                rotation=r).status == "ok"
+
+
 def test_a_signal_stops_a_long_plan_and_raises_once_it_returns(bronchial_scene):
     # A query that spends its whole budget (a tip direction the robot cannot give there): before
     # the library polled Python's signal handlers, Ctrl-C waited for the end of the budget.

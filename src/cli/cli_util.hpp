@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "cannula/constants.hpp"
+#include "cannula/io/atomic_file.hpp"
 #include "cannula/io/file_digest.hpp"
 #include "cannula/io/length_unit.hpp"
 #include "cannula/kinematics/limit_messages.hpp"
@@ -109,26 +110,12 @@ void requireAtMost(const std::vector<CountBound>& bounds, const Number& given, d
 /// before the work, not after.
 void requireWritableDirectory(const std::string& path, const char* option);
 
-/// Throws cannula::Error naming `what` when the file name of `path` is longer than its folder
-/// takes (pathconf's NAME_MAX, 255 where unknown) or `path` is an existing directory: what an
-/// atomic write would find only after the work.
-void requireOutputName(const std::string& path, const std::string& what);
-
-/// A file a command reads or writes, and what names it to the user ("--out", "the scene's mesh").
-struct NamedPath {
-  std::string path;
-  std::string what;
-};
-
-/// Whether two paths name the same file: the same inode when both exist (links and "./"
-/// spellings included), else the same normalised absolute path. Never throws.
-bool sameFile(const std::string& a, const std::string& b);
-
-/// Throws cannula::Error ("--out: 'x' is also the scene's mesh: ...") when an output would
-/// overwrite an input or another output, or cannot be written under its name
-/// (requireOutputName); called before any work, so nothing is lost.
-void requireDistinctFiles(const std::vector<NamedPath>& outputs,
-                          const std::vector<NamedPath>& inputs);
+// Output-path checks (requireOutputName, NamedPath, sameFile, requireDistinctFiles) live in
+// io/atomic_file.hpp, shared with the Python bindings.
+using io::NamedPath;
+using io::requireDistinctFiles;
+using io::requireOutputName;
+using io::sameFile;
 
 /// The inputs of a scene file for requireDistinctFiles: the scene given to `option` and every
 /// file it names (io::sceneFiles: the scene's text is read, not the files).

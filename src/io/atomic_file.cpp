@@ -10,6 +10,7 @@
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 #include <system_error>
 #include <utility>
@@ -121,6 +122,65 @@ void writeFilesAtomically(const std::vector<std::pair<std::string, std::string>>
       for (std::size_t k = i + 1; k < files.size(); ++k) ::unlink(temporaries[k].c_str());
       throw;
     }
+  }
+}
+
+namespace {
+
+/// The longest file name (bytes) the folder of `path` takes: pathconf's, or POSIX's usual 255
+/// where the folder does not exist yet or does not say.
+std::size_t nameLimit(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path dir = fs::absolute(path, ec).parent_path();
+  while (!ec && !dir.empty() && !fs::exists(dir, ec) && dir != dir.parent_path())
+    dir = dir.parent_path();
+  const long limit = ec ? -1 : ::pathconf(dir.c_str(), _PC_NAME_MAX);
+  return limit > 0 ? static_cast<std::size_t>(limit) : 255;
+}
+
+}  // namespace
+
+void requireOutputName(const std::string& path, const std::string& what) {
+  namespace fs = std::filesystem;
+  const std::string name = fs::path(path).filename().string();
+  const std::size_t limit = nameLimit(path);
+  if (name.size() > limit)
+    throw Error(what + ": the file name '" + name.substr(0, 40) + "...' is " +
+                std::to_string(name.size()) + " bytes long, more than the " +
+                std::to_string(limit) + " a file name may have there (nothing was written)");
+  std::error_code ec;
+  if (fs::is_directory(path, ec))
+    throw Error(what + ": '" + path + "' is a directory (nothing was written)");
+}
+
+bool sameFile(const std::string& a, const std::string& b) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::exists(a, ec) && fs::exists(b, ec)) {
+    const bool same = fs::equivalent(a, b, ec);
+    return !ec && same;
+  }
+  const fs::path ca = fs::weakly_canonical(fs::absolute(a, ec), ec);
+  if (ec) return false;
+  const fs::path cb = fs::weakly_canonical(fs::absolute(b, ec), ec);
+  return !ec && ca == cb;
+}
+
+void requireDistinctFiles(const std::vector<NamedPath>& outputs,
+                          const std::vector<NamedPath>& inputs) {
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    const NamedPath& out = outputs[i];
+    if (out.path.empty()) continue;
+    requireOutputName(out.path, out.what);
+    for (const NamedPath& in : inputs)
+      if (!in.path.empty() && sameFile(out.path, in.path))
+        throw Error(out.what + ": '" + out.path + "' is also " + in.what + " ('" + in.path +
+                    "'): an output may not overwrite an input (nothing was written)");
+    for (std::size_t k = 0; k < i; ++k)
+      if (!outputs[k].path.empty() && sameFile(out.path, outputs[k].path))
+        throw Error(out.what + ": '" + out.path + "' is also " + outputs[k].what +
+                    ": two outputs may not share a file (nothing was written)");
   }
 }
 

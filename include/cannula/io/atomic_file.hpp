@@ -27,4 +27,25 @@ void writeFileAtomically(const std::string& path, const std::string& contents);
 /// before it replaced. Throws cannula::Error as writeFileAtomically.
 void writeFilesAtomically(const std::vector<std::pair<std::string, std::string>>& files);
 
+/// Throws cannula::Error naming `what` when the file name of `path` is longer than its folder
+/// takes (pathconf's NAME_MAX, 255 where unknown) or `path` is an existing directory: what an
+/// atomic write would find only after the work.
+void requireOutputName(const std::string& path, const std::string& what);
+
+/// A file a command reads or writes, and what names it to the user ("--out", "the scene's mesh").
+struct NamedPath {
+  std::string path;
+  std::string what;
+};
+
+/// Whether two paths name the same file: the same inode when both exist (links and "./"
+/// spellings included), else the same normalised absolute path. Never throws.
+bool sameFile(const std::string& a, const std::string& b);
+
+/// Throws cannula::Error ("--out: 'x' is also the scene's mesh: ...") when an output would
+/// overwrite an input or another output, or cannot be written under its name
+/// (requireOutputName); called before any work, so nothing is lost.
+void requireDistinctFiles(const std::vector<NamedPath>& outputs,
+                          const std::vector<NamedPath>& inputs);
+
 }  // namespace cannula::io

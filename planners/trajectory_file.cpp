@@ -158,6 +158,14 @@ struct Reader {
     r.validity.clearance = number(p, "clearance_m", f + ".clearance_m");
     r.validity.min_margin = number(p, "min_margin", f + ".min_margin");
     r.validity.max_capsule_length = number(p, "max_capsule_length_m", f + ".max_capsule_length_m");
+    // What validate checks against: refused here, by the file's key and in its units, rather
+    // than later under the option's name.
+    if (!(r.validity.clearance >= 0.0))
+      fail(f + ".clearance_m", "a non-negative length (m)", &p["clearance_m"]);
+    if (!(r.validity.min_margin >= 0.0 && r.validity.min_margin <= 1.0))
+      fail(f + ".min_margin", "a stability margin from 0 to 1", &p["min_margin"]);
+    if (!(r.validity.max_capsule_length > 0.0))
+      fail(f + ".max_capsule_length_m", "a positive length (m)", &p["max_capsule_length_m"]);
     const json& files = array(p, "files", f + ".files", 0, true);
     for (std::size_t i = 0; i < files.size(); ++i) {
       const std::string g = f + ".files[" + std::to_string(i) + "]";

@@ -255,6 +255,32 @@ TEST_F(CliPlan, ValidateChecksAgainstWhatTheFileWasMadeWith) {
                 "the file's own stability margin 0 is looser than plan's default 0.05", 0),
             0u)
       << lax.dump(1);
+  // A target tolerance widened to 10 m accepts a last waypoint anywhere: said too.
+  json wide = json::parse(readWholeFile(out));
+  wide["plan"]["target"]["tolerance_m"] = 10.0;
+  const json far = runJson(
+      {"validate", "--scene", kScene, "--trajectory", write("wide.json", wide.dump()).string()});
+  ASSERT_TRUE(far.contains("warnings")) << far.dump(1);
+  const std::string tolerance =
+      "the file's own target tolerance 10000 mm is looser than plan's default 1 mm";
+  EXPECT_TRUE(std::any_of(far["warnings"].begin(), far["warnings"].end(), [&](const json& w) {
+    return w.get<std::string>().rfind(tolerance, 0) == 0;
+  })) << far.dump(1);
+  // A negative clearance or margin, or a margin above 1, is refused by the reader, naming the
+  // file's key, not warned of first and refused under an option's name.
+  for (const auto& [key, value] :
+       std::vector<std::pair<std::string, double>>{{"clearance_m", -5.0},
+                                                   {"min_margin", -5.0},
+                                                   {"min_margin", 2.0},
+                                                   {"max_capsule_length_m", 0.0}}) {
+    json bad = json::parse(readWholeFile(out));
+    bad["plan"][key] = value;
+    const std::string file = write("bad_" + key + ".json", bad.dump()).string();
+    const auto r = run({"validate", "--scene", kScene, "--trajectory", file});
+    EXPECT_EQ(r.code, 2) << key << r.err;
+    EXPECT_NE(r.err.find(file + ": plan." + key + ": expected"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("looser"), std::string::npos) << r.err;
+  }
 }
 
 TEST_F(CliPlan, AnIterationBudgetThatRunsOutIsNamedAsSuch) {

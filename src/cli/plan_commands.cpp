@@ -327,8 +327,9 @@ int runValidate(const ValidateArgs& a) {
     const auto note = [&](const std::string& what, const std::string& value,
                           const std::string& bound, const char* option) {
       loose.push_back("the file's own " + what + " " + value + " is looser than plan's default " +
-                      bound + ", and is what it is checked against (" + option +
-                      " checks against another)");
+                      bound + ", and is what it is checked against" +
+                      (option ? std::string(" (") + option + " checks against another)"
+                              : std::string(" (no option replaces the recorded target)")));
     };
     const auto mm = [&](double metres) { return fmt(scale.fromMetres(metres)) + " " + scale.unit; };
     const auto deg = [&](double radians) { return fmt(toDegrees(radians)) + " deg"; };
@@ -337,6 +338,16 @@ int runValidate(const ValidateArgs& a) {
     if (a.min_margin.empty() && validity.min_margin < plan_validity.min_margin)
       note("stability margin", fmt(validity.min_margin), fmt(plan_validity.min_margin),
            "--min-margin");
+    // The target the last waypoint must reach: its tolerances against plan's defaults.
+    if (t.record) {
+      const planning::TipTarget plan_target;
+      const planning::TipTarget& target = t.record->target;
+      if (target.tolerance > plan_target.tolerance)
+        note("target tolerance", mm(target.tolerance), mm(plan_target.tolerance), nullptr);
+      if (target.direction && target.angular_tolerance > plan_target.angular_tolerance)
+        note("angular tolerance", deg(target.angular_tolerance), deg(plan_target.angular_tolerance),
+             nullptr);
+    }
     struct Limit {
       bool given;
       double file, plan;

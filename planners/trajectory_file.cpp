@@ -240,6 +240,7 @@ std::string trajectoryJson(const Trajectory& t) {
                   {"waypoints", t.waypoints.size()},
                   {"vertices", vertices},
                   {"planner", t.planner}};
+  if (t.backbone_spacing > 0.0) j["backbone_spacing_m"] = t.backbone_spacing;
   json points = json::array();
   for (const Waypoint& w : t.waypoints) {
     const Eigen::Quaterniond r(w.tip.rotation());
@@ -348,6 +349,11 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
     } catch (const Error& e) {
       throw Error(source + ": " + e.what());
     }
+  }
+  if (j.contains("backbone_spacing_m")) {
+    t.backbone_spacing = r.number(j, "backbone_spacing_m", "backbone_spacing_m");
+    if (!(t.backbone_spacing > 0.0))
+      r.fail("backbone_spacing_m", "a positive length (m)", &j["backbone_spacing_m"]);
   }
   const json& points = r.array(j, "waypoints", "waypoints", 0, true);
   if (points.empty()) r.fail("waypoints", "at least one waypoint", &points);

@@ -253,6 +253,7 @@ Trajectory timeParametrize(const RobotModel& model, const PathCheck& check,
   }
 
   if (options.backbone_spacing > 0.0) {
+    out.backbone_spacing = options.backbone_spacing;
     const Eigen::Isometry3d& world_from_base = *options.world_from_base;
     kinematics::KinematicsData data(model);
     for (std::size_t i = 0; i < out.waypoints.size(); ++i) {

@@ -124,6 +124,16 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
         !std::isfinite(w.time)) {
       return refuse(TrajectoryStatus::Malformed, kk, "expected finite values");
     }
+    // Backbone points are checked against their sampling (step 5): without it they cannot be.
+    if (t.backbone_spacing > 0.0 ? w.backbone.empty() : !w.backbone.empty()) {
+      return refuse(TrajectoryStatus::Malformed, kk,
+                    t.backbone_spacing > 0.0
+                        ? "backbone_m: expected the backbone points sampled at "
+                          "backbone_spacing_m, got none"
+                        : "backbone_m: points without backbone_spacing_m cannot be checked "
+                          "against the recomputed backbone (a file written before the spacing "
+                          "was recorded: plan it again with the backbone asked for)");
+    }
     if (k == 0 ? w.time != 0.0 : !(w.time > t.waypoints[k - 1].time)) {
       return refuse(TrajectoryStatus::Malformed, kk,
                     "time: expected " + std::string(k == 0 ? "0" : "a time after the previous") +
@@ -242,6 +252,41 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
       m << "recorded stability margin " << w.stability_margin << " differs from the recomputed "
         << s.stability_margin;
       return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k), m.str());
+    }
+    if (t.backbone_spacing > 0.0) {
+      // The backbone sampled again as the trajectory's writer sampled it (timeParametrize):
+      // the recomputed equilibrium, at the recorded spacing, in the scene's world frame.
+      kinematics::KinematicsData data(model);
+      data.psi = s.psi;
+      data.has_solution = true;
+      const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, w.q);
+      if (fk.status != kinematics::FkStatus::Ok) {
+        return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
+                      "the backbone cannot be recomputed: " + fk.message);
+      }
+      std::vector<kinematics::BackbonePoint> points;
+      try {
+        points = kinematics::sampleBackbone(model, data, t.backbone_spacing);
+      } catch (const Error& e) {
+        return refuse(TrajectoryStatus::Malformed, static_cast<int>(k),
+                      std::string("backbone_spacing_m: ") + e.what());
+      }
+      if (points.size() != w.backbone.size()) {
+        return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
+                      "recorded backbone has " + std::to_string(w.backbone.size()) +
+                          " points, the recomputed one sampled at the recorded spacing " +
+                          std::to_string(points.size()));
+      }
+      for (std::size_t b = 0; b < points.size(); ++b) {
+        const double d =
+            (w.backbone[b] - scene.worldFromBase() * points[b].frame.translation()).norm();
+        if (!(d <= tol.tip_position)) {
+          return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
+                        "recorded backbone point " + std::to_string(b) +
+                            " differs from the recomputed one by " + length(d) + " " +
+                            units.length);
+        }
+      }
     }
   }
 

@@ -347,6 +347,7 @@ void expectEqual(const Trajectory& a, const Trajectory& b) {
   EXPECT_EQ(a.duration, b.duration);
   EXPECT_EQ(a.min_clearance, b.min_clearance);
   EXPECT_EQ(a.min_margin, b.min_margin);
+  EXPECT_EQ(a.backbone_spacing, b.backbone_spacing);
   ASSERT_EQ(a.waypoints.size(), b.waypoints.size());
   for (std::size_t k = 0; k < a.waypoints.size(); ++k) {
     const Waypoint &x = a.waypoints[k], &y = b.waypoints[k];
@@ -645,6 +646,48 @@ TEST(TrajectoryValidate, WaypointMovedIntoTheWallIsRefused) {
   const TrajectoryCheck c = validateTrajectory(f.scene, t, ValidityOptions{}, loose());
   EXPECT_EQ(c.status, TrajectoryStatus::InvalidMotion) << c.message;
   EXPECT_EQ(c.waypoint, k);
+}
+
+TEST(TrajectoryValidate, RecordedBackbonePointsAreCheckedAgainstTheRecomputedBackbone) {
+  const Fixture& f = Fixture::get();
+  ASSERT_TRUE(f.check.valid());
+  ASSERT_EQ(f.trajectory.backbone_spacing, 0.002);
+  // The waypoint with the longest backbone.
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < f.trajectory.waypoints.size(); ++i)
+    if (f.trajectory.waypoints[i].backbone.size() > f.trajectory.waypoints[k].backbone.size())
+      k = i;
+  // The fixture's own points pass (AValidTrajectoryRevalidatesAfterARoundTrip); one moved by
+  // 10 um, far inside the lumen, does not.
+  Trajectory t = f.trajectory;
+  ASSERT_GT(t.waypoints[k].backbone.size(), 6u);
+  t.waypoints[k].backbone[5].x() += 1e-5;
+  TrajectoryCheck c = validateTrajectory(f.scene, t, ValidityOptions{}, loose());
+  EXPECT_EQ(c.status, TrajectoryStatus::StateMismatch) << c.message;
+  EXPECT_EQ(c.waypoint, static_cast<int>(k));
+  EXPECT_NE(c.message.find("backbone point 5"), std::string::npos) << c.message;
+  // Points dropped (the base and the tip kept, each on the backbone): the count differs.
+  t = f.trajectory;
+  std::vector<Eigen::Vector3d>& b = t.waypoints[k].backbone;
+  b = {b.front(), b[b.size() / 2], b.back()};
+  c = validateTrajectory(f.scene, t, ValidityOptions{}, loose());
+  EXPECT_EQ(c.status, TrajectoryStatus::StateMismatch) << c.message;
+  EXPECT_NE(c.message.find("has 3 points"), std::string::npos) << c.message;
+  // A waypoint without points, and points without their spacing: malformed.
+  t = f.trajectory;
+  t.waypoints[k].backbone.clear();
+  EXPECT_EQ(validateTrajectory(f.scene, t, ValidityOptions{}, loose()).status,
+            TrajectoryStatus::Malformed);
+  t = f.trajectory;
+  t.backbone_spacing = 0.0;
+  c = validateTrajectory(f.scene, t, ValidityOptions{}, loose());
+  EXPECT_EQ(c.status, TrajectoryStatus::Malformed) << c.message;
+  EXPECT_NE(c.message.find("without backbone_spacing_m"), std::string::npos) << c.message;
+  // A coarser spacing than the points were sampled at: the count differs.
+  t = f.trajectory;
+  t.backbone_spacing = 0.004;
+  EXPECT_EQ(validateTrajectory(f.scene, t, ValidityOptions{}, loose()).status,
+            TrajectoryStatus::StateMismatch);
 }
 
 TEST(TrajectoryValidate, ChangedRotationMakesPsiMismatch) {

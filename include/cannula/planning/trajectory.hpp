@@ -137,6 +137,9 @@ struct Trajectory {
   double duration = 0.0;       ///< s, the last waypoint's time
   double min_clearance = 0.0;  ///< m, over the waypoints (+infinity without obstacles)
   double min_margin = 1.0;     ///< over the waypoints
+  /// m: the largest spacing of each waypoint's backbone points (TrajectoryOptions::
+  /// backbone_spacing, kinematics::sampleBackbone); 0 when the waypoints carry none.
+  double backbone_spacing = 0.0;
   std::vector<Waypoint> waypoints;
   /// The query it solves; nullopt in files written without one. validateTrajectory checks that
   /// the last waypoint reaches record->target.
@@ -202,6 +205,8 @@ Trajectory timeParametrize(const kinematics::RobotModel& model, const PathCheck&
 ///                     "psi_rad": [..], "tip": {"position_m": [x, y, z],
 ///                     "quaternion_wxyz": [w, x, y, z]}, "clearance_m": .., "stability_margin": ..,
 ///                     "backbone_m": [[x, y, z], ...]   (only when the trajectory has them)}],
+///      "backbone_spacing_m": ..   (only with backbone points: their sampling, which
+///                                  validation repeats),
 ///      "plan": {"target": {"position_m": [x, y, z], "tolerance_m": .., "direction": [..] | null,
 ///                          "angular_tolerance_rad": .. | null},
 ///               "seed": 1, "planner": "deploy", "time_s": .., "simplify": true,
@@ -305,7 +310,11 @@ struct TrajectoryTolerances {
 ///    start fails);
 /// 5. each recorded psi, tip pose, clearance and stability margin equal to the recomputed
 ///    state's to the tolerances (StateMismatch; an infinite clearance, without obstacles,
-///    equals only an infinite one), so a controller may trust the per-waypoint figures;
+///    equals only an infinite one), and, with backbone points (backbone_spacing > 0), every
+///    waypoint's points equal, in number and each to tolerances.tip_position, to the backbone
+///    sampled again at that spacing from the recomputed state (a waypoint without them, or
+///    points without a spacing, is Malformed), so a controller may trust the per-waypoint
+///    figures;
 /// 6. with a record (Trajectory::record), the recomputed tip of the last waypoint within the
 ///    recorded target's tolerance of its position (+ tolerances.tip_position) and, with a
 ///    recorded direction, within its angular tolerance (+ tolerances.tip_angle) of it

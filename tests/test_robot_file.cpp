@@ -504,6 +504,12 @@ std::vector<Refusal> refusals() {
        "tubes[0].inner_diameter", "got no value"},
       {"NumberWithTrailingText", edited("outer_diameter: 2.39", "outer_diameter: 2.39mm"),
        "tubes[0].outer_diameter", "expected a number, got '2.39mm'"},
+      // A long text is quoted by its start (a CSV file given as a robot file was quoted whole).
+      {"LongTextForNumber",
+       edited("outer_diameter: 2.39", "outer_diameter: " + std::string(500, 'x')),
+       "tubes[0].outer_diameter",
+       "expected a number, got 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx...' (a text of 500 "
+       "characters)"},
       {"BooleanForNumber", edited("poisson_ratio: 0.35", "poisson_ratio: true"),
        "tubes[0].poisson_ratio", "expected a number"},
       {"ScalarForTubes", "name: r\nlength_unit: mm\ntorsion: rigid\ntubes: 3\n", "tubes",

@@ -5,6 +5,7 @@
 
 #include <yaml-cpp/eventhandler.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <sstream>
@@ -58,12 +59,20 @@ std::string listKeys(std::initializer_list<const char*> keys) {
 
 }  // namespace
 
+std::string quotedExcerpt(const std::string& text) {
+  constexpr std::size_t kShown = 40;
+  const std::size_t line_end = text.find('\n');
+  if (text.size() <= 2 * kShown && line_end == std::string::npos) return "'" + text + "'";
+  return "'" + text.substr(0, std::min(kShown, line_end)) + "...' (a text of " +
+         std::to_string(text.size()) + " characters)";
+}
+
 std::string describe(const YAML::Node& node) {
   switch (node.Type()) {
     case YAML::NodeType::Null:
       return "no value";
     case YAML::NodeType::Scalar:
-      return "'" + node.Scalar() + "'";
+      return quotedExcerpt(node.Scalar());
     case YAML::NodeType::Sequence:
       return "a sequence";
     case YAML::NodeType::Map:
@@ -162,7 +171,7 @@ Number StrictYaml::readNumber(const YAML::Node& node, const std::string& path) c
   if (!node.IsScalar()) fail(path, "expected a number, got " + describe(node));
   const std::string& tag = node.Tag();
   if (tag == "!") {
-    fail(path, "expected a number, got the quoted string '" + node.Scalar() + "'");
+    fail(path, "expected a number, got the quoted string " + quotedExcerpt(node.Scalar()));
   }
   if (tag != "?" && tag != "tag:yaml.org,2002:float" && tag != "tag:yaml.org,2002:int") {
     fail(path, "expected a number, got a value tagged " + tag);
@@ -178,7 +187,7 @@ Number StrictYaml::readNumber(const YAML::Node& node, const std::string& path) c
   if (ec == std::errc::result_out_of_range) {
     fail(path, "expected a finite number within the range of a double, got " + n.text);
   }
-  if (ec != std::errc()) fail(path, "expected a number, got '" + n.text + "'");
+  if (ec != std::errc()) fail(path, "expected a number, got " + quotedExcerpt(n.text));
   if (!std::isfinite(n.value)) fail(path, "expected a finite number, got " + n.text);
   return n;
 }
@@ -192,11 +201,11 @@ Number StrictYaml::readPositive(const YAML::Node& node, const std::string& path)
 bool StrictYaml::readBool(const YAML::Node& node, const std::string& path) const {
   if (!node.IsScalar()) fail(path, "expected true or false, got " + describe(node));
   if (node.Tag() == "!") {
-    fail(path, "expected true or false, got the quoted string '" + node.Scalar() + "'");
+    fail(path, "expected true or false, got the quoted string " + quotedExcerpt(node.Scalar()));
   }
   const std::string& flag = node.Scalar();
   if (flag != "true" && flag != "false") {
-    fail(path, "expected true or false, got '" + flag + "'");
+    fail(path, "expected true or false, got " + quotedExcerpt(flag));
   }
   return flag == "true";
 }

@@ -126,6 +126,11 @@ TEST(IkTargets, RowsAreTargetsOrErrorsAndTheHeaderIsChecked) {
               io::readIkTargets(empty, io::LengthUnit::of("mm", "ctx"), "--t");
             }).find("--t: " + empty + ": no header line"),
             std::string::npos);
+  // A header and no row: refused (it read as "0 of 0 rows converged", a success).
+  const std::string header_only = writeTemp("header_only.csv", "x,y,z\n# nothing yet\n");
+  EXPECT_EQ(
+      errorOf([&] { io::readIkTargets(header_only, io::LengthUnit::of("mm", "ctx")); }),
+      "--targets: " + header_only + ": no target rows after the header (expected at least one)");
   EXPECT_FALSE(io::normalisedDirection(Eigen::Vector3d::Zero()).has_value());
   EXPECT_EQ(*io::normalisedDirection(Eigen::Vector3d(0, 1e300, 0)), Eigen::Vector3d(0, 1, 0));
 }

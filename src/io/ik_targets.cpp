@@ -106,6 +106,10 @@ std::vector<IkTargetRow> readIkTargets(const std::string& path, const LengthUnit
     throw Error(option + ": " + path +
                 ": no header line (expected 'x,y,z' or 'x,y,z,dx,dy,dz' before the rows)");
   }
+  if (rows.empty()) {
+    // A header alone would report "0 of 0 rows converged" and succeed: nothing was asked.
+    throw Error(option + ": " + path + ": no target rows after the header (expected at least one)");
+  }
   return rows;
 }
 

@@ -26,7 +26,8 @@ struct IkTargetRow {
 /// The rows of the target file `path`, in file order; positions are converted from `unit` to
 /// metres (decimal shift, LengthUnit::toMetres). `option` (e.g. "--targets") starts the
 /// messages of the file-level errors, which throw cannula::Error naming the file: the file
-/// cannot be read, has no header line, or its header is not `x,y,z` or `x,y,z,dx,dy,dz`. A
+/// cannot be read, has no header line, its header is not `x,y,z` or `x,y,z,dx,dy,dz`, or no row
+/// follows it. A
 /// malformed data row (wrong column count, a cell that is not a finite number, a zero direction)
 /// is returned as a row with an error, not thrown. Thread-safe.
 std::vector<IkTargetRow> readIkTargets(const std::string& path, const LengthUnit& unit,

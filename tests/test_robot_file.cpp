@@ -593,6 +593,16 @@ std::vector<Refusal> refusals() {
        "tubes[0].transmission_length",
        "expected at least the straight sections before the tube's first curve (93.5 mm) under "
        "the Cosserat model (the transmission ends where the curve begins), got 50"},
+      // The Cosserat settings' upper bounds (RobotModel's), by the file's keys and in its unit.
+      {"CosseratStepsPerRadianAboveTheBound",
+       edited("torsion: transmission", "torsion: cosserat\ncosserat: {steps_per_radian: 1e9}"),
+       "cosserat.steps_per_radian", "expected 1 to 10000, got 1e9"},
+      // The longest tube is the wire, 218.5 + 85 = 303.5 mm.
+      {"CosseratMaxStepBelowTheBound",
+       edited("torsion: transmission", "torsion: cosserat\ncosserat: {max_step: 1e-4}"),
+       "cosserat.max_step",
+       "expected at least 0.003035 mm (100000 steps over the longest tube, 303.5 mm), got 1e-4 "
+       "mm"},
       {"DuplicateTubeName", edited("  - name: wire", "  - name: tube"), "tubes[1].name",
        "duplicate tube name 'tube'"},
       {"TooManyTubes", manyTubes(cannula::kinematics::kMaxTubes + 1), "tubes", "at most 8 tubes"},

@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <optional>
 #include <string>
 #include <utility>
@@ -61,6 +62,7 @@ class Parser : public detail::StrictYaml {
       fail("torsion",
            "unknown torsion model '" + torsion + "' (expected transmission, rigid or cosserat)");
     }
+    std::optional<Number> max_step;  // in the file's unit, for the bound checked below
     if (const std::optional<YAML::Node> c = top.find("cosserat")) {
       if (spec.torsion != TorsionModel::Cosserat)
         fail("cosserat", "settings of the Cosserat model given with torsion: " + torsion +
@@ -69,12 +71,15 @@ class Parser : public detail::StrictYaml {
       const Fields cf(*this, *c, "cosserat", {"steps_per_radian", "max_step"});
       if (const std::optional<YAML::Node> n = cf.find("steps_per_radian")) {
         const Number v = readNumber(*n, cf.path("steps_per_radian"));
-        if (!(v.value >= 1.0))
-          fail(cf.path("steps_per_radian"), "expected at least 1, got " + v.text);
+        if (!(v.value >= 1.0 && v.value <= kinematics::kMaxStepsPerRadian))
+          fail(cf.path("steps_per_radian"),
+               "expected 1 to " + formatValue(kinematics::kMaxStepsPerRadian) + ", got " + v.text);
         spec.cosserat.steps_per_radian = v.value;
       }
-      if (const std::optional<YAML::Node> n = cf.find("max_step"))
-        spec.cosserat.max_step = toMetres(readPositive(*n, cf.path("max_step")));
+      if (const std::optional<YAML::Node> n = cf.find("max_step")) {
+        max_step = readPositive(*n, cf.path("max_step"));
+        spec.cosserat.max_step = toMetres(*max_step);
+      }
     }
 
     const YAML::Node tubes = top.require("tubes");
@@ -86,6 +91,21 @@ class Parser : public detail::StrictYaml {
     std::vector<Limits> limits;
     for (std::size_t i = 0; i < tubes.size(); ++i) {
       spec.tubes.push_back(parseTube(tubes[i], indexed("tubes", i), spec, limits));
+    }
+    if (max_step) {
+      // RobotModel's bound (at most kMaxCosseratSteps steps over the longest tube), said here in
+      // the file's unit and by its key.
+      double longest = 0.0, longest_m = 0.0;
+      for (const Limits& l : limits) {
+        longest = std::max(longest, l.length);
+        longest_m = std::max(longest_m, l.length_m);
+      }
+      if (spec.cosserat.max_step < longest_m / kinematics::kMaxCosseratSteps)
+        fail("cosserat.max_step",
+             "expected at least " + formatValue(longest / kinematics::kMaxCosseratSteps) + " " +
+                 unit_.name + " (" + formatValue(kinematics::kMaxCosseratSteps) +
+                 " steps over the longest tube, " + formatValue(longest) + " " + unit_.name +
+                 "), got " + max_step->text + " " + unit_.name);
     }
     return spec;
   }

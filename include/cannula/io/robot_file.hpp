@@ -33,8 +33,9 @@
 /// section is curved) and rotation_limits_deg ([min, max], finite, min <= 0 <= max: every state is
 /// turned from the untwisted rest; omit for unbounded).
 /// Optional at the top level with `torsion: cosserat` only: cosserat, a map of the integrator
-/// settings (kinematics::CosseratSettings): steps_per_radian (>= 1, default 15) and max_step
-/// (> 0, length_unit, default 10 mm). Under the Cosserat model a transmission may not be shorter
+/// settings (kinematics::CosseratSettings): steps_per_radian (1 to kMaxStepsPerRadian, default
+/// 15) and max_step (length_unit, default 10 mm; at least the longest tube / kMaxCosseratSteps,
+/// refused below it in the file's unit). Under the Cosserat model a transmission may not be shorter
 /// than the straight sections before the tube's first curve.
 /// tolerances (a map; every entry optional, default 0 = exactly known): outer_diameter,
 /// inner_diameter, transmission_length (length_unit), youngs_modulus (Pa), poisson_ratio or

@@ -91,7 +91,8 @@ del _name
 
 def airway_scene(robot_path, mesh_path, mesh_unit="mm"):
     """The scene `cannula tasks` plans a task file in: the robot file `robot_path` at the world
-    origin in a lumen made of the mesh `mesh_path` (in `mesh_unit`, "mm" or "m"). Each task's
+    origin in a lumen made of the mesh `mesh_path` (in `mesh_unit`: m, cm, mm, um or in; the
+    scene's length unit too). Each task's
     base pose is applied with run_tasks (or Scene.with_base)."""
     robot = _os.path.abspath(robot_path)
     mesh = _os.path.abspath(mesh_path)

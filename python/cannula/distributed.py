@@ -178,8 +178,8 @@ def plan_tasks(tasks_path, robot_path, mesh_path=None, *, mesh_unit="mm", time=N
     """Plans every task of a task file on a Dask cluster, as `cannula tasks` does on one machine.
 
     tasks_path, robot_path, mesh_path: files every worker can read at these paths (mesh_path
-    defaults to the task file's `mesh`; mesh_unit "mm" or "m"). time (s per task; default 5, or
-    with iterations a safety net of 3600, as `cannula tasks`), seed, planner, tolerance (m),
+    defaults to the task file's `mesh`; mesh_unit m, cm, mm, um or in). time (s per task;
+    default 5, or with iterations a safety net of 3600, as `cannula tasks`), seed, planner, tolerance (m),
     clearance (m), min_margin, iterations (> 0: the deterministic mode, each task bounded by
     planner iterations, not seconds) and goal_attempts: as run_tasks. client: a dask.distributed.Client to
     use; else scheduler: a scheduler address ("tcp://host:8786"); else a LocalCluster of
@@ -328,8 +328,9 @@ def main(argv=None):
         p = sub.add_parser(name)
         p.add_argument("tasks", help="task file (JSON, the `cannula tasks` format)")
         p.add_argument("--mesh", help="airway mesh (default: the task file's)")
-        p.add_argument("--mesh-unit", default="mm", choices=["mm", "m"],
-                       help="length unit of the mesh file (default mm)")
+        p.add_argument("--mesh-unit", default="mm", choices=["m", "cm", "mm", "um", "in"],
+                       help="length unit of the mesh file: m, cm, mm, um or in (as `cannula "
+                            "tasks --mesh-unit`; default mm)")
         p.add_argument("--seed", type=_seed, default=1, help="random seed (>= 0; default 1)")
         p.add_argument("--scheduler", help="scheduler address (default: a LocalCluster)")
         p.add_argument("--workers", type=int, default=2,
@@ -338,8 +339,9 @@ def main(argv=None):
         if name == "plan":
             p.add_argument("--robot", required=True, help="robot file (YAML)")
             p.add_argument("--out-dir", required=True,
-                           help="folder for one scene and trajectory per solved task and the "
-                                "summaries (as `cannula tasks --out-dir`)")
+                           help="folder for one trajectory per solved task and the summaries "
+                                "(as `cannula tasks --out-dir`, without its per-task scene "
+                                "files)")
             p.add_argument("--time", type=float, default=None,
                            help="s per task (default 5; with --iterations a safety net, 3600)")
             p.add_argument("--planner", default="deploy",

@@ -348,14 +348,15 @@ py::dict forwardKinematicsBatch(
   const int n = robot->tubeCount();
   if (t.ndim() != 2 || r.ndim() != 2 || t.shape(1) != n || r.shape(1) != n ||
       t.shape(0) != r.shape(0)) {
+    // The shapes as numpy writes them: "(2, 3) and (3, 3)".
+    const auto shape = [](const py::array& a) {
+      std::string text = "(";
+      for (py::ssize_t d = 0; d < a.ndim(); ++d)
+        text += (d ? ", " : "") + std::to_string(a.shape(d));
+      return text + (a.ndim() == 1 ? ",)" : ")");
+    };
     throw Error("translations, rotations: expected two (N, " + std::to_string(n) +
-                ") arrays with the same N, got shapes of " + std::to_string(t.ndim()) + " and " +
-                std::to_string(r.ndim()) + " dimensions" +
-                (t.ndim() == 2 && r.ndim() == 2
-                     ? " (" + std::to_string(t.shape(0)) + "x" + std::to_string(t.shape(1)) +
-                           " and " + std::to_string(r.shape(0)) + "x" + std::to_string(r.shape(1)) +
-                           ")"
-                     : std::string()));
+                ") arrays with the same N, got shapes " + shape(t) + " and " + shape(r));
   }
   const py::ssize_t N = t.shape(0);
   py::array_t<double> tips({N, py::ssize_t(3)});
@@ -900,6 +901,16 @@ cp::ValidityOptions validity(double clearance, double min_margin) {
   return v;
 }
 
+/// The deterministic mode's counts by their Python names (the library's checks name the request
+/// fields max_iterations and goal_attempts).
+void requireIterations(int iterations, int goal_attempts) {
+  if (iterations < 0)
+    throw Error("iterations: expected 0 (timed) or a positive count, got " +
+                std::to_string(iterations));
+  if (goal_attempts < 1)
+    throw Error("goal_attempts: expected at least 1, got " + std::to_string(goal_attempts));
+}
+
 /// The wall-clock budget of a plan from Python (s): `time` when given; else, in the
 /// deterministic mode (iterations > 0), the command line's safety net of an hour, so that the
 /// iterations and not the clock end the query; else `timed` (the call's usual default).
@@ -913,6 +924,7 @@ double planBudget(const std::optional<double>& time, int iterations, double time
 cp::TaskRunOptions taskRunOptions(const std::optional<double>& time, std::uint64_t seed, int jobs,
                                   const std::string& planner, double tolerance, double clearance,
                                   double min_margin, int iterations, int goal_attempts) {
+  requireIterations(iterations, goal_attempts);
   cp::TaskRunOptions o;
   o.request_template.time = planBudget(time, iterations, 5.0);
   o.request_template.max_iterations = iterations;
@@ -1288,7 +1300,10 @@ direction_tolerance=1e-4 rad, min_margin=0). direction_tolerance (rad, in (0, pi
 the tip tangent may be off a solve's direction: within it the position is brought to the
 tolerance (as `cannula ik --direction-tolerance-deg`). A restart budget (max_restarts) instead of the
 wall-clock budget makes the result independent of the machine's speed: pass
-time_budget=float('inf').)doc")
+time_budget=float('inf'). The at most max_restarts + 1 starts are taken nearest first: the seed
+and the 8 start-table entries whose tips lie nearest the target, by that distance, then random
+ones (so with max_restarts < 8 the seed is tried only when it ranks among them); a result's
+`restarts` counts the starts other than the seed.)doc")
       .def(py::init([](const RobotPtr& robot, double tolerance, double time_budget,
                        std::uint64_t seed, int max_restarts, double direction_tolerance,
                        double min_margin) {
@@ -1704,6 +1719,7 @@ but the tips' orientations, which the document holds as quaternions (within 1e-1
          const std::optional<Eigen::VectorXd>& start_rotation, double clearance, double min_margin,
          bool simplify, int iterations, int goal_attempts) {
         const ck::RobotModel& model = scene->robot();
+        requireIterations(iterations, goal_attempts);
         cp::PlanRequest r;
         r.max_iterations = iterations;
         r.goal_attempts = goal_attempts;

@@ -199,8 +199,11 @@ def test_errors_carry_the_cpp_message(three_tube, tmp_path):
         three_tube.forward_kinematics([-0.1, float("nan"), -0.02], [0.0, 0.0, 0.0])
     with pytest.raises(ValueError):  # cannula.Error is a ValueError
         three_tube.tip_jacobian([-0.1, -0.05, -0.02], [0.0, 0.0, 0.0], frame="world")
-    with pytest.raises(cannula.Error, match="translations, rotations"):
+    with pytest.raises(cannula.Error, match=r"translations, rotations.*got shapes \(4, 3\) and "
+                                            r"\(5, 3\)$"):
         three_tube.forward_kinematics_batch(np.zeros((4, 3)), np.zeros((5, 3)))
+    with pytest.raises(cannula.Error, match=r"got shapes \(3,\) and \(2, 3\)$"):
+        three_tube.forward_kinematics_batch(np.zeros(3), np.zeros((2, 3)))
 
 
 def test_batch_calls_from_several_threads_equal_the_serial_ones(three_tube):

@@ -219,6 +219,11 @@ def test_unsolved_queries_say_why_as_the_cli_does(bronchial_scene, cli, tmp_path
         cannula.plan(bronchial_scene, target=TARGET, planner="no_such_planner")
     with pytest.raises(cannula.Error, match="target"):
         cannula.plan(bronchial_scene, target=[0.0, 0.0])
+    # Counts named by the arguments' Python names, not the C++ request's fields.
+    with pytest.raises(cannula.Error, match="^iterations: expected 0 .timed. or a positive"):
+        cannula.plan(bronchial_scene, target=TARGET, iterations=-5)
+    with pytest.raises(cannula.Error, match="^goal_attempts: expected at least 1, got 0"):
+        cannula.plan(bronchial_scene, target=TARGET, iterations=10, goal_attempts=0)
 
 
 def test_run_tasks_equals_the_cli_task_runner(cli, tmp_path):

@@ -368,11 +368,12 @@ void registerIk(CLI::App& app, Action& action) {
                                        "seed of the start table and random restarts (default 1)");
   args->max_restarts_opt = sub->add_option(
       "--max-restarts", args->max_restarts,
-      "deterministic mode: at most this many restarts per target after the first start, so at "
-      "most N + 1 starts (the seed, the nearest start-table entries, then random ones; JSON "
-      "restarts counts the starts made), and no wall-clock budget (unless --time-budget-ms is "
-      "given too), so a run gives the same answer on any machine (default: 1000 restarts "
-      "within the time budget)");
+      "deterministic mode: at most N + 1 starts per target, taken nearest first (the seed and "
+      "the 8 start-table entries whose tips lie nearest the target, by that distance, then "
+      "random ones; so with N < 8 the seed is tried only when it ranks among the first N + 1; "
+      "JSON restarts counts the starts other than the seed), and no wall-clock budget (unless "
+      "--time-budget-ms is given too), so a run gives the same answer on any machine (default: "
+      "1000 restarts within the time budget)");
   sub->add_flag("--json", args->json,
                 "print JSON on stdout instead of text (--targets: one object per line)");
   sub->callback([args, &action] { action = [args] { return runIk(*args); }; });

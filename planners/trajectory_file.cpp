@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -53,6 +54,20 @@ struct Reader {
       what = std::string(got->type_name()) + " " + what;
     }
     throw Error(source + ": " + field + ": expected " + expected + ", got " + what);
+  }
+  /// Refuses a key of `object` (the object at `field`, "" for the document) that is not one of
+  /// `keys`, as the robot and scene readers refuse unknown keys: a misspelt key is an error, not
+  /// ignored.
+  void known(const json& object, const std::string& field,
+             std::initializer_list<const char*> keys) const {
+    for (auto it = object.begin(); it != object.end(); ++it) {
+      if (std::any_of(keys.begin(), keys.end(), [&](const char* k) { return it.key() == k; }))
+        continue;
+      std::string list;
+      for (const char* k : keys) list += (list.empty() ? "" : ", ") + std::string(k);
+      throw Error(source + ": " + (field.empty() ? "" : field + ".") + it.key() +
+                  ": unknown key (expected one of: " + list + ")");
+    }
   }
   const json& member(const json& object, const std::string& key, const std::string& field) const {
     const auto it = object.find(key);
@@ -129,8 +144,14 @@ struct Reader {
     const std::string f = "plan";
     if (!p.is_object()) fail(f, "an object", &p);
     PlanRecord r;
+    known(
+        p, f,
+        {"target", "seed", "planner", "time_s", "simplify", "max_iterations", "goal_attempts",
+         "clearance_m", "min_margin", "max_capsule_length_m", "files", "software", "command_line"});
     const json& target = member(p, "target", f + ".target");
     if (!target.is_object()) fail(f + ".target", "an object", &target);
+    known(target, f + ".target",
+          {"position_m", "tolerance_m", "direction", "angular_tolerance_rad"});
     r.target.position =
         point(member(target, "position_m", f + ".target.position_m"), f + ".target.position_m");
     r.target.tolerance = number(target, "tolerance_m", f + ".target.tolerance_m");
@@ -170,6 +191,7 @@ struct Reader {
     for (std::size_t i = 0; i < files.size(); ++i) {
       const std::string g = f + ".files[" + std::to_string(i) + "]";
       if (!files[i].is_object()) fail(g, "an object", &files[i]);
+      known(files[i], g, {"role", "path", "sha256"});
       io::FileDigest d{text(files[i], "role", g + ".role"), text(files[i], "path", g + ".path"),
                        text(files[i], "sha256", g + ".sha256")};
       const bool hex = d.sha256.size() == 64 &&
@@ -305,6 +327,9 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
     throw Error(source + ": expected a JSON document, got " + io::jsonErrorReason(e.what()));
   }
   if (!j.is_object()) r.fail("the document", "a JSON object", &j);
+  r.known(j, "",
+          {"format", "version", "robot", "scene", "length_unit", "planner", "units", "joint_names",
+           "limits", "summary", "backbone_spacing_m", "waypoints", "plan"});
   if (r.text(j, "format", "format") != kFormat) {
     r.fail("format", std::string("\"") + kFormat + "\"", &j["format"]);
   }
@@ -336,6 +361,9 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
   {
     const json& l = r.member(j, "limits", "limits");
     if (!l.is_object()) r.fail("limits", "an object", &l);
+    r.known(l, "limits",
+            {"translation_speed_m_per_s", "translation_acceleration_m_per_s2",
+             "rotation_speed_rad_per_s", "rotation_acceleration_rad_per_s2"});
     t.limits.translation_speed =
         r.number(l, "translation_speed_m_per_s", "limits.translation_speed_m_per_s");
     t.limits.translation_acceleration = r.number(l, "translation_acceleration_m_per_s2",
@@ -361,6 +389,9 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
     const std::string f = "waypoints[" + std::to_string(k) + "]";
     const json& p = points[k];
     if (!p.is_object()) r.fail(f, "an object", &p);
+    r.known(p, f,
+            {"time_s", "vertex", "translation_m", "rotation_rad", "psi_rad", "tip", "clearance_m",
+             "stability_margin", "backbone_m"});
     Waypoint w;
     w.time = r.number(p, "time_s", f + ".time_s");
     if (k == 0 && w.time != 0.0) r.fail(f + ".time_s", "0 (the first waypoint)", &p["time_s"]);
@@ -377,6 +408,7 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
     w.psi = r.tubeVector(p, "psi_rad", f + ".psi_rad", n);
     const json& tip = r.member(p, "tip", f + ".tip");
     if (!tip.is_object()) r.fail(f + ".tip", "an object", &tip);
+    r.known(tip, f + ".tip", {"position_m", "quaternion_wxyz"});
     const Eigen::Vector3d position =
         r.point(r.member(tip, "position_m", f + ".tip.position_m"), f + ".tip.position_m");
     const json& qj = r.array(tip, "quaternion_wxyz", f + ".tip.quaternion_wxyz", 4);
@@ -420,6 +452,8 @@ Trajectory parseTrajectoryJson(const std::string& text, const std::string& sourc
   if (const auto it = j.find("summary"); it != j.end()) {
     const json& sm = *it;
     if (!sm.is_object()) r.fail("summary", "an object", &sm);
+    r.known(sm, "summary",
+            {"duration_s", "min_clearance_m", "min_margin", "waypoints", "vertices", "planner"});
     const auto same = [](double a, double b) {
       if (std::isinf(a) || std::isinf(b)) return a == b;  // null (no obstacle) only as null
       return a == b || std::abs(a - b) <= 1e-9 * std::max(std::abs(a), std::abs(b));

@@ -491,6 +491,18 @@ TEST(TrajectoryJson, RefusesMalformedDocuments) {
       {"summary planner", [](json& j) { j["summary"]["planner"] = "other"; },
        "summary.planner: expected "},
       {"summary not an object", [](json& j) { j["summary"] = 1; }, "summary: expected an object"},
+      // Keys the format does not have: refused, as robot and scene files refuse them.
+      {"unknown top-level key", [](json& j) { j["extra_key"] = 1; },
+       "case.json: extra_key: unknown key (expected one of: format, version"},
+      {"misspelt waypoint key", [](json& j) { j["waypoints"][1]["clearence_m"] = 0.001; },
+       "waypoints[1].clearence_m: unknown key"},
+      {"unknown tip key", [](json& j) { j["waypoints"][0]["tip"]["frame"] = "world"; },
+       "waypoints[0].tip.frame: unknown key"},
+      {"unknown limits key", [](json& j) { j["limits"]["jerk"] = 1; }, "limits.jerk: unknown key"},
+      {"unknown summary key", [](json& j) { j["summary"]["notes"] = "x"; },
+       "summary.notes: unknown key"},
+      {"negative backbone spacing", [](json& j) { j["backbone_spacing_m"] = -1; },
+       "backbone_spacing_m: expected a positive length"},
   };
   for (const Case& c : cases) {
     json j = good;
@@ -909,6 +921,10 @@ TEST(TrajectoryRecord, RoundTripsAndOlderFilesStillRead) {
   refused([](json& k) { k["plan"]["files"][0]["sha256"] = "xyz"; }, "plan.files[0].sha256");
   refused([](json& k) { k["plan"].erase("time_s"); }, "plan.time_s");
   refused([](json& k) { k["plan"]["command_line"] = {1}; }, "plan.command_line[0]");
+  refused([](json& k) { k["plan"]["tolerence_m"] = 1; }, "plan.tolerence_m: unknown key");
+  refused([](json& k) { k["plan"]["target"]["frame"] = "world"; },
+          "plan.target.frame: unknown key");
+  refused([](json& k) { k["plan"]["files"][0]["size"] = 1; }, "plan.files[0].size: unknown key");
 }
 
 TEST(TrajectoryRecord, ValidateChecksTheRecordedTarget) {

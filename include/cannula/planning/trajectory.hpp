@@ -233,7 +233,9 @@ void writeTrajectoryCsv(const Trajectory& trajectory, const std::string& path);
 /// clearance reads as +infinity), a quaternion that is not of unit length (to 1e-6), no
 /// waypoint, times that do not start at 0 and increase strictly, or a `summary` (optional)
 /// that does not say what the waypoints say (its duration, least clearance and margin, to 1e-9
-/// relative; its waypoint and vertex counts and planner exactly). Limits are checked as by
+/// relative; its waypoint and vertex counts and planner exactly), or a key the format does not
+/// have (in the document, limits, summary, a waypoint or its tip, plan, its target or a file
+/// entry; `units` is informative and not read). Limits are checked as by
 /// requireValid(JointLimits).
 Trajectory parseTrajectoryJson(const std::string& text, const std::string& source);
 /// Reads and parses the file (throws cannula::Error naming it when it cannot be read).

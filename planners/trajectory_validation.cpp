@@ -75,6 +75,64 @@ ValidityOptions recordedValidity(const Trajectory& trajectory) {
   return trajectory.record ? trajectory.record->validity : ValidityOptions{};
 }
 
+std::vector<std::string> looserThanPlanDefaults(const Trajectory& t,
+                                                const ValidityOptions& validity,
+                                                const JointLimits& limits,
+                                                const ValidationOverrides& o,
+                                                const kinematics::MessageUnits& units) {
+  std::vector<std::string> loose;
+  const auto note = [&](const std::string& what, const std::string& value, const std::string& bound,
+                        const std::string* option) {
+    loose.push_back("the file's own " + what + " " + value + " is looser than plan's default " +
+                    bound + ", and is what it is checked against" +
+                    (option ? " (" + *option + " checks against another)"
+                            : std::string(" (no option replaces the recorded target)")));
+  };
+  const auto length = [&](double metres) {
+    return numberText(metres / units.metres_per_unit) + " " + units.length;
+  };
+  const auto deg = [](double radians) { return numberText(radians / kRadiansPerDegree) + " deg"; };
+  const ValidityOptions plan_validity;
+  const JointLimits plan_limits;
+  if (!o.clearance && validity.clearance < plan_validity.clearance)
+    note("clearance", length(validity.clearance), length(plan_validity.clearance),
+         &o.clearance_name);
+  if (!o.min_margin && validity.min_margin < plan_validity.min_margin)
+    note("stability margin", numberText(validity.min_margin), numberText(plan_validity.min_margin),
+         &o.min_margin_name);
+  if (t.record) {
+    const TipTarget plan_target;
+    const TipTarget& target = t.record->target;
+    if (target.tolerance > plan_target.tolerance)
+      note("target tolerance", length(target.tolerance), length(plan_target.tolerance), nullptr);
+    if (target.direction && target.angular_tolerance > plan_target.angular_tolerance)
+      note("angular tolerance", deg(target.angular_tolerance), deg(plan_target.angular_tolerance),
+           nullptr);
+  }
+  struct Limit {
+    bool given;
+    double file, plan;
+    const char* what;
+    bool rotation;
+    const char* per;
+    const std::string* option;
+  };
+  for (const Limit& l :
+       {Limit{o.speed, limits.translation_speed, plan_limits.translation_speed, "speed limit",
+              false, "/s", &o.speed_name},
+        Limit{o.acceleration, limits.translation_acceleration, plan_limits.translation_acceleration,
+              "acceleration limit", false, "/s^2", &o.acceleration_name},
+        Limit{o.rotation_speed, limits.rotation_speed, plan_limits.rotation_speed,
+              "rotation speed limit", true, "/s", &o.rotation_speed_name},
+        Limit{o.rotation_acceleration, limits.rotation_acceleration,
+              plan_limits.rotation_acceleration, "rotation acceleration limit", true, "/s^2",
+              &o.rotation_acceleration_name}}) {
+    const auto text = [&](double v) { return (l.rotation ? deg(v) : length(v)) + l.per; };
+    if (!l.given && l.file > l.plan) note(l.what, text(l.file), text(l.plan), l.option);
+  }
+  return loose;
+}
+
 TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajectory& t,
                                    const ValidityOptions& options, const JointLimits& limits,
                                    const TrajectoryTolerances& tol) {

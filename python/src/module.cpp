@@ -51,6 +51,7 @@
 #include "cannula/kinematics/inverse_kinematics.hpp"
 #include "cannula/kinematics/jacobian.hpp"
 #include "cannula/kinematics/stability.hpp"
+#include "cannula/planning/diagnosis.hpp"
 #include "cannula/planning/ompl_setup.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/task_runner.hpp"
@@ -1805,10 +1806,29 @@ why; invalid arguments raise cannula.Error.)doc");
         const bool checked = !c.path.checked.empty();
         d["min_clearance"] = checked ? py::cast(c.path.min_clearance) : py::none();
         d["min_margin"] = checked ? py::cast(c.path.min_margin) : py::none();
-        // As `cannula validate` warns: where the scene's files differ from those recorded.
-        // (A trajectory without a record has nothing to compare: no file is hashed for it.)
-        d["warnings"] = t.record ? cp::recordedFileChanges(t, sceneDigests(*scene))
-                                 : std::vector<std::string>();
+        // As `cannula validate` warns: what the file brings of its own check that is looser
+        // than plan's defaults, then where the scene's files differ from those recorded (a
+        // trajectory without a record has nothing to compare: no file is hashed for it).
+        cp::ValidationOverrides given;
+        given.clearance = clearance.has_value();
+        given.min_margin = min_margin.has_value();
+        given.speed = speed.has_value();
+        given.acceleration = acc.has_value();
+        given.rotation_speed = rspeed.has_value();
+        given.rotation_acceleration = racc.has_value();
+        given.clearance_name = "clearance=";
+        given.min_margin_name = "min_margin=";
+        given.speed_name = "max_speed=";
+        given.acceleration_name = "max_acceleration=";
+        given.rotation_speed_name = "max_rotation_speed=";
+        given.rotation_acceleration_name = "max_rotation_acceleration=";
+        std::vector<std::string> warnings =
+            cp::looserThanPlanDefaults(t, v, l, given, cp::messageUnits(*scene));
+        if (t.record) {
+          for (std::string& w : cp::recordedFileChanges(t, sceneDigests(*scene)))
+            warnings.push_back(std::move(w));
+        }
+        d["warnings"] = warnings;
         return py::module_::import("types").attr("SimpleNamespace")(**d);
       },
       py::arg("scene"), py::arg("trajectory"), py::arg("clearance") = py::none(),
@@ -1823,7 +1843,10 @@ else 0.2 mm and 0.05), and the recorded states. Returns an object with status ("
 "malformed", "outside_joint_limits", "speed_limit", "acceleration_limit", "invalid_motion",
 "state_mismatch", "target_missed"), valid, message, waypoint (the first failing one, -1),
 min_clearance (m) and min_margin over the checked motion (None when the check stopped before the
-motion was checked), and warnings: a list of texts, one per input file of the scene (the scene
+motion was checked), and warnings: a list of texts, as `cannula validate` warns: first one per
+value the file brings of its own check that is looser than plan's defaults (a clearance below
+0.2 mm, a limit above 10 mm/s, a target tolerance above 1 mm, ...: what "valid" was judged
+against; planning::looserThanPlanDefaults), then one per input file of the scene (the scene
 file, its robot, its environment files) that differs from the one the trajectory was planned
 with, or per recorded file that differs now (cannula::planning::recordedFileChanges).)doc");
 

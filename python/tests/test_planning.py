@@ -144,6 +144,22 @@ def test_plan_exports_what_the_cli_exports_and_validates(bronchial_scene, cli, t
     assert [x.split(":")[0] for x in w_other.warnings] == ["scene", "robot"], w_other.warnings
     code, jv = cli("validate", "--scene", SCENE, "--trajectory", str(mine))
     assert code == 0 and jv["valid"]
+    # A file edited to check itself less (no clearance, a 10 m target tolerance): valid, and
+    # both validators say what it was judged against, each naming its own override.
+    lax_doc = json.loads(mine.read_text())
+    lax_doc["plan"]["clearance_m"] = 0.0
+    lax_doc["plan"]["target"]["tolerance_m"] = 10.0
+    lax = tmp_path / "lax.json"
+    lax.write_text(json.dumps(lax_doc))
+    v = cannula.validate(bronchial_scene, str(lax))
+    assert v.valid and len(v.warnings) == 2, v.warnings
+    assert v.warnings[0].startswith("the file's own clearance 0 mm is looser than plan's default "
+                                    "0.2 mm") and "(clearance= checks against" in v.warnings[0]
+    assert v.warnings[1].startswith("the file's own target tolerance 10000 mm is looser")
+    code, jl = cli("validate", "--scene", SCENE, "--trajectory", str(lax))
+    assert code == 0 and [x.replace("--clearance", "clearance=") for x in jl["warnings"]] == \
+        v.warnings
+    assert len(cannula.validate(bronchial_scene, str(lax), clearance=0.0).warnings) == 1
 
     # Twice as fast as allowed: both say speed_limit.
     doc = json.loads(mine.read_text())

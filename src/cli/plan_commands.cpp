@@ -321,56 +321,14 @@ int runValidate(const ValidateArgs& a) {
   // What the file brings of its own check and is looser than plan's defaults checks it less
   // than a reader of "valid" may think: a warning naming each (an option replaces it).
   {
-    const planning::ValidityOptions plan_validity;
-    const planning::JointLimits plan_limits;
-    std::vector<std::string> loose;
-    const auto note = [&](const std::string& what, const std::string& value,
-                          const std::string& bound, const char* option) {
-      loose.push_back("the file's own " + what + " " + value + " is looser than plan's default " +
-                      bound + ", and is what it is checked against" +
-                      (option ? std::string(" (") + option + " checks against another)"
-                              : std::string(" (no option replaces the recorded target)")));
-    };
-    const auto mm = [&](double metres) { return fmt(scale.fromMetres(metres)) + " " + scale.unit; };
-    const auto deg = [&](double radians) { return fmt(toDegrees(radians)) + " deg"; };
-    if (a.clearance.empty() && validity.clearance < plan_validity.clearance)
-      note("clearance", mm(validity.clearance), mm(plan_validity.clearance), "--clearance");
-    if (a.min_margin.empty() && validity.min_margin < plan_validity.min_margin)
-      note("stability margin", fmt(validity.min_margin), fmt(plan_validity.min_margin),
-           "--min-margin");
-    // The target the last waypoint must reach: its tolerances against plan's defaults.
-    if (t.record) {
-      const planning::TipTarget plan_target;
-      const planning::TipTarget& target = t.record->target;
-      if (target.tolerance > plan_target.tolerance)
-        note("target tolerance", mm(target.tolerance), mm(plan_target.tolerance), nullptr);
-      if (target.direction && target.angular_tolerance > plan_target.angular_tolerance)
-        note("angular tolerance", deg(target.angular_tolerance), deg(plan_target.angular_tolerance),
-             nullptr);
-    }
-    struct Limit {
-      bool given;
-      double file, plan;
-      const char* what;
-      bool rotation;
-      const char* per;
-      const char* option;
-    };
-    for (const Limit& l :
-         {Limit{!a.limits.speed.empty(), limits.translation_speed, plan_limits.translation_speed,
-                "speed limit", false, "/s", "--max-speed"},
-          Limit{!a.limits.acceleration.empty(), limits.translation_acceleration,
-                plan_limits.translation_acceleration, "acceleration limit", false, "/s^2",
-                "--max-acceleration"},
-          Limit{!a.limits.rotation_speed.empty(), limits.rotation_speed, plan_limits.rotation_speed,
-                "rotation speed limit", true, "/s", "--max-rotation-speed"},
-          Limit{!a.limits.rotation_acceleration.empty(), limits.rotation_acceleration,
-                plan_limits.rotation_acceleration, "rotation acceleration limit", true, "/s^2",
-                "--max-rotation-acceleration"}}) {
-      const auto text = [&](double v) { return (l.rotation ? deg(v) : mm(v)) + l.per; };
-      if (!l.given && l.file > l.plan) note(l.what, text(l.file), text(l.plan), l.option);
-    }
-    warn(loose);
+    planning::ValidationOverrides given;
+    given.clearance = !a.clearance.empty();
+    given.min_margin = !a.min_margin.empty();
+    given.speed = !a.limits.speed.empty();
+    given.acceleration = !a.limits.acceleration.empty();
+    given.rotation_speed = !a.limits.rotation_speed.empty();
+    given.rotation_acceleration = !a.limits.rotation_acceleration.empty();
+    warn(planning::looserThanPlanDefaults(t, validity, limits, given, messageUnits(scale)));
   }
   // Inputs that differ from those planned with (the scene given, its robot and environment
   // files against the record's): a warning (JSON "warnings"). The scene given is what is checked

@@ -30,6 +30,7 @@
 
 #include "cannula/environment/scene.hpp"
 #include "cannula/io/file_digest.hpp"
+#include "cannula/kinematics/limit_messages.hpp"
 #include "cannula/kinematics/robot_model.hpp"
 #include "cannula/planning/planner.hpp"
 #include "cannula/planning/tip_target.hpp"
@@ -328,6 +329,31 @@ struct TrajectoryTolerances {
 TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajectory& trajectory,
                                    const ValidityOptions& options, const JointLimits& limits,
                                    const TrajectoryTolerances& tolerances = {});
+
+/// What a caller of validateTrajectory replaced of what the trajectory brings (its recorded
+/// clearance and margin, its own limits), and the names it offers for that, for the sentences of
+/// looserThanPlanDefaults ("--clearance" on the command line, "clearance=" in Python).
+struct ValidationOverrides {
+  bool clearance = false, min_margin = false, speed = false, acceleration = false,
+       rotation_speed = false, rotation_acceleration = false;
+  std::string clearance_name = "--clearance", min_margin_name = "--min-margin",
+              speed_name = "--max-speed", acceleration_name = "--max-acceleration",
+              rotation_speed_name = "--max-rotation-speed",
+              rotation_acceleration_name = "--max-rotation-acceleration";
+};
+
+/// What a trajectory is checked against that comes from the file itself and is looser than
+/// plan's defaults (ValidityOptions{}, JointLimits{}, TipTarget{}), so that "valid" says less
+/// than a reader may think: one sentence each, in this order: the clearance, the stability
+/// margin (both unless overridden), the recorded target's tolerance and angular tolerance (no
+/// override: the target is the file's), the four joint limits (unless overridden). `validity`
+/// and `limits` are those checked against; lengths in `units` (its length unit), angles in
+/// degrees. `cannula validate` warns each; Python's validate() returns them.
+std::vector<std::string> looserThanPlanDefaults(const Trajectory& trajectory,
+                                                const ValidityOptions& validity,
+                                                const JointLimits& limits,
+                                                const ValidationOverrides& overrides,
+                                                const kinematics::MessageUnits& units);
 
 /// What `trajectory` is checked against where its user says nothing else: the validity options
 /// of its recorded query (the clearance, margin and capsule length it was planned with), or,

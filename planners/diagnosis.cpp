@@ -469,8 +469,9 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
     if (r.status != kinematics::IkStatus::Converged && !within) continue;
     ++f.goal_candidates;
     const StateCheck c = checker.checkState(r.q);
-    const bool shaped = c.status == StateStatus::Valid || c.status == StateStatus::InCollision ||
-                        c.status == StateStatus::TooClose;
+    // A goal with a canonical state and a margin above the minimum (a low margin counts as
+    // unstable here).
+    const bool shaped = c.hasCanonicalState() && c.status != StateStatus::LowMargin;
     if (!shaped || !reaches(c.state, target)) {
       ++f.unstable_goals;  // no stable canonical state, low margin, or another branch
       continue;

@@ -1468,12 +1468,8 @@ many tasks sent with the same scene read its mesh once per process.)doc")
                 state = states.checkState(q, true);
                 // The margin judged (the checker's canonical state, when it got that far), as
                 // `cannula check` reports it; else this state's.
-                const bool judged = state.status == cp::StateStatus::Valid ||
-                                    state.status == cp::StateStatus::LowMargin ||
-                                    state.status == cp::StateStatus::InCollision ||
-                                    state.status == cp::StateStatus::TooClose;
-                margin = judged ? state.state.stability_margin
-                                : ck::stabilityMargin(model, data, fk.psi);
+                margin = state.hasCanonicalState() ? state.state.stability_margin
+                                                   : ck::stabilityMargin(model, data, fk.psi);
               }
             }
             if (fk.status != ck::FkStatus::Ok) {

@@ -91,12 +91,9 @@ int runCheck(const CheckArgs& a) {
   j["state_message"] = state.message;
   j["collision_free"] = c.valid();
   // The margin judged (the checker's canonical state, when it got that far), else this state's.
-  const bool judged = state.status == planning::StateStatus::Valid ||
-                      state.status == planning::StateStatus::LowMargin ||
-                      state.status == planning::StateStatus::InCollision ||
-                      state.status == planning::StateStatus::TooClose;
-  j["stability_margin"] =
-      judged ? state.state.stability_margin : kinematics::stabilityMargin(model, data, fk.psi);
+  j["stability_margin"] = state.hasCanonicalState()
+                              ? state.state.stability_margin
+                              : kinematics::stabilityMargin(model, data, fk.psi);
   j["checked_against"] = {{"clearance", number(scale.fromMetres(validity.clearance))},
                           {"min_margin", validity.min_margin}};
   j["clearance"] = number(scale.fromMetres(c.contact.clearance));

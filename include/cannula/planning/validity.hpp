@@ -120,6 +120,13 @@ struct StateCheck {
   std::string message;  ///< empty when valid; in the scene's units (planning::messageUnits)
   CheckedState state;   ///< filled as far as the checks got
   bool valid() const { return status == StateStatus::Valid; }
+  /// Whether the checks got as far as the state's canonical equilibrium (turned from rest
+  /// without a snap) and its stability margin, so that `state` holds them: Valid, LowMargin,
+  /// InCollision and TooClose.
+  bool hasCanonicalState() const {
+    return status == StateStatus::Valid || status == StateStatus::LowMargin ||
+           status == StateStatus::InCollision || status == StateStatus::TooClose;
+  }
 };
 
 enum class MotionStatus {

@@ -274,12 +274,8 @@ int runDesign(const DesignArgs& a) {
   } catch (const Error& e) {
     // Every task out before the search (searchDesign's refusal): with --json, the screening's
     // outcome of each task as `furthest`, for scripts that read the stages.
-    const std::vector<int> out = objective.excludedTasks();
+    if (!a.json || !objective.everyTaskExcluded()) throw;
     const auto primary = static_cast<long>(objective.tasks().size());
-    const bool all_out = primary > 0 && std::count_if(out.begin(), out.end(), [&](int k) {
-                                          return k < primary;
-                                        }) == primary;
-    if (!a.json || !all_out) throw;
     std::cerr << "cannula: error: " << e.what() << std::endl;
     // The screening's outcomes: the primary tasks (`tasks`, as a finished search gives its
     // design's), then the secondary ones (`furthest` holds both).

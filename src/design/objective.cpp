@@ -438,6 +438,13 @@ std::vector<int> Objective::excludedTasks() const {
     if (impl_->excluded[i]) out.push_back(static_cast<int>(i));
   return out;
 }
+bool Objective::everyTaskExcluded() const {
+  const std::size_t primary = impl_->primary.size();
+  if (primary == 0) return false;
+  for (std::size_t i = 0; i < primary; ++i)
+    if (i >= impl_->excluded.size() || !impl_->excluded[i]) return false;
+  return true;
+}
 int Objective::evaluations() const { return impl_->evaluations; }
 std::vector<TaskOutcome> Objective::furthestOutcomes() const { return impl_->furthest; }
 int Objective::cacheHits() const { return impl_->hits; }

@@ -138,12 +138,8 @@ namespace {
 /// which a wrong airway, a wrong length unit or the wrong task file gives. Names the count per
 /// reason and the first task of each.
 void requireSomeTaskOpen(const Objective& objective) {
+  if (!objective.everyTaskExcluded()) return;
   const std::size_t primary = objective.tasks().size();
-  if (primary == 0) return;
-  const std::vector<int> excluded = objective.excludedTasks();
-  const auto out = std::count_if(excluded.begin(), excluded.end(),
-                                 [&](int i) { return i < static_cast<int>(primary); });
-  if (static_cast<std::size_t>(out) < primary) return;
   const std::vector<TaskOutcome> outcomes = objective.furthestOutcomes();
   std::vector<std::pair<TaskStage, std::pair<int, std::string>>> reasons;  // count, first id
   for (std::size_t i = 0; i < primary && i < outcomes.size(); ++i) {

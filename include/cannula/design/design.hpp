@@ -266,6 +266,9 @@ class Objective {
   /// Tasks out for every design (base or target outside the lumen), by index (the primary
   /// tasks 0 to tasks().size() - 1, then the secondary ones).
   std::vector<int> excludedTasks() const;
+  /// Whether there are primary tasks and every one of them is excluded (excludedTasks): no
+  /// design can solve any of them, so searchDesign refuses before trying one.
+  bool everyTaskExcluded() const;
   /// Designs evaluated (cache misses): pruned evaluations included, and a pruned design
   /// evaluated again under a lower bound counts again.
   int evaluations() const;

@@ -45,6 +45,7 @@ import os
 import sys
 import time as _time
 import uuid
+import warnings
 
 import cannula
 
@@ -54,20 +55,32 @@ _OBJECTIVES = {}
 
 def _scene(robot_path, mesh_path, mesh_unit):
     """The airway scene for these files, loaded once per worker process."""
+    return _scene_and_warnings(robot_path, mesh_path, mesh_unit)[0]
+
+
+def _scene_and_warnings(robot_path, mesh_path, mesh_unit):
+    """(scene, warnings): the airway scene for these files, loaded once per worker process, and
+    the PlausibilityWarning texts its loading gave (a mesh out of scale for a wrong mesh unit, an
+    implausible robot), which each summary row keeps as `cannula tasks` keeps them."""
     key = (robot_path, mesh_path, mesh_unit)
-    scene = _SCENES.get(key)
-    if scene is None:
-        scene = cannula.airway_scene(robot_path, mesh_path, mesh_unit)
-        _SCENES[key] = scene
-    return scene
+    entry = _SCENES.get(key)
+    if entry is None:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", cannula.PlausibilityWarning)
+            scene = cannula.airway_scene(robot_path, mesh_path, mesh_unit)
+        texts = [str(w.message) for w in caught
+                 if issubclass(w.category, cannula.PlausibilityWarning)]
+        entry = _SCENES[key] = (scene, texts)
+    return entry
 
 
 def _plan_one(files, index, task, options):
     """Runs one task (the index-th of its file) on this worker (a Dask task): its summary row,
     with the trajectory JSON when solved."""
-    scene = _scene(*files)
+    scene, texts = _scene_and_warnings(*files)
     row = cannula.run_tasks(scene, [task], jobs=1, **options)[0]
     row["index"] = index
+    row["warnings"] = texts or None
     plan = row.pop("plan")
     row["trajectory_json"] = plan.trajectory().to_json() if plan.solved else None
     return row
@@ -224,7 +237,7 @@ def evaluate_robots(tasks_path, robot_paths, mesh_path=None, *, mesh_unit="mm", 
 # per-task scene files.
 _COLUMNS = ["index", "id", "status", "reason", "explanation", "plan_time_s", "goal_states",
             "min_clearance_m", "min_margin", "target_error_m", "path_vertices", "seed",
-            "trajectory", "message"]
+            "trajectory", "message", "warnings"]
 
 
 def _atomic_write(path, text):
@@ -264,7 +277,9 @@ def _write_outputs(out_dir, rows):
         # as doubles would round it).
         r["seed"] = str(r["seed"])
         lines.append(json.dumps({k: _finite(v) for k, v in r.items()}, sort_keys=True))
-        w.writerow([_finite(r.get(k, "")) for k in _COLUMNS])
+        # A list (the warnings) as its JSON text, as `cannula tasks` writes non-string values.
+        w.writerow([json.dumps(v) if isinstance(v, list) else v
+                    for v in (_finite(r.get(k, "")) for k in _COLUMNS)])
     _atomic_write(os.path.join(out_dir, "summary.jsonl"), "\n".join(lines) + "\n")
     _atomic_write(os.path.join(out_dir, "summary.csv"), table.getvalue())
 

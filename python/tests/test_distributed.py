@@ -57,13 +57,37 @@ def test_results_equal_the_serial_runner_in_task_order(client, serial, tmp_path)
     assert [s["id"] for s in summary] == [r["id"] for r in rows]
     # As `cannula tasks` writes them: the seed as text (64 bits), a message column.
     assert [s["seed"] for s in summary] == [str(r["seed"]) for r in rows]
-    assert open(tmp_path / "summary.csv").readline().rstrip("\n").split(",")[-1] == "message"
+    assert open(tmp_path / "summary.csv").readline().rstrip("\n").split(",")[-2:] == [
+        "message", "warnings"]
+    assert all(s["warnings"] is None for s in summary)  # the shipped files are plausible
     scene, tasks = cannula.task_file_scene(TASKS, ROBOT)
     for s, task in zip(summary, tasks):
         if s["status"] == "solved":
             t = str(tmp_path / s["trajectory"])
             assert cannula.validate(scene.with_base(task.world_from_base), t).valid
     assert open(tmp_path / "summary.csv").read().count("\n") == len(rows) + 1
+
+
+def test_the_summary_keeps_the_warnings_of_the_scene_as_cannula_tasks_does(client, tmp_path):
+    # The mm mesh read as metres: out of scale with the robot. Every row keeps the warning the
+    # workers' scene gave, in the JSON lines as a list and in the CSV as its JSON text.
+    import csv
+    small = tmp_path / "two.json"
+    doc = json.load(open(TASKS))
+    doc["tasks"] = doc["tasks"][:2]
+    doc["mesh"] = os.path.join(os.path.dirname(TASKS), doc["mesh"])
+    small.write_text(json.dumps(doc))
+    out = tmp_path / "out"
+    with pytest.warns(cannula.PlausibilityWarning):  # the driver's check of the scene
+        cd.plan_tasks(str(small), ROBOT, mesh_unit="m", time=2.0, seed=1, client=client,
+                      out_dir=str(out), progress=False)
+    summary = [json.loads(line) for line in open(out / "summary.jsonl")]
+    table = list(csv.DictReader(open(out / "summary.csv")))
+    assert len(summary) == len(table) == 2
+    for s, t in zip(summary, table):
+        assert len(s["warnings"]) == 1, s
+        assert "a mesh in another length unit than the one declared?" in s["warnings"][0]
+        assert json.loads(t["warnings"]) == s["warnings"]
 
 
 def test_a_worker_lost_mid_run_costs_only_its_task(client, serial):

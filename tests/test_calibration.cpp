@@ -335,6 +335,15 @@ TEST(Bifurcation, ImplausibleValuesAndDataWithoutScatterAreWarnedOf) {
   EXPECT_EQ(count(same, "residuals are all below"), 1);
   EXPECT_EQ(count(same, "the same overlap"), 1);
   for (const FitWarning& w : same.warnings) EXPECT_EQ(w.measurement, -1) << w.message;
+  // Two rows repeated and a third a degree off: the third cannot be tested against others that
+  // agree exactly (it was "3e7 times their scatter"); the repeated ones are tested against it.
+  const BifurcationFit repeated =
+      fitBifurcation({{l, snapRotationModel(beta, l)},
+                      {l, snapRotationModel(beta, l)},
+                      {1.5 * l, snapRotationModel(beta, 1.5 * l) + kDeg}});
+  EXPECT_TRUE(repeated.outliers.empty()) << repeated.studentized_residuals[2];
+  EXPECT_TRUE(std::isnan(repeated.studentized_residuals[2]));
+  EXPECT_TRUE(std::isfinite(repeated.studentized_residuals[0]));
   EXPECT_THROW(fitBifurcation(snapData(beta, 0.0, 1), BifurcationFitOptions{0.95, 200, 1e-13, 0.0}),
                Error);
 }

@@ -162,7 +162,7 @@ TEST_F(CliTest, CalibrateBifurcationWarnsOfOutliersAndUnitSlipsByLine) {
   EXPECT_NE(r.err.find("line 5: relative rotation"), std::string::npos) << r.err;  // > 720 deg
   ASSERT_TRUE(j.contains("warnings"));
   EXPECT_EQ(j["warnings"].size(), 2u) << j.dump();
-  // The same file in metres under overlap_mm: every line warned of (lines 3 to 10).
+  // The same file in metres under overlap_mm: every line warned of (lines 2 to 9).
   std::ostringstream metres;
   metres.precision(17);
   metres << "overlap_mm,angle_deg\n";

@@ -71,8 +71,9 @@ void diagnose(const std::vector<SnapMeasurement>& data, const BifurcationFitOpti
       const double h = jtj > 0.0 ? j * j / jtj : 0.0;
       const double rest = 1.0 - h;
       if (!(rest > 1e-12)) continue;  // the fit passes through this measurement alone
-      const double others = std::max(ssr - r * r / rest, 0.0) / dof;
-      const double scatter = std::max(std::sqrt(others), kNoScatter);
+      // The others agreeing exactly (repeated rows) leave nothing to compare with: untested.
+      const double scatter = std::sqrt(std::max(ssr - r * r / rest, 0.0) / dof);
+      if (!(scatter > kNoScatter)) continue;
       fit.studentized_residuals[k] = r / (scatter * std::sqrt(rest));
     }
   }

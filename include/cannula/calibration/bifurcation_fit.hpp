@@ -23,7 +23,8 @@
 /// change the fit or its status:
 /// - an outlier: a measurement whose externally studentized residual (linearised at the fitted
 ///   beta: t_k = r_k / (s_(k) sqrt(1 - h_k)), h_k = J_k^2 / J^T J the leverage, s_(k)^2 =
-///   (SSR - r_k^2 / (1 - h_k)) / (n - 2) the scatter of the others, at least 1e-9 rad) exceeds
+///   (SSR - r_k^2 / (1 - h_k)) / (n - 2) the scatter of the others; untested, NaN, when the
+///   others agree to 1e-9 rad, as repeated rows do: there is no scatter to compare with) exceeds
 ///   the Bonferroni threshold t_{1 - alpha / (2n), n - 2} (alpha = outlier_alpha, 5 %: with
 ///   Gaussian noise a data set without outliers is flagged at most 5 % of the time). Needs
 ///   n >= 3. A typing slip (2370 for 237 degrees) is the usual cause;
@@ -86,7 +87,7 @@ struct BifurcationFit {
   std::vector<int> no_snap;
   int iterations = 0;
   /// Per measurement, the externally studentized residual t_k (file comment); NaN for all when
-  /// n < 3, and for a measurement whose leverage is 1.
+  /// n < 3, and for a measurement whose leverage is 1 or whose others agree exactly.
   std::vector<double> studentized_residuals;
   /// The |t_k| beyond which a measurement is an outlier (file comment); NaN when n < 3.
   double outlier_threshold = 0.0;

@@ -322,6 +322,15 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
         return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
                       "the backbone cannot be recomputed: " + fk.message);
       }
+      // The count first (cheap, in floating point): a tiny spacing with few recorded points is
+      // refused without sampling a million frames.
+      const double count = kinematics::backboneSampleCount(model, data, t.backbone_spacing);
+      if (count != static_cast<double>(w.backbone.size())) {
+        return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
+                      "recorded backbone has " + std::to_string(w.backbone.size()) +
+                          " points, the recomputed one sampled at the recorded spacing " +
+                          numberText(count));
+      }
       std::vector<kinematics::BackbonePoint> points;
       try {
         points = kinematics::sampleBackbone(model, data, t.backbone_spacing);

@@ -92,6 +92,31 @@ TEST_F(CliPlan, PlansAReachableTargetAndValidateAcceptsIt) {
 
 // A file name whose extension is not the format written is a warning (the file is written all
 // the same: the name is the user's).
+TEST_F(CliPlan, BackbonePointsArePlannedRecordedAndValidated) {
+  // plan --backbone writes every waypoint's points and their spacing; validate samples them
+  // again: the file passes as written and fails with one point moved or its spacing dropped.
+  const std::string out = (dir_ / "bb.json").string();
+  const json s = runJson(
+      {"plan", "--scene", kScene, "--target", "0,0,22", "--time", "5", "--backbone", "--out", out});
+  ASSERT_EQ(s.value("status", ""), "solved") << s.dump(2);
+  json f = json::parse(readWholeFile(out));
+  EXPECT_EQ(f["backbone_spacing_m"], 0.002);
+  for (const json& w : f["waypoints"]) ASSERT_FALSE(w["backbone_m"].empty());
+  EXPECT_EQ(runJson({"validate", "--scene", kScene, "--trajectory", out})["status"], "valid");
+  json moved = f;
+  json& points = moved["waypoints"].back()["backbone_m"];
+  points[points.size() / 2][0] = points[points.size() / 2][0].get<double>() + 1e-4;
+  EXPECT_EQ(runJson({"validate", "--scene", kScene, "--trajectory",
+                     write("moved.json", moved.dump()).string()},
+                    kInvalid)["status"],
+            "state_mismatch");
+  f.erase("backbone_spacing_m");
+  EXPECT_EQ(runJson({"validate", "--scene", kScene, "--trajectory",
+                     write("unspaced.json", f.dump()).string()},
+                    kInvalid)["status"],
+            "malformed");
+}
+
 TEST_F(CliPlan, OutputNamesOfAnotherFormatAreAWarning) {
   const std::string out = (dir_ / "trajectory.csv").string(), csv = (dir_ / "t.json").string();
   const json j = runJson({"plan", "--scene", kScene, "--target", "0,0,22", "--iterations", "5000",

@@ -509,7 +509,14 @@ std::vector<Refusal> refusals() {
        edited("outer_diameter: 2.39", "outer_diameter: " + std::string(500, 'x')),
        "tubes[0].outer_diameter",
        "expected a number, got 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx...' (a text of 500 "
-       "characters)"},
+       "bytes)"},
+      // ... and cut before a character of several bytes, not inside it (39 x, then a 2-byte e).
+      {"LongTextCutAtACharacter",
+       edited("outer_diameter: 2.39",
+              "outer_diameter: " + std::string(39, 'x') + "\xc3\xa9" + std::string(100, 'y')),
+       "tubes[0].outer_diameter",
+       "expected a number, got 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx...' (a text of 141 "
+       "bytes)"},
       {"BooleanForNumber", edited("poisson_ratio: 0.35", "poisson_ratio: true"),
        "tubes[0].poisson_ratio", "expected a number"},
       {"ScalarForTubes", "name: r\nlength_unit: mm\ntorsion: rigid\ntubes: 3\n", "tubes",

@@ -63,8 +63,11 @@ std::string quotedExcerpt(const std::string& text) {
   constexpr std::size_t kShown = 40;
   const std::size_t line_end = text.find('\n');
   if (text.size() <= 2 * kShown && line_end == std::string::npos) return "'" + text + "'";
-  return "'" + text.substr(0, std::min(kShown, line_end)) + "...' (a text of " +
-         std::to_string(text.size()) + " characters)";
+  // Cut at a character boundary: not inside a UTF-8 sequence (continuation bytes 10xxxxxx).
+  std::size_t cut = std::min(kShown, line_end);
+  while (cut > 0 && cut < text.size() && (static_cast<unsigned char>(text[cut]) & 0xC0) == 0x80)
+    --cut;
+  return "'" + text.substr(0, cut) + "...' (a text of " + std::to_string(text.size()) + " bytes)";
 }
 
 std::string describe(const YAML::Node& node) {

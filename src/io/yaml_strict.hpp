@@ -20,9 +20,10 @@ namespace cannula::io::detail {
 /// What a node is, for "got ..." in messages: "no value", "'<scalar>'", "a sequence", "a map".
 std::string describe(const YAML::Node& node);
 
-/// `text` in single quotes for a message; a text longer than 80 characters or of several lines
-/// by its first 40 characters (up to its first line break) and its length: "'abc...' (a text of
-/// 75229 characters)", so that a whole file read as one value is not quoted whole.
+/// `text` in single quotes for a message; a text longer than 80 bytes or of several lines by its
+/// first 40 bytes (up to its first line break, not inside a UTF-8 character) and its length:
+/// "'abc...' (a text of 75229 bytes)", so that a whole file read as one value is not quoted
+/// whole.
 std::string quotedExcerpt(const std::string& text);
 
 /// "path.key", or "key" when path is empty.

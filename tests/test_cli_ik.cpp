@@ -378,6 +378,13 @@ TEST_F(CliIk, BatchReportsEveryRowInOrder) {
   EXPECT_TRUE(std::isfinite(error));
   EXPECT_GT(error, 0.0);
 
+  // A header and nothing after it: nothing to solve, refused (it read "0 of 0 converged", 0).
+  const Result empty = run({"ik", "--robot", kSeed, "--targets",
+                            write("empty.csv", "x,y,z\n# none yet\n").string(), "--json"});
+  EXPECT_EQ(empty.code, 2) << empty.out;
+  EXPECT_NE(empty.err.find("no target rows after the header"), std::string::npos) << empty.err;
+  EXPECT_EQ(json::parse(empty.out)["status"], "invalid_input") << empty.out;
+
   // Every row converged: exit 0; directions; blank lines and CRLF.
   const Eigen::Isometry3d tip = tipFromRest(model, qs[0]);
   const Eigen::Vector3d d = tip.linear().col(2);

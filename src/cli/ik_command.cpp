@@ -112,7 +112,8 @@ int ikExitCode(const kinematics::IkResult& r) {
 }
 
 /// The --targets file as queries, in file order (io::readIkTargets). Throws cannula::Error
-/// naming the file when it cannot be read or its header is not `x,y,z` or `x,y,z,dx,dy,dz`; a
+/// naming the file when it cannot be read, its header is not `x,y,z` or `x,y,z,dx,dy,dz`, or no
+/// row follows it; a
 /// malformed data row is a query with an error, not an exception.
 std::vector<IkQuery> readTargetsCsv(const std::string& path, const LengthScale& scale) {
   return io::readIkTargets(path, scale, "--targets");
@@ -330,7 +331,8 @@ void registerIk(CLI::App& app, Action& action) {
       exitCodesText({{kExitOk, "converged (--targets: every row converged)"},
                      {kExitUsage,
                       "invalid input or usage, e.g. a non-finite --target, an unreadable "
-                      "--targets file or a bad header (a zero --direction: the JSON with status "
+                      "--targets file, a bad header or no row after it (a zero --direction: the "
+                      "JSON with status "
                       "invalid_input is still printed)"},
                      {kExitNotConverged,
                       "not converged, the JSON still printed (--targets: some row did not "

@@ -65,6 +65,7 @@ from ._cannula import (  # noqa: F401
 
 import functools as _functools
 import os as _os
+import warnings as _warnings
 
 
 def _by_name(function):
@@ -89,11 +90,29 @@ for _name in ("load_robot", "load_scene", "load_tasks", "parse_scene", "plan", "
 del _name
 
 
+def _rewarned(call, frames):
+    """call(), its warnings re-warned `frames` frames above the function that calls this one, so
+    that a PlausibilityWarning points at the user's line, not at this package's (and the user's
+    filters, "error" included, apply as they are)."""
+    with _warnings.catch_warnings(record=True) as caught:
+        _warnings.simplefilter("always")
+        result = call()
+    for w in caught:
+        _warnings.warn(w.message, w.category, stacklevel=2 + frames)
+    return result
+
+
 def airway_scene(robot_path, mesh_path, mesh_unit="mm"):
     """The scene `cannula tasks` plans a task file in: the robot file `robot_path` at the world
     origin in a lumen made of the mesh `mesh_path` (in `mesh_unit`: m, cm, mm, um or in; the
     scene's length unit too). Each task's
     base pose is applied with run_tasks (or Scene.with_base)."""
+    return _airway_scene(robot_path, mesh_path, mesh_unit)
+
+
+def _airway_scene(robot_path, mesh_path, mesh_unit):
+    """airway_scene for airway_scene and task_file_scene: warnings re-warned at their caller's
+    caller."""
     robot = _os.path.abspath(robot_path)
     mesh = _os.path.abspath(mesh_path)
     if not _os.path.isfile(robot):
@@ -105,7 +124,8 @@ def airway_scene(robot_path, mesh_path, mesh_unit="mm"):
         "  - {type: mesh, file: %s, length_unit: %s, role: lumen}\n"
         % (mesh_unit, _quote(robot), _quote(mesh), mesh_unit)
     )
-    return parse_scene(text, "airway_scene(%s, %s)" % (robot_path, mesh_path))
+    return _rewarned(lambda: parse_scene(text, "airway_scene(%s, %s)" % (robot_path, mesh_path)),
+                     2)
 
 
 def task_file_scene(tasks_path, robot_path, mesh_path=None, mesh_unit="mm"):
@@ -117,7 +137,7 @@ def task_file_scene(tasks_path, robot_path, mesh_path=None, mesh_unit="mm"):
         if not f["mesh"]:
             raise Error("mesh_path: required, since the task file %s names no mesh" % tasks_path)
         mesh = f["mesh"]
-    return airway_scene(robot_path, mesh, mesh_unit), f["tasks"]
+    return _airway_scene(robot_path, mesh, mesh_unit), f["tasks"]
 
 
 def _quote(path):

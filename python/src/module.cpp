@@ -824,13 +824,19 @@ std::vector<cannula::io::SceneFile> sceneFilesOf(const cannula::environment::Sce
 }
 
 /// Throws cannula::Error, as the command line does, when writing `path` (the argument `what`)
-/// would overwrite one of the files `scene` was made of; nothing is written then.
+/// would overwrite one of the files `scene` was made of; nothing is written then. The files are
+/// those the scene was loaded from (its spec in memory: the scene file, its robot file, its
+/// meshes and octrees), not read again from the scene file, which may have changed since.
 void requireNotAnInput(const std::string& path, const std::string& what,
                        const cannula::environment::Scene& scene) {
+  const cannula::io::SceneSpec spec = scene.spec();
   std::vector<cannula::io::NamedPath> inputs;
-  for (const cannula::io::SceneFile& f : sceneFilesOf(scene))
-    inputs.push_back(
-        {f.path, f.role == "scene" ? "the scene file" : "the scene's " + f.role + " file"});
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(spec.source, ec))
+    inputs.push_back({spec.source, "the scene file"});
+  if (!spec.robot_file.empty()) inputs.push_back({spec.robot_file, "the scene's robot file"});
+  for (const cannula::io::SceneEntry& e : spec.environment)
+    if (!e.file.empty()) inputs.push_back({e.file, "the scene's " + e.name + " file"});
   cannula::io::requireDistinctFiles({{path, what}}, inputs);
 }
 

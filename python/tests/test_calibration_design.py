@@ -91,6 +91,15 @@ def test_implausible_robots_and_scenes_are_warned_as_the_cli_warns(cli, tmp_path
         cannula.load_scene(str(scene))
     with pytest.warns(cannula.PlausibilityWarning, match="modulus"):
         cannula.parse_scene(scene.read_text(), str(scene))
+    # Through the package's Python helpers too, at the caller's line.
+    mesh = path("environments", "airways", "bronchial_tree.stl")
+    with pytest.warns(cannula.PlausibilityWarning, match="modulus") as record:
+        cannula.airway_scene(str(gpa), mesh)
+    assert {w.filename for w in record} == {__file__}
+    with pytest.warns(cannula.PlausibilityWarning, match="modulus") as record:
+        cannula.task_file_scene(path("environments", "airways", "bronchial_tree_tasks.json"),
+                                str(gpa))
+    assert {w.filename for w in record} == {__file__}
     with warnings.catch_warnings():
         warnings.simplefilter("error", cannula.PlausibilityWarning)
         with pytest.raises(cannula.PlausibilityWarning):

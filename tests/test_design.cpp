@@ -88,6 +88,19 @@ TEST(DesignSpaceFile, ShippedDefaultSpaceLoads) {
   EXPECT_NE(b.source.find("built in"), std::string::npos);
 }
 
+TEST(DesignSpaceFile, SizesThatNestExactlyAtTheGapNestWhateverTheRounding) {
+  // Written in mm, 1.35 inside 1.45 with a gap of 0.1 lands a rounding short in m
+  // (1.45e-3 - 0.1e-3 < 1.35e-3 in doubles); the reader refused such a catalogue as nesting 2
+  // deep while the design decoder accepted the pair. One rule for both now.
+  const std::vector<io::TubeSize> catalogue = {
+      {2.0e-3, 1.75e-3}, {1.65e-3, 1.45e-3}, {1.35e-3, 1.2e-3}};
+  ASSERT_FALSE(1.35e-3 <= 1.45e-3 - 0.1e-3);  // the rounding this test is about
+  EXPECT_TRUE(io::nestsInside(catalogue[2], catalogue[1], 0.1e-3));
+  EXPECT_EQ(io::longestNestingChain(catalogue, 0.1e-3), 3);
+  // A real shortfall still counts: with a gap of 0.1001 mm only 1.35 inside 2.0 nests.
+  EXPECT_EQ(io::longestNestingChain(catalogue, 0.1001e-3), 2);
+}
+
 TEST(DesignSpaceFile, ShippedFourTubeSpaceLoads) {
   const DesignSpace s = io::loadDesignSpace(std::string(CANNULA_SOURCE_DIR) +
                                             "/environments/design/bronchoscope_4tube.yaml");

@@ -40,18 +40,14 @@ std::vector<int> sortedSizes(const DesignSpace& space) {
   return order;
 }
 
-bool fitsInside(const io::TubeSize& inner, const io::TubeSize& outer, double gap) {
-  return inner.outer_diameter <= outer.inner_diameter - gap + 1e-12;
-}
-
 /// depth[j] (by catalogue index): the longest nesting chain with size j outermost.
 std::vector<int> chainDepths(const DesignSpace& space, const std::vector<int>& order) {
   std::vector<int> depth(space.catalogue.size(), 1);
   for (std::size_t a = 0; a < order.size(); ++a)
     for (std::size_t b = 0; b < a; ++b) {
       const int ja = order[a], jb = order[b];
-      if (fitsInside(space.catalogue[static_cast<std::size_t>(jb)],
-                     space.catalogue[static_cast<std::size_t>(ja)], space.nesting_gap))
+      if (io::nestsInside(space.catalogue[static_cast<std::size_t>(jb)],
+                          space.catalogue[static_cast<std::size_t>(ja)], space.nesting_gap))
         depth[static_cast<std::size_t>(ja)] =
             std::max(depth[static_cast<std::size_t>(ja)], depth[static_cast<std::size_t>(jb)] + 1);
     }
@@ -66,8 +62,8 @@ std::vector<int> openSizes(const DesignSpace& space, const std::vector<int>& ord
   for (int j : order) {
     if (depth[static_cast<std::size_t>(j)] < n - i) continue;
     if (outer_size >= 0 &&
-        !fitsInside(space.catalogue[static_cast<std::size_t>(j)],
-                    space.catalogue[static_cast<std::size_t>(outer_size)], space.nesting_gap))
+        !io::nestsInside(space.catalogue[static_cast<std::size_t>(j)],
+                         space.catalogue[static_cast<std::size_t>(outer_size)], space.nesting_gap))
       continue;
     open.push_back(j);
   }

@@ -232,6 +232,10 @@ class Parser : public detail::StrictYaml {
 
 }  // namespace
 
+bool nestsInside(const TubeSize& inner, const TubeSize& outer, double nesting_gap) {
+  return inner.outer_diameter <= outer.inner_diameter - nesting_gap + 1e-12;
+}
+
 int longestNestingChain(const std::vector<TubeSize>& catalogue, double nesting_gap) {
   // depth[j]: the longest chain starting with size j (as the outermost); sizes sorted by OD so
   // every size that fits inside j comes earlier.
@@ -243,7 +247,7 @@ int longestNestingChain(const std::vector<TubeSize>& catalogue, double nesting_g
   int best = 0;
   for (std::size_t j = 0; j < sorted.size(); ++j) {
     for (std::size_t k = 0; k < j; ++k)
-      if (sorted[k].outer_diameter <= sorted[j].inner_diameter - nesting_gap)
+      if (nestsInside(sorted[k], sorted[j], nesting_gap))
         depth[j] = std::max(depth[j], depth[k] + 1);
     best = std::max(best, depth[j]);
   }

@@ -98,8 +98,13 @@ struct DesignSpace {
 /// file comment (the same rules the reader applies, for spaces made in code). Thread-safe.
 void requireValid(const DesignSpace& space);
 
-/// The longest chain of catalogue sizes that nest with the gap (OD of the next <= ID of the
-/// previous - gap): how many tubes the catalogue can make. 0 for an empty catalogue.
+/// Whether `inner` nests inside `outer` with the gap (m): inner OD <= outer ID - gap, to 1e-12 m
+/// (sizes written in mm land a rounding apart in m: 1.35 in 1.45 with a gap of 0.1 mm nests).
+/// The one rule of the reader, longestNestingChain and the design decoder.
+bool nestsInside(const TubeSize& inner, const TubeSize& outer, double nesting_gap);
+
+/// The longest chain of catalogue sizes that nest with the gap (nestsInside): how many tubes the
+/// catalogue can make. 0 for an empty catalogue.
 int longestNestingChain(const std::vector<TubeSize>& catalogue, double nesting_gap);
 
 /// Parses a design space from YAML text under the rules above; `source` names it in messages.

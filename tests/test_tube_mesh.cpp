@@ -4,7 +4,10 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -128,6 +131,76 @@ TEST(TubeMesh, ABentTubeKeepsItsVolumeAndStaysClosed) {
   EXPECT_TRUE(environment::isClosed(s[1].mesh));
   // It really bends: the distal cap's centre is off the axis by the arcs' sagitta.
   EXPECT_GT(s[1].mesh.vertices.back().head<2>().norm(), 5e-3);
+}
+
+/// The smallest triangle area of `m` (m^2).
+double smallestArea(const environment::TriangleMesh& m) {
+  double least = 1.0;
+  for (const auto& t : m.triangles) {
+    const Eigen::Vector3d& a = m.vertices[static_cast<std::size_t>(t[0])];
+    const Eigen::Vector3d& b = m.vertices[static_cast<std::size_t>(t[1])];
+    const Eigen::Vector3d& c = m.vertices[static_cast<std::size_t>(t[2])];
+    least = std::min(least, 0.5 * (b - a).cross(c - a).norm());
+  }
+  return least;
+}
+
+TEST(TubeMesh, NearlyCoincidingTransitionsGiveOneRingNotADegenerateBand) {
+  // The outer tube's end and the inner tube's curve start 40 mm behind the inner end: the same
+  // arc length written two ways, which rounding puts up to an ulp apart for most of these ends.
+  // Two rings there made zero-area triangles, and an STL whose re-read (assimp welds equal
+  // positions) has edges shared by six triangles.
+  const fs::path dir = tempDir();
+  for (int k = 1; k <= 6; ++k) {  // the outer tube (60 mm) from 35 mm out to all of it
+    const double outer_end = 0.03 + 0.005 * k;
+    SCOPED_TRACE("outer end " + std::to_string(outer_end));
+    const Posed p(robot(40.0, 0.02), outer_end, outer_end + 0.04);
+    const auto s = environment::tubeSurfaces(p.model, p.data, p.q, Eigen::Isometry3d::Identity());
+    for (const auto& t : s) {
+      EXPECT_TRUE(environment::isClosed(t.mesh)) << t.name;
+      // A ring's triangles at the default 32 segments and 1 mm rings: about 1e-8 m^2.
+      EXPECT_GT(smallestArea(t.mesh), 1e-12) << t.name;
+    }
+    const std::string path = (dir / "robot.stl").string();
+    environment::writeTubeMeshes(s, path, 1e-3);
+    environment::MeshLoadOptions load;
+    load.metres_per_unit = 1e-3;
+    EXPECT_TRUE(environment::isClosed(environment::loadMesh(path, load)));
+  }
+  fs::remove_all(dir);
+}
+
+TEST(TubeMesh, StlFacetNormalsAreTheFacetsOutwardNormals) {
+  // Binary STL: 80-byte header, a count, then per facet a normal, three vertices and 2 bytes.
+  // Each stored normal must be its facet's (by the winding), even with 3 segments per ring
+  // (where smooth vertex normals turned a third of them inwards).
+  const Posed p(robot(40.0, 0.02), 0.045, 0.085);
+  environment::TubeMeshOptions o;
+  o.segments = 3;
+  const auto s = environment::tubeSurfaces(p.model, p.data, p.q, Eigen::Isometry3d::Identity(), o);
+  const fs::path dir = tempDir();
+  const std::string path = (dir / "flat.stl").string();
+  environment::writeTubeMeshes(s, path, 1e-3);
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::uint32_t count = 0;
+  ASSERT_GE(bytes.size(), 84u);
+  std::memcpy(&count, bytes.data() + 80, 4);
+  std::size_t expected = 0;
+  for (const auto& t : s) expected += t.mesh.triangles.size();
+  ASSERT_EQ(count, expected);
+  ASSERT_EQ(bytes.size(), 84u + 50u * count);
+  double worst = 0.0;
+  for (std::uint32_t f = 0; f < count; ++f) {
+    float v[12];
+    std::memcpy(v, bytes.data() + 84 + 50 * static_cast<std::size_t>(f), sizeof v);
+    const Eigen::Vector3d stored(v[0], v[1], v[2]);
+    const Eigen::Vector3d a(v[3], v[4], v[5]), b(v[6], v[7], v[8]), c(v[9], v[10], v[11]);
+    const Eigen::Vector3d n = (b - a).cross(c - a).normalized();
+    worst = std::max(worst, std::acos(std::clamp(stored.normalized().dot(n), -1.0, 1.0)));
+  }
+  EXPECT_LT(worst, 1e-3) << "the worst stored normal is " << worst << " rad off its facet's";
+  fs::remove_all(dir);
 }
 
 TEST(TubeMesh, ExportedFilesReadBackClosedWithTheSameVolume) {

@@ -39,6 +39,49 @@ const char* exporterFor(const std::string& extension) {
   return nullptr;
 }
 
+/// All of `surfaces` as one assimp mesh for STL, scaled by 1 / metres_per_unit: every triangle
+/// with its own three vertices, each with the triangle's outward unit normal, so that the facet
+/// normal the STL exporter writes (the mean of its vertices' normals; without normals, smooth
+/// ones generated over shared vertices, which point inwards at the caps of coarse rings) is the
+/// facet's own.
+aiMesh* flatAssimpMesh(const std::vector<TubeSurface>& surfaces, double metres_per_unit) {
+  std::size_t faces = 0;
+  for (const TubeSurface& s : surfaces) faces += s.mesh.triangles.size();
+  auto mesh = std::make_unique<aiMesh>();
+  mesh->mPrimitiveTypes = aiPrimitiveType_TRIANGLE;
+  mesh->mMaterialIndex = 0u;
+  mesh->mName = aiString("robot");
+  mesh->mNumVertices = static_cast<unsigned>(3 * faces);
+  mesh->mVertices = new aiVector3D[3 * faces];
+  mesh->mNormals = new aiVector3D[3 * faces];
+  mesh->mNumFaces = static_cast<unsigned>(faces);
+  mesh->mFaces = new aiFace[faces];
+  std::size_t f = 0;
+  for (const TubeSurface& s : surfaces) {
+    for (const std::array<int, 3>& t : s.mesh.triangles) {
+      Eigen::Vector3d p[3];
+      for (int j = 0; j < 3; ++j)
+        p[j] = s.mesh.vertices[static_cast<std::size_t>(t[static_cast<std::size_t>(j)])] /
+               metres_per_unit;
+      const Eigen::Vector3d n = (p[1] - p[0]).cross(p[2] - p[0]).normalized();
+      aiFace& face = mesh->mFaces[f];
+      face.mNumIndices = 3;
+      face.mIndices = new unsigned[3];
+      for (int j = 0; j < 3; ++j) {
+        const std::size_t v = 3 * f + static_cast<std::size_t>(j);
+        mesh->mVertices[v] =
+            aiVector3D(static_cast<ai_real>(p[j].x()), static_cast<ai_real>(p[j].y()),
+                       static_cast<ai_real>(p[j].z()));
+        mesh->mNormals[v] = aiVector3D(static_cast<ai_real>(n.x()), static_cast<ai_real>(n.y()),
+                                       static_cast<ai_real>(n.z()));
+        face.mIndices[j] = static_cast<unsigned>(v);
+      }
+      ++f;
+    }
+  }
+  return mesh.release();
+}
+
 /// One assimp mesh of `surfaces` (all of them when `merged`, else the one at `index`), scaled
 /// by 1 / metres_per_unit, with per-vertex colours when `colours`.
 aiMesh* assimpMesh(const std::vector<TubeSurface>& surfaces, std::size_t index, bool merged,
@@ -81,9 +124,10 @@ aiMesh* assimpMesh(const std::vector<TubeSurface>& surfaces, std::size_t index, 
   return mesh.release();
 }
 
-/// The assimp scene to export: one mesh, node and material per tube, or one merged mesh.
+/// The assimp scene to export: one mesh, node and material per tube, or one merged mesh (`flat`:
+/// flatAssimpMesh's, for STL).
 std::unique_ptr<aiScene> assimpScene(const std::vector<TubeSurface>& surfaces, bool merged,
-                                     double metres_per_unit, bool colours) {
+                                     double metres_per_unit, bool colours, bool flat) {
   auto scene = std::make_unique<aiScene>();
   const std::size_t meshes = merged ? 1 : surfaces.size();
   scene->mRootNode = new aiNode("robot");
@@ -92,7 +136,8 @@ std::unique_ptr<aiScene> assimpScene(const std::vector<TubeSurface>& surfaces, b
   scene->mNumMaterials = static_cast<unsigned>(meshes);
   scene->mMaterials = new aiMaterial*[meshes]();
   for (std::size_t k = 0; k < meshes; ++k) {
-    scene->mMeshes[k] = assimpMesh(surfaces, k, merged, metres_per_unit, colours);
+    scene->mMeshes[k] = flat ? flatAssimpMesh(surfaces, metres_per_unit)
+                             : assimpMesh(surfaces, k, merged, metres_per_unit, colours);
     auto* material = new aiMaterial();
     scene->mMaterials[k] = material;
     const std::array<float, 3> c = tubeColour(merged ? 0 : surfaces[k].tube);
@@ -154,9 +199,18 @@ std::vector<TubeSurface> tubeSurfaces(const kinematics::RobotModel& model,
         model.tube(i).spec.name.empty() ? "tube" + std::to_string(i + 1) : model.tube(i).spec.name;
     const double r = 0.5 * model.tube(i).spec.outer_diameter * area_scale;
     // The frames from s = 0 to the distal end (a sample lies at the end: a piece boundary).
+    // Two piece boundaries that nearly coincide (a tube's end and another's curve start a
+    // rounding apart) give two frames at the same place: one ring is kept, the later, so that
+    // the distal end stays the last; two rings there would make zero-area triangles, and edges
+    // that a reader welding equal positions finds shared by six.
+    constexpr double kSameRing = 1e-9;  // m
     std::vector<const kinematics::BackbonePoint*> along;
     for (const kinematics::BackbonePoint& f : frames) {
-      if (f.s <= end + 1e-12) along.push_back(&f);
+      if (!(f.s <= end + 1e-12)) continue;
+      if (!along.empty() && f.s - along.back()->s <= kSameRing)
+        along.back() = &f;
+      else
+        along.push_back(&f);
     }
     if (along.size() < 2) continue;
     TriangleMesh& m = s.mesh;
@@ -226,7 +280,7 @@ void writeTubeMeshes(const std::vector<TubeSurface>& surfaces, const std::string
   // STL and PLY hold one mesh: the tubes merged (PLY keeps their colours per vertex).
   const bool merged = extension == ".stl" || extension == ".ply";
   const std::unique_ptr<aiScene> scene =
-      assimpScene(surfaces, merged, metres_per_unit, extension == ".ply");
+      assimpScene(surfaces, merged, metres_per_unit, extension == ".ply", extension == ".stl");
   Assimp::Exporter exporter;
   const aiExportDataBlob* blob = exporter.ExportToBlob(scene.get(), format);
   if (blob == nullptr)

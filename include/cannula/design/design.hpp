@@ -181,7 +181,8 @@ struct Evaluation {
   int secondary_solved = 0;    ///< secondary tasks with a validated plan
   /// solved + (s + 0.5 c / (c + 1 mm) + 0.001 p) / (n + 1), with s = secondary_solved of the
   /// n secondary tasks, c = min_clearance and p in [0, 1) the mean progress through the stages
-  /// of the (primary) tasks (a tie-break among designs that solve nothing): the number the
+  /// of the (primary) tasks (added for every design; it is what tells apart designs that solve
+  /// nothing, whose c is 0): the number the
   /// search maximises. Its integer part is `solved`, and among designs of equal `solved` one
   /// that solves more secondary tasks always scores higher (the order is lexicographic).
   /// Without secondary tasks (n = 0): solved + 0.5 c / (c + 1 mm) + 0.001 p.

@@ -41,6 +41,16 @@ def serial():
     return rows
 
 
+def two_task_file(folder):
+    """The shipped task file's first two tasks, its mesh by absolute path, in `folder`."""
+    small = folder / "two.json"
+    doc = json.load(open(TASKS))
+    doc["tasks"] = doc["tasks"][:2]
+    doc["mesh"] = os.path.join(os.path.dirname(TASKS), doc["mesh"])
+    small.write_text(json.dumps(doc))
+    return small
+
+
 def same(a, b):
     for key in ("index", "id", "status", "reason", "seed", "goal_states", "path_vertices",
                 "trajectory_json"):
@@ -72,11 +82,7 @@ def test_the_summary_keeps_the_warnings_of_the_scene_as_cannula_tasks_does(clien
     # The mm mesh read as metres: out of scale with the robot. Every row keeps the warning the
     # workers' scene gave, in the JSON lines as a list and in the CSV as its JSON text.
     import csv
-    small = tmp_path / "two.json"
-    doc = json.load(open(TASKS))
-    doc["tasks"] = doc["tasks"][:2]
-    doc["mesh"] = os.path.join(os.path.dirname(TASKS), doc["mesh"])
-    small.write_text(json.dumps(doc))
+    small = two_task_file(tmp_path)
     out = tmp_path / "out"
     with pytest.warns(cannula.PlausibilityWarning):  # the driver's check of the scene
         cd.plan_tasks(str(small), ROBOT, mesh_unit="m", time=2.0, seed=1, client=client,
@@ -194,11 +200,7 @@ def test_plans_come_back_from_workers(client):
 
 def test_command_line_entry_and_bad_input(tmp_path):
     env = dict(os.environ)
-    small = tmp_path / "two.json"
-    doc = json.load(open(TASKS))
-    doc["tasks"] = doc["tasks"][:2]
-    doc["mesh"] = os.path.join(os.path.dirname(TASKS), doc["mesh"])
-    small.write_text(json.dumps(doc))
+    small = two_task_file(tmp_path)
     out = tmp_path / "out"
     p = subprocess.run([sys.executable, "-m", "cannula.distributed", "plan", str(small),
                         "--robot", ROBOT, "--out-dir", str(out), "--workers", "2", "--time", "5"],

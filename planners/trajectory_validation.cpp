@@ -331,18 +331,13 @@ TrajectoryCheck validateTrajectory(const environment::Scene& scene, const Trajec
                           " points, the recomputed one sampled at the recorded spacing " +
                           numberText(count));
       }
+      // sampleBackbone returns exactly backboneSampleCount points.
       std::vector<kinematics::BackbonePoint> points;
       try {
         points = kinematics::sampleBackbone(model, data, t.backbone_spacing);
       } catch (const Error& e) {
         return refuse(TrajectoryStatus::Malformed, static_cast<int>(k),
                       std::string("backbone_spacing_m: ") + e.what());
-      }
-      if (points.size() != w.backbone.size()) {
-        return refuse(TrajectoryStatus::StateMismatch, static_cast<int>(k),
-                      "recorded backbone has " + std::to_string(w.backbone.size()) +
-                          " points, the recomputed one sampled at the recorded spacing " +
-                          std::to_string(points.size()));
       }
       for (std::size_t b = 0; b < points.size(); ++b) {
         const double d =

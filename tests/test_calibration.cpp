@@ -299,7 +299,11 @@ TEST(Bifurcation, ATypingSlipIsAnOutlierAndCleanDataRarelyHaveOne) {
   }
   EXPECT_TRUE(named);
   // Its value is also above two turns: the implausible-value warning names it too.
-  EXPECT_GT(d[slip].relative_rotation, 4 * kPi);
+  ASSERT_GT(d[slip].relative_rotation, 4 * kPi);
+  EXPECT_TRUE(std::any_of(f.warnings.begin(), f.warnings.end(), [&](const FitWarning& w) {
+    return w.measurement == static_cast<int>(slip) &&
+           w.message.find("more than two turns") != std::string::npos;
+  }));
   // Without the slip the same data set has none; over many clean sets the test flags at most
   // about its 5 % family-wise rate (binomial, 200 sets: mean <= 10, sd 3).
   int flagged = 0;

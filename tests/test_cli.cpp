@@ -352,21 +352,22 @@ TEST_F(Cli, ImplausibleValuesAreAcceptedWithAWarning) {
                      "curvature: 0.0099}]}\n")
         .string();
   };
-  const Result g = run({"fk", "--robot", one_tube("shear.yaml", "shear_modulus: 21.5"),
-                        "--translation=-100", "--rotation", "0"});
-  EXPECT_EQ(g.code, 0) << g.err;
-  EXPECT_NE(g.err.find("tube 1 ('tube'): shear modulus 21.5 Pa is below 0.5 GPa"),
+  // fk on the tube: it runs (exit 0), and its stderr holds the warnings.
+  const auto fk_stderr = [&](const std::string& name, const std::string& modulus) {
+    const Result r =
+        run({"fk", "--robot", one_tube(name, modulus), "--translation=-100", "--rotation", "0"});
+    EXPECT_EQ(r.code, 0) << name << ": " << r.err;
+    return r.err;
+  };
+  const std::string g = fk_stderr("shear.yaml", "shear_modulus: 21.5");
+  EXPECT_NE(g.find("tube 1 ('tube'): shear modulus 21.5 Pa is below 0.5 GPa"), std::string::npos)
+      << g;
+  const std::string n = fk_stderr("auxetic.yaml", "poisson_ratio: -0.5");
+  EXPECT_NE(n.find("tube 1 ('tube'): shear modulus 5.8e+10 Pa is above half of Young's"),
             std::string::npos)
-      << g.err;
-  const Result n = run({"fk", "--robot", one_tube("auxetic.yaml", "poisson_ratio: -0.5"),
-                        "--translation=-100", "--rotation", "0"});
-  EXPECT_EQ(n.code, 0) << n.err;
-  EXPECT_NE(n.err.find("tube 1 ('tube'): shear modulus 5.8e+10 Pa is above half of Young's"),
-            std::string::npos)
-      << n.err;
-  const Result plain = run({"fk", "--robot", one_tube("plain.yaml", "poisson_ratio: 0.35"),
-                            "--translation=-100", "--rotation", "0"});
-  EXPECT_EQ(plain.err.find("warning"), std::string::npos) << plain.err;
+      << n;
+  const std::string plain = fk_stderr("plain.yaml", "poisson_ratio: 0.35");
+  EXPECT_EQ(plain.find("warning"), std::string::npos) << plain;
   // A curvature of 9.9 1/mm (meant 9.9 1/m): 2.39 mm * 9.9 / 2 = 1183 % strain.
   std::string bent = seed;
   bent.replace(bent.find("curvature: 0.0099"), 17, "curvature: 9.9");

@@ -800,43 +800,33 @@ std::string fileDigest(const std::string& path) {
   return (digests[path] = std::move(e)).sha256;
 }
 
-/// The files of a scene, as `cannula plan` records them: a scene read from a file (its source
-/// names one) the file and every file it names (io::sceneFiles); a scene made from text (such
-/// as airway_scene's), its robot file (when it names one) and its meshes and octrees; each with
-/// its SHA-256. Informative: a file that cannot be read is left out (a scene file that cannot be
-/// read, the list empty).
-/// The files a scene was made of: a scene read from a file (its source names one) the file and
-/// every file it names (io::sceneFiles); a scene made from text, its robot file (when it names
-/// one) and its meshes and octrees. Throws cannula::Error when the scene file cannot be read.
-std::vector<cannula::io::SceneFile> sceneFilesOf(const cannula::environment::Scene& scene) {
+/// The files a scene was made of, from the spec it holds (nothing is read): its scene file
+/// (role "scene", when its source is a file), its robot file (when it names one) and its meshes
+/// and octrees (by their entry names), as absolute paths.
+std::vector<cannula::io::SceneFile> specFiles(const cannula::environment::Scene& scene) {
   const cannula::io::SceneSpec spec = scene.spec();
+  const auto absolute = [](const std::string& p) {
+    return std::filesystem::absolute(p).lexically_normal().string();
+  };
   std::vector<cannula::io::SceneFile> named;
   std::error_code ec;
   if (std::filesystem::is_regular_file(spec.source, ec))
-    return cannula::io::sceneFiles(spec.source);
-  if (!spec.robot_file.empty())
-    named.push_back(
-        {"robot", std::filesystem::absolute(spec.robot_file).lexically_normal().string()});
+    named.push_back({"scene", absolute(spec.source)});
+  if (!spec.robot_file.empty()) named.push_back({"robot", absolute(spec.robot_file)});
   for (const cannula::io::SceneEntry& e : spec.environment)
-    if (!e.file.empty())
-      named.push_back({e.name, std::filesystem::absolute(e.file).lexically_normal().string()});
+    if (!e.file.empty()) named.push_back({e.name, absolute(e.file)});
   return named;
 }
 
 /// Throws cannula::Error, as the command line does, when writing `path` (the argument `what`)
-/// would overwrite one of the files `scene` was made of; nothing is written then. The files are
-/// those the scene was loaded from (its spec in memory: the scene file, its robot file, its
-/// meshes and octrees), not read again from the scene file, which may have changed since.
+/// would overwrite one of the files `scene` was made of (specFiles: the scene file is not read
+/// again, it may have changed since); nothing is written then.
 void requireNotAnInput(const std::string& path, const std::string& what,
                        const cannula::environment::Scene& scene) {
-  const cannula::io::SceneSpec spec = scene.spec();
   std::vector<cannula::io::NamedPath> inputs;
-  std::error_code ec;
-  if (std::filesystem::is_regular_file(spec.source, ec))
-    inputs.push_back({spec.source, "the scene file"});
-  if (!spec.robot_file.empty()) inputs.push_back({spec.robot_file, "the scene's robot file"});
-  for (const cannula::io::SceneEntry& e : spec.environment)
-    if (!e.file.empty()) inputs.push_back({e.file, "the scene's " + e.name + " file"});
+  for (const cannula::io::SceneFile& f : specFiles(scene))
+    inputs.push_back(
+        {f.path, f.role == "scene" ? "the scene file" : "the scene's " + f.role + " file"});
   cannula::io::requireDistinctFiles({{path, what}}, inputs);
 }
 
@@ -851,10 +841,18 @@ void requireNotATrajectoryInput(const cp::Trajectory& t, const std::string& path
   cannula::io::requireDistinctFiles({{path, "path"}}, inputs);
 }
 
+/// The files of a scene, as `cannula plan` records them: a scene read from a file (its source
+/// names one) the file and every file it names, as io::sceneFiles reads them from it; a scene
+/// made from text (such as airway_scene's), specFiles; each with its SHA-256. Informative: a
+/// file that cannot be read is left out (a scene file that cannot be read, the list empty).
 std::vector<cannula::io::FileDigest> sceneDigests(const cannula::environment::Scene& scene) {
   std::vector<cannula::io::FileDigest> files;
   try {
-    const std::vector<cannula::io::SceneFile> named = sceneFilesOf(scene);
+    const cannula::io::SceneSpec spec = scene.spec();
+    std::error_code ec;
+    const std::vector<cannula::io::SceneFile> named =
+        std::filesystem::is_regular_file(spec.source, ec) ? cannula::io::sceneFiles(spec.source)
+                                                          : specFiles(scene);
     // A file that cannot be read here (a worker without the client's path) is left out alone.
     for (const cannula::io::SceneFile& f : named) {
       try {

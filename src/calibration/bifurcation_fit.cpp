@@ -38,8 +38,9 @@ std::string str(double v) {
   return s.str();
 }
 
-/// Below this (rad) residuals are rounding, not scatter: the floor of s_(k) and the threshold of
-/// "no scatter" (bifurcation_fit.hpp).
+/// Below this (rad) residuals are rounding, not scatter: the others' scatter s_(k) below it
+/// leaves a measurement untested, and residuals all below it are "no scatter"
+/// (bifurcation_fit.hpp).
 constexpr double kNoScatter = 1e-9;
 
 /// 4 significant digits, for the figures of a warning.

@@ -73,7 +73,7 @@ json lengths(const TubeVector& metres, const LengthScale& scale) {
 /// where a snap is (the middle tube may drive it), so only the rotations are given.
 json relativeRotationDegrees(const TubeVector& rotation) {
   if (rotation.size() != 2) return nullptr;
-  return toDegrees(rotation[0] - rotation[rotation.size() - 1]);
+  return toDegrees(rotation[0] - rotation[1]);
 }
 
 /// The snaps of a followed path.

@@ -113,8 +113,7 @@ int ikExitCode(const kinematics::IkResult& r) {
 
 /// The --targets file as queries, in file order (io::readIkTargets). Throws cannula::Error
 /// naming the file when it cannot be read, its header is not `x,y,z` or `x,y,z,dx,dy,dz`, or no
-/// row follows it; a
-/// malformed data row is a query with an error, not an exception.
+/// row follows it; a malformed data row is a query with an error, not an exception.
 std::vector<IkQuery> readTargetsCsv(const std::string& path, const LengthScale& scale) {
   return io::readIkTargets(path, scale, "--targets");
 }

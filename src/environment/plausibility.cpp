@@ -29,11 +29,9 @@ std::vector<std::string> robotWarnings(const kinematics::RobotModel& model, cons
         << " Pa is below 1 GPa (nitinol is about 50-80 GPa): a value in GPa written where Pa "
            "are expected?";
       out.push_back(s.str());
-    }
-    // The shear modulus too (given, or made from a Poisson ratio: a negative ratio makes G above
-    // E / 2, which no tube metal has); not again when Young's modulus already slipped.
-    if (t.youngs_modulus < kMinModulus) {
     } else if (t.shear_modulus < kMinModulus / 2.0) {
+      // The shear modulus too (given, or made from a Poisson ratio: a negative ratio makes G
+      // above E / 2, which no tube metal has); not again when Young's modulus already slipped.
       std::ostringstream s;
       s << tubeName(model, i) << ": shear modulus " << t.shear_modulus
         << " Pa is below 0.5 GPa (nitinol is about 20-30 GPa): a value in GPa written where Pa "

@@ -56,12 +56,12 @@ enum class TorsionModel {
 /// "transmission", "rigid" or "cosserat".
 const char* toString(TorsionModel model);
 
-/// Settings of the Cosserat model (unused by the other models).
 /// Upper bounds of CosseratSettings (RobotModel refuses beyond them): steps_per_radian, and the
 /// number of max_step steps over the longest tube.
 inline constexpr double kMaxStepsPerRadian = 1e4;
 inline constexpr double kMaxCosseratSteps = 1e5;
 
+/// Settings of the Cosserat model (unused by the other models).
 struct CosseratSettings {
   /// Integration resolution: RK4 steps per radian of torsional phase in the links where two or
   /// more curved tubes interact (the phase advances at the rate omega_j of cosserat.hpp), and

@@ -858,6 +858,72 @@ TEST_F(TorusDesign, SearchFindsTheCurvatureOfTheLumenDeterministically) {
   EXPECT_LE(t.curvature * t.outer_diameter / 2, space_->strain_limit);
 }
 
+TEST_F(TorusDesign, StopRequestEndsAnEvaluationInsideItsStagesUncached) {
+  const Design d = withCurvature(40.0);
+  design::Objective reference(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  const design::Evaluation full = reference.evaluate(d);
+  ASSERT_EQ(full.solved, 3);
+  // A request that never comes: the same evaluation, polled far more often than once per task
+  // and stage (inside the goal search and the planner).
+  design::Objective quiet(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  int polls = 0;
+  const design::Evaluation same = quiet.evaluate(d, 0, [&] {
+    ++polls;
+    return false;
+  });
+  EXPECT_FALSE(same.interrupted);
+  EXPECT_EQ(same.score, full.score);
+  EXPECT_EQ(same.solved, full.solved);
+  EXPECT_GT(polls, 3 * static_cast<int>(full.tasks.size()));
+  // A request half-way: interrupted, neither counted nor cached; evaluated again without one it
+  // is the full evaluation.
+  design::Objective stopped(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  int calls = 0;
+  const design::Evaluation cut = stopped.evaluate(d, 0, [&] { return ++calls > polls / 2; });
+  EXPECT_TRUE(cut.interrupted);
+  EXPECT_EQ(cut.solved, 0);
+  EXPECT_TRUE(cut.tasks.empty());
+  EXPECT_EQ(stopped.evaluations(), 0);
+  const design::Evaluation again = stopped.evaluate(d);
+  EXPECT_FALSE(again.interrupted);
+  EXPECT_EQ(again.score, full.score);
+  EXPECT_EQ(stopped.evaluations(), 1);
+  EXPECT_EQ(stopped.cacheHits(), 0);
+}
+
+TEST_F(TorusDesign, SearchStoppedInsideAGenerationReturnsTheGenerationsCompleted) {
+  // The search of 3 generations, and the same search asked to stop a few polls into its
+  // fourth generation (inside an evaluation: the first poll after a generation is the loop's).
+  design::Objective three(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  const design::SearchResult r3 = design::searchDesign(three, seededSearch(3));
+  ASSERT_EQ(r3.generations, 3);
+  design::SearchOptions so = seededSearch(6);
+  int reported = -1, polls_after = 0;
+  so.progress = [&](const design::SearchProgress& p) { reported = p.generation; };
+  so.should_stop = [&] { return reported >= 3 && ++polls_after > 5; };
+  design::Objective cut(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  const design::SearchResult r = design::searchDesign(cut, so);
+  EXPECT_EQ(r.stopped_by, "stopped");
+  EXPECT_EQ(r.generations, 3);
+  EXPECT_EQ(reported, 3);  // no generation reported after the stop
+  EXPECT_GT(polls_after, 5);
+  EXPECT_EQ(r.design.key(), r3.design.key());
+  EXPECT_EQ(r.evaluation.score, r3.evaluation.score);
+  ASSERT_EQ(r.population.size(), r3.population.size());
+  for (std::size_t i = 0; i < r.population.size(); ++i)
+    EXPECT_EQ(r.population[i].key(), r3.population[i].key()) << i;
+  // Stopped during the initial population: no design.
+  design::Objective early(*scene_, design_fixture::torusTasks(), *space_, options(1));
+  design::SearchOptions first = seededSearch(6);
+  int polls = 0;
+  first.should_stop = [&] { return ++polls > 5; };
+  const design::SearchResult r0 = design::searchDesign(early, first);
+  EXPECT_EQ(r0.stopped_by, "stopped");
+  EXPECT_EQ(r0.generations, 0);
+  EXPECT_TRUE(r0.population.empty());
+  EXPECT_TRUE(r0.design.tubes.empty());
+}
+
 TEST_F(TorusDesign, RacedEvaluationEqualsTheFullOneOrStopsBelowItsBound) {
   const std::vector<io::PlanningTask> all = design_fixture::torusTasks();
   const std::vector<io::PlanningTask> primary(all.begin(), all.end());

@@ -451,8 +451,8 @@ void registerDesignCommand(CLI::App& app, Action& action) {
                   "design space (YAML; default: the built-in "
                   "environments/design/bronchoscope_3tube.yaml)");
   sub->add_option("--time", args->time,
-                  "bound of the whole search (s; default 600; 0: none): no generation starts "
-                  "after it");
+                  "bound of the whole search (s; default 600; 0: none): the generation under way "
+                  "when it passes is abandoned, the best of those completed written");
   sub->add_option("--seed", args->seed,
                   "random seed (default 1): the same seed gives the same design when the search "
                   "ends by --generations");

@@ -147,6 +147,9 @@ struct Objective::Impl {
     std::unique_ptr<kinematics::IkSolver> goal_solver;  ///< outlives the goal
     std::unique_ptr<planning::PlanningContext> context;
     std::shared_ptr<planning::TipGoal> goal;
+    /// The evaluation's stop request (Objective::evaluate's should_stop; null or empty: none).
+    const std::function<bool()>* stop = nullptr;
+    bool stopped() const { return stop != nullptr && *stop && (*stop)(); }
   };
 
   std::uint64_t taskSeed(std::size_t i) const {
@@ -164,6 +167,7 @@ struct Objective::Impl {
   /// Stage (b): the screening's outcome, then reach with the walls ignored (one IK query with a
   /// bounded number of restarts). Leaves the run open when the target is reached.
   void reach(std::size_t i, const std::shared_ptr<const RobotModel>& robot, TaskRun& run) const {
+    if (run.stopped()) return;  // the evaluation is abandoned (evaluateRobot)
     run.outcome = screened[i];
     run.open = false;
     if (excluded[i]) return;
@@ -190,7 +194,7 @@ struct Objective::Impl {
   /// Stage (c): collision-free, snap-free goal configurations, by attempt count. Leaves the run
   /// open (its context and goal kept for planning) when some were found.
   void goals(std::size_t i, TaskRun& run) const {
-    if (!run.open) return;
+    if (!run.open || run.stopped()) return;
     run.open = false;
     const io::PlanningTask& task = this->task(i);
     const std::uint64_t seed = taskSeed(i);
@@ -217,7 +221,8 @@ struct Objective::Impl {
                                                    planning::checkerPool(*run.context),
                                                    *run.goal_solver, request.target, seed);
     run.goal->addSamples(options.goal_samples, options.goal_attempts,
-                         std::numeric_limits<double>::infinity());
+                         std::numeric_limits<double>::infinity(),
+                         run.stop != nullptr ? *run.stop : std::function<bool()>());
     run.outcome.goal_states = static_cast<int>(run.goal->maxSampleCount());
     if (run.outcome.goal_states == 0) {
       run.outcome.stage = TaskStage::NoGoal;
@@ -230,14 +235,20 @@ struct Objective::Impl {
 
   /// Stage (d): planning, bounded by iterations, then the final start-to-end validation.
   void plan(TaskRun& run) const {
-    if (!run.open) return;
+    if (!run.open || run.stopped()) return;
     run.open = false;
     planning::PlanningContext& context = *run.context;
     ompl::geometric::SimpleSetup& setup = planning::simpleSetup(context);
     setup.setGoal(run.goal);
     ob::IterationTerminationCondition iterations(
         static_cast<unsigned int>(options.plan_iterations));
-    const ob::PlannerStatus status = setup.solve(ob::PlannerTerminationCondition(iterations));
+    // The iteration count first: it counts every poll, as without a stop request.
+    const ob::PlannerTerminationCondition ptc =
+        run.stop != nullptr && *run.stop
+            ? ob::plannerOrTerminationCondition(ob::PlannerTerminationCondition(iterations),
+                                                ob::PlannerTerminationCondition(*run.stop))
+            : ob::PlannerTerminationCondition(iterations);
+    const ob::PlannerStatus status = setup.solve(ptc);
     if (status != ob::PlannerStatus::EXACT_SOLUTION || !context.acceptSolution()) {
       run.outcome.stage = TaskStage::NoPath;
     } else if (!context.finalCheck()) {
@@ -290,9 +301,10 @@ struct Objective::Impl {
       if (err) std::rethrow_exception(err);
   }
 
-  Evaluation evaluateRobot(const std::shared_ptr<const RobotModel>& robot,
-                           int must_solve = 0) const {
+  Evaluation evaluateRobot(const std::shared_ptr<const RobotModel>& robot, int must_solve = 0,
+                           const std::function<bool()>& should_stop = {}) const {
     std::vector<TaskRun> runs(count());
+    for (TaskRun& run : runs) run.stop = &should_stop;
     std::vector<std::size_t> primary_indices(primary.size()), all(count());
     for (std::size_t i = 0; i < all.size(); ++i) all[i] = i;
     std::copy_n(all.begin(), primary.size(), primary_indices.begin());
@@ -325,8 +337,13 @@ struct Objective::Impl {
     } else {
       forEach(all, [&](std::size_t i) { runTask(i, robot, runs[i]); });
     }
-    e.solved_upper_bound = possible();
     for (TaskRun& run : runs) release(run);  // an undecided task keeps its Reached/GoalsFound
+    // A stop request may have cut any stage short: nothing of this evaluation is a result.
+    if (should_stop && should_stop()) {
+      e.interrupted = true;
+      return e;
+    }
+    e.solved_upper_bound = possible();
     for (std::size_t i = primary.size(); i < count() && pruned; ++i) {
       runs[i].outcome = screened[i];
       runs[i].outcome.stage = TaskStage::Skipped;
@@ -403,7 +420,8 @@ Objective::Objective(const environment::Scene& scene, std::vector<io::PlanningTa
 
 Objective::~Objective() = default;
 
-Evaluation Objective::evaluate(const Design& design, int must_solve) {
+Evaluation Objective::evaluate(const Design& design, int must_solve,
+                               const std::function<bool()>& should_stop) {
   if (must_solve < 0)
     throw Error("design objective: must_solve: expected >= 0, got " + std::to_string(must_solve));
   Impl& m = *impl_;
@@ -415,7 +433,8 @@ Evaluation Objective::evaluate(const Design& design, int must_solve) {
     return it->second;
   }
   auto robot = std::make_shared<const RobotModel>(robotSpec(m.space, design));
-  Evaluation e = m.evaluateRobot(robot, must_solve);
+  Evaluation e = m.evaluateRobot(robot, must_solve, should_stop);
+  if (e.interrupted) return e;  // not a score: neither counted nor cached
   ++m.evaluations;
   m.pruned += e.pruned;
   m.record(e);

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <pagmo/algorithms/sade.hpp>
 #include <pagmo/config.hpp>
@@ -103,18 +104,26 @@ struct Race {
   }
 };
 
+/// Thrown through pagmo by DesignProblem::fitness when the search's stop request ends an
+/// evaluation (Evaluation::interrupted): searchDesign catches it and keeps the population it
+/// had. Not an error, so not a cannula::Error; it never leaves searchDesign.
+struct SearchStopped {};
+
 /// The user-defined problem: minimise -score. pagmo copies it; the copies share the objective.
 struct DesignProblem {
   Objective* objective = nullptr;
   const FreeVariables* variables = nullptr;
   int* calls = nullptr;
   Race* race = nullptr;
+  const std::function<bool()>* stop = nullptr;  ///< the search's stop request
 
   pagmo::vector_double fitness(const pagmo::vector_double& x) const {
     ++*calls;
     const int must_solve = race->bound(x);
     const Design d = decodeDesign(objective->space(), variables->full(x));
-    const double f = -objective->evaluate(d, must_solve).score;
+    const Evaluation e = objective->evaluate(d, must_solve, *stop);
+    if (e.interrupted) throw SearchStopped{};
+    const double f = -e.score;
     race->returned(f);
     return {f};
   }
@@ -183,12 +192,19 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
 
   int calls = 0;
   Race race;
+  // The stop request of the evaluations: the interrupt always, the time once the initial
+  // population is complete (SearchOptions::time).
+  bool timed = false;
+  const auto timeUp = [&] { return options.time > 0.0 && elapsed() >= options.time; };
+  const std::function<bool()> stop = [&] {
+    return (timed && timeUp()) || (options.should_stop && options.should_stop());
+  };
   const int evaluations_before = objective.evaluations();
   const int pruned_before = objective.prunedEvaluations();
   const FreeVariables variables(objective.space());
   if (variables.free.empty())
     throw Error("design search: the design space fixes every variable: nothing to search");
-  pagmo::problem problem{DesignProblem{&objective, &variables, &calls, &race}};
+  pagmo::problem problem{DesignProblem{&objective, &variables, &calls, &race, &stop}};
   // The initial population and DE's random numbers come from the seed (pagmo's generators are
   // seeded explicitly, never from its random device).
   const auto seed = static_cast<unsigned>(options.seed & 0xffffffffu);
@@ -208,10 +224,23 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
     for (std::size_t k : variables.free) free.push_back(x[k]);
     initial.push_back(free);
   }
-  pagmo::population pop(
-      problem, static_cast<pagmo::population::size_type>(options.population) - initial.size(),
-      seed);
-  for (const pagmo::vector_double& x : initial) pop.push_back(x);
+  SearchResult result;
+  pagmo::population pop;
+  try {
+    pop = pagmo::population(
+        problem, static_cast<pagmo::population::size_type>(options.population) - initial.size(),
+        seed);
+    for (const pagmo::vector_double& x : initial) pop.push_back(x);
+  } catch (const SearchStopped&) {  // interrupted before there is any design
+    result.stopped_by = "stopped";
+    result.evaluations = objective.evaluations() - evaluations_before;
+    result.pruned = objective.prunedEvaluations() - pruned_before;
+    result.fitness_calls = calls;
+    result.furthest = objective.furthestOutcomes();
+    result.time = elapsed();
+    return result;
+  }
+  timed = true;
   // One generation per evolve() call, so that the time can end the search between
   // generations; memory = true keeps the adapted F and CR across calls, so n calls of one
   // generation are one run of n generations. ftol = xtol = 0: never stop on a flat population
@@ -219,7 +248,6 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
   auto sadeOf = [](unsigned s) { return pagmo::sade(1u, 2u, 1u, 0.0, 0.0, true, s); };
   pagmo::sade algorithm = sadeOf(seed ^ 0x5bd1e995u);
 
-  SearchResult result;
   // The tasks the champion solves: primary, then secondary (what restart_after counts).
   auto championCounts = [&] {
     const double score = -pop.champion_f()[0];
@@ -250,7 +278,7 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
       result.stopped_by = "generations";
       break;
     }
-    if (options.time > 0.0 && elapsed() >= options.time) {
+    if (timeUp()) {
       result.stopped_by = "time";
       break;
     }
@@ -260,13 +288,20 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
     }
     // A trial that cannot solve as many tasks as its member loses whatever its full score:
     // it may stop as soon as that shows (SearchOptions::prune, Race).
-    if (options.prune) {
-      race.start(pop);
-      const pagmo::population before = pop;
-      pop = algorithm.evolve(pop);
-      race.check(before, pop);
-    } else {
-      pop = algorithm.evolve(pop);
+    // A stop inside the generation abandons it: evolve() works on a copy, so `pop` stays the
+    // population of the generations completed.
+    try {
+      if (options.prune) {
+        race.start(pop);
+        const pagmo::population before = pop;
+        pop = algorithm.evolve(pop);
+        race.check(before, pop);
+      } else {
+        pop = algorithm.evolve(pop);
+      }
+    } catch (const SearchStopped&) {
+      result.stopped_by = timeUp() ? "time" : "stopped";
+      break;
     }
     ++generation;
     const std::pair<int, int> counts = championCounts();
@@ -274,16 +309,24 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
       best_counts = counts;
       last_gain = generation;
     } else if (options.restart_after > 0 && generation - last_gain >= options.restart_after &&
-               !(options.generations > 0 && generation >= options.generations) &&
-               !(options.time > 0.0 && elapsed() >= options.time)) {
+               !(options.generations > 0 && generation >= options.generations) && !timeUp()) {
       // Stalled: a fresh population around the champion (kept, with its fitness: not evaluated
       // again), drawn and adapted from seeds of the restart's number. The new designs are
       // evaluated in full (no race: they compete with nothing).
       ++result.restarts;
       const auto r = static_cast<unsigned>(result.restarts);
       const unsigned restart_seed = seed + 0x9e3779b9u * r;
-      pagmo::population fresh(
-          problem, static_cast<pagmo::population::size_type>(options.population - 1), restart_seed);
+      pagmo::population fresh;
+      try {
+        fresh = pagmo::population(problem,
+                                  static_cast<pagmo::population::size_type>(options.population - 1),
+                                  restart_seed);
+      } catch (const SearchStopped&) {  // the restart is abandoned: the population stays
+        --result.restarts;
+        result.stopped_by = timeUp() ? "time" : "stopped";
+        report(generation);
+        break;
+      }
       fresh.push_back(pop.champion_x(), pop.champion_f());
       pop = std::move(fresh);
       algorithm = sadeOf(restart_seed ^ 0x5bd1e995u);

@@ -199,6 +199,9 @@ struct Evaluation {
   /// An upper bound on the primary tasks this design solves: `solved` when not pruned; when
   /// pruned, the tasks still open when the evaluation stopped plus those solved (< must_solve).
   int solved_upper_bound = 0;
+  /// True when a stop request (Objective::evaluate's should_stop) ended the evaluation before
+  /// it was complete: then nothing else in it is a result (every other field is default).
+  bool interrupted = false;
 };
 
 /// Bounds of each stage of the objective: counts only (deterministic).
@@ -254,9 +257,14 @@ class Objective {
   /// and a pruned evaluation never runs the stages it skipped. 0 (the default): never pruned,
   /// each task's stages run one after the other. A cached pruned evaluation is returned again
   /// while `must_solve` exceeds its solved_upper_bound; otherwise the design is evaluated again
-  /// (counted in evaluations() again) and the cache updated. Throws cannula::Error when
-  /// must_solve < 0.
-  Evaluation evaluate(const Design& design, int must_solve = 0);
+  /// (counted in evaluations() again) and the cache updated. `should_stop` (when set) is polled
+  /// before each task's stage, before each goal IK query and at each planner iteration; once it
+  /// returns true the evaluation ends at the next poll and comes back `interrupted`, neither
+  /// cached nor counted (it must stay true once it has been: a deadline, an interrupt). A stop
+  /// request that never comes changes nothing (the same stages and seeds). Throws
+  /// cannula::Error when must_solve < 0.
+  Evaluation evaluate(const Design& design, int must_solve = 0,
+                      const std::function<bool()>& should_stop = {});
   /// The score of any robot (e.g. a shipped one, for comparison; not cached).
   Evaluation evaluate(std::shared_ptr<const kinematics::RobotModel> robot);
 
@@ -308,14 +316,23 @@ struct SearchOptions {
   int population = 10;  ///< designs per generation (>= 7, what self-adaptive DE needs)
   /// Generations at most after the initial population (0: no bound; then `time` ends it).
   int generations = 0;
-  /// s, the bound of the whole search: no generation starts after it has passed (the one under
-  /// way is finished), so the search may overrun by one generation. 0: no bound (then
-  /// `generations` must be set).
+  /// s, the bound of the whole search. Once it has passed, the generation under way (or a
+  /// restart's new population) is abandoned at the evaluation's next poll (Objective::evaluate's
+  /// should_stop) and the search returns the best design of the generations completed: the
+  /// designs of that generation evaluated so far stay in the objective's cache and count in
+  /// `evaluations`, but none enters the population. A search ended by `time` therefore gives
+  /// the design that the same search ended by `generations` at that count gives. The initial
+  /// population is always evaluated in full (there is no design before it), so the time may be
+  /// overrun by that population's evaluation. 0: no bound (then `generations` must be set).
   double time = 600.0;
   std::uint64_t seed = 1;  ///< the search's random numbers (initial population, DE)
   /// Called after each generation (from the calling thread).
   std::function<void(const SearchProgress&)> progress;
-  /// Polled between generations; true stops the search (the best so far is returned).
+  /// Polled between generations and inside each evaluation (as `time`: the generation under
+  /// way is abandoned); true stops the search with stopped_by "stopped" and the best design of
+  /// the generations completed. Must stay true once it has been. During the initial population
+  /// it ends the search with no design: `design`, `evaluation` and `population` empty,
+  /// generations 0.
   std::function<bool()> should_stop;
   /// Race each trial design against the member of the population it competes with: pagmo's
   /// sade makes one trial per member and puts it in that member's place only when it scores at

@@ -288,6 +288,18 @@ TEST_F(SceneFiles, RefusalsNameTheEntry) {
       "environment:\n  - {type: box, size: [1, 1, 1], pose: {position: [0, 0, 2e6]}, role: "
       "obstacle}\n",
       "environment[0].pose.position: expected a position within 1 km");
+  // Every pose has the same bound: an octree or mesh transform at 1e300 made every clearance
+  // infinite ("no obstacles"); a base 2 km away in a matrix.
+  expectRefused(
+      "environment:\n  - {type: octree, file: scene.yaml, role: obstacle, transform: {position: "
+      "[1e300, 0, 0]}}\n",
+      "environment[0].transform.position: expected a position within 1 km");
+  expectRefused(
+      "environment:\n  - {type: mesh, file: scene.yaml, role: lumen, transform: {position: [0, "
+      "-1e7, 0]}}\n",
+      "environment[0].transform.position: expected a position within 1 km");
+  expectRefused("base_pose: {matrix: [[1,0,0,2e6],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}\n",
+                "base_pose.matrix: expected a position within 1 km");
   expectRefused("colour: red\n", "unknown key");
   expectRefused(
       "environment:\n  - {type: mesh, file: scene.yaml, role: lumen, drop_degenerate: maybe}\n",

@@ -26,7 +26,8 @@ namespace cannula::io {
 
 namespace {
 
-/// The largest box edge and box position accepted (m): 1 km.
+/// The largest box edge, and the farthest position of a pose (base, box, mesh or octree), accepted
+/// (m): 1 km.
 constexpr double kMaxBoxExtent = 1e3;
 
 using detail::describe;
@@ -85,8 +86,16 @@ class SceneParser : public detail::StrictYaml {
     return v;
   }
 
+  /// Refuses a translation farther than 1 km from the origin (kMaxBoxExtent): far beyond any
+  /// scene a robot works in, and where a transform like 1e300 would make every distance
+  /// infinite (a clearance reported as "no obstacles").
+  void requireNear(const Eigen::Vector3d& translation, const std::string& key) const {
+    if (!(translation.cwiseAbs().maxCoeff() <= kMaxBoxExtent))
+      fail(key, "expected a position within 1 km of the origin");
+  }
+
   /// {position: [x, y, z], rotation_rpy_deg: [r, p, y]} or {matrix: 4x4 rows}; lengths in the
-  /// unit of `metres_per_unit`.
+  /// unit of `metres_per_unit`; the position within 1 km of the origin (requireNear).
   Eigen::Isometry3d pose(const YAML::Node& node, const std::string& key,
                          double metres_per_unit) const {
     if (!node.IsMap())
@@ -107,9 +116,13 @@ class SceneParser : public detail::StrictYaml {
         mat.row(r) = numbers((*m)[static_cast<std::size_t>(r)], indexed(mkey, r), 4).transpose();
       t = rigidTransformFromMatrix(mat, source() + ": " + mkey);
       t.translation() *= metres_per_unit;
+      requireNear(t.translation(), mkey);
       return t;
     }
-    if (position) t.translation() = numbers(*position, f.path("position"), 3) * metres_per_unit;
+    if (position) {
+      t.translation() = numbers(*position, f.path("position"), 3) * metres_per_unit;
+      requireNear(t.translation(), f.path("position"));
+    }
     if (rpy) {
       const Eigen::VectorXd a = numbers(*rpy, f.path("rotation_rpy_deg"), 3) * (kPi / 180.0);
       t.linear() = (Eigen::AngleAxisd(a[2], Eigen::Vector3d::UnitZ()) *
@@ -172,11 +185,8 @@ class SceneParser : public detail::StrictYaml {
       }
       out.role = role(f.require("role"), f.path("role"));
       if (out.role == SceneRole::Lumen) fail(f.path("role"), "a box cannot be a lumen");
-      if (const std::optional<YAML::Node> p = f.find("pose")) {
+      if (const std::optional<YAML::Node> p = f.find("pose"))
         out.transform = pose(*p, f.path("pose"), spec.metres_per_unit);
-        if (!(out.transform.translation().cwiseAbs().maxCoeff() <= kMaxBoxExtent))
-          fail(f.path("pose.position"), "expected a position within 1 km of the origin");
-      }
     } else if (type == "octree") {
       out.type = SceneEntry::Type::Octree;
       const Fields f(*this, e, key,

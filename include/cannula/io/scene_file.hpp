@@ -21,9 +21,10 @@
 /// (default identity); per mesh: length_unit (default the scene's), transform, drop_degenerate
 /// (true or false, default false); per box: pose; per octree: length_unit, transform, resolution
 /// (required for point clouds, .ply and .xyz; refused for tree files, .bt and .ot; > 0, in the
-/// entry's unit). A box or an octree cannot be a lumen. A box's edges are at most 1 km and its
-/// position within 1 km of the origin (anything larger is no scene a robot works in, and its
-/// triangles would lose their precision).
+/// entry's unit). A box or an octree cannot be a lumen. A box's edges are at most 1 km, and every
+/// pose's position (base_pose, a box's pose, a mesh's or an octree's transform) lies within 1 km
+/// of the origin (anything larger is no scene a robot works in: a box's triangles would lose
+/// their precision, and a transform like 1e300 makes every distance infinite).
 ///
 /// Frames: the world frame is the frame of the meshes; base_pose is world <- robot base; a pose
 /// is {position: [x, y, z], rotation_rpy_deg: [roll, pitch, yaw]} with R = Rz(yaw) Ry(pitch)

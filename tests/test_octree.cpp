@@ -377,7 +377,41 @@ TEST_F(OctreeFiles, BinaryAndFullTreeFilesRoundTrip) {
     EXPECT_TRUE(near(scaled.occupiedMin(), built.occupiedMin() * 1e-3, 1e-12)) << ext;
     EXPECT_TRUE(near(scaled.occupiedMax(), built.occupiedMax() * 1e-3, 1e-12)) << ext;
     expectRefused([&] { OctreeObstacle::load(path, cloudOptions(0.1)); }, "resolution", path);
+    // Two trees in one file: refused, not read as the first.
+    std::string bytes;
+    {
+      std::ifstream in(path, std::ios::binary);
+      bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    const std::string twice = file(std::string("twice") + ext, bytes + bytes);
+    expectRefused([&] { OctreeObstacle::load(twice); }, "bytes follow the tree's last node", twice);
+    // Header values that are no resolution or node count, named as such.
+    const std::size_t res_at = bytes.find("res ");
+    ASSERT_NE(res_at, std::string::npos);
+    const std::size_t res_end = bytes.find('\n', res_at);
+    for (const char* bad : {"nan", "-0.5", "0.5x"}) {
+      const std::string hostile =
+          file(std::string("res_bad") + ext,
+               bytes.substr(0, res_at) + "res " + bad + bytes.substr(res_end));
+      expectRefused(
+          [&] { OctreeObstacle::load(hostile); },
+          std::string("res: expected a voxel edge between 1e-9 and 1e3 m, got '") + bad + "'",
+          hostile);
+    }
+    const std::size_t size_at = bytes.find("size ");
+    ASSERT_NE(size_at, std::string::npos);
+    const std::size_t size_end = bytes.find('\n', size_at);
+    const std::string negative =
+        file(std::string("size_bad") + ext,
+             bytes.substr(0, size_at) + "size -5" + bytes.substr(size_end));
+    expectRefused([&] { OctreeObstacle::load(negative); },
+                  "size: expected a number of nodes, got '-5'", negative);
   }
+  // A folder named like a tree file is not "no such file".
+  const std::filesystem::path folder = dir / "folder.bt";
+  std::filesystem::create_directories(folder);
+  expectRefused([&] { OctreeObstacle::load(folder.string()); }, "not a regular file",
+                folder.string());
 }
 
 TEST_F(OctreeFiles, PointCloudsLoadWithTheExpectedVoxelCount) {
@@ -434,6 +468,19 @@ TEST_F(OctreeFiles, Refusals) {
   expectRefused([&] { OctreeObstacle::load(nan, cloudOptions(1.0)); }, "point 1", nan);
   const std::string far = asciiPly("far.ply", {Vector3d(1e9, 0, 0)});
   expectRefused([&] { OctreeObstacle::load(far, cloudOptions(1.0)); }, "range", far);
+  // Tokens that only begin with a number (std::stod alone read 50 and 1.5 and went on).
+  const std::string half_xyz = file("half.xyz", "0 0 1\n0 0 50abc\n");
+  expectRefused([&] { OctreeObstacle::load(half_xyz, cloudOptions(1.0)); },
+                "line 2: bad number '50abc'", half_xyz);
+  const std::string half_xyz2 = file("half2.xyz", "1.5e 2 60\n");
+  expectRefused([&] { OctreeObstacle::load(half_xyz2, cloudOptions(1.0)); },
+                "line 1: bad number '1.5e'", half_xyz2);
+  const std::string half_ply =
+      file("half.ply",
+           "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+           "property float z\nend_header\n1 2 3\n4 2mm 6\n");
+  expectRefused([&] { OctreeObstacle::load(half_ply, cloudOptions(1.0)); },
+                "PLY vertex 1: bad number '2mm'", half_ply);
   const std::string junk = file("junk.bt", "not an octree at all\n");
   expectRefused([&] { OctreeObstacle::load(junk); }, "", junk);
   const std::string no_ply = file("junk.ply", "solid x\n");

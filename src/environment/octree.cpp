@@ -29,6 +29,19 @@ namespace {
 // readData / writeData for .ot; readBinaryData and readData print only when reading into a tree
 // that already has nodes, which never happens here: the tree is new).
 
+/// Whether the whole of `token` is one number (std::stod's syntax: decimal, exponent, inf, nan),
+/// stored in `value`; "50abc" or "1.5e" are not (stod alone stops at the first bad character),
+/// nor is a number beyond double's range.
+bool wholeNumber(const std::string& token, double& value) {
+  std::size_t used = 0;
+  try {
+    value = std::stod(token, &used);
+  } catch (const std::exception&) {  // no number, or out of range
+    return false;
+  }
+  return used == token.size();
+}
+
 constexpr const char* kBinaryMagic = "# Octomap OcTree binary file";
 constexpr const char* kFullMagic = "# Octomap OcTree file";
 
@@ -58,9 +71,23 @@ TreeHeader readTreeHeader(std::istream& in, const std::string& magic, const std:
     if (token == "id") {
       in >> h.id;
     } else if (token == "res") {
-      in >> h.resolution;
+      std::string value;
+      in >> value;
+      if (in &&
+          !(wholeNumber(value, h.resolution) && h.resolution > 0.0 && std::isfinite(h.resolution)))
+        throw Error(
+            path +
+            ": the OctoMap header's res: expected a voxel edge between 1e-9 and 1e3 m, got '" +
+            value + "'");
     } else if (token == "size") {
-      in >> h.size;
+      std::string value;
+      in >> value;
+      double count = 0.0;
+      if (in && !(value.find_first_not_of("0123456789") == std::string::npos &&
+                  wholeNumber(value, count) && count < 1e18))
+        throw Error(path + ": the OctoMap header's size: expected a number of nodes, got '" +
+                    value + "'");
+      h.size = static_cast<std::size_t>(count);
     } else if (token[0] != '#') {
       throw Error(path + ": unknown keyword '" + token + "' in the OctoMap header");
     }
@@ -261,14 +288,8 @@ std::vector<Eigen::Vector3d> readPly(const std::string& path) {
         std::string token;
         ls >> token;
         if (!ls) throw Error(path + ": PLY vertex " + std::to_string(i) + ": too few values");
-        try {
-          v = std::stod(token);
-        } catch (const std::exception&) {
-          v = std::numeric_limits<double>::quiet_NaN();
-          if (token != "nan" && token != "NaN" && token != "-nan")
-            throw Error(path + ": PLY vertex " + std::to_string(i) + ": bad number '" + token +
-                        "'");
-        }
+        if (!wholeNumber(token, v))
+          throw Error(path + ": PLY vertex " + std::to_string(i) + ": bad number '" + token + "'");
       }
       points.emplace_back(values[index[0]], values[index[1]], values[index[2]]);
     }
@@ -317,13 +338,9 @@ std::vector<Eigen::Vector3d> readXyz(const std::string& path) {
     std::string token[3];
     ls >> token[0] >> token[1] >> token[2];
     if (!ls) throw Error(path + ": line " + std::to_string(number) + ": expected x y z");
-    for (int a = 0; a < 3; ++a) {
-      try {
-        p[a] = std::stod(token[a]);
-      } catch (const std::exception&) {
+    for (int a = 0; a < 3; ++a)
+      if (!wholeNumber(token[a], p[a]))
         throw Error(path + ": line " + std::to_string(number) + ": bad number '" + token[a] + "'");
-      }
-    }
     points.push_back(p);
   }
   return points;
@@ -410,7 +427,9 @@ OctreeObstacle OctreeObstacle::fromPoints(const std::vector<Eigen::Vector3d>& po
 
 OctreeObstacle OctreeObstacle::load(const std::string& path, const OctreeLoadOptions& options) {
   checkUnit(path, options.metres_per_unit);
-  if (!std::filesystem::is_regular_file(path)) throw Error(path + ": no such file");
+  if (!std::filesystem::is_regular_file(path))
+    throw Error(path + (std::filesystem::exists(path) ? ": not a regular file (a directory?)"
+                                                      : ": no such file"));
   const std::string ext = lowerExtension(path);
   if (ext == ".ply" || ext == ".xyz") {
     if (!(options.resolution > 0.0) || !std::isfinite(options.resolution))
@@ -451,6 +470,12 @@ OctreeObstacle OctreeObstacle::load(const std::string& path, const OctreeLoadOpt
     if (nodes != header.size)
       throw Error(path + ": not a readable " + kind + " file: its header says " +
                   std::to_string(header.size) + " nodes, its data holds " + std::to_string(nodes));
+    // OctoMap's writers end the file with the tree's last node: anything after it (a second
+    // tree appended, another file's tail) is not part of this one.
+    if (bytes.find_first_not_of(" \t\r\n", at) != std::string::npos)
+      throw Error(path + ": not a readable " + kind +
+                  " file: " + std::to_string(bytes.size() - at) +
+                  " bytes follow the tree's last node (two trees in one file?)");
     if (binary) {
       d.tree->readBinaryData(in);
     } else {

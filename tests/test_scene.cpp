@@ -185,6 +185,39 @@ TEST_F(SceneFiles, DroppedDegenerateTrianglesAreCountedAndReported) {
   EXPECT_EQ(said, 1) << (w.empty() ? std::string("no warnings") : w.front());
 }
 
+TEST_F(SceneFiles, OctreesOutOfScaleWithTheTubesAreWarnedOf) {
+  // The same cloud at three voxel edges: 0.5 mm is plausible; 1 um (a file of metres read as
+  // mm) is below a tenth of the thinnest tube; 0.5 m (mm read as m) beyond the longest tube.
+  std::ofstream(dir / "p.xyz") << "1 0 2\n1.5 0 2\n";
+  double thinnest = 1.0, longest = 0.0;
+  for (const kinematics::Tube& t :
+       io::loadRobot(std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml")
+           .tubes()) {
+    thinnest = std::min(thinnest, t.spec.outer_diameter);
+    longest = std::max(longest, t.length);
+  }
+  ASSERT_GT(0.5e-3, 0.1 * thinnest);
+  ASSERT_LT(0.5e-3, longest);
+  const auto warnings = [&](const std::string& entry) {
+    return sceneWarnings(Scene::load(writeScene("environment:\n  - {type: octree, file: p.xyz, " +
+                                                entry + ", role: obstacle}\n")),
+                         "mm", 1e-3);
+  };
+  EXPECT_TRUE(warnings("resolution: 0.5").empty());
+  const std::vector<std::string> fine = warnings("resolution: 0.001");
+  ASSERT_EQ(fine.size(), 1u);
+  EXPECT_NE(fine[0].find("p.xyz (octree 1 of 1): its voxel edge 0.001 mm is below a tenth of the "
+                         "thinnest tube's outer diameter"),
+            std::string::npos)
+      << fine[0];
+  EXPECT_NE(fine[0].find("length_unit: m"), std::string::npos) << fine[0];
+  const std::vector<std::string> coarse = warnings("resolution: 0.5, length_unit: m");
+  ASSERT_EQ(coarse.size(), 1u);
+  EXPECT_NE(coarse[0].find("its voxel edge 500 mm is above the robot's longest tube"),
+            std::string::npos)
+      << coarse[0];
+}
+
 TEST_F(SceneFiles, BoxObstacleInTheWayCollides) {
   // The seed at full overlap bends towards +x; a box around its tip.
   const Scene scene = Scene::load(writeScene(

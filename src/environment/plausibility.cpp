@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace cannula::environment {
@@ -11,6 +12,8 @@ namespace {
 constexpr double kMinModulus = 1e9;       ///< Pa
 constexpr double kMaxStrain = 0.10;       ///< kappa * OD / 2
 constexpr double kMaxScaleRatio = 100.0;  ///< mesh extent against the longest tube, either way
+/// An octree's voxel edge below this share of the thinnest tube's outer diameter.
+constexpr double kMinVoxelShare = 0.1;
 
 std::string tubeName(const kinematics::RobotModel& model, int i) {
   return "tube " + std::to_string(i + 1) + " ('" + model.tube(i).spec.name + "')";
@@ -93,6 +96,25 @@ std::vector<std::string> sceneWarnings(const Scene& scene, const std::string& un
         << "): a mesh in another length unit than the one declared?";
       out.push_back(s.str());
     }
+  }
+  // Octrees: the voxel edge against the tubes (an occupancy map's resolution is its scale).
+  double thinnest = std::numeric_limits<double>::infinity();
+  for (const kinematics::Tube& t : scene.robot().tubes())
+    thinnest = std::min(thinnest, t.spec.outer_diameter);
+  for (std::size_t i = 0; i < scene.octrees().size(); ++i) {
+    const OctreeObstacle& o = scene.octrees()[i];
+    const double edge = o.resolution();
+    const bool fine = edge<kMinVoxelShare * thinnest, coarse = edge> longest;
+    if (!fine && !coarse) continue;
+    std::ostringstream s;
+    s << o.name() << " (octree " << i + 1 << " of " << scene.octrees().size()
+      << "): its voxel edge " << edge / metres_per_unit << " " << unit << " is "
+      << (fine ? "below a tenth of the thinnest tube's outer diameter ("
+               : "above the robot's longest tube (")
+      << (fine ? thinnest : longest) / metres_per_unit << " " << unit
+      << "): an octree in another length unit than the one declared (OctoMap files are usually "
+         "in metres: length_unit: m on its entry)?";
+    out.push_back(s.str());
   }
   return out;
 }

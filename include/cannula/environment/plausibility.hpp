@@ -8,7 +8,9 @@
 /// (superelastic nitinol is 30-80 GPa, steel 200 GPa, polymers 1-4 GPa); a bending strain
 /// kappa * OD / 2 above 10 % in any section (nitinol's recoverable strain is 6-8 %); a lumen mesh
 /// whose extent (the diagonal of its bounding box) is 100 times the robot's longest tube or more,
-/// or a hundredth of it or less.
+/// or a hundredth of it or less; an octree whose voxel edge is below a tenth of the thinnest
+/// tube's outer diameter or above the longest tube's length (an OctoMap file in metres, as
+/// OctoMap and ROS write them, read in a scene of mm gives voxels a thousand times too small).
 
 #include <string>
 #include <vector>
@@ -25,8 +27,9 @@ std::vector<std::string> robotWarnings(const kinematics::RobotModel& model,
                                        const std::string& unit = "m", double metres_per_unit = 1.0);
 
 /// robotWarnings of the scene's robot, then one sentence per lumen mesh out of scale with the
-/// robot (its extent and the robot's longest tube, in `unit`). Obstacles are not compared: they
-/// may be small.
+/// robot (its extent and the robot's longest tube, in `unit`), then one per octree whose voxel
+/// edge is out of scale with the tubes (its file, its voxel edge and the bound, in `unit`).
+/// Obstacle meshes are not compared: they may be small.
 std::vector<std::string> sceneWarnings(const Scene& scene, const std::string& unit = "m",
                                        double metres_per_unit = 1.0);
 

@@ -419,7 +419,12 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
   {
     kinematics::KinematicsData data(model);
     const int size = 5 * options.max_queries;
+    // At most half the time: a slow model (a fine Cosserat resolution) leaves the rest to the
+    // queries, and a time-bounded diagnosis stays within its time.
     for (int k = 0; k < size; ++k) {
+      if (k > 0 &&
+          std::chrono::duration<double>(Clock::now() - t0).count() > 0.5 * options.max_time)
+        break;
       const Configuration q = kinematics::randomConfiguration(model, rng, kPi);
       data.reset();
       const kinematics::FkResult fk = kinematics::forwardKinematics(model, data, q);
@@ -495,6 +500,26 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
   // The diagnosis's own queries (the goal search's are counted in the query's message, and
   // both in FailureDiagnosis::ik_queries once the query ends).
   const std::string queries = "a diagnosis of " + std::to_string(f.ik_queries) + " IK queries";
+  if (f.goal_candidates == 0 && f.ik_queries < options.max_queries) {
+    // The time ran out first: too few queries to rule the target out.
+    f.reason = FailureReason::Undecided;
+    f.closest_tip_distance = best_error;
+    if (!std::isfinite(best_error)) {
+      f.closest_tip.setConstant(kNaN);
+      f.closest_tip_direction_error = kNaN;
+    }
+    f.explanation = "undecided: the diagnosis had time for " + std::to_string(f.ik_queries) +
+                    " of its " + std::to_string(options.max_queries) +
+                    " IK queries (walls ignored), too few to tell whether the target is out of "
+                    "reach; none put the tip within " +
+                    tolerance + " of the target" +
+                    (std::isfinite(best_error)
+                         ? ", the closest lies " + formatLength(scene, best_error) + " from it"
+                         : std::string()) +
+                    ". The robot's model is slow for this budget: a longer time (or a coarser "
+                    "model resolution) decides it";
+    return f;
+  }
   if (f.goal_candidates == 0) {
     f.reason = FailureReason::OutOfReach;
     f.closest_tip_distance = best_error;

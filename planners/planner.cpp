@@ -64,6 +64,8 @@ const char* toString(FailureReason r) {
       return "validation_failed";
     case FailureReason::Interrupted:
       return "interrupted";
+    case FailureReason::Undecided:
+      return "undecided";
   }
   return "unknown";
 }

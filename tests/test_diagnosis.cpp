@@ -221,6 +221,20 @@ TEST_F(Diagnosis, ATargetBeyondTheRobotsLengthIsOutOfReach) {
   EXPECT_EQ(b.ik_queries, 20);
   EXPECT_EQ(a.closest_tip_distance, b.closest_tip_distance);
   EXPECT_EQ(a.explanation, b.explanation);
+
+  // Cut short by its time (a slow model's case, forced here by a time no query fits in): the
+  // same target is not called out of reach on one query.
+  planning::DiagnosisOptions hurried = o;
+  hurried.max_time = 1e-9;
+  const planning::FailureDiagnosis c =
+      planning::diagnoseUnreachable(s, r.target, r.validity, hurried);
+  EXPECT_EQ(c.reason, FailureReason::Undecided) << c.explanation;
+  EXPECT_EQ(c.ik_queries, 1);
+  EXPECT_EQ(c.goal_candidates, 0);
+  EXPECT_GE(c.closest_tip_distance, bound - 1e-9);
+  EXPECT_EQ(std::string(planning::toString(c.reason)), "undecided");
+  EXPECT_NE(c.explanation.find("had time for 1 of its 20 IK queries"), std::string::npos)
+      << c.explanation;
 }
 
 // A target on the base's axis within reach, but with the tip pointing back at the base: no

@@ -137,10 +137,14 @@ enum class FailureReason {
   NoPathInTime,      ///< valid goal configurations exist; no path was found in the budget
   ValidationFailed,  ///< the planner's path failed the final start-to-end validation
   Interrupted,       ///< stopped by PlanRequest::should_stop
+  /// no valid goal configuration was found, and the diagnosis ran out of its time before it
+  /// found any goal candidate in its full count of IK queries (a robot model too slow for the
+  /// budget): too few queries to call the target out of reach
+  Undecided,
 };
 /// "none", "invalid_input", "start_invalid", "goal_invalid", "target_outside_lumen",
 /// "target_near_wall", "target_in_obstacle", "out_of_reach", "goals_touch_wall", "no_path_in_time",
-/// "validation_failed", "interrupted".
+/// "validation_failed", "interrupted", "undecided".
 const char* toString(FailureReason reason);
 
 /// The evidence behind a FailureReason (how each is measured: diagnosis.hpp). Lengths in m,
@@ -153,7 +157,8 @@ const char* toString(FailureReason reason);
 /// same, with the start's wall contact when it touches one (in collision or too close; base
 /// outside the lumen, joint limits and instability have none). Unreachable: TargetOutsideLumen
 /// or TargetNearWall or TargetInObstacle (found before goal sampling: target_wall_distance), else
-/// diagnoseUnreachable's OutOfReach (closest_tip) or GoalsTouchWall (the penetration fields).
+/// diagnoseUnreachable's OutOfReach (closest_tip), GoalsTouchWall (the penetration fields) or
+/// Undecided (closest_tip so far, ik_queries: the diagnosis's time ran out first).
 /// NoPath: NoPathInTime, either because the goal search found no goal in its time while the
 /// diagnosis found some (valid_goals: the diagnosis's; the target is reachable, the time ran out),
 /// or with valid_goals the goal states sampled (1 for a joint goal) and, when the planner's time

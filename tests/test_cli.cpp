@@ -332,10 +332,13 @@ TEST_F(Cli, ImplausibleValuesAreAcceptedWithAWarning) {
   for (std::size_t at = gpa.find("youngs_modulus: 58.0e9"); at != std::string::npos;
        at = gpa.find("youngs_modulus: 58.0e9", at))
     gpa.replace(at, 22, "youngs_modulus: 58");
-  const Result m = run({"fk", "--robot", write("gpa.yaml", gpa).string(), "--translation",
-                        kFullOverlap, "--rotation", "0,0", "--json"});
+  const std::string gpa_file = write("gpa.yaml", gpa).string();
+  const Result m = run(
+      {"fk", "--robot", gpa_file, "--translation", kFullOverlap, "--rotation", "0,0", "--json"});
   EXPECT_EQ(m.code, 0) << m.err;
-  EXPECT_NE(m.err.find("cannula: warning: tube 1 ('tube'): Young's modulus 58 Pa is below 1 GPa"),
+  // Named by its file: a scene's robot is read from a file of its own.
+  EXPECT_NE(m.err.find("cannula: warning: " + gpa_file +
+                       ": tube 1 ('tube'): Young's modulus 58 Pa is below 1 GPa"),
             std::string::npos)
       << m.err;
   const json mj = json::parse(m.out);

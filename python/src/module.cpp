@@ -1202,7 +1202,7 @@ Returns the dict of turn_from_rest; samples + 1 equally spaced points are report
         auto robot = std::make_shared<ck::RobotModel>(cannula::io::loadRobot(path));
         const cannula::io::LengthUnit unit =
             cannula::io::LengthUnit::of(cannula::io::lengthUnitOf(path), path + ": length_unit");
-        warnPlausibility(ce::robotWarnings(*robot, unit.name, unit.metres));
+        warnPlausibility(ce::robotWarnings(*robot, unit.name, unit.metres, path));
         return robot;
       },
       py::arg("path"),

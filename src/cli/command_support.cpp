@@ -24,7 +24,7 @@ LoadedRobot loadRobotFile(const std::string& path) {
   RobotModel model = io::loadRobot(path);
   const std::string unit = io::lengthUnitOf(path);
   LoadedRobot r{path, std::move(model), LengthScale::of(unit, path + ": length_unit")};
-  warn(environment::robotWarnings(r.model, r.scale.unit, r.scale.metres));
+  warn(environment::robotWarnings(r.model, r.scale.unit, r.scale.metres, path));
   return r;
 }
 

@@ -19,10 +19,9 @@ std::string tubeName(const kinematics::RobotModel& model, int i) {
   return "tube " + std::to_string(i + 1) + " ('" + model.tube(i).spec.name + "')";
 }
 
-}  // namespace
-
-std::vector<std::string> robotWarnings(const kinematics::RobotModel& model, const std::string& unit,
-                                       double metres_per_unit) {
+/// robotWarnings without the source.
+std::vector<std::string> robotSentences(const kinematics::RobotModel& model,
+                                        const std::string& unit, double metres_per_unit) {
   std::vector<std::string> out;
   for (int i = 0; i < model.tubeCount(); ++i) {
     const kinematics::TubeSpec& t = model.tube(i).spec;
@@ -64,9 +63,20 @@ std::vector<std::string> robotWarnings(const kinematics::RobotModel& model, cons
   return out;
 }
 
+}  // namespace
+
+std::vector<std::string> robotWarnings(const kinematics::RobotModel& model, const std::string& unit,
+                                       double metres_per_unit, const std::string& source) {
+  std::vector<std::string> out = robotSentences(model, unit, metres_per_unit);
+  if (!source.empty())
+    for (std::string& s : out) s = source + ": " + s;
+  return out;
+}
+
 std::vector<std::string> sceneWarnings(const Scene& scene, const std::string& unit,
                                        double metres_per_unit) {
-  std::vector<std::string> out = robotWarnings(scene.robot(), unit, metres_per_unit);
+  std::vector<std::string> out =
+      robotWarnings(scene.robot(), unit, metres_per_unit, scene.spec().robot_file);
   // What drop_degenerate removed: the mesh checked is not the file's.
   for (std::size_t i = 0; i < scene.walls().size() && i < scene.degenerateDropped().size(); ++i) {
     if (const std::size_t n = scene.degenerateDropped()[i]; n > 0) {

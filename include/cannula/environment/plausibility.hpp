@@ -22,14 +22,16 @@ namespace cannula::environment {
 
 /// One sentence per implausible value of `model`: the tube (1-based number and name), the value
 /// and why it is implausible; `unit` / `metres_per_unit` give lengths in the reader's unit.
-/// Empty when every value is plausible.
+/// Each begins with "`source`: " when `source` (the robot file) is given. Empty when every
+/// value is plausible.
 std::vector<std::string> robotWarnings(const kinematics::RobotModel& model,
-                                       const std::string& unit = "m", double metres_per_unit = 1.0);
+                                       const std::string& unit = "m", double metres_per_unit = 1.0,
+                                       const std::string& source = "");
 
-/// robotWarnings of the scene's robot, then one sentence per lumen mesh out of scale with the
-/// robot (its extent and the robot's longest tube, in `unit`), then one per octree whose voxel
-/// edge is out of scale with the tubes (its file, its voxel edge and the bound, in `unit`).
-/// Obstacle meshes are not compared: they may be small.
+/// robotWarnings of the scene's robot (naming its robot file, when it was read from one), then one
+/// sentence per lumen mesh out of scale with the robot (its extent and the robot's longest tube, in
+/// `unit`), then one per octree whose voxel edge is out of scale with the tubes (its file, its
+/// voxel edge and the bound, in `unit`). Obstacle meshes are not compared: they may be small.
 std::vector<std::string> sceneWarnings(const Scene& scene, const std::string& unit = "m",
                                        double metres_per_unit = 1.0);
 

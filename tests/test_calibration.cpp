@@ -337,8 +337,20 @@ TEST(Bifurcation, ImplausibleValuesAndDataWithoutScatterAreWarnedOf) {
                                               {l, snapRotationModel(beta, l) + 0.1}});
   EXPECT_EQ(same.status, FitStatus::Ok) << same.message;
   EXPECT_EQ(count(same, "residuals are all below"), 1);
-  EXPECT_EQ(count(same, "the same overlap"), 1);
-  for (const FitWarning& w : same.warnings) EXPECT_EQ(w.measurement, -1) << w.message;
+  EXPECT_EQ(count(same, "every measurement has the same overlap"), 1);
+  // ... and the second and third rows repeat the first.
+  EXPECT_EQ(count(same, "repeats an earlier measurement"), 2);
+  for (const FitWarning& w : same.warnings)
+    EXPECT_EQ(w.measurement,
+              w.message.find("repeats") != std::string::npos ? (w.measurement == 1 ? 1 : 2) : -1)
+        << w.message;
+  // A noisy data set with one row copied: that copy alone is named (the fit counts it twice).
+  std::vector<SnapMeasurement> copied = snapData(beta, 2 * kDeg, 3);
+  copied.insert(copied.begin() + 4, copied[1]);
+  const BifurcationFit twice = fitBifurcation(copied);
+  ASSERT_EQ(count(twice, "repeats an earlier measurement"), 1);
+  for (const FitWarning& w : twice.warnings)
+    if (w.message.find("repeats") != std::string::npos) EXPECT_EQ(w.measurement, 4);
   // Two rows repeated and a third a degree off: the third cannot be tested against others that
   // agree exactly (it was "3e7 times their scatter"); the repeated ones are tested against it.
   const BifurcationFit repeated =

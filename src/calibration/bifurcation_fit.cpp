@@ -104,6 +104,14 @@ void diagnose(const std::vector<SnapMeasurement>& data, const BifurcationFitOpti
                       " (the curved overlaps of concentric tubes are millimetres to tens of "
                       "centimetres): a length in another unit?"});
     }
+    for (std::size_t j = 0; j < k; ++j) {
+      if (data[j].overlap != m.overlap || data[j].relative_rotation != m.relative_rotation)
+        continue;
+      fit.warnings.push_back({index,
+                              "repeats an earlier measurement exactly (the same overlap and "
+                              "angle): a copied row counts twice and narrows the interval"});
+      break;
+    }
     if (m.relative_rotation > 4.0 * kPi) {
       fit.warnings.push_back(
           {index, "relative rotation " + degreesText(m.relative_rotation) +

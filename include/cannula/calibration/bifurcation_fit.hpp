@@ -30,6 +30,8 @@
 ///   n >= 3. A typing slip (2370 for 237 degrees) is the usual cause;
 /// - an implausible value, most often a unit slip: an overlap below 1 mm or above 2 m, a relative
 ///   rotation above 720 degrees (two turns; the closed form needs lambda near 11 for it);
+/// - a measurement equal to an earlier one in both values (a copied row: it counts twice, and
+///   the interval narrows as if it had been measured twice);
 /// - data that cannot show scatter: residuals all below 1e-9 rad (repeated or exact values: the
 ///   interval then has no width from the data), or every measurement at the same overlap (beta
 ///   is fitted at one overlap, the overlap dependence of the model untested).

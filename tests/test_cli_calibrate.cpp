@@ -253,6 +253,45 @@ TEST_F(CliTest, CalibrateShapeOnSyntheticTips) {
   const nlohmann::json j =
       runJson({"calibrate", "shape", "--robot", kSeed, "--data", file.string()});
   EXPECT_EQ(j["status"], "ok") << j.dump();
+  EXPECT_FALSE(j.contains("warnings")) << j["warnings"].dump();
+  {
+    // The same points written in metres under the mm header, and a copied row: warned of.
+    std::istringstream in(csv.str());
+    std::string line, metres, copied;
+    std::vector<std::string> rows;
+    std::getline(in, line);
+    metres = copied = line + "\n";
+    while (std::getline(in, line)) {
+      rows.push_back(line);
+      std::vector<std::string> cells;
+      std::stringstream cs(line);
+      for (std::string c; std::getline(cs, c, ',');) cells.push_back(c);
+      for (std::size_t k = cells.size() - 3; k < cells.size(); ++k)
+        cells[k] = std::to_string(std::stod(cells[k]) * 1e-3);
+      for (std::size_t k = 0; k < cells.size(); ++k) metres += (k ? "," : "") + cells[k];
+      metres += "\n";
+    }
+    for (std::size_t r = 0; r < rows.size(); ++r) copied += rows[r] + "\n";
+    copied += rows[2] + "\n";
+    // Whatever the fit makes of them (its status and exit code are the fit's).
+    const auto mr = run({"calibrate", "shape", "--robot", kSeed, "--data",
+                         write("metres.csv", metres).string(), "--json"});
+    const nlohmann::json m = nlohmann::json::parse(mr.out);
+    ASSERT_TRUE(m.contains("warnings")) << m.dump();
+    ASSERT_EQ(m["warnings"].size(), 1u) << m["warnings"].dump();
+    EXPECT_NE(m["warnings"][0].get<std::string>().find(
+                  "points in another length unit than the header's mm?"),
+              std::string::npos)
+        << m["warnings"].dump();
+    const nlohmann::json c = runJson(
+        {"calibrate", "shape", "--robot", kSeed, "--data", write("copied.csv", copied).string()});
+    ASSERT_TRUE(c.contains("warnings")) << c.dump();
+    ASSERT_EQ(c["warnings"].size(), 1u) << c["warnings"].dump();
+    EXPECT_NE(c["warnings"][0].get<std::string>().find("row " + std::to_string(rows.size() + 1) +
+                                                       " repeats row 3 exactly"),
+              std::string::npos)
+        << c["warnings"].dump();
+  }
   const double b1 = p["b1"]["nominal"], b2 = p["b2"]["nominal"];
   EXPECT_NEAR(j["torsion"]["parameters"]["b1"]["fitted"].get<double>(), b1, 1e-5 * b1);
   EXPECT_NEAR(j["torsion"]["parameters"]["b2"]["fitted"].get<double>(), b2, 1e-5 * b2);

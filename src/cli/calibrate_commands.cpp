@@ -328,6 +328,48 @@ json fitJson(const cal::ShapeFitResult& r) {
   return j;
 }
 
+/// What the shape fit's status does not say, as warnings naming the file: a row repeating an
+/// earlier one exactly (a copied row counts twice and narrows the intervals), and measured points
+/// out of scale with the nominal model's (their RMS distance from their centroid 10 times the
+/// model's predictions' or more, or a tenth or less: points in another length unit than the
+/// header's mm, e.g. metres). Rows are numbered from 1 after the header.
+std::vector<std::string> shapeDataWarnings(const std::string& path,
+                                           const kinematics::RobotModel& model,
+                                           const std::vector<cal::ShapeMeasurement>& data) {
+  std::vector<std::string> out;
+  for (std::size_t k = 0; k < data.size(); ++k) {
+    for (std::size_t j = 0; j < k; ++j) {
+      const cal::ShapeMeasurement &a = data[j], &b = data[k];
+      if (a.kind != b.kind || a.arc_length != b.arc_length || a.measured != b.measured ||
+          a.q.translation != b.q.translation || a.q.rotation != b.q.rotation)
+        continue;
+      out.push_back(path + ": row " + std::to_string(k + 1) + " repeats row " +
+                    std::to_string(j + 1) +
+                    " exactly: a copied row counts twice and narrows the intervals");
+      break;
+    }
+  }
+  const auto spread = [](const std::vector<Eigen::Vector3d>& p) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector3d& x : p) c += x;
+    c /= static_cast<double>(p.size());
+    double sum = 0.0;
+    for (const Eigen::Vector3d& x : p) sum += (x - c).squaredNorm();
+    return std::sqrt(sum / static_cast<double>(p.size()));
+  };
+  std::vector<Eigen::Vector3d> measured;
+  for (const cal::ShapeMeasurement& m : data) measured.push_back(m.measured);
+  // The spread does not depend on the frame: the predictions in the robot's base frame.
+  const double nominal = spread(cal::predictPoints(model, data, cal::BaseFrame{}));
+  const double seen = spread(measured);
+  if (nominal > 0.0 && seen > 0.0 && (seen >= 10.0 * nominal || seen <= 0.1 * nominal)) {
+    out.push_back(path + ": the measured points spread " + fmt(seen * 1e3) +
+                  " mm about their centroid (RMS), the nominal model's for the same joint values " +
+                  fmt(nominal * 1e3) + " mm: points in another length unit than the header's mm?");
+  }
+  return out;
+}
+
 int runCalibrateShape(const ShapeArgs& a) {
   const kinematics::RobotModel model = io::loadRobot(a.robot);
   try {
@@ -336,6 +378,8 @@ int runCalibrateShape(const ShapeArgs& a) {
     throw Error(a.robot + ": " + e.what());
   }
   const std::vector<cal::ShapeMeasurement> data = cal::readShapeData(a.data, model);
+  const std::vector<std::string> warnings = shapeDataWarnings(a.data, model, data);
+  warn(warnings);
   cal::ShapeFitOptions o;
   if (!a.rotation_radius.empty()) {
     o.rotation_radius = toRadians(parsePositive(a.rotation_radius, "--rotation-radius").value);

@@ -200,6 +200,23 @@ TargetLumenCheck checkTargetInLumen(const environment::Scene& scene, const TipTa
       out.reachable = false;
     }
   }
+  // Octrees: the distance to the nearest occupied voxel, exact (0 inside one); inside one, a
+  // valid tip within the tolerance needs a voxel that is not occupied within the tolerance.
+  for (std::size_t k = 0; k < scene.octrees().size() && out.obstacle < 0 && out.octree < 0; ++k) {
+    const environment::OctreeObstacle& o = scene.octrees()[k];
+    const environment::ClearanceResult d =
+        environment::CollisionChecker({}, {&o}).clearance(point, Eigen::Isometry3d::Identity());
+    // A point has no volume: FCL's contact test may miss it, the distance search does not.
+    const bool inside = d.in_collision || !(d.clearance > 0.0);
+    const bool blocked = inside ? !o.freeSpaceWithin(target.position, target.tolerance)
+                                : !(d.clearance + target.tolerance > required);
+    if (!blocked) continue;
+    out.octree = static_cast<int>(k);
+    out.obstacle_distance = inside ? 0.0 : d.clearance;
+    out.inside_obstacle = inside;
+    out.required_depth = required;
+    out.reachable = false;
+  }
   if (!scene.hasLumen()) return out;
   out.checked = true;
   std::vector<const environment::MeshObstacle*> lumens;
@@ -235,6 +252,26 @@ FailureDiagnosis targetOutsideLumen(const environment::Scene& scene,
                                     const TargetLumenCheck& check) {
   if (check.reachable) throw Error("targetOutsideLumen: expected a check that found no valid tip");
   FailureDiagnosis f;
+  if (check.octree >= 0) {
+    const environment::OctreeObstacle& o =
+        scene.octrees().at(static_cast<std::size_t>(check.octree));
+    f.reason = FailureReason::TargetInObstacle;
+    f.target_obstacle = o.name();
+    f.target_wall_distance = check.obstacle_distance;
+    f.target_inside = check.inside_obstacle;
+    const std::string which = "the octree '" + o.name() + "'";
+    f.explanation =
+        check.inside_obstacle
+            ? "the target lies inside an occupied voxel of " + which +
+                  ", and no voxel within the tolerance of it is free: no tip there can be clear "
+                  "of it"
+            : "the target lies only " + formatLength(scene, check.obstacle_distance) +
+                  " from an occupied voxel of " + which +
+                  ": no tip within the tolerance of it can keep the thinnest tube's radius plus "
+                  "the clearance (" +
+                  formatLength(scene, check.required_depth) + ") from it";
+    return f;
+  }
   if (check.obstacle >= 0) {
     const environment::MeshObstacle& m = scene.walls().at(static_cast<std::size_t>(check.obstacle));
     f.reason = FailureReason::TargetInObstacle;

@@ -186,6 +186,57 @@ TEST_F(Diagnosis, ATargetInsideOrBesideAnObstacleEndsTheQueryBeforeGoalSampling)
   EXPECT_NEAR(c.obstacle_distance, 0.1e-3, 1e-9);
 }
 
+TEST_F(Diagnosis, ATargetDeepInAnOctreeObstacleEndsTheQueryBeforeGoalSampling) {
+  // A block of 6 x 6 x 6 voxels of 1 mm spanning [-3, 3] x [-3, 3] x [57, 63] mm, in the lumen:
+  // a valid tip needs to lie in free space, 0.4 + 0.2 mm from every occupied voxel.
+  {
+    std::ofstream xyz(dir_ / "block.xyz");
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j)
+        for (int k = 0; k < 6; ++k) xyz << i - 2.5 << ' ' << j - 2.5 << ' ' << 57.5 + k << '\n';
+  }
+  const environment::Scene s = tubeScene(kRobots + "bronchial.yaml", {0, 0, 10},
+                                         {"{type: octree, file: " + (dir_ / "block.xyz").string() +
+                                          ", resolution: 1, role: obstacle}"});
+  ASSERT_EQ(s.octrees().size(), 1u);
+  // 3 mm deep with the 1 mm tolerance: no free voxel within it, so no valid tip.
+  PlanRequest r = request(s, {0.0, 0.0, 60.0});
+  const PlanResult p = planning::plan(s, r);
+  EXPECT_EQ(p.status, PlanStatus::Unreachable) << p.message;
+  EXPECT_EQ(p.failure.reason, FailureReason::TargetInObstacle) << p.failure.explanation;
+  EXPECT_EQ(p.failure.target_obstacle, s.octrees()[0].name());
+  EXPECT_TRUE(p.failure.target_inside);
+  EXPECT_NE(p.failure.explanation.find("inside an occupied voxel of the octree"), std::string::npos)
+      << p.failure.explanation;
+  EXPECT_EQ(p.failure.ik_queries, 0);
+  const planning::ValidityOptions v;
+  planning::TipTarget t = r.target;
+  // Inside, 0.2 mm from the +x face: free space lies within the tolerance, nothing decided.
+  t.position = Eigen::Vector3d(2.8e-3, 0.0, 0.06);
+  planning::TargetLumenCheck c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_TRUE(c.reachable);
+  EXPECT_EQ(c.octree, -1);
+  // ... but with a 0.15 mm tolerance no free voxel is that near.
+  t.tolerance = 0.15e-3;
+  c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_FALSE(c.reachable);
+  EXPECT_EQ(c.octree, 0);
+  EXPECT_TRUE(c.inside_obstacle);
+  // Outside, 0.3 mm from the +x face: the exact distance against the tolerance, both sides of
+  // the 0.6 mm a valid tip needs.
+  t.position = Eigen::Vector3d(3.3e-3, 0.0, 0.06);
+  t.tolerance = 0.29e-3;
+  c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_FALSE(c.reachable);
+  EXPECT_EQ(c.octree, 0);
+  EXPECT_FALSE(c.inside_obstacle);
+  EXPECT_NEAR(c.obstacle_distance, 0.3e-3, 1e-9);
+  t.tolerance = 0.31e-3;
+  c = planning::checkTargetInLumen(s, t, v);
+  EXPECT_TRUE(c.reachable);
+  EXPECT_EQ(c.octree, -1);
+}
+
 TEST_F(Diagnosis, ATargetBeyondTheRobotsLengthIsOutOfReach) {
   // The bronchial robot reaches at most 100 mm (its inner tube) from the base; the target lies
   // on the axis 140 mm from it, inside the lumen.

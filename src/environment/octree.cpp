@@ -508,6 +508,43 @@ Eigen::Vector3d OctreeObstacle::occupiedMin() const { return impl_->min; }
 Eigen::Vector3d OctreeObstacle::occupiedMax() const { return impl_->max; }
 const std::string& OctreeObstacle::name() const { return impl_->name; }
 
+bool OctreeObstacle::freeSpaceWithin(const Eigen::Vector3d& point, double radius) const {
+  if (!point.allFinite() || !(radius >= 0.0) || !std::isfinite(radius))
+    throw Error(impl_->name +
+                ": freeSpaceWithin: expected a finite point and a finite radius >= 0");
+  const octomap::OcTree& tree = *impl_->tree;
+  const double res = tree.getResolution();
+  const Eigen::Vector3d p = impl_->world_from_tree.inverse() * point;
+  const double reach = std::ceil(radius / res) + 1.0;
+  if (!(std::pow(2.0 * reach + 1.0, 3) <= 1e6))
+    throw Error(impl_->name + ": freeSpaceWithin: radius " + cannula::numberText(radius) +
+                " m spans too many voxels of " + cannula::numberText(res) + " m");
+  octomap::OcTreeKey centre;
+  if (!tree.coordToKeyChecked(octomap::point3d(p.x(), p.y(), p.z()), centre)) return true;
+  const int n = static_cast<int>(reach);
+  for (int dz = -n; dz <= n; ++dz) {
+    for (int dy = -n; dy <= n; ++dy) {
+      for (int dx = -n; dx <= n; ++dx) {
+        const int k[3] = {centre[0] + dx, centre[1] + dy, centre[2] + dz};
+        if (std::min({k[0], k[1], k[2]}) < 0 || std::max({k[0], k[1], k[2]}) > 0xffff)
+          return true;  // beyond the tree's range: nothing is occupied there
+        const octomap::OcTreeKey key(static_cast<octomap::key_type>(k[0]),
+                                     static_cast<octomap::key_type>(k[1]),
+                                     static_cast<octomap::key_type>(k[2]));
+        const octomap::point3d c = tree.keyToCoord(key);
+        const Eigen::Vector3d gap =
+            ((p - Eigen::Vector3d(c.x(), c.y(), c.z())).cwiseAbs().array() - 0.5 * res)
+                .cwiseMax(0.0)
+                .matrix();
+        if (gap.norm() > radius) continue;
+        const octomap::OcTreeNode* node = tree.search(key);
+        if (node == nullptr || !tree.isNodeOccupied(node)) return true;
+      }
+    }
+  }
+  return false;
+}
+
 std::vector<OctreeObstacle::Leaf> OctreeObstacle::occupiedLeaves(std::size_t max_leaves) const {
   const octomap::OcTree& tree = *impl_->tree;
   std::size_t count = 0;

@@ -75,6 +75,14 @@ class OctreeObstacle {
   Eigen::Vector3d occupiedMin() const;
   Eigen::Vector3d occupiedMax() const;
   const std::string& name() const;
+  /// Whether some voxel of the finest resolution that is not occupied (free or unknown space)
+  /// comes within `radius` (m) of `point` (world frame): the voxels whose cube lies within
+  /// radius of the point, each looked up in the tree; a voxel beyond the tree's key range is
+  /// free. False when every one of them is occupied: the point lies more than radius deep in
+  /// the occupied region. Cost: up to (2 ceil(radius / resolution) + 3)^3 lookups. Throws
+  /// cannula::Error on a non-finite point, a radius not finite and >= 0, or more than 1e6
+  /// lookups.
+  bool freeSpaceWithin(const Eigen::Vector3d& point, double radius) const;
   /// One occupied leaf of the tree: a cube of edge `size` (m) centred at `centre` (tree frame,
   /// m). A pruned leaf covers several voxels of the finest resolution.
   struct Leaf {

@@ -17,8 +17,10 @@
 ///   target, whatever the robot does: the query can end at once. A scene without a lumen has no
 ///   lumen check. The same bound holds for each obstacle mesh (Role::Obstacle), with the
 ///   target's distance to its surface, negative inside it when it is a solid (closed) mesh: a
-///   target inside an obstacle, or too near one, ends the query as well. Octrees are left to
-///   the goal search.
+///   target inside an obstacle, or too near one, ends the query as well. Octrees likewise: the
+///   target's exact distance to the nearest occupied voxel; for a target inside an occupied
+///   voxel (its depth there unknown), the query ends when no voxel within the tolerance of it
+///   is free, since a valid tip must lie in free space.
 ///
 /// - Wall contact of a state (wallContact). The validity check asks every capsule of the swept
 ///   backbone (environment/capsules.hpp: radius r_k, the outer radius of the outermost tube
@@ -81,8 +83,8 @@ struct TargetLumenCheck {
   /// r_min + clearance (m): the depth a valid tip needs, more than this (set when the lumen was
   /// checked or an obstacle decided).
   double required_depth = std::nan("");
-  /// A valid state may reach the target: no obstacle decided otherwise (obstacle < 0), and the
-  /// lumen was not checked or depth + tolerance > required_depth.
+  /// A valid state may reach the target: no obstacle decided otherwise (obstacle < 0, octree < 0),
+  /// and the lumen was not checked or depth + tolerance > required_depth.
   bool reachable = true;
   /// Signed depth (m): wall_distance inside, -wall_distance outside.
   double depth() const { return inside ? wall_distance : -wall_distance; }
@@ -93,6 +95,11 @@ struct TargetLumenCheck {
   int obstacle = -1;
   double obstacle_distance = std::nan("");
   bool inside_obstacle = false;
+  /// The same for an octree (index into Scene::octrees(); -1: none; set only when no mesh
+  /// obstacle decided): the target's distance to its nearest occupied voxel (obstacle_distance,
+  /// 0 inside one; inside_obstacle then), and for a target inside an occupied voxel, that no
+  /// voxel within the tolerance of it is free (OctreeObstacle::freeSpaceWithin).
+  int octree = -1;
 };
 
 /// The check of the file comment for `target` (world frame, m; tolerance m > 0) in `scene` with

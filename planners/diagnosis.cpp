@@ -252,42 +252,32 @@ FailureDiagnosis targetOutsideLumen(const environment::Scene& scene,
                                     const TargetLumenCheck& check) {
   if (check.reachable) throw Error("targetOutsideLumen: expected a check that found no valid tip");
   FailureDiagnosis f;
-  if (check.octree >= 0) {
-    const environment::OctreeObstacle& o =
-        scene.octrees().at(static_cast<std::size_t>(check.octree));
+  if (check.octree >= 0 || check.obstacle >= 0) {
+    // An obstacle decided: an octree (its voxels) or an obstacle mesh.
+    const bool octree = check.octree >= 0;
+    const std::string name =
+        octree ? scene.octrees().at(static_cast<std::size_t>(check.octree)).name()
+               : scene.walls().at(static_cast<std::size_t>(check.obstacle)).name();
     f.reason = FailureReason::TargetInObstacle;
-    f.target_obstacle = o.name();
+    f.target_obstacle = name;
     f.target_wall_distance = check.obstacle_distance;
     f.target_inside = check.inside_obstacle;
-    const std::string which = "the octree '" + o.name() + "'";
-    f.explanation =
-        check.inside_obstacle
-            ? "the target lies inside an occupied voxel of " + which +
-                  ", and no voxel within the tolerance of it is free: no tip there can be clear "
-                  "of it"
-            : "the target lies only " + formatLength(scene, check.obstacle_distance) +
-                  " from an occupied voxel of " + which +
-                  ": no tip within the tolerance of it can keep the thinnest tube's radius plus "
-                  "the clearance (" +
-                  formatLength(scene, check.required_depth) + ") from it";
-    return f;
-  }
-  if (check.obstacle >= 0) {
-    const environment::MeshObstacle& m = scene.walls().at(static_cast<std::size_t>(check.obstacle));
-    f.reason = FailureReason::TargetInObstacle;
-    f.target_obstacle = m.name();
-    f.target_wall_distance = check.obstacle_distance;
-    f.target_inside = check.inside_obstacle;
-    const std::string which = "the obstacle '" + m.name() + "'";
-    f.explanation =
-        (check.inside_obstacle
-             ? "the target lies inside " + which + ", " +
-                   formatLength(scene, check.obstacle_distance) + " from its surface"
-             : "the target lies only " + formatLength(scene, check.obstacle_distance) + " from " +
-                   which) +
-        ": no tip within the tolerance of it can keep the thinnest tube's radius plus the "
-        "clearance (" +
+    const std::string which =
+        octree ? "an occupied voxel of the octree '" + name + "'" : "the obstacle '" + name + "'";
+    const std::string room =
+        ": no tip within the tolerance of it can keep the thinnest tube's "
+        "radius plus the clearance (" +
         formatLength(scene, check.required_depth) + ") from it";
+    if (!check.inside_obstacle)
+      f.explanation = "the target lies only " + formatLength(scene, check.obstacle_distance) +
+                      " from " + which + room;
+    else if (octree)  // its depth in the voxels is not measured
+      f.explanation = "the target lies inside " + which +
+                      ", and no voxel within the tolerance of it is free: no tip there can be "
+                      "clear of it";
+    else
+      f.explanation = "the target lies inside " + which + ", " +
+                      formatLength(scene, check.obstacle_distance) + " from its surface" + room;
     return f;
   }
   f.reason = check.inside ? FailureReason::TargetNearWall : FailureReason::TargetOutsideLumen;

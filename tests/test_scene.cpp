@@ -190,9 +190,9 @@ TEST_F(SceneFiles, OctreesOutOfScaleWithTheTubesAreWarnedOf) {
   // mm) is below a tenth of the thinnest tube; 0.5 m (mm read as m) beyond the longest tube.
   std::ofstream(dir / "p.xyz") << "1 0 2\n1.5 0 2\n";
   double thinnest = 1.0, longest = 0.0;
-  for (const kinematics::Tube& t :
-       io::loadRobot(std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml")
-           .tubes()) {
+  const RobotModel seed =
+      io::loadRobot(std::string(CANNULA_SOURCE_DIR) + "/environments/robots/seed_prototype.yaml");
+  for (const kinematics::Tube& t : seed.tubes()) {
     thinnest = std::min(thinnest, t.spec.outer_diameter);
     longest = std::max(longest, t.length);
   }

@@ -527,8 +527,9 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
   // The diagnosis's own queries (the goal search's are counted in the query's message, and
   // both in FailureDiagnosis::ik_queries once the query ends).
   const std::string queries = "a diagnosis of " + std::to_string(f.ik_queries) + " IK queries";
-  if (f.goal_candidates == 0 && f.ik_queries < options.max_queries) {
-    // The time ran out first: too few queries to rule the target out.
+  if (f.goal_candidates == 0 && f.ik_queries < options.max_queries / 4) {
+    // The time ran out before a quarter of the queries: too few to rule the target out (a
+    // sanitizer build or a loaded machine still makes most of them).
     f.reason = FailureReason::Undecided;
     f.closest_tip_distance = best_error;
     if (!std::isfinite(best_error)) {

@@ -48,10 +48,11 @@
 ///   target's tolerance (a goal candidate), is checked as a planner state
 ///   (MotionChecker::checkState): its canonical tip must reach the target (else it reaches it
 ///   only on another equilibrium branch: counted with the unstable ones), its stability (snap
-///   from rest, margin), its walls. The outcome: no goal candidate in all max_queries queries:
-///   OutOfReach (the closest tip and its distance); no goal candidate in the fewer queries
-///   max_time left time for: Undecided (the closest tip so far; a robot model too slow for the
-///   time, so nothing is ruled out); a valid candidate: NoPathInTime (the
+///   from rest, margin), its walls. The outcome: no goal candidate: OutOfReach (the closest tip
+///   and its distance; "out of reach" of these queries: when max_time cuts them short, the
+///   explanation's query count says how few there were), or Undecided when max_time left time
+///   for fewer than a quarter of max_queries (the closest tip so far; a robot model too slow
+///   for the time, so nothing is ruled out); a valid candidate: NoPathInTime (the
 ///   goal search missed valid goals; valid_goals counts them); otherwise GoalsTouchWall, with
 ///   the least wall contact over the candidates that failed for the walls (by shortfall) or,
 ///   when every candidate failed for stability, that said.

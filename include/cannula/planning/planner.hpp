@@ -137,9 +137,9 @@ enum class FailureReason {
   NoPathInTime,      ///< valid goal configurations exist; no path was found in the budget
   ValidationFailed,  ///< the planner's path failed the final start-to-end validation
   Interrupted,       ///< stopped by PlanRequest::should_stop
-  /// no valid goal configuration was found, and the diagnosis ran out of its time before it
-  /// found any goal candidate in its full count of IK queries (a robot model too slow for the
-  /// budget): too few queries to call the target out of reach
+  /// no valid goal configuration was found, and the diagnosis ran out of its time before a
+  /// quarter of its IK queries, none of which found a goal candidate (a robot model too slow
+  /// for the budget): too few queries to call the target out of reach
   Undecided,
 };
 /// "none", "invalid_input", "start_invalid", "goal_invalid", "target_outside_lumen",

@@ -241,10 +241,10 @@ SearchResult searchDesign(Objective& objective, const SearchOptions& options) {
     return result;
   }
   timed = true;
-  // One generation per evolve() call, so that the time can end the search between
-  // generations; memory = true keeps the adapted F and CR across calls, so n calls of one
-  // generation are one run of n generations. ftol = xtol = 0: never stop on a flat population
-  // (an integer score is flat for long stretches).
+  // One generation per evolve() call, so that the search can end after any generation and a
+  // generation cut short leaves the population of those before it; memory = true keeps the adapted
+  // F and CR across calls, so n calls of one generation are one run of n generations. ftol = xtol =
+  // 0: never stop on a flat population (an integer score is flat for long stretches).
   auto sadeOf = [](unsigned s) { return pagmo::sade(1u, 2u, 1u, 0.0, 0.0, true, s); };
   pagmo::sade algorithm = sadeOf(seed ^ 0x5bd1e995u);
 

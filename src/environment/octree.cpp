@@ -13,9 +13,11 @@
 #include <iterator>
 #include <limits>
 #include <sstream>
+#include <system_error>
 
 #include "cannula/error.hpp"
 #include "cannula/io/atomic_file.hpp"
+#include "cannula/io/length_unit.hpp"
 #include "octree_impl.hpp"
 
 namespace cannula::environment {
@@ -29,17 +31,11 @@ namespace {
 // readData / writeData for .ot; readBinaryData and readData print only when reading into a tree
 // that already has nodes, which never happens here: the tree is new).
 
-/// Whether the whole of `token` is one number (std::stod's syntax: decimal, exponent, inf, nan),
-/// stored in `value`; "50abc" or "1.5e" are not (stod alone stops at the first bad character),
-/// nor is a number beyond double's range.
+/// Whether the whole of `token` is one number (io::parseDecimal: no trailing characters, within
+/// double's range; "nan" and "inf" parse, the points' own check refuses them), stored in
+/// `value`. "50abc" or "1.5e" are not (std::stod alone stopped at the first bad character).
 bool wholeNumber(const std::string& token, double& value) {
-  std::size_t used = 0;
-  try {
-    value = std::stod(token, &used);
-  } catch (const std::exception&) {  // no number, or out of range
-    return false;
-  }
-  return used == token.size();
+  return io::parseDecimal(token, value) == std::errc();
 }
 
 constexpr const char* kBinaryMagic = "# Octomap OcTree binary file";

@@ -238,7 +238,12 @@ bool PlanningContext::sampleGoals() {
   ik.max_restarts = 20;
   ik.seed = request.seed;
   ik.min_margin = request.validity.min_margin;
-  m.solver = std::make_unique<kinematics::IkSolver>(m.scene.robot(), ik, 512);
+  // The start table (512 drawn configurations, about 10 ms with the analytic models) takes
+  // at most a quarter of the goal search's share of the time: a slow model (a fine Cosserat
+  // resolution) would otherwise spend seconds on it before the first query. Not bounded in the
+  // deterministic mode, whose table is the same on any machine.
+  const double table_time = counted ? kNever : 0.25 * request.goal_time_fraction * request.time;
+  m.solver = std::make_unique<kinematics::IkSolver>(m.scene.robot(), ik, 512, table_time);
   m.goal = std::make_shared<TipGoal>(m.si, m.pool, *m.solver, request.target, request.seed);
   m.setup.setGoal(m.goal);
   if (counted) {

@@ -264,6 +264,36 @@ TEST(Ik, BadInputGivesInvalidInputNeverAnException) {
   EXPECT_EQ(solveIk(model, fine, seed, std::nullopt, bad).status, IkStatus::InvalidInput);
 }
 
+// The start table's time bound only cuts the table short: the configurations it keeps are the
+// first of those the unbounded table draws from the same seed, and a bound no configuration fits
+// in leaves at most the first. Bad bounds are refused by name.
+TEST(Ik, TheStartTablesTimeBoundTruncatesTheSameTable) {
+  const RobotModel model(threeTubeSpec());
+  IkOptions o;
+  o.seed = 7;
+  const IkSolver full(model, o, 64);
+  const IkSolver hurried(model, o, 64, 1e-12);
+  ASSERT_GT(full.table().configurations.size(), 1u);
+  ASSERT_LE(hurried.table().configurations.size(), 1u);
+  ASSERT_EQ(hurried.table().tips.size(), hurried.table().configurations.size());
+  for (std::size_t k = 0; k < hurried.table().configurations.size(); ++k) {
+    EXPECT_EQ(hurried.table().configurations[k].translation,
+              full.table().configurations[k].translation);
+    EXPECT_EQ(hurried.table().configurations[k].rotation, full.table().configurations[k].rotation);
+    EXPECT_EQ(hurried.table().tips[k], full.table().tips[k]);
+  }
+  const IkSolver timed(model, o, 64, 3600.0);
+  EXPECT_EQ(timed.table().configurations.size(), full.table().configurations.size());
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    try {
+      const IkSolver refused(model, o, 64, bad);
+      ADD_FAILURE() << "table_time " << bad << " accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("table_time"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(Ik, ProjectionAlwaysLandsInsideTheLimitsAndKeepsValidConfigurations) {
   const RobotModel model(threeTubeSpec());
   std::mt19937_64 rng(47);

@@ -478,6 +478,35 @@ TEST_F(Planner, TheContextSamplesTipGoalsAndRefusesStepsOutOfOrder) {
   EXPECT_EQ((goal->target().position - r.target.position).norm(), 0.0);
 }
 
+// The goal search's IK start table keeps to the query's time: with a budget no configuration
+// fits in, the table stops after its first draw (a slow model spent seconds on it before any
+// query); in the deterministic mode it is the full table of the request's seed, on any machine.
+TEST_F(Planner, TheGoalSearchsStartTableKeepsToTheTimeExceptInTheDeterministicMode) {
+  const environment::Scene s = scene("seed_prototype");
+  PlanRequest r;
+  r.start = planning::retractedConfiguration(s.robot());
+  r.target.position = Eigen::Vector3d(0.0, 0.02, 0.15);
+  r.seed = 3;
+  r.time = 1e-5;
+  {
+    planning::PlanningContext context(s, r);
+    context.sampleGoals();
+    ASSERT_NE(planning::goalSolver(context), nullptr);
+    EXPECT_LE(planning::goalSolver(context)->table().configurations.size(), 1u);
+  }
+  r.time = 600.0;
+  r.max_iterations = 100;
+  r.goal_attempts = 1;
+  planning::PlanningContext context(s, r);
+  context.sampleGoals();
+  ASSERT_NE(planning::goalSolver(context), nullptr);
+  kinematics::IkOptions o;
+  o.seed = r.seed;
+  const kinematics::IkSolver reference(s.robot(), o, 512);
+  ASSERT_GT(reference.table().configurations.size(), 100u);
+  EXPECT_EQ(planning::goalSolver(context)->table().tips, reference.table().tips);
+}
+
 // The step-by-step context prints nothing, also as the first query of a process (ctest runs
 // each test in a process of its own): OMPL's "Info: Solution found ..." went to stdout when
 // only plan() silenced OMPL.

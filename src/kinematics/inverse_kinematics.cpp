@@ -578,13 +578,19 @@ IkResult solveIk(const RobotModel& model, const IkTarget& target, const Configur
   return solveImpl(model, nullptr, target, seed, seed_psi, options);
 }
 
-IkSolver::IkSolver(const RobotModel& model, const IkOptions& options, int table_size)
+IkSolver::IkSolver(const RobotModel& model, const IkOptions& options, int table_size,
+                   double table_time)
     : model_(model), options_(options) {
   if (table_size < 0)
     throw Error("table_size: expected a non-negative count, got " + std::to_string(table_size));
+  if (!(table_time > 0.0))
+    throw Error("table_time: expected a positive number of seconds (or infinity), got " +
+                std::to_string(table_time));
+  const Clock::time_point start = Clock::now();
   std::mt19937_64 rng(options.seed ^ 0x9e3779b97f4a7c15ull);
   KinematicsData data(model);
   for (int k = 0; k < table_size; ++k) {
+    if (k > 0 && secondsSince(start) > table_time) break;
     const Configuration q = randomConfiguration(model, rng);
     data.reset();
     const FkResult fk = forwardKinematics(model, data, q);

@@ -33,6 +33,7 @@
 /// Thread safety: reentrant; no shared state.
 
 #include <chrono>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -134,14 +135,21 @@ struct IkStartTable {
   std::vector<Configuration> configurations;
 };
 
-/// An IK solver for repeated queries on one robot: holds a start table of `table_size`
-/// sampled stable configurations (built once, a few milliseconds for the default size).
+/// An IK solver for repeated queries on one robot: holds a start table of the stable
+/// configurations among `table_size` drawn ones (built once, a few milliseconds for the default
+/// size with the default models).
 /// Thread safety: solve() is const and may run concurrently from many threads; the model must
 /// outlive the solver.
 class IkSolver {
  public:
-  /// Throws cannula::Error when table_size < 0.
-  explicit IkSolver(const RobotModel& model, const IkOptions& options = {}, int table_size = 2048);
+  /// `table_time` (s, wall clock) bounds the table's construction: checked before each drawn
+  /// configuration after the first, it ends the table early, for a slow model (a fine Cosserat
+  /// resolution takes milliseconds per configuration) where a time-bounded caller cannot spend
+  /// seconds before its first query. +infinity (the default): all `table_size` drawn, the same
+  /// table on any machine. Throws cannula::Error when table_size < 0 or table_time is not
+  /// positive (NaN included).
+  explicit IkSolver(const RobotModel& model, const IkOptions& options = {}, int table_size = 2048,
+                    double table_time = std::numeric_limits<double>::infinity());
   /// See solveIk; the same contract.
   IkResult solve(const IkTarget& target, const Configuration& seed,
                  const std::optional<TubeVector>& seed_psi = std::nullopt) const;

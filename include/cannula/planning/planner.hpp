@@ -72,7 +72,11 @@ struct PlanRequest {
   /// spent; false stops them at their first solution.
   bool optimize = true;
   /// Goal states to sample through the IK before planning, and the share of `time` they may use
-  /// (when none is found in that share, the search for one goes on up to 80 % of `time`).
+  /// (when none is found in that share, the search for one goes on up to 80 % of `time`). The
+  /// IK's start table (512 drawn configurations) takes at most a quarter of that share, so that
+  /// a slow model does not spend seconds on it before its first query (unbounded in the
+  /// deterministic mode below). A slow model still overruns `time` by about one state check
+  /// per step (a Cosserat model at 1e4 steps per radian: about 0.4 s each).
   int goal_samples = 4;
   double goal_time_fraction = 0.3;
   /// Deterministic mode (0: off, the default). With max_iterations > 0 nothing depends on the

@@ -74,27 +74,56 @@ std::string tubeName(const kinematics::RobotModel& model, int tube) {
   return "tube " + std::to_string(tube + 1) + (name.empty() ? "" : " (" + name + ")");
 }
 
+/// The name of what a contact's point lies on (its scene entry's); empty without one.
+std::string contactObstacle(const environment::Scene& scene, const WallContact& c) {
+  if (c.wall >= 0) return scene.walls().at(static_cast<std::size_t>(c.wall)).name();
+  if (c.octree >= 0) return scene.octrees().at(static_cast<std::size_t>(c.octree)).name();
+  return "";
+}
+
+/// What a contact touches, in words: "the wall" (a lumen's), "the obstacle 'NAME'" or "the
+/// octree 'NAME'".
+std::string contactSurface(const environment::Scene& scene, const WallContact& c) {
+  if (c.octree >= 0) return "the octree '" + contactObstacle(scene, c) + "'";
+  if (c.wall >= 0 && scene.roles().at(static_cast<std::size_t>(c.wall)) != environment::Role::Lumen)
+    return "the obstacle '" + contactObstacle(scene, c) + "'";
+  return "the wall";
+}
+
 /// The wall contact in words, e.g. "tube 2 (middle) penetrates the wall by 0.31 mm, 23.4 mm
-/// from the base, at (1, 2, 3) mm".
+/// from the base, at (1, 2, 3) mm" ("the obstacle 'NAME'" or "the octree 'NAME'" for an
+/// obstacle's).
 std::string contactPhrase(const environment::Scene& scene, const WallContact& c, double clearance) {
   const std::string where =
       formatLength(scene, c.arc_length) + " from the base, at " + formatPoint(scene, c.point);
   const std::string tube = tubeName(scene.robot(), c.tube);
+  const std::string surface = contactSurface(scene, c);
   if (c.axis_crosses_wall)
-    return "the backbone's axis crosses the wall on " + tube + ", " + where +
+    return "the backbone's axis crosses " + surface + " on " + tube + ", " + where +
            " (penetration at least " + formatLength(scene, c.penetration) + ")";
   if (c.penetration > 0.0)
-    return tube + " penetrates the wall by " + formatLength(scene, c.penetration) + ", " + where;
+    return tube + " penetrates " + surface + " by " + formatLength(scene, c.penetration) + ", " +
+           where;
   return tube + " comes within " + formatLength(scene, std::max(0.0, clearance - c.shortfall)) +
-         " of the wall (the clearance is " + formatLength(scene, clearance) + "), " + where;
+         " of " + surface + " (the clearance is " + formatLength(scene, clearance) + "), " + where;
 }
 
-void copyContact(const WallContact& c, FailureDiagnosis& f) {
+void copyContact(const environment::Scene& scene, const WallContact& c, FailureDiagnosis& f) {
   f.min_penetration = c.penetration;
   f.penetration_arc_length = c.arc_length;
   f.penetration_tube = c.tube;
   f.penetration_point = c.point;
+  f.penetration_obstacle = contactObstacle(scene, c);
   f.penetration_axis_crosses_wall = c.axis_crosses_wall;
+}
+
+/// Whether the scene's only collision geometry is its lumens' walls (no obstacle mesh, no
+/// octree): what failures may then call "the wall".
+bool onlyLumenWalls(const environment::Scene& scene) {
+  if (!scene.octrees().empty()) return false;
+  for (const environment::Role r : scene.roles())
+    if (r != environment::Role::Lumen) return false;
+  return true;
 }
 
 /// Whether the canonical tip of a checked state reaches the target.
@@ -381,6 +410,26 @@ WallContact wallContact(const environment::Scene& scene, const Configuration& q,
     return out;
   }
   out.tube = tubeAtArcLength(model, data, out.arc_length);
+  // What the point lies on: the wall or octree nearest it (a point, exactly; 0 on the surface).
+  double nearest = kInf;
+  const environment::Capsule at{out.point, out.point, 0.0, 0.0, 0.0};
+  environment::CapsuleChain probe;
+  probe.capsules.push_back(at);
+  const auto consider = [&](environment::CollisionChecker single, int wall, int octree) {
+    const environment::ClearanceResult d = single.clearance(probe, Eigen::Isometry3d::Identity());
+    const double distance = d.in_collision ? 0.0 : d.clearance;
+    if (distance < nearest) {
+      nearest = distance;
+      out.wall = wall;
+      out.octree = octree;
+    }
+  };
+  if (out.point.allFinite()) {
+    for (std::size_t k = 0; k < scene.walls().size(); ++k)
+      consider(environment::CollisionChecker({&scene.walls()[k]}), static_cast<int>(k), -1);
+    for (std::size_t k = 0; k < scene.octrees().size(); ++k)
+      consider(environment::CollisionChecker({}, {&scene.octrees()[k]}), -1, static_cast<int>(k));
+  }
   return out;
 }
 
@@ -404,7 +453,7 @@ FailureDiagnosis stateFailure(const environment::Scene& scene, FailureReason rea
   }
   const WallContact c = wallContact(scene, q, state_psi, validity);
   if (!c.touches || !std::isfinite(c.arc_length)) return f;
-  copyContact(c, f);
+  copyContact(scene, c, f);
   f.explanation += ": " + contactPhrase(scene, c, validity.clearance);
   return f;
 }
@@ -591,12 +640,13 @@ FailureDiagnosis diagnoseUnreachable(const environment::Scene& scene, const TipT
       << ", or it reaches the target only on another equilibrium branch)";
   } else {
     s << "every one" << of << " is invalid: " << f.wall_goals
-      << (f.wall_goals == 1 ? " touches" : " touch") << " the wall";
+      << (f.wall_goals == 1 ? " touches" : " touch")
+      << (onlyLumenWalls(scene) ? " the wall" : " the wall or an obstacle");
     if (f.unstable_goals > 0)
       s << ", " << f.unstable_goals << (f.unstable_goals == 1 ? " fails" : " fail")
         << " the stability check";
     if (have_contact) {
-      copyContact(least, f);
+      copyContact(scene, least, f);
       s << "; the least contact: " << contactPhrase(scene, least, validity.clearance);
     }
   }

@@ -235,6 +235,31 @@ TEST_F(Diagnosis, ATargetDeepInAnOctreeObstacleEndsTheQueryBeforeGoalSampling) {
   c = planning::checkTargetInLumen(s, t, v);
   EXPECT_TRUE(c.reachable);
   EXPECT_EQ(c.octree, -1);
+
+  // A start whose straight backbone runs through the block (47-53 mm from the base): the
+  // contact lies on the octree, and the explanation names it rather than the lumen's wall.
+  const environment::Scene straight =
+      tubeScene(straightRobot(), {0, 0, 10},
+                {"{type: octree, file: " + (dir_ / "block.xyz").string() +
+                 ", resolution: 1, role: obstacle}"});
+  kinematics::TubeVector ends(2);
+  ends << 0.04, 0.06;
+  const kinematics::Configuration through = straight.robot().configurationFromExtensions(ends);
+  const planning::WallContact w =
+      planning::wallContact(straight, through, kinematics::TubeVector::Zero(2), v);
+  ASSERT_TRUE(w.touches);
+  EXPECT_TRUE(w.axis_crosses_wall);
+  EXPECT_EQ(w.octree, 0);
+  EXPECT_EQ(w.wall, -1);
+  PlanRequest start = request(straight, {0.0, 0.0, 30.0});
+  start.start = through;
+  const PlanResult q = planning::plan(straight, start);
+  EXPECT_EQ(q.status, PlanStatus::StartInvalid) << q.message;
+  EXPECT_EQ(q.failure.penetration_obstacle, straight.octrees()[0].name());
+  EXPECT_NE(q.failure.explanation.find("crosses the octree '" + straight.octrees()[0].name() +
+                                       "' on tube 2 (inner)"),
+            std::string::npos)
+      << q.failure.explanation;
 }
 
 TEST_F(Diagnosis, ATargetBeyondTheRobotsLengthIsOutOfReach) {
@@ -359,7 +384,14 @@ TEST_F(Diagnosis, ATargetBehindAPlateHasGoalsThatTouchTheWall) {
   EXPECT_GE(p.failure.penetration_point.z(), 0.029 - 1e-9);
   EXPECT_LE(p.failure.penetration_point.z(), 0.031 + 1e-9);
   EXPECT_LT(p.failure.penetration_point.head<2>().norm(), radius);
-  EXPECT_NE(p.failure.explanation.find("touch the wall"), std::string::npos)
+  // What is touched is named: the plate, an obstacle, not the lumen's wall.
+  ASSERT_EQ(s.walls().size(), 2u);
+  ASSERT_EQ(s.roles()[1], environment::Role::Obstacle);
+  EXPECT_EQ(p.failure.penetration_obstacle, s.walls()[1].name());
+  EXPECT_NE(p.failure.explanation.find("touch the wall or an obstacle"), std::string::npos)
+      << p.failure.explanation;
+  EXPECT_NE(p.failure.explanation.find("the obstacle '" + s.walls()[1].name() + "'"),
+            std::string::npos)
       << p.failure.explanation;
   // Without the plate the same target is reachable: the plate is the reason.
   r.time = 5.0;
@@ -391,6 +423,8 @@ TEST_F(Diagnosis, WallContactMeasuresTheAxisAgainstTheWall) {
   EXPECT_GE(c.arc_length, -1e-12);
   EXPECT_LE(c.arc_length, 0.04 + 1e-12);
   EXPECT_NEAR(c.point.head<2>().norm(), kRadius, kRadius * (1 - std::cos(kPi / kSegments)));
+  EXPECT_EQ(c.wall, 0);  // the lumen's wall, the scene's only one
+  EXPECT_EQ(c.octree, -1);
 
   // The same state as a start: StartInvalid with that contact.
   PlanRequest r;
@@ -401,6 +435,7 @@ TEST_F(Diagnosis, WallContactMeasuresTheAxisAgainstTheWall) {
   EXPECT_EQ(p.failure.reason, FailureReason::StartInvalid);
   EXPECT_NEAR(p.failure.min_penetration, 0.9e-3 - d, 1e-9);
   EXPECT_EQ(p.failure.penetration_tube, 0);
+  EXPECT_EQ(p.failure.penetration_obstacle, s.walls()[0].name());
   EXPECT_NE(p.failure.explanation.find(p.message), std::string::npos) << p.failure.explanation;
   EXPECT_NE(p.failure.explanation.find("tube 1 (outer) penetrates the wall by"), std::string::npos)
       << p.failure.explanation;
@@ -440,7 +475,12 @@ TEST_F(Diagnosis, AStartThroughABoxAtTheBaseIsInvalidWithItsContact) {
   EXPECT_LE(p.failure.penetration_arc_length, 0.010);
   EXPECT_GE(p.failure.penetration_point.z(), 0.017 - 1e-9);
   EXPECT_LE(p.failure.penetration_point.z(), 0.019 + 1e-9);
-  EXPECT_NE(p.failure.explanation.find("crosses the wall"), std::string::npos)
+  // The box is what the axis crosses, and the explanation says so rather than "the wall".
+  ASSERT_EQ(s.walls().size(), 2u);
+  ASSERT_EQ(s.roles()[1], environment::Role::Obstacle);
+  EXPECT_EQ(p.failure.penetration_obstacle, s.walls()[1].name());
+  EXPECT_NE(p.failure.explanation.find("crosses the obstacle '" + s.walls()[1].name() + "' on"),
+            std::string::npos)
       << p.failure.explanation;
 }
 
@@ -504,7 +544,7 @@ TEST_F(Diagnosis, DeploymentsOfWoundGoalsChangeBranchWhileTheOuterTubeExtends) {
   PlanRequest r;
   r.start = start;
   r.joint_goal = wound;
-  r.time = 1e-4;  // less than one motion check
+  r.time = 1e-7;  // spent before the planner starts (checking the goal takes longer)
   const PlanResult p = planning::plan(s, r);
   ASSERT_EQ(p.failure.reason, FailureReason::NoPathInTime) << p.message;
   ASSERT_EQ(p.failure.deployments.size(), 1u);
@@ -520,7 +560,7 @@ TEST_F(Diagnosis, EveryOtherOutcomeHasItsReason) {
   PlanRequest r;
   r.start = planning::retractedConfiguration(s.robot());
   r.joint_goal = fullOverlap();
-  r.time = 1e-4;  // less than one motion check
+  r.time = 1e-7;  // spent before the planner starts (checking the goal takes longer)
   PlanResult p = planning::plan(s, r);
   EXPECT_EQ(p.status, PlanStatus::NoPath) << p.message;
   EXPECT_EQ(p.failure.reason, FailureReason::NoPathInTime);

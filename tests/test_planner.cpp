@@ -120,7 +120,7 @@ TEST_F(Planner, ReportsNoPathWhenTheTimeBudgetIsTooShort) {
   PlanRequest r;
   r.start = fullOverlap();
   r.joint_goal = turned(seedPose(60.0, 20.0, 65.0), 300.0);  // needs a detour (test above)
-  r.time = 1e-4;                                             // less than one motion check
+  r.time = 1e-7;  // spent before the planner starts (checking the goal takes longer)
   const PlanResult p = planning::plan(s, r);
   EXPECT_EQ(p.status, PlanStatus::NoPath) << p.message;
   EXPECT_TRUE(p.path.empty());

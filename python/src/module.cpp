@@ -619,12 +619,12 @@ py::tuple failureState(const cp::FailureDiagnosis& f) {
                         f.penetration_arc_length, f.penetration_tube,
                         Eigen::Vector3d(f.penetration_point), f.penetration_axis_crosses_wall,
                         f.goal_candidates, f.valid_goals, f.wall_goals, f.unstable_goals,
-                        f.ik_queries, deployments, f.target_obstacle,
-                        f.closest_tip_direction_error);
+                        f.ik_queries, deployments, f.target_obstacle, f.closest_tip_direction_error,
+                        f.penetration_obstacle);
 }
 
 cp::FailureDiagnosis failureOfState(const py::handle& h) {
-  const py::tuple s = pickledTuple(h, 19, "a failure diagnosis");
+  const py::tuple s = pickledTuple(h, 20, "a failure diagnosis");
   cp::FailureDiagnosis f;
   f.reason = enumOfState<cp::FailureReason>(s[0], "failure reason");
   f.explanation = s[1].cast<std::string>();
@@ -649,6 +649,7 @@ cp::FailureDiagnosis failureOfState(const py::handle& h) {
   }
   f.target_obstacle = s[17].cast<std::string>();
   f.closest_tip_direction_error = s[18].cast<double>();
+  f.penetration_obstacle = s[19].cast<std::string>();
   return f;
 }
 

@@ -51,6 +51,8 @@ json failureJson(const planning::FailureDiagnosis& f, const kinematics::RobotMod
       {"penetration_tube_name",
        tube ? json(robot.tube(f.penetration_tube).spec.name) : json(nullptr)},
       {"penetration_point_m", point(f.penetration_point)},
+      {"penetration_obstacle",
+       f.penetration_obstacle.empty() ? json(nullptr) : json(f.penetration_obstacle)},
       {"penetration_axis_crosses_wall",
        penetration ? json(f.penetration_axis_crosses_wall) : json(nullptr)},
       {"goal_candidates", f.goal_candidates},

@@ -420,7 +420,7 @@ std::string planFooter() {
          "closest_tip_m, closest_tip_distance_m, closest_tip_direction_error_rad (with "
          "--direction), min_penetration_m, penetration_arc_length_m, "
          "penetration_tube (1-based, outermost first) and penetration_tube_name, "
-         "penetration_point_m, goal counts).\n\n"
+         "penetration_point_m, penetration_obstacle (the scene entry it lies on), goal counts).\n\n"
          "The trajectory file is JSON format cannula-trajectory version 1, in SI units (s, m, "
          "rad; each field name carries its unit): waypoints with time, vertex flag, translations, "
          "rotations (continuous, not wrapped), psi, tip position and quaternion (world frame), "

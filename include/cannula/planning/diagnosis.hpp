@@ -125,6 +125,10 @@ struct WallContact {
   double arc_length = std::nan("");   ///< m from the base, of the axis point nearest the wall
   int tube = -1;                      ///< tube forming the backbone there (0-based, outermost 0)
   Eigen::Vector3d point = Eigen::Vector3d::Constant(std::nan(""));  ///< wall point, world (m)
+  /// What `point` lies on: the index of the scene's wall (Scene::walls(), a lumen or an obstacle
+  /// mesh) or octree (Scene::octrees()) nearest it; the other -1 (both -1 without a contact).
+  int wall = -1;
+  int octree = -1;
   /// The state's backbone capsules (for the record).
   int capsules = 0;
 };

@@ -218,6 +218,9 @@ struct FailureDiagnosis {
   double penetration_arc_length = std::nan("");
   int penetration_tube = -1;
   Eigen::Vector3d penetration_point = Eigen::Vector3d::Constant(std::nan(""));
+  /// The name (its scene entry's) of the wall, obstacle or octree penetration_point lies on;
+  /// empty without a contact.
+  std::string penetration_obstacle;
   /// The backbone's axis itself touches or crosses a wall there (leaves the lumen, or enters a
   /// solid obstacle): min_penetration is then the capsule's radius, a lower bound.
   bool penetration_axis_crosses_wall = false;

@@ -328,14 +328,23 @@ json fitJson(const cal::ShapeFitResult& r) {
   return j;
 }
 
+/// The measured points of the shape data (world frame, m), in its order.
+std::vector<Eigen::Vector3d> measuredPoints(const std::vector<cal::ShapeMeasurement>& data) {
+  std::vector<Eigen::Vector3d> out;
+  for (const cal::ShapeMeasurement& m : data) out.push_back(m.measured);
+  return out;
+}
+
 /// What the shape fit's status does not say, as warnings naming the file: a row repeating an
 /// earlier one exactly (a copied row counts twice and narrows the intervals), and measured points
 /// out of scale with the nominal model's (their RMS distance from their centroid 10 times the
 /// model's predictions' or more, or a tenth or less: points in another length unit than the
-/// header's mm, e.g. metres). Rows are numbered from 1 after the header.
+/// header's mm, e.g. metres). `nominal`: the nominal model's predictions of the measurements in
+/// its base frame (cal::predictPoints with the identity frame; the spread does not depend on
+/// the frame). Rows are numbered from 1 after the header.
 std::vector<std::string> shapeDataWarnings(const std::string& path,
-                                           const kinematics::RobotModel& model,
-                                           const std::vector<cal::ShapeMeasurement>& data) {
+                                           const std::vector<cal::ShapeMeasurement>& data,
+                                           const std::vector<Eigen::Vector3d>& nominal_points) {
   std::vector<std::string> out;
   for (std::size_t k = 0; k < data.size(); ++k) {
     for (std::size_t j = 0; j < k; ++j) {
@@ -357,11 +366,8 @@ std::vector<std::string> shapeDataWarnings(const std::string& path,
     for (const Eigen::Vector3d& x : p) sum += (x - c).squaredNorm();
     return std::sqrt(sum / static_cast<double>(p.size()));
   };
-  std::vector<Eigen::Vector3d> measured;
-  for (const cal::ShapeMeasurement& m : data) measured.push_back(m.measured);
-  // The spread does not depend on the frame: the predictions in the robot's base frame.
-  const double nominal = spread(cal::predictPoints(model, data, cal::BaseFrame{}));
-  const double seen = spread(measured);
+  const double nominal = spread(nominal_points);
+  const double seen = spread(measuredPoints(data));
   if (nominal > 0.0 && seen > 0.0 && (seen >= 10.0 * nominal || seen <= 0.1 * nominal)) {
     out.push_back(path + ": the measured points spread " + fmt(seen * 1e3) +
                   " mm about their centroid (RMS), the nominal model's for the same joint values " +
@@ -378,7 +384,15 @@ int runCalibrateShape(const ShapeArgs& a) {
     throw Error(a.robot + ": " + e.what());
   }
   const std::vector<cal::ShapeMeasurement> data = cal::readShapeData(a.data, model);
-  const std::vector<std::string> warnings = shapeDataWarnings(a.data, model, data);
+  // The nominal model's points in its base frame, predicted once: for the warnings and, without
+  // registration points, the start frame.
+  std::vector<Eigen::Vector3d> nominal;
+  try {
+    nominal = cal::predictPoints(model, data, cal::BaseFrame{});
+  } catch (const Error& e) {
+    throw Error(a.data + ": the nominal model's points: " + e.what());
+  }
+  const std::vector<std::string> warnings = shapeDataWarnings(a.data, data, nominal);
   warn(warnings);
   cal::ShapeFitOptions o;
   if (!a.rotation_radius.empty()) {
@@ -398,7 +412,8 @@ int runCalibrateShape(const ShapeArgs& a) {
     start_from = "registration";
   } else {
     try {
-      start = cal::nominalStartFrame(model, data);
+      // cal::nominalStartFrame, with the points predicted above.
+      start = cal::registerBaseFrame(nominal, measuredPoints(data));
     } catch (const Error& e) {
       throw Error(a.data + ": start frame from the nominal model's points: " + e.what());
     }

@@ -455,6 +455,15 @@ MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configur
   // With `record` every point is queried (its clearance is reported).
   const double required = options_.clearance;
   MotionNode ref = start;
+  // Near the wall a clearance covers no later point (consecutive points move up to
+  // max_displacement): there the distance query buys nothing, and the contact test with the
+  // radii grown by the clearance (collides: a walk that stops at the first triangle in reach)
+  // decides each point alone, at a fraction of its cost. `near_clearance` is the last clearance
+  // measured; after kContactRun such tests a distance query looks again.
+  constexpr int kContactRun = 8;
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  double near_clearance = ref.backbone.points.size() > 1 ? ref.state.clearance : kNaN;
+  int contact_run = 0;
   std::function<MotionStatus(const MotionNode&, MotionNode&, int, std::string&)> advance =
       [&](const MotionNode& prev, MotionNode& next, int depth, std::string& why) -> MotionStatus {
     if (displacement(prev.backbone, next.backbone, false) > options_.max_displacement) {
@@ -505,7 +514,19 @@ MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configur
           why = "the equilibrium solver did not converge";
           return MotionStatus::NotConverged;
         }
-        const StateStatus c = collisionStatus(true, next.state);
+        const bool contact_only = !record && contact_run < kContactRun &&
+                                  near_clearance < required + 2.0 * options_.max_displacement;
+        StateStatus c = contact_only ? collisionStatus(false, next.state) : StateStatus::Valid;
+        if (contact_only && c == StateStatus::Valid) {
+          next.state.clearance = kNaN;
+          ++contact_run;
+        } else {
+          // Measured: the clearance (and, for a point the contact test refused, whether it
+          // touches the scene or only comes too close).
+          c = collisionStatus(true, next.state);
+          near_clearance = next.state.clearance;
+          contact_run = 0;
+        }
         if (c != StateStatus::Valid) {
           if (c == StateStatus::InCollision) {
             why = "the backbone touches the scene";

@@ -179,6 +179,11 @@ TEST_F(Validity, ConservativeAdvancementAgreesWithAQueryAtEveryPoint) {
     const MotionCheck full = checker.checkMotion(start, std::nullopt, q, true);
     EXPECT_EQ(fast.status, full.status)
         << "motion " << k << ": " << fast.message << " / " << full.message;
+    // Every point is either covered by an earlier clearance or decided on its own (by the
+    // distance query, or near the wall by the contact test and, where that refuses it, the
+    // distance query): the first failing point and its account are the same.
+    EXPECT_EQ(fast.last_valid_t, full.last_valid_t) << "motion " << k;
+    EXPECT_EQ(fast.message, full.message) << "motion " << k;
     EXPECT_LE(fast.collision_checks, full.collision_checks);
     (full.valid() ? valid : invalid) += 1;
   }

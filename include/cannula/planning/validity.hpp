@@ -29,7 +29,13 @@
 /// tube advances) less than d - clearance - max_displacement from the reference are clear by the
 /// triangle inequality and need no query; the first point that is not becomes the next reference.
 /// So collision is checked at a resolution set by the backbone's motion, not by joint-space
-/// distance, and free space costs few queries. In a scene without obstacles no query is made.
+/// distance, and free space costs few queries. Near the wall (the last clearance measured below
+/// clearance + 2 max_displacement, where it would cover no later point) a point is decided by
+/// the cheaper contact test with the radii grown by the clearance instead, for up to 8 points in
+/// a row before a clearance is measured again; a point that test refuses is measured, so the
+/// outcome, the last valid point and the message are those of a clearance query at every point
+/// (about a quarter less time for a design search in a real airway, bench/README.md). In a scene
+/// without obstacles no query is made.
 ///
 /// Direction matters: a motion valid from q0 to q1 need not be valid from q1 to q0.
 ///

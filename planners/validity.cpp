@@ -156,13 +156,13 @@ bool MotionChecker::shapeAt(const Configuration& q, const TubeVector& psi, Check
   return true;
 }
 
-StateStatus MotionChecker::collisionStatus(bool with_clearance, CheckedState& out) {
+StateStatus MotionChecker::collisionStatus(bool with_clearance, CheckedState& out, bool counted) {
   if (!scene_.baseInsideLumen()) return StateStatus::BaseOutsideLumen;
   if (!scene_checker_.hasObstacles()) {
     out.clearance = std::numeric_limits<double>::infinity();
     return StateStatus::Valid;
   }
-  ++collision_checks_;
+  if (counted) ++collision_checks_;
   if (!with_clearance)
     return scene_checker_.validWithClearance(data_, options_.clearance) ? StateStatus::Valid
                                                                         : StateStatus::TooClose;
@@ -523,7 +523,7 @@ MotionStatus MotionChecker::followMotion(const Configuration& q0, const Configur
         } else {
           // Measured: the clearance (and, for a point the contact test refused, whether it
           // touches the scene or only comes too close).
-          c = collisionStatus(true, next.state);
+          c = collisionStatus(true, next.state, !contact_only);
           near_clearance = next.state.clearance;
           contact_run = 0;
         }

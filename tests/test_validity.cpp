@@ -184,6 +184,8 @@ TEST_F(Validity, ConservativeAdvancementAgreesWithAQueryAtEveryPoint) {
     // distance query): the first failing point and its account are the same.
     EXPECT_EQ(fast.last_valid_t, full.last_valid_t) << "motion " << k;
     EXPECT_EQ(fast.message, full.message) << "motion " << k;
+    // Never more states checked than with a query at every point (a point the contact test
+    // refuses and a clearance query measures counts once).
     EXPECT_LE(fast.collision_checks, full.collision_checks);
     (full.valid() ? valid : invalid) += 1;
   }

@@ -229,7 +229,8 @@ class MotionChecker {
   /// callers that export.
   void markCanonical(PathCheck& check);
 
-  /// Number of collision queries made so far (readable from any thread).
+  /// Number of states checked against the scene so far (readable from any thread): a point the
+  /// contact test refuses and a clearance query then measures counts once.
   std::size_t collisionChecks() const { return collision_checks_.load(); }
 
  private:
@@ -285,7 +286,9 @@ class MotionChecker {
   std::unordered_map<Key, kinematics::PathResult, KeyHash> rest_cache_;
   bool shapeAt(const kinematics::Configuration& q, const kinematics::TubeVector& psi,
                CheckedState& out);
-  StateStatus collisionStatus(bool with_clearance, CheckedState& out);
+  /// `counted`: whether the query counts in collisionChecks() (not the measurement of a point
+  /// the contact test already counted: a point is counted once).
+  StateStatus collisionStatus(bool with_clearance, CheckedState& out, bool counted = true);
   void backbone(BackboneSamples& out) const;
 
   const environment::Scene& scene_;

@@ -74,11 +74,17 @@ std::string tubeName(const kinematics::RobotModel& model, int tube) {
   return "tube " + std::to_string(tube + 1) + (name.empty() ? "" : " (" + name + ")");
 }
 
-/// The name of what a contact's point lies on (its scene entry's); empty without one.
-std::string contactObstacle(const environment::Scene& scene, const WallContact& c) {
-  if (c.wall >= 0) return scene.walls().at(static_cast<std::size_t>(c.wall)).name();
-  if (c.octree >= 0) return scene.octrees().at(static_cast<std::size_t>(c.octree)).name();
+/// The scene entry's name of wall `wall` (Scene::walls()) or else octree `octree`
+/// (Scene::octrees()); empty when both are -1.
+std::string entryName(const environment::Scene& scene, int wall, int octree) {
+  if (wall >= 0) return scene.walls().at(static_cast<std::size_t>(wall)).name();
+  if (octree >= 0) return scene.octrees().at(static_cast<std::size_t>(octree)).name();
   return "";
+}
+
+/// The name of what a contact's point lies on; empty without one.
+std::string contactObstacle(const environment::Scene& scene, const WallContact& c) {
+  return entryName(scene, c.wall, c.octree);
 }
 
 /// What a contact touches, in words: "the wall" (a lumen's), "the obstacle 'NAME'" or "the
@@ -284,9 +290,7 @@ FailureDiagnosis targetOutsideLumen(const environment::Scene& scene,
   if (check.octree >= 0 || check.obstacle >= 0) {
     // An obstacle decided: an octree (its voxels) or an obstacle mesh.
     const bool octree = check.octree >= 0;
-    const std::string name =
-        octree ? scene.octrees().at(static_cast<std::size_t>(check.octree)).name()
-               : scene.walls().at(static_cast<std::size_t>(check.obstacle)).name();
+    const std::string name = entryName(scene, octree ? -1 : check.obstacle, check.octree);
     f.reason = FailureReason::TargetInObstacle;
     f.target_obstacle = name;
     f.target_wall_distance = check.obstacle_distance;
